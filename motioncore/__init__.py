@@ -1,0 +1,22 @@
+"""motioncore: motion signals as variable harmonic components (pure NumPy/SciPy).
+
+Implements Gomes, Velho, da Silva & Goldenstein, *Motion Processing Using
+Variable Harmonic Components*: BVH/JSON motion I/O, cycle detection by windowed
+circular autocorrelation, the Lapped Cosine Transform, retiming
+(cyclification), the harmonic decomposition and motion filters.
+
+Nothing here does HTTP; the only file I/O is ``read_bvh``/``write_bvh``.
+"""
+
+from .errors import BVHParseError, MotionError, MotionValidationError, ParameterError
+from .motion import Joint, Motion, Skeleton
+
+__all__ = [
+    "BVHParseError",
+    "MotionError",
+    "MotionValidationError",
+    "ParameterError",
+    "Joint",
+    "Motion",
+    "Skeleton",
+]

@@ -1,0 +1,208 @@
+"""The motion model: a skeleton, channels × frames of float64, a frame time.
+
+A motion signal (paper §2) is f: R → R^n; here it is sampled, with time on the
+last axis: ``data`` has shape (n_channels, n_frames). Channel ``i`` is named
+``"<Joint>.<Channel>"`` (``"Hips.Xposition"``), unique within the motion.
+
+The frame time is kept exactly as the source gave it (``0.0083333`` stays
+``0.0083333``; it is never rounded to an integer fps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .errors import MotionValidationError
+
+__all__ = ["Joint", "Skeleton", "Motion", "ROTATION_CHANNELS", "POSITION_CHANNELS"]
+
+POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
+ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint of a BVH hierarchy.
+
+    ``parent`` is the index of the parent joint in ``Skeleton.joints`` (None for
+    a ROOT). ``channels`` is the joint's channel list in file order
+    (``("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation",
+    "Yrotation")``). ``end_site`` is the End Site offset, or None when the
+    joint has none (a leaf may carry channels and no End Site).
+    """
+
+    name: str
+    parent: int | None
+    offset: tuple[float, float, float]
+    channels: tuple[str, ...]
+    end_site: tuple[float, float, float] | None = None
+
+    @property
+    def rotation_order(self) -> str:
+        """The joint's Euler order as its rotation channels are listed, e.g. ``"ZXY"``."""
+        return "".join(c[0] for c in self.channels if c in ROTATION_CHANNELS)
+
+    @property
+    def position_channels(self) -> tuple[str, ...]:
+        return tuple(c for c in self.channels if c in POSITION_CHANNELS)
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """Joints in depth-first file order; several ROOT hierarchies are allowed."""
+
+    joints: tuple[Joint, ...]
+
+    @property
+    def roots(self) -> tuple[int, ...]:
+        return tuple(i for i, j in enumerate(self.joints) if j.parent is None)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    @property
+    def n_end_sites(self) -> int:
+        return sum(j.end_site is not None for j in self.joints)
+
+    def channel_names(self) -> tuple[str, ...]:
+        """``"<Joint>.<Channel>"`` for every channel, in file (column) order."""
+        return tuple(f"{j.name}.{c}" for j in self.joints for c in j.channels)
+
+    def joint_index(self, name: str) -> int:
+        for i, j in enumerate(self.joints):
+            if j.name == name:
+                return i
+        raise MotionValidationError(f"no joint named {name!r} in the skeleton", field="skeleton")
+
+    def children(self, index: int) -> tuple[int, ...]:
+        return tuple(i for i, j in enumerate(self.joints) if j.parent == index)
+
+
+def _as_data(data: object) -> np.ndarray:
+    try:
+        array = np.array(data, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise MotionValidationError(f"data is not a numeric array: {exc}", field="data") from None
+    if array.ndim != 2:
+        raise MotionValidationError(
+            f"data must have shape (n_channels, n_frames); got {array.ndim} dimension(s)",
+            field="data",
+        )
+    if array.shape[0] == 0 or array.shape[1] == 0:
+        raise MotionValidationError(
+            f"the motion is empty: shape {array.shape} (need ≥ 1 channel and ≥ 1 frame)",
+            field="data",
+        )
+    if not np.isfinite(array).all():
+        ch, fr = np.argwhere(~np.isfinite(array))[0]
+        raise MotionValidationError(
+            f"data holds a non-finite value ({array[ch, fr]}) at channel {ch}, frame {fr}",
+            field="data",
+        )
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """A motion: ``data`` (n_channels, n_frames) float64, read-only.
+
+    Parameters
+    ----------
+    data : array_like [shape=(n_channels, n_frames)]
+    channels : sequence of str, unique, one per row of ``data``
+    frame_time : float, seconds per frame, > 0 (kept exactly as given)
+    skeleton : Skeleton or None; when given, its channel names must equal
+        ``channels`` in order (so the motion can be written back as BVH).
+    source_precision : int or None; the number of decimals the source text
+        used, when known (lets an unchanged motion be written as it came).
+    """
+
+    data: np.ndarray
+    channels: tuple[str, ...]
+    frame_time: float
+    skeleton: Skeleton | None = None
+    source_precision: int | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        data = _as_data(self.data)
+        object.__setattr__(self, "data", data)
+        channels = tuple(str(c) for c in self.channels)
+        object.__setattr__(self, "channels", channels)
+        if len(channels) != data.shape[0]:
+            raise MotionValidationError(
+                f"{len(channels)} channel names for {data.shape[0]} data rows", field="channels"
+            )
+        seen: set[str] = set()
+        for name in channels:
+            if name in seen:
+                raise MotionValidationError(f"duplicate channel name {name!r}", field="channels")
+            seen.add(name)
+        try:
+            frame_time = float(self.frame_time)
+        except (TypeError, ValueError):
+            raise MotionValidationError(
+                f"frame_time must be a number, got {self.frame_time!r}", field="frame_time"
+            ) from None
+        if not np.isfinite(frame_time) or frame_time <= 0:
+            raise MotionValidationError(
+                f"frame_time must be a finite number > 0 s, got {frame_time!r}", field="frame_time"
+            )
+        object.__setattr__(self, "frame_time", frame_time)
+        if self.skeleton is not None and self.skeleton.channel_names() != channels:
+            raise MotionValidationError(
+                "the skeleton's channels do not match the motion's channels", field="skeleton"
+            )
+
+    # -- derived quantities -------------------------------------------------
+    @property
+    def fps(self) -> float:
+        return 1.0 / self.frame_time
+
+    @property
+    def n_channels(self) -> int:
+        return self.data.shape[0]
+
+    @property
+    def n_frames(self) -> int:
+        return self.data.shape[1]
+
+    @property
+    def duration_s(self) -> float:
+        """n_frames × frame_time (the span the samples cover)."""
+        return self.n_frames * self.frame_time
+
+    # -- construction helpers ------------------------------------------------
+    @classmethod
+    def from_fps(
+        cls, data: object, channels: Iterable[str], *, fps: float, skeleton: Skeleton | None = None
+    ) -> "Motion":
+        try:
+            fps = float(fps)
+        except (TypeError, ValueError):
+            raise MotionValidationError(f"fps must be a number, got {fps!r}", field="fps") from None
+        if not np.isfinite(fps) or fps <= 0:
+            raise MotionValidationError(f"fps must be a finite number > 0, got {fps!r}", field="fps")
+        return cls(data=data, channels=tuple(channels), frame_time=1.0 / fps, skeleton=skeleton)
+
+    def with_data(self, data: object, *, frame_time: float | None = None) -> "Motion":
+        """The same skeleton and channels with new data (any number of frames)."""
+        return Motion(
+            data=data,
+            channels=self.channels,
+            frame_time=self.frame_time if frame_time is None else frame_time,
+            skeleton=self.skeleton,
+        )
+
+    def channel_index(self, name: str) -> int:
+        try:
+            return self.channels.index(name)
+        except ValueError:
+            raise MotionValidationError(f"no channel named {name!r}", field="channels") from None
+
+    def channel_indices(self, names: Sequence[str]) -> list[int]:
+        return [self.channel_index(n) for n in names]

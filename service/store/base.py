@@ -1,0 +1,119 @@
+"""The storage contract: motions, jobs and job results.
+
+Two backends implement it: SQLite in the data directory (the embedded
+default, ``service/store/sqlite.py``) and PostgreSQL (``service/store/postgres.py``,
+for scale-out). Nothing above this module knows which one runs.
+
+All methods are synchronous and thread-safe; the API calls them from a thread
+pool (never on the event loop) and workers call them from their own threads or
+processes. Every write is one transaction: a failed call leaves nothing half
+written, so bad input can never damage what is stored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+__all__ = [
+    "StoredMotion",
+    "JobRecord",
+    "JOB_STATUSES",
+    "TERMINAL_STATUSES",
+    "Store",
+]
+
+JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
+TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+
+
+@dataclass(frozen=True)
+class StoredMotion:
+    """One stored motion.
+
+    ``motion_id`` is content-addressed (a hash of the canonical motion), so the
+    same upload twice gives the same id. ``payload`` is the canonical JSON form
+    of the motion (motioncore's JSON form, skeleton included) as bytes;
+    ``summary`` is the small dict the API lists (channels, n_frames, fps, ...).
+    """
+
+    motion_id: str
+    payload: bytes
+    summary: dict[str, Any]
+    created_at: float  # unix seconds
+
+
+@dataclass(frozen=True)
+class JobRecord:
+    """One job row. ``result`` is absent here; fetch it with ``get_result``."""
+
+    job_id: str
+    operation: str
+    params: dict[str, Any]
+    status: str = "queued"
+    progress: float = 0.0
+    error: dict[str, Any] | None = None  # a problem+json dict when failed
+    created_at: float = 0.0
+    started_at: float | None = None
+    finished_at: float | None = None
+    cancel_requested: bool = False
+    attempts: int = 0
+    worker: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Store(Protocol):
+    # -- motions -----------------------------------------------------------
+    def put_motion(self, motion: StoredMotion) -> bool:
+        """Insert; False (and no change) when the id already exists."""
+
+    def get_motion(self, motion_id: str) -> StoredMotion | None: ...
+
+    def list_motions(self, *, limit: int, offset: int) -> tuple[list[StoredMotion], int]:
+        """A page (newest first, payload may be empty bytes) and the total count."""
+
+    def delete_motion(self, motion_id: str) -> bool: ...
+
+    def count_motions(self) -> int: ...
+
+    # -- jobs --------------------------------------------------------------
+    def create_job(self, job: JobRecord, *, max_queued: int | None = None) -> bool:
+        """Insert a queued job; False when ``max_queued`` queued jobs already wait."""
+
+    def get_job(self, job_id: str) -> JobRecord | None: ...
+
+    def list_jobs(self, *, limit: int, offset: int, status: str | None = None) -> tuple[list[JobRecord], int]: ...
+
+    def claim_job(self, worker: str, job_id: str | None = None) -> JobRecord | None:
+        """Atomically move one queued job (the oldest, or ``job_id``) to running."""
+
+    def update_progress(self, job_id: str, progress: float) -> bool:
+        """Set progress of a running job; False when the job is no longer running
+        or its cancel was requested (the runner then stops)."""
+
+    def finish_job(
+        self,
+        job_id: str,
+        *,
+        status: str,
+        result: bytes | None = None,
+        error: dict[str, Any] | None = None,
+    ) -> bool:
+        """Move a running job to a terminal status, storing its result atomically.
+        Idempotent: finishing an already-terminal job changes nothing, returns False."""
+
+    def request_cancel(self, job_id: str) -> JobRecord | None:
+        """Queued → cancelled at once; running → cancel_requested; terminal → as is."""
+
+    def requeue_or_interrupt_running(self, *, worker: str | None = None) -> int:
+        """At start-up: jobs left running by a crash become ``interrupted``."""
+
+    def get_result(self, job_id: str) -> bytes | None: ...
+
+    def count_jobs(self, status: str) -> int: ...
+
+    def purge(self, *, older_than: float) -> int:
+        """Delete terminal jobs (and results) finished before ``older_than``."""
+
+    def close(self) -> None: ...
