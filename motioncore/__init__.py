@@ -10,6 +10,8 @@ Nothing here does HTTP; the only file I/O is ``read_bvh``/``write_bvh``.
 
 from .errors import BVHParseError, MotionError, MotionValidationError, ParameterError
 from .motion import Joint, Motion, Skeleton
+from .bvh import BVHWarning, format_bvh, parse_bvh, read_bvh, write_bvh
+from .motion_json import motion_from_json, motion_to_json
 
 __all__ = [
     "BVHParseError",
@@ -19,4 +21,11 @@ __all__ = [
     "Joint",
     "Motion",
     "Skeleton",
+    "BVHWarning",
+    "format_bvh",
+    "parse_bvh",
+    "read_bvh",
+    "write_bvh",
+    "motion_from_json",
+    "motion_to_json",
 ]

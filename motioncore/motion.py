@@ -83,10 +83,30 @@ class Skeleton:
 
 
 def _as_data(data: object) -> np.ndarray:
+    if (
+        isinstance(data, np.ndarray)
+        and data.dtype == np.float64
+        and not data.flags.writeable
+        and data.flags.c_contiguous
+        and (data.base is None or (isinstance(data.base, np.ndarray) and not data.base.flags.writeable))
+    ):
+        # Already a read-only float64 block (a parsed file, another motion's
+        # data): share it rather than double the memory. Nobody can write
+        # through it, and we never do.
+        array = data
+    else:
+        array = _copy_data(data)
+    return _check_data(array)
+
+
+def _copy_data(data: object) -> np.ndarray:
     try:
-        array = np.array(data, dtype=np.float64, copy=True)
+        return np.array(data, dtype=np.float64, copy=True, order="C")
     except (TypeError, ValueError) as exc:
         raise MotionValidationError(f"data is not a numeric array: {exc}", field="data") from None
+
+
+def _check_data(array: np.ndarray) -> np.ndarray:
     if array.ndim != 2:
         raise MotionValidationError(
             f"data must have shape (n_channels, n_frames); got {array.ndim} dimension(s)",

@@ -1,0 +1,669 @@
+"""BVH text in and out: ``parse_bvh``, ``read_bvh``, ``format_bvh``, ``write_bvh``.
+
+Reading is two passes of very different cost:
+
+1. the HIERARCHY (a few kB) goes through a small tokenizer that knows the line
+   and column of every token, so every error in it names its place;
+2. the MOTION block (megabytes) is parsed by one vectorised NumPy call
+   (``np.loadtxt`` for the usual one-frame-per-line layout, ``np.fromstring``
+   for frames split across or joined on lines). Only when that fails, or the
+   value count does not divide into frames, does a slow diagnostic pass walk
+   the block line by line to say exactly which row, line and column is wrong.
+
+The ``Frames:`` header is never used to allocate anything: the rows win, and a
+:class:`BVHWarning` says when the header disagrees with them.
+
+Nothing is lost: per-joint channel order (rotations may come before
+positions, orders may differ per joint), any channel count on any joint,
+several ROOTs, End Sites with their offsets, leaf joints with channels and no
+End Site, the frame time exactly as written (``0.0083333`` stays
+``0.0083333``).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+import re
+import warnings
+from typing import Iterator
+
+import numpy as np
+
+from .errors import BVHParseError, MotionValidationError
+from .motion import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Motion, Skeleton
+
+__all__ = ["BVHWarning", "parse_bvh", "read_bvh", "format_bvh", "write_bvh"]
+
+_KNOWN_CHANNELS = {c.upper(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
+_TOKEN = re.compile(r"\S+")
+# A fixed-point number (no exponent): lets us learn the source's decimals.
+_FIXED = re.compile(r"[-+]?\d*\.(\d+)\Z")
+# Frames are written this many at a time so the temporary Python floats of
+# one chunk, not of the whole file, bound the memory of format_bvh.
+_WRITE_CHUNK_FRAMES = 512
+_MAX_PRECISION = 17
+
+
+class BVHWarning(UserWarning):
+    """A BVH file that reads, but not quite as it says (``Frames:`` count off)."""
+
+
+# --------------------------------------------------------------------------
+# tokenizer for the hierarchy
+# --------------------------------------------------------------------------
+class _Tokens:
+    """Whitespace-separated tokens of ``text`` with 1-based line/column.
+
+    Line breaks are LF, CRLF or a lone CR. Positions are computed lazily
+    from the last token's, so the cost is proportional to the header only.
+    """
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+        self._iter: Iterator[re.Match[str]] = _TOKEN.finditer(text)
+        self._peeked: re.Match[str] | None = None
+        self._line = 1
+        self._line_start = 0
+        self._scanned = 0
+        self.end = 0  # offset just past the last consumed token
+
+    def _advance_position(self, pos: int) -> None:
+        segment = self.text[self._scanned : pos]
+        n_breaks = segment.count("\n") + segment.count("\r") - segment.count("\r\n")
+        if n_breaks:
+            self._line += n_breaks
+            last = max(segment.rfind("\n"), segment.rfind("\r"))
+            self._line_start = self._scanned + last + 1
+        self._scanned = pos
+
+    def where(self, pos: int) -> tuple[int, int]:
+        self._advance_position(pos)
+        return self._line, pos - self._line_start + 1
+
+    def peek(self) -> re.Match[str] | None:
+        if self._peeked is None:
+            self._peeked = next(self._iter, None)
+        return self._peeked
+
+    def next(self, expected: str) -> tuple[str, int, int]:
+        """The next token with its line and column; at the end, a parse error."""
+        match = self.peek()
+        if match is None:
+            line, column = self.where(len(self.text))
+            raise BVHParseError(
+                "unexpected end of file", line=line, column=column, expected=expected
+            )
+        self._peeked = None
+        line, column = self.where(match.start())
+        self.end = match.end()
+        return match.group(), line, column
+
+    def same_line_rest(self, line: int) -> list[tuple[str, int, int]]:
+        """The tokens left on ``line`` (a joint name may hold spaces)."""
+        out = []
+        while True:
+            match = self.peek()
+            if match is None:
+                return out
+            tok_line, _ = self.where(match.start())
+            if tok_line != line:
+                return out
+            out.append(self.next("a name"))
+
+
+def _error(message: str, line: int, column: int, expected: str | None = None) -> BVHParseError:
+    return BVHParseError(message, line=line, column=column, expected=expected)
+
+
+def _float_token(tokens: _Tokens, what: str) -> float:
+    tok, line, column = tokens.next(what)
+    try:
+        value = float(tok)
+    except ValueError:
+        raise _error(f"{tok!r} is not a number", line, column, what) from None
+    if not math.isfinite(value):
+        raise _error(f"{tok!r} is not a finite number", line, column, what)
+    return value
+
+
+def _offset(tokens: _Tokens) -> tuple[float, float, float]:
+    return tuple(_float_token(tokens, "an OFFSET number") for _ in range(3))  # type: ignore[return-value]
+
+
+class _JointDraft:
+    __slots__ = ("name", "parent", "offset", "channels", "end_site")
+
+    def __init__(self, name: str, parent: int | None) -> None:
+        self.name = name
+        self.parent = parent
+        self.offset: tuple[float, float, float] | None = None
+        self.channels: tuple[str, ...] | None = None
+        self.end_site: tuple[float, float, float] | None = None
+
+
+def _open_block(tokens: _Tokens, keyword_line: int, keyword_column: int, what: str) -> str:
+    """Read the joint name (the rest of the keyword's line) and its '{'."""
+    parts = [tok for tok, _, _ in tokens.same_line_rest(keyword_line)]
+    brace = bool(parts) and parts[-1] == "{"
+    if brace:
+        parts.pop()
+    if not parts:
+        raise _error(f"{what} without a name", keyword_line, keyword_column, "a joint name")
+    if "{" in parts or "}" in parts:
+        raise _error(f"a brace inside the name of a {what}", keyword_line, keyword_column, "a name")
+    name = " ".join(parts)
+    if not brace:
+        tok, line, column = tokens.next("'{'")
+        if tok != "{":
+            raise _error(f"{tok!r} after {what} {name!r}", line, column, "'{'")
+    return name
+
+
+def _parse_end_site(tokens: _Tokens, line: int, column: int) -> tuple[float, float, float]:
+    tok, l2, c2 = tokens.next("'{'")
+    if tok != "{":
+        raise _error(f"{tok!r} after End Site", l2, c2, "'{'")
+    offset = None
+    while True:
+        tok, l2, c2 = tokens.next("OFFSET or '}'")
+        upper = tok.upper()
+        if upper == "OFFSET" and offset is None:
+            offset = _offset(tokens)
+        elif tok == "}":
+            if offset is None:
+                raise _error("End Site without an OFFSET", l2, c2, "OFFSET")
+            return offset
+        else:
+            raise _error(f"unexpected {tok!r} in End Site", l2, c2, "OFFSET or '}'")
+
+
+def _parse_joint(
+    tokens: _Tokens, joints: list[_JointDraft], name: str, parent: int | None,
+    line: int, column: int, names: dict[str, tuple[int, int]],
+) -> None:
+    if name in names:
+        first = names[name]
+        raise _error(
+            f"duplicate joint name {name!r} (first at line {first[0]})", line, column,
+            "a unique joint name",
+        )
+    names[name] = (line, column)
+    index = len(joints)
+    draft = _JointDraft(name, parent)
+    joints.append(draft)
+    while True:
+        tok, l2, c2 = tokens.next("OFFSET, CHANNELS, JOINT, End Site or '}'")
+        upper = tok.upper()
+        if upper == "OFFSET":
+            if draft.offset is not None:
+                raise _error(f"second OFFSET in joint {name!r}", l2, c2, "one OFFSET per joint")
+            draft.offset = _offset(tokens)
+        elif upper == "CHANNELS":
+            if draft.channels is not None:
+                raise _error(f"second CHANNELS in joint {name!r}", l2, c2, "one CHANNELS per joint")
+            count_tok, l3, c3 = tokens.next("a channel count")
+            if not count_tok.isdigit():
+                raise _error(f"{count_tok!r} is not a channel count", l3, c3, "a whole number ≥ 0")
+            count = int(count_tok)
+            if count > len(_KNOWN_CHANNELS):
+                raise _error(f"{count} channels on joint {name!r}", l3, c3, "at most 6 channels")
+            channels = []
+            for _ in range(count):
+                ch, l4, c4 = tokens.next("a channel name")
+                canonical = _KNOWN_CHANNELS.get(ch.upper())
+                if canonical is None:
+                    raise _error(
+                        f"unknown channel {ch!r}", l4, c4,
+                        "Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation",
+                    )
+                if canonical in channels:
+                    raise _error(f"channel {ch!r} twice on joint {name!r}", l4, c4, "distinct channels")
+                channels.append(canonical)
+            draft.channels = tuple(channels)
+        elif upper == "JOINT":
+            child = _open_block(tokens, l2, c2, "JOINT")
+            _parse_joint(tokens, joints, child, index, l2, c2, names)
+        elif upper in ("END", "ENDSITE"):
+            if upper == "END":
+                site, l3, c3 = tokens.next("Site")
+                if site.upper() != "SITE":
+                    raise _error(f"{site!r} after End", l3, c3, "Site")
+            if draft.end_site is not None:
+                raise _error(f"second End Site in joint {name!r}", l2, c2, "one End Site per joint")
+            draft.end_site = _parse_end_site(tokens, l2, c2)
+        elif tok == "}":
+            if draft.offset is None:
+                raise _error(f"joint {name!r} has no OFFSET", l2, c2, "OFFSET")
+            if draft.channels is None:
+                draft.channels = ()
+            return
+        elif upper == "MOTION":
+            raise _error(f"MOTION inside joint {name!r}: unbalanced braces", l2, c2, "'}'")
+        else:
+            raise _error(
+                f"unknown keyword {tok!r}", l2, c2, "OFFSET, CHANNELS, JOINT, End Site or '}'"
+            )
+
+
+def _header_value(
+    tokens: _Tokens, words: tuple[str, ...], label: str, what: str
+) -> tuple[str, int, int]:
+    """The value after ``words`` + ':' however whitespace splits them.
+
+    ``Frames: 5``, ``Frames:5``, ``Frames : 5``, ``Frame Time:\t0.04`` and
+    ``FRAME TIME: 0.04`` all give the value token with its line and column.
+    """
+    want = "".join(words) + ":"
+    tok, line, column = tokens.next(label)
+    first_tok, first_line, first_column = tok, line, column
+    glued = tok.upper()
+    while not glued.startswith(want):
+        if not want.startswith(glued):
+            raise _error(f"unknown keyword {first_tok!r}", first_line, first_column, label)
+        tok, line, column = tokens.next(label)
+        glued += tok.upper()
+    rest = len(glued) - len(want)  # characters of the value glued to the label
+    if rest:
+        return tok[len(tok) - rest :], line, column + len(tok) - rest
+    return tokens.next(what)
+
+
+def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
+    tok, line, column = tokens.next("HIERARCHY")
+    if tok.upper() != "HIERARCHY":
+        raise _error(f"unknown keyword {tok!r}", line, column, "HIERARCHY")
+    joints: list[_JointDraft] = []
+    names: dict[str, tuple[int, int]] = {}
+    while True:
+        try:
+            tok, line, column = tokens.next("ROOT or MOTION")
+        except BVHParseError as exc:
+            raise BVHParseError(
+                "missing MOTION section", line=exc.line, column=exc.column, expected="MOTION"
+            ) from None
+        upper = tok.upper()
+        if upper == "ROOT":
+            name = _open_block(tokens, line, column, "ROOT")
+            _parse_joint(tokens, joints, name, None, line, column, names)
+        elif upper == "MOTION":
+            if not joints:
+                raise _error("MOTION before any ROOT", line, column, "ROOT")
+            break
+        elif tok == "}":
+            raise _error("unbalanced '}'", line, column, "ROOT or MOTION")
+        else:
+            raise _error(f"unknown keyword {tok!r}", line, column, "ROOT or MOTION")
+
+    # "Frames: N" (also "Frames:N", "Frames : N"; any capitalisation)
+    count_tok, line, column = _header_value(tokens, ("FRAMES",), "Frames:", "a frame count")
+    if not count_tok.isdigit():
+        raise _error(f"{count_tok!r} is not a frame count", line, column, "a whole number ≥ 0")
+    n_frames_declared = int(count_tok)
+    # "Frame Time: t" (also "FrameTime:t")
+    value_tok, line, column = _header_value(
+        tokens, ("FRAME", "TIME"), "Frame Time:", "a frame time in seconds"
+    )
+    try:
+        frame_time = float(value_tok)
+    except ValueError:
+        raise _error(f"{value_tok!r} is not a number", line, column, "a frame time in seconds") from None
+    if not math.isfinite(frame_time) or frame_time <= 0:
+        raise _error(
+            f"frame time {value_tok!r} is not a positive number of seconds", line, column,
+            "a frame time > 0 s",
+        )
+
+    skeleton = Skeleton(
+        tuple(
+            Joint(
+                name=d.name,
+                parent=d.parent,
+                offset=d.offset,  # type: ignore[arg-type]
+                channels=d.channels or (),
+                end_site=d.end_site,
+            )
+            for d in joints
+        )
+    )
+    return skeleton, n_frames_declared, frame_time
+
+
+# --------------------------------------------------------------------------
+# the MOTION block
+# --------------------------------------------------------------------------
+def _loadtxt_flat(block: str) -> np.ndarray:
+    # Non-ASCII bytes become '?', which the strict C reader then rejects.
+    raw = io.BytesIO(block.encode("ascii", errors="replace"))
+    with warnings.catch_warnings():
+        # an empty block warns "input contained no data"; the caller handles it
+        warnings.simplefilter("ignore", UserWarning)
+        return np.loadtxt(raw, dtype=np.float64, comments=None, ndmin=2).reshape(-1)
+
+
+def _fast_values(block: str) -> np.ndarray | None:
+    """All numbers of the block, flat, or None when they do not all parse.
+
+    ``np.loadtxt`` (a strict C reader: no ``1_0``, no ``0x10``) reads the
+    usual one-frame-per-line layout at its full speed. It refuses uneven
+    lines and lone-CR endings; for those (frames split across lines or
+    several on one) the block is rewritten one value per line and read
+    again, at the cost of one copy of the text.
+    """
+    try:
+        return _loadtxt_flat(block)
+    except ValueError:
+        pass
+    try:
+        return _loadtxt_flat(re.sub(r"\s+", "\n", block.strip()))
+    except ValueError:
+        return None
+
+
+def _line_starts(block: str) -> list[tuple[int, str]]:
+    """(offset, line text) of every line, for LF, CRLF and lone CR."""
+    out = []
+    pos = 0
+    for line in re.split(r"\r\n|\r|\n", block):
+        out.append((pos, line))
+        pos += len(line)
+        # the separator length: look at what follows
+        if block.startswith("\r\n", pos):
+            pos += 2
+        elif pos < len(block):
+            pos += 1
+    return out
+
+
+def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -> BVHParseError:
+    """The slow pass: the exact place of the first bad value or short row."""
+    frame = 0  # 0-based frame being filled
+    filled = 0  # values in the current frame
+    per_line_layout = True
+    short_row: tuple[int, int, int, int] | None = None  # (frame, line, count, column)
+    lines = _line_starts(block)
+    for index, (_, text) in enumerate(lines):
+        line_no = first_line + index
+        col0 = first_column if index == 0 else 1
+        count_on_line = 0
+        for match in _TOKEN.finditer(text):
+            tok = match.group()
+            column = col0 + match.start()
+            try:
+                value = float(tok)
+            except ValueError:
+                value = None
+            if value is None or "_" in tok or not tok.isascii():
+                raise _error(
+                    f"{tok!r} in frame {frame + 1} is not a number", line_no, column, "a number"
+                )
+            if not math.isfinite(value):
+                raise _error(
+                    f"{tok!r} in frame {frame + 1} is not a finite number", line_no, column,
+                    "a finite number",
+                )
+            count_on_line += 1
+            filled += 1
+            if filled == n_channels:
+                frame += 1
+                filled = 0
+        if count_on_line and count_on_line != n_channels:
+            per_line_layout = False
+            if short_row is None:
+                short_row = (frame + 1 if filled else frame, line_no, count_on_line, col0)
+    if filled:
+        if short_row is not None:
+            row, line_no, count, column = short_row
+            line_text = lines[line_no - first_line][1]
+            row_no = sum(1 for _, t in lines[: line_no - first_line] if t.strip()) + 1
+            return _error(
+                f"row {row_no} has {count} values where {n_channels} were expected",
+                line_no, column + len(line_text.rstrip()), f"{n_channels} values per frame",
+            )
+        return _error(
+            f"the last frame ({frame + 1}) has {filled} values where {n_channels} were expected",
+            first_line + len(lines) - 1, 1, f"{n_channels} values per frame",
+        )
+    # Everything parses by float() yet the vectorised reader refused it.
+    return _error(
+        "the MOTION block could not be read", first_line, first_column, "numbers"
+    )
+
+
+def _source_precision(block: str) -> int | None:
+    """Decimals of the first frame's numbers when all are fixed-point, else None."""
+    head = block[:4096].split()[:64]
+    if not head:
+        return None
+    decimals = 0
+    for tok in head:
+        match = _FIXED.match(tok)
+        if match is None:
+            if tok.lstrip("+-").isdigit():
+                continue
+            return None
+        decimals = max(decimals, len(match.group(1)))
+    return decimals
+
+
+def _parse(text: str, *, source: str | None) -> Motion:
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    tokens = _Tokens(text)
+    skeleton, n_frames_declared, frame_time = _parse_header(tokens)
+    channels = skeleton.channel_names()
+    n_channels = len(channels)
+    start = tokens.end
+    data_line, data_column = tokens.where(start)
+    block = text[start:]
+    if n_channels == 0:
+        if block.strip():
+            tok = _TOKEN.search(block)
+            raise _error(
+                "the skeleton has no channels but MOTION has values", data_line, data_column,
+                "no values",
+            )
+        raise _error("the skeleton has no channels", data_line, data_column, "CHANNELS")
+    values = _fast_values(block)
+    if values is None or values.size % n_channels or not np.isfinite(values).all():
+        raise _diagnose(block, n_channels, data_line, data_column)
+    n_frames = values.size // n_channels
+    if n_frames == 0:
+        raise _error("the MOTION section has no frames", data_line, data_column, "frame values")
+    precision = _source_precision(block)
+    del block
+    if n_frames != n_frames_declared:
+        warnings.warn(
+            f"{source or 'BVH'}: header says Frames: {n_frames_declared} but the MOTION "
+            f"block holds {n_frames} frames; using {n_frames}",
+            BVHWarning,
+            stacklevel=3,
+        )
+    data = np.ascontiguousarray(values.reshape(n_frames, n_channels).T)
+    del values
+    data.setflags(write=False)
+    return Motion(
+        data=data,
+        channels=channels,
+        frame_time=frame_time,
+        skeleton=skeleton,
+        source_precision=precision,
+    )
+
+
+def parse_bvh(text: str) -> Motion:
+    """Parse BVH text into a :class:`Motion`.
+
+    Parameters
+    ----------
+    text : str
+        The whole file. LF, CRLF or CR line endings, tabs, a UTF-8 BOM.
+
+    Returns
+    -------
+    Motion
+        ``data`` [shape=(n_channels, n_frames)] float64, ``channels`` named
+        ``"<Joint>.<Channel>"`` in file column order, ``frame_time`` in
+        seconds exactly as written, ``skeleton`` with every joint, offset and
+        End Site, ``source_precision`` (decimals the text used, or None).
+
+    Raises
+    ------
+    BVHParseError
+        (a ``ValueError``) naming line, column and what was expected.
+
+    Warns
+    -----
+    BVHWarning
+        when ``Frames:`` disagrees with the number of frames the rows hold
+        (the rows win).
+    """
+    if isinstance(text, (bytes, bytearray)):
+        text = _decode(bytes(text))
+    if not isinstance(text, str):
+        raise BVHParseError(f"BVH text must be str, got {type(text).__name__}")
+    return _parse(text, source=None)
+
+
+def _decode(raw: bytes) -> str:
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        # Some exporters write Latin-1 joint names; the numbers are ASCII anyway.
+        return raw.decode("latin-1")
+
+
+def read_bvh(path: str | os.PathLike[str]) -> Motion:
+    """Read a BVH file (see :func:`parse_bvh`)."""
+    with open(path, "rb") as f:
+        raw = f.read()
+    text = _decode(raw)
+    del raw
+    return _parse(text, source=os.fspath(path))
+
+
+# --------------------------------------------------------------------------
+# writing
+# --------------------------------------------------------------------------
+def _fmt_offset(values: tuple[float, ...]) -> str:
+    return " ".join(_fmt_number(v) for v in values)
+
+
+def _fmt_number(value: float) -> str:
+    # Offsets are few: the shortest exact form, so they survive unchanged.
+    text = repr(float(value))
+    if text.endswith(".0"):
+        text = text[:-2]
+    return "0" if text == "-0" else text
+
+
+def _hierarchy_lines(skeleton: Skeleton) -> list[str]:
+    lines = ["HIERARCHY"]
+    children: dict[int | None, list[int]] = {}
+    for i, joint in enumerate(skeleton.joints):
+        children.setdefault(joint.parent, []).append(i)
+
+    def emit(index: int, depth: int) -> None:
+        joint = skeleton.joints[index]
+        pad = "\t" * depth
+        keyword = "ROOT" if joint.parent is None else "JOINT"
+        lines.append(f"{pad}{keyword} {joint.name}")
+        lines.append(f"{pad}{{")
+        lines.append(f"{pad}\tOFFSET {_fmt_offset(joint.offset)}")
+        if joint.channels or joint.parent is None:
+            lines.append(f"{pad}\tCHANNELS {len(joint.channels)} {' '.join(joint.channels)}".rstrip())
+        for child in children.get(index, []):
+            emit(child, depth + 1)
+        if joint.end_site is not None:
+            lines.append(f"{pad}\tEnd Site")
+            lines.append(f"{pad}\t{{")
+            lines.append(f"{pad}\t\tOFFSET {_fmt_offset(joint.end_site)}")
+            lines.append(f"{pad}\t}}")
+        lines.append(f"{pad}}}")
+
+    for root in children.get(None, []):
+        emit(root, 0)
+    return lines
+
+
+def _default_skeleton(motion: Motion) -> Skeleton:
+    """A skeleton for a motion that has none: one joint per channel prefix."""
+    order: list[str] = []
+    chans: dict[str, list[str]] = {}
+    for name in motion.channels:
+        joint, _, channel = name.rpartition(".")
+        if not joint or channel not in _KNOWN_CHANNELS.values():
+            raise MotionValidationError(
+                f"channel {name!r} is not '<Joint>.<X|Y|Z><position|rotation>'; "
+                "a motion without a skeleton needs such names to be written as BVH",
+                field="channels",
+            )
+        if joint not in chans:
+            order.append(joint)
+            chans[joint] = []
+        chans[joint].append(channel)
+    names = tuple(f"{j}.{c}" for j in order for c in chans[j])
+    if names != motion.channels:
+        raise MotionValidationError(
+            "a motion without a skeleton must list each joint's channels together",
+            field="channels",
+        )
+    return Skeleton(
+        tuple(Joint(name=j, parent=None, offset=(0.0, 0.0, 0.0), channels=tuple(chans[j])) for j in order)
+    )
+
+
+def format_bvh(motion: Motion, *, precision: int | str | None = 6) -> str:
+    """BVH text of ``motion``.
+
+    Parameters
+    ----------
+    motion : Motion
+        Written with its skeleton (a motion without one gets a flat skeleton
+        of ROOTs, one per channel prefix).
+    precision : int, "source" or None
+        Decimals of every value (``%.{precision}f``), default 6. ``"source"``
+        uses the decimals the motion was read with (``motion.source_precision``)
+        and falls back to exact when unknown; None writes the shortest exact
+        form of each float (lossless, slower).
+    """
+    if precision == "source":
+        precision = motion.source_precision
+    if precision is not None:
+        if isinstance(precision, bool) or not isinstance(precision, (int, np.integer)):
+            raise MotionValidationError(
+                f"precision must be an int, 'source' or None, got {precision!r}", field="precision"
+            )
+        if not 0 <= precision <= _MAX_PRECISION:
+            raise MotionValidationError(
+                f"precision must be within 0..{_MAX_PRECISION}, got {precision}", field="precision"
+            )
+    skeleton = motion.skeleton if motion.skeleton is not None else _default_skeleton(motion)
+    parts = _hierarchy_lines(skeleton)
+    parts.append("MOTION")
+    parts.append(f"Frames: {motion.n_frames}")
+    parts.append(f"Frame Time: {motion.frame_time!r}")
+    head = "\n".join(parts) + "\n"
+    frames = motion.data.T  # (n_frames, n_channels), a view
+    cell = "%r" if precision is None else f"%.{int(precision)}f"
+    row = " ".join([cell] * motion.n_channels) + "\n"
+    chunks = [head]
+    # One %-format over many frames at once: the C formatter does the loop.
+    for start in range(0, motion.n_frames, _WRITE_CHUNK_FRAMES):
+        block = frames[start : start + _WRITE_CHUNK_FRAMES]
+        chunks.append((row * block.shape[0]) % tuple(block.ravel().tolist()))
+    text = "".join(chunks)
+    if precision is not None and precision > 0:
+        # "-0.000000" reads back as 0 anyway; write it as such.
+        zero = "-" + "0." + "0" * int(precision)
+        if zero in text:
+            text = re.sub(r"(?<![\d.])-(0\.0+)(?![\d])", r"\1", text)
+    return text
+
+
+def write_bvh(motion: Motion, path: str | os.PathLike[str], *, precision: int | str | None = 6) -> None:
+    """Write ``motion`` as a BVH file (see :func:`format_bvh`)."""
+    text = format_bvh(motion, precision=precision)
+    with open(path, "w", encoding="utf-8", newline="\n") as f:
+        f.write(text)
