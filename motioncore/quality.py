@@ -1,0 +1,464 @@
+"""How good a retimed motion is: the figures of GUIDE.md "Measuring retiming quality".
+
+For an input path ``x`` and its retimed output ``y`` (time scale
+``s = n_frames(y) / n_frames(x)``), every function here works per channel on
+arrays of shape (n_channels, n_frames) (a 1-D array is one channel) and
+returns one value per channel, so a benchmark can take medians and 90th
+percentiles over channels and clips. Rotation channels should be unwrapped
+before they are measured (a ±180° wrap is not a jump of the motion).
+
+- :func:`yin_period` — the fundamental period by YIN (de Cheveigné & Kawahara
+  2002), written here so the period check does not use the estimator under
+  test (:func:`motioncore.detect_cycles`).
+- :func:`period_error` — period of ``y`` over period of ``x``, minus 1.
+- :func:`jump_ratio` — ``max|Δy| / max|Δx|``; above 1 means a discontinuity.
+- :func:`acceleration_ratio` — ``max|Δ²y| / max|Δ²x|``; above 1 means a kink.
+- :func:`overshoot` — how far ``y`` leaves the value range of ``x``, over that range.
+- :func:`spectral_distance` — 1 − cosine similarity of Welch amplitude spectra.
+- :func:`npss` — normalized power spectrum similarity (LAFAN1, Harvey et al. 2020).
+- :func:`envelope_error` — sliding-RMS envelope of ``y`` at ``s·t`` against
+  that of ``x`` at ``t``, relative RMS (a decaying pendulum must still decay).
+- :func:`phase_lag_cycles` / :func:`phase_coupling_change` — the lag between
+  two coupled channels, in cycles, and how much a retime changed it.
+- :func:`loop_seam` — the step and velocity change from the last frame to the
+  first, against the largest ordinary step (loop mode).
+- :func:`summarize` — median and 90th percentile over finite values.
+
+Undefined values are NaN, never invented: a constant input channel has no jump
+ratio, an aperiodic one no period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft
+import scipy.signal
+from scipy.ndimage import uniform_filter1d
+
+from .errors import ParameterError
+
+__all__ = [
+    "YinEstimate",
+    "LoopSeam",
+    "yin_period",
+    "period_error",
+    "exact_length",
+    "jump_ratio",
+    "acceleration_ratio",
+    "overshoot",
+    "spectral_distance",
+    "npss",
+    "envelope_error",
+    "phase_lag_cycles",
+    "phase_coupling_change",
+    "loop_seam",
+    "summarize",
+]
+
+# A range below this (relative to the largest |value| + 1) counts as a constant channel.
+_FLAT = 1e-9
+
+
+def _as_2d(a: object, name: str) -> np.ndarray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[np.newaxis, :]
+    if arr.ndim != 2 or arr.shape[-1] == 0:
+        raise ParameterError(
+            f"{name} must have shape (n_channels, n_frames) or (n_frames,), got {arr.shape}",
+            parameter=name,
+        )
+    return arr
+
+
+def _pair(x: object, y: object) -> tuple[np.ndarray, np.ndarray]:
+    x2, y2 = _as_2d(x, "x"), _as_2d(y, "y")
+    if x2.shape[0] != y2.shape[0]:
+        raise ParameterError(
+            f"x has {x2.shape[0]} channels and y has {y2.shape[0]}", parameter="y"
+        )
+    return x2, y2
+
+
+def _ratio(num: np.ndarray, den: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """num/den, NaN where the reference is flat (0/0 says nothing)."""
+    flat = den <= _FLAT * (scale + 1.0)
+    out = np.full(num.shape, np.nan)
+    np.divide(num, den, out=out, where=~flat)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# period: YIN
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class YinEstimate:
+    """YIN's answer per channel.
+
+    period_frames : ndarray [shape=(n_channels,)], fundamental period in frames
+        (sub-frame, by parabolic interpolation); NaN when the channel is flat,
+        too short, or its best dip is above ``max_aperiodicity``.
+    aperiodicity : ndarray [shape=(n_channels,)], the cumulative mean normalized
+        difference at the chosen lag, in [0, ~1]: 0 for a perfect repetition.
+    """
+
+    period_frames: np.ndarray
+    aperiodicity: np.ndarray
+
+
+def _detrend_linear(x: np.ndarray) -> np.ndarray:
+    n = x.shape[-1]
+    if n < 2:
+        return x - x.mean(axis=-1, keepdims=True)
+    t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
+    slope = (x @ t) / (t @ t)
+    return x - x.mean(axis=-1, keepdims=True) - slope[:, None] * t
+
+
+def yin_period(
+    x: object,
+    *,
+    min_period: float = 2.0,
+    max_period: float | None = None,
+    threshold: float = 0.15,
+    max_aperiodicity: float = 0.5,
+) -> YinEstimate:
+    """Fundamental period of each channel by YIN (de Cheveigné & Kawahara 2002).
+
+    One global estimate per channel over the whole clip: the difference
+    function ``d(τ) = mean_j (x_j − x_{j+τ})²`` over every overlapping pair
+    (YIN step 2, computed through an FFT autocorrelation), its cumulative mean
+    normalized form ``d'(τ) = d(τ)·τ / Σ_{k≤τ} d(k)`` (step 3), the first dip
+    below ``threshold`` followed to its local minimum, else the global minimum
+    (step 4), and parabolic interpolation of ``d`` around it (step 5). Each
+    channel is linearly detrended first, so a root channel walking forward is
+    measured on its oscillation.
+
+    Parameters
+    ----------
+    x : array_like [shape=(n_channels, n_frames) or (n_frames,)]
+    min_period, max_period : float, frames; the lag range searched. The default
+        ``max_period`` is ``n_frames / 2`` (two cycles must be visible).
+    threshold : float, YIN's absolute threshold on ``d'``.
+    max_aperiodicity : float; a best dip above it gives NaN (no period).
+    """
+    xs = _detrend_linear(_as_2d(x, "x"))
+    n_ch, n = xs.shape
+    tau_hi = int(np.floor(n / 2 if max_period is None else min(max_period, n - 2)))
+    tau_lo = max(1, int(np.floor(min_period)))
+    periods = np.full(n_ch, np.nan)
+    aper = np.full(n_ch, np.nan)
+    if tau_hi < tau_lo + 2:
+        return YinEstimate(periods, aper)
+    n_fft = scipy.fft.next_fast_len(n + tau_hi + 1, real=True)
+    spec = scipy.fft.rfft(xs, n=n_fft, axis=-1)
+    acf = scipy.fft.irfft(spec * spec.conj(), n=n_fft, axis=-1)[:, : tau_hi + 2]
+    sq = np.concatenate([np.zeros((n_ch, 1)), np.cumsum(xs * xs, axis=-1)], axis=-1)
+    taus = np.arange(tau_hi + 2)
+    # Σ_{j<n−τ} x_j² + Σ_{j≥τ} x_j² − 2·acf(τ), then the mean over the n − τ pairs.
+    head = sq[:, n - taus]
+    tail = sq[:, n : n + 1] - sq[:, taus]
+    d = np.maximum(head + tail - 2.0 * acf, 0.0) / (n - taus)
+    scale = np.max(np.abs(xs), axis=-1)
+    cum = np.cumsum(d[:, 1:], axis=-1)
+    dn = np.ones_like(d)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dn[:, 1:] = d[:, 1:] * taus[1:] / cum
+    for c in range(n_ch):
+        if scale[c] <= _FLAT or not np.isfinite(dn[c]).all():
+            continue
+        row = dn[c]
+        window = row[tau_lo : tau_hi + 1]
+        below = np.flatnonzero(window < threshold)
+        if below.size:
+            t = tau_lo + below[0]
+            while t + 1 <= tau_hi and row[t + 1] < row[t]:
+                t += 1
+        else:
+            # The global minimum, but only a true dip (not the rising edge at tau_lo).
+            inner = window[1:-1]
+            dips = np.flatnonzero((inner <= window[:-2]) & (inner <= window[2:])) + 1
+            if dips.size == 0:
+                continue
+            t = tau_lo + dips[np.argmin(window[dips])]
+        if row[t] > max_aperiodicity or t <= tau_lo or t >= tau_hi:
+            aper[c] = row[t]
+            continue
+        a, b, cc = d[c, t - 1], d[c, t], d[c, t + 1]
+        denom = a - 2.0 * b + cc
+        shift = 0.5 * (a - cc) / denom if denom > 0 else 0.0
+        periods[c] = t + float(np.clip(shift, -1.0, 1.0))
+        aper[c] = row[t]
+    return YinEstimate(periods, aper)
+
+
+def period_error(
+    x: object, y: object, *, max_period: float | None = None, **yin_kwargs: float
+) -> np.ndarray:
+    """``period(y) / period(x) − 1`` per channel, both by :func:`yin_period`.
+
+    The same lag range is searched in both (``max_period`` defaults to half the
+    shorter clip), so the two estimates cannot pick different multiples just
+    because one clip is longer. NaN where either has no period.
+    """
+    x2, y2 = _pair(x, y)
+    if max_period is None:
+        max_period = min(x2.shape[-1], y2.shape[-1]) / 2.0
+    px = yin_period(x2, max_period=max_period, **yin_kwargs).period_frames
+    py = yin_period(y2, max_period=max_period, **yin_kwargs).period_frames
+    return py / px - 1.0
+
+
+def exact_length(n_frames_in: int, n_frames_out: int, *, factor: float) -> bool:
+    """Whether ``n_frames_out == round(factor · n_frames_in)``."""
+    return int(n_frames_out) == int(round(float(factor) * int(n_frames_in)))
+
+
+# ---------------------------------------------------------------------------
+# continuity and range
+# ---------------------------------------------------------------------------
+def _max_abs_diff(a: np.ndarray, order: int, at: np.ndarray | None) -> np.ndarray:
+    if a.shape[-1] <= order:
+        return np.zeros(a.shape[0])
+    d = np.abs(np.diff(a, n=order, axis=-1))
+    if at is not None:
+        idx = np.asarray(at, dtype=np.intp)
+        idx = idx[(idx >= 0) & (idx < d.shape[-1])]
+        if idx.size == 0:
+            return np.zeros(a.shape[0])
+        d = d[:, idx]
+    return d.max(axis=-1)
+
+
+def jump_ratio(x: object, y: object, *, at: object = None) -> np.ndarray:
+    """``max|Δy| / max|Δx|`` per channel (above 1: a step larger than any in x).
+
+    ``at`` (optional int array) restricts the steps of ``y`` to those indices
+    (``Δy[i] = y[i+1] − y[i]``), e.g. the frames around block borders.
+    NaN for a constant input channel.
+    """
+    x2, y2 = _pair(x, y)
+    scale = np.max(np.abs(x2), axis=-1)
+    return _ratio(_max_abs_diff(y2, 1, at), _max_abs_diff(x2, 1, None), scale)
+
+
+def acceleration_ratio(x: object, y: object, *, at: object = None) -> np.ndarray:
+    """``max|Δ²y| / max|Δ²x|`` per channel (above 1: a kink). ``at`` as in :func:`jump_ratio`."""
+    x2, y2 = _pair(x, y)
+    scale = np.max(np.abs(x2), axis=-1)
+    return _ratio(_max_abs_diff(y2, 2, at), _max_abs_diff(x2, 2, None), scale)
+
+
+def overshoot(x: object, y: object) -> np.ndarray:
+    """How far ``y`` leaves ``[min x, max x]``, over ``max x − min x``, per channel (≥ 0)."""
+    x2, y2 = _pair(x, y)
+    lo, hi = x2.min(axis=-1), x2.max(axis=-1)
+    out = np.maximum(0.0, np.maximum(y2.max(axis=-1) - hi, lo - y2.min(axis=-1)))
+    scale = np.maximum(np.abs(lo), np.abs(hi))
+    return _ratio(out, hi - lo, scale)
+
+
+# ---------------------------------------------------------------------------
+# spectra
+# ---------------------------------------------------------------------------
+def _welch_pair(
+    x2: np.ndarray, y2: np.ndarray, nperseg: int | None
+) -> tuple[np.ndarray, np.ndarray]:
+    n = min(x2.shape[-1], y2.shape[-1])
+    seg = min(n, 256) if nperseg is None else min(int(nperseg), n)
+    if seg < 4:
+        raise ParameterError(f"clips too short for a spectrum: {n} frames", parameter="x")
+    # One segment length for both, so both spectra sit on the same frequency grid
+    # (cycles per frame) whatever the clip lengths.
+    _, px = scipy.signal.welch(x2, nperseg=seg, axis=-1)
+    _, py = scipy.signal.welch(y2, nperseg=seg, axis=-1)
+    return px, py
+
+
+def spectral_distance(x: object, y: object, *, nperseg: int | None = None) -> np.ndarray:
+    """1 − cosine similarity of the Welch amplitude spectra of ``x`` and ``y``, per channel.
+
+    Welch (Hann, 50% overlap, each segment's mean removed) with the same
+    ``nperseg`` for both, default ``min(256, shorter length)``; amplitude is
+    the square root of the power spectral density. 0 means the same spectral
+    shape; resampling by 2 moves every peak an octave down and gives a large
+    distance. NaN for a flat channel.
+    """
+    x2, y2 = _pair(x, y)
+    px, py = _welch_pair(x2, y2, nperseg)
+    ax, ay = np.sqrt(px), np.sqrt(py)
+    nx, ny = np.linalg.norm(ax, axis=-1), np.linalg.norm(ay, axis=-1)
+    dot = np.sum(ax * ay, axis=-1)
+    out = np.full(x2.shape[0], np.nan)
+    ok = (nx > 0) & (ny > 0) & (np.ptp(x2, axis=-1) > _FLAT * (np.abs(x2).max(axis=-1) + 1))
+    out[ok] = 1.0 - dot[ok] / (nx[ok] * ny[ok])
+    return np.maximum(out, 0.0, where=np.isfinite(out), out=out)
+
+
+def npss(x: object, y: object, *, nperseg: int | None = None) -> float:
+    """Normalized power spectrum similarity (LAFAN1, Harvey et al. 2020); 0 is best.
+
+    Per channel, the power spectrum is normalized to sum to 1, the earth
+    mover's distance between ``x``'s and ``y``'s is the L1 norm of the
+    difference of their cumulative sums, and the channels are averaged with
+    ``x``'s total power as weights. LAFAN1 compares equal-length clips with one
+    FFT; a retimed clip is longer or shorter, so both spectra here are Welch
+    estimates with one segment length (see :func:`spectral_distance`) on one
+    frequency grid. NaN when every channel is flat.
+    """
+    x2, y2 = _pair(x, y)
+    px, py = _welch_pair(x2, y2, nperseg)
+    tx, ty = px.sum(axis=-1), py.sum(axis=-1)
+    ok = (tx > 0) & (ty > 0)
+    if not ok.any():
+        return float("nan")
+    cx = np.cumsum(px[ok] / tx[ok, None], axis=-1)
+    cy = np.cumsum(py[ok] / ty[ok, None], axis=-1)
+    emd = np.abs(cx - cy).sum(axis=-1)
+    return float(np.average(emd, weights=tx[ok]))
+
+
+# ---------------------------------------------------------------------------
+# envelope
+# ---------------------------------------------------------------------------
+def _sliding_rms(a: np.ndarray, window: int) -> np.ndarray:
+    """RMS about the sliding mean over ``window`` frames (a sliding standard deviation)."""
+    mean = uniform_filter1d(a, window, axis=-1, mode="nearest")
+    power = uniform_filter1d((a - mean) ** 2, window, axis=-1, mode="nearest")
+    return np.sqrt(np.maximum(power, 0.0))
+
+
+def envelope_error(x: object, y: object, *, window_frames: float | None = None) -> np.ndarray:
+    """Relative RMS difference of the sliding-RMS envelopes, ``y`` at ``s·t`` against ``x`` at ``t``.
+
+    The envelope is the RMS about the sliding mean over ``window_frames``
+    (default: the YIN period of each ``x`` channel, else a quarter of the clip),
+    the same window for ``y`` (a good retime keeps the period, so one cycle is
+    the same number of frames in both). Only times where both windows lie
+    inside their clips are compared. ``s = n_frames(y) / n_frames(x)``.
+    Returns ``rms(env_y(s·t) − env_x(t)) / rms(env_x)`` per channel; NaN for a
+    flat channel.
+    """
+    x2, y2 = _pair(x, y)
+    n_x, n_y = x2.shape[-1], y2.shape[-1]
+    s = n_y / n_x
+    if window_frames is None:
+        per = yin_period(x2).period_frames
+        windows = np.where(np.isfinite(per), per, n_x / 4.0)
+    else:
+        windows = np.full(x2.shape[0], float(window_frames))
+    out = np.full(x2.shape[0], np.nan)
+    for w in np.unique(np.clip(np.round(windows), 3, max(3, n_x // 2)).astype(int)):
+        rows = np.flatnonzero(np.clip(np.round(windows), 3, max(3, n_x // 2)).astype(int) == w)
+        ex = _sliding_rms(x2[rows], w)
+        ey = _sliding_rms(y2[rows], w)
+        half = w / 2.0
+        t = np.arange(n_x, dtype=np.float64)
+        keep = (t >= half) & (t <= n_x - 1 - half) & (s * t >= half) & (s * t <= n_y - 1 - half)
+        if keep.sum() < 2:
+            t = np.arange(n_x, dtype=np.float64)
+            keep = np.ones(n_x, dtype=bool)
+        tk = t[keep]
+        ey_at = np.stack([np.interp(s * tk, np.arange(n_y), r) for r in ey])
+        ex_at = ex[:, keep]
+        num = np.sqrt(np.mean((ey_at - ex_at) ** 2, axis=-1))
+        den = np.sqrt(np.mean(ex_at**2, axis=-1))
+        scale = np.abs(x2[rows]).max(axis=-1)
+        out[rows] = _ratio(num, den, scale)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# phase coupling
+# ---------------------------------------------------------------------------
+def phase_lag_cycles(a: object, b: object, *, period_frames: float) -> float:
+    """The lag of ``b`` behind ``a``, in cycles, in [−0.5, 0.5).
+
+    The lag maximizing the normalized cross-correlation of the detrended
+    channels within half a period either way, refined by a parabola.
+    """
+    a1 = _detrend_linear(_as_2d(a, "a"))[0]
+    b1 = _detrend_linear(_as_2d(b, "b"))[0]
+    if a1.shape != b1.shape:
+        raise ParameterError(f"a and b differ in length: {a1.shape} vs {b1.shape}", parameter="b")
+    p = float(period_frames)
+    if not np.isfinite(p) or p < 2 or p > a1.size:
+        raise ParameterError(f"period_frames must be in [2, {a1.size}], got {period_frames!r}",
+                             parameter="period_frames")
+    n = a1.size
+    max_lag = int(np.ceil(p / 2)) + 1
+    n_fft = scipy.fft.next_fast_len(2 * n, real=True)
+    xc = scipy.fft.irfft(
+        scipy.fft.rfft(b1, n_fft) * np.conj(scipy.fft.rfft(a1, n_fft)), n_fft
+    )
+    lags = np.arange(-max_lag, max_lag + 1)
+    vals = xc[lags % n_fft] / (n - np.abs(lags))
+    i = int(np.argmax(vals))
+    shift = 0.0
+    if 0 < i < len(vals) - 1:
+        den = vals[i - 1] - 2 * vals[i] + vals[i + 1]
+        if den < 0:
+            shift = 0.5 * (vals[i - 1] - vals[i + 1]) / den
+    lag = (lags[i] + shift) / p
+    return float((lag + 0.5) % 1.0 - 0.5)
+
+
+def phase_coupling_change(
+    x_a: object, x_b: object, y_a: object, y_b: object, *, period_frames_x: float,
+    period_frames_y: float | None = None,
+) -> float:
+    """How many cycles a retime moved channel b against channel a (wrapped to [−0.5, 0.5))."""
+    py = period_frames_x if period_frames_y is None else period_frames_y
+    lx = phase_lag_cycles(x_a, x_b, period_frames=period_frames_x)
+    ly = phase_lag_cycles(y_a, y_b, period_frames=py)
+    return float((ly - lx + 0.5) % 1.0 - 0.5)
+
+
+# ---------------------------------------------------------------------------
+# loop seam
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LoopSeam:
+    """The wrap from the last frame back to the first, per channel.
+
+    step_ratio : ndarray [shape=(n_channels,)], ``|y[0] − y[−1]|`` over the
+        largest ordinary step ``max|Δy|`` (≤ 1 means an ordinary step).
+    velocity_change_ratio : ndarray [shape=(n_channels,)], the larger velocity
+        change across the seam (from the step before it to the seam step, and
+        from the seam step to the step after it) over the largest ordinary
+        ``|Δ²y|``.
+    """
+
+    step_ratio: np.ndarray
+    velocity_change_ratio: np.ndarray
+
+
+def loop_seam(y: object) -> LoopSeam:
+    """Measure how seamlessly ``y`` [shape=(n_channels, n_frames)] loops (n_frames ≥ 3)."""
+    y2 = _as_2d(y, "y")
+    if y2.shape[-1] < 3:
+        raise ParameterError(f"a loop needs at least 3 frames, got {y2.shape[-1]}", parameter="y")
+    scale = np.abs(y2).max(axis=-1)
+    seam = y2[:, 0] - y2[:, -1]
+    step = _ratio(np.abs(seam), np.abs(np.diff(y2, axis=-1)).max(axis=-1), scale)
+    before = y2[:, -1] - y2[:, -2]
+    after = y2[:, 1] - y2[:, 0]
+    dv = np.maximum(np.abs(seam - before), np.abs(after - seam))
+    vel = _ratio(dv, np.abs(np.diff(y2, n=2, axis=-1)).max(axis=-1), scale)
+    return LoopSeam(step, vel)
+
+
+def summarize(values: object) -> dict[str, float]:
+    """``{"median", "p90", "max", "n"}`` over the finite values (NaN fields when none)."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return {"median": float("nan"), "p90": float("nan"), "max": float("nan"), "n": 0}
+    return {
+        "median": float(np.median(v)),
+        "p90": float(np.percentile(v, 90)),
+        "max": float(v.max()),
+        "n": int(v.size),
+    }

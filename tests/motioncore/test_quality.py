@@ -1,0 +1,113 @@
+"""The retiming quality figures against analytic signals whose answers are known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motioncore import ParameterError
+from motioncore import quality as q
+
+
+def _sine(n: int, period: float, phase: float = 0.0) -> np.ndarray:
+    return np.sin(2 * np.pi * np.arange(n) / period + phase)
+
+
+@pytest.mark.parametrize("period", [23.7, 37.3, 97.3])
+def test_yin_finds_non_integer_periods(period: float) -> None:
+    t = np.arange(700)
+    x = np.sin(2 * np.pi * t / period) + 0.4 * np.sin(4 * np.pi * t / period + 1.0)
+    est = q.yin_period(x).period_frames[0]
+    assert abs(est / period - 1) < 0.003
+
+
+def test_yin_ignores_a_linear_trend_and_rejects_noise() -> None:
+    x = _sine(600, 41.5) + 0.05 * np.arange(600)
+    assert abs(q.yin_period(x).period_frames[0] / 41.5 - 1) < 0.003
+    noise = np.random.default_rng(1).standard_normal(500)
+    assert np.isnan(q.yin_period(noise).period_frames[0])
+    assert np.isnan(q.yin_period(np.full(100, 3.0)).period_frames[0])
+
+
+def test_period_error_sees_resampling_and_not_a_longer_clip() -> None:
+    x = _sine(500, 37.3)
+    same_period = _sine(1000, 37.3)
+    resampled = _sine(1000, 2 * 37.3)
+    assert abs(q.period_error(x, same_period)[0]) < 0.002
+    assert abs(q.period_error(x, resampled)[0] - 1.0) < 0.01
+
+
+def test_jump_and_acceleration_ratios() -> None:
+    x = _sine(400, 40.0)
+    y = _sine(800, 40.0)
+    assert q.jump_ratio(x, y)[0] == pytest.approx(1.0, abs=1e-3)
+    assert q.acceleration_ratio(x, y)[0] == pytest.approx(1.0, abs=1e-2)
+    tiled = np.concatenate([x[:390], x[:390]])  # 390 is not a whole number of cycles
+    max_step = np.abs(np.diff(x)).max()
+    jump = abs(x[0] - x[389])
+    assert q.jump_ratio(x, tiled)[0] == pytest.approx(max(jump, max_step) / max_step)
+    assert q.jump_ratio(x, tiled)[0] > 1.5
+    assert q.acceleration_ratio(x, tiled)[0] > 2
+    # restricted to the seam, only the seam step counts
+    assert q.jump_ratio(x, tiled, at=[389])[0] == pytest.approx(jump / max_step)
+    assert np.isnan(q.jump_ratio(np.ones(10), np.ones(20))[0])
+
+
+def test_overshoot_is_relative_to_the_range() -> None:
+    x = np.array([[0.0, 1.0, 2.0, 1.0]])
+    assert q.overshoot(x, np.array([[0.0, 2.5, 1.0]]))[0] == pytest.approx(0.25)
+    assert q.overshoot(x, np.array([[-1.0, 1.0]]))[0] == pytest.approx(0.5)
+    assert q.overshoot(x, np.array([[0.5, 1.5]]))[0] == 0.0
+
+
+def test_spectral_distance_and_npss_separate_same_from_shifted_spectra() -> None:
+    x = _sine(600, 30.0) + 0.5 * _sine(600, 10.0)
+    y_same = _sine(1200, 30.0) + 0.5 * _sine(1200, 10.0)
+    y_octave = _sine(1200, 60.0) + 0.5 * _sine(1200, 20.0)
+    assert q.spectral_distance(x, y_same)[0] < 1e-3
+    assert q.spectral_distance(x, y_octave)[0] > 0.3
+    assert q.npss(x, y_same) < 0.02
+    assert q.npss(x, y_octave) > 10 * q.npss(x, y_same)
+
+
+def test_envelope_error_sees_a_decay_that_is_lost() -> None:
+    n, period = 800, 40.0
+    t = np.arange(n)
+    x = np.exp(-t / 300) * np.sin(2 * np.pi * t / period)
+    t2 = np.arange(2 * n)
+    stretched = np.exp(-t2 / 600) * np.sin(2 * np.pi * t2 / period)  # decays half as fast
+    tiled = np.concatenate([x, x])  # decays, then starts over
+    assert q.envelope_error(x, stretched, window_frames=period)[0] < 0.05
+    assert q.envelope_error(x, tiled, window_frames=period)[0] > 0.3
+
+
+def test_phase_lag_and_coupling_change() -> None:
+    period = 37.3
+    a, b = _sine(500, period), _sine(500, period, -0.5 * np.pi)  # b lags a by a quarter
+    assert q.phase_lag_cycles(a, b, period_frames=period) == pytest.approx(0.25, abs=0.01)
+    ya, yb = _sine(900, period), _sine(900, period, -0.5 * np.pi)
+    yb_shifted = _sine(900, period, -np.pi)
+    assert abs(q.phase_coupling_change(a, b, ya, yb, period_frames_x=period)) < 0.01
+    assert q.phase_coupling_change(a, b, ya, yb_shifted, period_frames_x=period) == pytest.approx(
+        0.25, abs=0.01
+    )
+
+
+def test_loop_seam() -> None:
+    whole = _sine(373, 37.3)  # exactly 10 cycles: the wrap is an ordinary step
+    broken = _sine(380, 37.3)
+    good, bad = q.loop_seam(whole), q.loop_seam(broken)
+    assert good.step_ratio[0] <= 1.0 + 1e-6 and good.velocity_change_ratio[0] <= 1.0 + 1e-6
+    assert bad.step_ratio[0] > 3 and bad.velocity_change_ratio[0] > 3
+
+
+def test_summarize_and_bad_shapes() -> None:
+    s = q.summarize([1.0, 2.0, np.nan, 3.0])
+    assert s["median"] == 2.0 and s["n"] == 3 and s["max"] == 3.0
+    assert q.summarize([np.nan])["n"] == 0
+    with pytest.raises(ParameterError):
+        q.jump_ratio(np.zeros((2, 10)), np.zeros((3, 10)))
+    with pytest.raises(ParameterError):
+        q.loop_seam(np.zeros(2))
+    assert q.exact_length(97, 194, factor=2.0)
+    assert not q.exact_length(97, 193, factor=2.0)
