@@ -1,0 +1,327 @@
+"""The one task function every job backend executes: ``run_job``.
+
+Both the in-process queue (``service/jobs/inprocess.py``) and the Celery
+backend (``service/jobs/celery_backend.py``) call ``run_job(store, job_id,
+worker=...)``; it does everything else from the job row alone:
+
+1. reads the row; a terminal job is left as it is (idempotent by job id: a
+   redelivered task, or a second worker, changes nothing);
+2. claims it (queued → running, atomically in the store) unless the caller
+   already did;
+3. validates the params with the operation's pydantic model;
+4. runs the operation with a ``progress(p) -> bool`` callback that writes to the
+   store (throttled) and reads back whether a cancel was requested;
+5. stores the result (orjson bytes) or a problem+json error dict with
+   ``finish_job``, which only the first finisher wins.
+
+Cancellation is cooperative and lives in the store, so it reaches a running job
+whatever backend runs it: ``progress`` returns False once the cancel flag is
+set, and raises ``JobCancelled`` if the operation keeps going after that.
+
+The ``"batch"`` operation is defined here: ``{"operation": "retime",
+"motion_ids": [...], "params": {...}}`` runs one operation over many stored
+motions, with progress per item and a per-item result/error list.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from typing import Any, Callable
+
+import orjson
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from service.store.base import TERMINAL_STATUSES, Store
+
+__all__ = [
+    "BATCH_OPERATION",
+    "BatchParams",
+    "JobCancelled",
+    "UnknownOperationError",
+    "run_job",
+    "validate_job",
+    "execute_operation",
+    "operation_names",
+    "problem_from_exception",
+]
+
+log = logging.getLogger("cadence.jobs")
+
+BATCH_OPERATION = "batch"
+# Store writes for progress are throttled to this interval: a chatty operation
+# must not turn into a stream of SQLite write transactions that slow readers.
+PROGRESS_INTERVAL_S = 0.1
+
+Progress = Callable[[float], bool]
+
+
+class JobCancelled(Exception):
+    """Raised from ``progress`` when an operation ignores a cancel request."""
+
+
+class UnknownOperationError(LookupError):
+    """No operation of that name (the router answers 422)."""
+
+    def __init__(self, name: str, known: list[str]) -> None:
+        self.name = name
+        self.known = known
+        super().__init__(f"unknown operation {name!r}; known operations: {', '.join(known)}")
+
+
+class BatchParams(BaseModel):
+    """Params of the ``batch`` operation: one operation over many stored motions.
+
+    Each item runs ``operation`` with ``{**params, "motion_id": <id>}``.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    operation: str = Field(description="The operation run on every motion (e.g. 'retime').")
+    motion_ids: list[str] = Field(min_length=1, max_length=100_000, description="Stored motion ids.")
+    params: dict[str, Any] = Field(default_factory=dict, description="The operation's params, without motion_id.")
+
+
+# -- operations registry (service/operations.py) ----------------------------------
+
+
+def _registry() -> dict[str, Any]:
+    from service import operations  # lazy: the registry imports the whole core
+
+    for name in ("OPERATIONS", "REGISTRY"):
+        table = getattr(operations, name, None)
+        if isinstance(table, dict):
+            return table
+    getter = getattr(operations, "operations", None)
+    if callable(getter):
+        return dict(getter())
+    raise RuntimeError("service.operations exposes no operations registry (OPERATIONS)")
+
+
+def operation_names() -> list[str]:
+    """Every operation a job can run, ``batch`` included, sorted."""
+    return sorted({*_registry(), BATCH_OPERATION})
+
+
+def _operation(name: str) -> Any:
+    table = _registry()
+    if name not in table:
+        raise UnknownOperationError(name, operation_names())
+    return table[name]
+
+
+def _params_model(op: Any) -> type[BaseModel]:
+    for attr in ("params_model", "model", "params"):
+        model = getattr(op, attr, None)
+        if isinstance(model, type) and issubclass(model, BaseModel):
+            return model
+    raise RuntimeError(f"operation {op!r} has no params_model")
+
+
+def _run_callable(op: Any) -> Callable[..., Any]:
+    return getattr(op, "run", op)
+
+
+def _validate_single(operation: str, params: dict[str, Any]) -> BaseModel:
+    if operation == BATCH_OPERATION:
+        raise UnknownOperationError(operation, [n for n in operation_names() if n != BATCH_OPERATION])
+    return _params_model(_operation(operation)).model_validate(params)
+
+
+def validate_job(operation: str, params: dict[str, Any]) -> None:
+    """Check a job before it is queued, so bad params answer 422 at once.
+
+    Raises ``UnknownOperationError`` or ``pydantic.ValidationError``. A batch is
+    checked as a whole and through its first item (the motion ids are looked up
+    when it runs: a missing one becomes that item's error).
+    """
+    if operation == BATCH_OPERATION:
+        batch = BatchParams.model_validate(params)
+        _validate_single(batch.operation, {**batch.params, "motion_id": batch.motion_ids[0]})
+    else:
+        _validate_single(operation, params)
+
+
+def execute_operation(operation: str, params: dict[str, Any], *, store: Store, progress: Progress) -> Any:
+    """Validate and run one operation (or a batch); returns its JSON-able result."""
+    if operation == BATCH_OPERATION:
+        return _run_batch(BatchParams.model_validate(params), store=store, progress=progress)
+    op = _operation(operation)
+    model = _params_model(op).model_validate(params)
+    return _run_callable(op)(model, store=store, progress=progress)
+
+
+def _run_batch(batch: BatchParams, *, store: Store, progress: Progress) -> dict[str, Any]:
+    n_items = len(batch.motion_ids)
+    items: list[dict[str, Any]] = []
+    n_failed = 0
+    for index, motion_id in enumerate(batch.motion_ids):
+
+        def item_progress(p: float, _index: int = index) -> bool:
+            return progress((_index + min(max(float(p), 0.0), 1.0)) / n_items)
+
+        params = {**batch.params, "motion_id": motion_id}
+        try:
+            result = execute_operation(batch.operation, params, store=store, progress=item_progress)
+        except JobCancelled:
+            raise
+        except Exception as exc:  # one bad item must not sink the batch
+            n_failed += 1
+            items.append({"motion_id": motion_id, "ok": False, "error": problem_from_exception(exc)})
+        else:
+            items.append({"motion_id": motion_id, "ok": True, "result": result})
+        if not progress((index + 1) / n_items):
+            # Cancel requested between items: stop here, report what was done.
+            raise JobCancelled(f"cancelled after {index + 1} of {n_items} items")
+    return {
+        "operation": batch.operation,
+        "n_items": n_items,
+        "n_succeeded": n_items - n_failed,
+        "n_failed": n_failed,
+        "items": items,
+    }
+
+
+# -- errors as problem+json dicts ---------------------------------------------------
+
+
+def problem_from_exception(exc: BaseException) -> dict[str, Any]:
+    """An RFC 9457 problem dict for a job that failed with ``exc``.
+
+    Input errors (the core's ``MotionError`` tree, pydantic validation, a
+    missing motion) are 422/404 with the message; anything else is a 500 whose
+    detail names only the exception type (the traceback goes to the log).
+    """
+    try:  # the API's own mapping, when it offers one, keeps jobs and endpoints alike
+        from service import errors as api_errors
+
+        mapper = getattr(api_errors, "problem_from_exception", None)
+        if callable(mapper):
+            mapped = mapper(exc)
+            if isinstance(mapped, dict):
+                return mapped
+        status = getattr(exc, "status", None) or getattr(exc, "status_code", None)
+        if isinstance(status, int) and getattr(exc, "title", None):
+            problem = {
+                "type": getattr(exc, "type", None) or "about:blank",
+                "title": str(exc.title),
+                "status": status,
+                "detail": str(getattr(exc, "detail", "") or exc),
+            }
+            return problem
+    except ImportError:
+        pass
+    from motioncore.errors import BVHParseError, MotionError
+
+    if isinstance(exc, ValidationError):
+        return {
+            "type": "about:blank",
+            "title": "Invalid parameters",
+            "status": 422,
+            "detail": str(exc.errors(include_url=False, include_context=False)[:5]),
+            "errors": orjson.loads(orjson.dumps(exc.errors(include_url=False, include_context=False), default=str)),
+        }
+    if isinstance(exc, BVHParseError):
+        return {"type": "about:blank", "title": "BVH parse error", "status": 422, "detail": str(exc),
+                "line": exc.line, "column": exc.column}
+    if isinstance(exc, (MotionError, UnknownOperationError)):
+        return {"type": "about:blank", "title": "Invalid input", "status": 422, "detail": str(exc)}
+    if isinstance(exc, LookupError):
+        return {"type": "about:blank", "title": "Not found", "status": 404, "detail": str(exc)}
+    return {
+        "type": "about:blank",
+        "title": "Internal error",
+        "status": 500,
+        "detail": f"the operation failed unexpectedly ({type(exc).__name__}); see the server log",
+    }
+
+
+# -- the task function ----------------------------------------------------------------
+
+
+class _StoreProgress:
+    """``progress(p) -> bool`` writing to the store at most every ``interval_s``.
+
+    Returns False once the job's cancel was requested (or the job left
+    ``running``); a second call after that raises ``JobCancelled``, so an
+    operation that ignores the return value still stops at its next report.
+    """
+
+    def __init__(self, store: Store, job_id: str, *, interval_s: float) -> None:
+        self.store = store
+        self.job_id = job_id
+        self.interval_s = interval_s
+        self.cancelled = False
+        self._last_write = -math.inf
+
+    def __call__(self, p: float) -> bool:
+        if self.cancelled:
+            raise JobCancelled(f"job {self.job_id} was cancelled")
+        now = time.monotonic()
+        if now - self._last_write < self.interval_s:
+            return True
+        self._last_write = now
+        if not self.store.update_progress(self.job_id, float(p)):
+            self.cancelled = True
+            return False
+        return True
+
+
+def _encode(result: Any) -> bytes:
+    return orjson.dumps(result, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def run_job(
+    store: Store,
+    job_id: str,
+    *,
+    worker: str,
+    takeover: bool = False,
+    progress_interval_s: float = PROGRESS_INTERVAL_S,
+) -> str | None:
+    """Run job ``job_id`` to a terminal status; return the status it wrote.
+
+    Returns None when it did nothing: the job is unknown, already terminal, or
+    claimed by another worker. A job already ``running`` under ``worker`` (the
+    caller claimed it) is run; one running under another worker is run only with
+    ``takeover=True`` (an at-least-once redelivery after that worker died), and
+    then ``finish_job`` lets only the first finisher store a result, so nothing
+    is duplicated.
+    """
+    job = store.get_job(job_id)
+    if job is None or job.status in TERMINAL_STATUSES:
+        return None
+    if job.status == "queued":
+        job = store.claim_job(worker, job_id)
+        if job is None:  # another worker won the claim, or it was cancelled meanwhile
+            return None
+    elif job.worker != worker and not takeover:
+        return None
+    if job.cancel_requested:
+        return "cancelled" if store.finish_job(job_id, status="cancelled") else None
+
+    progress = _StoreProgress(store, job_id, interval_s=progress_interval_s)
+    started = time.monotonic()
+    status, result, error = "succeeded", None, None
+    try:
+        progress(0.0)
+        value = execute_operation(job.operation, job.params, store=store, progress=progress)
+        if progress.cancelled:
+            status = "cancelled"
+        else:
+            result = _encode(value)
+    except JobCancelled:
+        status = "cancelled"
+    except Exception as exc:
+        status, error = "failed", problem_from_exception(exc)
+        if error.get("status", 500) >= 500:
+            log.exception("job %s (%s) failed", job_id, job.operation)
+    if status == "succeeded" and store.get_job(job_id).cancel_requested:  # type: ignore[union-attr]
+        # A cancel that arrived after the last progress report still wins:
+        # the client was told the job is being cancelled.
+        status, result = "cancelled", None
+    written = store.finish_job(job_id, status=status, result=result, error=error)
+    log.info("job %s (%s) %s in %.3f s on %s%s", job_id, job.operation, status,
+             time.monotonic() - started, worker, "" if written else " (already finished elsewhere)")
+    return status if written else None
