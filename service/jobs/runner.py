@@ -189,52 +189,19 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress) -> dict[
 def problem_from_exception(exc: BaseException) -> dict[str, Any]:
     """An RFC 9457 problem dict for a job that failed with ``exc``.
 
-    Input errors (the core's ``MotionError`` tree, pydantic validation, a
-    missing motion) are 422/404 with the message; anything else is a 500 whose
-    detail names only the exception type (the traceback goes to the log).
+    The API's own mapping (``service.errors.problem_from_exception``) is used,
+    so a failed job's ``error`` reads exactly like the synchronous answer
+    would have; an unknown operation is a 422, a missing item a 404.
     """
-    try:  # the API's own mapping, when it offers one, keeps jobs and endpoints alike
-        from service import errors as api_errors
+    if isinstance(exc, UnknownOperationError):
+        return {"type": "urn:cadence:problem:unknown-operation", "title": "Unknown operation",
+                "status": 422, "detail": str(exc), "known": exc.known}
+    from service.errors import problem_from_exception as api_problem
 
-        mapper = getattr(api_errors, "problem_from_exception", None)
-        if callable(mapper):
-            mapped = mapper(exc)
-            if isinstance(mapped, dict):
-                return mapped
-        status = getattr(exc, "status", None) or getattr(exc, "status_code", None)
-        if isinstance(status, int) and getattr(exc, "title", None):
-            problem = {
-                "type": getattr(exc, "type", None) or "about:blank",
-                "title": str(exc.title),
-                "status": status,
-                "detail": str(getattr(exc, "detail", "") or exc),
-            }
-            return problem
-    except ImportError:
-        pass
-    from motioncore.errors import BVHParseError, MotionError
-
-    if isinstance(exc, ValidationError):
-        return {
-            "type": "about:blank",
-            "title": "Invalid parameters",
-            "status": 422,
-            "detail": str(exc.errors(include_url=False, include_context=False)[:5]),
-            "errors": orjson.loads(orjson.dumps(exc.errors(include_url=False, include_context=False), default=str)),
-        }
-    if isinstance(exc, BVHParseError):
-        return {"type": "about:blank", "title": "BVH parse error", "status": 422, "detail": str(exc),
-                "line": exc.line, "column": exc.column}
-    if isinstance(exc, (MotionError, UnknownOperationError)):
-        return {"type": "about:blank", "title": "Invalid input", "status": 422, "detail": str(exc)}
-    if isinstance(exc, LookupError):
-        return {"type": "about:blank", "title": "Not found", "status": 404, "detail": str(exc)}
-    return {
-        "type": "about:blank",
-        "title": "Internal error",
-        "status": 500,
-        "detail": f"the operation failed unexpectedly ({type(exc).__name__}); see the server log",
-    }
+    problem = api_problem(exc)
+    if problem.get("status") == 500 and isinstance(exc, LookupError):
+        return {"type": "urn:cadence:problem:not-found", "title": "Not Found", "status": 404, "detail": str(exc)}
+    return problem
 
 
 # -- the task function ----------------------------------------------------------------

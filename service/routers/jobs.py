@@ -1,0 +1,242 @@
+"""``/v1/jobs``: submit any operation as a job, poll it, fetch its result, cancel it.
+
+Thin by design: each handler translates HTTP to one call on the job queue
+(``request.app.state.queue``, whichever backend runs) or the store, which is
+the single source of truth for a job's status, so any API replica can answer
+for any job. Handlers are plain ``def``: FastAPI runs them in its thread pool,
+so store calls and params validation never block the event loop.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from typing import Any, Literal
+
+import orjson
+from fastapi import APIRouter, Query, Request
+from fastapi.responses import Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from service.dependencies import QueueDep, StoreDep
+from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
+from service.jobs.runner import UnknownOperationError, operation_names, problem_from_exception, validate_job
+from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord
+
+__all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
+
+BVH_MEDIA_TYPE = "application/x-bvh"
+
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
+
+JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+assert set(JobStatus.__args__) == set(JOB_STATUSES)  # type: ignore[attr-defined]
+
+
+class JobSubmit(BaseModel):
+    """A job: any operation's name and the same params its endpoint takes as JSON."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {"operation": "retime", "params": {"motion_id": "…", "duration_s": 3.7, "loop": True}},
+                {"operation": "batch", "params": {"operation": "retime", "motion_ids": ["…", "…"],
+                                                   "params": {"factor": 2.0}}},
+            ]
+        },
+    )
+
+    operation: str = Field(min_length=1, max_length=64, description="cycles, lct, lct_inverse, harmonics, "
+                           "retime, filter, or batch (one operation over many stored motions).")
+    params: dict[str, Any] = Field(default_factory=dict, description="The operation's JSON params.")
+
+
+class JobOut(BaseModel):
+    """A job's state. ``progress`` runs from 0 to 1; ``error`` is a problem+json
+    object when the job failed or was interrupted."""
+
+    id: str
+    operation: str
+    status: JobStatus
+    progress: float = Field(ge=0.0, le=1.0)
+    created_at: datetime
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    cancel_requested: bool = False
+    attempts: int = 0
+    error: dict[str, Any] | None = None
+    links: dict[str, str]
+
+
+class JobPage(BaseModel):
+    items: list[JobOut]
+    total: int
+    limit: int
+    offset: int
+
+
+def _when(t: float | None) -> datetime | None:
+    return None if t is None else datetime.fromtimestamp(t, tz=timezone.utc)
+
+
+def job_out(job: JobRecord) -> JobOut:
+    href = f"/v1/jobs/{job.job_id}"
+    links = {"self": href}
+    if job.status == "succeeded":
+        links["result"] = f"{href}/result"
+    return JobOut(
+        id=job.job_id,
+        operation=job.operation,
+        status=job.status,  # type: ignore[arg-type]
+        progress=min(max(job.progress, 0.0), 1.0),
+        created_at=_when(job.created_at) or datetime.now(timezone.utc),
+        started_at=_when(job.started_at),
+        finished_at=_when(job.finished_at),
+        cancel_requested=job.cancel_requested,
+        attempts=job.attempts,
+        error=job.error,
+        links=links,
+    )
+
+
+def _get(store: Any, job_id: str) -> JobRecord:
+    job = store.get_job(job_id)
+    if job is None:
+        raise NotFound(f"no job with id {job_id!r}", job_id=job_id)
+    return job
+
+
+_JOB_RESPONSES = {k: v for k, v in PROBLEM_RESPONSES.items() if k in (404,)}
+_PROBLEM_CONTENT = {PROBLEM_MEDIA_TYPE: {"schema": {"type": "object"}}}
+
+
+@router.post(
+    "",
+    operation_id="submit_job",
+    status_code=202,
+    response_model=JobOut,
+    summary="Run an operation as a job",
+    responses={
+        202: {"description": "Queued; poll the Location.", "headers": {"Location": {"schema": {"type": "string"}}}},
+        422: PROBLEM_RESPONSES[422],
+        429: {"description": "The queue is full; retry after Retry-After seconds.",
+              "headers": {"Retry-After": {"schema": {"type": "integer"}}}, "content": _PROBLEM_CONTENT},
+    },
+)
+def submit_job(body: JobSubmit, queue: QueueDep, response: Response) -> JobOut:
+    try:
+        validate_job(body.operation, body.params)
+    except UnknownOperationError as exc:
+        raise ProblemException(422, "Unknown operation", str(exc), type="unknown-operation",
+                               known=exc.known) from None
+    # pydantic.ValidationError / motioncore errors propagate to the API's handlers (422).
+    job = queue.submit(body.operation, body.params)  # QueueFullError → 429 + Retry-After
+    response.headers["Location"] = f"/v1/jobs/{job.job_id}"
+    return job_out(job)
+
+
+@router.get("", operation_id="list_jobs", response_model=JobPage, summary="List jobs, newest first",
+            responses={422: PROBLEM_RESPONSES[422]})
+def list_jobs(
+    store: StoreDep,
+    limit: int = Query(50, ge=1, le=500),
+    offset: int = Query(0, ge=0, le=10**9),
+    status: JobStatus | None = Query(None, description="Only jobs in this status."),
+) -> JobPage:
+    jobs, total = store.list_jobs(limit=limit, offset=offset, status=status)
+    return JobPage(items=[job_out(j) for j in jobs], total=total, limit=limit, offset=offset)
+
+
+@router.get("/operations", operation_id="list_job_operations", response_model=list[str],
+            summary="The operations a job can run")
+def list_job_operations() -> list[str]:
+    return operation_names()
+
+
+@router.get("/{job_id}", operation_id="get_job", response_model=JobOut, summary="A job's status and progress",
+            responses=_JOB_RESPONSES)
+def get_job(job_id: str, store: StoreDep) -> JobOut:
+    return job_out(_get(store, job_id))
+
+
+def _wants_bvh(request: Request) -> bool:
+    """True when Accept prefers BVH over JSON (q-values honoured, JSON wins ties)."""
+    accept = request.headers.get("accept", "")
+    best: dict[str, float] = {}
+    for part in accept.split(","):
+        fields = [f.strip() for f in part.split(";")]
+        media = fields[0].lower()
+        if not media:
+            continue
+        q = 1.0
+        for f in fields[1:]:
+            if f.startswith("q="):
+                try:
+                    q = float(f[2:])
+                except ValueError:
+                    q = 0.0
+        best[media] = max(q, best.get(media, 0.0))
+    bvh = best.get(BVH_MEDIA_TYPE, 0.0)
+    # A wildcard means "anything", and then JSON, our default, is the answer.
+    json_q = max(best.get("application/json", 0.0), best.get("application/*", 0.0), best.get("*/*", 0.0))
+    return bvh > 0 and bvh >= json_q if "application/json" not in best else bvh > json_q
+
+
+@router.get(
+    "/{job_id}/result",
+    operation_id="get_job_result",
+    summary="A finished job's result (JSON, or BVH for a motion result)",
+    responses={
+        200: {"description": "The result", "content": {"application/json": {"schema": {"type": "object"}},
+                                                       BVH_MEDIA_TYPE: {"schema": {"type": "string"}}}},
+        404: PROBLEM_RESPONSES[404],
+        406: PROBLEM_RESPONSES[406],
+        409: {"description": "The job has not succeeded (yet)", "content": _PROBLEM_CONTENT},
+    },
+)
+def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
+    job = _get(store, job_id)
+    if job.status != "succeeded":
+        still = "has not finished yet" if job.status not in TERMINAL_STATUSES else f"ended {job.status}"
+        raise ProblemException(409, "Job not succeeded", f"job {job_id} {still}; it has no result",
+                               type="job-not-finished", job_status=job.status, job_error=job.error)
+    raw = store.get_result(job_id)
+    if raw is None:  # a purge raced this request
+        raise NotFound(f"the result of job {job_id!r} is no longer stored", job_id=job_id)
+    if not _wants_bvh(request):
+        return Response(raw, media_type="application/json")
+    result = orjson.loads(raw)
+    motion_json = result.get("motion") if isinstance(result, dict) else None
+    if not isinstance(motion_json, dict):
+        raise NotAcceptable(f"job {job_id} ({job.operation}) has no motion result to send as BVH",
+                            available=["application/json"])
+    from motioncore.bvh import format_bvh
+    from motioncore.motion_json import motion_from_json
+
+    try:
+        text = format_bvh(motion_from_json(motion_json))
+    except ValueError as exc:  # e.g. a result motion without a skeleton that cannot be written
+        problem = problem_from_exception(exc)
+        raise NotAcceptable(f"the result cannot be written as BVH: {problem.get('detail', exc)}",
+                            available=["application/json"]) from None
+    return Response(text.encode(), media_type=BVH_MEDIA_TYPE,
+                    headers={"Content-Disposition": f'attachment; filename="{job_id}.bvh"'})
+
+
+@router.delete(
+    "/{job_id}",
+    operation_id="cancel_job",
+    response_model=JobOut,
+    summary="Cancel a job",
+    description="A queued job is cancelled at once (200); a running one stops at its next progress "
+    "report (202, poll it); a finished job is left as it is (200).",
+    responses={202: {"description": "Cancel requested; the job stops at its next progress report",
+                     "model": JobOut}, **_JOB_RESPONSES},
+)
+def cancel_job(job_id: str, queue: QueueDep, response: Response) -> JobOut:
+    job = queue.cancel(job_id)
+    if job is None:
+        raise NotFound(f"no job with id {job_id!r}", job_id=job_id)
+    if job.status == "running":
+        response.status_code = 202
+    return job_out(job)
