@@ -17,14 +17,15 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
+from motioncore.errors import MotionError
+from motioncore.motion_json import motion_from_json
 from service.dependencies import QueueDep, StoreDep
 from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
-from service.jobs.runner import UnknownOperationError, operation_names, problem_from_exception, validate_job
+from service.jobs.runner import UnknownOperationError, operation_names, validate_job
+from service.negotiation import BVH, JSON, bvh_text, choose
 from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord
 
 __all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
-
-BVH_MEDIA_TYPE = "application/x-bvh"
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"])
 
@@ -112,7 +113,7 @@ _PROBLEM_CONTENT = {PROBLEM_MEDIA_TYPE: {"schema": {"type": "object"}}}
 
 @router.post(
     "",
-    operation_id="submit_job",
+    operation_id="submitJob",
     status_code=202,
     response_model=JobOut,
     summary="Run an operation as a job",
@@ -135,7 +136,7 @@ def submit_job(body: JobSubmit, queue: QueueDep, response: Response) -> JobOut:
     return job_out(job)
 
 
-@router.get("", operation_id="list_jobs", response_model=JobPage, summary="List jobs, newest first",
+@router.get("", operation_id="listJobs", response_model=JobPage, summary="List jobs, newest first",
             responses={422: PROBLEM_RESPONSES[422]})
 def list_jobs(
     store: StoreDep,
@@ -147,48 +148,25 @@ def list_jobs(
     return JobPage(items=[job_out(j) for j in jobs], total=total, limit=limit, offset=offset)
 
 
-@router.get("/operations", operation_id="list_job_operations", response_model=list[str],
+@router.get("/operations", operation_id="listJobOperations", response_model=list[str],
             summary="The operations a job can run")
 def list_job_operations() -> list[str]:
     return operation_names()
 
 
-@router.get("/{job_id}", operation_id="get_job", response_model=JobOut, summary="A job's status and progress",
+@router.get("/{job_id}", operation_id="getJob", response_model=JobOut, summary="A job's status and progress",
             responses=_JOB_RESPONSES)
 def get_job(job_id: str, store: StoreDep) -> JobOut:
     return job_out(_get(store, job_id))
 
 
-def _wants_bvh(request: Request) -> bool:
-    """True when Accept prefers BVH over JSON (q-values honoured, JSON wins ties)."""
-    accept = request.headers.get("accept", "")
-    best: dict[str, float] = {}
-    for part in accept.split(","):
-        fields = [f.strip() for f in part.split(";")]
-        media = fields[0].lower()
-        if not media:
-            continue
-        q = 1.0
-        for f in fields[1:]:
-            if f.startswith("q="):
-                try:
-                    q = float(f[2:])
-                except ValueError:
-                    q = 0.0
-        best[media] = max(q, best.get(media, 0.0))
-    bvh = best.get(BVH_MEDIA_TYPE, 0.0)
-    # A wildcard means "anything", and then JSON, our default, is the answer.
-    json_q = max(best.get("application/json", 0.0), best.get("application/*", 0.0), best.get("*/*", 0.0))
-    return bvh > 0 and bvh >= json_q if "application/json" not in best else bvh > json_q
-
-
 @router.get(
     "/{job_id}/result",
-    operation_id="get_job_result",
+    operation_id="getJobResult",
     summary="A finished job's result (JSON, or BVH for a motion result)",
     responses={
         200: {"description": "The result", "content": {"application/json": {"schema": {"type": "object"}},
-                                                       BVH_MEDIA_TYPE: {"schema": {"type": "string"}}}},
+                                                       BVH: {"schema": {"type": "string"}}}},
         404: PROBLEM_RESPONSES[404],
         406: PROBLEM_RESPONSES[406],
         409: {"description": "The job has not succeeded (yet)", "content": _PROBLEM_CONTENT},
@@ -203,29 +181,26 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     raw = store.get_result(job_id)
     if raw is None:  # a purge raced this request
         raise NotFound(f"the result of job {job_id!r} is no longer stored", job_id=job_id)
-    if not _wants_bvh(request):
-        return Response(raw, media_type="application/json")
+    # Only a result that carries a motion has a BVH form; peek at it only then.
+    media = choose(request, [JSON, BVH])
+    if media == JSON:
+        return Response(raw, media_type=JSON)
     result = orjson.loads(raw)
     motion_json = result.get("motion") if isinstance(result, dict) else None
     if not isinstance(motion_json, dict):
-        raise NotAcceptable(f"job {job_id} ({job.operation}) has no motion result to send as BVH",
-                            available=["application/json"])
-    from motioncore.bvh import format_bvh
-    from motioncore.motion_json import motion_from_json
-
+        choose(request, [JSON])  # raises 406, saying this result has no BVH form
+        return Response(raw, media_type=JSON)
     try:
-        text = format_bvh(motion_from_json(motion_json))
-    except ValueError as exc:  # e.g. a result motion without a skeleton that cannot be written
-        problem = problem_from_exception(exc)
-        raise NotAcceptable(f"the result cannot be written as BVH: {problem.get('detail', exc)}",
-                            available=["application/json"]) from None
-    return Response(text.encode(), media_type=BVH_MEDIA_TYPE,
+        motion = motion_from_json(motion_json)
+    except MotionError as exc:
+        raise NotAcceptable(f"the result motion cannot be written as BVH: {exc}", available=[JSON]) from None
+    return Response(bvh_text(motion).encode(), media_type=BVH,
                     headers={"Content-Disposition": f'attachment; filename="{job_id}.bvh"'})
 
 
 @router.delete(
     "/{job_id}",
-    operation_id="cancel_job",
+    operation_id="cancelJob",
     response_model=JobOut,
     summary="Cancel a job",
     description="A queued job is cancelled at once (200); a running one stops at its next progress "
