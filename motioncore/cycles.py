@@ -1,0 +1,698 @@
+"""Cycle detection by windowed circular autocorrelation (paper §5.1.2, "The window computation").
+
+The fundamental cycle of a motion path is the distance between consecutive
+maxima of its autocorrelation (paper Fig. 7). As the paper asks, the signal's
+borders are tapered by a window before correlating, so the centre of the clip
+weighs more and the maxima at the multiples ``k·P`` of the period decrease:
+the first one stands out.
+
+The estimator, per channel:
+
+1. rotation channels (``*rotation``, degrees) are unwrapped (no ±360° jumps);
+   every channel then has its least-squares line removed, so root translation
+   (a walker moving forward) and a steady turn do not swamp the oscillation;
+2. the detrended signal is multiplied by a Hann window and its autocorrelation
+   ``r_xw`` is computed through the FFT, zero-padded to twice the length (the
+   circular autocorrelation of the padded signal, so no wrap-around aliasing);
+   normalised, ``a[k] = r_xw[k] / r_xw[0]`` is the *windowed autocorrelation*
+   (``CycleAnalysis.autocorrelation``, Fig. 7 (b));
+3. the window's own autocorrelation ``r_w`` is divided out,
+   ``c[k] = a[k] / (r_w[k] / r_w[0])``: the taper biases the maxima of ``a``
+   towards short lags (by about 2% of the period for a clip of 3 cycles);
+   ``c`` is an unbiased correlation coefficient whose maxima sit on the period;
+4. candidate periods are the maxima of ``c`` between ``min_period_frames`` and
+   ``max_period_frames`` (default half the clip: two cycles are needed to see
+   one) with a prominence of at least 0.1; the period is the *first* candidate
+   whose correlation is within 10% of the best one (the multiples ``k·P`` are
+   about as high as ``P`` itself, a half cycle clearly lower);
+5. the chosen maximum is refined below one frame by parabolic interpolation,
+   then with the maxima found near each multiple ``k·P`` up to three quarters
+   of the clip: the period is the weighted least-squares slope of the maxima's
+   lags against ``k`` (weights: the window's overlap at that lag);
+6. the confidence is ``c`` at the period, clipped to [0, 1]: 1 for a signal that
+   repeats exactly, near 0 for one that does not repeat at all.
+   ``is_cyclic`` is ``confidence ≥ CYCLIC_CONFIDENCE`` (0.5).
+
+A group of channels (the whole skeleton ``"all"``, or a named joint group) gets
+one common fundamental from the weighted mean of its channels' windowed
+autocorrelations ``a``; weights are each channel's variance divided by the total
+variance of its kind (rotations, positions, other), times the kind's share of
+the channels, so centimetres and degrees do not compete and still-standing
+channels weigh nothing. The legs (anti-phase at half a stride) then dominate
+the hips' vertical bob (in phase at half a stride): the group's period is the
+gait cycle, the full stride.
+
+The period track runs the group analysis on a sliding window (default 3.5
+times the clip's period when it is cyclic, at least 3 s; hop a quarter
+window), one
+:class:`TrackPoint` per window centre, for clips whose pace changes.
+
+Non-cyclic inputs (a jump, a punch, a constant, a single frame) get a low
+confidence and ``is_cyclic`` False. When no maximum qualifies at all the period
+is NaN (``None`` in :meth:`CycleAnalysis.to_dict`), never an invented value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import scipy.fft
+import scipy.signal
+
+from .errors import MotionValidationError, ParameterError
+
+__all__ = [
+    "CYCLIC_CONFIDENCE",
+    "ChannelCycle",
+    "GroupCycle",
+    "TrackPoint",
+    "CycleAnalysis",
+    "detect_cycles",
+    "default_joint_groups",
+    "windowed_autocorrelation",
+]
+
+#: ``is_cyclic`` threshold on the confidence (the unbiased correlation at the period).
+CYCLIC_CONFIDENCE = 0.5
+# A maximum of the correlation must stand this far above its surroundings.
+_MIN_PROMINENCE = 0.1
+# A maximum at twice the chosen lag wins when it correlates this much better.
+_OCTAVE_MARGIN = 0.15
+# The top quarter of a kind's channels (by standard deviation) weigh the same.
+_WEIGHT_CAP_QUANTILE = 0.75
+# Below this, a channel is treated as constant (relative to the largest channel of its kind).
+_FLAT_RELATIVE = 1e-10
+
+
+def _json_float(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+@dataclass(frozen=True)
+class ChannelCycle:
+    """The fundamental of one channel: ``period_frames`` (sub-frame), seconds, confidence."""
+
+    name: str
+    period_frames: float
+    period_s: float
+    confidence: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "period_frames": _json_float(self.period_frames),
+            "period_s": _json_float(self.period_s),
+            "confidence": float(self.confidence),
+        }
+
+
+@dataclass(frozen=True)
+class GroupCycle:
+    """The common fundamental of a group of channels (``channels`` are channel names)."""
+
+    name: str
+    channels: tuple[str, ...]
+    period_frames: float
+    period_s: float
+    confidence: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "channels": list(self.channels),
+            "period_frames": _json_float(self.period_frames),
+            "period_s": _json_float(self.period_s),
+            "confidence": float(self.confidence),
+        }
+
+
+@dataclass(frozen=True)
+class TrackPoint:
+    """One point of the period track: the window centred on ``frame``."""
+
+    frame: int
+    period_frames: float
+    confidence: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "frame": int(self.frame),
+            "period_frames": _json_float(self.period_frames),
+            "confidence": float(self.confidence),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class CycleAnalysis:
+    """What :func:`detect_cycles` found.
+
+    Attributes
+    ----------
+    period_frames : float
+        The whole-skeleton (group ``"all"``) fundamental, in frames, below one
+        frame; NaN when no cycle candidate exists.
+    period_s : float, the same in seconds
+    confidence : float in [0, 1]
+    is_cyclic : bool, ``confidence ≥ CYCLIC_CONFIDENCE``
+    fps : float
+    n_frames : int
+    per_channel : tuple of ChannelCycle, one per channel, in channel order
+    groups : dict name → GroupCycle; always holds ``"all"``
+    track : tuple of TrackPoint (empty when not asked for or the clip is too short)
+    lags_frames : np.ndarray [shape=(n_lags,)], lags 0, 1, … in frames
+    autocorrelation : np.ndarray [shape=(n_lags,)]
+        The group ``"all"`` windowed autocorrelation ``a`` (1 at lag 0), as the
+        paper plots it in Fig. 7 (b).
+    """
+
+    period_frames: float
+    period_s: float
+    confidence: float
+    is_cyclic: bool
+    fps: float
+    n_frames: int
+    per_channel: tuple[ChannelCycle, ...]
+    groups: dict[str, GroupCycle]
+    track: tuple[TrackPoint, ...]
+    lags_frames: np.ndarray
+    autocorrelation: np.ndarray
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able python (floats, lists, dicts); NaN periods become None."""
+        return {
+            "period_frames": _json_float(self.period_frames),
+            "period_s": _json_float(self.period_s),
+            "confidence": float(self.confidence),
+            "is_cyclic": bool(self.is_cyclic),
+            "fps": float(self.fps),
+            "n_frames": int(self.n_frames),
+            "per_channel": [c.to_dict() for c in self.per_channel],
+            "groups": {name: g.to_dict() for name, g in self.groups.items()},
+            "track": [p.to_dict() for p in self.track],
+            "lags_frames": [float(v) for v in self.lags_frames],
+            "autocorrelation": [float(v) for v in self.autocorrelation],
+        }
+
+
+# -- the estimator -----------------------------------------------------------
+
+
+def _prepare(data: np.ndarray, channels: Sequence[str]) -> np.ndarray:
+    """Unwrapped, linearly detrended copy of ``data`` (n_channels, n_frames)."""
+    out = np.array(data, dtype=np.float64, copy=True)
+    rotation = np.array([_kind(name) == "rotation" for name in channels], dtype=bool)
+    if rotation.any() and out.shape[1] > 1:
+        # Degrees; a ±360° wrap in an Euler channel is not motion.
+        out[rotation] = np.unwrap(out[rotation], period=360.0, axis=-1)
+    n = out.shape[1]
+    if n > 1:
+        t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
+        mean = out.mean(axis=1, keepdims=True)
+        slope = (out @ t) / float(t @ t)
+        out -= mean + slope[:, None] * t
+    else:
+        out -= out.mean(axis=1, keepdims=True)
+    return out
+
+
+def _kind(name: str) -> str:
+    lower = name.lower()
+    if lower.endswith("rotation"):
+        return "rotation"
+    if lower.endswith("position"):
+        return "position"
+    return "other"
+
+
+def _hann(n: int) -> np.ndarray:
+    # The periodic-free symmetric Hann with nonzero end samples (n + 2 points,
+    # ends dropped), so a 2- or 3-frame clip keeps every frame.
+    return np.hanning(n + 2)[1:-1]
+
+
+def windowed_autocorrelation(prepared: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Windowed autocorrelation of each row and the window's own.
+
+    Parameters
+    ----------
+    prepared : np.ndarray [shape=(n_channels, n_frames)], detrended signals
+
+    Returns
+    -------
+    a : np.ndarray [shape=(n_channels, n_frames)], ``r_xw[k] / r_xw[0]`` (0 for a flat row)
+    energy : np.ndarray [shape=(n_channels,)], ``r_xw[0]``
+    window_ac : np.ndarray [shape=(n_frames,)], ``r_w[k] / r_w[0]``
+    """
+    n = prepared.shape[-1]
+    window = _hann(n)
+    n_fft = scipy.fft.next_fast_len(2 * n, real=True)
+    spectrum = scipy.fft.rfft(prepared * window, n=n_fft, axis=-1)
+    r = scipy.fft.irfft(spectrum.real**2 + spectrum.imag**2, n=n_fft, axis=-1)[..., :n]
+    w_spec = scipy.fft.rfft(window, n=n_fft)
+    r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=n_fft)[:n]
+    energy = r[..., 0].copy()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.where(energy[..., None] > 0, r / np.where(energy > 0, energy, 1.0)[..., None], 0.0)
+    return a, energy, r_w / r_w[0]
+
+
+def _parabolic(y: np.ndarray, i: int) -> tuple[float, float]:
+    """Sub-sample location and height of the maximum of ``y`` near index ``i``."""
+    if i <= 0 or i >= len(y) - 1:
+        return float(i), float(y[i])
+    y0, y1, y2 = float(y[i - 1]), float(y[i]), float(y[i + 1])
+    denom = y0 - 2.0 * y1 + y2
+    if denom >= 0:  # not a maximum of a parabola: keep the sample
+        return float(i), y1
+    delta = 0.5 * (y0 - y2) / denom
+    delta = max(-0.5, min(0.5, delta))
+    return i + delta, y1 - 0.25 * (y0 - y2) * delta
+
+
+@dataclass(frozen=True)
+class _Estimate:
+    period_frames: float
+    confidence: float
+
+
+_NO_CYCLE = _Estimate(float("nan"), 0.0)
+
+
+def _estimate(
+    a: np.ndarray, window_ac: np.ndarray, *, min_lag: float, max_lag: float
+) -> _Estimate:
+    """The fundamental of one windowed autocorrelation ``a`` (1 at lag 0)."""
+    n = a.shape[-1]
+    if n < 4 or not a[0] > 0:
+        return _NO_CYCLE
+    # Lags where the window overlaps itself too little are too noisy to divide by.
+    usable = int(min(n - 1, max(2, math.floor(0.75 * n))))
+    floor = max(window_ac[usable], 1e-12)
+    c = a[: usable + 1] / np.maximum(window_ac[: usable + 1], floor)
+    hi = int(min(usable, math.floor(max_lag)))
+    lo = int(max(1, math.ceil(min_lag)))
+    if hi <= lo:
+        return _NO_CYCLE
+    # Peaks of the whole usable curve, so prominence sees both sides of a
+    # maximum near the search limit.
+    peaks, _ = scipy.signal.find_peaks(c, prominence=_MIN_PROMINENCE)
+    peaks = peaks[(peaks >= lo) & (peaks <= hi) & (c[peaks] > 0)]
+    if peaks.size == 0:
+        return _NO_CYCLE
+    # The paper's choice: the highest maximum of the *windowed* curve, where
+    # the taper makes the multiples k·P decrease so the first one stands out.
+    chosen = int(peaks[np.argmax(a[peaks])])
+    # Octave check: the taper also favours a strong half cycle (a channel
+    # whose second harmonic dominates); when a maximum near twice the lag
+    # correlates clearly better, the chosen one was a sub-period.
+    while True:
+        near = peaks[np.abs(peaks - 2 * chosen) <= max(1.0, 0.1 * chosen)]
+        if near.size == 0:
+            break
+        double = int(near[np.argmax(c[near])])
+        if c[double] < c[chosen] + _OCTAVE_MARGIN:
+            break
+        chosen = double
+    lag0, height0 = _parabolic(c, chosen)
+    # Refine with the maxima near each multiple k·P: the slope of lag against k.
+    ks, lags, weights = [1.0], [lag0], [window_ac[chosen]]
+    k = 2
+    while k * lag0 <= usable - 1:
+        centre = int(round(k * lag0))
+        half = max(1, int(lag0 // 4))
+        lo_k, hi_k = max(1, centre - half), min(usable - 1, centre + half)
+        if hi_k <= lo_k:
+            break
+        i = lo_k + int(np.argmax(c[lo_k : hi_k + 1]))
+        if i in (lo_k, hi_k) or c[i] < 0.5 * height0:
+            break  # no clear maximum there: the cycle drifted, stop
+        lag_k, _ = _parabolic(c, i)
+        ks.append(float(k))
+        lags.append(lag_k)
+        weights.append(window_ac[i])
+        k += 1
+    ks_a, lags_a, w_a = np.array(ks), np.array(lags), np.array(weights)
+    period = float(np.sum(w_a * ks_a * lags_a) / np.sum(w_a * ks_a**2))
+    confidence = float(min(1.0, max(0.0, height0)))
+    return _Estimate(period, confidence)
+
+
+# -- inputs ------------------------------------------------------------------
+
+
+def _check_positive(value: object, name: str) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number > 0, got {value!r}", parameter=name) from None
+    if not math.isfinite(v) or v <= 0:
+        raise ParameterError(f"{name} must be a finite number > 0, got {value!r}", parameter=name)
+    return v
+
+
+def _coerce_input(
+    data_or_motion: object, fps: float | None, channels: Sequence[str] | None
+) -> tuple[np.ndarray, float, tuple[str, ...]]:
+    from .motion import Motion
+
+    if isinstance(data_or_motion, Motion):
+        data = data_or_motion.data
+        fps = data_or_motion.fps if fps is None else fps
+        names = data_or_motion.channels if channels is None else tuple(channels)
+    else:
+        try:
+            data = np.asarray(data_or_motion, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise MotionValidationError(f"data is not a numeric array: {exc}", field="data") from None
+        if data.ndim == 1:
+            data = data[np.newaxis, :]
+        if data.ndim != 2:
+            raise MotionValidationError(
+                f"data must have shape (n_channels, n_frames) or (n_frames,), got {data.shape}",
+                field="data",
+            )
+        if fps is None:
+            raise ParameterError("fps is required when data is an array", parameter="fps")
+        names = tuple(str(i) for i in range(data.shape[0])) if channels is None else tuple(channels)
+    if data.shape[0] == 0 or data.shape[1] == 0:
+        raise MotionValidationError(f"data is empty: shape {data.shape}", field="data")
+    if not np.isfinite(data).all():
+        ch, fr = np.argwhere(~np.isfinite(data))[0]
+        raise MotionValidationError(
+            f"data holds a non-finite value ({data[ch, fr]}) at channel {ch}, frame {fr}",
+            field="data",
+        )
+    names = tuple(str(n) for n in names)
+    if len(names) != data.shape[0]:
+        raise ParameterError(
+            f"{len(names)} channel names for {data.shape[0]} channels", parameter="channels"
+        )
+    return data, _check_positive(fps, "fps"), names
+
+
+def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...]) -> list[int]:
+    if isinstance(members, str):
+        members = [members]
+    index = {c: i for i, c in enumerate(channels)}
+    out: list[int] = []
+    for member in members:
+        member = str(member)
+        if member in index:
+            hits = [index[member]]
+        else:
+            prefix = member + "."
+            hits = [i for i, c in enumerate(channels) if c.startswith(prefix)]
+        if not hits:
+            raise ParameterError(
+                f"group {name!r}: {member!r} is neither a channel nor a joint of this motion",
+                parameter="groups",
+            )
+        out.extend(h for h in hits if h not in out)
+    return out
+
+
+def _weights(
+    prepared: np.ndarray, channels: tuple[str, ...], energy: np.ndarray, periodicity: np.ndarray
+) -> np.ndarray:
+    """Per-channel weights of the group mean (see the module docstring)."""
+    spread = prepared.std(axis=1)
+    kinds = np.array([_kind(c) for c in channels])
+    weights = np.zeros(len(channels))
+    for kind in np.unique(kinds):
+        sel = kinds == kind
+        v = np.where(energy[sel] > 0, spread[sel], 0.0)
+        top = v.max() if v.size else 0.0
+        if top <= 0:
+            continue
+        v = np.where(v > _FLAT_RELATIVE * top, v, 0.0)
+        # Capped: one channel with Euler flips (a thumb swinging ±180°) must
+        # not outweigh the legs.
+        v = np.minimum(v, np.quantile(v[v > 0], _WEIGHT_CAP_QUANTILE))
+        weights[sel] = v / v.sum() * sel.sum() / len(channels)
+    return weights * periodicity
+
+
+def _periodicity(a: np.ndarray, window_ac: np.ndarray, min_lag: float, max_lag: float) -> np.ndarray:
+    """How much each row of ``a`` repeats at all: shape (n_channels,), in [0, 1].
+
+    The largest unbiased correlation ``c`` at a lag in [min_lag, max_lag] past
+    the row's first negative value (a row that never turns negative does not
+    oscillate and gets 0). Vectorised: a cheap stand-in for the per-channel
+    estimate, so channels that only drift (a root heading turning through an
+    Euler gimbal) do not dilute the group's autocorrelation.
+    """
+    n = a.shape[-1]
+    hi = int(min(n - 1, math.floor(max_lag), math.floor(0.75 * n)))
+    lo = int(max(1, math.ceil(min_lag)))
+    if hi <= lo:
+        return np.zeros(a.shape[0])
+    c = a[:, : hi + 1] / np.maximum(window_ac[: hi + 1], 1e-12)
+    negative = c < 0
+    first_negative = np.where(negative.any(axis=1), negative.argmax(axis=1), hi + 1)
+    lags = np.arange(hi + 1)
+    allowed = (lags[None, :] >= np.maximum(first_negative, lo)[:, None])
+    best = np.where(allowed, c, 0.0).max(axis=1)
+    return np.clip(best, 0.0, 1.0)
+
+
+# -- the public entry points --------------------------------------------------
+
+
+def _analyse_group(
+    a: np.ndarray, weights: np.ndarray, window_ac: np.ndarray, *, min_lag: float, max_lag: float
+) -> tuple[_Estimate, np.ndarray]:
+    total = weights.sum()
+    if total <= 0:
+        return _NO_CYCLE, np.zeros(a.shape[-1])
+    combined = (weights @ a) / total
+    return _estimate(combined, window_ac, min_lag=min_lag, max_lag=max_lag), combined
+
+
+def detect_cycles(
+    data_or_motion: object,
+    *,
+    fps: float | None = None,
+    channels: Sequence[str] | None = None,
+    groups: Mapping[str, Sequence[str]] | None = None,
+    track: bool = True,
+    min_period_frames: float | None = None,
+    max_period_frames: float | None = None,
+    track_window_frames: int | None = None,
+    per_channel: bool = True,
+) -> CycleAnalysis:
+    """Find the fundamental cycle of a motion (paper §5.1.2, Fig. 7).
+
+    Parameters
+    ----------
+    data_or_motion : Motion, or array_like [shape=(n_channels, n_frames)] or [shape=(n_frames,)]
+        For a Motion, ``fps`` and channel names come from it. Rotation channels
+        (names ending in ``rotation``, degrees) are unwrapped; every channel is
+        linearly detrended.
+    fps : float > 0, frames per second (required for an array)
+    channels : sequence of str, channel names for an array (default ``"0"``, ``"1"``, …)
+    groups : mapping name → joint or channel names, optional
+        Extra groups analysed as one (``{"legs": ["LeftUpLeg", "RightUpLeg"]}``;
+        a joint name stands for all its channels). ``"all"`` (every channel) is
+        always computed. :func:`default_joint_groups` proposes some.
+    track : bool, compute the period track over a sliding window
+    min_period_frames : float, shortest period looked for (default ``max(2, 0.1 s)``)
+    max_period_frames : float, longest period looked for (default ``n_frames / 2``)
+    track_window_frames : int, the track's window (default 3.5 periods, ≥ 2.5 s)
+    per_channel : bool, also estimate each channel on its own (default True;
+        False skips that work and leaves ``per_channel`` empty)
+
+    Returns
+    -------
+    CycleAnalysis
+    """
+    data, fps, names = _coerce_input(data_or_motion, fps, channels)
+    n_channels, n_frames = data.shape
+    min_lag = max(2.0, 0.1 * fps) if min_period_frames is None else _check_positive(
+        min_period_frames, "min_period_frames"
+    )
+    max_lag = n_frames / 2.0 if max_period_frames is None else _check_positive(
+        max_period_frames, "max_period_frames"
+    )
+    if max_lag < min_lag:
+        raise ParameterError(
+            f"max_period_frames ({max_lag}) is below min_period_frames ({min_lag})",
+            parameter="max_period_frames",
+        )
+    group_indices: dict[str, list[int]] = {}
+    for gname, members in (groups or {}).items():
+        if str(gname) == "all":
+            raise ParameterError('the group name "all" is reserved', parameter="groups")
+        group_indices[str(gname)] = _resolve_group(str(gname), members, names)
+    if track_window_frames is not None:
+        if isinstance(track_window_frames, bool) or int(track_window_frames) != track_window_frames:
+            raise ParameterError(
+                f"track_window_frames must be an integer, got {track_window_frames!r}",
+                parameter="track_window_frames",
+            )
+        if track_window_frames < 4:
+            raise ParameterError(
+                f"track_window_frames must be ≥ 4, got {track_window_frames}",
+                parameter="track_window_frames",
+            )
+
+    prepared = _prepare(data, names)
+    a, energy, window_ac = windowed_autocorrelation(prepared)
+    periodicity = _periodicity(a, window_ac, min_lag, max_lag)
+    weights = _weights(prepared, names, energy, periodicity)
+
+    est_all, combined = _analyse_group(a, weights, window_ac, min_lag=min_lag, max_lag=max_lag)
+    group_results = {"all": _group_cycle("all", names, est_all, fps)}
+    for gname, idx in group_indices.items():
+        sub_names = tuple(names[i] for i in idx)
+        sub_weights = _weights(prepared[idx], sub_names, energy[idx], periodicity[idx])
+        est, _ = _analyse_group(a[idx], sub_weights, window_ac, min_lag=min_lag, max_lag=max_lag)
+        group_results[gname] = _group_cycle(gname, sub_names, est, fps)
+
+    channel_results: tuple[ChannelCycle, ...] = ()
+    if per_channel:
+        items = []
+        for i, name in enumerate(names):
+            est = (
+                _estimate(a[i], window_ac, min_lag=min_lag, max_lag=max_lag)
+                if energy[i] > 0
+                else _NO_CYCLE
+            )
+            items.append(ChannelCycle(name, est.period_frames, est.period_frames / fps, est.confidence))
+        channel_results = tuple(items)
+
+    track_points: tuple[TrackPoint, ...] = ()
+    if track:
+        track_points = _track(
+            data, names, fps, est_all.period_frames, est_all.confidence >= CYCLIC_CONFIDENCE,
+            track_window_frames, min_lag,
+            None if max_period_frames is None else max_lag,
+        )
+
+    lags = np.arange(n_frames, dtype=np.float64)
+    combined = np.array(combined, dtype=np.float64)
+    lags.setflags(write=False)
+    combined.setflags(write=False)
+    return CycleAnalysis(
+        period_frames=est_all.period_frames,
+        period_s=est_all.period_frames / fps,
+        confidence=est_all.confidence,
+        is_cyclic=bool(est_all.confidence >= CYCLIC_CONFIDENCE),
+        fps=fps,
+        n_frames=n_frames,
+        per_channel=channel_results,
+        groups=group_results,
+        track=track_points,
+        lags_frames=lags,
+        autocorrelation=combined,
+    )
+
+
+def _group_cycle(name: str, channels: tuple[str, ...], est: _Estimate, fps: float) -> GroupCycle:
+    return GroupCycle(name, channels, est.period_frames, est.period_frames / fps, est.confidence)
+
+
+def _track(
+    data: np.ndarray,
+    names: tuple[str, ...],
+    fps: float,
+    period_frames: float,
+    cyclic: bool,
+    window_frames: int | None,
+    min_lag: float,
+    max_lag: float | None,
+) -> tuple[TrackPoint, ...]:
+    n_frames = data.shape[1]
+    if window_frames is None:
+        # A low-confidence whole-clip period (a clip whose pace changes) says
+        # little about the local one: fall back to a fixed span then.
+        base = 3.5 * period_frames if math.isfinite(period_frames) and cyclic else 0.0
+        window_frames = int(round(max(base, 3.0 * fps)))
+    window_frames = int(min(window_frames, n_frames))
+    if window_frames < 4:
+        return ()
+    hop = max(1, window_frames // 4)
+    starts = list(range(0, n_frames - window_frames + 1, hop))
+    if starts[-1] != n_frames - window_frames:
+        starts.append(n_frames - window_frames)
+    window_max = window_frames / 2.0 if max_lag is None else min(max_lag, window_frames / 2.0)
+    points = []
+    for start in starts:
+        segment = data[:, start : start + window_frames]
+        prepared = _prepare(segment, names)
+        a, energy, window_ac = windowed_autocorrelation(prepared)
+        periodicity = _periodicity(a, window_ac, min_lag, window_max)
+        weights = _weights(prepared, names, energy, periodicity)
+        est, _ = _analyse_group(a, weights, window_ac, min_lag=min_lag, max_lag=window_max)
+        centre = start + (window_frames - 1) // 2
+        points.append(TrackPoint(int(centre), est.period_frames, est.confidence))
+    return tuple(points)
+
+
+# -- joint groups ---------------------------------------------------------------
+
+_GROUP_WORDS: dict[str, tuple[str, ...]] = {
+    # Order matters: a joint goes to the first group whose words it contains.
+    "hands": ("thumb", "index", "middle", "ring", "pinky", "finger", "hand", "wrist"),
+    "legs": ("upleg", "thigh", "leg", "knee", "shin", "calf", "foot", "ankle", "toe", "heel"),
+    "arms": ("collar", "clavicle", "shoulder", "arm", "elbow"),
+    "spine": ("spine", "chest", "torso", "abdomen", "back", "waist", "neck", "head"),
+}
+
+
+def default_joint_groups(skeleton_or_channels: object) -> dict[str, list[str]]:
+    """Propose joint groups from joint names (a heuristic; never required).
+
+    Parameters
+    ----------
+    skeleton_or_channels : Skeleton, Motion, or sequence of channel/joint names
+
+    Returns
+    -------
+    dict group name → joint names, only the groups that found joints, among
+    ``"legs"`` (upleg/thigh/leg/knee/shin/foot/ankle/toe…), ``"arms"``
+    (collar/clavicle/shoulder/arm/elbow…), ``"hands"`` (hand/wrist/fingers),
+    ``"spine"`` (spine/chest/neck/head…) and ``"root"`` (the root joint(s)).
+    Names are matched case-insensitively after dropping a ``prefix:``
+    (``mixamorig:LeftUpLeg``); a joint named ``*Hip`` that is not a root
+    counts as a leg (``LeftHip`` is a thigh). A non-humanoid skeleton (a crab)
+    may get no group but ``"root"``: pass your own groups then.
+    """
+    from .motion import Motion, Skeleton
+
+    roots: set[str] = set()
+    if isinstance(skeleton_or_channels, Motion):
+        skeleton_or_channels = (
+            skeleton_or_channels.skeleton
+            if skeleton_or_channels.skeleton is not None
+            else skeleton_or_channels.channels
+        )
+    if isinstance(skeleton_or_channels, Skeleton):
+        joints = [j.name for j in skeleton_or_channels.joints]
+        roots = {skeleton_or_channels.joints[i].name for i in skeleton_or_channels.roots}
+    else:
+        joints = []
+        for name in skeleton_or_channels:  # type: ignore[union-attr]
+            joint = str(name).split(".")[0] if "." in str(name) else str(name)
+            if joint not in joints:
+                joints.append(joint)
+        if joints:
+            roots = {joints[0]}
+    groups: dict[str, list[str]] = {}
+    for joint in joints:
+        if joint in roots:
+            groups.setdefault("root", []).append(joint)
+            continue
+        bare = joint.split(":")[-1].lower()
+        chosen = None
+        for gname, words in _GROUP_WORDS.items():
+            if any(w in bare for w in words):
+                chosen = gname
+                break
+        if chosen is None and "hip" in bare:
+            chosen = "legs"
+        if chosen is not None:
+            groups.setdefault(chosen, []).append(joint)
+    return groups
