@@ -1,0 +1,135 @@
+"""The app factory: ``create_app(settings=None) -> FastAPI``.
+
+Run it with ``uvicorn --factory service.app:create_app`` (settings from the
+``CADENCE_*`` environment) or build it in tests with
+``create_app(Settings(data_dir=tmp_path))`` inside ``with TestClient(app)``.
+There is no module-level app: everything the app holds (settings, store, job
+queue) lives in ``app.state``, opened in the lifespan and closed after it.
+"""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any, AsyncIterator
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from pydantic import BaseModel
+from pydantic.json_schema import models_json_schema
+from starlette.concurrency import run_in_threadpool
+
+from .errors import install_error_handlers
+from .motion_input import BodyLimitMiddleware
+from .settings import Settings
+from .store import open_store
+
+__all__ = ["create_app", "API_VERSION"]
+
+API_VERSION = "1.0.0"
+STATIC_DIR = Path(__file__).resolve().parent / "static"
+log = logging.getLogger("cadence.api")
+
+
+def _create_queue(settings: Settings, store: Any) -> Any:
+    try:
+        from service.jobs import create_queue
+    except ImportError:  # the jobs package is optional while it is being written
+        log.warning("service.jobs.create_queue not available: jobs are disabled")
+        return None
+    return create_queue(settings, store)
+
+
+def _jobs_router() -> Any:
+    try:
+        from service.routers.jobs import router
+    except ImportError:
+        return None
+    return router
+
+
+def _add_model_schemas(app: FastAPI, models: list[type[BaseModel]]) -> None:
+    """Put models whose bodies the routes read by hand (so FastAPI never sees
+    them) into ``components.schemas``, where the routes' ``$ref``s point."""
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = get_openapi(title=app.title, version=app.version, description=app.description,
+                             routes=app.routes, tags=app.openapi_tags)
+        _, defs = models_json_schema([(m, "validation") for m in models],
+                                     ref_template="#/components/schemas/{model}")
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        for name, definition in defs.get("$defs", {}).items():
+            components.setdefault(name, definition)
+        app.openapi_schema = schema
+        return schema
+
+    del generate
+    app.openapi = openapi  # type: ignore[method-assign]
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings if settings is not None else Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = await run_in_threadpool(open_store, settings)
+        queue = None
+        try:
+            queue = _create_queue(settings, store)
+            if queue is not None:
+                await run_in_threadpool(queue.start)
+            app.state.store = store
+            app.state.queue = queue
+            yield
+        finally:
+            app.state.queue = None
+            app.state.store = None
+            if queue is not None:
+                await run_in_threadpool(queue.stop)
+            await run_in_threadpool(store.close)
+
+    app = FastAPI(
+        title="Cadence",
+        version=API_VERSION,
+        description=(
+            "Change how long a motion lasts without changing what the motion is: BVH/JSON motion "
+            "analysis (cycles, LCT, harmonics), retiming and filters. Errors are RFC 9457 "
+            "application/problem+json."
+        ),
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.store = None
+    app.state.queue = None
+    install_error_handlers(app)
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
+
+    from .routers import health, motions
+
+    app.include_router(health.router)
+    app.include_router(motions.router)
+    hand_read_models: list[type[BaseModel]] = []
+    try:
+        from .routers import operations as operation_routes
+    except ImportError:  # pragma: no cover - while the core lands
+        operation_routes = None
+    if operation_routes is not None:
+        app.include_router(operation_routes.router)
+        hand_read_models += operation_routes.body_models()
+    jobs_router = _jobs_router()
+    if jobs_router is not None:
+        app.include_router(jobs_router)
+    from .schemas import MotionJSON
+
+    _add_model_schemas(app, [MotionJSON, *hand_read_models])
+
+    # The web page, after every API route so it never shadows one.
+    if STATIC_DIR.is_dir():
+        from fastapi.staticfiles import StaticFiles
+
+        app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="web")
+    return app

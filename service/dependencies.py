@@ -1,0 +1,42 @@
+"""Request-scoped access to the app's settings, store and job queue.
+
+All three live in ``request.app.state`` (set by the lifespan in
+``service.app``), so two apps in one process (tests) never share them.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import Depends, Request
+
+from .errors import ProblemException
+from .settings import Settings
+from .store.base import Store
+
+__all__ = ["get_settings", "get_store", "get_queue", "SettingsDep", "StoreDep", "QueueDep"]
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_store(request: Request) -> Store:
+    store = getattr(request.app.state, "store", None)
+    if store is None:  # only outside the lifespan (an app used without `with TestClient(...)`)
+        raise ProblemException(503, "Store not open", "The service is starting or stopping; retry shortly.")
+    return store
+
+
+def get_queue(request: Request) -> Any:
+    queue = getattr(request.app.state, "queue", None)
+    if queue is None:
+        raise ProblemException(
+            503, "Job queue unavailable", "This server runs no job queue; call the operation without Prefer: respond-async."
+        )
+    return queue
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+StoreDep = Annotated[Store, Depends(get_store)]
+QueueDep = Annotated[Any, Depends(get_queue)]

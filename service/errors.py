@@ -1,0 +1,257 @@
+"""Every error the API answers, as RFC 9457 ``application/problem+json``, in one place.
+
+``install_error_handlers(app)`` maps:
+
+=====================================  ======  =====================================
+exception                              status  extra members
+=====================================  ======  =====================================
+ProblemException (and subclasses)      any     whatever it carries
+starlette/FastAPI HTTPException        its     —
+RequestValidationError, pydantic       422     ``errors`` [{loc, msg, type}]
+motioncore BVHParseError               422     ``line``, ``column``, ``expected``
+motioncore MotionValidationError       422     ``field``
+motioncore ParameterError              422     ``parameter``
+other motioncore MotionError           422     —
+service.jobs.base.QueueFullError       429     header ``Retry-After``
+anything else                          500     (logged with its traceback)
+=====================================  ======  =====================================
+
+Bad input must never reach the last row; a 500 here is a bug. The same mapping
+is offered to the job runner as ``problem_from_exception(exc) -> dict`` so a
+failed job's ``error`` reads exactly like the synchronous answer would have.
+Problem ``type`` URIs are ``urn:cadence:problem:<slug>`` (or ``about:blank``
+for plain HTTP errors, whose ``title`` is then the status phrase).
+"""
+
+from __future__ import annotations
+
+import logging
+from http import HTTPStatus
+from typing import Any
+
+import orjson
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from pydantic import ValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.responses import Response
+
+from motioncore.errors import BVHParseError, MotionError, MotionValidationError, ParameterError
+
+__all__ = [
+    "PROBLEM_MEDIA_TYPE",
+    "ProblemException",
+    "NotFound",
+    "PayloadTooLarge",
+    "UnsupportedMediaType",
+    "NotAcceptable",
+    "LimitExceeded",
+    "problem_from_exception",
+    "problem_response",
+    "install_error_handlers",
+    "PROBLEM_RESPONSES",
+]
+
+log = logging.getLogger("cadence.api")
+
+PROBLEM_MEDIA_TYPE = "application/problem+json"
+
+
+def _type_uri(slug: str) -> str:
+    return f"urn:cadence:problem:{slug}"
+
+
+class ProblemException(Exception):
+    """An HTTP problem raised anywhere in the service: ``status``, ``title``,
+    ``detail``, an optional ``type`` slug, response ``headers`` and extension
+    members (``**extra``, e.g. ``field="duration_s"``)."""
+
+    def __init__(
+        self,
+        status: int,
+        title: str,
+        detail: str = "",
+        *,
+        type: str | None = None,
+        headers: dict[str, str] | None = None,
+        **extra: Any,
+    ) -> None:
+        self.status = int(status)
+        self.title = title
+        self.detail = detail
+        self.type = _type_uri(type) if type and ":" not in type else (type or "about:blank")
+        self.headers = headers or {}
+        self.extra = extra
+        super().__init__(f"{status} {title}: {detail}")
+
+    def to_problem(self) -> dict[str, Any]:
+        body: dict[str, Any] = {"type": self.type, "title": self.title, "status": self.status}
+        if self.detail:
+            body["detail"] = self.detail
+        body.update({k: v for k, v in self.extra.items() if v is not None})
+        return body
+
+
+class NotFound(ProblemException):
+    def __init__(self, detail: str, **extra: Any) -> None:
+        super().__init__(404, "Not Found", detail, type="not-found", **extra)
+
+
+class PayloadTooLarge(ProblemException):
+    def __init__(self, limit_bytes: int, *, received: int | None = None) -> None:
+        what = f"{received} bytes" if received is not None else "the request body"
+        super().__init__(
+            413,
+            "Content Too Large",
+            f"{what} exceeds the upload limit of {limit_bytes} bytes (CADENCE_MAX_UPLOAD_BYTES)",
+            type="payload-too-large",
+            limit=limit_bytes,
+        )
+
+
+class UnsupportedMediaType(ProblemException):
+    def __init__(self, content_type: str, supported: list[str]) -> None:
+        super().__init__(
+            415,
+            "Unsupported Media Type",
+            f"Content-Type {content_type or '(none)'!s} is not accepted here; send one of {', '.join(supported)}",
+            type="unsupported-media-type",
+            headers={"Accept-Post": ", ".join(supported)},
+            supported=supported,
+        )
+
+
+class NotAcceptable(ProblemException):
+    def __init__(self, detail: str, available: list[str]) -> None:
+        super().__init__(406, "Not Acceptable", detail, type="not-acceptable", available=available)
+
+
+class LimitExceeded(ProblemException):
+    """A configured limit (frames, channels, factor, stored motions): 422 by default."""
+
+    def __init__(self, detail: str, *, limit_name: str, limit: Any, status: int = 422, **extra: Any) -> None:
+        super().__init__(status, "Limit exceeded", detail, type="limit-exceeded",
+                         limit_name=limit_name, limit=limit, **extra)
+
+
+def _validation_items(errors: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    # Only loc/msg/type: "input" may echo megabytes of motion data back, and
+    # "ctx" may hold exception objects that are not JSON.
+    return [{"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg", "")),
+             "type": str(e.get("type", ""))} for e in errors]
+
+
+def _validation_problem(errors: list[dict[str, Any]]) -> dict[str, Any]:
+    items = _validation_items(errors)
+    first = items[0] if items else {"loc": [], "msg": "invalid request"}
+    where = ".".join(p for p in first["loc"] if p not in ("body",)) or "request"
+    detail = f"{where}: {first['msg']}"
+    if len(items) > 1:
+        detail += f" (and {len(items) - 1} more)"
+    return {"type": _type_uri("validation"), "title": "Invalid request", "status": 422,
+            "detail": detail, "errors": items}
+
+
+def problem_from_exception(exc: BaseException) -> dict[str, Any]:
+    """The problem dict (``status`` included) for any exception."""
+    if isinstance(exc, ProblemException):
+        return exc.to_problem()
+    if isinstance(exc, RequestValidationError):
+        return _validation_problem(list(exc.errors()))
+    if isinstance(exc, ValidationError):
+        return _validation_problem(exc.errors(include_url=False, include_context=False, include_input=False))
+    if isinstance(exc, BVHParseError):
+        body = {"type": _type_uri("bvh-parse-error"), "title": "BVH parse error", "status": 422,
+                "detail": str(exc), "line": exc.line, "column": exc.column}
+        if exc.expected:
+            body["expected"] = exc.expected
+        return body
+    if isinstance(exc, MotionValidationError):
+        return {"type": _type_uri("invalid-motion"), "title": "Invalid motion", "status": 422,
+                "detail": str(exc), "field": exc.field}
+    if isinstance(exc, ParameterError):
+        return {"type": _type_uri("invalid-parameter"), "title": "Invalid parameter", "status": 422,
+                "detail": str(exc), "parameter": exc.parameter}
+    if isinstance(exc, MotionError):
+        return {"type": _type_uri("invalid-input"), "title": "Invalid input", "status": 422, "detail": str(exc)}
+    if isinstance(exc, StarletteHTTPException):
+        phrase = _phrase(exc.status_code)
+        detail = exc.detail if isinstance(exc.detail, str) else orjson.dumps(exc.detail, default=str).decode()
+        body = {"type": "about:blank", "title": phrase, "status": exc.status_code}
+        if detail and detail != phrase:
+            body["detail"] = detail
+        return body
+    try:
+        from service.jobs.base import QueueFullError
+    except ImportError:  # pragma: no cover - the contract module ships with the service
+        QueueFullError = ()  # type: ignore[assignment]
+    if QueueFullError and isinstance(exc, QueueFullError):
+        return {"type": _type_uri("queue-full"), "title": "Too Many Requests", "status": 429,
+                "detail": str(exc), "retry_after_s": exc.retry_after_s}
+    return {"type": "about:blank", "title": "Internal Server Error", "status": 500,
+            "detail": f"unexpected {type(exc).__name__}; the server log has the details"}
+
+
+def _phrase(status: int) -> str:
+    try:
+        return HTTPStatus(status).phrase
+    except ValueError:
+        return "Error"
+
+
+def problem_response(problem: dict[str, Any], *, headers: dict[str, str] | None = None,
+                     instance: str | None = None) -> Response:
+    if instance and "instance" not in problem:
+        problem = {**problem, "instance": instance}
+    return Response(
+        orjson.dumps(problem, default=str),
+        status_code=int(problem.get("status", 500)),
+        media_type=PROBLEM_MEDIA_TYPE,
+        headers=headers,
+    )
+
+
+def _headers_for(exc: BaseException, problem: dict[str, Any]) -> dict[str, str] | None:
+    headers: dict[str, str] = {}
+    if isinstance(exc, ProblemException):
+        headers.update(exc.headers)
+    elif isinstance(exc, StarletteHTTPException) and exc.headers:
+        headers.update(exc.headers)
+    if problem.get("status") == 429:
+        headers.setdefault("Retry-After", str(int(problem.get("retry_after_s") or 5)))
+    return headers or None
+
+
+async def _handle(request: Request, exc: Exception) -> Response:
+    problem = problem_from_exception(exc)
+    if problem["status"] >= 500:
+        log.error("unhandled %s on %s %s", type(exc).__name__, request.method, request.url.path,
+                  exc_info=(type(exc), exc, exc.__traceback__))
+    return problem_response(problem, headers=_headers_for(exc, problem), instance=request.url.path)
+
+
+# The error statuses every operation documents (the bodies are problem+json).
+_PROBLEM_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "type": {"type": "string"},
+        "title": {"type": "string"},
+        "status": {"type": "integer"},
+        "detail": {"type": "string"},
+        "instance": {"type": "string"},
+    },
+    "required": ["type", "title", "status"],
+}
+PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
+    status: {"description": _phrase(status), "content": {PROBLEM_MEDIA_TYPE: {"schema": _PROBLEM_SCHEMA}}}
+    for status in (400, 404, 406, 413, 415, 422)
+}
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the mapping above on ``app``."""
+    from service.jobs.base import QueueFullError
+
+    for exc_class in (ProblemException, StarletteHTTPException, RequestValidationError, ValidationError,
+                      MotionError, QueueFullError, Exception):
+        app.add_exception_handler(exc_class, _handle)

@@ -1,0 +1,288 @@
+"""How every endpoint receives a motion: one mechanism, three forms.
+
+1. ``application/json`` body ``{"motion": {...JSON form...}, <fields>}``
+2. ``application/json`` body ``{"motion_id": "...", <fields>}`` (a stored motion)
+3. ``multipart/form-data`` with a ``file`` part (BVH text, or the JSON form)
+   and the other fields as form fields (``-F duration_s=3.7 -F loop=true``);
+   a field whose value starts with ``[`` or ``{`` is read as JSON.
+
+``read_motion_request`` returns the fields and, for forms 1 and 3, the parsed
+``Motion``; forms 2 is resolved against the store by ``load_motion``. The
+request body is read with the upload limit enforced while it streams
+(``BodyLimitMiddleware``), and BVH/JSON parsing runs in the thread pool, so a
+big upload never blocks the event loop.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import orjson
+from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import UploadFile
+from starlette.requests import Request
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from motioncore import Motion, motion_from_json, motion_to_json, parse_bvh
+from motioncore.errors import MotionValidationError
+
+from .errors import LimitExceeded, NotFound, PayloadTooLarge, ProblemException, UnsupportedMediaType, problem_response
+from .settings import Settings
+from .store.base import Store, StoredMotion
+
+__all__ = [
+    "BodyLimitMiddleware",
+    "MotionRequest",
+    "read_motion_request",
+    "parse_motion_bytes",
+    "load_motion",
+    "check_motion_limits",
+    "canonical_payload",
+    "motion_id_of",
+    "summarize",
+    "stored_motion",
+    "JSON_TYPES",
+    "MULTIPART",
+    "BVH_TYPES",
+]
+
+JSON_TYPES = ("application/json",)
+MULTIPART = "multipart/form-data"
+BVH_TYPES = ("application/x-bvh", "text/plain")
+
+
+class BodyLimitMiddleware:
+    """Answers 413 for a body over ``max_bytes``: at once when Content-Length says
+    so, else as soon as the streamed body passes the limit."""
+
+    def __init__(self, app: ASGIApp, *, max_bytes: int) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        for key, value in scope.get("headers", ()):
+            if key == b"content-length":
+                try:
+                    length = int(value)
+                except ValueError:
+                    length = -1
+                if length > self.max_bytes:
+                    response = problem_response(
+                        PayloadTooLarge(self.max_bytes, received=length).to_problem(),
+                        instance=scope.get("path"),
+                    )
+                    await response(scope, receive, send)
+                    return
+        received = 0
+        limit = self.max_bytes
+
+        async def limited_receive() -> Message:
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > limit:
+                    # Raised inside the endpoint's body read, so the error
+                    # handlers turn it into a 413 problem.
+                    raise PayloadTooLarge(limit)
+            return message
+
+        await self.app(scope, limited_receive, send)
+
+
+@dataclass
+class MotionRequest:
+    """What an operation request carried: its fields, and the motion when it
+    came inline or as a file (``motion``), or by reference (``motion_id``)."""
+
+    fields: dict[str, Any] = field(default_factory=dict)
+    motion: Motion | None = None
+    motion_id: str | None = None
+    filename: str | None = None
+
+    @property
+    def has_motion(self) -> bool:
+        return self.motion is not None or self.motion_id is not None
+
+
+def _media_type(request: Request) -> str:
+    return request.headers.get("content-type", "").split(";")[0].strip().lower()
+
+
+def _is_json(media: str) -> bool:
+    return media in JSON_TYPES or (media.startswith("application/") and media.endswith("+json"))
+
+
+def parse_motion_bytes(raw: bytes, *, filename: str | None = None, content_type: str | None = None) -> Motion:
+    """A motion from uploaded bytes: the JSON form, or BVH text (sniffed)."""
+    name = (filename or "").lower()
+    ctype = (content_type or "").lower()
+    head = raw[:64].lstrip(b"\xef\xbb\xbf \t\r\n")
+    if name.endswith(".json") or "json" in ctype or head.startswith(b"{"):
+        return motion_from_json(_loads(raw, what=f"file {filename or ''}".strip()))
+    return parse_bvh(raw)
+
+
+def _loads(raw: bytes, *, what: str = "request body") -> Any:
+    try:
+        return orjson.loads(raw)
+    except orjson.JSONDecodeError as exc:
+        raise ProblemException(
+            400, "Malformed JSON", f"the {what} is not valid JSON: {exc}", type="malformed-json"
+        ) from None
+
+
+def check_motion_limits(motion: Motion, settings: Settings) -> Motion:
+    if motion.n_frames > settings.max_frames:
+        raise LimitExceeded(
+            f"the motion has {motion.n_frames} frames; this server accepts at most {settings.max_frames} "
+            "(CADENCE_MAX_FRAMES)", limit_name="max_frames", limit=settings.max_frames)
+    if motion.n_channels > settings.max_channels:
+        raise LimitExceeded(
+            f"the motion has {motion.n_channels} channels; this server accepts at most {settings.max_channels} "
+            "(CADENCE_MAX_CHANNELS)", limit_name="max_channels", limit=settings.max_channels)
+    return motion
+
+
+def _inline_motion(obj: Any, settings: Settings) -> Motion:
+    try:
+        motion = motion_from_json(obj)
+    except MotionValidationError as exc:
+        # Name the member as the client sent it: the motion sits under "motion".
+        exc.field = f"motion.{exc.field}" if exc.field else "motion"
+        raise
+    return check_motion_limits(motion, settings)
+
+
+def _form_value(value: str) -> Any:
+    text = value.strip()
+    if text[:1] in ("[", "{"):
+        try:
+            return orjson.loads(text)
+        except orjson.JSONDecodeError:
+            return value  # let the params model say what is wrong with it
+    return value
+
+
+async def read_motion_request(request: Request, settings: Settings, *, bare_motion: bool = False) -> MotionRequest:
+    """Read an operation request (or, with ``bare_motion``, an upload whose JSON
+    body is the motion itself, as ``POST /v1/motions`` takes it)."""
+    media = _media_type(request)
+    if _is_json(media):
+        body = await request.body()
+        obj = await run_in_threadpool(_loads, body) if len(body) > 65536 else _loads(body)
+        if not isinstance(obj, dict):
+            raise ProblemException(400, "Malformed request", "the JSON body must be an object",
+                                   type="malformed-request")
+        if bare_motion and "data" in obj:
+            obj = {"motion": obj}
+        fields = dict(obj)
+        motion_obj = fields.pop("motion", None)
+        motion_id = fields.pop("motion_id", None)
+        out = MotionRequest(fields=fields, motion_id=motion_id if motion_id is not None else None)
+        if motion_id is not None and not isinstance(motion_id, str):
+            raise ProblemException(422, "Invalid request", "motion_id must be a string",
+                                   type="validation", field="motion_id")
+        if motion_obj is not None:
+            out.motion = await run_in_threadpool(_inline_motion, motion_obj, settings)
+        return out
+    if media == MULTIPART or media == "application/x-www-form-urlencoded":
+        form = await request.form(max_files=1, max_fields=256, max_part_size=settings.max_upload_bytes)
+        try:
+            fields: dict[str, Any] = {}
+            upload: UploadFile | None = None
+            for key, value in form.multi_items():
+                if isinstance(value, UploadFile) or not isinstance(value, str):
+                    if key != "file":
+                        raise ProblemException(422, "Invalid request",
+                                               f"the file part must be named 'file', not {key!r}",
+                                               type="validation", field=key)
+                    upload = value  # type: ignore[assignment]
+                elif value.strip() != "":
+                    fields[key] = _form_value(value)
+            motion_id = fields.pop("motion_id", None)
+            motion_obj = fields.pop("motion", None)
+            out = MotionRequest(fields=fields, motion_id=motion_id if isinstance(motion_id, str) else None)
+            if motion_id is not None and not isinstance(motion_id, str):
+                raise ProblemException(422, "Invalid request", "motion_id must be a string",
+                                       type="validation", field="motion_id")
+            if upload is not None:
+                raw = await upload.read()
+                out.filename = upload.filename
+                out.motion = await run_in_threadpool(_parse_file, raw, upload.filename, upload.content_type, settings)
+                if motion_obj is not None:
+                    raise ProblemException(422, "Invalid request", "give the motion once: a file or a 'motion' field",
+                                           type="validation", field="motion")
+            elif motion_obj is not None:
+                out.motion = await run_in_threadpool(_inline_motion, motion_obj, settings)
+            return out
+        finally:
+            await form.close()
+    if media in BVH_TYPES and bare_motion:
+        body = await request.body()
+        return MotionRequest(motion=await run_in_threadpool(_parse_file, body, None, media, settings))
+    supported = [*JSON_TYPES, MULTIPART] + ([BVH_TYPES[0]] if bare_motion else [])
+    raise UnsupportedMediaType(media, supported)
+
+
+def _parse_file(raw: bytes, filename: str | None, content_type: str | None, settings: Settings) -> Motion:
+    if not raw.strip():
+        raise ProblemException(422, "Empty upload", "the uploaded file is empty", type="empty-upload", field="file")
+    return check_motion_limits(parse_motion_bytes(raw, filename=filename, content_type=content_type), settings)
+
+
+# -- the content-addressed store -------------------------------------------------
+
+
+def canonical_payload(motion: Motion) -> bytes:
+    """The stored form: motioncore's JSON form, keys sorted, so equal motions
+    give equal bytes (and so equal ids)."""
+    return orjson.dumps(motion_to_json(motion), option=orjson.OPT_SORT_KEYS | orjson.OPT_SERIALIZE_NUMPY)
+
+
+def motion_id_of(payload: bytes) -> str:
+    """``m`` + the first 32 hex digits of SHA-256 of the canonical payload."""
+    return "m" + hashlib.sha256(payload).hexdigest()[:32]
+
+
+def summarize(motion: Motion, motion_id: str) -> dict[str, Any]:
+    skeleton = None
+    if motion.skeleton is not None:
+        sk = motion.skeleton
+        skeleton = {
+            "n_joints": sk.n_joints,
+            "n_end_sites": sk.n_end_sites,
+            "roots": [sk.joints[i].name for i in sk.roots],
+            "joints": [j.name for j in sk.joints],
+        }
+    return {
+        "id": motion_id,
+        "n_channels": motion.n_channels,
+        "n_frames": motion.n_frames,
+        "fps": motion.fps,
+        "frame_time": motion.frame_time,
+        "duration_s": motion.duration_s,
+        "channels": list(motion.channels),
+        "skeleton": skeleton,
+    }
+
+
+def stored_motion(motion: Motion) -> StoredMotion:
+    payload = canonical_payload(motion)
+    motion_id = motion_id_of(payload)
+    return StoredMotion(motion_id=motion_id, payload=payload, summary=summarize(motion, motion_id),
+                        created_at=time.time())
+
+
+def load_motion(store: Store, motion_id: str) -> Motion:
+    """The stored motion ``motion_id``, or a 404 problem."""
+    stored = store.get_motion(motion_id)
+    if stored is None:
+        raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
+    return motion_from_json(orjson.loads(stored.payload))

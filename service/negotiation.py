@@ -1,0 +1,123 @@
+"""Content negotiation: JSON (orjson) by default, BVH text for ``Accept: application/x-bvh``.
+
+``choose(request, offers)`` picks the media type the client ranks highest
+(RFC 9110 q-values, wildcards), JSON winning ties; nothing acceptable → 406.
+Responses are encoded with orjson: motions are big float arrays, and the
+stdlib encoder would be the bottleneck of every retime.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterable
+
+import orjson
+from starlette.requests import Request
+from starlette.responses import Response
+
+from motioncore import Motion, format_bvh
+from motioncore.errors import MotionValidationError
+
+from .errors import NotAcceptable
+
+__all__ = ["JSON", "BVH", "OrjsonResponse", "json_response", "choose", "motion_response", "encode_json"]
+
+JSON = "application/json"
+BVH = "application/x-bvh"
+_ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
+
+
+def encode_json(content: Any) -> bytes:
+    return orjson.dumps(content, option=_ORJSON_OPTIONS)
+
+
+class OrjsonResponse(Response):
+    media_type = JSON
+
+    def render(self, content: Any) -> bytes:
+        return encode_json(content)
+
+
+def json_response(content: Any, *, status_code: int = 200, headers: dict[str, str] | None = None) -> Response:
+    return OrjsonResponse(content, status_code=status_code, headers=headers)
+
+
+def _parse_accept(header: str) -> list[tuple[str, float, int]]:
+    """(media range, q, position) for each entry of an Accept header."""
+    ranges = []
+    for position, part in enumerate(header.split(",")):
+        fields = [f.strip() for f in part.split(";")]
+        media = fields[0].lower()
+        if not media:
+            continue
+        q = 1.0
+        for param in fields[1:]:
+            key, _, value = param.partition("=")
+            if key.strip().lower() == "q":
+                try:
+                    q = float(value)
+                except ValueError:
+                    q = 0.0  # an unreadable weight is treated as "not acceptable"
+        ranges.append((media, q, position))
+    return ranges
+
+
+def _quality(media_type: str, ranges: list[tuple[str, float, int]]) -> float:
+    """q of the most specific range that matches ``media_type`` (0 when none)."""
+    main = media_type.split("/")[0]
+    best: tuple[int, float] | None = None
+    for media, q, _ in ranges:
+        if media == media_type:
+            specificity = 3
+        elif media == f"{main}/*":
+            specificity = 2
+        elif media == "*/*":
+            specificity = 1
+        else:
+            continue
+        if best is None or specificity > best[0]:
+            best = (specificity, q)
+    return 0.0 if best is None else best[1]
+
+
+def choose(request: Request, offers: Iterable[str]) -> str:
+    """The offered media type the client prefers; the first offer on ties."""
+    offers = list(offers)
+    header = request.headers.get("accept", "").strip()
+    if not header:
+        return offers[0]
+    ranges = _parse_accept(header)
+    scored = [(_quality(o, ranges), -i, o) for i, o in enumerate(offers)]
+    q, _, best = max(scored)
+    if q <= 0:
+        hint = ""
+        if BVH not in offers and _quality(BVH, ranges) > 0:
+            hint = " (this result is not a motion, so it has no BVH form)"
+        raise NotAcceptable(f"cannot answer with any of Accept: {header!r}; available: {', '.join(offers)}{hint}",
+                            available=offers)
+    return best
+
+
+def motion_offers(has_motion: bool = True) -> list[str]:
+    return [JSON, BVH] if has_motion else [JSON]
+
+
+def bvh_text(motion: Motion) -> str:
+    """``format_bvh(motion)``, or 406 when the motion cannot be BVH (no skeleton and
+    channel names that do not say which joint they belong to)."""
+    try:
+        return format_bvh(motion)
+    except MotionValidationError as exc:
+        raise NotAcceptable(
+            f"this motion cannot be written as BVH: {exc}. Upload it from BVH (or give a \"skeleton\" "
+            "in its JSON form), or ask for application/json",
+            available=[JSON],
+        ) from None
+
+
+def motion_response(motion: Motion, media_type: str, *, json_body: Any = None, status_code: int = 200,
+                    headers: dict[str, str] | None = None, filename: str = "motion.bvh") -> Response:
+    """BVH text of ``motion`` when ``media_type`` is BVH, else ``json_body`` as JSON."""
+    if media_type == BVH:
+        out_headers = {"Content-Disposition": f'attachment; filename="{filename}"', **(headers or {})}
+        return Response(bvh_text(motion).encode(), status_code=status_code, media_type=BVH, headers=out_headers)
+    return json_response(json_body, status_code=status_code, headers=headers)

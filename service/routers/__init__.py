@@ -1,0 +1,1 @@
+"""One router per resource: health, motions, operations (and jobs, owned by "jobs")."""

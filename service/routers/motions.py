@@ -1,0 +1,91 @@
+"""``/v1/motions``: upload (content-addressed), list, fetch (JSON or BVH), delete."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Query, Request
+from starlette.concurrency import run_in_threadpool
+from starlette.responses import Response
+
+import orjson
+
+from motioncore import motion_from_json
+
+from ..dependencies import SettingsDep, StoreDep
+from ..errors import PROBLEM_RESPONSES, LimitExceeded, NotFound, ProblemException
+from ..motion_input import read_motion_request, stored_motion
+from ..negotiation import BVH, JSON, bvh_text, choose, json_response
+from ..schemas import MotionJSON, MotionList, MotionSummary, motion_upload_body
+
+router = APIRouter(prefix="/v1/motions", tags=["motions"])
+
+
+@router.post(
+    "",
+    operation_id="uploadMotion",
+    status_code=201,
+    response_model=MotionSummary,
+    summary="Store a motion (BVH file, BVH body or JSON form); the same motion twice gives the same id",
+    responses={200: {"description": "Already stored: the existing motion's summary", "model": MotionSummary},
+               **PROBLEM_RESPONSES},
+    openapi_extra={"requestBody": motion_upload_body()},
+)
+async def upload_motion(request: Request, settings: SettingsDep, store: StoreDep) -> Response:
+    incoming = await read_motion_request(request, settings, bare_motion=True)
+    if incoming.motion is None:
+        raise ProblemException(
+            422, "Invalid request", "send a motion: a multipart 'file', a BVH body, or its JSON form",
+            type="validation", field="file")
+
+    def save() -> tuple[dict, bool]:
+        record = stored_motion(incoming.motion)
+        existing = store.get_motion(record.motion_id)
+        if existing is not None:
+            return existing.summary, False
+        if store.count_motions() >= settings.max_stored_motions:
+            raise LimitExceeded(
+                f"the store already holds {settings.max_stored_motions} motions (CADENCE_MAX_STORED_MOTIONS); "
+                "delete some first", limit_name="max_stored_motions", limit=settings.max_stored_motions)
+        created = store.put_motion(record)
+        return record.summary, created
+
+    summary, created = await run_in_threadpool(save)
+    return json_response(summary, status_code=201 if created else 200,
+                         headers={"Location": f"/v1/motions/{summary['id']}"})
+
+
+@router.get("", operation_id="listMotions", response_model=MotionList, summary="Stored motions, newest first")
+def list_motions(
+    store: StoreDep,
+    limit: int = Query(50, ge=1, le=1000),
+    offset: int = Query(0, ge=0, le=10**9),
+) -> Response:
+    page, total = store.list_motions(limit=limit, offset=offset)
+    return json_response({"items": [m.summary for m in page], "total": total, "limit": limit, "offset": offset})
+
+
+@router.get(
+    "/{motion_id}",
+    operation_id="getMotion",
+    summary="One stored motion: its JSON form, or BVH with Accept: application/x-bvh",
+    response_model=MotionJSON,
+    responses={200: {"content": {BVH: {"schema": {"type": "string"}}}}, **PROBLEM_RESPONSES},
+)
+def get_motion(motion_id: str, request: Request, store: StoreDep) -> Response:
+    media = choose(request, [JSON, BVH])
+    stored = store.get_motion(motion_id)
+    if stored is None:
+        raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
+    if media == BVH:
+        motion = motion_from_json(orjson.loads(stored.payload))
+        return Response(bvh_text(motion).encode(), media_type=BVH,
+                        headers={"Content-Disposition": f'attachment; filename="{motion_id}.bvh"'})
+    # The stored payload is already the canonical JSON form: send it as it is.
+    return Response(stored.payload, media_type=JSON)
+
+
+@router.delete("/{motion_id}", operation_id="deleteMotion", status_code=204, summary="Delete a stored motion",
+               responses={404: PROBLEM_RESPONSES[404]})
+def delete_motion(motion_id: str, store: StoreDep) -> Response:
+    if not store.delete_motion(motion_id):
+        raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
+    return Response(status_code=204)

@@ -1,0 +1,59 @@
+"""Service settings, read from the environment (prefix ``CADENCE_``) or given in code.
+
+``Settings()`` reads ``CADENCE_DATA_DIR``, ``CADENCE_MAX_UPLOAD_BYTES`` and so on;
+tests build ``Settings(data_dir=tmp_path, ...)`` directly and hand it to
+``create_app``. The app keeps its one instance in ``app.state.settings``; routes
+reach it through ``service.dependencies.get_settings`` (never a module global).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings"]
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="CADENCE_", extra="ignore")
+
+    # -- where and how to serve -------------------------------------------------
+    data_dir: Path = Field(Path("data"), description="Folder of the SQLite store (created if missing).")
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=0, le=65535)
+    log_level: str = "info"
+
+    # -- limits (past them the answer is 413 or 422, never a 500) --------------
+    max_upload_bytes: int = Field(64 * 1024 * 1024, gt=0, description="Largest request body, bytes.")
+    max_frames: int = Field(200_000, gt=0, description="Most frames in an input or a result motion.")
+    max_channels: int = Field(2_048, gt=0, description="Most channels in a motion.")
+    max_stored_motions: int = Field(10_000, gt=0, description="Most motions the store keeps.")
+    min_factor: float = Field(0.05, gt=0, description="Smallest retime factor (output/input length).")
+    max_factor: float = Field(20.0, gt=0, description="Largest retime factor.")
+    retention_s: float = Field(7 * 24 * 3600.0, gt=0, description="Finished jobs are purged after this.")
+
+    # -- jobs ------------------------------------------------------------------
+    workers: int = Field(2, ge=0, description="Job worker count (0: jobs queue but never run).")
+    max_queued_jobs: int = Field(1_000, gt=0, description="Queued jobs past which submit answers 429.")
+    queue_backend: Literal["inprocess", "celery"] = "inprocess"
+    broker_url: str = "redis://127.0.0.1:6379/0"
+    job_poll_s: float = Field(0.5, gt=0, description="Idle worker poll interval, s.")
+
+    # -- storage ---------------------------------------------------------------
+    store_backend: Literal["sqlite", "postgres"] = "sqlite"
+    database_url: str = ""
+
+    @model_validator(mode="after")
+    def _check_ranges(self) -> "Settings":
+        if self.min_factor > self.max_factor:
+            raise ValueError(f"min_factor {self.min_factor} > max_factor {self.max_factor}")
+        if self.store_backend == "postgres" and not self.database_url:
+            raise ValueError("store_backend 'postgres' needs database_url (CADENCE_DATABASE_URL)")
+        return self
+
+    @property
+    def sqlite_path(self) -> Path:
+        return Path(self.data_dir) / "cadence.sqlite3"
