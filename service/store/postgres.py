@@ -1,0 +1,472 @@
+"""The scale-out store: PostgreSQL through psycopg 3, shared by every API replica and worker.
+
+It implements ``service.store.base.Store`` with the same semantics as the
+embedded ``SQLiteStore`` (``service/store/sqlite.py``) — same tables, same
+status transitions, same return values — so nothing above the contract knows
+which one runs. What differs is what a *shared* database needs:
+
+* **Atomic claim without a global lock.** ``claim_job`` is one
+  ``UPDATE jobs ... WHERE job_id = (SELECT ... FOR UPDATE SKIP LOCKED) RETURNING``:
+  concurrent claimers skip a row another transaction holds instead of queueing
+  behind it, and no two claimers ever get the same job.
+* **Leases, so a dead worker's job is re-run, not lost.** A claim sets
+  ``lease_expires_at`` (the database's clock, so clock skew between machines
+  does not matter) ``lease_s`` ahead; ``update_progress`` and ``heartbeat``
+  extend it. ``reclaim_job`` lets a worker take over a ``running`` job whose
+  lease expired (its worker was killed), and ``requeue_expired`` puts such jobs
+  back to ``queued`` (or ``interrupted`` after ``max_attempts`` claims: a job
+  that kills every worker must not loop). Only the first ``finish_job`` wins, so
+  a job run twice still has one result.
+* **Migrations under an advisory lock**, so two replicas starting at once do
+  not both create the tables. ``schema_version`` holds one row, as in SQLite.
+* **Every write is one transaction** (``with pool.connection()`` commits on
+  success and rolls back on any error), so bad input never leaves half a write.
+
+JSON columns use PostgreSQL's ``json`` type, not ``jsonb``: it keeps the text
+exactly as written (key order included), so a summary or params dict reads
+back identical to what SQLite returns, and it is still queryable (``->>``).
+Times are unix seconds (``double precision``) written by the caller's clock,
+as in SQLite; only leases use the database clock.
+
+Thread-safe: a ``psycopg_pool.ConnectionPool`` hands each call its own
+connection. A pool is per *process*: a forked child must open its own store
+(``service/jobs/celery_backend.py`` does so per pid).
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from typing import Any, Iterator
+
+import orjson
+import psycopg
+from psycopg_pool import ConnectionPool
+
+from .base import TERMINAL_STATUSES, JobRecord, StoredMotion
+
+__all__ = ["PostgresStore", "SCHEMA_VERSION"]
+
+SCHEMA_VERSION = 1
+
+# Each entry migrates from version i to i+1 (index i). Add, never edit.
+_MIGRATIONS: tuple[str, ...] = (
+    """
+    CREATE TABLE motions (
+        motion_id  TEXT PRIMARY KEY,
+        payload    BYTEA NOT NULL,
+        summary    JSON NOT NULL,
+        created_at DOUBLE PRECISION NOT NULL
+    );
+    CREATE INDEX motions_created ON motions (created_at DESC, motion_id);
+    CREATE TABLE jobs (
+        seq              BIGINT GENERATED ALWAYS AS IDENTITY,
+        job_id           TEXT PRIMARY KEY,
+        operation        TEXT NOT NULL,
+        params           JSON NOT NULL,
+        status           TEXT NOT NULL CHECK (status IN
+                         ('queued', 'running', 'succeeded', 'failed', 'cancelled', 'interrupted')),
+        progress         DOUBLE PRECISION NOT NULL DEFAULT 0,
+        error            JSON,
+        created_at       DOUBLE PRECISION NOT NULL,
+        started_at       DOUBLE PRECISION,
+        finished_at      DOUBLE PRECISION,
+        cancel_requested BOOLEAN NOT NULL DEFAULT FALSE,
+        attempts         INTEGER NOT NULL DEFAULT 0,
+        worker           TEXT,
+        extra            JSON NOT NULL DEFAULT '{}',
+        lease_expires_at DOUBLE PRECISION
+    );
+    CREATE INDEX jobs_status_created ON jobs (status, created_at, seq);
+    CREATE TABLE results (
+        job_id TEXT PRIMARY KEY REFERENCES jobs (job_id) ON DELETE CASCADE,
+        result BYTEA NOT NULL
+    );
+    """,
+)
+
+# pg_advisory_xact_lock keys (any fixed bigints unique to this schema).
+_LOCK_MIGRATE = 0x43AD_0001
+_LOCK_CREATE_JOB = 0x43AD_0002
+
+_TERMINAL_SQL = "(" + ",".join(f"'{s}'" for s in sorted(TERMINAL_STATUSES)) + ")"
+# json columns are read as text (::text) and decoded with orjson: exact and fast.
+_JOB_COLUMNS = (
+    "job_id, operation, params::text, status, progress, error::text, created_at, started_at, "
+    "finished_at, cancel_requested, attempts, worker, extra::text"
+)
+_INSERT_COLUMNS = _JOB_COLUMNS.replace("::text", "")
+# The database's clock in unix seconds; clock_timestamp() (not now()) advances
+# inside a transaction.
+_DB_NOW = "extract(epoch FROM clock_timestamp())::double precision"
+
+_INTERRUPTED_ERROR = {
+    "type": "about:blank",
+    "title": "Interrupted",
+    "status": 500,
+    "detail": "the service stopped while this job was running; submit it again",
+}
+
+
+def _dumps(value: Any) -> str:
+    return orjson.dumps(value).decode()
+
+
+def _job_from_row(row: tuple) -> JobRecord:
+    (job_id, operation, params, status, progress, error, created_at, started_at,
+     finished_at, cancel_requested, attempts, worker, extra) = row
+    return JobRecord(
+        job_id=job_id,
+        operation=operation,
+        params=orjson.loads(params),
+        status=status,
+        progress=float(progress),
+        error=orjson.loads(error) if error else None,
+        created_at=float(created_at),
+        started_at=started_at,
+        finished_at=finished_at,
+        cancel_requested=bool(cancel_requested),
+        attempts=int(attempts),
+        worker=worker,
+        extra=orjson.loads(extra) if extra else {},
+    )
+
+
+class PostgresStore:
+    """``Store`` on a PostgreSQL database; tables are created and migrated on open.
+
+    Parameters
+    ----------
+    database_url : a libpq URL or DSN, e.g. ``postgresql://cadence@db:5432/cadence``.
+    lease_s : how long a claim (or a heartbeat, or a progress report) keeps a
+        running job ours, s. Past it, another worker may take the job over.
+    pool_size : most open connections of this process.
+    connect_timeout_s : how long opening waits for the first connection, s.
+    """
+
+    def __init__(
+        self,
+        database_url: str,
+        *,
+        lease_s: float = 30.0,
+        pool_size: int = 8,
+        connect_timeout_s: float = 30.0,
+    ) -> None:
+        if lease_s <= 0:
+            raise ValueError(f"lease_s must be > 0, got {lease_s}")
+        if pool_size < 1:
+            raise ValueError(f"pool_size must be ≥ 1, got {pool_size}")
+        self.database_url = database_url
+        self.lease_s = float(lease_s)
+        self._pool = ConnectionPool(
+            database_url,
+            min_size=1,
+            max_size=int(pool_size),
+            timeout=connect_timeout_s,
+            open=False,
+            name="cadence-store",
+        )
+        # wait=True: a wrong URL or a database that is down fails here, at start-up,
+        # with psycopg's message, not at the first request.
+        self._pool.open(wait=True, timeout=connect_timeout_s)
+        try:
+            self._migrate()
+        except BaseException:
+            self._pool.close()
+            raise
+
+    # -- plumbing -----------------------------------------------------------
+    @contextmanager
+    def _tx(self) -> Iterator[psycopg.Cursor]:
+        """One transaction: commits when the block ends, rolls back on any error."""
+        with self._pool.connection() as conn:
+            with conn.transaction():
+                with conn.cursor() as cur:
+                    yield cur
+
+    def _read(self, sql: str, args: tuple = ()) -> list[tuple]:
+        with self._tx() as cur:
+            cur.execute(sql, args)
+            return cur.fetchall()
+
+    def _migrate(self) -> None:
+        with self._tx() as cur:
+            cur.execute("SELECT pg_advisory_xact_lock(%s)", (_LOCK_MIGRATE,))
+            cur.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
+            cur.execute("SELECT version FROM schema_version")
+            row = cur.fetchone()
+            version = 0 if row is None else int(row[0])
+            if version > SCHEMA_VERSION:
+                raise RuntimeError(
+                    f"PostgreSQL store has schema version {version}; this code knows up to {SCHEMA_VERSION}"
+                )
+            for step in _MIGRATIONS[version:]:
+                cur.execute(step)  # no parameters: psycopg sends the whole script at once
+            if row is None:
+                cur.execute("INSERT INTO schema_version (version) VALUES (%s)", (SCHEMA_VERSION,))
+            else:
+                cur.execute("UPDATE schema_version SET version = %s", (SCHEMA_VERSION,))
+
+    def schema_version(self) -> int:
+        return int(self._read("SELECT version FROM schema_version")[0][0])
+
+    def ping(self) -> bool:
+        """True when the database answers a query (used by GET /readyz)."""
+        return self._read("SELECT 1")[0][0] == 1
+
+    # -- motions --------------------------------------------------------------
+    def put_motion(self, motion: StoredMotion) -> bool:
+        with self._tx() as cur:
+            cur.execute(
+                "INSERT INTO motions (motion_id, payload, summary, created_at) VALUES (%s, %s, %s, %s) "
+                "ON CONFLICT (motion_id) DO NOTHING",
+                (motion.motion_id, motion.payload, _dumps(motion.summary), motion.created_at),
+            )
+            return cur.rowcount == 1
+
+    def get_motion(self, motion_id: str) -> StoredMotion | None:
+        rows = self._read(
+            "SELECT motion_id, payload, summary::text, created_at FROM motions WHERE motion_id = %s", (motion_id,)
+        )
+        if not rows:
+            return None
+        mid, payload, summary, created_at = rows[0]
+        return StoredMotion(mid, bytes(payload), orjson.loads(summary), float(created_at))
+
+    def list_motions(self, *, limit: int, offset: int) -> tuple[list[StoredMotion], int]:
+        with self._tx() as cur:
+            # REPEATABLE READ is not needed for a page: SQLite's version reads
+            # the page and the count under one lock, and so do we, in one transaction.
+            cur.execute(
+                "SELECT motion_id, summary::text, created_at FROM motions "
+                "ORDER BY created_at DESC, motion_id LIMIT %s OFFSET %s",
+                (int(limit), int(offset)),
+            )
+            rows = cur.fetchall()
+            cur.execute("SELECT count(*) FROM motions")
+            total = cur.fetchone()[0]
+        page = [StoredMotion(mid, b"", orjson.loads(summary), float(t)) for mid, summary, t in rows]
+        return page, int(total)
+
+    def delete_motion(self, motion_id: str) -> bool:
+        with self._tx() as cur:
+            cur.execute("DELETE FROM motions WHERE motion_id = %s", (motion_id,))
+            return cur.rowcount == 1
+
+    def count_motions(self) -> int:
+        return int(self._read("SELECT count(*) FROM motions")[0][0])
+
+    # -- jobs -----------------------------------------------------------------
+    def create_job(self, job: JobRecord, *, max_queued: int | None = None) -> bool:
+        with self._tx() as cur:
+            if max_queued is not None:
+                # Several API replicas insert at once; without the lock two of
+                # them could both see max_queued - 1 and both insert.
+                cur.execute("SELECT pg_advisory_xact_lock(%s)", (_LOCK_CREATE_JOB,))
+                cur.execute("SELECT count(*) FROM jobs WHERE status = 'queued'")
+                if cur.fetchone()[0] >= max_queued:
+                    return False
+            cur.execute(
+                f"INSERT INTO jobs ({_INSERT_COLUMNS}) VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s)",
+                (
+                    job.job_id, job.operation, _dumps(job.params), job.status, float(job.progress),
+                    _dumps(job.error) if job.error is not None else None,
+                    job.created_at or time.time(), job.started_at, job.finished_at,
+                    bool(job.cancel_requested), int(job.attempts), job.worker, _dumps(job.extra),
+                ),
+            )
+            return True
+
+    def get_job(self, job_id: str) -> JobRecord | None:
+        rows = self._read(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE job_id = %s", (job_id,))
+        return _job_from_row(rows[0]) if rows else None
+
+    def list_jobs(self, *, limit: int, offset: int, status: str | None = None) -> tuple[list[JobRecord], int]:
+        where, args = ("WHERE status = %s", (status,)) if status else ("", ())
+        with self._tx() as cur:
+            cur.execute(
+                f"SELECT {_JOB_COLUMNS} FROM jobs {where} ORDER BY created_at DESC, job_id LIMIT %s OFFSET %s",
+                (*args, int(limit), int(offset)),
+            )
+            rows = cur.fetchall()
+            cur.execute(f"SELECT count(*) FROM jobs {where}", args)
+            total = cur.fetchone()[0]
+        return [_job_from_row(r) for r in rows], int(total)
+
+    def claim_job(self, worker: str, job_id: str | None = None) -> JobRecord | None:
+        """Atomically move one queued job (the oldest, or ``job_id``) to running.
+
+        As in SQLite, only a *queued* job is claimed here; taking over a running
+        job whose worker died is ``reclaim_job``.
+        """
+        if job_id is None:
+            pick, args = "status = 'queued' ORDER BY created_at, seq LIMIT 1", ()
+        else:
+            pick, args = "job_id = %s AND status = 'queued'", (job_id,)
+        with self._tx() as cur:
+            cur.execute(
+                "UPDATE jobs SET status = 'running', started_at = %s, worker = %s, attempts = attempts + 1, "
+                f"lease_expires_at = {_DB_NOW} + %s "
+                f"WHERE job_id = (SELECT job_id FROM jobs WHERE {pick} FOR UPDATE SKIP LOCKED) "
+                f"AND status = 'queued' RETURNING {_JOB_COLUMNS}",
+                (time.time(), worker, self.lease_s, *args),
+            )
+            row = cur.fetchone()
+        return _job_from_row(row) if row else None
+
+    def reclaim_job(self, job_id: str, worker: str) -> JobRecord | None:
+        """Take over ``job_id`` if it is ``running`` and its lease expired (its worker is dead).
+
+        One transaction with the row locked (``SKIP LOCKED``: a row another
+        claimer holds is theirs), so of several workers that get the same
+        redelivered task only one takes the job. ``attempts`` is bumped, as a claim does.
+        Returns the job now running under ``worker``, or None.
+        """
+        with self._tx() as cur:
+            cur.execute(
+                "UPDATE jobs SET worker = %s, attempts = attempts + 1, started_at = %s, "
+                f"lease_expires_at = {_DB_NOW} + %s "
+                "WHERE job_id = (SELECT job_id FROM jobs WHERE job_id = %s AND status = 'running' "
+                f"AND (lease_expires_at IS NULL OR lease_expires_at < {_DB_NOW}) FOR UPDATE SKIP LOCKED) "
+                f"RETURNING {_JOB_COLUMNS}",
+                (worker, time.time(), self.lease_s, job_id),
+            )
+            row = cur.fetchone()
+        return _job_from_row(row) if row else None
+
+    def heartbeat(self, job_id: str, worker: str) -> bool:
+        """Extend the lease of ``job_id`` while ``worker`` runs it; False when it is no longer ours."""
+        with self._tx() as cur:
+            cur.execute(
+                f"UPDATE jobs SET lease_expires_at = {_DB_NOW} + %s "
+                "WHERE job_id = %s AND status = 'running' AND worker = %s",
+                (self.lease_s, job_id, worker),
+            )
+            return cur.rowcount == 1
+
+    def requeue_expired(self, *, max_attempts: int = 3) -> list[str]:
+        """Running jobs whose lease expired go back to ``queued``; return their ids.
+
+        The caller re-sends a task for each id it gets (several callers may run
+        this at once: each expired job is returned to exactly one of them).
+        A job already claimed ``max_attempts`` times becomes ``interrupted``
+        instead, and one whose cancel was requested becomes ``cancelled``.
+        """
+        now = time.time()
+        with self._tx() as cur:
+            expired = (
+                "SELECT job_id FROM jobs WHERE status = 'running' AND lease_expires_at IS NOT NULL "
+                f"AND lease_expires_at < {_DB_NOW} FOR UPDATE SKIP LOCKED"
+            )
+            cur.execute(
+                f"UPDATE jobs SET status = 'cancelled', finished_at = %s, lease_expires_at = NULL "
+                f"WHERE job_id IN ({expired}) AND cancel_requested",
+                (now,),
+            )
+            error = {**_INTERRUPTED_ERROR,
+                     "detail": f"its worker died {max_attempts} time(s) while running it; submit it again"}
+            cur.execute(
+                f"UPDATE jobs SET status = 'interrupted', finished_at = %s, error = %s, lease_expires_at = NULL "
+                f"WHERE job_id IN ({expired}) AND attempts >= %s",
+                (now, _dumps(error), int(max_attempts)),
+            )
+            cur.execute(
+                "UPDATE jobs SET status = 'queued', worker = NULL, lease_expires_at = NULL "
+                f"WHERE job_id IN ({expired}) RETURNING job_id"
+            )
+            return [r[0] for r in cur.fetchall()]
+
+    def update_progress(self, job_id: str, progress: float) -> bool:
+        progress = min(max(float(progress), 0.0), 1.0)
+        with self._tx() as cur:
+            # A progress report is proof of life: it extends the lease too.
+            cur.execute(
+                f"UPDATE jobs SET progress = GREATEST(progress, %s), lease_expires_at = {_DB_NOW} + %s "
+                "WHERE job_id = %s AND status = 'running' AND NOT cancel_requested",
+                (progress, self.lease_s, job_id),
+            )
+            return cur.rowcount == 1
+
+    def finish_job(
+        self,
+        job_id: str,
+        *,
+        status: str,
+        result: bytes | None = None,
+        error: dict[str, Any] | None = None,
+    ) -> bool:
+        if status not in TERMINAL_STATUSES:
+            raise ValueError(f"finish_job: {status!r} is not a terminal status {sorted(TERMINAL_STATUSES)}")
+        with self._tx() as cur:
+            cur.execute(
+                "UPDATE jobs SET status = %s, finished_at = %s, error = %s, lease_expires_at = NULL, "
+                "progress = CASE WHEN %s = 'succeeded' THEN 1.0 ELSE progress END "
+                f"WHERE job_id = %s AND status NOT IN {_TERMINAL_SQL}",
+                (status, time.time(), _dumps(error) if error is not None else None, status, job_id),
+            )
+            if cur.rowcount != 1:
+                return False
+            if result is not None:
+                cur.execute(
+                    "INSERT INTO results (job_id, result) VALUES (%s, %s) "
+                    "ON CONFLICT (job_id) DO UPDATE SET result = EXCLUDED.result",
+                    (job_id, result),
+                )
+            return True
+
+    def request_cancel(self, job_id: str) -> JobRecord | None:
+        with self._tx() as cur:
+            cur.execute(
+                "UPDATE jobs SET status = 'cancelled', finished_at = %s, cancel_requested = TRUE "
+                "WHERE job_id = %s AND status = 'queued'",
+                (time.time(), job_id),
+            )
+            cur.execute(
+                "UPDATE jobs SET cancel_requested = TRUE WHERE job_id = %s AND status = 'running'", (job_id,)
+            )
+            cur.execute(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE job_id = %s", (job_id,))
+            row = cur.fetchone()
+        return _job_from_row(row) if row else None
+
+    def requeue_or_interrupt_running(self, *, worker: str | None = None) -> int:
+        """Jobs left ``running`` (of ``worker``, or all) become ``interrupted`` —
+        ``cancelled`` when their cancel had been requested — exactly as in SQLite.
+
+        With a shared database, ``worker=None`` also ends jobs that live workers
+        of *other* processes run, so the Celery backend never calls it; it
+        recovers through leases instead (``requeue_expired``).
+        """
+        where, args = ("AND worker = %s", (worker,)) if worker is not None else ("", ())
+        now = time.time()
+        with self._tx() as cur:
+            cur.execute(
+                "UPDATE jobs SET status = 'cancelled', finished_at = %s, lease_expires_at = NULL "
+                f"WHERE status = 'running' AND cancel_requested {where}",
+                (now, *args),
+            )
+            n_cancelled = cur.rowcount
+            cur.execute(
+                "UPDATE jobs SET status = 'interrupted', finished_at = %s, error = %s, lease_expires_at = NULL "
+                f"WHERE status = 'running' {where}",
+                (now, _dumps(_INTERRUPTED_ERROR), *args),
+            )
+            n_interrupted = cur.rowcount
+        return n_cancelled + n_interrupted
+
+    def get_result(self, job_id: str) -> bytes | None:
+        rows = self._read("SELECT result FROM results WHERE job_id = %s", (job_id,))
+        return bytes(rows[0][0]) if rows else None
+
+    def count_jobs(self, status: str) -> int:
+        return int(self._read("SELECT count(*) FROM jobs WHERE status = %s", (status,))[0][0])
+
+    def purge(self, *, older_than: float) -> int:
+        with self._tx() as cur:
+            # results go with their job (ON DELETE CASCADE).
+            cur.execute(
+                f"DELETE FROM jobs WHERE status IN {_TERMINAL_SQL} AND finished_at < %s", (older_than,)
+            )
+            return cur.rowcount
+
+    def close(self) -> None:
+        self._pool.close()
