@@ -12,6 +12,15 @@ from .errors import BVHParseError, MotionError, MotionValidationError, Parameter
 from .motion import Joint, Motion, Skeleton
 from .bvh import BVHWarning, format_bvh, parse_bvh, read_bvh, write_bvh
 from .motion_json import motion_from_json, motion_to_json
+from .cycles import (
+    ChannelCycle,
+    CycleAnalysis,
+    GroupCycle,
+    TrackPoint,
+    default_joint_groups,
+    detect_cycles,
+)
+from .lct import LappedCosineTransform, LCTImage, ilct, lct
 
 __all__ = [
     "BVHParseError",
@@ -28,4 +37,14 @@ __all__ = [
     "write_bvh",
     "motion_from_json",
     "motion_to_json",
+    "ChannelCycle",
+    "CycleAnalysis",
+    "GroupCycle",
+    "TrackPoint",
+    "default_joint_groups",
+    "detect_cycles",
+    "LappedCosineTransform",
+    "LCTImage",
+    "ilct",
+    "lct",
 ]
