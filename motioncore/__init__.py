@@ -12,6 +12,8 @@ from .errors import BVHParseError, MotionError, MotionValidationError, Parameter
 from .motion import Joint, Motion, Skeleton
 from .bvh import BVHWarning, format_bvh, parse_bvh, read_bvh, write_bvh
 from .motion_json import motion_from_json, motion_to_json
+from .rotations import ExpmapBasis, euler_to_quaternions, from_expmap, quaternions_to_euler, to_expmap, unwrap_rotations, wrap_rotations
+from .root_motion import RootSplit, join_root_translation, split_root_translation
 from .cycles import (
     ChannelCycle,
     CycleAnalysis,
@@ -37,6 +39,16 @@ __all__ = [
     "write_bvh",
     "motion_from_json",
     "motion_to_json",
+    "ExpmapBasis",
+    "euler_to_quaternions",
+    "from_expmap",
+    "quaternions_to_euler",
+    "to_expmap",
+    "unwrap_rotations",
+    "wrap_rotations",
+    "RootSplit",
+    "join_root_translation",
+    "split_root_translation",
     "ChannelCycle",
     "CycleAnalysis",
     "GroupCycle",
