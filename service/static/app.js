@@ -1,0 +1,723 @@
+// The Cadence page: pick or upload a motion, watch it, see its cycle,
+// autocorrelation, LCT image and partials, retime it and download the result.
+//
+// Drawn plots set data-* attributes on their canvas (data-drawn, and what was
+// drawn: the band's frames, the image size...) so a test, or a curious person
+// with devtools, can check what the page believes it shows.
+
+import * as api from "./api.js";
+import { buildRig, allPoses } from "./fk.js";
+import {
+  COLORS, drawCurves, drawAutocorrelation, drawHeatmap, drawPartialBars,
+  drawSkeleton, drawMessage, makeView, travelYaw, projectPoses, inkFraction,
+} from "./plots.js";
+import * as shapes from "./shapes.js";
+
+const $ = (id) => document.getElementById(id);
+
+const state = {
+  id: null,
+  summary: null,
+  motion: null, // JSON motion form
+  rig: null,
+  poses: null,
+  box: null,
+  channel: null,
+  cycles: null,
+  lct: null,
+  lctChannel: null,
+  harmonics: null,
+  harmonicsChannel: null,
+  retimed: null, // {motion, report, poses, rig, box, params, job}
+  time: 0, // seconds on the shared playback clock
+  playing: false,
+  lastTick: 0,
+  generation: 0, // bumps on every new motion, so late answers for an old one are dropped
+};
+
+// ---------------------------------------------------------------- messages
+
+function showError(err, context) {
+  const text = err instanceof api.ApiError ? err.message : `${err && err.message ? err.message : err}`;
+  const box = document.createElement("div");
+  box.className = "alert";
+  const msg = document.createElement("span");
+  msg.className = "alert-text";
+  msg.textContent = context ? `${context}: ${text}` : text;
+  const close = document.createElement("button");
+  close.type = "button";
+  close.textContent = "Dismiss";
+  close.setAttribute("aria-label", "Dismiss this message");
+  close.addEventListener("click", () => box.remove());
+  box.append(msg, close);
+  $("alerts").append(box);
+  console.error(context || "error", err);
+}
+
+function clearErrors() {
+  $("alerts").replaceChildren();
+}
+
+function setBusy(panelCanvasId, busy) {
+  const panel = $(panelCanvasId).closest(".panel");
+  if (panel) panel.setAttribute("aria-busy", busy ? "true" : "false");
+}
+
+// ---------------------------------------------------------------- stored motions
+
+async function refreshStored(selectId) {
+  const select = $("stored-select");
+  let page;
+  try {
+    page = await api.listMotions();
+  } catch (err) {
+    showError(err, "Listing stored motions");
+    return;
+  }
+  const items = shapes.listItems(page);
+  select.replaceChildren();
+  if (!items.length) {
+    select.append(new Option("(no stored motions yet)", ""));
+    return;
+  }
+  for (const item of items) {
+    const opt = new Option(shapes.motionLabel(item), item.id);
+    select.append(opt);
+  }
+  if (selectId) select.value = selectId;
+}
+
+// ---------------------------------------------------------------- loading a motion
+
+async function loadMotion(id, summary) {
+  const generation = ++state.generation;
+  document.body.dataset.state = "loading";
+  stop();
+  state.id = id;
+  state.retimed = null;
+  state.cycles = state.lct = state.harmonics = null;
+  $("retime-result").hidden = true;
+  $("player-output").hidden = true;
+  for (const c of ["curves", "autocorrelation", "lct", "harmonics"]) {
+    for (const key of Object.keys($(c).dataset)) delete $(c).dataset[key];
+    drawMessage($(c), "loading…");
+  }
+  for (const c of ["cycle-summary", "lct-summary", "harmonics-summary"]) $(c).textContent = "";
+  let motion;
+  try {
+    motion = await api.getMotion(id);
+  } catch (err) {
+    document.body.dataset.state = "error";
+    showError(err, `Loading motion ${id}`);
+    return;
+  }
+  if (generation !== state.generation) return;
+  state.motion = motion;
+  state.summary = summary || null;
+  state.time = 0;
+  preparePlayback();
+  fillChannels();
+  $("motion-summary").textContent = shapes.summaryText(id, motion, summary);
+  $("retime-button").disabled = false;
+  $("play-button").disabled = false;
+  $("scrub").disabled = false;
+  $("channel-select").disabled = false;
+  document.body.dataset.motionId = id;
+  drawAll();
+  await analyse(generation);
+  if (generation === state.generation) document.body.dataset.state = "ready";
+}
+
+function preparePlayback() {
+  const m = state.motion;
+  const nFrames = m.data.length ? m.data[0].length : 0;
+  if (m.skeleton && m.skeleton.joints && m.skeleton.joints.length) {
+    state.rig = buildRig(m.skeleton, m.channels);
+    state.poses = allPoses(state.rig, m.data, nFrames);
+  } else {
+    state.rig = null;
+    state.poses = null;
+  }
+  refitStage();
+  updateScrub();
+}
+
+function refitStage() {
+  // One view and one scale for both players, so input and result compare.
+  const up = $("up-axis").value;
+  const project = makeView(up, travelYaw(state.poses, up));
+  state.view = state.poses ? projectPoses(state.poses, project) : null;
+  const r = state.retimed;
+  if (r && r.poses) {
+    r.view = projectPoses(r.poses, project);
+    const a = state.view.box;
+    const b = r.view.box;
+    const box = {
+      lo: [Math.min(a.lo[0], b.lo[0]), Math.min(a.lo[1], b.lo[1])],
+      hi: [Math.max(a.hi[0], b.hi[0]), Math.max(a.hi[1], b.hi[1])],
+    };
+    state.view.box = box;
+    r.view.box = box;
+  }
+}
+
+// The channel to show first: the non-root rotation channel that moves most
+// (a hip or knee in a walk — the paper's Fig. 11 uses an upper arm).
+function defaultChannel(m) {
+  const roots = new Set((m.skeleton ? m.skeleton.joints : []).filter((j) => j.parent == null).map((j) => j.name));
+  let best = 0;
+  let bestSpread = -1;
+  m.channels.forEach((name, i) => {
+    const [joint, kind] = name.split(".");
+    if (!kind || !kind.endsWith("rotation") || roots.has(joint)) return;
+    const y = shapes.unwrapDegrees(m.data[i]);
+    let mean = 0;
+    for (const v of y) mean += v;
+    mean /= y.length || 1;
+    let s = 0;
+    for (const v of y) s += (v - mean) * (v - mean);
+    if (s > bestSpread) {
+      bestSpread = s;
+      best = i;
+    }
+  });
+  return m.channels[best];
+}
+
+function fillChannels() {
+  const select = $("channel-select");
+  select.replaceChildren(...state.motion.channels.map((c) => new Option(c, c)));
+  state.channel = defaultChannel(state.motion);
+  select.value = state.channel;
+}
+
+// ---------------------------------------------------------------- analysis
+
+async function analyse(generation) {
+  const jobs = [runCycles(generation), runLct(generation), runHarmonics(generation)];
+  await Promise.allSettled(jobs);
+}
+
+async function runCycles(generation) {
+  setBusy("autocorrelation", true);
+  try {
+    const result = await api.analyse("cycles", { motion_id: state.id });
+    if (generation !== state.generation) return;
+    state.cycles = result;
+    drawCurvePlot();
+    drawAcf();
+  } catch (err) {
+    if (generation === state.generation) {
+      showError(err, "Cycle detection");
+      drawMessage($("autocorrelation"), "Cycle detection failed: see the message above");
+      $("cycle-summary").textContent = "No cycle band: the cycle detection failed (see the message above).";
+    }
+  } finally {
+    setBusy("autocorrelation", false);
+  }
+}
+
+async function runLct(generation) {
+  const channel = state.channel;
+  setBusy("lct", true);
+  try {
+    const result = await api.analyse("lct", shapes.lctRequest(state.id, channel));
+    if (generation !== state.generation) return;
+    state.lct = result;
+    state.lctChannel = channel;
+    drawLct();
+  } catch (err) {
+    if (generation === state.generation) {
+      showError(err, "LCT");
+      drawMessage($("lct"), "LCT failed: see the message above");
+    }
+  } finally {
+    setBusy("lct", false);
+  }
+}
+
+async function runHarmonics(generation) {
+  const channel = state.channel;
+  setBusy("harmonics", true);
+  try {
+    const result = await api.analyse("harmonics", shapes.harmonicsRequest(state.id, channel));
+    if (generation !== state.generation) return;
+    state.harmonics = result;
+    state.harmonicsChannel = channel;
+    drawHarmonics();
+  } catch (err) {
+    if (generation === state.generation) {
+      showError(err, "Harmonic analysis");
+      drawMessage($("harmonics"), "Harmonic analysis failed: see the message above");
+    }
+  } finally {
+    setBusy("harmonics", false);
+  }
+}
+
+// ---------------------------------------------------------------- drawing
+
+function fps(m) {
+  return m.frame_time ? 1 / m.frame_time : m.fps;
+}
+
+function channelSeries(m, channel, color, label, dash) {
+  const i = m.channels.indexOf(channel);
+  if (i < 0) return null;
+  const dt = m.frame_time || 1 / m.fps;
+  const y = shapes.unwrapDegrees(m.data[i], channel);
+  const x = y.map((_, f) => f * dt);
+  return { x, y, color, label, dash };
+}
+
+function drawCurvePlot() {
+  const canvas = $("curves");
+  const m = state.motion;
+  if (!m) return;
+  const series = [channelSeries(m, state.channel, COLORS.input, "input")];
+  if (state.retimed) {
+    const s = channelSeries(state.retimed.motion, state.channel, COLORS.output, "retimed", [6, 3]);
+    if (s) series.push(s);
+  }
+  const bands = [];
+  const dt = m.frame_time || 1 / m.fps;
+  const cycle = state.cycles ? shapes.cycleFor(state.cycles, state.channel) : null;
+  const nFrames = m.data[0].length;
+  if (cycle && Number.isFinite(cycle.periodFrames) && cycle.periodFrames > 0) {
+    const i = m.channels.indexOf(state.channel);
+    const start = shapes.bandStart(shapes.unwrapDegrees(m.data[i]), cycle.periodFrames, cycle.startFrame);
+    const end = Math.min(nFrames - 1, start + cycle.periodFrames);
+    bands.push({ x0: start * dt, x1: end * dt, label: `cycle ${cycle.periodFrames.toFixed(1)} frames` });
+    canvas.dataset.bandStartFrame = String(start);
+    canvas.dataset.bandEndFrame = String(Number(end.toFixed(3)));
+    canvas.dataset.periodFrames = String(cycle.periodFrames);
+    canvas.dataset.cycleSource = cycle.source;
+    $("cycle-summary").textContent = shapes.cycleText(cycle, dt);
+  } else {
+    delete canvas.dataset.bandStartFrame;
+    delete canvas.dataset.bandEndFrame;
+    delete canvas.dataset.periodFrames;
+    $("cycle-summary").textContent = state.cycles ? "No cycle detected for this channel." : "";
+  }
+  drawCurves(canvas, {
+    series,
+    bands,
+    cursor: state.time % (nFrames * dt),
+    xLabel: "time (s)",
+    yLabel: shapes.unitOf(state.channel),
+  });
+  canvas.dataset.drawn = "true";
+  canvas.dataset.channel = state.channel;
+  canvas.dataset.series = String(series.length);
+  canvas.dataset.ink = inkFraction(canvas).toFixed(3);
+}
+
+function drawAcf() {
+  const canvas = $("autocorrelation");
+  if (!state.cycles) return;
+  const acf = shapes.autocorrelationFor(state.cycles, state.channel);
+  if (!acf) {
+    delete canvas.dataset.drawn;
+    return;
+  }
+  drawAutocorrelation(canvas, { ...acf, xLabel: "lag (frames)" });
+  canvas.dataset.drawn = "true";
+  canvas.dataset.nLags = String(acf.lags.length);
+  canvas.dataset.ink = inkFraction(canvas).toFixed(3);
+}
+
+function drawLct() {
+  const canvas = $("lct");
+  if (!state.lct) return;
+  const img = shapes.lctImage(state.lct, state.lctChannel, state.motion);
+  if (!img) {
+    delete canvas.dataset.drawn;
+    $("lct-summary").textContent = "The LCT answer holds no image for this channel.";
+    return;
+  }
+  const info = drawHeatmap(canvas, img);
+  canvas.dataset.drawn = "true";
+  canvas.dataset.blocks = String(info.nT);
+  canvas.dataset.bins = String(info.nF);
+  canvas.dataset.channel = state.lctChannel;
+  canvas.dataset.ink = inkFraction(canvas).toFixed(3);
+  $("lct-summary").textContent =
+    `${state.lctChannel}: ${info.nT} blocks × ${info.nF} frequencies` +
+    (img.blockFrames ? `, block ${img.blockFrames} frames` : "") + ". Log magnitude, 60 dB range.";
+}
+
+function drawHarmonics() {
+  const canvas = $("harmonics");
+  if (!state.harmonics) return;
+  const h = shapes.partialsFor(state.harmonics, state.harmonicsChannel, state.motion);
+  if (!h || !h.partials.length) {
+    delete canvas.dataset.drawn;
+    $("harmonics-summary").textContent = "No partials in the answer for this channel.";
+    return;
+  }
+  drawPartialBars(canvas, h);
+  canvas.dataset.drawn = "true";
+  canvas.dataset.partials = String(h.partials.length);
+  canvas.dataset.ink = inkFraction(canvas).toFixed(3);
+  const ev = h.explainedVariance;
+  $("harmonics-summary").textContent =
+    `${state.harmonicsChannel}: ${h.partials.length} partials` +
+    (ev != null ? `, explaining ${(ev * 100).toFixed(1)}% of the variance` : "") +
+    (h.noiseRms != null ? `; noise RMS ${h.noiseRms.toPrecision(3)}` : "") + ".";
+}
+
+function drawPlayers() {
+  const m = state.motion;
+  if (!m) return;
+  const dt = m.frame_time || 1 / m.fps;
+  const n = m.data[0].length;
+  const canvas = $("skeleton-input");
+  const frame = Math.min(n - 1, Math.floor((state.time % (n * dt)) / dt + 1e-6));
+  if (state.rig) {
+    drawSkeleton(canvas, {
+      rig: state.rig, frame: state.view.frames[frame], box: state.view.box,
+      color: COLORS.input, label: `frame ${frame + 1} / ${n}`,
+    });
+    canvas.dataset.frame = String(frame);
+    canvas.dataset.drawn = "true";
+  } else {
+    drawMessage(canvas, "This motion has no skeleton to draw.");
+  }
+  const r = state.retimed;
+  if (r && r.poses) {
+    const rdt = r.motion.frame_time || 1 / r.motion.fps;
+    const rn = r.motion.data[0].length;
+    const rf = Math.min(rn - 1, Math.floor((state.time % (rn * rdt)) / rdt + 1e-6));
+    const out = $("skeleton-output");
+    drawSkeleton(out, {
+      rig: r.rig, frame: r.view.frames[rf], box: r.view.box,
+      color: COLORS.output, label: `frame ${rf + 1} / ${rn}`,
+    });
+    out.dataset.frame = String(rf);
+    out.dataset.drawn = "true";
+  }
+  $("time-readout").value = `${state.time.toFixed(2)} s`;
+  $("time-readout").textContent = `${state.time.toFixed(2)} s`;
+}
+
+function drawAll() {
+  drawPlayers();
+  drawCurvePlot();
+  drawAcf();
+  drawLct();
+  drawHarmonics();
+}
+
+// ---------------------------------------------------------------- playback
+
+function clockSpan() {
+  // The shared clock runs over the longer clip; the shorter one loops.
+  const m = state.motion;
+  const spans = [m.data[0].length * (m.frame_time || 1 / m.fps)];
+  if (state.retimed) spans.push(state.retimed.motion.data[0].length * (state.retimed.motion.frame_time || 1 / state.retimed.motion.fps));
+  return Math.max(...spans);
+}
+
+function clockStep() {
+  const m = state.motion;
+  return m.frame_time || 1 / m.fps;
+}
+
+function updateScrub() {
+  const scrub = $("scrub");
+  const steps = Math.max(0, Math.round(clockSpan() / clockStep()) - 1);
+  scrub.max = String(steps);
+  scrub.value = String(Math.min(steps, Math.round(state.time / clockStep())));
+  scrub.setAttribute("aria-valuetext", `${state.time.toFixed(2)} seconds`);
+}
+
+function tick(now) {
+  if (!state.playing) return;
+  const elapsed = (now - state.lastTick) / 1000;
+  state.lastTick = now;
+  state.time = (state.time + elapsed) % clockSpan();
+  updateScrub();
+  drawPlayers();
+  drawCursorOnly();
+  requestAnimationFrame(tick);
+}
+
+let cursorPending = false;
+function drawCursorOnly() {
+  // Redrawing the curve plot each frame is cheap enough at a few hundred
+  // points; throttle it to every other animation frame anyway.
+  if (cursorPending) return;
+  cursorPending = true;
+  setTimeout(() => {
+    cursorPending = false;
+    drawCurvePlot();
+  }, 60);
+}
+
+function play() {
+  if (!state.motion || state.playing) return;
+  state.playing = true;
+  state.lastTick = performance.now();
+  $("play-button").textContent = "Pause";
+  $("play-button").setAttribute("aria-pressed", "true");
+  document.body.dataset.playing = "true";
+  requestAnimationFrame(tick);
+}
+
+function stop() {
+  state.playing = false;
+  $("play-button").textContent = "Play";
+  $("play-button").setAttribute("aria-pressed", "false");
+  document.body.dataset.playing = "false";
+}
+
+function toggle() {
+  if (state.playing) stop();
+  else play();
+}
+
+function stepFrames(n) {
+  if (!state.motion) return;
+  stop();
+  const span = clockSpan();
+  state.time = (((state.time + n * clockStep()) % span) + span) % span;
+  updateScrub();
+  drawPlayers();
+  drawCurvePlot();
+}
+
+// ---------------------------------------------------------------- retime
+
+function retimeParams() {
+  const by = document.querySelector('input[name="by"]:checked').value;
+  const value = Number($("retime-value").value);
+  const params = { motion_id: state.id, method: $("retime-method").value, loop: $("retime-loop").checked };
+  params[by] = value;
+  return params;
+}
+
+async function runRetime(event) {
+  event.preventDefault();
+  if (!state.id) return;
+  const params = retimeParams();
+  const value = params.factor ?? params.duration_s;
+  if (!Number.isFinite(value) || value <= 0) {
+    showError(new Error(`${params.factor != null ? "the factor" : "the duration"} must be a number > 0, got ${$("retime-value").value || "nothing"}`), "Retime");
+    return;
+  }
+  const generation = state.generation;
+  const button = $("retime-button");
+  const bar = $("job-progress");
+  const status = $("job-status");
+  button.disabled = true;
+  bar.value = 0;
+  status.textContent = "submitting";
+  $("retime-result").dataset.state = "running";
+  try {
+    const { job, result } = await api.runJob("retime", params, {
+      onProgress: (p, s) => {
+        bar.value = p;
+        status.textContent = `${s} ${(p * 100).toFixed(0)}%`;
+      },
+    });
+    if (generation !== state.generation) return;
+    bar.value = 1;
+    status.textContent = job ? `succeeded (job ${String(job.job_id || job.id || "").slice(0, 8)})` : "succeeded";
+    showRetimed(result, params, job);
+  } catch (err) {
+    status.textContent = "failed";
+    $("retime-result").dataset.state = "failed";
+    showError(err, "Retime");
+  } finally {
+    button.disabled = false;
+  }
+}
+
+function showRetimed(result, params, job) {
+  const motion = { ...result.motion };
+  if (!motion.skeleton && state.motion.skeleton) motion.skeleton = state.motion.skeleton;
+  const r = { motion, report: result.report || {}, params, job };
+  if (motion.skeleton) {
+    r.rig = buildRig(motion.skeleton, motion.channels);
+    r.poses = allPoses(r.rig, motion.data, motion.data[0].length);
+  }
+  state.retimed = r;
+  refitStage();
+  $("player-output").hidden = !r.poses;
+  renderReport(r.report, motion);
+  $("retime-result").hidden = false;
+  $("retime-result").dataset.state = "done";
+  $("retime-result").dataset.nFrames = String(motion.data[0].length);
+  updateScrub();
+  drawPlayers();
+  drawCurvePlot();
+}
+
+function renderReport(report, motion) {
+  const body = $("retime-report").querySelector("tbody");
+  const rows = [["frames out", String(motion.data[0].length)], ["duration out", `${(motion.data[0].length * (motion.frame_time || 1 / motion.fps)).toFixed(3)} s`]];
+  for (const [k, v] of shapes.flattenReport(report)) rows.push([k, v]);
+  body.replaceChildren(
+    ...rows.map(([k, v]) => {
+      const tr = document.createElement("tr");
+      const th = document.createElement("th");
+      th.scope = "row";
+      th.textContent = k;
+      const td = document.createElement("td");
+      td.textContent = v;
+      tr.append(th, td);
+      return tr;
+    }),
+  );
+}
+
+function saveBlob(blob, name) {
+  const url = URL.createObjectURL(blob);
+  const a = document.createElement("a");
+  a.href = url;
+  a.download = name;
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+}
+
+function baseName() {
+  const name = (state.summary && (state.summary.name || state.summary.filename)) || state.id || "motion";
+  return String(name).replace(/\.bvh$/i, "").replace(/[^\w.-]+/g, "_");
+}
+
+async function downloadBvh() {
+  const r = state.retimed;
+  if (!r) return;
+  const button = $("download-bvh");
+  button.disabled = true;
+  try {
+    const text = await shapes.retimedBvh(api, r);
+    saveBlob(new Blob([text], { type: "application/x-bvh" }), `${baseName()}_retimed.bvh`);
+  } catch (err) {
+    showError(err, "Downloading the BVH");
+  } finally {
+    button.disabled = false;
+  }
+}
+
+function downloadJson() {
+  const r = state.retimed;
+  if (!r) return;
+  const body = JSON.stringify({ motion: r.motion, report: r.report });
+  saveBlob(new Blob([body], { type: "application/json" }), `${baseName()}_retimed.json`);
+}
+
+// ---------------------------------------------------------------- wiring
+
+async function onUpload(event) {
+  event.preventDefault();
+  const file = $("bvh-file").files[0];
+  if (!file) {
+    showError(new Error("choose a .bvh file first"), "Upload");
+    return;
+  }
+  const button = $("upload-button");
+  button.disabled = true;
+  document.body.dataset.state = "uploading";
+  try {
+    const summary = await api.uploadMotion(file);
+    summary.name = summary.name || file.name;
+    clearErrors();
+    await refreshStored(summary.id);
+    await loadMotion(summary.id, summary);
+  } catch (err) {
+    document.body.dataset.state = "error";
+    showError(err, `Uploading ${file.name}`);
+  } finally {
+    button.disabled = false;
+  }
+}
+
+async function onPickStored(event) {
+  event.preventDefault();
+  const id = $("stored-select").value;
+  if (!id) {
+    showError(new Error("there is no stored motion to load; upload one first"), "Load");
+    return;
+  }
+  clearErrors();
+  await loadMotion(id, { id, name: $("stored-select").selectedOptions[0].textContent });
+}
+
+function onChannel() {
+  state.channel = $("channel-select").value;
+  drawCurvePlot();
+  drawAcf();
+  // The LCT and the partials are per channel: ask again for the new one.
+  const generation = state.generation;
+  runLct(generation);
+  runHarmonics(generation);
+}
+
+function onKey(event) {
+  const t = event.target;
+  const tag = t && t.tagName;
+  const typing = tag === "TEXTAREA" || tag === "SELECT" || (tag === "INPUT" && !["range", "checkbox", "radio"].includes(t.type));
+  if (typing || event.ctrlKey || event.metaKey || event.altKey) return;
+  if (event.key === " " || event.code === "Space") {
+    // Buttons and checkboxes keep their own Space; elsewhere Space is play/pause.
+    if (tag === "BUTTON" || (tag === "INPUT" && t.type !== "range")) return;
+    event.preventDefault();
+    toggle();
+  } else if ((event.key === "ArrowRight" || event.key === "ArrowLeft") && tag !== "INPUT") {
+    event.preventDefault();
+    stepFrames(event.key === "ArrowRight" ? 1 : -1);
+  }
+}
+
+function onScrub() {
+  stop();
+  state.time = Number($("scrub").value) * clockStep();
+  $("scrub").setAttribute("aria-valuetext", `${state.time.toFixed(2)} seconds`);
+  drawPlayers();
+  drawCurvePlot();
+}
+
+function onBy() {
+  const byFactor = $("by-factor").checked;
+  $("retime-value-label").textContent = byFactor ? "Factor" : "Duration (s)";
+  if (state.motion) {
+    const d = state.motion.data[0].length * (state.motion.frame_time || 1 / state.motion.fps);
+    const v = Number($("retime-value").value) || 2;
+    $("retime-value").value = byFactor ? (v / d).toPrecision(3) : (v * d).toPrecision(3);
+  }
+}
+
+function init() {
+  $("upload-form").addEventListener("submit", onUpload);
+  $("stored-form").addEventListener("submit", onPickStored);
+  $("refresh-button").addEventListener("click", () => refreshStored($("stored-select").value));
+  $("play-button").addEventListener("click", toggle);
+  $("scrub").addEventListener("input", onScrub);
+  $("channel-select").addEventListener("change", onChannel);
+  $("up-axis").addEventListener("change", () => {
+    refitStage();
+    drawPlayers();
+  });
+  $("retime-form").addEventListener("submit", runRetime);
+  $("by-factor").addEventListener("change", onBy);
+  $("by-duration").addEventListener("change", onBy);
+  $("download-bvh").addEventListener("click", downloadBvh);
+  $("download-json").addEventListener("click", downloadJson);
+  document.addEventListener("keydown", onKey);
+  let resizeTimer = null;
+  new ResizeObserver(() => {
+    clearTimeout(resizeTimer);
+    resizeTimer = setTimeout(() => state.motion && drawAll(), 80);
+  }).observe($("main"));
+  window.addEventListener("error", (e) => showError(e.error || e.message, "Page error"));
+  window.addEventListener("unhandledrejection", (e) => showError(e.reason, "Page error"));
+  refreshStored();
+  const wanted = new URLSearchParams(location.search).get("motion");
+  if (wanted) loadMotion(wanted, { id: wanted });
+  document.body.dataset.ready = "true";
+}
+
+init();

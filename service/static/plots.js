@@ -1,0 +1,450 @@
+// Canvas drawing: curves with a cycle band (paper Fig. 8–11), the
+// autocorrelation (Fig. 7b), the LCT time × frequency heat map (Fig. 4–6),
+// harmonic partials, and a stick figure. No libraries; every plot sizes its
+// canvas to its CSS box at the device pixel ratio so it stays sharp.
+
+export const COLORS = {
+  input: "#1f5fa8",
+  output: "#c2410c",
+  band: "rgba(120, 120, 120, 0.28)",
+  axis: "#555",
+  grid: "#e3e3e3",
+  text: "#222",
+  marker: "#b91c1c",
+};
+
+export function setupCanvas(canvas) {
+  const dpr = window.devicePixelRatio || 1;
+  const rect = canvas.getBoundingClientRect();
+  const width = Math.max(50, Math.round(rect.width));
+  const height = Math.max(50, Math.round(rect.height));
+  if (canvas.width !== Math.round(width * dpr) || canvas.height !== Math.round(height * dpr)) {
+    canvas.width = Math.round(width * dpr);
+    canvas.height = Math.round(height * dpr);
+  }
+  const ctx = canvas.getContext("2d");
+  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  ctx.clearRect(0, 0, width, height);
+  ctx.font = "12px system-ui, sans-serif";
+  return { ctx, width, height };
+}
+
+function niceTicks(lo, hi, count = 5) {
+  if (!(hi > lo)) return [lo];
+  const raw = (hi - lo) / count;
+  const mag = Math.pow(10, Math.floor(Math.log10(raw)));
+  const step = [1, 2, 5, 10].map((m) => m * mag).find((s) => s >= raw) || raw;
+  const ticks = [];
+  for (let v = Math.ceil(lo / step) * step; v <= hi + step * 1e-9; v += step) ticks.push(Number(v.toPrecision(12)));
+  return ticks;
+}
+
+function fmt(v) {
+  const a = Math.abs(v);
+  if (a !== 0 && (a >= 1e4 || a < 1e-2)) return v.toExponential(1);
+  return String(Number(v.toPrecision(4)));
+}
+
+// Axes frame shared by the line plots. Returns the mapping functions.
+function frame(ctx, width, height, xr, yr, { xLabel = "", yLabel = "" } = {}) {
+  const m = { l: 52, r: 12, t: 10, b: 34 };
+  const w = width - m.l - m.r;
+  const h = height - m.t - m.b;
+  const sx = (x) => m.l + ((x - xr[0]) / (xr[1] - xr[0] || 1)) * w;
+  const sy = (y) => m.t + h - ((y - yr[0]) / (yr[1] - yr[0] || 1)) * h;
+  ctx.strokeStyle = COLORS.grid;
+  ctx.fillStyle = COLORS.text;
+  ctx.lineWidth = 1;
+  ctx.textAlign = "center";
+  ctx.textBaseline = "top";
+  for (const t of niceTicks(xr[0], xr[1], Math.max(2, Math.floor(w / 80)))) {
+    ctx.beginPath();
+    ctx.moveTo(sx(t), m.t);
+    ctx.lineTo(sx(t), m.t + h);
+    ctx.stroke();
+    ctx.fillText(fmt(t), sx(t), m.t + h + 4);
+  }
+  ctx.textAlign = "right";
+  ctx.textBaseline = "middle";
+  for (const t of niceTicks(yr[0], yr[1], Math.max(2, Math.floor(h / 40)))) {
+    ctx.beginPath();
+    ctx.moveTo(m.l, sy(t));
+    ctx.lineTo(m.l + w, sy(t));
+    ctx.stroke();
+    ctx.fillText(fmt(t), m.l - 4, sy(t));
+  }
+  ctx.strokeStyle = COLORS.axis;
+  ctx.strokeRect(m.l, m.t, w, h);
+  ctx.textAlign = "center";
+  ctx.textBaseline = "bottom";
+  ctx.fillText(xLabel, m.l + w / 2, height - 2);
+  ctx.save();
+  ctx.translate(12, m.t + h / 2);
+  ctx.rotate(-Math.PI / 2);
+  ctx.textBaseline = "middle";
+  ctx.fillText(yLabel, 0, 0);
+  ctx.restore();
+  return { sx, sy, m, w, h };
+}
+
+function range(arrays) {
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (const a of arrays) for (const v of a) if (Number.isFinite(v)) {
+    if (v < lo) lo = v;
+    if (v > hi) hi = v;
+  }
+  if (!Number.isFinite(lo)) return [0, 1];
+  if (hi - lo < 1e-9) return [lo - 1, hi + 1];
+  const pad = (hi - lo) * 0.06;
+  return [lo - pad, hi + pad];
+}
+
+function polyline(ctx, xs, ys, sx, sy) {
+  ctx.beginPath();
+  for (let i = 0; i < ys.length; i++) {
+    const X = sx(xs[i]);
+    const Y = sy(ys[i]);
+    if (i === 0) ctx.moveTo(X, Y);
+    else ctx.lineTo(X, Y);
+  }
+  ctx.stroke();
+}
+
+// series: [{x, y, color, dash, label, width}]; bands: [{x0, x1, label}]; cursor: x
+export function drawCurves(canvas, { series, bands = [], cursor = null, xLabel, yLabel }) {
+  const { ctx, width, height } = setupCanvas(canvas);
+  const xr = range(series.map((s) => [s.x[0], s.x[s.x.length - 1]]));
+  const xs = [Math.min(...series.map((s) => s.x[0])), Math.max(...series.map((s) => s.x[s.x.length - 1]))];
+  const yr = range(series.map((s) => s.y));
+  const f = frame(ctx, width, height, xs[1] > xs[0] ? xs : xr, yr, { xLabel, yLabel });
+  for (const b of bands) {
+    ctx.fillStyle = COLORS.band;
+    const x0 = f.sx(b.x0);
+    const x1 = f.sx(b.x1);
+    ctx.fillRect(x0, f.m.t, x1 - x0, f.h);
+    if (b.label) {
+      ctx.fillStyle = "#444";
+      ctx.textAlign = "left";
+      ctx.textBaseline = "top";
+      ctx.fillText(b.label, x0 + 4, f.m.t + 4);
+    }
+  }
+  ctx.save();
+  ctx.beginPath();
+  ctx.rect(f.m.l, f.m.t, f.w, f.h);
+  ctx.clip();
+  for (const s of series) {
+    ctx.strokeStyle = s.color;
+    ctx.lineWidth = s.width || 1.6;
+    ctx.setLineDash(s.dash || []);
+    polyline(ctx, s.x, s.y, f.sx, f.sy);
+  }
+  ctx.setLineDash([]);
+  if (cursor !== null) {
+    ctx.strokeStyle = COLORS.marker;
+    ctx.lineWidth = 1;
+    ctx.beginPath();
+    ctx.moveTo(f.sx(cursor), f.m.t);
+    ctx.lineTo(f.sx(cursor), f.m.t + f.h);
+    ctx.stroke();
+  }
+  ctx.restore();
+  legend(ctx, series.filter((s) => s.label), width - 12, 14);
+}
+
+function legend(ctx, items, right, top) {
+  ctx.textAlign = "right";
+  ctx.textBaseline = "middle";
+  items.forEach((s, i) => {
+    const y = top + i * 16;
+    ctx.fillStyle = COLORS.text;
+    ctx.fillText(s.label, right - 28, y);
+    ctx.strokeStyle = s.color;
+    ctx.lineWidth = 2;
+    ctx.setLineDash(s.dash || []);
+    ctx.beginPath();
+    ctx.moveTo(right - 24, y);
+    ctx.lineTo(right - 4, y);
+    ctx.stroke();
+    ctx.setLineDash([]);
+  });
+}
+
+// Autocorrelation against lag, with the detected period marked.
+export function drawAutocorrelation(canvas, { lags, values, period, xLabel }) {
+  const { ctx, width, height } = setupCanvas(canvas);
+  const xr = [lags[0], lags[lags.length - 1]];
+  const yr = range([values, [0]]);
+  const f = frame(ctx, width, height, xr, yr, { xLabel, yLabel: "autocorrelation" });
+  ctx.strokeStyle = COLORS.axis;
+  ctx.beginPath();
+  ctx.moveTo(f.m.l, f.sy(0));
+  ctx.lineTo(f.m.l + f.w, f.sy(0));
+  ctx.stroke();
+  ctx.strokeStyle = COLORS.input;
+  ctx.lineWidth = 1.6;
+  polyline(ctx, lags, values, f.sx, f.sy);
+  if (period != null && Number.isFinite(period)) {
+    ctx.strokeStyle = COLORS.marker;
+    ctx.setLineDash([4, 3]);
+    ctx.beginPath();
+    ctx.moveTo(f.sx(period), f.m.t);
+    ctx.lineTo(f.sx(period), f.m.t + f.h);
+    ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.fillStyle = COLORS.marker;
+    ctx.textAlign = "left";
+    ctx.textBaseline = "top";
+    ctx.fillText(`period ${fmt(period)}`, f.sx(period) + 4, f.m.t + 4);
+  }
+}
+
+// A perceptually ordered map (viridis-like), from a few control points.
+const VIRIDIS = [
+  [68, 1, 84], [72, 40, 120], [62, 73, 137], [49, 104, 142], [38, 130, 142],
+  [31, 158, 137], [53, 183, 121], [109, 205, 89], [180, 222, 44], [253, 231, 37],
+];
+
+export function colormap(v) {
+  const x = Math.min(1, Math.max(0, v)) * (VIRIDIS.length - 1);
+  const i = Math.min(VIRIDIS.length - 2, Math.floor(x));
+  const t = x - i;
+  return VIRIDIS[i].map((c, k) => Math.round(c + (VIRIDIS[i + 1][k] - c) * t));
+}
+
+// values[b][k]: block b (time), bin k (frequency). Log magnitude, so the
+// weak high harmonics stay visible beside the fundamental.
+export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s)", freqLabel = "frequency (Hz)" }) {
+  const { ctx, width, height } = setupCanvas(canvas);
+  const nT = values.length;
+  const nF = nT ? values[0].length : 0;
+  const m = { l: 52, r: 54, t: 10, b: 34 };
+  const w = width - m.l - m.r;
+  const h = height - m.t - m.b;
+  let hi = 0;
+  for (const row of values) for (const v of row) hi = Math.max(hi, Math.abs(v));
+  const floor = hi * 1e-3;
+  const scale = (v) => (hi > 0 ? Math.log10(Math.max(Math.abs(v), floor) / floor) / Math.log10(hi / floor || 10) : 0);
+  const img = document.createElement("canvas");
+  img.width = Math.max(1, nT);
+  img.height = Math.max(1, nF);
+  const ictx = img.getContext("2d");
+  const pixels = ictx.createImageData(img.width, img.height);
+  for (let b = 0; b < nT; b++) {
+    for (let k = 0; k < nF; k++) {
+      const [r, g, bl] = colormap(scale(values[b][k]));
+      const p = ((nF - 1 - k) * img.width + b) * 4; // low frequencies at the bottom
+      pixels.data[p] = r;
+      pixels.data[p + 1] = g;
+      pixels.data[p + 2] = bl;
+      pixels.data[p + 3] = 255;
+    }
+  }
+  ictx.putImageData(pixels, 0, 0);
+  ctx.imageSmoothingEnabled = false;
+  ctx.drawImage(img, m.l, m.t, w, h);
+  ctx.strokeStyle = COLORS.axis;
+  ctx.strokeRect(m.l, m.t, w, h);
+  // Axes: blocks span [t_b, t_b + block); bins are labelled at their centres.
+  ctx.fillStyle = COLORS.text;
+  const tMax = times.length > 1 ? times[times.length - 1] + (times[1] - times[0]) : (times[0] || 0) + 1;
+  const t0 = times[0] || 0;
+  ctx.textAlign = "center";
+  ctx.textBaseline = "top";
+  for (const t of niceTicks(t0, tMax, Math.max(2, Math.floor(w / 80)))) {
+    ctx.fillText(fmt(t), m.l + ((t - t0) / (tMax - t0 || 1)) * w, m.t + h + 4);
+  }
+  ctx.textBaseline = "bottom";
+  ctx.fillText(timeLabel, m.l + w / 2, height - 2);
+  const fMax = freqs.length ? freqs[freqs.length - 1] : 1;
+  ctx.textAlign = "right";
+  ctx.textBaseline = "middle";
+  for (const fr of niceTicks(0, fMax, Math.max(2, Math.floor(h / 40)))) {
+    ctx.fillText(fmt(fr), m.l - 4, m.t + h - (fr / (fMax || 1)) * h);
+  }
+  ctx.save();
+  ctx.translate(12, m.t + h / 2);
+  ctx.rotate(-Math.PI / 2);
+  ctx.textAlign = "center";
+  ctx.fillText(freqLabel, 0, 0);
+  ctx.restore();
+  // Colour bar.
+  for (let i = 0; i < h; i++) {
+    const [r, g, b] = colormap(1 - i / h);
+    ctx.fillStyle = `rgb(${r},${g},${b})`;
+    ctx.fillRect(width - m.r + 10, m.t + i, 12, 1.5);
+  }
+  ctx.fillStyle = COLORS.text;
+  ctx.textAlign = "left";
+  ctx.textBaseline = "top";
+  ctx.fillText("max", width - m.r + 25, m.t);
+  ctx.textBaseline = "bottom";
+  ctx.fillText("-60dB", width - m.r + 25 - 2, m.t + h);
+  return { max: hi, nT, nF };
+}
+
+// Bars of mean amplitude against frequency, one per partial (k = 1 is the fundamental).
+export function drawPartialBars(canvas, { partials, noiseRms = null }) {
+  const { ctx, width, height } = setupCanvas(canvas);
+  const maxF = Math.max(...partials.map((p) => p.frequency), 0) * 1.1 || 1;
+  const maxA = Math.max(...partials.map((p) => p.amplitude), noiseRms || 0, 1e-12) * 1.1;
+  const f = frame(ctx, width, height, [0, maxF], [0, maxA], { xLabel: "frequency (Hz)", yLabel: "mean amplitude" });
+  const barW = Math.max(3, Math.min(18, f.w / (partials.length * 3 || 1)));
+  for (const p of partials) {
+    ctx.fillStyle = p.k === 1 ? COLORS.output : COLORS.input;
+    const x = f.sx(p.frequency);
+    const y = f.sy(p.amplitude);
+    ctx.fillRect(x - barW / 2, y, barW, f.sy(0) - y);
+    ctx.fillStyle = COLORS.text;
+    ctx.textAlign = "center";
+    ctx.textBaseline = "bottom";
+    ctx.fillText(`k=${p.k}`, x, y - 2);
+  }
+  if (noiseRms != null) {
+    ctx.strokeStyle = "#777";
+    ctx.setLineDash([5, 4]);
+    ctx.beginPath();
+    ctx.moveTo(f.m.l, f.sy(noiseRms));
+    ctx.lineTo(f.m.l + f.w, f.sy(noiseRms));
+    ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.fillStyle = "#555";
+    ctx.textAlign = "right";
+    ctx.textBaseline = "bottom";
+    ctx.fillText("noise RMS", f.m.l + f.w - 4, f.sy(noiseRms) - 2);
+  }
+}
+
+// --- stick figure -----------------------------------------------------------
+
+// The view: the up axis to screen-up, then a yaw about it. makeView returns
+// p -> [screen x, screen y, depth] (depth > 0 is nearer the viewer).
+export function makeView(up = "Y", yawDeg = 35, pitchDeg = 10) {
+  const yaw = (yawDeg * Math.PI) / 180;
+  const pitch = (pitchDeg * Math.PI) / 180;
+  return (p) => {
+    const [x, y, z] = up === "Z" ? [p[0], p[2], -p[1]] : [p[0], p[1], p[2]];
+    const x1 = Math.cos(yaw) * x + Math.sin(yaw) * z;
+    const z1 = -Math.sin(yaw) * x + Math.cos(yaw) * z;
+    const y2 = Math.cos(pitch) * y - Math.sin(pitch) * z1;
+    const z2 = Math.sin(pitch) * y + Math.cos(pitch) * z1;
+    return [x1, y2, z2];
+  };
+}
+
+// The yaw (degrees) that turns the root's overall travel to screen-right, then
+// 30° toward the viewer: a three-quarter view of a walk, whichever way it goes.
+export function travelYaw(poses, up = "Y") {
+  if (!poses || poses.length < 2) return 35;
+  const a = poses[0];
+  const b = poses[poses.length - 1];
+  const dx = b[0] - a[0];
+  const dz = up === "Z" ? -(b[1] - a[1]) : b[2] - a[2];
+  if (Math.hypot(dx, dz) < 1e-6) return 35;
+  return (Math.atan2(dz, dx) * 180) / Math.PI - 30;
+}
+
+// Project every frame once. The camera follows the root across the screen
+// (its screen x is subtracted), so the figure stays large; the ground marks
+// scroll by the same amount, so the travel is still visible.
+export function projectPoses(poses, project) {
+  const frames = [];
+  let lo = [Infinity, Infinity];
+  let hi = [-Infinity, -Infinity];
+  for (const pose of poses) {
+    const n = pose.length / 3;
+    const pts = new Float64Array(n * 3);
+    const root = project([pose[0], pose[1], pose[2]]);
+    for (let i = 0; i < n; i++) {
+      const q = project([pose[3 * i], pose[3 * i + 1], pose[3 * i + 2]]);
+      pts[3 * i] = q[0] - root[0];
+      pts[3 * i + 1] = q[1];
+      pts[3 * i + 2] = q[2];
+      lo = [Math.min(lo[0], pts[3 * i]), Math.min(lo[1], q[1])];
+      hi = [Math.max(hi[0], pts[3 * i]), Math.max(hi[1], q[1])];
+    }
+    frames.push({ pts, rootX: root[0] });
+  }
+  return { frames, box: { lo, hi } };
+}
+
+export function drawSkeleton(canvas, { rig, frame, box, color = COLORS.input, label = "" }) {
+  const { ctx, width, height } = setupCanvas(canvas);
+  ctx.fillStyle = "#fbfbf8";
+  ctx.fillRect(0, 0, width, height);
+  const pad = 18;
+  const spanX = box.hi[0] - box.lo[0] || 1;
+  const spanY = box.hi[1] - box.lo[1] || 1;
+  const s = Math.min((width - 2 * pad) / spanX, (height - 2 * pad - 14) / spanY);
+  const ox = (width - s * spanX) / 2;
+  const oy = (height - 14 - s * spanY) / 2 + 14;
+  const src = frame.pts;
+  const pts = [];
+  for (let i = 0; i < src.length; i += 3) pts.push([ox + (src[i] - box.lo[0]) * s, oy + (box.hi[1] - src[i + 1]) * s, src[i + 2]]);
+  // Ground at the lowest point of the whole clip, with marks that scroll as the root travels.
+  const ground = oy + spanY * s;
+  ctx.strokeStyle = "#c9c9c0";
+  ctx.lineWidth = 1;
+  ctx.beginPath();
+  ctx.moveTo(pad / 2, ground);
+  ctx.lineTo(width - pad / 2, ground);
+  const spacing = spanY / 4;
+  const shift = ((frame.rootX % spacing) + spacing) % spacing;
+  for (let gx = box.lo[0] - spacing * 4 - shift; gx < box.hi[0] + spacing * 4; gx += spacing) {
+    const X = ox + (gx - box.lo[0]) * s;
+    if (X < pad / 2 || X > width - pad / 2) continue;
+    ctx.moveTo(X, ground);
+    ctx.lineTo(X - 8, ground + 8);
+  }
+  ctx.stroke();
+  // Far bones first, so near ones draw over them.
+  const bones = rig.bones.slice().sort((a, b) => (pts[a[0]][2] + pts[a[1]][2]) - (pts[b[0]][2] + pts[b[1]][2]));
+  const zs = pts.map((p) => p[2]);
+  const zlo = Math.min(...zs);
+  const zspan = Math.max(...zs) - zlo || 1;
+  ctx.lineCap = "round";
+  for (const [a, b] of bones) {
+    const near = ((pts[a][2] + pts[b][2]) / 2 - zlo) / zspan;
+    ctx.strokeStyle = color;
+    ctx.globalAlpha = 0.45 + 0.55 * near;
+    ctx.lineWidth = 2 + 2 * near;
+    ctx.beginPath();
+    ctx.moveTo(pts[a][0], pts[a][1]);
+    ctx.lineTo(pts[b][0], pts[b][1]);
+    ctx.stroke();
+  }
+  ctx.globalAlpha = 1;
+  ctx.fillStyle = "#222";
+  for (let j = 0; j < rig.joints.length; j++) {
+    ctx.beginPath();
+    ctx.arc(pts[j][0], pts[j][1], 2.2, 0, Math.PI * 2);
+    ctx.fill();
+  }
+  if (label) {
+    ctx.fillStyle = COLORS.text;
+    ctx.textAlign = "left";
+    ctx.textBaseline = "top";
+    ctx.fillText(label, 8, 6);
+  }
+}
+
+// One message in an empty plot, so a blank panel is never a mystery.
+export function drawMessage(canvas, text) {
+  const { ctx, width, height } = setupCanvas(canvas);
+  ctx.fillStyle = "#777";
+  ctx.textAlign = "center";
+  ctx.textBaseline = "middle";
+  ctx.fillText(text, width / 2, height / 2);
+}
+
+// Whether a canvas has anything drawn on it (used by the page's own data attributes).
+export function inkFraction(canvas) {
+  const ctx = canvas.getContext("2d");
+  const { width, height } = canvas;
+  if (!width || !height) return 0;
+  const data = ctx.getImageData(0, 0, width, height).data;
+  let ink = 0;
+  for (let i = 3; i < data.length; i += 16) if (data[i] > 0) ink++;
+  return ink / (data.length / 16);
+}

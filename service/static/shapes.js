@@ -1,0 +1,228 @@
+// What the page reads out of each API answer, in one place. The answers are
+// the motioncore results' to_dict() forms as the service returns them (see
+// motioncore/cycles.py, lct.py, harmonics.py, retime.py and service/schemas.py);
+// when a field is missing the readers return null and the page says so in a
+// visible message instead of drawing something made up.
+
+// --- motions ---------------------------------------------------------------
+
+export function listItems(page) {
+  if (Array.isArray(page)) return page;
+  if (!page || typeof page !== "object") return [];
+  return page.items || page.motions || page.data || [];
+}
+
+export function motionLabel(item) {
+  const name = item.name || item.filename || item.id.slice(0, 12);
+  const frames = item.n_frames != null ? `${item.n_frames} frames` : "";
+  const fps = item.fps ? `${Number(item.fps).toFixed(0)} fps` : "";
+  return [name, [frames, fps].filter(Boolean).join(", ")].filter(Boolean).join(" — ");
+}
+
+export function summaryText(id, motion, summary) {
+  const n = motion.data.length ? motion.data[0].length : 0;
+  const dt = motion.frame_time || 1 / motion.fps;
+  const joints = motion.skeleton && motion.skeleton.joints ? motion.skeleton.joints.length : 0;
+  const name = summary && (summary.name || summary.filename);
+  return `${name ? name + " · " : ""}${n} frames at ${(1 / dt).toFixed(2)} fps (${(n * dt).toFixed(2)} s), ` +
+    `${motion.channels.length} channels, ${joints} joints · id ${String(id).slice(0, 12)}`;
+}
+
+// Rotation channels can wrap at ±180°; plot them continuous, as the core
+// analyses them (motioncore.rotations unwraps before measuring).
+export function unwrapDegrees(values, channel = "") {
+  if (channel && !channel.endsWith("rotation")) return Array.from(values);
+  const out = new Array(values.length);
+  let shift = 0;
+  for (let i = 0; i < values.length; i++) {
+    if (i > 0) {
+      const d = values[i] - values[i - 1];
+      if (d > 180) shift -= 360;
+      else if (d < -180) shift += 360;
+    }
+    out[i] = values[i] + shift;
+  }
+  return out;
+}
+
+export function unitOf(channel) {
+  if (channel.endsWith("rotation")) return "degrees";
+  if (channel.endsWith("position")) return "position (file units)";
+  return "";
+}
+
+// --- cycles ----------------------------------------------------------------
+
+// The band shows the motion's fundamental (group "all"), the cycle the
+// retiming works with; the channel's own period is reported beside it.
+export function cycleFor(cycles, channel) {
+  const own = (cycles.per_channel || []).find((c) => c.name === channel) || null;
+  let period = cycles.period_frames;
+  let confidence = cycles.confidence;
+  let source = "fundamental";
+  if (!(period > 0) && own && own.period_frames > 0) {
+    period = own.period_frames;
+    confidence = own.confidence;
+    source = "channel";
+  }
+  if (!(period > 0)) return null;
+  return {
+    periodFrames: Number(period),
+    periodS: cycles.period_s,
+    confidence: Number(confidence),
+    isCyclic: cycles.is_cyclic,
+    own,
+    source,
+    startFrame: cycles.start_frame != null ? cycles.start_frame : null,
+  };
+}
+
+export function cycleText(cycle, dt) {
+  let text = `Fundamental cycle: ${cycle.periodFrames.toFixed(1)} frames (${(cycle.periodFrames * dt).toFixed(3)} s), ` +
+    `confidence ${cycle.confidence.toFixed(2)}${cycle.isCyclic === false ? " — not clearly cyclic" : ""}.`;
+  if (cycle.own && cycle.own.period_frames > 0) {
+    text += ` This channel alone: ${cycle.own.period_frames.toFixed(1)} frames, confidence ${cycle.own.confidence.toFixed(2)}.`;
+  }
+  return text;
+}
+
+// Where to put the band: at the first maximum of the curve, so the band runs
+// from one peak to the next like the paper's grey rectangles; the server's
+// start frame wins when it sends one.
+export function bandStart(values, periodFrames, startFrame) {
+  const n = values.length;
+  if (startFrame != null && startFrame >= 0 && startFrame + periodFrames <= n) return startFrame;
+  const limit = Math.max(1, Math.min(n - Math.ceil(periodFrames), Math.ceil(periodFrames)));
+  let best = 0;
+  for (let i = 1; i < limit; i++) if (values[i] > values[best]) best = i;
+  return best;
+}
+
+export function autocorrelationFor(cycles) {
+  const values = cycles.autocorrelation || cycles.values;
+  if (!Array.isArray(values) || !values.length) return null;
+  const lags = cycles.lags_frames || cycles.lags || values.map((_, i) => i);
+  return { lags, values, period: cycles.period_frames };
+}
+
+// --- LCT -------------------------------------------------------------------
+
+export function lctRequest(motionId, channel) {
+  return { motion_id: motionId, channels: [channel] };
+}
+
+// coefficients: (n_channels, n_blocks, n_freq), or (n_blocks, n_freq) for one channel.
+export function lctImage(lct, channel, motion) {
+  let coeff = lct.coefficients;
+  if (!Array.isArray(coeff) || !coeff.length) return null;
+  if (Array.isArray(coeff[0]) && Array.isArray(coeff[0][0])) {
+    const names = lct.channels || (motion ? motion.channels : null);
+    let row = names ? names.indexOf(channel) : -1;
+    if (row < 0) row = coeff.length === 1 ? 0 : -1;
+    if (row < 0) return null;
+    coeff = coeff[row];
+  }
+  const times = lct.block_times_s || coeff.map((_, i) => i);
+  const freqs = lct.frequencies_hz || coeff[0].map((_, i) => i);
+  return { values: coeff, times: blockStarts(times, lct), freqs, blockFrames: lct.block_length };
+}
+
+// The heat map's time axis starts at the first block's left edge: block_times_s are centres.
+function blockStarts(centres, lct) {
+  if (lct.block_length && lct.fps) {
+    const half = lct.block_length / lct.fps / 2;
+    return centres.map((t) => t - half);
+  }
+  return centres;
+}
+
+// --- harmonics -------------------------------------------------------------
+
+export function harmonicsRequest(motionId, channel) {
+  return { motion_id: motionId, channels: [channel] };
+}
+
+function mean(a) {
+  if (!Array.isArray(a)) return Number(a);
+  let s = 0;
+  for (const v of a) s += Math.abs(v);
+  return a.length ? s / a.length : 0;
+}
+
+// One entry per partial: k, mean frequency (Hz), mean amplitude.
+export function partialsFor(h, channel, motion) {
+  let ch = h;
+  if (Array.isArray(h.channels) && h.channels.length && typeof h.channels[0] === "object") {
+    ch = h.channels.find((c) => c.name === channel || c.channel === channel) || (h.channels.length === 1 ? h.channels[0] : null);
+  } else if (Array.isArray(h.per_channel)) {
+    ch = h.per_channel.find((c) => c.name === channel || c.channel === channel) || (h.per_channel.length === 1 ? h.per_channel[0] : null);
+  }
+  if (!ch) return null;
+  const raw = ch.partials || [];
+  const names = h.channels && typeof h.channels[0] === "string" ? h.channels : motion ? motion.channels : [];
+  const partials = [];
+  raw.forEach((p, i) => {
+    const k = p.k != null ? p.k : p.harmonic != null ? p.harmonic : i + 1;
+    const frequency = p.frequency_hz != null ? mean(p.frequency_hz) : p.mean_frequency_hz != null ? p.mean_frequency_hz : null;
+    let amplitude = p.mean_amplitude != null ? p.mean_amplitude : p.amplitude != null ? mean(p.amplitude) : null;
+    if (Array.isArray(amplitude) && names.length) amplitude = mean(amplitude[names.indexOf(channel)] || amplitude[0]);
+    if (frequency != null && amplitude != null) partials.push({ k, frequency, amplitude });
+  });
+  const ev = ch.explained_variance != null ? ch.explained_variance : h.explained_variance;
+  const noise = ch.noise_rms != null ? ch.noise_rms : h.noise_rms;
+  return {
+    partials,
+    explainedVariance: typeof ev === "number" ? ev : Array.isArray(ev) ? ev[names.indexOf(channel)] ?? ev[0] : null,
+    noiseRms: typeof noise === "number" ? noise : null,
+  };
+}
+
+// --- retime ----------------------------------------------------------------
+
+function fmtValue(v) {
+  if (v === null || v === undefined) return "—";
+  if (typeof v === "number") return Number.isInteger(v) ? String(v) : Math.abs(v) >= 1e4 || (Math.abs(v) < 1e-3 && v !== 0) ? v.toExponential(3) : v.toPrecision(4);
+  if (typeof v === "boolean") return v ? "yes" : "no";
+  if (Array.isArray(v)) {
+    if (v.every((x) => typeof x === "number")) {
+      if (v.length <= 4) return v.map(fmtValue).join(", ");
+      return `${v.length} values, max ${fmtValue(Math.max(...v))}`;
+    }
+    return `${v.length} items`;
+  }
+  return String(v);
+}
+
+// [["period error", "0.002"], ...]: one row per leaf, nested keys joined with " · ".
+export function flattenReport(report, prefix = "", out = [], depth = 0) {
+  for (const [k, v] of Object.entries(report || {})) {
+    const key = prefix ? `${prefix} · ${k.replace(/_/g, " ")}` : k.replace(/_/g, " ");
+    if (v && typeof v === "object" && !Array.isArray(v) && depth < 2) flattenReport(v, key, out, depth + 1);
+    else if (v && typeof v === "object" && !Array.isArray(v)) out.push([key, `${Object.keys(v).length} fields`]);
+    else out.push([key, fmtValue(v)]);
+  }
+  return out;
+}
+
+// The retimed motion as BVH: the job's result in the BVH form when the
+// service offers it, else the same retime asked synchronously as BVH.
+export async function retimedBvh(api, retimed) {
+  if (retimed.job && retimed.job.resultUrl) {
+    try {
+      const text = await api.getText(retimed.job.resultUrl, "application/x-bvh");
+      if (/^\s*HIERARCHY/.test(text)) return text;
+    } catch (err) {
+      if (!(err instanceof api.ApiError) || ![406, 415, 400].includes(err.status)) throw err;
+    }
+  }
+  const response = await fetch("/v1/retime", {
+    method: "POST",
+    headers: { "Content-Type": "application/json", Accept: "application/x-bvh" },
+    body: JSON.stringify(retimed.params),
+  });
+  if (!response.ok) {
+    const body = await response.json().catch(() => ({ title: response.statusText }));
+    throw new api.ApiError({ status: response.status, ...body });
+  }
+  return response.text();
+}
