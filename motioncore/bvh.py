@@ -38,6 +38,10 @@ __all__ = ["BVHWarning", "parse_bvh", "read_bvh", "format_bvh", "write_bvh"]
 
 _KNOWN_CHANNELS = {c.upper(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _TOKEN = re.compile(r"\S+")
+# What a BVH number may look like: the strict C reader's grammar, minus
+# nan/inf. Python's float() would also take "1_0" and non-ASCII digits.
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z")
+_MAX_DEPTH = 256  # joints nested deeper than this are a broken file, not a skeleton
 # A fixed-point number (no exponent): lets us learn the source's decimals.
 _FIXED = re.compile(r"[-+]?\d*\.(\d+)\Z")
 # Frames are written this many at a time so the temporary Python floats of
@@ -117,12 +121,26 @@ def _error(message: str, line: int, column: int, expected: str | None = None) ->
     return BVHParseError(message, line=line, column=column, expected=expected)
 
 
+def _to_float(tok: str) -> float | None:
+    """``tok`` as a float when it is a BVH number, else None."""
+    if _NUMBER.match(tok) is None:
+        return None
+    return float(tok)
+
+
+def _count(tok: str) -> int | None:
+    """A whole number ≥ 0 written in ASCII digits (None otherwise)."""
+    if not (tok.isascii() and tok.isdigit()):
+        return None
+    # Python refuses int() of > 4300 digits; such a count is absurd anyway.
+    return int(tok) if len(tok) <= 30 else 10**30
+
+
 def _float_token(tokens: _Tokens, what: str) -> float:
     tok, line, column = tokens.next(what)
-    try:
-        value = float(tok)
-    except ValueError:
-        raise _error(f"{tok!r} is not a number", line, column, what) from None
+    value = _to_float(tok)
+    if value is None:
+        raise _error(f"{tok!r} is not a number", line, column, what)
     if not math.isfinite(value):
         raise _error(f"{tok!r} is not a finite number", line, column, what)
     return value
@@ -181,8 +199,10 @@ def _parse_end_site(tokens: _Tokens, line: int, column: int) -> tuple[float, flo
 
 def _parse_joint(
     tokens: _Tokens, joints: list[_JointDraft], name: str, parent: int | None,
-    line: int, column: int, names: dict[str, tuple[int, int]],
+    line: int, column: int, names: dict[str, tuple[int, int]], depth: int = 0,
 ) -> None:
+    if depth > _MAX_DEPTH:
+        raise _error(f"joints nested more than {_MAX_DEPTH} deep", line, column, "'}'")
     if name in names:
         first = names[name]
         raise _error(
@@ -204,9 +224,9 @@ def _parse_joint(
             if draft.channels is not None:
                 raise _error(f"second CHANNELS in joint {name!r}", l2, c2, "one CHANNELS per joint")
             count_tok, l3, c3 = tokens.next("a channel count")
-            if not count_tok.isdigit():
+            count = _count(count_tok)
+            if count is None:
                 raise _error(f"{count_tok!r} is not a channel count", l3, c3, "a whole number ≥ 0")
-            count = int(count_tok)
             if count > len(_KNOWN_CHANNELS):
                 raise _error(f"{count} channels on joint {name!r}", l3, c3, "at most 6 channels")
             channels = []
@@ -224,7 +244,7 @@ def _parse_joint(
             draft.channels = tuple(channels)
         elif upper == "JOINT":
             child = _open_block(tokens, l2, c2, "JOINT")
-            _parse_joint(tokens, joints, child, index, l2, c2, names)
+            _parse_joint(tokens, joints, child, index, l2, c2, names, depth + 1)
         elif upper in ("END", "ENDSITE"):
             if upper == "END":
                 site, l3, c3 = tokens.next("Site")
@@ -298,18 +318,17 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
 
     # "Frames: N" (also "Frames:N", "Frames : N"; any capitalisation)
     count_tok, line, column = _header_value(tokens, ("FRAMES",), "Frames:", "a frame count")
-    if not count_tok.isdigit():
+    n_frames_declared = _count(count_tok)
+    if n_frames_declared is None:
         raise _error(f"{count_tok!r} is not a frame count", line, column, "a whole number ≥ 0")
-    n_frames_declared = int(count_tok)
     # "Frame Time: t" (also "FrameTime:t")
     value_tok, line, column = _header_value(
         tokens, ("FRAME", "TIME"), "Frame Time:", "a frame time in seconds"
     )
-    try:
-        frame_time = float(value_tok)
-    except ValueError:
-        raise _error(f"{value_tok!r} is not a number", line, column, "a frame time in seconds") from None
-    if not math.isfinite(frame_time) or frame_time <= 0:
+    frame_time = _to_float(value_tok)
+    if frame_time is None:
+        raise _error(f"{value_tok!r} is not a number", line, column, "a frame time in seconds")
+    if not math.isfinite(frame_time) or frame_time <= 0 or not math.isfinite(1.0 / frame_time):
         raise _error(
             f"frame time {value_tok!r} is not a positive number of seconds", line, column,
             "a frame time > 0 s",
@@ -353,82 +372,70 @@ def _fast_values(block: str) -> np.ndarray | None:
     """
     try:
         return _loadtxt_flat(block)
-    except ValueError:
+    except (ValueError, TypeError, OverflowError):
         pass
     try:
         return _loadtxt_flat(re.sub(r"\s+", "\n", block.strip()))
-    except ValueError:
+    except (ValueError, TypeError, OverflowError):
         return None
 
 
-def _line_starts(block: str) -> list[tuple[int, str]]:
-    """(offset, line text) of every line, for LF, CRLF and lone CR."""
-    out = []
-    pos = 0
-    for line in re.split(r"\r\n|\r|\n", block):
-        out.append((pos, line))
-        pos += len(line)
-        # the separator length: look at what follows
-        if block.startswith("\r\n", pos):
-            pos += 2
-        elif pos < len(block):
-            pos += 1
-    return out
-
-
 def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -> BVHParseError:
-    """The slow pass: the exact place of the first bad value or short row."""
+    """The slow pass: the exact place of the first bad value or short row.
+
+    Called only when the vectorised read failed. Rows are counted as the
+    non-blank lines of the block (one frame per line is the BVH norm); when
+    every line holds whole frames but the total does not divide, the error
+    points at the first line whose count is not a multiple of the frame.
+    """
     frame = 0  # 0-based frame being filled
     filled = 0  # values in the current frame
-    per_line_layout = True
-    short_row: tuple[int, int, int, int] | None = None  # (frame, line, count, column)
-    lines = _line_starts(block)
-    for index, (_, text) in enumerate(lines):
+    row = 0  # non-blank lines seen
+    short_row: tuple[int, int, int, int] | None = None  # (row, line, count, end column)
+    last = (first_line, first_column)
+    for index, text in enumerate(re.split(r"\r\n|\r|\n", block)):
         line_no = first_line + index
         col0 = first_column if index == 0 else 1
         count_on_line = 0
         for match in _TOKEN.finditer(text):
             tok = match.group()
             column = col0 + match.start()
-            try:
-                value = float(tok)
-            except ValueError:
-                value = None
-            if value is None or "_" in tok or not tok.isascii():
-                raise _error(
-                    f"{tok!r} in frame {frame + 1} is not a number", line_no, column, "a number"
-                )
+            value = _to_float(tok)
+            if value is None:
+                if tok.lstrip("+-").lower() in ("nan", "inf", "infinity"):
+                    raise _error(
+                        f"{tok!r} in frame {frame + 1} is not a finite number", line_no, column,
+                        "a finite number",
+                    )
+                raise _error(f"{tok!r} in frame {frame + 1} is not a number", line_no, column, "a number")
             if not math.isfinite(value):
                 raise _error(
-                    f"{tok!r} in frame {frame + 1} is not a finite number", line_no, column,
-                    "a finite number",
+                    f"{tok!r} in frame {frame + 1} overflows float64", line_no, column, "a finite number"
                 )
             count_on_line += 1
             filled += 1
             if filled == n_channels:
                 frame += 1
                 filled = 0
-        if count_on_line and count_on_line != n_channels:
-            per_line_layout = False
-            if short_row is None:
-                short_row = (frame + 1 if filled else frame, line_no, count_on_line, col0)
+            last = (line_no, col0 + match.end())
+        if count_on_line:
+            row += 1
+            if count_on_line % n_channels and short_row is None:
+                short_row = (row, line_no, count_on_line, col0 + len(text.rstrip()))
     if filled:
         if short_row is not None:
-            row, line_no, count, column = short_row
-            line_text = lines[line_no - first_line][1]
-            row_no = sum(1 for _, t in lines[: line_no - first_line] if t.strip()) + 1
+            row_no, line_no, count, column = short_row
             return _error(
                 f"row {row_no} has {count} values where {n_channels} were expected",
-                line_no, column + len(line_text.rstrip()), f"{n_channels} values per frame",
+                line_no, column, f"{n_channels} values per frame",
             )
         return _error(
             f"the last frame ({frame + 1}) has {filled} values where {n_channels} were expected",
-            first_line + len(lines) - 1, 1, f"{n_channels} values per frame",
+            last[0], last[1], f"{n_channels} values per frame",
         )
-    # Everything parses by float() yet the vectorised reader refused it.
-    return _error(
-        "the MOTION block could not be read", first_line, first_column, "numbers"
-    )
+    # Every token is a finite BVH number yet the vectorised reader refused
+    # the block (it should not happen; say so rather than guess).
+    return _error("the MOTION block could not be read as numbers", first_line, first_column, "numbers")
 
 
 def _source_precision(block: str) -> int | None:
@@ -483,13 +490,16 @@ def _parse(text: str, *, source: str | None) -> Motion:
     data = np.ascontiguousarray(values.reshape(n_frames, n_channels).T)
     del values
     data.setflags(write=False)
-    return Motion(
-        data=data,
-        channels=channels,
-        frame_time=frame_time,
-        skeleton=skeleton,
-        source_precision=precision,
-    )
+    try:
+        return Motion(
+            data=data,
+            channels=channels,
+            frame_time=frame_time,
+            skeleton=skeleton,
+            source_precision=precision,
+        )
+    except MotionValidationError as exc:  # the checks above should make this unreachable
+        raise BVHParseError(str(exc), line=data_line, column=data_column) from None
 
 
 def parse_bvh(text: str) -> Motion:
@@ -614,6 +624,17 @@ def _default_skeleton(motion: Motion) -> Skeleton:
     )
 
 
+def _check_writable_name(name: str) -> None:
+    """A joint name that reads back as itself: tokens joined by single spaces."""
+    parts = name.split(" ")
+    if not name or any(not p or not _TOKEN.fullmatch(p) or p in ("{", "}") for p in parts):
+        raise MotionValidationError(
+            f"joint name {name!r} cannot be written as BVH (empty, a brace, or whitespace "
+            "other than single spaces)",
+            field="skeleton",
+        )
+
+
 def format_bvh(motion: Motion, *, precision: int | str | None = 6) -> str:
     """BVH text of ``motion``.
 
@@ -640,6 +661,8 @@ def format_bvh(motion: Motion, *, precision: int | str | None = 6) -> str:
                 f"precision must be within 0..{_MAX_PRECISION}, got {precision}", field="precision"
             )
     skeleton = motion.skeleton if motion.skeleton is not None else _default_skeleton(motion)
+    for joint in skeleton.joints:
+        _check_writable_name(joint.name)
     parts = _hierarchy_lines(skeleton)
     parts.append("MOTION")
     parts.append(f"Frames: {motion.n_frames}")
@@ -649,17 +672,16 @@ def format_bvh(motion: Motion, *, precision: int | str | None = 6) -> str:
     cell = "%r" if precision is None else f"%.{int(precision)}f"
     row = " ".join([cell] * motion.n_channels) + "\n"
     chunks = [head]
-    # One %-format over many frames at once: the C formatter does the loop.
+    # One %-format over many frames at once: the C formatter does the loop;
+    # chunks bound the temporary Python floats to a few thousand.
     for start in range(0, motion.n_frames, _WRITE_CHUNK_FRAMES):
         block = frames[start : start + _WRITE_CHUNK_FRAMES]
+        if precision is not None:
+            # Round first so tiny negatives print "0.000000", not "-0.000000"
+            # (adding 0.0 turns -0.0 into 0.0).
+            block = np.round(block, int(precision)) + 0.0
         chunks.append((row * block.shape[0]) % tuple(block.ravel().tolist()))
-    text = "".join(chunks)
-    if precision is not None and precision > 0:
-        # "-0.000000" reads back as 0 anyway; write it as such.
-        zero = "-" + "0." + "0" * int(precision)
-        if zero in text:
-            text = re.sub(r"(?<![\d.])-(0\.0+)(?![\d])", r"\1", text)
-    return text
+    return "".join(chunks)
 
 
 def write_bvh(motion: Motion, path: str | os.PathLike[str], *, precision: int | str | None = 6) -> None:
