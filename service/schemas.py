@@ -91,7 +91,7 @@ class JobAccepted(BaseModel):
     """The 202 answer to ``Prefer: respond-async``; poll ``Location``."""
 
     model_config = ConfigDict(extra="allow")
-    job_id: str
+    id: str
     operation: str
     status: str
     progress: float = 0.0

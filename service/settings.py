@@ -41,10 +41,14 @@ class Settings(BaseSettings):
     queue_backend: Literal["inprocess", "celery"] = "inprocess"
     broker_url: str = "redis://127.0.0.1:6379/0"
     job_poll_s: float = Field(0.5, gt=0, description="Idle worker poll interval, s.")
+    job_lease_s: float = Field(30.0, gt=0, description="A running job's lease (scale-out workers heartbeat it), s.")
+    job_max_attempts: int = Field(3, ge=1, description="Claims after which a job whose worker keeps dying is interrupted.")
+    broker_visibility_timeout_s: float = Field(3600.0, gt=0, description="Broker redelivery of unacked tasks, s.")
 
     # -- storage ---------------------------------------------------------------
     store_backend: Literal["sqlite", "postgres"] = "sqlite"
     database_url: str = ""
+    database_pool_size: int = Field(8, ge=1, description="PostgreSQL connections per process.")
 
     @model_validator(mode="after")
     def _check_ranges(self) -> "Settings":

@@ -21,7 +21,11 @@ def open_store(settings: "Settings") -> Store:
     if settings.store_backend == "postgres":
         from .postgres import PostgresStore
 
-        return PostgresStore(settings.database_url)
+        return PostgresStore(
+            settings.database_url,
+            lease_s=getattr(settings, "job_lease_s", 30.0),
+            pool_size=getattr(settings, "database_pool_size", 8),
+        )
     from .sqlite import SQLiteStore
 
     return SQLiteStore(settings.sqlite_path)

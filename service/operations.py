@@ -1,0 +1,388 @@
+"""The operations registry, shared by the endpoints and the job system.
+
+``OPERATIONS[name]`` is an :class:`Operation`: a pydantic ``params_model`` and
+``run(params, *, store, progress) -> dict`` returning the JSON-able result.
+``POST /v1/<operation>`` and a job (``POST /v1/jobs`` or ``Prefer:
+respond-async``) call the same ``run``, so a synchronous answer and a job's
+result are identical. The functions here only translate: params → motioncore
+call → plain dict. No signal processing lives in the service.
+
+Motion input: every operation except ``lct_inverse`` takes exactly one of
+``motion`` (the JSON form inline) or ``motion_id`` (a stored motion); the
+endpoints may also hand over an already parsed ``Motion`` (an uploaded file),
+which counts as the one source.
+
+``progress(p)`` (0 ≤ p ≤ 1) is called between stages; it returns False once the
+job was cancelled, and the operation then raises ``JobCancelled``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Literal, Mapping
+
+import numpy as np
+import orjson
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validator
+
+from motioncore import Motion, motion_from_json, motion_to_json
+from motioncore.errors import MotionValidationError, ParameterError
+
+from .errors import LimitExceeded, NotFound
+from .schemas import MotionJSON
+from .store.base import Store
+
+__all__ = [
+    "OPERATIONS",
+    "Operation",
+    "OperationResult",
+    "Limits",
+    "JobCancelled",
+    "MotionParams",
+    "CyclesParams",
+    "LctParams",
+    "LctInverseParams",
+    "HarmonicsParams",
+    "get_operation",
+    "validate_params",
+    "run_operation",
+]
+
+Progress = Callable[[float], bool]
+
+try:  # the runner owns the exception (it also raises it from progress itself)
+    from service.jobs.runner import JobCancelled
+except ImportError:  # pragma: no cover - while the jobs package is written
+
+    class JobCancelled(Exception):  # type: ignore[no-redef]
+        """The job was cancelled while the operation ran."""
+
+
+# -- limits ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The server's limits an operation checks (from ``Settings``)."""
+
+    max_frames: int = 200_000
+    max_channels: int = 2_048
+    min_factor: float = 0.05
+    max_factor: float = 20.0
+
+    @classmethod
+    def from_settings(cls, settings: Any) -> "Limits":
+        return cls(max_frames=settings.max_frames, max_channels=settings.max_channels,
+                   min_factor=settings.min_factor, max_factor=settings.max_factor)
+
+    def check_motion(self, motion: Motion) -> None:
+        if motion.n_frames > self.max_frames:
+            raise LimitExceeded(
+                f"the motion has {motion.n_frames} frames; this server accepts at most {self.max_frames} "
+                "(CADENCE_MAX_FRAMES)", limit_name="max_frames", limit=self.max_frames)
+        if motion.n_channels > self.max_channels:
+            raise LimitExceeded(
+                f"the motion has {motion.n_channels} channels; this server accepts at most {self.max_channels} "
+                "(CADENCE_MAX_CHANNELS)", limit_name="max_channels", limit=self.max_channels)
+
+    def check_output_frames(self, n_frames: int, *, what: str = "the result") -> None:
+        if n_frames > self.max_frames:
+            raise LimitExceeded(
+                f"{what} would have {n_frames} frames; this server returns at most {self.max_frames} "
+                "(CADENCE_MAX_FRAMES)", limit_name="max_frames", limit=self.max_frames)
+
+
+DEFAULT_LIMITS = Limits()
+
+
+# -- params ------------------------------------------------------------------------
+
+# The validation context key an endpoint sets when it already holds the motion
+# (an uploaded file): then neither "motion" nor "motion_id" may be given.
+MOTION_ATTACHED = "motion_attached"
+
+
+class _Params(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class MotionParams(_Params):
+    """Exactly one motion source: ``motion`` inline, or ``motion_id``."""
+
+    motion: MotionJSON | None = Field(None, description="The motion, inline (JSON form).")
+    motion_id: str | None = Field(None, min_length=1, max_length=200, description="A stored motion's id.")
+
+    @model_validator(mode="after")
+    def _one_source(self, info: ValidationInfo) -> "MotionParams":
+        attached = bool(info.context and info.context.get(MOTION_ATTACHED))
+        n_sources = (self.motion is not None) + (self.motion_id is not None) + attached
+        if n_sources != 1:
+            what = "none" if n_sources == 0 else "several"
+            raise ValueError(f"give exactly one motion: 'motion' (inline), 'motion_id' or a file upload; got {what}")
+        return self
+
+
+class CyclesParams(MotionParams):
+    """Fundamental cycle (paper §5.1.2): whole skeleton, per channel, per group, over time."""
+
+    groups: dict[str, list[str]] | None = Field(
+        None, description='Extra groups analysed as one, e.g. {"legs": ["LeftUpLeg", "RightUpLeg"]}.')
+    track: bool = Field(True, description="Compute the period track over a sliding window.")
+    per_channel: bool = Field(True, description="Also estimate each channel on its own.")
+    min_period_frames: float | None = Field(None, gt=0, le=1e6)
+    max_period_frames: float | None = Field(None, gt=0, le=1e6)
+    track_window_frames: int | None = Field(None, ge=2, le=10_000_000)
+
+
+class LctParams(MotionParams):
+    """The LCT time × frequency image (paper §4.1)."""
+
+    block_length: int | None = Field(
+        None, ge=2, le=1_000_000,
+        description="Frames per block; default: the detected fundamental period, rounded.")
+    window: Literal["sine", "kbd"] = "sine"
+    kbd_alpha: float = Field(4.0, gt=0, le=1000)
+    channels: list[str] | None = Field(None, min_length=1, description="Only these channels (default: all).")
+
+
+class LctInverseParams(_Params):
+    """An LCT image (as POST /v1/lct returns it, possibly edited) back to a motion."""
+
+    coefficients: list[list[list[float]]] = Field(
+        min_length=1, description="[n_channels][n_blocks][block_length] coefficients.")
+    block_length: int = Field(ge=2, le=1_000_000)
+    fps: float = Field(gt=0, le=1e6)
+    n_frames: int | None = Field(None, ge=1, description="Frames to return (default n_blocks × block_length).")
+    window: Literal["sine", "kbd"] = "sine"
+    kbd_alpha: float = Field(4.0, gt=0, le=1000)
+    channels: list[str] | None = Field(None, description="One name per coefficient row (default '0', '1', …).")
+
+
+class HarmonicsParams(MotionParams):
+    """Partials a_k(t) cos φ_k(t), trend and noise (paper §4.2, eq. (2))."""
+
+    method: Literal["stft", "gabor"] = "stft"
+    n_partials: int = Field(6, ge=1, le=64)
+    fundamental_hz: float | None = Field(None, gt=0, le=1000)
+    channels: list[str] | None = Field(None, min_length=1)
+    groups: Literal["all"] | dict[str, list[str]] | None = Field(
+        None, description='None: each channel alone; "all": one shared fundamental; or named groups.')
+    max_frames: int | None = Field(1000, ge=1, description="Decimate the returned time series to at most this.")
+    max_partials: int | None = Field(None, ge=1, le=64)
+    include_series: bool = Field(True, description="False: summary only, no per-frame arrays.")
+
+
+# -- the registry -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OperationResult:
+    """What an operation computed: the JSON-able ``result`` and, for a motion
+    result, the ``motion`` itself (so the endpoint can write it as BVH)."""
+
+    result: dict[str, Any]
+    motion: Motion | None = None
+
+
+@dataclass(frozen=True)
+class Operation:
+    name: str
+    params_model: type[_Params]
+    compute: Callable[..., OperationResult]
+    returns_motion: bool
+    takes_motion: bool = True
+    summary: str = ""
+
+    def run(self, params: BaseModel | Mapping[str, Any], *, store: Store, progress: Progress,
+            motion: Motion | None = None, limits: Limits | None = None) -> dict[str, Any]:
+        """The JSON-able result (the job contract)."""
+        return self.execute(params, store=store, progress=progress, motion=motion, limits=limits).result
+
+    def execute(self, params: BaseModel | Mapping[str, Any], *, store: Store | None, progress: Progress,
+                motion: Motion | None = None, limits: Limits | None = None) -> OperationResult:
+        if not isinstance(params, self.params_model):
+            params = self.params_model.model_validate(dict(params), context={MOTION_ATTACHED: motion is not None})
+        limits = limits or DEFAULT_LIMITS
+        if self.takes_motion:
+            motion = resolve_motion(params, store=store, motion=motion)
+            limits.check_motion(motion)
+        _step(progress, 0.05)
+        out = self.compute(params, motion=motion, progress=progress, limits=limits)
+        _step(progress, 1.0)
+        return out
+
+
+def _step(progress: Progress, p: float) -> None:
+    if progress(p) is False:
+        raise JobCancelled(f"cancelled at progress {p:.2f}")
+
+
+def _never_cancelled(p: float) -> bool:
+    return True
+
+
+def resolve_motion(params: BaseModel, *, store: Store | None, motion: Motion | None = None) -> Motion:
+    """The motion of ``params``: ``motion`` if given, else inline, else stored."""
+    if motion is not None:
+        return motion
+    inline = getattr(params, "motion", None)
+    if inline is not None:
+        try:
+            return motion_from_json(inline.model_dump(exclude_none=True))
+        except MotionValidationError as exc:
+            exc.field = f"motion.{exc.field}" if exc.field else "motion"
+            raise
+    motion_id = getattr(params, "motion_id", None)
+    if motion_id is None or store is None:
+        raise ParameterError("no motion given", parameter="motion")
+    stored = store.get_motion(motion_id)
+    if stored is None:
+        raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
+    return motion_from_json(orjson.loads(stored.payload))
+
+
+def _subset(motion: Motion, channels: list[str] | None) -> Motion:
+    """The motion restricted to ``channels`` (no skeleton then, unless all are kept)."""
+    if not channels:
+        return motion
+    rows = motion.channel_indices(channels)
+    if rows == list(range(motion.n_channels)):
+        return motion
+    return Motion(motion.data[rows], tuple(channels), motion.frame_time)
+
+
+# -- the operations -----------------------------------------------------------------
+
+
+def _cycles(params: CyclesParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore import detect_cycles
+
+    analysis = detect_cycles(
+        motion,
+        groups=params.groups,
+        track=params.track,
+        per_channel=params.per_channel,
+        min_period_frames=params.min_period_frames,
+        max_period_frames=params.max_period_frames,
+        track_window_frames=params.track_window_frames,
+    )
+    return OperationResult(analysis.to_dict())
+
+
+def _lct(params: LctParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore import detect_cycles, lct
+
+    subset = _subset(motion, params.channels)
+    source = "given"
+    block_length = params.block_length
+    if block_length is None:
+        analysis = detect_cycles(motion, track=False, per_channel=False)
+        if not math.isfinite(analysis.period_frames):
+            raise ParameterError(
+                "no fundamental cycle was found to size the blocks; give block_length (frames)",
+                parameter="block_length")
+        block_length = max(2, int(round(analysis.period_frames)))
+        source = "cycles"
+        _step(progress, 0.3)
+    if block_length > subset.n_frames:
+        raise ParameterError(
+            f"block_length {block_length} is longer than the motion ({subset.n_frames} frames)",
+            parameter="block_length")
+    image = lct(subset, block_length=block_length, window=params.window, kbd_alpha=params.kbd_alpha)
+    return OperationResult({**image.to_dict(), "block_length_source": source})
+
+
+def _lct_inverse(params: LctInverseParams, *, motion: Motion | None, progress: Progress,
+                 limits: Limits) -> OperationResult:
+    from motioncore import LappedCosineTransform
+
+    n_channels = len(params.coefficients)
+    n_blocks = len(params.coefficients[0])
+    if n_channels > limits.max_channels:
+        raise LimitExceeded(f"{n_channels} coefficient rows; this server accepts at most {limits.max_channels}",
+                            limit_name="max_channels", limit=limits.max_channels)
+    limits.check_output_frames(n_blocks * params.block_length, what="the image")
+    for c, row in enumerate(params.coefficients):
+        if len(row) != n_blocks:
+            raise ParameterError(f"coefficients[{c}] has {len(row)} blocks, coefficients[0] has {n_blocks}",
+                                 parameter="coefficients")
+        for b, block in enumerate(row):
+            if len(block) != params.block_length:
+                raise ParameterError(
+                    f"coefficients[{c}][{b}] has {len(block)} values; block_length is {params.block_length}",
+                    parameter="coefficients")
+    if n_blocks == 0:
+        raise ParameterError("coefficients hold no blocks", parameter="coefficients")
+    capacity = n_blocks * params.block_length
+    n_frames = capacity if params.n_frames is None else params.n_frames
+    if n_frames > capacity:
+        raise ParameterError(f"n_frames {n_frames} exceeds the image's {capacity} frames "
+                             f"({n_blocks} blocks × {params.block_length})", parameter="n_frames")
+    coefficients = np.asarray(params.coefficients, dtype=np.float64)
+    data = LappedCosineTransform(params.block_length, window=params.window,
+                                 kbd_alpha=params.kbd_alpha).inverse(coefficients, n_frames=n_frames)
+    channels = params.channels if params.channels is not None else [str(i) for i in range(n_channels)]
+    if len(channels) != n_channels:
+        raise ParameterError(f"{len(channels)} channel names for {n_channels} coefficient rows",
+                             parameter="channels")
+    out = Motion(data, tuple(channels), 1.0 / params.fps)
+    return OperationResult({"motion": motion_to_json(out)}, out)
+
+
+def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore.harmonics import decompose_harmonics
+
+    decomposition = decompose_harmonics(
+        motion,
+        method=params.method,
+        n_partials=params.n_partials,
+        fundamental_hz=params.fundamental_hz,
+        channels=params.channels,
+        groups=params.groups,
+    )
+    _step(progress, 0.9)
+    return OperationResult(decomposition.to_dict(
+        max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series))
+
+
+def _registry() -> dict[str, Operation]:
+    ops = [
+        Operation("cycles", CyclesParams, _cycles, returns_motion=False,
+                  summary="Fundamental cycle: whole skeleton, per channel, per group, and over time"),
+        Operation("lct", LctParams, _lct, returns_motion=False,
+                  summary="Lapped Cosine Transform: the time × frequency image"),
+        Operation("lct_inverse", LctInverseParams, _lct_inverse, returns_motion=True, takes_motion=False,
+                  summary="Inverse LCT: an (edited) image back to a motion"),
+        Operation("harmonics", HarmonicsParams, _harmonics, returns_motion=False,
+                  summary="Harmonic decomposition: partials, trend, noise, explained variance"),
+    ]
+    return {op.name: op for op in ops}
+
+
+OPERATIONS: Mapping[str, Operation] = _registry()
+
+
+def get_operation(name: str) -> Operation:
+    try:
+        return OPERATIONS[name]
+    except KeyError:
+        raise NotFound(f"no operation {name!r}; known: {', '.join(sorted(OPERATIONS))}") from None
+
+
+def validate_params(name: str, params: Mapping[str, Any], *, store: Store | None, settings: Any) -> BaseModel:
+    """Check a job before it is queued: params model, motion resolvable, limits.
+
+    Raises a pydantic ValidationError, a motioncore error or a ProblemException
+    (all mapped to problem+json by ``service.errors``)."""
+    op = get_operation(name)
+    model = op.params_model.model_validate(dict(params))
+    if op.takes_motion:
+        Limits.from_settings(settings).check_motion(resolve_motion(model, store=store))
+    return model
+
+
+def run_operation(name: str, params: Mapping[str, Any] | BaseModel, *, store: Store | None = None,
+                  progress: Progress = _never_cancelled, limits: Limits | None = None) -> dict[str, Any]:
+    """Run one operation by name (sync; used by the CLI on the local core)."""
+    return get_operation(name).run(params, store=store, progress=progress, limits=limits)  # type: ignore[arg-type]

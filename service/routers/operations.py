@@ -1,0 +1,175 @@
+"""The operation endpoints: POST /v1/cycles, /v1/lct, /v1/lct/inverse,
+/v1/harmonics, /v1/retime, /v1/filter.
+
+Each one is the same thin handler: read the motion and fields
+(``service.motion_input``), validate them with the operation's params model,
+run ``Operation.execute`` in the thread pool (CPU work never runs on the event
+loop), and answer JSON or BVH (``service.negotiation``). With ``Prefer:
+respond-async`` (RFC 7240) the same params become a job instead: 202 and
+``Location: /v1/jobs/{id}``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from fastapi import APIRouter, Header, Request
+from pydantic import BaseModel
+from starlette.concurrency import run_in_threadpool
+from starlette.responses import Response
+
+from motioncore import motion_to_json
+
+from ..dependencies import get_queue, get_settings, get_store
+from ..errors import PROBLEM_RESPONSES, ProblemException
+from ..motion_input import MotionRequest, read_motion_request
+from ..negotiation import BVH, JSON, choose, json_response, motion_response
+from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation
+from ..schemas import JobAccepted, operation_body
+
+__all__ = ["router", "ROUTES", "body_models", "prefers_async"]
+
+# (path, operation name, operation id)
+ROUTES: tuple[tuple[str, str, str], ...] = (
+    ("/cycles", "cycles", "cycles"),
+    ("/lct", "lct", "lct"),
+    ("/lct/inverse", "lct_inverse", "lctInverse"),
+    ("/harmonics", "harmonics", "harmonics"),
+    ("/retime", "retime", "retime"),
+    ("/filter", "filter", "filter"),
+)
+
+router = APIRouter(prefix="/v1", tags=["operations"])
+
+
+def prefers_async(prefer: str | None) -> bool:
+    """True when a Prefer header (RFC 7240) holds the ``respond-async`` preference."""
+    if not prefer:
+        return False
+    for preference in prefer.split(","):
+        token = preference.split(";")[0].split("=")[0].strip().lower()
+        if token == "respond-async":
+            return True
+    return False
+
+
+def _validate(op: Operation, incoming: MotionRequest) -> BaseModel:
+    fields = dict(incoming.fields)
+    if op.takes_motion:
+        if incoming.motion_id is not None:
+            fields["motion_id"] = incoming.motion_id
+    elif incoming.has_motion:
+        raise ProblemException(422, "Invalid request", f"{op.name} takes no motion (it takes an LCT image)",
+                               type="validation", field="motion")
+    context = {MOTION_ATTACHED: incoming.motion is not None}
+    return op.params_model.model_validate(fields, context=context)
+
+
+def _job_params(op: Operation, incoming: MotionRequest) -> dict[str, Any]:
+    params = dict(incoming.fields)
+    if incoming.motion is not None:
+        params["motion"] = motion_to_json(incoming.motion)
+    elif incoming.motion_id is not None:
+        params["motion_id"] = incoming.motion_id
+    return params
+
+
+def _job_body(job: Any) -> dict[str, Any]:
+    try:
+        from .jobs import job_out
+
+        return job_out(job).model_dump(mode="json")
+    except ImportError:
+        return {"id": job.job_id, "operation": job.operation, "status": job.status, "progress": job.progress}
+
+
+async def _handle(op: Operation, request: Request, prefer: str | None) -> Response:
+    settings = get_settings(request)
+    store = get_store(request)
+    incoming = await read_motion_request(request, settings)
+    limits = Limits.from_settings(settings)
+
+    if prefers_async(prefer):
+        queue = get_queue(request)
+        params = _job_params(op, incoming)
+
+        def submit() -> Any:
+            model = _validate(op, incoming)  # bad params are 422 now, not a failed job later
+            if op.takes_motion:
+                from ..operations import resolve_motion
+
+                limits.check_motion(resolve_motion(model, store=store, motion=incoming.motion))
+            return queue.submit(op.name, params)
+
+        job = await run_in_threadpool(submit)
+        location = f"/v1/jobs/{job.job_id}"
+        return json_response(_job_body(job), status_code=202,
+                             headers={"Location": location, "Preference-Applied": "respond-async"})
+
+    media = choose(request, [JSON, BVH] if op.returns_motion else [JSON])
+
+    def work() -> Response:
+        params = _validate(op, incoming)
+        out = op.execute(params, store=store, progress=lambda p: True, motion=incoming.motion, limits=limits)
+        if out.motion is not None:
+            stem = (incoming.filename or "motion").rsplit(".", 1)[0]
+            return motion_response(out.motion, media, json_body=out.result, filename=f"{stem}.{op.name}.bvh")
+        return json_response(out.result)
+
+    return await run_in_threadpool(work)
+
+
+def _endpoint(op: Operation) -> Callable[..., Any]:
+    async def endpoint(
+        request: Request,
+        prefer: str | None = Header(None, description="'respond-async' (RFC 7240): run as a job, answer 202."),
+    ) -> Response:
+        return await _handle(op, request, prefer)
+
+    endpoint.__name__ = f"post_{op.name}"
+    endpoint.__doc__ = op.params_model.__doc__
+    return endpoint
+
+
+def _job_model() -> type[BaseModel]:
+    try:
+        from .jobs import JobOut
+
+        return JobOut
+    except ImportError:
+        return JobAccepted
+
+
+def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
+    ok: dict[str, Any] = {"description": "The result (JSON)"}
+    if op.returns_motion:
+        ok = {"description": "The result: JSON, or the motion as BVH with Accept: application/x-bvh",
+              "content": {JSON: {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}}}
+    else:
+        ok["content"] = {JSON: {"schema": {"type": "object"}}}
+    return {
+        200: ok,
+        202: {"description": "Accepted as a job (Prefer: respond-async); poll Location",
+              "model": _job_model()},
+        429: {"description": "Too many queued jobs (Retry-After)"},
+        **PROBLEM_RESPONSES,
+    }
+
+
+for _path, _name, _operation_id in ROUTES:
+    if _name in OPERATIONS:
+        _op = OPERATIONS[_name]
+        router.add_api_route(
+            _path,
+            _endpoint(_op),
+            methods=["POST"],
+            operation_id=_operation_id,
+            summary=_op.summary,
+            responses=_responses(_op),
+            openapi_extra={"requestBody": operation_body(_op.params_model)},
+        )
+
+
+def body_models() -> list[type[BaseModel]]:
+    """The params models, read by hand, whose schemas the app adds to the OpenAPI document."""
+    return [OPERATIONS[name].params_model for _, name, _ in ROUTES if name in OPERATIONS]
