@@ -83,6 +83,7 @@ def _worker_loop(
     wake: Any,
     stop: Any,
     poll_s: float,
+    settings: Any = None,
 ) -> None:
     while not stop.is_set():
         try:
@@ -94,12 +95,13 @@ def _worker_loop(
             wake.acquire(timeout=poll_s)
             continue
         try:
-            run_job(store, job.job_id, worker=name)
+            run_job(store, job.job_id, worker=name, settings=settings)
         except Exception:  # the runner stores failures itself; this is the store failing
             log.exception("worker %s: job %s crashed the runner", name, job.job_id)
 
 
-def _process_main(opener: StoreOpener, name: str, wake: Any, stop: Any, poll_s: float, niceness: int) -> None:
+def _process_main(opener: StoreOpener, name: str, wake: Any, stop: Any, poll_s: float, niceness: int,
+                  settings: Any = None) -> None:
     """Entry point of one spawned worker process."""
     # Ctrl-C in a terminal reaches the whole process group; the parent stops us
     # through ``stop`` instead, so a job is never torn in half by SIGINT.
@@ -112,7 +114,7 @@ def _process_main(opener: StoreOpener, name: str, wake: Any, stop: Any, poll_s: 
     logging.basicConfig(level=logging.INFO, format=f"%(asctime)s {name} %(levelname)s %(message)s")
     store = opener()
     try:
-        _worker_loop(store, name, wake, stop, poll_s)
+        _worker_loop(store, name, wake, stop, poll_s, settings)
     finally:
         store.close()
 
@@ -132,6 +134,8 @@ class InProcessQueue:
     stop_timeout_s : how long ``stop`` waits for running jobs before it ends
         the workers (their jobs then become ``interrupted``), s.
     niceness : CPU priority offset of worker processes (higher = lower priority).
+    settings : the server's Settings (picklable), handed to ``run_job`` for the
+        operations' limits.
     """
 
     def __init__(
@@ -147,6 +151,7 @@ class InProcessQueue:
         niceness: int = 5,
         mode: Literal["process", "thread"] = "process",
         retention_s: float | None = None,
+        settings: Any = None,
     ) -> None:
         if workers < 0:
             raise ValueError(f"workers must be ≥ 0, got {workers}")
@@ -164,6 +169,7 @@ class InProcessQueue:
         self.niceness = niceness
         self.mode = mode
         self.retention_s = retention_s
+        self.settings = settings
         self._prefix = f"inproc-{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
         self._ctx = multiprocessing.get_context("spawn")
         self._wake: Any = None
@@ -186,6 +192,7 @@ class InProcessQueue:
             stop_timeout_s=float(getattr(settings, "job_stop_timeout_s", 10.0)),
             mode=getattr(settings, "job_worker_mode", "process"),
             retention_s=getattr(settings, "retention_s", None),
+            settings=settings,
         )
 
     # -- JobQueue ---------------------------------------------------------------
@@ -268,14 +275,14 @@ class InProcessQueue:
         if self.mode == "process":
             worker: Any = self._ctx.Process(
                 target=_process_main,
-                args=(self.store_opener, name, self._wake, self._stop, self.poll_s, self.niceness),
+                args=(self.store_opener, name, self._wake, self._stop, self.poll_s, self.niceness, self.settings),
                 name=name,
                 daemon=True,
             )
         else:
             worker = threading.Thread(
                 target=_worker_loop,
-                args=(self.store, name, self._wake, self._stop, self.poll_s),
+                args=(self.store, name, self._wake, self._stop, self.poll_s, self.settings),
                 name=name,
                 daemon=True,
             )

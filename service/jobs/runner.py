@@ -129,30 +129,56 @@ def _validate_single(operation: str, params: dict[str, Any]) -> BaseModel:
     return _params_model(_operation(operation)).model_validate(params)
 
 
-def validate_job(operation: str, params: dict[str, Any]) -> None:
+def validate_job(operation: str, params: dict[str, Any], *, store: Store | None = None,
+                 settings: Any = None) -> None:
     """Check a job before it is queued, so bad params answer 422 at once.
 
-    Raises ``UnknownOperationError`` or ``pydantic.ValidationError``. A batch is
-    checked as a whole and through its first item (the motion ids are looked up
-    when it runs: a missing one becomes that item's error).
+    Raises ``UnknownOperationError``, ``pydantic.ValidationError`` or (with
+    ``store`` and ``settings``: the motion is resolved and the server's limits
+    checked, by ``service.operations.validate_params``) the API's problems.
+    A batch is checked as a whole and through its first item's params; its
+    motions are looked up when it runs (a missing one is that item's error).
     """
     if operation == BATCH_OPERATION:
         batch = BatchParams.model_validate(params)
         _validate_single(batch.operation, {**batch.params, "motion_id": batch.motion_ids[0]})
-    else:
-        _validate_single(operation, params)
+        return
+    _validate_single(operation, params)
+    if store is not None and settings is not None:
+        from service import operations
+
+        full_check = getattr(operations, "validate_params", None)
+        if callable(full_check):
+            full_check(operation, params, store=store, settings=settings)
 
 
-def execute_operation(operation: str, params: dict[str, Any], *, store: Store, progress: Progress) -> Any:
-    """Validate and run one operation (or a batch); returns its JSON-able result."""
+def _limits(settings: Any) -> Any:
+    """The server's limits for an operation (``service.operations.Limits``), or None."""
+    if settings is None:
+        return None
+    from service.operations import Limits
+
+    return Limits.from_settings(settings)
+
+
+def execute_operation(operation: str, params: dict[str, Any], *, store: Store, progress: Progress,
+                      settings: Any = None) -> Any:
+    """Validate and run one operation (or a batch); returns its JSON-able result.
+
+    With ``settings``, the operation checks the server's limits (frames,
+    channels, factor range) rather than the defaults.
+    """
     if operation == BATCH_OPERATION:
-        return _run_batch(BatchParams.model_validate(params), store=store, progress=progress)
+        return _run_batch(BatchParams.model_validate(params), store=store, progress=progress, settings=settings)
     op = _operation(operation)
     model = _params_model(op).model_validate(params)
+    limits = _limits(settings)
+    if limits is not None:
+        return _run_callable(op)(model, store=store, progress=progress, limits=limits)
     return _run_callable(op)(model, store=store, progress=progress)
 
 
-def _run_batch(batch: BatchParams, *, store: Store, progress: Progress) -> dict[str, Any]:
+def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings: Any) -> dict[str, Any]:
     n_items = len(batch.motion_ids)
     items: list[dict[str, Any]] = []
     n_failed = 0
@@ -163,7 +189,8 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress) -> dict[
 
         params = {**batch.params, "motion_id": motion_id}
         try:
-            result = execute_operation(batch.operation, params, store=store, progress=item_progress)
+            result = execute_operation(batch.operation, params, store=store, progress=item_progress,
+                                       settings=settings)
         except JobCancelled:
             raise
         except Exception as exc:  # one bad item must not sink the batch
@@ -245,6 +272,7 @@ def run_job(
     *,
     worker: str,
     takeover: bool = False,
+    settings: Any = None,
     progress_interval_s: float = PROGRESS_INTERVAL_S,
 ) -> str | None:
     """Run job ``job_id`` to a terminal status; return the status it wrote.
@@ -254,7 +282,7 @@ def run_job(
     caller claimed it) is run; one running under another worker is run only with
     ``takeover=True`` (an at-least-once redelivery after that worker died), and
     then ``finish_job`` lets only the first finisher store a result, so nothing
-    is duplicated.
+    is duplicated. ``settings`` (the server's) sets the operation's limits.
     """
     job = store.get_job(job_id)
     if job is None or job.status in TERMINAL_STATUSES:
@@ -273,7 +301,7 @@ def run_job(
     status, result, error = "succeeded", None, None
     try:
         progress(0.0)
-        value = execute_operation(job.operation, job.params, store=store, progress=progress)
+        value = execute_operation(job.operation, job.params, store=store, progress=progress, settings=settings)
         if progress.cancelled:
             status = "cancelled"
         else:

@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from motioncore.errors import MotionError
 from motioncore.motion_json import motion_from_json
-from service.dependencies import QueueDep, StoreDep
+from service.dependencies import QueueDep, SettingsDep, StoreDep
 from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
 from service.jobs.runner import UnknownOperationError, operation_names, validate_job
 from service.negotiation import BVH, JSON, bvh_text, choose
@@ -124,9 +124,10 @@ _PROBLEM_CONTENT = {PROBLEM_MEDIA_TYPE: {"schema": {"type": "object"}}}
               "headers": {"Retry-After": {"schema": {"type": "integer"}}}, "content": _PROBLEM_CONTENT},
     },
 )
-def submit_job(body: JobSubmit, queue: QueueDep, response: Response) -> JobOut:
+def submit_job(body: JobSubmit, queue: QueueDep, store: StoreDep, settings: SettingsDep,
+               response: Response) -> JobOut:
     try:
-        validate_job(body.operation, body.params)
+        validate_job(body.operation, body.params, store=store, settings=settings)
     except UnknownOperationError as exc:
         raise ProblemException(422, "Unknown operation", str(exc), type="unknown-operation",
                                known=exc.known) from None

@@ -1,0 +1,371 @@
+"""Service benchmark: uvicorn on loopback in a subprocess, load from this process (httpx).
+
+    .venv/bin/python bench/service.py            # the full run (about a minute)
+    .venv/bin/python bench/service.py --quick    # fewer requests, for a smoke run
+
+Prints throughput and p50/p99 latency for each line, with its baseline beside it:
+
+1. ``GET /healthz`` (idle) — the floor of one HTTP round trip;
+2. ceiling — ``POST /_bench/ceiling``: the same request body as line 3, parsed
+   with orjson, answered with a precomputed answer of the same size (line 3's
+   own response, primed once and re-encoded with orjson on every call), so the
+   cost of HTTP + JSON alone is known. The route exists only in this script's
+   server process (it wraps ``create_app``), never in the real app;
+3. ``POST /v1/retime`` of a one-cycle clip (120 frames × 96 channels at 120 fps
+   → 3.7 s), JSON in and out. Goal: ≥ 50% of line 2's throughput;
+4. a ~2 MB corpus BVH (``cmu_01_01_hops.bvh``) uploaded as a multipart file to
+   ``POST /v1/retime`` with ``Accept: application/x-bvh`` (upload + retime + BVH
+   download in one round trip, the curl form). Goal: p50 ≤ 250 ms. Baseline:
+   the same parse + retime + format on the local core, no HTTP;
+5. ``GET /healthz`` while retime jobs keep both workers busy. Goal: p99 < 50 ms.
+   Baseline: line 1.
+
+Every load is bounded in count and in time. Line 2 and 3 use the same client
+concurrency, so their ratio holds on a noisy machine even when absolute times
+do not. Also printed: orjson against the stdlib ``json`` encoding line 3's
+response, so "JSON encoding is not the bottleneck" is a measured claim.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import httpx
+import numpy as np
+import orjson
+
+ROOT = Path(__file__).resolve().parent.parent
+CORPUS = Path(os.environ.get("CADENCE_CORPUS", ROOT.parent / "shared" / "corpus"))
+BIG_BVH = "cmu_01_01_hops.bvh"
+
+
+# -- the server side (runs in the subprocess) ---------------------------------------------
+
+
+def _bench_app(data_dir: str, workers: int) -> Any:
+    """The real app plus two bench-only routes (this process only)."""
+    from starlette.requests import Request
+    from starlette.responses import Response
+    from starlette.routing import Route
+
+    from service.app import create_app
+    from service.settings import Settings
+
+    app = create_app(Settings(data_dir=Path(data_dir), workers=workers, max_queued_jobs=10_000))
+    primed: dict[str, Any] = {}
+
+    async def prime(request: Request) -> Response:
+        primed["answer"] = orjson.loads(await request.body())
+        return Response(status_code=204)
+
+    async def ceiling(request: Request) -> Response:
+        orjson.loads(await request.body())  # the request's JSON cost
+        return Response(orjson.dumps(primed["answer"], option=orjson.OPT_SERIALIZE_NUMPY),
+                        media_type="application/json")
+
+    # In front of every route (the static page is mounted at "/" and would shadow them).
+    app.router.routes.insert(0, Route("/_bench/prime", prime, methods=["POST"]))
+    app.router.routes.insert(0, Route("/_bench/ceiling", ceiling, methods=["POST"]))
+    return app
+
+
+def _serve(port: int, data_dir: str, workers: int) -> None:
+    import uvicorn
+
+    uvicorn.run(_bench_app(data_dir, workers), host="127.0.0.1", port=port, log_level="warning",
+                access_log=False)
+
+
+# -- inputs -------------------------------------------------------------------------------
+
+
+def one_cycle_clip(n_frames: int = 120, n_joints: int = 32, fps: float = 120.0) -> dict[str, Any]:
+    """A 96-channel JSON motion (root: 6 channels; 30 joints × 3 rotations) whose
+    every channel repeats once in ``n_frames``: a one-cycle clip."""
+    rng = np.random.default_rng(7)
+    t = np.arange(n_frames) / n_frames
+    channels, rows = [], []
+    joints = [{"name": "Hips", "parent": None, "offset": [0.0, 90.0, 0.0],
+               "channels": ["Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"],
+               "end_site": None}]
+    for j in range(1, n_joints - 1):
+        joints.append({"name": f"J{j}", "parent": "Hips" if j == 1 else f"J{j - 1}",
+                       "offset": [0.0, 5.0, 0.0], "channels": ["Zrotation", "Xrotation", "Yrotation"],
+                       "end_site": [0.0, 5.0, 0.0] if j == n_joints - 2 else None})
+    for joint in joints:
+        for c in joint["channels"]:
+            channels.append(f"{joint['name']}.{c}")
+            a1, a2 = rng.uniform(2, 30), rng.uniform(0, 8)
+            p1, p2 = rng.uniform(0, 2 * np.pi, 2)
+            base = 90.0 if c == "Yposition" else 0.0
+            rows.append(base + a1 * np.sin(2 * np.pi * t + p1) + a2 * np.sin(4 * np.pi * t + p2))
+    assert len(channels) == 96 or n_joints != 32
+    return {"fps": fps, "channels": channels, "data": np.round(np.array(rows), 4).tolist(),
+            "skeleton": {"joints": joints}}
+
+
+# -- the load side --------------------------------------------------------------------------
+
+
+@dataclass
+class Figures:
+    name: str
+    n: int
+    seconds: float
+    latencies_s: list[float]
+    errors: int
+
+    @property
+    def throughput(self) -> float:
+        return self.n / self.seconds if self.seconds > 0 else float("nan")
+
+    def pct(self, q: float) -> float:
+        if not self.latencies_s:
+            return float("nan")
+        return float(np.percentile(np.array(self.latencies_s) * 1000.0, q))
+
+    def line(self, note: str = "") -> str:
+        return (f"{self.name:<44} {self.throughput:9.1f} req/s   p50 {self.pct(50):8.2f} ms   "
+                f"p99 {self.pct(99):8.2f} ms   n={self.n}{f' errors={self.errors}' if self.errors else ''}"
+                f"{'   ' + note if note else ''}")
+
+
+def drive(name: str, base_url: str, request: Callable[[httpx.Client], httpx.Response], *, count: int,
+          seconds: float, concurrency: int, ok: Callable[[httpx.Response], bool] = lambda r: r.status_code < 300,
+          warmup: int = 3) -> Figures:
+    """``count`` requests (or until ``seconds`` pass) from ``concurrency`` keep-alive clients."""
+    latencies: list[float] = []
+    errors = 0
+    lock = threading.Lock()
+    issued = 0
+    deadline = time.perf_counter() + seconds
+
+    def worker() -> None:
+        nonlocal errors, issued
+        with httpx.Client(base_url=base_url, timeout=60.0) as client:
+            for _ in range(warmup):
+                request(client)
+            while True:
+                with lock:
+                    if issued >= count or time.perf_counter() > deadline:
+                        return
+                    issued += 1
+                t0 = time.perf_counter()
+                response = request(client)
+                dt = time.perf_counter() - t0
+                with lock:
+                    latencies.append(dt)
+                    if not ok(response):
+                        errors += 1
+
+    start = time.perf_counter()
+    with ThreadPoolExecutor(concurrency) as pool:
+        for f in [pool.submit(worker) for _ in range(concurrency)]:
+            f.result()
+    return Figures(name, len(latencies), time.perf_counter() - start - 0.0, latencies, errors)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_up(base_url: str, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise SystemExit(f"the server exited with {proc.returncode}")
+        try:
+            if httpx.get(f"{base_url}/readyz", timeout=1.0).status_code == 200:
+                return
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.2)
+    raise SystemExit("the server did not come up")
+
+
+def _local_round_trip(bvh_bytes: bytes, factor: float, repeats: int) -> Figures:
+    """Baseline of line 4: parse + retime + format on the local core, no HTTP."""
+    import motioncore
+
+    latencies = []
+    t_start = time.perf_counter()
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        motion = motioncore.parse_bvh(bvh_bytes.decode())
+        result = motioncore.retime(motion, factor=factor)
+        out = result.motion if hasattr(result, "motion") else motion.with_data(result.data)
+        motioncore.format_bvh(out)
+        latencies.append(time.perf_counter() - t0)
+    return Figures("  baseline: same on the local core, no HTTP", repeats, time.perf_counter() - t_start,
+                   latencies, 0)
+
+
+def _encode_figures(answer: Any, repeats: int = 20) -> str:
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        fast = orjson.dumps(answer)
+    t_orjson = (time.perf_counter() - t0) / repeats
+    t0 = time.perf_counter()
+    for _ in range(max(3, repeats // 4)):
+        json.dumps(answer)
+    t_json = (time.perf_counter() - t0) / max(3, repeats // 4)
+    return (f"JSON encode of the retime response ({len(fast) / 1e6:.2f} MB): orjson {t_orjson * 1000:.2f} ms, "
+            f"stdlib json {t_json * 1000:.2f} ms ({t_json / t_orjson:.1f}× slower)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--port", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--data-dir", default="", help=argparse.SUPPRESS)
+    parser.add_argument("--workers", type=int, default=2, help="job worker processes of the server")
+    parser.add_argument("--quick", action="store_true", help="fewer requests (smoke run)")
+    parser.add_argument("--concurrency", type=int, default=4, help="client connections for lines 2 and 3")
+    parser.add_argument("--seconds", type=float, default=15.0, help="time bound of each line, s")
+    args = parser.parse_args(argv)
+    if args.serve:
+        _serve(args.port, args.data_dir, args.workers)
+        return 0
+
+    scale = 0.2 if args.quick else 1.0
+    seconds = args.seconds * (0.5 if args.quick else 1.0)
+    n_health, n_small, n_big, n_loaded = (int(k * scale) for k in (2000, 400, 40, 400))
+    port = _free_port()
+    base = f"http://127.0.0.1:{port}"
+    with tempfile.TemporaryDirectory(prefix="cadence-bench-") as data_dir:
+        env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+        proc = subprocess.Popen([sys.executable, __file__, "--serve", "--port", str(port), "--data-dir", data_dir,
+                                 "--workers", str(args.workers)], env=env)
+        try:
+            _wait_up(base, proc)
+            return _run(base, n_health, n_small, n_big, n_loaded, seconds, args)
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seconds: float,
+         args: argparse.Namespace) -> int:
+    print(f"cadence service benchmark: uvicorn on {base} (1 process + {args.workers} job workers), "
+          f"os.cpu_count()={os.cpu_count()}, client concurrency {args.concurrency}")
+    clip = one_cycle_clip()
+    small_body = orjson.dumps({"motion": clip, "duration_s": 3.7})
+    headers = {"Content-Type": "application/json", "Accept": "application/json"}
+    with httpx.Client(base_url=base, timeout=60.0) as c:
+        first = c.post("/v1/retime", content=small_body, headers=headers)
+        if first.status_code != 200:
+            print(f"POST /v1/retime failed: {first.status_code} {first.text[:300]}")
+            return 1
+        answer = first.json()
+        c.post("/_bench/prime", content=first.content)
+        n_out = len(answer["motion"]["data"][0])
+    print(f"one-cycle clip: {len(clip['channels'])} channels × {len(clip['data'][0])} frames → {n_out} frames; "
+          f"request {len(small_body) / 1e6:.2f} MB, response {len(first.content) / 1e6:.2f} MB")
+    print()
+
+    health = drive("GET /healthz", base, lambda c: c.get("/healthz"), count=n_health, seconds=seconds,
+                   concurrency=1)
+    print(health.line())
+    ceiling = drive("ceiling: POST /_bench/ceiling (same sizes)", base,
+                    lambda c: c.post("/_bench/ceiling", content=small_body, headers=headers),
+                    count=n_small, seconds=seconds, concurrency=args.concurrency)
+    small = drive("POST /v1/retime 120×96 → 3.7 s (JSON)", base,
+                  lambda c: c.post("/v1/retime", content=small_body, headers=headers),
+                  count=n_small, seconds=seconds, concurrency=args.concurrency)
+    ratio = small.throughput / ceiling.throughput
+    print(ceiling.line())
+    print(small.line(f"{ratio:.0%} of the ceiling (goal ≥ 50%) {'OK' if ratio >= 0.5 else 'MISSED'}"))
+    print("  " + _encode_figures(answer))
+
+    big_path = CORPUS / BIG_BVH
+    if big_path.is_file():
+        big = big_path.read_bytes()
+        factor = 1.5
+
+        def round_trip(c: httpx.Client) -> httpx.Response:
+            return c.post("/v1/retime", files={"file": (BIG_BVH, big, "application/x-bvh")},
+                          data={"factor": str(factor)}, headers={"Accept": "application/x-bvh"})
+
+        trip = drive(f"2 MB BVH round trip ({len(big) / 1e6:.2f} MB, ×{factor}, BVH out)", base, round_trip,
+                     count=n_big, seconds=seconds, concurrency=1, warmup=1,
+                     ok=lambda r: r.status_code == 200 and r.headers["content-type"].startswith("application/x-bvh"))
+        p50 = trip.pct(50)
+        print(trip.line(f"goal p50 ≤ 250 ms {'OK' if p50 <= 250 else 'MISSED'}"))
+        print(_local_round_trip(big, factor, max(3, n_big // 4)).line())
+    else:
+        print(f"2 MB BVH round trip: skipped ({big_path} not found)")
+
+    loaded = _healthz_under_load(base, clip, n_loaded, seconds, args.workers)
+    print(loaded.line(f"goal p99 < 50 ms {'OK' if loaded.pct(99) < 50 else 'MISSED'}"))
+    print(health.line("  (baseline: line 1, idle)").replace("GET /healthz", "  baseline: GET /healthz idle", 1))
+    return 0
+
+
+def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: float, workers: int) -> Figures:
+    """/healthz latency while retime jobs keep every worker busy (the queue is kept topped up)."""
+    long_clip = dict(clip)
+    data = np.array(clip["data"])
+    long_clip["data"] = np.tile(data, (1, 40)).tolist()  # 4800 frames: each job runs a while
+    params = {"motion": long_clip, "factor": 2.0}
+    body = orjson.dumps({"operation": "retime", "params": params})
+    stop = threading.Event()
+    running_samples: list[int] = []
+
+    def feeder() -> None:
+        with httpx.Client(base_url=base, timeout=60.0) as c:
+            while not stop.is_set():
+                queued = c.get("/v1/jobs", params={"status": "queued", "limit": 1}).json()["total"]
+                running = c.get("/v1/jobs", params={"status": "running", "limit": 1}).json()["total"]
+                running_samples.append(running)
+                for _ in range(max(0, 2 * workers - queued)):
+                    c.post("/v1/jobs", content=body, headers={"Content-Type": "application/json"})
+                stop.wait(0.25)
+
+    thread = threading.Thread(target=feeder, daemon=True)
+    thread.start()
+    # Let the workers pick jobs up before measuring.
+    deadline = time.monotonic() + 20
+    while (not running_samples or running_samples[-1] < workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    samples: list[float] = []
+    errors = 0
+    t_start = time.perf_counter()
+    with httpx.Client(base_url=base, timeout=10.0) as c:
+        while len(samples) < count and time.perf_counter() - t_start < seconds:
+            t0 = time.perf_counter()
+            r = c.get("/healthz")
+            samples.append(time.perf_counter() - t0)
+            errors += r.status_code != 200
+            time.sleep(0.01)  # an open-ish loop: a prober, not a flood
+    elapsed = time.perf_counter() - t_start
+    stop.set()
+    thread.join(10)
+    with httpx.Client(base_url=base, timeout=10.0) as c:  # drain: cancel what is left
+        for status in ("queued", "running"):
+            for job in c.get("/v1/jobs", params={"status": status, "limit": 500}).json()["items"]:
+                c.delete(f"/v1/jobs/{job['id']}")
+    busy = statistics.mean(running_samples) if running_samples else float("nan")
+    return Figures(f"GET /healthz under job load ({busy:.1f} of {workers} workers busy)", len(samples), elapsed,
+                   samples, errors)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,243 @@
+"""The job lifecycle through HTTP (TestClient with the lifespan, real worker processes).
+
+Covers: submit → 202 + Location → poll → result; 404/409/422 problems; the 429
+path with Retry-After; cancel of a queued and of a running job; a restart of the
+app with a queued job that then runs; a job left running by a crash (at the
+next start, and a worker process killed under a live app) → interrupted; batch.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from typing import Any
+
+import orjson
+import pytest
+
+from motioncore import motion_to_json
+from motioncore.bvh import parse_bvh
+from service.store.base import JobRecord
+from service.store.sqlite import SQLiteStore
+from tests.service.conftest import assert_problem, walk_motion
+
+TIMEOUT_S = 60.0
+
+
+def _wait(client: Any, job_id: str, statuses: set[str], *, timeout_s: float = TIMEOUT_S) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        job = client.get(f"/v1/jobs/{job_id}").json()
+        if job["status"] in statuses:
+            return job
+        assert time.monotonic() < deadline, f"job {job_id} still {job['status']} after {timeout_s} s"
+        time.sleep(0.05)
+
+
+def _upload(client: Any, n_frames: int = 120) -> str:
+    r = client.post("/v1/motions", content=orjson.dumps(motion_to_json(walk_motion(n_frames))),
+                    headers={"Content-Type": "application/json"})
+    assert r.status_code in (200, 201), r.text
+    return r.json()["id"]
+
+
+def _short_stop(client: Any) -> None:
+    # Tests cancel or finish their jobs; do not wait the production 10 s at shutdown.
+    client.app.state.queue.stop_timeout_s = 2.0
+
+
+def _submit(client: Any, operation: str, params: dict[str, Any]) -> Any:
+    return client.post("/v1/jobs", json={"operation": operation, "params": params})
+
+
+def test_job_lifecycle_submit_poll_result(make_client: Any) -> None:
+    with make_client(workers=1) as client:
+        _short_stop(client)
+        motion_id = _upload(client)
+        r = _submit(client, "cycles", {"motion_id": motion_id, "track": False})
+        assert r.status_code == 202, r.text
+        job = r.json()
+        assert r.headers["location"] == f"/v1/jobs/{job['id']}"
+        assert job["status"] in ("queued", "running") and job["operation"] == "cycles"
+
+        done = _wait(client, job["id"], {"succeeded", "failed"})
+        assert done["status"] == "succeeded", done
+        assert done["progress"] == 1.0 and done["error"] is None
+        assert done["created_at"] <= done["started_at"] <= done["finished_at"]
+        assert done["links"]["result"] == f"/v1/jobs/{job['id']}/result"
+
+        result = client.get(done["links"]["result"])
+        assert result.status_code == 200 and result.headers["content-type"].startswith("application/json")
+        # The job's result is what the synchronous endpoint answers.
+        sync = client.post("/v1/cycles", json={"motion_id": motion_id, "track": False})
+        assert result.json() == sync.json()
+        # The walk's period is 30 frames at 30 fps (the fixture's analytic value).
+        assert result.json()["period_frames"] == pytest.approx(30.0, rel=0.05)
+
+        # A cycles result is not a motion: no BVH form.
+        assert_problem(client.get(done["links"]["result"], headers={"Accept": "application/x-bvh"}), 406)
+
+        listing = client.get("/v1/jobs", params={"status": "succeeded"}).json()
+        assert listing["total"] == 1 and listing["items"][0]["id"] == job["id"]
+        assert client.get("/v1/jobs", params={"status": "queued"}).json()["total"] == 0
+
+
+def test_job_errors_are_problems(make_client: Any) -> None:
+    with make_client(workers=0) as client:
+        assert_problem(client.get("/v1/jobs/nope"), 404)
+        assert_problem(client.get("/v1/jobs/nope/result"), 404)
+        assert_problem(client.delete("/v1/jobs/nope"), 404)
+        unknown = assert_problem(_submit(client, "levitate", {}), 422)
+        assert "levitate" in unknown["detail"] and "cycles" in unknown["known"]
+        assert_problem(_submit(client, "cycles", {}), 422)  # no motion
+        assert_problem(_submit(client, "cycles", {"motion_id": "not-stored"}), 404)
+        assert_problem(client.post("/v1/jobs", json={"operation": "cycles", "params": {}, "x": 1}), 422)
+        assert_problem(client.post("/v1/jobs", content=b"{", headers={"Content-Type": "application/json"}), 422)
+        assert_problem(client.get("/v1/jobs", params={"status": "sleeping"}), 422)
+        assert_problem(client.get("/v1/jobs", params={"limit": 0}), 422)
+        assert client.get("/v1/jobs").json() == {"items": [], "total": 0, "limit": 50, "offset": 0}
+
+        queued = _submit(client, "cycles", {"motion_id": _upload(client)}).json()
+        not_yet = assert_problem(client.get(f"/v1/jobs/{queued['id']}/result"), 409)
+        assert not_yet["job_status"] == "queued"
+
+
+def test_queue_full_answers_429_with_retry_after(make_client: Any) -> None:
+    with make_client(workers=0, max_queued_jobs=2) as client:
+        motion_id = _upload(client)
+        for _ in range(2):
+            assert _submit(client, "cycles", {"motion_id": motion_id}).status_code == 202
+        full = _submit(client, "cycles", {"motion_id": motion_id})
+        body = assert_problem(full, 429)
+        assert int(full.headers["retry-after"]) >= 1
+        assert "2" in body["detail"]
+        assert client.get("/v1/jobs").json()["total"] == 2  # the refused job was not stored
+        # Cancelling one frees a place.
+        first = client.get("/v1/jobs").json()["items"][0]["id"]
+        assert client.delete(f"/v1/jobs/{first}").status_code == 200
+        assert _submit(client, "cycles", {"motion_id": motion_id}).status_code == 202
+
+
+def test_cancel_a_queued_job_at_once(make_client: Any) -> None:
+    with make_client(workers=0) as client:
+        job = _submit(client, "cycles", {"motion_id": _upload(client)}).json()
+        r = client.delete(f"/v1/jobs/{job['id']}")
+        assert r.status_code == 200
+        assert r.json()["status"] == "cancelled" and r.json()["cancel_requested"]
+        assert client.get(f"/v1/jobs/{job['id']}").json()["status"] == "cancelled"
+        assert assert_problem(client.get(f"/v1/jobs/{job['id']}/result"), 409)["job_status"] == "cancelled"
+        # Cancelling a finished job changes nothing.
+        again = client.delete(f"/v1/jobs/{job['id']}")
+        assert again.status_code == 200 and again.json()["status"] == "cancelled"
+
+
+def _long_batch(client: Any, n_items: int = 400) -> dict[str, Any]:
+    motion_id = _upload(client, n_frames=240)
+    params = {"operation": "cycles", "motion_ids": [motion_id] * n_items, "params": {"track": False}}
+    r = _submit(client, "batch", params)
+    assert r.status_code == 202, r.text
+    return r.json()
+
+
+def test_cancel_a_running_job_stops_it(make_client: Any) -> None:
+    with make_client(workers=1) as client:
+        _short_stop(client)
+        job = _long_batch(client)
+        running = _wait(client, job["id"], {"running", "succeeded"})
+        assert running["status"] == "running"
+        deadline = time.monotonic() + TIMEOUT_S
+        while client.get(f"/v1/jobs/{job['id']}").json()["progress"] <= 0.0:
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        r = client.delete(f"/v1/jobs/{job['id']}")
+        assert r.status_code == 202 and r.json()["cancel_requested"]
+        done = _wait(client, job["id"], {"cancelled", "succeeded", "failed"}, timeout_s=10)
+        assert done["status"] == "cancelled"
+        assert done["progress"] < 1.0  # it stopped part-way, at a progress report
+        assert_problem(client.get(f"/v1/jobs/{job['id']}/result"), 409)
+
+
+def test_restart_with_a_queued_job_runs_it(make_settings: Any, make_client: Any) -> None:
+    settings = make_settings(workers=0)
+    with make_client(settings) as client:
+        job = _submit(client, "cycles", {"motion_id": _upload(client), "track": False}).json()
+        assert client.get(f"/v1/jobs/{job['id']}").json()["status"] == "queued"
+    # Same data directory, now with a worker: the queued job survives and runs.
+    with make_client(settings.model_copy(update={"workers": 1})) as client:
+        _short_stop(client)
+        done = _wait(client, job["id"], {"succeeded", "failed"})
+        assert done["status"] == "succeeded", done
+        assert client.get(f"/v1/jobs/{job['id']}/result").json()["period_frames"] == pytest.approx(30.0, rel=0.05)
+
+
+def test_job_running_at_a_crash_is_interrupted_at_the_next_start(make_settings: Any, make_client: Any) -> None:
+    settings = make_settings(workers=0)
+    # A previous run died while this job ran: the row is left "running".
+    store = SQLiteStore(settings.sqlite_path)
+    store.create_job(JobRecord(job_id="orphan", operation="cycles", params={"motion_id": "x"},
+                               created_at=time.time()))
+    assert store.claim_job("worker-of-a-dead-process", "orphan") is not None
+    store.close()
+    with make_client(settings) as client:
+        job = client.get("/v1/jobs/orphan").json()
+        assert job["status"] == "interrupted"
+        assert job["error"]["status"] == 500 and "again" in job["error"]["detail"]
+        assert_problem(client.get("/v1/jobs/orphan/result"), 409)
+
+
+def test_worker_killed_mid_job_interrupts_it_and_is_replaced(make_client: Any) -> None:
+    with make_client(workers=1) as client:
+        _short_stop(client)
+        queue = client.app.state.queue
+        job = _long_batch(client)
+        _wait(client, job["id"], {"running"})
+        (name, pid), = queue.worker_pids().items()
+        os.kill(pid, signal.SIGKILL)
+        done = _wait(client, job["id"], {"interrupted", "succeeded"}, timeout_s=10)
+        assert done["status"] == "interrupted"
+        # The supervisor started a fresh worker, which runs the next job.
+        deadline = time.monotonic() + 10
+        while list(queue.worker_pids()) == [name]:
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        follow_up = _submit(client, "cycles", {"motion_id": _upload(client), "track": False}).json()
+        assert _wait(client, follow_up["id"], {"succeeded", "failed"})["status"] == "succeeded"
+
+
+def test_batch_over_stored_motions_with_a_missing_one(make_client: Any) -> None:
+    with make_client(workers=1) as client:
+        _short_stop(client)
+        ids = [_upload(client, n) for n in (120, 150)]
+        params = {"operation": "cycles", "motion_ids": [ids[0], "missing", ids[1]], "params": {"track": False}}
+        job = _submit(client, "batch", params).json()
+        done = _wait(client, job["id"], {"succeeded", "failed"})
+        assert done["status"] == "succeeded" and done["progress"] == 1.0
+        result = client.get(f"/v1/jobs/{job['id']}/result").json()
+        assert (result["n_items"], result["n_succeeded"], result["n_failed"]) == (3, 2, 1)
+        items = result["items"]
+        assert [i["motion_id"] for i in items] == [ids[0], "missing", ids[1]]
+        assert items[1]["error"]["status"] == 404 and "missing" in items[1]["error"]["detail"]
+        for item in (items[0], items[2]):
+            assert item["result"]["period_frames"] == pytest.approx(30.0, rel=0.05)
+        # Bad batches are refused before they are queued.
+        assert_problem(_submit(client, "batch", {"operation": "cycles", "motion_ids": []}), 422)
+        assert_problem(_submit(client, "batch", {"operation": "nope", "motion_ids": ids}), 422)
+        assert_problem(_submit(client, "batch", {"operation": "cycles", "motion_ids": ids,
+                                                 "params": {"track": "sometimes"}}), 422)
+
+
+@pytest.mark.skipif("retime" not in __import__("service.operations", fromlist=["OPERATIONS"]).OPERATIONS,
+                    reason="the retime operation is not registered yet")
+def test_retime_job_result_as_bvh(make_client: Any) -> None:
+    with make_client(workers=1) as client:
+        _short_stop(client)
+        motion_id = _upload(client, 120)
+        job = _submit(client, "retime", {"motion_id": motion_id, "factor": 2.0}).json()
+        assert _wait(client, job["id"], {"succeeded", "failed"})["status"] == "succeeded"
+        as_json = client.get(f"/v1/jobs/{job['id']}/result").json()
+        assert len(as_json["motion"]["data"][0]) == 240
+        r = client.get(f"/v1/jobs/{job['id']}/result", headers={"Accept": "application/x-bvh"})
+        assert r.status_code == 200 and r.headers["content-type"].startswith("application/x-bvh")
+        motion = parse_bvh(r.text)
+        assert motion.n_frames == 240 and motion.channels == tuple(as_json["motion"]["channels"])
