@@ -8,7 +8,7 @@
 import * as api from "./api.js";
 import { buildRig, allPoses } from "./fk.js";
 import {
-  COLORS, drawCurves, drawAutocorrelation, drawHeatmap, drawPartialBars,
+  COLORS, drawCurves, drawAutocorrelation, drawHeatmap,
   drawSkeleton, drawMessage, makeView, travelYaw, projectPoses, inkFraction,
 } from "./plots.js";
 import * as shapes from "./shapes.js";
@@ -161,12 +161,14 @@ function refitStage() {
   }
 }
 
-// The channel to show first: the non-root rotation channel that moves most
-// (a hip or knee in a walk — the paper's Fig. 11 uses an upper arm).
-function defaultChannel(m) {
+// The channel to show first: a non-root rotation channel that moves a lot
+// (a knee or an upper arm in a walk, like the paper's Fig. 11) and, once the
+// cycles are known, one whose own cycle was found with confidence.
+function defaultChannel(m, cycles = null) {
   const roots = new Set((m.skeleton ? m.skeleton.joints : []).filter((j) => j.parent == null).map((j) => j.name));
+  const confidence = new Map(((cycles && cycles.per_channel) || []).map((c) => [c.name, c.period_frames > 0 ? c.confidence : 0]));
   let best = 0;
-  let bestSpread = -1;
+  let bestScore = -1;
   m.channels.forEach((name, i) => {
     const [joint, kind] = name.split(".");
     if (!kind || !kind.endsWith("rotation") || roots.has(joint)) return;
@@ -176,8 +178,10 @@ function defaultChannel(m) {
     mean /= y.length || 1;
     let s = 0;
     for (const v of y) s += (v - mean) * (v - mean);
-    if (s > bestSpread) {
-      bestSpread = s;
+    const spread = Math.sqrt(s / (y.length || 1));
+    const score = cycles ? spread * (confidence.get(name) || 0) ** 2 : spread;
+    if (score > bestScore) {
+      bestScore = score;
       best = i;
     }
   });
@@ -193,9 +197,23 @@ function fillChannels() {
 
 // ---------------------------------------------------------------- analysis
 
+// Cycles first: they pick the channel to show (unless the person already
+// chose one), and the LCT and the partials are asked for that channel.
 async function analyse(generation) {
-  const jobs = [runCycles(generation), runLct(generation), runHarmonics(generation)];
-  await Promise.allSettled(jobs);
+  state.userChannel = false;
+  state.cyclesDone = runCycles(generation);
+  await state.cyclesDone;
+  if (generation !== state.generation) return;
+  if (!state.userChannel && state.cycles) {
+    const better = defaultChannel(state.motion, state.cycles);
+    if (better !== state.channel) {
+      state.channel = better;
+      $("channel-select").value = better;
+      drawCurvePlot();
+      drawAcf();
+    }
+  }
+  await Promise.allSettled([runLct(generation), runHarmonics(generation)]);
 }
 
 async function runCycles(generation) {
@@ -217,14 +235,30 @@ async function runCycles(generation) {
   }
 }
 
+// The LCT's block is one fundamental cycle (the server's default). When the
+// whole skeleton has no clear fundamental, the server refuses that default;
+// then the block is this channel's own period, and the page says so.
 async function runLct(generation) {
   const channel = state.channel;
   setBusy("lct", true);
+  let note = "";
   try {
-    const result = await api.analyse("lct", shapes.lctRequest(state.id, channel));
-    if (generation !== state.generation) return;
+    let result;
+    try {
+      result = await api.analyse("lct", shapes.lctRequest(state.id, channel));
+    } catch (err) {
+      if (!(err instanceof api.ApiError) || err.status !== 422 || !/block_length/.test(JSON.stringify(err.problem))) throw err;
+      await state.cyclesDone;
+      const own = state.cycles && (state.cycles.per_channel || []).find((c) => c.name === channel);
+      if (!own || !(own.period_frames >= 2)) throw err;
+      const block = Math.round(own.period_frames);
+      result = await api.analyse("lct", { ...shapes.lctRequest(state.id, channel), block_length: block });
+      note = ` No whole-skeleton fundamental, so the block is this channel's own period (${block} frames).`;
+    }
+    if (generation !== state.generation || channel !== state.channel) return;
     state.lct = result;
     state.lctChannel = channel;
+    state.lctNote = note;
     drawLct();
   } catch (err) {
     if (generation === state.generation) {
@@ -241,7 +275,7 @@ async function runHarmonics(generation) {
   setBusy("harmonics", true);
   try {
     const result = await api.analyse("harmonics", shapes.harmonicsRequest(state.id, channel));
-    if (generation !== state.generation) return;
+    if (generation !== state.generation || channel !== state.channel) return;
     state.harmonics = result;
     state.harmonicsChannel = channel;
     drawHarmonics();
@@ -287,7 +321,7 @@ function drawCurvePlot() {
     const i = m.channels.indexOf(state.channel);
     const start = shapes.bandStart(shapes.unwrapDegrees(m.data[i]), cycle.periodFrames, cycle.startFrame);
     const end = Math.min(nFrames - 1, start + cycle.periodFrames);
-    bands.push({ x0: start * dt, x1: end * dt, label: `cycle ${cycle.periodFrames.toFixed(1)} frames` });
+    bands.push({ x0: start * dt, x1: end * dt, label: `${cycle.source === "channel" ? "channel cycle" : "cycle"} ${cycle.periodFrames.toFixed(1)} frames` });
     canvas.dataset.bandStartFrame = String(start);
     canvas.dataset.bandEndFrame = String(Number(end.toFixed(3)));
     canvas.dataset.periodFrames = String(cycle.periodFrames);
@@ -299,7 +333,7 @@ function drawCurvePlot() {
     delete canvas.dataset.periodFrames;
     $("cycle-summary").textContent = state.cycles ? "No cycle detected for this channel." : "";
   }
-  drawCurves(canvas, {
+  const placed = drawCurves(canvas, {
     series,
     bands,
     cursor: state.time % (nFrames * dt),
@@ -309,6 +343,9 @@ function drawCurvePlot() {
   canvas.dataset.drawn = "true";
   canvas.dataset.channel = state.channel;
   canvas.dataset.series = String(series.length);
+  canvas.dataset.plotBox = [placed.plot.left, placed.plot.top, placed.plot.width, placed.plot.height].map((v) => v.toFixed(1)).join(" ");
+  if (placed.bands.length) canvas.dataset.bandPx = placed.bands[0].map((v) => v.toFixed(1)).join(" ");
+  else delete canvas.dataset.bandPx;
   canvas.dataset.ink = inkFraction(canvas).toFixed(3);
 }
 
@@ -339,31 +376,44 @@ function drawLct() {
   canvas.dataset.drawn = "true";
   canvas.dataset.blocks = String(info.nT);
   canvas.dataset.bins = String(info.nF);
+  canvas.dataset.binsShown = String(info.nShown);
   canvas.dataset.channel = state.lctChannel;
   canvas.dataset.ink = inkFraction(canvas).toFixed(3);
   $("lct-summary").textContent =
-    `${state.lctChannel}: ${info.nT} blocks × ${info.nF} frequencies` +
-    (img.blockFrames ? `, block ${img.blockFrames} frames` : "") + ". Log magnitude, 60 dB range.";
+    `${state.lctChannel}: ${info.nT} blocks × ${info.nF} frequencies (showing 0–${info.fShown.toFixed(1)} Hz, 99.9% of the energy)` +
+    (img.blockFrames ? `, block ${img.blockFrames} frames` : "") + ". Log magnitude, 60 dB range." + (state.lctNote || "");
 }
+
+const PARTIAL_COLORS = ["#c2410c", "#1f5fa8", "#15803d", "#7e22ce", "#a16207", "#0e7490", "#be185d", "#4d7c0f"];
 
 function drawHarmonics() {
   const canvas = $("harmonics");
   if (!state.harmonics) return;
-  const h = shapes.partialsFor(state.harmonics, state.harmonicsChannel, state.motion);
+  const h = shapes.partialsFor(state.harmonics, state.harmonicsChannel);
   if (!h || !h.partials.length) {
     delete canvas.dataset.drawn;
-    $("harmonics-summary").textContent = "No partials in the answer for this channel.";
+    drawMessage(canvas, "no partials in the answer for this channel");
+    $("harmonics-summary").textContent = "The harmonics answer holds no partials for this channel.";
     return;
   }
-  drawPartialBars(canvas, h);
+  // a_k(t): the variable amplitudes of eq. (2), one line per partial.
+  const series = h.partials.map((p, i) => ({
+    x: h.times,
+    y: p.amplitude,
+    color: PARTIAL_COLORS[i % PARTIAL_COLORS.length],
+    label: `k=${p.k}${p.frequency != null ? ` · ${p.frequency.toFixed(2)} Hz` : ""}`,
+    width: i === 0 ? 2.2 : 1.4,
+  }));
+  drawCurves(canvas, { series, xLabel: "time (s)", yLabel: `a_k(t), ${shapes.unitOf(state.harmonicsChannel)}` });
   canvas.dataset.drawn = "true";
   canvas.dataset.partials = String(h.partials.length);
+  canvas.dataset.channel = state.harmonicsChannel;
   canvas.dataset.ink = inkFraction(canvas).toFixed(3);
   const ev = h.explainedVariance;
   $("harmonics-summary").textContent =
     `${state.harmonicsChannel}: ${h.partials.length} partials` +
-    (ev != null ? `, explaining ${(ev * 100).toFixed(1)}% of the variance` : "") +
-    (h.noiseRms != null ? `; noise RMS ${h.noiseRms.toPrecision(3)}` : "") + ".";
+    (ev != null ? ` explain ${(ev * 100).toFixed(1)}% of the detrended variance` : "") +
+    (h.noiseRms != null ? `; noise (motion texture) RMS ${h.noiseRms.toPrecision(3)}` : "") + ".";
 }
 
 function drawPlayers() {
@@ -465,6 +515,11 @@ function play() {
 }
 
 function stop() {
+  if (state.playing && state.motion) {
+    // Pause on a whole frame, so the readout, the scrub and the figure agree.
+    state.time = Math.floor(state.time / clockStep() + 1e-6) * clockStep();
+    updateScrub();
+  }
   state.playing = false;
   $("play-button").textContent = "Play";
   $("play-button").setAttribute("aria-pressed", "false");
@@ -648,6 +703,7 @@ async function onPickStored(event) {
 
 function onChannel() {
   state.channel = $("channel-select").value;
+  state.userChannel = true;
   drawCurvePlot();
   drawAcf();
   // The LCT and the partials are per channel: ask again for the new one.

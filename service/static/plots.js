@@ -151,6 +151,11 @@ export function drawCurves(canvas, { series, bands = [], cursor = null, xLabel, 
   }
   ctx.restore();
   legend(ctx, series.filter((s) => s.label), width - 12, 14);
+  // Where things landed, in CSS pixels, for the page's data attributes.
+  return {
+    plot: { left: f.m.l, top: f.m.t, width: f.w, height: f.h },
+    bands: bands.map((b) => [f.sx(b.x0), f.sx(b.x1)]),
+  };
 }
 
 function legend(ctx, items, right, top) {
@@ -218,12 +223,27 @@ export function colormap(v) {
 export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s)", freqLabel = "frequency (Hz)" }) {
   const { ctx, width, height } = setupCanvas(canvas);
   const nT = values.length;
-  const nF = nT ? values[0].length : 0;
-  const m = { l: 52, r: 54, t: 10, b: 34 };
+  const nAll = nT ? values[0].length : 0;
+  // Motion lives at low frequencies: show the bins that hold 99.9% of the
+  // energy (at least 8), not a tall image that is dark above a few hertz.
+  const energy = new Array(nAll).fill(0);
+  let total = 0;
+  for (const row of values) row.forEach((v, k) => { energy[k] += v * v; total += v * v; });
+  let nF = nAll;
+  if (total > 0) {
+    let acc = 0;
+    for (let k = 0; k < nAll; k++) {
+      acc += energy[k];
+      if (acc >= 0.999 * total) { nF = k + 1; break; }
+    }
+    nF = Math.min(nAll, Math.max(8, Math.ceil(nF * 1.25)));
+  }
+  freqs = freqs.slice(0, nF);
+  const m = { l: 52, r: 74, t: 10, b: 34 };
   const w = width - m.l - m.r;
   const h = height - m.t - m.b;
   let hi = 0;
-  for (const row of values) for (const v of row) hi = Math.max(hi, Math.abs(v));
+  for (const row of values) for (let k = 0; k < nF; k++) hi = Math.max(hi, Math.abs(row[k]));
   const floor = hi * 1e-3;
   const scale = (v) => (hi > 0 ? Math.log10(Math.max(Math.abs(v), floor) / floor) / Math.log10(hi / floor || 10) : 0);
   const img = document.createElement("canvas");
@@ -257,7 +277,7 @@ export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s
   }
   ctx.textBaseline = "bottom";
   ctx.fillText(timeLabel, m.l + w / 2, height - 2);
-  const fMax = freqs.length ? freqs[freqs.length - 1] : 1;
+  const fMax = freqs.length ? freqs[freqs.length - 1] + (freqs.length > 1 ? (freqs[1] - freqs[0]) / 2 : 0) : 1;
   ctx.textAlign = "right";
   ctx.textBaseline = "middle";
   for (const fr of niceTicks(0, fMax, Math.max(2, Math.floor(h / 40)))) {
@@ -280,40 +300,8 @@ export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s
   ctx.textBaseline = "top";
   ctx.fillText("max", width - m.r + 25, m.t);
   ctx.textBaseline = "bottom";
-  ctx.fillText("-60dB", width - m.r + 25 - 2, m.t + h);
-  return { max: hi, nT, nF };
-}
-
-// Bars of mean amplitude against frequency, one per partial (k = 1 is the fundamental).
-export function drawPartialBars(canvas, { partials, noiseRms = null }) {
-  const { ctx, width, height } = setupCanvas(canvas);
-  const maxF = Math.max(...partials.map((p) => p.frequency), 0) * 1.1 || 1;
-  const maxA = Math.max(...partials.map((p) => p.amplitude), noiseRms || 0, 1e-12) * 1.1;
-  const f = frame(ctx, width, height, [0, maxF], [0, maxA], { xLabel: "frequency (Hz)", yLabel: "mean amplitude" });
-  const barW = Math.max(3, Math.min(18, f.w / (partials.length * 3 || 1)));
-  for (const p of partials) {
-    ctx.fillStyle = p.k === 1 ? COLORS.output : COLORS.input;
-    const x = f.sx(p.frequency);
-    const y = f.sy(p.amplitude);
-    ctx.fillRect(x - barW / 2, y, barW, f.sy(0) - y);
-    ctx.fillStyle = COLORS.text;
-    ctx.textAlign = "center";
-    ctx.textBaseline = "bottom";
-    ctx.fillText(`k=${p.k}`, x, y - 2);
-  }
-  if (noiseRms != null) {
-    ctx.strokeStyle = "#777";
-    ctx.setLineDash([5, 4]);
-    ctx.beginPath();
-    ctx.moveTo(f.m.l, f.sy(noiseRms));
-    ctx.lineTo(f.m.l + f.w, f.sy(noiseRms));
-    ctx.stroke();
-    ctx.setLineDash([]);
-    ctx.fillStyle = "#555";
-    ctx.textAlign = "right";
-    ctx.textBaseline = "bottom";
-    ctx.fillText("noise RMS", f.m.l + f.w - 4, f.sy(noiseRms) - 2);
-  }
+  ctx.fillText("−60 dB", width - m.r + 25, m.t + h);
+  return { max: hi, nT, nF: nAll, nShown: nF, fShown: freqs[nF - 1] };
 }
 
 // --- stick figure -----------------------------------------------------------

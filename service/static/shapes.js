@@ -78,10 +78,15 @@ export function cycleFor(cycles, channel) {
 }
 
 export function cycleText(cycle, dt) {
+  const own = cycle.own;
+  if (cycle.source === "channel") {
+    return `No clear whole-skeleton fundamental in this clip; the band is this channel's own cycle: ` +
+      `${cycle.periodFrames.toFixed(1)} frames (${(cycle.periodFrames * dt).toFixed(3)} s), confidence ${cycle.confidence.toFixed(2)}.`;
+  }
   let text = `Fundamental cycle: ${cycle.periodFrames.toFixed(1)} frames (${(cycle.periodFrames * dt).toFixed(3)} s), ` +
     `confidence ${cycle.confidence.toFixed(2)}${cycle.isCyclic === false ? " — not clearly cyclic" : ""}.`;
-  if (cycle.own && cycle.own.period_frames > 0) {
-    text += ` This channel alone: ${cycle.own.period_frames.toFixed(1)} frames, confidence ${cycle.own.confidence.toFixed(2)}.`;
+  if (own && own.period_frames > 0) {
+    text += ` This channel alone: ${own.period_frames.toFixed(1)} frames, confidence ${own.confidence.toFixed(2)}.`;
   }
   return text;
 }
@@ -142,39 +147,33 @@ export function harmonicsRequest(motionId, channel) {
   return { motion_id: motionId, channels: [channel] };
 }
 
-function mean(a) {
-  if (!Array.isArray(a)) return Number(a);
+
+function meanOf(a) {
   let s = 0;
-  for (const v of a) s += Math.abs(v);
+  for (const v of a) s += v;
   return a.length ? s / a.length : 0;
 }
 
-// One entry per partial: k, mean frequency (Hz), mean amplitude.
-export function partialsFor(h, channel, motion) {
-  let ch = h;
-  if (Array.isArray(h.channels) && h.channels.length && typeof h.channels[0] === "object") {
-    ch = h.channels.find((c) => c.name === channel || c.channel === channel) || (h.channels.length === 1 ? h.channels[0] : null);
-  } else if (Array.isArray(h.per_channel)) {
-    ch = h.per_channel.find((c) => c.name === channel || c.channel === channel) || (h.per_channel.length === 1 ? h.per_channel[0] : null);
+// The partials of one channel (motioncore.harmonics HarmonicDecomposition.to_dict):
+// amplitudes and frequencies_hz are (C, K, N') over times_s; residual (C, N').
+// Returns {times, partials: [{k, amplitude: a_k(t)[], frequency: mean Hz}], explainedVariance, noiseRms}.
+export function partialsFor(h, channel) {
+  const names = h.channels || [];
+  let row = names.indexOf(channel);
+  if (row < 0 && names.length === 1) row = 0;
+  if (row < 0 || !Array.isArray(h.amplitudes) || !h.amplitudes[row]) return null;
+  const amps = h.amplitudes[row];
+  const freqs = (h.frequencies_hz || [])[row] || [];
+  const stride = h.frame_stride || 1;
+  const times = h.times_s || amps[0].map((_, i) => (i * stride) / h.fps);
+  const partials = amps.map((a, k) => ({ k: k + 1, amplitude: a, frequency: freqs[k] ? meanOf(freqs[k]) : null }));
+  const ev = Array.isArray(h.explained_variance) ? h.explained_variance[row] : h.explained_variance;
+  let noiseRms = null;
+  if (Array.isArray(h.residual) && h.residual[row]) {
+    const r = h.residual[row];
+    noiseRms = Math.sqrt(meanOf(r.map((v) => v * v)));
   }
-  if (!ch) return null;
-  const raw = ch.partials || [];
-  const names = h.channels && typeof h.channels[0] === "string" ? h.channels : motion ? motion.channels : [];
-  const partials = [];
-  raw.forEach((p, i) => {
-    const k = p.k != null ? p.k : p.harmonic != null ? p.harmonic : i + 1;
-    const frequency = p.frequency_hz != null ? mean(p.frequency_hz) : p.mean_frequency_hz != null ? p.mean_frequency_hz : null;
-    let amplitude = p.mean_amplitude != null ? p.mean_amplitude : p.amplitude != null ? mean(p.amplitude) : null;
-    if (Array.isArray(amplitude) && names.length) amplitude = mean(amplitude[names.indexOf(channel)] || amplitude[0]);
-    if (frequency != null && amplitude != null) partials.push({ k, frequency, amplitude });
-  });
-  const ev = ch.explained_variance != null ? ch.explained_variance : h.explained_variance;
-  const noise = ch.noise_rms != null ? ch.noise_rms : h.noise_rms;
-  return {
-    partials,
-    explainedVariance: typeof ev === "number" ? ev : Array.isArray(ev) ? ev[names.indexOf(channel)] ?? ev[0] : null,
-    noiseRms: typeof noise === "number" ? noise : null,
-  };
+  return { times, partials, explainedVariance: typeof ev === "number" ? ev : null, noiseRms };
 }
 
 // --- retime ----------------------------------------------------------------

@@ -34,7 +34,8 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="session")
 def walk_bvh() -> Path:
-    """300 frames of CMU 12_01 (a straight walk, about two strides), as the corpus has it."""
+    """360 frames of CMU 12_01 (a straight walk, about 2.4 strides: the fewest in which
+    the whole-skeleton fundamental is found), as the corpus has it."""
     return HERE / "fixtures" / "cmu_walk_short.bvh"
 
 

@@ -1,0 +1,282 @@
+"""The web page in a real browser, against a real server (issue 6).
+
+Headless Debian chromium through playwright; the server is uvicorn on a free
+loopback port with a temporary data directory (see conftest.py). The page sets
+data-* attributes on what it draws; the tests read those, the canvases' pixels,
+and the API's own answers, and check that they agree.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import httpx
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from motioncore import BVHParseError, parse_bvh
+
+from .conftest import save_screenshot
+
+pytestmark = pytest.mark.browser
+
+# A canvas's pixels as (height, width, 4) uint8, read inside the page.
+READ_PIXELS = """(id) => {
+  const c = document.getElementById(id);
+  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+  return {w: c.width, h: c.height, cssW: c.getBoundingClientRect().width, data: Array.from(d)};
+}"""
+
+
+def pixels(page, canvas_id: str) -> tuple[np.ndarray, float]:
+    got = page.evaluate(READ_PIXELS, canvas_id)
+    img = np.array(got["data"], dtype=np.uint8).reshape(got["h"], got["w"], 4)
+    return img, got["w"] / got["cssW"]  # the device pixel ratio the canvas was drawn at
+
+
+def upload(page, path) -> str:
+    page.set_input_files("#bvh-file", str(path))
+    page.click("#upload-button")
+    page.wait_for_selector("body[data-state='ready']", timeout=60_000)
+    return page.get_attribute("body", "data-motion-id")
+
+
+def test_walk_shows_its_cycle_band_and_heat_map(page, server, walk_bvh):
+    with page.expect_response(lambda r: r.url.endswith("/v1/cycles")) as cycles_response:
+        motion_id = upload(page, walk_bvh)
+    cycles = cycles_response.value.json()
+
+    curves = page.locator("#curves")
+    assert curves.get_attribute("data-drawn") == "true"
+    # The band is the fundamental the API detected, one period wide.
+    period = float(curves.get_attribute("data-period-frames"))
+    assert period == pytest.approx(cycles["period_frames"])
+    assert 60 < period < 240, "a walking stride at 120 fps lasts 0.5–2 s"
+    start = float(curves.get_attribute("data-band-start-frame"))
+    end = float(curves.get_attribute("data-band-end-frame"))
+    assert end - start == pytest.approx(period, abs=1e-3)
+    assert 0 <= start and end <= 359
+
+    # ...and it is really painted: a column inside the band is mostly band grey,
+    # a column well outside it has none of that grey.
+    img, dpr = pixels(page, "curves")
+    left, top, width, height = (float(v) for v in curves.get_attribute("data-plot-box").split())
+    x0, x1 = (float(v) for v in curves.get_attribute("data-band-px").split())
+    rows = slice(int((top + 2) * dpr), int((top + height - 2) * dpr))
+
+    def grey_share(x_css: float) -> float:
+        col = img[rows, int(x_css * dpr), :3].astype(int)
+        grey = (np.abs(col - 217) <= 6).all(axis=1)  # white under 28% of rgb(120,120,120)
+        return float(grey.mean())
+
+    assert grey_share((x0 + x1) / 2) > 0.6
+    outside = x1 + (left + width - x1) * 0.5 if (left + width - x1) > (x0 - left) else left + (x0 - left) * 0.5
+    assert grey_share(outside) < 0.05
+
+    # The curve is the selected channel from the stored motion.
+    motion = httpx.get(f"{server}/v1/motions/{motion_id}").json()
+    assert curves.get_attribute("data-channel") in motion["channels"]
+
+    # The heat map: the image the API sent, every pixel painted by the colour map.
+    page.wait_for_selector("#lct[data-drawn='true']")
+    lct_el = page.locator("#lct")
+    channel = lct_el.get_attribute("data-channel")
+    lct = httpx.post(f"{server}/v1/lct", json={"motion_id": motion_id, "channels": [channel]}).json()
+    coeff = np.asarray(lct["coefficients"], dtype=float)
+    assert int(lct_el.get_attribute("data-blocks")) == coeff.shape[-2]
+    assert int(lct_el.get_attribute("data-bins")) == coeff.shape[-1]
+    img, dpr = pixels(page, "lct")
+    h, w = img.shape[:2]
+    centre = img[int(h * 0.3):int(h * 0.7), int(w * 0.3):int(w * 0.7)]
+    assert (centre[..., 3] == 255).mean() > 0.99, "the middle of the heat map is painted"
+    assert len(np.unique(centre[..., :3].reshape(-1, 3), axis=0)) > 5, "and not a flat colour"
+
+    page.wait_for_selector("#autocorrelation[data-drawn='true']")
+    assert int(page.get_attribute("#autocorrelation", "data-n-lags")) == len(cycles["autocorrelation"])
+    page.wait_for_selector("#harmonics[data-drawn='true']")
+    assert int(page.get_attribute("#harmonics", "data-partials")) >= 1
+    for canvas_id in ("skeleton-input", "autocorrelation", "harmonics"):
+        img, _ = pixels(page, canvas_id)
+        assert (img[..., 3] > 0).mean() > 0.01, f"{canvas_id} is blank"
+
+    assert page.locator("#alerts .alert").count() == 0, page.inner_text("#alerts")
+    assert page.console_errors == []
+    save_screenshot(page, "walk-analysis")
+
+
+def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, tmp_path):
+    upload(page, walk_bvh)
+    sent = []
+    page.on("request", lambda r: sent.append((r.method, r.url, r.headers.get("prefer"))))
+    page.check("#by-factor")
+    page.fill("#retime-value", "2")
+    page.select_option("#retime-method", "auto")
+    page.check("#retime-loop")
+    with page.expect_response(re.compile(r"/v1/jobs/[^/]+/result$"), timeout=120_000) as result_response:
+        page.click("#retime-button")
+    result = result_response.value.json()
+    page.wait_for_selector("#retime-result[data-state='done']")
+
+    # It went through the job API: an async POST, then polling the job.
+    assert any(m == "POST" and u.endswith("/v1/retime") and p == "respond-async" for m, u, p in sent)
+    assert any(m == "GET" and re.search(r"/v1/jobs/[^/]+$", u) for m, u, p in sent)
+    assert page.eval_on_selector("#job-progress", "e => e.value") == pytest.approx(1.0)
+
+    n_out = len(result["motion"]["data"][0])
+    assert n_out == round(2 * 360)
+    assert page.get_attribute("#retime-result", "data-n-frames") == str(n_out)
+    # The report on the page is the report the job returned, leaf by leaf.
+    rows = page.eval_on_selector_all("#retime-report tr", "rs => rs.map(r => r.querySelector('th').textContent)")
+    assert str(n_out) in page.inner_text("#retime-report")
+    leaves = [k.replace("_", " ") for k, v in result["report"].items() if not isinstance(v, dict)]
+    assert leaves and all(any(r == k for r in rows) for k in leaves)
+    assert page.get_attribute("#curves", "data-series") == "2", "the result is overlaid on the input"
+    assert page.is_visible("#skeleton-output")
+    assert page.get_attribute("#skeleton-output", "data-drawn") == "true"
+
+    with page.expect_download() as download:
+        page.click("#download-bvh")
+    text = open(download.value.path(), encoding="utf-8").read()
+    retimed = parse_bvh(text)
+    assert retimed.n_frames == n_out
+    assert list(retimed.channels) == result["motion"]["channels"]
+    assert download.value.suggested_filename.endswith(".bvh")
+
+    with page.expect_download() as download:
+        page.click("#download-json")
+    saved = json.loads(open(download.value.path(), encoding="utf-8").read())
+    assert len(saved["motion"]["data"][0]) == n_out
+
+    assert page.locator("#alerts .alert").count() == 0, page.inner_text("#alerts")
+    save_screenshot(page, "retime")
+
+
+def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path):
+    lines = walk_bvh.read_bytes().decode().splitlines(keepends=True)
+    broken_line = next(i for i, l in enumerate(lines) if "OFFSET" in l and i > 5) + 1
+    lines[broken_line - 1] = lines[broken_line - 1].replace("OFFSET", "OFFSET oops", 1)
+    bad = tmp_path / "broken_walk.bvh"
+    bad.write_text("".join(lines))
+    with pytest.raises(BVHParseError) as parsed:
+        parse_bvh(bad.read_text())
+    assert parsed.value.line == broken_line
+
+    page.set_input_files("#bvh-file", str(bad))
+    page.click("#upload-button")
+    alert = page.locator("#alerts .alert").first
+    alert.wait_for(state="visible")
+    text = alert.inner_text()
+    assert f"line {broken_line}" in text
+    assert "broken_walk.bvh" in text
+    assert page.get_attribute("#alerts", "role") == "alert"
+    assert page.get_attribute("body", "data-state") == "error"
+    save_screenshot(page, "malformed-bvh")
+    page.click("#alerts .alert button")  # dismissable
+    assert page.locator("#alerts .alert").count() == 0
+
+    # An operation the API refuses is a visible message too, not silence.
+    upload(page, walk_bvh)
+    page.check("#by-factor")
+    page.fill("#retime-value", "100000")
+    page.click("#retime-button")
+    alert.wait_for(state="visible")
+    assert "Retime" in alert.inner_text()
+    assert page.get_attribute("#retime-result", "data-state") == "failed"
+
+
+def test_stick_figure_is_the_forward_kinematics_of_the_file(page, server, walk_bvh):
+    motion_id = upload(page, walk_bvh)
+    motion = httpx.get(f"{server}/v1/motions/{motion_id}").json()
+    frame = 137
+    got = np.array(page.evaluate(
+        """async ([m, f]) => {
+             const fk = await import('/fk.js');
+             const rig = fk.buildRig(m.skeleton, m.channels);
+             return Array.from(fk.poseAt(rig, m.data, f));
+           }""",
+        [motion, frame],
+    )).reshape(-1, 3)
+
+    # Reference: scipy's intrinsic Euler rotations ("ZYX" upper case = intrinsic),
+    # in each joint's own channel order; position channels replace the offset.
+    rows = {name: i for i, name in enumerate(motion["channels"])}
+    joints = motion["skeleton"]["joints"]
+    world: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    points, ends = [], []
+    for j in joints:
+        t = np.array(j["offset"], dtype=float)
+        order, angles = "", []
+        for ch in j["channels"]:
+            value = motion["data"][rows[f"{j['name']}.{ch}"]][frame]
+            if ch.endswith("position"):
+                t["XYZ".index(ch[0])] = value
+            else:
+                order += ch[0]
+                angles.append(value)
+        r = Rotation.from_euler(order, angles, degrees=True) if order else Rotation.identity()
+        if j["parent"] is None:
+            rw, pw = r, t
+        else:
+            pr, pp = world[j["parent"]]
+            rw, pw = pr * r, pp + pr.apply(t)
+        world[j["name"]] = (rw, pw)
+        points.append(pw)
+        if j["end_site"] is not None:
+            ends.append(pw + rw.apply(j["end_site"]))
+    want = np.array(points + ends)
+    assert got.shape == want.shape
+    np.testing.assert_allclose(got, want, atol=1e-6 * np.abs(want).max())
+
+
+def test_keyboard_drives_the_page(page, walk_bvh):
+    upload(page, walk_bvh)
+    # Tab order reaches every control, in reading order.
+    page.focus("body")
+    seen = []
+    for _ in range(40):
+        page.keyboard.press("Tab")
+        seen.append(page.evaluate("() => document.activeElement && document.activeElement.id"))
+    wanted = ["bvh-file", "upload-button", "stored-select", "load-button", "play-button", "scrub",
+              "channel-select", "retime-value", "retime-method", "retime-loop", "retime-button"]
+    positions = [seen.index(w) for w in wanted]
+    assert positions == sorted(positions), seen
+    # Every form control has a label.
+    unlabelled = page.evaluate("""() => [...document.querySelectorAll('input, select')]
+        .filter(e => !(e.labels && e.labels.length) && !e.getAttribute('aria-label')).map(e => e.id)""")
+    assert unlabelled == []
+
+    page.click("h1")  # focus leaves the controls
+    frame0 = int(page.get_attribute("#skeleton-input", "data-frame"))
+    page.keyboard.press("ArrowRight")
+    assert int(page.get_attribute("#skeleton-input", "data-frame")) == frame0 + 1
+    page.keyboard.press("Space")
+    assert page.get_attribute("body", "data-playing") == "true"
+    page.wait_for_function(
+        "f => Number(document.getElementById('skeleton-input').dataset.frame) > f + 5", arg=frame0 + 1)
+    page.focus("#scrub")
+    page.keyboard.press("Space")
+    assert page.get_attribute("body", "data-playing") == "false"
+    before = int(page.get_attribute("#skeleton-input", "data-frame"))
+    page.keyboard.press("ArrowRight")  # the range input's own step
+    assert int(page.get_attribute("#skeleton-input", "data-frame")) == before + 1
+
+
+@pytest.mark.parametrize("width,height,columns", [(1280, 800, 2), (390, 844, 1)])
+def test_layout_is_readable_wide_and_narrow(page, walk_bvh, width, height, columns):
+    page.set_viewport_size({"width": width, "height": height})
+    upload(page, walk_bvh)
+    page.wait_for_selector("#lct[data-drawn='true']")
+    lefts = page.eval_on_selector_all(".grid > .panel", "ps => ps.map(p => Math.round(p.getBoundingClientRect().left))")
+    assert len(set(lefts)) == columns
+    overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
+    assert overflow <= 0, f"{overflow}px of horizontal scroll at {width}px"
+    if columns == 1:
+        save_screenshot(page, "narrow")
+    else:
+        # The first screen already shows the playback and the cycle band.
+        for sel in ("#skeleton-input", "#curves"):
+            box = page.locator(sel).bounding_box()
+            assert box["y"] + box["height"] <= height, sel
