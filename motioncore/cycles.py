@@ -228,13 +228,61 @@ def _kind(name: str) -> str:
 
 
 def _hann(n: int) -> np.ndarray:
-    # The periodic-free symmetric Hann with nonzero end samples (n + 2 points,
-    # ends dropped), so a 2- or 3-frame clip keeps every frame.
+    # A symmetric Hann of n + 2 points with its zero ends dropped, so a 2- or
+    # 3-frame clip keeps every frame.
     return np.hanning(n + 2)[1:-1]
 
 
+@dataclass(frozen=True, eq=False)
+class _Spectra:
+    """Power spectra of the windowed channels, shared by every estimate."""
+
+    n_frames: int
+    n_fft: int
+    power: np.ndarray  # (n_channels, n_fft // 2 + 1), |FFT(w·x)|²
+    energy: np.ndarray  # (n_channels,), r_xw[0] = Σ (w·x)²
+    window_ac: np.ndarray  # (n_frames,), r_w[k] / r_w[0]
+
+
+def _spectra(prepared: np.ndarray) -> _Spectra:
+    n = prepared.shape[-1]
+    window = _hann(n)
+    # Zero-padded to ≥ 2n: the circular autocorrelation of the padded signal is
+    # the linear one, with no wrap-around term at long lags.
+    n_fft = scipy.fft.next_fast_len(2 * n, real=True)
+    windowed = prepared * window
+    energy = np.einsum("ij,ij->i", windowed, windowed)
+    # Single precision halves the FFT time; the correlations it gives are good
+    # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames.
+    spectrum = scipy.fft.rfft(windowed.astype(np.float32), n=n_fft, axis=-1)
+    power = spectrum.real**2
+    power += spectrum.imag**2
+    w_spec = scipy.fft.rfft(window, n=n_fft)
+    r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=n_fft)[:n]
+    return _Spectra(n, n_fft, power, energy, r_w / r_w[0])
+
+
+def _channel_ac(sp: _Spectra, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+    """Normalised windowed autocorrelation ``a`` of some channels, (n_rows, n_frames)."""
+    r = scipy.fft.irfft(sp.power[rows], n=sp.n_fft, axis=-1)[..., : sp.n_frames]
+    r = r.astype(np.float64)
+    energy = sp.energy[rows]
+    scale = np.divide(1.0, energy, out=np.zeros_like(energy), where=energy > 0)
+    return r * scale[:, None]
+
+
+def _group_ac(sp: _Spectra, weights: np.ndarray) -> np.ndarray:
+    """The weighted mean of the channels' ``a``, (n_frames,), with one inverse FFT."""
+    total = weights.sum()
+    if total <= 0:
+        return np.zeros(sp.n_frames)
+    coef = np.divide(weights, sp.energy, out=np.zeros_like(weights), where=sp.energy > 0) / total
+    combined = coef.astype(np.float32) @ sp.power
+    return scipy.fft.irfft(combined.astype(np.float64), n=sp.n_fft)[: sp.n_frames]
+
+
 def windowed_autocorrelation(prepared: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Windowed autocorrelation of each row and the window's own.
+    """Windowed autocorrelation of each row and the window's own (paper Fig. 7 (b)).
 
     Parameters
     ----------
@@ -246,17 +294,9 @@ def windowed_autocorrelation(prepared: np.ndarray) -> tuple[np.ndarray, np.ndarr
     energy : np.ndarray [shape=(n_channels,)], ``r_xw[0]``
     window_ac : np.ndarray [shape=(n_frames,)], ``r_w[k] / r_w[0]``
     """
-    n = prepared.shape[-1]
-    window = _hann(n)
-    n_fft = scipy.fft.next_fast_len(2 * n, real=True)
-    spectrum = scipy.fft.rfft(prepared * window, n=n_fft, axis=-1)
-    r = scipy.fft.irfft(spectrum.real**2 + spectrum.imag**2, n=n_fft, axis=-1)[..., :n]
-    w_spec = scipy.fft.rfft(window, n=n_fft)
-    r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=n_fft)[:n]
-    energy = r[..., 0].copy()
-    with np.errstate(invalid="ignore", divide="ignore"):
-        a = np.where(energy[..., None] > 0, r / np.where(energy > 0, energy, 1.0)[..., None], 0.0)
-    return a, energy, r_w / r_w[0]
+    prepared = np.atleast_2d(np.asarray(prepared, dtype=np.float64))
+    sp = _spectra(prepared)
+    return _channel_ac(sp), sp.energy, sp.window_ac
 
 
 def _parabolic(y: np.ndarray, i: int) -> tuple[float, float]:
@@ -435,26 +475,38 @@ def _weights(
     return weights * periodicity
 
 
-def _periodicity(a: np.ndarray, window_ac: np.ndarray, min_lag: float, max_lag: float) -> np.ndarray:
-    """How much each row of ``a`` repeats at all: shape (n_channels,), in [0, 1].
+def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
+    """How much each channel repeats at all: shape (n_channels,), in [0, 1].
 
     The largest unbiased correlation ``c`` at a lag in [min_lag, max_lag] past
-    the row's first negative value (a row that never turns negative does not
-    oscillate and gets 0). Vectorised: a cheap stand-in for the per-channel
-    estimate, so channels that only drift (a root heading turning through an
-    Euler gimbal) do not dilute the group's autocorrelation.
+    the channel's first negative value (a channel that never turns negative
+    does not oscillate and gets 0). Channels that only drift (a root heading
+    turning through an Euler gimbal) then do not dilute the group's mean.
+    It only weighs channels, so it is computed on a coarse lag grid (a step of
+    about a third of ``min_lag``) from the low-frequency part of the spectra:
+    one short inverse FFT per channel instead of a full one.
     """
-    n = a.shape[-1]
-    hi = int(min(n - 1, math.floor(max_lag), math.floor(0.75 * n)))
-    lo = int(max(1, math.ceil(min_lag)))
-    if hi <= lo:
-        return np.zeros(a.shape[0])
-    c = a[:, : hi + 1] / np.maximum(window_ac[: hi + 1], 1e-12)
+    n = sp.n_frames
+    hi_lag = min(n - 1, max_lag, 0.75 * n)
+    if hi_lag <= max(1.0, min_lag):
+        return np.zeros(sp.power.shape[0])
+    step = max(1, int(min_lag // 3))
+    half = max(2, (sp.n_fft // 2) // step)  # bins kept; the lag step is n_fft / (2·half)
+    lag_step = sp.n_fft / (2.0 * half)
+    low = sp.power[:, : half + 1]
+    r = scipy.fft.irfft(low, n=2 * half, axis=-1)
+    w_spec = scipy.fft.rfft(_hann(n), n=sp.n_fft)[: half + 1]
+    r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=2 * half)
+    n_lags = min(half, int(hi_lag // lag_step) + 1)
+    r, r_w = r[:, :n_lags], r_w[:n_lags]
+    lag0 = r[:, :1]
+    scale = np.divide(1.0, lag0, out=np.zeros_like(lag0), where=lag0 > 0)
+    c = (r * scale) / np.maximum(r_w / r_w[0], 1e-12)
     negative = c < 0
-    first_negative = np.where(negative.any(axis=1), negative.argmax(axis=1), hi + 1)
-    lags = np.arange(hi + 1)
-    allowed = (lags[None, :] >= np.maximum(first_negative, lo)[:, None])
-    best = np.where(allowed, c, 0.0).max(axis=1)
+    first_negative = np.where(negative.any(axis=1), negative.argmax(axis=1), n_lags)
+    lags = np.arange(n_lags) * lag_step
+    allowed = (np.arange(n_lags)[None, :] >= first_negative[:, None]) & (lags >= min_lag)[None, :]
+    best = np.where(allowed, c, 0.0).max(axis=1, initial=0.0)
     return np.clip(best, 0.0, 1.0)
 
 
@@ -462,13 +514,28 @@ def _periodicity(a: np.ndarray, window_ac: np.ndarray, min_lag: float, max_lag: 
 
 
 def _analyse_group(
-    a: np.ndarray, weights: np.ndarray, window_ac: np.ndarray, *, min_lag: float, max_lag: float
+    sp: _Spectra,
+    prepared: np.ndarray,
+    names: tuple[str, ...],
+    periodicity: np.ndarray,
+    rows: Sequence[int] | None,
+    *,
+    min_lag: float,
+    max_lag: float,
 ) -> tuple[_Estimate, np.ndarray]:
-    total = weights.sum()
-    if total <= 0:
-        return _NO_CYCLE, np.zeros(a.shape[-1])
-    combined = (weights @ a) / total
-    return _estimate(combined, window_ac, min_lag=min_lag, max_lag=max_lag), combined
+    """One common fundamental for the channels ``rows`` (None: all of them)."""
+    if rows is None:
+        weights = _weights(prepared, names, sp.energy, periodicity)
+    else:
+        idx = np.asarray(rows, dtype=np.intp)
+        weights = np.zeros(len(names))
+        weights[idx] = _weights(
+            prepared[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx]
+        )
+    if weights.sum() <= 0:
+        return _NO_CYCLE, np.zeros(sp.n_frames)
+    combined = _group_ac(sp, weights)
+    return _estimate(combined, sp.window_ac, min_lag=min_lag, max_lag=max_lag), combined
 
 
 def detect_cycles(
@@ -500,7 +567,7 @@ def detect_cycles(
     track : bool, compute the period track over a sliding window
     min_period_frames : float, shortest period looked for (default ``max(2, 0.1 s)``)
     max_period_frames : float, longest period looked for (default ``n_frames / 2``)
-    track_window_frames : int, the track's window (default 3.5 periods, ≥ 2.5 s)
+    track_window_frames : int, the track's window (default 3.5 periods when cyclic, ≥ 3 s)
     per_channel : bool, also estimate each channel on its own (default True;
         False skips that work and leaves ``per_channel`` empty)
 
@@ -539,26 +606,23 @@ def detect_cycles(
             )
 
     prepared = _prepare(data, names)
-    a, energy, window_ac = windowed_autocorrelation(prepared)
-    periodicity = _periodicity(a, window_ac, min_lag, max_lag)
-    weights = _weights(prepared, names, energy, periodicity)
+    sp = _spectra(prepared)
+    periodicity = _periodicity(sp, min_lag, max_lag)
+    lags_range = {"min_lag": min_lag, "max_lag": max_lag}
 
-    est_all, combined = _analyse_group(a, weights, window_ac, min_lag=min_lag, max_lag=max_lag)
+    est_all, combined = _analyse_group(sp, prepared, names, periodicity, None, **lags_range)
     group_results = {"all": _group_cycle("all", names, est_all, fps)}
     for gname, idx in group_indices.items():
-        sub_names = tuple(names[i] for i in idx)
-        sub_weights = _weights(prepared[idx], sub_names, energy[idx], periodicity[idx])
-        est, _ = _analyse_group(a[idx], sub_weights, window_ac, min_lag=min_lag, max_lag=max_lag)
-        group_results[gname] = _group_cycle(gname, sub_names, est, fps)
+        est, _ = _analyse_group(sp, prepared, names, periodicity, idx, **lags_range)
+        group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps)
 
     channel_results: tuple[ChannelCycle, ...] = ()
     if per_channel:
+        a = _channel_ac(sp)
         items = []
         for i, name in enumerate(names):
             est = (
-                _estimate(a[i], window_ac, min_lag=min_lag, max_lag=max_lag)
-                if energy[i] > 0
-                else _NO_CYCLE
+                _estimate(a[i], sp.window_ac, **lags_range) if sp.energy[i] > 0 else _NO_CYCLE
             )
             items.append(ChannelCycle(name, est.period_frames, est.period_frames / fps, est.confidence))
         channel_results = tuple(items)
@@ -622,10 +686,11 @@ def _track(
     for start in starts:
         segment = data[:, start : start + window_frames]
         prepared = _prepare(segment, names)
-        a, energy, window_ac = windowed_autocorrelation(prepared)
-        periodicity = _periodicity(a, window_ac, min_lag, window_max)
-        weights = _weights(prepared, names, energy, periodicity)
-        est, _ = _analyse_group(a, weights, window_ac, min_lag=min_lag, max_lag=window_max)
+        sp = _spectra(prepared)
+        periodicity = _periodicity(sp, min_lag, window_max)
+        est, _ = _analyse_group(
+            sp, prepared, names, periodicity, None, min_lag=min_lag, max_lag=window_max
+        )
         centre = start + (window_frames - 1) // 2
         points.append(TrackPoint(int(centre), est.period_frames, est.confidence))
     return tuple(points)
