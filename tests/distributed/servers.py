@@ -42,6 +42,10 @@ __all__ = [
     "stop_process",
     "kill_process_group",
     "wait_http",
+    "scale_env",
+    "start_api",
+    "start_worker",
+    "wait_worker_ready",
 ]
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -299,3 +303,62 @@ def wait_http(url: str, *, timeout_s: float = 30.0, process: subprocess.Popen | 
 
 def python() -> str:
     return sys.executable
+
+
+# -- a scale-out cluster: API replicas and Celery workers as real processes -----
+
+
+def scale_env(redis: RedisServer, postgres: PostgresServer, *, lease_s: float = 2.0,
+              visibility_timeout_s: float = 30.0, **extra: str) -> dict[str, str]:
+    """``CADENCE_*`` environment selecting Celery on ``redis`` and the store on ``postgres``.
+
+    A short lease makes a killed worker's job come back within seconds.
+    """
+    return {
+        "CADENCE_QUEUE_BACKEND": "celery",
+        "CADENCE_BROKER_URL": redis.url,
+        "CADENCE_STORE_BACKEND": "postgres",
+        "CADENCE_DATABASE_URL": postgres.url,
+        "CADENCE_JOB_LEASE_S": str(lease_s),
+        "CADENCE_BROKER_VISIBILITY_TIMEOUT_S": str(visibility_timeout_s),
+        "PYTHONUNBUFFERED": "1",
+        **extra,
+    }
+
+
+def start_api(env: Mapping[str, str], *, log: Path, port: int | None = None,
+              timeout_s: float = 60.0) -> tuple[subprocess.Popen, str]:
+    """One API replica (uvicorn on 127.0.0.1); returns the process and its base URL once /healthz answers."""
+    port = port or free_port()
+    process = start_process(
+        [python(), "-m", "uvicorn", "--factory", "service.app:create_app", "--host", "127.0.0.1",
+         "--port", str(port), "--log-level", "warning", "--no-access-log"],
+        env=env, log=log,
+    )
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_http(f"{url}/healthz", timeout_s=timeout_s, process=process, log=log)
+    except BaseException:
+        stop_process(process)
+        raise
+    return process, url
+
+
+def start_worker(env: Mapping[str, str], *, log: Path, concurrency: int = 1,
+                 loglevel: str = "info") -> subprocess.Popen:
+    """One ``cadence worker`` process (``python -m service.worker``), in its own process group."""
+    return start_process(
+        [python(), "-m", "service.worker", "--concurrency", str(concurrency), "--loglevel", loglevel],
+        env=env, log=log,
+    )
+
+
+def wait_worker_ready(log: Path, *, timeout_s: float = 60.0, process: subprocess.Popen | None = None) -> None:
+    """Wait for Celery's "ready." line in the worker's log."""
+
+    def ready() -> bool:
+        if process is not None and process.poll() is not None:
+            raise RuntimeError(f"worker exited with {process.returncode}\n{log.read_text(errors='replace')[-3000:]}")
+        return log.exists() and " ready." in log.read_text(errors="replace")
+
+    _wait(ready, timeout_s=timeout_s, what=f"celery worker ({log})", log=log)
