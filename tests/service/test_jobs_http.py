@@ -44,7 +44,9 @@ def _upload(client: Any, n_frames: int = 120) -> str:
 
 def _short_stop(client: Any) -> None:
     # Tests cancel or finish their jobs; do not wait the production 10 s at shutdown.
-    client.app.state.queue.stop_timeout_s = 2.0
+    queue = client.app.state.queue
+    if hasattr(queue, "stop_timeout_s"):
+        queue.stop_timeout_s = 2.0
 
 
 def _submit(client: Any, operation: str, params: dict[str, Any]) -> Any:
@@ -83,6 +85,7 @@ def test_job_lifecycle_submit_poll_result(make_client: Any) -> None:
         assert client.get("/v1/jobs", params={"status": "queued"}).json()["total"] == 0
 
 
+@pytest.mark.embedded_only  # workers=0 keeps jobs queued / in-process internals
 def test_job_errors_are_problems(make_client: Any) -> None:
     with make_client(workers=0) as client:
         assert_problem(client.get("/v1/jobs/nope"), 404)
@@ -103,6 +106,7 @@ def test_job_errors_are_problems(make_client: Any) -> None:
         assert not_yet["job_status"] == "queued"
 
 
+@pytest.mark.embedded_only  # workers=0 keeps jobs queued / in-process internals
 def test_queue_full_answers_429_with_retry_after(make_client: Any) -> None:
     with make_client(workers=0, max_queued_jobs=2) as client:
         motion_id = _upload(client)
@@ -119,6 +123,7 @@ def test_queue_full_answers_429_with_retry_after(make_client: Any) -> None:
         assert _submit(client, "cycles", {"motion_id": motion_id}).status_code == 202
 
 
+@pytest.mark.embedded_only  # workers=0 keeps jobs queued / in-process internals
 def test_cancel_a_queued_job_at_once(make_client: Any) -> None:
     with make_client(workers=0) as client:
         job = _submit(client, "cycles", {"motion_id": _upload(client)}).json()
@@ -158,6 +163,7 @@ def test_cancel_a_running_job_stops_it(make_client: Any) -> None:
         assert_problem(client.get(f"/v1/jobs/{job['id']}/result"), 409)
 
 
+@pytest.mark.embedded_only  # workers=0 keeps jobs queued / in-process internals
 def test_restart_with_a_queued_job_runs_it(make_settings: Any, make_client: Any) -> None:
     settings = make_settings(workers=0)
     with make_client(settings) as client:
@@ -171,6 +177,7 @@ def test_restart_with_a_queued_job_runs_it(make_settings: Any, make_client: Any)
         assert client.get(f"/v1/jobs/{job['id']}/result").json()["period_frames"] == pytest.approx(30.0, rel=0.05)
 
 
+@pytest.mark.embedded_only  # workers=0 keeps jobs queued / in-process internals
 def test_job_running_at_a_crash_is_interrupted_at_the_next_start(make_settings: Any, make_client: Any) -> None:
     settings = make_settings(workers=0)
     # A previous run died while this job ran: the row is left "running".
@@ -186,6 +193,7 @@ def test_job_running_at_a_crash_is_interrupted_at_the_next_start(make_settings: 
         assert_problem(client.get("/v1/jobs/orphan/result"), 409)
 
 
+@pytest.mark.embedded_only  # workers=0 keeps jobs queued / in-process internals
 def test_worker_killed_mid_job_interrupts_it_and_is_replaced(make_client: Any) -> None:
     with make_client(workers=1) as client:
         _short_stop(client)

@@ -1,0 +1,160 @@
+"""The typed client, sync and async, against a live app: a real uvicorn on
+loopback (with its lifespan and one worker process), and TestClient as the
+sync transport for the 429 path."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any, Iterator
+
+import pytest
+import uvicorn
+from fastapi.testclient import TestClient
+
+from motioncore import format_bvh, motion_to_json, parse_bvh
+from service.app import create_app
+from service.client import AsyncCadenceClient, CadenceAPIError, CadenceClient, Job, JobTimeoutError, Page
+from service.operations import OPERATIONS
+from service.settings import Settings
+from tests.service.conftest import walk_motion
+
+needs_retime = pytest.mark.skipif("retime" not in OPERATIONS, reason="the retime operation is not registered yet")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A real uvicorn on loopback, in a thread of this process, with the lifespan."""
+    settings = Settings(data_dir=tmp_path_factory.mktemp("client") / "data", workers=1)
+    port = _free_port()
+    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port,
+                                           log_level="warning", lifespan="on"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.02)
+    yield f"http://127.0.0.1:{port}"
+    server.should_exit = True
+    thread.join(30)
+
+
+@pytest.fixture
+def walk_file(tmp_path: Path) -> Path:
+    path = tmp_path / "walk.bvh"
+    path.write_text(format_bvh(walk_motion(120)))
+    return path
+
+
+def test_sync_client_motions_and_operations(server_url: str, walk_file: Path) -> None:
+    with CadenceClient(server_url) as cadence:
+        assert cadence.health()["status"] == "ok"
+        assert cadence.ready() is not None
+        stored = cadence.upload_motion(walk_file)
+        # Content-addressed: the same motion by bytes, as text or as its JSON form has the same id.
+        assert cadence.upload_motion(walk_file.read_bytes())["id"] == stored["id"]
+        assert cadence.upload_motion(motion_to_json(parse_bvh(walk_file.read_text())))["id"] == stored["id"]
+        assert stored["n_frames"] == 120
+
+        page = cadence.list_motions(limit=10)
+        assert isinstance(page, Page) and stored["id"] in [m["id"] for m in page.items] and page.limit == 10
+        as_json = cadence.get_motion(stored["id"])
+        assert len(as_json["data"]) == len(as_json["channels"]) == 15
+        as_bvh = cadence.get_motion(stored["id"], accept="bvh")
+        assert parse_bvh(as_bvh).n_frames == 120
+
+        by_file = cadence.cycles(bvh=walk_file, track=False)
+        by_id = cadence.cycles(motion_id=stored["id"], track=False)
+        assert by_file["period_frames"] == pytest.approx(by_id["period_frames"]) == pytest.approx(30.0, rel=0.05)
+
+        with pytest.raises(CadenceAPIError) as missing:
+            cadence.get_motion("no-such-motion")
+        assert missing.value.status == 404 and missing.value.problem["status"] == 404
+        assert "no-such-motion" in missing.value.detail
+        with pytest.raises(ValueError):
+            cadence.cycles(motion_id=stored["id"], bvh=walk_file)
+
+
+def test_sync_client_jobs(server_url: str, walk_file: Path) -> None:
+    with CadenceClient(server_url) as cadence:
+        motion_id = cadence.upload_motion(walk_file)["id"]
+        job = cadence.submit_job("cycles", {"motion_id": motion_id, "track": False})
+        assert isinstance(job, Job) and job.operation == "cycles"
+        seen: list[float] = []
+        done = cadence.wait_for_job(job.id, timeout=60, poll_s=0.05, on_progress=lambda j: seen.append(j.progress))
+        assert done.status == "succeeded" and done.done and done.progress == 1.0 and seen[-1] == 1.0
+        assert done.finished_at >= done.started_at >= done.created_at
+        assert cadence.get_job_result(job.id)["period_frames"] == pytest.approx(30.0, rel=0.05)
+        assert job.id in [j.id for j in cadence.list_jobs(status="succeeded").items]
+
+        # Prefer: respond-async through an operation method gives a Job too.
+        async_job = cadence.cycles(motion_id=motion_id, track=False, respond_async=True)
+        assert isinstance(async_job, Job)
+        assert cadence.wait_for_job(async_job.id, timeout=60, poll_s=0.05).status == "succeeded"
+
+        # A long batch: wait_for_job times out with the last state, then cancel stops it.
+        batch = cadence.submit_batch("cycles", [motion_id] * 400, {"track": False})
+        with pytest.raises(JobTimeoutError) as timed_out:
+            cadence.wait_for_job(batch.id, timeout=0.2, poll_s=0.05)
+        assert timed_out.value.job.id == batch.id and not timed_out.value.job.done
+        cadence.cancel_job(batch.id)
+        assert cadence.wait_for_job(batch.id, timeout=30, poll_s=0.05).status == "cancelled"
+        with pytest.raises(CadenceAPIError) as not_done:
+            cadence.get_job_result(batch.id)
+        assert not_done.value.status == 409
+
+        with pytest.raises(CadenceAPIError) as unknown:
+            cadence.submit_job("levitate", {})
+        assert unknown.value.status == 422 and "cycles" in unknown.value.problem["known"]
+
+
+@needs_retime
+def test_sync_client_retime(server_url: str, walk_file: Path) -> None:
+    with CadenceClient(server_url) as cadence:
+        out = cadence.retime(bvh=walk_file, duration_s=6.0, accept="bvh")
+        assert parse_bvh(out).n_frames == 180  # 6 s at 30 fps
+        as_json = cadence.retime(motion=walk_motion(120), factor=2.0)
+        assert len(as_json["motion"]["data"][0]) == 240 and "report" in as_json
+
+
+def test_async_client(server_url: str, walk_file: Path) -> None:
+    async def scenario() -> None:
+        async with AsyncCadenceClient(server_url) as cadence:
+            assert (await cadence.health())["status"] == "ok"
+            motion_id = (await cadence.upload_motion(walk_file))["id"]
+            analysis = await cadence.cycles(motion_id=motion_id, track=False)
+            assert analysis["period_frames"] == pytest.approx(30.0, rel=0.05)
+            jobs = [await cadence.submit_job("cycles", {"motion_id": motion_id, "track": False}) for _ in range(2)]
+            finished = await asyncio.gather(*(cadence.wait_for_job(j.id, timeout=60, poll_s=0.05) for j in jobs))
+            assert [j.status for j in finished] == ["succeeded", "succeeded"]
+            result = await cadence.get_job_result(jobs[0].id)
+            assert result == analysis
+            page = await cadence.list_jobs(limit=1)
+            assert len(page.items) == 1 and page.total >= 2
+            with pytest.raises(CadenceAPIError) as missing:
+                await cadence.get_job("nope")
+            assert missing.value.status == 404
+
+    asyncio.run(scenario())
+
+
+def test_client_over_testclient_transport_sees_429_retry_after(tmp_path: Path) -> None:
+    app = create_app(Settings(data_dir=tmp_path / "data", workers=0, max_queued_jobs=1))
+    with TestClient(app) as http, CadenceClient(http_client=http) as cadence:
+        motion_id = cadence.upload_motion(motion_to_json(walk_motion(120)))["id"]
+        first = cadence.submit_job("cycles", {"motion_id": motion_id})
+        with pytest.raises(CadenceAPIError) as full:
+            cadence.submit_job("cycles", {"motion_id": motion_id})
+        assert full.value.status == 429 and full.value.retry_after_s >= 1
+        cancelled = cadence.cancel_job(first.id)
+        assert cancelled.status == "cancelled" and cancelled.cancel_requested
