@@ -33,6 +33,7 @@ def test_upload_bvh_file_returns_201_summary_and_location(client, walk, walk_bvh
     assert body["skeleton"]["n_end_sites"] == 2
 
 
+@pytest.mark.embedded_only  # asserts store totals
 def test_same_motion_twice_gives_same_id_and_other_motion_another(client, walk_bvh, walk_json):
     first = client.post("/v1/motions", files={"file": ("a.bvh", walk_bvh)})
     again = client.post("/v1/motions", files={"file": ("b.bvh", walk_bvh)})
@@ -84,6 +85,7 @@ def test_motion_without_skeleton_and_unwritable_names_is_406_as_bvh(client):
     assert "BVH" in body["detail"]
 
 
+@pytest.mark.embedded_only  # asserts store totals
 def test_list_paged_newest_first(client):
     ids = [client.post("/v1/motions", json=motion_to_json(walk_motion(n_frames=40, phase=p))).json()["id"]
            for p in (0.1, 0.2, 0.3)]
@@ -102,6 +104,7 @@ def test_delete_then_404(client, walk_json):
     assert_problem(client.delete(f"/v1/motions/{motion_id}"), 404)
 
 
+@pytest.mark.embedded_only  # asserts store totals
 def test_malformed_bvh_is_422_with_line_and_column(client, walk_bvh):
     bad = walk_bvh.replace(b"OFFSET 0 90 0", b"OFFSET 0 abc 0", 1)
     assert bad != walk_bvh
@@ -126,6 +129,7 @@ def test_malformed_json_and_wrong_media_type(client):
     assert_problem(client.post("/v1/motions", files={"file": ("x.bvh", b"")}), 422)
 
 
+@pytest.mark.embedded_only  # asserts store totals
 def test_limits_413_and_422(make_client, walk_bvh, walk_json):
     with make_client(max_upload_bytes=1000) as c:
         body = assert_problem(c.post("/v1/motions", files={"file": ("w.bvh", walk_bvh)}), 413)

@@ -1,0 +1,36 @@
+"""The committed contract (openapi/openapi.json) is the app's generated schema."""
+
+from __future__ import annotations
+
+import json
+
+from service.openapi import DEFAULT_PATH, build_schema, render
+
+
+def test_committed_openapi_matches_the_app():
+    assert DEFAULT_PATH.is_file(), "openapi/openapi.json is missing: run python -m service.openapi"
+    committed = json.loads(DEFAULT_PATH.read_text(encoding="utf-8"))
+    generated = json.loads(render(build_schema()))
+    assert committed == generated, "openapi/openapi.json is stale: run python -m service.openapi"
+
+
+def test_every_operation_has_a_stable_id_and_v1_paths():
+    schema = build_schema()
+    ids = []
+    for path, methods in schema["paths"].items():
+        assert path.startswith("/v1/") or path in ("/healthz", "/readyz"), path
+        for method, operation in methods.items():
+            assert "operationId" in operation, (method, path)
+            ids.append(operation["operationId"])
+    assert len(ids) == len(set(ids))
+    assert {"uploadMotion", "listMotions", "getMotion", "deleteMotion", "cycles", "lct", "lctInverse",
+            "harmonics", "healthz", "readyz"} <= set(ids)
+
+
+def test_operation_bodies_document_json_and_multipart():
+    schema = build_schema()
+    body = schema["paths"]["/v1/cycles"]["post"]["requestBody"]["content"]
+    assert set(body) == {"application/json", "multipart/form-data"}
+    ref = body["application/json"]["schema"]["$ref"].rsplit("/", 1)[1]
+    assert ref in schema["components"]["schemas"]
+    assert "file" in body["multipart/form-data"]["schema"]["properties"]
