@@ -1,0 +1,149 @@
+"""The ``cadence`` command line: local core, --url against a live server, serve."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from typer.testing import CliRunner
+
+import motioncore
+from motioncore import format_bvh, read_bvh
+from service.cli import app
+from tests.service.conftest import FPS, walk_motion
+from tests.service.test_client import _free_port, server_url  # noqa: F401  (the live-server fixture)
+
+needs_retime = pytest.mark.skipif(not hasattr(motioncore, "retime"), reason="motioncore.retime is not there yet")
+
+
+@pytest.fixture
+def runner() -> CliRunner:
+    return CliRunner()
+
+
+@pytest.fixture
+def walk_file(tmp_path: Path) -> Path:
+    path = tmp_path / "walk.bvh"
+    path.write_text(format_bvh(walk_motion(120)))  # 4 cycles of 30 frames at 30 fps
+    return path
+
+
+def test_cycles_local_prints_the_fundamental(runner: CliRunner, walk_file: Path) -> None:
+    result = runner.invoke(app, ["cycles", str(walk_file)])
+    assert result.exit_code == 0, result.output
+    first = result.stdout.splitlines()[0]
+    assert first.startswith("walk.bvh: period ")
+    period_frames = float(first.split("period ")[1].split(" frames")[0])
+    assert period_frames == pytest.approx(30.0, rel=0.05)
+    assert f"{30.0 / FPS:.2f}"[:3] in first  # about 1 s
+    assert "all" in result.stdout  # the whole-skeleton group line
+
+
+def test_cycles_reports_bad_input_without_a_traceback(runner: CliRunner, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    result = runner.invoke(app, ["cycles", str(bad)])
+    assert result.exit_code == 1
+    assert "line" in result.stderr and "Traceback" not in result.output
+
+
+def test_retime_needs_exactly_one_target(runner: CliRunner, walk_file: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out.bvh"
+    for args in ([], ["--factor", "2", "--frames", "10"]):
+        result = runner.invoke(app, ["retime", str(walk_file), "-o", str(out), *args])
+        assert result.exit_code == 2 and "exactly one" in result.stderr
+    assert not out.exists()
+
+
+@needs_retime
+@pytest.mark.parametrize(("args", "n_frames"), [(["--duration", "3.7"], 111), (["--factor", "2"], 240),
+                                                (["--frames", "77", "--loop"], 77)])
+def test_retime_local_writes_a_bvh_of_the_right_length(runner: CliRunner, walk_file: Path, tmp_path: Path,
+                                                       args: list[str], n_frames: int) -> None:
+    out = tmp_path / "out.bvh"
+    result = runner.invoke(app, ["retime", str(walk_file), *args, "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    motion = read_bvh(out)
+    source = read_bvh(walk_file)
+    assert motion.n_frames == n_frames
+    assert motion.channels == source.channels and motion.frame_time == source.frame_time
+
+
+@needs_retime
+def test_retime_local_on_a_real_cmu_fixture(runner: CliRunner, fixtures_dir: Path, tmp_path: Path) -> None:
+    source = fixtures_dir / "cmu_12_01_walk_40frames.bvh"
+    out = tmp_path / "cmu.bvh"
+    result = runner.invoke(app, ["retime", str(source), "--frames", "100", "--method", "resample", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert read_bvh(out).n_frames == 100 and read_bvh(out).skeleton == read_bvh(source).skeleton
+
+
+@needs_retime
+def test_batch_local_with_a_failing_file(runner: CliRunner, tmp_path: Path) -> None:
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    for n in (90, 120):
+        (folder / f"walk{n}.bvh").write_text(format_bvh(walk_motion(n)))
+    (folder / "broken.bvh").write_text("HIERARCHY\n")
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(out)])
+    assert result.exit_code == 1  # one file failed, and says so
+    assert "broken.bvh" in result.stderr and "2 of 3" in result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["walk120.bvh", "walk90.bvh"]
+    assert read_bvh(out / "walk90.bvh").n_frames == 180
+
+
+@needs_retime
+def test_retime_and_batch_on_a_server(runner: CliRunner, server_url: str, walk_file: Path,  # noqa: F811
+                                      tmp_path: Path) -> None:
+    out = tmp_path / "remote.bvh"
+    result = runner.invoke(app, ["retime", str(walk_file), "--factor", "1.5", "-o", str(out), "--url", server_url])
+    assert result.exit_code == 0, result.output
+    assert read_bvh(out).n_frames == 180
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    for n in (90, 120):
+        (folder / f"walk{n}.bvh").write_text(format_bvh(walk_motion(n)))
+    result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "o"), "--url", server_url])
+    assert result.exit_code == 0, result.output
+    assert read_bvh(tmp_path / "o" / "walk90.bvh").n_frames == 180
+    assert read_bvh(tmp_path / "o" / "walk120.bvh").n_frames == 240
+
+
+def test_cycles_on_a_server_matches_local(runner: CliRunner, server_url: str, walk_file: Path) -> None:  # noqa: F811
+    local = runner.invoke(app, ["cycles", str(walk_file)])
+    remote = runner.invoke(app, ["cycles", str(walk_file), "--url", server_url])
+    assert remote.exit_code == 0, remote.output
+    assert remote.stdout.splitlines()[0] == local.stdout.splitlines()[0]
+    unreachable = runner.invoke(app, ["cycles", str(walk_file), "--url", "http://127.0.0.1:1"])
+    assert unreachable.exit_code != 0
+
+
+def test_serve_console_script_starts_the_service(tmp_path: Path) -> None:
+    port = _free_port()
+    exe = Path(sys.executable).with_name("cadence")
+    command = [str(exe)] if exe.exists() else [sys.executable, "-m", "service.cli"]
+    proc = subprocess.Popen([*command, "serve", "--port", str(port), "--data-dir", str(tmp_path / "d"),
+                             "--workers", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            env={**os.environ, "CADENCE_LOG_LEVEL": "warning"})
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            assert proc.poll() is None, proc.stdout.read().decode() if proc.stdout else ""
+            try:
+                if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            assert time.monotonic() < deadline, "cadence serve did not answer /healthz"
+            time.sleep(0.2)
+        assert (tmp_path / "d" / "cadence.sqlite3").exists()  # --data-dir was honoured
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    assert proc.returncode in (0, -15)
