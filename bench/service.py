@@ -201,13 +201,14 @@ def _wait_up(base_url: str, proc: subprocess.Popen, timeout_s: float = 60.0) -> 
 def _local_round_trip(bvh_bytes: bytes, factor: float, repeats: int) -> Figures:
     """Baseline of line 4: parse + retime + format on the local core, no HTTP."""
     import motioncore
+    from motioncore.retime import retime as core_retime
 
     latencies = []
     t_start = time.perf_counter()
     for _ in range(repeats):
         t0 = time.perf_counter()
         motion = motioncore.parse_bvh(bvh_bytes.decode())
-        result = motioncore.retime(motion, factor=factor)
+        result = core_retime(motion, factor=factor)
         out = result.motion if hasattr(result, "motion") else motion.with_data(result.data)
         motioncore.format_bvh(out)
         latencies.append(time.perf_counter() - t0)

@@ -37,6 +37,7 @@ app = typer.Typer(
 class Method(str, Enum):
     auto = "auto"
     lct = "lct"
+    reparam = "reparam"
     harmonic = "harmonic"
     resample = "resample"
 
@@ -59,12 +60,10 @@ def _target(duration: float | None, factor: float | None, frames: int | None) ->
 def _retime_local(path: Path, target: dict[str, Any], *, method: str, loop: bool) -> tuple[Any, dict[str, Any]]:
     """(retimed Motion, report dict) on the local core."""
     import motioncore
+    from motioncore.retime import retime as core_retime
 
     motion = motioncore.read_bvh(path)
-    kwargs = dict(target)
-    if "duration_s" in kwargs:
-        kwargs["duration_s"] = float(kwargs["duration_s"])
-    result = motioncore.retime(motion, method=method, loop=loop, **kwargs)
+    result = core_retime(motion, method=method, loop=loop, **target)
     out = result.motion if hasattr(result, "motion") else motion.with_data(result.data)
     report = result.report
     report_dict = report.to_dict() if hasattr(report, "to_dict") else dict(report) if report else {}

@@ -12,13 +12,20 @@ import httpx
 import pytest
 from typer.testing import CliRunner
 
-import motioncore
 from motioncore import format_bvh, read_bvh
 from service.cli import app
 from tests.service.conftest import FPS, walk_motion
 from tests.service.test_client import _free_port, server_url  # noqa: F401  (the live-server fixture)
 
-needs_retime = pytest.mark.skipif(not hasattr(motioncore, "retime"), reason="motioncore.retime is not there yet")
+def _has_core_retime() -> bool:
+    try:
+        from motioncore.retime import retime  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_retime = pytest.mark.skipif(not _has_core_retime(), reason="motioncore.retime is not there yet")
 
 
 @pytest.fixture
