@@ -40,10 +40,10 @@ _KNOWN_CHANNELS = {c.upper(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _TOKEN = re.compile(r"\S+")
 # What a BVH number may look like: the strict C reader's grammar, minus
 # nan/inf. Python's float() would also take "1_0" and non-ASCII digits.
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z")
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z", re.ASCII)
 _MAX_DEPTH = 256  # joints nested deeper than this are a broken file, not a skeleton
 # A fixed-point number (no exponent): lets us learn the source's decimals.
-_FIXED = re.compile(r"[-+]?\d*\.(\d+)\Z")
+_FIXED = re.compile(r"[-+]?\d*\.(\d+)\Z", re.ASCII)
 # Frames are written this many at a time so the temporary Python floats of
 # one chunk, not of the whole file, bound the memory of format_bvh.
 _WRITE_CHUNK_FRAMES = 512
@@ -228,7 +228,8 @@ def _parse_joint(
             if count is None:
                 raise _error(f"{count_tok!r} is not a channel count", l3, c3, "a whole number ≥ 0")
             if count > len(_KNOWN_CHANNELS):
-                raise _error(f"{count} channels on joint {name!r}", l3, c3, "at most 6 channels")
+                shown = count_tok if len(count_tok) <= 24 else count_tok[:20] + "…"
+                raise _error(f"{shown} channels on joint {name!r}", l3, c3, "at most 6 channels")
             channels = []
             for _ in range(count):
                 ch, l4, c4 = tokens.next("a channel name")

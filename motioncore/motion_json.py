@@ -159,24 +159,21 @@ def _data(value: object, n_channels: int) -> np.ndarray:
             )
     if not n_frames:
         raise MotionValidationError("the motion is empty: data rows have 0 frames", field="data")
-    # Without a dtype NumPy tells numbers (kind i/u/f) from strings, nulls
-    # and booleans, which a float dtype would silently convert.
-    try:
-        array = np.array(value)
-    except (ValueError, TypeError, OverflowError):
-        array = np.array(value, dtype=object)
-    if array.dtype.kind not in "iuf":
-        for i, row in enumerate(value):
+    # One C-speed pass per row over the element types: a float dtype alone
+    # would silently turn "1.5", True or nested lists into numbers.
+    allowed = {float, int, np.float64, np.float32, np.int64, np.int32}
+    for i, row in enumerate(value):
+        if not set(map(type, row)) <= allowed:
             for j, item in enumerate(row):
-                if isinstance(item, bool) or not isinstance(item, (int, float)):
+                if type(item) not in allowed:
                     raise MotionValidationError(
                         f"data[{i}][{j}] must be a number, got {type(item).__name__} {item!r:.40}",
                         field="data",
                     )
-        try:
-            array = np.array(value, dtype=np.float64)
-        except (OverflowError, ValueError, TypeError):
-            raise MotionValidationError("data holds a number out of float64 range", field="data") from None
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (OverflowError, ValueError, TypeError):
+        raise MotionValidationError("data holds a number out of float64 range", field="data") from None
     array = np.ascontiguousarray(array, dtype=np.float64)
     bad = ~np.isfinite(array)
     if bad.any():
