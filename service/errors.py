@@ -137,15 +137,15 @@ class LimitExceeded(ProblemException):
 def _validation_items(errors: list[dict[str, Any]]) -> list[dict[str, Any]]:
     # Only loc/msg/type: "input" may echo megabytes of motion data back, and
     # "ctx" may hold exception objects that are not JSON.
-    return [{"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg", "")),
+    return [{"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg", "")).removeprefix("Value error, "),
              "type": str(e.get("type", ""))} for e in errors]
 
 
 def _validation_problem(errors: list[dict[str, Any]]) -> dict[str, Any]:
     items = _validation_items(errors)
     first = items[0] if items else {"loc": [], "msg": "invalid request"}
-    where = ".".join(p for p in first["loc"] if p not in ("body",)) or "request"
-    detail = f"{where}: {first['msg']}"
+    where = ".".join(p for p in first["loc"] if p not in ("body",))
+    detail = f"{where}: {first['msg']}" if where else first["msg"]
     if len(items) > 1:
         detail += f" (and {len(items) - 1} more)"
     return {"type": _type_uri("validation"), "title": "Invalid request", "status": 422,

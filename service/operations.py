@@ -44,6 +44,7 @@ __all__ = [
     "LctParams",
     "LctInverseParams",
     "HarmonicsParams",
+    "RetimeParams",
     "get_operation",
     "validate_params",
     "run_operation",
@@ -68,8 +69,8 @@ class Limits:
 
     max_frames: int = 200_000
     max_channels: int = 2_048
-    min_factor: float = 0.05
-    max_factor: float = 20.0
+    min_factor: float = 0.25
+    max_factor: float = 8.0
 
     @classmethod
     def from_settings(cls, settings: Any) -> "Limits":
@@ -171,6 +172,28 @@ class HarmonicsParams(MotionParams):
     max_frames: int | None = Field(1000, ge=1, description="Decimate the returned time series to at most this.")
     max_partials: int | None = Field(None, ge=1, le=64)
     include_series: bool = Field(True, description="False: summary only, no per-frame arrays.")
+
+
+class RetimeParams(MotionParams):
+    """Change the duration, keeping the cycle, envelope and start pose (paper §5.1).
+
+    Exactly one of ``factor`` (output/input length), ``frames`` or ``duration_s``."""
+
+    factor: float | None = Field(None, gt=0, le=1000, description="Output length / input length.")
+    frames: int | None = Field(None, ge=1, le=100_000_000, description="Output length in frames.")
+    duration_s: float | None = Field(None, gt=0, le=1e7, description="Output length in seconds.")
+    method: Literal["auto", "lct", "harmonic", "resample", "reparam"] = Field(
+        "auto", description="auto: LCT dilation for a cyclic clip, else reparametrization.")
+    loop: bool = Field(False, description="Make the output loop seamlessly.")
+    groups: dict[str, list[str]] | None = Field(None, description="Joint groups reported by the cycle analysis.")
+
+    @model_validator(mode="after")
+    def _one_length(self) -> "RetimeParams":
+        given = [n for n in ("factor", "frames", "duration_s") if getattr(self, n) is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of factor, frames, duration_s"
+                             + (f" (got {', '.join(given)})" if given else " (got none)"))
+        return self
 
 
 # -- the registry -----------------------------------------------------------------
@@ -346,6 +369,31 @@ def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, l
         max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series))
 
 
+def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore.retime import retime
+
+    # The server's own limits, before any work: the implied factor and the
+    # output length (the core has its own, wider, factor range).
+    if params.factor is not None:
+        factor, what = params.factor, f"factor {params.factor:g}"
+    elif params.frames is not None:
+        factor, what = params.frames / motion.n_frames, f"frames={params.frames}"
+    else:
+        factor = params.duration_s * motion.fps / motion.n_frames
+        what = f"duration_s={params.duration_s:g}"
+    if not limits.min_factor <= factor <= limits.max_factor:
+        raise LimitExceeded(
+            f"{what} means a factor of {factor:.4g} for {motion.n_frames} frames; this server accepts "
+            f"factors in [{limits.min_factor:g}, {limits.max_factor:g}] (CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR)",
+            limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
+    limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
+    result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
+                    method=params.method, loop=params.loop, groups=params.groups)
+    _step(progress, 0.9)
+    out = result.motion if result.motion is not None else motion.with_data(result.data)
+    return OperationResult({"motion": motion_to_json(out), "report": result.report.to_dict()}, out)
+
+
 def _registry() -> dict[str, Operation]:
     ops = [
         Operation("cycles", CyclesParams, _cycles, returns_motion=False,
@@ -356,6 +404,8 @@ def _registry() -> dict[str, Operation]:
                   summary="Inverse LCT: an (edited) image back to a motion"),
         Operation("harmonics", HarmonicsParams, _harmonics, returns_motion=False,
                   summary="Harmonic decomposition: partials, trend, noise, explained variance"),
+        Operation("retime", RetimeParams, _retime, returns_motion=True,
+                  summary="Retime: change the duration (factor, frames or seconds), optionally looping"),
     ]
     return {op.name: op for op in ops}
 

@@ -31,8 +31,9 @@ class Settings(BaseSettings):
     max_frames: int = Field(200_000, gt=0, description="Most frames in an input or a result motion.")
     max_channels: int = Field(2_048, gt=0, description="Most channels in a motion.")
     max_stored_motions: int = Field(10_000, gt=0, description="Most motions the store keeps.")
-    min_factor: float = Field(0.05, gt=0, description="Smallest retime factor (output/input length).")
-    max_factor: float = Field(20.0, gt=0, description="Largest retime factor.")
+    # The defaults are the core's own range (motioncore.retime.FACTOR_RANGE).
+    min_factor: float = Field(0.25, gt=0, description="Smallest retime factor (output/input length).")
+    max_factor: float = Field(8.0, gt=0, description="Largest retime factor.")
     retention_s: float = Field(7 * 24 * 3600.0, gt=0, description="Finished jobs are purged after this.")
 
     # -- jobs ------------------------------------------------------------------
