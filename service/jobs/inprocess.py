@@ -25,6 +25,9 @@ what killed the process (a huge input, out of memory), and re-running it at
 every start would be a crash loop. Its error says to submit it again. A worker
 process that dies while the API lives is noticed by the supervisor thread
 within a second: its job becomes ``interrupted`` and a fresh worker replaces it.
+Worker names carry the host and the API's pid, so a second ``cadence serve``
+on the same data directory does not interrupt the jobs of a first one that is
+still alive.
 (The Celery backend, by contrast, re-runs such a job on another worker:
 at-least-once delivery is what a distributed queue is for.)
 
@@ -117,6 +120,24 @@ def _process_main(opener: StoreOpener, name: str, wake: Any, stop: Any, poll_s: 
         _worker_loop(store, name, wake, stop, poll_s, settings)
     finally:
         store.close()
+
+
+def _owner_alive(worker: str) -> bool:
+    """Whether ``worker`` (``inproc-<host>-<api pid>-<tag>-w<n>``) belongs to a
+    live API process on this host other than this one."""
+    prefix = f"inproc-{socket.gethostname()}-"
+    if not worker.startswith(prefix):
+        return False
+    pid_text = worker[len(prefix):].split("-", 1)[0]
+    if not pid_text.isdigit() or int(pid_text) == os.getpid():
+        return False
+    try:
+        os.kill(int(pid_text), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, owned by someone else
+        return True
+    return True
 
 
 class InProcessQueue:
@@ -219,7 +240,7 @@ class InProcessQueue:
         return self.store.request_cancel(job_id)
 
     def start(self) -> None:
-        recovered = self.store.requeue_or_interrupt_running()
+        recovered = self._recover_orphans()
         if recovered:
             log.warning("%d job(s) left running by a previous run are now interrupted", recovered)
         if self.retention_s:
@@ -258,6 +279,21 @@ class InProcessQueue:
                 self.store.requeue_or_interrupt_running(worker=name)
         self._workers.clear()
         self._stop = self._wake = None
+
+    def _recover_orphans(self) -> int:
+        """Mark the jobs of dead workers interrupted; return how many.
+
+        A job is left alone only when its worker belongs to another API process
+        that is alive on this host (two ``cadence serve`` on one data dir). Our
+        own pid counts as dead: in a container the restarted server is pid 1
+        again.
+        """
+        running, _ = self.store.list_jobs(limit=100_000, offset=0, status="running")
+        n_recovered = 0
+        for worker in sorted({j.worker for j in running if j.worker is not None}):
+            if not _owner_alive(worker):
+                n_recovered += self.store.requeue_or_interrupt_running(worker=worker)
+        return n_recovered
 
     # -- introspection (tests, /readyz) -----------------------------------------
     @property

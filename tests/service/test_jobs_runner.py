@@ -206,3 +206,22 @@ def test_start_marks_jobs_left_running_interrupted(store: Any, count_op: _Count)
     job = store.get_job(orphan)
     assert job.status == "interrupted" and job.error["status"] == 500
     assert store.get_job(cancelled).status == "cancelled"
+
+
+def test_start_leaves_jobs_of_another_live_server_on_this_host(store: Any, count_op: _Count) -> None:
+    import os
+    import socket
+
+    host = socket.gethostname()
+    other = _queued(store, "count", {"n": 1})
+    ours = _queued(store, "count", {"n": 1})
+    gone = _queued(store, "count", {"n": 1})
+    store.claim_job(f"inproc-{host}-{os.getppid()}-abc123-w1", other)  # a live process that is not us
+    store.claim_job(f"inproc-{host}-{os.getpid()}-abc123-w1", ours)   # a previous life of this pid (pid 1 in docker)
+    store.claim_job(f"inproc-{host}-999999999-abc123-w1", gone)       # no such process
+    queue = InProcessQueue(store, workers=0, mode="thread")
+    queue.start()
+    queue.stop()
+    assert store.get_job(other).status == "running"
+    assert store.get_job(ours).status == "interrupted"
+    assert store.get_job(gone).status == "interrupted"
