@@ -176,3 +176,38 @@ def test_upload_every_corpus_file(client, path):
     assert summary["n_frames"] == reference.n_frames
     assert summary["channels"] == list(reference.channels)
     assert summary["frame_time"] == reference.frame_time
+
+
+def test_last_resort_handler_is_problem_500(make_settings):
+    from fastapi.testclient import TestClient
+
+    from service.app import create_app
+
+    app = create_app(make_settings())
+
+    @app.get("/v1/boom")
+    def boom() -> None:
+        raise RuntimeError("a bug")
+
+    app.router.routes.insert(0, app.router.routes.pop())  # before the web page's catch-all mount
+
+    with TestClient(app, raise_server_exceptions=False) as c:
+        body = assert_problem(c.get("/v1/boom"), 500)
+        assert "RuntimeError" in body["detail"] and "a bug" not in body["detail"]  # no internals leak
+
+
+def test_readyz_503_when_the_store_fails(client):
+    client.app.state.store.close()  # the file no longer answers
+    body = assert_problem(client.get("/readyz"), 503)
+    assert "store" in body["detail"]
+    assert client.get("/healthz").status_code == 200  # liveness does not depend on it
+
+
+def test_web_page_is_served_at_root_after_the_api(client):
+    from service.app import STATIC_DIR
+
+    if not (STATIC_DIR / "index.html").is_file():
+        pytest.skip("no web page in service/static")
+    page = client.get("/")
+    assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+    assert client.get("/healthz").json() == {"status": "ok"}  # the mount shadows no route
