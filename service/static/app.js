@@ -608,22 +608,31 @@ function showRetimed(result, params, job) {
   drawCurvePlot();
 }
 
-function renderReport(report, motion) {
-  const body = $("retime-report").querySelector("tbody");
-  const rows = [["frames out", String(motion.data[0].length)], ["duration out", `${(motion.data[0].length * (motion.frame_time || 1 / motion.fps)).toFixed(3)} s`]];
-  for (const [k, v] of shapes.flattenReport(report)) rows.push([k, v]);
-  body.replaceChildren(
-    ...rows.map(([k, v]) => {
+function tableRows(tbody, rows) {
+  tbody.replaceChildren(
+    ...rows.map((cells) => {
       const tr = document.createElement("tr");
-      const th = document.createElement("th");
-      th.scope = "row";
-      th.textContent = k;
-      const td = document.createElement("td");
-      td.textContent = v;
-      tr.append(th, td);
+      cells.forEach((cell, i) => {
+        const el = document.createElement(i === 0 ? "th" : "td");
+        if (i === 0) el.scope = "row";
+        const c = typeof cell === "object" && cell !== null ? cell : { text: cell };
+        el.textContent = c.text;
+        if (c.title) el.title = c.title;
+        if (c.warn) el.className = "warn";
+        if (c.span) el.colSpan = c.span;
+        tr.append(el);
+      });
       return tr;
     }),
   );
+}
+
+function renderReport(report, motion) {
+  const nOut = motion.data[0].length;
+  const dtOut = motion.frame_time || 1 / motion.fps;
+  tableRows($("retime-report").querySelector("tbody"), shapes.reportSummary(report, nOut, dtOut));
+  tableRows($("retime-quality").querySelector("tbody"), shapes.qualityRows(report.quality || {}));
+  $("retime-quality").hidden = !report.quality;
 }
 
 function saveBlob(blob, name) {

@@ -22,9 +22,11 @@ export function setupCanvas(canvas) {
     canvas.width = Math.round(width * dpr);
     canvas.height = Math.round(height * dpr);
   }
-  const ctx = canvas.getContext("2d");
+  const ctx = canvas.getContext("2d", { willReadFrequently: true });
   ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-  ctx.clearRect(0, 0, width, height);
+  // Opaque white, so what is drawn reads the same in a screenshot or getImageData.
+  ctx.fillStyle = "#fff";
+  ctx.fillRect(0, 0, width, height);
   ctx.font = "12px system-ui, sans-serif";
   return { ctx, width, height };
 }
@@ -433,6 +435,7 @@ export function inkFraction(canvas) {
   if (!width || !height) return 0;
   const data = ctx.getImageData(0, 0, width, height).data;
   let ink = 0;
-  for (let i = 3; i < data.length; i += 16) if (data[i] > 0) ink++;
+  // Every 4th pixel that is not the white background.
+  for (let i = 0; i < data.length; i += 16) if (data[i] < 250 || data[i + 1] < 250 || data[i + 2] < 250) ink++;
   return ink / (data.length / 16);
 }

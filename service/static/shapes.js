@@ -192,15 +192,69 @@ function fmtValue(v) {
   return String(v);
 }
 
-// [["period error", "0.002"], ...]: one row per leaf, nested keys joined with " · ".
-export function flattenReport(report, prefix = "", out = [], depth = 0) {
-  for (const [k, v] of Object.entries(report || {})) {
-    const key = prefix ? `${prefix} · ${k.replace(/_/g, " ")}` : k.replace(/_/g, " ");
-    if (v && typeof v === "object" && !Array.isArray(v) && depth < 2) flattenReport(v, key, out, depth + 1);
-    else if (v && typeof v === "object" && !Array.isArray(v)) out.push([key, `${Object.keys(v).length} fields`]);
-    else out.push([key, fmtValue(v)]);
+// The summary rows of a retime report (motioncore.retime RetimeReport.to_dict).
+export function reportSummary(r, nOut, dtOut) {
+  const rows = [];
+  const method = r.method ? `${r.method}${r.method_requested && r.method_requested !== r.method ? ` (asked: ${r.method_requested})` : ""}` : "—";
+  rows.push(["method", method]);
+  if (r.reason) rows.push(["why", r.reason]);
+  rows.push(["frames", `${r.n_frames_in ?? "?"} → ${nOut}`]);
+  const dIn = r.duration_in_s != null ? `${fmtValue(r.duration_in_s)} s → ` : "";
+  rows.push(["duration", `${dIn}${fmtValue(nOut * dtOut)} s`]);
+  if (r.factor != null) rows.push(["factor", fmtValue(r.factor)]);
+  const c = r.cycle || {};
+  if (c.period_frames != null) {
+    rows.push(["cycle", `${fmtValue(c.period_frames)} frames (${fmtValue(c.period_s)} s), confidence ${fmtValue(c.confidence)}` +
+      (c.cycles_in != null ? `, ${fmtValue(c.cycles_in)} cycles in the input` : "")]);
+  } else if (r.cycle) {
+    rows.push(["cycle", "none found"]);
   }
-  return out;
+  const l = r.lct || {};
+  if (l.block_length != null) rows.push(["LCT", `block ${l.block_length}, blocks ${l.n_blocks_in} → ${l.n_blocks_out}`]);
+  rows.push(["loop", r.loop ? `yes${r.loop_cycles != null ? `, ${r.loop_cycles} cycles of ${fmtValue(r.loop_period_frames)} frames` : ""}` : "no"]);
+  for (const note of r.notes || []) rows.push(["note", note]);
+  // Anything else the service adds, so nothing it reports is hidden.
+  const known = new Set(["method", "method_requested", "reason", "fps", "n_frames_in", "n_frames_out", "factor",
+    "duration_in_s", "duration_out_s", "cycle", "lct", "loop", "loop_cycles", "loop_period_frames",
+    "root_velocity_per_s", "quality", "notes"]);
+  for (const [k, v] of Object.entries(r)) {
+    if (!known.has(k) && (v === null || typeof v !== "object")) rows.push([k.replace(/_/g, " "), fmtValue(v)]);
+  }
+  return rows;
+}
+
+// What each quality figure means and when it is bad (GUIDE.md, "Measuring retiming quality").
+// A ratio the guide reads against 1 is flagged past 1.05; the other figures have
+// no agreed threshold, so they are shown plainly.
+const RATIO_FLAG = (v) => v > 1.05;
+const NO_FLAG = () => false;
+const QUALITY = {
+  period_change: ["YIN period of the output over the input's, minus 1: 0 keeps the cycle", NO_FLAG],
+  jump_ratio: ["max |Δy| / max |Δx|: above 1 means a discontinuity (flagged above 1.05)", RATIO_FLAG],
+  acceleration_ratio: ["max |Δ²y| / max |Δ²x|: above 1 means a kink (flagged above 1.05)", RATIO_FLAG],
+  jump_ratio_at_borders: ["the jump ratio within 2 frames of an LCT block border", RATIO_FLAG],
+  acceleration_ratio_at_borders: ["the acceleration ratio within 2 frames of an LCT block border", RATIO_FLAG],
+  seam_step_ratio: ["loop seam: the last→first step over the largest ordinary step (flagged above 1.05)", RATIO_FLAG],
+  seam_velocity_change_ratio: ["loop seam: the velocity change there over the largest ordinary one", RATIO_FLAG],
+  overshoot: ["how far the output leaves the input's value range, over that range", NO_FLAG],
+  spectral_distance: ["1 − cosine similarity of the Welch amplitude spectra: 0 is the same spectrum", NO_FLAG],
+  npss: ["normalized power spectrum similarity (LAFAN1): 0 is identical", NO_FLAG],
+};
+
+// One row per quality figure: [name, median, p90, max]; a scalar spans the three columns.
+export function qualityRows(q) {
+  return Object.entries(q).map(([k, v]) => {
+    const [title, bad] = QUALITY[k] || ["", NO_FLAG];
+    const name = { text: k.replace(/_/g, " "), title };
+    if (v === null || v === undefined) return [name, { text: "— (not measured for this method)", span: 3 }];
+    if (typeof v !== "object") return [name, { text: fmtValue(v), span: 3, warn: typeof v === "number" && bad(v) }];
+    return [
+      name,
+      { text: fmtValue(v.median), warn: v.median != null && bad(v.median) },
+      { text: fmtValue(v.p90), warn: v.p90 != null && bad(v.p90) },
+      { text: fmtValue(v.max), warn: v.max != null && bad(v.max) },
+    ];
+  });
 }
 
 // The retimed motion as BVH: the job's result in the BVH form when the

@@ -108,6 +108,12 @@ def page(browser, server, request):
     context.close()
 
 
+@pytest.fixture
+def screenshot():
+    """save(page, name): a full-page PNG under artifacts/screenshots/ (gitignored)."""
+    return save_screenshot
+
+
 def save_screenshot(pg, name: str, *, full_page: bool = True) -> Path:
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     path = SCREENSHOTS / f"{name}.png"

@@ -19,8 +19,6 @@ from scipy.spatial.transform import Rotation
 
 from motioncore import BVHParseError, parse_bvh
 
-from .conftest import save_screenshot
-
 pytestmark = pytest.mark.browser
 
 # A canvas's pixels as (height, width, 4) uint8, read inside the page.
@@ -44,7 +42,7 @@ def upload(page, path) -> str:
     return page.get_attribute("body", "data-motion-id")
 
 
-def test_walk_shows_its_cycle_band_and_heat_map(page, server, walk_bvh):
+def test_walk_shows_its_cycle_band_and_heat_map(page, server, walk_bvh, screenshot):
     with page.expect_response(lambda r: r.url.endswith("/v1/cycles")) as cycles_response:
         motion_id = upload(page, walk_bvh)
     cycles = cycles_response.value.json()
@@ -91,7 +89,7 @@ def test_walk_shows_its_cycle_band_and_heat_map(page, server, walk_bvh):
     img, dpr = pixels(page, "lct")
     h, w = img.shape[:2]
     centre = img[int(h * 0.3):int(h * 0.7), int(w * 0.3):int(w * 0.7)]
-    assert (centre[..., 3] == 255).mean() > 0.99, "the middle of the heat map is painted"
+    assert ((centre[..., :3] < 250).any(axis=-1)).mean() > 0.99, "the middle of the heat map is painted"
     assert len(np.unique(centre[..., :3].reshape(-1, 3), axis=0)) > 5, "and not a flat colour"
 
     page.wait_for_selector("#autocorrelation[data-drawn='true']")
@@ -100,14 +98,15 @@ def test_walk_shows_its_cycle_band_and_heat_map(page, server, walk_bvh):
     assert int(page.get_attribute("#harmonics", "data-partials")) >= 1
     for canvas_id in ("skeleton-input", "autocorrelation", "harmonics"):
         img, _ = pixels(page, canvas_id)
-        assert (img[..., 3] > 0).mean() > 0.01, f"{canvas_id} is blank"
+        ink = (img[..., :3] < 200).any(axis=-1).mean()  # dark enough to be a line, not the background
+        assert ink > 0.005, f"{canvas_id} is blank"
 
     assert page.locator("#alerts .alert").count() == 0, page.inner_text("#alerts")
     assert page.console_errors == []
-    save_screenshot(page, "walk-analysis")
+    screenshot(page, "walk-analysis")
 
 
-def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, tmp_path):
+def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, screenshot):
     upload(page, walk_bvh)
     sent = []
     page.on("request", lambda r: sent.append((r.method, r.url, r.headers.get("prefer"))))
@@ -128,11 +127,17 @@ def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, tmp_
     n_out = len(result["motion"]["data"][0])
     assert n_out == round(2 * 360)
     assert page.get_attribute("#retime-result", "data-n-frames") == str(n_out)
-    # The report on the page is the report the job returned, leaf by leaf.
-    rows = page.eval_on_selector_all("#retime-report tr", "rs => rs.map(r => r.querySelector('th').textContent)")
-    assert str(n_out) in page.inner_text("#retime-report")
-    leaves = [k.replace("_", " ") for k, v in result["report"].items() if not isinstance(v, dict)]
-    assert leaves and all(any(r == k for r in rows) for k in leaves)
+    # The report on the page is the report the job returned.
+    report = result["report"]
+    summary = page.inner_text("#retime-report")
+    assert f"{report['n_frames_in']} → {n_out}" in summary
+    assert report["method"] in summary
+    quality = page.eval_on_selector_all(
+        "#retime-quality tbody tr", "rs => rs.map(r => [...r.children].map(c => c.textContent))")
+    assert [row[0] for row in quality] == [k.replace("_", " ") for k in report["quality"]]
+    for row, (key, value) in zip(quality, report["quality"].items()):
+        if isinstance(value, dict) and value.get("max") is not None:
+            assert float(row[3].rstrip(" ⚠")) == pytest.approx(value["max"], rel=1e-3), key
     assert page.get_attribute("#curves", "data-series") == "2", "the result is overlaid on the input"
     assert page.is_visible("#skeleton-output")
     assert page.get_attribute("#skeleton-output", "data-drawn") == "true"
@@ -151,10 +156,10 @@ def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, tmp_
     assert len(saved["motion"]["data"][0]) == n_out
 
     assert page.locator("#alerts .alert").count() == 0, page.inner_text("#alerts")
-    save_screenshot(page, "retime")
+    screenshot(page, "retime")
 
 
-def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path):
+def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path, screenshot):
     lines = walk_bvh.read_bytes().decode().splitlines(keepends=True)
     broken_line = next(i for i, l in enumerate(lines) if "OFFSET" in l and i > 5) + 1
     lines[broken_line - 1] = lines[broken_line - 1].replace("OFFSET", "OFFSET oops", 1)
@@ -173,7 +178,7 @@ def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path):
     assert "broken_walk.bvh" in text
     assert page.get_attribute("#alerts", "role") == "alert"
     assert page.get_attribute("body", "data-state") == "error"
-    save_screenshot(page, "malformed-bvh")
+    screenshot(page, "malformed-bvh")
     page.click("#alerts .alert button")  # dismissable
     assert page.locator("#alerts .alert").count() == 0
 
@@ -183,7 +188,7 @@ def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path):
     page.fill("#retime-value", "100000")
     page.click("#retime-button")
     alert.wait_for(state="visible")
-    assert "Retime" in alert.inner_text()
+    assert "Retime" in alert.inner_text() and "factor" in alert.inner_text()
     assert page.get_attribute("#retime-result", "data-state") == "failed"
 
 
@@ -234,7 +239,7 @@ def test_stick_figure_is_the_forward_kinematics_of_the_file(page, server, walk_b
 def test_keyboard_drives_the_page(page, walk_bvh):
     upload(page, walk_bvh)
     # Tab order reaches every control, in reading order.
-    page.focus("body")
+    page.focus("a.skip")  # the first stop on the page
     seen = []
     for _ in range(40):
         page.keyboard.press("Tab")
@@ -265,7 +270,7 @@ def test_keyboard_drives_the_page(page, walk_bvh):
 
 
 @pytest.mark.parametrize("width,height,columns", [(1280, 800, 2), (390, 844, 1)])
-def test_layout_is_readable_wide_and_narrow(page, walk_bvh, width, height, columns):
+def test_layout_is_readable_wide_and_narrow(page, walk_bvh, width, height, columns, screenshot):
     page.set_viewport_size({"width": width, "height": height})
     upload(page, walk_bvh)
     page.wait_for_selector("#lct[data-drawn='true']")
@@ -274,7 +279,7 @@ def test_layout_is_readable_wide_and_narrow(page, walk_bvh, width, height, colum
     overflow = page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth")
     assert overflow <= 0, f"{overflow}px of horizontal scroll at {width}px"
     if columns == 1:
-        save_screenshot(page, "narrow")
+        screenshot(page, "narrow")
     else:
         # The first screen already shows the playback and the cycle band.
         for sel in ("#skeleton-input", "#curves"):
