@@ -22,30 +22,38 @@ The estimator, per channel:
    ``c`` is an unbiased correlation coefficient whose maxima sit on the period;
 4. candidate periods are the maxima of ``c`` between ``min_period_frames`` and
    ``max_period_frames`` (default half the clip: two cycles are needed to see
-   one) with a prominence of at least 0.1; the period is the *first* candidate
-   whose correlation is within 10% of the best one (the multiples ``k·P`` are
-   about as high as ``P`` itself, a half cycle clearly lower);
+   one) with a prominence of at least 0.1; the period is the highest maximum
+   of the windowed ``a`` (the paper's choice: the taper makes the multiples
+   decrease), then doubled while a maximum near twice the lag correlates
+   clearly better in ``c`` (a strong half cycle is not the fundamental);
 5. the chosen maximum is refined below one frame by parabolic interpolation,
    then with the maxima found near each multiple ``k·P`` up to three quarters
    of the clip: the period is the weighted least-squares slope of the maxima's
    lags against ``k`` (weights: the window's overlap at that lag);
-6. the confidence is ``c`` at the period, clipped to [0, 1]: 1 for a signal that
-   repeats exactly, near 0 for one that does not repeat at all.
+6. the confidence is ``c`` at the period, clipped to [0, 1] (1 for a signal
+   that repeats exactly, near 0 for one that does not repeat at all), reduced
+   when the maximum is much broader than the one at lag 0 (a periodic
+   signal's autocorrelation is periodic: ``c(P ± δ) = c(δ)``; a drifting
+   signal's chance maxima are broad).
    ``is_cyclic`` is ``confidence ≥ CYCLIC_CONFIDENCE`` (0.5).
 
 A group of channels (the whole skeleton ``"all"``, or a named joint group) gets
-one common fundamental from the weighted mean of its channels' windowed
-autocorrelations ``a``; weights are each channel's variance divided by the total
-variance of its kind (rotations, positions, other), times the kind's share of
-the channels, so centimetres and degrees do not compete and still-standing
-channels weigh nothing. The legs (anti-phase at half a stride) then dominate
-the hips' vertical bob (in phase at half a stride): the group's period is the
-gait cycle, the full stride.
+one common fundamental: the weighted mean of its channels' windowed
+autocorrelations ``a`` (computed with one inverse FFT of the weighted power
+spectra), then steps 3–6. A channel's weight is its standard deviation, capped
+at the 75th percentile of its kind (rotations, positions, other) so one
+channel with Euler flips cannot dominate, normalised within the kind and
+multiplied by the kind's share of the channels (centimetres and degrees do not
+compete), times the channel's *periodicity* (its best ``c`` past its first
+negative value, on a coarse lag grid): channels that only drift (a root
+heading turning through an Euler gimbal) or stand still weigh nothing. The legs
+(anti-phase at half a stride) then outweigh the hips' vertical bob (in phase
+at half a stride): the group's period is the gait cycle, the full stride.
 
 The period track runs the group analysis on a sliding window (default 3.5
 times the clip's period when it is cyclic, at least 3 s; hop a quarter
-window), one
-:class:`TrackPoint` per window centre, for clips whose pace changes.
+window), one :class:`TrackPoint` per window centre, for clips whose pace
+changes.
 
 Non-cyclic inputs (a jump, a punch, a constant, a single frame) get a low
 confidence and ``is_cyclic`` False. When no maximum qualifies at all the period
@@ -79,8 +87,13 @@ __all__ = [
 CYCLIC_CONFIDENCE = 0.5
 # A maximum of the correlation must stand this far above its surroundings.
 _MIN_PROMINENCE = 0.1
-# A maximum at twice the chosen lag wins when it correlates this much better.
+# A maximum at twice the chosen lag wins when it correlates this much better
+# (or by half the chosen one's shortfall from 1, when that is less, but never
+# by less than _OCTAVE_MARGIN_MIN: noise alone moves c by a few hundredths).
 _OCTAVE_MARGIN = 0.15
+_OCTAVE_MARGIN_MIN = 0.05
+# A maximum whose shape matches lag 0 this well (or better) is not penalised.
+_SHAPE_FULL = 0.5
 # The top quarter of a kind's channels (by standard deviation) weigh the same.
 _WEIGHT_CAP_QUANTILE = 0.75
 # Below this, a channel is treated as constant (relative to the largest channel of its kind).
@@ -215,6 +228,11 @@ def _prepare(data: np.ndarray, channels: Sequence[str]) -> np.ndarray:
         out -= mean + slope[:, None] * t
     else:
         out -= out.mean(axis=1, keepdims=True)
+    # A constant (or exactly linear) channel leaves only rounding noise, which
+    # normalisation would blow up into a fake correlation: make it exactly flat.
+    scale = np.abs(data).max(axis=1)
+    flat = out.std(axis=1) <= 1e-9 * np.maximum(scale, np.finfo(float).tiny)
+    out[flat] = 0.0
     return out
 
 
@@ -353,7 +371,10 @@ def _estimate(
         if near.size == 0:
             break
         double = int(near[np.argmax(c[near])])
-        if c[double] < c[chosen] + _OCTAVE_MARGIN:
+        # Better by a clear margin, or by half of what the chosen lag leaves
+        # unexplained (0.88 → 0.99 for a second harmonic four times the first).
+        margin = max(_OCTAVE_MARGIN_MIN, min(_OCTAVE_MARGIN, 0.5 * (1.0 - c[chosen])))
+        if c[double] - c[chosen] < margin:
             break
         chosen = double
     lag0, height0 = _parabolic(c, chosen)
@@ -376,8 +397,30 @@ def _estimate(
         k += 1
     ks_a, lags_a, w_a = np.array(ks), np.array(lags), np.array(weights)
     period = float(np.sum(w_a * ks_a * lags_a) / np.sum(w_a * ks_a**2))
-    confidence = float(min(1.0, max(0.0, height0)))
-    return _Estimate(period, confidence)
+    confidence = min(1.0, max(0.0, height0)) * min(1.0, _peak_shape(c, lag0) / _SHAPE_FULL)
+    return _Estimate(period, float(confidence))
+
+
+def _peak_shape(c: np.ndarray, lag: float) -> float:
+    """How well the maximum at ``lag`` repeats the shape of the one at lag 0, in [0, 1].
+
+    A periodic signal's autocorrelation is periodic, ``c(P ± δ) = c(δ)``: the
+    drop over a quarter period around ``P`` equals the drop from lag 1 to a
+    quarter period (lag 0 itself holds the white-noise spike, so it is left
+    out). A drifting signal (a random walk) shows broad, chance maxima at long
+    lags beside a sharp one at 0; the ratio of the two drops is then small.
+    """
+    quarter = max(1.0, lag / 4.0)
+    lags = np.arange(c.shape[-1], dtype=np.float64)
+    drop0 = float(c[1] - np.interp(1.0 + quarter, lags, c)) if c.shape[-1] > 2 else 0.0
+    if drop0 <= 0:
+        return 0.0
+    top = float(np.interp(lag, lags, c))
+    sides = [lag - quarter]
+    if lag + quarter <= lags[-1]:
+        sides.append(lag + quarter)
+    drop = top - float(np.mean(np.interp(sides, lags, c)))
+    return float(min(1.0, max(0.0, drop / drop0)))
 
 
 # -- inputs ------------------------------------------------------------------
@@ -500,7 +543,8 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
     n_lags = min(half, int(hi_lag // lag_step) + 1)
     r, r_w = r[:, :n_lags], r_w[:n_lags]
     lag0 = r[:, :1]
-    scale = np.divide(1.0, lag0, out=np.zeros_like(lag0), where=lag0 > 0)
+    # float32 spectra: a near-silent channel can leave a denormal lag 0.
+    scale = np.divide(1.0, lag0, out=np.zeros_like(lag0), where=lag0 > 1e3 * np.finfo(np.float32).tiny)
     c = (r * scale) / np.maximum(r_w / r_w[0], 1e-12)
     negative = c < 0
     first_negative = np.where(negative.any(axis=1), negative.argmax(axis=1), n_lags)
@@ -583,7 +627,9 @@ def detect_cycles(
     max_lag = n_frames / 2.0 if max_period_frames is None else _check_positive(
         max_period_frames, "max_period_frames"
     )
-    if max_lag < min_lag:
+    if max_lag < min_lag and min_period_frames is not None and max_period_frames is not None:
+        # Only a contradiction the caller wrote; a clip too short for the
+        # default range simply has no cycle.
         raise ParameterError(
             f"max_period_frames ({max_lag}) is below min_period_frames ({min_lag})",
             parameter="max_period_frames",

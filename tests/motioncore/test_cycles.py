@@ -1,23 +1,357 @@
-"""Cycle detection: synthetic periods, corpus strides, non-cyclic inputs."""
+"""Cycle detection (paper §5.1.2): synthetic periods, gait groups, corpus strides, non-cyclic inputs."""
 
 from __future__ import annotations
+
+import json
+import math
+import re
 
 import numpy as np
 import pytest
 
-from motioncore import detect_cycles
+from motioncore import Motion, detect_cycles, default_joint_groups
+from motioncore.cycles import CYCLIC_CONFIDENCE
+from motioncore.errors import MotionValidationError, ParameterError
+
+from ..conftest import CORPUS, corpus_manifest
 
 
-@pytest.mark.parametrize("period_frames", [12.7, 37.3, 97.3])
-def test_synthetic_harmonics_with_noise(period_frames: float) -> None:
-    rng = np.random.default_rng(int(period_frames * 10))
-    t = np.arange(int(period_frames * 5.3))
-    x = (
-        np.sin(2 * np.pi * t / period_frames + 0.4)
-        + 0.5 * np.sin(4 * np.pi * t / period_frames + 1.0)
-        + 0.3 * np.sin(6 * np.pi * t / period_frames + 2.0)
-    )
-    x = x + 0.05 * x.std() * rng.standard_normal(t.size)
+def _harmonic(period_frames: float, n_frames: int, *, phase: float = 0.4) -> np.ndarray:
+    t = np.arange(n_frames)
+    w = 2 * np.pi * t / period_frames
+    return np.sin(w + phase) + 0.5 * np.sin(2 * w + 1.0) + 0.3 * np.sin(3 * w + 2.0)
+
+
+def _noisy(x: np.ndarray, seed: int, level: float = 0.05) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return x + level * x.std() * rng.standard_normal(x.shape)
+
+
+# -- synthetic signals of known period ------------------------------------------
+
+
+@pytest.mark.parametrize("period_frames", [12.7, 37.3, 61.9, 97.3, 150.4])
+@pytest.mark.parametrize("cycles", [3.2, 6.7])
+def test_synthetic_harmonics_with_noise_within_half_a_percent(
+    period_frames: float, cycles: float
+) -> None:
+    x = _noisy(_harmonic(period_frames, int(period_frames * cycles)), seed=int(period_frames))
     result = detect_cycles(x, fps=30.0, track=False)
     assert abs(result.period_frames / period_frames - 1) < 0.005
+    assert result.period_s == pytest.approx(result.period_frames / 30.0)
+    assert result.is_cyclic and result.confidence > 0.9
+    assert result.per_channel[0].period_frames == pytest.approx(result.period_frames, rel=1e-3)
+
+
+def test_pure_sine_is_exact_below_a_frame() -> None:
+    period = 41.37
+    x = np.cos(2 * np.pi * np.arange(500) / period)
+    result = detect_cycles(x, fps=100.0, track=False)
+    assert abs(result.period_frames - period) < 0.02
+    assert result.confidence > 0.99
+
+
+def test_strong_second_harmonic_still_gives_the_fundamental() -> None:
+    period = 64.3
+    w = 2 * np.pi * np.arange(int(period * 4)) / period
+    x = _noisy(0.5 * np.sin(w) + 2.0 * np.sin(2 * w + 0.3), seed=2)
+    result = detect_cycles(x, fps=60.0, track=False)
+    assert abs(result.period_frames / period - 1) < 0.005
+
+
+def test_windowed_maxima_decrease_at_the_multiples() -> None:
+    """Fig. 7: the taper makes the maximum at P stand out above 2P, 3P."""
+    period = 50.0
+    result = detect_cycles(_harmonic(period, 400), fps=30.0, track=False)
+    a = result.autocorrelation
+    assert result.lags_frames.shape == a.shape == (400,)
+    assert a[0] == pytest.approx(1.0)
+    p1, p2, p3 = (int(round(k * period)) for k in (1, 2, 3))
+    assert a[p1] > a[p2] > a[p3] > 0
+
+
+# -- skeletons: groups, the gait cycle, drift, wraps ----------------------------
+
+
+def _synthetic_walk(period: float = 88.6, n_frames: int = 400, seed: int = 4) -> Motion:
+    """Legs in anti-phase at the stride; the hips bob twice per stride."""
+    w = 2 * np.pi * np.arange(n_frames) / period
+    rng = np.random.default_rng(seed)
+    rows = {
+        "Hips.Xposition": 0.3 * np.sin(w),
+        # A big vertical bob at half the stride, and walking forward.
+        "Hips.Yposition": 90.0 + 4.0 * np.cos(2 * w),
+        "Hips.Zposition": 1.2 * np.arange(n_frames) + 0.5 * np.sin(2 * w + 0.2),
+        "Hips.Yrotation": 5.0 * np.sin(w + 0.1),
+        "LeftUpLeg.Xrotation": 30.0 * np.sin(w) + 5 * np.sin(2 * w),
+        "RightUpLeg.Xrotation": 30.0 * np.sin(w + np.pi) + 5 * np.sin(2 * w + np.pi * 2),
+        "LeftLeg.Xrotation": 40.0 * np.maximum(0, np.sin(w + 0.8)),
+        "RightLeg.Xrotation": 40.0 * np.maximum(0, np.sin(w + 0.8 + np.pi)),
+        "LeftArm.Zrotation": 15.0 * np.sin(w + np.pi),
+        "RightArm.Zrotation": 15.0 * np.sin(w),
+        "Spine.Yrotation": 3.0 * np.sin(w + 0.5),
+    }
+    data = np.array([_noisy(v, seed + i, 0.02) for i, v in enumerate(rows.values())])
+    return Motion.from_fps(data, list(rows), fps=120.0)
+
+
+def test_whole_skeleton_gives_the_stride_not_the_hip_bob() -> None:
+    period = 88.6
+    motion = _synthetic_walk(period)
+    result = detect_cycles(motion, track=False)
+    assert abs(result.period_frames / period - 1) < 0.005
+    bob = result.per_channel[motion.channel_index("Hips.Yposition")]
+    assert abs(bob.period_frames / (period / 2) - 1) < 0.01
+    assert result.groups["all"].period_frames == result.period_frames
+    assert result.groups["all"].channels == motion.channels
+
+
+def test_named_groups_by_joint_or_channel_name() -> None:
+    motion = _synthetic_walk()
+    result = detect_cycles(
+        motion,
+        track=False,
+        groups={"legs": ["LeftUpLeg", "RightUpLeg", "LeftLeg", "RightLeg"], "bob": ["Hips.Yposition"]},
+    )
+    legs = result.groups["legs"]
+    assert legs.channels == (
+        "LeftUpLeg.Xrotation",
+        "RightUpLeg.Xrotation",
+        "LeftLeg.Xrotation",
+        "RightLeg.Xrotation",
+    )
+    assert abs(legs.period_frames / 88.6 - 1) < 0.005
+    assert abs(result.groups["bob"].period_frames / 44.3 - 1) < 0.01
+    with pytest.raises(ParameterError, match="Tail"):
+        detect_cycles(motion, groups={"tail": ["Tail"]})
+    with pytest.raises(ParameterError, match="all"):
+        detect_cycles(motion, groups={"all": ["LeftLeg"]})
+
+
+def test_root_drift_is_removed() -> None:
+    period = 70.2
+    t = np.arange(500)
+    forward = 3.0 * t + 2.0 * np.sin(2 * np.pi * t / period)  # walking forward, with a surge
+    result = detect_cycles(forward, fps=60.0, channels=["Hips.Zposition"], track=False)
+    assert abs(result.period_frames / period - 1) < 0.005
+
+
+def test_rotations_wrapping_through_180_are_unwrapped() -> None:
+    period = 55.5
+    t = np.arange(450)
+    turning = 0.8 * t + 20.0 * np.sin(2 * np.pi * t / period)  # keeps turning: crosses ±180
+    wrapped = (turning + 180.0) % 360.0 - 180.0
+    result = detect_cycles(wrapped, fps=30.0, channels=["Hips.Yrotation"], track=False)
+    assert abs(result.period_frames / period - 1) < 0.005
+    # read as a position, the wraps are real jumps and the estimate is off
+    as_position = detect_cycles(wrapped, fps=30.0, channels=["Hips.Xposition"], track=False)
+    assert not (abs(as_position.period_frames / period - 1) < 0.005 and as_position.confidence > 0.9)
+
+
+def test_input_is_not_modified() -> None:
+    x = _harmonic(30.0, 200)[None, :].repeat(2, axis=0)
+    copy = x.copy()
+    detect_cycles(x, fps=30.0)
+    np.testing.assert_array_equal(x, copy)
+
+
+# -- the period track ---------------------------------------------------------
+
+
+def test_track_follows_a_change_of_pace() -> None:
+    slow, fast = 60.0, 36.0
+    phase_slow = 2 * np.pi * np.arange(900) / slow
+    phase_fast = phase_slow[-1] + 2 * np.pi * np.arange(1, 901) / fast
+    x = _noisy(np.sin(np.concatenate([phase_slow, phase_fast])), seed=8)
+    result = detect_cycles(x, fps=60.0, track_window_frames=240)
+    frames = np.array([p.frame for p in result.track])
+    periods = np.array([p.period_frames for p in result.track])
+    assert frames[0] == 119 and frames[-1] == 1800 - 121
+    assert np.all(np.diff(frames) > 0)
+    first = periods[frames < 900 - 120]
+    last = periods[frames > 900 + 120]
+    assert first.size and last.size
+    np.testing.assert_allclose(first, slow, rtol=0.01)
+    np.testing.assert_allclose(last, fast, rtol=0.01)
+    assert all(p.confidence > 0.9 for p in result.track if abs(p.frame - 900) > 120)
+    assert detect_cycles(x, fps=60.0, track=False).track == ()
+
+
+# -- non-cyclic and degenerate inputs -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["step", "pulse", "white_noise", "random_walk", "constant", "line", "punch_like"],
+)
+def test_non_cyclic_inputs_are_not_cyclic(name: str) -> None:
+    rng = np.random.default_rng(11)
+    t = np.arange(300.0)
+    signals = {
+        "step": np.tanh((t - 150) / 10)[None],
+        "pulse": np.exp(-(((t - 150) / 15) ** 2))[None],
+        "white_noise": rng.standard_normal((4, 300)),
+        # Independent drifting channels, as a skeleton has many; one or a few
+        # random walks alone look cyclic by chance ~14% of the time (see report).
+        "random_walk": np.cumsum(rng.standard_normal((30, 300)), axis=1),
+        "constant": np.full((3, 300), 7.0),
+        "line": np.vstack([t, 2 * t + 1]),
+        "punch_like": np.vstack([np.exp(-(((t - 100) / 8) ** 2)), -np.exp(-(((t - 104) / 9) ** 2))]),
+    }
+    result = detect_cycles(signals[name], fps=30.0)
+    assert not result.is_cyclic
+    assert result.confidence < CYCLIC_CONFIDENCE
+    json.dumps(result.to_dict(), allow_nan=False)
+
+
+@pytest.mark.parametrize("n_frames", [1, 2, 3, 4, 7])
+def test_very_short_inputs_do_not_crash(n_frames: int) -> None:
+    rng = np.random.default_rng(n_frames)
+    result = detect_cycles(rng.standard_normal((3, n_frames)), fps=30.0)
+    assert math.isnan(result.period_frames) and result.confidence == 0.0
+    assert not result.is_cyclic
+    assert len(result.per_channel) == 3
+    payload = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert payload["period_frames"] is None
+    one = detect_cycles(np.array([1.0] * n_frames), fps=30.0)
+    assert not one.is_cyclic
+
+
+def test_to_dict_is_plain_json() -> None:
+    result = detect_cycles(_synthetic_walk(), groups={"legs": ["LeftUpLeg", "RightUpLeg"]})
+    payload = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert payload["is_cyclic"] is True
+    assert set(payload["groups"]) == {"all", "legs"}
+    assert payload["track"] and set(payload["track"][0]) == {"frame", "period_frames", "confidence"}
+    assert len(payload["per_channel"]) == 11
+    assert len(payload["autocorrelation"]) == len(payload["lags_frames"]) == 400
+    assert isinstance(payload["period_frames"], float)
+
+
+def test_per_channel_can_be_skipped() -> None:
+    motion = _synthetic_walk()
+    fast = detect_cycles(motion, track=False, per_channel=False)
+    full = detect_cycles(motion, track=False)
+    assert fast.per_channel == ()
+    assert fast.period_frames == full.period_frames
+
+
+def test_period_range_arguments() -> None:
+    x = _harmonic(40.0, 400)
+    # forbid the true period: the half period is not invented as a cycle of its own
+    capped = detect_cycles(x, fps=30.0, max_period_frames=30.0, track=False)
+    assert not (abs(capped.period_frames - 40.0) < 1.0)
+    with pytest.raises(ParameterError, match="max_period_frames"):
+        detect_cycles(x, fps=30.0, min_period_frames=50, max_period_frames=20)
+    with pytest.raises(ParameterError, match="min_period_frames"):
+        detect_cycles(x, fps=30.0, min_period_frames=-1)
+    with pytest.raises(ParameterError, match="track_window_frames"):
+        detect_cycles(x, fps=30.0, track_window_frames=2)
+
+
+def test_bad_inputs() -> None:
+    x = np.ones((2, 50))
+    x[1, 7] = np.nan
+    with pytest.raises(MotionValidationError, match="channel 1, frame 7"):
+        detect_cycles(x, fps=30.0)
+    with pytest.raises(ParameterError, match="fps"):
+        detect_cycles(np.ones(50))
+    with pytest.raises(ParameterError, match="fps"):
+        detect_cycles(np.ones(50), fps=0.0)
+    with pytest.raises(MotionValidationError):
+        detect_cycles(np.ones((2, 3, 4)), fps=30.0)
+    with pytest.raises(MotionValidationError):
+        detect_cycles(np.ones((0, 10)), fps=30.0)
+    with pytest.raises(ParameterError, match="channel names"):
+        detect_cycles(np.ones((2, 50)), fps=30.0, channels=["a"])
+
+
+# -- joint groups -------------------------------------------------------------
+
+
+def test_default_joint_groups_by_name() -> None:
+    names = [
+        "Hips.Xposition", "Hips.Zrotation", "LHipJoint.Zrotation", "LeftUpLeg.Xrotation",
+        "LeftLeg.Xrotation", "LeftFoot.Xrotation", "LeftToeBase.Xrotation", "Spine.Xrotation",
+        "Neck.Xrotation", "Head.Xrotation", "LeftShoulder.Xrotation", "LeftArm.Xrotation",
+        "LeftForeArm.Xrotation", "LeftHand.Xrotation", "LeftHandIndex1.Xrotation",
+        "mixamorig:RightUpLeg.Xrotation", "Tail.Xrotation",
+    ]
+    groups = default_joint_groups(names)
+    assert groups["root"] == ["Hips"]
+    assert groups["legs"] == ["LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "mixamorig:RightUpLeg"]
+    assert groups["spine"] == ["Spine", "Neck", "Head"]
+    assert groups["arms"] == ["LeftShoulder", "LeftArm", "LeftForeArm"]
+    assert groups["hands"] == ["LeftHand", "LeftHandIndex1"]
+    assert all("Tail" not in members for members in groups.values())
+
+
+# -- the corpus ---------------------------------------------------------------
+
+
+def _manifest_strides() -> list[tuple[str, float]]:
+    out = []
+    for row in corpus_manifest():
+        found = re.search(r"stride\D{0,12}?(\d+(?:\.\d+)?)\s*fr", row["notes"])
+        if found:
+            out.append((row["local_file"], float(found.group(1))))
+    return out
+
+
+def _read(path):
+    import warnings
+
+    from motioncore import read_bvh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_bvh(path)
+
+
+@pytest.mark.corpus
+def test_manifest_lists_strides(corpus_dir) -> None:
+    assert len(_manifest_strides()) >= 3
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("local_file,stride_frames", _manifest_strides() or [("none", 0.0)])
+def test_corpus_walk_stride_within_two_percent(corpus_dir, local_file: str, stride_frames: float) -> None:
+    motion = _read(corpus_dir / local_file)
+    result = detect_cycles(motion, track=False, groups=default_joint_groups(motion))
     assert result.is_cyclic
+    assert abs(result.period_frames / stride_frames - 1) < 0.02
+    # the legs alone agree with the whole skeleton
+    assert abs(result.groups["legs"].period_frames / result.period_frames - 1) < 0.02
+
+
+@pytest.mark.corpus
+def test_corpus_hips_bob_is_half_the_stride(corpus_dir) -> None:
+    motion = _read(corpus_dir / "cmu_12_01_walk.bvh")
+    result = detect_cycles(motion, track=False)
+    bob = result.per_channel[motion.channel_index("Hips.Yposition")]
+    assert abs(bob.period_frames / (result.period_frames / 2) - 1) < 0.05
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("local_file", ["xia_neutral_16_000_jump.bvh", "xia_depressed_18_000_punch.bvh"])
+def test_corpus_non_cyclic_clips(corpus_dir, local_file: str) -> None:
+    result = detect_cycles(_read(corpus_dir / local_file), track=False)
+    assert not result.is_cyclic
+
+
+@pytest.mark.corpus
+def test_corpus_single_frame_clip(corpus_dir) -> None:
+    result = detect_cycles(_read(corpus_dir / "odd_rest_pose_1frame_24fps.bvh"))
+    assert not result.is_cyclic and math.isnan(result.period_frames)
+
+
+@pytest.mark.corpus
+def test_corpus_track_sees_jog_then_run(corpus_dir) -> None:
+    """pfnn LocomotionFlat09: jog from frame 178, run from 673, stand at 1005."""
+    motion = _read(corpus_dir / "pfnn_LocomotionFlat09_000_jog_run_walk.bvh")
+    result = detect_cycles(motion)
+    track = [(p.frame, p.period_frames) for p in result.track if math.isfinite(p.period_frames)]
+    jog = [period for frame, period in track if 300 <= frame <= 500]
+    run = [period for frame, period in track if 700 <= frame <= 900]
+    assert jog and run
+    assert np.median(run) < 0.95 * np.median(jog)
