@@ -112,3 +112,15 @@ def assert_problem(response: Any, status: int) -> dict[str, Any]:
     assert isinstance(body["title"], str) and body["title"]
     assert isinstance(body["type"], str) and body["type"]
     return body
+
+
+# -- scale-out backends (issue 7, by "scale"): the same tests on Celery + PostgreSQL.
+# CADENCE_TEST_BACKENDS=embedded,celery (or auto) runs every test here on both;
+# the default stays embedded only. This rebinds ``backend_settings`` above to a
+# fixture that gives {} for "embedded" and the Celery/PostgreSQL overrides for
+# "celery" (tests marked embedded_only are skipped there).
+from tests.distributed.backends import backend_settings, parametrize_backends, scale_cluster  # noqa: E402,F401,F811
+
+
+def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
+    parametrize_backends(metafunc)
