@@ -23,6 +23,20 @@ from .cycles import (
     detect_cycles,
 )
 from .lct import LappedCosineTransform, LCTImage, ilct, lct
+from .quality import (
+    acceleration_ratio,
+    envelope_error,
+    jump_ratio,
+    loop_seam,
+    npss,
+    overshoot,
+    period_error,
+    phase_coupling_change,
+    phase_lag_cycles,
+    spectral_distance,
+    yin_period,
+)
+from .retime import RetimeQuality, RetimeReport, RetimeResult, retime
 
 __all__ = [
     "BVHParseError",
@@ -59,4 +73,19 @@ __all__ = [
     "LCTImage",
     "ilct",
     "lct",
+    "acceleration_ratio",
+    "envelope_error",
+    "jump_ratio",
+    "loop_seam",
+    "npss",
+    "overshoot",
+    "period_error",
+    "phase_coupling_change",
+    "phase_lag_cycles",
+    "spectral_distance",
+    "yin_period",
+    "RetimeQuality",
+    "RetimeReport",
+    "RetimeResult",
+    "retime",
 ]

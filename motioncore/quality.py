@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
-import scipy.signal
 from scipy.ndimage import uniform_filter1d
 
 from .errors import ParameterError
@@ -50,6 +49,8 @@ __all__ = [
     "overshoot",
     "spectral_distance",
     "npss",
+    "spectral_figures",
+    "welch_power",
     "envelope_error",
     "phase_lag_cycles",
     "phase_coupling_change",
@@ -263,8 +264,50 @@ def overshoot(x: object, y: object) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # spectra
 # ---------------------------------------------------------------------------
+def _hann_periodic(n: int) -> np.ndarray:
+    return 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+
+
+def welch_power(x: object, *, nperseg: int, max_segments: int | None = None) -> np.ndarray:
+    """Welch power spectral density per channel, in (value units)² per (cycle/frame).
+
+    The same estimate as ``scipy.signal.welch(x, nperseg=nperseg)`` (periodic
+    Hann window, 50% overlap, each segment's mean removed, one-sided density),
+    computed in one batched FFT over channel chunks so its memory stays a
+    fraction of the input's. ``max_segments`` keeps at most that many segments,
+    evenly spread over the clip (a cheaper estimate of the same spectrum).
+
+    x [shape=(n_channels, n_frames)], n_frames ≥ nperseg ≥ 4 →
+    np.ndarray [shape=(n_channels, nperseg // 2 + 1)].
+    """
+    x2 = _as_2d(x, "x")
+    seg = int(nperseg)
+    n = x2.shape[-1]
+    if seg < 4 or seg > n:
+        raise ParameterError(f"nperseg must be in [4, {n}], got {nperseg!r}", parameter="nperseg")
+    hop = seg - seg // 2  # scipy's default overlap is nperseg // 2
+    starts = hop * np.arange(1 + (n - seg) // hop)
+    if max_segments is not None and starts.size > max_segments:
+        starts = starts[np.round(np.linspace(0, starts.size - 1, int(max_segments))).astype(int)]
+    window = _hann_periodic(seg)
+    scale = 1.0 / np.sum(window**2)
+    view = np.lib.stride_tricks.sliding_window_view(x2, seg, axis=-1)
+    out = np.empty((x2.shape[0], seg // 2 + 1))
+    for lo in range(0, x2.shape[0], 16):
+        segs = view[lo : lo + 16, starts, :]  # a copy: (c, n_seg, seg)
+        segs = (segs - segs.mean(axis=-1, keepdims=True)) * window
+        spec = scipy.fft.rfft(segs, axis=-1)
+        power = (spec.real**2 + spec.imag**2).mean(axis=1) * scale
+        if seg % 2:
+            power[:, 1:] *= 2.0
+        else:
+            power[:, 1:-1] *= 2.0
+        out[lo : lo + 16] = power
+    return out
+
+
 def _welch_pair(
-    x2: np.ndarray, y2: np.ndarray, nperseg: int | None
+    x2: np.ndarray, y2: np.ndarray, nperseg: int | None, max_segments: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     n = min(x2.shape[-1], y2.shape[-1])
     seg = min(n, 256) if nperseg is None else min(int(nperseg), n)
@@ -272,32 +315,50 @@ def _welch_pair(
         raise ParameterError(f"clips too short for a spectrum: {n} frames", parameter="x")
     # One segment length for both, so both spectra sit on the same frequency grid
     # (cycles per frame) whatever the clip lengths.
-    _, px = scipy.signal.welch(x2, nperseg=seg, axis=-1)
-    _, py = scipy.signal.welch(y2, nperseg=seg, axis=-1)
-    return px, py
+    return (welch_power(x2, nperseg=seg, max_segments=max_segments),
+            welch_power(y2, nperseg=seg, max_segments=max_segments))
 
 
-def spectral_distance(x: object, y: object, *, nperseg: int | None = None) -> np.ndarray:
-    """1 − cosine similarity of the Welch amplitude spectra of ``x`` and ``y``, per channel.
-
-    Welch (Hann, 50% overlap, each segment's mean removed) with the same
-    ``nperseg`` for both, default ``min(256, shorter length)``; amplitude is
-    the square root of the power spectral density. 0 means the same spectral
-    shape; resampling by 2 moves every peak an octave down and gives a large
-    distance. NaN for a flat channel.
-    """
-    x2, y2 = _pair(x, y)
-    px, py = _welch_pair(x2, y2, nperseg)
+def _distance_from_power(x2: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
     ax, ay = np.sqrt(px), np.sqrt(py)
     nx, ny = np.linalg.norm(ax, axis=-1), np.linalg.norm(ay, axis=-1)
     dot = np.sum(ax * ay, axis=-1)
     out = np.full(x2.shape[0], np.nan)
     ok = (nx > 0) & (ny > 0) & (np.ptp(x2, axis=-1) > _FLAT * (np.abs(x2).max(axis=-1) + 1))
-    out[ok] = 1.0 - dot[ok] / (nx[ok] * ny[ok])
-    return np.maximum(out, 0.0, where=np.isfinite(out), out=out)
+    out[ok] = np.maximum(1.0 - dot[ok] / (nx[ok] * ny[ok]), 0.0)
+    return out
 
 
-def npss(x: object, y: object, *, nperseg: int | None = None) -> float:
+def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
+    tx, ty = px.sum(axis=-1), py.sum(axis=-1)
+    ok = (tx > 0) & (ty > 0)
+    if not ok.any():
+        return float("nan")
+    cx = np.cumsum(px[ok] / tx[ok, None], axis=-1)
+    cy = np.cumsum(py[ok] / ty[ok, None], axis=-1)
+    emd = np.abs(cx - cy).sum(axis=-1)
+    return float(np.average(emd, weights=tx[ok]))
+
+
+def spectral_distance(
+    x: object, y: object, *, nperseg: int | None = None, max_segments: int | None = None
+) -> np.ndarray:
+    """1 − cosine similarity of the Welch amplitude spectra of ``x`` and ``y``, per channel.
+
+    Welch (:func:`welch_power`: Hann, 50% overlap, each segment's mean
+    removed) with the same ``nperseg`` for both, default ``min(256, shorter
+    length)``; amplitude is the square root of the power spectral density.
+    0 means the same spectral shape; resampling by 2 moves every peak an
+    octave down and gives a large distance. NaN for a flat channel.
+    """
+    x2, y2 = _pair(x, y)
+    px, py = _welch_pair(x2, y2, nperseg, max_segments)
+    return _distance_from_power(x2, px, py)
+
+
+def npss(
+    x: object, y: object, *, nperseg: int | None = None, max_segments: int | None = None
+) -> float:
     """Normalized power spectrum similarity (LAFAN1, Harvey et al. 2020); 0 is best.
 
     Per channel, the power spectrum is normalized to sum to 1, the earth
@@ -309,15 +370,17 @@ def npss(x: object, y: object, *, nperseg: int | None = None) -> float:
     frequency grid. NaN when every channel is flat.
     """
     x2, y2 = _pair(x, y)
-    px, py = _welch_pair(x2, y2, nperseg)
-    tx, ty = px.sum(axis=-1), py.sum(axis=-1)
-    ok = (tx > 0) & (ty > 0)
-    if not ok.any():
-        return float("nan")
-    cx = np.cumsum(px[ok] / tx[ok, None], axis=-1)
-    cy = np.cumsum(py[ok] / ty[ok, None], axis=-1)
-    emd = np.abs(cx - cy).sum(axis=-1)
-    return float(np.average(emd, weights=tx[ok]))
+    px, py = _welch_pair(x2, y2, nperseg, max_segments)
+    return _npss_from_power(px, py)
+
+
+def spectral_figures(
+    x: object, y: object, *, nperseg: int | None = None, max_segments: int | None = None
+) -> tuple[np.ndarray, float]:
+    """``(spectral_distance per channel, npss)`` from one pair of Welch estimates."""
+    x2, y2 = _pair(x, y)
+    px, py = _welch_pair(x2, y2, nperseg, max_segments)
+    return _distance_from_power(x2, px, py), _npss_from_power(px, py)
 
 
 # ---------------------------------------------------------------------------

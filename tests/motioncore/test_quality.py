@@ -111,3 +111,15 @@ def test_summarize_and_bad_shapes() -> None:
         q.loop_seam(np.zeros(2))
     assert q.exact_length(97, 194, factor=2.0)
     assert not q.exact_length(97, 193, factor=2.0)
+
+
+def test_welch_power_matches_scipy() -> None:
+    import scipy.signal
+
+    x = np.random.default_rng(3).standard_normal((3, 700)).cumsum(axis=1)
+    for seg in (64, 101):
+        _, ref = scipy.signal.welch(x, nperseg=seg, axis=-1)
+        np.testing.assert_allclose(q.welch_power(x, nperseg=seg), ref, rtol=1e-10, atol=1e-12)
+    dist, score = q.spectral_figures(x, x[:, ::-1])
+    np.testing.assert_allclose(dist, q.spectral_distance(x, x[:, ::-1]))
+    assert score == pytest.approx(q.npss(x, x[:, ::-1]))

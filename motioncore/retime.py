@@ -1,0 +1,840 @@
+"""Retiming: change how long a motion lasts without changing what it is (paper §5.1).
+
+:func:`retime` stretches or compresses a motion to an exact length. For a
+cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
+
+1. **continuous signals** — Euler channels are unwrapped (no ±360° jumps);
+   the ROOT position channels are split into a straight-line trend and a
+   residual (:func:`motioncore.split_root_translation`); only the residual is
+   retimed, the trend is extended at the same velocity, so a walker keeps
+   walking forward at its speed;
+2. **the fundamental cycle** ``P`` (frames, non-integer) of the whole skeleton
+   (:func:`motioncore.detect_cycles`, group ``"all"``): one block length and
+   one dilation pattern for every channel, so phase relations between
+   channels (left/right, arm/leg) stay as they were;
+3. **a time axis on which one cycle is an integer** ``N = ceil(P)`` samples:
+   the residual is resampled by ``r = N / P`` through its interpolating cubic
+   spline (``u = r·t``). Without this, a 97.3-frame cycle cut into 97-frame
+   blocks slips 0.3 frame per replicated block;
+4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
+   with the block grid shifted by ``q`` samples (mirror padding inside block
+   0) so that the last *interior* block ends exactly on the clip's last
+   sample. Interior blocks ``1 … J`` are the ones whose folds see only real
+   samples; they are the "harmonic content packets" that may be replicated;
+5. **dilation of the time axis of the coefficient image** (Fig. 5): output
+   block ``j`` takes the coefficients at source block position ``p_j`` — the
+   block whose centre is at the source time of output block ``j``'s centre,
+   ``t_src = t_out / s`` — interpolated linearly between the two nearest
+   interior blocks (so an envelope, like the pendulum's decay in Fig. 10, is
+   stretched smoothly rather than in steps). Output blocks 0 and 1 are source
+   blocks 0 and 1, so the first ``2N − N/2`` samples are reproduced exactly:
+   the start pose stays at the start;
+6. **inverse LCT** (time-domain alias cancellation across the folds makes
+   consecutive packets join smoothly), then sampling at ``v_i = q + r·i`` for
+   output frame ``i`` (the inverse of step 3: the period is ``P`` frames again);
+7. **back to a motion** — trend added back, Euler channels wrapped into
+   (−180°, 180°].
+
+Loop mode (``loop=True``): the output holds ``K = round(n_out / P)`` whole
+cycles (at least one); its ``K`` blocks are inverted *circularly* (the last
+block folds into the first), and the ``n_out`` frames sample the circle
+uniformly, so the frame after the last is the first, with a continuous
+velocity. The exact length is kept; the price is a period of ``n_out / K``
+frames instead of ``P`` (at most half a cycle spread over ``K`` cycles), which
+the report states. The root trend is not looped: it keeps its velocity (a
+game applies the root motion), and the report gives the velocity.
+
+Methods: ``"lct"`` (above), ``"reparam"`` (smooth spline time scaling, ref.
+[6], :mod:`motioncore.reparam`: frequencies scale, for motion that has no
+cycle), ``"resample"`` (the naive baseline: linear time scaling),
+``"harmonic"`` (eq. (3), :func:`motioncore.harmonics.retime_harmonic`) and
+``"auto"``: LCT dilation when the clip is cyclic (confidence ≥ 0.5) and holds
+at least 1.5 cycles (the LCT needs one interior block), else reparametrization;
+the report says which and why.
+
+Every call measures the output (:class:`RetimeQuality`); see that class for
+what is measured by default (cheap, O(n) or one FFT per channel) and what is
+not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import quality as _q
+from .cycles import CycleAnalysis, detect_cycles
+from .errors import MotionValidationError, ParameterError
+from .lct import LappedCosineTransform
+from .motion import Motion
+from .reparam import close_loop, reparametrize, resample_linear
+from .root_motion import split_root_translation
+from .rotations import rotation_rows, unwrap_rotations, wrap_rotations
+
+__all__ = [
+    "METHODS",
+    "FACTOR_RANGE",
+    "RetimeQuality",
+    "RetimeReport",
+    "RetimeResult",
+    "retime",
+    "lct_dilate",
+]
+
+METHODS = ("auto", "lct", "reparam", "resample", "harmonic")
+#: Time-scale factors accepted (output length / input length).
+FACTOR_RANGE = (0.25, 8.0)
+# "auto" needs this confidence from detect_cycles to call a clip cyclic.
+_CYCLIC_CONFIDENCE = 0.5
+# Channels processed together: bounds the temporaries of a long clip
+# (the benchmark's 96 × 7200 clip) to a fraction of the input's size.
+_CHUNK_CHANNELS = 16
+# Cycle detection runs on at most about this many frames (see _detect).
+_DETECT_FRAMES = 2048
+# Report: YIN period check on at most this many channels (the most energetic).
+_PERIOD_CHECK_CHANNELS = 6
+
+
+def _json(v: float | None) -> float | None:
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _stats(values: np.ndarray) -> dict[str, float | None]:
+    s = _q.summarize(values)
+    return {"median": _json(s["median"]), "p90": _json(s["p90"]), "max": _json(s["max"]),
+            "n": int(s["n"])}
+
+
+@dataclass(frozen=True)
+class RetimeQuality:
+    """The output measured against the input (GUIDE.md "Measuring retiming quality").
+
+    Every figure is computed per channel on the retimed signals (rotations
+    unwrapped, the ROOT trend removed from both, so a translating root is
+    measured on its bounce and sway) and summarized over channels as
+    ``{"median", "p90", "max", "n"}`` (``n`` channels with a defined value).
+
+    Measured on every call (cheap: a few passes over the output plus one
+    Welch estimate and at most six FFT-based YIN estimates):
+
+    - ``period_change`` — YIN period of the output over that of the input,
+      minus 1, on the (at most six) most energetic channels;
+    - ``jump_ratio`` / ``acceleration_ratio`` — ``max|Δy| / max|Δx|`` and
+      ``max|Δ²y| / max|Δ²x|`` over the whole output; ``*_at_borders`` — the
+      same restricted to the frames within 2 of an LCT block border (``None``
+      for other methods);
+    - ``seam_step_ratio`` / ``seam_velocity_change_ratio`` — loop mode only:
+      the wrap from the last frame to the first against the largest ordinary
+      step / velocity change of the output;
+    - ``overshoot`` — how far the output leaves the input's range, over the range;
+    - ``spectral_distance`` — 1 − cosine similarity of Welch amplitude spectra;
+    - ``npss`` — normalized power spectrum similarity (LAFAN1), one number.
+
+    Not measured here (the benchmark ``bench/retime_quality.py`` does):
+    the envelope error and the phase coupling between named channels, which
+    need a cycle-long sliding window and a choice of channel pairs.
+    """
+
+    period_change: dict[str, Any]
+    jump_ratio: dict[str, Any]
+    acceleration_ratio: dict[str, Any]
+    jump_ratio_at_borders: dict[str, Any] | None
+    acceleration_ratio_at_borders: dict[str, Any] | None
+    seam_step_ratio: dict[str, Any] | None
+    seam_velocity_change_ratio: dict[str, Any] | None
+    overshoot: dict[str, Any]
+    spectral_distance: dict[str, Any]
+    npss: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "period_change": dict(self.period_change),
+            "jump_ratio": dict(self.jump_ratio),
+            "acceleration_ratio": dict(self.acceleration_ratio),
+            "jump_ratio_at_borders": None if self.jump_ratio_at_borders is None
+            else dict(self.jump_ratio_at_borders),
+            "acceleration_ratio_at_borders": None if self.acceleration_ratio_at_borders is None
+            else dict(self.acceleration_ratio_at_borders),
+            "seam_step_ratio": None if self.seam_step_ratio is None else dict(self.seam_step_ratio),
+            "seam_velocity_change_ratio": None if self.seam_velocity_change_ratio is None
+            else dict(self.seam_velocity_change_ratio),
+            "overshoot": dict(self.overshoot),
+            "spectral_distance": dict(self.spectral_distance),
+            "npss": _json(self.npss),
+        }
+
+
+@dataclass(frozen=True)
+class RetimeReport:
+    """What :func:`retime` did and how well (all units in the names).
+
+    method : str, the method that ran (``"lct"``, ``"reparam"``, ``"resample"``, ``"harmonic"``)
+    method_requested : str, what the caller asked for (``"auto"`` …)
+    reason : str, why this method (for ``"auto"``: the cycle test)
+    fps : float
+    n_frames_in, n_frames_out : int
+    factor : float, ``n_frames_out / n_frames_in``
+    duration_in_s, duration_out_s : float
+    period_frames, period_s : float or None, the detected fundamental (group ``"all"``)
+    cycle_confidence : float, in [0, 1]
+    is_cyclic : bool
+    cycles_in : float or None, input length in cycles
+    block_length : int or None, LCT block length ``N`` (samples of the warped axis)
+    warp_ratio : float or None, ``N / P`` (samples of the warped axis per frame)
+    n_blocks_in, n_blocks_out : int or None, LCT blocks (source image, dilated image)
+    interior_blocks : int or None, source blocks that may be replicated
+    loop : bool
+    loop_cycles : int or None, whole cycles in the loop (loop mode)
+    loop_period_frames : float or None, the loop's period, ``n_frames_out / loop_cycles``
+    root_velocity_per_s : dict channel → velocity (units/s) of the ROOT trends kept
+    quality : RetimeQuality
+    notes : tuple of str, anything worth knowing (a clamp, a fallback)
+    """
+
+    method: str
+    method_requested: str
+    reason: str
+    fps: float
+    n_frames_in: int
+    n_frames_out: int
+    factor: float
+    duration_in_s: float
+    duration_out_s: float
+    period_frames: float | None
+    period_s: float | None
+    cycle_confidence: float
+    is_cyclic: bool
+    cycles_in: float | None
+    block_length: int | None
+    warp_ratio: float | None
+    n_blocks_in: int | None
+    n_blocks_out: int | None
+    interior_blocks: int | None
+    loop: bool
+    loop_cycles: int | None
+    loop_period_frames: float | None
+    root_velocity_per_s: dict[str, float]
+    quality: RetimeQuality
+    notes: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able python (no NaN: undefined values are None)."""
+        return {
+            "method": self.method,
+            "method_requested": self.method_requested,
+            "reason": self.reason,
+            "fps": float(self.fps),
+            "n_frames_in": int(self.n_frames_in),
+            "n_frames_out": int(self.n_frames_out),
+            "factor": float(self.factor),
+            "duration_in_s": float(self.duration_in_s),
+            "duration_out_s": float(self.duration_out_s),
+            "cycle": {
+                "period_frames": _json(self.period_frames),
+                "period_s": _json(self.period_s),
+                "confidence": float(self.cycle_confidence),
+                "is_cyclic": bool(self.is_cyclic),
+                "cycles_in": _json(self.cycles_in),
+            },
+            "lct": {
+                "block_length": self.block_length,
+                "warp_ratio": _json(self.warp_ratio),
+                "n_blocks_in": self.n_blocks_in,
+                "n_blocks_out": self.n_blocks_out,
+                "interior_blocks": self.interior_blocks,
+            },
+            "loop": bool(self.loop),
+            "loop_cycles": self.loop_cycles,
+            "loop_period_frames": _json(self.loop_period_frames),
+            "root_velocity_per_s": {k: float(v) for k, v in self.root_velocity_per_s.items()},
+            "quality": self.quality.to_dict(),
+            "notes": list(self.notes),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class RetimeResult:
+    """The retimed signal and how it was made.
+
+    data : np.ndarray [shape=(n_channels, n_frames_out)], float64, read-only;
+        Euler channels wrapped into (−180°, 180°] when channel names were known
+    report : RetimeReport
+    motion : Motion or None; for a Motion input, the same skeleton, channels
+        and frame time with the new data
+    """
+
+    data: np.ndarray
+    report: RetimeReport
+    motion: Motion | None = None
+
+
+# ---------------------------------------------------------------------------
+# parameters
+# ---------------------------------------------------------------------------
+def _number(value: object, name: str) -> float:
+    if isinstance(value, bool):
+        raise ParameterError(f"{name} must be a number, got {value!r}", parameter=name)
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}", parameter=name) from None
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {value!r}", parameter=name)
+    return v
+
+
+def _output_frames(
+    n_frames: int, fps: float, factor: object, frames: object, duration_s: object
+) -> int:
+    given = [name for name, v in (("factor", factor), ("frames", frames),
+                                  ("duration_s", duration_s)) if v is not None]
+    if len(given) != 1:
+        raise ParameterError(
+            "give exactly one of factor, frames, duration_s"
+            + (f" (got {', '.join(given)})" if given else " (got none)"),
+            parameter="factor",
+        )
+    lo, hi = FACTOR_RANGE
+    if factor is not None:
+        f = _number(factor, "factor")
+        if not lo <= f <= hi:
+            raise ParameterError(f"factor must be in [{lo}, {hi}], got {factor!r}",
+                                 parameter="factor")
+        n_out = int(round(f * n_frames))
+        name, shown = "factor", factor
+    elif frames is not None:
+        v = _number(frames, "frames")
+        if v != int(v):
+            raise ParameterError(f"frames must be a whole number, got {frames!r}", parameter="frames")
+        n_out = int(v)
+        name, shown = "frames", frames
+    else:
+        d = _number(duration_s, "duration_s")
+        if d <= 0:
+            raise ParameterError(f"duration_s must be > 0, got {duration_s!r}",
+                                 parameter="duration_s")
+        n_out = int(round(d * fps))
+        name, shown = "duration_s", duration_s
+    if n_out < 1:
+        raise ParameterError(f"{name}={shown!r} gives {n_out} output frames (need ≥ 1)",
+                             parameter=name)
+    if name != "factor" and not (lo - 1e-9 <= n_out / n_frames <= hi + 1e-9):
+        raise ParameterError(
+            f"{name}={shown!r} gives {n_out} frames for {n_frames}, a factor of "
+            f"{n_out / n_frames:.4g}, outside [{lo}, {hi}]",
+            parameter=name,
+        )
+    return n_out
+
+
+def _coerce(
+    data_or_motion: object, fps: object, channels: Sequence[str] | None
+) -> tuple[np.ndarray, float, tuple[str, ...] | None, Motion | None]:
+    if isinstance(data_or_motion, Motion):
+        m = data_or_motion
+        if fps is not None and abs(_number(fps, "fps") - m.fps) > 1e-9 * m.fps:
+            raise ParameterError(f"fps={fps!r} disagrees with the motion's {m.fps} fps",
+                                 parameter="fps")
+        if channels is not None and tuple(channels) != m.channels:
+            raise ParameterError("channels must not differ from the motion's own channel names",
+                                 parameter="channels")
+        return m.data, m.fps, m.channels, m
+    if fps is None:
+        raise ParameterError("fps is required for an array input", parameter="fps")
+    fps_v = _number(fps, "fps")
+    if fps_v <= 0:
+        raise ParameterError(f"fps must be > 0, got {fps!r}", parameter="fps")
+    try:
+        arr = np.asarray(data_or_motion, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MotionValidationError(f"data is not a numeric array: {exc}", field="data") from None
+    if arr.ndim == 1:
+        arr = arr[np.newaxis, :]
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise MotionValidationError(
+            f"data must have shape (n_channels, n_frames) with both ≥ 1, got {arr.shape}",
+            field="data",
+        )
+    if not np.isfinite(arr).all():
+        ch, fr = np.argwhere(~np.isfinite(arr))[0]
+        raise MotionValidationError(f"data holds a non-finite value at channel {ch}, frame {fr}",
+                                    field="data")
+    names = None
+    if channels is not None:
+        names = tuple(str(c) for c in channels)
+        if len(names) != arr.shape[0]:
+            raise ParameterError(f"{len(names)} channel names for {arr.shape[0]} rows",
+                                 parameter="channels")
+    return arr, fps_v, names, None
+
+
+# ---------------------------------------------------------------------------
+# LCT dilation
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Plan:
+    """The geometry of one LCT dilation (see the module docstring, steps 3-6)."""
+
+    block_length: int
+    warp_ratio: float
+    offset: int  # q: warped samples of mirror padding before the first frame
+    n_warped: int  # warped samples of the clip
+    n_blocks_in: int
+    interior: int  # J: interior blocks 1..J
+    positions: np.ndarray  # p_j, source block position of each output block
+    circular: bool
+    sample_at: np.ndarray  # warped output coordinate of each output frame
+
+
+def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Keys' cubic-convolution weights (a = −½, Catmull–Rom) for taps −1, 0, 1, 2."""
+    f2 = f * f
+    f3 = f2 * f
+    return (
+        0.5 * (-f3 + 2.0 * f2 - f),
+        0.5 * (3.0 * f3 - 5.0 * f2 + 2.0),
+        0.5 * (-3.0 * f3 + 4.0 * f2 + f),
+        0.5 * (f3 - f2),
+    )
+
+
+def _cubic_uniform(x: np.ndarray, start: float, step: float, count: int) -> np.ndarray:
+    """Samples of x [shape=(c, n)] at frames ``start + i·step``, i < count, by cubic convolution.
+
+    Keys' interpolating kernel (Catmull–Rom): C¹, third-order accurate, exact
+    at integer positions (the start pose survives), four taps; positions past
+    the ends see the edge frame repeated. The warps here have ``step`` within
+    ``1 + 1/P`` of 1, so ``floor(position) − i`` is constant over long runs
+    and each tap of a run is a plain slice of ``x`` (no gather): the cost is
+    that of four multiply-adds over the output.
+    """
+    c, n = x.shape
+    positions = start + step * np.arange(count, dtype=np.float64)
+    positions = np.clip(positions, 0.0, n - 1.0)
+    base = np.floor(positions).astype(np.intp)
+    weights = _keys_weights(positions - base)
+    # Edge padding: two frames before (tap −1 of frame 0 … ) and three after.
+    padded = np.concatenate([x[:, :1], x[:, :1], x, x[:, -1:], x[:, -1:], x[:, -1:]], axis=1)
+    shift = base - np.arange(count) + 2  # padded index of tap 0 minus the output index
+    cuts = np.flatnonzero(np.diff(shift)) + 1
+    if cuts.size > count // 16 + 8:
+        # Short runs (a small period): gathers are cheaper than many tiny slices.
+        out = np.zeros((c, count))
+        for k, w in zip(range(-1, 3), weights):
+            out += padded[:, base + 2 + k] * w
+        return out
+    out = np.empty((c, count))
+    bounds = np.concatenate([[0], cuts, [count]])
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        off = int(shift[a])
+        seg = out[:, a:b]
+        np.multiply(padded[:, a + off - 1 : b + off - 1], weights[0][a:b], out=seg)
+        for k in (1, 2, 3):
+            seg += padded[:, a + off - 1 + k : b + off - 1 + k] * weights[k][a:b]
+    return out
+
+
+def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool) -> _Plan | None:
+    """Block geometry, or None when the clip is too short for one interior block."""
+    n_block = int(math.ceil(period_frames - 1e-9))
+    if n_block < 2:
+        return None
+    r = n_block / period_frames
+    half = n_block // 2
+    n_warped = int(math.floor((n_frames - 1) * r + 1e-9)) + 1
+    if loop:
+        # The loop's first frame sits mid-block, where the folds give the
+        # neighbouring block (the loop's end) no weight: it shows the start
+        # phase of the first interior block (the start pose, one cycle on).
+        q = half
+    else:
+        # Shift the grid so the last interior block's fold ends on the last sample.
+        q = (half - n_warped) % n_block
+    if q > n_warped - 2:
+        return None
+    total = n_warped + q
+    interior = (total - half) // n_block - 1
+    # Interior blocks fold only real samples: block j reads jN − M … (j+1)N + M,
+    # so with q mirror samples in front the first clean one is ceil((q + M)/N).
+    first = max(1, -(-(q + half) // n_block))
+    if interior < first:
+        return None
+    n_blocks_in = -(-total // n_block)
+    s = n_out / n_frames
+    if loop:
+        k_cycles = max(1, int(round(n_out / period_frames)))
+        j = np.arange(k_cycles, dtype=np.float64)
+        span = k_cycles * n_block
+        # Output frame i sits at v = q + i·span/n_out on the circle; it shows the
+        # source time i/s, i.e. source sample u = q + (i/s)·r.
+        u_centre = q + ((j + 0.5) * n_block - q) * (n_frames * r) / span
+        positions = np.clip(u_centre / n_block - 0.5, first, interior)
+        sample_at = (q + np.arange(n_out) * (span / n_out)) % span
+        return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, True, sample_at)
+    sample_at = q + np.arange(n_out, dtype=np.float64) * r
+    v_last = float(sample_at[-1])
+    # The last output block's right half is not unfolded (its coefficients come
+    # from an interior block): keep every sample we read left of that half.
+    n_blocks_out = max(2, int(math.floor((v_last + 2.0 - half) / n_block)) + 2)
+    j = np.arange(n_blocks_out, dtype=np.float64)
+    u_centre = q + ((j + 0.5) * n_block - q) / s
+    positions = np.clip(u_centre / n_block - 0.5, first, interior)
+    positions[0] = 0.0
+    positions[1] = 1.0
+    return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, False, sample_at)
+
+
+def _dilate_chunk(x: np.ndarray, plan: _Plan, lct: LappedCosineTransform) -> np.ndarray:
+    """LCT dilation of x [shape=(c, n_frames)] → [shape=(c, n_out)] by ``plan``."""
+    n_block, q = plan.block_length, plan.offset
+    warped = _cubic_uniform(x, 0.0, 1.0 / plan.warp_ratio, plan.n_warped)
+    if q:
+        # Mirror padding (about the first frame) in front: it lives in block 0,
+        # whose left border the LCT does not fold, and is cut away at the end.
+        warped = np.concatenate([warped[:, q:0:-1], warped], axis=1)
+    coeffs = lct.forward(warped)  # (c, n_blocks_in, N)
+    del warped
+    p = plan.positions
+    k0 = np.floor(p).astype(np.intp)
+    frac = p - k0
+    k1 = np.where(frac > 0, np.minimum(k0 + 1, plan.interior), k0)
+    image = coeffs[:, k0, :]
+    image *= (1.0 - frac)[None, :, None]
+    mixed = coeffs[:, k1, :]
+    mixed *= frac[None, :, None]
+    image += mixed
+    del coeffs, mixed
+    n_out = plan.sample_at.size
+    if plan.circular:
+        n_k = image.shape[1]
+        span = n_k * n_block
+        # Two extra blocks on each side: every fold the loop reads (block K−1 into
+        # block 0 included) is then a true circular fold, and frames
+        # 2N − M … (K + 2)N + M of the ring are the circle, read at 2N + v.
+        ring = image[:, np.arange(-2, n_k + 2) % n_k, :]
+        signal = lct.inverse(ring, n_frames=(n_k + 4) * n_block)
+        return _cubic_uniform(signal, 2 * n_block + plan.offset, span / n_out, n_out)
+    signal = lct.inverse(image, n_frames=image.shape[1] * n_block)
+    return _cubic_uniform(signal, float(plan.offset), plan.warp_ratio, n_out)
+
+
+def lct_dilate(
+    data: object, *, n_frames_out: int, period_frames: float, loop: bool = False
+) -> np.ndarray:
+    """LCT dilation of bare signals (steps 3-6 of the module docstring).
+
+    Parameters
+    ----------
+    data : array_like [shape=(n_channels, n_frames)], continuous signals
+        (unwrapped, trend removed: see :func:`retime`)
+    n_frames_out : int ≥ 1
+    period_frames : float, the fundamental period shared by all channels
+    loop : bool, circular output (see the module docstring)
+
+    Returns
+    -------
+    np.ndarray [shape=(n_channels, n_frames_out)]
+
+    Raises
+    ------
+    ParameterError when the clip holds fewer than about 1.5 cycles (no
+    interior block to replicate).
+    """
+    x = np.asarray(data, dtype=np.float64)
+    if x.ndim != 2:
+        raise ParameterError(f"data must have shape (n_channels, n_frames), got {x.shape}",
+                             parameter="data")
+    p = _number(period_frames, "period_frames")
+    plan = _plan(x.shape[1], int(n_frames_out), p, loop=loop)
+    if plan is None:
+        raise ParameterError(
+            f"a clip of {x.shape[1]} frames is too short for LCT dilation with a period of "
+            f"{p:.4g} frames (needs about 1.5 cycles)", parameter="period_frames")
+    return _run_lct(x, plan)
+
+
+def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
+    lct = LappedCosineTransform(plan.block_length, window="sine")
+    out = np.empty((x.shape[0], plan.sample_at.size))
+    for start in range(0, x.shape[0], _CHUNK_CHANNELS):
+        stop = min(start + _CHUNK_CHANNELS, x.shape[0])
+        out[start:stop] = _dilate_chunk(x[start:stop], plan, lct)
+    return out
+
+
+def _border_frames(plan: _Plan, n_out: int) -> np.ndarray:
+    """Output frames (step indices) within 2 frames of an LCT block border."""
+    n_blocks = plan.positions.size
+    borders_v = np.arange(1, n_blocks + (1 if plan.circular else 0)) * plan.block_length - 0.5
+    if plan.circular:
+        span = n_blocks * plan.block_length
+        frames = ((borders_v - plan.offset) % span) * (n_out / span)
+    else:
+        frames = (borders_v - plan.offset) / plan.warp_ratio
+    idx = np.unique(np.round(frames[:, None] + np.arange(-2, 3)[None, :]).astype(np.intp))
+    return idx[(idx >= 0) & (idx < n_out - 1)]
+
+
+# ---------------------------------------------------------------------------
+# quality
+# ---------------------------------------------------------------------------
+def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> RetimeQuality:
+    """Cheap figures of the output, computed over channel chunks (bounded memory)."""
+    ok = np.flatnonzero(np.ptp(x, axis=1) > 1e-9 * (np.abs(x).max(axis=1) + 1.0))
+    if ok.size == 0:
+        ok = np.arange(x.shape[0])
+    n_x, n_y = x.shape[1], y.shape[1]
+    borders = _border_frames(plan, n_y) if plan is not None and n_y > 2 else None
+    spectra = min(n_x, n_y) >= 4
+    names = ["jump", "acc", "jump_b", "acc_b", "over", "dist", "seam_step", "seam_vel"]
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in names}
+    power_x: list[np.ndarray] = []
+    power_y: list[np.ndarray] = []
+    seg = min(n_x, n_y, 256)
+    for lo in range(0, ok.size, _CHUNK_CHANNELS):
+        rows = ok[lo : lo + _CHUNK_CHANNELS]
+        xs, ys = x[rows], y[rows]
+        parts["jump"].append(_q.jump_ratio(xs, ys))
+        parts["acc"].append(_q.acceleration_ratio(xs, ys))
+        if borders is not None:
+            parts["jump_b"].append(_q.jump_ratio(xs, ys, at=borders))
+            parts["acc_b"].append(_q.acceleration_ratio(xs, ys, at=borders))
+        parts["over"].append(_q.overshoot(xs, ys))
+        if spectra:
+            # At most 32 Welch segments: the report runs on every call.
+            px = _q.welch_power(xs, nperseg=seg, max_segments=32)
+            py = _q.welch_power(ys, nperseg=seg, max_segments=32)
+            parts["dist"].append(_q._distance_from_power(xs, px, py))
+            power_x.append(px)
+            power_y.append(py)
+        if loop and n_y >= 3:
+            seam = _q.loop_seam(ys)
+            parts["seam_step"].append(seam.step_ratio)
+            parts["seam_vel"].append(seam.velocity_change_ratio)
+
+    def cat(key: str) -> np.ndarray:
+        return np.concatenate(parts[key]) if parts[key] else np.full(1, np.nan)
+
+    if n_x >= 8 and n_y >= 8:
+        energy = x[ok].var(axis=1)
+        top = ok[np.argsort(energy)[::-1][:_PERIOD_CHECK_CHANNELS]]
+        period_change = _q.period_error(x[top], y[top])
+    else:
+        period_change = np.full(1, np.nan)
+    npss = (_q._npss_from_power(np.concatenate(power_x), np.concatenate(power_y))
+            if power_x else float("nan"))
+    return RetimeQuality(
+        period_change=_stats(period_change),
+        jump_ratio=_stats(cat("jump")),
+        acceleration_ratio=_stats(cat("acc")),
+        jump_ratio_at_borders=None if borders is None else _stats(cat("jump_b")),
+        acceleration_ratio_at_borders=None if borders is None else _stats(cat("acc_b")),
+        seam_step_ratio=_stats(cat("seam_step")) if loop else None,
+        seam_velocity_change_ratio=_stats(cat("seam_vel")) if loop else None,
+        overshoot=_stats(cat("over")),
+        spectral_distance=_stats(cat("dist")),
+        npss=npss,
+    )
+
+
+# ---------------------------------------------------------------------------
+# the entry point
+# ---------------------------------------------------------------------------
+def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
+            groups: Mapping[str, Sequence[str]] | None) -> CycleAnalysis | None:
+    n = x.shape[1]
+    if n < 8:
+        return None
+    # A long clip is analysed at a lower frame rate: a cycle still spans many
+    # samples, the refinement over many cycles keeps the period sub-frame, and
+    # the autocorrelation's FFTs (and memory) shrink by the same step.
+    step = max(1, n // _DETECT_FRAMES)
+    analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
+                             groups=groups, track=False, per_channel=False)
+    if step == 1:
+        return analysis
+    return replace(analysis, period_frames=analysis.period_frames * step, fps=fps, n_frames=n)
+
+
+def retime(
+    data_or_motion: object,
+    *,
+    fps: float | None = None,
+    factor: float | None = None,
+    frames: int | None = None,
+    duration_s: float | None = None,
+    method: str = "auto",
+    loop: bool = False,
+    groups: Mapping[str, Sequence[str]] | None = None,
+    channels: Sequence[str] | None = None,
+) -> RetimeResult:
+    """Change the duration of a motion, keeping its cycle, envelope and start pose.
+
+    Parameters
+    ----------
+    data_or_motion : Motion, or array_like [shape=(n_channels, n_frames)] or [shape=(n_frames,)]
+    fps : float > 0, frames per second; required for an array (a Motion has its own)
+    factor : float in [0.25, 8], output length / input length
+        → ``n_frames_out = round(factor · n_frames)``
+    frames : int, the output length in frames
+    duration_s : float, the output length in seconds → ``round(duration_s · fps)``
+        (exactly one of ``factor``, ``frames``, ``duration_s``; the implied
+        factor must lie in [0.25, 8])
+    method : {"auto", "lct", "reparam", "resample", "harmonic"} (module docstring)
+    loop : bool, make the output loop seamlessly (same length)
+    groups : mapping name → joint/channel names, passed to :func:`detect_cycles`
+        (reported; the block length always comes from the whole skeleton)
+    channels : sequence of str, channel names of an array input (enables the
+        Euler unwrap/wrap on ``*rotation`` rows and the ROOT trend on the first
+        joint's ``*position`` rows); a Motion brings its own
+
+    Returns
+    -------
+    RetimeResult with ``.data`` [shape=(n_channels, n_frames_out)], ``.report``
+    (:class:`RetimeReport`) and ``.motion`` (for a Motion input).
+
+    Raises
+    ------
+    ParameterError for a bad factor/frames/duration_s/method/fps, or
+    ``method="lct"`` on a clip without a cycle or too short for one.
+    """
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
+                             parameter="method")
+    if not isinstance(loop, (bool, np.bool_)):
+        raise ParameterError(f"loop must be true or false, got {loop!r}", parameter="loop")
+    loop = bool(loop)
+    raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
+    n_ch, n = raw.shape
+    n_out = _output_frames(n, fps_v, factor, frames, duration_s)
+    notes: list[str] = []
+
+    # 1. continuous signals: unwrapped Euler, ROOT trend split off.
+    rot_rows = rotation_rows(names) if names is not None else np.zeros(0, dtype=np.intp)
+    x = unwrap_rotations(raw, names) if rot_rows.size else raw
+    trend_rows = np.zeros(0, dtype=np.intp)
+    velocity: dict[str, float] = {}
+    split = None
+    if names is not None:
+        split = (split_root_translation(motion) if motion is not None
+                 else split_root_translation(raw, names, fps=fps_v))
+        trend_rows = split.rows
+        if trend_rows.size:
+            x = x.copy() if x is raw else x
+            x[trend_rows] -= split.trend[trend_rows]
+            velocity = {names[i]: float(split.velocity_per_s[i]) for i in trend_rows}
+
+    # 2. the fundamental cycle.
+    analysis = _detect(x, fps_v, names, groups)
+    period = float(analysis.period_frames) if analysis is not None else float("nan")
+    confidence = float(analysis.confidence) if analysis is not None else 0.0
+    cyclic = bool(analysis is not None and analysis.is_cyclic and math.isfinite(period))
+    cycles_in = n / period if math.isfinite(period) and period > 0 else None
+    plan = _plan(n, n_out, period, loop=loop) if cyclic else None
+
+    chosen = method
+    if method == "auto":
+        if not cyclic:
+            chosen = "reparam"
+            reason = (f"no reliable cycle (confidence {confidence:.2f} < {_CYCLIC_CONFIDENCE}): "
+                      "smooth spline time reparametrization (ref. [6]); frequencies scale by "
+                      f"1/{n_out / n:.4g}")
+        elif plan is None:
+            chosen = "reparam"
+            reason = (f"cyclic (period {period:.2f} frames, confidence {confidence:.2f}) but the "
+                      f"clip holds only {cycles_in:.2f} cycles; LCT dilation needs about 1.5: "
+                      "smooth spline time reparametrization (ref. [6])")
+        else:
+            chosen = "lct"
+            reason = (f"cyclic: period {period:.2f} frames, confidence {confidence:.2f}, "
+                      f"{cycles_in:.2f} cycles: LCT dilation with one-cycle blocks")
+    elif method == "lct":
+        if not math.isfinite(period):
+            raise ParameterError("method='lct' needs a cycle, and none was found in this clip",
+                                 parameter="method")
+        if plan is None:
+            plan = _plan(n, n_out, period, loop=loop)
+        if plan is None:
+            raise ParameterError(
+                f"method='lct': the clip holds {cycles_in:.2f} cycles of {period:.2f} frames; "
+                "LCT dilation needs about 1.5", parameter="method")
+        reason = "requested" + ("" if cyclic else
+                                f" (the cycle is unreliable: confidence {confidence:.2f})")
+    else:
+        reason = "requested"
+
+    # 3-6. the retime proper, on the continuous residual.
+    if chosen == "lct":
+        assert plan is not None
+        y = _run_lct(x, plan)
+    elif chosen == "reparam":
+        plan = None
+        y = reparametrize(x, n_frames_out=n_out, loop=loop)
+    elif chosen == "resample":
+        plan = None
+        y = resample_linear(x, n_frames_out=n_out)
+        if loop:
+            y = close_loop(y)
+            notes.append("resample: the loop seam is closed by bending the last quarter")
+    else:  # harmonic
+        plan = None
+        from .harmonics import retime_harmonic
+
+        y = np.array(retime_harmonic(
+            x, fps=fps_v, n_frames_out=n_out,
+            period_frames=period if math.isfinite(period) else None, loop=loop,
+        ), dtype=np.float64)
+    if plan is not None and plan.positions.size and not plan.circular and n_out > n:
+        if np.any(plan.positions[2:] >= plan.interior) and plan.interior < plan.n_blocks_in - 1:
+            notes.append("the last interior block is repeated at the end (its content holds the "
+                         "clip's last cycle)")
+
+    quality = _measure(x, y, plan, loop)
+
+    # 7. back to a motion.
+    out = y
+    if trend_rows.size and split is not None:
+        out[trend_rows] += split.trend_frames(n_out)[trend_rows]
+    if rot_rows.size:
+        out = wrap_rotations(out, names)
+    out.setflags(write=False)
+    loop_cycles = None
+    loop_period = None
+    if loop and plan is not None and plan.circular:
+        loop_cycles = int(plan.positions.size)
+        loop_period = n_out / loop_cycles
+    report = RetimeReport(
+        method=chosen,
+        method_requested=method,
+        reason=reason,
+        fps=fps_v,
+        n_frames_in=n,
+        n_frames_out=n_out,
+        factor=n_out / n,
+        duration_in_s=n / fps_v,
+        duration_out_s=n_out / fps_v,
+        period_frames=period if math.isfinite(period) else None,
+        period_s=period / fps_v if math.isfinite(period) else None,
+        cycle_confidence=confidence,
+        is_cyclic=cyclic,
+        cycles_in=cycles_in,
+        block_length=plan.block_length if plan is not None else None,
+        warp_ratio=plan.warp_ratio if plan is not None else None,
+        n_blocks_in=plan.n_blocks_in if plan is not None else None,
+        n_blocks_out=int(plan.positions.size) if plan is not None else None,
+        interior_blocks=plan.interior if plan is not None else None,
+        loop=loop,
+        loop_cycles=loop_cycles,
+        loop_period_frames=loop_period,
+        root_velocity_per_s=velocity,
+        quality=quality,
+        notes=tuple(notes),
+    )
+    new_motion = motion.with_data(out) if motion is not None else None
+    return RetimeResult(data=out, report=report, motion=new_motion)

@@ -1,0 +1,250 @@
+"""retime(): LCT dilation against analytic signals, real walks and bad parameters."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from motioncore import Joint, Motion, ParameterError, Skeleton, read_bvh, retime
+from motioncore import quality as q
+
+FPS = 120.0
+
+
+def _sines(n: int, period: float, phases=(0.0,), harmonics: float = 0.3) -> np.ndarray:
+    t = np.arange(n)
+    rows = [
+        np.sin(2 * np.pi * t / period + ph) + harmonics * np.sin(4 * np.pi * t / period + 2 * ph + 1)
+        for ph in phases
+    ]
+    return np.stack(rows)
+
+
+@pytest.mark.parametrize("factor", [2.0, 0.5, 3.3])
+def test_non_integer_period_is_kept_with_exact_length(factor: float) -> None:
+    x = _sines(600, 37.3, phases=(0.0, 1.0, 2.5))
+    result = retime(x, fps=FPS, factor=factor)
+    y = result.data
+    assert y.shape == (3, round(factor * 600))
+    assert result.report.method == "lct"
+    assert result.report.block_length == 38
+    err = q.period_error(x, y)
+    assert np.all(np.abs(err) < 0.005), err
+
+
+def test_a_pure_sine_continues_without_drift() -> None:
+    # Every one-cycle block of a sine is the same packet: the retimed sine must
+    # be the same sine, phase-continuous, however many blocks are replicated.
+    period = 97.3
+    n = 700
+    x = np.sin(2 * np.pi * np.arange(n) / period)[None, :]
+    y = retime(x, fps=FPS, factor=3.3).data[0]
+    reference = np.sin(2 * np.pi * np.arange(y.size) / period)
+    assert np.max(np.abs(y - reference)) < 0.01
+
+
+def test_continuity_at_block_borders_and_ends() -> None:
+    x = _sines(500, 41.7, phases=(0.0, 0.7))
+    for factor in (0.5, 2.0, 3.3):
+        result = retime(x, fps=FPS, factor=factor)
+        y = result.data
+        assert np.all(q.jump_ratio(x, y) <= 1.02)
+        assert np.all(q.acceleration_ratio(x, y) <= 1.05)
+        report = result.report.quality
+        assert report.jump_ratio_at_borders["max"] <= 1.02
+        assert report.acceleration_ratio_at_borders["max"] <= 1.05
+
+
+def test_start_pose_is_kept() -> None:
+    x = _sines(400, 33.3, phases=(0.3, 1.9)) + np.array([[5.0], [-2.0]])
+    for method in ("lct", "reparam", "resample"):
+        y = retime(x, fps=FPS, factor=2.0, method=method).data
+        np.testing.assert_allclose(y[:, 0], x[:, 0], atol=1e-9)
+
+
+def test_pendulum_with_friction_still_decays_stretched() -> None:
+    # Paper Fig. 10: one frequency whose amplitude decays; retimed ×2 the
+    # oscillation keeps its period and the decay takes twice as long.
+    n, period = 900, 45.5
+    t = np.arange(n)
+    x = ((1.0 - t / (1.15 * n)) ** 2 * np.cos(2 * np.pi * t / period))[None, :]
+    y = retime(x, fps=FPS, factor=2.0).data
+    assert abs(q.period_error(x, y)[0]) < 0.005
+    assert q.envelope_error(x, y, window_frames=period)[0] < 0.1
+    first = np.abs(y[0, : 2 * int(period)]).max()
+    last = np.abs(y[0, -2 * int(period) :]).max()
+    assert last < 0.2 * first
+
+
+def test_loop_is_seamless_and_exact_length() -> None:
+    x = _sines(520, 37.3, phases=(0.0, 2.0))
+    for factor in (0.5, 2.0, 3.3):
+        result = retime(x, fps=FPS, factor=factor, loop=True)
+        y = result.data
+        assert y.shape[1] == round(factor * 520)
+        seam = q.loop_seam(y)
+        assert np.all(seam.step_ratio <= 1.1)
+        assert np.all(seam.velocity_change_ratio <= 1.5)
+        rep = result.report
+        assert rep.loop and rep.loop_cycles == max(1, round(y.shape[1] / 37.3))
+        assert rep.loop_period_frames == pytest.approx(y.shape[1] / rep.loop_cycles)
+        assert rep.quality.seam_step_ratio["max"] <= 1.1
+
+
+def test_phase_relation_between_coupled_channels_is_kept() -> None:
+    period = 52.9
+    t = np.arange(600)
+    left = np.sin(2 * np.pi * t / period)
+    right = np.sin(2 * np.pi * t / period - 2 * np.pi * 0.3) + 0.2 * np.sin(4 * np.pi * t / period)
+    x = np.stack([left, right])
+    for factor in (0.5, 2.0, 3.3):
+        y = retime(x, fps=FPS, factor=factor).data
+        change = q.phase_coupling_change(x[0], x[1], y[0], y[1], period_frames_x=period)
+        assert abs(change) < 0.01
+
+
+def _walker(n: int = 600, period: float = 61.3, speed_per_s: float = 150.0) -> Motion:
+    t = np.arange(n)
+    frame_time = 1.0 / FPS
+    hips_x = speed_per_s * t * frame_time + 2.0 * np.sin(2 * np.pi * t / period)
+    hips_y = 90.0 + 1.5 * np.sin(4 * np.pi * t / period)
+    hips_z = 0.5 * np.sin(2 * np.pi * t / period + 1.0)
+    # a yaw that crosses ±180° (wrapped as BVH writes it)
+    yaw = 175.0 + 20.0 * np.sin(2 * np.pi * t / period)
+    yaw = (yaw + 180.0) % 360.0 - 180.0
+    pitch = 10.0 * np.sin(2 * np.pi * t / period + 0.5)
+    roll = np.zeros(n)
+    leg = 30.0 * np.sin(2 * np.pi * t / period + 2.0)
+    data = np.stack([hips_x, hips_y, hips_z, yaw, pitch, roll, leg, 0.5 * leg, 0 * leg])
+    skeleton = Skeleton(
+        joints=(
+            Joint("Hips", None, (0.0, 0.0, 0.0),
+                  ("Xposition", "Yposition", "Zposition", "Yrotation", "Xrotation", "Zrotation")),
+            Joint("LeftUpLeg", 0, (10.0, 0.0, 0.0), ("Xrotation", "Yrotation", "Zrotation"),
+                  end_site=(0.0, -40.0, 0.0)),
+        )
+    )
+    return Motion(data=data, channels=skeleton.channel_names(), frame_time=frame_time,
+                  skeleton=skeleton)
+
+
+def test_root_keeps_walking_forward_and_euler_is_written_back_valid() -> None:
+    motion = _walker()
+    before = motion.data.copy()
+    result = retime(motion, factor=2.0)
+    assert np.array_equal(motion.data, before)  # input untouched
+    out = result.motion
+    assert out is not None and out.skeleton == motion.skeleton
+    assert out.channels == motion.channels and out.frame_time == motion.frame_time
+    hips_x = out.data[0]
+    steps = np.diff(hips_x)
+    # forward at the input's speed, never back (the sway is smaller than a step)
+    assert steps.min() > 0
+    assert steps.mean() == pytest.approx(150.0 / FPS, rel=0.01)
+    assert hips_x[-1] - hips_x[0] == pytest.approx(2 * (motion.data[0, -1] - motion.data[0, 0]),
+                                                    rel=0.02)
+    rot = [i for i, c in enumerate(out.channels) if c.endswith("rotation")]
+    assert np.all(out.data[rot] > -180.0) and np.all(out.data[rot] <= 180.0)
+    # the yaw crossing ±180° is retimed as one smooth path, not a 360° jump
+    yaw = np.unwrap(out.data[3], period=360.0)
+    assert np.abs(np.diff(yaw)).max() <= 1.02 * np.abs(np.diff(np.unwrap(before[3], period=360))).max()
+    assert result.report.root_velocity_per_s["Hips.Xposition"] == pytest.approx(150.0, rel=0.01)
+
+
+def test_auto_falls_back_to_reparametrization_for_a_non_cyclic_clip() -> None:
+    t = np.linspace(0.0, 1.0, 300)
+    jump = np.stack([np.exp(-((t - 0.5) / 0.08) ** 2) * 40.0, 10.0 * t**2])
+    result = retime(jump, fps=FPS, factor=2.0)
+    assert result.report.method == "reparam"
+    assert "reparametrization" in result.report.reason
+    assert result.data.shape == (2, 600)
+    # time scaling: the bump is twice as wide, same height, start and end kept
+    np.testing.assert_allclose(result.data[:, [0, -1]], jump[:, [0, -1]], atol=1e-9)
+    assert result.data[0].max() == pytest.approx(40.0, rel=0.01)
+    # forcing the LCT on a clip too short to hold a replicable cycle is an error
+    short = np.sin(2 * np.pi * np.arange(100) / 80.0)[None, :]
+    with pytest.raises(ParameterError, match="lct"):
+        retime(short, fps=FPS, factor=2.0, method="lct")
+    forced = retime(jump, fps=FPS, factor=2.0, method="lct") if np.isfinite(
+        result.report.period_frames or np.nan) else None
+    if forced is not None:
+        assert forced.report.method == "lct" and "unreliable" in forced.report.reason
+
+
+def test_lengths_by_frames_and_duration_and_json_report() -> None:
+    x = _sines(480, 40.4)
+    by_frames = retime(x, fps=FPS, frames=1000)
+    assert by_frames.data.shape == (1, 1000)
+    by_time = retime(x, fps=FPS, duration_s=7.3)
+    assert by_time.data.shape == (1, round(7.3 * FPS))
+    report = by_time.report.to_dict()
+    text = json.dumps(report, allow_nan=False)
+    assert json.loads(text)["n_frames_out"] == round(7.3 * FPS)
+    assert report["cycle"]["period_frames"] == pytest.approx(40.4, rel=0.005)
+    assert report["lct"]["block_length"] == 41
+    assert report["method"] == "lct" and "cyclic" in report["reason"]
+    with pytest.raises(Exception):
+        by_time.data[0, 0] = 1.0  # read-only result
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"factor": 2.0, "frames": 100},
+        {"factor": 2.0, "duration_s": 1.0},
+        {"factor": 0.1},
+        {"factor": 9.0},
+        {"factor": float("nan")},
+        {"frames": 0},
+        {"frames": 10.5},
+        {"frames": 5000},
+        {"duration_s": -1.0},
+        {"factor": 2.0, "method": "wsola"},
+        {"factor": 2.0, "loop": "yes"},
+    ],
+)
+def test_bad_parameters_raise_parameter_error(kwargs: dict) -> None:
+    x = _sines(300, 30.3)
+    with pytest.raises(ParameterError):
+        retime(x, fps=FPS, **kwargs)
+
+
+def test_array_needs_fps_and_matching_channel_names() -> None:
+    x = _sines(300, 30.3)
+    with pytest.raises(ParameterError, match="fps"):
+        retime(x, factor=2.0)
+    with pytest.raises(ParameterError, match="channel"):
+        retime(x, fps=FPS, factor=2.0, channels=["a", "b"])
+
+
+def test_harmonic_method_is_wired() -> None:
+    x = _sines(480, 40.4, phases=(0.0, 1.0))
+    result = retime(x, fps=FPS, factor=2.0, method="harmonic")
+    assert result.data.shape == (2, 960)
+    assert result.report.method == "harmonic"
+
+
+@pytest.mark.corpus
+def test_corpus_walk_retimed(corpus_dir) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        motion = read_bvh(corpus_dir / "cmu_12_01_walk.bvh")
+    for factor in (0.5, 2.0):
+        result = retime(motion, factor=factor)
+        rep = result.report
+        assert result.data.shape == (motion.n_channels, round(factor * motion.n_frames))
+        assert rep.method == "lct" and rep.is_cyclic
+        assert rep.period_frames == pytest.approx(154, rel=0.02)  # the manifest's stride
+        assert rep.quality.jump_ratio["median"] <= 1.05
+        assert rep.quality.acceleration_ratio["median"] <= 1.05
+        assert rep.quality.overshoot["p90"] <= 0.05
+        z = result.motion.data[motion.channel_index("Hips.Zposition")]
+        # walks forward (along +Z here) the whole time, at the input's speed
+        speed_in = (motion.data[2, -1] - motion.data[2, 0]) / motion.n_frames
+        assert (z[-1] - z[0]) / z.size == pytest.approx(speed_in, rel=0.1)
+    looped = retime(motion, factor=2.0, loop=True)
+    assert looped.report.quality.seam_step_ratio["p90"] <= 1.1
