@@ -48,6 +48,9 @@ import numpy as np
 import orjson
 
 ROOT = Path(__file__).resolve().parent.parent
+# Run as a script, this file's folder comes first on sys.path, and this file
+# ("service.py") would shadow the ``service`` package it benchmarks.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 CORPUS = Path(os.environ.get("CADENCE_CORPUS", ROOT.parent / "shared" / "corpus"))
 BIG_BVH = "cmu_01_01_hops.bvh"
 
@@ -325,8 +328,12 @@ def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: fl
     long_clip = dict(clip)
     data = np.array(clip["data"])
     long_clip["data"] = np.tile(data, (1, 40)).tolist()  # 4800 frames: each job runs a while
-    params = {"motion": long_clip, "factor": 2.0}
-    body = orjson.dumps({"operation": "retime", "params": params})
+    with httpx.Client(base_url=base, timeout=60.0) as c:
+        # Stored once; jobs name it by id, so submitting stays cheap for the API
+        # process and what is measured is the workers' CPU load, not big uploads.
+        stored = c.post("/v1/motions", content=orjson.dumps(long_clip), headers={"Content-Type": "application/json"})
+        stored.raise_for_status()
+    body = orjson.dumps({"operation": "retime", "params": {"motion_id": stored.json()["id"], "factor": 2.0}})
     stop = threading.Event()
     running_samples: list[int] = []
 
@@ -348,6 +355,7 @@ def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: fl
         time.sleep(0.1)
     samples: list[float] = []
     errors = 0
+    first_sample = len(running_samples)
     t_start = time.perf_counter()
     with httpx.Client(base_url=base, timeout=10.0) as c:
         while len(samples) < count and time.perf_counter() - t_start < seconds:
@@ -363,7 +371,8 @@ def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: fl
         for status in ("queued", "running"):
             for job in c.get("/v1/jobs", params={"status": status, "limit": 500}).json()["items"]:
                 c.delete(f"/v1/jobs/{job['id']}")
-    busy = statistics.mean(running_samples) if running_samples else float("nan")
+    during = running_samples[first_sample:]
+    busy = statistics.mean(during) if during else float("nan")
     return Figures(f"GET /healthz under job load ({busy:.1f} of {workers} workers busy)", len(samples), elapsed,
                    samples, errors)
 

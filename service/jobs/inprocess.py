@@ -9,8 +9,9 @@ threads and open SQLite connections that must not be copied) each open their
 own Store and loop on ``store.claim_job`` — an atomic UPDATE, so no two take the
 same job — then call ``service.jobs.runner.run_job``, the same task function
 the Celery backend runs. The API process only inserts rows and reads them.
-Workers run at a lower CPU priority (``nice``), so when both cores are busy
-with jobs, a request to the API still gets the CPU at once.
+Workers run at a lower CPU priority (``nice`` +10: a weight of about a tenth
+of the API's), so when both cores are busy with jobs, a request to the API
+still gets the CPU at once, while jobs lose almost nothing when the API idles.
 
 The queue *is* the ``jobs`` table: ``submit`` inserts a queued row (bounded by
 ``max_queued``: past it ``QueueFullError`` → 429 + Retry-After) and wakes a
@@ -169,7 +170,7 @@ class InProcessQueue:
         retry_after_s: int = 5,
         poll_s: float = 0.5,
         stop_timeout_s: float = 10.0,
-        niceness: int = 5,
+        niceness: int = 10,
         mode: Literal["process", "thread"] = "process",
         retention_s: float | None = None,
         settings: Any = None,
