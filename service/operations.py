@@ -30,7 +30,7 @@ from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 
 from .errors import LimitExceeded, NotFound
-from .schemas import MotionJSON
+from .schemas import EXAMPLE_MOTION, MotionJSON
 from .store.base import Store
 
 __all__ = [
@@ -127,6 +127,8 @@ class MotionParams(_Params):
 class CyclesParams(MotionParams):
     """Fundamental cycle (paper §5.1.2): whole skeleton, per channel, per group, over time."""
 
+    model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "track": False}]})
+
     groups: dict[str, list[str]] | None = Field(
         None, description='Extra groups analysed as one, e.g. {"legs": ["LeftUpLeg", "RightUpLeg"]}.')
     track: bool = Field(True, description="Compute the period track over a sliding window.")
@@ -139,6 +141,8 @@ class CyclesParams(MotionParams):
 class LctParams(MotionParams):
     """The LCT time × frequency image (paper §4.1)."""
 
+    model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "block_length": 16}]})
+
     block_length: int | None = Field(
         None, ge=2, le=1_000_000,
         description="Frames per block; default: the detected fundamental period, rounded.")
@@ -149,6 +153,8 @@ class LctParams(MotionParams):
 
 class LctInverseParams(_Params):
     """An LCT image (as POST /v1/lct returns it, possibly edited) back to a motion."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"coefficients": [[[1.0] + [0.0] * 15, [0.5] + [0.0] * 15]], "block_length": 16, "fps": 30.0}]})
 
     coefficients: list[list[list[float]]] = Field(
         min_length=1, description="[n_channels][n_blocks][block_length] coefficients.")
@@ -162,6 +168,8 @@ class LctInverseParams(_Params):
 
 class HarmonicsParams(MotionParams):
     """Partials a_k(t) cos φ_k(t), trend and noise (paper §4.2, eq. (2))."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "n_partials": 3}]})
 
     method: Literal["stft", "gabor"] = "stft"
     n_partials: int = Field(6, ge=1, le=64)
@@ -178,6 +186,8 @@ class RetimeParams(MotionParams):
     """Change the duration, keeping the cycle, envelope and start pose (paper §5.1).
 
     Exactly one of ``factor`` (output/input length), ``frames`` or ``duration_s``."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "factor": 1.5, "method": "auto", "loop": False}]})
 
     factor: float | None = Field(None, gt=0, le=1000, description="Output length / input length.")
     frames: int | None = Field(None, ge=1, le=100_000_000, description="Output length in frames.")

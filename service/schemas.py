@@ -22,6 +22,7 @@ __all__ = [
     "MotionSummary",
     "MotionList",
     "JobAccepted",
+    "EXAMPLE_MOTION",
     "motion_upload_body",
     "operation_body",
 ]
@@ -51,10 +52,26 @@ class SkeletonJSON(BaseModel):
     joints: list[JointJSON]
 
 
+def _example_motion() -> dict[str, Any]:
+    """Two rotation channels, two 16-frame cycles: small, valid, cyclic."""
+    import math
+
+    n, period = 32, 16
+    return {
+        "fps": 30.0,
+        "channels": ["Hips.Zrotation", "Hips.Xrotation"],
+        "data": [[round(20 * math.sin(2 * math.pi * t / period), 3) for t in range(n)],
+                 [round(10 * math.cos(2 * math.pi * t / period), 3) for t in range(n)]],
+    }
+
+
+EXAMPLE_MOTION = _example_motion()
+
+
 class MotionJSON(BaseModel):
     """A motion: ``data[i][t]`` is channel ``channels[i]`` at frame ``t``."""
 
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="allow", json_schema_extra={"examples": [EXAMPLE_MOTION]})
     fps: float = Field(gt=0, description="Frames per second.")
     frame_time: float | None = Field(None, gt=0, description="Seconds per frame; wins over fps when given.")
     channels: list[str] = Field(min_length=1, description='Channel names, "<Joint>.<Xrotation|...>".')
