@@ -75,12 +75,17 @@ def get_motion(motion_id: str, request: Request, store: StoreDep) -> Response:
     stored = store.get_motion(motion_id)
     if stored is None:
         raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
+    # The id is a hash of the content, so it is a strong validator of each form.
+    etag = f'"{motion_id}-{"bvh" if media == BVH else "json"}"'
+    headers = {"ETag": etag, "Vary": "Accept"}
+    if etag in [t.strip() for t in request.headers.get("if-none-match", "").split(",")]:
+        return Response(status_code=304, headers=headers)
     if media == BVH:
         motion = motion_from_json(orjson.loads(stored.payload))
         return Response(bvh_text(motion).encode(), media_type=BVH,
-                        headers={"Content-Disposition": f'attachment; filename="{motion_id}.bvh"'})
+                        headers={**headers, "Content-Disposition": f'attachment; filename="{motion_id}.bvh"'})
     # The stored payload is already the canonical JSON form: send it as it is.
-    return Response(stored.payload, media_type=JSON)
+    return Response(stored.payload, media_type=JSON, headers=headers)
 
 
 @router.delete("/{motion_id}", operation_id="deleteMotion", status_code=204, summary="Delete a stored motion",

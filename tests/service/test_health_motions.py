@@ -76,6 +76,10 @@ def test_get_motion_json_and_bvh_round_trip(client, walk, walk_bvh):
     prefer = client.get(f"/v1/motions/{motion_id}", headers={"accept": "application/json;q=0.5, application/x-bvh"})
     assert prefer.headers["content-type"].startswith("application/x-bvh")
     assert_problem(client.get(f"/v1/motions/{motion_id}", headers={"accept": "image/png"}), 406)
+    # Content-addressed: the ETag never changes for an id, so a revalidation is 304.
+    etag = as_json.headers["etag"]
+    assert etag != as_bvh.headers["etag"]
+    assert client.get(f"/v1/motions/{motion_id}", headers={"if-none-match": etag}).status_code == 304
 
 
 def test_motion_without_skeleton_and_unwritable_names_is_406_as_bvh(client):
