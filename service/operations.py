@@ -404,6 +404,18 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     return OperationResult({"motion": motion_to_json(out), "report": result.report.to_dict()}, out)
 
 
+def _core_has(module: str) -> bool:
+    """Whether a core module is present (operations appear as their core lands)."""
+    import importlib.util
+
+    return importlib.util.find_spec(f"motioncore.{module}") is not None
+
+
+# Operation name -> the core module it needs.
+_NEEDS = {"cycles": "cycles", "lct": "lct", "lct_inverse": "lct", "harmonics": "harmonics",
+          "retime": "retime", "filter": "filters"}
+
+
 def _registry() -> dict[str, Operation]:
     ops = [
         Operation("cycles", CyclesParams, _cycles, returns_motion=False,
@@ -417,7 +429,7 @@ def _registry() -> dict[str, Operation]:
         Operation("retime", RetimeParams, _retime, returns_motion=True,
                   summary="Retime: change the duration (factor, frames or seconds), optionally looping"),
     ]
-    return {op.name: op for op in ops}
+    return {op.name: op for op in ops if _core_has(_NEEDS[op.name])}
 
 
 OPERATIONS: Mapping[str, Operation] = _registry()
