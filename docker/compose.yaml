@@ -18,6 +18,8 @@ services:
     volumes:
       - cadence-data:/data
     restart: unless-stopped
+    # Shutdown waits up to 10 s for running jobs (then they become "interrupted").
+    stop_grace_period: 20s
     # The image's HEALTHCHECK polls /healthz.
 
   # --- scale-out profile (issue 7, owned by "scale"): `docker compose --profile scale up` ---
