@@ -44,9 +44,9 @@ _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z", re.ASCII)
 _MAX_DEPTH = 256  # joints nested deeper than this are a broken file, not a skeleton
 # A fixed-point number (no exponent): lets us learn the source's decimals.
 _FIXED = re.compile(r"[-+]?\d*\.(\d+)\Z", re.ASCII)
-# Frames are written this many at a time so the temporary Python floats of
-# one chunk, not of the whole file, bound the memory of format_bvh.
-_WRITE_CHUNK_FRAMES = 512
+# Values are formatted this many at a time (whole frames), so the
+# temporaries of one chunk, not of the whole file, bound format_bvh's memory.
+_WRITE_CHUNK_VALUES = 16384
 _MAX_PRECISION = 17
 
 
@@ -455,32 +455,94 @@ def _source_precision(block: str) -> int | None:
     return decimals
 
 
-def _parse(text: str, *, source: str | None) -> Motion:
-    if text.startswith("\ufeff"):
-        text = text[1:]
-    tokens = _Tokens(text)
-    skeleton, n_frames_declared, frame_time = _parse_header(tokens)
+_HEADER_PREFIX_BYTES = 1 << 16  # decoded first; a longer hierarchy decodes the whole file
+
+
+def _decode_prefix(raw: bytes, start: int, length: int) -> tuple[str, str]:
+    """Text of ``raw[start:start+length]`` and the codec that decoded it.
+
+    UTF-8, or Latin-1 when the bytes are not UTF-8 (some exporters write
+    Latin-1 joint names; the numbers are ASCII either way). A multi-byte
+    character cut by the prefix end is dropped: the header ends before it.
+    """
+    chunk = raw[start : start + length]
+    try:
+        return chunk.decode("utf-8"), "utf-8"
+    except UnicodeDecodeError as exc:
+        if start + length < len(raw) and exc.start >= len(chunk) - 3 and exc.reason == "unexpected end of data":
+            return chunk[: exc.start].decode("utf-8", errors="replace"), "utf-8"
+        return raw[start:].decode("latin-1"), "latin-1"
+
+
+def _loadtxt_after_header(raw: bytes, byte_start: int) -> np.ndarray | None:
+    """The MOTION values read straight from the file's bytes, or None.
+
+    ``np.loadtxt`` skips the header lines itself, so the block is never
+    copied out of ``raw``. Only for the usual layout: LF or CRLF endings and
+    nothing after the frame time on its line; anything else returns None and
+    the caller takes the text path.
+    """
+    line_end = raw.find(b"\n", byte_start)
+    if line_end < 0 or raw[byte_start:line_end].strip():
+        return None
+    if raw.count(b"\r", 0, line_end) != raw.count(b"\r\n", 0, line_end + 1):
+        return None  # lone CRs: loadtxt would count lines differently
+    skip = raw.count(b"\n", 0, line_end + 1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+            values = np.loadtxt(
+                io.BytesIO(raw), dtype=np.float64, comments=None, ndmin=2, skiprows=skip
+            )
+    except (ValueError, TypeError, OverflowError):
+        return None
+    return values.reshape(-1)
+
+
+def _parse_raw(raw: bytes, *, source: str | None) -> Motion:
+    bom = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
+    limit = _HEADER_PREFIX_BYTES
+    while True:
+        head, codec = _decode_prefix(raw, bom, limit)
+        whole = bom + limit >= len(raw) or codec == "latin-1"
+        tokens = _Tokens(head)
+        try:
+            skeleton, n_frames_declared, frame_time = _parse_header(tokens)
+        except BVHParseError:
+            if whole:
+                raise
+            limit = len(raw)
+            continue
+        if tokens.end >= len(head) and not whole:
+            limit = len(raw)  # the frame time token may continue past the prefix
+            continue
+        break
     channels = skeleton.channel_names()
     n_channels = len(channels)
-    start = tokens.end
-    data_line, data_column = tokens.where(start)
-    block = text[start:]
+    data_line, data_column = tokens.where(tokens.end)
+    byte_start = bom + len(head[: tokens.end].encode(codec))
+    del head, tokens
+
+    def block_text() -> str:
+        return raw[byte_start:].decode(codec, errors="replace")
+
     if n_channels == 0:
-        if block.strip():
-            tok = _TOKEN.search(block)
+        if raw[byte_start:].strip():
             raise _error(
                 "the skeleton has no channels but MOTION has values", data_line, data_column,
                 "no values",
             )
         raise _error("the skeleton has no channels", data_line, data_column, "CHANNELS")
-    values = _fast_values(block)
+    values = _loadtxt_after_header(raw, byte_start)
+    if values is None:
+        values = _fast_values(block_text())
     if values is None or values.size % n_channels or not np.isfinite(values).all():
-        raise _diagnose(block, n_channels, data_line, data_column)
+        raise _diagnose(block_text(), n_channels, data_line, data_column)
     n_frames = values.size // n_channels
     if n_frames == 0:
         raise _error("the MOTION section has no frames", data_line, data_column, "frame values")
-    precision = _source_precision(block)
-    del block
+    precision = _source_precision(raw[byte_start : byte_start + 4096].decode("latin-1"))
+    del raw  # our reference only; frees the text before the transposed copy when we own it
     if n_frames != n_frames_declared:
         warnings.warn(
             f"{source or 'BVH'}: header says Frames: {n_frames_declared} but the MOTION "
@@ -530,28 +592,25 @@ def parse_bvh(text: str) -> Motion:
         when ``Frames:`` disagrees with the number of frames the rows hold
         (the rows win).
     """
-    if isinstance(text, (bytes, bytearray)):
-        text = _decode(bytes(text))
+    if isinstance(text, (bytes, bytearray, memoryview)):
+        return _parse_raw(bytes(text), source=None)
     if not isinstance(text, str):
-        raise BVHParseError(f"BVH text must be str, got {type(text).__name__}")
-    return _parse(text, source=None)
-
-
-def _decode(raw: bytes) -> str:
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        # Some exporters write Latin-1 joint names; the numbers are ASCII anyway.
-        return raw.decode("latin-1")
+        raise BVHParseError(f"BVH text must be str or bytes, got {type(text).__name__}")
+    # One encode (a memcpy for ASCII text) lets the numbers be read from
+    # bytes by the C reader without slicing the text.
+    return _parse_raw(text.encode("utf-8", errors="replace"), source=None)
 
 
 def read_bvh(path: str | os.PathLike[str]) -> Motion:
-    """Read a BVH file (see :func:`parse_bvh`)."""
+    """Read a BVH file (see :func:`parse_bvh`); UTF-8 or Latin-1 names."""
+    # No local name for the bytes: _parse_raw holds the only reference and
+    # frees them before the transposed copy (peak memory).
+    return _parse_raw(_read_bytes(path), source=os.fspath(path))
+
+
+def _read_bytes(path: str | os.PathLike[str]) -> bytes:
     with open(path, "rb") as f:
-        raw = f.read()
-    text = _decode(raw)
-    del raw
-    return _parse(text, source=os.fspath(path))
+        return f.read()
 
 
 # --------------------------------------------------------------------------
@@ -670,19 +729,82 @@ def format_bvh(motion: Motion, *, precision: int | str | None = 6) -> str:
     parts.append(f"Frame Time: {motion.frame_time!r}")
     head = "\n".join(parts) + "\n"
     frames = motion.data.T  # (n_frames, n_channels), a view
-    cell = "%r" if precision is None else f"%.{int(precision)}f"
-    row = " ".join([cell] * motion.n_channels) + "\n"
     chunks = [head]
-    # One %-format over many frames at once: the C formatter does the loop;
-    # chunks bound the temporary Python floats to a few thousand.
-    for start in range(0, motion.n_frames, _WRITE_CHUNK_FRAMES):
-        block = frames[start : start + _WRITE_CHUNK_FRAMES]
-        if precision is not None:
-            # Round first so tiny negatives print "0.000000", not "-0.000000"
-            # (adding 0.0 turns -0.0 into 0.0).
-            block = np.round(block, int(precision)) + 0.0
-        chunks.append((row * block.shape[0]) % tuple(block.ravel().tolist()))
+    # Chunks of ~16k values: the digit matrices stay in cache and the
+    # temporaries (Python floats for %-formatting) stay small.
+    step = max(1, _WRITE_CHUNK_VALUES // motion.n_channels)
+    for start in range(0, motion.n_frames, step):
+        block = frames[start : start + step]
+        text = None if precision is None else _format_fixed(block, int(precision))
+        if text is None:
+            text = _format_percent(block, precision)
+        chunks.append(text)
     return "".join(chunks)
+
+
+def _format_percent(block: np.ndarray, precision: int | None) -> str:
+    """Rows of ``block`` (n_frames, n_channels) through one %-format call.
+
+    The C formatter loops; used for exact output (``%r``) and for values too
+    large for :func:`_format_fixed`.
+    """
+    cell = "%r" if precision is None else f"%.{precision}f"
+    row = " ".join([cell] * block.shape[1]) + "\n"
+    if precision is not None:
+        # Round first so tiny negatives print "0.000000", not "-0.000000"
+        # (adding 0.0 turns -0.0 into 0.0).
+        block = np.round(block, precision) + 0.0
+    return (row * block.shape[0]) % tuple(block.ravel().tolist())
+
+
+def _format_fixed(block: np.ndarray, precision: int) -> str | None:
+    """Rows of ``block`` (n_frames, n_channels) as ``%.{precision}f`` text, vectorised.
+
+    Each value becomes the integer ``round(x · 10^p)``; its decimal digits are
+    cut out column by column into a byte matrix (sign, digits, point,
+    separator), unused leading columns hold NUL and are dropped at the end.
+    No Python object per value, so it runs at NumPy speed. Rounding is of
+    ``x · 10^p`` in binary, so a value within 1e-16 relative of a decimal tie
+    may round the other way than printf would: still within half a unit of
+    the last decimal. Returns None when a value is too large for exact
+    integers (|x| · 10^p ≥ 2^53); the caller then uses printf formatting.
+    """
+    n_frames, n_channels = block.shape
+    scaled = np.rint(block * (10.0**precision))
+    if scaled.size == 0 or not np.all(np.abs(scaled) < 2.0**53):
+        return None
+    ints = scaled.astype(np.int64).ravel()
+    negative = ints < 0
+    magnitude = np.abs(ints)
+    largest = int(magnitude.max())
+    n_digits = max(precision + 1, len(str(largest)))  # all digit columns
+    n_int = n_digits - precision  # integer-part columns (≥ 1)
+    dot = 1 if precision else 0
+    width = 1 + n_digits + dot + 1  # sign, digits, '.', separator
+    chars = np.zeros((ints.size, width), dtype=np.uint8)
+    # integer digits actually needed per value (≥ 1, the units digit)
+    int_part = magnitude // (10**precision)
+    used = np.ones(ints.size, dtype=np.int64)
+    for k in range(1, n_int):
+        used += int_part >= 10**k
+    remaining = magnitude.copy()
+    for column in range(n_digits - 1, -1, -1):  # least significant first
+        remaining, digit = np.divmod(remaining, 10)
+        target = 1 + column + (dot if column >= n_int else 0)
+        chars[:, target] = digit + ord("0")
+    for column in range(n_int - 1):  # blank the leading zeros of the integer part
+        blank = used < n_int - column
+        chars[blank, 1 + column] = 0
+    if negative.any():
+        rows = np.flatnonzero(negative)
+        chars[rows, n_int - used[rows]] = ord("-")
+    if dot:
+        chars[:, 1 + n_int] = ord(".")
+    separators = np.full(n_channels, ord(" "), dtype=np.uint8)
+    separators[-1] = ord("\n")
+    chars[:, -1] = np.tile(separators, n_frames)
+    flat = chars.ravel()
+    return flat[flat != 0].tobytes().decode("ascii")
 
 
 def write_bvh(motion: Motion, path: str | os.PathLike[str], *, precision: int | str | None = 6) -> None:

@@ -170,3 +170,23 @@ def test_motion_without_skeleton_is_written_with_flat_roots():
     np.testing.assert_array_equal(back.data, m.data)
     with pytest.raises(ValueError, match="channel"):
         format_bvh(Motion.from_fps(np.zeros((1, 2)), ["nodot"], fps=30))
+
+
+@pytest.mark.parametrize("precision", [0, 1, 3, 6, 9])
+def test_vectorised_writer_matches_printf(precision):
+    from motioncore.bvh import _format_fixed
+
+    rng = np.random.default_rng(precision)
+    values = rng.normal(size=(40, 9)) * 10.0 ** rng.integers(-7, 6, size=(40, 9))
+    values[0, :6] = [0.0, -0.0, -1e-12, 1.0, -1.0, 10.0**5]
+    printf = "".join(
+        " ".join(f"%.{precision}f" % (v + 0.0) for v in np.round(row, precision)) + "\n" for row in values
+    )
+    # np.round(...) + 0.0 turns a rounded -0.0 into 0.0, as the writer does
+    assert _format_fixed(values, precision) == printf
+
+
+def test_huge_values_fall_back_to_printf():
+    m = Motion.from_fps(np.array([[1e300, -1e17, 3.0]]), ["A.Xposition"], fps=10)
+    back = parse_bvh(format_bvh(m))
+    np.testing.assert_allclose(back.data, m.data, rtol=1e-15)
