@@ -122,6 +122,6 @@ export async function runJob(operation, params, { onProgress = () => {}, interva
     problem.detail = problem.detail || `the ${operation} job ended as ${job.status}`;
     throw new ApiError(problem);
   }
-  const resultUrl = job.result_url || `${location.replace(/\/$/, "")}/result`;
+  const resultUrl = (job.links && job.links.result) || `${location.replace(/\/$/, "")}/result`;
   return { job: { ...job, location, resultUrl }, result: await json(resultUrl) };
 }

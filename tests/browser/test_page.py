@@ -8,8 +8,8 @@ and the API's own answers, and check that they agree.
 
 from __future__ import annotations
 
+import base64
 import json
-import math
 import re
 
 import httpx
@@ -21,18 +21,22 @@ from motioncore import BVHParseError, parse_bvh
 
 pytestmark = pytest.mark.browser
 
-# A canvas's pixels as (height, width, 4) uint8, read inside the page.
+# A canvas's RGBA pixels, read inside the page and sent as base64 (a plain
+# array of a few hundred thousand numbers is slow through the protocol).
 READ_PIXELS = """(id) => {
   const c = document.getElementById(id);
-  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-  return {w: c.width, h: c.height, cssW: c.getBoundingClientRect().width, data: Array.from(d)};
+  const bytes = new Uint8Array(c.getContext('2d').getImageData(0, 0, c.width, c.height).data.buffer);
+  let s = '';
+  for (let i = 0; i < bytes.length; i += 0x8000) s += String.fromCharCode.apply(null, bytes.subarray(i, i + 0x8000));
+  return {w: c.width, h: c.height, cssW: c.getBoundingClientRect().width, b64: btoa(s)};
 }"""
 
 
 def pixels(page, canvas_id: str) -> tuple[np.ndarray, float]:
+    """(height, width, 4) uint8 and the device pixel ratio the canvas was drawn at."""
     got = page.evaluate(READ_PIXELS, canvas_id)
-    img = np.array(got["data"], dtype=np.uint8).reshape(got["h"], got["w"], 4)
-    return img, got["w"] / got["cssW"]  # the device pixel ratio the canvas was drawn at
+    img = np.frombuffer(base64.b64decode(got["b64"]), dtype=np.uint8).reshape(got["h"], got["w"], 4)
+    return img, got["w"] / got["cssW"]
 
 
 def upload(page, path) -> str:
@@ -142,8 +146,12 @@ def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, scre
     assert page.is_visible("#skeleton-output")
     assert page.get_attribute("#skeleton-output", "data-drawn") == "true"
 
+    sent.clear()
     with page.expect_download() as download:
         page.click("#download-bvh")
+    # The BVH is the job's own result in the other form, not a second retime.
+    result_path = result_response.value.url.split("/v1/")[-1]
+    assert [(m, u.split("/v1/")[-1]) for m, u, _ in sent if "/v1/" in u] == [("GET", result_path)]
     text = open(download.value.path(), encoding="utf-8").read()
     retimed = parse_bvh(text)
     assert retimed.n_frames == n_out
