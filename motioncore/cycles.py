@@ -215,24 +215,29 @@ class CycleAnalysis:
 
 def _prepare(data: np.ndarray, channels: Sequence[str]) -> np.ndarray:
     """Unwrapped, linearly detrended copy of ``data`` (n_channels, n_frames)."""
-    out = np.array(data, dtype=np.float64, copy=True)
+    work = np.asarray(data, dtype=np.float64)
     rotation = np.array([_kind(name) == "rotation" for name in channels], dtype=bool)
-    if rotation.any() and out.shape[1] > 1:
+    if rotation.any() and work.shape[1] > 1:
+        work = work.copy()
         # Degrees; a ±360° wrap in an Euler channel is not motion.
-        out[rotation] = np.unwrap(out[rotation], period=360.0, axis=-1)
-    n = out.shape[1]
+        work[rotation] = np.unwrap(work[rotation], period=360.0, axis=-1)
+    n = work.shape[1]
+    mean = work.mean(axis=1)
+    # One fresh array for the result (each new large array costs page faults).
     if n > 1:
         t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
-        mean = out.mean(axis=1, keepdims=True)
-        slope = (out @ t) / float(t @ t)
-        out -= mean + slope[:, None] * t
+        slope = (work @ t) / float(t @ t)
+        out = np.multiply(slope[:, None], t)
+        size = np.abs(mean) + np.abs(slope) * (n / 2.0)
     else:
-        out -= out.mean(axis=1, keepdims=True)
+        out = np.zeros_like(work)
+        size = np.abs(mean)
+    out += mean[:, None]
+    np.subtract(work, out, out=out)
     # A constant (or exactly linear) channel leaves only rounding noise, which
     # normalisation would blow up into a fake correlation: make it exactly flat.
-    scale = np.abs(data).max(axis=1)
-    flat = out.std(axis=1) <= 1e-9 * np.maximum(scale, np.finfo(float).tiny)
-    out[flat] = 0.0
+    rms = np.sqrt(np.einsum("ij,ij->i", out, out) / n)
+    out[rms <= 1e-9 * size] = 0.0
     return out
 
 
@@ -259,6 +264,7 @@ class _Spectra:
     n_fft: int
     power: np.ndarray  # (n_channels, n_fft // 2 + 1), |FFT(w·x)|²
     energy: np.ndarray  # (n_channels,), r_xw[0] = Σ (w·x)²
+    spread: np.ndarray  # (n_channels,), standard deviation of the detrended channel
     window_ac: np.ndarray  # (n_frames,), r_w[k] / r_w[0]
 
 
@@ -268,16 +274,17 @@ def _spectra(prepared: np.ndarray) -> _Spectra:
     # Zero-padded to ≥ 2n: the circular autocorrelation of the padded signal is
     # the linear one, with no wrap-around term at long lags.
     n_fft = scipy.fft.next_fast_len(2 * n, real=True)
-    windowed = prepared * window
-    energy = np.einsum("ij,ij->i", windowed, windowed)
+    spread = np.sqrt(np.einsum("ij,ij->i", prepared, prepared) / n)  # zero mean: the std
     # Single precision halves the FFT time; the correlations it gives are good
     # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames.
-    spectrum = scipy.fft.rfft(windowed.astype(np.float32), n=n_fft, axis=-1)
-    power = spectrum.real**2
-    power += spectrum.imag**2
+    windowed = np.multiply(prepared, window, dtype=np.float32)
+    energy = np.einsum("ij,ij->i", windowed, windowed, dtype=np.float64)
+    spectrum = scipy.fft.rfft(windowed, n=n_fft, axis=-1)
+    power = np.abs(spectrum)
+    power *= power
     w_spec = scipy.fft.rfft(window, n=n_fft)
     r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=n_fft)[:n]
-    return _Spectra(n, n_fft, power, energy, r_w / r_w[0])
+    return _Spectra(n, n_fft, power, energy, spread, r_w / r_w[0])
 
 
 def _channel_ac(sp: _Spectra, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
@@ -498,10 +505,9 @@ def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...])
 
 
 def _weights(
-    prepared: np.ndarray, channels: tuple[str, ...], energy: np.ndarray, periodicity: np.ndarray
+    spread: np.ndarray, channels: tuple[str, ...], energy: np.ndarray, periodicity: np.ndarray
 ) -> np.ndarray:
     """Per-channel weights of the group mean (see the module docstring)."""
-    spread = prepared.std(axis=1)
     kinds = np.array([_kind(c) for c in channels])
     weights = np.zeros(len(channels))
     for kind in np.unique(kinds):
@@ -559,7 +565,6 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
 
 def _analyse_group(
     sp: _Spectra,
-    prepared: np.ndarray,
     names: tuple[str, ...],
     periodicity: np.ndarray,
     rows: Sequence[int] | None,
@@ -569,12 +574,12 @@ def _analyse_group(
 ) -> tuple[_Estimate, np.ndarray]:
     """One common fundamental for the channels ``rows`` (None: all of them)."""
     if rows is None:
-        weights = _weights(prepared, names, sp.energy, periodicity)
+        weights = _weights(sp.spread, names, sp.energy, periodicity)
     else:
         idx = np.asarray(rows, dtype=np.intp)
         weights = np.zeros(len(names))
         weights[idx] = _weights(
-            prepared[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx]
+            sp.spread[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx]
         )
     if weights.sum() <= 0:
         return _NO_CYCLE, np.zeros(sp.n_frames)
@@ -656,10 +661,10 @@ def detect_cycles(
     periodicity = _periodicity(sp, min_lag, max_lag)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
 
-    est_all, combined = _analyse_group(sp, prepared, names, periodicity, None, **lags_range)
+    est_all, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
     group_results = {"all": _group_cycle("all", names, est_all, fps)}
     for gname, idx in group_indices.items():
-        est, _ = _analyse_group(sp, prepared, names, periodicity, idx, **lags_range)
+        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
         group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps)
 
     channel_results: tuple[ChannelCycle, ...] = ()
@@ -735,7 +740,7 @@ def _track(
         sp = _spectra(prepared)
         periodicity = _periodicity(sp, min_lag, window_max)
         est, _ = _analyse_group(
-            sp, prepared, names, periodicity, None, min_lag=min_lag, max_lag=window_max
+            sp, names, periodicity, None, min_lag=min_lag, max_lag=window_max
         )
         centre = start + (window_frames - 1) // 2
         points.append(TrackPoint(int(centre), est.period_frames, est.confidence))

@@ -238,6 +238,30 @@ class LappedCosineTransform:
         return (np.arange(self._n) + 0.5) * fps / (2.0 * self._n)
 
     # -- transform ---------------------------------------------------------
+    def _fold(self, blocks: np.ndarray, *, inverse: bool) -> None:
+        """Fold (or unfold) every interior border of ``blocks`` (..., n_blocks, N) in place.
+
+        At a border, with ``R`` the M frames after it and ``L`` the M frames
+        before it (nearest first), the fold is the rotation
+        ``R ← r(t)·R + r(−t)·L``, ``L ← r(t)·L − r(−t)·R``; the unfold is its
+        transpose. Written with in-place products into two buffers: new large
+        arrays cost page faults, the arithmetic does not.
+        """
+        n, m = self._n, self._m
+        right = blocks[..., 1:, :m]
+        left = blocks[..., :-1, n - m :][..., ::-1]
+        r_pos, r_neg = self._r_pos, self._r_neg
+        if inverse:
+            r_neg = -r_neg  # the transpose of the rotation
+        saved_right = right.copy()
+        buffer = np.empty_like(saved_right)
+        np.multiply(right, r_pos, out=right)
+        np.multiply(left, r_neg, out=buffer)
+        right += buffer
+        np.multiply(left, r_pos, out=left)
+        np.multiply(saved_right, r_neg, out=buffer)
+        left -= buffer
+
     def forward(self, x: object) -> np.ndarray:
         """Coefficients of ``x``.
 
@@ -258,20 +282,19 @@ class LappedCosineTransform:
         n, m = self._n, self._m
         n_blocks = -(-n_frames // n)
         pad = n_blocks * n - n_frames
-        if pad:
+        if pad > n_frames - 1:
+            # A clip shorter than its padding: numpy repeats the reflection.
             widths = [(0, 0)] * (signal.ndim - 1) + [(0, pad)]
             padded = np.pad(signal, widths, mode="symmetric")
         else:
-            padded = signal.copy()  # folded in place below; never touch the caller's array
+            # One fresh array, filled in place (never touch the caller's array).
+            padded = np.empty(signal.shape[:-1] + (n_blocks * n,))
+            padded[..., :n_frames] = signal
+            if pad:
+                padded[..., n_frames:] = signal[..., : n_frames - pad - 1 : -1]
         blocks = padded.reshape(signal.shape[:-1] + (n_blocks, n))
         if n_blocks > 1 and m:
-            right = blocks[..., 1:, :m]  # the M frames just after each interior border
-            left = blocks[..., :-1, n - m :][..., ::-1]  # just before it, nearest first
-            r_pos, r_neg = self._r_pos, self._r_neg
-            new_right = r_pos * right + r_neg * left
-            new_left = r_pos * left - r_neg * right
-            right[...] = new_right
-            left[...] = new_left
+            self._fold(blocks, inverse=False)
         return scipy.fft.dct(blocks, type=4, norm="ortho", axis=-1, overwrite_x=True)
 
     def inverse(self, coefficients: object, *, n_frames: int) -> np.ndarray:
@@ -309,13 +332,7 @@ class LappedCosineTransform:
         # idct allocates a new array: the caller's coefficients stay untouched.
         blocks = scipy.fft.idct(coeffs, type=4, norm="ortho", axis=-1)
         if n_blocks > 1 and m:
-            right = blocks[..., 1:, :m]
-            left = blocks[..., :-1, n - m :][..., ::-1]
-            r_pos, r_neg = self._r_pos, self._r_neg
-            new_right = r_pos * right - r_neg * left
-            new_left = r_neg * right + r_pos * left
-            right[...] = new_right
-            left[...] = new_left
+            self._fold(blocks, inverse=True)
         signal = blocks.reshape(coeffs.shape[:-2] + (n_blocks * n,))
         if n_frames == n_blocks * n:
             return signal
