@@ -8,7 +8,8 @@ the first one stands out.
 
 The estimator, per channel:
 
-1. rotation channels (``*rotation``, degrees) are unwrapped (no ±360° jumps);
+1. rotation channels (``*rotation``, degrees) are unwrapped (no ±360° jumps,
+   :func:`motioncore.rotations.unwrap_rotations`);
    every channel then has its least-squares line removed, so root translation
    (a walker moving forward) and a steady turn do not swamp the oscillation;
 2. the detrended signal is multiplied by a Hann window and its autocorrelation
@@ -71,6 +72,7 @@ import scipy.fft
 import scipy.signal
 
 from .errors import MotionValidationError, ParameterError
+from .rotations import is_rotation_channel, rotation_rows, unwrap_rotations
 
 __all__ = [
     "CYCLIC_CONFIDENCE",
@@ -216,11 +218,9 @@ class CycleAnalysis:
 def _prepare(data: np.ndarray, channels: Sequence[str]) -> np.ndarray:
     """Unwrapped, linearly detrended copy of ``data`` (n_channels, n_frames)."""
     work = np.asarray(data, dtype=np.float64)
-    rotation = np.array([_kind(name) == "rotation" for name in channels], dtype=bool)
-    if rotation.any() and work.shape[1] > 1:
-        work = work.copy()
+    if rotation_rows(channels).size and work.shape[1] > 1:
         # Degrees; a ±360° wrap in an Euler channel is not motion.
-        work[rotation] = np.unwrap(work[rotation], period=360.0, axis=-1)
+        work = unwrap_rotations(work, channels)
     n = work.shape[1]
     mean = work.mean(axis=1)
     # One fresh array for the result (each new large array costs page faults).
@@ -242,10 +242,9 @@ def _prepare(data: np.ndarray, channels: Sequence[str]) -> np.ndarray:
 
 
 def _kind(name: str) -> str:
-    lower = name.lower()
-    if lower.endswith("rotation"):
+    if is_rotation_channel(name):
         return "rotation"
-    if lower.endswith("position"):
+    if name.lower().endswith("position"):
         return "position"
     return "other"
 
