@@ -343,6 +343,9 @@ function drawCurvePlot() {
   canvas.dataset.drawn = "true";
   canvas.dataset.channel = state.channel;
   canvas.dataset.series = String(series.length);
+  canvas.setAttribute("aria-label", `${state.channel} over ${(nFrames * dt).toFixed(2)} s` +
+    (bands.length ? `; grey band: one cycle from ${bands[0].x0.toFixed(2)} s to ${bands[0].x1.toFixed(2)} s` : "") +
+    (series.length > 1 ? "; dashed: the retimed result" : ""));
   canvas.dataset.plotBox = [placed.plot.left, placed.plot.top, placed.plot.width, placed.plot.height].map((v) => v.toFixed(1)).join(" ");
   if (placed.bands.length) canvas.dataset.bandPx = placed.bands[0].map((v) => v.toFixed(1)).join(" ");
   else delete canvas.dataset.bandPx;
@@ -779,6 +782,9 @@ function init() {
   }).observe($("main"));
   window.addEventListener("error", (e) => showError(e.error || e.message, "Page error"));
   window.addEventListener("unhandledrejection", (e) => showError(e.reason, "Page error"));
+  for (const id of ["skeleton-input", "curves", "autocorrelation", "lct", "harmonics"]) {
+    drawMessage($(id), "Upload a BVH file or pick a stored motion");
+  }
   refreshStored();
   const wanted = new URLSearchParams(location.search).get("motion");
   if (wanted) loadMotion(wanted, { id: wanted });

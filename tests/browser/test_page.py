@@ -164,6 +164,10 @@ def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, scre
     assert len(saved["motion"]["data"][0]) == n_out
 
     assert page.locator("#alerts .alert").count() == 0, page.inner_text("#alerts")
+    # Mid-stride for the picture (the README's docs/screenshots/cadence.png is this one).
+    page.eval_on_selector("#scrub", "e => { e.value = 200; e.dispatchEvent(new Event('input')); }")
+    assert page.get_attribute("#skeleton-input", "data-frame") == "200"
+    assert page.get_attribute("#skeleton-output", "data-frame") == "200"
     screenshot(page, "retime")
 
 
