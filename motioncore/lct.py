@@ -66,7 +66,7 @@ import scipy.fft
 
 from .errors import MotionValidationError, ParameterError
 
-__all__ = ["LappedCosineTransform", "LCTImage", "lct", "ilct", "WINDOWS"]
+__all__ = ["LappedCosineTransform", "LCTImage", "lct", "ilct", "fast_block_length", "WINDOWS"]
 
 WINDOWS = ("sine", "kbd")
 
@@ -133,6 +133,20 @@ def _bell(half_overlap: int, window: str, kbd_alpha: float) -> np.ndarray:
     kaiser = np.kaiser(2 * m + 1, np.pi * kbd_alpha)
     cumulative = np.cumsum(kaiser)
     return np.sqrt(cumulative[:-1] / cumulative[-1])
+
+
+def fast_block_length(min_block_length: int) -> int:
+    """The smallest block length ≥ ``min_block_length`` whose DCT-IV is fast.
+
+    Every block length works, but scipy's DCT-IV of a length with a large
+    prime factor (97, 101, 113, 127, 151…) runs its generic O(N²) pass: the
+    LCT then costs 5–8 one-shot DCT-IVs over the same array instead of 2–2.6
+    (measured on (96, 7200)). The 11-smooth lengths (``scipy.fft.next_fast_len``)
+    are fast; a caller that warps the clip so a cycle spans a chosen number of
+    samples can pick one of these at the price of a slightly larger warp.
+    """
+    n = _check_block_length(min_block_length)
+    return int(scipy.fft.next_fast_len(n))
 
 
 class LappedCosineTransform:

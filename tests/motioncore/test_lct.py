@@ -203,3 +203,20 @@ def test_bad_signals_and_coefficients() -> None:
         lct(np.ones((2, 10)), block_length=4)
     with pytest.raises(ParameterError, match="fps"):
         plan.frequencies_hz(-1.0)
+
+
+def test_fast_block_length() -> None:
+    from motioncore.lct import fast_block_length
+
+    for n in (2, 3, 7, 96, 97, 101, 113, 127, 151):
+        fast = fast_block_length(n)
+        assert fast >= n and fast <= 1.1 * n + 1
+        factors, rest = [], fast
+        for p in (2, 3, 5, 7, 11):
+            while rest % p == 0:
+                rest //= p
+                factors.append(p)
+        assert rest == 1, (n, fast)
+    assert fast_block_length(96) == 96
+    with pytest.raises(ParameterError):
+        fast_block_length(1)
