@@ -57,14 +57,14 @@ def best_interleaved(fns: dict, repeat: int) -> dict:
     On a shared machine the load drifts; alternating keeps a ratio between
     two figures honest where back-to-back blocks of runs would not.
     """
-    best = {name: float("inf") for name in fns}
+    runs: dict = {name: [] for name in fns}
     for _ in range(repeat):
         for name, fn in fns.items():
             gc.collect()
             start = time.perf_counter()
             fn()
-            best[name] = min(best[name], time.perf_counter() - start)
-    return best
+            runs[name].append(time.perf_counter() - start)
+    return {name: np.array(times) for name, times in runs.items()}
 
 
 def peak_bytes(fn) -> int:
@@ -123,12 +123,20 @@ def main() -> int:
             },
             args.repeat,
         )
-        t_parse, t_read, t_floor = times["parse"], times["read"], times["floor"]
+        t_parse, t_read, t_floor = times["parse"].min(), times["read"].min(), times["floor"].min()
         floor = mb_block / t_floor
         ours = mb_file / t_parse
+        # each repeat ran ours and the floor back to back: the median of those
+        # paired ratios is what the goal is judged on (robust to load drift)
+        paired = float(np.median((mb_file / times["parse"]) / (mb_block / times["floor"])))
+        paired_read = float(np.median((mb_file / times["read"]) / (mb_block / times["floor"])))
         print(f"  parse   parse_bvh(text)      {ours:7.1f} MB/s")
         print(f"  parse   read_bvh(path)       {mb_file / t_read:7.1f} MB/s")
-        print(f"  floor   np.loadtxt(block)    {floor:7.1f} MB/s   -> ours = {100 * ours / floor:5.1f} % of the floor (goal ≥ 80 %)")
+        print(f"  floor   np.loadtxt(block)    {floor:7.1f} MB/s")
+        print(
+            f"  ratio   parse_bvh / floor {100 * paired:5.1f} %, read_bvh / floor {100 * paired_read:5.1f} % "
+            f"(median of {args.repeat} paired runs; best/best {100 * ours / floor:5.1f} %; goal ≥ 80 %)"
+        )
         if bvhio is not None:
             t = best_seconds(lambda: bvhio.readAsBvh(str(path)), slow_repeat)
             print(f"  peer    bvhio.readAsBvh      {mb_file / t:7.1f} MB/s")
@@ -180,8 +188,8 @@ def main() -> int:
             f"parse_bvh {peak_parse:.2f}x, format_bvh {peak_format:.2f}x (the text it returns is "
             f"{len(out_text) / array_bytes:.2f}x); loadtxt alone {peak_floor:.2f}x   (goal ≤ 3x)\n"
         )
-        summary.append((path.name, ours / floor, write_rate, max(peak_read, peak_parse)))
-    print("summary: file, parse/floor, write MB/s, peak memory / array")
+        summary.append((path.name, paired, write_rate, max(peak_read, peak_parse)))
+    print("summary: file, parse_bvh/floor (median paired), format_bvh MB/s, peak memory / array")
     for name, ratio, rate, peak in summary:
         print(f"  {name:45s} {100 * ratio:5.1f} %   {rate:6.1f} MB/s   {peak:.2f}x")
     return 0

@@ -60,35 +60,48 @@ class BVHWarning(UserWarning):
 class _Tokens:
     """Whitespace-separated tokens of ``text`` with 1-based line/column.
 
-    Line breaks are LF, CRLF or a lone CR. Positions are computed lazily
-    from the last token's, so the cost is proportional to the header only.
+    Line breaks are LF, CRLF or a lone CR. One regex walks breaks and tokens
+    alike, so the line number is a counter, never a recount; the walk stops
+    where the caller stops asking (the header), not at the end of the text.
     """
+
+    _WALK = re.compile(r"(\r\n|\r|\n)|\S+")
 
     def __init__(self, text: str) -> None:
         self.text = text
-        self._iter: Iterator[re.Match[str]] = _TOKEN.finditer(text)
+        self._iter: Iterator[re.Match[str]] = self._WALK.finditer(text)
         self._peeked: re.Match[str] | None = None
-        self._line = 1
-        self._line_start = 0
-        self._scanned = 0
+        self._exhausted = False
+        self._walk_line = 1  # line and line start where the walk has got to
+        self._walk_line_start = 0
+        self._peeked_line = 1
+        self._peeked_line_start = 0
         self.end = 0  # offset just past the last consumed token
-
-    def _advance_position(self, pos: int) -> None:
-        segment = self.text[self._scanned : pos]
-        n_breaks = segment.count("\n") + segment.count("\r") - segment.count("\r\n")
-        if n_breaks:
-            self._line += n_breaks
-            last = max(segment.rfind("\n"), segment.rfind("\r"))
-            self._line_start = self._scanned + last + 1
-        self._scanned = pos
+        self._line = 1  # line of the last consumed token, and where that line starts
+        self._line_start = 0
 
     def where(self, pos: int) -> tuple[int, int]:
-        self._advance_position(pos)
-        return self._line, pos - self._line_start + 1
+        """Line and column of offset ``pos`` (at or after the last consumed token)."""
+        segment = self.text[self.end : pos]
+        line, line_start = self._line, self._line_start
+        n_breaks = segment.count("\n") + segment.count("\r") - segment.count("\r\n")
+        if n_breaks:
+            line += n_breaks
+            line_start = self.end + max(segment.rfind("\n"), segment.rfind("\r")) + 1
+        return line, pos - line_start + 1
 
     def peek(self) -> re.Match[str] | None:
-        if self._peeked is None:
-            self._peeked = next(self._iter, None)
+        if self._peeked is None and not self._exhausted:
+            for match in self._iter:
+                if match.group(1) is None:
+                    self._peeked = match
+                    self._peeked_line = self._walk_line
+                    self._peeked_line_start = self._walk_line_start
+                    break
+                self._walk_line += 1
+                self._walk_line_start = match.end()
+            else:
+                self._exhausted = True
         return self._peeked
 
     def next(self, expected: str) -> tuple[str, int, int]:
@@ -100,21 +113,17 @@ class _Tokens:
                 "unexpected end of file", line=line, column=column, expected=expected
             )
         self._peeked = None
-        line, column = self.where(match.start())
         self.end = match.end()
-        return match.group(), line, column
+        self._line = self._peeked_line
+        self._line_start = self._peeked_line_start
+        return match.group(), self._line, match.start() - self._line_start + 1
 
     def same_line_rest(self, line: int) -> list[tuple[str, int, int]]:
         """The tokens left on ``line`` (a joint name may hold spaces)."""
         out = []
-        while True:
-            match = self.peek()
-            if match is None:
-                return out
-            tok_line, _ = self.where(match.start())
-            if tok_line != line:
-                return out
+        while self.peek() is not None and self._peeked_line == line:
             out.append(self.next("a name"))
+        return out
 
 
 def _error(message: str, line: int, column: int, expected: str | None = None) -> BVHParseError:
@@ -477,23 +486,17 @@ def _decode_prefix(raw: bytes, start: int, length: int) -> tuple[str, str]:
 def _loadtxt_after_header(raw: bytes, byte_start: int) -> np.ndarray | None:
     """The MOTION values read straight from the file's bytes, or None.
 
-    ``np.loadtxt`` skips the header lines itself, so the block is never
-    copied out of ``raw``. Only for the usual layout: LF or CRLF endings and
-    nothing after the frame time on its line; anything else returns None and
-    the caller takes the text path.
+    ``np.loadtxt`` reads from a bytes buffer positioned just after the frame
+    time, so the block is never copied out of ``raw``. None when the C reader
+    refuses the layout (lone-CR endings, uneven lines, a bad token); the
+    caller then takes the text path.
     """
-    line_end = raw.find(b"\n", byte_start)
-    if line_end < 0 or raw[byte_start:line_end].strip():
-        return None
-    if raw.count(b"\r", 0, line_end) != raw.count(b"\r\n", 0, line_end + 1):
-        return None  # lone CRs: loadtxt would count lines differently
-    skip = raw.count(b"\n", 0, line_end + 1)
+    buffer = io.BytesIO(raw)  # shares raw's memory (CPython copies only on write)
+    buffer.seek(byte_start)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
-            values = np.loadtxt(
-                io.BytesIO(raw), dtype=np.float64, comments=None, ndmin=2, skiprows=skip
-            )
+            values = np.loadtxt(buffer, dtype=np.float64, comments=None, ndmin=2)
     except (ValueError, TypeError, OverflowError):
         return None
     return values.reshape(-1)
