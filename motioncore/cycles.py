@@ -64,7 +64,7 @@ is NaN (``None`` in :meth:`CycleAnalysis.to_dict`), never an invented value.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -622,6 +622,10 @@ def detect_cycles(
     Returns
     -------
     CycleAnalysis
+        ``period_frames`` is the group ``"all"`` fundamental (NaN when there is
+        no candidate at all); use it only when ``is_cyclic``. For speed (a
+        retime), pass ``track=False, per_channel=False``: what remains is one
+        FFT pass over the channels and one inverse FFT per group.
     """
     data, fps, names = _coerce_input(data_or_motion, fps, channels)
     n_channels, n_frames = data.shape

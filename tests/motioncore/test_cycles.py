@@ -355,3 +355,18 @@ def test_corpus_track_sees_jog_then_run(corpus_dir) -> None:
     run = [period for frame, period in track if 700 <= frame <= 900]
     assert jog and run
     assert np.median(run) < 0.95 * np.median(jog)
+
+
+@pytest.mark.corpus
+def test_corpus_mixamo_stride_divides_its_exact_lap(corpus_dir) -> None:
+    """The circle walk repeats frame-exactly after one lap: the stride must divide it."""
+    motion = _read(corpus_dir / "mixamo_walk_in_circle_60fps.bvh")
+    x = np.unwrap(motion.data[6:], period=360.0, axis=-1)  # rotations (rows 0-5: root)
+    n = x.shape[1]
+    lags = np.arange(n // 3, 2 * n // 3)
+    mismatch = [np.mean((x[:, lag:] - x[:, : n - lag]) ** 2) for lag in lags]
+    lap = int(lags[int(np.argmin(mismatch))])
+    result = detect_cycles(motion, track=False)
+    strides = round(lap / result.period_frames)
+    assert strides >= 3
+    assert abs(result.period_frames / (lap / strides) - 1) < 0.01
