@@ -291,10 +291,6 @@ async function runHarmonics(generation) {
 
 // ---------------------------------------------------------------- drawing
 
-function fps(m) {
-  return m.frame_time ? 1 / m.frame_time : m.fps;
-}
-
 function channelSeries(m, channel, color, label, dash) {
   const i = m.channels.indexOf(channel);
   if (i < 0) return null;

@@ -171,6 +171,25 @@ def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, scre
     screenshot(page, "retime")
 
 
+def test_retime_to_a_duration_without_loop(page, walk_bvh):
+    """The game-server request: this clip, 3.7 s long."""
+    upload(page, walk_bvh)
+    page.check("#by-duration")
+    assert page.inner_text("#retime-value-label") == "Duration (s)"
+    page.fill("#retime-value", "3.7")
+    page.select_option("#retime-method", "lct")
+    with page.expect_response(re.compile(r"/v1/jobs/[^/]+/result$"), timeout=120_000) as result_response:
+        page.click("#retime-button")
+    page.wait_for_selector("#retime-result[data-state='done']")
+    result = result_response.value.json()
+    fps = 1 / result["motion"]["frame_time"]
+    n_out = int(page.get_attribute("#retime-result", "data-n-frames"))
+    assert n_out == len(result["motion"]["data"][0]) == round(3.7 * fps)
+    assert result["report"]["method"] == "lct"
+    assert result["report"]["loop"] is False
+    assert "lct" in page.inner_text("#retime-report")
+
+
 def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path, screenshot):
     lines = walk_bvh.read_bytes().decode().splitlines(keepends=True)
     broken_line = next(i for i, l in enumerate(lines) if "OFFSET" in l and i > 5) + 1
