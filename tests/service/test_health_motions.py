@@ -215,3 +215,13 @@ def test_web_page_is_served_at_root_after_the_api(client):
     page = client.get("/")
     assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
     assert client.get("/healthz").json() == {"status": "ok"}  # the mount shadows no route
+
+
+def test_upload_json_file_part(client, walk_json, walk):
+    import orjson
+
+    r = client.post("/v1/motions", files={"file": ("walk.json", orjson.dumps(walk_json), "application/json")})
+    assert r.status_code == 201, r.text[:300]
+    assert r.json()["n_frames"] == walk.n_frames and r.json()["skeleton"]["n_joints"] == 4
+    bad = assert_problem(client.post("/v1/motions", files={"file": ("bad.json", b"{not json")}), 400)
+    assert "JSON" in bad["detail"]
