@@ -220,3 +220,16 @@ def test_fast_block_length() -> None:
     assert fast_block_length(96) == 96
     with pytest.raises(ParameterError):
         fast_block_length(1)
+
+
+@pytest.mark.parametrize("block_length", [4, 16, 64])
+def test_even_bells_are_the_standard_mdct_windows(block_length: int) -> None:
+    """For an even N the bell is the rising half of the usual 2N-point window."""
+    import scipy.signal
+
+    n = np.arange(block_length)
+    sine = LappedCosineTransform(block_length).bell
+    np.testing.assert_allclose(sine, np.sin(np.pi * (n + 0.5) / (2 * block_length)), atol=1e-15)
+    kbd = LappedCosineTransform(block_length, window="kbd", kbd_alpha=4.0).bell
+    reference = scipy.signal.windows.kaiser_bessel_derived(2 * block_length, beta=np.pi * 4.0)
+    np.testing.assert_allclose(kbd, reference[:block_length], atol=1e-14)
