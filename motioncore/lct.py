@@ -16,10 +16,13 @@ Geometry (``N = block_length``, ``M = N // 2``):
 - the fold at a border mixes the ``M`` frames on each side of it: the bell
   ``r(t)`` is sampled at ``t = ±½, ±3⁄2, …, ±(M − ½)`` frames from the border
   and satisfies Princen–Bradley, ``r(t)² + r(−t)² = 1`` (checked by
-  :meth:`LappedCosineTransform.princen_bradley_error`). For an even ``N`` this
-  is exactly the MDCT/MLT with a window ``2N`` frames long; for an odd ``N``
-  the middle frame of each block is left out of both folds, so any
-  ``N ≥ 2`` works;
+  :meth:`LappedCosineTransform.princen_bradley_error`). Block ``j``'s basis
+  functions are ``√(2/N) · r(t) r(N − t) · cos(π (k + ½) t / N)`` with ``t``
+  the frames from its left border: even about that border, odd about the
+  right one. For an even ``N`` the bell is the rising half of the MDCT's
+  ``2N``-point sine or KBD window and this is the MLT (up to the phase
+  convention of its cosines); for an odd ``N`` the middle frame of each block
+  is left out of both folds, so any ``N ≥ 2`` works;
 - windows: ``"sine"``, ``r(t) = sin(π/4 · (1 + t/M))``, and ``"kbd"``
   (Kaiser–Bessel-derived, ``r`` = square root of the normalised cumulative
   sum of a Kaiser window of ``2M + 1`` points, ``β = π·kbd_alpha``).
@@ -49,6 +52,12 @@ the same periodic signal, ``(k + 2)·N − pad_frames`` frames of it with the
 original's first and last frames at its ends. Replicating or dropping only
 interior blocks is therefore the safe dilation; replicating block 0 or the last
 block repeats a mirror image of the border.
+
+Computation: fold/unfold by vectorised 2 × 2 rotations over all blocks and
+channels at once, and ``scipy.fft.dct(type=4, norm="ortho")`` along the
+block axis (no dense matrix). The DCT-IV is fast for 11-smooth block lengths
+and several times slower for a large prime factor: see
+:func:`fast_block_length`.
 
 Arrays follow the house convention: time on the last axis, ``x`` of shape
 ``(..., n_frames)``; coefficients of shape ``(..., n_blocks, block_length)``
