@@ -23,7 +23,94 @@ services:
     # The image's HEALTHCHECK polls /healthz.
 
   # --- scale-out profile (issue 7, owned by "scale"): `docker compose --profile scale up` ---
-  # (api ×2, worker ×2, redis, postgres go here)
+  # Two API replicas (http://127.0.0.1:8001 and :8002; put any load balancer in
+  # front), two Celery workers, Redis as the broker, PostgreSQL as the shared
+  # store. Any replica answers for any job: all state is in PostgreSQL.
+  #   docker compose -f docker/compose.yaml --profile scale up --build \
+  #       scale-api-1 scale-api-2 scale-worker          # without the single-node "api"
+  #   docker compose -f docker/compose.yaml --profile scale up --scale scale-worker=4 ...
+  scale-api-1: &scale-api
+    profiles: ["scale"]
+    image: cadence:latest
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    ports:
+      - "127.0.0.1:8001:8000"
+    environment: &scale-env
+      CADENCE_QUEUE_BACKEND: celery
+      CADENCE_BROKER_URL: redis://redis:6379/0
+      CADENCE_STORE_BACKEND: postgres
+      CADENCE_DATABASE_URL: postgresql://cadence:cadence@postgres:5432/cadence
+      CADENCE_DATA_DIR: /data
+      CADENCE_MAX_QUEUED_JOBS: "10000"
+      # A worker that dies loses its lease after this; its job is re-run elsewhere.
+      CADENCE_JOB_LEASE_S: "30"
+    depends_on:
+      redis:
+        condition: service_healthy
+      postgres:
+        condition: service_healthy
+    restart: unless-stopped
+    # The image's HEALTHCHECK polls /healthz.
+
+  scale-api-2:
+    <<: *scale-api
+    ports:
+      - "127.0.0.1:8002:8000"
+
+  scale-worker:
+    profiles: ["scale"]
+    image: cadence:latest
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    command: ["cadence", "worker", "--concurrency", "1", "--loglevel", "info"]
+    environment: *scale-env
+    deploy:
+      replicas: 2
+    depends_on:
+      redis:
+        condition: service_healthy
+      postgres:
+        condition: service_healthy
+    restart: unless-stopped
+    # SIGTERM is Celery's warm shutdown: the running job finishes first.
+    stop_grace_period: 60s
+    healthcheck:
+      disable: true  # the image's check polls /healthz, which a worker does not serve
+
+  redis:
+    profiles: ["scale"]
+    image: redis:7-alpine
+    # Append-only file: queued task messages survive a broker restart.
+    command: ["redis-server", "--appendonly", "yes", "--save", ""]
+    volumes:
+      - redis-data:/data
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      timeout: 3s
+      retries: 10
+    restart: unless-stopped
+
+  postgres:
+    profiles: ["scale"]
+    image: postgres:16-alpine
+    environment:
+      POSTGRES_USER: cadence
+      POSTGRES_PASSWORD: cadence
+      POSTGRES_DB: cadence
+    volumes:
+      - postgres-data:/var/lib/postgresql/data
+    healthcheck:
+      test: ["CMD-SHELL", "pg_isready -U cadence -d cadence"]
+      interval: 5s
+      timeout: 3s
+      retries: 10
+    restart: unless-stopped
 
 volumes:
   cadence-data:
+  redis-data:
+  postgres-data:

@@ -15,51 +15,26 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import httpx
-import numpy as np
 import orjson
 import pytest
 from fastapi.testclient import TestClient
 
-from motioncore import Joint, Motion, Skeleton, format_bvh
 from service.app import create_app
 from service.settings import Settings
 from tests.conftest import FIXTURES
 from tests.distributed import servers
+from tests.distributed.workload import synthetic_walk
 
 pytestmark = [pytest.mark.distributed, pytest.mark.slow, pytest.mark.timeout(240)]
 
 TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
 
 
-def synthetic_walk(n_frames: int, period_frames: float, *, seed: int) -> bytes:
-    """A corpus-style BVH walk: 5 joints, periodic rotations plus seeded noise, 30 fps."""
-    rng = np.random.default_rng(seed)
-    rot = ("Zrotation", "Xrotation", "Yrotation")
-    skeleton = Skeleton((
-        Joint("Hips", None, (0.0, 90.0, 0.0), ("Xposition", "Yposition", "Zposition", *rot)),
-        Joint("LeftUpLeg", 0, (10.0, 0.0, 0.0), rot),
-        Joint("LeftLeg", 1, (0.0, -45.0, 0.0), rot, end_site=(0.0, -40.0, 0.0)),
-        Joint("RightUpLeg", 0, (-10.0, 0.0, 0.0), rot),
-        Joint("RightLeg", 3, (0.0, -45.0, 0.0), rot, end_site=(0.0, -40.0, 0.0)),
-    ))
-    n_channels = len(skeleton.channel_names())
-    t = np.arange(n_frames)
-    w = 2 * np.pi / period_frames
-    phases = rng.uniform(0, 2 * np.pi, n_channels)
-    amps = rng.uniform(2.0, 30.0, n_channels)
-    data = amps[:, None] * np.sin(w * t[None, :] + phases[:, None])
-    data += 0.3 * amps[:, None] * np.sin(2 * w * t[None, :] + 2 * phases[:, None])
-    data += rng.normal(0.0, 0.2, data.shape)
-    data[0] = 0.08 * t  # root drifts forward
-    data[1] += 90.0
-    return format_bvh(Motion(data, skeleton.channel_names(), 1.0 / 30.0, skeleton)).encode()
-
-
 def corpus_style_files() -> list[tuple[str, bytes]]:
     """tests/fixtures/*.bvh (parser edge cases and a CMU walk) plus synthetic walks."""
     files = [(p.name, p.read_bytes()) for p in sorted(FIXTURES.glob("*.bvh"))]
-    for i, (n_frames, period) in enumerate([(240, 32.0), (300, 40.0), (360, 28.5), (420, 36.0),
-                                            (300, 30.0), (480, 44.0)]):
+    for i, (n_frames, period) in enumerate([(160, 32.0), (200, 40.0), (240, 28.5), (180, 36.0),
+                                            (200, 30.0), (240, 44.0)]):
         files.append((f"synthetic_walk_{i}.bvh", synthetic_walk(n_frames, period, seed=i)))
     return files
 
@@ -80,10 +55,17 @@ def upload_all(post: Any) -> tuple[list[str], list[str]]:
 
 
 def pick_operation(names: list[str]) -> tuple[str, dict[str, Any]]:
-    # retime is the scale-out workload of the issue; harmonics while it is not registered.
+    """The single jobs' operation: retime, the scale-out workload of the issue
+    (harmonics while retime is not registered)."""
     if "retime" in names:
         return "retime", {"factor": 1.5, "method": "auto"}
     return "harmonics", {}
+
+
+# The batch analyses every motion (harmonics: a few tenths of a second per
+# walk), so it is reliably still running when the test kills its worker; a
+# retime of these clips takes milliseconds.
+BATCH_OPERATION = "harmonics"
 
 
 def job_specs(motion_ids: list[str], walk_ids: list[str], operation: str,
@@ -91,7 +73,8 @@ def job_specs(motion_ids: list[str], walk_ids: list[str], operation: str,
     """The batch over every motion first (the job the test kills; its items may
     fail, e.g. a 2-frame parser fixture, and the batch still succeeds), then
     one single job per synthetic walk."""
-    specs = [{"operation": "batch", "params": {"operation": operation, "motion_ids": motion_ids, "params": params}}]
+    specs = [{"operation": "batch", "params": {"operation": BATCH_OPERATION, "motion_ids": motion_ids,
+                                               "params": {}}}]
     specs += [{"operation": operation, "params": {**params, "motion_id": mid}} for mid in walk_ids]
     return specs
 
