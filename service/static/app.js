@@ -138,8 +138,29 @@ function preparePlayback() {
     state.rig = null;
     state.poses = null;
   }
+  if (state.poses) $("up-axis").value = guessUp(state.rig, state.poses[0]);
   refitStage();
   updateScrub();
+}
+
+// Which axis is up: the one the root→head line runs along in the first frame
+// (most files are Y-up; some exports are Z-up). The "Up" select overrides it.
+function guessUp(rig, pose) {
+  let head = rig.joints.findIndex((j) => /head/i.test(j.name));
+  if (head < 0) {
+    // No joint called head: the point farthest from the root.
+    let far = 0;
+    for (let i = 0; i < rig.nPoints; i++) {
+      const d = Math.hypot(pose[3 * i] - pose[0], pose[3 * i + 1] - pose[1], pose[3 * i + 2] - pose[2]);
+      if (d > far) {
+        far = d;
+        head = i;
+      }
+    }
+  }
+  if (head < 0) return "Y";
+  const v = [0, 1, 2].map((k) => Math.abs(pose[3 * head + k] - pose[k]));
+  return v[2] > v[1] && v[2] > v[0] ? "Z" : "Y";
 }
 
 function refitStage() {
