@@ -223,6 +223,35 @@ def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path, s
     assert page.get_attribute("#retime-result", "data-state") == "failed"
 
 
+def _pendulum_bvh(*, fps: float, period_s: float, n_frames: int) -> str:
+    """A Z-up pendulum with friction (paper Fig. 9–10): the rod swings about X
+    with a known period and a decaying amplitude."""
+    t = np.arange(n_frames) / fps
+    swing = 35.0 * np.exp(-t / 3.0) * np.sin(2 * np.pi * t / period_s)
+    rows = "\n".join(f"0 0 40 0 0 0 0 {a:.6f} 0" for a in swing)
+    return (
+        "HIERARCHY\nROOT Pivot\n{\n  OFFSET 0 0 0\n"
+        "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+        "  JOINT Rod\n  {\n    OFFSET 0 0 -10\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
+        "    End Site\n    {\n      OFFSET 0 0 -10\n    }\n  }\n}\n"
+        f"MOTION\nFrames: {n_frames}\nFrame Time: {1 / fps:.7f}\n{rows}\n"
+    )
+
+
+def test_a_pendulum_of_known_period_gets_a_band_one_period_wide(page, tmp_path):
+    fps, period_s = 60.0, 1.0
+    path = tmp_path / "pendulum_zup.bvh"
+    path.write_text(_pendulum_bvh(fps=fps, period_s=period_s, n_frames=300))
+    upload(page, path)
+    assert page.input_value("#up-axis") == "Z", "a Z-up file stands upright"
+    assert page.get_attribute("#curves", "data-channel") == "Rod.Xrotation"
+    period = float(page.get_attribute("#curves", "data-period-frames"))
+    assert period == pytest.approx(period_s * fps, rel=0.02)
+    start = float(page.get_attribute("#curves", "data-band-start-frame"))
+    end = float(page.get_attribute("#curves", "data-band-end-frame"))
+    assert end - start == pytest.approx(period, abs=1e-3)
+
+
 def test_stick_figure_is_the_forward_kinematics_of_the_file(page, server, walk_bvh):
     motion_id = upload(page, walk_bvh)
     motion = httpx.get(f"{server}/v1/motions/{motion_id}").json()
