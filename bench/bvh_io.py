@@ -17,7 +17,9 @@ For the largest corpus files it prints, per file:
 
 Goals (issue 2): parse ≥ 80 % of the loadtxt floor, write ≥ 30 MB/s, peak
 memory ≤ 3× the array. Ratios hold on a shared noisy machine; absolute MB/s
-do not, so each figure is the best of ``--repeat`` runs.
+do not, so each figure is the best of ``--repeat`` runs, timed in process
+CPU seconds (``time.process_time``), and the parse goal is judged on the
+median of paired ratios (ours and the floor run back to back, repeatedly).
 """
 
 from __future__ import annotations
@@ -41,13 +43,20 @@ sys.path.insert(0, str(ROOT))
 from motioncore import format_bvh, parse_bvh, read_bvh, write_bvh  # noqa: E402
 
 
+def _clock() -> float:
+    # CPU seconds of this process: on a machine shared with other jobs the
+    # wall clock mostly measures their load; these single-threaded calls'
+    # CPU time does not (file reads are from the page cache).
+    return time.process_time()
+
+
 def best_seconds(fn, repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
         gc.collect()
-        start = time.perf_counter()
+        start = _clock()
         fn()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, _clock() - start)
     return best
 
 
@@ -61,9 +70,9 @@ def best_interleaved(fns: dict, repeat: int) -> dict:
     for _ in range(repeat):
         for name, fn in fns.items():
             gc.collect()
-            start = time.perf_counter()
+            start = _clock()
             fn()
-            runs[name].append(time.perf_counter() - start)
+            runs[name].append(_clock() - start)
     return {name: np.array(times) for name, times in runs.items()}
 
 
@@ -103,7 +112,10 @@ def main() -> int:
     except ImportError:
         Bvh = None
     slow_repeat = max(1, min(2, args.repeat))
-    print(f"numpy {np.__version__}; best of {args.repeat} (peers: best of {slow_repeat}); MB = 1e6 bytes\n")
+    print(
+        f"numpy {np.__version__}; best of {args.repeat} (peers: best of {slow_repeat}); "
+        "process CPU time; MB = 1e6 bytes\n"
+    )
     summary = []
     for path in files:
         raw = path.read_bytes()
