@@ -267,19 +267,28 @@ class _Spectra:
     window_ac: np.ndarray  # (n_frames,), r_w[k] / r_w[0]
 
 
-def _spectra(prepared: np.ndarray) -> _Spectra:
-    n = prepared.shape[-1]
+def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
+    """Prepare ``data`` (:func:`_prepare`) and take the power spectra of its windowed rows."""
+    prepared = _prepare(data, channels)
+    n_channels, n = prepared.shape
     window = _hann(n)
     # Zero-padded to ≥ 2n: the circular autocorrelation of the padded signal is
     # the linear one, with no wrap-around term at long lags.
     n_fft = scipy.fft.next_fast_len(2 * n, real=True)
     spread = np.sqrt(np.einsum("ij,ij->i", prepared, prepared) / n)  # zero mean: the std
     # Single precision halves the FFT time; the correlations it gives are good
-    # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames.
-    windowed = np.multiply(prepared, window, dtype=np.float32)
+    # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames. The
+    # padded buffer is built here so the FFT makes no padded copy of its own,
+    # and the float64 rows are released before the spectrum is allocated.
+    padded = np.zeros((n_channels, n_fft), dtype=np.float32)
+    windowed = padded[:, :n]
+    np.multiply(prepared, window, out=windowed, casting="same_kind")
+    del prepared
     energy = np.einsum("ij,ij->i", windowed, windowed, dtype=np.float64)
-    spectrum = scipy.fft.rfft(windowed, n=n_fft, axis=-1)
+    spectrum = scipy.fft.rfft(padded, axis=-1)
+    del padded, windowed
     power = np.abs(spectrum)
+    del spectrum
     power *= power
     w_spec = scipy.fft.rfft(window, n=n_fft)
     r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=n_fft)[:n]
@@ -319,7 +328,8 @@ def windowed_autocorrelation(prepared: np.ndarray) -> tuple[np.ndarray, np.ndarr
     window_ac : np.ndarray [shape=(n_frames,)], ``r_w[k] / r_w[0]``
     """
     prepared = np.atleast_2d(np.asarray(prepared, dtype=np.float64))
-    sp = _spectra(prepared)
+    # Already detrended: preparing again (no rotation names) changes nothing.
+    sp = _spectra(prepared, [str(i) for i in range(prepared.shape[0])])
     return _channel_ac(sp), sp.energy, sp.window_ac
 
 
@@ -659,8 +669,7 @@ def detect_cycles(
                 parameter="track_window_frames",
             )
 
-    prepared = _prepare(data, names)
-    sp = _spectra(prepared)
+    sp = _spectra(data, names)
     periodicity = _periodicity(sp, min_lag, max_lag)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
 
@@ -739,8 +748,7 @@ def _track(
     points = []
     for start in starts:
         segment = data[:, start : start + window_frames]
-        prepared = _prepare(segment, names)
-        sp = _spectra(prepared)
+        sp = _spectra(segment, names)
         periodicity = _periodicity(sp, min_lag, window_max)
         est, _ = _analyse_group(
             sp, names, periodicity, None, min_lag=min_lag, max_lag=window_max

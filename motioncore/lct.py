@@ -271,19 +271,31 @@ class LappedCosineTransform:
         arrays cost page faults, the arithmetic does not.
         """
         n, m = self._n, self._m
-        right = blocks[..., 1:, :m]
-        left = blocks[..., :-1, n - m :][..., ::-1]
         r_pos, r_neg = self._r_pos, self._r_neg
         if inverse:
             r_neg = -r_neg  # the transpose of the rotation
-        saved_right = right.copy()
-        buffer = np.empty_like(saved_right)
-        np.multiply(right, r_pos, out=right)
-        np.multiply(left, r_neg, out=buffer)
-        right += buffer
-        np.multiply(left, r_pos, out=left)
-        np.multiply(saved_right, r_neg, out=buffer)
-        left -= buffer
+        n_blocks = blocks.shape[-2]
+        if not blocks.flags.c_contiguous:  # reshape would fold a copy
+            raise AssertionError("_fold needs a C-contiguous array")
+        rows = blocks.reshape(-1, n_blocks, n)
+        # Signals in chunks of about 2**17 folded values: the two buffers stay
+        # small (memory) and in cache (speed).
+        chunk = max(1, (1 << 17) // max(1, (n_blocks - 1) * m))
+        saved = np.empty((min(chunk, rows.shape[0]), n_blocks - 1, m))
+        buffer = np.empty_like(saved)
+        for start in range(0, rows.shape[0], chunk):
+            part = rows[start : start + chunk]
+            k = part.shape[0]
+            right = part[:, 1:, :m]
+            left = part[:, :-1, n - m :][..., ::-1]
+            saved_right, buf = saved[:k], buffer[:k]
+            np.copyto(saved_right, right)
+            np.multiply(right, r_pos, out=right)
+            np.multiply(left, r_neg, out=buf)
+            right += buf
+            np.multiply(left, r_pos, out=left)
+            np.multiply(saved_right, r_neg, out=buf)
+            left -= buf
 
     def forward(self, x: object) -> np.ndarray:
         """Coefficients of ``x``.
@@ -353,7 +365,7 @@ class LappedCosineTransform:
                 parameter="n_frames",
             )
         # idct allocates a new array: the caller's coefficients stay untouched.
-        blocks = scipy.fft.idct(coeffs, type=4, norm="ortho", axis=-1)
+        blocks = np.ascontiguousarray(scipy.fft.idct(coeffs, type=4, norm="ortho", axis=-1))
         if n_blocks > 1 and m:
             self._fold(blocks, inverse=True)
         signal = blocks.reshape(coeffs.shape[:-2] + (n_blocks * n,))

@@ -233,3 +233,14 @@ def test_even_bells_are_the_standard_mdct_windows(block_length: int) -> None:
     kbd = LappedCosineTransform(block_length, window="kbd", kbd_alpha=4.0).bell
     reference = scipy.signal.windows.kaiser_bessel_derived(2 * block_length, beta=np.pi * 4.0)
     np.testing.assert_allclose(kbd, reference[:block_length], atol=1e-14)
+
+
+def test_non_contiguous_inputs() -> None:
+    rng = np.random.default_rng(12)
+    x = rng.standard_normal((40, 3)).T  # (3, 40), Fortran-ordered
+    plan = LappedCosineTransform(6, window="kbd")
+    c = plan.forward(x)
+    np.testing.assert_allclose(plan.forward(np.ascontiguousarray(x)), c, atol=1e-14)
+    strided = np.moveaxis(np.stack([c, c], axis=-1), -1, 0)[1]  # a non-contiguous view
+    assert not strided.flags.c_contiguous
+    np.testing.assert_allclose(plan.inverse(strided, n_frames=40), x, atol=1e-12)
