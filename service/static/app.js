@@ -107,8 +107,15 @@ async function loadMotion(id, summary) {
   try {
     motion = await api.getMotion(id);
   } catch (err) {
+    if (generation !== state.generation) return;
     document.body.dataset.state = "error";
     showError(err, `Loading motion ${id}`);
+    state.motion = null;
+    state.id = null;
+    for (const b of ["retime-button", "play-button", "scrub", "channel-select"]) $(b).disabled = true;
+    for (const c of ["skeleton-input", "curves", "autocorrelation", "lct", "harmonics"]) {
+      drawMessage($(c), "Could not load this motion: see the message above");
+    }
     return;
   }
   if (generation !== state.generation) return;
@@ -727,7 +734,7 @@ async function onPickStored(event) {
     return;
   }
   clearErrors();
-  await loadMotion(id, { id, name: $("stored-select").selectedOptions[0].textContent });
+  await loadMotion(id, { id });
 }
 
 function onChannel() {

@@ -190,6 +190,25 @@ def test_retime_to_a_duration_without_loop(page, walk_bvh):
     assert "lct" in page.inner_text("#retime-report")
 
 
+def test_pick_a_stored_motion_and_a_missing_one(page, server, walk_bvh):
+    stored = httpx.post(f"{server}/v1/motions", files={"file": walk_bvh.open("rb")}).json()["id"]
+    page.click("#refresh-button")
+    page.wait_for_function(
+        "id => [...document.querySelectorAll('#stored-select option')].some(o => o.value === id)", arg=stored)
+    page.select_option("#stored-select", stored)
+    page.click("#load-button")
+    page.wait_for_selector("body[data-state='ready']")
+    assert page.get_attribute("body", "data-motion-id") == stored
+    assert page.get_attribute("#curves", "data-drawn") == "true"
+
+    page.goto("/?motion=no-such-motion")
+    alert = page.locator("#alerts .alert").first
+    alert.wait_for(state="visible")
+    assert "no-such-motion" in alert.inner_text() and "404" in alert.inner_text()
+    assert page.get_attribute("body", "data-state") == "error"
+    assert page.is_disabled("#retime-button")
+
+
 def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path, screenshot):
     lines = walk_bvh.read_bytes().decode().splitlines(keepends=True)
     broken_line = next(i for i, l in enumerate(lines) if "OFFSET" in l and i > 5) + 1
