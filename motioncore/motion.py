@@ -140,6 +140,12 @@ class Motion:
         ``channels`` in order (so the motion can be written back as BVH).
     source_precision : int or None; the number of decimals the source text
         used, when known (lets an unchanged motion be written as it came).
+
+    ``data`` is copied into a read-only float64 C-ordered array, except when
+    it already is one (read-only, owning its memory or viewing a read-only
+    array): then it is shared, so ``with_data(other.data)`` and the BVH reader
+    cost no copy. (Additive to the original contract: nothing can write
+    through either reference.)
     """
 
     data: np.ndarray
