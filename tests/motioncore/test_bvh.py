@@ -190,3 +190,36 @@ def test_huge_values_fall_back_to_printf():
     m = Motion.from_fps(np.array([[1e300, -1e17, 3.0]]), ["A.Xposition"], fps=10)
     back = parse_bvh(format_bvh(m))
     np.testing.assert_allclose(back.data, m.data, rtol=1e-15)
+
+
+def _flat_text(names: list[str], rows: str, *, frame_time_line: str = "Frame Time: 0.1") -> str:
+    joints = "".join(f"ROOT {n}\n{{\n\tOFFSET 0 0 0\n\tCHANNELS 1 Xposition\n}}\n" for n in names)
+    return f"HIERARCHY\n{joints}MOTION\nFrames: 2\n{frame_time_line}\n{rows}"
+
+
+def test_hierarchy_longer_than_the_decoded_prefix():
+    # 3,000 joints (> 64 kB of header), names with multi-byte characters
+    names = [f"jöint_{i}" for i in range(3000)]
+    text = _flat_text(names, " ".join(["1"] * 3000) + "\n" + " ".join(["2"] * 3000) + "\n")
+    assert len(text.encode()) > 1 << 16
+    m = parse_bvh(text.encode())
+    assert m.skeleton.n_joints == 3000 and m.skeleton.joints[-1].name == "jöint_2999"
+    np.testing.assert_array_equal(m.data[:, 1], 2.0)
+
+
+def test_latin1_names_are_read(tmp_path):
+    raw = _flat_text(["Bíceps", "Mão"], "1 2\n3 4\n").encode("latin-1")
+    path = tmp_path / "latin1.bvh"
+    path.write_bytes(raw)
+    m = read_bvh(path)
+    assert m.channels == ("Bíceps.Xposition", "Mão.Xposition")
+    out = tmp_path / "out.bvh"
+    write_bvh(m, out)  # written back as UTF-8
+    assert read_bvh(out).channels == m.channels
+
+
+def test_values_on_the_frame_time_line_and_a_single_line_block():
+    m = parse_bvh(_flat_text(["a", "b"], "3 4\n", frame_time_line="Frame Time: 0.1 1 2"))
+    np.testing.assert_array_equal(m.data, [[1, 3], [2, 4]])
+    m = parse_bvh(_flat_text(["a", "b"], "", frame_time_line="Frame Time: 0.1 1 2 3 4"))
+    np.testing.assert_array_equal(m.data, [[1, 3], [2, 4]])
