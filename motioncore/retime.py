@@ -64,6 +64,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from scipy import sparse
 
 from . import quality as _q
 from .cycles import CycleAnalysis, detect_cycles
@@ -91,9 +92,11 @@ FACTOR_RANGE = (0.25, 8.0)
 _CYCLIC_CONFIDENCE = 0.5
 # Channels processed together: bounds the temporaries of a long clip
 # (the benchmark's 96 × 7200 clip) to a fraction of the input's size.
-_CHUNK_CHANNELS = 16
-# Cycle detection runs on at most about this many frames (see _detect).
+_CHUNK_CHANNELS = 8
+# Cycle detection decimates clips longer than twice this (see _detect).
 _DETECT_FRAMES = 2048
+# The report measures about this many output samples at most (see _measure).
+_MEASURE_SAMPLES = 250_000
 # Report: YIN period check on at most this many channels (the most energetic).
 _PERIOD_CHECK_CHANNELS = 6
 
@@ -121,7 +124,10 @@ class RetimeQuality:
     ``{"median", "p90", "max", "n"}`` (``n`` channels with a defined value).
 
     Measured on every call (cheap: a few passes over the output plus one
-    Welch estimate and at most six FFT-based YIN estimates):
+    Welch estimate of at most 32 segments and at most six FFT-based YIN
+    estimates). When the output is longer than about 250 000 samples
+    (channels × frames), an evenly spread subset of the channels (at least 8)
+    is measured; each figure's ``n`` says how many channels it covers:
 
     - ``period_change`` — YIN period of the output over that of the input,
       minus 1, on the (at most six) most energetic channels;
@@ -404,40 +410,28 @@ def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     )
 
 
-def _cubic_uniform(x: np.ndarray, start: float, step: float, count: int) -> np.ndarray:
-    """Samples of x [shape=(c, n)] at frames ``start + i·step``, i < count, by cubic convolution.
+def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> sparse.csr_matrix:
+    """Cubic-convolution resampling as a sparse matrix: ``x @ M`` samples x at ``positions``.
 
-    Keys' interpolating kernel (Catmull–Rom): C¹, third-order accurate, exact
-    at integer positions (the start pose survives), four taps; positions past
-    the ends see the edge frame repeated. The warps here have ``step`` within
-    ``1 + 1/P`` of 1, so ``floor(position) − i`` is constant over long runs
-    and each tap of a run is a plain slice of ``x`` (no gather): the cost is
-    that of four multiply-adds over the output.
+    x has shape (c, n) (frames on the last axis); ``M`` has shape
+    (n, len(positions)) with four weights per column: Keys' interpolating
+    kernel (a = −½, Catmull–Rom), C¹, third-order accurate, exact at integer
+    positions (so the start pose survives the resampling). Taps past the ends
+    repeat the edge frame (``circular=False``) or wrap around. One sparse
+    product per channel chunk costs four multiply-adds per output sample.
     """
-    c, n = x.shape
-    positions = start + step * np.arange(count, dtype=np.float64)
-    positions = np.clip(positions, 0.0, n - 1.0)
-    base = np.floor(positions).astype(np.intp)
-    weights = _keys_weights(positions - base)
-    # Edge padding: two frames before (tap −1 of frame 0 … ) and three after.
-    padded = np.concatenate([x[:, :1], x[:, :1], x, x[:, -1:], x[:, -1:], x[:, -1:]], axis=1)
-    shift = base - np.arange(count) + 2  # padded index of tap 0 minus the output index
-    cuts = np.flatnonzero(np.diff(shift)) + 1
-    if cuts.size > count // 16 + 8:
-        # Short runs (a small period): gathers are cheaper than many tiny slices.
-        out = np.zeros((c, count))
-        for k, w in zip(range(-1, 3), weights):
-            out += padded[:, base + 2 + k] * w
-        return out
-    out = np.empty((c, count))
-    bounds = np.concatenate([[0], cuts, [count]])
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        off = int(shift[a])
-        seg = out[:, a:b]
-        np.multiply(padded[:, a + off - 1 : b + off - 1], weights[0][a:b], out=seg)
-        for k in (1, 2, 3):
-            seg += padded[:, a + off - 1 + k : b + off - 1 + k] * weights[k][a:b]
-    return out
+    m = positions.size
+    if circular:
+        base = np.floor(positions).astype(np.intp)
+    else:
+        positions = np.clip(positions, 0.0, n - 1.0)
+        base = np.minimum(np.floor(positions).astype(np.intp), max(n - 2, 0))
+    weights = np.stack(_keys_weights(positions - base), axis=1)  # (m, 4)
+    taps = base[:, None] + np.arange(-1, 3)[None, :]
+    taps = taps % n if circular else np.clip(taps, 0, n - 1)
+    cols = np.repeat(np.arange(m), 4)
+    # Duplicate (row, col) pairs at the clamped edges are summed by the conversion.
+    return sparse.csr_matrix((weights.ravel(), (taps.ravel(), cols)), shape=(n, m))
 
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool) -> _Plan | None:
@@ -490,10 +484,13 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool) -> _Pl
     return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, False, sample_at)
 
 
-def _dilate_chunk(x: np.ndarray, plan: _Plan, lct: LappedCosineTransform) -> np.ndarray:
+def _dilate_chunk(
+    x: np.ndarray, plan: _Plan, lct: LappedCosineTransform,
+    warp_in: sparse.csr_matrix, warp_out: sparse.csr_matrix,
+) -> np.ndarray:
     """LCT dilation of x [shape=(c, n_frames)] → [shape=(c, n_out)] by ``plan``."""
     n_block, q = plan.block_length, plan.offset
-    warped = _cubic_uniform(x, 0.0, 1.0 / plan.warp_ratio, plan.n_warped)
+    warped = np.asarray(x @ warp_in)
     if q:
         # Mirror padding (about the first frame) in front: it lives in block 0,
         # whose left border the LCT does not fold, and is cut away at the end.
@@ -510,18 +507,16 @@ def _dilate_chunk(x: np.ndarray, plan: _Plan, lct: LappedCosineTransform) -> np.
     mixed *= frac[None, :, None]
     image += mixed
     del coeffs, mixed
-    n_out = plan.sample_at.size
     if plan.circular:
         n_k = image.shape[1]
-        span = n_k * n_block
         # Two extra blocks on each side: every fold the loop reads (block K−1 into
         # block 0 included) is then a true circular fold, and frames
         # 2N − M … (K + 2)N + M of the ring are the circle, read at 2N + v.
         ring = image[:, np.arange(-2, n_k + 2) % n_k, :]
         signal = lct.inverse(ring, n_frames=(n_k + 4) * n_block)
-        return _cubic_uniform(signal, 2 * n_block + plan.offset, span / n_out, n_out)
-    signal = lct.inverse(image, n_frames=image.shape[1] * n_block)
-    return _cubic_uniform(signal, float(plan.offset), plan.warp_ratio, n_out)
+    else:
+        signal = lct.inverse(image, n_frames=image.shape[1] * n_block)
+    return np.asarray(signal @ warp_out)
 
 
 def lct_dilate(
@@ -561,10 +556,22 @@ def lct_dilate(
 
 def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
     lct = LappedCosineTransform(plan.block_length, window="sine")
-    out = np.empty((x.shape[0], plan.sample_at.size))
+    n_block = plan.block_length
+    warp_in = _cubic_matrix(x.shape[1], np.arange(plan.n_warped) / plan.warp_ratio)
+    n_out = plan.sample_at.size
+    if plan.circular:
+        n_k = plan.positions.size
+        span = n_k * n_block
+        at = 2 * n_block + plan.offset + np.arange(n_out) * (span / n_out)
+        warp_out = _cubic_matrix((n_k + 4) * n_block, at)
+    else:
+        n_blocks_out = plan.positions.size
+        warp_out = _cubic_matrix(n_blocks_out * n_block, plan.offset + np.arange(n_out) *
+                                 plan.warp_ratio)
+    out = np.empty((x.shape[0], n_out))
     for start in range(0, x.shape[0], _CHUNK_CHANNELS):
         stop = min(start + _CHUNK_CHANNELS, x.shape[0])
-        out[start:stop] = _dilate_chunk(x[start:stop], plan, lct)
+        out[start:stop] = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
     return out
 
 
@@ -590,6 +597,11 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> Re
     if ok.size == 0:
         ok = np.arange(x.shape[0])
     n_x, n_y = x.shape[1], y.shape[1]
+    budget = max(8, _MEASURE_SAMPLES // max(n_y, 1))
+    if ok.size > budget:
+        # A long clip: an evenly spread subset of the channels (the report runs
+        # on every call); the figures' "n" says how many were measured.
+        ok = ok[np.round(np.linspace(0, ok.size - 1, budget)).astype(np.intp)]
     borders = _border_frames(plan, n_y) if plan is not None and n_y > 2 else None
     spectra = min(n_x, n_y) >= 4
     names = ["jump", "acc", "jump_b", "acc_b", "over", "dist", "seam_step", "seam_vel"]
@@ -654,7 +666,9 @@ def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
     # A long clip is analysed at a lower frame rate: a cycle still spans many
     # samples, the refinement over many cycles keeps the period sub-frame, and
     # the autocorrelation's FFTs (and memory) shrink by the same step.
-    step = max(1, n // _DETECT_FRAMES)
+    step = 1
+    while n // (2 * step) >= _DETECT_FRAMES:
+        step *= 2
     analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
                              groups=groups, track=False, per_channel=False)
     if step == 1:

@@ -1,0 +1,423 @@
+"""Retiming quality: our methods beside resampling, tiling and audio time-stretchers.
+
+Measures as ../shared/GUIDE.md "Measuring retiming quality" says, per channel
+(rotations unwrapped, the ROOT trend removed, so a walker is measured on its
+bounce and sway), over synthetic cases and the cyclic corpus clips (MANIFEST
+motion_type walk / run / jog), at factors 0.5, 2 and 3.3, and prints the
+median and 90th percentile of every figure with a PASS/FAIL per bar for our
+methods. Baselines, all given the same continuous signals:
+
+- ``resample``  plain time scaling (linear interpolation) to the same length;
+- ``tile``      copies of the first cycle (rounded to whole frames) laid end to end;
+- ``wsola``     pytsmod WSOLA, window one cycle, synthesis hop half of it,
+  tolerance half a cycle;
+- ``pv``        pytsmod phase vocoder, window four cycles, hop one cycle;
+- ``librosa``   librosa phase vocoder (``effects.time_stretch``), n_fft four
+  cycles, hop one cycle;
+- ``rubberband`` pyrubberband, only when importable (otherwise listed as skipped).
+
+Audio tools pad with zeros, so each channel's mean is removed before and
+added back after. Measurement choices (stated, not hidden): channels whose
+range is below 0.5 (degrees, or the file's length unit) are flat and left
+out; the period error is taken only where both clips hold two detected
+cycles (YIN cannot see a period otherwise); Welch segments for the spectral
+distance are one detected cycle long (the cycle's harmonics fall on bins; a
+fixed 256-frame segment gives one or two segments on a 300-frame clip, and
+its estimate disagrees with itself between the two halves of an untouched
+clip by more than any bar); the envelope window is one detected cycle. Our methods: ``lct`` (forced LCT dilation), ``auto`` (what
+the service runs) and ``harmonic`` (eq. (3), the harmonics engineer's).
+Loop mode (``lct``, ``loop=True``) is measured on every cyclic corpus clip.
+
+Run:  .venv/bin/python bench/retime_quality.py  [--quick] [--corpus DIR]
+Not run in CI (a few minutes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from motioncore import (
+    Motion,
+    ParameterError,
+    detect_cycles,
+    read_bvh,
+    retime,
+    split_root_translation,
+    unwrap_rotations,
+)
+from motioncore import quality as q
+from motioncore.reparam import resample_linear
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_CORPUS = Path(os.environ.get("CADENCE_CORPUS", ROOT.parent / "shared" / "corpus"))
+FACTORS = (0.5, 2.0, 3.3)
+OURS = ("lct", "auto", "harmonic")
+BASELINES = ("resample", "tile", "wsola", "pv", "librosa", "rubberband")
+FPS_SYNTH = 120.0
+
+# (figure, median bar, p90 bar); None = no bar on that statistic.
+BARS = {
+    "exact_length": (1.0, 1.0),
+    "period_error": (0.005, 0.05),
+    "jump_ratio": (1.02, 1.3),
+    "acceleration_ratio": (1.05, 2.0),
+    "overshoot": (None, 0.02),
+    "spectral_distance": (0.005, 0.03),
+    "envelope_error": (0.1, 0.4),
+}
+FIGURES = tuple(BARS) + ("phase_coupling",)
+# A channel whose range is below this (degrees, or the file's length unit) is
+# treated as flat and left out of every figure.
+ACTIVE_RANGE = 0.5
+
+
+@dataclass
+class Clip:
+    name: str
+    group: str  # "synthetic" or "corpus"
+    x: np.ndarray  # continuous signals (n_channels, n_frames)
+    fps: float
+    period_frames: float
+    motion: Motion | None = None
+    pairs: list[tuple[int, int]] = field(default_factory=list)
+
+
+# ---------------------------------------------------------------------------
+# inputs
+# ---------------------------------------------------------------------------
+def continuous(data: np.ndarray, motion: Motion | None, reference: np.ndarray | None = None
+               ) -> np.ndarray:
+    """Unwrapped rotations, the input's ROOT trend line removed (what every figure sees).
+
+    The trend is the *input's* least-squares line (``motion``'s), evaluated at
+    the frames of ``data``: for a retimed clip that is exactly the line the
+    retime extended, so what is left is the retimed residual.
+    """
+    if motion is None:
+        return np.asarray(data, dtype=np.float64)
+    out = unwrap_rotations(data, motion.channels)
+    out -= split_root_translation(motion).trend_frames(out.shape[1])
+    if reference is not None:
+        rot = np.array([c.endswith("rotation") for c in motion.channels])
+        # Same 360° branch as the input (unwrapping starts from the first frame).
+        out[rot] += 360.0 * np.round((reference[rot, :1] - out[rot, :1]) / 360.0)
+    return out
+
+
+def synthetic_clips(rng: np.random.Generator) -> list[Clip]:
+    clips = []
+    t = np.arange(600)
+    clips.append(Clip("sine P=37.3", "synthetic", np.sin(2 * np.pi * t / 37.3)[None, :],
+                      FPS_SYNTH, 37.3))
+    t = np.arange(800)
+    rows = []
+    for _ in range(8):
+        ph = rng.uniform(0, 2 * np.pi, 3)
+        amp = np.array([1.0, 0.4, 0.15]) * rng.uniform(0.5, 2.0)
+        s = sum(a * np.sin(2 * np.pi * (k + 1) * t / 97.3 + p) for k, (a, p) in
+                enumerate(zip(amp, ph)))
+        rows.append(s + 0.05 * np.std(s) * rng.standard_normal(t.size))
+    clips.append(Clip("harmonics+5% noise P=97.3", "synthetic", np.stack(rows), FPS_SYNTH, 97.3))
+    t = np.arange(900)
+    pend = (1.0 - t / (1.15 * t.size)) ** 2 * np.cos(2 * np.pi * t / 45.5)
+    clips.append(Clip("pendulum with friction P=45.5", "synthetic", pend[None, :], FPS_SYNTH, 45.5))
+    t = np.arange(700)
+    left = np.sin(2 * np.pi * t / 52.9)
+    right = np.sin(2 * np.pi * t / 52.9 - 2 * np.pi * 0.3) + 0.2 * np.sin(4 * np.pi * t / 52.9)
+    clips.append(Clip("coupled pair P=52.9", "synthetic", np.stack([left, right]), FPS_SYNTH, 52.9,
+                      pairs=[(0, 1)]))
+    return clips
+
+
+def _hip_pairs(channels: tuple[str, ...], x: np.ndarray) -> list[tuple[int, int]]:
+    """(left, right) upper-leg rotation channels, the most active axis."""
+    def joint(name: str) -> str:
+        return name.rpartition(".")[0].split(":")[-1].lower()
+
+    for left_word, right_word in (("leftupleg", "rightupleg"), ("lefthip", "righthip"),
+                                  ("leftthigh", "rightthigh"), ("lthigh", "rthigh")):
+        left = [i for i, c in enumerate(channels) if joint(c) == left_word and "rotation" in c]
+        right = [i for i, c in enumerate(channels) if joint(c) == right_word and "rotation" in c]
+        if left and right and len(left) == len(right):
+            k = int(np.argmax([x[i].var() for i in left]))
+            return [(left[k], right[k])]
+    return []
+
+
+def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
+    manifest = corpus / "MANIFEST.tsv"
+    if not manifest.is_file():
+        return [], [f"corpus not found at {corpus}"]
+    clips, notes = [], []
+    with open(manifest, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f, delimiter="\t"))
+    for row in rows:
+        kind = row["motion_type"].split("(")[0].lower()
+        if not any(w in kind for w in ("walk", "run", "jog")):
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            motion = read_bvh(corpus / row["local_file"])
+        x = continuous(motion.data, motion)
+        try:
+            period = detect_cycles(motion, track=False, per_channel=False).period_frames
+        except ParameterError:
+            period = float("nan")
+        if not math.isfinite(period):
+            notes.append(f"{row['local_file']}: no cycle detected; skipped")
+            continue
+        clips.append(Clip(row["local_file"], "corpus", x, motion.fps, float(period), motion,
+                          _hip_pairs(motion.channels, x)))
+    return clips, notes
+
+
+# ---------------------------------------------------------------------------
+# methods
+# ---------------------------------------------------------------------------
+def _even(n: float) -> int:
+    return max(4, int(2 * round(n / 2)))
+
+
+def _audio(fn, x: np.ndarray) -> np.ndarray:
+    mean = x.mean(axis=1, keepdims=True)
+    return np.asarray(fn(x - mean), dtype=np.float64) + mean
+
+
+def run_method(method: str, clip: Clip, factor: float, *, loop: bool = False) -> np.ndarray:
+    """The continuous output of ``method``; raises LookupError when it is not available."""
+    n_out = int(round(factor * clip.x.shape[1]))
+    period = clip.period_frames
+    if method in OURS:
+        source = clip.motion if clip.motion is not None else clip.x
+        kwargs = {} if clip.motion is not None else {"fps": clip.fps}
+        result = retime(source, factor=factor, method=method, loop=loop, **kwargs)
+        return continuous(result.data, clip.motion, clip.x)
+    if method == "resample":
+        return resample_linear(clip.x, n_frames_out=n_out)
+    if method == "tile":
+        cycle = max(1, int(round(period)))
+        return clip.x[:, np.arange(n_out) % min(cycle, clip.x.shape[1])]
+    if method == "wsola":
+        import pytsmod
+
+        win = _even(period)
+        return _audio(lambda s: pytsmod.wsola(s, factor, win_size=win, syn_hop_size=win // 2,
+                                              tolerance=win // 2), clip.x)
+    if method == "pv":
+        import pytsmod
+
+        win = _even(4 * period)
+        return _audio(lambda s: pytsmod.phase_vocoder(s, factor, win_size=win,
+                                                      syn_hop_size=max(1, int(round(period)))),
+                      clip.x)
+    if method == "librosa":
+        import librosa
+
+        n_fft = _even(4 * period)
+        return _audio(lambda s: librosa.effects.time_stretch(
+            s, rate=1.0 / factor, n_fft=n_fft, hop_length=max(1, int(round(period)))), clip.x)
+    if method == "rubberband":
+        try:
+            import pyrubberband  # noqa: F401
+        except ImportError:
+            raise LookupError("pyrubberband is not installed") from None
+        import pyrubberband as pyrb
+
+        sr = int(round(clip.fps))
+        return _audio(lambda s: np.stack([pyrb.time_stretch(c, sr, 1.0 / factor) for c in s]),
+                      clip.x)
+    raise LookupError(method)
+
+
+# ---------------------------------------------------------------------------
+# figures
+# ---------------------------------------------------------------------------
+def active_rows(x: np.ndarray) -> np.ndarray:
+    """Channels that move: a range of at least ACTIVE_RANGE (degrees or file units).
+
+    Flatter channels (a finger at rest, a constant offset) are sensor noise;
+    their ratios and spectra say nothing about the retime.
+    """
+    return np.ptp(x, axis=1) >= ACTIVE_RANGE
+
+
+def figures(clip: Clip, y: np.ndarray, factor: float) -> dict[str, np.ndarray]:
+    x = clip.x
+    ok = active_rows(x)
+    xs, ys = x[ok], y[ok]
+    n_target = int(round(factor * x.shape[1]))
+    period = clip.period_frames
+    # YIN sees a period only in a clip that holds two of them.
+    if min(x.shape[1], y.shape[1]) >= 2 * period:
+        period_err = np.abs(q.period_error(xs, ys))
+    else:
+        period_err = np.full(xs.shape[0], np.nan)
+    seg = int(np.clip(round(period), 8, min(x.shape[1], y.shape[1])))
+    out = {
+        "exact_length": np.full(xs.shape[0], float(y.shape[1] == n_target)),
+        "period_error": period_err,
+        "jump_ratio": q.jump_ratio(xs, ys),
+        "acceleration_ratio": q.acceleration_ratio(xs, ys),
+        "overshoot": q.overshoot(xs, ys),
+        "spectral_distance": q.spectral_distance(xs, ys, nperseg=seg),
+        "envelope_error": q.envelope_error(xs, ys, window_frames=period),
+    }
+    lags = []
+    for a, b in clip.pairs:
+        try:
+            lags.append(abs(q.phase_coupling_change(x[a], x[b], y[a], y[b],
+                                                    period_frames_x=period)))
+        except ParameterError:
+            lags.append(np.nan)
+    out["phase_coupling"] = np.array(lags)
+    return out
+
+
+def _fmt(v: float) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    if abs(v) >= 100:
+        return f"{v:.0f}"
+    if abs(v) >= 1:
+        return f"{v:.3f}"
+    return f"{v:.4f}"
+
+
+def _verdict(fig: str, med: float, p90: float) -> str:
+    bar_med, bar_p90 = BARS[fig]
+    ok = True
+    if fig == "exact_length":
+        ok = med >= 1.0 and p90 >= 1.0 and math.isfinite(med)
+    else:
+        if bar_med is not None:
+            ok &= math.isfinite(med) and med <= bar_med
+        if bar_p90 is not None:
+            ok &= math.isfinite(p90) and p90 <= bar_p90
+    return "PASS" if ok else "FAIL"
+
+
+def print_table(title: str, pooled: dict[str, dict[str, list[np.ndarray]]], methods: list[str]
+                ) -> dict[str, dict[str, str]]:
+    print(f"\n== {title}: per channel, median / p90 (n channels) ==")
+    width = 19
+    print(f"{'figure':20s}" + "".join(f"{m:>{width}s}" for m in methods))
+    verdicts: dict[str, dict[str, str]] = {}
+    for fig in FIGURES:
+        cells = []
+        for m in methods:
+            vals = pooled.get(m, {}).get(fig, [])
+            arr = np.concatenate(vals) if vals else np.array([])
+            arr = arr[np.isfinite(arr)]
+            if arr.size == 0:
+                cells.append("—")
+                continue
+            if fig == "exact_length":
+                cells.append(f"{100 * arr.mean():.0f}%")
+                med = p90 = float(arr.min())
+            else:
+                med, p90 = float(np.median(arr)), float(np.percentile(arr, 90))
+                cells.append(f"{_fmt(med)}/{_fmt(p90)}")
+            if fig in BARS and m in OURS:
+                verdicts.setdefault(m, {})[fig] = _verdict(fig, med, p90)
+        print(f"{fig:20s}" + "".join(f"{c:>{width}s}" for c in cells))
+    bar_text = {f: ("100%/100%" if f == "exact_length" else
+                    f"{'' if b[0] is None else b[0]}/{b[1]}") for f, b in BARS.items()}
+    for m in methods:
+        if m in verdicts:
+            line = ", ".join(f"{f} {verdicts[m][f]} (bar {bar_text[f]})" for f in BARS
+                             if f in verdicts[m])
+            print(f"  bars [{m}]: {line}")
+    return verdicts
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--corpus", type=Path, default=DEFAULT_CORPUS)
+    parser.add_argument("--quick", action="store_true",
+                        help="ours, resample and tile only (no audio peers)")
+    args = parser.parse_args(argv)
+    warnings.simplefilter("ignore")
+    start = time.perf_counter()
+    rng = np.random.default_rng(7)
+    clips = synthetic_clips(rng)
+    corpus, notes = corpus_clips(args.corpus)
+    clips += corpus
+    methods = list(OURS) + ["resample", "tile"]
+    if not args.quick:
+        methods += ["wsola", "pv", "librosa", "rubberband"]
+    pooled: dict[str, dict[str, dict[str, list[np.ndarray]]]] = {"synthetic": {}, "corpus": {}}
+    skipped: dict[str, list[str]] = {}
+    seconds: dict[str, float] = {}
+    for clip in clips:
+        for factor in FACTORS:
+            for m in methods:
+                t0 = time.perf_counter()
+                try:
+                    y = run_method(m, clip, factor)
+                except (LookupError, ParameterError) as exc:
+                    skipped.setdefault(m, []).append(f"{clip.name} ×{factor}: {exc}")
+                    continue
+                seconds[m] = seconds.get(m, 0.0) + time.perf_counter() - t0
+                for fig, vals in figures(clip, y, factor).items():
+                    pooled[clip.group].setdefault(m, {}).setdefault(fig, []).append(vals)
+    print(f"retime quality — {len(clips)} clips ({len(corpus)} corpus), factors {FACTORS}")
+    for n in notes:
+        print(f"  note: {n}")
+    for clip in corpus:
+        print(f"  {clip.name}: {clip.x.shape[1]} frames, {clip.x.shape[0]} channels, "
+              f"period {clip.period_frames:.1f} frames, {clip.x.shape[1] / clip.period_frames:.1f} "
+              f"cycles")
+    all_pooled: dict[str, dict[str, list[np.ndarray]]] = {}
+    for group in pooled.values():
+        for m, figs in group.items():
+            for fig, vals in figs.items():
+                all_pooled.setdefault(m, {}).setdefault(fig, []).extend(vals)
+    print_table("synthetic", pooled["synthetic"], methods)
+    print_table("cyclic corpus clips", pooled["corpus"], methods)
+    verdicts = print_table("all", all_pooled, methods)
+
+    print("\n== loop mode (lct, loop=True): seam step / largest ordinary step, per clip ==")
+    loop_ok = True
+    for clip in corpus:
+        cells = []
+        for factor in FACTORS:
+            try:
+                y = run_method("lct", clip, factor, loop=True)
+            except ParameterError as exc:
+                cells.append(f"×{factor}: n/a ({str(exc)[:40]})")
+                loop_ok = False
+                continue
+            seam = q.loop_seam(y[active_rows(clip.x)])
+            worst = float(np.nanmax(seam.step_ratio))
+            vel = float(np.nanpercentile(seam.velocity_change_ratio, 90))
+            loop_ok &= worst <= 1.1
+            cells.append(f"×{factor}: max {worst:.3f}, vel-change p90 {vel:.2f}")
+        print(f"  {clip.name:44s} " + "; ".join(cells))
+    print(f"  bar: seam step ≤ 1.1× on every cyclic corpus clip: {'PASS' if loop_ok else 'FAIL'}")
+
+    print("\nskipped runs:")
+    for m, items in skipped.items():
+        uniq = sorted(set(i.split(": ", 1)[1] for i in items))
+        print(f"  {m}: {len(items)} run(s): {'; '.join(u[:90] for u in uniq[:3])}")
+    if not skipped:
+        print("  none")
+    print("\nseconds per method (all runs): "
+          + ", ".join(f"{m} {s:.1f}" for m, s in seconds.items()))
+    print(f"total {time.perf_counter() - start:.0f} s")
+    failed = [f"{m}:{f}" for m, v in verdicts.items() for f, r in v.items() if r == "FAIL"]
+    print("summary (all clips): " + ("every bar PASS" if not failed else "FAIL " + ", ".join(failed)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,117 @@
+"""Retiming speed and memory: retime a (96, 7200) float64 clip at factor 2.
+
+Printed side by side from the same run (ratios hold on a noisy machine,
+absolute times do not):
+
+- the floor: one forward + inverse ``scipy.fft.dct`` type 4 over the same array;
+- ``motioncore.retime(x, fps=120, factor=2)``: cycle detection, the LCT
+  dilation and the quality report included (what every API call pays);
+  and its parts: ``detect_cycles`` as retime calls it, the dilation alone;
+- pytsmod WSOLA with a window of one cycle (the best audio peer).
+
+Goals: retime ≤ 8× the floor; peak memory (tracemalloc, everything allocated
+during the call, output included) ≤ 4× the input array.
+
+Run:  .venv/bin/python bench/retime_speed.py  [--repeat 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import tracemalloc
+
+import numpy as np
+import scipy.fft
+
+from motioncore import retime
+
+N_CHANNELS, N_FRAMES, FPS, PERIOD = 96, 7200, 120.0, 97.3
+
+
+def clip(seed: int = 0) -> np.ndarray:
+    """Mocap-like: three harmonics of one 97.3-frame cycle per channel, random
+    phases and amplitudes, 5% noise (the skeleton shares one cycle)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(N_FRAMES)
+    x = np.zeros((N_CHANNELS, N_FRAMES))
+    for k, rel in enumerate((1.0, 0.4, 0.15), start=1):
+        amp = rel * rng.uniform(1.0, 30.0, (N_CHANNELS, 1))
+        x += amp * np.sin(2 * np.pi * k * t / PERIOD + rng.uniform(0, 2 * np.pi, (N_CHANNELS, 1)))
+    x += 0.05 * x.std(axis=1, keepdims=True) * rng.standard_normal(x.shape)
+    return x + rng.uniform(-90, 90, (N_CHANNELS, 1))
+
+
+def best_of(fn, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--no-wsola", action="store_true")
+    args = parser.parse_args(argv)
+    x = clip()
+    retime(x, fps=FPS, factor=2.0)  # warm-up (imports, FFT plans)
+
+    def floor() -> None:
+        scipy.fft.idct(scipy.fft.dct(x, type=4, axis=-1), type=4, axis=-1)
+
+    retime_mod = sys.modules["motioncore.retime"]
+    result = retime(x, fps=FPS, factor=2.0)
+    plan = retime_mod._plan(N_FRAMES, 2 * N_FRAMES, result.report.period_frames, loop=False)
+
+    # Interleave the timings so a burst of load on the machine hits all of them.
+    t_floor = t_retime = t_detect = t_dilate = float("inf")
+    for _ in range(args.repeat):
+        t_floor = min(t_floor, best_of(floor, 1))
+        t_retime = min(t_retime, best_of(lambda: retime(x, fps=FPS, factor=2.0), 1))
+        t_detect = min(t_detect, best_of(lambda: retime_mod._detect(x, FPS, None, None), 1))
+        t_dilate = min(t_dilate, best_of(lambda: retime_mod._run_lct(x, plan), 1))
+    t_wsola = float("nan")
+    if not args.no_wsola:
+        try:
+            import pytsmod
+
+            win = 2 * int(round(PERIOD / 2))
+            t_wsola = best_of(lambda: pytsmod.wsola(x - x.mean(axis=1, keepdims=True), 2.0,
+                                                    win_size=win, syn_hop_size=win // 2,
+                                                    tolerance=win // 2), 1)
+        except ImportError:
+            pass
+
+    tracemalloc.start()
+    retime(x, fps=FPS, factor=2.0)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+
+    rep = result.report
+    print(f"retime speed — x {x.shape} float64 ({x.nbytes / 1e6:.1f} MB), factor 2, "
+          f"best of {args.repeat}")
+    print(f"  detected period {rep.period_frames:.3f} frames (true {PERIOD}), "
+          f"block {rep.block_length}, method {rep.method}")
+    print(f"  floor: scipy.fft.dct+idct type 4     {1e3 * t_floor:8.1f} ms   1.0×")
+    print(f"  motioncore.retime (all included)     {1e3 * t_retime:8.1f} ms "
+          f"{t_retime / t_floor:5.1f}×   goal ≤ 8×: {'PASS' if t_retime <= 8 * t_floor else 'FAIL'}")
+    print(f"    of which detect_cycles             {1e3 * t_detect:8.1f} ms {t_detect / t_floor:5.1f}×")
+    print(f"    of which LCT dilation              {1e3 * t_dilate:8.1f} ms {t_dilate / t_floor:5.1f}×")
+    print(f"    rest (report, checks)              {1e3 * (t_retime - t_detect - t_dilate):8.1f} ms")
+    if np.isfinite(t_wsola):
+        print(f"  pytsmod WSOLA (window one cycle)     {1e3 * t_wsola:8.1f} ms "
+              f"{t_wsola / t_floor:5.1f}×")
+    else:
+        print("  pytsmod WSOLA: skipped (not installed or --no-wsola)")
+    ratio = peak / x.nbytes
+    print(f"  peak memory of retime (tracemalloc)  {peak / 1e6:8.1f} MB {ratio:5.2f}× input   "
+          f"goal ≤ 4×: {'PASS' if ratio <= 4 else 'FAIL'}  (the output alone is 2×)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
