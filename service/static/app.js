@@ -26,6 +26,8 @@ const state = {
   cycles: null,
   lct: null,
   lctChannel: null,
+  lctSource: "input",
+  lctBlocks: new Map(), // channel → the input image's block length
   harmonics: null,
   harmonicsChannel: null,
   retimed: null, // {motion, report, poses, rig, box, params, job}
@@ -96,6 +98,9 @@ async function loadMotion(id, summary) {
   state.id = id;
   state.retimed = null;
   state.cycles = state.lct = state.harmonics = null;
+  state.lctBlocks = new Map();
+  $("lct-source").value = "input";
+  $("lct-source").disabled = true;
   $("retime-result").hidden = true;
   $("player-output").hidden = true;
   for (const c of ["curves", "autocorrelation", "lct", "harmonics"]) {
@@ -266,31 +271,55 @@ async function runCycles(generation) {
 // The LCT's block is one fundamental cycle (the server's default). When the
 // whole skeleton has no clear fundamental, the server refuses that default;
 // then the block is this channel's own period, and the page says so.
+async function inputLct(channel) {
+  try {
+    return { result: await api.analyse("lct", shapes.lctRequest(state.id, channel)), note: "" };
+  } catch (err) {
+    if (!(err instanceof api.ApiError) || err.status !== 422 || !/block_length/.test(JSON.stringify(err.problem))) throw err;
+    await state.cyclesDone;
+    const own = state.cycles && (state.cycles.per_channel || []).find((c) => c.name === channel);
+    if (!own || !(own.period_frames >= 2)) throw err;
+    const block = Math.round(own.period_frames);
+    return {
+      result: await api.analyse("lct", { ...shapes.lctRequest(state.id, channel), block_length: block }),
+      note: ` No whole-skeleton fundamental, so the block is this channel's own period (${block} frames).`,
+    };
+  }
+}
+
+// The retimed result's image uses the input's block length, so the two
+// pictures compare directly: the dilated time axis of the paper's Fig. 5.
+async function retimedLct(channel) {
+  let block = state.lctBlocks.get(channel);
+  if (block == null) {
+    block = (await inputLct(channel)).result.block_length;
+    state.lctBlocks.set(channel, block);
+  }
+  const m = state.retimed.motion;
+  const row = m.channels.indexOf(channel);
+  const motion = { fps: m.fps, frame_time: m.frame_time, channels: [channel], data: [m.data[row]] };
+  return {
+    result: await api.analyse("lct", { motion, block_length: block }),
+    note: ` The retimed result, analysed with the input's block (${block} frames) so the two images compare.`,
+  };
+}
+
 async function runLct(generation) {
   const channel = state.channel;
+  const source = state.retimed ? $("lct-source").value : "input";
   setBusy("lct", true);
-  let note = "";
   try {
-    let result;
-    try {
-      result = await api.analyse("lct", shapes.lctRequest(state.id, channel));
-    } catch (err) {
-      if (!(err instanceof api.ApiError) || err.status !== 422 || !/block_length/.test(JSON.stringify(err.problem))) throw err;
-      await state.cyclesDone;
-      const own = state.cycles && (state.cycles.per_channel || []).find((c) => c.name === channel);
-      if (!own || !(own.period_frames >= 2)) throw err;
-      const block = Math.round(own.period_frames);
-      result = await api.analyse("lct", { ...shapes.lctRequest(state.id, channel), block_length: block });
-      note = ` No whole-skeleton fundamental, so the block is this channel's own period (${block} frames).`;
-    }
+    const { result, note } = source === "retimed" ? await retimedLct(channel) : await inputLct(channel);
     if (generation !== state.generation || channel !== state.channel) return;
+    if (source === "input") state.lctBlocks.set(channel, result.block_length);
     state.lct = result;
     state.lctChannel = channel;
+    state.lctSource = source;
     state.lctNote = note;
     drawLct();
   } catch (err) {
     if (generation === state.generation) {
-      showError(err, "LCT");
+      showError(err, source === "retimed" ? "LCT of the retimed result" : "LCT");
       drawMessage($("lct"), "LCT failed: see the message above");
     }
   } finally {
@@ -393,7 +422,7 @@ function drawAcf() {
 function drawLct() {
   const canvas = $("lct");
   if (!state.lct) return;
-  const img = shapes.lctImage(state.lct, state.lctChannel, state.motion);
+  const img = shapes.lctImage(state.lct, state.lctChannel, state.lctSource === "retimed" ? null : state.motion);
   if (!img) {
     delete canvas.dataset.drawn;
     $("lct-summary").textContent = "The LCT answer holds no image for this channel.";
@@ -405,6 +434,7 @@ function drawLct() {
   canvas.dataset.bins = String(info.nF);
   canvas.dataset.binsShown = String(info.nShown);
   canvas.dataset.channel = state.lctChannel;
+  canvas.dataset.source = state.lctSource;
   canvas.dataset.ink = inkFraction(canvas).toFixed(3);
   $("lct-summary").textContent =
     `${state.lctChannel}: ${info.nT} blocks × ${info.nF} frequencies (showing 0–${info.fShown.toFixed(1)} Hz, 99.9% of the energy)` +
@@ -629,6 +659,8 @@ function showRetimed(result, params, job) {
   renderReport(r.report, motion);
   $("retime-result").hidden = false;
   $("retime-result").dataset.state = "done";
+  $("lct-source").disabled = false;
+  if ($("lct-source").value === "retimed") runLct(state.generation);
   $("retime-result").dataset.nFrames = String(motion.data[0].length);
   updateScrub();
   drawPlayers();
@@ -794,6 +826,7 @@ function init() {
     drawPlayers();
   });
   $("retime-form").addEventListener("submit", runRetime);
+  $("lct-source").addEventListener("change", () => runLct(state.generation));
   $("by-factor").addEventListener("change", onBy);
   $("by-duration").addEventListener("change", onBy);
   $("download-bvh").addEventListener("click", downloadBvh);

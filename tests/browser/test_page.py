@@ -146,6 +146,12 @@ def test_retime_runs_as_a_job_and_its_bvh_downloads(page, server, walk_bvh, scre
     assert page.is_visible("#skeleton-output")
     assert page.get_attribute("#skeleton-output", "data-drawn") == "true"
 
+    # The retimed result's time × frequency image: same block, more blocks (paper Fig. 5).
+    blocks_in = int(page.get_attribute("#lct", "data-blocks"))
+    page.select_option("#lct-source", "retimed")
+    page.wait_for_selector("#lct[data-source='retimed'][data-drawn='true']")
+    assert int(page.get_attribute("#lct", "data-blocks")) > blocks_in
+
     sent.clear()
     with page.expect_download() as download:
         page.click("#download-bvh")
