@@ -346,9 +346,10 @@ def start_api(env: Mapping[str, str], *, log: Path, port: int | None = None,
 
 def start_worker(env: Mapping[str, str], *, log: Path, concurrency: int = 1,
                  loglevel: str = "info") -> subprocess.Popen:
-    """One ``cadence worker`` process (``python -m service.worker``), in its own process group."""
+    """One ``cadence worker`` process (the console script's code, ``python -m service.cli worker``),
+    in its own process group."""
     return start_process(
-        [python(), "-m", "service.worker", "--concurrency", str(concurrency), "--loglevel", loglevel],
+        [python(), "-m", "service.cli", "worker", "--concurrency", str(concurrency), "--loglevel", loglevel],
         env=env, log=log,
     )
 

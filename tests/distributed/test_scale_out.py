@@ -79,6 +79,23 @@ def job_specs(motion_ids: list[str], walk_ids: list[str], operation: str,
     return specs
 
 
+def describe_difference(a: Any, b: Any, path: str = "") -> str:
+    """The first place two JSON values differ, for a readable failure."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return f"{path}: keys {sorted(a.keys() ^ b.keys())}"
+        for k in a:
+            if a[k] != b[k]:
+                return describe_difference(a[k], b[k], f"{path}.{k}")
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return f"{path}: lengths {len(a)} != {len(b)}"
+        for i, (x, y) in enumerate(zip(a, b)):
+            if x != y:
+                return describe_difference(x, y, f"{path}[{i}]")
+    return f"{path}: {a!r} != {b!r}"
+
+
 def wait_all(get: Any, job_ids: list[str], *, timeout_s: float) -> dict[str, dict[str, Any]]:
     deadline = time.monotonic() + timeout_s
     states: dict[str, dict[str, Any]] = {}
@@ -188,7 +205,8 @@ def test_two_apis_two_workers_survive_a_sigkilled_worker(
             for api in (api_a, api_b):
                 response = api.get(f"/v1/jobs/{jid}/result")
                 assert response.status_code == 200, response.text[:300]
-                assert response.json() == inprocess_results["results"][key], (spec["operation"], jid)
+                got, want = response.json(), inprocess_results["results"][key]
+                assert got == want, (spec["operation"], jid, describe_difference(got, want))
         batch = api_b.get(f"/v1/jobs/{batch_id}/result").json()
         assert [item["motion_id"] for item in batch["items"]] == ids
 
