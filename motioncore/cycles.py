@@ -25,8 +25,11 @@ The estimator, per channel:
    ``max_period_frames`` (default half the clip: two cycles are needed to see
    one) with a prominence of at least 0.1; the period is the highest maximum
    of the windowed ``a`` (the paper's choice: the taper makes the multiples
-   decrease), then doubled while a maximum near twice the lag correlates
-   clearly better in ``c`` (a strong half cycle is not the fundamental);
+   decrease; heights interpolated between lags), moved down to the first
+   sub-multiple ``P/k`` whose maximum correlates about as well in ``c`` (near
+   lag 0 a smooth taper hardly decreases), then doubled while a maximum near
+   twice the lag correlates clearly better (a strong half cycle is not the
+   fundamental);
 5. the chosen maximum is refined below one frame by parabolic interpolation,
    then with the maxima found near each multiple ``k·P`` up to three quarters
    of the clip: the period is the weighted least-squares slope of the maxima's
@@ -94,6 +97,9 @@ _MIN_PROMINENCE = 0.1
 # by less than _OCTAVE_MARGIN_MIN: noise alone moves c by a few hundredths).
 _OCTAVE_MARGIN = 0.15
 _OCTAVE_MARGIN_MIN = 0.05
+# A maximum at a sub-multiple of the chosen lag wins when it correlates at
+# least this nearly as well (or within a quarter of the chosen one's shortfall).
+_SUBMULTIPLE_SLACK = 0.02
 # A maximum whose shape matches lag 0 this well (or better) is not penalised.
 _SHAPE_FULL = 0.5
 # The top quarter of a kind's channels (by standard deviation) weigh the same.
@@ -267,28 +273,41 @@ class _Spectra:
     window_ac: np.ndarray  # (n_frames,), r_w[k] / r_w[0]
 
 
+# Channels prepared and transformed together: bounds the temporaries (float64
+# rows, padded float32 rows, complex spectra) to a small slice of the input.
+_CHUNK_CHANNELS = 16
+
+
 def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
-    """Prepare ``data`` (:func:`_prepare`) and take the power spectra of its windowed rows."""
-    prepared = _prepare(data, channels)
-    n_channels, n = prepared.shape
+    """Prepare ``data`` (:func:`_prepare`) and take the power spectra of its windowed rows.
+
+    Works through the channels in chunks; what it keeps is the float32 power
+    spectra, about half the input's size.
+    """
+    data = np.asarray(data, dtype=np.float64)
+    n_channels, n = data.shape
     window = _hann(n)
     # Zero-padded to ≥ 2n: the circular autocorrelation of the padded signal is
     # the linear one, with no wrap-around term at long lags.
     n_fft = scipy.fft.next_fast_len(2 * n, real=True)
-    spread = np.sqrt(np.einsum("ij,ij->i", prepared, prepared) / n)  # zero mean: the std
+    power = np.empty((n_channels, n_fft // 2 + 1), dtype=np.float32)
+    energy = np.empty(n_channels)
+    spread = np.empty(n_channels)
+    chunk = min(n_channels, _CHUNK_CHANNELS)
     # Single precision halves the FFT time; the correlations it gives are good
     # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames. The
-    # padded buffer is built here so the FFT makes no padded copy of its own,
-    # and the float64 rows are released before the spectrum is allocated.
-    padded = np.zeros((n_channels, n_fft), dtype=np.float32)
-    windowed = padded[:, :n]
-    np.multiply(prepared, window, out=windowed, casting="same_kind")
-    del prepared
-    energy = np.einsum("ij,ij->i", windowed, windowed, dtype=np.float64)
-    spectrum = scipy.fft.rfft(padded, axis=-1)
-    del padded, windowed
-    power = np.abs(spectrum)
-    del spectrum
+    # padded buffer is built here so the FFT makes no padded copy of its own.
+    padded = np.zeros((chunk, n_fft), dtype=np.float32)
+    for start in range(0, n_channels, chunk):
+        stop = min(n_channels, start + chunk)
+        rows = slice(start, stop)
+        prepared = _prepare(data[rows], channels[start:stop])
+        spread[rows] = np.sqrt(np.einsum("ij,ij->i", prepared, prepared) / n)  # zero mean
+        windowed = padded[: stop - start, :n]
+        np.multiply(prepared, window, out=windowed, casting="same_kind")
+        energy[rows] = np.einsum("ij,ij->i", windowed, windowed, dtype=np.float64)
+        spectrum = scipy.fft.rfft(padded[: stop - start], axis=-1)
+        np.abs(spectrum, out=power[rows])
     power *= power
     w_spec = scipy.fft.rfft(window, n=n_fft)
     r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=n_fft)[:n]
@@ -376,21 +395,37 @@ def _estimate(
     peaks = peaks[(peaks >= lo) & (peaks <= hi) & (c[peaks] > 0)]
     if peaks.size == 0:
         return _NO_CYCLE
+    # Heights between the samples: a short period's maximum falls between two
+    # lags, and the sampled heights alone can rank a multiple above it.
+    height_a = {int(i): _parabolic(a, int(i))[1] for i in peaks}
+    height_c = {int(i): _parabolic(c, int(i))[1] for i in peaks}
     # The paper's choice: the highest maximum of the *windowed* curve, where
     # the taper makes the multiples k·P decrease so the first one stands out.
-    chosen = int(peaks[np.argmax(a[peaks])])
+    chosen = max(height_a, key=height_a.__getitem__)
+    # Near the origin a smooth taper hardly decreases, so a multiple can still
+    # win by noise: the fundamental is the *first* of the maxima about as high
+    # (the distance between consecutive maxima).
+    for k in range(int(chosen // max(lo, 1)), 1, -1):
+        near = [i for i in height_c if abs(i - chosen / k) <= max(1.0, 0.1 * chosen / k)]
+        if not near:
+            continue
+        sub = max(near, key=height_c.__getitem__)
+        slack = max(_SUBMULTIPLE_SLACK, 0.25 * (1.0 - height_c[chosen]))
+        if height_c[sub] >= height_c[chosen] - slack:
+            chosen = sub
+            break
     # Octave check: the taper also favours a strong half cycle (a channel
     # whose second harmonic dominates); when a maximum near twice the lag
     # correlates clearly better, the chosen one was a sub-period.
     while True:
-        near = peaks[np.abs(peaks - 2 * chosen) <= max(1.0, 0.1 * chosen)]
-        if near.size == 0:
+        near = [i for i in height_c if abs(i - 2 * chosen) <= max(1.0, 0.1 * chosen)]
+        if not near:
             break
-        double = int(near[np.argmax(c[near])])
+        double = max(near, key=height_c.__getitem__)
         # Better by a clear margin, or by half of what the chosen lag leaves
         # unexplained (0.88 → 0.99 for a second harmonic four times the first).
-        margin = max(_OCTAVE_MARGIN_MIN, min(_OCTAVE_MARGIN, 0.5 * (1.0 - c[chosen])))
-        if c[double] - c[chosen] < margin:
+        margin = max(_OCTAVE_MARGIN_MIN, min(_OCTAVE_MARGIN, 0.5 * (1.0 - height_c[chosen])))
+        if height_c[double] - height_c[chosen] < margin:
             break
         chosen = double
     lag0, height0 = _parabolic(c, chosen)

@@ -43,6 +43,23 @@ def test_synthetic_harmonics_with_noise_within_half_a_percent(
     assert result.per_channel[0].period_frames == pytest.approx(result.period_frames, rel=1e-3)
 
 
+@pytest.mark.parametrize("step", [1, 2, 3, 4, 5, 6, 7])
+def test_short_non_integer_periods_are_not_doubled(step: int) -> None:
+    """A skeleton-like clip (shared 97.3-frame cycle, three harmonics with random
+    phases, 5% noise) decimated by ``step``: the cycle spans 97.3/step samples,
+    and its sampled maxima must not rank a multiple above it (retime's report)."""
+    rng = np.random.default_rng(0)
+    period, n_frames, n_channels = 97.3, 7200, 96
+    t = np.arange(n_frames)
+    x = np.zeros((n_channels, n_frames))
+    for k, rel in enumerate((1.0, 0.4, 0.15), start=1):
+        amp = rel * rng.uniform(1.0, 30.0, (n_channels, 1))
+        x += amp * np.sin(2 * np.pi * k * t / period + rng.uniform(0, 2 * np.pi, (n_channels, 1)))
+    x += 0.05 * x.std(axis=1, keepdims=True) * rng.standard_normal(x.shape)
+    result = detect_cycles(x[:, ::step], fps=120.0 / step, track=False, per_channel=False)
+    assert abs(result.period_frames * step / period - 1) < 0.005
+
+
 def test_pure_sine_is_exact_below_a_frame() -> None:
     period = 41.37
     x = np.cos(2 * np.pi * np.arange(500) / period)
