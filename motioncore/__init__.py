@@ -37,6 +37,7 @@ from .quality import (
     yin_period,
 )
 from .retime import RetimeQuality, RetimeReport, RetimeResult, retime
+from .harmonics import HarmonicDecomposition, PhaseRelation, decompose_harmonics, retime_harmonic, synthesize
 
 __all__ = [
     "BVHParseError",
@@ -88,4 +89,9 @@ __all__ = [
     "RetimeReport",
     "RetimeResult",
     "retime",
+    "HarmonicDecomposition",
+    "PhaseRelation",
+    "decompose_harmonics",
+    "retime_harmonic",
+    "synthesize",
 ]
