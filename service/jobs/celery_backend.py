@@ -141,9 +141,13 @@ class _ProcessStore:
         self._store: Store | None = None
 
     def get(self) -> Store:
+        if self._pid is not None and self._pid != os.getpid():
+            # A forked child: the inherited store (its pool, its sockets) belongs to
+            # the parent, and so may the inherited lock (held by a parent thread
+            # that does not exist here). Leave both alone; open our own.
+            self._lock, self._store, self._pid = threading.Lock(), None, None
         with self._lock:
-            if self._store is None or self._pid != os.getpid():
-                # After a fork the inherited object belongs to the parent: leave it alone.
+            if self._store is None:
                 self._store, self._pid = self._opener(), os.getpid()
             return self._store
 
