@@ -40,7 +40,8 @@ _KNOWN_CHANNELS = {c.upper(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _TOKEN = re.compile(r"\S+")
 # What a BVH number may look like: the strict C reader's grammar, minus
 # nan/inf. Python's float() would also take "1_0" and non-ASCII digits.
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z", re.ASCII)
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z", re.ASCII)  # = _NUM
+_NON_BLANK_BYTE = re.compile(rb"\S")
 _MAX_DEPTH = 256  # joints nested deeper than this are a broken file, not a skeleton
 # A fixed-point number (no exponent): lets us learn the source's decimals.
 _FIXED = re.compile(r"[-+]?\d*\.(\d+)\Z", re.ASCII)
@@ -362,32 +363,43 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
 # --------------------------------------------------------------------------
 # the MOTION block
 # --------------------------------------------------------------------------
-def _loadtxt_flat(block: str) -> np.ndarray:
-    # Non-ASCII bytes become '?', which the strict C reader then rejects.
-    raw = io.BytesIO(block.encode("ascii", errors="replace"))
-    with warnings.catch_warnings():
-        # an empty block warns "input contained no data"; the caller handles it
-        warnings.simplefilter("ignore", UserWarning)
+def _relayout_values(block: str) -> np.ndarray | None:
+    """The block's numbers with any whitespace layout (one value per line)."""
+    one_per_line = re.sub(r"\s+", "\n", block.strip())
+    if not one_per_line:
+        return np.empty(0)
+    # Non-ASCII characters become '?', which the strict C reader rejects.
+    raw = io.BytesIO(one_per_line.encode("ascii", errors="replace"))
+    del one_per_line
+    try:
         return np.loadtxt(raw, dtype=np.float64, comments=None, ndmin=2).reshape(-1)
-
-
-def _fast_values(block: str) -> np.ndarray | None:
-    """All numbers of the block, flat, or None when they do not all parse.
-
-    ``np.loadtxt`` (a strict C reader: no ``1_0``, no ``0x10``) reads the
-    usual one-frame-per-line layout at its full speed. It refuses uneven
-    lines and lone-CR endings; for those (frames split across lines or
-    several on one) the block is rewritten one value per line and read
-    again, at the cost of one copy of the text.
-    """
-    try:
-        return _loadtxt_flat(block)
-    except (ValueError, TypeError, OverflowError):
-        pass
-    try:
-        return _loadtxt_flat(re.sub(r"\s+", "\n", block.strip()))
     except (ValueError, TypeError, OverflowError):
         return None
+
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+# A line of BVH numbers (ASCII blanks between them): matched in C, so the
+# slow pass only walks token by token through the one line that fails it.
+_LINE_OK = re.compile(rf"[ \t\f\v]*(?:{_NUM}(?:[ \t\f\v]+{_NUM})*)?[ \t\f\v]*\Z", re.ASCII)
+
+
+def _bad_token_error(text: str, line_no: int, col0: int, seen: int, n_channels: int) -> BVHParseError:
+    """The error for the first token of ``text`` that is not a BVH number."""
+    count = 0
+    for match in _TOKEN.finditer(text):
+        tok = match.group()
+        frame = (seen + count) // n_channels + 1
+        column = col0 + match.start()
+        if _to_float(tok) is None:
+            if tok.lstrip("+-").lower() in ("nan", "inf", "infinity"):
+                return _error(f"{tok!r} in frame {frame} is not a finite number", line_no, column, "a finite number")
+            return _error(f"{tok!r} in frame {frame} is not a number", line_no, column, "a number")
+        count += 1
+    # every token is a number: some other character separates them
+    for offset, char in enumerate(text):
+        if not (char.isascii() and (char.isdigit() or char in "+-.eE \t\f\v")):
+            return _error(f"unexpected character {char!r}", line_no, col0 + offset, "a number or a blank")
+    return _error("unreadable line", line_no, col0, "numbers")
 
 
 def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -> BVHParseError:
@@ -395,44 +407,29 @@ def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -
 
     Called only when the vectorised read failed. Rows are counted as the
     non-blank lines of the block (one frame per line is the BVH norm); when
-    every line holds whole frames but the total does not divide, the error
-    points at the first line whose count is not a multiple of the frame.
+    every line holds numbers but the total does not divide into frames, the
+    error points at the first line whose count is not a whole number of
+    frames, else at the end of the last, partial frame.
     """
-    frame = 0  # 0-based frame being filled
-    filled = 0  # values in the current frame
+    lines = re.split(r"\r\n|\r|\n", block)
+    seen = 0  # values before the current line
     row = 0  # non-blank lines seen
     short_row: tuple[int, int, int, int] | None = None  # (row, line, count, end column)
     last = (first_line, first_column)
-    for index, text in enumerate(re.split(r"\r\n|\r|\n", block)):
+    for index, text in enumerate(lines):
         line_no = first_line + index
         col0 = first_column if index == 0 else 1
-        count_on_line = 0
-        for match in _TOKEN.finditer(text):
-            tok = match.group()
-            column = col0 + match.start()
-            value = _to_float(tok)
-            if value is None:
-                if tok.lstrip("+-").lower() in ("nan", "inf", "infinity"):
-                    raise _error(
-                        f"{tok!r} in frame {frame + 1} is not a finite number", line_no, column,
-                        "a finite number",
-                    )
-                raise _error(f"{tok!r} in frame {frame + 1} is not a number", line_no, column, "a number")
-            if not math.isfinite(value):
-                raise _error(
-                    f"{tok!r} in frame {frame + 1} overflows float64", line_no, column, "a finite number"
-                )
-            count_on_line += 1
-            filled += 1
-            if filled == n_channels:
-                frame += 1
-                filled = 0
-            last = (line_no, col0 + match.end())
-        if count_on_line:
+        if _LINE_OK.match(text) is None:
+            return _bad_token_error(text, line_no, col0, seen, n_channels)
+        count = len(text.split())
+        if count:
             row += 1
-            if count_on_line % n_channels and short_row is None:
-                short_row = (row, line_no, count_on_line, col0 + len(text.rstrip()))
-    if filled:
+            end_column = col0 + len(text.rstrip())
+            if count % n_channels and short_row is None:
+                short_row = (row, line_no, count, end_column)
+            last = (line_no, end_column)
+            seen += count
+    if seen % n_channels:
         if short_row is not None:
             row_no, line_no, count, column = short_row
             return _error(
@@ -440,11 +437,21 @@ def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -
                 line_no, column, f"{n_channels} values per frame",
             )
         return _error(
-            f"the last frame ({frame + 1}) has {filled} values where {n_channels} were expected",
+            f"the last frame ({seen // n_channels + 1}) has {seen % n_channels} values where "
+            f"{n_channels} were expected",
             last[0], last[1], f"{n_channels} values per frame",
         )
-    # Every token is a finite BVH number yet the vectorised reader refused
-    # the block (it should not happen; say so rather than guess).
+    # All numbers, whole frames: one must overflow float64 (1e999).
+    seen = 0
+    for index, text in enumerate(lines):
+        col0 = first_column if index == 0 else 1
+        for match in _TOKEN.finditer(text):
+            if not math.isfinite(float(match.group())):
+                return _error(
+                    f"{match.group()!r} in frame {seen // n_channels + 1} overflows float64",
+                    first_line + index, col0 + match.start(), "a finite number",
+                )
+            seen += 1
     return _error("the MOTION block could not be read as numbers", first_line, first_column, "numbers")
 
 
@@ -491,15 +498,23 @@ def _loadtxt_after_header(raw: bytes, byte_start: int) -> np.ndarray | None:
     refuses the layout (lone-CR endings, uneven lines, a bad token); the
     caller then takes the text path.
     """
+    if _NON_BLANK_BYTE.search(raw, byte_start) is None:
+        return np.empty(0)  # (loadtxt would warn "input contained no data")
     buffer = io.BytesIO(raw)  # shares raw's memory (CPython copies only on write)
     buffer.seek(byte_start)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
-            values = np.loadtxt(buffer, dtype=np.float64, comments=None, ndmin=2)
-    except (ValueError, TypeError, OverflowError):
+        values = np.loadtxt(buffer, dtype=np.float64, comments=None, ndmin=2)
+    except (ValueError, TypeError, OverflowError) as exc:
+        if "could not convert" in str(exc):
+            # A token that is no number: no re-layout can help, go straight
+            # to the diagnostic pass (saves two full reads on a bad file).
+            raise _NotNumbers() from None
         return None
     return values.reshape(-1)
+
+
+class _NotNumbers(Exception):
+    """The C reader met a token that is not a number."""
 
 
 def _parse_raw(raw: bytes, *, source: str | None) -> Motion:
@@ -536,9 +551,12 @@ def _parse_raw(raw: bytes, *, source: str | None) -> Motion:
                 "no values",
             )
         raise _error("the skeleton has no channels", data_line, data_column, "CHANNELS")
-    values = _loadtxt_after_header(raw, byte_start)
-    if values is None:
-        values = _fast_values(block_text())
+    try:
+        values = _loadtxt_after_header(raw, byte_start)
+        if values is None:
+            values = _relayout_values(block_text())
+    except _NotNumbers:
+        values = None
     if values is None or values.size % n_channels or not np.isfinite(values).all():
         raise _diagnose(block_text(), n_channels, data_line, data_column)
     n_frames = values.size // n_channels
