@@ -105,3 +105,38 @@ def test_input_is_not_modified_and_output_is_plain_json():
     out = motion_to_json(m)
     assert json.loads(json.dumps(out))["data"] == obj["data"]
     assert not m.data.flags.writeable
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from motioncore import Motion  # noqa: E402
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=20,
+)
+_keys = st.sampled_from(["fps", "frame_time", "channels", "data", "skeleton", "joints", "name", "parent", "offset", "end_site"])
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(
+    st.fixed_dictionaries(
+        {},
+        optional={
+            "fps": _json | st.floats(0.1, 500),
+            "frame_time": _json,
+            "channels": _json | st.just(["A.Xposition", "A.Zrotation"]),
+            "data": _json | st.just([[1.0, 2.0], [3.0, 4.0]]),
+            "skeleton": _json
+            | st.fixed_dictionaries({"joints": st.lists(st.dictionaries(_keys, _json, max_size=6), max_size=3)}),
+        },
+    )
+)
+def test_arbitrary_json_gives_a_motion_or_a_validation_error(obj):
+    try:
+        m = motion_from_json(obj)
+    except MotionValidationError:
+        return
+    assert isinstance(m, Motion) and m.frame_time > 0
