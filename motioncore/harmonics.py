@@ -1090,7 +1090,8 @@ def decompose_harmonics(
     explained = np.where(den > tiny, 1.0 - num / np.where(den > tiny, den, 1.0), 1.0)
 
     offsets = np.angle((env * np.abs(env)).sum(axis=-1))
-    relations = _phase_relations(group_list, groups, env, phase, f0, x, channel_group)
+    on_grid = np.minimum(grid, n - 1)
+    relations = _phase_relations(group_list, groups, env, phase[:, on_grid], f0[:, on_grid], x, channel_group)
 
     for arr in (amplitudes, frequencies, phases, trend, residual, explained, f0, phase, offsets, channel_group):
         arr.setflags(write=False)

@@ -1,0 +1,350 @@
+"""Harmonic decomposition (paper §4.2, eq. (2)) and harmonic retiming (eq. (3)).
+
+Every accuracy test uses a signal whose partials are known in closed form.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from motioncore import (
+    HarmonicDecomposition,
+    Motion,
+    ParameterError,
+    decompose_harmonics,
+    retime_harmonic,
+    synthesize,
+)
+from tests.conftest import CORPUS, corpus_available
+
+FPS = 120.0
+METHODS = ("stft", "gabor")
+
+
+def chirp(n_cycles: float = 8.0, p_start: float = 95.0, p_end: float = 70.0):
+    """Three partials on a linear chirp from period p_start to p_end frames."""
+    f_a, f_b = FPS / p_start, FPS / p_end
+    n = int(round(n_cycles * FPS / ((f_a + f_b) / 2)))
+    t = np.arange(n) / FPS
+    f = f_a + (f_b - f_a) * t / (n / FPS)
+    phi = 2 * np.pi * np.cumsum(f) / FPS
+    x = 3.0 * np.cos(phi) + 1.0 * np.cos(2 * phi + 0.4) + 0.5 * np.cos(3 * phi - 1.0) + 0.2 * t
+    return x, f, n
+
+
+def damped(n: int = 720, period: float = 80.0, gamma: float = 0.4):
+    """A pendulum with viscous friction: amplitude 2·e^{−γt}, analytic."""
+    t = np.arange(n) / FPS
+    env = 2.0 * np.exp(-gamma * t)
+    x = env * np.cos(2 * np.pi * FPS / period * t + 0.3) + 0.2 * env**2 * np.cos(4 * np.pi * FPS / period * t)
+    return x, env
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_chirp_instantaneous_frequency_within_one_percent(method):
+    x, f, n = chirp()
+    d = decompose_harmonics(x[None], fps=FPS, method=method)
+    margin = int(1.25 * 95)  # "away from the ends": 1.25 cycles at each end
+    err = np.abs(d.frequencies_hz[0, 0, margin:-margin] / f[margin:-margin] - 1)
+    assert err.max() < 0.01
+    # the harmonics follow k·f0 as well
+    err2 = np.abs(d.frequencies_hz[0, 1, margin:-margin] / (2 * f[margin:-margin]) - 1)
+    assert err2.max() < 0.01
+    # and the amplitudes of all three partials are found
+    for k, a in ((0, 3.0), (1, 1.0), (2, 0.5)):
+        assert np.abs(d.amplitudes[0, k, margin:-margin] / a - 1).max() < 0.03
+
+
+def test_refinement_sharpens_the_ridge():
+    x, f, n = chirp()
+    m = int(1.25 * 95)
+    raw = decompose_harmonics(x[None], fps=FPS, refine=False).fundamental_hz[0, m:-m]
+    ref = decompose_harmonics(x[None], fps=FPS).fundamental_hz[0, m:-m]
+    assert np.abs(ref / f[m:-m] - 1).max() < np.abs(raw / f[m:-m] - 1).max()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_pendulum_with_friction_amplitude_within_three_percent(method):
+    x, env = damped()
+    d = decompose_harmonics(x[None], fps=FPS, method=method)
+    margin = 40  # half a cycle
+    err = np.abs(d.amplitudes[0, 0, margin:-margin] / env[margin:-margin] - 1)
+    assert err.max() < 0.03
+    # the second partial decays twice as fast, 0.2·env² (within 3 % of its
+    # peak: its relative error grows as it vanishes into the first's leakage)
+    second = 0.2 * env**2
+    err2 = np.abs(d.amplitudes[0, 1, margin:-margin] - second[margin:-margin]) / second.max()
+    assert err2.max() < 0.03
+    # the frequency stays 1.5 Hz while the amplitude decays (beyond a cycle
+    # from the ends, where the ridge's one-sided windows bias it)
+    assert np.abs(d.frequencies_hz[0, 0, 80:-80] / 1.5 - 1).max() < 0.01
+
+
+def test_synthesis_is_exact_and_partials_alone_are_the_clean_motion():
+    rng = np.random.default_rng(3)
+    n = 600
+    t = np.arange(n) / FPS
+    phi = 2 * np.pi * 1.25 * t
+    clean = 10 * np.cos(phi + 0.2) + 4 * np.cos(2 * phi - 1.0) + 1.5 * np.cos(3 * phi + 2.0)
+    trend = 30.0 + 25.0 * t  # root moving forward
+    noise = 0.3 * rng.standard_normal(n)
+    x = np.stack([clean + trend + noise, -clean + noise[::-1]])
+    d = decompose_harmonics(x, fps=FPS)
+    assert np.abs(synthesize(d) - x).max() < 1e-10
+    inner = slice(48, -48)
+    partials = synthesize(d, trend=False, residual=False)
+    assert np.sqrt(np.mean((partials[0, inner] - clean[inner]) ** 2)) < 0.15
+    assert np.sqrt(np.mean((partials[1, inner] + clean[inner]) ** 2)) < 0.15
+    assert np.abs(d.trend[0, inner] - trend[inner]).max() < 0.3
+    # a subset of partials: the first one only
+    first = synthesize(d, partials=[1], trend=False, residual=False)
+    assert np.sqrt(np.mean((first[0, inner] - 10 * np.cos(phi[inner] + 0.2)) ** 2)) < 0.15
+    # phase offsets relative to the shared fundamental: channel 1 is half a cycle away
+    lag = np.angle(np.exp(1j * (d.phase_offsets[1, 0] - d.phase_offsets[0, 0])))
+    assert abs(abs(lag) - np.pi) < 0.05
+    # the partials explain nearly all the detrended variance
+    assert np.all(d.explained_variance > 0.99)
+
+
+def test_strong_second_harmonic_does_not_capture_the_fundamental():
+    # A hip's vertical bob: most energy at 2·f0. Partial 1 must stay at f0,
+    # partial 2 at 2·f0, without jumping between them.
+    n = 720
+    t = np.arange(n) / FPS
+    phi = 2 * np.pi * 1.0 * t
+    x = 1.0 * np.cos(phi) + 4.0 * np.cos(2 * phi + 0.5)
+    d = decompose_harmonics(x[None], fps=FPS)
+    inner = slice(60, -60)
+    assert np.abs(d.frequencies_hz[0, 0, inner] - 1.0).max() < 0.01
+    assert np.abs(d.frequencies_hz[0, 1, inner] - 2.0).max() < 0.02
+    assert np.abs(d.amplitudes[0, 0, inner] - 1.0).max() < 0.03
+    assert np.abs(d.amplitudes[0, 1, inner] - 4.0).max() < 0.1
+
+
+def test_each_channel_its_own_fundamental():
+    x, f, n = chirp()
+    p, env = damped(n=n)
+    d = decompose_harmonics(np.stack([x, p]), fps=FPS, groups="each")
+    assert d.fundamental_hz.shape == (2, n)
+    m = int(1.25 * 95)
+    assert np.abs(d.frequencies_hz[0, 0, m:-m] / f[m:-m] - 1).max() < 0.01
+    assert np.abs(d.amplitudes[1, 0, 40:-40] / env[40:-40] - 1).max() < 0.03
+
+
+def test_group_phase_relations_legs_half_a_cycle_apart():
+    n = 600
+    t = np.arange(n) / FPS
+    phi = 2 * np.pi * 1.1 * t + 0.4 * np.sin(2 * np.pi * 0.2 * t)  # pace varies
+    left = np.stack([20 * np.cos(phi), 35 * np.cos(phi - 0.6) + 5 * np.cos(2 * phi)])
+    right = np.stack([20 * np.cos(phi + np.pi), 35 * np.cos(phi + np.pi - 0.6) + 5 * np.cos(2 * phi)])
+    # an unrelated oscillator: incommensurate frequency, so no locked phase
+    other = 10 * np.cos(2 * np.pi * 0.77 * t)[None]
+    data = np.concatenate([left, right, other])
+    names = ["LeftUpLeg.Xrotation", "LeftLeg.Xrotation", "RightUpLeg.Xrotation", "RightLeg.Xrotation", "Head.Yrotation"]
+    motion = Motion.from_fps(data, names, fps=FPS)
+    d = decompose_harmonics(
+        motion,
+        groups={"left": names[:2], "right": names[2:4], "head": names[4:]},
+    )
+    rel = {(r.reference, r.other): r for r in d.phase_relations}
+    lr = rel[("left", "right")]
+    assert abs(abs(lr.lag_cycles) - 0.5) < 0.02
+    assert lr.strength == "strong" and lr.coherence > 0.95
+    assert lr.multiple == 1
+    assert rel[("left", "head")].strength == "weak"
+    # both leg groups follow the varying pace with their own Φ(t)
+    assert d.fundamental_phase.shape == (3, n)
+    truth = 1.1 + 0.4 * 0.2 * np.cos(2 * np.pi * 0.2 * t)
+    assert np.abs(d.fundamental_hz[0, 60:-60] / truth[60:-60] - 1).max() < 0.02
+
+
+def test_to_dict_is_json_and_can_be_limited():
+    x, env = damped()
+    d = decompose_harmonics(np.stack([x, 2 * x]), fps=FPS)
+    full = d.to_dict()
+    json.dumps(full)
+    assert len(full["amplitudes"][0][0]) == d.n_frames
+    small = d.to_dict(max_frames=50, max_partials=2, channels=[1])
+    text = json.dumps(small)
+    assert len(small["times_s"]) <= 50
+    assert np.array(small["amplitudes"]).shape == (1, 2, len(small["times_s"]))
+    assert small["channels"] == ["channel_1"]
+    assert "amplitudes" not in d.to_dict(include_series=False)
+    assert len(text) < len(json.dumps(full))
+
+
+def test_input_is_not_modified_and_results_are_read_only():
+    x, env = damped()
+    data = np.stack([x, x[::-1]])
+    before = data.copy()
+    d = decompose_harmonics(data, fps=FPS)
+    assert np.array_equal(data, before)
+    assert isinstance(d, HarmonicDecomposition)
+    with pytest.raises(ValueError):
+        d.amplitudes[0, 0, 0] = 1.0
+
+
+def test_rotation_channels_are_unwrapped_first():
+    n = 600
+    t = np.arange(n) / FPS
+    angle = 170 + 30 * np.cos(2 * np.pi * 1.2 * t)  # crosses +180
+    wrapped = (angle + 180) % 360 - 180
+    motion = Motion.from_fps(wrapped[None], ["Hips.Yrotation"], fps=FPS)
+    d = decompose_harmonics(motion)
+    assert np.abs(synthesize(d) - np.unwrap(wrapped, period=360)).max() < 1e-9
+    assert np.abs(d.amplitudes[0, 0, 60:-60] - 30).max() < 0.5
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"method": "wavelet"},
+        {"n_partials": 0},
+        {"n_partials": 2.5},
+        {"fundamental_hz": -1.0},
+        {"fundamental_hz": 100.0},
+        {"channels": ["nope"]},
+        {"groups": "some"},
+        {"groups": {"a": [0], "b": [0]}},
+    ],
+)
+def test_bad_parameters_raise_parameter_error(kwargs):
+    x, env = damped()
+    with pytest.raises(ParameterError):
+        decompose_harmonics(np.stack([x, x]), fps=FPS, **kwargs)
+
+
+def test_array_without_fps_is_an_error():
+    with pytest.raises(ParameterError, match="fps"):
+        decompose_harmonics(np.zeros((1, 100)))
+    with pytest.raises(ParameterError, match="frames"):
+        decompose_harmonics(np.zeros((1, 8)), fps=FPS)
+
+
+# -- the corpus ----------------------------------------------------------------
+WALK_JOINTS = ("LeftUpLeg", "LeftLeg", "RightUpLeg", "RightLeg", "LeftFoot", "RightFoot", "LeftArm", "RightArm")
+
+
+@pytest.mark.corpus
+@pytest.mark.skipif(not corpus_available(), reason="corpus absent")
+@pytest.mark.parametrize("name", ["cmu_12_01_walk.bvh", "xia_neutral_01_000_walk.bvh", "cmu_08_01_walk_cgspeed_dme.bvh"])
+def test_corpus_walking_channels_six_partials_explain_ninety_percent(name):
+    from motioncore import read_bvh
+
+    path = CORPUS / name
+    if not path.is_file():
+        pytest.skip(f"{name} not in the corpus")
+    motion = read_bvh(path)
+    d = decompose_harmonics(motion, n_partials=6)
+    assert np.abs(synthesize(d) - d.trend - d.residual - d.partials.sum(axis=1)).max() < 1e-9
+    detrended = np.asarray(motion.data)[list(d.source_channels)] - d.trend
+    spread = detrended.std(axis=1)
+    checked = 0
+    for joint in WALK_JOINTS:
+        rows = [i for i, c in enumerate(d.channels) if c.split(".")[0] == joint and c.endswith("rotation")]
+        if not rows:
+            continue
+        main = max(rows, key=lambda i: spread[i])  # the joint's swing axis
+        assert d.explained_variance[main] >= 0.9, (joint, d.channels[main], d.explained_variance[main])
+        checked += 1
+    assert checked >= 6
+    # the gait cycle is found: about one second per stride
+    period_s = 1.0 / float(np.mean(d.fundamental_hz))
+    assert 0.8 < period_s < 1.6
+
+
+# -- harmonic retiming, eq. (3) --------------------------------------------------
+def _period_frames(y: np.ndarray) -> float:
+    """Period by the first autocorrelation maximum (not the estimator under test)."""
+    y = y - y.mean()
+    ac = np.correlate(y, y, "full")[y.size - 1 :]
+    ac /= ac[0]
+    lag = np.argmax((ac[1:-1] > ac[:-2]) & (ac[1:-1] > ac[2:]) & (ac[1:-1] > 0.3)) + 1
+    a, b, c = ac[lag - 1], ac[lag], ac[lag + 1]
+    return lag + 0.5 * (a - c) / (a - 2 * b + c)
+
+
+@pytest.mark.parametrize("factor", [2.0, 0.6])
+def test_retime_keeps_period_first_pose_and_length(factor):
+    n = 600
+    t = np.arange(n) / FPS
+    phi = 2 * np.pi * 1.2 * t
+    x = np.stack([np.cos(phi) + 0.3 * np.cos(2 * phi + 1), 2 * np.cos(phi + np.pi) + 2.0 * t])
+    n_out = int(round(factor * n))
+    y = retime_harmonic(x, fps=FPS, n_frames_out=n_out)
+    assert y.shape == (2, n_out)
+    assert np.abs(y[:, 0] - x[:, 0]).max() < 1e-9
+    p_in = _period_frames(x[0])
+    assert abs(_period_frames(y[0]) / p_in - 1) < 0.01
+    # no jumps: the largest step is an ordinary one
+    assert np.abs(np.diff(y[0])).max() <= 1.05 * np.abs(np.diff(x[0])).max()
+    # the trend is extended at the input's velocity (2 units/s), not stretched
+    trend = decompose_harmonics(y, fps=FPS).trend[1]
+    slope = np.polyfit(np.arange(n_out)[60:-60] / FPS, trend[60:-60], 1)[0]
+    assert abs(slope - 2.0) < 0.05
+    # the coupling between the two channels (half a cycle) is kept
+    frames = np.arange(n_out)
+    swing = y[1] - np.polyval(np.polyfit(frames, y[1], 1), frames)
+    corr = np.corrcoef(y[0], swing)[0, 1]
+    assert corr < -0.9
+
+
+def test_retime_amplitude_envelope_is_stretched():
+    x, env = damped(n=720)
+    y = retime_harmonic(x[None], fps=FPS, n_frames_out=1440)
+    d = decompose_harmonics(y, fps=FPS)
+    u = np.arange(1440) / 2.0
+    expected = np.interp(u, np.arange(720), env)
+    assert np.abs(d.amplitudes[0, 0, 80:-80] / expected[80:-80] - 1).max() < 0.05
+
+
+def test_retime_texture_stays_at_its_own_frequencies():
+    rng = np.random.default_rng(7)
+    n = 960
+    t = np.arange(n) / FPS
+    from scipy import signal
+
+    # texture band-passed around 8 Hz
+    b, a = signal.butter(4, [6.0, 10.0], btype="band", fs=FPS)
+    tex = signal.filtfilt(b, a, rng.standard_normal(n))
+    tex *= 0.2 / tex.std()
+    x = np.cos(2 * np.pi * 1.0 * t) + tex
+    y = retime_harmonic(x[None], fps=FPS, n_frames_out=2 * n)[0]
+    f, p_y = signal.welch(y - np.cos(2 * np.pi * 1.0 * np.arange(2 * n) / FPS), fs=FPS, nperseg=256)
+    band = (f > 3) & (f < 20)
+    peak = f[band][np.argmax(p_y[band])]
+    assert 6.0 <= peak <= 10.0  # not 3–5 Hz: the texture was not stretched
+    assert abs(np.std(y - np.cos(2 * np.pi * np.arange(2 * n) / FPS)) / 0.2 - 1) < 0.3
+
+
+def test_retime_loop_meets_its_start():
+    n = 640
+    t = np.arange(n) / FPS
+    phi = 2 * np.pi * 1.13 * t
+    x = np.stack([np.cos(phi) + 0.4 * np.cos(2 * phi + 0.5), 3 * np.sin(phi) + 0.5 * t])
+    y = retime_harmonic(x, fps=FPS, n_frames_out=1000, loop=True)
+    step = np.abs(np.diff(y, axis=-1)).max(axis=-1)
+    seam = np.abs(y[:, 0] - y[:, -1])
+    assert np.all(seam <= 1.05 * step)
+    # the velocity is continuous across the seam
+    v_end = y[:, -1] - y[:, -2]
+    v_seam = y[:, 0] - y[:, -1]
+    acc = np.abs(np.diff(y, n=2, axis=-1)).max(axis=-1)
+    assert np.all(np.abs(v_seam - v_end) <= 1.5 * acc)
+    assert np.abs(y[:, 0] - x[:, 0]).max() < 1e-9
+
+
+def test_retime_parameters_are_checked():
+    x = np.cos(np.arange(300) / 10.0)[None]
+    with pytest.raises(ParameterError):
+        retime_harmonic(x, fps=FPS, n_frames_out=1)
+    with pytest.raises(ParameterError):
+        retime_harmonic(x, fps=0, n_frames_out=100)
+    with pytest.raises(ParameterError):
+        retime_harmonic(x, fps=FPS, n_frames_out=100, period_frames=1.0)
+    y = retime_harmonic(x, fps=FPS, n_frames_out=500, period_frames=2 * math.pi * 10)
+    assert y.shape == (1, 500)
