@@ -141,7 +141,7 @@ class Figures:
         return float(np.percentile(np.array(self.latencies_s) * 1000.0, q))
 
     def line(self, note: str = "") -> str:
-        return (f"{self.name:<44} {self.throughput:9.1f} req/s   p50 {self.pct(50):8.2f} ms   "
+        return (f"{self.name:<62} {self.throughput:8.1f} req/s   p50 {self.pct(50):8.2f} ms   "
                 f"p99 {self.pct(99):8.2f} ms   n={self.n}{f' errors={self.errors}' if self.errors else ''}"
                 f"{'   ' + note if note else ''}")
 
@@ -241,6 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer requests (smoke run)")
     parser.add_argument("--concurrency", type=int, default=4, help="client connections for lines 2 and 3")
     parser.add_argument("--seconds", type=float, default=15.0, help="time bound of each line, s")
+    parser.add_argument("--only", choices=["small", "big", "load"], action="append",
+                        help="run only these lines (repeatable; /healthz idle always runs)")
     args = parser.parse_args(argv)
     if args.serve:
         _serve(args.port, args.data_dir, args.workers)
@@ -288,6 +290,22 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
     health = drive("GET /healthz", base, lambda c: c.get("/healthz"), count=n_health, seconds=seconds,
                    concurrency=1)
     print(health.line())
+    only = set(args.only or ["small", "big", "load"])
+    if "small" in only:
+        _small_lines(base, small_body, headers, answer, n_small, seconds, args)
+    if "big" in only:
+        _big_lines(base, n_big, seconds)
+    if "load" in only:
+        loaded = _healthz_under_load(base, clip, n_loaded, seconds, args.workers)
+        print(loaded.line(f"goal p99 < 50 ms {'OK' if loaded.pct(99) < 50 else 'MISSED'}"))
+        print(health.line("(line 1)").replace("GET /healthz", "  baseline: GET /healthz idle", 1))
+        print(_healthz_beside_hogs(base, n_loaded, seconds, args.workers).line(
+            "(what any CPU load at the workers' priority costs)"))
+    return 0
+
+
+def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: Any, n_small: int,
+                 seconds: float, args: argparse.Namespace) -> None:
     ceiling = drive("ceiling: POST /_bench/ceiling (same sizes)", base,
                     lambda c: c.post("/_bench/ceiling", content=small_body, headers=headers),
                     count=n_small, seconds=seconds, concurrency=args.concurrency)
@@ -299,6 +317,8 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
     print(small.line(f"{ratio:.0%} of the ceiling (goal ≥ 50%) {'OK' if ratio >= 0.5 else 'MISSED'}"))
     print("  " + _encode_figures(answer))
 
+
+def _big_lines(base: str, n_big: int, seconds: float) -> None:
     big_path = CORPUS / BIG_BVH
     if big_path.is_file():
         big = big_path.read_bytes()
@@ -317,10 +337,36 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
     else:
         print(f"2 MB BVH round trip: skipped ({big_path} not found)")
 
-    loaded = _healthz_under_load(base, clip, n_loaded, seconds, args.workers)
-    print(loaded.line(f"goal p99 < 50 ms {'OK' if loaded.pct(99) < 50 else 'MISSED'}"))
-    print(health.line("  (baseline: line 1, idle)").replace("GET /healthz", "  baseline: GET /healthz idle", 1))
-    return 0
+
+def _probe_healthz(base: str, count: int, seconds: float) -> tuple[list[float], int, float]:
+    samples: list[float] = []
+    errors = 0
+    t_start = time.perf_counter()
+    with httpx.Client(base_url=base, timeout=10.0) as c:
+        while len(samples) < count and time.perf_counter() - t_start < seconds:
+            t0 = time.perf_counter()
+            r = c.get("/healthz")
+            samples.append(time.perf_counter() - t0)
+            errors += r.status_code != 200
+            time.sleep(0.01)  # an open-ish loop: a prober, not a flood
+    return samples, errors, time.perf_counter() - t_start
+
+
+def _healthz_beside_hogs(base: str, count: int, seconds: float, workers: int) -> Figures:
+    """Baseline of line 5: /healthz while ``workers`` plain CPU hogs run at the
+    job workers' priority (nice +10) — no job system involved. On a shared
+    machine this shows how much of line 5 is the scheduler, not Cadence."""
+    hogs = [subprocess.Popen(["nice", "-n", "10", sys.executable, "-c", "while True: pass"])
+            for _ in range(workers)]
+    try:
+        time.sleep(0.5)
+        samples, errors, elapsed = _probe_healthz(base, count, seconds)
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    return Figures(f"  baseline: GET /healthz beside {workers} CPU hogs (nice 10)", len(samples), elapsed,
+                   samples, errors)
 
 
 def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: float, workers: int) -> Figures:
@@ -336,15 +382,20 @@ def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: fl
     body = orjson.dumps({"operation": "retime", "params": {"motion_id": stored.json()["id"], "factor": 2.0}})
     stop = threading.Event()
     running_samples: list[int] = []
+    submitted = [0]
 
     def feeder() -> None:
+        # The queue is filled before the measurement and topped up only when it
+        # runs low, so submissions (cheap, but work for the API process) are rare.
         with httpx.Client(base_url=base, timeout=60.0) as c:
             while not stop.is_set():
                 queued = c.get("/v1/jobs", params={"status": "queued", "limit": 1}).json()["total"]
                 running = c.get("/v1/jobs", params={"status": "running", "limit": 1}).json()["total"]
                 running_samples.append(running)
-                for _ in range(max(0, 2 * workers - queued)):
-                    c.post("/v1/jobs", content=body, headers={"Content-Type": "application/json"})
+                if queued < workers:
+                    for _ in range(4 * workers):
+                        c.post("/v1/jobs", content=body, headers={"Content-Type": "application/json"})
+                        submitted[0] += 1
                 stop.wait(0.25)
 
     thread = threading.Thread(target=feeder, daemon=True)
@@ -353,18 +404,9 @@ def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: fl
     deadline = time.monotonic() + 20
     while (not running_samples or running_samples[-1] < workers) and time.monotonic() < deadline:
         time.sleep(0.1)
-    samples: list[float] = []
-    errors = 0
     first_sample = len(running_samples)
-    t_start = time.perf_counter()
-    with httpx.Client(base_url=base, timeout=10.0) as c:
-        while len(samples) < count and time.perf_counter() - t_start < seconds:
-            t0 = time.perf_counter()
-            r = c.get("/healthz")
-            samples.append(time.perf_counter() - t0)
-            errors += r.status_code != 200
-            time.sleep(0.01)  # an open-ish loop: a prober, not a flood
-    elapsed = time.perf_counter() - t_start
+    first_submitted = submitted[0]
+    samples, errors, elapsed = _probe_healthz(base, count, seconds)
     stop.set()
     thread.join(10)
     with httpx.Client(base_url=base, timeout=10.0) as c:  # drain: cancel what is left
@@ -373,8 +415,8 @@ def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: fl
                 c.delete(f"/v1/jobs/{job['id']}")
     during = running_samples[first_sample:]
     busy = statistics.mean(during) if during else float("nan")
-    return Figures(f"GET /healthz under job load ({busy:.1f} of {workers} workers busy)", len(samples), elapsed,
-                   samples, errors)
+    return Figures(f"GET /healthz under job load ({busy:.1f} of {workers} workers busy, "
+                   f"{submitted[0] - first_submitted} submits)", len(samples), elapsed, samples, errors)
 
 
 if __name__ == "__main__":
