@@ -649,33 +649,49 @@ def _fmt_number(value: float) -> str:
     return "0" if text == "-0" else text
 
 
-def _hierarchy_lines(skeleton: Skeleton) -> list[str]:
+def _hierarchy_lines(skeleton: Skeleton) -> tuple[list[str], list[int]]:
+    """The HIERARCHY lines and the joint indices in the order they are written.
+
+    Depth-first from each ROOT, children in index order; iterative, so a deep
+    chain cannot overflow the stack. A skeleton whose parents do not form a
+    forest (a cycle, a parent index out of range) is refused.
+    """
     lines = ["HIERARCHY"]
     children: dict[int | None, list[int]] = {}
+    n = len(skeleton.joints)
     for i, joint in enumerate(skeleton.joints):
+        if joint.parent is not None and not (isinstance(joint.parent, int) and 0 <= joint.parent < n):
+            raise MotionValidationError(f"joint {joint.name!r} has parent {joint.parent!r}", field="skeleton")
         children.setdefault(joint.parent, []).append(i)
-
-    def emit(index: int, depth: int) -> None:
+    order: list[int] = []
+    # stack items: ("open", index, depth) or ("close", index, depth)
+    stack: list[tuple[str, int, int]] = [("open", r, 0) for r in reversed(children.get(None, []))]
+    while stack:
+        action, index, depth = stack.pop()
         joint = skeleton.joints[index]
         pad = "\t" * depth
-        keyword = "ROOT" if joint.parent is None else "JOINT"
-        lines.append(f"{pad}{keyword} {joint.name}")
-        lines.append(f"{pad}{{")
-        lines.append(f"{pad}\tOFFSET {_fmt_offset(joint.offset)}")
-        if joint.channels or joint.parent is None:
-            lines.append(f"{pad}\tCHANNELS {len(joint.channels)} {' '.join(joint.channels)}".rstrip())
-        for child in children.get(index, []):
-            emit(child, depth + 1)
-        if joint.end_site is not None:
-            lines.append(f"{pad}\tEnd Site")
-            lines.append(f"{pad}\t{{")
-            lines.append(f"{pad}\t\tOFFSET {_fmt_offset(joint.end_site)}")
-            lines.append(f"{pad}\t}}")
-        lines.append(f"{pad}}}")
-
-    for root in children.get(None, []):
-        emit(root, 0)
-    return lines
+        if action == "open":
+            order.append(index)
+            keyword = "ROOT" if joint.parent is None else "JOINT"
+            lines.append(f"{pad}{keyword} {joint.name}")
+            lines.append(f"{pad}{{")
+            lines.append(f"{pad}\tOFFSET {_fmt_offset(joint.offset)}")
+            if joint.channels or joint.parent is None:
+                lines.append(f"{pad}\tCHANNELS {len(joint.channels)} {' '.join(joint.channels)}".rstrip())
+            stack.append(("close", index, depth))
+            stack.extend(("open", c, depth + 1) for c in reversed(children.get(index, [])))
+        else:
+            if joint.end_site is not None:
+                lines.append(f"{pad}\tEnd Site")
+                lines.append(f"{pad}\t{{")
+                lines.append(f"{pad}\t\tOFFSET {_fmt_offset(joint.end_site)}")
+                lines.append(f"{pad}\t}}")
+            lines.append(f"{pad}}}")
+    if len(order) != n:
+        raise MotionValidationError(
+            "the skeleton's parents do not form trees from its ROOTs (a cycle?)", field="skeleton"
+        )
+    return lines, order
 
 
 def _default_skeleton(motion: Motion) -> Skeleton:
@@ -744,12 +760,18 @@ def format_bvh(motion: Motion, *, precision: int | str | None = 6) -> str:
     skeleton = motion.skeleton if motion.skeleton is not None else _default_skeleton(motion)
     for joint in skeleton.joints:
         _check_writable_name(joint.name)
-    parts = _hierarchy_lines(skeleton)
+    parts, order = _hierarchy_lines(skeleton)
     parts.append("MOTION")
     parts.append(f"Frames: {motion.n_frames}")
     parts.append(f"Frame Time: {motion.frame_time!r}")
     head = "\n".join(parts) + "\n"
     frames = motion.data.T  # (n_frames, n_channels), a view
+    if order != sorted(order):
+        # Joints not in depth-first order (a skeleton built by hand or from
+        # JSON): write the columns in the order the hierarchy names them.
+        column = {name: i for i, name in enumerate(motion.channels)}
+        rows = [column[f"{skeleton.joints[j].name}.{c}"] for j in order for c in skeleton.joints[j].channels]
+        frames = motion.data[rows].T
     chunks = [head]
     # Chunks of ~16k values: the digit matrices stay in cache and the
     # temporaries (Python floats for %-formatting) stay small.

@@ -223,3 +223,30 @@ def test_values_on_the_frame_time_line_and_a_single_line_block():
     np.testing.assert_array_equal(m.data, [[1, 3], [2, 4]])
     m = parse_bvh(_flat_text(["a", "b"], "", frame_time_line="Frame Time: 0.1 1 2 3 4"))
     np.testing.assert_array_equal(m.data, [[1, 3], [2, 4]])
+
+
+def test_skeleton_not_in_depth_first_order_is_written_consistently():
+    from motioncore import Joint, Skeleton
+
+    sk = Skeleton(
+        (
+            Joint("A", None, (0, 0, 0), ("Xposition",)),
+            Joint("C", None, (1, 0, 0), ("Yposition",)),
+            Joint("B", 0, (0, 1, 0), ("Zrotation",)),  # A's child listed after root C
+        )
+    )
+    m = Motion(np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]), sk.channel_names(), 0.1, skeleton=sk)
+    back = parse_bvh(format_bvh(m))
+    assert [j.name for j in back.skeleton.joints] == ["A", "B", "C"]
+    for name in m.channels:
+        np.testing.assert_array_equal(back.data[back.channel_index(name)], m.data[m.channel_index(name)])
+
+
+def test_deep_chain_is_written_without_recursion():
+    from motioncore import Joint, Skeleton
+
+    joints = tuple(Joint(f"j{i}", None if i == 0 else i - 1, (0, 1, 0), ("Xrotation",)) for i in range(3000))
+    sk = Skeleton(joints)
+    m = Motion(np.zeros((3000, 1)), sk.channel_names(), 0.1, skeleton=sk)
+    text = format_bvh(m)
+    assert text.count("JOINT") == 2999 and text.count("{") == text.count("}")
