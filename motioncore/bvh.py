@@ -4,11 +4,19 @@ Reading is two passes of very different cost:
 
 1. the HIERARCHY (a few kB) goes through a small tokenizer that knows the line
    and column of every token, so every error in it names its place;
-2. the MOTION block (megabytes) is parsed by one vectorised NumPy call
-   (``np.loadtxt`` for the usual one-frame-per-line layout, ``np.fromstring``
-   for frames split across or joined on lines). Only when that fails, or the
-   value count does not divide into frames, does a slow diagnostic pass walk
-   the block line by line to say exactly which row, line and column is wrong.
+2. the MOTION block (megabytes) is parsed by one vectorised NumPy call:
+   ``np.loadtxt`` (a strict C reader) straight from the file's bytes, seeked
+   past the header, for the usual one-frame-per-line layout; for frames split
+   across or joined on lines (or lone-CR endings) the block is re-laid out one
+   value per line and read again. Only when that fails, or the value count
+   does not divide into frames, does a slow diagnostic pass walk the block
+   line by line to say exactly which row, line and column is wrong.
+
+Writing formats ``%.{precision}f`` with a vectorised digit matrix (no Python
+object per value), falling back to printf-style formatting for huge values
+and for ``precision=None`` (shortest exact repr). Peak memory of a read is
+about 2.4× the float64 array (the file's bytes, the array, its transpose);
+``bench/bvh_io.py`` measures it beside ``np.loadtxt``.
 
 The ``Frames:`` header is never used to allocate anything: the rows win, and a
 :class:`BVHWarning` says when the header disagrees with them.
