@@ -28,13 +28,16 @@ from .motion import POSITION_CHANNELS, Motion
 __all__ = ["RootSplit", "root_position_rows", "split_root_translation", "join_root_translation"]
 
 
-def root_position_rows(motion_or_channels: Motion | Sequence[str]) -> np.ndarray:
+def root_position_rows(
+    motion_or_channels: Motion | Sequence[str], *, joints: Sequence[str] | None = None
+) -> np.ndarray:
     """Row indices of the ROOT position channels.
 
     With a :class:`Motion` that has a skeleton, the position channels of every
     ROOT joint; otherwise (a motion without skeleton, or bare channel names)
     the position channels of the joint named by the first channel's prefix
-    (BVH writes the ROOT first).
+    (BVH writes the ROOT first). ``joints`` names the joints explicitly
+    instead (a file whose static ROOT carries a moving "Hips" child).
     """
     if isinstance(motion_or_channels, Motion):
         channels = motion_or_channels.channels
@@ -42,7 +45,13 @@ def root_position_rows(motion_or_channels: Motion | Sequence[str]) -> np.ndarray
     else:
         channels = tuple(motion_or_channels)
         skeleton = None
-    if skeleton is not None:
+    if joints is not None:
+        roots = set(joints)
+        known = {name.rpartition(".")[0] for name in channels}
+        missing = sorted(roots - known)
+        if missing:
+            raise ParameterError(f"no channels for joints {missing}", parameter="joints")
+    elif skeleton is not None:
         roots = {skeleton.joints[i].name for i in skeleton.roots}
     elif channels:
         roots = {channels[0].rpartition(".")[0]}
@@ -114,6 +123,7 @@ def split_root_translation(
     channels: Sequence[str] | None = None,
     *,
     fps: float | None = None,
+    joints: Sequence[str] | None = None,
 ) -> RootSplit:
     """Split the ROOT position channels into a least-squares line and a residual.
 
@@ -124,6 +134,8 @@ def split_root_translation(
         ROOT position rows, see :func:`root_position_rows`)
     fps : float, frames per second; required with a bare array, ignored
         with a Motion (its own frame time is used).
+    joints : sequence of str, optional; the joints whose position channels
+        get a trend (default: the ROOTs, see :func:`root_position_rows`).
 
     Returns
     -------
@@ -131,7 +143,7 @@ def split_root_translation(
     """
     if isinstance(motion_or_data, Motion):
         data = motion_or_data.data
-        rows = root_position_rows(motion_or_data)
+        rows = root_position_rows(motion_or_data, joints=joints)
         frame_time = motion_or_data.frame_time
     else:
         if channels is None:
@@ -155,7 +167,7 @@ def split_root_translation(
                 f"data must have shape (n_channels={len(channels)}, n_frames ≥ 1); got {data.shape}",
                 field="data",
             )
-        rows = root_position_rows(channels)
+        rows = root_position_rows(channels, joints=joints)
     n_channels, n_frames = data.shape
     velocity = np.zeros(n_channels)
     intercept = np.zeros(n_channels)

@@ -79,3 +79,21 @@ def test_several_roots():
     np.testing.assert_array_equal(root_position_rows(m), [0, 1])
     one_frame = split_root_translation(m.with_data(np.ones((3, 1))))
     np.testing.assert_array_equal(one_frame.residual[:2], 0.0)
+
+
+def test_explicit_joints_for_a_static_root_with_a_moving_child():
+    sk = Skeleton(
+        (
+            Joint("joint_Root", None, (0, 0, 0), ("Xposition", "Zposition")),
+            Joint("Hips", 0, (0, 90, 0), ("Xposition", "Zposition", "Yrotation")),
+        )
+    )
+    t = np.arange(30) / 30.0
+    data = np.vstack([np.zeros(30), np.zeros(30), 0.2 * t, 200.0 * t, np.sin(t)])
+    m = Motion(data, sk.channel_names(), 1 / 30, skeleton=sk)
+    assert np.all(split_root_translation(m).velocity_per_s == 0)  # the ROOT is static
+    s = split_root_translation(m, joints=["Hips"])
+    np.testing.assert_array_equal(s.rows, [2, 3])
+    np.testing.assert_allclose(s.velocity_per_s[[2, 3]], [0.2, 200.0], atol=1e-9)
+    with pytest.raises(ParameterError):
+        split_root_translation(m, joints=["Nobody"])
