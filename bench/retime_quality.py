@@ -90,6 +90,7 @@ class Clip:
     period_frames: float
     motion: Motion | None = None
     pairs: list[tuple[int, int]] = field(default_factory=list)
+    confidence: float = 1.0
 
 
 # ---------------------------------------------------------------------------
@@ -169,10 +170,22 @@ def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
             warnings.simplefilter("ignore")
             motion = read_bvh(corpus / row["local_file"])
         x = continuous(motion.data, motion)
+        if motion.n_frames > 3:
+            # CMU (cgspeed) files start with one T-pose frame: a jump no motion
+            # makes. Left in, it would be the largest step of the input and every
+            # jump ratio would be measured against it. Drop it, and say so.
+            first = np.abs(x[:, 1] - x[:, 0])
+            rest = np.abs(np.diff(x[:, 1:], axis=1)).max(axis=1)
+            moving = np.ptp(x[:, 1:], axis=1) >= ACTIVE_RANGE
+            if moving.any() and np.mean(first[moving] > 3 * rest[moving]) > 0.25:
+                motion = motion.with_data(motion.data[:, 1:])
+                x = continuous(motion.data, motion)
+                notes.append(f"{row['local_file']}: frame 0 is a T-pose outlier; dropped")
         try:
-            period = detect_cycles(motion, track=False, per_channel=False).period_frames
+            analysis = detect_cycles(motion, track=False, per_channel=False)
+            period, confidence = analysis.period_frames, analysis.confidence
         except ParameterError:
-            period = float("nan")
+            period, confidence = float("nan"), 0.0
         if not math.isfinite(period):
             notes.append(f"{row['local_file']}: no cycle detected; skipped")
             continue
@@ -188,8 +201,12 @@ def _even(n: float) -> int:
     return max(4, int(2 * round(n / 2)))
 
 
-def _audio(fn, x: np.ndarray) -> np.ndarray:
+def _audio(fn, x: np.ndarray, *, per_channel: bool = False) -> np.ndarray:
     mean = x.mean(axis=1, keepdims=True)
+    if per_channel:
+        # pytsmod guesses the channel axis from the shape (a 31-frame clip of
+        # 294 channels would be read transposed): hand it one 1-D channel at a time.
+        return np.stack([np.asarray(fn(row), dtype=np.float64) for row in x - mean]) + mean
     return np.asarray(fn(x - mean), dtype=np.float64) + mean
 
 
@@ -212,14 +229,14 @@ def run_method(method: str, clip: Clip, factor: float, *, loop: bool = False) ->
 
         win = _even(period)
         return _audio(lambda s: pytsmod.wsola(s, factor, win_size=win, syn_hop_size=win // 2,
-                                              tolerance=win // 2), clip.x)
+                                              tolerance=win // 2), clip.x, per_channel=True)
     if method == "pv":
         import pytsmod
 
         win = _even(4 * period)
         return _audio(lambda s: pytsmod.phase_vocoder(s, factor, win_size=win,
                                                       syn_hop_size=max(1, int(round(period)))),
-                      clip.x)
+                      clip.x, per_channel=True)
     if method == "librosa":
         import librosa
 
@@ -355,7 +372,9 @@ def main(argv: list[str] | None = None) -> int:
     methods = list(OURS) + ["resample", "tile"]
     if not args.quick:
         methods += ["wsola", "pv", "librosa", "rubberband"]
-    pooled: dict[str, dict[str, dict[str, list[np.ndarray]]]] = {"synthetic": {}, "corpus": {}}
+    pooled: dict[str, dict[str, dict[str, list[np.ndarray]]]] = {"synthetic": {}, "corpus": {},
+                                                                  "detected": {}}
+    per_clip: dict[str, dict[str, list[np.ndarray]]] = {}
     skipped: dict[str, list[str]] = {}
     seconds: dict[str, float] = {}
     for clip in clips:
@@ -367,24 +386,49 @@ def main(argv: list[str] | None = None) -> int:
                 except (LookupError, ParameterError) as exc:
                     skipped.setdefault(m, []).append(f"{clip.name} ×{factor}: {exc}")
                     continue
+                except Exception as exc:  # a peer that breaks on this input
+                    if m in OURS:
+                        raise
+                    skipped.setdefault(m, []).append(
+                        f"{clip.name} ×{factor}: {type(exc).__name__}: {exc}")
+                    continue
                 seconds[m] = seconds.get(m, 0.0) + time.perf_counter() - t0
                 for fig, vals in figures(clip, y, factor).items():
                     pooled[clip.group].setdefault(m, {}).setdefault(fig, []).append(vals)
+                    if clip.group == "corpus" and clip.confidence >= 0.5:
+                        pooled["detected"].setdefault(m, {}).setdefault(fig, []).append(vals)
+                    if m == "lct":
+                        per_clip.setdefault(clip.name, {}).setdefault(fig, []).append(vals)
     print(f"retime quality — {len(clips)} clips ({len(corpus)} corpus), factors {FACTORS}")
     for n in notes:
         print(f"  note: {n}")
     for clip in corpus:
-        print(f"  {clip.name}: {clip.x.shape[1]} frames, {clip.x.shape[0]} channels, "
-              f"period {clip.period_frames:.1f} frames, {clip.x.shape[1] / clip.period_frames:.1f} "
-              f"cycles")
+        print(f"  {clip.name}: {clip.x.shape[1]} frames, {clip.x.shape[0]} channels "
+              f"({int(active_rows(clip.x).sum())} active), period {clip.period_frames:.1f} frames, "
+              f"{clip.x.shape[1] / clip.period_frames:.1f} cycles, confidence {clip.confidence:.2f}")
     all_pooled: dict[str, dict[str, list[np.ndarray]]] = {}
     for group in pooled.values():
         for m, figs in group.items():
             for fig, vals in figs.items():
                 all_pooled.setdefault(m, {}).setdefault(fig, []).extend(vals)
     print_table("synthetic", pooled["synthetic"], methods)
-    print_table("cyclic corpus clips", pooled["corpus"], methods)
+    print_table("cyclic corpus clips (MANIFEST walk/run/jog)", pooled["corpus"], methods)
+    print_table("corpus clips detect_cycles calls cyclic (confidence ≥ 0.5)", pooled["detected"],
+                methods)
     verdicts = print_table("all", all_pooled, methods)
+
+    print("\n== lct per clip, all factors pooled: median / p90 ==")
+    short = ("period_error", "jump_ratio", "acceleration_ratio", "overshoot",
+             "spectral_distance", "envelope_error")
+    print(f"  {'clip':44s} " + " ".join(f"{f[:12]:>15s}" for f in short))
+    for name, figs in per_clip.items():
+        cells = []
+        for f in short:
+            arr = np.concatenate(figs[f])
+            arr = arr[np.isfinite(arr)]
+            cells.append("n/a" if arr.size == 0 else
+                         f"{_fmt(float(np.median(arr)))}/{_fmt(float(np.percentile(arr, 90)))}")
+        print(f"  {name:44s} " + " ".join(f"{c:>15s}" for c in cells))
 
     print("\n== loop mode (lct, loop=True): seam step / largest ordinary step, per clip ==")
     loop_ok = True

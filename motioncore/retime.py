@@ -199,6 +199,8 @@ class RetimeReport:
     loop_cycles : int or None, whole cycles in the loop (loop mode)
     loop_period_frames : float or None, the loop's period, ``n_frames_out / loop_cycles``
     root_velocity_per_s : dict channel → velocity (units/s) of the ROOT trends kept
+    group_cycles : dict group name → {"period_frames", "confidence"}: the groups
+        passed to :func:`retime` (and ``"all"``), as :func:`detect_cycles` saw them
     quality : RetimeQuality
     notes : tuple of str, anything worth knowing (a clamp, a fallback)
     """
@@ -228,6 +230,7 @@ class RetimeReport:
     root_velocity_per_s: dict[str, float]
     quality: RetimeQuality
     notes: tuple[str, ...] = field(default=())
+    group_cycles: dict[str, dict[str, float | None]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able python (no NaN: undefined values are None)."""
@@ -261,6 +264,7 @@ class RetimeReport:
             "root_velocity_per_s": {k: float(v) for k, v in self.root_velocity_per_s.items()},
             "quality": self.quality.to_dict(),
             "notes": list(self.notes),
+            "group_cycles": {k: dict(v) for k, v in self.group_cycles.items()},
         }
 
 
@@ -673,7 +677,10 @@ def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
                              groups=groups, track=False, per_channel=False)
     if step == 1:
         return analysis
-    return replace(analysis, period_frames=analysis.period_frames * step, fps=fps, n_frames=n)
+    groups_full = {name: replace(g, period_frames=g.period_frames * step)
+                   for name, g in analysis.groups.items()}
+    return replace(analysis, period_frames=analysis.period_frames * step, fps=fps, n_frames=n,
+                   groups=groups_full)
 
 
 def retime(
@@ -849,6 +856,9 @@ def retime(
         root_velocity_per_s=velocity,
         quality=quality,
         notes=tuple(notes),
+        group_cycles={} if analysis is None else {
+            name: {"period_frames": _json(g.period_frames), "confidence": float(g.confidence)}
+            for name, g in analysis.groups.items()},
     )
     new_motion = motion.with_data(out) if motion is not None else None
     return RetimeResult(data=out, report=report, motion=new_motion)

@@ -248,3 +248,21 @@ def test_corpus_walk_retimed(corpus_dir) -> None:
         assert (z[-1] - z[0]) / z.size == pytest.approx(speed_in, rel=0.1)
     looped = retime(motion, factor=2.0, loop=True)
     assert looped.report.quality.seam_step_ratio["p90"] <= 1.1
+
+
+def test_groups_are_reported_and_the_skeleton_shares_one_block() -> None:
+    period = 44.4
+    t = np.arange(500)
+    legs = np.stack([np.sin(2 * np.pi * t / period), np.sin(2 * np.pi * t / period + np.pi)])
+    bob = 0.5 * np.sin(4 * np.pi * t / period)[None, :]  # half-cycle bob
+    x = np.concatenate([legs, bob])
+    names = ["LeftUpLeg.Xrotation", "RightUpLeg.Xrotation", "Spine.Yposition"]
+    result = retime(x, fps=FPS, factor=2.0, channels=names, groups={"legs": names[:2]})
+    cycles = result.report.to_dict()["group_cycles"]
+    assert set(cycles) == {"all", "legs"}
+    assert cycles["legs"]["period_frames"] == pytest.approx(period, rel=0.01)
+    # one block length for all three: the bob keeps its half-cycle, the legs their anti-phase
+    assert result.report.block_length == 45
+    y = result.data
+    assert abs(q.phase_coupling_change(x[0], x[1], y[0], y[1], period_frames_x=period)) < 0.01
+    assert abs(q.period_error(x[2:], y[2:])[0]) < 0.005
