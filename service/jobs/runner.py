@@ -28,7 +28,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import orjson
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -86,17 +86,11 @@ class BatchParams(BaseModel):
 # -- operations registry (service/operations.py) ----------------------------------
 
 
-def _registry() -> dict[str, Any]:
-    from service import operations  # lazy: the registry imports the whole core
+def _registry() -> Mapping[str, Any]:
+    """``service.operations.OPERATIONS``: name → Operation (``.params_model``, ``.run``)."""
+    from service.operations import OPERATIONS  # lazy: the registry imports the whole core
 
-    for name in ("OPERATIONS", "REGISTRY"):
-        table = getattr(operations, name, None)
-        if isinstance(table, dict):
-            return table
-    getter = getattr(operations, "operations", None)
-    if callable(getter):
-        return dict(getter())
-    raise RuntimeError("service.operations exposes no operations registry (OPERATIONS)")
+    return OPERATIONS
 
 
 def operation_names() -> list[str]:
@@ -112,15 +106,11 @@ def _operation(name: str) -> Any:
 
 
 def _params_model(op: Any) -> type[BaseModel]:
-    for attr in ("params_model", "model", "params"):
-        model = getattr(op, attr, None)
-        if isinstance(model, type) and issubclass(model, BaseModel):
-            return model
-    raise RuntimeError(f"operation {op!r} has no params_model")
+    return op.params_model
 
 
 def _run_callable(op: Any) -> Callable[..., Any]:
-    return getattr(op, "run", op)
+    return op.run
 
 
 def _validate_single(operation: str, params: dict[str, Any]) -> BaseModel:
