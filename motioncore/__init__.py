@@ -38,6 +38,7 @@ from .quality import (
 )
 from .retime import RetimeQuality, RetimeReport, RetimeResult, retime
 from .harmonics import HarmonicDecomposition, PhaseRelation, decompose_harmonics, retime_harmonic, synthesize
+from .filters import edit_harmonics, equalize, texture_gain
 
 __all__ = [
     "BVHParseError",
@@ -94,4 +95,7 @@ __all__ = [
     "decompose_harmonics",
     "retime_harmonic",
     "synthesize",
+    "edit_harmonics",
+    "equalize",
+    "texture_gain",
 ]

@@ -1,0 +1,307 @@
+"""Motion filters over the LCT and harmonic domains (paper §4–§6: "a whole new
+family of filters"; Bruderlin & Williams' multiresolution equaliser, Unuma's
+Fourier "emotion" filters, Perlin's texture).
+
+Every filter is a pure function of ``data`` [shape=(n_channels, n_frames)]
+(or a Motion) returning a new array of the same shape; the input is never
+modified. Each is linear in the gains, so:
+
+- a gain of 1 everywhere returns the input (to rounding: the transforms are
+  orthogonal, the harmonic decomposition is exact by construction);
+- a gain of 0 on a band removes exactly what that band holds in the chosen
+  domain (the LCT or DCT coefficients whose bin centre lies in the band, or
+  the partials whose instantaneous frequency lies in it), nothing else.
+
+Rotation channels (names ending in "rotation") are analysed unwrapped and the
+±360° offsets of the input are put back afterwards, so an identity filter
+returns the input's values exactly, wraps included.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+from scipy import fft as sp_fft
+
+from .errors import ParameterError
+from .harmonics import (
+    _channel_index,
+    _partial_sum,
+    _read_input,
+    _unwrap_rotations,
+    decompose_harmonics,
+)
+
+__all__ = ["equalize", "edit_harmonics", "texture_gain"]
+
+_DOMAINS = ("lct", "dct", "harmonic")
+
+
+# --------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------
+def _check_bands(bands: object, fps: float) -> list[tuple[float, float, float]]:
+    if bands is None or isinstance(bands, (str, bytes)):
+        raise ParameterError(f"bands must be a list of (lo_hz, hi_hz, gain), got {bands!r}", parameter="bands")
+    out = []
+    try:
+        items = list(bands)  # type: ignore[arg-type]
+    except TypeError:
+        raise ParameterError(f"bands must be a list of (lo_hz, hi_hz, gain), got {bands!r}", parameter="bands") from None
+    for band in items:
+        try:
+            lo, hi, gain = (float(v) for v in band)
+        except (TypeError, ValueError):
+            raise ParameterError(f"a band is (lo_hz, hi_hz, gain), got {band!r}", parameter="bands") from None
+        if not (math.isfinite(lo) and lo >= 0):
+            raise ParameterError(f"a band's lo_hz must be finite and ≥ 0, got {band!r}", parameter="bands")
+        if not (hi > lo) or math.isnan(hi):
+            raise ParameterError(f"a band's hi_hz must exceed its lo_hz, got {band!r}", parameter="bands")
+        if not math.isfinite(gain):
+            raise ParameterError(f"a band's gain must be finite, got {band!r}", parameter="bands")
+        out.append((lo, hi, gain))
+    return out
+
+
+def _gain_at(freq_hz: np.ndarray, bands: Sequence[tuple[float, float, float]]) -> np.ndarray:
+    """Gain at each frequency: the product of the gains of the bands holding it
+    (``lo ≤ f < hi``), 1 outside every band."""
+    g = np.ones(np.shape(freq_hz))
+    for lo, hi, gain in bands:
+        inside = (freq_hz >= lo) & (freq_hz < hi)
+        g = np.where(inside, g * gain, g)
+    return g
+
+
+class _Prepared:
+    """The rows to filter, unwrapped, and how to put the result back."""
+
+    def __init__(self, data_or_motion: object, fps: float | None, channels: Sequence[str | int] | None) -> None:
+        data, self.fps, self.names = _read_input(data_or_motion, fps)
+        self.data = data
+        self.rows = list(range(data.shape[0])) if channels is None else [
+            _channel_index(c, self.names) for c in channels
+        ]
+        if len(set(self.rows)) != len(self.rows):
+            raise ParameterError(f"channels lists a channel twice: {channels!r}", parameter="channels")
+        self.x = _unwrap_rotations(data[self.rows], [self.names[i] for i in self.rows])
+        # Multiples of 360° the unwrap added; restored on the way out.
+        self.wrap = data[self.rows] - self.x
+
+    def result(self, filtered: np.ndarray) -> np.ndarray:
+        out = self.data.copy()
+        out[self.rows] = filtered + self.wrap
+        return out
+
+
+def _dct_filter(x: np.ndarray, fps: float, bands: Sequence[tuple[float, float, float]]) -> np.ndarray:
+    n = x.shape[-1]
+    coef = sp_fft.dct(x, type=2, norm="ortho", axis=-1)
+    freq = np.arange(n) * fps / (2.0 * n)  # DCT-II basis k: k/2 cycles per clip
+    return sp_fft.idct(coef * _gain_at(freq, bands), type=2, norm="ortho", axis=-1)
+
+
+def _lct_filter(
+    x: np.ndarray, fps: float, bands: Sequence[tuple[float, float, float]], block_length: int
+) -> np.ndarray:
+    from .lct import LappedCosineTransform
+
+    lct = LappedCosineTransform(block_length)
+    coef = lct.forward(x)  # (C, n_blocks, N)
+    gains = _gain_at(lct.frequencies_hz(fps), bands)
+    return lct.inverse(coef * gains, n_frames=x.shape[-1])
+
+
+def _default_block_length(x: np.ndarray, fps: float) -> int:
+    """One fundamental cycle (paper §5.1.2), from the cycle detector."""
+    from .harmonics import _cycles_period_frames, _local_period_frames
+
+    n = x.shape[-1]
+    p = _cycles_period_frames(x, fps)
+    if p is None:
+        p = _local_period_frames(x, fps)
+    return int(max(4, min(round(p), n)))
+
+
+# --------------------------------------------------------------------------
+# filters
+# --------------------------------------------------------------------------
+def equalize(
+    data: object,
+    *,
+    fps: float | None = None,
+    bands: Iterable[tuple[float, float, float]],
+    domain: str = "lct",
+    block_length: int | None = None,
+    channels: Sequence[str | int] | None = None,
+    n_partials: int = 6,
+    method: str = "stft",
+) -> np.ndarray:
+    """Band gains: a multiresolution equaliser for motion.
+
+    Parameters
+    ----------
+    data : Motion or array_like [shape=(n_channels, n_frames)]
+    fps : frames per second (from the motion when a Motion is given)
+    bands : [(lo_hz, hi_hz, gain), ...]; a frequency f is in a band when
+        lo ≤ f < hi; overlapping bands multiply; outside every band the gain is 1
+    domain :
+        ``"lct"`` — the Lapped Cosine Transform (paper §4.1) with blocks of
+        ``block_length`` frames (default one fundamental cycle); each
+        coefficient is scaled by the gain at its bin centre (k + ½)·fps/(2N);
+        ``"dct"`` — one orthonormal DCT-II over the clip, bins k·fps/(2n);
+        ``"harmonic"`` — each partial a_k(t) cos φ_k(t) is scaled, frame by
+        frame, by the gain at its instantaneous frequency; the trend by the
+        gain at 0 Hz; the residual texture through the DCT
+    block_length : LCT block, frames (≥ 2)
+    channels : names or indices to filter (default: all; the others pass)
+    n_partials, method : passed to :func:`decompose_harmonics` (harmonic domain)
+
+    Returns
+    -------
+    np.ndarray [shape=(n_channels, n_frames)]
+    """
+    prep = _Prepared(data, fps, channels)
+    bands = _check_bands(bands, prep.fps)
+    if domain not in _DOMAINS:
+        raise ParameterError(f"domain must be one of {_DOMAINS}, got {domain!r}", parameter="domain")
+    x = prep.x
+    if domain == "dct":
+        return prep.result(_dct_filter(x, prep.fps, bands))
+    if domain == "lct":
+        if block_length is None:
+            block_length = _default_block_length(x, prep.fps)
+        if isinstance(block_length, bool) or not isinstance(block_length, (int, np.integer)) or block_length < 2:
+            raise ParameterError(f"block_length must be an int ≥ 2, got {block_length!r}", parameter="block_length")
+        return prep.result(_lct_filter(x, prep.fps, bands, int(block_length)))
+    d = decompose_harmonics(x, fps=prep.fps, n_partials=n_partials, method=method, unwrap=False)
+    gains = _gain_at(d.frequencies_hz, bands)  # (C, K, N)
+    partial = _partial_sum(d.amplitudes * gains, d.phases)
+    trend = d.trend * _gain_at(np.zeros(1), bands)[0]
+    return prep.result(partial + trend + _dct_filter(d.residual, prep.fps, bands))
+
+
+def _check_partial_map(values: Mapping[int, float] | None, name: str, n_partials: int) -> dict[int, float]:
+    if values is None:
+        return {}
+    if not isinstance(values, Mapping):
+        raise ParameterError(f"{name} must be a mapping partial → value, got {values!r}", parameter=name)
+    out = {}
+    for k, v in values.items():
+        try:
+            kk = int(k)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{name}: partial numbers are integers, got {k!r}", parameter=name) from None
+        if kk != k or not 1 <= kk <= n_partials:
+            raise ParameterError(f"{name}: partial numbers run from 1 to {n_partials}, got {k!r}", parameter=name)
+        try:
+            fv = float(v)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{name}[{k}] must be a number, got {v!r}", parameter=name) from None
+        if not math.isfinite(fv):
+            raise ParameterError(f"{name}[{k}] must be finite, got {v!r}", parameter=name)
+        out[kk] = fv
+    return out
+
+
+def edit_harmonics(
+    data: object,
+    *,
+    fps: float | None = None,
+    gains: Mapping[int, float] | None = None,
+    phase_shifts: Mapping[int, float] | None = None,
+    n_partials: int = 6,
+    channels: Sequence[str | int] | None = None,
+    method: str = "stft",
+    groups: object = None,
+) -> np.ndarray:
+    """Per-harmonic gain and phase edits (Unuma's emotion filters).
+
+    The motion is decomposed (eq. (2)); partial k becomes
+    ``gains[k]·a_k(t)·cos(φ_k(t) + phase_shifts[k])`` (partials not named keep
+    gain 1 and shift 0); trend and residual are untouched. Partial 1 is the
+    motion's fundamental cycle (one shared fundamental by default, see
+    :func:`decompose_harmonics`'s ``groups``), so e.g. ``gains={2: 0}``
+    removes the half-stride component of every channel.
+
+    Parameters
+    ----------
+    data : Motion or array_like [shape=(n_channels, n_frames)]
+    gains : {k: gain}, k in 1..n_partials
+    phase_shifts : {k: radians}
+    n_partials, method, groups : passed to :func:`decompose_harmonics`
+    channels : names or indices to filter (default: all; the others pass)
+
+    Returns
+    -------
+    np.ndarray [shape=(n_channels, n_frames)]
+    """
+    if isinstance(n_partials, bool) or not isinstance(n_partials, (int, np.integer)) or not 1 <= n_partials <= 64:
+        raise ParameterError(f"n_partials must be an int in 1..64, got {n_partials!r}", parameter="n_partials")
+    g_map = _check_partial_map(gains, "gains", int(n_partials))
+    s_map = _check_partial_map(phase_shifts, "phase_shifts", int(n_partials))
+    prep = _Prepared(data, fps, channels)
+    d = decompose_harmonics(
+        prep.x, fps=prep.fps, n_partials=n_partials, method=method, groups=_rows_groups(groups, prep), unwrap=False
+    )
+    k_gain = np.ones(d.n_partials)
+    k_shift = np.zeros(d.n_partials)
+    for k, v in g_map.items():
+        k_gain[k - 1] = v
+    for k, v in s_map.items():
+        k_shift[k - 1] = v
+    partial = _partial_sum(d.amplitudes * k_gain[None, :, None], d.phases + k_shift[None, :, None])
+    return prep.result(partial + d.trend + d.residual)
+
+
+def texture_gain(
+    data: object,
+    *,
+    fps: float | None = None,
+    gain: float,
+    n_partials: int = 6,
+    channels: Sequence[str | int] | None = None,
+    method: str = "stft",
+) -> np.ndarray:
+    """More or less motion texture: ``trend + partials + gain·residual``.
+
+    ``gain`` < 1 calms a motion (0 leaves the clean periodic motion on its
+    trend), > 1 livens it; 1 returns the input.
+
+    Returns
+    -------
+    np.ndarray [shape=(n_channels, n_frames)]
+    """
+    try:
+        g = float(gain)
+    except (TypeError, ValueError):
+        raise ParameterError(f"gain must be a number, got {gain!r}", parameter="gain") from None
+    if not math.isfinite(g):
+        raise ParameterError(f"gain must be finite, got {gain!r}", parameter="gain")
+    prep = _Prepared(data, fps, channels)
+    d = decompose_harmonics(prep.x, fps=prep.fps, n_partials=n_partials, method=method, unwrap=False)
+    return prep.result(_partial_sum(d.amplitudes, d.phases) + d.trend + g * d.residual)
+
+
+def _rows_groups(groups: object, prep: _Prepared) -> object:
+    """Groups given by input channel names/indices, re-expressed for the rows."""
+    if groups is None or isinstance(groups, str):
+        return groups
+    pos = {src: i for i, src in enumerate(prep.rows)}
+
+    def convert(members: object) -> list[int]:
+        if isinstance(members, (str, int)):
+            members = [members]
+        out = []
+        for m in members:  # type: ignore[union-attr]
+            src = _channel_index(m, prep.names)
+            if src not in pos:
+                raise ParameterError(f"group channel {prep.names[src]!r} is not filtered", parameter="groups")
+            out.append(pos[src])
+        return out
+
+    if isinstance(groups, Mapping):
+        return {k: convert(v) for k, v in groups.items()}
+    return [convert(v) for v in groups]  # type: ignore[union-attr]

@@ -1,0 +1,146 @@
+"""Motion filters: band gains (LCT / DCT / harmonic domains), per-harmonic
+edits, texture gain — each against analytic cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import fft as sp_fft
+
+from motioncore import LappedCosineTransform, Motion, ParameterError, decompose_harmonics, synthesize
+from motioncore.filters import edit_harmonics, equalize, texture_gain
+
+FPS = 120.0
+
+
+def harmonic_signal(n: int = 720, f0: float = 1.0):
+    t = np.arange(n) / FPS
+    phi = 2 * np.pi * f0 * t
+    parts = [2.0 * np.cos(phi + 0.3), 0.8 * np.cos(2 * phi - 0.7), 0.3 * np.cos(3 * phi + 1.1)]
+    return parts, t
+
+
+def test_lct_band_zero_gain_removes_exactly_that_band():
+    lct = LappedCosineTransform(120)
+    freqs = lct.frequencies_hz(FPS)  # 0.25 Hz bins
+    rng = np.random.default_rng(0)
+    low = np.zeros((2, 6, 120))
+    high = np.zeros((2, 6, 120))
+    low[..., (freqs > 0.5) & (freqs < 1.5)] = rng.standard_normal((2, 6, int(np.sum((freqs > 0.5) & (freqs < 1.5)))))
+    high[..., (freqs > 3.0) & (freqs < 6.0)] = rng.standard_normal((2, 6, int(np.sum((freqs > 3.0) & (freqs < 6.0)))))
+    x_low = lct.inverse(low, n_frames=720)
+    x_high = lct.inverse(high, n_frames=720)
+    x = x_low + x_high
+    y = equalize(x, fps=FPS, bands=[(3.0, 6.0, 0.0)], domain="lct", block_length=120)
+    assert np.abs(y - x_low).max() < 1e-10
+    y2 = equalize(x, fps=FPS, bands=[(3.0, 6.0, 2.5)], domain="lct", block_length=120)
+    assert np.abs(y2 - (x_low + 2.5 * x_high)).max() < 1e-10
+
+
+def test_dct_band_zero_gain_removes_exactly_that_band():
+    n = 500
+    basis = sp_fft.idct(np.eye(n)[[20, 21, 90]], type=2, norm="ortho", axis=-1)  # bins 2.4, 2.52, 10.8 Hz
+    x = (3 * basis[0] - basis[1] + 0.5 * basis[2])[None]
+    y = equalize(x, fps=FPS, bands=[(10.0, 12.0, 0.0)], domain="dct")
+    assert np.abs(y[0] - (3 * basis[0] - basis[1])).max() < 1e-12
+
+
+@pytest.mark.parametrize("domain", ["lct", "dct", "harmonic"])
+def test_unit_gains_are_the_identity(domain):
+    parts, t = harmonic_signal()
+    rng = np.random.default_rng(1)
+    x = np.stack([sum(parts) + 0.1 * rng.standard_normal(t.size) + 3 * t, -sum(parts)])
+    y = equalize(x, fps=FPS, bands=[(0.0, 2.0, 1.0), (2.0, 60.0, 1.0)], domain=domain)
+    assert np.abs(y - x).max() < 1e-9
+
+
+def test_harmonic_domain_band_removes_the_partial_in_it():
+    parts, t = harmonic_signal()
+    x = sum(parts)[None]
+    y = equalize(x, fps=FPS, bands=[(1.5, 2.5, 0.0)], domain="harmonic")
+    d = decompose_harmonics(x, fps=FPS)
+    # the decomposed second partial is gone (up to the residual's own content
+    # in that band, which the DCT removes too) ...
+    assert np.abs(y - (x - d.partials[:, 1])).max() < 0.01
+    # ... which is the analytic one, away from the ends
+    assert np.abs(y[0, 60:-60] - (parts[0] + parts[2])[60:-60]).max() < 0.03
+
+
+def test_edit_harmonics_gain_and_phase():
+    parts, t = harmonic_signal()
+    x = np.stack([sum(parts), 0.5 * sum(parts) + 10])
+    assert np.abs(edit_harmonics(x, fps=FPS) - x).max() < 1e-10
+    assert np.abs(edit_harmonics(x, fps=FPS, gains={1: 1.0}, phase_shifts={2: 0.0}) - x).max() < 1e-10
+    inner = slice(60, -60)
+    no_second = edit_harmonics(x, fps=FPS, gains={2: 0.0})
+    assert np.abs(no_second[0, inner] - (parts[0] + parts[2])[inner]).max() < 0.03
+    assert np.abs(no_second[1, inner] - (0.5 * (parts[0] + parts[2]) + 10)[inner]).max() < 0.02
+    # a half-cycle shift of the fundamental flips it; a doubled third partial
+    edited = edit_harmonics(x, fps=FPS, gains={3: 2.0}, phase_shifts={1: np.pi})
+    expected = -parts[0] + parts[1] + 2 * parts[2]
+    assert np.abs(edited[0, inner] - expected[inner]).max() < 0.05
+
+
+def test_texture_gain():
+    parts, t = harmonic_signal()
+    rng = np.random.default_rng(2)
+    noise = 0.2 * rng.standard_normal(t.size)
+    x = (sum(parts) + noise)[None]
+    assert np.abs(texture_gain(x, fps=FPS, gain=1.0) - x).max() < 1e-10
+    d = decompose_harmonics(x, fps=FPS)
+    assert np.abs(texture_gain(x, fps=FPS, gain=3.0) - (x + 2.0 * d.residual)).max() < 1e-10
+    calm = texture_gain(x, fps=FPS, gain=0.0)
+    inner = slice(60, -60)
+    # most of the noise is gone; the clean motion stays
+    assert np.std((calm - sum(parts))[0, inner]) < 0.35 * np.std(noise)
+
+
+def test_wrapped_rotation_channels_come_back_exactly():
+    n = 600
+    t = np.arange(n) / FPS
+    angle = 175 + 20 * np.cos(2 * np.pi * 1.2 * t)
+    wrapped = (angle + 180) % 360 - 180
+    motion = Motion.from_fps(np.stack([wrapped, 5 * np.cos(2 * np.pi * 1.2 * t)]), ["Hips.Yrotation", "Hips.Xposition"], fps=FPS)
+    for out in (
+        equalize(motion, bands=[(0.0, 50.0, 1.0)]),
+        edit_harmonics(motion),
+        texture_gain(motion, gain=1.0),
+    ):
+        assert np.abs(out - motion.data).max() < 1e-9
+    # a real edit filters the unwrapped path and keeps the wraps where they were
+    half = edit_harmonics(motion, gains={1: 0.5})
+    jumps_in = np.nonzero(np.abs(np.diff(motion.data[0])) > 180)[0]
+    jumps_out = np.nonzero(np.abs(np.diff(half[0])) > 180)[0]
+    assert jumps_in.size > 0 and np.array_equal(jumps_in, jumps_out)
+    off = np.mod(half[0] - 175 - 10 * np.cos(2 * np.pi * 1.2 * t) + 180, 360) - 180
+    assert np.abs(off[60:-60]).max() < 0.1
+
+
+def test_channels_limit_what_is_filtered():
+    parts, t = harmonic_signal()
+    x = np.stack([sum(parts), sum(parts)])
+    y = edit_harmonics(x, fps=FPS, gains={1: 0.0}, channels=[1])
+    assert np.array_equal(y[0], x[0])
+    assert np.abs(y[1, 60:-60] - (parts[1] + parts[2])[60:-60]).max() < 0.03
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda x: equalize(x, fps=FPS, bands=[(2.0, 1.0, 0.0)]),
+        lambda x: equalize(x, fps=FPS, bands=[(-1.0, 1.0, 0.0)]),
+        lambda x: equalize(x, fps=FPS, bands=[(1.0, 2.0, float("nan"))]),
+        lambda x: equalize(x, fps=FPS, bands=[(1.0, 2.0)]),
+        lambda x: equalize(x, fps=FPS, bands=[(1.0, 2.0, 0.0)], domain="wavelet"),
+        lambda x: equalize(x, fps=FPS, bands=[(1.0, 2.0, 0.0)], domain="lct", block_length=1),
+        lambda x: edit_harmonics(x, fps=FPS, gains={0: 1.0}),
+        lambda x: edit_harmonics(x, fps=FPS, gains={7: 1.0}),
+        lambda x: edit_harmonics(x, fps=FPS, phase_shifts={1: float("inf")}),
+        lambda x: texture_gain(x, fps=FPS, gain="loud"),
+        lambda x: texture_gain(x, gain=1.0),
+    ],
+)
+def test_bad_parameters(call):
+    parts, t = harmonic_signal()
+    with pytest.raises(ParameterError):
+        call(sum(parts)[None])
