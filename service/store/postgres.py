@@ -19,6 +19,9 @@ which one runs. What differs is what a *shared* database needs:
   a job run twice still has one result.
 * **Migrations under an advisory lock**, so two replicas starting at once do
   not both create the tables. ``schema_version`` holds one row, as in SQLite.
+* **Large values travel in binary** (``%b`` parameters, binary result rows)
+  and are stored uncompressed: a result is a megabyte of JSON, and text-format
+  bytea (hex, twice the size) plus pglz compression cost more than the job.
 * **Every write is one transaction** (``with pool.connection()`` commits on
   success and rolls back on any error), so bad input never leaves half a write.
 
@@ -47,7 +50,7 @@ from .base import TERMINAL_STATUSES, JobRecord, StoredMotion
 
 __all__ = ["PostgresStore", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 # Each entry migrates from version i to i+1 (index i). Add, never edit.
 _MIGRATIONS: tuple[str, ...] = (
@@ -82,6 +85,13 @@ _MIGRATIONS: tuple[str, ...] = (
         job_id TEXT PRIMARY KEY REFERENCES jobs (job_id) ON DELETE CASCADE,
         result BYTEA NOT NULL
     );
+    """,
+    # 2: store payloads and results uncompressed. They are JSON of floats, a
+    # megabyte or more; pglz compression of each on write cost more than the
+    # job itself (SQLite does not compress either).
+    """
+    ALTER TABLE motions ALTER COLUMN payload SET STORAGE EXTERNAL;
+    ALTER TABLE results ALTER COLUMN result SET STORAGE EXTERNAL;
     """,
 )
 
@@ -184,9 +194,9 @@ class PostgresStore:
                 with conn.cursor() as cur:
                     yield cur
 
-    def _read(self, sql: str, args: tuple = ()) -> list[tuple]:
+    def _read(self, sql: str, args: tuple = (), *, binary: bool = False) -> list[tuple]:
         with self._tx() as cur:
-            cur.execute(sql, args)
+            cur.execute(sql, args, binary=binary)
             return cur.fetchall()
 
     def _migrate(self) -> None:
@@ -218,7 +228,7 @@ class PostgresStore:
     def put_motion(self, motion: StoredMotion) -> bool:
         with self._tx() as cur:
             cur.execute(
-                "INSERT INTO motions (motion_id, payload, summary, created_at) VALUES (%s, %s, %s, %s) "
+                "INSERT INTO motions (motion_id, payload, summary, created_at) VALUES (%s, %b, %s, %s) "
                 "ON CONFLICT (motion_id) DO NOTHING",
                 (motion.motion_id, motion.payload, _dumps(motion.summary), motion.created_at),
             )
@@ -226,7 +236,8 @@ class PostgresStore:
 
     def get_motion(self, motion_id: str) -> StoredMotion | None:
         rows = self._read(
-            "SELECT motion_id, payload, summary::text, created_at FROM motions WHERE motion_id = %s", (motion_id,)
+            "SELECT motion_id, payload, summary::text, created_at FROM motions WHERE motion_id = %s", (motion_id,),
+            binary=True,
         )
         if not rows:
             return None
@@ -408,7 +419,7 @@ class PostgresStore:
                 return False
             if result is not None:
                 cur.execute(
-                    "INSERT INTO results (job_id, result) VALUES (%s, %s) "
+                    "INSERT INTO results (job_id, result) VALUES (%s, %b) "
                     "ON CONFLICT (job_id) DO UPDATE SET result = EXCLUDED.result",
                     (job_id, result),
                 )
@@ -454,7 +465,7 @@ class PostgresStore:
         return n_cancelled + n_interrupted
 
     def get_result(self, job_id: str) -> bytes | None:
-        rows = self._read("SELECT result FROM results WHERE job_id = %s", (job_id,))
+        rows = self._read("SELECT result FROM results WHERE job_id = %s", (job_id,), binary=True)
         return bytes(rows[0][0]) if rows else None
 
     def count_jobs(self, status: str) -> int:
