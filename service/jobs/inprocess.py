@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import multiprocessing
 import os
 import signal
@@ -151,7 +152,8 @@ class InProcessQueue:
         a worker process (required for ``mode="process"``).
     workers : worker count; 0 queues jobs that never run (useful in tests).
     max_queued : queued jobs past which ``submit`` raises ``QueueFullError``.
-    retry_after_s : the Retry-After the 429 suggests, in s.
+    retry_after_s : the Retry-After the 429 suggests before any job finished
+        (then: the median run time of recent jobs over the worker count), s.
     poll_s : how often an idle worker looks for work without being woken, s.
     stop_timeout_s : how long ``stop`` waits for running jobs before it ends
         the workers (their jobs then become ``interrupted``), s.
@@ -227,9 +229,10 @@ class InProcessQueue:
             created_at=time.time(),
         )
         if not self.store.create_job(job, max_queued=self.max_queued):
+            retry_after_s = self._retry_after_s()
             raise QueueFullError(
-                f"{self.max_queued} jobs are already queued; retry in {self.retry_after_s} s",
-                retry_after_s=self.retry_after_s,
+                f"{self.max_queued} jobs are already queued; retry in {retry_after_s} s",
+                retry_after_s=retry_after_s,
             )
         if self._wake is not None:
             self._wake.release()
@@ -280,6 +283,23 @@ class InProcessQueue:
                 self.store.requeue_or_interrupt_running(worker=name)
         self._workers.clear()
         self._stop = self._wake = None
+
+    def _retry_after_s(self) -> int:
+        """When a queue place should free up: the median run time of the last
+        finished jobs over the worker count (1–60 s); ``retry_after_s`` when
+        there is no history (or no worker)."""
+        if self.n_workers == 0:
+            return self.retry_after_s
+        try:
+            recent, _ = self.store.list_jobs(limit=20, offset=0, status="succeeded")
+        except Exception:
+            return self.retry_after_s
+        durations = sorted(j.finished_at - j.started_at for j in recent
+                           if j.finished_at is not None and j.started_at is not None)
+        if not durations:
+            return self.retry_after_s
+        median_s = durations[len(durations) // 2]
+        return int(min(60, max(1, math.ceil(median_s / self.n_workers))))
 
     def _recover_orphans(self) -> int:
         """Mark the jobs of dead workers interrupted; return how many.

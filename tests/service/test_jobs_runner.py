@@ -225,3 +225,19 @@ def test_start_leaves_jobs_of_another_live_server_on_this_host(store: Any, count
     assert store.get_job(other).status == "running"
     assert store.get_job(ours).status == "interrupted"
     assert store.get_job(gone).status == "interrupted"
+
+
+def test_retry_after_follows_recent_job_durations(store: Any) -> None:
+    now = time.time()
+    for i, duration_s in enumerate((8.0, 10.0, 30.0)):  # finished jobs: median 10 s
+        store.create_job(JobRecord(job_id=f"done{i}", operation="count", params={}, status="succeeded",
+                                   created_at=now - 100, started_at=now - 50, finished_at=now - 50 + duration_s))
+    queue = InProcessQueue(store, workers=0, max_queued=1, retry_after_s=9, mode="thread")
+    queue.submit("count", {"n": 1})
+    with pytest.raises(QueueFullError) as no_workers:
+        queue.submit("count", {"n": 1})
+    assert no_workers.value.retry_after_s == 9  # nothing runs: the configured value
+    queue.n_workers = 2  # as if two workers ran: a place frees in about 10 s / 2
+    with pytest.raises(QueueFullError) as full:
+        queue.submit("count", {"n": 1})
+    assert full.value.retry_after_s == 5
