@@ -313,7 +313,10 @@ def worker(
     except ImportError as exc:
         raise _fail(f"the Celery worker is not available in this installation ({exc}); "
                     "install the scale extra: pip install 'cadence[scale]'") from None
-    worker_module.main(concurrency=concurrency, loglevel=loglevel, argv=list(ctx.args))
+    try:
+        worker_module.main(concurrency=concurrency, loglevel=loglevel, argv=list(ctx.args))
+    except ImportError as exc:  # celery/redis/psycopg missing: imported only when the worker starts
+        raise _fail(f"the Celery worker needs the scale extra ({exc}); pip install 'cadence[scale]'") from None
 
 
 def main() -> None:

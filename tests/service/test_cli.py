@@ -154,3 +154,15 @@ def test_serve_console_script_starts_the_service(tmp_path: Path) -> None:
         proc.terminate()
         proc.wait(timeout=30)
     assert proc.returncode in (0, -15)
+
+
+def test_worker_without_the_scale_module_says_what_to_install(runner: CliRunner,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    import service
+
+    # As if the module were not installed (also when another test imported it already).
+    monkeypatch.setitem(sys.modules, "service.worker", None)
+    monkeypatch.delattr(service, "worker", raising=False)
+    result = runner.invoke(app, ["worker"])
+    assert result.exit_code == 1
+    assert "scale" in result.stderr and "Traceback" not in result.output
