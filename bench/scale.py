@@ -12,11 +12,12 @@ Every configuration runs the same jobs, end to end through HTTP, on this machine
 
 Per configuration: start it, run warm-up jobs (imports, first-call costs),
 then submit ``--jobs`` single jobs at once and time from the first submit until
-the last one is ``succeeded`` (polled through the API). Prints jobs/s and the
+the last one is ``succeeded`` (polled through the API). ``--rounds`` rounds
+interleave the configurations; each keeps its best round. Prints jobs/s and the
 ratios: celery ×2 / celery ×1 (scaling), and celery / in-process at the same
 worker count (the price of the broker and the shared database).
 
-    .venv/bin/python bench/scale.py                 # 32 jobs of 2400 frames
+    .venv/bin/python bench/scale.py                 # 64 jobs of 2400 frames
     .venv/bin/python bench/scale.py --jobs 64 --frames 600
 
 The operation is ``retime`` (factor 1.5); while it is not registered, ``harmonics``
@@ -26,6 +27,7 @@ The operation is ``retime`` (factor 1.5); while it is not registered, ``harmonic
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -128,10 +130,11 @@ def with_celery(n_workers: int, redis: servers.RedisServer, postgres: servers.Po
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--jobs", type=int, default=32, help="jobs per configuration")
+    parser.add_argument("--jobs", type=int, default=64, help="jobs per configuration")
     parser.add_argument("--frames", type=int, default=2400, help="frames per motion")
     parser.add_argument("--warmup", type=int, default=2, help="warm-up jobs per configuration")
     parser.add_argument("--timeout", type=float, default=600.0, help="s per configuration")
+    parser.add_argument("--rounds", type=int, default=2, help="rounds; each configuration keeps its best")
     args = parser.parse_args(argv)
 
     reason = servers.missing_binaries()
@@ -144,22 +147,29 @@ def main(argv: list[str] | None = None) -> int:
     redis, postgres = servers.start_redis(), servers.start_postgres()
     rows: dict[str, float] = {}
     operation = "?"
-    try:
-        for n in (1, 2):
-            def body(url: str) -> float:
-                nonlocal operation
-                operation, seconds = measure(url, files, warmup=args.warmup, timeout_s=args.timeout)
-                return seconds
 
-            rows[f"inprocess x{n}"] = with_inprocess(n, logs, body)
-            rows[f"celery x{n}"] = with_celery(n, redis, postgres, logs, body)
+    def body(url: str) -> float:
+        nonlocal operation
+        operation, seconds = measure(url, files, warmup=args.warmup, timeout_s=args.timeout)
+        return seconds
+
+    try:
+        # Rounds interleave the configurations, and each keeps its best round:
+        # on a shared machine the load changes from one minute to the next.
+        for _ in range(args.rounds):
+            for n in (1, 2):
+                for name, run in ((f"inprocess x{n}", lambda: with_inprocess(n, logs, body)),
+                                  (f"celery x{n}", lambda: with_celery(n, redis, postgres, logs, body))):
+                    seconds = run()
+                    rows[name] = min(rows.get(name, float("inf")), seconds)
     finally:
         postgres.stop()
         redis.stop()
 
-    n_cpus = len(__import__("os").sched_getaffinity(0))
-    print(f"# {args.jobs} {operation} jobs of {args.frames} frames x 18 channels, through HTTP; "
-          f"{n_cpus} CPU(s); logs in {logs}")
+    n_cpus = len(os.sched_getaffinity(0))
+    load = os.getloadavg()[0]
+    print(f"# {args.jobs} {operation} jobs of {args.frames} frames x 18 channels, through HTTP; best of "
+          f"{args.rounds} round(s); {n_cpus} CPU(s), load average {load:.1f}; logs in {logs}")
     print(f"{'configuration':<16} {'seconds':>8} {'jobs/s':>8}")
     rate = {name: args.jobs / seconds for name, seconds in rows.items()}
     for name, seconds in rows.items():
