@@ -276,6 +276,9 @@ def _operation_call(
     return _Call("POST", path, _result, kwargs)
 
 
+_LCT_INVERSE_FIELDS = ("coefficients", "block_length", "fps", "n_frames", "window", "kbd_alpha", "channels")
+
+
 class _Endpoints:
     """One method per endpoint; ``_call`` (sync or async) sends it."""
 
@@ -329,8 +332,13 @@ class _Endpoints:
 
     def lct_inverse(self, image: dict[str, Any], *, accept: Accept = "json", respond_async: bool = False,
                     **params: Any) -> Any:
-        """POST /v1/lct/inverse: a motion from an (edited) LCT image."""
-        return self._call(_operation_call("/v1/lct/inverse", {**image, **params}, motion=None, motion_id=None,
+        """POST /v1/lct/inverse: a motion from an (edited) LCT image.
+
+        ``image`` may be the whole answer of ``lct()``: only the members the
+        inverse takes are sent (the block times and frequencies are derived).
+        """
+        body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}
+        return self._call(_operation_call("/v1/lct/inverse", {**body, **params}, motion=None, motion_id=None,
                                           bvh=None, accept=accept, respond_async=respond_async))
 
     def harmonics(self, *, motion: MotionArg | None = None, motion_id: str | None = None,

@@ -77,6 +77,13 @@ def test_sync_client_motions_and_operations(server_url: str, walk_file: Path) ->
         by_id = cadence.cycles(motion_id=stored["id"], track=False)
         assert by_file["period_frames"] == pytest.approx(by_id["period_frames"]) == pytest.approx(30.0, rel=0.05)
 
+        # The LCT image goes back to the motion it came from (perfect reconstruction).
+        image = cadence.lct(motion_id=stored["id"], block_length=30)
+        back = cadence.lct_inverse(image)["motion"]
+        assert len(back["data"]) == 15 and len(back["data"][0]) == 120
+        source = as_json["data"]
+        assert max(abs(a - b) for row_a, row_b in zip(back["data"], source) for a, b in zip(row_a, row_b)) < 1e-6
+
         with pytest.raises(CadenceAPIError) as missing:
             cadence.get_motion("no-such-motion")
         assert missing.value.status == 404 and missing.value.problem["status"] == 404
