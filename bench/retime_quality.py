@@ -190,7 +190,7 @@ def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
             notes.append(f"{row['local_file']}: no cycle detected; skipped")
             continue
         clips.append(Clip(row["local_file"], "corpus", x, motion.fps, float(period), motion,
-                          _hip_pairs(motion.channels, x)))
+                          _hip_pairs(motion.channels, x), float(confidence)))
     return clips, notes
 
 
