@@ -19,8 +19,9 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
 4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
    with the block grid shifted by ``q`` samples (mirror padding inside block
    0) so that the last *interior* block ends exactly on the clip's last
-   sample. Interior blocks ``1 … J`` are the ones whose folds see only real
-   samples; they are the "harmonic content packets" that may be replicated;
+   sample. Interior blocks (1 or 2 … ``J``) are the ones whose folds see only
+   real samples (not the mirror padding); they are the "harmonic content
+   packets" that may be replicated;
 5. **dilation of the time axis of the coefficient image** (Fig. 5): output
    block ``j`` takes the coefficients at source block position ``p_j`` — the
    block whose centre is at the source time of output block ``j``'s centre,
@@ -28,7 +29,9 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    interior blocks (so an envelope, like the pendulum's decay in Fig. 10, is
    stretched smoothly rather than in steps). Output blocks 0 and 1 are source
    blocks 0 and 1, so the first ``2N − N/2`` samples are reproduced exactly:
-   the start pose stays at the start;
+   the start pose stays at the start. (A transient shorter than that — a
+   T-pose dropping into a walk — is therefore kept as it was, not stretched;
+   positions before the first interior block are held on it);
 6. **inverse LCT** (time-domain alias cancellation across the folds makes
    consecutive packets join smoothly), then sampling at ``v_i = q + r·i`` for
    output frame ``i`` (the inverse of step 3: the period is ``P`` frames again);
