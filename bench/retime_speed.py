@@ -12,7 +12,7 @@ absolute times do not):
 Goals: retime ≤ 8× the floor; peak memory (tracemalloc, everything allocated
 during the call, output included) ≤ 4× the input array.
 
-Run:  .venv/bin/python bench/retime_speed.py  [--repeat 7]
+Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola]
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def best_of(fn, repeat: int) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--no-wsola", action="store_true")
     args = parser.parse_args(argv)
     x = clip()
@@ -101,7 +101,9 @@ def main(argv: list[str] | None = None) -> int:
           f"{t_retime / t_floor:5.1f}×   goal ≤ 8×: {'PASS' if t_retime <= 8 * t_floor else 'FAIL'}")
     print(f"    of which detect_cycles             {1e3 * t_detect:8.1f} ms {t_detect / t_floor:5.1f}×")
     print(f"    of which LCT dilation              {1e3 * t_dilate:8.1f} ms {t_dilate / t_floor:5.1f}×")
-    print(f"    rest (report, checks)              {1e3 * (t_retime - t_detect - t_dilate):8.1f} ms")
+    rest = t_retime - t_detect - t_dilate
+    print(f"    rest (report, checks)              {1e3 * max(rest, 0.0):8.1f} ms"
+          + ("   (within the timing noise)" if rest <= 0 else ""))
     if np.isfinite(t_wsola):
         print(f"  pytsmod WSOLA (window one cycle)     {1e3 * t_wsola:8.1f} ms "
               f"{t_wsola / t_floor:5.1f}×")

@@ -97,7 +97,7 @@ _CYCLIC_CONFIDENCE = 0.5
 # (the benchmark's 96 × 7200 clip) to a fraction of the input's size.
 _CHUNK_CHANNELS = 8
 # Cycle detection decimates clips longer than twice this (see _detect).
-_DETECT_FRAMES = 2048
+_DETECT_FRAMES = 1024
 # The report measures about this many output samples at most (see _measure).
 _MEASURE_SAMPLES = 250_000
 # Report: YIN period check on at most this many channels (the most energetic).
