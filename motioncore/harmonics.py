@@ -46,7 +46,8 @@ from __future__ import annotations
 
 import importlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -121,6 +122,7 @@ class HarmonicDecomposition:
 
     amplitudes : (C, K, N) — a_k(t), in the channel's unit, ≥ 0
     frequencies_hz : (C, K, N) — instantaneous frequency φ_k'(t)/2π in Hz
+        (a property, computed on first access)
     phases : (C, K, N) — φ_k(t) in radians, unwrapped along time
     trend : (C, N) — the mean/trend term
     residual : (C, N) — the noise ("motion texture"): data − trend − Σ partials
@@ -142,7 +144,6 @@ class HarmonicDecomposition:
     """
 
     amplitudes: np.ndarray
-    frequencies_hz: np.ndarray
     phases: np.ndarray
     trend: np.ndarray
     residual: np.ndarray
@@ -158,6 +159,32 @@ class HarmonicDecomposition:
     fps: float
     method: str
     period_source: str
+    # The grid (frames) and the envelope phases θ_k on it, from which the
+    # instantaneous frequencies are computed on first use.
+    _grid: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+    _theta_grid: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0, 0)))
+    _amp_grid: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0, 0)))
+
+    @cached_property
+    def frequencies_hz(self) -> np.ndarray:
+        """(C, K, N): instantaneous frequency φ_k'(t)/2π = k·f0(t) + θ_k'(t)/2π, Hz.
+
+        Computed on first access (it is as large as ``amplitudes``) from the
+        envelope phases θ_k on the fit's grid (a cubic spline's derivative).
+        """
+        n = self.n_frames
+        frames = np.arange(n, dtype=np.float64)
+        ks = np.arange(1, self.n_partials + 1)[None, :, None]
+        if self._grid.size >= 4:
+            dtheta = CubicSpline(self._grid, self._theta_grid, axis=-1)(frames, 1)
+        elif self._grid.size >= 2:
+            dtheta = np.gradient(_interp_frames(self._grid, self._theta_grid, frames), axis=-1)
+        else:
+            dtheta = np.zeros(self.amplitudes.shape)
+        out = dtheta * (self.fps / (2 * math.pi))
+        out += ks * self.fundamental_hz[self.channel_group][:, None, :]
+        out.setflags(write=False)
+        return out
 
     @property
     def n_channels(self) -> int:
@@ -529,7 +556,7 @@ def _stft_salience(
     sigma = _window_sigma_frames(period, n)
     half = int(math.ceil(3 * sigma))
     win = sp_signal.windows.gaussian(2 * half + 1, sigma)
-    mfft = int(2 ** math.ceil(math.log2(max(2 * half + 1, 32 * period))))
+    mfft = int(2 ** math.ceil(math.log2(max(2 * half + 1, 16 * period))))
     sft = sp_signal.ShortTimeFFT(win, hop=hop, fs=fps, mfft=mfft, fft_mode="onesided")
     spec = sft.stft(y, p0=0, p1=n_steps, axis=-1)  # (S, F, T), frame p centred at p·hop
     power = (np.abs(spec) ** 2).sum(axis=0)
@@ -633,7 +660,7 @@ def _fundamental_track(
 ) -> np.ndarray:
     """f0(t) in Hz at every frame (N,) along the fundamental ridge."""
     n = y.shape[-1]
-    hop = max(1, int(round(period / 8)))
+    hop = max(1, int(round(period / 4)))  # a quarter cycle per ridge step
     n_steps = int(math.ceil((n - 1) / hop)) + 1
     f_c = fps / period
     cand = _salience_grid(f_c, fps)
@@ -652,10 +679,10 @@ def _fundamental_track(
     frac = _ridge(sal, penalty=0.25 / sigma_bins**2)
     log_ratio = np.interp(frac, np.arange(cand.size), np.log(cand))
     # A ripple of the ridge at the cycle rate would become a phase modulation
-    # the envelopes cannot follow: smooth the track over a cycle (8 steps),
+    # the envelopes cannot follow: smooth the track over a cycle (4 steps),
     # twice, with local lines (Savitzky–Golay, order 1) so the ends and a
     # chirp's slope are kept.
-    width = 9
+    width = 5
     if log_ratio.size > width:
         for _ in range(2):
             log_ratio = sp_signal.savgol_filter(log_ratio, width, 1, mode="interp")
@@ -806,9 +833,11 @@ def _local_fit(
     # Channels in small chunks: the (chunk, K+1, N) products stay in cache,
     # which on a busy machine is most of the cost.
     chunk = max(1, int(2e6 // ((n_k + 1) * n * 16)))
+    shared = _phasors(phase[:1], n_k) if n_groups == 1 else None  # (1, K+1, N)
     for c0 in range(0, n_ch, chunk):
         rows = np.arange(c0, min(n_ch, c0 + chunk))
-        prod = _phasors(phase[channel_group[rows]], n_k) * x[rows, None, :]
+        ek = shared if shared is not None else _phasors(phase[channel_group[rows]], n_k)
+        prod = ek * x[rows, None, :]
         r0[rows] = _window_sums(prod, half_c[rows], hop, n_grid)[..., inner]
     r1 = _window_sums(x * tau, half_c, hop, n_grid)[..., inner] - t * r0[:, 0].real
     rhs = np.empty((n_ch, inner.size, m))
@@ -1047,7 +1076,7 @@ def decompose_harmonics(
     frames = np.arange(n, dtype=np.float64)
     ks = np.arange(1, n_partials + 1)[None, :, None]
     tscale = float(np.mean(periods))
-    rounds = 3 if refine else 1
+    rounds = 2 if refine else 1
     for r in range(rounds):
         f0_grid = _extend(f0, grid)
         valid = (ks * f0_grid[:, None, :] < _NYQUIST_GUARD * 0.5 * fps).astype(np.float64)  # (G, K, J)
@@ -1069,16 +1098,18 @@ def decompose_harmonics(
     amp_spline = CubicSpline(grid, amp_g, axis=-1) if n_grid >= 4 else None
     theta_spline = CubicSpline(grid, theta_g, axis=-1) if n_grid >= 4 else None
     if amp_spline is not None and theta_spline is not None:
-        amplitudes = np.maximum(amp_spline(frames), 0.0)
+        amplitudes = amp_spline(frames)
         theta = theta_spline(frames)
-        dtheta = theta_spline(frames, 1)  # rad/frame
     else:
-        amplitudes = np.maximum(_interp_frames(grid, amp_g, frames), 0.0)
+        amplitudes = _interp_frames(grid, amp_g, frames)
         theta = _interp_frames(grid, theta_g, frames)
-        dtheta = np.gradient(theta, axis=-1)
-    amplitudes = amplitudes * (_interp_frames(grid, valid, frames) > 0.5)[channel_group]
-    phases = ks * phase[channel_group][:, None, :] + theta
-    frequencies = ks * f0[channel_group][:, None, :] + dtheta * fps / (2 * math.pi)
+    np.maximum(amplitudes, 0.0, out=amplitudes)
+    valid_frames = ks * f0[:, None, :] < _NYQUIST_GUARD * 0.5 * fps  # (G, K, N)
+    amplitudes *= valid_frames[0] if n_groups == 1 else valid_frames[channel_group]
+    # φ_k = k·Φ + θ_k, built in place in the θ array (it is (C, K, N): the
+    # largest arrays here, so every pass over them counts).
+    phases = theta
+    phases += ks * (phase[None, 0] if n_groups == 1 else phase[channel_group])[:, None, :]
     env = env_g  # grid envelopes, for the summaries below
 
     partial_sum = _partial_sum(amplitudes, phases)
@@ -1093,11 +1124,13 @@ def decompose_harmonics(
     on_grid = np.minimum(grid, n - 1)
     relations = _phase_relations(group_list, groups, env, phase[:, on_grid], f0[:, on_grid], x, channel_group)
 
-    for arr in (amplitudes, frequencies, phases, trend, residual, explained, f0, phase, offsets, channel_group):
+    for arr in (amplitudes, phases, trend, residual, explained, f0, phase, offsets, channel_group, grid, theta_g, amp_g):
         arr.setflags(write=False)
     return HarmonicDecomposition(
         amplitudes=amplitudes,
-        frequencies_hz=frequencies,
+        _grid=grid,
+        _theta_grid=theta_g,
+        _amp_grid=amp_g,
         phases=phases,
         trend=trend,
         residual=residual,
@@ -1273,28 +1306,48 @@ def retime_harmonic(
 
     big_phi = d.fundamental_phase[0]  # (N,), Φ(0) = 0
     ks = np.arange(1, d.n_partials + 1)[None, :, None]
-    theta = d.phases - ks * big_phi[None, None, :]  # (C, K, N)
-    amp = d.amplitudes
     phi_u = at(big_phi[None, :], u)[0]
-    theta_u = at(theta, u)
-    amp_u = at(amp, u)
-    theta0 = theta[:, :, :1]
+    # Envelopes straight from the fit's grid (smooth; the frame-rate arrays
+    # would only be interpolated again).
+    if d._grid.size >= 4:
+        theta_spline = CubicSpline(d._grid, d._theta_grid, axis=-1)
+        amp_spline = CubicSpline(d._grid, d._amp_grid, axis=-1)
+        theta_u, amp_u = theta_spline(u), amp_spline(u)
+        theta_end, amp_end = theta_spline(float(n))[..., None], amp_spline(float(n))[..., None]
+    else:
+        theta_u = _interp_frames(d._grid, d._theta_grid, u)
+        amp_u = _interp_frames(d._grid, d._amp_grid, u)
+        theta_end, amp_end = theta_u[..., -1:], amp_u[..., -1:]
+    # The decomposition's values at frame 0 anchor the start exactly.
+    theta0 = d.phases[:, :, :1]
+    amp0 = d.amplitudes[:, :, :1]
+    amp_u[..., :1] = amp0
+    theta_u[..., :1] = theta0
     if loop:
         phi_end = at(big_phi[None, :], np.array([float(n)]))[0, 0]
         advance = phi_end / alpha
         cycles = max(1, int(round(advance / (2 * math.pi))))
         beta = 2 * math.pi * cycles / advance if advance > 0 else 1.0
         ramp = (j / n_out)[None, None, :]
-        theta_end = at(theta, np.array([float(n)]))
-        amp_end = at(amp, np.array([float(n)]))
-        theta_out = theta0 + (theta_u - theta0) / alpha - ramp * (theta_end - theta0) / alpha
-        amp_out = amp_u + ramp * (amp[:, :, :1] - amp_end)
-        psi = ks * (beta * phi_u / alpha)[None, None, :] + theta_out
-    else:
-        theta_out = theta0 + (theta_u - theta0) / alpha
+        theta_out = theta_u
+        theta_out -= theta0
+        theta_out -= ramp * (theta_end - theta0)
+        theta_out /= alpha
+        theta_out += theta0
         amp_out = amp_u
-        psi = ks * (phi_u / alpha)[None, None, :] + theta_out
-    partial = _partial_sum(np.maximum(amp_out, 0.0), psi)
+        amp_out += ramp * (amp0 - amp_end)
+        psi = theta_out
+        psi += ks * (beta * phi_u / alpha)[None, None, :]
+    else:
+        theta_out = theta_u
+        theta_out -= theta0
+        theta_out /= alpha
+        theta_out += theta0
+        amp_out = amp_u
+        psi = theta_out
+        psi += ks * (phi_u / alpha)[None, None, :]
+    np.maximum(amp_out, 0.0, out=amp_out)
+    partial = _partial_sum(amp_out, psi)
 
     trend = d.trend
     velocity = (trend[:, -1] - trend[:, 0]) / max(n - 1, 1)
