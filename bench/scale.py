@@ -32,6 +32,7 @@ import shutil
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable
 
@@ -44,7 +45,7 @@ import httpx  # noqa: E402
 from tests.distributed import servers  # noqa: E402
 from tests.distributed.workload import synthetic_walk  # noqa: E402
 
-TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
+SUBMIT_S: list[float] = []  # seconds the last run_jobs spent submitting (printed)
 
 
 def pick_operation(client: httpx.Client) -> tuple[str, dict[str, Any]]:
@@ -58,12 +59,17 @@ def run_jobs(client: httpx.Client, motion_ids: list[str], operation: str, params
              *, timeout_s: float, expected_total: int) -> float:
     """Submit one job per motion id at once; seconds until ``expected_total``
     jobs (these and earlier ones) have succeeded."""
-    started = time.perf_counter()
-    job_ids = []
-    for mid in motion_ids:
+    def submit(mid: str) -> str:
         response = client.post("/v1/jobs", json={"operation": operation, "params": {**params, "motion_id": mid}})
         response.raise_for_status()
-        job_ids.append(response.json()["id"])
+        return response.json()["id"]
+
+    started = time.perf_counter()
+    # Several submitters at once (as several clients would): one sequential
+    # client would make submission, not the workers, the bottleneck.
+    with ThreadPoolExecutor(max_workers=8) as pool:
+        list(pool.map(submit, motion_ids))
+    SUBMIT_S.append(time.perf_counter() - started)
     # One cheap list query per poll (not one GET per job), so polling costs the
     # API little CPU; the store counts every replica's jobs alike.
     deadline = time.monotonic() + timeout_s
@@ -146,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     logs = Path(tempfile.mkdtemp(prefix="cadence-bench-scale-"))
     redis, postgres = servers.start_redis(), servers.start_postgres()
     rows: dict[str, float] = {}
+    submit_s: dict[str, float] = {}
     operation = "?"
 
     def body(url: str) -> float:
@@ -161,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
                 for name, run in ((f"inprocess x{n}", lambda: with_inprocess(n, logs, body)),
                                   (f"celery x{n}", lambda: with_celery(n, redis, postgres, logs, body))):
                     seconds = run()
-                    rows[name] = min(rows.get(name, float("inf")), seconds)
+                    if seconds < rows.get(name, float("inf")):
+                        rows[name], submit_s[name] = seconds, SUBMIT_S[-1]
     finally:
         postgres.stop()
         redis.stop()
@@ -170,10 +178,10 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()[0]
     print(f"# {args.jobs} {operation} jobs of {args.frames} frames x 18 channels, through HTTP; best of "
           f"{args.rounds} round(s); {n_cpus} CPU(s), load average {load:.1f}; logs in {logs}")
-    print(f"{'configuration':<16} {'seconds':>8} {'jobs/s':>8}")
+    print(f"{'configuration':<16} {'seconds':>8} {'jobs/s':>8} {'(submitting)':>13}")
     rate = {name: args.jobs / seconds for name, seconds in rows.items()}
     for name, seconds in rows.items():
-        print(f"{name:<16} {seconds:8.2f} {rate[name]:8.2f}")
+        print(f"{name:<16} {seconds:8.2f} {rate[name]:8.2f} {submit_s[name]:12.2f}s")
     print(f"ratio celery x2 / celery x1       = {rate['celery x2'] / rate['celery x1']:.2f}")
     print(f"ratio inprocess x2 / inprocess x1 = {rate['inprocess x2'] / rate['inprocess x1']:.2f}")
     print(f"ratio celery x1 / inprocess x1    = {rate['celery x1'] / rate['inprocess x1']:.2f}")
