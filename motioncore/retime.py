@@ -12,10 +12,11 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    (:func:`motioncore.detect_cycles`, group ``"all"``): one block length and
    one dilation pattern for every channel, so phase relations between
    channels (left/right, arm/leg) stay as they were;
-3. **a time axis on which one cycle is an integer** ``N = ceil(P)`` samples:
-   the residual is resampled by ``r = N / P`` through its interpolating cubic
-   spline (``u = r·t``). Without this, a 97.3-frame cycle cut into 97-frame
-   blocks slips 0.3 frame per replicated block;
+3. **a time axis on which one cycle is an integer** ``N`` samples (the
+   smallest 11-smooth length ≥ ``P``, so the DCT-IV stays fast): the residual
+   is resampled by ``r = N / P`` (cubic convolution, ``u = r·t``). Without
+   this, a 97.3-frame cycle cut into 97-frame blocks slips 0.3 frame per
+   replicated block;
 4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
    with the block grid shifted by ``q`` samples (mirror padding inside block
    0) so that the last *interior* block ends exactly on the clip's last
@@ -72,7 +73,7 @@ from scipy import sparse
 from . import quality as _q
 from .cycles import CycleAnalysis, detect_cycles
 from .errors import MotionValidationError, ParameterError
-from .lct import LappedCosineTransform
+from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import close_loop, reparametrize, resample_linear
 from .root_motion import split_root_translation
@@ -133,7 +134,8 @@ class RetimeQuality:
     is measured; each figure's ``n`` says how many channels it covers:
 
     - ``period_change`` — YIN period of the output over that of the input,
-      minus 1, on the (at most six) most energetic channels;
+      minus 1, on the (at most six) most energetic channels, over a centred
+      window of the same length in both (at least 1024 frames or six cycles);
     - ``jump_ratio`` / ``acceleration_ratio`` — ``max|Δy| / max|Δx|`` and
       ``max|Δ²y| / max|Δ²x|`` over the whole output; ``*_at_borders`` — the
       same restricted to the frames within 2 of an LCT block border (``None``
@@ -204,7 +206,7 @@ class RetimeReport:
     root_velocity_per_s : dict channel → velocity (units/s) of the ROOT trends kept
     group_cycles : dict group name → {"period_frames", "confidence"}: the groups
         passed to :func:`retime` (and ``"all"``), as :func:`detect_cycles` saw them
-    quality : RetimeQuality
+    quality : RetimeQuality, or None when ``retime(..., measure=False)``
     notes : tuple of str, anything worth knowing (a clamp, a fallback)
     """
 
@@ -231,7 +233,7 @@ class RetimeReport:
     loop_cycles: int | None
     loop_period_frames: float | None
     root_velocity_per_s: dict[str, float]
-    quality: RetimeQuality
+    quality: RetimeQuality | None
     notes: tuple[str, ...] = field(default=())
     group_cycles: dict[str, dict[str, float | None]] = field(default_factory=dict)
 
@@ -265,7 +267,7 @@ class RetimeReport:
             "loop_cycles": self.loop_cycles,
             "loop_period_frames": _json(self.loop_period_frames),
             "root_velocity_per_s": {k: float(v) for k, v in self.root_velocity_per_s.items()},
-            "quality": self.quality.to_dict(),
+            "quality": None if self.quality is None else self.quality.to_dict(),
             "notes": list(self.notes),
             "group_cycles": {k: dict(v) for k, v in self.group_cycles.items()},
         }
@@ -443,9 +445,11 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool) -> _Plan | None:
     """Block geometry, or None when the clip is too short for one interior block."""
-    n_block = int(math.ceil(period_frames - 1e-9))
-    if n_block < 2:
+    if not math.isfinite(period_frames) or period_frames < 2:
         return None
+    # An 11-smooth block length: scipy's DCT-IV of a length with a large prime
+    # factor (97, 151...) runs an O(N²) pass; the warp absorbs the difference.
+    n_block = fast_block_length(int(math.ceil(period_frames - 1e-9)))
     r = n_block / period_frames
     half = n_block // 2
     n_warped = int(math.floor((n_frames - 1) * r + 1e-9)) + 1
@@ -576,10 +580,17 @@ def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
         warp_out = _cubic_matrix(n_blocks_out * n_block, plan.offset + np.arange(n_out) *
                                  plan.warp_ratio)
     out = np.empty((x.shape[0], n_out))
-    for start in range(0, x.shape[0], _CHUNK_CHANNELS):
-        stop = min(start + _CHUNK_CHANNELS, x.shape[0])
+    chunk = _chunk_channels(max(n_out, x.shape[1]))
+    for start in range(0, x.shape[0], chunk):
+        stop = min(start + chunk, x.shape[0])
         out[start:stop] = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
     return out
+
+
+def _chunk_channels(n_frames: int) -> int:
+    """Channels per chunk: a short clip in one go (few numpy calls), a long one in
+    slices of about 120 000 samples (temporaries stay a fraction of the input)."""
+    return max(_CHUNK_CHANNELS, 120_000 // max(n_frames, 1))
 
 
 def _border_frames(plan: _Plan, n_out: int) -> np.ndarray:
@@ -616,14 +627,33 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> Re
     power_x: list[np.ndarray] = []
     power_y: list[np.ndarray] = []
     seg = min(n_x, n_y, 256)
-    for lo in range(0, ok.size, _CHUNK_CHANNELS):
-        rows = ok[lo : lo + _CHUNK_CHANNELS]
+    chunk = _chunk_channels(max(n_x, n_y))
+    for lo in range(0, ok.size, chunk):
+        rows = ok[lo : lo + chunk]
         xs, ys = x[rows], y[rows]
-        parts["jump"].append(_q.jump_ratio(xs, ys))
-        parts["acc"].append(_q.acceleration_ratio(xs, ys))
+        # The ratios of quality.jump_ratio / acceleration_ratio, with each
+        # difference taken once (this runs on every call).
+        scale = np.abs(xs).max(axis=1)
+        dx = np.diff(xs, axis=1)
+        dy = np.diff(ys, axis=1)
+        d2x = np.abs(np.diff(dx, axis=1))
+        d2y = np.abs(np.diff(dy, axis=1))
+        np.abs(dx, out=dx)
+        np.abs(dy, out=dy)
+        step_x = dx.max(axis=1) if dx.shape[1] else np.zeros(len(rows))
+        acc_x = d2x.max(axis=1) if d2x.shape[1] else np.zeros(len(rows))
+        parts["jump"].append(_q._ratio(dy.max(axis=1) if dy.shape[1] else np.zeros(len(rows)),
+                                       step_x, scale))
+        parts["acc"].append(_q._ratio(d2y.max(axis=1) if d2y.shape[1] else np.zeros(len(rows)),
+                                      acc_x, scale))
         if borders is not None:
-            parts["jump_b"].append(_q.jump_ratio(xs, ys, at=borders))
-            parts["acc_b"].append(_q.acceleration_ratio(xs, ys, at=borders))
+            b1 = borders[borders < dy.shape[1]]
+            b2 = borders[borders < d2y.shape[1]]
+            parts["jump_b"].append(_q._ratio(dy[:, b1].max(axis=1) if b1.size else
+                                             np.zeros(len(rows)), step_x, scale))
+            parts["acc_b"].append(_q._ratio(d2y[:, b2].max(axis=1) if b2.size else
+                                            np.zeros(len(rows)), acc_x, scale))
+        del dx, dy, d2x, d2y
         parts["over"].append(_q.overshoot(xs, ys))
         if spectra:
             # At most 32 Welch segments: the report runs on every call.
@@ -643,7 +673,15 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> Re
     if n_x >= 8 and n_y >= 8:
         energy = x[ok].var(axis=1)
         top = ok[np.argsort(energy)[::-1][:_PERIOD_CHECK_CHANNELS]]
-        period_change = _q.period_error(x[top], y[top])
+        # YIN on a centred window of the same length in both (at least 1024
+        # frames, or six cycles): the estimate needs a few cycles, not all of a
+        # long clip, and the centre of the output is retimed content, not the
+        # verbatim start.
+        width = min(n_x, n_y)
+        if plan is not None:
+            width = min(width, max(1024, int(6 * plan.block_length / plan.warp_ratio)))
+        ax, ay = (n_x - width) // 2, (n_y - width) // 2
+        period_change = _q.period_error(x[top, ax : ax + width], y[top, ay : ay + width])
     else:
         period_change = np.full(1, np.nan)
     npss = (_q._npss_from_power(np.concatenate(power_x), np.concatenate(power_y))
@@ -686,6 +724,14 @@ def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
                    groups=groups_full)
 
 
+def _moving_position_joint(data: np.ndarray, names: tuple[str, ...]) -> str | None:
+    for i, name in enumerate(names):
+        joint, _, kind = name.rpartition(".")
+        if kind.endswith("position") and np.ptp(data[i]) > 0:
+            return joint
+    return None
+
+
 def retime(
     data_or_motion: object,
     *,
@@ -697,6 +743,7 @@ def retime(
     loop: bool = False,
     groups: Mapping[str, Sequence[str]] | None = None,
     channels: Sequence[str] | None = None,
+    measure: bool = True,
 ) -> RetimeResult:
     """Change the duration of a motion, keeping its cycle, envelope and start pose.
 
@@ -717,6 +764,9 @@ def retime(
     channels : sequence of str, channel names of an array input (enables the
         Euler unwrap/wrap on ``*rotation`` rows and the ROOT trend on the first
         joint's ``*position`` rows); a Motion brings its own
+    measure : bool, measure the output (``report.quality``, see
+        :class:`RetimeQuality`); False skips it (``report.quality`` is None),
+        for a caller that retimes many clips and reads only the data
 
     Returns
     -------
@@ -748,6 +798,13 @@ def retime(
     if names is not None:
         split = (split_root_translation(motion) if motion is not None
                  else split_root_translation(raw, names, fps=fps_v))
+        if split.rows.size == 0 or np.ptp(raw[split.rows], axis=1).max() <= 0:
+            # A static ROOT above the moving hips (Bandai-Namco's joint_Root):
+            # the trend belongs to the first joint whose position moves.
+            mover = _moving_position_joint(raw, names)
+            if mover is not None:
+                split = (split_root_translation(motion, joints=[mover]) if motion is not None
+                         else split_root_translation(raw, names, fps=fps_v, joints=[mover]))
         trend_rows = split.rows
         if trend_rows.size:
             x = x.copy() if x is raw else x
@@ -819,7 +876,7 @@ def retime(
             notes.append("the last interior block is repeated at the end (its content holds the "
                          "clip's last cycle)")
 
-    quality = _measure(x, y, plan, loop)
+    quality = _measure(x, y, plan, loop) if measure else None
 
     # 7. back to a motion.
     out = y

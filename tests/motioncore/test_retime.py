@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.fft
 
 from motioncore import Joint, Motion, ParameterError, Skeleton, read_bvh, retime
 from motioncore import quality as q
@@ -30,7 +31,8 @@ def test_non_integer_period_is_kept_with_exact_length(factor: float) -> None:
     y = result.data
     assert y.shape == (3, round(factor * 600))
     assert result.report.method == "lct"
-    assert result.report.block_length == 38
+    # one cycle ≥ 37.3 frames, rounded up to a fast (11-smooth) DCT length
+    assert result.report.block_length == scipy.fft.next_fast_len(38)
     err = q.period_error(x, y)
     assert np.all(np.abs(err) < 0.005), err
 
@@ -184,7 +186,7 @@ def test_lengths_by_frames_and_duration_and_json_report() -> None:
     text = json.dumps(report, allow_nan=False)
     assert json.loads(text)["n_frames_out"] == round(7.3 * FPS)
     assert report["cycle"]["period_frames"] == pytest.approx(40.4, rel=0.005)
-    assert report["lct"]["block_length"] == 41
+    assert report["lct"]["block_length"] == scipy.fft.next_fast_len(41)
     assert report["method"] == "lct" and "cyclic" in report["reason"]
     with pytest.raises(Exception):
         by_time.data[0, 0] = 1.0  # read-only result
@@ -262,7 +264,30 @@ def test_groups_are_reported_and_the_skeleton_shares_one_block() -> None:
     assert set(cycles) == {"all", "legs"}
     assert cycles["legs"]["period_frames"] == pytest.approx(period, rel=0.01)
     # one block length for all three: the bob keeps its half-cycle, the legs their anti-phase
-    assert result.report.block_length == 45
+    assert result.report.block_length == scipy.fft.next_fast_len(45)
     y = result.data
     assert abs(q.phase_coupling_change(x[0], x[1], y[0], y[1], period_frames_x=period)) < 0.01
     assert abs(q.period_error(x[2:], y[2:])[0]) < 0.005
+
+
+def test_measure_false_skips_the_quality_figures() -> None:
+    x = _sines(400, 40.4)
+    fast = retime(x, fps=FPS, factor=2.0, measure=False)
+    full = retime(x, fps=FPS, factor=2.0)
+    assert fast.report.quality is None and fast.report.to_dict()["quality"] is None
+    np.testing.assert_array_equal(fast.data, full.data)
+    assert full.report.quality is not None
+
+
+def test_static_root_above_moving_hips_gets_the_trend() -> None:
+    # Bandai-Namco layout: a static ROOT with position channels, the walker's
+    # translation on the hips below it.
+    t = np.arange(480)
+    period = 40.4
+    hips_z = 2.0 * t + 3.0 * np.sin(2 * np.pi * t / period)
+    data = np.stack([np.zeros_like(t, dtype=float), hips_z,
+                     20.0 * np.sin(2 * np.pi * t / period)])
+    names = ["joint_Root.Zposition", "Hips.Zposition", "Hips.Xrotation"]
+    y = retime(data, fps=FPS, factor=2.0, channels=names).data
+    assert np.diff(y[1]).min() > 0  # keeps walking forward, no jump back
+    assert (y[1, -1] - y[1, 0]) == pytest.approx(2.0 * (y.shape[1] - 1), rel=0.02)
