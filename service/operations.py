@@ -45,6 +45,8 @@ __all__ = [
     "LctInverseParams",
     "HarmonicsParams",
     "RetimeParams",
+    "FilterParams",
+    "Band",
     "get_operation",
     "validate_params",
     "run_operation",
@@ -203,6 +205,61 @@ class RetimeParams(MotionParams):
         if len(given) != 1:
             raise ValueError("give exactly one of factor, frames, duration_s"
                              + (f" (got {', '.join(given)})" if given else " (got none)"))
+        return self
+
+
+class Band(BaseModel):
+    """A frequency band ``lo_hz ≤ f < hi_hz`` and the gain applied in it."""
+
+    model_config = ConfigDict(extra="forbid")
+    lo_hz: float = Field(ge=0, le=1e6)
+    hi_hz: float = Field(gt=0, le=1e6)
+    gain: float = Field(ge=-1e6, le=1e6)
+
+
+_FILTER_FIELDS = {
+    "equalize": {"bands", "domain", "block_length"},
+    "edit_harmonics": {"gains", "phase_shifts", "groups"},
+    "texture_gain": {"gain"},
+}
+
+
+class FilterParams(MotionParams):
+    """Motion filters (paper §6; Bruderlin & Williams, Unuma, Perlin).
+
+    ``filter`` picks one: ``"equalize"`` (band gains over the LCT, DCT or
+    harmonic domain: needs ``bands``), ``"edit_harmonics"`` (per-partial
+    ``gains``/``phase_shifts``, partials numbered from 1) or ``"texture_gain"``
+    (``gain`` on the noise: < 1 calms, > 1 livens). Fields of another filter are
+    refused."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [
+        {"motion": EXAMPLE_MOTION, "filter": "equalize", "bands": [{"lo_hz": 3.0, "hi_hz": 15.0, "gain": 0.0}]},
+        {"motion": EXAMPLE_MOTION, "filter": "texture_gain", "gain": 0.5},
+    ]})
+
+    filter: Literal["equalize", "edit_harmonics", "texture_gain"]
+    bands: list[Band] | None = Field(None, min_length=1, max_length=256)
+    domain: Literal["lct", "dct", "harmonic"] | None = Field(None, description="equalize's domain (default lct).")
+    block_length: int | None = Field(None, ge=2, le=1_000_000, description="LCT block, frames (default: one cycle).")
+    gains: dict[int, float] | None = Field(None, description="{partial k: gain}, k from 1.")
+    phase_shifts: dict[int, float] | None = Field(None, description="{partial k: radians}, k from 1.")
+    groups: Literal["all"] | dict[str, list[str]] | None = None
+    gain: float | None = Field(None, ge=-1e6, le=1e6, description="texture_gain's gain on the residual.")
+    n_partials: int = Field(6, ge=1, le=64)
+    method: Literal["stft", "gabor"] = "stft"
+    channels: list[str] | None = Field(None, min_length=1, description="Filter only these (the others pass).")
+
+    @model_validator(mode="after")
+    def _fields_of_the_filter(self) -> "FilterParams":
+        given = {name for names in _FILTER_FIELDS.values() for name in names if getattr(self, name) is not None}
+        foreign = sorted(given - _FILTER_FIELDS[self.filter])
+        if foreign:
+            raise ValueError(f"{', '.join(foreign)} do(es) not apply to filter {self.filter!r}")
+        if self.filter == "equalize" and self.bands is None:
+            raise ValueError("filter 'equalize' needs bands: [{lo_hz, hi_hz, gain}, ...]")
+        if self.filter == "texture_gain" and self.gain is None:
+            raise ValueError("filter 'texture_gain' needs gain")
         return self
 
 
@@ -416,6 +473,31 @@ _NEEDS = {"cycles": "cycles", "lct": "lct", "lct_inverse": "lct", "harmonics": "
           "retime": "retime", "filter": "filters"}
 
 
+def _filter(params: FilterParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore import filters
+
+    common = {"channels": params.channels}
+    if params.filter == "equalize":
+        data = filters.equalize(
+            motion, bands=[(b.lo_hz, b.hi_hz, b.gain) for b in params.bands or []],
+            domain=params.domain or "lct", block_length=params.block_length,
+            n_partials=params.n_partials, method=params.method, **common)
+    elif params.filter == "edit_harmonics":
+        data = filters.edit_harmonics(
+            motion, gains=params.gains, phase_shifts=params.phase_shifts, groups=params.groups,
+            n_partials=params.n_partials, method=params.method, **common)
+    else:
+        data = filters.texture_gain(motion, gain=params.gain, n_partials=params.n_partials,
+                                    method=params.method, **common)
+    _step(progress, 0.9)
+    out = motion.with_data(data)
+    report = {"filter": params.filter, "n_frames": out.n_frames,
+              "channels": params.channels if params.channels is not None else list(motion.channels)}
+    if params.filter == "equalize":
+        report["domain"] = params.domain or "lct"
+    return OperationResult({"motion": motion_to_json(out), "report": report}, out)
+
+
 def _registry() -> dict[str, Operation]:
     ops = [
         Operation("cycles", CyclesParams, _cycles, returns_motion=False,
@@ -428,6 +510,8 @@ def _registry() -> dict[str, Operation]:
                   summary="Harmonic decomposition: partials, trend, noise, explained variance"),
         Operation("retime", RetimeParams, _retime, returns_motion=True,
                   summary="Retime: change the duration (factor, frames or seconds), optionally looping"),
+        Operation("filter", FilterParams, _filter, returns_motion=True,
+                  summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain"),
     ]
     return {op.name: op for op in ops if _core_has(_NEEDS[op.name])}
 
