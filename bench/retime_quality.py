@@ -107,12 +107,24 @@ def continuous(data: np.ndarray, motion: Motion | None, reference: np.ndarray | 
     if motion is None:
         return np.asarray(data, dtype=np.float64)
     out = unwrap_rotations(data, motion.channels)
-    out -= split_root_translation(motion).trend_frames(out.shape[1])
+    out -= _root_split(motion).trend_frames(out.shape[1])
     if reference is not None:
         rot = np.array([c.endswith("rotation") for c in motion.channels])
         # Same 360° branch as the input (unwrapping starts from the first frame).
         out[rot] += 360.0 * np.round((reference[rot, :1] - out[rot, :1]) / 360.0)
     return out
+
+
+def _root_split(motion: Motion):
+    """The ROOT trend as retime takes it: the ROOT's line, or, under a static ROOT
+    (Bandai-Namco's joint_Root), the first joint whose position moves."""
+    split = split_root_translation(motion)
+    if split.rows.size == 0 or np.ptp(motion.data[split.rows], axis=1).max() <= 0:
+        for i, name in enumerate(motion.channels):
+            joint, _, kind = name.rpartition(".")
+            if kind.endswith("position") and np.ptp(motion.data[i]) > 0:
+                return split_root_translation(motion, joints=[joint])
+    return split
 
 
 def synthetic_clips(rng: np.random.Generator) -> list[Clip]:
