@@ -20,9 +20,9 @@ Prints throughput and p50/p99 latency for each line, with its baseline beside it
 5. ``GET /healthz`` while retime jobs keep both workers busy. Goal: p99 < 50 ms.
    Baseline: line 1.
 
-Every load is bounded in count and in time. Line 2 and 3 use the same client
-concurrency, so their ratio holds on a noisy machine even when absolute times
-do not. Also printed: orjson against the stdlib ``json`` encoding line 3's
+Every load is bounded in count and in time. Lines 2 and 3 use the same client
+concurrency (one connection per core) and run in alternating rounds, so their
+ratio holds on a noisy machine even when absolute times do not. Also printed: orjson against the stdlib ``json`` encoding line 3's
 response, so "JSON encoding is not the bottleneck" is a measured claim.
 """
 
@@ -181,6 +181,11 @@ def drive(name: str, base_url: str, request: Callable[[httpx.Client], httpx.Resp
     return Figures(name, len(latencies), time.perf_counter() - start - 0.0, latencies, errors)
 
 
+def _merge(name: str, parts: list[Figures]) -> Figures:
+    return Figures(name, sum(p.n for p in parts), sum(p.seconds for p in parts),
+                   [x for p in parts for x in p.latencies_s], sum(p.errors for p in parts))
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -239,7 +244,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data-dir", default="", help=argparse.SUPPRESS)
     parser.add_argument("--workers", type=int, default=2, help="job worker processes of the server")
     parser.add_argument("--quick", action="store_true", help="fewer requests (smoke run)")
-    parser.add_argument("--concurrency", type=int, default=4, help="client connections for lines 2 and 3")
+    parser.add_argument("--concurrency", type=int, default=os.cpu_count() or 2,
+                        help="client connections for lines 2 and 3 (default: one per core)")
     parser.add_argument("--seconds", type=float, default=15.0, help="time bound of each line, s")
     parser.add_argument("--only", choices=["small", "big", "load"], action="append",
                         help="run only these lines (repeatable; /healthz idle always runs)")
@@ -306,12 +312,20 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
 
 def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: Any, n_small: int,
                  seconds: float, args: argparse.Namespace) -> None:
-    ceiling = drive("ceiling: POST /_bench/ceiling (same sizes)", base,
-                    lambda c: c.post("/_bench/ceiling", content=small_body, headers=headers),
-                    count=n_small, seconds=seconds, concurrency=args.concurrency)
-    small = drive("POST /v1/retime 120×96 → 3.7 s (JSON)", base,
-                  lambda c: c.post("/v1/retime", content=small_body, headers=headers),
-                  count=n_small, seconds=seconds, concurrency=args.concurrency)
+    # Interleaved rounds: the machine's load drifts (other processes come and
+    # go), and alternating the two lines exposes both to the same drift.
+    rounds = 4
+    per_round = max(1, n_small // rounds)
+    parts: dict[str, list[Figures]] = {"ceiling": [], "retime": []}
+    for _ in range(rounds):
+        parts["ceiling"].append(drive("ceiling", base,
+                                      lambda c: c.post("/_bench/ceiling", content=small_body, headers=headers),
+                                      count=per_round, seconds=seconds / rounds, concurrency=args.concurrency))
+        parts["retime"].append(drive("retime", base,
+                                     lambda c: c.post("/v1/retime", content=small_body, headers=headers),
+                                     count=per_round, seconds=seconds / rounds, concurrency=args.concurrency))
+    ceiling = _merge("ceiling: POST /_bench/ceiling (same sizes)", parts["ceiling"])
+    small = _merge("POST /v1/retime 120×96 → 3.7 s (JSON)", parts["retime"])
     ratio = small.throughput / ceiling.throughput
     print(ceiling.line())
     print(small.line(f"{ratio:.0%} of the ceiling (goal ≥ 50%) {'OK' if ratio >= 0.5 else 'MISSED'}"))
