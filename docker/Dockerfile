@@ -34,5 +34,6 @@ EXPOSE 8000
 HEALTHCHECK --interval=15s --timeout=3s --start-period=20s --retries=3 \
     CMD ["python", "-c", "import os, sys, urllib.request; sys.exit(0 if urllib.request.urlopen(f\"http://127.0.0.1:{os.environ.get('CADENCE_PORT', '8000')}/healthz\", timeout=2).status == 200 else 1)"]
 
-# `cadence serve` reads CADENCE_* (data dir, workers, limits) from the environment.
-CMD ["sh", "-c", "exec cadence serve --host \"$CADENCE_HOST\" --port \"$CADENCE_PORT\" --data-dir \"$CADENCE_DATA_DIR\""]
+# `cadence serve` reads CADENCE_* (host, port, data dir, workers, limits) from the
+# environment; exec form, so it is PID 1 and gets docker's SIGTERM (graceful stop).
+CMD ["cadence", "serve"]

@@ -88,11 +88,12 @@ def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool]) -> tu
 
 @app.command()
 def serve(
-    host: str = typer.Option("127.0.0.1", help="Interface to listen on."),
-    port: int = typer.Option(8000, help="TCP port."),
-    data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Store folder (default ./data or CADENCE_DATA_DIR)."),
-    workers: Optional[int] = typer.Option(None, help="Job worker processes (default 2 or CADENCE_WORKERS)."),
-    log_level: str = typer.Option("info", help="uvicorn log level."),
+    host: str = typer.Option("127.0.0.1", envvar="CADENCE_HOST", help="Interface to listen on."),
+    port: int = typer.Option(8000, envvar="CADENCE_PORT", help="TCP port."),
+    data_dir: Optional[Path] = typer.Option(None, "--data-dir", envvar="CADENCE_DATA_DIR",
+                                            help="Store folder (default ./data)."),
+    workers: Optional[int] = typer.Option(None, envvar="CADENCE_WORKERS", help="Job worker processes (default 2)."),
+    log_level: str = typer.Option("info", envvar="CADENCE_LOG_LEVEL", help="uvicorn log level."),
 ) -> None:
     """Start the HTTP service (the embedded default: SQLite store, in-process job queue)."""
     import uvicorn
