@@ -10,10 +10,13 @@ queue) lives in ``app.state``, opened in the lifespan and closed after it.
 from __future__ import annotations
 
 import logging
+import os
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any, AsyncIterator
 
+import anyio
+import anyio.to_thread  # noqa: F401  (the limiter's users)
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel
@@ -77,6 +80,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = await run_in_threadpool(open_store, settings)
+        app.state.compute_limiter = anyio.CapacityLimiter(settings.sync_concurrency or os.cpu_count() or 1)
         queue = None
         try:
             queue = _create_queue(settings, store)

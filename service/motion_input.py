@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import orjson
-from starlette.concurrency import run_in_threadpool
+import anyio.to_thread
 from starlette.datastructures import UploadFile
 from starlette.requests import Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -111,6 +111,13 @@ class MotionRequest:
         return self.motion is not None or self.motion_id is not None
 
 
+async def _off_loop(request: Request, fn: Any, *args: Any) -> Any:
+    """``fn(*args)`` in a worker thread, under the app's compute limiter (parsing
+    a big upload is CPU work like any operation)."""
+    limiter = getattr(request.app.state, "compute_limiter", None)
+    return await anyio.to_thread.run_sync(fn, *args, limiter=limiter)
+
+
 def _media_type(request: Request) -> str:
     return request.headers.get("content-type", "").split(";")[0].strip().lower()
 
@@ -176,7 +183,7 @@ async def read_motion_request(request: Request, settings: Settings, *, bare_moti
     media = _media_type(request)
     if _is_json(media):
         body = await request.body()
-        obj = await run_in_threadpool(_loads, body) if len(body) > 65536 else _loads(body)
+        obj = await _off_loop(request, _loads, body) if len(body) > 65536 else _loads(body)
         if not isinstance(obj, dict):
             raise ProblemException(400, "Malformed request", "the JSON body must be an object",
                                    type="malformed-request")
@@ -190,7 +197,7 @@ async def read_motion_request(request: Request, settings: Settings, *, bare_moti
             raise ProblemException(422, "Invalid request", "motion_id must be a string",
                                    type="validation", field="motion_id")
         if motion_obj is not None:
-            out.motion = await run_in_threadpool(_inline_motion, motion_obj, settings)
+            out.motion = await _off_loop(request, _inline_motion, motion_obj, settings)
         return out
     if media == MULTIPART or media == "application/x-www-form-urlencoded":
         form = await request.form(max_files=1, max_fields=256, max_part_size=settings.max_upload_bytes)
@@ -215,18 +222,18 @@ async def read_motion_request(request: Request, settings: Settings, *, bare_moti
             if upload is not None:
                 raw = await upload.read()
                 out.filename = upload.filename
-                out.motion = await run_in_threadpool(_parse_file, raw, upload.filename, upload.content_type, settings)
+                out.motion = await _off_loop(request, _parse_file, raw, upload.filename, upload.content_type, settings)
                 if motion_obj is not None:
                     raise ProblemException(422, "Invalid request", "give the motion once: a file or a 'motion' field",
                                            type="validation", field="motion")
             elif motion_obj is not None:
-                out.motion = await run_in_threadpool(_inline_motion, motion_obj, settings)
+                out.motion = await _off_loop(request, _inline_motion, motion_obj, settings)
             return out
         finally:
             await form.close()
     if media in BVH_TYPES and bare_motion:
         body = await request.body()
-        return MotionRequest(motion=await run_in_threadpool(_parse_file, body, None, media, settings))
+        return MotionRequest(motion=await _off_loop(request, _parse_file, body, None, media, settings))
     supported = [*JSON_TYPES, MULTIPART] + ([BVH_TYPES[0]] if bare_motion else [])
     raise UnsupportedMediaType(media, supported)
 

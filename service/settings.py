@@ -36,6 +36,10 @@ class Settings(BaseSettings):
     max_factor: float = Field(8.0, gt=0, description="Largest retime factor.")
     retention_s: float = Field(7 * 24 * 3600.0, gt=0, description="Finished jobs are purged after this.")
 
+    sync_concurrency: int = Field(
+        0, ge=0, description="Synchronous operations computed at once in the API process (0: one per CPU); "
+        "more requests wait their turn, so CPU work cannot crowd out the event loop.")
+
     # -- jobs ------------------------------------------------------------------
     workers: int = Field(2, ge=0, description="Job worker count (0: jobs queue but never run).")
     max_queued_jobs: int = Field(1_000, gt=0, description="Queued jobs past which submit answers 429.")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
+import anyio.to_thread
 from fastapi import APIRouter, Header, Request
 from pydantic import BaseModel
 from starlette.concurrency import run_in_threadpool
@@ -116,7 +117,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             return motion_response(out.motion, media, json_body=out.result, filename=f"{stem}.{op.name}.bvh")
         return json_response(out.result)
 
-    return await run_in_threadpool(work)
+    # CPU-bound: in a worker thread, and no more at once than the limiter allows.
+    limiter = getattr(request.app.state, "compute_limiter", None)
+    return await anyio.to_thread.run_sync(work, limiter=limiter)
 
 
 def _endpoint(op: Operation) -> Callable[..., Any]:
