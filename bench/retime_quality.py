@@ -419,7 +419,7 @@ def main(argv: list[str] | None = None) -> int:
               f"({int(active_rows(clip.x).sum())} active), period {clip.period_frames:.1f} frames, "
               f"{clip.x.shape[1] / clip.period_frames:.1f} cycles, confidence {clip.confidence:.2f}")
     all_pooled: dict[str, dict[str, list[np.ndarray]]] = {}
-    for group in pooled.values():
+    for group in (pooled["synthetic"], pooled["corpus"]):  # "detected" is a subset of corpus
         for m, figs in group.items():
             for fig, vals in figs.items():
                 all_pooled.setdefault(m, {}).setdefault(fig, []).extend(vals)
