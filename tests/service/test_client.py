@@ -110,7 +110,7 @@ def test_sync_client_jobs(server_url: str, walk_file: Path) -> None:
         assert cadence.wait_for_job(async_job.id, timeout=60, poll_s=0.05).status == "succeeded"
 
         # A long batch: wait_for_job times out with the last state, then cancel stops it.
-        batch = cadence.submit_batch("cycles", [motion_id] * 400, {"track": False})
+        batch = cadence.submit_batch("cycles", [motion_id] * 5000, {"track": False})
         with pytest.raises(JobTimeoutError) as timed_out:
             cadence.wait_for_job(batch.id, timeout=0.2, poll_s=0.05)
         assert timed_out.value.job.id == batch.id and not timed_out.value.job.done

@@ -137,7 +137,7 @@ def test_cancel_a_queued_job_at_once(make_client: Any) -> None:
         assert again.status_code == 200 and again.json()["status"] == "cancelled"
 
 
-def _long_batch(client: Any, n_items: int = 400) -> dict[str, Any]:
+def _long_batch(client: Any, n_items: int = 5000) -> dict[str, Any]:
     motion_id = _upload(client, n_frames=240)
     params = {"operation": "cycles", "motion_ids": [motion_id] * n_items, "params": {"track": False}}
     r = _submit(client, "batch", params)
