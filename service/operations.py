@@ -449,9 +449,11 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
         factor = params.duration_s * motion.fps / motion.n_frames
         what = f"duration_s={params.duration_s:g}"
     if not limits.min_factor <= factor <= limits.max_factor:
+        head = f"{what} is" if params.factor is not None else \
+            f"{what} means a factor of {factor:.4g} for {motion.n_frames} frames,"
         raise LimitExceeded(
-            f"{what} means a factor of {factor:.4g} for {motion.n_frames} frames; this server accepts "
-            f"factors in [{limits.min_factor:g}, {limits.max_factor:g}] (CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR)",
+            f"{head} outside the factors this server accepts, [{limits.min_factor:g}, {limits.max_factor:g}] "
+            "(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR)",
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
     limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
     result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
