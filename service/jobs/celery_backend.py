@@ -186,11 +186,12 @@ class _Heartbeat:
         self._thread.join(timeout=5)
 
 
-def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float) -> str | None:
+def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float, settings: Any = None) -> str | None:
     """What one delivery of the task does; returns the status written (None: nothing to do).
 
     Claims the job (queued → running), or takes over a running one whose lease
-    expired, then runs ``run_job`` under a heartbeat. Every other case — unknown,
+    expired, then runs ``run_job`` under a heartbeat (``settings``: the worker's,
+    so operations check this deployment's limits). Every other case — unknown,
     terminal, running under a live lease elsewhere — is a duplicate delivery.
     """
     job = store.get_job(job_id)
@@ -206,7 +207,7 @@ def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float) -> s
             return None
         log.warning("job %s: lease of %s expired; taken over by %s", job_id, job.worker, worker)
     with _Heartbeat(store, job_id, worker, period_s=lease_s / 3.0):
-        return run_job(store, job_id, worker=worker)
+        return run_job(store, job_id, worker=worker, settings=settings)
 
 
 class LeaseReaper:
@@ -297,7 +298,7 @@ def create_celery_app(settings: Any, *, store_opener: Callable[[], Store] | None
     def run_job_task(self: Any, job_id: str) -> str | None:
         # hostname:pid names the executing process; a respawned pool child gets a new name.
         worker = f"{self.request.hostname or socket.gethostname()}:{os.getpid()}"
-        return execute_task(stores.get(), job_id, worker=worker, lease_s=lease_s)
+        return execute_task(stores.get(), job_id, worker=worker, lease_s=lease_s, settings=settings)
 
     return app
 
