@@ -164,6 +164,8 @@ class HarmonicDecomposition:
     _grid: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     _theta_grid: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0, 0)))
     _amp_grid: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 0, 0)))
+    # (G, 2): first and last frame of each group's well-centred fit windows.
+    _span_frames: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 2)))
 
     @cached_property
     def frequencies_hz(self) -> np.ndarray:
@@ -763,6 +765,15 @@ def _window_weights(half: int, hop: int, j: int, n: int) -> np.ndarray:
     return w
 
 
+def _fit_span(half_g: np.ndarray, hop: int, n: int, n_grid: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per group, the first and last grid index whose window is centred a
+    period or more inside the clip (beyond them the fit is extrapolated)."""
+    period_g = 2.0 * half_g.astype(np.float64) + 1.0
+    j_lo = np.minimum(np.ceil(np.minimum(period_g, 0.5 * (n - 1)) / hop).astype(np.int64), n_grid - 1)
+    j_hi = np.maximum(np.floor(np.maximum(n - 1 - period_g, 0.5 * (n - 1)) / hop).astype(np.int64), j_lo)
+    return j_lo, j_hi
+
+
 def _local_fit(
     x: np.ndarray,
     phase: np.ndarray,
@@ -801,9 +812,7 @@ def _local_fit(
     tau = (np.arange(n, dtype=np.float64) - 0.5 * (n - 1)) / tscale
     # Per group: the grid frames whose window centre is at least a period
     # from either end (the others are extrapolated from the end windows).
-    period_g = 2.0 * half_g.astype(np.float64) + 1.0
-    j_lo_g = np.minimum(np.ceil(np.minimum(period_g, 0.5 * (n - 1)) / hop).astype(np.int64), n_grid - 1)
-    j_hi_g = np.maximum(np.floor(np.maximum(n - 1 - period_g, 0.5 * (n - 1)) / hop).astype(np.int64), j_lo_g)
+    j_lo_g, j_hi_g = _fit_span(half_g, hop, n, n_grid)
     inner = np.arange(int(j_lo_g.min()), int(j_hi_g.max()) + 1)
     t_all = (np.arange(n_grid) * hop - 0.5 * (n - 1)) / tscale
     t = t_all[inner]
@@ -917,7 +926,15 @@ def _local_fit(
             keep[2:] = ok_k[full[2:, 2] - 1]
             bk = bmat[:, keep]
             gram_e = bk.T @ (bk * w[sel][:, None])
-            gram_e = gram_e + 1e-10 * np.trace(gram_e) / gram_e.shape[0] * np.eye(gram_e.shape[0])
+            # A mild prior that envelopes and trend change slowly: on a clip
+            # of two or three cycles the slope columns are nearly collinear
+            # with the others (normal matrix conditioned ~1e9) and would
+            # extrapolate wildly; 1e-3 of the window's weight shrinks a
+            # well-determined slope by well under 1 %.
+            slope_cols = np.nonzero(full[keep][:, 0] == 1)[0]
+            ridge = np.full(bk.shape[1], 1e-10 * np.trace(gram_e) / bk.shape[1])
+            ridge[slope_cols] += 1e-3 * float(w[sel].sum())
+            gram_e = gram_e + np.diag(ridge)
             coef = np.linalg.solve(gram_e, bk.T @ (x[idx][:, sel] * w[sel]).T)
             full_coef = np.zeros((full.shape[0], idx.size))
             full_coef[keep] = coef
@@ -1131,6 +1148,7 @@ def decompose_harmonics(
         _grid=grid,
         _theta_grid=theta_g,
         _amp_grid=amp_g,
+        _span_frames=np.stack(_fit_span(half_g, hop, n, n_grid), axis=-1) * hop,
         phases=phases,
         trend=trend,
         residual=residual,
@@ -1241,13 +1259,26 @@ def retime_harmonic(
     so the first output frame equals the first input frame. All channels share
     one fundamental phase (group "all") so their phase coupling is kept.
 
-    The trend is extended: its linear part continues at the input's velocity
-    (a walk keeps walking at the same speed) and its deviation is stretched.
-    The texture is resynthesised at its own frequencies: the residual's
-    spectrum, interpolated at the output's bins, with one random phase per
-    frequency shared by all channels (their cross-spectrum is kept; a fixed
-    seed makes the function pure). A raised-cosine blend over a quarter cycle
-    pins the first frame.
+    The trend is extended over the new duration: a steady drift that
+    dominates its channel (the trend within 10 % of a straight line, drifting
+    more than twice the oscillation's range: travelling, turning)
+    continues at the input's velocity, so a walk keeps walking at the same
+    speed; any other trend (a posture that shifts and returns) is stretched
+    over the new duration and stays in the range the input covered.
+
+    Harmonic shape: θ_k = φ_k − k·Φ (each partial's phase against the shared
+    fundamental) is split into its mean drift rate, which is kept (it is a
+    constant frequency offset: eq. (3) preserves it), and the rest, which is
+    stretched with the amplitudes — dividing that rest by α as eq. (3) does
+    literally would make the relative phases of the harmonics, hence the
+    waveform's shape, wander α⁻¹ times faster than in the input.
+    The texture keeps its own frequencies: the residual is rearranged by
+    whole cycles in step with the output's fundamental phase (see
+    :func:`_texture_by_cycles`: it plays at its own speed, cycles are repeated
+    or skipped with cross-fades, like the LCT's blocks); in loop mode it is
+    resynthesised instead from its spectrum at the same Hz with random phases
+    shared by all channels (circular, so it loops; fixed seed), pinned to the
+    first frame by a raised-cosine blend over a quarter cycle.
 
     Loop mode: the fundamental advances an integer number of cycles over the
     output, amplitude and phase envelopes are ramped so their ends meet their
@@ -1309,57 +1340,139 @@ def retime_harmonic(
     phi_u = at(big_phi[None, :], u)[0]
     # Envelopes straight from the fit's grid (smooth; the frame-rate arrays
     # would only be interpolated again).
+    # Within a period of either end the decomposition's envelopes come from
+    # one-sided windows, and what they get wrong the residual holds, frame by
+    # frame; stretched to a new duration the two no longer meet, and the
+    # output would overshoot. There the envelopes continue instead along the
+    # tangent of the well-centred fit at the edge of that span (a decay keeps
+    # decaying; a noisy end does not throw the line).
+    span_lo, span_hi = (float(v) for v in d._span_frames[0])
+    span_hi = min(span_hi, n - 1.0)
+    u_all = np.append(u, float(n))  # and the frame after the last (loop closure)
+    u_env = np.clip(u_all, span_lo, span_hi)
     if d._grid.size >= 4:
         theta_spline = CubicSpline(d._grid, d._theta_grid, axis=-1)
         amp_spline = CubicSpline(d._grid, d._amp_grid, axis=-1)
-        theta_u, amp_u = theta_spline(u), amp_spline(u)
-        theta_end, amp_end = theta_spline(float(n))[..., None], amp_spline(float(n))[..., None]
+        theta_u, amp_u = theta_spline(u_env), amp_spline(u_env)
+        for edge, side in ((span_lo, u_all < span_lo), (span_hi, u_all > span_hi)):
+            if side.any():
+                off = (u_all[side] - edge)[None, None, :]
+                theta_u[..., side] += theta_spline(edge, 1)[..., None] * off
+                amp_u[..., side] += amp_spline(edge, 1)[..., None] * off
+        np.maximum(amp_u, 0.0, out=amp_u)
     else:
-        theta_u = _interp_frames(d._grid, d._theta_grid, u)
-        amp_u = _interp_frames(d._grid, d._amp_grid, u)
-        theta_end, amp_end = theta_u[..., -1:], amp_u[..., -1:]
-    # The decomposition's values at frame 0 anchor the start exactly.
-    theta0 = d.phases[:, :, :1]
-    amp0 = d.amplitudes[:, :, :1]
-    amp_u[..., :1] = amp0
-    theta_u[..., :1] = theta0
+        theta_u = _interp_frames(d._grid, d._theta_grid, u_env)
+        amp_u = _interp_frames(d._grid, d._amp_grid, u_env)
+    theta_end, amp_end = theta_u[..., -1:], amp_u[..., -1:]
+    theta_u, amp_u = theta_u[..., :-1], amp_u[..., :-1]
+    theta0 = theta_u[..., :1].copy()
+    amp0 = amp_u[..., :1].copy()
+    # Mean drift rate of θ_k (rad/frame), amplitude-weighted least squares.
+    g = d._grid.astype(np.float64)
+    wgt = d._amp_grid**2 + 1e-300
+    gm = (wgt * g).sum(-1, keepdims=True) / wgt.sum(-1, keepdims=True)
+    tm = (wgt * d._theta_grid).sum(-1, keepdims=True) / wgt.sum(-1, keepdims=True)
+    rate = (wgt * (g - gm) * (d._theta_grid - tm)).sum(-1, keepdims=True) / np.maximum(
+        (wgt * (g - gm) ** 2).sum(-1, keepdims=True), 1e-300
+    )
+    # ψ_k(t) = θ_k(αt) + rate·(1 − α)·t + k·Φ(αt)/α: at frame 0, θ_k(0).
+    theta_out = theta_u
+    theta_out += rate * ((1.0 - alpha) * j)[None, None, :]
+    amp_out = amp_u
     if loop:
         phi_end = at(big_phi[None, :], np.array([float(n)]))[0, 0]
         advance = phi_end / alpha
         cycles = max(1, int(round(advance / (2 * math.pi))))
         beta = 2 * math.pi * cycles / advance if advance > 0 else 1.0
         ramp = (j / n_out)[None, None, :]
-        theta_out = theta_u
-        theta_out -= theta0
-        theta_out -= ramp * (theta_end - theta0)
-        theta_out /= alpha
-        theta_out += theta0
-        amp_out = amp_u
+        # the frame after the last must meet frame 0: close θ and a
+        theta_last = theta_end + rate * (1.0 - alpha) * n_out
+        theta_out -= ramp * (theta_last - theta0)
         amp_out += ramp * (amp0 - amp_end)
         psi = theta_out
         psi += ks * (beta * phi_u / alpha)[None, None, :]
     else:
-        theta_out = theta_u
-        theta_out -= theta0
-        theta_out /= alpha
-        theta_out += theta0
-        amp_out = amp_u
         psi = theta_out
         psi += ks * (phi_u / alpha)[None, None, :]
     np.maximum(amp_out, 0.0, out=amp_out)
     partial = _partial_sum(amp_out, psi)
+    # Anchor the first pose: the decomposition's own partials at frame 0
+    # (the residual and trend of frame 0 are used as they are), blended in
+    # over one cycle with a raised cosine (zero slope at both ends).
+    start_gap = _partial_sum(d.amplitudes[:, :, :1], d.phases[:, :, :1])[:, 0] - partial[:, 0]
+    width = max(2.0, float(np.median(fps / d.fundamental_hz[0])))
+    bump = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
+    if loop:
+        back = n_out - j
+        bump = bump + np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
+    partial += start_gap[:, None] * bump[None, :]
 
     trend = d.trend
-    velocity = (trend[:, -1] - trend[:, 0]) / max(n - 1, 1)
+    # A steady drift (travelling, turning: the trend is nearly a straight
+    # line) continues at its own velocity; any other trend (a posture that
+    # shifts and comes back) keeps its course, stretched over the new
+    # duration, so it never leaves the range the input covered.
+    slope, icpt = np.polyfit(grid, trend.T, 1) if n > 2 else (np.zeros(trend.shape[0]), trend[:, 0])
+    line = icpt[:, None] + slope[:, None] * grid[None, :]
+    var_t = trend.var(axis=-1)
+    steady = (1.0 - (trend - line).var(axis=-1) / np.where(var_t > 0, var_t, 1.0) >= 0.9) & (var_t > 0)
+    # ... and only a drift that dominates the channel (travel, a turn: it
+    # exceeds twice the oscillation's range); a joint angle's slow
+    # posture change is bounded and must not be carried on.
+    swing = np.ptp(_partial_sum(d.amplitudes, d.phases), axis=-1)
+    steady &= np.abs(slope) * (n - 1) > 2.0 * swing
+    velocity = np.where(steady, (trend[:, -1] - trend[:, 0]) / max(n - 1, 1), 0.0)
     deviation = trend - trend[:, :1] - velocity[:, None] * grid[None, :]
     dev_u = at(deviation, np.clip(u, 0, n - 1))
     if loop:
-        trend_out = trend[:, :1] + dev_u
+        # the loop must come back: drop the drift, and close what is left
+        dev_end = deviation[:, -1:]
+        trend_out = trend[:, :1] + dev_u - (j / n_out)[None, :] * dev_end
     else:
         trend_out = trend[:, :1] + velocity[:, None] * j[None, :] + dev_u
 
-    texture = _retime_texture(d.residual, n_out, fps, float(np.median(fps / d.fundamental_hz[0])), loop)
+    if loop:
+        texture = _retime_texture(d.residual, n_out, fps, float(np.median(fps / d.fundamental_hz[0])), loop)
+    else:
+        texture = _texture_by_cycles(d.residual, big_phi, phi_u / alpha, u)
     return partial + trend_out + texture
+
+
+def _texture_by_cycles(
+    residual: np.ndarray, big_phi: np.ndarray, psi: np.ndarray, u: np.ndarray
+) -> np.ndarray:
+    """Texture (C, n_out) rearranged from the residual by whole cycles.
+
+    Output frame j plays the residual at an input frame whose fundamental
+    phase equals the output's, ψ(j) ≡ Φ(u') (mod 2π), taken from the two
+    cycles around u = α·j and cross-faded linearly between them as the
+    output drifts from one to the next. Within a cycle the residual plays at
+    its own speed (its frequencies are kept, no slow wobble); a retime by α
+    repeats or skips cycles of it, as the LCT repeats or drops blocks; and
+    what the residual holds in step with the gait stays in step. The result
+    is a convex combination of residual samples, so it never leaves their
+    range, and frame 0 is the residual's frame 0.
+    """
+    n = residual.shape[-1]
+    frames = np.arange(n, dtype=np.float64)
+    two_pi = 2 * math.pi
+    phi_u = np.interp(u, frames, big_phi)
+    lag = (psi - phi_u) / two_pi  # output ahead of the input, in cycles
+    m_a = np.floor(lag)
+    frac = lag - m_a
+    out = np.zeros((residual.shape[0], u.size))
+    weight = np.zeros(u.size)
+    for m, w in ((m_a, 1.0 - frac), (m_a + 1.0, frac)):
+        target = psi - two_pi * m
+        ok = (target >= big_phi[0]) & (target <= big_phi[-1]) & (w > 0)
+        src = np.interp(target[ok], big_phi, frames)
+        i0 = np.minimum(np.floor(src).astype(np.int64), n - 2)
+        fr = src - i0
+        vals = residual[:, i0] * (1 - fr) + residual[:, i0 + 1] * fr
+        out[:, ok] += w[ok] * vals
+        weight[ok] += w[ok]
+    # Where only one branch lies inside the clip it carries the whole weight.
+    return out / np.where(weight > 0, weight, 1.0)
 
 
 def _retime_texture(residual: np.ndarray, n_out: int, fps: float, period: float, loop: bool) -> np.ndarray:
