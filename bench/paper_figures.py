@@ -132,9 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     bottom.plot(lags[keep] / fps, analysis.autocorrelation[keep], color="tab:blue", lw=1.2)
     for k in range(1, int(lags[keep][-1] // period_frames) + 1):
         bottom.axvline(k * period_frames / fps, color="0.6", ls="--", lw=0.8)
-    bottom.set_title(f"(b) windowed circular autocorrelation of the whole skeleton: fundamental "
-                     f"{period_frames:.1f} frames ({analysis.period_s:.2f} s), "
-                     f"confidence {analysis.confidence:.2f}")
+    bottom.set_title(f"(b) windowed autocorrelation (whole skeleton): cycle "
+                     f"{period_frames:.1f} frames = {analysis.period_s:.2f} s, "
+                     f"confidence {analysis.confidence:.2f}", fontsize=10)
     bottom.set_xlabel("lag (s)")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
