@@ -267,10 +267,10 @@ def _batch_remote(url: str, files: list[Path], output_dir: Path, target: dict[st
     failed: list[tuple[str, str]] = []
     try:
         with CadenceClient(url) as client:
-            ids: dict[str, Path] = {}
+            ids: dict[str, list[Path]] = {}  # two identical files share one stored motion
             for src in tqdm(files, unit="file", desc="upload", file=sys.stderr):
                 try:
-                    ids.setdefault(client.upload_motion(src)["id"], src)
+                    ids.setdefault(client.upload_motion(src)["id"], []).append(src)
                 except CadenceAPIError as exc:
                     failed.append((src.name, str(exc)))
             if not ids:
@@ -286,19 +286,28 @@ def _batch_remote(url: str, files: list[Path], output_dir: Path, target: dict[st
             if done.status != "succeeded":
                 raise _fail(f"batch job {done.id} ended {done.status}: {(done.error or {}).get('detail', '')}")
             result = client.get_job_result(done.id)
+            for item in result["items"]:
+                sources = ids[item["motion_id"]]
+                if not item["ok"]:
+                    failed += [(src.name, str(item["error"].get("detail", item["error"]))) for src in sources]
+                    continue
+                try:
+                    if item.get("output_motion_id"):  # stored on the server: fetch it as BVH
+                        text = client.get_motion(item["output_motion_id"], accept="bvh")
+                    else:
+                        text = motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
+                except (ValueError, KeyError, CadenceAPIError) as exc:
+                    failed += [(src.name, f"could not fetch the result: {exc}") for src in sources]
+                    continue
+                for src in sources:
+                    try:
+                        (output_dir / src.name).write_text(text)
+                    except OSError as exc:
+                        failed.append((src.name, f"could not write the result: {exc}"))
     except JobTimeoutError as exc:
         raise _fail(str(exc)) from None
     except CadenceAPIError as exc:
         raise _fail(str(exc)) from None
-    for item in result["items"]:
-        src = ids[item["motion_id"]]
-        if not item["ok"]:
-            failed.append((src.name, str(item["error"].get("detail", item["error"]))))
-            continue
-        try:
-            motioncore.write_bvh(motion_from_json(item["result"]["motion"]), output_dir / src.name)
-        except (OSError, ValueError, KeyError) as exc:
-            failed.append((src.name, f"could not write the result: {exc}"))
     return failed
 
 

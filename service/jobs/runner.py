@@ -81,6 +81,12 @@ class BatchParams(BaseModel):
     operation: str = Field(description="The operation run on every motion (e.g. 'retime').")
     motion_ids: list[str] = Field(min_length=1, max_length=100_000, description="Stored motion ids.")
     params: dict[str, Any] = Field(default_factory=dict, description="The operation's params, without motion_id.")
+    store_results: bool = Field(
+        True,
+        description="For an operation whose result is a motion (retime, filter): store each result motion "
+        "(content-addressed, like an upload) and list its id as output_motion_id, instead of inlining it. "
+        "Keeps the batch result small; fetch each one as BVH from GET /v1/motions/{id}.",
+    )
 
 
 # -- operations registry (service/operations.py) ----------------------------------
@@ -179,15 +185,14 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings
 
         params = {**batch.params, "motion_id": motion_id}
         try:
-            result = execute_operation(batch.operation, params, store=store, progress=item_progress,
-                                       settings=settings)
+            item = _run_item(batch, params, store=store, progress=item_progress, settings=settings)
         except JobCancelled:
             raise
         except Exception as exc:  # one bad item must not sink the batch
             n_failed += 1
             items.append({"motion_id": motion_id, "ok": False, "error": problem_from_exception(exc)})
         else:
-            items.append({"motion_id": motion_id, "ok": True, "result": result})
+            items.append({"motion_id": motion_id, "ok": True, **item})
         if not progress((index + 1) / n_items):
             # Cancel requested between items: stop here, report what was done.
             raise JobCancelled(f"cancelled after {index + 1} of {n_items} items")
@@ -198,6 +203,39 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings
         "n_failed": n_failed,
         "items": items,
     }
+
+
+def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progress: Progress,
+              settings: Any) -> dict[str, Any]:
+    """One batch item: ``{"result": ...}``, plus ``output_motion_id`` when its
+    result motion was stored (then ``result`` holds everything but the motion)."""
+    op = _operation(batch.operation)
+    execute = getattr(op, "execute", None)
+    if not (batch.store_results and getattr(op, "returns_motion", False) and callable(execute)):
+        return {"result": execute_operation(batch.operation, params, store=store, progress=progress,
+                                            settings=settings)}
+    model = _params_model(op).model_validate(params)
+    out = execute(model, store=store, progress=progress, limits=_limits(settings))
+    result = {k: v for k, v in out.result.items() if k != "motion"}
+    if out.motion is None:
+        return {"result": out.result}
+    return {"result": result, "output_motion_id": _store_motion(out.motion, store=store, settings=settings)}
+
+
+def _store_motion(motion: Any, *, store: Store, settings: Any) -> str:
+    """Store a result motion as an upload would (content-addressed); its id."""
+    from service.motion_input import stored_motion
+
+    record = stored_motion(motion)
+    if store.get_motion(record.motion_id) is None:
+        limit = getattr(settings, "max_stored_motions", None)
+        if limit is not None and store.count_motions() >= limit:
+            from service.errors import LimitExceeded
+
+            raise LimitExceeded(f"the store already holds {limit} motions (CADENCE_MAX_STORED_MOTIONS); "
+                                "this result was not stored", limit_name="max_stored_motions", limit=limit)
+        store.put_motion(record)
+    return record.motion_id
 
 
 # -- errors as problem+json dicts ---------------------------------------------------

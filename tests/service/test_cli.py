@@ -116,9 +116,12 @@ def test_retime_and_batch_on_a_server(runner: CliRunner, server_url: str, walk_f
     folder.mkdir()
     for n in (90, 120):
         (folder / f"walk{n}.bvh").write_text(format_bvh(walk_motion(n)))
+    (folder / "same_as_walk90.bvh").write_text(format_bvh(walk_motion(90)))  # one stored motion, two files
     result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "o"), "--url", server_url])
     assert result.exit_code == 0, result.output
+    assert "3 of 3" in result.stderr
     assert read_bvh(tmp_path / "o" / "walk90.bvh").n_frames == 180
+    assert read_bvh(tmp_path / "o" / "same_as_walk90.bvh").n_frames == 180
     assert read_bvh(tmp_path / "o" / "walk120.bvh").n_frames == 240
 
 

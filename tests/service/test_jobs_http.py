@@ -249,3 +249,23 @@ def test_retime_job_result_as_bvh(make_client: Any) -> None:
         assert r.status_code == 200 and r.headers["content-type"].startswith("application/x-bvh")
         motion = parse_bvh(r.text)
         assert motion.n_frames == 240 and motion.channels == tuple(as_json["motion"]["channels"])
+
+
+def test_batch_retime_stores_result_motions_or_inlines_them(make_client: Any) -> None:
+    with make_client(workers=1) as client:
+        _short_stop(client)
+        ids = [_upload(client, n) for n in (120, 90)]
+        stored = _submit(client, "batch", {"operation": "retime", "motion_ids": ids, "params": {"factor": 2.0}})
+        inline = _submit(client, "batch", {"operation": "retime", "motion_ids": ids, "params": {"factor": 2.0},
+                                           "store_results": False})
+        for job in (stored.json(), inline.json()):
+            assert _wait(client, job["id"], {"succeeded", "failed"})["status"] == "succeeded"
+        by_id = client.get(f"/v1/jobs/{stored.json()['id']}/result").json()["items"]
+        inlined = client.get(f"/v1/jobs/{inline.json()['id']}/result").json()["items"]
+        for n_frames, item, twin in zip((240, 180), by_id, inlined):
+            assert "motion" not in item["result"] and "report" in item["result"]
+            out = client.get(f"/v1/motions/{item['output_motion_id']}", headers={"Accept": "application/x-bvh"})
+            assert out.status_code == 200 and parse_bvh(out.text).n_frames == n_frames
+            # The stored result is the inline one, content-addressed.
+            assert client.get(f"/v1/motions/{item['output_motion_id']}").json()["data"] == twin["result"]["motion"]["data"]
+            assert "output_motion_id" not in twin
