@@ -268,11 +268,43 @@ class FilterParams(MotionParams):
 
 @dataclass(frozen=True)
 class OperationResult:
-    """What an operation computed: the JSON-able ``result`` and, for a motion
-    result, the ``motion`` itself (so the endpoint can write it as BVH)."""
+    """What an operation computed: ``fields`` (JSON-able) and, for a motion
+    result, the ``motion`` itself (so the endpoint can write it as BVH).
 
-    result: dict[str, Any]
+    ``result`` is the whole JSON-able answer, ``{"motion": <JSON form>,
+    **fields}`` for a motion result. ``to_json(numpy=True)`` is the same answer
+    with the motion's data left as a NumPy array, for orjson to encode directly
+    (the same bytes, without building a list of floats first)."""
+
+    fields: dict[str, Any]
     motion: Motion | None = None
+
+    @property
+    def result(self) -> dict[str, Any]:
+        return self.to_json()
+
+    def to_json(self, *, numpy: bool = False) -> dict[str, Any]:
+        if self.motion is None:
+            return self.fields
+        return {"motion": motion_json(self.motion, numpy=numpy), **self.fields}
+
+
+def motion_json(motion: Motion, *, numpy: bool = False) -> dict[str, Any]:
+    """``motioncore.motion_to_json(motion)``; with ``numpy``, ``data`` stays an array
+    (``tests/service/test_operations.py`` checks both encode to the same bytes)."""
+    if not numpy:
+        return motion_to_json(motion)
+    from motioncore.motion_json import skeleton_to_json
+
+    out: dict[str, Any] = {
+        "fps": motion.fps,
+        "frame_time": motion.frame_time,
+        "channels": list(motion.channels),
+        "data": np.ascontiguousarray(motion.data),
+    }
+    if motion.skeleton is not None:
+        out["skeleton"] = skeleton_to_json(motion.skeleton)
+    return out
 
 
 @dataclass(frozen=True)
@@ -417,7 +449,7 @@ def _lct_inverse(params: LctInverseParams, *, motion: Motion | None, progress: P
         raise ParameterError(f"{len(channels)} channel names for {n_channels} coefficient rows",
                              parameter="channels")
     out = Motion(data, tuple(channels), 1.0 / params.fps)
-    return OperationResult({"motion": motion_to_json(out)}, out)
+    return OperationResult({}, out)
 
 
 def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
@@ -460,7 +492,7 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
                     method=params.method, loop=params.loop, groups=params.groups)
     _step(progress, 0.9)
     out = result.motion if result.motion is not None else motion.with_data(result.data)
-    return OperationResult({"motion": motion_to_json(out), "report": result.report.to_dict()}, out)
+    return OperationResult({"report": result.report.to_dict()}, out)
 
 
 def _core_has(module: str) -> bool:
@@ -497,7 +529,7 @@ def _filter(params: FilterParams, *, motion: Motion, progress: Progress, limits:
               "channels": params.channels if params.channels is not None else list(motion.channels)}
     if params.filter == "equalize":
         report["domain"] = params.domain or "lct"
-    return OperationResult({"motion": motion_to_json(out), "report": report}, out)
+    return OperationResult({"report": report}, out)
 
 
 def _registry() -> dict[str, Operation]:

@@ -114,8 +114,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
         out = op.execute(params, store=store, progress=lambda p: True, motion=incoming.motion, limits=limits)
         if out.motion is not None:
             stem = (incoming.filename or "motion").rsplit(".", 1)[0]
-            return motion_response(out.motion, media, json_body=out.result, filename=f"{stem}.{op.name}.bvh")
-        return json_response(out.result)
+            body = out.to_json(numpy=True) if media == JSON else None
+            return motion_response(out.motion, media, json_body=body, filename=f"{stem}.{op.name}.bvh")
+        return json_response(out.fields)
 
     # CPU-bound: in a worker thread, and no more at once than the limiter allows.
     limiter = getattr(request.app.state, "compute_limiter", None)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motioncore import detect_cycles, format_bvh, lct, motion_to_json, parse_bvh
+from motioncore import detect_cycles, format_bvh, lct, motion_from_json, motion_to_json, parse_bvh
 from service.operations import OPERATIONS
 from tests.service.conftest import PERIOD_FRAMES, assert_problem, walk_motion
 
@@ -213,3 +213,16 @@ def test_async_result_equals_sync_result(make_client, walk_json):
             time.sleep(0.1)
         assert status == "succeeded"
         assert c.get(f"{location}/result").json() == sync.json()
+
+
+def test_fast_motion_json_encodes_to_the_same_bytes(walk):
+    import orjson
+
+    from service.operations import motion_json
+
+    options = orjson.OPT_SERIALIZE_NUMPY
+    for motion in (walk, walk.with_data(walk.data[:, ::2]), walk_motion(n_frames=7)):
+        assert orjson.dumps(motion_json(motion, numpy=True), option=options) == \
+            orjson.dumps(motion_to_json(motion), option=options)
+    bare = motion_from_json({"fps": 24, "channels": ["a"], "data": [[0.1, 2.5, -3.0]]})
+    assert orjson.dumps(motion_json(bare, numpy=True), option=options) == orjson.dumps(motion_to_json(bare))
