@@ -55,8 +55,6 @@ def _jobs_router() -> Any:
 def _add_model_schemas(app: FastAPI, models: list[type[BaseModel]]) -> None:
     """Put models whose bodies the routes read by hand (so FastAPI never sees
     them) into ``components.schemas``, where the routes' ``$ref``s point."""
-    generate = app.openapi
-
     def openapi() -> dict[str, Any]:
         if app.openapi_schema:
             return app.openapi_schema
@@ -70,7 +68,6 @@ def _add_model_schemas(app: FastAPI, models: list[type[BaseModel]]) -> None:
         app.openapi_schema = schema
         return schema
 
-    del generate
     app.openapi = openapi  # type: ignore[method-assign]
 
 
