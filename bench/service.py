@@ -17,8 +17,9 @@ Prints throughput and p50/p99 latency for each line, with its baseline beside it
    ``POST /v1/retime`` with ``Accept: application/x-bvh`` (upload + retime + BVH
    download in one round trip, the curl form). Goal: p50 ≤ 250 ms. Baseline:
    the same parse + retime + format on the local core, no HTTP;
-5. ``GET /healthz`` while retime jobs keep both workers busy. Goal: p99 < 50 ms.
-   Baseline: line 1.
+5. ``GET /healthz`` while batch-retime jobs keep both workers busy (the queue
+   is kept topped up). Goal: p99 < 50 ms. Baselines: line 1, and /healthz
+   beside plain CPU hogs at the workers' priority (what any load costs here).
 
 Every load is bounded in count and in time. Lines 2 and 3 use the same client
 concurrency (one connection per core) and run in alternating rounds, so their
@@ -387,13 +388,16 @@ def _healthz_under_load(base: str, clip: dict[str, Any], count: int, seconds: fl
     """/healthz latency while retime jobs keep every worker busy (the queue is kept topped up)."""
     long_clip = dict(clip)
     data = np.array(clip["data"])
-    long_clip["data"] = np.tile(data, (1, 40)).tolist()  # 4800 frames: each job runs a while
+    long_clip["data"] = np.tile(data, (1, 10)).tolist()  # 1200 frames, 10 cycles
     with httpx.Client(base_url=base, timeout=60.0) as c:
         # Stored once; jobs name it by id, so submitting stays cheap for the API
         # process and what is measured is the workers' CPU load, not big uploads.
         stored = c.post("/v1/motions", content=orjson.dumps(long_clip), headers={"Content-Type": "application/json"})
         stored.raise_for_status()
-    body = orjson.dumps({"operation": "retime", "params": {"motion_id": stored.json()["id"], "factor": 2.0}})
+    # Each job: a batch of 100 retimes of it (the results are one stored motion,
+    # content-addressed, so the store does not grow): seconds of CPU per job.
+    body = orjson.dumps({"operation": "batch", "params": {
+        "operation": "retime", "motion_ids": [stored.json()["id"]] * 100, "params": {"factor": 2.0}}})
     stop = threading.Event()
     running_samples: list[int] = []
     submitted = [0]
