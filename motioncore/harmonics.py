@@ -1443,36 +1443,43 @@ def _texture_by_cycles(
 ) -> np.ndarray:
     """Texture (C, n_out) rearranged from the residual by whole cycles.
 
-    Output frame j plays the residual at an input frame whose fundamental
-    phase equals the output's, ψ(j) ≡ Φ(u') (mod 2π), taken from the two
-    cycles around u = α·j and cross-faded linearly between them as the
-    output drifts from one to the next. Within a cycle the residual plays at
+    Output frame j plays the residual at input frames whose fundamental
+    phase equals the output's, ψ(j) ≡ Φ(s) (mod 2π): two such frames s, one
+    cycle apart, near u = α·j, cross-faded linearly as the output drifts from
+    one cycle of the input to the next. Within a cycle the residual plays at
     its own speed (its frequencies are kept, no slow wobble); a retime by α
-    repeats or skips cycles of it, as the LCT repeats or drops blocks; and
-    what the residual holds in step with the gait stays in step. The result
-    is a convex combination of residual samples, so it never leaves their
-    range, and frame 0 is the residual's frame 0.
+    repeats or skips cycles of it, as the LCT repeats or drops blocks; what
+    the residual holds in step with the gait stays in step; and the mix is
+    convex, so it never leaves the residual's range. The two candidates sit
+    ahead of u at the clip's start and behind it at its end (offset window
+    sliding from [0, 2) to [−2, 0) cycles), so both always lie in the clip.
+    Frame 0 is then pinned to the residual's frame 0 by a one-cycle blend.
     """
     n = residual.shape[-1]
     frames = np.arange(n, dtype=np.float64)
     two_pi = 2 * math.pi
     phi_u = np.interp(u, frames, big_phi)
     lag = (psi - phi_u) / two_pi  # output ahead of the input, in cycles
-    m_a = np.floor(lag)
-    frac = lag - m_a
+    cycles_in = max((big_phi[-1] - big_phi[0]) / two_pi, 1e-9)
+    # The window of offsets slides from [0, 2) (start) to [−2, 0) (end); on a
+    # clip of fewer than three cycles it shrinks so both stay inside.
+    reach = min(1.0, max(0.0, (cycles_in - 1.0) / 2.0))
+    low = reach * (1.0 - 2.0 * np.clip(u / max(n - 1, 1), 0.0, 1.0))
+    shifted = lag - low
+    m_a = np.floor(shifted)
+    g = shifted - m_a
     out = np.zeros((residual.shape[0], u.size))
-    weight = np.zeros(u.size)
-    for m, w in ((m_a, 1.0 - frac), (m_a + 1.0, frac)):
-        target = psi - two_pi * m
-        ok = (target >= big_phi[0]) & (target <= big_phi[-1]) & (w > 0)
-        src = np.interp(target[ok], big_phi, frames)
+    for m, w in ((m_a, 1.0 - g), (m_a + 1.0, g)):
+        target = np.clip(psi - two_pi * m, big_phi[0], big_phi[-1])
+        src = np.interp(target, big_phi, frames)
         i0 = np.minimum(np.floor(src).astype(np.int64), n - 2)
         fr = src - i0
-        vals = residual[:, i0] * (1 - fr) + residual[:, i0 + 1] * fr
-        out[:, ok] += w[ok] * vals
-        weight[ok] += w[ok]
-    # Where only one branch lies inside the clip it carries the whole weight.
-    return out / np.where(weight > 0, weight, 1.0)
+        out += w * (residual[:, i0] * (1 - fr) + residual[:, i0 + 1] * fr)
+    period = n / cycles_in
+    j = np.arange(u.size)
+    width = max(2.0, period / max(u[1] - u[0], 1e-9) if u.size > 1 else period)
+    bump = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
+    return out + (residual[:, :1] - out[:, :1]) * bump[None, :]
 
 
 def _retime_texture(residual: np.ndarray, n_out: int, fps: float, period: float, loop: bool) -> np.ndarray:
