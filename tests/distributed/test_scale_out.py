@@ -30,11 +30,17 @@ pytestmark = [pytest.mark.distributed, pytest.mark.slow, pytest.mark.timeout(240
 TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
 
 
+# Enough distinct walks that the batch over them lasts seconds (each item is a
+# 24-partial harmonic analysis of 500-660 frames, ~0.2 s here), so the kill
+# lands mid-batch whatever the warm-up of a fresh worker.
+N_WALKS = 24
+
+
 def corpus_style_files() -> list[tuple[str, bytes]]:
     """tests/fixtures/*.bvh (parser edge cases and a CMU walk) plus synthetic walks."""
     files = [(p.name, p.read_bytes()) for p in sorted(FIXTURES.glob("*.bvh"))]
-    for i, (n_frames, period) in enumerate([(160, 32.0), (200, 40.0), (240, 28.5), (180, 36.0),
-                                            (200, 30.0), (240, 44.0)]):
+    for i in range(N_WALKS):
+        n_frames, period = 500 + 40 * (i % 5), 28.0 + 1.5 * (i % 11)
         files.append((f"synthetic_walk_{i}.bvh", synthetic_walk(n_frames, period, seed=i)))
     return files
 
@@ -66,6 +72,7 @@ def pick_operation(names: list[str]) -> tuple[str, dict[str, Any]]:
 # walk), so it is reliably still running when the test kills its worker; a
 # retime of these clips takes milliseconds.
 BATCH_OPERATION = "harmonics"
+BATCH_PARAMS = {"n_partials": 24, "include_series": False}
 
 
 def job_specs(motion_ids: list[str], walk_ids: list[str], operation: str,
@@ -74,7 +81,7 @@ def job_specs(motion_ids: list[str], walk_ids: list[str], operation: str,
     fail, e.g. a 2-frame parser fixture, and the batch still succeeds), then
     one single job per synthetic walk."""
     specs = [{"operation": "batch", "params": {"operation": BATCH_OPERATION, "motion_ids": motion_ids,
-                                               "params": {}}}]
+                                               "params": BATCH_PARAMS}}]
     specs += [{"operation": operation, "params": {**params, "motion_id": mid}} for mid in walk_ids]
     return specs
 
@@ -164,7 +171,7 @@ def test_two_apis_two_workers_survive_a_sigkilled_worker(
         ids, walks = upload_all(api_a.post)
         # Content-addressed ids: the same files give the same ids on both backends.
         assert (ids, walks) == (inprocess_results["ids"], inprocess_results["walks"])
-        assert len(walks) >= 6
+        assert len(walks) == N_WALKS
         operation, params = inprocess_results["operation"], inprocess_results["params"]
         specs = job_specs(ids, walks, operation, params)
         job_ids = []
@@ -178,7 +185,7 @@ def test_two_apis_two_workers_survive_a_sigkilled_worker(
         deadline = time.monotonic() + 60
         while True:
             state = api_b.get(f"/v1/jobs/{batch_id}").json()
-            if state["status"] == "running" and 0.0 < state["progress"] < 0.7:
+            if state["status"] == "running" and state["progress"] < 0.5:
                 break
             assert state["status"] not in TERMINAL, f"batch finished before it could be killed: {state}"
             assert time.monotonic() < deadline, f"batch never ran: {state}"
