@@ -1059,6 +1059,8 @@ def decompose_harmonics(
     f0 = np.zeros((n_groups, n))
     source = "given" if fundamental_hz is not None else "local"
     sources = set()
+    pcs: list[np.ndarray] = []  # each group's (≤ 3) principal components
+    pc_group: list[int] = []
     for g, (_, idx) in enumerate(group_list):
         block = x[idx]
         if fundamental_hz is not None:
@@ -1073,6 +1075,8 @@ def decompose_harmonics(
         p = float(np.clip(p, 4.0, n))
         periods[g] = p
         y = _analysis_signals(block)
+        pcs.append(y)
+        pc_group.extend([g] * y.shape[0])
         if not np.any(y) or _window_sigma_frames(p, n) < 0.5 * p:
             # Nothing oscillates, or the clip is under three cycles: a window
             # short enough to fit cannot tell f0 from the trend, and the
@@ -1094,13 +1098,21 @@ def decompose_harmonics(
     ks = np.arange(1, n_partials + 1)[None, :, None]
     tscale = float(np.mean(periods))
     rounds = 2 if refine else 1
+    # The refinement rounds fit the groups' principal components only (they
+    # carry each group's oscillation, and there are at most three per group);
+    # the last round fits every channel.
+    pc_rows = np.concatenate(pcs, axis=0)
+    pc_of = np.asarray(pc_group, dtype=np.int64)
     for r in range(rounds):
         f0_grid = _extend(f0, grid)
         valid = (ks * f0_grid[:, None, :] < _NYQUIST_GUARD * 0.5 * fps).astype(np.float64)  # (G, K, J)
-        trend_g, env_g, denv_g = _local_fit(x, phase, channel_group, half_g, valid, hop, n_grid, tscale)
-        if r == rounds - 1:
+        if r < rounds - 1:
+            _, env_p, denv_p = _local_fit(pc_rows, phase, pc_of, half_g, valid, hop, n_grid, tscale)
+            correction = _phase_correction(env_p, denv_p, pc_of, n_groups)
+        else:
+            trend_g, env_g, denv_g = _local_fit(x, phase, channel_group, half_g, valid, hop, n_grid, tscale)
             break
-        domega = _interp_frames(grid, _phase_correction(env_g, denv_g, channel_group, n_groups), frames)
+        domega = _interp_frames(grid, correction, frames)
         # Where a group barely oscillates its envelopes' drift is noise: keep
         # each correction small and f0 inside the ridge's search band, so the
         # refinement can sharpen the ridge but never leave it.

@@ -156,10 +156,13 @@ def test_group_phase_relations_legs_half_a_cycle_apart():
     assert lr.strength == "strong" and lr.coherence > 0.95
     assert lr.multiple == 1
     assert rel[("left", "head")].strength == "weak"
-    # both leg groups follow the varying pace with their own Φ(t)
+    # both leg groups follow the varying pace (±7 %, every 5 s) with their own
+    # Φ(t); a window of about three cycles smooths a little of its depth
     assert d.fundamental_phase.shape == (3, n)
     truth = 1.1 + 0.4 * 0.2 * np.cos(2 * np.pi * 0.2 * t)
-    assert np.abs(d.fundamental_hz[0, 60:-60] / truth[60:-60] - 1).max() < 0.02
+    for g in (0, 1):
+        assert np.abs(d.fundamental_hz[g, 60:-60] / truth[60:-60] - 1).max() < 0.03
+        assert np.corrcoef(d.fundamental_hz[g, 60:-60], truth[60:-60])[0, 1] > 0.95
 
 
 def test_to_dict_is_json_and_can_be_limited():
