@@ -68,6 +68,9 @@ def main() -> None:
     data = synthetic_skeleton(args.channels, args.frames)
     has_retime = hasattr(motioncore, "retime")
 
+    # The figure of merit: the default decomposition interleaved with its
+    # baselines, repeat by repeat. The extra cases run afterwards (so their
+    # large arrays do not disturb the caches between the timed pairs).
     cases: dict[str, callable] = {
         "dct4 forward+inverse (floor)": lambda: sp_fft.idct(
             sp_fft.dct(data, type=4, norm="ortho", axis=-1), type=4, norm="ortho", axis=-1
@@ -76,10 +79,12 @@ def main() -> None:
     if has_retime:
         cases["retime lct, factor 2 (baseline)"] = lambda: motioncore.retime(data, fps=FPS, factor=2, method="lct")
     cases["decompose_harmonics stft (default)"] = lambda: decompose_harmonics(data, fps=FPS)
-    cases["decompose_harmonics gabor"] = lambda: decompose_harmonics(data, fps=FPS, method="gabor")
-    cases["retime_harmonic, factor 2"] = lambda: retime_harmonic(data, fps=FPS, n_frames_out=2 * args.frames)
+    extras: dict[str, callable] = {
+        "decompose_harmonics gabor": lambda: decompose_harmonics(data, fps=FPS, method="gabor"),
+        "retime_harmonic, factor 2": lambda: retime_harmonic(data, fps=FPS, n_frames_out=2 * args.frames),
+    }
     if args.each:
-        cases["decompose_harmonics stft, groups='each'"] = lambda: decompose_harmonics(data, fps=FPS, groups="each")
+        extras["decompose_harmonics stft, groups='each'"] = lambda: decompose_harmonics(data, fps=FPS, groups="each")
 
     # warm-up (imports, FFT plans)
     for fn in cases.values():
@@ -88,6 +93,10 @@ def main() -> None:
     for _ in range(args.repeats):
         for name, fn in cases.items():
             times[name].append(timed(fn))
+    for name, fn in extras.items():
+        fn()
+        times[name] = [timed(fn) for _ in range(max(1, args.repeats // 2))]
+    cases.update(extras)
 
     med = {name: statistics.median(v) for name, v in times.items()}
     base_name = "retime lct, factor 2 (baseline)" if has_retime else "dct4 forward+inverse (floor)"

@@ -1124,24 +1124,31 @@ def decompose_harmonics(
     trend = _interp_frames(grid, trend_g, frames)
     amp_g = np.abs(env_g)
     theta_g = np.unwrap(np.angle(env_g), axis=-1)
-    amp_spline = CubicSpline(grid, amp_g, axis=-1) if n_grid >= 4 else None
-    theta_spline = CubicSpline(grid, theta_g, axis=-1) if n_grid >= 4 else None
-    if amp_spline is not None and theta_spline is not None:
-        amplitudes = amp_spline(frames)
-        theta = theta_spline(frames)
-    else:
-        amplitudes = _interp_frames(grid, amp_g, frames)
-        theta = _interp_frames(grid, theta_g, frames)
-    np.maximum(amplitudes, 0.0, out=amplitudes)
     valid_frames = ks * f0[:, None, :] < _NYQUIST_GUARD * 0.5 * fps  # (G, K, N)
-    amplitudes *= valid_frames[0] if n_groups == 1 else valid_frames[channel_group]
-    # φ_k = k·Φ + θ_k, built in place in the θ array (it is (C, K, N): the
-    # largest arrays here, so every pass over them counts).
-    phases = theta
-    phases += ks * (phase[None, 0] if n_groups == 1 else phase[channel_group])[:, None, :]
+    amplitudes = np.empty((n_ch, n_partials, n))
+    phases = np.empty((n_ch, n_partials, n))
+    partial_sum = np.empty((n_ch, n))
+    # Channels in chunks: the (C, K, N) arrays are the largest here, and
+    # building each chunk's amplitudes, phases and partial sum while it is in
+    # cache is most of the speed on a busy machine.
+    chunk = max(1, int(4e5 // (n_partials * n)))
+    for c0 in range(0, n_ch, chunk):
+        rows = slice(c0, min(n_ch, c0 + chunk))
+        if n_grid >= 4:
+            amp = CubicSpline(grid, amp_g[rows], axis=-1)(frames)
+            theta = CubicSpline(grid, theta_g[rows], axis=-1)(frames)
+        else:
+            amp = _interp_frames(grid, amp_g[rows], frames)
+            theta = _interp_frames(grid, theta_g[rows], frames)
+        np.maximum(amp, 0.0, out=amp)
+        amp *= valid_frames[0] if n_groups == 1 else valid_frames[channel_group[rows]]
+        # φ_k = k·Φ + θ_k, built in place in the θ array
+        theta += ks * (phase[None, 0] if n_groups == 1 else phase[channel_group[rows]])[:, None, :]
+        amplitudes[rows] = amp
+        phases[rows] = theta
+        partial_sum[rows] = _partial_sum(amp, theta)
     env = env_g  # grid envelopes, for the summaries below
 
-    partial_sum = _partial_sum(amplitudes, phases)
     residual = x - trend - partial_sum
     detr = x - trend
     den = np.einsum("cn,cn->c", detr, detr)
