@@ -106,7 +106,7 @@ def _worker_loop(
 
 
 def _process_main(opener: StoreOpener, name: str, wake: Any, stop: Any, poll_s: float, niceness: int,
-                  settings: Any = None) -> None:
+                  settings: Any = None, parent_pid: int | None = None) -> None:
     """Entry point of one spawned worker process."""
     # Ctrl-C in a terminal reaches the whole process group; the parent stops us
     # through ``stop`` instead, so a job is never torn in half by SIGINT.
@@ -117,11 +117,35 @@ def _process_main(opener: StoreOpener, name: str, wake: Any, stop: Any, poll_s: 
         except OSError:
             pass
     logging.basicConfig(level=logging.INFO, format=f"%(asctime)s {name} %(levelname)s %(message)s")
+    # The pid comes from the parent: if it died while we were starting, our
+    # getppid() would already be the reaper's.
+    _exit_with_parent(parent_pid if parent_pid is not None else os.getppid())
     store = opener()
     try:
         _worker_loop(store, name, wake, stop, poll_s, settings)
     finally:
         store.close()
+
+
+def _exit_with_parent(parent_pid: int, check_s: float = 1.0) -> None:
+    """End this worker process when the API process that spawned it is gone.
+
+    A SIGKILLed (or crashed) API does not take its children with it; an orphan
+    worker would go on claiming jobs for nobody. A watchdog thread checks the
+    parent pid every ``check_s`` and exits at once: the job it was running
+    stays ``running`` under this worker's name and becomes ``interrupted`` at
+    the next start, like any job running at a crash.
+    """
+
+    def watch() -> None:
+        if os.getppid() != parent_pid:
+            os._exit(3)
+        while True:
+            time.sleep(check_s)
+            if os.getppid() != parent_pid:
+                os._exit(3)
+
+    threading.Thread(target=watch, name="cadence-parent-watchdog", daemon=True).start()
 
 
 def _owner_alive(worker: str) -> bool:
@@ -332,7 +356,8 @@ class InProcessQueue:
         if self.mode == "process":
             worker: Any = self._ctx.Process(
                 target=_process_main,
-                args=(self.store_opener, name, self._wake, self._stop, self.poll_s, self.niceness, self.settings),
+                args=(self.store_opener, name, self._wake, self._stop, self.poll_s, self.niceness, self.settings,
+                      os.getpid()),
                 name=name,
                 daemon=True,
             )

@@ -269,3 +269,46 @@ def test_batch_retime_stores_result_motions_or_inlines_them(make_client: Any) ->
             # The stored result is the inline one, content-addressed.
             assert client.get(f"/v1/motions/{item['output_motion_id']}").json()["data"] == twin["result"]["motion"]["data"]
             assert "output_motion_id" not in twin
+
+
+_ORPHAN_PARENT = """
+import sys, time
+from service.settings import Settings
+from service.store import open_store
+from service.jobs import create_queue
+settings = Settings(data_dir=sys.argv[1], workers=1)
+store = open_store(settings)
+queue = create_queue(settings, store)
+queue.start()
+print(*queue.worker_pids().values(), flush=True)
+time.sleep(600)
+"""
+
+
+def _process_gone(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] in ("Z", "X")  # exited, not yet reaped
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.embedded_only
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc")
+def test_workers_exit_when_the_api_process_is_killed(tmp_path: Any) -> None:
+    import subprocess
+    import sys
+
+    parent = subprocess.Popen([sys.executable, "-c", _ORPHAN_PARENT, str(tmp_path / "data")],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        worker_pid = int(parent.stdout.readline())
+        time.sleep(0.5)
+        assert not _process_gone(worker_pid)
+    finally:
+        parent.kill()  # SIGKILL: no lifespan shutdown, no atexit
+        parent.wait()
+    deadline = time.monotonic() + 10
+    while not _process_gone(worker_pid):
+        assert time.monotonic() < deadline, f"worker {worker_pid} outlived its API process"
+        time.sleep(0.1)
