@@ -309,6 +309,10 @@ def test_workers_exit_when_the_api_process_is_killed(tmp_path: Any) -> None:
         parent.kill()  # SIGKILL: no lifespan shutdown, no atexit
         parent.wait()
     deadline = time.monotonic() + 10
-    while not _process_gone(worker_pid):
-        assert time.monotonic() < deadline, f"worker {worker_pid} outlived its API process"
-        time.sleep(0.1)
+    try:
+        while not _process_gone(worker_pid):
+            assert time.monotonic() < deadline, f"worker {worker_pid} outlived its API process"
+            time.sleep(0.1)
+    finally:
+        if not _process_gone(worker_pid):  # do not leave an orphan behind a failed test
+            os.kill(worker_pid, signal.SIGKILL)
