@@ -26,6 +26,8 @@ what killed the process (a huge input, out of memory), and re-running it at
 every start would be a crash loop. Its error says to submit it again. A worker
 process that dies while the API lives is noticed by the supervisor thread
 within a second: its job becomes ``interrupted`` and a fresh worker replaces it.
+A worker whose API process was killed ends itself within a second (it watches
+its parent's pid), so no orphan goes on claiming jobs for nobody.
 Worker names carry the host and the API's pid, so a second ``cadence serve``
 on the same data directory does not interrupt the jobs of a first one that is
 still alive.
