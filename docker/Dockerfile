@@ -20,10 +20,10 @@ WORKDIR /app
 COPY pyproject.toml README.md ./
 COPY motioncore/__init__.py motioncore/__init__.py
 COPY service/__init__.py service/__init__.py
-RUN pip install ".[scale]" && pip uninstall -y cadence
+RUN pip install ".[scale]" && pip uninstall -y cadence && rm -rf build *.egg-info
 COPY motioncore motioncore
 COPY service service
-RUN pip install --no-deps . && rm -rf /app/build
+RUN pip install --no-deps . && rm -rf build *.egg-info
 
 RUN mkdir -p /data && chown cadence:cadence /data
 VOLUME ["/data"]
