@@ -186,7 +186,8 @@ class _Heartbeat:
         self._thread.join(timeout=5)
 
 
-def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float, settings: Any = None) -> str | None:
+def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float, settings: Any = None,
+                 max_attempts: int | None = None) -> str | None:
     """What one delivery of the task does; returns the status written (None: nothing to do).
 
     Claims the job (queued → running), or takes over a running one whose lease
@@ -202,7 +203,7 @@ def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float, sett
             return None  # another worker won, or it was cancelled meanwhile
     elif job.worker != worker:
         reclaim = getattr(store, "reclaim_job", None)
-        if reclaim is None or reclaim(job_id, worker) is None:
+        if reclaim is None or reclaim(job_id, worker, max_attempts=max_attempts) is None:
             log.info("job %s is running on %s under a live lease; duplicate delivery ignored", job_id, job.worker)
             return None
         log.warning("job %s: lease of %s expired; taken over by %s", job_id, job.worker, worker)
@@ -290,6 +291,7 @@ def create_celery_app(settings: Any, *, store_opener: Callable[[], Store] | None
     app = Celery("cadence", set_as_current=False)
     app.conf.update(celery_config(settings))
     lease_s = lease_s_of(settings)
+    max_attempts = int(_setting(settings, "job_max_attempts", 3))
     stores = _ProcessStore(store_opener or (lambda: open_worker_store(settings)))
     app.cadence_stores = stores  # type: ignore[attr-defined]  # for the worker's reaper and shutdown
     app.cadence_settings = settings  # type: ignore[attr-defined]
@@ -298,7 +300,8 @@ def create_celery_app(settings: Any, *, store_opener: Callable[[], Store] | None
     def run_job_task(self: Any, job_id: str) -> str | None:
         # hostname:pid names the executing process; a respawned pool child gets a new name.
         worker = f"{self.request.hostname or socket.gethostname()}:{os.getpid()}"
-        return execute_task(stores.get(), job_id, worker=worker, lease_s=lease_s, settings=settings)
+        return execute_task(stores.get(), job_id, worker=worker, lease_s=lease_s, settings=settings,
+                            max_attempts=max_attempts)
 
     return app
 

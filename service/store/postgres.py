@@ -325,22 +325,24 @@ class PostgresStore:
             row = cur.fetchone()
         return _job_from_row(row) if row else None
 
-    def reclaim_job(self, job_id: str, worker: str) -> JobRecord | None:
+    def reclaim_job(self, job_id: str, worker: str, *, max_attempts: int | None = None) -> JobRecord | None:
         """Take over ``job_id`` if it is ``running`` and its lease expired (its worker is dead).
 
         One transaction with the row locked (``SKIP LOCKED``: a row another
         claimer holds is theirs), so of several workers that get the same
-        redelivered task only one takes the job. ``attempts`` is bumped, as a claim does.
-        Returns the job now running under ``worker``, or None.
+        redelivered task only one takes the job. ``attempts`` is bumped, as a claim does;
+        a job already claimed ``max_attempts`` times is not taken (``requeue_expired``
+        then ends it as ``interrupted``). Returns the job now running under ``worker``, or None.
         """
         with self._tx() as cur:
             cur.execute(
                 "UPDATE jobs SET worker = %s, attempts = attempts + 1, started_at = %s, "
                 f"lease_expires_at = {_DB_NOW} + %s "
                 "WHERE job_id = (SELECT job_id FROM jobs WHERE job_id = %s AND status = 'running' "
-                f"AND (lease_expires_at IS NULL OR lease_expires_at < {_DB_NOW}) FOR UPDATE SKIP LOCKED) "
+                f"AND (lease_expires_at IS NULL OR lease_expires_at < {_DB_NOW}) "
+                "AND attempts < %s FOR UPDATE SKIP LOCKED) "
                 f"RETURNING {_JOB_COLUMNS}",
-                (worker, time.time(), self.lease_s, job_id),
+                (worker, time.time(), self.lease_s, job_id, max_attempts if max_attempts is not None else 2**31 - 1),
             )
             row = cur.fetchone()
         return _job_from_row(row) if row else None

@@ -108,6 +108,21 @@ def test_redelivery_after_the_worker_died_takes_the_job_over(pg: Any, slow_op: _
     assert (job.worker, job.attempts, slow_op.runs) == ("w2", 2, 1)
 
 
+def test_takeover_stops_at_max_attempts(pg: Any, slow_op: _Slow) -> None:
+    from service.jobs.celery_backend import execute_task
+
+    jid = _queued(pg, "c2", steps=1, step_s=0.0)
+    assert pg.claim_job("killed-1", jid) is not None
+    time.sleep(0.8)
+    assert pg.reclaim_job(jid, "killed-2", max_attempts=3).attempts == 2
+    time.sleep(0.8)
+    # A third worker may not take a job its two predecessors died on (max 2 attempts).
+    assert execute_task(pg, jid, worker="w3", lease_s=0.6, max_attempts=2) is None
+    assert slow_op.runs == 0
+    assert pg.requeue_expired(max_attempts=2) == []
+    assert pg.get_job(jid).status == "interrupted"
+
+
 def test_cancel_reaches_a_running_task(pg: Any, slow_op: _Slow) -> None:
     from service.jobs.celery_backend import execute_task
 
