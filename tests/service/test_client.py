@@ -125,6 +125,19 @@ def test_sync_client_jobs(server_url: str, walk_file: Path) -> None:
         assert unknown.value.status == 422 and "cycles" in unknown.value.problem["known"]
 
 
+@pytest.mark.skipif("filter" not in OPERATIONS, reason="the filter operation is not registered yet")
+def test_sync_client_filter_unit_gain_is_identity(server_url: str, walk_file: Path) -> None:
+    with CadenceClient(server_url) as cadence:
+        motion_id = cadence.upload_motion(walk_file)["id"]
+        source = cadence.get_motion(motion_id)["data"]
+        out = cadence.filter(motion_id=motion_id, filter="equalize", bands=[{"lo_hz": 0.0, "hi_hz": 1e3, "gain": 1.0}])
+        data = out["motion"]["data"]
+        assert len(data) == len(source) and len(data[0]) == len(source[0])
+        assert max(abs(a - b) for ra, rb in zip(data, source) for a, b in zip(ra, rb)) < 1e-6
+        as_bvh = cadence.filter(bvh=walk_file, filter="texture_gain", gain=1.0, accept="bvh")
+        assert parse_bvh(as_bvh).n_frames == 120
+
+
 @needs_retime
 def test_sync_client_retime(server_url: str, walk_file: Path) -> None:
     with CadenceClient(server_url) as cadence:
