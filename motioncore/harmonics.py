@@ -18,21 +18,26 @@ partials in ``tests/motioncore/test_harmonics.py``):
 2. The fundamental ridge f0(t), on a time × frequency picture chosen by
    ``method``:
    ``"stft"`` — the windowed Fourier transform (Delprat et al. 1992), computed
-   with ``scipy.signal.ShortTimeFFT`` and a Gaussian window of about 1.5 cycles;
+   with ``scipy.signal.ShortTimeFFT`` and a Gaussian window of std 0.75 cycle
+   (at most a sixth of the clip, so it always fits);
    ``"gabor"`` — Gabor (Morlet) wavelets (Mallat), constant-Q, computed by FFT.
    The ridge is read off a harmonic-sum salience Σ_k |S(t, k·f)|² (so a channel
    whose energy sits at 2·f0 still votes for f0), restricted to a band around
    the coarse estimate, by dynamic programming with a penalty on frequency
    jumps (the forward–backward habit of ``tfridge``/ssqueezepy). The ridge can
    therefore not jump between components, and the partials are then *defined*
-   at k·Φ(t), so they cannot jump either.
-3. Demodulation: the fundamental phase Φ(t) = 2π∫f0 is refined, and the
-   complex envelopes c_k(t) = a_k(t) e^{iθ_k(t)} are fitted by backfitting
-   (heterodyning at k·Φ(t) with a smooth low-pass, repeated on the residual so
-   the fit converges to a local least-squares solution; the low-pass is a cubed
-   boxcar one period long, which has exact zeros at the harmonic spacing).
-   The residual phase drift common to the group is folded back into Φ.
-   φ_k(t) = k·Φ(t) + θ_k(t).
+   at k·Φ(t), so they cannot jump either. On a clip of fewer than three cycles
+   no window short enough to fit can separate f0 from the trend, and the
+   coarse period is used as a constant start instead.
+3. Local least squares: at grid frames every 1/8 cycle, the model
+   trend + slope + Σ_k A_k cos kΦ + B_k sin kΦ is fitted jointly under a
+   smooth window about three cycles long (a one-period boxcar cubed, computed
+   with running sums, so O(N) per channel), giving the complex envelopes
+   c_k(t) = a_k(t) e^{iθ_k(t)} and the trend; within a period of either end,
+   where a window would hold too little of the clip, one window per end with
+   envelope slopes is extrapolated. The envelopes' common phase drift is
+   folded back into Φ (one refinement round, fitted on each group's
+   principal components), and φ_k(t) = k·Φ(t) + θ_k(t).
 
 The residual is *defined* as ``data − trend − Σ partials`` so that
 ``synthesize`` returns the (rotation-unwrapped) input to rounding error.
