@@ -284,7 +284,12 @@ class _StoreProgress:
         if now - self._last_write < self.interval_s:
             return True
         self._last_write = now
-        if not self.store.update_progress(self.job_id, float(p)):
+        try:
+            still_running = self.store.update_progress(self.job_id, float(p))
+        except Exception:  # progress is best effort: a busy store must not fail the job
+            log.warning("job %s: progress %.2f not stored", self.job_id, p, exc_info=True)
+            return True
+        if not still_running:
             self.cancelled = True
             return False
         return True
@@ -292,6 +297,21 @@ class _StoreProgress:
 
 def _encode(result: Any) -> bytes:
     return orjson.dumps(result, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+def _finish(store: Store, job_id: str, *, status: str, result: bytes | None, error: dict[str, Any] | None,
+            attempts: int = 3) -> bool:
+    """``finish_job``, retried: a result lost to a momentarily busy store would
+    leave the job ``running`` until the next start."""
+    for attempt in range(attempts):
+        try:
+            return store.finish_job(job_id, status=status, result=result, error=error)
+        except Exception:
+            if attempt == attempts - 1:
+                raise
+            log.warning("job %s: storing the outcome failed, retrying", job_id, exc_info=True)
+            time.sleep(0.5 * 2**attempt)
+    return False  # pragma: no cover
 
 
 def run_job(
@@ -344,7 +364,7 @@ def run_job(
         # A cancel that arrived after the last progress report still wins:
         # the client was told the job is being cancelled.
         status, result = "cancelled", None
-    written = store.finish_job(job_id, status=status, result=result, error=error)
+    written = _finish(store, job_id, status=status, result=result, error=error)
     log.info("job %s (%s) %s in %.3f s on %s%s", job_id, job.operation, status,
              time.monotonic() - started, worker, "" if written else " (already finished elsewhere)")
     return status if written else None

@@ -241,3 +241,27 @@ def test_retry_after_follows_recent_job_durations(store: Any) -> None:
     with pytest.raises(QueueFullError) as full:
         queue.submit("count", {"n": 1})
     assert full.value.retry_after_s == 5
+
+
+def test_a_busy_store_does_not_fail_the_job(store: Any, count_op: _Count, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sqlite3
+
+    job_id = _queued(store, "count", {"n": 3})
+    real_finish = store.finish_job
+    calls = {"progress": 0, "finish": 0}
+
+    def locked_progress(*args: Any, **kwargs: Any) -> bool:
+        calls["progress"] += 1
+        raise sqlite3.OperationalError("database is locked")
+
+    def flaky_finish(*args: Any, **kwargs: Any) -> bool:
+        calls["finish"] += 1
+        if calls["finish"] == 1:
+            raise sqlite3.OperationalError("database is locked")
+        return real_finish(*args, **kwargs)
+
+    monkeypatch.setattr(store, "update_progress", locked_progress)
+    monkeypatch.setattr(store, "finish_job", flaky_finish)
+    assert runner.run_job(store, job_id, worker="w", progress_interval_s=0.0) == "succeeded"
+    assert calls["progress"] >= 3 and calls["finish"] == 2
+    assert orjson.loads(store.get_result(job_id))["n"] == 3
