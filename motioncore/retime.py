@@ -35,7 +35,14 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    positions before the first interior block are held on it);
 6. **inverse LCT** (time-domain alias cancellation across the folds makes
    consecutive packets join smoothly), then sampling at ``v_i = q + r·i`` for
-   output frame ``i`` (the inverse of step 3: the period is ``P`` frames again);
+   output frame ``i`` (the inverse of step 3: the period is ``P`` frames again).
+   For an open clip the inverse is evaluated in the time domain without the
+   fold aliases that cancel only between blocks that were neighbours in the
+   source (:func:`_overlap_add_chunk`): each output block is its source block
+   weighted by the squared bell, overlap-added; identical to the LCT inverse
+   where the image is not dilated, and a convex mix of input samples
+   everywhere, so the output cannot leave the input's range (a block next to
+   a copy of itself otherwise adds a mirrored bit of another cycle);
 7. **back to a motion** — trend added back, Euler channels wrapped into
    (−180°, 180°].
 
@@ -530,6 +537,72 @@ def _dilate_chunk(
     return np.asarray(signal @ warp_out)
 
 
+def _overlap_add_chunk(
+    x: np.ndarray, plan: _Plan, bell: np.ndarray,
+    warp_in: sparse.csr_matrix, warp_out: sparse.csr_matrix,
+) -> np.ndarray:
+    """The dilated image's inverse, with the folds' aliasing made to cancel (open clips).
+
+    x [shape=(c, n_frames)] → [shape=(c, n_out)]. The LCT inverse of a block
+    of coefficients is the block's extended segment ``kN − M … (k+1)N + M``
+    windowed by the bell, plus a time-reversed *alias* of the signal near
+    each border, which the neighbouring block's alias cancels (TDAC) only
+    when the two blocks were neighbours in the source. Where the dilated
+    image puts a block next to a copy of itself, or next to a block further
+    on, the two aliases come from different parts of the clip and remain:
+    mirrored bits of other cycles, which left the input's range by up to 45%
+    of it on the corpus runs (a cycle that does not close exactly).
+
+    This computes the same dilation without the alias terms: output block
+    ``j`` is the source's extended block ``p_j`` (linearly mixed between the
+    two nearest blocks, as the coefficients are) weighted by the *squared*
+    bell, and consecutive blocks overlap-add. Princen–Bradley
+    (``r(t)² + r(−t)² = 1``) makes every output sample a convex combination
+    of input samples — it cannot leave the input's range — and where the
+    source blocks are consecutive the result equals the LCT inverse (both are
+    the identity). Block 0 is not faded in, the last block not faded out
+    (the LCT does not fold the clip's ends either).
+    """
+    n_block, q = plan.block_length, plan.offset
+    m = bell.size // 2
+    warped = np.asarray(x @ warp_in)
+    if q:
+        # Mirror padding (about the first frame) in front, as the LCT path.
+        warped = np.concatenate([warped[:, q:0:-1], warped], axis=1)
+    c = warped.shape[0]
+    # M samples in front, so block 0's (unused) left ramp has something to read.
+    z = np.concatenate([np.repeat(warped[:, :1], m, axis=1), warped], axis=1)
+    p = plan.positions
+    n_b = p.size
+    k0 = np.floor(p).astype(np.intp)
+    frac = p - k0
+    k1 = np.where(frac > 0, np.minimum(k0 + 1, plan.interior), k0)
+    ext = n_block + 2 * m
+    # Extended block j: frames k·N − M … (k+1)·N + M − 1, i.e. z[k·N … k·N + ext).
+    offs = np.arange(ext)
+    blocks = z[:, (k0 * n_block)[:, None] + offs[None, :]]  # (c, n_b, ext)
+    if np.any(frac > 0):
+        mix = z[:, (k1 * n_block)[:, None] + offs[None, :]]
+        blocks += frac[None, :, None] * (mix - blocks)
+        del mix
+    weight = np.ones((n_b, ext))
+    rise, fall = bell * bell, bell[::-1] * bell[::-1]
+    weight[1:, : 2 * m] = rise
+    weight[:-1, ext - 2 * m :] = fall
+    weight[0, :m] = 0.0  # before the clip's first sample
+    blocks *= weight[None, :, :]
+    # Overlap-add: the first N samples of each extended block tile the output
+    # (shifted M left); the last 2M overlap the next block's first 2M.
+    out = np.zeros((c, (n_b + 1) * n_block))
+    out[:, : n_b * n_block] = blocks[:, :, :n_block].reshape(c, n_b * n_block)
+    tail = np.zeros((c, n_b, n_block))
+    tail[:, :, : ext - n_block] = blocks[:, :, n_block:]
+    out[:, n_block:] += tail.reshape(c, n_b * n_block)
+    del blocks, tail
+    # out[i] is warped-axis sample i − M; the output grid is 0 … n_b·N − 1.
+    return np.asarray(out[:, m : m + n_b * n_block] @ warp_out)
+
+
 def lct_dilate(
     data: object, *, n_frames_out: int, period_frames: float, loop: bool = False
 ) -> np.ndarray:
@@ -583,7 +656,11 @@ def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
     chunk = _chunk_channels(max(n_out, x.shape[1]))
     for start in range(0, x.shape[0], chunk):
         stop = min(start + chunk, x.shape[0])
-        out[start:stop] = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
+        if plan.circular:
+            out[start:stop] = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
+        else:
+            out[start:stop] = _overlap_add_chunk(x[start:stop], plan, lct.bell, warp_in,
+                                                 warp_out)
     return out
 
 

@@ -96,6 +96,23 @@ def test_loop_is_seamless_and_exact_length() -> None:
         assert rep.quality.seam_step_ratio["max"] <= 1.1
 
 
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+def test_output_stays_in_the_input_range_when_cycles_differ(factor: float) -> None:
+    # A cycle of 40 frames under slow random wander (real captures never close
+    # a cycle exactly): a block next to a copy of itself must not add the
+    # mirrored alias of another part of the clip (the LCT inverse put up to 6%
+    # of the range outside it here; every output sample is a convex mix now).
+    from scipy.ndimage import gaussian_filter1d
+
+    rng = np.random.default_rng(3)
+    t = np.arange(110)
+    x = np.sin(2 * np.pi * t / 40.0)[None] + 3.0 * gaussian_filter1d(
+        rng.standard_normal((16, t.size)), 4, axis=1)
+    y = retime(x, fps=FPS, factor=factor, method="lct").data
+    assert np.nanmax(q.overshoot(x, y)) <= 0.005
+    np.testing.assert_allclose(y[:, 0], x[:, 0], atol=1e-12)
+
+
 def test_phase_relation_between_coupled_channels_is_kept() -> None:
     period = 52.9
     t = np.arange(600)
