@@ -1459,7 +1459,18 @@ def retime_harmonic(
         texture = _retime_texture(d.residual, n_out, fps, float(np.median(fps / d.fundamental_hz[0])), loop)
     else:
         texture = _texture_by_cycles(d.residual, big_phi, phi_u / alpha, u)
-    return partial + trend_out + texture
+    out = partial + trend_out + texture
+    if not loop:
+        # The first cycle is the input's own first cycle, handed over to the
+        # retimed motion with a raised cosine. Near the start eq. (3) advances
+        # the phase as the input does (ψ(t) ≈ Φ(t)), so the two agree in phase
+        # and the blend is coherent; it keeps the first pose exactly and
+        # avoids the one-sided end fits (as the LCT keeps its first block).
+        width = min(max(2.0, float(np.median(fps / d.fundamental_hz[0]))), n_out / 2.0, float(n))
+        m = int(min(n, n_out, math.ceil(width)))
+        w = 0.5 * (1 + np.cos(math.pi * np.arange(m) / width))
+        out[:, :m] = w * x[:, :m] + (1 - w) * out[:, :m]
+    return out
 
 
 def _texture_by_cycles(
