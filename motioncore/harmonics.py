@@ -1077,7 +1077,9 @@ def decompose_harmonics(
                 sources.add("local")
             else:
                 sources.add("cycles")
-        p = float(np.clip(p, 4.0, n))
+        # Motion lives between 0.3 and 10 Hz; a detector's answer outside
+        # (a near-static group's jitter) is brought back into that band.
+        p = float(np.clip(p, max(4.0, fps / _F0_MAX_HZ), max(4.0, min(float(n), fps / _F0_MIN_HZ))))
         periods[g] = p
         y = _analysis_signals(block)
         pcs.append(y)

@@ -260,6 +260,27 @@ def test_corpus_walking_channels_six_partials_explain_ninety_percent(name):
     assert 0.8 < period_s < 1.6
 
 
+@pytest.mark.corpus
+@pytest.mark.skipif(not corpus_available(), reason="corpus absent")
+@pytest.mark.parametrize("name", ["cmu_12_01_walk.bvh", "xia_neutral_01_000_walk.bvh"])
+def test_corpus_legs_are_half_a_cycle_apart(name):
+    from motioncore import read_bvh
+
+    path = CORPUS / name
+    if not path.is_file():
+        pytest.skip(f"{name} not in the corpus")
+    motion = read_bvh(path)
+
+    def flexion(*joints):
+        return [c for c in motion.channels if c.split(".")[0] in joints and c.endswith("Xrotation")]
+
+    groups = {"left_leg": flexion("LeftUpLeg", "LeftLeg"), "right_leg": flexion("RightUpLeg", "RightLeg")}
+    d = decompose_harmonics(motion, groups=groups, channels=groups["left_leg"] + groups["right_leg"])
+    (rel,) = d.phase_relations
+    assert abs(abs(rel.lag_cycles) - 0.5) < 0.05
+    assert rel.strength == "strong" and rel.multiple == 1
+
+
 # -- harmonic retiming, eq. (3) --------------------------------------------------
 def _period_frames(y: np.ndarray) -> float:
     """Period by the first autocorrelation maximum (not the estimator under test)."""
