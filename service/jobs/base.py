@@ -4,7 +4,7 @@
 pool of worker processes/threads started and stopped in the app's lifespan.
 ``CeleryQueue`` (``service/jobs/celery_backend.py``, scale-out) sends them to
 Celery workers. Both persist every job in the ``Store`` *before* anything runs,
-and both execute the same task function, ``service.operations.run_job``, which
+and both execute the same task function, ``service.jobs.runner.run_job``, which
 reads the job row, runs the operation, reports progress through the store and
 writes the result. So nothing above this module knows which backend runs, and
 ``GET /v1/jobs/{id}`` can be answered by any API replica from the store alone.
