@@ -20,7 +20,11 @@ Audio tools pad with zeros, so each channel's mean is removed before and
 added back after. Measurement choices (stated, not hidden): channels whose
 range is below 0.5 (degrees, or the file's length unit) are flat and left
 out; the period error is taken only where both clips hold two detected
-cycles (YIN cannot see a period otherwise); Welch segments for the spectral
+cycles (YIN cannot see a period otherwise), over time-matched 4-s windows
+(median over the windows per channel: a capture whose pace changes has no one
+period, and YIN over a whole 20-s jog returned an 8-s lag; the lag range is half
+a window, 2 s, so resampling ×3.3 of a long clip, a period beyond it, counts as
+n/a rather than as its error of 2.3); Welch segments for the spectral
 distance are one detected cycle long (the cycle's harmonics fall on bins; a
 fixed 256-frame segment gives one or two segments on a 300-frame clip, and
 its estimate disagrees with itself between the two halves of an untouched
@@ -76,6 +80,10 @@ BARS = {
     "envelope_error": (0.1, 0.4),
 }
 FIGURES = tuple(BARS) + ("phase_coupling",)
+# Period error: YIN over windows of this many seconds of x, each against the
+# window of y of the same length at s times its centre (whole clips when shorter).
+# Lags up to half a window (2 s) cover the slowest corpus stride (1.9 s).
+PERIOD_WINDOW_S = 4.0
 # A channel whose range is below this (degrees, or the file's length unit) is
 # treated as flat and left out of every figure.
 ACTIVE_RANGE = 0.5
@@ -286,9 +294,13 @@ def figures(clip: Clip, y: np.ndarray, factor: float) -> dict[str, np.ndarray]:
     xs, ys = x[ok], y[ok]
     n_target = int(round(factor * x.shape[1]))
     period = clip.period_frames
-    # YIN sees a period only in a clip that holds two of them.
+    # YIN sees a period only in a clip that holds two of them. Local windows
+    # (PERIOD_WINDOW_S, time-matched in x and y): a long capture whose pace
+    # changes has no single period, and YIN over all of it picks whatever lag
+    # repeats best (an 8-s "period" on the PFNN jog).
     if min(x.shape[1], y.shape[1]) >= 2 * period:
-        period_err = np.abs(q.period_error(xs, ys))
+        period_err = q.local_period_error(xs, ys,
+                                          window_frames=int(round(PERIOD_WINDOW_S * clip.fps)))
     else:
         period_err = np.full(xs.shape[0], np.nan)
     seg = int(np.clip(round(period), 8, min(x.shape[1], y.shape[1])))

@@ -11,6 +11,8 @@ before they are measured (a ±180° wrap is not a jump of the motion).
   2002), written here so the period check does not use the estimator under
   test (:func:`motioncore.detect_cycles`).
 - :func:`period_error` — period of ``y`` over period of ``x``, minus 1.
+- :func:`local_period_error` — the same over time-matched windows (a clip
+  whose pace changes has no single period).
 - :func:`jump_ratio` — ``max|Δy| / max|Δx|``; above 1 means a discontinuity.
 - :func:`acceleration_ratio` — ``max|Δ²y| / max|Δ²x|``; above 1 means a kink.
 - :func:`overshoot` — how far ``y`` leaves the value range of ``x``, over that range.
@@ -43,6 +45,7 @@ __all__ = [
     "LoopSeam",
     "yin_period",
     "period_error",
+    "local_period_error",
     "exact_length",
     "jump_ratio",
     "acceleration_ratio",
@@ -210,6 +213,49 @@ def period_error(
     px = yin_period(x2, max_period=max_period, **yin_kwargs).period_frames
     py = yin_period(y2, max_period=max_period, **yin_kwargs).period_frames
     return py / px - 1.0
+
+
+def local_period_error(
+    x: object, y: object, *, window_frames: int, **yin_kwargs: float
+) -> np.ndarray:
+    """Median over time of ``|period(y near s·t) / period(x near t) − 1|``, per channel.
+
+    For a clip whose pace changes (walk → jog → run), one period over the
+    whole clip is not defined, and YIN over all of it returns whatever lag
+    happens to repeat best (on a 20-s jog: an 8-s "period"). Here ``x`` is
+    cut into windows of ``window_frames`` frames (hop half a window; one
+    window, the whole clip, when it is shorter); each is compared with the
+    part of ``y`` that shows the same source time: ``s`` times as long,
+    centred at ``s`` times its centre (``s = n_frames(y) / n_frames(x)``,
+    clamped inside ``y``) — for a short clip, the whole of ``x`` against the
+    whole of ``y``, as :func:`period_error`. Both by :func:`yin_period` over
+    the same lag range (up to half the shorter window). A channel's value is
+    the median over the windows where both have a period; NaN when none has.
+
+    x [shape=(n_channels, n_x)], y [shape=(n_channels, n_y)] → [shape=(n_channels,)].
+    """
+    x2, y2 = _pair(x, y)
+    n_x, n_y = x2.shape[-1], y2.shape[-1]
+    width = int(min(int(window_frames), n_x))
+    if width < 8:
+        return np.full(x2.shape[0], np.nan)
+    s = n_y / n_x
+    width_y = int(min(n_y, max(8, round(s * width))))
+    hop = max(1, width // 2)
+    starts = list(range(0, n_x - width + 1, hop))
+    if starts[-1] != n_x - width:
+        starts.append(n_x - width)
+    errors = []
+    for a in starts:
+        centre_y = s * (a + (width - 1) / 2.0)
+        b = int(np.clip(round(centre_y - (width_y - 1) / 2.0), 0, n_y - width_y))
+        errors.append(np.abs(period_error(x2[:, a : a + width], y2[:, b : b + width_y],
+                                          **yin_kwargs)))
+    stack = np.stack(errors)
+    out = np.full(x2.shape[0], np.nan)
+    ok = np.isfinite(stack).any(axis=0)
+    out[ok] = np.nanmedian(stack[:, ok], axis=0)
+    return out
 
 
 def exact_length(n_frames_in: int, n_frames_out: int, *, factor: float) -> bool:

@@ -37,6 +37,29 @@ def test_period_error_sees_resampling_and_not_a_longer_clip() -> None:
     assert abs(q.period_error(x, resampled)[0] - 1.0) < 0.01
 
 
+def test_local_period_error_follows_a_changing_pace() -> None:
+    # Period from 30 to 60 frames over 2400 frames (a walk speeding down):
+    # phase φ(t) = 2π ∫ dt / P(t). A retime that keeps the local period at
+    # the stretched time has φ_y(i) = s·φ(i/s); resampling has φ(i/s).
+    n, s = 2400, 2.0
+    def phase(t):
+        # P(t) = 30 + 30 t/n → ∫ dt/P = (n/30) ln(1 + t/n)
+        return 2 * np.pi * (n / 30.0) * np.log1p(t / n)
+    t = np.arange(n, dtype=np.float64)
+    i = np.arange(int(s * n), dtype=np.float64)
+    x = np.sin(phase(t))[None]
+    kept = np.sin(s * phase(i / s))[None]
+    resampled = np.sin(phase(i / s))[None]
+    good = q.local_period_error(x, kept, window_frames=400)
+    bad = q.local_period_error(x, resampled, window_frames=400)
+    assert good[0] < 0.01, good
+    assert abs(bad[0] - (s - 1.0)) < 0.05, bad
+    # A clip shorter than the window: the whole of x against the whole of y.
+    short = q.local_period_error(x[:, :300], kept[:, :600], window_frames=400)
+    whole = np.abs(q.period_error(x[:, :300], kept[:, :600]))
+    np.testing.assert_allclose(short, whole)
+
+
 def test_jump_and_acceleration_ratios() -> None:
     x = _sine(400, 40.0)
     y = _sine(800, 40.0)
