@@ -54,6 +54,48 @@ heading turning through an Euler gimbal) or stand still weigh nothing. The legs
 (anti-phase at half a stride) then outweigh the hips' vertical bob (in phase
 at half a stride): the group's period is the gait cycle, the full stride.
 
+A clip that is itself one cycle (the typical game asset: "run cycle, 0.8 s,
+looping") holds one period, and the autocorrelation needs two to see one: at
+most it finds the half cycle (the left step looks like the right one). Such a
+clip's end meets its start, so each group's estimate is followed by a
+*whole-clip seam test* (:class:`SeamCycle`), on the unwrapped channels (not
+detrended: a one-cycle clip's least-squares line is not its drift), each
+normalised by its RMS and weighted as above without the periodicity factor
+(and without channels that hardly move):
+
+- the convention: when the skeleton's step from the last frame to the first
+  is below a fifth of its median step, the last frame repeats the first and the
+  loop is ``P = n_frames − 1`` frames (``"first_equals_last"``), else the last
+  frame is one step before the first, ``P = n_frames`` (``"wraps"``);
+- the root's travel (the position channels of the first joint whose position
+  moves) is removed per cycle, ``D·t/P``: ``D = x[n−1] − x[0]`` for
+  ``P = n − 1``, and for ``P = n`` the ``D`` that puts the seam step at the mean
+  of the steps beside it;
+- ``step_ratio``: the seam step over the 90th percentile of the ordinary steps
+  (score 1 up to 1, 0 from 2); ``velocity_ratio``: the velocity change across
+  the seam over the 90th percentile of the ordinary ones (score 1 up to 2, 0
+  from 4: game loops often carry a slight kink); ``activity``: the motion next
+  to the seam over the clip's mean (a jump or a punch rests at both ends, so
+  its end resembles its start but is still: score 0 below 0.2, 1 from 0.5);
+  ``harmonic_fraction``: the share of the circular spectrum in the first
+  ``min(6, max(2, P // 4))`` harmonics (a cycle is a few harmonics of its
+  fundamental; noise, keyframe jumps or a whole dance routine that happens to
+  loop are not: score 0 below 0.6, 1 from 0.85). The seam's confidence is the
+  product of the four scores;
+- the whole clip is the fundamental (``period_source="seam"``, period
+  ``P``, the seam's confidence) only when that confidence is at least
+  ``SEAM_CONFIDENCE`` (0.8), the clip does not repeat within itself (circular
+  autocorrelation below 0.8 at ``P/2``, ``P/3``, ``P/4``), and the
+  autocorrelation does not already see 2.5 cycles or more (a multi-cycle clip
+  keeps its autocorrelation period, whatever its seam). So a confident
+  autocorrelation maximum near ``P/2`` is reported as what it is, the half
+  cycle of a one-cycle clip, only against strong seam evidence.
+
+The seam test is skipped when an explicit ``max_period_frames`` is below
+``n_frames − 1`` (the caller excluded a whole-clip cycle) and for clips under
+8 frames. Per-channel estimates and the track come from the autocorrelation
+alone.
+
 The period track runs the group analysis on a sliding window (default 3.5
 times the clip's period when it is cyclic, at least 3 s; hop a quarter
 window), one :class:`TrackPoint` per window centre, for clips whose pace
@@ -83,6 +125,8 @@ __all__ = [
     "GroupCycle",
     "TrackPoint",
     "CycleAnalysis",
+    "SeamCycle",
+    "SEAM_CONFIDENCE",
     "detect_cycles",
     "default_joint_groups",
     "windowed_autocorrelation",
@@ -132,13 +176,19 @@ class ChannelCycle:
 
 @dataclass(frozen=True)
 class GroupCycle:
-    """The common fundamental of a group of channels (``channels`` are channel names)."""
+    """The common fundamental of a group of channels (``channels`` are channel names).
+
+    ``period_source`` (added, default ``"autocorrelation"``): where the period
+    came from, ``"autocorrelation"``, ``"seam"`` (the whole clip is one
+    loopable cycle, :class:`SeamCycle`) or ``"none"`` (no candidate).
+    """
 
     name: str
     channels: tuple[str, ...]
     period_frames: float
     period_s: float
     confidence: float
+    period_source: str = "autocorrelation"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -147,6 +197,7 @@ class GroupCycle:
             "period_frames": _json_float(self.period_frames),
             "period_s": _json_float(self.period_s),
             "confidence": float(self.confidence),
+            "period_source": self.period_source,
         }
 
 
@@ -164,6 +215,67 @@ class TrackPoint:
             "period_frames": _json_float(self.period_frames),
             "confidence": float(self.confidence),
         }
+
+
+@dataclass(frozen=True)
+class SeamCycle:
+    """The whole-clip seam test: is the clip itself one loopable cycle?
+
+    A game asset ("run cycle, looping") holds exactly one cycle, which the
+    autocorrelation cannot see (it needs two). Such a clip's end meets its
+    start: the step from its last frame to its first is an ordinary step, with
+    an ordinary velocity change across it. See :func:`detect_cycles`.
+
+    Attributes
+    ----------
+    period_frames : int, the loop's length: ``n_frames − 1`` when the last frame
+        repeats the first (``convention="first_equals_last"``), else ``n_frames``
+        (``"wraps"``: the last frame is one step before the first)
+    convention : str
+    step_ratio : float, the skeleton's (weighted, per-channel normalised) seam
+        step over the 90th percentile of its ordinary steps (≤ 1 typical)
+    velocity_ratio : float, the same for the velocity change across the seam
+        (second differences; a kink makes it large)
+    activity : float, the motion near the seam over the clip's mean motion
+        (a rest-to-rest gesture, a jump or a punch, is still at its ends: ≈ 0)
+    harmonic_fraction : float in [0, 1], the share of the circular spectrum in
+        its first harmonics 1 … min(6, max(2, P // 4)) (a cycle is a few
+        harmonics of its fundamental; noise, keyframe jumps or a whole dance
+        routine are not)
+    repeat_correlation : float, the largest circular autocorrelation at a lag
+        ``P / k`` (k = 2, 3, 4): near 1 when the clip holds k repeats (then the
+        fundamental is ``P / k``, not the whole clip)
+    confidence : float in [0, 1], how well the seam matches (the product of
+        the step, velocity, activity and harmonic scores)
+    accepted : bool, the seam gave the reported fundamental
+    reason : str, why (or why not)
+    """
+
+    period_frames: int
+    convention: str
+    step_ratio: float
+    velocity_ratio: float
+    activity: float
+    harmonic_fraction: float
+    repeat_correlation: float
+    confidence: float
+    accepted: bool
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "period_frames": int(self.period_frames),
+            "convention": self.convention,
+            "step_ratio": _json_float(self.step_ratio),
+            "velocity_ratio": _json_float(self.velocity_ratio),
+            "activity": _json_float(self.activity),
+            "harmonic_fraction": _json_float(self.harmonic_fraction),
+            "repeat_correlation": _json_float(self.repeat_correlation),
+            "confidence": float(self.confidence),
+            "accepted": bool(self.accepted),
+            "reason": self.reason,
+        }
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,6 +299,15 @@ class CycleAnalysis:
     autocorrelation : np.ndarray [shape=(n_lags,)]
         The group ``"all"`` windowed autocorrelation ``a`` (1 at lag 0), as the
         paper plots it in Fig. 7 (b).
+    period_source : str (added)
+        ``"autocorrelation"`` (the maxima of ``autocorrelation``), ``"seam"``
+        (the clip is itself one loopable cycle: ``period_frames`` is the whole
+        clip, ``n_frames − 1`` or ``n_frames``, and ``confidence`` is the
+        seam's, see :class:`SeamCycle`), or ``"none"`` (no candidate: NaN).
+    seam : SeamCycle or None (added)
+        The whole-clip seam test of group ``"all"``; None when it was not
+        applicable (fewer than 8 frames, a period range that excludes the whole
+        clip, or an autocorrelation that already sees 2.5 cycles or more).
     """
 
     period_frames: float
@@ -200,6 +321,8 @@ class CycleAnalysis:
     track: tuple[TrackPoint, ...]
     lags_frames: np.ndarray
     autocorrelation: np.ndarray
+    period_source: str = "autocorrelation"
+    seam: SeamCycle | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able python (floats, lists, dicts); NaN periods become None."""
@@ -215,6 +338,8 @@ class CycleAnalysis:
             "track": [p.to_dict() for p in self.track],
             "lags_frames": [float(v) for v in self.lags_frames],
             "autocorrelation": [float(v) for v in self.autocorrelation],
+            "period_source": self.period_source,
+            "seam": None if self.seam is None else self.seam.to_dict(),
         }
 
 
@@ -604,6 +729,198 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
     return np.clip(best, 0.0, 1.0)
 
 
+# -- the whole-clip seam (a clip that is itself one cycle) ---------------------
+
+# The seam's confidence needed for the whole clip to be the fundamental.
+SEAM_CONFIDENCE = 0.8
+# A circular autocorrelation this high at P/k: the clip holds k repeats.
+_SEAM_REPEAT = 0.8
+# Seam not considered when the autocorrelation already sees this many cycles.
+_SEAM_MAX_AC_CYCLES = 2.5
+# Channels moving less than this share of their kind's largest do not count in the seam test.
+_SEAM_STATIC = 0.02
+# A cycle is a few harmonics of its fundamental: the share of the first ones.
+_SEAM_HARMONICS = 6
+# Repeats k looked for within the clip (lags P/2 … P/k).
+_SEAM_MAX_REPEATS = 4
+# Shortest clip given a seam test.
+_SEAM_MIN_FRAMES = 8
+# The last frame repeats the first when the skeleton's step from it to the
+# first is below this share of its median ordinary step.
+_SEAM_DUPLICATE = 0.2
+
+
+def _root_position_rows(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
+    """Position rows of the first joint (channel order) whose positions move: the root's travel."""
+    for i, name in enumerate(names):
+        if _kind(name) != "position" or not np.ptp(data[i]) > 0:
+            continue
+        joint, dot, _ = name.rpartition(".")
+        if not dot:
+            return np.array([i], dtype=np.intp)
+        return np.array(
+            [j for j, other in enumerate(names)
+             if other.rpartition(".")[0] == joint and _kind(other) == "position"],
+            dtype=np.intp,
+        )
+    return np.zeros(0, dtype=np.intp)
+
+
+def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> np.ndarray:
+    """The first ``period`` frames of x, with the root's travel per cycle removed.
+
+    The root advances by ``D`` per cycle (a run cycle moving forward): for
+    ``period = n − 1`` that is ``x[n−1] − x[0]`` exactly; for ``period = n`` the
+    frame after the last is not in the clip, so ``D`` puts the step across the
+    seam at the mean of the two steps beside it. Subtracting ``D·t / period``
+    leaves a signal that repeats (when the clip loops). Rotations keep their
+    values: a loop returns to its start angle.
+    """
+    y = np.array(x[:, :period], dtype=np.float64)
+    if root.size:
+        n = x.shape[1]
+        r = x[root]
+        drift = r[:, n - 1] - r[:, 0]
+        if period == n:
+            drift = drift + 0.5 * ((r[:, n - 1] - r[:, n - 2]) + (r[:, 1] - r[:, 0]))
+        y[root] -= drift[:, None] * (np.arange(period) / period)[None, :]
+    return y
+
+
+def _seam_weights(spread: np.ndarray, names: Sequence[str], energy: np.ndarray) -> np.ndarray:
+    """Channel weights of the seam test: :func:`_weights` without the periodicity
+    factor (it is measured on lags a one-cycle clip cannot show), and without
+    the channels that hardly move (below _SEAM_STATIC of their kind's largest
+    spread: a static offset's rounding noise, a finger at rest), which would
+    otherwise weigh as much as the legs once the cap at the 75th percentile
+    of a kind made up mostly of them is applied."""
+    kinds = np.array([_kind(c) for c in names])
+    moving = np.array(spread, dtype=np.float64)
+    for kind in np.unique(kinds):
+        sel = kinds == kind
+        top = moving[sel].max(initial=0.0)
+        moving[sel] = np.where(moving[sel] >= _SEAM_STATIC * top, moving[sel], 0.0)
+    return _weights(moving, tuple(names), np.where(moving > 0, energy, 0.0), np.ones(len(names)))
+
+
+def _seam_applicable(n: int, est: _Estimate, *, min_lag: float, max_lag: float | None) -> bool:
+    if n < _SEAM_MIN_FRAMES or n - 1 < min_lag or (max_lag is not None and max_lag < n - 1):
+        return False
+    # An autocorrelation that sees several cycles: a multi-cycle clip.
+    return not (est.confidence >= CYCLIC_CONFIDENCE and math.isfinite(est.period_frames)
+                and (n - 1) / est.period_frames >= _SEAM_MAX_AC_CYCLES)
+
+
+def _seam_cycle(
+    x: np.ndarray, names: Sequence[str], weights: np.ndarray, est: _Estimate, *,
+    min_lag: float, max_lag: float | None,
+) -> SeamCycle | None:
+    """The whole-clip seam test (see :func:`detect_cycles`); None when not applicable.
+
+    x: the unwrapped, not detrended channels of the group (n_channels, n_frames);
+    weights: the group's channel weights (without the periodicity factor);
+    est: the group's autocorrelation estimate; max_lag: an explicit longest period.
+    """
+    n = x.shape[1]
+    if not _seam_applicable(n, est, min_lag=min_lag, max_lag=max_lag):
+        return None
+    active = np.flatnonzero(weights > 0)
+    if active.size == 0:
+        return None
+    x = x[active]
+    w = weights[active]
+    names = [names[i] for i in active]
+    root = _root_position_rows(x, names)
+    others = np.setdiff1d(np.arange(x.shape[0]), root)
+    if others.size == 0:
+        return None  # only the root's travel: nothing says whether the pose loops
+
+    def normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        y = y - y.mean(axis=1, keepdims=True)
+        rms = np.sqrt(np.einsum("ij,ij->i", y, y) / y.shape[1])
+        ok = rms > 1e-12 * (np.abs(y).max(axis=1) + 1.0)
+        if not ok.any():
+            return y[:0], wy[:0]
+        return y[ok] / rms[ok, None], wy[ok] / wy[ok].sum()
+
+    # Which convention: does the last frame repeat the first? (Root travel left
+    # out: it never repeats.)
+    u, wu = normalised(x[others], w[others])
+    if u.shape[0] == 0:
+        return None
+    steps = np.sqrt(wu @ np.diff(u, axis=1) ** 2)
+    wrap_step = float(np.sqrt(wu @ (u[:, 0] - u[:, -1]) ** 2))
+    median_step = float(np.median(steps))
+    duplicate = median_step > 0 and wrap_step < _SEAM_DUPLICATE * median_step
+    period = n - 1 if duplicate else n
+    convention = "first_equals_last" if duplicate else "wraps"
+
+    if max_lag is not None and period > max_lag:
+        return None
+    u, wu = normalised(_one_cycle(x, root, period), w)
+    if u.shape[0] == 0 or period < 4:
+        return None
+    # Circular steps: dy[:, -1] is the seam step (last frame → first);
+    # d2[:, 0] and d2[:, -1] are the velocity changes across it.
+    dy = np.diff(u, axis=1, append=u[:, :1])
+    d2 = np.diff(dy, axis=1, prepend=dy[:, -1:])
+    g = np.sqrt(wu @ dy**2)
+    g2 = np.sqrt(wu @ d2**2)
+    ref_step = float(np.quantile(g[:-1], 0.9))
+    ref_acc = float(np.quantile(g2[1:-1], 0.9))
+    step_ratio = float(g[-1] / ref_step) if ref_step > 0 else math.inf
+    velocity_ratio = float(max(g2[0], g2[-1]) / ref_acc) if ref_acc > 0 else math.inf
+    h = max(2, period // 8)
+    near = np.concatenate([g[period - 1 - h :], g[:h]])
+    activity = float(near.mean() / g.mean()) if g.mean() > 0 else 0.0
+    power = np.abs(np.fft.rfft(u, axis=1)) ** 2
+    power[:, 1 : (period + 1) // 2] *= 2.0  # both signs of each harmonic (not DC, Nyquist)
+    power /= np.maximum(power.sum(axis=1, keepdims=True), 1e-300)
+    spectrum = wu @ power  # weighted share of each harmonic, sums to 1
+    k_low = min(_SEAM_HARMONICS, max(2, period // 4))
+    harmonic_fraction = float(spectrum[1 : k_low + 1].sum())
+    harmonics = np.arange(spectrum.size)
+    # The circular autocorrelation at lag P/k is Σ_h share_h·cos(2πh/k).
+    # Only a few repeats: more would show in the autocorrelation (and at short
+    # lags a smooth signal correlates highly without repeating).
+    ks = range(2, int(min(_SEAM_MAX_REPEATS, period // max(min_lag, 2.0))) + 1)
+    repeats = {k: float(spectrum @ np.cos(2 * np.pi * harmonics / k)) for k in ks}
+    repeat = max(repeats.values(), default=-1.0)
+
+    confidence = (
+        _clip01(2.0 - step_ratio)
+        * _clip01((4.0 - velocity_ratio) / 2.0)
+        * _clip01((activity - 0.2) / 0.3)
+        * _clip01((harmonic_fraction - 0.6) / 0.25)
+    )
+    ac_half = est.confidence >= CYCLIC_CONFIDENCE and math.isfinite(est.period_frames)
+    if confidence < SEAM_CONFIDENCE:
+        accepted = False
+        reason = (f"the seam does not match well enough (confidence {confidence:.2f} < "
+                  f"{SEAM_CONFIDENCE}: step ×{step_ratio:.2f}, velocity change ×{velocity_ratio:.2f}, "
+                  f"activity {activity:.2f}, low harmonics {harmonic_fraction:.2f})")
+    elif repeat >= _SEAM_REPEAT:
+        accepted = False
+        reason = (f"the clip repeats within itself (circular correlation {repeat:.2f} at a "
+                  "sub-multiple of its length): not one cycle")
+    else:
+        accepted = True
+        reason = (f"the clip is one loopable cycle of {period} frames (seam confidence "
+                  f"{confidence:.2f}, {convention.replace('_', ' ')})")
+        if ac_half:
+            k = int(round(period / est.period_frames))
+            reason += (f"; the autocorrelation maximum at {est.period_frames:.2f} frames is a "
+                       f"harmonic (1/{k} cycle; circular correlation there "
+                       f"{repeats.get(k, float('nan')):.2f})")
+    return SeamCycle(period, convention, step_ratio, velocity_ratio, activity,
+                     harmonic_fraction, repeat, float(confidence), accepted, reason)
+
+
+def _clip01(v: float) -> float:
+    return float(min(1.0, max(0.0, v)))
+
+
+
 # -- the public entry points --------------------------------------------------
 
 
@@ -659,7 +976,10 @@ def detect_cycles(
         always computed. :func:`default_joint_groups` proposes some.
     track : bool, compute the period track over a sliding window
     min_period_frames : float, shortest period looked for (default ``max(2, 0.1 s)``)
-    max_period_frames : float, longest period looked for (default ``n_frames / 2``)
+    max_period_frames : float, longest period looked for (default ``n_frames / 2``
+        for the autocorrelation, and the whole clip for the seam test: see the
+        module docstring; an explicit value below ``n_frames − 1`` turns the
+        seam test off)
     track_window_frames : int, the track's window (default 3.5 periods when cyclic, ≥ 3 s)
     per_channel : bool, also estimate each channel on its own (default True;
         False skips that work and leaves ``per_channel`` empty)
@@ -668,7 +988,11 @@ def detect_cycles(
     -------
     CycleAnalysis
         ``period_frames`` is the group ``"all"`` fundamental (NaN when there is
-        no candidate at all); use it only when ``is_cyclic``. For speed (a
+        no candidate at all); use it only when ``is_cyclic``. A clip that is
+        itself one loopable cycle (its end meets its start, module docstring)
+        reports the whole clip, ``n_frames − 1`` or ``n_frames`` frames, with
+        ``period_source="seam"`` and the seam test in ``seam``; otherwise the
+        period is the autocorrelation's (``period_source="autocorrelation"``). For speed (a
         retime), pass ``track=False, per_channel=False``: what remains is one
         FFT pass over the channels and one inverse FFT per group.
     """
@@ -708,11 +1032,34 @@ def detect_cycles(
     periodicity = _periodicity(sp, min_lag, max_lag)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
 
-    est_all, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
-    group_results = {"all": _group_cycle("all", names, est_all, fps)}
+    # The whole-clip seam is looked at only when the period range lets a
+    # cycle span the whole clip (the default does).
+    seam_max = None if max_period_frames is None else max_lag
+    unwrapped: list[np.ndarray] = []
+
+    def with_seam(rows: Sequence[int] | None, est: _Estimate) -> tuple[_Estimate, str, SeamCycle | None]:
+        source = "autocorrelation" if math.isfinite(est.period_frames) else "none"
+        if not _seam_applicable(n_frames, est, min_lag=min_lag, max_lag=seam_max):
+            return est, source, None
+        if not unwrapped:
+            unwrapped.append(
+                unwrap_rotations(data, names) if rotation_rows(names).size else data
+            )
+        idx = np.arange(n_channels) if rows is None else np.asarray(rows, dtype=np.intp)
+        sub = tuple(names[i] for i in idx)
+        weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx])
+        seam = _seam_cycle(unwrapped[0][idx], sub, weights, est, min_lag=min_lag, max_lag=seam_max)
+        if seam is not None and seam.accepted:
+            return _Estimate(float(seam.period_frames), seam.confidence), "seam", seam
+        return est, source, seam
+
+    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
+    est_all, source_all, seam_all = with_seam(None, est_ac)
+    group_results = {"all": _group_cycle("all", names, est_all, fps, source_all)}
     for gname, idx in group_indices.items():
         est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
-        group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps)
+        est, source, _ = with_seam(idx, est)
+        group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps, source)
 
     channel_results: tuple[ChannelCycle, ...] = ()
     if per_channel:
@@ -728,7 +1075,9 @@ def detect_cycles(
     track_points: tuple[TrackPoint, ...] = ()
     if track:
         track_points = _track(
-            data, names, fps, est_all.period_frames, est_all.confidence >= CYCLIC_CONFIDENCE,
+            # The autocorrelation's period sizes the windows (a seam period is
+            # the whole clip).
+            data, names, fps, est_ac.period_frames, est_ac.confidence >= CYCLIC_CONFIDENCE,
             track_window_frames, min_lag,
             None if max_period_frames is None else max_lag,
         )
@@ -749,11 +1098,16 @@ def detect_cycles(
         track=track_points,
         lags_frames=lags,
         autocorrelation=combined,
+        period_source=source_all,
+        seam=seam_all,
     )
 
 
-def _group_cycle(name: str, channels: tuple[str, ...], est: _Estimate, fps: float) -> GroupCycle:
-    return GroupCycle(name, channels, est.period_frames, est.period_frames / fps, est.confidence)
+def _group_cycle(
+    name: str, channels: tuple[str, ...], est: _Estimate, fps: float, source: str
+) -> GroupCycle:
+    return GroupCycle(name, channels, est.period_frames, est.period_frames / fps, est.confidence,
+                      source)
 
 
 def _track(
