@@ -565,9 +565,20 @@ def summarize(values: object) -> dict[str, float]:
     v = v[np.isfinite(v)]
     if v.size == 0:
         return {"median": float("nan"), "p90": float("nan"), "max": float("nan"), "n": 0}
+    # One sort and numpy's default ("linear") quantile by hand: the report
+    # summarizes ten figures on every retime call, and np.percentile's
+    # general machinery costs more than the sort of a few hundred values.
+    v = np.sort(v)
+
+    def quantile(p: float) -> float:
+        pos = p * (v.size - 1)
+        lo = int(np.floor(pos))
+        hi = min(lo + 1, v.size - 1)
+        return float(v[lo] + (pos - lo) * (v[hi] - v[lo]))
+
     return {
-        "median": float(np.median(v)),
-        "p90": float(np.percentile(v, 90)),
-        "max": float(v.max()),
+        "median": quantile(0.5),
+        "p90": quantile(0.9),
+        "max": float(v[-1]),
         "n": int(v.size),
     }
