@@ -1472,6 +1472,25 @@ def retime_harmonic(
         m = int(min(n, n_out, math.ceil(width)))
         w = 0.5 * (1 + np.cos(math.pi * np.arange(m) / width))
         out[:, :m] = w * x[:, :m] + (1 - w) * out[:, :m]
+        # The last cycle likewise hands over to the input's own last cycle,
+        # played in step with the output's fundamental phase: frame j shows
+        # the input frame s with Φ(s) ≡ ψ(j) (one fixed whole-cycle offset,
+        # so s runs at the input's speed and ends inside its last cycle),
+        # its trend replaced by the output's. No extrapolated envelope is
+        # left at the end either.
+        psi_out = phi_u / alpha
+        start = n_out - m
+        if start > m and big_phi[-1] - big_phi[0] > 2 * (2 * math.pi):
+            shift = math.ceil((psi_out[-1] - big_phi[-1]) / (2 * math.pi))
+            target = psi_out[start:] - 2 * math.pi * shift
+            if target[0] >= big_phi[0]:
+                src = np.interp(target, big_phi, grid)
+                i0 = np.minimum(np.floor(src).astype(np.int64), n - 2)
+                fr = src - i0
+                body = x - trend
+                own = body[:, i0] * (1 - fr) + body[:, i0 + 1] * fr + trend_out[:, start:]
+                w_end = 0.5 * (1 - np.cos(math.pi * np.arange(m) / max(m - 1, 1)))
+                out[:, start:] = w_end * own + (1 - w_end) * out[:, start:]
     return out
 
 
