@@ -627,22 +627,22 @@ def _ridge(sal: np.ndarray, penalty: float) -> np.ndarray:
     cost = -np.log(e + 1e-12)
     max_jump = 3
     shifts = np.arange(-max_jump, max_jump + 1)
-    acc = cost[:, 0].copy()
     back = np.zeros((n_c, n_t), dtype=np.int64)
     idx = np.arange(n_c)
+    # src[i, s] = i − shift_s: the predecessor bins, as indices into acc
+    # padded with +inf on both sides (so out-of-range moves never win).
+    src = idx[:, None] - shifts[None, :]
+    src_pad = src + max_jump
+    jump_cost = penalty * shifts.astype(np.float64) ** 2
+    acc_pad = np.full(n_c + 2 * max_jump, np.inf)
+    acc_pad[max_jump : max_jump + n_c] = cost[:, 0]
+    rows = np.arange(n_c)
     for t in range(1, n_t):
-        best = np.full(n_c, np.inf)
-        arg = np.zeros(n_c, dtype=np.int64)
-        for s in shifts:
-            src = idx - s
-            valid = (src >= 0) & (src < n_c)
-            cand = np.full(n_c, np.inf)
-            cand[valid] = acc[src[valid]] + penalty * s * s
-            better = cand < best
-            best[better] = cand[better]
-            arg[better] = src[better]
-        acc = best + cost[:, t]
-        back[:, t] = arg
+        cand = acc_pad[src_pad] + jump_cost  # (n_c, 2·max_jump+1)
+        best = np.argmin(cand, axis=1)
+        back[:, t] = src[rows, best]
+        acc_pad[max_jump : max_jump + n_c] = cand[rows, best] + cost[:, t]
+    acc = acc_pad[max_jump : max_jump + n_c]
     path = np.zeros(n_t, dtype=np.int64)
     path[-1] = int(np.argmin(acc))
     for t in range(n_t - 1, 0, -1):
