@@ -65,8 +65,11 @@ normalised by its RMS and weighted as above without the periodicity factor
 
 - the convention: when the skeleton's step from the last frame to the first
   is below a fifth of its median step, the last frame repeats the first and the
-  loop is ``P = n_frames − 1`` frames (``"first_equals_last"``), else the last
-  frame is one step before the first, ``P = n_frames`` (``"wraps"``);
+  loop is ``P = n_frames − 1`` frames (``"first_equals_last"``); otherwise it
+  is whichever of ``P = n_frames`` (``"wraps"``: the last frame is one step
+  before the first) and ``n_frames − 1`` has its seam step most like the two
+  steps beside it (a wrongly dropped frame leaves a double step, a wrongly
+  kept duplicate a one-frame stop; ties go to ``n_frames``);
 - the root's travel (the position channels of the first joint whose position
   moves) is removed per cycle, ``D·t/P``: ``D = x[n−1] − x[0]`` for
   ``P = n − 1``, and for ``P = n`` the ``D`` that puts the seam step at the mean
@@ -811,54 +814,28 @@ def _seam_applicable(n: int, est: _Estimate, *, min_lag: float, max_lag: float |
                 and (n - 1) / est.period_frames >= _SEAM_MAX_AC_CYCLES)
 
 
-def _seam_cycle(
-    x: np.ndarray, names: Sequence[str], weights: np.ndarray, est: _Estimate, *,
-    min_lag: float, max_lag: float | None,
-) -> SeamCycle | None:
-    """The whole-clip seam test (see :func:`detect_cycles`); None when not applicable.
+def _normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of y with their mean removed and scaled to RMS 1 (flat rows dropped), and their weights summing to 1."""
+    y = y - y.mean(axis=1, keepdims=True)
+    rms = np.sqrt(np.einsum("ij,ij->i", y, y) / y.shape[1])
+    ok = (rms > 1e-12 * (np.abs(y).max(axis=1) + 1.0)) & (wy > 0)
+    if not ok.any():
+        return y[:0], wy[:0]
+    return y[ok] / rms[ok, None], wy[ok] / wy[ok].sum()
 
-    x: the unwrapped, not detrended channels of the group (n_channels, n_frames);
-    weights: the group's channel weights (without the periodicity factor);
-    est: the group's autocorrelation estimate; max_lag: an explicit longest period.
-    """
-    n = x.shape[1]
-    if not _seam_applicable(n, est, min_lag=min_lag, max_lag=max_lag):
+
+def _seam_features(
+    x: np.ndarray, root: np.ndarray, w: np.ndarray, period: int, min_lag: float
+) -> tuple[int, float, float, float, float, dict[int, float], float, float] | None:
+    """The seam test of the loop ``x[:, :period]``: (period, step_ratio,
+    velocity_ratio, activity, harmonic_fraction, repeats {k: correlation at P/k},
+    confidence, continuity); None when nothing moves. ``continuity`` is
+    ``|log(seam step / mean of the two steps beside it)|``: 0 for a seam step
+    like its neighbours, large for a one-frame stop or a double step."""
+    if period < 4:
         return None
-    active = np.flatnonzero(weights > 0)
-    if active.size == 0:
-        return None
-    x = x[active]
-    w = weights[active]
-    names = [names[i] for i in active]
-    root = _root_position_rows(x, names)
-    others = np.setdiff1d(np.arange(x.shape[0]), root)
-    if others.size == 0:
-        return None  # only the root's travel: nothing says whether the pose loops
-
-    def normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        y = y - y.mean(axis=1, keepdims=True)
-        rms = np.sqrt(np.einsum("ij,ij->i", y, y) / y.shape[1])
-        ok = rms > 1e-12 * (np.abs(y).max(axis=1) + 1.0)
-        if not ok.any():
-            return y[:0], wy[:0]
-        return y[ok] / rms[ok, None], wy[ok] / wy[ok].sum()
-
-    # Which convention: does the last frame repeat the first? (Root travel left
-    # out: it never repeats.)
-    u, wu = normalised(x[others], w[others])
+    u, wu = _normalised(_one_cycle(x, root, period), w)
     if u.shape[0] == 0:
-        return None
-    steps = np.sqrt(wu @ np.diff(u, axis=1) ** 2)
-    wrap_step = float(np.sqrt(wu @ (u[:, 0] - u[:, -1]) ** 2))
-    median_step = float(np.median(steps))
-    duplicate = median_step > 0 and wrap_step < _SEAM_DUPLICATE * median_step
-    period = n - 1 if duplicate else n
-    convention = "first_equals_last" if duplicate else "wraps"
-
-    if max_lag is not None and period > max_lag:
-        return None
-    u, wu = normalised(_one_cycle(x, root, period), w)
-    if u.shape[0] == 0 or period < 4:
         return None
     # Circular steps: dy[:, -1] is the seam step (last frame → first);
     # d2[:, 0] and d2[:, -1] are the velocity changes across it.
@@ -885,14 +862,68 @@ def _seam_cycle(
     # lags a smooth signal correlates highly without repeating).
     ks = range(2, int(min(_SEAM_MAX_REPEATS, period // max(min_lag, 2.0))) + 1)
     repeats = {k: float(spectrum @ np.cos(2 * np.pi * harmonics / k)) for k in ks}
-    repeat = max(repeats.values(), default=-1.0)
-
     confidence = (
         _clip01(2.0 - step_ratio)
         * _clip01((4.0 - velocity_ratio) / 2.0)
         * _clip01((activity - 0.2) / 0.3)
         * _clip01((harmonic_fraction - 0.6) / 0.25)
     )
+    beside = 0.5 * (g[-2] + g[0])
+    tiny = 1e-9 * (float(g.max()) + 1e-300)
+    continuity = abs(math.log((float(g[-1]) + tiny) / (float(beside) + tiny)))
+    return (period, step_ratio, velocity_ratio, activity, harmonic_fraction, repeats, confidence,
+            continuity)
+
+
+def _seam_cycle(
+    x: np.ndarray, names: Sequence[str], weights: np.ndarray, est: _Estimate, *,
+    min_lag: float, max_lag: float | None,
+) -> SeamCycle | None:
+    """The whole-clip seam test (see :func:`detect_cycles`); None when not applicable.
+
+    x: the unwrapped, not detrended channels of the group (n_channels, n_frames);
+    weights: the group's channel weights (without the periodicity factor);
+    est: the group's autocorrelation estimate; max_lag: an explicit longest period.
+    """
+    n = x.shape[1]
+    if not _seam_applicable(n, est, min_lag=min_lag, max_lag=max_lag):
+        return None
+    active = np.flatnonzero(weights > 0)
+    if active.size == 0:
+        return None
+    x = x[active]
+    w = weights[active]
+    names = [names[i] for i in active]
+    root = _root_position_rows(x, names)
+    others = np.setdiff1d(np.arange(x.shape[0]), root)
+    if others.size == 0:
+        return None  # only the root's travel: nothing says whether the pose loops
+
+    # Which convention: does the last frame repeat the first? (Root travel left
+    # out: it never repeats.) A clear duplicate decides; otherwise the
+    # convention whose seam step is most like its neighbours (a wrongly dropped
+    # frame leaves a double step; a wrongly kept duplicate, a one-frame stop).
+    u, wu = _normalised(x[others], w[others])
+    if u.shape[0] == 0:
+        return None
+    steps = np.sqrt(wu @ np.diff(u, axis=1) ** 2)
+    wrap_step = float(np.sqrt(wu @ (u[:, 0] - u[:, -1]) ** 2))
+    median_step = float(np.median(steps))
+    if median_step > 0 and wrap_step < _SEAM_DUPLICATE * median_step:
+        candidates = [n - 1]
+    else:
+        candidates = [n, n - 1]
+    if max_lag is not None:
+        candidates = [p for p in candidates if p <= max_lag]
+    features = [f for f in (_seam_features(x, root, w, p, min_lag) for p in candidates)
+                if f is not None]
+    if not features:
+        return None
+    # The seam step most like the steps beside it (ties: n, no frame dropped).
+    period, step_ratio, velocity_ratio, activity, harmonic_fraction, repeats, confidence, _ = min(
+        features, key=lambda f: f[-1])
+    convention = "first_equals_last" if period == n - 1 else "wraps"
+    repeat = max(repeats.values(), default=-1.0)
     ac_half = est.confidence >= CYCLIC_CONFIDENCE and math.isfinite(est.period_frames)
     if confidence < SEAM_CONFIDENCE:
         accepted = False

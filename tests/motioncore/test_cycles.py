@@ -387,3 +387,198 @@ def test_corpus_mixamo_stride_divides_its_exact_lap(corpus_dir) -> None:
     strides = round(lap / result.period_frames)
     assert strides >= 3
     assert abs(result.period_frames / (lap / strides) - 1) < 0.01
+
+
+# -- a clip that is itself one cycle (the whole-clip seam) ------------------------
+
+
+def _one_cycle_skeleton(n_frames: int, period: float, *, seed: int = 3, noise: float = 0.0,
+                        travel_per_cycle: float = 0.0) -> Motion:
+    """A run-like skeleton over frames 0 … n_frames−1 with a cycle of ``period``
+    frames: legs in anti-phase (odd harmonics), hips bobbing twice a cycle (even
+    harmonics, so the autocorrelation's best maximum is the half cycle), arms,
+    a root travelling forward ``travel_per_cycle`` per cycle with a surge."""
+    rng = np.random.default_rng(seed)
+    w = 2 * np.pi * np.arange(n_frames) / period
+    rows = {
+        "Hips.Xposition": 1.5 * np.sin(w + 0.3),
+        "Hips.Yposition": 90.0 + 4.0 * np.cos(2 * w) + 0.4 * np.sin(w),
+        "Hips.Zposition": travel_per_cycle * np.arange(n_frames) / period + 0.8 * np.sin(2 * w + 0.2),
+        "Hips.Yrotation": 6.0 * np.sin(w + 0.1),
+        "LeftUpLeg.Xrotation": 35.0 * np.sin(w) + 6 * np.sin(3 * w + 0.5),
+        "RightUpLeg.Xrotation": 35.0 * np.sin(w + np.pi) + 6 * np.sin(3 * (w + np.pi) + 0.5),
+        "LeftLeg.Xrotation": 30.0 + 25.0 * np.sin(w + 0.8) + 8 * np.sin(2 * w + 0.4),
+        "RightLeg.Xrotation": 30.0 + 25.0 * np.sin(w + 0.8 + np.pi) + 8 * np.sin(2 * w + 0.4),
+        "LeftArm.Zrotation": 20.0 * np.sin(w + np.pi) + 3 * np.sin(2 * w),
+        "RightArm.Zrotation": 20.0 * np.sin(w) + 3 * np.sin(2 * w),
+        "Spine.Yrotation": 4.0 * np.sin(w + 0.5) + 2 * np.cos(2 * w),
+    }
+    data = np.array(list(rows.values()))
+    if noise:
+        data = data + noise * data.std(axis=1, keepdims=True) * rng.standard_normal(data.shape)
+    return Motion.from_fps(data, list(rows), fps=30.0)
+
+
+def test_exactly_one_cycle_sine_with_harmonics_is_the_whole_clip() -> None:
+    """120 frames holding exactly one cycle (the frame after the last is frame 0)."""
+    t = np.arange(120)
+    x = np.vstack([_harmonic(120.0, 120), np.cos(2 * np.pi * t / 120) + 0.2 * np.sin(6 * np.pi * t / 120)])
+    result = detect_cycles(x, fps=30.0, track=False)
+    assert result.period_source == "seam"
+    assert result.period_frames == 120.0 and result.period_s == pytest.approx(4.0)
+    assert result.is_cyclic and result.confidence >= 0.8
+    assert result.seam is not None and result.seam.accepted
+    assert result.seam.convention == "wraps" and result.seam.period_frames == 120
+    assert result.groups["all"].period_source == "seam"
+    # the autocorrelation alone (half the clip at most) cannot see this cycle
+    alone = detect_cycles(x, fps=30.0, track=False, max_period_frames=60)
+    assert alone.seam is None and alone.period_source != "seam"
+    assert not (abs(alone.period_frames - 120) < 1)
+
+
+def test_first_frame_repeated_at_the_end_gives_n_minus_one() -> None:
+    """The other convention: frame n−1 is frame 0 again, so the loop is n−1 frames."""
+    x = _noisy(_harmonic(96.0, 97), seed=5, level=0.01)
+    x[-1] = x[0]
+    result = detect_cycles(x, fps=30.0, track=False)
+    assert result.period_source == "seam" and result.period_frames == 96.0
+    assert result.seam.convention == "first_equals_last"
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.03])
+@pytest.mark.parametrize("duplicate_last", [False, True])
+def test_one_cycle_run_beats_its_half_cycle_peak(noise: float, duplicate_last: bool) -> None:
+    """A one-cycle run moving forward: the autocorrelation's maximum is the half
+    cycle (and is confident); the seam says the whole clip is the cycle."""
+    period = 24
+    motion = _one_cycle_skeleton(period + (1 if duplicate_last else 0), period, noise=noise,
+                                 travel_per_cycle=200.0)
+    half = detect_cycles(motion, track=False, max_period_frames=motion.n_frames / 2)
+    assert half.period_source == "autocorrelation"
+    # (a 12-sample half cycle, seen about twice: the autocorrelation is rough here)
+    assert abs(half.period_frames / (period / 2) - 1) < 0.1 and half.is_cyclic
+    result = detect_cycles(motion, track=False, groups={"legs": ["LeftUpLeg", "RightUpLeg"]})
+    assert result.period_source == "seam" and result.period_frames == period
+    assert result.confidence >= 0.8 and result.is_cyclic
+    assert result.seam.convention == ("first_equals_last" if duplicate_last else "wraps")
+    assert "harmonic" in result.seam.reason
+    assert result.groups["legs"].period_source == "seam"
+    assert result.groups["legs"].period_frames == period
+    payload = json.loads(json.dumps(result.to_dict(), allow_nan=False))
+    assert payload["period_source"] == "seam" and payload["seam"]["accepted"] is True
+
+
+def test_a_clip_of_two_exact_cycles_keeps_the_cycle() -> None:
+    """Its end meets its start too, but it repeats at half its length."""
+    one = _one_cycle_skeleton(40, 40.0, seed=1)
+    two = Motion.from_fps(np.tile(one.data, (1, 2)), one.channels, fps=30.0)
+    result = detect_cycles(two, track=False)
+    assert result.period_source == "autocorrelation"
+    assert abs(result.period_frames / 40 - 1) < 0.01
+
+
+def test_multi_cycle_clips_keep_their_autocorrelation_period() -> None:
+    """Whole numbers of cycles loop at the clip's end; the fundamental stays the cycle."""
+    for cycles in (3, 5):
+        x = _noisy(_harmonic(50.0, 50 * cycles), seed=cycles)
+        result = detect_cycles(x, fps=30.0, track=False)
+        assert result.period_source == "autocorrelation"
+        assert abs(result.period_frames / 50 - 1) < 0.005
+
+
+@pytest.mark.parametrize("gesture", ["punch", "jump", "reach_and_return", "nod"])
+def test_gestures_whose_end_resembles_their_start_stay_non_cyclic(gesture: str) -> None:
+    """Rest → action → rest: the last pose is the first (the seam step is tiny),
+    but the clip is still at its ends, with no motion across the seam: it must
+    not become "one cycle"."""
+    t = np.arange(90.0)
+    bump = lambda centre, width: np.exp(-(((t - centre) / width) ** 2))  # noqa: E731
+    if gesture == "punch":
+        x = np.vstack([60 * bump(40, 7), -35 * bump(43, 8), 20 * bump(38, 10), 5 * bump(45, 5)])
+    elif gesture == "jump":
+        # crouch, push off and fly, land
+        x = np.vstack([90 + 30 * bump(45, 8) - 8 * bump(30, 4), 30 * bump(30, 4) - 15 * bump(45, 8),
+                       -25 * bump(47, 10)])
+    elif gesture == "reach_and_return":
+        # raise the arm, hold it up, lower it back to the start pose
+        up = 0.5 * (np.tanh((t - 25) / 4) - np.tanh((t - 65) / 6))
+        x = np.vstack([80 * up, -20 * up + 6 * bump(45, 5), 10 * up])
+    else:
+        # a deep nod and a small one
+        x = np.vstack([30 * bump(35, 6) + 12 * bump(58, 5), -8 * bump(36, 8) - 4 * bump(59, 6)])
+    names = [f"J{i}.Xrotation" for i in range(x.shape[0])]
+    result = detect_cycles(x, fps=30.0, channels=names, track=False)
+    assert result.seam is not None  # the seam test ran...
+    assert result.seam.step_ratio < 1.0  # ...on an end that meets the start
+    assert not result.seam.accepted and result.seam.confidence < 0.8
+    assert result.seam.activity < 0.2
+    assert result.period_source != "seam" and not result.is_cyclic
+
+
+def test_a_drifting_clip_does_not_loop() -> None:
+    """One cycle plus a steady turn of a non-root joint: its end does not meet its start."""
+    motion = _one_cycle_skeleton(48, 48.0)
+    data = motion.data.copy()
+    data[motion.channel_index("Spine.Yrotation")] += np.linspace(0, 60, 48)
+    data[motion.channel_index("LeftArm.Zrotation")] += np.linspace(0, 45, 48)
+    data[motion.channel_index("LeftUpLeg.Xrotation")] += np.linspace(0, 50, 48)
+    result = detect_cycles(motion.with_data(data), track=False)
+    assert result.period_source != "seam"
+
+
+def test_seam_test_follows_the_period_range() -> None:
+    x = _harmonic(120.0, 120)
+    assert detect_cycles(x, fps=30.0, track=False, max_period_frames=200).period_source == "seam"
+    assert detect_cycles(x, fps=30.0, track=False, max_period_frames=100).seam is None
+    assert detect_cycles(x, fps=30.0, track=False, min_period_frames=130).seam is None
+    assert detect_cycles(x[:7], fps=30.0, track=False).seam is None
+
+
+def _file_or_skip(corpus_dir, name: str):
+    path = corpus_dir / name
+    if not path.is_file():
+        pytest.skip(f"{name} is not in the corpus")
+    return _read(path)
+
+
+@pytest.mark.corpus
+def test_corpus_bandai_run_is_one_cycle_of_n_minus_one_frames(corpus_dir) -> None:
+    """The Bandai-Namco run: frame 23 is frame 0's pose with the root 200 further."""
+    motion = _file_or_skip(corpus_dir, "bandai_dataset-1_run_normal_001.bvh")
+    change = motion.data[:, -1] - motion.data[:, 0]
+    rotation = np.array([c.endswith("rotation") for c in motion.channels])
+    change[rotation] = (change[rotation] + 180.0) % 360.0 - 180.0  # the same angle
+    moved = [motion.channels[i] for i in np.flatnonzero(~rotation & (np.abs(change) > 1.0))]
+    assert moved == ["joint_Root.Zposition"]
+    # the pose is back: most angles exactly, none off by more than a few degrees
+    assert np.median(np.abs(change[rotation])) < 1e-3 and np.abs(change[rotation]).max() < 5.0
+    result = detect_cycles(motion, track=False, groups=default_joint_groups(motion))
+    assert result.period_source == "seam"
+    assert result.period_frames == motion.n_frames - 1
+    assert result.seam.convention == "first_equals_last"
+    assert result.is_cyclic and result.confidence >= 0.8
+    assert result.groups["legs"].period_frames == motion.n_frames - 1
+
+
+@pytest.mark.corpus
+def test_corpus_mixamo_in_place_walk_is_one_cycle(corpus_dir) -> None:
+    """31 frames, one in-place walk cycle, the frame after the last is frame 0."""
+    motion = _file_or_skip(corpus_dir, "mixamo_walking_inplace_mixed6ch_30fps.bvh")
+    result = detect_cycles(motion, track=False)
+    assert result.period_source == "seam"
+    assert result.period_frames == motion.n_frames
+    assert result.seam.convention == "wraps" and result.is_cyclic
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("local_file", [
+    "xia_neutral_16_000_jump.bvh", "xia_depressed_18_000_punch.bvh",
+    "mixamo_gangnam_style_60fps.bvh", "freebvh_mixamorig_sample.bvh",
+    "odd_keyframes_frametime_1s.bvh", "mocapbank_sample_zxy.bvh",
+    "cmu_08_01_walk_daz_zxy.bvh", "truebones_elephant_idle1_all6ch.bvh",
+])
+def test_corpus_clips_that_are_not_one_cycle(corpus_dir, local_file: str) -> None:
+    """Gestures, a dance routine that loops as a whole, short unlabelled clips,
+    multi-cycle walks and idles: none is reported as one whole-clip cycle."""
+    result = detect_cycles(_file_or_skip(corpus_dir, local_file), track=False, per_channel=False)
+    assert result.period_source != "seam"
