@@ -16,7 +16,13 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    smallest 11-smooth length ≥ ``P``, so the DCT-IV stays fast): the residual
    is resampled by ``r = N / P`` (cubic convolution, ``u = r·t``). Without
    this, a 97.3-frame cycle cut into 97-frame blocks slips 0.3 frame per
-   replicated block;
+   replicated block. A long open clip (≥ 6 cycles) whose whole-clip cycle
+   confidence is below 0.95 (its pace may change) gets a *variable-rate*
+   warp instead, when :func:`motioncore.detect_cycles`' period track spreads
+   by ≥ 4%: ``u(t) = ∫ N / P(t) dt`` gives every local cycle ``N`` samples,
+   the dilation below runs on ``u`` as before, and output frame ``i`` is
+   read at ``v_i = q + s·u(i/s)``, so each output cycle has the local period
+   of the source time it shows;
 4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
    with the block grid shifted by ``q`` samples (mirror padding inside block
    0) so that the last *interior* block ends exactly on the clip's last
@@ -106,6 +112,11 @@ _CYCLIC_CONFIDENCE = 0.5
 _CHUNK_CHANNELS = 8
 # Cycle detection decimates clips longer than twice this (see _detect).
 _DETECT_FRAMES = 1024
+# Pace warp (see _pace_warp): tried on open clips of at least this many cycles
+# whose whole-clip cycle confidence is below this (a steady clip scores 0.99+,
+# a 40 → 60-frame pace change 0.92).
+_PACE_CYCLES = 6.0
+_PACE_MAX_CONFIDENCE = 0.95
 # The report measures about this many output samples at most (see _measure).
 _MEASURE_SAMPLES = 250_000
 # Report: YIN period check on at most this many channels (the most energetic).
@@ -412,6 +423,9 @@ class _Plan:
     positions: np.ndarray  # p_j, source block position of each output block
     circular: bool
     sample_at: np.ndarray  # warped output coordinate of each output frame
+    # Warped coordinate u of each input frame for a variable-rate warp (a clip
+    # whose pace changes, see _pace_warp); None: uniform, u = warp_ratio · t.
+    warp_frames: np.ndarray | None = None
 
 
 def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -450,16 +464,31 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
     return sparse.csr_matrix((weights.ravel(), (taps.ravel(), cols)), shape=(n, m))
 
 
-def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool) -> _Plan | None:
-    """Block geometry, or None when the clip is too short for one interior block."""
+def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
+          local_periods: np.ndarray | None = None) -> _Plan | None:
+    """Block geometry, or None when the clip is too short for one interior block.
+
+    ``local_periods`` [shape=(n_frames,)] (open clips only): the period at
+    each input frame, for a variable-rate warp ``u(t) = ∫ N / P(t) dt`` that
+    gives every local cycle ``N`` samples (module docstring, step 3).
+    """
     if not math.isfinite(period_frames) or period_frames < 2:
         return None
+    if loop:
+        local_periods = None
+    longest = period_frames if local_periods is None else float(local_periods.max())
     # An 11-smooth block length: scipy's DCT-IV of a length with a large prime
     # factor (97, 151...) runs an O(N²) pass; the warp absorbs the difference.
-    n_block = fast_block_length(int(math.ceil(period_frames - 1e-9)))
+    n_block = fast_block_length(int(math.ceil(longest - 1e-9)))
     r = n_block / period_frames
     half = n_block // 2
-    n_warped = int(math.floor((n_frames - 1) * r + 1e-9)) + 1
+    warp_frames = None
+    if local_periods is None:
+        n_warped = int(math.floor((n_frames - 1) * r + 1e-9)) + 1
+    else:
+        mid = 0.5 * (local_periods[1:] + local_periods[:-1])
+        warp_frames = np.concatenate([[0.0], np.cumsum(n_block / mid)])
+        n_warped = int(math.floor(warp_frames[-1] + 1e-9)) + 1
     if loop:
         # The loop's first frame sits mid-block, where the folds give the
         # neighbouring block (the loop's end) no weight: it shows the start
@@ -489,7 +518,17 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool) -> _Pl
         positions = np.clip(u_centre / n_block - 0.5, first, interior)
         sample_at = (q + np.arange(n_out) * (span / n_out)) % span
         return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, True, sample_at)
-    sample_at = q + np.arange(n_out, dtype=np.float64) * r
+    if warp_frames is None:
+        sample_at = q + np.arange(n_out, dtype=np.float64) * r
+    else:
+        # Output frame i shows source time i/s at the source's local rate, so
+        # on the warped axis the output is the source dilated by s:
+        # v_i = q + s·u(i/s) (u continued linearly past the last frame).
+        t_src = np.arange(n_out, dtype=np.float64) / s
+        last_rate = warp_frames[-1] - warp_frames[-2] if n_frames > 1 else r
+        u = np.interp(t_src, np.arange(n_frames, dtype=np.float64), warp_frames)
+        u += np.maximum(t_src - (n_frames - 1), 0.0) * last_rate
+        sample_at = q + s * u
     v_last = float(sample_at[-1])
     # The last output block's right half is not unfolded (its coefficients come
     # from an interior block): keep every sample we read left of that half.
@@ -499,7 +538,41 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool) -> _Pl
     positions = np.clip(u_centre / n_block - 0.5, first, interior)
     positions[0] = 0.0
     positions[1] = 1.0
-    return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, False, sample_at)
+    return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, False, sample_at,
+                 warp_frames)
+
+
+# A pace warp is built only when the track's periods spread at least this much
+# (relative), and each track point needs this confidence to count.
+_PACE_SPREAD = 0.04
+_PACE_CONFIDENCE = 0.5
+
+
+def _pace_warp(analysis: CycleAnalysis, n_frames: int, period_frames: float
+               ) -> np.ndarray | None:
+    """The local period at each frame from the period track, or None (steady pace).
+
+    The track's windows sometimes lock on two strides, or on one step
+    (half a cycle); each point is folded by a power of two onto the clip's
+    period (the block must stay one cycle) and kept within 1/1.4 … 1.4 of it;
+    points below ``_PACE_CONFIDENCE`` are dropped. Linear between the points,
+    constant past the first and last.
+    """
+    pts = [(p.frame, p.period_frames) for p in analysis.track
+           if math.isfinite(p.period_frames) and p.period_frames > 0
+           and p.confidence >= _PACE_CONFIDENCE]
+    if len(pts) < 3:
+        return None
+    frames = np.array([f for f, _ in pts], dtype=np.float64)
+    periods = np.array([p for _, p in pts], dtype=np.float64)
+    periods *= 2.0 ** np.round(np.log2(period_frames / periods))
+    keep = np.abs(np.log(periods / period_frames)) <= math.log(1.4)
+    if keep.sum() < 3:
+        return None
+    frames, periods = frames[keep], periods[keep]
+    if np.ptp(periods) < _PACE_SPREAD * period_frames:
+        return None
+    return np.interp(np.arange(n_frames, dtype=np.float64), frames, periods)
 
 
 def _dilate_chunk(
@@ -641,7 +714,12 @@ def lct_dilate(
 def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
     lct = LappedCosineTransform(plan.block_length, window="sine")
     n_block = plan.block_length
-    warp_in = _cubic_matrix(x.shape[1], np.arange(plan.n_warped) / plan.warp_ratio)
+    if plan.warp_frames is None:
+        warp_in = _cubic_matrix(x.shape[1], np.arange(plan.n_warped) / plan.warp_ratio)
+    else:
+        warp_in = _cubic_matrix(x.shape[1], np.interp(
+            np.arange(plan.n_warped, dtype=np.float64), plan.warp_frames,
+            np.arange(x.shape[1], dtype=np.float64)))
     n_out = plan.sample_at.size
     if plan.circular:
         n_k = plan.positions.size
@@ -650,8 +728,7 @@ def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
         warp_out = _cubic_matrix((n_k + 4) * n_block, at)
     else:
         n_blocks_out = plan.positions.size
-        warp_out = _cubic_matrix(n_blocks_out * n_block, plan.offset + np.arange(n_out) *
-                                 plan.warp_ratio)
+        warp_out = _cubic_matrix(n_blocks_out * n_block, plan.sample_at)
     out = np.empty((x.shape[0], n_out))
     chunk = _chunk_channels(max(n_out, x.shape[1]))
     for start in range(0, x.shape[0], chunk):
@@ -678,7 +755,7 @@ def _border_frames(plan: _Plan, n_out: int) -> np.ndarray:
         span = n_blocks * plan.block_length
         frames = ((borders_v - plan.offset) % span) * (n_out / span)
     else:
-        frames = (borders_v - plan.offset) / plan.warp_ratio
+        frames = np.interp(borders_v, plan.sample_at, np.arange(n_out, dtype=np.float64))
     idx = np.unique(np.round(frames[:, None] + np.arange(-2, 3)[None, :]).astype(np.intp))
     return idx[(idx >= 0) & (idx < n_out - 1)]
 
@@ -799,6 +876,23 @@ def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
                    for name, g in analysis.groups.items()}
     return replace(analysis, period_frames=analysis.period_frames * step, fps=fps, n_frames=n,
                    groups=groups_full)
+
+
+def _detect_pace(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
+                 period_frames: float) -> np.ndarray | None:
+    """Local periods [shape=(n_frames,)] from detect_cycles' period track, or None."""
+    n = x.shape[1]
+    step = 1
+    while n // (2 * step) >= _DETECT_FRAMES:
+        step *= 2
+    analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
+                             track=True, per_channel=False,
+                             track_window_frames=max(8, int(round(3.5 * period_frames / step))))
+    if step > 1:
+        analysis = replace(analysis, track=tuple(
+            replace(p, frame=p.frame * step, period_frames=p.period_frames * step)
+            for p in analysis.track))
+    return _pace_warp(analysis, n, period_frames)
 
 
 def _moving_position_joint(data: np.ndarray, names: tuple[str, ...]) -> str | None:
@@ -930,6 +1024,17 @@ def retime(
     # 3-6. the retime proper, on the continuous residual.
     if chosen == "lct":
         assert plan is not None
+        if (not loop and cycles_in is not None and cycles_in >= _PACE_CYCLES
+                and confidence < _PACE_MAX_CONFIDENCE):
+            # A long clip the whole-clip period fits poorly: its pace may change.
+            local = _detect_pace(x, fps_v, names, period)
+            paced = _plan(n, n_out, period, loop=False, local_periods=local) \
+                if local is not None else None
+            if paced is not None:
+                plan = paced
+                notes.append(f"pace changes: variable-rate warp from the period track (local "
+                             f"periods {local.min():.1f}–{local.max():.1f} frames), each local "
+                             "cycle one block")
         y = _run_lct(x, plan)
     elif chosen == "reparam":
         plan = None

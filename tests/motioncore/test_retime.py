@@ -113,6 +113,23 @@ def test_output_stays_in_the_input_range_when_cycles_differ(factor: float) -> No
     np.testing.assert_allclose(y[:, 0], x[:, 0], atol=1e-12)
 
 
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_a_changing_pace_keeps_its_local_period(factor: float) -> None:
+    # Period 40 → 60 frames over 1800 frames: one block length for the whole
+    # clip would give every output cycle ~50 frames (a local error of ~5%);
+    # the period track's warp gives each local cycle one block.
+    n, p0, p1 = 1800, 40.0, 60.0
+    k = (p1 - p0) / n
+    phase = 2 * np.pi * np.log1p(k * np.arange(n) / p0) / k
+    x = np.stack([np.sin(phase), np.cos(phase) + 0.5 * np.sin(2 * phase + 1)])
+    result = retime(x, fps=FPS, factor=factor, method="lct")
+    assert any(note.startswith("pace changes") for note in result.report.notes)
+    err = q.local_period_error(x, result.data, window_frames=300)
+    assert np.all(err < 0.01), err
+    assert np.nanmax(q.overshoot(x, result.data)) < 0.005
+    np.testing.assert_allclose(result.data[:, 0], x[:, 0], atol=1e-9)
+
+
 def test_phase_relation_between_coupled_channels_is_kept() -> None:
     period = 52.9
     t = np.arange(600)
