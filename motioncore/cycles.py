@@ -130,6 +130,7 @@ __all__ = [
     "CycleAnalysis",
     "SeamCycle",
     "SEAM_CONFIDENCE",
+    "loop_cycle",
     "detect_cycles",
     "default_joint_groups",
     "windowed_autocorrelation",
@@ -769,16 +770,51 @@ def _root_position_rows(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
     return np.zeros(0, dtype=np.intp)
 
 
-def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> np.ndarray:
-    """The first ``period`` frames of x, with the root's travel per cycle removed.
+def loop_cycle(
+    data: object, period_frames: int, *, travel_rows: Sequence[int] | np.ndarray = ()
+) -> np.ndarray:
+    """The one cycle of a clip that is itself one loop, as a periodic signal.
 
-    The root advances by ``D`` per cycle (a run cycle moving forward): for
-    ``period = n − 1`` that is ``x[n−1] − x[0]`` exactly; for ``period = n`` the
-    frame after the last is not in the clip, so ``D`` puts the step across the
-    seam at the mean of the two steps beside it. Subtracting ``D·t / period``
-    leaves a signal that repeats (when the clip loops). Rotations keep their
-    values: a loop returns to its start angle.
+    Parameters
+    ----------
+    data : array_like [shape=(n_channels, n_frames)], continuous signals
+        (rotations unwrapped)
+    period_frames : int, ``n_frames − 1`` (the last frame repeats the first) or
+        ``n_frames`` (the frame after the last is the first):
+        :attr:`SeamCycle.period_frames`
+    travel_rows : rows that advance by ``D`` per cycle (the root's travel, or
+        what is left of it once a trend line is removed). ``D`` is
+        ``x[n−1] − x[0]`` for ``period_frames = n − 1``; for ``n`` the frame
+        after the last is not in the clip, and ``D`` puts the step across the
+        seam at the mean of the two steps beside it. ``D·t/P`` is removed from
+        those rows; other rows keep their values (a loop returns to its start
+        angle).
+
+    Returns
+    -------
+    np.ndarray [shape=(n_channels, period_frames)], float64, a new array:
+    frames 0 … P−1 of the clip, so that ``cycle[:, t % P]`` (plus ``D·t/P`` on
+    the travel rows) continues the clip seamlessly past its end.
     """
+    x = np.asarray(data, dtype=np.float64)
+    if x.ndim != 2:
+        raise MotionValidationError(
+            f"data must have shape (n_channels, n_frames), got {x.shape}", field="data")
+    n = x.shape[1]
+    if isinstance(period_frames, bool) or int(period_frames) != period_frames or \
+            int(period_frames) not in (n - 1, n) or int(period_frames) < 2:
+        raise ParameterError(
+            f"period_frames must be n_frames − 1 or n_frames ({n - 1} or {n}), got {period_frames!r}",
+            parameter="period_frames")
+    rows = np.asarray(travel_rows, dtype=np.intp).reshape(-1)
+    if rows.size and (rows.min() < -x.shape[0] or rows.max() >= x.shape[0]):
+        raise ParameterError(f"travel_rows out of range for {x.shape[0]} channels: {rows}",
+                             parameter="travel_rows")
+    return _one_cycle(x, rows, int(period_frames))
+
+
+def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> np.ndarray:
+    """:func:`loop_cycle` without the checks."""
     y = np.array(x[:, :period], dtype=np.float64)
     if root.size:
         n = x.shape[1]
