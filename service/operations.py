@@ -495,18 +495,6 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     return OperationResult({"report": result.report.to_dict()}, out)
 
 
-def _core_has(module: str) -> bool:
-    """Whether a core module is present (operations appear as their core lands)."""
-    import importlib.util
-
-    return importlib.util.find_spec(f"motioncore.{module}") is not None
-
-
-# Operation name -> the core module it needs.
-_NEEDS = {"cycles": "cycles", "lct": "lct", "lct_inverse": "lct", "harmonics": "harmonics",
-          "retime": "retime", "filter": "filters"}
-
-
 def _filter(params: FilterParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
     from motioncore import filters
 
@@ -547,7 +535,7 @@ def _registry() -> dict[str, Operation]:
         Operation("filter", FilterParams, _filter, returns_motion=True,
                   summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain"),
     ]
-    return {op.name: op for op in ops if _core_has(_NEEDS[op.name])}
+    return {op.name: op for op in ops}
 
 
 OPERATIONS: Mapping[str, Operation] = _registry()

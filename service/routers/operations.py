@@ -161,19 +161,18 @@ def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
 
 
 for _path, _name, _operation_id in ROUTES:
-    if _name in OPERATIONS:
-        _op = OPERATIONS[_name]
-        router.add_api_route(
-            _path,
-            _endpoint(_op),
-            methods=["POST"],
-            operation_id=_operation_id,
-            summary=_op.summary,
-            responses=_responses(_op),
-            openapi_extra={"requestBody": operation_body(_op.params_model)},
-        )
+    _op = OPERATIONS[_name]
+    router.add_api_route(
+        _path,
+        _endpoint(_op),
+        methods=["POST"],
+        operation_id=_operation_id,
+        summary=_op.summary,
+        responses=_responses(_op),
+        openapi_extra={"requestBody": operation_body(_op.params_model)},
+    )
 
 
 def body_models() -> list[type[BaseModel]]:
     """The params models, read by hand, whose schemas the app adds to the OpenAPI document."""
-    return [OPERATIONS[name].params_model for _, name, _ in ROUTES if name in OPERATIONS]
+    return [OPERATIONS[name].params_model for _, name, _ in ROUTES]
