@@ -195,13 +195,14 @@ def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float, sett
     so operations check this deployment's limits). Every other case — unknown,
     terminal, running under a live lease elsewhere — is a duplicate delivery.
     """
+    # The common case first: a queued job, claimed in one UPDATE.
+    if store.claim_job(worker, job_id) is not None:
+        with _Heartbeat(store, job_id, worker, period_s=lease_s / 3.0):
+            return run_job(store, job_id, worker=worker, settings=settings)
     job = store.get_job(job_id)
-    if job is None or job.status in TERMINAL_STATUSES:
-        return None
-    if job.status == "queued":
-        if store.claim_job(worker, job_id) is None:
-            return None  # another worker won, or it was cancelled meanwhile
-    elif job.worker != worker:
+    if job is None or job.status in TERMINAL_STATUSES or job.status == "queued":
+        return None  # unknown, finished, or claimed-and-requeued meanwhile (its new message runs it)
+    if job.worker != worker:
         reclaim = getattr(store, "reclaim_job", None)
         if reclaim is None or reclaim(job_id, worker, max_attempts=max_attempts) is None:
             log.info("job %s is running on %s under a live lease; duplicate delivery ignored", job_id, job.worker)
