@@ -771,8 +771,9 @@ def _root_position_rows(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
 
 
 def loop_cycle(
-    data: object, period_frames: int, *, travel_rows: Sequence[int] | np.ndarray = ()
-) -> np.ndarray:
+    data: object, period_frames: int, *, travel_rows: Sequence[int] | np.ndarray = (),
+    return_drift: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """The one cycle of a clip that is itself one loop, as a periodic signal.
 
     Parameters
@@ -788,13 +789,18 @@ def loop_cycle(
         after the last is not in the clip, and ``D`` puts the step across the
         seam at the mean of the two steps beside it. ``D·t/P`` is removed from
         those rows; other rows keep their values (a loop returns to its start
-        angle).
+        angle). (A least-squares line through one cycle is no substitute: the
+        oscillation tilts it, by about ``6A/(πP)`` per frame for a sine of
+        amplitude ``A``.)
+    return_drift : bool, also return ``D``
 
     Returns
     -------
-    np.ndarray [shape=(n_channels, period_frames)], float64, a new array:
-    frames 0 … P−1 of the clip, so that ``cycle[:, t % P]`` (plus ``D·t/P`` on
-    the travel rows) continues the clip seamlessly past its end.
+    cycle : np.ndarray [shape=(n_channels, period_frames)], float64, a new array:
+        frames 0 … P−1 of the clip, so that ``cycle[:, t % P]`` (plus ``D·t/P`` on
+        the travel rows) continues the clip seamlessly past its end
+    drift : np.ndarray [shape=(n_channels,)], ``D`` per cycle (0 off the travel
+        rows); only with ``return_drift=True``
     """
     x = np.asarray(data, dtype=np.float64)
     if x.ndim != 2:
@@ -810,20 +816,23 @@ def loop_cycle(
     if rows.size and (rows.min() < -x.shape[0] or rows.max() >= x.shape[0]):
         raise ParameterError(f"travel_rows out of range for {x.shape[0]} channels: {rows}",
                              parameter="travel_rows")
-    return _one_cycle(x, rows, int(period_frames))
+    cycle, drift = _one_cycle(x, rows, int(period_frames))
+    return (cycle, drift) if return_drift else cycle
 
 
-def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> np.ndarray:
-    """:func:`loop_cycle` without the checks."""
+def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`loop_cycle` without the checks: (cycle, drift per cycle)."""
     y = np.array(x[:, :period], dtype=np.float64)
-    if root.size:
+    drift = np.zeros(x.shape[0])
+    if root.size and x.shape[1] >= 2:
         n = x.shape[1]
         r = x[root]
-        drift = r[:, n - 1] - r[:, 0]
+        d = r[:, n - 1] - r[:, 0]
         if period == n:
-            drift = drift + 0.5 * ((r[:, n - 1] - r[:, n - 2]) + (r[:, 1] - r[:, 0]))
-        y[root] -= drift[:, None] * (np.arange(period) / period)[None, :]
-    return y
+            d = d + 0.5 * ((r[:, n - 1] - r[:, n - 2]) + (r[:, 1] - r[:, 0]))
+        y[root] -= d[:, None] * (np.arange(period) / period)[None, :]
+        drift[root] = d
+    return y, drift
 
 
 def _seam_weights(spread: np.ndarray, names: Sequence[str], energy: np.ndarray) -> np.ndarray:
@@ -870,7 +879,7 @@ def _seam_features(
     like its neighbours, large for a one-frame stop or a double step."""
     if period < 4:
         return None
-    u, wu = _normalised(_one_cycle(x, root, period), w)
+    u, wu = _normalised(_one_cycle(x, root, period)[0], w)
     if u.shape[0] == 0:
         return None
     # Circular steps: dy[:, -1] is the seam step (last frame → first);
