@@ -497,6 +497,11 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     else:
         # Shift the grid so the last interior block's fold ends on the last sample.
         q = (half - n_warped) % n_block
+        if n_out < n_frames and q >= n_block - half:
+            # A compression reaches the clip's end anyway; what matters is that
+            # the first frame sits in block 0's unfaded part, so output block 1
+            # may already take a later source block (see positions[1] below).
+            q -= n_block - half
     if q > n_warped - 2:
         return None
     total = n_warped + q
@@ -535,9 +540,16 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     n_blocks_out = max(2, int(math.floor((v_last + 2.0 - half) / n_block)) + 2)
     j = np.arange(n_blocks_out, dtype=np.float64)
     u_centre = q + ((j + 0.5) * n_block - q) / s
-    positions = np.clip(u_centre / n_block - 0.5, first, interior)
+    raw = u_centre / n_block - 0.5
+    positions = np.clip(raw, first, interior)
     positions[0] = 0.0
-    positions[1] = 1.0
+    # Output block 1 is source block 1 (consecutive to block 0: exact) unless a
+    # compression (s < 1) already points it further on and the first frame
+    # (sample q) lies before block 0's fade-out — then it takes that block, so
+    # the start is not held back by a block (open clips are overlap-added
+    # without fold aliases, any block may follow block 0).
+    if raw[1] <= 1.0 or q >= n_block - half:
+        positions[1] = 1.0
     return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, False, sample_at,
                  warp_frames)
 

@@ -130,6 +130,17 @@ def test_a_changing_pace_keeps_its_local_period(factor: float) -> None:
     np.testing.assert_allclose(result.data[:, 0], x[:, 0], atol=1e-9)
 
 
+def test_a_compressed_pendulum_decays_from_its_start() -> None:
+    # ×0.25 of a 7.5-cycle decaying pendulum: output block 1 must already show
+    # the source at 4× speed (it used to be source block 1 whatever the
+    # factor, holding the start's large swings back: envelope error 0.65).
+    t = np.arange(900)
+    pend = ((1.0 - t / (1.15 * t.size)) ** 2 * np.cos(2 * np.pi * t / 120.0))[None]
+    y = retime(pend, fps=FPS, factor=0.25, method="lct").data
+    assert q.envelope_error(pend, y, window_frames=120.0)[0] < 0.3
+    assert y[0, 0] == pytest.approx(pend[0, 0], abs=1e-12)
+
+
 def test_phase_relation_between_coupled_channels_is_kept() -> None:
     period = 52.9
     t = np.arange(600)
