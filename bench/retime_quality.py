@@ -441,25 +441,28 @@ def main(argv: list[str] | None = None) -> int:
                 methods)
     verdicts = print_table("all", all_pooled, methods)
 
-    print("\n== the envelope figure's floor: each input against itself shifted half a cycle ==")
-    print("  (no retime at all; a sliding RMS over one cycle ripples with the phase, and real")
-    print("  cycles differ, so a retime, which cannot put its cycles in phase with x at s·t,")
-    print("  is measured against this, not against 0)")
-    floor: dict[str, list[np.ndarray]] = {}
-    for clip in clips:
-        half = int(round(clip.period_frames / 2))
-        ok = active_rows(clip.x)
-        if clip.x.shape[1] - half < 2 * clip.period_frames or not ok.any():
-            continue
-        env = q.envelope_error(clip.x[ok, half:], clip.x[ok, :-half],
-                               window_frames=clip.period_frames)
-        floor.setdefault(clip.group, []).append(env)
-    for group, vals in floor.items():
-        arr = np.concatenate(vals)
-        arr = arr[np.isfinite(arr)]
-        if arr.size:
-            print(f"  {group:10s} envelope error median {_fmt(float(np.median(arr)))}, "
-                  f"p90 {_fmt(float(np.percentile(arr, 90)))} ({len(vals)} clips)")
+    print("\n== how the envelope figure reads real clips: each input against itself shifted ==")
+    print("  (no retime at all: the figure's sensitivity to a time misalignment of a quarter")
+    print("  and a half cycle; real cycles differ from one another, and a retime that repeats")
+    print("  or skips whole cycles is out of step with x at s·t by up to half a cycle)")
+    for frac in (0.25, 0.5):
+        floor: dict[str, list[np.ndarray]] = {}
+        for clip in clips:
+            shift = max(1, int(round(frac * clip.period_frames)))
+            half = int(round(clip.period_frames / 2))
+            ok = active_rows(clip.x)
+            if clip.x.shape[1] - half < 2 * clip.period_frames or not ok.any():
+                continue
+            env = q.envelope_error(clip.x[ok, shift:], clip.x[ok, :-shift],
+                                   window_frames=clip.period_frames)
+            floor.setdefault(clip.group, []).append(env)
+        for group, vals in floor.items():
+            arr = np.concatenate(vals)
+            arr = arr[np.isfinite(arr)]
+            if arr.size:
+                print(f"  shift {frac:.2f} cycle, {group:10s} envelope error median "
+                      f"{_fmt(float(np.median(arr)))}, p90 {_fmt(float(np.percentile(arr, 90)))} "
+                      f"({len(vals)} clips)")
 
     print("\n== lct per clip, all factors pooled: median / p90 ==")
     short = ("period_error", "jump_ratio", "acceleration_ratio", "overshoot",
