@@ -441,6 +441,30 @@ def main(argv: list[str] | None = None) -> int:
                 methods)
     verdicts = print_table("all", all_pooled, methods)
 
+    print("\n== how the period figure reads real clips: YIN per channel of x against the")
+    print("  skeleton's median YIN period, same windows as the period error (no retime: what a")
+    print("  retime that gives the whole skeleton one period, as it must, scores about this) ==")
+    spread: dict[str, list[np.ndarray]] = {}
+    for clip in clips:
+        ok = active_rows(clip.x)
+        n_x = clip.x.shape[1]
+        if n_x < 2 * clip.period_frames or not ok.any():
+            continue
+        width = min(n_x, int(round(PERIOD_WINDOW_S * clip.fps)))
+        starts = list(range(0, n_x - width + 1, max(1, width // 2)))
+        errs = []
+        for a in starts:
+            per = q.yin_period(clip.x[ok, a : a + width], max_period=width / 2.0).period_frames
+            errs.append(np.abs(per / np.nanmedian(per) - 1.0) if np.isfinite(per).any()
+                        else per)
+        spread.setdefault(clip.group, []).append(np.nanmedian(np.stack(errs), axis=0))
+    for group, vals in spread.items():
+        arr = np.concatenate(vals)
+        arr = arr[np.isfinite(arr)]
+        if arr.size:
+            print(f"  {group:10s} period spread median {_fmt(float(np.median(arr)))}, "
+                  f"p90 {_fmt(float(np.percentile(arr, 90)))} ({len(vals)} clips)")
+
     print("\n== how the envelope figure reads real clips: each input against itself shifted ==")
     print("  (no retime at all: the figure's sensitivity to a time misalignment of a quarter")
     print("  and a half cycle; real cycles differ from one another, and a retime that repeats")
