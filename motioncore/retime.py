@@ -84,7 +84,7 @@ import numpy as np
 from scipy import sparse
 
 from . import quality as _q
-from .cycles import CycleAnalysis, detect_cycles
+from .cycles import CycleAnalysis, detect_cycles, loop_cycle
 from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
@@ -1001,9 +1001,27 @@ def retime(
     cyclic = bool(analysis is not None and analysis.is_cyclic and math.isfinite(period))
     cycles_in = n / period if math.isfinite(period) and period > 0 else None
     plan = _plan(n, n_out, period, loop=loop) if cyclic else None
+    # A clip that is itself one loopable cycle (detect_cycles' whole-clip seam,
+    # a game's "run cycle, looping"): too short for an interior LCT block, and
+    # none is needed: the dilation of a periodic clip replicates its one-cycle
+    # packet, so whole cycles are laid end to end (loop mode: K = round(n_out/P)
+    # of them on a circle sampled at n_out frames). By cycles2, for issue 3.
+    seam_period = seam_cycles = None
+    if (cyclic and method in ("auto", "lct") and analysis is not None
+            and analysis.period_source == "seam" and analysis.seam is not None):
+        # At the full frame rate (the analysis may have run decimated).
+        seam_period = n - 1 if analysis.seam.convention == "first_equals_last" else n
+        seam_cycles = max(1, int(round(n_out / seam_period)))
+        period, plan, cycles_in = float(seam_period), None, n / seam_period
 
     chosen = method
-    if method == "auto":
+    if seam_period is not None:
+        chosen = "lct"
+        reason = (f"one loopable cycle: the clip's end meets its start (period {seam_period} "
+                  f"frames from the whole-clip seam, confidence {confidence:.2f}): "
+                  + (f"{seam_cycles} whole cycles on the loop" if loop else
+                     "whole cycles laid end to end (the LCT packet of a periodic clip, replicated)"))
+    elif method == "auto":
         if not cyclic:
             chosen = "reparam"
             reason = (f"no reliable cycle (confidence {confidence:.2f} < {_CYCLIC_CONFIDENCE}): "
@@ -1034,7 +1052,35 @@ def retime(
         reason = "requested"
 
     # 3-6. the retime proper, on the continuous residual.
-    if chosen == "lct":
+    seam_ramp = None
+    if seam_period is not None:
+        # A least-squares line through one cycle is tilted by the oscillation
+        # (a root swaying sideways would drift away): the ROOT keeps the clip's
+        # travel per cycle, D/P per frame, instead (added back after measuring).
+        cycle, drift = loop_cycle(x, seam_period, travel_rows=trend_rows, close_seam=True,
+                                    return_drift=True)
+        if trend_rows.size:
+            seam_ramp = drift[trend_rows, None] * (np.arange(n_out) / seam_period)[None, :]
+            velocity = {names[i]: velocity[names[i]] + float(drift[i]) / seam_period * fps_v
+                        for i in trend_rows}
+        if loop and seam_cycles * seam_period > n_out:
+            # Fewer frames than the cycles hold: the periodic cycle resampled in
+            # the Fourier domain, harmonic h to output bin h·K, those at or above
+            # the output's Nyquist dropped (a cubic would alias them).
+            spectrum = np.fft.rfft(cycle, axis=1)
+            top = min((seam_period - 1) // 2, -(-n_out // (2 * seam_cycles)) - 1)
+            bins = np.zeros((cycle.shape[0], n_out // 2 + 1), dtype=np.complex128)
+            bins[:, 0] = spectrum[:, 0]
+            bins[:, seam_cycles * np.arange(1, top + 1)] = spectrum[:, 1 : top + 1]
+            y = np.fft.irfft(bins * (n_out / seam_period), n=n_out, axis=1)
+            notes.append(f"one-cycle loop compressed: harmonics above {top} of the cycle "
+                         f"dropped ({n_out} frames for {seam_cycles} cycles of {seam_period})")
+        elif loop:
+            at = (np.arange(n_out) * (seam_cycles * seam_period / n_out)) % seam_period
+            y = np.asarray(cycle @ _cubic_matrix(seam_period, at, circular=True))
+        else:
+            y = cycle[:, np.arange(n_out) % seam_period]
+    elif chosen == "lct":
         assert plan is not None
         if (not loop and cycles_in is not None and cycles_in >= _PACE_CYCLES
                 and confidence < _PACE_MAX_CONFIDENCE):
@@ -1076,6 +1122,8 @@ def retime(
     out = y
     if trend_rows.size and split is not None:
         out[trend_rows] += split.trend_frames(n_out)[trend_rows]
+    if seam_ramp is not None:
+        out[trend_rows] += seam_ramp
     if rot_rows.size:
         out = wrap_rotations(out, names)
     out.setflags(write=False)
@@ -1083,6 +1131,9 @@ def retime(
     loop_period = None
     if loop and plan is not None and plan.circular:
         loop_cycles = int(plan.positions.size)
+        loop_period = n_out / loop_cycles
+    elif loop and seam_cycles is not None:
+        loop_cycles = seam_cycles
         loop_period = n_out / loop_cycles
     report = RetimeReport(
         method=chosen,
@@ -1099,11 +1150,17 @@ def retime(
         cycle_confidence=confidence,
         is_cyclic=cyclic,
         cycles_in=cycles_in,
-        block_length=plan.block_length if plan is not None else None,
-        warp_ratio=plan.warp_ratio if plan is not None else None,
-        n_blocks_in=plan.n_blocks_in if plan is not None else None,
-        n_blocks_out=int(plan.positions.size) if plan is not None else None,
-        interior_blocks=plan.interior if plan is not None else None,
+        block_length=plan.block_length if plan is not None else seam_period,
+        warp_ratio=plan.warp_ratio if plan is not None else (
+            None if seam_period is None else
+            seam_cycles * seam_period / n_out if loop else 1.0),
+        n_blocks_in=plan.n_blocks_in if plan is not None else (
+            None if seam_period is None else 1),
+        n_blocks_out=int(plan.positions.size) if plan is not None else (
+            None if seam_period is None else
+            seam_cycles if loop else -(-n_out // seam_period)),
+        interior_blocks=plan.interior if plan is not None else (
+            None if seam_period is None else 1),
         loop=loop,
         loop_cycles=loop_cycles,
         loop_period_frames=loop_period,
