@@ -72,8 +72,8 @@ normalised by its RMS and weighted as above without the periodicity factor
   kept duplicate a one-frame stop; ties go to ``n_frames``);
 - the root's travel (the position channels of the first joint whose position
   moves) is removed per cycle, ``D·t/P``: ``D = x[n−1] − x[0]`` for
-  ``P = n − 1``, and for ``P = n`` the ``D`` that puts the seam step at the mean
-  of the steps beside it;
+  ``P = n − 1``, and for ``P = n`` the ``D`` that puts the seam step where the
+  steps beside it lead (:func:`loop_cycle`);
 - ``step_ratio``: the seam step over the 90th percentile of the ordinary steps
   (score 1 up to 1, 0 from 2); ``velocity_ratio``: the velocity change across
   the seam over the 90th percentile of the ordinary ones (score 1 up to 2, 0
@@ -772,7 +772,7 @@ def _root_position_rows(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
 
 def loop_cycle(
     data: object, period_frames: int, *, travel_rows: Sequence[int] | np.ndarray = (),
-    return_drift: bool = False,
+    close_seam: bool = False, return_drift: bool = False,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """The one cycle of a clip that is itself one loop, as a periodic signal.
 
@@ -787,11 +787,20 @@ def loop_cycle(
         what is left of it once a trend line is removed). ``D`` is
         ``x[n−1] − x[0]`` for ``period_frames = n − 1``; for ``n`` the frame
         after the last is not in the clip, and ``D`` puts the step across the
-        seam at the mean of the two steps beside it. ``D·t/P`` is removed from
+        seam where the steps beside it lead (the cubic through two steps on
+        each side). ``D·t/P`` is removed from
         those rows; other rows keep their values (a loop returns to its start
         angle). (A least-squares line through one cycle is no substitute: the
         oscillation tilts it, by about ``6A/(πP)`` per frame for a sine of
         amplitude ``A``.)
+    close_seam : bool, also make the step across the seam continuous: each
+        row's excess seam step ``e`` (the step from the cycle's last frame to its
+        first, minus the one the steps beside it lead to: a game loop's slight
+        kink) beyond what that prediction misses at ordinary frames (so a loop
+        as smooth at its seam as elsewhere is untouched) is spread evenly over
+        the cycle, ``+ e·t/P``. Frame 0 is kept; every step changes by ``e/P``,
+        the last frames by up to ``e`` (about one step). Without it, a kinked
+        asset repeats its kink at every cycle.
     return_drift : bool, also return ``D``
 
     Returns
@@ -817,7 +826,33 @@ def loop_cycle(
         raise ParameterError(f"travel_rows out of range for {x.shape[0]} channels: {rows}",
                              parameter="travel_rows")
     cycle, drift = _one_cycle(x, rows, int(period_frames))
+    p = int(period_frames)
+    if close_seam and p >= 3:
+        excess = (cycle[:, 0] - cycle[:, p - 1]) - _step_across(cycle, p)
+        if p >= 8:
+            # Only what exceeds the predictor's miss at ordinary frames: a loop
+            # already as smooth at its seam as elsewhere is left exactly as it is.
+            steps = np.diff(cycle, axis=1, append=cycle[:, :1])  # circular; [-1] is the seam
+            predicted = (4.0 * (np.roll(steps, 1, axis=1) + np.roll(steps, -1, axis=1))
+                         - (np.roll(steps, 2, axis=1) + np.roll(steps, -2, axis=1))) / 6.0
+            miss = np.abs(steps - predicted)[:, 2 : p - 3]  # stencils clear of the seam
+            excess = np.sign(excess) * np.maximum(0.0, np.abs(excess) - miss.max(axis=1))
+        cycle += excess[:, None] * (np.arange(p) / p)[None, :]
     return (cycle, drift) if return_drift else cycle
+
+
+def _step_across(c: np.ndarray, p: int) -> np.ndarray:
+    """The step expected from frame p−1 of ``c`` to frame p (the loop's frame 0),
+    from the steps beside it: the cubic through the two steps on each side
+    (error of the order of the 5th difference) when there are enough frames,
+    else their mean."""
+    before1 = c[:, p - 1] - c[:, p - 2]
+    after1 = c[:, 1] - c[:, 0]
+    if p < 6 or c.shape[1] < 3:
+        return 0.5 * (before1 + after1)
+    before2 = c[:, p - 2] - c[:, p - 3]
+    after2 = c[:, 2] - c[:, 1]
+    return (4.0 * (before1 + after1) - (before2 + after2)) / 6.0
 
 
 def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> tuple[np.ndarray, np.ndarray]:
@@ -829,7 +864,7 @@ def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> tuple[np.ndarray
         r = x[root]
         d = r[:, n - 1] - r[:, 0]
         if period == n:
-            d = d + 0.5 * ((r[:, n - 1] - r[:, n - 2]) + (r[:, 1] - r[:, 0]))
+            d = d + _step_across(r, n)
         y[root] -= d[:, None] * (np.arange(period) / period)[None, :]
         drift[root] = d
     return y, drift
