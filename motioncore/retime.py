@@ -34,11 +34,14 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    block whose centre is at the source time of output block ``j``'s centre,
    ``t_src = t_out / s`` — interpolated linearly between the two nearest
    interior blocks (so an envelope, like the pendulum's decay in Fig. 10, is
-   stretched smoothly rather than in steps). Output blocks 0 and 1 are source
-   blocks 0 and 1, so the first ``2N − N/2`` samples are reproduced exactly:
-   the start pose stays at the start. (A transient shorter than that — a
-   T-pose dropping into a walk — is therefore kept as it was, not stretched;
-   positions before the first interior block are held on it);
+   stretched smoothly rather than in steps). Output block 0 is source block
+   0, so the start pose stays at the start. When stretching (``s ≥ 1``),
+   output block 1 is source block 1 too, so the first ``2N − N/2`` samples
+   are reproduced exactly (a transient shorter than that — a T-pose dropping
+   into a walk — is kept as it was, not stretched; positions before the first
+   interior block are held on it). When compressing, the grid is shifted so
+   that the first frame lies in block 0's unfaded part, and output block 1
+   already takes the source block the dilation points at;
 6. **inverse LCT** (time-domain alias cancellation across the folds makes
    consecutive packets join smoothly), then sampling at ``v_i = q + r·i`` for
    output frame ``i`` (the inverse of step 3: the period is ``P`` frames again).
