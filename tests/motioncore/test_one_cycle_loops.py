@@ -1,0 +1,190 @@
+"""Retiming a clip that is itself one cycle (a game loop asset): detect_cycles'
+whole-clip seam → retime lays whole cycles end to end (on a circle in loop mode)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from motioncore import Motion, detect_cycles, read_bvh, retime, split_root_translation, unwrap_rotations
+from motioncore import quality as q
+
+from .test_cycles import _one_cycle_skeleton
+
+TRAVEL = 200.0  # root advance per cycle, as in the Bandai-Namco run
+
+
+def _residual(motion_in: Motion, result) -> np.ndarray:
+    """Unwrapped output with the ROOT travel retime kept (report.root_velocity_per_s) removed:
+    in loop mode the root is not looped, a game applies it as root motion."""
+    out = unwrap_rotations(result.data, motion_in.channels)
+    t_s = np.arange(out.shape[1]) / motion_in.fps
+    for name, velocity in result.report.root_velocity_per_s.items():
+        out[motion_in.channel_index(name)] -= velocity * t_s
+    return out
+
+
+def _assert_seamless(motion_in: Motion, result, *, bar: bool = True) -> None:
+    """The step from the last frame to the first is an ordinary step of the loop:
+    it departs from the steps beside it about as little as ordinary steps do
+    from their own neighbours (continuous velocity), and, with ``bar``, it is at most
+    1.1× the largest ordinary step (quality.loop_seam, every moving channel)."""
+    residual = _residual(motion_in, result)
+    # channels that move at least half a degree (or unit), as bench/retime_quality
+    # counts them: below that, rounding noise of static offsets
+    residual = residual[np.ptp(residual, axis=1) >= 0.5]
+    steps = np.diff(residual, axis=1, append=residual[:, :1])  # circular; [-1] is the seam
+    kink = np.abs(steps - 0.5 * (np.roll(steps, 1, axis=1) + np.roll(steps, -1, axis=1)))
+    scale = np.abs(steps).max(axis=1)
+    # (sampled at another phase of the cycle than the interior cycle borders,
+    # the seam's kink may exceed theirs a little; a jump makes it several times larger)
+    assert np.all(kink[:, -1] <= 1.25 * kink[:, :-1].max(axis=1) + 1e-9 * scale)
+    if bar:
+        assert np.nanmax(q.loop_seam(residual).step_ratio) <= 1.1
+
+
+def _one_cycle_motion(duplicate_last: bool = False, period: int = 24) -> Motion:
+    return _one_cycle_skeleton(period + (1 if duplicate_last else 0), period,
+                               travel_per_cycle=TRAVEL)
+
+
+@pytest.mark.parametrize("duplicate_last", [False, True])
+def test_factor_two_tiles_the_cycle_and_keeps_walking(duplicate_last: bool) -> None:
+    period = 24
+    motion = _one_cycle_motion(duplicate_last, period)
+    result = retime(motion, factor=2.0)
+    report = result.report
+    n_out = 2 * motion.n_frames
+    assert result.data.shape == (motion.n_channels, n_out)
+    assert report.method == "lct" and report.period_frames == period
+    assert "one loopable cycle" in report.reason
+    assert report.block_length == period
+    # The analytic continuation: the same generator on frames 0 … n_out−1.
+    expected = _one_cycle_skeleton(n_out, period, travel_per_cycle=TRAVEL).data
+    rotations = np.array([c.endswith("rotation") for c in motion.channels])
+    # (the seam closure may move a few channels by a few thousandths of a degree:
+    # the cubic step predictor's miss next to the seam, P = 24 frames)
+    np.testing.assert_allclose(result.data[rotations], expected[rotations], atol=0.01)
+    # The root (travel per cycle D, no sideways drift): exact when the last frame
+    # repeats the first (D = x[n−1] − x[0]); else D is read off the steps beside
+    # the seam, good to the third difference of the sway.
+    positions = ~rotations
+    np.testing.assert_allclose(result.data[positions], expected[positions],
+                               atol=1e-9 if duplicate_last else 0.1)
+    z = motion.channel_index("Hips.Zposition")
+    assert np.all(np.diff(result.data[z]) > 0)  # keeps walking forward
+    assert report.root_velocity_per_s["Hips.Zposition"] == pytest.approx(
+        TRAVEL / period * motion.fps, rel=1e-9 if duplicate_last else 2e-3)
+    assert abs(report.root_velocity_per_s["Hips.Xposition"]) < (1e-9 if duplicate_last else 0.1)
+
+
+@pytest.mark.parametrize("factor,duration_s", [(None, 3.7), (0.5, None), (2.0, None), (3.3, None)])
+def test_loop_mode_gives_whole_cycles_seamlessly(factor, duration_s) -> None:
+    motion = _one_cycle_motion(period=24)
+    kwargs = {"duration_s": duration_s} if duration_s is not None else {"factor": factor}
+    result = retime(motion, loop=True, **kwargs)
+    n_out = int(round(duration_s * motion.fps)) if duration_s else int(round(factor * motion.n_frames))
+    assert result.data.shape[1] == n_out  # exact length
+    report = result.report
+    assert report.method == "lct" and report.loop
+    assert report.loop_cycles == max(1, round(n_out / 24))
+    assert report.loop_period_frames == pytest.approx(n_out / report.loop_cycles)
+    # Fewer frames than one cycle (×0.5: 12 for 24) sample it coarsely: the seam
+    # may then be the loop's fastest step, so only continuity is asserted.
+    compressed = n_out < 24
+    _assert_seamless(motion, result, bar=not compressed)
+    if not compressed:
+        assert report.quality.seam_step_ratio["max"] <= 1.1
+    z = motion.channel_index("Hips.Zposition")
+    assert result.data[z, -1] - result.data[z, 0] > 0.9 * TRAVEL * (n_out - 1) / 24
+
+
+def _bench_one_cycle_clip(n_frames: int = 120, n_joints: int = 32) -> Motion:
+    """As bench/service.py builds it: root 6 channels + 30 joints × 3 rotations, every
+    channel a1·sin(2πt/n + p1) + a2·sin(4πt/n + p2): exactly one cycle of n frames."""
+    rng = np.random.default_rng(7)
+    t = np.arange(n_frames) / n_frames
+    names, rows = [], []
+    joints = [("Hips", ["Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"])]
+    joints += [(f"J{j}", ["Zrotation", "Xrotation", "Yrotation"]) for j in range(1, n_joints - 1)]
+    for joint, channels in joints:
+        for c in channels:
+            names.append(f"{joint}.{c}")
+            a1, a2 = rng.uniform(2, 30), rng.uniform(0, 8)
+            p1, p2 = rng.uniform(0, 2 * np.pi, 2)
+            base = 90.0 if c == "Yposition" else 0.0
+            rows.append(base + a1 * np.sin(2 * np.pi * t + p1) + a2 * np.sin(4 * np.pi * t + p2))
+    return Motion.from_fps(np.round(np.array(rows), 4), names, fps=120.0)
+
+
+def test_service_benchmark_clip_is_one_cycle_and_loops_in_whole_cycles() -> None:
+    motion = _bench_one_cycle_clip()
+    assert motion.n_channels == 96
+    analysis = detect_cycles(motion, track=False, per_channel=False)
+    assert analysis.period_source == "seam" and analysis.period_frames == 120
+    result = retime(motion, duration_s=3.7, loop=True)
+    assert result.data.shape == (96, 444)
+    assert result.report.loop_cycles == 4  # 444 / 120 = 3.7 → 4 whole cycles
+    _assert_seamless(motion, result)
+    plain = retime(motion, duration_s=3.7)
+    assert plain.report.method == "lct" and plain.data.shape == (96, 444)
+    # one cycle later the pose is the first one again (the period is kept; the
+    # root's travel per cycle read off the steps beside the seam, to 1e-3)
+    rotations = np.array([c.endswith("rotation") for c in motion.channels])
+    np.testing.assert_allclose(plain.data[rotations, 120], motion.data[rotations, 0], atol=1e-9)
+    np.testing.assert_allclose(plain.data[~rotations, 120], motion.data[~rotations, 0], atol=1e-3)
+
+
+def test_a_gesture_whose_end_meets_its_start_is_not_tiled() -> None:
+    t = np.arange(90.0)
+    bump = lambda centre, width: np.exp(-(((t - centre) / width) ** 2))  # noqa: E731
+    x = np.vstack([60 * bump(40, 7), -35 * bump(43, 8), 20 * bump(38, 10)])
+    result = retime(x, fps=30.0, factor=2.0, channels=["A.Xrotation", "B.Xrotation", "C.Xrotation"])
+    assert result.report.method == "reparam" and not result.report.is_cyclic
+
+
+def _corpus_motion(corpus_dir, name: str) -> Motion:
+    path = corpus_dir / name
+    if not path.is_file():
+        pytest.skip(f"{name} is not in the corpus")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_bvh(path)
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("local_file,period", [
+    ("bandai_dataset-1_run_normal_001.bvh", "n-1"),
+    ("mixamo_walking_inplace_mixed6ch_30fps.bvh", "n"),
+])
+def test_corpus_one_cycle_clips_retime_in_whole_cycles(corpus_dir, local_file: str, period: str) -> None:
+    motion = _corpus_motion(corpus_dir, local_file)
+    p = motion.n_frames - 1 if period == "n-1" else motion.n_frames
+    doubled = retime(motion, factor=2.0)
+    assert doubled.report.method == "lct" and doubled.report.period_frames == p
+    assert doubled.data.shape[1] == 2 * motion.n_frames
+    # the cycle is kept: one period later the pose is the first one again
+    rotations = np.array([c.endswith("rotation") for c in motion.channels])
+    turned = (doubled.data[rotations, p] - motion.data[rotations, 0] + 180.0) % 360.0 - 180.0
+    assert np.abs(turned).max() < 1e-6
+    for kwargs in ({"duration_s": 3.7}, {"factor": 0.5}, {"factor": 2.0}, {"factor": 3.3}):
+        looped = retime(motion, loop=True, **kwargs)
+        n_out = (int(round(3.7 * motion.fps)) if "duration_s" in kwargs
+                 else int(round(kwargs["factor"] * motion.n_frames)))
+        assert looped.data.shape[1] == n_out
+        assert looped.report.loop_cycles == max(1, round(n_out / p))
+        if n_out >= p:
+            _assert_seamless(motion, looped)
+        # (×0.5 plays the cycle in fewer frames than it has — 12 of 23, 16 of 31 —
+        # at double speed: a fast foot flick at the end of the mixamo cycle then
+        # makes the seam the loop's largest step, 3.4× the next one; not asserted)
+    split = split_root_translation(motion)
+    if split.rows.size and np.ptp(motion.data[split.rows], axis=1).max() > 100:
+        # Bandai: the root keeps running forward at its speed
+        row = split.rows[np.argmax(np.ptp(motion.data[split.rows], axis=1))]
+        looped = retime(motion, duration_s=3.7, loop=True)
+        speed = (motion.data[row, -1] - motion.data[row, 0]) / (p / motion.fps)
+        travelled = looped.data[row, -1] - looped.data[row, 0]
+        assert travelled == pytest.approx(speed * (looped.data.shape[1] - 1) / motion.fps, rel=0.01)
