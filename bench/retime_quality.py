@@ -276,6 +276,30 @@ def run_method(method: str, clip: Clip, factor: float, *, loop: bool = False) ->
     raise LookupError(method)
 
 
+def run_loop(clip: Clip, factor: float) -> np.ndarray:
+    """lct in loop mode, continuous, with the ROOT trend the retime reports removed.
+
+    A loop's root travel is not looped (the game applies it at the reported
+    velocity); the seam is measured on what repeats. The input's own line
+    (``continuous``) is the right trend only when the retime kept its
+    velocity: a one-cycle clip keeps its travel per cycle instead, and the
+    difference of the two lines, accumulated over the loop, would be counted
+    as a seam step.
+    """
+    source = clip.motion if clip.motion is not None else clip.x
+    kwargs = {} if clip.motion is not None else {"fps": clip.fps}
+    result = retime(source, factor=factor, method="lct", loop=True, **kwargs)
+    y = continuous(result.data, clip.motion, clip.x)
+    if clip.motion is not None and result.report.root_velocity_per_s:
+        split = _root_split(clip.motion)
+        t_s = np.arange(y.shape[1]) * clip.motion.frame_time
+        index = {name: i for i, name in enumerate(clip.motion.channels)}
+        for name, velocity in result.report.root_velocity_per_s.items():
+            i = index[name]
+            y[i] -= (velocity - split.velocity_per_s[i]) * t_s
+    return y
+
+
 # ---------------------------------------------------------------------------
 # figures
 # ---------------------------------------------------------------------------
@@ -507,7 +531,7 @@ def main(argv: list[str] | None = None) -> int:
         cells = []
         for factor in FACTORS:
             try:
-                y = run_method("lct", clip, factor, loop=True)
+                y = run_loop(clip, factor)
             except ParameterError as exc:
                 cells.append(f"×{factor}: n/a ({str(exc)[:40]})")
                 loop_ok = False
