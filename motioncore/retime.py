@@ -666,27 +666,27 @@ def _overlap_add_chunk(
     frac = p - k0
     k1 = np.where(frac > 0, np.minimum(k0 + 1, plan.interior), k0)
     ext = n_block + 2 * m
-    # Extended block j: frames k·N − M … (k+1)·N + M − 1, i.e. z[k·N … k·N + ext).
-    offs = np.arange(ext)
-    blocks = z[:, (k0 * n_block)[:, None] + offs[None, :]]  # (c, n_b, ext)
-    if np.any(frac > 0):
-        mix = z[:, (k1 * n_block)[:, None] + offs[None, :]]
-        blocks += frac[None, :, None] * (mix - blocks)
-        del mix
     weight = np.ones((n_b, ext))
     rise, fall = bell * bell, bell[::-1] * bell[::-1]
     weight[1:, : 2 * m] = rise
     weight[:-1, ext - 2 * m :] = fall
     weight[0, :m] = 0.0  # before the clip's first sample
-    blocks *= weight[None, :, :]
+    # Extended block j: frames k·N − M … (k+1)·N + M − 1, i.e. z[k·N … k·N + ext),
+    # gathered as whole slices of a sliding-window view (no index arrays).
+    view = np.lib.stride_tricks.sliding_window_view(z, ext, axis=1)
+    blocks = view[:, k0 * n_block, :]  # a copy, (c, n_b, ext)
+    blocks *= (weight * (1.0 - frac)[:, None])[None]
+    if np.any(frac > 0):
+        mix = view[:, k1 * n_block, :]
+        mix *= (weight * frac[:, None])[None]
+        blocks += mix
+        del mix
     # Overlap-add: the first N samples of each extended block tile the output
     # (shifted M left); the last 2M overlap the next block's first 2M.
     out = np.zeros((c, (n_b + 1) * n_block))
-    out[:, : n_b * n_block] = blocks[:, :, :n_block].reshape(c, n_b * n_block)
-    tail = np.zeros((c, n_b, n_block))
-    tail[:, :, : ext - n_block] = blocks[:, :, n_block:]
-    out[:, n_block:] += tail.reshape(c, n_b * n_block)
-    del blocks, tail
+    out[:, : n_b * n_block].reshape(c, n_b, n_block)[:] = blocks[:, :, :n_block]
+    out[:, n_block:].reshape(c, n_b, n_block)[:, :, : ext - n_block] += blocks[:, :, n_block:]
+    del blocks
     # out[i] is warped-axis sample i − M; the output grid is 0 … n_b·N − 1.
     return np.asarray(out[:, m : m + n_b * n_block] @ warp_out)
 
