@@ -28,7 +28,12 @@ n/a rather than as its error of 2.3); Welch segments for the spectral
 distance are one detected cycle long (the cycle's harmonics fall on bins; a
 fixed 256-frame segment gives one or two segments on a 300-frame clip, and
 its estimate disagrees with itself between the two halves of an untouched
-clip by more than any bar); the envelope window is one detected cycle. Our methods: ``lct`` (forced LCT dilation), ``auto`` (what
+clip by more than any bar); the envelope window is one detected cycle. Beside the tables, two references
+measured on the inputs alone (no retime): the per-channel spread of YIN periods
+around the skeleton's median (what one period for the whole skeleton scores), and
+the envelope error of each input against itself shifted a quarter and half a
+cycle (real cycles differ; a retime that repeats whole cycles is out of step with
+x at s·t by up to half a cycle). Our methods: ``lct`` (forced LCT dilation), ``auto`` (what
 the service runs) and ``harmonic`` (eq. (3), the harmonics engineer's).
 Loop mode (``lct``, ``loop=True``) is measured on every cyclic corpus clip.
 
