@@ -747,6 +747,9 @@ _SEAM_STATIC = 0.02
 _SEAM_HARMONICS = 6
 # Repeats k looked for within the clip (lags P/2 … P/k).
 _SEAM_MAX_REPEATS = 4
+# A seam step within about 10% of the steps beside it (|log ratio|): no other
+# convention is tried.
+_SEAM_CONTINUOUS = 0.1
 # Shortest clip given a seam test.
 _SEAM_MIN_FRAMES = 8
 # The last frame repeats the first when the skeleton's step from it to the
@@ -923,8 +926,8 @@ def _seam_features(
     d2 = np.diff(dy, axis=1, prepend=dy[:, -1:])
     g = np.sqrt(wu @ dy**2)
     g2 = np.sqrt(wu @ d2**2)
-    ref_step = float(np.quantile(g[:-1], 0.9))
-    ref_acc = float(np.quantile(g2[1:-1], 0.9))
+    ref_step = _upper_decile(g[:-1])
+    ref_acc = _upper_decile(g2[1:-1])
     step_ratio = float(g[-1] / ref_step) if ref_step > 0 else math.inf
     velocity_ratio = float(max(g2[0], g2[-1]) / ref_acc) if ref_acc > 0 else math.inf
     h = max(2, period // 8)
@@ -995,8 +998,13 @@ def _seam_cycle(
         candidates = [n, n - 1]
     if max_lag is not None:
         candidates = [p for p in candidates if p <= max_lag]
-    features = [f for f in (_seam_features(x, root, w, p, min_lag) for p in candidates)
-                if f is not None]
+    features = []
+    for p in candidates:
+        f = _seam_features(x, root, w, p, min_lag)
+        if f is not None:
+            features.append(f)
+            if f[-1] < _SEAM_CONTINUOUS:
+                break  # a seam step like its neighbours: dropping a frame cannot do better
     if not features:
         return None
     # The seam step most like the steps beside it (ties: n, no frame dropped).
@@ -1025,6 +1033,16 @@ def _seam_cycle(
                        f"{repeats.get(k, float('nan')):.2f})")
     return SeamCycle(period, convention, step_ratio, velocity_ratio, activity,
                      harmonic_fraction, repeat, float(confidence), accepted, reason)
+
+
+def _upper_decile(v: np.ndarray) -> float:
+    """``np.quantile(v, 0.9)`` (linear) of a 1-D array, by partition: a fraction of its cost."""
+    pos = 0.9 * (v.size - 1)
+    k = int(pos)
+    if k + 1 >= v.size:
+        return float(np.max(v))
+    part = np.partition(v, (k, k + 1))
+    return float(part[k] + (pos - k) * (part[k + 1] - part[k]))
 
 
 def _clip01(v: float) -> float:
