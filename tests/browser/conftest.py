@@ -78,7 +78,7 @@ def server(tmp_path_factory: pytest.TempPathFactory):
         log.close()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")  # playwright runs an event loop in this thread: stop it with the browser tests
 def browser():
     if not CHROMIUM.exists():
         pytest.skip(f"no chromium at {CHROMIUM} (apt-get install chromium)")

@@ -15,7 +15,8 @@ def test_healthz_and_readyz(client):
     ready = client.get("/readyz")
     assert ready.status_code == 200
     assert ready.json()["status"] == "ready"
-    assert ready.json()["store"] == "sqlite"
+    # readyz names the store backend the app was started with (sqlite or postgres)
+    assert ready.json()["store"] == client.app.state.settings.store_backend
 
 
 def test_upload_bvh_file_returns_201_summary_and_location(client, walk, walk_bvh):
