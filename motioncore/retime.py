@@ -1060,7 +1060,10 @@ def retime(
         # A least-squares line through one cycle is tilted by the oscillation
         # (a root swaying sideways would drift away): the ROOT keeps the clip's
         # travel per cycle, D/P per frame, instead (added back after measuring).
-        cycle, drift = loop_cycle(x, seam_period, travel_rows=trend_rows, close_seam=True,
+        # Loop mode also closes the asset's own seam kink (spread over the cycle,
+        # which may lift a small channel past its range by about one step); an
+        # open retime plays the cycle as it is, kink and all, as a game would.
+        cycle, drift = loop_cycle(x, seam_period, travel_rows=trend_rows, close_seam=loop,
                                     return_drift=True)
         if trend_rows.size:
             seam_ramp = drift[trend_rows, None] * (np.arange(n_out) / seam_period)[None, :]
