@@ -64,9 +64,8 @@ def test_factor_two_tiles_the_cycle_and_keeps_walking(duplicate_last: bool) -> N
     # The analytic continuation: the same generator on frames 0 … n_out−1.
     expected = _one_cycle_skeleton(n_out, period, travel_per_cycle=TRAVEL).data
     rotations = np.array([c.endswith("rotation") for c in motion.channels])
-    # (the seam closure may move a few channels by a few thousandths of a degree:
-    # the cubic step predictor's miss next to the seam, P = 24 frames)
-    np.testing.assert_allclose(result.data[rotations], expected[rotations], atol=0.01)
+    # (an open retime plays the cycle as it is: no seam closure)
+    np.testing.assert_allclose(result.data[rotations], expected[rotations], atol=1e-9)
     # The root (travel per cycle D, no sideways drift): exact when the last frame
     # repeats the first (D = x[n−1] − x[0]); else D is read off the steps beside
     # the seam, good to the third difference of the sway.
