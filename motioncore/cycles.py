@@ -800,7 +800,7 @@ def loop_cycle(
         row's excess seam step ``e`` (the step from the cycle's last frame to its
         first, minus the one the steps beside it lead to: a game loop's slight
         kink) beyond what that prediction misses at ordinary frames (so a loop
-        as smooth at its seam as elsewhere is untouched) is spread evenly over
+        as smooth at its seam as elsewhere is hardly touched) is spread evenly over
         the cycle, ``+ e·t/P``. Frame 0 is kept; every step changes by ``e/P``,
         the last frames by up to ``e`` (about one step). Without it, a kinked
         asset repeats its kink at every cycle.

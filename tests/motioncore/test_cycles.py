@@ -582,3 +582,33 @@ def test_corpus_clips_that_are_not_one_cycle(corpus_dir, local_file: str) -> Non
     multi-cycle walks and idles: none is reported as one whole-clip cycle."""
     result = detect_cycles(_file_or_skip(corpus_dir, local_file), track=False, per_channel=False)
     assert result.period_source != "seam"
+
+
+def test_loop_cycle_travel_and_seam_closure() -> None:
+    from motioncore.cycles import loop_cycle
+
+    period = 40
+    t = np.arange(period + 1)
+    w = 2 * np.pi * t / period
+    x = np.vstack([30 * np.sin(w) + 5 * np.sin(2 * w), 3.0 * t + 2 * np.sin(w)])  # row 1 travels
+    cycle, drift = loop_cycle(x, period, travel_rows=[1], return_drift=True)
+    assert cycle.shape == (2, period)
+    assert drift[1] == pytest.approx(3.0 * period) and drift[0] == 0.0
+    np.testing.assert_allclose(cycle[1], 2 * np.sin(w[:period]), atol=1e-12)
+    # a loop already smooth at its seam is left as it is (to a thousandth of a degree)
+    np.testing.assert_allclose(loop_cycle(x, period, travel_rows=[1], close_seam=True)[0], cycle[0],
+                               atol=1e-3)
+    # a kink (the last frames bent away from the start) is closed: the seam step
+    # comes back to what the steps beside it lead to, frame 0 stays
+    kinked = x.copy()
+    kinked[0, period - 4 : period] += np.array([0.5, 1.5, 3.0, 5.0])
+    closed = loop_cycle(kinked, period, close_seam=True)
+    raw = loop_cycle(kinked, period)
+    assert closed[0, 0] == raw[0, 0]
+    seam_raw = abs(raw[0, 0] - raw[0, -1] - (raw[0, -1] - raw[0, -2]))
+    seam_closed = abs(closed[0, 0] - closed[0, -1] - (closed[0, -1] - closed[0, -2]))
+    assert seam_closed < 0.5 * seam_raw
+    with pytest.raises(ParameterError, match="period_frames"):
+        loop_cycle(x, period - 5)
+    with pytest.raises(ParameterError, match="travel_rows"):
+        loop_cycle(x, period, travel_rows=[5])
