@@ -42,11 +42,11 @@ import time
 from contextlib import contextmanager
 from typing import Any, Iterator
 
-import orjson
 import psycopg
 from psycopg_pool import ConnectionPool
 
-from .base import TERMINAL_STATUSES, JobRecord, StoredMotion
+from . import _rows
+from .base import JobRecord, StoredMotion
 
 __all__ = ["PostgresStore", "SCHEMA_VERSION"]
 
@@ -99,47 +99,12 @@ _MIGRATIONS: tuple[str, ...] = (
 _LOCK_MIGRATE = 0x43AD_0001
 _LOCK_CREATE_JOB = 0x43AD_0002
 
-_TERMINAL_SQL = "(" + ",".join(f"'{s}'" for s in sorted(TERMINAL_STATUSES)) + ")"
 # json columns are read as text (::text) and decoded with orjson: exact and fast.
-_JOB_COLUMNS = (
-    "job_id, operation, params::text, status, progress, error::text, created_at, started_at, "
-    "finished_at, cancel_requested, attempts, worker, extra::text"
-)
-_INSERT_COLUMNS = _JOB_COLUMNS.replace("::text", "")
+_JOB_COLUMNS = _rows.job_columns("::text")
+_INSERT_COLUMNS = _rows.job_columns()
 # The database's clock in unix seconds; clock_timestamp() (not now()) advances
 # inside a transaction.
 _DB_NOW = "extract(epoch FROM clock_timestamp())::double precision"
-
-_INTERRUPTED_ERROR = {
-    "type": "about:blank",
-    "title": "Interrupted",
-    "status": 500,
-    "detail": "the service stopped while this job was running; submit it again",
-}
-
-
-def _dumps(value: Any) -> str:
-    return orjson.dumps(value).decode()
-
-
-def _job_from_row(row: tuple) -> JobRecord:
-    (job_id, operation, params, status, progress, error, created_at, started_at,
-     finished_at, cancel_requested, attempts, worker, extra) = row
-    return JobRecord(
-        job_id=job_id,
-        operation=operation,
-        params=orjson.loads(params),
-        status=status,
-        progress=float(progress),
-        error=orjson.loads(error) if error else None,
-        created_at=float(created_at),
-        started_at=started_at,
-        finished_at=finished_at,
-        cancel_requested=bool(cancel_requested),
-        attempts=int(attempts),
-        worker=worker,
-        extra=orjson.loads(extra) if extra else {},
-    )
 
 
 class PostgresStore:
@@ -230,7 +195,7 @@ class PostgresStore:
             cur.execute(
                 "INSERT INTO motions (motion_id, payload, summary, created_at) VALUES (%s, %b, %s, %s) "
                 "ON CONFLICT (motion_id) DO NOTHING",
-                (motion.motion_id, motion.payload, _dumps(motion.summary), motion.created_at),
+                (motion.motion_id, motion.payload, _rows.dumps(motion.summary), motion.created_at),
             )
             return cur.rowcount == 1
 
@@ -241,8 +206,7 @@ class PostgresStore:
         )
         if not rows:
             return None
-        mid, payload, summary, created_at = rows[0]
-        return StoredMotion(mid, bytes(payload), orjson.loads(summary), float(created_at))
+        return _rows.motion_from_row(*rows[0])
 
     def list_motions(self, *, limit: int, offset: int) -> tuple[list[StoredMotion], int]:
         with self._tx() as cur:
@@ -256,7 +220,7 @@ class PostgresStore:
             rows = cur.fetchall()
             cur.execute("SELECT count(*) FROM motions")
             total = cur.fetchone()[0]
-        page = [StoredMotion(mid, b"", orjson.loads(summary), float(t)) for mid, summary, t in rows]
+        page = [_rows.motion_from_row(mid, b"", summary, t) for mid, summary, t in rows]
         return page, int(total)
 
     def delete_motion(self, motion_id: str) -> bool:
@@ -279,18 +243,13 @@ class PostgresStore:
                     return False
             cur.execute(
                 f"INSERT INTO jobs ({_INSERT_COLUMNS}) VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s, %s)",
-                (
-                    job.job_id, job.operation, _dumps(job.params), job.status, float(job.progress),
-                    _dumps(job.error) if job.error is not None else None,
-                    job.created_at or time.time(), job.started_at, job.finished_at,
-                    bool(job.cancel_requested), int(job.attempts), job.worker, _dumps(job.extra),
-                ),
+                _rows.job_values(job, now=time.time()),
             )
             return True
 
     def get_job(self, job_id: str) -> JobRecord | None:
         rows = self._read(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE job_id = %s", (job_id,))
-        return _job_from_row(rows[0]) if rows else None
+        return _rows.job_from_row(rows[0]) if rows else None
 
     def list_jobs(self, *, limit: int, offset: int, status: str | None = None) -> tuple[list[JobRecord], int]:
         where, args = ("WHERE status = %s", (status,)) if status else ("", ())
@@ -302,7 +261,7 @@ class PostgresStore:
             rows = cur.fetchall()
             cur.execute(f"SELECT count(*) FROM jobs {where}", args)
             total = cur.fetchone()[0]
-        return [_job_from_row(r) for r in rows], int(total)
+        return [_rows.job_from_row(r) for r in rows], int(total)
 
     def claim_job(self, worker: str, job_id: str | None = None) -> JobRecord | None:
         """Atomically move one queued job (the oldest, or ``job_id``) to running.
@@ -323,7 +282,7 @@ class PostgresStore:
                 (time.time(), worker, self.lease_s, *args),
             )
             row = cur.fetchone()
-        return _job_from_row(row) if row else None
+        return _rows.job_from_row(row) if row else None
 
     def reclaim_job(self, job_id: str, worker: str, *, max_attempts: int | None = None) -> JobRecord | None:
         """Take over ``job_id`` if it is ``running`` and its lease expired (its worker is dead).
@@ -345,7 +304,7 @@ class PostgresStore:
                 (worker, time.time(), self.lease_s, job_id, max_attempts if max_attempts is not None else 2**31 - 1),
             )
             row = cur.fetchone()
-        return _job_from_row(row) if row else None
+        return _rows.job_from_row(row) if row else None
 
     def heartbeat(self, job_id: str, worker: str) -> bool:
         """Extend the lease of ``job_id`` while ``worker`` runs it; False when it is no longer ours."""
@@ -376,12 +335,12 @@ class PostgresStore:
                 f"WHERE job_id IN ({expired}) AND cancel_requested",
                 (now,),
             )
-            error = {**_INTERRUPTED_ERROR,
-                     "detail": f"its worker died {max_attempts} time(s) while running it; submit it again"}
+            error = {**_rows.INTERRUPTED_ERROR,
+                       "detail": f"its worker died {max_attempts} time(s) while running it; submit it again"}
             cur.execute(
                 f"UPDATE jobs SET status = 'interrupted', finished_at = %s, error = %s, lease_expires_at = NULL "
                 f"WHERE job_id IN ({expired}) AND attempts >= %s",
-                (now, _dumps(error), int(max_attempts)),
+                (now, _rows.dumps(error), int(max_attempts)),
             )
             cur.execute(
                 "UPDATE jobs SET status = 'queued', worker = NULL, lease_expires_at = NULL "
@@ -390,7 +349,7 @@ class PostgresStore:
             return [r[0] for r in cur.fetchall()]
 
     def update_progress(self, job_id: str, progress: float) -> bool:
-        progress = min(max(float(progress), 0.0), 1.0)
+        progress = _rows.clamp_progress(progress)
         with self._tx() as cur:
             # A progress report is proof of life: it extends the lease too.
             cur.execute(
@@ -408,14 +367,13 @@ class PostgresStore:
         result: bytes | None = None,
         error: dict[str, Any] | None = None,
     ) -> bool:
-        if status not in TERMINAL_STATUSES:
-            raise ValueError(f"finish_job: {status!r} is not a terminal status {sorted(TERMINAL_STATUSES)}")
+        _rows.check_terminal(status)
         with self._tx() as cur:
             cur.execute(
                 "UPDATE jobs SET status = %s, finished_at = %s, error = %s, lease_expires_at = NULL, "
                 "progress = CASE WHEN %s = 'succeeded' THEN 1.0 ELSE progress END "
-                f"WHERE job_id = %s AND status NOT IN {_TERMINAL_SQL}",
-                (status, time.time(), _dumps(error) if error is not None else None, status, job_id),
+                f"WHERE job_id = %s AND status NOT IN {_rows.TERMINAL_SQL}",
+                (status, time.time(), _rows.dumps_or_none(error), status, job_id),
             )
             if cur.rowcount != 1:
                 return False
@@ -439,7 +397,7 @@ class PostgresStore:
             )
             cur.execute(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE job_id = %s", (job_id,))
             row = cur.fetchone()
-        return _job_from_row(row) if row else None
+        return _rows.job_from_row(row) if row else None
 
     def requeue_or_interrupt_running(self, *, worker: str | None = None) -> int:
         """Jobs left ``running`` (of ``worker``, or all) become ``interrupted`` —
@@ -461,7 +419,7 @@ class PostgresStore:
             cur.execute(
                 "UPDATE jobs SET status = 'interrupted', finished_at = %s, error = %s, lease_expires_at = NULL "
                 f"WHERE status = 'running' {where}",
-                (now, _dumps(_INTERRUPTED_ERROR), *args),
+                (now, _rows.dumps(_rows.INTERRUPTED_ERROR), *args),
             )
             n_interrupted = cur.rowcount
         return n_cancelled + n_interrupted
@@ -477,7 +435,7 @@ class PostgresStore:
         with self._tx() as cur:
             # results go with their job (ON DELETE CASCADE).
             cur.execute(
-                f"DELETE FROM jobs WHERE status IN {_TERMINAL_SQL} AND finished_at < %s", (older_than,)
+                f"DELETE FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < %s", (older_than,)
             )
             return cur.rowcount
 

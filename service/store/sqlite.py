@@ -23,9 +23,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
-import orjson
-
-from .base import TERMINAL_STATUSES, JobRecord, StoredMotion
+from . import _rows
+from .base import JobRecord, StoredMotion
 
 __all__ = ["SQLiteStore", "SCHEMA_VERSION"]
 
@@ -64,35 +63,7 @@ _MIGRATIONS: tuple[str, ...] = (
     """,
 )
 
-_TERMINAL_SQL = "(" + ",".join(f"'{s}'" for s in sorted(TERMINAL_STATUSES)) + ")"
-_JOB_COLUMNS = (
-    "job_id, operation, params, status, progress, error, created_at, started_at, "
-    "finished_at, cancel_requested, attempts, worker, extra"
-)
-
-
-def _dumps(value: Any) -> str:
-    return orjson.dumps(value).decode()
-
-
-def _job_from_row(row: tuple) -> JobRecord:
-    (job_id, operation, params, status, progress, error, created_at, started_at,
-     finished_at, cancel_requested, attempts, worker, extra) = row
-    return JobRecord(
-        job_id=job_id,
-        operation=operation,
-        params=orjson.loads(params),
-        status=status,
-        progress=float(progress),
-        error=orjson.loads(error) if error else None,
-        created_at=float(created_at),
-        started_at=started_at,
-        finished_at=finished_at,
-        cancel_requested=bool(cancel_requested),
-        attempts=int(attempts),
-        worker=worker,
-        extra=orjson.loads(extra) if extra else {},
-    )
+_JOB_COLUMNS = _rows.job_columns()
 
 
 class SQLiteStore:
@@ -164,7 +135,7 @@ class SQLiteStore:
         with self._write() as db:
             cur = db.execute(
                 "INSERT OR IGNORE INTO motions (motion_id, payload, summary, created_at) VALUES (?, ?, ?, ?)",
-                (motion.motion_id, motion.payload, _dumps(motion.summary), motion.created_at),
+                (motion.motion_id, motion.payload, _rows.dumps(motion.summary), motion.created_at),
             )
             return cur.rowcount == 1
 
@@ -174,8 +145,7 @@ class SQLiteStore:
         )
         if not rows:
             return None
-        mid, payload, summary, created_at = rows[0]
-        return StoredMotion(mid, bytes(payload), orjson.loads(summary), float(created_at))
+        return _rows.motion_from_row(*rows[0])
 
     def list_motions(self, *, limit: int, offset: int) -> tuple[list[StoredMotion], int]:
         with self._lock:
@@ -185,7 +155,7 @@ class SQLiteStore:
                 (int(limit), int(offset)),
             ).fetchall()
             total = self._conn.execute("SELECT count(*) FROM motions").fetchone()[0]
-        page = [StoredMotion(mid, b"", orjson.loads(summary), float(t)) for mid, summary, t in rows]
+        page = [_rows.motion_from_row(mid, b"", summary, t) for mid, summary, t in rows]
         return page, int(total)
 
     def delete_motion(self, motion_id: str) -> bool:
@@ -204,18 +174,13 @@ class SQLiteStore:
                     return False
             db.execute(
                 f"INSERT INTO jobs ({_JOB_COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                (
-                    job.job_id, job.operation, _dumps(job.params), job.status, float(job.progress),
-                    _dumps(job.error) if job.error is not None else None,
-                    job.created_at or time.time(), job.started_at, job.finished_at,
-                    int(job.cancel_requested), int(job.attempts), job.worker, _dumps(job.extra),
-                ),
+                _rows.job_values(job, now=time.time()),
             )
             return True
 
     def get_job(self, job_id: str) -> JobRecord | None:
         rows = self._read(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE job_id = ?", (job_id,))
-        return _job_from_row(rows[0]) if rows else None
+        return _rows.job_from_row(rows[0]) if rows else None
 
     def list_jobs(self, *, limit: int, offset: int, status: str | None = None) -> tuple[list[JobRecord], int]:
         where, args = ("WHERE status = ?", (status,)) if status else ("", ())
@@ -225,7 +190,7 @@ class SQLiteStore:
                 (*args, int(limit), int(offset)),
             ).fetchall()
             total = self._conn.execute(f"SELECT count(*) FROM jobs {where}", args).fetchone()[0]
-        return [_job_from_row(r) for r in rows], int(total)
+        return [_rows.job_from_row(r) for r in rows], int(total)
 
     def claim_job(self, worker: str, job_id: str | None = None) -> JobRecord | None:
         now = time.time()
@@ -241,10 +206,10 @@ class SQLiteStore:
                 f"WHERE job_id = {target} AND status = 'queued' RETURNING {_JOB_COLUMNS}",
                 args,
             ).fetchone()
-        return _job_from_row(row) if row else None
+        return _rows.job_from_row(row) if row else None
 
     def update_progress(self, job_id: str, progress: float) -> bool:
-        progress = min(max(float(progress), 0.0), 1.0)
+        progress = _rows.clamp_progress(progress)
         with self._write() as db:
             cur = db.execute(
                 "UPDATE jobs SET progress = max(progress, ?) "
@@ -261,14 +226,13 @@ class SQLiteStore:
         result: bytes | None = None,
         error: dict[str, Any] | None = None,
     ) -> bool:
-        if status not in TERMINAL_STATUSES:
-            raise ValueError(f"finish_job: {status!r} is not a terminal status {sorted(TERMINAL_STATUSES)}")
+        _rows.check_terminal(status)
         with self._write() as db:
             cur = db.execute(
                 "UPDATE jobs SET status = ?, finished_at = ?, error = ?, "
                 "progress = CASE WHEN ? = 'succeeded' THEN 1.0 ELSE progress END "
-                f"WHERE job_id = ? AND status NOT IN {_TERMINAL_SQL}",
-                (status, time.time(), _dumps(error) if error is not None else None, status, job_id),
+                f"WHERE job_id = ? AND status NOT IN {_rows.TERMINAL_SQL}",
+                (status, time.time(), _rows.dumps_or_none(error), status, job_id),
             )
             if cur.rowcount != 1:
                 return False
@@ -287,19 +251,13 @@ class SQLiteStore:
                 "UPDATE jobs SET cancel_requested = 1 WHERE job_id = ? AND status = 'running'", (job_id,)
             )
             row = db.execute(f"SELECT {_JOB_COLUMNS} FROM jobs WHERE job_id = ?", (job_id,)).fetchone()
-        return _job_from_row(row) if row else None
+        return _rows.job_from_row(row) if row else None
 
     def requeue_or_interrupt_running(self, *, worker: str | None = None) -> int:
         """Jobs left ``running`` (by a crash) become ``interrupted`` — or
         ``cancelled`` when their cancel had been requested. They are not re-run:
         an operation may have been the cause of the crash."""
         where, args = ("AND worker = ?", (worker,)) if worker is not None else ("", ())
-        error = {
-            "type": "about:blank",
-            "title": "Interrupted",
-            "status": 500,
-            "detail": "the service stopped while this job was running; submit it again",
-        }
         now = time.time()
         with self._write() as db:
             n_cancelled = db.execute(
@@ -310,7 +268,7 @@ class SQLiteStore:
             n_interrupted = db.execute(
                 f"UPDATE jobs SET status = 'interrupted', finished_at = ?, error = ? "
                 f"WHERE status = 'running' {where}",
-                (now, _dumps(error), *args),
+                (now, _rows.dumps(_rows.INTERRUPTED_ERROR), *args),
             ).rowcount
         return n_cancelled + n_interrupted
 
@@ -323,10 +281,10 @@ class SQLiteStore:
 
     def purge(self, *, older_than: float) -> int:
         with self._write() as db:
-            select = f"SELECT job_id FROM jobs WHERE status IN {_TERMINAL_SQL} AND finished_at < ?"
+            select = f"SELECT job_id FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < ?"
             db.execute(f"DELETE FROM results WHERE job_id IN ({select})", (older_than,))
             return db.execute(
-                f"DELETE FROM jobs WHERE status IN {_TERMINAL_SQL} AND finished_at < ?", (older_than,)
+                f"DELETE FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < ?", (older_than,)
             ).rowcount
 
     def close(self) -> None:

@@ -1,0 +1,97 @@
+"""What the SQLite and PostgreSQL stores share: row ↔ record mapping and JSON columns.
+
+Both stores have the same ``jobs`` and ``motions`` columns in the same order
+and keep dicts as JSON text, so turning a record into bind values and a row
+back into a record is one piece of code. The SQL itself stays in each store:
+placeholders (``?`` / ``%s``), upserts, locks and leases differ by dialect.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import orjson
+
+from .base import TERMINAL_STATUSES, JobRecord, StoredMotion
+
+# The jobs columns, in the order ``job_from_row`` and ``job_values`` use.
+JOB_FIELDS = (
+    "job_id", "operation", "params", "status", "progress", "error", "created_at", "started_at",
+    "finished_at", "cancel_requested", "attempts", "worker", "extra",
+)
+_JSON_FIELDS = frozenset({"params", "error", "extra"})
+
+# ``status IN (...)`` over the terminal statuses, a literal list both dialects read.
+TERMINAL_SQL = "(" + ",".join(f"'{s}'" for s in sorted(TERMINAL_STATUSES)) + ")"
+
+# The error a job left running by a crash is finished with (problem+json).
+INTERRUPTED_ERROR = {
+    "type": "about:blank",
+    "title": "Interrupted",
+    "status": 500,
+    "detail": "the service stopped while this job was running; submit it again",
+}
+
+
+def job_columns(json_suffix: str = "") -> str:
+    """The jobs column list for SELECT/RETURNING; ``json_suffix`` (e.g. ``"::text"``)
+    is appended to the JSON columns so a dialect can read them as text."""
+    return ", ".join(f"{name}{json_suffix}" if name in _JSON_FIELDS else name for name in JOB_FIELDS)
+
+
+def dumps(value: Any) -> str:
+    """A JSON column's text (orjson: compact, key order kept)."""
+    return orjson.dumps(value).decode()
+
+
+def dumps_or_none(value: Any | None) -> str | None:
+    return dumps(value) if value is not None else None
+
+
+def job_values(job: JobRecord, *, now: float) -> tuple:
+    """Bind values for ``INSERT INTO jobs (JOB_FIELDS)``; ``now`` stands in for a
+    missing ``created_at``. ``cancel_requested`` is a bool (SQLite binds it as 0/1)."""
+    return (
+        job.job_id, job.operation, dumps(job.params), job.status, float(job.progress),
+        dumps_or_none(job.error),
+        job.created_at or now, job.started_at, job.finished_at,
+        bool(job.cancel_requested), int(job.attempts), job.worker, dumps(job.extra),
+    )
+
+
+def job_from_row(row: tuple) -> JobRecord:
+    """A ``JobRecord`` from a row of ``job_columns()`` (JSON columns as text)."""
+    (job_id, operation, params, status, progress, error, created_at, started_at,
+     finished_at, cancel_requested, attempts, worker, extra) = row
+    return JobRecord(
+        job_id=job_id,
+        operation=operation,
+        params=orjson.loads(params),
+        status=status,
+        progress=float(progress),
+        error=orjson.loads(error) if error else None,
+        created_at=float(created_at),
+        started_at=started_at,
+        finished_at=finished_at,
+        cancel_requested=bool(cancel_requested),
+        attempts=int(attempts),
+        worker=worker,
+        extra=orjson.loads(extra) if extra else {},
+    )
+
+
+def motion_from_row(motion_id: str, payload: Any, summary: str, created_at: float) -> StoredMotion:
+    """A ``StoredMotion`` from ``motion_id, payload, summary (JSON text), created_at``;
+    a listing passes ``b""`` as the payload."""
+    return StoredMotion(motion_id, bytes(payload), orjson.loads(summary), float(created_at))
+
+
+def clamp_progress(progress: float) -> float:
+    """Progress as stored: a float in [0, 1]."""
+    return min(max(float(progress), 0.0), 1.0)
+
+
+def check_terminal(status: str) -> None:
+    """``finish_job`` accepts only a terminal status; anything else is a caller bug."""
+    if status not in TERMINAL_STATUSES:
+        raise ValueError(f"finish_job: {status!r} is not a terminal status {sorted(TERMINAL_STATUSES)}")
