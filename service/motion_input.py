@@ -11,6 +11,12 @@
 request body is read with the upload limit enforced while it streams
 (``BodyLimitMiddleware``), and BVH/JSON parsing runs in the thread pool, so a
 big upload never blocks the event loop.
+
+It is two steps: ``receive_request`` reads the bytes on the event loop (I/O
+only) and ``ReceivedRequest.parse`` decodes them (CPU). The operation
+endpoints run ``parse`` in the same worker-thread hop as the operation, so a
+request costs one hop (each hop is a wake-up of the loop and a GIL hand-off),
+not one per stage.
 """
 
 from __future__ import annotations
@@ -36,6 +42,8 @@ from .store.base import Store, StoredMotion
 __all__ = [
     "BodyLimitMiddleware",
     "MotionRequest",
+    "ReceivedRequest",
+    "receive_request",
     "read_motion_request",
     "parse_motion_bytes",
     "load_motion",
@@ -177,17 +185,50 @@ def _form_value(value: str) -> Any:
     return value
 
 
-async def read_motion_request(request: Request, settings: Settings, *, bare_motion: bool = False) -> MotionRequest:
-    """Read an operation request (or, with ``bare_motion``, an upload whose JSON
-    body is the motion itself, as ``POST /v1/motions`` takes it)."""
-    media = _media_type(request)
-    if _is_json(media):
-        body = await request.body()
-        obj = await _off_loop(request, _loads, body) if len(body) > 65536 else _loads(body)
+@dataclass
+class ReceivedRequest:
+    """An operation request as received: its bytes and fields, read on the event
+    loop (I/O only). :meth:`parse` does the CPU part (JSON decoding, the motion's
+    validation, BVH parsing), so an endpoint can run it in the same worker-thread
+    hop as the operation itself: one hop per request, not one per stage."""
+
+    media: str
+    bare_motion: bool = False
+    body: bytes | None = None  # a JSON body, or a bare BVH body
+    fields: dict[str, Any] = field(default_factory=dict)  # multipart form fields
+    motion_obj: Any = None  # a form's "motion" field
+    motion_id: str | None = None
+    upload: tuple[bytes, str | None, str | None] | None = None  # (bytes, filename, content type)
+
+    def parse(self, settings: Settings) -> MotionRequest:
+        """The fields and the parsed motion (CPU work: call it off the event loop).
+
+        Raises the same problems, in the same order, as the request's form
+        dictates: malformed JSON (400), a non-object body (400), a bad
+        ``motion_id`` (422), an invalid motion or file (422/413)."""
+        if self.media == "json":
+            return self._parse_json(settings)
+        if self.media == "form":
+            out = MotionRequest(fields=self.fields, motion_id=self.motion_id)
+            if self.upload is not None:
+                raw, filename, content_type = self.upload
+                out.filename = filename
+                out.motion = _parse_file(raw, filename, content_type, settings)
+                if self.motion_obj is not None:
+                    raise ProblemException(422, "Invalid request", "give the motion once: a file or a 'motion' field",
+                                           type="validation", field="motion")
+            elif self.motion_obj is not None:
+                out.motion = _inline_motion(self.motion_obj, settings)
+            return out
+        # a bare BVH body (uploads only)
+        return MotionRequest(motion=_parse_file(self.body or b"", None, self.media, settings))
+
+    def _parse_json(self, settings: Settings) -> MotionRequest:
+        obj = _loads(self.body or b"")
         if not isinstance(obj, dict):
             raise ProblemException(400, "Malformed request", "the JSON body must be an object",
                                    type="malformed-request")
-        if bare_motion and "data" in obj:
+        if self.bare_motion and "data" in obj:
             obj = {"motion": obj}
         fields = dict(obj)
         motion_obj = fields.pop("motion", None)
@@ -197,8 +238,17 @@ async def read_motion_request(request: Request, settings: Settings, *, bare_moti
             raise ProblemException(422, "Invalid request", "motion_id must be a string",
                                    type="validation", field="motion_id")
         if motion_obj is not None:
-            out.motion = await _off_loop(request, _inline_motion, motion_obj, settings)
+            out.motion = _inline_motion(motion_obj, settings)
         return out
+
+
+async def receive_request(request: Request, settings: Settings, *, bare_motion: bool = False) -> ReceivedRequest:
+    """Read an operation request's body (I/O on the event loop; the upload limit
+    applies while it streams). Nothing is decoded yet: see
+    :meth:`ReceivedRequest.parse`. Unsupported media types are refused here."""
+    media = _media_type(request)
+    if _is_json(media):
+        return ReceivedRequest("json", bare_motion=bare_motion, body=await request.body())
     if media == MULTIPART or media == "application/x-www-form-urlencoded":
         form = await request.form(max_files=1, max_fields=256, max_part_size=settings.max_upload_bytes)
         try:
@@ -215,27 +265,28 @@ async def read_motion_request(request: Request, settings: Settings, *, bare_moti
                     fields[key] = _form_value(value)
             motion_id = fields.pop("motion_id", None)
             motion_obj = fields.pop("motion", None)
-            out = MotionRequest(fields=fields, motion_id=motion_id if isinstance(motion_id, str) else None)
             if motion_id is not None and not isinstance(motion_id, str):
                 raise ProblemException(422, "Invalid request", "motion_id must be a string",
                                        type="validation", field="motion_id")
+            out = ReceivedRequest("form", bare_motion=bare_motion, fields=fields, motion_obj=motion_obj,
+                                  motion_id=motion_id)
             if upload is not None:
-                raw = await upload.read()
-                out.filename = upload.filename
-                out.motion = await _off_loop(request, _parse_file, raw, upload.filename, upload.content_type, settings)
-                if motion_obj is not None:
-                    raise ProblemException(422, "Invalid request", "give the motion once: a file or a 'motion' field",
-                                           type="validation", field="motion")
-            elif motion_obj is not None:
-                out.motion = await _off_loop(request, _inline_motion, motion_obj, settings)
+                out.upload = (await upload.read(), upload.filename, upload.content_type)
             return out
         finally:
             await form.close()
     if media in BVH_TYPES and bare_motion:
-        body = await request.body()
-        return MotionRequest(motion=await _off_loop(request, _parse_file, body, None, media, settings))
+        return ReceivedRequest(media, bare_motion=True, body=await request.body())
     supported = [*JSON_TYPES, MULTIPART] + ([BVH_TYPES[0]] if bare_motion else [])
     raise UnsupportedMediaType(media, supported)
+
+
+async def read_motion_request(request: Request, settings: Settings, *, bare_motion: bool = False) -> MotionRequest:
+    """Read an operation request (or, with ``bare_motion``, an upload whose JSON
+    body is the motion itself, as ``POST /v1/motions`` takes it): the body on the
+    event loop, then all its decoding in one worker-thread hop."""
+    received = await receive_request(request, settings, bare_motion=bare_motion)
+    return await _off_loop(request, received.parse, settings)
 
 
 def _parse_file(raw: bytes, filename: str | None, content_type: str | None, settings: Settings) -> Motion:

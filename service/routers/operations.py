@@ -16,14 +16,13 @@ from typing import Any, Callable
 import anyio.to_thread
 from fastapi import APIRouter, Header, Request
 from pydantic import BaseModel
-from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
 from motioncore import motion_to_json
 
 from ..dependencies import get_queue, get_settings, get_store
 from ..errors import PROBLEM_RESPONSES, ProblemException
-from ..motion_input import MotionRequest, read_motion_request
+from ..motion_input import MotionRequest, receive_request
 from ..negotiation import BVH, JSON, choose, json_response, motion_response
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation
 from ..schemas import JobAccepted, operation_body
@@ -87,29 +86,34 @@ def _job_body(job: Any) -> dict[str, Any]:
 async def _handle(op: Operation, request: Request, prefer: str | None) -> Response:
     settings = get_settings(request)
     store = get_store(request)
-    incoming = await read_motion_request(request, settings)
+    # The body is read here, on the event loop; everything after it (decoding,
+    # validation, the operation, encoding the answer) runs in ONE worker-thread
+    # hop, in the order the checks always had.
+    received = await receive_request(request, settings)
     limits = Limits.from_settings(settings)
+    # CPU-bound: in a worker thread, and no more at once than the limiter allows.
+    limiter = getattr(request.app.state, "compute_limiter", None)
 
     if prefers_async(prefer):
-        queue = get_queue(request)
-        params = _job_params(op, incoming)
-
-        def submit() -> Any:
+        def submit() -> Response:
+            incoming = received.parse(settings)
+            queue = get_queue(request)
+            params = _job_params(op, incoming)
             model = _validate(op, incoming)  # bad params are 422 now, not a failed job later
             if op.takes_motion:
                 from ..operations import resolve_motion
 
                 limits.check_motion(resolve_motion(model, store=store, motion=incoming.motion))
-            return queue.submit(op.name, params)
+            job = queue.submit(op.name, params)
+            location = f"/v1/jobs/{job.job_id}"
+            return json_response(_job_body(job), status_code=202,
+                                 headers={"Location": location, "Preference-Applied": "respond-async"})
 
-        job = await run_in_threadpool(submit)
-        location = f"/v1/jobs/{job.job_id}"
-        return json_response(_job_body(job), status_code=202,
-                             headers={"Location": location, "Preference-Applied": "respond-async"})
-
-    media = choose(request, [JSON, BVH] if op.returns_motion else [JSON])
+        return await anyio.to_thread.run_sync(submit, limiter=limiter)
 
     def work() -> Response:
+        incoming = received.parse(settings)
+        media = choose(request, [JSON, BVH] if op.returns_motion else [JSON])
         params = _validate(op, incoming)
         out = op.execute(params, store=store, progress=lambda p: True, motion=incoming.motion, limits=limits)
         if out.motion is not None:
@@ -118,8 +122,6 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             return motion_response(out.motion, media, json_body=body, filename=f"{stem}.{op.name}.bvh")
         return json_response(out.fields)
 
-    # CPU-bound: in a worker thread, and no more at once than the limiter allows.
-    limiter = getattr(request.app.state, "compute_limiter", None)
     return await anyio.to_thread.run_sync(work, limiter=limiter)
 
 
