@@ -8,15 +8,20 @@ and both execute the same task function, ``service.jobs.runner.run_job``, which
 reads the job row, runs the operation, reports progress through the store and
 writes the result. So nothing above this module knows which backend runs, and
 ``GET /v1/jobs/{id}`` can be answered by any API replica from the store alone.
+
+``persist_queued_job`` (added, not part of the protocol) is the first half of
+``submit`` that both backends share: the new job row, written or refused.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+import time
+import uuid
+from typing import Any, Callable, Protocol, runtime_checkable
 
-from service.store.base import JobRecord
+from service.store.base import JobRecord, Store
 
-__all__ = ["JobQueue", "QueueFullError"]
+__all__ = ["JobQueue", "QueueFullError", "persist_queued_job"]
 
 
 class QueueFullError(RuntimeError):
@@ -40,3 +45,33 @@ class JobQueue(Protocol):
 
     def stop(self) -> None:
         """Stop workers (lifespan shut-down); queued jobs stay queued in the store."""
+
+
+def persist_queued_job(
+    store: Store,
+    operation: str,
+    params: dict[str, Any],
+    *,
+    max_queued: int | None,
+    retry_after_s: Callable[[], int],
+) -> JobRecord:
+    """Write a new ``queued`` job (a fresh id, created now) to ``store``.
+
+    Raises ``QueueFullError`` when ``max_queued`` jobs already wait; its
+    ``Retry-After`` is ``retry_after_s()``, asked only then (a backend may
+    estimate it from recent run times).
+    """
+    job = JobRecord(
+        job_id=uuid.uuid4().hex,
+        operation=operation,
+        params=params,
+        status="queued",
+        created_at=time.time(),
+    )
+    if not store.create_job(job, max_queued=max_queued):
+        wait_s = retry_after_s()
+        raise QueueFullError(
+            f"{max_queued} jobs are already queued; retry in {wait_s} s",
+            retry_after_s=wait_s,
+        )
+    return job

@@ -54,7 +54,7 @@ from celery import Celery
 
 from service.store.base import TERMINAL_STATUSES, JobRecord, Store
 
-from .base import QueueFullError
+from .base import QueueFullError, persist_queued_job
 from .runner import run_job
 
 __all__ = [
@@ -336,18 +336,9 @@ class CeleryQueue:
 
     # -- JobQueue ---------------------------------------------------------------
     def submit(self, operation: str, params: dict[str, Any]) -> JobRecord:
-        job = JobRecord(
-            job_id=uuid.uuid4().hex,
-            operation=operation,
-            params=params,
-            status="queued",
-            created_at=time.time(),
+        job = persist_queued_job(
+            self.store, operation, params, max_queued=self.max_queued, retry_after_s=lambda: self.retry_after_s
         )
-        if not self.store.create_job(job, max_queued=self.max_queued):
-            raise QueueFullError(
-                f"{self.max_queued} jobs are already queued; retry in {self.retry_after_s} s",
-                retry_after_s=self.retry_after_s,
-            )
         try:
             self._send(job.job_id)
         except Exception as exc:

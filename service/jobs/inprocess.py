@@ -57,7 +57,7 @@ from typing import Any, Callable, Literal
 
 from service.store.base import JobRecord, Store
 
-from .base import QueueFullError
+from .base import persist_queued_job
 from .runner import run_job
 
 __all__ = ["InProcessQueue", "open_store_from_settings"]
@@ -247,19 +247,9 @@ class InProcessQueue:
 
     # -- JobQueue ---------------------------------------------------------------
     def submit(self, operation: str, params: dict[str, Any]) -> JobRecord:
-        job = JobRecord(
-            job_id=uuid.uuid4().hex,
-            operation=operation,
-            params=params,
-            status="queued",
-            created_at=time.time(),
+        job = persist_queued_job(
+            self.store, operation, params, max_queued=self.max_queued, retry_after_s=self._retry_after_s
         )
-        if not self.store.create_job(job, max_queued=self.max_queued):
-            retry_after_s = self._retry_after_s()
-            raise QueueFullError(
-                f"{self.max_queued} jobs are already queued; retry in {retry_after_s} s",
-                retry_after_s=retry_after_s,
-            )
         if self._wake is not None:
             self._wake.release()
         return self.store.get_job(job.job_id) or job
