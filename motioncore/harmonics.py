@@ -60,6 +60,7 @@ from scipy import fft as sp_fft
 from scipy import signal as sp_signal
 from scipy.interpolate import CubicSpline
 
+from ._checks import positive_number
 from .errors import ParameterError
 
 __all__ = [
@@ -366,13 +367,7 @@ def _read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, 
 def _check_fps(fps: object) -> float:
     if fps is None:
         raise ParameterError("fps is required for an array input", parameter="fps")
-    try:
-        value = float(fps)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"fps must be a number, got {fps!r}", parameter="fps") from None
-    if not math.isfinite(value) or value <= 0:
-        raise ParameterError(f"fps must be a finite number > 0, got {fps!r}", parameter="fps")
-    return value
+    return positive_number(fps, "fps")
 
 
 def _unwrap_rotations(data: np.ndarray, names: Sequence[str]) -> np.ndarray:

@@ -66,13 +66,13 @@ Arrays follow the house convention: time on the last axis, ``x`` of shape
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import scipy.fft
 
+from ._checks import positive_number
 from .errors import MotionValidationError, ParameterError
 
 __all__ = ["LappedCosineTransform", "LCTImage", "lct", "ilct", "fast_block_length", "WINDOWS"]
@@ -94,13 +94,7 @@ def _check_block_length(block_length: object) -> int:
 
 
 def _check_fps(fps: object) -> float:
-    try:
-        value = float(fps)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"fps must be a number > 0, got {fps!r}", parameter="fps") from None
-    if not math.isfinite(value) or value <= 0:
-        raise ParameterError(f"fps must be a finite number > 0, got {fps!r}", parameter="fps")
-    return value
+    return positive_number(fps, "fps")
 
 
 def _check_n_frames(n_frames: object, *, name: str = "n_frames") -> int:
@@ -184,16 +178,7 @@ class LappedCosineTransform:
             raise ParameterError(
                 f"window must be one of {WINDOWS}, got {window!r}", parameter="window"
             )
-        try:
-            alpha = float(kbd_alpha)
-        except (TypeError, ValueError):
-            raise ParameterError(
-                f"kbd_alpha must be a number > 0, got {kbd_alpha!r}", parameter="kbd_alpha"
-            ) from None
-        if not math.isfinite(alpha) or alpha <= 0:
-            raise ParameterError(
-                f"kbd_alpha must be a finite number > 0, got {kbd_alpha!r}", parameter="kbd_alpha"
-            )
+        alpha = positive_number(kbd_alpha, "kbd_alpha")
         self._window = window
         self._alpha = alpha
         self._m = self._n // 2

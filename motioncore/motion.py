@@ -15,6 +15,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from ._checks import check_finite_frames, positive_number
 from .errors import MotionValidationError
 
 __all__ = ["Joint", "Skeleton", "Motion", "ROTATION_CHANNELS", "POSITION_CHANNELS"]
@@ -117,12 +118,7 @@ def _check_data(array: np.ndarray) -> np.ndarray:
             f"the motion is empty: shape {array.shape} (need ≥ 1 channel and ≥ 1 frame)",
             field="data",
         )
-    if not np.isfinite(array).all():
-        ch, fr = np.argwhere(~np.isfinite(array))[0]
-        raise MotionValidationError(
-            f"data holds a non-finite value ({array[ch, fr]}) at channel {ch}, frame {fr}",
-            field="data",
-        )
+    check_finite_frames(array)
     array.setflags(write=False)
     return array
 
@@ -168,16 +164,7 @@ class Motion:
             if name in seen:
                 raise MotionValidationError(f"duplicate channel name {name!r}", field="channels")
             seen.add(name)
-        try:
-            frame_time = float(self.frame_time)
-        except (TypeError, ValueError):
-            raise MotionValidationError(
-                f"frame_time must be a number, got {self.frame_time!r}", field="frame_time"
-            ) from None
-        if not np.isfinite(frame_time) or frame_time <= 0:
-            raise MotionValidationError(
-                f"frame_time must be a finite number > 0 s, got {frame_time!r}", field="frame_time"
-            )
+        frame_time = positive_number(self.frame_time, "frame_time", unit=" s", error=MotionValidationError)
         object.__setattr__(self, "frame_time", frame_time)
         if self.skeleton is not None and self.skeleton.channel_names() != channels:
             raise MotionValidationError(
@@ -207,12 +194,7 @@ class Motion:
     def from_fps(
         cls, data: object, channels: Iterable[str], *, fps: float, skeleton: Skeleton | None = None
     ) -> "Motion":
-        try:
-            fps = float(fps)
-        except (TypeError, ValueError):
-            raise MotionValidationError(f"fps must be a number, got {fps!r}", field="fps") from None
-        if not np.isfinite(fps) or fps <= 0:
-            raise MotionValidationError(f"fps must be a finite number > 0, got {fps!r}", field="fps")
+        fps = positive_number(fps, "fps", error=MotionValidationError)
         return cls(data=data, channels=tuple(channels), frame_time=1.0 / fps, skeleton=skeleton)
 
     def with_data(self, data: object, *, frame_time: float | None = None) -> "Motion":

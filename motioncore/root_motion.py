@@ -22,6 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ._checks import positive_number
 from .errors import MotionValidationError, ParameterError
 from .motion import POSITION_CHANNELS, Motion
 
@@ -150,12 +151,7 @@ def split_root_translation(
             raise ParameterError("channels are required with a bare data array", parameter="channels")
         if fps is None:
             raise ParameterError("fps is required with a bare data array", parameter="fps")
-        try:
-            fps_value = float(fps)
-        except (TypeError, ValueError):
-            raise ParameterError(f"fps must be a number, got {fps!r}", parameter="fps") from None
-        if not np.isfinite(fps_value) or fps_value <= 0:
-            raise ParameterError(f"fps must be > 0, got {fps!r}", parameter="fps")
+        fps_value = positive_number(fps, "fps")
         frame_time = 1.0 / fps_value
         try:
             data = np.asarray(motion_or_data, dtype=np.float64)
