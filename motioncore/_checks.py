@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import MotionError, MotionValidationError, ParameterError
 
-__all__ = ["positive_number", "check_finite_frames"]
+__all__ = ["positive_number", "as_frames", "check_finite_frames"]
 
 
 def _error(error: type[MotionError], message: str, name: str) -> MotionError:
@@ -42,6 +42,24 @@ def positive_number(
     if not math.isfinite(v) or v <= 0:
         raise _error(error, f"{name} must be a finite number > 0{unit}, got {value!r}", name)
     return v
+
+
+def as_frames(x: object, *, error: type[MotionError] = MotionValidationError, name: str = "data") -> np.ndarray:
+    """``x`` as a float64 (n_channels, n_frames) array; a 1-D ``x`` is one channel.
+
+    Not copied when it already is float64 (never write to the result). Only
+    the type and the number of dimensions are checked here: emptiness and
+    finiteness are each caller's, as their rules differ.
+    """
+    try:
+        array = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise _error(error, f"{name} is not a numeric array: {exc}", name) from None
+    if array.ndim == 1:
+        array = array[np.newaxis, :]
+    if array.ndim != 2:
+        raise _error(error, f"{name} must have shape (n_channels, n_frames) or (n_frames,), got {array.shape}", name)
+    return array
 
 
 def check_finite_frames(data: np.ndarray, *, name: str = "data") -> None:

@@ -60,7 +60,7 @@ from scipy import fft as sp_fft
 from scipy import signal as sp_signal
 from scipy.interpolate import CubicSpline
 
-from ._checks import positive_number
+from ._checks import as_frames, positive_number
 from .errors import ParameterError
 
 __all__ = [
@@ -345,16 +345,8 @@ def _read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, 
             )
         fps = motion_fps
     else:
-        try:
-            data = np.array(data_or_motion, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(f"data is not a numeric array: {exc}", parameter="data") from None
-        if data.ndim == 1:
-            data = data[None, :]
-        if data.ndim != 2:
-            raise ParameterError(
-                f"data must have shape (n_channels, n_frames), got shape {data.shape}", parameter="data"
-            )
+        # Copied, as in the Motion branch: the analysis owns its input.
+        data = np.array(as_frames(data_or_motion, error=ParameterError), copy=True)
         names = tuple(f"channel_{i}" for i in range(data.shape[0]))
     fps = _check_fps(fps)
     if data.shape[0] == 0:
