@@ -87,6 +87,7 @@ import numpy as np
 from scipy import sparse
 
 from . import quality as _q
+from ._checks import as_frames, check_finite_frames
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
 from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
@@ -386,21 +387,13 @@ def _coerce(
     fps_v = _number(fps, "fps")
     if fps_v <= 0:
         raise ParameterError(f"fps must be > 0, got {fps!r}", parameter="fps")
-    try:
-        arr = np.asarray(data_or_motion, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise MotionValidationError(f"data is not a numeric array: {exc}", field="data") from None
-    if arr.ndim == 1:
-        arr = arr[np.newaxis, :]
-    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+    arr = as_frames(data_or_motion)
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
         raise MotionValidationError(
             f"data must have shape (n_channels, n_frames) with both ≥ 1, got {arr.shape}",
             field="data",
         )
-    if not np.isfinite(arr).all():
-        ch, fr = np.argwhere(~np.isfinite(arr))[0]
-        raise MotionValidationError(f"data holds a non-finite value at channel {ch}, frame {fr}",
-                                    field="data")
+    check_finite_frames(arr)
     names = None
     if channels is not None:
         names = tuple(str(c) for c in channels)
