@@ -119,6 +119,7 @@ import numpy as np
 import scipy.fft
 import scipy.signal
 
+from ._checks import as_frames, check_finite_frames, positive_number
 from .errors import MotionValidationError, ParameterError
 from .rotations import is_rotation_channel, rotation_rows, unwrap_rotations
 
@@ -606,16 +607,6 @@ def _peak_shape(c: np.ndarray, lag: float) -> float:
 # -- inputs ------------------------------------------------------------------
 
 
-def _check_positive(value: object, name: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number > 0, got {value!r}", parameter=name) from None
-    if not math.isfinite(v) or v <= 0:
-        raise ParameterError(f"{name} must be a finite number > 0, got {value!r}", parameter=name)
-    return v
-
-
 def _coerce_input(
     data_or_motion: object, fps: float | None, channels: Sequence[str] | None
 ) -> tuple[np.ndarray, float, tuple[str, ...]]:
@@ -626,34 +617,19 @@ def _coerce_input(
         fps = data_or_motion.fps if fps is None else fps
         names = data_or_motion.channels if channels is None else tuple(channels)
     else:
-        try:
-            data = np.asarray(data_or_motion, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise MotionValidationError(f"data is not a numeric array: {exc}", field="data") from None
-        if data.ndim == 1:
-            data = data[np.newaxis, :]
-        if data.ndim != 2:
-            raise MotionValidationError(
-                f"data must have shape (n_channels, n_frames) or (n_frames,), got {data.shape}",
-                field="data",
-            )
+        data = as_frames(data_or_motion)
         if fps is None:
             raise ParameterError("fps is required when data is an array", parameter="fps")
         names = tuple(str(i) for i in range(data.shape[0])) if channels is None else tuple(channels)
     if data.shape[0] == 0 or data.shape[1] == 0:
         raise MotionValidationError(f"data is empty: shape {data.shape}", field="data")
-    if not np.isfinite(data).all():
-        ch, fr = np.argwhere(~np.isfinite(data))[0]
-        raise MotionValidationError(
-            f"data holds a non-finite value ({data[ch, fr]}) at channel {ch}, frame {fr}",
-            field="data",
-        )
+    check_finite_frames(data)
     names = tuple(str(n) for n in names)
     if len(names) != data.shape[0]:
         raise ParameterError(
             f"{len(names)} channel names for {data.shape[0]} channels", parameter="channels"
         )
-    return data, _check_positive(fps, "fps"), names
+    return data, positive_number(fps, "fps"), names
 
 
 def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...]) -> list[int]:
@@ -1127,10 +1103,10 @@ def detect_cycles(
     """
     data, fps, names = _coerce_input(data_or_motion, fps, channels)
     n_channels, n_frames = data.shape
-    min_lag = max(2.0, 0.1 * fps) if min_period_frames is None else _check_positive(
+    min_lag = max(2.0, 0.1 * fps) if min_period_frames is None else positive_number(
         min_period_frames, "min_period_frames"
     )
-    max_lag = n_frames / 2.0 if max_period_frames is None else _check_positive(
+    max_lag = n_frames / 2.0 if max_period_frames is None else positive_number(
         max_period_frames, "max_period_frames"
     )
     if max_lag < min_lag and min_period_frames is not None and max_period_frames is not None:
