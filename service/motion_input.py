@@ -192,7 +192,8 @@ class ReceivedRequest:
     validation, BVH parsing), so an endpoint can run it in the same worker-thread
     hop as the operation itself: one hop per request, not one per stage."""
 
-    media: str
+    kind: str  # "json", "form" (multipart or urlencoded) or "bvh" (a bare BVH body, uploads only)
+    content_type: str = ""
     bare_motion: bool = False
     body: bytes | None = None  # a JSON body, or a bare BVH body
     fields: dict[str, Any] = field(default_factory=dict)  # multipart form fields
@@ -206,9 +207,9 @@ class ReceivedRequest:
         Raises the same problems, in the same order, as the request's form
         dictates: malformed JSON (400), a non-object body (400), a bad
         ``motion_id`` (422), an invalid motion or file (422/413)."""
-        if self.media == "json":
+        if self.kind == "json":
             return self._parse_json(settings)
-        if self.media == "form":
+        if self.kind == "form":
             out = MotionRequest(fields=self.fields, motion_id=self.motion_id)
             if self.upload is not None:
                 raw, filename, content_type = self.upload
@@ -220,8 +221,7 @@ class ReceivedRequest:
             elif self.motion_obj is not None:
                 out.motion = _inline_motion(self.motion_obj, settings)
             return out
-        # a bare BVH body (uploads only)
-        return MotionRequest(motion=_parse_file(self.body or b"", None, self.media, settings))
+        return MotionRequest(motion=_parse_file(self.body or b"", None, self.content_type, settings))
 
     def _parse_json(self, settings: Settings) -> MotionRequest:
         obj = _loads(self.body or b"")
@@ -248,7 +248,7 @@ async def receive_request(request: Request, settings: Settings, *, bare_motion: 
     :meth:`ReceivedRequest.parse`. Unsupported media types are refused here."""
     media = _media_type(request)
     if _is_json(media):
-        return ReceivedRequest("json", bare_motion=bare_motion, body=await request.body())
+        return ReceivedRequest("json", media, bare_motion=bare_motion, body=await request.body())
     if media == MULTIPART or media == "application/x-www-form-urlencoded":
         form = await request.form(max_files=1, max_fields=256, max_part_size=settings.max_upload_bytes)
         try:
@@ -268,7 +268,7 @@ async def receive_request(request: Request, settings: Settings, *, bare_motion: 
             if motion_id is not None and not isinstance(motion_id, str):
                 raise ProblemException(422, "Invalid request", "motion_id must be a string",
                                        type="validation", field="motion_id")
-            out = ReceivedRequest("form", bare_motion=bare_motion, fields=fields, motion_obj=motion_obj,
+            out = ReceivedRequest("form", media, bare_motion=bare_motion, fields=fields, motion_obj=motion_obj,
                                   motion_id=motion_id)
             if upload is not None:
                 out.upload = (await upload.read(), upload.filename, upload.content_type)
@@ -276,7 +276,7 @@ async def receive_request(request: Request, settings: Settings, *, bare_motion: 
         finally:
             await form.close()
     if media in BVH_TYPES and bare_motion:
-        return ReceivedRequest(media, bare_motion=True, body=await request.body())
+        return ReceivedRequest("bvh", media, bare_motion=True, body=await request.body())
     supported = [*JSON_TYPES, MULTIPART] + ([BVH_TYPES[0]] if bare_motion else [])
     raise UnsupportedMediaType(media, supported)
 
