@@ -38,6 +38,7 @@ import numpy as np
 import scipy.fft
 from scipy.ndimage import uniform_filter1d
 
+from ._checks import as_frames
 from .errors import ParameterError
 
 __all__ = [
@@ -66,10 +67,8 @@ _FLAT = 1e-9
 
 
 def _as_2d(a: object, name: str) -> np.ndarray:
-    arr = np.asarray(a, dtype=np.float64)
-    if arr.ndim == 1:
-        arr = arr[np.newaxis, :]
-    if arr.ndim != 2 or arr.shape[-1] == 0:
+    arr = as_frames(a, error=ParameterError, name=name)
+    if arr.shape[-1] == 0:
         raise ParameterError(
             f"{name} must have shape (n_channels, n_frames) or (n_frames,), got {arr.shape}",
             parameter=name,
