@@ -1,0 +1,70 @@
+"""The shared input checks (motioncore/_checks.py) that the entry points call."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from motioncore import Motion, detect_cycles, lct, retime
+from motioncore._checks import as_frames, check_finite_frames, positive_number
+from motioncore.errors import MotionValidationError, ParameterError
+
+
+@pytest.mark.parametrize("value", ["fast", None, [1.0], 0, -2.5, math.nan, math.inf])
+def test_positive_number_rejects_with_the_value_and_name(value):
+    with pytest.raises(ParameterError) as info:
+        positive_number(value, "fps")
+    assert info.value.parameter == "fps"
+    assert repr(value) in str(info.value)
+
+
+def test_positive_number_error_class_and_unit():
+    with pytest.raises(MotionValidationError) as info:
+        positive_number(-1, "frame_time", unit=" s", error=MotionValidationError)
+    assert info.value.field == "frame_time"
+    assert "> 0 s" in str(info.value)
+    assert positive_number("2.5", "fps") == 2.5
+
+
+def test_as_frames_shapes_and_no_copy():
+    x = np.arange(6.0)
+    out = as_frames(x)
+    assert out.shape == (1, 6) and np.shares_memory(out, x)
+    y = np.ones((2, 3))
+    assert as_frames(y) is y
+    with pytest.raises(MotionValidationError, match=r"\(2, 2, 2\)"):
+        as_frames(np.zeros((2, 2, 2)))
+    with pytest.raises(ParameterError) as info:
+        as_frames([["a", "b"]], error=ParameterError, name="x")
+    assert info.value.parameter == "x"
+
+
+def test_check_finite_frames_names_channel_and_frame():
+    data = np.zeros((3, 5))
+    data[2, 4] = np.nan
+    with pytest.raises(MotionValidationError, match="channel 2, frame 4"):
+        check_finite_frames(data)
+    check_finite_frames(np.zeros((3, 5)))  # finite: no error
+
+
+def test_entry_points_share_one_fps_message():
+    x = np.sin(np.linspace(0, 12 * np.pi, 240))[None, :]
+    messages = []
+    for call in (
+        lambda: detect_cycles(x, fps=-30.0),
+        lambda: lct(x, block_length=8, fps=-30.0),
+        lambda: Motion.from_fps(x, ["a"], fps=-30.0),
+    ):
+        with pytest.raises(ValueError) as info:
+            call()
+        messages.append(str(info.value))
+    assert messages == ["fps must be a finite number > 0, got -30.0"] * 3
+
+
+def test_retime_reports_the_non_finite_sample():
+    x = np.zeros((2, 50))
+    x[1, 7] = np.inf
+    with pytest.raises(MotionValidationError, match=r"\(inf\) at channel 1, frame 7"):
+        retime(x, fps=30.0, factor=2.0)
