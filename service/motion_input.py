@@ -36,6 +36,7 @@ from motioncore import Motion, motion_from_json, motion_to_json, parse_bvh
 from motioncore.errors import MotionValidationError
 
 from .errors import LimitExceeded, NotFound, PayloadTooLarge, ProblemException, UnsupportedMediaType, problem_response
+from .operations import Limits
 from .settings import Settings
 from .store.base import Store, StoredMotion
 
@@ -154,14 +155,8 @@ def _loads(raw: bytes, *, what: str = "request body") -> Any:
 
 
 def check_motion_limits(motion: Motion, settings: Settings) -> Motion:
-    if motion.n_frames > settings.max_frames:
-        raise LimitExceeded(
-            f"the motion has {motion.n_frames} frames; this server accepts at most {settings.max_frames} "
-            "(CADENCE_MAX_FRAMES)", limit_name="max_frames", limit=settings.max_frames)
-    if motion.n_channels > settings.max_channels:
-        raise LimitExceeded(
-            f"the motion has {motion.n_channels} channels; this server accepts at most {settings.max_channels} "
-            "(CADENCE_MAX_CHANNELS)", limit_name="max_channels", limit=settings.max_channels)
+    """The server's frame and channel limits (one definition: ``operations.Limits``)."""
+    Limits.from_settings(settings).check_motion(motion)
     return motion
 
 
