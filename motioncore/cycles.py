@@ -121,7 +121,7 @@ import scipy.signal
 
 from ._checks import as_frames, check_finite_frames, positive_number
 from .errors import MotionValidationError, ParameterError
-from .rotations import is_rotation_channel, rotation_rows, unwrap_rotations
+from .rotations import is_rotation_channel
 
 __all__ = [
     "CYCLIC_CONFIDENCE",
@@ -351,12 +351,39 @@ class CycleAnalysis:
 # -- the estimator -----------------------------------------------------------
 
 
-def _prepare(data: np.ndarray, channels: Sequence[str]) -> np.ndarray:
-    """Unwrapped, linearly detrended copy of ``data`` (n_channels, n_frames)."""
+def _rotation_mask(channels: Sequence[str]) -> np.ndarray:
+    """Which of ``channels`` are Euler rotations (bool, len(channels)); computed once per call."""
+    return np.fromiter((is_rotation_channel(c) for c in channels), dtype=bool, count=len(channels))
+
+
+def _unwrapped(data: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """``data`` with the rows ``rot`` unwrapped, the same values as
+    :func:`motioncore.rotations.unwrap_rotations` (``np.unwrap(period=360)``).
+
+    ``data`` itself (no copy) when no step of those rows exceeds 180°: there
+    np.unwrap adds exactly nothing, and a caller that unwrapped already (retime)
+    should not pay for it twice.
+    """
+    if rot.size == 0 or data.shape[1] < 2:
+        return data
+    sub = data[rot]
+    if not (np.abs(np.diff(sub, axis=1)) > 180.0).any():
+        return data
+    out = np.array(data, dtype=np.float64, copy=True)
+    out[rot] = np.unwrap(sub, period=360.0, axis=-1)
+    return out
+
+
+def _prepare(data: np.ndarray, channels: Sequence[str], rot: np.ndarray | None = None) -> np.ndarray:
+    """Unwrapped, linearly detrended copy of ``data`` (n_channels, n_frames).
+
+    ``rot``: the rotation rows among ``channels`` when the caller knows them.
+    """
     work = np.asarray(data, dtype=np.float64)
-    if rotation_rows(channels).size and work.shape[1] > 1:
-        # Degrees; a ±360° wrap in an Euler channel is not motion.
-        work = unwrap_rotations(work, channels)
+    if rot is None:
+        rot = np.flatnonzero(_rotation_mask(channels))
+    # Degrees; a ±360° wrap in an Euler channel is not motion.
+    work = _unwrapped(work, rot)
     n = work.shape[1]
     mean = work.mean(axis=1)
     # One fresh array for the result (each new large array costs page faults).
@@ -424,6 +451,7 @@ def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
     energy = np.empty(n_channels)
     spread = np.empty(n_channels)
     chunk = min(n_channels, _CHUNK_CHANNELS)
+    is_rot = _rotation_mask(channels)
     # Single precision halves the FFT time; the correlations it gives are good
     # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames. The
     # padded buffer is built here so the FFT makes no padded copy of its own.
@@ -431,7 +459,7 @@ def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
     for start in range(0, n_channels, chunk):
         stop = min(n_channels, start + chunk)
         rows = slice(start, stop)
-        prepared = _prepare(data[rows], channels[start:stop])
+        prepared = _prepare(data[rows], channels[start:stop], np.flatnonzero(is_rot[rows]))
         spread[rows] = np.sqrt(np.einsum("ij,ij->i", prepared, prepared) / n)  # zero mean
         windowed = padded[: stop - start, :n]
         np.multiply(prepared, window, out=windowed, casting="same_kind")
@@ -1147,9 +1175,7 @@ def detect_cycles(
         if not _seam_applicable(n_frames, est, min_lag=min_lag, max_lag=seam_max):
             return est, source, None
         if not unwrapped:
-            unwrapped.append(
-                unwrap_rotations(data, names) if rotation_rows(names).size else data
-            )
+            unwrapped.append(_unwrapped(data, np.flatnonzero(_rotation_mask(names))))
         idx = np.arange(n_channels) if rows is None else np.asarray(rows, dtype=np.intp)
         sub = tuple(names[i] for i in idx)
         weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx])

@@ -351,6 +351,59 @@ def welch_power(x: object, *, nperseg: int, max_segments: int | None = None) -> 
     return out
 
 
+def _segment_starts(n: int, seg: int, max_segments: int | None) -> np.ndarray:
+    hop = seg - seg // 2  # scipy's default overlap is nperseg // 2
+    starts = hop * np.arange(1 + (n - seg) // hop)
+    if max_segments is not None and starts.size > max_segments:
+        starts = starts[np.round(np.linspace(0, starts.size - 1, int(max_segments))).astype(int)]
+    return starts
+
+
+# Elements (channels × segments × nperseg) transformed at once by
+# welch_power_pair: small enough to stay in cache (measured: 2^15 is ~1.7×
+# faster than 2^20 on a 96 × (120 + 444)-frame pair), large enough to batch.
+_PAIR_BATCH = 1 << 15
+
+
+def welch_power_pair(
+    x2: np.ndarray, y2: np.ndarray, *, nperseg: int, max_segments: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`welch_power` of ``x2`` and of ``y2`` (same channels, any lengths ≥
+    ``nperseg``), with the segments of both in one batched FFT.
+
+    For a caller that has already checked its arrays (float64, 2-D, the same
+    number of rows): nothing is validated here. The values are welch_power's
+    (each spectrum is the mean over its own segments).
+
+    → (px, py), each [shape=(n_channels, nperseg // 2 + 1)].
+    """
+    seg = int(nperseg)
+    sx = _segment_starts(x2.shape[-1], seg, max_segments)
+    sy = _segment_starts(y2.shape[-1], seg, max_segments)
+    window = _hann_periodic(seg)
+    scale = 1.0 / np.sum(window**2)
+    vx = np.lib.stride_tricks.sliding_window_view(x2, seg, axis=-1)
+    vy = np.lib.stride_tricks.sliding_window_view(y2, seg, axis=-1)
+    n_ch = x2.shape[0]
+    px = np.empty((n_ch, seg // 2 + 1))
+    py = np.empty((n_ch, seg // 2 + 1))
+    chunk = max(1, _PAIR_BATCH // ((sx.size + sy.size) * seg))
+    for lo in range(0, n_ch, chunk):
+        segs = np.concatenate((vx[lo : lo + chunk, sx, :], vy[lo : lo + chunk, sy, :]), axis=1)
+        segs -= segs.mean(axis=-1, keepdims=True)
+        segs *= window
+        spec = scipy.fft.rfft(segs, axis=-1)
+        power = spec.real**2 + spec.imag**2
+        for out, part in ((px, power[:, : sx.size]), (py, power[:, sx.size :])):
+            p = part.mean(axis=1) * scale
+            if seg % 2:
+                p[:, 1:] *= 2.0
+            else:
+                p[:, 1:-1] *= 2.0
+            out[lo : lo + chunk] = p
+    return px, py
+
+
 def _welch_pair(
     x2: np.ndarray, y2: np.ndarray, nperseg: int | None, max_segments: int | None = None
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -94,7 +94,7 @@ from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import close_loop, reparametrize, resample_linear
 from .root_motion import split_root_translation
-from .rotations import rotation_rows, unwrap_rotations, wrap_rotations
+from .rotations import rotation_rows
 
 __all__ = [
     "METHODS",
@@ -819,8 +819,8 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> Re
         parts["over"].append(_q.overshoot(xs, ys))
         if spectra:
             # At most 32 Welch segments: the report runs on every call.
-            px = _q.welch_power(xs, nperseg=seg, max_segments=32)
-            py = _q.welch_power(ys, nperseg=seg, max_segments=32)
+            # One batched FFT over the segments of both (the same values).
+            px, py = _q.welch_power_pair(xs, ys, nperseg=seg, max_segments=32)
             parts["dist"].append(_q._distance_from_power(xs, px, py))
             power_x.append(px)
             power_y.append(py)
@@ -970,7 +970,13 @@ def retime(
 
     # 1. continuous signals: unwrapped Euler, ROOT trend split off.
     rot_rows = rotation_rows(names) if names is not None else np.zeros(0, dtype=np.intp)
-    x = unwrap_rotations(raw, names) if rot_rows.size else raw
+    x = raw
+    if rot_rows.size:
+        # unwrap_rotations' values (np.unwrap, period 360°), with the rotation
+        # rows found once per call (this runs on every request).
+        x = np.array(raw, dtype=np.float64, copy=True)
+        if n > 1:
+            x[rot_rows] = np.unwrap(raw[rot_rows], period=360.0, axis=-1)
     trend_rows = np.zeros(0, dtype=np.intp)
     velocity: dict[str, float] = {}
     split = None
@@ -1124,7 +1130,11 @@ def retime(
     if seam_ramp is not None:
         out[trend_rows] += seam_ramp
     if rot_rows.size:
-        out = wrap_rotations(out, names)
+        # wrap_rotations' formula, in place on the fresh output: into (-180, 180].
+        if not out.flags.writeable:
+            out = np.array(out, dtype=np.float64, copy=True)
+        r = out[rot_rows]
+        out[rot_rows] = r - 360.0 * np.ceil((r - 180.0) / 360.0)
     out.setflags(write=False)
     loop_cycles = None
     loop_period = None
