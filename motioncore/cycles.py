@@ -432,7 +432,10 @@ class _Spectra:
 
 # Channels prepared and transformed together: bounds the temporaries (float64
 # rows, padded float32 rows, complex spectra) to a small slice of the input.
+# At least _CHUNK_CHANNELS, or as many as fill _CHUNK_SAMPLES padded samples
+# (a short clip in one pass: fewer numpy calls, the same values per row).
 _CHUNK_CHANNELS = 16
+_CHUNK_SAMPLES = 1 << 15
 
 
 def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
@@ -450,7 +453,7 @@ def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
     power = np.empty((n_channels, n_fft // 2 + 1), dtype=np.float32)
     energy = np.empty(n_channels)
     spread = np.empty(n_channels)
-    chunk = min(n_channels, _CHUNK_CHANNELS)
+    chunk = min(n_channels, max(_CHUNK_CHANNELS, _CHUNK_SAMPLES // n_fft))
     is_rot = _rotation_mask(channels)
     # Single precision halves the FFT time; the correlations it gives are good
     # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames. The
@@ -681,11 +684,36 @@ def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...])
     return out
 
 
+def _kinds(channels: Sequence[str]) -> np.ndarray:
+    """:func:`_kind` of each channel, as an array (computed once per call)."""
+    return np.array([_kind(c) for c in channels])
+
+
+def _quantile_linear(v: np.ndarray, q: float) -> float:
+    """``np.quantile(v, q)`` (method "linear") of a non-empty 1-D array: the same
+    arithmetic (numpy's index, gamma and two-sided lerp) on a partition, without
+    the generic machinery's overhead (this runs per group on every call)."""
+    n = v.size
+    pos = (n - 1) * q
+    k = min(max(int(math.floor(pos)), 0), n - 1)
+    k1 = min(k + 1, n - 1)
+    part = np.partition(v, (k, k1)) if k1 != k else np.partition(v, k)
+    a, b = float(part[k]), float(part[k1])
+    t = pos - k
+    diff = b - a
+    return b - diff * (1.0 - t) if t >= 0.5 else a + diff * t
+
+
 def _weights(
-    spread: np.ndarray, channels: tuple[str, ...], energy: np.ndarray, periodicity: np.ndarray
+    spread: np.ndarray, channels: tuple[str, ...], energy: np.ndarray, periodicity: np.ndarray,
+    kinds: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Per-channel weights of the group mean (see the module docstring)."""
-    kinds = np.array([_kind(c) for c in channels])
+    """Per-channel weights of the group mean (see the module docstring).
+
+    ``kinds``: :func:`_kinds` of ``channels`` when the caller has it.
+    """
+    if kinds is None:
+        kinds = _kinds(channels)
     weights = np.zeros(len(channels))
     for kind in np.unique(kinds):
         sel = kinds == kind
@@ -696,7 +724,7 @@ def _weights(
         v = np.where(v > _FLAT_RELATIVE * top, v, 0.0)
         # Capped: one channel with Euler flips (a thumb swinging ±180°) must
         # not outweigh the legs.
-        v = np.minimum(v, np.quantile(v[v > 0], _WEIGHT_CAP_QUANTILE))
+        v = np.minimum(v, _quantile_linear(v[v > 0], _WEIGHT_CAP_QUANTILE))
         weights[sel] = v / v.sum() * sel.sum() / len(channels)
     return weights * periodicity
 
@@ -877,20 +905,23 @@ def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> tuple[np.ndarray
     return y, drift
 
 
-def _seam_weights(spread: np.ndarray, names: Sequence[str], energy: np.ndarray) -> np.ndarray:
+def _seam_weights(spread: np.ndarray, names: Sequence[str], energy: np.ndarray,
+                  kinds: np.ndarray | None = None) -> np.ndarray:
     """Channel weights of the seam test: :func:`_weights` without the periodicity
     factor (it is measured on lags a one-cycle clip cannot show), and without
     the channels that hardly move (below _SEAM_STATIC of their kind's largest
     spread: a static offset's rounding noise, a finger at rest), which would
     otherwise weigh as much as the legs once the cap at the 75th percentile
     of a kind made up mostly of them is applied."""
-    kinds = np.array([_kind(c) for c in names])
+    if kinds is None:
+        kinds = _kinds(names)
     moving = np.array(spread, dtype=np.float64)
     for kind in np.unique(kinds):
         sel = kinds == kind
         top = moving[sel].max(initial=0.0)
         moving[sel] = np.where(moving[sel] >= _SEAM_STATIC * top, moving[sel], 0.0)
-    return _weights(moving, tuple(names), np.where(moving > 0, energy, 0.0), np.ones(len(names)))
+    return _weights(moving, tuple(names), np.where(moving > 0, energy, 0.0), np.ones(len(names)),
+                    kinds)
 
 
 def _seam_applicable(n: int, est: _Estimate, *, min_lag: float, max_lag: float | None) -> bool:
@@ -1065,15 +1096,18 @@ def _analyse_group(
     *,
     min_lag: float,
     max_lag: float,
+    kinds: np.ndarray | None = None,
 ) -> tuple[_Estimate, np.ndarray]:
-    """One common fundamental for the channels ``rows`` (None: all of them)."""
+    """One common fundamental for the channels ``rows`` (None: all of them);
+    ``kinds``: :func:`_kinds` of all ``names``, when the caller has it."""
     if rows is None:
-        weights = _weights(sp.spread, names, sp.energy, periodicity)
+        weights = _weights(sp.spread, names, sp.energy, periodicity, kinds)
     else:
         idx = np.asarray(rows, dtype=np.intp)
         weights = np.zeros(len(names))
         weights[idx] = _weights(
-            sp.spread[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx]
+            sp.spread[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx],
+            None if kinds is None else kinds[idx],
         )
     if weights.sum() <= 0:
         return _NO_CYCLE, np.zeros(sp.n_frames)
@@ -1163,6 +1197,7 @@ def detect_cycles(
 
     sp = _spectra(data, names)
     periodicity = _periodicity(sp, min_lag, max_lag)
+    kinds = _kinds(names)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
 
     # The whole-clip seam is looked at only when the period range lets a
@@ -1178,17 +1213,17 @@ def detect_cycles(
             unwrapped.append(_unwrapped(data, np.flatnonzero(_rotation_mask(names))))
         idx = np.arange(n_channels) if rows is None else np.asarray(rows, dtype=np.intp)
         sub = tuple(names[i] for i in idx)
-        weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx])
+        weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx], kinds[idx])
         seam = _seam_cycle(unwrapped[0][idx], sub, weights, est, min_lag=min_lag, max_lag=seam_max)
         if seam is not None and seam.accepted:
             return _Estimate(float(seam.period_frames), seam.confidence), "seam", seam
         return est, source, seam
 
-    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
+    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range, kinds=kinds)
     est_all, source_all, seam_all = with_seam(None, est_ac)
     group_results = {"all": _group_cycle("all", names, est_all, fps, source_all)}
     for gname, idx in group_indices.items():
-        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
+        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range, kinds=kinds)
         est, source, _ = with_seam(idx, est)
         group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps, source)
 

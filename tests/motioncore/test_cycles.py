@@ -612,3 +612,15 @@ def test_loop_cycle_travel_and_seam_closure() -> None:
         loop_cycle(x, period - 5)
     with pytest.raises(ParameterError, match="travel_rows"):
         loop_cycle(x, period, travel_rows=[5])
+
+
+def test_weight_cap_quantile_is_numpys_linear_quantile() -> None:
+    # The weights' cap uses a partition-based quantile: it must be np.quantile's
+    # value exactly (ties, tiny and one-element arrays included).
+    from motioncore.cycles import _quantile_linear
+
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 3, 5, 17, 96):
+        for v in (rng.standard_normal(n) ** 2, rng.integers(0, 3, n).astype(np.float64)):
+            for q in (0.0, 0.5, 0.75, 0.9, 1.0):
+                assert _quantile_linear(v, q) == float(np.quantile(v, q))
