@@ -18,13 +18,18 @@ from typing import Any, AsyncIterator
 import anyio
 import anyio.to_thread  # noqa: F401  (the limiter's users)
 from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
 from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 from starlette.concurrency import run_in_threadpool
 
 from .errors import install_error_handlers
+from .jobs import create_queue
 from .motion_input import BodyLimitMiddleware
+from .routers import health, jobs, motions
+from .routers import operations as operation_routes
+from .schemas import MotionJSON
 from .settings import Settings
 from .store import open_store
 
@@ -33,23 +38,6 @@ __all__ = ["create_app", "API_VERSION"]
 API_VERSION = "1.0.0"
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 log = logging.getLogger("cadence.api")
-
-
-def _create_queue(settings: Settings, store: Any) -> Any:
-    try:
-        from service.jobs import create_queue
-    except ImportError:  # the jobs package is optional while it is being written
-        log.warning("service.jobs.create_queue not available: jobs are disabled")
-        return None
-    return create_queue(settings, store)
-
-
-def _jobs_router() -> Any:
-    try:
-        from service.routers.jobs import router
-    except ImportError:
-        return None
-    return router
 
 
 def _add_model_schemas(app: FastAPI, models: list[type[BaseModel]]) -> None:
@@ -80,9 +68,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.compute_limiter = anyio.CapacityLimiter(settings.sync_concurrency or os.cpu_count() or 1)
         queue = None
         try:
-            queue = _create_queue(settings, store)
-            if queue is not None:
-                await run_in_threadpool(queue.start)
+            queue = create_queue(settings, store)
+            await run_in_threadpool(queue.start)
             app.state.store = store
             app.state.queue = queue
             yield
@@ -109,28 +96,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
 
-    from .routers import health, motions
-
     app.include_router(health.router)
     app.include_router(motions.router)
-    hand_read_models: list[type[BaseModel]] = []
-    try:
-        from .routers import operations as operation_routes
-    except ImportError:  # pragma: no cover - while the core lands
-        operation_routes = None
-    if operation_routes is not None:
-        app.include_router(operation_routes.router)
-        hand_read_models += operation_routes.body_models()
-    jobs_router = _jobs_router()
-    if jobs_router is not None:
-        app.include_router(jobs_router)
-    from .schemas import MotionJSON
+    app.include_router(operation_routes.router)
+    app.include_router(jobs.router)
 
-    _add_model_schemas(app, [MotionJSON, *hand_read_models])
+    _add_model_schemas(app, [MotionJSON, *operation_routes.body_models()])
 
-    # The web page, after every API route so it never shadows one.
-    if STATIC_DIR.is_dir():
-        from fastapi.staticfiles import StaticFiles
-
-        app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="web")
+    # The web page (package data), after every API route so it never shadows one.
+    app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="web")
     return app
