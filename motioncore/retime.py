@@ -903,6 +903,14 @@ def _detect_pace(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
     return _pace_warp(analysis, n, period_frames)
 
 
+def _row_selector(rows: np.ndarray) -> np.ndarray | slice:
+    """``rows`` (sorted indices) as a slice when they are contiguous (a view,
+    no gather: a skeleton's rotation rows usually are), else as they are."""
+    if rows.size and int(rows[-1]) - int(rows[0]) == rows.size - 1:
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return rows
+
+
 def _moving_position_joint(data: np.ndarray, names: tuple[str, ...]) -> str | None:
     for i, name in enumerate(names):
         joint, _, kind = name.rpartition(".")
@@ -970,13 +978,16 @@ def retime(
 
     # 1. continuous signals: unwrapped Euler, ROOT trend split off.
     rot_rows = rotation_rows(names) if names is not None else np.zeros(0, dtype=np.intp)
+    rot_sel = _row_selector(rot_rows)
     x = raw
-    if rot_rows.size:
+    if rot_rows.size and n > 1:
         # unwrap_rotations' values (np.unwrap, period 360°), with the rotation
-        # rows found once per call (this runs on every request).
-        x = np.array(raw, dtype=np.float64, copy=True)
-        if n > 1:
-            x[rot_rows] = np.unwrap(raw[rot_rows], period=360.0, axis=-1)
+        # rows found once per call (this runs on every request). Where no step
+        # exceeds 180°, np.unwrap adds exactly nothing: skipped.
+        sub = raw[rot_sel]
+        if (np.abs(np.diff(sub, axis=1)) > 180.0).any():
+            x = np.array(raw, dtype=np.float64, copy=True)
+            x[rot_sel] = np.unwrap(sub, period=360.0, axis=-1)
     trend_rows = np.zeros(0, dtype=np.intp)
     velocity: dict[str, float] = {}
     split = None
@@ -1084,7 +1095,10 @@ def retime(
             at = (np.arange(n_out) * (seam_cycles * seam_period / n_out)) % seam_period
             y = np.asarray(cycle @ _cubic_matrix(seam_period, at, circular=True))
         else:
-            y = cycle[:, np.arange(n_out) % seam_period]
+            # cycle[:, arange(n_out) % P], by whole-cycle slices (no gather).
+            y = np.empty((cycle.shape[0], n_out))
+            for lo in range(0, n_out, seam_period):
+                y[:, lo : lo + seam_period] = cycle[:, : min(seam_period, n_out - lo)]
     elif chosen == "lct":
         assert plan is not None
         if (not loop and cycles_in is not None and cycles_in >= _PACE_CYCLES
@@ -1131,10 +1145,16 @@ def retime(
         out[trend_rows] += seam_ramp
     if rot_rows.size:
         # wrap_rotations' formula, in place on the fresh output: into (-180, 180].
-        if not out.flags.writeable:
+        if not out.flags.writeable or np.may_share_memory(out, raw):
+            # Never wrap in place an input (a method may return it as is).
             out = np.array(out, dtype=np.float64, copy=True)
-        r = out[rot_rows]
-        out[rot_rows] = r - 360.0 * np.ceil((r - 180.0) / 360.0)
+        r = out[rot_sel]  # a view when the rows are contiguous
+        turns = r - 180.0
+        turns /= 360.0
+        np.ceil(turns, out=turns)
+        turns *= 360.0
+        r -= turns
+        out[rot_sel] = r
     out.setflags(write=False)
     loop_cycles = None
     loop_period = None

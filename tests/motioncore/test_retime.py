@@ -336,3 +336,26 @@ def test_static_root_above_moving_hips_gets_the_trend() -> None:
     y = retime(data, fps=FPS, factor=2.0, channels=names).data
     assert np.diff(y[1]).min() > 0  # keeps walking forward, no jump back
     assert (y[1, -1] - y[1, 0]) == pytest.approx(2.0 * (y.shape[1] - 1), rel=0.02)
+
+
+@pytest.mark.parametrize("method", ["auto", "lct", "reparam", "resample", "harmonic"])
+@pytest.mark.parametrize("factor", [1.0, 2.0])
+def test_rotation_rows_are_wrapped_in_the_output_and_the_input_array_is_untouched(
+    method: str, factor: float
+) -> None:
+    # Rotations only (no ROOT trend, no copy made for it) and no step past 180°
+    # (nothing to unwrap),
+    # but beyond ±180° in value: the output is wrapped, the caller's array not.
+    t = np.arange(240)
+    x = np.stack([100.0 + 150.0 * np.sin(2 * np.pi * t / 40.0),
+                  -120.0 + 90.0 * np.cos(2 * np.pi * t / 40.0),
+                  20.0 * np.sin(2 * np.pi * t / 40.0)])
+    before = x.copy()
+    names = ["J.Zrotation", "J.Xrotation", "J.Yrotation"]
+    result = retime(x, fps=FPS, channels=names, factor=factor, method=method)
+    assert np.array_equal(x, before)
+    out = np.asarray(result.data)
+    assert out.shape == (3, round(240 * factor))
+    assert np.all(out > -180.0) and np.all(out <= 180.0)
+    # the wrapped output unwraps back to the same smooth path's range
+    assert np.unwrap(out[0], period=360.0).max() > 180.0
