@@ -438,7 +438,7 @@ _CHUNK_CHANNELS = 16
 _CHUNK_SAMPLES = 1 << 15
 
 
-def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
+def _spectra(data: np.ndarray, channels: Sequence[str], is_rot: np.ndarray | None = None) -> _Spectra:
     """Prepare ``data`` (:func:`_prepare`) and take the power spectra of its windowed rows.
 
     Works through the channels in chunks; what it keeps is the float32 power
@@ -454,7 +454,8 @@ def _spectra(data: np.ndarray, channels: Sequence[str]) -> _Spectra:
     energy = np.empty(n_channels)
     spread = np.empty(n_channels)
     chunk = min(n_channels, max(_CHUNK_CHANNELS, _CHUNK_SAMPLES // n_fft))
-    is_rot = _rotation_mask(channels)
+    if is_rot is None:
+        is_rot = _rotation_mask(channels)
     # Single precision halves the FFT time; the correlations it gives are good
     # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames. The
     # padded buffer is built here so the FFT makes no padded copy of its own.
@@ -1195,9 +1196,11 @@ def detect_cycles(
                 parameter="track_window_frames",
             )
 
-    sp = _spectra(data, names)
+    # Which channels are rotations, and each channel's kind: once per call.
+    is_rot = _rotation_mask(names)
+    kinds = np.array(["rotation" if r else _kind(c) for c, r in zip(names, is_rot.tolist())])
+    sp = _spectra(data, names, is_rot)
     periodicity = _periodicity(sp, min_lag, max_lag)
-    kinds = _kinds(names)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
 
     # The whole-clip seam is looked at only when the period range lets a
@@ -1210,7 +1213,7 @@ def detect_cycles(
         if not _seam_applicable(n_frames, est, min_lag=min_lag, max_lag=seam_max):
             return est, source, None
         if not unwrapped:
-            unwrapped.append(_unwrapped(data, np.flatnonzero(_rotation_mask(names))))
+            unwrapped.append(_unwrapped(data, np.flatnonzero(is_rot)))
         idx = np.arange(n_channels) if rows is None else np.asarray(rows, dtype=np.intp)
         sub = tuple(names[i] for i in idx)
         weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx], kinds[idx])

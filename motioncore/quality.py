@@ -209,8 +209,13 @@ def period_error(
     x2, y2 = _pair(x, y)
     if max_period is None:
         max_period = min(x2.shape[-1], y2.shape[-1]) / 2.0
-    px = yin_period(x2, max_period=max_period, **yin_kwargs).period_frames
-    py = yin_period(y2, max_period=max_period, **yin_kwargs).period_frames
+    if x2.shape == y2.shape:
+        # One batched pass (YIN treats each row on its own): the same values.
+        both = yin_period(np.concatenate((x2, y2)), max_period=max_period, **yin_kwargs)
+        px, py = np.split(both.period_frames, 2)
+    else:
+        px = yin_period(x2, max_period=max_period, **yin_kwargs).period_frames
+        py = yin_period(y2, max_period=max_period, **yin_kwargs).period_frames
     return py / px - 1.0
 
 

@@ -164,3 +164,13 @@ def test_welch_power_pair_is_welch_power_of_each(monkeypatch: pytest.MonkeyPatch
             if cap is None:
                 _, ref = scipy.signal.welch(y, nperseg=seg, axis=-1)
                 np.testing.assert_allclose(py, ref, rtol=1e-10, atol=1e-12)
+
+
+def test_period_error_of_equal_lengths_is_the_ratio_of_the_two_yin_periods() -> None:
+    # Equal shapes go through one batched YIN pass: the same values as two.
+    t = np.arange(300)
+    x = np.stack([np.sin(2 * np.pi * t / p) for p in (20.0, 31.5, 47.0)])
+    y = np.stack([np.sin(2 * np.pi * t / p) for p in (22.0, 31.5, 40.0)])
+    expected = q.yin_period(y).period_frames / q.yin_period(x).period_frames - 1.0
+    np.testing.assert_array_equal(q.period_error(x, y, max_period=150.0), expected)
+    assert q.period_error(x, y)[0] == pytest.approx(0.1, abs=2e-3)
