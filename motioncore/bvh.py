@@ -35,7 +35,7 @@ import math
 import os
 import re
 import warnings
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -525,7 +525,7 @@ class _NotNumbers(Exception):
     """The C reader met a token that is not a number."""
 
 
-def _parse_raw(raw: bytes, *, source: str | None) -> Motion:
+def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], None] | None = None) -> Motion:
     bom = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
     limit = _HEADER_PREFIX_BYTES
     while True:
@@ -573,12 +573,12 @@ def _parse_raw(raw: bytes, *, source: str | None) -> Motion:
     precision = _source_precision(raw[byte_start : byte_start + 4096].decode("latin-1"))
     del raw  # our reference only; frees the text before the transposed copy when we own it
     if n_frames != n_frames_declared:
-        warnings.warn(
-            f"{source or 'BVH'}: header says Frames: {n_frames_declared} but the MOTION "
-            f"block holds {n_frames} frames; using {n_frames}",
-            BVHWarning,
-            stacklevel=3,
-        )
+        message = (f"{source or 'BVH'}: header says Frames: {n_frames_declared} but the MOTION "
+                   f"block holds {n_frames} frames; using {n_frames}")
+        if on_warning is not None:
+            on_warning(message)
+        else:
+            warnings.warn(message, BVHWarning, stacklevel=3)
     data = np.ascontiguousarray(values.reshape(n_frames, n_channels).T)
     del values
     data.setflags(write=False)
@@ -594,13 +594,17 @@ def _parse_raw(raw: bytes, *, source: str | None) -> Motion:
         raise BVHParseError(str(exc), line=data_line, column=data_column) from None
 
 
-def parse_bvh(text: str) -> Motion:
+def parse_bvh(text: str, *, on_warning: Callable[[str], None] | None = None) -> Motion:
     """Parse BVH text into a :class:`Motion`.
 
     Parameters
     ----------
     text : str
         The whole file. LF, CRLF or CR line endings, tabs, a UTF-8 BOM.
+    on_warning : callable(str) or None
+        Receives each warning's message instead of :func:`warnings.warn`
+        (the warnings filters are process-wide, so a server parsing in
+        several threads collects its warnings this way).
 
     Returns
     -------
@@ -619,22 +623,22 @@ def parse_bvh(text: str) -> Motion:
     -----
     BVHWarning
         when ``Frames:`` disagrees with the number of frames the rows hold
-        (the rows win).
+        (the rows win); sent to ``on_warning`` instead when it is given.
     """
     if isinstance(text, (bytes, bytearray, memoryview)):
-        return _parse_raw(bytes(text), source=None)
+        return _parse_raw(bytes(text), source=None, on_warning=on_warning)
     if not isinstance(text, str):
         raise BVHParseError(f"BVH text must be str or bytes, got {type(text).__name__}")
     # One encode (a memcpy for ASCII text) lets the numbers be read from
     # bytes by the C reader without slicing the text.
-    return _parse_raw(text.encode("utf-8", errors="replace"), source=None)
+    return _parse_raw(text.encode("utf-8", errors="replace"), source=None, on_warning=on_warning)
 
 
-def read_bvh(path: str | os.PathLike[str]) -> Motion:
-    """Read a BVH file (see :func:`parse_bvh`); UTF-8 or Latin-1 names."""
+def read_bvh(path: str | os.PathLike[str], *, on_warning: Callable[[str], None] | None = None) -> Motion:
+    """Read a BVH file (see :func:`parse_bvh`, also for ``on_warning``); UTF-8 or Latin-1 names."""
     # No local name for the bytes: _parse_raw holds the only reference and
     # frees them before the transposed copy (peak memory).
-    return _parse_raw(_read_bytes(path), source=os.fspath(path))
+    return _parse_raw(_read_bytes(path), source=os.fspath(path), on_warning=on_warning)
 
 
 def _read_bytes(path: str | os.PathLike[str]) -> bytes:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import orjson
 import anyio.to_thread
@@ -114,6 +114,8 @@ class MotionRequest:
     motion: Motion | None = None
     motion_id: str | None = None
     filename: str | None = None
+    # What the parser warned about (e.g. a BVH Frames: count the rows disagree with).
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def has_motion(self) -> bool:
@@ -135,14 +137,16 @@ def _is_json(media: str) -> bool:
     return media in JSON_TYPES or (media.startswith("application/") and media.endswith("+json"))
 
 
-def parse_motion_bytes(raw: bytes, *, filename: str | None = None, content_type: str | None = None) -> Motion:
-    """A motion from uploaded bytes: the JSON form, or BVH text (sniffed)."""
+def parse_motion_bytes(raw: bytes, *, filename: str | None = None, content_type: str | None = None,
+                       on_warning: Callable[[str], None] | None = None) -> Motion:
+    """A motion from uploaded bytes: the JSON form, or BVH text (sniffed).
+    BVH warnings go to ``on_warning`` when given (thread-safe), else to ``warnings``."""
     name = (filename or "").lower()
     ctype = (content_type or "").lower()
     head = raw[:64].lstrip(b"\xef\xbb\xbf \t\r\n")
     if name.endswith(".json") or "json" in ctype or head.startswith(b"{"):
         return motion_from_json(_loads(raw, what=f"file {filename or ''}".strip()))
-    return parse_bvh(raw)
+    return parse_bvh(raw, on_warning=on_warning)
 
 
 def _loads(raw: bytes, *, what: str = "request body") -> Any:
@@ -209,14 +213,16 @@ class ReceivedRequest:
             if self.upload is not None:
                 raw, filename, content_type = self.upload
                 out.filename = filename
-                out.motion = _parse_file(raw, filename, content_type, settings)
+                out.motion = _parse_file(raw, filename, content_type, settings, on_warning=out.warnings.append)
                 if self.motion_obj is not None:
                     raise ProblemException(422, "Invalid request", "give the motion once: a file or a 'motion' field",
                                            type="validation", field="motion")
             elif self.motion_obj is not None:
                 out.motion = _inline_motion(self.motion_obj, settings)
             return out
-        return MotionRequest(motion=_parse_file(self.body or b"", None, self.content_type, settings))
+        out = MotionRequest()
+        out.motion = _parse_file(self.body or b"", None, self.content_type, settings, on_warning=out.warnings.append)
+        return out
 
     def _parse_json(self, settings: Settings) -> MotionRequest:
         obj = _loads(self.body or b"")
@@ -284,10 +290,12 @@ async def read_motion_request(request: Request, settings: Settings, *, bare_moti
     return await _off_loop(request, received.parse, settings)
 
 
-def _parse_file(raw: bytes, filename: str | None, content_type: str | None, settings: Settings) -> Motion:
+def _parse_file(raw: bytes, filename: str | None, content_type: str | None, settings: Settings,
+                *, on_warning: Callable[[str], None]) -> Motion:
     if not raw.strip():
         raise ProblemException(422, "Empty upload", "the uploaded file is empty", type="empty-upload", field="file")
-    return check_motion_limits(parse_motion_bytes(raw, filename=filename, content_type=content_type), settings)
+    return check_motion_limits(
+        parse_motion_bytes(raw, filename=filename, content_type=content_type, on_warning=on_warning), settings)
 
 
 # -- the content-addressed store -------------------------------------------------

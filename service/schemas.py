@@ -95,6 +95,10 @@ class MotionSummary(BaseModel):
     duration_s: float
     channels: list[str]
     skeleton: SkeletonSummary | None
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="On upload only: what the parser warned about (e.g. a BVH 'Frames:' count "
+                    "that disagrees with the rows; the rows win). Not stored.")
 
 
 class MotionList(BaseModel):

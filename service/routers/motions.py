@@ -49,7 +49,7 @@ async def upload_motion(request: Request, settings: SettingsDep, store: StoreDep
         return record.summary, created
 
     summary, created = await run_in_threadpool(save)
-    return json_response(summary, status_code=201 if created else 200,
+    return json_response({**summary, "warnings": incoming.warnings}, status_code=201 if created else 200,
                          headers={"Location": f"/v1/motions/{summary['id']}"})
 
 

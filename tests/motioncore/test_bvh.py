@@ -69,6 +69,16 @@ def test_frames_count_disagreeing_with_rows_warns_and_rows_win(fixtures_dir):
     np.testing.assert_array_equal(m.data[0], [0, 1, 2])
 
 
+def test_on_warning_receives_the_message_instead_of_warnings(fixtures_dir):
+    seen: list[str] = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", BVHWarning)  # nothing may reach the warnings module
+        m = read_bvh(fixtures_dir / "frames_count_mismatch.bvh", on_warning=seen.append)
+        parse_bvh((fixtures_dir / "frames_count_mismatch.bvh").read_bytes(), on_warning=seen.append)
+    assert m.n_frames == 3
+    assert len(seen) == 2 and all("Frames: 5" in w and "3 frames" in w for w in seen)
+
+
 def test_huge_frames_header_does_not_allocate():
     text = (
         "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xposition\n}\n"

@@ -226,3 +226,18 @@ def test_upload_json_file_part(client, walk_json, walk):
     assert r.json()["n_frames"] == walk.n_frames and r.json()["skeleton"]["n_joints"] == 4
     bad = assert_problem(client.post("/v1/motions", files={"file": ("bad.json", b"{not json")}), 400)
     assert "JSON" in bad["detail"]
+
+
+def test_upload_reports_bvh_warnings_and_the_rows_win(client, fixtures_dir):
+    raw = (fixtures_dir / "frames_count_mismatch.bvh").read_bytes()
+    r = client.post("/v1/motions", files={"file": ("mismatch.bvh", raw, "application/octet-stream")})
+    assert r.status_code == 201, r.text
+    body = r.json()
+    assert body["n_frames"] == 3
+    assert len(body["warnings"]) == 1 and "Frames: 5" in body["warnings"][0]
+    # the warning belongs to that upload, not to the stored motion
+    listed = client.get("/v1/motions").json()["items"]
+    assert all("warnings" not in m or m["warnings"] == [] for m in listed)
+    clean = client.post("/v1/motions", content=raw.replace(b"Frames: 5", b"Frames: 3"),
+                        headers={"Content-Type": "application/x-bvh"})
+    assert clean.status_code == 200 and clean.json()["id"] == body["id"] and clean.json()["warnings"] == []
