@@ -104,6 +104,7 @@ class Clip:
     motion: Motion | None = None
     pairs: list[tuple[int, int]] = field(default_factory=list)
     confidence: float = 1.0
+    one_cycle: bool = False  # detect_cycles found the clip's own seam (a loopable asset)
 
 
 # ---------------------------------------------------------------------------
@@ -209,13 +210,14 @@ def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
         try:
             analysis = detect_cycles(motion, track=False, per_channel=False)
             period, confidence = analysis.period_frames, analysis.confidence
+            one_cycle = analysis.period_source == "seam"
         except ParameterError:
-            period, confidence = float("nan"), 0.0
+            period, confidence, one_cycle = float("nan"), 0.0, False
         if not math.isfinite(period):
             notes.append(f"{row['local_file']}: no cycle detected; skipped")
             continue
         clips.append(Clip(row["local_file"], "corpus", x, motion.fps, float(period), motion,
-                          _hip_pairs(motion.channels, x), float(confidence)))
+                          _hip_pairs(motion.channels, x), float(confidence), one_cycle))
     return clips, notes
 
 
@@ -547,6 +549,13 @@ def main(argv: list[str] | None = None) -> int:
             loop_ok &= worst <= 1.1
             cells.append(f"×{factor}: max {worst:.3f}, vel-change p90 {vel:.2f}")
         print(f"  {clip.name:44s} " + "; ".join(cells))
+        if clip.one_cycle:
+            # The asset is itself a loop: its own seam, played as it is, is the
+            # reference for what its content puts at that phase (a toe snapping
+            # back across the seam is content, not a seam the retime made).
+            own = q.loop_seam(clip.x[active_rows(clip.x)])
+            print(f"  {'':44s} (input played as a loop: max {float(np.nanmax(own.step_ratio)):.3f}, "
+                  f"vel-change p90 {float(np.nanpercentile(own.velocity_change_ratio, 90)):.2f})")
     print(f"  bar: seam step ≤ 1.1× on every cyclic corpus clip: {'PASS' if loop_ok else 'FAIL'}")
 
     print("\nskipped runs:")

@@ -506,6 +506,12 @@ def envelope_error(x: object, y: object, *, window_frames: float | None = None) 
     inside their clips are compared. ``s = n_frames(y) / n_frames(x)``.
     Returns ``rms(env_y(s·t) − env_x(t)) / rms(env_x)`` per channel; NaN for a
     flat channel.
+
+    A clip shorter than two windows (a one-cycle game asset, or a clip of
+    1.5 cycles compressed to half) has one envelope value, its RMS about its
+    mean: then the figure is ``|rms(y) − rms(x)| / rms(x)``. (A window capped
+    to fit, or edge frames filled in, would compare part of a cycle or
+    padding, not amplitude.)
     """
     x2, y2 = _pair(x, y)
     n_x, n_y = x2.shape[-1], y2.shape[-1]
@@ -516,16 +522,21 @@ def envelope_error(x: object, y: object, *, window_frames: float | None = None) 
     else:
         windows = np.full(x2.shape[0], float(window_frames))
     out = np.full(x2.shape[0], np.nan)
-    for w in np.unique(np.clip(np.round(windows), 3, max(3, n_x // 2)).astype(int)):
-        rows = np.flatnonzero(np.clip(np.round(windows), 3, max(3, n_x // 2)).astype(int) == w)
+    width = np.maximum(np.round(windows), 3).astype(int)
+    # Two whole windows in each clip, or the envelope has one value.
+    short = 2 * width > min(n_x, n_y)
+    if short.any():
+        rms_x, rms_y = x2[short].std(axis=-1), y2[short].std(axis=-1)
+        out[short] = _ratio(np.abs(rms_y - rms_x), rms_x, np.abs(x2[short]).max(axis=-1))
+    for w in np.unique(width[~short]):
+        rows = np.flatnonzero((width == w) & ~short)
         ex = _sliding_rms(x2[rows], w)
         ey = _sliding_rms(y2[rows], w)
         half = w / 2.0
         t = np.arange(n_x, dtype=np.float64)
         keep = (t >= half) & (t <= n_x - 1 - half) & (s * t >= half) & (s * t <= n_y - 1 - half)
         if keep.sum() < 2:
-            t = np.arange(n_x, dtype=np.float64)
-            keep = np.ones(n_x, dtype=bool)
+            continue  # cannot happen with two windows in each clip; NaN, not a guess
         tk = t[keep]
         ey_at = np.stack([np.interp(s * tk, np.arange(n_y), r) for r in ey])
         ex_at = ex[:, keep]

@@ -174,3 +174,14 @@ def test_period_error_of_equal_lengths_is_the_ratio_of_the_two_yin_periods() -> 
     expected = q.yin_period(y).period_frames / q.yin_period(x).period_frames - 1.0
     np.testing.assert_array_equal(q.period_error(x, y, max_period=150.0), expected)
     assert q.period_error(x, y)[0] == pytest.approx(0.1, abs=2e-3)
+
+
+def test_envelope_error_of_a_one_cycle_clip_compares_its_amplitude() -> None:
+    # The window (one cycle) is the whole clip: one envelope value, the RMS.
+    period = 30
+    t = np.arange(period)
+    x = np.sin(2 * np.pi * t / period)[None, :]
+    same = np.sin(2 * np.pi * np.arange(2 * period) / period)[None, :]  # two cycles, same amplitude
+    quieter = 0.7 * same
+    assert q.envelope_error(x, same, window_frames=period)[0] < 1e-9
+    assert abs(q.envelope_error(x, quieter, window_frames=period)[0] - 0.3) < 1e-9
