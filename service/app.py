@@ -24,6 +24,7 @@ from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 from starlette.concurrency import run_in_threadpool
 
+from .docs_ui import install_docs
 from .errors import install_error_handlers
 from .jobs import create_queue
 from .motion_input import BodyLimitMiddleware
@@ -89,6 +90,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "application/problem+json."
         ),
         lifespan=lifespan,
+        # /docs is served from local files (service.docs_ui): the default loads a CDN.
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.store = None
@@ -102,6 +106,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(jobs.router)
 
     _add_model_schemas(app, [MotionJSON, *operation_routes.body_models()])
+    install_docs(app)
 
     # The web page (package data), after every API route so it never shadows one.
     app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="web")

@@ -34,3 +34,21 @@ def test_operation_bodies_document_json_and_multipart():
     ref = body["application/json"]["schema"]["$ref"].rsplit("/", 1)[1]
     assert ref in schema["components"]["schemas"]
     assert "file" in body["multipart/form-data"]["schema"]["properties"]
+
+
+def test_docs_page_is_served_from_local_files(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from service.app import create_app
+    from service.settings import Settings
+
+    with TestClient(create_app(Settings(data_dir=tmp_path))) as client:
+        page = client.get("/docs")
+        assert page.status_code == 200
+        assert "text/html" in page.headers["content-type"]
+        assert "cdn." not in page.text and "https://" not in page.text.split("<body>")[0]
+        for asset in ("swagger-ui-bundle.js", "swagger-ui.css"):
+            assert f"/docs/assets/{asset}" in page.text
+            got = client.get(f"/docs/assets/{asset}")
+            assert got.status_code == 200 and len(got.content) > 10_000
+        assert client.get("/redoc").status_code == 404  # ReDoc needs a CDN: off
