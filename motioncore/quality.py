@@ -169,31 +169,36 @@ def yin_period(
     dn = np.ones_like(d)
     with np.errstate(invalid="ignore", divide="ignore"):
         dn[:, 1:] = d[:, 1:] * taus[1:] / cum
-    for c in range(n_ch):
-        if scale[c] <= _FLAT or not np.isfinite(dn[c]).all():
-            continue
-        row = dn[c]
-        window = row[tau_lo : tau_hi + 1]
-        below = np.flatnonzero(window < threshold)
-        if below.size:
-            t = tau_lo + below[0]
-            while t + 1 <= tau_hi and row[t + 1] < row[t]:
-                t += 1
-        else:
-            # The global minimum, but only a true dip (not the rising edge at tau_lo).
-            inner = window[1:-1]
-            dips = np.flatnonzero((inner <= window[:-2]) & (inner <= window[2:])) + 1
-            if dips.size == 0:
-                continue
-            t = tau_lo + dips[np.argmin(window[dips])]
-        if row[t] > max_aperiodicity or t <= tau_lo or t >= tau_hi:
-            aper[c] = row[t]
-            continue
-        a, b, cc = d[c, t - 1], d[c, t], d[c, t + 1]
-        denom = a - 2.0 * b + cc
-        shift = 0.5 * (a - cc) / denom if denom > 0 else 0.0
-        periods[c] = t + float(np.clip(shift, -1.0, 1.0))
-        aper[c] = row[t]
+    # Steps 4 and 5 for every channel at once (the report runs this on every
+    # retime; a loop over rows cost a dozen numpy calls per channel). The
+    # choices are the row-by-row ones, in window coordinates j = τ − tau_lo:
+    valid = (scale > _FLAT) & np.isfinite(dn).all(axis=1)
+    window = dn[:, tau_lo : tau_hi + 1]  # at least 3 lags (tau_hi ≥ tau_lo + 2)
+    width = window.shape[1]
+    below = window < threshold
+    has_below = below.any(axis=1)
+    # The first lag below the threshold, followed down to its local minimum:
+    # the first lag from there whose successor is not lower, or the last lag.
+    stops = np.ones(window.shape, dtype=bool)
+    stops[:, :-1] = ~(window[:, 1:] < window[:, :-1])
+    stops &= np.arange(width)[None, :] >= below.argmax(axis=1)[:, None]
+    j_below = stops.argmax(axis=1)
+    # Else the lowest true dip (not the rising edge at tau_lo), the first of equals.
+    inner = window[:, 1:-1]
+    dips = (inner <= window[:, :-2]) & (inner <= window[:, 2:])
+    has_dip = dips.any(axis=1)
+    j_dip = 1 + np.where(dips, inner, np.inf).argmin(axis=1)
+    found = valid & (has_below | has_dip)
+    t = tau_lo + np.where(has_below, j_below, j_dip)
+    rows = np.arange(n_ch)
+    at = dn[rows, t]
+    aper = np.where(found, at, np.nan)
+    keep = found & ~(at > max_aperiodicity) & (t > tau_lo) & (t < tau_hi)
+    a, b, cc = d[rows, t - 1], d[rows, t], d[rows, t + 1]  # d holds lags 0 … tau_hi + 1
+    denom = a - 2.0 * b + cc
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shift = np.where(denom > 0, 0.5 * (a - cc) / denom, 0.0)
+    periods = np.where(keep, t + np.clip(shift, -1.0, 1.0), np.nan)
     return YinEstimate(periods, aper)
 
 
@@ -371,7 +376,8 @@ _PAIR_BATCH = 1 << 15
 
 
 def welch_power_pair(
-    x2: np.ndarray, y2: np.ndarray, *, nperseg: int, max_segments: int | None = None
+    x2: np.ndarray, y2: np.ndarray, *, nperseg: int, max_segments: int | None = None,
+    y_period: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`welch_power` of ``x2`` and of ``y2`` (same channels, any lengths ≥
     ``nperseg``), with the segments of both in one batched FFT.
@@ -380,11 +386,22 @@ def welch_power_pair(
     number of rows): nothing is validated here. The values are welch_power's
     (each spectrum is the mean over its own segments).
 
+    ``y_period``: the caller guarantees ``y2[:, t + y_period] == y2[:, t]``
+    exactly (a cycle laid end to end). Segments of ``y2`` whose starts differ
+    by a multiple of it hold the same numbers, so each distinct one is
+    transformed once and weighted by how often it occurs: the same mean, up to
+    the rounding of the last bits.
+
     → (px, py), each [shape=(n_channels, nperseg // 2 + 1)].
     """
     seg = int(nperseg)
     sx = _segment_starts(x2.shape[-1], seg, max_segments)
     sy = _segment_starts(y2.shape[-1], seg, max_segments)
+    counts = None
+    if y_period is not None and int(y_period) > 0:
+        _, first, repeats = np.unique(sy % int(y_period), return_index=True, return_counts=True)
+        if first.size < sy.size:
+            sy, counts = sy[first], repeats.astype(np.float64)
     window = _hann_periodic(seg)
     scale = 1.0 / np.sum(window**2)
     vx = np.lib.stride_tricks.sliding_window_view(x2, seg, axis=-1)
@@ -399,8 +416,11 @@ def welch_power_pair(
         segs *= window
         spec = scipy.fft.rfft(segs, axis=-1)
         power = spec.real**2 + spec.imag**2
-        for out, part in ((px, power[:, : sx.size]), (py, power[:, sx.size :])):
-            p = part.mean(axis=1) * scale
+        for out, part, weights in ((px, power[:, : sx.size], None), (py, power[:, sx.size :], counts)):
+            if weights is None:
+                p = part.mean(axis=1) * scale
+            else:
+                p = np.einsum("csf,s->cf", part, weights) * (scale / weights.sum())
             if seg % 2:
                 p[:, 1:] *= 2.0
             else:

@@ -771,8 +771,16 @@ def _border_frames(plan: _Plan, n_out: int) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # quality
 # ---------------------------------------------------------------------------
-def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> RetimeQuality:
-    """Cheap figures of the output, computed over channel chunks (bounded memory)."""
+def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
+             y_period: int | None = None) -> RetimeQuality:
+    """Cheap figures of the output, computed over channel chunks (bounded memory).
+
+    ``y_period``: the output is exactly periodic with this many frames
+    (``y[:, t + P] == y[:, t]``: a one-cycle clip laid end to end). Its steps,
+    second differences and range then repeat with the same period, so their
+    maxima are taken over its first ``P + 2`` frames (the same values), and
+    Welch transforms each distinct segment once.
+    """
     ok = np.flatnonzero(np.ptp(x, axis=1) > 1e-9 * (np.abs(x).max(axis=1) + 1.0))
     if ok.size == 0:
         ok = np.arange(x.shape[0])
@@ -792,12 +800,15 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> Re
     chunk = _chunk_channels(max(n_x, n_y))
     for lo in range(0, ok.size, chunk):
         rows = ok[lo : lo + chunk]
-        xs, ys = x[rows], y[rows]
+        sel = _row_selector(rows)  # a view when contiguous (read only here)
+        xs, ys = x[sel], y[sel]
+        # The frames whose steps, second differences and range are the whole output's.
+        yc = ys[:, : y_period + 2] if y_period and borders is None and n_y >= y_period + 2 else ys
         # The ratios of quality.jump_ratio / acceleration_ratio, with each
         # difference taken once (this runs on every call).
         scale = np.abs(xs).max(axis=1)
         dx = np.diff(xs, axis=1)
-        dy = np.diff(ys, axis=1)
+        dy = np.diff(yc, axis=1)
         d2x = np.abs(np.diff(dx, axis=1))
         d2y = np.abs(np.diff(dy, axis=1))
         np.abs(dx, out=dx)
@@ -816,11 +827,11 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool) -> Re
             parts["acc_b"].append(_q._ratio(d2y[:, b2].max(axis=1) if b2.size else
                                             np.zeros(len(rows)), acc_x, scale))
         del dx, dy, d2x, d2y
-        parts["over"].append(_q.overshoot(xs, ys))
+        parts["over"].append(_q.overshoot(xs, yc))
         if spectra:
             # At most 32 Welch segments: the report runs on every call.
             # One batched FFT over the segments of both (the same values).
-            px, py = _q.welch_power_pair(xs, ys, nperseg=seg, max_segments=32)
+            px, py = _q.welch_power_pair(xs, ys, nperseg=seg, max_segments=32, y_period=y_period)
             parts["dist"].append(_q._distance_from_power(xs, px, py))
             power_x.append(px)
             power_y.append(py)
@@ -1135,7 +1146,9 @@ def retime(
             notes.append("the last interior block is repeated at the end (its content holds the "
                          "clip's last cycle)")
 
-    quality = _measure(x, y, plan, loop) if measure else None
+    # An open one-cycle retime is that cycle laid end to end: exactly periodic.
+    quality = _measure(x, y, plan, loop, y_period=seam_period if seam_period is not None and not loop
+                       else None) if measure else None
 
     # 7. back to a motion.
     out = y
