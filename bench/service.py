@@ -266,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
                                  "--workers", str(args.workers)], env=env)
         try:
             _wait_up(base, proc)
-            return _run(base, n_health, n_small, n_big, n_loaded, seconds, args)
+            return _run(base, n_health, n_small, n_big, n_loaded, seconds, args, server_pid=proc.pid)
         finally:
             proc.terminate()
             try:
@@ -276,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seconds: float,
-         args: argparse.Namespace) -> int:
+         args: argparse.Namespace, *, server_pid: int | None = None) -> int:
     print(f"cadence service benchmark: uvicorn on {base} (1 process + {args.workers} job workers), "
           f"os.cpu_count()={os.cpu_count()}, client concurrency {args.concurrency}")
     clip = one_cycle_clip()
@@ -299,7 +299,7 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
     print(health.line())
     only = set(args.only or ["small", "big", "load"])
     if "small" in only:
-        _small_lines(base, small_body, headers, answer, n_small, seconds, args)
+        _small_lines(base, small_body, headers, answer, n_small, seconds, args, server_pid)
     if "big" in only:
         _big_lines(base, n_big, seconds)
     if "load" in only:
@@ -311,25 +311,48 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
     return 0
 
 
+def _cpu_s(pid: int | None) -> float | None:
+    """User + system CPU seconds of process ``pid`` so far (Linux /proc), or None."""
+    if pid is None:
+        return None
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: Any, n_small: int,
-                 seconds: float, args: argparse.Namespace) -> None:
+                 seconds: float, args: argparse.Namespace, server_pid: int | None = None) -> None:
     # Interleaved rounds: the machine's load drifts (other processes come and
     # go), and alternating the two lines exposes both to the same drift.
     rounds = 4
     per_round = max(1, n_small // rounds)
     parts: dict[str, list[Figures]] = {"ceiling": [], "retime": []}
+    # The server process's own CPU per request (the job workers are other
+    # processes, idle here): which side of the ratio the time goes to, and how
+    # much of a request is the server's at all (the client shares the cores).
+    server_cpu_s = {"ceiling": 0.0, "retime": 0.0}
+    paths = {"ceiling": "/_bench/ceiling", "retime": "/v1/retime"}
     for _ in range(rounds):
-        parts["ceiling"].append(drive("ceiling", base,
-                                      lambda c: c.post("/_bench/ceiling", content=small_body, headers=headers),
-                                      count=per_round, seconds=seconds / rounds, concurrency=args.concurrency))
-        parts["retime"].append(drive("retime", base,
-                                     lambda c: c.post("/v1/retime", content=small_body, headers=headers),
-                                     count=per_round, seconds=seconds / rounds, concurrency=args.concurrency))
+        for key, path in paths.items():
+            before = _cpu_s(server_pid)
+            parts[key].append(drive(key, base, lambda c, path=path: c.post(path, content=small_body, headers=headers),
+                                    count=per_round, seconds=seconds / rounds, concurrency=args.concurrency))
+            after = _cpu_s(server_pid)
+            if before is not None and after is not None:
+                server_cpu_s[key] += after - before
     ceiling = _merge("ceiling: POST /_bench/ceiling (same sizes)", parts["ceiling"])
     small = _merge("POST /v1/retime 120×96 → 3.7 s (JSON)", parts["retime"])
     ratio = small.throughput / ceiling.throughput
     print(ceiling.line())
     print(small.line(f"{ratio:.0%} of the ceiling (goal ≥ 50%) {'OK' if ratio >= 0.5 else 'MISSED'}"))
+    if _cpu_s(server_pid) is not None and ceiling.n and small.n:
+        # Warm-up requests are counted in the CPU but not in n: a few percent high.
+        per_c = server_cpu_s["ceiling"] / (ceiling.n + 3 * args.concurrency * rounds) * 1000.0
+        per_r = server_cpu_s["retime"] / (small.n + 3 * args.concurrency * rounds) * 1000.0
+        print(f"  server CPU per request (/proc, ±1 clock tick per round): ceiling {per_c:.2f} ms, "
+              f"retime {per_r:.2f} ms ({per_r / per_c:.2f}× the ceiling)")
     print("  " + _encode_figures(answer))
 
 
