@@ -28,7 +28,10 @@ n/a rather than as its error of 2.3); Welch segments for the spectral
 distance are one detected cycle long (the cycle's harmonics fall on bins; a
 fixed 256-frame segment gives one or two segments on a 300-frame clip, and
 its estimate disagrees with itself between the two halves of an untouched
-clip by more than any bar); the envelope window is one detected cycle. Beside the tables, two references
+clip by more than any bar); the envelope window is one detected cycle (a clip shorter than two windows
+has one envelope value, its RMS: see ``quality.envelope_error``); a leading
+T-pose frame (CMU) and a trailing frozen pose after a jump (the PFNN jog's last
+4 s) are data defects, dropped with a note. Beside the tables, two references
 measured on the inputs alone (no retime): the per-channel spread of YIN periods
 around the skeleton's median (what one period for the whole skeleton scores), and
 the envelope error of each input against itself shifted a quarter and half a
@@ -181,6 +184,31 @@ def _hip_pairs(channels: tuple[str, ...], x: np.ndarray) -> list[tuple[int, int]
     return []
 
 
+def _frozen_tail(x: np.ndarray) -> int | None:
+    """The first frame of a frozen tail after a jump, or None.
+
+    A jump: a step that more than a quarter of the moving channels take at
+    more than 3× their 99th-percentile step. Frozen: after it, no moving
+    channel steps by more than a hundredth of its range.
+    """
+    n = x.shape[1]
+    moving = np.ptp(x, axis=1) >= ACTIVE_RANGE
+    if n < 20 or not moving.any():
+        return None
+    xm = x[moving]
+    steps = np.abs(np.diff(xm, axis=1))
+    big = (steps > 3 * np.percentile(steps, 99, axis=1, keepdims=True)).mean(axis=0) > 0.25
+    for t in np.flatnonzero(big):
+        if t < 0.9 * n or t + 2 >= n:
+            continue
+        # The jump may take a few frames: the tail starts where stillness does.
+        for start in range(t + 1, min(n - 2, t + 10)):
+            after = np.abs(np.diff(xm[:, start:], axis=1)).max(axis=1)
+            if np.all(after <= 0.01 * np.ptp(xm, axis=1)):
+                return int(t + 1)
+    return None
+
+
 def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
     manifest = corpus / "MANIFEST.tsv"
     if not manifest.is_file():
@@ -207,6 +235,16 @@ def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
                 motion = motion.with_data(motion.data[:, 1:])
                 x = continuous(motion.data, motion)
                 notes.append(f"{row['local_file']}: frame 0 is a T-pose outlier; dropped")
+            # The same defect at the other end: the PFNN jog jumps, at frame
+            # 2325, into a pose it then holds for its last 4 s (the capture was
+            # reset). Cut at a jump in the last tenth of the clip after which
+            # the moving channels stand still.
+            tail = _frozen_tail(x)
+            if tail is not None:
+                notes.append(f"{row['local_file']}: frames {tail}…{motion.n_frames - 1} are a "
+                             f"frozen pose after a jump; dropped")
+                motion = motion.with_data(motion.data[:, :tail])
+                x = continuous(motion.data, motion)
         try:
             analysis = detect_cycles(motion, track=False, per_channel=False)
             period, confidence = analysis.period_frames, analysis.confidence
@@ -489,11 +527,14 @@ def main(argv: list[str] | None = None) -> int:
             errs.append(np.abs(per / np.nanmedian(per) - 1.0) if np.isfinite(per).any()
                         else per)
         spread.setdefault(clip.group, []).append(np.nanmedian(np.stack(errs), axis=0))
+        if clip.group == "corpus" and clip.confidence >= 0.5:
+            spread.setdefault("detected", []).append(spread["corpus"][-1])
     for group, vals in spread.items():
         arr = np.concatenate(vals)
         arr = arr[np.isfinite(arr)]
         if arr.size:
-            print(f"  {group:10s} period spread median {_fmt(float(np.median(arr)))}, "
+            label = "corpus, detect_cycles calls cyclic" if group == "detected" else group
+            print(f"  {label:10s} period spread median {_fmt(float(np.median(arr)))}, "
                   f"p90 {_fmt(float(np.percentile(arr, 90)))} ({len(vals)} clips)")
 
     print("\n== how the envelope figure reads real clips: each input against itself shifted ==")
