@@ -938,6 +938,9 @@ def _normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     y = y - y.mean(axis=1, keepdims=True)
     rms = np.sqrt(np.einsum("ij,ij->i", y, y) / y.shape[1])
     ok = (rms > 1e-12 * (np.abs(y).max(axis=1) + 1.0)) & (wy > 0)
+    if ok.all():  # the usual case: no gathers
+        y /= rms[:, None]
+        return y, wy / wy.sum()
     if not ok.any():
         return y[:0], wy[:0]
     return y[ok] / rms[ok, None], wy[ok] / wy[ok].sum()
@@ -1010,11 +1013,16 @@ def _seam_cycle(
     active = np.flatnonzero(weights > 0)
     if active.size == 0:
         return None
-    x = x[active]
-    w = weights[active]
-    names = [names[i] for i in active]
+    if active.size < x.shape[0]:
+        x = x[active]
+        w = weights[active]
+        names = [names[i] for i in active]
+    else:
+        w = weights
     root = _root_position_rows(x, names)
-    others = np.setdiff1d(np.arange(x.shape[0]), root)
+    not_root = np.ones(x.shape[0], dtype=bool)
+    not_root[root] = False
+    others = np.flatnonzero(not_root)  # np.setdiff1d's sorted indices, without its sort
     if others.size == 0:
         return None  # only the root's travel: nothing says whether the pose loops
 
@@ -1027,7 +1035,7 @@ def _seam_cycle(
         return None
     steps = np.sqrt(wu @ np.diff(u, axis=1) ** 2)
     wrap_step = float(np.sqrt(wu @ (u[:, 0] - u[:, -1]) ** 2))
-    median_step = float(np.median(steps))
+    median_step = _median(steps)
     if median_step > 0 and wrap_step < _SEAM_DUPLICATE * median_step:
         candidates = [n - 1]
     else:
@@ -1069,6 +1077,17 @@ def _seam_cycle(
                        f"{repeats.get(k, float('nan')):.2f})")
     return SeamCycle(period, convention, step_ratio, velocity_ratio, activity,
                      harmonic_fraction, repeat, float(confidence), accepted, reason)
+
+
+def _median(v: np.ndarray) -> float:
+    """``np.median`` of a non-empty finite 1-D array, by its own arithmetic
+    (partition; the mean of the two middle values for an even size) without
+    its generic overhead."""
+    half = v.size // 2
+    if v.size % 2:
+        return float(np.partition(v, half)[half])
+    part = np.partition(v, (half - 1, half))
+    return float((part[half - 1] + part[half]) / 2.0)
 
 
 def _upper_decile(v: np.ndarray) -> float:
@@ -1199,25 +1218,29 @@ def detect_cycles(
     # Which channels are rotations, and each channel's kind: once per call.
     is_rot = _rotation_mask(names)
     kinds = np.array(["rotation" if r else _kind(c) for c, r in zip(names, is_rot.tolist())])
-    sp = _spectra(data, names, is_rot)
+    # Unwrapped once (np.unwrap treats each row alone): the spectra and the
+    # seam test both read it.
+    unwrapped = _unwrapped(data, np.flatnonzero(is_rot))
+    sp = _spectra(unwrapped, names, np.zeros(n_channels, dtype=bool))
     periodicity = _periodicity(sp, min_lag, max_lag)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
 
     # The whole-clip seam is looked at only when the period range lets a
     # cycle span the whole clip (the default does).
     seam_max = None if max_period_frames is None else max_lag
-    unwrapped: list[np.ndarray] = []
 
     def with_seam(rows: Sequence[int] | None, est: _Estimate) -> tuple[_Estimate, str, SeamCycle | None]:
         source = "autocorrelation" if math.isfinite(est.period_frames) else "none"
         if not _seam_applicable(n_frames, est, min_lag=min_lag, max_lag=seam_max):
             return est, source, None
-        if not unwrapped:
-            unwrapped.append(_unwrapped(data, np.flatnonzero(is_rot)))
-        idx = np.arange(n_channels) if rows is None else np.asarray(rows, dtype=np.intp)
-        sub = tuple(names[i] for i in idx)
-        weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx], kinds[idx])
-        seam = _seam_cycle(unwrapped[0][idx], sub, weights, est, min_lag=min_lag, max_lag=seam_max)
+        if rows is None:  # the whole skeleton: no gathers
+            weights = _seam_weights(sp.spread, names, sp.energy, kinds)
+            seam = _seam_cycle(unwrapped, names, weights, est, min_lag=min_lag, max_lag=seam_max)
+        else:
+            idx = np.asarray(rows, dtype=np.intp)
+            sub = tuple(names[i] for i in idx)
+            weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx], kinds[idx])
+            seam = _seam_cycle(unwrapped[idx], sub, weights, est, min_lag=min_lag, max_lag=seam_max)
         if seam is not None and seam.accepted:
             return _Estimate(float(seam.period_frames), seam.confidence), "seam", seam
         return est, source, seam

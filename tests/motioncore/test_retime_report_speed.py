@@ -118,3 +118,12 @@ def test_measure_of_a_cycle_laid_end_to_end_is_the_plain_measure(n_out: int) -> 
     # The seam step of the tiling shows once the output passes it (the figures
     # compared are not all flat ones).
     assert (plain["jump_ratio"]["max"] > 10.0) == (n_out > 120)
+
+
+@pytest.mark.parametrize("size", [1, 2, 5, 118, 119, 120])
+def test_cycles_median_is_numpys(size: int) -> None:
+    from motioncore.cycles import _median
+
+    rng = np.random.default_rng(size)
+    for v in (rng.normal(size=size), np.round(rng.normal(size=size), 1), rng.exponential(size=size) * 1e-7):
+        assert _median(v) == float(np.median(v))
