@@ -399,19 +399,31 @@ def welch_power_pair(
     sy = _segment_starts(y2.shape[-1], seg, max_segments)
     counts = None
     if y_period is not None and int(y_period) > 0:
-        _, first, repeats = np.unique(sy % int(y_period), return_index=True, return_counts=True)
-        if first.size < sy.size:
-            sy, counts = sy[first], repeats.astype(np.float64)
+        # The first start of each phase (mod the period), and how often it occurs.
+        first: dict[int, int] = {}
+        seen: dict[int, int] = {}
+        for start in sy.tolist():
+            phase = start % int(y_period)
+            first.setdefault(phase, start)
+            seen[phase] = seen.get(phase, 0) + 1
+        if len(first) < sy.size:
+            sy = np.array(list(first.values()), dtype=sy.dtype)
+            counts = np.array(list(seen.values()), dtype=np.float64)
     window = _hann_periodic(seg)
     scale = 1.0 / np.sum(window**2)
-    vx = np.lib.stride_tricks.sliding_window_view(x2, seg, axis=-1)
-    vy = np.lib.stride_tricks.sliding_window_view(y2, seg, axis=-1)
     n_ch = x2.shape[0]
     px = np.empty((n_ch, seg // 2 + 1))
     py = np.empty((n_ch, seg // 2 + 1))
-    chunk = max(1, _PAIR_BATCH // ((sx.size + sy.size) * seg))
+    per_row = (sx.size + sy.size) * seg
+    # Chunks of about _PAIR_BATCH elements, of equal size (no small remainder).
+    n_chunks = max(1, round(n_ch * per_row / _PAIR_BATCH))
+    chunk = max(1, -(-n_ch // n_chunks))
+    starts = [int(a) for a in sx] + [int(a) for a in sy]
     for lo in range(0, n_ch, chunk):
-        segs = np.concatenate((vx[lo : lo + chunk, sx, :], vy[lo : lo + chunk, sy, :]), axis=1)
+        # The segments as slices, stacked on a new axis (a copy: (c, n_seg, seg)).
+        rows = slice(lo, lo + chunk)
+        segs = np.stack([x2[rows, a : a + seg] for a in starts[: sx.size]]
+                        + [y2[rows, a : a + seg] for a in starts[sx.size :]], axis=1)
         segs -= segs.mean(axis=-1, keepdims=True)
         segs *= window
         spec = scipy.fft.rfft(segs, axis=-1)
@@ -442,12 +454,16 @@ def _welch_pair(
             welch_power(y2, nperseg=seg, max_segments=max_segments))
 
 
-def _distance_from_power(x2: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+def _distance_from_power(x2: np.ndarray, px: np.ndarray, py: np.ndarray,
+                         moving: np.ndarray | None = None) -> np.ndarray:
+    """``moving``: the flat test of ``x2``'s rows below, when the caller has it."""
     ax, ay = np.sqrt(px), np.sqrt(py)
     nx, ny = np.linalg.norm(ax, axis=-1), np.linalg.norm(ay, axis=-1)
     dot = np.sum(ax * ay, axis=-1)
     out = np.full(x2.shape[0], np.nan)
-    ok = (nx > 0) & (ny > 0) & (np.ptp(x2, axis=-1) > _FLAT * (np.abs(x2).max(axis=-1) + 1))
+    if moving is None:
+        moving = np.ptp(x2, axis=-1) > _FLAT * (np.abs(x2).max(axis=-1) + 1)
+    ok = (nx > 0) & (ny > 0) & moving
     out[ok] = np.maximum(1.0 - dot[ok] / (nx[ok] * ny[ok]), 0.0)
     return out
 
@@ -457,6 +473,8 @@ def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
     ok = (tx > 0) & (ty > 0)
     if not ok.any():
         return float("nan")
+    if ok.all():  # the usual case: no gathers
+        ok = slice(None)
     cx = np.cumsum(px[ok] / tx[ok, None], axis=-1)
     cy = np.cumsum(py[ok] / ty[ok, None], axis=-1)
     emd = np.abs(cx - cy).sum(axis=-1)

@@ -781,7 +781,8 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
     maxima are taken over its first ``P + 2`` frames (the same values), and
     Welch transforms each distinct segment once.
     """
-    ok = np.flatnonzero(np.ptp(x, axis=1) > 1e-9 * (np.abs(x).max(axis=1) + 1.0))
+    moving = np.ptp(x, axis=1) > 1e-9 * (np.abs(x).max(axis=1) + 1.0)
+    ok = np.flatnonzero(moving)
     if ok.size == 0:
         ok = np.arange(x.shape[0])
     n_x, n_y = x.shape[1], y.shape[1]
@@ -832,7 +833,7 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
             # At most 32 Welch segments: the report runs on every call.
             # One batched FFT over the segments of both (the same values).
             px, py = _q.welch_power_pair(xs, ys, nperseg=seg, max_segments=32, y_period=y_period)
-            parts["dist"].append(_q._distance_from_power(xs, px, py))
+            parts["dist"].append(_q._distance_from_power(xs, px, py, moving=moving[rows]))
             power_x.append(px)
             power_y.append(py)
         if loop and n_y >= 3:
@@ -844,7 +845,7 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
         return np.concatenate(parts[key]) if parts[key] else np.full(1, np.nan)
 
     if n_x >= 8 and n_y >= 8:
-        energy = x[ok].var(axis=1)
+        energy = x[_row_selector(ok)].var(axis=1)
         top = ok[np.argsort(energy)[::-1][:_PERIOD_CHECK_CHANNELS]]
         # YIN on a centred window of the same length in both (at least 1024
         # frames, or six cycles): the estimate needs a few cycles, not all of a
