@@ -353,7 +353,7 @@ class CycleAnalysis:
 
 def _rotation_mask(channels: Sequence[str]) -> np.ndarray:
     """Which of ``channels`` are Euler rotations (bool, len(channels)); computed once per call."""
-    return np.fromiter((is_rotation_channel(c) for c in channels), dtype=bool, count=len(channels))
+    return np.fromiter(map(is_rotation_channel, channels), dtype=bool, count=len(channels))
 
 
 def _unwrapped(data: np.ndarray, rot: np.ndarray) -> np.ndarray:
@@ -428,6 +428,7 @@ class _Spectra:
     energy: np.ndarray  # (n_channels,), r_xw[0] = Σ (w·x)²
     spread: np.ndarray  # (n_channels,), standard deviation of the detrended channel
     window_ac: np.ndarray  # (n_frames,), r_w[k] / r_w[0]
+    window_power: np.ndarray | None = None  # (n_fft // 2 + 1,), |FFT(w)|² (zero-padded to n_fft)
 
 
 # Channels prepared and transformed together: bounds the temporaries (float64
@@ -472,8 +473,9 @@ def _spectra(data: np.ndarray, channels: Sequence[str], is_rot: np.ndarray | Non
         np.abs(spectrum, out=power[rows])
     power *= power
     w_spec = scipy.fft.rfft(window, n=n_fft)
-    r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=n_fft)[:n]
-    return _Spectra(n, n_fft, power, energy, spread, r_w / r_w[0])
+    w_power = w_spec.real**2 + w_spec.imag**2
+    r_w = scipy.fft.irfft(w_power, n=n_fft)[:n]
+    return _Spectra(n, n_fft, power, energy, spread, r_w / r_w[0], w_power)
 
 
 def _channel_ac(sp: _Spectra, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
@@ -656,7 +658,7 @@ def _coerce_input(
     if data.shape[0] == 0 or data.shape[1] == 0:
         raise MotionValidationError(f"data is empty: shape {data.shape}", field="data")
     check_finite_frames(data)
-    names = tuple(str(n) for n in names)
+    names = tuple(map(str, names))
     if len(names) != data.shape[0]:
         raise ParameterError(
             f"{len(names)} channel names for {data.shape[0]} channels", parameter="channels"
@@ -716,7 +718,7 @@ def _weights(
     if kinds is None:
         kinds = _kinds(channels)
     weights = np.zeros(len(channels))
-    for kind in np.unique(kinds):
+    for kind in sorted(set(kinds.tolist())):  # np.unique's order, without its array sort
         sel = kinds == kind
         v = np.where(energy[sel] > 0, spread[sel], 0.0)
         top = v.max() if v.size else 0.0
@@ -750,8 +752,12 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
     lag_step = sp.n_fft / (2.0 * half)
     low = sp.power[:, : half + 1]
     r = scipy.fft.irfft(low, n=2 * half, axis=-1)
-    w_spec = scipy.fft.rfft(_hann(n), n=sp.n_fft)[: half + 1]
-    r_w = scipy.fft.irfft(w_spec.real**2 + w_spec.imag**2, n=2 * half)
+    if sp.window_power is not None:  # the window's spectrum, as _spectra took it
+        w_power = sp.window_power[: half + 1]
+    else:
+        w_spec = scipy.fft.rfft(_hann(n), n=sp.n_fft)[: half + 1]
+        w_power = w_spec.real**2 + w_spec.imag**2
+    r_w = scipy.fft.irfft(w_power, n=2 * half)
     n_lags = min(half, int(hi_lag // lag_step) + 1)
     r, r_w = r[:, :n_lags], r_w[:n_lags]
     lag0 = r[:, :1]
@@ -917,7 +923,7 @@ def _seam_weights(spread: np.ndarray, names: Sequence[str], energy: np.ndarray,
     if kinds is None:
         kinds = _kinds(names)
     moving = np.array(spread, dtype=np.float64)
-    for kind in np.unique(kinds):
+    for kind in sorted(set(kinds.tolist())):  # np.unique's order, without its array sort
         sel = kinds == kind
         top = moving[sel].max(initial=0.0)
         moving[sel] = np.where(moving[sel] >= _SEAM_STATIC * top, moving[sel], 0.0)
