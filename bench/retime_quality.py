@@ -506,8 +506,8 @@ def main(argv: list[str] | None = None) -> int:
                 all_pooled.setdefault(m, {}).setdefault(fig, []).extend(vals)
     print_table("synthetic", pooled["synthetic"], methods)
     print_table("cyclic corpus clips (MANIFEST walk/run/jog)", pooled["corpus"], methods)
-    print_table("corpus clips detect_cycles calls cyclic (confidence ≥ 0.5)", pooled["detected"],
-                methods)
+    detected = print_table("corpus clips detect_cycles calls cyclic (confidence ≥ 0.5)",
+                           pooled["detected"], methods)
     verdicts = print_table("all", all_pooled, methods)
 
     print("\n== how the period figure reads real clips: YIN per channel of x against the")
@@ -610,6 +610,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"total {time.perf_counter() - start:.0f} s")
     failed = [f"{m}:{f}" for m, v in verdicts.items() for f, r in v.items() if r == "FAIL"]
     print("summary (all clips): " + ("every bar PASS" if not failed else "FAIL " + ", ".join(failed)))
+    failed = [f"{m}:{f}" for m, v in detected.items() for f, r in v.items() if r == "FAIL"]
+    print("summary (corpus clips detect_cycles calls cyclic): "
+          + ("every bar PASS" if not failed else "FAIL " + ", ".join(failed)))
     return 0
 
 
