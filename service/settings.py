@@ -36,9 +36,16 @@ class Settings(BaseSettings):
     max_factor: float = Field(8.0, gt=0, description="Largest retime factor.")
     retention_s: float = Field(7 * 24 * 3600.0, gt=0, description="Finished jobs are purged after this.")
 
+    # One by default: NumPy on motion-sized arrays is mostly GIL-bound, and two
+    # compute threads in one process hand the GIL to each other at every NumPy
+    # call that releases it. Measured (bench/service.py --only small, 3 runs
+    # each): server CPU per small retime 5.2-8.5 ms with two threads, 5.5-6.8 ms
+    # with one, and a better ratio to the ceiling in every pair. Long operations
+    # belong in jobs (Prefer: respond-async); more cores, more API processes.
     sync_concurrency: int = Field(
-        0, ge=0, description="Synchronous operations computed at once in the API process (0: one per CPU); "
-        "more requests wait their turn, so CPU work cannot crowd out the event loop.")
+        1, ge=0, description="Synchronous operations computed at once in the API process (0: one per CPU); "
+        "more requests wait their turn, so CPU work cannot crowd out the event loop. One by default: "
+        "the work is mostly GIL-bound, and a second thread mostly adds GIL hand-offs.")
 
     # -- jobs ------------------------------------------------------------------
     workers: int = Field(2, ge=0, description="Job worker count (0: jobs queue but never run).")
