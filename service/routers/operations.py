@@ -4,7 +4,9 @@
 Each one is the same thin handler: read the motion and fields
 (``service.motion_input``), validate them with the operation's params model,
 run ``Operation.execute`` in the thread pool (CPU work never runs on the event
-loop), and answer JSON or BVH (``service.negotiation``). With ``Prefer:
+loop), and answer JSON or BVH (``service.negotiation``); a JSON answer to an
+uploaded file also says what its parser warned about (``warnings``, only when
+it did). With ``Prefer:
 respond-async`` (RFC 7240) the same params become a job instead: 202 and
 ``Location: /v1/jobs/{id}``.
 """
@@ -83,6 +85,13 @@ def _job_body(job: Any) -> dict[str, Any]:
         return {"id": job.job_id, "operation": job.operation, "status": job.status, "progress": job.progress}
 
 
+def _with_warnings(body: dict[str, Any], incoming: MotionRequest) -> dict[str, Any]:
+    """The answer, plus ``warnings`` when parsing the uploaded file warned (a BVH
+    ``Frames:`` count the rows disagree with: the rows win). Only then: an answer
+    without warnings stays exactly the operation's result, as its job returns it."""
+    return {**body, "warnings": list(incoming.warnings)} if incoming.warnings else body
+
+
 async def _handle(op: Operation, request: Request, prefer: str | None) -> Response:
     settings = get_settings(request)
     store = get_store(request)
@@ -118,9 +127,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
         out = op.execute(params, store=store, progress=lambda p: True, motion=incoming.motion, limits=limits)
         if out.motion is not None:
             stem = (incoming.filename or "motion").rsplit(".", 1)[0]
-            body = out.to_json(numpy=True) if media == JSON else None
+            body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
             return motion_response(out.motion, media, json_body=body, filename=f"{stem}.{op.name}.bvh")
-        return json_response(out.fields)
+        return json_response(_with_warnings(out.fields, incoming))
 
     return await anyio.to_thread.run_sync(work, limiter=limiter)
 
@@ -146,10 +155,15 @@ def _job_model() -> type[BaseModel]:
         return JobAccepted
 
 
+_WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an uploaded file warned, "
+                  "e.g. a BVH `Frames:` count the rows disagree with (the rows win)")
+
+
 def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
-    ok: dict[str, Any] = {"description": "The result (JSON)"}
+    note = _WARNINGS_NOTE if op.takes_motion else ""
+    ok: dict[str, Any] = {"description": "The result (JSON)" + note}
     if op.returns_motion:
-        ok = {"description": "The result: JSON, or the motion as BVH with Accept: application/x-bvh",
+        ok = {"description": "The result: JSON, or the motion as BVH with Accept: application/x-bvh" + note,
               "content": {JSON: {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}}}
     else:
         ok["content"] = {JSON: {"schema": {"type": "object"}}}
