@@ -1267,36 +1267,54 @@ def retime_harmonic(
 
     g(t) = Σ_k a_k(αt) cos(φ_k(αt)/α), α = n_frames / n_frames_out: every
     partial keeps its amplitude envelope (stretched to the new duration) and
-    its instantaneous frequency (the phase advances at φ_k' of the matching
-    input instant). The start phase is anchored, φ_k(0) + (φ_k(αt) − φ_k(0))/α,
-    so the first output frame equals the first input frame. All channels share
-    one fundamental phase (group "all") so their phase coupling is kept.
+    its instantaneous frequency (output frame j advances the phase at φ' of
+    input frame u = α·j). All channels share one fundamental phase (group
+    "all") so their phase coupling is kept.
 
-    The trend is extended over the new duration: a steady drift that
-    dominates its channel (the trend within 10 % of a straight line, drifting
-    more than twice the oscillation's range: travelling, turning)
-    continues at the input's velocity, so a walk keeps walking at the same
-    speed; any other trend (a posture that shifts and returns) is stretched
-    over the new duration and stays in the range the input covered.
+    How eq. (3) is applied (each choice measured by ``bench/retime_quality.py``;
+    the reasons in the comments below):
 
-    Harmonic shape: θ_k = φ_k − k·Φ (each partial's phase against the shared
-    fundamental) is split into its mean drift rate, which is kept (it is a
-    constant frequency offset: eq. (3) preserves it), and the rest, which is
-    stretched with the amplitudes — dividing that rest by α as eq. (3) does
-    literally would make the relative phases of the harmonics, hence the
-    waveform's shape, wander α⁻¹ times faster than in the input.
-    The texture keeps its own frequencies: the residual is rearranged by
-    whole cycles in step with the output's fundamental phase (see
-    :func:`_texture_by_cycles`: it plays at its own speed, cycles are repeated
-    or skipped with cross-fades, like the LCT's blocks); in loop mode it is
-    resynthesised instead from its spectrum at the same Hz with random phases
-    shared by all channels (circular, so it loops; fixed seed), pinned to the
-    first frame by a raised-cosine blend over a quarter cycle.
+    - The phase. φ_k = k·Φ_eff + θ̃_k: Φ_eff is the group's fundamental phase,
+      Φ plus the common drift of the envelopes' phases (the Fisher-weighted
+      mean of θ_k'/k over channels and partials). Only Φ_eff is integrated at
+      the input's instantaneous frequency (ψ(j) = Σ Φ_eff'(α·j)); the relative
+      phases θ̃_k (the waveform's shape, the coupling between channels) are
+      stretched with the amplitudes. Dividing them by α too, as eq. (3) does
+      literally, or keeping each partial's own mean drift rate, makes the
+      harmonics slide against each other and the waveform leave the input's
+      range.
+    - The envelopes. Within a period of either end the decomposition's
+      envelopes are one-sided extrapolations; here they are held at the edge
+      of the well-centred span, and the texture is the residual against that
+      same model (``x − trend − partials``), so that wherever the output shows
+      an input frame in phase with it, model + texture give back that frame.
+    - The texture keeps its own frequencies: output frame j plays the residual
+      at the two input frames s, one cycle apart, around u = α·j whose phase
+      is the output's (Φ_eff(s) ≡ ψ(j)), mixed linearly by how far u lies
+      between them (see :func:`_texture_by_cycles`): cycles of texture are
+      repeated or skipped like the LCT's blocks, at their own speed. The
+      linear mix also makes the trend and envelope change between the two
+      frames cancel to first order, so the output stays in the input's range.
+    - The ends. Where one of the two frames would fall outside the clip (the
+      first and last quarter cycle of input phase), the output is the mix of
+      the input's own frames at those s (the same weights), faded in over a
+      quarter cycle: the first output frame is the first input frame exactly,
+      and no extrapolated envelope is played.
+    - The trend is stretched over the new duration (it stays in the range the
+      input covered), except a steady drift that dominates its channel (the
+      trend within 10 % of a straight line, drifting more than twice the
+      oscillation's range: travelling, turning), which continues at the
+      input's velocity, so a walker keeps walking at the same speed.
+    - The period: the caller's ``period_frames`` is checked against twice its
+      value (a detector that returns a step of a run, not its stride: the
+      clip then correlates negatively at one period and strongly at two), and
+      the stride is used when it is clearly the better period.
 
     Loop mode: the fundamental advances an integer number of cycles over the
     output, amplitude and phase envelopes are ramped so their ends meet their
-    starts, the trend's drift is dropped, and the texture is circular; the
-    frame after the last equals the first.
+    starts, the trend's drift is dropped, and the texture is resynthesised
+    from its spectrum at the same Hz with random phases shared by all
+    channels (circular; fixed seed); the frame after the last equals the first.
 
     Parameters
     ----------
@@ -1326,10 +1344,277 @@ def retime_harmonic(
             raise ParameterError(
                 f"period_frames must be in (2, {n}] frames, got {period_frames!r}", parameter="period_frames"
             )
-        fundamental = fps / p
+        fundamental = fps / _stride_or_step(x, p)
     # Rotations are retimed as given: a retime must return the caller's
     # channels, and unwrapping would shift them by multiples of 360°.
     d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
+    if loop:
+        return _retime_loop(d, fps, n, n_out)
+    return _retime_open(d, x, fps, n_out)
+
+
+def _lag_correlation(x: np.ndarray, lag: int) -> float:
+    """Mean over the rows of x (R, N) of the correlation of x(t) with x(t + lag)."""
+    a, b = x[:, :-lag], x[:, lag:]
+    a = a - a.mean(axis=-1, keepdims=True)
+    b = b - b.mean(axis=-1, keepdims=True)
+    den = np.sqrt(np.einsum("rn,rn->r", a, a) * np.einsum("rn,rn->r", b, b))
+    ok = den > 0
+    return float(np.mean(np.einsum("rn,rn->r", a, b)[ok] / den[ok])) if ok.any() else 0.0
+
+
+def _stride_or_step(x: np.ndarray, period_frames: float) -> float:
+    """``period_frames`` or twice it, whichever the clip repeats at (frames).
+
+    A cycle detector may return a step of a run for its stride (the two steps
+    look alike); with that f0 the harmonic model cannot hold what differs
+    between left and right steps, which then goes to the texture and is
+    shuffled cycle by cycle. The windows (six periods, half overlapping) test
+    the correlation at one and two periods; two wins only when the clip
+    correlates weakly (< 0.3) at one period and clearly better (by 0.25) at
+    two. Conservative: on the corpus it changes the xia runs (−0.4 at one
+    period, +0.5 at two) and no walk.
+    """
+    n = x.shape[1]
+    p = float(period_frames)
+    if 2 * p > 0.8 * n:
+        return p
+    rows = np.ptp(x, axis=-1) > 1e-9
+    if not rows.any():
+        return p
+    xs = x[rows]
+    win = int(min(n, 6 * p))
+    lag1, lag2 = int(round(p)), int(round(2 * p))
+    c1 = c2 = 0.0
+    count = 0
+    # at most 8 windows, evenly spread: enough for a verdict on a long clip
+    starts = np.unique(np.linspace(0, n - win, min(8, max(1, (n - win) // max(1, win // 2) + 1))).astype(int))
+    for s in starts:
+        seg = xs[:, s : s + win]
+        if seg.shape[1] < lag2 + 8:
+            continue
+        c1 += _lag_correlation(seg, lag1)
+        c2 += _lag_correlation(seg, lag2)
+        count += 1
+    if count == 0:
+        return p
+    c1, c2 = c1 / count, c2 / count
+    return 2 * p if (c1 < 0.3 and c2 > c1 + 0.25) else p
+
+
+def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
+    """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
+    n = x.shape[1]
+    frames = np.arange(n, dtype=np.float64)
+    grid = d._grid.astype(np.float64)
+    ks = np.arange(1, d.n_partials + 1)[None, :, None]
+    amp_g, theta_g = d._amp_grid, d._theta_grid
+    cubic = grid.size >= 4
+    theta_spline = CubicSpline(grid, theta_g, axis=-1) if cubic else None
+    amp_spline = CubicSpline(grid, amp_g, axis=-1) if cubic else None
+    span_lo, span_hi = (float(v) for v in d._span_frames[0])
+    span_hi = min(span_hi, n - 1.0)
+    if span_hi < span_lo:
+        span_lo = span_hi = 0.5 * (span_lo + span_hi)
+
+    # The common phase drift (rad/frame) of the envelopes, each channel
+    # weighted by its own harmonic energy (positions in cm and angles in
+    # degrees count alike): δω = Σ k·a_k²·θ_k' / Σ k²·a_k².
+    dtheta = theta_spline(grid, 1) if cubic else np.gradient(theta_g, grid, axis=-1)
+    weight = amp_g**2
+    norm = weight.sum(axis=1).mean(axis=-1)
+    weight = weight / np.where(norm > 0, norm, 1.0)[:, None, None]
+    drift_rate = (weight * ks * dtheta).sum(axis=(0, 1)) / np.maximum((weight * ks**2).sum(axis=(0, 1)), 1e-300)
+    held = np.clip(frames, span_lo, span_hi)
+    omega = 2 * math.pi * d.fundamental_hz[0] / fps + np.interp(held, grid, drift_rate)  # rad/frame
+    phi_eff = _cumtrapz(omega[None, :])[0]  # Φ_eff(0) = 0
+    phi_minus_eff = d.fundamental_phase[0] - phi_eff
+
+    def envelopes(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # a_k and θ̃_k = θ_k + k·(Φ − Φ_eff) at frames pos, held outside the span
+        p = np.clip(pos, span_lo, span_hi)
+        if cubic:
+            amp, theta = amp_spline(p), theta_spline(p)
+        else:
+            amp, theta = _interp_frames(grid, amp_g, p), _interp_frames(grid, theta_g, p)
+        np.maximum(amp, 0.0, out=amp)
+        amp *= ks * np.interp(p, frames, d.fundamental_hz[0])[None, None, :] < _NYQUIST_GUARD * 0.5 * fps
+        theta += ks * np.interp(p, frames, phi_minus_eff)[None, None, :]
+        return amp, theta
+
+    amp_in, rel_in = envelopes(frames)
+    rel_in += ks * phi_eff[None, None, :]
+    residual = x - d.trend - _partial_sum(amp_in, rel_in)
+
+    alpha = n / n_out
+    j = np.arange(n_out, dtype=np.float64)
+    u = j * alpha  # the input frame whose instant output frame j plays
+    om_u = np.interp(u, frames, omega)
+    psi = np.zeros(n_out)
+    psi[1:] = np.cumsum(0.5 * (om_u[1:] + om_u[:-1]))
+    amp_u, rel_u = envelopes(u)
+    rel_u += ks * psi[None, None, :]
+    out = _partial_sum(amp_u, rel_u)
+
+    trend = d.trend
+    velocity = _steady_velocity(d)
+    trend_out = _at_frames(trend, u) + velocity[:, None] * (j - u)[None, :]
+    period = float(2 * math.pi / np.median(omega))
+    texture, own, own_weight, own_at = _texture_by_cycles(residual, x, phi_eff, psi, u, period)
+    out += trend_out
+    out += texture
+    # The ends: the input's own frames, carried along a steady drift from
+    # where they were (frame own_at) to where they are shown (frame j).
+    own += velocity[:, None] * (j - own_at)[None, :]
+    out += own_weight[None, :] * (own - out)
+    return out
+
+
+def _steady_velocity(d: HarmonicDecomposition) -> np.ndarray:
+    """(C,) units/frame of a steady drift that dominates its channel, else 0.
+
+    Steady: the trend within 10 % (of its variance) of a straight line, and
+    drifting more than twice the oscillation's range (travel, a turn); a joint
+    angle's slow posture change is bounded and must not be carried on.
+    """
+    trend = d.trend
+    n = trend.shape[1]
+    grid = np.arange(n, dtype=np.float64)
+    if n <= 2:
+        return np.zeros(trend.shape[0])
+    slope, icpt = np.polyfit(grid, trend.T, 1)
+    line = icpt[:, None] + slope[:, None] * grid[None, :]
+    var_t = trend.var(axis=-1)
+    steady = (1.0 - (trend - line).var(axis=-1) / np.where(var_t > 0, var_t, 1.0) >= 0.9) & (var_t > 0)
+    swing = np.ptp(_partial_sum(d.amplitudes, d.phases), axis=-1)
+    steady &= np.abs(slope) * (n - 1) > 2.0 * swing
+    return np.where(steady, (trend[:, -1] - trend[:, 0]) / max(n - 1, 1), 0.0)
+
+
+def _at_frames(arr: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """arr (C, N) linearly interpolated at fractional frames pos (clipped to the clip)."""
+    n = arr.shape[-1]
+    inside = np.clip(pos, 0, n - 1)
+    i0 = np.minimum(np.floor(inside).astype(np.int64), n - 2)
+    fr = inside - i0
+    return arr[:, i0] * (1 - fr) + arr[:, i0 + 1] * fr
+
+
+def _texture_by_cycles(
+    residual: np.ndarray, x: np.ndarray, phase: np.ndarray, psi: np.ndarray, u: np.ndarray, period: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Texture (C, n_out) from the residual by whole cycles; the input's own
+    frames (C, n_out) at the same instants; where to use those instead
+    (n_out,), 0..1; and the weighted input frame they come from (n_out,).
+
+    Output frame j (output phase ψ(j), input instant u(j)) reads the input at
+    the frames s_m whose phase matches, Φ(s_m) = ψ(j) − 2πm (one per cycle
+    offset m, a "track"): the two around u, s_a ≥ u ≥ s_b one cycle apart,
+    weighted linearly by where u lies between them (1 − g and g). Within a
+    cycle a track plays at the input's own speed (the texture keeps its
+    frequencies, no slow wobble); a retime by α moves from track to track,
+    repeating or skipping cycles, as the LCT repeats or drops blocks; and
+    because (1 − g)·s_a + g·s_b ≈ u, the trend and envelopes at u equal the
+    mix of those at s_a and s_b to first order, so model + texture stays in
+    the input's range. Near the clip's ends one of the two frames may not
+    exist (before frame 0 or after the last): its weight goes to the other
+    one, and there the output is to be the input's own frames (the first
+    result is then no longer centred on u). Both the weights and that switch
+    are smoothed over a quarter cycle of output (each track's weight on its
+    own, after shrinking each track's valid stretch by the smoothing's
+    reach, so no weight leaks onto a missing frame): no step anywhere. At
+    j = 0 the only frame is s = 0: the first pose. A linear mix of two frames
+    that do not correlate loses up to 1/√2 of the texture's std mid-way; a
+    power-preserving mix would restore it but also lift what the cycles share
+    past the input's range.
+    """
+    n = residual.shape[-1]
+    n_out = u.size
+    frames = np.arange(n, dtype=np.float64)
+    two_pi = 2 * math.pi
+    lag = (psi - np.interp(u, frames, phase)) / two_pi  # output ahead of the input, in cycles
+    m_ahead = np.floor(lag)
+    g = lag - m_ahead
+    m_lo, m_hi = int(m_ahead.min()), int(m_ahead.max()) + 1
+    tracks = np.arange(m_lo, m_hi + 1)
+    n_tr = tracks.size
+    # natural weights, track by track
+    weight = np.zeros((n_tr, n_out))
+    cols = np.arange(n_out)
+    ia = (m_ahead - m_lo).astype(np.int64)
+    weight[ia, cols] = 1.0 - g
+    weight[ia + 1, cols] += g
+    natural = weight.copy()
+    target = psi[None, :] - two_pi * tracks[:, None].astype(np.float64)
+    valid = (target >= phase[0]) & (target <= phase[-1])
+    # the smoothing's reach, in output frames: a quarter cycle in all
+    step = float(np.median(np.diff(psi))) if n_out > 1 else two_pi / max(period, 1.0)
+    half = max(1, int(round(0.125 * two_pi / max(step, 1e-12))))
+    if half * 2 + 1 > n_out:
+        half = max(0, (n_out - 1) // 2)
+    if half > 0:
+        # a track counts as valid at j only if it is valid over [j − half, j + half]
+        bad = (~valid).astype(np.float64)
+        padded = np.pad(bad, ((0, 0), (half, half)), mode="edge")
+        c = np.concatenate([np.zeros((n_tr, 1)), np.cumsum(padded, axis=1)], axis=1)
+        valid = (c[:, 2 * half + 1 :] - c[:, : n_out]) < 0.5
+    # a missing frame's weight goes to its partner (or, if both are missing,
+    # to the nearest track that exists)
+    lost_a = ~valid[ia, cols]
+    lost_b = ~valid[ia + 1, cols]
+    move = lost_a & ~lost_b
+    weight[ia[move] + 1, cols[move]] += weight[ia[move], cols[move]]
+    weight[ia[move], cols[move]] = 0.0
+    move = lost_b & ~lost_a
+    weight[ia[move], cols[move]] += weight[ia[move] + 1, cols[move]]
+    weight[ia[move] + 1, cols[move]] = 0.0
+    both = np.nonzero(lost_a & lost_b)[0]
+    if both.size:
+        weight[:, both] = 0.0
+        anyv = valid[:, both]
+        # nearest valid track to the pair, else the pair's ahead track
+        dist = np.abs(np.arange(n_tr)[:, None] - ia[both][None, :]) + np.where(anyv, 0, 10 * n_tr)
+        weight[np.argmin(dist, axis=0), both] = 1.0
+    forced = np.abs(weight - natural).sum(axis=0) > 1e-12
+    own_weight = forced.astype(np.float64)
+    if half > 0:
+        # Two running means, each of half-width min(half/2, j): the width
+        # shrinks to 0 at frame 0, so frame 0 keeps its own weights (the
+        # first pose, exactly) and nothing is read from before it.
+        reach = np.minimum(max(1, half // 2), cols)
+        for _ in range(2):
+            weight = _running_mean(weight, reach)
+            own_weight = _running_mean(own_weight[None, :], reach)[0]
+        np.clip(own_weight, 0.0, 1.0, out=own_weight)
+    texture = np.zeros((residual.shape[0], n_out))
+    own = np.zeros_like(texture)
+    own_at = np.zeros(n_out)
+    for t in range(n_tr):
+        on = np.nonzero(weight[t] > 1e-12)[0]
+        if on.size == 0:
+            continue
+        s = np.interp(np.clip(target[t, on], phase[0], phase[-1]), phase, frames)
+        w = weight[t, on]
+        i0 = np.minimum(np.floor(s).astype(np.int64), n - 2)
+        fr = s - i0
+        texture[:, on] += w * (residual[:, i0] * (1 - fr) + residual[:, i0 + 1] * fr)
+        own[:, on] += w * (x[:, i0] * (1 - fr) + x[:, i0 + 1] * fr)
+        own_at[on] += w * s
+    return texture, own, own_weight, own_at
+
+
+def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Mean of a (R, N) over frames [j − reach_j, j + reach_j], clipped to the array."""
+    n = a.shape[-1]
+    c = np.concatenate([np.zeros(a.shape[:-1] + (1,)), np.cumsum(a, axis=-1)], axis=-1)
+    j = np.arange(n)
+    lo = np.maximum(j - reach, 0)
+    hi = np.minimum(j + reach, n - 1)
+    return (c[..., hi + 1] - c[..., lo]) / (hi - lo + 1)
+
+
+def _retime_loop(d: HarmonicDecomposition, fps: float, n: int, n_out: int) -> np.ndarray:
+    """Eq. (3) as a seamless loop: see :func:`retime_harmonic`."""
     alpha = n / n_out
     j = np.arange(n_out, dtype=np.float64)
     u = j * alpha  # input frame of output frame j
@@ -1392,21 +1677,17 @@ def retime_harmonic(
     theta_out = theta_u
     theta_out += rate * ((1.0 - alpha) * j)[None, None, :]
     amp_out = amp_u
-    if loop:
-        phi_end = at(big_phi[None, :], np.array([float(n)]))[0, 0]
-        advance = phi_end / alpha
-        cycles = max(1, int(round(advance / (2 * math.pi))))
-        beta = 2 * math.pi * cycles / advance if advance > 0 else 1.0
-        ramp = (j / n_out)[None, None, :]
-        # the frame after the last must meet frame 0: close θ and a
-        theta_last = theta_end + rate * (1.0 - alpha) * n_out
-        theta_out -= ramp * (theta_last - theta0)
-        amp_out += ramp * (amp0 - amp_end)
-        psi = theta_out
-        psi += ks * (beta * phi_u / alpha)[None, None, :]
-    else:
-        psi = theta_out
-        psi += ks * (phi_u / alpha)[None, None, :]
+    phi_end = at(big_phi[None, :], np.array([float(n)]))[0, 0]
+    advance = phi_end / alpha
+    cycles = max(1, int(round(advance / (2 * math.pi))))
+    beta = 2 * math.pi * cycles / advance if advance > 0 else 1.0
+    ramp = (j / n_out)[None, None, :]
+    # the frame after the last must meet frame 0: close θ and a
+    theta_last = theta_end + rate * (1.0 - alpha) * n_out
+    theta_out -= ramp * (theta_last - theta0)
+    amp_out += ramp * (amp0 - amp_end)
+    psi = theta_out
+    psi += ks * (beta * phi_u / alpha)[None, None, :]
     np.maximum(amp_out, 0.0, out=amp_out)
     partial = _partial_sum(amp_out, psi)
     # Anchor the first pose: the decomposition's own partials at frame 0
@@ -1415,114 +1696,19 @@ def retime_harmonic(
     start_gap = _partial_sum(d.amplitudes[:, :, :1], d.phases[:, :, :1])[:, 0] - partial[:, 0]
     width = max(2.0, float(np.median(fps / d.fundamental_hz[0])))
     bump = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
-    if loop:
-        back = n_out - j
-        bump = bump + np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
+    back = n_out - j
+    bump = bump + np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
     partial += start_gap[:, None] * bump[None, :]
 
     trend = d.trend
-    # A steady drift (travelling, turning: the trend is nearly a straight
-    # line) continues at its own velocity; any other trend (a posture that
-    # shifts and comes back) keeps its course, stretched over the new
-    # duration, so it never leaves the range the input covered.
-    slope, icpt = np.polyfit(grid, trend.T, 1) if n > 2 else (np.zeros(trend.shape[0]), trend[:, 0])
-    line = icpt[:, None] + slope[:, None] * grid[None, :]
-    var_t = trend.var(axis=-1)
-    steady = (1.0 - (trend - line).var(axis=-1) / np.where(var_t > 0, var_t, 1.0) >= 0.9) & (var_t > 0)
-    # ... and only a drift that dominates the channel (travel, a turn: it
-    # exceeds twice the oscillation's range); a joint angle's slow
-    # posture change is bounded and must not be carried on.
-    swing = np.ptp(_partial_sum(d.amplitudes, d.phases), axis=-1)
-    steady &= np.abs(slope) * (n - 1) > 2.0 * swing
-    velocity = np.where(steady, (trend[:, -1] - trend[:, 0]) / max(n - 1, 1), 0.0)
+    velocity = _steady_velocity(d)  # dropped below: a loop comes back
     deviation = trend - trend[:, :1] - velocity[:, None] * grid[None, :]
     dev_u = at(deviation, np.clip(u, 0, n - 1))
-    if loop:
-        # the loop must come back: drop the drift, and close what is left
-        dev_end = deviation[:, -1:]
-        trend_out = trend[:, :1] + dev_u - (j / n_out)[None, :] * dev_end
-    else:
-        trend_out = trend[:, :1] + velocity[:, None] * j[None, :] + dev_u
-
-    if loop:
-        texture = _retime_texture(d.residual, n_out, fps, float(np.median(fps / d.fundamental_hz[0])), loop)
-    else:
-        texture = _texture_by_cycles(d.residual, big_phi, phi_u / alpha, u)
-    out = partial + trend_out + texture
-    if not loop:
-        # The first cycle is the input's own first cycle, handed over to the
-        # retimed motion with a raised cosine. Near the start eq. (3) advances
-        # the phase as the input does (ψ(t) ≈ Φ(t)), so the two agree in phase
-        # and the blend is coherent; it keeps the first pose exactly and
-        # avoids the one-sided end fits (as the LCT keeps its first block).
-        width = min(max(2.0, float(np.median(fps / d.fundamental_hz[0]))), n_out / 2.0, float(n))
-        m = int(min(n, n_out, math.ceil(width)))
-        w = 0.5 * (1 + np.cos(math.pi * np.arange(m) / width))
-        out[:, :m] = w * x[:, :m] + (1 - w) * out[:, :m]
-        # The last cycle likewise hands over to the input's own last cycle,
-        # played in step with the output's fundamental phase: frame j shows
-        # the input frame s with Φ(s) ≡ ψ(j) (one fixed whole-cycle offset,
-        # so s runs at the input's speed and ends inside its last cycle),
-        # its trend replaced by the output's. No extrapolated envelope is
-        # left at the end either.
-        psi_out = phi_u / alpha
-        start = n_out - m
-        if start > m and big_phi[-1] - big_phi[0] > 2 * (2 * math.pi):
-            shift = math.ceil((psi_out[-1] - big_phi[-1]) / (2 * math.pi))
-            target = psi_out[start:] - 2 * math.pi * shift
-            if target[0] >= big_phi[0]:
-                src = np.interp(target, big_phi, grid)
-                i0 = np.minimum(np.floor(src).astype(np.int64), n - 2)
-                fr = src - i0
-                body = x - trend
-                own = body[:, i0] * (1 - fr) + body[:, i0 + 1] * fr + trend_out[:, start:]
-                w_end = 0.5 * (1 - np.cos(math.pi * np.arange(m) / max(m - 1, 1)))
-                out[:, start:] = w_end * own + (1 - w_end) * out[:, start:]
-    return out
-
-
-def _texture_by_cycles(
-    residual: np.ndarray, big_phi: np.ndarray, psi: np.ndarray, u: np.ndarray
-) -> np.ndarray:
-    """Texture (C, n_out) rearranged from the residual by whole cycles.
-
-    Output frame j plays the residual at input frames whose fundamental
-    phase equals the output's, ψ(j) ≡ Φ(s) (mod 2π): two such frames s, one
-    cycle apart, near u = α·j, cross-faded linearly as the output drifts from
-    one cycle of the input to the next. Within a cycle the residual plays at
-    its own speed (its frequencies are kept, no slow wobble); a retime by α
-    repeats or skips cycles of it, as the LCT repeats or drops blocks; what
-    the residual holds in step with the gait stays in step; and the mix is
-    convex, so it never leaves the residual's range. The two candidates sit
-    ahead of u at the clip's start and behind it at its end (offset window
-    sliding from [0, 2) to [−2, 0) cycles), so both always lie in the clip.
-    Frame 0 is then pinned to the residual's frame 0 by a one-cycle blend.
-    """
-    n = residual.shape[-1]
-    frames = np.arange(n, dtype=np.float64)
-    two_pi = 2 * math.pi
-    phi_u = np.interp(u, frames, big_phi)
-    lag = (psi - phi_u) / two_pi  # output ahead of the input, in cycles
-    cycles_in = max((big_phi[-1] - big_phi[0]) / two_pi, 1e-9)
-    # The window of offsets slides from [0, 2) (start) to [−2, 0) (end); on a
-    # clip of fewer than three cycles it shrinks so both stay inside.
-    reach = min(1.0, max(0.0, (cycles_in - 1.0) / 2.0))
-    low = reach * (1.0 - 2.0 * np.clip(u / max(n - 1, 1), 0.0, 1.0))
-    shifted = lag - low
-    m_a = np.floor(shifted)
-    g = shifted - m_a
-    out = np.zeros((residual.shape[0], u.size))
-    for m, w in ((m_a, 1.0 - g), (m_a + 1.0, g)):
-        target = np.clip(psi - two_pi * m, big_phi[0], big_phi[-1])
-        src = np.interp(target, big_phi, frames)
-        i0 = np.minimum(np.floor(src).astype(np.int64), n - 2)
-        fr = src - i0
-        out += w * (residual[:, i0] * (1 - fr) + residual[:, i0 + 1] * fr)
-    period = n / cycles_in
-    j = np.arange(u.size)
-    width = max(2.0, period / max(u[1] - u[0], 1e-9) if u.size > 1 else period)
-    bump = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
-    return out + (residual[:, :1] - out[:, :1]) * bump[None, :]
+    # the loop must come back: drop the drift, and close what is left
+    dev_end = deviation[:, -1:]
+    trend_out = trend[:, :1] + dev_u - (j / n_out)[None, :] * dev_end
+    texture = _retime_texture(d.residual, n_out, fps, float(np.median(fps / d.fundamental_hz[0])), True)
+    return partial + trend_out + texture
 
 
 def _retime_texture(residual: np.ndarray, n_out: int, fps: float, period: float, loop: bool) -> np.ndarray:

@@ -323,7 +323,11 @@ def test_retime_amplitude_envelope_is_stretched():
     d = decompose_harmonics(y, fps=FPS)
     u = np.arange(1440) / 2.0
     expected = np.interp(u, np.arange(720), env)
-    assert np.abs(d.amplitudes[0, 0, 80:-80] / expected[80:-80] - 1).max() < 0.05
+    # The output's first and last cycles are the input's own, at their own
+    # speed (no cycle exists before the first or after the last to mix
+    # with), so the stretched decay is measured two input periods (160
+    # output frames) in from either end.
+    assert np.abs(d.amplitudes[0, 0, 160:-160] / expected[160:-160] - 1).max() < 0.05
 
 
 def test_retime_texture_stays_at_its_own_frequencies():
