@@ -310,7 +310,11 @@ def acceleration_ratio(x: object, y: object, *, at: object = None) -> np.ndarray
 def overshoot(x: object, y: object) -> np.ndarray:
     """How far ``y`` leaves ``[min x, max x]``, over ``max x − min x``, per channel (≥ 0)."""
     x2, y2 = _pair(x, y)
-    lo, hi = x2.min(axis=-1), x2.max(axis=-1)
+    return _overshoot_of_range(x2.min(axis=-1), x2.max(axis=-1), y2)
+
+
+def _overshoot_of_range(lo: np.ndarray, hi: np.ndarray, y2: np.ndarray) -> np.ndarray:
+    """:func:`overshoot` from the input's per-channel ``lo``/``hi`` (a caller that has them)."""
     out = np.maximum(0.0, np.maximum(y2.max(axis=-1) - hi, lo - y2.min(axis=-1)))
     scale = np.maximum(np.abs(lo), np.abs(hi))
     return _ratio(out, hi - lo, scale)
@@ -478,7 +482,8 @@ def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
     cx = np.cumsum(px[ok] / tx[ok, None], axis=-1)
     cy = np.cumsum(py[ok] / ty[ok, None], axis=-1)
     emd = np.abs(cx - cy).sum(axis=-1)
-    return float(np.average(emd, weights=tx[ok]))
+    weights = tx[ok]
+    return float(np.multiply(emd, weights).sum() / weights.sum())  # np.average's arithmetic
 
 
 def spectral_distance(

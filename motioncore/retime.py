@@ -781,7 +781,12 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
     maxima are taken over its first ``P + 2`` frames (the same values), and
     Welch transforms each distinct segment once.
     """
-    moving = np.ptp(x, axis=1) > 1e-9 * (np.abs(x).max(axis=1) + 1.0)
+    # The input's range per channel, once: the flat test (np.ptp), the largest
+    # |value| (max(|min|, |max|), the same number as np.abs(x).max) and the
+    # overshoot's bounds all come from it.
+    x_lo, x_hi = x.min(axis=1), x.max(axis=1)
+    x_abs = np.maximum(np.abs(x_lo), np.abs(x_hi))
+    moving = (x_hi - x_lo) > 1e-9 * (x_abs + 1.0)
     ok = np.flatnonzero(moving)
     if ok.size == 0:
         ok = np.arange(x.shape[0])
@@ -807,7 +812,7 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
         yc = ys[:, : y_period + 2] if y_period and borders is None and n_y >= y_period + 2 else ys
         # The ratios of quality.jump_ratio / acceleration_ratio, with each
         # difference taken once (this runs on every call).
-        scale = np.abs(xs).max(axis=1)
+        scale = x_abs[rows]
         dx = np.diff(xs, axis=1)
         dy = np.diff(yc, axis=1)
         d2x = np.abs(np.diff(dx, axis=1))
@@ -828,7 +833,7 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
             parts["acc_b"].append(_q._ratio(d2y[:, b2].max(axis=1) if b2.size else
                                             np.zeros(len(rows)), acc_x, scale))
         del dx, dy, d2x, d2y
-        parts["over"].append(_q.overshoot(xs, yc))
+        parts["over"].append(_q._overshoot_of_range(x_lo[rows], x_hi[rows], yc))
         if spectra:
             # At most 32 Welch segments: the report runs on every call.
             # One batched FFT over the segments of both (the same values).
