@@ -376,3 +376,105 @@ def test_retime_parameters_are_checked():
         retime_harmonic(x, fps=FPS, n_frames_out=100, period_frames=1.0)
     y = retime_harmonic(x, fps=FPS, n_frames_out=500, period_frames=2 * math.pi * 10)
     assert y.shape == (1, 500)
+
+
+def _gait(n: int, *, seed: int = 3, n_channels: int = 6, texture: float = 0.05, posture: float = 0.0):
+    """Channels of one gait at 1.1 Hz whose pace wobbles (±0.3 rad of phase):
+    three harmonics with their own amplitudes and phases, amplitudes varying
+    ±20 % over the clip, a little texture, and optionally a posture change
+    (a half sine over the clip, ``posture`` × the channel's std)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / FPS
+    phi = 2 * np.pi * 1.1 * t + 0.3 * np.sin(2 * np.pi * 1.3 * t / t[-1])
+    swell = 1.0 + 0.2 * np.sin(2 * np.pi * t / t[-1])
+    rows = []
+    for _ in range(n_channels):
+        amps = rng.uniform(0.5, 2.0) * np.array([1.0, 0.5, 0.25])
+        offs = rng.uniform(-np.pi, np.pi, 3)
+        x = swell * sum(a * np.cos((k + 1) * phi + o) for k, (a, o) in enumerate(zip(amps, offs)))
+        x += posture * x.std() * np.sin(np.pi * t / t[-1])
+        rows.append(x + texture * x.std() * rng.standard_normal(n))
+    return np.stack(rows)
+
+
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+@pytest.mark.parametrize("kind", ["three cycles", "posture and texture"])
+def test_retime_stays_inside_the_input_range(factor, kind):
+    # Eq. (3) plays the input's waveforms at the input's amplitudes: the
+    # output of a harmonic signal cannot leave the range the input covered.
+    # (Each partial's own phase drift, the ends' extrapolated envelopes and
+    # the residual's edge errors took it 7–50 % out on these.)
+    if kind == "three cycles":
+        x = _gait(330)
+    else:
+        x = _gait(600, texture=0.2, posture=1.0)
+    n = x.shape[1]
+    y = retime_harmonic(x, fps=FPS, n_frames_out=int(round(factor * n)))
+    lo, hi = x.min(axis=1), x.max(axis=1)
+    excess = np.maximum(y.max(axis=1) - hi, lo - y.min(axis=1)) / (hi - lo)
+    assert excess.max() <= 0.01
+
+
+def test_retime_of_a_pure_sine_stays_inside_its_range():
+    # The residual's edge error of a decomposition is no excuse: a sine
+    # retimed ×3.3 stays within ±1 (it left it by 6 % when the residual of
+    # frame 0 was spread over the first cycles).
+    x = np.sin(2 * np.pi * np.arange(600) / 37.3)[None]
+    for factor in (2.0, 3.3):
+        y = retime_harmonic(x, fps=FPS, n_frames_out=int(round(factor * 600)), period_frames=37.3)
+        assert np.abs(y).max() <= 1.0 + 1e-3
+
+
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+def test_retime_keeps_each_channels_amplitude(factor):
+    # Output std / input std per channel: the envelopes are kept, not
+    # lost or gained (a short clip lost up to 7 % at ×3.3). Compression of a
+    # three-cycle clip is left out: half of it holds a cycle and a half, whose
+    # std is not a whole cycle's.
+    x = _gait(330)
+    y = retime_harmonic(x, fps=FPS, n_frames_out=int(round(factor * 330)))
+    ratio = y.std(axis=1) / x.std(axis=1)
+    assert np.all(np.abs(ratio - 1.0) < 0.03)
+
+
+@pytest.mark.parametrize("factor", [0.5, 2.0, 3.3])
+def test_retime_has_no_step_and_no_kink(factor):
+    # The texture moves from cycle to cycle with smoothed weights, and the
+    # ends hand over to the input's own frames smoothly: no step is larger
+    # than the input's, no bend sharper (compression once jumped at frame 1).
+    x = _gait(900, texture=0.0)
+    y = retime_harmonic(x, fps=FPS, n_frames_out=int(round(factor * 900)))
+    step = np.abs(np.diff(y, axis=1)).max(axis=1) / np.abs(np.diff(x, axis=1)).max(axis=1)
+    bend = np.abs(np.diff(y, 2, axis=1)).max(axis=1) / np.abs(np.diff(x, 2, axis=1)).max(axis=1)
+    assert step.max() <= 1.02 and bend.max() <= 1.1
+
+
+def test_retime_keeps_the_waveform_of_each_cycle():
+    # Harmonics keep their phases relative to the fundamental: a cycle of
+    # the output (away from the ends) is a cycle of the input, not the same
+    # partials slid against each other.
+    x = _gait(330, texture=0.0, n_channels=3)
+    y = retime_harmonic(x, fps=FPS, n_frames_out=1089)
+    p = int(round(FPS / 1.1))
+    for c in range(3):
+        for start in (300, 500, 700):
+            seg = y[c, start : start + p]
+            best = max(np.corrcoef(seg, x[c, s : s + p])[0, 1] for s in range(0, 330 - p))
+            assert best > 0.99
+
+
+def test_retime_uses_the_stride_when_given_a_step():
+    # A run whose left and right steps differ: the stride (P) repeats, the
+    # step (P/2) does not. Told the step, the retime keeps the stride.
+    n, stride = 720, 96.0
+    t = np.arange(n)
+    ph = 2 * np.pi * t / stride
+    x = np.stack([np.cos(2 * ph) + 0.5 * np.cos(ph), np.sin(2 * ph + 0.3) - 0.6 * np.sin(ph)])
+    y = retime_harmonic(x, fps=FPS, n_frames_out=1440, period_frames=stride / 2)
+    lag = int(stride)
+    for row in y:
+        # one stride later the output repeats itself, as the input does
+        # (modelled on the step, the left/right difference is texture,
+        # shuffled cycle by cycle: 0.75–0.80 here)
+        a, b = row[:-lag] - row[:-lag].mean(), row[lag:] - row[lag:].mean()
+        assert np.dot(a, b) / np.sqrt(np.dot(a, a) * np.dot(b, b)) > 0.99
