@@ -1371,7 +1371,8 @@ def _stride_or_step(x: np.ndarray, period_frames: float) -> float:
     between left and right steps, which then goes to the texture and is
     shuffled cycle by cycle. The windows (six periods, half overlapping) test
     the correlation at one and two periods; two wins only when the clip
-    repeats well at two (> 0.5) and clearly better (by 0.25) than at one.
+    repeats clearly better (by 0.25) at two than at one, and either well at
+    two (> 0.5) or not at all at one (< 0: anticorrelated, no period).
     Conservative: on the corpus it changes the two xia runs (−0.4 and −0.2
     at one period, +0.5 and +0.7 at two) and no walk (CMU 0.70 / 0.57).
     """
@@ -1399,7 +1400,7 @@ def _stride_or_step(x: np.ndarray, period_frames: float) -> float:
     if count == 0:
         return p
     c1, c2 = c1 / count, c2 / count
-    return 2 * p if (c2 > 0.5 and c2 > c1 + 0.25) else p
+    return 2 * p if (c2 > c1 + 0.25 and (c2 > 0.5 or c1 < 0.0)) else p
 
 
 def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
