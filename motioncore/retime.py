@@ -779,8 +779,13 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
     (``y[:, t + P] == y[:, t]``: a one-cycle clip laid end to end). Its steps,
     second differences and range then repeat with the same period, so their
     maxima are taken over its first ``P + 2`` frames (the same values), and
-    Welch transforms each distinct segment once.
+    Welch transforms each distinct segment once. Checked here (one comparison
+    of the output with itself shifted by P): an output that is not periodic
+    after all is measured plainly.
     """
+    if y_period is not None and (y_period < 1 or (y.shape[1] > y_period and not np.array_equal(
+            y[:, y_period:], y[:, : y.shape[1] - y_period]))):
+        y_period = None
     # The input's range per channel, once: the flat test (np.ptp), the largest
     # |value| (max(|min|, |max|), the same number as np.abs(x).max) and the
     # overshoot's bounds all come from it.

@@ -127,3 +127,14 @@ def test_cycles_median_is_numpys(size: int) -> None:
     rng = np.random.default_rng(size)
     for v in (rng.normal(size=size), np.round(rng.normal(size=size), 1), rng.exponential(size=size) * 1e-7):
         assert _median(v) == float(np.median(v))
+
+
+def test_measure_checks_the_period_it_is_told() -> None:
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(5, 120)).cumsum(axis=1)
+    y = np.tile(x, 3)[:, :300]
+    y[2, 250] += 40.0  # one frame off: not periodic, and a jump only the plain measure sees
+    plain = _measure(x, y, None, False).to_dict()
+    told = _measure(x, y, None, False, y_period=120).to_dict()
+    assert told == plain
+    assert plain["jump_ratio"]["max"] > 2.0
