@@ -24,7 +24,12 @@ Prints throughput and p50/p99 latency for each line, with its baseline beside it
 Every load is bounded in count and in time. Lines 2 and 3 use the same client
 concurrency (one connection per core) and run in alternating rounds, so their
 ratio holds on a noisy machine even when absolute times do not. Also printed: orjson against the stdlib ``json`` encoding line 3's
-response, so "JSON encoding is not the bottleneck" is a measured claim.
+response, so "JSON encoding is not the bottleneck" is a measured claim; the
+server process's CPU per request on lines 2 and 3 (from /proc); and line 3's
+work in this process without HTTP (decode + motion, core retime and its
+report, the JSON answer), so what the server adds on top is known. A
+``--quick`` run's rounds are too short for the ratio (a fixed per-round cost
+weighs on both lines): read the ratio from a full run.
 """
 
 from __future__ import annotations
@@ -354,6 +359,38 @@ def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: 
         print(f"  server CPU per request (/proc, ±1 clock tick per round): ceiling {per_c:.2f} ms, "
               f"retime {per_r:.2f} ms ({per_r / per_c:.2f}× the ceiling)")
     print("  " + _encode_figures(answer))
+    print("  " + _local_work_figures(small_body))
+
+
+def _local_work_figures(small_body: bytes, repeats: int = 60) -> str:
+    """Line 3's work in this process, no HTTP: where a request's server CPU goes.
+    The same calls the endpoint makes (orjson decode + motion_from_json, the
+    core retime with its report, the JSON answer), each the median of ``repeats``."""
+    from motioncore import motion_from_json
+    from motioncore.retime import retime as core_retime
+    from service.negotiation import encode_json
+    from service.operations import OperationResult
+
+    def median_ms(fn: Callable[[], Any]) -> float:
+        fn()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times) * 1000.0
+
+    obj = orjson.loads(small_body)
+    motion = motion_from_json(obj["motion"])
+    result = core_retime(motion, duration_s=obj["duration_s"])
+    out = OperationResult({"report": result.report.to_dict()}, result.motion)
+    parse = median_ms(lambda: motion_from_json(orjson.loads(small_body)["motion"]))
+    core = median_ms(lambda: core_retime(motion, duration_s=obj["duration_s"]))
+    report = core - median_ms(lambda: core_retime(motion, duration_s=obj["duration_s"], measure=False))
+    encode = median_ms(lambda: encode_json(out.to_json(numpy=True)))
+    return (f"its work here, no HTTP (medians): decode + motion {parse:.2f} ms, core retime {core:.2f} ms "
+            f"(of which the quality report {report:.2f} ms), JSON answer {encode:.2f} ms; "
+            f"sum {parse + core + encode:.2f} ms")
 
 
 def _big_lines(base: str, n_big: int, seconds: float) -> None:
