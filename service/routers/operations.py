@@ -115,7 +115,8 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
                 limits.check_motion(resolve_motion(model, store=store, motion=incoming.motion))
             job = queue.submit(op.name, params)
             location = f"/v1/jobs/{job.job_id}"
-            return json_response(_job_body(job), status_code=202,
+            # The job keeps the parsed motion, not the file: its parser's warnings are said now.
+            return json_response(_with_warnings(_job_body(job), incoming), status_code=202,
                                  headers={"Location": location, "Preference-Applied": "respond-async"})
 
         return await anyio.to_thread.run_sync(submit, limiter=limiter)
@@ -157,6 +158,8 @@ def _job_model() -> type[BaseModel]:
 
 _WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an uploaded file warned, "
                   "e.g. a BVH `Frames:` count the rows disagree with (the rows win)")
+_ACCEPTED_NOTE = ("Accepted as a job (Prefer: respond-async); poll Location. With `warnings` when parsing "
+                  "an uploaded file warned (the job itself works on the parsed motion)")
 
 
 def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
@@ -169,8 +172,8 @@ def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
         ok["content"] = {JSON: {"schema": {"type": "object"}}}
     return {
         200: ok,
-        202: {"description": "Accepted as a job (Prefer: respond-async); poll Location",
-              "model": _job_model()},
+        202: {"description": _ACCEPTED_NOTE if op.takes_motion else
+              "Accepted as a job (Prefer: respond-async); poll Location", "model": _job_model()},
         429: {"description": "Too many queued jobs (Retry-After)"},
         **PROBLEM_RESPONSES,
     }

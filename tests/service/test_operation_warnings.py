@@ -61,3 +61,14 @@ def test_bvh_answer_of_a_warned_upload_is_still_the_motion(client, walk_bvh):
                     data={"factor": "2"}, headers={"Accept": "application/x-bvh"})
     assert r.status_code == 200 and r.headers["content-type"].startswith("application/x-bvh")
     assert f"Frames: {2 * n_rows}" in r.text
+
+
+def test_an_async_retime_of_a_warned_upload_says_so_in_its_202(client, walk_bvh):
+    lying, n_rows = _lying_frames_count(walk_bvh)
+    r = client.post("/v1/retime", files={"file": ("walk.bvh", lying, "application/x-bvh")},
+                    data={"factor": "2"}, headers={"Prefer": "respond-async"})
+    assert r.status_code == 202, r.text[:300]
+    assert len(r.json()["warnings"]) == 1 and f"Frames: {n_rows + 7}" in r.json()["warnings"][0]
+    clean = client.post("/v1/retime", files={"file": ("walk.bvh", walk_bvh, "application/x-bvh")},
+                        data={"factor": "2"}, headers={"Prefer": "respond-async"})
+    assert clean.status_code == 202 and "warnings" not in clean.json()
