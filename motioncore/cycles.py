@@ -967,8 +967,14 @@ def _seam_features(
         return None
     # Circular steps: dy[:, -1] is the seam step (last frame → first);
     # d2[:, 0] and d2[:, -1] are the velocity changes across it.
-    dy = np.diff(u, axis=1, append=u[:, :1])
-    d2 = np.diff(dy, axis=1, prepend=dy[:, -1:])
+    # np.diff(u, append=u[:, :1]) and np.diff(dy, prepend=dy[:, -1:]), the
+    # same subtractions without the padded copies.
+    dy = np.empty_like(u)
+    np.subtract(u[:, 1:], u[:, :-1], out=dy[:, :-1])
+    np.subtract(u[:, 0], u[:, -1], out=dy[:, -1])
+    d2 = np.empty_like(dy)
+    np.subtract(dy[:, 1:], dy[:, :-1], out=d2[:, 1:])
+    np.subtract(dy[:, 0], dy[:, -1], out=d2[:, 0])
     g = np.sqrt(wu @ dy**2)
     g2 = np.sqrt(wu @ d2**2)
     ref_step = _upper_decile(g[:-1])
@@ -977,7 +983,8 @@ def _seam_features(
     velocity_ratio = float(max(g2[0], g2[-1]) / ref_acc) if ref_acc > 0 else math.inf
     h = max(2, period // 8)
     near = np.concatenate([g[period - 1 - h :], g[:h]])
-    activity = float(near.mean() / g.mean()) if g.mean() > 0 else 0.0
+    g_mean = g.mean()
+    activity = float(near.mean() / g_mean) if g_mean > 0 else 0.0
     power = np.abs(np.fft.rfft(u, axis=1)) ** 2
     power[:, 1 : (period + 1) // 2] *= 2.0  # both signs of each harmonic (not DC, Nyquist)
     power /= np.maximum(power.sum(axis=1, keepdims=True), 1e-300)
