@@ -551,9 +551,17 @@ def _stft_salience(
     half = int(math.ceil(3 * sigma))
     win = sp_signal.windows.gaussian(2 * half + 1, sigma)
     mfft = int(2 ** math.ceil(math.log2(max(2 * half + 1, 16 * period))))
-    sft = sp_signal.ShortTimeFFT(win, hop=hop, fs=fps, mfft=mfft, fft_mode="onesided")
-    spec = sft.stft(y, p0=0, p1=n_steps, axis=-1)  # (S, F, T), frame p centred at p·hop
-    power = (np.abs(spec) ** 2).sum(axis=0)
+    # The slices of scipy.signal.ShortTimeFFT(win, hop, mfft).stft(y, p0=0,
+    # p1=n_steps) (slice p centred at frame p·hop, zero outside the clip),
+    # all in one batched FFT: ShortTimeFFT transforms slice by slice in a
+    # Python loop, which with one fundamental per channel was a third of the
+    # decomposition. Only |S|² is used, so its phase convention (the window
+    # rolled to its centre) does not matter.
+    width = 2 * half + 1
+    padded = np.pad(y, ((0, 0), (half, half + hop)))
+    slices = np.lib.stride_tricks.sliding_window_view(padded, width, axis=-1)[:, : (n_steps - 1) * hop + 1 : hop]
+    spec = sp_fft.rfft(slices * win, n=mfft, axis=-1)  # (S, T, F)
+    power = np.einsum("stf,stf->ft", spec.real, spec.real) + np.einsum("stf,stf->ft", spec.imag, spec.imag)
     df = fps / mfft
     sal = np.zeros((cand.size, n_steps))
     for k in range(1, _N_SALIENCE_HARMONICS + 1):
@@ -823,6 +831,15 @@ def _local_fit(
     coef_b = np.where(si == sj, np.where(si == 0, 0.5, -0.5), 0.0)
     coef_c = np.where(si != sj, 0.5, 0.0)
     coef_d = np.where(si != sj, np.where(si == 0, -0.5, 0.5) * sg, 0.0)
+    # The same combination as one matrix product: gram (g·J, M·M) = the
+    # sums' real and imaginary parts (g·J, 3·(2K+1)·2) @ coef_mat — one BLAS
+    # call instead of two complex gathers and seven passes over (g, J, M, M)
+    # (half of the decomposition's time with one fundamental per channel).
+    n_s = ms.size
+    coef_mat = np.zeros((3 * n_s * 2, m * m))
+    flat_ij = np.arange(m * m).reshape(m, m)
+    for coef, idx, part in ((coef_a, d, 0), (coef_b, a, 0), (coef_c, a, 1), (coef_d, d, 1)):
+        np.add.at(coef_mat, ((p * n_s + idx) * 2 + part, flat_ij), coef)
     col_k = basis[:, 2]
     harm = col_k > 0
     eye = np.eye(m)
@@ -863,9 +880,8 @@ def _local_fit(
         sm[:, 0] = w0
         sm[:, 1, : n_k + 1] = w1 - t * w0[:, : n_k + 1]
         sm[:, 2, 0] = tau_sums[:, 1] - 2 * t * tau_sums[:, 0] + t * t * w0[:, 0]
-        sm = np.moveaxis(sm, -1, 1)  # (g, J, 3, 2K+1)
-        sd, sa = sm[:, :, p, d], sm[:, :, p, a]  # (g, J, M, M)
-        gram = coef_a * sd.real + coef_b * sa.real + coef_c * sa.imag + coef_d * sd.imag
+        sm = np.ascontiguousarray(np.moveaxis(sm, -1, 1))  # (g, J, 3, 2K+1)
+        gram = (sm.view(np.float64).reshape(gs.size * inner.size, -1) @ coef_mat).reshape(gs.size, inner.size, m, m)
         # Partials at or above the Nyquist guard are left out of the model
         # (valid is per group: it depends on the group's f0 only).
         off = np.zeros((gs.size, inner.size, m), dtype=bool)
@@ -873,8 +889,9 @@ def _local_fit(
         if off.any():
             gram = np.where(off[..., :, None] | off[..., None, :], 0.0, gram)
             gram = gram + off[..., :, None] * eye
-        diag = np.einsum("gjii->gj", gram)
-        gram = gram + (1e-10 * diag / m)[..., None, None] * eye
+        # the ridge on the diagonal, in place (gram is this chunk's own array)
+        diag_idx = np.arange(m)
+        gram[..., diag_idx, diag_idx] += (1e-10 / m) * np.einsum("gjii->gj", gram)[..., None]
         if trivial:
             b = np.where(off, 0.0, rhs[gs])
             sol[gs] = np.linalg.solve(gram, b[..., None])[..., 0]
@@ -1085,7 +1102,11 @@ def decompose_harmonics(
     # 3: local least squares on a grid of 1/8 cycle, with phase refinement.
     phase = 2 * math.pi * _cumtrapz(f0) / fps  # (G, N), Φ(0) = 0
     half_g = np.maximum(1, np.round((periods - 1) / 2)).astype(np.int64)
-    hop = max(1, int(round(float(periods.min()) / 8)))
+    # One grid for all groups, fine enough for the shortest period, except
+    # a period under half the median (a near-flat channel's jitter, in the
+    # one-fundamental-per-channel mode), which would put every group on a
+    # grid several times finer than it needs (the fit's cost is linear in it).
+    hop = max(1, int(round(max(float(periods.min()), 0.5 * float(np.median(periods))) / 8)))
     n_grid = int(math.ceil((n - 1) / hop)) + 1
     grid = np.arange(n_grid) * hop  # the last grid frame is ≥ n − 1
     frames = np.arange(n, dtype=np.float64)
