@@ -1370,7 +1370,7 @@ def retime_harmonic(
     # channels, and unwrapping would shift them by multiples of 360°.
     d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
     if loop:
-        return _retime_loop(d, fps, n, n_out)
+        return _retime_loop(d, x, fps, n_out)
     return _retime_open(d, x, fps, n_out)
 
 
@@ -1424,8 +1424,17 @@ def _stride_or_step(x: np.ndarray, period_frames: float) -> float:
     return 2 * p if (c2 > c1 + 0.25 and (c2 > 0.5 or c1 < 0.0)) else p
 
 
-def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
-    """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
+def _held_model(d: HarmonicDecomposition, x: np.ndarray, fps: float):
+    """The model eq. (3) retimes, from a decomposition of x (C, N).
+
+    Returns (omega, phi_eff, envelopes, residual): omega (N,) the effective
+    fundamental's rate in rad/frame, Φ_eff' = Φ' + the envelopes' common
+    phase drift; phi_eff (N,) its phase, Φ_eff(0) = 0; envelopes(pos) →
+    (a_k, θ̃_k), each (C, K, len(pos)), the amplitudes and the phases relative
+    to k·Φ_eff at fractional frames pos, held at the edge of the well-centred
+    span outside it (the one-sided end fits are extrapolations); and the
+    residual (C, N) against exactly that model, x − trend − Σ a_k cos(kΦ_eff + θ̃_k).
+    """
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
     grid = d._grid.astype(np.float64)
@@ -1467,6 +1476,15 @@ def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     amp_in, rel_in = envelopes(frames)
     rel_in += ks * phi_eff[None, None, :]
     residual = x - d.trend - _partial_sum(amp_in, rel_in)
+    return omega, phi_eff, envelopes, residual
+
+
+def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
+    """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
+    n = x.shape[1]
+    frames = np.arange(n, dtype=np.float64)
+    ks = np.arange(1, d.n_partials + 1)[None, :, None]
+    omega, phi_eff, envelopes, residual = _held_model(d, x, fps)
 
     alpha = n / n_out
     j = np.arange(n_out, dtype=np.float64)
@@ -1635,106 +1653,66 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
     return (c[..., hi + 1] - c[..., lo]) / (hi - lo + 1)
 
 
-def _retime_loop(d: HarmonicDecomposition, fps: float, n: int, n_out: int) -> np.ndarray:
-    """Eq. (3) as a seamless loop: see :func:`retime_harmonic`."""
+def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
+    """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out).
+
+    The same model as the open retime (:func:`_held_model`: the common
+    phase drift integrated, relative phases and amplitudes stretched and held
+    outside the well-centred span), with the output phase scaled by β so the
+    frame after the last has a whole number of cycles, and the envelopes
+    brought back over the last two cycles so that frame meets frame 0
+    (relative phases by the shortest way round, so a drift of whole turns is
+    not undone). Frame 0 is the model's frame 0 plus the residual's: the
+    first pose.
+    """
+    n = x.shape[1]
+    frames = np.arange(n, dtype=np.float64)
+    ks = np.arange(1, d.n_partials + 1)[None, :, None]
+    omega, phi_eff, envelopes, residual = _held_model(d, x, fps)
     alpha = n / n_out
     j = np.arange(n_out, dtype=np.float64)
-    u = j * alpha  # input frame of output frame j
-    grid = np.arange(n, dtype=np.float64)
-
-    def at(arr: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        # Linear interpolation with linear extrapolation past the last frame
-        # (u reaches n − α, and the loop needs u = n).
-        flat = arr.reshape(-1, n)
-        slope = flat[:, -1] - flat[:, -2]
-        inside = np.clip(pos, 0, n - 1)
-        i0 = np.minimum(np.floor(inside).astype(np.int64), n - 2)
-        fr = inside - i0
-        val = flat[:, i0] * (1 - fr) + flat[:, i0 + 1] * fr
-        over = np.maximum(pos - (n - 1), 0.0)
-        val = val + slope[:, None] * over
-        return val.reshape(arr.shape[:-1] + (pos.size,))
-
-    big_phi = d.fundamental_phase[0]  # (N,), Φ(0) = 0
-    ks = np.arange(1, d.n_partials + 1)[None, :, None]
-    phi_u = at(big_phi[None, :], u)[0]
-    # Envelopes straight from the fit's grid (smooth; the frame-rate arrays
-    # would only be interpolated again).
-    # Within a period of either end the decomposition's envelopes come from
-    # one-sided windows, and what they get wrong the residual holds, frame by
-    # frame; stretched to a new duration the two no longer meet, and the
-    # output would overshoot. There the envelopes continue instead along the
-    # tangent of the well-centred fit at the edge of that span (a decay keeps
-    # decaying; a noisy end does not throw the line).
-    span_lo, span_hi = (float(v) for v in d._span_frames[0])
-    span_hi = min(span_hi, n - 1.0)
-    u_all = np.append(u, float(n))  # and the frame after the last (loop closure)
-    u_env = np.clip(u_all, span_lo, span_hi)
-    if d._grid.size >= 4:
-        theta_spline = CubicSpline(d._grid, d._theta_grid, axis=-1)
-        amp_spline = CubicSpline(d._grid, d._amp_grid, axis=-1)
-        theta_u, amp_u = theta_spline(u_env), amp_spline(u_env)
-        for edge, side in ((span_lo, u_all < span_lo), (span_hi, u_all > span_hi)):
-            if side.any():
-                off = (u_all[side] - edge)[None, None, :]
-                theta_u[..., side] += theta_spline(edge, 1)[..., None] * off
-                amp_u[..., side] += amp_spline(edge, 1)[..., None] * off
-        np.maximum(amp_u, 0.0, out=amp_u)
-    else:
-        theta_u = _interp_frames(d._grid, d._theta_grid, u_env)
-        amp_u = _interp_frames(d._grid, d._amp_grid, u_env)
-    theta_end, amp_end = theta_u[..., -1:], amp_u[..., -1:]
-    theta_u, amp_u = theta_u[..., :-1], amp_u[..., :-1]
-    theta0 = theta_u[..., :1].copy()
-    amp0 = amp_u[..., :1].copy()
-    # Mean drift rate of θ_k (rad/frame), amplitude-weighted least squares.
-    g = d._grid.astype(np.float64)
-    wgt = d._amp_grid**2 + 1e-300
-    gm = (wgt * g).sum(-1, keepdims=True) / wgt.sum(-1, keepdims=True)
-    tm = (wgt * d._theta_grid).sum(-1, keepdims=True) / wgt.sum(-1, keepdims=True)
-    rate = (wgt * (g - gm) * (d._theta_grid - tm)).sum(-1, keepdims=True) / np.maximum(
-        (wgt * (g - gm) ** 2).sum(-1, keepdims=True), 1e-300
-    )
-    # ψ_k(t) = θ_k(αt) + rate·(1 − α)·t + k·Φ(αt)/α: at frame 0, θ_k(0).
-    theta_out = theta_u
-    theta_out += rate * ((1.0 - alpha) * j)[None, None, :]
-    amp_out = amp_u
-    phi_end = at(big_phi[None, :], np.array([float(n)]))[0, 0]
-    advance = phi_end / alpha
+    u = j * alpha
+    om_u = np.interp(u, frames, omega)
+    psi = np.zeros(n_out)
+    psi[1:] = np.cumsum(0.5 * (om_u[1:] + om_u[:-1]))
+    advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
     cycles = max(1, int(round(advance / (2 * math.pi))))
-    beta = 2 * math.pi * cycles / advance if advance > 0 else 1.0
-    ramp = (j / n_out)[None, None, :]
-    # the frame after the last must meet frame 0: close θ and a
-    theta_last = theta_end + rate * (1.0 - alpha) * n_out
-    theta_out -= ramp * (theta_last - theta0)
-    amp_out += ramp * (amp0 - amp_end)
-    psi = theta_out
-    psi += ks * (beta * phi_u / alpha)[None, None, :]
-    np.maximum(amp_out, 0.0, out=amp_out)
-    partial = _partial_sum(amp_out, psi)
-    # Anchor the first pose: the decomposition's own partials at frame 0
-    # (the residual and trend of frame 0 are used as they are), blended in
-    # over one cycle with a raised cosine (zero slope at both ends).
-    start_gap = _partial_sum(d.amplitudes[:, :, :1], d.phases[:, :, :1])[:, 0] - partial[:, 0]
-    width = max(2.0, float(np.median(fps / d.fundamental_hz[0])))
-    bump = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
-    back = n_out - j
-    bump = bump + np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
-    partial += start_gap[:, None] * bump[None, :]
-
+    psi *= 2 * math.pi * cycles / advance if advance > 0 else 1.0
+    amp_u, rel_u = envelopes(u)
+    amp_end, rel_end = envelopes(np.array([float(n)]))
+    # Closed over the loop's last two cycles (a raised cosine), not ramped
+    # across all of it: the held envelopes at the two ends differ by what
+    # they change over a period, and a ramp over the whole loop would carry
+    # half of that into every cycle (+17 % std on a ±20 % swell).
+    width = min(float(n_out), 2 * 2 * math.pi / max(float(np.median(om_u)), 1e-12))
+    ramp = (0.5 * (1 - np.cos(math.pi * np.clip((j - (n_out - width)) / width, 0.0, 1.0))))[None, None, :]
+    amp_u += ramp * (amp_u[..., :1] - amp_end)
+    np.maximum(amp_u, 0.0, out=amp_u)
+    rel_u += ramp * np.angle(np.exp(1j * (rel_u[..., :1] - rel_end)))
+    rel_u += ks * psi[None, None, :]
+    out = _partial_sum(amp_u, rel_u)
+    # The trend: its drift dropped (a loop comes back), the rest stretched
+    # and closed.
     trend = d.trend
-    velocity = _steady_velocity(d)  # dropped below: a loop comes back
-    deviation = trend - trend[:, :1] - velocity[:, None] * grid[None, :]
-    dev_u = at(deviation, np.clip(u, 0, n - 1))
-    # the loop must come back: drop the drift, and close what is left
-    dev_end = deviation[:, -1:]
-    trend_out = trend[:, :1] + dev_u - (j / n_out)[None, :] * dev_end
-    texture = _retime_texture(d.residual, n_out, fps, float(np.median(fps / d.fundamental_hz[0])), True)
-    return partial + trend_out + texture
+    velocity = _steady_velocity(d)
+    deviation = trend - trend[:, :1] - velocity[:, None] * frames[None, :]
+    out += trend[:, :1] + _at_frames(deviation, u) - (j / n_out)[None, :] * deviation[:, -1:]
+    period = float(2 * math.pi / np.median(omega))
+    # The texture's spectrum from the decomposition's residual: the held
+    # model's residual also holds what the held envelopes miss near the
+    # ends, at the partials' own frequencies, which resynthesised with random
+    # phases all over the loop would change its amplitudes. Frame 0 is pinned
+    # to the held model's residual, so frame 0 is the input's.
+    out += _retime_texture(d.residual, n_out, fps, period, True, first=residual[:, :1])
+    return out
 
 
-def _retime_texture(residual: np.ndarray, n_out: int, fps: float, period: float, loop: bool) -> np.ndarray:
-    """Texture of n_out frames with the residual's spectrum at the same Hz."""
+def _retime_texture(
+    residual: np.ndarray, n_out: int, fps: float, period: float, loop: bool, first: np.ndarray | None = None
+) -> np.ndarray:
+    """Texture (C, n_out) with the residual's (C, N) spectrum at the same Hz;
+    frame 0 (and, in a loop, the frame after the last) pinned to ``first``
+    (C, 1), by default the residual's frame 0."""
     n_ch, n = residual.shape
     # A Tukey taper keeps the clip's edge errors from leaking across the spectrum.
     taper = sp_signal.windows.tukey(n, alpha=min(1.0, 2 * period / n))
@@ -1762,4 +1740,5 @@ def _retime_texture(residual: np.ndarray, n_out: int, fps: float, period: float,
     if loop:
         back = n_out - j
         bump = bump + np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
-    return tex + (residual[:, :1] - tex[:, :1]) * bump[None, :]
+    first = residual[:, :1] if first is None else first
+    return tex + (first - tex[:, :1]) * bump[None, :]

@@ -478,3 +478,15 @@ def test_retime_uses_the_stride_when_given_a_step():
         # shuffled cycle by cycle: 0.75–0.80 here)
         a, b = row[:-lag] - row[:-lag].mean(), row[lag:] - row[lag:].mean()
         assert np.dot(a, b) / np.sqrt(np.dot(a, a) * np.dot(b, b)) > 0.99
+
+
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+def test_retime_loop_keeps_each_channels_amplitude(factor):
+    # The loop closes its envelopes over its last cycles: a ramp over the
+    # whole loop carried the envelope change of the ends' periods into every
+    # cycle (+12–17 % std on this ±20 % swell).
+    x = _gait(600, texture=0.0)
+    y = retime_harmonic(x, fps=FPS, n_frames_out=int(round(factor * 600)), loop=True)
+    assert np.abs(y[:, 0] - x[:, 0]).max() < 1e-9
+    ratio = y.std(axis=1) / x.std(axis=1)
+    assert np.all(np.abs(ratio - 1.0) < 0.06)
