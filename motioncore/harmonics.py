@@ -1331,11 +1331,13 @@ def retime_harmonic(
       clip then correlates negatively at one period and strongly at two), and
       the stride is used when it is clearly the better period.
 
-    Loop mode: the fundamental advances an integer number of cycles over the
-    output, amplitude and phase envelopes are ramped so their ends meet their
-    starts, the trend's drift is dropped, and the texture is resynthesised
-    from its spectrum at the same Hz with random phases shared by all
-    channels (circular; fixed seed); the frame after the last equals the first.
+    Loop mode (:func:`_retime_loop`): the same model; the fundamental
+    advances a whole number of cycles over the output, amplitudes and
+    relative phases are brought back to their start over the last two
+    cycles, the trend's drift is dropped (the rest stretched and closed), and
+    the texture is resynthesised from the residual's spectrum at the same Hz
+    with random phases shared by all channels (circular; fixed seed); the
+    frame after the last equals the first.
 
     Parameters
     ----------
