@@ -1499,7 +1499,7 @@ def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     out = _partial_sum(amp_u, rel_u)
 
     trend = d.trend
-    velocity = _steady_velocity(d)
+    velocity = _steady_velocity(d, x)
     trend_out = _at_frames(trend, u) + velocity[:, None] * (j - u)[None, :]
     period = float(2 * math.pi / np.median(omega))
     texture, own, own_weight, own_at = _texture_by_cycles(residual, x, phi_eff, psi, u, period)
@@ -1512,8 +1512,9 @@ def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     return out
 
 
-def _steady_velocity(d: HarmonicDecomposition) -> np.ndarray:
-    """(C,) units/frame of a steady drift that dominates its channel, else 0.
+def _steady_velocity(d: HarmonicDecomposition, x: np.ndarray) -> np.ndarray:
+    """(C,) units/frame of a steady drift that dominates its channel, else 0
+    (x (C, N): the decomposed data).
 
     Steady: the trend within 10 % (of its variance) of a straight line, and
     drifting more than twice the oscillation's range (travel, a turn); a joint
@@ -1528,7 +1529,8 @@ def _steady_velocity(d: HarmonicDecomposition) -> np.ndarray:
     line = icpt[:, None] + slope[:, None] * grid[None, :]
     var_t = trend.var(axis=-1)
     steady = (1.0 - (trend - line).var(axis=-1) / np.where(var_t > 0, var_t, 1.0) >= 0.9) & (var_t > 0)
-    swing = np.ptp(_partial_sum(d.amplitudes, d.phases), axis=-1)
+    # the partials' sum is x − trend − residual by the residual's definition
+    swing = np.ptp(x - trend - d.residual, axis=-1)
     steady &= np.abs(slope) * (n - 1) > 2.0 * swing
     return np.where(steady, (trend[:, -1] - trend[:, 0]) / max(n - 1, 1), 0.0)
 
@@ -1696,7 +1698,7 @@ def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     # The trend: its drift dropped (a loop comes back), the rest stretched
     # and closed.
     trend = d.trend
-    velocity = _steady_velocity(d)
+    velocity = _steady_velocity(d, x)
     deviation = trend - trend[:, :1] - velocity[:, None] * frames[None, :]
     out += trend[:, :1] + _at_frames(deviation, u) - (j / n_out)[None, :] * deviation[:, -1:]
     period = float(2 * math.pi / np.median(omega))
