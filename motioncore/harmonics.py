@@ -1570,7 +1570,10 @@ def _texture_by_cycles(
     j = 0 the only frame is s = 0: the first pose. A linear mix of two frames
     that do not correlate loses up to 1/√2 of the texture's std mid-way; a
     power-preserving mix would restore it but also lift what the cycles share
-    past the input's range.
+    past the input's range. Measured on bench/retime_quality.py's clips (std
+    ratio median, overshoot p90): linear 0.959, 0.005; a gain by the cycles'
+    correlation 0.964, 0.019; a raised-cosine switch 0.960, 0.008; a switch
+    over 0.3 of the way 0.970, 0.035.
     """
     n = residual.shape[-1]
     n_out = u.size
