@@ -231,15 +231,22 @@ def _local_round_trip(bvh_bytes: bytes, factor: float, repeats: int) -> Figures:
 
 
 def _encode_figures(answer: Any, repeats: int = 20) -> str:
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        fast = orjson.dumps(answer)
-    t_orjson = (time.perf_counter() - t0) / repeats
-    t0 = time.perf_counter()
-    for _ in range(max(3, repeats // 4)):
-        json.dumps(answer)
-    t_json = (time.perf_counter() - t0) / max(3, repeats // 4)
-    return (f"JSON encode of the retime response ({len(fast) / 1e6:.2f} MB): orjson {t_orjson * 1000:.2f} ms, "
+    # Best of several: this runs beside the server and its job workers, and a
+    # mean over 20 calls took in whatever else the cores were doing (4 ms once).
+    def best(fn, n: int) -> float:
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            out = fn()
+            times.append(time.perf_counter() - t0)
+        best.out = out  # type: ignore[attr-defined]
+        return min(times)
+
+    t_orjson = best(lambda: orjson.dumps(answer), repeats)
+    fast = best.out  # type: ignore[attr-defined]
+    t_json = best(lambda: json.dumps(answer), max(3, repeats // 4))
+    return (f"JSON encode of the retime response ({len(fast) / 1e6:.2f} MB), best of several: "
+            f"orjson {t_orjson * 1000:.2f} ms, "
             f"stdlib json {t_json * 1000:.2f} ms ({t_json / t_orjson:.1f}× slower)")
 
 
