@@ -1481,19 +1481,32 @@ def _held_model(d: HarmonicDecomposition, x: np.ndarray, fps: float):
     return omega, phi_eff, envelopes, residual
 
 
+def _output_clock(omega: np.ndarray, n_out: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (3)'s clock for ``n_out`` output frames of an input whose fundamental
+    is ``omega`` [shape=(N,)] (rad per frame).
+
+    Returns the output frames ``j``, the input instant ``u = j·α`` each plays
+    (``α = N / n_out``), the fundamental there, and the output phase ``ψ``:
+    that frequency integrated per *output* frame (trapezoids, ``ψ(0) = 0``),
+    so the cycles keep the input's length in frames.
+    """
+    n = omega.size
+    j = np.arange(n_out, dtype=np.float64)
+    u = j * (n / n_out)
+    om_u = np.interp(u, np.arange(n, dtype=np.float64), omega)
+    psi = np.zeros(n_out)
+    psi[1:] = np.cumsum(0.5 * (om_u[1:] + om_u[:-1]))
+    return j, u, om_u, psi
+
+
 def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
     """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
     ks = np.arange(1, d.n_partials + 1)[None, :, None]
     omega, phi_eff, envelopes, residual = _held_model(d, x, fps)
-
-    alpha = n / n_out
-    j = np.arange(n_out, dtype=np.float64)
-    u = j * alpha  # the input frame whose instant output frame j plays
-    om_u = np.interp(u, frames, omega)
-    psi = np.zeros(n_out)
-    psi[1:] = np.cumsum(0.5 * (om_u[1:] + om_u[:-1]))
+    j, u, om_u, psi = _output_clock(omega, n_out)
     amp_u, rel_u = envelopes(u)
     rel_u += ks * psi[None, None, :]
     out = _partial_sum(amp_u, rel_u)
@@ -1676,12 +1689,7 @@ def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     frames = np.arange(n, dtype=np.float64)
     ks = np.arange(1, d.n_partials + 1)[None, :, None]
     omega, phi_eff, envelopes, residual = _held_model(d, x, fps)
-    alpha = n / n_out
-    j = np.arange(n_out, dtype=np.float64)
-    u = j * alpha
-    om_u = np.interp(u, frames, omega)
-    psi = np.zeros(n_out)
-    psi[1:] = np.cumsum(0.5 * (om_u[1:] + om_u[:-1]))
+    j, u, om_u, psi = _output_clock(omega, n_out)
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
     cycles = max(1, int(round(advance / (2 * math.pi))))
     psi *= 2 * math.pi * cycles / advance if advance > 0 else 1.0
