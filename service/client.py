@@ -295,14 +295,20 @@ class _Endpoints:
         return self._call(_Call("GET", "/readyz", _json))
 
     # -- motions -----------------------------------------------------------------
-    def upload_motion(self, source: BVHArg | MotionArg) -> Any:
-        """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion."""
+    def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> Any:
+        """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
+
+        ``name`` lists it by that name; by default a path's file name (text or
+        bytes go as ``motion.bvh``; a JSON-form motion has none).
+        """
         if isinstance(source, (bytes, str, os.PathLike)):
-            name, content = _bvh_bytes(source)
-            kwargs: dict[str, Any] = {"files": {"file": (name, content, BVH_MEDIA_TYPE)}}
+            filename, content = _bvh_bytes(source)
+            kwargs: dict[str, Any] = {"files": {"file": (filename, content, BVH_MEDIA_TYPE)}}
         else:
             kwargs = {"content": orjson.dumps(_motion_json(source), option=orjson.OPT_SERIALIZE_NUMPY),
                       "headers": {"Content-Type": "application/json"}}
+        if name is not None:
+            kwargs["params"] = {"name": name}
         return self._call(_Call("POST", "/v1/motions", _json, kwargs))
 
     def list_motions(self, *, limit: int = 50, offset: int = 0) -> Any:

@@ -334,11 +334,44 @@ def summarize(motion: Motion, motion_id: str) -> dict[str, Any]:
     }
 
 
-def stored_motion(motion: Motion) -> StoredMotion:
+def stored_motion(motion: Motion, *, name: str | None = None) -> StoredMotion:
+    """The record to store: content-addressed id, canonical payload, summary.
+
+    ``name`` (the uploaded file's name, or the caller's ``name``) goes in the
+    summary only: the id hashes the motion, so the same motion under another
+    name is the same stored motion, and keeps the name it was first stored with.
+    """
     payload = canonical_payload(motion)
     motion_id = motion_id_of(payload)
-    return StoredMotion(motion_id=motion_id, payload=payload, summary=summarize(motion, motion_id),
+    return StoredMotion(motion_id=motion_id, payload=payload,
+                        summary={**summarize(motion, motion_id), "name": name},
                         created_at=time.time())
+
+
+#: Longest motion name kept (a file name; longer ones are refused, not cut).
+MAX_NAME_LENGTH = 255
+
+
+def motion_name(explicit: str | None, filename: str | None) -> str | None:
+    """The name to store: ``explicit`` (the ``name`` query parameter) or the
+    upload's file name without its folders; None for neither.
+
+    Raises a 422 problem for a name that is empty, too long, or holds control
+    characters (it is shown in lists and used in download file names).
+    """
+    if explicit is not None:
+        name, field = explicit.strip(), "name"
+    elif filename:
+        name, field = filename.replace("\\", "/").rsplit("/", 1)[-1].strip(), "file"
+    else:
+        return None
+    if not name or len(name) > MAX_NAME_LENGTH or any(ord(ch) < 32 or ord(ch) == 127 for ch in name):
+        raise ProblemException(
+            422, "Invalid request",
+            f"a motion name must be 1 to {MAX_NAME_LENGTH} characters without control characters, "
+            f"got {name[:40]!r}{'…' if len(name) > 40 else ''} ({len(name)} characters)",
+            type="validation", field=field)
+    return name
 
 
 def load_motion(store: Store, motion_id: str) -> Motion:

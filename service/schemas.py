@@ -95,6 +95,10 @@ class MotionSummary(BaseModel):
     duration_s: float
     channels: list[str]
     skeleton: SkeletonSummary | None
+    name: str | None = Field(
+        None, description="What the motion is listed by: the uploaded file's name, or the upload's "
+                          "'name' parameter; kept from the first upload of the same motion (the id "
+                          "hashes the motion, not its name). None when neither was given.")
     warnings: list[str] = Field(
         default_factory=list,
         description="On upload only: what the parser warned about (e.g. a BVH 'Frames:' count "

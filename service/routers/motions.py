@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from urllib.parse import quote
+
 from fastapi import APIRouter, Query, Request
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
@@ -12,7 +14,7 @@ from motioncore import motion_from_json
 
 from ..dependencies import SettingsDep, StoreDep
 from ..errors import PROBLEM_RESPONSES, LimitExceeded, NotFound, ProblemException
-from ..motion_input import read_motion_request, stored_motion
+from ..motion_input import motion_name, read_motion_request, stored_motion
 from ..negotiation import BVH, JSON, bvh_text, choose, json_response
 from ..schemas import MotionJSON, MotionList, MotionSummary, motion_upload_body
 
@@ -29,15 +31,20 @@ router = APIRouter(prefix="/v1/motions", tags=["motions"])
                **PROBLEM_RESPONSES},
     openapi_extra={"requestBody": motion_upload_body()},
 )
-async def upload_motion(request: Request, settings: SettingsDep, store: StoreDep) -> Response:
+async def upload_motion(
+    request: Request, settings: SettingsDep, store: StoreDep,
+    name: str | None = Query(None, description="A name to list the motion by (default: the uploaded "
+                             "file's name). Kept from the first upload of the same motion."),
+) -> Response:
     incoming = await read_motion_request(request, settings, bare_motion=True)
     if incoming.motion is None:
         raise ProblemException(
             422, "Invalid request", "send a motion: a multipart 'file', a BVH body, or its JSON form",
             type="validation", field="file")
+    label = motion_name(name, incoming.filename)
 
     def save() -> tuple[dict, bool]:
-        record = stored_motion(incoming.motion)
+        record = stored_motion(incoming.motion, name=label)
         existing = store.get_motion(record.motion_id)
         if existing is not None:
             return existing.summary, False
@@ -83,7 +90,7 @@ def get_motion(motion_id: str, request: Request, store: StoreDep) -> Response:
     if media == BVH:
         motion = motion_from_json(orjson.loads(stored.payload))
         return Response(bvh_text(motion).encode(), media_type=BVH,
-                        headers={**headers, "Content-Disposition": f'attachment; filename="{motion_id}.bvh"'})
+                        headers={**headers, "Content-Disposition": _attachment(stored.summary, motion_id)})
     # The stored payload is already the canonical JSON form: send it as it is.
     return Response(stored.payload, media_type=JSON, headers=headers)
 
@@ -94,3 +101,18 @@ def delete_motion(motion_id: str, store: StoreDep) -> Response:
     if not store.delete_motion(motion_id):
         raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
     return Response(status_code=204)
+
+
+def _attachment(summary: dict, motion_id: str) -> str:
+    """``Content-Disposition`` for a BVH download: the stored name's stem, else the id.
+
+    An ASCII fallback (quotes and anything outside printable ASCII made ``_``)
+    plus the exact name in RFC 5987's ``filename*`` form.
+    """
+    name = summary.get("name") or ""
+    stem = name[:-4] if name.lower().endswith(".bvh") else name
+    if not stem:
+        return f'attachment; filename="{motion_id}.bvh"'
+    ascii_stem = "".join(ch if 32 <= ord(ch) < 127 and ch not in '"\\' else "_" for ch in stem)
+    return (f'attachment; filename="{ascii_stem}.bvh"; '
+            f"filename*=UTF-8''{quote(stem + '.bvh', safe='')}")

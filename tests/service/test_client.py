@@ -65,6 +65,9 @@ def test_sync_client_motions_and_operations(server_url: str, walk_file: Path) ->
         assert cadence.upload_motion(walk_file.read_bytes())["id"] == stored["id"]
         assert cadence.upload_motion(motion_to_json(parse_bvh(walk_file.read_text())))["id"] == stored["id"]
         assert stored["n_frames"] == 120
+        assert stored["name"] == walk_file.name  # a path uploads under its file name
+        named = cadence.upload_motion(format_bvh(walk_motion(121)), name="take 2.bvh")
+        assert named["name"] == "take 2.bvh"
 
         page = cadence.list_motions(limit=10)
         assert isinstance(page, Page) and stored["id"] in [m["id"] for m in page.items] and page.limit == 10
