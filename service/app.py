@@ -26,6 +26,7 @@ from starlette.concurrency import run_in_threadpool
 
 from .docs_ui import install_docs
 from .errors import install_error_handlers
+from .head import HeadAsGetMiddleware
 from .jobs import create_queue
 from .motion_input import BodyLimitMiddleware
 from .routers import health, jobs, motions
@@ -99,6 +100,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.queue = None
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(HeadAsGetMiddleware)
 
     app.include_router(health.router)
     app.include_router(motions.router)

@@ -241,3 +241,19 @@ def test_upload_reports_bvh_warnings_and_the_rows_win(client, fixtures_dir):
     clean = client.post("/v1/motions", content=raw.replace(b"Frames: 5", b"Frames: 3"),
                         headers={"Content-Type": "application/x-bvh"})
     assert clean.status_code == 200 and clean.json()["id"] == body["id"] and clean.json()["warnings"] == []
+
+
+def test_head_answers_like_get_without_a_body(client, walk_bvh):
+    stored = client.post("/v1/motions", files={"file": ("walk.bvh", walk_bvh)}).json()
+    for path, headers in ((f"/v1/motions/{stored['id']}", {}),
+                          (f"/v1/motions/{stored['id']}", {"Accept": "application/x-bvh"}),
+                          ("/healthz", {}), ("/v1/motions", {}), ("/", {})):
+        get = client.get(path, headers=headers)
+        head = client.head(path, headers=headers)
+        assert head.status_code == get.status_code == 200, path
+        assert head.content == b""
+        for name in ("content-type", "content-length", "etag", "content-disposition"):
+            assert head.headers.get(name) == get.headers.get(name), (path, name)
+    missing = client.head("/v1/motions/m0000000000000000000000000000000")
+    assert missing.status_code == 404 and missing.content == b""
+    assert missing.headers["content-type"].startswith("application/problem+json")
