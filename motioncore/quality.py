@@ -577,9 +577,8 @@ def envelope_error(x: object, y: object, *, window_frames: float | None = None) 
         ey = _sliding_rms(y2[rows], w)
         half = w / 2.0
         t = np.arange(n_x, dtype=np.float64)
+        # Two whole windows in each clip leave at least two such times.
         keep = (t >= half) & (t <= n_x - 1 - half) & (s * t >= half) & (s * t <= n_y - 1 - half)
-        if keep.sum() < 2:
-            continue  # cannot happen with two windows in each clip; NaN, not a guess
         tk = t[keep]
         ey_at = np.stack([np.interp(s * tk, np.arange(n_y), r) for r in ey])
         ex_at = ex[:, keep]

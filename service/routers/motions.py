@@ -36,12 +36,13 @@ async def upload_motion(
     name: str | None = Query(None, description="A name to list the motion by (default: the uploaded "
                              "file's name). Kept from the first upload of the same motion."),
 ) -> Response:
+    explicit = motion_name(name, None) if name is not None else None  # before parsing the upload
     incoming = await read_motion_request(request, settings, bare_motion=True)
     if incoming.motion is None:
         raise ProblemException(
             422, "Invalid request", "send a motion: a multipart 'file', a BVH body, or its JSON form",
             type="validation", field="file")
-    label = motion_name(name, incoming.filename)
+    label = explicit if explicit is not None else motion_name(None, incoming.filename)
 
     def save() -> tuple[dict, bool]:
         record = stored_motion(incoming.motion, name=label)

@@ -80,13 +80,19 @@ function frame(ctx, width, height, xr, yr, { xLabel = "", yLabel = "" } = {}) {
   ctx.textAlign = "center";
   ctx.textBaseline = "bottom";
   ctx.fillText(xLabel, m.l + w / 2, height - 2);
+  yAxisLabel(ctx, yLabel, m, h);
+  return { sx, sy, m, w, h };
+}
+
+// A y-axis label, written upwards at the left edge, centred on the plot's height.
+function yAxisLabel(ctx, text, m, h) {
   ctx.save();
   ctx.translate(12, m.t + h / 2);
   ctx.rotate(-Math.PI / 2);
+  ctx.textAlign = "center";
   ctx.textBaseline = "middle";
-  ctx.fillText(yLabel, 0, 0);
+  ctx.fillText(text, 0, 0);
   ctx.restore();
-  return { sx, sy, m, w, h };
 }
 
 function range(arrays) {
@@ -285,12 +291,7 @@ export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s
   for (const fr of niceTicks(0, fMax, Math.max(2, Math.floor(h / 40)))) {
     ctx.fillText(fmt(fr), m.l - 4, m.t + h - (fr / (fMax || 1)) * h);
   }
-  ctx.save();
-  ctx.translate(12, m.t + h / 2);
-  ctx.rotate(-Math.PI / 2);
-  ctx.textAlign = "center";
-  ctx.fillText(freqLabel, 0, 0);
-  ctx.restore();
+  yAxisLabel(ctx, freqLabel, m, h);
   // Colour bar.
   for (let i = 0; i < h; i++) {
     const [r, g, b] = colormap(1 - i / h);

@@ -8,7 +8,7 @@ placeholders (``?`` / ``%s``), upserts, locks and leases differ by dialect.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import orjson
 
@@ -95,3 +95,24 @@ def check_terminal(status: str) -> None:
     """``finish_job`` accepts only a terminal status; anything else is a caller bug."""
     if status not in TERMINAL_STATUSES:
         raise ValueError(f"finish_job: {status!r} is not a terminal status {sorted(TERMINAL_STATUSES)}")
+
+
+def migrate(row: tuple | None, migrations: Sequence[str], *, target: int, store: str,
+            run_script: Callable[[str], Any], execute: Callable[[str, tuple], Any], mark: str) -> None:
+    """Bring a store from the version in ``row`` (``SELECT version FROM
+    schema_version``; None for a new store) to ``target``, in the caller's transaction.
+
+    ``run_script`` runs one migration step (dialects differ in how a
+    multi-statement script is sent); ``execute`` runs one statement with
+    ``mark`` as its parameter placeholder (``?`` or ``%s``). A store newer than
+    this code is refused, untouched.
+    """
+    version = 0 if row is None else int(row[0])
+    if version > target:
+        raise RuntimeError(f"{store} has schema version {version}; this code knows up to {target}")
+    for step in migrations[version:]:
+        run_script(step)
+    if row is None:
+        execute(f"INSERT INTO schema_version (version) VALUES ({mark})", (target,))
+    else:
+        execute(f"UPDATE schema_version SET version = {mark}", (target,))

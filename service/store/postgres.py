@@ -169,18 +169,9 @@ class PostgresStore:
             cur.execute("SELECT pg_advisory_xact_lock(%s)", (_LOCK_MIGRATE,))
             cur.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
             cur.execute("SELECT version FROM schema_version")
-            row = cur.fetchone()
-            version = 0 if row is None else int(row[0])
-            if version > SCHEMA_VERSION:
-                raise RuntimeError(
-                    f"PostgreSQL store has schema version {version}; this code knows up to {SCHEMA_VERSION}"
-                )
-            for step in _MIGRATIONS[version:]:
-                cur.execute(step)  # no parameters: psycopg sends the whole script at once
-            if row is None:
-                cur.execute("INSERT INTO schema_version (version) VALUES (%s)", (SCHEMA_VERSION,))
-            else:
-                cur.execute("UPDATE schema_version SET version = %s", (SCHEMA_VERSION,))
+            # No parameters in a step: psycopg sends the whole script at once.
+            _rows.migrate(cur.fetchone(), _MIGRATIONS, target=SCHEMA_VERSION, store="PostgreSQL store",
+                          run_script=cur.execute, execute=cur.execute, mark="%s")
 
     def schema_version(self) -> int:
         return int(self._read("SELECT version FROM schema_version")[0][0])

@@ -109,19 +109,14 @@ class SQLiteStore:
         with self._write() as db:
             db.execute("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
             row = db.execute("SELECT version FROM schema_version").fetchone()
-            version = 0 if row is None else int(row[0])
-            if version > SCHEMA_VERSION:
-                raise RuntimeError(
-                    f"SQLite store {self.path} has schema version {version}; this code knows up to {SCHEMA_VERSION}"
-                )
-            for step in _MIGRATIONS[version:]:
+
+            def run_script(step: str) -> None:
                 for statement in step.split(";"):
                     if statement.strip():
                         db.execute(statement)
-            if row is None:
-                db.execute("INSERT INTO schema_version (version) VALUES (?)", (SCHEMA_VERSION,))
-            else:
-                db.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION,))
+
+            _rows.migrate(row, _MIGRATIONS, target=SCHEMA_VERSION, store=f"SQLite store {self.path}",
+                          run_script=run_script, execute=db.execute, mark="?")
 
     def schema_version(self) -> int:
         return int(self._read("SELECT version FROM schema_version")[0][0])
