@@ -6,30 +6,36 @@
 Prints throughput and p50/p99 latency for each line, with its baseline beside it:
 
 1. ``GET /healthz`` (idle) — the floor of one HTTP round trip;
-2. ceiling — ``POST /_bench/ceiling``: the same request body as line 3, parsed
-   with orjson, answered with a precomputed answer of the same size (line 3's
+2. ceiling — ``POST /_bench/ceiling``: the same request body as line 4, parsed
+   with orjson, answered with a precomputed answer of the same size (line 4's
    own response, primed once and re-encoded with orjson on every call), so the
    cost of HTTP + JSON alone is known. The route exists only in this script's
    server process (it wraps ``create_app``), never in the real app;
-3. ``POST /v1/retime`` of a one-cycle clip (120 frames × 96 channels at 120 fps
+3. service floor — ``POST /_bench/service-floor``: the retime endpoint's own
+   handler (the same body read, JSON decode, motion validation, params and
+   limits, thread hop, report and JSON answer; checked to answer the same bytes)
+   with the core's answer computed once and reused: what the service costs
+   around the core, a zero-cost core's throughput (bench-only, like line 2);
+4. ``POST /v1/retime`` of a one-cycle clip (120 frames × 96 channels at 120 fps
    → 3.7 s), JSON in and out. Goal: ≥ 50% of line 2's throughput;
-4. a ~2 MB corpus BVH (``cmu_01_01_hops.bvh``) uploaded as a multipart file to
+5. a ~2 MB corpus BVH (``cmu_01_01_hops.bvh``) uploaded as a multipart file to
    ``POST /v1/retime`` with ``Accept: application/x-bvh`` (upload + retime + BVH
    download in one round trip, the curl form). Goal: p50 ≤ 250 ms. Baseline:
    the same parse + retime + format on the local core, no HTTP;
-5. ``GET /healthz`` while batch-retime jobs keep both workers busy (the queue
+6. ``GET /healthz`` while batch-retime jobs keep both workers busy (the queue
    is kept topped up). Goal: p99 < 50 ms. Baselines: line 1, and /healthz
    beside plain CPU hogs at the workers' priority (what any load costs here).
 
-Every load is bounded in count and in time. Lines 2 and 3 use the same client
-concurrency (one connection per core) and run in alternating rounds, so their
-ratio holds on a noisy machine even when absolute times do not. Also printed: orjson against the stdlib ``json`` encoding line 3's
-response, so "JSON encoding is not the bottleneck" is a measured claim; the
-server process's CPU per request on lines 2 and 3 (from /proc); and line 3's
-work in this process without HTTP (decode + motion, core retime and its
-report, the JSON answer), so what the server adds on top is known. A
-``--quick`` run's rounds are too short for the ratio (a fixed per-round cost
-weighs on both lines): read the ratio from a full run.
+Every load is bounded in count and in time. Lines 2, 3 and 4 use the same
+client concurrency (one connection per core) and run in alternating rounds, so
+their ratios hold on a noisy machine even when absolute times do not. Also
+printed: orjson against the stdlib ``json`` encoding line 4's response, so
+"JSON encoding is not the bottleneck" is a measured claim; the server
+process's CPU per request on lines 2, 3 and 4 (from /proc: line 4 minus line 3
+is the core's share); and line 4's work in this process without HTTP (decode +
+motion, core retime and its report, the JSON answer). A ``--quick`` run's
+rounds are too short for the ratio (a fixed per-round cost weighs on every
+line): read the ratio from a full run.
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ import tempfile
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -71,6 +77,8 @@ def _bench_app(data_dir: str, workers: int) -> Any:
     from starlette.routing import Route
 
     from service.app import create_app
+    from service.operations import OPERATIONS
+    from service.routers.operations import _endpoint
     from service.settings import Settings
 
     app = create_app(Settings(data_dir=Path(data_dir), workers=workers, max_queued_jobs=10_000))
@@ -85,7 +93,23 @@ def _bench_app(data_dir: str, workers: int) -> Any:
         return Response(orjson.dumps(primed["answer"], option=orjson.OPT_SERIALIZE_NUMPY),
                         media_type="application/json")
 
+    # The service floor: the real retime endpoint (the same handler: body read,
+    # JSON decode, the motion's validation, params, limits, the thread hop, the
+    # report's dict, the JSON answer) with the core's answer computed once and
+    # then reused, so what the service costs around the core is known.
+    real = OPERATIONS["retime"]
+    memo: dict[str, Any] = {}
+
+    def core_once(params: Any, **kwargs: Any) -> Any:
+        if "out" not in memo:
+            memo["out"] = real.compute(params, **kwargs)
+        return memo["out"]
+
+    app.add_api_route("/_bench/service-floor", _endpoint(replace(real, compute=core_once)), methods=["POST"],
+                      include_in_schema=False)
+    floor_route = app.router.routes.pop()
     # In front of every route (the static page is mounted at "/" and would shadow them).
+    app.router.routes.insert(0, floor_route)
     app.router.routes.insert(0, Route("/_bench/prime", prime, methods=["POST"]))
     app.router.routes.insert(0, Route("/_bench/ceiling", ceiling, methods=["POST"]))
     return app
@@ -301,6 +325,10 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
             return 1
         answer = first.json()
         c.post("/_bench/prime", content=first.content)
+        floor = c.post("/_bench/service-floor", content=small_body, headers=headers)
+        if floor.content != first.content:
+            print(f"the service floor's answer differs from POST /v1/retime's ({floor.status_code})")
+            return 1
         n_out = len(answer["motion"]["data"][0])
     print(f"one-cycle clip: {len(clip['channels'])} channels × {len(clip['data'][0])} frames → {n_out} frames; "
           f"request {len(small_body) / 1e6:.2f} MB, response {len(first.content) / 1e6:.2f} MB")
@@ -340,12 +368,12 @@ def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: 
     # go), and alternating the two lines exposes both to the same drift.
     rounds = 4
     per_round = max(1, n_small // rounds)
-    parts: dict[str, list[Figures]] = {"ceiling": [], "retime": []}
+    parts: dict[str, list[Figures]] = {"ceiling": [], "floor": [], "retime": []}
     # The server process's own CPU per request (the job workers are other
     # processes, idle here): which side of the ratio the time goes to, and how
     # much of a request is the server's at all (the client shares the cores).
-    server_cpu_s = {"ceiling": 0.0, "retime": 0.0}
-    paths = {"ceiling": "/_bench/ceiling", "retime": "/v1/retime"}
+    server_cpu_s = {"ceiling": 0.0, "floor": 0.0, "retime": 0.0}
+    paths = {"ceiling": "/_bench/ceiling", "floor": "/_bench/service-floor", "retime": "/v1/retime"}
     for _ in range(rounds):
         for key, path in paths.items():
             before = _cpu_s(server_pid)
@@ -355,16 +383,20 @@ def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: 
             if before is not None and after is not None:
                 server_cpu_s[key] += after - before
     ceiling = _merge("ceiling: POST /_bench/ceiling (same sizes)", parts["ceiling"])
+    floor = _merge("service floor: the retime handler, core precomputed", parts["floor"])
     small = _merge("POST /v1/retime 120×96 → 3.7 s (JSON)", parts["retime"])
     ratio = small.throughput / ceiling.throughput
     print(ceiling.line())
+    print(floor.line(f"{floor.throughput / ceiling.throughput:.0%} of the ceiling (a zero-cost core)"))
     print(small.line(f"{ratio:.0%} of the ceiling (goal ≥ 50%) {'OK' if ratio >= 0.5 else 'MISSED'}"))
-    if _cpu_s(server_pid) is not None and ceiling.n and small.n:
+    if _cpu_s(server_pid) is not None and ceiling.n and small.n and floor.n:
         # Warm-up requests are counted in the CPU but not in n: a few percent high.
-        per_c = server_cpu_s["ceiling"] / (ceiling.n + 3 * args.concurrency * rounds) * 1000.0
-        per_r = server_cpu_s["retime"] / (small.n + 3 * args.concurrency * rounds) * 1000.0
-        print(f"  server CPU per request (/proc, ±1 clock tick per round): ceiling {per_c:.2f} ms, "
-              f"retime {per_r:.2f} ms ({per_r / per_c:.2f}× the ceiling)")
+        per = {key: server_cpu_s[key] / (fig.n + 3 * args.concurrency * rounds) * 1000.0
+               for key, fig in (("ceiling", ceiling), ("floor", floor), ("retime", small))}
+        print(f"  server CPU per request (/proc, ±1 clock tick per round): ceiling {per['ceiling']:.2f} ms, "
+              f"service floor {per['floor']:.2f} ms, retime {per['retime']:.2f} ms "
+              f"({per['retime'] / per['ceiling']:.2f}× the ceiling; the core's share "
+              f"{per['retime'] - per['floor']:.2f} ms)")
     print("  " + _encode_figures(answer))
     print("  " + _local_work_figures(small_body))
 
