@@ -11,6 +11,7 @@ The frame time is kept exactly as the source gave it (``0.0083333`` stays
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -71,6 +72,12 @@ class Skeleton:
 
     def channel_names(self) -> tuple[str, ...]:
         """``"<Joint>.<Channel>"`` for every channel, in file (column) order."""
+        return self._channel_names
+
+    @cached_property
+    def _channel_names(self) -> tuple[str, ...]:
+        # Built once per skeleton (it is immutable): every Motion checks its
+        # channels against them, and a retimed motion is one more Motion.
         return tuple(f"{j.name}.{c}" for j in self.joints for c in j.channels)
 
     def joint_index(self, name: str) -> int:
@@ -153,17 +160,19 @@ class Motion:
     def __post_init__(self) -> None:
         data = _as_data(self.data)
         object.__setattr__(self, "data", data)
-        channels = tuple(str(c) for c in self.channels)
+        channels = tuple(map(str, self.channels))
         object.__setattr__(self, "channels", channels)
         if len(channels) != data.shape[0]:
             raise MotionValidationError(
                 f"{len(channels)} channel names for {data.shape[0]} data rows", field="channels"
             )
-        seen: set[str] = set()
-        for name in channels:
-            if name in seen:
-                raise MotionValidationError(f"duplicate channel name {name!r}", field="channels")
-            seen.add(name)
+        if len(set(channels)) != len(channels):
+            # (One set in C for the usual case; the loop only to name the duplicate.)
+            seen: set[str] = set()
+            for name in channels:
+                if name in seen:
+                    raise MotionValidationError(f"duplicate channel name {name!r}", field="channels")
+                seen.add(name)
         frame_time = positive_number(self.frame_time, "frame_time", unit=" s", error=MotionValidationError)
         object.__setattr__(self, "frame_time", frame_time)
         if self.skeleton is not None and self.skeleton.channel_names() != channels:

@@ -1007,10 +1007,12 @@ def retime(
         # rows found once per call (this runs on every request). Where no step
         # exceeds 180°, np.unwrap adds exactly nothing: skipped.
         sub = raw[rot_sel]
-        if (np.abs(np.diff(sub, axis=1)) > 180.0).any():
+        steps = sub[:, 1:] - sub[:, :-1]  # np.diff's values, without its wrapper
+        if np.abs(steps, out=steps).max() > 180.0:
             x = np.array(raw, dtype=np.float64, copy=True)
             x[rot_sel] = np.unwrap(sub, period=360.0, axis=-1)
     trend_rows = np.zeros(0, dtype=np.intp)
+    trend_sel: np.ndarray | slice = trend_rows
     velocity: dict[str, float] = {}
     split = None
     if names is not None:
@@ -1026,7 +1028,8 @@ def retime(
         trend_rows = split.rows
         if trend_rows.size:
             x = x.copy() if x is raw else x
-            x[trend_rows] -= split.trend[trend_rows]
+            trend_sel = _row_selector(trend_rows)  # a view when contiguous (x, y)
+            x[trend_sel] -= split.trend[trend_sel]
             velocity = {names[i]: float(split.velocity_per_s[i]) for i in trend_rows}
 
     # 2. the fundamental cycle.
@@ -1164,20 +1167,29 @@ def retime(
     # 7. back to a motion.
     out = y
     if trend_rows.size and split is not None:
-        out[trend_rows] += split.trend_frames(n_out)[trend_rows]
+        out[trend_sel] += split.trend_frames(n_out)[trend_sel]
     if seam_ramp is not None:
-        out[trend_rows] += seam_ramp
+        out[trend_sel] += seam_ramp
     if rot_rows.size:
         # wrap_rotations' formula, in place on the fresh output: into (-180, 180].
         if not out.flags.writeable or np.may_share_memory(out, raw):
             # Never wrap in place an input (a method may return it as is).
             out = np.array(out, dtype=np.float64, copy=True)
         r = out[rot_sel]  # a view when the rows are contiguous
-        turns = r - 180.0
-        turns /= 360.0
-        np.ceil(turns, out=turns)
-        turns *= 360.0
-        r -= turns
+        # The formula subtracts ±0 from values in [-179, 180] ((x − 180)/360
+        # lies in (−1, 0], its ceiling is ±0): for an output already in range
+        # (most: the input's angles, re-played) one pass, x + 0.0, gives the
+        # same numbers (−0.0 becomes 0.0, as x − (−0.0) makes it). The margin
+        # keeps clear of −180, where x − 180 may round to −360 and the formula
+        # moves x to x + 360.
+        if r.size and r.max() <= 180.0 and r.min() >= -179.0:
+            r += 0.0
+        else:
+            turns = r - 180.0
+            turns /= 360.0
+            np.ceil(turns, out=turns)
+            turns *= 360.0
+            r -= turns
         out[rot_sel] = r
     out.setflags(write=False)
     loop_cycles = None

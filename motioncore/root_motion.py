@@ -18,6 +18,7 @@ several); every other row of ``trend`` is exactly zero, so
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Sequence
 
 import numpy as np
@@ -39,6 +40,9 @@ def root_position_rows(
     the position channels of the joint named by the first channel's prefix
     (BVH writes the ROOT first). ``joints`` names the joints explicitly
     instead (a file whose static ROOT carries a moving "Hips" child).
+
+    The rows are read-only: they depend on the names only, so one array is
+    found per distinct (channels, joints) and shared (see :func:`_position_rows`).
     """
     if isinstance(motion_or_channels, Motion):
         channels = motion_or_channels.channels
@@ -58,12 +62,18 @@ def root_position_rows(
         roots = {channels[0].rpartition(".")[0]}
     else:
         roots = set()
-    rows = []
-    for i, name in enumerate(channels):
-        joint, _, kind = name.rpartition(".")
-        if joint in roots and kind in POSITION_CHANNELS:
-            rows.append(i)
-    return np.array(rows, dtype=np.intp)
+    return _position_rows(channels, frozenset(roots))
+
+
+@lru_cache(maxsize=256)
+def _position_rows(channels: tuple[str, ...], roots: frozenset[str]) -> np.ndarray:
+    """The position rows of the joints ``roots``, read-only. Cached per names:
+    every retime splits the root, and parsing 96 names cost more than the fit."""
+    rows = np.array([i for i, name in enumerate(channels)
+                     if name.rpartition(".")[0] in roots
+                     and name.rpartition(".")[2] in POSITION_CHANNELS], dtype=np.intp)
+    rows.setflags(write=False)
+    return rows
 
 
 @dataclass(frozen=True)
@@ -173,14 +183,17 @@ def split_root_translation(
         y = data[rows]
         if n_frames >= 2:
             # Closed-form least squares for y ≈ a + b t (centred for accuracy).
-            t_mean = times.mean()
+            # The means as np.mean computes them (sum, then / count), each once.
+            t_mean = np.add.reduce(times) / n_frames
+            y_mean = np.add.reduce(y, axis=1) / n_frames
             centred = times - t_mean
-            slope = (y - y.mean(axis=1, keepdims=True)) @ centred / (centred @ centred)
-            velocity[rows] = slope
-            intercept[rows] = y.mean(axis=1) - slope * t_mean
+            slope = (y - y_mean[:, None]) @ centred / (centred @ centred)
+            line_at_0 = y_mean - slope * t_mean
         else:
-            intercept[rows] = y[:, 0]
-        trend[rows] = intercept[rows, None] + velocity[rows, None] * times
+            slope, line_at_0 = np.zeros(rows.size), y[:, 0]
+        velocity[rows] = slope
+        intercept[rows] = line_at_0
+        trend[rows] = line_at_0[:, None] + slope[:, None] * times
     residual = data - trend
     for array in (trend, residual, velocity, intercept, rows):
         array.setflags(write=False)

@@ -30,6 +30,7 @@ hand-written rotation algebra.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -59,8 +60,21 @@ def is_rotation_channel(name: str) -> bool:
 
 
 def rotation_rows(channels: Sequence[str]) -> np.ndarray:
-    """Indices of the rotation channels among ``channels``."""
-    return np.array([i for i, c in enumerate(channels) if is_rotation_channel(c)], dtype=np.intp)
+    """Indices of the rotation channels among ``channels``, as a read-only array.
+
+    The rows depend on the names only, so they are found once per distinct
+    tuple of names and shared: :func:`motioncore.retime` asks on every call,
+    and testing 96 names cost more than the unwrap they select for. Read-only
+    because every caller gets the same array (copy it to change it).
+    """
+    return _rotation_rows_of(tuple(channels))
+
+
+@lru_cache(maxsize=256)
+def _rotation_rows_of(channels: tuple[str, ...]) -> np.ndarray:
+    rows = np.array([i for i, c in enumerate(channels) if is_rotation_channel(c)], dtype=np.intp)
+    rows.setflags(write=False)
+    return rows
 
 
 def _checked(data: object, channels: Sequence[str]) -> np.ndarray:
