@@ -111,6 +111,7 @@ is NaN (``None`` in :meth:`CycleAnalysis.to_dict`), never an invented value.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
@@ -351,41 +352,94 @@ class CycleAnalysis:
 # -- the estimator -----------------------------------------------------------
 
 
-def _rotation_mask(channels: Sequence[str]) -> np.ndarray:
-    """Which of ``channels`` are Euler rotations (bool, len(channels)); computed once per call."""
-    return np.fromiter(map(is_rotation_channel, channels), dtype=bool, count=len(channels))
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
-def _unwrapped(data: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """``data`` with the rows ``rot`` unwrapped, the same values as
-    :func:`motioncore.rotations.unwrap_rotations` (``np.unwrap(period=360)``).
+@dataclass(frozen=True, eq=False)
+class _ChannelMeta:
+    """What the estimator reads from the channel names alone (:func:`_channel_meta`).
+
+    The arrays are shared between calls, hence read-only.
+    """
+
+    is_rot: np.ndarray  # bool (n_channels,): Euler rotations (degrees)
+    rot_rows: np.ndarray | slice  # their rows; a slice when contiguous (a view, no gather)
+    kind_rows: tuple[tuple[str, np.ndarray], ...]  # (kind, its rows), kinds in sorted order
+    # Each position channel (channel order) with the position rows of its
+    # joint: the root's travel candidates (:func:`_root_position_rows`).
+    position_joints: tuple[tuple[int, np.ndarray], ...]
+
+
+@functools.lru_cache(maxsize=64)
+def _channel_meta(names: tuple[str, ...]) -> _ChannelMeta:
+    """:class:`_ChannelMeta` of ``names``, computed once per distinct names tuple.
+
+    A service retimes clip after clip of the same skeleton: the rotation
+    rows, the channel kinds and the root candidates are string work (tens of
+    µs per call on 96 channels) that only the names decide.
+    """
+    kinds = [_kind(c) for c in names]
+    is_rot = np.fromiter(map(is_rotation_channel, names), dtype=bool, count=len(names))
+    rot = np.flatnonzero(is_rot)
+    rot_rows: np.ndarray | slice = _readonly(rot)
+    if rot.size and int(rot[-1]) - int(rot[0]) == rot.size - 1:
+        rot_rows = slice(int(rot[0]), int(rot[-1]) + 1)
+    kind_rows = tuple(
+        (kind, _readonly(np.array([i for i, k in enumerate(kinds) if k == kind], dtype=np.intp)))
+        for kind in sorted(set(kinds))  # np.unique's order
+    )
+    position_joints = []
+    for i, name in enumerate(names):
+        if kinds[i] != "position":
+            continue
+        joint, dot, _ = name.rpartition(".")
+        rows = [i] if not dot else [
+            j for j, other in enumerate(names)
+            if other.rpartition(".")[0] == joint and kinds[j] == "position"]
+        position_joints.append((i, _readonly(np.array(rows, dtype=np.intp))))
+    return _ChannelMeta(_readonly(is_rot), rot_rows, kind_rows, tuple(position_joints))
+
+
+def _unwrapped(data: np.ndarray, rot: np.ndarray | slice) -> np.ndarray:
+    """``data`` with the rows ``rot`` (indices or a slice) unwrapped, the same
+    values as :func:`motioncore.rotations.unwrap_rotations` (``np.unwrap(period=360)``).
 
     ``data`` itself (no copy) when no step of those rows exceeds 180°: there
     np.unwrap adds exactly nothing, and a caller that unwrapped already (retime)
     should not pay for it twice.
     """
-    if rot.size == 0 or data.shape[1] < 2:
+    if data.shape[1] < 2:
         return data
     sub = data[rot]
-    if not (np.abs(np.diff(sub, axis=1)) > 180.0).any():
+    if sub.shape[0] == 0:
+        return data
+    # The largest |step| (np.diff's subtractions); the data is finite (checked
+    # by detect_cycles), so the maximum decides exactly as "any step > 180".
+    steps = sub[:, 1:] - sub[:, :-1]
+    if not np.abs(steps, out=steps).max() > 180.0:
         return data
     out = np.array(data, dtype=np.float64, copy=True)
     out[rot] = np.unwrap(sub, period=360.0, axis=-1)
     return out
 
 
-def _prepare(data: np.ndarray, channels: Sequence[str], rot: np.ndarray | None = None) -> np.ndarray:
-    """Unwrapped, linearly detrended copy of ``data`` (n_channels, n_frames).
+def _prepare(
+    data: np.ndarray, channels: Sequence[str], rot: np.ndarray | slice | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unwrapped, linearly detrended copy of ``data`` (n_channels, n_frames),
+    and its rows' standard deviations (the detrended rows have zero mean).
 
     ``rot``: the rotation rows among ``channels`` when the caller knows them.
     """
     work = np.asarray(data, dtype=np.float64)
     if rot is None:
-        rot = np.flatnonzero(_rotation_mask(channels))
+        rot = _channel_meta(tuple(channels)).rot_rows
     # Degrees; a ±360° wrap in an Euler channel is not motion.
     work = _unwrapped(work, rot)
     n = work.shape[1]
-    mean = work.mean(axis=1)
+    mean = np.add.reduce(work, axis=1) / n  # work.mean(axis=1), without its wrapper
     # One fresh array for the result (each new large array costs page faults).
     if n > 1:
         t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
@@ -400,11 +454,15 @@ def _prepare(data: np.ndarray, channels: Sequence[str], rot: np.ndarray | None =
     # A constant (or exactly linear) channel leaves only rounding noise, which
     # normalisation would blow up into a fake correlation: make it exactly flat.
     rms = np.sqrt(np.einsum("ij,ij->i", out, out) / n)
-    out[rms <= 1e-9 * size] = 0.0
-    return out
+    flat = rms <= 1e-9 * size
+    out[flat] = 0.0
+    rms[flat] = 0.0
+    return out, rms
 
 
 def _kind(name: str) -> str:
+    """A channel's kind: "rotation" (degrees), "position" or "other"; weights
+    are normalised within a kind (centimetres and degrees do not compete)."""
     if is_rotation_channel(name):
         return "rotation"
     if name.lower().endswith("position"):
@@ -418,6 +476,31 @@ def _hann(n: int) -> np.ndarray:
     return np.hanning(n + 2)[1:-1]
 
 
+@functools.lru_cache(maxsize=16)
+def _window_terms(n: int) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The window of an ``n``-frame clip and what is derived from it alone:
+    (n_fft, window, |FFT(w)|² zero-padded to n_fft, r_w[k] / r_w[0] for k < n),
+    read-only arrays computed once per clip length (two FFTs and a window,
+    about a fifth of a short clip's spectra)."""
+    window = _hann(n)
+    # Zero-padded to ≥ 2n: the circular autocorrelation of the padded signal is
+    # the linear one, with no wrap-around term at long lags.
+    n_fft = scipy.fft.next_fast_len(2 * n, real=True)
+    w_spec = scipy.fft.rfft(window, n=n_fft)
+    w_power = w_spec.real**2 + w_spec.imag**2
+    r_w = scipy.fft.irfft(w_power, n=n_fft)[:n]
+    return n_fft, _readonly(window), _readonly(w_power), _readonly(r_w / r_w[0])
+
+
+@functools.lru_cache(maxsize=16)
+def _window_coarse_ac(n: int, half: int) -> np.ndarray:
+    """The window's normalised autocorrelation on :func:`_periodicity`'s coarse
+    lag grid (from the first ``half + 1`` bins of its power spectrum), floored
+    at 1e-12 for division; read-only, once per (clip length, grid)."""
+    r_w = scipy.fft.irfft(_window_terms(n)[2][: half + 1], n=2 * half)
+    return _readonly(np.maximum(r_w / r_w[0], 1e-12))
+
+
 @dataclass(frozen=True, eq=False)
 class _Spectra:
     """Power spectra of the windowed channels, shared by every estimate."""
@@ -427,8 +510,7 @@ class _Spectra:
     power: np.ndarray  # (n_channels, n_fft // 2 + 1), |FFT(w·x)|²
     energy: np.ndarray  # (n_channels,), r_xw[0] = Σ (w·x)²
     spread: np.ndarray  # (n_channels,), standard deviation of the detrended channel
-    window_ac: np.ndarray  # (n_frames,), r_w[k] / r_w[0]
-    window_power: np.ndarray | None = None  # (n_fft // 2 + 1,), |FFT(w)|² (zero-padded to n_fft)
+    window_ac: np.ndarray  # (n_frames,), r_w[k] / r_w[0] (read-only, :func:`_window_terms`)
 
 
 # Channels prepared and transformed together: bounds the temporaries (float64
@@ -447,16 +529,13 @@ def _spectra(data: np.ndarray, channels: Sequence[str], is_rot: np.ndarray | Non
     """
     data = np.asarray(data, dtype=np.float64)
     n_channels, n = data.shape
-    window = _hann(n)
-    # Zero-padded to ≥ 2n: the circular autocorrelation of the padded signal is
-    # the linear one, with no wrap-around term at long lags.
-    n_fft = scipy.fft.next_fast_len(2 * n, real=True)
+    n_fft, window, _, window_ac = _window_terms(n)
     power = np.empty((n_channels, n_fft // 2 + 1), dtype=np.float32)
     energy = np.empty(n_channels)
     spread = np.empty(n_channels)
     chunk = min(n_channels, max(_CHUNK_CHANNELS, _CHUNK_SAMPLES // n_fft))
     if is_rot is None:
-        is_rot = _rotation_mask(channels)
+        is_rot = _channel_meta(tuple(channels)).is_rot
     # Single precision halves the FFT time; the correlations it gives are good
     # to ~1e-6, which moves a sub-frame peak by well under 1e-3 frames. The
     # padded buffer is built here so the FFT makes no padded copy of its own.
@@ -464,18 +543,14 @@ def _spectra(data: np.ndarray, channels: Sequence[str], is_rot: np.ndarray | Non
     for start in range(0, n_channels, chunk):
         stop = min(n_channels, start + chunk)
         rows = slice(start, stop)
-        prepared = _prepare(data[rows], channels[start:stop], np.flatnonzero(is_rot[rows]))
-        spread[rows] = np.sqrt(np.einsum("ij,ij->i", prepared, prepared) / n)  # zero mean
+        prepared, spread[rows] = _prepare(data[rows], channels[start:stop], np.flatnonzero(is_rot[rows]))
         windowed = padded[: stop - start, :n]
         np.multiply(prepared, window, out=windowed, casting="same_kind")
         energy[rows] = np.einsum("ij,ij->i", windowed, windowed, dtype=np.float64)
         spectrum = scipy.fft.rfft(padded[: stop - start], axis=-1)
         np.abs(spectrum, out=power[rows])
     power *= power
-    w_spec = scipy.fft.rfft(window, n=n_fft)
-    w_power = w_spec.real**2 + w_spec.imag**2
-    r_w = scipy.fft.irfft(w_power, n=n_fft)[:n]
-    return _Spectra(n, n_fft, power, energy, spread, r_w / r_w[0], w_power)
+    return _Spectra(n, n_fft, power, energy, spread, window_ac)
 
 
 def _channel_ac(sp: _Spectra, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
@@ -687,11 +762,6 @@ def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...])
     return out
 
 
-def _kinds(channels: Sequence[str]) -> np.ndarray:
-    """:func:`_kind` of each channel, as an array (computed once per call)."""
-    return np.array([_kind(c) for c in channels])
-
-
 def _quantile_linear(v: np.ndarray, q: float) -> float:
     """``np.quantile(v, q)`` (method "linear") of a non-empty 1-D array: the same
     arithmetic (numpy's index, gamma and two-sided lerp) on a partition, without
@@ -708,28 +778,30 @@ def _quantile_linear(v: np.ndarray, q: float) -> float:
 
 
 def _weights(
-    spread: np.ndarray, channels: tuple[str, ...], energy: np.ndarray, periodicity: np.ndarray,
-    kinds: np.ndarray | None = None,
+    spread: np.ndarray, channels: tuple[str, ...], energy: np.ndarray,
+    periodicity: np.ndarray | None, *, static: float = 0.0,
 ) -> np.ndarray:
     """Per-channel weights of the group mean (see the module docstring).
 
-    ``kinds``: :func:`_kinds` of ``channels`` when the caller has it.
+    ``periodicity``: None for none (the seam test's weights); ``static``: a
+    channel whose spread is below this share of its kind's largest weighs
+    nothing (:func:`_seam_weights`).
     """
-    if kinds is None:
-        kinds = _kinds(channels)
     weights = np.zeros(len(channels))
-    for kind in sorted(set(kinds.tolist())):  # np.unique's order, without its array sort
-        sel = kinds == kind
-        v = np.where(energy[sel] > 0, spread[sel], 0.0)
-        top = v.max() if v.size else 0.0
+    for _kind_name, rows in _channel_meta(channels).kind_rows:
+        s = spread[rows]
+        if static > 0:
+            s = np.where(s >= static * np.maximum.reduce(s), s, 0.0)
+        v = np.where(energy[rows] > 0, s, 0.0)
+        top = np.maximum.reduce(v)
         if top <= 0:
             continue
         v = np.where(v > _FLAT_RELATIVE * top, v, 0.0)
         # Capped: one channel with Euler flips (a thumb swinging ±180°) must
         # not outweigh the legs.
         v = np.minimum(v, _quantile_linear(v[v > 0], _WEIGHT_CAP_QUANTILE))
-        weights[sel] = v / v.sum() * sel.sum() / len(channels)
-    return weights * periodicity
+        weights[rows] = v / np.add.reduce(v) * rows.size / len(channels)
+    return weights if periodicity is None else weights * periodicity
 
 
 def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
@@ -752,18 +824,12 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
     lag_step = sp.n_fft / (2.0 * half)
     low = sp.power[:, : half + 1]
     r = scipy.fft.irfft(low, n=2 * half, axis=-1)
-    if sp.window_power is not None:  # the window's spectrum, as _spectra took it
-        w_power = sp.window_power[: half + 1]
-    else:
-        w_spec = scipy.fft.rfft(_hann(n), n=sp.n_fft)[: half + 1]
-        w_power = w_spec.real**2 + w_spec.imag**2
-    r_w = scipy.fft.irfft(w_power, n=2 * half)
     n_lags = min(half, int(hi_lag // lag_step) + 1)
-    r, r_w = r[:, :n_lags], r_w[:n_lags]
+    r = r[:, :n_lags]
     lag0 = r[:, :1]
     # float32 spectra: a near-silent channel can leave a denormal lag 0.
     scale = np.divide(1.0, lag0, out=np.zeros_like(lag0), where=lag0 > 1e3 * np.finfo(np.float32).tiny)
-    c = (r * scale) / np.maximum(r_w / r_w[0], 1e-12)
+    c = (r * scale) / _window_coarse_ac(n, half)[:n_lags]
     negative = c < 0
     first_negative = np.where(negative.any(axis=1), negative.argmax(axis=1), n_lags)
     lags = np.arange(n_lags) * lag_step
@@ -797,18 +863,12 @@ _SEAM_DUPLICATE = 0.2
 
 
 def _root_position_rows(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Position rows of the first joint (channel order) whose positions move: the root's travel."""
-    for i, name in enumerate(names):
-        if _kind(name) != "position" or not np.ptp(data[i]) > 0:
-            continue
-        joint, dot, _ = name.rpartition(".")
-        if not dot:
-            return np.array([i], dtype=np.intp)
-        return np.array(
-            [j for j, other in enumerate(names)
-             if other.rpartition(".")[0] == joint and _kind(other) == "position"],
-            dtype=np.intp,
-        )
+    """Position rows of the first joint (channel order) whose positions move:
+    the root's travel (read-only)."""
+    for i, rows in _channel_meta(tuple(names)).position_joints:
+        row = data[i]
+        if np.maximum.reduce(row) > np.minimum.reduce(row):  # np.ptp(row) > 0 (finite data)
+            return rows
     return np.zeros(0, dtype=np.intp)
 
 
@@ -912,23 +972,14 @@ def _one_cycle(x: np.ndarray, root: np.ndarray, period: int) -> tuple[np.ndarray
     return y, drift
 
 
-def _seam_weights(spread: np.ndarray, names: Sequence[str], energy: np.ndarray,
-                  kinds: np.ndarray | None = None) -> np.ndarray:
+def _seam_weights(spread: np.ndarray, names: tuple[str, ...], energy: np.ndarray) -> np.ndarray:
     """Channel weights of the seam test: :func:`_weights` without the periodicity
     factor (it is measured on lags a one-cycle clip cannot show), and without
     the channels that hardly move (below _SEAM_STATIC of their kind's largest
     spread: a static offset's rounding noise, a finger at rest), which would
     otherwise weigh as much as the legs once the cap at the 75th percentile
     of a kind made up mostly of them is applied."""
-    if kinds is None:
-        kinds = _kinds(names)
-    moving = np.array(spread, dtype=np.float64)
-    for kind in sorted(set(kinds.tolist())):  # np.unique's order, without its array sort
-        sel = kinds == kind
-        top = moving[sel].max(initial=0.0)
-        moving[sel] = np.where(moving[sel] >= _SEAM_STATIC * top, moving[sel], 0.0)
-    return _weights(moving, tuple(names), np.where(moving > 0, energy, 0.0), np.ones(len(names)),
-                    kinds)
+    return _weights(spread, names, energy, None, static=_SEAM_STATIC)
 
 
 def _seam_applicable(n: int, est: _Estimate, *, min_lag: float, max_lag: float | None) -> bool:
@@ -1129,19 +1180,15 @@ def _analyse_group(
     *,
     min_lag: float,
     max_lag: float,
-    kinds: np.ndarray | None = None,
 ) -> tuple[_Estimate, np.ndarray]:
-    """One common fundamental for the channels ``rows`` (None: all of them);
-    ``kinds``: :func:`_kinds` of all ``names``, when the caller has it."""
+    """One common fundamental for the channels ``rows`` (None: all of them)."""
     if rows is None:
-        weights = _weights(sp.spread, names, sp.energy, periodicity, kinds)
+        weights = _weights(sp.spread, names, sp.energy, periodicity)
     else:
         idx = np.asarray(rows, dtype=np.intp)
         weights = np.zeros(len(names))
         weights[idx] = _weights(
-            sp.spread[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx],
-            None if kinds is None else kinds[idx],
-        )
+            sp.spread[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx])
     if weights.sum() <= 0:
         return _NO_CYCLE, np.zeros(sp.n_frames)
     combined = _group_ac(sp, weights)
@@ -1228,12 +1275,9 @@ def detect_cycles(
                 parameter="track_window_frames",
             )
 
-    # Which channels are rotations, and each channel's kind: once per call.
-    is_rot = _rotation_mask(names)
-    kinds = np.array(["rotation" if r else _kind(c) for c, r in zip(names, is_rot.tolist())])
     # Unwrapped once (np.unwrap treats each row alone): the spectra and the
     # seam test both read it.
-    unwrapped = _unwrapped(data, np.flatnonzero(is_rot))
+    unwrapped = _unwrapped(data, _channel_meta(names).rot_rows)
     sp = _spectra(unwrapped, names, np.zeros(n_channels, dtype=bool))
     periodicity = _periodicity(sp, min_lag, max_lag)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
@@ -1247,22 +1291,22 @@ def detect_cycles(
         if not _seam_applicable(n_frames, est, min_lag=min_lag, max_lag=seam_max):
             return est, source, None
         if rows is None:  # the whole skeleton: no gathers
-            weights = _seam_weights(sp.spread, names, sp.energy, kinds)
+            weights = _seam_weights(sp.spread, names, sp.energy)
             seam = _seam_cycle(unwrapped, names, weights, est, min_lag=min_lag, max_lag=seam_max)
         else:
             idx = np.asarray(rows, dtype=np.intp)
             sub = tuple(names[i] for i in idx)
-            weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx], kinds[idx])
+            weights = _seam_weights(sp.spread[idx], sub, sp.energy[idx])
             seam = _seam_cycle(unwrapped[idx], sub, weights, est, min_lag=min_lag, max_lag=seam_max)
         if seam is not None and seam.accepted:
             return _Estimate(float(seam.period_frames), seam.confidence), "seam", seam
         return est, source, seam
 
-    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range, kinds=kinds)
+    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
     est_all, source_all, seam_all = with_seam(None, est_ac)
     group_results = {"all": _group_cycle("all", names, est_all, fps, source_all)}
     for gname, idx in group_indices.items():
-        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range, kinds=kinds)
+        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
         est, source, _ = with_seam(idx, est)
         group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps, source)
 
