@@ -114,7 +114,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import scipy.fft
@@ -990,64 +990,99 @@ def _seam_applicable(n: int, est: _Estimate, *, min_lag: float, max_lag: float |
                 and (n - 1) / est.period_frames >= _SEAM_MAX_AC_CYCLES)
 
 
-def _normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of y with their mean removed and scaled to RMS 1 (flat rows dropped), and their weights summing to 1."""
-    y = y - y.mean(axis=1, keepdims=True)
-    rms = np.sqrt(np.einsum("ij,ij->i", y, y) / y.shape[1])
-    ok = (rms > 1e-12 * (np.abs(y).max(axis=1) + 1.0)) & (wy > 0)
-    if ok.all():  # the usual case: no gathers
+def _normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Rows of ``y`` (a fresh array, changed in place) with their mean removed
+    and scaled to RMS 1, their weights summing to 1, and which rows are kept;
+    None when no row is.
+
+    A flat or weightless row is not gathered out but set to 0 with weight 0:
+    every later use is a weighted sum over rows, which it then leaves out, and
+    the usual clip (every row kept) pays for no gather.
+    """
+    n = y.shape[1]
+    y -= np.add.reduce(y, axis=1, keepdims=True) / n  # y.mean(axis=1), without its wrapper
+    rms = np.sqrt(np.einsum("ij,ij->i", y, y) / n)
+    kept = (rms > 1e-12 * (np.maximum.reduce(np.abs(y), axis=1) + 1.0)) & (wy > 0)
+    if kept.all():  # the usual case
         y /= rms[:, None]
-        return y, wy / wy.sum()
-    if not ok.any():
-        return y[:0], wy[:0]
-    return y[ok] / rms[ok, None], wy[ok] / wy[ok].sum()
+        return y, wy / np.add.reduce(wy), kept
+    if not kept.any():
+        return None
+    y /= np.where(kept, rms, 1.0)[:, None]
+    y[~kept] = 0.0
+    wy = np.where(kept, wy, 0.0)
+    return y, wy / np.add.reduce(wy), kept
 
 
-def _seam_features(
-    x: np.ndarray, root: np.ndarray, w: np.ndarray, period: int, min_lag: float
-) -> tuple[int, float, float, float, float, dict[int, float], float, float] | None:
-    """The seam test of the loop ``x[:, :period]``: (period, step_ratio,
-    velocity_ratio, activity, harmonic_fraction, repeats {k: correlation at P/k},
-    confidence, continuity); None when nothing moves. ``continuity`` is
-    ``|log(seam step / mean of the two steps beside it)|``: 0 for a seam step
-    like its neighbours, large for a one-frame stop or a double step."""
+class _SeamLoop(NamedTuple):
+    """A candidate loop ``x[:, :period]`` (root travel removed) as the seam test reads it."""
+
+    period: int
+    u: np.ndarray  # rows normalised (:func:`_normalised`)
+    wu: np.ndarray  # their weights, summing to 1 (0 off ``kept``)
+    kept: np.ndarray  # bool: rows neither flat nor weightless
+    dy: np.ndarray  # circular steps: dy[:, -1] is the seam step (last frame → first)
+    dy2: np.ndarray  # dy ** 2
+
+
+def _seam_loop(x: np.ndarray, root: np.ndarray, w: np.ndarray, period: int) -> _SeamLoop | None:
+    """The loop of ``period`` frames, normalised, and its circular steps; None
+    when it is too short or nothing in it moves."""
     if period < 4:
         return None
-    u, wu = _normalised(_one_cycle(x, root, period)[0], w)
-    if u.shape[0] == 0:
+    normed = _normalised(_one_cycle(x, root, period)[0], w)
+    if normed is None:
         return None
-    # Circular steps: dy[:, -1] is the seam step (last frame → first);
-    # d2[:, 0] and d2[:, -1] are the velocity changes across it.
-    # np.diff(u, append=u[:, :1]) and np.diff(dy, prepend=dy[:, -1:]), the
-    # same subtractions without the padded copies.
+    u, wu, kept = normed
+    # np.diff(u, append=u[:, :1]): the same subtractions without the padded copy.
     dy = np.empty_like(u)
     np.subtract(u[:, 1:], u[:, :-1], out=dy[:, :-1])
     np.subtract(u[:, 0], u[:, -1], out=dy[:, -1])
+    return _SeamLoop(period, u, wu, kept, dy, np.square(dy))
+
+
+@functools.lru_cache(maxsize=64)
+def _repeat_cosines(n_harmonics: int, k: int) -> np.ndarray:
+    """cos(2π·h/k) for harmonics h < n_harmonics (read-only; they depend on the sizes alone)."""
+    return _readonly(np.cos(2 * np.pi * np.arange(n_harmonics) / k))
+
+
+def _seam_features(
+    loop: _SeamLoop, min_lag: float
+) -> tuple[int, float, float, float, float, dict[int, float], float, float]:
+    """The seam test of ``loop``: (period, step_ratio, velocity_ratio, activity,
+    harmonic_fraction, repeats {k: correlation at P/k}, confidence,
+    continuity). ``continuity`` is ``|log(seam step / mean of the two steps
+    beside it)|``: 0 for a seam step like its neighbours, large for a
+    one-frame stop or a double step."""
+    period, u, wu, dy = loop.period, loop.u, loop.wu, loop.dy
+    # d2[:, 0] and d2[:, -1] are the velocity changes across the seam:
+    # np.diff(dy, prepend=dy[:, -1:]) without the padded copy.
     d2 = np.empty_like(dy)
     np.subtract(dy[:, 1:], dy[:, :-1], out=d2[:, 1:])
     np.subtract(dy[:, 0], dy[:, -1], out=d2[:, 0])
-    g = np.sqrt(wu @ dy**2)
-    g2 = np.sqrt(wu @ d2**2)
+    g = np.sqrt(wu @ loop.dy2)
+    g2 = np.sqrt(wu @ np.square(d2, out=d2))
     ref_step = _upper_decile(g[:-1])
     ref_acc = _upper_decile(g2[1:-1])
     step_ratio = float(g[-1] / ref_step) if ref_step > 0 else math.inf
     velocity_ratio = float(max(g2[0], g2[-1]) / ref_acc) if ref_acc > 0 else math.inf
     h = max(2, period // 8)
     near = np.concatenate([g[period - 1 - h :], g[:h]])
-    g_mean = g.mean()
-    activity = float(near.mean() / g_mean) if g_mean > 0 else 0.0
-    power = np.abs(np.fft.rfft(u, axis=1)) ** 2
+    g_mean = np.add.reduce(g) / g.size  # g.mean(), without its wrapper
+    activity = float(np.add.reduce(near) / near.size / g_mean) if g_mean > 0 else 0.0
+    power = np.abs(np.fft.rfft(u, axis=1))
+    power *= power
     power[:, 1 : (period + 1) // 2] *= 2.0  # both signs of each harmonic (not DC, Nyquist)
-    power /= np.maximum(power.sum(axis=1, keepdims=True), 1e-300)
+    power /= np.maximum(np.add.reduce(power, axis=1, keepdims=True), 1e-300)
     spectrum = wu @ power  # weighted share of each harmonic, sums to 1
     k_low = min(_SEAM_HARMONICS, max(2, period // 4))
-    harmonic_fraction = float(spectrum[1 : k_low + 1].sum())
-    harmonics = np.arange(spectrum.size)
+    harmonic_fraction = float(np.add.reduce(spectrum[1 : k_low + 1]))
     # The circular autocorrelation at lag P/k is Σ_h share_h·cos(2πh/k).
     # Only a few repeats: more would show in the autocorrelation (and at short
     # lags a smooth signal correlates highly without repeating).
     ks = range(2, int(min(_SEAM_MAX_REPEATS, period // max(min_lag, 2.0))) + 1)
-    repeats = {k: float(spectrum @ np.cos(2 * np.pi * harmonics / k)) for k in ks}
+    repeats = {k: float(spectrum @ _repeat_cosines(spectrum.size, k)) for k in ks}
     confidence = (
         _clip01(2.0 - step_ratio)
         * _clip01((4.0 - velocity_ratio) / 2.0)
@@ -1055,7 +1090,7 @@ def _seam_features(
         * _clip01((harmonic_fraction - 0.6) / 0.25)
     )
     beside = 0.5 * (g[-2] + g[0])
-    tiny = 1e-9 * (float(g.max()) + 1e-300)
+    tiny = 1e-9 * (float(np.maximum.reduce(g)) + 1e-300)
     continuity = abs(math.log((float(g[-1]) + tiny) / (float(beside) + tiny)))
     return (period, step_ratio, velocity_ratio, activity, harmonic_fraction, repeats, confidence,
             continuity)
@@ -1084,21 +1119,25 @@ def _seam_cycle(
     else:
         w = weights
     root = _root_position_rows(x, names)
-    not_root = np.ones(x.shape[0], dtype=bool)
-    not_root[root] = False
-    others = np.flatnonzero(not_root)  # np.setdiff1d's sorted indices, without its sort
-    if others.size == 0:
-        return None  # only the root's travel: nothing says whether the pose loops
+    # The whole clip as a loop (P = n): the convention test below reads its
+    # steps, and it is the first candidate.
+    loop_n = _seam_loop(x, root, w, n)
+    if loop_n is None:
+        return None
 
     # Which convention: does the last frame repeat the first? (Root travel left
     # out: it never repeats.) A clear duplicate decides; otherwise the
     # convention whose seam step is most like its neighbours (a wrongly dropped
     # frame leaves a double step; a wrongly kept duplicate, a one-frame stop).
-    u, wu = _normalised(x[others], w[others])
-    if u.shape[0] == 0:
-        return None
-    steps = np.sqrt(wu @ np.diff(u, axis=1) ** 2)
-    wrap_step = float(np.sqrt(wu @ (u[:, 0] - u[:, -1]) ** 2))
+    # The rows other than the root's are the clip's own, normalised: their
+    # steps and the step from the last frame to the first are the loop's.
+    w_pose = np.where(loop_n.kept, w, 0.0)
+    w_pose[root] = 0.0
+    pose_total = np.add.reduce(w_pose)
+    if not pose_total > 0:
+        return None  # only the root's travel: nothing says whether the pose loops
+    pose_steps = np.sqrt((w_pose / pose_total) @ loop_n.dy2)
+    steps, wrap_step = pose_steps[:-1], float(pose_steps[-1])
     median_step = _median(steps)
     if median_step > 0 and wrap_step < _SEAM_DUPLICATE * median_step:
         candidates = [n - 1]
@@ -1108,7 +1147,8 @@ def _seam_cycle(
         candidates = [p for p in candidates if p <= max_lag]
     features = []
     for p in candidates:
-        f = _seam_features(x, root, w, p, min_lag)
+        loop = loop_n if p == n else _seam_loop(x, root, w, p)
+        f = None if loop is None else _seam_features(loop, min_lag)
         if f is not None:
             features.append(f)
             if f[-1] < _SEAM_CONTINUOUS:
