@@ -32,7 +32,9 @@ ratio, an aperiodic one no period.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.fft
@@ -87,9 +89,15 @@ def _pair(x: object, y: object) -> tuple[np.ndarray, np.ndarray]:
 
 def _ratio(num: np.ndarray, den: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """num/den, NaN where the reference is flat (0/0 says nothing)."""
-    flat = den <= _FLAT * (scale + 1.0)
+    return _ratio_over(num, den, _FLAT * (scale + 1.0))
+
+
+def _ratio_over(num: np.ndarray, den: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """:func:`_ratio` given its flat threshold ``floor = _FLAT · (scale + 1)``:
+    a caller dividing several figures by one channel's references (the
+    report: steps, second differences, range) computes it once."""
     out = np.full(num.shape, np.nan)
-    np.divide(num, den, out=out, where=~flat)
+    np.divide(num, den, out=out, where=~(den <= floor))
     return out
 
 
@@ -115,9 +123,21 @@ def _detrend_linear(x: np.ndarray) -> np.ndarray:
     n = x.shape[-1]
     if n < 2:
         return x - x.mean(axis=-1, keepdims=True)
+    t, tt = _centred_times(n)
+    slope = (x @ t) / tt
+    # x.mean's arithmetic (a sum, then / n) without its wrapper: the same numbers.
+    out = x - np.add.reduce(x, axis=-1, keepdims=True) / n
+    out -= slope[:, None] * t
+    return out
+
+
+@lru_cache(maxsize=64)
+def _centred_times(n: int) -> tuple[np.ndarray, float]:
+    """Frame times centred on the clip's middle, and their sum of squares
+    (one per length; the report detrends twelve rows on every retime)."""
     t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
-    slope = (x @ t) / (t @ t)
-    return x - x.mean(axis=-1, keepdims=True) - slope[:, None] * t
+    t.setflags(write=False)
+    return t, float(t @ t)
 
 
 def yin_period(
@@ -151,24 +171,30 @@ def yin_period(
     n_ch, n = xs.shape
     tau_hi = int(np.floor(n / 2 if max_period is None else min(max_period, n - 2)))
     tau_lo = max(1, int(np.floor(min_period)))
-    periods = np.full(n_ch, np.nan)
-    aper = np.full(n_ch, np.nan)
     if tau_hi < tau_lo + 2:
-        return YinEstimate(periods, aper)
+        return YinEstimate(np.full(n_ch, np.nan), np.full(n_ch, np.nan))
     n_fft = scipy.fft.next_fast_len(n + tau_hi + 1, real=True)
     spec = scipy.fft.rfft(xs, n=n_fft, axis=-1)
     acf = scipy.fft.irfft(spec * spec.conj(), n=n_fft, axis=-1)[:, : tau_hi + 2]
-    sq = np.concatenate([np.zeros((n_ch, 1)), np.cumsum(xs * xs, axis=-1)], axis=-1)
+    # sq[:, k] = Σ_{j<k} x_j² (sq[:, 0] = 0).
+    sq = np.empty((n_ch, n + 1))
+    sq[:, 0] = 0.0
+    np.cumsum(xs * xs, axis=-1, out=sq[:, 1:])
     taus = np.arange(tau_hi + 2)
-    # Σ_{j<n−τ} x_j² + Σ_{j≥τ} x_j² − 2·acf(τ), then the mean over the n − τ pairs.
-    head = sq[:, n - taus]
-    tail = sq[:, n : n + 1] - sq[:, taus]
-    d = np.maximum(head + tail - 2.0 * acf, 0.0) / (n - taus)
-    scale = np.max(np.abs(xs), axis=-1)
+    # Σ_{j<n−τ} x_j² + Σ_{j≥τ} x_j² − 2·acf(τ), then the mean over the n − τ pairs
+    # (sq at n − τ for τ = 0 … tau_hi + 1 is a reversed slice: no gather).
+    head = sq[:, n - tau_hi - 1 : n + 1][:, ::-1]
+    tail = sq[:, n : n + 1] - sq[:, : tau_hi + 2]
+    d = head + tail
+    d -= 2.0 * acf
+    np.maximum(d, 0.0, out=d)
+    d /= n - taus
+    scale = np.maximum.reduce(np.abs(xs), axis=-1)
     cum = np.cumsum(d[:, 1:], axis=-1)
-    dn = np.ones_like(d)
+    dn = np.empty_like(d)
+    dn[:, 0] = 1.0
     with np.errstate(invalid="ignore", divide="ignore"):
-        dn[:, 1:] = d[:, 1:] * taus[1:] / cum
+        np.divide(d[:, 1:] * taus[1:], cum, out=dn[:, 1:])
     # Steps 4 and 5 for every channel at once (the report runs this on every
     # retime; a loop over rows cost a dozen numpy calls per channel). The
     # choices are the row-by-row ones, in window coordinates j = τ − tau_lo:
@@ -198,7 +224,8 @@ def yin_period(
     denom = a - 2.0 * b + cc
     with np.errstate(invalid="ignore", divide="ignore"):
         shift = np.where(denom > 0, 0.5 * (a - cc) / denom, 0.0)
-    periods = np.where(keep, t + np.clip(shift, -1.0, 1.0), np.nan)
+    # np.clip(shift, -1, 1)'s values (NaN stays NaN) without its wrapper.
+    periods = np.where(keep, t + np.minimum(np.maximum(shift, -1.0), 1.0), np.nan)
     return YinEstimate(periods, aper)
 
 
@@ -217,7 +244,7 @@ def period_error(
     if x2.shape == y2.shape:
         # One batched pass (YIN treats each row on its own): the same values.
         both = yin_period(np.concatenate((x2, y2)), max_period=max_period, **yin_kwargs)
-        px, py = np.split(both.period_frames, 2)
+        px, py = both.period_frames[: x2.shape[0]], both.period_frames[x2.shape[0] :]
     else:
         px = yin_period(x2, max_period=max_period, **yin_kwargs).period_frames
         py = yin_period(y2, max_period=max_period, **yin_kwargs).period_frames
@@ -313,11 +340,16 @@ def overshoot(x: object, y: object) -> np.ndarray:
     return _overshoot_of_range(x2.min(axis=-1), x2.max(axis=-1), y2)
 
 
-def _overshoot_of_range(lo: np.ndarray, hi: np.ndarray, y2: np.ndarray) -> np.ndarray:
-    """:func:`overshoot` from the input's per-channel ``lo``/``hi`` (a caller that has them)."""
-    out = np.maximum(0.0, np.maximum(y2.max(axis=-1) - hi, lo - y2.min(axis=-1)))
-    scale = np.maximum(np.abs(lo), np.abs(hi))
-    return _ratio(out, hi - lo, scale)
+def _overshoot_of_range(lo: np.ndarray, hi: np.ndarray, y2: np.ndarray,
+                        floor: np.ndarray | None = None) -> np.ndarray:
+    """:func:`overshoot` from the input's per-channel ``lo``/``hi`` (a caller
+    that has them; ``floor``: :func:`_ratio_over`'s threshold for the scale
+    ``max(|lo|, |hi|)``, when it has that too)."""
+    out = np.maximum(np.maximum.reduce(y2, axis=-1) - hi, lo - np.minimum.reduce(y2, axis=-1))
+    np.maximum(0.0, out, out=out)  # 0.0 first, as before (a tie with -0.0 keeps 0.0)
+    if floor is None:
+        floor = _FLAT * (np.maximum(np.abs(lo), np.abs(hi)) + 1.0)
+    return _ratio_over(out, hi - lo, floor)
 
 
 # ---------------------------------------------------------------------------
@@ -413,8 +445,7 @@ def welch_power_pair(
         if len(first) < sy.size:
             sy = np.array(list(first.values()), dtype=sy.dtype)
             counts = np.array(list(seen.values()), dtype=np.float64)
-    window = _hann_periodic(seg)
-    scale = 1.0 / np.sum(window**2)
+    window, density = _welch_weights(seg)
     n_ch = x2.shape[0]
     px = np.empty((n_ch, seg // 2 + 1))
     py = np.empty((n_ch, seg // 2 + 1))
@@ -422,27 +453,51 @@ def welch_power_pair(
     # Chunks of about _PAIR_BATCH elements, of equal size (no small remainder).
     n_chunks = max(1, round(n_ch * per_row / _PAIR_BATCH))
     chunk = max(1, -(-n_ch // n_chunks))
-    starts = [int(a) for a in sx] + [int(a) for a in sy]
+    n_sx = sx.size
+    starts = sx.tolist() + sy.tolist()
+    # The weighted mean's divisor, as welch_power's mean over segments.
+    y_density = density if counts is None else density / counts.sum()
     for lo in range(0, n_ch, chunk):
         # The segments as slices, stacked on a new axis (a copy: (c, n_seg, seg)).
         rows = slice(lo, lo + chunk)
-        segs = np.stack([x2[rows, a : a + seg] for a in starts[: sx.size]]
-                        + [y2[rows, a : a + seg] for a in starts[sx.size :]], axis=1)
-        segs -= segs.mean(axis=-1, keepdims=True)
+        segs = np.stack([x2[rows, a : a + seg] for a in starts[:n_sx]]
+                        + [y2[rows, a : a + seg] for a in starts[n_sx:]], axis=1)
+        # Each segment's mean as np.mean computes it (a sum, then / count).
+        mean = np.add.reduce(segs, axis=-1, keepdims=True)
+        mean /= seg
+        segs -= mean
         segs *= window
         spec = scipy.fft.rfft(segs, axis=-1)
         power = spec.real**2 + spec.imag**2
-        for out, part, weights in ((px, power[:, : sx.size], None), (py, power[:, sx.size :], counts)):
-            if weights is None:
-                p = part.mean(axis=1) * scale
-            else:
-                p = np.einsum("csf,s->cf", part, weights) * (scale / weights.sum())
-            if seg % 2:
-                p[:, 1:] *= 2.0
-            else:
-                p[:, 1:-1] *= 2.0
-            out[lo : lo + chunk] = p
+        # The mean over segments, then the density's scale (see _welch_weights).
+        p = np.add.reduce(power[:, :n_sx], axis=1)
+        p /= n_sx
+        np.multiply(p, density, out=px[rows])
+        if counts is None:
+            p = np.add.reduce(power[:, n_sx:], axis=1)
+            p /= sy.size
+        else:
+            p = np.einsum("csf,s->cf", power[:, n_sx:], counts)
+        np.multiply(p, y_density, out=py[rows])
     return px, py
+
+
+@lru_cache(maxsize=32)
+def _welch_weights(seg: int) -> tuple[np.ndarray, np.ndarray]:
+    """The periodic Hann window of ``seg`` samples and the one-sided density
+    scale per frequency bin (``1 / Σ window²``, doubled except at 0 and at
+    Nyquist), both read-only; built once per length (the report asks on
+    every retime). Doubling the scale instead of the power is exact: the
+    same numbers as scaling and then doubling."""
+    window = _hann_periodic(seg)
+    density = np.full(seg // 2 + 1, 1.0 / np.sum(window**2))
+    if seg % 2:
+        density[1:] *= 2.0
+    else:
+        density[1:-1] *= 2.0
+    window.setflags(write=False)
+    density.setflags(write=False)
+    return window, density
 
 
 def _welch_pair(
@@ -462,18 +517,25 @@ def _distance_from_power(x2: np.ndarray, px: np.ndarray, py: np.ndarray,
                          moving: np.ndarray | None = None) -> np.ndarray:
     """``moving``: the flat test of ``x2``'s rows below, when the caller has it."""
     ax, ay = np.sqrt(px), np.sqrt(py)
-    nx, ny = np.linalg.norm(ax, axis=-1), np.linalg.norm(ay, axis=-1)
-    dot = np.sum(ax * ay, axis=-1)
-    out = np.full(x2.shape[0], np.nan)
+    # np.linalg.norm's and np.sum's arithmetic (sqrt of the summed squares;
+    # the summed products) without their wrappers: the same numbers.
+    nx = np.sqrt(np.add.reduce(ax * ax, axis=-1))
+    ny = np.sqrt(np.add.reduce(ay * ay, axis=-1))
+    dot = np.add.reduce(ax * ay, axis=-1)
     if moving is None:
         moving = np.ptp(x2, axis=-1) > _FLAT * (np.abs(x2).max(axis=-1) + 1)
     ok = (nx > 0) & (ny > 0) & moving
+    if ok.all():  # the usual case: no gathers
+        return np.maximum(1.0 - dot / (nx * ny), 0.0)
+    out = np.full(x2.shape[0], np.nan)
     out[ok] = np.maximum(1.0 - dot[ok] / (nx[ok] * ny[ok]), 0.0)
     return out
 
 
 def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
-    tx, ty = px.sum(axis=-1), py.sum(axis=-1)
+    # The sums as ndarray.sum computes them, without its wrapper (each ufunc
+    # call here is a few microseconds, on every retime).
+    tx, ty = np.add.reduce(px, axis=-1), np.add.reduce(py, axis=-1)
     ok = (tx > 0) & (ty > 0)
     if not ok.any():
         return float("nan")
@@ -481,9 +543,11 @@ def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
         ok = slice(None)
     cx = np.cumsum(px[ok] / tx[ok, None], axis=-1)
     cy = np.cumsum(py[ok] / ty[ok, None], axis=-1)
-    emd = np.abs(cx - cy).sum(axis=-1)
+    cx -= cy
+    emd = np.add.reduce(np.abs(cx, out=cx), axis=-1)
     weights = tx[ok]
-    return float(np.multiply(emd, weights).sum() / weights.sum())  # np.average's arithmetic
+    # np.average's arithmetic.
+    return float(np.add.reduce(emd * weights) / np.add.reduce(weights))
 
 
 def spectral_distance(
@@ -672,23 +736,21 @@ def loop_seam(y: object) -> LoopSeam:
 def summarize(values: object) -> dict[str, float]:
     """``{"median", "p90", "max", "n"}`` over the finite values (NaN fields when none)."""
     v = np.asarray(values, dtype=np.float64).ravel()
-    v = v[np.isfinite(v)]
+    v = v[np.isfinite(v)]  # a copy: sorted in place below
     if v.size == 0:
         return {"median": float("nan"), "p90": float("nan"), "max": float("nan"), "n": 0}
     # One sort and numpy's default ("linear") quantile by hand: the report
     # summarizes ten figures on every retime call, and np.percentile's
     # general machinery costs more than the sort of a few hundred values.
-    v = np.sort(v)
+    # The arithmetic on Python floats is numpy's on float64 scalars.
+    v.sort()
+    s = v.tolist()
+    n = len(s)
 
     def quantile(p: float) -> float:
-        pos = p * (v.size - 1)
-        lo = int(np.floor(pos))
-        hi = min(lo + 1, v.size - 1)
-        return float(v[lo] + (pos - lo) * (v[hi] - v[lo]))
+        pos = p * (n - 1)
+        lo = math.floor(pos)
+        hi = min(lo + 1, n - 1)
+        return s[lo] + (pos - lo) * (s[hi] - s[lo])
 
-    return {
-        "median": quantile(0.5),
-        "p90": quantile(0.9),
-        "max": float(v[-1]),
-        "n": int(v.size),
-    }
+    return {"median": quantile(0.5), "p90": quantile(0.9), "max": s[-1], "n": n}

@@ -783,16 +783,19 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
     of the output with itself shifted by P): an output that is not periodic
     after all is measured plainly.
     """
-    if y_period is not None and (y_period < 1 or (y.shape[1] > y_period and not np.array_equal(
-            y[:, y_period:], y[:, : y.shape[1] - y_period]))):
+    if y_period is not None and (y_period < 1 or (y.shape[1] > y_period and not np.equal(
+            y[:, y_period:], y[:, : y.shape[1] - y_period]).all())):
         y_period = None
     # The input's range per channel, once: the flat test (np.ptp), the largest
     # |value| (max(|min|, |max|), the same number as np.abs(x).max) and the
-    # overshoot's bounds all come from it.
-    x_lo, x_hi = x.min(axis=1), x.max(axis=1)
-    x_abs = np.maximum(np.abs(x_lo), np.abs(x_hi))
-    moving = (x_hi - x_lo) > 1e-9 * (x_abs + 1.0)
-    ok = np.flatnonzero(moving)
+    # overshoot's bounds all come from it; and so does the flat threshold of
+    # every ratio below (quality._ratio's, _FLAT · (largest |value| + 1)).
+    x_lo, x_hi = np.minimum.reduce(x, axis=1), np.maximum.reduce(x, axis=1)
+    floor = np.maximum(np.abs(x_lo), np.abs(x_hi))
+    floor += 1.0
+    floor *= _q._FLAT
+    moving = (x_hi - x_lo) > floor
+    ok = moving.nonzero()[0]  # np.flatnonzero without its wrapper
     if ok.size == 0:
         ok = np.arange(x.shape[0])
     n_x, n_y = x.shape[1], y.shape[1]
@@ -816,34 +819,30 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
         # The frames whose steps, second differences and range are the whole output's.
         yc = ys[:, : y_period + 2] if y_period and borders is None and n_y >= y_period + 2 else ys
         # The ratios of quality.jump_ratio / acceleration_ratio, with each
-        # difference taken once (this runs on every call).
-        scale = x_abs[rows]
-        dx = np.diff(xs, axis=1)
-        dy = np.diff(yc, axis=1)
-        d2x = np.abs(np.diff(dx, axis=1))
-        d2y = np.abs(np.diff(dy, axis=1))
-        np.abs(dx, out=dx)
-        np.abs(dy, out=dy)
-        step_x = dx.max(axis=1) if dx.shape[1] else np.zeros(len(rows))
-        acc_x = d2x.max(axis=1) if d2x.shape[1] else np.zeros(len(rows))
-        parts["jump"].append(_q._ratio(dy.max(axis=1) if dy.shape[1] else np.zeros(len(rows)),
-                                       step_x, scale))
-        parts["acc"].append(_q._ratio(d2y.max(axis=1) if d2y.shape[1] else np.zeros(len(rows)),
-                                      acc_x, scale))
+        # difference taken once (this runs on every call), as np.diff's
+        # subtractions without its wrapper.
+        flat_at = floor[sel]
+        dx = xs[:, 1:] - xs[:, :-1]
+        dy = yc[:, 1:] - yc[:, :-1]
+        d2x = dx[:, 1:] - dx[:, :-1]
+        d2y = dy[:, 1:] - dy[:, :-1]
+        for d in (dx, dy, d2x, d2y):
+            np.abs(d, out=d)
+        step_x, acc_x = _row_max(dx), _row_max(d2x)
+        parts["jump"].append(_q._ratio_over(_row_max(dy), step_x, flat_at))
+        parts["acc"].append(_q._ratio_over(_row_max(d2y), acc_x, flat_at))
         if borders is not None:
             b1 = borders[borders < dy.shape[1]]
             b2 = borders[borders < d2y.shape[1]]
-            parts["jump_b"].append(_q._ratio(dy[:, b1].max(axis=1) if b1.size else
-                                             np.zeros(len(rows)), step_x, scale))
-            parts["acc_b"].append(_q._ratio(d2y[:, b2].max(axis=1) if b2.size else
-                                            np.zeros(len(rows)), acc_x, scale))
+            parts["jump_b"].append(_q._ratio_over(_row_max(dy[:, b1]), step_x, flat_at))
+            parts["acc_b"].append(_q._ratio_over(_row_max(d2y[:, b2]), acc_x, flat_at))
         del dx, dy, d2x, d2y
-        parts["over"].append(_q._overshoot_of_range(x_lo[rows], x_hi[rows], yc))
+        parts["over"].append(_q._overshoot_of_range(x_lo[sel], x_hi[sel], yc, flat_at))
         if spectra:
             # At most 32 Welch segments: the report runs on every call.
             # One batched FFT over the segments of both (the same values).
             px, py = _q.welch_power_pair(xs, ys, nperseg=seg, max_segments=32, y_period=y_period)
-            parts["dist"].append(_q._distance_from_power(xs, px, py, moving=moving[rows]))
+            parts["dist"].append(_q._distance_from_power(xs, px, py, moving=moving[sel]))
             power_x.append(px)
             power_y.append(py)
         if loop and n_y >= 3:
@@ -852,10 +851,10 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
             parts["seam_vel"].append(seam.velocity_change_ratio)
 
     def cat(key: str) -> np.ndarray:
-        return np.concatenate(parts[key]) if parts[key] else np.full(1, np.nan)
+        return _joined(parts[key]) if parts[key] else np.full(1, np.nan)
 
     if n_x >= 8 and n_y >= 8:
-        energy = x[_row_selector(ok)].var(axis=1)
+        energy = _row_variance(x[_row_selector(ok)])
         top = ok[np.argsort(energy)[::-1][:_PERIOD_CHECK_CHANNELS]]
         # YIN on a centred window of the same length in both (at least 1024
         # frames, or six cycles): the estimate needs a few cycles, not all of a
@@ -868,7 +867,7 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
         period_change = _q.period_error(x[top, ax : ax + width], y[top, ay : ay + width])
     else:
         period_change = np.full(1, np.nan)
-    npss = (_q._npss_from_power(np.concatenate(power_x), np.concatenate(power_y))
+    npss = (_q._npss_from_power(_joined(power_x), _joined(power_y))
             if power_x else float("nan"))
     return RetimeQuality(
         period_change=_stats(period_change),
@@ -882,6 +881,30 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
         spectral_distance=_stats(cat("dist")),
         npss=npss,
     )
+
+
+def _row_max(a: np.ndarray) -> np.ndarray:
+    """The largest value of each row (0 for rows without values: no step, no jump)."""
+    return np.maximum.reduce(a, axis=1) if a.shape[1] else np.zeros(a.shape[0])
+
+
+def _row_variance(a: np.ndarray) -> np.ndarray:
+    """``a.var(axis=1)``, by its own arithmetic (the mean as a sum / count, the
+    squared deviations summed / count) without np.var's wrapper: the same
+    numbers, so the energy ranking picks the same channels."""
+    n = a.shape[1]
+    mean = np.add.reduce(a, axis=1, keepdims=True)
+    mean /= n
+    dev = a - mean
+    np.multiply(dev, dev, out=dev)
+    out = np.add.reduce(dev, axis=1)
+    out /= n
+    return out
+
+
+def _joined(parts: list[np.ndarray]) -> np.ndarray:
+    """The chunks' values as one array (a short clip has one chunk: no copy)."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 # ---------------------------------------------------------------------------
