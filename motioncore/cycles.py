@@ -156,6 +156,8 @@ _SHAPE_FULL = 0.5
 _WEIGHT_CAP_QUANTILE = 0.75
 # Below this, a channel is treated as constant (relative to the largest channel of its kind).
 _FLAT_RELATIVE = 1e-10
+# A channel's lag-0 correlation (float32 spectra) below this is treated as silent.
+_TINY_LAG0 = 1e3 * np.finfo(np.float32).tiny
 
 
 def _json_float(value: float) -> float | None:
@@ -415,9 +417,15 @@ def _unwrapped(data: np.ndarray, rot: np.ndarray | slice) -> np.ndarray:
     sub = data[rot]
     if sub.shape[0] == 0:
         return data
-    # The largest |step| (np.diff's subtractions); the data is finite (checked
-    # by detect_cycles), so the maximum decides exactly as "any step > 180".
-    steps = sub[:, 1:] - sub[:, :-1]
+    # The largest |step| (np.diff's subtractions, on the flattened rows: one
+    # long subtraction instead of a loop over short rows; the differences
+    # across the ends of rows are no steps and are set to 0). The data is
+    # finite (checked by detect_cycles), so the maximum decides exactly as
+    # "any step > 180".
+    n = data.shape[1]
+    flat = np.ascontiguousarray(sub).reshape(-1)
+    steps = flat[1:] - flat[:-1]
+    steps[n - 1 :: n] = 0.0
     if not np.abs(steps, out=steps).max() > 180.0:
         return data
     out = np.array(data, dtype=np.float64, copy=True)
@@ -686,7 +694,8 @@ def _estimate(
         weights.append(window_ac[i])
         k += 1
     ks_a, lags_a, w_a = np.array(ks), np.array(lags), np.array(weights)
-    period = float(np.sum(w_a * ks_a * lags_a) / np.sum(w_a * ks_a**2))
+    # np.sum's arithmetic (add.reduce), without its wrapper.
+    period = float(np.add.reduce(w_a * ks_a * lags_a) / np.add.reduce(w_a * ks_a**2))
     confidence = min(1.0, max(0.0, height0)) * min(1.0, _peak_shape(c, lag0) / _SHAPE_FULL)
     return _Estimate(period, float(confidence))
 
@@ -709,7 +718,8 @@ def _peak_shape(c: np.ndarray, lag: float) -> float:
     sides = [lag - quarter]
     if lag + quarter <= lags[-1]:
         sides.append(lag + quarter)
-    drop = top - float(np.mean(np.interp(sides, lags, c)))
+    side = np.interp(sides, lags, c)
+    drop = top - float(np.add.reduce(side) / side.size)  # np.mean's arithmetic, without its wrapper
     return float(min(1.0, max(0.0, drop / drop0)))
 
 
@@ -828,14 +838,16 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
     r = r[:, :n_lags]
     lag0 = r[:, :1]
     # float32 spectra: a near-silent channel can leave a denormal lag 0.
-    scale = np.divide(1.0, lag0, out=np.zeros_like(lag0), where=lag0 > 1e3 * np.finfo(np.float32).tiny)
+    scale = np.divide(1.0, lag0, out=np.zeros_like(lag0), where=lag0 > _TINY_LAG0)
     c = (r * scale) / _window_coarse_ac(n, half)[:n_lags]
+    # Lags allowed: from the first negative value (never: none) and from the
+    # first lag i·lag_step ≥ min_lag (the products np.arange(n_lags) * lag_step).
     negative = c < 0
-    first_negative = np.where(negative.any(axis=1), negative.argmax(axis=1), n_lags)
-    lags = np.arange(n_lags) * lag_step
-    allowed = (np.arange(n_lags)[None, :] >= first_negative[:, None]) & (lags >= min_lag)[None, :]
-    best = np.where(allowed, c, 0.0).max(axis=1, initial=0.0)
-    return np.clip(best, 0.0, 1.0)
+    first_negative = np.where(np.logical_or.reduce(negative, axis=1), negative.argmax(axis=1), n_lags)
+    first_long = next((i for i in range(n_lags) if i * lag_step >= min_lag), n_lags)
+    allowed = np.arange(n_lags)[None, :] >= np.maximum(first_negative, first_long)[:, None]
+    best = np.maximum.reduce(np.where(allowed, c, 0.0), axis=1, initial=0.0)
+    return np.minimum(best, 1.0)  # best ≥ 0 (its initial): np.clip(best, 0, 1)
 
 
 # -- the whole-clip seam (a clip that is itself one cycle) ---------------------
@@ -1002,7 +1014,13 @@ def _normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     n = y.shape[1]
     y -= np.add.reduce(y, axis=1, keepdims=True) / n  # y.mean(axis=1), without its wrapper
     rms = np.sqrt(np.einsum("ij,ij->i", y, y) / n)
-    kept = (rms > 1e-12 * (np.maximum.reduce(np.abs(y), axis=1) + 1.0)) & (wy > 0)
+    # Flat: rms ≤ 1e-12·(max|y| + 1). As max|y| ≤ √n·rms, a row with
+    # rms > 2e-12 is not flat whatever its maximum (for any n below 10^22):
+    # max|y| (a pass over the rows) is needed only when some row is that small.
+    flat = rms <= 2e-12
+    if flat.any():
+        flat = rms <= 1e-12 * (np.maximum.reduce(np.abs(y), axis=1) + 1.0)
+    kept = ~flat & (wy > 0)
     if kept.all():  # the usual case
         y /= rms[:, None]
         return y, wy / np.add.reduce(wy), kept
@@ -1034,11 +1052,30 @@ def _seam_loop(x: np.ndarray, root: np.ndarray, w: np.ndarray, period: int) -> _
     if normed is None:
         return None
     u, wu, kept = normed
-    # np.diff(u, append=u[:, :1]): the same subtractions without the padded copy.
-    dy = np.empty_like(u)
-    np.subtract(u[:, 1:], u[:, :-1], out=dy[:, :-1])
-    np.subtract(u[:, 0], u[:, -1], out=dy[:, -1])
+    dy = _circular_steps(u, forward=True)
     return _SeamLoop(period, u, wu, kept, dy, np.square(dy))
+
+
+def _circular_steps(u: np.ndarray, *, forward: bool) -> np.ndarray:
+    """Circular first differences of each row of ``u`` (2-D): forward,
+    ``u[:, j+1] − u[:, j]`` with the last column wrapping to the first
+    (``np.diff(u, append=u[:, :1])``), or backward, ``u[:, j] − u[:, j−1]``
+    with the first wrapping to the last (``np.diff(u, prepend=u[:, -1:])``).
+
+    The same subtractions, on the flattened rows: one long subtraction costs
+    a third of a loop over short rows; the wrapped column, which that took
+    across the ends of rows, is then set.
+    """
+    u = np.ascontiguousarray(u)
+    out = np.empty(u.shape)
+    flat, flat_out = u.reshape(-1), out.reshape(-1)
+    if forward:
+        np.subtract(flat[1:], flat[:-1], out=flat_out[:-1])
+        np.subtract(u[:, 0], u[:, -1], out=out[:, -1])
+    else:
+        np.subtract(flat[1:], flat[:-1], out=flat_out[1:])
+        np.subtract(u[:, 0], u[:, -1], out=out[:, 0])
+    return out
 
 
 @functools.lru_cache(maxsize=64)
@@ -1055,12 +1092,9 @@ def _seam_features(
     continuity). ``continuity`` is ``|log(seam step / mean of the two steps
     beside it)|``: 0 for a seam step like its neighbours, large for a
     one-frame stop or a double step."""
-    period, u, wu, dy = loop.period, loop.u, loop.wu, loop.dy
-    # d2[:, 0] and d2[:, -1] are the velocity changes across the seam:
-    # np.diff(dy, prepend=dy[:, -1:]) without the padded copy.
-    d2 = np.empty_like(dy)
-    np.subtract(dy[:, 1:], dy[:, :-1], out=d2[:, 1:])
-    np.subtract(dy[:, 0], dy[:, -1], out=d2[:, 0])
+    period, u, wu = loop.period, loop.u, loop.wu
+    # d2[:, 0] and d2[:, -1] are the velocity changes across the seam.
+    d2 = _circular_steps(loop.dy, forward=False)
     g = np.sqrt(wu @ loop.dy2)
     g2 = np.sqrt(wu @ np.square(d2, out=d2))
     ref_step = _upper_decile(g[:-1])
