@@ -426,7 +426,7 @@ def _unwrapped(data: np.ndarray, rot: np.ndarray | slice) -> np.ndarray:
     flat = np.ascontiguousarray(sub).reshape(-1)
     steps = flat[1:] - flat[:-1]
     steps[n - 1 :: n] = 0.0
-    if not np.abs(steps, out=steps).max() > 180.0:
+    if not np.maximum.reduce(np.abs(steps, out=steps)) > 180.0:
         return data
     out = np.array(data, dtype=np.float64, copy=True)
     out[rot] = np.unwrap(sub, period=360.0, axis=-1)
@@ -572,7 +572,7 @@ def _channel_ac(sp: _Spectra, rows: np.ndarray | slice = slice(None)) -> np.ndar
 
 def _group_ac(sp: _Spectra, weights: np.ndarray) -> np.ndarray:
     """The weighted mean of the channels' ``a``, (n_frames,), with one inverse FFT."""
-    total = weights.sum()
+    total = np.add.reduce(weights)  # weights.sum(), without its wrapper
     if total <= 0:
         return np.zeros(sp.n_frames)
     coef = np.divide(weights, sp.energy, out=np.zeros_like(weights), where=sp.energy > 0) / total
@@ -798,11 +798,12 @@ def _weights(
     nothing (:func:`_seam_weights`).
     """
     weights = np.zeros(len(channels))
+    has_energy = energy > 0  # once, not per kind
     for _kind_name, rows in _channel_meta(channels).kind_rows:
         s = spread[rows]
         if static > 0:
             s = np.where(s >= static * np.maximum.reduce(s), s, 0.0)
-        v = np.where(energy[rows] > 0, s, 0.0)
+        v = np.where(has_energy[rows], s, 0.0)
         top = np.maximum.reduce(v)
         if top <= 0:
             continue
@@ -1263,7 +1264,7 @@ def _analyse_group(
         weights = np.zeros(len(names))
         weights[idx] = _weights(
             sp.spread[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx])
-    if weights.sum() <= 0:
+    if np.add.reduce(weights) <= 0:  # weights.sum(), without its wrapper
         return _NO_CYCLE, np.zeros(sp.n_frames)
     combined = _group_ac(sp, weights)
     return _estimate(combined, sp.window_ac, min_lag=min_lag, max_lag=max_lag), combined

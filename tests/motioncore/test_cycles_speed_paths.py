@@ -60,3 +60,32 @@ def test_repeated_detection_is_unchanged_by_the_caches() -> None:
     again = detect_cycles(x, fps=30.0, channels=names, track=False, per_channel=False).to_dict()
     cached = detect_cycles(x, fps=30.0, channels=list(names), track=False, per_channel=False).to_dict()
     assert first == again == cached
+
+
+def test_circular_steps_are_np_diffs_with_the_wrap() -> None:
+    from motioncore.cycles import _circular_steps
+
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal((5, 9))
+    for rows in (u, u[:, ::2], u.T):  # also non-contiguous inputs
+        forward = _circular_steps(rows, forward=True)
+        backward = _circular_steps(rows, forward=False)
+        assert np.array_equal(forward, np.diff(rows, axis=1, append=rows[:, :1]))
+        assert np.array_equal(backward, np.diff(rows, axis=1, prepend=rows[:, -1:]))
+
+
+def test_unwrap_test_ignores_the_jump_between_rows() -> None:
+    from motioncore.cycles import _unwrapped
+    from motioncore.rotations import unwrap_rotations
+
+    t = np.linspace(0.0, 1.0, 12)
+    # Row 0 ends near +170, row 1 starts near -170: a 340° difference across
+    # the end of a row, which is no step; nothing to unwrap.
+    x = np.stack([170.0 * t, -170.0 + 10.0 * t, 5.0 * t])
+    assert _unwrapped(x, slice(0, 2)) is x
+    assert _unwrapped(x, np.array([0, 1])) is x
+    # A real wrap inside a row is found, and unwrapped as np.unwrap does.
+    y = x.copy()
+    y[1, 6:] += 300.0
+    names = ("a.Xrotation", "b.Xrotation", "c.Xposition")
+    assert np.array_equal(_unwrapped(y, slice(0, 2)), unwrap_rotations(y, names))
