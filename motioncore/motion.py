@@ -58,8 +58,9 @@ class Skeleton:
 
     joints: tuple[Joint, ...]
 
-    @property
+    @cached_property
     def roots(self) -> tuple[int, ...]:
+        # Once per skeleton (it is immutable): every retime splits the root.
         return tuple(i for i, j in enumerate(self.joints) if j.parent is None)
 
     @property

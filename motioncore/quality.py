@@ -169,8 +169,8 @@ def yin_period(
     """
     xs = _detrend_linear(_as_2d(x, "x"))
     n_ch, n = xs.shape
-    tau_hi = int(np.floor(n / 2 if max_period is None else min(max_period, n - 2)))
-    tau_lo = max(1, int(np.floor(min_period)))
+    tau_hi = math.floor(n / 2 if max_period is None else min(max_period, n - 2))
+    tau_lo = max(1, math.floor(min_period))
     if tau_hi < tau_lo + 2:
         return YinEstimate(np.full(n_ch, np.nan), np.full(n_ch, np.nan))
     n_fft = scipy.fft.next_fast_len(n + tau_hi + 1, real=True)
@@ -222,8 +222,8 @@ def yin_period(
     keep = found & ~(at > max_aperiodicity) & (t > tau_lo) & (t < tau_hi)
     a, b, cc = d[rows, t - 1], d[rows, t], d[rows, t + 1]  # d holds lags 0 … tau_hi + 1
     denom = a - 2.0 * b + cc
-    with np.errstate(invalid="ignore", divide="ignore"):
-        shift = np.where(denom > 0, 0.5 * (a - cc) / denom, 0.0)
+    shift = np.zeros(n_ch)  # 0 where the parabola does not open upwards
+    np.divide(0.5 * (a - cc), denom, out=shift, where=denom > 0)
     # np.clip(shift, -1, 1)'s values (NaN stays NaN) without its wrapper.
     periods = np.where(keep, t + np.minimum(np.maximum(shift, -1.0), 1.0), np.nan)
     return YinEstimate(periods, aper)
@@ -468,10 +468,19 @@ def welch_power_pair(
         segs -= mean
         segs *= window
         spec = scipy.fft.rfft(segs, axis=-1)
-        power = spec.real**2 + spec.imag**2
-        # The mean over segments, then the density's scale (see _welch_weights).
-        p = np.add.reduce(power[:, :n_sx], axis=1)
-        p /= n_sx
+        # re² + im², squaring in place in the spectrum's own memory (one
+        # temporary fewer than spec.real**2 + spec.imag**2, the same numbers).
+        re, im = spec.real, spec.imag
+        np.multiply(re, re, out=re)
+        np.multiply(im, im, out=im)
+        power = re + im
+        # The mean over segments (over one, that segment: exactly it), then
+        # the density's scale (see _welch_weights).
+        if n_sx == 1:
+            p = power[:, 0]
+        else:
+            p = np.add.reduce(power[:, :n_sx], axis=1)
+            p /= n_sx
         np.multiply(p, density, out=px[rows])
         if counts is None:
             p = np.add.reduce(power[:, n_sx:], axis=1)

@@ -1061,7 +1061,6 @@ def retime(
     confidence = float(analysis.confidence) if analysis is not None else 0.0
     cyclic = bool(analysis is not None and analysis.is_cyclic and math.isfinite(period))
     cycles_in = n / period if math.isfinite(period) and period > 0 else None
-    plan = _plan(n, n_out, period, loop=loop) if cyclic else None
     # A clip that is itself one loopable cycle (detect_cycles' whole-clip seam,
     # a game's "run cycle, looping"): too short for an interior LCT block, and
     # none is needed: the dilation of a periodic clip replicates its one-cycle
@@ -1074,6 +1073,9 @@ def retime(
         seam_period = n - 1 if analysis.seam.convention == "first_equals_last" else n
         seam_cycles = max(1, int(round(n_out / seam_period)))
         period, plan, cycles_in = float(seam_period), None, n / seam_period
+    else:
+        # The LCT geometry (not needed for a cycle laid end to end: no blocks).
+        plan = _plan(n, n_out, period, loop=loop) if cyclic else None
 
     chosen = method
     if seam_period is not None:
