@@ -452,7 +452,9 @@ def _prepare(
     if n > 1:
         t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
         slope = (work @ t) / float(t @ t)
-        out = np.multiply(slope[:, None], t)
+        # slope[:, None] * t: einsum's outer product makes the same single
+        # products, without the broadcast loop's per-row overhead.
+        out = np.einsum("i,j->ij", slope, t)
         size = np.abs(mean) + np.abs(slope) * (n / 2.0)
     else:
         out = np.zeros_like(work)
