@@ -577,7 +577,7 @@ def _group_ac(sp: _Spectra, weights: np.ndarray) -> np.ndarray:
     total = np.add.reduce(weights)  # weights.sum(), without its wrapper
     if total <= 0:
         return np.zeros(sp.n_frames)
-    coef = np.divide(weights, sp.energy, out=np.zeros_like(weights), where=sp.energy > 0) / total
+    coef = np.divide(weights, sp.energy, out=np.zeros(weights.shape, weights.dtype), where=sp.energy > 0) / total
     combined = coef.astype(np.float32) @ sp.power
     return scipy.fft.irfft(combined.astype(np.float64), n=sp.n_fft)[: sp.n_frames]
 
@@ -774,6 +774,14 @@ def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...])
     return out
 
 
+def _partitioned(v: np.ndarray, kth: int | tuple[int, ...]) -> np.ndarray:
+    """``np.partition(v, kth)`` of a 1-D array: a copy partitioned in place by
+    the same introselect, without the wrapper (a few of these run per call)."""
+    part = v.copy()
+    part.partition(kth)
+    return part
+
+
 def _quantile_linear(v: np.ndarray, q: float) -> float:
     """``np.quantile(v, q)`` (method "linear") of a non-empty 1-D array: the same
     arithmetic (numpy's index, gamma and two-sided lerp) on a partition, without
@@ -782,7 +790,7 @@ def _quantile_linear(v: np.ndarray, q: float) -> float:
     pos = (n - 1) * q
     k = min(max(int(math.floor(pos)), 0), n - 1)
     k1 = min(k + 1, n - 1)
-    part = np.partition(v, (k, k1)) if k1 != k else np.partition(v, k)
+    part = _partitioned(v, (k, k1) if k1 != k else k)
     a, b = float(part[k]), float(part[k1])
     t = pos - k
     diff = b - a
@@ -841,7 +849,7 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
     r = r[:, :n_lags]
     lag0 = r[:, :1]
     # float32 spectra: a near-silent channel can leave a denormal lag 0.
-    scale = np.divide(1.0, lag0, out=np.zeros_like(lag0), where=lag0 > _TINY_LAG0)
+    scale = np.divide(1.0, lag0, out=np.zeros(lag0.shape, lag0.dtype), where=lag0 > _TINY_LAG0)
     c = (r * scale) / _window_coarse_ac(n, half)[:n_lags]
     # Lags allowed: from the first negative value (never: none) and from the
     # first lag i·lag_step ≥ min_lag (the products np.arange(n_lags) * lag_step).
@@ -1226,8 +1234,8 @@ def _median(v: np.ndarray) -> float:
     its generic overhead."""
     half = v.size // 2
     if v.size % 2:
-        return float(np.partition(v, half)[half])
-    part = np.partition(v, (half - 1, half))
+        return float(_partitioned(v, half)[half])
+    part = _partitioned(v, (half - 1, half))
     return float((part[half - 1] + part[half]) / 2.0)
 
 
@@ -1237,7 +1245,7 @@ def _upper_decile(v: np.ndarray) -> float:
     k = int(pos)
     if k + 1 >= v.size:
         return float(np.max(v))
-    part = np.partition(v, (k, k + 1))
+    part = _partitioned(v, (k, k + 1))
     return float(part[k] + (pos - k) * (part[k + 1] - part[k]))
 
 
