@@ -1041,7 +1041,9 @@ def retime(
     if names is not None:
         split = (split_root_translation(motion) if motion is not None
                  else split_root_translation(raw, names, fps=fps_v))
-        if split.rows.size == 0 or np.ptp(raw[split.rows], axis=1).max() <= 0:
+        root = raw[_row_selector(split.rows)]  # a view when contiguous
+        if split.rows.size == 0 or (np.maximum.reduce(root, axis=1)
+                                    <= np.minimum.reduce(root, axis=1)).all():
             # A static ROOT above the moving hips (Bandai-Namco's joint_Root):
             # the trend belongs to the first joint whose position moves.
             mover = _moving_position_joint(raw, names)
