@@ -13,6 +13,7 @@ import pytest
 from motioncore import Motion, retime
 from motioncore.errors import MotionValidationError
 from motioncore.motion import Joint, Skeleton
+from motioncore.quality import summarize
 from motioncore.root_motion import root_position_rows, split_root_translation
 from motioncore.rotations import rotation_rows, unwrap_rotations
 
@@ -98,3 +99,17 @@ def test_retime_leaves_angles_in_range_as_the_wrap_formula_does() -> None:
     np.testing.assert_array_equal(r, r - 360.0 * np.ceil((r - 180.0) / 360.0))
     assert not np.signbit(res.data[4]).any()
     assert r.max() <= 180.0 and r.min() > -180.0
+
+
+@pytest.mark.parametrize("size", [1, 2, 3, 10, 11, 96, 97, 300])
+def test_summarize_is_numpys_median_and_percentile(size: int) -> None:
+    # The report's summaries sort in place and interpolate on Python floats.
+    rng = np.random.default_rng(size)
+    v = rng.standard_normal(size) * 10.0 ** rng.uniform(-6, 6, size)
+    with_nan = np.concatenate([v, [np.nan, np.inf, -np.inf]])
+    before = with_nan.copy()
+    s = summarize(with_nan)
+    np.testing.assert_array_equal(with_nan, before)  # the caller's values untouched
+    assert s == {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)),
+                 "max": float(v.max()), "n": size}
+    assert all(type(s[k]) is float for k in ("median", "p90", "max"))
