@@ -122,7 +122,7 @@ import scipy.signal
 
 from ._checks import as_frames, check_finite_frames, positive_number
 from .errors import MotionValidationError, ParameterError
-from .rotations import is_rotation_channel
+from .rotations import is_rotation_channel, rotation_rows
 
 __all__ = [
     "CYCLIC_CONFIDENCE",
@@ -383,9 +383,10 @@ def _channel_meta(names: tuple[str, ...]) -> _ChannelMeta:
     µs per call on 96 channels) that only the names decide.
     """
     kinds = [_kind(c) for c in names]
-    is_rot = np.fromiter(map(is_rotation_channel, names), dtype=bool, count=len(names))
-    rot = np.flatnonzero(is_rot)
-    rot_rows: np.ndarray | slice = _readonly(rot)
+    rot = rotation_rows(names)  # the rotations module's own (cached, read-only) rows
+    is_rot = np.zeros(len(names), dtype=bool)
+    is_rot[rot] = True
+    rot_rows: np.ndarray | slice = rot
     if rot.size and int(rot[-1]) - int(rot[0]) == rot.size - 1:
         rot_rows = slice(int(rot[0]), int(rot[-1]) + 1)
     kind_rows = tuple(
