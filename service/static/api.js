@@ -94,12 +94,23 @@ export async function getText(path, accept) {
 // Run an operation through the job API: POST with Prefer: respond-async,
 // then poll the job until it finishes, reporting progress (0..1) on the way.
 // A server that answers synchronously (200) is accepted too.
-export async function runJob(operation, params, { onProgress = () => {}, intervalMs = 150, signal } = {}) {
+export async function runJob(operation, params, options = {}) {
   const response = await request(`/v1/${operation}`, {
     method: "POST",
     body: params,
     headers: { Prefer: "respond-async" },
   });
+  return followJob(response, operation, options);
+}
+
+// Submit any job through POST /v1/jobs (a "batch" among them) and follow it
+// like runJob.
+export async function submitJob(operation, params, options = {}) {
+  const response = await request("/v1/jobs", { method: "POST", body: { operation, params } });
+  return followJob(response, operation, options);
+}
+
+async function followJob(response, operation, { onProgress = () => {}, intervalMs = 150, signal } = {}) {
   if (response.status !== 202) {
     onProgress(1, "succeeded");
     return { job: null, result: await response.json() };

@@ -35,7 +35,29 @@ const state = {
   playing: false,
   lastTick: 0,
   generation: 0, // bumps on every new motion, so late answers for an old one are dropped
+  storedItems: new Map(), // id → the stored motion's summary (GET /v1/motions)
+  outputNames: loadOutputNames(), // id → the name this page gave a batch output (the service stores none)
 };
+
+// The names given to batch outputs outlive a reload (the newest 500, in this browser only).
+function loadOutputNames() {
+  try {
+    return new Map(Object.entries(JSON.parse(localStorage.getItem("cadence.outputNames") || "{}")));
+  } catch {
+    return new Map();
+  }
+}
+
+function rememberOutputName(id, name) {
+  state.outputNames.delete(id);
+  state.outputNames.set(id, name);
+  const newest = [...state.outputNames].slice(-500);
+  try {
+    localStorage.setItem("cadence.outputNames", JSON.stringify(Object.fromEntries(newest)));
+  } catch {
+    // Storage full or refused: the names last until the page closes.
+  }
+}
 
 // ---------------------------------------------------------------- messages
 
@@ -76,7 +98,10 @@ async function refreshStored(selectId) {
     showError(err, "Listing stored motions");
     return;
   }
-  const items = shapes.listItems(page);
+  const items = shapes.listItems(page).map((item) =>
+    item.name || !state.outputNames.has(item.id) ? item : { ...item, name: state.outputNames.get(item.id) });
+  state.storedItems = new Map(items.map((item) => [item.id, item]));
+  fillBatchMotions(items);
   select.replaceChildren();
   if (!items.length) {
     select.append(new Option("(no stored motions yet)", ""));
@@ -87,6 +112,118 @@ async function refreshStored(selectId) {
     select.append(opt);
   }
   if (selectId) select.value = selectId;
+}
+
+// ---------------------------------------------------------------- batch
+
+function fillBatchMotions(items) {
+  const box = $("batch-motions");
+  const checked = new Set([...box.querySelectorAll("input:checked")].map((c) => c.value));
+  if (state.id) checked.add(state.id);
+  for (const el of box.querySelectorAll(".batch-item")) el.remove();
+  $("batch-empty").hidden = items.length > 0;
+  items.forEach((item, i) => {
+    const row = document.createElement("div");
+    row.className = "row batch-item";
+    const cb = Object.assign(document.createElement("input"), { type: "checkbox", id: `batch-m-${i}`, value: item.id });
+    cb.checked = checked.has(item.id);
+    cb.addEventListener("change", updateBatchButton);
+    const label = Object.assign(document.createElement("label"), { htmlFor: cb.id, textContent: shapes.motionLabel(item) });
+    row.append(cb, label);
+    box.append(row);
+  });
+  updateBatchButton();
+}
+
+function updateBatchButton() {
+  $("batch-button").disabled = !$("batch-motions").querySelector("input:checked");
+}
+
+async function runBatch(event) {
+  event.preventDefault();
+  const ids = [...$("batch-motions").querySelectorAll("input:checked")].map((c) => c.value);
+  if (!ids.length) return;
+  const { motion_id: _, ...params } = retimeParams();
+  const bar = $("batch-progress");
+  const status = $("batch-status");
+  const button = $("batch-button");
+  button.disabled = true;
+  bar.value = 0;
+  status.textContent = "submitting";
+  $("batch-result").dataset.state = "running";
+  try {
+    const { job, result } = await api.submitJob("batch", { operation: "retime", motion_ids: ids, params }, {
+      onProgress: (p, s) => {
+        bar.value = p;
+        status.textContent = `${s} ${(p * 100).toFixed(0)}%`;
+      },
+    });
+    bar.value = 1;
+    const rows = shapes.batchRows(result, state.storedItems, "retime");
+    for (const r of rows) if (r.outputId && !state.storedItems.get(r.outputId)?.name) rememberOutputName(r.outputId, r.outputName);
+    status.textContent = `${result.n_succeeded} of ${result.n_items} done` + (result.n_failed ? `, ${result.n_failed} failed` : "") +
+      (job ? ` (job ${String(job.id || "").slice(0, 8)})` : "");
+    showBatch(rows);
+    await refreshStored($("stored-select").value);
+  } catch (err) {
+    status.textContent = "failed";
+    $("batch-result").dataset.state = "failed";
+    showError(err, "Batch");
+  } finally {
+    updateBatchButton();
+  }
+}
+
+function showBatch(rows) {
+  const tbody = $("batch-outputs").querySelector("tbody");
+  tbody.replaceChildren(...rows.map((r) => {
+    const tr = document.createElement("tr");
+    tr.dataset.outputId = r.outputId || "";
+    const cell = Object.assign(document.createElement("th"), { scope: "row" });
+    const from = Object.assign(document.createElement("span"), { className: "input-name", textContent: r.inputName, title: r.inputId });
+    const detail = document.createElement("span");
+    detail.className = "output-detail";
+    tr.append(cell);
+    if (!(r.ok && r.outputId)) {
+      const failed = Object.assign(document.createElement("span"), { className: "output-name warn", textContent: r.error || "no output" });
+      detail.append("from ", from);
+      cell.append(failed, detail);
+      tr.append(document.createElement("td"));
+      return tr;
+    }
+    const name = Object.assign(document.createElement("span"), { className: "output-name", textContent: r.outputName });
+    name.title = `stored as ${r.outputId}`;
+    const what = [r.nFrames != null ? `${r.nFrames} frames` : "", r.durationS != null ? `${r.durationS.toFixed(2)} s` : "", r.method || ""];
+    detail.append("from ", from, ...what.filter(Boolean).map((w) => ` · ${w}`));
+    cell.append(name, detail);
+    const actions = Object.assign(document.createElement("td"), { className: "actions" });
+    const download = Object.assign(document.createElement("button"), { type: "button", textContent: "BVH", className: "batch-download" });
+    download.setAttribute("aria-label", `Download ${r.outputName}`);
+    download.addEventListener("click", () => downloadStored(r.outputId, r.outputName, download));
+    const show = Object.assign(document.createElement("button"), { type: "button", textContent: "Show", className: "batch-show" });
+    show.setAttribute("aria-label", `Show ${r.outputName} in the page`);
+    show.addEventListener("click", () => {
+      clearErrors();
+      loadMotion(r.outputId, { id: r.outputId, name: r.outputName });
+    });
+    actions.append(download, show);
+    tr.append(actions);
+    return tr;
+  }));
+  $("batch-result").hidden = false;
+  $("batch-result").dataset.state = "done";
+}
+
+async function downloadStored(id, name, button) {
+  button.disabled = true;
+  try {
+    const text = await api.getText(`/v1/motions/${encodeURIComponent(id)}`, "application/x-bvh");
+    saveBlob(new Blob([text], { type: "application/x-bvh" }), name);
+  } catch (err) {
+    showError(err, `Downloading ${name}`);
+  } finally {
+    button.disabled = false;
+  }
 }
 
 // ---------------------------------------------------------------- loading a motion
@@ -103,6 +240,8 @@ async function loadMotion(id, summary) {
   $("lct-source").disabled = true;
   $("retime-result").hidden = true;
   $("player-output").hidden = true;
+  $("playback-warnings").hidden = true;
+  $("report-link-row").hidden = true;
   for (const c of ["curves", "autocorrelation", "lct", "harmonics"]) {
     for (const key of Object.keys($(c).dataset)) delete $(c).dataset[key];
     drawMessage($(c), "loading…");
@@ -135,6 +274,9 @@ async function loadMotion(id, summary) {
   $("scrub").disabled = false;
   $("channel-select").disabled = false;
   document.body.dataset.motionId = id;
+  // The motion on show is in the batch by default (the person may untick it).
+  for (const cb of $("batch-motions").querySelectorAll("input[type=checkbox]")) if (cb.value === id) cb.checked = true;
+  updateBatchButton();
   drawAll();
   await analyse(generation);
   if (generation === state.generation) document.body.dataset.state = "ready";
@@ -399,10 +541,16 @@ function drawCurvePlot() {
   canvas.setAttribute("aria-label", `${state.channel} over ${(nFrames * dt).toFixed(2)} s` +
     (bands.length ? `; grey band: one cycle from ${bands[0].x0.toFixed(2)} s to ${bands[0].x1.toFixed(2)} s` : "") +
     (series.length > 1 ? "; dashed: the retimed result" : ""));
-  canvas.dataset.plotBox = [placed.plot.left, placed.plot.top, placed.plot.width, placed.plot.height].map((v) => v.toFixed(1)).join(" ");
+  canvas.dataset.plotBox = boxText(placed.plot);
+  canvas.dataset.legendBox = boxText(placed.legend);
   if (placed.bands.length) canvas.dataset.bandPx = placed.bands[0].map((v) => v.toFixed(1)).join(" ");
   else delete canvas.dataset.bandPx;
   canvas.dataset.ink = inkFraction(canvas).toFixed(3);
+}
+
+// "left top width height" in CSS pixels, for a data-* attribute.
+function boxText(b) {
+  return [b.left, b.top, b.width, b.height].map((v) => v.toFixed(1)).join(" ");
 }
 
 function drawAcf() {
@@ -429,6 +577,11 @@ function drawLct() {
     return;
   }
   const info = drawHeatmap(canvas, img);
+  canvas.dataset.plotBox = boxText(info.plot);
+  canvas.dataset.tEnd = String(info.tEnd);
+  canvas.dataset.blockPx = info.blockPx.map(([a, b]) => `${a.toFixed(1)}-${b.toFixed(1)}`).join(" ");
+  canvas.dataset.endBlock = String(info.endBlock);
+  canvas.dataset.padFrames = img.padFrames == null ? "" : String(img.padFrames);
   canvas.dataset.drawn = "true";
   canvas.dataset.blocks = String(info.nT);
   canvas.dataset.bins = String(info.nF);
@@ -438,7 +591,11 @@ function drawLct() {
   canvas.dataset.ink = inkFraction(canvas).toFixed(3);
   $("lct-summary").textContent =
     `${state.lctChannel}: ${info.nT} blocks × ${info.nF} frequencies (showing 0–${info.fShown.toFixed(1)} Hz, 99.9% of the energy)` +
-    (img.blockFrames ? `, block ${img.blockFrames} frames` : "") + ". Log magnitude, 60 dB range." + (state.lctNote || "");
+    (img.blockFrames ? `, block ${img.blockFrames} frames` : "") + ". Log magnitude, 60 dB range." +
+    (info.endBlock >= 0 ? ` Time runs to the clip's end (${info.tEnd.toFixed(2)} s); hatched: the last block, ` +
+      `${img.blockFrames - img.padFrames} of its ${img.blockFrames} frames in the clip (the ${img.padFrames} mirror-padded ones past the end are not drawn), ` +
+      "left out of the colour scale." : "") +
+    (state.lctNote || "");
 }
 
 const PARTIAL_COLORS = ["#c2410c", "#1f5fa8", "#15803d", "#7e22ce", "#a16207", "#0e7490", "#be185d", "#4d7c0f"];
@@ -461,7 +618,9 @@ function drawHarmonics() {
     label: `k=${p.k}${p.frequency != null ? ` · ${p.frequency.toFixed(2)} Hz` : ""}`,
     width: i === 0 ? 2.2 : 1.4,
   }));
-  drawCurves(canvas, { series, xLabel: "time (s)", yLabel: `a_k(t), ${shapes.unitOf(state.harmonicsChannel)}` });
+  const placed = drawCurves(canvas, { series, xLabel: "time (s)", yLabel: `a_k(t), ${shapes.unitOf(state.harmonicsChannel)}` });
+  canvas.dataset.plotBox = boxText(placed.plot);
+  canvas.dataset.legendBox = boxText(placed.legend);
   canvas.dataset.drawn = "true";
   canvas.dataset.partials = String(h.partials.length);
   canvas.dataset.channel = state.harmonicsChannel;
@@ -665,6 +824,15 @@ function showRetimed(result, params, job) {
   updateScrub();
   drawPlayers();
   drawCurvePlot();
+  showPlayback();
+}
+
+// The Retime button sits below the plots (on a phone, a screen or more below
+// the players): bring the result's player into view, so the person sees what
+// they asked for; the report stays one "Quality report" link away.
+function showPlayback() {
+  const reduce = window.matchMedia && window.matchMedia("(prefers-reduced-motion: reduce)").matches;
+  document.querySelector(".playback-panel").scrollIntoView({ block: "nearest", behavior: reduce ? "auto" : "smooth" });
 }
 
 function tableRows(tbody, rows) {
@@ -692,6 +860,12 @@ function renderReport(report, motion) {
   tableRows($("retime-report").querySelector("tbody"), shapes.reportSummary(report, nOut, dtOut));
   tableRows($("retime-quality").querySelector("tbody"), shapes.qualityRows(report.quality || {}));
   $("retime-quality").hidden = !report.quality;
+  // What the report warns about is shown under the players too: that is where
+  // a person looks after a retime (steps slow down, feet slide...).
+  const warnings = shapes.reportWarnings(report);
+  $("playback-warnings").replaceChildren(...warnings.map((w) => Object.assign(document.createElement("li"), { textContent: w })));
+  $("playback-warnings").hidden = !warnings.length;
+  $("report-link-row").hidden = false;
 }
 
 function saveBlob(blob, name) {
@@ -826,6 +1000,8 @@ function init() {
     drawPlayers();
   });
   $("retime-form").addEventListener("submit", runRetime);
+  $("batch-form").addEventListener("submit", runBatch);
+  $("batch-refresh").addEventListener("click", () => refreshStored($("stored-select").value));
   $("lct-source").addEventListener("change", () => runLct(state.generation));
   $("by-factor").addEventListener("change", onBy);
   $("by-duration").addEventListener("change", onBy);

@@ -11,6 +11,7 @@ export const COLORS = {
   grid: "#e3e3e3",
   text: "#222",
   marker: "#b91c1c",
+  hatch: "#9a9a9a", // the LCT's end block (holds the clip's end and its mirror padding)
 };
 
 export function setupCanvas(canvas) {
@@ -48,8 +49,8 @@ function fmt(v) {
 }
 
 // Axes frame shared by the line plots. Returns the mapping functions.
-function frame(ctx, width, height, xr, yr, { xLabel = "", yLabel = "" } = {}) {
-  const m = { l: 52, r: 12, t: 10, b: 34 };
+function frame(ctx, width, height, xr, yr, { xLabel = "", yLabel = "", top = 10 } = {}) {
+  const m = { l: 52, r: 12, t: top, b: 34 };
   const w = width - m.l - m.r;
   const h = height - m.t - m.b;
   const sx = (x) => m.l + ((x - xr[0]) / (xr[1] - xr[0] || 1)) * w;
@@ -125,7 +126,10 @@ export function drawCurves(canvas, { series, bands = [], cursor = null, xLabel, 
   const xr = range(series.map((s) => [s.x[0], s.x[s.x.length - 1]]));
   const xs = [Math.min(...series.map((s) => s.x[0])), Math.max(...series.map((s) => s.x[s.x.length - 1]))];
   const yr = range(series.map((s) => s.y));
-  const f = frame(ctx, width, height, xs[1] > xs[0] ? xs : xr, yr, { xLabel, yLabel });
+  // The legend gets its own strip above the plot, so it never covers a curve
+  // (the harmonics' k = 1 and k = 2 run along the top of theirs).
+  const key = layoutLegend(ctx, series.filter((s) => s.label), 52, width - 12, 6);
+  const f = frame(ctx, width, height, xs[1] > xs[0] ? xs : xr, yr, { xLabel, yLabel, top: key.bottom + 4 });
   for (const b of bands) {
     ctx.fillStyle = COLORS.band;
     const x0 = f.sx(b.x0);
@@ -158,30 +162,52 @@ export function drawCurves(canvas, { series, bands = [], cursor = null, xLabel, 
     ctx.stroke();
   }
   ctx.restore();
-  legend(ctx, series.filter((s) => s.label), width - 12, 14);
+  drawLegend(ctx, key.placed);
   // Where things landed, in CSS pixels, for the page's data attributes.
   return {
     plot: { left: f.m.l, top: f.m.t, width: f.w, height: f.h },
+    legend: key.box,
     bands: bands.map((b) => [f.sx(b.x0), f.sx(b.x1)]),
   };
 }
 
-function legend(ctx, items, right, top) {
-  ctx.textAlign = "right";
+// Legend entries (a line sample, then the label) left to right from `left`,
+// wrapping before `right`, in rows of 16 px from `top`. Returns where each
+// entry goes and the box they fill ({left, top, width, height}, CSS px).
+function layoutLegend(ctx, items, left, right, top) {
+  const ROW = 16;
+  const placed = [];
+  let x = left;
+  let row = 0;
+  for (const s of items) {
+    const w = 24 + ctx.measureText(s.label).width;
+    if (x > left && x + w > right) {
+      x = left;
+      row += 1;
+    }
+    placed.push({ s, x, y: top + row * ROW + ROW / 2 });
+    x += w + 14;
+  }
+  const height = placed.length ? (row + 1) * ROW : 0;
+  const width = placed.length ? Math.max(...placed.map((p) => p.x + 24 + ctx.measureText(p.s.label).width)) - left : 0;
+  return { placed, bottom: top + height, box: { left, top, width, height } };
+}
+
+function drawLegend(ctx, placed) {
+  ctx.textAlign = "left";
   ctx.textBaseline = "middle";
-  items.forEach((s, i) => {
-    const y = top + i * 16;
-    ctx.fillStyle = COLORS.text;
-    ctx.fillText(s.label, right - 28, y);
+  for (const { s, x, y } of placed) {
     ctx.strokeStyle = s.color;
     ctx.lineWidth = 2;
     ctx.setLineDash(s.dash || []);
     ctx.beginPath();
-    ctx.moveTo(right - 24, y);
-    ctx.lineTo(right - 4, y);
+    ctx.moveTo(x, y);
+    ctx.lineTo(x + 20, y);
     ctx.stroke();
     ctx.setLineDash([]);
-  });
+    ctx.fillStyle = COLORS.text;
+    ctx.fillText(s.label, x + 24, y);
+  }
 }
 
 // Autocorrelation against lag, with the detected period marked.
@@ -228,15 +254,28 @@ export function colormap(v) {
 
 // values[b][k]: block b (time), bin k (frequency). Log magnitude, so the
 // weak high harmonics stay visible beside the fundamental.
-export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s)", freqLabel = "frequency (Hz)" }) {
+//
+// With nFrames, blockFrames and fps (the clip's length and the block's), the
+// time axis runs from the first frame to the clip's end: block b covers
+// frames b·N … min((b+1)·N, nFrames), so the last block is drawn only over
+// the frames it holds of the clip, never over its mirror padding. When it
+// holds padding, its coefficients describe the padded frames and the clip's
+// unfolded right border too (often a broadband, bright column): it is hatched,
+// and left out of the colour scale and of the frequency crop.
+export function drawHeatmap(canvas, { values, times, freqs, nFrames = null, blockFrames = null, fps = null, padFrames = null,
+  timeLabel = "time (s)", freqLabel = "frequency (Hz)" }) {
   const { ctx, width, height } = setupCanvas(canvas);
   const nT = values.length;
   const nAll = nT ? values[0].length : 0;
+  const clipped = nFrames != null && blockFrames != null && fps != null;
+  // The block holding the clip's end and its padding, when there is one to set apart.
+  const endBlock = clipped && padFrames > 0 && nT > 1 ? nT - 1 : -1;
+  const scored = values.filter((_, b) => b !== endBlock);
   // Motion lives at low frequencies: show the bins that hold 99.9% of the
   // energy (at least 8), not a tall image that is dark above a few hertz.
   const energy = new Array(nAll).fill(0);
   let total = 0;
-  for (const row of values) row.forEach((v, k) => { energy[k] += v * v; total += v * v; });
+  for (const row of scored) row.forEach((v, k) => { energy[k] += v * v; total += v * v; });
   let nF = nAll;
   if (total > 0) {
     let acc = 0;
@@ -251,7 +290,7 @@ export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s
   const w = width - m.l - m.r;
   const h = height - m.t - m.b;
   let hi = 0;
-  for (const row of values) for (let k = 0; k < nF; k++) hi = Math.max(hi, Math.abs(row[k]));
+  for (const row of scored) for (let k = 0; k < nF; k++) hi = Math.max(hi, Math.abs(row[k]));
   const floor = hi * 1e-3;
   const scale = (v) => (hi > 0 ? Math.log10(Math.max(Math.abs(v), floor) / floor) / Math.log10(hi / floor || 10) : 0);
   const img = document.createElement("canvas");
@@ -271,17 +310,45 @@ export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s
   }
   ictx.putImageData(pixels, 0, 0);
   ctx.imageSmoothingEnabled = false;
-  ctx.drawImage(img, m.l, m.t, w, h);
+  // Time axis: [t0, tMax) in seconds; block b spans [blockStart(b), blockEnd(b)).
+  const t0 = clipped ? 0 : times[0] || 0;
+  const tMax = clipped ? nFrames / fps
+    : times.length > 1 ? times[times.length - 1] + (times[1] - times[0]) : (times[0] || 0) + 1;
+  const tx = (t) => m.l + ((t - t0) / (tMax - t0 || 1)) * w;
+  const blockPx = [];
+  for (let b = 0; b < nT; b++) {
+    const [s0, s1] = clipped
+      ? [(b * blockFrames) / fps, (Math.min((b + 1) * blockFrames, nFrames)) / fps]
+      : [t0 + ((tMax - t0) * b) / nT, t0 + ((tMax - t0) * (b + 1)) / nT];
+    const x0 = tx(s0);
+    const x1 = tx(s1);
+    blockPx.push([x0, x1]);
+    ctx.drawImage(img, b, 0, 1, nF, x0, m.t, x1 - x0, h);
+  }
+  if (endBlock >= 0) {
+    const [x0, x1] = blockPx[endBlock];
+    ctx.save();
+    ctx.beginPath();
+    ctx.rect(x0, m.t, x1 - x0, h);
+    ctx.clip();
+    ctx.strokeStyle = COLORS.hatch;
+    ctx.lineWidth = 1.5;
+    ctx.beginPath();
+    for (let x = x0 - h; x < x1; x += 7) {
+      ctx.moveTo(x, m.t + h);
+      ctx.lineTo(x + h, m.t);
+    }
+    ctx.stroke();
+    ctx.restore();
+  }
   ctx.strokeStyle = COLORS.axis;
   ctx.strokeRect(m.l, m.t, w, h);
-  // Axes: blocks span [t_b, t_b + block); bins are labelled at their centres.
+  // Axes: time from the clip's first frame; bins are labelled at their centres.
   ctx.fillStyle = COLORS.text;
-  const tMax = times.length > 1 ? times[times.length - 1] + (times[1] - times[0]) : (times[0] || 0) + 1;
-  const t0 = times[0] || 0;
   ctx.textAlign = "center";
   ctx.textBaseline = "top";
   for (const t of niceTicks(t0, tMax, Math.max(2, Math.floor(w / 80)))) {
-    ctx.fillText(fmt(t), m.l + ((t - t0) / (tMax - t0 || 1)) * w, m.t + h + 4);
+    ctx.fillText(fmt(t), tx(t), m.t + h + 4);
   }
   ctx.textBaseline = "bottom";
   ctx.fillText(timeLabel, m.l + w / 2, height - 2);
@@ -304,7 +371,11 @@ export function drawHeatmap(canvas, { values, times, freqs, timeLabel = "time (s
   ctx.fillText("max", width - m.r + 25, m.t);
   ctx.textBaseline = "bottom";
   ctx.fillText("−60 dB", width - m.r + 25, m.t + h);
-  return { max: hi, nT, nF: nAll, nShown: nF, fShown: freqs[nF - 1] };
+  return {
+    max: hi, nT, nF: nAll, nShown: nF, fShown: freqs[nF - 1],
+    plot: { left: m.l, top: m.t, width: w, height: h },
+    tEnd: tMax, blockPx, endBlock,
+  };
 }
 
 // --- stick figure -----------------------------------------------------------

@@ -19,6 +19,41 @@ export function motionLabel(item) {
   return [name, [frames, fps].filter(Boolean).join(", ")].filter(Boolean).join(" — ");
 }
 
+// The file stem of a motion's name ("walk.bvh" → "walk"), else its id.
+export function motionStem(item) {
+  const name = (item && (item.name || item.filename)) || "";
+  const stem = String(name).replace(/\.bvh$/i, "");
+  return stem || String((item && item.id) || "motion").slice(0, 12);
+}
+
+// What a batch output is called: its input's stem and the operation, as a
+// BVH file name ("walk.bvh" retimed → "walk_retimed.bvh"). The service stores
+// batch outputs without a name, so the page names them after their inputs.
+export function batchOutputName(inputItem, operation = "retime") {
+  const done = { retime: "retimed", filter: "filtered" }[operation] || operation;
+  return `${motionStem(inputItem)}_${done}.bvh`;
+}
+
+// One row per batch item (service/jobs/runner.py's batch result):
+// {inputId, inputName, ok, outputId, outputName, nFrames, durationS, method, error}.
+export function batchRows(result, itemsById, operation = "retime") {
+  return ((result && result.items) || []).map((it) => {
+    const input = itemsById.get(it.motion_id) || { id: it.motion_id };
+    const report = (it.result && it.result.report) || {};
+    return {
+      inputId: it.motion_id,
+      inputName: input.name || input.filename || `unnamed ${String(it.motion_id).slice(0, 12)}`,
+      ok: it.ok !== false,
+      outputId: it.output_motion_id || null,
+      outputName: batchOutputName(input, operation),
+      nFrames: report.n_frames_out ?? null,
+      durationS: report.duration_out_s ?? null,
+      method: report.method || null,
+      error: it.ok === false ? (it.error && (it.error.detail || it.error.title)) || "failed" : null,
+    };
+  });
+}
+
 export function summaryText(id, motion, summary) {
   const n = motion.data.length ? motion.data[0].length : 0;
   const dt = motion.frame_time || 1 / motion.fps;
@@ -129,7 +164,20 @@ export function lctImage(lct, channel, motion) {
   }
   const times = lct.block_times_s || coeff.map((_, i) => i);
   const freqs = lct.frequencies_hz || coeff[0].map((_, i) => i);
-  return { values: coeff, times: blockStarts(times, lct), freqs, blockFrames: lct.block_length };
+  return { values: coeff, times: blockStarts(times, lct), freqs, blockFrames: lct.block_length, ...clipExtent(lct, coeff.length) };
+}
+
+// Where the clip ends inside the image. The last block is filled past the
+// clip's last frame by mirror padding (motioncore.lct: n_blocks = ceil(n_frames / N));
+// the page draws time up to the clip's end only, so it needs n_frames, N and
+// fps, which every /v1/lct answer carries. Without them: null fields, and the
+// image is drawn block by block as before.
+export function clipExtent(lct, nBlocks) {
+  const n = Number(lct.n_frames);
+  const N = Number(lct.block_length);
+  const fps = Number(lct.fps);
+  if (!(n >= 1 && N >= 1 && fps > 0) || nBlocks * N < n) return { nFrames: null, fps: null, padFrames: null };
+  return { nFrames: n, fps, padFrames: nBlocks * N - n };
 }
 
 // The heat map's time axis starts at the first block's left edge: block_times_s are centres.
@@ -193,10 +241,16 @@ function fmtValue(v) {
 }
 
 // The summary rows of a retime report (motioncore.retime RetimeReport.to_dict).
+// The fields read by name are the ones the report has today; every other
+// string the service adds (a method_path, a list of warnings, a string inside
+// cycle or lct...) gets a row of its own under its own name, so a report that
+// grows new fields is shown whole without a page change. Warnings (any field
+// whose name says warning) come first and are flagged.
 export function reportSummary(r, nOut, dtOut) {
   const rows = [];
   const method = r.method ? `${r.method}${r.method_requested && r.method_requested !== r.method ? ` (asked: ${r.method_requested})` : ""}` : "—";
   rows.push(["method", method]);
+  for (const text of reportWarnings(r)) rows.push(["warning", { text, warn: true }]);
   if (r.reason) rows.push(["why", r.reason]);
   rows.push(["frames", `${r.n_frames_in ?? "?"} → ${nOut}`]);
   const dIn = r.duration_in_s != null ? `${fmtValue(r.duration_in_s)} s → ` : "";
@@ -209,16 +263,57 @@ export function reportSummary(r, nOut, dtOut) {
   } else if (r.cycle) {
     rows.push(["cycle", "none found"]);
   }
+  rows.push(...stringRows("cycle", c));
   const l = r.lct || {};
   if (l.block_length != null) rows.push(["LCT", `block ${l.block_length}, blocks ${l.n_blocks_in} → ${l.n_blocks_out}`]);
+  rows.push(...stringRows("LCT", l));
   rows.push(["loop", r.loop ? `yes${r.loop_cycles != null ? `, ${r.loop_cycles} cycles of ${fmtValue(r.loop_period_frames)} frames` : ""}` : "no"]);
   for (const note of r.notes || []) rows.push(["note", note]);
   // Anything else the service adds, so nothing it reports is hidden.
   const known = new Set(["method", "method_requested", "reason", "fps", "n_frames_in", "n_frames_out", "factor",
     "duration_in_s", "duration_out_s", "cycle", "lct", "loop", "loop_cycles", "loop_period_frames",
-    "root_velocity_per_s", "quality", "notes"]);
+    "root_velocity_per_s", "quality", "notes", "group_cycles"]);
   for (const [k, v] of Object.entries(r)) {
-    if (!known.has(k) && (v === null || typeof v !== "object")) rows.push([k.replace(/_/g, " "), fmtValue(v)]);
+    if (known.has(k) || isWarningKey(k)) continue;
+    const name = k.replace(/_/g, " ");
+    if (v === null || typeof v !== "object") rows.push([name, fmtValue(v)]);
+    else if (Array.isArray(v) && v.length && v.every((x) => typeof x === "string")) for (const x of v) rows.push([name, x]);
+    else if (Array.isArray(v)) rows.push([name, fmtValue(v)]);
+    else rows.push(...stringRows(name, v));
+  }
+  return rows;
+}
+
+const isWarningKey = (k) => /warning/i.test(k);
+
+// Every warning in a report, as plain strings: the top-level fields whose
+// name says warning (a string or a list of strings; a list of objects gives
+// each one's message/detail/text), in the order the service sent them.
+export function reportWarnings(r) {
+  const out = [];
+  for (const [k, v] of Object.entries(r || {})) {
+    if (!isWarningKey(k) || v == null) continue;
+    for (const w of Array.isArray(v) ? v : [v]) {
+      if (typeof w === "string") out.push(w);
+      else if (w && typeof w === "object") out.push(String(w.message || w.detail || w.text || JSON.stringify(w)));
+    }
+  }
+  return out;
+}
+
+// The string fields of a nested report object (and lists of strings) that
+// the summary does not already read, one row each: "LCT method path | tile".
+const READ_BY_NAME = new Set(["period_frames", "period_s", "confidence", "is_cyclic", "cycles_in",
+  "block_length", "warp_ratio", "n_blocks_in", "n_blocks_out", "interior_blocks"]);
+function stringRows(prefix, obj) {
+  const rows = [];
+  for (const [k, v] of Object.entries(obj || {})) {
+    if (READ_BY_NAME.has(k)) continue;
+    const name = `${prefix} ${k.replace(/_/g, " ")}`;
+    if (typeof v === "string") rows.push([name, { text: v, warn: isWarningKey(k) }]);
+    else if (Array.isArray(v) && v.length && v.every((x) => typeof x === "string")) {
+      for (const x of v) rows.push([name, { text: x, warn: isWarningKey(k) }]);
+    }
   }
   return rows;
 }
