@@ -36,9 +36,17 @@ function niceTicks(lo, hi, count = 5) {
   if (!(hi > lo)) return [lo];
   const raw = (hi - lo) / count;
   const mag = Math.pow(10, Math.floor(Math.log10(raw)));
-  const step = [1, 2, 5, 10].map((m) => m * mag).find((s) => s >= raw) || raw;
-  const ticks = [];
-  for (let v = Math.ceil(lo / step) * step; v <= hi + step * 1e-9; v += step) ticks.push(Number(v.toPrecision(12)));
+  const steps = [0.5, 1, 2, 5, 10].map((m) => m * mag);
+  let i = steps.findIndex((s) => s >= raw);
+  if (i < 0) i = steps.length - 1;
+  const at = (step) => {
+    const ticks = [];
+    for (let v = Math.ceil(lo / step) * step; v <= hi + step * 1e-9; v += step) ticks.push(Number(v.toPrecision(12)));
+    return ticks;
+  };
+  // A narrow axis must still get two labels (0 and 2 s, not 0 alone).
+  let ticks = at(steps[i]);
+  while (ticks.length < 2 && i > 0) ticks = at(steps[--i]);
   return ticks;
 }
 

@@ -1,0 +1,258 @@
+"""The page's fixes from issue 14, in a real browser against a real server.
+
+Each test reads what the page drew (data-* attributes, canvas pixels, element
+boxes) and checks it against the API's own answer, at the size where the
+problem showed: the Dismiss button on a phone, the harmonic legend over the
+k = 1 and k = 2 curves, the LCT's padded block past the clip's end, the
+result's playback out of view after Retime, unnamed batch outputs, and a
+retime report whose new string fields (method_path, warnings) must show.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import httpx
+import numpy as np
+import pytest
+
+from motioncore import parse_bvh
+
+from .test_page import pixels, upload
+
+pytestmark = pytest.mark.browser
+
+PHONE = {"width": 390, "height": 844}
+
+
+def _box(page, selector: str, attr: str) -> tuple[float, float, float, float]:
+    left, top, width, height = (float(v) for v in page.get_attribute(selector, attr).split())
+    return left, top, width, height
+
+
+def _sine_bvh(*, fps: float, period_s: float, n_frames: int) -> str:
+    """One joint swinging about X with a known period: a second, quick motion for the batch."""
+    t = np.arange(n_frames) / fps
+    rows = "\n".join(f"0 0 0 0 {30 * np.sin(2 * np.pi * v / period_s):.6f} 0" for v in t)
+    return ("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n"
+            "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+            "  End Site\n  {\n    OFFSET 0 10 0\n  }\n}\n"
+            f"MOTION\nFrames: {n_frames}\nFrame Time: {1 / fps:.7f}\n{rows}\n")
+
+
+def test_dismiss_stays_one_line_on_a_phone(page, tmp_path, screenshot):
+    page.set_viewport_size(PHONE)
+    bad = tmp_path / "a_motion_file_with_a_rather_long_name_that_fails.bvh"
+    bad.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 oops\n}\n")
+    page.set_input_files("#bvh-file", str(bad))
+    page.click("#upload-button")
+    page.locator("#alerts .alert").first.wait_for(state="visible")
+    got = page.eval_on_selector("#alerts .alert button", """b => {
+        const cs = getComputedStyle(b);
+        const pad = parseFloat(cs.paddingTop) + parseFloat(cs.paddingBottom)
+                  + parseFloat(cs.borderTopWidth) + parseFloat(cs.borderBottomWidth);
+        const r = b.getBoundingClientRect();
+        const alert = b.closest('.alert').getBoundingClientRect();
+        return {content: r.height - pad, line: parseFloat(cs.lineHeight) || 1.4 * parseFloat(cs.fontSize),
+                overflow: b.scrollWidth - b.clientWidth, right: r.right, alertRight: alert.right};
+    }""")
+    assert got["content"] < 1.5 * got["line"], f"the button wraps: {got}"
+    assert got["overflow"] <= 0
+    assert got["right"] <= got["alertRight"] + 0.5
+    # The message, not the button, takes the narrow width: it wraps over several lines.
+    msg_height = page.locator("#alerts .alert-text").bounding_box()["height"]
+    assert msg_height > 2 * got["line"]
+    assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
+    screenshot(page, "issue14-dismiss-phone", full_page=False)
+
+
+def test_harmonic_legend_sits_above_the_curves(page, walk_bvh):
+    upload(page, walk_bvh)
+    page.wait_for_selector("#harmonics[data-drawn='true']")
+    assert int(page.get_attribute("#harmonics", "data-partials")) >= 2
+    pl, pt, pw, ph = _box(page, "#harmonics", "data-plot-box")
+    ll, lt, lw, lh = _box(page, "#harmonics", "data-legend-box")
+    assert lh > 0 and lw > 0
+    assert lt + lh <= pt, "the legend ends above the plot's top"
+    assert ll + lw <= pl + pw + 0.5
+    img, dpr = pixels(page, "harmonics")
+
+    def dark(x0, y0, x1, y1) -> int:  # near-black text pixels (#222); no curve colour is this dark
+        part = img[int(y0 * dpr):int(y1 * dpr), int(x0 * dpr):int(x1 * dpr), :3]
+        return int((part.max(axis=-1) < 80).sum())
+
+    assert dark(ll, lt, ll + lw, lt + lh) > 50, "the legend's labels are drawn"
+    assert dark(pl + 3, pt + 3, pl + pw - 3, pt + ph - 3) == 0, "no text over the curves"
+    # The channel curve's legend (input / retimed) follows the same rule.
+    ct = _box(page, "#curves", "data-plot-box")[1]
+    clt, clh = _box(page, "#curves", "data-legend-box")[1::2]
+    assert clt + clh <= ct
+
+
+def test_lct_image_stops_at_the_clip_end(page, server, walk_bvh):
+    motion_id = upload(page, walk_bvh)
+    page.wait_for_selector("#lct[data-drawn='true']")
+    channel = page.get_attribute("#lct", "data-channel")
+    lct = httpx.post(f"{server}/v1/lct", json={"motion_id": motion_id, "channels": [channel]}).json()
+    n, block, fps, n_blocks = lct["n_frames"], lct["block_length"], lct["fps"], lct["n_blocks"]
+    pad = n_blocks * block - n
+    assert pad > 0, "the fixture's last block holds padding (else this test shows nothing)"
+    assert float(page.get_attribute("#lct", "data-t-end")) == pytest.approx(n / fps)
+    assert int(page.get_attribute("#lct", "data-pad-frames")) == pad
+    assert int(page.get_attribute("#lct", "data-end-block")) == n_blocks - 1
+
+    left, top, width, height = _box(page, "#lct", "data-plot-box")
+    spans = [tuple(float(v) for v in s.split("-")) for s in page.get_attribute("#lct", "data-block-px").split()]
+    assert len(spans) == n_blocks
+    assert spans[0][0] == pytest.approx(left, abs=0.2)
+    assert spans[-1][1] == pytest.approx(left + width, abs=0.2), "the image ends where the axis ends: the clip's end"
+    # Each block is as wide as the frames of the clip it holds: the last one, n − (B−1)·N of N.
+    full = spans[0][1] - spans[0][0]
+    assert full == pytest.approx(width * block / n, rel=1e-3)
+    assert spans[-1][1] - spans[-1][0] == pytest.approx(full * (n - (n_blocks - 1) * block) / block, rel=1e-2)
+
+    # The end block is hatched grey; the others are the colour map (which holds no grey).
+    img, dpr = pixels(page, "lct")
+    rows = slice(int((top + 2) * dpr), int((top + height - 2) * dpr))
+
+    def grey_share(x0: float, x1: float) -> float:
+        part = img[rows, int((x0 + 2) * dpr):int((x1 - 2) * dpr), :3].astype(int)
+        grey = (np.ptp(part, axis=-1) <= 12) & (part.mean(axis=-1) > 110) & (part.mean(axis=-1) < 200)
+        return float(grey.mean())
+
+    assert grey_share(*spans[-1]) > 0.05
+    for span in spans[:-1]:
+        assert grey_share(*span) < 0.005
+    # Nothing of the image past the plot's right edge (up to the colour bar).
+    gap = img[rows, int((left + width + 2) * dpr):int((left + width + 8) * dpr), :3]
+    assert (gap >= 250).all()
+    assert "not drawn" in page.inner_text("#lct-summary")
+
+
+def _retime(page, factor: str = "2"):
+    page.check("#by-factor")
+    page.fill("#retime-value", factor)
+    page.locator("#retime-button").scroll_into_view_if_needed()
+    assert page.locator("#skeleton-input").bounding_box()["y"] < 0 or page.viewport_size["height"] > 2000, \
+        "the players are out of view when Retime is pressed"
+    with page.expect_response(re.compile(r"/v1/jobs/[^/]+/result$"), timeout=120_000) as result_response:
+        page.click("#retime-button")
+    page.wait_for_selector("#retime-result[data-state='done']")
+    return result_response.value.json()
+
+
+def _wait_result_player_in_view(page):
+    # Smooth scrolling: wait until the retimed player is wholly on screen.
+    page.wait_for_function("""() => {
+        const r = document.getElementById('skeleton-output').getBoundingClientRect();
+        return r.height > 0 && r.top >= 0 && r.bottom <= window.innerHeight;
+    }""", timeout=5_000)
+
+
+def test_retime_brings_the_result_playback_into_view_on_a_phone(page, walk_bvh, screenshot):
+    """(At 1280 × 800 the same is checked by the report test below.)"""
+    page.set_viewport_size(PHONE)
+    upload(page, walk_bvh)
+    _retime(page)
+    _wait_result_player_in_view(page)
+    assert page.is_visible("#report-link-row")
+    screenshot(page, "issue14-after-retime-phone", full_page=False)
+
+
+def test_report_shows_every_string_field_it_gets(page, walk_bvh, screenshot):
+    """Today's report through the real server, then one with fields a newer
+    server sends (a method path, plain-words warnings, a string in a nested
+    object, a list of strings), by rewriting the job's result in the browser."""
+    upload(page, walk_bvh)
+    real = _retime(page)["report"]
+    _wait_result_player_in_view(page)  # at the desktop size too
+    text = page.inner_text("#retime-report")
+    for key, value in real.items():
+        if isinstance(value, str) and value:
+            assert value in text, key
+    for note in real.get("notes", []):
+        assert note in text
+
+    warnings = ["Steps slow down: the cadence is 2× slower.", "Feet will slide: about 4× more than the input."]
+
+    def newer(route):
+        response = route.fetch()
+        body = response.json()
+        body["report"] = {**body["report"], "method_path": "overlap-add", "warnings": warnings,
+                          "lct": {**(body["report"].get("lct") or {}), "block_source": "fundamental"},
+                          "future_list": ["first thing", "second thing"]}
+        route.fulfill(response=response, body=json.dumps(body), content_type="application/json")
+
+    page.route(re.compile(r".*/v1/jobs/[^/]+/result$"), newer)
+    page.select_option("#retime-method", "reparam")
+    _retime(page)
+    rows = page.eval_on_selector_all("#retime-report tbody tr", "rs => rs.map(r => [r.children[0].textContent, "
+                                     "r.children[1].textContent, r.children[1].className])")
+    shown = {(name, value) for name, value, _ in rows}
+    assert ("method path", "overlap-add") in shown
+    assert ("LCT block source", "fundamental") in shown
+    assert {("future list", "first thing"), ("future list", "second thing")} <= shown
+    warned = [value for name, value, cls in rows if name == "warning"]
+    assert warned == warnings
+    assert all(cls == "warn" for name, _, cls in rows if name == "warning")
+    assert [name for name, _, _ in rows][1:3] == ["warning", "warning"], "warnings come right after the method"
+    # ...and under the players, where a person looks after a retime.
+    assert page.is_visible("#playback-warnings")
+    assert page.eval_on_selector_all("#playback-warnings li", "ls => ls.map(l => l.textContent)") == warnings
+    assert page.locator("#alerts .alert").count() == 0
+    screenshot(page, "issue14-report-warnings")
+
+
+def test_batch_outputs_are_listed_by_name(page, server, walk_bvh, tmp_path, screenshot):
+    page.set_viewport_size(PHONE)
+    sine = tmp_path / "swing.bvh"
+    sine.write_text(_sine_bvh(fps=60.0, period_s=1.0, n_frames=240))
+    swing_id = httpx.post(f"{server}/v1/motions", files={"file": ("swing.bvh", sine.read_bytes())}).json()["id"]
+    walk_id = upload(page, walk_bvh)
+    page.click("#batch-refresh")
+    page.wait_for_function("id => [...document.querySelectorAll('#batch-motions input')].some(c => c.value === id)",
+                           arg=swing_id)
+    page.locator("#batch-motions input").evaluate_all("cs => cs.forEach(c => { c.checked = false; })")
+    for motion_id in (walk_id, swing_id):
+        page.check(f"#batch-motions input[value='{motion_id}']")
+    page.fill("#retime-value", "2")
+    sent = []
+    page.on("request", lambda r: r.method == "POST" and r.url.endswith("/v1/jobs") and sent.append(r.post_data_json))
+    with page.expect_response(re.compile(r"/v1/jobs/[^/]+/result$"), timeout=120_000) as result_response:
+        page.click("#batch-button")
+    page.wait_for_selector("#batch-result[data-state='done']")
+    result = result_response.value.json()
+    assert sent and sent[0]["operation"] == "batch" and sent[0]["params"]["operation"] == "retime"
+    assert result["n_succeeded"] == 2
+
+    names = {walk_id: walk_bvh.name, swing_id: "swing.bvh"}
+    rows = page.eval_on_selector_all("#batch-outputs tbody tr", """rs => rs.map(r => ({
+        id: r.dataset.outputId, output: r.querySelector('.output-name').textContent,
+        input: r.querySelector('.input-name').textContent, text: r.innerText}))""")
+    assert len(rows) == 2
+    for row, item in zip(rows, result["items"]):
+        assert row["id"] == item["output_motion_id"]
+        assert row["input"] == names[item["motion_id"]]
+        assert row["output"] == names[item["motion_id"]].removesuffix(".bvh") + "_retimed.bvh"
+        assert f"{item['result']['report']['n_frames_out']} frames" in row["text"]
+    assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
+    assert page.eval_on_selector("#batch-panel", "e => e.scrollWidth - e.clientWidth") <= 0
+    screenshot(page, "issue14-batch-phone")
+
+    # The download is the stored output, under the listed name.
+    with page.expect_download() as download:
+        page.locator("#batch-outputs tbody tr").first.locator(".batch-download").click()
+    assert download.value.suggested_filename == rows[0]["output"]
+    got = parse_bvh(open(download.value.path(), encoding="utf-8").read())
+    stored = httpx.get(f"{server}/v1/motions/{rows[0]['id']}").json()
+    assert got.n_frames == len(stored["data"][0])
+    # The picker lists the outputs by those names too.
+    options = page.eval_on_selector_all("#stored-select option", "os => os.map(o => [o.value, o.textContent])")
+    labels = dict(options)
+    for row in rows:
+        assert labels[row["id"]].startswith(row["output"])
+    # "Show" loads an output into the page under its name.
+    page.locator("#batch-outputs tbody tr").nth(1).locator(".batch-show").click()
+    page.wait_for_selector(f"body[data-motion-id='{rows[1]['id']}'][data-state='ready']", timeout=60_000)
+    assert page.inner_text("#motion-summary").startswith(rows[1]["output"])
