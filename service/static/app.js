@@ -699,7 +699,10 @@ function updateScrub() {
 
 function tick(now) {
   if (!state.playing) return;
-  const elapsed = (now - state.lastTick) / 1000;
+  // A frame's timestamp is when the frame began, which can be a little before
+  // the performance.now() taken on Play: never step the clock backwards
+  // (a negative time was frame −1, and the player threw).
+  const elapsed = Math.max(0, (now - state.lastTick) / 1000);
   state.lastTick = now;
   state.time = (state.time + elapsed) % clockSpan();
   updateScrub();

@@ -326,9 +326,11 @@ def test_keyboard_drives_the_page(page, walk_bvh):
     # Tab order reaches every control, in reading order.
     page.focus("a.skip")  # the first stop on the page
     seen = []
-    for _ in range(40):
+    for _ in range(60):  # up to the last wanted control (more Tabs would wrap round to the skip link)
         page.keyboard.press("Tab")
         seen.append(page.evaluate("() => document.activeElement && document.activeElement.id"))
+        if seen[-1] == "retime-button":
+            break
     wanted = ["bvh-file", "upload-button", "stored-select", "load-button", "play-button", "scrub",
               "channel-select", "retime-value", "retime-method", "retime-loop", "retime-button"]
     positions = [seen.index(w) for w in wanted]

@@ -256,3 +256,17 @@ def test_batch_outputs_are_listed_by_name(page, server, walk_bvh, tmp_path, scre
     page.locator("#batch-outputs tbody tr").nth(1).locator(".batch-show").click()
     page.wait_for_selector(f"body[data-motion-id='{rows[1]['id']}'][data-state='ready']", timeout=60_000)
     assert page.inner_text("#motion-summary").startswith(rows[1]["output"])
+
+
+def test_play_survives_a_frame_stamped_before_the_press(page, walk_bvh):
+    """requestAnimationFrame's timestamp is when the frame began, which can be
+    before the performance.now() read on Play; the clock must not step back
+    (it did, to frame −1, and the player threw). Frames stamped 50 ms early
+    make that happen on every run."""
+    upload(page, walk_bvh)
+    page.evaluate("() => { window.requestAnimationFrame = (cb) => setTimeout(() => cb(performance.now() - 50), 16); }")
+    page.click("#play-button")
+    page.wait_for_function("() => Number(document.getElementById('skeleton-input').dataset.frame) > 5", timeout=10_000)
+    page.click("#play-button")
+    assert page.get_attribute("body", "data-playing") == "false"
+    assert page.console_errors == []
