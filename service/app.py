@@ -18,7 +18,6 @@ from typing import Any, AsyncIterator
 import anyio
 import anyio.to_thread  # noqa: F401  (the limiter's users)
 from fastapi import FastAPI
-from fastapi.staticfiles import StaticFiles
 from fastapi.openapi.utils import get_openapi
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
@@ -26,25 +25,31 @@ from starlette.concurrency import run_in_threadpool
 
 from .docs_ui import install_docs
 from .errors import install_error_handlers
-from .head import HeadAsGetMiddleware
+from .http_conventions import PageFiles, install_http_conventions, network_exposure_warning
 from .jobs import create_queue
 from .motion_input import BodyLimitMiddleware
 from .routers import health, jobs, motions
 from .routers import operations as operation_routes
-from .schemas import MotionJSON
+from .schemas import MotionJSON, document_server
 from .settings import Settings
 from .store import open_store
+from .version import __version__
 
 __all__ = ["create_app", "API_VERSION"]
 
-API_VERSION = "1.0.0"
+# The contract's info.version is the package's: one number to read, in
+# pyproject.toml, for the code, the wheel and the API it serves.
+API_VERSION = __version__
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 log = logging.getLogger("cadence.api")
 
 
-def _add_model_schemas(app: FastAPI, models: list[type[BaseModel]]) -> None:
+def _add_model_schemas(app: FastAPI, models: list[type[BaseModel]], settings: Settings) -> None:
     """Put models whose bodies the routes read by hand (so FastAPI never sees
-    them) into ``components.schemas``, where the routes' ``$ref``s point."""
+    them) into ``components.schemas``, where the routes' ``$ref``s point; then
+    state this server's own limits and conventions in the document
+    (``service.openapi.document_server``)."""
+
     def openapi() -> dict[str, Any]:
         if app.openapi_schema:
             return app.openapi_schema
@@ -55,6 +60,7 @@ def _add_model_schemas(app: FastAPI, models: list[type[BaseModel]]) -> None:
         components = schema.setdefault("components", {}).setdefault("schemas", {})
         for name, definition in defs.get("$defs", {}).items():
             components.setdefault(name, definition)
+        document_server(schema, settings)
         app.openapi_schema = schema
         return schema
 
@@ -66,6 +72,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        warning = network_exposure_warning(settings.host, settings)
+        if warning:
+            log.warning("cadence: %s", warning)
         store = await run_in_threadpool(open_store, settings)
         app.state.compute_limiter = anyio.CapacityLimiter(settings.sync_concurrency or os.cpu_count() or 1)
         queue = None
@@ -100,16 +109,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.queue = None
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
-    app.add_middleware(HeadAsGetMiddleware)
+    # HEAD, gzip, API keys and CORS, outside the body limit (service.http_conventions).
+    install_http_conventions(app, settings)
 
     app.include_router(health.router)
     app.include_router(motions.router)
     app.include_router(operation_routes.router)
     app.include_router(jobs.router)
 
-    _add_model_schemas(app, [MotionJSON, *operation_routes.body_models()])
+    _add_model_schemas(app, [MotionJSON, *operation_routes.body_models()], settings)
     install_docs(app)
 
-    # The web page (package data), after every API route so it never shadows one.
-    app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="web")
+    # The web page (package data), after every API route so it never shadows one;
+    # it also answers what no route took: 405 with the path's Allow, or 404.
+    app.mount("/", PageFiles(router=app.router, directory=STATIC_DIR, html=True), name="web")
     return app

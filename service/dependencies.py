@@ -6,11 +6,12 @@ All three live in ``request.app.state`` (set by the lifespan in
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import Depends, Request
 
 from .errors import ProblemException
+from .jobs.base import JobQueue
 from .settings import Settings
 from .store.base import Store
 
@@ -28,7 +29,7 @@ def get_store(request: Request) -> Store:
     return store
 
 
-def get_queue(request: Request) -> Any:
+def get_queue(request: Request) -> JobQueue:
     queue = getattr(request.app.state, "queue", None)
     if queue is None:
         raise ProblemException(
@@ -39,4 +40,4 @@ def get_queue(request: Request) -> Any:
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 StoreDep = Annotated[Store, Depends(get_store)]
-QueueDep = Annotated[Any, Depends(get_queue)]
+QueueDep = Annotated[JobQueue, Depends(get_queue)]

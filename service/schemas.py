@@ -12,6 +12,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from .settings import Settings
+
 __all__ = [
     "Health",
     "Ready",
@@ -25,6 +27,8 @@ __all__ = [
     "EXAMPLE_MOTION",
     "motion_upload_body",
     "operation_body",
+    "document_server",
+    "BEARER_SCHEME",
 ]
 
 
@@ -159,3 +163,65 @@ def operation_body(params_model: type[BaseModel]) -> dict[str, Any]:
             "multipart/form-data": {"schema": {"type": "object", "properties": form_props, "required": ["file"]}},
         },
     }
+
+
+# -- what the server states about itself in its OpenAPI document ---------------------
+
+BEARER_SCHEME = "apiKey"
+_PROBLEM = {"application/problem+json": {"schema": {"type": "object"}}}
+
+
+def _value_schema(prop: dict[str, Any]) -> dict[str, Any]:
+    """The non-null branch of an ``anyOf: [X, null]`` property (or the property itself)."""
+    for branch in prop.get("anyOf", ()):
+        if branch.get("type") != "null":
+            return branch
+    return prop
+
+
+def _set_range(prop: dict[str, Any] | None, minimum: float | None, maximum: float) -> None:
+    if prop is None:
+        return
+    value = _value_schema(prop)
+    if minimum is not None:
+        value.pop("exclusiveMinimum", None)
+        value["minimum"] = minimum
+    value["maximum"] = maximum
+
+
+def document_server(schema: dict[str, Any], settings: Settings) -> dict[str, Any]:
+    """State ``settings``' limits and the service's conventions in ``schema`` (in place).
+
+    The params models validate wide bounds (a sanity check); the limits this
+    server enforces (``CADENCE_MIN_FACTOR``/``CADENCE_MAX_FACTOR``,
+    ``CADENCE_MAX_FRAMES``: 422 past them) are settings, so the document takes
+    them from ``settings``. Every 202 declares its ``Location``, and every
+    ``/v1`` operation the optional bearer key.
+    """
+    retime_forms = [schema.get("components", {}).get("schemas", {}).get("RetimeParams", {})]
+    body = schema.get("paths", {}).get("/v1/retime", {}).get("post", {}).get("requestBody", {})
+    retime_forms += [media.get("schema", {}) for media in body.get("content", {}).values()]
+    for form in retime_forms:
+        props = form.get("properties", {})
+        _set_range(props.get("factor"), settings.min_factor, settings.max_factor)
+        _set_range(props.get("frames"), None, settings.max_frames)
+
+    schema.setdefault("components", {}).setdefault("securitySchemes", {})[BEARER_SCHEME] = {
+        "type": "http", "scheme": "bearer",
+        "description": "Only when the server sets CADENCE_API_KEYS: then every /v1 call needs "
+                       "`Authorization: Bearer <key>` (401 without). /healthz, /readyz, the page and "
+                       "/docs stay open."}
+    for path, operations in schema.get("paths", {}).items():
+        for operation in operations.values():
+            responses = operation.setdefault("responses", {})
+            if "202" in responses:
+                headers = responses["202"].setdefault("headers", {})
+                headers.setdefault("Location", {"description": "The job to poll: /v1/jobs/{id}.",
+                                                "schema": {"type": "string"}})
+            if path.startswith("/v1/"):
+                # Anonymous ({}) or a bearer key: the key is optional in this contract.
+                operation["security"] = [{}, {BEARER_SCHEME: []}]
+                responses.setdefault("401", {"description": "An API key is needed (CADENCE_API_KEYS is "
+                                                            "set) and none, or a wrong one, was sent",
+                                             "content": _PROBLEM})
+    return schema

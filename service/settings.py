@@ -9,10 +9,10 @@ reach it through ``service.dependencies.get_settings`` (never a module global).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 __all__ = ["Settings"]
 
@@ -61,6 +61,32 @@ class Settings(BaseSettings):
     store_backend: Literal["sqlite", "postgres"] = "sqlite"
     database_url: str = ""
     database_pool_size: int = Field(8, ge=1, description="PostgreSQL connections per process.")
+
+    # -- HTTP conventions (service/http_conventions.py) --------------------------
+    # A list setting reads "a,b,c" (or a JSON list) from the environment.
+    cors_origins: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="Origins a browser page may call the API from (CORS), e.g. "
+        "'https://tools.example.com'; '*' for any. Empty (the default): no CORS headers.")
+    api_keys: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, repr=False, description="Keys that open /v1/* (Authorization: Bearer <key>). "
+        "Empty (the default): no key needed; /healthz, /readyz, the page and /docs are always open.")
+    gzip_min_bytes: int = Field(4096, ge=0, description="Answers at least this long are gzipped for clients "
+                                "that accept it.")
+    gzip_level: int = Field(1, ge=0, le=9, description="zlib level of those answers (0: no compression). "
+                            "1 by default: about half the size of a motion's JSON for a tenth of level 9's CPU.")
+    max_wait_s: float = Field(60.0, ge=0, description="Longest hold of GET /v1/jobs/{id} with Prefer: wait=N.")
+
+    @field_validator("cors_origins", "api_keys", mode="before")
+    @classmethod
+    def _split_list(cls, value: Any) -> Any:
+        if isinstance(value, str):
+            text = value.strip()
+            if text.startswith("["):
+                import json
+
+                return json.loads(text)
+            return [item.strip() for item in text.split(",") if item.strip()]
+        return value
 
     @model_validator(mode="after")
     def _check_ranges(self) -> "Settings":

@@ -9,11 +9,14 @@ so store calls and params validation never block the event loop.
 
 from __future__ import annotations
 
+import re
+import time
 from datetime import datetime, timezone
 from typing import Any, Literal
 
+import anyio
 import orjson
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Header, Query, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -21,9 +24,10 @@ from motioncore.errors import MotionError
 from motioncore.motion_json import motion_from_json
 from service.dependencies import QueueDep, SettingsDep, StoreDep
 from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
+from service.jobs.base import JobQueue
 from service.jobs.runner import UnknownOperationError, operation_names, validate_job
 from service.negotiation import BVH, JSON, bvh_text, choose
-from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord
+from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord, Store
 
 __all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
 
@@ -100,7 +104,7 @@ def job_out(job: JobRecord) -> JobOut:
     )
 
 
-def _get(store: Any, job_id: str) -> JobRecord:
+def _get(store: Store, job_id: str) -> JobRecord:
     job = store.get_job(job_id)
     if job is None:
         raise NotFound(f"no job with id {job_id!r}", job_id=job_id)
@@ -155,10 +159,60 @@ def list_job_operations() -> list[str]:
     return operation_names()
 
 
-@router.get("/{job_id}", operation_id="getJob", response_model=JobOut, summary="A job's status and progress",
-            responses=_JOB_RESPONSES)
-def get_job(job_id: str, store: StoreDep) -> JobOut:
-    return job_out(_get(store, job_id))
+_WAIT = re.compile(r"(?:^|,)\s*wait\s*=\s*\"?(\d+(?:\.\d+)?)\"?\s*(?:;[^,]*)?(?=,|$)", re.IGNORECASE)
+
+
+def requested_wait_s(prefer: str | None) -> float | None:
+    """The seconds of a ``wait=N`` preference (RFC 7240 §4.3) in a Prefer header, or None."""
+    if not prefer:
+        return None
+    match = _WAIT.search(prefer)
+    return float(match.group(1)) if match else None
+
+
+# The hold re-reads the store: often at first (a short job ends within a few
+# polls), then at most every half second.
+_FIRST_POLL_S, _MAX_POLL_S = 0.02, 0.5
+
+
+@router.get(
+    "/{job_id}",
+    operation_id="getJob",
+    response_model=JobOut,
+    summary="A job's status and progress",
+    description="With `Prefer: wait=N` (RFC 7240) the answer is held until the job ends or N seconds "
+    "pass (at most CADENCE_MAX_WAIT_S), then says `Preference-Applied: wait=<seconds held at most>`: "
+    "one request instead of a polling loop.",
+    responses={200: {"headers": {"Preference-Applied": {
+        "description": "`wait=<s>` when a wait preference was honoured", "schema": {"type": "string"}}}},
+        **_JOB_RESPONSES},
+)
+async def get_job(
+    job_id: str,
+    store: StoreDep,
+    settings: SettingsDep,
+    response: Response,
+    prefer: str | None = Header(None, description="'wait=N' (RFC 7240): hold the answer until the job "
+                                                  "ends or N seconds pass."),
+) -> JobOut:
+    # The store is blocking I/O: every read goes to the thread pool, and the hold
+    # itself sleeps on the event loop, so a held request costs no thread.
+    job = await anyio.to_thread.run_sync(_get, store, job_id)
+    wait_s = requested_wait_s(prefer)
+    if wait_s is None:
+        return job_out(job)
+    wait_s = min(wait_s, settings.max_wait_s)
+    response.headers["Preference-Applied"] = f"wait={wait_s:g}"
+    deadline = time.monotonic() + wait_s
+    poll_s = _FIRST_POLL_S
+    while job.status not in TERMINAL_STATUSES:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        await anyio.sleep(min(poll_s, left))
+        poll_s = min(poll_s * 2, _MAX_POLL_S)
+        job = await anyio.to_thread.run_sync(_get, store, job_id)
+    return job_out(job)
 
 
 @router.get(
@@ -215,4 +269,5 @@ def cancel_job(job_id: str, queue: QueueDep, response: Response) -> JobOut:
         raise NotFound(f"no job with id {job_id!r}", job_id=job_id)
     if job.status == "running":
         response.status_code = 202
+        response.headers["Location"] = f"/v1/jobs/{job.job_id}"
     return job_out(job)

@@ -1,0 +1,245 @@
+"""The HTTP conventions every route shares: 405 + ``Allow``, CORS, gzip, API keys.
+
+``install_http_conventions(app, settings)`` adds, from the outside in:
+
+1. CORS (Starlette's ``CORSMiddleware``) for ``settings.cors_origins``, only when
+   some are configured. Outermost, so a preflight is answered before the key
+   check (a browser sends no ``Authorization`` on it) and a 401 carries the
+   CORS headers the page needs to read it.
+2. API keys (``APIKeyMiddleware``) for ``settings.api_keys``, only when some
+   are configured: ``/v1/*`` needs ``Authorization: Bearer <key>``; the health
+   probes, the page, ``/docs`` and ``/openapi.json`` stay open.
+3. ``HEAD`` as ``GET`` (``service.head``).
+4. gzip (``CompressionMiddleware``) inside ``HEAD``, so a ``HEAD`` answers the
+   compressed ``GET``'s ``Content-Length`` and ``Content-Encoding``.
+
+The 405 is not a middleware: ``PageFiles`` (the page, mounted at ``/``) is
+what the router reaches when no route matched path *and* method, so only
+those requests pay for the question "does an API route have this path?".
+"""
+
+from __future__ import annotations
+
+import hmac
+import ipaddress
+import logging
+import os
+from typing import Iterable
+
+from fastapi import FastAPI
+from starlette.datastructures import Headers, MutableHeaders
+from starlette.exceptions import HTTPException
+from starlette.middleware.cors import CORSMiddleware
+from starlette.middleware.gzip import GZipMiddleware
+from starlette.routing import Match, Mount, Router
+from starlette.staticfiles import StaticFiles
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from .errors import problem_response
+from .head import HeadAsGetMiddleware
+from .settings import Settings
+
+__all__ = [
+    "install_http_conventions",
+    "PageFiles",
+    "APIKeyMiddleware",
+    "CompressionMiddleware",
+    "allowed_methods",
+    "network_exposure_warning",
+    "PROTECTED_PREFIX",
+    "CORS_EXPOSED_HEADERS",
+]
+
+log = logging.getLogger("cadence.api")
+
+PROTECTED_PREFIX = "/v1/"
+# What a page on another origin may read of an answer (beyond the CORS-safelisted ones).
+CORS_EXPOSED_HEADERS = ["Location", "Retry-After", "ETag", "Preference-Applied", "Content-Disposition",
+                        "Accept-Post"]
+CORS_ALLOWED_HEADERS = ["Authorization", "Content-Type", "Accept", "Prefer", "If-None-Match"]
+
+
+# -- 405 Method Not Allowed ---------------------------------------------------------
+
+
+_METHODS = ("GET", "POST", "PUT", "PATCH", "DELETE")
+
+
+def allowed_methods(router: Router, scope: Scope) -> set[str]:
+    """The methods some route (not mount) answers at ``scope``'s path.
+
+    Starlette's router answers 405 only when a route matches the path and no
+    other route matches at all; the page mounted at ``/`` matches everything,
+    so without this every wrong method fell through to it. Each method is
+    asked of the routes as they match a request (FastAPI may nest included
+    routers, so their ``methods`` are not all in ``router.routes``). ``HEAD``
+    goes with ``GET`` (``service.head`` answers it for every ``GET``).
+    """
+    routes = [route for route in router.routes if not isinstance(route, Mount)]
+    methods = {method for method in _METHODS
+               if any(route.matches({**scope, "method": method})[0] is Match.FULL for route in routes)}
+    if "GET" in methods:
+        methods.add("HEAD")
+    return methods
+
+
+def _allow_header(methods: Iterable[str]) -> str:
+    order = ["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"]
+    return ", ".join(sorted(methods, key=lambda m: (order.index(m) if m in order else len(order), m)))
+
+
+class PageFiles(StaticFiles):
+    """The web page's files, and the answer for every request no route took.
+
+    A path an API route has, asked with another method, is 405 with that
+    path's ``Allow``; another method than ``GET``/``HEAD`` on a file of the
+    page is 405 ``Allow: GET, HEAD``; on anything else it is 404 (Starlette's
+    ``StaticFiles`` would say 405 for any path).
+    """
+
+    def __init__(self, *, router: Router, directory: str | os.PathLike[str], html: bool = True) -> None:
+        super().__init__(directory=directory, html=html)
+        self._router = router
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http":
+            methods = allowed_methods(self._router, scope)
+            if methods:
+                raise HTTPException(405, headers={"Allow": _allow_header(methods)})
+            if scope["method"] not in ("GET", "HEAD") and not self._is_page_path(scope):
+                raise HTTPException(404)
+        await super().__call__(scope, receive, send)
+
+    def _is_page_path(self, scope: Scope) -> bool:
+        path = self.get_path(scope)
+        if path in ("", "."):
+            return True
+        _, stat = self.lookup_path(path)
+        return stat is not None
+
+
+# -- API keys -------------------------------------------------------------------------
+
+
+class APIKeyMiddleware:
+    """``/v1/*`` needs ``Authorization: Bearer <key>`` with one of ``keys``.
+
+    401 problem+json otherwise, with ``WWW-Authenticate: Bearer`` (RFC 6750:
+    ``error="invalid_token"`` when a key was sent but is not one of these).
+    Keys are compared in constant time, every key every time.
+    """
+
+    def __init__(self, app: ASGIApp, *, keys: Iterable[str]) -> None:
+        self.app = app
+        self._keys = [k.encode() for k in keys if k]
+        if not self._keys:
+            raise ValueError("APIKeyMiddleware needs at least one key")
+
+    def _accepts(self, token: bytes) -> bool:
+        ok = False
+        for key in self._keys:
+            ok |= hmac.compare_digest(token, key)
+        return ok
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        path = scope.get("path", "")
+        if scope["type"] != "http" or not (path.startswith(PROTECTED_PREFIX) or path == PROTECTED_PREFIX[:-1]):
+            await self.app(scope, receive, send)
+            return
+        authorization = Headers(scope=scope).get("authorization", "")
+        scheme, _, token = authorization.partition(" ")
+        if scheme.lower() == "bearer" and self._accepts(token.strip().encode()):
+            await self.app(scope, receive, send)
+            return
+        if authorization:
+            detail = "the API key sent is not one this server accepts"
+            challenge = 'Bearer realm="cadence", error="invalid_token"'
+        else:
+            detail = "this server needs an API key: send Authorization: Bearer <key> (CADENCE_API_KEYS)"
+            challenge = 'Bearer realm="cadence"'
+        response = problem_response(
+            {"type": "urn:cadence:problem:unauthorized", "title": "Unauthorized", "status": 401, "detail": detail},
+            headers={"WWW-Authenticate": challenge}, instance=path)
+        await response(scope, receive, send)
+
+
+def network_exposure_warning(host: str, settings: Settings) -> str | None:
+    """The warning to print when ``host`` is reachable from other machines and no key is set.
+
+    API keys are off unless configured. On a loopback address that is safe
+    (only this machine can connect); on ``0.0.0.0``, ``::`` or a LAN address
+    anyone who reaches the port can upload, compute and delete.
+    """
+    if settings.api_keys:
+        return None
+    name = host.strip("[]")
+    if name == "localhost":
+        return None
+    try:
+        if ipaddress.ip_address(name).is_loopback:
+            return None
+    except ValueError:
+        pass  # a host name: assume it is reachable
+    return (f"serving on {host} without API keys: anyone who can reach this port can use the API "
+            "(set CADENCE_API_KEYS, or bind 127.0.0.1)")
+
+
+# -- compression -------------------------------------------------------------------------
+
+
+class CompressionMiddleware:
+    """Starlette's ``GZipMiddleware``, with validators that stay honest.
+
+    A gzipped answer is a different representation, so its strong ``ETag``
+    becomes weak (``W/"..."``, as nginx does). ``If-None-Match`` compares
+    weakly (RFC 9110 §13.1.2), so the ``W/`` of a tag sent back is dropped
+    before the routes compare it with their strong tags: the 304 still
+    happens for a client that cached the compressed answer.
+    """
+
+    def __init__(self, app: ASGIApp, *, minimum_size: int, compresslevel: int) -> None:
+        self.app = app
+        self._gzip = GZipMiddleware(app, minimum_size=minimum_size, compresslevel=compresslevel)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = Headers(scope=scope)
+        if "w/" in headers.get("if-none-match", "").lower():
+            raw = [(k, v) for k, v in scope["headers"] if k != b"if-none-match"]
+            tags = [t.strip() for t in headers["if-none-match"].split(",")]
+            raw.append((b"if-none-match", ", ".join(t[2:] if t[:2] in ("W/", "w/") else t for t in tags).encode()))
+            scope = {**scope, "headers": raw}
+
+        async def send_with_weak_etag(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                out = MutableHeaders(raw=message["headers"])
+                etag = out.get("etag")
+                if etag and not etag.startswith("W/") and "content-encoding" in out:
+                    out["ETag"] = f"W/{etag}"
+            await send(message)
+
+        await self._gzip(scope, receive, send_with_weak_etag)
+
+
+# -- wiring ---------------------------------------------------------------------------------
+
+
+def install_http_conventions(app: FastAPI, settings: Settings) -> None:
+    """Add the middlewares above to ``app`` (after its inner ones: ``add_middleware`` wraps)."""
+    if settings.gzip_level > 0:
+        app.add_middleware(CompressionMiddleware, minimum_size=settings.gzip_min_bytes,
+                           compresslevel=settings.gzip_level)
+    app.add_middleware(HeadAsGetMiddleware)
+    if settings.api_keys:
+        app.add_middleware(APIKeyMiddleware, keys=settings.api_keys)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "HEAD", "POST", "DELETE"],
+            allow_headers=CORS_ALLOWED_HEADERS,
+            expose_headers=CORS_EXPOSED_HEADERS,
+            max_age=600,
+        )
