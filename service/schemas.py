@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+import orjson
 from pydantic import BaseModel, ConfigDict, Field
 
 from .settings import Settings
@@ -149,13 +150,46 @@ def motion_upload_body() -> dict[str, Any]:
     }
 
 
+_FILE_PART = {"type": "string", "format": "binary", "description": "A BVH file, or the JSON form."}
+
+
+def _form_property(prop: dict[str, Any], example: Any) -> dict[str, Any]:
+    """One multipart form field: the JSON property as a form can send it.
+
+    A form has no null: an optional field is a field left empty (the server
+    ignores empty fields), so the ``anyOf [X, null]`` becomes X. Objects and
+    arrays travel as JSON text (no contentMediaType: Swagger UI would draw a file input). ``example`` is what Swagger UI's "Try it out"
+    prefills: the model's own example value, the default when there is one,
+    else empty (so a default try sends only what the model's example sends;
+    Swagger would otherwise fill every number with 0 and every object with
+    ``additionalProp1``).
+    """
+    value = _value_schema(prop)
+    field = {k: v for k, v in value.items() if k not in ("title",)}
+    if "description" in prop:
+        field["description"] = prop["description"]
+    if "default" in prop and prop["default"] is not None:
+        field["default"] = prop["default"]
+    if field.get("type") in ("object", "array") or "$ref" in field or "additionalProperties" in field:
+        shape = "object" if field.get("type") != "array" else "array"
+        field = {"type": "string",
+                 "description": f"{prop.get('description', '')} (a JSON {shape}, as text)".strip()}
+        example = None if example is None else orjson.dumps(example).decode()
+    if example is not None:
+        field["example"] = example
+    elif "default" not in field:
+        field["example"] = ""
+    return field
+
+
 def operation_body(params_model: type[BaseModel]) -> dict[str, Any]:
     """OpenAPI requestBody of an operation: its params as JSON (with ``motion`` or
     ``motion_id``), or as a multipart form with a ``file`` part."""
     schema = params_model.model_json_schema(ref_template="#/components/schemas/{model}")
+    examples = schema.get("examples") or [{}]
+    example = {k: v for k, v in examples[0].items() if k not in ("motion", "motion_id")}
     props = {k: v for k, v in schema.get("properties", {}).items() if k not in ("motion", "motion_id")}
-    form_props = {"file": {"type": "string", "format": "binary", "description": "A BVH file, or the JSON form."},
-                  **props}
+    form_props = {"file": _FILE_PART, **{k: _form_property(v, example.get(k)) for k, v in props.items()}}
     return {
         "required": True,
         "content": {
