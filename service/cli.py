@@ -5,13 +5,19 @@
     cadence serve --host 127.0.0.1 --port 8000 --data-dir ./data
     cadence retime walk.bvh --duration 3.7 --loop -o walk_3.7s.bvh        # local core
     cadence retime walk.bvh --factor 2 -o slow.bvh --url http://host:8000  # on a server
+    cat walk.bvh | cadence retime - --factor 2 -o - > slow.bvh              # a pipe: - is stdin/stdout
     cadence cycles walk.bvh
     cadence batch clips/ --factor 1.5 -o out/                              # progress bar
+    cadence batch clips/ --pattern '**/*.bvh' --factor 2 -o out/           # keeps clips/'s folder tree
     cadence worker                                                          # a Celery worker (scale-out)
+    cadence --version
 
 Every command runs on the local core (``motioncore``) unless ``--url`` names a
-server; then it goes through ``service.client.CadenceClient``. Errors print one
-line to stderr and exit with status 1 (2 for bad usage).
+server; then it goes through ``service.client.CadenceClient`` (``--api-key`` or
+``CADENCE_API_KEY`` for a server with keys). Errors print one line to stderr
+and exit with status 1 (2 for bad usage); a server that does not answer is one
+line naming its URL. Results go to stdout only when ``-o -`` asks; every
+message goes to stderr, so a pipe carries nothing but BVH.
 """
 
 from __future__ import annotations
@@ -32,6 +38,24 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+STDIO = "-"
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from service.version import __version__
+
+        typer.echo(f"cadence {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: bool = typer.Option(False, "--version", callback=_show_version, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    """Cadence: change how long a motion lasts without changing what the motion is (BVH in, BVH out)."""
 
 
 class Method(str, Enum):
@@ -57,17 +81,39 @@ def _target(duration: float | None, factor: float | None, frames: int | None) ->
 # -- local core -------------------------------------------------------------------
 
 
-def _retime_local(path: Path, target: dict[str, Any], *, method: str, loop: bool) -> tuple[Any, dict[str, Any]]:
+def _read_input(source: str) -> tuple[str, bytes]:
+    """(name for messages, bytes) of a file path, or of stdin for ``-``."""
+    if source == STDIO:
+        return "<stdin>", sys.stdin.buffer.read()
+    path = Path(source)
+    if not path.is_file():
+        raise _fail(f"{source}: no such file", code=2)
+    return path.name, path.read_bytes()
+
+
+def _write_output(target: str, text: str) -> None:
+    """Write BVH text to a file, or to stdout for ``-``."""
+    if target == STDIO:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        Path(target).write_text(text)
+
+
+def _retime_local(bvh_text: str, target: dict[str, Any], *, method: str, loop: bool) -> tuple[Any, dict[str, Any]]:
     """(retimed Motion, report dict) on the local core."""
     import motioncore
     from motioncore.retime import retime as core_retime
 
-    motion = motioncore.read_bvh(path)
+    motion = motioncore.parse_bvh(bvh_text)
     result = core_retime(motion, method=method, loop=loop, **target)
-    out = result.motion if hasattr(result, "motion") else motion.with_data(result.data)
-    report = result.report
-    report_dict = report.to_dict() if hasattr(report, "to_dict") else dict(report) if report else {}
-    return out, report_dict
+    return result.motion, result.report.to_dict()
+
+
+def _client(url: str, api_key: str | None) -> Any:
+    from service.client import CadenceClient
+
+    return CadenceClient(url, api_key=api_key)
 
 
 def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool]) -> tuple[str, str | None]:
@@ -76,11 +122,12 @@ def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool]) -> tu
 
     src, dst, target, method, loop = args
     try:
-        out, _ = _retime_local(src, target, method=method, loop=loop)
+        out, _ = _retime_local(src.read_text(), target, method=method, loop=loop)
+        dst.parent.mkdir(parents=True, exist_ok=True)
         motioncore.write_bvh(out, dst)
     except (OSError, ValueError) as exc:
-        return src.name, str(exc)
-    return src.name, None
+        return str(src), str(exc)
+    return str(src), None
 
 
 # -- commands ---------------------------------------------------------------------
@@ -108,48 +155,65 @@ def serve(
         overrides["workers"] = workers
     settings = Settings(**overrides)
     typer.echo(f"cadence: serving on http://{host}:{port} (data in {Path(settings.data_dir).resolve()})", err=True)
+    # The app warns too (its lifespan reads settings.host, which is this host).
     uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)
+
+
+API_KEY_OPTION = typer.Option(None, "--api-key", envvar="CADENCE_API_KEY",
+                              help="With --url: the server's API key (sent as Authorization: Bearer).")
 
 
 @app.command()
 def retime(
-    input: Path = typer.Argument(..., exists=True, dir_okay=False, readable=True, help="Input BVH file."),
-    output: Path = typer.Option(..., "-o", "--output", help="Output BVH file."),
+    input: str = typer.Argument(..., help="Input BVH file, or - for stdin."),
+    output: str = typer.Option(..., "-o", "--output", help="Output BVH file, or - for stdout."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Target duration, s."),
     factor: Optional[float] = typer.Option(None, "--factor", help="Output length / input length."),
     frames: Optional[int] = typer.Option(None, "--frames", help="Target frame count."),
     loop: bool = typer.Option(False, "--loop", help="Make the result loop seamlessly."),
     method: Method = typer.Option(Method.auto, "--method", help="Retiming method."),
     url: Optional[str] = typer.Option(None, "--url", help="Run on this Cadence server instead of locally."),
-    report: bool = typer.Option(False, "--report", help="Print the quality report as JSON."),
+    api_key: Optional[str] = API_KEY_OPTION,
+    report: bool = typer.Option(False, "--report", help="Print the quality report as JSON (to stderr "
+                                "when the result goes to stdout)."),
 ) -> None:
     """Retime one BVH file to a duration, a factor or a frame count."""
     target = _target(duration, factor, frames)
+    name, raw = _read_input(input)
     try:
         if url:
-            from service.client import CadenceAPIError, CadenceClient
+            from service.client import CadenceError
 
             try:
-                with CadenceClient(url) as client:
-                    text = client.retime(bvh=input, method=method.value, loop=loop, accept="bvh", **target)
-            except CadenceAPIError as exc:
+                with _client(url, api_key) as client:
+                    if report:
+                        answer = client.retime(bvh=raw, method=method.value, loop=loop, **target)
+                        import motioncore
+                        from motioncore.motion_json import motion_from_json
+
+                        text = motioncore.format_bvh(motion_from_json(answer["motion"]))
+                        report_dict = answer["report"]
+                    else:
+                        text = client.retime(bvh=raw, method=method.value, loop=loop, accept="bvh", **target)
+            except CadenceError as exc:
                 raise _fail(str(exc)) from None
-            output.write_text(text)
             n_frames = _frames_in_bvh_text(text)
         else:
             import motioncore
 
-            out, report_dict = _retime_local(input, target, method=method.value, loop=loop)
-            motioncore.write_bvh(out, output)
+            out, report_dict = _retime_local(raw.decode("utf-8", errors="replace"), target,
+                                             method=method.value, loop=loop)
+            text = motioncore.format_bvh(out)
             n_frames = out.n_frames
-            if report:
-                import orjson
-
-                typer.echo(orjson.dumps(report_dict, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY,
-                                        default=str).decode())
+        _write_output(output, text)
     except (OSError, ValueError) as exc:
-        raise _fail(str(exc)) from None
-    typer.echo(f"{output}: {n_frames} frames", err=True)
+        raise _fail(f"{name}: {exc}") from None
+    if report:
+        import orjson
+
+        typer.echo(orjson.dumps(report_dict, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY,
+                                default=str).decode(), err=output == STDIO)
+    typer.echo(f"{'<stdout>' if output == STDIO else output}: {n_frames} frames", err=True)
 
 
 def _frames_in_bvh_text(text: str) -> int | None:
@@ -164,38 +228,41 @@ def _frames_in_bvh_text(text: str) -> int | None:
 
 @app.command()
 def cycles(
-    input: Path = typer.Argument(..., exists=True, dir_okay=False, readable=True, help="Input BVH file."),
+    input: str = typer.Argument(..., help="Input BVH file, or - for stdin."),
     url: Optional[str] = typer.Option(None, "--url", help="Ask this Cadence server instead of the local core."),
+    api_key: Optional[str] = API_KEY_OPTION,
     as_json: bool = typer.Option(False, "--json", help="Print the whole analysis as JSON."),
 ) -> None:
     """Print the fundamental cycle and the per-group cycles of a BVH file."""
     import orjson
 
+    name, raw = _read_input(input)
     try:
         if url:
-            from service.client import CadenceAPIError, CadenceClient
+            from service.client import CadenceError
 
             try:
-                with CadenceClient(url) as client:
-                    analysis = client.cycles(bvh=input)
-            except CadenceAPIError as exc:
+                with _client(url, api_key) as client:
+                    analysis: dict[str, Any] = dict(client.cycles(bvh=raw))
+            except CadenceError as exc:
                 raise _fail(str(exc)) from None
         else:
             import motioncore
             from motioncore.cycles import detect_cycles
 
-            analysis = detect_cycles(motioncore.read_bvh(input), track=as_json).to_dict()
+            motion = motioncore.parse_bvh(raw.decode("utf-8", errors="replace"))
+            analysis = detect_cycles(motion, track=as_json).to_dict()
     except (OSError, ValueError) as exc:
-        raise _fail(str(exc)) from None
+        raise _fail(f"{name}: {exc}") from None
     if as_json:
         typer.echo(orjson.dumps(analysis, option=orjson.OPT_INDENT_2).decode())
         return
     fundamental = analysis.get("fundamental", analysis)
-    typer.echo(f"{input.name}: {_cycle_line(fundamental)}")
+    typer.echo(f"{name}: {_cycle_line(fundamental)}")
     groups = analysis.get("groups") or {}
     items = groups.items() if isinstance(groups, dict) else ((g.get("name", "?"), g) for g in groups)
-    for name, group in items:
-        typer.echo(f"  {name:<16} {_cycle_line(group)}")
+    for group_name, group in items:
+        typer.echo(f"  {group_name:<16} {_cycle_line(group)}")
 
 
 def _cycle_line(c: dict[str, Any]) -> str:
@@ -206,17 +273,42 @@ def _cycle_line(c: dict[str, Any]) -> str:
             f"confidence {c.get('confidence', float('nan')):.2f}")
 
 
+def _batch_plan(folder: Path, pattern: str, output_dir: Path, *, overwrite: bool) -> list[tuple[Path, Path]]:
+    """(source, destination) pairs: each match's path under ``folder`` is kept under
+    ``output_dir``, so ``a/walk.bvh`` and ``b/walk.bvh`` stay two files. Refuses
+    (exit 1) to replace a file that exists unless ``overwrite``, before any work."""
+    files = sorted(p for p in folder.glob(pattern) if p.is_file())
+    if not files:
+        raise _fail(f"no file matches {pattern!r} in {folder}")
+    plan = [(src, output_dir / src.relative_to(folder)) for src in files]
+    outputs = {dst.resolve() for _, dst in plan}
+    inputs = {src.resolve() for src, _ in plan}
+    if outputs & inputs:
+        raise _fail(f"-o {output_dir} would write over the input files; choose another folder", code=2)
+    if not overwrite:
+        existing = [dst for _, dst in plan if dst.exists()]
+        if existing:
+            more = f" and {len(existing) - 1} more" if len(existing) > 1 else ""
+            raise _fail(f"{existing[0]}{more} already exist(s); pass --overwrite to replace them")
+    return plan
+
+
 @app.command()
 def batch(
     folder: Path = typer.Argument(..., exists=True, file_okay=False, help="Folder of BVH files."),
-    output_dir: Path = typer.Option(..., "-o", "--output-dir", help="Folder for the results (created)."),
+    output_dir: Path = typer.Option(..., "-o", "--output-dir", help="Folder for the results (created); "
+                                    "each result keeps its path under FOLDER."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Target duration, s."),
     factor: Optional[float] = typer.Option(None, "--factor", help="Output length / input length."),
     frames: Optional[int] = typer.Option(None, "--frames", help="Target frame count."),
     loop: bool = typer.Option(False, "--loop", help="Make every result loop seamlessly."),
     method: Method = typer.Option(Method.auto, "--method"),
-    pattern: str = typer.Option("*.bvh", "--pattern", help="Which files of the folder (glob)."),
+    pattern: str = typer.Option("*.bvh", "--pattern", help="Which files of the folder (glob; '**/*.bvh' "
+                                "for every subfolder)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace results that already exist "
+                                   "(by default the batch refuses to start)."),
     url: Optional[str] = typer.Option(None, "--url", help="Run as one batch job on this Cadence server."),
+    api_key: Optional[str] = API_KEY_OPTION,
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Local worker processes."),
     timeout: float = typer.Option(3600.0, "--timeout", help="With --url: how long to wait for the job, s."),
 ) -> None:
@@ -224,14 +316,12 @@ def batch(
     from tqdm import tqdm
 
     target = _target(duration, factor, frames)
-    files = sorted(p for p in folder.glob(pattern) if p.is_file())
-    if not files:
-        raise _fail(f"no file matches {pattern!r} in {folder}")
+    plan = _batch_plan(folder, pattern, output_dir, overwrite=overwrite)
     output_dir.mkdir(parents=True, exist_ok=True)
     if url:
-        failed = _batch_remote(url, files, output_dir, target, method=method.value, loop=loop, timeout_s=timeout)
+        failed = _batch_remote(url, api_key, plan, target, method=method.value, loop=loop, timeout_s=timeout)
     else:
-        tasks = [(src, output_dir / src.name, target, method.value, loop) for src in files]
+        tasks = [(src, dst, target, method.value, loop) for src, dst in plan]
         failed = []
         with tqdm(total=len(tasks), unit="file", desc="retime", file=sys.stderr) as bar:
             if jobs == 1:
@@ -250,46 +340,47 @@ def batch(
                             failed.append((name, error))
     for name, error in failed:
         typer.secho(f"cadence: {name}: {error}", err=True, fg=typer.colors.RED)
-    typer.echo(f"{len(files) - len(failed)} of {len(files)} file(s) written to {output_dir}", err=True)
+    typer.echo(f"{len(plan) - len(failed)} of {len(plan)} file(s) written to {output_dir}", err=True)
     if failed:
         raise typer.Exit(1)
 
 
-def _batch_remote(url: str, files: list[Path], output_dir: Path, target: dict[str, Any], *, method: str,
-                  loop: bool, timeout_s: float) -> list[tuple[str, str]]:
+def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], target: dict[str, Any], *,
+                  method: str, loop: bool, timeout_s: float) -> list[tuple[str, str]]:
     """Upload, run one ``batch`` job, download: the (name, error) of each failure."""
     from tqdm import tqdm
 
     import motioncore
     from motioncore.motion_json import motion_from_json
-    from service.client import CadenceAPIError, CadenceClient, JobTimeoutError
+    from service.client import CadenceAPIError, CadenceError, Job, JobTimeoutError
 
     failed: list[tuple[str, str]] = []
     try:
-        with CadenceClient(url) as client:
-            ids: dict[str, list[Path]] = {}  # two identical files share one stored motion
-            for src in tqdm(files, unit="file", desc="upload", file=sys.stderr):
+        with _client(url, api_key) as client:
+            ids: dict[str, list[tuple[Path, Path]]] = {}  # two identical files share one stored motion
+            for src, dst in tqdm(plan, unit="file", desc="upload", file=sys.stderr):
                 try:
-                    ids.setdefault(client.upload_motion(src)["id"], []).append(src)
+                    ids.setdefault(client.upload_motion(src)["id"], []).append((src, dst))
                 except CadenceAPIError as exc:
-                    failed.append((src.name, str(exc)))
+                    failed.append((str(src), str(exc)))
             if not ids:
                 return failed
             job = client.submit_batch("retime", list(ids), {**target, "method": method, "loop": loop})
             with tqdm(total=1.0, unit="job", desc="retime", file=sys.stderr,
                       bar_format="{l_bar}{bar}| {n:.0%} [{elapsed}<{remaining}]") as bar:
-                def show(j: Any) -> None:
-                    bar.n = j.progress
+                def show(j: Job) -> None:
+                    bar.n = j["progress"]
                     bar.refresh()
 
-                done = client.wait_for_job(job.id, timeout=timeout_s, poll_s=0.5, on_progress=show)
-            if done.status != "succeeded":
-                raise _fail(f"batch job {done.id} ended {done.status}: {(done.error or {}).get('detail', '')}")
-            result = client.get_job_result(done.id)
+                done = client.wait_for_job(job["id"], timeout=timeout_s, poll_s=0.5, on_progress=show)
+            if done["status"] != "succeeded":
+                raise _fail(f"batch job {done['id']} ended {done['status']}: "
+                            f"{(done['error'] or {}).get('detail', '')}")
+            result = client.get_job_result(done["id"])
             for item in result["items"]:
-                sources = ids[item["motion_id"]]
+                pairs = ids[item["motion_id"]]
                 if not item["ok"]:
-                    failed += [(src.name, str(item["error"].get("detail", item["error"]))) for src in sources]
+                    failed += [(str(src), str(item["error"].get("detail", item["error"]))) for src, _ in pairs]
                     continue
                 try:
                     if item.get("output_motion_id"):  # stored on the server: fetch it as BVH
@@ -297,16 +388,17 @@ def _batch_remote(url: str, files: list[Path], output_dir: Path, target: dict[st
                     else:
                         text = motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
                 except (ValueError, KeyError, CadenceAPIError) as exc:
-                    failed += [(src.name, f"could not fetch the result: {exc}") for src in sources]
+                    failed += [(str(src), f"could not fetch the result: {exc}") for src, _ in pairs]
                     continue
-                for src in sources:
+                for src, dst in pairs:
                     try:
-                        (output_dir / src.name).write_text(text)
+                        dst.parent.mkdir(parents=True, exist_ok=True)
+                        dst.write_text(text)
                     except OSError as exc:
-                        failed.append((src.name, f"could not write the result: {exc}"))
+                        failed.append((str(src), f"could not write the result: {exc}"))
     except JobTimeoutError as exc:
         raise _fail(str(exc)) from None
-    except CadenceAPIError as exc:
+    except CadenceError as exc:
         raise _fail(str(exc)) from None
     return failed
 

@@ -9,13 +9,14 @@
         bvh = cadence.retime(motion_id=stored["id"], duration_s=3.7, loop=True, accept="bvh")
         job = cadence.submit_job("batch", {"operation": "retime", "motion_ids": [stored["id"]],
                                            "params": {"factor": 2.0}})
-        done = cadence.wait_for_job(job.id, timeout=60)            # polls GET /v1/jobs/{id}
-        result = cadence.get_job_result(done.id)
+        done = cadence.wait_for_job(job["id"], timeout=60)         # GET /v1/jobs/{id}, Prefer: wait
+        result = cadence.get_job_result(done["id"])
 
 ``AsyncCadenceClient`` has the same methods, to be awaited. One method per
-endpoint; every error answer raises ``CadenceAPIError`` carrying the RFC 9457
-problem details (``status``, ``title``, ``detail``, ``problem``, and
-``retry_after_s`` for a 429).
+endpoint. **Every answer is the server's JSON, typed**: a ``TypedDict`` with
+the API's own keys (``MotionSummary``, ``Job``, ``Page[Job]``, ``RetimeResult``,
+...), or ``str`` for BVH text; nothing is converted, so what the API docs show
+is what you index. ``mypy`` checks the keys.
 
 Operation methods take the motion in one of three ways: ``motion=`` (the JSON
 form as a dict, or a ``motioncore.Motion``), ``motion_id=`` (a stored motion),
@@ -23,12 +24,20 @@ or ``bvh=`` (a path, ``bytes`` or ``str`` of BVH text, sent as a multipart
 upload). ``accept="bvh"`` asks for a motion result as BVH text;
 ``respond_async=True`` sends ``Prefer: respond-async`` and returns a ``Job``.
 
+**Retries.** A 429 (queue full) or 503 (starting, stopping) is retried up to
+``retries`` times (3 by default; ``retries=0`` turns it off), waiting the
+answer's ``Retry-After`` when it has one, else ``backoff_s`` doubled each
+time; an answer that asks for more than ``max_retry_wait_s`` is not waited for
+(it raises at once, with ``retry_after_s``). Both refusals come before the
+server does any work, so a retried POST is not done twice.
+
 Exceptions::
 
     Exception
     └── CadenceError
-        ├── CadenceAPIError     the server answered an error status (has .problem)
-        └── JobTimeoutError     wait_for_job ran out of time (has .job, the last state)
+        ├── CadenceAPIError         the server answered an error status (has .problem)
+        ├── CadenceConnectionError  no answer at all: the URL is wrong or the server down
+        └── JobTimeoutError         wait_for_job ran out of time (has .job, the last state)
 """
 
 from __future__ import annotations
@@ -37,31 +46,193 @@ import asyncio
 import os
 import time
 from dataclasses import dataclass, field
-from datetime import datetime
+from email.utils import parsedate_to_datetime
 from pathlib import Path
-from typing import Any, Callable, Generic, Literal, TypeVar
+from typing import (TYPE_CHECKING, Any, Callable, Generic, Literal, NotRequired, TypeAlias, TypedDict, TypeVar,
+                    cast, overload)
 
 import httpx
 import orjson
 
+from .version import __version__
+
+if TYPE_CHECKING:
+    from motioncore import Motion
+
 __all__ = [
+    "__version__",
     "CadenceClient",
     "AsyncCadenceClient",
     "CadenceError",
     "CadenceAPIError",
+    "CadenceConnectionError",
     "JobTimeoutError",
-    "Job",
-    "Page",
+    "RetryPolicy",
+    "Accept",
+    "JobStatus",
+    "RetimeMethod",
     "TERMINAL_STATUSES",
+    "Health",
+    "Ready",
+    "MotionJSON",
+    "MotionSummary",
+    "Page",
+    "Job",
+    "CyclesResult",
+    "LctResult",
+    "HarmonicsResult",
+    "MotionResult",
+    "RetimeResult",
+    "is_done",
 ]
 
 BVH_MEDIA_TYPE = "application/x-bvh"
-TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
 Accept = Literal["json", "bvh"]
-MotionArg = Any  # dict (JSON form) | motioncore.Motion
-BVHArg = str | bytes | os.PathLike  # a path, or BVH text/bytes
+JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+TERMINAL_STATUSES: frozenset[JobStatus] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+RetimeMethod = Literal["auto", "lct", "harmonic", "resample", "reparam"]
+BVHArg: TypeAlias = "str | bytes | os.PathLike[str]"  # a path, or BVH text/bytes
+MotionArg: TypeAlias = "MotionJSON | dict[str, Any] | Motion"  # the JSON form, or a motioncore.Motion
 
 T = TypeVar("T")
+
+
+# -- the answers, as the API sends them ---------------------------------------------
+
+
+class Health(TypedDict):
+    status: Literal["ok"]
+
+
+class Ready(TypedDict):
+    status: Literal["ready"]
+    store: str
+    queue: str | None
+
+
+class MotionJSON(TypedDict):
+    """A motion's JSON form: ``data[i][t]`` is channel ``channels[i]`` at frame ``t``."""
+
+    fps: float
+    channels: list[str]
+    data: list[list[float]]
+    frame_time: NotRequired[float | None]
+    skeleton: NotRequired[dict[str, Any] | None]
+
+
+class MotionSummary(TypedDict):
+    """A stored motion (``POST /v1/motions``, ``GET /v1/motions`` items)."""
+
+    id: str
+    n_channels: int
+    n_frames: int
+    fps: float
+    frame_time: float
+    duration_s: float
+    channels: list[str]
+    skeleton: dict[str, Any] | None
+    name: str | None
+    warnings: list[str]
+
+
+class Page(TypedDict, Generic[T]):
+    """One page of a listing."""
+
+    items: list[T]
+    total: int
+    limit: int
+    offset: int
+
+
+class Job(TypedDict):
+    """A job's state as ``GET /v1/jobs/{id}`` gives it. ``progress`` is 0..1;
+    times are ISO 8601 strings; ``error`` is problem+json when it failed."""
+
+    id: str
+    operation: str
+    status: JobStatus
+    progress: float
+    created_at: str
+    started_at: str | None
+    finished_at: str | None
+    cancel_requested: bool
+    attempts: int
+    error: dict[str, Any] | None
+    links: dict[str, str]
+    warnings: NotRequired[list[str]]
+
+
+class CyclesResult(TypedDict, total=False):
+    """``POST /v1/cycles``: the fundamental cycle, per channel and per group."""
+
+    period_frames: float | None
+    period_s: float | None
+    confidence: float
+    is_cyclic: bool
+    fps: float
+    n_frames: int
+    period_source: str
+    per_channel: list[dict[str, Any]]
+    groups: Any
+    track: Any
+    seam: Any
+    autocorrelation: list[float]
+    lags_frames: list[int]
+    warnings: list[str]
+
+
+class LctResult(TypedDict, total=False):
+    """``POST /v1/lct``: coefficients [channel][block][k] and the geometry."""
+
+    coefficients: list[list[list[float]]]
+    block_length: int
+    block_length_source: str
+    block_times_s: list[float]
+    frequencies_hz: list[float]
+    channels: list[str]
+    fps: float
+    n_frames: int
+    n_blocks: int
+    window: str
+    kbd_alpha: float
+    warnings: list[str]
+
+
+class HarmonicsResult(TypedDict, total=False):
+    """``POST /v1/harmonics``: partials, noise and explained variance."""
+
+    fundamental_hz: Any
+    mean_fundamental_hz: float
+    n_partials: int
+    amplitudes: Any
+    phases: Any
+    frequencies_hz: Any
+    explained_variance: Any
+    channels: list[str]
+    fps: float
+    n_frames: int
+    method: str
+    warnings: list[str]
+
+
+class MotionResult(TypedDict):
+    """An operation that returns a motion (``/v1/filter``, ``/v1/lct/inverse``)."""
+
+    motion: MotionJSON
+    warnings: NotRequired[list[str]]
+
+
+class RetimeResult(TypedDict):
+    """``POST /v1/retime``: the motion and its quality report (what ran, the figures)."""
+
+    motion: MotionJSON
+    report: dict[str, Any]
+    warnings: NotRequired[list[str]]
+
+
+def is_done(job: Job) -> bool:
+    """True when ``job`` has ended (succeeded, failed, cancelled or interrupted)."""
+    return job["status"] in TERMINAL_STATUSES
 
 
 class CadenceError(Exception):
@@ -85,75 +256,88 @@ class CadenceAPIError(CadenceError):
         super().__init__(f"{where}{status} {self.title}" + (f": {self.detail}" if self.detail else ""))
 
 
+class CadenceConnectionError(CadenceError, ConnectionError):
+    """No answer at all (refused, unreachable, timed out): ``url`` is the server asked."""
+
+    def __init__(self, url: str, cause: BaseException) -> None:
+        self.url = url
+        reason = str(cause) or type(cause).__name__
+        super().__init__(f"cannot reach the Cadence server at {url}: {reason}")
+
+
 class JobTimeoutError(CadenceError, TimeoutError):
     """``wait_for_job`` gave up; ``job`` is the last state it saw."""
 
-    def __init__(self, job: "Job", timeout_s: float) -> None:
+    def __init__(self, job: Job, timeout_s: float) -> None:
         self.job = job
-        super().__init__(f"job {job.id} still {job.status} ({job.progress:.0%}) after {timeout_s} s")
+        super().__init__(f"job {job['id']} still {job['status']} ({job['progress']:.0%}) after {timeout_s} s")
 
 
-def _time(value: Any) -> datetime | None:
+# -- retries ---------------------------------------------------------------------------
+
+
+def _retry_after_s(response: httpx.Response) -> float | None:
+    """``Retry-After`` in seconds: delta-seconds or an HTTP-date (RFC 9110 §10.2.3)."""
+    value = response.headers.get("retry-after")
     if value is None:
         return None
-    return datetime.fromisoformat(str(value).replace("Z", "+00:00"))
+    try:
+        return max(0.0, float(value))
+    except ValueError:
+        pass
+    try:
+        when = parsedate_to_datetime(value)
+    except (TypeError, ValueError):
+        return None
+    return max(0.0, when.timestamp() - time.time())
 
 
 @dataclass(frozen=True)
-class Job:
-    """A job's state as ``GET /v1/jobs/{id}`` gives it. ``progress`` is 0..1."""
+class RetryPolicy:
+    """Which answers are retried, how often and how long apart.
 
-    id: str
-    operation: str
-    status: str
-    progress: float
-    created_at: datetime | None = None
-    started_at: datetime | None = None
-    finished_at: datetime | None = None
-    cancel_requested: bool = False
-    attempts: int = 0
-    error: dict[str, Any] | None = None
-    links: dict[str, str] = field(default_factory=dict)
+    ``retries``: retries after the first try (0: none). The wait before retry
+    ``n`` (from 0) is the answer's ``Retry-After`` if it has one, else
+    ``backoff_s * 2**n``, at most ``max_retry_wait_s``; an answer whose
+    ``Retry-After`` is longer than that is not retried.
+    """
 
-    @property
-    def done(self) -> bool:
-        return self.status in TERMINAL_STATUSES
+    retries: int = 3
+    backoff_s: float = 0.5
+    max_retry_wait_s: float = 30.0
+    statuses: frozenset[int] = frozenset({429, 503})
 
-    @classmethod
-    def from_json(cls, obj: dict[str, Any]) -> "Job":
-        return cls(
-            id=obj["id"],
-            operation=obj["operation"],
-            status=obj["status"],
-            progress=float(obj.get("progress", 0.0)),
-            created_at=_time(obj.get("created_at")),
-            started_at=_time(obj.get("started_at")),
-            finished_at=_time(obj.get("finished_at")),
-            cancel_requested=bool(obj.get("cancel_requested", False)),
-            attempts=int(obj.get("attempts", 0)),
-            error=obj.get("error"),
-            links=dict(obj.get("links") or {}),
-        )
+    def __post_init__(self) -> None:
+        if self.retries < 0 or self.backoff_s < 0 or self.max_retry_wait_s < 0:
+            raise ValueError(f"retries, backoff_s and max_retry_wait_s must be >= 0, got {self}")
+
+    def delay_s(self, response: httpx.Response, attempt: int) -> float | None:
+        """Seconds to wait before retrying after try ``attempt`` (from 0), or None: do not retry."""
+        if attempt >= self.retries or response.status_code not in self.statuses:
+            return None
+        asked = _retry_after_s(response)
+        if asked is not None:
+            return asked if asked <= self.max_retry_wait_s else None
+        return min(self.backoff_s * float(2 ** attempt), self.max_retry_wait_s)
 
 
-@dataclass(frozen=True)
-class Page(Generic[T]):
-    """One page of a listing: ``items`` and the ``total`` count."""
+def _policy(retries: int | RetryPolicy) -> RetryPolicy:
+    return retries if isinstance(retries, RetryPolicy) else RetryPolicy(retries=retries)
 
-    items: list[T]
-    total: int
-    limit: int
-    offset: int
+
+# Looked up at call time, so a test can replace them.
+_sleep: Callable[[float], None] = time.sleep
+_async_sleep: Callable[[float], Any] = asyncio.sleep
 
 
 # -- request building (shared by both clients) ------------------------------------
 
 
 @dataclass(frozen=True)
-class _Call:
+class _Call(Generic[T]):
     method: str
     path: str
-    decode: Callable[[httpx.Response], Any]
+    decode: Callable[[httpx.Response], T]
     kwargs: dict[str, Any] = field(default_factory=dict)
 
 
@@ -161,29 +345,12 @@ def _json(response: httpx.Response) -> Any:
     return orjson.loads(response.content) if response.content else None
 
 
-def _text(response: httpx.Response) -> str:
-    return response.text
-
-
-def _job(response: httpx.Response) -> Job:
-    return Job.from_json(orjson.loads(response.content))
-
-
-def _job_page(response: httpx.Response) -> Page[Job]:
-    obj = orjson.loads(response.content)
-    return Page([Job.from_json(j) for j in obj["items"]], int(obj["total"]), int(obj["limit"]), int(obj["offset"]))
-
-
-def _page(response: httpx.Response) -> Page[dict[str, Any]]:
-    obj = orjson.loads(response.content)
-    return Page(list(obj["items"]), int(obj["total"]), int(obj.get("limit", len(obj["items"]))),
-                int(obj.get("offset", 0)))
+def _nothing(response: httpx.Response) -> None:
+    return None
 
 
 def _result(response: httpx.Response) -> Any:
     """JSON, BVH text, or a ``Job`` for a 202 (Prefer: respond-async)."""
-    if response.status_code == 202:
-        return _job(response)
     if response.headers.get("content-type", "").startswith(BVH_MEDIA_TYPE):
         return response.text
     return _json(response)
@@ -199,14 +366,8 @@ def _raise_for_problem(response: httpx.Response) -> None:
     except ValueError:
         problem = {"title": response.reason_phrase, "status": response.status_code,
                    "detail": response.text[:500]}
-    retry_after: float | None = None
-    if "retry-after" in response.headers:
-        try:
-            retry_after = float(response.headers["retry-after"])
-        except ValueError:
-            retry_after = None
     raise CadenceAPIError(response.status_code, problem, method=response.request.method,
-                          url=str(response.request.url), retry_after_s=retry_after)
+                          url=str(response.request.url), retry_after_s=_retry_after_s(response))
 
 
 def _bvh_bytes(bvh: BVHArg) -> tuple[str, bytes]:
@@ -219,7 +380,7 @@ def _bvh_bytes(bvh: BVHArg) -> tuple[str, bytes]:
     return path.name, path.read_bytes()
 
 
-def _motion_json(motion: MotionArg) -> dict[str, Any]:
+def _motion_json(motion: Any) -> dict[str, Any]:
     if isinstance(motion, dict):
         return motion
     from motioncore.motion_json import motion_to_json  # only when a Motion object is passed
@@ -243,16 +404,8 @@ def _form_value(value: Any) -> str:
     return str(value)
 
 
-def _operation_call(
-    path: str,
-    params: dict[str, Any],
-    *,
-    motion: MotionArg | None,
-    motion_id: str | None,
-    bvh: BVHArg | None,
-    accept: Accept,
-    respond_async: bool,
-) -> _Call:
+def _operation_call(path: str, params: dict[str, Any], *, motion: Any, motion_id: str | None,
+                    bvh: BVHArg | None, accept: Accept, respond_async: bool) -> _Call[Any]:
     given = [name for name, v in (("motion", motion), ("motion_id", motion_id), ("bvh", bvh)) if v is not None]
     if len(given) > 1:
         raise ValueError(f"give one of motion, motion_id or bvh, not {' and '.join(given)}")
@@ -279,28 +432,11 @@ def _operation_call(
 _LCT_INVERSE_FIELDS = ("coefficients", "block_length", "fps", "n_frames", "window", "kbd_alpha", "channels")
 
 
-class _Endpoints:
-    """One method per endpoint; ``_call`` (sync or async) sends it."""
+class _Calls:
+    """One request per endpoint, as data; the clients send them."""
 
-    def _call(self, call: _Call) -> Any:  # pragma: no cover - overridden
-        raise NotImplementedError
-
-    # -- health ------------------------------------------------------------------
-    def health(self) -> Any:
-        """GET /healthz."""
-        return self._call(_Call("GET", "/healthz", _json))
-
-    def ready(self) -> Any:
-        """GET /readyz."""
-        return self._call(_Call("GET", "/readyz", _json))
-
-    # -- motions -----------------------------------------------------------------
-    def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> Any:
-        """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
-
-        ``name`` lists it by that name; by default a path's file name (text or
-        bytes go as ``motion.bvh``; a JSON-form motion has none).
-        """
+    @staticmethod
+    def upload_motion(source: Any, name: str | None) -> _Call[MotionSummary]:
         if isinstance(source, (bytes, str, os.PathLike)):
             filename, content = _bvh_bytes(source)
             kwargs: dict[str, Any] = {"files": {"file": (filename, content, BVH_MEDIA_TYPE)}}
@@ -309,111 +445,30 @@ class _Endpoints:
                       "headers": {"Content-Type": "application/json"}}
         if name is not None:
             kwargs["params"] = {"name": name}
-        return self._call(_Call("POST", "/v1/motions", _json, kwargs))
+        return _Call("POST", "/v1/motions", _json, kwargs)
 
-    def list_motions(self, *, limit: int = 50, offset: int = 0) -> Any:
-        """GET /v1/motions → ``Page`` of motion summaries."""
-        return self._call(_Call("GET", "/v1/motions", _page, {"params": {"limit": limit, "offset": offset}}))
-
-    def get_motion(self, motion_id: str, *, accept: Accept = "json") -> Any:
-        """GET /v1/motions/{id}: the JSON form (dict) or, with ``accept="bvh"``, BVH text."""
-        return self._call(_Call("GET", f"/v1/motions/{motion_id}", _result, {"headers": _accept_header(accept)}))
-
-    def delete_motion(self, motion_id: str) -> Any:
-        """DELETE /v1/motions/{id}."""
-        return self._call(_Call("DELETE", f"/v1/motions/{motion_id}", _json))
-
-    # -- operations ----------------------------------------------------------------
-    def cycles(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
-               respond_async: bool = False, **params: Any) -> Any:
-        """POST /v1/cycles: fundamental, per channel/group periods and the period track."""
-        return self._call(_operation_call("/v1/cycles", params, motion=motion, motion_id=motion_id, bvh=bvh,
-                                          accept="json", respond_async=respond_async))
-
-    def lct(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
-            respond_async: bool = False, **params: Any) -> Any:
-        """POST /v1/lct: the time × frequency image."""
-        return self._call(_operation_call("/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh,
-                                          accept="json", respond_async=respond_async))
-
-    def lct_inverse(self, image: dict[str, Any], *, accept: Accept = "json", respond_async: bool = False,
-                    **params: Any) -> Any:
-        """POST /v1/lct/inverse: a motion from an (edited) LCT image.
-
-        ``image`` may be the whole answer of ``lct()``: only the members the
-        inverse takes are sent (the block times and frequencies are derived).
-        """
-        body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}
-        return self._call(_operation_call("/v1/lct/inverse", {**body, **params}, motion=None, motion_id=None,
-                                          bvh=None, accept=accept, respond_async=respond_async))
-
-    def harmonics(self, *, motion: MotionArg | None = None, motion_id: str | None = None,
-                  bvh: BVHArg | None = None, respond_async: bool = False, **params: Any) -> Any:
-        """POST /v1/harmonics: partials, noise and explained variance."""
-        return self._call(_operation_call("/v1/harmonics", params, motion=motion, motion_id=motion_id, bvh=bvh,
-                                          accept="json", respond_async=respond_async))
-
-    def retime(
-        self,
-        *,
-        motion: MotionArg | None = None,
-        motion_id: str | None = None,
-        bvh: BVHArg | None = None,
-        factor: float | None = None,
-        frames: int | None = None,
-        duration_s: float | None = None,
-        method: str | None = None,
-        loop: bool | None = None,
-        accept: Accept = "json",
-        respond_async: bool = False,
-        **params: Any,
-    ) -> Any:
-        """POST /v1/retime: exactly one of ``factor``, ``frames``, ``duration_s``.
-
-        Returns ``{"motion": ..., "report": ...}``, BVH text with ``accept="bvh"``,
-        or a ``Job`` with ``respond_async=True``.
-        """
-        params = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
-                  "loop": loop, **params}
-        return self._call(_operation_call("/v1/retime", params, motion=motion, motion_id=motion_id, bvh=bvh,
-                                          accept=accept, respond_async=respond_async))
-
-    def filter(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
-               accept: Accept = "json", respond_async: bool = False, **params: Any) -> Any:
-        """POST /v1/filter: the motion filters."""
-        return self._call(_operation_call("/v1/filter", params, motion=motion, motion_id=motion_id, bvh=bvh,
-                                          accept=accept, respond_async=respond_async))
-
-    # -- jobs ------------------------------------------------------------------------
-    def submit_job(self, operation: str, params: dict[str, Any] | None = None) -> Any:
-        """POST /v1/jobs → ``Job`` (queued)."""
+    @staticmethod
+    def submit_job(operation: str, params: dict[str, Any] | None) -> _Call[Job]:
         body = orjson.dumps({"operation": operation, "params": params or {}}, option=orjson.OPT_SERIALIZE_NUMPY)
-        return self._call(_Call("POST", "/v1/jobs", _job,
-                                {"content": body, "headers": {"Content-Type": "application/json"}}))
+        return _Call("POST", "/v1/jobs", _json, {"content": body, "headers": {"Content-Type": "application/json"}})
 
-    def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Any:
-        """POST /v1/jobs with the ``batch`` operation over stored motions → ``Job``."""
-        return self.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
-                                         "params": params or {}})
-
-    def list_jobs(self, *, limit: int = 50, offset: int = 0, status: str | None = None) -> Any:
-        """GET /v1/jobs → ``Page[Job]``, newest first."""
+    @staticmethod
+    def list_jobs(limit: int, offset: int, status: JobStatus | None) -> _Call[Page[Job]]:
         query: dict[str, Any] = {"limit": limit, "offset": offset}
         if status is not None:
             query["status"] = status
-        return self._call(_Call("GET", "/v1/jobs", _job_page, {"params": query}))
+        return _Call("GET", "/v1/jobs", _json, {"params": query})
 
-    def get_job(self, job_id: str) -> Any:
-        """GET /v1/jobs/{id} → ``Job``."""
-        return self._call(_Call("GET", f"/v1/jobs/{job_id}", _job))
+    @staticmethod
+    def get_job(job_id: str, wait_s: float | None) -> _Call[tuple[Job, bool]]:
+        """The job, and whether the server held the answer (``Preference-Applied: wait``)."""
+        headers = {} if wait_s is None else {"Prefer": f"wait={max(0, int(wait_s))}"}
 
-    def get_job_result(self, job_id: str, *, accept: Accept = "json") -> Any:
-        """GET /v1/jobs/{id}/result: JSON, or BVH text for a motion result."""
-        return self._call(_Call("GET", f"/v1/jobs/{job_id}/result", _result, {"headers": _accept_header(accept)}))
+        def decode(response: httpx.Response) -> tuple[Job, bool]:
+            applied = "wait=" in response.headers.get("preference-applied", "")
+            return cast(Job, _json(response)), applied
 
-    def cancel_job(self, job_id: str) -> Any:
-        """DELETE /v1/jobs/{id} → ``Job`` (cancelled, or running with cancel_requested)."""
-        return self._call(_Call("DELETE", f"/v1/jobs/{job_id}", _job))
+        return _Call("GET", f"/v1/jobs/{job_id}", decode, {"headers": headers})
 
 
 def _check_wait_args(timeout: float, poll_s: float) -> None:
@@ -421,37 +476,240 @@ def _check_wait_args(timeout: float, poll_s: float) -> None:
         raise ValueError(f"timeout and poll_s must be > 0 s, got timeout={timeout}, poll_s={poll_s}")
 
 
-class CadenceClient(_Endpoints):
+# The longest single hold wait_for_job asks for (a proxy may cut longer requests).
+_MAX_HOLD_S = 30.0
+
+
+class CadenceClient:
     """Synchronous client. ``base_url`` like ``http://127.0.0.1:8000``; or pass
-    ``http_client`` (an ``httpx.Client``, e.g. FastAPI's ``TestClient``)."""
+    ``http_client`` (an ``httpx.Client``, e.g. FastAPI's ``TestClient``).
+    ``api_key`` is sent as ``Authorization: Bearer <key>``; ``retries`` is a
+    count or a ``RetryPolicy`` (0: no retries)."""
 
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
-                 http_client: httpx.Client | None = None) -> None:
+                 http_client: httpx.Client | None = None, api_key: str | None = None,
+                 retries: int | RetryPolicy = 3) -> None:
         self._owns = http_client is None
+        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
         self._http = http_client or httpx.Client(base_url=base_url, timeout=timeout_s)
+        self._http.headers.update(headers)
+        self.base_url = str(self._http.base_url) or base_url
+        self.retry = _policy(retries)
 
-    def _call(self, call: _Call) -> Any:
-        response = self._http.request(call.method, call.path, **call.kwargs)
+    def _call(self, call: _Call[T]) -> T:
+        attempt = 0
+        while True:
+            try:
+                response = self._http.request(call.method, call.path, **call.kwargs)
+            except httpx.TransportError as exc:
+                raise CadenceConnectionError(self.base_url, exc) from None
+            delay = self.retry.delay_s(response, attempt)
+            if delay is None:
+                break
+            attempt += 1
+            _sleep(delay)
         _raise_for_problem(response)
         return call.decode(response)
 
+    # -- health ------------------------------------------------------------------
+    def health(self) -> Health:
+        """GET /healthz."""
+        return self._call(_Call[Health]("GET", "/healthz", _json))
+
+    def ready(self) -> Ready:
+        """GET /readyz."""
+        return self._call(_Call[Ready]("GET", "/readyz", _json))
+
+    # -- motions -----------------------------------------------------------------
+    def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
+        """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
+
+        ``name`` lists it by that name; by default a path's file name (text or
+        bytes go as ``motion.bvh``; a JSON-form motion has none).
+        """
+        return self._call(_Calls.upload_motion(source, name))
+
+    def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
+        """GET /v1/motions."""
+        call = _Call[Page[MotionSummary]](
+            "GET", "/v1/motions", _json, {"params": {"limit": limit, "offset": offset}})
+        return self._call(call)
+
+    @overload
+    def get_motion(self, motion_id: str, *, accept: Literal["json"] = ...) -> MotionJSON: ...
+    @overload
+    def get_motion(self, motion_id: str, *, accept: Literal["bvh"]) -> str: ...
+    def get_motion(self, motion_id: str, *, accept: Accept = "json") -> MotionJSON | str:
+        """GET /v1/motions/{id}: the JSON form or, with ``accept="bvh"``, BVH text."""
+        call = _Call["MotionJSON | str"](
+            "GET", f"/v1/motions/{motion_id}", _result, {"headers": _accept_header(accept)})
+        return self._call(call)
+
+    def delete_motion(self, motion_id: str) -> None:
+        """DELETE /v1/motions/{id}."""
+        return self._call(_Call("DELETE", f"/v1/motions/{motion_id}", _nothing))
+
+    # -- operations ----------------------------------------------------------------
+    @overload
+    def cycles(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               respond_async: Literal[False] = ..., **params: Any) -> CyclesResult: ...
+    @overload
+    def cycles(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               respond_async: Literal[True], **params: Any) -> Job: ...
+    def cycles(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+               respond_async: bool = False, **params: Any) -> CyclesResult | Job:
+        """POST /v1/cycles: fundamental, per channel/group periods and the period track."""
+        call: _Call[CyclesResult | Job] = _operation_call(
+            "/v1/cycles", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept="json", respond_async=respond_async)
+        return self._call(call)
+
+    @overload
+    def lct(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+            respond_async: Literal[False] = ..., **params: Any) -> LctResult: ...
+    @overload
+    def lct(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+            respond_async: Literal[True], **params: Any) -> Job: ...
+    def lct(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+            respond_async: bool = False, **params: Any) -> LctResult | Job:
+        """POST /v1/lct: the time × frequency image."""
+        call: _Call[LctResult | Job] = _operation_call(
+            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh, accept="json", respond_async=respond_async)
+        return self._call(call)
+
+    @overload
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["json"] = ...,
+                    respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
+    @overload
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["bvh"],
+                    respond_async: Literal[False] = ..., **params: Any) -> str: ...
+    @overload
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = ...,
+                    respond_async: Literal[True], **params: Any) -> Job: ...
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = "json",
+                    respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
+        """POST /v1/lct/inverse: a motion from an (edited) LCT image.
+
+        ``image`` may be the whole answer of ``lct()``: only the members the
+        inverse takes are sent (the block times and frequencies are derived).
+        """
+        body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}  # type: ignore[literal-required]
+        call: _Call[MotionResult | str | Job] = _operation_call(
+            "/v1/lct/inverse", {**body, **params}, motion=None, motion_id=None, bvh=None,
+            accept=accept, respond_async=respond_async)
+        return self._call(call)
+
+    @overload
+    def harmonics(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+                  respond_async: Literal[False] = ..., **params: Any) -> HarmonicsResult: ...
+    @overload
+    def harmonics(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+                  respond_async: Literal[True], **params: Any) -> Job: ...
+    def harmonics(self, *, motion: MotionArg | None = None, motion_id: str | None = None,
+                  bvh: BVHArg | None = None, respond_async: bool = False, **params: Any) -> HarmonicsResult | Job:
+        """POST /v1/harmonics: partials, noise and explained variance."""
+        call: _Call[HarmonicsResult | Job] = _operation_call(
+            "/v1/harmonics", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept="json", respond_async=respond_async)
+        return self._call(call)
+
+    @overload
+    def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["json"] = ...,
+               respond_async: Literal[False] = ..., **params: Any) -> RetimeResult: ...
+    @overload
+    def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["bvh"],
+               respond_async: Literal[False] = ..., **params: Any) -> str: ...
+    @overload
+    def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Accept = ...,
+               respond_async: Literal[True], **params: Any) -> Job: ...
+    def retime(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+               factor: float | None = None, frames: int | None = None, duration_s: float | None = None,
+               method: RetimeMethod | None = None, loop: bool | None = None, accept: Accept = "json",
+               respond_async: bool = False, **params: Any) -> RetimeResult | str | Job:
+        """POST /v1/retime: exactly one of ``factor``, ``frames``, ``duration_s``.
+
+        Returns ``{"motion": ..., "report": ...}``, BVH text with ``accept="bvh"``,
+        or a ``Job`` with ``respond_async=True``.
+        """
+        fields = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
+                  "loop": loop, **params}
+        call: _Call[RetimeResult | str | Job] = _operation_call(
+            "/v1/retime", fields, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept=accept, respond_async=respond_async)
+        return self._call(call)
+
+    @overload
+    def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               accept: Literal["json"] = ..., respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
+    @overload
+    def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               accept: Literal["bvh"], respond_async: Literal[False] = ..., **params: Any) -> str: ...
+    @overload
+    def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               accept: Accept = ..., respond_async: Literal[True], **params: Any) -> Job: ...
+    def filter(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+               accept: Accept = "json", respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
+        """POST /v1/filter: the motion filters."""
+        call: _Call[MotionResult | str | Job] = _operation_call(
+            "/v1/filter", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept=accept, respond_async=respond_async)
+        return self._call(call)
+
+    # -- jobs ------------------------------------------------------------------------
+    def submit_job(self, operation: str, params: dict[str, Any] | None = None) -> Job:
+        """POST /v1/jobs → the queued ``Job``."""
+        return self._call(_Calls.submit_job(operation, params))
+
+    def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
+        """POST /v1/jobs with the ``batch`` operation over stored motions."""
+        return self._call(_Calls.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
+                                                      "params": params or {}}))
+
+    def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
+        """GET /v1/jobs, newest first."""
+        return self._call(_Calls.list_jobs(limit, offset, status))
+
+    def get_job(self, job_id: str, *, wait_s: float | None = None) -> Job:
+        """GET /v1/jobs/{id}; with ``wait_s``, ``Prefer: wait`` (the server holds the answer
+        until the job ends or that many seconds pass)."""
+        job, _ = self._call(_Calls.get_job(job_id, wait_s))
+        return job
+
+    def get_job_result(self, job_id: str, *, accept: Accept = "json") -> Any:
+        """GET /v1/jobs/{id}/result: the operation's JSON answer, or BVH text for a motion result."""
+        return self._call(_Call("GET", f"/v1/jobs/{job_id}/result", _result, {"headers": _accept_header(accept)}))
+
+    def cancel_job(self, job_id: str) -> Job:
+        """DELETE /v1/jobs/{id} → the ``Job`` (cancelled, or running with cancel_requested)."""
+        return self._call(_Call[Job]("DELETE", f"/v1/jobs/{job_id}", _json))
+
     def wait_for_job(self, job_id: str, *, timeout: float = 300.0, poll_s: float = 0.25,
                      on_progress: Callable[[Job], None] | None = None) -> Job:
-        """Poll ``GET /v1/jobs/{id}`` until the job is terminal; return its last state.
+        """``GET /v1/jobs/{id}`` until the job has ended; return its last state.
 
-        Raises ``JobTimeoutError`` after ``timeout`` s. ``on_progress`` sees every poll.
+        Each request asks the server to hold it (``Prefer: wait``, up to the
+        time left); a server that does not hold is polled every ``poll_s``.
+        Raises ``JobTimeoutError`` after ``timeout`` s. ``on_progress`` sees every answer.
         """
         _check_wait_args(timeout, poll_s)
         deadline = time.monotonic() + timeout
         while True:
-            job = self.get_job(job_id)
+            left = deadline - time.monotonic()
+            job, held = self._call(_Calls.get_job(job_id, min(left, _MAX_HOLD_S) if left >= 1 else None))
             if on_progress is not None:
                 on_progress(job)
-            if job.done:
+            if is_done(job):
                 return job
             if time.monotonic() >= deadline:
                 raise JobTimeoutError(job, timeout)
-            time.sleep(min(poll_s, max(0.0, deadline - time.monotonic())))
+            if not held:
+                _sleep(min(poll_s, max(0.0, deadline - time.monotonic())))
 
     def close(self) -> None:
         if self._owns:
@@ -464,37 +722,229 @@ class CadenceClient(_Endpoints):
         self.close()
 
 
-class AsyncCadenceClient(_Endpoints):
+class AsyncCadenceClient:
     """Asynchronous client: the same methods as ``CadenceClient``, awaited."""
 
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
-                 http_client: httpx.AsyncClient | None = None) -> None:
+                 http_client: httpx.AsyncClient | None = None, api_key: str | None = None,
+                 retries: int | RetryPolicy = 3) -> None:
         self._owns = http_client is None
+        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
         self._http = http_client or httpx.AsyncClient(base_url=base_url, timeout=timeout_s)
+        self._http.headers.update(headers)
+        self.base_url = str(self._http.base_url) or base_url
+        self.retry = _policy(retries)
 
-    async def _send(self, call: _Call) -> Any:
-        response = await self._http.request(call.method, call.path, **call.kwargs)
+    async def _send(self, call: _Call[T]) -> T:
+        attempt = 0
+        while True:
+            try:
+                response = await self._http.request(call.method, call.path, **call.kwargs)
+            except httpx.TransportError as exc:
+                raise CadenceConnectionError(self.base_url, exc) from None
+            delay = self.retry.delay_s(response, attempt)
+            if delay is None:
+                break
+            attempt += 1
+            await _async_sleep(delay)
         _raise_for_problem(response)
         return call.decode(response)
 
-    def _call(self, call: _Call) -> Any:
-        return self._send(call)  # a coroutine: every endpoint method is awaited
+    # -- health ------------------------------------------------------------------
+    async def health(self) -> Health:
+        """GET /healthz."""
+        return await self._send(_Call[Health]("GET", "/healthz", _json))
+
+    async def ready(self) -> Ready:
+        """GET /readyz."""
+        return await self._send(_Call[Ready]("GET", "/readyz", _json))
+
+    # -- motions -----------------------------------------------------------------
+    async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
+        """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
+
+        ``name`` lists it by that name; by default a path's file name (text or
+        bytes go as ``motion.bvh``; a JSON-form motion has none).
+        """
+        return await self._send(_Calls.upload_motion(source, name))
+
+    async def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
+        """GET /v1/motions."""
+        call = _Call[Page[MotionSummary]](
+            "GET", "/v1/motions", _json, {"params": {"limit": limit, "offset": offset}})
+        return await self._send(call)
+
+    @overload
+    async def get_motion(self, motion_id: str, *, accept: Literal["json"] = ...) -> MotionJSON: ...
+    @overload
+    async def get_motion(self, motion_id: str, *, accept: Literal["bvh"]) -> str: ...
+    async def get_motion(self, motion_id: str, *, accept: Accept = "json") -> MotionJSON | str:
+        """GET /v1/motions/{id}: the JSON form or, with ``accept="bvh"``, BVH text."""
+        call = _Call["MotionJSON | str"](
+            "GET", f"/v1/motions/{motion_id}", _result, {"headers": _accept_header(accept)})
+        return await self._send(call)
+
+    async def delete_motion(self, motion_id: str) -> None:
+        """DELETE /v1/motions/{id}."""
+        return await self._send(_Call("DELETE", f"/v1/motions/{motion_id}", _nothing))
+
+    # -- operations ----------------------------------------------------------------
+    @overload
+    async def cycles(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               respond_async: Literal[False] = ..., **params: Any) -> CyclesResult: ...
+    @overload
+    async def cycles(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               respond_async: Literal[True], **params: Any) -> Job: ...
+    async def cycles(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+               respond_async: bool = False, **params: Any) -> CyclesResult | Job:
+        """POST /v1/cycles: fundamental, per channel/group periods and the period track."""
+        call: _Call[CyclesResult | Job] = _operation_call(
+            "/v1/cycles", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept="json", respond_async=respond_async)
+        return await self._send(call)
+
+    @overload
+    async def lct(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+            respond_async: Literal[False] = ..., **params: Any) -> LctResult: ...
+    @overload
+    async def lct(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+            respond_async: Literal[True], **params: Any) -> Job: ...
+    async def lct(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+            respond_async: bool = False, **params: Any) -> LctResult | Job:
+        """POST /v1/lct: the time × frequency image."""
+        call: _Call[LctResult | Job] = _operation_call(
+            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh, accept="json", respond_async=respond_async)
+        return await self._send(call)
+
+    @overload
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["json"] = ...,
+                    respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
+    @overload
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["bvh"],
+                    respond_async: Literal[False] = ..., **params: Any) -> str: ...
+    @overload
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = ...,
+                    respond_async: Literal[True], **params: Any) -> Job: ...
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = "json",
+                    respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
+        """POST /v1/lct/inverse: a motion from an (edited) LCT image.
+
+        ``image`` may be the whole answer of ``lct()``: only the members the
+        inverse takes are sent (the block times and frequencies are derived).
+        """
+        body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}  # type: ignore[literal-required]
+        call: _Call[MotionResult | str | Job] = _operation_call(
+            "/v1/lct/inverse", {**body, **params}, motion=None, motion_id=None, bvh=None,
+            accept=accept, respond_async=respond_async)
+        return await self._send(call)
+
+    @overload
+    async def harmonics(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+                  respond_async: Literal[False] = ..., **params: Any) -> HarmonicsResult: ...
+    @overload
+    async def harmonics(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+                  respond_async: Literal[True], **params: Any) -> Job: ...
+    async def harmonics(self, *, motion: MotionArg | None = None, motion_id: str | None = None,
+                  bvh: BVHArg | None = None, respond_async: bool = False, **params: Any) -> HarmonicsResult | Job:
+        """POST /v1/harmonics: partials, noise and explained variance."""
+        call: _Call[HarmonicsResult | Job] = _operation_call(
+            "/v1/harmonics", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept="json", respond_async=respond_async)
+        return await self._send(call)
+
+    @overload
+    async def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["json"] = ...,
+               respond_async: Literal[False] = ..., **params: Any) -> RetimeResult: ...
+    @overload
+    async def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["bvh"],
+               respond_async: Literal[False] = ..., **params: Any) -> str: ...
+    @overload
+    async def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Accept = ...,
+               respond_async: Literal[True], **params: Any) -> Job: ...
+    async def retime(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+               factor: float | None = None, frames: int | None = None, duration_s: float | None = None,
+               method: RetimeMethod | None = None, loop: bool | None = None, accept: Accept = "json",
+               respond_async: bool = False, **params: Any) -> RetimeResult | str | Job:
+        """POST /v1/retime: exactly one of ``factor``, ``frames``, ``duration_s``.
+
+        Returns ``{"motion": ..., "report": ...}``, BVH text with ``accept="bvh"``,
+        or a ``Job`` with ``respond_async=True``.
+        """
+        fields = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
+                  "loop": loop, **params}
+        call: _Call[RetimeResult | str | Job] = _operation_call(
+            "/v1/retime", fields, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept=accept, respond_async=respond_async)
+        return await self._send(call)
+
+    @overload
+    async def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               accept: Literal["json"] = ..., respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
+    @overload
+    async def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               accept: Literal["bvh"], respond_async: Literal[False] = ..., **params: Any) -> str: ...
+    @overload
+    async def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
+               accept: Accept = ..., respond_async: Literal[True], **params: Any) -> Job: ...
+    async def filter(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
+               accept: Accept = "json", respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
+        """POST /v1/filter: the motion filters."""
+        call: _Call[MotionResult | str | Job] = _operation_call(
+            "/v1/filter", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept=accept, respond_async=respond_async)
+        return await self._send(call)
+
+    # -- jobs ------------------------------------------------------------------------
+    async def submit_job(self, operation: str, params: dict[str, Any] | None = None) -> Job:
+        """POST /v1/jobs → the queued ``Job``."""
+        return await self._send(_Calls.submit_job(operation, params))
+
+    async def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
+        """POST /v1/jobs with the ``batch`` operation over stored motions."""
+        return await self._send(_Calls.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
+                                                      "params": params or {}}))
+
+    async def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
+        """GET /v1/jobs, newest first."""
+        return await self._send(_Calls.list_jobs(limit, offset, status))
+
+    async def get_job(self, job_id: str, *, wait_s: float | None = None) -> Job:
+        """GET /v1/jobs/{id}; with ``wait_s``, ``Prefer: wait`` (the server holds the answer
+        until the job ends or that many seconds pass)."""
+        job, _ = await self._send(_Calls.get_job(job_id, wait_s))
+        return job
+
+    async def get_job_result(self, job_id: str, *, accept: Accept = "json") -> Any:
+        """GET /v1/jobs/{id}/result: the operation's JSON answer, or BVH text for a motion result."""
+        return await self._send(_Call("GET", f"/v1/jobs/{job_id}/result", _result, {"headers": _accept_header(accept)}))
+
+    async def cancel_job(self, job_id: str) -> Job:
+        """DELETE /v1/jobs/{id} → the ``Job`` (cancelled, or running with cancel_requested)."""
+        return await self._send(_Call[Job]("DELETE", f"/v1/jobs/{job_id}", _json))
 
     async def wait_for_job(self, job_id: str, *, timeout: float = 300.0, poll_s: float = 0.25,
                            on_progress: Callable[[Job], None] | None = None) -> Job:
-        """Poll ``GET /v1/jobs/{id}`` until the job is terminal (see ``CadenceClient.wait_for_job``)."""
+        """``GET /v1/jobs/{id}`` until the job has ended (see ``CadenceClient.wait_for_job``)."""
         _check_wait_args(timeout, poll_s)
         loop = asyncio.get_running_loop()
         deadline = loop.time() + timeout
         while True:
-            job = await self.get_job(job_id)
+            left = deadline - loop.time()
+            job, held = await self._send(_Calls.get_job(job_id, min(left, _MAX_HOLD_S) if left >= 1 else None))
             if on_progress is not None:
                 on_progress(job)
-            if job.done:
+            if is_done(job):
                 return job
             if loop.time() >= deadline:
                 raise JobTimeoutError(job, timeout)
-            await asyncio.sleep(min(poll_s, max(0.0, deadline - loop.time())))
+            if not held:
+                await _async_sleep(min(poll_s, max(0.0, deadline - loop.time())))
 
     async def aclose(self) -> None:
         if self._owns:

@@ -11,19 +11,17 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
+import httpx
 import pytest
 import uvicorn
 from fastapi.testclient import TestClient
 
 from motioncore import format_bvh, motion_to_json, parse_bvh
 from service.app import create_app
-from service.client import AsyncCadenceClient, CadenceAPIError, CadenceClient, Job, JobTimeoutError, Page
-from service.operations import OPERATIONS
+from service.client import (AsyncCadenceClient, CadenceAPIError, CadenceClient, CadenceConnectionError, JobTimeoutError,
+                            RetryPolicy, is_done)
 from service.settings import Settings
 from tests.service.conftest import walk_motion
-
-needs_retime = pytest.mark.skipif("retime" not in OPERATIONS, reason="the retime operation is not registered yet")
-
 
 def _free_port() -> int:
     with socket.socket() as s:
@@ -70,7 +68,7 @@ def test_sync_client_motions_and_operations(server_url: str, walk_file: Path) ->
         assert named["name"] == "take 2.bvh"
 
         page = cadence.list_motions(limit=10)
-        assert isinstance(page, Page) and stored["id"] in [m["id"] for m in page.items] and page.limit == 10
+        assert stored["id"] in [m["id"] for m in page["items"]] and page["limit"] == 10
         as_json = cadence.get_motion(stored["id"])
         assert len(as_json["data"]) == len(as_json["channels"]) == 15
         as_bvh = cadence.get_motion(stored["id"], accept="bvh")
@@ -99,28 +97,29 @@ def test_sync_client_jobs(server_url: str, walk_file: Path) -> None:
     with CadenceClient(server_url) as cadence:
         motion_id = cadence.upload_motion(walk_file)["id"]
         job = cadence.submit_job("cycles", {"motion_id": motion_id, "track": False})
-        assert isinstance(job, Job) and job.operation == "cycles"
+        assert job["operation"] == "cycles" and job["status"] == "queued"
         seen: list[float] = []
-        done = cadence.wait_for_job(job.id, timeout=60, poll_s=0.05, on_progress=lambda j: seen.append(j.progress))
-        assert done.status == "succeeded" and done.done and done.progress == 1.0 and seen[-1] == 1.0
-        assert done.finished_at >= done.started_at >= done.created_at
-        assert cadence.get_job_result(job.id)["period_frames"] == pytest.approx(30.0, rel=0.05)
-        assert job.id in [j.id for j in cadence.list_jobs(status="succeeded").items]
+        done = cadence.wait_for_job(job["id"], timeout=60, poll_s=0.05,
+                                    on_progress=lambda j: seen.append(j["progress"]))
+        assert done["status"] == "succeeded" and is_done(done) and done["progress"] == 1.0 and seen[-1] == 1.0
+        assert done["finished_at"] >= done["started_at"] >= done["created_at"]  # ISO 8601, as the API sends
+        assert cadence.get_job_result(job["id"])["period_frames"] == pytest.approx(30.0, rel=0.05)
+        assert job["id"] in [j["id"] for j in cadence.list_jobs(status="succeeded")["items"]]
 
         # Prefer: respond-async through an operation method gives a Job too.
         async_job = cadence.cycles(motion_id=motion_id, track=False, respond_async=True)
-        assert isinstance(async_job, Job)
-        assert cadence.wait_for_job(async_job.id, timeout=60, poll_s=0.05).status == "succeeded"
+        assert set(async_job) >= {"id", "status", "links"}
+        assert cadence.wait_for_job(async_job["id"], timeout=60, poll_s=0.05)["status"] == "succeeded"
 
         # A long batch: wait_for_job times out with the last state, then cancel stops it.
         batch = cadence.submit_batch("cycles", [motion_id] * 5000, {"track": False})
         with pytest.raises(JobTimeoutError) as timed_out:
-            cadence.wait_for_job(batch.id, timeout=0.2, poll_s=0.05)
-        assert timed_out.value.job.id == batch.id and not timed_out.value.job.done
-        cadence.cancel_job(batch.id)
-        assert cadence.wait_for_job(batch.id, timeout=30, poll_s=0.05).status == "cancelled"
+            cadence.wait_for_job(batch["id"], timeout=0.2, poll_s=0.05)
+        assert timed_out.value.job["id"] == batch["id"] and not is_done(timed_out.value.job)
+        cadence.cancel_job(batch["id"])
+        assert cadence.wait_for_job(batch["id"], timeout=30, poll_s=0.05)["status"] == "cancelled"
         with pytest.raises(CadenceAPIError) as not_done:
-            cadence.get_job_result(batch.id)
+            cadence.get_job_result(batch["id"])
         assert not_done.value.status == 409
 
         with pytest.raises(CadenceAPIError) as unknown:
@@ -128,7 +127,6 @@ def test_sync_client_jobs(server_url: str, walk_file: Path) -> None:
         assert unknown.value.status == 422 and "cycles" in unknown.value.problem["known"]
 
 
-@pytest.mark.skipif("filter" not in OPERATIONS, reason="the filter operation is not registered yet")
 def test_sync_client_filter_unit_gain_is_identity(server_url: str, walk_file: Path) -> None:
     with CadenceClient(server_url) as cadence:
         motion_id = cadence.upload_motion(walk_file)["id"]
@@ -141,7 +139,6 @@ def test_sync_client_filter_unit_gain_is_identity(server_url: str, walk_file: Pa
         assert parse_bvh(as_bvh).n_frames == 120
 
 
-@needs_retime
 def test_sync_client_retime(server_url: str, walk_file: Path) -> None:
     with CadenceClient(server_url) as cadence:
         out = cadence.retime(bvh=walk_file, duration_s=6.0, accept="bvh")
@@ -158,12 +155,13 @@ def test_async_client(server_url: str, walk_file: Path) -> None:
             analysis = await cadence.cycles(motion_id=motion_id, track=False)
             assert analysis["period_frames"] == pytest.approx(30.0, rel=0.05)
             jobs = [await cadence.submit_job("cycles", {"motion_id": motion_id, "track": False}) for _ in range(2)]
-            finished = await asyncio.gather(*(cadence.wait_for_job(j.id, timeout=60, poll_s=0.05) for j in jobs))
-            assert [j.status for j in finished] == ["succeeded", "succeeded"]
-            result = await cadence.get_job_result(jobs[0].id)
+            finished = await asyncio.gather(*(cadence.wait_for_job(j["id"], timeout=60, poll_s=0.05)
+                                              for j in jobs))
+            assert [j["status"] for j in finished] == ["succeeded", "succeeded"]
+            result = await cadence.get_job_result(jobs[0]["id"])
             assert result == analysis
             page = await cadence.list_jobs(limit=1)
-            assert len(page.items) == 1 and page.total >= 2
+            assert len(page["items"]) == 1 and page["total"] >= 2
             with pytest.raises(CadenceAPIError) as missing:
                 await cadence.get_job("nope")
             assert missing.value.status == 404
@@ -173,11 +171,152 @@ def test_async_client(server_url: str, walk_file: Path) -> None:
 
 def test_client_over_testclient_transport_sees_429_retry_after(tmp_path: Path) -> None:
     app = create_app(Settings(data_dir=tmp_path / "data", workers=0, max_queued_jobs=1))
-    with TestClient(app) as http, CadenceClient(http_client=http) as cadence:
+    with TestClient(app) as http, CadenceClient(http_client=http, retries=0) as cadence:
         motion_id = cadence.upload_motion(motion_to_json(walk_motion(120)))["id"]
         first = cadence.submit_job("cycles", {"motion_id": motion_id})
         with pytest.raises(CadenceAPIError) as full:
             cadence.submit_job("cycles", {"motion_id": motion_id})
-        assert full.value.status == 429 and full.value.retry_after_s >= 1
-        cancelled = cadence.cancel_job(first.id)
-        assert cancelled.status == "cancelled" and cancelled.cancel_requested
+        assert full.value.status == 429 and full.value.retry_after_s is not None and full.value.retry_after_s >= 1
+        cancelled = cadence.cancel_job(first["id"])
+        assert cancelled["status"] == "cancelled" and cancelled["cancel_requested"]
+
+
+# -- retries, connection errors, keys: a scripted transport, no sleeping ----------------------
+
+
+def _scripted(answers: list[httpx.Response], seen: list[httpx.Request]) -> httpx.MockTransport:
+    def handler(request: httpx.Request) -> httpx.Response:
+        seen.append(request)
+        return answers.pop(0)
+    return httpx.MockTransport(handler)
+
+
+PROBLEM_429 = {"type": "urn:cadence:problem:queue-full", "title": "Too Many Requests", "status": 429}
+JOB = {"id": "j1", "operation": "cycles", "status": "queued", "progress": 0.0, "created_at": "2026-01-01T00:00:00Z",
+       "started_at": None, "finished_at": None, "cancel_requested": False, "attempts": 0, "error": None,
+       "links": {"self": "/v1/jobs/j1"}}
+
+
+@pytest.fixture
+def slept(monkeypatch: pytest.MonkeyPatch) -> list[float]:
+    import service.client as client_module
+
+    delays: list[float] = []
+    monkeypatch.setattr(client_module, "_sleep", delays.append)
+
+    async def record(delay: float) -> None:
+        delays.append(delay)
+    monkeypatch.setattr(client_module, "_async_sleep", record)
+    return delays
+
+
+def test_429_and_503_are_retried_honouring_retry_after_then_backoff(slept: list[float]) -> None:
+    seen: list[httpx.Request] = []
+    answers = [httpx.Response(429, json=PROBLEM_429, headers={"Retry-After": "2"}),
+               httpx.Response(503, json={"title": "Store not open", "status": 503}),
+               httpx.Response(202, json=JOB)]
+    http = httpx.Client(base_url="http://cadence.test", transport=_scripted(answers, seen))
+    with CadenceClient(http_client=http, retries=RetryPolicy(retries=3, backoff_s=0.25)) as cadence:
+        job = cadence.submit_job("cycles", {"motion_id": "m"})
+    assert job["id"] == "j1" and len(seen) == 3
+    assert slept == [2.0, 0.5]  # Retry-After, then backoff_s * 2**1
+    assert all(r.content == seen[0].content for r in seen)  # the same body every time
+
+
+def test_retries_give_up_and_raise_the_last_answer(slept: list[float]) -> None:
+    seen: list[httpx.Request] = []
+    answers = [httpx.Response(429, json=PROBLEM_429, headers={"Retry-After": "1"}) for _ in range(3)]
+    http = httpx.Client(base_url="http://cadence.test", transport=_scripted(answers, seen))
+    with CadenceClient(http_client=http, retries=2) as cadence, pytest.raises(CadenceAPIError) as error:
+        cadence.submit_job("cycles", {})
+    assert error.value.status == 429 and error.value.retry_after_s == 1.0
+    assert len(seen) == 3 and slept == [1.0, 1.0]
+
+
+def test_retries_off_and_retry_after_longer_than_the_cap_are_not_waited(slept: list[float]) -> None:
+    for retries, retry_after in ((0, "1"), (RetryPolicy(retries=5, max_retry_wait_s=10), "3600")):
+        seen: list[httpx.Request] = []
+        answers = [httpx.Response(429, json=PROBLEM_429, headers={"Retry-After": retry_after})]
+        http = httpx.Client(base_url="http://cadence.test", transport=_scripted(answers, seen))
+        with CadenceClient(http_client=http, retries=retries) as cadence, pytest.raises(CadenceAPIError):
+            cadence.submit_job("cycles", {})
+        assert len(seen) == 1
+    assert slept == []
+    # Other errors are never retried.
+    seen = []
+    http = httpx.Client(base_url="http://cadence.test",
+                        transport=_scripted([httpx.Response(422, json={"status": 422, "title": "x"})], seen))
+    with CadenceClient(http_client=http) as cadence, pytest.raises(CadenceAPIError):
+        cadence.submit_job("cycles", {})
+    assert len(seen) == 1 and slept == []
+
+
+def test_retry_after_as_an_http_date(slept: list[float]) -> None:
+    from email.utils import format_datetime
+    from datetime import datetime, timedelta, timezone
+
+    when = format_datetime(datetime.now(timezone.utc) + timedelta(seconds=20), usegmt=True)
+    seen: list[httpx.Request] = []
+    answers = [httpx.Response(503, json={"status": 503, "title": "x"}, headers={"Retry-After": when}),
+               httpx.Response(200, json={"status": "ok"})]
+    http = httpx.Client(base_url="http://cadence.test", transport=_scripted(answers, seen))
+    with CadenceClient(http_client=http) as cadence:
+        assert cadence.health() == {"status": "ok"}
+    assert len(slept) == 1 and 15 < slept[0] <= 20
+
+
+def test_async_client_retries_too(slept: list[float]) -> None:
+    seen: list[httpx.Request] = []
+    answers = [httpx.Response(429, json=PROBLEM_429, headers={"Retry-After": "0"}), httpx.Response(202, json=JOB)]
+
+    async def scenario() -> None:
+        def handler(request: httpx.Request) -> httpx.Response:
+            seen.append(request)
+            return answers.pop(0)
+        http = httpx.AsyncClient(base_url="http://cadence.test", transport=httpx.MockTransport(handler))
+        async with AsyncCadenceClient(http_client=http) as cadence:
+            assert (await cadence.submit_job("cycles", {}))["id"] == "j1"
+    asyncio.run(scenario())
+    assert len(seen) == 2 and slept == [0.0]
+
+
+def test_wait_for_job_asks_the_server_to_hold_and_does_not_sleep_when_it_did(slept: list[float]) -> None:
+    seen: list[httpx.Request] = []
+    answers = [httpx.Response(200, json=JOB, headers={"Preference-Applied": "wait=30"}),
+               httpx.Response(200, json={**JOB, "status": "succeeded", "progress": 1.0},
+                              headers={"Preference-Applied": "wait=30"})]
+    http = httpx.Client(base_url="http://cadence.test", transport=_scripted(answers, seen))
+    with CadenceClient(http_client=http) as cadence:
+        done = cadence.wait_for_job("j1", timeout=120, poll_s=0.5)
+    assert done["status"] == "succeeded"
+    assert [r.headers["prefer"] for r in seen] == ["wait=30", "wait=30"]
+    assert slept == []  # the server held each answer: no client-side sleep between them
+
+
+def test_a_dead_server_is_one_connection_error_naming_the_url() -> None:
+    url = f"http://127.0.0.1:{_free_port()}"  # nothing listens there
+    with CadenceClient(url, retries=0) as cadence, pytest.raises(CadenceConnectionError) as error:
+        cadence.health()
+    assert url in str(error.value) and error.value.url.rstrip("/") == url
+
+
+def test_api_key_is_sent_as_a_bearer_token(tmp_path: Path) -> None:
+    app = create_app(Settings(data_dir=tmp_path / "data", workers=0, api_keys=["k-123"]))
+    with TestClient(app) as http:
+        with CadenceClient(http_client=http) as anonymous, pytest.raises(CadenceAPIError) as refused:
+            anonymous.list_motions()
+        assert refused.value.status == 401
+    with TestClient(app) as http, CadenceClient(http_client=http, api_key="k-123") as cadence:
+        assert cadence.list_motions()["total"] == 0
+        assert cadence.health()["status"] == "ok"
+
+
+def test_version_and_py_typed_ship_with_the_package() -> None:
+    from importlib.metadata import files, version
+
+    import service.client
+
+    assert service.client.__version__ == version("cadence")
+    shipped = {str(f) for f in files("cadence") or []}
+    source_tree = Path(service.client.__file__).with_name("py.typed")
+    assert source_tree.is_file() or any(f.endswith("service/py.typed") for f in shipped)

@@ -52,3 +52,87 @@ def test_docs_page_is_served_from_local_files(tmp_path):
             got = client.get(f"/docs/assets/{asset}")
             assert got.status_code == 200 and len(got.content) > 10_000
         assert client.get("/redoc").status_code == 404  # ReDoc needs a CDN: off
+
+
+def test_the_contract_states_the_servers_factor_and_frame_limits(tmp_path):
+    from service.app import create_app
+    from service.settings import Settings
+
+    for settings in (Settings(data_dir=tmp_path), Settings(data_dir=tmp_path, min_factor=0.5, max_factor=4.0,
+                                                           max_frames=5_000)):
+        schema = create_app(settings).openapi()
+        json_props = schema["components"]["schemas"]["RetimeParams"]["properties"]
+        form_props = schema["paths"]["/v1/retime"]["post"]["requestBody"]["content"]["multipart/form-data"][
+            "schema"]["properties"]
+        for factor in (json_props["factor"]["anyOf"][0], form_props["factor"]):
+            assert (factor["minimum"], factor["maximum"]) == (settings.min_factor, settings.max_factor)
+            assert "exclusiveMinimum" not in factor
+        assert json_props["frames"]["anyOf"][0]["maximum"] == settings.max_frames
+
+
+def test_the_server_takes_exactly_the_factors_the_contract_states(client):
+    from tests.service.conftest import walk_motion
+    from motioncore import motion_to_json
+
+    factor = client.get("/openapi.json").json()["components"]["schemas"]["RetimeParams"]["properties"]["factor"]
+    low, high = factor["anyOf"][0]["minimum"], factor["anyOf"][0]["maximum"]
+    motion = motion_to_json(walk_motion(60))
+    for value, ok in ((low, True), (high, True), (low * 0.99, False), (high * 1.01, False)):
+        r = client.post("/v1/retime", json={"motion": motion, "factor": value, "method": "resample"})
+        assert (r.status_code == 200) == ok, (value, r.status_code, r.text[:200])
+
+
+def test_every_202_declares_location_and_the_version_is_the_packages():
+    from importlib.metadata import version
+
+    import service
+    from service.client import __version__ as client_version
+
+    schema = build_schema()
+    assert schema["info"]["version"] == version("cadence") == service.__version__ == client_version
+    accepted = [(path, method) for path, ops in schema["paths"].items() for method, op in ops.items()
+                if "202" in op["responses"]]
+    assert len(accepted) >= 7  # the six operations, POST /v1/jobs, DELETE /v1/jobs/{id}
+    for path, method in accepted:
+        assert "Location" in schema["paths"][path][method]["responses"]["202"]["headers"], (method, path)
+
+
+def test_the_bearer_key_is_declared_optional_on_v1_only():
+    schema = build_schema()
+    assert schema["components"]["securitySchemes"]["apiKey"] == {**schema["components"]["securitySchemes"]["apiKey"],
+                                                                 "type": "http", "scheme": "bearer"}
+    for path, ops in schema["paths"].items():
+        for op in ops.values():
+            if path.startswith("/v1/"):
+                assert op["security"] == [{}, {"apiKey": []}] and "401" in op["responses"]
+            else:
+                assert "security" not in op
+
+
+def _swagger_prefill(form_schema):
+    """What Swagger UI's "Try it out" sends for a form as prefilled: each field's
+    example (else its default), empty fields left out (as Swagger does)."""
+    values = {}
+    for name, prop in form_schema["properties"].items():
+        if prop.get("format") == "binary":
+            continue
+        assert "anyOf" not in prop and prop.get("type") != "object", (name, prop)  # Swagger fills 0 / additionalProp1
+        value = prop.get("example", prop.get("default", ""))
+        if value != "":
+            values[name] = str(value).lower() if isinstance(value, bool) else str(value)
+    return values
+
+
+def test_a_default_try_of_every_multipart_operation_is_not_a_422(client):
+    from motioncore import format_bvh
+    from tests.service.conftest import walk_motion
+
+    schema = client.get("/openapi.json").json()
+    bvh = format_bvh(walk_motion(120)).encode()
+    for path in ("/v1/cycles", "/v1/lct", "/v1/harmonics", "/v1/retime", "/v1/filter"):
+        form = schema["paths"][path]["post"]["requestBody"]["content"]["multipart/form-data"]["schema"]
+        sent = _swagger_prefill(form)
+        r = client.post(path, files={"file": ("walk.bvh", bvh, "application/x-bvh")}, data=sent)
+        assert r.status_code == 200, (path, sent, r.text[:300])
+    retime_form = schema["paths"]["/v1/retime"]["post"]["requestBody"]["content"]["multipart/form-data"]["schema"]
+    assert set(_swagger_prefill(retime_form)) & {"factor", "frames", "duration_s"} == {"factor"}

@@ -1,0 +1,49 @@
+"""The client's types hold under ``mypy --strict``: the module itself, and what a
+caller gets back from each overload (issue 14: typed results, Literal methods)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mypy", reason="mypy is in the test extra: pip install -e '.[test]'")
+
+ROOT = Path(__file__).resolve().parents[2]
+
+USAGE = '''
+from service.client import CadenceClient
+
+c = CadenceClient()
+reveal_type(c.retime(motion_id="x", factor=2.0))
+reveal_type(c.retime(motion_id="x", factor=2.0, accept="bvh"))
+reveal_type(c.retime(motion_id="x", factor=2.0, respond_async=True))
+reveal_type(c.get_motion("x", accept="bvh"))
+reveal_type(c.wait_for_job("j")["status"])
+reveal_type(c.list_jobs()["items"][0]["progress"])
+c.retime(motion_id="x", factor=2.0, method="fastest")
+c.upload_motion("walk.bvh")["nope"]
+c.list_jobs(status="done")
+'''
+
+
+def test_client_is_strictly_typed_and_its_overloads_say_what_comes_back(tmp_path: Path) -> None:
+    usage = tmp_path / "usage.py"
+    usage.write_text(USAGE)
+    run = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--follow-imports=silent", "--no-error-summary",
+                          "--cache-dir", str(tmp_path / "cache"), "service/client.py", str(usage)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    lines = run.stdout.splitlines()
+    client_errors = [line for line in lines if line.startswith("service/client.py")]
+    assert not client_errors, "\n".join(client_errors)
+    revealed = [line.split("Revealed type is ", 1)[1] for line in lines if "Revealed type is" in line]
+    assert revealed[0].startswith('"TypedDict(service.client.RetimeResult')
+    assert revealed[1] == revealed[3] == '"str"'
+    assert revealed[2].startswith('"TypedDict(service.client.Job')
+    assert "Literal['succeeded']" in revealed[4]
+    assert revealed[5] in ('"float"', '"builtins.float"')
+    errors = [line for line in lines if ": error:" in line]
+    assert len(errors) == 3, "\n".join(lines)
+    assert "retime" in errors[0] and "nope" in errors[1] and "list_jobs" in errors[2]
