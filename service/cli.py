@@ -357,6 +357,7 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
     failed: list[tuple[str, str]] = []
     try:
         with _client(url, api_key) as client:
+            client.health()  # a dead server is one line, before any progress bar
             ids: dict[str, list[tuple[Path, Path]]] = {}  # two identical files share one stored motion
             for src, dst in tqdm(plan, unit="file", desc="upload", file=sys.stderr):
                 try:

@@ -13,19 +13,10 @@ import pytest
 from typer.testing import CliRunner
 
 from motioncore import format_bvh, read_bvh
+from motioncore import parse_bvh as parse_bvh_text
 from service.cli import app
 from tests.service.conftest import FPS, walk_motion
 from tests.service.test_client import _free_port, server_url  # noqa: F401  (the live-server fixture)
-
-def _has_core_retime() -> bool:
-    try:
-        from motioncore.retime import retime  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-needs_retime = pytest.mark.skipif(not _has_core_retime(), reason="motioncore.retime is not there yet")
 
 
 @pytest.fixture
@@ -67,7 +58,6 @@ def test_retime_needs_exactly_one_target(runner: CliRunner, walk_file: Path, tmp
     assert not out.exists()
 
 
-@needs_retime
 @pytest.mark.parametrize(("args", "n_frames"), [(["--duration", "3.7"], 111), (["--factor", "2"], 240),
                                                 (["--frames", "77", "--loop"], 77)])
 def test_retime_local_writes_a_bvh_of_the_right_length(runner: CliRunner, walk_file: Path, tmp_path: Path,
@@ -81,7 +71,6 @@ def test_retime_local_writes_a_bvh_of_the_right_length(runner: CliRunner, walk_f
     assert motion.channels == source.channels and motion.frame_time == source.frame_time
 
 
-@needs_retime
 def test_retime_local_on_a_real_cmu_fixture(runner: CliRunner, fixtures_dir: Path, tmp_path: Path) -> None:
     source = fixtures_dir / "cmu_12_01_walk_40frames.bvh"
     out = tmp_path / "cmu.bvh"
@@ -90,7 +79,6 @@ def test_retime_local_on_a_real_cmu_fixture(runner: CliRunner, fixtures_dir: Pat
     assert read_bvh(out).n_frames == 100 and read_bvh(out).skeleton == read_bvh(source).skeleton
 
 
-@needs_retime
 def test_batch_local_with_a_failing_file(runner: CliRunner, tmp_path: Path) -> None:
     folder = tmp_path / "clips"
     folder.mkdir()
@@ -105,7 +93,6 @@ def test_batch_local_with_a_failing_file(runner: CliRunner, tmp_path: Path) -> N
     assert read_bvh(out / "walk90.bvh").n_frames == 180
 
 
-@needs_retime
 def test_retime_and_batch_on_a_server(runner: CliRunner, server_url: str, walk_file: Path,  # noqa: F811
                                       tmp_path: Path) -> None:
     out = tmp_path / "remote.bvh"
@@ -130,15 +117,104 @@ def test_cycles_on_a_server_matches_local(runner: CliRunner, server_url: str, wa
     remote = runner.invoke(app, ["cycles", str(walk_file), "--url", server_url])
     assert remote.exit_code == 0, remote.output
     assert remote.stdout.splitlines()[0] == local.stdout.splitlines()[0]
-    unreachable = runner.invoke(app, ["cycles", str(walk_file), "--url", "http://127.0.0.1:1"])
-    assert unreachable.exit_code != 0
+
+
+def _cli() -> list[str]:
+    exe = Path(sys.executable).with_name("cadence")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "service.cli"]
+
+
+def test_a_dead_server_is_one_line_naming_the_url_and_exit_1(runner: CliRunner, walk_file: Path,
+                                                             tmp_path: Path) -> None:
+    url = f"http://127.0.0.1:{_free_port()}"  # nothing listens there
+    for args in (["retime", str(walk_file), "--factor", "2", "-o", str(tmp_path / "o.bvh")],
+                 ["cycles", str(walk_file)],
+                 ["batch", str(walk_file.parent), "--factor", "2", "-o", str(tmp_path / "out")]):
+        result = runner.invoke(app, [*args, "--url", url])
+        assert result.exit_code == 1, result.output
+        assert result.exception is None or isinstance(result.exception, SystemExit)
+        lines = [line for line in result.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1 and url in lines[0] and "cannot reach" in lines[0], result.stderr
+        assert "Traceback" not in result.output
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def test_dash_is_stdin_and_stdout_through_a_real_pipe(walk_file: Path, tmp_path: Path) -> None:
+    run = subprocess.run([*_cli(), "retime", "-", "--factor", "2", "-o", "-"], input=walk_file.read_bytes(),
+                         capture_output=True, timeout=120)
+    assert run.returncode == 0, run.stderr.decode()
+    out = parse_bvh_text(run.stdout.decode())  # stdout carries the BVH and nothing else
+    assert out.n_frames == 240 and out.channels == read_bvh(walk_file).channels
+    assert b"240 frames" in run.stderr
+    assert not (tmp_path / "-").exists() and not Path("-").exists()
+
+
+def test_dash_through_the_runner_locally_and_on_a_server(runner: CliRunner, walk_file: Path,
+                                                        server_url: str) -> None:  # noqa: F811
+    for extra in ([], ["--url", server_url]):
+        result = runner.invoke(app, ["retime", "-", "--frames", "90", "-o", "-", *extra],
+                               input=walk_file.read_bytes())
+        assert result.exit_code == 0, result.output
+        assert parse_bvh_text(result.stdout).n_frames == 90
+    # --report with -o -: the report goes to stderr, so stdout stays a BVH.
+    result = runner.invoke(app, ["retime", "-", "--factor", "2", "-o", "-", "--report"], input=walk_file.read_bytes())
+    assert result.exit_code == 0, result.output
+    assert parse_bvh_text(result.stdout).n_frames == 240 and '"method"' in result.stderr
+    missing = runner.invoke(app, ["retime", "no/such.bvh", "--factor", "2", "-o", "-"])
+    assert missing.exit_code == 2 and "no such file" in missing.stderr
+
+
+def test_version(runner: CliRunner) -> None:
+    from importlib.metadata import version
+
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0 and result.stdout.strip() == f"cadence {version('cadence')}"
+
+
+def _tree(tmp_path: Path) -> Path:
+    folder = tmp_path / "clips"
+    for sub, n in (("a", 90), ("b", 120), ("b/deep", 60)):
+        (folder / sub).mkdir(parents=True)
+        (folder / sub / "walk.bvh").write_text(format_bvh(walk_motion(n)))
+    return folder
+
+
+@pytest.mark.parametrize("remote", [False, True])
+def test_batch_recursive_keeps_the_tree_and_never_overwrites_silently(
+        runner: CliRunner, tmp_path: Path, remote: bool, request: pytest.FixtureRequest) -> None:
+    folder = _tree(tmp_path)
+    out = tmp_path / "out"
+    extra = ["--url", request.getfixturevalue("server_url")] if remote else []
+    args = ["batch", str(folder), "--pattern", "**/*.bvh", "--factor", "2", "-o", str(out), *extra]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "3 of 3" in result.stderr
+    assert {str(p.relative_to(out)): read_bvh(p).n_frames for p in out.rglob("*.bvh")} == {
+        "a/walk.bvh": 180, "b/walk.bvh": 240, "b/deep/walk.bvh": 120}
+
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")}
+    again = runner.invoke(app, args)
+    assert again.exit_code == 1
+    assert "--overwrite" in again.stderr and "already exist" in again.stderr
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")} == before  # nothing was touched
+
+    (folder / "a" / "walk.bvh").write_text(format_bvh(walk_motion(30)))
+    forced = runner.invoke(app, [*args, "--overwrite"])
+    assert forced.exit_code == 0, forced.output
+    assert read_bvh(out / "a" / "walk.bvh").n_frames == 60
+
+
+def test_batch_refuses_to_write_over_its_inputs(runner: CliRunner, tmp_path: Path) -> None:
+    folder = _tree(tmp_path)
+    result = runner.invoke(app, ["batch", str(folder), "--pattern", "**/*.bvh", "--factor", "2", "-o", str(folder),
+                                 "--overwrite"])
+    assert result.exit_code == 2 and "input" in result.stderr
+    assert read_bvh(folder / "a" / "walk.bvh").n_frames == 90
 
 
 def test_serve_console_script_starts_the_service(tmp_path: Path) -> None:
     port = _free_port()
-    exe = Path(sys.executable).with_name("cadence")
-    command = [str(exe)] if exe.exists() else [sys.executable, "-m", "service.cli"]
-    proc = subprocess.Popen([*command, "serve", "--port", str(port), "--data-dir", str(tmp_path / "d"),
+    proc = subprocess.Popen([*_cli(), "serve", "--port", str(port), "--data-dir", str(tmp_path / "d"),
                              "--workers", "0"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             env={**os.environ, "CADENCE_LOG_LEVEL": "warning"})
     try:
