@@ -157,6 +157,7 @@ def test_cancel_a_running_job_stops_it(make_client: Any) -> None:
             time.sleep(0.02)
         r = client.delete(f"/v1/jobs/{job['id']}")
         assert r.status_code == 202 and r.json()["cancel_requested"]
+        assert r.headers["location"] == f"/v1/jobs/{job['id']}"  # the 202 says where to poll
         done = _wait(client, job["id"], {"cancelled", "succeeded", "failed"}, timeout_s=10)
         assert done["status"] == "cancelled"
         assert done["progress"] < 1.0  # it stopped part-way, at a progress report
@@ -235,8 +236,6 @@ def test_batch_over_stored_motions_with_a_missing_one(make_client: Any) -> None:
                                                  "params": {"track": "sometimes"}}), 422)
 
 
-@pytest.mark.skipif("retime" not in __import__("service.operations", fromlist=["OPERATIONS"]).OPERATIONS,
-                    reason="the retime operation is not registered yet")
 def test_retime_job_result_as_bvh(make_client: Any) -> None:
     with make_client(workers=1) as client:
         _short_stop(client)
