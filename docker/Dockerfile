@@ -34,6 +34,9 @@ EXPOSE 8000
 HEALTHCHECK --interval=15s --timeout=3s --start-period=20s --retries=3 \
     CMD ["python", "-c", "import os, sys, urllib.request; sys.exit(0 if urllib.request.urlopen(f\"http://127.0.0.1:{os.environ.get('CADENCE_PORT', '8000')}/healthz\", timeout=2).status == 200 else 1)"]
 
+# CADENCE_HOST=0.0.0.0 is the container's own interface; who reaches it is decided by
+# `-p`. Publish beyond loopback only with CADENCE_API_KEYS set (the server warns
+# at start-up when it listens on 0.0.0.0 without keys).
 # `cadence serve` reads CADENCE_* (host, port, data dir, workers, limits) from the
 # environment; exec form, so it is PID 1 and gets docker's SIGTERM (graceful stop).
 CMD ["cadence", "serve"]

@@ -15,6 +15,12 @@ services:
       CADENCE_DATA_DIR: /data
       CADENCE_WORKERS: "2"
       CADENCE_MAX_QUEUED_JOBS: "1000"
+      # The container listens on 0.0.0.0, so without keys the server warns at start-up;
+      # the port is published on loopback only. Publishing it wider? Set keys:
+      #   CADENCE_API_KEYS=key1,key2 docker compose -f docker/compose.yaml up
+      CADENCE_API_KEYS: ${CADENCE_API_KEYS:-}
+      # A page on another origin calling the API (comma-separated origins):
+      CADENCE_CORS_ORIGINS: ${CADENCE_CORS_ORIGINS:-}
     volumes:
       - cadence-data:/data
     restart: unless-stopped

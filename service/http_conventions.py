@@ -43,6 +43,7 @@ __all__ = [
     "install_http_conventions",
     "PageFiles",
     "APIKeyMiddleware",
+    "ExposureWarningMiddleware",
     "CompressionMiddleware",
     "allowed_methods",
     "network_exposure_warning",
@@ -184,6 +185,31 @@ def network_exposure_warning(host: str, settings: Settings) -> str | None:
             "(set CADENCE_API_KEYS, or bind 127.0.0.1)")
 
 
+class ExposureWarningMiddleware:
+    """Without keys: warn once, at the first request that reached this server
+    through a non-loopback address (``scope["server"]``, the local end of the
+    connection). The start-up warning reads ``CADENCE_HOST``; this one also
+    covers ``uvicorn --host 0.0.0.0`` run by hand, and says it happened."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+        self.warned = False
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if not self.warned and scope["type"] == "http":
+            server = scope.get("server") or ("", None)
+            try:
+                exposed = not ipaddress.ip_address(str(server[0])).is_loopback
+            except ValueError:
+                exposed = False  # a name (TestClient's "testserver") or a Unix socket
+            if exposed:
+                self.warned = True
+                client = (scope.get("client") or ("?",))[0]
+                log.warning("cadence: a request from %s reached this server at %s without API keys set: "
+                            "anyone who can reach it can use the API (set CADENCE_API_KEYS)", client, server[0])
+        await self.app(scope, receive, send)
+
+
 # -- compression -------------------------------------------------------------------------
 
 
@@ -234,6 +260,8 @@ def install_http_conventions(app: FastAPI, settings: Settings) -> None:
     app.add_middleware(HeadAsGetMiddleware)
     if settings.api_keys:
         app.add_middleware(APIKeyMiddleware, keys=settings.api_keys)
+    else:
+        app.add_middleware(ExposureWarningMiddleware)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -12,7 +12,7 @@ import orjson
 import pytest
 
 from motioncore import motion_to_json, parse_bvh
-from service.http_conventions import network_exposure_warning
+from service.http_conventions import ExposureWarningMiddleware, network_exposure_warning
 from service.settings import Settings
 from tests.service.conftest import assert_problem, walk_motion
 
@@ -248,3 +248,28 @@ def test_prefer_wait_gives_up_after_n_seconds_and_is_bounded(make_client: Any) -
         assert r.headers["preference-applied"] == "wait=0.5"  # CADENCE_MAX_WAIT_S
         assert 0.5 <= held < 5
         assert_problem(client.get("/v1/jobs/nope", headers={"Prefer": "wait=5"}), 404)
+
+
+def test_the_first_request_through_a_non_loopback_address_warns_once(caplog: pytest.LogCaptureFixture) -> None:
+    import asyncio
+
+    calls: list[str] = []
+
+    async def app(scope: Any, receive: Any, send: Any) -> None:
+        calls.append(scope["path"])
+
+    middleware = ExposureWarningMiddleware(app)
+
+    async def request(server: str) -> None:
+        await middleware({"type": "http", "path": "/v1/motions", "server": (server, 8000),
+                          "client": ("203.0.113.9", 5000)}, None, None)
+
+    with caplog.at_level(logging.WARNING, logger="cadence.api"):
+        for server in ("127.0.0.1", "::1", "testserver"):
+            asyncio.run(request(server))
+        assert not caplog.records
+        asyncio.run(request("192.168.1.20"))
+        asyncio.run(request("192.168.1.20"))
+    warnings = [r.getMessage() for r in caplog.records]
+    assert len(warnings) == 1 and "203.0.113.9" in warnings[0] and "CADENCE_API_KEYS" in warnings[0]
+    assert len(calls) == 5  # every request still went through
