@@ -111,7 +111,7 @@ def _get(store: Store, job_id: str) -> JobRecord:
     return job
 
 
-_JOB_RESPONSES = {k: v for k, v in PROBLEM_RESPONSES.items() if k in (404,)}
+_JOB_RESPONSES: dict[int | str, dict[str, Any]] = {k: v for k, v in PROBLEM_RESPONSES.items() if k in (404,)}
 _PROBLEM_CONTENT = {PROBLEM_MEDIA_TYPE: {"schema": {"type": "object"}}}
 
 
