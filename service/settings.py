@@ -72,6 +72,10 @@ class Settings(BaseSettings):
         "Empty (the default): no key needed; /healthz, /readyz, the page and /docs are always open.")
     gzip_min_bytes: int = Field(4096, ge=0, description="Answers at least this long are gzipped for clients "
                                 "that accept it.")
+    # Measured (bench/service.py --only small, httpx asks for gzip): on loopback the
+    # 0.35 MB retime answer costs the ceiling 2.0 -> 4.2 ms of server CPU and the
+    # retime line 85 -> 45 req/s; over a network the bytes halve. 0 for a game
+    # server next to its Cadence.
     gzip_level: int = Field(1, ge=0, le=9, description="zlib level of those answers (0: no compression). "
                             "1 by default: about half the size of a motion's JSON for a tenth of level 9's CPU.")
     max_wait_s: float = Field(60.0, ge=0, description="Longest hold of GET /v1/jobs/{id} with Prefer: wait=N.")
