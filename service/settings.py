@@ -47,7 +47,16 @@ class Settings(BaseSettings):
         "more requests wait their turn, so CPU work cannot crowd out the event loop. One by default: "
         "the work is mostly GIL-bound, and a second thread mostly adds GIL hand-offs.")
 
-    # -- jobs ------------------------------------------------------------------
+    # -- what one request may demand, and how long it may take (service/limits.py)
+    max_request_memory_mb: int = Field(
+        1024, gt=0, description="Memory one operation may need (estimated from its size before any work), "
+        "MB; past it the answer is 413 naming the parameter. The default suits a 2-4 GB machine.")
+    body_timeout_s: float = Field(
+        60.0, gt=0, description="Time a client has to send a whole request body, s; past it 408.")
+    max_concurrent_requests: int = Field(
+        256, ge=0, description="Requests served at once; past it 503 + Retry-After (0: no cap). "
+        "/healthz is never counted nor refused.")
+
     workers: int = Field(2, ge=0, description="Job worker count (0: jobs queue but never run).")
     max_queued_jobs: int = Field(1_000, gt=0, description="Queued jobs past which submit answers 429.")
     queue_backend: Literal["inprocess", "celery"] = "inprocess"
@@ -56,11 +65,19 @@ class Settings(BaseSettings):
     job_lease_s: float = Field(30.0, gt=0, description="A running job's lease (scale-out workers heartbeat it), s.")
     job_max_attempts: int = Field(3, ge=1, description="Claims after which a job whose worker keeps dying is interrupted.")
     broker_visibility_timeout_s: float = Field(3600.0, gt=0, description="Broker redelivery of unacked tasks, s.")
+    retry_after_s: int = Field(5, ge=1, description="Retry-After of a 429 (queue full) before any job finished, s.")
+    job_stop_timeout_s: float = Field(
+        10.0, ge=0, description="At shut-down, how long running jobs may finish before their workers are ended, s.")
+    job_worker_mode: Literal["process", "thread"] = Field(
+        "process", description="In-process queue workers: spawned processes, or threads of the API (tests).")
 
     # -- storage ---------------------------------------------------------------
     store_backend: Literal["sqlite", "postgres"] = "sqlite"
     database_url: str = ""
     database_pool_size: int = Field(8, ge=1, description="PostgreSQL connections per process.")
+    store_reserve_mb: float = Field(
+        8.0, ge=0, description="Disk the SQLite store holds in reserve (a '-reserve' file) so that deletes "
+        "still work on a full disk, MB (0: none).")
 
     @model_validator(mode="after")
     def _check_ranges(self) -> "Settings":

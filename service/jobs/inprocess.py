@@ -55,6 +55,7 @@ import time
 import uuid
 from typing import Any, Callable, Literal
 
+from service.settings import Settings
 from service.store.base import JobRecord, Store
 
 from .base import persist_queued_job
@@ -67,21 +68,11 @@ log = logging.getLogger("cadence.jobs")
 StoreOpener = Callable[[], Store]
 
 
-def open_store_from_settings(settings: Any) -> Store:
-    """Open the store the settings describe (in a worker process).
+def open_store_from_settings(settings: Settings) -> Store:
+    """Open the store the settings describe (in a worker process)."""
+    from service.store import create_store
 
-    Uses ``service.store.create_store`` when the API offers it, else the
-    SQLite store at ``settings.sqlite_path``.
-    """
-    try:
-        from service.store import create_store  # type: ignore[attr-defined]
-    except ImportError:
-        create_store = None
-    if create_store is not None:
-        return create_store(settings)
-    from service.store.sqlite import SQLiteStore
-
-    return SQLiteStore(settings.sqlite_path)
+    return create_store(settings)
 
 
 def _worker_loop(
@@ -90,7 +81,7 @@ def _worker_loop(
     wake: Any,
     stop: Any,
     poll_s: float,
-    settings: Any = None,
+    settings: Settings | None = None,
 ) -> None:
     while not stop.is_set():
         try:
@@ -108,7 +99,7 @@ def _worker_loop(
 
 
 def _process_main(opener: StoreOpener, name: str, wake: Any, stop: Any, poll_s: float, niceness: int,
-                  settings: Any = None, parent_pid: int | None = None) -> None:
+                  settings: Settings | None = None, parent_pid: int | None = None) -> None:
     """Entry point of one spawned worker process."""
     # Ctrl-C in a terminal reaches the whole process group; the parent stops us
     # through ``stop`` instead, so a job is never torn in half by SIGINT.
@@ -201,7 +192,7 @@ class InProcessQueue:
         niceness: int = 10,
         mode: Literal["process", "thread"] = "process",
         retention_s: float | None = None,
-        settings: Any = None,
+        settings: Settings | None = None,
     ) -> None:
         if workers < 0:
             raise ValueError(f"workers must be ≥ 0, got {workers}")
@@ -231,17 +222,17 @@ class InProcessQueue:
         self._lock = threading.Lock()
 
     @classmethod
-    def from_settings(cls, settings: Any, store: Store) -> "InProcessQueue":
+    def from_settings(cls, settings: Settings, store: Store) -> "InProcessQueue":
         return cls(
             store,
             store_opener=functools.partial(open_store_from_settings, settings),
-            workers=int(getattr(settings, "workers", 2)),
-            max_queued=getattr(settings, "max_queued_jobs", 1000),
-            retry_after_s=int(getattr(settings, "retry_after_s", 5)),
-            poll_s=float(getattr(settings, "job_poll_s", 0.5)),
-            stop_timeout_s=float(getattr(settings, "job_stop_timeout_s", 10.0)),
-            mode=getattr(settings, "job_worker_mode", "process"),
-            retention_s=getattr(settings, "retention_s", None),
+            workers=settings.workers,
+            max_queued=settings.max_queued_jobs,
+            retry_after_s=settings.retry_after_s,
+            poll_s=settings.job_poll_s,
+            stop_timeout_s=settings.job_stop_timeout_s,
+            mode=settings.job_worker_mode,
+            retention_s=settings.retention_s,
             settings=settings,
         )
 

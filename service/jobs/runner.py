@@ -33,7 +33,8 @@ from typing import Any, Callable, Mapping
 import orjson
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from service.store.base import TERMINAL_STATUSES, Store
+from service.settings import Settings
+from service.store.base import TERMINAL_STATUSES, Store, StoreFull
 
 __all__ = [
     "BATCH_OPERATION",
@@ -126,7 +127,7 @@ def _validate_single(operation: str, params: dict[str, Any]) -> BaseModel:
 
 
 def validate_job(operation: str, params: dict[str, Any], *, store: Store | None = None,
-                 settings: Any = None) -> None:
+                 settings: Settings | None = None) -> None:
     """Check a job before it is queued, so bad params answer 422 at once.
 
     Raises ``UnknownOperationError``, ``pydantic.ValidationError`` or (with
@@ -148,7 +149,7 @@ def validate_job(operation: str, params: dict[str, Any], *, store: Store | None 
             full_check(operation, params, store=store, settings=settings)
 
 
-def _limits(settings: Any) -> Any:
+def _limits(settings: Settings | None) -> Any:
     """The server's limits for an operation (``service.operations.Limits``), or None."""
     if settings is None:
         return None
@@ -158,7 +159,7 @@ def _limits(settings: Any) -> Any:
 
 
 def execute_operation(operation: str, params: dict[str, Any], *, store: Store, progress: Progress,
-                      settings: Any = None) -> Any:
+                      settings: Settings | None = None) -> Any:
     """Validate and run one operation (or a batch); returns its JSON-able result.
 
     With ``settings``, the operation checks the server's limits (frames,
@@ -174,7 +175,7 @@ def execute_operation(operation: str, params: dict[str, Any], *, store: Store, p
     return _run_callable(op)(model, store=store, progress=progress)
 
 
-def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings: Any) -> dict[str, Any]:
+def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings: Settings | None) -> dict[str, Any]:
     n_items = len(batch.motion_ids)
     items: list[dict[str, Any]] = []
     n_failed = 0
@@ -206,7 +207,7 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings
 
 
 def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progress: Progress,
-              settings: Any) -> dict[str, Any]:
+              settings: Settings | None) -> dict[str, Any]:
     """One batch item: ``{"result": ...}``, plus ``output_motion_id`` when its
     result motion was stored (then ``result`` holds everything but the motion)."""
     op = _operation(batch.operation)
@@ -222,7 +223,7 @@ def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progr
     return {"result": result, "output_motion_id": _store_motion(out.motion, store=store, settings=settings)}
 
 
-def _store_motion(motion: Any, *, store: Store, settings: Any) -> str:
+def _store_motion(motion: Any, *, store: Store, settings: Settings | None) -> str:
     """Store a result motion as an upload would (content-addressed); its id."""
     from service.motion_input import stored_motion
 
@@ -302,10 +303,13 @@ def _encode(result: Any) -> bytes:
 def _finish(store: Store, job_id: str, *, status: str, result: bytes | None, error: dict[str, Any] | None,
             attempts: int = 3) -> bool:
     """``finish_job``, retried: a result lost to a momentarily busy store would
-    leave the job ``running`` until the next start."""
+    leave the job ``running`` until the next start. A full disk is not retried
+    (the caller stores a failure instead)."""
     for attempt in range(attempts):
         try:
             return store.finish_job(job_id, status=status, result=result, error=error)
+        except StoreFull:
+            raise
         except Exception:
             if attempt == attempts - 1:
                 raise
@@ -320,7 +324,7 @@ def run_job(
     *,
     worker: str,
     takeover: bool = False,
-    settings: Any = None,
+    settings: Settings | None = None,
     progress_interval_s: float = PROGRESS_INTERVAL_S,
 ) -> str | None:
     """Run job ``job_id`` to a terminal status; return the status it wrote.
@@ -364,7 +368,16 @@ def run_job(
         # A cancel that arrived after the last progress report still wins:
         # the client was told the job is being cancelled.
         status, result = "cancelled", None
-    written = _finish(store, job_id, status=status, result=result, error=error)
+    try:
+        written = _finish(store, job_id, status=status, result=result, error=error)
+    except StoreFull as exc:
+        if result is None:
+            raise
+        # No room for the result: end the job as failed (a small write, which
+        # the store makes even on a full disk), never leave it running forever.
+        n_bytes, status, result = len(result), "failed", None
+        error = {**exc.to_problem(), "detail": f"the job's result ({n_bytes} bytes) could not be stored: {exc.detail}"}
+        written = _finish(store, job_id, status=status, result=None, error=error)
     log.info("job %s (%s) %s in %.3f s on %s%s", job_id, job.operation, status,
              time.monotonic() - started, worker, "" if written else " (already finished elsewhere)")
     return status if written else None

@@ -23,12 +23,12 @@ def open_store(settings: "Settings") -> Store:
 
         return PostgresStore(
             settings.database_url,
-            lease_s=getattr(settings, "job_lease_s", 30.0),
-            pool_size=getattr(settings, "database_pool_size", 8),
+            lease_s=settings.job_lease_s,
+            pool_size=settings.database_pool_size,
         )
     from .sqlite import SQLiteStore
 
-    return SQLiteStore(settings.sqlite_path)
+    return SQLiteStore(settings.sqlite_path, reserve_bytes=int(settings.store_reserve_mb * 1024 * 1024))
 
 
 # The name the job workers use (docs/notes/api.md); the same factory.

@@ -8,6 +8,12 @@ All methods are synchronous and thread-safe; the API calls them from a thread
 pool (never on the event loop) and workers call them from their own threads or
 processes. Every write is one transaction: a failed call leaves nothing half
 written, so bad input can never damage what is stored.
+
+When the storage itself fails (its file deleted, overwritten or read-only, the
+disk full, the database unreachable), a store raises ``StoreUnavailable`` (503)
+or ``StoreFull`` (507): ``ProblemException``s, so the API answers them as
+problem+json wherever they surface, and a failed job's ``error`` says the same.
+A write the store cannot prove reached its storage is never acknowledged.
 """
 
 from __future__ import annotations
@@ -15,7 +21,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+from service.errors import ProblemException
+
 __all__ = [
+    "StoreUnavailable",
+    "StoreFull",
     "StoredMotion",
     "JobRecord",
     "JOB_STATUSES",
@@ -25,6 +35,24 @@ __all__ = [
 
 JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
 TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+
+
+class StoreUnavailable(ProblemException):
+    """The store cannot be trusted or reached now (503): its file deleted,
+    replaced, not a database any more, read-only, locked past the busy timeout,
+    or the database server down. ``Retry-After`` says when to ask again."""
+
+    def __init__(self, detail: str, *, retry_after_s: int = 5) -> None:
+        super().__init__(503, "Store unavailable", detail, type="store-unavailable",
+                         headers={"Retry-After": str(int(retry_after_s))})
+
+
+class StoreFull(ProblemException):
+    """No space for this write (507 Insufficient Storage). Deleting motions
+    (``DELETE /v1/motions/{id}``) still works and frees their space."""
+
+    def __init__(self, detail: str) -> None:
+        super().__init__(507, "Insufficient Storage", detail, type="insufficient-storage")
 
 
 @dataclass(frozen=True)
@@ -117,3 +145,8 @@ class Store(Protocol):
         """Delete terminal jobs (and results) finished before ``older_than``."""
 
     def close(self) -> None: ...
+
+    # Optional (GET /readyz uses it when a store has it, else ``ping``):
+    # def check_ready(self) -> dict[str, Any]:
+    #     """Touch real data and check the store takes writes; raise
+    #     StoreUnavailable / StoreFull otherwise."""
