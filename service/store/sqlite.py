@@ -156,40 +156,46 @@ class SQLiteStore:
         )
         self._header_fd: int | None = None
         try:
-            self._conn.execute(f"PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}")
-            mode = self._conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
-            if str(mode).lower() != "wal":  # e.g. a file system without shared memory
-                raise RuntimeError(f"SQLite store {self.path}: WAL mode refused (journal_mode={mode})")
-            # NORMAL is durable across application crashes in WAL mode (only an OS
-            # crash may lose the last commits) and much faster than FULL.
-            self._conn.execute("PRAGMA synchronous = NORMAL")
-            self._conn.execute("PRAGMA foreign_keys = ON")
-            self._conn.execute("PRAGMA mmap_size = 0")
-            self._conn.execute("PRAGMA secure_delete = FAST")
-            self._conn.execute(f"PRAGMA journal_size_limit = {_JOURNAL_SIZE_LIMIT_BYTES}")
-            self._migrate()
-            # What "our file" is: the inode opened, and an fd of our own on it to
-            # read its header (never closed before the connection: closing any fd
-            # of a file drops the process's POSIX locks on it).
-            self._identity = _identity(self.path)
-            self._header_fd = os.open(self.path, os.O_RDONLY)
-            self._wal_identity = _identity(self.wal_path)
+            with self._sqlite_errors():
+                self._open(busy_timeout_s)
         except BaseException:
             self._conn.close()
             raise
         self._take_reserve()
 
+    def _open(self, busy_timeout_s: float) -> None:
+        self._conn.execute(f"PRAGMA busy_timeout = {int(busy_timeout_s * 1000)}")
+        mode = self._conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+        if str(mode).lower() != "wal":  # e.g. a file system without shared memory
+            raise RuntimeError(f"SQLite store {self.path}: WAL mode refused (journal_mode={mode})")
+        # NORMAL is durable across application crashes in WAL mode (only an OS
+        # crash may lose the last commits) and much faster than FULL.
+        self._conn.execute("PRAGMA synchronous = NORMAL")
+        self._conn.execute("PRAGMA foreign_keys = ON")
+        self._conn.execute("PRAGMA mmap_size = 0")
+        self._conn.execute("PRAGMA secure_delete = FAST")
+        self._conn.execute(f"PRAGMA journal_size_limit = {_JOURNAL_SIZE_LIMIT_BYTES}")
+        self._migrate()
+        # What "our file" is: the inode opened, and an fd of our own on it to
+        # read its header (never closed before the connection: closing any fd
+        # of a file drops the process's POSIX locks on it).
+        self._identity = _identity(self.path)
+        self._header_fd = os.open(self.path, os.O_RDONLY)
+        self._wal_identity = _identity(self.wal_path)
+
     # -- plumbing -----------------------------------------------------------
     def _check_file(self) -> None:
         """Raise ``StoreUnavailable`` unless the path still names the file we
         opened (same device and inode), and it still reads as a SQLite database."""
+        if self._header_fd is None:
+            raise StoreUnavailable(f"the store {self.path} is closed")
         now = _identity(self.path)
         if now is None:
             raise StoreUnavailable(f"the store file {self.path} was deleted while the service ran; "
                                    "nothing is written to it any more: restart the service (a new, empty store)")
         if now != self._identity:
             raise StoreUnavailable(f"the store file {self.path} was replaced while the service ran; restart the service")
-        if self._header_fd is None or os.pread(self._header_fd, len(SQLITE_HEADER), 0) != SQLITE_HEADER:
+        if os.pread(self._header_fd, len(SQLITE_HEADER), 0) != SQLITE_HEADER:
             raise StoreUnavailable(f"the store file {self.path} is not a SQLite database any more "
                                    "(overwritten?); restore it from a backup")
         wal = _identity(self.wal_path)
