@@ -28,6 +28,7 @@ from .docs_ui import install_docs
 from .errors import install_error_handlers
 from .head import HeadAsGetMiddleware
 from .jobs import create_queue
+from .limits import BodyTimeoutMiddleware, ConcurrencyLimitMiddleware, raise_fd_limit
 from .motion_input import BodyLimitMiddleware
 from .routers import health, jobs, motions
 from .routers import operations as operation_routes
@@ -66,6 +67,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        raise_fd_limit(settings.max_concurrent_requests)
         store = await run_in_threadpool(open_store, settings)
         app.state.compute_limiter = anyio.CapacityLimiter(settings.sync_concurrency or os.cpu_count() or 1)
         queue = None
@@ -100,7 +102,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.queue = None
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(BodyTimeoutMiddleware, timeout_s=settings.body_timeout_s)
     app.add_middleware(HeadAsGetMiddleware)
+    # Outermost: a request past the cap is answered before anything reads it.
+    app.add_middleware(ConcurrencyLimitMiddleware, max_requests=settings.max_concurrent_requests)
 
     app.include_router(health.router)
     app.include_router(motions.router)

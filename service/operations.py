@@ -30,6 +30,7 @@ from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 
 from .errors import LimitExceeded, NotFound
+from .limits import check_request_memory
 from .schemas import EXAMPLE_MOTION, MotionJSON
 from .store.base import Store
 
@@ -73,11 +74,24 @@ class Limits:
     max_channels: int = 2_048
     min_factor: float = 0.25
     max_factor: float = 8.0
+    max_request_memory_mb: float = 1024
 
     @classmethod
     def from_settings(cls, settings: Any) -> "Limits":
         return cls(max_frames=settings.max_frames, max_channels=settings.max_channels,
-                   min_factor=settings.min_factor, max_factor=settings.max_factor)
+                   min_factor=settings.min_factor, max_factor=settings.max_factor,
+                   max_request_memory_mb=settings.max_request_memory_mb)
+
+    def check_memory(self, operation: str, params: BaseModel, motion: Motion | None) -> None:
+        """The request's estimated memory against the budget (``service.limits``)."""
+        if motion is not None:
+            n_channels, n_frames, fps = motion.n_channels, motion.n_frames, motion.fps
+        else:  # lct_inverse: the image's rows and frames
+            image = getattr(params, "coefficients", None) or [[]]
+            n_channels, n_frames = len(image), len(image[0]) * int(getattr(params, "block_length", 1))
+            fps = float(getattr(params, "fps", 30.0))
+        check_request_memory(operation, params, n_channels=n_channels, n_frames=n_frames, fps=fps,
+                             budget_mb=self.max_request_memory_mb)
 
     def check_motion(self, motion: Motion) -> None:
         if motion.n_frames > self.max_frames:
@@ -162,7 +176,8 @@ class LctInverseParams(_Params):
         min_length=1, description="[n_channels][n_blocks][block_length] coefficients.")
     block_length: int = Field(ge=2, le=1_000_000)
     fps: float = Field(gt=0, le=1e6)
-    n_frames: int | None = Field(None, ge=1, description="Frames to return (default n_blocks × block_length).")
+    n_frames: int | None = Field(None, ge=1, le=100_000_000,
+                                 description="Frames to return (default n_blocks × block_length).")
     window: Literal["sine", "kbd"] = "sine"
     kbd_alpha: float = Field(4.0, gt=0, le=1000)
     channels: list[str] | None = Field(None, description="One name per coefficient row (default '0', '1', …).")
@@ -179,7 +194,8 @@ class HarmonicsParams(MotionParams):
     channels: list[str] | None = Field(None, min_length=1)
     groups: Literal["all"] | dict[str, list[str]] | None = Field(
         None, description='None: each channel alone; "all": one shared fundamental; or named groups.')
-    max_frames: int | None = Field(1000, ge=1, description="Decimate the returned time series to at most this.")
+    max_frames: int | None = Field(1000, ge=1, le=10_000_000,
+                                   description="Decimate the returned time series to at most this.")
     max_partials: int | None = Field(None, ge=1, le=64)
     include_series: bool = Field(True, description="False: summary only, no per-frame arrays.")
 
@@ -329,6 +345,7 @@ class Operation:
         if self.takes_motion:
             motion = resolve_motion(params, store=store, motion=motion)
             limits.check_motion(motion)
+        limits.check_memory(self.name, params, motion)
         _step(progress, 0.05)
         out = self.compute(params, motion=motion, progress=progress, limits=limits)
         _step(progress, 1.0)
@@ -555,8 +572,11 @@ def validate_params(name: str, params: Mapping[str, Any], *, store: Store | None
     (all mapped to problem+json by ``service.errors``)."""
     op = get_operation(name)
     model = op.params_model.model_validate(dict(params))
-    if op.takes_motion:
-        Limits.from_settings(settings).check_motion(resolve_motion(model, store=store))
+    limits = Limits.from_settings(settings)
+    motion = resolve_motion(model, store=store) if op.takes_motion else None
+    if motion is not None:
+        limits.check_motion(motion)
+    limits.check_memory(name, model, motion)
     return model
 
 

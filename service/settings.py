@@ -50,7 +50,7 @@ class Settings(BaseSettings):
     # -- what one request may demand, and how long it may take (service/limits.py)
     max_request_memory_mb: int = Field(
         1024, gt=0, description="Memory one operation may need (estimated from its size before any work), "
-        "MB; past it the answer is 413 naming the parameter. The default suits a 2-4 GB machine.")
+        "MB; past it the answer is 422 naming the parameter to lower. The default suits a 2-4 GB machine.")
     body_timeout_s: float = Field(
         60.0, gt=0, description="Time a client has to send a whole request body, s; past it 408.")
     max_concurrent_requests: int = Field(
