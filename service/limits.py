@@ -59,8 +59,9 @@ _PER_CF = 64  # per channel × frame: the input as floats, trends, residuals
 # One float of a JSON answer: the NumPy value, its Python float in a list
 # (24 + 8 bytes), and its text in the encoded body.
 _PER_OUTPUT_VALUE = 52
-# A motion-sized result: the array, its working copies and the JSON body.
-_PER_OUTPUT_CF = 120
+# A motion-sized result: the array, its working copies and the JSON body
+# (lct measured 64; retime 34 per input and output channel × frame; cycles 20).
+_PER_OUTPUT_CF = 64
 # retime(method="harmonic") synthesises with work arrays that grow with the
 # square of the output length (measured: 2.4 GB for 32,000 output frames,
 # whatever the channel count).
