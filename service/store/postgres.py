@@ -24,6 +24,11 @@ which one runs. What differs is what a *shared* database needs:
   bytea (hex, twice the size) plus pglz compression cost more than the job.
 * **Every write is one transaction** (``with pool.connection()`` commits on
   success and rolls back on any error), so bad input never leaves half a write.
+* **Storage faults are answers:** a full disk (SQLSTATE 53100) is
+  ``StoreFull`` (507); a database that is down, unreachable, read-only (a hot
+  standby), out of pool connections or reporting corrupt data is
+  ``StoreUnavailable`` (503). ``check_ready`` (GET /readyz) reads the schema
+  version and the newest motion row and commits a no-op update.
 
 JSON columns use PostgreSQL's ``json`` type, not ``jsonb``: it keeps the text
 exactly as written (key order included), so a summary or params dict reads
@@ -46,7 +51,7 @@ import psycopg
 from psycopg_pool import ConnectionPool
 
 from . import _rows
-from .base import JobRecord, StoredMotion
+from .base import JobRecord, StoredMotion, StoreFull, StoreUnavailable
 
 __all__ = ["PostgresStore", "SCHEMA_VERSION"]
 
@@ -154,10 +159,20 @@ class PostgresStore:
     @contextmanager
     def _tx(self) -> Iterator[psycopg.Cursor]:
         """One transaction: commits when the block ends, rolls back on any error."""
-        with self._pool.connection() as conn:
-            with conn.transaction():
-                with conn.cursor() as cur:
-                    yield cur
+        try:
+            with self._pool.connection() as conn:
+                with conn.transaction():
+                    with conn.cursor() as cur:
+                        yield cur
+        except psycopg.errors.UndefinedTable as exc:  # our tables dropped under us: the data is gone
+            raise StoreUnavailable(f"the PostgreSQL store lost its tables: {exc}") from exc
+        except (psycopg.IntegrityError, psycopg.ProgrammingError, psycopg.DataError, psycopg.NotSupportedError):
+            raise  # our SQL or our data: a bug, not the storage
+        except psycopg.errors.DiskFull as exc:
+            raise StoreFull(f"the PostgreSQL server's disk is full ({exc.sqlstate}: {exc}); "
+                            "delete motions (DELETE /v1/motions/{id}) or free disk space") from exc
+        except psycopg.Error as exc:
+            raise StoreUnavailable(f"the PostgreSQL store failed: {type(exc).__name__}: {exc}") from exc
 
     def _read(self, sql: str, args: tuple = (), *, binary: bool = False) -> list[tuple]:
         with self._tx() as cur:
@@ -177,8 +192,27 @@ class PostgresStore:
         return int(self._read("SELECT version FROM schema_version")[0][0])
 
     def ping(self) -> bool:
-        """True when the database answers a query (used by GET /readyz)."""
+        """True when the database answers a query."""
         return self._read("SELECT 1")[0][0] == 1
+
+    def check_ready(self) -> dict[str, Any]:
+        """What GET /readyz asks: the schema version and the newest motion row
+        read, the server not read-only, and a no-op update committed. Raises
+        ``StoreUnavailable`` / ``StoreFull``."""
+        with self._tx() as cur:
+            cur.execute("SELECT version FROM schema_version")
+            row = cur.fetchone()
+            if row is None or int(row[0]) != SCHEMA_VERSION:
+                raise StoreUnavailable(f"the PostgreSQL store has schema version {row[0] if row else None}, "
+                                       f"expected {SCHEMA_VERSION}")
+            cur.execute("SELECT motion_id FROM motions ORDER BY created_at DESC, motion_id LIMIT 1")
+            cur.fetchall()
+            cur.execute("SELECT pg_is_in_recovery(), current_setting('transaction_read_only')")
+            in_recovery, read_only = cur.fetchone()
+            if in_recovery or read_only == "on":
+                raise StoreUnavailable("the PostgreSQL store is read-only (a standby, or default_transaction_read_only)")
+            cur.execute("UPDATE schema_version SET version = version")
+        return {"schema_version": SCHEMA_VERSION}
 
     # -- motions --------------------------------------------------------------
     def put_motion(self, motion: StoredMotion) -> bool:

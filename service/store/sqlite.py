@@ -110,7 +110,7 @@ _MIGRATIONS: tuple[str, ...] = (
 _JOB_COLUMNS = _rows.job_columns()
 
 
-def _identity(path: Path) -> tuple[int, int] | None:
+def _identity(path: str | Path) -> tuple[int, int] | None:
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -147,6 +147,7 @@ class SQLiteStore:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.reserve_path = self.path.with_name(self.path.name + "-reserve")
         self.wal_path = self.path.with_name(self.path.name + "-wal")
+        self._path_str, self._wal_str = str(self.path), str(self.wal_path)
         self.reserve_bytes = max(0, int(reserve_bytes))
         self._lock = threading.RLock()
         # isolation_level=None: we issue BEGIN/COMMIT ourselves, so each public
@@ -186,19 +187,23 @@ class SQLiteStore:
     # -- plumbing -----------------------------------------------------------
     def _check_file(self) -> None:
         """Raise ``StoreUnavailable`` unless the path still names the file we
-        opened (same device and inode), and it still reads as a SQLite database."""
+        opened (same device and inode), and it still reads as a SQLite database.
+
+        Three system calls (two stats, one pread: about 25 µs here), on every
+        call: a store that answers from an unlinked file would lose every write."""
         if self._header_fd is None:
             raise StoreUnavailable(f"the store {self.path} is closed")
-        now = _identity(self.path)
-        if now is None:
-            raise StoreUnavailable(f"the store file {self.path} was deleted while the service ran; "
-                                   "nothing is written to it any more: restart the service (a new, empty store)")
-        if now != self._identity:
+        try:
+            st = os.stat(self._path_str)
+        except FileNotFoundError:
+            raise StoreUnavailable(f"the store file {self.path} was deleted while the service ran; nothing is "
+                                   "written to it any more: restart the service (a new, empty store)") from None
+        if (st.st_dev, st.st_ino) != self._identity:
             raise StoreUnavailable(f"the store file {self.path} was replaced while the service ran; restart the service")
         if os.pread(self._header_fd, len(SQLITE_HEADER), 0) != SQLITE_HEADER:
             raise StoreUnavailable(f"the store file {self.path} is not a SQLite database any more "
                                    "(overwritten?); restore it from a backup")
-        wal = _identity(self.wal_path)
+        wal = _identity(self._wal_str)
         if self._wal_identity is None:
             self._wal_identity = wal
         elif wal != self._wal_identity:

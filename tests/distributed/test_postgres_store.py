@@ -260,3 +260,27 @@ def test_failed_write_leaves_nothing(pg: Any) -> None:
         pg.create_job(replace(job, params={"x": 2}))
     assert pg.get_job("dup").params == {"x": 1}
     assert pg.count_jobs("queued") == 1
+
+
+def test_check_ready_touches_data_and_a_stopped_server_is_a_503(pg_url: str) -> None:
+    """Issue 15 §4 on PostgreSQL: /readyz reads real rows and commits; a database
+    that went away is StoreUnavailable (503), not a psycopg error (500)."""
+    from service.store.base import StoreUnavailable
+    from service.store.postgres import SCHEMA_VERSION, PostgresStore
+
+    store = PostgresStore(pg_url, pool_size=1, connect_timeout_s=2)
+    try:
+        store.put_motion(StoredMotion("m", b"{}", {"id": "m"}, 1.0))
+        assert store.check_ready() == {"schema_version": SCHEMA_VERSION}
+        import psycopg
+
+        with psycopg.connect(pg_url, autocommit=True) as admin:  # end our connection, as a restart would
+            admin.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                          "WHERE datname = current_database() AND pid <> pg_backend_pid()")
+            admin.execute("DROP TABLE motions CASCADE")  # the data gone: not ready, never a 500
+        with pytest.raises(StoreUnavailable):
+            store.check_ready()
+        with pytest.raises(StoreUnavailable):
+            store.put_motion(StoredMotion("n", b"{}", {"id": "n"}, 2.0))
+    finally:
+        store.close()

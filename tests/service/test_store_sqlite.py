@@ -143,3 +143,36 @@ def test_failed_write_leaves_nothing(store):
         store.create_job(_job(1))  # duplicate id: the transaction rolls back
     assert store.list_jobs(limit=10, offset=0)[1] == 1
     assert store.create_job(_job(2))  # and the store is still usable
+
+
+def test_reopening_a_current_store_writes_nothing(tmp_path):
+    """A store at this schema version opens without a write transaction, so a
+    worker can still open (and read) it on a disk that became read-only."""
+    SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=0).close()
+    again = SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=0)
+    assert again._conn.total_changes == 0 and again.schema_version() == SCHEMA_VERSION
+    again.close()
+
+
+def test_the_disk_reserve_is_held_in_real_blocks(tmp_path):
+    s = SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=1 << 20)
+    st = s.reserve_path.stat()
+    assert st.st_size == 1 << 20 and st.st_blocks * 512 >= 1 << 20  # not a sparse file
+    assert s.check_ready()["reserve_bytes"] == 1 << 20
+    s.close()
+
+
+@pytest.mark.parametrize(("code", "status"), [(13, 507), (5, 503), (8, 503), (10, 503), (11, 503), (26, 503)])
+def test_sqlite_storage_errors_map_to_store_problems(tmp_path, code, status):
+    from service.store.sqlite import _fault
+
+    exc = sqlite3.OperationalError("x")
+    exc.sqlite_errorcode = code
+    exc.sqlite_errorname = f"SQLITE_{code}"
+    assert _fault(exc, tmp_path / "s.sqlite3").status == status
+
+
+def test_constraint_errors_stay_bugs(store):
+    """An IntegrityError is our SQL's fault, not the storage's: it is not hidden as a 503."""
+    with pytest.raises(sqlite3.IntegrityError):
+        store._transact(lambda db: db.execute("INSERT INTO jobs (job_id) VALUES (NULL)"))
