@@ -114,7 +114,8 @@ def server_case(name: str, body: bytes) -> None:
             r = httpx.post(url + "/v1/harmonics", content=body, headers={"Content-Type": "application/json"},
                            timeout=600)
             elapsed = time.perf_counter() - t0
-            detail = r.json().get("detail", "")[:150] if r.status_code != 200 else f"{len(r.content) / MB:.1f} MB answer"
+            detail = (r.json().get("detail", "")[:150] if r.status_code != 200
+                      else f"{len(r.content) / MB:.1f} MB answer")
             print(f"  {name:46s} {r.status_code} in {elapsed:6.2f} s; server peak RSS {idle:7.1f} MB idle -> "
                   f"{vm_hwm_mb(proc.pid):7.1f} MB (estimate {estimate / MB:.0f} MB)\n      {detail}")
         finally:

@@ -88,14 +88,17 @@ def flood(port: int, n_connections: int, seconds: float) -> dict[str, object]:
             head = b""
         except OSError:
             head = b"reset"
-        key = head.split(b" ")[1].decode() if head.startswith(b"HTTP/1.1 ") else ("no answer yet" if not head else "closed")
+        if head.startswith(b"HTTP/1.1 "):
+            key = head.split(b" ")[1].decode()
+        else:
+            key = "no answer yet" if not head else "closed"
         statuses[key] = statuses.get(key, 0) + 1
         s.close()
     latencies.sort()
     return {
         "healthz answered": f"{len(latencies)} of {len(latencies) + failures}",
-        "healthz p50 / p99 ms": (f"{statistics.median(latencies):.1f} / {latencies[int(0.99 * (len(latencies) - 1))]:.1f}"
-                                 if latencies else "-"),
+        "healthz p50 / p99 ms": (f"{statistics.median(latencies):.1f} / "
+                                 f"{latencies[int(0.99 * (len(latencies) - 1))]:.1f}" if latencies else "-"),
         "stalled connections answered": dict(sorted(statuses.items())),
         "connects refused": refused_connect,
     }

@@ -258,8 +258,8 @@ class FilterParams(MotionParams):
     bands: list[Band] | None = Field(None, min_length=1, max_length=256)
     domain: Literal["lct", "dct", "harmonic"] | None = Field(None, description="equalize's domain (default lct).")
     block_length: int | None = Field(None, ge=2, le=1_000_000, description="LCT block, frames (default: one cycle).")
-    gains: dict[int, float] | None = Field(None, description="{partial k: gain}, k from 1.")
-    phase_shifts: dict[int, float] | None = Field(None, description="{partial k: radians}, k from 1.")
+    gains: dict[int, float] | None = Field(None, max_length=64, description="{partial k: gain}, k from 1.")
+    phase_shifts: dict[int, float] | None = Field(None, max_length=64, description="{partial k: radians}, k from 1.")
     groups: Literal["all"] | dict[str, list[str]] | None = None
     gain: float | None = Field(None, ge=-1e6, le=1e6, description="texture_gain's gain on the residual.")
     n_partials: int = Field(6, ge=1, le=64)

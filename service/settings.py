@@ -57,6 +57,7 @@ class Settings(BaseSettings):
         256, ge=0, description="Requests served at once; past it 503 + Retry-After (0: no cap). "
         "/healthz is never counted nor refused.")
 
+    # -- jobs ------------------------------------------------------------------
     workers: int = Field(2, ge=0, description="Job worker count (0: jobs queue but never run).")
     max_queued_jobs: int = Field(1_000, gt=0, description="Queued jobs past which submit answers 429.")
     queue_backend: Literal["inprocess", "celery"] = "inprocess"

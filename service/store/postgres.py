@@ -210,7 +210,8 @@ class PostgresStore:
             cur.execute("SELECT pg_is_in_recovery(), current_setting('transaction_read_only')")
             in_recovery, read_only = cur.fetchone()
             if in_recovery or read_only == "on":
-                raise StoreUnavailable("the PostgreSQL store is read-only (a standby, or default_transaction_read_only)")
+                raise StoreUnavailable("the PostgreSQL store is read-only "
+                                       "(a standby, or default_transaction_read_only)")
             cur.execute("UPDATE schema_version SET version = version")
         return {"schema_version": SCHEMA_VERSION}
 

@@ -199,7 +199,8 @@ class SQLiteStore:
             raise StoreUnavailable(f"the store file {self.path} was deleted while the service ran; nothing is "
                                    "written to it any more: restart the service (a new, empty store)") from None
         if (st.st_dev, st.st_ino) != self._identity:
-            raise StoreUnavailable(f"the store file {self.path} was replaced while the service ran; restart the service")
+            raise StoreUnavailable(f"the store file {self.path} was replaced while the service ran; "
+                                   "restart the service")
         if os.pread(self._header_fd, len(SQLITE_HEADER), 0) != SQLITE_HEADER:
             raise StoreUnavailable(f"the store file {self.path} is not a SQLite database any more "
                                    "(overwritten?); restore it from a backup")

@@ -262,12 +262,14 @@ def test_failed_write_leaves_nothing(pg: Any) -> None:
     assert pg.count_jobs("queued") == 1
 
 
-def test_check_ready_touches_data_and_a_stopped_server_is_a_503(pg_url: str) -> None:
+def test_check_ready_touches_data_and_lost_tables_are_a_503(postgres_server: servers.PostgresServer) -> None:
     """Issue 15 §4 on PostgreSQL: /readyz reads real rows and commits; a database
-    that went away is StoreUnavailable (503), not a psycopg error (500)."""
+    whose data went away is StoreUnavailable (503), not a psycopg error (500)."""
     from service.store.base import StoreUnavailable
     from service.store.postgres import SCHEMA_VERSION, PostgresStore
 
+    # Its own database: the tables are dropped below, and the session's server is shared.
+    pg_url = postgres_server.create_database(f"cadence_faults_{int(time.time() * 1000)}")
     store = PostgresStore(pg_url, pool_size=1, connect_timeout_s=2)
     try:
         store.put_motion(StoredMotion("m", b"{}", {"id": "m"}, 1.0))
