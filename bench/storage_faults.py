@@ -11,6 +11,8 @@ small tmpfs); a probe the machine does not allow says so and is skipped.
 
     .venv/bin/python bench/storage_faults.py            # every probe
     .venv/bin/python bench/storage_faults.py --only full
+    # the same probes on another checkout's service (e.g. the code before the fix):
+    git archive <commit> | tar -x -C /tmp/before && .venv/bin/python bench/storage_faults.py --code /tmp/before
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+CODE: dict[str, str] = {}  # PYTHONPATH for the servers (--code)
 
 from motioncore import format_bvh  # noqa: E402
 from tests.distributed.servers import free_port  # noqa: E402
@@ -39,14 +42,15 @@ def bvh(i: int, n_frames: int = 120) -> bytes:
 
 
 class Server:
-    def __init__(self, data_dir: Path, **env: str) -> None:
+    def __init__(self, data_dir: Path, prefix: tuple[str, ...] = (), **env: str) -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = open(data_dir.parent / f"server-{self.port}.log", "wb")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "--factory", "service.app:create_app", "--host", "127.0.0.1",
+            [*prefix, sys.executable, "-m", "uvicorn", "--factory", "service.app:create_app", "--host", "127.0.0.1",
              "--port", str(self.port), "--log-level", "warning"],
-            cwd=ROOT, env={**os.environ, "CADENCE_DATA_DIR": str(data_dir), "CADENCE_WORKERS": "1", **env},
+            cwd=CODE.get("PYTHONPATH", ROOT),
+            env={**os.environ, "CADENCE_DATA_DIR": str(data_dir), "CADENCE_WORKERS": "1", **CODE, **env},
             stdout=self.log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
@@ -71,9 +75,12 @@ class Server:
         return f"exit {self.proc.returncode}"
 
 
-def upload(server: Server, i: int, n_frames: int = 120) -> tuple[int, str | None]:
-    r = httpx.post(server.url + "/v1/motions", files={"file": (f"w{i}.bvh", bvh(i, n_frames))}, timeout=30)
-    return r.status_code, (r.json().get("id") if r.status_code in (200, 201) else r.json().get("type"))
+def upload(server: Server, i: int, n_frames: int = 120) -> tuple[int | str, str | None]:
+    try:
+        r = httpx.post(server.url + "/v1/motions", files={"file": (f"w{i}.bvh", bvh(i, n_frames))}, timeout=30)
+    except httpx.TransportError as exc:
+        return f"no answer ({type(exc).__name__})", None
+    return r.status_code, (r.json().get("id") if r.status_code in (200, 201) else r.headers.get("content-type"))
 
 
 def job(server: Server, motion_id: str) -> str:
@@ -101,25 +108,42 @@ def readyz(server: Server) -> int:
         return f"no answer ({type(exc).__name__})"  # type: ignore[return-value]
 
 
+def _status_and_type(server: Server) -> str:
+    try:
+        r = httpx.post(server.url + "/v1/motions", files={"file": ("x.bvh", bvh(99))}, timeout=30)
+    except httpx.TransportError as exc:
+        return f"no answer ({type(exc).__name__})"
+    return f"{r.status_code} {r.headers.get('content-type')}"
+
+
+def _job_safe(server: Server, motion_id: str) -> str:
+    try:
+        return job(server, motion_id)
+    except httpx.TransportError as exc:
+        return f"no answer ({type(exc).__name__})"
+
+
 def probe(name: str, data_dir: Path, fault, *, after=None, env: dict[str, str] | None = None,
-          restart: bool = True) -> None:
-    server = Server(data_dir, **(env or {}))
+          restart: bool = True, prefix: tuple[str, ...] = ()) -> None:
+    server = Server(data_dir, prefix, **(env or {}))
     acked = [upload(server, i)[1] for i in range(3)]
     fault(data_dir)
     answers = [upload(server, 10 + i) for i in range(3)]
     after_fault = [mid for status, mid in answers if status == 201]
     acked += after_fault
     free_before = _free(data_dir)
-    deleted = httpx.delete(f"{server.url}/v1/motions/{acked[0]}", timeout=30).status_code
+    try:
+        deleted = httpx.delete(f"{server.url}/v1/motions/{acked[0]}", timeout=30).status_code
+    except httpx.TransportError as exc:
+        deleted = f"no answer ({type(exc).__name__})"
     free_after = _free(data_dir)
     report = {
         "uploads after the fault": [s for s, _ in answers],
-        "upload content-type": httpx.post(server.url + "/v1/motions", files={"file": ("x.bvh", bvh(99))},
-                                          timeout=30).headers.get("content-type"),
+        "one more upload: status, content-type": _status_and_type(server) if server.alive() else "-",
         "DELETE": deleted,
         "free bytes before / after the DELETE": f"{free_before} / {free_after}",
         "upload after the DELETE": upload(server, 50)[0],
-        "job": job(server, acked[1]),
+        "job": _job_safe(server, acked[1]) if server.alive() else "-",
         "readyz": readyz(server),
         "alive": server.alive(),
     }
@@ -130,11 +154,15 @@ def probe(name: str, data_dir: Path, fault, *, after=None, env: dict[str, str] |
         acked = acked[1:]
     report["uploads acknowledged after the fault"] = len(after_fault)
     if restart:
-        restarted = Server(data_dir)
-        lost = [m for m in after_fault
-                if httpx.get(f"{restarted.url}/v1/motions/{m}", timeout=10).status_code != 200]
-        restarted.stop()
-        report["of those, lost after a restart"] = len(lost)
+        try:
+            restarted = Server(data_dir)
+        except RuntimeError:
+            report["of those, lost after a restart"] = "the server does not start again"
+        else:
+            lost = [m for m in after_fault
+                    if httpx.get(f"{restarted.url}/v1/motions/{m}", timeout=10).status_code != 200]
+            restarted.stop()
+            report["of those, lost after a restart"] = len(lost)
     else:
         report["of those, lost after a restart"] = "n/a: the file is garbage (restore a backup)"
     print(f"\n== {name}")
@@ -166,8 +194,12 @@ def can_mount() -> bool:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", choices=["deleted", "garbage", "readonly", "full"])
+    parser.add_argument("--only", choices=["deleted", "garbage", "readonly", "chmod", "full"])
+    parser.add_argument("--code", type=Path, help="run the servers on this checkout's service/ instead")
     args = parser.parse_args()
+    if args.code:
+        CODE["PYTHONPATH"] = str(args.code.resolve())
+        print(f"servers run the code in {args.code}")
     mountable = can_mount()
 
     def run(name: str) -> bool:
@@ -200,6 +232,30 @@ def main() -> None:
                 probe("data dir read-only (read-only bind mount over it)", data,
                       lambda p: subprocess.run(["mount", "--bind", "-o", "ro", str(p), str(p)], check=True),
                       after=lambda p: _umount(str(p)))
+
+    if run("chmod"):
+        # As root, permissions bind nobody: the server runs without the capabilities that override them.
+        no_override = ("setpriv", "--inh-caps=-dac_override,-dac_read_search,-fowner",
+                       "--bounding-set=-dac_override,-dac_read_search,-fowner")
+        if os.geteuid() != 0 or subprocess.run([*no_override, "true"], capture_output=True).returncode != 0:
+            print("\n== data dir made read-only by chmod: skipped (needs root and setpriv)")
+        else:
+            with tempfile.TemporaryDirectory() as d:
+                data = Path(d) / "data"
+                data.mkdir()
+
+                def chmod(p: Path) -> None:
+                    for f in p.iterdir():
+                        f.chmod(0o444)
+                    p.chmod(0o555)
+
+                def unchmod(p: Path) -> None:
+                    p.chmod(0o755)
+                    for f in p.iterdir():
+                        f.chmod(0o644)
+
+                probe("data dir made read-only by chmod (server without CAP_DAC_OVERRIDE)", data, chmod,
+                      after=unchmod, prefix=no_override)
 
     if run("full"):
         if not mountable:

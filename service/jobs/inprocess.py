@@ -83,12 +83,18 @@ def _worker_loop(
     poll_s: float,
     settings: Settings | None = None,
 ) -> None:
+    failures = 0
     while not stop.is_set():
         try:
             job = store.claim_job(name)
-        except Exception:  # e.g. "database is locked" past the busy timeout: retry later
-            log.exception("worker %s: claim failed", name)
-            job = None
+            failures = 0
+        except Exception as exc:  # the store failing (locked, read-only, full, gone): retry later
+            failures += 1
+            if failures == 1 or failures % 100 == 0:  # once, then now and then: not a log line per poll
+                log.warning("worker %s: claim failed (%d time(s) in a row): %s", name, failures, exc)
+            # Back off up to 30 s while it keeps failing; queued jobs stay queued meanwhile.
+            wake.acquire(timeout=min(30.0, poll_s * 2 ** min(failures, 6)))
+            continue
         if job is None:
             wake.acquire(timeout=poll_s)
             continue

@@ -229,6 +229,9 @@ class SQLiteStore:
             raise StoreUnavailable(f"the store's folder {self.path.parent} cannot be read: {exc}") from None
         if fs.f_flag & os.ST_RDONLY:
             raise StoreUnavailable(f"the store's folder {self.path.parent} is on a read-only file system")
+        if not os.access(self._path_str, os.W_OK):  # permissions taken away (our open fd would still write)
+            raise StoreUnavailable(f"the store file {self.path} is read-only (its permissions); "
+                                   "nothing can be written to it")
         if adds_bytes is None:
             return
         need = 2 * int(adds_bytes) + _WRITE_MARGIN_BYTES

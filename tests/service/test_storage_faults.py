@@ -177,6 +177,18 @@ def test_read_only_data_dir_answers_503_and_lives(make_client, make_settings):
         assert client.get("/readyz").status_code == 200  # and it recovers with the disk
 
 
+def test_store_file_made_read_only_by_its_permissions_answers_503(tmp_path, monkeypatch):
+    """chmod a-w while running: our open fd could still write, but after a restart
+    nothing could; the store says so now (as root, os.access is True: stand it in)."""
+    store = SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=0)
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(store.path) else real_access(p, mode))
+    with pytest.raises(StoreUnavailable, match="read-only"):
+        store.put_motion(StoredMotion("a", b"{}", {"id": "a"}, 1.0))
+    assert store.count_motions() == 0  # reads still answer
+    store.close()
+
+
 # -- the disk full ------------------------------------------------------------------------
 
 
