@@ -11,6 +11,8 @@ Two servers run in the same script, each under ``ulimit -n 1024``:
   here with ``--body-timeout`` so the run ends sooner).
 
     .venv/bin/python bench/stalled_flood.py [--connections 1100] [--seconds 6]
+    # the baseline on the code before the fix instead of the guards switched off:
+    git archive <commit> | tar -x -C /tmp/before && .venv/bin/python bench/stalled_flood.py --code /tmp/before
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 from tests.distributed.servers import free_port  # noqa: E402
 
 
-def start(data_dir: str, env: dict[str, str]) -> tuple[subprocess.Popen, int]:
+def start(data_dir: str, env: dict[str, str], code: Path | None = None) -> tuple[subprocess.Popen, int]:
     port = free_port()
 
     def limit_files() -> None:
@@ -43,7 +45,8 @@ def start(data_dir: str, env: dict[str, str]) -> tuple[subprocess.Popen, int]:
     proc = subprocess.Popen(
         [sys.executable, "-m", "uvicorn", "--factory", "service.app:create_app", "--host", "127.0.0.1",
          "--port", str(port), "--log-level", "critical", "--backlog", "4096"],
-        cwd=ROOT, env={**os.environ, "CADENCE_DATA_DIR": data_dir, "CADENCE_WORKERS": "0", **env},
+        cwd=code or ROOT, env={**os.environ, "CADENCE_DATA_DIR": data_dir, "CADENCE_WORKERS": "0", **env,
+                               **({"PYTHONPATH": str(code)} if code else {})},
         preexec_fn=limit_files, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for _ in range(300):
         try:
@@ -109,14 +112,16 @@ def main() -> None:
     parser.add_argument("--connections", type=int, default=1100)
     parser.add_argument("--seconds", type=float, default=6.0)
     parser.add_argument("--body-timeout", type=float, default=4.0)
+    parser.add_argument("--code", type=Path, help="run the baseline on this checkout's service/")
     args = parser.parse_args()
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     resource.setrlimit(resource.RLIMIT_NOFILE, (min(hard, max(soft, 4 * args.connections)), hard))
-    for name, env in (("baseline (guards off)", {"CADENCE_MAX_CONCURRENT_REQUESTS": "0",
-                                                 "CADENCE_BODY_TIMEOUT_S": "86400"}),
-                      ("guarded (defaults)", {"CADENCE_BODY_TIMEOUT_S": str(args.body_timeout)})):
+    baseline = f"baseline (the code in {args.code})" if args.code else "baseline (guards off)"
+    for name, env, code in ((baseline, {"CADENCE_MAX_CONCURRENT_REQUESTS": "0", "CADENCE_BODY_TIMEOUT_S": "86400"},
+                             args.code.resolve() if args.code else None),
+                            ("guarded (defaults)", {"CADENCE_BODY_TIMEOUT_S": str(args.body_timeout)}, None)):
         with tempfile.TemporaryDirectory() as d:
-            proc, port = start(d, env)
+            proc, port = start(d, env, code)
             try:
                 result = flood(port, args.connections, args.seconds)
             finally:
