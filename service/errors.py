@@ -12,7 +12,7 @@ motioncore BVHParseError               422     ``line``, ``column``, ``expected`
 motioncore MotionValidationError       422     ``field``
 motioncore ParameterError              422     ``parameter``
 other motioncore MotionError           422     —
-service.jobs.base.QueueFullError       429     header ``Retry-After``
+service.jobs.base.QueueFullError       429     a ProblemException; ``Retry-After``
 anything else                          500     (logged with its traceback)
 =====================================  ======  =====================================
 
@@ -181,13 +181,6 @@ def problem_from_exception(exc: BaseException) -> dict[str, Any]:
         if detail and detail != phrase:
             body["detail"] = detail
         return body
-    try:
-        from service.jobs.base import QueueFullError
-    except ImportError:  # pragma: no cover - the contract module ships with the service
-        QueueFullError = ()  # type: ignore[assignment]
-    if QueueFullError and isinstance(exc, QueueFullError):
-        return {"type": _type_uri("queue-full"), "title": "Too Many Requests", "status": 429,
-                "detail": str(exc), "retry_after_s": exc.retry_after_s}
     return {"type": "about:blank", "title": "Internal Server Error", "status": 500,
             "detail": f"unexpected {type(exc).__name__}; the server log has the details"}
 
@@ -250,8 +243,6 @@ PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 def install_error_handlers(app: FastAPI) -> None:
     """Register the mapping above on ``app``."""
-    from service.jobs.base import QueueFullError
-
     for exc_class in (ProblemException, StarletteHTTPException, RequestValidationError, ValidationError,
-                      MotionError, QueueFullError, Exception):
+                      MotionError, Exception):
         app.add_exception_handler(exc_class, _handle)
