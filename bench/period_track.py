@@ -9,6 +9,9 @@ between its points), and also against the *local* label, the median of the
 strides of both feet centred within ±0.75 stride (real strides differ from
 one another by several percent: the single-stride figure holds that spread).
 
+A clip holding under two of its strides is printed but not pooled (no
+autocorrelation can see a period there; the GUIDE does not score it either).
+
 Tracks printed side by side, all from the same run:
 
 - ``ours``      ``detect_cycles(motion).track`` (the default: adaptive windows);
@@ -129,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name[:-4]:42s} {0:6d}  (no stride with both feet alternating: not scored)")
             continue
         ref_local = local_reference(labels)
+        short = motion.n_frames < 2.0 * np.median(labels[:, 1])
         cells = []
         for m in methods:
             t0 = time.perf_counter()
@@ -141,10 +145,12 @@ def main(argv: list[str] | None = None) -> int:
                 fr, pe = yin_pose_track(motion, kin)
             seconds[m] += time.perf_counter() - t0
             e1, e2 = errors(fr, pe, labels, labels[:, 1]), errors(fr, pe, labels, ref_local)
-            pooled[m]["stride"].append(e1)
-            pooled[m]["local"].append(e2)
+            if not short:
+                pooled[m]["stride"].append(e1)
+                pooled[m]["local"].append(e2)
             cells.append(f"{_stats(e1)} | {_stats(e2)}")
-        print(f"{name[:-4]:42s} {len(labels):6d}  " + "  ".join(f"{c:>29s}" for c in cells))
+        print(f"{name[:-4]:42s} {len(labels):6d}  " + "  ".join(f"{c:>29s}" for c in cells)
+              + ("  (under 2 strides: not pooled)" if short else ""))
     print(f"{'pooled':42s} {'':6s}  " + "  ".join(
         f"{_stats(np.concatenate(pooled[m]['stride']))} | {_stats(np.concatenate(pooled[m]['local']))}"
         for m in methods))
