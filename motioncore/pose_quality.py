@@ -1,0 +1,251 @@
+"""Retiming quality in pose space (GUIDE "Measuring retiming quality", part 2).
+
+Every frame of an input clip and of its retimed output is posed by forward
+kinematics (:mod:`motioncore.kinematics`); the figures read joint positions
+in the root's heading frame, where a turning walker's yaw does not wind:
+
+- per-coordinate figures (:mod:`motioncore.quality`) on the 24 heading-frame
+  joint coordinates that move most in the input: jump, acceleration,
+  overshoot, spectral distance, envelope error;
+- pose novelty: each output frame's RMS joint distance to the nearest input
+  pose, in median input steps, over the input's cycle spread;
+- foot slide, root (pelvis) speed and turn rate ratios, output over input;
+- the skeleton-level period track (windowed YIN, 2.5-s windows, 0.25-s hop);
+- loop mode: the loop step ratio and the loop pace.
+
+Lengths are in the file's unit, times in frames unless named ``_s``; all
+figures are ratios or relative errors (1 or 0 is the input's own).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import quality as q
+from .kinematics import Kinematics, find_feet, forward_kinematics, heading, heading_frame_positions, hip_joints
+from .motion import Motion
+
+__all__ = ["PoseClip", "pose_clip", "pose_figures"]
+
+# The heading-frame coordinates scored per coordinate (GUIDE: the 24 that move most).
+N_COORDINATES = 24
+# Period-track windows (GUIDE) and the longest period looked for in them.
+TRACK_WINDOW_S = 2.5
+TRACK_HOP_S = 0.25
+TRACK_APERIODICITY = 0.3
+# A foot is near its lowest within this share of its height range (5th to 95th percentile).
+FOOT_LOW_SHARE = 0.15
+# Turn rate is not scored where the input turns slower than this (degrees per second).
+MIN_TURN_DEG_S = 5.0
+# Novelty is computed on at most this many output frames (an even subsample).
+NOVELTY_FRAMES = 1500
+
+
+@dataclass(frozen=True, eq=False)
+class PoseClip:
+    """One clip posed: world positions, heading-frame positions, and what the figures reuse."""
+
+    kin: Kinematics
+    local: np.ndarray  # (n_frames, n_points, 3), heading frame
+    steps: np.ndarray  # (n_frames − 1,), RMS joint displacement per frame (heading frame)
+
+    @property
+    def fps(self) -> float:
+        return self.kin.fps
+
+    @property
+    def n_frames(self) -> int:
+        return self.local.shape[0]
+
+
+def pose_clip(motion: Motion, data: object | None = None) -> PoseClip:
+    """Pose ``motion`` (or ``data``, its channels [shape=(n_channels, n_frames)])."""
+    kin = forward_kinematics(motion, data)
+    local = heading_frame_positions(kin)
+    return PoseClip(kin, local, _steps(local))
+
+
+def _steps(local: np.ndarray, circular: bool = False) -> np.ndarray:
+    d = np.diff(local, axis=0)
+    if circular:
+        d = np.concatenate([d, local[:1] - local[-1:]], axis=0)
+    return np.sqrt((d**2).sum(-1).mean(-1))
+
+
+def _yin(x: np.ndarray, fps: float) -> tuple[float, float]:
+    """(period_frames, aperiodicity) of one coordinate, lags up to half the clip and 2.5 s."""
+    est = q.yin_period(x, max_period=min(len(x) / 2.0, 2.5 * fps), threshold=0.2,
+                       max_aperiodicity=1.0)
+    return float(est.period_frames[0]), float(est.aperiodicity[0])
+
+
+def _nearest_distance(a: np.ndarray, b: np.ndarray, exclude_within: float | None = None
+                      ) -> np.ndarray:
+    """For each row of ``b``, the RMS-per-point distance to the nearest row of ``a``
+    (rows are flattened poses of ``n_points`` × 3); optionally not counting rows
+    of ``a`` within ``exclude_within`` frames of the same index (``a is b``)."""
+    n_points = a.shape[1] // 3
+    aa = (a * a).sum(1)
+    out = np.empty(len(b))
+    idx = np.arange(len(a))
+    for s in range(0, len(b), 512):
+        block = b[s : s + 512]
+        d2 = (block * block).sum(1)[:, None] + aa[None] - 2.0 * block @ a.T
+        if exclude_within is not None:
+            d2[np.abs(idx[s : s + 512, None] - idx[None]) < exclude_within] = np.inf
+        out[s : s + 512] = np.sqrt(np.maximum(d2.min(1), 0.0) / n_points)
+    return out
+
+
+def cycle_spread(clip: PoseClip) -> float:
+    """The input's own variation between cycles, in median steps (≥ 1; 1 under 2 cycles).
+
+    For each frame, the RMS joint distance to the nearest pose at least half
+    a cycle away; the median over frames. The period is YIN's on the
+    heading-frame coordinate that moves most.
+    """
+    flat = clip.local.reshape(clip.n_frames, -1)
+    period, _ = _yin(flat[:, int(np.argmax(flat.std(0)))], clip.fps)
+    if not math.isfinite(period) or clip.n_frames < 2 * period:
+        return 1.0
+    best = _nearest_distance(flat, flat, exclude_within=0.5 * period)
+    best = best[np.isfinite(best)]
+    step = float(np.median(clip.steps))
+    return float(max(1.0, np.median(best) / max(step, 1e-9))) if best.size else 1.0
+
+
+def novelty(x: PoseClip, y: PoseClip) -> np.ndarray:
+    """Each (subsampled) output frame's distance to the nearest input pose, in median input steps."""
+    stride = max(1, y.n_frames // NOVELTY_FRAMES)
+    a = x.local.reshape(x.n_frames, -1)
+    b = y.local.reshape(y.n_frames, -1)[::stride]
+    return _nearest_distance(a, b) / max(float(np.median(x.steps)), 1e-9)
+
+
+def foot_slide(clip: PoseClip) -> float:
+    """Mean over foot/toe points of the median horizontal speed (units/s) while near their lowest."""
+    vals = []
+    for foot in find_feet(clip.kin):
+        for point in foot.points:
+            p = clip.kin.positions[:, point]
+            h = p[:, 1]
+            lo, hi = np.percentile(h, 5), np.percentile(h, 95)
+            low = h < lo + FOOT_LOW_SHARE * (hi - lo)
+            v = np.linalg.norm(np.diff(p[:, [0, 2]], axis=0), axis=1) * clip.fps
+            both = low[1:] & low[:-1]
+            if both.sum() > 5:
+                vals.append(float(np.median(v[both])))
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def pelvis_speed(clip: PoseClip) -> float:
+    """Mean horizontal speed of the hips' midpoint (the ROOT without hips), units/s."""
+    pair = hip_joints(clip.kin)
+    pos = clip.kin.positions
+    p = 0.5 * (pos[:, pair[0]] + pos[:, pair[1]]) if pair else pos[:, 0]
+    return float(np.linalg.norm(np.diff(p[:, [0, 2]], axis=0), axis=1).mean() * clip.fps)
+
+
+def turn_rate(clip: PoseClip) -> float:
+    """Mean |d heading / dt|, degrees per second, the heading smoothed over 1 s; NaN without hips."""
+    if hip_joints(clip.kin) is None:
+        return float("nan")
+    yaw = heading(clip.kin)
+    k = max(1, int(clip.fps))
+    if len(yaw) <= k + 1:
+        return float("nan")
+    smooth = np.convolve(yaw, np.ones(k) / k, mode="valid")
+    return float(np.degrees(np.abs(np.diff(smooth)).mean() * clip.fps))
+
+
+def _coordinate_tracks(x: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Windowed YIN of each row of ``x`` [shape=(n_coords, n_frames)]: window
+    centres (frames) and periods [shape=(n_coords, n_windows)], NaN where aperiodic."""
+    w, h = int(TRACK_WINDOW_S * fps), max(1, int(TRACK_HOP_S * fps))
+    centres, periods = [], []
+    for a in range(0, max(1, x.shape[1] - w + 1), h):
+        seg = x[:, a : a + w]
+        if seg.shape[1] < w:
+            break
+        est = q.yin_period(seg, min_period=4.0, max_period=min(w / 2.0, TRACK_WINDOW_S * fps / 2),
+                           threshold=0.2, max_aperiodicity=1.0)
+        centres.append(a + w / 2.0)
+        periods.append(np.where(est.aperiodicity < TRACK_APERIODICITY, est.period_frames, np.nan))
+    if not centres:
+        return np.zeros(0), np.zeros((x.shape[0], 0))
+    return np.array(centres), np.stack(periods, axis=1)
+
+
+def period_track_errors(x: np.ndarray, y: np.ndarray, fps: float, factor: float) -> list[np.ndarray]:
+    """Per row: |P_y(t) / P_x(t / factor) − 1| over y's windows (windowed YIN, time-matched)."""
+    cx, px = _coordinate_tracks(x, fps)
+    cy, py = _coordinate_tracks(y, fps)
+    if not len(cx) or not len(cy):
+        return [np.zeros(0) for _ in range(x.shape[0])]
+    src = cy / factor
+    inside = (src >= cx[0]) & (src <= cx[-1])
+    k = np.abs(cx[None, :] - src[:, None]).argmin(axis=1)
+    out = []
+    for row in range(x.shape[0]):
+        ratio = py[row] / px[row, k]
+        ok = inside & np.isfinite(ratio)
+        out.append(np.abs(ratio[ok] - 1.0))
+    return out
+
+
+def pose_figures(x: PoseClip, y: PoseClip, factor: float, *, loop: bool = False,
+                 with_novelty: bool = True) -> dict[str, object]:
+    """The pose-space figures of output ``y`` against input ``x``.
+
+    Returns a dict: per-coordinate arrays (``jump_ratio``, ``accel_ratio``,
+    ``overshoot``, ``spectral_dist``, ``envelope_err``), ``novelty_rel``
+    (per output frame), ``cycle_spread``, ``foot_slide_ratio``,
+    ``root_speed_ratio``, ``turn_rate_ratio`` (NaN where the input turns under
+    5°/s), ``ptrack_skel`` (open; NaN where either clip holds < 3 cycles),
+    ``pace``, and in loop mode ``seam_ratio`` (the loop step ratio) and
+    ``loop_pace``; loops' jump and acceleration ratios are divided by the
+    loop pace and its square (a loop that plays faster takes larger steps).
+    """
+    fx = x.local.reshape(x.n_frames, -1)
+    fy = y.local.reshape(y.n_frames, -1)
+    keep = np.argsort(-fx.std(0))[:N_COORDINATES]
+    sx, sy = fx[:, keep].T, fy[:, keep].T
+    out: dict[str, object] = {
+        "jump_ratio": q.jump_ratio(sx, sy),
+        "accel_ratio": q.acceleration_ratio(sx, sy),
+        "overshoot": q.overshoot(sx, sy),
+        "spectral_dist": q.spectral_distance(sx, sy),
+        "envelope_err": np.array([q.envelope_error(a, b)[0] for a, b in zip(sx, sy)]),
+    }
+    if not loop:
+        period, _ = _yin(sx[0], x.fps)
+        # YIN cannot see a period in fewer than 3 cycles (GUIDE): the output
+        # keeps the cadence, so both hold n / period cycles.
+        enough = math.isfinite(period) and min(x.n_frames, y.n_frames) >= 3 * period
+        tracks = period_track_errors(sx, sy, x.fps, factor) if enough else []
+        per = [np.median(t) for t in tracks if len(t)]
+        out["ptrack_skel"] = float(np.median(per)) if per else float("nan")
+    if with_novelty:
+        spread = cycle_spread(x)
+        out["cycle_spread"] = spread
+        out["novelty_rel"] = novelty(x, y) / spread
+    slide_x, slide_y = foot_slide(x), foot_slide(y)
+    out["foot_slide_ratio"] = slide_y / slide_x if slide_x > 0 else float("nan")
+    speed_x, speed_y = pelvis_speed(x), pelvis_speed(y)
+    out["root_speed_ratio"] = speed_y / speed_x if speed_x > 1e-6 else float("nan")
+    turn_x, turn_y = turn_rate(x), turn_rate(y)
+    out["turn_rate_ratio"] = turn_y / turn_x if turn_x > MIN_TURN_DEG_S else float("nan")
+    steps_y = _steps(y.local, circular=loop)
+    pace = float(np.median(steps_y) / max(np.median(x.steps), 1e-9))
+    out["pace"] = pace
+    if loop:
+        r_in = x.steps.max() / max(np.median(x.steps), 1e-9)
+        r_out = steps_y.max() / max(np.median(steps_y), 1e-9)
+        out["seam_ratio"] = float(r_out / r_in)
+        out["loop_pace"] = pace if factor >= 1 else 1.0
+        out["jump_ratio"] = out["jump_ratio"] / max(pace, 1e-9)
+        out["accel_ratio"] = out["accel_ratio"] / max(pace, 1e-9) ** 2
+    return out
