@@ -40,8 +40,19 @@ x at s·t by up to half a cycle). Our methods: ``lct`` (forced LCT dilation), ``
 the service runs) and ``harmonic`` (eq. (3), the harmonics engineer's).
 Loop mode (``lct``, ``loop=True``) is measured on every cyclic corpus clip.
 
-Run:  .venv/bin/python bench/retime_quality.py  [--quick] [--corpus DIR]
-Not run in CI (a few minutes).
+Pose space (issue 12, GUIDE part 2; ``--section pose``): every MANIFEST
+walk/run/jog clip by name, at ×0.5, ×2 and ×3.3, open and loop, posed by
+forward kinematics (``motioncore.pose_quality``): ``auto``, ``lct`` and
+``harmonic``, beside ``resample`` (linear, on the unwrapped channels) and
+pytsmod ``wsola`` (window one cycle, on the unwrapped channels), all measured
+in pose space; the baselines have no loop mode (their loop cells are left
+out). A table per clip and factor, then the issue's "Done when" bars with our
+figure and PASS/FAIL. ``--yardstick`` also writes some cells as BVH and runs
+``../shared/yardstick/posemetrics.py`` on them, printing both figures.
+
+Run:  .venv/bin/python bench/retime_quality.py  [--quick] [--section channel|pose|all]
+      [--yardstick] [--corpus DIR]
+Not run in CI (a few minutes; ``--quick`` pose-only on four clips in about a minute).
 """
 
 from __future__ import annotations
@@ -454,10 +465,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--corpus", type=Path, default=DEFAULT_CORPUS)
     parser.add_argument("--quick", action="store_true",
-                        help="ours, resample and tile only (no audio peers)")
+                        help="channel section: ours, resample and tile only; pose section: four clips")
+    parser.add_argument("--section", choices=("channel", "pose", "all"), default="all")
+    parser.add_argument("--yardstick", action="store_true",
+                        help="pose section: check some cells against ../shared/yardstick/posemetrics.py")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")
     start = time.perf_counter()
+    if args.section in ("pose", "all"):
+        from retime_quality_pose import run_pose_section
+
+        run_pose_section(args.corpus, quick=args.quick, yardstick=args.yardstick)
+        if args.section == "pose":
+            print(f"total {time.perf_counter() - start:.0f} s")
+            return 0
     rng = np.random.default_rng(7)
     clips = synthetic_clips(rng)
     corpus, notes = corpus_clips(args.corpus)

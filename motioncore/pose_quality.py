@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.signal
 
 from . import quality as q
 from .kinematics import Kinematics, find_feet, forward_kinematics, heading, heading_frame_positions, hip_joints
@@ -217,7 +218,11 @@ def pose_figures(x: PoseClip, y: PoseClip, factor: float, *, loop: bool = False,
         "jump_ratio": q.jump_ratio(sx, sy),
         "accel_ratio": q.acceleration_ratio(sx, sy),
         "overshoot": q.overshoot(sx, sy),
-        "spectral_dist": q.spectral_distance(sx, sy),
+        # Each coordinate's line removed first, as GUIDE's yardstick does (a
+        # short clip is one Welch segment, where a slope is not removed by the
+        # segment's mean).
+        "spectral_dist": q.spectral_distance(scipy.signal.detrend(sx, axis=-1),
+                                             scipy.signal.detrend(sy, axis=-1)),
         "envelope_err": np.array([q.envelope_error(a, b)[0] for a, b in zip(sx, sy)]),
     }
     if not loop:

@@ -1,0 +1,269 @@
+"""The pose-space section of bench/retime_quality.py (issue 12's "Done when" table).
+
+Every MANIFEST walk/run/jog clip, factors 0.5, 2 and 3.3, open and loop; our
+methods ``auto``, ``lct``, ``harmonic`` and the baselines ``resample`` and
+pytsmod ``wsola`` (open only: they have no loop mode), each output posed by
+forward kinematics and scored by ``motioncore.pose_quality``. Inputs are the
+files as they are, except two data defects dropped with a note (as the channel
+section does): CMU's leading T-pose frame and the PFNN jog's frozen tail.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from motioncore import Motion, ParameterError, detect_cycles, read_bvh, retime, unwrap_rotations, write_bvh
+from motioncore.pose_quality import PoseClip, pose_clip, pose_figures
+from motioncore.reparam import resample_linear
+
+FACTORS = (0.5, 2.0, 3.3)
+OURS = ("auto", "lct", "harmonic")
+BASELINES = ("resample", "wsola")
+QUICK_CLIPS = ("cmu_12_01_walk", "mixamo_walk_in_circle_60fps", "pfnn_NewCaptures10_000_walk",
+               "xia_old_13_000_run")
+YARDSTICK = Path(__file__).resolve().parents[1].parent / "shared" / "yardstick" / "posemetrics.py"
+
+
+def locomotion_names(corpus: Path) -> list[str]:
+    with open(corpus / "MANIFEST.tsv", newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f, delimiter="\t"))
+    return [r["local_file"][:-4] for r in rows
+            if any(w in r["motion_type"].split("(")[0].lower() for w in ("walk", "run", "jog"))]
+
+
+def _trimmed(motion: Motion) -> tuple[Motion, list[str]]:
+    """Drop a leading T-pose frame and a frozen tail after a jump (data defects)."""
+    from retime_quality import ACTIVE_RANGE, _frozen_tail, continuous
+
+    notes = []
+    x = continuous(motion.data, motion)
+    if motion.n_frames > 3:
+        first = np.abs(x[:, 1] - x[:, 0])
+        rest = np.abs(np.diff(x[:, 1:], axis=1)).max(axis=1)
+        moving = np.ptp(x[:, 1:], axis=1) >= ACTIVE_RANGE
+        if moving.any() and np.mean(first[moving] > 3 * rest[moving]) > 0.25:
+            motion = motion.with_data(motion.data[:, 1:])
+            notes.append("frame 0 is a T-pose outlier; dropped")
+            x = continuous(motion.data, motion)
+        tail = _frozen_tail(x)
+        if tail is not None:
+            notes.append(f"frames {tail}…{motion.n_frames - 1} are a frozen pose after a jump; dropped")
+            motion = motion.with_data(motion.data[:, :tail])
+    return motion, notes
+
+
+def run(method: str, motion: Motion, factor: float, loop: bool, period: float) -> np.ndarray:
+    """The output channels [shape=(n_channels, n_out)] of one method."""
+    if method in OURS:
+        return retime(motion, factor=factor, method=method, loop=loop).data
+    x = unwrap_rotations(motion.data, motion.channels)
+    n_out = int(round(factor * motion.n_frames))
+    if method == "resample":
+        return resample_linear(x, n_frames_out=n_out)
+    if method == "wsola":
+        try:
+            import pytsmod
+        except ImportError:
+            raise LookupError("pytsmod is not installed (pip install '.[bench]')") from None
+        win = max(4, int(2 * round(period / 2))) if math.isfinite(period) else 64
+        mean = x.mean(axis=1, keepdims=True)
+        rows = [np.asarray(pytsmod.wsola(r, factor, win_size=win, syn_hop_size=win // 2,
+                                         tolerance=win // 2), dtype=np.float64) for r in x - mean]
+        y = np.stack(rows) + mean
+        return y[:, :n_out] if y.shape[1] >= n_out else resample_linear(y, n_frames_out=n_out)
+    raise LookupError(method)
+
+
+def _p(v, q):
+    a = np.asarray(v, dtype=float).ravel()
+    a = a[np.isfinite(a)]
+    return float(np.percentile(a, q)) if a.size else float("nan")
+
+
+def _f(v: float, width: int = 6) -> str:
+    if not math.isfinite(v):
+        return f"{'—':>{width}s}"
+    return f"{v:{width}.3f}" if abs(v) < 100 else f"{v:{width}.0f}"
+
+
+def cell_summary(fig: dict) -> dict[str, float]:
+    """One number per figure for a cell (the statistic each bar reads)."""
+    return {
+        "nov_med": _p(fig.get("novelty_rel", []), 50), "nov_p99": _p(fig.get("novelty_rel", []), 99),
+        "slide": float(fig["foot_slide_ratio"]), "speed": float(fig["root_speed_ratio"]),
+        "turn": float(fig["turn_rate_ratio"]),
+        "jump_p90": _p(fig["jump_ratio"], 90), "accel_p90": _p(fig["accel_ratio"], 90),
+        "over_p90": _p(fig["overshoot"], 90),
+        "spec_med": _p(fig["spectral_dist"], 50), "env_med": _p(fig["envelope_err"], 50),
+        "ptrack": float(fig.get("ptrack_skel", float("nan"))),
+        "seam": float(fig.get("seam_ratio", float("nan"))),
+        "loop_pace": float(fig.get("loop_pace", float("nan"))),
+    }
+
+
+COLUMNS = (("nov_med", "nov med"), ("nov_p99", "nov p99"), ("slide", "slide"), ("speed", "speed"),
+           ("turn", "turn"), ("jump_p90", "jump90"), ("accel_p90", "acc90"), ("over_p90", "over90"),
+           ("spec_med", "spec"), ("env_med", "env"), ("ptrack", "ptrack"), ("seam", "seam"),
+           ("loop_pace", "lpace"))
+
+
+def bars(cells: list[dict]) -> list[tuple[str, str, str, bool]]:
+    """(bar, its text, our figure, pass) for the issue's table, over one method's cells."""
+    open_ = [c for c in cells if not c["loop"]]
+    loops = [c for c in cells if c["loop"]]
+
+    def vals(key, which=cells):
+        return np.array([c[key] for c in which], dtype=float)
+
+    def finite(a):
+        return a[np.isfinite(a)]
+
+    out = []
+    nm, n99 = finite(vals("nov_med")), finite(vals("nov_p99"))
+    out.append(("pose novelty per cell", "median ≤ 0.5, p99 ≤ 1.5",
+                f"worst median {_f(nm.max())}, worst p99 {_f(n99.max())}",
+                bool(nm.size and nm.max() <= 0.5 and n99.max() <= 1.5)))
+    sl = finite(vals("slide"))
+    out.append(("foot slide ratio", "median ≤ 1.3, every cell ≤ 2",
+                f"median {_f(np.median(sl))}, max {_f(sl.max())}",
+                bool(sl.size and np.median(sl) <= 1.3 and sl.max() <= 2)))
+    sp = finite(vals("speed", open_))
+    out.append(("root speed ratio, open", "within 3% of 1", f"worst |r−1| {_f(np.abs(sp - 1).max())}",
+                bool(sp.size and np.abs(sp - 1).max() <= 0.03)))
+    tr = finite(vals("turn", open_))
+    out.append(("turn rate ratio, open", "within 5% of 1",
+                f"worst |r−1| {_f(np.abs(tr - 1).max()) if tr.size else '—'} ({tr.size} cells)",
+                bool(tr.size == 0 or np.abs(tr - 1).max() <= 0.05)))
+    jp, ac = finite(vals("jump_p90")), finite(vals("accel_p90"))
+    out.append(("jump p90 / accel p90", "≤ 1.3 / ≤ 2 every cell", f"max {_f(jp.max())} / {_f(ac.max())}",
+                bool(jp.max() <= 1.3 and ac.max() <= 2)))
+    ov = finite(vals("over_p90"))
+    out.append(("overshoot p90", "≤ 0.02 every cell", f"max {_f(ov.max())}", bool(ov.max() <= 0.02)))
+    spec = finite(np.concatenate([c["spectral"] for c in open_])) if open_ else np.array([])
+    out.append(("spectral distance, open", "median ≤ 0.01, p90 ≤ 0.05",
+                f"{_f(np.median(spec))} / {_f(np.percentile(spec, 90))}",
+                bool(spec.size and np.median(spec) <= 0.01 and np.percentile(spec, 90) <= 0.05)))
+    env = finite(np.concatenate([c["envelope"] for c in open_])) if open_ else np.array([])
+    out.append(("envelope error, open", "median ≤ 0.15, p90 ≤ 0.4",
+                f"{_f(np.median(env))} / {_f(np.percentile(env, 90))}",
+                bool(env.size and np.median(env) <= 0.15 and np.percentile(env, 90) <= 0.4)))
+    pt = finite(vals("ptrack", open_))
+    out.append(("period track, skeleton, open", "median ≤ 0.01, p90 ≤ 0.05 over cells",
+                f"{_f(np.median(pt)) if pt.size else '—'} / {_f(np.percentile(pt, 90)) if pt.size else '—'}"
+                f" ({pt.size} cells)",
+                bool(pt.size and np.median(pt) <= 0.01 and np.percentile(pt, 90) <= 0.05)))
+    if loops:
+        se = finite(vals("seam", loops))
+        out.append(("loop step ratio", "≤ 1.1 every cell", f"max {_f(se.max())}", bool(se.max() <= 1.1)))
+        lp = finite(np.array([c["loop_pace"] for c in loops if c["factor"] >= 1], dtype=float))
+        out.append(("loop pace (factor ≥ 1)", "within 0.8–1.25", f"{_f(lp.min())} … {_f(lp.max())}",
+                    bool(lp.min() >= 0.8 and lp.max() <= 1.25)))
+    return out
+
+
+def yardstick_check(motion: Motion, y: np.ndarray, factor: float, loop: bool, ours: dict) -> None:
+    """Run the yardstick on this cell (written as BVH) and print both figures."""
+    with tempfile.TemporaryDirectory() as tmp:
+        write_bvh(motion, f"{tmp}/in.bvh", precision=None)
+        write_bvh(motion.with_data(y), f"{tmp}/out.bvh", precision=None)
+        args = [sys.executable, str(YARDSTICK), f"{tmp}/in.bvh", f"{tmp}/out.bvh"] + (["--loop"] if loop else [])
+        done = subprocess.run(args, capture_output=True, text=True, cwd=str(YARDSTICK.parent))
+    if done.returncode != 0:
+        print(f"      yardstick failed: {done.stderr.strip()[-200:]}")
+        return
+    ys = json.loads(done.stdout)
+
+    def stat(key, q):
+        v = ys.get(key)
+        if isinstance(v, dict):
+            return float(v["median" if q == 50 else f"p{q}"])
+        return float("nan") if v is None else float(v)
+
+    pairs = [("nov_med", stat("novelty_rel", 50)), ("nov_p99", stat("novelty_rel", 99)),
+             ("slide", stat("foot_slide_ratio", 0)), ("speed", stat("root_speed_ratio", 0)),
+             ("turn", stat("turn_rate_ratio", 0)), ("jump_p90", stat("jump_ratio", 90)),
+             ("accel_p90", stat("accel_ratio", 90)), ("over_p90", stat("overshoot", 90)),
+             ("spec_med", stat("spectral_dist", 50)), ("env_med", stat("envelope_err", 50)),
+             ("ptrack", stat("ptrack_skel", 0)), ("seam", stat("seam_ratio", 0)),
+             ("loop_pace", stat("loop_pace", 0))]
+    line = []
+    for key, theirs in pairs:
+        mine = ours[key]
+        if not (math.isfinite(mine) or math.isfinite(theirs)):
+            continue
+        rel = abs(mine / theirs - 1) if math.isfinite(mine) and math.isfinite(theirs) and theirs != 0 else float("nan")
+        line.append(f"{key} {_f(mine, 0).strip()}|{_f(theirs, 0).strip()}"
+                    + (f" ({100 * rel:.0f}%)" if math.isfinite(rel) and rel > 0.03 else ""))
+    print("      ours|yardstick: " + ", ".join(line))
+
+
+def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = False) -> None:
+    if not (corpus / "MANIFEST.tsv").is_file():
+        print(f"pose section: corpus not found at {corpus}; skipped")
+        return
+    warnings.simplefilter("ignore")
+    names = [n for n in locomotion_names(corpus) if not quick or n in QUICK_CLIPS]
+    methods = list(OURS) + list(BASELINES)
+    cells: dict[str, list[dict]] = {m: [] for m in methods}
+    skipped: dict[str, list[str]] = {}
+    seconds: dict[str, float] = {m: 0.0 for m in methods}
+    checked = 0
+    print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
+    print("  cell figures: novelty (relative to the input's cycle spread) median/p99, foot slide, root "
+          "speed, turn rate ratios; p90 over the 24 most-moving heading-frame coordinates of jump, accel "
+          "(loops: ÷ pace, ÷ pace²), overshoot; medians of spectral distance and envelope error; "
+          "skeleton period track (— under 3 cycles); loop step ratio, loop pace")
+    header = f"  {'method':9s} {'×':>4s} {'mode':4s} " + " ".join(f"{t:>7s}" for _, t in COLUMNS)
+    for name in names:
+        motion, notes = _trimmed(read_bvh(corpus / f"{name}.bvh"))
+        x: PoseClip = pose_clip(motion)
+        a = detect_cycles(motion, track=False, per_channel=False)
+        period = a.period_frames
+        print(f"\n  {name}: {motion.n_frames} frames at {motion.fps:.0f} fps, period "
+              f"{period:.1f} ({motion.n_frames / period:.1f} cycles, confidence {a.confidence:.2f})"
+              + "".join(f"; {n}" for n in notes))
+        print(header)
+        for factor in FACTORS:
+            for loop in (False, True):
+                for m in methods:
+                    if loop and m in BASELINES:
+                        continue
+                    t0 = time.perf_counter()
+                    try:
+                        y = run(m, motion, factor, loop, period)
+                    except (LookupError, ParameterError) as exc:
+                        skipped.setdefault(m, []).append(f"{name} ×{factor}{' loop' if loop else ''}: {exc}")
+                        continue
+                    seconds[m] += time.perf_counter() - t0
+                    fig = pose_figures(x, pose_clip(motion, y), factor, loop=loop)
+                    summary = cell_summary(fig)
+                    cells[m].append({**summary, "loop": loop, "factor": factor, "clip": name,
+                                     "spectral": np.asarray(fig["spectral_dist"]),
+                                     "envelope": np.asarray(fig["envelope_err"])})
+                    print(f"  {m:9s} {factor:4.1f} {'loop' if loop else 'open':4s} "
+                          + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS))
+                    if yardstick and m in ("lct", "auto") and checked < 12 and (factor == 2.0 or loop):
+                        yardstick_check(motion, y, factor, loop, summary)
+                        checked += 1
+    print("\n== issue 12 \"Done when\" bars, pose space, every cell ==")
+    for m in methods:
+        if not cells[m]:
+            continue
+        print(f"  [{m}] ({len(cells[m])} cells)")
+        for bar, text, ours, ok in bars(cells[m]):
+            print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'}")
+    if skipped:
+        print("  skipped cells:")
+        for m, items in skipped.items():
+            print(f"    {m}: {len(items)}: " + "; ".join(i[:110] for i in items[:4]))
+    print("  seconds per method: " + ", ".join(f"{m} {s:.1f}" for m, s in seconds.items()))
