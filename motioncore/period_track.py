@@ -101,12 +101,12 @@ def _fixed_track(
 # half a window, the unbiased correlation divides by a small overlap and
 # chance maxima reach 0.9). A clip shorter than that is one window, searched
 # up to half its length, as the whole-clip estimate is.
-_SCALES_S = (1.0, 1.5, 2.25, 3.4, 4.5)
+_SCALES_S = (1.5, 2.25, 3.4, 4.5)
 _MIN_CYCLES = 2.5
 _MAX_CYCLES = 4.5
 # Track points this far apart (seconds); each scale's windows a sixth of their length apart.
 _HOP_S = 0.25
-_WINDOW_HOPS = 6
+_WINDOW_HOPS = 4
 # A maximum is a multiple of a shorter one (k = 2, 3) when that one
 # correlates within this of it.
 _MULTIPLE_SLACK = 0.15

@@ -363,10 +363,6 @@ def test_corpus_single_frame_clip(corpus_dir) -> None:
 
 
 @pytest.mark.corpus
-@pytest.mark.xfail(strict=True, reason=(
-    "known regression of the adaptive track (h-cycles): in LocomotionFlat09's irregular jog "
-    "(frames 390-540) the 1-1.5 s windows' step, half a stride, outscores the stride; "
-    "bench/period_track.py prints this clip's figures"))
 def test_corpus_track_sees_jog_then_run(corpus_dir) -> None:
     """pfnn LocomotionFlat09: jog from frame 178, run from 673, stand at 1005."""
     motion = _read(corpus_dir / "pfnn_LocomotionFlat09_000_jog_run_walk.bvh")
