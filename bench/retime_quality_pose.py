@@ -252,7 +252,8 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                                      "envelope": np.asarray(fig["envelope_err"])})
                     print(f"  {m:9s} {factor:4.1f} {'loop' if loop else 'open':4s} "
                           + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS))
-                    if yardstick and m in ("lct", "auto") and checked < 12 and (factor == 2.0 or loop):
+                    if yardstick and m == "lct" and factor == 2.0:
+                        # One open and one loop cell per clip.
                         yardstick_check(motion, y, factor, loop, summary)
                         checked += 1
     print("\n== issue 12 \"Done when\" bars, pose space, every cell ==")
@@ -266,4 +267,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         print("  skipped cells:")
         for m, items in skipped.items():
             print(f"    {m}: {len(items)}: " + "; ".join(i[:110] for i in items[:4]))
+    if yardstick:
+        print(f"  yardstick: {checked} cells checked (lct ×2, open and loop, per clip); a (n%) marks a "
+              "figure more than 3% apart")
     print("  seconds per method: " + ", ".join(f"{m} {s:.1f}" for m, s in seconds.items()))
