@@ -52,7 +52,7 @@ figure and PASS/FAIL. ``--yardstick`` also writes some cells as BVH and runs
 
 Run:  .venv/bin/python bench/retime_quality.py  [--quick] [--section channel|pose|all]
       [--yardstick] [--corpus DIR]
-Not run in CI (a few minutes; ``--quick`` pose-only on four clips in about a minute).
+Not run in CI (a few minutes; ``--quick``: four clips, about two minutes; the full pose section about five).
 """
 
 from __future__ import annotations
