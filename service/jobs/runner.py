@@ -220,14 +220,29 @@ def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progr
     result = {k: v for k, v in out.result.items() if k != "motion"}
     if out.motion is None:
         return {"result": out.result}
-    return {"result": result, "output_motion_id": _store_motion(out.motion, store=store, settings=settings)}
+    name = _output_name(store, params.get("motion_id"), batch.operation)
+    return {"result": result,
+            "output_motion_id": _store_motion(out.motion, store=store, settings=settings, name=name),
+            "output_name": name}
 
 
-def _store_motion(motion: Any, *, store: Store, settings: Settings | None) -> str:
-    """Store a result motion as an upload would (content-addressed); its id."""
+def _output_name(store: Store, motion_id: object, operation: str) -> str | None:
+    """``<input stem>_<retimed|filtered|...>.bvh`` from the input's stored name (None without one)."""
+    record = store.get_motion(str(motion_id)) if motion_id else None
+    source = (record.summary.get("name") if record is not None else None) or None
+    if not source:
+        return None
+    stem = source[:-4] if source.lower().endswith(".bvh") else source.rsplit(".", 1)[0] or source
+    suffix = {"retime": "retimed", "filter": "filtered"}.get(operation, operation)
+    return f"{stem}_{suffix}.bvh"[-255:]
+
+
+def _store_motion(motion: Any, *, store: Store, settings: Settings | None, name: str | None = None) -> str:
+    """Store a result motion as an upload would (content-addressed); its id.
+    ``name`` is kept the way an upload's is: a motion stored before keeps its first name."""
     from service.motion_input import stored_motion
 
-    record = stored_motion(motion)
+    record = stored_motion(motion, name=name)
     if store.get_motion(record.motion_id) is None:
         limit = getattr(settings, "max_stored_motions", None)
         if limit is not None and store.count_motions() >= limit:

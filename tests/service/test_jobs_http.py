@@ -16,7 +16,7 @@ from typing import Any
 import orjson
 import pytest
 
-from motioncore import motion_to_json
+from motioncore import format_bvh, motion_to_json
 from motioncore.bvh import parse_bvh
 from service.store.base import JobRecord
 from service.store.sqlite import SQLiteStore
@@ -315,3 +315,25 @@ def test_workers_exit_when_the_api_process_is_killed(tmp_path: Any) -> None:
     finally:
         if not _process_gone(worker_pid):  # do not leave an orphan behind a failed test
             os.kill(worker_pid, signal.SIGKILL)
+
+
+def test_batch_outputs_are_stored_under_the_input_names(make_client: Any) -> None:
+    # The page lists batch outputs by name (issue 14): the server names each
+    # stored result after its input, so every client sees the same names.
+    with make_client(workers=1) as client:
+        _short_stop(client)
+        bvh = format_bvh(walk_motion(120)).encode()
+        named = client.post("/v1/motions?name=left%20walk.bvh", content=bvh,
+                            headers={"Content-Type": "application/x-bvh"}).json()["id"]
+        unnamed = client.post("/v1/motions", json={"motion": motion_to_json(walk_motion(150))}).json()["id"]
+        job = _submit(client, "batch", {"operation": "retime", "motion_ids": [named, unnamed],
+                                         "params": {"factor": 2.0}}).json()
+        assert _wait(client, job["id"], {"succeeded", "failed"})["status"] == "succeeded"
+        items = client.get(f"/v1/jobs/{job['id']}/result").json()["items"]
+        assert items[0]["output_name"] == "left walk_retimed.bvh"
+        assert items[1]["output_name"] is None
+        listed = {m["id"]: m.get("name") for m in client.get("/v1/motions?limit=50").json()["items"]}
+        assert listed[items[0]["output_motion_id"]] == "left walk_retimed.bvh"
+        download = client.get(f"/v1/motions/{items[0]['output_motion_id']}",
+                              headers={"Accept": "application/x-bvh"})
+        assert "left walk_retimed.bvh" in download.headers["content-disposition"]
