@@ -48,11 +48,22 @@ _KNOWN_CHANNELS = {c.upper(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _TOKEN = re.compile(r"\S+")
 # What a BVH number may look like: the strict C reader's grammar, minus
 # nan/inf. Python's float() would also take "1_0" and non-ASCII digits.
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z", re.ASCII)  # = _NUM
+# Written so that no character can be matched two ways (the integer digits
+# only by the first run, the fraction's only after the point) and with
+# possessive quantifiers, so a failed match never backtracks: linear in the
+# token's length. ``\d+\.?\d*`` let a run of n digits split n ways between
+# its two digit runs, and a long digit run ending in a letter took O(n²)
+# (16k digits: 26 s, holding the GIL; issue 15).
+_NUM = r"[-+]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][-+]?+\d++)?+"
+_NUMBER = re.compile(_NUM + r"\Z", re.ASCII)
+# Longest token an error message quotes whole; a longer one is cut (a 5 MB
+# token must not come back as a 5 MB message).
+_QUOTE_CHARS = 40
 _NON_BLANK_BYTE = re.compile(rb"\S")
+_MAX_HEADER_TOKEN = 4096  # characters; no keyword, name or number of a HIERARCHY is longer
 _MAX_DEPTH = 256  # joints nested deeper than this are a broken file, not a skeleton
 # A fixed-point number (no exponent): lets us learn the source's decimals.
-_FIXED = re.compile(r"[-+]?\d*\.(\d+)\Z", re.ASCII)
+_FIXED = re.compile(r"[-+]?+\d*+\.(\d++)\Z", re.ASCII)
 # Values are formatted this many at a time (whole frames), so the
 # temporaries of one chunk, not of the whole file, bound format_bvh's memory.
 _WRITE_CHUNK_VALUES = 16384
@@ -74,7 +85,9 @@ class _Tokens:
     where the caller stops asking (the header), not at the end of the text.
     """
 
-    _WALK = re.compile(r"(\r\n|\r|\n)|\S+")
+    # Tokens are matched at most _MAX_HEADER_TOKEN characters at a time (a
+    # longer one is refused in peek): no regex call runs over a huge token.
+    _WALK = re.compile(r"(\r\n|\r|\n)|\S{1,%d}" % _MAX_HEADER_TOKEN)
 
     def __init__(self, text: str) -> None:
         self.text = text
@@ -103,6 +116,15 @@ class _Tokens:
         if self._peeked is None and not self._exhausted:
             for match in self._iter:
                 if match.group(1) is None:
+                    if match.end() - match.start() == _MAX_HEADER_TOKEN and not self.text[
+                        match.end() : match.end() + 1
+                    ].isspace() and match.end() < len(self.text):
+                        line = self._walk_line
+                        raise BVHParseError(
+                            f"a token of more than {_MAX_HEADER_TOKEN} characters "
+                            f"({_q(match.group())})", line=line,
+                            column=match.start() - self._walk_line_start + 1,
+                            expected="a keyword, name or number")
                     self._peeked = match
                     self._peeked_line = self._walk_line
                     self._peeked_line_start = self._walk_line_start
@@ -130,13 +152,27 @@ class _Tokens:
     def same_line_rest(self, line: int) -> list[tuple[str, int, int]]:
         """The tokens left on ``line`` (a joint name may hold spaces)."""
         out = []
+        length = 0
         while self.peek() is not None and self._peeked_line == line:
-            out.append(self.next("a name"))
+            tok, tok_line, column = self.next("a name")
+            length += len(tok) + 1
+            if length > _MAX_HEADER_TOKEN:
+                # (a name of a million words would cost a Python step each)
+                raise BVHParseError(f"a name of more than {_MAX_HEADER_TOKEN} characters",
+                                    line=tok_line, column=column, expected="a shorter name")
+            out.append((tok, tok_line, column))
         return out
 
 
 def _error(message: str, line: int, column: int, expected: str | None = None) -> BVHParseError:
     return BVHParseError(message, line=line, column=column, expected=expected)
+
+
+def _q(text: str) -> str:
+    """``repr(text)``, cut to its first characters when long (what errors quote)."""
+    if len(text) <= _QUOTE_CHARS:
+        return repr(text)
+    return f"{text[: _QUOTE_CHARS - 8]!r}… ({len(text)} characters)"
 
 
 def _to_float(tok: str) -> float | None:
@@ -158,9 +194,9 @@ def _float_token(tokens: _Tokens, what: str) -> float:
     tok, line, column = tokens.next(what)
     value = _to_float(tok)
     if value is None:
-        raise _error(f"{tok!r} is not a number", line, column, what)
+        raise _error(f"{_q(tok)} is not a number", line, column, what)
     if not math.isfinite(value):
-        raise _error(f"{tok!r} is not a finite number", line, column, what)
+        raise _error(f"{_q(tok)} is not a finite number", line, column, what)
     return value
 
 
@@ -193,14 +229,14 @@ def _open_block(tokens: _Tokens, keyword_line: int, keyword_column: int, what: s
     if not brace:
         tok, line, column = tokens.next("'{'")
         if tok != "{":
-            raise _error(f"{tok!r} after {what} {name!r}", line, column, "'{'")
+            raise _error(f"{_q(tok)} after {what} {_q(name)}", line, column, "'{'")
     return name
 
 
 def _parse_end_site(tokens: _Tokens, line: int, column: int) -> tuple[float, float, float]:
     tok, l2, c2 = tokens.next("'{'")
     if tok != "{":
-        raise _error(f"{tok!r} after End Site", l2, c2, "'{'")
+        raise _error(f"{_q(tok)} after End Site", l2, c2, "'{'")
     offset = None
     while True:
         tok, l2, c2 = tokens.next("OFFSET or '}'")
@@ -212,7 +248,7 @@ def _parse_end_site(tokens: _Tokens, line: int, column: int) -> tuple[float, flo
                 raise _error("End Site without an OFFSET", l2, c2, "OFFSET")
             return offset
         else:
-            raise _error(f"unexpected {tok!r} in End Site", l2, c2, "OFFSET or '}'")
+            raise _error(f"unexpected {_q(tok)} in End Site", l2, c2, "OFFSET or '}'")
 
 
 def _parse_joint(
@@ -224,7 +260,7 @@ def _parse_joint(
     if name in names:
         first = names[name]
         raise _error(
-            f"duplicate joint name {name!r} (first at line {first[0]})", line, column,
+            f"duplicate joint name {_q(name)} (first at line {first[0]})", line, column,
             "a unique joint name",
         )
     names[name] = (line, column)
@@ -236,29 +272,29 @@ def _parse_joint(
         upper = tok.upper()
         if upper == "OFFSET":
             if draft.offset is not None:
-                raise _error(f"second OFFSET in joint {name!r}", l2, c2, "one OFFSET per joint")
+                raise _error(f"second OFFSET in joint {_q(name)}", l2, c2, "one OFFSET per joint")
             draft.offset = _offset(tokens)
         elif upper == "CHANNELS":
             if draft.channels is not None:
-                raise _error(f"second CHANNELS in joint {name!r}", l2, c2, "one CHANNELS per joint")
+                raise _error(f"second CHANNELS in joint {_q(name)}", l2, c2, "one CHANNELS per joint")
             count_tok, l3, c3 = tokens.next("a channel count")
             count = _count(count_tok)
             if count is None:
-                raise _error(f"{count_tok!r} is not a channel count", l3, c3, "a whole number ≥ 0")
+                raise _error(f"{_q(count_tok)} is not a channel count", l3, c3, "a whole number ≥ 0")
             if count > len(_KNOWN_CHANNELS):
                 shown = count_tok if len(count_tok) <= 24 else count_tok[:20] + "…"
-                raise _error(f"{shown} channels on joint {name!r}", l3, c3, "at most 6 channels")
+                raise _error(f"{shown} channels on joint {_q(name)}", l3, c3, "at most 6 channels")
             channels = []
             for _ in range(count):
                 ch, l4, c4 = tokens.next("a channel name")
                 canonical = _KNOWN_CHANNELS.get(ch.upper())
                 if canonical is None:
                     raise _error(
-                        f"unknown channel {ch!r}", l4, c4,
+                        f"unknown channel {_q(ch)}", l4, c4,
                         "Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation",
                     )
                 if canonical in channels:
-                    raise _error(f"channel {ch!r} twice on joint {name!r}", l4, c4, "distinct channels")
+                    raise _error(f"channel {_q(ch)} twice on joint {_q(name)}", l4, c4, "distinct channels")
                 channels.append(canonical)
             draft.channels = tuple(channels)
         elif upper == "JOINT":
@@ -268,21 +304,21 @@ def _parse_joint(
             if upper == "END":
                 site, l3, c3 = tokens.next("Site")
                 if site.upper() != "SITE":
-                    raise _error(f"{site!r} after End", l3, c3, "Site")
+                    raise _error(f"{_q(site)} after End", l3, c3, "Site")
             if draft.end_site is not None:
-                raise _error(f"second End Site in joint {name!r}", l2, c2, "one End Site per joint")
+                raise _error(f"second End Site in joint {_q(name)}", l2, c2, "one End Site per joint")
             draft.end_site = _parse_end_site(tokens, l2, c2)
         elif tok == "}":
             if draft.offset is None:
-                raise _error(f"joint {name!r} has no OFFSET", l2, c2, "OFFSET")
+                raise _error(f"joint {_q(name)} has no OFFSET", l2, c2, "OFFSET")
             if draft.channels is None:
                 draft.channels = ()
             return
         elif upper == "MOTION":
-            raise _error(f"MOTION inside joint {name!r}: unbalanced braces", l2, c2, "'}'")
+            raise _error(f"MOTION inside joint {_q(name)}: unbalanced braces", l2, c2, "'}'")
         else:
             raise _error(
-                f"unknown keyword {tok!r}", l2, c2, "OFFSET, CHANNELS, JOINT, End Site or '}'"
+                f"unknown keyword {_q(tok)}", l2, c2, "OFFSET, CHANNELS, JOINT, End Site or '}'"
             )
 
 
@@ -300,7 +336,7 @@ def _header_value(
     glued = tok.upper()
     while not glued.startswith(want):
         if not want.startswith(glued):
-            raise _error(f"unknown keyword {first_tok!r}", first_line, first_column, label)
+            raise _error(f"unknown keyword {_q(first_tok)}", first_line, first_column, label)
         tok, line, column = tokens.next(label)
         glued += tok.upper()
     rest = len(glued) - len(want)  # characters of the value glued to the label
@@ -312,7 +348,7 @@ def _header_value(
 def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
     tok, line, column = tokens.next("HIERARCHY")
     if tok.upper() != "HIERARCHY":
-        raise _error(f"unknown keyword {tok!r}", line, column, "HIERARCHY")
+        raise _error(f"unknown keyword {_q(tok)}", line, column, "HIERARCHY")
     joints: list[_JointDraft] = []
     names: dict[str, tuple[int, int]] = {}
     while True:
@@ -333,23 +369,23 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
         elif tok == "}":
             raise _error("unbalanced '}'", line, column, "ROOT or MOTION")
         else:
-            raise _error(f"unknown keyword {tok!r}", line, column, "ROOT or MOTION")
+            raise _error(f"unknown keyword {_q(tok)}", line, column, "ROOT or MOTION")
 
     # "Frames: N" (also "Frames:N", "Frames : N"; any capitalisation)
     count_tok, line, column = _header_value(tokens, ("FRAMES",), "Frames:", "a frame count")
     n_frames_declared = _count(count_tok)
     if n_frames_declared is None:
-        raise _error(f"{count_tok!r} is not a frame count", line, column, "a whole number ≥ 0")
+        raise _error(f"{_q(count_tok)} is not a frame count", line, column, "a whole number ≥ 0")
     # "Frame Time: t" (also "FrameTime:t")
     value_tok, line, column = _header_value(
         tokens, ("FRAME", "TIME"), "Frame Time:", "a frame time in seconds"
     )
     frame_time = _to_float(value_tok)
     if frame_time is None:
-        raise _error(f"{value_tok!r} is not a number", line, column, "a frame time in seconds")
+        raise _error(f"{_q(value_tok)} is not a number", line, column, "a frame time in seconds")
     if not math.isfinite(frame_time) or frame_time <= 0 or not math.isfinite(1.0 / frame_time):
         raise _error(
-            f"frame time {value_tok!r} is not a positive number of seconds", line, column,
+            f"frame time {_q(value_tok)} is not a positive number of seconds", line, column,
             "a frame time > 0 s",
         )
 
@@ -371,46 +407,200 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
 # --------------------------------------------------------------------------
 # the MOTION block
 # --------------------------------------------------------------------------
-def _relayout_values(block: str) -> np.ndarray | None:
-    """The block's numbers with any whitespace layout (one value per line)."""
-    one_per_line = re.sub(r"\s+", "\n", block.strip())
-    if not one_per_line:
-        return np.empty(0)
-    # Non-ASCII characters become '?', which the strict C reader rejects.
-    raw = io.BytesIO(one_per_line.encode("ascii", errors="replace"))
-    del one_per_line
-    try:
-        return np.loadtxt(raw, dtype=np.float64, comments=None, ndmin=2).reshape(-1)
-    except (ValueError, TypeError, OverflowError):
-        return None
+# The block is read in pieces of about this many bytes, each ending at a line
+# break (else at a blank): every C call (the C reader, a regex, a decode)
+# then sees at most a piece, so no single call holds the GIL for long (an
+# upload at the size limit must not freeze a server's event loop: issue 15),
+# and no regex ever runs over a whole file.
+_PIECE_BYTES = 1 << 19
+_BLANK_BYTE = re.compile(rb"[ \t\r\n\f\v]")
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
 
 
-_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+class _TokenTooLong(Exception):
+    """No blank in a whole piece: one token longer than any number (at ``start``)."""
+
+    def __init__(self, start: int) -> None:
+        self.start = start
+
+
+def _piece_bounds(raw: bytes, start: int) -> list[tuple[int, int]]:
+    """``[a, b)`` spans covering ``raw[start:]``: about ``_PIECE_BYTES`` each,
+    cut just after a line feed, else a carriage return, else a blank (a line
+    longer than a piece); never inside a token."""
+    end = len(raw)
+    bounds = []
+    a = start
+    while end - a > 2 * _PIECE_BYTES:
+        lo, hi = a + _PIECE_BYTES, a + 2 * _PIECE_BYTES
+        cut = raw.find(b"\n", lo, hi)
+        if cut < 0:
+            cut = raw.find(b"\r", lo, hi)
+            if cut >= 0 and raw[cut + 1 : cut + 2] == b"\n":
+                cut += 1  # keep a CRLF together
+        if cut < 0:
+            blank = _BLANK_BYTE.search(raw, lo, hi)
+            if blank is None:
+                # A token at least a piece long: no number is; say where it starts.
+                starts = [raw.rfind(c, a, lo) for c in (b" ", b"\t", b"\r", b"\n", b"\f", b"\v")]
+                raise _TokenTooLong(max(starts) + 1 if max(starts) >= 0 else a)
+            cut = blank.start()
+        bounds.append((a, cut + 1))
+        a = cut + 1
+    if a < end:
+        bounds.append((a, end))
+    return bounds
+
+
+def _where_in_block(raw: bytes, byte_start: int, pos: int, first_line: int, first_column: int) -> tuple[int, int]:
+    """Line and column of byte ``pos`` of the block (counted piece by piece)."""
+    breaks = 0
+    last_break = -1
+    for a in range(byte_start, pos, 1 << 23):
+        b = min(pos, a + (1 << 23))
+        breaks += raw.count(b"\n", a, b) + raw.count(b"\r", a, b) - raw.count(b"\r\n", a, b)
+        last_break = max(last_break, raw.rfind(b"\n", a, b), raw.rfind(b"\r", a, b))
+    if breaks == 0:
+        return first_line, first_column + pos - byte_start
+    return first_line + breaks, pos - last_break
+
+
+def _rows_by_line(raw: bytes, bounds: list[tuple[int, int]], n_channels: int) -> np.ndarray | None:
+    """The block as (n_channels, n_frames) when it is one frame per line, else None.
+
+    Each piece goes through ``np.loadtxt`` (the strict C reader) and is written
+    straight into its columns of the result: no transposed copy of the whole
+    array. Raises ``_NotNumbers`` for a token that is no number (no re-layout
+    can help then).
+    """
+    pieces = [(a, b) for a, b in bounds if _NON_BLANK_BYTE.search(raw, a, b) is not None]
+    if not pieces:
+        return np.empty((n_channels, 0))
+    # Rows: the line feeds between the first value and the end, less those of
+    # the trailing blank run (a blank line inside only over-counts: then copy).
+    first = _NON_BLANK_BYTE.search(raw, *pieces[0]).start()  # type: ignore[union-attr]
+    tail_start, tail_end = pieces[-1]
+    tail = raw[max(tail_start, tail_end - 4096) : tail_end]
+    trailing = tail[len(tail.rstrip()) :]
+    n_rows = sum(raw.count(b"\n", max(a, first), b) for a, b in pieces) + 1 - trailing.count(b"\n")
+    out = np.empty((n_channels, max(n_rows, 1)))
+    filled = 0
+    for a, b in pieces:
+        try:
+            part = np.loadtxt(io.BytesIO(raw[a:b]), dtype=np.float64, comments=None, ndmin=2)
+        except (ValueError, TypeError, OverflowError) as exc:
+            if "could not convert" in str(exc):
+                raise _NotNumbers() from None
+            return None  # uneven lines, lone-CR endings: the re-layout reads them
+        if part.shape[1] != n_channels or filled + part.shape[0] > out.shape[1]:
+            return None
+        out[:, filled : filled + part.shape[0]] = part.T
+        filled += part.shape[0]
+    return out if filled == out.shape[1] else np.array(out[:, :filled], order="C")
+
+
+def _relayout_values(raw: bytes, bounds: list[tuple[int, int]], codec: str) -> np.ndarray | None:
+    """The block's numbers with any whitespace layout (frames split across or
+    joined on lines, lone-CR endings), as one flat array; None when a token is
+    no number. Piece by piece, re-laid out one value per line."""
+    parts = []
+    for a, b in bounds:
+        text = raw[a:b].decode(codec, errors="replace").strip()
+        if not text:
+            continue
+        # Non-ASCII characters become '?', which the strict C reader rejects.
+        one_per_line = re.sub(r"\s+", "\n", text).encode("ascii", errors="replace")
+        try:
+            parts.append(np.loadtxt(io.BytesIO(one_per_line), dtype=np.float64, comments=None, ndmin=2).reshape(-1))
+        except (ValueError, TypeError, OverflowError):
+            return None
+    return np.concatenate(parts) if parts else np.empty(0)
+
+
 # A line of BVH numbers (ASCII blanks between them): matched in C, so the
 # slow pass only walks token by token through the one line that fails it.
-_LINE_OK = re.compile(rf"[ \t\f\v]*(?:{_NUM}(?:[ \t\f\v]+{_NUM})*)?[ \t\f\v]*\Z", re.ASCII)
+# Possessive throughout (see _NUM): a line that fails, fails in linear time.
+_LINE_OK = re.compile(rf"[ \t\f\v]*+(?:{_NUM}(?:[ \t\f\v]++{_NUM})*+)?+[ \t\f\v]*+\Z", re.ASCII)
+# A prefix of BVH numbers and the blanks after them: where it stops is the
+# first token that is not a number (possessive, so linear; see _NUM).
+_NUMBERS_PREFIX = re.compile(rf"[ \t\f\v]*+(?:{_NUM}(?=[ \t\f\v]|\Z)[ \t\f\v]*+)*+", re.ASCII)
 
 
 def _bad_token_error(text: str, line_no: int, col0: int, seen: int, n_channels: int) -> BVHParseError:
-    """The error for the first token of ``text`` that is not a BVH number."""
-    count = 0
-    for match in _TOKEN.finditer(text):
-        tok = match.group()
+    """The error for the first token of ``text`` (a line, or the part of one a
+    piece holds) that is not a BVH number."""
+    pos = _NUMBERS_PREFIX.match(text).end()  # type: ignore[union-attr]
+    count = len(text[:pos].split())
+    bad = _TOKEN.search(text, pos)
+    if bad is not None and _to_float(bad.group()) is None:
+        tok = bad.group()
         frame = (seen + count) // n_channels + 1
-        column = col0 + match.start()
-        if _to_float(tok) is None:
-            if tok.lstrip("+-").lower() in ("nan", "inf", "infinity"):
-                return _error(f"{tok!r} in frame {frame} is not a finite number", line_no, column, "a finite number")
-            return _error(f"{tok!r} in frame {frame} is not a number", line_no, column, "a number")
-        count += 1
+        column = col0 + bad.start()
+        if tok.lstrip("+-").lower() in ("nan", "inf", "infinity"):
+            return _error(f"{_q(tok)} in frame {frame} is not a finite number", line_no, column, "a finite number")
+        return _error(f"{_q(tok)} in frame {frame} is not a number", line_no, column, "a number")
     # every token is a number: some other character separates them
-    for offset, char in enumerate(text):
+    for offset in range(pos, len(text)):
+        char = text[offset]
         if not (char.isascii() and (char.isdigit() or char in "+-.eE \t\f\v")):
             return _error(f"unexpected character {char!r}", line_no, col0 + offset, "a number or a blank")
     return _error("unreadable line", line_no, col0, "numbers")
 
 
-def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -> BVHParseError:
+class _Found(Exception):
+    def __init__(self, error: BVHParseError) -> None:
+        self.error = error
+
+
+class _Diagnosis:
+    """The slow pass's count of lines, rows and values, fed piece by piece.
+
+    A line may span pieces (a line longer than a piece is cut at a blank):
+    its parts are checked one by one, with the column carried over.
+    """
+
+    def __init__(self, n_channels: int, first_line: int, first_column: int) -> None:
+        self.n_channels = n_channels
+        self.line_no = first_line
+        self.col0 = first_column  # column of the next character of the current line
+        self.line_count = 0  # values on the current line so far
+        self.line_end = first_column  # column just past its last value
+        self.seen = 0  # values before the current line
+        self.row = 0  # non-blank lines seen
+        self.short_row: tuple[int, int, int, int] | None = None  # (row, line, count, end column)
+        self.last = (first_line, first_column)
+
+    def feed(self, piece: str) -> None:
+        for index, part in enumerate(_LINE_BREAK.split(piece)):
+            if index:
+                self.end_line()
+            self._part(part)
+
+    def _part(self, text: str) -> None:
+        if _LINE_OK.match(text) is None:
+            raise _Found(_bad_token_error(text, self.line_no, self.col0,
+                                          self.seen + self.line_count, self.n_channels))
+        count = len(text.split())
+        if count:
+            self.line_count += count
+            self.line_end = self.col0 + len(text.rstrip())
+        self.col0 += len(text)
+
+    def end_line(self) -> None:
+        count = self.line_count
+        if count:
+            self.row += 1
+            if count % self.n_channels and self.short_row is None:
+                self.short_row = (self.row, self.line_no, count, self.line_end)
+            self.last = (self.line_no, self.line_end)
+            self.seen += count
+        self.line_no += 1
+        self.col0 = 1
+        self.line_count = 0
+
+
+def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, n_channels: int,
+              first_line: int, first_column: int) -> BVHParseError:
     """The slow pass: the exact place of the first bad value or short row.
 
     Called only when the vectorised read failed. Rows are counted as the
@@ -419,27 +609,17 @@ def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -
     error points at the first line whose count is not a whole number of
     frames, else at the end of the last, partial frame.
     """
-    lines = re.split(r"\r\n|\r|\n", block)
-    seen = 0  # values before the current line
-    row = 0  # non-blank lines seen
-    short_row: tuple[int, int, int, int] | None = None  # (row, line, count, end column)
-    last = (first_line, first_column)
-    for index, text in enumerate(lines):
-        line_no = first_line + index
-        col0 = first_column if index == 0 else 1
-        if _LINE_OK.match(text) is None:
-            return _bad_token_error(text, line_no, col0, seen, n_channels)
-        count = len(text.split())
-        if count:
-            row += 1
-            end_column = col0 + len(text.rstrip())
-            if count % n_channels and short_row is None:
-                short_row = (row, line_no, count, end_column)
-            last = (line_no, end_column)
-            seen += count
+    state = _Diagnosis(n_channels, first_line, first_column)
+    try:
+        for a, b in bounds:
+            state.feed(raw[a:b].decode(codec, errors="replace"))
+        state.end_line()
+    except _Found as found:
+        return found.error
+    seen = state.seen
     if seen % n_channels:
-        if short_row is not None:
-            row_no, line_no, count, column = short_row
+        if state.short_row is not None:
+            row_no, line_no, count, column = state.short_row
             return _error(
                 f"row {row_no} has {count} values where {n_channels} were expected",
                 line_no, column, f"{n_channels} values per frame",
@@ -447,19 +627,35 @@ def _diagnose(block: str, n_channels: int, first_line: int, first_column: int) -
         return _error(
             f"the last frame ({seen // n_channels + 1}) has {seen % n_channels} values where "
             f"{n_channels} were expected",
-            last[0], last[1], f"{n_channels} values per frame",
+            state.last[0], state.last[1], f"{n_channels} values per frame",
         )
     # All numbers, whole frames: one must overflow float64 (1e999).
     seen = 0
-    for index, text in enumerate(lines):
-        col0 = first_column if index == 0 else 1
-        for match in _TOKEN.finditer(text):
-            if not math.isfinite(float(match.group())):
-                return _error(
-                    f"{match.group()!r} in frame {seen // n_channels + 1} overflows float64",
-                    first_line + index, col0 + match.start(), "a finite number",
-                )
-            seen += 1
+    line, column0 = first_line, first_column
+    for a, b in bounds:
+        piece = raw[a:b].decode(codec, errors="replace")
+        values = np.array(piece.split(), dtype=np.float64)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            # The place of the first overflowing token in this piece.
+            k = int(bad[0])
+            for index, match in enumerate(_TOKEN.finditer(piece)):
+                if index == k:
+                    head = piece[: match.start()]
+                    breaks = len(_LINE_BREAK.findall(head))
+                    if breaks:
+                        line, column0 = line + breaks, 1
+                        head = _LINE_BREAK.split(head)[-1]
+                    return _error(
+                        f"{_q(match.group())} in frame {(seen + k) // n_channels + 1} overflows float64",
+                        line, column0 + len(head), "a finite number",
+                    )
+        seen += values.size
+        breaks = _LINE_BREAK.findall(piece)
+        if breaks:
+            line, column0 = line + len(breaks), 1 + len(_LINE_BREAK.split(piece)[-1])
+        else:
+            column0 += len(piece)
     return _error("the MOTION block could not be read as numbers", first_line, first_column, "numbers")
 
 
@@ -498,29 +694,6 @@ def _decode_prefix(raw: bytes, start: int, length: int) -> tuple[str, str]:
         return raw[start:].decode("latin-1"), "latin-1"
 
 
-def _loadtxt_after_header(raw: bytes, byte_start: int) -> np.ndarray | None:
-    """The MOTION values read straight from the file's bytes, or None.
-
-    ``np.loadtxt`` reads from a bytes buffer positioned just after the frame
-    time, so the block is never copied out of ``raw``. None when the C reader
-    refuses the layout (lone-CR endings, uneven lines, a bad token); the
-    caller then takes the text path.
-    """
-    if _NON_BLANK_BYTE.search(raw, byte_start) is None:
-        return np.empty(0)  # (loadtxt would warn "input contained no data")
-    buffer = io.BytesIO(raw)  # shares raw's memory (CPython copies only on write)
-    buffer.seek(byte_start)
-    try:
-        values = np.loadtxt(buffer, dtype=np.float64, comments=None, ndmin=2)
-    except (ValueError, TypeError, OverflowError) as exc:
-        if "could not convert" in str(exc):
-            # A token that is no number: no re-layout can help, go straight
-            # to the diagnostic pass (saves two full reads on a bad file).
-            raise _NotNumbers() from None
-        return None
-    return values.reshape(-1)
-
-
 class _NotNumbers(Exception):
     """The C reader met a token that is not a number."""
 
@@ -549,29 +722,37 @@ def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], No
     byte_start = bom + len(head[: tokens.end].encode(codec))
     del head, tokens
 
-    def block_text() -> str:
-        return raw[byte_start:].decode(codec, errors="replace")
-
+    try:
+        bounds = _piece_bounds(raw, byte_start)
+    except _TokenTooLong as exc:
+        line, column = _where_in_block(raw, byte_start, exc.start, data_line, data_column)
+        raise _error(f"a token of more than {_PIECE_BYTES} bytes is not a number", line, column,
+                     "a number") from None
     if n_channels == 0:
-        if raw[byte_start:].strip():
+        if any(_NON_BLANK_BYTE.search(raw, a, b) is not None for a, b in bounds):
             raise _error(
                 "the skeleton has no channels but MOTION has values", data_line, data_column,
                 "no values",
             )
         raise _error("the skeleton has no channels", data_line, data_column, "CHANNELS")
+    data: np.ndarray | None
     try:
-        values = _loadtxt_after_header(raw, byte_start)
-        if values is None:
-            values = _relayout_values(block_text())
+        data = _rows_by_line(raw, bounds, n_channels)
+        if data is None:
+            values = _relayout_values(raw, bounds, codec)
+            data = None
+            if values is not None and values.size % n_channels == 0:
+                data = np.ascontiguousarray(values.reshape(-1, n_channels).T)
+            del values
     except _NotNumbers:
-        values = None
-    if values is None or values.size % n_channels or not np.isfinite(values).all():
-        raise _diagnose(block_text(), n_channels, data_line, data_column)
-    n_frames = values.size // n_channels
+        data = None
+    if data is None or not np.isfinite(data).all():
+        raise _diagnose(raw, bounds, codec, n_channels, data_line, data_column)
+    n_frames = data.shape[1]
     if n_frames == 0:
         raise _error("the MOTION section has no frames", data_line, data_column, "frame values")
     precision = _source_precision(raw[byte_start : byte_start + 4096].decode("latin-1"))
-    del raw  # our reference only; frees the text before the transposed copy when we own it
+    del raw  # our reference only; frees the text when we own it
     if n_frames != n_frames_declared:
         message = (f"{source or 'BVH'}: header says Frames: {n_frames_declared} but the MOTION "
                    f"block holds {n_frames} frames; using {n_frames}")
@@ -579,8 +760,6 @@ def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], No
             on_warning(message)
         else:
             warnings.warn(message, BVHWarning, stacklevel=3)
-    data = np.ascontiguousarray(values.reshape(n_frames, n_channels).T)
-    del values
     data.setflags(write=False)
     try:
         return Motion(
