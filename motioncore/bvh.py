@@ -4,18 +4,23 @@ Reading is two passes of very different cost:
 
 1. the HIERARCHY (a few kB) goes through a small tokenizer that knows the line
    and column of every token, so every error in it names its place;
-2. the MOTION block (megabytes) is parsed by one vectorised NumPy call:
-   ``np.loadtxt`` (a strict C reader) straight from the file's bytes, seeked
-   past the header, for the usual one-frame-per-line layout; for frames split
-   across or joined on lines (or lone-CR endings) the block is re-laid out one
-   value per line and read again. Only when that fails, or the value count
-   does not divide into frames, does a slow diagnostic pass walk the block
-   line by line to say exactly which row, line and column is wrong.
+2. the MOTION block (megabytes) is read in pieces of about 128 KiB cut at
+   line breaks, each by one vectorised NumPy call: ``np.loadtxt`` (a strict
+   C reader) on the piece's bytes, written straight into its columns of the
+   (n_channels, n_frames) result, for the usual one-frame-per-line layout;
+   for frames split across or joined on lines (or lone-CR endings) the
+   pieces are re-laid out one value per line and read again. Only when that
+   fails, or the value count does not divide into frames, does a slow
+   diagnostic pass walk the pieces line by line to say exactly which row,
+   line and column is wrong. Pieces bound every C call (no regex, decode or
+   reader call spans a whole upload holding the GIL), and every pattern is
+   linear in its input (possessive, unambiguous): a hostile file costs time
+   in proportion to its size (``tests/motioncore/test_bvh_hostile.py``).
 
 Writing formats ``%.{precision}f`` with a vectorised digit matrix (no Python
 object per value), falling back to printf-style formatting for huge values
 and for ``precision=None`` (shortest exact repr). Peak memory of a read is
-about 2.4× the float64 array (the file's bytes, the array, its transpose);
+about 2.5× the float64 array (the file's bytes, the array, one piece's temporaries);
 ``bench/bvh_io.py`` measures it beside ``np.loadtxt``.
 
 The ``Frames:`` header is never used to allocate anything: the rows win, and a
@@ -412,9 +417,14 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
 # then sees at most a piece, so no single call holds the GIL for long (an
 # upload at the size limit must not freeze a server's event loop: issue 15),
 # and no regex ever runs over a whole file.
-_PIECE_BYTES = 1 << 19
+_PIECE_BYTES = 1 << 17
 _BLANK_BYTE = re.compile(rb"[ \t\r\n\f\v]")
-_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+
+
+def _lines(text: str) -> list[str]:
+    """``text`` split at LF, CRLF and lone CR (str methods: several times faster
+    than a regex split with the alternation, and as linear)."""
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
 
 class _TokenTooLong(Exception):
@@ -571,7 +581,7 @@ class _Diagnosis:
         self.last = (first_line, first_column)
 
     def feed(self, piece: str) -> None:
-        for index, part in enumerate(_LINE_BREAK.split(piece)):
+        for index, part in enumerate(_lines(piece)):
             if index:
                 self.end_line()
             self._part(part)
@@ -641,19 +651,17 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, n_channels:
             k = int(bad[0])
             for index, match in enumerate(_TOKEN.finditer(piece)):
                 if index == k:
-                    head = piece[: match.start()]
-                    breaks = len(_LINE_BREAK.findall(head))
-                    if breaks:
-                        line, column0 = line + breaks, 1
-                        head = _LINE_BREAK.split(head)[-1]
+                    head = _lines(piece[: match.start()])
+                    if len(head) > 1:
+                        line, column0 = line + len(head) - 1, 1
                     return _error(
                         f"{_q(match.group())} in frame {(seen + k) // n_channels + 1} overflows float64",
-                        line, column0 + len(head), "a finite number",
+                        line, column0 + len(head[-1]), "a finite number",
                     )
         seen += values.size
-        breaks = _LINE_BREAK.findall(piece)
-        if breaks:
-            line, column0 = line + len(breaks), 1 + len(_LINE_BREAK.split(piece)[-1])
+        parts = _lines(piece)
+        if len(parts) > 1:
+            line, column0 = line + len(parts) - 1, 1 + len(parts[-1])
         else:
             column0 += len(piece)
     return _error("the MOTION block could not be read as numbers", first_line, first_column, "numbers")
