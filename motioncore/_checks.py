@@ -14,7 +14,15 @@ import numpy as np
 
 from .errors import MotionError, MotionValidationError, ParameterError
 
-__all__ = ["positive_number", "as_frames", "check_finite_frames"]
+__all__ = ["VALUE_LIMIT", "positive_number", "as_frames", "check_finite_frames"]
+
+#: The largest magnitude a motion sample may have (degrees, or the rig's
+#: length unit). Joint angles and positions of any rig lie far below (1e9 mm
+#: is 1000 km; 1e9 degrees is 2.8 million turns of an unwrapped angle). Every
+#: operation was measured finite on motions at 1e12 (squares and sums of
+#: squares stay far inside float64); at 1e100 cycle detection already fails,
+#: and at 1e200 harmonics gave null phases, at 1e308 a 500 (issue 15).
+VALUE_LIMIT = 1e9
 
 
 def _error(error: type[MotionError], message: str, name: str) -> MotionError:
@@ -62,12 +70,24 @@ def as_frames(x: object, *, error: type[MotionError] = MotionValidationError, na
     return array
 
 
-def check_finite_frames(data: np.ndarray, *, name: str = "data") -> None:
-    """Raise ``MotionValidationError`` at the first non-finite sample of a
-    (n_channels, n_frames) array, naming its value, channel and frame."""
-    if not np.isfinite(data).all():
-        ch, fr = np.argwhere(~np.isfinite(data))[0]
-        raise MotionValidationError(
-            f"{name} holds a non-finite value ({data[ch, fr]}) at channel {ch}, frame {fr}",
-            field=name,
-        )
+def check_finite_frames(
+    data: np.ndarray, *, name: str = "data", channels: tuple[str, ...] | None = None,
+    limit: float = VALUE_LIMIT,
+) -> None:
+    """Raise ``MotionValidationError`` at the first sample of a (n_channels,
+    n_frames) array that is non-finite or beyond ±``limit``, naming its value,
+    channel (by name when ``channels`` are given) and frame (0-based)."""
+    if data.size == 0:
+        return
+    # Two reductions, no temporary the size of the data (NaN fails both).
+    if -limit <= data.min() and data.max() <= limit:
+        return
+    ch, fr = np.argwhere(~(np.abs(data) <= limit))[0]
+    value = data[ch, fr]
+    where = f"channel {channels[ch]!r} ({ch})" if channels is not None else f"channel {ch}"
+    if not np.isfinite(value):
+        message = f"{name} holds a non-finite value ({value}) at {where}, frame {fr}"
+    else:
+        message = (f"{name} holds {value:.6g} at {where}, frame {fr}: motion values must lie within "
+                   f"±{limit:g} (degrees, or the rig's length unit)")
+    raise MotionValidationError(message, field=name)

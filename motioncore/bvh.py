@@ -45,7 +45,8 @@ from typing import Callable, Iterator
 import numpy as np
 
 from .errors import BVHParseError, MotionValidationError
-from .motion import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Motion, Skeleton
+from ._checks import VALUE_LIMIT
+from .motion import FRAME_TIME_RANGE, POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Motion, Skeleton
 
 __all__ = ["BVHWarning", "parse_bvh", "read_bvh", "format_bvh", "write_bvh"]
 
@@ -388,10 +389,16 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
     frame_time = _to_float(value_tok)
     if frame_time is None:
         raise _error(f"{_q(value_tok)} is not a number", line, column, "a frame time in seconds")
-    if not math.isfinite(frame_time) or frame_time <= 0 or not math.isfinite(1.0 / frame_time):
+    if not math.isfinite(frame_time) or frame_time <= 0:
         raise _error(
             f"frame time {_q(value_tok)} is not a positive number of seconds", line, column,
             "a frame time > 0 s",
+        )
+    lo, hi = FRAME_TIME_RANGE
+    if not lo <= frame_time <= hi:
+        raise _error(
+            f"frame time {_q(value_tok)} is outside [{lo:g}, {hi:g}] s", line, column,
+            f"a frame time from {lo:g} s ({1 / lo:g} fps) to {hi:g} s",
         )
 
     skeleton = Skeleton(
@@ -609,7 +616,7 @@ class _Diagnosis:
         self.line_count = 0
 
 
-def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, n_channels: int,
+def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: tuple[str, ...],
               first_line: int, first_column: int) -> BVHParseError:
     """The slow pass: the exact place of the first bad value or short row.
 
@@ -619,6 +626,7 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, n_channels:
     error points at the first line whose count is not a whole number of
     frames, else at the end of the last, partial frame.
     """
+    n_channels = len(channels)
     state = _Diagnosis(n_channels, first_line, first_column)
     try:
         for a, b in bounds:
@@ -639,13 +647,14 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, n_channels:
             f"{n_channels} were expected",
             state.last[0], state.last[1], f"{n_channels} values per frame",
         )
-    # All numbers, whole frames: one must overflow float64 (1e999).
+    # All numbers, whole frames: one must overflow float64 (1e999) or lie
+    # outside the range of a motion's values (motioncore.motion.VALUE_LIMIT).
     seen = 0
     line, column0 = first_line, first_column
     for a, b in bounds:
         piece = raw[a:b].decode(codec, errors="replace")
         values = np.array(piece.split(), dtype=np.float64)
-        bad = np.flatnonzero(~np.isfinite(values))
+        bad = np.flatnonzero(~(np.abs(values) <= VALUE_LIMIT))
         if bad.size:
             # The place of the first overflowing token in this piece.
             k = int(bad[0])
@@ -654,10 +663,14 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, n_channels:
                     head = _lines(piece[: match.start()])
                     if len(head) > 1:
                         line, column0 = line + len(head) - 1, 1
-                    return _error(
-                        f"{_q(match.group())} in frame {(seen + k) // n_channels + 1} overflows float64",
-                        line, column0 + len(head[-1]), "a finite number",
-                    )
+                    frame, channel = divmod(seen + k, n_channels)
+                    where = f"in frame {frame + 1} (channel {channels[channel]!r})"
+                    if not np.isfinite(values[k]):
+                        return _error(f"{_q(match.group())} {where} overflows float64",
+                                      line, column0 + len(head[-1]), "a finite number")
+                    return _error(f"{_q(match.group())} {where} is outside ±{VALUE_LIMIT:g}",
+                                  line, column0 + len(head[-1]),
+                                  f"a value within ±{VALUE_LIMIT:g} (degrees, or the rig's length unit)")
         seen += values.size
         parts = _lines(piece)
         if len(parts) > 1:
@@ -754,8 +767,9 @@ def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], No
             del values
     except _NotNumbers:
         data = None
-    if data is None or not np.isfinite(data).all():
-        raise _diagnose(raw, bounds, codec, n_channels, data_line, data_column)
+    # NaN fails both comparisons; two reductions, no temporary array.
+    if data is None or (data.size and not (-VALUE_LIMIT <= data.min() and data.max() <= VALUE_LIMIT)):
+        raise _diagnose(raw, bounds, codec, channels, data_line, data_column)
     n_frames = data.shape[1]
     if n_frames == 0:
         raise _error("the MOTION section has no frames", data_line, data_column, "frame values")

@@ -16,13 +16,31 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from ._checks import check_finite_frames, positive_number
+from ._checks import VALUE_LIMIT, check_finite_frames, positive_number
 from .errors import MotionValidationError
 
-__all__ = ["Joint", "Skeleton", "Motion", "ROTATION_CHANNELS", "POSITION_CHANNELS"]
+__all__ = [
+    "Joint", "Skeleton", "Motion", "ROTATION_CHANNELS", "POSITION_CHANNELS", "FRAME_TIME_RANGE",
+    "VALUE_LIMIT", "check_frame_time",
+]
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+
+#: Seconds per frame a motion may have: 1 µs (1 MHz) to one hour. Inside it,
+#: fps, durations and frequencies stay ordinary floats; a frame time of 1e-300
+#: made fps 1e300 and retime's splines non-finite (issue 15).
+FRAME_TIME_RANGE = (1e-6, 3600.0)
+
+
+def check_frame_time(frame_time: float, *, what: str = "frame_time") -> None:
+    """Raise ``MotionValidationError`` unless ``frame_time`` (s) is in :data:`FRAME_TIME_RANGE`."""
+    lo, hi = FRAME_TIME_RANGE
+    if not lo <= frame_time <= hi:
+        raise MotionValidationError(
+            f"{what} {frame_time!r} s is outside [{lo:g}, {hi:g}] s (fps {1 / hi:.3g} to {1 / lo:g})",
+            field="frame_time",
+        )
 
 
 @dataclass(frozen=True)
@@ -126,7 +144,6 @@ def _check_data(array: np.ndarray) -> np.ndarray:
             f"the motion is empty: shape {array.shape} (need ≥ 1 channel and ≥ 1 frame)",
             field="data",
         )
-    check_finite_frames(array)
     array.setflags(write=False)
     return array
 
@@ -174,7 +191,10 @@ class Motion:
                 if name in seen:
                     raise MotionValidationError(f"duplicate channel name {name!r}", field="channels")
                 seen.add(name)
+        # Every sample finite and within ±VALUE_LIMIT, named by channel and frame.
+        check_finite_frames(data, channels=channels)
         frame_time = positive_number(self.frame_time, "frame_time", unit=" s", error=MotionValidationError)
+        check_frame_time(frame_time)
         object.__setattr__(self, "frame_time", frame_time)
         if self.skeleton is not None and self.skeleton.channel_names() != channels:
             raise MotionValidationError(

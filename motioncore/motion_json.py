@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from .errors import MotionValidationError
-from .motion import POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Motion, Skeleton
+from .motion import FRAME_TIME_RANGE, POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Motion, Skeleton
 
 __all__ = ["motion_to_json", "motion_from_json", "skeleton_to_json", "skeleton_from_json"]
 
@@ -222,8 +222,9 @@ def motion_from_json(obj: object) -> Motion:
         if fps <= 0:
             raise MotionValidationError(f"fps must be > 0, got {fps!r}", field="fps")
         frame_time = 1.0 / fps
-        if not math.isfinite(frame_time) or frame_time <= 0:
-            raise MotionValidationError(f"fps {fps!r} is out of range", field="fps")
+        lo, hi = FRAME_TIME_RANGE
+        if not math.isfinite(frame_time) or not lo <= frame_time <= hi:
+            raise MotionValidationError(f"fps {fps!r} is outside [{1 / hi:.3g}, {1 / lo:g}]", field="fps")
     else:
         raise MotionValidationError("fps (or frame_time) is missing", field="fps")
 

@@ -197,8 +197,9 @@ def test_vectorised_writer_matches_printf(precision):
 
 
 def test_huge_values_fall_back_to_printf():
-    m = Motion.from_fps(np.array([[1e300, -1e17, 3.0]]), ["A.Xposition"], fps=10)
-    back = parse_bvh(format_bvh(m))
+    # |x| · 10^precision ≥ 2^53 at the largest value a motion may hold (1e9).
+    m = Motion.from_fps(np.array([[1e9, -9.99e8, 3.0]]), ["A.Xposition"], fps=10)
+    back = parse_bvh(format_bvh(m, precision=12))
     np.testing.assert_allclose(back.data, m.data, rtol=1e-15)
 
 

@@ -173,6 +173,34 @@ def test_pieces_find_a_short_row_and_an_overflow(small_pieces):
     values = huge[first_row + 30].split(" ")
     values[4] = "1e999"
     huge[first_row + 30] = " ".join(values)
-    with pytest.raises(BVHParseError, match="'1e999' in frame 31 overflows") as info:
+    with pytest.raises(BVHParseError, match=r"'1e999' in frame 31 \(channel 'Hips.Xrotation'\) overflows") as info:
         parse_bvh("\n".join(huge))
     assert (info.value.line, info.value.column) == (first_row + 31, len(" ".join(values[:4])) + 2)
+
+
+# -- the valid range of a motion (issue 15 §2) ----------------------------------
+
+
+@pytest.mark.parametrize("frame_time", ["1e-300", "1e-7", "3601", "1e300"])
+def test_a_frame_time_outside_the_range_is_refused_with_its_place(frame_time):
+    with pytest.raises(BVHParseError, match=r"outside \[1e-06, 3600\] s") as info:
+        parse_bvh(_with("0.033333", frame_time))
+    assert (info.value.line, info.value.column) == (13, 13)
+
+
+@pytest.mark.parametrize("frame_time", ["1e-6", "0.000001", "3600"])
+def test_the_frame_time_range_is_inclusive(frame_time):
+    assert parse_bvh(_with("0.033333", frame_time)).frame_time == float(frame_time)
+
+
+@pytest.mark.parametrize("value", ["1e308", "-1.5e9", "1000000001", "1e200"])
+def test_a_value_outside_the_range_names_channel_frame_and_place(value):
+    text = HEAD + "0 0 0\n1 2 3\n4 " + value + " 6\n"
+    with pytest.raises(BVHParseError, match=r"in frame 3 \(channel 'Hips.Yposition'\) is outside ±1e\+09") as info:
+        parse_bvh(text)
+    assert (info.value.line, info.value.column) == (16, 3)
+
+
+def test_values_at_the_bound_read():
+    out = parse_bvh(HEAD + "1e9 -1e9 0\n")
+    assert out.data[:, 0].tolist() == [1e9, -1e9, 0.0]

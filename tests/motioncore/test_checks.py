@@ -68,3 +68,25 @@ def test_retime_reports_the_non_finite_sample():
     x[1, 7] = np.inf
     with pytest.raises(MotionValidationError, match=r"\(inf\) at channel 1, frame 7"):
         retime(x, fps=30.0, factor=2.0)
+
+
+def test_check_finite_frames_refuses_values_beyond_the_limit_by_channel_name():
+    from motioncore._checks import VALUE_LIMIT
+
+    data = np.zeros((2, 4))
+    data[1, 3] = -1e308
+    with pytest.raises(MotionValidationError, match=r"-1e\+308 at channel 'b' \(1\), frame 3.*±1e\+09"):
+        check_finite_frames(data, channels=("a", "b"))
+    data[1, 3] = -VALUE_LIMIT  # the bound itself is inside
+    check_finite_frames(data, channels=("a", "b"))
+
+
+def test_motion_refuses_out_of_range_values_and_frame_times():
+    with pytest.raises(MotionValidationError, match="channel 'x' .0., frame 1") as info:
+        Motion(np.array([[0.0, 2e9]]), ("x",), 0.1)
+    assert info.value.field == "data"
+    for frame_time in (1e-300, 1e-7, 3601.0):
+        with pytest.raises(MotionValidationError, match=r"outside \[1e-06, 3600\] s") as info:
+            Motion(np.zeros((1, 3)), ("x",), frame_time)
+        assert info.value.field == "frame_time"
+    assert Motion(np.zeros((1, 3)), ("x",), 1e-6).fps == pytest.approx(1e6)

@@ -140,3 +140,13 @@ def test_arbitrary_json_gives_a_motion_or_a_validation_error(obj):
     except MotionValidationError:
         return
     assert isinstance(m, Motion) and m.frame_time > 0
+
+
+def test_fps_and_values_outside_the_motion_range_name_their_field():
+    base = {"fps": 30, "channels": ["a", "b"], "data": [[0.0, 1.0], [2.0, 3.0]]}
+    with pytest.raises(MotionValidationError, match=r"fps 1e\+300 is outside") as info:
+        motion_from_json({**base, "fps": 1e300})
+    assert info.value.field == "fps"
+    with pytest.raises(MotionValidationError, match="channel 'b' .1., frame 0") as info:
+        motion_from_json({**base, "data": [[0.0, 1.0], [1e200, 3.0]]})
+    assert info.value.field == "data"
