@@ -37,6 +37,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.responses import Response
 
 from motioncore.errors import BVHParseError, MotionError, MotionValidationError, ParameterError
+from service.jobs.base import QueueFullError
 
 __all__ = [
     "PROBLEM_MEDIA_TYPE",
@@ -50,6 +51,7 @@ __all__ = [
     "problem_response",
     "install_error_handlers",
     "PROBLEM_RESPONSES",
+    "bounded",
 ]
 
 log = logging.getLogger("cadence.api")
@@ -134,11 +136,41 @@ class LimitExceeded(ProblemException):
                          limit_name=limit_name, limit=limit, **extra)
 
 
+# What a problem echoes of the request is cut to these sizes: a 5 MB unknown
+# JSON key came back as a 10 MB 422 (in ``detail`` and ``errors[].loc``).
+MAX_ECHO_CHARS = 1000  # any string member (detail, msg, ...)
+MAX_LOC_CHARS = 100  # one element of errors[].loc (a key the client chose)
+MAX_ITEMS = 50  # errors[] entries, and the items of any list member
+
+
+def _cut(text: str, limit: int) -> str:
+    if len(text) <= limit:
+        return text
+    return f"{text[: limit - 30]}… ({len(text)} characters)"
+
+
+def bounded(value: Any, *, limit: int = MAX_ECHO_CHARS, depth: int = 0) -> Any:
+    """``value`` (a problem, or a member of one) with every string cut to
+    ``limit`` characters and every list to ``MAX_ITEMS`` items."""
+    if isinstance(value, str):
+        return _cut(value, limit)
+    if depth > 8:
+        return "…"
+    if isinstance(value, dict):
+        return {_cut(str(k), MAX_LOC_CHARS): bounded(v, limit=limit, depth=depth + 1) for k, v in
+                list(value.items())[:MAX_ITEMS]}
+    if isinstance(value, (list, tuple)):
+        return [bounded(v, limit=limit, depth=depth + 1) for v in list(value)[:MAX_ITEMS]]
+    return value
+
+
 def _validation_items(errors: list[dict[str, Any]]) -> list[dict[str, Any]]:
     # Only loc/msg/type: "input" may echo megabytes of motion data back, and
-    # "ctx" may hold exception objects that are not JSON.
-    return [{"loc": [str(p) for p in e.get("loc", ())], "msg": str(e.get("msg", "")).removeprefix("Value error, "),
-             "type": str(e.get("type", ""))} for e in errors]
+    # "ctx" may hold exception objects that are not JSON. A loc element is a
+    # key the client chose: cut short.
+    return [{"loc": [_cut(str(p), MAX_LOC_CHARS) for p in list(e.get("loc", ()))[:MAX_ITEMS]],
+             "msg": _cut(str(e.get("msg", "")).removeprefix("Value error, "), MAX_ECHO_CHARS),
+             "type": str(e.get("type", ""))} for e in errors[:MAX_ITEMS]]
 
 
 def _validation_problem(errors: list[dict[str, Any]]) -> dict[str, Any]:
@@ -146,14 +178,19 @@ def _validation_problem(errors: list[dict[str, Any]]) -> dict[str, Any]:
     first = items[0] if items else {"loc": [], "msg": "invalid request"}
     where = ".".join(p for p in first["loc"] if p not in ("body",))
     detail = f"{where}: {first['msg']}" if where else first["msg"]
-    if len(items) > 1:
-        detail += f" (and {len(items) - 1} more)"
+    if len(errors) > 1:
+        detail += f" (and {len(errors) - 1} more)"
     return {"type": _type_uri("validation"), "title": "Invalid request", "status": 422,
             "detail": detail, "errors": items}
 
 
 def problem_from_exception(exc: BaseException) -> dict[str, Any]:
-    """The problem dict (``status`` included) for any exception."""
+    """The problem dict (``status`` included) for any exception, every string
+    in it cut to a sane length (see :func:`bounded`)."""
+    return bounded(_problem_of(exc))
+
+
+def _problem_of(exc: BaseException) -> dict[str, Any]:
     if isinstance(exc, ProblemException):
         return exc.to_problem()
     if isinstance(exc, RequestValidationError):
@@ -181,11 +218,7 @@ def problem_from_exception(exc: BaseException) -> dict[str, Any]:
         if detail and detail != phrase:
             body["detail"] = detail
         return body
-    try:
-        from service.jobs.base import QueueFullError
-    except ImportError:  # pragma: no cover - the contract module ships with the service
-        QueueFullError = ()  # type: ignore[assignment]
-    if QueueFullError and isinstance(exc, QueueFullError):
+    if isinstance(exc, QueueFullError):
         return {"type": _type_uri("queue-full"), "title": "Too Many Requests", "status": 429,
                 "detail": str(exc), "retry_after_s": exc.retry_after_s}
     return {"type": "about:blank", "title": "Internal Server Error", "status": 500,
@@ -203,6 +236,7 @@ def problem_response(problem: dict[str, Any], *, headers: dict[str, str] | None 
                      instance: str | None = None) -> Response:
     if instance and "instance" not in problem:
         problem = {**problem, "instance": instance}
+    problem = bounded(problem)
     return Response(
         orjson.dumps(problem, default=str),
         status_code=int(problem.get("status", 500)),
@@ -250,8 +284,6 @@ PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 def install_error_handlers(app: FastAPI) -> None:
     """Register the mapping above on ``app``."""
-    from service.jobs.base import QueueFullError
-
     for exc_class in (ProblemException, StarletteHTTPException, RequestValidationError, ValidationError,
                       MotionError, QueueFullError, Exception):
         app.add_exception_handler(exc_class, _handle)

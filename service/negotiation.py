@@ -9,6 +9,7 @@ stdlib encoder would be the bottleneck of every retime.
 from __future__ import annotations
 
 from typing import Any, Iterable
+from urllib.parse import quote
 
 import orjson
 from starlette.requests import Request
@@ -19,7 +20,8 @@ from motioncore.errors import MotionValidationError
 
 from .errors import NotAcceptable
 
-__all__ = ["JSON", "BVH", "OrjsonResponse", "json_response", "choose", "motion_response", "encode_json"]
+__all__ = ["JSON", "BVH", "OrjsonResponse", "json_response", "choose", "motion_response", "encode_json",
+           "content_disposition"]
 
 JSON = "application/json"
 BVH = "application/x-bvh"
@@ -114,10 +116,44 @@ def bvh_text(motion: Motion) -> str:
         ) from None
 
 
+#: Longest download name kept (characters); a longer one is cut, keeping its extension.
+_MAX_FILENAME = 200
+_SAFE_FILENAME_CHARS = frozenset("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 ._-+,()[]")
+
+
+def content_disposition(filename: str | None, *, fallback: str = "motion.bvh") -> str:
+    """``Content-Disposition: attachment`` for a download named ``filename``.
+
+    The one place a client-given name reaches a header (``POST /v1/retime``'s
+    BVH answer, ``GET /v1/motions/{id}`` as BVH). RFC 6266: an ASCII
+    ``filename`` (folders dropped; quotes, backslashes, control and non-ASCII
+    characters and any of ``;=*%'`` made ``_``) and, when that lost anything, the exact name as
+    RFC 5987 ``filename*=UTF-8''…``, percent-encoded, so nothing the client
+    chose can close the quoted string, add a parameter, or make the header
+    unencodable (``日本.bvh``, ``😀.bvh``, ``\x01`` answered 500 or nothing).
+    """
+    name = (filename or "").replace("\\", "/").rsplit("/", 1)[-1]
+    name = "".join(ch for ch in name if ord(ch) >= 32 and ord(ch) != 127).strip()
+    if not name or name in (".", ".."):
+        name = fallback
+    if len(name) > _MAX_FILENAME:
+        stem, dot, ext = name.rpartition(".")
+        keep = ("." + ext) if dot and len(ext) <= 16 else ""
+        name = name[: _MAX_FILENAME - len(keep)] + keep
+    # The fallback keeps a conservative set: not even a quoted ';' or '=' that a
+    # naive parser could read as another parameter.
+    ascii_name = "".join(ch if ch in _SAFE_FILENAME_CHARS else "_" for ch in name)
+    header = f'attachment; filename="{ascii_name}"'
+    if ascii_name != name:
+        header += f"; filename*=UTF-8''{quote(name, safe='')}"
+    return header
+
+
 def motion_response(motion: Motion, media_type: str, *, json_body: Any = None, status_code: int = 200,
                     headers: dict[str, str] | None = None, filename: str = "motion.bvh") -> Response:
-    """BVH text of ``motion`` when ``media_type`` is BVH, else ``json_body`` as JSON."""
+    """BVH text of ``motion`` when ``media_type`` is BVH, else ``json_body`` as JSON.
+    ``filename`` may be anything a client sent (see :func:`content_disposition`)."""
     if media_type == BVH:
-        out_headers = {"Content-Disposition": f'attachment; filename="{filename}"', **(headers or {})}
+        out_headers = {"Content-Disposition": content_disposition(filename), **(headers or {})}
         return Response(bvh_text(motion).encode(), status_code=status_code, media_type=BVH, headers=out_headers)
     return json_response(json_body, status_code=status_code, headers=headers)

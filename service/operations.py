@@ -30,6 +30,7 @@ from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 
 from .errors import LimitExceeded, NotFound
+from .jobs.runner import JobCancelled  # the runner owns it (it also raises it from progress itself)
 from .schemas import EXAMPLE_MOTION, MotionJSON
 from .store.base import Store
 
@@ -49,17 +50,11 @@ __all__ = [
     "Band",
     "get_operation",
     "validate_params",
+    "check_request",
     "run_operation",
 ]
 
 Progress = Callable[[float], bool]
-
-try:  # the runner owns the exception (it also raises it from progress itself)
-    from service.jobs.runner import JobCancelled
-except ImportError:  # pragma: no cover - while the jobs package is written
-
-    class JobCancelled(Exception):  # type: ignore[no-redef]
-        """The job was cancelled while the operation ran."""
 
 
 # -- limits ------------------------------------------------------------------------
@@ -309,12 +304,23 @@ def motion_json(motion: Motion, *, numpy: bool = False) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Operation:
+    """One operation: its params model, ``compute`` and ``check``.
+
+    ``check(params, *, motion, limits, thorough)`` is the one validation both
+    paths run before any work: ``execute`` (the synchronous answer, and the
+    job when it runs) and ``check_request`` (``Prefer: respond-async`` and
+    ``POST /v1/jobs``, before answering 202). ``thorough`` adds the checks that
+    cost an analysis (does the clip have a cycle?): the synchronous path
+    leaves them to the core, which makes the same refusal as it computes.
+    """
+
     name: str
     params_model: type[_Params]
     compute: Callable[..., OperationResult]
     returns_motion: bool
     takes_motion: bool = True
     summary: str = ""
+    check: Callable[..., None] | None = None
 
     def run(self, params: BaseModel | Mapping[str, Any], *, store: Store, progress: Progress,
             motion: Motion | None = None, limits: Limits | None = None) -> dict[str, Any]:
@@ -328,11 +334,21 @@ class Operation:
         limits = limits or DEFAULT_LIMITS
         if self.takes_motion:
             motion = resolve_motion(params, store=store, motion=motion)
-            limits.check_motion(motion)
+        self.check_params(params, motion=motion, limits=limits, thorough=False)
         _step(progress, 0.05)
         out = self.compute(params, motion=motion, progress=progress, limits=limits)
         _step(progress, 1.0)
         return out
+
+
+    def check_params(self, params: BaseModel, *, motion: Motion | None, limits: Limits,
+                     thorough: bool = True) -> None:
+        """The server's limits and the operation's own checks (see the class docstring)."""
+        if self.takes_motion:
+            assert motion is not None
+            limits.check_motion(motion)
+        if self.check is not None:
+            self.check(params, motion=motion, limits=limits, thorough=thorough)
 
 
 def _step(progress: Progress, p: float) -> None:
@@ -393,18 +409,13 @@ def _cycles(params: CyclesParams, *, motion: Motion, progress: Progress, limits:
 
 
 def _lct(params: LctParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
-    from motioncore import detect_cycles, lct
+    from motioncore import lct
 
     subset = _subset(motion, params.channels)
     source = "given"
     block_length = params.block_length
     if block_length is None:
-        analysis = detect_cycles(motion, track=False, per_channel=False)
-        if not math.isfinite(analysis.period_frames):
-            raise ParameterError(
-                "no fundamental cycle was found to size the blocks; give block_length (frames)",
-                parameter="block_length")
-        block_length = max(2, int(round(analysis.period_frames)))
+        block_length = _lct_block_length(motion)
         source = "cycles"
         _step(progress, 0.3)
     if block_length > subset.n_frames:
@@ -421,10 +432,6 @@ def _lct_inverse(params: LctInverseParams, *, motion: Motion | None, progress: P
 
     n_channels = len(params.coefficients)
     n_blocks = len(params.coefficients[0])
-    if n_channels > limits.max_channels:
-        raise LimitExceeded(f"{n_channels} coefficient rows; this server accepts at most {limits.max_channels}",
-                            limit_name="max_channels", limit=limits.max_channels)
-    limits.check_output_frames(n_blocks * params.block_length, what="the image")
     for c, row in enumerate(params.coefficients):
         if len(row) != n_blocks:
             raise ParameterError(f"coefficients[{c}] has {len(row)} blocks, coefficients[0] has {n_blocks}",
@@ -468,18 +475,52 @@ def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, l
         max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series))
 
 
-def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
-    from motioncore.retime import retime
+# Frames decompose_harmonics needs (motioncore.harmonics refuses fewer): the
+# harmonics operation, retime's "harmonic" method, and the filters that decompose.
+HARMONIC_MIN_FRAMES = 16
 
-    # The server's own limits, before any work: the implied factor and the
-    # output length (the core has its own, wider, factor range).
+
+def _check_harmonic_frames(motion: Motion, what: str) -> None:
+    if motion.n_frames < HARMONIC_MIN_FRAMES:
+        raise ParameterError(f"{what} needs at least {HARMONIC_MIN_FRAMES} frames to decompose, "
+                             f"got {motion.n_frames}", parameter="data")
+
+
+def _check_channels(motion: Motion, channels: list[str] | None) -> None:
+    if channels:
+        motion.channel_indices(channels)  # a MotionValidationError names the unknown one
+
+
+def _retime_factor(params: RetimeParams, motion: Motion) -> tuple[float, str]:
     if params.factor is not None:
-        factor, what = params.factor, f"factor {params.factor:g}"
-    elif params.frames is not None:
-        factor, what = params.frames / motion.n_frames, f"frames={params.frames}"
-    else:
-        factor = params.duration_s * motion.fps / motion.n_frames
-        what = f"duration_s={params.duration_s:g}"
+        return params.factor, f"factor {params.factor:g}"
+    if params.frames is not None:
+        return params.frames / motion.n_frames, f"frames={params.frames}"
+    return params.duration_s * motion.fps / motion.n_frames, f"duration_s={params.duration_s:g}"
+
+
+def _retime_cycle_found(motion: Motion, groups: dict[str, list[str]] | None) -> bool:
+    """Whether the cycle analysis finds a period, as retime's own runs it: on the
+    whole skeleton, at a frame rate lowered for a long clip (every channel
+    unwrapped and detrended by detect_cycles)."""
+    from motioncore import detect_cycles
+
+    n = motion.n_frames
+    if n < 8:
+        return False
+    step = 1
+    while n // (2 * step) >= 1024:  # motioncore.retime._DETECT_FRAMES
+        step *= 2
+    analysis = detect_cycles(motion.data[:, ::step] if step > 1 else motion.data, fps=motion.fps / step,
+                             channels=motion.channels, groups=groups, track=False, per_channel=False)
+    return math.isfinite(analysis.period_frames)
+
+
+def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
+    # The server's own limits, before any work: the implied factor and the
+    # output length. (Settings keeps the server's factor range inside the
+    # core's, motioncore.retime.FACTOR_RANGE.)
+    factor, what = _retime_factor(params, motion)
     if not limits.min_factor <= factor <= limits.max_factor:
         head = f"{what} is" if params.factor is not None else \
             f"{what} means a factor of {factor:.4g} for {motion.n_frames} frames,"
@@ -487,12 +528,76 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
             f"{head} outside the factors this server accepts, [{limits.min_factor:g}, {limits.max_factor:g}] "
             "(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR)",
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
+    n_out = int(round(factor * motion.n_frames)) if params.factor is not None else \
+        params.frames if params.frames is not None else int(round(params.duration_s * motion.fps))
+    if n_out < 1:
+        raise ParameterError(f"{what} gives {n_out} output frames (need ≥ 1)",
+                             parameter=what.split("=")[0].split(" ")[0])
     limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
+    if params.method == "harmonic":
+        _check_harmonic_frames(motion, "method='harmonic'")
+    if thorough and params.method == "lct" and not _retime_cycle_found(motion, params.groups):
+        raise ParameterError("method='lct' needs a cycle, and none was found in this clip", parameter="method")
+
+
+def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore.retime import retime
+
     result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
                     method=params.method, loop=params.loop, groups=params.groups)
     _step(progress, 0.9)
     out = result.motion if result.motion is not None else motion.with_data(result.data)
     return OperationResult({"report": result.report.to_dict()}, out)
+
+
+def _check_harmonics(params: HarmonicsParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
+    _check_harmonic_frames(motion, "harmonics")
+    _check_channels(motion, params.channels)
+    if params.fundamental_hz is not None:
+        if params.fundamental_hz >= 0.5 * motion.fps:
+            raise ParameterError(f"fundamental_hz must be in (0, {0.5 * motion.fps:g}) Hz, got "
+                                 f"{params.fundamental_hz!r}", parameter="fundamental_hz")
+        if motion.fps / params.fundamental_hz > motion.n_frames:
+            raise ParameterError(f"fundamental_hz={params.fundamental_hz:g} gives a period longer than the "
+                                 f"clip ({motion.n_frames} frames)", parameter="fundamental_hz")
+
+
+def _check_filter(params: FilterParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
+    _check_channels(motion, params.channels)
+    if params.filter != "equalize" or params.domain == "harmonic":
+        _check_harmonic_frames(motion, f"filter {params.filter!r}")
+    if params.block_length is not None and params.block_length > motion.n_frames:
+        raise ParameterError(f"block_length {params.block_length} is longer than the motion "
+                             f"({motion.n_frames} frames)", parameter="block_length")
+
+
+def _check_lct(params: LctParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
+    _check_channels(motion, params.channels)
+    if params.block_length is not None and params.block_length > motion.n_frames:
+        raise ParameterError(f"block_length {params.block_length} is longer than the motion "
+                             f"({motion.n_frames} frames)", parameter="block_length")
+    if thorough and params.block_length is None:
+        _lct_block_length(motion)
+
+
+def _lct_block_length(motion: Motion) -> int:
+    """One fundamental period in frames (the default LCT block), or a 422."""
+    from motioncore import detect_cycles
+
+    analysis = detect_cycles(motion, track=False, per_channel=False)
+    if not math.isfinite(analysis.period_frames):
+        raise ParameterError(
+            "no fundamental cycle was found to size the blocks; give block_length (frames)",
+            parameter="block_length")
+    return max(2, int(round(analysis.period_frames)))
+
+
+def _check_lct_inverse(params: LctInverseParams, *, motion: Motion | None, limits: Limits, thorough: bool) -> None:
+    n_channels = len(params.coefficients)
+    if n_channels > limits.max_channels:
+        raise LimitExceeded(f"{n_channels} coefficient rows; this server accepts at most {limits.max_channels}",
+                            limit_name="max_channels", limit=limits.max_channels)
+    limits.check_output_frames(len(params.coefficients[0]) * params.block_length, what="the image")
 
 
 def _filter(params: FilterParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
@@ -525,15 +630,18 @@ def _registry() -> dict[str, Operation]:
         Operation("cycles", CyclesParams, _cycles, returns_motion=False,
                   summary="Fundamental cycle: whole skeleton, per channel, per group, and over time"),
         Operation("lct", LctParams, _lct, returns_motion=False,
-                  summary="Lapped Cosine Transform: the time × frequency image"),
+                  summary="Lapped Cosine Transform: the time × frequency image", check=_check_lct),
         Operation("lct_inverse", LctInverseParams, _lct_inverse, returns_motion=True, takes_motion=False,
-                  summary="Inverse LCT: an (edited) image back to a motion"),
+                  summary="Inverse LCT: an (edited) image back to a motion", check=_check_lct_inverse),
         Operation("harmonics", HarmonicsParams, _harmonics, returns_motion=False,
-                  summary="Harmonic decomposition: partials, trend, noise, explained variance"),
+                  summary="Harmonic decomposition: partials, trend, noise, explained variance",
+                  check=_check_harmonics),
         Operation("retime", RetimeParams, _retime, returns_motion=True,
-                  summary="Retime: change the duration (factor, frames or seconds), optionally looping"),
+                  summary="Retime: change the duration (factor, frames or seconds), optionally looping",
+                  check=_check_retime),
         Operation("filter", FilterParams, _filter, returns_motion=True,
-                  summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain"),
+                  summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain",
+                  check=_check_filter),
     ]
     return {op.name: op for op in ops}
 
@@ -548,16 +656,27 @@ def get_operation(name: str) -> Operation:
         raise NotFound(f"no operation {name!r}; known: {', '.join(sorted(OPERATIONS))}") from None
 
 
-def validate_params(name: str, params: Mapping[str, Any], *, store: Store | None, settings: Any) -> BaseModel:
-    """Check a job before it is queued: params model, motion resolvable, limits.
+def check_request(op: Operation, params: Mapping[str, Any] | BaseModel, *, store: Store | None,
+                  limits: Limits, motion: Motion | None = None) -> BaseModel:
+    """Every check the synchronous call makes before it works, for a request
+    about to be accepted as a job (``Prefer: respond-async``, ``POST /v1/jobs``):
+    the params model, the motion resolvable, the server's limits and the
+    operation's own checks, thorough ones included (``Operation.check``).
+    Returns the validated params.
 
     Raises a pydantic ValidationError, a motioncore error or a ProblemException
     (all mapped to problem+json by ``service.errors``)."""
-    op = get_operation(name)
-    model = op.params_model.model_validate(dict(params))
+    model = params if isinstance(params, op.params_model) else op.params_model.model_validate(
+        dict(params), context={MOTION_ATTACHED: motion is not None})  # type: ignore[arg-type]
     if op.takes_motion:
-        Limits.from_settings(settings).check_motion(resolve_motion(model, store=store))
+        motion = resolve_motion(model, store=store, motion=motion)
+    op.check_params(model, motion=motion, limits=limits, thorough=True)
     return model
+
+
+def validate_params(name: str, params: Mapping[str, Any], *, store: Store | None, settings: Any) -> BaseModel:
+    """Check a job before it is queued (``POST /v1/jobs``): :func:`check_request`."""
+    return check_request(get_operation(name), params, store=store, limits=Limits.from_settings(settings))
 
 
 def run_operation(name: str, params: Mapping[str, Any] | BaseModel, *, store: Store | None = None,

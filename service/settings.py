@@ -31,7 +31,8 @@ class Settings(BaseSettings):
     max_frames: int = Field(200_000, gt=0, description="Most frames in an input or a result motion.")
     max_channels: int = Field(2_048, gt=0, description="Most channels in a motion.")
     max_stored_motions: int = Field(10_000, gt=0, description="Most motions the store keeps.")
-    # The defaults are the core's own range (motioncore.retime.FACTOR_RANGE).
+    # The defaults are the core's own range (motioncore.retime.FACTOR_RANGE);
+    # a narrower range may be set, a wider one is refused at startup.
     min_factor: float = Field(0.25, gt=0, description="Smallest retime factor (output/input length).")
     max_factor: float = Field(8.0, gt=0, description="Largest retime factor.")
     retention_s: float = Field(7 * 24 * 3600.0, gt=0, description="Finished jobs are purged after this.")
@@ -66,6 +67,14 @@ class Settings(BaseSettings):
     def _check_ranges(self) -> "Settings":
         if self.min_factor > self.max_factor:
             raise ValueError(f"min_factor {self.min_factor} > max_factor {self.max_factor}")
+        # The server's factor range must lie inside the core's: a wider one was
+        # accepted by the service and then refused by retime (issue 13/15).
+        from motioncore.retime import FACTOR_RANGE
+
+        lo, hi = FACTOR_RANGE
+        if not lo <= self.min_factor <= self.max_factor <= hi:
+            raise ValueError(f"CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR [{self.min_factor:g}, {self.max_factor:g}] "
+                             f"must lie within the retime core's factor range [{lo:g}, {hi:g}]")
         if self.store_backend == "postgres" and not self.database_url:
             raise ValueError("store_backend 'postgres' needs database_url (CADENCE_DATABASE_URL)")
         return self

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from urllib.parse import quote
-
 from fastapi import APIRouter, Query, Request
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
@@ -15,7 +13,7 @@ from motioncore import motion_from_json
 from ..dependencies import SettingsDep, StoreDep
 from ..errors import PROBLEM_RESPONSES, LimitExceeded, NotFound, ProblemException
 from ..motion_input import motion_name, read_motion_request, stored_motion
-from ..negotiation import BVH, JSON, bvh_text, choose, json_response
+from ..negotiation import BVH, JSON, bvh_text, choose, content_disposition, json_response
 from ..schemas import MotionJSON, MotionList, MotionSummary, motion_upload_body
 
 router = APIRouter(prefix="/v1/motions", tags=["motions"])
@@ -105,15 +103,7 @@ def delete_motion(motion_id: str, store: StoreDep) -> Response:
 
 
 def _attachment(summary: dict, motion_id: str) -> str:
-    """``Content-Disposition`` for a BVH download: the stored name's stem, else the id.
-
-    An ASCII fallback (quotes and anything outside printable ASCII made ``_``)
-    plus the exact name in RFC 5987's ``filename*`` form.
-    """
+    """``Content-Disposition`` for a BVH download: the stored name's stem, else the id."""
     name = summary.get("name") or ""
     stem = name[:-4] if name.lower().endswith(".bvh") else name
-    if not stem:
-        return f'attachment; filename="{motion_id}.bvh"'
-    ascii_stem = "".join(ch if 32 <= ord(ch) < 127 and ch not in '"\\' else "_" for ch in stem)
-    return (f'attachment; filename="{ascii_stem}.bvh"; '
-            f"filename*=UTF-8''{quote(stem + '.bvh', safe='')}")
+    return content_disposition(f"{stem}.bvh" if stem else None, fallback=f"{motion_id}.bvh")

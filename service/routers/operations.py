@@ -26,8 +26,9 @@ from ..dependencies import get_queue, get_settings, get_store
 from ..errors import PROBLEM_RESPONSES, ProblemException
 from ..motion_input import MotionRequest, receive_request
 from ..negotiation import BVH, JSON, choose, json_response, motion_response
-from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation
-from ..schemas import JobAccepted, operation_body
+from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
+from ..schemas import operation_body
+from .jobs import JobOut, job_out
 
 __all__ = ["router", "ROUTES", "body_models", "prefers_async"]
 
@@ -77,12 +78,7 @@ def _job_params(op: Operation, incoming: MotionRequest) -> dict[str, Any]:
 
 
 def _job_body(job: Any) -> dict[str, Any]:
-    try:
-        from .jobs import job_out
-
-        return job_out(job).model_dump(mode="json")
-    except ImportError:
-        return {"id": job.job_id, "operation": job.operation, "status": job.status, "progress": job.progress}
+    return job_out(job).model_dump(mode="json")
 
 
 def _with_warnings(body: dict[str, Any], incoming: MotionRequest) -> dict[str, Any]:
@@ -108,11 +104,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             incoming = received.parse(settings)
             queue = get_queue(request)
             params = _job_params(op, incoming)
-            model = _validate(op, incoming)  # bad params are 422 now, not a failed job later
-            if op.takes_motion:
-                from ..operations import resolve_motion
-
-                limits.check_motion(resolve_motion(model, store=store, motion=incoming.motion))
+            # Every check the synchronous call makes, before the 202: bad params,
+            # limits, "lct needs a cycle" are 422 now, not a failed job later.
+            check_request(op, _validate(op, incoming), store=store, limits=limits, motion=incoming.motion)
             job = queue.submit(op.name, params)
             location = f"/v1/jobs/{job.job_id}"
             # The job keeps the parsed motion, not the file: its parser's warnings are said now.
@@ -127,7 +121,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
         params = _validate(op, incoming)
         out = op.execute(params, store=store, progress=lambda p: True, motion=incoming.motion, limits=limits)
         if out.motion is not None:
-            stem = (incoming.filename or "motion").rsplit(".", 1)[0]
+            # The client's file name, folders dropped; content_disposition makes it safe.
+            base = (incoming.filename or "").replace("\\", "/").rsplit("/", 1)[-1]
+            stem = (base.rsplit(".", 1)[0] if "." in base else base) or "motion"
             body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
             return motion_response(out.motion, media, json_body=body, filename=f"{stem}.{op.name}.bvh")
         return json_response(_with_warnings(out.fields, incoming))
@@ -147,15 +143,6 @@ def _endpoint(op: Operation) -> Callable[..., Any]:
     return endpoint
 
 
-def _job_model() -> type[BaseModel]:
-    try:
-        from .jobs import JobOut
-
-        return JobOut
-    except ImportError:
-        return JobAccepted
-
-
 _WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an uploaded file warned, "
                   "e.g. a BVH `Frames:` count the rows disagree with (the rows win)")
 _ACCEPTED_NOTE = ("Accepted as a job (Prefer: respond-async); poll Location. With `warnings` when parsing "
@@ -173,7 +160,7 @@ def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
     return {
         200: ok,
         202: {"description": _ACCEPTED_NOTE if op.takes_motion else
-              "Accepted as a job (Prefer: respond-async); poll Location", "model": _job_model()},
+              "Accepted as a job (Prefer: respond-async); poll Location", "model": JobOut},
         429: {"description": "Too many queued jobs (Retry-After)"},
         **PROBLEM_RESPONSES,
     }

@@ -8,10 +8,8 @@ import numpy as np
 import pytest
 
 from motioncore import format_bvh, parse_bvh
-from service.operations import OPERATIONS
 from tests.service.conftest import FPS, assert_problem
 
-pytestmark = pytest.mark.skipif("filter" not in OPERATIONS, reason="motioncore.filters not present")
 
 ALL_PASS = [{"lo_hz": 0.0, "hi_hz": 1000.0, "gain": 1.0}]
 

@@ -211,8 +211,7 @@ def test_readyz_503_when_the_store_fails(client):
 def test_web_page_is_served_at_root_after_the_api(client):
     from service.app import STATIC_DIR
 
-    if not (STATIC_DIR / "index.html").is_file():
-        pytest.skip("no web page in service/static")
+    assert (STATIC_DIR / "index.html").is_file()  # package data: its absence is a packaging bug
     page = client.get("/")
     assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
     assert client.get("/healthz").json() == {"status": "ok"}  # the mount shadows no route

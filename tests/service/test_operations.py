@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from motioncore import detect_cycles, format_bvh, lct, motion_from_json, motion_to_json, parse_bvh
-from service.operations import OPERATIONS
 from tests.service.conftest import PERIOD_FRAMES, assert_problem, walk_motion
 
 
@@ -129,7 +128,6 @@ def test_lct_errors(client, walk_json):
     assert_problem(client.post("/v1/lct/inverse", json={"motion": walk_json, **over, "n_frames": 2}), 422)
 
 
-@pytest.mark.skipif("harmonics" not in OPERATIONS, reason="motioncore.harmonics not present")
 def test_harmonics(client, walk, walk_json):
     r = client.post("/v1/harmonics", json={"motion": walk_json, "n_partials": 3, "max_frames": 40})
     assert r.status_code == 200, r.text

@@ -16,11 +16,9 @@ import numpy as np
 import pytest
 
 from motioncore import format_bvh, parse_bvh
-from service.operations import OPERATIONS
 from tests.conftest import ROOT
 from tests.service.conftest import PERIOD_FRAMES, assert_problem
 
-pytestmark = pytest.mark.skipif("retime" not in OPERATIONS, reason="retime not registered")
 
 
 def test_retime_json_duration_gives_exact_length_and_report(client, walk, walk_json):
