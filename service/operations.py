@@ -336,7 +336,14 @@ class Operation:
             motion = resolve_motion(params, store=store, motion=motion)
         self.check_params(params, motion=motion, limits=limits, thorough=False)
         _step(progress, 0.05)
-        out = self.compute(params, motion=motion, progress=progress, limits=limits)
+        try:
+            out = self.compute(params, motion=motion, progress=progress, limits=limits)
+        except MotionValidationError as exc:
+            if exc.field != "data":
+                raise
+            # The input was checked above: a bad "data" now is the result's (a
+            # filter's gain that lifts it past the range of a motion).
+            raise ParameterError(f"the result of {self.name} leaves the range of a motion: {exc}") from None
         _step(progress, 1.0)
         return out
 
