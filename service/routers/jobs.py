@@ -119,6 +119,8 @@ _PROBLEM_CONTENT = {PROBLEM_MEDIA_TYPE: {"schema": {"type": "object"}}}
     summary="Run an operation as a job",
     responses={
         202: {"description": "Queued; poll the Location.", "headers": {"Location": {"schema": {"type": "string"}}}},
+        400: PROBLEM_RESPONSES[400],  # a body that is not JSON
+        404: PROBLEM_RESPONSES[404],  # params.motion_id names no stored motion (checked before queueing)
         422: PROBLEM_RESPONSES[422],
         429: {"description": "The queue is full; retry after Retry-After seconds.",
               "headers": {"Retry-After": {"schema": {"type": "integer"}}}, "content": _PROBLEM_CONTENT},

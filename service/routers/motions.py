@@ -12,11 +12,15 @@ from motioncore import motion_from_json
 
 from ..dependencies import SettingsDep, StoreDep
 from ..errors import PROBLEM_RESPONSES, LimitExceeded, NotFound, ProblemException
-from ..motion_input import motion_name, read_motion_request, stored_motion
+from ..motion_input import MAX_NAME_LENGTH, motion_name, read_motion_request, stored_motion
 from ..negotiation import BVH, JSON, bvh_text, choose, content_disposition, json_response
 from ..schemas import MotionJSON, MotionList, MotionSummary, motion_upload_body
 
 router = APIRouter(prefix="/v1/motions", tags=["motions"])
+
+# What motion_name accepts, as the schema can say it: a non-blank character
+# somewhere, and no control characters (C0 and DEL).
+_NAME_PATTERN = r"^[^\x00-\x1f\x7f]*[^\x00-\x1f\x7f\s][^\x00-\x1f\x7f]*$"
 
 
 @router.post(
@@ -31,8 +35,10 @@ router = APIRouter(prefix="/v1/motions", tags=["motions"])
 )
 async def upload_motion(
     request: Request, settings: SettingsDep, store: StoreDep,
-    name: str | None = Query(None, description="A name to list the motion by (default: the uploaded "
-                             "file's name). Kept from the first upload of the same motion."),
+    name: str | None = Query(None, min_length=1, max_length=MAX_NAME_LENGTH, pattern=_NAME_PATTERN,
+                             description="A name to list the motion by (default: the uploaded "
+                             "file's name). Kept from the first upload of the same motion. 1 to 255 "
+                             "characters, not all blank, no control characters."),
 ) -> Response:
     explicit = motion_name(name, None) if name is not None else None  # before parsing the upload
     incoming = await read_motion_request(request, settings, bare_motion=True)
@@ -59,7 +65,8 @@ async def upload_motion(
                          headers={"Location": f"/v1/motions/{summary['id']}"})
 
 
-@router.get("", operation_id="listMotions", response_model=MotionList, summary="Stored motions, newest first")
+@router.get("", operation_id="listMotions", response_model=MotionList, summary="Stored motions, newest first",
+            responses={422: PROBLEM_RESPONSES[422]})
 def list_motions(
     store: StoreDep,
     limit: int = Query(50, ge=1, le=1000),

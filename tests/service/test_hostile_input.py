@@ -362,3 +362,21 @@ def test_every_factor_the_server_accepts_the_core_accepts(client, walk_json):
         assert client.post("/v1/retime", json={"motion": walk_json, "factor": factor}).status_code == 200
     body = assert_problem(client.post("/v1/retime", json={"motion": walk_json, "factor": 10}), 422)
     assert body["limit_name"] == "factor_range"
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(name=st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=40))
+def test_any_upload_name_gives_a_safe_download_name(client, walk_bvh, name):
+    """Fuzzed file names (non-Latin-1, controls, quotes): the BVH answer is 200
+    with an ASCII header whose quoted fallback holds no quote or separator."""
+    r = client.post("/v1/retime", files={"file": (name + ".bvh", walk_bvh)}, data={"factor": "1.5"},
+                    headers={"accept": "application/x-bvh"})
+    assert r.status_code == 200, (name, r.text[:300])
+    disposition = r.headers["content-disposition"]
+    disposition.encode("ascii")
+    assert disposition.count('"') == 2 and disposition.count(";") <= 2

@@ -1,14 +1,24 @@
 """Property-based fuzzing of the whole API from its own OpenAPI schema.
 
 Schemathesis generates requests (JSON bodies, multipart uploads with random
-"files", odd query values and headers) for every operation. The properties:
-no answer is a 5xx, and every error is RFC 9457 problem+json. Bounded: a few
-examples per operation, so the run stays well under a minute.
+"files", odd query values and headers) for every operation and runs EVERY
+check it has (``case.call_and_validate()``: no 5xx, status codes the schema
+documents, response bodies and headers that conform to it, documented
+content types, schema-invalid data refused, schema-valid data accepted, ...),
+minus those named in ``EXCLUDED_CHECKS`` and ``BODY_SEMANTICS_CHECKS`` with
+their reasons; plus ours:
+every error is RFC 9457 problem+json.
+
+CI runs a fixed seed (``derandomize``) and a bounded example budget per
+operation (``CADENCE_FUZZ_EXAMPLES``, 12 by default); ``bench/fuzz.py`` runs
+the same test longer with random seeds, and a BVH fuzz with the inputs that
+found issue 15.
 """
 
 from __future__ import annotations
 
 import atexit
+import os
 import shutil
 import tempfile
 
@@ -38,15 +48,42 @@ _APP = create_app(Settings(data_dir=_DATA_DIR, workers=0, max_queued_jobs=5,
                            max_upload_bytes=256 * 1024, max_frames=5_000))
 schema = schemathesis.openapi.from_asgi("/openapi.json", _APP)
 
+#: Examples per operation (CI: the default; bench/fuzz.py sets more).
+MAX_EXAMPLES = int(os.environ.get("CADENCE_FUZZ_EXAMPLES", "12"))
+#: False (bench/fuzz.py): hypothesis draws a new random seed each run.
+DERANDOMIZE = os.environ.get("CADENCE_FUZZ_RANDOM", "") == ""
+
+# Checks left out, each with its reason. Both are the 405/Allow behaviour,
+# which another change fixes in service/app.py (issue 15 §6): the static page
+# mounted at "/" answers a method a POST-only API path lacks (GET /v1/retime)
+# with 404, and OPTIONS on /v1/motions with 405 "Allow: GET, HEAD" (the
+# mount's methods, not the path's). Drop both once that fix lands.
+EXCLUDED_CHECKS = [
+    schemathesis.checks.unsupported_method,  # ST204: 405 for an undeclared method
+    schemathesis.checks.allow_header_conformance,  # ST205: Allow lists the path's methods
+]
+
+
+# Schema-valid data must be accepted (ST202) everywhere but in POST bodies: a
+# multipart "file" is any bytes to the schema, but must be BVH or the JSON
+# form, and a motion must hold 16 frames for harmonics, a cycle for lct...:
+# rules no JSON Schema can say, answered 422 by design. GET/DELETE parameters
+# are fully described by the schema, so the check runs there.
+BODY_SEMANTICS_CHECKS = [schemathesis.checks.positive_data_acceptance]
+
+
+def _is_problem(response) -> bool:
+    content_type = response.headers.get("content-type", [""])
+    content_type = content_type[0] if isinstance(content_type, list) else content_type
+    return content_type.startswith("application/problem+json")
+
 
 @pytest.mark.slow
 @schema.parametrize()
-@settings(max_examples=12, deadline=None, derandomize=True,
+@settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=DERANDOMIZE,
           suppress_health_check=list(HealthCheck))
-def test_no_server_errors_and_errors_are_problems(case):
-    response = case.call()
-    assert response.status_code < 500, (case.method, case.path, response.status_code, response.text[:500])
+def test_every_check_and_errors_are_problems(case):
+    excluded = EXCLUDED_CHECKS + (BODY_SEMANTICS_CHECKS if case.method.upper() == "POST" else [])
+    response = case.call_and_validate(excluded_checks=excluded)
     if response.status_code >= 400:
-        content_type = response.headers.get("content-type", [""])
-        content_type = content_type[0] if isinstance(content_type, list) else content_type
-        assert content_type.startswith("application/problem+json"), (case.method, case.path, content_type)
+        assert _is_problem(response), (case.method, case.path, response.status_code, response.headers)
