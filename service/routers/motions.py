@@ -35,7 +35,9 @@ _NAME_PATTERN = r"^[^\x00-\x1f\x7f]*[^\x00-\x1f\x7f\s][^\x00-\x1f\x7f]*$"
 )
 async def upload_motion(
     request: Request, settings: SettingsDep, store: StoreDep,
-    name: str | None = Query(None, min_length=1, max_length=MAX_NAME_LENGTH, pattern=_NAME_PATTERN,
+    # The constraints are documented here and checked by motion_name (its 422 says why).
+    name: str | None = Query(None, json_schema_extra={"minLength": 1, "maxLength": MAX_NAME_LENGTH,
+                                                      "pattern": _NAME_PATTERN},
                              description="A name to list the motion by (default: the uploaded "
                              "file's name). Kept from the first upload of the same motion. 1 to 255 "
                              "characters, not all blank, no control characters."),
