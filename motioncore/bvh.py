@@ -507,7 +507,7 @@ def _rows_by_line(raw: bytes, bounds: list[tuple[int, int]], n_channels: int) ->
             part = np.loadtxt(io.BytesIO(raw[a:b]), dtype=np.float64, comments=None, ndmin=2)
         except (ValueError, TypeError, OverflowError) as exc:
             if "could not convert" in str(exc):
-                raise _NotNumbers() from None
+                raise _NotNumbers(bounds.index((a, b)), filled) from None
             return None  # uneven lines, lone-CR endings: the re-layout reads them
         if part.shape[1] != n_channels or filled + part.shape[0] > out.shape[1]:
             return None
@@ -617,7 +617,7 @@ class _Diagnosis:
 
 
 def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: tuple[str, ...],
-              first_line: int, first_column: int) -> BVHParseError:
+              first_line: int, first_column: int, skip: _NotNumbers | None = None) -> BVHParseError:
     """The slow pass: the exact place of the first bad value or short row.
 
     Called only when the vectorised read failed. Rows are counted as the
@@ -628,8 +628,24 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: t
     """
     n_channels = len(channels)
     state = _Diagnosis(n_channels, first_line, first_column)
+    start = 0
+    if skip is not None and skip.piece:
+        # The C reader read the pieces before ``skip.piece`` as whole frames, one
+        # a line: start there, with their lines and frames counted in C.
+        start = skip.piece
+        a0, b0 = bounds[0][0], bounds[start][0]
+        breaks = sum(raw.count(b"\n", a, b) + raw.count(b"\r", a, b) - raw.count(b"\r\n", a, b)
+                     for a, b in bounds[:start])
+        state.line_no = first_line + breaks
+        if breaks:
+            state.col0 = 1 + b0 - max(raw.rfind(b"\n", a0, b0), raw.rfind(b"\r", a0, b0)) - 1
+        else:
+            state.col0 = first_column + b0 - a0
+        state.row = skip.rows_before
+        state.seen = skip.rows_before * n_channels
+        state.last = (state.line_no, state.col0)
     try:
-        for a, b in bounds:
+        for a, b in bounds[start:]:
             state.feed(raw[a:b].decode(codec, errors="replace"))
         state.end_line()
     except _Found as found:
@@ -716,7 +732,12 @@ def _decode_prefix(raw: bytes, start: int, length: int) -> tuple[str, str]:
 
 
 class _NotNumbers(Exception):
-    """The C reader met a token that is not a number."""
+    """The C reader met a token that is not a number, in piece ``piece`` of the
+    block; the pieces before it held ``rows_before`` whole frames, one a line."""
+
+    def __init__(self, piece: int = 0, rows_before: int = 0) -> None:
+        self.piece = piece
+        self.rows_before = rows_before
 
 
 def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], None] | None = None) -> Motion:
@@ -757,6 +778,7 @@ def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], No
             )
         raise _error("the skeleton has no channels", data_line, data_column, "CHANNELS")
     data: np.ndarray | None
+    skip: _NotNumbers | None = None
     try:
         data = _rows_by_line(raw, bounds, n_channels)
         if data is None:
@@ -765,11 +787,11 @@ def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], No
             if values is not None and values.size % n_channels == 0:
                 data = np.ascontiguousarray(values.reshape(-1, n_channels).T)
             del values
-    except _NotNumbers:
-        data = None
+    except _NotNumbers as exc:
+        data, skip = None, exc
     # NaN fails both comparisons; two reductions, no temporary array.
     if data is None or (data.size and not (-VALUE_LIMIT <= data.min() and data.max() <= VALUE_LIMIT)):
-        raise _diagnose(raw, bounds, codec, channels, data_line, data_column)
+        raise _diagnose(raw, bounds, codec, channels, data_line, data_column, skip)
     n_frames = data.shape[1]
     if n_frames == 0:
         raise _error("the MOTION section has no frames", data_line, data_column, "frame values")

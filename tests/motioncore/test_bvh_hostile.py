@@ -204,3 +204,30 @@ def test_a_value_outside_the_range_names_channel_frame_and_place(value):
 def test_values_at_the_bound_read():
     out = parse_bvh(HEAD + "1e9 -1e9 0\n")
     assert out.data[:, 0].tolist() == [1e9, -1e9, 0.0]
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n", "\r"])
+@pytest.mark.parametrize("bad", ["oops", "1e999", "short_row", "1e300"])
+def test_small_pieces_report_what_one_piece_reports(monkeypatch, newline, bad):
+    """Differential: the diagnosis that starts at the failing piece (the C reader
+    read the ones before) names the same place as one walk from the start."""
+    motion = walk_motion(40)
+    lines = format_bvh(motion).split("\n")
+    first = lines.index("MOTION") + 3
+    index = first + 33
+    values = lines[index].split(" ")
+    if bad == "short_row":
+        values = values[:-1]
+    else:
+        values[6] = bad
+    lines[index] = " ".join(values)
+    lines.insert(first + 10, "")  # a blank line among the rows
+    text = newline.join(lines)
+    errors = []
+    for piece_bytes in (1 << 17, 97):
+        monkeypatch.setattr(bvh, "_PIECE_BYTES", piece_bytes)
+        with pytest.raises(BVHParseError) as info:
+            parse_bvh(text)
+        errors.append((str(info.value), info.value.line, info.value.column))
+    assert errors[0] == errors[1]
+    assert errors[0][1] == index + 2
