@@ -1,7 +1,7 @@
 """The longer fuzz runs and the hostile-upload probe of issue 15, beside their baselines.
 
-Run:  .venv/bin/python bench/fuzz.py [--healthz] [--bvh N] [--schemathesis N] [--seed S]
-      (no option: all three with their defaults)
+Run:  .venv/bin/python bench/fuzz.py [--healthz] [--gil] [--bvh N] [--schemathesis N] [--seed S]
+      (no option: all four with their defaults)
 
 - ``--healthz``: a real ``uvicorn --factory service.app:create_app`` process;
   ``/healthz`` latency (p50/p99/max) first idle (the baseline, same run), then
@@ -10,6 +10,10 @@ Run:  .venv/bin/python bench/fuzz.py [--healthz] [--bvh N] [--schemathesis N] [-
   each upload answered in < 0.5 s. ``--kind`` picks other hostile bodies
   (``digits8M``: an 8 MB digit run; ``lines8M``: 8 MB of valid rows then a bad
   token).
+- ``--gil``: the longest stall of a thread that wakes every millisecond while
+  another thread parses each hostile body (and a valid 8 MB file) with
+  ``parse_bvh``, beside the stall while ``np.loadtxt`` reads the same MOTION
+  block in one call (the baseline: one C call holding the GIL throughout).
 - ``--bvh N``: N mutated BVH texts (``tests/motioncore/test_bvh_fuzz.py``'s
   mutations, including long digit runs, huge and tiny values, extreme frame
   times) with a random seed: each a BVHParseError or a valid Motion in range.
@@ -29,6 +33,7 @@ import sys
 import tempfile
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import httpx
@@ -116,6 +121,61 @@ def healthz_probe(kind: str, seconds: float, n_clients: int) -> None:
           f"(goal < 500 ms), body {answers[0][2]} bytes")
 
 
+def _stall_ms(work) -> tuple[float, float]:
+    """(work's seconds, the longest gap of a 1 ms sleeper thread meanwhile, ms)."""
+    done = threading.Event()
+    gaps: list[float] = []
+
+    def sleeper() -> None:
+        while not done.is_set():
+            start = time.perf_counter()
+            time.sleep(0.001)
+            gaps.append(time.perf_counter() - start)
+
+    thread = threading.Thread(target=sleeper)
+    thread.start()
+    time.sleep(0.02)
+    start = time.perf_counter()
+    work()
+    took = time.perf_counter() - start
+    done.set()
+    thread.join()
+    return took, max(gaps) * 1e3
+
+
+def gil_probe() -> None:
+    import io
+
+    import numpy as np
+
+    from motioncore import BVHParseError, parse_bvh
+
+    bodies = {**{k: f() for k, f in BODIES.items()},
+              "valid8M": (HEAD + "0.123456 1.234567 2.345678\n" * 300_000).encode()}
+    print("== GIL: longest stall of a 1 ms sleeper thread while another thread parses")
+    for name, body in bodies.items():
+        def ours() -> None:
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # the bodies' Frames: 1 disagrees with their rows
+                    parse_bvh(body)
+            except BVHParseError:
+                pass
+
+        block = body[body.index(b"Frame Time:"):].split(b"\n", 1)[1]
+
+        def floor() -> None:
+            try:
+                np.loadtxt(io.BytesIO(block), comments=None, ndmin=2)
+            except ValueError:
+                pass
+
+        took, stall = _stall_ms(ours)
+        took_base, stall_base = _stall_ms(floor)
+        print(f"  {name:10s} parse_bvh {took * 1e3:7.1f} ms, stall {stall:5.1f} ms   |   baseline np.loadtxt "
+              f"(one call) {took_base * 1e3:7.1f} ms, stall {stall_base:6.1f} ms")
+
+
 def bvh_fuzz(n_cases: int, seed: int) -> None:
     from tests.motioncore.test_bvh_fuzz import _bases, run_cases
 
@@ -141,14 +201,17 @@ def main() -> int:
     parser.add_argument("--kind", default="digits30k", choices=sorted(BODIES))
     parser.add_argument("--seconds", type=float, default=8.0)
     parser.add_argument("--clients", type=int, default=4)
+    parser.add_argument("--gil", action="store_true")
     parser.add_argument("--bvh", type=int, default=None, metavar="N")
     parser.add_argument("--schemathesis", type=int, default=None, metavar="N")
     parser.add_argument("--seed", type=int, default=None)
     args = parser.parse_args()
-    everything = not (args.healthz or args.bvh or args.schemathesis)
+    everything = not (args.healthz or args.gil or args.bvh or args.schemathesis)
     rc = 0
     if args.healthz or everything:
         healthz_probe(args.kind, args.seconds, args.clients)
+    if args.gil or everything:
+        gil_probe()
     if args.bvh or everything:
         bvh_fuzz(args.bvh or 50_000, args.seed if args.seed is not None else random.randrange(2**31))
     if args.schemathesis or everything:
