@@ -40,6 +40,7 @@ from .quality import (
 from .retime import RetimeQuality, RetimeReport, RetimeResult, retime
 from .harmonics import HarmonicDecomposition, PhaseRelation, decompose_harmonics, retime_harmonic, synthesize
 from .filters import edit_harmonics, equalize, texture_gain
+from .frame_rate import resample_frame_rate
 
 __all__ = [
     "BVHParseError",
@@ -100,4 +101,5 @@ __all__ = [
     "edit_harmonics",
     "equalize",
     "texture_gain",
+    "resample_frame_rate",
 ]

@@ -28,6 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
+from motioncore.frame_rate import MAX_FPS, MIN_FPS
 
 from .errors import LimitExceeded, NotFound
 from .schemas import EXAMPLE_MOTION, MotionJSON
@@ -110,6 +111,10 @@ class _Params(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+_FPS_DOC = ("Output frame rate, frames per second (default: the input's). The result is resampled to it "
+            "over the same duration: rotations per joint on the rotation group, positions by a cubic spline.")
+
+
 class MotionParams(_Params):
     """Exactly one motion source: ``motion`` inline, or ``motion_id``."""
 
@@ -166,6 +171,9 @@ class LctInverseParams(_Params):
     window: Literal["sine", "kbd"] = "sine"
     kbd_alpha: float = Field(4.0, gt=0, le=1000)
     channels: list[str] | None = Field(None, description="One name per coefficient row (default '0', '1', …).")
+    output_fps: float | None = Field(
+        None, ge=MIN_FPS, le=MAX_FPS,
+        description="Resample the motion to this frame rate, same duration (default: fps, the image's own).")
 
 
 class HarmonicsParams(MotionParams):
@@ -198,6 +206,7 @@ class RetimeParams(MotionParams):
         "auto", description="auto: LCT dilation for a cyclic clip, else reparametrization.")
     loop: bool = Field(False, description="Make the output loop seamlessly.")
     groups: dict[str, list[str]] | None = Field(None, description="Joint groups reported by the cycle analysis.")
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _one_length(self) -> "RetimeParams":
@@ -249,6 +258,7 @@ class FilterParams(MotionParams):
     n_partials: int = Field(6, ge=1, le=64)
     method: Literal["stft", "gabor"] = "stft"
     channels: list[str] | None = Field(None, min_length=1, description="Filter only these (the others pass).")
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _fields_of_the_filter(self) -> "FilterParams":
@@ -315,6 +325,7 @@ class Operation:
     returns_motion: bool
     takes_motion: bool = True
     summary: str = ""
+    output_fps_field: str | None = None  # the params field with the output frame rate, if any
 
     def run(self, params: BaseModel | Mapping[str, Any], *, store: Store, progress: Progress,
             motion: Motion | None = None, limits: Limits | None = None) -> dict[str, Any]:
@@ -331,8 +342,20 @@ class Operation:
             limits.check_motion(motion)
         _step(progress, 0.05)
         out = self.compute(params, motion=motion, progress=progress, limits=limits)
+        fps = getattr(params, self.output_fps_field, None) if self.output_fps_field else None
+        if fps is not None and out.motion is not None:
+            out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits)
         _step(progress, 1.0)
         return out
+
+
+def _at_frame_rate(fields: dict[str, Any], motion: Motion, *, fps: float, limits: Limits) -> OperationResult:
+    """The result with its motion resampled to ``fps`` (same duration), saying so in ``frame_rate``."""
+    from motioncore.frame_rate import plan_frame_rate, resample_frame_rate
+
+    plan = plan_frame_rate(motion, fps=fps)
+    limits.check_output_frames(plan.n_frames_out, what=f"the motion at {fps:g} fps")
+    return OperationResult({**fields, "frame_rate": plan.to_dict()}, resample_frame_rate(motion, fps=fps))
 
 
 def _step(progress: Progress, p: float) -> None:
@@ -527,13 +550,15 @@ def _registry() -> dict[str, Operation]:
         Operation("lct", LctParams, _lct, returns_motion=False,
                   summary="Lapped Cosine Transform: the time × frequency image"),
         Operation("lct_inverse", LctInverseParams, _lct_inverse, returns_motion=True, takes_motion=False,
-                  summary="Inverse LCT: an (edited) image back to a motion"),
+                  summary="Inverse LCT: an (edited) image back to a motion", output_fps_field="output_fps"),
         Operation("harmonics", HarmonicsParams, _harmonics, returns_motion=False,
                   summary="Harmonic decomposition: partials, trend, noise, explained variance"),
         Operation("retime", RetimeParams, _retime, returns_motion=True,
-                  summary="Retime: change the duration (factor, frames or seconds), optionally looping"),
+                  summary="Retime: change the duration (factor, frames or seconds), optionally looping",
+                  output_fps_field="fps"),
         Operation("filter", FilterParams, _filter, returns_motion=True,
-                  summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain"),
+                  summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain",
+                  output_fps_field="fps"),
     ]
     return {op.name: op for op in ops}
 
