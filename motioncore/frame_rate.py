@@ -70,7 +70,8 @@ from .errors import ParameterError
 from .motion import Motion
 from .rotations import euler_to_quaternions, quaternions_to_euler, rotation_rows
 
-__all__ = ["MIN_FPS", "MAX_FPS", "FrameRateChange", "plan_frame_rate", "resample_frame_rate", "nominal_fps"]
+__all__ = ["MIN_FPS", "MAX_FPS", "FrameRateChange", "check_fps", "plan_frame_rate", "resample_frame_rate",
+           "nominal_fps"]
 
 MIN_FPS = 1.0
 MAX_FPS = 1000.0
@@ -94,7 +95,8 @@ def nominal_fps(frame_time: float) -> float:
     return 1.0 / ft
 
 
-def _checked_fps(fps: object) -> float:
+def check_fps(fps: object) -> float:
+    """``fps`` as a float in [MIN_FPS, MAX_FPS]; else ``ParameterError`` naming it, with its value."""
     if isinstance(fps, bool):
         raise ParameterError(f"fps must be a number in [{MIN_FPS:g}, {MAX_FPS:g}], got {fps!r}", parameter="fps")
     value = positive_number(fps, "fps")
@@ -167,7 +169,7 @@ def plan_frame_rate(motion: Motion, *, fps: float) -> FrameRateChange:
     Raises ``ParameterError`` (``parameter="fps"``) for an fps that is not a
     finite number in [1, 1000].
     """
-    rate = _checked_fps(fps)
+    rate = check_fps(fps)
     return FrameRateChange(n_frames=motion.n_frames, frame_time=motion.frame_time,
                            input_fps=nominal_fps(motion.frame_time), fps=rate)
 

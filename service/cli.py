@@ -5,6 +5,7 @@
     cadence serve --host 127.0.0.1 --port 8000 --data-dir ./data
     cadence retime walk.bvh --duration 3.7 --loop -o walk_3.7s.bvh        # local core
     cadence retime walk.bvh --factor 2 -o slow.bvh --url http://host:8000  # on a server
+    cadence retime capture_120.bvh --factor 1 --fps 30 -o walk_30fps.bvh     # same motion, 30 fps
     cat walk.bvh | cadence retime - --factor 2 -o - > slow.bvh              # a pipe: - is stdin/stdout
     cadence cycles walk.bvh
     cadence batch clips/ --factor 1.5 -o out/                              # progress bar
@@ -100,14 +101,21 @@ def _write_output(target: str, text: str) -> None:
         Path(target).write_text(text)
 
 
-def _retime_local(bvh_text: str, target: dict[str, Any], *, method: str, loop: bool) -> tuple[Any, dict[str, Any]]:
-    """(retimed Motion, report dict) on the local core."""
+def _retime_local(bvh_text: str, target: dict[str, Any], *, method: str, loop: bool,
+                  fps: float | None = None) -> tuple[Any, dict[str, Any]]:
+    """(retimed Motion, report dict) on the local core; with ``fps``, resampled to
+    that frame rate afterwards, as the server does (``motioncore.frame_rate``)."""
     import motioncore
     from motioncore.retime import retime as core_retime
 
     motion = motioncore.parse_bvh(bvh_text)
     result = core_retime(motion, method=method, loop=loop, **target)
-    return result.motion, result.report.to_dict()
+    if fps is None:
+        return result.motion, result.report.to_dict()
+    from motioncore.frame_rate import plan_frame_rate, resample_frame_rate
+
+    plan = plan_frame_rate(result.motion, fps=fps)
+    return resample_frame_rate(result.motion, fps=fps), {**result.report.to_dict(), "frame_rate": plan.to_dict()}
 
 
 def _client(url: str, api_key: str | None) -> Any:
@@ -116,13 +124,13 @@ def _client(url: str, api_key: str | None) -> Any:
     return CadenceClient(url, api_key=api_key)
 
 
-def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool]) -> tuple[str, str | None]:
+def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool, float | None]) -> tuple[str, str | None]:
     """Worker of the local batch: (input name, error or None)."""
     import motioncore
 
-    src, dst, target, method, loop = args
+    src, dst, target, method, loop, fps = args
     try:
-        out, _ = _retime_local(src.read_text(), target, method=method, loop=loop)
+        out, _ = _retime_local(src.read_text(), target, method=method, loop=loop, fps=fps)
         dst.parent.mkdir(parents=True, exist_ok=True)
         motioncore.write_bvh(out, dst)
     except (OSError, ValueError) as exc:
@@ -172,6 +180,8 @@ def retime(
     frames: Optional[int] = typer.Option(None, "--frames", help="Target frame count."),
     loop: bool = typer.Option(False, "--loop", help="Make the result loop seamlessly."),
     method: Method = typer.Option(Method.auto, "--method", help="Retiming method."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (e.g. 30 for a 120 fps "
+                                        "capture): the same duration, resampled. Default: the input's."),
     url: Optional[str] = typer.Option(None, "--url", help="Run on this Cadence server instead of locally."),
     api_key: Optional[str] = API_KEY_OPTION,
     report: bool = typer.Option(False, "--report", help="Print the quality report as JSON (to stderr "
@@ -179,6 +189,7 @@ def retime(
 ) -> None:
     """Retime one BVH file to a duration, a factor or a frame count."""
     target = _target(duration, factor, frames)
+    _check_fps(fps)
     name, raw = _read_input(input)
     try:
         if url:
@@ -187,14 +198,17 @@ def retime(
             try:
                 with _client(url, api_key) as client:
                     if report:
-                        answer = client.retime(bvh=raw, method=method.value, loop=loop, **target)
+                        answer = client.retime(bvh=raw, method=method.value, loop=loop, fps=fps, **target)
                         import motioncore
                         from motioncore.motion_json import motion_from_json
 
                         text = motioncore.format_bvh(motion_from_json(answer["motion"]))
                         report_dict = answer["report"]
+                        if "frame_rate" in answer:
+                            report_dict = {**report_dict, "frame_rate": answer["frame_rate"]}
                     else:
-                        text = client.retime(bvh=raw, method=method.value, loop=loop, accept="bvh", **target)
+                        text = client.retime(bvh=raw, method=method.value, loop=loop, fps=fps, accept="bvh",
+                                             **target)
             except CadenceError as exc:
                 raise _fail(str(exc)) from None
             n_frames = _frames_in_bvh_text(text)
@@ -202,7 +216,7 @@ def retime(
             import motioncore
 
             out, report_dict = _retime_local(raw.decode("utf-8", errors="replace"), target,
-                                             method=method.value, loop=loop)
+                                             method=method.value, loop=loop, fps=fps)
             text = motioncore.format_bvh(out)
             n_frames = out.n_frames
         _write_output(output, text)
@@ -214,6 +228,19 @@ def retime(
         typer.echo(orjson.dumps(report_dict, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY,
                                 default=str).decode(), err=output == STDIO)
     typer.echo(f"{'<stdout>' if output == STDIO else output}: {n_frames} frames", err=True)
+
+
+def _check_fps(fps: float | None) -> None:
+    """A bad --fps is bad usage (exit 2), before any file is read or any server asked."""
+    if fps is None:
+        return
+    from motioncore.errors import ParameterError
+    from motioncore.frame_rate import check_fps
+
+    try:
+        check_fps(fps)
+    except ParameterError as exc:
+        raise _fail(f"--{exc}", code=2) from None
 
 
 def _frames_in_bvh_text(text: str) -> int | None:
@@ -303,6 +330,8 @@ def batch(
     frames: Optional[int] = typer.Option(None, "--frames", help="Target frame count."),
     loop: bool = typer.Option(False, "--loop", help="Make every result loop seamlessly."),
     method: Method = typer.Option(Method.auto, "--method"),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Output frame rate (e.g. 30 for a 120 fps "
+                                        "capture): the same duration, resampled. Default: the input's."),
     pattern: str = typer.Option("*.bvh", "--pattern", help="Which files of the folder (glob; '**/*.bvh' "
                                 "for every subfolder)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace results that already exist "
@@ -316,12 +345,14 @@ def batch(
     from tqdm import tqdm
 
     target = _target(duration, factor, frames)
+    _check_fps(fps)
     plan = _batch_plan(folder, pattern, output_dir, overwrite=overwrite)
     output_dir.mkdir(parents=True, exist_ok=True)
     if url:
-        failed = _batch_remote(url, api_key, plan, target, method=method.value, loop=loop, timeout_s=timeout)
+        failed = _batch_remote(url, api_key, plan, target, method=method.value, loop=loop, fps=fps,
+                               timeout_s=timeout)
     else:
-        tasks = [(src, dst, target, method.value, loop) for src, dst in plan]
+        tasks = [(src, dst, target, method.value, loop, fps) for src, dst in plan]
         failed = []
         with tqdm(total=len(tasks), unit="file", desc="retime", file=sys.stderr) as bar:
             if jobs == 1:
@@ -346,7 +377,7 @@ def batch(
 
 
 def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], target: dict[str, Any], *,
-                  method: str, loop: bool, timeout_s: float) -> list[tuple[str, str]]:
+                  method: str, loop: bool, fps: float | None, timeout_s: float) -> list[tuple[str, str]]:
     """Upload, run one ``batch`` job, download: the (name, error) of each failure."""
     from tqdm import tqdm
 
@@ -366,7 +397,8 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
                     failed.append((str(src), str(exc)))
             if not ids:
                 return failed
-            job = client.submit_batch("retime", list(ids), {**target, "method": method, "loop": loop})
+            params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
+            job = client.submit_batch("retime", list(ids), params)
             with tqdm(total=1.0, unit="job", desc="retime", file=sys.stderr,
                       bar_format="{l_bar}{bar}| {n:.0%} [{elapsed}<{remaining}]") as bar:
                 def show(j: Job) -> None:

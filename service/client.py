@@ -83,6 +83,7 @@ __all__ = [
     "HarmonicsResult",
     "MotionResult",
     "RetimeResult",
+    "FrameRate",
     "is_done",
 ]
 
@@ -215,10 +216,27 @@ class HarmonicsResult(TypedDict, total=False):
     warnings: list[str]
 
 
+class FrameRate(TypedDict):
+    """What ``fps`` (``output_fps`` for the LCT inverse) changed: the motion's rate,
+    frames and duration before (``*_in``) and after."""
+
+    input_fps: float
+    input_frame_time: float
+    fps: float
+    frame_time: float
+    n_frames_in: int
+    n_frames: int
+    duration_s_in: float
+    duration_s: float
+    method: str
+
+
 class MotionResult(TypedDict):
     """An operation that returns a motion (``/v1/filter``, ``/v1/lct/inverse``)."""
 
     motion: MotionJSON
+    report: NotRequired[dict[str, Any]]
+    frame_rate: NotRequired[FrameRate]
     warnings: NotRequired[list[str]]
 
 
@@ -227,6 +245,7 @@ class RetimeResult(TypedDict):
 
     motion: MotionJSON
     report: dict[str, Any]
+    frame_rate: NotRequired[FrameRate]
     warnings: NotRequired[list[str]]
 
 
@@ -578,24 +597,30 @@ class CadenceClient:
         return self._call(call)
 
     @overload
-    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["json"] = ...,
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
+                    accept: Literal["json"] = ...,
                     respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
     @overload
-    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["bvh"],
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
+                    accept: Literal["bvh"],
                     respond_async: Literal[False] = ..., **params: Any) -> str: ...
     @overload
-    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = ...,
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
+                    accept: Accept = ...,
                     respond_async: Literal[True], **params: Any) -> Job: ...
-    def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = "json",
+    def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = None,
+                    accept: Accept = "json",
                     respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
         """POST /v1/lct/inverse: a motion from an (edited) LCT image.
 
         ``image`` may be the whole answer of ``lct()``: only the members the
         inverse takes are sent (the block times and frequencies are derived).
+        ``output_fps`` resamples the motion to that frame rate (the image's
+        own ``fps`` is the rate of its frames).
         """
         body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}  # type: ignore[literal-required]
         call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/lct/inverse", {**body, **params}, motion=None, motion_id=None, bvh=None,
+            "/v1/lct/inverse", {**body, "output_fps": output_fps, **params}, motion=None, motion_id=None, bvh=None,
             accept=accept, respond_async=respond_async)
         return self._call(call)
 
@@ -616,29 +641,35 @@ class CadenceClient:
     @overload
     def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
                factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
-               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["json"] = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., fps: float | None = ...,
+               accept: Literal["json"] = ...,
                respond_async: Literal[False] = ..., **params: Any) -> RetimeResult: ...
     @overload
     def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
                factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
-               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["bvh"],
+               method: RetimeMethod | None = ..., loop: bool | None = ..., fps: float | None = ...,
+               accept: Literal["bvh"],
                respond_async: Literal[False] = ..., **params: Any) -> str: ...
     @overload
     def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
                factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
-               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Accept = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., fps: float | None = ...,
+               accept: Accept = ...,
                respond_async: Literal[True], **params: Any) -> Job: ...
     def retime(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
                factor: float | None = None, frames: int | None = None, duration_s: float | None = None,
-               method: RetimeMethod | None = None, loop: bool | None = None, accept: Accept = "json",
+               method: RetimeMethod | None = None, loop: bool | None = None, fps: float | None = None,
+               accept: Accept = "json",
                respond_async: bool = False, **params: Any) -> RetimeResult | str | Job:
         """POST /v1/retime: exactly one of ``factor``, ``frames``, ``duration_s``.
 
-        Returns ``{"motion": ..., "report": ...}``, BVH text with ``accept="bvh"``,
-        or a ``Job`` with ``respond_async=True``.
+        ``fps`` resamples the result to that frame rate (same duration; the
+        answer's ``frame_rate`` says what changed). Returns ``{"motion": ...,
+        "report": ...}``, BVH text with ``accept="bvh"``, or a ``Job`` with
+        ``respond_async=True``.
         """
         fields = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
-                  "loop": loop, **params}
+                  "loop": loop, "fps": fps, **params}
         call: _Call[RetimeResult | str | Job] = _operation_call(
             "/v1/retime", fields, motion=motion, motion_id=motion_id, bvh=bvh,
             accept=accept, respond_async=respond_async)
@@ -646,18 +677,21 @@ class CadenceClient:
 
     @overload
     def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
-               accept: Literal["json"] = ..., respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
+               fps: float | None = ..., accept: Literal["json"] = ..., respond_async: Literal[False] = ...,
+               **params: Any) -> MotionResult: ...
     @overload
     def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
-               accept: Literal["bvh"], respond_async: Literal[False] = ..., **params: Any) -> str: ...
+               fps: float | None = ..., accept: Literal["bvh"], respond_async: Literal[False] = ...,
+               **params: Any) -> str: ...
     @overload
     def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
-               accept: Accept = ..., respond_async: Literal[True], **params: Any) -> Job: ...
+               fps: float | None = ..., accept: Accept = ..., respond_async: Literal[True], **params: Any) -> Job: ...
     def filter(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
-               accept: Accept = "json", respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
-        """POST /v1/filter: the motion filters."""
+               fps: float | None = None, accept: Accept = "json", respond_async: bool = False,
+               **params: Any) -> MotionResult | str | Job:
+        """POST /v1/filter: the motion filters; ``fps`` resamples the result to that frame rate."""
         call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/filter", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            "/v1/filter", {**params, "fps": fps}, motion=motion, motion_id=motion_id, bvh=bvh,
             accept=accept, respond_async=respond_async)
         return self._call(call)
 
@@ -817,24 +851,30 @@ class AsyncCadenceClient:
         return await self._send(call)
 
     @overload
-    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["json"] = ...,
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
+                    accept: Literal["json"] = ...,
                     respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
     @overload
-    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Literal["bvh"],
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
+                    accept: Literal["bvh"],
                     respond_async: Literal[False] = ..., **params: Any) -> str: ...
     @overload
-    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = ...,
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
+                    accept: Accept = ...,
                     respond_async: Literal[True], **params: Any) -> Job: ...
-    async def lct_inverse(self, image: LctResult | dict[str, Any], *, accept: Accept = "json",
+    async def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = None,
+                    accept: Accept = "json",
                     respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
         """POST /v1/lct/inverse: a motion from an (edited) LCT image.
 
         ``image`` may be the whole answer of ``lct()``: only the members the
         inverse takes are sent (the block times and frequencies are derived).
+        ``output_fps`` resamples the motion to that frame rate (the image's
+        own ``fps`` is the rate of its frames).
         """
         body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}  # type: ignore[literal-required]
         call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/lct/inverse", {**body, **params}, motion=None, motion_id=None, bvh=None,
+            "/v1/lct/inverse", {**body, "output_fps": output_fps, **params}, motion=None, motion_id=None, bvh=None,
             accept=accept, respond_async=respond_async)
         return await self._send(call)
 
@@ -855,29 +895,35 @@ class AsyncCadenceClient:
     @overload
     async def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
                factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
-               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["json"] = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., fps: float | None = ...,
+               accept: Literal["json"] = ...,
                respond_async: Literal[False] = ..., **params: Any) -> RetimeResult: ...
     @overload
     async def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
                factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
-               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Literal["bvh"],
+               method: RetimeMethod | None = ..., loop: bool | None = ..., fps: float | None = ...,
+               accept: Literal["bvh"],
                respond_async: Literal[False] = ..., **params: Any) -> str: ...
     @overload
     async def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
                factor: float | None = ..., frames: int | None = ..., duration_s: float | None = ...,
-               method: RetimeMethod | None = ..., loop: bool | None = ..., accept: Accept = ...,
+               method: RetimeMethod | None = ..., loop: bool | None = ..., fps: float | None = ...,
+               accept: Accept = ...,
                respond_async: Literal[True], **params: Any) -> Job: ...
     async def retime(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
                factor: float | None = None, frames: int | None = None, duration_s: float | None = None,
-               method: RetimeMethod | None = None, loop: bool | None = None, accept: Accept = "json",
+               method: RetimeMethod | None = None, loop: bool | None = None, fps: float | None = None,
+               accept: Accept = "json",
                respond_async: bool = False, **params: Any) -> RetimeResult | str | Job:
         """POST /v1/retime: exactly one of ``factor``, ``frames``, ``duration_s``.
 
-        Returns ``{"motion": ..., "report": ...}``, BVH text with ``accept="bvh"``,
-        or a ``Job`` with ``respond_async=True``.
+        ``fps`` resamples the result to that frame rate (same duration; the
+        answer's ``frame_rate`` says what changed). Returns ``{"motion": ...,
+        "report": ...}``, BVH text with ``accept="bvh"``, or a ``Job`` with
+        ``respond_async=True``.
         """
         fields = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
-                  "loop": loop, **params}
+                  "loop": loop, "fps": fps, **params}
         call: _Call[RetimeResult | str | Job] = _operation_call(
             "/v1/retime", fields, motion=motion, motion_id=motion_id, bvh=bvh,
             accept=accept, respond_async=respond_async)
@@ -885,18 +931,21 @@ class AsyncCadenceClient:
 
     @overload
     async def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
-               accept: Literal["json"] = ..., respond_async: Literal[False] = ..., **params: Any) -> MotionResult: ...
+               fps: float | None = ..., accept: Literal["json"] = ..., respond_async: Literal[False] = ...,
+               **params: Any) -> MotionResult: ...
     @overload
     async def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
-               accept: Literal["bvh"], respond_async: Literal[False] = ..., **params: Any) -> str: ...
+               fps: float | None = ..., accept: Literal["bvh"], respond_async: Literal[False] = ...,
+               **params: Any) -> str: ...
     @overload
     async def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
-               accept: Accept = ..., respond_async: Literal[True], **params: Any) -> Job: ...
+               fps: float | None = ..., accept: Accept = ..., respond_async: Literal[True], **params: Any) -> Job: ...
     async def filter(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
-               accept: Accept = "json", respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
-        """POST /v1/filter: the motion filters."""
+               fps: float | None = None, accept: Accept = "json", respond_async: bool = False,
+               **params: Any) -> MotionResult | str | Job:
+        """POST /v1/filter: the motion filters; ``fps`` resamples the result to that frame rate."""
         call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/filter", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            "/v1/filter", {**params, "fps": fps}, motion=motion, motion_id=motion_id, bvh=bvh,
             accept=accept, respond_async=respond_async)
         return await self._send(call)
 

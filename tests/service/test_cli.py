@@ -79,6 +79,42 @@ def test_retime_local_on_a_real_cmu_fixture(runner: CliRunner, fixtures_dir: Pat
     assert read_bvh(out).n_frames == 100 and read_bvh(out).skeleton == read_bvh(source).skeleton
 
 
+def _frame_time_of(path: Path) -> float:
+    return float(next(s for s in path.read_text().splitlines() if s.startswith("Frame Time:")).split(":", 1)[1])
+
+
+@pytest.mark.parametrize(("args", "fps", "n_frames"), [(["--factor", "2"], "60", 480), (["--factor", "1"], "15", 60),
+                                                       (["--duration", "3", "--loop"], "24", 72)])
+def test_retime_local_fps(runner: CliRunner, walk_file: Path, tmp_path: Path, args: list[str], fps: str,
+                          n_frames: int) -> None:
+    out = tmp_path / "out.bvh"
+    result = runner.invoke(app, ["retime", str(walk_file), *args, "--fps", fps, "-o", str(out), "--report"])
+    assert result.exit_code == 0, result.output
+    assert _frame_time_of(out) == 1 / float(fps)
+    assert read_bvh(out).n_frames == n_frames
+    assert f'"fps": {float(fps)}' in result.stdout  # the report says what changed
+
+
+@pytest.mark.parametrize("bad", ["0", "-30", "1001", "nan"])
+def test_a_bad_fps_is_bad_usage(runner: CliRunner, walk_file: Path, tmp_path: Path, bad: str) -> None:
+    out = tmp_path / "out.bvh"
+    for command in (["retime", str(walk_file)], ["batch", str(walk_file.parent)]):
+        result = runner.invoke(app, [*command, "--factor", "2", "--fps", bad, "-o", str(out)])
+        assert result.exit_code == 2, result.output
+        assert "--fps must be" in result.stderr and "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_batch_local_fps(runner: CliRunner, tmp_path: Path) -> None:
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    (folder / "walk.bvh").write_text(format_bvh(walk_motion(120)))
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "--fps", "60", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert _frame_time_of(out / "walk.bvh") == 1 / 60 and read_bvh(out / "walk.bvh").n_frames == 480
+
+
 def test_batch_local_with_a_failing_file(runner: CliRunner, tmp_path: Path) -> None:
     folder = tmp_path / "clips"
     folder.mkdir()
@@ -110,6 +146,23 @@ def test_retime_and_batch_on_a_server(runner: CliRunner, server_url: str, walk_f
     assert read_bvh(tmp_path / "o" / "walk90.bvh").n_frames == 180
     assert read_bvh(tmp_path / "o" / "same_as_walk90.bvh").n_frames == 180
     assert read_bvh(tmp_path / "o" / "walk120.bvh").n_frames == 240
+
+
+def test_fps_on_a_server_matches_local(runner: CliRunner, server_url: str, walk_file: Path,  # noqa: F811
+                                      tmp_path: Path) -> None:
+    local, remote = tmp_path / "local.bvh", tmp_path / "remote.bvh"
+    args = ["retime", str(walk_file), "--factor", "2", "--method", "resample", "--fps", "60"]
+    assert runner.invoke(app, [*args, "-o", str(local)]).exit_code == 0
+    result = runner.invoke(app, [*args, "-o", str(remote), "--url", server_url])
+    assert result.exit_code == 0, result.output
+    assert _frame_time_of(remote) == 1 / 60 and remote.read_text() == local.read_text()
+    folder = tmp_path / "clips"
+    folder.mkdir()
+    (folder / "walk.bvh").write_text(walk_file.read_text())
+    result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "--fps", "15", "-o", str(tmp_path / "o"),
+                                 "--url", server_url])
+    assert result.exit_code == 0, result.output
+    assert _frame_time_of(tmp_path / "o" / "walk.bvh") == 1 / 15 and read_bvh(tmp_path / "o" / "walk.bvh").n_frames == 120
 
 
 def test_cycles_on_a_server_matches_local(runner: CliRunner, server_url: str, walk_file: Path) -> None:  # noqa: F811

@@ -147,6 +147,44 @@ def test_sync_client_retime(server_url: str, walk_file: Path) -> None:
         assert len(as_json["motion"]["data"][0]) == 240 and "report" in as_json
 
 
+def _frame_time_of(bvh: str) -> float:
+    return float(next(s for s in bvh.splitlines() if s.startswith("Frame Time:")).split(":", 1)[1])
+
+
+def test_client_fps_on_every_method_that_returns_a_motion(server_url: str, walk_file: Path) -> None:
+    with CadenceClient(server_url) as cadence:
+        # retime: 120 frames at 30 fps, x2 = 8 s, at 60 fps = 480 frames; as BVH (multipart) and JSON.
+        bvh = cadence.retime(bvh=walk_file, factor=2.0, fps=60, accept="bvh")
+        assert _frame_time_of(bvh) == 1 / 60 and parse_bvh(bvh).n_frames == 480
+        answer = cadence.retime(motion=walk_motion(120), factor=2.0, fps=60)
+        assert answer["motion"]["fps"] == 60 and len(answer["motion"]["data"][0]) == 480
+        assert answer["frame_rate"]["input_fps"] == 30 and answer["frame_rate"]["n_frames_in"] == 240
+        assert "frame_rate" not in cadence.retime(motion=walk_motion(120), factor=2.0)
+
+        filtered = cadence.filter(bvh=walk_file, filter="texture_gain", gain=1.0, fps=15, accept="bvh")
+        assert _frame_time_of(filtered) == 1 / 15 and parse_bvh(filtered).n_frames == 60
+
+        image = cadence.lct(bvh=walk_file, block_length=30)
+        back = cadence.lct_inverse(image, output_fps=15)
+        assert back["motion"]["fps"] == 15 and len(back["motion"]["data"][0]) == 60
+        assert back["frame_rate"]["input_fps"] == 30  # the image's own rate, sent as fps
+
+        with pytest.raises(CadenceAPIError) as bad:
+            cadence.retime(bvh=walk_file, factor=2.0, fps=0)
+        assert bad.value.status == 422 and "fps" in bad.value.detail
+
+
+def test_async_client_fps(server_url: str, walk_file: Path) -> None:
+    async def scenario() -> None:
+        async with AsyncCadenceClient(server_url) as cadence:
+            bvh = await cadence.retime(bvh=walk_file, duration_s=3.0, fps=24, accept="bvh")
+            assert _frame_time_of(bvh) == 1 / 24 and parse_bvh(bvh).n_frames == 72
+            filtered = await cadence.filter(motion=walk_motion(120), filter="texture_gain", gain=1.0, fps=60)
+            assert len(filtered["motion"]["data"][0]) == 240
+
+    asyncio.run(scenario())
+
+
 def test_async_client(server_url: str, walk_file: Path) -> None:
     async def scenario() -> None:
         async with AsyncCadenceClient(server_url) as cadence:
