@@ -10,17 +10,20 @@ How each channel is sampled between the input's frames:
 
 - **rotations** on the rotation group, per joint: each joint's Euler triple is
   a rotation (``Rotation.from_euler`` in the joint's own order), and between
-  input frames ``i`` and ``i+1`` the output follows the geodesic from ``R_i``
-  to ``R_{i+1}`` (spherical linear interpolation: ``R_i · exp(u · log(R_i⁻¹
-  R_{i+1}))``, the shortest arc whatever the quaternions' signs). Written back
-  to the joint's Euler order on the branch nearest the input frame closest in
-  time, so an output angle never jumps by 360° where the input does not, and
-  stands exactly where the input stands at a shared instant.
-  (``scipy.spatial.transform.RotationSpline`` would give a C² path, but costs
-  ~60 ms per joint on a 2400-frame clip, 2 s for a skeleton; the geodesic costs
-  a few milliseconds for all joints at once, and on the typical case, 120 → 30
-  or 60, every output instant is an input instant, where all interpolants
-  agree.)
+  input frames ``i`` and ``i+1`` the output follows ``R_i · exp(h(u))``, ``h``
+  a cubic Hermite curve in the tangent space from 0 to ``log(R_i⁻¹ R_{i+1})``
+  (the shortest arc, whatever the quaternions' signs), with the neighbouring
+  steps' mean as its slopes (Catmull-Rom on the group): through every input
+  rotation, with no kink in the angular velocity. Written back to the joint's
+  Euler order on the branch nearest the input frame closest in time, so an
+  output angle never jumps by 360° where the input does not, and stands
+  exactly where the input stands at a shared instant. (scipy's
+  ``RotationSpline`` is the C² version of this path but costs ~60 ms per joint
+  on a 2400-frame clip, 2 s for a skeleton; the geodesic (slerp) is as cheap
+  but kinks the angular velocity at every input frame: on the Mixamo circle
+  walk 60 → 120 fps its foot slide ratio is 1.26, this curve's 1.08,
+  ``RotationSpline``'s 1.07. On the typical case, 120 → 30 or 60, every output
+  instant is an input instant, and no rotation is computed at all.)
 - **every other channel** (positions, the root's among them; channels that are
   not angles) by a cubic spline (``scipy.interpolate.CubicSpline``,
   not-a-knot) through the input frames.
@@ -33,13 +36,15 @@ of 30 fps.
 
 Time and frame count
 --------------------
-Input frame ``i`` stands at ``i · frame_time``; ``duration_s = n_frames ·
-frame_time`` (as :attr:`Motion.duration_s`), the last frame holding until the
-clip's end. The output has ``n_frames_out = max(1, round(duration_s · fps))``
+Input frame ``i`` stands at ``i / input_fps`` (the nominal rate, below:
+``i · frame_time`` unless the frame time rounds a whole rate), and the clip
+lasts ``duration_s = n_frames / input_fps``: :attr:`Motion.duration_s`
+(``n_frames × frame_time``, the last frame holding until the clip's end), read
+at that clock. The output has ``n_frames_out = max(1, round(duration_s · fps))``
 frames at ``j / fps``, so its duration ``n_frames_out / fps`` is the input's
 within half an output frame. Where the last output instants fall after the
 last input frame (raising the rate: at most one input frame), they continue
-the last step: the last geodesic for rotations, the last velocity for the
+the last step: the last step's angular velocity for rotations, the last velocity for the
 other channels (the root keeps walking; it neither stalls nor overshoots).
 
 The input's clock is its **nominal rate**: a frame time that rounds
@@ -159,7 +164,7 @@ class FrameRateChange:
             "duration_s_in": self.duration_s,
             "duration_s": self.duration_s_out,
             "method": ("same rate: data unchanged" if self.same_rate else
-                       "rotations: geodesic (slerp) per joint; other channels: cubic spline"),
+                       "rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline"),
         }
 
 
@@ -228,11 +233,10 @@ def _between_frames(motion: Motion, pos: np.ndarray) -> np.ndarray:
     if others.size:
         out[others] = _spline(motion.data[others], pos)
     if rows.size:
-        # Only the input frames the segments need, as rotations.
-        needed = np.unique(np.concatenate([lo, lo + 1]))
+        # Only the input frames the segments need (and their neighbours), as rotations.
+        needed = np.unique(np.clip(np.concatenate([lo - 1, lo, lo + 1, lo + 2]), 0, n_in - 1))
         ends = Motion(motion.data[:, needed], motion.channels, motion.frame_time)
-        quats = _slerp(euler_to_quaternions(ends), np.searchsorted(needed, lo),
-                       np.searchsorted(needed, lo + 1), u)
+        quats = _cubic_on_group(euler_to_quaternions(ends), needed, lo, u, n_in)
         nearest = np.minimum(np.round(pos).astype(np.intp), n_in - 1)
         out = quaternions_to_euler(quats, motion, data=out, reference=motion.data[:, nearest])
     return out
@@ -253,17 +257,40 @@ def _spline(data: np.ndarray, pos: np.ndarray) -> np.ndarray:
     return out
 
 
-def _slerp(quaternions: dict[str, np.ndarray], first: np.ndarray, second: np.ndarray,
-           u: np.ndarray) -> dict[str, np.ndarray]:
-    """Every joint's rotation a fraction ``u`` along the geodesic from its rotation
-    ``first`` to ``second`` (indices into each joint's (n, 4) quaternions), all
-    joints in one scipy call: ``R_a · exp(u · log(R_a⁻¹ · R_b))``."""
+def _cubic_on_group(quaternions: dict[str, np.ndarray], frames: np.ndarray, lo: np.ndarray,
+                    u: np.ndarray, n_in: int) -> dict[str, np.ndarray]:
+    """Every joint's rotation at input position ``lo + u``: a cubic Hermite curve on
+    the rotation group (Catmull-Rom), all joints in one set of scipy calls.
+
+    On segment (lo, lo+1), ``R(u) = R_lo · exp(h(u))`` with ``h`` the cubic
+    through 0 and ``d = log(R_lo⁻¹ R_lo+1)`` whose slopes at the ends are the
+    mean of the neighbouring steps (central differences of the angular
+    velocity; the end slope is taken in R_lo's frame, exact to first order in
+    the step). So it passes through every input rotation with no kink in the
+    angular velocity, the smooth path that scipy's ``RotationSpline`` gives
+    (C² there, ~60 ms per joint on 2400 frames) at the cost of a few array
+    calls. Past the last frame (u > 1) it continues the last step:
+    ``h = u · d``. ``quaternions[joint]`` holds the rotations of input frames
+    ``frames`` (sorted), which must include lo-1 .. lo+2 where they exist.
+    """
     names = list(quaternions)
-    stack = np.stack([quaternions[n] for n in names])  # (n_joints, n_in, 4)
-    n_joints = stack.shape[0]
-    start = Rotation.from_quat(stack[:, first].reshape(-1, 4))
-    end = Rotation.from_quat(stack[:, second].reshape(-1, 4))
-    arc = (start.inv() * end).as_rotvec()  # the shortest arc, |angle| ≤ π
-    along = np.tile(u, n_joints)[:, None]
-    at = (start * Rotation.from_rotvec(arc * along)).as_quat().reshape(n_joints, u.size, 4)
-    return {name: at[k] for k, name in enumerate(names)}
+    stack = np.stack([quaternions[n] for n in names])  # (n_joints, n_given, 4)
+    n_joints, n_given = stack.shape[:2]
+    given = Rotation.from_quat(stack.reshape(-1, 4))
+    # The step from each given frame to the next given one (used only where that
+    # next one is the next input frame): one scipy call for every joint and frame.
+    this = np.arange(n_joints * n_given).reshape(n_joints, n_given)
+    steps = (given[this[:, :-1].ravel()].inv() * given[this[:, 1:].ravel()]).as_rotvec()
+    steps = steps.reshape(n_joints, n_given - 1, 3)  # the shortest arc, |angle| ≤ π
+
+    k = np.searchsorted(frames, lo)  # frames[k] == lo, frames[k + 1] == lo + 1
+    step = steps[:, k]
+    before = np.where((lo >= 1)[None, :, None], steps[:, np.maximum(k - 1, 0)], step)
+    after = np.where((lo + 2 <= n_in - 1)[None, :, None], steps[:, np.minimum(k + 1, n_given - 2)], step)
+    v = u[None, :, None]
+    h = ((3 - 2 * v) * v * v) * step + (v * (v - 1) ** 2) * 0.5 * (before + step) \
+        + (v * v * (v - 1)) * 0.5 * (step + after)
+    h = np.where(v > 1, v * step, h)
+    start = given[this[:, k].ravel()]
+    rotations = (start * Rotation.from_rotvec(h.reshape(-1, 3))).as_quat().reshape(n_joints, u.size, 4)
+    return {name: rotations[k] for k, name in enumerate(names)}

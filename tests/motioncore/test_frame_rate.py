@@ -117,8 +117,9 @@ def test_resampling_is_the_motion_sampled_at_the_new_rate(fps_in: float, fps_out
     step_deg = max(float(np.max(_geodesic_deg(r[:-1], r[1:]))) for r in _joint_rotations(source).values())
     for name in got:
         angle = _geodesic_deg(got[name], want[name])[inside]
-        # Between input frames the geodesic differs from the smooth path by well under a frame step.
-        assert angle.max() < 0.05 * step_deg, (name, angle.max(), step_deg)
+        # Between input frames the curve stays within 1.5% of a frame step of the true
+        # rotation (the per-segment geodesic, slerp, is off by 2.3% at 30 -> 120).
+        assert angle.max() < 0.015 * step_deg, (name, angle.max(), step_deg)
     pos_rows = [out.channel_index(f"Hips.{c}") for c in POS]
     np.testing.assert_allclose(out.data[pos_rows][:, inside], reference.data[pos_rows][:, inside], atol=0.05)
 
