@@ -20,6 +20,13 @@ motion's own fps and prints the rate-free figures:
 
 Beside ours, the naive baseline: each Euler channel interpolated linearly
 (``np.interp``), as a spreadsheet or a per-channel resampler does.
+
+Reading the figures: at a whole ratio (120 -> 30 or 60, 60 -> 30) every output
+frame *is* an input frame (novelty 0), so a foot slide or peak speed ratio
+below 1 there is the figure's own rate dependence (the jitter of a planted foot
+or a peak, measured over a 2-4x longer step), not a change of the motion.
+Raising the rate, half the output frames lie between input frames: the
+median novelty sits on that boundary and means little; read p99.
 """
 
 from __future__ import annotations
