@@ -28,6 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
+from motioncore.frame_rate import MAX_FPS, MIN_FPS
 
 from .errors import LimitExceeded, NotFound
 from .jobs.runner import JobCancelled  # the runner owns it (it also raises it from progress itself)
@@ -119,6 +120,10 @@ class _Params(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+_FPS_DOC = ("Output frame rate, frames per second (default: the input's). The result is resampled to it "
+            "over the same duration: rotations per joint on the rotation group, positions by a cubic spline.")
+
+
 class MotionParams(_Params):
     """Exactly one motion source: ``motion`` inline, or ``motion_id``."""
 
@@ -176,6 +181,9 @@ class LctInverseParams(_Params):
     window: Literal["sine", "kbd"] = "sine"
     kbd_alpha: float = Field(4.0, gt=0, le=1000)
     channels: list[str] | None = Field(None, description="One name per coefficient row (default '0', '1', …).")
+    output_fps: float | None = Field(
+        None, ge=MIN_FPS, le=MAX_FPS,
+        description="Resample the motion to this frame rate, same duration (default: fps, the image's own).")
 
 
 class HarmonicsParams(MotionParams):
@@ -209,6 +217,7 @@ class RetimeParams(MotionParams):
         "auto", description="auto: LCT dilation for a cyclic clip, else reparametrization.")
     loop: bool = Field(False, description="Make the output loop seamlessly.")
     groups: dict[str, list[str]] | None = Field(None, description="Joint groups reported by the cycle analysis.")
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _one_length(self) -> "RetimeParams":
@@ -260,6 +269,7 @@ class FilterParams(MotionParams):
     n_partials: int = Field(6, ge=1, le=64)
     method: Literal["stft", "gabor"] = "stft"
     channels: list[str] | None = Field(None, min_length=1, description="Filter only these (the others pass).")
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _fields_of_the_filter(self) -> "FilterParams":
@@ -337,6 +347,7 @@ class Operation:
     takes_motion: bool = True
     summary: str = ""
     check: Callable[..., None] | None = None
+    output_fps_field: str | None = None  # the params field with the output frame rate, if any
 
     def run(self, params: BaseModel | Mapping[str, Any], *, store: Store, progress: Progress,
             motion: Motion | None = None, limits: Limits | None = None) -> dict[str, Any]:
@@ -360,6 +371,9 @@ class Operation:
             # The input was checked above: a bad "data" now is the result's (a
             # filter's gain that lifts it past the range of a motion).
             raise ParameterError(f"the result of {self.name} leaves the range of a motion: {exc}") from None
+        fps = getattr(params, self.output_fps_field, None) if self.output_fps_field else None
+        if fps is not None and out.motion is not None:
+            out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits)
         _step(progress, 1.0)
         return out
 
@@ -373,6 +387,15 @@ class Operation:
         limits.check_memory(self.name, params, motion)
         if self.check is not None:
             self.check(params, motion=motion, limits=limits, thorough=thorough)
+
+
+def _at_frame_rate(fields: dict[str, Any], motion: Motion, *, fps: float, limits: Limits) -> OperationResult:
+    """The result with its motion resampled to ``fps`` (same duration), saying so in ``frame_rate``."""
+    from motioncore.frame_rate import plan_frame_rate, resample_frame_rate
+
+    plan = plan_frame_rate(motion, fps=fps)
+    limits.check_output_frames(plan.n_frames_out, what=f"the motion at {fps:g} fps")
+    return OperationResult({**fields, "frame_rate": plan.to_dict()}, resample_frame_rate(motion, fps=fps))
 
 
 def _step(progress: Progress, p: float) -> None:
@@ -656,16 +679,17 @@ def _registry() -> dict[str, Operation]:
         Operation("lct", LctParams, _lct, returns_motion=False,
                   summary="Lapped Cosine Transform: the time × frequency image", check=_check_lct),
         Operation("lct_inverse", LctInverseParams, _lct_inverse, returns_motion=True, takes_motion=False,
-                  summary="Inverse LCT: an (edited) image back to a motion", check=_check_lct_inverse),
+                  summary="Inverse LCT: an (edited) image back to a motion", check=_check_lct_inverse,
+                  output_fps_field="output_fps"),
         Operation("harmonics", HarmonicsParams, _harmonics, returns_motion=False,
                   summary="Harmonic decomposition: partials, trend, noise, explained variance",
                   check=_check_harmonics),
         Operation("retime", RetimeParams, _retime, returns_motion=True,
                   summary="Retime: change the duration (factor, frames or seconds), optionally looping",
-                  check=_check_retime),
+                  check=_check_retime, output_fps_field="fps"),
         Operation("filter", FilterParams, _filter, returns_motion=True,
                   summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain",
-                  check=_check_filter),
+                  check=_check_filter, output_fps_field="fps"),
     ]
     return {op.name: op for op in ops}
 
