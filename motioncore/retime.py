@@ -93,8 +93,7 @@ from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import close_loop, reparametrize, resample_linear
-from .root_motion import split_root_translation
-from .rotations import rotation_rows
+from .pose_signals import PoseSignals, from_pose_signals, to_pose_signals
 
 __all__ = [
     "METHODS",
@@ -102,11 +101,13 @@ __all__ = [
     "RetimeQuality",
     "RetimeReport",
     "RetimeResult",
+    "PATHS",
     "retime",
     "lct_dilate",
+    "cycle_splice",
 ]
 
-METHODS = ("auto", "lct", "reparam", "resample", "harmonic")
+METHODS = ("auto", "lct", "lct-coefficients", "reparam", "resample", "harmonic")
 #: Time-scale factors accepted (output length / input length).
 FACTOR_RANGE = (0.25, 8.0)
 # "auto" needs this confidence from detect_cycles to call a clip cyclic.
@@ -132,6 +133,11 @@ def _json(v: float | None) -> float | None:
         return None
     v = float(v)
     return v if math.isfinite(v) else None
+
+
+def _plain(d: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: _plain(v) if isinstance(v, Mapping) else
+            (_json(v) if isinstance(v, float) else v) for k, v in d.items()}
 
 
 def _stats(values: np.ndarray) -> dict[str, float | None]:
@@ -230,6 +236,18 @@ class RetimeReport:
         passed to :func:`retime` (and ``"all"``), as :func:`detect_cycles` saw them
     quality : RetimeQuality, or None when ``retime(..., measure=False)``
     notes : tuple of str, anything worth knowing (a clamp, a fallback)
+    path : str, the path that ran (:data:`PATHS`): ``"identity"`` (factor 1),
+        ``"tile"`` (a one-cycle clip laid end to end), ``"overlap-add"`` (LCT
+        dilation in the time domain), ``"lct-coefficients"`` (forward LCT,
+        dilated image, inverse LCT; every loop), ``"cycle-splice"`` (a clip of
+        1.05–1.5 cycles), ``"harmonic"``, ``"reparam"``, ``"resample"``; the
+        ``block_length`` … ``interior_blocks`` geometry is given only for the
+        two LCT paths
+    cadence : str, whether the steps keep their duration, in a game developer's words
+    root_motion : dict or None: the root joint, its mean forward / sideways
+        speed (units/s, heading frame) and turning rate (deg/s) in the output,
+        and ``per_cycle`` travel (forward, sideways, turn_deg) over one cycle
+        (the loop's, in loop mode)
     """
 
     method: str
@@ -258,6 +276,9 @@ class RetimeReport:
     quality: RetimeQuality | None
     notes: tuple[str, ...] = field(default=())
     group_cycles: dict[str, dict[str, float | None]] = field(default_factory=dict)
+    path: str = ""
+    cadence: str = ""
+    root_motion: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able python (no NaN: undefined values are None)."""
@@ -292,6 +313,9 @@ class RetimeReport:
             "quality": None if self.quality is None else self.quality.to_dict(),
             "notes": list(self.notes),
             "group_cycles": {k: dict(v) for k, v in self.group_cycles.items()},
+            "path": self.path,
+            "cadence": self.cadence,
+            "root_motion": None if self.root_motion is None else _plain(self.root_motion),
         }
 
 
@@ -719,7 +743,10 @@ def lct_dilate(
     return _run_lct(x, plan)
 
 
-def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
+def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.ndarray:
+    """The dilation by ``plan``: open clips by overlap-add (no fold aliases), or,
+    with ``coefficients`` (and always for a loop), forward LCT → dilated image →
+    inverse LCT (the paper's Fig. 5)."""
     lct = LappedCosineTransform(plan.block_length, window="sine")
     n_block = plan.block_length
     if plan.warp_frames is None:
@@ -741,7 +768,7 @@ def _run_lct(x: np.ndarray, plan: _Plan) -> np.ndarray:
     chunk = _chunk_channels(max(n_out, x.shape[1]))
     for start in range(0, x.shape[0], chunk):
         stop = min(start + chunk, x.shape[0])
-        if plan.circular:
+        if plan.circular or coefficients:
             out[start:stop] = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
         else:
             out[start:stop] = _overlap_add_chunk(x[start:stop], plan, lct.bell, warp_in,
@@ -964,6 +991,385 @@ def _moving_position_joint(data: np.ndarray, names: tuple[str, ...]) -> str | No
     return None
 
 
+# ---------------------------------------------------------------------------
+# the pipeline: continuous signals → decision → one method → restore → report
+# ---------------------------------------------------------------------------
+#: The paths :func:`retime` may take (``report.path``).
+PATHS = ("identity", "tile", "overlap-add", "lct-coefficients", "cycle-splice", "harmonic",
+         "reparam", "resample")
+# Paths that change the cadence (steps slow down or speed up with the clip).
+_CADENCE_CHANGING = ("reparam", "resample")
+# A clip whose root travels at least this many hip heights per second walks
+# (a slow walk: about 0.7; a jump or a punch in place: under 0.3).
+_LOCOMOTION_SPEED = 0.45
+
+
+@dataclass(frozen=True)
+class _Signals:
+    """Stage 1: the continuous signals the methods process, and their undo."""
+
+    x: np.ndarray  # (n_channels, n_frames)
+    pose: PoseSignals | None  # None: bare rows (no channel names), returned as processed
+
+
+@dataclass(frozen=True)
+class _Decision:
+    """Stage 2: which path runs, why, and the cycle it is built on."""
+
+    path: str
+    method: str  # report.method: "lct", "harmonic", "reparam", "resample", "identity"
+    reason: str
+    analysis: CycleAnalysis | None
+    period: float
+    confidence: float
+    cyclic: bool
+    cycles_in: float | None
+    plan: _Plan | None = None
+    seam_period: int | None = None  # tile: the clip is one loopable cycle of this many frames
+    notes: tuple[str, ...] = ()
+
+
+def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: float) -> _Signals:
+    """Rotations on the rotation group, the root as a game engine sees it
+    (:mod:`motioncore.pose_signals`); bare rows as they are."""
+    if names is None:
+        return _Signals(raw, None)
+    x, pose = to_pose_signals(raw, names, fps=fps)
+    return _Signals(x, pose)
+
+
+def _restore(y: np.ndarray, sig: _Signals, *, rate_scale: float) -> np.ndarray:
+    """Stage 4: back to the motion's own channels (Euler on the input's branch,
+    the root's heading and path integrated). ``rate_scale`` multiplies the root's
+    rates first (a cadence-changing method plays the path slower or faster)."""
+    if sig.pose is None:
+        return y
+    if rate_scale != 1.0:
+        rows = sig.pose.rate_rows
+        y[rows] *= rate_scale
+    return from_pose_signals(y, sig.pose)
+
+
+# Upper-leg joint names, left and right, by priority (lower case, substrings).
+_LEG_PAIRS = (("leftupleg", "rightupleg"), ("leftthigh", "rightthigh"), ("lthigh", "rthigh"),
+              ("upperleg_l", "upperleg_r"), ("lefthip", "righthip"), ("l_hip", "r_hip"))
+
+
+def _travel(sig: _Signals, fps: float) -> tuple[float | None, float]:
+    """The root's mean horizontal speed in hip heights per second, and the share
+    of frames where it travels (speed over half a second ≥ 0.3 hip heights/s)."""
+    pose = sig.pose
+    if pose is None or pose.root is None or sig.x.shape[1] < 2:
+        return None, 0.0
+    px, py, pz = pose.root.pos_rows
+    height = abs(float(np.median(sig.x[py])))
+    if height <= 0:
+        return None, 0.0
+    speed = np.hypot(sig.x[px], sig.x[pz]) / height
+    k = max(1, int(fps / 2))
+    smooth = np.convolve(speed, np.ones(k) / k, mode="same")
+    return float(speed.mean()), float(np.mean(smooth >= 0.3))
+
+
+def _thigh_swing(sig: _Signals, names: tuple[str, ...] | None, fps: float
+                 ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The left and right thighs' most moving log-map component, its slow part
+    (under about 1.25 Hz) removed; None without named thighs."""
+    if names is None or sig.pose is None:
+        return None
+    joints = {jr.joint: jr for jr in sig.pose.logmap}
+    lower = {j.lower(): j for j in joints}
+    for left_key, right_key in _LEG_PAIRS:
+        left = next((j for k, j in lower.items() if left_key in k), None)
+        right = next((j for k, j in lower.items() if right_key in k), None)
+        if left is None or right is None:
+            continue
+        w = max(3, int(0.8 * fps))
+        kernel = np.ones(w) / w
+        a, b = (sig.x[list(joints[j].rows)] for j in (left, right))
+        a, b = (r - np.array([np.convolve(np.pad(v, w, mode="edge"), kernel, "same")[w:-w]
+                              for v in r]) for r in (a, b))
+        k = int(np.argmax(a.var(axis=1) + b.var(axis=1)))
+        if a[k].std() == 0 or b[k].std() == 0:
+            return None
+        return a[k], b[k]
+    return None
+
+
+def _stride(sig: _Signals, names: tuple[str, ...] | None, fps: float, period: float) -> float:
+    """The period, doubled when it is one step of a gait (a thigh then swings
+    against itself one period later: the step of a run, not its stride)."""
+    swing = _thigh_swing(sig, names, fps)
+    lag = int(round(period))
+    if swing is None or not 2 <= lag < swing[0].size - 2:
+        return period
+    a = swing[0]
+    return 2.0 * period if np.corrcoef(a[:-lag], a[lag:])[0, 1] < 0 else period
+
+
+def _legs_alternate(sig: _Signals, names: tuple[str, ...] | None, fps: float) -> bool:
+    """True when the thighs swing in anti-phase (a walk or a run, not a jump)."""
+    swing = _thigh_swing(sig, names, fps)
+    return swing is not None and bool(np.corrcoef(*swing)[0, 1] < -0.3)
+
+
+def _decide(sig: _Signals, *, method: str, loop: bool, n_out: int, fps: float,
+            names: tuple[str, ...] | None, groups: Mapping[str, Sequence[str]] | None
+            ) -> _Decision:
+    """Stage 2: the cycle, and the path. ``auto`` never gives a clip that walks
+    (a cycle, or a root that travels) to a path that changes its cadence."""
+    x = sig.x
+    n = x.shape[1]
+    analysis = _detect(x, fps, names, groups)
+    period = float(analysis.period_frames) if analysis is not None else float("nan")
+    confidence = float(analysis.confidence) if analysis is not None else 0.0
+    cyclic = bool(analysis is not None and analysis.is_cyclic and math.isfinite(period))
+    cycles_in = n / period if math.isfinite(period) and period > 0 else None
+    base = dict(analysis=analysis, period=period, confidence=confidence, cyclic=cyclic,
+                cycles_in=cycles_in)
+    if (cyclic and method in ("auto", "lct", "lct-coefficients") and analysis is not None
+            and analysis.period_source == "seam" and analysis.seam is not None):
+        seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
+        k = max(1, int(round(n_out / seam)))
+        base.update(period=float(seam), cycles_in=n / seam)
+        return _Decision("tile", "lct", (
+            f"one loopable cycle: the clip's end meets its start (period {seam} frames from "
+            f"the whole-clip seam, confidence {confidence:.2f}): "
+            + (f"{k} whole cycles on a circle" if loop else "whole cycles laid end to end")),
+            seam_period=seam, **base)
+    if method in ("reparam", "resample", "harmonic"):
+        return _Decision(method, method, "requested", **base)
+    has_period = math.isfinite(period) and period >= 2
+    speed, travelling = _travel(sig, fps)
+    local = None
+    walks = False
+    if has_period and method in ("auto", "lct", "lct-coefficients"):
+        stride = _stride(sig, names, fps, period)
+        if stride != period:
+            period, cycles_in = stride, n / stride
+            base.update(period=period, cycles_in=cycles_in)
+    if has_period and not cyclic and travelling >= 0.6:
+        # A walker whose pace changes scores low on the whole-clip cycle: the
+        # legs in anti-phase, or (a long clip) a period track that holds.
+        walks = _legs_alternate(sig, names, fps)
+        if not walks and cycles_in is not None and cycles_in >= _PACE_CYCLES:
+            local = _detect_pace(x, fps, names, period)
+            walks = local is not None
+    if method == "auto" and not cyclic and not (walks and has_period):
+        why = ("no cycle found" if not has_period else
+               f"no reliable cycle (confidence {confidence:.2f} < {_CYCLIC_CONFIDENCE})")
+        travel = "" if speed is None else f", the root travels {speed:.2f} hip heights/s"
+        return _Decision("reparam", "reparam",
+                         f"{why}{travel}: smooth spline time reparametrization (ref. [6])", **base)
+    if not has_period:
+        raise ParameterError(f"method={method!r} needs a cycle, and none was found in this clip",
+                             parameter="method")
+    # A cycle (or a walker whose pace changes): cyclification, the cadence kept.
+    if cyclic:
+        why = f"cyclic: period {period:.2f} frames, confidence {confidence:.2f}, {cycles_in:.2f} cycles"
+    else:
+        why = (f"a walker (the root travels {speed:.2f} hip heights/s, legs in anti-phase or a "
+               f"period track that holds) with a period of "
+               f"{period:.2f} frames whose whole-clip confidence is {confidence:.2f}: the pace "
+               "may change" if walks else
+               f"requested (the cycle is unreliable: confidence {confidence:.2f})")
+    if method != "auto":
+        why = "requested; " + why
+    notes: list[str] = []
+    plan = _plan(n, n_out, period, loop=loop)
+    if plan is not None and not loop and cycles_in is not None and (
+            cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE or not cyclic):
+        if local is None:
+            local = _detect_pace(x, fps, names, period)
+        paced = _plan(n, n_out, period, loop=False, local_periods=local) \
+            if local is not None else None
+        if paced is not None:
+            plan = paced
+            notes.append(f"pace changes: variable-rate warp from the period track (local "
+                         f"periods {local.min():.1f}–{local.max():.1f} frames), each local "
+                         "cycle one block")
+    if plan is None:
+        if n - 1 <= 1.05 * period:
+            if method != "auto":
+                raise ParameterError(
+                    f"method={method!r}: the clip holds {cycles_in:.2f} cycles of {period:.2f} "
+                    "frames; cyclification needs a little more than one", parameter="method")
+            return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
+                             "few to repeat one: smooth spline time reparametrization (ref. [6])",
+                             **base)
+        if loop:
+            seam = int(round(period))
+            return _Decision("tile", "lct", why + f"; {cycles_in:.2f} cycles, too short for LCT "
+                             f"blocks: its first {seam}-frame cycle closed into a loop",
+                             seam_period=seam, **base)
+        return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
+                         "LCT blocks: whole cycles repeated or skipped, cross-faded at the same "
+                         "phase", notes=tuple(notes), **base)
+    path = "lct-coefficients" if method == "lct-coefficients" or loop else "overlap-add"
+    how = ("forward LCT, the coefficient image's time axis dilated (Fig. 5), inverse LCT"
+           if path == "lct-coefficients" or loop else
+           "one-cycle blocks overlap-added (the LCT dilation's time-domain form)")
+    return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), **base)
+
+
+# --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
+def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
+              ) -> tuple[np.ndarray, list[str]]:
+    """Whole cycles of a one-cycle clip laid end to end (loop: K on a circle)."""
+    seam = d.seam_period
+    assert seam is not None
+    k = max(1, int(round(n_out / seam)))
+    src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
+    cycle = loop_cycle(src, seam, close_seam=loop)
+    if loop and k * seam > n_out:
+        # Fewer frames than the cycles hold: the periodic cycle resampled in
+        # the Fourier domain, harmonic h to output bin h·K, those at or above
+        # the output's Nyquist dropped (a cubic would alias them).
+        spectrum = np.fft.rfft(cycle, axis=1)
+        top = min((seam - 1) // 2, -(-n_out // (2 * k)) - 1)
+        bins = np.zeros((cycle.shape[0], n_out // 2 + 1), dtype=np.complex128)
+        bins[:, 0] = spectrum[:, 0]
+        bins[:, k * np.arange(1, top + 1)] = spectrum[:, 1 : top + 1]
+        return np.fft.irfft(bins * (n_out / seam), n=n_out, axis=1), [
+            f"one-cycle loop compressed: harmonics above {top} of the cycle dropped "
+            f"({n_out} frames for {k} cycles of {seam})"]
+    if loop:
+        at = (np.arange(n_out) * (k * seam / n_out)) % seam
+        return np.asarray(cycle @ _cubic_matrix(seam, at, circular=True)), []
+    y = np.empty((cycle.shape[0], n_out))
+    for lo in range(0, n_out, seam):
+        y[:, lo : lo + seam] = cycle[:, : min(seam, n_out - lo)]
+    return y, []
+
+
+def _run_overlap_add(x, d, n_out, loop, fps):
+    return _run_lct(x, d.plan, coefficients=False), _last_block_note(d.plan, x.shape[1], n_out)
+
+
+def _run_lct_coefficients(x, d, n_out, loop, fps):
+    return _run_lct(x, d.plan, coefficients=True), _last_block_note(d.plan, x.shape[1], n_out)
+
+
+def _run_cycle_splice(x, d, n_out, loop, fps):
+    return cycle_splice(x, n_frames_out=n_out, period_frames=d.period), []
+
+
+def _run_harmonic(x, d, n_out, loop, fps):
+    from .harmonics import retime_harmonic
+
+    period = d.period if math.isfinite(d.period) and 2 < d.period <= x.shape[1] else None
+    return np.array(retime_harmonic(x, fps=fps, n_frames_out=n_out, period_frames=period,
+                                    loop=loop), dtype=np.float64), []
+
+
+def _run_reparam(x, d, n_out, loop, fps):
+    return reparametrize(x, n_frames_out=n_out, loop=loop), []
+
+
+def _run_resample(x, d, n_out, loop, fps):
+    y = resample_linear(x, n_frames_out=n_out)
+    if loop:
+        return close_loop(y), ["resample: the loop seam is closed by bending the last quarter"]
+    return y, []
+
+
+_RUNNERS = {"tile": _run_tile, "overlap-add": _run_overlap_add,
+            "lct-coefficients": _run_lct_coefficients, "cycle-splice": _run_cycle_splice,
+            "harmonic": _run_harmonic, "reparam": _run_reparam, "resample": _run_resample}
+
+
+def _last_block_note(plan: _Plan | None, n: int, n_out: int) -> list[str]:
+    if plan is not None and plan.positions.size and not plan.circular and n_out > n:
+        if np.any(plan.positions[2:] >= plan.interior) and plan.interior < plan.n_blocks_in - 1:
+            return ["the last interior block is repeated at the end (its content holds the "
+                    "clip's last cycle)"]
+    return []
+
+
+def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np.ndarray:
+    """Cyclification of a clip too short for LCT blocks (1.05 … 1.5 cycles).
+
+    Output frame ``i`` plays source frame ``u = i − k·P`` (the same phase), with
+    the whole number of cycles ``k`` that keeps ``u`` near the source time
+    ``i/s`` the output shows and inside the clip; where ``k`` changes, the two
+    candidates one cycle apart are cross-faded (C¹ smoothstep over up to a
+    quarter cycle). The first frame is kept; the content plays at its own rate.
+
+    data [shape=(c, n_frames)] → [shape=(c, n_frames_out)].
+    """
+    x = np.asarray(data, dtype=np.float64)
+    n = x.shape[1]
+    p = float(period_frames)
+    if not (n - 1 > p >= 2):
+        raise ParameterError(f"cycle_splice needs more than one cycle: {n} frames for a period "
+                             f"of {p:.4g}", parameter="period_frames")
+    i = np.arange(n_frames_out, dtype=np.float64)
+    s = n_frames_out / n
+    fade = max(1.0, min(0.25 * p, 0.5 * (n - 1 - p)))
+    # kappa: how many cycles back (forward, < 0) the output is from its source time,
+    # kept so that both cross-faded candidates lie in the clip.
+    kappa = (i - i / s) / p
+    kappa = np.clip(kappa, (i - (n - 1)) / p, (i - fade) / p)
+    kappa = np.maximum(kappa, np.minimum(0.0, (i - (n - 1)) / p))
+    k0 = np.floor(kappa)
+    frac = kappa - k0
+    # hold k0 for most of each unit; cross-fade to k0 + 1 over the fade's share of it
+    rate = max(abs(1.0 - 1.0 / s) / p, 1e-12)
+    share = min(1.0, fade * rate)
+    w = np.clip((frac - (1.0 - share)) / share, 0.0, 1.0)
+    w = w * w * (3.0 - 2.0 * w)
+    u0 = np.clip(i - k0 * p, 0.0, n - 1.0)
+    u1 = np.clip(i - (k0 + 1.0) * p, 0.0, n - 1.0)
+    y0 = np.asarray(x @ _cubic_matrix(n, u0))
+    y1 = np.asarray(x @ _cubic_matrix(n, u1))
+    return y0 * (1.0 - w) + y1 * w
+
+
+def _cadence_words(path: str, factor: float) -> str:
+    if path in _CADENCE_CHANGING and abs(factor - 1.0) > 1e-9:
+        return ("changed: steps slow down (the whole motion plays in slow motion, x"
+                f"{1 / factor:.3g} speed); feet will slide on a game's root motion"
+                if factor > 1 else
+                f"changed: steps speed up (the whole motion plays fast, x{1 / factor:.3g} "
+                "speed); feet will slide on a game's root motion")
+    return "kept: each step takes as long as in the input; cycles are repeated or skipped"
+
+
+def _root_report(y_signals: np.ndarray, out: np.ndarray, sig: _Signals, fps: float,
+                 loop_period: float | None) -> tuple[dict[str, float], dict[str, Any] | None]:
+    """The root's world velocity per position channel (units/s, over the output
+    played as a loop when it is one), and its game-engine figures."""
+    pose = sig.pose
+    if pose is None or pose.root is None or out.shape[1] < 2:
+        return {}, None
+    rows = pose.root.pos_rows
+    n_out = out.shape[1]
+    velocity = {}
+    for r in (rows[0], rows[2]):
+        steps = np.diff(out[r])
+        steps = np.append(steps, steps[-1])  # the step from the last frame on
+        velocity[pose.channels[r]] = float(steps.sum() / n_out * fps)
+    side, fwd = y_signals[rows[0]], y_signals[rows[2]]
+    info: dict[str, Any] = {
+        "joint": pose.root.joint,
+        "forward_speed_per_s": float(np.mean(fwd)),
+        "sideways_speed_per_s": float(np.mean(side)),
+        "turn_rate_deg_per_s": None,
+    }
+    if pose.root.rot is not None:
+        info["turn_rate_deg_per_s"] = float(np.mean(
+            y_signals[pose.root.rot.rows[pose.root.rot.order.index("Y")]]))
+    if loop_period is not None:
+        t = loop_period / fps
+        info["per_cycle"] = {
+            "forward": info["forward_speed_per_s"] * t,
+            "sideways": info["sideways_speed_per_s"] * t,
+            "turn_deg": None if info["turn_rate_deg_per_s"] is None
+            else info["turn_rate_deg_per_s"] * t,
+        }
+    return velocity, info
+
+
 def retime(
     data_or_motion: object,
     *,
@@ -977,7 +1383,7 @@ def retime(
     channels: Sequence[str] | None = None,
     measure: bool = True,
 ) -> RetimeResult:
-    """Change the duration of a motion, keeping its cycle, envelope and start pose.
+    """Change the duration of a motion, keeping its poses, feet, speed, turning and cadence.
 
     Parameters
     ----------
@@ -989,16 +1395,15 @@ def retime(
     duration_s : float, the output length in seconds → ``round(duration_s · fps)``
         (exactly one of ``factor``, ``frames``, ``duration_s``; the implied
         factor must lie in [0.25, 8])
-    method : {"auto", "lct", "reparam", "resample", "harmonic"} (module docstring)
+    method : {"auto", "lct", "lct-coefficients", "reparam", "resample", "harmonic"};
+        ``"lct"`` runs the LCT dilation by overlap-add (open) and
+        ``"lct-coefficients"`` the paper's own path (forward LCT, dilated
+        coefficient image, inverse LCT); ``report.path`` names what ran
     loop : bool, make the output loop seamlessly (same length)
     groups : mapping name → joint/channel names, passed to :func:`detect_cycles`
-        (reported; the block length always comes from the whole skeleton)
-    channels : sequence of str, channel names of an array input (enables the
-        Euler unwrap/wrap on ``*rotation`` rows and the ROOT trend on the first
-        joint's ``*position`` rows); a Motion brings its own
-    measure : bool, measure the output (``report.quality``, see
-        :class:`RetimeQuality`); False skips it (``report.quality`` is None),
-        for a caller that retimes many clips and reads only the data
+    channels : sequence of str, channel names of an array input (rotations as
+        rotations, the root as heading and velocity); a Motion brings its own
+    measure : bool, measure the output (``report.quality``); False skips it
 
     Returns
     -------
@@ -1007,8 +1412,8 @@ def retime(
 
     Raises
     ------
-    ParameterError for a bad factor/frames/duration_s/method/fps, or
-    ``method="lct"`` on a clip without a cycle or too short for one.
+    ParameterError for a bad factor/frames/duration_s/method/fps, or an LCT
+    method on a clip without a cycle or too short for one.
     """
     if method not in METHODS:
         raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
@@ -1017,251 +1422,93 @@ def retime(
         raise ParameterError(f"loop must be true or false, got {loop!r}", parameter="loop")
     loop = bool(loop)
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
-    n_ch, n = raw.shape
+    n = raw.shape[1]
     n_out = _output_frames(n, fps_v, factor, frames, duration_s)
-    notes: list[str] = []
-
-    # 1. continuous signals: unwrapped Euler, ROOT trend split off.
-    rot_rows = rotation_rows(names) if names is not None else np.zeros(0, dtype=np.intp)
-    rot_sel = _row_selector(rot_rows)
-    x = raw
-    if rot_rows.size and n > 1:
-        # unwrap_rotations' values (np.unwrap, period 360°), with the rotation
-        # rows found once per call (this runs on every request). Where no step
-        # exceeds 180°, np.unwrap adds exactly nothing: skipped.
-        sub = raw[rot_sel]
-        steps = sub[:, 1:] - sub[:, :-1]  # np.diff's values, without its wrapper
-        if np.abs(steps, out=steps).max() > 180.0:
-            x = np.array(raw, dtype=np.float64, copy=True)
-            x[rot_sel] = np.unwrap(sub, period=360.0, axis=-1)
-    trend_rows = np.zeros(0, dtype=np.intp)
-    trend_sel: np.ndarray | slice = trend_rows
-    velocity: dict[str, float] = {}
-    split = None
-    if names is not None:
-        split = (split_root_translation(motion) if motion is not None
-                 else split_root_translation(raw, names, fps=fps_v))
-        root = raw[_row_selector(split.rows)]  # a view when contiguous
-        if split.rows.size == 0 or (np.maximum.reduce(root, axis=1)
-                                    <= np.minimum.reduce(root, axis=1)).all():
-            # A static ROOT above the moving hips (Bandai-Namco's joint_Root):
-            # the trend belongs to the first joint whose position moves.
-            mover = _moving_position_joint(raw, names)
-            if mover is not None:
-                split = (split_root_translation(motion, joints=[mover]) if motion is not None
-                         else split_root_translation(raw, names, fps=fps_v, joints=[mover]))
-        trend_rows = split.rows
-        if trend_rows.size:
-            x = x.copy() if x is raw else x
-            trend_sel = _row_selector(trend_rows)  # a view when contiguous (x, y)
-            x[trend_sel] -= split.trend[trend_sel]
-            velocity = {names[i]: float(split.velocity_per_s[i]) for i in trend_rows}
-
-    # 2. the fundamental cycle.
-    analysis = _detect(x, fps_v, names, groups)
-    period = float(analysis.period_frames) if analysis is not None else float("nan")
-    confidence = float(analysis.confidence) if analysis is not None else 0.0
-    cyclic = bool(analysis is not None and analysis.is_cyclic and math.isfinite(period))
-    cycles_in = n / period if math.isfinite(period) and period > 0 else None
-    # A clip that is itself one loopable cycle (detect_cycles' whole-clip seam,
-    # a game's "run cycle, looping"): too short for an interior LCT block, and
-    # none is needed: the dilation of a periodic clip replicates its one-cycle
-    # packet, so whole cycles are laid end to end (loop mode: K = round(n_out/P)
-    # of them on a circle sampled at n_out frames). By cycles2, for issue 3.
-    seam_period = seam_cycles = None
-    if (cyclic and method in ("auto", "lct") and analysis is not None
-            and analysis.period_source == "seam" and analysis.seam is not None):
-        # At the full frame rate (the analysis may have run decimated).
-        seam_period = n - 1 if analysis.seam.convention == "first_equals_last" else n
-        seam_cycles = max(1, int(round(n_out / seam_period)))
-        period, plan, cycles_in = float(seam_period), None, n / seam_period
-    else:
-        # The LCT geometry (not needed for a cycle laid end to end: no blocks).
-        plan = _plan(n, n_out, period, loop=loop) if cyclic else None
-
-    chosen = method
-    if seam_period is not None:
-        chosen = "lct"
-        reason = (f"one loopable cycle: the clip's end meets its start (period {seam_period} "
-                  f"frames from the whole-clip seam, confidence {confidence:.2f}): "
-                  + (f"{seam_cycles} whole cycles on the loop" if loop else
-                     "whole cycles laid end to end (the LCT packet of a periodic clip, replicated)"))
-    elif method == "auto":
-        if not cyclic:
-            chosen = "reparam"
-            reason = (f"no reliable cycle (confidence {confidence:.2f} < {_CYCLIC_CONFIDENCE}): "
-                      "smooth spline time reparametrization (ref. [6]); frequencies scale by "
-                      f"1/{n_out / n:.4g}")
-        elif plan is None:
-            chosen = "reparam"
-            reason = (f"cyclic (period {period:.2f} frames, confidence {confidence:.2f}) but the "
-                      f"clip holds only {cycles_in:.2f} cycles; LCT dilation needs about 1.5: "
-                      "smooth spline time reparametrization (ref. [6])")
-        else:
-            chosen = "lct"
-            reason = (f"cyclic: period {period:.2f} frames, confidence {confidence:.2f}, "
-                      f"{cycles_in:.2f} cycles: LCT dilation with one-cycle blocks")
-    elif method == "lct":
-        if not math.isfinite(period):
-            raise ParameterError("method='lct' needs a cycle, and none was found in this clip",
-                                 parameter="method")
-        if plan is None:
-            plan = _plan(n, n_out, period, loop=loop)
-        if plan is None:
-            raise ParameterError(
-                f"method='lct': the clip holds {cycles_in:.2f} cycles of {period:.2f} frames; "
-                "LCT dilation needs about 1.5", parameter="method")
-        reason = "requested" + ("" if cyclic else
-                                f" (the cycle is unreliable: confidence {confidence:.2f})")
-    else:
-        reason = "requested"
-
-    # 3-6. the retime proper, on the continuous residual.
-    seam_ramp = None
-    if seam_period is not None:
-        # A least-squares line through one cycle is tilted by the oscillation
-        # (a root swaying sideways would drift away): the ROOT keeps the clip's
-        # travel per cycle, D/P per frame, instead (added back after measuring).
-        # Loop mode also closes the asset's own seam kink (spread over the cycle,
-        # which may lift a small channel past its range by about one step); an
-        # open retime plays the cycle as it is, kink and all, as a game would.
-        cycle, drift = loop_cycle(x, seam_period, travel_rows=trend_rows, close_seam=loop,
-                                    return_drift=True)
-        if trend_rows.size:
-            seam_ramp = drift[trend_rows, None] * (np.arange(n_out) / seam_period)[None, :]
-            velocity = {names[i]: velocity[names[i]] + float(drift[i]) / seam_period * fps_v
-                        for i in trend_rows}
-        if loop and seam_cycles * seam_period > n_out:
-            # Fewer frames than the cycles hold: the periodic cycle resampled in
-            # the Fourier domain, harmonic h to output bin h·K, those at or above
-            # the output's Nyquist dropped (a cubic would alias them).
-            spectrum = np.fft.rfft(cycle, axis=1)
-            top = min((seam_period - 1) // 2, -(-n_out // (2 * seam_cycles)) - 1)
-            bins = np.zeros((cycle.shape[0], n_out // 2 + 1), dtype=np.complex128)
-            bins[:, 0] = spectrum[:, 0]
-            bins[:, seam_cycles * np.arange(1, top + 1)] = spectrum[:, 1 : top + 1]
-            y = np.fft.irfft(bins * (n_out / seam_period), n=n_out, axis=1)
-            notes.append(f"one-cycle loop compressed: harmonics above {top} of the cycle "
-                         f"dropped ({n_out} frames for {seam_cycles} cycles of {seam_period})")
-        elif loop:
-            at = (np.arange(n_out) * (seam_cycles * seam_period / n_out)) % seam_period
-            y = np.asarray(cycle @ _cubic_matrix(seam_period, at, circular=True))
-        else:
-            # cycle[:, arange(n_out) % P], by whole-cycle slices (no gather).
-            y = np.empty((cycle.shape[0], n_out))
-            for lo in range(0, n_out, seam_period):
-                y[:, lo : lo + seam_period] = cycle[:, : min(seam_period, n_out - lo)]
-    elif chosen == "lct":
-        assert plan is not None
-        if (not loop and cycles_in is not None and cycles_in >= _PACE_CYCLES
-                and confidence < _PACE_MAX_CONFIDENCE):
-            # A long clip the whole-clip period fits poorly: its pace may change.
-            local = _detect_pace(x, fps_v, names, period)
-            paced = _plan(n, n_out, period, loop=False, local_periods=local) \
-                if local is not None else None
-            if paced is not None:
-                plan = paced
-                notes.append(f"pace changes: variable-rate warp from the period track (local "
-                             f"periods {local.min():.1f}–{local.max():.1f} frames), each local "
-                             "cycle one block")
-        y = _run_lct(x, plan)
-    elif chosen == "reparam":
-        plan = None
-        y = reparametrize(x, n_frames_out=n_out, loop=loop)
-    elif chosen == "resample":
-        plan = None
-        y = resample_linear(x, n_frames_out=n_out)
-        if loop:
-            y = close_loop(y)
-            notes.append("resample: the loop seam is closed by bending the last quarter")
-    else:  # harmonic
-        plan = None
-        from .harmonics import retime_harmonic
-
-        y = np.array(retime_harmonic(
-            x, fps=fps_v, n_frames_out=n_out,
-            period_frames=period if math.isfinite(period) else None, loop=loop,
-        ), dtype=np.float64)
-    if plan is not None and plan.positions.size and not plan.circular and n_out > n:
-        if np.any(plan.positions[2:] >= plan.interior) and plan.interior < plan.n_blocks_in - 1:
-            notes.append("the last interior block is repeated at the end (its content holds the "
-                         "clip's last cycle)")
-
-    # An open one-cycle retime is that cycle laid end to end: exactly periodic.
-    quality = _measure(x, y, plan, loop, y_period=seam_period if seam_period is not None and not loop
-                       else None) if measure else None
-
-    # 7. back to a motion.
-    out = y
-    if trend_rows.size and split is not None:
-        out[trend_sel] += split.trend_frames(n_out)[trend_sel]
-    if seam_ramp is not None:
-        out[trend_sel] += seam_ramp
-    if rot_rows.size:
-        # wrap_rotations' formula, in place on the fresh output: into (-180, 180].
-        if not out.flags.writeable or np.may_share_memory(out, raw):
-            # Never wrap in place an input (a method may return it as is).
-            out = np.array(out, dtype=np.float64, copy=True)
-        r = out[rot_sel]  # a view when the rows are contiguous
-        # The formula subtracts ±0 from values in [-179, 180] ((x − 180)/360
-        # lies in (−1, 0], its ceiling is ±0): for an output already in range
-        # (most: the input's angles, re-played) one pass, x + 0.0, gives the
-        # same numbers (−0.0 becomes 0.0, as x − (−0.0) makes it). The margin
-        # keeps clear of −180, where x − 180 may round to −360 and the formula
-        # moves x to x + 360.
-        if r.size and r.max() <= 180.0 and r.min() >= -179.0:
-            r += 0.0
-        else:
-            turns = r - 180.0
-            turns /= 360.0
-            np.ceil(turns, out=turns)
-            turns *= 360.0
-            r -= turns
-        out[rot_sel] = r
+    if n_out == n and not loop:
+        return _identity(raw, fps_v, motion, method, measure)
+    sig = _continuous_signals(raw, names, fps_v)                      # 1
+    d = _decide(sig, method=method, loop=loop, n_out=n_out, fps=fps_v,  # 2
+                names=names, groups=groups)
+    y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
+    y_period = d.seam_period if d.path == "tile" and not loop else None
+    quality = _measure(sig.x, y, d.plan, loop, y_period=y_period) if measure else None
+    y_signals = y.copy() if sig.pose is not None else y
+    out = _restore(y, sig, rate_scale=n / n_out if d.path in _CADENCE_CHANGING else 1.0)  # 4
+    if out is raw or np.may_share_memory(out, raw):
+        out = np.array(out, dtype=np.float64, copy=True)
     out.setflags(write=False)
-    loop_cycles = None
-    loop_period = None
+    return _report(raw, out, y_signals, sig, d, method=method, loop=loop, fps=fps_v,
+                   quality=quality, notes=list(d.notes) + notes, motion=motion)
+
+
+def _identity(raw, fps, motion, method, measure) -> RetimeResult:
+    """factor 1, open: the input back, bit for bit (no method is run)."""
+    out = np.array(raw, dtype=np.float64, copy=True)
+    out.setflags(write=False)
+    n = raw.shape[1]
+    quality = _measure(raw, out, None, False) if measure else None
+    report = RetimeReport(
+        method="identity", method_requested=method,
+        reason="factor 1: the input is returned as it is", fps=fps, n_frames_in=n,
+        n_frames_out=n, factor=1.0, duration_in_s=n / fps, duration_out_s=n / fps,
+        period_frames=None, period_s=None, cycle_confidence=0.0, is_cyclic=False,
+        cycles_in=None, block_length=None, warp_ratio=None, n_blocks_in=None, n_blocks_out=None,
+        interior_blocks=None, loop=False, loop_cycles=None, loop_period_frames=None,
+        root_velocity_per_s={}, quality=quality, path="identity",
+        cadence=_cadence_words("identity", 1.0))
+    return RetimeResult(data=out, report=report,
+                        motion=motion.with_data(out) if motion is not None else None)
+
+
+def _report(raw, out, y_signals, sig, d: _Decision, *, method, loop, fps, quality, notes,
+            motion) -> RetimeResult:
+    n, n_out = raw.shape[1], out.shape[1]
+    plan = d.plan
+    loop_cycles = loop_period = None
     if loop and plan is not None and plan.circular:
         loop_cycles = int(plan.positions.size)
+    elif loop and d.seam_period is not None:
+        loop_cycles = max(1, int(round(n_out / d.seam_period)))
+    elif loop and math.isfinite(d.period) and d.period > 0:
+        loop_cycles = max(1, int(round(n_out / d.period)))
+    if loop_cycles is not None:
         loop_period = n_out / loop_cycles
-    elif loop and seam_cycles is not None:
-        loop_cycles = seam_cycles
-        loop_period = n_out / loop_cycles
+    velocity, root_info = _root_report(y_signals, out, sig, fps,
+                                       loop_period if loop else d.period if
+                                       math.isfinite(d.period) else None)
+    finite = math.isfinite(d.period)
     report = RetimeReport(
-        method=chosen,
+        method=d.method,
         method_requested=method,
-        reason=reason,
-        fps=fps_v,
+        reason=d.reason,
+        fps=fps,
         n_frames_in=n,
         n_frames_out=n_out,
         factor=n_out / n,
-        duration_in_s=n / fps_v,
-        duration_out_s=n_out / fps_v,
-        period_frames=period if math.isfinite(period) else None,
-        period_s=period / fps_v if math.isfinite(period) else None,
-        cycle_confidence=confidence,
-        is_cyclic=cyclic,
-        cycles_in=cycles_in,
-        block_length=plan.block_length if plan is not None else seam_period,
-        warp_ratio=plan.warp_ratio if plan is not None else (
-            None if seam_period is None else
-            seam_cycles * seam_period / n_out if loop else 1.0),
-        n_blocks_in=plan.n_blocks_in if plan is not None else (
-            None if seam_period is None else 1),
-        n_blocks_out=int(plan.positions.size) if plan is not None else (
-            None if seam_period is None else
-            seam_cycles if loop else -(-n_out // seam_period)),
-        interior_blocks=plan.interior if plan is not None else (
-            None if seam_period is None else 1),
+        duration_in_s=n / fps,
+        duration_out_s=n_out / fps,
+        period_frames=d.period if finite else None,
+        period_s=d.period / fps if finite else None,
+        cycle_confidence=d.confidence,
+        is_cyclic=d.cyclic,
+        cycles_in=d.cycles_in,
+        block_length=plan.block_length if plan is not None else None,
+        warp_ratio=plan.warp_ratio if plan is not None else None,
+        n_blocks_in=plan.n_blocks_in if plan is not None else None,
+        n_blocks_out=int(plan.positions.size) if plan is not None else None,
+        interior_blocks=plan.interior if plan is not None else None,
         loop=loop,
         loop_cycles=loop_cycles,
         loop_period_frames=loop_period,
         root_velocity_per_s=velocity,
         quality=quality,
         notes=tuple(notes),
-        group_cycles={} if analysis is None else {
+        group_cycles={} if d.analysis is None else {
             name: {"period_frames": _json(g.period_frames), "confidence": float(g.confidence)}
-            for name, g in analysis.groups.items()},
+            for name, g in d.analysis.groups.items()},
+        path=d.path,
+        cadence=_cadence_words(d.path, n_out / n),
+        root_motion=root_info,
     )
-    new_motion = motion.with_data(out) if motion is not None else None
-    return RetimeResult(data=out, report=report, motion=new_motion)
+    return RetimeResult(data=out, report=report,
+                        motion=motion.with_data(out) if motion is not None else None)

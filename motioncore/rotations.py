@@ -252,6 +252,14 @@ def _closest_euler(
     primary = rotations.as_euler(order, degrees=True)
     if primary.ndim == 1:
         primary = primary[None, :]
+    return closest_euler_branch(primary, start, reference)
+
+
+def closest_euler_branch(
+    primary: np.ndarray, start: np.ndarray | None, reference: np.ndarray | None
+) -> np.ndarray:
+    """:func:`_closest_euler` from the primary Euler triples (n_frames, 3), degrees,
+    of any 3-distinct-axis order (for a caller that computed them itself)."""
     alternate = primary + np.array([180.0, 0.0, 180.0])
     alternate[:, 1] = 180.0 - primary[:, 1]
     if reference is not None:
