@@ -47,7 +47,8 @@ import numpy as np
 
 from .rotations import JointRotation, _euler_of, closest_euler_branch, joint_rotations
 
-__all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals", "root_motion_joint"]
+__all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals", "root_motion_joint",
+           "root_path_end"]
 
 # A joint whose rotation leaves its mean by more than this (degrees) keeps
 # its unwrapped Euler angles: its log map would come near the ±180° wrap.
@@ -153,7 +154,7 @@ class RootMotion:
     """
 
     joint: str
-    pos_rows: tuple[int, int, int]
+    pos_rows: tuple[int, int, int]  # x, y, z rows; −1 where the joint has no such channel
     rot: JointRotation | None
     start_xz: tuple[float, float]
     start_heading: float
@@ -182,21 +183,21 @@ class PoseSignals:
         scales them by the time-scale factor to keep the path's length."""
         if self.root is None:
             return np.zeros(0, dtype=np.intp)
-        rows = [self.root.pos_rows[0], self.root.pos_rows[2]]
+        rows = [r for r in (self.root.pos_rows[0], self.root.pos_rows[2]) if r >= 0]
         if self.root.rot is not None:
             rows.append(self.root.rot.rows[self.root.rot.order.index("Y")])
         return np.array(sorted(rows), dtype=np.intp)
 
 
 def root_motion_joint(data: np.ndarray, channels: tuple[str, ...]) -> str | None:
-    """The joint that carries the root motion: the first with three position
-    channels of which one moves (a static ROOT above moving hips, as in
-    Bandai-Namco's ``joint_Root``, passes it on), else the first with three."""
+    """The joint that carries the root motion: the first with position channels
+    of which one moves (a static ROOT above moving hips, as in Bandai-Namco's
+    ``joint_Root``, passes it on), else the first with position channels."""
     first = None
     for joint in dict.fromkeys(name.rpartition(".")[0] for name in channels):
         rows = [i for i, c in enumerate(channels)
                 if c.rpartition(".")[0] == joint and c.endswith("position")]
-        if len(rows) != 3:
+        if not rows:
             continue
         if first is None:
             first = joint
@@ -216,11 +217,15 @@ def _joint_quats(data: np.ndarray, jr: JointRotation) -> np.ndarray:
 
 
 def _steps(values: np.ndarray) -> np.ndarray:
-    """Forward differences, the last repeated (same length as ``values``)."""
+    """Forward differences, same length as ``values``: the step after the last
+    frame (not in the clip, and unused by the undo) is where the steps before
+    it lead (quadratic), so a clip whose next frame is its first has no kink."""
     if values.shape[-1] < 2:
         return np.zeros_like(values)
     d = np.diff(values, axis=-1)
-    return np.concatenate([d, d[..., -1:]], axis=-1)
+    last = 3.0 * d[..., -1:] - 3.0 * d[..., -2:-1] + d[..., -3:-2] if d.shape[-1] >= 3 \
+        else d[..., -1:]
+    return np.concatenate([d, last], axis=-1)
 
 
 def _integrate(start: float | np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -240,11 +245,13 @@ def _root_of(data: np.ndarray, channels: tuple[str, ...],
     pos = {c.rpartition(".")[2][0]: i for i, c in enumerate(channels)
            if c.rpartition(".")[0] == joint and c.endswith("position")}
     rot = joints.get(joint)
-    if rot is not None and rot.axes_used != 3:
+    if rot is not None and (rot.axes_used != 3 or "X" not in pos or "Z" not in pos):
         rot = None
     h0 = float(_heading(_joint_quats(data[:, :1], rot))[0]) if rot is not None else 0.0
-    return RootMotion(joint=joint, pos_rows=(pos["X"], pos["Y"], pos["Z"]), rot=rot,
-                      start_xz=(float(data[pos["X"], 0]), float(data[pos["Z"], 0])),
+    rows = tuple(pos.get(a, -1) for a in "XYZ")
+    return RootMotion(joint=joint, pos_rows=rows, rot=rot,  # type: ignore[arg-type]
+                      start_xz=tuple(float(data[r, 0]) if r >= 0 else 0.0  # type: ignore[arg-type]
+                                     for r in (rows[0], rows[2])),
                       start_heading=h0)
 
 
@@ -279,7 +286,9 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         x[euler_rows] = np.unwrap(x[euler_rows], period=360.0, axis=-1)
     if root is not None:
         px, py, pz = root.pos_rows
-        step_x, step_z = _steps(data[px]), _steps(data[pz])
+        zero = np.zeros(n)
+        step_x = _steps(data[px]) if px >= 0 else zero
+        step_z = _steps(data[pz]) if pz >= 0 else zero
         if root.rot is not None:
             quats = _joint_quats(data, root.rot)
             h = _heading(quats)
@@ -295,7 +304,10 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
             x[r["Z"]] = np.degrees(tilt[:, 2])
         else:
             side, fwd = step_x, step_z
-        x[px], x[pz] = side * fps, fwd * fps
+        if px >= 0:
+            x[px] = side * fps
+        if pz >= 0:
+            x[pz] = fwd * fps
     means_arr = np.array(means, dtype=np.float64).reshape(-1, 4)
     means_arr.setflags(write=False)
     first = np.array(data[:, 0], dtype=np.float64, copy=True)
@@ -319,7 +331,9 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals) -> np.ndarray:
     root = pose.root
     if root is not None:
         px, py, pz = root.pos_rows
-        side, fwd = y[px] / fps, y[pz] / fps
+        zero = np.zeros(y.shape[1])
+        side = y[px] / fps if px >= 0 else zero
+        fwd = y[pz] / fps if pz >= 0 else zero
         if root.rot is not None:
             r = {a: root.rot.rows[root.rot.order.index(a)] for a in "XYZ"}
             turn = np.radians(y[r["Y"]]) / fps
@@ -332,9 +346,29 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals) -> np.ndarray:
             step_x, step_z = c * side + s * fwd, -s * side + c * fwd
         else:
             step_x, step_z = side, fwd
-        out[px] = _integrate(root.start_xz[0], step_x)
-        out[pz] = _integrate(root.start_xz[1], step_z)
+        if px >= 0:
+            out[px] = _integrate(root.start_xz[0], step_x)
+        if pz >= 0:
+            out[pz] = _integrate(root.start_xz[1], step_z)
     return out
+
+
+def root_path_end(signals: np.ndarray, pose: PoseSignals) -> tuple[float, float]:
+    """The root's world (x, z) one frame after the last of ``signals``: the first
+    frame plus every step the rates give, the last one included (a loop's travel)."""
+    root = pose.root
+    assert root is not None
+    y = np.asarray(signals, dtype=np.float64)
+    px, _, pz = root.pos_rows
+    zero = np.zeros(y.shape[1])
+    side = y[px] / pose.fps if px >= 0 else zero
+    fwd = y[pz] / pose.fps if pz >= 0 else zero
+    if root.rot is not None:
+        turn = np.radians(y[root.rot.rows[root.rot.order.index("Y")]]) / pose.fps
+        mid = _integrate(root.start_heading, turn) + 0.5 * turn
+        c, s = np.cos(mid), np.sin(mid)
+        side, fwd = c * side + s * fwd, -s * side + c * fwd
+    return root.start_xz[0] + float(side.sum()), root.start_xz[1] + float(fwd.sum())
 
 
 def _write_euler(out: np.ndarray, quats: np.ndarray, jr: JointRotation, first: np.ndarray) -> None:

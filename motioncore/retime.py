@@ -93,7 +93,7 @@ from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import close_loop, reparametrize, resample_linear
-from .pose_signals import PoseSignals, from_pose_signals, to_pose_signals
+from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
 __all__ = [
     "METHODS",
@@ -1027,6 +1027,7 @@ class _Decision:
     plan: _Plan | None = None
     seam_period: int | None = None  # tile: the clip is one loopable cycle of this many frames
     notes: tuple[str, ...] = ()
+    rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
 
 def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: float) -> _Signals:
@@ -1038,15 +1039,11 @@ def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: flo
     return _Signals(x, pose)
 
 
-def _restore(y: np.ndarray, sig: _Signals, *, rate_scale: float) -> np.ndarray:
+def _restore(y: np.ndarray, sig: _Signals) -> np.ndarray:
     """Stage 4: back to the motion's own channels (Euler on the input's branch,
-    the root's heading and path integrated). ``rate_scale`` multiplies the root's
-    rates first (a cadence-changing method plays the path slower or faster)."""
+    the root's heading and path integrated)."""
     if sig.pose is None:
         return y
-    if rate_scale != 1.0:
-        rows = sig.pose.rate_rows
-        y[rows] *= rate_scale
     return from_pose_signals(y, sig.pose)
 
 
@@ -1062,8 +1059,8 @@ def _travel(sig: _Signals, fps: float) -> tuple[float | None, float]:
     if pose is None or pose.root is None or sig.x.shape[1] < 2:
         return None, 0.0
     px, py, pz = pose.root.pos_rows
-    height = abs(float(np.median(sig.x[py])))
-    if height <= 0:
+    height = abs(float(np.median(sig.x[py]))) if py >= 0 else 0.0
+    if height <= 0 or px < 0 or pz < 0:
         return None, 0.0
     speed = np.hypot(sig.x[px], sig.x[pz]) / height
     k = max(1, int(fps / 2))
@@ -1126,7 +1123,8 @@ def _decide(sig: _Signals, *, method: str, loop: bool, n_out: int, fps: float,
     cyclic = bool(analysis is not None and analysis.is_cyclic and math.isfinite(period))
     cycles_in = n / period if math.isfinite(period) and period > 0 else None
     base = dict(analysis=analysis, period=period, confidence=confidence, cyclic=cyclic,
-                cycles_in=cycles_in)
+                cycles_in=cycles_in,
+                rate_rows=sig.pose.rate_rows if sig.pose is not None else np.zeros(0, np.intp))
     if (cyclic and method in ("auto", "lct", "lct-coefficients") and analysis is not None
             and analysis.period_source == "seam" and analysis.seam is not None):
         seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
@@ -1221,6 +1219,10 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     k = max(1, int(round(n_out / seam)))
     src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
     cycle = loop_cycle(src, seam, close_seam=loop)
+    if loop and d.rate_rows.size:
+        # A rate's seam is a change of speed, not a jump of the path: closing it
+        # would change the travel per cycle.
+        cycle[d.rate_rows] = loop_cycle(src[d.rate_rows], seam)
     if loop and k * seam > n_out:
         # Fewer frames than the cycles hold: the periodic cycle resampled in
         # the Fourier domain, harmonic h to output bin h·K, those at or above
@@ -1345,11 +1347,13 @@ def _root_report(y_signals: np.ndarray, out: np.ndarray, sig: _Signals, fps: flo
     rows = pose.root.pos_rows
     n_out = out.shape[1]
     velocity = {}
-    for r in (rows[0], rows[2]):
-        steps = np.diff(out[r])
-        steps = np.append(steps, steps[-1])  # the step from the last frame on
-        velocity[pose.channels[r]] = float(steps.sum() / n_out * fps)
-    side, fwd = y_signals[rows[0]], y_signals[rows[2]]
+    beyond = root_path_end(y_signals, pose)  # where the frame after the last would be
+    for r, end in zip((rows[0], rows[2]), beyond):
+        if r >= 0:
+            velocity[pose.channels[r]] = float((end - out[r, 0]) / n_out * fps)
+    zero = np.zeros(n_out)
+    side = y_signals[rows[0]] if rows[0] >= 0 else zero
+    fwd = y_signals[rows[2]] if rows[2] >= 0 else zero
     info: dict[str, Any] = {
         "joint": pose.root.joint,
         "forward_speed_per_s": float(np.mean(fwd)),
@@ -1432,13 +1436,33 @@ def retime(
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
     y_period = d.seam_period if d.path == "tile" and not loop else None
     quality = _measure(sig.x, y, d.plan, loop, y_period=y_period) if measure else None
+    scale = _rate_scale(d, n, n_out, loop)
+    if sig.pose is not None and scale != 1.0:
+        y[sig.pose.rate_rows] *= scale
     y_signals = y.copy() if sig.pose is not None else y
-    out = _restore(y, sig, rate_scale=n / n_out if d.path in _CADENCE_CHANGING else 1.0)  # 4
+    out = _restore(y, sig)                                              # 4
     if out is raw or np.may_share_memory(out, raw):
         out = np.array(out, dtype=np.float64, copy=True)
     out.setflags(write=False)
     return _report(raw, out, y_signals, sig, d, method=method, loop=loop, fps=fps_v,
                    quality=quality, notes=list(d.notes) + notes, motion=motion)
+
+
+def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
+    """What the root's rates are multiplied by before the path is integrated:
+    a cadence-changing method plays the path slower or faster (n / n_out); a
+    loop of K cycles in n_out frames keeps the per-cycle travel and turn
+    (K·P / n_out: its pace, within half a cycle over K of 1)."""
+    if d.path in _CADENCE_CHANGING:
+        return n / n_out
+    period = float(d.seam_period) if d.seam_period is not None else d.period
+    if loop and math.isfinite(period) and period > 0:
+        if d.plan is not None and d.plan.circular:
+            k = int(d.plan.positions.size)
+        else:
+            k = max(1, int(round(n_out / period)))
+        return k * period / n_out
+    return 1.0
 
 
 def _identity(raw, fps, motion, method, measure) -> RetimeResult:

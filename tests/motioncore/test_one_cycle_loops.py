@@ -32,6 +32,12 @@ def _assert_seamless(motion_in: Motion, result, *, bar: bool = True) -> None:
     from their own neighbours (continuous velocity), and, with ``bar``, it is at most
     1.1× the largest ordinary step (quality.loop_seam, every moving channel)."""
     residual = _residual(motion_in, result)
+    # The root's rotation carries its heading, a turning rate integrated over
+    # the loop (issue 12): a game applies the per-loop turn as root motion
+    # (report.root_motion["per_cycle"]["turn_deg"]), so its seam is not judged here.
+    root = (result.report.root_motion or {}).get("joint")
+    residual = residual[[c.rpartition(".")[0] != root or not c.endswith("rotation")
+                         for c in motion_in.channels]]
     # channels that move at least half a degree (or unit), as bench/retime_quality
     # counts them: below that, rounding noise of static offsets
     residual = residual[np.ptp(residual, axis=1) >= 0.5]
@@ -60,7 +66,9 @@ def test_factor_two_tiles_the_cycle_and_keeps_walking(duplicate_last: bool) -> N
     assert result.data.shape == (motion.n_channels, n_out)
     assert report.method == "lct" and report.period_frames == period
     assert "one loopable cycle" in report.reason
-    assert report.block_length == period
+    # Issue 13: tiling computes no LCT, and the report says so (it used to call
+    # this "lct" with invented block geometry, block_length = P, 1 block).
+    assert report.path == "tile" and report.block_length is None and report.n_blocks_in is None
     # The analytic continuation: the same generator on frames 0 … n_out−1.
     expected = _one_cycle_skeleton(n_out, period, travel_per_cycle=TRAVEL).data
     rotations = np.array([c.endswith("rotation") for c in motion.channels])
@@ -75,8 +83,9 @@ def test_factor_two_tiles_the_cycle_and_keeps_walking(duplicate_last: bool) -> N
     z = motion.channel_index("Hips.Zposition")
     assert np.all(np.diff(result.data[z]) > 0)  # keeps walking forward
     assert report.root_velocity_per_s["Hips.Zposition"] == pytest.approx(
-        TRAVEL / period * motion.fps, rel=1e-9 if duplicate_last else 2e-3)
-    assert abs(report.root_velocity_per_s["Hips.Xposition"]) < (1e-9 if duplicate_last else 0.1)
+        TRAVEL / period * motion.fps, rel=2e-3)  # the mean over 50 frames (2.08 cycles), sway included
+    # (the mean over 2.08 cycles: the sideways sway's part cycle is in it)
+    assert abs(report.root_velocity_per_s["Hips.Xposition"]) < 0.5
 
 
 @pytest.mark.parametrize("factor,duration_s", [(None, 3.7), (0.5, None), (2.0, None), (3.3, None)])
@@ -132,7 +141,10 @@ def test_service_benchmark_clip_is_one_cycle_and_loops_in_whole_cycles() -> None
     # one cycle later the pose is the first one again (the period is kept; the
     # root's travel per cycle read off the steps beside the seam, to 1e-3)
     rotations = np.array([c.endswith("rotation") for c in motion.channels])
-    np.testing.assert_allclose(plain.data[rotations, 120], motion.data[rotations, 0], atol=1e-9)
+    # (the root's heading, a turning rate, is read off the steps beside the seam too)
+    np.testing.assert_allclose(plain.data[rotations, 120], motion.data[rotations, 0], atol=1e-3)
+    np.testing.assert_allclose(plain.data[rotations, 120][3:], motion.data[rotations, 0][3:],
+                               atol=1e-9)
     np.testing.assert_allclose(plain.data[~rotations, 120], motion.data[~rotations, 0], atol=1e-3)
 
 
@@ -166,8 +178,13 @@ def test_corpus_one_cycle_clips_retime_in_whole_cycles(corpus_dir, local_file: s
     assert doubled.data.shape[1] == 2 * motion.n_frames
     # the cycle is kept: one period later the pose is the first one again
     rotations = np.array([c.endswith("rotation") for c in motion.channels])
+    # (the root's heading is a turning rate now: it advances by the clip's own
+    # per-cycle turn, under a degree on these assets; every other joint exactly)
+    root = np.array([c.rpartition(".")[0] == doubled.report.root_motion["joint"]
+                     for c in motion.channels])
     turned = (doubled.data[rotations, p] - motion.data[rotations, 0] + 180.0) % 360.0 - 180.0
-    assert np.abs(turned).max() < 1e-6
+    assert np.abs(turned[~root[rotations]]).max() < 1e-6
+    assert np.abs(turned[root[rotations]]).max() < 1.0
     for kwargs in ({"duration_s": 3.7}, {"factor": 0.5}, {"factor": 2.0}, {"factor": 3.3}):
         looped = retime(motion, loop=True, **kwargs)
         n_out = (int(round(3.7 * motion.fps)) if "duration_s" in kwargs
@@ -184,6 +201,9 @@ def test_corpus_one_cycle_clips_retime_in_whole_cycles(corpus_dir, local_file: s
         # Bandai: the root keeps running forward at its speed
         row = split.rows[np.argmax(np.ptp(motion.data[split.rows], axis=1))]
         looped = retime(motion, duration_s=3.7, loop=True)
-        speed = (motion.data[row, -1] - motion.data[row, 0]) / (p / motion.fps)
+        # Issue 12: a loop keeps the root's per-cycle travel (its K cycles take
+        # n_out frames, within half a cycle of K·P, so its speed may differ by that)
+        per_cycle = motion.data[row, -1] - motion.data[row, 0]
         travelled = looped.data[row, -1] - looped.data[row, 0]
-        assert travelled == pytest.approx(speed * (looped.data.shape[1] - 1) / motion.fps, rel=0.01)
+        n_out, k = looped.data.shape[1], looped.report.loop_cycles
+        assert travelled == pytest.approx(k * per_cycle * (n_out - 1) / n_out, rel=0.01)

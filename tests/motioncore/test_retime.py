@@ -194,9 +194,11 @@ def test_root_keeps_walking_forward_and_euler_is_written_back_valid() -> None:
     assert hips_x[-1] - hips_x[0] == pytest.approx(2 * (motion.data[0, -1] - motion.data[0, 0]),
                                                     rel=0.02)
     rot = [i for i, c in enumerate(out.channels) if c.endswith("rotation")]
-    assert np.all(out.data[rot] > -180.0) and np.all(out.data[rot] <= 180.0)
-    # the yaw crossing ±180° is retimed as one smooth path, not a 360° jump
-    yaw = np.unwrap(out.data[3], period=360.0)
+    # Euler written on the branch that follows the input's first frame: no
+    # channel jumps by 360° (the yaw crossing ±180° is one smooth path)
+    assert np.abs(out.data[rot, 0] - before[rot, 0]).max() < 1e-6
+    assert np.abs(np.diff(out.data[rot], axis=1)).max() < 90.0
+    yaw = out.data[3]
     assert np.abs(np.diff(yaw)).max() <= 1.02 * np.abs(np.diff(np.unwrap(before[3], period=360))).max()
     assert result.report.root_velocity_per_s["Hips.Xposition"] == pytest.approx(150.0, rel=0.01)
 
@@ -340,12 +342,12 @@ def test_static_root_above_moving_hips_gets_the_trend() -> None:
 
 @pytest.mark.parametrize("method", ["auto", "lct", "reparam", "resample", "harmonic"])
 @pytest.mark.parametrize("factor", [1.0, 2.0])
-def test_rotation_rows_are_wrapped_in_the_output_and_the_input_array_is_untouched(
+def test_rotation_rows_stay_on_the_inputs_branch_and_the_input_array_is_untouched(
     method: str, factor: float
 ) -> None:
-    # Rotations only (no ROOT trend, no copy made for it) and no step past 180°
-    # (nothing to unwrap),
-    # but beyond ±180° in value: the output is wrapped, the caller's array not.
+    # Beyond ±180° in value. Issue 12: the output follows the input's branch
+    # (no 360° jump; it was wrapped into (−180, 180] before, which made one
+    # wherever a channel crossed ±180°); factor 1 is the input itself.
     t = np.arange(240)
     x = np.stack([100.0 + 150.0 * np.sin(2 * np.pi * t / 40.0),
                   -120.0 + 90.0 * np.cos(2 * np.pi * t / 40.0),
@@ -356,6 +358,8 @@ def test_rotation_rows_are_wrapped_in_the_output_and_the_input_array_is_untouche
     assert np.array_equal(x, before)
     out = np.asarray(result.data)
     assert out.shape == (3, round(240 * factor))
-    assert np.all(out > -180.0) and np.all(out <= 180.0)
-    # the wrapped output unwraps back to the same smooth path's range
-    assert np.unwrap(out[0], period=360.0).max() > 180.0
+    if factor == 1.0:
+        np.testing.assert_array_equal(out, x)
+    np.testing.assert_allclose(out[:, 0], x[:, 0], atol=1e-6)
+    assert np.abs(np.diff(out, axis=1)).max() < 60.0
+    assert out[0].max() > 180.0

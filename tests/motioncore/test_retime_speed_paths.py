@@ -86,19 +86,19 @@ def test_with_data_keeps_the_checks_that_matter() -> None:
         Motion(m.data, m.channels[::-1], m.frame_time, skeleton=m.skeleton)
 
 
-def test_retime_leaves_angles_in_range_as_the_wrap_formula_does() -> None:
-    # In-range angles skip the wrap's passes: the same numbers, −0.0 → 0.0 included.
+def test_retime_at_factor_one_gives_the_input_back_bit_for_bit() -> None:
+    # Issue 12: factor 1 (open) returns the input for every method; the output
+    # is no longer wrapped into (−180, 180] (its branch follows the input's).
     m = _motion()
     data = np.array(m.data)
     data[4] = 0.0
     data[4, ::2] = -0.0
     data[5, 7] = -179.5
     data[6, 9] = 180.0
-    res = retime(m.with_data(data), factor=1.0, method="resample")
-    r = res.data[3:]
-    np.testing.assert_array_equal(r, r - 360.0 * np.ceil((r - 180.0) / 360.0))
-    assert not np.signbit(res.data[4]).any()
-    assert r.max() <= 180.0 and r.min() > -180.0
+    for method in ("auto", "lct", "reparam", "resample", "harmonic"):
+        res = retime(m.with_data(data), factor=1.0, method=method)
+        np.testing.assert_array_equal(res.data, data)
+        assert res.report.path == "identity"
 
 
 @pytest.mark.parametrize("size", [1, 2, 3, 10, 11, 96, 97, 300])
