@@ -485,12 +485,14 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
 
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
-          local_periods: np.ndarray | None = None) -> _Plan | None:
+          local_periods: np.ndarray | None = None, nearest: bool = False) -> _Plan | None:
     """Block geometry, or None when the clip is too short for one interior block.
 
     ``local_periods`` [shape=(n_frames,)] (open clips only): the period at
     each input frame, for a variable-rate warp ``u(t) = ∫ N / P(t) dt`` that
     gives every local cycle ``N`` samples (module docstring, step 3).
+    ``nearest``: each open output block takes the nearest source block instead
+    of a linear mix of the two nearest (a skeleton's poses).
     """
     if not math.isfinite(period_frames) or period_frames < 2:
         return None
@@ -562,6 +564,11 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     u_centre = q + ((j + 0.5) * n_block - q) / s
     raw = u_centre / n_block - 0.5
     positions = np.clip(raw, first, interior)
+    if nearest:
+        # Whole blocks only: a mix of two cycles at one phase is a pose the input
+        # never had (pose novelty 0.45 → 0.05 on the PFNN walk ×2), though it
+        # stretches an envelope in steps of a cycle rather than smoothly.
+        positions = np.round(positions)
     positions[0] = 0.0
     # Output block 1 is source block 1 (consecutive to block 0: exact) unless a
     # compression (s < 1) already points it further on and the first frame
@@ -1174,12 +1181,13 @@ def _decide(sig: _Signals, *, method: str, loop: bool, n_out: int, fps: float,
     if method != "auto":
         why = "requested; " + why
     notes: list[str] = []
-    plan = _plan(n, n_out, period, loop=loop)
+    nearest = sig.pose is not None
+    plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
     if plan is not None and not loop and cycles_in is not None and (
             cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE or not cyclic):
         if local is None:
             local = _detect_pace(x, fps, names, period)
-        paced = _plan(n, n_out, period, loop=False, local_periods=local) \
+        paced = _plan(n, n_out, period, loop=False, local_periods=local, nearest=nearest) \
             if local is not None else None
         if paced is not None:
             plan = paced
@@ -1291,11 +1299,14 @@ def _last_block_note(plan: _Plan | None, n: int, n_out: int) -> list[str]:
 def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np.ndarray:
     """Cyclification of a clip too short for LCT blocks (1.05 … 1.5 cycles).
 
-    Output frame ``i`` plays source frame ``u = i − k·P`` (the same phase), with
-    the whole number of cycles ``k`` that keeps ``u`` near the source time
-    ``i/s`` the output shows and inside the clip; where ``k`` changes, the two
-    candidates one cycle apart are cross-faded (C¹ smoothstep over up to a
-    quarter cycle). The first frame is kept; the content plays at its own rate.
+    The output plays the clip at its own rate, from its first frame: output
+    frame ``i`` shows source frame ``u = i − k·P`` for a whole number of
+    cycles ``k``. ``k`` starts at 0 and steps by one (a jump of one cycle back,
+    or on when compressing, to the same phase) when the source time ``i/s``
+    the output stands for has drifted half a cycle from ``u``, or when ``u``
+    would run past the clip's end; each step is a cross-fade (C¹ smoothstep)
+    over ``F = min(P/4, n − 1 − P)`` frames between the two frames one cycle
+    apart, so both always lie in the clip.
 
     data [shape=(c, n_frames)] → [shape=(c, n_frames_out)].
     """
@@ -1305,25 +1316,30 @@ def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np
     if not (n - 1 > p >= 2):
         raise ParameterError(f"cycle_splice needs more than one cycle: {n} frames for a period "
                              f"of {p:.4g}", parameter="period_frames")
-    i = np.arange(n_frames_out, dtype=np.float64)
     s = n_frames_out / n
-    fade = max(1.0, min(0.25 * p, 0.5 * (n - 1 - p)))
-    # kappa: how many cycles back (forward, < 0) the output is from its source time,
-    # kept so that both cross-faded candidates lie in the clip.
-    kappa = (i - i / s) / p
-    kappa = np.clip(kappa, (i - (n - 1)) / p, (i - fade) / p)
-    kappa = np.maximum(kappa, np.minimum(0.0, (i - (n - 1)) / p))
-    k0 = np.floor(kappa)
-    frac = kappa - k0
-    # hold k0 for most of each unit; cross-fade to k0 + 1 over the fade's share of it
-    rate = max(abs(1.0 - 1.0 / s) / p, 1e-12)
-    share = min(1.0, fade * rate)
-    w = np.clip((frac - (1.0 - share)) / share, 0.0, 1.0)
-    w = w * w * (3.0 - 2.0 * w)
-    u0 = np.clip(i - k0 * p, 0.0, n - 1.0)
-    u1 = np.clip(i - (k0 + 1.0) * p, 0.0, n - 1.0)
-    y0 = np.asarray(x @ _cubic_matrix(n, u0))
-    y1 = np.asarray(x @ _cubic_matrix(n, u1))
+    fade = max(1, int(min(0.25 * p, n - 1 - p)))
+    last = n - 1.0
+    u_from = np.empty(n_frames_out)
+    u_to = np.empty(n_frames_out)
+    w = np.zeros(n_frames_out)
+    k, target, start = 0, 0, -1  # current cycle offset; the one faded to; fade start
+    for i in range(n_frames_out):
+        if start >= 0 and i - start >= fade:
+            k, start = target, -1
+        u = i - k * p
+        if start < 0:
+            drift = (i - i / s) / p - k  # cycles the output is ahead (> 0) of its source time
+            if (drift > 0.5 or u + fade > last) and u - p >= 0.0:
+                target, start = k + 1, i
+            elif drift < -0.5 and u + p + fade <= last:
+                target, start = k - 1, i
+        u_from[i] = u
+        u_to[i] = i - target * p if start >= 0 else u
+        if start >= 0:
+            f = (i - start + 1) / (fade + 1)
+            w[i] = f * f * (3.0 - 2.0 * f)
+    y0 = np.asarray(x @ _cubic_matrix(n, np.clip(u_from, 0.0, last)))
+    y1 = np.asarray(x @ _cubic_matrix(n, np.clip(u_to, 0.0, last)))
     return y0 * (1.0 - w) + y1 * w
 
 
