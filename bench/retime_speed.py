@@ -4,15 +4,20 @@ Printed side by side from the same run (ratios hold on a noisy machine,
 absolute times do not):
 
 - the floor: one forward + inverse ``scipy.fft.dct`` type 4 over the same array;
-- ``motioncore.retime(x, fps=120, factor=2)``: cycle detection, the LCT
-  dilation and the quality report included (what every API call pays);
-  and its parts: ``detect_cycles`` as retime calls it, the dilation alone;
+- ``motioncore.retime(x, fps=120, factor=2, channels=names)``: a skeleton's
+  layout (a root with 6 channels, 30 joints × 3 rotations), so the rotations
+  are retimed as rotations and the root as heading and velocity
+  (:mod:`motioncore.pose_signals`); cycle detection, the dilation and the
+  quality report included (what every API call pays); and its parts: the
+  continuous signals and their undo, ``detect_cycles`` as retime calls it, the
+  open LCT dilation alone (overlap-add: its time-domain form, no transform);
+  ``--bare`` times the same array without channel names (scalar rows);
 - pytsmod WSOLA with a window of one cycle (the best audio peer).
 
-Goals: retime ≤ 8× the floor; peak memory (tracemalloc, everything allocated
+Goals: retime ≤ 20× the floor (issue 12, rotations included); peak memory (tracemalloc, everything allocated
 during the call, output included) ≤ 4× the input array.
 
-Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola]
+Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola] [--bare]
 """
 
 from __future__ import annotations
@@ -43,6 +48,15 @@ def clip(seed: int = 0) -> np.ndarray:
     return x + rng.uniform(-90, 90, (N_CHANNELS, 1))
 
 
+def channel_names() -> list[str]:
+    """A BVH skeleton's layout for the 96 rows: Hips with 6 channels, J1 … J30 with 3."""
+    names = [f"Hips.{c}" for c in ("Xposition", "Yposition", "Zposition",
+                                   "Zrotation", "Xrotation", "Yrotation")]
+    names += [f"J{j}.{a}rotation" for j in range(1, 31) for a in "ZXY"]
+    assert len(names) == N_CHANNELS
+    return names
+
+
 def best_of(fn, repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
@@ -56,23 +70,34 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--no-wsola", action="store_true")
+    parser.add_argument("--bare", action="store_true", help="no channel names (scalar rows)")
     args = parser.parse_args(argv)
     x = clip()
-    retime(x, fps=FPS, factor=2.0)  # warm-up (imports, FFT plans)
+    names = None if args.bare else channel_names()
+    x[2] += np.arange(N_FRAMES) * (150.0 / FPS)  # the root walks forward, 150 units/s
+    retime(x, fps=FPS, factor=2.0, channels=names)  # warm-up (imports, FFT plans)
 
     def floor() -> None:
         scipy.fft.idct(scipy.fft.dct(x, type=4, axis=-1), type=4, axis=-1)
 
     retime_mod = sys.modules["motioncore.retime"]
-    result = retime(x, fps=FPS, factor=2.0)
+    result = retime(x, fps=FPS, factor=2.0, channels=names)
     plan = retime_mod._plan(N_FRAMES, 2 * N_FRAMES, result.report.period_frames, loop=False)
+    key = None if names is None else tuple(names)
+    signals = getattr(retime_mod, "_continuous_signals", None)
+
+    def continuous() -> None:
+        if signals is not None and key is not None:
+            sig = signals(x, key, FPS)
+            retime_mod._restore(np.array(sig.x), sig)
 
     # Interleave the timings so a burst of load on the machine hits all of them.
-    t_floor = t_retime = t_detect = t_dilate = float("inf")
+    t_floor = t_retime = t_detect = t_dilate = t_signals = float("inf")
     for _ in range(args.repeat):
         t_floor = min(t_floor, best_of(floor, 1))
-        t_retime = min(t_retime, best_of(lambda: retime(x, fps=FPS, factor=2.0), 1))
-        t_detect = min(t_detect, best_of(lambda: retime_mod._detect(x, FPS, None, None), 1))
+        t_retime = min(t_retime, best_of(lambda: retime(x, fps=FPS, factor=2.0, channels=names), 1))
+        t_signals = min(t_signals, best_of(continuous, 1))
+        t_detect = min(t_detect, best_of(lambda: retime_mod._detect(x, FPS, key, None), 1))
         t_dilate = min(t_dilate, best_of(lambda: retime_mod._run_lct(x, plan), 1))
     t_wsola = float("nan")
     if not args.no_wsola:
@@ -87,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             pass
 
     tracemalloc.start()
-    retime(x, fps=FPS, factor=2.0)
+    retime(x, fps=FPS, factor=2.0, channels=names)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
 
@@ -95,13 +120,19 @@ def main(argv: list[str] | None = None) -> int:
     print(f"retime speed — x {x.shape} float64 ({x.nbytes / 1e6:.1f} MB), factor 2, "
           f"best of {args.repeat}")
     print(f"  detected period {rep.period_frames:.3f} frames (true {PERIOD}), "
-          f"block {rep.block_length}, method {rep.method}")
+          f"block {rep.block_length}, path {getattr(rep, 'path', rep.method)}, "
+          f"{'bare rows' if names is None else 'skeleton layout (rotations as rotations)'}")
     print(f"  floor: scipy.fft.dct+idct type 4     {1e3 * t_floor:8.1f} ms   1.0×")
     print(f"  motioncore.retime (all included)     {1e3 * t_retime:8.1f} ms "
-          f"{t_retime / t_floor:5.1f}×   goal ≤ 8×: {'PASS' if t_retime <= 8 * t_floor else 'FAIL'}")
+          f"{t_retime / t_floor:5.1f}×   goal ≤ 20×: {'PASS' if t_retime <= 20 * t_floor else 'FAIL'}")
+    if names is not None and signals is not None:
+        print(f"    of which continuous signals + undo {1e3 * t_signals:8.1f} ms "
+              f"{t_signals / t_floor:5.1f}×")
+    else:
+        t_signals = 0.0
     print(f"    of which detect_cycles             {1e3 * t_detect:8.1f} ms {t_detect / t_floor:5.1f}×")
-    print(f"    of which LCT dilation              {1e3 * t_dilate:8.1f} ms {t_dilate / t_floor:5.1f}×")
-    rest = t_retime - t_detect - t_dilate
+    print(f"    of which overlap-add dilation      {1e3 * t_dilate:8.1f} ms {t_dilate / t_floor:5.1f}×")
+    rest = t_retime - t_detect - t_dilate - t_signals
     print(f"    rest (report, checks)              {1e3 * max(rest, 0.0):8.1f} ms"
           + ("   (within the timing noise)" if rest <= 0 else ""))
     if np.isfinite(t_wsola):

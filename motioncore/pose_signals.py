@@ -26,17 +26,19 @@ method runs, :func:`to_pose_signals` rewrites the rows of a motion in place
 
 :func:`from_pose_signals` undoes it for any number of frames: the heading is
 integrated from the turning rate, the path from the heading-frame velocity,
-rotations come back through scipy and are written in each joint's own Euler
+rotations come back as quaternions and are written in each joint's own Euler
 order on the branch that follows the one before in time, starting on the
 input's first frame (no 360° jumps). Round trip: ``from(to(x)) == x`` to
 rounding (about 1e-12 relative).
 
 Shapes: data (n_channels, n_frames), time last; degrees for rotation rows.
 
-The quaternion arithmetic is plain NumPy (scalar-last ``(x, y, z, w)`` as
-scipy writes it, checked against ``scipy.spatial.transform.Rotation`` in the
-tests): scipy's ``from_euler`` costs about 2.5 µs per rotation, 18 ms per
-joint of a 7200-frame clip, more than the whole retime of its rows.
+The quaternion arithmetic is plain NumPy on component-first arrays (``q[0:3]``
+the vector part x, y, z and ``q[3]`` the scalar w, as scipy orders them, any
+trailing shape such as (n_joints, n_frames)), checked against
+``scipy.spatial.transform.Rotation`` in the tests: scipy's ``from_euler`` costs
+about 2.5 µs per rotation (18 ms per joint of a 7200-frame clip), and every
+joint sharing an Euler order is converted in one batch here.
 """
 
 from __future__ import annotations
@@ -45,10 +47,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import JointRotation, _euler_of, closest_euler_branch, joint_rotations
+from .rotations import JointRotation, joint_rotations
 
-__all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals", "root_motion_joint",
-           "root_path_end"]
+__all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
+           "root_motion_joint", "root_path_end"]
 
 # A joint whose rotation leaves its mean by more than this (degrees) keeps
 # its unwrapped Euler angles: its log map would come near the ±180° wrap.
@@ -56,126 +58,222 @@ _MAX_LOG_DEG = 150.0
 
 
 # ---------------------------------------------------------------------------
-# quaternions, scalar-last (x, y, z, w), arrays of shape (n, 4)
+# quaternions, component first: q [shape=(4, ...)] = (x, y, z, w)
 # ---------------------------------------------------------------------------
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p·q`` (rotation q first, then p), broadcasting."""
-    px, py, pz, pw = np.moveaxis(p, -1, 0)
-    qx, qy, qz, qw = np.moveaxis(q, -1, 0)
+    px, py, pz, pw = p
+    qx, qy, qz, qw = q
     return np.stack([pw * qx + px * qw + py * qz - pz * qy,
                      pw * qy - px * qz + py * qw + pz * qx,
                      pw * qz + px * qy - py * qx + pz * qw,
-                     pw * qw - px * qx - py * qy - pz * qz], axis=-1)
+                     pw * qw - px * qx - py * qy - pz * qz])
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+    return np.concatenate([-q[:3], q[3:]])
 
 
 def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
-    """Intrinsic Euler ``order`` ("ZXY": R = Rz·Rx·Ry), angles (n, 3) in degrees."""
+    """Intrinsic Euler ``order`` ("ZXY": R = Rz·Rx·Ry), angles [shape=(3, ...)] in degrees."""
     half = np.radians(degrees) * 0.5
     out = None
     for k, axis in enumerate(order):
-        q = np.zeros((half.shape[0], 4))
-        q[:, "XYZ".index(axis)] = np.sin(half[:, k])
-        q[:, 3] = np.cos(half[:, k])
+        q = np.zeros((4,) + half.shape[1:])
+        q["XYZ".index(axis)] = np.sin(half[k])
+        q[3] = np.cos(half[k])
         out = q if out is None else quat_mul(out, q)
     return out
 
 
+def _matrix_element(q: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Element (a, b) of the rotation matrix of unit quaternions q."""
+    if a == b:
+        o1, o2 = (c for c in range(3) if c != a)
+        return 1.0 - 2.0 * (q[o1] * q[o1] + q[o2] * q[o2])
+    c = 3 - a - b
+    sign = -1.0 if (a, b) in ((0, 1), (1, 2), (2, 0)) else 1.0
+    return 2.0 * (q[a] * q[b] + sign * q[c] * q[3])
+
+
 def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
-    """Intrinsic Euler angles (n, 3), degrees, of unit quaternions, middle angle in
-    [−90°, 90°] (scipy's primary triple for distinct axes)."""
+    """Intrinsic Euler angles [shape=(3, ...)], degrees, of unit quaternions, the
+    middle angle in [−90°, 90°] (scipy's primary triple for distinct axes)."""
     i, j, k = ("XYZ".index(a) for a in order)
     e = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
-    m = quat_matrix(q)
-    b = np.arcsin(np.clip(e * m[:, i, k], -1.0, 1.0))
-    a = np.arctan2(-e * m[:, j, k], m[:, k, k])
-    c = np.arctan2(-e * m[:, i, j], m[:, i, i])
+    m_ik = _matrix_element(q, i, k)
+    b = np.arcsin(np.clip(e * m_ik, -1.0, 1.0))
+    a = np.arctan2(-e * _matrix_element(q, j, k), _matrix_element(q, k, k))
+    c = np.arctan2(-e * _matrix_element(q, i, j), _matrix_element(q, i, i))
     # Gimbal lock (|b| = 90°): a and c turn about one axis; put it all in a.
-    lock = np.abs(m[:, i, k]) > 1.0 - 1e-12
+    lock = np.abs(m_ik) > 1.0 - 1e-12
     if lock.any():
-        a[lock] = np.arctan2(e * m[lock, k, j], m[lock, j, j])
-        c[lock] = 0.0
-    return np.degrees(np.stack([a, b, c], axis=1))
-
-
-def quat_matrix(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=1)
+        a = np.where(lock, np.arctan2(e * _matrix_element(q, k, j), _matrix_element(q, j, j)), a)
+        c = np.where(lock, 0.0, c)
+    return np.degrees(np.stack([a, b, c]))
 
 
 def quat_log(q: np.ndarray) -> np.ndarray:
-    """Rotation vectors (n, 3), radians, angle in [0, π] (the w ≥ 0 sign)."""
-    q = np.where(q[:, 3:] < 0, -q, q)
-    v = q[:, :3]
-    norm = np.linalg.norm(v, axis=1)
-    angle = 2.0 * np.arctan2(norm, q[:, 3])
-    scale = np.where(norm > 1e-12, angle / np.where(norm > 1e-12, norm, 1.0), 2.0 / q[:, 3])
-    return v * scale[:, None]
+    """Rotation vectors [shape=(3, ...)], radians, angle in [0, π] (the w ≥ 0 sign)."""
+    q = np.where(q[3] < 0, -q, q)
+    norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    angle = 2.0 * np.arctan2(norm, q[3])
+    small = norm <= 1e-12
+    scale = np.where(small, 2.0 / q[3], angle / np.where(small, 1.0, norm))
+    return q[:3] * scale
 
 
 def quat_exp(rotvec: np.ndarray) -> np.ndarray:
-    """Unit quaternions (n, 4) of rotation vectors (n, 3), radians."""
-    angle = np.linalg.norm(rotvec, axis=1)
-    # sin(θ/2)/θ = ½·sinc(θ/2π), finite at θ = 0
-    out = np.empty((rotvec.shape[0], 4))
-    out[:, :3] = rotvec * (0.5 * np.sinc(angle / (2.0 * np.pi)))[:, None]
-    out[:, 3] = np.cos(0.5 * angle)
-    return out
+    """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians."""
+    angle = np.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
+    half = 0.5 * angle
+    # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
+    small = angle < 1e-8
+    scale = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, angle))
+    return np.concatenate([rotvec * scale, np.cos(half)[None]])
 
 
 def quat_mean(q: np.ndarray) -> np.ndarray:
-    """Chordal L2 mean (``Rotation.mean``): the top eigenvector of Σ q qᵀ, w ≥ 0."""
-    _, vecs = np.linalg.eigh(q.T @ q)
-    mean = vecs[:, -1]
-    return -mean if mean[3] < 0 else mean
+    """Chordal L2 mean over the last axis (``Rotation.mean``): the top eigenvector
+    of Σ q qᵀ, w ≥ 0. q [shape=(4, n_joints, n_frames)] → [shape=(4, n_joints)]."""
+    scatter = np.einsum("ajt,bjt->jab", q, q)
+    _, vecs = np.linalg.eigh(scatter)
+    mean = vecs[:, :, -1].T
+    return np.where(mean[3] < 0, -mean, mean)
 
 
 def _yaw_quat(h: np.ndarray) -> np.ndarray:
-    out = np.zeros((h.shape[0], 4))
-    out[:, 1], out[:, 3] = np.sin(0.5 * h), np.cos(0.5 * h)
+    zero = np.zeros_like(h)
+    return np.stack([zero, np.sin(0.5 * h), zero, np.cos(0.5 * h)])
+
+
+def _unwrap_degrees(angles: np.ndarray) -> np.ndarray:
+    """``np.unwrap(angles, period=360, axis=-1)``'s values (to ties at exactly
+    ±180°), in three passes: the turns each step needs, their running sum."""
+    turns = np.diff(angles, axis=-1)
+    turns /= -360.0
+    np.round(turns, out=turns)
+    out = angles.copy()
+    np.cumsum(turns, axis=-1, out=turns)
+    turns *= 360.0
+    out[..., 1:] += turns
     return out
 
 
+def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Euler angles continuous in time from the primary triples [shape=(3, J, n)]
+    (degrees), starting nearest ``start`` [shape=(3, J)]: each frame takes the
+    triple, ``(a, b, c)`` or ``(a+180, 180−b, c+180)``, and the turns of 360°
+    that follow the frame before (:func:`motioncore.rotations.closest_euler_branch`,
+    batched over joints)."""
+    n = primary.shape[-1]
+    # Fast path (most joints: the primary triples are continuous already): no
+    # step over 90°, or none once unwrapped, the start on the primary branch.
+    largest = np.abs(np.diff(primary, axis=-1)).max(axis=(0, 2)) if n > 1 \
+        else np.zeros(primary.shape[1])
+    plain = primary
+    if (largest >= 90.0).any():
+        plain = _unwrap_degrees(primary)
+        largest = np.abs(np.diff(plain, axis=-1)).max(axis=(0, 2))
+    smooth = largest < 90.0
+    alt0 = primary[:, :, 0] + np.array([180.0, 0.0, 180.0])[:, None]
+    alt0[1] = 180.0 - primary[1, :, 0]
+    d_prim = np.abs(np.remainder(primary[:, :, 0] - start + 180.0, 360.0) - 180.0).sum(axis=0)
+    d_alt = np.abs(np.remainder(alt0 - start + 180.0, 360.0) - 180.0).sum(axis=0)
+    smooth &= d_prim <= d_alt
+    out = plain + 360.0 * np.round((start - plain[..., 0]) / 360.0)[..., None]
+    if smooth.all():
+        return out
+    rest = ~smooth
+    out[:, rest] = _branch_by_branch(primary[:, rest], start[:, rest])
+    return out
+
+
+def _branch_by_branch(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """:func:`_continuous_euler` choosing each frame's triple (near gimbal lock)."""
+    alternate = primary + np.array([180.0, 0.0, 180.0])[:, None, None]
+    alternate[1] = 180.0 - primary[1]
+
+    def turns(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.abs(np.remainder(u - v + 180.0, 360.0) - 180.0).sum(axis=0)
+
+    n = primary.shape[-1]
+    branch = np.zeros(primary.shape[1:], dtype=bool)
+    if n > 1:
+        # The crossed pair (t on one branch, t−1 on the other) is the closer one
+        # exactly when |Δa| + |Δc| (each wrapped into [0°, 180°]) exceeds
+        # 270° − max(|b_t|, |b_t−1|): rotations.closest_euler_branch's test on
+        # the sums of three wrapped distances, in closed form for b ∈ [−90°, 90°].
+        steps = np.diff(primary[[0, 2]], axis=-1)
+        steps -= 360.0 * np.round(steps / 360.0)
+        np.abs(steps, out=steps)
+        tilt = np.abs(primary[1])
+        switch = steps.sum(axis=0) > 270.0 - np.maximum(tilt[..., 1:], tilt[..., :-1])
+        branch[:, 1:] = np.cumsum(switch, axis=-1) % 2 == 1
+    flip = turns(alternate[..., 0], start) < turns(primary[..., 0], start)
+    branch ^= flip[:, None]
+    chosen = np.where(branch, alternate, primary)
+    if n > 1:
+        chosen = _unwrap_degrees(chosen)
+    return chosen + 360.0 * np.round((start - chosen[..., 0]) / 360.0)[..., None]
+
+
+# ---------------------------------------------------------------------------
+# the layout
+# ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class RootMotion:
     """Where the root's game-engine signals live and where they start.
 
-    ``pos_rows`` (x, y, z) and ``rot`` (its JointRotation, or None when the
-    root has no three rotation channels: the velocity is then in world axes,
-    no heading) index the motion's rows. ``start_xz`` and ``start_heading``
-    (radians) are the input's first frame, where integration starts.
+    ``pos_rows`` (x, y, z; −1 where the joint has no such channel) and ``rot``
+    (its JointRotation, or None without three rotation channels and X and Z
+    positions: the velocity is then in world axes, no heading) index the
+    motion's rows. ``start_xz`` and ``start_heading`` (radians) are the input's
+    first frame, where integration starts.
     """
 
     joint: str
-    pos_rows: tuple[int, int, int]  # x, y, z rows; −1 where the joint has no such channel
+    pos_rows: tuple[int, int, int]
     rot: JointRotation | None
     start_xz: tuple[float, float]
     start_heading: float
+
+    def rot_row(self, axis: str) -> int:
+        assert self.rot is not None
+        return self.rot.rows[self.rot.order.index(axis)]
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """Joints sharing one Euler order, converted together: ``rows`` [shape=(J, 3)]
+    in order's axis order, ``means`` [shape=(4, J)]."""
+
+    order: str
+    joints: tuple[JointRotation, ...]
+    rows: np.ndarray
+    means: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
 class PoseSignals:
     """What :func:`from_pose_signals` needs to undo :func:`to_pose_signals`.
 
-    ``logmap`` joints (rows hold degrees of rotation vector about ``means[k]``,
-    scalar-last quaternions), ``euler_rows`` (unwrapped Euler rows), ``root``
-    and ``first_frame`` (the input's first frame, where Euler continuity starts).
+    ``batches`` (log-map joints by Euler order, their rows holding degrees of
+    rotation vector about their mean), ``euler_rows`` (unwrapped Euler rows),
+    ``root`` and ``first_frame`` (the input's first frame, where Euler
+    continuity starts).
     """
 
     channels: tuple[str, ...]
     fps: float
-    logmap: tuple[JointRotation, ...]
-    means: np.ndarray  # (n_logmap, 4)
+    batches: tuple[_Batch, ...]
     euler_rows: np.ndarray
     root: RootMotion | None
     first_frame: np.ndarray  # (n_channels,)
+
+    @property
+    def logmap(self) -> tuple[JointRotation, ...]:
+        return tuple(jr for b in self.batches for jr in b.joints)
 
     @property
     def rate_rows(self) -> np.ndarray:
@@ -185,7 +283,7 @@ class PoseSignals:
             return np.zeros(0, dtype=np.intp)
         rows = [r for r in (self.root.pos_rows[0], self.root.pos_rows[2]) if r >= 0]
         if self.root.rot is not None:
-            rows.append(self.root.rot.rows[self.root.rot.order.index("Y")])
+            rows.append(self.root.rot_row("Y"))
         return np.array(sorted(rows), dtype=np.intp)
 
 
@@ -206,14 +304,21 @@ def root_motion_joint(data: np.ndarray, channels: tuple[str, ...]) -> str | None
     return first
 
 
+def _joints_per_chunk(n_frames: int) -> int:
+    """Joints converted together: temporaries of about 20 000 rotations (a
+    fraction of a long clip's size, and within the CPU's cache reach)."""
+    return max(1, 20_000 // max(n_frames, 1))
+
+
 def _heading(q: np.ndarray) -> np.ndarray:
     """Heading h (radians, unwrapped) with ``q = Ryaw(h)·T``, T without yaw:
     the twist about world +Y of each quaternion, ``2·atan2(q_y, q_w)``."""
-    return np.unwrap(2.0 * np.arctan2(q[:, 1], q[:, 3]))
+    return np.unwrap(2.0 * np.arctan2(q[1], q[3]))
 
 
-def _joint_quats(data: np.ndarray, jr: JointRotation) -> np.ndarray:
-    return quat_from_euler(jr.order, _euler_of(data, jr))
+def _euler_rows(data: np.ndarray, jr: JointRotation) -> np.ndarray:
+    """(3, n) angles in the joint's order (three rotation channels)."""
+    return data[list(jr.rows)]
 
 
 def _steps(values: np.ndarray) -> np.ndarray:
@@ -228,12 +333,12 @@ def _steps(values: np.ndarray) -> np.ndarray:
     return np.concatenate([d, last], axis=-1)
 
 
-def _integrate(start: float | np.ndarray, steps: np.ndarray) -> np.ndarray:
+def _integrate(start: float, steps: np.ndarray) -> np.ndarray:
     """Inverse of :func:`_steps`: ``start`` then the running sum of the steps."""
     out = np.empty_like(steps)
-    out[..., :1] = start if np.ndim(start) == 0 else np.asarray(start)[..., None]
-    np.cumsum(steps[..., :-1], axis=-1, out=out[..., 1:])
-    out[..., 1:] += out[..., :1]
+    out[0] = start
+    np.cumsum(steps[:-1], out=out[1:])
+    out[1:] += start
     return out
 
 
@@ -247,7 +352,8 @@ def _root_of(data: np.ndarray, channels: tuple[str, ...],
     rot = joints.get(joint)
     if rot is not None and (rot.axes_used != 3 or "X" not in pos or "Z" not in pos):
         rot = None
-    h0 = float(_heading(_joint_quats(data[:, :1], rot))[0]) if rot is not None else 0.0
+    h0 = float(_heading(quat_from_euler(rot.order, _euler_rows(data[:, :1], rot)))[0]) \
+        if rot is not None else 0.0
     rows = tuple(pos.get(a, -1) for a in "XYZ")
     return RootMotion(joint=joint, pos_rows=rows, rot=rot,  # type: ignore[arg-type]
                       start_xz=tuple(float(data[r, 0]) if r >= 0 else 0.0  # type: ignore[arg-type]
@@ -265,87 +371,96 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
     n = x.shape[1]
     joints = {jr.joint: jr for jr in joint_rotations(channels)}
     root = _root_of(x, channels, joints) if n >= 2 else None
-    logmap, means, euler_rows = [], [], []
+    by_order: dict[str, list[JointRotation]] = {}
+    euler_rows: list[int] = []
     for jr in joints.values():
-        rows = list(jr.rows)
         if root is not None and root.rot is jr:
             continue
         if jr.axes_used != 3 or n < 2:
-            euler_rows.extend(rows)
-            continue
-        quats = _joint_quats(data, jr)
-        mean = quat_mean(quats)
-        rv = np.degrees(quat_log(quat_mul(quat_conj(mean), quats)))
-        if np.linalg.norm(rv, axis=1).max() > _MAX_LOG_DEG:
-            euler_rows.extend(rows)
-            continue
-        x[rows] = rv.T
-        logmap.append(jr)
-        means.append(mean)
+            euler_rows.extend(jr.rows)
+        else:
+            by_order.setdefault(jr.order, []).append(jr)
+    batches = []
+    step = _joints_per_chunk(n)
+    chunks = [(order, group[lo : lo + step]) for order, group in by_order.items()
+              for lo in range(0, len(group), step)]
+    for order, group in chunks:
+        rows = np.array([jr.rows for jr in group], dtype=np.intp)  # (J, 3)
+        quats = quat_from_euler(order, data[rows].transpose(1, 0, 2))  # (4, J, n)
+        means = quat_mean(quats)
+        rv = np.degrees(quat_log(quat_mul(quat_conj(means)[:, :, None], quats)))  # (3, J, n)
+        far = np.sqrt((rv * rv).sum(axis=0)).max(axis=-1) > _MAX_LOG_DEG
+        for jr in (g for g, f in zip(group, far) if f):
+            euler_rows.extend(jr.rows)
+        keep = ~far
+        if keep.any():
+            x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
+            batches.append(_Batch(order, tuple(g for g, k in zip(group, keep) if k),
+                                  rows[keep], means[:, keep]))
     if euler_rows:
         x[euler_rows] = np.unwrap(x[euler_rows], period=360.0, axis=-1)
     if root is not None:
-        px, py, pz = root.pos_rows
-        zero = np.zeros(n)
-        step_x = _steps(data[px]) if px >= 0 else zero
-        step_z = _steps(data[pz]) if pz >= 0 else zero
-        if root.rot is not None:
-            quats = _joint_quats(data, root.rot)
-            h = _heading(quats)
-            turn = _steps(h)
-            tilt = quat_log(quat_mul(_yaw_quat(-h), quats))
-            mid = h + 0.5 * turn
-            c, s = np.cos(mid), np.sin(mid)
-            # world step → heading frame: rotate by −h about +Y
-            side, fwd = c * step_x - s * step_z, s * step_x + c * step_z
-            r = {a: root.rot.rows[root.rot.order.index(a)] for a in "XYZ"}
-            x[r["X"]] = np.degrees(tilt[:, 0])
-            x[r["Y"]] = np.degrees(turn) * fps
-            x[r["Z"]] = np.degrees(tilt[:, 2])
-        else:
-            side, fwd = step_x, step_z
-        if px >= 0:
-            x[px] = side * fps
-        if pz >= 0:
-            x[pz] = fwd * fps
-    means_arr = np.array(means, dtype=np.float64).reshape(-1, 4)
-    means_arr.setflags(write=False)
+        _root_signals(x, data, root, fps)
     first = np.array(data[:, 0], dtype=np.float64, copy=True)
     first.setflags(write=False)
-    return x, PoseSignals(channels=tuple(channels), fps=float(fps), logmap=tuple(logmap),
-                          means=means_arr, euler_rows=np.array(sorted(euler_rows), dtype=np.intp),
+    return x, PoseSignals(channels=tuple(channels), fps=float(fps), batches=tuple(batches),
+                          euler_rows=np.array(sorted(euler_rows), dtype=np.intp),
                           root=root, first_frame=first)
 
 
-def from_pose_signals(signals: np.ndarray, pose: PoseSignals) -> np.ndarray:
+def _root_signals(x: np.ndarray, data: np.ndarray, root: RootMotion, fps: float) -> None:
+    """The root's rows of ``x`` ← velocity (heading frame), height, tilt, turning rate."""
+    px, _, pz = root.pos_rows
+    zero = np.zeros(x.shape[1])
+    step_x = _steps(data[px]) if px >= 0 else zero
+    step_z = _steps(data[pz]) if pz >= 0 else zero
+    side, fwd = step_x, step_z
+    if root.rot is not None:
+        quats = quat_from_euler(root.rot.order, _euler_rows(data, root.rot))
+        h = _heading(quats)
+        turn = _steps(h)
+        tilt = quat_log(quat_mul(_yaw_quat(-h), quats))
+        mid = h + 0.5 * turn
+        c, s = np.cos(mid), np.sin(mid)
+        # world step → heading frame: rotate by −h about +Y
+        side, fwd = c * step_x - s * step_z, s * step_x + c * step_z
+        x[root.rot_row("X")] = np.degrees(tilt[0])
+        x[root.rot_row("Y")] = np.degrees(turn) * fps
+        x[root.rot_row("Z")] = np.degrees(tilt[2])
+    if px >= 0:
+        x[px] = side * fps
+    if pz >= 0:
+        x[pz] = fwd * fps
+
+
+def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray | None = None
+                      ) -> np.ndarray:
     """Euler/position data [shape=(n_channels, n_frames)] back from signals of any length.
 
-    ``signals`` is not modified. Rates are integrated at ``pose.fps``.
+    ``signals`` is not modified unless it is passed as ``out`` too (in place:
+    the caller owns it). Rates are integrated at ``pose.fps``.
     """
     y = np.asarray(signals, dtype=np.float64)
-    out = np.array(y, dtype=np.float64, copy=True)
-    fps = pose.fps
-    for k, jr in enumerate(pose.logmap):
-        quats = quat_mul(pose.means[k], quat_exp(np.radians(y[list(jr.rows)].T)))
-        _write_euler(out, quats, jr, pose.first_frame)
+    if out is None:
+        out = np.array(y, dtype=np.float64, copy=True)
+    first = pose.first_frame
+    step = _joints_per_chunk(y.shape[1])
+    for b in pose.batches:
+        for lo in range(0, b.rows.shape[0], step):
+            rows, means = b.rows[lo : lo + step], b.means[:, lo : lo + step]
+            rv = np.radians(y[rows].transpose(1, 0, 2))  # (3, J, n)
+            quats = quat_mul(means[:, :, None], quat_exp(rv))
+            euler = _continuous_euler(euler_from_quat(b.order, quats), first[rows].T)
+            out[rows] = euler.transpose(1, 0, 2)
     root = pose.root
     if root is not None:
-        px, py, pz = root.pos_rows
-        zero = np.zeros(y.shape[1])
-        side = y[px] / fps if px >= 0 else zero
-        fwd = y[pz] / fps if pz >= 0 else zero
-        if root.rot is not None:
-            r = {a: root.rot.rows[root.rot.order.index(a)] for a in "XYZ"}
-            turn = np.radians(y[r["Y"]]) / fps
-            h = _integrate(root.start_heading, turn)
-            tilt = quat_exp(np.radians(np.stack(
-                [y[r["X"]], np.zeros(y.shape[1]), y[r["Z"]]], axis=1)))
-            _write_euler(out, quat_mul(_yaw_quat(h), tilt), root.rot, pose.first_frame)
-            mid = h + 0.5 * turn
-            c, s = np.cos(mid), np.sin(mid)
-            step_x, step_z = c * side + s * fwd, -s * side + c * fwd
-        else:
-            step_x, step_z = side, fwd
+        px, _, pz = root.pos_rows
+        step_x, step_z, quats = _root_path(y, pose)
+        if quats is not None:
+            rows = np.array(root.rot.rows, dtype=np.intp)  # type: ignore[union-attr]
+            euler = _continuous_euler(euler_from_quat(root.rot.order, quats[:, None]),  # type: ignore[union-attr]
+                                      first[rows][:, None])
+            out[rows] = euler[:, 0]
         if px >= 0:
             out[px] = _integrate(root.start_xz[0], step_x)
         if pz >= 0:
@@ -353,25 +468,28 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals) -> np.ndarray:
     return out
 
 
-def root_path_end(signals: np.ndarray, pose: PoseSignals) -> tuple[float, float]:
-    """The root's world (x, z) one frame after the last of ``signals``: the first
-    frame plus every step the rates give, the last one included (a loop's travel)."""
+def _root_path(y: np.ndarray, pose: PoseSignals
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """World steps (x, z) per frame and the root's quaternions (or None) from the signals."""
     root = pose.root
     assert root is not None
-    y = np.asarray(signals, dtype=np.float64)
     px, _, pz = root.pos_rows
     zero = np.zeros(y.shape[1])
     side = y[px] / pose.fps if px >= 0 else zero
     fwd = y[pz] / pose.fps if pz >= 0 else zero
-    if root.rot is not None:
-        turn = np.radians(y[root.rot.rows[root.rot.order.index("Y")]]) / pose.fps
-        mid = _integrate(root.start_heading, turn) + 0.5 * turn
-        c, s = np.cos(mid), np.sin(mid)
-        side, fwd = c * side + s * fwd, -s * side + c * fwd
-    return root.start_xz[0] + float(side.sum()), root.start_xz[1] + float(fwd.sum())
+    if root.rot is None:
+        return side, fwd, None
+    turn = np.radians(y[root.rot_row("Y")]) / pose.fps
+    h = _integrate(root.start_heading, turn)
+    tilt = quat_exp(np.radians(np.stack([y[root.rot_row("X")], zero, y[root.rot_row("Z")]])))
+    mid = h + 0.5 * turn
+    c, s = np.cos(mid), np.sin(mid)
+    return c * side + s * fwd, -s * side + c * fwd, quat_mul(_yaw_quat(h), tilt)
 
 
-def _write_euler(out: np.ndarray, quats: np.ndarray, jr: JointRotation, first: np.ndarray) -> None:
-    start = _euler_of(first[:, None], jr)[0]
-    euler = closest_euler_branch(euler_from_quat(jr.order, quats), start, None)
-    out[list(jr.rows)] = euler[:, : jr.axes_used].T
+def root_path_end(signals: np.ndarray, pose: PoseSignals) -> tuple[float, float]:
+    """The root's world (x, z) one frame after the last of ``signals``: the first
+    frame plus every step the rates give, the last one included (a loop's travel)."""
+    assert pose.root is not None
+    step_x, step_z, _ = _root_path(np.asarray(signals, dtype=np.float64), pose)
+    return pose.root.start_xz[0] + float(step_x.sum()), pose.root.start_xz[1] + float(step_z.sum())

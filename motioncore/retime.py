@@ -1051,7 +1051,7 @@ def _restore(y: np.ndarray, sig: _Signals) -> np.ndarray:
     the root's heading and path integrated)."""
     if sig.pose is None:
         return y
-    return from_pose_signals(y, sig.pose)
+    return from_pose_signals(y, sig.pose, out=y)
 
 
 # Upper-leg joint names, left and right, by priority (lower case, substrings).
@@ -1353,20 +1353,22 @@ def _cadence_words(path: str, factor: float) -> str:
     return "kept: each step takes as long as in the input; cycles are repeated or skipped"
 
 
-def _root_report(y_signals: np.ndarray, out: np.ndarray, sig: _Signals, fps: float,
-                 loop_period: float | None) -> tuple[dict[str, float], dict[str, Any] | None]:
+def _root_report(y_signals: np.ndarray, sig: _Signals, fps: float, cycle_frames: float | None
+                 ) -> tuple[dict[str, float], dict[str, Any] | None]:
     """The root's world velocity per position channel (units/s, over the output
-    played as a loop when it is one), and its game-engine figures."""
+    played as a loop when it is one), and its game-engine figures, from the
+    output's signals [shape=(n_channels, n_frames_out)]; ``cycle_frames``: the
+    cycle the ``per_cycle`` travel is given for (the loop's in loop mode)."""
     pose = sig.pose
-    if pose is None or pose.root is None or out.shape[1] < 2:
+    if pose is None or pose.root is None or y_signals.shape[1] < 2:
         return {}, None
     rows = pose.root.pos_rows
-    n_out = out.shape[1]
+    n_out = y_signals.shape[1]
     velocity = {}
     beyond = root_path_end(y_signals, pose)  # where the frame after the last would be
-    for r, end in zip((rows[0], rows[2]), beyond):
+    for r, end, start in zip((rows[0], rows[2]), beyond, pose.root.start_xz):
         if r >= 0:
-            velocity[pose.channels[r]] = float((end - out[r, 0]) / n_out * fps)
+            velocity[pose.channels[r]] = float((end - start) / n_out * fps)
     zero = np.zeros(n_out)
     side = y_signals[rows[0]] if rows[0] >= 0 else zero
     fwd = y_signals[rows[2]] if rows[2] >= 0 else zero
@@ -1379,8 +1381,8 @@ def _root_report(y_signals: np.ndarray, out: np.ndarray, sig: _Signals, fps: flo
     if pose.root.rot is not None:
         info["turn_rate_deg_per_s"] = float(np.mean(
             y_signals[pose.root.rot.rows[pose.root.rot.order.index("Y")]]))
-    if loop_period is not None:
-        t = loop_period / fps
+    if cycle_frames is not None:
+        t = cycle_frames / fps
         info["per_cycle"] = {
             "forward": info["forward_speed_per_s"] * t,
             "sideways": info["sideways_speed_per_s"] * t,
@@ -1455,13 +1457,16 @@ def retime(
     scale = _rate_scale(d, n, n_out, loop)
     if sig.pose is not None and scale != 1.0:
         y[sig.pose.rate_rows] *= scale
-    y_signals = y.copy() if sig.pose is not None else y
+    loop_cycles, loop_period = _loop_geometry(d, n_out, loop)
+    velocity, root_info = _root_report(
+        y, sig, fps_v, loop_period if loop else d.period if math.isfinite(d.period) else None)
     out = _restore(y, sig)                                              # 4
     if out is raw or np.may_share_memory(out, raw):
         out = np.array(out, dtype=np.float64, copy=True)
     out.setflags(write=False)
-    return _report(raw, out, y_signals, sig, d, method=method, loop=loop, fps=fps_v,
-                   quality=quality, notes=list(d.notes) + notes, motion=motion)
+    return _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
+                   notes=list(d.notes) + notes, motion=motion, velocity=velocity,
+                   root_info=root_info, loop_cycles=loop_cycles, loop_period=loop_period)
 
 
 def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
@@ -1500,22 +1505,26 @@ def _identity(raw, fps, motion, method, measure) -> RetimeResult:
                         motion=motion.with_data(out) if motion is not None else None)
 
 
-def _report(raw, out, y_signals, sig, d: _Decision, *, method, loop, fps, quality, notes,
-            motion) -> RetimeResult:
+def _loop_geometry(d: _Decision, n_out: int, loop: bool) -> tuple[int | None, float | None]:
+    """Whole cycles in the loop and the loop's period (frames), or None (open)."""
+    if not loop:
+        return None, None
+    if d.plan is not None and d.plan.circular:
+        k = int(d.plan.positions.size)
+    elif d.seam_period is not None:
+        k = max(1, int(round(n_out / d.seam_period)))
+    elif math.isfinite(d.period) and d.period > 0:
+        k = max(1, int(round(n_out / d.period)))
+    else:
+        return None, None
+    return k, n_out / k
+
+
+def _report(raw, out, d: _Decision, *, method, loop, fps, quality, notes, motion, velocity,
+            root_info, loop_cycles, loop_period) -> RetimeResult:
+    """Stage 5: what ran, why, and how well (:class:`RetimeReport`)."""
     n, n_out = raw.shape[1], out.shape[1]
     plan = d.plan
-    loop_cycles = loop_period = None
-    if loop and plan is not None and plan.circular:
-        loop_cycles = int(plan.positions.size)
-    elif loop and d.seam_period is not None:
-        loop_cycles = max(1, int(round(n_out / d.seam_period)))
-    elif loop and math.isfinite(d.period) and d.period > 0:
-        loop_cycles = max(1, int(round(n_out / d.period)))
-    if loop_cycles is not None:
-        loop_period = n_out / loop_cycles
-    velocity, root_info = _root_report(y_signals, out, sig, fps,
-                                       loop_period if loop else d.period if
-                                       math.isfinite(d.period) else None)
     finite = math.isfinite(d.period)
     report = RetimeReport(
         method=d.method,
