@@ -27,11 +27,12 @@ from scipy import fft as sp_fft
 
 from .errors import ParameterError
 from .harmonics import (
-    _channel_index,
-    _partial_sum,
-    _read_input,
-    _unwrap_rotations,
+    channel_index as _channel_index,
     decompose_harmonics,
+    fundamental_period_frames,
+    partial_sum as _partial_sum,
+    read_input as _read_input,
+    unwrap_rotation_channels as _unwrap_rotations,
 )
 
 __all__ = ["equalize", "edit_harmonics", "texture_gain"]
@@ -116,13 +117,8 @@ def _lct_filter(
 
 def _default_block_length(x: np.ndarray, fps: float) -> int:
     """One fundamental cycle (paper §5.1.2), from the cycle detector."""
-    from .harmonics import _cycles_period_frames, _local_period_frames
-
     n = x.shape[-1]
-    p = _cycles_period_frames(x, fps)
-    if p is None:
-        p = _local_period_frames(x, fps)
-    return int(max(4, min(round(p), n)))
+    return int(max(4, min(round(fundamental_period_frames(x, fps)), n)))
 
 
 # --------------------------------------------------------------------------

@@ -49,7 +49,6 @@ is reported — the paper's strong and weak dependencies (§6).
 
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -61,7 +60,9 @@ from scipy import signal as sp_signal
 from scipy.interpolate import CubicSpline
 
 from ._checks import as_frames, positive_number
+from .cycles import detect_cycles
 from .errors import ParameterError
+from .rotations import rotation_rows
 
 __all__ = [
     "HarmonicDecomposition",
@@ -69,6 +70,11 @@ __all__ = [
     "decompose_harmonics",
     "synthesize",
     "retime_harmonic",
+    "channel_index",
+    "partial_sum",
+    "read_input",
+    "unwrap_rotation_channels",
+    "fundamental_period_frames",
 ]
 
 _METHODS = ("stft", "gabor")
@@ -309,7 +315,7 @@ def synthesize(
     return out
 
 
-def _partial_sum(amplitudes: np.ndarray, phases: np.ndarray) -> np.ndarray:
+def partial_sum(amplitudes: np.ndarray, phases: np.ndarray) -> np.ndarray:
     # One fixed summation order, shared by analysis and synthesis, so that
     # partials + trend + residual reproduces the input to the last bits.
     return np.einsum("ckn,ckn->cn", amplitudes, np.cos(phases))
@@ -318,7 +324,9 @@ def _partial_sum(amplitudes: np.ndarray, phases: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 # input handling
 # --------------------------------------------------------------------------
-def _channel_index(c: str | int, names: Sequence[str]) -> int:
+
+def channel_index(c: str | int, names: Sequence[str]) -> int:
+    """The row of channel ``c`` (a name in ``names`` or an index); ParameterError otherwise."""
     if isinstance(c, (int, np.integer)) and not isinstance(c, bool):
         i = int(c)
         if not 0 <= i < len(names):
@@ -332,7 +340,7 @@ def _channel_index(c: str | int, names: Sequence[str]) -> int:
     raise ParameterError(f"a channel is a name or an index, got {c!r}", parameter="channels")
 
 
-def _read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, float, tuple[str, ...]]:
+def read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, float, tuple[str, ...]]:
     """(data (C, N) float64 copy, fps, channel names) from a Motion or an array."""
     motion_data = getattr(data_or_motion, "data", None)
     if motion_data is not None and hasattr(data_or_motion, "frame_time"):
@@ -356,32 +364,28 @@ def _read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, 
     return data, fps, names
 
 
+_channel_index, _read_input, _partial_sum = channel_index, read_input, partial_sum
+
+
 def _check_fps(fps: object) -> float:
     if fps is None:
         raise ParameterError("fps is required for an array input", parameter="fps")
     return positive_number(fps, "fps")
 
 
-def _unwrap_rotations(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Rotation channels (degrees) made continuous before any analysis."""
-    rot = [i for i, n in enumerate(names) if n.lower().endswith("rotation")]
-    if not rot:
+def unwrap_rotation_channels(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
+    """Rotation channels (degrees, names ending in "rotation") made continuous
+    (np.unwrap, period 360°). data [shape=(n_channels, n_frames)] → a new array,
+    or ``data`` itself when it has no rotation channel."""
+    rot = rotation_rows(tuple(names))
+    if not rot.size:
         return data
-    try:
-        module = importlib.import_module("motioncore.rotations")
-        unwrap = getattr(module, "unwrap_rotations")
-    except (ImportError, AttributeError):
-        unwrap = None
-    if unwrap is not None:
-        try:
-            out = np.asarray(unwrap(data, tuple(names)), dtype=np.float64)
-            if out.shape == data.shape:
-                return out
-        except Exception:  # noqa: BLE001 - fall back to a plain unwrap below
-            pass
     out = data.copy()
     out[rot] = np.unwrap(data[rot], period=360.0, axis=-1)
     return out
+
+
+_unwrap_rotations = unwrap_rotation_channels
 
 
 def _resolve_groups(
@@ -488,29 +492,18 @@ def _local_period_frames(x: np.ndarray, fps: float) -> float:
 
 
 def _cycles_period_frames(x: np.ndarray, fps: float) -> float | None:
-    """The period from motioncore.cycles.detect_cycles, when it is installed."""
-    try:
-        module = importlib.import_module("motioncore.cycles")
-        detect = getattr(module, "detect_cycles")
-    except (ImportError, AttributeError):
-        return None
-    try:
-        try:
-            result = detect(x, fps=fps, track=False, per_channel=False)
-        except TypeError:
-            result = detect(x, fps=fps)
-        period = np.asarray(getattr(result, "period_frames"), dtype=np.float64)
-    except Exception:  # noqa: BLE001 - a detector failure falls back to ours
-        return None
-    period = period[np.isfinite(period) & (period > 0)]
-    if period.size == 0:
-        return None
-    if period.size > 1:
-        conf = np.asarray(getattr(result, "confidence", np.ones(period.size)), dtype=np.float64)
-        if conf.shape == period.shape and np.all(np.isfinite(conf)) and conf.sum() > 0:
-            return float(np.exp(np.sum(conf * np.log(period)) / conf.sum()))
-        return float(np.median(period))
-    return float(period.reshape(-1)[0])
+    """The whole-clip period of :func:`motioncore.detect_cycles` (frames), or
+    None when it finds none. Its errors propagate."""
+    period = float(detect_cycles(x, fps=fps, track=False, per_channel=False).period_frames)
+    return period if math.isfinite(period) and period > 0 else None
+
+
+def fundamental_period_frames(x: np.ndarray, fps: float) -> float:
+    """One fundamental cycle of the rows of x [shape=(n_channels, n_frames)] taken
+    together (frames): :func:`motioncore.detect_cycles`' period, or, when it
+    finds none, the ridge's coarse estimate (:func:`_local_period_frames`)."""
+    p = _cycles_period_frames(x, fps)
+    return _local_period_frames(x, fps) if p is None else p
 
 
 # --------------------------------------------------------------------------

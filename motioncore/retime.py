@@ -1475,7 +1475,8 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
     loop of K cycles in n_out frames keeps the per-cycle travel and turn
     (K·P / n_out: its pace, within half a cycle over K of 1)."""
     if d.path in _CADENCE_CHANGING:
-        return n / n_out
+        # reparam.source_times' spacing: first frame on first, last on last (open)
+        return n / n_out if loop or n_out < 2 else (n - 1) / (n_out - 1)
     period = float(d.seam_period) if d.seam_period is not None else d.period
     if loop and math.isfinite(period) and period > 0:
         if d.plan is not None and d.plan.circular:
