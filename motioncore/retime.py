@@ -3,11 +3,12 @@
 :func:`retime` stretches or compresses a motion to an exact length. For a
 cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
 
-1. **continuous signals** — Euler channels are unwrapped (no ±360° jumps);
-   the ROOT position channels are split into a straight-line trend and a
-   residual (:func:`motioncore.split_root_translation`); only the residual is
-   retimed, the trend is extended at the same velocity, so a walker keeps
-   walking forward at its speed;
+1. **continuous signals** (:mod:`motioncore.pose_signals`) — each joint's
+   rotation as the log map about its mean rotation (a mix of frames is a mix
+   of rotations); the root as a game engine sees it: heading-frame forward and
+   sideways velocity, height, tilt and turning rate (a walker on a circle
+   keeps its circle); other rows as scalars (unwrapped Euler for joints with
+   fewer than three rotation channels). Every method below processes these;
 2. **the fundamental cycle** ``P`` (frames, non-integer) of the whole skeleton
    (:func:`motioncore.detect_cycles`, group ``"all"``): one block length and
    one dilation pattern for every channel, so phase relations between
@@ -52,8 +53,9 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    where the image is not dilated, and a convex mix of input samples
    everywhere, so the output cannot leave the input's range (a block next to
    a copy of itself otherwise adds a mirrored bit of another cycle);
-7. **back to a motion** — trend added back, Euler channels wrapped into
-   (−180°, 180°].
+7. **back to a motion** — the heading and the path integrated from the
+   retimed rates, rotations written in each joint's own Euler order on the
+   branch that follows the input's first frame (no 360° jumps).
 
 Loop mode (``loop=True``): the output holds ``K = round(n_out / P)`` whole
 cycles (at least one); its ``K`` blocks are inverted *circularly* (the last
@@ -61,16 +63,28 @@ block folds into the first), and the ``n_out`` frames sample the circle
 uniformly, so the frame after the last is the first, with a continuous
 velocity. The exact length is kept; the price is a period of ``n_out / K``
 frames instead of ``P`` (at most half a cycle spread over ``K`` cycles), which
-the report states. The root trend is not looped: it keeps its velocity (a
-game applies the root motion), and the report gives the velocity.
+the report states. The root's rates are looped with the rest and scaled by
+``K·P / n_out``, so each loop cycle travels and turns as a cycle of the input
+did; ``report.root_motion["per_cycle"]`` gives that travel and turn.
 
-Methods: ``"lct"`` (above), ``"reparam"`` (smooth spline time scaling, ref.
-[6], :mod:`motioncore.reparam`: frequencies scale, for motion that has no
-cycle), ``"resample"`` (the naive baseline: linear time scaling),
-``"harmonic"`` (eq. (3), :func:`motioncore.harmonics.retime_harmonic`) and
-``"auto"``: LCT dilation when the clip is cyclic (confidence ≥ 0.5) and holds
-at least 1.5 cycles (the LCT needs one interior block), else reparametrization;
-the report says which and why.
+Methods: ``"lct"`` (above; ``"lct-coefficients"`` runs the open dilation as
+the paper draws it, forward LCT → dilated coefficient image → inverse LCT,
+instead of overlap-add), ``"reparam"`` (smooth spline time scaling, ref. [6],
+:mod:`motioncore.reparam`: the cadence changes, for motion that has no cycle),
+``"resample"`` (the naive baseline: linear time scaling), ``"harmonic"``
+(eq. (3), :func:`motioncore.harmonics.retime_harmonic`) and ``"auto"``:
+cyclification for a cyclic clip (confidence ≥ 0.5) and for a walker whose
+whole-clip confidence is low because its pace changes (the root travels, and
+its thighs swing in anti-phase or its period track holds); reparametrization
+only for motion without a cycle (a jump, a punch). A clip of 1.05–1.5 cycles
+(too short for LCT blocks) is cut and cross-faded a whole cycle back
+(:func:`cycle_splice`). ``report.path`` names what ran (:data:`PATHS`),
+``report.reason`` why, ``report.cadence`` whether the steps keep their
+duration. factor 1 (open) returns the input.
+
+The stages of :func:`retime`, each one function: ``_continuous_signals`` and
+``_restore`` (its undo), ``_decide`` (the cycle and the path), one
+``_run_<path>`` per path, ``_measure`` and ``_report``.
 
 Every call measures the output (:class:`RetimeQuality`); see that class for
 what is measured by default (cheap, O(n) or one FFT per channel) and what is
@@ -324,7 +338,8 @@ class RetimeResult:
     """The retimed signal and how it was made.
 
     data : np.ndarray [shape=(n_channels, n_frames_out)], float64, read-only;
-        Euler channels wrapped into (−180°, 180°] when channel names were known
+        Euler channels on the branch that follows the input's first frame
+        (continuous: no 360° jumps) when channel names were known
     report : RetimeReport
     motion : Motion or None; for a Motion input, the same skeleton, channels
         and frame time with the new data
@@ -988,14 +1003,6 @@ def _row_selector(rows: np.ndarray) -> np.ndarray | slice:
     if rows.size and int(rows[-1]) - int(rows[0]) == rows.size - 1:
         return slice(int(rows[0]), int(rows[-1]) + 1)
     return rows
-
-
-def _moving_position_joint(data: np.ndarray, names: tuple[str, ...]) -> str | None:
-    for i, name in enumerate(names):
-        joint, _, kind = name.rpartition(".")
-        if kind.endswith("position") and np.ptp(data[i]) > 0:
-            return joint
-    return None
 
 
 # ---------------------------------------------------------------------------
