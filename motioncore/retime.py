@@ -1187,6 +1187,18 @@ def _decide(sig: _Signals, *, method: str, loop: bool, n_out: int, fps: float,
                f"requested (the cycle is unreliable: confidence {confidence:.2f})")
     if method != "auto":
         why = "requested; " + why
+    return _cyclification(sig, method=method, loop=loop, n_out=n_out, fps=fps, names=names,
+                          base=base, why=why, local=local)
+
+
+def _cyclification(sig: _Signals, *, method: str, loop: bool, n_out: int, fps: float,
+                   names: tuple[str, ...] | None, base: dict[str, Any], why: str,
+                   local: np.ndarray | None) -> _Decision:
+    """Stage 2, a clip with a cycle: LCT blocks (a pace warp where the pace
+    changes), or, too short for them, a cycle splice (a loop: its first cycle)."""
+    x, n = sig.x, sig.x.shape[1]
+    period, cycles_in = base["period"], base["cycles_in"]
+    cyclic, confidence = base["cyclic"], base["confidence"]
     notes: list[str] = []
     nearest = sig.pose is not None
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
