@@ -558,6 +558,8 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
         # source time i/s, i.e. source sample u = q + (i/s)·r.
         u_centre = q + ((j + 0.5) * n_block - q) * (n_frames * r) / span
         positions = np.clip(u_centre / n_block - 0.5, first, interior)
+        if nearest:  # (pose novelty of the loops: circle walk x2 1.11 → 0.58, PFNN walk 0.61 → 0.12)
+            positions = np.round(positions)
         sample_at = (q + np.arange(n_out) * (span / n_out)) % span
         return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, True, sample_at)
     if warp_frames is None:
