@@ -37,7 +37,7 @@ from .quality import (
     spectral_distance,
     yin_period,
 )
-from .retime import RetimeQuality, RetimeReport, RetimeResult, retime
+from .retime import RetimePlan, RetimeQuality, RetimeReport, RetimeResult, prepare_retime, retime
 from .harmonics import HarmonicDecomposition, PhaseRelation, decompose_harmonics, retime_harmonic, synthesize
 from .filters import edit_harmonics, equalize, texture_gain
 
@@ -92,6 +92,8 @@ __all__ = [
     "RetimeReport",
     "RetimeResult",
     "retime",
+    "prepare_retime",
+    "RetimePlan",
     "HarmonicDecomposition",
     "PhaseRelation",
     "decompose_harmonics",

@@ -116,6 +116,8 @@ __all__ = [
     "RetimeReport",
     "RetimeResult",
     "PATHS",
+    "RetimePlan",
+    "prepare_retime",
     "retime",
     "lct_dilate",
     "cycle_splice",
@@ -1126,88 +1128,110 @@ def _legs_alternate(sig: _Signals, names: tuple[str, ...] | None, fps: float) ->
     return swing is not None and bool(np.corrcoef(*swing)[0, 1] < -0.3)
 
 
-def _decide(sig: _Signals, *, method: str, loop: bool, n_out: int, fps: float,
-            names: tuple[str, ...] | None, groups: Mapping[str, Sequence[str]] | None
-            ) -> _Decision:
-    """Stage 2: the cycle, and the path. ``auto`` never gives a clip that walks
-    (a cycle, or a root that travels) to a path that changes its cadence."""
-    x = sig.x
-    n = x.shape[1]
-    analysis = _detect(x, fps, names, groups)
-    period = float(analysis.period_frames) if analysis is not None else float("nan")
-    confidence = float(analysis.confidence) if analysis is not None else 0.0
-    cyclic = bool(analysis is not None and analysis.is_cyclic and math.isfinite(period))
-    cycles_in = n / period if math.isfinite(period) and period > 0 else None
-    base = dict(analysis=analysis, period=period, confidence=confidence, cyclic=cyclic,
-                cycles_in=cycles_in,
-                rate_rows=sig.pose.rate_rows if sig.pose is not None else np.zeros(0, np.intp))
-    if (cyclic and method in ("auto", "lct", "lct-coefficients") and analysis is not None
-            and analysis.period_source == "seam" and analysis.seam is not None):
-        seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
-        k = max(1, int(round(n_out / seam)))
+class _Analysis:
+    """Stage 2a, what does not depend on the output's length: the cycle (the
+    stride where the detector saw a step), the seam of a one-cycle clip, and
+    whether the clip walks; the pace track on first use (then kept)."""
+
+    def __init__(self, sig: _Signals, *, method: str, fps: float,
+                 names: tuple[str, ...] | None, groups: Mapping[str, Sequence[str]] | None):
+        x = sig.x
+        n = x.shape[1]
+        self.sig, self.fps, self.names, self.method = sig, fps, names, method
+        self.analysis = analysis = _detect(x, fps, names, groups)
+        self.period = float(analysis.period_frames) if analysis is not None else float("nan")
+        self.confidence = float(analysis.confidence) if analysis is not None else 0.0
+        self.cyclic = bool(analysis is not None and analysis.is_cyclic
+                           and math.isfinite(self.period))
+        self.cycles_in = n / self.period if math.isfinite(self.period) and self.period > 0 else None
+        self.seam: int | None = None
+        if (self.cyclic and method in _LCT_METHODS and analysis.period_source == "seam"
+                and analysis.seam is not None):
+            self.seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
+        self.has_period = math.isfinite(self.period) and self.period >= 2
+        self.speed, travelling = _travel(sig, fps)
+        self.walks = False
+        self._local: np.ndarray | None | bool = False  # False: not computed yet
+        if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
+            return
+        stride = _stride(sig, names, fps, self.period)
+        if stride != self.period:
+            self.period, self.cycles_in = stride, n / stride
+        if not self.cyclic and travelling >= 0.6:
+            # A walker whose pace changes scores low on the whole-clip cycle: the
+            # legs in anti-phase, or (a long clip) a period track that holds.
+            self.walks = _legs_alternate(sig, names, fps)
+            if not self.walks and self.cycles_in >= _PACE_CYCLES:
+                self.walks = self.local_periods is not None
+
+    @property
+    def local_periods(self) -> np.ndarray | None:
+        """The period at each input frame from the period track, or None (steady)."""
+        if self._local is False:
+            self._local = _detect_pace(self.sig.x, self.fps, self.names, self.period)
+        return self._local  # type: ignore[return-value]
+
+    def base(self) -> dict[str, Any]:
+        rows = self.sig.pose.rate_rows if self.sig.pose is not None else np.zeros(0, np.intp)
+        return dict(analysis=self.analysis, period=self.period, confidence=self.confidence,
+                    cyclic=self.cyclic, cycles_in=self.cycles_in, rate_rows=rows)
+
+
+_LCT_METHODS = ("auto", "lct", "lct-coefficients")
+
+
+def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
+    """Stage 2b: the path. ``auto`` never gives a clip that walks (a cycle, or a
+    root that travels with its legs in anti-phase) to a path that changes its cadence."""
+    n = an.sig.x.shape[1]
+    base = an.base()
+    if an.seam is not None:
+        seam, k = an.seam, max(1, int(round(n_out / an.seam)))
         base.update(period=float(seam), cycles_in=n / seam)
         return _Decision("tile", "lct", (
             f"one loopable cycle: the clip's end meets its start (period {seam} frames from "
-            f"the whole-clip seam, confidence {confidence:.2f}): "
+            f"the whole-clip seam, confidence {an.confidence:.2f}): "
             + (f"{k} whole cycles on a circle" if loop else "whole cycles laid end to end")),
             seam_period=seam, **base)
     if method in ("reparam", "resample", "harmonic"):
         return _Decision(method, method, "requested", **base)
-    has_period = math.isfinite(period) and period >= 2
-    speed, travelling = _travel(sig, fps)
-    local = None
-    walks = False
-    if has_period and method in ("auto", "lct", "lct-coefficients"):
-        stride = _stride(sig, names, fps, period)
-        if stride != period:
-            period, cycles_in = stride, n / stride
-            base.update(period=period, cycles_in=cycles_in)
-    if has_period and not cyclic and travelling >= 0.6:
-        # A walker whose pace changes scores low on the whole-clip cycle: the
-        # legs in anti-phase, or (a long clip) a period track that holds.
-        walks = _legs_alternate(sig, names, fps)
-        if not walks and cycles_in is not None and cycles_in >= _PACE_CYCLES:
-            local = _detect_pace(x, fps, names, period)
-            walks = local is not None
-    if method == "auto" and not cyclic and not (walks and has_period):
-        why = ("no cycle found" if not has_period else
-               f"no reliable cycle (confidence {confidence:.2f} < {_CYCLIC_CONFIDENCE})")
-        travel = "" if speed is None else f", the root travels {speed:.2f} hip heights/s"
+    if method == "auto" and not an.cyclic and not (an.walks and an.has_period):
+        why = ("no cycle found" if not an.has_period else
+               f"no reliable cycle (confidence {an.confidence:.2f} < {_CYCLIC_CONFIDENCE})")
+        travel = "" if an.speed is None else f", the root travels {an.speed:.2f} hip heights/s"
         return _Decision("reparam", "reparam",
                          f"{why}{travel}: smooth spline time reparametrization (ref. [6])", **base)
-    if not has_period:
+    if not an.has_period:
         raise ParameterError(f"method={method!r} needs a cycle, and none was found in this clip",
                              parameter="method")
     # A cycle (or a walker whose pace changes): cyclification, the cadence kept.
-    if cyclic:
-        why = f"cyclic: period {period:.2f} frames, confidence {confidence:.2f}, {cycles_in:.2f} cycles"
+    period, confidence = an.period, an.confidence
+    if an.cyclic:
+        why = f"cyclic: period {period:.2f} frames, confidence {confidence:.2f}, {an.cycles_in:.2f} cycles"
+    elif an.walks:
+        why = (f"a walker (the root travels {an.speed:.2f} hip heights/s, legs in anti-phase or "
+               f"a period track that holds) with a period of {period:.2f} frames whose "
+               f"whole-clip confidence is {confidence:.2f}: the pace may change")
     else:
-        why = (f"a walker (the root travels {speed:.2f} hip heights/s, legs in anti-phase or a "
-               f"period track that holds) with a period of "
-               f"{period:.2f} frames whose whole-clip confidence is {confidence:.2f}: the pace "
-               "may change" if walks else
-               f"requested (the cycle is unreliable: confidence {confidence:.2f})")
+        why = f"requested (the cycle is unreliable: confidence {confidence:.2f})"
     if method != "auto":
         why = "requested; " + why
-    return _cyclification(sig, method=method, loop=loop, n_out=n_out, fps=fps, names=names,
-                          base=base, why=why, local=local)
+    return _cyclification(an, method=method, loop=loop, n_out=n_out, base=base, why=why)
 
 
-def _cyclification(sig: _Signals, *, method: str, loop: bool, n_out: int, fps: float,
-                   names: tuple[str, ...] | None, base: dict[str, Any], why: str,
-                   local: np.ndarray | None) -> _Decision:
-    """Stage 2, a clip with a cycle: LCT blocks (a pace warp where the pace
+def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
+                   base: dict[str, Any], why: str) -> _Decision:
+    """Stage 2b, a clip with a cycle: LCT blocks (a pace warp where the pace
     changes), or, too short for them, a cycle splice (a loop: its first cycle)."""
-    x, n = sig.x, sig.x.shape[1]
+    n = an.sig.x.shape[1]
     period, cycles_in = base["period"], base["cycles_in"]
     cyclic, confidence = base["cyclic"], base["confidence"]
     notes: list[str] = []
-    nearest = sig.pose is not None
+    nearest = an.sig.pose is not None
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
     if plan is not None and not loop and cycles_in is not None and (
             cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE or not cyclic):
-        if local is None:
-            local = _detect_pace(x, fps, names, period)
+        local = an.local_periods
         paced = _plan(n, n_out, period, loop=False, local_periods=local, nearest=nearest) \
             if local is not None else None
         if paced is not None:
@@ -1425,6 +1449,7 @@ def retime(
     groups: Mapping[str, Sequence[str]] | None = None,
     channels: Sequence[str] | None = None,
     measure: bool = True,
+    plan: "RetimePlan | None" = None,
 ) -> RetimeResult:
     """Change the duration of a motion, keeping its poses, feet, speed, turning and cadence.
 
@@ -1447,6 +1472,10 @@ def retime(
     channels : sequence of str, channel names of an array input (rotations as
         rotations, the root as heading and velocity); a Motion brings its own
     measure : bool, measure the output (``report.quality``); False skips it
+    plan : RetimePlan from :func:`prepare_retime` for this very motion (the same
+        object), method and groups: its length-independent analysis is reused
+        (a service answering many lengths of one clip); the answer is bit for
+        bit the one without it
 
     Returns
     -------
@@ -1469,9 +1498,14 @@ def retime(
     n_out = _output_frames(n, fps_v, factor, frames, duration_s)
     if n_out == n and not loop:
         return _identity(raw, fps_v, motion, method, measure)
-    sig = _continuous_signals(raw, names, fps_v)                      # 1
-    d = _decide(sig, method=method, loop=loop, n_out=n_out, fps=fps_v,  # 2
-                names=names, groups=groups)
+    if plan is None:
+        plan = _prepare(raw, fps_v, names, method, groups)
+    elif (plan.method != method or plan.groups != groups or plan.fps != fps_v
+          or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
+        raise ParameterError("plan was prepared for another motion, method or groups "
+                             "(prepare_retime(motion, method=..., groups=...))", parameter="plan")
+    sig, an = plan.signals, plan.analysis                               # 1, 2a
+    d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
     y_period = d.seam_period if d.path == "tile" and not loop else None
     quality = _measure(sig.x, y, d.plan, loop, y_period=y_period) if measure else None
@@ -1506,6 +1540,46 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
             k = max(1, int(round(n_out / period)))
         return k * period / n_out
     return 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class RetimePlan:
+    """The length-independent part of :func:`retime` for one motion (issue 14):
+    its continuous signals, its cycle and whether it walks (the period track
+    on first use). Made by :func:`prepare_retime`; pass it as ``retime(...,
+    plan=plan)`` for any factor, length, loop or not."""
+
+    raw: np.ndarray
+    fps: float
+    method: str
+    groups: Mapping[str, Sequence[str]] | None
+    signals: _Signals
+    analysis: _Analysis
+
+
+def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
+             groups: Mapping[str, Sequence[str]] | None) -> RetimePlan:
+    sig = _continuous_signals(raw, names, fps)
+    an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
+    return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
+
+
+def prepare_retime(
+    data_or_motion: object,
+    *,
+    fps: float | None = None,
+    method: str = "auto",
+    groups: Mapping[str, Sequence[str]] | None = None,
+    channels: Sequence[str] | None = None,
+) -> RetimePlan:
+    """The analysis :func:`retime` does whatever the output length: continuous
+    signals, the cycle, the method's evidence. ``retime(m, factor=f, plan=plan)``
+    then runs only the length-dependent stages. Parameters as for :func:`retime`."""
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
+                             parameter="method")
+    raw, fps_v, names, _ = _coerce(data_or_motion, fps, channels)
+    return _prepare(raw, fps_v, names, method, groups)
 
 
 def _identity(raw, fps, motion, method, measure) -> RetimeResult:

@@ -195,3 +195,20 @@ def test_auto_never_changes_the_cadence_of_a_walker(corpus_dir, name: str, paths
     walks = paths != ("reparam",)
     assert report.cadence.startswith("kept") == walks
     assert report.reason  # says why
+
+
+def test_a_prepared_plan_gives_the_same_answers_bit_for_bit() -> None:
+    from motioncore import prepare_retime
+
+    m = _circle_walker()
+    plan = prepare_retime(m)
+    for kwargs in ({"factor": 2.0}, {"factor": 0.5}, {"duration_s": 13.7, "loop": True},
+                   {"frames": 1201}):
+        fresh = retime(m, **kwargs)
+        reused = retime(m, plan=plan, **kwargs)
+        np.testing.assert_array_equal(reused.data, fresh.data)
+        assert reused.report.to_dict() == fresh.report.to_dict()
+    with pytest.raises(Exception, match="plan"):
+        retime(m, factor=2.0, method="lct", plan=plan)
+    with pytest.raises(Exception, match="plan"):
+        retime(m.with_data(m.data * 1.01), factor=2.0, plan=plan)
