@@ -1276,6 +1276,7 @@ def retime_harmonic(
     n_frames_out: int,
     period_frames: float | None = None,
     loop: bool = False,
+    carry_drift: bool = True,
 ) -> np.ndarray:
     """Change the duration of motion paths by eq. (3).
 
@@ -1339,6 +1340,11 @@ def retime_harmonic(
     n_frames_out : output length in frames (≥ 2)
     period_frames : the fundamental period in frames, when known
     loop : make a seamless loop
+    carry_drift : continue a steady drift at the input's velocity (raw root
+        positions and yaw); False for signals without drift by construction
+        (:mod:`motioncore.pose_signals`: the root's rates, the tilt), whose slow
+        trend is then stretched like any other (a lean that eases off over the
+        clip must not be carried on past its range)
 
     Returns
     -------
@@ -1365,8 +1371,8 @@ def retime_harmonic(
     # channels, and unwrapping would shift them by multiples of 360°.
     d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
     if loop:
-        return _retime_loop(d, x, fps, n_out)
-    return _retime_open(d, x, fps, n_out)
+        return _retime_loop(d, x, fps, n_out, carry_drift=carry_drift)
+    return _retime_open(d, x, fps, n_out, carry_drift=carry_drift)
 
 
 def _lag_correlation(x: np.ndarray, lag: int) -> float:
@@ -1493,7 +1499,8 @@ def _output_clock(omega: np.ndarray, n_out: int
     return j, u, om_u, psi
 
 
-def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
+def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int, *,
+                 carry_drift: bool = True) -> np.ndarray:
     """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -1505,7 +1512,7 @@ def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     out = _partial_sum(amp_u, rel_u)
 
     trend = d.trend
-    velocity = _steady_velocity(d, x)
+    velocity = _steady_velocity(d, x) if carry_drift else np.zeros(x.shape[0])
     trend_out = _at_frames(trend, u) + velocity[:, None] * (j - u)[None, :]
     period = float(2 * math.pi / np.median(omega))
     texture, own, own_weight, own_at = _texture_by_cycles(residual, x, phi_eff, psi, u, period)
@@ -1666,7 +1673,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
     return (c[..., hi + 1] - c[..., lo]) / (hi - lo + 1)
 
 
-def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
+def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int, *,
+                 carry_drift: bool = True) -> np.ndarray:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out).
 
     The same model as the open retime (:func:`_held_model`: the common
@@ -1702,7 +1710,7 @@ def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     # The trend: its drift dropped (a loop comes back), the rest stretched
     # and closed.
     trend = d.trend
-    velocity = _steady_velocity(d, x)
+    velocity = _steady_velocity(d, x) if carry_drift else np.zeros(x.shape[0])
     deviation = trend - trend[:, :1] - velocity[:, None] * frames[None, :]
     out += trend[:, :1] + _at_frames(deviation, u) - (j / n_out)[None, :] * deviation[:, -1:]
     period = float(2 * math.pi / np.median(omega))

@@ -1313,8 +1313,10 @@ def _run_harmonic(x, d, n_out, loop, fps):
     from .harmonics import retime_harmonic
 
     period = d.period if math.isfinite(d.period) and 2 < d.period <= x.shape[1] else None
+    # Pose signals hold rates and tilts, no travel to carry on (d.rate_rows: a skeleton).
     return np.array(retime_harmonic(x, fps=fps, n_frames_out=n_out, period_frames=period,
-                                    loop=loop), dtype=np.float64), []
+                                    loop=loop, carry_drift=not d.rate_rows.size),
+                    dtype=np.float64), []
 
 
 def _run_reparam(x, d, n_out, loop, fps):
