@@ -49,7 +49,6 @@ is reported — the paper's strong and weak dependencies (§6).
 
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -61,7 +60,9 @@ from scipy import signal as sp_signal
 from scipy.interpolate import CubicSpline
 
 from ._checks import as_frames, positive_number
+from .cycles import detect_cycles
 from .errors import ParameterError
+from .rotations import rotation_rows
 
 __all__ = [
     "HarmonicDecomposition",
@@ -69,6 +70,11 @@ __all__ = [
     "decompose_harmonics",
     "synthesize",
     "retime_harmonic",
+    "channel_index",
+    "partial_sum",
+    "read_input",
+    "unwrap_rotation_channels",
+    "fundamental_period_frames",
 ]
 
 _METHODS = ("stft", "gabor")
@@ -309,7 +315,7 @@ def synthesize(
     return out
 
 
-def _partial_sum(amplitudes: np.ndarray, phases: np.ndarray) -> np.ndarray:
+def partial_sum(amplitudes: np.ndarray, phases: np.ndarray) -> np.ndarray:
     # One fixed summation order, shared by analysis and synthesis, so that
     # partials + trend + residual reproduces the input to the last bits.
     return np.einsum("ckn,ckn->cn", amplitudes, np.cos(phases))
@@ -318,7 +324,9 @@ def _partial_sum(amplitudes: np.ndarray, phases: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------
 # input handling
 # --------------------------------------------------------------------------
-def _channel_index(c: str | int, names: Sequence[str]) -> int:
+
+def channel_index(c: str | int, names: Sequence[str]) -> int:
+    """The row of channel ``c`` (a name in ``names`` or an index); ParameterError otherwise."""
     if isinstance(c, (int, np.integer)) and not isinstance(c, bool):
         i = int(c)
         if not 0 <= i < len(names):
@@ -332,7 +340,7 @@ def _channel_index(c: str | int, names: Sequence[str]) -> int:
     raise ParameterError(f"a channel is a name or an index, got {c!r}", parameter="channels")
 
 
-def _read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, float, tuple[str, ...]]:
+def read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, float, tuple[str, ...]]:
     """(data (C, N) float64 copy, fps, channel names) from a Motion or an array."""
     motion_data = getattr(data_or_motion, "data", None)
     if motion_data is not None and hasattr(data_or_motion, "frame_time"):
@@ -356,32 +364,28 @@ def _read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, 
     return data, fps, names
 
 
+_channel_index, _read_input, _partial_sum = channel_index, read_input, partial_sum
+
+
 def _check_fps(fps: object) -> float:
     if fps is None:
         raise ParameterError("fps is required for an array input", parameter="fps")
     return positive_number(fps, "fps")
 
 
-def _unwrap_rotations(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
-    """Rotation channels (degrees) made continuous before any analysis."""
-    rot = [i for i, n in enumerate(names) if n.lower().endswith("rotation")]
-    if not rot:
+def unwrap_rotation_channels(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
+    """Rotation channels (degrees, names ending in "rotation") made continuous
+    (np.unwrap, period 360°). data [shape=(n_channels, n_frames)] → a new array,
+    or ``data`` itself when it has no rotation channel."""
+    rot = rotation_rows(tuple(names))
+    if not rot.size:
         return data
-    try:
-        module = importlib.import_module("motioncore.rotations")
-        unwrap = getattr(module, "unwrap_rotations")
-    except (ImportError, AttributeError):
-        unwrap = None
-    if unwrap is not None:
-        try:
-            out = np.asarray(unwrap(data, tuple(names)), dtype=np.float64)
-            if out.shape == data.shape:
-                return out
-        except Exception:  # noqa: BLE001 - fall back to a plain unwrap below
-            pass
     out = data.copy()
     out[rot] = np.unwrap(data[rot], period=360.0, axis=-1)
     return out
+
+
+_unwrap_rotations = unwrap_rotation_channels
 
 
 def _resolve_groups(
@@ -488,29 +492,18 @@ def _local_period_frames(x: np.ndarray, fps: float) -> float:
 
 
 def _cycles_period_frames(x: np.ndarray, fps: float) -> float | None:
-    """The period from motioncore.cycles.detect_cycles, when it is installed."""
-    try:
-        module = importlib.import_module("motioncore.cycles")
-        detect = getattr(module, "detect_cycles")
-    except (ImportError, AttributeError):
-        return None
-    try:
-        try:
-            result = detect(x, fps=fps, track=False, per_channel=False)
-        except TypeError:
-            result = detect(x, fps=fps)
-        period = np.asarray(getattr(result, "period_frames"), dtype=np.float64)
-    except Exception:  # noqa: BLE001 - a detector failure falls back to ours
-        return None
-    period = period[np.isfinite(period) & (period > 0)]
-    if period.size == 0:
-        return None
-    if period.size > 1:
-        conf = np.asarray(getattr(result, "confidence", np.ones(period.size)), dtype=np.float64)
-        if conf.shape == period.shape and np.all(np.isfinite(conf)) and conf.sum() > 0:
-            return float(np.exp(np.sum(conf * np.log(period)) / conf.sum()))
-        return float(np.median(period))
-    return float(period.reshape(-1)[0])
+    """The whole-clip period of :func:`motioncore.detect_cycles` (frames), or
+    None when it finds none. Its errors propagate."""
+    period = float(detect_cycles(x, fps=fps, track=False, per_channel=False).period_frames)
+    return period if math.isfinite(period) and period > 0 else None
+
+
+def fundamental_period_frames(x: np.ndarray, fps: float) -> float:
+    """One fundamental cycle of the rows of x [shape=(n_channels, n_frames)] taken
+    together (frames): :func:`motioncore.detect_cycles`' period, or, when it
+    finds none, the ridge's coarse estimate (:func:`_local_period_frames`)."""
+    p = _cycles_period_frames(x, fps)
+    return _local_period_frames(x, fps) if p is None else p
 
 
 # --------------------------------------------------------------------------
@@ -1283,6 +1276,7 @@ def retime_harmonic(
     n_frames_out: int,
     period_frames: float | None = None,
     loop: bool = False,
+    carry_drift: bool = True,
 ) -> np.ndarray:
     """Change the duration of motion paths by eq. (3).
 
@@ -1346,6 +1340,11 @@ def retime_harmonic(
     n_frames_out : output length in frames (≥ 2)
     period_frames : the fundamental period in frames, when known
     loop : make a seamless loop
+    carry_drift : continue a steady drift at the input's velocity (raw root
+        positions and yaw); False for signals without drift by construction
+        (:mod:`motioncore.pose_signals`: the root's rates, the tilt), whose slow
+        trend is then stretched like any other (a lean that eases off over the
+        clip must not be carried on past its range)
 
     Returns
     -------
@@ -1372,8 +1371,8 @@ def retime_harmonic(
     # channels, and unwrapping would shift them by multiples of 360°.
     d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
     if loop:
-        return _retime_loop(d, x, fps, n_out)
-    return _retime_open(d, x, fps, n_out)
+        return _retime_loop(d, x, fps, n_out, carry_drift=carry_drift)
+    return _retime_open(d, x, fps, n_out, carry_drift=carry_drift)
 
 
 def _lag_correlation(x: np.ndarray, lag: int) -> float:
@@ -1500,7 +1499,8 @@ def _output_clock(omega: np.ndarray, n_out: int
     return j, u, om_u, psi
 
 
-def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
+def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int, *,
+                 carry_drift: bool = True) -> np.ndarray:
     """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -1512,7 +1512,7 @@ def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     out = _partial_sum(amp_u, rel_u)
 
     trend = d.trend
-    velocity = _steady_velocity(d, x)
+    velocity = _steady_velocity(d, x) if carry_drift else np.zeros(x.shape[0])
     trend_out = _at_frames(trend, u) + velocity[:, None] * (j - u)[None, :]
     period = float(2 * math.pi / np.median(omega))
     texture, own, own_weight, own_at = _texture_by_cycles(residual, x, phi_eff, psi, u, period)
@@ -1673,7 +1673,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
     return (c[..., hi + 1] - c[..., lo]) / (hi - lo + 1)
 
 
-def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int) -> np.ndarray:
+def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int, *,
+                 carry_drift: bool = True) -> np.ndarray:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out).
 
     The same model as the open retime (:func:`_held_model`: the common
@@ -1709,7 +1710,7 @@ def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     # The trend: its drift dropped (a loop comes back), the rest stretched
     # and closed.
     trend = d.trend
-    velocity = _steady_velocity(d, x)
+    velocity = _steady_velocity(d, x) if carry_drift else np.zeros(x.shape[0])
     deviation = trend - trend[:, :1] - velocity[:, None] * frames[None, :]
     out += trend[:, :1] + _at_frames(deviation, u) - (j / n_out)[None, :] * deviation[:, -1:]
     period = float(2 * math.pi / np.median(omega))
