@@ -5,15 +5,17 @@ time parameter for a spline description of the path; da Silva, Velho & Gomes,
 "Motion reparametrization", Eurographics 1998, the paper's ref. [6]) and
 *motion cyclification* (:mod:`motioncore.retime`, LCT dilation). For a motion
 with no cycle to replicate (a jump, a punch) reparametrization is the right
-operator: the interpolating cubic spline through the frames (C², no ringing)
-is sampled on a uniformly scaled time axis, first frame on first frame and
-last frame on last frame. Frequencies scale by ``1/s``: that is the point of
+operator: a shape-preserving cubic through the frames (PCHIP: C¹, monotone
+between samples, so it never overshoots the clip's range the way the C²
+interpolating spline does on a noisy channel) is sampled on a uniformly
+scaled time axis, first frame on first frame and last frame on last frame. Frequencies scale by ``1/s``: that is the point of
 the operation, and why it is not used on cyclic motion.
 
 :func:`resample_linear` is the naive baseline (piecewise-linear time scaling,
 what a keyframe tool does) kept for the benchmarks and ``method="resample"``.
-:func:`close_loop` bends the last frames of a clip so it loops (a C¹ Hermite
-correction), used when a reparametrized clip is asked to loop.
+:func:`fold_loop` closes a loop of a clip with no cycle by cross-fading its
+ends (a convex mix, so the loop stays within the clip's range), used when a
+reparametrized or resampled clip is asked to loop.
 
 Arrays are (n_channels, n_frames), time last; inputs are never modified.
 """
@@ -21,11 +23,11 @@ Arrays are (n_channels, n_frames), time last; inputs are never modified.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
+from scipy.interpolate import PchipInterpolator
 
 from .errors import ParameterError
 
-__all__ = ["source_times", "reparametrize", "resample_linear", "close_loop"]
+__all__ = ["source_times", "reparametrize", "resample_linear", "loop_blend_frames", "fold_loop"]
 
 
 def _as_2d(data: object) -> np.ndarray:
@@ -60,14 +62,15 @@ def source_times(n_frames: int, n_frames_out: int, *, loop: bool = False) -> np.
 
 
 def reparametrize(data: object, *, n_frames_out: int, loop: bool = False) -> np.ndarray:
-    """Uniform time scaling through the interpolating cubic spline (ref. [6]).
+    """Uniform time scaling through a shape-preserving cubic (PCHIP; ref. [6]).
 
     Parameters
     ----------
     data : array_like [shape=(n_channels, n_frames)]
     n_frames_out : int ≥ 1, output length in frames
-    loop : bool; when True the clip is closed by :func:`close_loop` (the clip
-        itself has no cycle, so its end is bent onto its start)
+    loop : bool; when True the clip (which has no cycle) is scaled to
+        ``n_frames_out + loop_blend_frames(n_frames_out)`` frames and folded
+        into a loop by :func:`fold_loop`
 
     Returns
     -------
@@ -78,10 +81,10 @@ def reparametrize(data: object, *, n_frames_out: int, loop: bool = False) -> np.
     n = x.shape[1]
     if n < 2:
         return np.repeat(x[:, :1], n_out, axis=1)
-    k = min(3, n - 1)
-    t = source_times(n, n_out, loop=loop)
-    y = make_interp_spline(np.arange(n, dtype=np.float64), x, k=k, axis=1)(np.minimum(t, n - 1))
-    return close_loop(y) if loop else y
+    n_scaled = n_out + loop_blend_frames(n_out) if loop else n_out
+    t = source_times(n, n_scaled)
+    y = PchipInterpolator(np.arange(n, dtype=np.float64), x, axis=1)(t)
+    return fold_loop(y, n_frames_out=n_out) if loop else y
 
 
 def resample_linear(data: object, *, n_frames_out: int) -> np.ndarray:
@@ -99,31 +102,33 @@ def resample_linear(data: object, *, n_frames_out: int) -> np.ndarray:
     return x[:, i0] * (1.0 - frac) + x[:, i1] * frac
 
 
-def close_loop(y: object, *, blend_frames: int | None = None) -> np.ndarray:
-    """Bend the end of ``y`` so that it loops back onto its start (C¹).
+def loop_blend_frames(n_frames_out: int) -> int:
+    """Frames a baseline loop cross-fades over: a quarter of the loop (0 under 4 frames)."""
+    return 0 if n_frames_out < 4 else max(2, n_frames_out // 4)
 
-    The clip's natural continuation past its last frame (linear
-    extrapolation) is corrected by a cubic Hermite ramp over the last
-    ``blend_frames`` frames (default a quarter of the clip, at least 3) that
-    starts with zero value and slope and ends where the frame after the last
-    equals ``y[0]`` and the velocity there equals ``y[1] − y[0]``. The seam
-    step is then an ordinary step and the velocity is continuous across it.
 
-    y [shape=(n_channels, n_frames)], n_frames ≥ 4 → a new array, same shape.
+def fold_loop(z: object, *, n_frames_out: int) -> np.ndarray:
+    """A loop of ``n_frames_out`` frames from a clip ``z`` of
+    ``n_frames_out + b`` frames (``b = z.shape[1] − n_frames_out``): its first
+    ``b`` frames are cross-faded with its last ``b``.
+
+    ``out[i] = (1 − w_i)·z[n_out + i] + w_i·z[i]`` for ``i < b``, with a
+    smoothstep ``w`` from 0 to 1, and ``out[i] = z[i]`` after. The seam step
+    (last frame to first) is then ``z[n_out] − z[n_out − 1]``, one of the
+    clip's own steps, and every output frame is a convex mix of two input
+    frames, so the loop never leaves the clip's range.
+
+    z [shape=(n_channels, n_frames_out + b)] → a new array [shape=(n_channels, n_frames_out)]
     """
-    arr = _as_2d(y)
-    n = arr.shape[1]
-    if n < 4:
-        return arr.copy()
-    b = max(3, n // 4) if blend_frames is None else int(blend_frames)
-    b = int(np.clip(b, 2, n - 1))
-    out = arr.copy()
-    v_end = arr[:, -1] - arr[:, -2]
-    next_value = arr[:, -1] + v_end  # where the clip would have gone
-    c1 = arr[:, 0] - next_value  # correction wanted at the virtual frame n
-    d1 = (arr[:, 1] - arr[:, 0]) - v_end  # slope correction there (per frame)
-    tau = (np.arange(n - b, n, dtype=np.float64) - (n - b)) / b
-    h01 = 3 * tau**2 - 2 * tau**3
-    h11 = tau**3 - tau**2
-    out[:, n - b :] += c1[:, None] * h01 + (b * d1)[:, None] * h11
+    arr = _as_2d(z)
+    n_out = _check_out(n_frames_out)
+    b = arr.shape[1] - n_out
+    if b < 0:
+        raise ValueError(f"fold_loop needs at least {n_out} frames, got {arr.shape[1]}")
+    out = arr[:, :n_out].copy()
+    if b == 0:
+        return out
+    tau = (np.arange(b, dtype=np.float64) + 0.5) / b
+    w = tau * tau * (3.0 - 2.0 * tau)
+    out[:, :b] = (1.0 - w) * arr[:, n_out:] + w * arr[:, :b]
     return out

@@ -106,7 +106,7 @@ from .cycles import CycleAnalysis, detect_cycles, loop_cycle
 from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
-from .reparam import close_loop, reparametrize, resample_linear
+from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
 __all__ = [
@@ -1320,14 +1320,21 @@ def _run_harmonic(x, d, n_out, loop, fps):
 
 
 def _run_reparam(x, d, n_out, loop, fps):
-    return reparametrize(x, n_frames_out=n_out, loop=loop), []
+    if loop:
+        b = loop_blend_frames(n_out)
+        return reparametrize(x, n_frames_out=n_out, loop=True), [
+            f"reparam: the clip is played over {n_out + b} frames and its ends are cross-faded "
+            f"over {b} to close the loop"]
+    return reparametrize(x, n_frames_out=n_out), []
 
 
 def _run_resample(x, d, n_out, loop, fps):
-    y = resample_linear(x, n_frames_out=n_out)
     if loop:
-        return close_loop(y), ["resample: the loop seam is closed by bending the last quarter"]
-    return y, []
+        b = loop_blend_frames(n_out)
+        y = fold_loop(resample_linear(x, n_frames_out=n_out + b), n_frames_out=n_out)
+        return y, [f"resample: the clip is played over {n_out + b} frames and its ends are "
+                   f"cross-faded over {b} to close the loop"]
+    return resample_linear(x, n_frames_out=n_out), []
 
 
 _RUNNERS = {"tile": _run_tile, "overlap-add": _run_overlap_add,
@@ -1532,8 +1539,10 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
     loop of K cycles in n_out frames keeps the per-cycle travel and turn
     (K·P / n_out: its pace, within half a cycle over K of 1)."""
     if d.path in _CADENCE_CHANGING:
-        # reparam.source_times' spacing: first frame on first, last on last (open)
-        return n / n_out if loop or n_out < 2 else (n - 1) / (n_out - 1)
+        # reparam.source_times' spacing: first frame on first, last on last, over
+        # n_out frames (open) or n_out + the loop's cross-fade (loop: fold_loop)
+        n_scaled = n_out + loop_blend_frames(n_out) if loop else n_out
+        return n / n_out if n_scaled < 2 else (n - 1) / (n_scaled - 1)
     period = float(d.seam_period) if d.seam_period is not None else d.period
     if loop and math.isfinite(period) and period > 0:
         if d.plan is not None and d.plan.circular:

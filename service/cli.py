@@ -62,6 +62,7 @@ def _main(
 class Method(str, Enum):
     auto = "auto"
     lct = "lct"
+    lct_coefficients = "lct-coefficients"
     reparam = "reparam"
     harmonic = "harmonic"
     resample = "resample"

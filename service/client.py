@@ -91,7 +91,7 @@ BVH_MEDIA_TYPE = "application/x-bvh"
 Accept = Literal["json", "bvh"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
 TERMINAL_STATUSES: frozenset[JobStatus] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
-RetimeMethod = Literal["auto", "lct", "harmonic", "resample", "reparam"]
+RetimeMethod = Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"]
 BVHArg: TypeAlias = "str | bytes | os.PathLike[str]"  # a path, or BVH text/bytes
 MotionArg: TypeAlias = "MotionJSON | dict[str, Any] | Motion"  # the JSON form, or a motioncore.Motion
 

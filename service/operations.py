@@ -213,8 +213,11 @@ class RetimeParams(MotionParams):
     factor: float | None = Field(None, gt=0, le=1000, description="Output length / input length.")
     frames: int | None = Field(None, ge=1, le=100_000_000, description="Output length in frames.")
     duration_s: float | None = Field(None, gt=0, le=1e7, description="Output length in seconds.")
-    method: Literal["auto", "lct", "harmonic", "resample", "reparam"] = Field(
-        "auto", description="auto: LCT dilation for a cyclic clip, else reparametrization.")
+    method: Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"] = Field(
+        "auto", description=(
+            "auto: cyclification (the LCT's overlap-add) for a cyclic clip or a walker, else "
+            "reparametrization; lct-coefficients: the paper's coefficient-domain path (forward LCT, "
+            "dilated image, inverse LCT); report.path names what ran."))
     loop: bool = Field(False, description="Make the output loop seamlessly.")
     groups: dict[str, list[str]] | None = Field(None, description="Joint groups reported by the cycle analysis.")
     fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
@@ -583,8 +586,9 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
     limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
     if params.method == "harmonic":
         _check_harmonic_frames(motion, "method='harmonic'")
-    if thorough and params.method == "lct" and not _retime_cycle_found(motion, params.groups):
-        raise ParameterError("method='lct' needs a cycle, and none was found in this clip", parameter="method")
+    if thorough and params.method in ("lct", "lct-coefficients") and not _retime_cycle_found(motion, params.groups):
+        raise ParameterError(f"method={params.method!r} needs a cycle, and none was found in this clip",
+                             parameter="method")
 
 
 def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
