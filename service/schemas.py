@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+import orjson
 from pydantic import BaseModel, ConfigDict, Field
+
+from .settings import Settings
 
 __all__ = [
     "Health",
@@ -25,6 +28,8 @@ __all__ = [
     "EXAMPLE_MOTION",
     "motion_upload_body",
     "operation_body",
+    "document_server",
+    "BEARER_SCHEME",
 ]
 
 
@@ -145,13 +150,46 @@ def motion_upload_body() -> dict[str, Any]:
     }
 
 
+_FILE_PART = {"type": "string", "format": "binary", "description": "A BVH file, or the JSON form."}
+
+
+def _form_property(prop: dict[str, Any], example: Any) -> dict[str, Any]:
+    """One multipart form field: the JSON property as a form can send it.
+
+    A form has no null: an optional field is a field left empty (the server
+    ignores empty fields), so the ``anyOf [X, null]`` becomes X. Objects and
+    arrays travel as JSON text (no contentMediaType: Swagger UI would draw a file input). ``example`` is what Swagger UI's "Try it out"
+    prefills: the model's own example value, the default when there is one,
+    else empty (so a default try sends only what the model's example sends;
+    Swagger would otherwise fill every number with 0 and every object with
+    ``additionalProp1``).
+    """
+    value = _value_schema(prop)
+    field = {k: v for k, v in value.items() if k not in ("title",)}
+    if "description" in prop:
+        field["description"] = prop["description"]
+    if "default" in prop and prop["default"] is not None:
+        field["default"] = prop["default"]
+    if field.get("type") in ("object", "array") or "$ref" in field or "additionalProperties" in field:
+        shape = "object" if field.get("type") != "array" else "array"
+        field = {"type": "string",
+                 "description": f"{prop.get('description', '')} (a JSON {shape}, as text)".strip()}
+        example = None if example is None else orjson.dumps(example).decode()
+    if example is not None:
+        field["example"] = example
+    elif "default" not in field:
+        field["example"] = ""
+    return field
+
+
 def operation_body(params_model: type[BaseModel]) -> dict[str, Any]:
     """OpenAPI requestBody of an operation: its params as JSON (with ``motion`` or
     ``motion_id``), or as a multipart form with a ``file`` part."""
     schema = params_model.model_json_schema(ref_template="#/components/schemas/{model}")
+    examples = schema.get("examples") or [{}]
+    example = {k: v for k, v in examples[0].items() if k not in ("motion", "motion_id")}
     props = {k: v for k, v in schema.get("properties", {}).items() if k not in ("motion", "motion_id")}
-    form_props = {"file": {"type": "string", "format": "binary", "description": "A BVH file, or the JSON form."},
-                  **props}
+    form_props = {"file": _FILE_PART, **{k: _form_property(v, example.get(k)) for k, v in props.items()}}
     return {
         "required": True,
         "content": {
@@ -159,3 +197,65 @@ def operation_body(params_model: type[BaseModel]) -> dict[str, Any]:
             "multipart/form-data": {"schema": {"type": "object", "properties": form_props, "required": ["file"]}},
         },
     }
+
+
+# -- what the server states about itself in its OpenAPI document ---------------------
+
+BEARER_SCHEME = "apiKey"
+_PROBLEM = {"application/problem+json": {"schema": {"type": "object"}}}
+
+
+def _value_schema(prop: dict[str, Any]) -> dict[str, Any]:
+    """The non-null branch of an ``anyOf: [X, null]`` property (or the property itself)."""
+    for branch in prop.get("anyOf", ()):
+        if branch.get("type") != "null":
+            return branch
+    return prop
+
+
+def _set_range(prop: dict[str, Any] | None, minimum: float | None, maximum: float) -> None:
+    if prop is None:
+        return
+    value = _value_schema(prop)
+    if minimum is not None:
+        value.pop("exclusiveMinimum", None)
+        value["minimum"] = minimum
+    value["maximum"] = maximum
+
+
+def document_server(schema: dict[str, Any], settings: Settings) -> dict[str, Any]:
+    """State ``settings``' limits and the service's conventions in ``schema`` (in place).
+
+    The params models validate wide bounds (a sanity check); the limits this
+    server enforces (``CADENCE_MIN_FACTOR``/``CADENCE_MAX_FACTOR``,
+    ``CADENCE_MAX_FRAMES``: 422 past them) are settings, so the document takes
+    them from ``settings``. Every 202 declares its ``Location``, and every
+    ``/v1`` operation the optional bearer key.
+    """
+    retime_forms = [schema.get("components", {}).get("schemas", {}).get("RetimeParams", {})]
+    body = schema.get("paths", {}).get("/v1/retime", {}).get("post", {}).get("requestBody", {})
+    retime_forms += [media.get("schema", {}) for media in body.get("content", {}).values()]
+    for form in retime_forms:
+        props = form.get("properties", {})
+        _set_range(props.get("factor"), settings.min_factor, settings.max_factor)
+        _set_range(props.get("frames"), None, settings.max_frames)
+
+    schema.setdefault("components", {}).setdefault("securitySchemes", {})[BEARER_SCHEME] = {
+        "type": "http", "scheme": "bearer",
+        "description": "Only when the server sets CADENCE_API_KEYS: then every /v1 call needs "
+                       "`Authorization: Bearer <key>` (401 without). /healthz, /readyz, the page and "
+                       "/docs stay open."}
+    for path, operations in schema.get("paths", {}).items():
+        for operation in operations.values():
+            responses = operation.setdefault("responses", {})
+            if "202" in responses:
+                headers = responses["202"].setdefault("headers", {})
+                headers.setdefault("Location", {"description": "The job to poll: /v1/jobs/{id}.",
+                                                "schema": {"type": "string"}})
+            if path.startswith("/v1/"):
+                # Anonymous ({}) or a bearer key: the key is optional in this contract.
+                operation["security"] = [{}, {BEARER_SCHEME: []}]
+                responses.setdefault("401", {"description": "An API key is needed (CADENCE_API_KEYS is "
+                                                            "set) and none, or a wrong one, was sent",
+                                             "content": _PROBLEM})
+    return schema
