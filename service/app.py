@@ -23,6 +23,7 @@ from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 from starlette.concurrency import run_in_threadpool
 
+from .analysis_cache import AnalysisCache, AnalysisCacheMiddleware
 from .docs_ui import install_docs
 from .errors import install_error_handlers
 from .http_conventions import PageFiles, install_http_conventions, network_exposure_warning
@@ -107,10 +108,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.store = None
     app.state.queue = None
+    # Per app, never per module: two apps in one process keep their own plans.
+    app.state.analysis_cache = AnalysisCache(int(settings.analysis_cache_mb * 1024 * 1024))
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
     # HEAD, gzip, API keys and CORS, outside the body limit (service.http_conventions).
     install_http_conventions(app, settings)
+    app.add_middleware(AnalysisCacheMiddleware, cache=app.state.analysis_cache)
 
     app.include_router(health.router)
     app.include_router(motions.router)

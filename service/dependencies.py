@@ -10,12 +10,14 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
+from .analysis_cache import AnalysisCache
 from .errors import ProblemException
 from .jobs.base import JobQueue
 from .settings import Settings
 from .store.base import Store
 
-__all__ = ["get_settings", "get_store", "get_queue", "SettingsDep", "StoreDep", "QueueDep"]
+__all__ = ["get_settings", "get_store", "get_queue", "get_analysis_cache", "SettingsDep", "StoreDep", "QueueDep",
+           "AnalysisCacheDep"]
 
 
 def get_settings(request: Request) -> Settings:
@@ -41,3 +43,11 @@ def get_queue(request: Request) -> JobQueue:
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 StoreDep = Annotated[Store, Depends(get_store)]
 QueueDep = Annotated[JobQueue, Depends(get_queue)]
+
+
+def get_analysis_cache(request: Request) -> AnalysisCache:
+    """The app's analysis plan cache (``service.analysis_cache``), made by the factory."""
+    return request.app.state.analysis_cache
+
+
+AnalysisCacheDep = Annotated[AnalysisCache, Depends(get_analysis_cache)]

@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 
+from .analysis_cache import plan_for_request
 from .errors import LimitExceeded, NotFound
 from .schemas import EXAMPLE_MOTION, MotionJSON
 from .store.base import Store
@@ -488,8 +489,11 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
             "(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR)",
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
     limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
+    # A synchronous request reuses the motion's length-independent analysis
+    # (service.analysis_cache; None outside one): the same answer, bit for bit.
+    plan = plan_for_request(motion, method=params.method, groups=params.groups)
     result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
-                    method=params.method, loop=params.loop, groups=params.groups)
+                    method=params.method, loop=params.loop, groups=params.groups, plan=plan)
     _step(progress, 0.9)
     out = result.motion if result.motion is not None else motion.with_data(result.data)
     return OperationResult({"report": result.report.to_dict()}, out)

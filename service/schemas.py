@@ -22,6 +22,7 @@ __all__ = [
     "SkeletonJSON",
     "MotionJSON",
     "SkeletonSummary",
+    "MotionAnalysis",
     "MotionSummary",
     "MotionList",
     "JobAccepted",
@@ -91,6 +92,15 @@ class SkeletonSummary(BaseModel):
     joints: list[str]
 
 
+class MotionAnalysis(BaseModel):
+    """What ``POST /v1/motions?analyse=true`` built (``service.analysis_cache``)."""
+
+    method: str = Field(description="The retime method the plan serves ('auto', no groups).")
+    kept: bool = Field(description="Kept for later retimes of this motion (any length, stored or inline).")
+    plan_bytes: int | None = Field(description="The plan's arrays, bytes (None: not built).")
+    reason: str | None = Field(None, description="Why the plan was not kept.")
+
+
 class MotionSummary(BaseModel):
     id: str = Field(description="Content-addressed id (hash of the canonical motion).")
     n_channels: int
@@ -108,6 +118,8 @@ class MotionSummary(BaseModel):
         default_factory=list,
         description="On upload only: what the parser warned about (e.g. a BVH 'Frames:' count "
                     "that disagrees with the rows; the rows win). Not stored.")
+    analysis: MotionAnalysis | None = Field(
+        None, description="On upload with ?analyse=true only: the retime analysis built and kept.")
 
 
 class MotionList(BaseModel):

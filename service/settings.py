@@ -62,6 +62,13 @@ class Settings(BaseSettings):
     database_url: str = ""
     database_pool_size: int = Field(8, ge=1, description="PostgreSQL connections per process.")
 
+    # -- warm retimes (service/analysis_cache.py) --------------------------------
+    # A plan is about twice its motion's data: 0.8 MB for a 524-frame, 96-channel
+    # walk (cmu_12_01_walk), 4.3 MB for 2,752 frames.
+    analysis_cache_mb: float = Field(
+        128.0, ge=0, description="Memory for the per-motion analysis plans the API process keeps between "
+        "retimes (least recently used evicted first; 0: off). A plan is about twice its motion's data.")
+
     # -- HTTP conventions (service/http_conventions.py) --------------------------
     # A list setting reads "a,b,c" (or a JSON list) from the environment.
     cors_origins: Annotated[list[str], NoDecode] = Field(

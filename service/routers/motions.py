@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from urllib.parse import quote
 
+import anyio.to_thread
 from fastapi import APIRouter, Query, Request
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
@@ -12,7 +13,8 @@ import orjson
 
 from motioncore import motion_from_json
 
-from ..dependencies import SettingsDep, StoreDep
+from ..analysis_cache import analyse_upload
+from ..dependencies import AnalysisCacheDep, SettingsDep, StoreDep
 from ..errors import PROBLEM_RESPONSES, LimitExceeded, NotFound, ProblemException
 from ..motion_input import motion_name, read_motion_request, stored_motion
 from ..negotiation import BVH, JSON, bvh_text, choose, json_response
@@ -32,9 +34,12 @@ router = APIRouter(prefix="/v1/motions", tags=["motions"])
     openapi_extra={"requestBody": motion_upload_body()},
 )
 async def upload_motion(
-    request: Request, settings: SettingsDep, store: StoreDep,
+    request: Request, settings: SettingsDep, store: StoreDep, cache: AnalysisCacheDep,
     name: str | None = Query(None, description="A name to list the motion by (default: the uploaded "
                              "file's name). Kept from the first upload of the same motion."),
+    analyse: bool = Query(False, description="Also build the motion's retime analysis now (method auto, no "
+                          "groups) and keep it for later retimes of any length (CADENCE_ANALYSIS_CACHE_MB); "
+                          "the answer then has `analysis`. Otherwise the first retime builds it."),
 ) -> Response:
     explicit = motion_name(name, None) if name is not None else None  # before parsing the upload
     incoming = await read_motion_request(request, settings, bare_motion=True)
@@ -56,8 +61,12 @@ async def upload_motion(
         created = store.put_motion(record)
         return record.summary, created
 
+    # Analysed before it is stored: a motion the core cannot analyse is a 422 and stays out.
+    extra = {"analysis": await anyio.to_thread.run_sync(
+        analyse_upload, cache, incoming.motion, limiter=getattr(request.app.state, "compute_limiter", None),
+    )} if analyse else {}
     summary, created = await run_in_threadpool(save)
-    return json_response({**summary, "warnings": incoming.warnings}, status_code=201 if created else 200,
+    return json_response({**summary, "warnings": incoming.warnings, **extra}, status_code=201 if created else 200,
                          headers={"Location": f"/v1/motions/{summary['id']}"})
 
 

@@ -1,0 +1,247 @@
+"""The per-motion analysis plan cache: warm retimes for clients that ask for
+many lengths of one clip (issue 14, "Warm retimes for game servers").
+
+A retime's length-independent analysis (``motioncore.retime.prepare_retime``:
+the continuous signals, the cycle and stride, the walker test, the pace track)
+is kept between requests as a :class:`~motioncore.retime.RetimePlan`, so a
+request for a new length only synthesises and measures its output. The answer
+is bit for bit the one without the plan (the core guarantees it, and
+``tests/service/test_analysis_cache.py`` checks it through HTTP).
+
+- **Keyed by content**: a hash of the motion's data bytes and shape, channel
+  names, frame time, and the ``method`` and ``groups`` the plan depends on
+  (:func:`analysis_key`). A changed motion has another key, so it can never
+  get a stale plan; the same motion sent inline twice, or stored and named by
+  id, has the same key and shares one plan. (The core also refuses a plan whose
+  motion differs from the one it is given.)
+- **Bounded** by ``CADENCE_ANALYSIS_CACHE_MB`` with least-recently-used
+  eviction; a plan's size is the sum of the ``nbytes`` of the arrays it holds
+  (:func:`plan_nbytes`). 0 turns the cache off.
+- **Thread safe**: the synchronous operations run in a thread pool; one lock
+  guards the table. A plan is built outside the lock (it takes tens of
+  milliseconds); two threads that miss on the same key at once both build it
+  and the second insert is dropped: wasted work, never a wrong answer (a plan
+  is a pure function of its key). A plan is read-only once built except its
+  pace track, computed on first use: deterministic, so a race there computes
+  the same array twice.
+- **Where it is used**: the API process's synchronous ``POST /v1/retime``
+  (``service.operations`` asks :func:`plan_for_request`) and ``POST
+  /v1/motions?analyse=true`` (built eagerly on upload). The cache reaches the
+  operation through a context variable that :class:`AnalysisCacheMiddleware`
+  sets for each HTTP request of the app that owns it, so two apps in one
+  process never share a cache and code outside a request (the CLI, the job
+  workers) runs without one. Jobs run in worker processes: a cache there would
+  be one per process, and they compute without a plan (the same answer).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
+from contextvars import ContextVar
+from dataclasses import dataclass, fields, is_dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import orjson
+
+from motioncore import Motion
+from motioncore.retime import RetimePlan, prepare_retime
+
+__all__ = [
+    "AnalysisCache",
+    "AnalysisCacheMiddleware",
+    "analyse_upload",
+    "CacheStats",
+    "analysis_key",
+    "plan_nbytes",
+    "plan_for_request",
+]
+
+_CURRENT: ContextVar["AnalysisCache | None"] = ContextVar("cadence_analysis_cache", default=None)
+
+
+def analysis_key(motion: Motion, *, method: str, groups: Mapping[str, Sequence[str]] | None) -> str:
+    """The content key of ``motion``'s plan for ``method`` and ``groups`` (hex).
+
+    Everything ``prepare_retime`` reads: the data (bytes and shape, as float64),
+    the channel names, the frame time, the method and the groups (in their
+    given order: the report lists the groups in that order)."""
+    data = np.ascontiguousarray(motion.data, dtype=np.float64)
+    h = hashlib.blake2b(digest_size=20)
+    h.update(orjson.dumps([list(data.shape), list(motion.channels), float(motion.frame_time).hex(),
+                           method, groups]))
+    h.update(memoryview(data).cast("B"))
+    return h.hexdigest()
+
+
+def plan_nbytes(plan: Any) -> int:
+    """Bytes of the NumPy arrays ``plan`` holds (each buffer counted once: a
+    view counts as the array it views). Walks dataclasses, objects' attributes,
+    mappings and sequences; anything else counts 0."""
+    seen: set[int] = set()
+    total = 0
+    stack = [plan]
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen:
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, np.ndarray):
+            root = obj
+            while isinstance(root.base, np.ndarray):
+                root = root.base
+            if root is not obj:
+                if id(root) in seen:
+                    continue
+                seen.add(id(root))
+            total += root.nbytes
+        elif isinstance(obj, (str, bytes, int, float, complex, bool, type(None), type)):
+            continue
+        elif isinstance(obj, Mapping):
+            stack.extend(obj.keys())
+            stack.extend(obj.values())
+        elif isinstance(obj, (list, tuple, set, frozenset)):
+            stack.extend(obj)
+        elif is_dataclass(obj):
+            stack.extend(getattr(obj, f.name) for f in fields(obj))
+        elif hasattr(obj, "__dict__"):
+            stack.extend(vars(obj).values())
+    return total
+
+
+@dataclass(frozen=True)
+class CacheStats:
+    entries: int
+    nbytes: int
+    max_bytes: int
+    hits: int
+    misses: int
+    evictions: int
+
+
+class AnalysisCache:
+    """Least-recently-used :class:`RetimePlan`s by content key, at most
+    ``max_bytes`` in all (0: off; a plan larger than the bound is used for its
+    request and not kept)."""
+
+    def __init__(self, max_bytes: int) -> None:
+        self.max_bytes = max(0, int(max_bytes))
+        self._lock = threading.Lock()
+        self._plans: OrderedDict[str, tuple[RetimePlan, int]] = OrderedDict()
+        self._nbytes = 0
+        self._hits = self._misses = self._evictions = 0
+
+    @property
+    def enabled(self) -> bool:
+        return self.max_bytes > 0
+
+    def get(self, key: str) -> RetimePlan | None:
+        with self._lock:
+            entry = self._plans.get(key)
+            if entry is None:
+                self._misses += 1
+                return None
+            self._plans.move_to_end(key)
+            self._hits += 1
+            return entry[0]
+
+    def put(self, key: str, plan: RetimePlan) -> bool:
+        """Keep ``plan`` under ``key``, evicting the least recently used; False
+        when it is larger than the whole bound (not kept)."""
+        size = plan_nbytes(plan)
+        if size > self.max_bytes:
+            return False
+        with self._lock:
+            if key in self._plans:  # another thread built it meanwhile: keep theirs
+                self._plans.move_to_end(key)
+                return True
+            self._plans[key] = (plan, size)
+            self._nbytes += size
+            while self._nbytes > self.max_bytes:
+                _, (_, evicted) = self._plans.popitem(last=False)
+                self._nbytes -= evicted
+                self._evictions += 1
+            return True
+
+    def prepare(self, motion: Motion, *, method: str = "auto",
+                groups: Mapping[str, Sequence[str]] | None = None) -> tuple[RetimePlan, bool]:
+        """``(plan, kept)``: the cached plan of ``motion``, or one built now
+        (kept when the cache is on and it fits). Raises what
+        ``prepare_retime`` raises."""
+        key = analysis_key(motion, method=method, groups=groups) if self.enabled else ""
+        cached = self.get(key) if self.enabled else None
+        if cached is not None:
+            return cached, True
+        built = prepare_retime(motion, method=method, groups=groups)
+        return built, self.enabled and self.put(key, built)
+
+    def plan(self, motion: Motion, *, method: str = "auto",
+             groups: Mapping[str, Sequence[str]] | None = None) -> RetimePlan | None:
+        """The plan a request retimes ``motion`` with (cached, or built now and
+        kept when it fits); None when the cache is off or the analysis raised:
+        then ``retime`` runs its own and raises the error itself (or needs no
+        analysis: factor 1), exactly as without a cache."""
+        if not self.enabled:
+            return None
+        try:
+            return self.prepare(motion, method=method, groups=groups)[0]
+        except Exception:  # noqa: BLE001 - see above: the answer, or the error, is the one without a cache
+            return None
+
+    def clear(self) -> None:
+        with self._lock:
+            self._plans.clear()
+            self._nbytes = 0
+
+    def stats(self) -> CacheStats:
+        with self._lock:
+            return CacheStats(len(self._plans), self._nbytes, self.max_bytes, self._hits, self._misses,
+                              self._evictions)
+
+
+def plan_for_request(motion: Motion, *, method: str,
+                     groups: Mapping[str, Sequence[str]] | None) -> RetimePlan | None:
+    """The plan for ``motion`` from the cache of the HTTP request being served,
+    or None outside one (CLI, job workers) or when the cache is off."""
+    cache = _CURRENT.get()
+    if cache is None:
+        return None
+    return cache.plan(motion, method=method, groups=groups)
+
+
+def analyse_upload(cache: AnalysisCache, motion: Motion) -> dict[str, Any]:
+    """``POST /v1/motions?analyse=true``: build ``motion``'s plan for the
+    default retime (method ``auto``, no groups) and keep it. Returns the
+    upload answer's ``analysis``: ``{"method", "kept", "plan_bytes", "reason"}``
+    (``reason`` says why a plan was not kept). Raises the core's error for a
+    motion it cannot analyse (a 422 before anything is stored)."""
+    if not cache.enabled:
+        return {"method": "auto", "kept": False, "plan_bytes": None,
+                "reason": "the analysis cache is off (CADENCE_ANALYSIS_CACHE_MB=0): each retime analyses"}
+    plan, kept = cache.prepare(motion, method="auto", groups=None)
+    size = plan_nbytes(plan)
+    reason = None if kept else (f"the plan ({size} bytes) is larger than the whole cache "
+                                f"({cache.max_bytes} bytes, CADENCE_ANALYSIS_CACHE_MB)")
+    return {"method": "auto", "kept": kept, "plan_bytes": size, "reason": reason}
+
+
+class AnalysisCacheMiddleware:
+    """Pure ASGI: makes ``cache`` the one :func:`plan_for_request` sees while
+    this app serves an HTTP request (a context variable, which the thread hop
+    of the synchronous operations carries along)."""
+
+    def __init__(self, app: Any, cache: AnalysisCache) -> None:
+        self.app = app
+        self.cache = cache
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        token = _CURRENT.set(self.cache)
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            _CURRENT.reset(token)
