@@ -41,6 +41,7 @@ line): read the ratio from a full run.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import socket
@@ -84,13 +85,15 @@ def _bench_app(data_dir: str, workers: int) -> Any:
     app = create_app(Settings(data_dir=Path(data_dir), workers=workers, max_queued_jobs=10_000))
     primed: dict[str, Any] = {}
 
+    # One primed answer per slot (?slot=…): each ceiling answers the size of its own line.
     async def prime(request: Request) -> Response:
-        primed["answer"] = orjson.loads(await request.body())
+        primed[request.query_params.get("slot", "")] = orjson.loads(await request.body())
         return Response(status_code=204)
 
     async def ceiling(request: Request) -> Response:
         orjson.loads(await request.body())  # the request's JSON cost
-        return Response(orjson.dumps(primed["answer"], option=orjson.OPT_SERIALIZE_NUMPY),
+        return Response(orjson.dumps(primed[request.query_params.get("slot", "")],
+                                     option=orjson.OPT_SERIALIZE_NUMPY),
                         media_type="application/json")
 
     # The service floor: the real retime endpoint (the same handler: body read,
@@ -98,18 +101,24 @@ def _bench_app(data_dir: str, workers: int) -> Any:
     # report's dict, the JSON answer) with the core's answer computed once and
     # then reused, so what the service costs around the core is known.
     real = OPERATIONS["retime"]
-    memo: dict[str, Any] = {}
 
-    def core_once(params: Any, **kwargs: Any) -> Any:
-        if "out" not in memo:
-            memo["out"] = real.compute(params, **kwargs)
-        return memo["out"]
+    def core_once() -> Callable[..., Any]:
+        memo: dict[str, Any] = {}
 
-    app.add_api_route("/_bench/service-floor", _endpoint(replace(real, compute=core_once)), methods=["POST"],
-                      include_in_schema=False)
-    floor_route = app.router.routes.pop()
-    # In front of every route (the static page is mounted at "/" and would shadow them).
-    app.router.routes.insert(0, floor_route)
+        def compute(params: Any, **kwargs: Any) -> Any:
+            if "out" not in memo:
+                memo["out"] = real.compute(params, **kwargs)
+            return memo["out"]
+
+        return compute
+
+    # One floor per clip (the one-cycle clip inline; the stored walk by id).
+    for path in ("/_bench/service-floor", "/_bench/service-floor-walk"):
+        app.add_api_route(path, _endpoint(replace(real, compute=core_once())), methods=["POST"],
+                          include_in_schema=False)
+        floor_route = app.router.routes.pop()
+        # In front of every route (the static page is mounted at "/" and would shadow them).
+        app.router.routes.insert(0, floor_route)
     app.router.routes.insert(0, Route("/_bench/prime", prime, methods=["POST"]))
     app.router.routes.insert(0, Route("/_bench/ceiling", ceiling, methods=["POST"]))
     return app
@@ -284,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--concurrency", type=int, default=os.cpu_count() or 2,
                         help="client connections for lines 2 and 3 (default: one per core)")
     parser.add_argument("--seconds", type=float, default=15.0, help="time bound of each line, s")
-    parser.add_argument("--only", choices=["small", "big", "load"], action="append",
+    parser.add_argument("--only", choices=["small", "walk", "big", "load"], action="append",
                         help="run only these lines (repeatable; /healthz idle always runs)")
     args = parser.parse_args(argv)
     if args.serve:
@@ -317,14 +326,16 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
           f"os.cpu_count()={os.cpu_count()}, client concurrency {args.concurrency}")
     clip = one_cycle_clip()
     small_body = orjson.dumps({"motion": clip, "duration_s": 3.7})
-    headers = {"Content-Type": "application/json", "Accept": "application/json"}
+    # identity: a game server on loopback would not ask for gzip (httpx does by default;
+    # the server gzips answers >= 4 kB at level 1). One line below measures it with gzip.
+    headers = {"Content-Type": "application/json", "Accept": "application/json", "Accept-Encoding": "identity"}
     with httpx.Client(base_url=base, timeout=60.0) as c:
         first = c.post("/v1/retime", content=small_body, headers=headers)
         if first.status_code != 200:
             print(f"POST /v1/retime failed: {first.status_code} {first.text[:300]}")
             return 1
         answer = first.json()
-        c.post("/_bench/prime", content=first.content)
+        c.post("/_bench/prime", params={"slot": "one-cycle"}, content=first.content)
         floor = c.post("/_bench/service-floor", content=small_body, headers=headers)
         if floor.content != first.content:
             print(f"the service floor's answer differs from POST /v1/retime's ({floor.status_code})")
@@ -337,9 +348,11 @@ def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seco
     health = drive("GET /healthz", base, lambda c: c.get("/healthz"), count=n_health, seconds=seconds,
                    concurrency=1)
     print(health.line())
-    only = set(args.only or ["small", "big", "load"])
+    only = set(args.only or ["small", "walk", "big", "load"])
     if "small" in only:
         _small_lines(base, small_body, headers, answer, n_small, seconds, args, server_pid)
+    if "walk" in only:
+        _walk_lines(base, headers, n_small, seconds, args, server_pid)
     if "big" in only:
         _big_lines(base, n_big, seconds)
     if "load" in only:
@@ -362,43 +375,209 @@ def _cpu_s(pid: int | None) -> float | None:
         return None
 
 
+def _interleaved(base: str, lines: dict[str, Callable[[httpx.Client], httpx.Response]], n: int,
+                 seconds: float, args: argparse.Namespace, server_pid: int | None,
+                 rounds: int = 4) -> tuple[dict[str, Figures], dict[str, float | None]]:
+    """Each of ``lines`` driven for ``n`` requests (or ``seconds``) in alternating
+    rounds, and the server process's own CPU per request of each (ms, or None
+    without /proc). Interleaved: the machine's load drifts (other processes come
+    and go), and alternating the lines exposes all of them to the same drift.
+    The job workers are other processes, idle here; the client shares the cores."""
+    per_round = max(1, n // rounds)
+    parts: dict[str, list[Figures]] = {key: [] for key in lines}
+    cpu_s: dict[str, float | None] = {key: 0.0 for key in lines}
+    for _ in range(rounds):
+        for key, request in lines.items():
+            before = _cpu_s(server_pid)
+            parts[key].append(drive(key, base, request, count=per_round, seconds=seconds / rounds,
+                                    concurrency=args.concurrency))
+            after = _cpu_s(server_pid)
+            if before is None or after is None or cpu_s[key] is None:
+                cpu_s[key] = None
+            else:
+                cpu_s[key] += after - before  # type: ignore[operator]
+    merged = {key: _merge(key, figs) for key, figs in parts.items()}
+    # Warm-up requests are counted in the CPU but not in n: a few percent high.
+    per_ms = {key: None if cpu_s[key] is None or not merged[key].n else
+              cpu_s[key] / (merged[key].n + 3 * args.concurrency * rounds) * 1000.0  # type: ignore[operator]
+              for key in lines}
+    return merged, per_ms
+
+
+def _named(fig: Figures, name: str) -> Figures:
+    return replace(fig, name=name)
+
+
 def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: Any, n_small: int,
                  seconds: float, args: argparse.Namespace, server_pid: int | None = None) -> None:
-    # Interleaved rounds: the machine's load drifts (other processes come and
-    # go), and alternating the two lines exposes both to the same drift.
-    rounds = 4
-    per_round = max(1, n_small // rounds)
-    parts: dict[str, list[Figures]] = {"ceiling": [], "floor": [], "retime": []}
-    # The server process's own CPU per request (the job workers are other
-    # processes, idle here): which side of the ratio the time goes to, and how
-    # much of a request is the server's at all (the client shares the cores).
-    server_cpu_s = {"ceiling": 0.0, "floor": 0.0, "retime": 0.0}
-    paths = {"ceiling": "/_bench/ceiling", "floor": "/_bench/service-floor", "retime": "/v1/retime"}
-    for _ in range(rounds):
-        for key, path in paths.items():
-            before = _cpu_s(server_pid)
-            parts[key].append(drive(key, base, lambda c, path=path: c.post(path, content=small_body, headers=headers),
-                                    count=per_round, seconds=seconds / rounds, concurrency=args.concurrency))
-            after = _cpu_s(server_pid)
-            if before is not None and after is not None:
-                server_cpu_s[key] += after - before
-    ceiling = _merge("ceiling: POST /_bench/ceiling (same sizes)", parts["ceiling"])
-    floor = _merge("service floor: the retime handler, core precomputed", parts["floor"])
-    small = _merge("POST /v1/retime 120×96 → 3.7 s (JSON)", parts["retime"])
+    def post(path: str) -> Callable[[httpx.Client], httpx.Response]:
+        return lambda c: c.post(path, content=small_body, headers=headers)
+
+    figs, per = _interleaved(base, {"ceiling": post("/_bench/ceiling?slot=one-cycle"),
+                                    "floor": post("/_bench/service-floor"), "retime": post("/v1/retime")},
+                             n_small, seconds, args, server_pid)
+    ceiling = _named(figs["ceiling"], "ceiling: POST /_bench/ceiling (same sizes)")
+    floor = _named(figs["floor"], "service floor: the retime handler, core precomputed")
+    path = answer["report"]["path"]
+    small = _named(figs["retime"], f"POST /v1/retime one-cycle 120×96 → 3.7 s (JSON; path {path})")
     ratio = small.throughput / ceiling.throughput
+    print(f"one-cycle clip, the same inline motion every request: path {path!r} (the one-cycle shortcut "
+          "whole cycles laid end to end, not the real path); its plan is cached after the first request")
     print(ceiling.line())
     print(floor.line(f"{floor.throughput / ceiling.throughput:.0%} of the ceiling (a zero-cost core)"))
     print(small.line(f"{ratio:.0%} of the ceiling (goal ≥ 50%) {'OK' if ratio >= 0.5 else 'MISSED'}"))
-    if _cpu_s(server_pid) is not None and ceiling.n and small.n and floor.n:
-        # Warm-up requests are counted in the CPU but not in n: a few percent high.
-        per = {key: server_cpu_s[key] / (fig.n + 3 * args.concurrency * rounds) * 1000.0
-               for key, fig in (("ceiling", ceiling), ("floor", floor), ("retime", small))}
+    if all(per[k] is not None for k in per):
         print(f"  server CPU per request (/proc, ±1 clock tick per round): ceiling {per['ceiling']:.2f} ms, "
               f"service floor {per['floor']:.2f} ms, retime {per['retime']:.2f} ms "
               f"({per['retime'] / per['ceiling']:.2f}× the ceiling; the core's share "
               f"{per['retime'] - per['floor']:.2f} ms)")
     print("  " + _encode_figures(answer))
     print("  " + _local_work_figures(small_body))
+
+
+WALK_BVH = "cmu_12_01_walk.bvh"
+WALK_FRAMES_OUT = 600  # 5.0 s at 120 fps from 524 frames (4.4 s): the size of every walk ceiling
+
+
+def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args: argparse.Namespace,
+                server_pid: int | None) -> None:
+    """The small retime on a real multi-cycle walk (cmu_12_01_walk: 524 frames,
+    96 channels, 120 fps, 3.4 strides), on the real path, in two modes, each
+    beside a ceiling of its own request and answer sizes:
+
+    - cold: a new inline motion every request (one value of it changed, so its
+      content key is new and the whole analysis runs), → 600 frames;
+    - warm: one stored motion (uploaded with ?analyse=true), a different
+      duration every request (600, 601, 599, 602, … frames: no answer repeats,
+      their mean size is the ceiling's), by ``motion_id``.
+
+    And warm again with gzip (httpx's default Accept-Encoding), for comparison."""
+    import motioncore
+
+    walk_path = CORPUS / WALK_BVH
+    if not walk_path.is_file():
+        print(f"walk lines: skipped ({walk_path} not found)")
+        return
+    walk = motioncore.parse_bvh(walk_path.read_text())
+    walk_json = motioncore.motion_to_json(walk)
+    fps = walk.fps
+    duration_s = WALK_FRAMES_OUT / fps
+    # The cold bodies: the walk's JSON split around one value (a sentinel), so
+    # each request puts a different number there without re-encoding 0.9 MB.
+    row, col = 10, walk.n_frames // 2
+    value = float(walk.data[row, col])
+    sentinel = 987654.0625
+    walk_json["data"] = [list(r) for r in walk_json["data"]]
+    walk_json["data"][row][col] = sentinel
+    template = orjson.dumps({"motion": walk_json, "duration_s": duration_s})
+    head, tail = template.split(orjson.dumps(sentinel), 1)
+    assert orjson.dumps(sentinel) not in tail
+    walk_json["data"][row][col] = value
+    counter = itertools.count(1)
+
+    def cold_body() -> bytes:
+        return head + repr(value + next(counter) * 1e-9).encode() + tail
+
+    with httpx.Client(base_url=base, timeout=60.0) as c:
+        stored = c.post("/v1/motions", params={"analyse": "true", "name": WALK_BVH},
+                        content=orjson.dumps(walk_json), headers=headers)
+        if stored.status_code >= 300:
+            print(f"POST /v1/motions?analyse=true failed: {stored.status_code} {stored.text[:300]}")
+            return
+        motion_id, analysis = stored.json()["id"], stored.json()["analysis"]
+        warm_body = orjson.dumps({"motion_id": motion_id, "duration_s": duration_s})
+        warm_first = c.post("/v1/retime", content=warm_body, headers=headers)
+        cold_first = c.post("/v1/retime", content=cold_body(), headers=headers)
+        for r in (warm_first, cold_first):
+            if r.status_code != 200:
+                print(f"POST /v1/retime (walk) failed: {r.status_code} {r.text[:300]}")
+                return
+        c.post("/_bench/prime", params={"slot": "walk-warm"}, content=warm_first.content)
+        c.post("/_bench/prime", params={"slot": "walk-cold"}, content=cold_first.content)
+        report = warm_first.json()["report"]
+    cycles = report["cycle"]["cycles_in"]
+    print()
+    print(f"walk ({WALK_BVH}): {walk.n_channels} channels × {walk.n_frames} frames at {fps:.0f} fps, "
+          f"{cycles:.2f} cycles, path {report['path']!r} (method {report['method']}); "
+          f"→ {WALK_FRAMES_OUT} frames; cold request {len(cold_first.request.content) / 1e6:.2f} MB, "
+          f"answer {len(warm_first.content) / 1e6:.2f} MB; plan {analysis['plan_bytes'] / 1e6:.2f} MB "
+          f"(kept: {analysis['kept']})")
+
+    requests_made = itertools.count(1)  # next() on a count is atomic; a generator's is not
+
+    def next_offset() -> int:
+        # 0, -1, +1, -2, +2, …: every length new (for 800 requests), their mean the ceiling's size.
+        k = next(requests_made)
+        step = (k // 2) % 400
+        return step if k % 2 else -step
+
+    def warm_request(gzip: bool) -> Callable[[httpx.Client], httpx.Response]:
+        h = {k: v for k, v in headers.items() if not (gzip and k == "Accept-Encoding")}
+
+        def request(c: httpx.Client) -> httpx.Response:
+            frames = WALK_FRAMES_OUT + next_offset()
+            return c.post("/v1/retime", content=orjson.dumps({"motion_id": motion_id, "duration_s": frames / fps}),
+                          headers=h)
+        return request
+
+    lines = {
+        "ceiling-cold": lambda c: c.post("/_bench/ceiling?slot=walk-cold", content=cold_body(), headers=headers),
+        "cold": lambda c: c.post("/v1/retime", content=cold_body(), headers=headers),
+        "ceiling-warm": lambda c: c.post("/_bench/ceiling?slot=walk-warm", content=warm_body, headers=headers),
+        "floor-warm": lambda c: c.post("/_bench/service-floor-walk", content=warm_body, headers=headers),
+        "warm": warm_request(gzip=False),
+        "warm-gzip": warm_request(gzip=True),
+    }
+    figs, per = _interleaved(base, lines, n, seconds, args, server_pid)
+    labels = {
+        "ceiling-cold": "  ceiling, cold sizes (0.9 MB in, same-size answer)",
+        "cold": "POST /v1/retime walk cold (a new motion each request)",
+        "ceiling-warm": "  ceiling, warm sizes (motion_id in, same-size answer)",
+        "floor-warm": "  service floor, warm (stored walk by id, core precomputed)",
+        "warm": "POST /v1/retime walk warm (stored, ?analyse=true)",
+        "warm-gzip": "  the warm line with gzip (httpx's default; level 1)",
+    }
+    figs = {k: _named(f, labels[k]) for k, f in figs.items()}
+    cold_ratio = figs["cold"].throughput / figs["ceiling-cold"].throughput
+    warm_ratio = figs["warm"].throughput / figs["ceiling-warm"].throughput
+    print(figs["ceiling-cold"].line())
+    print(figs["cold"].line(f"{cold_ratio:.0%} of its ceiling (goal ≥ 25%) {'OK' if cold_ratio >= 0.25 else 'MISSED'}"))
+    print(figs["ceiling-warm"].line())
+    print(figs["floor-warm"].line(f"{figs['floor-warm'].throughput / figs['ceiling-warm'].throughput:.0%} "
+                                  "of its ceiling (a zero-cost core)"))
+    print(figs["warm"].line(f"{warm_ratio:.0%} of its ceiling (goal ≥ 50%) {'OK' if warm_ratio >= 0.5 else 'MISSED'}"))
+    print(figs["warm-gzip"].line(f"{figs['warm-gzip'].throughput / figs['ceiling-warm'].throughput:.0%} "
+                                 "of the identity ceiling"))
+    if all(v is not None for v in per.values()):
+        print("  server CPU per request (/proc): " + ", ".join(f"{k} {v:.2f} ms" for k, v in per.items())
+              + f"; the core's share warm {per['warm'] - per['floor-warm']:.2f} ms")  # type: ignore[operator]
+    print("  " + _walk_work_figures(walk, duration_s))
+
+
+def _walk_work_figures(walk: Any, duration_s: float, repeats: int = 20) -> str:
+    """The walk's core work in this process, no HTTP (medians): the analysis a
+    cold request pays, and a warm request's retime with the plan (and of it, the
+    quality report)."""
+    from motioncore.retime import prepare_retime
+    from motioncore.retime import retime as core_retime
+
+    def median_ms(fn: Callable[[], Any]) -> float:
+        fn()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return statistics.median(times) * 1000.0
+
+    plan = prepare_retime(walk)
+    full = median_ms(lambda: core_retime(walk, duration_s=duration_s))
+    prepare = median_ms(lambda: prepare_retime(walk))
+    warm = median_ms(lambda: core_retime(walk, duration_s=duration_s, plan=plan))
+    unmeasured = median_ms(lambda: core_retime(walk, duration_s=duration_s, plan=plan, measure=False))
+    return (f"its core work here, no HTTP (medians): retime without a plan {full:.2f} ms; prepare_retime "
+            f"{prepare:.2f} ms; retime with the plan {warm:.2f} ms (of which the quality report "
+            f"{warm - unmeasured:.2f} ms)")
 
 
 def _local_work_figures(small_body: bytes, repeats: int = 60) -> str:

@@ -29,7 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 
-from .analysis_cache import plan_for_request
+from .analysis_cache import decode_stored, plan_for_request
 from .errors import LimitExceeded, NotFound
 from .schemas import EXAMPLE_MOTION, MotionJSON
 from .store.base import Store
@@ -362,7 +362,7 @@ def resolve_motion(params: BaseModel, *, store: Store | None, motion: Motion | N
     stored = store.get_motion(motion_id)
     if stored is None:
         raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
-    return motion_from_json(orjson.loads(stored.payload))
+    return decode_stored(stored)  # motion_from_json of the payload, kept per id by the request's cache
 
 
 def _subset(motion: Motion, channels: list[str] | None) -> Motion:

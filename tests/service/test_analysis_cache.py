@@ -53,7 +53,8 @@ def test_answers_are_bit_identical_with_and_without_the_plan_json_and_bvh(make_c
         assert "tile" not in paths and "overlap-add" in paths, paths
         stats = _stats(warm)
         # One plan for the motion, stored or inline; built once, then reused by every request.
-        assert stats.entries == 1 and stats.misses == 1
+        assert stats.plans == 1 and stats.misses == 1
+        assert (stats.motion_misses, stats.motion_hits) == (1, 2 * len(REQUESTS) - 1)
         assert stats.hits == 4 * len(REQUESTS) - 1
         assert _stats(cold).entries == 0
 
@@ -68,7 +69,7 @@ def test_a_changed_motion_never_gets_the_plan_of_the_old_one(make_client, multi_
         got = warm.post("/v1/retime", json={"motion": motion_to_json(changed), **body}, headers=JSON_OUT)
         expected = cold.post("/v1/retime", json={"motion": motion_to_json(changed), **body}, headers=JSON_OUT)
         assert got.status_code == 200 and got.content == expected.content
-        assert _stats(warm).entries == 2 and _stats(warm).hits == 0
+        assert _stats(warm).plans == 2 and _stats(warm).hits == 0
 
 
 def test_analysis_key_covers_what_the_plan_depends_on(multi_cycle_walk):
@@ -100,7 +101,7 @@ def test_retime_with_groups_and_method_each_get_their_own_plan(make_client, mult
             expected = cold.post("/v1/retime", json=body, headers=JSON_OUT)
             assert expected.status_code == 200, expected.text[:300]
             assert warm.post("/v1/retime", json=body, headers=JSON_OUT).content == expected.content
-        assert _stats(warm).entries == len(variants)
+        assert _stats(warm).plans == len(variants)
 
 
 @dataclass
@@ -151,13 +152,14 @@ def test_upload_with_analyse_true_builds_the_plan_the_retimes_use(make_client, m
         analysis = r.json()["analysis"]
         assert analysis["kept"] is True and analysis["method"] == "auto" and analysis["reason"] is None
         assert analysis["plan_bytes"] == _stats(client).nbytes > multi_cycle_walk.data.nbytes
+        assert _stats(client).plans == 1
         before = _stats(client)
         for seconds in (4.0, 4.5, 11.0):
             out = client.post("/v1/retime", json={"motion_id": r.json()["id"], "duration_s": seconds})
             assert out.status_code == 200
         after = _stats(client)
         # The stored motion, as a retime reads it back, has the upload's key: no new analysis.
-        assert (after.misses, after.entries, after.hits - before.hits) == (before.misses, 1, 3)
+        assert (after.misses, after.plans, after.hits - before.hits) == (before.misses, 1, 3)
 
 
 def test_upload_with_analyse_true_says_when_the_cache_is_off(make_client, walk_json):
@@ -215,3 +217,17 @@ def test_real_walk_bvh_round_trip_is_bit_identical(make_client):
                            headers=JSON_OUT).json()["report"]
         assert report["path"] == "overlap-add" and report["cycle"]["cycles_in"] >= 3
         assert _stats(warm).misses == 1
+
+
+def test_a_stored_motion_is_decoded_once_and_a_deleted_one_is_still_a_404(make_client, multi_cycle_walk):
+    with make_client() as client:
+        motion_id = client.post("/v1/motions", json=motion_to_json(multi_cycle_walk)).json()["id"]
+        for seconds in (5.0, 6.0):
+            assert client.post("/v1/retime", json={"motion_id": motion_id, "duration_s": seconds}).status_code == 200
+        cache = client.app.state.analysis_cache
+        assert cache.get("motion:" + motion_id) is not None
+        # Two entries (the decoded motion and its plan); the motion decoded once.
+        assert (cache.stats().entries, cache.stats().plans, cache.stats().motion_misses) == (2, 1, 1)
+        assert client.delete(f"/v1/motions/{motion_id}").status_code == 204
+        gone = client.post("/v1/retime", json={"motion_id": motion_id, "duration_s": 5.0})
+        assert gone.status_code == 404 and motion_id in gone.json()["detail"]
