@@ -17,7 +17,20 @@ Prints throughput and p50/p99 latency for each line, with its baseline beside it
    with the core's answer computed once and reused: what the service costs
    around the core, a zero-cost core's throughput (bench-only, like line 2);
 4. ``POST /v1/retime`` of a one-cycle clip (120 frames × 96 channels at 120 fps
-   → 3.7 s), JSON in and out. Goal: ≥ 50% of line 2's throughput;
+   → 3.7 s), JSON in and out, the same inline motion every request: it takes
+   the one-cycle shortcut (``path`` "tile": whole cycles laid end to end), not
+   the real path, and its analysis plan is cached after the first request;
+4b. the real path on a real multi-cycle walk (``cmu_12_01_walk.bvh``: 524
+   frames × 96 channels at 120 fps, 3.4 strides; skipped without the corpus)
+   → 600 frames, in two modes, each beside a ceiling of its own request and
+   answer sizes (``/_bench/ceiling?slot=…``): **cold**, a new inline motion
+   every request (one value changed, so the content key is new and the whole
+   analysis runs; goal ≥ 25% of its ceiling), and **warm**, one motion stored
+   with ``?analyse=true`` and retimed by id to a different length every request
+   (600, 599, 601, … frames; goal ≥ 50% of its ceiling); with the warm
+   service floor (the stored walk by id, core precomputed) and the warm line
+   again with gzip for comparison. Lines 2-4b send ``Accept-Encoding:
+   identity`` (a game server on loopback; httpx asks for gzip by default);
 5. a ~2 MB corpus BVH (``cmu_01_01_hops.bvh``) uploaded as a multipart file to
    ``POST /v1/retime`` with ``Accept: application/x-bvh`` (upload + retime + BVH
    download in one round trip, the curl form). Goal: p50 ≤ 250 ms. Baseline:
@@ -496,6 +509,7 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
         c.post("/_bench/prime", params={"slot": "walk-cold"}, content=cold_first.content)
         report = warm_first.json()["report"]
     cycles = report["cycle"]["cycles_in"]
+    cold_mb = len(cold_first.request.content) / 1e6
     print()
     print(f"walk ({WALK_BVH}): {walk.n_channels} channels × {walk.n_frames} frames at {fps:.0f} fps, "
           f"{cycles:.2f} cycles, path {report['path']!r} (method {report['method']}); "
@@ -530,7 +544,7 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
     }
     figs, per = _interleaved(base, lines, n, seconds, args, server_pid)
     labels = {
-        "ceiling-cold": "  ceiling, cold sizes (0.9 MB in, same-size answer)",
+        "ceiling-cold": f"  ceiling, cold sizes ({cold_mb:.2f} MB in, same-size answer)",
         "cold": "POST /v1/retime walk cold (a new motion each request)",
         "ceiling-warm": "  ceiling, warm sizes (motion_id in, same-size answer)",
         "floor-warm": "  service floor, warm (stored walk by id, core precomputed)",

@@ -8,7 +8,7 @@ request for a new length only synthesises and measures its output. The answer
 is bit for bit the one without the plan (the core guarantees it, and
 ``tests/service/test_analysis_cache.py`` checks it through HTTP).
 
-- **Keyed by content**: a hash of the motion's data bytes and shape, channel
+- **Keyed by content**: a SHA-256 of the motion's data bytes and shape, channel
   names, frame time, and the ``method`` and ``groups`` the plan depends on
   (:func:`analysis_key`). A changed motion has another key, so it can never
   get a stale plan; the same motion sent inline twice, or stored and named by
@@ -70,7 +70,10 @@ def analysis_key(motion: Motion, *, method: str, groups: Mapping[str, Sequence[s
     the channel names, the frame time, the method and the groups (in their
     given order: the report lists the groups in that order)."""
     data = np.ascontiguousarray(motion.data, dtype=np.float64)
-    h = hashlib.blake2b(digest_size=20)
+    # SHA-256: twice blake2b's speed here (CPU SHA extensions: 0.25 ms for a
+    # 524-frame walk's 0.4 MB), and no practical collisions (even one would be a
+    # 422 from the core's own check, never another motion's answer).
+    h = hashlib.sha256()
     h.update(orjson.dumps([list(data.shape), list(motion.channels), float(motion.frame_time).hex(),
                            method, groups]))
     h.update(memoryview(data).cast("B"))
