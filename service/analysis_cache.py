@@ -39,9 +39,10 @@ from __future__ import annotations
 import hashlib
 import threading
 from collections import OrderedDict
+from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, fields, is_dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 import orjson
@@ -53,6 +54,7 @@ __all__ = [
     "AnalysisCache",
     "AnalysisCacheMiddleware",
     "analyse_upload",
+    "analysis_cache_scope",
     "CacheStats",
     "analysis_key",
     "plan_nbytes",
@@ -266,6 +268,18 @@ def analyse_upload(cache: AnalysisCache, motion: Motion) -> dict[str, Any]:
     return {"method": "auto", "kept": kept, "plan_bytes": size, "reason": reason}
 
 
+@contextmanager
+def analysis_cache_scope(cache: AnalysisCache | None) -> Iterator[AnalysisCache | None]:
+    """Make ``cache`` the one :func:`plan_for_request` and :func:`decode_stored`
+    use in this context (the middleware does it per request; a job worker
+    process could do it around its jobs with a cache of its own)."""
+    token = _CURRENT.set(cache)
+    try:
+        yield cache
+    finally:
+        _CURRENT.reset(token)
+
+
 class AnalysisCacheMiddleware:
     """Pure ASGI: makes ``cache`` the one :func:`plan_for_request` sees while
     this app serves an HTTP request (a context variable, which the thread hop
@@ -279,8 +293,5 @@ class AnalysisCacheMiddleware:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        token = _CURRENT.set(self.cache)
-        try:
+        with analysis_cache_scope(self.cache):
             await self.app(scope, receive, send)
-        finally:
-            _CURRENT.reset(token)

@@ -231,3 +231,15 @@ def test_a_stored_motion_is_decoded_once_and_a_deleted_one_is_still_a_404(make_c
         assert client.delete(f"/v1/motions/{motion_id}").status_code == 204
         gone = client.post("/v1/retime", json={"motion_id": motion_id, "duration_s": 5.0})
         assert gone.status_code == 404 and motion_id in gone.json()["detail"]
+
+
+def test_outside_a_request_no_cache_is_used_and_a_scope_sets_one(multi_cycle_walk):
+    from service.analysis_cache import analysis_cache_scope, plan_for_request
+
+    assert plan_for_request(multi_cycle_walk, method="auto", groups=None) is None  # CLI, job workers
+    cache = AnalysisCache(max_bytes=64 * 1024 * 1024)
+    with analysis_cache_scope(cache):
+        plan = plan_for_request(multi_cycle_walk, method="auto", groups=None)
+        assert plan is not None and plan is plan_for_request(multi_cycle_walk, method="auto", groups=None)
+    assert plan_for_request(multi_cycle_walk, method="auto", groups=None) is None
+    assert cache.stats().hits == 1
