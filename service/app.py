@@ -28,6 +28,7 @@ from .docs_ui import install_docs
 from .errors import install_error_handlers
 from .http_conventions import PageFiles, install_http_conventions, network_exposure_warning
 from .jobs import create_queue
+from .limits import BodyTimeoutMiddleware, ConcurrencyLimitMiddleware, raise_fd_limit
 from .motion_input import BodyLimitMiddleware
 from .routers import health, jobs, motions
 from .routers import operations as operation_routes
@@ -76,6 +77,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         warning = network_exposure_warning(settings.host, settings)
         if warning:
             log.warning("cadence: %s", warning)
+        raise_fd_limit(settings.max_concurrent_requests)
         store = await run_in_threadpool(open_store, settings)
         app.state.compute_limiter = anyio.CapacityLimiter(settings.sync_concurrency or os.cpu_count() or 1)
         queue = None
@@ -112,9 +114,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.analysis_cache = AnalysisCache(int(settings.analysis_cache_mb * 1024 * 1024))
     install_error_handlers(app)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(BodyTimeoutMiddleware, timeout_s=settings.body_timeout_s)
     # HEAD, gzip, API keys and CORS, outside the body limit (service.http_conventions).
     install_http_conventions(app, settings)
     app.add_middleware(AnalysisCacheMiddleware, cache=app.state.analysis_cache)
+    # Outermost: a request past the cap is answered before anything reads it.
+    app.add_middleware(ConcurrencyLimitMiddleware, max_requests=settings.max_concurrent_requests)
 
     app.include_router(health.router)
     app.include_router(motions.router)

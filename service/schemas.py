@@ -194,19 +194,26 @@ def _form_property(prop: dict[str, Any], example: Any) -> dict[str, Any]:
     return field
 
 
-def operation_body(params_model: type[BaseModel]) -> dict[str, Any]:
+def operation_body(params_model: type[BaseModel], *, takes_motion: bool = True) -> dict[str, Any]:
     """OpenAPI requestBody of an operation: its params as JSON (with ``motion`` or
-    ``motion_id``), or as a multipart form with a ``file`` part."""
+    ``motion_id``), or as a multipart form with a ``file`` part (required for an
+    operation on a motion; an operation without one, ``lct_inverse``, has none)."""
     schema = params_model.model_json_schema(ref_template="#/components/schemas/{model}")
     examples = schema.get("examples") or [{}]
     example = {k: v for k, v in examples[0].items() if k not in ("motion", "motion_id")}
     props = {k: v for k, v in schema.get("properties", {}).items() if k not in ("motion", "motion_id")}
-    form_props = {"file": _FILE_PART, **{k: _form_property(v, example.get(k)) for k, v in props.items()}}
+    form_props = {k: _form_property(v, example.get(k)) for k, v in props.items()}
+    form: dict[str, Any] = {"type": "object", "properties": form_props}
+    if takes_motion:
+        form["properties"] = {"file": _FILE_PART, **form_props}
+        form["required"] = ["file"]
+    else:
+        form["required"] = [k for k in schema.get("required", ()) if k in form_props]
     return {
         "required": True,
         "content": {
             "application/json": {"schema": _ref(params_model)},
-            "multipart/form-data": {"schema": {"type": "object", "properties": form_props, "required": ["file"]}},
+            "multipart/form-data": {"schema": form},
         },
     }
 

@@ -31,7 +31,8 @@ class Settings(BaseSettings):
     max_frames: int = Field(200_000, gt=0, description="Most frames in an input or a result motion.")
     max_channels: int = Field(2_048, gt=0, description="Most channels in a motion.")
     max_stored_motions: int = Field(10_000, gt=0, description="Most motions the store keeps.")
-    # The defaults are the core's own range (motioncore.retime.FACTOR_RANGE).
+    # The defaults are the core's own range (motioncore.retime.FACTOR_RANGE);
+    # a narrower range may be set, a wider one is refused at startup.
     min_factor: float = Field(0.25, gt=0, description="Smallest retime factor (output/input length).")
     max_factor: float = Field(8.0, gt=0, description="Largest retime factor.")
     retention_s: float = Field(7 * 24 * 3600.0, gt=0, description="Finished jobs are purged after this.")
@@ -47,6 +48,16 @@ class Settings(BaseSettings):
         "more requests wait their turn, so CPU work cannot crowd out the event loop. One by default: "
         "the work is mostly GIL-bound, and a second thread mostly adds GIL hand-offs.")
 
+    # -- what one request may demand, and how long it may take (service/limits.py)
+    max_request_memory_mb: int = Field(
+        1024, gt=0, description="Memory one operation may need (estimated from its size before any work), "
+        "MB; past it the answer is 422 naming the parameter to lower. The default suits a 2-4 GB machine.")
+    body_timeout_s: float = Field(
+        60.0, gt=0, description="Time a client has to send a whole request body, s; past it 408.")
+    max_concurrent_requests: int = Field(
+        256, ge=0, description="Requests served at once; past it 503 + Retry-After (0: no cap). "
+        "/healthz is never counted nor refused.")
+
     # -- jobs ------------------------------------------------------------------
     workers: int = Field(2, ge=0, description="Job worker count (0: jobs queue but never run).")
     max_queued_jobs: int = Field(1_000, gt=0, description="Queued jobs past which submit answers 429.")
@@ -56,11 +67,19 @@ class Settings(BaseSettings):
     job_lease_s: float = Field(30.0, gt=0, description="A running job's lease (scale-out workers heartbeat it), s.")
     job_max_attempts: int = Field(3, ge=1, description="Claims after which a job whose worker keeps dying is interrupted.")
     broker_visibility_timeout_s: float = Field(3600.0, gt=0, description="Broker redelivery of unacked tasks, s.")
+    retry_after_s: int = Field(5, ge=1, description="Retry-After of a 429 (queue full) before any job finished, s.")
+    job_stop_timeout_s: float = Field(
+        10.0, ge=0, description="At shut-down, how long running jobs may finish before their workers are ended, s.")
+    job_worker_mode: Literal["process", "thread"] = Field(
+        "process", description="In-process queue workers: spawned processes, or threads of the API (tests).")
 
     # -- storage ---------------------------------------------------------------
     store_backend: Literal["sqlite", "postgres"] = "sqlite"
     database_url: str = ""
     database_pool_size: int = Field(8, ge=1, description="PostgreSQL connections per process.")
+    store_reserve_mb: float = Field(
+        8.0, ge=0, description="Disk the SQLite store holds in reserve (a '-reserve' file) so that deletes "
+        "still work on a full disk, MB (0: none).")
 
     # -- warm retimes (service/analysis_cache.py) --------------------------------
     # A plan is about twice its motion's data: 0.8 MB for a 524-frame, 96-channel
@@ -103,6 +122,14 @@ class Settings(BaseSettings):
     def _check_ranges(self) -> "Settings":
         if self.min_factor > self.max_factor:
             raise ValueError(f"min_factor {self.min_factor} > max_factor {self.max_factor}")
+        # The server's factor range must lie inside the core's: a wider one was
+        # accepted by the service and then refused by retime (issue 13/15).
+        from motioncore.retime import FACTOR_RANGE
+
+        lo, hi = FACTOR_RANGE
+        if not lo <= self.min_factor <= self.max_factor <= hi:
+            raise ValueError(f"CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR [{self.min_factor:g}, {self.max_factor:g}] "
+                             f"must lie within the retime core's factor range [{lo:g}, {hi:g}]")
         if self.store_backend == "postgres" and not self.database_url:
             raise ValueError("store_backend 'postgres' needs database_url (CADENCE_DATABASE_URL)")
         return self

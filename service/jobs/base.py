@@ -19,17 +19,21 @@ import time
 import uuid
 from typing import Any, Callable, Protocol, runtime_checkable
 
+from service.errors import ProblemException
 from service.store.base import JobRecord, Store
 
 __all__ = ["JobQueue", "QueueFullError", "persist_queued_job"]
 
 
-class QueueFullError(RuntimeError):
-    """Too many queued jobs; the API answers 429 with ``Retry-After``."""
+class QueueFullError(ProblemException):
+    """Too many queued jobs: a 429 problem with ``Retry-After`` (a ``ProblemException``,
+    so ``service.errors`` answers it like any other problem without importing the jobs)."""
 
     def __init__(self, message: str, *, retry_after_s: int = 5) -> None:
         self.retry_after_s = retry_after_s
-        super().__init__(message)
+        super().__init__(429, "Too Many Requests", message, type="queue-full",
+                         headers={"Retry-After": str(int(retry_after_s))},
+                         retry_after_s=retry_after_s)
 
 
 @runtime_checkable

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from urllib.parse import quote
-
 import anyio.to_thread
 from fastapi import APIRouter, Query, Request
 from starlette.concurrency import run_in_threadpool
@@ -16,11 +14,15 @@ from motioncore import motion_from_json
 from ..analysis_cache import analyse_upload
 from ..dependencies import AnalysisCacheDep, SettingsDep, StoreDep
 from ..errors import PROBLEM_RESPONSES, LimitExceeded, NotFound, ProblemException
-from ..motion_input import motion_name, read_motion_request, stored_motion
-from ..negotiation import BVH, JSON, bvh_text, choose, json_response
+from ..motion_input import MAX_NAME_LENGTH, motion_name, read_motion_request, stored_motion
+from ..negotiation import BVH, JSON, bvh_text, choose, content_disposition, json_response
 from ..schemas import MotionJSON, MotionList, MotionSummary, motion_upload_body
 
 router = APIRouter(prefix="/v1/motions", tags=["motions"])
+
+# What motion_name accepts, as the schema can say it: a non-blank character
+# somewhere, and no control characters (C0 and DEL).
+_NAME_PATTERN = r"^[^\x00-\x1f\x7f]*[^\x00-\x1f\x7f\s][^\x00-\x1f\x7f]*$"
 
 
 @router.post(
@@ -35,8 +37,12 @@ router = APIRouter(prefix="/v1/motions", tags=["motions"])
 )
 async def upload_motion(
     request: Request, settings: SettingsDep, store: StoreDep, cache: AnalysisCacheDep,
-    name: str | None = Query(None, description="A name to list the motion by (default: the uploaded "
-                             "file's name). Kept from the first upload of the same motion."),
+    # The constraints are documented here and checked by motion_name (its 422 says why).
+    name: str | None = Query(None, json_schema_extra={"minLength": 1, "maxLength": MAX_NAME_LENGTH,
+                                                      "pattern": _NAME_PATTERN},
+                             description="A name to list the motion by (default: the uploaded "
+                             "file's name). Kept from the first upload of the same motion. 1 to 255 "
+                             "characters, not all blank, no control characters."),
     analyse: bool = Query(False, description="Also build the motion's retime analysis now (method auto, no "
                           "groups) and keep it for later retimes of any length (CADENCE_ANALYSIS_CACHE_MB); "
                           "the answer then has `analysis`. Otherwise the first retime builds it."),
@@ -70,7 +76,8 @@ async def upload_motion(
                          headers={"Location": f"/v1/motions/{summary['id']}"})
 
 
-@router.get("", operation_id="listMotions", response_model=MotionList, summary="Stored motions, newest first")
+@router.get("", operation_id="listMotions", response_model=MotionList, summary="Stored motions, newest first",
+            responses={422: PROBLEM_RESPONSES[422]})
 def list_motions(
     store: StoreDep,
     limit: int = Query(50, ge=1, le=1000),
@@ -114,15 +121,7 @@ def delete_motion(motion_id: str, store: StoreDep) -> Response:
 
 
 def _attachment(summary: dict, motion_id: str) -> str:
-    """``Content-Disposition`` for a BVH download: the stored name's stem, else the id.
-
-    An ASCII fallback (quotes and anything outside printable ASCII made ``_``)
-    plus the exact name in RFC 5987's ``filename*`` form.
-    """
+    """``Content-Disposition`` for a BVH download: the stored name's stem, else the id."""
     name = summary.get("name") or ""
     stem = name[:-4] if name.lower().endswith(".bvh") else name
-    if not stem:
-        return f'attachment; filename="{motion_id}.bvh"'
-    ascii_stem = "".join(ch if 32 <= ord(ch) < 127 and ch not in '"\\' else "_" for ch in stem)
-    return (f'attachment; filename="{ascii_stem}.bvh"; '
-            f"filename*=UTF-8''{quote(stem + '.bvh', safe='')}")
+    return content_disposition(f"{stem}.bvh" if stem else None, fallback=f"{motion_id}.bvh")
