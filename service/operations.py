@@ -30,6 +30,7 @@ from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 from motioncore.frame_rate import MAX_FPS, MIN_FPS
 
+from .analysis_cache import decode_stored, plan_for_request
 from .errors import LimitExceeded, NotFound
 from .jobs.runner import JobCancelled  # the runner owns it (it also raises it from progress itself)
 from .limits import check_request_memory
@@ -427,7 +428,7 @@ def resolve_motion(params: BaseModel, *, store: Store | None, motion: Motion | N
     stored = store.get_motion(motion_id)
     if stored is None:
         raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
-    return motion_from_json(orjson.loads(stored.payload))
+    return decode_stored(stored)  # motion_from_json of the payload, kept per id by the request's cache
 
 
 def _subset(motion: Motion, channels: list[str] | None) -> Motion:
@@ -594,8 +595,11 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
 def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
     from motioncore.retime import retime
 
+    # A synchronous request reuses the motion's length-independent analysis
+    # (service.analysis_cache; None outside one): the same answer, bit for bit.
+    plan = plan_for_request(motion, method=params.method, groups=params.groups)
     result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
-                    method=params.method, loop=params.loop, groups=params.groups)
+                    method=params.method, loop=params.loop, groups=params.groups, plan=plan)
     _step(progress, 0.9)
     out = result.motion if result.motion is not None else motion.with_data(result.data)
     return OperationResult({"report": result.report.to_dict()}, out)
