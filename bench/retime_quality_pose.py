@@ -27,7 +27,7 @@ from motioncore.pose_quality import PoseClip, pose_clip, pose_figures
 from motioncore.reparam import resample_linear
 
 FACTORS = (0.5, 2.0, 3.3)
-OURS = ("auto", "lct", "harmonic")
+OURS = ("auto", "lct", "lct-coefficients", "harmonic")  # lct: overlap-add; lct-coefficients: the paper's path
 BASELINES = ("resample", "wsola")
 QUICK_CLIPS = ("cmu_12_01_walk", "mixamo_walk_in_circle_60fps", "pfnn_NewCaptures10_000_walk",
                "xia_old_13_000_run")
@@ -223,7 +223,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
           "speed, turn rate ratios; p90 over the 24 most-moving heading-frame coordinates of jump, accel "
           "(loops: ÷ pace, ÷ pace²), overshoot; medians of spectral distance and envelope error; "
           "skeleton period track (— under 3 cycles); loop step ratio, loop pace")
-    header = f"  {'method':9s} {'×':>4s} {'mode':4s} " + " ".join(f"{t:>7s}" for _, t in COLUMNS)
+    header = f"  {'method':16s} {'×':>4s} {'mode':4s} " + " ".join(f"{t:>7s}" for _, t in COLUMNS)
     for name in names:
         motion, notes = _trimmed(read_bvh(corpus / f"{name}.bvh"))
         x: PoseClip = pose_clip(motion)
@@ -250,7 +250,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                     cells[m].append({**summary, "loop": loop, "factor": factor, "clip": name,
                                      "spectral": np.asarray(fig["spectral_dist"]),
                                      "envelope": np.asarray(fig["envelope_err"])})
-                    print(f"  {m:9s} {factor:4.1f} {'loop' if loop else 'open':4s} "
+                    print(f"  {m:16s} {factor:4.1f} {'loop' if loop else 'open':4s} "
                           + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS))
                     if yardstick and m == "lct" and factor == 2.0:
                         # One open and one loop cell per clip.
