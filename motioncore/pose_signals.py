@@ -60,30 +60,60 @@ _MAX_LOG_DEG = 150.0
 # ---------------------------------------------------------------------------
 # quaternions, component first: q [shape=(4, ...)] = (x, y, z, w)
 # ---------------------------------------------------------------------------
-def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Hamilton product ``p·q`` (rotation q first, then p), broadcasting."""
+def quat_mul(p: np.ndarray, q: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
+    """Hamilton product ``p·q`` (rotation q first, then p), broadcasting; into
+    ``out`` [shape=(4, ...)] if given (not p or q)."""
     px, py, pz, pw = p
     qx, qy, qz, qw = q
-    return np.stack([pw * qx + px * qw + py * qz - pz * qy,
-                     pw * qy - px * qz + py * qw + pz * qx,
-                     pw * qz + px * qy - py * qx + pz * qw,
-                     pw * qw - px * qx - py * qy - pz * qz])
+    if out is None:
+        out = np.empty((4,) + np.broadcast_shapes(px.shape, qx.shape))
+    ox, oy, oz, ow = out
+    np.multiply(pw, qx, out=ox); ox += px * qw; ox += py * qz; ox -= pz * qy
+    np.multiply(pw, qy, out=oy); oy -= px * qz; oy += py * qw; oy += pz * qx
+    np.multiply(pw, qz, out=oz); oz += px * qy; oz -= py * qx; oz += pz * qw
+    np.multiply(pw, qw, out=ow); ow -= px * qx; ow -= py * qy; ow -= pz * qz
+    return out
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
     return np.concatenate([-q[:3], q[3:]])
 
 
+def _mul_axis(p: np.ndarray, axis: int, s: np.ndarray, c: np.ndarray, out: np.ndarray) -> None:
+    """``out ← p·q`` for q the rotation about one axis (``q[axis] = s``, ``q[3] = c``,
+    the rest 0): :func:`quat_mul`'s sums without their zero terms (the same
+    values). ``out`` must not be ``p``."""
+    px, py, pz, pw = p
+    if axis == 0:
+        np.multiply(pw, s, out=out[0]); out[0] += px * c
+        np.multiply(py, c, out=out[1]); out[1] += pz * s
+        np.multiply(pz, c, out=out[2]); out[2] -= py * s
+        np.multiply(pw, c, out=out[3]); out[3] -= px * s
+    elif axis == 1:
+        np.multiply(px, c, out=out[0]); out[0] -= pz * s
+        np.multiply(pw, s, out=out[1]); out[1] += py * c
+        np.multiply(px, s, out=out[2]); out[2] += pz * c
+        np.multiply(pw, c, out=out[3]); out[3] -= py * s
+    else:
+        np.multiply(px, c, out=out[0]); out[0] += py * s
+        np.multiply(py, c, out=out[1]); out[1] -= px * s
+        np.multiply(pw, s, out=out[2]); out[2] += pz * c
+        np.multiply(pw, c, out=out[3]); out[3] -= pz * s
+
+
 def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
     """Intrinsic Euler ``order`` ("ZXY": R = Rz·Rx·Ry), angles [shape=(3, ...)] in degrees."""
-    half = np.radians(degrees) * 0.5
-    out = None
-    for k, axis in enumerate(order):
-        q = np.zeros((4,) + half.shape[1:])
-        q["XYZ".index(axis)] = np.sin(half[k])
-        q[3] = np.cos(half[k])
-        out = q if out is None else quat_mul(out, q)
-    return out
+    half = np.radians(degrees)
+    half *= 0.5
+    axes = ["XYZ".index(a) for a in order]
+    first = np.zeros((4,) + half.shape[1:])
+    np.sin(half[0], out=first[axes[0]])
+    np.cos(half[0], out=first[3])
+    out = np.empty_like(first)
+    # R1·R2 (R1 has two zero components: their products are exact zeros), then ·R3
+    _mul_axis(first, axes[1], np.sin(half[1]), np.cos(half[1]), out)
+    _mul_axis(out, axes[2], np.sin(half[2]), np.cos(half[2]), first)
+    return first
 
 
 def _matrix_element(q: np.ndarray, a: int, b: int) -> np.ndarray:
@@ -101,16 +131,24 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
     middle angle in [−90°, 90°] (scipy's primary triple for distinct axes)."""
     i, j, k = ("XYZ".index(a) for a in order)
     e = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
+    out = np.empty((3,) + q.shape[1:])
+    a, b, c = out
     m_ik = _matrix_element(q, i, k)
-    b = np.arcsin(np.clip(e * m_ik, -1.0, 1.0))
-    a = np.arctan2(-e * _matrix_element(q, j, k), _matrix_element(q, k, k))
-    c = np.arctan2(-e * _matrix_element(q, i, j), _matrix_element(q, i, i))
+    np.multiply(m_ik, e, out=b)
+    np.clip(b, -1.0, 1.0, out=b)
+    np.arcsin(b, out=b)
+    m = _matrix_element(q, j, k)
+    m *= -e
+    np.arctan2(m, _matrix_element(q, k, k), out=a)
+    m = _matrix_element(q, i, j)
+    m *= -e
+    np.arctan2(m, _matrix_element(q, i, i), out=c)
     # Gimbal lock (|b| = 90°): a and c turn about one axis; put it all in a.
     lock = np.abs(m_ik) > 1.0 - 1e-12
     if lock.any():
-        a = np.where(lock, np.arctan2(e * _matrix_element(q, k, j), _matrix_element(q, j, j)), a)
-        c = np.where(lock, 0.0, c)
-    return np.degrees(np.stack([a, b, c]))
+        a[...] = np.where(lock, np.arctan2(e * _matrix_element(q, k, j), _matrix_element(q, j, j)), a)
+        c[lock] = 0.0
+    return np.degrees(out, out=out)
 
 
 def quat_log(q: np.ndarray) -> np.ndarray:
