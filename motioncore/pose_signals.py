@@ -168,7 +168,10 @@ def quat_exp(rotvec: np.ndarray) -> np.ndarray:
     # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
     small = angle < 1e-8
     scale = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, angle))
-    return np.concatenate([rotvec * scale, np.cos(half)[None]])
+    out = np.empty((4,) + angle.shape)
+    np.multiply(rotvec, scale, out=out[:3])
+    np.cos(half, out=out[3])
+    return out
 
 
 def quat_mean(q: np.ndarray) -> np.ndarray:
@@ -198,6 +201,15 @@ def _unwrap_degrees(angles: np.ndarray) -> np.ndarray:
     return out
 
 
+def _largest_step(angles: np.ndarray) -> np.ndarray:
+    """Largest |step| between frames per joint of angles [shape=(3, J, n)]."""
+    if angles.shape[-1] < 2:
+        return np.zeros(angles.shape[1])
+    d = np.diff(angles, axis=-1)
+    np.abs(d, out=d)
+    return d.max(axis=(0, 2))
+
+
 def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     """Euler angles continuous in time from the primary triples [shape=(3, J, n)]
     (degrees), starting nearest ``start`` [shape=(3, J)]: each frame takes the
@@ -207,21 +219,24 @@ def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     n = primary.shape[-1]
     # Fast path (most joints: the primary triples are continuous already): no
     # step over 90°, or none once unwrapped, the start on the primary branch.
-    largest = np.abs(np.diff(primary, axis=-1)).max(axis=(0, 2)) if n > 1 \
-        else np.zeros(primary.shape[1])
+    largest = _largest_step(primary)
     plain = primary
     if (largest >= 90.0).any():
         plain = _unwrap_degrees(primary)
-        largest = np.abs(np.diff(plain, axis=-1)).max(axis=(0, 2))
+        largest = _largest_step(plain)
     smooth = largest < 90.0
     alt0 = primary[:, :, 0] + np.array([180.0, 0.0, 180.0])[:, None]
     alt0[1] = 180.0 - primary[1, :, 0]
     d_prim = np.abs(np.remainder(primary[:, :, 0] - start + 180.0, 360.0) - 180.0).sum(axis=0)
     d_alt = np.abs(np.remainder(alt0 - start + 180.0, 360.0) - 180.0).sum(axis=0)
     smooth &= d_prim <= d_alt
-    out = plain + 360.0 * np.round((start - plain[..., 0]) / 360.0)[..., None]
+    turns = 360.0 * np.round((start - plain[..., 0]) / 360.0)[..., None]
     if smooth.all():
-        return out
+        if plain is primary:  # ours (euler_from_quat's), not needed after this
+            plain += turns
+            return plain
+        return plain + turns
+    out = plain + turns
     rest = ~smooth
     out[:, rest] = _branch_by_branch(primary[:, rest], start[:, rest])
     return out
