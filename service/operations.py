@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Literal, Mapping
 
 import numpy as np
 import orjson
@@ -36,6 +36,9 @@ from .jobs.runner import JobCancelled  # the runner owns it (it also raises it f
 from .limits import check_request_memory
 from .schemas import EXAMPLE_MOTION, MotionJSON
 from .store.base import Store
+
+if TYPE_CHECKING:
+    from .settings import Settings
 
 __all__ = [
     "OPERATIONS",
@@ -74,7 +77,7 @@ class Limits:
     max_request_memory_mb: float = 1024
 
     @classmethod
-    def from_settings(cls, settings: Any) -> "Limits":
+    def from_settings(cls, settings: Settings) -> Limits:
         return cls(max_frames=settings.max_frames, max_channels=settings.max_channels,
                    min_factor=settings.min_factor, max_factor=settings.max_factor,
                    max_request_memory_mb=settings.max_request_memory_mb)
@@ -730,7 +733,7 @@ def check_request(op: Operation, params: Mapping[str, Any] | BaseModel, *, store
     return model
 
 
-def validate_params(name: str, params: Mapping[str, Any], *, store: Store | None, settings: Any) -> BaseModel:
+def validate_params(name: str, params: Mapping[str, Any], *, store: Store | None, settings: Settings) -> BaseModel:
     """Check a job before it is queued (``POST /v1/jobs``): :func:`check_request`."""
     return check_request(get_operation(name), params, store=store, limits=Limits.from_settings(settings))
 

@@ -26,7 +26,10 @@ import argparse
 import logging
 import os
 import socket
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
+
+if TYPE_CHECKING:
+    from service.settings import Settings
 
 __all__ = ["main", "worker_argv"]
 
@@ -72,7 +75,7 @@ def main(
     *,
     pool: str | None = None,
     hostname: str | None = None,
-    settings: Any = None,
+    settings: Settings | None = None,
 ) -> None:
     """Run a Celery worker in this process until it is stopped (SIGTERM: warm shutdown).
 
@@ -81,15 +84,15 @@ def main(
     """
     from celery import signals
 
-    from service.jobs.celery_backend import LeaseReaper, _sender, _setting, create_celery_app, lease_s_of
+    from service.jobs.celery_backend import LeaseReaper, _sender, create_celery_app, lease_s_of
 
     if settings is None:
         from service.settings import Settings
 
         settings = Settings()
-    if getattr(settings, "store_backend", "sqlite") != "postgres":
+    if settings.store_backend != "postgres":
         log.warning("cadence worker on store_backend=%r: workers on other machines cannot share it; "
-                    "scale-out needs store_backend=postgres", getattr(settings, "store_backend", None))
+                    "scale-out needs store_backend=postgres", settings.store_backend)
     logging.basicConfig(level=loglevel.upper(), format="%(asctime)s %(process)d %(name)s %(levelname)s %(message)s")
     app = create_celery_app(settings)
     lease_s = lease_s_of(settings)
@@ -97,8 +100,8 @@ def main(
         app.cadence_stores.get,  # type: ignore[attr-defined]
         _sender(app),
         interval_s=lease_s / 2.0,
-        max_attempts=int(_setting(settings, "job_max_attempts", 3)),
-        retention_s=getattr(settings, "retention_s", None),
+        max_attempts=settings.job_max_attempts,
+        retention_s=settings.retention_s,
     )
 
     def on_ready(**_: Any) -> None:  # in the main worker process, once it consumes

@@ -10,18 +10,21 @@ task function, ``service.jobs.runner.run_job``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from service.store.base import Store
 
 from .base import JobQueue, QueueFullError
 
+if TYPE_CHECKING:
+    from service.settings import Settings
+
 __all__ = ["create_queue", "JobQueue", "QueueFullError"]
 
 
-def create_queue(settings: Any, store: Store) -> JobQueue:
+def create_queue(settings: Settings, store: Store) -> JobQueue:
     """The job queue ``settings.queue_backend`` names, on ``store`` (not started)."""
-    backend = getattr(settings, "queue_backend", "inprocess")
+    backend = settings.queue_backend
     if backend == "inprocess":
         from .inprocess import InProcessQueue
 

@@ -48,7 +48,7 @@ import socket
 import threading
 import time
 import uuid
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from celery import Celery
 
@@ -56,6 +56,9 @@ from service.store.base import TERMINAL_STATUSES, JobRecord, Store
 
 from .base import QueueFullError, persist_queued_job
 from .runner import run_job
+
+if TYPE_CHECKING:
+    from service.settings import Settings
 
 __all__ = [
     "TASK_NAME",
@@ -75,23 +78,11 @@ TASK_NAME = "cadence.run_job"
 QUEUE_NAME = "cadence"
 
 
-def _setting(settings: Any, name: str, default: Any) -> Any:
-    """A Settings field this backend reads (job_lease_s, job_max_attempts,
-    broker_visibility_timeout_s, database_pool_size): the field when Settings
-    declares it, else the ``CADENCE_<NAME>`` environment variable, else ``default``."""
-    value = getattr(settings, name, None)
-    if value is None:
-        value = os.environ.get(f"CADENCE_{name.upper()}")
-        if value is not None and not isinstance(default, str):
-            value = type(default)(value)
-    return default if value is None else value
+def lease_s_of(settings: Settings) -> float:
+    return settings.job_lease_s
 
 
-def lease_s_of(settings: Any) -> float:
-    return float(_setting(settings, "job_lease_s", 30.0))
-
-
-def celery_config(settings: Any) -> dict[str, Any]:
+def celery_config(settings: Settings) -> dict[str, Any]:
     """The Celery configuration the settings imply (broker, at-least-once delivery)."""
     return {
         "broker_url": settings.broker_url,
@@ -99,7 +90,7 @@ def celery_config(settings: Any) -> dict[str, Any]:
         # Redis redelivers an unacknowledged message after this; the lease reaper
         # usually recovers a dead worker's job much sooner.
         "broker_transport_options": {
-            "visibility_timeout": float(_setting(settings, "broker_visibility_timeout_s", 3600.0)),
+            "visibility_timeout": settings.broker_visibility_timeout_s,
         },
         "task_acks_late": True,
         "task_reject_on_worker_lost": True,
@@ -116,15 +107,15 @@ def celery_config(settings: Any) -> dict[str, Any]:
     }
 
 
-def open_worker_store(settings: Any) -> Store:
+def open_worker_store(settings: Settings) -> Store:
     """Open the store a worker process uses (its own connections, its own lease)."""
-    if getattr(settings, "store_backend", "sqlite") == "postgres":
+    if settings.store_backend == "postgres":
         from service.store.postgres import PostgresStore
 
         return PostgresStore(
             settings.database_url,
             lease_s=lease_s_of(settings),
-            pool_size=int(_setting(settings, "database_pool_size", 4)),
+            pool_size=settings.database_pool_size,
         )
     from service.store import open_store
 
@@ -186,7 +177,7 @@ class _Heartbeat:
         self._thread.join(timeout=5)
 
 
-def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float, settings: Any = None,
+def execute_task(store: Store, job_id: str, *, worker: str, lease_s: float, settings: Settings | None = None,
                  max_attempts: int | None = None) -> str | None:
     """What one delivery of the task does; returns the status written (None: nothing to do).
 
@@ -283,7 +274,7 @@ def _sender(app: Celery) -> Callable[[str], None]:
     return send
 
 
-def create_celery_app(settings: Any, *, store_opener: Callable[[], Store] | None = None) -> Celery:
+def create_celery_app(settings: Settings, *, store_opener: Callable[[], Store] | None = None) -> Celery:
     """A Celery app for ``settings``, with the ``cadence.run_job`` task registered.
 
     ``store_opener`` opens the store a worker process runs jobs on (default:
@@ -292,7 +283,7 @@ def create_celery_app(settings: Any, *, store_opener: Callable[[], Store] | None
     app = Celery("cadence", set_as_current=False)
     app.conf.update(celery_config(settings))
     lease_s = lease_s_of(settings)
-    max_attempts = int(_setting(settings, "job_max_attempts", 3))
+    max_attempts = settings.job_max_attempts
     stores = _ProcessStore(store_opener or (lambda: open_worker_store(settings)))
     app.cadence_stores = stores  # type: ignore[attr-defined]  # for the worker's reaper and shutdown
     app.cadence_settings = settings  # type: ignore[attr-defined]
@@ -318,20 +309,20 @@ class CeleryQueue:
     ``requeue_or_interrupt_running``: other replicas' workers are running jobs).
     """
 
-    def __init__(self, settings: Any, store: Store, *, app: Celery | None = None) -> None:
+    def __init__(self, settings: Settings, store: Store, *, app: Celery | None = None) -> None:
         self.settings = settings
         self.store = store
         self.app = app if app is not None else create_celery_app(settings)
-        self.max_queued = _setting(settings, "max_queued_jobs", 1000)
-        self.retry_after_s = int(_setting(settings, "retry_after_s", 5))
+        self.max_queued = settings.max_queued_jobs
+        self.retry_after_s = settings.retry_after_s
         self._send = _sender(self.app)
         lease_s = lease_s_of(settings)
         self._reaper = LeaseReaper(
             lambda: self.store,
             self._send,
             interval_s=lease_s / 2.0,
-            max_attempts=int(_setting(settings, "job_max_attempts", 3)),
-            retention_s=getattr(settings, "retention_s", None),
+            max_attempts=settings.job_max_attempts,
+            retention_s=settings.retention_s,
         )
 
     # -- JobQueue ---------------------------------------------------------------

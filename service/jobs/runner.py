@@ -244,7 +244,7 @@ def _store_motion(motion: Any, *, store: Store, settings: Settings | None, name:
 
     record = stored_motion(motion, name=name)
     if store.get_motion(record.motion_id) is None:
-        limit = getattr(settings, "max_stored_motions", None)
+        limit = settings.max_stored_motions if settings is not None else None
         if limit is not None and store.count_motions() >= limit:
             from service.errors import LimitExceeded
 
