@@ -99,10 +99,6 @@ def choose(request: Request, offers: Iterable[str]) -> str:
     return best
 
 
-def motion_offers(has_motion: bool = True) -> list[str]:
-    return [JSON, BVH] if has_motion else [JSON]
-
-
 def bvh_text(motion: Motion) -> str:
     """``format_bvh(motion)``, or 406 when the motion cannot be BVH (no skeleton and
     channel names that do not say which joint they belong to)."""
