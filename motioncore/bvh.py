@@ -543,7 +543,7 @@ _LINE_OK = re.compile(rf"[ \t\f\v]*+(?:{_NUM}(?:[ \t\f\v]++{_NUM})*+)?+[ \t\f\v]
 _NUMBERS_PREFIX = re.compile(rf"[ \t\f\v]*+(?:{_NUM}(?=[ \t\f\v]|\Z)[ \t\f\v]*+)*+", re.ASCII)
 
 
-def _bad_token_error(text: str, line_no: int, col0: int, seen: int, n_channels: int) -> BVHParseError:
+def _bad_token_error(text: str, line_no: int, col0: int, seen: int, channels: tuple[str, ...]) -> BVHParseError:
     """The error for the first token of ``text`` (a line, or the part of one a
     piece holds) that is not a BVH number."""
     pos = _NUMBERS_PREFIX.match(text).end()  # type: ignore[union-attr]
@@ -551,11 +551,12 @@ def _bad_token_error(text: str, line_no: int, col0: int, seen: int, n_channels: 
     bad = _TOKEN.search(text, pos)
     if bad is not None and _to_float(bad.group()) is None:
         tok = bad.group()
-        frame = (seen + count) // n_channels + 1
+        frame, channel = divmod(seen + count, len(channels))
+        where = f"in frame {frame + 1} (channel {channels[channel]!r})"
         column = col0 + bad.start()
         if tok.lstrip("+-").lower() in ("nan", "inf", "infinity"):
-            return _error(f"{_q(tok)} in frame {frame} is not a finite number", line_no, column, "a finite number")
-        return _error(f"{_q(tok)} in frame {frame} is not a number", line_no, column, "a number")
+            return _error(f"{_q(tok)} {where} is not a finite number", line_no, column, "a finite number")
+        return _error(f"{_q(tok)} {where} is not a number", line_no, column, "a number")
     # every token is a number: some other character separates them
     for offset in range(pos, len(text)):
         char = text[offset]
@@ -576,8 +577,9 @@ class _Diagnosis:
     its parts are checked one by one, with the column carried over.
     """
 
-    def __init__(self, n_channels: int, first_line: int, first_column: int) -> None:
-        self.n_channels = n_channels
+    def __init__(self, channels: tuple[str, ...], first_line: int, first_column: int) -> None:
+        self.channels = channels
+        self.n_channels = len(channels)
         self.line_no = first_line
         self.col0 = first_column  # column of the next character of the current line
         self.line_count = 0  # values on the current line so far
@@ -596,7 +598,7 @@ class _Diagnosis:
     def _part(self, text: str) -> None:
         if _LINE_OK.match(text) is None:
             raise _Found(_bad_token_error(text, self.line_no, self.col0,
-                                          self.seen + self.line_count, self.n_channels))
+                                          self.seen + self.line_count, self.channels))
         count = len(text.split())
         if count:
             self.line_count += count
@@ -627,7 +629,7 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: t
     frames, else at the end of the last, partial frame.
     """
     n_channels = len(channels)
-    state = _Diagnosis(n_channels, first_line, first_column)
+    state = _Diagnosis(channels, first_line, first_column)
     start = 0
     if skip is not None and skip.piece:
         # The C reader read the pieces before ``skip.piece`` as whole frames, one

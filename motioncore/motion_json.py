@@ -4,7 +4,7 @@ The form (channel-major, one row per channel, time along each row)::
 
     {
       "fps": 120.0,
-      "frame_time": 0.0083333,          # optional; wins over fps when present
+      "frame_time": 0.0083333,          # optional; must agree with fps when both are given
       "channels": ["Hips.Xposition", ...],
       "data": [[...n_frames numbers...], ...],
       "skeleton": {                      # optional: lets the motion go back to BVH
@@ -15,6 +15,8 @@ The form (channel-major, one row per channel, time along each row)::
 
 ``frame_time`` is written beside ``fps`` because ``1 / (1 / 0.0083333)`` need
 not be ``0.0083333`` again; reading prefers it so the exact frame time survives.
+When both are given they must agree to ``FPS_FRAME_TIME_TOLERANCE`` (relative):
+a contradiction is refused, naming both, rather than one silently winning.
 
 ``motion_from_json`` takes the *parsed* JSON (a dict) and raises
 :class:`~motioncore.errors.MotionValidationError` whose ``field`` names the
@@ -174,15 +176,27 @@ def _data(value: object, n_channels: int) -> np.ndarray:
         array = np.array(value, dtype=np.float64)
     except (OverflowError, ValueError, TypeError):
         raise MotionValidationError("data holds a number out of float64 range", field="data") from None
+    # NaN and infinities: Motion() refuses them, naming the channel and frame,
+    # in the same words as for a Motion built in code.
     array = np.ascontiguousarray(array, dtype=np.float64)
-    bad = ~np.isfinite(array)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise MotionValidationError(
-            f"data[{i}][{j}] is not finite ({float(array[i, j])!r})", field="data"
-        )
     array.setflags(write=False)
     return array
+
+
+#: How far ``fps * frame_time`` may stray from 1: files write rounded frame times
+#: (BVH's 0.0083333 for 120 fps is 4e-6 off), a real conflict (30 fps beside
+#: 1/120 s, 29.97 beside 1/30 s) is 1e-3 or more.
+FPS_FRAME_TIME_TOLERANCE = 1e-4
+
+
+def _check_agree(fps: float, frame_time: float) -> None:
+    """Both given: they must describe one frame rate, else neither may silently win."""
+    if not abs(fps * frame_time - 1.0) <= FPS_FRAME_TIME_TOLERANCE:
+        raise MotionValidationError(
+            f"fps {fps:g} and frame_time {frame_time:.9g} s disagree (frame_time is {1.0 / frame_time:.6g} fps); "
+            "give one of them, or both for the same frame rate",
+            field="frame_time",
+        )
 
 
 def motion_from_json(obj: object) -> Motion:
@@ -193,7 +207,7 @@ def motion_from_json(obj: object) -> Motion:
     MotionValidationError
         with ``field`` set, for: a non-object, missing/duplicate/non-string
         channels, rows of unequal length, non-numbers, non-finite numbers,
-        fps/frame_time ≤ 0, an empty motion, a skeleton that does not match.
+        fps/frame_time ≤ 0, fps and frame_time that disagree, an empty motion, a skeleton that does not match.
     """
     if not isinstance(obj, dict):
         raise MotionValidationError(
@@ -217,6 +231,8 @@ def motion_from_json(obj: object) -> Motion:
         frame_time = _number(obj["frame_time"], "frame_time")
         if frame_time <= 0:
             raise MotionValidationError(f"frame_time must be > 0 s, got {frame_time!r}", field="frame_time")
+        if obj.get("fps") is not None:
+            _check_agree(_number(obj["fps"], "fps"), frame_time)
     elif obj.get("fps") is not None:
         fps = _number(obj["fps"], "fps")
         if fps <= 0:

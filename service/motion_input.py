@@ -22,6 +22,7 @@ not one per stage.
 from __future__ import annotations
 
 import hashlib
+import json
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -153,9 +154,26 @@ def _loads(raw: bytes, *, what: str = "request body") -> Any:
     try:
         return orjson.loads(raw)
     except orjson.JSONDecodeError as exc:
-        raise ProblemException(
-            400, "Malformed JSON", f"the {what} is not valid JSON: {exc}", type="malformed-json"
-        ) from None
+        error = exc
+    # orjson refuses NaN and Infinity, which Python's json (and so POST /v1/jobs,
+    # parsed by FastAPI) reads. Read them here too, so that the motion's own check
+    # answers 422 naming the channel and frame, the same answer on every route;
+    # anything else orjson refused (bad UTF-8, nesting past its limit) stays a 400.
+    constants: list[str] = []
+
+    def constant(name: str) -> float:
+        constants.append(name)
+        return float(name)
+
+    try:
+        value = json.loads(raw.decode("utf-8"), parse_constant=constant)
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        constants.clear()
+    if constants:
+        return value
+    raise ProblemException(
+        400, "Malformed JSON", f"the {what} is not valid JSON: {error}", type="malformed-json"
+    ) from None
 
 
 def check_motion_limits(motion: Motion, settings: Settings) -> Motion:

@@ -51,8 +51,8 @@ def test_skeleton_lets_a_bvh_motion_go_back_to_bvh(fixtures_dir):
         ({"data": [[0.0, 1.0, "2"], [5.0, 6.0, 7.0]]}, "data", "data[0][2] must be a number, got str"),
         ({"data": [[0.0, None, 2.0], [5.0, 6.0, 7.0]]}, "data", "data[0][1] must be a number, got NoneType"),
         ({"data": [[0.0, True, 2.0], [5.0, 6.0, 7.0]]}, "data", "bool"),
-        ({"data": [[0.0, float("nan"), 2.0], [5.0, 6.0, 7.0]]}, "data", "not finite"),
-        ({"data": [[0.0, float("inf"), 2.0], [5.0, 6.0, 7.0]]}, "data", "not finite"),
+        ({"data": [[0.0, float("nan"), 2.0], [5.0, 6.0, 7.0]]}, "data", "non-finite value (nan) at channel 'Hips.Xposition' (0), frame 1"),
+        ({"data": [[0.0, float("inf"), 2.0], [5.0, 6.0, 7.0]]}, "data", "non-finite value (inf)"),
         ({"data": [[0.0, 10**400, 2.0], [5.0, 6.0, 7.0]]}, "data", "range"),
         ({"data": [[], []]}, "data", "empty"),
         ({"data": []}, "data", "non-empty"),
@@ -68,6 +68,9 @@ def test_skeleton_lets_a_bvh_motion_go_back_to_bvh(fixtures_dir):
         ({"fps": None}, "fps", "missing"),
         ({"frame_time": 0.0}, "frame_time", "> 0"),
         ({"frame_time": [0.1]}, "frame_time", "must be a number"),
+        ({"fps": 30.0, "frame_time": 1 / 120}, "frame_time", "fps 30 and frame_time 0.00833333333 s disagree"),
+        ({"fps": 30.0, "frame_time": 1 / 29.97}, "frame_time", "disagree"),
+        ({"fps": "fast", "frame_time": 1 / 120}, "fps", "must be a number"),
         ({"skeleton": {"joints": []}}, "skeleton.joints", "empty"),
         ({"skeleton": {"bones": []}}, "skeleton", "joints"),
         ({"skeleton": {"joints": [{"name": "Hips", "parent": "Nobody", "offset": [0, 0, 0], "channels": ["Xposition", "Zrotation"]}]}}, "skeleton.joints[0].parent", "Nobody"),
@@ -82,6 +85,15 @@ def test_validation_names_the_field(changes, field, words):
         motion_from_json(_base(**changes))
     assert info.value.field == field
     assert words in str(info.value)
+
+
+@pytest.mark.parametrize("frame_time", [1 / 120, 0.0083333, 0.008333, 0.00833334])
+def test_fps_beside_a_rounded_frame_time_is_one_frame_rate(frame_time):
+    # Files write rounded frame times (BVH: 7 decimals); those agree with fps 120.
+    m = motion_from_json(_base(fps=120.0, frame_time=frame_time))
+    assert m.frame_time == frame_time  # frame_time is the exact one, as before
+    again = motion_from_json(motion_to_json(m))  # and motion_to_json's pair reads back
+    assert again.frame_time == m.frame_time
 
 
 @pytest.mark.parametrize("obj", [None, [], "x", 3, {"channels": ["a"]}, {"data": [[1]]}])
