@@ -79,7 +79,8 @@ class MotionJSON(BaseModel):
 
     model_config = ConfigDict(extra="allow", json_schema_extra={"examples": [EXAMPLE_MOTION]})
     fps: float = Field(gt=0, description="Frames per second.")
-    frame_time: float | None = Field(None, gt=0, description="Seconds per frame; wins over fps when given.")
+    frame_time: float | None = Field(None, gt=0, description="Seconds per frame, exact (fps is rounded); "
+                                     "when both are given they must agree (relative 1e-4), else 422.")
     channels: list[str] = Field(min_length=1, description='Channel names, "<Joint>.<Xrotation|...>".')
     data: list[list[float]] = Field(min_length=1, description="n_channels rows of n_frames values.")
     skeleton: SkeletonJSON | None = Field(None, description="Lets the motion go back to BVH.")
