@@ -8,12 +8,13 @@ noise; each example checks what must hold whatever the method does:
 - the input motion's data is left untouched;
 - factor 1 gives the input back (open; a loop of a clip whose ends differ has
   to close that seam, issue 12, so it is not the identity);
-- non-root position channels stay within the input's range (3% of it:
-  the coefficient LCT and the harmonic texture synthesise, they do not only
-  mix frames; with noise as large as the motion itself, 0.3 on a 0.5 swing,
-  the harmonic loop's texture leaves the range by up to 25%, out of scope here;
-  a wider search than CI's fixed seed also found a harmonic loop 4% out at
-  noise 0.1);
+- non-root position channels stay within the input's range: 0.5% of it for
+  an open retime by a method that mixes input frames (overlap-add, tile,
+  splice, PCHIP, linear), 6% for harmonic and for loops (loops take the
+  coefficient LCT; both synthesise rather than mix frames: at noise 0.1 on a
+  0.5 swing both were found 4% out; with noise as large as the motion itself,
+  0.3 on a 0.5 swing, the harmonic texture leaves the range by up to 25%, out
+  of scope here);
 - the first frame is kept (open), rotations compared as angles mod 360°.
 """
 
@@ -97,7 +98,7 @@ def test_length_input_untouched_and_range(method: str, loop: bool, motion: Motio
     assert np.all(np.isfinite(y))
     x = motion.data[POSITION_ROWS_NON_ROOT]
     lo, hi = x.min(axis=1), x.max(axis=1)
-    slack = 0.03 * (hi - lo)
+    slack = (0.06 if loop or method == "harmonic" else 0.005) * (hi - lo)
     out = y[POSITION_ROWS_NON_ROOT]
     assert np.all(out.min(axis=1) >= lo - slack), (out.min(axis=1), lo)
     assert np.all(out.max(axis=1) <= hi + slack), (out.max(axis=1), hi)
