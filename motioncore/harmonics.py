@@ -128,17 +128,88 @@ def decompose_harmonics(
     HarmonicDecomposition (arrays (C, K, N) and (C, N); see its docstring)
     """
     data, fps, names = read_input(data_or_motion, fps)
+    n_partials = _check_decompose_args(method, n_partials, fundamental_hz, fps, data.shape[1])
+    n = data.shape[1]
+    selected = list(range(data.shape[0])) if channels is None else [channel_index(c, names) for c in channels]
+    if not selected:
+        raise ParameterError("channels selects nothing", parameter="channels")
+    if len(set(selected)) != len(selected):
+        raise ParameterError(f"channels lists a channel twice: {channels!r}", parameter="channels")
+    group_list = _resolve_groups(groups, selected, names)
+
+    x = data[selected]
+    if unwrap:
+        x = unwrap_rotation_channels(x, [names[i] for i in selected])
+    channel_group = np.zeros(x.shape[0], dtype=np.int64)
+    for g, (_, idx) in enumerate(group_list):
+        channel_group[idx] = g
+
+    # 1-2: coarse period and fundamental ridge per group.
+    periods, f0, source, pc_rows, pc_of = _fundamentals(x, group_list, fps, fundamental_hz, method)
+    # 3: local least squares on a grid of 1/8 cycle, with phase refinement.
+    fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1)
+    f0, phase, grid, half_g, hop, trend_g, env_g = fit
+    n_grid = grid.size
+    frames = np.arange(n, dtype=np.float64)
+    trend = _interp_frames(grid, trend_g, frames)
+    amp_g = np.abs(env_g)
+    theta_g = np.unwrap(np.angle(env_g), axis=-1)
+    amplitudes, phases, partial_total = _on_frames(amp_g, theta_g, grid, f0, phase, channel_group, fps)
+    env = env_g  # grid envelopes, for the summaries below
+
+    residual = x - trend - partial_total
+    explained = _explained_variance(x, trend, residual)
+
+    offsets = np.angle((env * np.abs(env)).sum(axis=-1))
+    on_grid = np.minimum(grid, n - 1)
+    relations = _phase_relations(group_list, groups, env, phase[:, on_grid], f0[:, on_grid], x, channel_group)
+
+    for arr in (amplitudes, phases, trend, residual, explained, f0, phase, offsets, channel_group, grid, theta_g, amp_g):
+        arr.setflags(write=False)
+    return HarmonicDecomposition(
+        amplitudes=amplitudes,
+        _grid=grid,
+        _theta_grid=theta_g,
+        _amp_grid=amp_g,
+        _span_frames=np.stack(_fit_span(half_g, hop, n, n_grid), axis=-1) * hop,
+        phases=phases,
+        trend=trend,
+        residual=residual,
+        explained_variance=explained,
+        fundamental_hz=f0,
+        fundamental_phase=phase,
+        phase_offsets=offsets,
+        channel_group=channel_group,
+        groups=tuple((name, tuple(idx)) for name, idx in group_list),
+        phase_relations=relations,
+        channels=tuple(names[i] for i in selected),
+        source_channels=tuple(selected),
+        fps=fps,
+        method=method,
+        period_source=source,
+    )
+
+
+def _explained_variance(x: np.ndarray, trend: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """(C,): 1 − ‖residual‖²/‖x − trend‖², 1.0 for a channel with nothing to explain."""
+    detr = x - trend
+    den = np.einsum("cn,cn->c", detr, detr)
+    num = np.einsum("cn,cn->c", residual, residual)
+    tiny = 1e-20 * np.maximum(np.einsum("cn,cn->c", x, x), 1e-300)
+    return np.where(den > tiny, 1.0 - num / np.where(den > tiny, den, 1.0), 1.0)
+
+
+def _check_decompose_args(method: object, n_partials: object, fundamental_hz: object, fps: float, n: int) -> int:
+    """ParameterError for a bad method, K, clip length or starting f0; K as an int."""
     if method not in _METHODS:
         raise ParameterError(f"method must be one of {_METHODS}, got {method!r}", parameter="method")
     if isinstance(n_partials, bool) or not isinstance(n_partials, (int, np.integer)) or not 1 <= n_partials <= 64:
         raise ParameterError(f"n_partials must be an int in 1..64, got {n_partials!r}", parameter="n_partials")
-    n_partials = int(n_partials)
-    n = data.shape[1]
     if n < 16:
         raise ParameterError(f"need at least 16 frames to decompose, got {n}", parameter="data")
     if fundamental_hz is not None:
         try:
-            f_given = float(fundamental_hz)
+            f_given = float(fundamental_hz)  # type: ignore[arg-type]
         except (TypeError, ValueError):
             raise ParameterError(
                 f"fundamental_hz must be a number, got {fundamental_hz!r}", parameter="fundamental_hz"
@@ -153,23 +224,20 @@ def decompose_harmonics(
                 f"fundamental_hz={f_given:g} gives a period longer than the clip ({n} frames)",
                 parameter="fundamental_hz",
             )
-    selected = list(range(data.shape[0])) if channels is None else [channel_index(c, names) for c in channels]
-    if not selected:
-        raise ParameterError("channels selects nothing", parameter="channels")
-    if len(set(selected)) != len(selected):
-        raise ParameterError(f"channels lists a channel twice: {channels!r}", parameter="channels")
-    group_list = _resolve_groups(groups, selected, names)
+    return int(n_partials)
 
-    x = data[selected]
-    if unwrap:
-        x = unwrap_rotation_channels(x, [names[i] for i in selected])
-    n_ch = x.shape[0]
+
+def _fundamentals(
+    x: np.ndarray, group_list: list[tuple[str, list[int]]], fps: float, fundamental_hz: float | None, method: str
+) -> tuple[np.ndarray, np.ndarray, str, np.ndarray, np.ndarray]:
+    """Per group: the coarse period (frames, (G,)) and the ridge f0(t) (Hz, (G, N)).
+
+    Also the period source ("given", "cycles", "local" or "cycles+local") and
+    the groups' principal components (≤ 3 rows per group) with the group of
+    each row, on which the phase refinement is fitted.
+    """
+    n = x.shape[1]
     n_groups = len(group_list)
-    channel_group = np.zeros(n_ch, dtype=np.int64)
-    for g, (_, idx) in enumerate(group_list):
-        channel_group[idx] = g
-
-    # 1-2: coarse period and fundamental ridge per group.
     periods = np.zeros(n_groups)
     f0 = np.zeros((n_groups, n))
     source = "given" if fundamental_hz is not None else "local"
@@ -204,8 +272,23 @@ def decompose_harmonics(
             f0[g] = _fundamental_track(y, fps, p, method)
     if fundamental_hz is None:
         source = "cycles" if sources == {"cycles"} else "local" if sources == {"local"} else "cycles+local"
+    return periods, f0, source, np.concatenate(pcs, axis=0), np.asarray(pc_group, dtype=np.int64)
 
-    # 3: local least squares on a grid of 1/8 cycle, with phase refinement.
+
+def _refined_fit(
+    x: np.ndarray, channel_group: np.ndarray, periods: np.ndarray, f0: np.ndarray,
+    pc_rows: np.ndarray, pc_of: np.ndarray, fps: float, n_partials: int, rounds: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
+    """The local fit (:func:`motioncore.harmonic_fit._local_fit`) on a grid of
+    1/8 cycle, after ``rounds − 1`` rounds that fold the envelopes' common
+    phase drift back into f0 (fitted on the principal components only: they
+    carry each group's oscillation); the last round fits every channel.
+
+    Returns f0 (G, N) Hz, Φ (G, N) rad, the grid (J,) frames, the window
+    half-widths (G,) and hop (frames), trend (C, J) and envelopes (C, K, J).
+    """
+    n = x.shape[1]
+    n_groups = periods.size
     phase = 2 * math.pi * _cumtrapz(f0) / fps  # (G, N), Φ(0) = 0
     half_g = np.maximum(1, np.round((periods - 1) / 2)).astype(np.int64)
     # One grid for all groups, fine enough for the shortest period, except
@@ -218,12 +301,6 @@ def decompose_harmonics(
     frames = np.arange(n, dtype=np.float64)
     ks = np.arange(1, n_partials + 1)[None, :, None]
     tscale = float(np.mean(periods))
-    rounds = 2 if refine else 1
-    # The refinement rounds fit the groups' principal components only (they
-    # carry each group's oscillation, and there are at most three per group);
-    # the last round fits every channel.
-    pc_rows = np.concatenate(pcs, axis=0)
-    pc_of = np.asarray(pc_group, dtype=np.int64)
     for r in range(rounds):
         f0_grid = _extend(f0, grid)
         valid = (ks * f0_grid[:, None, :] < _NYQUIST_GUARD * 0.5 * fps).astype(np.float64)  # (G, K, J)
@@ -241,10 +318,21 @@ def decompose_harmonics(
         step = np.clip(domega * fps / (2 * math.pi), -0.1 * f_c, 0.1 * f_c)
         f0 = np.clip(f0 + step, _BAND_LO * f_c, _BAND_HI * f_c)
         phase = 2 * math.pi * _cumtrapz(f0) / fps
+    return f0, phase, grid, half_g, hop, trend_g, env_g
 
-    trend = _interp_frames(grid, trend_g, frames)
-    amp_g = np.abs(env_g)
-    theta_g = np.unwrap(np.angle(env_g), axis=-1)
+
+def _on_frames(
+    amp_g: np.ndarray, theta_g: np.ndarray, grid: np.ndarray, f0: np.ndarray, phase: np.ndarray,
+    channel_group: np.ndarray, fps: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid's amplitudes and envelope phases θ_k (C, K, J) at every frame:
+    a_k (C, K, N), 0 at or above the Nyquist guard; φ_k = k·Φ + θ_k (C, K, N);
+    and the partials' sum (C, N)."""
+    n_ch, n_partials, _ = amp_g.shape
+    n = f0.shape[1]
+    n_groups = f0.shape[0]
+    frames = np.arange(n, dtype=np.float64)
+    ks = np.arange(1, n_partials + 1)[None, :, None]
     valid_frames = ks * f0[:, None, :] < _NYQUIST_GUARD * 0.5 * fps  # (G, K, N)
     amplitudes = np.empty((n_ch, n_partials, n))
     phases = np.empty((n_ch, n_partials, n))
@@ -255,7 +343,7 @@ def decompose_harmonics(
     chunk = max(1, int(4e5 // (n_partials * n)))
     for c0 in range(0, n_ch, chunk):
         rows = slice(c0, min(n_ch, c0 + chunk))
-        if n_grid >= 4:
+        if grid.size >= 4:
             amp = CubicSpline(grid, amp_g[rows], axis=-1)(frames)
             theta = CubicSpline(grid, theta_g[rows], axis=-1)(frames)
         else:
@@ -268,43 +356,7 @@ def decompose_harmonics(
         amplitudes[rows] = amp
         phases[rows] = theta
         partial_total[rows] = partial_sum(amp, theta)
-    env = env_g  # grid envelopes, for the summaries below
-
-    residual = x - trend - partial_total
-    detr = x - trend
-    den = np.einsum("cn,cn->c", detr, detr)
-    num = np.einsum("cn,cn->c", residual, residual)
-    tiny = 1e-20 * np.maximum(np.einsum("cn,cn->c", x, x), 1e-300)
-    explained = np.where(den > tiny, 1.0 - num / np.where(den > tiny, den, 1.0), 1.0)
-
-    offsets = np.angle((env * np.abs(env)).sum(axis=-1))
-    on_grid = np.minimum(grid, n - 1)
-    relations = _phase_relations(group_list, groups, env, phase[:, on_grid], f0[:, on_grid], x, channel_group)
-
-    for arr in (amplitudes, phases, trend, residual, explained, f0, phase, offsets, channel_group, grid, theta_g, amp_g):
-        arr.setflags(write=False)
-    return HarmonicDecomposition(
-        amplitudes=amplitudes,
-        _grid=grid,
-        _theta_grid=theta_g,
-        _amp_grid=amp_g,
-        _span_frames=np.stack(_fit_span(half_g, hop, n, n_grid), axis=-1) * hop,
-        phases=phases,
-        trend=trend,
-        residual=residual,
-        explained_variance=explained,
-        fundamental_hz=f0,
-        fundamental_phase=phase,
-        phase_offsets=offsets,
-        channel_group=channel_group,
-        groups=tuple((name, tuple(idx)) for name, idx in group_list),
-        phase_relations=relations,
-        channels=tuple(names[i] for i in selected),
-        source_channels=tuple(selected),
-        fps=fps,
-        method=method,
-        period_source=source,
-    )
+    return amplitudes, phases, partial_total
 
 
 # --------------------------------------------------------------------------
