@@ -206,29 +206,15 @@ def _texture_by_cycles(
     frames (C, n_out) at the same instants; where to use those instead
     (n_out,), 0..1; and the weighted input frame they come from (n_out,).
 
-    Output frame j (output phase ψ(j), input instant u(j)) reads the input at
-    the frames s_m whose phase matches, Φ(s_m) = ψ(j) − 2πm (one per cycle
-    offset m, a "track"): the two around u, s_a ≥ u ≥ s_b one cycle apart,
-    weighted linearly by where u lies between them (1 − g and g). Within a
-    cycle a track plays at the input's own speed (the texture keeps its
-    frequencies, no slow wobble); a retime by α moves from track to track,
-    repeating or skipping cycles, as the LCT repeats or drops blocks; and
-    because (1 − g)·s_a + g·s_b ≈ u, the trend and envelopes at u equal the
-    mix of those at s_a and s_b to first order, so model + texture stays in
-    the input's range. Near the clip's ends one of the two frames may not
-    exist (before frame 0 or after the last): its weight goes to the other
-    one, and there the output is to be the input's own frames (the first
-    result is then no longer centred on u). Both the weights and that switch
-    are smoothed over a quarter cycle of output (each track's weight on its
-    own, after shrinking each track's valid stretch by the smoothing's
-    reach, so no weight leaks onto a missing frame): no step anywhere. At
-    j = 0 the only frame is s = 0: the first pose. A linear mix of two frames
-    that do not correlate loses up to 1/√2 of the texture's std mid-way; a
-    power-preserving mix would restore it but also lift what the cycles share
-    past the input's range. Measured on bench/retime_quality.py's clips (std
-    ratio median, overshoot p90): linear 0.959, 0.005; a gain by the cycles'
-    correlation 0.964, 0.019; a raised-cosine switch 0.960, 0.008; a switch
-    over 0.3 of the way 0.970, 0.035.
+    Output frame j (phase ψ(j), input instant u(j)) reads the input at the
+    frames s_m with Φ(s_m) = ψ(j) − 2πm (one "track" per cycle offset m): the
+    two around u, one cycle apart, weighted linearly by where u lies between
+    them, so (1 − g)·s_a + g·s_b ≈ u and model + texture stays in the input's
+    range. A missing frame (before 0, after the last) gives its weight to its
+    partner and the output to the input's own frames; weights and that switch
+    are smoothed over a quarter cycle of output; at j = 0 the output is the
+    first pose. Why linear, and the alternatives measured:
+    docs/notes/harmonics.md, "The texture by cycles".
     """
     n = residual.shape[-1]
     n_out = u.size

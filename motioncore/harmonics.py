@@ -379,52 +379,14 @@ def retime_harmonic(
     input frame u = α·j). All channels share one fundamental phase (group
     "all") so their phase coupling is kept.
 
-    How eq. (3) is applied (each choice measured by ``bench/retime_quality.py``;
-    the reasons in the comments below):
-
-    - The phase. φ_k = k·Φ_eff + θ̃_k: Φ_eff is the group's fundamental phase,
-      Φ plus the common drift of the envelopes' phases (the Fisher-weighted
-      mean of θ_k'/k over channels and partials). Only Φ_eff is integrated at
-      the input's instantaneous frequency (ψ(j) = Σ Φ_eff'(α·j)); the relative
-      phases θ̃_k (the waveform's shape, the coupling between channels) are
-      stretched with the amplitudes. Dividing them by α too, as eq. (3) does
-      literally, or keeping each partial's own mean drift rate, makes the
-      harmonics slide against each other and the waveform leave the input's
-      range.
-    - The envelopes. Within a period of either end the decomposition's
-      envelopes are one-sided extrapolations; here they are held at the edge
-      of the well-centred span, and the texture is the residual against that
-      same model (``x − trend − partials``), so that wherever the output shows
-      an input frame in phase with it, model + texture give back that frame.
-    - The texture keeps its own frequencies: output frame j plays the residual
-      at the two input frames s, one cycle apart, around u = α·j whose phase
-      is the output's (Φ_eff(s) ≡ ψ(j)), mixed linearly by how far u lies
-      between them (see :func:`_texture_by_cycles`): cycles of texture are
-      repeated or skipped like the LCT's blocks, at their own speed. The
-      linear mix also makes the trend and envelope change between the two
-      frames cancel to first order, so the output stays in the input's range.
-    - The ends. Where one of the two frames would fall outside the clip (the
-      first and last quarter cycle of input phase), the output is the mix of
-      the input's own frames at those s (the same weights), faded in over a
-      quarter cycle: the first output frame is the first input frame exactly,
-      and no extrapolated envelope is played.
-    - The trend is stretched over the new duration (it stays in the range the
-      input covered), except a steady drift that dominates its channel (the
-      trend within 10 % of a straight line, drifting more than twice the
-      oscillation's range: travelling, turning), which continues at the
-      input's velocity, so a walker keeps walking at the same speed.
-    - The period: the caller's ``period_frames`` is checked against twice its
-      value (a detector that returns a step of a run, not its stride: the
-      clip then correlates negatively at one period and strongly at two), and
-      the stride is used when it is clearly the better period.
-
-    Loop mode (:func:`_retime_loop`): the same model; the fundamental
-    advances a whole number of cycles over the output, amplitudes and
-    relative phases are brought back to their start over the last two
-    cycles, the trend's drift is dropped (the rest stretched and closed), and
-    the texture is resynthesised from the residual's spectrum at the same Hz
-    with random phases shared by all channels (circular; fixed seed); the
-    frame after the last equals the first.
+    How eq. (3) is applied here: the fundamental phase Φ_eff (Φ plus the
+    envelopes' common drift) is integrated at the input's instantaneous
+    frequency; amplitudes, relative phases θ̃_k and the trend are stretched
+    (a dominant steady drift continues at the input's velocity); the texture
+    plays whole cycles of the residual at its own speed; the ends show the
+    input's own frames. Loop mode closes all of it over the last two cycles.
+    The reasons and the measurements (``bench/retime_quality.py``) are in
+    docs/notes/harmonics.md, "Harmonic retiming".
 
     Parameters
     ----------
