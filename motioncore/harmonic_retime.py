@@ -144,8 +144,6 @@ def _output_clock(omega: np.ndarray, n_out: int
 def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int, *,
                  carry_drift: bool = True) -> np.ndarray:
     """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
-    n = x.shape[1]
-    frames = np.arange(n, dtype=np.float64)
     ks = np.arange(1, d.n_partials + 1)[None, :, None]
     omega, phi_eff, envelopes, residual = _held_model(d, x, fps)
     j, u, om_u, psi = _output_clock(omega, n_out)
@@ -248,6 +246,27 @@ def _texture_by_cycles(
         valid = (c[:, 2 * half + 1 :] - c[:, : n_out]) < 0.5
     # a missing frame's weight goes to its partner (or, if both are missing,
     # to the nearest track that exists)
+    _reassign_missing(weight, valid, ia, cols)
+    forced = np.abs(weight - natural).sum(axis=0) > 1e-12
+    own_weight = forced.astype(np.float64)
+    if half > 0:
+        # Two running means, each of half-width min(half/2, j): the width
+        # shrinks to 0 at frame 0, so frame 0 keeps its own weights (the
+        # first pose, exactly) and nothing is read from before it.
+        reach = np.minimum(max(1, half // 2), cols)
+        for _ in range(2):
+            weight = _running_mean(weight, reach)
+            own_weight = _running_mean(own_weight[None, :], reach)[0]
+        np.clip(own_weight, 0.0, 1.0, out=own_weight)
+    texture, own, own_at = _read_tracks(residual, x, phase, target, weight)
+    return texture, own, own_weight, own_at
+
+
+def _reassign_missing(weight: np.ndarray, valid: np.ndarray, ia: np.ndarray, cols: np.ndarray) -> None:
+    """In place: the weight (n_tracks, n_out) of a track with no frame at j
+    (``valid`` False) goes to its partner ia/ia + 1, or, if both are missing,
+    all of j's weight to the nearest valid track."""
+    n_tr = weight.shape[0]
     lost_a = ~valid[ia, cols]
     lost_b = ~valid[ia + 1, cols]
     move = lost_a & ~lost_b
@@ -263,17 +282,18 @@ def _texture_by_cycles(
         # nearest valid track to the pair, else the pair's ahead track
         dist = np.abs(np.arange(n_tr)[:, None] - ia[both][None, :]) + np.where(anyv, 0, 10 * n_tr)
         weight[np.argmin(dist, axis=0), both] = 1.0
-    forced = np.abs(weight - natural).sum(axis=0) > 1e-12
-    own_weight = forced.astype(np.float64)
-    if half > 0:
-        # Two running means, each of half-width min(half/2, j): the width
-        # shrinks to 0 at frame 0, so frame 0 keeps its own weights (the
-        # first pose, exactly) and nothing is read from before it.
-        reach = np.minimum(max(1, half // 2), cols)
-        for _ in range(2):
-            weight = _running_mean(weight, reach)
-            own_weight = _running_mean(own_weight[None, :], reach)[0]
-        np.clip(own_weight, 0.0, 1.0, out=own_weight)
+
+
+def _read_tracks(
+    residual: np.ndarray, x: np.ndarray, phase: np.ndarray, target: np.ndarray, weight: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The residual and the input (C, n_out) read on each track at the frames
+    whose phase is ``target`` (n_tracks, n_out), mixed by ``weight``; and the
+    weighted input frame read (n_out,)."""
+    n = residual.shape[-1]
+    n_out = target.shape[1]
+    frames = np.arange(n, dtype=np.float64)
+    n_tr = target.shape[0]
     texture = np.zeros((residual.shape[0], n_out))
     own = np.zeros_like(texture)
     own_at = np.zeros(n_out)
@@ -288,7 +308,7 @@ def _texture_by_cycles(
         texture[:, on] += w * (residual[:, i0] * (1 - fr) + residual[:, i0 + 1] * fr)
         own[:, on] += w * (x[:, i0] * (1 - fr) + x[:, i0 + 1] * fr)
         own_at[on] += w * s
-    return texture, own, own_weight, own_at
+    return texture, own, own_at
 
 
 def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
