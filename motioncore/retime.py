@@ -119,7 +119,6 @@ __all__ = [
     "RetimePlan",
     "prepare_retime",
     "retime",
-    "lct_dilate",
     "cycle_splice",
 ]
 
@@ -732,41 +731,6 @@ def _overlap_add_chunk(
     del blocks
     # out[i] is warped-axis sample i − M; the output grid is 0 … n_b·N − 1.
     return np.asarray(out[:, m : m + n_b * n_block] @ warp_out)
-
-
-def lct_dilate(
-    data: object, *, n_frames_out: int, period_frames: float, loop: bool = False
-) -> np.ndarray:
-    """LCT dilation of bare signals (steps 3-6 of the module docstring).
-
-    Parameters
-    ----------
-    data : array_like [shape=(n_channels, n_frames)], continuous signals
-        (unwrapped, trend removed: see :func:`retime`)
-    n_frames_out : int ≥ 1
-    period_frames : float, the fundamental period shared by all channels
-    loop : bool, circular output (see the module docstring)
-
-    Returns
-    -------
-    np.ndarray [shape=(n_channels, n_frames_out)]
-
-    Raises
-    ------
-    ParameterError when the clip holds fewer than about 1.5 cycles (no
-    interior block to replicate).
-    """
-    x = np.asarray(data, dtype=np.float64)
-    if x.ndim != 2:
-        raise ParameterError(f"data must have shape (n_channels, n_frames), got {x.shape}",
-                             parameter="data")
-    p = _number(period_frames, "period_frames")
-    plan = _plan(x.shape[1], int(n_frames_out), p, loop=loop)
-    if plan is None:
-        raise ParameterError(
-            f"a clip of {x.shape[1]} frames is too short for LCT dilation with a period of "
-            f"{p:.4g} frames (needs about 1.5 cycles)", parameter="period_frames")
-    return _run_lct(x, plan)
 
 
 def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.ndarray:
