@@ -231,6 +231,7 @@ def test_prefer_wait_holds_until_the_job_ends(make_client: Any) -> None:
         assert "preference-applied" not in client.get(f"/v1/jobs/{job['id']}").headers
 
 
+@pytest.mark.embedded_only  # workers=0 stops the in-process queue's workers; Celery's run elsewhere
 def test_prefer_wait_gives_up_after_n_seconds_and_is_bounded(make_client: Any) -> None:
     # No workers: the job stays queued, so the hold runs to its end.
     with make_client(workers=0, max_wait_s=0.5) as client:
