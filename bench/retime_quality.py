@@ -220,6 +220,34 @@ def _frozen_tail(x: np.ndarray) -> int | None:
     return None
 
 
+def trimmed(motion: Motion) -> tuple[Motion, np.ndarray, list[str]]:
+    """The clip without its data defects, its continuous channels, and what was dropped.
+
+    CMU (cgspeed) files start with one T-pose frame: a jump no motion makes.
+    Left in, it would be the largest step of the input and every jump ratio
+    would be measured against it. The same defect at the other end: the PFNN
+    jog jumps, at frame 2325, into a pose it then holds for its last 4 s (the
+    capture was reset): cut at a jump in the last tenth of the clip after
+    which the moving channels stand still.
+    """
+    notes: list[str] = []
+    x = continuous(motion.data, motion)
+    if motion.n_frames > 3:
+        first = np.abs(x[:, 1] - x[:, 0])
+        rest = np.abs(np.diff(x[:, 1:], axis=1)).max(axis=1)
+        moving = np.ptp(x[:, 1:], axis=1) >= ACTIVE_RANGE
+        if moving.any() and np.mean(first[moving] > 3 * rest[moving]) > 0.25:
+            motion = motion.with_data(motion.data[:, 1:])
+            x = continuous(motion.data, motion)
+            notes.append("frame 0 is a T-pose outlier; dropped")
+        tail = _frozen_tail(x)
+        if tail is not None:
+            notes.append(f"frames {tail}…{motion.n_frames - 1} are a frozen pose after a jump; dropped")
+            motion = motion.with_data(motion.data[:, :tail])
+            x = continuous(motion.data, motion)
+    return motion, x, notes
+
+
 def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
     manifest = corpus / "MANIFEST.tsv"
     if not manifest.is_file():
@@ -234,28 +262,8 @@ def corpus_clips(corpus: Path) -> tuple[list[Clip], list[str]]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             motion = read_bvh(corpus / row["local_file"])
-        x = continuous(motion.data, motion)
-        if motion.n_frames > 3:
-            # CMU (cgspeed) files start with one T-pose frame: a jump no motion
-            # makes. Left in, it would be the largest step of the input and every
-            # jump ratio would be measured against it. Drop it, and say so.
-            first = np.abs(x[:, 1] - x[:, 0])
-            rest = np.abs(np.diff(x[:, 1:], axis=1)).max(axis=1)
-            moving = np.ptp(x[:, 1:], axis=1) >= ACTIVE_RANGE
-            if moving.any() and np.mean(first[moving] > 3 * rest[moving]) > 0.25:
-                motion = motion.with_data(motion.data[:, 1:])
-                x = continuous(motion.data, motion)
-                notes.append(f"{row['local_file']}: frame 0 is a T-pose outlier; dropped")
-            # The same defect at the other end: the PFNN jog jumps, at frame
-            # 2325, into a pose it then holds for its last 4 s (the capture was
-            # reset). Cut at a jump in the last tenth of the clip after which
-            # the moving channels stand still.
-            tail = _frozen_tail(x)
-            if tail is not None:
-                notes.append(f"{row['local_file']}: frames {tail}…{motion.n_frames - 1} are a "
-                             f"frozen pose after a jump; dropped")
-                motion = motion.with_data(motion.data[:, :tail])
-                x = continuous(motion.data, motion)
+        motion, x, trim_notes = trimmed(motion)
+        notes += [f"{row['local_file']}: {n}" for n in trim_notes]
         try:
             analysis = detect_cycles(motion, track=False, per_channel=False)
             period, confidence = analysis.period_frames, analysis.confidence

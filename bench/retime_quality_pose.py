@@ -42,23 +42,10 @@ def locomotion_names(corpus: Path) -> list[str]:
 
 
 def _trimmed(motion: Motion) -> tuple[Motion, list[str]]:
-    """Drop a leading T-pose frame and a frozen tail after a jump (data defects)."""
-    from retime_quality import ACTIVE_RANGE, _frozen_tail, continuous
+    """Drop a leading T-pose frame and a frozen tail after a jump (retime_quality.trimmed)."""
+    from retime_quality import trimmed
 
-    notes = []
-    x = continuous(motion.data, motion)
-    if motion.n_frames > 3:
-        first = np.abs(x[:, 1] - x[:, 0])
-        rest = np.abs(np.diff(x[:, 1:], axis=1)).max(axis=1)
-        moving = np.ptp(x[:, 1:], axis=1) >= ACTIVE_RANGE
-        if moving.any() and np.mean(first[moving] > 3 * rest[moving]) > 0.25:
-            motion = motion.with_data(motion.data[:, 1:])
-            notes.append("frame 0 is a T-pose outlier; dropped")
-            x = continuous(motion.data, motion)
-        tail = _frozen_tail(x)
-        if tail is not None:
-            notes.append(f"frames {tail}…{motion.n_frames - 1} are a frozen pose after a jump; dropped")
-            motion = motion.with_data(motion.data[:, :tail])
+    motion, _, notes = trimmed(motion)
     return motion, notes
 
 

@@ -568,6 +568,17 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
     print("  " + _walk_work_figures(walk, duration_s))
 
 
+def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
+    """The median of ``repeats`` calls of ``fn`` in ms, after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) * 1000.0
+
+
 def _walk_work_figures(walk: Any, duration_s: float, repeats: int = 20) -> str:
     """The walk's core work in this process, no HTTP (medians): the analysis a
     cold request pays, and a warm request's retime with the plan (and of it, the
@@ -576,13 +587,7 @@ def _walk_work_figures(walk: Any, duration_s: float, repeats: int = 20) -> str:
     from motioncore.retime import retime as core_retime
 
     def median_ms(fn: Callable[[], Any]) -> float:
-        fn()
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        return statistics.median(times) * 1000.0
+        return _median_ms(fn, repeats)
 
     plan = prepare_retime(walk)
     full = median_ms(lambda: core_retime(walk, duration_s=duration_s))
@@ -604,13 +609,7 @@ def _local_work_figures(small_body: bytes, repeats: int = 60) -> str:
     from service.operations import OperationResult
 
     def median_ms(fn: Callable[[], Any]) -> float:
-        fn()
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - t0)
-        return statistics.median(times) * 1000.0
+        return _median_ms(fn, repeats)
 
     obj = orjson.loads(small_body)
     motion = motion_from_json(obj["motion"])

@@ -30,6 +30,21 @@ def corpus_files() -> list[Path]:
     return [CORPUS / row["local_file"] for row in corpus_manifest()]
 
 
+def read_corpus_motion(name: str):
+    """The corpus file ``name`` (with or without ``.bvh``) as a Motion, parser
+    warnings silenced; skips the test when the file is absent."""
+    import warnings
+
+    from motioncore import read_bvh
+
+    path = CORPUS / (name if name.endswith(".bvh") else f"{name}.bvh")
+    if not path.is_file():
+        pytest.skip(f"{path.name} is not in the corpus")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_bvh(path)
+
+
 @pytest.fixture(scope="session")
 def corpus_dir() -> Path:
     if not corpus_available():

@@ -3,15 +3,15 @@ whole-clip seam → retime lays whole cycles end to end (on a circle in loop mod
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
 
-from motioncore import Motion, detect_cycles, read_bvh, retime, split_root_translation, unwrap_rotations
+from motioncore import Motion, detect_cycles, retime, split_root_translation, unwrap_rotations
 from motioncore import quality as q
 
 from .test_cycles import _one_cycle_skeleton
+from tests.conftest import read_corpus_motion
 
 TRAVEL = 200.0  # root advance per cycle, as in the Bandai-Namco run
 
@@ -157,12 +157,7 @@ def test_a_gesture_whose_end_meets_its_start_is_not_tiled() -> None:
 
 
 def _corpus_motion(corpus_dir, name: str) -> Motion:
-    path = corpus_dir / name
-    if not path.is_file():
-        pytest.skip(f"{name} is not in the corpus")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return read_bvh(path)
+    return read_corpus_motion(name)
 
 
 @pytest.mark.corpus

@@ -4,13 +4,12 @@ walker that turns."""
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from motioncore import Motion, read_bvh, retime
+from motioncore import Motion, retime
 from motioncore import harmonics
 from motioncore.pose_signals import (
     euler_from_quat,
@@ -22,6 +21,7 @@ from motioncore.pose_signals import (
     quat_mul,
     to_pose_signals,
 )
+from tests.conftest import read_corpus_motion
 
 FPS = 60.0
 ORDERS = ("ZXY", "ZYX", "XYZ", "YXZ", "YZX", "XZY")
@@ -170,12 +170,7 @@ def test_harmonics_lets_the_cycle_detectors_errors_propagate(monkeypatch) -> Non
 
 
 def _corpus(corpus_dir, name: str) -> Motion:
-    path = corpus_dir / f"{name}.bvh"
-    if not path.is_file():
-        pytest.skip(f"{name} is not in the corpus")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return read_bvh(path)
+    return read_corpus_motion(name)
 
 
 @pytest.mark.corpus
