@@ -477,13 +477,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--section", choices=("channel", "pose", "all"), default="all")
     parser.add_argument("--yardstick", action="store_true",
                         help="pose section: check some cells against ../shared/yardstick/posemetrics.py")
+    parser.add_argument("--clips", nargs="+", default=(),
+                        help="pose section: only clips whose name contains one of these")
+    parser.add_argument("--methods", nargs="+", default=(),
+                        help="pose section: only these methods (baselines included by name)")
     args = parser.parse_args(argv)
     warnings.simplefilter("ignore")
     start = time.perf_counter()
     if args.section in ("pose", "all"):
         from retime_quality_pose import run_pose_section
 
-        run_pose_section(args.corpus, quick=args.quick, yardstick=args.yardstick)
+        run_pose_section(args.corpus, quick=args.quick, yardstick=args.yardstick,
+                         clips=args.clips, methods=args.methods)
         if args.section == "pose":
             print(f"total {time.perf_counter() - start:.0f} s")
             return 0

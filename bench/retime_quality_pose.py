@@ -19,6 +19,7 @@ import tempfile
 import time
 import warnings
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -194,13 +195,16 @@ def yardstick_check(motion: Motion, y: np.ndarray, factor: float, loop: bool, ou
     print("      ours|yardstick: " + ", ".join(line))
 
 
-def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = False) -> None:
+def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = False,
+                     clips: Sequence[str] = (), methods: Sequence[str] = ()) -> None:
     if not (corpus / "MANIFEST.tsv").is_file():
         print(f"pose section: corpus not found at {corpus}; skipped")
         return
     warnings.simplefilter("ignore")
     names = [n for n in locomotion_names(corpus) if not quick or n in QUICK_CLIPS]
-    methods = list(OURS) + list(BASELINES)
+    if clips:  # a slice of the table: clips whose name holds one of these
+        names = [n for n in names if any(c in n for c in clips)]
+    methods = [m for m in list(OURS) + list(BASELINES) if not methods or m in methods]
     cells: dict[str, list[dict]] = {m: [] for m in methods}
     skipped: dict[str, list[str]] = {}
     seconds: dict[str, float] = {m: 0.0 for m in methods}
