@@ -334,6 +334,17 @@ def _estimate(
     peaks = peaks[(peaks >= lo) & (peaks <= hi) & (c[peaks] > 0)]
     if peaks.size == 0:
         return _NO_CYCLE
+    chosen = _fundamental_peak(a, c, peaks, lo)
+    lag0, height0 = _parabolic(c, chosen)
+    period = _refined_period(c, window_ac, chosen, lag0, height0, usable)
+    confidence = min(1.0, max(0.0, height0)) * min(1.0, _peak_shape(c, lag0) / _SHAPE_FULL)
+    return _Estimate(period, float(confidence))
+
+
+def _fundamental_peak(a: np.ndarray, c: np.ndarray, peaks: np.ndarray, lo: int) -> int:
+    """The lag (frames) of the fundamental among the maxima ``peaks`` of the
+    windowed ``a`` and unbiased ``c`` autocorrelations: the highest maximum of
+    ``a``, moved to a sub-multiple about as high, or to a clearly better double."""
     # Heights between the samples: a short period's maximum falls between two
     # lags, and the sampled heights alone can rank a multiple above it.
     height_a = {int(i): _parabolic(a, int(i))[1] for i in peaks}
@@ -367,8 +378,15 @@ def _estimate(
         if height_c[double] - height_c[chosen] < margin:
             break
         chosen = double
-    lag0, height0 = _parabolic(c, chosen)
-    # Refine with the maxima near each multiple k·P: the slope of lag against k.
+    return chosen
+
+
+def _refined_period(
+    c: np.ndarray, window_ac: np.ndarray, chosen: int, lag0: float, height0: float, usable: int
+) -> float:
+    """The period (frames) as the weighted slope of lag against k over the
+    maxima of ``c`` near each multiple k·P, from the maximum at ``lag0``
+    (sub-frame, of the sample ``chosen``) until the cycle drifts."""
     ks, lags, weights = [1.0], [lag0], [window_ac[chosen]]
     k = 2
     while k * lag0 <= usable - 1:
@@ -387,9 +405,7 @@ def _estimate(
         k += 1
     ks_a, lags_a, w_a = np.array(ks), np.array(lags), np.array(weights)
     # np.sum's arithmetic (add.reduce), without its wrapper.
-    period = float(np.add.reduce(w_a * ks_a * lags_a) / np.add.reduce(w_a * ks_a**2))
-    confidence = min(1.0, max(0.0, height0)) * min(1.0, _peak_shape(c, lag0) / _SHAPE_FULL)
-    return _Estimate(period, float(confidence))
+    return float(np.add.reduce(w_a * ks_a * lags_a) / np.add.reduce(w_a * ks_a**2))
 
 
 def _peak_shape(c: np.ndarray, lag: float) -> float:

@@ -283,31 +283,12 @@ def _parse_joint(
         elif upper == "CHANNELS":
             if draft.channels is not None:
                 raise _error(f"second CHANNELS in joint {_q(name)}", l2, c2, "one CHANNELS per joint")
-            count_tok, l3, c3 = tokens.next("a channel count")
-            count = _count(count_tok)
-            if count is None:
-                raise _error(f"{_q(count_tok)} is not a channel count", l3, c3, "a whole number ≥ 0")
-            if count > len(_KNOWN_CHANNELS):
-                shown = count_tok if len(count_tok) <= 24 else count_tok[:20] + "…"
-                raise _error(f"{shown} channels on joint {_q(name)}", l3, c3, "at most 6 channels")
-            channels = []
-            for _ in range(count):
-                ch, l4, c4 = tokens.next("a channel name")
-                canonical = _KNOWN_CHANNELS.get(ch.upper())
-                if canonical is None:
-                    raise _error(
-                        f"unknown channel {_q(ch)}", l4, c4,
-                        "Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation",
-                    )
-                if canonical in channels:
-                    raise _error(f"channel {_q(ch)} twice on joint {_q(name)}", l4, c4, "distinct channels")
-                channels.append(canonical)
-            draft.channels = tuple(channels)
+            draft.channels = _channel_list(tokens, name)
         elif upper == "JOINT":
             child = _open_block(tokens, l2, c2, "JOINT")
             _parse_joint(tokens, joints, child, index, l2, c2, names, depth + 1)
         elif upper in ("END", "ENDSITE"):
-            if upper == "END":
+            if upper == "END":  # "End Site" as two tokens
                 site, l3, c3 = tokens.next("Site")
                 if site.upper() != "SITE":
                     raise _error(f"{_q(site)} after End", l3, c3, "Site")
@@ -326,6 +307,30 @@ def _parse_joint(
             raise _error(
                 f"unknown keyword {_q(tok)}", l2, c2, "OFFSET, CHANNELS, JOINT, End Site or '}'"
             )
+
+
+def _channel_list(tokens: _Tokens, joint: str) -> tuple[str, ...]:
+    """The channel names after ``CHANNELS`` (count, then names), canonical spelling."""
+    count_tok, line, column = tokens.next("a channel count")
+    count = _count(count_tok)
+    if count is None:
+        raise _error(f"{_q(count_tok)} is not a channel count", line, column, "a whole number ≥ 0")
+    if count > len(_KNOWN_CHANNELS):
+        shown = count_tok if len(count_tok) <= 24 else count_tok[:20] + "…"
+        raise _error(f"{shown} channels on joint {_q(joint)}", line, column, "at most 6 channels")
+    channels: list[str] = []
+    for _ in range(count):
+        ch, line, column = tokens.next("a channel name")
+        canonical = _KNOWN_CHANNELS.get(ch.upper())
+        if canonical is None:
+            raise _error(
+                f"unknown channel {_q(ch)}", line, column,
+                "Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation",
+            )
+        if canonical in channels:
+            raise _error(f"channel {_q(ch)} twice on joint {_q(joint)}", line, column, "distinct channels")
+        channels.append(canonical)
+    return tuple(channels)
 
 
 def _header_value(
@@ -376,7 +381,24 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
             raise _error("unbalanced '}'", line, column, "ROOT or MOTION")
         else:
             raise _error(f"unknown keyword {_q(tok)}", line, column, "ROOT or MOTION")
+    n_frames_declared, frame_time = _frame_lines(tokens)
+    skeleton = Skeleton(
+        tuple(
+            Joint(
+                name=d.name,
+                parent=d.parent,
+                offset=d.offset,  # type: ignore[arg-type]
+                channels=d.channels or (),
+                end_site=d.end_site,
+            )
+            for d in joints
+        )
+    )
+    return skeleton, n_frames_declared, frame_time
 
+
+def _frame_lines(tokens: _Tokens) -> tuple[int, float]:
+    """The ``Frames:`` count and the ``Frame Time:`` (s, within FRAME_TIME_RANGE) after MOTION."""
     # "Frames: N" (also "Frames:N", "Frames : N"; any capitalisation)
     count_tok, line, column = _header_value(tokens, ("FRAMES",), "Frames:", "a frame count")
     n_frames_declared = _count(count_tok)
@@ -400,20 +422,7 @@ def _parse_header(tokens: _Tokens) -> tuple[Skeleton, int, float]:
             f"frame time {_q(value_tok)} is outside [{lo:g}, {hi:g}] s", line, column,
             f"a frame time from {lo:g} s ({1 / lo:g} fps) to {hi:g} s",
         )
-
-    skeleton = Skeleton(
-        tuple(
-            Joint(
-                name=d.name,
-                parent=d.parent,
-                offset=d.offset,  # type: ignore[arg-type]
-                channels=d.channels or (),
-                end_site=d.end_site,
-            )
-            for d in joints
-        )
-    )
-    return skeleton, n_frames_declared, frame_time
+    return n_frames_declared, frame_time
 
 
 # --------------------------------------------------------------------------
@@ -635,17 +644,7 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: t
         # The C reader read the pieces before ``skip.piece`` as whole frames, one
         # a line: start there, with their lines and frames counted in C.
         start = skip.piece
-        a0, b0 = bounds[0][0], bounds[start][0]
-        breaks = sum(raw.count(b"\n", a, b) + raw.count(b"\r", a, b) - raw.count(b"\r\n", a, b)
-                     for a, b in bounds[:start])
-        state.line_no = first_line + breaks
-        if breaks:
-            state.col0 = 1 + b0 - max(raw.rfind(b"\n", a0, b0), raw.rfind(b"\r", a0, b0)) - 1
-        else:
-            state.col0 = first_column + b0 - a0
-        state.row = skip.rows_before
-        state.seen = skip.rows_before * n_channels
-        state.last = (state.line_no, state.col0)
+        _skip_pieces(state, raw, bounds, skip, first_line, first_column)
     try:
         for a, b in bounds[start:]:
             state.feed(raw[a:b].decode(codec, errors="replace"))
@@ -665,8 +664,30 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: t
             f"{n_channels} were expected",
             state.last[0], state.last[1], f"{n_channels} values per frame",
         )
-    # All numbers, whole frames: one must overflow float64 (1e999) or lie
-    # outside the range of a motion's values (motioncore.motion.VALUE_LIMIT).
+    return _out_of_range(raw, bounds, codec, channels, first_line, first_column)
+
+
+def _skip_pieces(state: _Diagnosis, raw: bytes, bounds: list[tuple[int, int]], skip: _NotNumbers,
+                 first_line: int, first_column: int) -> None:
+    """Move ``state`` to the start of piece ``skip.piece``: its line, column and frames."""
+    a0, b0 = bounds[0][0], bounds[skip.piece][0]
+    breaks = sum(raw.count(b"\n", a, b) + raw.count(b"\r", a, b) - raw.count(b"\r\n", a, b)
+                 for a, b in bounds[: skip.piece])
+    state.line_no = first_line + breaks
+    if breaks:
+        state.col0 = 1 + b0 - max(raw.rfind(b"\n", a0, b0), raw.rfind(b"\r", a0, b0)) - 1
+    else:
+        state.col0 = first_column + b0 - a0
+    state.row = skip.rows_before
+    state.seen = skip.rows_before * state.n_channels
+    state.last = (state.line_no, state.col0)
+
+
+def _out_of_range(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: tuple[str, ...],
+                  first_line: int, first_column: int) -> BVHParseError:
+    """The error at the first value that overflows float64 (1e999) or lies
+    outside ±VALUE_LIMIT, in a block of numbers in whole frames."""
+    n_channels = len(channels)
     seen = 0
     line, column0 = first_line, first_column
     for a, b in bounds:
@@ -743,6 +764,39 @@ class _NotNumbers(Exception):
 
 
 def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], None] | None = None) -> Motion:
+    skeleton, n_frames_declared, frame_time, codec, byte_start, (data_line, data_column) = _read_header(raw)
+    channels = skeleton.channel_names()
+    data = _read_block(raw, byte_start, codec, channels, data_line, data_column)
+    n_frames = data.shape[1]
+    precision = _source_precision(raw[byte_start : byte_start + 4096].decode("latin-1"))
+    del raw  # our reference only; frees the text when we own it
+    if n_frames != n_frames_declared:
+        message = (f"{source or 'BVH'}: header says Frames: {n_frames_declared} but the MOTION "
+                   f"block holds {n_frames} frames; using {n_frames}")
+        if on_warning is not None:
+            on_warning(message)
+        else:
+            warnings.warn(message, BVHWarning, stacklevel=3)
+    data.setflags(write=False)
+    try:
+        return Motion(
+            data=data,
+            channels=channels,
+            frame_time=frame_time,
+            skeleton=skeleton,
+            source_precision=precision,
+        )
+    except MotionValidationError as exc:  # the checks above should make this unreachable
+        raise BVHParseError(str(exc), line=data_line, column=data_column) from None
+
+
+def _read_header(raw: bytes) -> tuple[Skeleton, int, float, str, int, tuple[int, int]]:
+    """The hierarchy and frame lines: (skeleton, declared frames, frame time,
+    codec, the MOTION values' first byte, and their (line, column)).
+
+    Only a prefix of the file is decoded first; a hierarchy longer than it
+    (or a Latin-1 file) decodes the whole file.
+    """
     bom = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
     limit = _HEADER_PREFIX_BYTES
     while True:
@@ -760,12 +814,15 @@ def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], No
             limit = len(raw)  # the frame time token may continue past the prefix
             continue
         break
-    channels = skeleton.channel_names()
-    n_channels = len(channels)
-    data_line, data_column = tokens.where(tokens.end)
     byte_start = bom + len(head[: tokens.end].encode(codec))
-    del head, tokens
+    return skeleton, n_frames_declared, frame_time, codec, byte_start, tokens.where(tokens.end)
 
+
+def _read_block(raw: bytes, byte_start: int, codec: str, channels: tuple[str, ...],
+                data_line: int, data_column: int) -> np.ndarray:
+    """The MOTION values from ``byte_start`` on, (n_channels, n_frames) float64
+    within ±VALUE_LIMIT; else the :class:`BVHParseError` of the first bad place."""
+    n_channels = len(channels)
     try:
         bounds = _piece_bounds(raw, byte_start)
     except _TokenTooLong as exc:
@@ -794,29 +851,9 @@ def _parse_raw(raw: bytes, *, source: str | None, on_warning: Callable[[str], No
     # NaN fails both comparisons; two reductions, no temporary array.
     if data is None or (data.size and not (-VALUE_LIMIT <= data.min() and data.max() <= VALUE_LIMIT)):
         raise _diagnose(raw, bounds, codec, channels, data_line, data_column, skip)
-    n_frames = data.shape[1]
-    if n_frames == 0:
+    if data.shape[1] == 0:
         raise _error("the MOTION section has no frames", data_line, data_column, "frame values")
-    precision = _source_precision(raw[byte_start : byte_start + 4096].decode("latin-1"))
-    del raw  # our reference only; frees the text when we own it
-    if n_frames != n_frames_declared:
-        message = (f"{source or 'BVH'}: header says Frames: {n_frames_declared} but the MOTION "
-                   f"block holds {n_frames} frames; using {n_frames}")
-        if on_warning is not None:
-            on_warning(message)
-        else:
-            warnings.warn(message, BVHWarning, stacklevel=3)
-    data.setflags(write=False)
-    try:
-        return Motion(
-            data=data,
-            channels=channels,
-            frame_time=frame_time,
-            skeleton=skeleton,
-            source_precision=precision,
-        )
-    except MotionValidationError as exc:  # the checks above should make this unreachable
-        raise BVHParseError(str(exc), line=data_line, column=data_column) from None
+    return data
 
 
 def parse_bvh(text: str, *, on_warning: Callable[[str], None] | None = None) -> Motion:

@@ -275,62 +275,83 @@ def detect_cycles(
         FFT pass over the channels and one inverse FFT per group.
     """
     data, fps, names = _coerce_input(data_or_motion, fps, channels)
-    n_channels, n_frames = data.shape
+    n_frames = data.shape[1]
     min_lag, max_lag = _lag_range(fps, n_frames, min_period_frames, max_period_frames)
     group_indices = {str(gname): _resolve_group(str(gname), members, names)
                      for gname, members in _checked_groups(groups).items()}
     _check_track_window(track_window_frames)
-
-    # Unwrapped once (np.unwrap treats each row alone): the spectra and the
-    # seam test both read it.
-    unwrapped = _unwrapped(data, _channel_meta(names).rot_rows)
-    sp = _spectra(unwrapped, names, np.zeros(n_channels, dtype=bool))
-    periodicity = _periodicity(sp, min_lag, max_lag)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
     # The whole-clip seam is looked at only when the period range lets a
     # cycle span the whole clip (the default does).
     seam_max = None if max_period_frames is None else max_lag
 
-    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
-    est_all, source_all, seam_all = _with_seam(
-        unwrapped, sp, names, None, est_ac, min_lag=min_lag, seam_max=seam_max)
-    group_results = {"all": _group_cycle("all", names, est_all, fps, source_all)}
-    for gname, idx in group_indices.items():
-        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
-        est, source, _ = _with_seam(unwrapped, sp, names, idx, est, min_lag=min_lag,
-                                    seam_max=seam_max)
-        group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps, source)
-
+    # Unwrapped once (np.unwrap treats each row alone): the spectra and the
+    # seam test both read it.
+    unwrapped = _unwrapped(data, _channel_meta(names).rot_rows)
+    sp = _spectra(unwrapped, names, np.zeros(data.shape[0], dtype=bool))
+    est_ac, combined, group_results, seam_all = _group_cycles(
+        unwrapped, sp, names, group_indices, fps, lags_range, seam_max)
     channel_results = _channel_cycles(sp, names, fps, lags_range) if per_channel else ()
-
     track_points: tuple[TrackPoint, ...] = ()
     if track:
         track_points = _track(
             # The autocorrelation's period sizes the windows (a seam period is
             # the whole clip).
             data, names, fps, est_ac.period_frames, est_ac.confidence >= CYCLIC_CONFIDENCE,
-            track_window_frames, min_lag,
-            None if max_period_frames is None else max_lag,
+            track_window_frames, min_lag, seam_max,
         )
+    return _analysis(fps, n_frames, group_results, channel_results, track_points, combined, seam_all)
 
+
+def _group_cycles(
+    unwrapped: np.ndarray, sp: _Spectra, names: tuple[str, ...],
+    group_indices: Mapping[str, list[int]], fps: float, lags_range: Mapping[str, float],
+    seam_max: float | None,
+) -> tuple[_Estimate, np.ndarray, dict[str, GroupCycle], SeamCycle | None]:
+    """Each group's common fundamental, ``"all"`` first, after its seam test.
+
+    Returns group ``"all"``'s autocorrelation estimate (before the seam test)
+    and its combined curve ``a`` (n_frames,), the groups, and ``"all"``'s seam.
+    """
+    periodicity = _periodicity(sp, **lags_range)
+    min_lag = lags_range["min_lag"]
+    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
+    est_all, source_all, seam_all = _with_seam(
+        unwrapped, sp, names, None, est_ac, min_lag=min_lag, seam_max=seam_max)
+    results = {"all": _group_cycle("all", names, est_all, fps, source_all)}
+    for gname, idx in group_indices.items():
+        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
+        est, source, _ = _with_seam(unwrapped, sp, names, idx, est, min_lag=min_lag,
+                                    seam_max=seam_max)
+        results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps, source)
+    return est_ac, combined, results, seam_all
+
+
+def _analysis(
+    fps: float, n_frames: int, groups: dict[str, GroupCycle],
+    per_channel: tuple[ChannelCycle, ...], track: tuple[TrackPoint, ...],
+    combined: np.ndarray, seam: SeamCycle | None,
+) -> CycleAnalysis:
+    """The :class:`CycleAnalysis`, its top-level figures those of group ``"all"``."""
     lags = np.arange(n_frames, dtype=np.float64)
     combined = np.array(combined, dtype=np.float64)
     lags.setflags(write=False)
     combined.setflags(write=False)
+    whole = groups["all"]
     return CycleAnalysis(
-        period_frames=est_all.period_frames,
-        period_s=est_all.period_frames / fps,
-        confidence=est_all.confidence,
-        is_cyclic=bool(est_all.confidence >= CYCLIC_CONFIDENCE),
+        period_frames=whole.period_frames,
+        period_s=whole.period_s,
+        confidence=whole.confidence,
+        is_cyclic=bool(whole.confidence >= CYCLIC_CONFIDENCE),
         fps=fps,
         n_frames=n_frames,
-        per_channel=channel_results,
-        groups=group_results,
-        track=track_points,
+        per_channel=per_channel,
+        groups=groups,
+        track=track,
         lags_frames=lags,
         autocorrelation=combined,
-        period_source=source_all,
-        seam=seam_all,
+        period_source=whole.period_source,
+        seam=seam,
     )
 
 

@@ -129,14 +129,8 @@ def decompose_harmonics(
     """
     data, fps, names = read_input(data_or_motion, fps)
     n_partials = _check_decompose_args(method, n_partials, fundamental_hz, fps, data.shape[1])
-    n = data.shape[1]
-    selected = list(range(data.shape[0])) if channels is None else [channel_index(c, names) for c in channels]
-    if not selected:
-        raise ParameterError("channels selects nothing", parameter="channels")
-    if len(set(selected)) != len(selected):
-        raise ParameterError(f"channels lists a channel twice: {channels!r}", parameter="channels")
+    selected = _selected_channels(channels, names)
     group_list = _resolve_groups(groups, selected, names)
-
     x = data[selected]
     if unwrap:
         x = unwrap_rotation_channels(x, [names[i] for i in selected])
@@ -148,22 +142,40 @@ def decompose_harmonics(
     periods, f0, source, pc_rows, pc_of = _fundamentals(x, group_list, fps, fundamental_hz, method)
     # 3: local least squares on a grid of 1/8 cycle, with phase refinement.
     fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1)
+    # 4: the grid's envelopes on every frame, and what they leave.
+    return _decomposition(x, fit, channel_group, group_list, groups, fps, method, source,
+                          tuple(names[i] for i in selected), tuple(selected))
+
+
+def _selected_channels(channels: Sequence[str | int] | None, names: tuple[str, ...]) -> list[int]:
+    """The row of each channel asked for (names or indices; None: all of them)."""
+    selected = list(range(len(names))) if channels is None else [channel_index(c, names) for c in channels]
+    if not selected:
+        raise ParameterError("channels selects nothing", parameter="channels")
+    if len(set(selected)) != len(selected):
+        raise ParameterError(f"channels lists a channel twice: {channels!r}", parameter="channels")
+    return selected
+
+
+def _decomposition(
+    x: np.ndarray, fit: tuple, channel_group: np.ndarray, group_list: list[tuple[str, list[int]]],
+    groups: object, fps: float, method: str, source: str,
+    channels: tuple[str, ...], source_channels: tuple[int, ...],
+) -> HarmonicDecomposition:
+    """The result from :func:`_refined_fit`'s grid: a_k, φ_k and the trend on
+    every frame (C, K, N) and (C, N), the residual, the explained variance and
+    the phase relations between the groups; every array read-only."""
     f0, phase, grid, half_g, hop, trend_g, env_g = fit
-    n_grid = grid.size
-    frames = np.arange(n, dtype=np.float64)
-    trend = _interp_frames(grid, trend_g, frames)
+    n = x.shape[1]
+    trend = _interp_frames(grid, trend_g, np.arange(n, dtype=np.float64))
     amp_g = np.abs(env_g)
     theta_g = np.unwrap(np.angle(env_g), axis=-1)
     amplitudes, phases, partial_total = _on_frames(amp_g, theta_g, grid, f0, phase, channel_group, fps)
-    env = env_g  # grid envelopes, for the summaries below
-
     residual = x - trend - partial_total
     explained = _explained_variance(x, trend, residual)
-
-    offsets = np.angle((env * np.abs(env)).sum(axis=-1))
+    offsets = np.angle((env_g * np.abs(env_g)).sum(axis=-1))
     on_grid = np.minimum(grid, n - 1)
-    relations = _phase_relations(group_list, groups, env, phase[:, on_grid], f0[:, on_grid], x, channel_group)
-
+    relations = _phase_relations(group_list, groups, env_g, phase[:, on_grid], f0[:, on_grid], x, channel_group)
     for arr in (amplitudes, phases, trend, residual, explained, f0, phase, offsets, channel_group, grid, theta_g, amp_g):
         arr.setflags(write=False)
     return HarmonicDecomposition(
@@ -171,7 +183,7 @@ def decompose_harmonics(
         _grid=grid,
         _theta_grid=theta_g,
         _amp_grid=amp_g,
-        _span_frames=np.stack(_fit_span(half_g, hop, n, n_grid), axis=-1) * hop,
+        _span_frames=np.stack(_fit_span(half_g, hop, n, grid.size), axis=-1) * hop,
         phases=phases,
         trend=trend,
         residual=residual,
@@ -182,8 +194,8 @@ def decompose_harmonics(
         channel_group=channel_group,
         groups=tuple((name, tuple(idx)) for name, idx in group_list),
         phase_relations=relations,
-        channels=tuple(names[i] for i in selected),
-        source_channels=tuple(selected),
+        channels=channels,
+        source_channels=source_channels,
         fps=fps,
         method=method,
         period_source=source,
