@@ -17,7 +17,8 @@ absolute times do not):
 Goals: retime ≤ 20× the floor (issue 12, rotations included); peak memory (tracemalloc, everything allocated
 during the call, output included) ≤ 4× the input array.
 
-Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola] [--bare]
+Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola] [--bare] [--frames N]
+(``--frames 600``: a short multi-cycle clip, where per-call overheads weigh more)
 """
 
 from __future__ import annotations
@@ -26,26 +27,25 @@ import argparse
 import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import scipy.fft
 
-from motioncore import retime
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # bench/ is run as a script; the helpers live in tests/
+    sys.path.insert(0, str(ROOT))
+
+from motioncore import retime  # noqa: E402
+from tests.motioncore.synthetic import skeleton_like  # noqa: E402
 
 N_CHANNELS, N_FRAMES, FPS, PERIOD = 96, 7200, 120.0, 97.3
 
 
-def clip(seed: int = 0) -> np.ndarray:
+def clip(seed: int = 0, n_frames: int = N_FRAMES) -> np.ndarray:
     """Mocap-like: three harmonics of one 97.3-frame cycle per channel, random
     phases and amplitudes, 5% noise (the skeleton shares one cycle)."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(N_FRAMES)
-    x = np.zeros((N_CHANNELS, N_FRAMES))
-    for k, rel in enumerate((1.0, 0.4, 0.15), start=1):
-        amp = rel * rng.uniform(1.0, 30.0, (N_CHANNELS, 1))
-        x += amp * np.sin(2 * np.pi * k * t / PERIOD + rng.uniform(0, 2 * np.pi, (N_CHANNELS, 1)))
-    x += 0.05 * x.std(axis=1, keepdims=True) * rng.standard_normal(x.shape)
-    return x + rng.uniform(-90, 90, (N_CHANNELS, 1))
+    return skeleton_like(N_CHANNELS, n_frames, PERIOD, seed=seed, offset=90.0)
 
 
 def channel_names() -> list[str]:
@@ -71,10 +71,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--no-wsola", action="store_true")
     parser.add_argument("--bare", action="store_true", help="no channel names (scalar rows)")
+    parser.add_argument("--frames", type=int, default=N_FRAMES,
+                        help=f"clip length (default {N_FRAMES}; 120 is the service's one-cycle clip)")
     args = parser.parse_args(argv)
-    x = clip()
+    n_frames = args.frames
+    x = clip(n_frames=n_frames)
     names = None if args.bare else channel_names()
-    x[2] += np.arange(N_FRAMES) * (150.0 / FPS)  # the root walks forward, 150 units/s
+    x[2] += np.arange(n_frames) * (150.0 / FPS)  # the root walks forward, 150 units/s
     retime(x, fps=FPS, factor=2.0, channels=names)  # warm-up (imports, FFT plans)
 
     def floor() -> None:
@@ -82,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
 
     retime_mod = sys.modules["motioncore.retime"]
     result = retime(x, fps=FPS, factor=2.0, channels=names)
-    plan = retime_mod._plan(N_FRAMES, 2 * N_FRAMES, result.report.period_frames, loop=False)
+    plan = retime_mod._plan(n_frames, 2 * n_frames, result.report.period_frames, loop=False)
     key = None if names is None else tuple(names)
     signals = getattr(retime_mod, "_continuous_signals", None)
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import MotionError, MotionValidationError, ParameterError
 
-__all__ = ["VALUE_LIMIT", "positive_number", "as_frames", "check_finite_frames"]
+__all__ = ["VALUE_LIMIT", "positive_number", "as_frames", "check_finite_frames", "motion_input"]
 
 #: The largest magnitude a motion sample may have (degrees, or the rig's
 #: length unit). Joint angles and positions of any rig lie far below (1e9 mm
@@ -91,3 +91,45 @@ def check_finite_frames(
         message = (f"{name} holds {value:.6g} at {where}, frame {fr}: motion values must lie within "
                    f"±{limit:g} (degrees, or the rig's length unit)")
     raise MotionValidationError(message, field=name)
+
+
+def motion_input(
+    data_or_motion: object, fps: object = None, channels: object = None
+) -> tuple[np.ndarray, float, tuple[str, ...] | None]:
+    """(data (n_channels, n_frames) float64, fps, channel names or None) of a
+    :class:`~motioncore.Motion` or an array: the one reading of an entry
+    point's motion argument.
+
+    A Motion brings its own fps and names: an ``fps`` that contradicts its
+    frame time (relative difference over 1e-9), or ``channels`` other than its
+    own, is a ``ParameterError`` (not silently used: a wrong fps would scale
+    every period in seconds). An array needs ``fps``; ``channels``, when given,
+    names each row. The data must be non-empty and finite within ±VALUE_LIMIT.
+    Never copied: never write to the result.
+    """
+    from .motion import Motion  # motion imports this module
+
+    if isinstance(data_or_motion, Motion):
+        motion = data_or_motion
+        if fps is not None and abs(positive_number(fps, "fps") - motion.fps) > 1e-9 * motion.fps:
+            raise ParameterError(f"fps={fps!r} contradicts the motion's frame time ({motion.fps:g} fps)",
+                                 parameter="fps")
+        if channels is not None and tuple(map(str, channels)) != motion.channels:  # type: ignore[call-overload]
+            raise ParameterError("channels must not differ from the motion's own channel names",
+                                 parameter="channels")
+        return motion.data, motion.fps, motion.channels
+    if fps is None:
+        raise ParameterError("fps is required for an array input", parameter="fps")
+    fps_value = positive_number(fps, "fps")
+    data = as_frames(data_or_motion)
+    if data.shape[0] == 0 or data.shape[1] == 0:
+        raise MotionValidationError(
+            f"data must have shape (n_channels, n_frames) with both ≥ 1, got {data.shape}", field="data")
+    check_finite_frames(data)
+    names = None
+    if channels is not None:
+        names = tuple(str(c) for c in channels)  # type: ignore[attr-defined]
+        if len(names) != data.shape[0]:
+            raise ParameterError(f"{len(names)} channel names for {data.shape[0]} channels",
+                                 parameter="channels")
+    return data, fps_value, names

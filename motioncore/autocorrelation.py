@@ -116,7 +116,7 @@ def _unwrapped(data: np.ndarray, rot: np.ndarray | slice) -> np.ndarray:
     flat = np.ascontiguousarray(sub).reshape(-1)
     steps = flat[1:] - flat[:-1]
     steps[n - 1 :: n] = 0.0
-    if not np.maximum.reduce(np.abs(steps, out=steps)) > 180.0:
+    if not np.abs(steps, out=steps).max() > 180.0:
         return data
     out = np.array(data, dtype=np.float64, copy=True)
     out[rot] = np.unwrap(sub, period=360.0, axis=-1)
@@ -137,14 +137,12 @@ def _prepare(
     # Degrees; a ±360° wrap in an Euler channel is not motion.
     work = _unwrapped(work, rot)
     n = work.shape[1]
-    mean = np.add.reduce(work, axis=1) / n  # work.mean(axis=1), without its wrapper
+    mean = work.mean(axis=1)
     # One fresh array for the result (each new large array costs page faults).
     if n > 1:
         t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
         slope = (work @ t) / float(t @ t)
-        # slope[:, None] * t: einsum's outer product makes the same single
-        # products, without the broadcast loop's per-row overhead.
-        out = np.einsum("i,j->ij", slope, t)
+        out = slope[:, None] * t
         size = np.abs(mean) + np.abs(slope) * (n / 2.0)
     else:
         out = np.zeros_like(work)
@@ -264,7 +262,7 @@ def _channel_ac(sp: _Spectra, rows: np.ndarray | slice = slice(None)) -> np.ndar
 
 def _group_ac(sp: _Spectra, weights: np.ndarray) -> np.ndarray:
     """The weighted mean of the channels' ``a``, (n_frames,), with one inverse FFT."""
-    total = np.add.reduce(weights)  # weights.sum(), without its wrapper
+    total = weights.sum()
     if total <= 0:
         return np.zeros(sp.n_frames)
     coef = np.divide(weights, sp.energy, out=np.zeros(weights.shape, weights.dtype), where=sp.energy > 0) / total
@@ -404,8 +402,7 @@ def _refined_period(
         weights.append(window_ac[i])
         k += 1
     ks_a, lags_a, w_a = np.array(ks), np.array(lags), np.array(weights)
-    # np.sum's arithmetic (add.reduce), without its wrapper.
-    return float(np.add.reduce(w_a * ks_a * lags_a) / np.add.reduce(w_a * ks_a**2))
+    return float(np.sum(w_a * ks_a * lags_a) / np.sum(w_a * ks_a**2))
 
 
 def _peak_shape(c: np.ndarray, lag: float) -> float:
@@ -427,5 +424,5 @@ def _peak_shape(c: np.ndarray, lag: float) -> float:
     if lag + quarter <= lags[-1]:
         sides.append(lag + quarter)
     side = np.interp(sides, lags, c)
-    drop = top - float(np.add.reduce(side) / side.size)  # np.mean's arithmetic, without its wrapper
+    drop = top - float(np.mean(side))
     return float(min(1.0, max(0.0, drop / drop0)))

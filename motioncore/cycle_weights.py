@@ -10,7 +10,6 @@ the weighted mean of its channels' (:func:`_analyse_group`). See
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 import numpy as np
@@ -34,29 +33,6 @@ _FLAT_RELATIVE = 1e-10
 _TINY_LAG0 = 1e3 * np.finfo(np.float32).tiny
 
 
-def _partitioned(v: np.ndarray, kth: int | tuple[int, ...]) -> np.ndarray:
-    """``np.partition(v, kth)`` of a 1-D array: a copy partitioned in place by
-    the same introselect, without the wrapper (a few of these run per call)."""
-    part = v.copy()
-    part.partition(kth)
-    return part
-
-
-def _quantile_linear(v: np.ndarray, q: float) -> float:
-    """``np.quantile(v, q)`` (method "linear") of a non-empty 1-D array: the same
-    arithmetic (numpy's index, gamma and two-sided lerp) on a partition, without
-    the generic machinery's overhead (this runs per group on every call)."""
-    n = v.size
-    pos = (n - 1) * q
-    k = min(max(int(math.floor(pos)), 0), n - 1)
-    k1 = min(k + 1, n - 1)
-    part = _partitioned(v, (k, k1) if k1 != k else k)
-    a, b = float(part[k]), float(part[k1])
-    t = pos - k
-    diff = b - a
-    return b - diff * (1.0 - t) if t >= 0.5 else a + diff * t
-
-
 def _weights(
     spread: np.ndarray, channels: tuple[str, ...], energy: np.ndarray,
     periodicity: np.ndarray | None, *, static: float = 0.0,
@@ -72,16 +48,16 @@ def _weights(
     for _kind_name, rows in _channel_meta(channels).kind_rows:
         s = spread[rows]
         if static > 0:
-            s = np.where(s >= static * np.maximum.reduce(s), s, 0.0)
+            s = np.where(s >= static * s.max(), s, 0.0)
         v = np.where(has_energy[rows], s, 0.0)
-        top = np.maximum.reduce(v)
+        top = v.max()
         if top <= 0:
             continue
         v = np.where(v > _FLAT_RELATIVE * top, v, 0.0)
         # Capped: one channel with Euler flips (a thumb swinging ±180°) must
         # not outweigh the legs.
-        v = np.minimum(v, _quantile_linear(v[v > 0], _WEIGHT_CAP_QUANTILE))
-        weights[rows] = v / np.add.reduce(v) * rows.size / len(channels)
+        v = np.minimum(v, np.quantile(v[v > 0], _WEIGHT_CAP_QUANTILE))
+        weights[rows] = v / v.sum() * rows.size / len(channels)
     return weights if periodicity is None else weights * periodicity
 
 
@@ -117,29 +93,18 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
     first_negative = np.where(np.logical_or.reduce(negative, axis=1), negative.argmax(axis=1), n_lags)
     first_long = next((i for i in range(n_lags) if i * lag_step >= min_lag), n_lags)
     allowed = np.arange(n_lags)[None, :] >= np.maximum(first_negative, first_long)[:, None]
-    best = np.maximum.reduce(np.where(allowed, c, 0.0), axis=1, initial=0.0)
-    return np.minimum(best, 1.0)  # best ≥ 0 (its initial): np.clip(best, 0, 1)
+    best = np.where(allowed, c, 0.0).max(axis=1, initial=0.0)
+    return np.minimum(best, 1.0)  # best ≥ 0 (its initial)
 
 
 def _median(v: np.ndarray) -> float:
-    """``np.median`` of a non-empty finite 1-D array, by its own arithmetic
-    (partition; the mean of the two middle values for an even size) without
-    its generic overhead."""
-    half = v.size // 2
-    if v.size % 2:
-        return float(_partitioned(v, half)[half])
-    part = _partitioned(v, (half - 1, half))
-    return float((part[half - 1] + part[half]) / 2.0)
+    """``np.median`` of a 1-D array, as a float."""
+    return float(np.median(v))
 
 
 def _upper_decile(v: np.ndarray) -> float:
-    """``np.quantile(v, 0.9)`` (linear) of a 1-D array, by partition: a fraction of its cost."""
-    pos = 0.9 * (v.size - 1)
-    k = int(pos)
-    if k + 1 >= v.size:
-        return float(np.max(v))
-    part = _partitioned(v, (k, k + 1))
-    return float(part[k] + (pos - k) * (part[k + 1] - part[k]))
+    """``np.quantile(v, 0.9)`` of a 1-D array, as a float."""
+    return float(np.quantile(v, 0.9))
 
 
 def _analyse_group(
@@ -159,7 +124,7 @@ def _analyse_group(
         weights = np.zeros(len(names))
         weights[idx] = _weights(
             sp.spread[idx], tuple(names[i] for i in idx), sp.energy[idx], periodicity[idx])
-    if np.add.reduce(weights) <= 0:  # weights.sum(), without its wrapper
+    if weights.sum() <= 0:
         return _NO_CYCLE, np.zeros(sp.n_frames)
     combined = _group_ac(sp, weights)
     return _estimate(combined, sp.window_ac, min_lag=min_lag, max_lag=max_lag), combined

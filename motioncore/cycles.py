@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._checks import as_frames, check_finite_frames, positive_number
+from ._checks import motion_input, positive_number
 from .autocorrelation import (  # noqa: F401  (re-exported for existing importers)
     CYCLIC_CONFIDENCE,
     _NO_CYCLE,
@@ -48,8 +48,8 @@ from .cycle_seam import (  # noqa: F401
     _seam_weights,
     loop_cycle,
 )
-from .cycle_weights import _analyse_group, _median, _periodicity, _quantile_linear  # noqa: F401
-from .errors import MotionValidationError, ParameterError
+from .cycle_weights import _analyse_group, _median, _periodicity  # noqa: F401
+from .errors import ParameterError
 from .period_track import TrackPoint, _track
 
 __all__ = [
@@ -183,26 +183,12 @@ class CycleAnalysis:
 def _coerce_input(
     data_or_motion: object, fps: float | None, channels: Sequence[str] | None
 ) -> tuple[np.ndarray, float, tuple[str, ...]]:
-    from .motion import Motion
-
-    if isinstance(data_or_motion, Motion):
-        data = data_or_motion.data
-        fps = data_or_motion.fps if fps is None else fps
-        names = data_or_motion.channels if channels is None else tuple(channels)
-    else:
-        data = as_frames(data_or_motion)
-        if fps is None:
-            raise ParameterError("fps is required when data is an array", parameter="fps")
-        names = tuple(str(i) for i in range(data.shape[0])) if channels is None else tuple(channels)
-    if data.shape[0] == 0 or data.shape[1] == 0:
-        raise MotionValidationError(f"data is empty: shape {data.shape}", field="data")
-    check_finite_frames(data)
-    names = tuple(map(str, names))
-    if len(names) != data.shape[0]:
-        raise ParameterError(
-            f"{len(names)} channel names for {data.shape[0]} channels", parameter="channels"
-        )
-    return data, positive_number(fps, "fps"), names
+    """(data, fps, names) by :func:`motioncore._checks.motion_input`; an array's
+    rows are named ``"0"``, ``"1"``, … unless ``channels`` names them."""
+    data, fps_value, names = motion_input(data_or_motion, fps, channels)
+    if names is None:
+        names = tuple(str(i) for i in range(data.shape[0]))
+    return data, fps_value, names
 
 
 def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...]) -> list[int]:

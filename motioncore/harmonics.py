@@ -204,10 +204,9 @@ def _decomposition(
 
 def _explained_variance(x: np.ndarray, trend: np.ndarray, residual: np.ndarray) -> np.ndarray:
     """(C,): 1 − ‖residual‖²/‖x − trend‖², 1.0 for a channel with nothing to explain."""
-    detr = x - trend
-    den = np.einsum("cn,cn->c", detr, detr)
-    num = np.einsum("cn,cn->c", residual, residual)
-    tiny = 1e-20 * np.maximum(np.einsum("cn,cn->c", x, x), 1e-300)
+    den = np.sum((x - trend) ** 2, axis=-1)
+    num = np.sum(residual**2, axis=-1)
+    tiny = 1e-20 * np.maximum(np.sum(x**2, axis=-1), 1e-300)
     return np.where(den > tiny, 1.0 - num / np.where(den > tiny, den, 1.0), 1.0)
 
 

@@ -452,7 +452,48 @@ _LCT_INVERSE_FIELDS = ("coefficients", "block_length", "fps", "n_frames", "windo
 
 
 class _Calls:
-    """One request per endpoint, as data; the clients send them."""
+    """One request per endpoint, as data; the clients send them (each client
+    method is its signature, its docstring and one line that sends its call)."""
+
+    @staticmethod
+    def health() -> _Call[Health]:
+        return _Call("GET", "/healthz", _json)
+
+    @staticmethod
+    def ready() -> _Call[Ready]:
+        return _Call("GET", "/readyz", _json)
+
+    @staticmethod
+    def list_motions(limit: int, offset: int) -> _Call[Page[MotionSummary]]:
+        return _Call("GET", "/v1/motions", _json, {"params": {"limit": limit, "offset": offset}})
+
+    @staticmethod
+    def get_motion(motion_id: str, accept: Accept) -> "_Call[MotionJSON | str]":
+        return _Call("GET", f"/v1/motions/{motion_id}", _result, {"headers": _accept_header(accept)})
+
+    @staticmethod
+    def delete_motion(motion_id: str) -> _Call[None]:
+        return _Call("DELETE", f"/v1/motions/{motion_id}", _nothing)
+
+    @staticmethod
+    def lct_inverse(image: Any, output_fps: float | None, params: dict[str, Any], accept: Accept,
+                    respond_async: bool) -> "_Call[MotionResult | str | Job]":
+        body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}
+        return _operation_call("/v1/lct/inverse", {**body, "output_fps": output_fps, **params}, motion=None,
+                               motion_id=None, bvh=None, accept=accept, respond_async=respond_async)
+
+    @staticmethod
+    def submit_batch(operation: str, motion_ids: list[str], params: dict[str, Any] | None) -> _Call[Job]:
+        return _Calls.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
+                                           "params": params or {}})
+
+    @staticmethod
+    def get_job_result(job_id: str, accept: Accept) -> _Call[Any]:
+        return _Call("GET", f"/v1/jobs/{job_id}/result", _result, {"headers": _accept_header(accept)})
+
+    @staticmethod
+    def cancel_job(job_id: str) -> _Call[Job]:
+        return _Call("DELETE", f"/v1/jobs/{job_id}", _json)
 
     @staticmethod
     def upload_motion(source: Any, name: str | None) -> _Call[MotionSummary]:
@@ -499,7 +540,21 @@ def _check_wait_args(timeout: float, poll_s: float) -> None:
 _MAX_HOLD_S = 30.0
 
 
-class CadenceClient:
+class _ClientBase:
+    """What both clients hold: the httpx client (``Client`` or ``AsyncClient``,
+    as httpx's own two classes share theirs), its base URL and the retry policy."""
+
+    def __init__(self, http: Any, owns: bool, base_url: str, api_key: str | None,
+                 retries: int | RetryPolicy) -> None:
+        self._owns = owns
+        self._http = http
+        if api_key:
+            self._http.headers.update({"Authorization": f"Bearer {api_key}"})
+        self.base_url = str(self._http.base_url) or base_url
+        self.retry = _policy(retries)
+
+
+class CadenceClient(_ClientBase):
     """Synchronous client. ``base_url`` like ``http://127.0.0.1:8000``; or pass
     ``http_client`` (an ``httpx.Client``, e.g. FastAPI's ``TestClient``).
     ``api_key`` is sent as ``Authorization: Bearer <key>``; ``retries`` is a
@@ -508,12 +563,9 @@ class CadenceClient:
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
                  http_client: httpx.Client | None = None, api_key: str | None = None,
                  retries: int | RetryPolicy = 3) -> None:
-        self._owns = http_client is None
-        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
-        self._http = http_client or httpx.Client(base_url=base_url, timeout=timeout_s)
-        self._http.headers.update(headers)
-        self.base_url = str(self._http.base_url) or base_url
-        self.retry = _policy(retries)
+        http = http_client or httpx.Client(base_url=base_url, timeout=timeout_s)
+        super().__init__(http, http_client is None, base_url, api_key, retries)
+        self._http: httpx.Client
 
     def _call(self, call: _Call[T]) -> T:
         attempt = 0
@@ -533,11 +585,11 @@ class CadenceClient:
     # -- health ------------------------------------------------------------------
     def health(self) -> Health:
         """GET /healthz."""
-        return self._call(_Call[Health]("GET", "/healthz", _json))
+        return self._call(_Calls.health())
 
     def ready(self) -> Ready:
         """GET /readyz."""
-        return self._call(_Call[Ready]("GET", "/readyz", _json))
+        return self._call(_Calls.ready())
 
     # -- motions -----------------------------------------------------------------
     def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
@@ -550,9 +602,7 @@ class CadenceClient:
 
     def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""
-        call = _Call[Page[MotionSummary]](
-            "GET", "/v1/motions", _json, {"params": {"limit": limit, "offset": offset}})
-        return self._call(call)
+        return self._call(_Calls.list_motions(limit, offset))
 
     @overload
     def get_motion(self, motion_id: str, *, accept: Literal["json"] = ...) -> MotionJSON: ...
@@ -560,13 +610,11 @@ class CadenceClient:
     def get_motion(self, motion_id: str, *, accept: Literal["bvh"]) -> str: ...
     def get_motion(self, motion_id: str, *, accept: Accept = "json") -> MotionJSON | str:
         """GET /v1/motions/{id}: the JSON form or, with ``accept="bvh"``, BVH text."""
-        call = _Call["MotionJSON | str"](
-            "GET", f"/v1/motions/{motion_id}", _result, {"headers": _accept_header(accept)})
-        return self._call(call)
+        return self._call(_Calls.get_motion(motion_id, accept))
 
     def delete_motion(self, motion_id: str) -> None:
         """DELETE /v1/motions/{id}."""
-        return self._call(_Call("DELETE", f"/v1/motions/{motion_id}", _nothing))
+        return self._call(_Calls.delete_motion(motion_id))
 
     # -- operations ----------------------------------------------------------------
     @overload
@@ -593,7 +641,8 @@ class CadenceClient:
             respond_async: bool = False, **params: Any) -> LctResult | Job:
         """POST /v1/lct: the time × frequency image."""
         call: _Call[LctResult | Job] = _operation_call(
-            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh, accept="json", respond_async=respond_async)
+            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept="json", respond_async=respond_async)
         return self._call(call)
 
     @overload
@@ -618,11 +667,7 @@ class CadenceClient:
         ``output_fps`` resamples the motion to that frame rate (the image's
         own ``fps`` is the rate of its frames).
         """
-        body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}  # type: ignore[literal-required]
-        call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/lct/inverse", {**body, "output_fps": output_fps, **params}, motion=None, motion_id=None, bvh=None,
-            accept=accept, respond_async=respond_async)
-        return self._call(call)
+        return self._call(_Calls.lct_inverse(image, output_fps, params, accept, respond_async))
 
     @overload
     def harmonics(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -702,8 +747,7 @@ class CadenceClient:
 
     def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
         """POST /v1/jobs with the ``batch`` operation over stored motions."""
-        return self._call(_Calls.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
-                                                      "params": params or {}}))
+        return self._call(_Calls.submit_batch(operation, motion_ids, params))
 
     def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
         """GET /v1/jobs, newest first."""
@@ -717,11 +761,11 @@ class CadenceClient:
 
     def get_job_result(self, job_id: str, *, accept: Accept = "json") -> Any:
         """GET /v1/jobs/{id}/result: the operation's JSON answer, or BVH text for a motion result."""
-        return self._call(_Call("GET", f"/v1/jobs/{job_id}/result", _result, {"headers": _accept_header(accept)}))
+        return self._call(_Calls.get_job_result(job_id, accept))
 
     def cancel_job(self, job_id: str) -> Job:
         """DELETE /v1/jobs/{id} → the ``Job`` (cancelled, or running with cancel_requested)."""
-        return self._call(_Call[Job]("DELETE", f"/v1/jobs/{job_id}", _json))
+        return self._call(_Calls.cancel_job(job_id))
 
     def wait_for_job(self, job_id: str, *, timeout: float = 300.0, poll_s: float = 0.25,
                      on_progress: Callable[[Job], None] | None = None) -> Job:
@@ -756,18 +800,15 @@ class CadenceClient:
         self.close()
 
 
-class AsyncCadenceClient:
+class AsyncCadenceClient(_ClientBase):
     """Asynchronous client: the same methods as ``CadenceClient``, awaited."""
 
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
                  http_client: httpx.AsyncClient | None = None, api_key: str | None = None,
                  retries: int | RetryPolicy = 3) -> None:
-        self._owns = http_client is None
-        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
-        self._http = http_client or httpx.AsyncClient(base_url=base_url, timeout=timeout_s)
-        self._http.headers.update(headers)
-        self.base_url = str(self._http.base_url) or base_url
-        self.retry = _policy(retries)
+        http = http_client or httpx.AsyncClient(base_url=base_url, timeout=timeout_s)
+        super().__init__(http, http_client is None, base_url, api_key, retries)
+        self._http: httpx.AsyncClient
 
     async def _send(self, call: _Call[T]) -> T:
         attempt = 0
@@ -787,26 +828,20 @@ class AsyncCadenceClient:
     # -- health ------------------------------------------------------------------
     async def health(self) -> Health:
         """GET /healthz."""
-        return await self._send(_Call[Health]("GET", "/healthz", _json))
+        return await self._send(_Calls.health())
 
     async def ready(self) -> Ready:
         """GET /readyz."""
-        return await self._send(_Call[Ready]("GET", "/readyz", _json))
+        return await self._send(_Calls.ready())
 
     # -- motions -----------------------------------------------------------------
     async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
-        """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
-
-        ``name`` lists it by that name; by default a path's file name (text or
-        bytes go as ``motion.bvh``; a JSON-form motion has none).
-        """
+        """POST /v1/motions (see ``CadenceClient.upload_motion``)."""
         return await self._send(_Calls.upload_motion(source, name))
 
     async def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""
-        call = _Call[Page[MotionSummary]](
-            "GET", "/v1/motions", _json, {"params": {"limit": limit, "offset": offset}})
-        return await self._send(call)
+        return await self._send(_Calls.list_motions(limit, offset))
 
     @overload
     async def get_motion(self, motion_id: str, *, accept: Literal["json"] = ...) -> MotionJSON: ...
@@ -814,13 +849,11 @@ class AsyncCadenceClient:
     async def get_motion(self, motion_id: str, *, accept: Literal["bvh"]) -> str: ...
     async def get_motion(self, motion_id: str, *, accept: Accept = "json") -> MotionJSON | str:
         """GET /v1/motions/{id}: the JSON form or, with ``accept="bvh"``, BVH text."""
-        call = _Call["MotionJSON | str"](
-            "GET", f"/v1/motions/{motion_id}", _result, {"headers": _accept_header(accept)})
-        return await self._send(call)
+        return await self._send(_Calls.get_motion(motion_id, accept))
 
     async def delete_motion(self, motion_id: str) -> None:
         """DELETE /v1/motions/{id}."""
-        return await self._send(_Call("DELETE", f"/v1/motions/{motion_id}", _nothing))
+        return await self._send(_Calls.delete_motion(motion_id))
 
     # -- operations ----------------------------------------------------------------
     @overload
@@ -847,7 +880,8 @@ class AsyncCadenceClient:
             respond_async: bool = False, **params: Any) -> LctResult | Job:
         """POST /v1/lct: the time × frequency image."""
         call: _Call[LctResult | Job] = _operation_call(
-            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh, accept="json", respond_async=respond_async)
+            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh,
+            accept="json", respond_async=respond_async)
         return await self._send(call)
 
     @overload
@@ -865,18 +899,8 @@ class AsyncCadenceClient:
     async def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = None,
                     accept: Accept = "json",
                     respond_async: bool = False, **params: Any) -> MotionResult | str | Job:
-        """POST /v1/lct/inverse: a motion from an (edited) LCT image.
-
-        ``image`` may be the whole answer of ``lct()``: only the members the
-        inverse takes are sent (the block times and frequencies are derived).
-        ``output_fps`` resamples the motion to that frame rate (the image's
-        own ``fps`` is the rate of its frames).
-        """
-        body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}  # type: ignore[literal-required]
-        call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/lct/inverse", {**body, "output_fps": output_fps, **params}, motion=None, motion_id=None, bvh=None,
-            accept=accept, respond_async=respond_async)
-        return await self._send(call)
+        """POST /v1/lct/inverse (see ``CadenceClient.lct_inverse``)."""
+        return await self._send(_Calls.lct_inverse(image, output_fps, params, accept, respond_async))
 
     @overload
     async def harmonics(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -915,13 +939,7 @@ class AsyncCadenceClient:
                method: RetimeMethod | None = None, loop: bool | None = None, fps: float | None = None,
                accept: Accept = "json",
                respond_async: bool = False, **params: Any) -> RetimeResult | str | Job:
-        """POST /v1/retime: exactly one of ``factor``, ``frames``, ``duration_s``.
-
-        ``fps`` resamples the result to that frame rate (same duration; the
-        answer's ``frame_rate`` says what changed). Returns ``{"motion": ...,
-        "report": ...}``, BVH text with ``accept="bvh"``, or a ``Job`` with
-        ``respond_async=True``.
-        """
+        """POST /v1/retime (see ``CadenceClient.retime``)."""
         fields = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
                   "loop": loop, "fps": fps, **params}
         call: _Call[RetimeResult | str | Job] = _operation_call(
@@ -956,26 +974,24 @@ class AsyncCadenceClient:
 
     async def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
         """POST /v1/jobs with the ``batch`` operation over stored motions."""
-        return await self._send(_Calls.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
-                                                      "params": params or {}}))
+        return await self._send(_Calls.submit_batch(operation, motion_ids, params))
 
     async def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
         """GET /v1/jobs, newest first."""
         return await self._send(_Calls.list_jobs(limit, offset, status))
 
     async def get_job(self, job_id: str, *, wait_s: float | None = None) -> Job:
-        """GET /v1/jobs/{id}; with ``wait_s``, ``Prefer: wait`` (the server holds the answer
-        until the job ends or that many seconds pass)."""
+        """GET /v1/jobs/{id} (see ``CadenceClient.get_job``)."""
         job, _ = await self._send(_Calls.get_job(job_id, wait_s))
         return job
 
     async def get_job_result(self, job_id: str, *, accept: Accept = "json") -> Any:
         """GET /v1/jobs/{id}/result: the operation's JSON answer, or BVH text for a motion result."""
-        return await self._send(_Call("GET", f"/v1/jobs/{job_id}/result", _result, {"headers": _accept_header(accept)}))
+        return await self._send(_Calls.get_job_result(job_id, accept))
 
     async def cancel_job(self, job_id: str) -> Job:
         """DELETE /v1/jobs/{id} → the ``Job`` (cancelled, or running with cancel_requested)."""
-        return await self._send(_Call[Job]("DELETE", f"/v1/jobs/{job_id}", _json))
+        return await self._send(_Calls.cancel_job(job_id))
 
     async def wait_for_job(self, job_id: str, *, timeout: float = 300.0, poll_s: float = 0.25,
                            on_progress: Callable[[Job], None] | None = None) -> Job:

@@ -6,28 +6,30 @@ extra are missing; ``scripts/test`` installs them on CI.
 
 from __future__ import annotations
 
-from typing import Iterator
+from typing import Callable, Iterator, TypeVar
 
 import pytest
 
 from tests.distributed import servers
 
+_Server = TypeVar("_Server", servers.RedisServer, servers.PostgresServer)
 
-@pytest.fixture(scope="session")
-def redis_server() -> Iterator[servers.RedisServer]:
+
+def _session_server(start: Callable[[], _Server]) -> Iterator[_Server]:
+    """A server started once for the session, or a skip naming what is missing."""
     reason = servers.missing_binaries()
     if reason:
         pytest.skip(reason)
-    server = servers.start_redis()
+    server = start()
     yield server
     server.stop()
+
+
+@pytest.fixture(scope="session")
+def redis_server() -> Iterator[servers.RedisServer]:
+    yield from _session_server(servers.start_redis)
 
 
 @pytest.fixture(scope="session")
 def postgres_server() -> Iterator[servers.PostgresServer]:
-    reason = servers.missing_binaries()
-    if reason:
-        pytest.skip(reason)
-    server = servers.start_postgres()
-    yield server
-    server.stop()
+    yield from _session_server(servers.start_postgres)

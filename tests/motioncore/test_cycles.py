@@ -14,6 +14,7 @@ from motioncore.cycles import CYCLIC_CONFIDENCE
 from motioncore.errors import MotionValidationError, ParameterError
 
 from ..conftest import CORPUS, corpus_manifest
+from .synthetic import skeleton_like
 
 
 def _harmonic(period_frames: float, n_frames: int, *, phase: float = 0.4) -> np.ndarray:
@@ -48,14 +49,8 @@ def test_short_non_integer_periods_are_not_doubled(step: int) -> None:
     """A skeleton-like clip (shared 97.3-frame cycle, three harmonics with random
     phases, 5% noise) decimated by ``step``: the cycle spans 97.3/step samples,
     and its sampled maxima must not rank a multiple above it (retime's report)."""
-    rng = np.random.default_rng(0)
-    period, n_frames, n_channels = 97.3, 7200, 96
-    t = np.arange(n_frames)
-    x = np.zeros((n_channels, n_frames))
-    for k, rel in enumerate((1.0, 0.4, 0.15), start=1):
-        amp = rel * rng.uniform(1.0, 30.0, (n_channels, 1))
-        x += amp * np.sin(2 * np.pi * k * t / period + rng.uniform(0, 2 * np.pi, (n_channels, 1)))
-    x += 0.05 * x.std(axis=1, keepdims=True) * rng.standard_normal(x.shape)
+    period = 97.3
+    x = skeleton_like(96, 7200, period, seed=0)
     result = detect_cycles(x[:, ::step], fps=120.0 / step, track=False, per_channel=False)
     assert abs(result.period_frames * step / period - 1) < 0.005
 
@@ -614,13 +609,16 @@ def test_loop_cycle_travel_and_seam_closure() -> None:
         loop_cycle(x, period, travel_rows=[5])
 
 
-def test_weight_cap_quantile_is_numpys_linear_quantile() -> None:
-    # The weights' cap uses a partition-based quantile: it must be np.quantile's
-    # value exactly (ties, tiny and one-element arrays included).
-    from motioncore.cycles import _quantile_linear
-
-    rng = np.random.default_rng(11)
-    for n in (1, 2, 3, 5, 17, 96):
-        for v in (rng.standard_normal(n) ** 2, rng.integers(0, 3, n).astype(np.float64)):
-            for q in (0.0, 0.5, 0.75, 0.9, 1.0):
-                assert _quantile_linear(v, q) == float(np.quantile(v, q))
+def test_a_motion_with_a_contradicting_fps_or_channels_is_refused() -> None:
+    # One motion coercer (issue 13): an fps other than the motion's own would
+    # scale every period in seconds (it used to be taken silently: period_s
+    # doubled at half the fps), so it is refused, as by retime and harmonics.
+    motion = _synthetic_walk(88.6)
+    same = detect_cycles(motion, fps=120.0, track=False, per_channel=False)
+    assert same.period_s == pytest.approx(detect_cycles(motion, track=False, per_channel=False).period_s)
+    with pytest.raises(ParameterError, match=r"fps=60\.0 contradicts the motion's frame time \(120 fps\)"):
+        detect_cycles(motion, fps=60.0)
+    with pytest.raises(ParameterError, match="channels"):
+        detect_cycles(motion, channels=[f"c{i}" for i in range(motion.n_channels)])
+    with pytest.raises(ParameterError, match="fps is required"):
+        detect_cycles(motion.data)
