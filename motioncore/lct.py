@@ -1,67 +1,28 @@
 """The Lapped Cosine Transform (paper §4.1): a time × frequency image of a motion.
 
-The transform is the Malvar / Coifman–Meyer local cosine basis (the MLT, the
-MDCT family): the frame axis is cut into blocks of ``block_length`` frames;
-at every border between two blocks the signal is *folded* with a smooth bell
-(a 2 × 2 rotation of the frames mirrored about the border), and each block is
-then taken through an orthonormal DCT-IV. Because the fold is orthogonal and
-the DCT-IV is orthonormal, the whole transform is orthogonal: the inverse is
-the DCT-IV again followed by the unfold, and reconstruction is exact to
-rounding (time-domain alias cancellation, TDAC).
+The Malvar / Coifman–Meyer local cosine basis (the MLT): frames are cut into
+blocks of ``N = block_length``; at each border the signal is folded with a
+bell ``r`` (a 2 × 2 rotation of the ``M = N // 2`` frames on each side), then
+each block goes through an orthonormal DCT-IV. Orthogonal, so the inverse
+(DCT-IV, unfold) reconstructs exactly (TDAC).
 
-Geometry (``N = block_length``, ``M = N // 2``):
+Geometry: block ``j`` covers frames ``j·N … j·N + N − 1``; a border lies half
+a frame before frame ``j·N``; ``r`` is sampled at ``±½, ±3⁄2, …, ±(M − ½)``
+frames from it and satisfies Princen–Bradley, ``r(t)² + r(−t)² = 1``
+(:meth:`LappedCosineTransform.princen_bradley_error`). An odd ``N`` leaves
+each block's middle frame out of both folds. Windows: ``"sine"``,
+``r(t) = sin(π/4 · (1 + t/M))``, and ``"kbd"`` (Kaiser–Bessel-derived,
+``β = π·kbd_alpha``).
 
-- block ``j`` covers frames ``j·N … j·N + N − 1``; the border between block
-  ``j − 1`` and block ``j`` lies half a frame before frame ``j·N``;
-- the fold at a border mixes the ``M`` frames on each side of it: the bell
-  ``r(t)`` is sampled at ``t = ±½, ±3⁄2, …, ±(M − ½)`` frames from the border
-  and satisfies Princen–Bradley, ``r(t)² + r(−t)² = 1`` (checked by
-  :meth:`LappedCosineTransform.princen_bradley_error`). Block ``j``'s basis
-  functions are ``√(2/N) · r(t) r(N − t) · cos(π (k + ½) t / N)`` with ``t``
-  the frames from its left border: even about that border, odd about the
-  right one. For an even ``N`` the bell is the rising half of the MDCT's
-  ``2N``-point sine or KBD window and this is the MLT (up to the phase
-  convention of its cosines); for an odd ``N`` the middle frame of each block
-  is left out of both folds, so any ``N ≥ 2`` works;
-- windows: ``"sine"``, ``r(t) = sin(π/4 · (1 + t/M))``, and ``"kbd"``
-  (Kaiser–Bessel-derived, ``r`` = square root of the normalised cumulative
-  sum of a Kaiser window of ``2M + 1`` points, ``β = π·kbd_alpha``).
+Borders of the clip: block 0 is not folded at its left border (an even
+extension before frame 0); the clip is mirror-padded past its last frame to
+``ceil(n_frames / N)`` blocks (:meth:`LappedCosineTransform.pad_frames`), and
+the last block is not folded at its right border. Replicating interior blocks
+only is the safe dilation (§5.1.2).
 
-Boundary handling (the clip's first and last frames are reconstructed
-exactly, like every other frame):
-
-- **start**: the first block starts at frame 0 and is *not* folded at its left
-  border. The DCT-IV basis is even about frame −½, so this is the same as an
-  even (mirror) extension of the clip before its first frame: no jump to zero
-  is implied there and the start pose is carried by block 0 alone;
-- **end**: the clip is extended past its last frame by an even (mirror)
-  reflection ``x[n−1], x[n−2], …`` up to a whole number of blocks,
-  ``n_blocks = ceil(n_frames / N)``; the padded frames
-  (:meth:`LappedCosineTransform.pad_frames`) live in the last block, which is
-  not folded at its right border either. :meth:`~LappedCosineTransform.inverse`
-  returns the first ``n_frames`` frames of the reconstruction.
-
-What a block-replicated image means (for retiming, §5.1.2): the inverse
-accepts any number of blocks. Block 0 holds the start (with its implied mirror
-before frame 0) and the last block holds the end (with its mirrored padding);
-the blocks in between are "harmonic content packets" whose folds are shared
-with their neighbours. If the signal is periodic with period ``N``, every
-interior block has the same coefficients, so an image made of block 0, any
-number ``k ≥ 0`` of copies of an interior block, and the last block inverts to
-the same periodic signal, ``(k + 2)·N − pad_frames`` frames of it with the
-original's first and last frames at its ends. Replicating or dropping only
-interior blocks is therefore the safe dilation; replicating block 0 or the last
-block repeats a mirror image of the border.
-
-Computation: fold/unfold by vectorised 2 × 2 rotations over all blocks and
-channels at once, and ``scipy.fft.dct(type=4, norm="ortho")`` along the
-block axis (no dense matrix). The DCT-IV is fast for 11-smooth block lengths
-and several times slower for a large prime factor: see
-:func:`fast_block_length`.
-
-Arrays follow the house convention: time on the last axis, ``x`` of shape
-``(..., n_frames)``; coefficients of shape ``(..., n_blocks, block_length)``
-(frequency last). Inputs are never modified.
+Arrays: ``x`` (..., n_frames), coefficients (..., n_blocks, block_length),
+frequency last; inputs never modified. The basis functions, the border
+reasoning and the speed of the DCT-IV: ``docs/lct.md``.
 """
 
 from __future__ import annotations
