@@ -57,7 +57,6 @@ import argparse
 import itertools
 import json
 import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -77,6 +76,10 @@ ROOT = Path(__file__).resolve().parent.parent
 # Run as a script, this file's folder comes first on sys.path, and this file
 # ("service.py") would shadow the ``service`` package it benchmarks.
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+if str(ROOT) not in sys.path:  # the helpers live in tests/
+    sys.path.insert(0, str(ROOT))
+
+from tests.distributed.servers import free_port, terminate  # noqa: E402
 CORPUS = Path(os.environ.get("CADENCE_CORPUS", ROOT.parent / "shared" / "corpus"))
 BIG_BVH = "cmu_01_01_hops.bvh"
 
@@ -238,12 +241,6 @@ def _merge(name: str, parts: list[Figures]) -> Figures:
                    [x for p in parts for x in p.latencies_s], sum(p.errors for p in parts))
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _wait_up(base_url: str, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -316,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     scale = 0.2 if args.quick else 1.0
     seconds = args.seconds * (0.5 if args.quick else 1.0)
     n_health, n_small, n_big, n_loaded = (int(k * scale) for k in (2000, 400, 40, 400))
-    port = _free_port()
+    port = free_port()
     base = f"http://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory(prefix="cadence-bench-") as data_dir:
         env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
@@ -326,11 +323,7 @@ def main(argv: list[str] | None = None) -> int:
             _wait_up(base, proc)
             return _run(base, n_health, n_small, n_big, n_loaded, seconds, args, server_pid=proc.pid)
         finally:
-            proc.terminate()
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+            terminate(proc, timeout_s=30)
 
 
 def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seconds: float,

@@ -10,7 +10,6 @@ overrides) and skip cleanly when it, or playwright, is absent.
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -19,17 +18,13 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.distributed.servers import free_port, terminate
+
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 CHROMIUM = Path(os.environ.get("CADENCE_CHROMIUM", "/usr/bin/chromium"))
 SCREENSHOTS = ROOT / "artifacts" / "screenshots"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking"]
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="session")
@@ -43,7 +38,7 @@ def walk_bvh() -> Path:
 def server(tmp_path_factory: pytest.TempPathFactory):
     """Base URL of a uvicorn running the app factory on a free loopback port."""
     data_dir = tmp_path_factory.mktemp("cadence-data")
-    port = _free_port()
+    port = free_port()
     env = dict(os.environ, CADENCE_DATA_DIR=str(data_dir), CADENCE_WORKERS="1")
     log_path = data_dir / "server.log"
     log = open(log_path, "wb")
@@ -69,12 +64,7 @@ def server(tmp_path_factory: pytest.TempPathFactory):
             time.sleep(0.2)
         yield base
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        terminate(proc, timeout_s=15)
         log.close()
 
 

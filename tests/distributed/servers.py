@@ -284,6 +284,16 @@ def stop_process(process: subprocess.Popen, *, timeout_s: float = 10.0) -> None:
         pass
 
 
+def terminate(process: subprocess.Popen, *, timeout_s: float = 15.0) -> None:
+    """SIGTERM one process (not its group), wait up to ``timeout_s``, then SIGKILL it."""
+    process.terminate()
+    try:
+        process.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+
+
 def wait_http(url: str, *, timeout_s: float = 30.0, process: subprocess.Popen | None = None,
               log: Path | None = None) -> None:
     """Wait until ``GET url`` answers 200 (raises with the log's tail when it never does)."""
