@@ -304,17 +304,9 @@ class SQLiteStore:
             self._conn.execute("BEGIN IMMEDIATE")
             try:
                 value = body(self._conn)
-            except BaseException:
-                if self._conn.in_transaction:  # SQLite may have rolled back already (SQLITE_FULL)
-                    try:
-                        self._conn.execute("ROLLBACK")
-                    except sqlite3.Error:
-                        pass
-                raise
-            try:
                 self._conn.execute("COMMIT")
             except BaseException:
-                if self._conn.in_transaction:
+                if self._conn.in_transaction:  # SQLite may have rolled back already (SQLITE_FULL)
                     try:
                         self._conn.execute("ROLLBACK")
                     except sqlite3.Error:
