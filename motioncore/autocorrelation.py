@@ -107,16 +107,9 @@ def _unwrapped(data: np.ndarray, rot: np.ndarray | slice) -> np.ndarray:
     sub = data[rot]
     if sub.shape[0] == 0:
         return data
-    # The largest |step| (np.diff's subtractions, on the flattened rows: one
-    # long subtraction instead of a loop over short rows; the differences
-    # across the ends of rows are no steps and are set to 0). The data is
-    # finite (checked by detect_cycles), so the maximum decides exactly as
-    # "any step > 180".
-    n = data.shape[1]
-    flat = np.ascontiguousarray(sub).reshape(-1)
-    steps = flat[1:] - flat[:-1]
-    steps[n - 1 :: n] = 0.0
-    if not np.abs(steps, out=steps).max() > 180.0:
+    # The data is finite (checked by detect_cycles), so the largest |step|
+    # decides exactly as "any step > 180".
+    if not np.abs(np.diff(sub, axis=-1)).max() > 180.0:
         return data
     out = np.array(data, dtype=np.float64, copy=True)
     out[rot] = np.unwrap(sub, period=360.0, axis=-1)

@@ -44,7 +44,7 @@ def _weights(
     nothing (:func:`_seam_weights`).
     """
     weights = np.zeros(len(channels))
-    has_energy = energy > 0  # once, not per kind
+    has_energy = energy > 0
     for _kind_name, rows in _channel_meta(channels).kind_rows:
         s = spread[rows]
         if static > 0:
@@ -98,7 +98,7 @@ def _periodicity(sp: _Spectra, min_lag: float, max_lag: float) -> np.ndarray:
 
 
 def _median(v: np.ndarray) -> float:
-    """``np.median`` of a 1-D array, as a float."""
+    """``np.median`` of a 1-D array, as a float (the seam test reads it)."""
     return float(np.median(v))
 
 
