@@ -37,7 +37,7 @@ def _weights(
     spread: np.ndarray, channels: tuple[str, ...], energy: np.ndarray,
     periodicity: np.ndarray | None, *, static: float = 0.0,
 ) -> np.ndarray:
-    """Per-channel weights of the group mean (see the module docstring).
+    """Per-channel weights of the group mean (the rule is in the module docstring).
 
     ``periodicity``: None for none (the seam test's weights); ``static``: a
     channel whose spread is below this share of its kind's largest weighs

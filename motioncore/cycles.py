@@ -241,8 +241,8 @@ def detect_cycles(
     track : bool, compute the period track over a sliding window
     min_period_frames : float, shortest period looked for (default ``max(2, 0.1 s)``)
     max_period_frames : float, longest period looked for (default ``n_frames / 2``
-        for the autocorrelation, and the whole clip for the seam test: see the
-        module docstring; an explicit value below ``n_frames − 1`` turns the
+        for the autocorrelation, and the whole clip for the seam test: see
+        ``docs/notes/cycles.md``; an explicit value below ``n_frames − 1`` turns the
         seam test off)
     track_window_frames : int, the track's window (default 3.5 periods when cyclic, ≥ 3 s)
     per_channel : bool, also estimate each channel on its own (default True;
@@ -253,7 +253,7 @@ def detect_cycles(
     CycleAnalysis
         ``period_frames`` is the group ``"all"`` fundamental (NaN when there is
         no candidate at all); use it only when ``is_cyclic``. A clip that is
-        itself one loopable cycle (its end meets its start, module docstring)
+        itself one loopable cycle (its end meets its start: :class:`SeamCycle`)
         reports the whole clip, ``n_frames − 1`` or ``n_frames`` frames, with
         ``period_source="seam"`` and the seam test in ``seam``; otherwise the
         period is the autocorrelation's (``period_source="autocorrelation"``). For speed (a
