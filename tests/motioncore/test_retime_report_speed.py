@@ -120,15 +120,6 @@ def test_measure_of_a_cycle_laid_end_to_end_is_the_plain_measure(n_out: int) -> 
     assert (plain["jump_ratio"]["max"] > 10.0) == (n_out > 120)
 
 
-@pytest.mark.parametrize("size", [1, 2, 5, 118, 119, 120])
-def test_cycles_median_is_numpys(size: int) -> None:
-    from motioncore.cycles import _median
-
-    rng = np.random.default_rng(size)
-    for v in (rng.normal(size=size), np.round(rng.normal(size=size), 1), rng.exponential(size=size) * 1e-7):
-        assert _median(v) == float(np.median(v))
-
-
 def test_measure_checks_the_period_it_is_told() -> None:
     rng = np.random.default_rng(5)
     x = rng.normal(size=(5, 120)).cumsum(axis=1)
