@@ -1,4 +1,4 @@
-"""The README against the tree: its layout names every module, every setting has its
+"""The README against the tree: its layout names every module, its API table every operation, every setting has its
 environment variable named, and every `cadence` command line uses options that exist.
 
 A new module, setting or CLI option fails here until the README says what it is.
@@ -82,3 +82,18 @@ def test_cadence_lines_use_real_options(line):
         known = {opt for param in group.commands[rest[0]].params for opt in param.opts} | {"--help"}
     used = {w for w in rest if w.startswith("-") and w != "-"}
     assert used <= known, f"{line!r}: unknown option(s) {sorted(used - known)}"
+
+
+def _operation_ids() -> list[str]:
+    import json
+
+    contract = json.loads((ROOT / "openapi" / "openapi.json").read_text(encoding="utf-8"))
+    return sorted(op["operationId"] for ops in contract["paths"].values() for op in ops.values()
+                  if isinstance(op, dict) and "operationId" in op)
+
+
+@pytest.mark.parametrize("operation_id", _operation_ids())
+def test_api_table_names_every_operation(operation_id):
+    table = _section("The API")
+    assert re.search(rf"\|[^|\n]*\b{operation_id}\b[^|\n]*\|", table), (
+        f"README's API table has no row for operationId {operation_id} (openapi/openapi.json)")
