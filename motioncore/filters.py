@@ -9,12 +9,18 @@ modified. Each is linear in the gains, so:
 - a gain of 1 everywhere returns the input (to rounding: the transforms are
   orthogonal, the harmonic decomposition is exact by construction);
 - a gain of 0 on a band removes exactly what that band holds in the chosen
-  domain (the LCT or DCT coefficients whose bin centre lies in the band, or
+  domain, of the signals filtered (below) (the LCT or DCT coefficients whose bin centre lies in the band, or
   the partials whose instantaneous frequency lies in it), nothing else.
 
-Rotation channels (names ending in "rotation") are analysed unwrapped and the
-±360° offsets of the input are put back afterwards, so an identity filter
-returns the input's values exactly, wraps included.
+A motion is filtered as its pose signals (:mod:`motioncore.pose_signals`, the
+signals :func:`motioncore.retime` processes): each joint's rotation as the log
+map about its mean rotation, the root as heading-frame velocity, height, tilt
+and turning rate. A filtered joint is a filtered rotation, and the root's
+filtered rates are integrated back into its heading and path. The output is
+written in each joint's own Euler order, frame by frame on the branch nearest
+the input's, so a filter adds no 360° jump and unit gains return the input's
+values, wraps included. A bare array (no channel names) is filtered row by
+row as it is.
 """
 
 from __future__ import annotations
@@ -32,8 +38,9 @@ from .harmonics import (
     fundamental_period_frames,
     partial_sum as _partial_sum,
     read_input as _read_input,
-    unwrap_rotation_channels as _unwrap_rotations,
 )
+from .pose_signals import PoseSignals, from_pose_signals, to_pose_signals
+from .rotations import closest_euler_branch
 
 __all__ = ["equalize", "edit_harmonics", "texture_gain"]
 
@@ -77,24 +84,119 @@ def _gain_at(freq_hz: np.ndarray, bands: Sequence[tuple[float, float, float]]) -
 
 
 class _Prepared:
-    """The rows to filter, unwrapped, and how to put the result back."""
+    """The signals to filter, the rows filtered, and the way back to the motion.
+
+    A motion's rows become its pose signals (:func:`motioncore.pose_signals.to_pose_signals`,
+    as :func:`motioncore.retime` processes them): a joint's rotation is the log
+    map about its mean rotation, the root's travel and turning are rates, so a
+    filtered joint is a filtered rotation and a filtered path is integrated
+    back from filtered rates. An array without channel names is filtered as
+    it is.
+
+    ``channels`` names what to filter, widened to whole signals (a rotation
+    channel stands for its joint's rotation; the root's X and Z positions for
+    its travel, X and Z rotations for its tilt); every channel of a joint the
+    widened selection does not reach comes back exactly as it was.
+    """
 
     def __init__(self, data_or_motion: object, fps: float | None, channels: Sequence[str | int] | None) -> None:
         data, self.fps, self.names = _read_input(data_or_motion, fps)
         self.data = data
-        self.rows = list(range(data.shape[0])) if channels is None else [
+        requested = list(range(data.shape[0])) if channels is None else [
             _channel_index(c, self.names) for c in channels
         ]
-        if len(set(self.rows)) != len(self.rows):
+        if len(set(requested)) != len(requested):
             raise ParameterError(f"channels lists a channel twice: {channels!r}", parameter="channels")
-        self.x = _unwrap_rotations(data[self.rows], [self.names[i] for i in self.rows])
-        # Multiples of 360° the unwrap added; restored on the way out.
-        self.wrap = data[self.rows] - self.x
+        self.pose: PoseSignals | None = None
+        if _is_motion(data_or_motion):
+            self.signals, self.pose = to_pose_signals(data, self.names, fps=self.fps)
+        else:
+            self.signals = data
+        units = _signal_units(self.pose, data.shape[0])
+        unit_of = {r: u for u in units for r in u}
+        self.rows = sorted({r for i in requested for r in unit_of[i]})
+        self.x = self.signals[self.rows]
+
+    @property
+    def filtered_channels(self) -> tuple[str, ...]:
+        return tuple(self.names[i] for i in self.rows)
 
     def result(self, filtered: np.ndarray) -> np.ndarray:
-        out = self.data.copy()
-        out[self.rows] = filtered + self.wrap
+        if self.pose is None:
+            out = self.data.copy()
+            out[self.rows] = filtered
+            return out
+        y = self.signals.copy()
+        y[self.rows] = filtered
+        out = from_pose_signals(y, self.pose, out=y)
+        _onto_input_branches(out, self.data, self.signals, self.pose)
+        # Joints the filter did not reach come back exactly (the round trip
+        # through the signals is exact only to rounding).
+        reached = _reached_rows(self.rows, self.pose, self.data.shape[0])
+        out[~reached] = self.data[~reached]
         return out
+
+
+def _is_motion(obj: object) -> bool:
+    return getattr(obj, "data", None) is not None and hasattr(obj, "frame_time")
+
+
+def _signal_units(pose: PoseSignals | None, n_rows: int) -> list[tuple[int, ...]]:
+    """The rows filtered together: a log-map joint's three, the root's travel
+    (X, Z positions: heading-frame velocity) and tilt (X, Z rotations); each
+    other row alone."""
+    units: list[tuple[int, ...]] = []
+    if pose is not None:
+        units.extend(tuple(int(r) for r in rows) for b in pose.batches for rows in b.rows)
+        root = pose.root
+        if root is not None:
+            px, py, pz = root.pos_rows
+            units.append(tuple(r for r in (px, pz) if r >= 0))
+            if py >= 0:
+                units.append((py,))
+            if root.rot is not None:
+                units.append((root.rot_row("X"), root.rot_row("Z")))
+                units.append((root.rot_row("Y"),))
+    units = [u for u in units if u]
+    taken = {r for u in units for r in u}
+    units.extend((r,) for r in range(n_rows) if r not in taken)
+    return units
+
+
+def _joint_rows(pose: PoseSignals) -> list[tuple[int, ...]]:
+    """Every joint's rows (its channels, rotations and positions), by channel name."""
+    joints: dict[str, list[int]] = {}
+    for i, name in enumerate(pose.channels):
+        joints.setdefault(name.rpartition(".")[0], []).append(i)
+    return [tuple(rows) for rows in joints.values()]
+
+
+def _reached_rows(rows: Sequence[int], pose: PoseSignals, n_rows: int) -> np.ndarray:
+    """(n_channels,) bool: the channels of every joint that holds a filtered signal
+    (a joint's channels are one rotation, the root's one path)."""
+    filtered = np.zeros(n_rows, dtype=bool)
+    filtered[list(rows)] = True
+    reached = np.zeros(n_rows, dtype=bool)
+    for joint in _joint_rows(pose):
+        if filtered[list(joint)].any():
+            reached[list(joint)] = True
+    return reached
+
+
+def _onto_input_branches(out: np.ndarray, data: np.ndarray, signals: np.ndarray, pose: PoseSignals) -> None:
+    """In place: each Euler triple of ``out`` on the branch (and turns of 360°)
+    nearest the input's own triple at the same frame, and each Euler row kept
+    as a scalar with the input's own turns put back, so a filter adds no 360°
+    jump and unit gains give the input's values, wraps included."""
+    triples = [b.rows for b in pose.batches]
+    if pose.root is not None and pose.root.rot is not None:
+        triples.append(np.array([pose.root.rot.rows], dtype=np.intp))
+    for rows in (r for group in triples for r in group):
+        rows = list(rows)
+        out[rows] = closest_euler_branch(out[rows].T, None, data[rows].T).T
+    euler = pose.euler_rows
+    if euler.size:
+        out[euler] += data[euler] - signals[euler]
 
 
 def _dct_filter(x: np.ndarray, fps: float, bands: Sequence[tuple[float, float, float]]) -> np.ndarray:

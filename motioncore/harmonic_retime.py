@@ -11,8 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import fft as sp_fft
-from scipy import signal as sp_signal
 from scipy.interpolate import CubicSpline
 
 from .harmonic_model import _NYQUIST_GUARD, HarmonicDecomposition, _cumtrapz, _interp_frames, partial_sum
@@ -362,47 +360,33 @@ def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     deviation = trend - trend[:, :1] - velocity[:, None] * frames[None, :]
     out += trend[:, :1] + _at_frames(deviation, u) - (j / n_out)[None, :] * deviation[:, -1:]
     period = float(2 * math.pi / np.median(omega))
-    # The texture's spectrum from the decomposition's residual: the held
-    # model's residual also holds what the held envelopes miss near the
-    # ends, at the partials' own frequencies, which resynthesised with random
-    # phases all over the loop would change its amplitudes. Frame 0 is pinned
-    # to the held model's residual, so frame 0 is the input's.
-    out += _retime_texture(d.residual, n_out, fps, period, True, first=residual[:, :1])
+    # The texture by whole cycles, as in the open retime, of the
+    # decomposition's residual (the held model's also holds what the held
+    # envelopes miss near the ends, at the partials' own frequencies, which
+    # the loop's closed envelopes do not). Played cycles of real texture stay
+    # in the input's range; a resynthesis from the residual's spectrum with
+    # random phases (what this did before) left it by up to 5 % of a noisy
+    # channel's range (bench/loop_synthetic.py). Frame 0 and the frame after
+    # the last are pinned to the held model's residual, so frame 0 is the
+    # input's and the loop closes.
+    # One frame more than the loop: the texture the frame after the last
+    # would show (the end's offset to the first frame).
+    after = _texture_by_cycles(d.residual, x, phi_eff, np.append(psi, 2 * math.pi * cycles),
+                               np.append(u, float(n)), period)[0]
+    out += _pin_ends(after, residual[:, :1], period)
     return out
 
 
-def _retime_texture(
-    residual: np.ndarray, n_out: int, fps: float, period: float, loop: bool, first: np.ndarray | None = None
-) -> np.ndarray:
-    """Texture (C, n_out) with the residual's (C, N) spectrum at the same Hz;
-    frame 0 (and, in a loop, the frame after the last) pinned to ``first``
-    (C, 1), by default the residual's frame 0."""
-    n_ch, n = residual.shape
-    # A Tukey taper keeps the clip's edge errors from leaking across the spectrum.
-    taper = sp_signal.windows.tukey(n, alpha=min(1.0, 2 * period / n))
-    gain = math.sqrt(n / np.sum(taper**2))
-    spec = sp_fft.rfft(residual * taper * gain, axis=-1)  # bins at m·fps/n
-    f_in = np.arange(spec.shape[-1]) * fps / n
-    f_out = np.arange(n_out // 2 + 1) * fps / n_out
-    mag = np.abs(spec)
-    mag_out = np.stack([np.interp(f_out, f_in, row) for row in mag]) * math.sqrt(n_out / n)
-    nearest = np.clip(np.round(f_out * n / fps).astype(np.int64), 0, spec.shape[-1] - 1)
-    unit = spec[:, nearest] / np.where(mag[:, nearest] > 0, mag[:, nearest], 1.0)
-    rng = np.random.default_rng(0)
-    common = np.exp(2j * math.pi * rng.random(f_out.size))
-    common[0] = 1.0
-    if n_out % 2 == 0:
-        common[-1] = 1.0
-    out_spec = mag_out * unit * common[None, :]
-    out_spec[:, 0] = 0.0  # the trend owns the mean
-    tex = sp_fft.irfft(out_spec, n_out, axis=-1)
-    # Pin frame 0 to the input's residual (and, in a loop, the frame after
-    # the last) with a raised-cosine blend that has zero slope at the seam.
+def _pin_ends(texture: np.ndarray, first: np.ndarray, period: float) -> np.ndarray:
+    """A loop's texture (C, n_out) from ``texture`` (C, n_out + 1; its last
+    frame is the frame after the loop's last): frame 0 and that frame both
+    moved to ``first`` (C, 1), each by a raised-cosine blend a quarter period
+    wide with zero slope at the seam, so the loop closes on ``first``."""
+    n_out = texture.shape[-1] - 1
     width = max(2, int(round(period / 4)))
     j = np.arange(n_out)
-    bump = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
-    if loop:
-        back = n_out - j
-        bump = bump + np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
-    first = residual[:, :1] if first is None else first
-    return tex + (first - tex[:, :1]) * bump[None, :]
+    back = n_out - j
+    start = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
+    end = np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
+    return (texture[:, :n_out] + (first - texture[:, :1]) * start[None, :]
+            + (first - texture[:, n_out:]) * end[None, :])
