@@ -144,3 +144,137 @@ def test_bad_parameters(call):
     parts, t = harmonic_signal()
     with pytest.raises(ParameterError):
         call(sum(parts)[None])
+
+
+# --------------------------------------------------------------------------
+# a motion is filtered as its pose signals (issue 12)
+# --------------------------------------------------------------------------
+from motioncore import Joint, Skeleton  # noqa: E402
+from motioncore.pose_signals import quat_conj, quat_from_euler, quat_log, quat_mul, to_pose_signals  # noqa: E402
+from tests.conftest import read_corpus_motion  # noqa: E402
+
+WALKER = Skeleton(joints=(
+    Joint("Hips", None, (0.0, 0.0, 0.0),
+          ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")),
+    Joint("LeftUpLeg", 0, (10.0, 0.0, 0.0), ("Zrotation", "Xrotation", "Yrotation"), end_site=(0.0, -40.0, 0.0)),
+    Joint("Spine", 0, (0.0, 10.0, 0.0), ("Zrotation", "Xrotation", "Yrotation"), end_site=(0.0, 30.0, 0.0)),
+))
+
+
+def circle_walker(n: int = 720, turn_deg_s: float = 40.0) -> Motion:
+    """A walker on a circle (heading winding through ±180°, stored wrapped),
+    a leg swinging 1.2 Hz with a 3.6 Hz ripple, a spine rolling near gimbal."""
+    t = np.arange(n) / FPS
+    ph = 2 * np.pi * 1.2 * t
+    heading = 170.0 + turn_deg_s * t + 4 * np.sin(ph)
+    speed = 120.0  # cm/s forward
+    h = np.radians(170.0 + turn_deg_s * t)
+    step = speed / FPS
+    x = np.cumsum(step * np.sin(h)) + 2 * np.sin(ph)
+    z = np.cumsum(step * np.cos(h))
+    rows = [x, 90 + 2 * np.sin(2 * ph), z,
+            3 * np.sin(ph), 2 * np.cos(ph), (heading + 180) % 360 - 180,
+            5 * np.sin(ph + 0.3), 30 * np.sin(ph) + 4 * np.sin(3 * ph), 3 * np.cos(ph),
+            10 * np.sin(ph), 80 + 5 * np.sin(ph), 20 * np.cos(ph)]
+    return Motion.from_fps(np.stack(rows), WALKER.channel_names(), fps=FPS, skeleton=WALKER)
+
+
+def signals_about_input(out: np.ndarray, motion: Motion) -> np.ndarray:
+    """``out``'s pose signals in the input's frame: log maps about the input's
+    mean rotations (to_pose_signals would take the output's own), rates as they are."""
+    x_in, pose = to_pose_signals(motion.data, motion.channels, fps=motion.fps)
+    sig, _ = to_pose_signals(out, motion.channels, fps=motion.fps)
+    for b in pose.batches:
+        q = quat_from_euler(b.order, out[b.rows].transpose(1, 0, 2))
+        sig[b.rows] = np.degrees(quat_log(quat_mul(quat_conj(b.means)[:, :, None], q))).transpose(1, 0, 2)
+    return sig
+
+
+@pytest.mark.parametrize("call", [
+    lambda m: equalize(m, bands=[(0.0, 60.0, 1.0)], domain="lct"),
+    lambda m: equalize(m, bands=[(0.0, 60.0, 1.0)], domain="dct"),
+    lambda m: equalize(m, bands=[(0.0, 60.0, 1.0)], domain="harmonic"),
+    lambda m: edit_harmonics(m, gains={1: 1.0}),
+    lambda m: texture_gain(m, gain=1.0),
+])
+def test_unit_gains_give_the_motion_back_wraps_included(call):
+    motion = circle_walker()
+    assert (np.abs(np.diff(motion.data[5])) > 180).any()  # the stored heading wraps
+    out = call(motion)
+    assert np.abs(out - motion.data).max() <= 1e-9 * np.abs(motion.data).max()
+
+
+def test_a_zero_band_removes_exactly_that_band_of_the_pose_signals():
+    motion = circle_walker()
+    x_in, _ = to_pose_signals(motion.data, motion.channels, fps=FPS)
+    out = equalize(motion, bands=[(3.0, 60.0, 0.0)], domain="dct")
+    expected = _dct_band_cut(x_in, 3.0)
+    got = signals_about_input(out, motion)
+    # A rate's last value is the step after the last frame, which no motion
+    # holds (pose_signals extrapolates it; the undo never reads it).
+    assert np.abs(got - expected)[:, :-1].max() / np.abs(x_in).max() < 1e-9
+    # ... which is not what cutting the band of the Euler channels gives
+    euler = _dct_band_cut(np.unwrap(motion.data, period=360.0, axis=-1), 3.0)
+    assert np.abs(signals_about_input(euler, motion) - expected).max() > 0.1
+
+
+def _dct_band_cut(x: np.ndarray, lo_hz: float) -> np.ndarray:
+    n = x.shape[-1]
+    coef = sp_fft.dct(x, type=2, norm="ortho", axis=-1)
+    coef[:, np.arange(n) * FPS / (2.0 * n) >= lo_hz] = 0.0
+    return sp_fft.idct(coef, type=2, norm="ortho", axis=-1)
+
+
+def test_the_root_is_filtered_as_rates_and_integrated_back():
+    motion = circle_walker()
+    # Cutting everything above 1 Hz keeps the walker on its circle at its speed
+    # and turning rate (a low-pass of the world X/Z path would too, but):
+    smooth = equalize(motion, bands=[(1.0, 60.0, 0.0)], domain="dct")
+    px, pz, yaw = 0, 2, 5
+    def speed(d):
+        return np.hypot(np.diff(d[px]), np.diff(d[pz])).mean() * FPS
+    def turn(d):
+        return np.diff(np.unwrap(d[yaw], period=360.0)).mean() * FPS
+    assert speed(smooth) == pytest.approx(speed(motion.data), rel=0.02)
+    assert turn(smooth) == pytest.approx(turn(motion.data), rel=0.02)
+    # ... and the travel is a velocity: removing its 0 Hz bin stops the walker,
+    # where on world positions it would only move the path's mean.
+    still = equalize(motion, bands=[(0.0, 0.01, 0.0)], domain="dct", channels=["Hips.Zposition"])
+    assert speed(still) < 0.1 * speed(motion.data)
+    # the travel is one signal: naming Z filters X too; the rest is untouched
+    assert not np.allclose(still[px], motion.data[px])
+    assert np.array_equal(still[1], motion.data[1])
+    assert np.abs(still[3:] - motion.data[3:]).max() < 1e-9
+
+
+def test_a_named_rotation_channel_filters_its_joints_rotation_only():
+    motion = circle_walker()
+    out = equalize(motion, bands=[(2.0, 60.0, 0.0)], channels=["LeftUpLeg.Xrotation"], domain="dct")
+    leg = [6, 7, 8]
+    others = [i for i in range(motion.n_channels) if i not in leg]
+    assert np.array_equal(out[others], motion.data[others])
+    assert np.abs(out[7] - motion.data[7]).max() > 1.0  # the 3.6 Hz ripple is gone
+    got = signals_about_input(out, motion)
+    x_in, _ = to_pose_signals(motion.data, motion.channels, fps=FPS)
+    np.testing.assert_allclose(got[leg], _dct_band_cut(x_in[leg], 2.0), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["mixamo_walk_in_circle_60fps", "pfnn_NewCaptures10_000_walk"])
+def test_corpus_filters_stay_on_the_inputs_euler_branch(name):
+    from motioncore.rotations import joint_rotations
+
+    motion = read_corpus_motion(name)
+    out = equalize(motion, bands=[(0.0, 60.0, 1.0)])
+    assert np.abs(out - motion.data).max() <= 1e-9 * np.abs(motion.data).max()
+    cut = equalize(motion, bands=[(4.0, 8.0, 0.5)])
+    assert np.abs(cut - motion.data).max() > 1.0
+    # Frame by frame on the input's branch: no 360° (or 180° branch) offset
+    # anywhere away from gimbal lock, where the two Euler triples of one
+    # rotation are far apart (near it, |middle| → 90°, they merge and the file
+    # itself switches between them).
+    for jr in joint_rotations(motion.channels):
+        if jr.axes_used != 3:
+            continue
+        rows = list(jr.rows)
+        clear = (np.abs(motion.data[rows[1]]) < 75.0) & (np.abs(cut[rows[1]]) < 75.0)
+        assert np.abs(cut[rows][:, clear] - motion.data[rows][:, clear]).max(initial=0.0) < 60.0, jr.joint
