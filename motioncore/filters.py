@@ -32,7 +32,9 @@ import numpy as np
 from scipy import fft as sp_fft
 
 from .errors import ParameterError
+from .motion import Motion
 from .harmonics import (
+    HarmonicDecomposition,
     channel_index as _channel_index,
     decompose_harmonics,
     fundamental_period_frames,
@@ -42,7 +44,7 @@ from .harmonics import (
 from .pose_signals import PoseSignals, from_pose_signals, to_pose_signals
 from .rotations import closest_euler_branch
 
-__all__ = ["equalize", "edit_harmonics", "texture_gain"]
+__all__ = ["equalize", "edit_harmonics", "texture_gain", "decompose_pose_signals", "pose_signal_units"]
 
 _DOMAINS = ("lct", "dct", "harmonic")
 
@@ -403,3 +405,58 @@ def _rows_groups(groups: object, prep: _Prepared) -> object:
     if isinstance(groups, Mapping):
         return {k: convert(v) for k, v in groups.items()}
     return [convert(v) for v in groups]  # type: ignore[union-attr]
+
+
+# --------------------------------------------------------------------------
+# the harmonic view of the signals the filters and retime process
+# --------------------------------------------------------------------------
+def pose_signal_units(pose: PoseSignals | None, n_channels: int) -> tuple[str, ...]:
+    """What each row of a motion's pose signals holds, with its unit
+    (:func:`motioncore.pose_signals.to_pose_signals`); rows of an array
+    without channel names hold the data as it is (``"as given"``)."""
+    if pose is None:
+        return ("as given",) * n_channels
+    units = ["file units" if name.endswith("position") else "as given" for name in pose.channels]
+    for r in pose.euler_rows:
+        units[int(r)] = "deg, Euler (unwrapped)"
+    for r in (int(r) for b in pose.batches for r in b.rows.ravel()):
+        units[r] = "deg, log map about the mean"
+    root = pose.root
+    if root is not None:
+        px, py, pz = root.pos_rows
+        frame = "heading frame" if root.rot is not None else "world"
+        if px >= 0:
+            units[px] = f"units/s sideways ({frame})"
+        if pz >= 0:
+            units[pz] = f"units/s forward ({frame})"
+        if py >= 0:
+            units[py] = "file units, height"
+        if root.rot is not None:
+            units[root.rot_row("X")] = "deg, tilt x"
+            units[root.rot_row("Z")] = "deg, tilt z"
+            units[root.rot_row("Y")] = "deg/s, turning rate"
+    return tuple(units)
+
+
+def decompose_pose_signals(
+    data: object, *, fps: float | None = None, channels: Sequence[str | int] | None = None, **options: object
+) -> tuple[HarmonicDecomposition, tuple[str, ...]]:
+    """:func:`motioncore.harmonics.decompose_harmonics` of a motion's pose
+    signals, the signals the filters and :func:`motioncore.retime` process:
+    each row named by its motion channel, and what it holds (one unit string
+    per decomposed channel, :func:`pose_signal_units`).
+
+    ``options`` go to ``decompose_harmonics`` (``method``, ``n_partials``,
+    ``fundamental_hz``, ``groups``, ``refine``); the signals are continuous
+    already, so nothing is unwrapped.
+    """
+    raw, fps_v, names = _read_input(data, fps)
+    pose = None
+    x = raw
+    if _is_motion(data):
+        x, pose = to_pose_signals(raw, names, fps=fps_v)
+    d = decompose_harmonics(Motion(data=x, channels=names, frame_time=1.0 / fps_v),
+                            channels=channels, unwrap=False, **options)
+    units = pose_signal_units(pose, raw.shape[0])
+    return d, tuple(units[i] for i in d.source_channels)
+

@@ -213,6 +213,8 @@ class HarmonicsResult(TypedDict, total=False):
     fps: float
     n_frames: int
     method: str
+    signals: str
+    signal_units: list[str]
     warnings: list[str]
 
 

@@ -205,6 +205,12 @@ class HarmonicsParams(MotionParams):
                                    description="Decimate the returned time series to at most this.")
     max_partials: int | None = Field(None, ge=1, le=64)
     include_series: bool = Field(True, description="False: summary only, no per-frame arrays.")
+    signals: Literal["pose", "channels"] = Field(
+        "pose", description=(
+            "pose: decompose the motion's pose signals, what retime and the filters process (each "
+            "joint's rotation as a log map about its mean, the root as heading-frame velocity, "
+            "height, tilt and turning rate; signal_units says what each row holds); channels: the "
+            "motion's own channels, rotations unwrapped."))
 
 
 class RetimeParams(MotionParams):
@@ -514,19 +520,21 @@ def _lct_inverse(params: LctInverseParams, *, motion: Motion | None, progress: P
 
 
 def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore.filters import decompose_pose_signals
     from motioncore.harmonics import decompose_harmonics
 
-    decomposition = decompose_harmonics(
-        motion,
-        method=params.method,
-        n_partials=params.n_partials,
-        fundamental_hz=params.fundamental_hz,
-        channels=params.channels,
-        groups=params.groups,
-    )
+    options = {"method": params.method, "n_partials": params.n_partials,
+               "fundamental_hz": params.fundamental_hz, "channels": params.channels, "groups": params.groups}
+    if params.signals == "pose":
+        decomposition, units = decompose_pose_signals(motion, **options)
+    else:
+        decomposition = decompose_harmonics(motion, **options)
+        units = tuple("deg, Euler (unwrapped)" if c.endswith("rotation") else "as given"
+                      for c in decomposition.channels)
     _step(progress, 0.9)
-    return OperationResult(decomposition.to_dict(
-        max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series))
+    fields = decomposition.to_dict(
+        max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series)
+    return OperationResult({**fields, "signals": params.signals, "signal_units": list(units)})
 
 
 # Frames decompose_harmonics needs (motioncore.harmonics refuses fewer): the
@@ -677,7 +685,9 @@ def _filter(params: FilterParams, *, motion: Motion, progress: Progress, limits:
     _step(progress, 0.9)
     out = motion.with_data(data)
     report = {"filter": params.filter, "n_frames": out.n_frames,
-              "channels": params.channels if params.channels is not None else list(motion.channels)}
+              "channels": params.channels if params.channels is not None else list(motion.channels),
+              # What was filtered: the pose signals (motioncore.filters), not the Euler channels.
+              "signals": "pose"}
     if params.filter == "equalize":
         report["domain"] = params.domain or "lct"
     return OperationResult({"report": report}, out)

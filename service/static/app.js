@@ -618,7 +618,7 @@ function drawHarmonics() {
     label: `k=${p.k}${p.frequency != null ? ` · ${p.frequency.toFixed(2)} Hz` : ""}`,
     width: i === 0 ? 2.2 : 1.4,
   }));
-  const placed = drawCurves(canvas, { series, xLabel: "time (s)", yLabel: `a_k(t), ${shapes.unitOf(state.harmonicsChannel)}` });
+  const placed = drawCurves(canvas, { series, xLabel: "time (s)", yLabel: `a_k(t), ${h.unit}` });
   canvas.dataset.plotBox = boxText(placed.plot);
   canvas.dataset.legendBox = boxText(placed.legend);
   canvas.dataset.drawn = "true";

@@ -204,7 +204,7 @@ function meanOf(a) {
 
 // The partials of one channel (motioncore.harmonics HarmonicDecomposition.to_dict):
 // amplitudes and frequencies_hz are (C, K, N') over times_s; residual (C, N').
-// Returns {times, partials: [{k, amplitude: a_k(t)[], frequency: mean Hz}], explainedVariance, noiseRms}.
+// Returns {times, partials: [{k, amplitude: a_k(t)[], frequency: mean Hz}], explainedVariance, noiseRms, unit}.
 export function partialsFor(h, channel) {
   const names = h.channels || [];
   let row = names.indexOf(channel);
@@ -221,7 +221,9 @@ export function partialsFor(h, channel) {
     const r = h.residual[row];
     noiseRms = Math.sqrt(meanOf(r.map((v) => v * v)));
   }
-  return { times, partials, explainedVariance: typeof ev === "number" ? ev : null, noiseRms };
+  // What the decomposed row holds (the pose signals: a log map, a velocity, a turning rate).
+  const unit = Array.isArray(h.signal_units) && h.signal_units[row] ? h.signal_units[row] : unitOf(channel);
+  return { times, partials, explainedVariance: typeof ev === "number" ? ev : null, noiseRms, unit };
 }
 
 // --- retime ----------------------------------------------------------------
