@@ -9,14 +9,16 @@ noise; each example checks what must hold whatever the method does:
 - factor 1 gives the input back (open; a loop of a clip whose ends differ has
   to close that seam, issue 12, so it is not the identity);
 - non-root position channels stay within the input's range: 2% of it for
-  an open retime by a method that mixes input frames (overlap-add, tile,
-  splice, PCHIP, linear; the pace warp's cubic interpolation was found 1.1%
-  out), 12% for harmonic and for loops (loops take the coefficient LCT; both
-  synthesise rather than mix frames, and two 60-example searches per case
-  found them up to 9.6% out at noise 0.1 on a 0.5 swing; with noise as large as the
-  motion itself the harmonic texture leaves the range by up to 25%, out of
-  scope). Which cases hypothesis draws here depends on the tests that ran
-  before, even derandomized, so the bounds come from that wider search;
+  an open retime (overlap-add, tile, splice, PCHIP, linear mix input frames,
+  and the pace warp's cubic interpolation was found 1.1% out; harmonic plays
+  its texture by whole cycles and was found 0.3% out), 6% for loops (the
+  coefficient LCT and harmonic close their envelopes over the last cycles:
+  two 60-example hypothesis searches per case and 80 random walkers at noise
+  0.1 on a 0.5 swing found lct loops 3.9% out and harmonic loops 4.9%; the
+  harmonic loop's texture was a random-phase resynthesis, 9.6% out, before
+  it too played whole cycles). Which cases hypothesis draws here depends on
+  the tests that ran before, even derandomized, so the bounds come from that
+  wider search;
 - the first frame is kept (open), rotations compared as angles mod 360°.
 """
 
@@ -100,7 +102,7 @@ def test_length_input_untouched_and_range(method: str, loop: bool, motion: Motio
     assert np.all(np.isfinite(y))
     x = motion.data[POSITION_ROWS_NON_ROOT]
     lo, hi = x.min(axis=1), x.max(axis=1)
-    slack = (0.12 if loop or method == "harmonic" else 0.02) * (hi - lo)
+    slack = (0.06 if loop else 0.02) * (hi - lo)
     out = y[POSITION_ROWS_NON_ROOT]
     assert np.all(out.min(axis=1) >= lo - slack), (out.min(axis=1), lo)
     assert np.all(out.max(axis=1) <= hi + slack), (out.max(axis=1), hi)
