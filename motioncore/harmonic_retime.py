@@ -358,7 +358,14 @@ def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int
     trend = d.trend
     velocity = _steady_velocity(d, x) if carry_drift else np.zeros(x.shape[0])
     deviation = trend - trend[:, :1] - velocity[:, None] * frames[None, :]
-    out += trend[:, :1] + _at_frames(deviation, u) - (j / n_out)[None, :] * deviation[:, -1:]
+    # Closed by c(s) = −D·s·(3s − 2), s = j / n_out: c(0) = 0 (the first
+    # pose), c(1) = −D (the frame after the last meets the first) and c has
+    # zero mean, so the loop keeps the stretched trend's mean. A plain ramp
+    # −D·s moved the mean by −D/2: a rate (the root's turning, pose_signals)
+    # then turned the loop's heading off its input's range, up to 16 % of it
+    # on the walker of bench/loop_synthetic.py.
+    s = (j / n_out)[None, :]
+    out += trend[:, :1] + _at_frames(deviation, u) - s * (3.0 * s - 2.0) * deviation[:, -1:]
     period = float(2 * math.pi / np.median(omega))
     # The texture by whole cycles, as in the open retime, of the
     # decomposition's residual (the held model's also holds what the held
