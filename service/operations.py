@@ -264,7 +264,9 @@ class FilterParams(MotionParams):
     harmonic domain: needs ``bands``), ``"edit_harmonics"`` (per-partial
     ``gains``/``phase_shifts``, partials numbered from 1) or ``"texture_gain"``
     (``gain`` on the noise: < 1 calms, > 1 livens). Fields of another filter are
-    refused."""
+    refused. The motion's pose signals are filtered, as retime processes them
+    (each joint's rotation a log map about its mean, the root's travel and
+    turning as rates, integrated back), and written on the input's Euler branch."""
 
     model_config = ConfigDict(json_schema_extra={"examples": [
         {"motion": EXAMPLE_MOTION, "filter": "equalize", "bands": [{"lo_hz": 3.0, "hi_hz": 15.0, "gain": 0.0}]},
@@ -281,7 +283,9 @@ class FilterParams(MotionParams):
     gain: float | None = Field(None, ge=-1e6, le=1e6, description="texture_gain's gain on the residual.")
     n_partials: int = Field(6, ge=1, le=64)
     method: Literal["stft", "gabor"] = "stft"
-    channels: list[str] | None = Field(None, min_length=1, description="Filter only these (the others pass).")
+    channels: list[str] | None = Field(None, min_length=1, description=(
+        "Filter only these: a rotation channel stands for its joint's rotation, the root's X or Z "
+        "position for its travel, its X or Z rotation for its tilt; joints not reached pass exactly."))
     fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
 
     @model_validator(mode="after")
