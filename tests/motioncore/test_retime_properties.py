@@ -14,7 +14,7 @@ noise; each example checks what must hold whatever the method does:
   its texture by whole cycles and was found 0.3% out), 6% for loops (the
   coefficient LCT and harmonic close their envelopes over the last cycles:
   two 60-example hypothesis searches per case and 80 random walkers at noise
-  0.1 on a 0.5 swing found lct loops 3.9% out and harmonic loops 4.9%; the
+  0.1 on a 0.5 swing found lct loops 3.9% out and harmonic loops 4.5%; the
   harmonic loop's texture was a random-phase resynthesis, 9.6% out, before
   it too played whole cycles). Which cases hypothesis draws here depends on
   the tests that ran before, even derandomized, so the bounds come from that
