@@ -136,10 +136,13 @@ def test_harmonics(client, walk, walk_json):
     assert body["channels"] == list(walk.channels)
     assert len(body["explained_variance"]) == walk.n_channels
     assert len(body["times_s"]) <= 40
-    # The endpoint only translates: the core's own answer, through JSON.
-    from motioncore.harmonics import decompose_harmonics
+    # The endpoint only translates: the core's own answer (the pose signals'
+    # decomposition, issue 12), through JSON, and what each row holds.
+    from motioncore.filters import decompose_pose_signals
 
-    assert body == _json_roundtrip(decompose_harmonics(walk, n_partials=3).to_dict(max_frames=40))
+    decomposition, units = decompose_pose_signals(walk, n_partials=3)
+    expected = {**decomposition.to_dict(max_frames=40), "signals": "pose", "signal_units": list(units)}
+    assert body == _json_roundtrip(expected)
     summary = client.post("/v1/harmonics", json={"motion": walk_json, "include_series": False}).json()
     assert "amplitudes" not in summary
     assert_problem(client.post("/v1/harmonics", json={"motion": walk_json, "n_partials": 0}), 422)
