@@ -490,3 +490,17 @@ def test_retime_loop_keeps_each_channels_amplitude(factor):
     assert np.abs(y[:, 0] - x[:, 0]).max() < 1e-9
     ratio = y.std(axis=1) / x.std(axis=1)
     assert np.all(np.abs(ratio - 1.0) < 0.06)
+
+
+def test_retime_loop_keeps_a_rates_mean():
+    # A rate (the root's turning, pose_signals) whose level drifts over the
+    # clip: the loop closes the drift, and must keep its mean, or the
+    # integrated heading turns off. A ramp closing moved it by half the drift.
+    n = 720
+    t = np.arange(n) / FPS
+    rate = 20.0 + 5.0 * np.sin(2 * np.pi * 1.1 * t) + 4.0 * t / t[-1]
+    for n_out in (540, 1080, 2376):
+        y = retime_harmonic(rate[None], fps=FPS, n_frames_out=n_out, loop=True, carry_drift=False)[0]
+        assert abs(y.mean() - rate.mean()) < 0.5, n_out  # the ramp: 2.0 (half the drift of 4)
+        assert abs(y[0] - rate[0]) < 1e-9
+        assert abs(y[-1] - y[0]) <= 1.05 * np.abs(np.diff(y)).max()
