@@ -8,9 +8,12 @@ Prints throughput and p50/p99 latency for each line, with its baseline beside it
 1. ``GET /healthz`` (idle) — the floor of one HTTP round trip;
 2. ceiling — ``POST /_bench/ceiling``: the same request body as line 4, parsed
    with orjson, answered with a precomputed answer of the same size (line 4's
-   own response, primed once and re-encoded with orjson on every call), so the
-   cost of HTTP + JSON alone is known. The route exists only in this script's
-   server process (it wraps ``create_app``), never in the real app;
+   own response, primed once and re-encoded with orjson on every call: the
+   same bytes and the same encode time as the real route's NumPy form), both
+   in one worker-thread hop as the real route does them, through the same
+   middleware stack, so the cost of HTTP + JSON alone is known. The route
+   exists only in this script's server process (it wraps ``create_app``),
+   never in the real app;
 3. service floor — ``POST /_bench/service-floor``: the retime endpoint's own
    handler (the same body read, JSON decode, motion validation, params and
    limits, thread hop, report and JSON answer; checked to answer the same bytes)
@@ -86,6 +89,7 @@ BIG_BVH = "cmu_01_01_hops.bvh"
 
 def _bench_app(data_dir: str, workers: int) -> Any:
     """The real app plus two bench-only routes (this process only)."""
+    import anyio.to_thread
     from starlette.requests import Request
     from starlette.responses import Response
     from starlette.routing import Route
@@ -104,10 +108,18 @@ def _bench_app(data_dir: str, workers: int) -> Any:
         return Response(status_code=204)
 
     async def ceiling(request: Request) -> Response:
-        orjson.loads(await request.body())  # the request's JSON cost
-        return Response(orjson.dumps(primed[request.query_params.get("slot", "")],
-                                     option=orjson.OPT_SERIALIZE_NUMPY),
-                        media_type="application/json")
+        body = await request.body()
+        answer = primed[request.query_params.get("slot", "")]
+
+        def work() -> bytes:
+            orjson.loads(body)  # the request's JSON cost
+            return orjson.dumps(answer, option=orjson.OPT_SERIALIZE_NUMPY)
+
+        # The JSON work in one worker-thread hop under the app's compute limiter,
+        # as the operation endpoints do it: on the event loop it stalled the other
+        # connection's I/O, and the ceiling measured 4-7% lower than this.
+        out = await anyio.to_thread.run_sync(work, limiter=request.app.state.compute_limiter)
+        return Response(out, media_type="application/json")
 
     # The service floor: the real retime endpoint (the same handler: body read,
     # JSON decode, the motion's validation, params, limits, the thread hop, the
