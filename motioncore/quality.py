@@ -120,24 +120,14 @@ class YinEstimate:
 
 
 def _detrend_linear(x: np.ndarray) -> np.ndarray:
+    """Each row minus its least-squares line."""
     n = x.shape[-1]
+    out = x - x.mean(axis=-1, keepdims=True)
     if n < 2:
-        return x - x.mean(axis=-1, keepdims=True)
-    t, tt = _centred_times(n)
-    slope = (x @ t) / tt
-    # x.mean's arithmetic (a sum, then / n) without its wrapper: the same numbers.
-    out = x - np.add.reduce(x, axis=-1, keepdims=True) / n
-    out -= slope[:, None] * t
-    return out
-
-
-@lru_cache(maxsize=64)
-def _centred_times(n: int) -> tuple[np.ndarray, float]:
-    """Frame times centred on the clip's middle, and their sum of squares
-    (one per length; the report detrends twelve rows on every retime)."""
+        return out
     t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
-    t.setflags(write=False)
-    return t, float(t @ t)
+    out -= ((x @ t) / (t @ t))[:, None] * t
+    return out
 
 
 def yin_period(
@@ -189,7 +179,7 @@ def yin_period(
     d -= 2.0 * acf
     np.maximum(d, 0.0, out=d)
     d /= n - taus
-    scale = np.maximum.reduce(np.abs(xs), axis=-1)
+    scale = np.abs(xs).max(axis=-1)
     cum = np.cumsum(d[:, 1:], axis=-1)
     dn = np.empty_like(d)
     dn[:, 0] = 1.0
@@ -224,8 +214,7 @@ def yin_period(
     denom = a - 2.0 * b + cc
     shift = np.zeros(n_ch)  # 0 where the parabola does not open upwards
     np.divide(0.5 * (a - cc), denom, out=shift, where=denom > 0)
-    # np.clip(shift, -1, 1)'s values (NaN stays NaN) without its wrapper.
-    periods = np.where(keep, t + np.minimum(np.maximum(shift, -1.0), 1.0), np.nan)
+    periods = np.where(keep, t + np.clip(shift, -1.0, 1.0), np.nan)
     return YinEstimate(periods, aper)
 
 
@@ -359,41 +348,60 @@ def _hann_periodic(n: int) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
 
 
-def welch_power(x: object, *, nperseg: int, max_segments: int | None = None) -> np.ndarray:
+def welch_power(
+    x: object, *, nperseg: int, max_segments: int | None = None, period_frames: int | None = None
+) -> np.ndarray:
     """Welch power spectral density per channel, in (value units)² per (cycle/frame).
 
     The same estimate as ``scipy.signal.welch(x, nperseg=nperseg)`` (periodic
     Hann window, 50% overlap, each segment's mean removed, one-sided density),
-    computed in one batched FFT over channel chunks so its memory stays a
+    computed in batched FFTs over channel chunks so its memory stays a
     fraction of the input's. ``max_segments`` keeps at most that many segments,
     evenly spread over the clip (a cheaper estimate of the same spectrum).
+
+    ``period_frames``: ``x`` is exactly periodic with this many frames
+    (``x[:, t + P] == x[:, t]``: a cycle laid end to end). Segments whose
+    starts differ by a multiple of it hold the same numbers, so each distinct
+    one is transformed once and weighted by how often it occurs: the same
+    mean, up to the rounding of the last bits.
 
     x [shape=(n_channels, n_frames)], n_frames ≥ nperseg ≥ 4 →
     np.ndarray [shape=(n_channels, nperseg // 2 + 1)].
     """
     x2 = _as_2d(x, "x")
     seg = int(nperseg)
-    n = x2.shape[-1]
-    if seg < 4 or seg > n:
-        raise ParameterError(f"nperseg must be in [4, {n}], got {nperseg!r}", parameter="nperseg")
-    hop = seg - seg // 2  # scipy's default overlap is nperseg // 2
-    starts = hop * np.arange(1 + (n - seg) // hop)
-    if max_segments is not None and starts.size > max_segments:
-        starts = starts[np.round(np.linspace(0, starts.size - 1, int(max_segments))).astype(int)]
-    window = _hann_periodic(seg)
-    scale = 1.0 / np.sum(window**2)
+    if seg < 4 or seg > x2.shape[-1]:
+        raise ParameterError(f"nperseg must be in [4, {x2.shape[-1]}], got {nperseg!r}", parameter="nperseg")
+    return _welch(x2, seg, max_segments, period_frames)
+
+
+# Elements (channels × segments × nperseg) transformed at once: small enough
+# to stay in cache (measured: 2^15 is ~1.7× faster than 2^20 on a
+# 96 × (120 + 444)-frame pair), large enough to batch.
+_WELCH_BATCH = 1 << 15
+
+
+def _welch(x2: np.ndarray, seg: int, max_segments: int | None = None,
+           period_frames: int | None = None) -> np.ndarray:
+    """:func:`welch_power` of a checked float64 (n_channels, n_frames ≥ seg) array."""
+    starts = _segment_starts(x2.shape[-1], seg, max_segments)
+    counts = None
+    if period_frames is not None and period_frames > 0:
+        _, first, counts = np.unique(starts % int(period_frames), return_index=True,
+                                          return_counts=True)
+        starts = starts[first]
+    window, density = _welch_weights(seg)
     view = np.lib.stride_tricks.sliding_window_view(x2, seg, axis=-1)
     out = np.empty((x2.shape[0], seg // 2 + 1))
-    for lo in range(0, x2.shape[0], 16):
-        segs = view[lo : lo + 16, starts, :]  # a copy: (c, n_seg, seg)
-        segs = (segs - segs.mean(axis=-1, keepdims=True)) * window
+    chunk = max(1, _WELCH_BATCH // (starts.size * seg))
+    for lo in range(0, x2.shape[0], chunk):
+        segs = view[lo : lo + chunk, starts]  # a copy: (c, n_segments, seg)
+        segs -= segs.mean(axis=-1, keepdims=True)
+        segs *= window
         spec = scipy.fft.rfft(segs, axis=-1)
-        power = (spec.real**2 + spec.imag**2).mean(axis=1) * scale
-        if seg % 2:
-            power[:, 1:] *= 2.0
-        else:
-            power[:, 1:-1] *= 2.0
-        out[lo : lo + 16] = power
+        power = spec.real**2 + spec.imag**2
+        mean = power.mean(axis=1) if counts is None else np.average(power, axis=1, weights=counts)
+        out[lo : lo + chunk] = mean * density
     return out
 
 
@@ -405,99 +413,11 @@ def _segment_starts(n: int, seg: int, max_segments: int | None) -> np.ndarray:
     return starts
 
 
-# Elements (channels × segments × nperseg) transformed at once by
-# welch_power_pair: small enough to stay in cache (measured: 2^15 is ~1.7×
-# faster than 2^20 on a 96 × (120 + 444)-frame pair), large enough to batch.
-_PAIR_BATCH = 1 << 15
-
-
-def welch_power_pair(
-    x2: np.ndarray, y2: np.ndarray, *, nperseg: int, max_segments: int | None = None,
-    y_period: int | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`welch_power` of ``x2`` and of ``y2`` (same channels, any lengths ≥
-    ``nperseg``), with the segments of both in one batched FFT.
-
-    For a caller that has already checked its arrays (float64, 2-D, the same
-    number of rows): nothing is validated here. The values are welch_power's
-    (each spectrum is the mean over its own segments).
-
-    ``y_period``: the caller guarantees ``y2[:, t + y_period] == y2[:, t]``
-    exactly (a cycle laid end to end). Segments of ``y2`` whose starts differ
-    by a multiple of it hold the same numbers, so each distinct one is
-    transformed once and weighted by how often it occurs: the same mean, up to
-    the rounding of the last bits.
-
-    → (px, py), each [shape=(n_channels, nperseg // 2 + 1)].
-    """
-    seg = int(nperseg)
-    sx = _segment_starts(x2.shape[-1], seg, max_segments)
-    sy = _segment_starts(y2.shape[-1], seg, max_segments)
-    counts = None
-    if y_period is not None and int(y_period) > 0:
-        # The first start of each phase (mod the period), and how often it occurs.
-        first: dict[int, int] = {}
-        seen: dict[int, int] = {}
-        for start in sy.tolist():
-            phase = start % int(y_period)
-            first.setdefault(phase, start)
-            seen[phase] = seen.get(phase, 0) + 1
-        if len(first) < sy.size:
-            sy = np.array(list(first.values()), dtype=sy.dtype)
-            counts = np.array(list(seen.values()), dtype=np.float64)
-    window, density = _welch_weights(seg)
-    n_ch = x2.shape[0]
-    px = np.empty((n_ch, seg // 2 + 1))
-    py = np.empty((n_ch, seg // 2 + 1))
-    per_row = (sx.size + sy.size) * seg
-    # Chunks of about _PAIR_BATCH elements, of equal size (no small remainder).
-    n_chunks = max(1, round(n_ch * per_row / _PAIR_BATCH))
-    chunk = max(1, -(-n_ch // n_chunks))
-    n_sx = sx.size
-    starts = sx.tolist() + sy.tolist()
-    # The weighted mean's divisor, as welch_power's mean over segments.
-    y_density = density if counts is None else density / counts.sum()
-    for lo in range(0, n_ch, chunk):
-        # The segments as slices, stacked on a new axis (a copy: (c, n_seg, seg)).
-        rows = slice(lo, lo + chunk)
-        segs = np.stack([x2[rows, a : a + seg] for a in starts[:n_sx]]
-                        + [y2[rows, a : a + seg] for a in starts[n_sx:]], axis=1)
-        # Each segment's mean as np.mean computes it (a sum, then / count).
-        mean = np.add.reduce(segs, axis=-1, keepdims=True)
-        mean /= seg
-        segs -= mean
-        segs *= window
-        spec = scipy.fft.rfft(segs, axis=-1)
-        # re² + im², squaring in place in the spectrum's own memory (one
-        # temporary fewer than spec.real**2 + spec.imag**2, the same numbers).
-        re, im = spec.real, spec.imag
-        np.multiply(re, re, out=re)
-        np.multiply(im, im, out=im)
-        power = re + im
-        # The mean over segments (over one, that segment: exactly it), then
-        # the density's scale (see _welch_weights).
-        if n_sx == 1:
-            p = power[:, 0]
-        else:
-            p = np.add.reduce(power[:, :n_sx], axis=1)
-            p /= n_sx
-        np.multiply(p, density, out=px[rows])
-        if counts is None:
-            p = np.add.reduce(power[:, n_sx:], axis=1)
-            p /= sy.size
-        else:
-            p = np.einsum("csf,s->cf", power[:, n_sx:], counts)
-        np.multiply(p, y_density, out=py[rows])
-    return px, py
-
-
 @lru_cache(maxsize=32)
 def _welch_weights(seg: int) -> tuple[np.ndarray, np.ndarray]:
     """The periodic Hann window of ``seg`` samples and the one-sided density
     scale per frequency bin (``1 / Σ window²``, doubled except at 0 and at
-    Nyquist), both read-only; built once per length (the report asks on
-    every retime). Doubling the scale instead of the power is exact: the
-    same numbers as scaling and then doubling."""
+    Nyquist), both read-only."""
     window = _hann_periodic(seg)
     density = np.full(seg // 2 + 1, 1.0 / np.sum(window**2))
     if seg % 2:
@@ -518,45 +438,35 @@ def _welch_pair(
         raise ParameterError(f"clips too short for a spectrum: {n} frames", parameter="x")
     # One segment length for both, so both spectra sit on the same frequency grid
     # (cycles per frame) whatever the clip lengths.
-    return (welch_power(x2, nperseg=seg, max_segments=max_segments),
-            welch_power(y2, nperseg=seg, max_segments=max_segments))
+    return _welch(x2, seg, max_segments), _welch(y2, seg, max_segments)
 
 
-def _distance_from_power(x2: np.ndarray, px: np.ndarray, py: np.ndarray,
-                         moving: np.ndarray | None = None) -> np.ndarray:
-    """``moving``: the flat test of ``x2``'s rows below, when the caller has it."""
+def _moving(x2: np.ndarray) -> np.ndarray:
+    """Whether each row's range is above the flat threshold (:func:`_ratio`'s)."""
+    return np.ptp(x2, axis=-1) > _FLAT * (np.abs(x2).max(axis=-1) + 1.0)
+
+
+def _distance_from_power(px: np.ndarray, py: np.ndarray, moving: np.ndarray) -> np.ndarray:
+    """:func:`spectral_distance` from the two Welch estimates; NaN where the
+    input row is flat (``moving`` False) or either spectrum is zero."""
     ax, ay = np.sqrt(px), np.sqrt(py)
-    # np.linalg.norm's and np.sum's arithmetic (sqrt of the summed squares;
-    # the summed products) without their wrappers: the same numbers.
-    nx = np.sqrt(np.add.reduce(ax * ax, axis=-1))
-    ny = np.sqrt(np.add.reduce(ay * ay, axis=-1))
-    dot = np.add.reduce(ax * ay, axis=-1)
-    if moving is None:
-        moving = np.ptp(x2, axis=-1) > _FLAT * (np.abs(x2).max(axis=-1) + 1)
+    nx, ny = np.linalg.norm(ax, axis=-1), np.linalg.norm(ay, axis=-1)
     ok = (nx > 0) & (ny > 0) & moving
-    if ok.all():  # the usual case: no gathers
-        return np.maximum(1.0 - dot / (nx * ny), 0.0)
-    out = np.full(x2.shape[0], np.nan)
-    out[ok] = np.maximum(1.0 - dot[ok] / (nx[ok] * ny[ok]), 0.0)
+    out = np.full(px.shape[0], np.nan)
+    out[ok] = np.maximum(1.0 - np.sum(ax[ok] * ay[ok], axis=-1) / (nx[ok] * ny[ok]), 0.0)
     return out
 
 
 def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
-    # The sums as ndarray.sum computes them, without its wrapper (each ufunc
-    # call here is a few microseconds, on every retime).
-    tx, ty = np.add.reduce(px, axis=-1), np.add.reduce(py, axis=-1)
+    """:func:`npss` from the two Welch estimates."""
+    tx, ty = px.sum(axis=-1), py.sum(axis=-1)
     ok = (tx > 0) & (ty > 0)
     if not ok.any():
         return float("nan")
-    if ok.all():  # the usual case: no gathers
-        ok = slice(None)
     cx = np.cumsum(px[ok] / tx[ok, None], axis=-1)
     cy = np.cumsum(py[ok] / ty[ok, None], axis=-1)
-    cx -= cy
-    emd = np.add.reduce(np.abs(cx, out=cx), axis=-1)
-    weights = tx[ok]
-    # np.average's arithmetic.
-    return float(np.add.reduce(emd * weights) / np.add.reduce(weights))
+    emd = np.abs(cx - cy).sum(axis=-1)
+    return float(np.average(emd, weights=tx[ok]))
 
 
 def spectral_distance(
@@ -572,7 +482,7 @@ def spectral_distance(
     """
     x2, y2 = _pair(x, y)
     px, py = _welch_pair(x2, y2, nperseg, max_segments)
-    return _distance_from_power(x2, px, py)
+    return _distance_from_power(px, py, _moving(x2))
 
 
 def npss(
@@ -599,7 +509,7 @@ def spectral_figures(
     """``(spectral_distance per channel, npss)`` from one pair of Welch estimates."""
     x2, y2 = _pair(x, y)
     px, py = _welch_pair(x2, y2, nperseg, max_segments)
-    return _distance_from_power(x2, px, py), _npss_from_power(px, py)
+    return _distance_from_power(px, py, _moving(x2)), _npss_from_power(px, py)
 
 
 # ---------------------------------------------------------------------------
@@ -748,10 +658,10 @@ def summarize(values: object) -> dict[str, float]:
     v = v[np.isfinite(v)]  # a copy: sorted in place below
     if v.size == 0:
         return {"median": float("nan"), "p90": float("nan"), "max": float("nan"), "n": 0}
-    # One sort and numpy's default ("linear") quantile by hand: the report
-    # summarizes ten figures on every retime call, and np.percentile's
-    # general machinery costs more than the sort of a few hundred values.
-    # The arithmetic on Python floats is numpy's on float64 scalars.
+    # numpy's default ("linear") quantile by hand, after one sort: np.quantile
+    # costs about 70 µs a call against 7 here, and the report summarizes seven
+    # figures on every retime, 0.45 ms of a warm walk request's ~9 ms (measured
+    # by the issue-13 rule, >= 5% end to end: kept).
     v.sort()
     s = v.tolist()
     n = len(s)

@@ -95,6 +95,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -139,8 +140,12 @@ _PACE_CYCLES = 6.0
 _PACE_MAX_CONFIDENCE = 0.95
 # The report measures about this many output samples at most (see _measure).
 _MEASURE_SAMPLES = 250_000
-# Report: YIN period check on at most this many channels (the most energetic).
+# Report: YIN period check on at most this many channels (the most energetic),
+# over a centred window of at least this many frames (or six cycles).
 _PERIOD_CHECK_CHANNELS = 6
+_PERIOD_WINDOW = 1024
+# Report: Welch estimates over at most this many segments.
+_WELCH_SEGMENTS = 32
 
 
 def _json(v: float | None) -> float | None:
@@ -788,9 +793,65 @@ def _border_frames(plan: _Plan, n_out: int) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # quality
 # ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class _InputFigures:
+    """The input side of the quality report: everything :func:`_measure` takes
+    from the input's signals ``x`` [shape=(n_channels, n_frames)] whatever the
+    output is. A :class:`RetimePlan` keeps it (issue 14), so a request measures
+    only its output. Per-channel arrays are over all channels; ``energy`` and
+    ``spectra`` are over ``rows``."""
+
+    x: np.ndarray
+    lo: np.ndarray  # the range of each channel
+    hi: np.ndarray
+    floor: np.ndarray  # the flat threshold of every ratio: _FLAT · (max |x| + 1)
+    moving: np.ndarray  # bool: the range is above the floor
+    rows: np.ndarray  # the channels measured: the moving ones (all, when none moves)
+    step: np.ndarray  # max |Δx| of each channel
+    acc: np.ndarray  # max |Δ²x| of each channel
+    energy: np.ndarray  # the variance of each of rows
+    seg: int  # the Welch segment length of spectra: min(n_frames, 256)
+    spectra: np.ndarray | None  # Welch power of x[rows] (None: fewer than 4 frames)
+    # YIN periods of the most energetic rows over the whole clip (the window an
+    # output at least as long uses, up to 1024 frames), or None.
+    top: np.ndarray | None
+    periods: np.ndarray | None
+
+
+def _measure_input(x: np.ndarray) -> _InputFigures:
+    """The input side of :func:`_measure` (see :class:`_InputFigures`)."""
+    lo, hi = x.min(axis=1), x.max(axis=1)
+    floor = _q._FLAT * (np.maximum(np.abs(lo), np.abs(hi)) + 1.0)
+    moving = (hi - lo) > floor
+    rows = np.flatnonzero(moving) if moving.any() else np.arange(x.shape[0])
+    n = x.shape[1]
+    step, acc = np.zeros(x.shape[0]), np.zeros(x.shape[0])
+    chunk = _chunk_channels(n)  # the differences' temporaries stay a fraction of x
+    for c in range(0, x.shape[0], chunk):
+        d1 = np.diff(x[c : c + chunk], axis=1)
+        step[c : c + chunk] = _row_max(np.abs(d1))
+        acc[c : c + chunk] = _row_max(np.abs(np.diff(d1, axis=1)))
+    energy = x[rows].var(axis=1)
+    seg = min(n, 256)
+    spectra = _q._welch(x[rows], seg, _WELCH_SEGMENTS) if n >= 4 else None
+    top = periods = None
+    if 8 <= n <= _PERIOD_WINDOW:
+        top = _most_energetic(rows, energy)
+        periods = _q.yin_period(x[top], max_period=n / 2.0).period_frames
+    return _InputFigures(x=x, lo=lo, hi=hi, floor=floor, moving=moving, rows=rows, step=step,
+                         acc=acc, energy=energy, seg=seg, spectra=spectra, top=top, periods=periods)
+
+
+def _most_energetic(rows: np.ndarray, energy: np.ndarray) -> np.ndarray:
+    """The (at most six) rows of the largest variance, largest first."""
+    return rows[np.argsort(energy)[::-1][:_PERIOD_CHECK_CHANNELS]]
+
+
 def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
-             y_period: int | None = None) -> RetimeQuality:
-    """Cheap figures of the output, computed over channel chunks (bounded memory).
+             y_period: int | None = None, reference: _InputFigures | None = None) -> RetimeQuality:
+    """The output side of the quality report: the figures of ``y`` against
+    the input's (``reference``, from the RetimePlan; measured here from ``x``
+    when not given), computed over channel chunks (bounded memory).
 
     ``y_period``: the output is exactly periodic with this many frames
     (``y[:, t + P] == y[:, t]``: a one-cycle clip laid end to end). Its steps,
@@ -800,128 +861,104 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
     of the output with itself shifted by P): an output that is not periodic
     after all is measured plainly.
     """
-    if y_period is not None and (y_period < 1 or (y.shape[1] > y_period and not np.equal(
-            y[:, y_period:], y[:, : y.shape[1] - y_period]).all())):
-        y_period = None
-    # The input's range per channel, once: the flat test (np.ptp), the largest
-    # |value| (max(|min|, |max|), the same number as np.abs(x).max) and the
-    # overshoot's bounds all come from it; and so does the flat threshold of
-    # every ratio below (quality._ratio's, _FLAT · (largest |value| + 1)).
-    x_lo, x_hi = np.minimum.reduce(x, axis=1), np.maximum.reduce(x, axis=1)
-    floor = np.maximum(np.abs(x_lo), np.abs(x_hi))
-    floor += 1.0
-    floor *= _q._FLAT
-    moving = (x_hi - x_lo) > floor
-    ok = moving.nonzero()[0]  # np.flatnonzero without its wrapper
-    if ok.size == 0:
-        ok = np.arange(x.shape[0])
+    ref = reference if reference is not None else _measure_input(x)
     n_x, n_y = x.shape[1], y.shape[1]
+    if y_period is not None and (y_period < 1 or (n_y > y_period and not np.array_equal(
+            y[:, y_period:], y[:, : n_y - y_period]))):
+        y_period = None
+    rows, pick = ref.rows, slice(None)
     budget = max(8, _MEASURE_SAMPLES // max(n_y, 1))
-    if ok.size > budget:
-        # A long clip: an evenly spread subset of the channels (the report runs
-        # on every call); the figures' "n" says how many were measured.
-        ok = ok[np.round(np.linspace(0, ok.size - 1, budget)).astype(np.intp)]
+    if rows.size > budget:
+        # A long output: an evenly spread subset of the channels (the report
+        # runs on every call); the figures' "n" says how many were measured.
+        pick = np.round(np.linspace(0, rows.size - 1, budget)).astype(np.intp)
+        rows = rows[pick]
     borders = _border_frames(plan, n_y) if plan is not None and n_y > 2 else None
-    spectra = min(n_x, n_y) >= 4
-    names = ["jump", "acc", "jump_b", "acc_b", "over", "dist", "seam_step", "seam_vel"]
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in names}
-    power_x: list[np.ndarray] = []
-    power_y: list[np.ndarray] = []
     seg = min(n_x, n_y, 256)
-    chunk = _chunk_channels(max(n_x, n_y))
-    for lo in range(0, ok.size, chunk):
-        rows = ok[lo : lo + chunk]
-        sel = _row_selector(rows)  # a view when contiguous (read only here)
-        xs, ys = x[sel], y[sel]
+    spectra = None
+    if seg >= 4:
+        spectra = ref.spectra[pick] if seg == ref.seg else _q._welch(x[rows], seg, _WELCH_SEGMENTS)
+    figures = _output_figures(ref, y, rows, spectra, seg, borders, loop, y_period)
+    return RetimeQuality(
+        period_change=_stats(_period_change(ref, y, rows, ref.energy[pick], plan)),
+        jump_ratio=_stats(figures["jump"]),
+        acceleration_ratio=_stats(figures["acc"]),
+        jump_ratio_at_borders=None if borders is None else _stats(figures["jump_b"]),
+        acceleration_ratio_at_borders=None if borders is None else _stats(figures["acc_b"]),
+        seam_step_ratio=_stats(figures["seam_step"]) if loop else None,
+        seam_velocity_change_ratio=_stats(figures["seam_vel"]) if loop else None,
+        overshoot=_stats(figures["over"]),
+        spectral_distance=_stats(figures["dist"]),
+        npss=(float("nan") if spectra is None
+              else _q._npss_from_power(spectra, figures["power_y"])),
+    )
+
+
+def _output_figures(ref: _InputFigures, y: np.ndarray, rows: np.ndarray, spectra: np.ndarray | None,
+                    seg: int, borders: np.ndarray | None, loop: bool, y_period: int | None
+                    ) -> dict[str, np.ndarray]:
+    """The per-channel figures of ``y``'s ``rows`` (steps, kinks, range,
+    spectrum, seam), over chunks of channels; an empty figure is one NaN."""
+    n_y = y.shape[1]
+    parts: dict[str, list[np.ndarray]] = {}
+    chunk = _chunk_channels(n_y)
+    for c in range(0, rows.size, chunk):
+        sel = rows[c : c + chunk]
+        ys = y[sel]
         # The frames whose steps, second differences and range are the whole output's.
         yc = ys[:, : y_period + 2] if y_period and borders is None and n_y >= y_period + 2 else ys
-        # The ratios of quality.jump_ratio / acceleration_ratio, with each
-        # difference taken once (this runs on every call), as np.diff's
-        # subtractions without its wrapper.
-        flat_at = floor[sel]
-        dx = xs[:, 1:] - xs[:, :-1]
-        dy = yc[:, 1:] - yc[:, :-1]
-        d2x = dx[:, 1:] - dx[:, :-1]
-        d2y = dy[:, 1:] - dy[:, :-1]
-        for d in (dx, dy, d2x, d2y):
-            np.abs(d, out=d)
-        step_x, acc_x = _row_max(dx), _row_max(d2x)
-        parts["jump"].append(_q._ratio_over(_row_max(dy), step_x, flat_at))
-        parts["acc"].append(_q._ratio_over(_row_max(d2y), acc_x, flat_at))
+        d1 = np.diff(yc, axis=1)
+        d2 = np.abs(np.diff(d1, axis=1))
+        d1 = np.abs(d1)
+        step, acc, floor = ref.step[sel], ref.acc[sel], ref.floor[sel]
+        figures = {"jump": _q._ratio_over(_row_max(d1), step, floor),
+                   "acc": _q._ratio_over(_row_max(d2), acc, floor),
+                   "over": _q._overshoot_of_range(ref.lo[sel], ref.hi[sel], yc, floor)}
         if borders is not None:
-            b1 = borders[borders < dy.shape[1]]
-            b2 = borders[borders < d2y.shape[1]]
-            parts["jump_b"].append(_q._ratio_over(_row_max(dy[:, b1]), step_x, flat_at))
-            parts["acc_b"].append(_q._ratio_over(_row_max(d2y[:, b2]), acc_x, flat_at))
-        del dx, dy, d2x, d2y
-        parts["over"].append(_q._overshoot_of_range(x_lo[sel], x_hi[sel], yc, flat_at))
-        if spectra:
-            # At most 32 Welch segments: the report runs on every call.
-            # One batched FFT over the segments of both (the same values).
-            px, py = _q.welch_power_pair(xs, ys, nperseg=seg, max_segments=32, y_period=y_period)
-            parts["dist"].append(_q._distance_from_power(xs, px, py, moving=moving[sel]))
-            power_x.append(px)
-            power_y.append(py)
+            figures["jump_b"] = _q._ratio_over(_row_max(d1[:, borders[borders < d1.shape[1]]]), step, floor)
+            figures["acc_b"] = _q._ratio_over(_row_max(d2[:, borders[borders < d2.shape[1]]]), acc, floor)
+        if spectra is not None:
+            py = _q._welch(ys, seg, _WELCH_SEGMENTS, y_period)
+            figures["power_y"] = py
+            figures["dist"] = _q._distance_from_power(spectra[c : c + chunk], py, ref.moving[sel])
         if loop and n_y >= 3:
             seam = _q.loop_seam(ys)
-            parts["seam_step"].append(seam.step_ratio)
-            parts["seam_vel"].append(seam.velocity_change_ratio)
+            figures["seam_step"], figures["seam_vel"] = seam.step_ratio, seam.velocity_change_ratio
+        for key, value in figures.items():
+            parts.setdefault(key, []).append(value)
+    out = {key: np.concatenate(values) for key, values in parts.items()}
+    for key in ("jump", "acc", "over", "dist", "jump_b", "acc_b", "seam_step", "seam_vel"):
+        out.setdefault(key, np.full(1, np.nan))
+    return out
 
-    def cat(key: str) -> np.ndarray:
-        return _joined(parts[key]) if parts[key] else np.full(1, np.nan)
 
-    if n_x >= 8 and n_y >= 8:
-        energy = _row_variance(x[_row_selector(ok)])
-        top = ok[np.argsort(energy)[::-1][:_PERIOD_CHECK_CHANNELS]]
-        # YIN on a centred window of the same length in both (at least 1024
-        # frames, or six cycles): the estimate needs a few cycles, not all of a
-        # long clip, and the centre of the output is retimed content, not the
-        # verbatim start.
-        width = min(n_x, n_y)
-        if plan is not None:
-            width = min(width, max(1024, int(6 * plan.block_length / plan.warp_ratio)))
-        ax, ay = (n_x - width) // 2, (n_y - width) // 2
-        period_change = _q.period_error(x[top, ax : ax + width], y[top, ay : ay + width])
+def _period_change(ref: _InputFigures, y: np.ndarray, rows: np.ndarray, energy: np.ndarray,
+                   plan: _Plan | None) -> np.ndarray:
+    """YIN period of the output over the input's, minus 1, on the most
+    energetic of ``rows``, over a centred window of the same length in both
+    (at least 1024 frames, or six cycles: the estimate needs a few cycles, not
+    all of a long clip, and the centre of the output is retimed content, not
+    the verbatim start); one NaN for a clip under 8 frames."""
+    x = ref.x
+    n_x, n_y = x.shape[1], y.shape[1]
+    if n_x < 8 or n_y < 8:
+        return np.full(1, np.nan)
+    top = _most_energetic(rows, energy)
+    width = min(n_x, n_y)
+    if plan is not None:
+        width = min(width, max(_PERIOD_WINDOW, int(6 * plan.block_length / plan.warp_ratio)))
+    ax, ay = (n_x - width) // 2, (n_y - width) // 2
+    if width == n_x and ref.periods is not None and np.array_equal(top, ref.top):
+        px = ref.periods  # the plan's: the same window of the same rows
     else:
-        period_change = np.full(1, np.nan)
-    npss = (_q._npss_from_power(_joined(power_x), _joined(power_y))
-            if power_x else float("nan"))
-    return RetimeQuality(
-        period_change=_stats(period_change),
-        jump_ratio=_stats(cat("jump")),
-        acceleration_ratio=_stats(cat("acc")),
-        jump_ratio_at_borders=None if borders is None else _stats(cat("jump_b")),
-        acceleration_ratio_at_borders=None if borders is None else _stats(cat("acc_b")),
-        seam_step_ratio=_stats(cat("seam_step")) if loop else None,
-        seam_velocity_change_ratio=_stats(cat("seam_vel")) if loop else None,
-        overshoot=_stats(cat("over")),
-        spectral_distance=_stats(cat("dist")),
-        npss=npss,
-    )
+        px = _q.yin_period(x[top, ax : ax + width], max_period=width / 2.0).period_frames
+    py = _q.yin_period(y[top, ay : ay + width], max_period=width / 2.0).period_frames
+    return py / px - 1.0
 
 
 def _row_max(a: np.ndarray) -> np.ndarray:
     """The largest value of each row (0 for rows without values: no step, no jump)."""
-    return np.maximum.reduce(a, axis=1) if a.shape[1] else np.zeros(a.shape[0])
-
-
-def _row_variance(a: np.ndarray) -> np.ndarray:
-    """``a.var(axis=1)``, by its own arithmetic (the mean as a sum / count, the
-    squared deviations summed / count) without np.var's wrapper: the same
-    numbers, so the energy ranking picks the same channels."""
-    n = a.shape[1]
-    mean = np.add.reduce(a, axis=1, keepdims=True)
-    mean /= n
-    dev = a - mean
-    np.multiply(dev, dev, out=dev)
-    out = np.add.reduce(dev, axis=1)
-    out /= n
-    return out
-
-
-def _joined(parts: list[np.ndarray]) -> np.ndarray:
-    """The chunks' values as one array (a short clip has one chunk: no copy)."""
-    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+    return a.max(axis=1) if a.shape[1] else np.zeros(a.shape[0])
 
 
 # ---------------------------------------------------------------------------
@@ -963,14 +1000,6 @@ def _detect_pace(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
             replace(p, frame=p.frame * step, period_frames=p.period_frames * step)
             for p in analysis.track))
     return _pace_warp(analysis, n, period_frames)
-
-
-def _row_selector(rows: np.ndarray) -> np.ndarray | slice:
-    """``rows`` (sorted indices) as a slice when they are contiguous (a view,
-    no gather: a skeleton's rotation rows usually are), else as they are."""
-    if rows.size and int(rows[-1]) - int(rows[0]) == rows.size - 1:
-        return slice(int(rows[0]), int(rows[-1]) + 1)
-    return rows
 
 
 # ---------------------------------------------------------------------------
@@ -1481,7 +1510,7 @@ def retime(
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
     y_period = d.seam_period if d.path == "tile" and not loop else None
-    quality = _measure(sig.x, y, d.plan, loop, y_period=y_period) if measure else None
+    quality = _measure(sig.x, y, d.plan, loop, y_period, plan.input_figures) if measure else None
     scale = _rate_scale(d, n, n_out, loop)
     if sig.pose is not None and scale != 1.0:
         y[sig.pose.rate_rows] *= scale
@@ -1521,8 +1550,9 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
 class RetimePlan:
     """The length-independent part of :func:`retime` for one motion (issue 14):
     its continuous signals, its cycle and whether it walks (the period track
-    on first use). Made by :func:`prepare_retime`; pass it as ``retime(...,
-    plan=plan)`` for any factor, length, loop or not."""
+    on first use), and the input side of the quality report. Made by
+    :func:`prepare_retime`; pass it as ``retime(..., plan=plan)`` for any
+    factor, length, loop or not."""
 
     raw: np.ndarray
     fps: float
@@ -1530,6 +1560,11 @@ class RetimePlan:
     groups: Mapping[str, Sequence[str]] | None
     signals: _Signals
     analysis: _Analysis
+
+    @cached_property
+    def input_figures(self) -> _InputFigures:
+        """The input side of the quality report (on first use, then kept)."""
+        return _measure_input(self.signals.x)
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
@@ -1548,13 +1583,16 @@ def prepare_retime(
     channels: Sequence[str] | None = None,
 ) -> RetimePlan:
     """The analysis :func:`retime` does whatever the output length: continuous
-    signals, the cycle, the method's evidence. ``retime(m, factor=f, plan=plan)``
-    then runs only the length-dependent stages. Parameters as for :func:`retime`."""
+    signals, the cycle, the method's evidence, and the input side of the
+    quality report. ``retime(m, factor=f, plan=plan)`` then runs only the
+    length-dependent stages. Parameters as for :func:`retime`."""
     if method not in METHODS:
         raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
                              parameter="method")
     raw, fps_v, names, _ = _coerce(data_or_motion, fps, channels)
-    return _prepare(raw, fps_v, names, method, groups)
+    plan = _prepare(raw, fps_v, names, method, groups)
+    plan.input_figures  # noqa: B018 - measured now: a kept plan holds the report's input side
+    return plan
 
 
 def _identity(raw, fps, motion, method, measure) -> RetimeResult:

@@ -110,10 +110,10 @@ def plan_nbytes(plan: Any) -> int:
             stack.extend(obj.values())
         elif isinstance(obj, (list, tuple, set, frozenset)):
             stack.extend(obj)
-        elif is_dataclass(obj):
-            stack.extend(getattr(obj, f.name) for f in fields(obj))
-        elif hasattr(obj, "__dict__"):
+        elif hasattr(obj, "__dict__"):  # a dataclass's fields, and what it keeps on first use
             stack.extend(vars(obj).values())
+        elif is_dataclass(obj):  # slots
+            stack.extend(getattr(obj, f.name) for f in fields(obj))
     return total
 
 

@@ -148,22 +148,22 @@ def test_welch_power_matches_scipy() -> None:
     assert score == pytest.approx(q.npss(x, x[:, ::-1]))
 
 
-def test_welch_power_pair_is_welch_power_of_each(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_welch_power_is_the_same_in_any_channel_chunks(monkeypatch: pytest.MonkeyPatch) -> None:
     import scipy.signal
 
     rng = np.random.default_rng(4)
-    x = rng.standard_normal((5, 120)).cumsum(axis=1)
     y = rng.standard_normal((5, 451)).cumsum(axis=1)
-    # A batch smaller than the channels: the chunked path too.
-    for batch in (q._PAIR_BATCH, 2000):
-        monkeypatch.setattr(q, "_PAIR_BATCH", batch)
-        for seg, cap in ((120, 32), (101, None), (64, 3)):
-            px, py = q.welch_power_pair(x, y, nperseg=seg, max_segments=cap)
-            np.testing.assert_allclose(px, q.welch_power(x, nperseg=seg, max_segments=cap), rtol=1e-12)
-            np.testing.assert_allclose(py, q.welch_power(y, nperseg=seg, max_segments=cap), rtol=1e-12)
-            if cap is None:
-                _, ref = scipy.signal.welch(y, nperseg=seg, axis=-1)
-                np.testing.assert_allclose(py, ref, rtol=1e-10, atol=1e-12)
+    for seg, cap in ((120, 32), (101, None), (64, 3)):
+        whole = q.welch_power(y, nperseg=seg, max_segments=cap)
+        # A batch smaller than the channels: one row per chunk.
+        monkeypatch.setattr(q, "_WELCH_BATCH", 2000)
+        np.testing.assert_allclose(q.welch_power(y, nperseg=seg, max_segments=cap), whole, rtol=1e-12)
+        monkeypatch.undo()
+        _, ref = scipy.signal.welch(y, nperseg=seg, axis=-1)
+        if cap == 3:  # 3 of 13 segments, evenly spread: not scipy's estimate over all of them
+            assert not np.allclose(whole, ref, rtol=1e-6)
+        else:  # cap None, or above the 6 segments there are
+            np.testing.assert_allclose(whole, ref, rtol=1e-10, atol=1e-12)
 
 
 def test_period_error_of_equal_lengths_is_the_ratio_of_the_two_yin_periods() -> None:

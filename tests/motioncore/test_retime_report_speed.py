@@ -78,18 +78,16 @@ def test_yin_period_matches_the_row_by_row_search(seed: int) -> None:
         assert np.array_equal(np.isnan(got.period_frames), np.isnan(want_p))
 
 
-def test_welch_pair_of_a_periodic_output_counts_each_distinct_segment() -> None:
+def test_welch_of_a_periodic_output_counts_each_distinct_segment() -> None:
     rng = np.random.default_rng(3)
     period = 50
-    x = rng.normal(size=(4, 90))
     cycle = rng.normal(size=(4, period))
     y = np.tile(cycle, 9)[:, :437]
-    plain = q.welch_power_pair(x, y, nperseg=64, max_segments=32)
-    periodic = q.welch_power_pair(x, y, nperseg=64, max_segments=32, y_period=period)
-    np.testing.assert_array_equal(periodic[0], plain[0])
-    np.testing.assert_allclose(periodic[1], plain[1], rtol=1e-12)
-    # And both are welch_power's estimate of y.
-    np.testing.assert_allclose(plain[1], q.welch_power(y, nperseg=64, max_segments=32), rtol=1e-12)
+    plain = q.welch_power(y, nperseg=64, max_segments=32)
+    periodic = q.welch_power(y, nperseg=64, max_segments=32, period_frames=period)
+    np.testing.assert_allclose(periodic, plain, rtol=1e-12)
+    # Told a wrong period (the hop: every segment counted as the first), a wrong estimate.
+    assert not np.allclose(q.welch_power(y, nperseg=64, max_segments=32, period_frames=32), plain, rtol=1e-6)
 
 
 @pytest.mark.parametrize("n_out", [37, 122, 444])
@@ -138,3 +136,33 @@ def test_measure_checks_the_period_it_is_told() -> None:
     told = _measure(x, y, None, False, y_period=120).to_dict()
     assert told == plain
     assert plain["jump_ratio"]["max"] > 2.0
+
+
+def test_a_plan_holds_the_input_side_of_the_report(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Issue 14: a request with a plan measures only its output, and answers
+    # exactly what a retime without the plan answers (longer, shorter than the
+    # input and under 256 frames (another Welch segment length), loop).
+    import importlib
+
+    from motioncore.retime import prepare_retime, retime
+
+    retime_module = importlib.import_module("motioncore.retime")  # the package's retime is the function
+
+    rng = np.random.default_rng(2)
+    t = np.arange(400) / 60.0
+    x = np.vstack([a * np.sin(2 * np.pi * t / 1.1 + p) + 0.05 * rng.normal(size=t.size)
+                   for a, p in rng.uniform(0.5, 20.0, size=(9, 2))])
+    plan = prepare_retime(x, fps=60.0)
+    assert plan.input_figures.rows.size == 9 and plan.input_figures.periods is not None
+    cases = [{"frames": 700}, {"frames": 300}, {"frames": 150}, {"factor": 1.6, "loop": True}]
+    expected = [retime(x, fps=60.0, **kw) for kw in cases]
+    measured_inputs = []
+    real = retime_module._measure_input
+    monkeypatch.setattr(retime_module, "_measure_input", lambda a: measured_inputs.append(a) or real(a))
+    for kw, want in zip(cases, expected):
+        got = retime(x, fps=60.0, plan=plan, **kw)
+        assert got.report.to_dict() == want.report.to_dict(), kw
+        assert np.array_equal(got.data, want.data), kw
+    assert measured_inputs == []  # the plan's, every time
+    retime(x, fps=60.0, frames=500)
+    assert len(measured_inputs) == 1  # without a plan, the request measures its input too
