@@ -57,6 +57,7 @@ __all__ = [
     "analysis_cache_scope",
     "CacheStats",
     "analysis_key",
+    "content_digest",
     "plan_nbytes",
     "plan_for_request",
     "decode_stored",
@@ -65,21 +66,27 @@ __all__ = [
 _CURRENT: ContextVar["AnalysisCache | None"] = ContextVar("cadence_analysis_cache", default=None)
 
 
-def analysis_key(motion: Motion, *, method: str, groups: Mapping[str, Sequence[str]] | None) -> str:
-    """The content key of ``motion``'s plan for ``method`` and ``groups`` (hex).
-
-    Everything ``prepare_retime`` reads: the data (bytes and shape, as float64),
-    the channel names, the frame time, the method and the groups (in their
-    given order: the report lists the groups in that order)."""
+def content_digest(motion: Motion) -> str:
+    """SHA-256 (hex) of what ``prepare_retime`` reads of ``motion``: the data
+    (bytes and shape, as float64), the channel names and the frame time."""
     data = np.ascontiguousarray(motion.data, dtype=np.float64)
     # SHA-256: twice blake2b's speed here (CPU SHA extensions: 0.25 ms for a
     # 524-frame walk's 0.4 MB), and no practical collisions (even one would be a
     # 422 from the core's own check, never another motion's answer).
     h = hashlib.sha256()
-    h.update(orjson.dumps([list(data.shape), list(motion.channels), float(motion.frame_time).hex(),
-                           method, groups]))
+    h.update(orjson.dumps([list(data.shape), list(motion.channels), float(motion.frame_time).hex()]))
     h.update(memoryview(data).cast("B"))
     return h.hexdigest()
+
+
+def analysis_key(motion: Motion, *, method: str, groups: Mapping[str, Sequence[str]] | None,
+                 digest: str | None = None) -> str:
+    """The content key of ``motion``'s plan for ``method`` and ``groups`` (hex):
+    its :func:`content_digest` (``digest``, when the caller has it), the method
+    and the groups (in their given order: the report lists the groups in that
+    order)."""
+    content = digest if digest is not None else content_digest(motion)
+    return hashlib.sha256(orjson.dumps([content, method, groups])).hexdigest()
 
 
 def plan_nbytes(plan: Any) -> int:
@@ -118,6 +125,15 @@ def plan_nbytes(plan: Any) -> int:
 
 
 _MOTION = "motion:"  # the key prefix of decoded stored motions (plan keys are hex digests)
+
+
+@dataclass(frozen=True)
+class _Decoded:
+    """A stored motion as the cache keeps it: decoded, with its content digest
+    (so a warm request by id hashes nothing: 0.26 ms of a 524-frame walk)."""
+
+    motion: Motion
+    digest: str
 
 
 @dataclass(frozen=True)
@@ -182,11 +198,14 @@ class AnalysisCache:
             return True
 
     def prepare(self, motion: Motion, *, method: str = "auto",
-                groups: Mapping[str, Sequence[str]] | None = None) -> tuple[RetimePlan, bool]:
+                groups: Mapping[str, Sequence[str]] | None = None,
+                motion_id: str | None = None) -> tuple[RetimePlan, bool]:
         """``(plan, kept)``: the cached plan of ``motion``, or one built now
-        (kept when the cache is on and it fits). Raises what
-        ``prepare_retime`` raises."""
-        key = analysis_key(motion, method=method, groups=groups) if self.enabled else ""
+        (kept when the cache is on and it fits). ``motion_id``: ``motion`` is
+        that stored motion as :meth:`stored_motion` decoded it (its digest is
+        then the one kept with it). Raises what ``prepare_retime`` raises."""
+        key = (analysis_key(motion, method=method, groups=groups, digest=self._digest(motion, motion_id))
+               if self.enabled else "")
         cached = self.get(key) if self.enabled else None
         if cached is not None:
             return cached, True
@@ -194,7 +213,8 @@ class AnalysisCache:
         return built, self.enabled and self.put(key, built)
 
     def plan(self, motion: Motion, *, method: str = "auto",
-             groups: Mapping[str, Sequence[str]] | None = None) -> RetimePlan | None:
+             groups: Mapping[str, Sequence[str]] | None = None,
+             motion_id: str | None = None) -> RetimePlan | None:
         """The plan a request retimes ``motion`` with (cached, or built now and
         kept when it fits); None when the cache is off or the analysis raised:
         then ``retime`` runs its own and raises the error itself (or needs no
@@ -202,7 +222,7 @@ class AnalysisCache:
         if not self.enabled:
             return None
         try:
-            return self.prepare(motion, method=method, groups=groups)[0]
+            return self.prepare(motion, method=method, groups=groups, motion_id=motion_id)[0]
         except Exception:  # noqa: BLE001 - see above: the answer, or the error, is the one without a cache
             return None
 
@@ -213,11 +233,22 @@ class AnalysisCache:
         its server CPU on a 524-frame walk), and the plan built from this very
         Motion is matched by identity."""
         key = _MOTION + stored.motion_id
-        motion = self.get(key)
-        if motion is None:
+        decoded = self.get(key)
+        if decoded is None:
             motion = motion_from_json(orjson.loads(stored.payload))
-            self.put(key, motion)
-        return motion  # type: ignore[return-value]
+            decoded = _Decoded(motion, content_digest(motion))
+            self.put(key, decoded)
+        return decoded.motion
+
+    def _digest(self, motion: Motion, motion_id: str | None) -> str | None:
+        """The digest kept with stored motion ``motion_id``, when ``motion`` is
+        the very object decoded for it (else None: the caller hashes)."""
+        if motion_id is None:
+            return None
+        with self._lock:  # a look, not a use: no hit counted, no reordering
+            entry = self._plans.get(_MOTION + motion_id)
+        decoded = entry[0] if entry is not None else None
+        return decoded.digest if decoded is not None and decoded.motion is motion else None
 
     def clear(self) -> None:
         with self._lock:
@@ -242,14 +273,15 @@ def decode_stored(stored: Any) -> Motion:
     return cache.stored_motion(stored)
 
 
-def plan_for_request(motion: Motion, *, method: str,
-                     groups: Mapping[str, Sequence[str]] | None) -> RetimePlan | None:
-    """The plan for ``motion`` from the cache of the HTTP request being served,
-    or None outside one (CLI, job workers) or when the cache is off."""
+def plan_for_request(motion: Motion, *, method: str, groups: Mapping[str, Sequence[str]] | None,
+                     motion_id: str | None = None) -> RetimePlan | None:
+    """The plan for ``motion`` (stored motion ``motion_id``, when it is one)
+    from the cache of the HTTP request being served, or None outside one (CLI,
+    job workers) or when the cache is off."""
     cache = _CURRENT.get()
     if cache is None:
         return None
-    return cache.plan(motion, method=method, groups=groups)
+    return cache.plan(motion, method=method, groups=groups, motion_id=motion_id)
 
 
 def analyse_upload(cache: AnalysisCache, motion: Motion) -> dict[str, Any]:

@@ -600,7 +600,7 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
 
     # A synchronous request reuses the motion's length-independent analysis
     # (service.analysis_cache; None outside one): the same answer, bit for bit.
-    plan = plan_for_request(motion, method=params.method, groups=params.groups)
+    plan = plan_for_request(motion, method=params.method, groups=params.groups, motion_id=params.motion_id)
     result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
                     method=params.method, loop=params.loop, groups=params.groups, plan=plan)
     _step(progress, 0.9)

@@ -233,6 +233,27 @@ def test_a_stored_motion_is_decoded_once_and_a_deleted_one_is_still_a_404(make_c
         assert gone.status_code == 404 and motion_id in gone.json()["detail"]
 
 
+def test_a_warm_retime_by_id_hashes_nothing_and_inline_shares_its_plan(make_client, multi_cycle_walk,
+                                                                          monkeypatch):
+    # The stored motion's content digest is taken once, when it is decoded;
+    # an inline copy of it is hashed (its content is all the server knows) and
+    # finds the same plan.
+    import service.analysis_cache as cache_module
+
+    hashed = []
+    real = cache_module.content_digest
+    monkeypatch.setattr(cache_module, "content_digest", lambda m: hashed.append(m) or real(m))
+    with make_client() as client:
+        motion_id = client.post("/v1/motions", json=motion_to_json(multi_cycle_walk)).json()["id"]
+        hashed.clear()
+        for seconds in (5.0, 6.0, 7.0):
+            assert client.post("/v1/retime", json={"motion_id": motion_id, "duration_s": seconds}).status_code == 200
+        assert len(hashed) == 1  # on decoding, not per request
+        inline = client.post("/v1/retime", json={"motion": motion_to_json(multi_cycle_walk), "duration_s": 6.5})
+        assert inline.status_code == 200 and len(hashed) == 2
+        assert client.app.state.analysis_cache.stats().plans == 1
+
+
 def test_outside_a_request_no_cache_is_used_and_a_scope_sets_one(multi_cycle_walk):
     from service.analysis_cache import analysis_cache_scope, plan_for_request
 
