@@ -32,6 +32,7 @@ from motioncore.frame_rate import MAX_FPS, MIN_FPS
 
 from .analysis_cache import decode_stored, plan_for_request
 from .errors import LimitExceeded, NotFound
+from .fields import attributes
 from .jobs.runner import JobCancelled  # the runner owns it (it also raises it from progress itself)
 from .limits import check_request_memory
 from .schemas import EXAMPLE_MOTION, MotionJSON
@@ -450,15 +451,8 @@ def _subset(motion: Motion, channels: list[str] | None) -> Motion:
 def _cycles(params: CyclesParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
     from motioncore import detect_cycles
 
-    analysis = detect_cycles(
-        motion,
-        groups=params.groups,
-        track=params.track,
-        per_channel=params.per_channel,
-        min_period_frames=params.min_period_frames,
-        max_period_frames=params.max_period_frames,
-        track_window_frames=params.track_window_frames,
-    )
+    analysis = detect_cycles(motion, **attributes(
+        params, "groups", "track", "per_channel", "min_period_frames", "max_period_frames", "track_window_frames"))
     return OperationResult(analysis.to_dict())
 
 
@@ -517,13 +511,7 @@ def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, l
     from motioncore.harmonics import decompose_harmonics
 
     decomposition = decompose_harmonics(
-        motion,
-        method=params.method,
-        n_partials=params.n_partials,
-        fundamental_hz=params.fundamental_hz,
-        channels=params.channels,
-        groups=params.groups,
-    )
+        motion, **attributes(params, "method", "n_partials", "fundamental_hz", "channels", "groups"))
     _step(progress, 0.9)
     return OperationResult(decomposition.to_dict(
         max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series))

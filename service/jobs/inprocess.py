@@ -55,6 +55,7 @@ import time
 import uuid
 from typing import Any, Callable, Literal
 
+from service.fields import attributes
 from service.settings import Settings
 from service.store.base import JobRecord, Store
 
@@ -232,14 +233,9 @@ class InProcessQueue:
         return cls(
             store,
             store_opener=functools.partial(open_store_from_settings, settings),
-            workers=settings.workers,
-            max_queued=settings.max_queued_jobs,
-            retry_after_s=settings.retry_after_s,
-            poll_s=settings.job_poll_s,
-            stop_timeout_s=settings.job_stop_timeout_s,
-            mode=settings.job_worker_mode,
-            retention_s=settings.retention_s,
             settings=settings,
+            **attributes(settings, "workers", "retry_after_s", "retention_s", max_queued="max_queued_jobs",
+                         poll_s="job_poll_s", stop_timeout_s="job_stop_timeout_s", mode="job_worker_mode"),
         )
 
     # -- JobQueue ---------------------------------------------------------------
