@@ -807,8 +807,8 @@ class _InputFigures:
     floor: np.ndarray  # the flat threshold of every ratio: _FLAT · (max |x| + 1)
     moving: np.ndarray  # bool: the range is above the floor
     rows: np.ndarray  # the channels measured: the moving ones (all, when none moves)
-    step: np.ndarray  # max |Δx| of each channel
-    acc: np.ndarray  # max |Δ²x| of each channel
+    step: np.ndarray  # max |Δx| of each channel (0 off rows)
+    acc: np.ndarray  # max |Δ²x| of each channel (0 off rows)
     energy: np.ndarray  # the variance of each of rows
     seg: int  # the Welch segment length of spectra: min(n_frames, 256)
     spectra: np.ndarray | None  # Welch power of x[rows] (None: fewer than 4 frames)
@@ -819,21 +819,27 @@ class _InputFigures:
 
 
 def _measure_input(x: np.ndarray) -> _InputFigures:
-    """The input side of :func:`_measure` (see :class:`_InputFigures`)."""
+    """The input side of :func:`_measure` (see :class:`_InputFigures`), over
+    chunks of channels (the temporaries stay a fraction of ``x``)."""
     lo, hi = x.min(axis=1), x.max(axis=1)
     floor = _q._FLAT * (np.maximum(np.abs(lo), np.abs(hi)) + 1.0)
     moving = (hi - lo) > floor
     rows = np.flatnonzero(moving) if moving.any() else np.arange(x.shape[0])
     n = x.shape[1]
-    step, acc = np.zeros(x.shape[0]), np.zeros(x.shape[0])
-    chunk = _chunk_channels(n)  # the differences' temporaries stay a fraction of x
-    for c in range(0, x.shape[0], chunk):
-        d1 = np.diff(x[c : c + chunk], axis=1)
-        step[c : c + chunk] = _row_max(np.abs(d1))
-        acc[c : c + chunk] = _row_max(np.abs(np.diff(d1, axis=1)))
-    energy = x[rows].var(axis=1)
     seg = min(n, 256)
-    spectra = _q._welch(x[rows], seg, _WELCH_SEGMENTS) if n >= 4 else None
+    step, acc = np.zeros(x.shape[0]), np.zeros(x.shape[0])
+    energy = np.empty(rows.size)
+    spectra = np.empty((rows.size, seg // 2 + 1)) if n >= 4 else None
+    chunk = _chunk_channels(n)
+    for c in range(0, rows.size, chunk):
+        sel = rows[c : c + chunk]
+        xs = x[sel]
+        d1 = np.diff(xs, axis=1)
+        step[sel] = _row_max(np.abs(d1))
+        acc[sel] = _row_max(np.abs(np.diff(d1, axis=1)))
+        energy[c : c + chunk] = xs.var(axis=1)
+        if spectra is not None:
+            spectra[c : c + chunk] = _q._welch(xs, seg, _WELCH_SEGMENTS)
     top = periods = None
     if 8 <= n <= _PERIOD_WINDOW:
         top = _most_energetic(rows, energy)
