@@ -95,7 +95,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -818,13 +817,17 @@ class _InputFigures:
     periods: np.ndarray | None
 
 
-def _measure_input(x: np.ndarray) -> _InputFigures:
+def _measure_input(x: np.ndarray, max_rows: int | None = None) -> _InputFigures:
     """The input side of :func:`_measure` (see :class:`_InputFigures`), over
-    chunks of channels (the temporaries stay a fraction of ``x``)."""
+    chunks of channels (the temporaries stay a fraction of ``x``); of at most
+    ``max_rows`` of the rows measured, evenly spread, when given (a single
+    long retime: :func:`_measure` measures no more)."""
     lo, hi = x.min(axis=1), x.max(axis=1)
     floor = _q._FLAT * (np.maximum(np.abs(lo), np.abs(hi)) + 1.0)
     moving = (hi - lo) > floor
     rows = np.flatnonzero(moving) if moving.any() else np.arange(x.shape[0])
+    if max_rows is not None and rows.size > max_rows:
+        rows = rows[_spread(rows.size, max_rows)]
     n = x.shape[1]
     seg = min(n, 256)
     step, acc = np.zeros(x.shape[0]), np.zeros(x.shape[0])
@@ -848,6 +851,11 @@ def _measure_input(x: np.ndarray) -> _InputFigures:
                          acc=acc, energy=energy, seg=seg, spectra=spectra, top=top, periods=periods)
 
 
+def _spread(n: int, k: int) -> np.ndarray:
+    """``k`` of the indices ``0 … n − 1``, evenly spread, first and last included."""
+    return np.round(np.linspace(0, n - 1, k)).astype(np.intp)
+
+
 def _most_energetic(rows: np.ndarray, energy: np.ndarray) -> np.ndarray:
     """The (at most six) rows of the largest variance, largest first."""
     return rows[np.argsort(energy)[::-1][:_PERIOD_CHECK_CHANNELS]]
@@ -867,17 +875,17 @@ def _measure(x: np.ndarray, y: np.ndarray, plan: _Plan | None, loop: bool,
     of the output with itself shifted by P): an output that is not periodic
     after all is measured plainly.
     """
-    ref = reference if reference is not None else _measure_input(x)
     n_x, n_y = x.shape[1], y.shape[1]
+    # A long output: an evenly spread subset of the channels (the report runs
+    # on every call); the figures' "n" says how many were measured.
+    budget = max(8, _MEASURE_SAMPLES // max(n_y, 1))
+    ref = reference if reference is not None else _measure_input(x, budget)
     if y_period is not None and (y_period < 1 or (n_y > y_period and not np.array_equal(
             y[:, y_period:], y[:, : n_y - y_period]))):
         y_period = None
     rows, pick = ref.rows, slice(None)
-    budget = max(8, _MEASURE_SAMPLES // max(n_y, 1))
-    if rows.size > budget:
-        # A long output: an evenly spread subset of the channels (the report
-        # runs on every call); the figures' "n" says how many were measured.
-        pick = np.round(np.linspace(0, rows.size - 1, budget)).astype(np.intp)
+    if rows.size > budget:  # a plan's figures cover every row
+        pick = _spread(rows.size, budget)
         rows = rows[pick]
     borders = _border_frames(plan, n_y) if plan is not None and n_y > 2 else None
     seg = min(n_x, n_y, 256)
@@ -1566,11 +1574,10 @@ class RetimePlan:
     groups: Mapping[str, Sequence[str]] | None
     signals: _Signals
     analysis: _Analysis
-
-    @cached_property
-    def input_figures(self) -> _InputFigures:
-        """The input side of the quality report (on first use, then kept)."""
-        return _measure_input(self.signals.x)
+    # The input side of the quality report, of every row (prepare_retime's);
+    # None in the plan a retime without one makes for itself (it measures the
+    # rows its output needs).
+    input_figures: _InputFigures | None = None
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
@@ -1597,8 +1604,7 @@ def prepare_retime(
                              parameter="method")
     raw, fps_v, names, _ = _coerce(data_or_motion, fps, channels)
     plan = _prepare(raw, fps_v, names, method, groups)
-    plan.input_figures  # noqa: B018 - measured now: a kept plan holds the report's input side
-    return plan
+    return replace(plan, input_figures=_measure_input(plan.signals.x))
 
 
 def _identity(raw, fps, motion, method, measure) -> RetimeResult:

@@ -158,7 +158,7 @@ def test_a_plan_holds_the_input_side_of_the_report(monkeypatch: pytest.MonkeyPat
     expected = [retime(x, fps=60.0, **kw) for kw in cases]
     measured_inputs = []
     real = retime_module._measure_input
-    monkeypatch.setattr(retime_module, "_measure_input", lambda a: measured_inputs.append(a) or real(a))
+    monkeypatch.setattr(retime_module, "_measure_input", lambda *a: measured_inputs.append(a) or real(*a))
     for kw, want in zip(cases, expected):
         got = retime(x, fps=60.0, plan=plan, **kw)
         assert got.report.to_dict() == want.report.to_dict(), kw
@@ -166,3 +166,27 @@ def test_a_plan_holds_the_input_side_of_the_report(monkeypatch: pytest.MonkeyPat
     assert measured_inputs == []  # the plan's, every time
     retime(x, fps=60.0, frames=500)
     assert len(measured_inputs) == 1  # without a plan, the request measures its input too
+
+
+def test_a_plan_answers_as_a_retime_without_one_when_a_subset_of_channels_is_measured(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # A long output measures an evenly spread subset of the channels: the
+    # plan's figures cover every row and are picked from; a retime without a
+    # plan measures only that subset. The same answer, bit for bit.
+    import importlib
+
+    from motioncore.retime import prepare_retime, retime
+
+    retime_module = importlib.import_module("motioncore.retime")
+    monkeypatch.setattr(retime_module, "_MEASURE_SAMPLES", 4000)  # 8 of 14 channels at 700 frames
+    rng = np.random.default_rng(8)
+    t = np.arange(300) / 60.0
+    x = np.vstack([a * np.sin(2 * np.pi * t / 0.9 + p) + 0.05 * rng.normal(size=t.size)
+                   for a, p in rng.uniform(0.5, 20.0, size=(14, 2))])
+    plan = prepare_retime(x, fps=60.0)
+    for kw in ({"frames": 700}, {"frames": 250}, {"factor": 2.5, "loop": True}):
+        want = retime(x, fps=60.0, **kw).report.to_dict()
+        got = retime(x, fps=60.0, plan=plan, **kw).report.to_dict()
+        assert got == want, kw
+        if kw.get("frames") == 700:
+            assert want["quality"]["jump_ratio"]["n"] == 8  # the subset, not all 14
