@@ -402,12 +402,13 @@ def _cpu_s(pid: int | None) -> float | None:
 
 def _interleaved(base: str, lines: dict[str, Callable[[httpx.Client], httpx.Response]], n: int,
                  seconds: float, args: argparse.Namespace, server_pid: int | None,
-                 rounds: int = 4) -> tuple[dict[str, Figures], dict[str, float | None]]:
+                 rounds: int = 4) -> tuple[dict[str, Figures], dict[str, float | None], dict[str, list[float]]]:
     """Each of ``lines`` driven for ``n`` requests (or ``seconds``) in alternating
-    rounds, and the server process's own CPU per request of each (ms, or None
-    without /proc). Interleaved: the machine's load drifts (other processes come
-    and go), and alternating the lines exposes all of them to the same drift.
-    The job workers are other processes, idle here; the client shares the cores."""
+    rounds, the server process's own CPU per request of each (ms, or None
+    without /proc), and each line's throughput in each round (req/s).
+    Interleaved: the machine's load drifts (other processes come and go), and
+    alternating the lines exposes all of them to the same drift. The job
+    workers are other processes, idle here; the client shares the cores."""
     per_round = max(1, n // rounds)
     parts: dict[str, list[Figures]] = {key: [] for key in lines}
     cpu_s: dict[str, float | None] = {key: 0.0 for key in lines}
@@ -426,7 +427,12 @@ def _interleaved(base: str, lines: dict[str, Callable[[httpx.Client], httpx.Resp
     per_ms = {key: None if cpu_s[key] is None or not merged[key].n else
               cpu_s[key] / (merged[key].n + 3 * args.concurrency * rounds) * 1000.0  # type: ignore[operator]
               for key in lines}
-    return merged, per_ms
+    return merged, per_ms, {key: [f.throughput for f in figs] for key, figs in parts.items()}
+
+
+def _round_ratios(rates: dict[str, list[float]], line: str, ceiling: str) -> str:
+    """``line``'s throughput over ``ceiling``'s in each round (the drift between rounds)."""
+    return " ".join(f"{a / b:.0%}" for a, b in zip(rates[line], rates[ceiling]))
 
 
 def _named(fig: Figures, name: str) -> Figures:
@@ -438,7 +444,7 @@ def _small_lines(base: str, small_body: bytes, headers: dict[str, str], answer: 
     def post(path: str) -> Callable[[httpx.Client], httpx.Response]:
         return lambda c: c.post(path, content=small_body, headers=headers)
 
-    figs, per = _interleaved(base, {"ceiling": post("/_bench/ceiling?slot=one-cycle"),
+    figs, per, _ = _interleaved(base, {"ceiling": post("/_bench/ceiling?slot=one-cycle"),
                                     "floor": post("/_bench/service-floor"), "retime": post("/v1/retime")},
                              n_small, seconds, args, server_pid)
     ceiling = _named(figs["ceiling"], "ceiling: POST /_bench/ceiling (same sizes)")
@@ -554,7 +560,7 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
         "warm": warm_request(gzip=False),
         "warm-gzip": warm_request(gzip=True),
     }
-    figs, per = _interleaved(base, lines, n, seconds, args, server_pid)
+    figs, per, rates = _interleaved(base, lines, n, seconds, args, server_pid)
     labels = {
         "ceiling-cold": f"  ceiling, cold sizes ({cold_mb:.2f} MB in, same-size answer)",
         "cold": "POST /v1/retime walk cold (a new motion each request)",
@@ -567,11 +573,13 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
     cold_ratio = figs["cold"].throughput / figs["ceiling-cold"].throughput
     warm_ratio = figs["warm"].throughput / figs["ceiling-warm"].throughput
     print(figs["ceiling-cold"].line())
-    print(figs["cold"].line(f"{cold_ratio:.0%} of its ceiling (goal ≥ 25%) {'OK' if cold_ratio >= 0.25 else 'MISSED'}"))
+    print(figs["cold"].line(f"{cold_ratio:.0%} of its ceiling (goal ≥ 25%) {'OK' if cold_ratio >= 0.25 else 'MISSED'}"
+                            f"; by round {_round_ratios(rates, 'cold', 'ceiling-cold')}"))
     print(figs["ceiling-warm"].line())
     print(figs["floor-warm"].line(f"{figs['floor-warm'].throughput / figs['ceiling-warm'].throughput:.0%} "
                                   "of its ceiling (a zero-cost core)"))
-    print(figs["warm"].line(f"{warm_ratio:.0%} of its ceiling (goal ≥ 50%) {'OK' if warm_ratio >= 0.5 else 'MISSED'}"))
+    print(figs["warm"].line(f"{warm_ratio:.0%} of its ceiling (goal ≥ 50%) {'OK' if warm_ratio >= 0.5 else 'MISSED'}"
+                            f"; by round {_round_ratios(rates, 'warm', 'ceiling-warm')}"))
     print(figs["warm-gzip"].line(f"{figs['warm-gzip'].throughput / figs['ceiling-warm'].throughput:.0%} "
                                  "of the identity ceiling"))
     if all(v is not None for v in per.values()):
@@ -593,9 +601,9 @@ def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
 
 def _walk_work_figures(walk: Any, duration_s: float, repeats: int = 20) -> str:
     """The walk's core work in this process, no HTTP (medians): the analysis a
-    cold request pays, and a warm request's retime with the plan (and of it, the
-    quality report)."""
-    from motioncore.retime import prepare_retime
+    cold request pays, and a warm request's retime with the plan (and of it,
+    the quality report's output side; its input side is in the plan)."""
+    from motioncore.retime import _measure_input, prepare_retime
     from motioncore.retime import retime as core_retime
 
     def median_ms(fn: Callable[[], Any]) -> float:
@@ -604,11 +612,12 @@ def _walk_work_figures(walk: Any, duration_s: float, repeats: int = 20) -> str:
     plan = prepare_retime(walk)
     full = median_ms(lambda: core_retime(walk, duration_s=duration_s))
     prepare = median_ms(lambda: prepare_retime(walk))
+    report_input = median_ms(lambda: _measure_input(plan.signals.x))
     warm = median_ms(lambda: core_retime(walk, duration_s=duration_s, plan=plan))
     unmeasured = median_ms(lambda: core_retime(walk, duration_s=duration_s, plan=plan, measure=False))
     return (f"its core work here, no HTTP (medians): retime without a plan {full:.2f} ms; prepare_retime "
-            f"{prepare:.2f} ms; retime with the plan {warm:.2f} ms (of which the quality report "
-            f"{warm - unmeasured:.2f} ms)")
+            f"{prepare:.2f} ms (of which the report's input side {report_input:.2f} ms); retime with the plan "
+            f"{warm:.2f} ms (of which the report's output side {warm - unmeasured:.2f} ms)")
 
 
 def _local_work_figures(small_body: bytes, repeats: int = 60) -> str:
