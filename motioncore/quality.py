@@ -163,59 +163,64 @@ def yin_period(
     tau_lo = max(1, math.floor(min_period))
     if tau_hi < tau_lo + 2:
         return YinEstimate(np.full(n_ch, np.nan), np.full(n_ch, np.nan))
-    n_fft = scipy.fft.next_fast_len(n + tau_hi + 1, real=True)
-    spec = scipy.fft.rfft(xs, n=n_fft, axis=-1)
-    acf = scipy.fft.irfft(spec * spec.conj(), n=n_fft, axis=-1)[:, : tau_hi + 2]
-    # sq[:, k] = Σ_{j<k} x_j² (sq[:, 0] = 0).
-    sq = np.empty((n_ch, n + 1))
-    sq[:, 0] = 0.0
-    np.cumsum(xs * xs, axis=-1, out=sq[:, 1:])
-    taus = np.arange(tau_hi + 2)
-    # Σ_{j<n−τ} x_j² + Σ_{j≥τ} x_j² − 2·acf(τ), then the mean over the n − τ pairs
-    # (sq at n − τ for τ = 0 … tau_hi + 1 is a reversed slice: no gather).
-    head = sq[:, n - tau_hi - 1 : n + 1][:, ::-1]
-    tail = sq[:, n : n + 1] - sq[:, : tau_hi + 2]
-    d = head + tail
-    d -= 2.0 * acf
-    np.maximum(d, 0.0, out=d)
-    d /= n - taus
-    scale = np.abs(xs).max(axis=-1)
-    cum = np.cumsum(d[:, 1:], axis=-1)
-    dn = np.empty_like(d)
-    dn[:, 0] = 1.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        np.divide(d[:, 1:] * taus[1:], cum, out=dn[:, 1:])
-    # Steps 4 and 5 for every channel at once (the report runs this on every
-    # retime; a loop over rows cost a dozen numpy calls per channel). The
-    # choices are the row-by-row ones, in window coordinates j = τ − tau_lo:
-    valid = (scale > _FLAT) & np.isfinite(dn).all(axis=1)
-    window = dn[:, tau_lo : tau_hi + 1]  # at least 3 lags (tau_hi ≥ tau_lo + 2)
-    width = window.shape[1]
-    below = window < threshold
-    has_below = below.any(axis=1)
-    # The first lag below the threshold, followed down to its local minimum:
-    # the first lag from there whose successor is not lower, or the last lag.
-    stops = np.ones(window.shape, dtype=bool)
-    stops[:, :-1] = ~(window[:, 1:] < window[:, :-1])
-    stops &= np.arange(width)[None, :] >= below.argmax(axis=1)[:, None]
-    j_below = stops.argmax(axis=1)
-    # Else the lowest true dip (not the rising edge at tau_lo), the first of equals.
-    inner = window[:, 1:-1]
-    dips = (inner <= window[:, :-2]) & (inner <= window[:, 2:])
-    has_dip = dips.any(axis=1)
-    j_dip = 1 + np.where(dips, inner, np.inf).argmin(axis=1)
-    found = valid & (has_below | has_dip)
-    t = tau_lo + np.where(has_below, j_below, j_dip)
+    d, dn = _yin_difference(xs, tau_hi)
+    valid = (np.abs(xs).max(axis=-1) > _FLAT) & np.isfinite(dn).all(axis=1)
+    t, found = _yin_lags(dn, tau_lo, tau_hi, threshold, valid)
     rows = np.arange(n_ch)
     at = dn[rows, t]
     aper = np.where(found, at, np.nan)
     keep = found & ~(at > max_aperiodicity) & (t > tau_lo) & (t < tau_hi)
-    a, b, cc = d[rows, t - 1], d[rows, t], d[rows, t + 1]  # d holds lags 0 … tau_hi + 1
+    # Step 5: a parabola through d at t − 1, t, t + 1 (d holds lags 0 … tau_hi + 1).
+    a, b, cc = d[rows, t - 1], d[rows, t], d[rows, t + 1]
     denom = a - 2.0 * b + cc
     shift = np.zeros(n_ch)  # 0 where the parabola does not open upwards
     np.divide(0.5 * (a - cc), denom, out=shift, where=denom > 0)
     periods = np.where(keep, t + np.clip(shift, -1.0, 1.0), np.nan)
     return YinEstimate(periods, aper)
+
+
+def _yin_difference(xs: np.ndarray, tau_hi: int) -> tuple[np.ndarray, np.ndarray]:
+    """YIN steps 2 and 3 for lags 0 … tau_hi + 1: the difference function ``d``
+    (through an FFT autocorrelation) and its cumulative mean normalized form
+    ``d'`` (``d'(0) = 1``), each [shape=(n_channels, tau_hi + 2)]."""
+    n = xs.shape[1]
+    n_fft = scipy.fft.next_fast_len(n + tau_hi + 1, real=True)
+    spec = scipy.fft.rfft(xs, n=n_fft, axis=-1)
+    acf = scipy.fft.irfft(spec * spec.conj(), n=n_fft, axis=-1)[:, : tau_hi + 2]
+    # sq[:, k] = Σ_{j<k} x_j² (sq[:, 0] = 0).
+    sq = np.zeros((xs.shape[0], n + 1))
+    np.cumsum(xs * xs, axis=-1, out=sq[:, 1:])
+    taus = np.arange(tau_hi + 2)
+    # Σ_{j<n−τ} x_j² + Σ_{j≥τ} x_j² − 2·acf(τ), then the mean over the n − τ pairs.
+    head = sq[:, n - tau_hi - 1 : n + 1][:, ::-1]
+    tail = sq[:, n : n + 1] - sq[:, : tau_hi + 2]
+    d = np.maximum(head + tail - 2.0 * acf, 0.0) / (n - taus)
+    dn = np.ones_like(d)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dn[:, 1:] = d[:, 1:] * taus[1:] / np.cumsum(d[:, 1:], axis=-1)
+    return d, dn
+
+
+def _yin_lags(dn: np.ndarray, tau_lo: int, tau_hi: int, threshold: float,
+              valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """YIN step 4 for every channel at once: the lag of each row of ``dn`` and
+    whether one was found. The choices are the row-by-row ones, in window
+    coordinates j = τ − tau_lo: the first lag below ``threshold`` followed
+    down to its local minimum, else the lowest true dip (not the rising edge
+    at tau_lo), the first of equals."""
+    window = dn[:, tau_lo : tau_hi + 1]  # at least 3 lags (tau_hi ≥ tau_lo + 2)
+    below = window < threshold
+    has_below = below.any(axis=1)
+    # From the first lag below, the first whose successor is not lower, or the last lag.
+    stops = np.ones(window.shape, dtype=bool)
+    stops[:, :-1] = ~(window[:, 1:] < window[:, :-1])
+    stops &= np.arange(window.shape[1])[None, :] >= below.argmax(axis=1)[:, None]
+    j_below = stops.argmax(axis=1)
+    inner = window[:, 1:-1]
+    dips = (inner <= window[:, :-2]) & (inner <= window[:, 2:])
+    j_dip = 1 + np.where(dips, inner, np.inf).argmin(axis=1)
+    found = valid & (has_below | dips.any(axis=1))
+    return tau_lo + np.where(has_below, j_below, j_dip), found
 
 
 def period_error(
