@@ -33,7 +33,10 @@ Prints throughput and p50/p99 latency for each line, with its baseline beside it
    (600, 599, 601, … frames; goal ≥ 50% of its ceiling); with the warm
    service floor (the stored walk by id, core precomputed) and the warm line
    again with gzip for comparison. Lines 2-4b send ``Accept-Encoding:
-   identity`` (a game server on loopback; httpx asks for gzip by default);
+   identity`` (a game server on loopback; httpx asks for gzip by default).
+   The cold and warm lines also print their ratio in each of the 4 rounds:
+   on a shared machine the rounds drift apart, and the spread says how far
+   one run's overall ratio can be trusted;
 5. a ~2 MB corpus BVH (``cmu_01_01_hops.bvh``) uploaded as a multipart file to
    ``POST /v1/retime`` with ``Accept: application/x-bvh`` (upload + retime + BVH
    download in one round trip, the curl form). Goal: p50 ≤ 250 ms. Baseline:
