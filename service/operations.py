@@ -32,6 +32,7 @@ from motioncore.frame_rate import MAX_FPS, MIN_FPS
 
 from .analysis_cache import decode_stored, plan_for_request
 from .errors import LimitExceeded, NotFound
+from .fields import attributes
 from .jobs.runner import JobCancelled  # the runner owns it (it also raises it from progress itself)
 from .limits import check_request_memory
 from .schemas import EXAMPLE_MOTION, MotionJSON
@@ -460,15 +461,8 @@ def _subset(motion: Motion, channels: list[str] | None) -> Motion:
 def _cycles(params: CyclesParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
     from motioncore import detect_cycles
 
-    analysis = detect_cycles(
-        motion,
-        groups=params.groups,
-        track=params.track,
-        per_channel=params.per_channel,
-        min_period_frames=params.min_period_frames,
-        max_period_frames=params.max_period_frames,
-        track_window_frames=params.track_window_frames,
-    )
+    analysis = detect_cycles(motion, **attributes(
+        params, "groups", "track", "per_channel", "min_period_frames", "max_period_frames", "track_window_frames"))
     return OperationResult(analysis.to_dict())
 
 
@@ -527,8 +521,7 @@ def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, l
     from motioncore.filters import decompose_pose_signals
     from motioncore.harmonics import decompose_harmonics
 
-    options = {"method": params.method, "n_partials": params.n_partials,
-               "fundamental_hz": params.fundamental_hz, "channels": params.channels, "groups": params.groups}
+    options = attributes(params, "method", "n_partials", "fundamental_hz", "channels", "groups")
     if params.signals == "pose":
         decomposition, units = decompose_pose_signals(motion, **options)
     else:
@@ -612,7 +605,7 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
 
     # A synchronous request reuses the motion's length-independent analysis
     # (service.analysis_cache; None outside one): the same answer, bit for bit.
-    plan = plan_for_request(motion, method=params.method, groups=params.groups)
+    plan = plan_for_request(motion, method=params.method, groups=params.groups, motion_id=params.motion_id)
     result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
                     method=params.method, loop=params.loop, groups=params.groups, plan=plan)
     _step(progress, 0.9)
