@@ -636,13 +636,14 @@ def _dilate_chunk(
     x: np.ndarray, plan: _Plan, lct: LappedCosineTransform,
     warp_in: sparse.csr_matrix, warp_out: sparse.csr_matrix,
 ) -> np.ndarray:
-    """LCT dilation of x [shape=(c, n_frames)] → [shape=(c, n_out)] by ``plan``."""
-    n_block, q = plan.block_length, plan.offset
-    warped = np.asarray(x @ warp_in)
-    if q:
-        # Mirror padding (about the first frame) in front: it lives in block 0,
-        # whose left border the LCT does not fold, and is cut away at the end.
-        warped = np.concatenate([warped[:, q:0:-1], warped], axis=1)
+    """LCT dilation of x [shape=(c, n_frames)] → [shape=(n_out, c)] (frames first) by ``plan``.
+
+    ``warp_in`` resamples onto the padded warped axis of :func:`_run_lct`; the
+    LCT takes it from its mirror padding on (sample ``M`` on)."""
+    n_block, m = plan.block_length, lct.half_overlap
+    # Mirror padding (about the first frame) in front: it lives in block 0,
+    # whose left border the LCT does not fold, and is cut away at the end.
+    warped = np.asarray(x @ warp_in)[:, m : m + plan.offset + plan.n_warped]
     coeffs = lct.forward(warped)  # (c, n_blocks_in, N)
     del warped
     p = plan.positions
@@ -664,7 +665,7 @@ def _dilate_chunk(
         signal = lct.inverse(ring, n_frames=(n_k + 4) * n_block)
     else:
         signal = lct.inverse(image, n_frames=image.shape[1] * n_block)
-    return np.asarray(signal @ warp_out)
+    return warp_out.T @ np.ascontiguousarray(signal.T)
 
 
 def _overlap_add_chunk(
@@ -673,7 +674,7 @@ def _overlap_add_chunk(
 ) -> np.ndarray:
     """The dilated image's inverse, with the folds' aliasing made to cancel (open clips).
 
-    x [shape=(c, n_frames)] → [shape=(c, n_out)]. The LCT inverse of a block
+    x [shape=(c, n_frames)] → [shape=(n_out, c)] (frames first). The LCT inverse of a block
     of coefficients is the block's extended segment ``kN − M … (k+1)N + M``
     windowed by the bell, plus a time-reversed *alias* of the signal near
     each border, which the neighbouring block's alias cancels (TDAC) only
@@ -692,16 +693,18 @@ def _overlap_add_chunk(
     source blocks are consecutive the result equals the LCT inverse (both are
     the identity). Block 0 is not faded in, the last block not faded out
     (the LCT does not fold the clip's ends either).
+
+    Frames first (time on the first axis, channels last): scipy's sparse
+    products then read and write C-contiguous arrays without copies, and a
+    block of every channel is one contiguous slice.
     """
-    n_block, q = plan.block_length, plan.offset
+    n_block = plan.block_length
     m = bell.size // 2
-    warped = np.asarray(x @ warp_in)
-    if q:
-        # Mirror padding (about the first frame) in front, as the LCT path.
-        warped = np.concatenate([warped[:, q:0:-1], warped], axis=1)
-    c = warped.shape[0]
-    # M samples in front, so block 0's (unused) left ramp has something to read.
-    z = np.concatenate([np.repeat(warped[:, :1], m, axis=1), warped], axis=1)
+    # z[k·N … k·N + N + 2M) is the extended block k (M samples in front of the
+    # mirror padding, so block 0's unused left ramp has something to read).
+    z = warp_in.T @ np.ascontiguousarray(x.T)  # (n_padded, c)
+    c = z.shape[1]
+    zb = z[: z.shape[0] // n_block * n_block].reshape(-1, n_block, c)
     p = plan.positions
     n_b = p.size
     k0 = np.floor(p).astype(np.intp)
@@ -713,24 +716,26 @@ def _overlap_add_chunk(
     weight[1:, : 2 * m] = rise
     weight[:-1, ext - 2 * m :] = fall
     weight[0, :m] = 0.0  # before the clip's first sample
-    # Extended block j: frames k·N − M … (k+1)·N + M − 1, i.e. z[k·N … k·N + ext),
-    # gathered as whole slices of a sliding-window view (no index arrays).
-    view = np.lib.stride_tricks.sliding_window_view(z, ext, axis=1)
-    blocks = view[:, k0 * n_block, :]  # a copy, (c, n_b, ext)
-    blocks *= (weight * (1.0 - frac)[:, None])[None]
-    if np.any(frac > 0):
-        mix = view[:, k1 * n_block, :]
-        mix *= (weight * frac[:, None])[None]
-        blocks += mix
-        del mix
-    # Overlap-add: the first N samples of each extended block tile the output
-    # (shifted M left); the last 2M overlap the next block's first 2M.
-    out = np.zeros((c, (n_b + 1) * n_block))
-    out[:, : n_b * n_block].reshape(c, n_b, n_block)[:] = blocks[:, :, :n_block]
-    out[:, n_block:].reshape(c, n_b, n_block)[:, :, : ext - n_block] += blocks[:, :, n_block:]
-    del blocks
+    w0 = weight * (1.0 - frac)[:, None]
+    w1 = weight * frac[:, None]
+    mixed = bool(np.any(frac > 0))
+    # Overlap-add: block j's first N samples land on output block j, its last 2M
+    # on the first 2M of block j + 1 (the output is shifted M left).
+    out = np.empty((n_b + 1, n_block, c))
+    out[n_b] = 0.0
+    head = out[:n_b]
+    np.take(zb, k0, axis=0, out=head)
+    head *= w0[:, :n_block, None]
+    if mixed:
+        head += np.take(zb, k1, axis=0) * w1[:, :n_block, None]
+    tail = np.take(zb[:, : 2 * m], k0 + 1, axis=0)
+    tail *= w0[:, n_block:, None]
+    if mixed:
+        tail += np.take(zb[:, : 2 * m], k1 + 1, axis=0) * w1[:, n_block:, None]
+    out[1:, : 2 * m] += tail
+    del tail
     # out[i] is warped-axis sample i − M; the output grid is 0 … n_b·N − 1.
-    return np.asarray(out[:, m : m + n_b * n_block] @ warp_out)
+    return warp_out.T @ out.reshape(-1, c)[m : m + n_b * n_block]
 
 
 def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.ndarray:
@@ -738,19 +743,24 @@ def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.nd
     with ``coefficients`` (and always for a loop), forward LCT → dilated image →
     inverse LCT (the paper's Fig. 5)."""
     lct = LappedCosineTransform(plan.block_length, window="sine")
-    n_block = plan.block_length
+    n_block, q, m = plan.block_length, plan.offset, lct.half_overlap
     if plan.warp_frames is None:
-        warp_in = _cubic_matrix(x.shape[1], np.arange(plan.n_warped) / plan.warp_ratio)
+        at = np.arange(plan.n_warped) / plan.warp_ratio
     else:
-        warp_in = _cubic_matrix(x.shape[1], np.interp(
-            np.arange(plan.n_warped, dtype=np.float64), plan.warp_frames,
-            np.arange(x.shape[1], dtype=np.float64)))
+        at = np.interp(np.arange(plan.n_warped, dtype=np.float64), plan.warp_frames,
+                       np.arange(x.shape[1], dtype=np.float64))
+    # The warped axis padded in front: M copies of its first sample, then its
+    # mirror about the first sample (q of them), and behind up to whole blocks
+    # past the last one read (the edge repeated; no weight reaches it).
+    n_padded = (-(-(m + q + plan.n_warped) // n_block) + 2) * n_block
+    behind = np.full(n_padded - (m + q + plan.n_warped), at[-1])
+    warp_in = _cubic_matrix(x.shape[1], np.concatenate([np.full(m, at[0]), at[q:0:-1], at, behind]))
     n_out = plan.sample_at.size
     if plan.circular:
         n_k = plan.positions.size
         span = n_k * n_block
-        at = 2 * n_block + plan.offset + np.arange(n_out) * (span / n_out)
-        warp_out = _cubic_matrix((n_k + 4) * n_block, at)
+        at_out = 2 * n_block + plan.offset + np.arange(n_out) * (span / n_out)
+        warp_out = _cubic_matrix((n_k + 4) * n_block, at_out)
     else:
         n_blocks_out = plan.positions.size
         warp_out = _cubic_matrix(n_blocks_out * n_block, plan.sample_at)
@@ -759,10 +769,10 @@ def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.nd
     for start in range(0, x.shape[0], chunk):
         stop = min(start + chunk, x.shape[0])
         if plan.circular or coefficients:
-            out[start:stop] = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
+            part = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
         else:
-            out[start:stop] = _overlap_add_chunk(x[start:stop], plan, lct.bell, warp_in,
-                                                 warp_out)
+            part = _overlap_add_chunk(x[start:stop], plan, lct.bell, warp_in, warp_out)
+        out[start:stop] = part.T
     return out
 
 
