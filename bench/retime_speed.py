@@ -12,27 +12,45 @@ absolute times do not):
   continuous signals and their undo, ``detect_cycles`` as retime calls it, the
   open LCT dilation alone (overlap-add: its time-domain form, no transform);
   ``--bare`` times the same array without channel names (scalar rows);
-- pytsmod WSOLA with a window of one cycle (the best audio peer).
+- the warm small retime a game server asks for (issue 14): the corpus walk
+  ``cmu_12_01_walk`` (96 × 524 at 120 fps) → 600 frames with its
+  ``prepare_retime`` plan, in ms per call (median and best of many calls);
+  skipped when ``../shared/corpus`` is absent;
+- pytsmod WSOLA with a window of one cycle (the best audio peer);
+- with ``--code DIR``: the same retimes by another checkout's ``motioncore``
+  (``DIR/motioncore``, imported in this process under another package name:
+  its modules import each other relatively), interleaved with ours, so
+  "before" and "after" come from one run, e.g.
+  ``git worktree add /tmp/before main`` then ``--code /tmp/before``.
 
 Goals: retime ≤ 20× the floor (issue 12, rotations included); peak memory (tracemalloc, everything allocated
-during the call, output included) ≤ 4× the input array.
+during the call, output included) ≤ 4× the input array; no regression of more than 5% against the baseline
+(issue 13).
 
-Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola] [--bare]
+Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola] [--bare] [--code DIR] [--no-warm]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import subprocess
 import sys
 import time
 import tracemalloc
+import warnings
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import scipy.fft
 
+import motioncore
 from motioncore import retime
 
 N_CHANNELS, N_FRAMES, FPS, PERIOD = 96, 7200, 120.0, 97.3
+CORPUS = Path(__file__).resolve().parents[1].parent / "shared" / "corpus"
+WARM_BVH, WARM_FRAMES_OUT = "cmu_12_01_walk.bvh", 600
 
 
 def clip(seed: int = 0) -> np.ndarray:
@@ -66,16 +84,82 @@ def best_of(fn, repeat: int) -> float:
     return best
 
 
+def load_checkout(code: Path) -> ModuleType:
+    """``code/motioncore`` as the package ``motioncore_baseline`` (beside ours)."""
+    init = code / "motioncore" / "__init__.py"
+    if not init.is_file():
+        raise SystemExit(f"--code {code}: no motioncore/__init__.py there")
+    spec = importlib.util.spec_from_file_location(
+        "motioncore_baseline", init, submodule_search_locations=[str(init.parent)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["motioncore_baseline"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def describe(code: Path) -> str:
+    try:
+        rev = subprocess.run(["git", "-C", str(code), "log", "-1", "--format=%h"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        rev = "?"
+    return f"{code} @ {rev}"
+
+
+def peak_bytes(fn) -> int:
+    tracemalloc.start()
+    fn()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return peak
+
+
+def warm_figures(packages: dict[str, ModuleType], calls: int) -> dict[str, tuple[float, float]] | None:
+    """Median and best ms per warm call of each package, interleaved in rounds."""
+    path = CORPUS / WARM_BVH
+    if not path.is_file():
+        return None
+    setups = {}
+    for label, pkg in packages.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            walk = pkg.read_bvh(path)
+        plan = pkg.prepare_retime(walk)
+        pkg.retime(walk, frames=WARM_FRAMES_OUT, plan=plan)
+        setups[label] = (pkg, walk, plan)
+    times: dict[str, list[float]] = {label: [] for label in packages}
+    rounds = 5
+    for r in range(rounds):
+        for label, (pkg, walk, plan) in setups.items():
+            for k in range(calls // rounds):
+                # A different length every call (600, 601, 599, …), as the service bench asks.
+                n_out = WARM_FRAMES_OUT + (k + 1) // 2 * (1 if k % 2 else -1)
+                t0 = time.perf_counter()
+                pkg.retime(walk, frames=n_out, plan=plan)
+                times[label].append(time.perf_counter() - t0)
+    return {label: (1e3 * float(np.median(v)), 1e3 * float(np.min(v))) for label, v in times.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=15)
     parser.add_argument("--no-wsola", action="store_true")
     parser.add_argument("--bare", action="store_true", help="no channel names (scalar rows)")
+    parser.add_argument("--code", type=Path, help="also time this checkout's motioncore (the baseline)")
+    parser.add_argument("--no-warm", action="store_true", help="skip the warm small retime")
+    parser.add_argument("--warm-calls", type=int, default=300)
     args = parser.parse_args(argv)
+    baseline = load_checkout(args.code.resolve()) if args.code else None
     x = clip()
     names = None if args.bare else channel_names()
-    x[2] += np.arange(N_FRAMES) * (150.0 / FPS)  # the root walks forward, 150 units/s
+    x[2] += np.arange(N_FRAMES) * (150.0 / FPS)
     retime(x, fps=FPS, factor=2.0, channels=names)  # warm-up (imports, FFT plans)
+    if baseline is not None:
+        base_out = baseline.retime(x, fps=FPS, factor=2.0, channels=names).data
+        ours_out = retime(x, fps=FPS, factor=2.0, channels=names).data
+        same = np.array_equal(base_out, ours_out)
+        diff = float(np.max(np.abs(base_out - ours_out)))
+        del base_out, ours_out
 
     def floor() -> None:
         scipy.fft.idct(scipy.fft.dct(x, type=4, axis=-1), type=4, axis=-1)
@@ -92,10 +176,12 @@ def main(argv: list[str] | None = None) -> int:
             retime_mod._restore(np.array(sig.x), sig)
 
     # Interleave the timings so a burst of load on the machine hits all of them.
-    t_floor = t_retime = t_detect = t_dilate = t_signals = float("inf")
+    t_floor = t_retime = t_detect = t_dilate = t_signals = t_base = float("inf")
     for _ in range(args.repeat):
         t_floor = min(t_floor, best_of(floor, 1))
         t_retime = min(t_retime, best_of(lambda: retime(x, fps=FPS, factor=2.0, channels=names), 1))
+        if baseline is not None:
+            t_base = min(t_base, best_of(lambda: baseline.retime(x, fps=FPS, factor=2.0, channels=names), 1))
         t_signals = min(t_signals, best_of(continuous, 1))
         t_detect = min(t_detect, best_of(lambda: retime_mod._detect(x, FPS, key, None), 1))
         t_dilate = min(t_dilate, best_of(lambda: retime_mod._run_lct(x, plan), 1))
@@ -111,10 +197,9 @@ def main(argv: list[str] | None = None) -> int:
         except ImportError:
             pass
 
-    tracemalloc.start()
-    retime(x, fps=FPS, factor=2.0, channels=names)
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
+    peak = peak_bytes(lambda: retime(x, fps=FPS, factor=2.0, channels=names))
+    base_peak = peak_bytes(lambda: baseline.retime(x, fps=FPS, factor=2.0, channels=names)) \
+        if baseline is not None else 0
 
     rep = result.report
     print(f"retime speed — x {x.shape} float64 ({x.nbytes / 1e6:.1f} MB), factor 2, "
@@ -135,14 +220,39 @@ def main(argv: list[str] | None = None) -> int:
     rest = t_retime - t_detect - t_dilate - t_signals
     print(f"    rest (report, checks)              {1e3 * max(rest, 0.0):8.1f} ms"
           + ("   (within the timing noise)" if rest <= 0 else ""))
+    if baseline is not None:
+        change = t_retime / t_base - 1.0
+        print(f"  baseline retime ({describe(args.code)})")
+        print(f"                                       {1e3 * t_base:8.1f} ms {t_base / t_floor:5.1f}×   "
+              f"ours {change:+.1%} against it (goal: no regression over 5%: "
+              f"{'PASS' if change <= 0.05 else 'FAIL'}); outputs "
+              + ("bit-identical" if same else f"differ by up to {diff:.2e}"))
     if np.isfinite(t_wsola):
         print(f"  pytsmod WSOLA (window one cycle)     {1e3 * t_wsola:8.1f} ms "
               f"{t_wsola / t_floor:5.1f}×")
     else:
         print("  pytsmod WSOLA: skipped (not installed or --no-wsola)")
-    ratio = peak / x.nbytes
-    print(f"  peak memory of retime (tracemalloc)  {peak / 1e6:8.1f} MB {ratio:5.2f}× input   "
-          f"goal ≤ 4×: {'PASS' if ratio <= 4 else 'FAIL'}  (the output alone is 2×)")
+    limit = 4 * x.nbytes
+    print(f"  peak memory of retime (tracemalloc)  {peak / 1e6:8.1f} MB {peak / x.nbytes:5.2f}× input, "
+          f"4× input = {limit / 1e6:.1f} MB: {'PASS' if peak <= limit else 'FAIL'}  (the output alone is 2×)")
+    if baseline is not None:
+        print(f"  peak memory of the baseline          {base_peak / 1e6:8.1f} MB "
+              f"{base_peak / x.nbytes:5.2f}× input")
+    if not args.no_warm:
+        packages = {"ours": motioncore}
+        if baseline is not None:
+            packages["baseline"] = baseline
+        warm = warm_figures(packages, args.warm_calls)
+        if warm is None:
+            print(f"  warm small retime: skipped ({CORPUS / WARM_BVH} not found)")
+        else:
+            print(f"  warm small retime ({WARM_BVH} 96 × 524 → {WARM_FRAMES_OUT}±n frames, "
+                  f"prepare_retime plan; ms per call, median / best of {args.warm_calls})")
+            for label, (med, best) in warm.items():
+                extra = ""
+                if label == "ours" and "baseline" in warm:
+                    extra = f"   {med / warm['baseline'][0] - 1.0:+.1%} against the baseline (median)"
+                print(f"    {label:9s} {med:6.2f} / {best:6.2f} ms{extra}")
     return 0
 
 

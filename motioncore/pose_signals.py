@@ -79,6 +79,15 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
     return np.concatenate([-q[:3], q[3:]])
 
 
+def left_matrices(p: np.ndarray) -> np.ndarray:
+    """The 4 × 4 matrices [shape=(J, 4, 4)] of ``q ↦ p·q`` for quaternions p [shape=(4, J)]:
+    ``left_matrices(p) @ q`` is :func:`quat_mul` ``(p, q)`` for q [shape=(J, 4, n)],
+    joint first (one small matrix product per joint instead of 28 array passes)."""
+    x, y, z, w = p
+    rows = np.array([[w, -z, y, x], [z, w, -x, y], [-y, x, w, z], [-x, -y, -z, w]])  # (4, 4, J)
+    return np.ascontiguousarray(rows.transpose(2, 0, 1))
+
+
 def _mul_axis(p: np.ndarray, axis: int, s: np.ndarray, c: np.ndarray, out: np.ndarray) -> None:
     """``out ← p·q`` for q the rotation about one axis (``q[axis] = s``, ``q[3] = c``,
     the rest 0): :func:`quat_mul`'s sums without their zero terms (the same
@@ -161,14 +170,16 @@ def quat_log(q: np.ndarray) -> np.ndarray:
     return q[:3] * scale
 
 
-def quat_exp(rotvec: np.ndarray) -> np.ndarray:
-    """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians."""
+def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
+    """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians;
+    into ``out`` [shape=(4, ...)] if given."""
     angle = np.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
     half = 0.5 * angle
     # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
     small = angle < 1e-8
     scale = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, angle))
-    out = np.empty((4,) + angle.shape)
+    if out is None:
+        out = np.empty((4,) + angle.shape)
     np.multiply(rotvec, scale, out=out[:3])
     np.cos(half, out=out[3])
     return out
@@ -299,12 +310,14 @@ class RootMotion:
 @dataclass(frozen=True)
 class _Batch:
     """Joints sharing one Euler order, converted together: ``rows`` [shape=(J, 3)]
-    in order's axis order, ``means`` [shape=(4, J)]."""
+    in order's axis order, ``means`` [shape=(4, J)] and ``left`` [shape=(J, 4, 4)],
+    their :func:`left_matrices` (the undo multiplies by them)."""
 
     order: str
     joints: tuple[JointRotation, ...]
     rows: np.ndarray
     means: np.ndarray
+    left: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -449,7 +462,7 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         if keep.any():
             x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
             batches.append(_Batch(order, tuple(g for g, k in zip(group, keep) if k),
-                                  rows[keep], means[:, keep]))
+                                  rows[keep], means[:, keep], left_matrices(means[:, keep])))
     if euler_rows:
         x[euler_rows] = np.unwrap(x[euler_rows], period=360.0, axis=-1)
     if root is not None:
@@ -500,10 +513,13 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
     step = _joints_per_chunk(y.shape[1])
     for b in pose.batches:
         for lo in range(0, b.rows.shape[0], step):
-            rows, means = b.rows[lo : lo + step], b.means[:, lo : lo + step]
-            rv = np.radians(y[rows].transpose(1, 0, 2))  # (3, J, n)
-            quats = quat_mul(means[:, :, None], quat_exp(rv))
-            euler = _continuous_euler(euler_from_quat(b.order, quats), first[rows].T)
+            rows = b.rows[lo : lo + step]
+            rv = np.radians(y[rows])  # (J, 3, n)
+            unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
+            quat_exp(rv.transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
+            euler = _continuous_euler(euler_from_quat(b.order, quats.transpose(1, 0, 2)),
+                                      first[rows].T)
             out[rows] = euler.transpose(1, 0, 2)
     root = pose.root
     if root is not None:
@@ -521,9 +537,10 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
     return out
 
 
-def _root_path(y: np.ndarray, pose: PoseSignals
+def _root_path(y: np.ndarray, pose: PoseSignals, *, rotations: bool = True
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """World steps (x, z) per frame and the root's quaternions (or None) from the signals."""
+    """World steps (x, z) per frame and the root's quaternions (None without a
+    heading, or when ``rotations`` is false: the path alone) from the signals."""
     root = pose.root
     assert root is not None
     px, _, pz = root.pos_rows
@@ -534,9 +551,11 @@ def _root_path(y: np.ndarray, pose: PoseSignals
         return side, fwd, None
     turn = np.radians(y[root.rot_row("Y")]) / pose.fps
     h = _integrate(root.start_heading, turn)
-    tilt = quat_exp(np.radians(np.stack([y[root.rot_row("X")], zero, y[root.rot_row("Z")]])))
     mid = h + 0.5 * turn
     c, s = np.cos(mid), np.sin(mid)
+    if not rotations:
+        return c * side + s * fwd, -s * side + c * fwd, None
+    tilt = quat_exp(np.radians(np.stack([y[root.rot_row("X")], zero, y[root.rot_row("Z")]])))
     return c * side + s * fwd, -s * side + c * fwd, quat_mul(_yaw_quat(h), tilt)
 
 
@@ -544,5 +563,5 @@ def root_path_end(signals: np.ndarray, pose: PoseSignals) -> tuple[float, float]
     """The root's world (x, z) one frame after the last of ``signals``: the first
     frame plus every step the rates give, the last one included (a loop's travel)."""
     assert pose.root is not None
-    step_x, step_z, _ = _root_path(np.asarray(signals, dtype=np.float64), pose)
+    step_x, step_z, _ = _root_path(np.asarray(signals, dtype=np.float64), pose, rotations=False)
     return pose.root.start_xz[0] + float(step_x.sum()), pose.root.start_xz[1] + float(step_z.sum())

@@ -634,17 +634,17 @@ def _pace_warp(analysis: CycleAnalysis, n_frames: int, period_frames: float
 
 def _dilate_chunk(
     x: np.ndarray, plan: _Plan, lct: LappedCosineTransform,
-    warp_in: sparse.csr_matrix, warp_out: sparse.csr_matrix,
+    resample_in: sparse.csc_matrix, resample_out: sparse.csc_matrix,
 ) -> np.ndarray:
     """LCT dilation of x [shape=(c, n_frames)] → [shape=(n_out, c)] (frames first) by ``plan``.
 
-    ``warp_in`` resamples onto the padded warped axis of :func:`_run_lct`; the
-    LCT takes it from its mirror padding on (sample ``M`` on)."""
+    ``resample_in`` (frames first, see :func:`_run_lct`) gives the padded warped
+    axis; the LCT takes it from its mirror padding on (sample ``M`` on)."""
     n_block, m = plan.block_length, lct.half_overlap
     # Mirror padding (about the first frame) in front: it lives in block 0,
     # whose left border the LCT does not fold, and is cut away at the end.
-    warped = np.asarray(x @ warp_in)[:, m : m + plan.offset + plan.n_warped]
-    coeffs = lct.forward(warped)  # (c, n_blocks_in, N)
+    warped = (resample_in @ np.ascontiguousarray(x.T))[m : m + plan.offset + plan.n_warped]
+    coeffs = lct.forward(warped.T)  # (c, n_blocks_in, N)
     del warped
     p = plan.positions
     k0 = np.floor(p).astype(np.intp)
@@ -665,12 +665,12 @@ def _dilate_chunk(
         signal = lct.inverse(ring, n_frames=(n_k + 4) * n_block)
     else:
         signal = lct.inverse(image, n_frames=image.shape[1] * n_block)
-    return warp_out.T @ np.ascontiguousarray(signal.T)
+    return resample_out @ np.ascontiguousarray(signal.T)
 
 
 def _overlap_add_chunk(
     x: np.ndarray, plan: _Plan, bell: np.ndarray,
-    warp_in: sparse.csr_matrix, warp_out: sparse.csr_matrix,
+    resample_in: sparse.csc_matrix, resample_out: sparse.csc_matrix,
 ) -> np.ndarray:
     """The dilated image's inverse, with the folds' aliasing made to cancel (open clips).
 
@@ -702,7 +702,7 @@ def _overlap_add_chunk(
     m = bell.size // 2
     # z[k·N … k·N + N + 2M) is the extended block k (M samples in front of the
     # mirror padding, so block 0's unused left ramp has something to read).
-    z = warp_in.T @ np.ascontiguousarray(x.T)  # (n_padded, c)
+    z = resample_in @ np.ascontiguousarray(x.T)  # (n_padded, c)
     c = z.shape[1]
     zb = z[: z.shape[0] // n_block * n_block].reshape(-1, n_block, c)
     p = plan.positions
@@ -735,7 +735,7 @@ def _overlap_add_chunk(
     out[1:, : 2 * m] += tail
     del tail
     # out[i] is warped-axis sample i − M; the output grid is 0 … n_b·N − 1.
-    return warp_out.T @ out.reshape(-1, c)[m : m + n_b * n_block]
+    return resample_out @ out.reshape(-1, c)[m : m + n_b * n_block]
 
 
 def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.ndarray:
@@ -764,14 +764,16 @@ def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.nd
     else:
         n_blocks_out = plan.positions.size
         warp_out = _cubic_matrix(n_blocks_out * n_block, plan.sample_at)
+    # Frames first: (n_out, n) matrices times (n, c) chunks, C-contiguous both.
+    resample_in, resample_out = warp_in.T, warp_out.T
     out = np.empty((x.shape[0], n_out))
     chunk = _chunk_channels(max(n_out, x.shape[1]))
     for start in range(0, x.shape[0], chunk):
         stop = min(start + chunk, x.shape[0])
         if plan.circular or coefficients:
-            part = _dilate_chunk(x[start:stop], plan, lct, warp_in, warp_out)
+            part = _dilate_chunk(x[start:stop], plan, lct, resample_in, resample_out)
         else:
-            part = _overlap_add_chunk(x[start:stop], plan, lct.bell, warp_in, warp_out)
+            part = _overlap_add_chunk(x[start:stop], plan, lct.bell, resample_in, resample_out)
         out[start:stop] = part.T
     return out
 
