@@ -201,24 +201,24 @@ def _yaw_quat(h: np.ndarray) -> np.ndarray:
 
 def _unwrap_degrees(angles: np.ndarray) -> np.ndarray:
     """``np.unwrap(angles, period=360, axis=-1)``'s values (to ties at exactly
-    ±180°), in three passes: the turns each step needs, their running sum."""
-    turns = np.diff(angles, axis=-1)
-    turns /= -360.0
-    np.round(turns, out=turns)
-    out = angles.copy()
-    np.cumsum(turns, axis=-1, out=turns)
-    turns *= 360.0
-    out[..., 1:] += turns
-    return out
+    ±180°), in place: the turns each step needs, their running sum (in
+    integers: a running sum of floats costs about six times as much)."""
+    steps = np.diff(angles, axis=-1)
+    steps /= -360.0
+    count = np.rint(steps).astype(np.int64)
+    np.cumsum(count, axis=-1, out=count)
+    np.multiply(count, 360.0, out=steps)
+    del count
+    angles[..., 1:] += steps
+    return angles
 
 
-def _largest_step(angles: np.ndarray) -> np.ndarray:
-    """Largest |step| between frames per joint of angles [shape=(3, J, n)]."""
-    if angles.shape[-1] < 2:
-        return np.zeros(angles.shape[1])
-    d = np.diff(angles, axis=-1)
+def _wrapped_step(d: np.ndarray) -> np.ndarray:
+    """|steps| [any shape] between primary angles (a, c in [−180°, 180°], b in
+    [−90°, 90°], so |step| ≤ 360°) wrapped into [0°, 180°], in place: the step
+    a 360° turn on either frame leaves."""
     np.abs(d, out=d)
-    return d.max(axis=(0, 2))
+    return np.minimum(d, 360.0 - d, out=d)
 
 
 def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
@@ -226,60 +226,73 @@ def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     (degrees), starting nearest ``start`` [shape=(3, J)]: each frame takes the
     triple, ``(a, b, c)`` or ``(a+180, 180−b, c+180)``, and the turns of 360°
     that follow the frame before (:func:`motioncore.rotations.closest_euler_branch`,
-    batched over joints)."""
+    batched over joints). ``primary`` (euler_from_quat's, the caller's own) is
+    overwritten."""
     n = primary.shape[-1]
-    # Fast path (most joints: the primary triples are continuous already): no
-    # step over 90°, or none once unwrapped, the start on the primary branch.
-    largest = _largest_step(primary)
-    plain = primary
-    if (largest >= 90.0).any():
-        plain = _unwrap_degrees(primary)
-        largest = _largest_step(plain)
+    # Fast path (most joints): the primary triples are continuous once unwrapped
+    # (no wrapped step over 90°; none at all over 90° needs no unwrapping), and
+    # the start lies on the primary branch.
+    largest = np.zeros(primary.shape[1])
+    rough = largest > 0.0
+    if n > 1:
+        steps = np.diff(primary, axis=-1)
+        np.abs(steps, out=steps)
+        largest = steps.max(axis=(0, 2))
+        rough = largest >= 90.0
+        if rough.any():
+            largest = _wrapped_step(steps).max(axis=(0, 2))
+        del steps
     smooth = largest < 90.0
     alt0 = primary[:, :, 0] + np.array([180.0, 0.0, 180.0])[:, None]
     alt0[1] = 180.0 - primary[1, :, 0]
     d_prim = np.abs(np.remainder(primary[:, :, 0] - start + 180.0, 360.0) - 180.0).sum(axis=0)
     d_alt = np.abs(np.remainder(alt0 - start + 180.0, 360.0) - 180.0).sum(axis=0)
     smooth &= d_prim <= d_alt
-    turns = 360.0 * np.round((start - plain[..., 0]) / 360.0)[..., None]
-    if smooth.all():
-        if plain is primary:  # ours (euler_from_quat's), not needed after this
-            plain += turns
-            return plain
-        return plain + turns
-    out = plain + turns
+    turns = 360.0 * np.round((start - primary[..., 0]) / 360.0)[..., None]
     rest = ~smooth
-    out[:, rest] = _branch_by_branch(primary[:, rest], start[:, rest])
-    return out
+    chosen = _branch_by_branch(primary[:, rest], start[:, rest]) if rest.any() else None
+    wraps = smooth & rough
+    if wraps.all():  # (unwrapping keeps the first frame, and so the turns)
+        _unwrap_degrees(primary)
+    elif wraps.any():
+        primary[:, wraps] = _unwrap_degrees(primary[:, wraps])
+    primary += turns
+    if chosen is not None:
+        primary[:, rest] = chosen
+    return primary
 
 
 def _branch_by_branch(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     """:func:`_continuous_euler` choosing each frame's triple (near gimbal lock)."""
-    alternate = primary + np.array([180.0, 0.0, 180.0])[:, None, None]
-    alternate[1] = 180.0 - primary[1]
 
     def turns(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.abs(np.remainder(u - v + 180.0, 360.0) - 180.0).sum(axis=0)
 
     n = primary.shape[-1]
+    a, b, c = primary
     branch = np.zeros(primary.shape[1:], dtype=bool)
     if n > 1:
         # The crossed pair (t on one branch, t−1 on the other) is the closer one
         # exactly when |Δa| + |Δc| (each wrapped into [0°, 180°]) exceeds
         # 270° − max(|b_t|, |b_t−1|): rotations.closest_euler_branch's test on
         # the sums of three wrapped distances, in closed form for b ∈ [−90°, 90°].
-        steps = np.diff(primary[[0, 2]], axis=-1)
-        steps -= 360.0 * np.round(steps / 360.0)
-        np.abs(steps, out=steps)
-        tilt = np.abs(primary[1])
-        switch = steps.sum(axis=0) > 270.0 - np.maximum(tilt[..., 1:], tilt[..., :-1])
-        branch[:, 1:] = np.cumsum(switch, axis=-1) % 2 == 1
-    flip = turns(alternate[..., 0], start) < turns(primary[..., 0], start)
-    branch ^= flip[:, None]
-    chosen = np.where(branch, alternate, primary)
+        steps = _wrapped_step(np.diff(primary[0::2], axis=-1))
+        tilt = np.abs(b)
+        switch = steps[0] + steps[1] > 270.0 - np.maximum(tilt[..., 1:], tilt[..., :-1])
+        np.logical_xor.accumulate(switch, axis=-1, out=branch[:, 1:])
+    first_alt = np.stack([a[:, 0] + 180.0, 180.0 - b[:, 0], c[:, 0] + 180.0])
+    branch ^= (turns(first_alt, start) < turns(primary[..., 0], start))[:, None]
+    # The alternate triple (a + 180°, 180° − b, c + 180°) where the branch says so.
+    half_turn = 180.0 * branch
+    chosen = np.empty_like(primary)
+    np.add(a, half_turn, out=chosen[0])
+    np.copyto(chosen[1], b)
+    np.subtract(180.0, b, out=chosen[1], where=branch)
+    np.add(c, half_turn, out=chosen[2])
     if n > 1:
         chosen = _unwrap_degrees(chosen)
-    return chosen + 360.0 * np.round((start - chosen[..., 0]) / 360.0)[..., None]
+    chosen += 360.0 * np.round((start - chosen[..., 0]) / 360.0)[..., None]
+    return chosen
 
 
 # ---------------------------------------------------------------------------
@@ -514,13 +527,14 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
     for b in pose.batches:
         for lo in range(0, b.rows.shape[0], step):
             rows = b.rows[lo : lo + step]
-            rv = np.radians(y[rows])  # (J, 3, n)
             unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
-            quat_exp(rv.transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            quat_exp(np.radians(y[rows]).transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
             quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
-            euler = _continuous_euler(euler_from_quat(b.order, quats.transpose(1, 0, 2)),
-                                      first[rows].T)
-            out[rows] = euler.transpose(1, 0, 2)
+            del unit
+            primary = euler_from_quat(b.order, quats.transpose(1, 0, 2))
+            del quats
+            out[rows] = _continuous_euler(primary, first[rows].T).transpose(1, 0, 2)
+            del primary
     root = pose.root
     if root is not None:
         px, _, pz = root.pos_rows

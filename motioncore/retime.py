@@ -717,14 +717,15 @@ def _overlap_add_chunk(
     weight[:-1, ext - 2 * m :] = fall
     weight[0, :m] = 0.0  # before the clip's first sample
     w0 = weight * (1.0 - frac)[:, None]
-    w1 = weight * frac[:, None]
     mixed = bool(np.any(frac > 0))
+    w1 = weight * frac[:, None] if mixed else None
     # Overlap-add: block j's first N samples land on output block j, its last 2M
-    # on the first 2M of block j + 1 (the output is shifted M left).
+    # on the first 2M of block j + 1 (the output is shifted M left). The block
+    # indices are in range (mode="clip" only spares np.take a buffer for ``out``).
     out = np.empty((n_b + 1, n_block, c))
     out[n_b] = 0.0
     head = out[:n_b]
-    np.take(zb, k0, axis=0, out=head)
+    np.take(zb, k0, axis=0, out=head, mode="clip")
     head *= w0[:, :n_block, None]
     if mixed:
         head += np.take(zb, k1, axis=0) * w1[:, :n_block, None]
@@ -732,6 +733,7 @@ def _overlap_add_chunk(
     tail *= w0[:, n_block:, None]
     if mixed:
         tail += np.take(zb[:, : 2 * m], k1 + 1, axis=0) * w1[:, n_block:, None]
+    del z, zb  # (peak memory: the warped chunk is read)
     out[1:, : 2 * m] += tail
     del tail
     # out[i] is warped-axis sample i − M; the output grid is 0 … n_b·N − 1.
