@@ -23,11 +23,16 @@ absolute times do not):
   "before" and "after" come from one run, e.g.
   ``git worktree add /tmp/before main`` then ``--code /tmp/before``.
 
+Times are the process's CPU time (``time.process_time``; ``--clock wall`` for the
+wall clock): on a machine shared with other work the wall clock counts their
+time slices too, and far more of them in a 300 ms call than in the 6 ms floor.
+
 Goals: retime ≤ 20× the floor (issue 12, rotations included); peak memory (tracemalloc, everything allocated
 during the call, output included) ≤ 4× the input array; no regression of more than 5% against the baseline
 (issue 13).
 
 Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola] [--bare] [--code DIR] [--no-warm]
+                                                [--clock cpu|wall]
 """
 
 from __future__ import annotations
@@ -75,12 +80,19 @@ def channel_names() -> list[str]:
     return names
 
 
+# What a timing counts: the process's CPU time (default: on a shared machine the
+# wall clock also counts other processes' time slices, which hit a 300 ms call
+# far more often than a 6 ms one and so inflate the ratio), or the wall clock.
+CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
+clock = CLOCKS["cpu"]
+
+
 def best_of(fn, repeat: int) -> float:
     best = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
@@ -134,9 +146,9 @@ def warm_figures(packages: dict[str, ModuleType], calls: int) -> dict[str, tuple
             for k in range(calls // rounds):
                 # A different length every call (600, 601, 599, …), as the service bench asks.
                 n_out = WARM_FRAMES_OUT + (k + 1) // 2 * (1 if k % 2 else -1)
-                t0 = time.perf_counter()
+                t0 = clock()
                 pkg.retime(walk, frames=n_out, plan=plan)
-                times[label].append(time.perf_counter() - t0)
+                times[label].append(clock() - t0)
     return {label: (1e3 * float(np.median(v)), 1e3 * float(np.min(v))) for label, v in times.items()}
 
 
@@ -148,7 +160,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--code", type=Path, help="also time this checkout's motioncore (the baseline)")
     parser.add_argument("--no-warm", action="store_true", help="skip the warm small retime")
     parser.add_argument("--warm-calls", type=int, default=300)
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="cpu",
+                        help="cpu: the process's CPU time (default); wall: the wall clock")
     args = parser.parse_args(argv)
+    global clock
+    clock = CLOCKS[args.clock]
     baseline = load_checkout(args.code.resolve()) if args.code else None
     x = clip()
     names = None if args.bare else channel_names()
@@ -166,23 +182,31 @@ def main(argv: list[str] | None = None) -> int:
 
     retime_mod = sys.modules["motioncore.retime"]
     result = retime(x, fps=FPS, factor=2.0, channels=names)
-    plan = retime_mod._plan(N_FRAMES, 2 * N_FRAMES, result.report.period_frames, loop=False)
+    plan = retime_mod._plan(N_FRAMES, 2 * N_FRAMES, result.report.period_frames, loop=False,
+                            nearest=names is not None)
     key = None if names is None else tuple(names)
     signals = getattr(retime_mod, "_continuous_signals", None)
+    sig = signals(x, key, FPS) if signals is not None and key is not None else None
+    # The undo runs on the output, twice the input's length: time it there.
+    y_signals = retime_mod._run_lct(sig.x if sig is not None else x, plan)
 
     def continuous() -> None:
-        if signals is not None and key is not None:
-            sig = signals(x, key, FPS)
-            retime_mod._restore(np.array(sig.x), sig)
+        if sig is not None:
+            signals(x, key, FPS)
+
+    def undo() -> None:
+        if sig is not None:
+            retime_mod._restore(np.array(y_signals), sig)
 
     # Interleave the timings so a burst of load on the machine hits all of them.
-    t_floor = t_retime = t_detect = t_dilate = t_signals = t_base = float("inf")
+    t_floor = t_retime = t_detect = t_dilate = t_signals = t_undo = t_base = float("inf")
     for _ in range(args.repeat):
         t_floor = min(t_floor, best_of(floor, 1))
         t_retime = min(t_retime, best_of(lambda: retime(x, fps=FPS, factor=2.0, channels=names), 1))
         if baseline is not None:
             t_base = min(t_base, best_of(lambda: baseline.retime(x, fps=FPS, factor=2.0, channels=names), 1))
         t_signals = min(t_signals, best_of(continuous, 1))
+        t_undo = min(t_undo, best_of(undo, 1))
         t_detect = min(t_detect, best_of(lambda: retime_mod._detect(x, FPS, key, None), 1))
         t_dilate = min(t_dilate, best_of(lambda: retime_mod._run_lct(x, plan), 1))
     t_wsola = float("nan")
@@ -203,22 +227,24 @@ def main(argv: list[str] | None = None) -> int:
 
     rep = result.report
     print(f"retime speed — x {x.shape} float64 ({x.nbytes / 1e6:.1f} MB), factor 2, "
-          f"best of {args.repeat}")
+          f"best of {args.repeat}, {'CPU time of this process' if args.clock == 'cpu' else 'wall clock'}")
     print(f"  detected period {rep.period_frames:.3f} frames (true {PERIOD}), "
           f"block {rep.block_length}, path {getattr(rep, 'path', rep.method)}, "
           f"{'bare rows' if names is None else 'skeleton layout (rotations as rotations)'}")
     print(f"  floor: scipy.fft.dct+idct type 4     {1e3 * t_floor:8.1f} ms   1.0×")
     print(f"  motioncore.retime (all included)     {1e3 * t_retime:8.1f} ms "
           f"{t_retime / t_floor:5.1f}×   goal ≤ 20×: {'PASS' if t_retime <= 20 * t_floor else 'FAIL'}")
-    if names is not None and signals is not None:
-        print(f"    of which continuous signals + undo {1e3 * t_signals:8.1f} ms "
-              f"{t_signals / t_floor:5.1f}×")
+    if sig is not None:
+        print(f"    of which continuous signals        {1e3 * t_signals:8.1f} ms "
+              f"{t_signals / t_floor:5.1f}×   (rotations as log maps, the root's velocity)")
+        print(f"    of which their undo (the output)   {1e3 * t_undo:8.1f} ms "
+              f"{t_undo / t_floor:5.1f}×   (Euler angles, the root's path integrated)")
     else:
-        t_signals = 0.0
+        t_signals = t_undo = 0.0
     print(f"    of which detect_cycles             {1e3 * t_detect:8.1f} ms {t_detect / t_floor:5.1f}×")
     print(f"    of which overlap-add dilation      {1e3 * t_dilate:8.1f} ms {t_dilate / t_floor:5.1f}×")
-    rest = t_retime - t_detect - t_dilate - t_signals
-    print(f"    rest (report, checks)              {1e3 * max(rest, 0.0):8.1f} ms"
+    rest = t_retime - t_detect - t_dilate - t_signals - t_undo
+    print(f"    rest (gait evidence, report)       {1e3 * max(rest, 0.0):8.1f} ms"
           + ("   (within the timing noise)" if rest <= 0 else ""))
     if baseline is not None:
         change = t_retime / t_base - 1.0
