@@ -107,16 +107,9 @@ def _unwrapped(data: np.ndarray, rot: np.ndarray | slice) -> np.ndarray:
     sub = data[rot]
     if sub.shape[0] == 0:
         return data
-    # The largest |step| (np.diff's subtractions, on the flattened rows: one
-    # long subtraction instead of a loop over short rows; the differences
-    # across the ends of rows are no steps and are set to 0). The data is
-    # finite (checked by detect_cycles), so the maximum decides exactly as
-    # "any step > 180".
-    n = data.shape[1]
-    flat = np.ascontiguousarray(sub).reshape(-1)
-    steps = flat[1:] - flat[:-1]
-    steps[n - 1 :: n] = 0.0
-    if not np.maximum.reduce(np.abs(steps, out=steps)) > 180.0:
+    # The data is finite (checked by detect_cycles), so the largest |step|
+    # decides exactly as "any step > 180".
+    if not np.abs(np.diff(sub, axis=-1)).max() > 180.0:
         return data
     out = np.array(data, dtype=np.float64, copy=True)
     out[rot] = np.unwrap(sub, period=360.0, axis=-1)
@@ -137,14 +130,12 @@ def _prepare(
     # Degrees; a ±360° wrap in an Euler channel is not motion.
     work = _unwrapped(work, rot)
     n = work.shape[1]
-    mean = np.add.reduce(work, axis=1) / n  # work.mean(axis=1), without its wrapper
+    mean = work.mean(axis=1)
     # One fresh array for the result (each new large array costs page faults).
     if n > 1:
         t = np.arange(n, dtype=np.float64) - (n - 1) / 2.0
         slope = (work @ t) / float(t @ t)
-        # slope[:, None] * t: einsum's outer product makes the same single
-        # products, without the broadcast loop's per-row overhead.
-        out = np.einsum("i,j->ij", slope, t)
+        out = slope[:, None] * t
         size = np.abs(mean) + np.abs(slope) * (n / 2.0)
     else:
         out = np.zeros_like(work)
@@ -264,7 +255,7 @@ def _channel_ac(sp: _Spectra, rows: np.ndarray | slice = slice(None)) -> np.ndar
 
 def _group_ac(sp: _Spectra, weights: np.ndarray) -> np.ndarray:
     """The weighted mean of the channels' ``a``, (n_frames,), with one inverse FFT."""
-    total = np.add.reduce(weights)  # weights.sum(), without its wrapper
+    total = weights.sum()
     if total <= 0:
         return np.zeros(sp.n_frames)
     coef = np.divide(weights, sp.energy, out=np.zeros(weights.shape, weights.dtype), where=sp.energy > 0) / total
@@ -334,6 +325,17 @@ def _estimate(
     peaks = peaks[(peaks >= lo) & (peaks <= hi) & (c[peaks] > 0)]
     if peaks.size == 0:
         return _NO_CYCLE
+    chosen = _fundamental_peak(a, c, peaks, lo)
+    lag0, height0 = _parabolic(c, chosen)
+    period = _refined_period(c, window_ac, chosen, lag0, height0, usable)
+    confidence = min(1.0, max(0.0, height0)) * min(1.0, _peak_shape(c, lag0) / _SHAPE_FULL)
+    return _Estimate(period, float(confidence))
+
+
+def _fundamental_peak(a: np.ndarray, c: np.ndarray, peaks: np.ndarray, lo: int) -> int:
+    """The lag (frames) of the fundamental among the maxima ``peaks`` of the
+    windowed ``a`` and unbiased ``c`` autocorrelations: the highest maximum of
+    ``a``, moved to a sub-multiple about as high, or to a clearly better double."""
     # Heights between the samples: a short period's maximum falls between two
     # lags, and the sampled heights alone can rank a multiple above it.
     height_a = {int(i): _parabolic(a, int(i))[1] for i in peaks}
@@ -367,8 +369,15 @@ def _estimate(
         if height_c[double] - height_c[chosen] < margin:
             break
         chosen = double
-    lag0, height0 = _parabolic(c, chosen)
-    # Refine with the maxima near each multiple k·P: the slope of lag against k.
+    return chosen
+
+
+def _refined_period(
+    c: np.ndarray, window_ac: np.ndarray, chosen: int, lag0: float, height0: float, usable: int
+) -> float:
+    """The period (frames) as the weighted slope of lag against k over the
+    maxima of ``c`` near each multiple k·P, from the maximum at ``lag0``
+    (sub-frame, of the sample ``chosen``) until the cycle drifts."""
     ks, lags, weights = [1.0], [lag0], [window_ac[chosen]]
     k = 2
     while k * lag0 <= usable - 1:
@@ -386,10 +395,7 @@ def _estimate(
         weights.append(window_ac[i])
         k += 1
     ks_a, lags_a, w_a = np.array(ks), np.array(lags), np.array(weights)
-    # np.sum's arithmetic (add.reduce), without its wrapper.
-    period = float(np.add.reduce(w_a * ks_a * lags_a) / np.add.reduce(w_a * ks_a**2))
-    confidence = min(1.0, max(0.0, height0)) * min(1.0, _peak_shape(c, lag0) / _SHAPE_FULL)
-    return _Estimate(period, float(confidence))
+    return float(np.sum(w_a * ks_a * lags_a) / np.sum(w_a * ks_a**2))
 
 
 def _peak_shape(c: np.ndarray, lag: float) -> float:
@@ -411,5 +417,5 @@ def _peak_shape(c: np.ndarray, lag: float) -> float:
     if lag + quarter <= lags[-1]:
         sides.append(lag + quarter)
     side = np.interp(sides, lags, c)
-    drop = top - float(np.add.reduce(side) / side.size)  # np.mean's arithmetic, without its wrapper
+    drop = top - float(np.mean(side))
     return float(min(1.0, max(0.0, drop / drop0)))

@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ._checks import as_frames, check_finite_frames, positive_number
+from ._checks import motion_input, positive_number
 from .autocorrelation import (  # noqa: F401  (re-exported for existing importers)
     CYCLIC_CONFIDENCE,
     _NO_CYCLE,
@@ -48,8 +48,8 @@ from .cycle_seam import (  # noqa: F401
     _seam_weights,
     loop_cycle,
 )
-from .cycle_weights import _analyse_group, _median, _periodicity, _quantile_linear  # noqa: F401
-from .errors import MotionValidationError, ParameterError
+from .cycle_weights import _analyse_group, _median, _periodicity  # noqa: F401
+from .errors import ParameterError
 from .period_track import TrackPoint, _track
 
 __all__ = [
@@ -183,26 +183,12 @@ class CycleAnalysis:
 def _coerce_input(
     data_or_motion: object, fps: float | None, channels: Sequence[str] | None
 ) -> tuple[np.ndarray, float, tuple[str, ...]]:
-    from .motion import Motion
-
-    if isinstance(data_or_motion, Motion):
-        data = data_or_motion.data
-        fps = data_or_motion.fps if fps is None else fps
-        names = data_or_motion.channels if channels is None else tuple(channels)
-    else:
-        data = as_frames(data_or_motion)
-        if fps is None:
-            raise ParameterError("fps is required when data is an array", parameter="fps")
-        names = tuple(str(i) for i in range(data.shape[0])) if channels is None else tuple(channels)
-    if data.shape[0] == 0 or data.shape[1] == 0:
-        raise MotionValidationError(f"data is empty: shape {data.shape}", field="data")
-    check_finite_frames(data)
-    names = tuple(map(str, names))
-    if len(names) != data.shape[0]:
-        raise ParameterError(
-            f"{len(names)} channel names for {data.shape[0]} channels", parameter="channels"
-        )
-    return data, positive_number(fps, "fps"), names
+    """(data, fps, names) by :func:`motioncore._checks.motion_input`; an array's
+    rows are named ``"0"``, ``"1"``, … unless ``channels`` names them."""
+    data, fps_value, names = motion_input(data_or_motion, fps, channels)
+    if names is None:
+        names = tuple(str(i) for i in range(data.shape[0]))
+    return data, fps_value, names
 
 
 def _resolve_group(name: str, members: Sequence[str], channels: tuple[str, ...]) -> list[int]:
@@ -255,8 +241,8 @@ def detect_cycles(
     track : bool, compute the period track over a sliding window
     min_period_frames : float, shortest period looked for (default ``max(2, 0.1 s)``)
     max_period_frames : float, longest period looked for (default ``n_frames / 2``
-        for the autocorrelation, and the whole clip for the seam test: see the
-        module docstring; an explicit value below ``n_frames − 1`` turns the
+        for the autocorrelation, and the whole clip for the seam test: see
+        ``docs/notes/cycles.md``; an explicit value below ``n_frames − 1`` turns the
         seam test off)
     track_window_frames : int, the track's window (default 3.5 periods when cyclic, ≥ 3 s)
     per_channel : bool, also estimate each channel on its own (default True;
@@ -267,7 +253,7 @@ def detect_cycles(
     CycleAnalysis
         ``period_frames`` is the group ``"all"`` fundamental (NaN when there is
         no candidate at all); use it only when ``is_cyclic``. A clip that is
-        itself one loopable cycle (its end meets its start, module docstring)
+        itself one loopable cycle (its end meets its start: :class:`SeamCycle`)
         reports the whole clip, ``n_frames − 1`` or ``n_frames`` frames, with
         ``period_source="seam"`` and the seam test in ``seam``; otherwise the
         period is the autocorrelation's (``period_source="autocorrelation"``). For speed (a
@@ -275,62 +261,83 @@ def detect_cycles(
         FFT pass over the channels and one inverse FFT per group.
     """
     data, fps, names = _coerce_input(data_or_motion, fps, channels)
-    n_channels, n_frames = data.shape
+    n_frames = data.shape[1]
     min_lag, max_lag = _lag_range(fps, n_frames, min_period_frames, max_period_frames)
     group_indices = {str(gname): _resolve_group(str(gname), members, names)
                      for gname, members in _checked_groups(groups).items()}
     _check_track_window(track_window_frames)
-
-    # Unwrapped once (np.unwrap treats each row alone): the spectra and the
-    # seam test both read it.
-    unwrapped = _unwrapped(data, _channel_meta(names).rot_rows)
-    sp = _spectra(unwrapped, names, np.zeros(n_channels, dtype=bool))
-    periodicity = _periodicity(sp, min_lag, max_lag)
     lags_range = {"min_lag": min_lag, "max_lag": max_lag}
     # The whole-clip seam is looked at only when the period range lets a
     # cycle span the whole clip (the default does).
     seam_max = None if max_period_frames is None else max_lag
 
-    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
-    est_all, source_all, seam_all = _with_seam(
-        unwrapped, sp, names, None, est_ac, min_lag=min_lag, seam_max=seam_max)
-    group_results = {"all": _group_cycle("all", names, est_all, fps, source_all)}
-    for gname, idx in group_indices.items():
-        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
-        est, source, _ = _with_seam(unwrapped, sp, names, idx, est, min_lag=min_lag,
-                                    seam_max=seam_max)
-        group_results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps, source)
-
+    # Unwrapped once (np.unwrap treats each row alone): the spectra and the
+    # seam test both read it.
+    unwrapped = _unwrapped(data, _channel_meta(names).rot_rows)
+    sp = _spectra(unwrapped, names, np.zeros(data.shape[0], dtype=bool))
+    est_ac, combined, group_results, seam_all = _group_cycles(
+        unwrapped, sp, names, group_indices, fps, lags_range, seam_max)
     channel_results = _channel_cycles(sp, names, fps, lags_range) if per_channel else ()
-
     track_points: tuple[TrackPoint, ...] = ()
     if track:
         track_points = _track(
             # The autocorrelation's period sizes the windows (a seam period is
             # the whole clip).
             data, names, fps, est_ac.period_frames, est_ac.confidence >= CYCLIC_CONFIDENCE,
-            track_window_frames, min_lag,
-            None if max_period_frames is None else max_lag,
+            track_window_frames, min_lag, seam_max,
         )
+    return _analysis(fps, n_frames, group_results, channel_results, track_points, combined, seam_all)
 
+
+def _group_cycles(
+    unwrapped: np.ndarray, sp: _Spectra, names: tuple[str, ...],
+    group_indices: Mapping[str, list[int]], fps: float, lags_range: Mapping[str, float],
+    seam_max: float | None,
+) -> tuple[_Estimate, np.ndarray, dict[str, GroupCycle], SeamCycle | None]:
+    """Each group's common fundamental, ``"all"`` first, after its seam test.
+
+    Returns group ``"all"``'s autocorrelation estimate (before the seam test)
+    and its combined curve ``a`` (n_frames,), the groups, and ``"all"``'s seam.
+    """
+    periodicity = _periodicity(sp, **lags_range)
+    min_lag = lags_range["min_lag"]
+    est_ac, combined = _analyse_group(sp, names, periodicity, None, **lags_range)
+    est_all, source_all, seam_all = _with_seam(
+        unwrapped, sp, names, None, est_ac, min_lag=min_lag, seam_max=seam_max)
+    results = {"all": _group_cycle("all", names, est_all, fps, source_all)}
+    for gname, idx in group_indices.items():
+        est, _ = _analyse_group(sp, names, periodicity, idx, **lags_range)
+        est, source, _ = _with_seam(unwrapped, sp, names, idx, est, min_lag=min_lag,
+                                    seam_max=seam_max)
+        results[gname] = _group_cycle(gname, tuple(names[i] for i in idx), est, fps, source)
+    return est_ac, combined, results, seam_all
+
+
+def _analysis(
+    fps: float, n_frames: int, groups: dict[str, GroupCycle],
+    per_channel: tuple[ChannelCycle, ...], track: tuple[TrackPoint, ...],
+    combined: np.ndarray, seam: SeamCycle | None,
+) -> CycleAnalysis:
+    """The :class:`CycleAnalysis`, its top-level figures those of group ``"all"``."""
     lags = np.arange(n_frames, dtype=np.float64)
     combined = np.array(combined, dtype=np.float64)
     lags.setflags(write=False)
     combined.setflags(write=False)
+    whole = groups["all"]
     return CycleAnalysis(
-        period_frames=est_all.period_frames,
-        period_s=est_all.period_frames / fps,
-        confidence=est_all.confidence,
-        is_cyclic=bool(est_all.confidence >= CYCLIC_CONFIDENCE),
+        period_frames=whole.period_frames,
+        period_s=whole.period_s,
+        confidence=whole.confidence,
+        is_cyclic=bool(whole.confidence >= CYCLIC_CONFIDENCE),
         fps=fps,
         n_frames=n_frames,
-        per_channel=channel_results,
-        groups=group_results,
-        track=track_points,
+        per_channel=per_channel,
+        groups=groups,
+        track=track,
         lags_frames=lags,
         autocorrelation=combined,
-        period_source=source_all,
-        seam=seam_all,
+        period_source=whole.period_source,
+        seam=seam,
     )
 
 

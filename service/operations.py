@@ -205,6 +205,12 @@ class HarmonicsParams(MotionParams):
                                    description="Decimate the returned time series to at most this.")
     max_partials: int | None = Field(None, ge=1, le=64)
     include_series: bool = Field(True, description="False: summary only, no per-frame arrays.")
+    signals: Literal["pose", "channels"] = Field(
+        "pose", description=(
+            "pose: decompose the motion's pose signals, what retime and the filters process (each "
+            "joint's rotation as a log map about its mean, the root as heading-frame velocity, "
+            "height, tilt and turning rate; signal_units says what each row holds); channels: the "
+            "motion's own channels, rotations unwrapped."))
 
 
 class RetimeParams(MotionParams):
@@ -258,7 +264,9 @@ class FilterParams(MotionParams):
     harmonic domain: needs ``bands``), ``"edit_harmonics"`` (per-partial
     ``gains``/``phase_shifts``, partials numbered from 1) or ``"texture_gain"``
     (``gain`` on the noise: < 1 calms, > 1 livens). Fields of another filter are
-    refused."""
+    refused. The motion's pose signals are filtered, as retime processes them
+    (each joint's rotation a log map about its mean, the root's travel and
+    turning as rates, integrated back), and written on the input's Euler branch."""
 
     model_config = ConfigDict(json_schema_extra={"examples": [
         {"motion": EXAMPLE_MOTION, "filter": "equalize", "bands": [{"lo_hz": 3.0, "hi_hz": 15.0, "gain": 0.0}]},
@@ -275,7 +283,9 @@ class FilterParams(MotionParams):
     gain: float | None = Field(None, ge=-1e6, le=1e6, description="texture_gain's gain on the residual.")
     n_partials: int = Field(6, ge=1, le=64)
     method: Literal["stft", "gabor"] = "stft"
-    channels: list[str] | None = Field(None, min_length=1, description="Filter only these (the others pass).")
+    channels: list[str] | None = Field(None, min_length=1, description=(
+        "Filter only these: a rotation channel stands for its joint's rotation, the root's X or Z "
+        "position for its travel, its X or Z rotation for its tilt; joints not reached pass exactly."))
     fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
 
     @model_validator(mode="after")
@@ -514,19 +524,21 @@ def _lct_inverse(params: LctInverseParams, *, motion: Motion | None, progress: P
 
 
 def _harmonics(params: HarmonicsParams, *, motion: Motion, progress: Progress, limits: Limits) -> OperationResult:
+    from motioncore.filters import decompose_pose_signals
     from motioncore.harmonics import decompose_harmonics
 
-    decomposition = decompose_harmonics(
-        motion,
-        method=params.method,
-        n_partials=params.n_partials,
-        fundamental_hz=params.fundamental_hz,
-        channels=params.channels,
-        groups=params.groups,
-    )
+    options = {"method": params.method, "n_partials": params.n_partials,
+               "fundamental_hz": params.fundamental_hz, "channels": params.channels, "groups": params.groups}
+    if params.signals == "pose":
+        decomposition, units = decompose_pose_signals(motion, **options)
+    else:
+        decomposition = decompose_harmonics(motion, **options)
+        units = tuple("deg, Euler (unwrapped)" if c.endswith("rotation") else "as given"
+                      for c in decomposition.channels)
     _step(progress, 0.9)
-    return OperationResult(decomposition.to_dict(
-        max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series))
+    fields = decomposition.to_dict(
+        max_frames=params.max_frames, max_partials=params.max_partials, include_series=params.include_series)
+    return OperationResult({**fields, "signals": params.signals, "signal_units": list(units)})
 
 
 # Frames decompose_harmonics needs (motioncore.harmonics refuses fewer): the
@@ -677,7 +689,9 @@ def _filter(params: FilterParams, *, motion: Motion, progress: Progress, limits:
     _step(progress, 0.9)
     out = motion.with_data(data)
     report = {"filter": params.filter, "n_frames": out.n_frames,
-              "channels": params.channels if params.channels is not None else list(motion.channels)}
+              "channels": params.channels if params.channels is not None else list(motion.channels),
+              # What was filtered: the pose signals (motioncore.filters), not the Euler channels.
+              "signals": "pose"}
     if params.filter == "equalize":
         report["domain"] = params.domain or "lct"
     return OperationResult({"report": report}, out)
