@@ -191,7 +191,11 @@ def main(argv: list[str] | None = None) -> int:
     signals = getattr(retime_mod, "_continuous_signals", None)
     sig = signals(x, key, FPS) if signals is not None and key is not None else None
     # The undo runs on the output, twice the input's length: time it there.
-    y_signals = retime_mod._run_lct(sig.x if sig is not None else x, plan)
+    source = sig.x if sig is not None else x
+    # (no LCT plan for a clip under about two cycles: the undo then runs on the
+    # signals laid twice, and the dilation line is left out)
+    y_signals = retime_mod._run_lct(source, plan) if plan is not None \
+        else np.concatenate([source, source], axis=1)
 
     def continuous() -> None:
         if sig is not None:
@@ -211,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
         t_signals = min(t_signals, best_of(continuous, 1))
         t_undo = min(t_undo, best_of(undo, 1))
         t_detect = min(t_detect, best_of(lambda: retime_mod._detect(x, FPS, key, None), 1))
-        t_dilate = min(t_dilate, best_of(lambda: retime_mod._run_lct(x, plan), 1))
+        if plan is not None:
+            t_dilate = min(t_dilate, best_of(lambda: retime_mod._run_lct(source, plan), 1))
     t_wsola = float("nan")
     if not args.no_wsola:
         try:
@@ -245,7 +250,10 @@ def main(argv: list[str] | None = None) -> int:
     else:
         t_signals = t_undo = 0.0
     print(f"    of which detect_cycles             {1e3 * t_detect:8.1f} ms {t_detect / t_floor:5.1f}×")
-    print(f"    of which overlap-add dilation      {1e3 * t_dilate:8.1f} ms {t_dilate / t_floor:5.1f}×")
+    if plan is not None:
+        print(f"    of which overlap-add dilation      {1e3 * t_dilate:8.1f} ms {t_dilate / t_floor:5.1f}×")
+    else:
+        t_dilate = 0.0
     rest = t_retime - t_detect - t_dilate - t_signals - t_undo
     print(f"    rest (gait evidence, report)       {1e3 * max(rest, 0.0):8.1f} ms"
           + ("   (within the timing noise)" if rest <= 0 else ""))
