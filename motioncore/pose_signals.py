@@ -79,6 +79,15 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
     return np.concatenate([-q[:3], q[3:]])
 
 
+def left_matrices(p: np.ndarray) -> np.ndarray:
+    """The 4 × 4 matrices [shape=(J, 4, 4)] of ``q ↦ p·q`` for quaternions p [shape=(4, J)]:
+    ``left_matrices(p) @ q`` is :func:`quat_mul` ``(p, q)`` for q [shape=(J, 4, n)],
+    joint first (one small matrix product per joint instead of 28 array passes)."""
+    x, y, z, w = p
+    rows = np.array([[w, -z, y, x], [z, w, -x, y], [-y, x, w, z], [-x, -y, -z, w]])  # (4, 4, J)
+    return np.ascontiguousarray(rows.transpose(2, 0, 1))
+
+
 def _mul_axis(p: np.ndarray, axis: int, s: np.ndarray, c: np.ndarray, out: np.ndarray) -> None:
     """``out ← p·q`` for q the rotation about one axis (``q[axis] = s``, ``q[3] = c``,
     the rest 0): :func:`quat_mul`'s sums without their zero terms (the same
@@ -161,14 +170,16 @@ def quat_log(q: np.ndarray) -> np.ndarray:
     return q[:3] * scale
 
 
-def quat_exp(rotvec: np.ndarray) -> np.ndarray:
-    """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians."""
+def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
+    """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians;
+    into ``out`` [shape=(4, ...)] if given."""
     angle = np.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
     half = 0.5 * angle
     # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
     small = angle < 1e-8
     scale = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, angle))
-    out = np.empty((4,) + angle.shape)
+    if out is None:
+        out = np.empty((4,) + angle.shape)
     np.multiply(rotvec, scale, out=out[:3])
     np.cos(half, out=out[3])
     return out
@@ -190,24 +201,24 @@ def _yaw_quat(h: np.ndarray) -> np.ndarray:
 
 def _unwrap_degrees(angles: np.ndarray) -> np.ndarray:
     """``np.unwrap(angles, period=360, axis=-1)``'s values (to ties at exactly
-    ±180°), in three passes: the turns each step needs, their running sum."""
-    turns = np.diff(angles, axis=-1)
-    turns /= -360.0
-    np.round(turns, out=turns)
-    out = angles.copy()
-    np.cumsum(turns, axis=-1, out=turns)
-    turns *= 360.0
-    out[..., 1:] += turns
-    return out
+    ±180°), in place: the turns each step needs, their running sum (in
+    integers: a running sum of floats costs about six times as much)."""
+    steps = np.diff(angles, axis=-1)
+    steps /= -360.0
+    count = np.rint(steps).astype(np.int64)
+    np.cumsum(count, axis=-1, out=count)
+    np.multiply(count, 360.0, out=steps)
+    del count
+    angles[..., 1:] += steps
+    return angles
 
 
-def _largest_step(angles: np.ndarray) -> np.ndarray:
-    """Largest |step| between frames per joint of angles [shape=(3, J, n)]."""
-    if angles.shape[-1] < 2:
-        return np.zeros(angles.shape[1])
-    d = np.diff(angles, axis=-1)
+def _wrapped_step(d: np.ndarray) -> np.ndarray:
+    """|steps| [any shape] between primary angles (a, c in [−180°, 180°], b in
+    [−90°, 90°], so |step| ≤ 360°) wrapped into [0°, 180°], in place: the step
+    a 360° turn on either frame leaves."""
     np.abs(d, out=d)
-    return d.max(axis=(0, 2))
+    return np.minimum(d, 360.0 - d, out=d)
 
 
 def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
@@ -215,60 +226,73 @@ def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     (degrees), starting nearest ``start`` [shape=(3, J)]: each frame takes the
     triple, ``(a, b, c)`` or ``(a+180, 180−b, c+180)``, and the turns of 360°
     that follow the frame before (:func:`motioncore.rotations.closest_euler_branch`,
-    batched over joints)."""
+    batched over joints). ``primary`` (euler_from_quat's, the caller's own) is
+    overwritten."""
     n = primary.shape[-1]
-    # Fast path (most joints: the primary triples are continuous already): no
-    # step over 90°, or none once unwrapped, the start on the primary branch.
-    largest = _largest_step(primary)
-    plain = primary
-    if (largest >= 90.0).any():
-        plain = _unwrap_degrees(primary)
-        largest = _largest_step(plain)
+    # Fast path (most joints): the primary triples are continuous once unwrapped
+    # (no wrapped step over 90°; none at all over 90° needs no unwrapping), and
+    # the start lies on the primary branch.
+    largest = np.zeros(primary.shape[1])
+    rough = largest > 0.0
+    if n > 1:
+        steps = np.diff(primary, axis=-1)
+        np.abs(steps, out=steps)
+        largest = steps.max(axis=(0, 2))
+        rough = largest >= 90.0
+        if rough.any():
+            largest = _wrapped_step(steps).max(axis=(0, 2))
+        del steps
     smooth = largest < 90.0
     alt0 = primary[:, :, 0] + np.array([180.0, 0.0, 180.0])[:, None]
     alt0[1] = 180.0 - primary[1, :, 0]
     d_prim = np.abs(np.remainder(primary[:, :, 0] - start + 180.0, 360.0) - 180.0).sum(axis=0)
     d_alt = np.abs(np.remainder(alt0 - start + 180.0, 360.0) - 180.0).sum(axis=0)
     smooth &= d_prim <= d_alt
-    turns = 360.0 * np.round((start - plain[..., 0]) / 360.0)[..., None]
-    if smooth.all():
-        if plain is primary:  # ours (euler_from_quat's), not needed after this
-            plain += turns
-            return plain
-        return plain + turns
-    out = plain + turns
+    turns = 360.0 * np.round((start - primary[..., 0]) / 360.0)[..., None]
     rest = ~smooth
-    out[:, rest] = _branch_by_branch(primary[:, rest], start[:, rest])
-    return out
+    chosen = _branch_by_branch(primary[:, rest], start[:, rest]) if rest.any() else None
+    wraps = smooth & rough
+    if wraps.all():  # (unwrapping keeps the first frame, and so the turns)
+        _unwrap_degrees(primary)
+    elif wraps.any():
+        primary[:, wraps] = _unwrap_degrees(primary[:, wraps])
+    primary += turns
+    if chosen is not None:
+        primary[:, rest] = chosen
+    return primary
 
 
 def _branch_by_branch(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     """:func:`_continuous_euler` choosing each frame's triple (near gimbal lock)."""
-    alternate = primary + np.array([180.0, 0.0, 180.0])[:, None, None]
-    alternate[1] = 180.0 - primary[1]
 
     def turns(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.abs(np.remainder(u - v + 180.0, 360.0) - 180.0).sum(axis=0)
 
     n = primary.shape[-1]
+    a, b, c = primary
     branch = np.zeros(primary.shape[1:], dtype=bool)
     if n > 1:
         # The crossed pair (t on one branch, t−1 on the other) is the closer one
         # exactly when |Δa| + |Δc| (each wrapped into [0°, 180°]) exceeds
         # 270° − max(|b_t|, |b_t−1|): rotations.closest_euler_branch's test on
         # the sums of three wrapped distances, in closed form for b ∈ [−90°, 90°].
-        steps = np.diff(primary[[0, 2]], axis=-1)
-        steps -= 360.0 * np.round(steps / 360.0)
-        np.abs(steps, out=steps)
-        tilt = np.abs(primary[1])
-        switch = steps.sum(axis=0) > 270.0 - np.maximum(tilt[..., 1:], tilt[..., :-1])
-        branch[:, 1:] = np.cumsum(switch, axis=-1) % 2 == 1
-    flip = turns(alternate[..., 0], start) < turns(primary[..., 0], start)
-    branch ^= flip[:, None]
-    chosen = np.where(branch, alternate, primary)
+        steps = _wrapped_step(np.diff(primary[0::2], axis=-1))
+        tilt = np.abs(b)
+        switch = steps[0] + steps[1] > 270.0 - np.maximum(tilt[..., 1:], tilt[..., :-1])
+        np.logical_xor.accumulate(switch, axis=-1, out=branch[:, 1:])
+    first_alt = np.stack([a[:, 0] + 180.0, 180.0 - b[:, 0], c[:, 0] + 180.0])
+    branch ^= (turns(first_alt, start) < turns(primary[..., 0], start))[:, None]
+    # The alternate triple (a + 180°, 180° − b, c + 180°) where the branch says so.
+    half_turn = 180.0 * branch
+    chosen = np.empty_like(primary)
+    np.add(a, half_turn, out=chosen[0])
+    np.copyto(chosen[1], b)
+    np.subtract(180.0, b, out=chosen[1], where=branch)
+    np.add(c, half_turn, out=chosen[2])
     if n > 1:
         chosen = _unwrap_degrees(chosen)
-    return chosen + 360.0 * np.round((start - chosen[..., 0]) / 360.0)[..., None]
+    chosen += 360.0 * np.round((start - chosen[..., 0]) / 360.0)[..., None]
+    return chosen
 
 
 # ---------------------------------------------------------------------------
@@ -299,12 +323,14 @@ class RootMotion:
 @dataclass(frozen=True)
 class _Batch:
     """Joints sharing one Euler order, converted together: ``rows`` [shape=(J, 3)]
-    in order's axis order, ``means`` [shape=(4, J)]."""
+    in order's axis order, ``means`` [shape=(4, J)] and ``left`` [shape=(J, 4, 4)],
+    their :func:`left_matrices` (the undo multiplies by them)."""
 
     order: str
     joints: tuple[JointRotation, ...]
     rows: np.ndarray
     means: np.ndarray
+    left: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -449,7 +475,7 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         if keep.any():
             x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
             batches.append(_Batch(order, tuple(g for g, k in zip(group, keep) if k),
-                                  rows[keep], means[:, keep]))
+                                  rows[keep], means[:, keep], left_matrices(means[:, keep])))
     if euler_rows:
         x[euler_rows] = np.unwrap(x[euler_rows], period=360.0, axis=-1)
     if root is not None:
@@ -500,11 +526,15 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
     step = _joints_per_chunk(y.shape[1])
     for b in pose.batches:
         for lo in range(0, b.rows.shape[0], step):
-            rows, means = b.rows[lo : lo + step], b.means[:, lo : lo + step]
-            rv = np.radians(y[rows].transpose(1, 0, 2))  # (3, J, n)
-            quats = quat_mul(means[:, :, None], quat_exp(rv))
-            euler = _continuous_euler(euler_from_quat(b.order, quats), first[rows].T)
-            out[rows] = euler.transpose(1, 0, 2)
+            rows = b.rows[lo : lo + step]
+            unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
+            quat_exp(np.radians(y[rows]).transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
+            del unit
+            primary = euler_from_quat(b.order, quats.transpose(1, 0, 2))
+            del quats
+            out[rows] = _continuous_euler(primary, first[rows].T).transpose(1, 0, 2)
+            del primary
     root = pose.root
     if root is not None:
         px, _, pz = root.pos_rows
@@ -521,9 +551,10 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
     return out
 
 
-def _root_path(y: np.ndarray, pose: PoseSignals
+def _root_path(y: np.ndarray, pose: PoseSignals, *, rotations: bool = True
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """World steps (x, z) per frame and the root's quaternions (or None) from the signals."""
+    """World steps (x, z) per frame and the root's quaternions (None without a
+    heading, or when ``rotations`` is false: the path alone) from the signals."""
     root = pose.root
     assert root is not None
     px, _, pz = root.pos_rows
@@ -534,9 +565,11 @@ def _root_path(y: np.ndarray, pose: PoseSignals
         return side, fwd, None
     turn = np.radians(y[root.rot_row("Y")]) / pose.fps
     h = _integrate(root.start_heading, turn)
-    tilt = quat_exp(np.radians(np.stack([y[root.rot_row("X")], zero, y[root.rot_row("Z")]])))
     mid = h + 0.5 * turn
     c, s = np.cos(mid), np.sin(mid)
+    if not rotations:
+        return c * side + s * fwd, -s * side + c * fwd, None
+    tilt = quat_exp(np.radians(np.stack([y[root.rot_row("X")], zero, y[root.rot_row("Z")]])))
     return c * side + s * fwd, -s * side + c * fwd, quat_mul(_yaw_quat(h), tilt)
 
 
@@ -544,5 +577,5 @@ def root_path_end(signals: np.ndarray, pose: PoseSignals) -> tuple[float, float]
     """The root's world (x, z) one frame after the last of ``signals``: the first
     frame plus every step the rates give, the last one included (a loop's travel)."""
     assert pose.root is not None
-    step_x, step_z, _ = _root_path(np.asarray(signals, dtype=np.float64), pose)
+    step_x, step_z, _ = _root_path(np.asarray(signals, dtype=np.float64), pose, rotations=False)
     return pose.root.start_xz[0] + float(step_x.sum()), pose.root.start_xz[1] + float(step_z.sum())
