@@ -42,7 +42,10 @@ def positive_number(
     ``unit`` (e.g. ``" s"``) follows the bound in the message; ``error`` is
     the class raised (``ParameterError`` for a keyword argument,
     ``MotionValidationError`` for a member of a motion), naming ``name``.
+    A bool is not a number here (``fps=True`` is a mistake, not 1 fps).
     """
+    if isinstance(value, (bool, np.bool_)):
+        raise _error(error, f"{name} must be a number > 0{unit}, got {value!r}", name)
     try:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -98,14 +101,17 @@ def motion_input(
 ) -> tuple[np.ndarray, float, tuple[str, ...] | None]:
     """(data (n_channels, n_frames) float64, fps, channel names or None) of a
     :class:`~motioncore.Motion` or an array: the one reading of an entry
-    point's motion argument.
+    point's motion argument (retime, prepare_retime, detect_cycles,
+    decompose_harmonics, retime_harmonic, lct, the filters).
 
     A Motion brings its own fps and names: an ``fps`` that contradicts its
     frame time (relative difference over 1e-9), or ``channels`` other than its
     own, is a ``ParameterError`` (not silently used: a wrong fps would scale
     every period in seconds). An array needs ``fps``; ``channels``, when given,
-    names each row. The data must be non-empty and finite within ±VALUE_LIMIT.
-    Never copied: never write to the result.
+    names each row; a 1-D array is one channel. The data must be non-empty
+    and finite within ±VALUE_LIMIT (else ``MotionValidationError``, field
+    ``"data"``, naming the channel and frame). Never copied: never write to
+    the result.
     """
     from .motion import Motion  # motion imports this module
 

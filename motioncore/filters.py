@@ -140,7 +140,9 @@ class _Prepared:
 
 
 def _is_motion(obj: object) -> bool:
-    return getattr(obj, "data", None) is not None and hasattr(obj, "frame_time")
+    # As read_input (motioncore._checks.motion_input) reads it: a Motion brings
+    # channel names, so it is filtered as pose signals; anything else is an array.
+    return isinstance(obj, Motion)
 
 
 def _signal_units(pose: PoseSignals | None, n_rows: int) -> list[tuple[int, ...]]:
@@ -244,7 +246,8 @@ def equalize(
     Parameters
     ----------
     data : Motion or array_like [shape=(n_channels, n_frames)]
-    fps : frames per second (from the motion when a Motion is given)
+    fps : frames per second (required for an array; a Motion's own, and a
+        contradicting fps is a ``ParameterError``)
     bands : [(lo_hz, hi_hz, gain), ...]; a frequency f is in a band when
         lo ≤ f < hi; overlapping bands multiply; outside every band the gain is 1
     domain :

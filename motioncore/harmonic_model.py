@@ -18,7 +18,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ._checks import as_frames, positive_number
+from ._checks import motion_input
 from .errors import ParameterError
 from .rotations import rotation_rows
 
@@ -289,34 +289,14 @@ def channel_index(c: str | int, names: Sequence[str]) -> int:
 
 
 def read_input(data_or_motion: object, fps: float | None) -> tuple[np.ndarray, float, tuple[str, ...]]:
-    """(data (C, N) float64 copy, fps, channel names) from a Motion or an array."""
-    motion_data = getattr(data_or_motion, "data", None)
-    if motion_data is not None and hasattr(data_or_motion, "frame_time"):
-        data = np.array(motion_data, dtype=np.float64)
-        names = tuple(getattr(data_or_motion, "channels"))
-        motion_fps = 1.0 / float(getattr(data_or_motion, "frame_time"))
-        if fps is not None and not math.isclose(float(fps), motion_fps, rel_tol=1e-6):
-            raise ParameterError(
-                f"fps={fps!r} contradicts the motion's frame time ({motion_fps:g} fps)", parameter="fps"
-            )
-        fps = motion_fps
-    else:
-        # Copied, as in the Motion branch: the analysis owns its input.
-        data = np.array(as_frames(data_or_motion, error=ParameterError), copy=True)
+    """(data (C, N) float64, fps, channel names) of a Motion or an array, by
+    :func:`motioncore._checks.motion_input` (its errors and fps tolerance); an
+    array's rows are named ``"channel_0"``, ``"channel_1"``, …. Not copied:
+    never write to the data."""
+    data, fps_value, names = motion_input(data_or_motion, fps)
+    if names is None:
         names = tuple(f"channel_{i}" for i in range(data.shape[0]))
-    fps = _check_fps(fps)
-    if data.shape[0] == 0:
-        raise ParameterError("data has no channels", parameter="data")
-    if not np.isfinite(data).all():
-        raise ParameterError("data holds non-finite values", parameter="data")
-    return data, fps, names
-
-
-
-def _check_fps(fps: object) -> float:
-    if fps is None:
-        raise ParameterError("fps is required for an array input", parameter="fps")
-    return positive_number(fps, "fps")
+    return data, fps_value, names
 
 
 def unwrap_rotation_channels(data: np.ndarray, names: Sequence[str]) -> np.ndarray:

@@ -27,7 +27,6 @@ from .harmonic_model import (
     _NYQUIST_GUARD,
     HarmonicDecomposition,
     PhaseRelation,
-    _check_fps,
     _cumtrapz,
     _extend,
     _interp_frames,
@@ -416,7 +415,6 @@ def retime_harmonic(
     -------
     np.ndarray [shape=(n_channels, n_frames_out)]
     """
-    fps = _check_fps(fps)
     if isinstance(n_frames_out, bool) or not isinstance(n_frames_out, (int, np.integer)) or n_frames_out < 2:
         raise ParameterError(f"n_frames_out must be an int ≥ 2, got {n_frames_out!r}", parameter="n_frames_out")
     n_out = int(n_frames_out)

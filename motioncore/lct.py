@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import scipy.fft
 
-from ._checks import positive_number
+from ._checks import motion_input, positive_number
 from .errors import MotionValidationError, ParameterError
 
 __all__ = ["LappedCosineTransform", "LCTImage", "lct", "ilct", "fast_block_length", "WINDOWS"]
@@ -388,31 +388,15 @@ def lct(
         A 1-D array is one channel. For a :class:`~motioncore.Motion`, ``fps``
         and the channel names come from it.
     block_length : int ≥ 2, frames per block
-    fps : float > 0, frames per second (required for an array)
+    fps : float > 0, frames per second (required for an array; for a Motion,
+        its own rate or None: a contradicting fps is a ``ParameterError``)
     window, kbd_alpha : see :class:`LappedCosineTransform`
 
     Returns
     -------
     LCTImage with ``coefficients`` of shape (n_channels, n_blocks, block_length).
     """
-    from .motion import Motion
-
-    channels: tuple[str, ...] | None = None
-    if isinstance(data, Motion):
-        array = data.data
-        channels = data.channels
-        fps = data.fps if fps is None else fps
-    else:
-        array = _as_signal(data, name="data", min_ndim=1)
-        if array.ndim == 1:
-            array = array[np.newaxis, :]
-        if array.ndim != 2:
-            raise MotionValidationError(
-                f"data must have shape (n_channels, n_frames), got {array.shape}", field="data"
-            )
-    if fps is None:
-        raise ParameterError("fps is required for an array input", parameter="fps")
-    fps = _check_fps(fps)
+    array, fps, channels = motion_input(data, fps)
     plan = LappedCosineTransform(block_length, window=window, kbd_alpha=kbd_alpha)
     n_frames = array.shape[-1]
     coefficients = plan.forward(array)

@@ -101,7 +101,7 @@ import numpy as np
 from scipy import sparse
 
 from . import quality as _q
-from ._checks import as_frames, check_finite_frames
+from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
 from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
@@ -417,34 +417,10 @@ def _output_frames(
 def _coerce(
     data_or_motion: object, fps: object, channels: Sequence[str] | None
 ) -> tuple[np.ndarray, float, tuple[str, ...] | None, Motion | None]:
-    if isinstance(data_or_motion, Motion):
-        m = data_or_motion
-        if fps is not None and abs(_number(fps, "fps") - m.fps) > 1e-9 * m.fps:
-            raise ParameterError(f"fps={fps!r} disagrees with the motion's {m.fps} fps",
-                                 parameter="fps")
-        if channels is not None and tuple(channels) != m.channels:
-            raise ParameterError("channels must not differ from the motion's own channel names",
-                                 parameter="channels")
-        return m.data, m.fps, m.channels, m
-    if fps is None:
-        raise ParameterError("fps is required for an array input", parameter="fps")
-    fps_v = _number(fps, "fps")
-    if fps_v <= 0:
-        raise ParameterError(f"fps must be > 0, got {fps!r}", parameter="fps")
-    arr = as_frames(data_or_motion)
-    if arr.shape[0] == 0 or arr.shape[1] == 0:
-        raise MotionValidationError(
-            f"data must have shape (n_channels, n_frames) with both ≥ 1, got {arr.shape}",
-            field="data",
-        )
-    check_finite_frames(arr)
-    names = None
-    if channels is not None:
-        names = tuple(str(c) for c in channels)
-        if len(names) != arr.shape[0]:
-            raise ParameterError(f"{len(names)} channel names for {arr.shape[0]} rows",
-                                 parameter="channels")
-    return arr, fps_v, names, None
+    """:func:`motioncore._checks.motion_input`, and the Motion itself (or None):
+    its skeleton and frame time go back on the result."""
+    raw, fps_v, names = motion_input(data_or_motion, fps, channels)
+    return raw, fps_v, names, data_or_motion if isinstance(data_or_motion, Motion) else None
 
 
 # ---------------------------------------------------------------------------
