@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from motioncore import Motion, detect_cycles, lct, retime
-from motioncore._checks import as_frames, check_finite_frames, positive_number
+from motioncore._checks import as_frames, check_finite_frames, motion_input, positive_number
 from motioncore.errors import MotionValidationError, ParameterError
 
 
@@ -90,3 +90,36 @@ def test_motion_refuses_out_of_range_values_and_frame_times():
             Motion(np.zeros((1, 3)), ("x",), frame_time)
         assert info.value.field == "frame_time"
     assert Motion(np.zeros((1, 3)), ("x",), 1e-6).fps == pytest.approx(1e6)
+
+
+@pytest.mark.parametrize("value", [True, False, np.bool_(True)])
+def test_positive_number_refuses_a_bool(value):
+    # fps=True is a mistake, not 1 fps (retime refused it; now every entry point does).
+    with pytest.raises(ParameterError, match=r"fps must be a number > 0, got"):
+        positive_number(value, "fps")
+
+
+def test_motion_input_reads_a_motion_without_copying_and_checks_its_fps():
+    m = Motion.from_fps(np.arange(12.0).reshape(2, 6), ["a", "b"], fps=120.0)
+    data, fps, names = motion_input(m, None)
+    assert data is m.data and fps == 120.0 and names == ("a", "b")
+    assert motion_input(m, 120.0 * (1 + 1e-12))[1] == 120.0  # the motion's own rate, not the rounding
+    with pytest.raises(ParameterError, match=r"fps=120\.00012 contradicts the motion's frame time \(120 fps\)"):
+        motion_input(m, 120.00012)  # 1e-6 relative: allowed by harmonics before, a conflict now
+    with pytest.raises(ParameterError, match="channels") as info:
+        motion_input(m, None, ["b", "a"])
+    assert info.value.parameter == "channels"
+
+
+def test_motion_input_reads_an_array():
+    x = np.arange(5.0)
+    data, fps, names = motion_input(x, 30)
+    assert data.shape == (1, 5) and np.shares_memory(data, x) and fps == 30.0 and names is None
+    assert motion_input(np.zeros((2, 3)), 30, ["p", "q"])[2] == ("p", "q")
+    with pytest.raises(ParameterError, match="fps is required for an array input"):
+        motion_input(x, None)
+    with pytest.raises(ParameterError, match="2 channel names for 1 channels"):
+        motion_input(x, 30, ["p", "q"])
+    with pytest.raises(MotionValidationError, match=r"both ≥ 1, got \(1, 0\)") as info:
+        motion_input(np.zeros(0), 30)
+    assert info.value.field == "data"

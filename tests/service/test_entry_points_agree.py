@@ -14,6 +14,19 @@ The answer is the core's ``MotionValidationError`` / ``BVHParseError``: a 422 wi
 the same problem ``type`` and the same ``detail`` on every route, and the same
 text on the CLI's stderr with a non-zero exit. (The CLI reads BVH only, so it
 takes part in the BVH case.)
+
+The core's own doors, every function that takes "a Motion or an array"
+(``CORE_DOORS``), read it through ``motioncore._checks.motion_input``, and give
+one answer each to the same two mistakes made in Python:
+
+* an **fps conflict**: a Motion with an ``fps=`` that contradicts its frame time.
+  One ``ParameterError`` (``parameter="fps"``), word for word, from each. Before,
+  ``lct`` and ``detect_cycles`` used the given fps silently (``period_s``
+  doubled at half the fps), ``retime`` said "disagrees", and harmonics allowed
+  a 1e-6 difference.
+* a **NaN** in an array: one ``MotionValidationError`` (``field="data"``) naming
+  the channel and frame. Before, harmonics and the filters raised a
+  ``ParameterError`` without either.
 """
 
 from __future__ import annotations
@@ -25,8 +38,11 @@ from typing import Any, Callable
 import pytest
 from typer.testing import CliRunner
 
+import numpy as np
+
 import motioncore
-from motioncore import BVHParseError, MotionValidationError, format_bvh, motion_to_json
+from motioncore import BVHParseError, MotionValidationError, ParameterError, format_bvh, motion_to_json
+from motioncore.filters import decompose_pose_signals
 from service.cli import app as cli_app
 from tests.service.conftest import assert_problem, walk_motion
 
@@ -143,3 +159,51 @@ def test_json_that_is_broken_besides_its_nan_is_still_malformed(client: Any, bod
     for path in ("/v1/retime", "/v1/motions"):
         problem = assert_problem(client.post(path, content=body, headers={"content-type": "application/json"}), 400)
         assert problem["type"] == "urn:cadence:problem:malformed-json"
+
+
+# The core's doors: each takes the motion (a Motion or an array) and an fps (None: the motion's own).
+CORE_DOORS: dict[str, Callable[[Any, Any], Any]] = {
+    "retime": lambda m, fps: motioncore.retime(m, fps=fps, factor=2.0),
+    "prepare_retime": lambda m, fps: motioncore.prepare_retime(m, fps=fps),
+    "detect_cycles": lambda m, fps: motioncore.detect_cycles(m, fps=fps, track=False, per_channel=False),
+    "decompose_harmonics": lambda m, fps: motioncore.decompose_harmonics(m, fps=fps, n_partials=2),
+    "retime_harmonic": lambda m, fps: motioncore.retime_harmonic(m, fps=fps, n_frames_out=160),
+    "lct": lambda m, fps: motioncore.lct(m, fps=fps, block_length=20),
+    "equalize": lambda m, fps: motioncore.equalize(m, fps=fps, bands=[(0.0, 1.0, 0.5)], domain="dct"),
+    "edit_harmonics": lambda m, fps: motioncore.edit_harmonics(m, fps=fps, gains={2: 0.0}, n_partials=2),
+    "texture_gain": lambda m, fps: motioncore.texture_gain(m, fps=fps, gain=0.5, n_partials=2),
+    "decompose_pose_signals": lambda m, fps: decompose_pose_signals(m, fps=fps, n_partials=2),
+}
+
+
+@pytest.mark.parametrize("ratio", [0.5, 1 + 1e-7])  # half the rate; a difference harmonics let pass (1e-6)
+def test_every_core_door_refuses_a_contradicting_fps_alike(ratio: float) -> None:
+    motion = walk_motion()
+    wrong = motion.fps * ratio
+    answers = {}
+    for door, call in CORE_DOORS.items():
+        with pytest.raises(ParameterError) as info:
+            call(motion, wrong)
+        answers[door] = (info.value.parameter, str(info.value))
+    expected = ("fps", f"fps={wrong!r} contradicts the motion's frame time ({motion.fps:g} fps)")
+    assert answers == dict.fromkeys(CORE_DOORS, expected)
+
+
+@pytest.mark.parametrize("door", list(CORE_DOORS))
+def test_every_core_door_takes_the_motions_own_fps_and_a_rounding_of_it(door: str) -> None:
+    # Not every difference is a conflict: the same rate to 1e-12, or none given.
+    motion = walk_motion()
+    CORE_DOORS[door](motion, None)
+    CORE_DOORS[door](motion, motion.fps * (1 + 1e-12))
+
+
+def test_every_core_door_refuses_a_nan_alike() -> None:
+    data = walk_motion().data.copy()
+    data[BAD_CHANNEL, BAD_FRAME] = np.nan
+    answers = {}
+    for door, call in CORE_DOORS.items():
+        with pytest.raises(MotionValidationError) as info:
+            call(data, 30.0)
+        answers[door] = (info.value.field, str(info.value))
+    expected = ("data", f"data holds a non-finite value (nan) at channel {BAD_CHANNEL}, frame {BAD_FRAME}")
+    assert answers == dict.fromkeys(CORE_DOORS, expected)
