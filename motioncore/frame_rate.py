@@ -1,64 +1,23 @@
 """A motion at another frame rate: the same duration, gait and poses, sampled anew.
 
-A game engine wants its clips at 30 or 60 fps; mocap arrives at 120. Changing
-the frame rate is a change of the *sampling*, not of the motion: the output
-samples the same motion signal f(t) (paper §2) at the instants ``j / fps``.
-So the duration, the root's speed and turning, the cycle in seconds and the
-poses themselves are kept; only the number of frames changes.
+The output samples the same motion at the instants ``j / fps`` (a change of
+sampling, not a retime): duration, root speed and turning, the cycle in
+seconds and the poses are kept; only the number of frames changes.
 
-How each channel is sampled between the input's frames:
+- Input frame ``i`` stands at ``i / input_fps``, ``input_fps`` the nominal rate
+  (:func:`nominal_fps`: a frame time within 1e-4 relative of ``1/k``, k whole,
+  is ``1/k``). The output has ``n_frames_out = max(1, round(duration_s · fps))``
+  frames, ``duration_s = n_frames / input_fps``; instants past the last input
+  frame continue the last step.
+- Rotations: per joint, a cubic Hermite curve on the rotation group
+  (Catmull-Rom, :func:`_cubic_on_group`), written back in the joint's Euler
+  order on the branch nearest the input. Other channels: a cubic spline.
+  An output instant that is an input instant copies the input frame.
+- ``fps`` lies in [:data:`MIN_FPS`, :data:`MAX_FPS`] = [1, 1000] frames per second.
+- Data (n_channels, n_frames) in, (n_channels, n_frames_out) out; the input Motion is never modified.
 
-- **rotations** on the rotation group, per joint: each joint's Euler triple is
-  a rotation (``Rotation.from_euler`` in the joint's own order), and between
-  input frames ``i`` and ``i+1`` the output follows ``R_i · exp(h(u))``, ``h``
-  a cubic Hermite curve in the tangent space from 0 to ``log(R_i⁻¹ R_{i+1})``
-  (the shortest arc, whatever the quaternions' signs), with the neighbouring
-  steps' mean as its slopes (Catmull-Rom on the group): through every input
-  rotation, with no kink in the angular velocity. Written back to the joint's
-  Euler order on the branch nearest the input frame closest in time, so an
-  output angle never jumps by 360° where the input does not, and stands
-  exactly where the input stands at a shared instant. (scipy's
-  ``RotationSpline`` is the C² version of this path but costs ~60 ms per joint
-  on a 2400-frame clip, 2 s for a skeleton; the geodesic (slerp) is as cheap
-  but kinks the angular velocity at every input frame: on the Mixamo circle
-  walk 60 → 120 fps its foot slide ratio is 1.26, this curve's 1.08,
-  ``RotationSpline``'s 1.07. On the typical case, 120 → 30 or 60, every output
-  instant is an input instant, and no rotation is computed at all.)
-- **every other channel** (positions, the root's among them; channels that are
-  not angles) by a cubic spline (``scipy.interpolate.CubicSpline``,
-  not-a-knot) through the input frames.
-
-Resampling time at one rate for every channel keeps the root's path, hence its
-speed and turn rate. No low-pass filter is applied before a rate reduction:
-the output frames are the motion's own poses (pose novelty 0 at shared
-instants), and mocap holds little energy above 15 Hz, the Nyquist frequency
-of 30 fps.
-
-Time and frame count
---------------------
-Input frame ``i`` stands at ``i / input_fps`` (the nominal rate, below:
-``i · frame_time`` unless the frame time rounds a whole rate), and the clip
-lasts ``duration_s = n_frames / input_fps``: :attr:`Motion.duration_s`
-(``n_frames × frame_time``, the last frame holding until the clip's end), read
-at that clock. The output has ``n_frames_out = max(1, round(duration_s · fps))``
-frames at ``j / fps``, so its duration ``n_frames_out / fps`` is the input's
-within half an output frame. Where the last output instants fall after the
-last input frame (raising the rate: at most one input frame), they continue
-the last step: the last step's angular velocity for rotations, the last velocity for the
-other channels (the root keeps walking; it neither stalls nor overshoots).
-
-The input's clock is its **nominal rate**: a frame time that rounds
-``1/k`` for a whole ``k`` to within 1e-4 relative (``0.008333`` and
-``0.0083333`` are 1/120 written with 4 and 5 significant digits, 4e-5 and 4e-6
-away) is read as exactly ``1/k``. So 120 → 30 keeps every fourth frame
-exactly, and asking a file for its own rate returns its data unchanged, with
-``Frame Time`` 1/fps. The NTSC rates (29.97, 23.976 fps) lie 1e-3 from the
-whole rate and are kept as written.
-
-``fps`` must lie in [:data:`MIN_FPS`, :data:`MAX_FPS`] = [1, 1000]: below
-1 fps a walk cycle (about 1 s) gets under one frame per cycle, and no capture
-system or engine uses more than 1000 fps (a 60 s clip at 1000 fps is already
-60 000 frames).
+Why these choices (slerp and ``RotationSpline`` measured against this curve,
+no low-pass filter, the nominal rate, the range): docs/notes/frame_rate.md.
 """
 
 from __future__ import annotations
@@ -81,7 +40,7 @@ __all__ = ["MIN_FPS", "MAX_FPS", "FrameRateChange", "check_fps", "plan_frame_rat
 MIN_FPS = 1.0
 MAX_FPS = 1000.0
 
-# A frame time this close (relative) to 1/k, k whole, is read as 1/k: see the module docstring.
+# A frame time this close (relative) to 1/k, k whole, is read as 1/k (docs/notes/frame_rate.md).
 _NOMINAL_TOLERANCE = 1e-4
 # Output positions (in input frames) this close to a whole frame are that frame.
 _ON_FRAME = 1e-9
@@ -191,8 +150,8 @@ def resample_frame_rate(motion: Motion, *, fps: float) -> Motion:
     -------
     Motion [data shape=(n_channels, n_frames_out)], the same channels and
     skeleton, ``frame_time = 1 / fps``, ``n_frames_out = max(1,
-    round(duration_s · fps))`` (see the module docstring for the instants,
-    the last frame and the nominal input rate). Rotation channels are Euler
+    round(duration_s · fps))`` (the module docstring: the instants, the last
+    frame and the nominal input rate). Rotation channels are Euler
     degrees in each joint's own order, on the branch nearest the input.
     Frames at instants the input has are the input's frames, exactly.
 
@@ -262,16 +221,12 @@ def _cubic_on_group(quaternions: dict[str, np.ndarray], frames: np.ndarray, lo: 
     """Every joint's rotation at input position ``lo + u``: a cubic Hermite curve on
     the rotation group (Catmull-Rom), all joints in one set of scipy calls.
 
-    On segment (lo, lo+1), ``R(u) = R_lo · exp(h(u))`` with ``h`` the cubic
-    through 0 and ``d = log(R_lo⁻¹ R_lo+1)`` whose slopes at the ends are the
-    mean of the neighbouring steps (central differences of the angular
-    velocity; the end slope is taken in R_lo's frame, exact to first order in
-    the step). So it passes through every input rotation with no kink in the
-    angular velocity, the smooth path that scipy's ``RotationSpline`` gives
-    (C² there, ~60 ms per joint on 2400 frames) at the cost of a few array
-    calls. Past the last frame (u > 1) it continues the last step:
-    ``h = u · d``. ``quaternions[joint]`` holds the rotations of input frames
-    ``frames`` (sorted), which must include lo-1 .. lo+2 where they exist.
+    On segment (lo, lo+1), ``R(u) = R_lo · exp(h(u))``, ``h`` the cubic from 0
+    to ``d = log(R_lo⁻¹ R_lo+1)`` with the neighbouring steps' mean as its end
+    slopes (taken in R_lo's frame: exact to first order in the step). Past the
+    last frame (u > 1), ``h = u · d``. ``quaternions[joint]`` (n_given, 4)
+    holds the rotations of input frames ``frames`` (sorted), which must
+    include lo-1 .. lo+2 where they exist; ``lo``, ``u`` (n_out,).
     """
     names = list(quaternions)
     stack = np.stack([quaternions[n] for n in names])  # (n_joints, n_given, 4)
