@@ -131,8 +131,11 @@ def plan_frame_rate(motion: Motion, *, fps: float) -> FrameRateChange:
     """The frame-rate change of ``motion`` to ``fps`` (frames per second), before any work.
 
     Raises ``ParameterError`` (``parameter="fps"``) for an fps that is not a
-    finite number in [1, 1000].
+    finite number in [1, 1000], and (``parameter="motion"``) for anything but a Motion.
     """
+    if not isinstance(motion, Motion):  # an array has no frame time to keep
+        raise ParameterError(f"a frame-rate change needs a Motion, got {type(motion).__name__}",
+                             parameter="motion")
     rate = check_fps(fps)
     return FrameRateChange(n_frames=motion.n_frames, frame_time=motion.frame_time,
                            input_fps=nominal_fps(motion.frame_time), fps=rate)

@@ -255,6 +255,13 @@ def test_a_bad_fps_is_a_parameter_error_naming_it(bad: object) -> None:
     assert isinstance(info.value, (ValueError, MotionError))
 
 
+def test_an_array_is_a_parameter_error_not_an_attribute_error() -> None:
+    # The frame rate keeps a duration: an array has no frame time to keep.
+    with pytest.raises(ParameterError, match="needs a Motion, got ndarray") as info:
+        resample_frame_rate(walker(30, 1.0).data, fps=60)  # type: ignore[arg-type]
+    assert info.value.parameter == "motion"
+
+
 def test_the_bounds_are_inclusive() -> None:
     source = walker(30, 1.0)
     assert resample_frame_rate(source, fps=MIN_FPS).n_frames == 1
