@@ -401,7 +401,8 @@ def retime_harmonic(
     Parameters
     ----------
     data : array_like [shape=(n_channels, n_frames)] (or a Motion)
-    fps : frames per second
+    fps : frames per second (for a Motion, its own or None; a contradicting fps
+        is a ``ParameterError``)
     n_frames_out : output length in frames (≥ 2)
     period_frames : the fundamental period in frames, when known
     loop : make a seamless loop
