@@ -107,6 +107,7 @@ from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
+from .pace import stride_marks, warp_from_marks
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
 __all__ = [
@@ -501,45 +502,25 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
 
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
-          local_periods: np.ndarray | None = None, nearest: bool = False) -> _Plan | None:
+          marks: np.ndarray | None = None, nearest: bool = False) -> _Plan | None:
     """Block geometry, or None when the clip is too short for one interior block.
 
-    ``local_periods`` [shape=(n_frames,)] (open clips only): the period at
-    each input frame, for a variable-rate warp ``u(t) = ∫ N / P(t) dt`` that
-    gives every local cycle ``N`` samples (module docstring, step 3).
-    ``nearest``: each open output block takes the nearest source block instead
-    of a linear mix of the two nearest (a skeleton's poses).
+    ``marks``: the frames where successive cycles start at the same phase
+    (:func:`motioncore.pace.stride_marks`), for a variable-rate warp that
+    gives every cycle ``N`` samples, ``u(marks[k]) = u(marks[0]) + k·N``
+    (module docstring, step 3): every block border falls at the same phase.
+    ``nearest``: each output block takes the nearest source block instead of
+    a linear mix of the two nearest (a skeleton's poses).
+
+    The steps: the warped axis (:func:`_warped_axis`), the grid's offset
+    (:func:`_grid_offset`), the interior blocks, then the output blocks of a
+    loop (:func:`_loop_plan`) or of an open clip (:func:`_open_plan`).
     """
     if not math.isfinite(period_frames) or period_frames < 2:
         return None
-    if loop:
-        local_periods = None
-    longest = period_frames if local_periods is None else float(local_periods.max())
-    # An 11-smooth block length: scipy's DCT-IV of a length with a large prime
-    # factor (97, 151...) runs an O(N²) pass; the warp absorbs the difference.
-    n_block = fast_block_length(int(math.ceil(longest - 1e-9)))
-    r = n_block / period_frames
+    n_block, r, warp_frames, n_warped = _warped_axis(n_frames, period_frames, marks)
     half = n_block // 2
-    warp_frames = None
-    if local_periods is None:
-        n_warped = int(math.floor((n_frames - 1) * r + 1e-9)) + 1
-    else:
-        mid = 0.5 * (local_periods[1:] + local_periods[:-1])
-        warp_frames = np.concatenate([[0.0], np.cumsum(n_block / mid)])
-        n_warped = int(math.floor(warp_frames[-1] + 1e-9)) + 1
-    if loop:
-        # The loop's first frame sits mid-block, where the folds give the
-        # neighbouring block (the loop's end) no weight: it shows the start
-        # phase of the first interior block (the start pose, one cycle on).
-        q = half
-    else:
-        # Shift the grid so the last interior block's fold ends on the last sample.
-        q = (half - n_warped) % n_block
-        if n_out < n_frames and q >= n_block - half:
-            # A compression reaches the clip's end anyway; what matters is that
-            # the first frame sits in block 0's unfaded part, so output block 1
-            # may already take a later source block (see positions[1] below).
-            q -= n_block - half
+    q = _grid_offset(n_warped, n_block, loop=loop, compressing=n_out < n_frames)
     if q > n_warped - 2:
         return None
     total = n_warped + q
@@ -550,19 +531,69 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     if interior < first:
         return None
     n_blocks_in = -(-total // n_block)
-    s = n_out / n_frames
+    geometry = _Plan(n_block, r, q, n_warped, n_blocks_in, interior, np.zeros(0), loop,
+                     np.zeros(0), warp_frames)
     if loop:
-        k_cycles = max(1, int(round(n_out / period_frames)))
-        j = np.arange(k_cycles, dtype=np.float64)
-        span = k_cycles * n_block
-        # Output frame i sits at v = q + i·span/n_out on the circle; it shows the
-        # source time i/s, i.e. source sample u = q + (i/s)·r.
-        u_centre = q + ((j + 0.5) * n_block - q) * (n_frames * r) / span
-        positions = np.clip(u_centre / n_block - 0.5, first, interior)
-        if nearest:  # (pose novelty of the loops: circle walk x2 1.11 → 0.58, PFNN walk 0.61 → 0.12)
-            positions = np.round(positions)
-        sample_at = (q + np.arange(n_out) * (span / n_out)) % span
-        return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, True, sample_at)
+        return _loop_plan(geometry, n_frames, n_out, period_frames, first, nearest)
+    return _open_plan(geometry, n_frames, n_out, first, nearest)
+
+
+def _warped_axis(n_frames: int, period_frames: float, marks: np.ndarray | None
+                 ) -> tuple[int, float, np.ndarray | None, int]:
+    """(N, r, u at each frame or None for u = r·t, warped samples of the clip)."""
+    longest = period_frames if marks is None else float(np.diff(marks).max())
+    # An 11-smooth block length: scipy's DCT-IV of a length with a large prime
+    # factor (97, 151...) runs an O(N²) pass; the warp absorbs the difference.
+    n_block = fast_block_length(int(math.ceil(longest - 1e-9)))
+    r = n_block / period_frames
+    if marks is None:
+        return n_block, r, None, int(math.floor((n_frames - 1) * r + 1e-9)) + 1
+    warp_frames = warp_from_marks(marks, n_frames, n_block)
+    return n_block, r, warp_frames, int(math.floor(warp_frames[-1] + 1e-9)) + 1
+
+
+def _grid_offset(n_warped: int, n_block: int, *, loop: bool, compressing: bool) -> int:
+    """q, the warped samples of mirror padding in front of the first frame."""
+    half = n_block // 2
+    if loop:
+        # The loop's first frame sits mid-block, where the folds give the
+        # neighbouring block (the loop's end) no weight: it shows the start
+        # phase of the first interior block (the start pose, one cycle on).
+        return half
+    # Shift the grid so the last interior block's fold ends on the last sample.
+    q = (half - n_warped) % n_block
+    if compressing and q >= n_block - half:
+        # A compression reaches the clip's end anyway; what matters is that
+        # the first frame sits in block 0's unfaded part, so output block 1
+        # may already take a later source block (see _open_plan).
+        q -= n_block - half
+    return q
+
+
+def _loop_plan(g: _Plan, n_frames: int, n_out: int, period_frames: float, first: int,
+               nearest: bool) -> _Plan:
+    """K = round(n_out / P) blocks on a circle, each the source block at its
+    share of the clip; the n_out frames sample the circle uniformly."""
+    n_block, q = g.block_length, g.offset
+    k_cycles = max(1, int(round(n_out / period_frames)))
+    j = np.arange(k_cycles, dtype=np.float64)
+    span = k_cycles * n_block
+    # Output frame i sits at v = q + i·span/n_out on the circle; it shows the
+    # source time i/s, i.e. source sample u = q + (i/s)·r.
+    length = n_frames * g.warp_ratio if g.warp_frames is None else float(g.warp_frames[-1])
+    u_centre = q + ((j + 0.5) * n_block - q) * length / span
+    positions = np.clip(u_centre / n_block - 0.5, first, g.interior)
+    if nearest:  # (pose novelty of the loops: circle walk x2 1.11 → 0.58, PFNN walk 0.61 → 0.12)
+        positions = np.round(positions)
+    sample_at = (q + np.arange(n_out) * (span / n_out)) % span
+    return replace(g, positions=positions, circular=True, sample_at=sample_at)
+
+
+def _open_plan(g: _Plan, n_frames: int, n_out: int, first: int, nearest: bool) -> _Plan:
+    """The output frames' warped coordinates and each output block's source block."""
+    n_block, q, r, warp_frames = g.block_length, g.offset, g.warp_ratio, g.warp_frames
+    half = n_block // 2
+    s = n_out / n_frames
     if warp_frames is None:
         sample_at = q + np.arange(n_out, dtype=np.float64) * r
     else:
@@ -581,7 +612,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     j = np.arange(n_blocks_out, dtype=np.float64)
     u_centre = q + ((j + 0.5) * n_block - q) / s
     raw = u_centre / n_block - 0.5
-    positions = np.clip(raw, first, interior)
+    positions = np.clip(raw, first, g.interior)
     if nearest:
         # Whole blocks only: a mix of two cycles at one phase is a pose the input
         # never had (pose novelty 0.45 → 0.05 on the PFNN walk ×2), though it
@@ -595,8 +626,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     # without fold aliases, any block may follow block 0).
     if raw[1] <= 1.0 or q >= n_block - half:
         positions[1] = 1.0
-    return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, False, sample_at,
-                 warp_frames)
+    return replace(g, positions=positions, circular=False, sample_at=sample_at)
 
 
 # A pace warp is built only when the track's periods spread at least this much
@@ -965,6 +995,29 @@ def _detect_pace(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
     return _pace_warp(analysis, n, period_frames)
 
 
+def _detect_marks(sig: "_Signals", fps: float, names: tuple[str, ...] | None
+                  ) -> np.ndarray | None:
+    """Stride marks (:func:`motioncore.pace.stride_marks`) guided by the
+    adaptive period track of :func:`detect_cycles`, or None."""
+    x = sig.x
+    n = x.shape[1]
+    step = 1
+    while n // (2 * step) >= _DETECT_FRAMES:
+        step *= 2
+    analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
+                             track=True, per_channel=False)
+    pts = [(p.frame * step, p.period_frames * step) for p in analysis.track
+           if math.isfinite(p.period_frames) and p.period_frames > 0]
+    period_at = None
+    if len(pts) >= 2:
+        frames, periods = (np.array(v, dtype=np.float64) for v in zip(*pts))
+        period_at = np.interp(np.arange(n, dtype=np.float64), frames, periods)
+    rows = None
+    if sig.pose is not None and sig.pose.logmap:
+        rows = np.array(sorted(r for jr in sig.pose.logmap for r in jr.rows), dtype=np.intp)
+    return stride_marks(x, fps, rows=rows, period_at=period_at)
+
+
 def _row_selector(rows: np.ndarray) -> np.ndarray | slice:
     """``rows`` (sorted indices) as a slice when they are contiguous (a view,
     no gather: a skeleton's rotation rows usually are), else as they are."""
@@ -1116,6 +1169,7 @@ class _Analysis:
         self.speed, travelling = _travel(sig, fps)
         self.walks = False
         self._local: np.ndarray | None | bool = False  # False: not computed yet
+        self._marks: np.ndarray | None | bool = False
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
         stride = _stride(sig, names, fps, self.period)
@@ -1134,6 +1188,13 @@ class _Analysis:
         if self._local is False:
             self._local = _detect_pace(self.sig.x, self.fps, self.names, self.period)
         return self._local  # type: ignore[return-value]
+
+    @property
+    def stride_marks(self) -> np.ndarray | None:
+        """Frames where successive cycles start at the same phase, or None."""
+        if self._marks is False:
+            self._marks = _detect_marks(self.sig, self.fps, self.names)
+        return self._marks  # type: ignore[return-value]
 
     def base(self) -> dict[str, Any]:
         rows = self.sig.pose.rate_rows if self.sig.pose is not None else np.zeros(0, np.intp)
@@ -1195,14 +1256,18 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
     if plan is not None and not loop and cycles_in is not None and (
             cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE or not cyclic):
-        local = an.local_periods
-        paced = _plan(n, n_out, period, loop=False, local_periods=local, nearest=nearest) \
-            if local is not None else None
+        marks = an.stride_marks
+        stride = float(np.median(np.diff(marks))) if marks is not None else period
+        paced = _plan(n, n_out, stride, loop=False, marks=marks, nearest=nearest) \
+            if marks is not None else None
         if paced is not None:
             plan = paced
-            notes.append(f"pace changes: variable-rate warp from the period track (local "
-                         f"periods {local.min():.1f}–{local.max():.1f} frames), each local "
-                         "cycle one block")
+            lags = np.diff(marks)
+            base.update(period=stride, cycles_in=n / stride)
+            notes.append(f"pace changes: variable-rate warp on {lags.size} cycles matched pose "
+                         f"to pose (cycles of {lags.min():.1f}–{lags.max():.1f} frames, "
+                         f"median {stride:.1f}), each cycle one block, every block border "
+                         "at the same phase")
     if plan is None:
         if n - 1 <= 1.05 * period:
             if method != "auto":

@@ -1,0 +1,142 @@
+"""Stride marks: where each gait cycle of a clip whose pace changes begins.
+
+The LCT dilation replicates and skips whole blocks; where one output block
+follows another that was not its neighbour in the source, their overlap mixes
+the end of one cycle with the start of another. That mix is a pose the input
+had only when both are at the same *phase* of the gait. A warp built from a
+period track, ``u(t) = ∫ N / P(t) dt``, keeps the block one cycle long on
+average, but its phase drifts with every error of ``P(t)``: on the PFNN
+stand → jog → run → walk capture the blend then mixed a swing with a stance
+(pose novelty 50 at p99).
+
+:func:`stride_marks` instead finds the cycles in the poses themselves: from a
+mark ``t_k``, the next mark is where the skeleton's pose and motion (a short
+window of frames) come back closest to those at ``t_k``, searched around the
+local period of the period track. Each mark is matched to the previous pose,
+so errors do not accumulate into a phase drift. :func:`warp_from_marks` makes
+the warp piecewise linear between marks, ``u(t_k) = k·N``: every block border
+falls at the same phase, and every blend mixes same-phase poses.
+
+Shapes: signals ``[shape=(n_channels, n_frames)]``; marks are fractional frames.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["stride_marks", "warp_from_marks"]
+
+# A stride lasts between these (seconds): a fast run's is about 0.6 s, a slow walk's 1.6 s.
+_STRIDE_S = (0.3, 2.5)
+# The window compared around each mark (seconds each side).
+_WINDOW_S = 0.1
+# The first dip that comes within this share of the way from the cost's mean
+# down to its deepest is the stride (two strides match about as well as one;
+# a step, the legs swapped, clearly worse).
+_DIP_SHARE = 0.5
+# The search must reach this many local periods past a mark, or the clip ends there.
+_END_REACH = 1.3
+# Rows whose spread is below this share of the median spread are left out
+# (their noise, scaled up, would decide the match).
+_FLAT_SHARE = 0.1
+
+
+def _features(x: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
+    """The rows compared, about their means. ``rows`` (the joints' rotations,
+    all in one unit) are compared as they are, so the joints that move most
+    (the legs, whose left/right alternation tells a stride from a step) weigh
+    most; without them every row that moves counts over its own spread."""
+    if rows is not None and len(rows):
+        sel = x[rows]
+        return sel - sel.mean(axis=1, keepdims=True)
+    spread = x.std(axis=1)
+    moving = spread > _FLAT_SHARE * max(float(np.median(spread)), 1e-12)
+    sel = x[moving]
+    return (sel - sel.mean(axis=1, keepdims=True)) / spread[moving][:, None]
+
+
+def _match_costs(f: np.ndarray, t: int, lags: np.ndarray, w: int) -> np.ndarray:
+    """Mean squared distance between the window ``t − w … t + w`` and the same
+    window ``lag`` frames later, for each lag (all windows inside the clip)."""
+    offsets = np.arange(-w, w + 1)
+    ref = f[:, t + offsets]  # (c, 2w + 1)
+    later = f[:, (t + offsets)[None, :] + lags[:, None]]  # (c, n_lags, 2w + 1)
+    d = later - ref[:, None, :]
+    return np.einsum("cij,cij->i", d, d) / (f.shape[0] * offsets.size)
+
+
+def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | None
+               ) -> float | None:
+    """The lag (frames, sub-frame) from ``t`` to the next frame at the same
+    phase: among lags lo … hi, the dips of the match cost nearly as deep as
+    its deepest (``_DIP_SHARE``), and of those the nearest to ``prior`` (the
+    period track's local period; None: the first); None past the clip's end."""
+    top = min(hi, f.shape[1] - 1 - w - t)
+    if top < lo + 2 or (prior is not None and top < _END_REACH * prior):
+        # The clip ends before the next cycle would: no partial cycle is marked.
+        return None
+    lags = np.arange(lo, top + 1)
+    cost = _match_costs(f, t, lags, w)
+    inner = (cost[1:-1] <= cost[:-2]) & (cost[1:-1] <= cost[2:])
+    dips = np.flatnonzero(inner) + 1
+    if dips.size == 0:
+        return None
+    deepest = float(cost[dips].min())
+    reach = deepest + (1.0 - _DIP_SHARE) * max(float(cost.mean()) - deepest, 0.0)
+    good = dips[cost[dips] <= reach]
+    if prior is None or not prior > 0:
+        i = int(good[0])
+    else:
+        i = int(good[np.argmin(np.abs(np.log(lags[good] / prior)))])
+    a, b, c = cost[i - 1], cost[i], cost[i + 1]
+    den = a - 2.0 * b + c
+    return float(lags[i]) + (0.5 * (a - c) / den if den > 0 else 0.0)
+
+
+def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
+                 period_at: np.ndarray | None = None) -> np.ndarray | None:
+    """The frames where successive gait cycles start at the same phase.
+
+    x : np.ndarray [shape=(n_channels, n_frames)], continuous signals
+    fps : float, frames per second (a stride lasts 0.3–2.5 s)
+    rows : the rows compared (a skeleton's joint rotations, one unit); None: every
+        row that moves, each over its spread
+    period_at : np.ndarray [shape=(n_frames,)], the period track's local period
+        (frames), or None: of the dips deep enough, the one nearest it is taken
+        (the track has dropped the multiples of a stride; a dip is the pose
+        coming back, so a track that locked on a step finds no dip there)
+
+    From the first frame a window fits, each next mark is the first dip of
+    the match cost (:func:`_match_costs`) nearly as deep as the deepest.
+    Returns the marks (fractional frames, increasing, at least three) or None.
+    """
+    f = _features(x, rows)
+    if f.shape[0] == 0:
+        return None
+    w = max(2, int(round(_WINDOW_S * fps)))
+    lo = max(2, int(round(_STRIDE_S[0] * fps)))
+    hi = int(round(_STRIDE_S[1] * fps))
+    marks = [float(w)]
+    while True:
+        t = int(round(marks[-1]))
+        prior = None if period_at is None else float(period_at[min(t, len(period_at) - 1)])
+        lag = _next_mark(f, t, lo, hi, w, prior)
+        if lag is None:
+            break
+        marks.append(marks[-1] + lag)
+    return np.array(marks) if len(marks) >= 3 else None
+
+
+def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarray:
+    """u at each frame [shape=(n_frames,)], ``u(marks[k]) = u(marks[0]) + k·N``,
+    linear between marks, continued past the first and last at their cycles'
+    rates, shifted so that ``u(0) = 0``."""
+    k = np.arange(marks.size, dtype=np.float64) * n_block
+    t = np.arange(n_frames, dtype=np.float64)
+    u = np.interp(t, marks, k)
+    before, after = t < marks[0], t > marks[-1]
+    u[before] = (t[before] - marks[0]) * (n_block / (marks[1] - marks[0]))
+    u[after] = k[-1] + (t[after] - marks[-1]) * (n_block / (marks[-1] - marks[-2]))
+    return u - u[0]
