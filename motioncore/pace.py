@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-__all__ = ["stride_marks", "warp_from_marks"]
+__all__ = ["seam_cost", "stride_marks", "warp_from_marks"]
 
 # A stride lasts between these (seconds): a fast run's is about 0.6 s, a slow walk's 1.6 s.
 _STRIDE_S = (0.3, 2.5)
@@ -140,3 +140,15 @@ def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarra
     u[before] = (t[before] - marks[0]) * (n_block / (marks[1] - marks[0]))
     u[after] = k[-1] + (t[after] - marks[-1]) * (n_block / (marks[-1] - marks[-2]))
     return u - u[0]
+
+
+def seam_cost(x: np.ndarray, a: int, b: int, fps: float, *, rows: np.ndarray | None = None
+              ) -> float | None:
+    """How far the pose and motion around frame ``b`` are from those around
+    ``a`` (the window of :func:`stride_marks`, the same rows): the cost of
+    playing ``b`` where ``a`` was, a loop's seam. None when a window does not fit."""
+    f = _features(x, rows)
+    w = max(2, int(round(_WINDOW_S * fps)))
+    if f.shape[0] == 0 or a - w < 0 or b + w >= x.shape[1] or b <= a:
+        return None
+    return float(_match_costs(f, a, np.array([b - a]), w)[0])

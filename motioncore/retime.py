@@ -107,7 +107,7 @@ from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
-from .pace import stride_marks, warp_from_marks
+from .pace import seam_cost, stride_marks, warp_from_marks
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
 __all__ = [
@@ -1012,10 +1012,7 @@ def _detect_marks(sig: "_Signals", fps: float, names: tuple[str, ...] | None
     if len(pts) >= 2:
         frames, periods = (np.array(v, dtype=np.float64) for v in zip(*pts))
         period_at = np.interp(np.arange(n, dtype=np.float64), frames, periods)
-    rows = None
-    if sig.pose is not None and sig.pose.logmap:
-        rows = np.array(sorted(r for jr in sig.pose.logmap for r in jr.rows), dtype=np.intp)
-    return stride_marks(x, fps, rows=rows, period_at=period_at)
+    return stride_marks(x, fps, rows=_rotation_rows(sig), period_at=period_at)
 
 
 def _row_selector(rows: np.ndarray) -> np.ndarray | slice:
@@ -1254,20 +1251,15 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     notes: list[str] = []
     nearest = an.sig.pose is not None
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
-    if plan is not None and not loop and cycles_in is not None and (
-            cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE or not cyclic):
-        marks = an.stride_marks
-        stride = float(np.median(np.diff(marks))) if marks is not None else period
-        paced = _plan(n, n_out, stride, loop=False, marks=marks, nearest=nearest) \
-            if marks is not None else None
+    # A loop of a cyclic clip samples the whole clip on a uniform warp; a loop
+    # of a walker whose pace changes repeats its best stretch (_paced_plan).
+    if plan is not None and cycles_in is not None and (not cyclic or not loop and (
+            cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE)):
+        paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
-            plan = paced
-            lags = np.diff(marks)
+            plan, stride, note = paced
             base.update(period=stride, cycles_in=n / stride)
-            notes.append(f"pace changes: variable-rate warp on {lags.size} cycles matched pose "
-                         f"to pose (cycles of {lags.min():.1f}–{lags.max():.1f} frames, "
-                         f"median {stride:.1f}), each cycle one block, every block border "
-                         "at the same phase")
+            notes.append(note)
     if plan is None:
         if n - 1 <= 1.05 * period:
             if method != "auto":
@@ -1290,6 +1282,89 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
            if path == "lct-coefficients" or loop else
            "one-cycle blocks overlap-added (the LCT dilation's time-domain form)")
     return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), **base)
+
+
+def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
+                ) -> tuple[_Plan, float, str] | None:
+    """A clip whose pace may change: blocks on the stride marks' warp (each
+    cycle one block, every border at the same phase). Open: the whole clip;
+    a loop: the stretch of 1–4 consecutive cycles whose end comes back
+    closest to its start (:func:`_loop_stretch`), repeated around the circle.
+    Returns (plan, the period its cycles are kept at, a note), or None."""
+    marks = an.stride_marks
+    if marks is None:
+        return None
+    n = an.sig.x.shape[1]
+    lags = np.diff(marks)
+    stride = float(np.median(lags))
+    plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest)
+    if plan is None:
+        return None
+    note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
+            f"(cycles of {lags.min():.1f}–{lags.max():.1f} frames, median {stride:.1f}), each "
+            "cycle one block, every block border at the same phase")
+    if not loop:
+        return plan, stride, note
+    stretch = _loop_stretch(plan, an, marks)
+    if stretch is None:
+        return None
+    first_block, count, period = stretch
+    # K whole cycles of the stretch's own length (the warp is the same).
+    plan = _plan(n, n_out, period, loop=True, marks=marks, nearest=nearest)
+    if plan is None:
+        return None
+    k = plan.positions.size
+    positions = first_block + np.arange(k, dtype=np.float64) % count
+    return replace(plan, positions=positions), period, note + (
+        f"; the loop repeats source cycles {first_block}–{first_block + count - 1} "
+        f"({count} of {period:.1f} frames on average), the stretch whose end meets its start best")
+
+
+# A loop of a clip whose pace changes repeats at most this many consecutive
+# cycles, from a stretch whose median frame step is within this (log) of the clip's.
+_LOOP_STRETCH_MAX = 4
+_LOOP_PACE_SLACK = math.log(1.15)
+
+
+def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, int, float] | None:
+    """(first block, block count, mean cycle in frames) of the consecutive
+    interior blocks whose end (the next block's start) matches their start
+    best in pose and motion (:func:`motioncore.pace.seam_cost`), among the
+    stretches that move (their median frame step at least the clip's, within
+    ``_LOOP_PACE_SLACK``), the nearest to the clip's pace first: a loop of the
+    gait, at the clip's pace where it can."""
+    x = an.sig.x
+    n = x.shape[1]
+    frames = np.arange(n, dtype=np.float64)
+    n_block, q = plan.block_length, plan.offset
+    first = max(1, -(-(q + n_block // 2) // n_block))
+    rows = _rotation_rows(an.sig)
+    step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
+    typical = float(np.median(step))
+    found: list[tuple[float, float, int, int, float]] = []
+    for b0 in range(first, plan.interior + 1):
+        for count in range(1, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
+            t_a, t_b = np.interp([b0 * n_block - q, (b0 + count) * n_block - q],
+                                 plan.warp_frames, frames)
+            ia, ib = int(round(t_a)), int(round(t_b))
+            cost = seam_cost(x, ia, ib, an.fps, rows=rows) if ib < n else None
+            if cost is not None:
+                pace = math.log(max(float(np.median(step[ia:ib])), 1e-12) / typical)
+                if pace >= -_LOOP_PACE_SLACK:  # it moves (a loop of the gait, not of a pause)
+                    # The seam against the stretch's own motion over a cycle.
+                    motion = float(np.mean(np.square(step[ia:ib]))) * ((ib - ia) / count) ** 2
+                    found.append((max(pace, _LOOP_PACE_SLACK), cost / max(motion, 1e-12), b0,
+                                  count, (t_b - t_a) / count))
+    # The moving stretch nearest the clip's own pace (within the slack all
+    # count as one), then the best seam.
+    return min(found)[2:] if found else None
+
+
+def _rotation_rows(sig: _Signals) -> np.ndarray | None:
+    """A skeleton's joint-rotation rows (one unit), or None (bare rows)."""
+    if sig.pose is None or not sig.pose.logmap:
+        return None
+    return np.array(sorted(r for jr in sig.pose.logmap for r in jr.rows), dtype=np.intp)
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
