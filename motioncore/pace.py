@@ -67,14 +67,16 @@ def _match_costs(f: np.ndarray, t: int, lags: np.ndarray, w: int) -> np.ndarray:
     return np.einsum("cij,cij->i", d, d) / (f.shape[0] * offsets.size)
 
 
-def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | None
-               ) -> float | None:
+def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | None,
+               last: float | None = None) -> float | None:
     """The lag (frames, sub-frame) from ``t`` to the next frame at the same
     phase: among lags lo … hi, the dips of the match cost nearly as deep as
     its deepest (``_DIP_SHARE``), and of those the nearest to ``prior`` (the
-    period track's local period; None: the first); None past the clip's end."""
+    period track's local period; None: the first); None past the clip's end
+    (within ``_END_REACH`` of ``prior``, else of the ``last`` lag)."""
     top = min(hi, f.shape[1] - 1 - w - t)
-    if top < lo + 2 or (prior is not None and top < _END_REACH * prior):
+    expected = prior if prior is not None else last
+    if top < lo + 2 or (expected is not None and top < _END_REACH * expected):
         # The clip ends before the next cycle would: no partial cycle is marked.
         return None
     lags = np.arange(lo, top + 1)
@@ -122,7 +124,7 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
     while True:
         t = int(round(marks[-1]))
         prior = None if period_at is None else float(period_at[min(t, len(period_at) - 1)])
-        lag = _next_mark(f, t, lo, hi, w, prior)
+        lag = _next_mark(f, t, lo, hi, w, prior, marks[-1] - marks[-2] if len(marks) > 1 else None)
         if lag is None:
             break
         marks.append(marks[-1] + lag)

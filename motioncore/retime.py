@@ -1058,6 +1058,9 @@ class _Decision:
     cycles_in: float | None
     plan: _Plan | None = None
     seam_period: int | None = None  # tile: the clip is one loopable cycle of this many frames
+    # tile of a clip too short for LCT blocks: the cycle starts at this frame,
+    # and its rows are made periodic (the pose it ends on is bent onto its start)
+    loop_start: int | None = None
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
@@ -1269,11 +1272,17 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
+        start, seam = _short_cycle(an, period)
+        if seam != int(round(period)):
+            notes.append(f"the cycle of {period:.2f} frames is taken as {seam}: the lag at which "
+                         "the pose and its motion come back closest")
         if loop:
-            seam = int(round(period))
+            base.update(period=float(seam), cycles_in=n / seam)
             return _Decision("tile", "lct", why + f"; {cycles_in:.2f} cycles, too short for LCT "
-                             f"blocks: its first {seam}-frame cycle closed into a loop",
-                             seam_period=seam, **base)
+                             f"blocks: the {seam}-frame cycle from frame {start} whose end meets "
+                             "its start best, closed into a loop", seam_period=seam,
+                             loop_start=start, notes=tuple(notes), **base)
+        base.update(period=float(seam), cycles_in=n / seam)
         return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
                          "LCT blocks: whole cycles repeated or skipped, cross-faded at the same "
                          "phase", notes=tuple(notes), **base)
@@ -1360,6 +1369,50 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     return min(found)[2:] if found else None
 
 
+# A short clip's cycle is looked for within this share of the detected period.
+_SHORT_CYCLE_SLACK = 0.15
+
+
+def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
+    """(first frame, length) of the whole-frame cycle of a clip too short for
+    LCT blocks whose end comes back closest to its start in pose and motion
+    (:func:`motioncore.pace.seam_cost`), lengths within ``_SHORT_CYCLE_SLACK``
+    of ``period``, starting a fade (:func:`_short_fade`) or more into the clip;
+    (0, round(period)) when no window fits."""
+    x, n = an.sig.x, an.sig.x.shape[1]
+    rows = _rotation_rows(an.sig)
+    p0 = int(round(period))
+    best = (math.inf, 0, p0)
+    lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * period)))
+    hi = min(n - 2, int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * period)))
+    for p in range(lo, hi + 1):
+        # The cycle fades into the one before it (_crossfaded_cycle): a ≥ F.
+        for a in range(_short_fade(p), n - p):
+            cost = seam_cost(x, a, a + p, an.fps, rows=rows)
+            if cost is not None and cost < best[0]:
+                best = (cost, a, p)
+    return best[1], best[2]
+
+
+def _short_fade(period: int) -> int:
+    """Frames over which a cycle cut from a short clip fades into the cycle before it."""
+    return max(1, period // 4)
+
+
+def _crossfaded_cycle(x: np.ndarray, start: int, period: int) -> np.ndarray:
+    """Frames ``start … start + P − 1`` of x [shape=(c, n)] as one periodic
+    cycle: over its last F frames it fades (C¹ smoothstep) into the frames one
+    cycle earlier, which lead into its first frame as the clip did. Every frame
+    is an input frame or a mix of two frames one cycle apart, at one phase."""
+    fade = _short_fade(period)
+    cycle = np.array(x[:, start : start + period], dtype=np.float64)
+    t = np.arange(period - fade, period)
+    f = (t - (period - fade) + 1) / (fade + 1)
+    w = f * f * (3.0 - 2.0 * f)
+    cycle[:, t] = cycle[:, t] * (1.0 - w) + x[:, start + t - period] * w
+    return cycle
+
+
 def _rotation_rows(sig: _Signals) -> np.ndarray | None:
     """A skeleton's joint-rotation rows (one unit), or None (bare rows)."""
     if sig.pose is None or not sig.pose.logmap:
@@ -1374,9 +1427,12 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     seam = d.seam_period
     assert seam is not None
     k = max(1, int(round(n_out / seam)))
-    src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
-    cycle = loop_cycle(src, seam, close_seam=loop)
-    if loop and d.rate_rows.size:
+    if d.loop_start is not None:
+        cycle = _crossfaded_cycle(x, d.loop_start, seam)
+    else:
+        src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
+        cycle = loop_cycle(src, seam, close_seam=loop)
+    if loop and d.rate_rows.size and d.loop_start is None:
         # A rate's seam is a change of speed, not a jump of the path: closing it
         # would change the travel per cycle.
         cycle[d.rate_rows] = loop_cycle(src[d.rate_rows], seam)

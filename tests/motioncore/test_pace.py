@@ -1,0 +1,94 @@
+"""Stride marks (motioncore.pace) and the retime of a clip whose pace changes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motioncore import retime
+from motioncore.pace import seam_cost, stride_marks, warp_from_marks
+from motioncore.pose_quality import pose_clip, pose_figures
+
+FPS = 60.0
+
+
+def _walker(n: int = 1500, f0: float = 0.8, f1: float = 1.6, seed: int = 3
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Five 'joints' of a gait whose stride rate sweeps f0 → f1 strides/s: two
+    legs in anti-phase, a step-rate bob and a third harmonic; and its phase."""
+    t = np.arange(n) / FPS
+    freq = f0 + (f1 - f0) * t / t[-1]
+    phase = 2 * np.pi * np.cumsum(freq) / FPS
+    x = np.stack([30 * np.sin(phase), -30 * np.sin(phase + 0.3), 20 * np.sin(2 * phase + 0.7),
+                  25 * np.cos(phase), 10 * np.sin(3 * phase)])
+    x += np.random.default_rng(seed).normal(0.0, 0.2, x.shape)
+    return x, phase
+
+
+def _novelty(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Each output frame's distance to the nearest input frame, in median input steps."""
+    d = np.sqrt(((y.T[:, None, :] - x.T[None, :, :]) ** 2).sum(-1)).min(axis=1)
+    return d / np.median(np.sqrt((np.diff(x, axis=1) ** 2).sum(axis=0)))
+
+
+def test_marks_fall_at_the_same_phase_as_the_pace_changes() -> None:
+    x, phase = _walker()
+    marks = stride_marks(x, FPS)
+    assert marks is not None and marks.size >= 20
+    at = np.interp(marks, np.arange(x.shape[1]), phase)
+    cycles = (at - at[0]) / (2 * np.pi)
+    # One stride apart each (not a step, not two strides), at the same phase.
+    assert np.allclose(np.diff(cycles), 1.0, atol=0.03)
+    lags = np.diff(marks)
+    assert lags[-1] < 0.6 * lags[0]  # the pace did change: 0.8 → 1.6 strides/s
+
+
+def test_a_step_rate_bob_does_not_halve_the_stride() -> None:
+    """The bob matches half a stride on; the legs, swapped there, do not."""
+    x, phase = _walker(n=900, f0=1.0, f1=1.0)
+    x[2] *= 4.0
+    marks = stride_marks(x, FPS)
+    assert marks is not None
+    assert np.allclose(np.diff(marks), FPS / 1.0, rtol=0.03)
+
+
+def test_warp_from_marks_gives_every_cycle_n_samples() -> None:
+    marks = np.array([10.0, 60.0, 130.0, 170.5])
+    u = warp_from_marks(marks, 200, 64)
+    assert u[0] == 0.0 and np.all(np.diff(u) > 0)
+    at = np.interp(marks, np.arange(200), u)
+    assert np.allclose(np.diff(at), 64.0)
+
+
+def test_seam_cost_is_small_one_cycle_on_and_large_half_a_cycle_on() -> None:
+    x, _ = _walker(n=900, f0=1.0, f1=1.0)
+    whole = seam_cost(x, 100, 160, FPS)
+    half = seam_cost(x, 100, 130, FPS)
+    assert whole is not None and half is not None and whole < 0.01 * half
+    assert seam_cost(x, 100, 899, FPS) is None  # the window does not fit
+
+
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_lct_retime_of_a_changing_pace_blends_only_same_phase_frames(factor: float) -> None:
+    """Every output block border mixes two cycles at one phase: the output stays
+    on the input's curve (a period track integrated into a warp drifted in
+    phase and left it by 3.3 median steps at p99)."""
+    x, _ = _walker()
+    result = retime(x, fps=FPS, factor=factor, method="lct")
+    assert any("matched pose to pose" in note for note in result.report.notes)
+    assert np.percentile(_novelty(x, result.data), 99) < 0.5
+
+
+def test_corpus_loop_of_a_stand_jog_run_walk_closes(corpus_dir) -> None:
+    """The PFNN stand → jog → run → walk capture looped at ×2: no step of the
+    loop sharper than the input's sharpest, the seam included (it was 8.1)."""
+    from tests.conftest import read_corpus_motion
+
+    motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
+    result = retime(motion, factor=2.0, loop=True)
+    assert "the loop repeats source cycles" in " ".join(result.report.notes)
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 2.0, loop=True,
+                       with_novelty=False)
+    assert fig["seam_ratio"] <= 1.1
+    assert np.percentile(fig["jump_ratio"], 90) <= 1.3
+    assert np.percentile(fig["overshoot"], 90) <= 0.02
