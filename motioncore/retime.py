@@ -592,6 +592,8 @@ def _loop_plan(g: _Plan, n_frames: int, n_out: int, period_frames: float, first:
 def _open_plan(g: _Plan, n_frames: int, n_out: int, first: int, nearest: bool) -> _Plan:
     """The output frames' warped coordinates and each output block's source block."""
     n_block, q, r, warp_frames = g.block_length, g.offset, g.warp_ratio, g.warp_frames
+    if warp_frames is not None and nearest:
+        return _open_plan_own_cadence(g, n_frames, n_out, first)
     half = n_block // 2
     s = n_out / n_frames
     if warp_frames is None:
@@ -1291,6 +1293,51 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
            if path == "lct-coefficients" or loop else
            "one-cycle blocks overlap-added (the LCT dilation's time-domain form)")
     return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), **base)
+
+
+def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _Plan:
+    """Whole source blocks on a variable-rate warp, each played at its own
+    cadence: output block ``j`` shows source block ``p_j`` for as many frames
+    as that block lasted in the source (frame for frame on the source's own
+    time map), and ``p_j`` is the block at the source time the output stands
+    for, ``t_out / s``. (Timing the output by the source time instead would
+    play a 78-frame stride over the 107 frames of the stride beside it.)"""
+    n_block, q, warp = g.block_length, g.offset, g.warp_frames
+    assert warp is not None
+    frames = np.arange(n_frames, dtype=np.float64)
+    s = n_out / n_frames
+    lo_rate, hi_rate = warp[1] - warp[0], warp[-1] - warp[-2]
+
+    def time_at(z: np.ndarray) -> np.ndarray:  # source frame time of warped sample z (u = z − q)
+        u = np.asarray(z, dtype=np.float64) - q
+        t = np.interp(u, warp, frames)
+        return t + np.minimum(u, 0.0) / lo_rate + np.maximum(u - warp[-1], 0.0) / hi_rate
+
+    def sample_of(t: np.ndarray) -> np.ndarray:  # warped sample z of source frame time t
+        u = np.interp(t, frames, warp)
+        u += np.minimum(t, 0.0) * lo_rate + np.maximum(t - (n_frames - 1), 0.0) * hi_rate
+        return u + q
+
+    starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
+    lasts = np.diff(starts)
+    centres = starts[:-1] + 0.5 * lasts
+    positions, begins = [0, 1], [starts[0], starts[1]]
+    end = starts[2]
+    if s < 1 and q < n_block - n_block // 2:
+        positions, begins, end = [0], [starts[0]], starts[1]
+    # Blocks until the last frame (and two more) lies left of the last block's middle.
+    while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
+        target = (end + 0.5 * lasts[positions[-1]]) / s
+        b = int(np.clip(np.argmin(np.abs(centres - target)), first, g.interior))
+        positions.append(b)
+        begins.append(end)
+        end += lasts[b]
+    begin = np.array(begins)
+    shown = np.array(positions, dtype=np.intp)
+    i = np.arange(n_out, dtype=np.float64)
+    j = np.searchsorted(begin, i, side="right") - 1
+    sample_at = j * n_block + (sample_of(starts[shown[j]] + (i - begin[j])) - shown[j] * n_block)
+    return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at)
 
 
 def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
