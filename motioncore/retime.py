@@ -1288,10 +1288,12 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
         return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
                          "LCT blocks: whole cycles repeated or skipped, cross-faded at the same "
                          "phase", notes=tuple(notes), **base)
-    path = "lct-coefficients" if method == "lct-coefficients" or loop else "overlap-add"
+    path = "lct-coefficients" if method == "lct-coefficients" else "overlap-add"
     how = ("forward LCT, the coefficient image's time axis dilated (Fig. 5), inverse LCT"
-           if path == "lct-coefficients" or loop else
+           if path == "lct-coefficients" else
            "one-cycle blocks overlap-added (the LCT dilation's time-domain form)")
+    if loop:
+        how += ", on a circle"
     return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), **base)
 
 
@@ -1505,7 +1507,21 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
 
 
 def _run_overlap_add(x, d, n_out, loop, fps):
+    if d.plan.circular:
+        return _run_lct(x, _unrolled_loop(d.plan), coefficients=False), []
     return _run_lct(x, d.plan, coefficients=False), _last_block_note(d.plan, x.shape[1], n_out)
+
+
+def _unrolled_loop(plan: _Plan) -> _Plan:
+    """A loop's K blocks as an open overlap-add: the circle unrolled with its
+    last block in front and its first behind, and the n_out frames read from
+    the middle K. Each block then fades into the next at the same phase
+    (a convex mix of input samples: no fold alias between blocks that were
+    not neighbours in the source, which left the input's range by 3%)."""
+    p = plan.positions
+    positions = np.concatenate([p[-1:], p, p[:1]])
+    return replace(plan, positions=positions, circular=False,
+                   sample_at=plan.sample_at + plan.block_length)
 
 
 def _run_lct_coefficients(x, d, n_out, loop, fps):
