@@ -36,6 +36,8 @@ _WINDOW_S = 0.1
 # down to its deepest is the stride (two strides match about as well as one;
 # a step, the legs swapped, clearly worse).
 _DIP_SHARE = 0.5
+# A cycle is looked for up to this many of the period track's local periods.
+_PRIOR_REACH = 1.6
 # The search must reach this many local periods past a mark, or the clip ends there.
 _END_REACH = 1.3
 # Rows whose spread is below this share of the median spread are left out
@@ -84,7 +86,9 @@ def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | N
     inner = (cost[1:-1] <= cost[:-2]) & (cost[1:-1] <= cost[2:])
     dips = np.flatnonzero(inner) + 1
     if dips.size == 0:
-        return None
+        # Nothing comes back (a stand drifting, a turn): one local period on,
+        # or the best match where there is no period to go by.
+        return float(np.clip(prior, lo, top)) if prior is not None else float(lags[np.argmin(cost)])
     deepest = float(cost[dips].min())
     reach = deepest + (1.0 - _DIP_SHARE) * max(float(cost.mean()) - deepest, 0.0)
     good = dips[cost[dips] <= reach]
@@ -124,7 +128,12 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
     while True:
         t = int(round(marks[-1]))
         prior = None if period_at is None else float(period_at[min(t, len(period_at) - 1)])
-        lag = _next_mark(f, t, lo, hi, w, prior, marks[-1] - marks[-2] if len(marks) > 1 else None)
+        # No cycle longer than _PRIOR_REACH local periods: where nothing repeats
+        # (a stand), any lag matches about as well, and a long block would be
+        # kept whole where the output is shorter than the clip.
+        top = hi if prior is None else max(lo + 3, min(hi, int(_PRIOR_REACH * prior)))
+        lag = _next_mark(f, t, lo, top, w, prior,
+                         marks[-1] - marks[-2] if len(marks) > 1 else None)
         if lag is None:
             break
         marks.append(marks[-1] + lag)

@@ -1387,10 +1387,11 @@ _LOOP_PACE_SLACK = math.log(1.15)
 def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, int, float] | None:
     """(first block, block count, mean cycle in frames) of the consecutive
     interior blocks whose end (the next block's start) matches their start
-    best in pose and motion (:func:`motioncore.pace.seam_cost`), among the
-    stretches that move (their median frame step at least the clip's, within
-    ``_LOOP_PACE_SLACK``), the nearest to the clip's pace first: a loop of the
-    gait, at the clip's pace where it can."""
+    best in pose and motion (:func:`motioncore.pace.seam_cost`, over the
+    stretch's own motion), among the stretches that move (their median frame
+    step at least the clip's, within ``_LOOP_PACE_SLACK``), those whose cycle
+    and frame step are nearest the clip's median ones first: a loop of the
+    gait, at the clip's cadence and pace where it can."""
     x = an.sig.x
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -1399,6 +1400,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     rows = _rotation_rows(an.sig)
     step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
     typical = float(np.median(step))
+    cadence = float(np.median(np.diff(marks)))
     found: list[tuple[float, float, int, int, float]] = []
     for b0 in range(first, plan.interior + 1):
         for count in range(1, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
@@ -1406,14 +1408,15 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
                                  plan.warp_frames, frames)
             ia, ib = int(round(t_a)), int(round(t_b))
             cost = seam_cost(x, ia, ib, an.fps, rows=rows) if ib < n else None
-            if cost is not None:
-                pace = math.log(max(float(np.median(step[ia:ib])), 1e-12) / typical)
-                if pace >= -_LOOP_PACE_SLACK:  # it moves (a loop of the gait, not of a pause)
-                    # The seam against the stretch's own motion over a cycle.
-                    motion = float(np.mean(np.square(step[ia:ib]))) * ((ib - ia) / count) ** 2
-                    found.append((max(pace, _LOOP_PACE_SLACK), cost / max(motion, 1e-12), b0,
-                                  count, (t_b - t_a) / count))
-    # The moving stretch nearest the clip's own pace (within the slack all
+            if cost is None or np.median(step[ia:ib]) < typical * math.exp(-_LOOP_PACE_SLACK):
+                continue  # no seam to judge, or a pause rather than the gait
+            cycle = (t_b - t_a) / count
+            moves = math.log(float(np.median(step[ia:ib])) / typical)
+            off = max(abs(math.log(cycle / cadence)), abs(moves), _LOOP_PACE_SLACK)
+            # The seam against the stretch's own motion over a cycle.
+            motion = float(np.mean(np.square(step[ia:ib]))) * cycle**2
+            found.append((off, cost / max(motion, 1e-12), b0, count, cycle))
+    # The moving stretch nearest the clip's cadence (within the slack all
     # count as one), then the best seam.
     return min(found)[2:] if found else None
 
