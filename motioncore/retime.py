@@ -17,13 +17,17 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    smallest 11-smooth length ≥ ``P``, so the DCT-IV stays fast): the residual
    is resampled by ``r = N / P`` (cubic convolution, ``u = r·t``). Without
    this, a 97.3-frame cycle cut into 97-frame blocks slips 0.3 frame per
-   replicated block. A long open clip (≥ 6 cycles) whose whole-clip cycle
-   confidence is below 0.95 (its pace may change) gets a *variable-rate*
-   warp instead, when :func:`motioncore.detect_cycles`' period track spreads
-   by ≥ 4%: ``u(t) = ∫ N / P(t) dt`` gives every local cycle ``N`` samples,
-   the dilation below runs on ``u`` as before, and output frame ``i`` is
-   read at ``v_i = q + s·u(i/s)``, so each output cycle has the local period
-   of the source time it shows;
+   replicated block. A clip whose pace may change (a walker whose whole-clip
+   cycle confidence is below 0.5, or an open clip of ≥ 6 cycles below 0.95)
+   gets a *variable-rate* warp instead, from stride marks
+   (:mod:`motioncore.pace`): the frames where successive cycles start at the
+   same phase, each found where the pose and its motion come back closest to
+   the previous mark's, near the period track's local period. ``u(t)`` is
+   linear between marks with ``u(t_k) = k·N``, so every cycle is one block
+   and every block border falls at the same phase (a blend of two blocks
+   mixes same-phase poses). Open, each output block then plays its source
+   block at that block's own cadence, frame for frame; the block shown is
+   the one that starts nearest the source time ``t_out / s``;
 4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
    with the block grid shifted by ``q`` samples (mirror padding inside block
    0) so that the last *interior* block ends exactly on the clip's last
@@ -58,14 +62,20 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    branch that follows the input's first frame (no 360° jumps).
 
 Loop mode (``loop=True``): the output holds ``K = round(n_out / P)`` whole
-cycles (at least one); its ``K`` blocks are inverted *circularly* (the last
-block folds into the first), and the ``n_out`` frames sample the circle
-uniformly, so the frame after the last is the first, with a continuous
-velocity. The exact length is kept; the price is a period of ``n_out / K``
-frames instead of ``P`` (at most half a cycle spread over ``K`` cycles), which
-the report states. The root's rates are looped with the rest and scaled by
-``K·P / n_out``, so each loop cycle travels and turns as a cycle of the input
-did; ``report.root_motion["per_cycle"]`` gives that travel and turn.
+cycles (at least one) on a circle: the ``K`` blocks are overlap-added with
+the last block before the first and the first after the last (``"lct-
+coefficients"``: inverted *circularly* by the LCT, the last block folding
+into the first), and the ``n_out`` frames sample the circle uniformly, so the
+frame after the last is the first, with a continuous velocity. A cyclic clip's
+``K`` blocks are taken at their share of the clip; a walker whose pace changes
+repeats the stretch of 1–4 consecutive marked cycles that moves like the clip
+and whose end meets its start best. The exact length is kept; the price is a
+period of ``n_out / K`` frames instead of ``P`` (at most half a cycle spread
+over ``K`` cycles), which the report states. The root's rates are looped with
+the rest and scaled by ``K·P / n_out``, so each loop cycle travels and turns as
+a cycle of the input did; ``report.root_motion["per_cycle"]`` gives that travel
+and turn. A clip too short for LCT blocks loops the cycle whose end meets its
+start best, faded over its last quarter into the frames one cycle earlier.
 
 Methods: ``"lct"`` (above; ``"lct-coefficients"`` runs the open dilation as
 the paper draws it, forward LCT → dilated coefficient image → inverse LCT,
@@ -133,7 +143,7 @@ _CYCLIC_CONFIDENCE = 0.5
 _CHUNK_CHANNELS = 8
 # Cycle detection decimates clips longer than twice this (see _detect).
 _DETECT_FRAMES = 1024
-# Pace warp (see _pace_warp): tried on open clips of at least this many cycles
+# Pace warp (see _paced_plan): tried on open clips of at least this many cycles
 # whose whole-clip cycle confidence is below this (a steady clip scores 0.99+,
 # a 40 → 60-frame pace change 0.92).
 _PACE_CYCLES = 6.0
@@ -254,8 +264,9 @@ class RetimeReport:
     notes : tuple of str, anything worth knowing (a clamp, a fallback)
     path : str, the path that ran (:data:`PATHS`): ``"identity"`` (factor 1),
         ``"tile"`` (a one-cycle clip laid end to end), ``"overlap-add"`` (LCT
-        dilation in the time domain), ``"lct-coefficients"`` (forward LCT,
-        dilated image, inverse LCT; every loop), ``"cycle-splice"`` (a clip of
+        dilation in the time domain, open or on a loop's circle),
+        ``"lct-coefficients"`` (forward LCT, dilated image, inverse LCT),
+        ``"cycle-splice"`` (a clip of
         1.05–1.5 cycles), ``"harmonic"``, ``"reparam"``, ``"resample"``; the
         ``block_length`` … ``interior_blocks`` geometry is given only for the
         two LCT paths
@@ -461,7 +472,7 @@ class _Plan:
     circular: bool
     sample_at: np.ndarray  # warped output coordinate of each output frame
     # Warped coordinate u of each input frame for a variable-rate warp (a clip
-    # whose pace changes, see _pace_warp); None: uniform, u = warp_ratio · t.
+    # whose pace changes: stride marks, see _paced_plan); None: u = warp_ratio · t.
     warp_frames: np.ndarray | None = None
 
 
@@ -639,7 +650,9 @@ _PACE_CONFIDENCE = 0.5
 
 def _pace_warp(analysis: CycleAnalysis, n_frames: int, period_frames: float
                ) -> np.ndarray | None:
-    """The local period at each frame from the period track, or None (steady pace).
+    """The local period at each frame from the period track, or None (steady pace):
+    the walks test's "a period track that holds" (the warp is built from
+    stride marks, :mod:`motioncore.pace`).
 
     The track's windows sometimes lock on two strides, or on one step
     (half a cycle); each point is folded by a power of two onto the clip's
@@ -1186,7 +1199,8 @@ class _Analysis:
 
     @property
     def local_periods(self) -> np.ndarray | None:
-        """The period at each input frame from the period track, or None (steady)."""
+        """The period at each input frame from a fixed-window period track, or
+        None (steady, or no track): the walks test's evidence."""
         if self._local is False:
             self._local = _detect_pace(self.sig.x, self.fps, self.names, self.period)
         return self._local  # type: ignore[return-value]
@@ -1301,8 +1315,8 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _
     """Whole source blocks on a variable-rate warp, each played at its own
     cadence: output block ``j`` shows source block ``p_j`` for as many frames
     as that block lasted in the source (frame for frame on the source's own
-    time map), and ``p_j`` is the block at the source time the output stands
-    for, ``t_out / s``. (Timing the output by the source time instead would
+    time map), and ``p_j`` is the block that starts nearest the source time
+    the output block's start stands for, ``t_out / s``. (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
     n_block, q, warp = g.block_length, g.offset, g.warp_frames
     assert warp is not None
@@ -1322,15 +1336,14 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _
 
     starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
     lasts = np.diff(starts)
-    centres = starts[:-1] + 0.5 * lasts
     positions, begins = [0, 1], [starts[0], starts[1]]
     end = starts[2]
     if s < 1 and q < n_block - n_block // 2:
         positions, begins, end = [0], [starts[0]], starts[1]
     # Blocks until the last frame (and two more) lies left of the last block's middle.
     while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
-        target = (end + 0.5 * lasts[positions[-1]]) / s
-        b = int(np.clip(np.argmin(np.abs(centres - target)), first, g.interior))
+        # The block that starts nearest the source time this output block starts at.
+        b = int(np.clip(np.argmin(np.abs(starts[:-1] - end / s)), first, g.interior))
         positions.append(b)
         begins.append(end)
         end += lasts[b]
