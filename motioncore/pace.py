@@ -32,9 +32,9 @@ __all__ = ["seam_cost", "stride_marks", "warp_from_marks"]
 _STRIDE_S = (0.3, 2.5)
 # The window compared around each mark (seconds each side).
 _WINDOW_S = 0.1
-# The first dip that comes within this share of the way from the cost's mean
-# down to its deepest is the stride (two strides match about as well as one;
-# a step, the legs swapped, clearly worse).
+# A dip of the match cost counts when it comes within this share of the way
+# from the cost's mean down to its deepest (two strides match about as well
+# as one; a step, the legs swapped, clearly worse).
 _DIP_SHARE = 0.5
 # A cycle is looked for up to this many of the period track's local periods.
 _PRIOR_REACH = 1.6
@@ -88,7 +88,9 @@ def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | N
     if dips.size == 0:
         # Nothing comes back (a stand drifting, a turn): one local period on,
         # or the best match where there is no period to go by.
-        return float(np.clip(prior, lo, top)) if prior is not None else float(lags[np.argmin(cost)])
+        if prior is not None:
+            return float(np.clip(prior, lo, top))
+        return float(lags[np.argmin(cost)])
     deepest = float(cost[dips].min())
     reach = deepest + (1.0 - _DIP_SHARE) * max(float(cost.mean()) - deepest, 0.0)
     good = dips[cost[dips] <= reach]
@@ -114,8 +116,10 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
         (the track has dropped the multiples of a stride; a dip is the pose
         coming back, so a track that locked on a step finds no dip there)
 
-    From the first frame a window fits, each next mark is the first dip of
-    the match cost (:func:`_match_costs`) nearly as deep as the deepest.
+    From the first frame a window fits, each next mark is a dip of the match
+    cost (:func:`_match_costs`) nearly as deep as the deepest (the nearest
+    to the local period, or the first), searched up to ``_PRIOR_REACH`` local
+    periods on; where nothing comes back (no dip), one local period on.
     Returns the marks (fractional frames, increasing, at least three) or None.
     """
     f = _features(x, rows)

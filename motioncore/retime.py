@@ -1279,6 +1279,7 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             plan, stride, note = paced
             base.update(period=stride, cycles_in=n / stride)
             notes.append(note)
+            why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
     if plan is None:
         if n - 1 <= 1.05 * period:
             if method != "auto":
@@ -1316,8 +1317,9 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _
     cadence: output block ``j`` shows source block ``p_j`` for as many frames
     as that block lasted in the source (frame for frame on the source's own
     time map), and ``p_j`` is the block that starts nearest the source time
-    the output block's start stands for, ``t_out / s``. (Timing the output by the source time instead would
-    play a 78-frame stride over the 107 frames of the stride beside it.)"""
+    the output block's start stands for, ``t_out / s``. (Timing the output by
+    the source time instead would play a 78-frame stride over the 107 frames
+    of the stride beside it.)"""
     n_block, q, warp = g.block_length, g.offset, g.warp_frames
     assert warp is not None
     frames = np.arange(n_frames, dtype=np.float64)
