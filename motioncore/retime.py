@@ -27,7 +27,8 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    and every block border falls at the same phase (a blend of two blocks
    mixes same-phase poses). Open, each output block then plays its source
    block at that block's own cadence, frame for frame; the block shown is
-   the one that starts nearest the source time ``t_out / s``;
+   the one that starts nearest the source time ``t_out / s`` (compressing:
+   every k-th block, evenly, so each stretch keeps its share);
 4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
    with the block grid shifted by ``q`` samples (mirror padding inside block
    0) so that the last *interior* block ends exactly on the clip's last
@@ -1317,7 +1318,8 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _
     cadence: output block ``j`` shows source block ``p_j`` for as many frames
     as that block lasted in the source (frame for frame on the source's own
     time map), and ``p_j`` is the block that starts nearest the source time
-    the output block's start stands for, ``t_out / s``. (Timing the output by
+    the output block's start stands for, ``t_out / s`` (compressing: every
+    k-th block, :func:`_even_picks`). (Timing the output by
     the source time instead would play a 78-frame stride over the 107 frames
     of the stride beside it.)"""
     n_block, q, warp = g.block_length, g.offset, g.warp_frames
@@ -1342,6 +1344,12 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _
     end = starts[2]
     if s < 1 and q < n_block - n_block // 2:
         positions, begins, end = [0], [starts[0]], starts[1]
+    picks = _even_picks(lasts, first, g.interior, positions[-1], end, n_out) if s < 1 else None
+    if picks is not None:
+        for b in picks:
+            positions.append(int(b))
+            begins.append(end)
+            end += lasts[b]
     # Blocks until the last frame (and two more) lies left of the last block's middle.
     while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
         # The block that starts nearest the source time this output block starts at.
@@ -1355,6 +1363,26 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _
     j = np.searchsorted(begin, i, side="right") - 1
     sample_at = j * n_block + (sample_of(starts[shown[j]] + (i - begin[j])) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at)
+
+
+def _even_picks(lasts: np.ndarray, first: int, last: int, shown: int, end: float,
+                n_out: int) -> np.ndarray | None:
+    """Compressing: the fewest source blocks after ``shown``, evenly spread
+    over ``first … last`` (each once, in order, the last one included), whose
+    durations ``lasts`` carry the output from frame ``end`` past ``n_out``
+    (its last frame, and two more, left of the last block's middle); None
+    when even all of them fall short. Skipping every k-th cycle, not the
+    cycles a time rule happens to land on, keeps each stretch's share of the
+    output (a rule by source time showed the clip's slow last cycle twice)."""
+    lo = max(first, shown + 1)
+    if lo > last:
+        return None
+    pool = np.arange(lo, last + 1)
+    for count in range(1, pool.size + 1):
+        picks = pool[np.round(np.linspace(0, pool.size - 1, count)).astype(np.intp)]
+        if end + lasts[picks[:-1]].sum() + 0.5 * lasts[picks[-1]] > n_out + 1.0:
+            return picks
+    return None
 
 
 def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
