@@ -92,3 +92,18 @@ def test_corpus_loop_of_a_stand_jog_run_walk_closes(corpus_dir) -> None:
     assert fig["seam_ratio"] <= 1.1
     assert np.percentile(fig["jump_ratio"], 90) <= 1.3
     assert np.percentile(fig["overshoot"], 90) <= 0.02
+
+
+def test_corpus_jog_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
+    """PFNN jog ×0.5 (stand, jog on a turning path, stop): every k-th stride is
+    shown, at its own cadence, so the root keeps its speed and turning rate
+    (it was 0.94 / 0.84 when the shown cycle followed the source time)."""
+    from tests.conftest import read_corpus_motion
+
+    motion = read_corpus_motion("pfnn_LocomotionFlat04_000_jog")
+    result = retime(motion, factor=0.5)
+    assert "matched pose to pose" in " ".join(result.report.notes)
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 0.5,
+                       with_novelty=False)
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
