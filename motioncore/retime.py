@@ -17,13 +17,18 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    smallest 11-smooth length ≥ ``P``, so the DCT-IV stays fast): the residual
    is resampled by ``r = N / P`` (cubic convolution, ``u = r·t``). Without
    this, a 97.3-frame cycle cut into 97-frame blocks slips 0.3 frame per
-   replicated block. A long open clip (≥ 6 cycles) whose whole-clip cycle
-   confidence is below 0.95 (its pace may change) gets a *variable-rate*
-   warp instead, when :func:`motioncore.detect_cycles`' period track spreads
-   by ≥ 4%: ``u(t) = ∫ N / P(t) dt`` gives every local cycle ``N`` samples,
-   the dilation below runs on ``u`` as before, and output frame ``i`` is
-   read at ``v_i = q + s·u(i/s)``, so each output cycle has the local period
-   of the source time it shows;
+   replicated block. A clip whose pace may change (a walker whose whole-clip
+   cycle confidence is below 0.5, or an open clip of ≥ 6 cycles below 0.95)
+   gets a *variable-rate* warp instead, from stride marks
+   (:mod:`motioncore.pace`): the frames where successive cycles start at the
+   same phase, each found where the pose and its motion come back closest to
+   the previous mark's, near the period track's local period. ``u(t)`` is
+   linear between marks with ``u(t_k) = k·N``, so every cycle is one block
+   and every block border falls at the same phase (a blend of two blocks
+   mixes same-phase poses). Open, each output block then plays its source
+   block at that block's own cadence, frame for frame; the block shown is
+   the one that starts nearest the source time ``t_out / s`` (compressing:
+   every k-th block, evenly, so each stretch keeps its share);
 4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
    with the block grid shifted by ``q`` samples (mirror padding inside block
    0) so that the last *interior* block ends exactly on the clip's last
@@ -58,14 +63,20 @@ cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
    branch that follows the input's first frame (no 360° jumps).
 
 Loop mode (``loop=True``): the output holds ``K = round(n_out / P)`` whole
-cycles (at least one); its ``K`` blocks are inverted *circularly* (the last
-block folds into the first), and the ``n_out`` frames sample the circle
-uniformly, so the frame after the last is the first, with a continuous
-velocity. The exact length is kept; the price is a period of ``n_out / K``
-frames instead of ``P`` (at most half a cycle spread over ``K`` cycles), which
-the report states. The root's rates are looped with the rest and scaled by
-``K·P / n_out``, so each loop cycle travels and turns as a cycle of the input
-did; ``report.root_motion["per_cycle"]`` gives that travel and turn.
+cycles (at least one) on a circle: the ``K`` blocks are overlap-added with
+the last block before the first and the first after the last (``"lct-
+coefficients"``: inverted *circularly* by the LCT, the last block folding
+into the first), and the ``n_out`` frames sample the circle uniformly, so the
+frame after the last is the first, with a continuous velocity. A cyclic clip's
+``K`` blocks are taken at their share of the clip; a walker whose pace changes
+repeats the stretch of 1–4 consecutive marked cycles that moves like the clip
+and whose end meets its start best. The exact length is kept; the price is a
+period of ``n_out / K`` frames instead of ``P`` (at most half a cycle spread
+over ``K`` cycles), which the report states. The root's rates are looped with
+the rest and scaled by ``K·P / n_out``, so each loop cycle travels and turns as
+a cycle of the input did; ``report.root_motion["per_cycle"]`` gives that travel
+and turn. A clip too short for LCT blocks loops the cycle whose end meets its
+start best, faded over its last quarter into the frames one cycle earlier.
 
 Methods: ``"lct"`` (above; ``"lct-coefficients"`` runs the open dilation as
 the paper draws it, forward LCT → dilated coefficient image → inverse LCT,
@@ -107,6 +118,7 @@ from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
+from .pace import seam_cost, stride_marks, warp_from_marks
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
 __all__ = [
@@ -132,7 +144,7 @@ _CYCLIC_CONFIDENCE = 0.5
 _CHUNK_CHANNELS = 8
 # Cycle detection decimates clips longer than twice this (see _detect).
 _DETECT_FRAMES = 1024
-# Pace warp (see _pace_warp): tried on open clips of at least this many cycles
+# Pace warp (see _paced_plan): tried on open clips of at least this many cycles
 # whose whole-clip cycle confidence is below this (a steady clip scores 0.99+,
 # a 40 → 60-frame pace change 0.92).
 _PACE_CYCLES = 6.0
@@ -257,8 +269,9 @@ class RetimeReport:
     notes : tuple of str, anything worth knowing (a clamp, a fallback)
     path : str, the path that ran (:data:`PATHS`): ``"identity"`` (factor 1),
         ``"tile"`` (a one-cycle clip laid end to end), ``"overlap-add"`` (LCT
-        dilation in the time domain), ``"lct-coefficients"`` (forward LCT,
-        dilated image, inverse LCT; every loop), ``"cycle-splice"`` (a clip of
+        dilation in the time domain, open or on a loop's circle),
+        ``"lct-coefficients"`` (forward LCT, dilated image, inverse LCT),
+        ``"cycle-splice"`` (a clip of
         1.05–1.5 cycles), ``"harmonic"``, ``"reparam"``, ``"resample"``; the
         ``block_length`` … ``interior_blocks`` geometry is given only for the
         two LCT paths
@@ -440,7 +453,7 @@ class _Plan:
     circular: bool
     sample_at: np.ndarray  # warped output coordinate of each output frame
     # Warped coordinate u of each input frame for a variable-rate warp (a clip
-    # whose pace changes, see _pace_warp); None: uniform, u = warp_ratio · t.
+    # whose pace changes: stride marks, see _paced_plan); None: u = warp_ratio · t.
     warp_frames: np.ndarray | None = None
 
 
@@ -481,45 +494,25 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
 
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
-          local_periods: np.ndarray | None = None, nearest: bool = False) -> _Plan | None:
+          marks: np.ndarray | None = None, nearest: bool = False) -> _Plan | None:
     """Block geometry, or None when the clip is too short for one interior block.
 
-    ``local_periods`` [shape=(n_frames,)] (open clips only): the period at
-    each input frame, for a variable-rate warp ``u(t) = ∫ N / P(t) dt`` that
-    gives every local cycle ``N`` samples (module docstring, step 3).
-    ``nearest``: each open output block takes the nearest source block instead
-    of a linear mix of the two nearest (a skeleton's poses).
+    ``marks``: the frames where successive cycles start at the same phase
+    (:func:`motioncore.pace.stride_marks`), for a variable-rate warp that
+    gives every cycle ``N`` samples, ``u(marks[k]) = u(marks[0]) + k·N``
+    (module docstring, step 3): every block border falls at the same phase.
+    ``nearest``: each output block takes the nearest source block instead of
+    a linear mix of the two nearest (a skeleton's poses).
+
+    The steps: the warped axis (:func:`_warped_axis`), the grid's offset
+    (:func:`_grid_offset`), the interior blocks, then the output blocks of a
+    loop (:func:`_loop_plan`) or of an open clip (:func:`_open_plan`).
     """
     if not math.isfinite(period_frames) or period_frames < 2:
         return None
-    if loop:
-        local_periods = None
-    longest = period_frames if local_periods is None else float(local_periods.max())
-    # An 11-smooth block length: scipy's DCT-IV of a length with a large prime
-    # factor (97, 151...) runs an O(N²) pass; the warp absorbs the difference.
-    n_block = fast_block_length(int(math.ceil(longest - 1e-9)))
-    r = n_block / period_frames
+    n_block, r, warp_frames, n_warped = _warped_axis(n_frames, period_frames, marks)
     half = n_block // 2
-    warp_frames = None
-    if local_periods is None:
-        n_warped = int(math.floor((n_frames - 1) * r + 1e-9)) + 1
-    else:
-        mid = 0.5 * (local_periods[1:] + local_periods[:-1])
-        warp_frames = np.concatenate([[0.0], np.cumsum(n_block / mid)])
-        n_warped = int(math.floor(warp_frames[-1] + 1e-9)) + 1
-    if loop:
-        # The loop's first frame sits mid-block, where the folds give the
-        # neighbouring block (the loop's end) no weight: it shows the start
-        # phase of the first interior block (the start pose, one cycle on).
-        q = half
-    else:
-        # Shift the grid so the last interior block's fold ends on the last sample.
-        q = (half - n_warped) % n_block
-        if n_out < n_frames and q >= n_block - half:
-            # A compression reaches the clip's end anyway; what matters is that
-            # the first frame sits in block 0's unfaded part, so output block 1
-            # may already take a later source block (see positions[1] below).
-            q -= n_block - half
+    q = _grid_offset(n_warped, n_block, loop=loop, compressing=n_out < n_frames)
     if q > n_warped - 2:
         return None
     total = n_warped + q
@@ -530,19 +523,71 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     if interior < first:
         return None
     n_blocks_in = -(-total // n_block)
-    s = n_out / n_frames
+    geometry = _Plan(n_block, r, q, n_warped, n_blocks_in, interior, np.zeros(0), loop,
+                     np.zeros(0), warp_frames)
     if loop:
-        k_cycles = max(1, int(round(n_out / period_frames)))
-        j = np.arange(k_cycles, dtype=np.float64)
-        span = k_cycles * n_block
-        # Output frame i sits at v = q + i·span/n_out on the circle; it shows the
-        # source time i/s, i.e. source sample u = q + (i/s)·r.
-        u_centre = q + ((j + 0.5) * n_block - q) * (n_frames * r) / span
-        positions = np.clip(u_centre / n_block - 0.5, first, interior)
-        if nearest:  # (pose novelty of the loops: circle walk x2 1.11 → 0.58, PFNN walk 0.61 → 0.12)
-            positions = np.round(positions)
-        sample_at = (q + np.arange(n_out) * (span / n_out)) % span
-        return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, True, sample_at)
+        return _loop_plan(geometry, n_frames, n_out, period_frames, first, nearest)
+    return _open_plan(geometry, n_frames, n_out, first, nearest)
+
+
+def _warped_axis(n_frames: int, period_frames: float, marks: np.ndarray | None
+                 ) -> tuple[int, float, np.ndarray | None, int]:
+    """(N, r, u at each frame or None for u = r·t, warped samples of the clip)."""
+    longest = period_frames if marks is None else float(np.diff(marks).max())
+    # An 11-smooth block length: scipy's DCT-IV of a length with a large prime
+    # factor (97, 151...) runs an O(N²) pass; the warp absorbs the difference.
+    n_block = fast_block_length(int(math.ceil(longest - 1e-9)))
+    r = n_block / period_frames
+    if marks is None:
+        return n_block, r, None, int(math.floor((n_frames - 1) * r + 1e-9)) + 1
+    warp_frames = warp_from_marks(marks, n_frames, n_block)
+    return n_block, r, warp_frames, int(math.floor(warp_frames[-1] + 1e-9)) + 1
+
+
+def _grid_offset(n_warped: int, n_block: int, *, loop: bool, compressing: bool) -> int:
+    """q, the warped samples of mirror padding in front of the first frame."""
+    half = n_block // 2
+    if loop:
+        # The loop's first frame sits mid-block, where the folds give the
+        # neighbouring block (the loop's end) no weight: it shows the start
+        # phase of the first interior block (the start pose, one cycle on).
+        return half
+    # Shift the grid so the last interior block's fold ends on the last sample.
+    q = (half - n_warped) % n_block
+    if compressing and q >= n_block - half:
+        # A compression reaches the clip's end anyway; what matters is that
+        # the first frame sits in block 0's unfaded part, so output block 1
+        # may already take a later source block (see _open_plan).
+        q -= n_block - half
+    return q
+
+
+def _loop_plan(g: _Plan, n_frames: int, n_out: int, period_frames: float, first: int,
+               nearest: bool) -> _Plan:
+    """K = round(n_out / P) blocks on a circle, each the source block at its
+    share of the clip; the n_out frames sample the circle uniformly."""
+    n_block, q = g.block_length, g.offset
+    k_cycles = max(1, int(round(n_out / period_frames)))
+    j = np.arange(k_cycles, dtype=np.float64)
+    span = k_cycles * n_block
+    # Output frame i sits at v = q + i·span/n_out on the circle; it shows the
+    # source time i/s, i.e. source sample u = q + (i/s)·r.
+    length = n_frames * g.warp_ratio if g.warp_frames is None else float(g.warp_frames[-1])
+    u_centre = q + ((j + 0.5) * n_block - q) * length / span
+    positions = np.clip(u_centre / n_block - 0.5, first, g.interior)
+    if nearest:  # (pose novelty of the loops: circle walk x2 1.11 → 0.58, PFNN walk 0.61 → 0.12)
+        positions = np.round(positions)
+    sample_at = (q + np.arange(n_out) * (span / n_out)) % span
+    return replace(g, positions=positions, circular=True, sample_at=sample_at)
+
+
+def _open_plan(g: _Plan, n_frames: int, n_out: int, first: int, nearest: bool) -> _Plan:
+    """The output frames' warped coordinates and each output block's source block."""
+    n_block, q, r, warp_frames = g.block_length, g.offset, g.warp_ratio, g.warp_frames
+    if warp_frames is not None and nearest:
+        return _open_plan_own_cadence(g, n_frames, n_out, first)
+    half = n_block // 2
+    s = n_out / n_frames
     if warp_frames is None:
         sample_at = q + np.arange(n_out, dtype=np.float64) * r
     else:
@@ -561,7 +606,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     j = np.arange(n_blocks_out, dtype=np.float64)
     u_centre = q + ((j + 0.5) * n_block - q) / s
     raw = u_centre / n_block - 0.5
-    positions = np.clip(raw, first, interior)
+    positions = np.clip(raw, first, g.interior)
     if nearest:
         # Whole blocks only: a mix of two cycles at one phase is a pose the input
         # never had (pose novelty 0.45 → 0.05 on the PFNN walk ×2), though it
@@ -575,8 +620,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     # without fold aliases, any block may follow block 0).
     if raw[1] <= 1.0 or q >= n_block - half:
         positions[1] = 1.0
-    return _Plan(n_block, r, q, n_warped, n_blocks_in, interior, positions, False, sample_at,
-                 warp_frames)
+    return replace(g, positions=positions, circular=False, sample_at=sample_at)
 
 
 # A pace warp is built only when the track's periods spread at least this much
@@ -587,7 +631,9 @@ _PACE_CONFIDENCE = 0.5
 
 def _pace_warp(analysis: CycleAnalysis, n_frames: int, period_frames: float
                ) -> np.ndarray | None:
-    """The local period at each frame from the period track, or None (steady pace).
+    """The local period at each frame from the period track, or None (steady pace):
+    the walks test's "a period track that holds" (the warp is built from
+    stride marks, :mod:`motioncore.pace`).
 
     The track's windows sometimes lock on two strides, or on one step
     (half a cycle); each point is folded by a power of two onto the clip's
@@ -1006,6 +1052,26 @@ def _detect_pace(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
     return _pace_warp(analysis, n, period_frames)
 
 
+def _detect_marks(sig: "_Signals", fps: float, names: tuple[str, ...] | None
+                  ) -> np.ndarray | None:
+    """Stride marks (:func:`motioncore.pace.stride_marks`) guided by the
+    adaptive period track of :func:`detect_cycles`, or None."""
+    x = sig.x
+    n = x.shape[1]
+    step = 1
+    while n // (2 * step) >= _DETECT_FRAMES:
+        step *= 2
+    analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
+                             track=True, per_channel=False)
+    pts = [(p.frame * step, p.period_frames * step) for p in analysis.track
+           if math.isfinite(p.period_frames) and p.period_frames > 0]
+    period_at = None
+    if len(pts) >= 2:
+        frames, periods = (np.array(v, dtype=np.float64) for v in zip(*pts))
+        period_at = np.interp(np.arange(n, dtype=np.float64), frames, periods)
+    return stride_marks(x, fps, rows=_rotation_rows(sig), period_at=period_at)
+
+
 # ---------------------------------------------------------------------------
 # the pipeline: continuous signals → decision → one method → restore → report
 # ---------------------------------------------------------------------------
@@ -1041,6 +1107,9 @@ class _Decision:
     cycles_in: float | None
     plan: _Plan | None = None
     seam_period: int | None = None  # tile: the clip is one loopable cycle of this many frames
+    # tile of a clip too short for LCT blocks: the cycle starts at this frame,
+    # and its rows are made periodic (the pose it ends on is bent onto its start)
+    loop_start: int | None = None
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
@@ -1149,6 +1218,7 @@ class _Analysis:
         self.speed, travelling = _travel(sig, fps)
         self.walks = False
         self._local: np.ndarray | None | bool = False  # False: not computed yet
+        self._marks: np.ndarray | None | bool = False
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
         stride = _stride(sig, names, fps, self.period)
@@ -1163,10 +1233,18 @@ class _Analysis:
 
     @property
     def local_periods(self) -> np.ndarray | None:
-        """The period at each input frame from the period track, or None (steady)."""
+        """The period at each input frame from a fixed-window period track, or
+        None (steady, or no track): the walks test's evidence."""
         if self._local is False:
             self._local = _detect_pace(self.sig.x, self.fps, self.names, self.period)
         return self._local  # type: ignore[return-value]
+
+    @property
+    def stride_marks(self) -> np.ndarray | None:
+        """Frames where successive cycles start at the same phase, or None."""
+        if self._marks is False:
+            self._marks = _detect_marks(self.sig, self.fps, self.names)
+        return self._marks  # type: ignore[return-value]
 
     def base(self) -> dict[str, Any]:
         rows = self.sig.pose.rate_rows if self.sig.pose is not None else np.zeros(0, np.intp)
@@ -1226,16 +1304,16 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     notes: list[str] = []
     nearest = an.sig.pose is not None
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
-    if plan is not None and not loop and cycles_in is not None and (
-            cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE or not cyclic):
-        local = an.local_periods
-        paced = _plan(n, n_out, period, loop=False, local_periods=local, nearest=nearest) \
-            if local is not None else None
+    # A loop of a cyclic clip samples the whole clip on a uniform warp; a loop
+    # of a walker whose pace changes repeats its best stretch (_paced_plan).
+    if plan is not None and cycles_in is not None and (not cyclic or not loop and (
+            cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE)):
+        paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
-            plan = paced
-            notes.append(f"pace changes: variable-rate warp from the period track (local "
-                         f"periods {local.min():.1f}–{local.max():.1f} frames), each local "
-                         "cycle one block")
+            plan, stride, note = paced
+            base.update(period=stride, cycles_in=n / stride)
+            notes.append(note)
+            why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
     if plan is None:
         if n - 1 <= 1.05 * period:
             if method != "auto":
@@ -1245,19 +1323,229 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
+        start, seam = _short_cycle(an, period)
+        if seam != int(round(period)):
+            notes.append(f"the cycle of {period:.2f} frames is taken as {seam}: the lag at which "
+                         "the pose and its motion come back closest")
         if loop:
-            seam = int(round(period))
+            base.update(period=float(seam), cycles_in=n / seam)
             return _Decision("tile", "lct", why + f"; {cycles_in:.2f} cycles, too short for LCT "
-                             f"blocks: its first {seam}-frame cycle closed into a loop",
-                             seam_period=seam, **base)
+                             f"blocks: the {seam}-frame cycle from frame {start} whose end meets "
+                             "its start best, closed into a loop", seam_period=seam,
+                             loop_start=start, notes=tuple(notes), **base)
+        base.update(period=float(seam), cycles_in=n / seam)
         return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
                          "LCT blocks: whole cycles repeated or skipped, cross-faded at the same "
                          "phase", notes=tuple(notes), **base)
-    path = "lct-coefficients" if method == "lct-coefficients" or loop else "overlap-add"
+    path = "lct-coefficients" if method == "lct-coefficients" else "overlap-add"
     how = ("forward LCT, the coefficient image's time axis dilated (Fig. 5), inverse LCT"
-           if path == "lct-coefficients" or loop else
+           if path == "lct-coefficients" else
            "one-cycle blocks overlap-added (the LCT dilation's time-domain form)")
+    if loop:
+        how += ", on a circle"
     return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), **base)
+
+
+def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _Plan:
+    """Whole source blocks on a variable-rate warp, each played at its own
+    cadence: output block ``j`` shows source block ``p_j`` for as many frames
+    as that block lasted in the source (frame for frame on the source's own
+    time map), and ``p_j`` is the block that starts nearest the source time
+    the output block's start stands for, ``t_out / s`` (compressing: every
+    k-th block, :func:`_even_picks`). (Timing the output by
+    the source time instead would play a 78-frame stride over the 107 frames
+    of the stride beside it.)"""
+    n_block, q, warp = g.block_length, g.offset, g.warp_frames
+    assert warp is not None
+    frames = np.arange(n_frames, dtype=np.float64)
+    s = n_out / n_frames
+    lo_rate, hi_rate = warp[1] - warp[0], warp[-1] - warp[-2]
+
+    def time_at(z: np.ndarray) -> np.ndarray:  # source frame time of warped sample z (u = z − q)
+        u = np.asarray(z, dtype=np.float64) - q
+        t = np.interp(u, warp, frames)
+        return t + np.minimum(u, 0.0) / lo_rate + np.maximum(u - warp[-1], 0.0) / hi_rate
+
+    def sample_of(t: np.ndarray) -> np.ndarray:  # warped sample z of source frame time t
+        u = np.interp(t, frames, warp)
+        u += np.minimum(t, 0.0) * lo_rate + np.maximum(t - (n_frames - 1), 0.0) * hi_rate
+        return u + q
+
+    starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
+    lasts = np.diff(starts)
+    positions, begins = [0, 1], [starts[0], starts[1]]
+    end = starts[2]
+    if s < 1 and q < n_block - n_block // 2:
+        positions, begins, end = [0], [starts[0]], starts[1]
+    picks = _even_picks(lasts, first, g.interior, positions[-1], end, n_out) if s < 1 else None
+    if picks is not None:
+        for b in picks:
+            positions.append(int(b))
+            begins.append(end)
+            end += lasts[b]
+    # Blocks until the last frame (and two more) lies left of the last block's middle.
+    while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
+        # The block that starts nearest the source time this output block starts at.
+        b = int(np.clip(np.argmin(np.abs(starts[:-1] - end / s)), first, g.interior))
+        positions.append(b)
+        begins.append(end)
+        end += lasts[b]
+    begin = np.array(begins)
+    shown = np.array(positions, dtype=np.intp)
+    i = np.arange(n_out, dtype=np.float64)
+    j = np.searchsorted(begin, i, side="right") - 1
+    sample_at = j * n_block + (sample_of(starts[shown[j]] + (i - begin[j])) - shown[j] * n_block)
+    return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at)
+
+
+def _even_picks(lasts: np.ndarray, first: int, last: int, shown: int, end: float,
+                n_out: int) -> np.ndarray | None:
+    """Compressing: the fewest source blocks after ``shown``, evenly spread
+    over ``first … last`` (each once, in order, the last one included), whose
+    durations ``lasts`` carry the output from frame ``end`` past ``n_out``
+    (its last frame, and two more, left of the last block's middle); None
+    when even all of them fall short. Skipping every k-th cycle, not the
+    cycles a time rule happens to land on, keeps each stretch's share of the
+    output (a rule by source time showed the clip's slow last cycle twice)."""
+    lo = max(first, shown + 1)
+    if lo > last:
+        return None
+    pool = np.arange(lo, last + 1)
+    for count in range(1, pool.size + 1):
+        picks = pool[np.round(np.linspace(0, pool.size - 1, count)).astype(np.intp)]
+        if end + lasts[picks[:-1]].sum() + 0.5 * lasts[picks[-1]] > n_out + 1.0:
+            return picks
+    return None
+
+
+def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
+                ) -> tuple[_Plan, float, str] | None:
+    """A clip whose pace may change: blocks on the stride marks' warp (each
+    cycle one block, every border at the same phase). Open: the whole clip;
+    a loop: the stretch of 1–4 consecutive cycles whose end comes back
+    closest to its start (:func:`_loop_stretch`), repeated around the circle.
+    Returns (plan, the period its cycles are kept at, a note), or None."""
+    marks = an.stride_marks
+    if marks is None:
+        return None
+    n = an.sig.x.shape[1]
+    lags = np.diff(marks)
+    stride = float(np.median(lags))
+    plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest)
+    if plan is None:
+        return None
+    note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
+            f"(cycles of {lags.min():.1f}–{lags.max():.1f} frames, median {stride:.1f}), each "
+            "cycle one block, every block border at the same phase")
+    if not loop:
+        return plan, stride, note
+    stretch = _loop_stretch(plan, an, marks)
+    if stretch is None:
+        return None
+    first_block, count, period = stretch
+    # K whole cycles of the stretch's own length (the warp is the same).
+    plan = _plan(n, n_out, period, loop=True, marks=marks, nearest=nearest)
+    if plan is None:
+        return None
+    k = plan.positions.size
+    positions = first_block + np.arange(k, dtype=np.float64) % count
+    return replace(plan, positions=positions), period, note + (
+        f"; the loop repeats source cycles {first_block}–{first_block + count - 1} "
+        f"({count} of {period:.1f} frames on average), the stretch whose end meets its start best")
+
+
+# A loop of a clip whose pace changes repeats at most this many consecutive
+# cycles, from a stretch whose median frame step is within this (log) of the clip's.
+_LOOP_STRETCH_MAX = 4
+_LOOP_PACE_SLACK = math.log(1.15)
+
+
+def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, int, float] | None:
+    """(first block, block count, mean cycle in frames) of the consecutive
+    interior blocks whose end (the next block's start) matches their start
+    best in pose and motion (:func:`motioncore.pace.seam_cost`, over the
+    stretch's own motion), among the stretches that move (their median frame
+    step at least the clip's, within ``_LOOP_PACE_SLACK``), those whose cycle
+    and frame step are nearest the clip's median ones first: a loop of the
+    gait, at the clip's cadence and pace where it can."""
+    x = an.sig.x
+    n = x.shape[1]
+    frames = np.arange(n, dtype=np.float64)
+    n_block, q = plan.block_length, plan.offset
+    first = max(1, -(-(q + n_block // 2) // n_block))
+    rows = _rotation_rows(an.sig)
+    step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
+    typical = float(np.median(step))
+    cadence = float(np.median(np.diff(marks)))
+    found: list[tuple[float, float, int, int, float]] = []
+    for b0 in range(first, plan.interior + 1):
+        for count in range(1, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
+            t_a, t_b = np.interp([b0 * n_block - q, (b0 + count) * n_block - q],
+                                 plan.warp_frames, frames)
+            ia, ib = int(round(t_a)), int(round(t_b))
+            cost = seam_cost(x, ia, ib, an.fps, rows=rows) if ib < n else None
+            if cost is None or np.median(step[ia:ib]) < typical * math.exp(-_LOOP_PACE_SLACK):
+                continue  # no seam to judge, or a pause rather than the gait
+            cycle = (t_b - t_a) / count
+            moves = math.log(float(np.median(step[ia:ib])) / typical)
+            off = max(abs(math.log(cycle / cadence)), abs(moves), _LOOP_PACE_SLACK)
+            # The seam against the stretch's own motion over a cycle.
+            motion = float(np.mean(np.square(step[ia:ib]))) * cycle**2
+            found.append((off, cost / max(motion, 1e-12), b0, count, cycle))
+    # The moving stretch nearest the clip's cadence (within the slack all
+    # count as one), then the best seam.
+    return min(found)[2:] if found else None
+
+
+# A short clip's cycle is looked for within this share of the detected period.
+_SHORT_CYCLE_SLACK = 0.15
+
+
+def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
+    """(first frame, length) of the whole-frame cycle of a clip too short for
+    LCT blocks whose end comes back closest to its start in pose and motion
+    (:func:`motioncore.pace.seam_cost`), lengths within ``_SHORT_CYCLE_SLACK``
+    of ``period``, starting a fade (:func:`_short_fade`) or more into the clip;
+    (0, round(period)) when no window fits."""
+    x, n = an.sig.x, an.sig.x.shape[1]
+    rows = _rotation_rows(an.sig)
+    p0 = int(round(period))
+    best = (math.inf, 0, p0)
+    lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * period)))
+    hi = min(n - 2, int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * period)))
+    for p in range(lo, hi + 1):
+        # The cycle fades into the one before it (_crossfaded_cycle): a ≥ F.
+        for a in range(_short_fade(p), n - p):
+            cost = seam_cost(x, a, a + p, an.fps, rows=rows)
+            if cost is not None and cost < best[0]:
+                best = (cost, a, p)
+    return best[1], best[2]
+
+
+def _short_fade(period: int) -> int:
+    """Frames over which a cycle cut from a short clip fades into the cycle before it."""
+    return max(1, period // 4)
+
+
+def _crossfaded_cycle(x: np.ndarray, start: int, period: int) -> np.ndarray:
+    """Frames ``start … start + P − 1`` of x [shape=(c, n)] as one periodic
+    cycle: over its last F frames it fades (C¹ smoothstep) into the frames one
+    cycle earlier, which lead into its first frame as the clip did. Every frame
+    is an input frame or a mix of two frames one cycle apart, at one phase."""
+    fade = _short_fade(period)
+    cycle = np.array(x[:, start : start + period], dtype=np.float64)
+    t = np.arange(period - fade, period)
+    f = (t - (period - fade) + 1) / (fade + 1)
+    w = f * f * (3.0 - 2.0 * f)
+    cycle[:, t] = cycle[:, t] * (1.0 - w) + x[:, start + t - period] * w
+    return cycle
+
+
+def _rotation_rows(sig: _Signals) -> np.ndarray | None:
+    """A skeleton's joint-rotation rows (one unit), or None (bare rows)."""
+    if sig.pose is None or not sig.pose.logmap:
+        return None
+    return np.array(sorted(r for jr in sig.pose.logmap for r in jr.rows), dtype=np.intp)
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
@@ -1267,9 +1555,12 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     seam = d.seam_period
     assert seam is not None
     k = max(1, int(round(n_out / seam)))
-    src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
-    cycle = loop_cycle(src, seam, close_seam=loop)
-    if loop and d.rate_rows.size:
+    if d.loop_start is not None:
+        cycle = _crossfaded_cycle(x, d.loop_start, seam)
+    else:
+        src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
+        cycle = loop_cycle(src, seam, close_seam=loop)
+    if loop and d.rate_rows.size and d.loop_start is None:
         # A rate's seam is a change of speed, not a jump of the path: closing it
         # would change the travel per cycle.
         cycle[d.rate_rows] = loop_cycle(src[d.rate_rows], seam)
@@ -1295,7 +1586,21 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
 
 
 def _run_overlap_add(x, d, n_out, loop, fps):
+    if d.plan.circular:
+        return _run_lct(x, _unrolled_loop(d.plan), coefficients=False), []
     return _run_lct(x, d.plan, coefficients=False), _last_block_note(d.plan, x.shape[1], n_out)
+
+
+def _unrolled_loop(plan: _Plan) -> _Plan:
+    """A loop's K blocks as an open overlap-add: the circle unrolled with its
+    last block in front and its first behind, and the n_out frames read from
+    the middle K. Each block then fades into the next at the same phase
+    (a convex mix of input samples: no fold alias between blocks that were
+    not neighbours in the source, which left the input's range by 3%)."""
+    p = plan.positions
+    positions = np.concatenate([p[-1:], p, p[:1]])
+    return replace(plan, positions=positions, circular=False,
+                   sample_at=plan.sample_at + plan.block_length)
 
 
 def _run_lct_coefficients(x, d, n_out, loop, fps):
