@@ -101,6 +101,27 @@ def _nearest_distance(a: np.ndarray, b: np.ndarray, exclude_within: float | None
     return out
 
 
+def _spread_period(x: np.ndarray, fps: float, *, min_lag: int = 4, threshold: float = 0.2) -> float:
+    """The cycle spread's period (frames), read as GUIDE's yardstick reads it:
+    YIN's first dip of ``d'`` below ``threshold``, else its lowest ``d'`` over
+    lags ``min_lag`` … min(n/2, 2.5 s), however shallow, refined by a parabola
+    through ``d'`` (at most half a lag). Unlike :func:`_yin` it never answers "no period": a clip
+    that is mostly standing (PFNN Flat09, aperiodicity 1.35) still gets the lag
+    its poses come back closest at, so its spread counts its own repeats."""
+    n = len(x)
+    max_lag = max(min_lag + 2, min(n // 2, int(2.5 * fps)))
+    if n < max_lag + 2:
+        return float("nan")
+    _, dn = q._yin_difference(scipy.signal.detrend(x)[None, :], max_lag)
+    dn = dn[0]
+    lags = np.arange(min_lag, max_lag)
+    dips = (dn[lags] < threshold) & (dn[lags] <= dn[lags - 1]) & (dn[lags] <= dn[lags + 1])
+    tau = int(lags[np.argmax(dips)]) if dips.any() else int(lags[np.argmin(dn[lags])])
+    a, b, c = dn[tau - 1], dn[tau], dn[tau + 1]
+    den = a - 2.0 * b + c
+    return tau + float(np.clip(0.5 * (a - c) / den, -0.5, 0.5) if abs(den) > 1e-12 else 0.0)
+
+
 def cycle_spread(clip: PoseClip) -> float:
     """The input's own variation between cycles, in median steps (≥ 1; 1 under 2 cycles).
 
@@ -109,7 +130,7 @@ def cycle_spread(clip: PoseClip) -> float:
     heading-frame coordinate that moves most.
     """
     flat = clip.local.reshape(clip.n_frames, -1)
-    period, _ = _yin(flat[:, int(np.argmax(flat.std(0)))], clip.fps)
+    period = _spread_period(flat[:, int(np.argmax(flat.std(0)))], clip.fps)
     if not math.isfinite(period) or clip.n_frames < 2 * period:
         return 1.0
     best = _nearest_distance(flat, flat, exclude_within=0.5 * period)
