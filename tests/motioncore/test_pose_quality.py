@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from motioncore import read_bvh
-from motioncore.pose_quality import pose_clip, pose_figures
+from motioncore.pose_quality import cycle_spread, pose_clip, pose_figures
+from tests.conftest import CORPUS, read_corpus_motion
 
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "cmu_12_01_walk_40frames.bvh"
 
@@ -43,3 +46,25 @@ def test_a_broken_pose_is_novel_and_a_loop_seam_shows() -> None:
     f = pose_figures(pose_clip(motion), pose_clip(motion, y), 1.0, loop=True)
     assert f["novelty_rel"].max() > 5
     assert f["seam_ratio"] > 1.5  # the broken frame is the loop's sharpest step
+
+
+YARDSTICK = Path(__file__).resolve().parents[2].parent / "shared" / "yardstick"
+
+
+@pytest.mark.parametrize("name", ["pfnn_LocomotionFlat09_000_jog_run_walk", "xia_old_13_000_run",
+                                  "bandai_dataset-1_run_normal_001"])
+def test_the_cycle_spread_reads_as_the_yardsticks(name: str) -> None:
+    """The clips where our YIN saw no period (spread 1) and the yardstick's
+    lowest-dip rule does (16.9, 4.6, 2.1): the novelty bar divides by it."""
+    if not (YARDSTICK / "posemetrics.py").is_file():
+        pytest.skip(f"no yardstick at {YARDSTICK}")
+    motion = read_corpus_motion(name)  # skips without the corpus
+    sys.path.insert(0, str(YARDSTICK))
+    try:
+        import posemetrics as pm
+    finally:
+        sys.path.remove(str(YARDSTICK))
+    skel = pm.read_skeleton(str(CORPUS / f"{name}.bvh"))
+    theirs = pm.cycle_spread(pm.local_positions(skel, pm.fk(skel, skel["data"])), skel["fps"])
+    assert cycle_spread(pose_clip(motion)) == pytest.approx(theirs, rel=1e-6)
+    assert theirs > 1.5
