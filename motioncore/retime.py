@@ -1699,7 +1699,19 @@ def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np
     return y0 * (1.0 - w) + y1 * w
 
 
-def _cadence_words(path: str, factor: float) -> str:
+def _cadence_words(path: str, factor: float, *, period: float | None = None,
+                   loop_cycles: int | None = None, loop_period: float | None = None) -> str:
+    """``report.cadence``: whether each step takes as long as in the input, in
+    words a game developer reads. A loop of ``loop_cycles`` whole cycles of
+    ``loop_period`` frames, against the input's ``period``, says by how much its
+    steps are quicker or slower when that is over 1%."""
+    if (path not in _CADENCE_CHANGING and loop_period is not None and period is not None
+            and period > 0 and abs(loop_period / period - 1.0) > 0.01):
+        change = period / loop_period - 1.0
+        return (f"fitted to the loop: {loop_cycles} whole cycle(s) of {loop_period:.1f} frames "
+                f"against the input's {period:.1f}, so steps are {abs(change):.0%} "
+                f"{'quicker' if change > 0 else 'slower'}; a length near a whole number of "
+                "cycles keeps the cadence")
     if path in _CADENCE_CHANGING and abs(factor - 1.0) > 1e-9:
         return ("changed: steps slow down (the whole motion plays in slow motion, x"
                 f"{1 / factor:.3g} speed); feet will slide on a game's root motion"
@@ -1972,7 +1984,8 @@ def _report(raw, out, d: _Decision, *, method, loop, fps, quality, notes, motion
             name: {"period_frames": _json(g.period_frames), "confidence": float(g.confidence)}
             for name, g in d.analysis.groups.items()},
         path=d.path,
-        cadence=_cadence_words(d.path, n_out / n),
+        cadence=_cadence_words(d.path, n_out / n, period=d.period if finite else None,
+                               loop_cycles=loop_cycles, loop_period=loop_period),
         root_motion=root_info,
     )
     return RetimeResult(data=out, report=report,

@@ -363,3 +363,16 @@ def test_rotation_rows_stay_on_the_inputs_branch_and_the_input_array_is_untouche
     np.testing.assert_allclose(out[:, 0], x[:, 0], atol=1e-6)
     assert np.abs(np.diff(out, axis=1)).max() < 60.0
     assert out[0].max() > 180.0
+
+
+def test_a_loop_fitted_to_whole_cycles_says_its_steps_changed() -> None:
+    """A loop holds whole cycles, so a length between two counts changes the
+    step duration: the report says so (it said "kept" before)."""
+    fps, period = 120.0, 100.0
+    t = np.arange(500)
+    x = np.stack([np.sin(2 * np.pi * t / period), np.cos(2 * np.pi * t / period)])
+    report = retime(x, fps=fps, frames=240, loop=True).report
+    assert report.loop_cycles == 2 and report.loop_period_frames == 120.0
+    assert report.cadence.startswith("fitted to the loop") and "slower" in report.cadence
+    fitted = retime(x, fps=fps, frames=300, loop=True).report
+    assert fitted.cadence.startswith("kept")
