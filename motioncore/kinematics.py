@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 from scipy.ndimage import percentile_filter, uniform_filter1d
@@ -26,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from .errors import MotionValidationError, ParameterError
 from .motion import Motion, POSITION_CHANNELS, ROTATION_CHANNELS
+from .pose_signals import quat_from_euler, quat_mul
 
 __all__ = [
     "Kinematics",
@@ -40,6 +42,7 @@ __all__ = [
     "stride_labels",
     "foot_speed",
     "swing_instants",
+    "chain_positions",
 ]
 
 
@@ -368,3 +371,68 @@ def stride_labels(kin: Kinematics, *, max_stride_s: float = 2.5) -> np.ndarray:
             if inside.size == 1 and 0.25 <= (inside[0] - a) / (b - a) <= 0.75:
                 rows.append((0.5 * (a + b), b - a, float(code)))
     return np.array(sorted(rows), dtype=np.float64).reshape(-1, 3)
+
+
+# -- a few chains, fast ----------------------------------------------------------
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors v [shape=(3, n)] rotated by unit quaternions q [shape=(4, n)], (x, y, z, w)."""
+    u, w = q[:3], q[3]
+    t = 2.0 * np.cross(u, v, axis=0)
+    return v + w * t + np.cross(u, t, axis=0)
+
+
+def chain_positions(motion: Motion, points: Sequence[int], data: object | None = None
+                    ) -> np.ndarray:
+    """World positions of some joints only: [shape=(n_frames, len(points), 3)].
+
+    The same poses as :func:`forward_kinematics` (to rounding), computed only
+    along the chains from the ROOTs to ``points`` (joint indices, no End
+    Sites), with quaternion products instead of ``Rotation`` objects: the
+    feet of a 31-joint skeleton need about a third of its joints, at a few
+    milliseconds per thousand frames (a per-call stage can afford it).
+    """
+    skeleton = motion.skeleton
+    if skeleton is None:
+        raise MotionValidationError("forward kinematics needs a skeleton (a BVH hierarchy)",
+                                    field="skeleton")
+    x = motion.data if data is None else np.asarray(data, dtype=np.float64)
+    if x.ndim != 2 or x.shape[0] != motion.n_channels:
+        raise MotionValidationError(
+            f"data must have shape ({motion.n_channels}, n_frames), got {x.shape}", field="data")
+    joints = skeleton.joints
+    need: set[int] = set()
+    for k in points:
+        while k is not None and k not in need:
+            need.add(k)
+            k = joints[k].parent
+    row = {name: i for i, name in enumerate(motion.channels)}
+    n = x.shape[1]
+    pos: dict[int, np.ndarray] = {}
+    rot: dict[int, np.ndarray] = {}
+    identity = np.zeros((4, n))
+    identity[3] = 1.0
+    for k in sorted(need):  # depth-first file order: a parent comes before its children
+        joint = joints[k]
+        local = np.repeat(np.asarray(joint.offset, dtype=np.float64)[:, None], n, axis=1)
+        for c in joint.position_channels:
+            local[POSITION_CHANNELS.index(c)] = x[row[f"{joint.name}.{c}"]]
+        order = joint.rotation_order
+        angles = [x[row[f"{joint.name}.{c}"]] for c in joint.channels if c in ROTATION_CHANNELS]
+        if len(order) == 3:
+            q = quat_from_euler(order, np.stack(angles))
+        else:
+            q = identity
+            for axis, a in zip(order, angles):
+                half = 0.5 * np.radians(a)
+                step = np.zeros((4, n))
+                step["XYZ".index(axis)] = np.sin(half)
+                step[3] = np.cos(half)
+                q = quat_mul(q, step)
+        if joint.parent is None:
+            pos[k], rot[k] = local, q
+        else:
+            pos[k] = pos[joint.parent] + _rotate(rot[joint.parent], local)
+            rot[k] = quat_mul(rot[joint.parent], q)
+    return np.stack([pos[k] for k in points], axis=-1).transpose(1, 2, 0) if points \
+        else np.zeros((n, 0, 3))
