@@ -24,11 +24,13 @@ the heading and the turning rate are untouched; only the path changes.
   the first), and the correction's net travel over the loop is removed
   where no foot is planted (spread over the frames by their weight), so the
   correction itself loops and the loop's per-cycle travel is kept.
-- **Bounds** (open clips): the root's mean speed may change by at most
-  :data:`MAX_SPEED_CHANGE`, so it stays within its bar. Beyond that, the
-  correction's slow part (its drift over a second: a blend whose legs sweep
-  back slower than the root travels) is scaled back first, keeping the
-  part that stops a foot sliding to and fro.
+- **Bounds** (open clips): the root's mean speed must stay within
+  :data:`MAX_SPEED_CHANGE` of the input's (times the retime's own speed
+  scale), or no further from it than before, so it keeps its bar. Beyond
+  that, the correction's slow part (its drift over a second: a blend whose
+  legs sweep back slower than the root travels) is given back, where the
+  feet are least planted (a jog's flight), keeping the part that stops a
+  foot sliding to and fro.
 - **Not run** where the input's own feet are not planted (an in-place walk
   whose feet slide back under a still root: planting them would make it
   travel): the input's median stance speed must be under
@@ -58,10 +60,14 @@ SLOW_SHARE = (0.25, 0.5)
 # Contact weights are smoothed over this many seconds (a blend in and out).
 SMOOTH_S = 0.05
 # The input's feet are planted when their median speed near the ground is under this
-# share of their 95th-percentile speed (a walk: 0.01–0.03; an in-place walk sliding back: more).
-PLANTED_SHARE = 0.08
+# share of their 95th-percentile speed (the corpus walks and runs: 0.005–0.12; the Mixamo
+# in-place walk, whose feet slide back under a still root: 0.50).
+PLANTED_SHARE = 0.2
 # Open clips: the correction may change the root's mean speed by at most this share.
 MAX_SPEED_CHANGE = 0.02
+# What the speed bound gives back goes to steps by their freedom (1 − the largest
+# contact weight) plus this floor (a walk is never quite free).
+FREE_FLOOR = 0.02
 
 
 @dataclass(frozen=True)
@@ -188,34 +194,44 @@ def _mean_speed(xz: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(xz, axis=0), axis=1).mean())
 
 
-def _bounded(correction: np.ndarray, root_xz: np.ndarray, fps: float) -> np.ndarray:
-    """The correction, its slow part (over one second) scaled back as far as needed
-    for the root's mean speed to change by at most :data:`MAX_SPEED_CHANGE`; then
-    the whole of it, if even its fast part alone would change the speed more."""
+def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps: float,
+             target_speed: float) -> np.ndarray:
+    """The correction, with as much of its slow part (its drift over one second)
+    given back as needed for the root's mean speed to stay within
+    :data:`MAX_SPEED_CHANGE` of ``target_speed`` (units per frame; or no further
+    from it than before the correction). What is given back goes where the
+    feet are least planted (``free`` per step, 0 to 1: a jog's flight, a foot
+    rolling off), within each second, so the planted frames keep their
+    correction."""
     base = _mean_speed(root_xz)
-    if base <= 0:
+    if base <= 0 or target_speed <= 0:
         return correction
+    allowed = max(MAX_SPEED_CHANGE, abs(base / target_speed - 1.0))
 
     def change(c: np.ndarray) -> float:
-        return abs(_mean_speed(root_xz + c) / base - 1.0)
+        return abs(_mean_speed(root_xz + c) / target_speed - 1.0)
 
-    if change(correction) <= MAX_SPEED_CHANGE:
+    if change(correction) <= allowed:
         return correction
-    slow = uniform_filter1d(correction, max(1, int(round(fps))), axis=0, mode="nearest")
-    slow -= slow[:1]  # c(0) stays 0
-    fast = correction - slow
-    for a in np.linspace(1.0, 0.0, 21)[1:]:
-        c = fast + a * slow
-        if change(c) <= MAX_SPEED_CHANGE:
+    window = max(1, int(round(fps)))
+    slow = uniform_filter1d(correction, window, axis=0, mode="nearest")
+    slow_step = np.diff(slow, axis=0)
+    share = free + FREE_FLOOR
+    share = share / uniform_filter1d(share, window, mode="nearest")
+    give = np.concatenate([np.zeros((1, 2)), np.cumsum(slow_step * share[:, None], axis=0)])
+    for a in np.linspace(0.05, 1.0, 20):
+        c = correction - a * give
+        if change(c) <= allowed:
             return c
-    for b in np.linspace(1.0, 0.0, 21)[1:]:
-        if change(b * fast) <= MAX_SPEED_CHANGE:
-            return b * fast
+    for b in np.linspace(0.95, 0.0, 20):
+        c = b * (correction - give)
+        if change(c) <= allowed:
+            return c
     return np.zeros_like(correction)
 
 
 def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
-               out: np.ndarray | None = None) -> tuple[np.ndarray, FootPlanting]:
+               speed_scale: float = 1.0, out: np.ndarray | None = None) -> tuple[np.ndarray, FootPlanting]:
     """Keep each planted foot of ``data`` (a retime of ``motion``) where it landed.
 
     Parameters
@@ -223,6 +239,9 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     motion : Motion with a skeleton: the retime's input (its feet must be planted)
     data : array_like [shape=(n_channels, n_frames_out)], the retimed channels
     loop : bool, ``data`` is a loop (its last frame leads to its first)
+    speed_scale : float, the root's speed per frame in ``data`` over the input's as
+        the retime meant it (1 where the cadence is kept; ``n / n_out`` where the
+        motion plays slower): the bound on the speed change is taken from it
     out : optional array to write into (may be ``data`` itself, in place)
 
     Returns
@@ -249,7 +268,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     if not points:
         return out, FootPlanting(False, "no feet found")
     root = motion.skeleton.roots[0]  # type: ignore[union-attr]
-    share = _planted_share(chain_positions(motion, points))
+    pos_in = chain_positions(motion, [root] + points)
+    share = _planted_share(pos_in[:, 1:])
     if not share < PLANTED_SHARE:
         return out, FootPlanting(
             False, f"the input's feet are not planted (near the ground they move at {share:.2f} "
@@ -269,7 +289,9 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
     else:
         correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
-        correction = _bounded(correction, root_xz, motion.fps)
+        free = 1.0 - np.minimum(weights.max(axis=0), 1.0)
+        target = _mean_speed(pos_in[:, 0, [0, 2]]) * speed_scale
+        correction = _bounded(correction, root_xz, free, motion.fps, target)
     base = _mean_speed(root_xz)
     speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
     out[row_x] = y[row_x] + correction[:, 0]

@@ -103,6 +103,7 @@ from scipy import sparse
 from . import quality as _q
 from ._checks import as_frames, check_finite_frames
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
+from .foot_contact import plant_feet
 from .errors import MotionValidationError, ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
@@ -1491,6 +1492,9 @@ def retime(
     out = _restore(y, sig)                                              # 4
     if out is raw or np.may_share_memory(out, raw):
         out = np.array(out, dtype=np.float64, copy=True)
+    if motion is not None and motion.skeleton is not None:              # 4b
+        out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out)
+        notes = notes + [feet.note("file units")]
     out.setflags(write=False)
     return _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
                    notes=list(d.notes) + notes, motion=motion, velocity=velocity,

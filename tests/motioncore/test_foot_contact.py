@@ -1,0 +1,165 @@
+"""Planted feet (motioncore.foot_contact): the root path is corrected so a stance foot stays put."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motioncore import Joint, Motion, Skeleton, retime
+from motioncore.foot_contact import plant_feet
+from motioncore.kinematics import chain_positions, find_feet, forward_kinematics
+from motioncore.pose_quality import foot_slide, pose_clip, pose_figures
+
+from tests.conftest import read_corpus_motion
+
+FPS = 60.0
+PERIOD = 60  # frames per stride
+LEG = 90.0
+AMPLITUDE = np.radians(25.0)
+
+
+def _skeleton() -> Skeleton:
+    rot = ("Zrotation", "Xrotation", "Yrotation")
+    return Skeleton((
+        Joint("Hips", None, (0.0, 0.0, 0.0), ("Xposition", "Yposition", "Zposition") + rot),
+        Joint("LeftUpLeg", 0, (10.0, 0.0, 0.0), rot),
+        Joint("LeftFoot", 1, (0.0, -LEG, 0.0), ("Yposition",) + rot, (0.0, -5.0, 10.0)),
+        Joint("RightUpLeg", 0, (-10.0, 0.0, 0.0), rot),
+        Joint("RightFoot", 3, (0.0, -LEG, 0.0), ("Yposition",) + rot, (0.0, -5.0, 10.0)),
+    ))
+
+
+def _walker(n_frames: int, *, in_place: bool = False) -> Motion:
+    """A walker along +Z whose stance foot is exactly planted: each leg swings
+    about X (the legs in anti-phase) and telescopes so that the stance foot stays
+    on the ground (length ``LEG / cos θ``), the swing foot lifts, and the root
+    moves forward by what the stance leg sweeps back (``in_place``: the root
+    stays and the stance foot slides back)."""
+    t = np.arange(n_frames)
+    theta = AMPLITUDE * np.sin(2 * np.pi * t / PERIOD)  # the left leg; the right is −θ
+    phase = np.cos(2 * np.pi * t / PERIOD)  # > 0 while θ grows: the left foot is planted
+    lift_left, lift_right = 8.0 * np.maximum(0.0, -phase), 8.0 * np.maximum(0.0, phase)
+    # Rx(θ)·(0, −L, 0) = (0, −L cos θ, −L sin θ): with L = LEG / cos θ the foot is
+    # at the ground and LEG·tan θ behind the hips; the stance foot's sweep is the advance
+    sweep = np.where(phase > 0, LEG * np.tan(theta), LEG * np.tan(-theta))
+    step = np.zeros(n_frames)
+    step[1:] = np.where((phase[1:] > 0) == (phase[:-1] > 0), np.diff(sweep), 0.0)
+    step = np.abs(step)
+    data = np.zeros((6 + 3 + 4 + 3 + 4, n_frames))
+    data[1] = LEG
+    data[2] = 0.0 if in_place else np.cumsum(step)
+    data[7] = np.degrees(theta)  # LeftUpLeg.Xrotation
+    data[9] = -LEG / np.cos(theta) + lift_left  # LeftFoot.Yposition
+    data[14] = np.degrees(-theta)  # RightUpLeg.Xrotation
+    data[16] = -LEG / np.cos(theta) + lift_right  # RightFoot.Yposition
+    skeleton = _skeleton()
+    return Motion(data, skeleton.channel_names(), 1.0 / FPS, skeleton)
+
+
+def _slide(motion: Motion, data: np.ndarray | None = None) -> float:
+    return foot_slide(pose_clip(motion, data))
+
+
+def test_the_synthetic_walker_is_planted_and_its_feet_are_found() -> None:
+    motion = _walker(6 * PERIOD)
+    feet = find_feet(forward_kinematics(motion))
+    assert {f.side for f in feet} == {"left", "right"}
+    speed = np.diff(motion.data[2]).mean() * FPS
+    assert speed > 20.0
+    assert _slide(motion) < 0.02 * speed
+
+
+def test_sliding_feet_get_planted_and_only_the_root_path_changes() -> None:
+    motion = _walker(6 * PERIOD)
+    sliding = motion.data.copy()
+    t = np.arange(motion.n_frames)
+    # the root surges to and fro at the stride rate and drifts sideways: both feet slide
+    sliding[2] += 3.0 * np.sin(2 * np.pi * 2 * t / PERIOD)
+    sliding[0] += 2.0 * np.sin(2 * np.pi * t / (3 * PERIOD))
+    before = _slide(motion, sliding)
+    planted, info = plant_feet(motion, sliding)
+    after = _slide(motion, planted)
+    assert info.ran and info.contact_intervals >= 10
+    assert before > 10 * _slide(motion)
+    assert after < 0.2 * before
+    # the surge made the root over 2% faster than the walker; planted, it walks at its speed
+    def speed(d: np.ndarray) -> float:
+        return float(np.hypot(np.diff(d[0]), np.diff(d[2])).mean())
+
+    assert speed(sliding) > 1.02 * speed(motion.data)
+    assert abs(speed(planted) / speed(motion.data) - 1.0) <= 0.03
+    assert info.speed_change < -0.02
+    # poses and height untouched; only Hips X and Z move, and not on the first frame
+    untouched = [i for i in range(motion.n_channels) if i not in (0, 2)]
+    np.testing.assert_array_equal(planted[untouched], sliding[untouched])
+    np.testing.assert_array_equal(planted[:, 0], sliding[:, 0])
+    assert not np.shares_memory(planted, sliding)
+    assert info.max_correction > 1.0
+    assert "feet planted: root path (Hips X/Z) corrected on" in info.note()
+
+
+def test_a_loop_correction_loops() -> None:
+    motion = _walker(6 * PERIOD)
+    sliding = motion.data.copy()
+    t = np.arange(motion.n_frames)
+    sliding[2] += 3.0 * np.sin(2 * np.pi * 2 * t / PERIOD)
+    planted, info = plant_feet(motion, sliding, loop=True)
+    c = planted[[0, 2]] - sliding[[0, 2]]
+    assert info.ran and info.max_correction > 1.0
+    # c(0) = 0 and the step after the last frame brings c back to 0: the last
+    # frame's correction is about one step's, not the correction's size
+    assert np.all(c[:, 0] == 0.0)
+    largest_step = np.hypot(*np.diff(c, axis=1)).max()
+    assert np.hypot(*c[:, -1]) <= 1.01 * largest_step < 0.5 * info.max_correction
+    assert _slide(motion, planted) < 0.3 * _slide(motion, sliding)
+
+
+def test_an_in_place_clip_is_left_as_it_is() -> None:
+    motion = _walker(6 * PERIOD, in_place=True)
+    planted, info = plant_feet(motion, motion.data)
+    assert not info.ran and "in-place" in info.reason
+    np.testing.assert_array_equal(planted, motion.data)
+    assert info.note().startswith("feet not planted:")
+
+
+def test_a_root_without_x_and_z_positions_is_skipped() -> None:
+    rot = ("Zrotation", "Xrotation", "Yrotation")
+    skeleton = Skeleton((Joint("Hips", None, (0.0, 90.0, 0.0), rot),
+                         Joint("LeftFoot", 0, (0.0, -90.0, 0.0), rot)))
+    motion = Motion(np.zeros((6, 40)), skeleton.channel_names(), 1.0 / FPS, skeleton)
+    out, info = plant_feet(motion, motion.data)
+    assert not info.ran and "position" in info.reason
+    np.testing.assert_array_equal(out, motion.data)
+
+
+def test_chain_positions_are_forward_kinematics() -> None:
+    motion = _walker(2 * PERIOD)
+    kin = forward_kinematics(motion, end_sites=False)
+    points = [2, 4, 0]
+    np.testing.assert_allclose(chain_positions(motion, points), kin.positions[:, points],
+                               atol=1e-9)
+    other = motion.data[:, ::2] + 1.0
+    np.testing.assert_allclose(chain_positions(motion, [4], other),
+                               forward_kinematics(motion, other).positions[:, [4]], atol=1e-9)
+
+
+def test_retime_runs_the_stage_on_a_motion_and_says_so() -> None:
+    motion = _walker(8 * PERIOD)
+    result = retime(motion, factor=2.0)
+    assert any(n.startswith("feet planted: root path (Hips X/Z)") for n in result.report.notes)
+    bare = retime(motion.data, fps=FPS, factor=2.0, channels=motion.channels)
+    assert not any(n.startswith("feet") for n in bare.report.notes)
+    # factor 1 still gives the input back
+    np.testing.assert_array_equal(retime(motion, factor=1.0).data, motion.data)
+
+
+@pytest.mark.corpus
+def test_a_pfnn_jog_retimed_x2_keeps_its_feet_planted() -> None:
+    motion = read_corpus_motion("pfnn_LocomotionFlat04_000_jog.bvh")
+    motion = motion.with_data(motion.data[:, :2326])  # the frozen pose after a jump (a data defect)
+    result = retime(motion, factor=2.0)
+    figures = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 2.0,
+                           with_novelty=False)
+    assert figures["foot_slide_ratio"] <= 2.0
+    assert abs(figures["root_speed_ratio"] - 1.0) <= 0.03
+    assert any(n.startswith("feet planted") for n in result.report.notes)
