@@ -47,8 +47,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from .kinematics import chain_positions, find_feet, forward_kinematics
-from .motion import Motion
+from .kinematics import Foot, chain_pose, chain_positions, find_feet, forward_kinematics
+from .motion import Motion, ROTATION_CHANNELS
+from .pose_signals import quat_mul
 
 __all__ = ["FootPlanting", "plant_feet", "stance_weights"]
 
@@ -59,6 +60,12 @@ LOW_SHARE = (0.15, 0.25)
 SLOW_SHARE = (0.25, 0.5)
 # Contact weights are smoothed over this many seconds (a blend in and out).
 SMOOTH_S = 0.05
+# ... and, for the leg IK, over this many (a foot released gently).
+IK_SMOOTH_S = 0.1
+# The leg IK moves a foot by at most this share of the leg's length (hip to ankle) ...
+MAX_LEG_SHIFT = 0.05
+# ... and stretches a leg to at most this share of its length.
+STRAIGHT_SHARE = 0.98
 # The input's feet are planted when their median speed near the ground is under this
 # share of their 95th-percentile speed (the corpus walks and runs: 0.005–0.12; the Mixamo
 # in-place walk, whose feet slide back under a still root: 0.50).
@@ -78,7 +85,9 @@ class FootPlanting:
     ``joint``: the joint whose X/Z position channels were corrected;
     ``contact_intervals``: planted runs found over all foot points;
     ``max_correction``: the largest horizontal offset applied (file units);
-    ``speed_change``: the relative change of the root's mean speed.
+    ``speed_change``: the relative change of the root's mean speed;
+    ``legs_pinned``: legs whose IK moved their foot; ``max_leg_shift``: the
+    largest horizontal shift of a foot by IK (file units).
     """
 
     ran: bool
@@ -87,6 +96,8 @@ class FootPlanting:
     contact_intervals: int = 0
     max_correction: float = 0.0
     speed_change: float = 0.0
+    legs_pinned: int = 0
+    max_leg_shift: float = 0.0
 
     def note(self, unit: str = "units") -> str:
         """One line for a report: the path taken, in words."""
@@ -95,7 +106,9 @@ class FootPlanting:
         return (f"feet planted: root path ({self.joint} X/Z) corrected on "
                 f"{self.contact_intervals} contact intervals, max correction "
                 f"{self.max_correction:.3g} {unit}, root speed changed by "
-                f"{100 * self.speed_change:+.2f}%")
+                f"{100 * self.speed_change:+.2f}%"
+                + (f"; then {self.legs_pinned} stance legs held by two-bone IK, foot "
+                   f"shifted by at most {self.max_leg_shift:.3g} {unit}" if self.legs_pinned else ""))
 
 
 def _ramp(value: np.ndarray, full: float, none: float) -> np.ndarray:
@@ -161,12 +174,25 @@ def _planted_share(positions: np.ndarray) -> float:
     return float(np.median(shares)) if shares else float("inf")
 
 
-def _foot_points(motion: Motion) -> list[int]:
-    """The feet's joints (:func:`motioncore.kinematics.find_feet`), found on a
-    subsample of the input's frames (names decide; heights only without them)."""
+def _feet(motion: Motion) -> tuple[Foot, ...]:
+    """The feet (:func:`motioncore.kinematics.find_feet`), found on a subsample of
+    the input's frames (names decide; heights only without them)."""
     stride = max(1, motion.n_frames // 256)
-    kin = forward_kinematics(motion, motion.data[:, ::stride], end_sites=False)
-    return [pt for foot in find_feet(kin) for pt in foot.points]
+    return find_feet(forward_kinematics(motion, motion.data[:, ::stride], end_sites=False))
+
+
+def _frame_weights(step_weights: np.ndarray, circular: bool, fps: float) -> np.ndarray:
+    """Per-frame contact weights [shape=(n_points, n_frames)] from per-step ones:
+    a frame is as planted as the more planted of its two steps, then smoothed over
+    :data:`IK_SMOOTH_S` (the IK blends in and out more gently than the root)."""
+    w = step_weights
+    if circular:
+        frame = np.maximum(w, np.roll(w, 1, axis=1))
+    else:
+        frame = np.concatenate([w[:, :1], np.maximum(w[:, 1:], w[:, :-1]), w[:, -1:]], axis=1)
+    size = max(1, int(round(IK_SMOOTH_S * fps)))
+    return np.clip(uniform_filter1d(frame, size, axis=1, mode="wrap" if circular else "nearest"),
+                   0.0, 1.0)
 
 
 def _path_joint(motion: Motion) -> tuple[str, int, int] | None:
@@ -230,8 +256,164 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     return np.zeros_like(correction)
 
 
+# -- two-bone leg IK ------------------------------------------------------------
+
+def _axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Unit quaternions [shape=(4, n)] of rotations by ``angle`` (radians) about unit ``axis`` [shape=(3, n)]."""
+    half = 0.5 * angle
+    return np.concatenate([axis * np.sin(half), np.cos(half)[None]], axis=0)
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=0)
+    ok = norm > 1e-9
+    return np.where(ok, v / np.where(ok, norm, 1.0), fallback)
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    u, w = q[:3], q[3]
+    t = 2.0 * np.cross(u, v, axis=0)
+    return v + w * t + np.cross(u, t, axis=0)
+
+
+def _conj(q: np.ndarray) -> np.ndarray:
+    return np.concatenate([-q[:3], q[3:]], axis=0)
+
+
+def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
+              knee_axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations (world, quaternions [shape=(4, n)]) that bring the ankle to ``target``:
+    ``bend`` about the knee plane's normal (the knee stays in its plane; where the leg
+    is straight, ``knee_axis``), then ``swing`` about the hip. Positions [shape=(3, n)]."""
+    u, v = hip - knee, ankle - knee
+    l1, l2 = np.linalg.norm(u, axis=0), np.linalg.norm(v, axis=0)
+    reach = np.linalg.norm(target - hip, axis=0)
+    # Near full extension the knee angle changes fast with the reach (it would snap
+    # straight): the leg is not stretched beyond STRAIGHT_SHARE of its length, or
+    # beyond its own reach where it is already longer.
+    now = np.linalg.norm(ankle - hip, axis=0)
+    longest = np.maximum(STRAIGHT_SHARE * (l1 + l2), now)
+    reach = np.clip(reach, np.abs(l1 - l2) * 1.001 + 1e-9, longest)
+    normal = _unit(np.cross(u, v, axis=0), knee_axis)
+    cos_now = np.clip((u * v).sum(axis=0) / np.maximum(l1 * l2, 1e-12), -1.0, 1.0)
+    cos_new = np.clip((l1 * l1 + l2 * l2 - reach * reach) / np.maximum(2 * l1 * l2, 1e-12), -1.0, 1.0)
+    bend = _axis_angle_quat(normal, np.arccos(cos_new) - np.arccos(cos_now))
+    bent = knee + _rotate(bend, v)
+    a, b = bent - hip, target - hip
+    cross = np.cross(a, b, axis=0)
+    angle = np.arctan2(np.linalg.norm(cross, axis=0), (a * b).sum(axis=0))
+    swing = _axis_angle_quat(_unit(cross, normal), angle)
+    return bend, swing
+
+
+def _runs_of(active: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) of each run of True."""
+    edges = np.diff(np.concatenate([[0], active.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+
+
+def _foot_shift(positions: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Per frame, the horizontal shift [shape=(n, 2)] that holds a foot's planted points
+    [shape=(n, k, 3)] on their anchors (each contact run's weighted mean position; the
+    run at the first or the last frame anchors there, so the ends are kept), the
+    points' weights [shape=(k, n)] blending it in and out."""
+    n = positions.shape[0]
+    pull = np.zeros((n, 2))
+    total = np.zeros(n)
+    for k in range(positions.shape[1]):
+        w = weights[k]
+        xz = positions[:, k, [0, 2]]
+        for a, b in _runs_of(w > 1e-3):
+            if a == 0:
+                anchor = xz[0]
+            elif b == n:
+                anchor = xz[-1]
+            else:
+                anchor = (w[a:b, None] * xz[a:b]).sum(axis=0) / w[a:b].sum()
+            pull[a:b] += w[a:b, None] * (anchor[None] - xz[a:b])
+        total += w
+    return pull / np.maximum(total, 1.0)[:, None]
+
+
+def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, int]]:
+    """(foot, hip, knee, ankle) joints of each foot whose chain the IK can move: the
+    ankle (the foot's highest point), its parent (knee) and grandparent (hip), each
+    with three rotation channels and a bone of non-zero length."""
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    out = []
+    for foot in feet:
+        ankle = foot.points[0]
+        knee = joints[ankle].parent
+        hip = joints[knee].parent if knee is not None else None
+        if hip is None or knee is None or joints[hip].parent is None:
+            continue  # no knee, or the "hip" is the ROOT (turning it would move the body)
+        if any(len(joints[j].rotation_order) != 3 for j in (hip, knee, ankle)):
+            continue
+        if np.linalg.norm(joints[knee].offset) < 1e-6 or np.linalg.norm(joints[ankle].offset) < 1e-6:
+            continue
+        out.append((foot, hip, knee, ankle))
+    return out
+
+
+def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs, point_weights: dict[int, np.ndarray]
+              ) -> tuple[int, float]:
+    """Two-bone IK on each leg where its foot is planted: the foot is shifted
+    horizontally onto its anchors (orientation kept, so the toes follow) by
+    turning the hip and bending the knee in its plane; ``out``'s rotation
+    channels of hip, knee and ankle change on those frames only. Returns the
+    number of legs moved and the largest shift (file units)."""
+    from .pose_signals import euler_from_quat  # quaternion → Euler in the joint's order
+    from .rotations import closest_euler_branch
+
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    moved, largest = 0, 0.0
+    for foot, hip, knee, ankle in legs:
+        parent = joints[hip].parent
+        chain = [hip, knee, ankle] + list(foot.points) + ([parent] if parent is not None else [])
+        pos, rot = chain_pose(motion, chain, out)
+        k = len(foot.points)
+        weights = np.stack([point_weights[p] for p in foot.points])
+        shift = _foot_shift(pos[:, 3 : 3 + k], weights)
+        size = np.hypot(shift[:, 0], shift[:, 1])
+        # A foot moved by more than a small share of the leg is a pose the input
+        # never had: the shift is capped (smoothly, by its size).
+        leg = float(np.median(np.linalg.norm(pos[:, 1] - pos[:, 0], axis=1)
+                              + np.linalg.norm(pos[:, 2] - pos[:, 1], axis=1)))
+        cap = MAX_LEG_SHIFT * leg
+        shift *= (cap / np.maximum(size, cap))[:, None]
+        size = np.minimum(size, cap)
+        frames = np.flatnonzero(size > 1e-9)
+        if not frames.size:
+            continue
+        moved += 1
+        largest = max(largest, float(size.max()))
+        p = pos[frames].transpose(1, 2, 0)  # (points, 3, m)
+        target = p[2].copy()
+        target[0] += shift[frames, 0]
+        target[2] += shift[frames, 1]
+        q_hip, q_knee, q_ankle = rot[:, 0, frames], rot[:, 1, frames], rot[:, 2, frames]
+        knee_axis = _rotate(q_knee, np.array([[1.0], [0.0], [0.0]]) + np.zeros((3, frames.size)))
+        bend, swing = _two_bone(p[0], p[1], p[2], target, knee_axis)
+        new_hip = quat_mul(swing, q_hip)
+        new_knee = quat_mul(swing, quat_mul(bend, q_knee))
+        q_parent = rot[:, -1, frames] if parent is not None else None
+        local = {
+            hip: new_hip if q_parent is None else quat_mul(_conj(q_parent), new_hip),
+            knee: quat_mul(_conj(new_hip), new_knee),
+            ankle: quat_mul(_conj(new_knee), q_ankle),
+        }
+        for j, q in local.items():
+            joint = joints[j]
+            rows = [motion.channel_index(f"{joint.name}.{c}") for c in joint.channels
+                    if c in ROTATION_CHANNELS]
+            primary = euler_from_quat(joint.rotation_order, q).T  # (m, 3)
+            out[np.ix_(rows, frames)] = closest_euler_branch(primary, None, y[np.ix_(rows, frames)].T).T
+    return moved, largest
+
+
 def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
-               speed_scale: float = 1.0, out: np.ndarray | None = None) -> tuple[np.ndarray, FootPlanting]:
+               speed_scale: float = 1.0, ik: bool = True,
+               out: np.ndarray | None = None) -> tuple[np.ndarray, FootPlanting]:
     """Keep each planted foot of ``data`` (a retime of ``motion``) where it landed.
 
     Parameters
@@ -242,6 +424,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     speed_scale : float, the root's speed per frame in ``data`` over the input's as
         the retime meant it (1 where the cadence is kept; ``n / n_out`` where the
         motion plays slower): the bound on the speed change is taken from it
+    ik : bool, then pin each stance foot with two-bone leg IK (hip, knee, ankle)
+        where the root's correction leaves it sliding
     out : optional array to write into (may be ``data`` itself, in place)
 
     Returns
@@ -264,7 +448,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     n = y.shape[1]
     if n < 8 or motion.n_frames < 8:
         return out, FootPlanting(False, "too few frames")
-    points = _foot_points(motion)
+    feet = _feet(motion)
+    points = [pt for foot in feet for pt in foot.points]
     if not points:
         return out, FootPlanting(False, "no feet found")
     root = motion.skeleton.roots[0]  # type: ignore[union-attr]
@@ -297,7 +482,20 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     out[row_x] = y[row_x] + correction[:, 0]
     out[row_z] = y[row_z] + correction[:, 1]
     intervals = sum(_runs(w >= 0.5) for w in weights)
+    legs_moved, largest_shift = 0, 0.0
+    if ik:
+        # What the root could not take (its speed bound, two feet that disagree):
+        # each stance leg holds its foot, weights from the corrected path.
+        moved = pos.copy()
+        moved[:, :, 0] += correction[:, None, 0]
+        moved[:, :, 2] += correction[:, None, 1]
+        w_after, _ = stance_weights(moved[:, 1:], motion.fps, circular=loop)
+        w_frames = _frame_weights(w_after, loop, motion.fps)
+        point_weights = {pt: w_frames[i] for i, pt in enumerate(points)}
+        legs = _legs(motion, feet)
+        legs_moved, largest_shift = _pin_legs(motion, y, out, legs, point_weights)
     return out, FootPlanting(True, "root path corrected", joint=joint,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),
-                             speed_change=float(speed_change))
+                             speed_change=float(speed_change), legs_pinned=legs_moved,
+                             max_leg_shift=largest_shift)

@@ -43,6 +43,7 @@ __all__ = [
     "foot_speed",
     "swing_instants",
     "chain_positions",
+    "chain_pose",
 ]
 
 
@@ -392,6 +393,15 @@ def chain_positions(motion: Motion, points: Sequence[int], data: object | None =
     feet of a 31-joint skeleton need about a third of its joints, at a few
     milliseconds per thousand frames (a per-call stage can afford it).
     """
+    pos, _ = chain_pose(motion, points, data)
+    return pos
+
+
+def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """World positions [shape=(n_frames, len(points), 3)] and world rotations,
+    unit quaternions (x, y, z, w) [shape=(4, len(points), n_frames)], of some
+    joints (see :func:`chain_positions`)."""
     skeleton = motion.skeleton
     if skeleton is None:
         raise MotionValidationError("forward kinematics needs a skeleton (a BVH hierarchy)",
@@ -434,5 +444,7 @@ def chain_positions(motion: Motion, points: Sequence[int], data: object | None =
         else:
             pos[k] = pos[joint.parent] + _rotate(rot[joint.parent], local)
             rot[k] = quat_mul(rot[joint.parent], q)
-    return np.stack([pos[k] for k in points], axis=-1).transpose(1, 2, 0) if points \
-        else np.zeros((n, 0, 3))
+    if not points:
+        return np.zeros((n, 0, 3)), np.zeros((4, 0, n))
+    return (np.stack([pos[k] for k in points], axis=-1).transpose(1, 2, 0),
+            np.stack([np.broadcast_to(rot[k], (4, n)) for k in points], axis=1))
