@@ -47,7 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from .kinematics import Foot, chain_pose, chain_positions, find_feet, forward_kinematics
+from .kinematics import (Foot, Kinematics, chain_pose, chain_positions, cross3, find_feet,
+                         rotate_by_quat)
 from .motion import Motion, ROTATION_CHANNELS
 from .pose_signals import quat_mul
 
@@ -178,7 +179,13 @@ def _feet(motion: Motion) -> tuple[Foot, ...]:
     """The feet (:func:`motioncore.kinematics.find_feet`), found on a subsample of
     the input's frames (names decide; heights only without them)."""
     stride = max(1, motion.n_frames // 256)
-    return find_feet(forward_kinematics(motion, motion.data[:, ::stride], end_sites=False))
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    every = list(range(len(joints)))
+    positions = chain_positions(motion, every, motion.data[:, ::stride])
+    kin = Kinematics(tuple(j.name for j in joints),
+                     tuple(-1 if j.parent is None else j.parent for j in joints),
+                     np.zeros(len(joints), dtype=bool), positions, motion.fps)
+    return find_feet(kin)
 
 
 def _frame_weights(step_weights: np.ndarray, circular: bool, fps: float) -> np.ndarray:
@@ -270,12 +277,6 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.where(ok, v / np.where(ok, norm, 1.0), fallback)
 
 
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    u, w = q[:3], q[3]
-    t = 2.0 * np.cross(u, v, axis=0)
-    return v + w * t + np.cross(u, t, axis=0)
-
-
 def _conj(q: np.ndarray) -> np.ndarray:
     return np.concatenate([-q[:3], q[3:]], axis=0)
 
@@ -294,13 +295,13 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     now = np.linalg.norm(ankle - hip, axis=0)
     longest = np.maximum(STRAIGHT_SHARE * (l1 + l2), now)
     reach = np.clip(reach, np.abs(l1 - l2) * 1.001 + 1e-9, longest)
-    normal = _unit(np.cross(u, v, axis=0), knee_axis)
+    normal = _unit(cross3(u, v), knee_axis)
     cos_now = np.clip((u * v).sum(axis=0) / np.maximum(l1 * l2, 1e-12), -1.0, 1.0)
     cos_new = np.clip((l1 * l1 + l2 * l2 - reach * reach) / np.maximum(2 * l1 * l2, 1e-12), -1.0, 1.0)
     bend = _axis_angle_quat(normal, np.arccos(cos_new) - np.arccos(cos_now))
-    bent = knee + _rotate(bend, v)
+    bent = knee + rotate_by_quat(bend, v)
     a, b = bent - hip, target - hip
-    cross = np.cross(a, b, axis=0)
+    cross = cross3(a, b)
     angle = np.arctan2(np.linalg.norm(cross, axis=0), (a * b).sum(axis=0))
     swing = _axis_angle_quat(_unit(cross, normal), angle)
     return bend, swing
@@ -355,13 +356,16 @@ def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, 
     return out
 
 
-def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs, point_weights: dict[int, np.ndarray]
+def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
+              point_weights: dict[int, np.ndarray], pose: dict[int, tuple[np.ndarray, np.ndarray]]
               ) -> tuple[int, float]:
     """Two-bone IK on each leg where its foot is planted: the foot is shifted
     horizontally onto its anchors (orientation kept, so the toes follow) by
     turning the hip and bending the knee in its plane; ``out``'s rotation
     channels of hip, knee and ankle change on those frames only. Returns the
-    number of legs moved and the largest shift (file units)."""
+    number of legs moved and the largest shift (file units). ``pose``: each
+    joint's world positions [shape=(n, 3)] and quaternions [shape=(4, n)] in
+    ``out`` before the IK."""
     from .pose_signals import euler_from_quat  # quaternion → Euler in the joint's order
     from .rotations import closest_euler_branch
 
@@ -370,7 +374,8 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs, point_weight
     for foot, hip, knee, ankle in legs:
         parent = joints[hip].parent
         chain = [hip, knee, ankle] + list(foot.points) + ([parent] if parent is not None else [])
-        pos, rot = chain_pose(motion, chain, out)
+        pos = np.stack([pose[j][0] for j in chain], axis=1)
+        rot = np.stack([pose[j][1] for j in chain], axis=1)
         k = len(foot.points)
         weights = np.stack([point_weights[p] for p in foot.points])
         shift = _foot_shift(pos[:, 3 : 3 + k], weights)
@@ -392,7 +397,7 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs, point_weight
         target[0] += shift[frames, 0]
         target[2] += shift[frames, 1]
         q_hip, q_knee, q_ankle = rot[:, 0, frames], rot[:, 1, frames], rot[:, 2, frames]
-        knee_axis = _rotate(q_knee, np.array([[1.0], [0.0], [0.0]]) + np.zeros((3, frames.size)))
+        knee_axis = rotate_by_quat(q_knee, np.array([[1.0], [0.0], [0.0]]) + np.zeros((3, frames.size)))
         bend, swing = _two_bone(p[0], p[1], p[2], target, knee_axis)
         new_hip = quat_mul(swing, q_hip)
         new_knee = quat_mul(swing, quat_mul(bend, q_knee))
@@ -453,13 +458,18 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     if not points:
         return out, FootPlanting(False, "no feet found")
     root = motion.skeleton.roots[0]  # type: ignore[union-attr]
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
     pos_in = chain_positions(motion, [root] + points)
     share = _planted_share(pos_in[:, 1:])
     if not share < PLANTED_SHARE:
         return out, FootPlanting(
             False, f"the input's feet are not planted (near the ground they move at {share:.2f} "
                    "of their fast speed: an in-place clip); left as they are")
-    pos = chain_positions(motion, [root] + points, y)
+    legs = _legs(motion, feet) if ik else []
+    chain = list(dict.fromkeys([root] + points + [j for _, hip, knee, ankle in legs
+                                                  for j in (joints[hip].parent, hip, knee, ankle)]))
+    pos_all, rot_all = chain_pose(motion, chain, y)
+    pos = pos_all[:, : 1 + len(points)]
     weights, steps = stance_weights(pos[:, 1:], motion.fps, circular=loop)
     # Per step, minus the weighted mean step of the planted points (weights
     # summing under 1 blend the correction in and out).
@@ -492,8 +502,13 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         w_after, _ = stance_weights(moved[:, 1:], motion.fps, circular=loop)
         w_frames = _frame_weights(w_after, loop, motion.fps)
         point_weights = {pt: w_frames[i] for i, pt in enumerate(points)}
-        legs = _legs(motion, feet)
-        legs_moved, largest_shift = _pin_legs(motion, y, out, legs, point_weights)
+        pose = {}
+        for i, j in enumerate(chain):
+            p = pos_all[:, i].copy()
+            p[:, 0] += correction[:, 0]
+            p[:, 2] += correction[:, 1]
+            pose[j] = (p, rot_all[:, i])
+        legs_moved, largest_shift = _pin_legs(motion, y, out, legs, point_weights, pose)
     return out, FootPlanting(True, "root path corrected", joint=joint,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),

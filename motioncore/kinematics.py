@@ -44,6 +44,8 @@ __all__ = [
     "swing_instants",
     "chain_positions",
     "chain_pose",
+    "cross3",
+    "rotate_by_quat",
 ]
 
 
@@ -376,11 +378,18 @@ def stride_labels(kin: Kinematics, *, max_stride_s: float = 2.5) -> np.ndarray:
 
 # -- a few chains, fast ----------------------------------------------------------
 
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of vectors [shape=(3, n)] (``np.cross`` with ``axis=0``
+    spends most of its time moving axes at these sizes)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def rotate_by_quat(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Vectors v [shape=(3, n)] rotated by unit quaternions q [shape=(4, n)], (x, y, z, w)."""
     u, w = q[:3], q[3]
-    t = 2.0 * np.cross(u, v, axis=0)
-    return v + w * t + np.cross(u, t, axis=0)
+    t = 2.0 * cross3(u, v)
+    return v + w * t + cross3(u, t)
 
 
 def chain_positions(motion: Motion, points: Sequence[int], data: object | None = None
@@ -442,7 +451,7 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
         if joint.parent is None:
             pos[k], rot[k] = local, q
         else:
-            pos[k] = pos[joint.parent] + _rotate(rot[joint.parent], local)
+            pos[k] = pos[joint.parent] + rotate_by_quat(rot[joint.parent], local)
             rot[k] = quat_mul(rot[joint.parent], q)
     if not points:
         return np.zeros((n, 0, 3)), np.zeros((4, 0, n))
