@@ -59,14 +59,22 @@ __all__ = ["FootPlanting", "plant_feet", "stance_weights"]
 LOW_SHARE = (0.15, 0.25)
 # ... and slow below this share of its 95th-percentile speed, not at all beyond the second.
 SLOW_SHARE = (0.25, 0.5)
+# The leg IK holds a foot only where it is slower still (a foot still landing is
+# not pulled back onto where it will stand).
+IK_SLOW_SHARE = (0.1, 0.25)
 # Contact weights are smoothed over this many seconds (a blend in and out).
 SMOOTH_S = 0.05
 # ... and, for the leg IK, over this many (a foot released gently).
 IK_SMOOTH_S = 0.1
 # The leg IK moves a foot by at most this share of the leg's length (hip to ankle) ...
 MAX_LEG_SHIFT = 0.05
-# ... and stretches a leg to at most this share of its length.
+# ... and stretches a leg to at most this share of its length, and bends a knee by
+# at most about this many degrees (the hip's swing does the rest).
 STRAIGHT_SHARE = 0.98
+MAX_KNEE_DEG = 4.0
+# The leg IK's foot shift may accelerate a foot by at most this share of the
+# input's largest foot acceleration (relative to the ROOT); it is low-passed until it does.
+IK_ACCEL_SHARE = 0.75
 # The input's feet are planted when their median speed near the ground is under this
 # share of their 95th-percentile speed (the corpus walks and runs: 0.005–0.12; the Mixamo
 # in-place walk, whose feet slide back under a still root: 0.50).
@@ -128,8 +136,8 @@ def _steps(p: np.ndarray, circular: bool) -> np.ndarray:
     return d
 
 
-def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
+                   slow_share: tuple[float, float] = SLOW_SHARE) -> tuple[np.ndarray, np.ndarray]:
     """Soft contact weights per step and the steps of each foot point.
 
     ``positions`` [shape=(n_frames, n_points, 3)] (world, +Y up). Returns
@@ -150,7 +158,7 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False
         v95 = max(float(np.percentile(speed, 95)), 1e-12)
         low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
         low_step = np.minimum(low, np.roll(low, -1)) if circular else np.minimum(low[:-1], low[1:])
-        w = low_step * _ramp(speed, SLOW_SHARE[0] * v95, SLOW_SHARE[1] * v95)
+        w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
         weights.append(uniform_filter1d(w, smooth, mode="wrap" if circular else "nearest"))
         steps.append(d)
     n_steps = positions.shape[0] - (0 if circular else 1)
@@ -173,6 +181,16 @@ def _planted_share(positions: np.ndarray) -> float:
         if both.sum() > 5:
             shares.append(float(np.median(speed[both]) / max(np.percentile(speed, 95), 1e-12)))
     return float(np.median(shares)) if shares else float("inf")
+
+
+def _peak_accelerations(positions: np.ndarray) -> np.ndarray:
+    """Each foot point's largest horizontal acceleration relative to the ROOT in the
+    input (units per frame², [shape=(n_points,)]; ``positions`` [shape=(n, 1 + k, 3)],
+    the ROOT first): the leg IK adds at most :data:`IK_ACCEL_SHARE` of it."""
+    rel = positions[:, 1:, :] - positions[:, :1, :]
+    if rel.shape[0] < 3:
+        return np.zeros(rel.shape[1])
+    return np.linalg.norm(np.diff(rel[:, :, [0, 2]], 2, axis=0), axis=-1).max(axis=0)
 
 
 def _feet(motion: Motion) -> tuple[Foot, ...]:
@@ -298,7 +316,12 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     normal = _unit(cross3(u, v), knee_axis)
     cos_now = np.clip((u * v).sum(axis=0) / np.maximum(l1 * l2, 1e-12), -1.0, 1.0)
     cos_new = np.clip((l1 * l1 + l2 * l2 - reach * reach) / np.maximum(2 * l1 * l2, 1e-12), -1.0, 1.0)
-    bend = _axis_angle_quat(normal, np.arccos(cos_new) - np.arccos(cos_now))
+    # A nearly straight knee bends fast for a small change of reach (shortening a
+    # straight leg by 1% bends it by about 15°): the bend is saturated at
+    # MAX_KNEE_DEG, and the swing below aims the leg at the target instead.
+    limit = np.radians(MAX_KNEE_DEG)
+    bend_angle = limit * np.tanh((np.arccos(cos_new) - np.arccos(cos_now)) / limit)
+    bend = _axis_angle_quat(normal, bend_angle)
     bent = knee + rotate_by_quat(bend, v)
     a, b = bent - hip, target - hip
     cross = cross3(a, b)
@@ -316,8 +339,8 @@ def _runs_of(active: np.ndarray) -> list[tuple[int, int]]:
 def _foot_shift(positions: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Per frame, the horizontal shift [shape=(n, 2)] that holds a foot's planted points
     [shape=(n, k, 3)] on their anchors (each contact run's weighted mean position; the
-    run at the first or the last frame anchors there, so the ends are kept), the
-    points' weights [shape=(k, n)] blending it in and out."""
+    run at the first or the last frame anchors there, so the ends are kept, and a
+    loop's seam), the points' weights [shape=(k, n)] blending it in and out."""
     n = positions.shape[0]
     pull = np.zeros((n, 2))
     total = np.zeros(n)
@@ -334,6 +357,24 @@ def _foot_shift(positions: np.ndarray, weights: np.ndarray) -> np.ndarray:
             pull[a:b] += w[a:b, None] * (anchor[None] - xz[a:b])
         total += w
     return pull / np.maximum(total, 1.0)[:, None]
+
+
+def _gentle(shift: np.ndarray, limit: float, circular: bool) -> np.ndarray:
+    """The foot shift [shape=(n, 2)], low-passed (two passes of a box of 1, 2, 4 …
+    frames, the shortest that will do) until its largest second difference is at
+    most ``limit`` (units per frame²): the foot and knee it moves then accelerate
+    little more than the input's. Open clips keep the first frame (no shift there)."""
+    mode = "wrap" if circular else "nearest"
+    out = shift
+    for size in (1, 2, 4, 8, 16, 32):
+        if len(out) < 3 or np.linalg.norm(np.diff(out, 2, axis=0), axis=1).max() <= limit:
+            break
+        out = uniform_filter1d(uniform_filter1d(shift, size + 1, axis=0, mode=mode), size + 1,
+                               axis=0, mode=mode)
+        if not circular:
+            fade = np.clip(1.0 - np.arange(len(out)) / (2.0 * size + 2.0), 0.0, 1.0)
+            out = out - fade[:, None] * out[:1]
+    return out
 
 
 def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, int]]:
@@ -357,8 +398,8 @@ def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, 
 
 
 def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
-              point_weights: dict[int, np.ndarray], pose: dict[int, tuple[np.ndarray, np.ndarray]]
-              ) -> tuple[int, float]:
+              point_weights: dict[int, np.ndarray], pose: dict[int, tuple[np.ndarray, np.ndarray]],
+              accel_limits: dict[int, float], circular: bool) -> tuple[int, float]:
     """Two-bone IK on each leg where its foot is planted: the foot is shifted
     horizontally onto its anchors (orientation kept, so the toes follow) by
     turning the hip and bending the knee in its plane; ``out``'s rotation
@@ -378,7 +419,7 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
         rot = np.stack([pose[j][1] for j in chain], axis=1)
         k = len(foot.points)
         weights = np.stack([point_weights[p] for p in foot.points])
-        shift = _foot_shift(pos[:, 3 : 3 + k], weights)
+        shift = _gentle(_foot_shift(pos[:, 3 : 3 + k], weights), accel_limits[ankle], circular)
         size = np.hypot(shift[:, 0], shift[:, 1])
         # A foot moved by more than a small share of the leg is a pose the input
         # never had: the shift is capped (smoothly, by its size).
@@ -499,7 +540,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         moved = pos.copy()
         moved[:, :, 0] += correction[:, None, 0]
         moved[:, :, 2] += correction[:, None, 1]
-        w_after, _ = stance_weights(moved[:, 1:], motion.fps, circular=loop)
+        w_after, _ = stance_weights(moved[:, 1:], motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
         w_frames = _frame_weights(w_after, loop, motion.fps)
         point_weights = {pt: w_frames[i] for i, pt in enumerate(points)}
         pose = {}
@@ -508,7 +549,10 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
             p[:, 0] += correction[:, 0]
             p[:, 2] += correction[:, 1]
             pose[j] = (p, rot_all[:, i])
-        legs_moved, largest_shift = _pin_legs(motion, y, out, legs, point_weights, pose)
+        peaks = _peak_accelerations(pos_in) * speed_scale ** 2
+        accel_limits = {pt: IK_ACCEL_SHARE * peaks[i] for i, pt in enumerate(points)}
+        legs_moved, largest_shift = _pin_legs(motion, y, out, legs, point_weights, pose,
+                                              accel_limits, loop)
     return out, FootPlanting(True, "root path corrected", joint=joint,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),
