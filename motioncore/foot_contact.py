@@ -137,17 +137,19 @@ def _steps(p: np.ndarray, circular: bool) -> np.ndarray:
 
 
 def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
-                   slow_share: tuple[float, float] = SLOW_SHARE) -> tuple[np.ndarray, np.ndarray]:
+                   slow_share: tuple[float, float] = SLOW_SHARE
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Soft contact weights per step and the steps of each foot point.
 
     ``positions`` [shape=(n_frames, n_points, 3)] (world, +Y up). Returns
-    ``weights`` [shape=(n_points, n_steps)] in [0, 1] and ``steps``
-    [shape=(n_points, n_steps, 2)] (x, z per frame); ``n_steps`` is
+    ``weights`` [shape=(n_points, n_steps)] in [0, 1], ``steps``
+    [shape=(n_points, n_steps, 2)] (x, z per frame) and ``lows`` (the height
+    part of the weights alone: near the ground, slow or not); ``n_steps`` is
     ``n_frames − 1`` (open) or ``n_frames`` (circular: the last step leads to
     the first frame).
     """
     smooth = max(1, int(round(SMOOTH_S * fps)))
-    weights, steps = [], []
+    weights, steps, lows = [], [], []
     for k in range(positions.shape[1]):
         p = positions[:, k]
         h = p[:, 1]
@@ -161,10 +163,11 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
         w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
         weights.append(uniform_filter1d(w, smooth, mode="wrap" if circular else "nearest"))
         steps.append(d)
+        lows.append(low_step)
     n_steps = positions.shape[0] - (0 if circular else 1)
     if not weights:
-        return np.zeros((0, n_steps)), np.zeros((0, n_steps, 2))
-    return np.stack(weights), np.stack(steps)
+        return np.zeros((0, n_steps)), np.zeros((0, n_steps, 2)), np.zeros((0, n_steps))
+    return np.stack(weights), np.stack(steps), np.stack(lows)
 
 
 def _planted_share(positions: np.ndarray) -> float:
@@ -251,9 +254,9 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     given back as needed for the root's mean speed to stay within
     :data:`MAX_SPEED_CHANGE` of ``target_speed`` (units per frame; or no further
     from it than before the correction). What is given back goes where the
-    feet are least planted (``free`` per step, 0 to 1: a jog's flight, a foot
-    rolling off), within each second, so the planted frames keep their
-    correction."""
+    feet are off the ground (``free`` per step, 0 to 1: a jog's flight), within
+    each second, so the planted frames keep their correction; a walk, never
+    off the ground, gets it back evenly."""
     base = _mean_speed(root_xz)
     if base <= 0 or target_speed <= 0:
         return correction
@@ -511,7 +514,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                                                   for j in (joints[hip].parent, hip, knee, ankle)]))
     pos_all, rot_all = chain_pose(motion, chain, y)
     pos = pos_all[:, : 1 + len(points)]
-    weights, steps = stance_weights(pos[:, 1:], motion.fps, circular=loop)
+    weights, steps, lows = stance_weights(pos[:, 1:], motion.fps, circular=loop)
     # Per step, minus the weighted mean step of the planted points (weights
     # summing under 1 blend the correction in and out).
     total = weights.sum(axis=0)
@@ -525,7 +528,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
     else:
         correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
-        free = 1.0 - np.minimum(weights.max(axis=0), 1.0)
+        # where no foot is near the ground (a jog's flight): a step there slides nothing
+        free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
         target = _mean_speed(pos_in[:, 0, [0, 2]]) * speed_scale
         correction = _bounded(correction, root_xz, free, motion.fps, target)
     base = _mean_speed(root_xz)
@@ -540,7 +544,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         moved = pos.copy()
         moved[:, :, 0] += correction[:, None, 0]
         moved[:, :, 2] += correction[:, None, 1]
-        w_after, _ = stance_weights(moved[:, 1:], motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
+        w_after, _, _ = stance_weights(moved[:, 1:], motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
         w_frames = _frame_weights(w_after, loop, motion.fps)
         point_weights = {pt: w_frames[i] for i, pt in enumerate(points)}
         pose = {}

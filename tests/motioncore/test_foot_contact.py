@@ -56,6 +56,30 @@ def _walker(n_frames: int, *, in_place: bool = False) -> Motion:
     return Motion(data, skeleton.channel_names(), 1.0 / FPS, skeleton)
 
 
+def _kneed(walker: Motion) -> Motion:
+    """The walker with a knee half way down each leg (straight, three rotation
+    channels): the same poses, a chain the leg IK can bend."""
+    rot = ("Zrotation", "Xrotation", "Yrotation")
+    skeleton = Skeleton((
+        Joint("Hips", None, (0.0, 0.0, 0.0), ("Xposition", "Yposition", "Zposition") + rot),
+        Joint("LeftUpLeg", 0, (10.0, 0.0, 0.0), rot),
+        Joint("LeftLeg", 1, (0.0, -LEG / 2, 0.0), rot),
+        Joint("LeftFoot", 2, (0.0, -LEG / 2, 0.0), ("Yposition",) + rot, (0.0, -5.0, 10.0)),
+        Joint("RightUpLeg", 0, (-10.0, 0.0, 0.0), rot),
+        Joint("RightLeg", 4, (0.0, -LEG / 2, 0.0), rot),
+        Joint("RightFoot", 5, (0.0, -LEG / 2, 0.0), ("Yposition",) + rot, (0.0, -5.0, 10.0)),
+    ))
+    d = walker.data
+    data = np.zeros((26, d.shape[1]))
+    data[:9] = d[:9]  # Hips, LeftUpLeg
+    data[12:16] = d[9:13]  # LeftFoot (its Yposition: the shin's telescoping)
+    data[16:19] = d[13:16]  # RightUpLeg
+    data[22:26] = d[16:20]  # RightFoot
+    data[12] += LEG / 2
+    data[22] += LEG / 2
+    return Motion(data, skeleton.channel_names(), 1.0 / FPS, skeleton)
+
+
 def _slide(motion: Motion, data: np.ndarray | None = None) -> float:
     return foot_slide(pose_clip(motion, data))
 
@@ -96,6 +120,74 @@ def test_sliding_feet_get_planted_and_only_the_root_path_changes() -> None:
     assert not np.shares_memory(planted, sliding)
     assert info.max_correction > 1.0
     assert "feet planted: root path (Hips X/Z) corrected on" in info.note()
+
+
+def test_a_knee_skeleton_is_the_same_walker() -> None:
+    walker = _walker(2 * PERIOD)
+    kneed = _kneed(walker)
+    a = forward_kinematics(walker).positions
+    b = forward_kinematics(kneed).positions
+    names_a, names_b = forward_kinematics(walker).names, forward_kinematics(kneed).names
+    for name in ("Hips", "LeftFoot", "RightFoot"):
+        np.testing.assert_allclose(b[:, names_b.index(name)], a[:, names_a.index(name)], atol=1e-9)
+
+
+def test_where_the_root_may_not_take_it_the_leg_ik_holds_the_foot() -> None:
+    motion = _kneed(_walker(6 * PERIOD))
+    fast = motion.data.copy()
+    # the legs sweep 8% less while the root keeps its speed (a blend of two cycles
+    # a little out of step): every stance foot slides forward
+    for c in ("LeftUpLeg.Xrotation", "RightUpLeg.Xrotation"):
+        fast[motion.channel_index(c)] *= 0.92
+    root_only, info_root = plant_feet(motion, fast, ik=False)
+    both, info = plant_feet(motion, fast)
+    assert info_root.ran and info_root.legs_pinned == 0
+    assert info.legs_pinned == 2 and info.max_leg_shift > 0.5
+    # the root takes what its speed bound allows (it must keep the input's speed
+    # within 2%, or no further from it than it was), the IK the rest
+    np.testing.assert_array_equal(both[[0, 2]], root_only[[0, 2]])
+    # (the root alone cannot plant legs that sweep too little: it would have to slow down)
+    assert _slide(motion, both) < 0.3 * min(_slide(motion, root_only), _slide(motion, fast))
+    legs = [i for i, c in enumerate(motion.channels)
+            if c.split(".")[0] in ("LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg",
+                                   "RightFoot") and c.endswith("rotation")]
+    others = [i for i in range(motion.n_channels) if i not in legs]
+    np.testing.assert_array_equal(both[others], root_only[others])
+    np.testing.assert_array_equal(both[:, 0], fast[:, 0])
+    # bones keep their lengths (the IK turns joints, it stretches nothing)
+    kin = forward_kinematics(motion, both)
+    thigh = np.linalg.norm(kin.positions[:, 2] - kin.positions[:, 1], axis=1)
+    np.testing.assert_allclose(thigh, LEG / 2, rtol=1e-9)
+    assert "stance legs held by two-bone IK" in info.note()
+
+
+def test_two_bone_ik_reaches_a_target_and_keeps_the_bones() -> None:
+    from motioncore.foot_contact import _two_bone
+    from motioncore.kinematics import rotate_by_quat
+
+    rng = np.random.default_rng(3)
+    n = 50
+    hip = rng.normal(size=(3, n))
+    knee = hip + np.array([[0.0], [-1.0], [0.3]]) + 0.05 * rng.normal(size=(3, n))
+    ankle = knee + np.array([[0.0], [-1.0], [-0.4]]) + 0.05 * rng.normal(size=(3, n))
+    # moves across the leg (the knee hardly bends: the hip's swing does it) reach the
+    # target; moves along it bend the knee by at most about MAX_KNEE_DEG, so they fall short
+    leg = (ankle - hip) / np.linalg.norm(ankle - hip, axis=0)
+    across = np.cross(leg, rng.normal(size=(3, n)), axis=0)
+    target = ankle + 0.05 * across / np.linalg.norm(across, axis=0)
+    bend, swing = _two_bone(hip, knee, ankle, target, np.tile([[1.0], [0.0], [0.0]], (1, n)))
+    new_knee = hip + rotate_by_quat(swing, knee - hip)
+    new_ankle = new_knee + rotate_by_quat(swing, rotate_by_quat(bend, ankle - knee))
+    assert np.abs(new_ankle - target).max() < 1e-4
+    np.testing.assert_allclose(np.linalg.norm(new_knee - hip, axis=0),
+                               np.linalg.norm(knee - hip, axis=0), rtol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(new_ankle - new_knee, axis=0),
+                               np.linalg.norm(ankle - knee, axis=0), rtol=1e-9)
+    shorter = ankle - 0.2 * leg  # 10% shorter: more bend than the knee is allowed
+    bend, swing = _two_bone(hip, knee, ankle, shorter, np.tile([[1.0], [0.0], [0.0]], (1, n)))
+    new_ankle = hip + rotate_by_quat(swing, knee - hip + rotate_by_quat(bend, ankle - knee))
+    gain = np.linalg.norm(ankle - hip, axis=0) - np.linalg.norm(new_ankle - hip, axis=0)
+    assert np.all(gain > 0) and np.all(gain < 0.2)
 
 
 def test_a_loop_correction_loops() -> None:
