@@ -1,36 +1,45 @@
-"""Planted feet: correct a retimed clip's root path so a foot in contact stays put.
+"""Planted feet: keep a retimed clip's stance feet where they landed.
 
-A retime mixes cycles (LCT blocks, harmonic texture); where the mixed cycles
-do not put their feet down at the same phase, or a blend's legs sweep back a
-little slower or faster than the root moves, the stance foot slides. The
-least invasive fix leaves every pose as it is and moves only the root's
-horizontal path (the root's X and Z position channels): while a foot point
-is planted, the root's step is corrected by minus that point's step, so the
-point does not move. Poses relative to the root (novelty, jumps, overshoot),
-the heading and the turning rate are untouched; only the path changes.
+A retime mixes cycles (LCT blocks, harmonic texture). Where the mixed cycles
+do not put their feet down at the same phase, the pose is blended across a
+block fold while the root's velocity is blended as a velocity, so a stance
+foot moves by the difference between the two cycles' foot positions; and
+where a block is not a whole stride, the blended legs sweep back a little
+slower or faster than the root travels. Either way the stance foot slides.
+Two corrections, the least invasive first:
+
+1. **The root's horizontal path** (the ROOT's X and Z position channels):
+   while a foot point is planted, the root's step is corrected by minus that
+   point's step, so the point does not move. Poses relative to the root
+   (novelty, jumps, overshoot), the heading and the turning rate are
+   untouched. Bounded (open clips): the root's mean speed stays within
+   :data:`MAX_SPEED_CHANGE` of the input's (times the retime's own speed
+   scale), or no further from it than before; beyond that, the correction's
+   slow part (its drift over a second: legs that sweep too little) is given
+   back where no foot is near the ground (a jog's flight), evenly on a walk.
+   Loop mode: the steps are taken on the circle (the last frame leads to the
+   first) and the correction's net travel is given back where nothing is
+   planted, so the correction itself loops and the per-cycle travel is kept.
+2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take:
+   each stance foot is shifted horizontally onto its contact's anchor (the
+   run's weighted mean position; a run at either end of the clip anchors
+   there, so the first frame and a loop's seam are kept), its orientation
+   kept so the toes follow, by turning the hip and bending the knee in its
+   plane. The shift is capped at :data:`MAX_LEG_SHIFT` of the leg, a knee
+   bends by at most about :data:`MAX_KNEE_DEG`, and the shift is low-passed
+   until it accelerates the foot by at most :data:`IK_ACCEL_SHARE` of the
+   input's peak foot acceleration.
 
 - **Contacts** come from the output's own forward kinematics, by the rule the
   pose-space yardstick uses for "near its lowest" (within 15% of the point's
   height range above its 5th percentile) plus a speed gate (below a quarter
-  of its 95th-percentile speed, a soft ramp up to a half). The output is
-  what must be planted: the input's contacts carried through a time map
-  would need a map for every path (the harmonic path synthesises, it has
-  none), and on a blend of two cycles the two sources' contacts disagree.
-- **Weights**: each foot point's contact is soft (ramps in height and
-  speed, then smoothed over :data:`SMOOTH_S`), so the correction blends in
-  and out over a few frames at a touch-down or a lift-off; in double support
-  the correction is the weighted mean of what each planted point asks.
-- **Loop mode**: the steps are taken on the circle (the last frame leads to
-  the first), and the correction's net travel over the loop is removed
-  where no foot is planted (spread over the frames by their weight), so the
-  correction itself loops and the loop's per-cycle travel is kept.
-- **Bounds** (open clips): the root's mean speed must stay within
-  :data:`MAX_SPEED_CHANGE` of the input's (times the retime's own speed
-  scale), or no further from it than before, so it keeps its bar. Beyond
-  that, the correction's slow part (its drift over a second: a blend whose
-  legs sweep back slower than the root travels) is given back, where the
-  feet are least planted (a jog's flight), keeping the part that stops a
-  foot sliding to and fro.
+  of its 95th-percentile speed, a soft ramp up to a half; the IK's, slower).
+  The output is what must be planted: the input's contacts carried through a
+  time map would need a map for every path (the harmonic path synthesises,
+  it has none), and on a blend of two cycles the two sources' contacts
+  disagree. Weights are soft and smoothed, so both corrections blend in and
+  out at a touch-down or a lift-off; in double support the root takes the
+  weighted mean of what each planted point asks.
 - **Not run** where the input's own feet are not planted (an in-place walk
   whose feet slide back under a still root: planting them would make it
   travel): the input's median stance speed must be under
@@ -82,7 +91,7 @@ PLANTED_SHARE = 0.2
 # Open clips: the correction may change the root's mean speed by at most this share.
 MAX_SPEED_CHANGE = 0.02
 # What the speed bound gives back goes to steps by their freedom (1 − the largest
-# contact weight) plus this floor (a walk is never quite free).
+# near-the-ground weight: a jog's flight) plus this floor (a walk is never free).
 FREE_FLOOR = 0.02
 
 
@@ -117,7 +126,8 @@ class FootPlanting:
                 f"{self.max_correction:.3g} {unit}, root speed changed by "
                 f"{100 * self.speed_change:+.2f}%"
                 + (f"; then {self.legs_pinned} stance legs held by two-bone IK, foot "
-                   f"shifted by at most {self.max_leg_shift:.3g} {unit}" if self.legs_pinned else ""))
+                   f"shifted by at most {self.max_leg_shift:.3g} {unit}"
+                   if self.legs_pinned else ""))
 
 
 def _ramp(value: np.ndarray, full: float, none: float) -> np.ndarray:
@@ -284,10 +294,36 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     return np.zeros_like(correction)
 
 
+def _root_correction(pos: np.ndarray, pos_in: np.ndarray, fps: float, loop: bool,
+                     speed_scale: float) -> tuple[np.ndarray, int]:
+    """The root path's correction [shape=(n, 2)] (x, z; 0 on the first frame) and the
+    number of contact intervals, from the output's ROOT and foot points ``pos``
+    [shape=(n, 1 + k, 3)] and the input's ``pos_in`` (the same points)."""
+    weights, steps, lows = stance_weights(pos[:, 1:], fps, circular=loop)
+    # Per step, minus the weighted mean step of the planted points (weights
+    # summing under 1 blend the correction in and out).
+    total = weights.sum(axis=0)
+    delta = -(weights[:, :, None] * steps).sum(axis=0) / np.maximum(total, 1.0)[:, None]
+    if loop:
+        # The net change goes back where nothing is planted, so c loops (c(n) = c(0))
+        # and the loop's travel per cycle is kept.
+        free = np.maximum(1.0 - np.minimum(total, 1.0), 1e-3)
+        delta -= free[:, None] * (delta.sum(axis=0) / free.sum())[None]
+        correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
+    else:
+        correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
+        # where no foot is near the ground (a jog's flight): a step there slides nothing
+        free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
+        target = _mean_speed(pos_in[:, 0, [0, 2]]) * speed_scale
+        correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
+    return correction, sum(_runs(w >= 0.5) for w in weights)
+
+
 # -- two-bone leg IK ------------------------------------------------------------
 
 def _axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Unit quaternions [shape=(4, n)] of rotations by ``angle`` (radians) about unit ``axis`` [shape=(3, n)]."""
+    """Unit quaternions [shape=(4, n)]: rotations by ``angle`` (radians) about the
+    unit ``axis`` [shape=(3, n)]."""
     half = 0.5 * angle
     return np.concatenate([axis * np.sin(half), np.cos(half)[None]], axis=0)
 
@@ -318,7 +354,8 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     reach = np.clip(reach, np.abs(l1 - l2) * 1.001 + 1e-9, longest)
     normal = _unit(cross3(u, v), knee_axis)
     cos_now = np.clip((u * v).sum(axis=0) / np.maximum(l1 * l2, 1e-12), -1.0, 1.0)
-    cos_new = np.clip((l1 * l1 + l2 * l2 - reach * reach) / np.maximum(2 * l1 * l2, 1e-12), -1.0, 1.0)
+    cos_new = np.clip((l1 * l1 + l2 * l2 - reach * reach) / np.maximum(2 * l1 * l2, 1e-12),
+                      -1.0, 1.0)
     # A nearly straight knee bends fast for a small change of reach (shortening a
     # straight leg by 1% bends it by about 15°): the bend is saturated at
     # MAX_KNEE_DEG, and the swing below aims the leg at the target instead.
@@ -394,15 +431,16 @@ def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, 
             continue  # no knee, or the "hip" is the ROOT (turning it would move the body)
         if any(len(joints[j].rotation_order) != 3 for j in (hip, knee, ankle)):
             continue
-        if np.linalg.norm(joints[knee].offset) < 1e-6 or np.linalg.norm(joints[ankle].offset) < 1e-6:
+        if min(np.linalg.norm(joints[knee].offset), np.linalg.norm(joints[ankle].offset)) < 1e-6:
             continue
         out.append((foot, hip, knee, ankle))
     return out
 
 
 def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
-              point_weights: dict[int, np.ndarray], pose: dict[int, tuple[np.ndarray, np.ndarray]],
-              accel_limits: dict[int, float], circular: bool) -> tuple[int, float]:
+              pose: dict[int, tuple[np.ndarray, np.ndarray]], *,
+              point_weights: dict[int, np.ndarray], accel_limits: dict[int, float],
+              circular: bool) -> tuple[int, float]:
     """Two-bone IK on each leg where its foot is planted: the foot is shifted
     horizontally onto its anchors (orientation kept, so the toes follow) by
     turning the hip and bending the knee in its plane; ``out``'s rotation
@@ -441,7 +479,7 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
         target[0] += shift[frames, 0]
         target[2] += shift[frames, 1]
         q_hip, q_knee, q_ankle = rot[:, 0, frames], rot[:, 1, frames], rot[:, 2, frames]
-        knee_axis = rotate_by_quat(q_knee, np.array([[1.0], [0.0], [0.0]]) + np.zeros((3, frames.size)))
+        knee_axis = rotate_by_quat(q_knee, np.tile([[1.0], [0.0], [0.0]], (1, frames.size)))
         bend, swing = _two_bone(p[0], p[1], p[2], target, knee_axis)
         new_hip = quat_mul(swing, q_hip)
         new_knee = quat_mul(swing, quat_mul(bend, q_knee))
@@ -456,7 +494,8 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
             rows = [motion.channel_index(f"{joint.name}.{c}") for c in joint.channels
                     if c in ROTATION_CHANNELS]
             primary = euler_from_quat(joint.rotation_order, q).T  # (m, 3)
-            out[np.ix_(rows, frames)] = closest_euler_branch(primary, None, y[np.ix_(rows, frames)].T).T
+            near = closest_euler_branch(primary, None, y[np.ix_(rows, frames)].T)
+            out[np.ix_(rows, frames)] = near.T
     return moved, largest
 
 
@@ -481,9 +520,11 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     -------
     (channels [shape=(n_channels, n_frames_out)], FootPlanting)
 
-    Only the ROOT's X and Z position channels change, by the correction
-    ``c(t)`` with ``c(0) = 0`` (the first frame is kept); where the stage does
-    not run, the channels come back as they are (``out`` filled when given).
+    The ROOT's X and Z position channels change by the correction ``c(t)``,
+    ``c(0) = 0`` (the first frame is kept), and, with ``ik``, the rotation
+    channels of each leg's hip, knee and ankle on its stance frames; where the
+    stage does not run, the channels come back as they are (``out`` filled
+    when given).
     """
     y = np.asarray(data, dtype=np.float64)
     if out is None:
@@ -514,49 +555,31 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                                                   for j in (joints[hip].parent, hip, knee, ankle)]))
     pos_all, rot_all = chain_pose(motion, chain, y)
     pos = pos_all[:, : 1 + len(points)]
-    weights, steps, lows = stance_weights(pos[:, 1:], motion.fps, circular=loop)
-    # Per step, minus the weighted mean step of the planted points (weights
-    # summing under 1 blend the correction in and out).
-    total = weights.sum(axis=0)
-    delta = -(weights[:, :, None] * steps).sum(axis=0) / np.maximum(total, 1.0)[:, None]
+    correction, intervals = _root_correction(pos, pos_in, motion.fps, loop, speed_scale)
     root_xz = pos[:, 0, [0, 2]]
-    if loop:
-        # The net change goes back where nothing is planted, so c loops (c(n) = c(0))
-        # and the loop's travel per cycle is kept.
-        free = np.maximum(1.0 - np.minimum(total, 1.0), 1e-3)
-        delta -= free[:, None] * (delta.sum(axis=0) / free.sum())[None]
-        correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
-    else:
-        correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
-        # where no foot is near the ground (a jog's flight): a step there slides nothing
-        free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
-        target = _mean_speed(pos_in[:, 0, [0, 2]]) * speed_scale
-        correction = _bounded(correction, root_xz, free, motion.fps, target)
     base = _mean_speed(root_xz)
     speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
     out[row_x] = y[row_x] + correction[:, 0]
     out[row_z] = y[row_z] + correction[:, 1]
-    intervals = sum(_runs(w >= 0.5) for w in weights)
     legs_moved, largest_shift = 0, 0.0
-    if ik:
+    if legs:
         # What the root could not take (its speed bound, two feet that disagree):
         # each stance leg holds its foot, weights from the corrected path.
-        moved = pos.copy()
-        moved[:, :, 0] += correction[:, None, 0]
-        moved[:, :, 2] += correction[:, None, 1]
-        w_after, _, _ = stance_weights(moved[:, 1:], motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
-        w_frames = _frame_weights(w_after, loop, motion.fps)
-        point_weights = {pt: w_frames[i] for i, pt in enumerate(points)}
         pose = {}
         for i, j in enumerate(chain):
             p = pos_all[:, i].copy()
             p[:, 0] += correction[:, 0]
             p[:, 2] += correction[:, 1]
             pose[j] = (p, rot_all[:, i])
+        moved = np.stack([pose[pt][0] for pt in points], axis=1)
+        w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
+        w_frames = _frame_weights(w_after, loop, motion.fps)
         peaks = _peak_accelerations(pos_in) * speed_scale ** 2
-        accel_limits = {pt: IK_ACCEL_SHARE * peaks[i] for i, pt in enumerate(points)}
-        legs_moved, largest_shift = _pin_legs(motion, y, out, legs, point_weights, pose,
-                                              accel_limits, loop)
+        legs_moved, largest_shift = _pin_legs(
+            motion, y, out, legs, pose,
+            point_weights={pt: w_frames[i] for i, pt in enumerate(points)},
+            accel_limits={pt: IK_ACCEL_SHARE * peaks[i] for i, pt in enumerate(points)},
+            circular=loop)
     return out, FootPlanting(True, "root path corrected", joint=joint,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),
