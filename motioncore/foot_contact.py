@@ -417,6 +417,38 @@ def _gentle(shift: np.ndarray, limit: float, circular: bool) -> np.ndarray:
     return out
 
 
+def _heading_frame(root: np.ndarray, left: np.ndarray, right: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(ROOT positions [shape=(n, 3)], heading [shape=(n,)], radians) from the hips, as
+    :func:`motioncore.kinematics.heading` reads them."""
+    across = left - right
+    return root, np.unwrap(np.arctan2(-across[:, 2], across[:, 0]))
+
+
+def _local_xz(point: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """A point's x, z in the heading frame [shape=(n, 2)] (relative to the ROOT, −heading)."""
+    root, yaw = frame
+    rel = point - root
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([c * rel[:, 0] - s * rel[:, 2], s * rel[:, 0] + c * rel[:, 2]], axis=1)
+
+
+def _within_range(shift: np.ndarray, ankle: np.ndarray, frame: tuple[np.ndarray, np.ndarray],
+                  bounds: np.ndarray) -> np.ndarray:
+    """The shift [shape=(n, 2)] reduced where it would take the ankle's heading-frame
+    x or z outside the input's ``bounds`` [shape=(2, 2)]: (min, max) per axis, widened
+    to where the ankle already is (the IK adds no overshoot)."""
+    _, yaw = frame
+    now = _local_xz(ankle, frame)
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.stack([c * shift[:, 0] - s * shift[:, 1], s * shift[:, 0] + c * shift[:, 1]], axis=1)
+    lo = np.minimum(bounds[:, 0][None], now)
+    hi = np.maximum(bounds[:, 1][None], now)
+    local = np.clip(now + local, lo, hi) - now
+    # back to world axes: the inverse rotation
+    return np.stack([c * local[:, 0] + s * local[:, 1], -s * local[:, 0] + c * local[:, 1]], axis=1)
+
+
 def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, int]]:
     """(foot, hip, knee, ankle) joints of each foot whose chain the IK can move: the
     ankle (the foot's highest point), its parent (knee) and grandparent (hip), each
@@ -440,14 +472,18 @@ def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, 
 def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
               pose: dict[int, tuple[np.ndarray, np.ndarray]], *,
               point_weights: dict[int, np.ndarray], accel_limits: dict[int, float],
-              circular: bool) -> tuple[int, float]:
+              circular: bool, frame: tuple[np.ndarray, np.ndarray] | None = None,
+              ranges: dict[int, np.ndarray] | None = None) -> tuple[int, float]:
     """Two-bone IK on each leg where its foot is planted: the foot is shifted
     horizontally onto its anchors (orientation kept, so the toes follow) by
     turning the hip and bending the knee in its plane; ``out``'s rotation
     channels of hip, knee and ankle change on those frames only. Returns the
     number of legs moved and the largest shift (file units). ``pose``: each
     joint's world positions [shape=(n, 3)] and quaternions [shape=(4, n)] in
-    ``out`` before the IK."""
+    ``out`` before the IK; ``frame``: the output's heading frame (ROOT
+    position [shape=(n, 3)], heading [shape=(n,)]) and ``ranges`` each ankle's
+    heading-frame x, z range in the input [shape=(2, 2)], which a shifted
+    ankle does not leave (or not further than it was)."""
     from .pose_signals import euler_from_quat  # quaternion → Euler in the joint's order
     from .rotations import closest_euler_branch
 
@@ -468,7 +504,9 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
                               + np.linalg.norm(pos[:, 2] - pos[:, 1], axis=1)))
         cap = MAX_LEG_SHIFT * leg
         shift *= (cap / np.maximum(size, cap))[:, None]
-        size = np.minimum(size, cap)
+        if frame is not None:
+            shift = _within_range(shift, pos[:, 2], frame, ranges[ankle])
+        size = np.hypot(shift[:, 0], shift[:, 1])
         frames = np.flatnonzero(size > 1e-9)
         if not frames.size:
             continue
@@ -575,11 +613,22 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
         w_frames = _frame_weights(w_after, loop, motion.fps)
         peaks = _peak_accelerations(pos_in) * speed_scale ** 2
+        frame, ranges = None, None
+        if len(legs) == 2:
+            hips = [legs[0][1], legs[1][1]]  # (left, right) in find_feet's side order
+            ankles = [leg[3] for leg in legs]
+            p_in = chain_positions(motion, [root] + hips + ankles)
+            frame_in = _heading_frame(p_in[:, 0], p_in[:, 1], p_in[:, 2])
+            ranges = {}
+            for i, a in enumerate(ankles):
+                local = _local_xz(p_in[:, 3 + i], frame_in)
+                ranges[a] = np.stack([local.min(axis=0), local.max(axis=0)], axis=1)
+            frame = _heading_frame(pose[root][0], pose[hips[0]][0], pose[hips[1]][0])
         legs_moved, largest_shift = _pin_legs(
             motion, y, out, legs, pose,
             point_weights={pt: w_frames[i] for i, pt in enumerate(points)},
             accel_limits={pt: IK_ACCEL_SHARE * peaks[i] for i, pt in enumerate(points)},
-            circular=loop)
+            circular=loop, frame=frame, ranges=ranges)
     return out, FootPlanting(True, "root path corrected", joint=joint,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),
