@@ -255,3 +255,23 @@ def test_a_pfnn_jog_retimed_x2_keeps_its_feet_planted() -> None:
     assert figures["foot_slide_ratio"] <= 2.0
     assert abs(figures["root_speed_ratio"] - 1.0) <= 0.03
     assert any(n.startswith("feet planted") for n in result.report.notes)
+
+
+def test_an_ik_shift_keeps_the_ankle_inside_the_inputs_heading_frame_range() -> None:
+    from motioncore.foot_contact import _local_xz, _within_range
+
+    n = 5
+    yaw = np.linspace(0.0, np.pi / 2, n)  # turning: the heading frame rotates
+    root = np.zeros((n, 3))
+    ankle = np.zeros((n, 3))
+    ankle[:, 2] = 0.5  # world z; the heading-frame (x, z) turns with the walker
+    frame = (root, yaw)
+    now = _local_xz(ankle, frame)
+    bounds = np.array([[-1.0, 1.0], [-1.0, 1.0]])
+    big = np.tile([[0.0, 5.0]], (n, 1))  # a world shift that would leave the range
+    kept = _within_range(big, ankle, frame, bounds)
+    after = _local_xz(ankle + np.insert(kept, 1, 0.0, axis=1), frame)
+    assert np.all(after >= -1.0 - 1e-9) and np.all(after <= 1.0 + 1e-9)
+    assert np.all(np.abs(after - now).max(axis=1) > 0.4)  # it still moves, up to the bound
+    small = np.tile([[0.1, -0.1]], (n, 1))  # inside: untouched
+    np.testing.assert_allclose(_within_range(small, ankle, frame, bounds), small, atol=1e-12)
