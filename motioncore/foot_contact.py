@@ -496,16 +496,18 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
         rot = np.stack([pose[j][1] for j in chain], axis=1)
         k = len(foot.points)
         weights = np.stack([point_weights[p] for p in foot.points])
-        shift = _gentle(_foot_shift(pos[:, 3 : 3 + k], weights), accel_limits[ankle], circular)
+        shift = _foot_shift(pos[:, 3 : 3 + k], weights)
         size = np.hypot(shift[:, 0], shift[:, 1])
         # A foot moved by more than a small share of the leg is a pose the input
-        # never had: the shift is capped (smoothly, by its size).
+        # never had: the shift is capped (smoothly, by its size), kept inside the
+        # input's range, then made gentle (a cap or a clip alone would kink it).
         leg = float(np.median(np.linalg.norm(pos[:, 1] - pos[:, 0], axis=1)
                               + np.linalg.norm(pos[:, 2] - pos[:, 1], axis=1)))
         cap = MAX_LEG_SHIFT * leg
         shift *= (cap / np.maximum(size, cap))[:, None]
         if frame is not None:
             shift = _within_range(shift, pos[:, 2], frame, ranges[ankle])
+        shift = _gentle(shift, accel_limits[ankle], circular)
         size = np.hypot(shift[:, 0], shift[:, 1])
         frames = np.flatnonzero(size > 1e-9)
         if not frames.size:

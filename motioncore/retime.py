@@ -1493,7 +1493,7 @@ def retime(
     if out is raw or np.may_share_memory(out, raw):
         out = np.array(out, dtype=np.float64, copy=True)
     if motion is not None and motion.skeleton is not None:              # 4b
-        if d.path == "tile":  # the input's own cycle, end to end: its own feet
+        if d.path == "tile" and not loop:  # the input's own cycle end to end: its own feet
             notes = notes + ["feet not planted: the tile path repeats the input's own cycle"]
         else:
             out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out)
