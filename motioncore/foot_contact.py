@@ -56,8 +56,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from .kinematics import (Foot, Kinematics, chain_pose, chain_positions, cross3, find_feet,
-                         rotate_by_quat)
+from .kinematics import (_FOOT_WORDS, Foot, Kinematics, chain_pose, chain_positions, cross3,
+                         find_feet, rotate_by_quat)
 from .motion import Motion, ROTATION_CHANNELS
 from .pose_signals import quat_mul
 
@@ -208,15 +208,25 @@ def _peak_accelerations(positions: np.ndarray) -> np.ndarray:
 
 def _feet(motion: Motion) -> tuple[Foot, ...]:
     """The feet (:func:`motioncore.kinematics.find_feet`), found on a subsample of
-    the input's frames (names decide; heights only without them)."""
-    stride = max(1, motion.n_frames // 256)
+    the input's frames: names decide, so only the joints whose names could be a
+    foot's are posed; all of them only when none is (feet found by height)."""
+    stride = max(1, motion.n_frames // 64)
     joints = motion.skeleton.joints  # type: ignore[union-attr]
-    every = list(range(len(joints)))
-    positions = chain_positions(motion, every, motion.data[:, ::stride])
-    kin = Kinematics(tuple(j.name for j in joints),
-                     tuple(-1 if j.parent is None else j.parent for j in joints),
-                     np.zeros(len(joints), dtype=bool), positions, motion.fps)
-    return find_feet(kin)
+    data = motion.data[:, ::stride]
+    named = [i for i, j in enumerate(joints)
+             if any(w in j.name.rsplit(":", 1)[-1].lower() for w in _FOOT_WORDS)]
+    for candidates in (named, list(range(len(joints)))):
+        if not candidates:
+            continue
+        positions = np.zeros((data.shape[1], len(joints), 3))
+        positions[:, candidates] = chain_positions(motion, candidates, data)
+        kin = Kinematics(tuple(j.name for j in joints),
+                         tuple(-1 if j.parent is None else j.parent for j in joints),
+                         np.zeros(len(joints), dtype=bool), positions, motion.fps)
+        feet = find_feet(kin)
+        if not feet or feet[0].found_by == "name" or len(candidates) == len(joints):
+            return feet
+    return ()
 
 
 def _frame_weights(step_weights: np.ndarray, circular: bool, fps: float) -> np.ndarray:
@@ -584,13 +594,15 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         return out, FootPlanting(False, "no feet found")
     root = motion.skeleton.roots[0]  # type: ignore[union-attr]
     joints = motion.skeleton.joints  # type: ignore[union-attr]
-    pos_in = chain_positions(motion, [root] + points)
+    legs = _legs(motion, feet) if ik else []
+    hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
+    all_in = chain_positions(motion, [root] + points + hips)
+    pos_in = all_in[:, : 1 + len(points)]
     share = _planted_share(pos_in[:, 1:])
     if not share < PLANTED_SHARE:
         return out, FootPlanting(
             False, f"the input's feet are not planted (near the ground they move at {share:.2f} "
                    "of their fast speed: an in-place clip); left as they are")
-    legs = _legs(motion, feet) if ik else []
     chain = list(dict.fromkeys([root] + points + [j for _, hip, knee, ankle in legs
                                                   for j in (joints[hip].parent, hip, knee, ankle)]))
     pos_all, rot_all = chain_pose(motion, chain, y)
@@ -616,15 +628,12 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         w_frames = _frame_weights(w_after, loop, motion.fps)
         peaks = _peak_accelerations(pos_in) * speed_scale ** 2
         frame, ranges = None, None
-        if len(legs) == 2:
-            hips = [legs[0][1], legs[1][1]]  # (left, right) in find_feet's side order
-            ankles = [leg[3] for leg in legs]
-            p_in = chain_positions(motion, [root] + hips + ankles)
-            frame_in = _heading_frame(p_in[:, 0], p_in[:, 1], p_in[:, 2])
+        if hips:
+            frame_in = _heading_frame(all_in[:, 0], all_in[:, -2], all_in[:, -1])
             ranges = {}
-            for i, a in enumerate(ankles):
-                local = _local_xz(p_in[:, 3 + i], frame_in)
-                ranges[a] = np.stack([local.min(axis=0), local.max(axis=0)], axis=1)
+            for _, _, _, ankle in legs:
+                local = _local_xz(pos_in[:, 1 + points.index(ankle)], frame_in)
+                ranges[ankle] = np.stack([local.min(axis=0), local.max(axis=0)], axis=1)
             frame = _heading_frame(pose[root][0], pose[hips[0]][0], pose[hips[1]][0])
         legs_moved, largest_shift = _pin_legs(
             motion, y, out, legs, pose,
