@@ -1,0 +1,647 @@
+"""Planted feet: keep a retimed clip's stance feet where they landed.
+
+A retime mixes cycles (LCT blocks, harmonic texture). Where the mixed cycles
+do not put their feet down at the same phase, the pose is blended across a
+block fold while the root's velocity is blended as a velocity, so a stance
+foot moves by the difference between the two cycles' foot positions; and
+where a block is not a whole stride, the blended legs sweep back a little
+slower or faster than the root travels. Either way the stance foot slides.
+Two corrections, the least invasive first:
+
+1. **The root's horizontal path** (the ROOT's X and Z position channels):
+   while a foot point is planted, the root's step is corrected by minus that
+   point's step, so the point does not move. Poses relative to the root
+   (novelty, jumps, overshoot), the heading and the turning rate are
+   untouched. Bounded (open clips): the root's mean speed stays within
+   :data:`MAX_SPEED_CHANGE` of the input's (times the retime's own speed
+   scale), or no further from it than before; beyond that, the correction's
+   slow part (its drift over a second: legs that sweep too little) is given
+   back where no foot is near the ground (a jog's flight), evenly on a walk.
+   Loop mode: the steps are taken on the circle (the last frame leads to the
+   first) and the correction's net travel is given back where nothing is
+   planted, so the correction itself loops and the per-cycle travel is kept.
+2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take:
+   each stance foot is shifted horizontally onto its contact's anchor (the
+   run's weighted mean position; a run at either end of the clip anchors
+   there, so the first frame and a loop's seam are kept), its orientation
+   kept so the toes follow, by turning the hip and bending the knee in its
+   plane. The shift is capped at :data:`MAX_LEG_SHIFT` of the leg, a knee
+   bends by at most about :data:`MAX_KNEE_DEG`, and the shift is low-passed
+   until it accelerates the foot by at most :data:`IK_ACCEL_SHARE` of the
+   input's peak foot acceleration.
+
+- **Contacts** come from the output's own forward kinematics, by the rule the
+  pose-space yardstick uses for "near its lowest" (within 15% of the point's
+  height range above its 5th percentile) plus a speed gate (below a quarter
+  of its 95th-percentile speed, a soft ramp up to a half; the IK's, slower).
+  The output is what must be planted: the input's contacts carried through a
+  time map would need a map for every path (the harmonic path synthesises,
+  it has none), and on a blend of two cycles the two sources' contacts
+  disagree. Weights are soft and smoothed, so both corrections blend in and
+  out at a touch-down or a lift-off; in double support the root takes the
+  weighted mean of what each planted point asks.
+- **Not run** where the input's own feet are not planted (an in-place walk
+  whose feet slide back under a still root: planting them would make it
+  travel): the input's median stance speed must be under
+  :data:`PLANTED_SHARE` of its feet's 95th-percentile speed.
+
+:func:`plant_feet` returns the corrected channels and a :class:`FootPlanting`
+saying what ran.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from .kinematics import (_FOOT_WORDS, Foot, Kinematics, chain_pose, chain_positions, cross3,
+                         find_feet, rotate_by_quat)
+from .motion import Motion, ROTATION_CHANNELS
+from .pose_signals import quat_mul
+
+__all__ = ["FootPlanting", "plant_feet", "stance_weights"]
+
+# A point is near its lowest within this share of its height range (the yardstick's 15%),
+# and not at all beyond the second figure (the soft ramp in between).
+LOW_SHARE = (0.15, 0.25)
+# ... and slow below this share of its 95th-percentile speed, not at all beyond the second.
+SLOW_SHARE = (0.25, 0.5)
+# The leg IK holds a foot only where it is slower still (a foot still landing is
+# not pulled back onto where it will stand).
+IK_SLOW_SHARE = (0.1, 0.25)
+# Contact weights are smoothed over this many seconds (a blend in and out).
+SMOOTH_S = 0.05
+# ... and, for the leg IK, over this many (a foot released gently).
+IK_SMOOTH_S = 0.1
+# The leg IK moves a foot by at most this share of the leg's length (hip to ankle) ...
+MAX_LEG_SHIFT = 0.05
+# ... and stretches a leg to at most this share of its length, and bends a knee by
+# at most about this many degrees (the hip's swing does the rest).
+STRAIGHT_SHARE = 0.98
+MAX_KNEE_DEG = 4.0
+# The leg IK's foot shift may accelerate a foot by at most this share of the
+# input's largest foot acceleration (relative to the ROOT); it is low-passed until it does.
+IK_ACCEL_SHARE = 0.75
+# The input's feet are planted when their median speed near the ground is under this
+# share of their 95th-percentile speed (the corpus walks and runs: 0.005–0.12; the Mixamo
+# in-place walk, whose feet slide back under a still root: 0.50).
+PLANTED_SHARE = 0.2
+# Open clips: the correction may change the root's mean speed by at most this share.
+MAX_SPEED_CHANGE = 0.02
+# What the speed bound gives back goes to steps by their freedom (1 − the largest
+# near-the-ground weight: a jog's flight) plus this floor (a walk is never free).
+FREE_FLOOR = 0.02
+
+
+@dataclass(frozen=True)
+class FootPlanting:
+    """What :func:`plant_feet` did.
+
+    ``ran``: the root path was corrected; ``reason``: why not, or what ran;
+    ``joint``: the joint whose X/Z position channels were corrected;
+    ``contact_intervals``: planted runs found over all foot points;
+    ``max_correction``: the largest horizontal offset applied (file units);
+    ``speed_change``: the relative change of the root's mean speed;
+    ``legs_pinned``: legs whose IK moved their foot; ``max_leg_shift``: the
+    largest horizontal shift of a foot by IK (file units).
+    """
+
+    ran: bool
+    reason: str
+    joint: str | None = None
+    contact_intervals: int = 0
+    max_correction: float = 0.0
+    speed_change: float = 0.0
+    legs_pinned: int = 0
+    max_leg_shift: float = 0.0
+
+    def note(self, unit: str = "units") -> str:
+        """One line for a report: the path taken, in words."""
+        if not self.ran:
+            return f"feet not planted: {self.reason}"
+        return (f"feet planted: root path ({self.joint} X/Z) corrected on "
+                f"{self.contact_intervals} contact intervals, max correction "
+                f"{self.max_correction:.3g} {unit}, root speed changed by "
+                f"{100 * self.speed_change:+.2f}%"
+                + (f"; then {self.legs_pinned} stance legs held by two-bone IK, foot "
+                   f"shifted by at most {self.max_leg_shift:.3g} {unit}"
+                   if self.legs_pinned else ""))
+
+
+def _ramp(value: np.ndarray, full: float, none: float) -> np.ndarray:
+    """1 at or below ``full``, 0 at or above ``none``, linear between."""
+    return np.clip((none - value) / max(none - full, 1e-12), 0.0, 1.0)
+
+
+def _steps(p: np.ndarray, circular: bool) -> np.ndarray:
+    """Horizontal steps (x, z) of a point [shape=(n, 3)] → [shape=(n − 1 or n, 2)]."""
+    xz = p[:, [0, 2]]
+    d = np.diff(xz, axis=0)
+    if circular:
+        # The step from the last frame to the first is unknown in world axes (the
+        # loop travels); the mean of its neighbours stands in for it.
+        d = np.concatenate([d, 0.5 * (d[-1:] + d[:1])], axis=0)
+    return d
+
+
+def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
+                   slow_share: tuple[float, float] = SLOW_SHARE
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Soft contact weights per step and the steps of each foot point.
+
+    ``positions`` [shape=(n_frames, n_points, 3)] (world, +Y up). Returns
+    ``weights`` [shape=(n_points, n_steps)] in [0, 1], ``steps``
+    [shape=(n_points, n_steps, 2)] (x, z per frame) and ``lows`` (the height
+    part of the weights alone: near the ground, slow or not); ``n_steps`` is
+    ``n_frames − 1`` (open) or ``n_frames`` (circular: the last step leads to
+    the first frame).
+    """
+    smooth = max(1, int(round(SMOOTH_S * fps)))
+    weights, steps, lows = [], [], []
+    for k in range(positions.shape[1]):
+        p = positions[:, k]
+        h = p[:, 1]
+        lo, hi = np.percentile(h, [5, 95])
+        span = max(hi - lo, 1e-12)
+        d = _steps(p, circular)
+        speed = np.hypot(d[:, 0], d[:, 1])
+        v95 = max(float(np.percentile(speed, 95)), 1e-12)
+        low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
+        low_step = np.minimum(low, np.roll(low, -1)) if circular else np.minimum(low[:-1], low[1:])
+        w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
+        weights.append(uniform_filter1d(w, smooth, mode="wrap" if circular else "nearest"))
+        steps.append(d)
+        lows.append(low_step)
+    n_steps = positions.shape[0] - (0 if circular else 1)
+    if not weights:
+        return np.zeros((0, n_steps)), np.zeros((0, n_steps, 2)), np.zeros((0, n_steps))
+    return np.stack(weights), np.stack(steps), np.stack(lows)
+
+
+def _planted_share(positions: np.ndarray) -> float:
+    """The median speed near the ground over the 95th-percentile speed, median over
+    foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet."""
+    shares = []
+    for k in range(positions.shape[1]):
+        p = positions[:, k]
+        h = p[:, 1]
+        lo, hi = np.percentile(h, [5, 95])
+        low = h < lo + LOW_SHARE[0] * (hi - lo)
+        both = low[1:] & low[:-1]
+        speed = np.linalg.norm(np.diff(p[:, [0, 2]], axis=0), axis=1)
+        if both.sum() > 5:
+            shares.append(float(np.median(speed[both]) / max(np.percentile(speed, 95), 1e-12)))
+    return float(np.median(shares)) if shares else float("inf")
+
+
+def _peak_accelerations(positions: np.ndarray) -> np.ndarray:
+    """Each foot point's largest horizontal acceleration relative to the ROOT in the
+    input (units per frame², [shape=(n_points,)]; ``positions`` [shape=(n, 1 + k, 3)],
+    the ROOT first): the leg IK adds at most :data:`IK_ACCEL_SHARE` of it."""
+    rel = positions[:, 1:, :] - positions[:, :1, :]
+    if rel.shape[0] < 3:
+        return np.zeros(rel.shape[1])
+    return np.linalg.norm(np.diff(rel[:, :, [0, 2]], 2, axis=0), axis=-1).max(axis=0)
+
+
+def _feet(motion: Motion) -> tuple[Foot, ...]:
+    """The feet (:func:`motioncore.kinematics.find_feet`), found on a subsample of
+    the input's frames: names decide, so only the joints whose names could be a
+    foot's are posed; all of them only when none is (feet found by height)."""
+    stride = max(1, motion.n_frames // 64)
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    data = motion.data[:, ::stride]
+    named = [i for i, j in enumerate(joints)
+             if any(w in j.name.rsplit(":", 1)[-1].lower() for w in _FOOT_WORDS)]
+    for candidates in (named, list(range(len(joints)))):
+        if not candidates:
+            continue
+        positions = np.zeros((data.shape[1], len(joints), 3))
+        positions[:, candidates] = chain_positions(motion, candidates, data)
+        kin = Kinematics(tuple(j.name for j in joints),
+                         tuple(-1 if j.parent is None else j.parent for j in joints),
+                         np.zeros(len(joints), dtype=bool), positions, motion.fps)
+        feet = find_feet(kin)
+        if not feet or feet[0].found_by == "name" or len(candidates) == len(joints):
+            return feet
+    return ()
+
+
+def _frame_weights(step_weights: np.ndarray, circular: bool, fps: float) -> np.ndarray:
+    """Per-frame contact weights [shape=(n_points, n_frames)] from per-step ones:
+    a frame is as planted as the more planted of its two steps, then smoothed over
+    :data:`IK_SMOOTH_S` (the IK blends in and out more gently than the root)."""
+    w = step_weights
+    if circular:
+        frame = np.maximum(w, np.roll(w, 1, axis=1))
+    else:
+        frame = np.concatenate([w[:, :1], np.maximum(w[:, 1:], w[:, :-1]), w[:, -1:]], axis=1)
+    size = max(1, int(round(IK_SMOOTH_S * fps)))
+    return np.clip(uniform_filter1d(frame, size, axis=1, mode="wrap" if circular else "nearest"),
+                   0.0, 1.0)
+
+
+def _path_joint(motion: Motion) -> tuple[str, int, int] | None:
+    """The joint whose world X/Z the correction moves, and its two rows: the
+    skeleton's first ROOT, when it has X and Z position channels (a ROOT's
+    positions are in world axes, so moving them moves the whole body)."""
+    skeleton = motion.skeleton
+    if skeleton is None or not skeleton.roots:
+        return None
+    root = skeleton.joints[skeleton.roots[0]]
+    if "Xposition" not in root.channels or "Zposition" not in root.channels:
+        return None
+    return (root.name, motion.channel_index(f"{root.name}.Xposition"),
+            motion.channel_index(f"{root.name}.Zposition"))
+
+
+def _runs(active: np.ndarray) -> int:
+    """Number of runs of True in a bool array."""
+    if not active.size:
+        return 0
+    return int(np.count_nonzero(np.diff(np.concatenate([[0], active.astype(np.int8)])) == 1))
+
+
+def _mean_speed(xz: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(xz, axis=0), axis=1).mean())
+
+
+def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps: float,
+             target_speed: float) -> np.ndarray:
+    """The correction, with as much of its slow part (its drift over one second)
+    given back as needed for the root's mean speed to stay within
+    :data:`MAX_SPEED_CHANGE` of ``target_speed`` (units per frame; or no further
+    from it than before the correction). What is given back goes where the
+    feet are off the ground (``free`` per step, 0 to 1: a jog's flight), within
+    each second, so the planted frames keep their correction; a walk, never
+    off the ground, gets it back evenly."""
+    base = _mean_speed(root_xz)
+    if base <= 0 or target_speed <= 0:
+        return correction
+    allowed = max(MAX_SPEED_CHANGE, abs(base / target_speed - 1.0))
+
+    def change(c: np.ndarray) -> float:
+        return abs(_mean_speed(root_xz + c) / target_speed - 1.0)
+
+    if change(correction) <= allowed:
+        return correction
+    window = max(1, int(round(fps)))
+    slow = uniform_filter1d(correction, window, axis=0, mode="nearest")
+    slow_step = np.diff(slow, axis=0)
+    share = free + FREE_FLOOR
+    share = share / uniform_filter1d(share, window, mode="nearest")
+    give = np.concatenate([np.zeros((1, 2)), np.cumsum(slow_step * share[:, None], axis=0)])
+    for a in np.linspace(0.05, 1.0, 20):
+        c = correction - a * give
+        if change(c) <= allowed:
+            return c
+    for b in np.linspace(0.95, 0.0, 20):
+        c = b * (correction - give)
+        if change(c) <= allowed:
+            return c
+    return np.zeros_like(correction)
+
+
+def _root_correction(pos: np.ndarray, pos_in: np.ndarray, fps: float, loop: bool,
+                     speed_scale: float) -> tuple[np.ndarray, int]:
+    """The root path's correction [shape=(n, 2)] (x, z; 0 on the first frame) and the
+    number of contact intervals, from the output's ROOT and foot points ``pos``
+    [shape=(n, 1 + k, 3)] and the input's ``pos_in`` (the same points)."""
+    weights, steps, lows = stance_weights(pos[:, 1:], fps, circular=loop)
+    # Per step, minus the weighted mean step of the planted points (weights
+    # summing under 1 blend the correction in and out).
+    total = weights.sum(axis=0)
+    delta = -(weights[:, :, None] * steps).sum(axis=0) / np.maximum(total, 1.0)[:, None]
+    if loop:
+        # The net change goes back where nothing is planted, so c loops (c(n) = c(0))
+        # and the loop's travel per cycle is kept.
+        free = np.maximum(1.0 - np.minimum(total, 1.0), 1e-3)
+        delta -= free[:, None] * (delta.sum(axis=0) / free.sum())[None]
+        correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
+    else:
+        correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
+        # where no foot is near the ground (a jog's flight): a step there slides nothing
+        free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
+        target = _mean_speed(pos_in[:, 0, [0, 2]]) * speed_scale
+        correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
+    return correction, sum(_runs(w >= 0.5) for w in weights)
+
+
+# -- two-bone leg IK ------------------------------------------------------------
+
+def _axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Unit quaternions [shape=(4, n)]: rotations by ``angle`` (radians) about the
+    unit ``axis`` [shape=(3, n)]."""
+    half = 0.5 * angle
+    return np.concatenate([axis * np.sin(half), np.cos(half)[None]], axis=0)
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=0)
+    ok = norm > 1e-9
+    return np.where(ok, v / np.where(ok, norm, 1.0), fallback)
+
+
+def _conj(q: np.ndarray) -> np.ndarray:
+    return np.concatenate([-q[:3], q[3:]], axis=0)
+
+
+def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
+              knee_axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations (world, quaternions [shape=(4, n)]) that bring the ankle to ``target``:
+    ``bend`` about the knee plane's normal (the knee stays in its plane; where the leg
+    is straight, ``knee_axis``), then ``swing`` about the hip. Positions [shape=(3, n)]."""
+    u, v = hip - knee, ankle - knee
+    l1, l2 = np.linalg.norm(u, axis=0), np.linalg.norm(v, axis=0)
+    reach = np.linalg.norm(target - hip, axis=0)
+    # Near full extension the knee angle changes fast with the reach (it would snap
+    # straight): the leg is not stretched beyond STRAIGHT_SHARE of its length, or
+    # beyond its own reach where it is already longer.
+    now = np.linalg.norm(ankle - hip, axis=0)
+    longest = np.maximum(STRAIGHT_SHARE * (l1 + l2), now)
+    reach = np.clip(reach, np.abs(l1 - l2) * 1.001 + 1e-9, longest)
+    normal = _unit(cross3(u, v), knee_axis)
+    cos_now = np.clip((u * v).sum(axis=0) / np.maximum(l1 * l2, 1e-12), -1.0, 1.0)
+    cos_new = np.clip((l1 * l1 + l2 * l2 - reach * reach) / np.maximum(2 * l1 * l2, 1e-12),
+                      -1.0, 1.0)
+    # A nearly straight knee bends fast for a small change of reach (shortening a
+    # straight leg by 1% bends it by about 15°): the bend is saturated at
+    # MAX_KNEE_DEG, and the swing below aims the leg at the target instead.
+    limit = np.radians(MAX_KNEE_DEG)
+    bend_angle = limit * np.tanh((np.arccos(cos_new) - np.arccos(cos_now)) / limit)
+    bend = _axis_angle_quat(normal, bend_angle)
+    bent = knee + rotate_by_quat(bend, v)
+    a, b = bent - hip, target - hip
+    cross = cross3(a, b)
+    angle = np.arctan2(np.linalg.norm(cross, axis=0), (a * b).sum(axis=0))
+    swing = _axis_angle_quat(_unit(cross, normal), angle)
+    return bend, swing
+
+
+def _runs_of(active: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) of each run of True."""
+    edges = np.diff(np.concatenate([[0], active.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+
+
+def _foot_shift(positions: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Per frame, the horizontal shift [shape=(n, 2)] that holds a foot's planted points
+    [shape=(n, k, 3)] on their anchors (each contact run's weighted mean position; the
+    run at the first or the last frame anchors there, so the ends are kept, and a
+    loop's seam), the points' weights [shape=(k, n)] blending it in and out."""
+    n = positions.shape[0]
+    pull = np.zeros((n, 2))
+    total = np.zeros(n)
+    for k in range(positions.shape[1]):
+        w = weights[k]
+        xz = positions[:, k, [0, 2]]
+        for a, b in _runs_of(w > 1e-3):
+            if a == 0:
+                anchor = xz[0]
+            elif b == n:
+                anchor = xz[-1]
+            else:
+                anchor = (w[a:b, None] * xz[a:b]).sum(axis=0) / w[a:b].sum()
+            pull[a:b] += w[a:b, None] * (anchor[None] - xz[a:b])
+        total += w
+    return pull / np.maximum(total, 1.0)[:, None]
+
+
+def _gentle(shift: np.ndarray, limit: float, circular: bool) -> np.ndarray:
+    """The foot shift [shape=(n, 2)], low-passed (two passes of a box of 1, 2, 4 …
+    frames, the shortest that will do) until its largest second difference is at
+    most ``limit`` (units per frame²): the foot and knee it moves then accelerate
+    little more than the input's. Open clips keep the first frame (no shift there)."""
+    mode = "wrap" if circular else "nearest"
+    out = shift
+    for size in (1, 2, 4, 8, 16, 32):
+        if len(out) < 3 or np.linalg.norm(np.diff(out, 2, axis=0), axis=1).max() <= limit:
+            break
+        out = uniform_filter1d(uniform_filter1d(shift, size + 1, axis=0, mode=mode), size + 1,
+                               axis=0, mode=mode)
+        if not circular:
+            fade = np.clip(1.0 - np.arange(len(out)) / (2.0 * size + 2.0), 0.0, 1.0)
+            out = out - fade[:, None] * out[:1]
+    return out
+
+
+def _heading_frame(root: np.ndarray, left: np.ndarray, right: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(ROOT positions [shape=(n, 3)], heading [shape=(n,)], radians) from the hips, as
+    :func:`motioncore.kinematics.heading` reads them."""
+    across = left - right
+    return root, np.unwrap(np.arctan2(-across[:, 2], across[:, 0]))
+
+
+def _local_xz(point: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """A point's x, z in the heading frame [shape=(n, 2)] (relative to the ROOT, −heading)."""
+    root, yaw = frame
+    rel = point - root
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([c * rel[:, 0] - s * rel[:, 2], s * rel[:, 0] + c * rel[:, 2]], axis=1)
+
+
+def _within_range(shift: np.ndarray, ankle: np.ndarray, frame: tuple[np.ndarray, np.ndarray],
+                  bounds: np.ndarray) -> np.ndarray:
+    """The shift [shape=(n, 2)] reduced where it would take the ankle's heading-frame
+    x or z outside the input's ``bounds`` [shape=(2, 2)]: (min, max) per axis, widened
+    to where the ankle already is (the IK adds no overshoot)."""
+    _, yaw = frame
+    now = _local_xz(ankle, frame)
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.stack([c * shift[:, 0] - s * shift[:, 1], s * shift[:, 0] + c * shift[:, 1]], axis=1)
+    lo = np.minimum(bounds[:, 0][None], now)
+    hi = np.maximum(bounds[:, 1][None], now)
+    local = np.clip(now + local, lo, hi) - now
+    # back to world axes: the inverse rotation
+    return np.stack([c * local[:, 0] + s * local[:, 1], -s * local[:, 0] + c * local[:, 1]], axis=1)
+
+
+def _legs(motion: Motion, feet: tuple[Foot, ...]) -> list[tuple[Foot, int, int, int]]:
+    """(foot, hip, knee, ankle) joints of each foot whose chain the IK can move: the
+    ankle (the foot's highest point), its parent (knee) and grandparent (hip), each
+    with three rotation channels and a bone of non-zero length."""
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    out = []
+    for foot in feet:
+        ankle = foot.points[0]
+        knee = joints[ankle].parent
+        hip = joints[knee].parent if knee is not None else None
+        if hip is None or knee is None or joints[hip].parent is None:
+            continue  # no knee, or the "hip" is the ROOT (turning it would move the body)
+        if any(len(joints[j].rotation_order) != 3 for j in (hip, knee, ankle)):
+            continue
+        if min(np.linalg.norm(joints[knee].offset), np.linalg.norm(joints[ankle].offset)) < 1e-6:
+            continue
+        out.append((foot, hip, knee, ankle))
+    return out
+
+
+def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
+              pose: dict[int, tuple[np.ndarray, np.ndarray]], *,
+              point_weights: dict[int, np.ndarray], accel_limits: dict[int, float],
+              circular: bool, frame: tuple[np.ndarray, np.ndarray] | None = None,
+              ranges: dict[int, np.ndarray] | None = None) -> tuple[int, float]:
+    """Two-bone IK on each leg where its foot is planted: the foot is shifted
+    horizontally onto its anchors (orientation kept, so the toes follow) by
+    turning the hip and bending the knee in its plane; ``out``'s rotation
+    channels of hip, knee and ankle change on those frames only. Returns the
+    number of legs moved and the largest shift (file units). ``pose``: each
+    joint's world positions [shape=(n, 3)] and quaternions [shape=(4, n)] in
+    ``out`` before the IK; ``frame``: the output's heading frame (ROOT
+    position [shape=(n, 3)], heading [shape=(n,)]) and ``ranges`` each ankle's
+    heading-frame x, z range in the input [shape=(2, 2)], which a shifted
+    ankle does not leave (or not further than it was)."""
+    from .pose_signals import euler_from_quat  # quaternion → Euler in the joint's order
+    from .rotations import closest_euler_branch
+
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    moved, largest = 0, 0.0
+    for foot, hip, knee, ankle in legs:
+        parent = joints[hip].parent
+        chain = [hip, knee, ankle] + list(foot.points) + ([parent] if parent is not None else [])
+        pos = np.stack([pose[j][0] for j in chain], axis=1)
+        rot = np.stack([pose[j][1] for j in chain], axis=1)
+        k = len(foot.points)
+        weights = np.stack([point_weights[p] for p in foot.points])
+        shift = _foot_shift(pos[:, 3 : 3 + k], weights)
+        size = np.hypot(shift[:, 0], shift[:, 1])
+        # A foot moved by more than a small share of the leg is a pose the input
+        # never had: the shift is capped (smoothly, by its size), kept inside the
+        # input's range, then made gentle (a cap or a clip alone would kink it).
+        leg = float(np.median(np.linalg.norm(pos[:, 1] - pos[:, 0], axis=1)
+                              + np.linalg.norm(pos[:, 2] - pos[:, 1], axis=1)))
+        cap = MAX_LEG_SHIFT * leg
+        shift *= (cap / np.maximum(size, cap))[:, None]
+        if frame is not None:
+            shift = _within_range(shift, pos[:, 2], frame, ranges[ankle])
+        shift = _gentle(shift, accel_limits[ankle], circular)
+        size = np.hypot(shift[:, 0], shift[:, 1])
+        frames = np.flatnonzero(size > 1e-9)
+        if not frames.size:
+            continue
+        moved += 1
+        largest = max(largest, float(size.max()))
+        p = pos[frames].transpose(1, 2, 0)  # (points, 3, m)
+        target = p[2].copy()
+        target[0] += shift[frames, 0]
+        target[2] += shift[frames, 1]
+        q_hip, q_knee, q_ankle = rot[:, 0, frames], rot[:, 1, frames], rot[:, 2, frames]
+        knee_axis = rotate_by_quat(q_knee, np.tile([[1.0], [0.0], [0.0]], (1, frames.size)))
+        bend, swing = _two_bone(p[0], p[1], p[2], target, knee_axis)
+        new_hip = quat_mul(swing, q_hip)
+        new_knee = quat_mul(swing, quat_mul(bend, q_knee))
+        q_parent = rot[:, -1, frames] if parent is not None else None
+        local = {
+            hip: new_hip if q_parent is None else quat_mul(_conj(q_parent), new_hip),
+            knee: quat_mul(_conj(new_hip), new_knee),
+            ankle: quat_mul(_conj(new_knee), q_ankle),
+        }
+        for j, q in local.items():
+            joint = joints[j]
+            rows = [motion.channel_index(f"{joint.name}.{c}") for c in joint.channels
+                    if c in ROTATION_CHANNELS]
+            primary = euler_from_quat(joint.rotation_order, q).T  # (m, 3)
+            near = closest_euler_branch(primary, None, y[np.ix_(rows, frames)].T)
+            out[np.ix_(rows, frames)] = near.T
+    return moved, largest
+
+
+def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
+               speed_scale: float = 1.0, ik: bool = True,
+               out: np.ndarray | None = None) -> tuple[np.ndarray, FootPlanting]:
+    """Keep each planted foot of ``data`` (a retime of ``motion``) where it landed.
+
+    Parameters
+    ----------
+    motion : Motion with a skeleton: the retime's input (its feet must be planted)
+    data : array_like [shape=(n_channels, n_frames_out)], the retimed channels
+    loop : bool, ``data`` is a loop (its last frame leads to its first)
+    speed_scale : float, the root's speed per frame in ``data`` over the input's as
+        the retime meant it (1 where the cadence is kept; ``n / n_out`` where the
+        motion plays slower): the bound on the speed change is taken from it
+    ik : bool, then pin each stance foot with two-bone leg IK (hip, knee, ankle)
+        where the root's correction leaves it sliding
+    out : optional array to write into (may be ``data`` itself, in place)
+
+    Returns
+    -------
+    (channels [shape=(n_channels, n_frames_out)], FootPlanting)
+
+    The ROOT's X and Z position channels change by the correction ``c(t)``,
+    ``c(0) = 0`` (the first frame is kept), and, with ``ik``, the rotation
+    channels of each leg's hip, knee and ankle on its stance frames; where the
+    stage does not run, the channels come back as they are (``out`` filled
+    when given).
+    """
+    y = np.asarray(data, dtype=np.float64)
+    if out is None:
+        out = np.array(y, dtype=np.float64, copy=True)
+    elif out is not y:
+        out[...] = y
+    target = _path_joint(motion)
+    if target is None:
+        return out, FootPlanting(False, "the skeleton's ROOT has no X and Z position channels")
+    joint, row_x, row_z = target
+    n = y.shape[1]
+    if n < 8 or motion.n_frames < 8:
+        return out, FootPlanting(False, "too few frames")
+    feet = _feet(motion)
+    points = [pt for foot in feet for pt in foot.points]
+    if not points:
+        return out, FootPlanting(False, "no feet found")
+    root = motion.skeleton.roots[0]  # type: ignore[union-attr]
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    legs = _legs(motion, feet) if ik else []
+    hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
+    all_in = chain_positions(motion, [root] + points + hips)
+    pos_in = all_in[:, : 1 + len(points)]
+    share = _planted_share(pos_in[:, 1:])
+    if not share < PLANTED_SHARE:
+        return out, FootPlanting(
+            False, f"the input's feet are not planted (near the ground they move at {share:.2f} "
+                   "of their fast speed: an in-place clip); left as they are")
+    chain = list(dict.fromkeys([root] + points + [j for _, hip, knee, ankle in legs
+                                                  for j in (joints[hip].parent, hip, knee, ankle)]))
+    pos_all, rot_all = chain_pose(motion, chain, y)
+    pos = pos_all[:, : 1 + len(points)]
+    correction, intervals = _root_correction(pos, pos_in, motion.fps, loop, speed_scale)
+    root_xz = pos[:, 0, [0, 2]]
+    base = _mean_speed(root_xz)
+    speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
+    out[row_x] = y[row_x] + correction[:, 0]
+    out[row_z] = y[row_z] + correction[:, 1]
+    legs_moved, largest_shift = 0, 0.0
+    if legs:
+        # What the root could not take (its speed bound, two feet that disagree):
+        # each stance leg holds its foot, weights from the corrected path.
+        pose = {}
+        for i, j in enumerate(chain):
+            p = pos_all[:, i].copy()
+            p[:, 0] += correction[:, 0]
+            p[:, 2] += correction[:, 1]
+            pose[j] = (p, rot_all[:, i])
+        moved = np.stack([pose[pt][0] for pt in points], axis=1)
+        w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
+        w_frames = _frame_weights(w_after, loop, motion.fps)
+        peaks = _peak_accelerations(pos_in) * speed_scale ** 2
+        frame, ranges = None, None
+        if hips:
+            frame_in = _heading_frame(all_in[:, 0], all_in[:, -2], all_in[:, -1])
+            ranges = {}
+            for _, _, _, ankle in legs:
+                local = _local_xz(pos_in[:, 1 + points.index(ankle)], frame_in)
+                ranges[ankle] = np.stack([local.min(axis=0), local.max(axis=0)], axis=1)
+            frame = _heading_frame(pose[root][0], pose[hips[0]][0], pose[hips[1]][0])
+        legs_moved, largest_shift = _pin_legs(
+            motion, y, out, legs, pose,
+            point_weights={pt: w_frames[i] for i, pt in enumerate(points)},
+            accel_limits={pt: IK_ACCEL_SHARE * peaks[i] for i, pt in enumerate(points)},
+            circular=loop, frame=frame, ranges=ranges)
+    return out, FootPlanting(True, "root path corrected", joint=joint,
+                             contact_intervals=intervals,
+                             max_correction=float(np.hypot(*correction.T).max()),
+                             speed_change=float(speed_change), legs_pinned=legs_moved,
+                             max_leg_shift=largest_shift)
