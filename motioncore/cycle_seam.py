@@ -110,7 +110,7 @@ def _root_position_rows(data: np.ndarray, names: Sequence[str]) -> np.ndarray:
     the root's travel (read-only)."""
     for i, rows in _channel_meta(tuple(names)).position_joints:
         row = data[i]
-        if np.maximum.reduce(row) > np.minimum.reduce(row):  # np.ptp(row) > 0 (finite data)
+        if row.max() > row.min():
             return rows
     return np.zeros(0, dtype=np.intp)
 
@@ -243,24 +243,24 @@ def _normalised(y: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     the usual clip (every row kept) pays for no gather.
     """
     n = y.shape[1]
-    y -= np.add.reduce(y, axis=1, keepdims=True) / n  # y.mean(axis=1), without its wrapper
+    y -= y.mean(axis=1, keepdims=True)
     rms = np.sqrt(np.einsum("ij,ij->i", y, y) / n)
     # Flat: rms ≤ 1e-12·(max|y| + 1). As max|y| ≤ √n·rms, a row with
     # rms > 2e-12 is not flat whatever its maximum (for any n below 10^22):
     # max|y| (a pass over the rows) is needed only when some row is that small.
     flat = rms <= 2e-12
     if flat.any():
-        flat = rms <= 1e-12 * (np.maximum.reduce(np.abs(y), axis=1) + 1.0)
+        flat = rms <= 1e-12 * (np.abs(y).max(axis=1) + 1.0)
     kept = ~flat & (wy > 0)
     if kept.all():  # the usual case
         y /= rms[:, None]
-        return y, wy / np.add.reduce(wy), kept
+        return y, wy / wy.sum(), kept
     if not kept.any():
         return None
     y /= np.where(kept, rms, 1.0)[:, None]
     y[~kept] = 0.0
     wy = np.where(kept, wy, 0.0)
-    return y, wy / np.add.reduce(wy), kept
+    return y, wy / wy.sum(), kept
 
 
 class _SeamLoop(NamedTuple):
@@ -334,15 +334,15 @@ def _seam_features(
     velocity_ratio = float(max(g2[0], g2[-1]) / ref_acc) if ref_acc > 0 else math.inf
     h = max(2, period // 8)
     near = np.concatenate([g[period - 1 - h :], g[:h]])
-    g_mean = np.add.reduce(g) / g.size  # g.mean(), without its wrapper
-    activity = float(np.add.reduce(near) / near.size / g_mean) if g_mean > 0 else 0.0
+    g_mean = g.mean()
+    activity = float(near.mean() / g_mean) if g_mean > 0 else 0.0
     power = np.abs(np.fft.rfft(u, axis=1))
     power *= power
     power[:, 1 : (period + 1) // 2] *= 2.0  # both signs of each harmonic (not DC, Nyquist)
-    power /= np.maximum(np.add.reduce(power, axis=1, keepdims=True), 1e-300)
+    power /= np.maximum(power.sum(axis=1, keepdims=True), 1e-300)
     spectrum = wu @ power  # weighted share of each harmonic, sums to 1
     k_low = min(_SEAM_HARMONICS, max(2, period // 4))
-    harmonic_fraction = float(np.add.reduce(spectrum[1 : k_low + 1]))
+    harmonic_fraction = float(spectrum[1 : k_low + 1].sum())
     # The circular autocorrelation at lag P/k is Σ_h share_h·cos(2πh/k).
     # Only a few repeats: more would show in the autocorrelation (and at short
     # lags a smooth signal correlates highly without repeating).
@@ -355,7 +355,7 @@ def _seam_features(
         * _clip01((harmonic_fraction - 0.6) / 0.25)
     )
     beside = 0.5 * (g[-2] + g[0])
-    tiny = 1e-9 * (float(np.maximum.reduce(g)) + 1e-300)
+    tiny = 1e-9 * (float(g.max()) + 1e-300)
     continuity = abs(math.log((float(g[-1]) + tiny) / (float(beside) + tiny)))
     return (period, step_ratio, velocity_ratio, activity, harmonic_fraction, repeats, confidence,
             continuity)
@@ -398,7 +398,7 @@ def _seam_cycle(
     # steps and the step from the last frame to the first are the loop's.
     w_pose = np.where(loop_n.kept, w, 0.0)
     w_pose[root] = 0.0
-    pose_total = np.add.reduce(w_pose)
+    pose_total = w_pose.sum()
     if not pose_total > 0:
         return None  # only the root's travel: nothing says whether the pose loops
     pose_steps = np.sqrt((w_pose / pose_total) @ loop_n.dy2)

@@ -192,7 +192,7 @@ def _window_candidates(
     sp = _spectra(segment, names)
     weights = _weights(sp.spread, names, sp.energy, _periodicity(sp, min_lag, max_lag))
     n = sp.n_frames
-    if n < 4 or not np.add.reduce(weights) > 0:
+    if n < 4 or not weights.sum() > 0:
         return []
     a = _group_ac(sp, weights)
     if not a[0] > 0:

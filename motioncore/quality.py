@@ -339,7 +339,7 @@ def _overshoot_of_range(lo: np.ndarray, hi: np.ndarray, y2: np.ndarray,
     """:func:`overshoot` from the input's per-channel ``lo``/``hi`` (a caller
     that has them; ``floor``: :func:`_ratio_over`'s threshold for the scale
     ``max(|lo|, |hi|)``, when it has that too)."""
-    out = np.maximum(np.maximum.reduce(y2, axis=-1) - hi, lo - np.minimum.reduce(y2, axis=-1))
+    out = np.maximum(y2.max(axis=-1) - hi, lo - y2.min(axis=-1))
     np.maximum(0.0, out, out=out)  # 0.0 first, as before (a tie with -0.0 keeps 0.0)
     if floor is None:
         floor = _FLAT * (np.maximum(np.abs(lo), np.abs(hi)) + 1.0)

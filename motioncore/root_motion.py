@@ -183,9 +183,8 @@ def split_root_translation(
         y = data[rows]
         if n_frames >= 2:
             # Closed-form least squares for y ≈ a + b t (centred for accuracy).
-            # The means as np.mean computes them (sum, then / count), each once.
-            t_mean = np.add.reduce(times) / n_frames
-            y_mean = np.add.reduce(y, axis=1) / n_frames
+            t_mean = times.mean()
+            y_mean = y.mean(axis=1)
             centred = times - t_mean
             slope = (y - y_mean[:, None]) @ centred / (centred @ centred)
             line_at_0 = y_mean - slope * t_mean
