@@ -1,105 +1,26 @@
 """Retiming: change how long a motion lasts without changing what it is (paper §5.1).
 
 :func:`retime` stretches or compresses a motion to an exact length. For a
-cyclic motion it uses the paper's *cyclification* by LCT dilation (§5.1.2):
+cyclic motion, or a walker, it runs the paper's *cyclification* (§5.1.2); the
+design, step by step, is in ``docs/retime.md``. The stages, one function each:
 
-1. **continuous signals** (:mod:`motioncore.pose_signals`) — each joint's
-   rotation as the log map about its mean rotation (a mix of frames is a mix
-   of rotations); the root as a game engine sees it: heading-frame forward and
-   sideways velocity, height, tilt and turning rate (a walker on a circle
-   keeps its circle); other rows as scalars (unwrapped Euler for joints with
-   fewer than three rotation channels). Every method below processes these;
-2. **the fundamental cycle** ``P`` (frames, non-integer) of the whole skeleton
-   (:func:`motioncore.detect_cycles`, group ``"all"``): one block length and
-   one dilation pattern for every channel, so phase relations between
-   channels (left/right, arm/leg) stay as they were;
-3. **a time axis on which one cycle is an integer** ``N`` samples (the
-   smallest 11-smooth length ≥ ``P``, so the DCT-IV stays fast): the residual
-   is resampled by ``r = N / P`` (cubic convolution, ``u = r·t``). Without
-   this, a 97.3-frame cycle cut into 97-frame blocks slips 0.3 frame per
-   replicated block. A clip whose pace may change (a walker whose whole-clip
-   cycle confidence is below 0.5, or an open clip of ≥ 6 cycles below 0.95)
-   gets a *variable-rate* warp instead, from stride marks
-   (:mod:`motioncore.pace`): the frames where successive cycles start at the
-   same phase, each found where the pose and its motion come back closest to
-   the previous mark's, near the period track's local period. ``u(t)`` is
-   linear between marks with ``u(t_k) = k·N``, so every cycle is one block
-   and every block border falls at the same phase (a blend of two blocks
-   mixes same-phase poses). Open, each output block then plays its source
-   block at that block's own cadence, frame for frame; the block shown is
-   the one that starts nearest the source time ``t_out / s`` (compressing:
-   every k-th block, evenly, so each stretch keeps its share);
-4. **the LCT** (:class:`motioncore.LappedCosineTransform`, blocks of ``N``)
-   with the block grid shifted by ``q`` samples (mirror padding inside block
-   0) so that the last *interior* block ends exactly on the clip's last
-   sample. Interior blocks (1 or 2 … ``J``) are the ones whose folds see only
-   real samples (not the mirror padding); they are the "harmonic content
-   packets" that may be replicated;
-5. **dilation of the time axis of the coefficient image** (Fig. 5): output
-   block ``j`` takes the coefficients at source block position ``p_j`` — the
-   block whose centre is at the source time of output block ``j``'s centre,
-   ``t_src = t_out / s`` — interpolated linearly between the two nearest
-   interior blocks (so an envelope, like the pendulum's decay in Fig. 10, is
-   stretched smoothly rather than in steps). Output block 0 is source block
-   0, so the start pose stays at the start. When stretching (``s ≥ 1``),
-   output block 1 is source block 1 too, so the first ``2N − N/2`` samples
-   are reproduced exactly (a transient shorter than that — a T-pose dropping
-   into a walk — is kept as it was, not stretched; positions before the first
-   interior block are held on it). When compressing, the grid is shifted so
-   that the first frame lies in block 0's unfaded part, and output block 1
-   already takes the source block the dilation points at;
-6. **inverse LCT** (time-domain alias cancellation across the folds makes
-   consecutive packets join smoothly), then sampling at ``v_i = q + r·i`` for
-   output frame ``i`` (the inverse of step 3: the period is ``P`` frames again).
-   For an open clip the inverse is evaluated in the time domain without the
-   fold aliases that cancel only between blocks that were neighbours in the
-   source (:func:`_overlap_add_chunk`): each output block is its source block
-   weighted by the squared bell, overlap-added; identical to the LCT inverse
-   where the image is not dilated, and a convex mix of input samples
-   everywhere, so the output cannot leave the input's range (a block next to
-   a copy of itself otherwise adds a mirrored bit of another cycle);
-7. **back to a motion** — the heading and the path integrated from the
-   retimed rates, rotations written in each joint's own Euler order on the
-   branch that follows the input's first frame (no 360° jumps).
+1. ``_continuous_signals`` — joint log maps about their mean rotation, the
+   root as heading-frame velocity, height, tilt and turning rate
+   (:mod:`motioncore.pose_signals`), other rows as scalars;
+2. ``_decide`` — the whole-skeleton cycle ``P`` (:func:`detect_cycles`), stride
+   marks where the pace changes (:mod:`motioncore.pace`), and the path;
+3. one ``_run_<path>`` per path (:data:`PATHS`): ``overlap-add`` (one-cycle
+   blocks on an axis where a cycle is ``N`` samples, dilated as Fig. 5 and
+   overlap-added with the squared bell: the LCT inverse without its fold
+   aliases), ``lct-coefficients`` (forward LCT, dilated coefficient image,
+   inverse LCT), ``tile``, ``cycle-splice``, ``harmonic`` (eq. 3), ``reparam``,
+   ``resample``; loop mode holds ``K = round(n_out / P)`` whole cycles on a circle;
+4. ``_restore`` — heading and path integrated, Euler on the input's branch;
+   then ``plant_feet`` (:mod:`motioncore.foot_contact`) for a skeleton;
+5. ``_measure`` and ``_report`` — :class:`RetimeQuality`, and ``report.path``
+   (what ran), ``reason`` (why), ``cadence`` (whether steps keep their duration).
 
-Loop mode (``loop=True``): the output holds ``K = round(n_out / P)`` whole
-cycles (at least one) on a circle: the ``K`` blocks are overlap-added with
-the last block before the first and the first after the last (``"lct-
-coefficients"``: inverted *circularly* by the LCT, the last block folding
-into the first), and the ``n_out`` frames sample the circle uniformly, so the
-frame after the last is the first, with a continuous velocity. A cyclic clip's
-``K`` blocks are taken at their share of the clip; a walker whose pace changes
-repeats the stretch of 1–4 consecutive marked cycles that moves like the clip
-and whose end meets its start best. The exact length is kept; the price is a
-period of ``n_out / K`` frames instead of ``P`` (at most half a cycle spread
-over ``K`` cycles), which the report states. The root's rates are looped with
-the rest and scaled by ``K·P / n_out``, so each loop cycle travels and turns as
-a cycle of the input did; ``report.root_motion["per_cycle"]`` gives that travel
-and turn. A clip too short for LCT blocks loops the cycle whose end meets its
-start best, faded over its last quarter into the frames one cycle earlier.
-
-Methods: ``"lct"`` (above; ``"lct-coefficients"`` runs the open dilation as
-the paper draws it, forward LCT → dilated coefficient image → inverse LCT,
-instead of overlap-add), ``"reparam"`` (smooth spline time scaling, ref. [6],
-:mod:`motioncore.reparam`: the cadence changes, for motion that has no cycle),
-``"resample"`` (the naive baseline: linear time scaling), ``"harmonic"``
-(eq. (3), :func:`motioncore.harmonics.retime_harmonic`) and ``"auto"``:
-cyclification for a cyclic clip (confidence ≥ 0.5) and for a walker whose
-whole-clip confidence is low because its pace changes (the root travels, and
-its thighs swing in anti-phase or its period track holds); reparametrization
-only for motion without a cycle (a jump, a punch). A clip of 1.05–1.5 cycles
-(too short for LCT blocks) is cut and cross-faded a whole cycle back
-(:func:`cycle_splice`). ``report.path`` names what ran (:data:`PATHS`),
-``report.reason`` why, ``report.cadence`` whether the steps keep their
-duration. factor 1 (open) returns the input.
-
-The stages of :func:`retime`, each one function: ``_continuous_signals`` and
-``_restore`` (its undo), ``_decide`` (the cycle and the path), one
-``_run_<path>`` per path, ``_measure`` and ``_report``.
-
-Every call measures the output (:class:`RetimeQuality`); see that class for
-what is measured by default (cheap, O(n) or one FFT per channel) and what is
-not.
+factor 1 (open) returns the input.
 """
 
 from __future__ import annotations
@@ -115,7 +36,7 @@ from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
 from .foot_contact import plant_feet
-from .errors import MotionValidationError, ParameterError
+from .errors import ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
@@ -442,7 +363,7 @@ def _coerce(
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _Plan:
-    """The geometry of one LCT dilation (see the module docstring, steps 3-6)."""
+    """The geometry of one LCT dilation (docs/retime.md, steps 3-6)."""
 
     block_length: int
     warp_ratio: float
@@ -501,7 +422,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     ``marks``: the frames where successive cycles start at the same phase
     (:func:`motioncore.pace.stride_marks`), for a variable-rate warp that
     gives every cycle ``N`` samples, ``u(marks[k]) = u(marks[0]) + k·N``
-    (module docstring, step 3): every block border falls at the same phase.
+    (docs/retime.md, step 3): every block border falls at the same phase.
     ``nearest``: each output block takes the nearest source block instead of
     a linear mix of the two nearest (a skeleton's poses).
 
