@@ -410,41 +410,79 @@ def _rows_groups(groups: object, prep: _Prepared) -> object:
 # --------------------------------------------------------------------------
 # the harmonic view of the signals the filters and retime process
 # --------------------------------------------------------------------------
-def pose_signal_units(pose: PoseSignals | None, n_channels: int) -> tuple[str, ...]:
-    """What each row of a motion's pose signals holds, with its unit
-    (:func:`motioncore.pose_signals.to_pose_signals`); rows of an array
-    without channel names hold the data as it is (``"as given"``)."""
+def _pose_signal_rows(pose: PoseSignals | None, n_channels: int
+                     ) -> tuple[np.ndarray, tuple[str, ...] | None, tuple[str, ...]]:
+    """How :func:`decompose_pose_signals` lays out a motion's pose signals:
+    ``order`` [shape=(n_channels,)] (row i of the view is row ``order[i]`` of
+    :func:`motioncore.pose_signals.to_pose_signals`' array), each view row's
+    name (None: the motion's own names) and what it holds, with its unit.
+
+    to_pose_signals writes a log-map joint's (x, y, z) into its rotation rows
+    in the file's channel order (a ZYX joint's Zrotation row holds x); the view
+    puts each component in the row of the channel about the same axis, so the
+    row of ``RightLeg.Xrotation`` holds ``RightLeg.logmap_x``.
+    """
+    order = np.arange(n_channels)
     if pose is None:
-        return ("as given",) * n_channels
+        return order, None, ("as given",) * n_channels
+    names = list(pose.channels)
     units = ["file units" if name.endswith("position") else "as given" for name in pose.channels]
     for r in pose.euler_rows:
         units[int(r)] = "deg, Euler (unwrapped)"
-    for r in (int(r) for b in pose.batches for r in b.rows.ravel()):
-        units[r] = "deg, log map about the mean"
+    for b in pose.batches:
+        for jr, rows in zip(b.joints, b.rows):
+            for component, axis in enumerate("xyz"):
+                view_row = int(rows[b.order.index(axis.upper())])
+                order[view_row] = int(rows[component])
+                names[view_row] = f"{jr.joint}.logmap_{axis}"
+                units[view_row] = f"deg, log map about the mean, {axis} component"
     root = pose.root
     if root is not None:
         px, py, pz = root.pos_rows
         frame = "heading frame" if root.rot is not None else "world"
-        if px >= 0:
-            units[px] = f"units/s sideways ({frame})"
-        if pz >= 0:
-            units[pz] = f"units/s forward ({frame})"
-        if py >= 0:
-            units[py] = "file units, height"
+        named = [(px, "sideways_velocity", f"units/s sideways ({frame})"),
+                 (py, "height", "file units, height"),
+                 (pz, "forward_velocity", f"units/s forward ({frame})")]
         if root.rot is not None:
-            units[root.rot_row("X")] = "deg, tilt x"
-            units[root.rot_row("Z")] = "deg, tilt z"
-            units[root.rot_row("Y")] = "deg/s, turning rate"
-    return tuple(units)
+            named += [(root.rot_row("X"), "tilt_x", "deg, tilt rotation vector x (heading frame)"),
+                      (root.rot_row("Y"), "turning_rate", "deg/s, turning rate (about +Y)"),
+                      (root.rot_row("Z"), "tilt_z", "deg, tilt rotation vector z (heading frame)")]
+        for row, name, unit in named:
+            if row >= 0:
+                names[row], units[row] = f"{root.joint}.{name}", unit
+    return order, tuple(names), tuple(units)
+
+
+def pose_signal_units(pose: PoseSignals | None, n_channels: int) -> tuple[str, ...]:
+    """What each row of :func:`decompose_pose_signals`' view of a motion's pose
+    signals holds, with its unit (:func:`motioncore.pose_signals.to_pose_signals`);
+    rows of an array without channel names hold the data as it is (``"as given"``)."""
+    return _pose_signal_rows(pose, n_channels)[2]
+
+
+def _signal_channel(c: object, motion_names: tuple[str, ...]) -> object:
+    """A motion channel's name → its row (the view row named for what that
+    channel's axis holds); signal names and indices pass through."""
+    if isinstance(c, str) and c in motion_names:
+        return motion_names.index(c)
+    return c
 
 
 def decompose_pose_signals(
     data: object, *, fps: float | None = None, channels: Sequence[str | int] | None = None, **options: object
 ) -> tuple[HarmonicDecomposition, tuple[str, ...]]:
     """:func:`motioncore.harmonics.decompose_harmonics` of a motion's pose
-    signals, the signals the filters and :func:`motioncore.retime` process:
-    each row named by its motion channel, and what it holds (one unit string
-    per decomposed channel, :func:`pose_signal_units`).
+    signals, the signals the filters and :func:`motioncore.retime` process,
+    and what each decomposed row holds (one unit string per row).
+
+    Each row is named for what it holds: ``Joint.logmap_x|y|z`` (degrees of
+    the joint's rotation vector about its mean, in the row of its X/Y/Z
+    rotation channel), the root's ``forward_velocity``, ``sideways_velocity``,
+    ``height``, ``tilt_x``, ``tilt_z`` and ``turning_rate``, and the motion's
+    own channel name for a row that is still that channel (positions, joints
+    kept as unwrapped Euler angles). ``channels`` and ``groups`` take these
+    names, the motion's own channel names (the row about that channel's axis)
+    or indices.
 
     ``options`` go to ``decompose_harmonics`` (``method``, ``n_partials``,
     ``fundamental_hz``, ``groups``, ``refine``); the signals are continuous
@@ -455,8 +493,17 @@ def decompose_pose_signals(
     x = raw
     if _is_motion(data):
         x, pose = to_pose_signals(raw, names, fps=fps_v)
-    d = decompose_harmonics(Motion(data=x, channels=names, frame_time=1.0 / fps_v),
-                            channels=channels, unwrap=False, **options)
-    units = pose_signal_units(pose, raw.shape[0])
+    order, signal_names, units = _pose_signal_rows(pose, raw.shape[0])
+    if channels is not None:
+        channels = [_signal_channel(c, names) for c in channels]  # type: ignore[misc]
+    groups = options.get("groups")
+    if isinstance(groups, Mapping):
+        options["groups"] = {k: [_signal_channel(c, names) for c in ([v] if isinstance(v, (str, int)) else v)]
+                             for k, v in groups.items()}
+    elif isinstance(groups, (list, tuple)):
+        options["groups"] = [[_signal_channel(c, names) for c in ([v] if isinstance(v, (str, int)) else v)]
+                             for v in groups]
+    d = decompose_harmonics(Motion(data=x[order], channels=signal_names or names, frame_time=1.0 / fps_v),
+                            channels=channels, unwrap=False, **options)  # type: ignore[arg-type]
     return d, tuple(units[i] for i in d.source_channels)
 

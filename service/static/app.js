@@ -627,7 +627,7 @@ function drawHarmonics() {
   canvas.dataset.ink = inkFraction(canvas).toFixed(3);
   const ev = h.explainedVariance;
   $("harmonics-summary").textContent =
-    `${state.harmonicsChannel}: ${h.partials.length} partials` +
+    `${state.harmonicsChannel}${h.name !== state.harmonicsChannel ? ` (pose signal ${h.name})` : ""}: ${h.partials.length} partials` +
     (ev != null ? ` explain ${(ev * 100).toFixed(1)}% of the detrended variance` : "") +
     (h.noiseRms != null ? `; noise (motion texture) RMS ${h.noiseRms.toPrecision(3)}` : "") + ".";
 }

@@ -204,7 +204,9 @@ function meanOf(a) {
 
 // The partials of one channel (motioncore.harmonics HarmonicDecomposition.to_dict):
 // amplitudes and frequencies_hz are (C, K, N') over times_s; residual (C, N').
-// Returns {times, partials: [{k, amplitude: a_k(t)[], frequency: mean Hz}], explainedVariance, noiseRms, unit}.
+// Returns {times, partials: [{k, amplitude: a_k(t)[], frequency: mean Hz}], explainedVariance, noiseRms, unit,
+// name}: name is the answer's own name for the row (the pose signal it holds, e.g. "RightLeg.logmap_x"
+// for the channel RightLeg.Xrotation, "Hips.forward_velocity" for Hips.Zposition).
 export function partialsFor(h, channel) {
   const names = h.channels || [];
   let row = names.indexOf(channel);
@@ -223,7 +225,7 @@ export function partialsFor(h, channel) {
   }
   // What the decomposed row holds (the pose signals: a log map, a velocity, a turning rate).
   const unit = Array.isArray(h.signal_units) && h.signal_units[row] ? h.signal_units[row] : unitOf(channel);
-  return { times, partials, explainedVariance: typeof ev === "number" ? ev : null, noiseRms, unit };
+  return { times, partials, explainedVariance: typeof ev === "number" ? ev : null, noiseRms, unit, name: names[row] ?? channel };
 }
 
 // --- retime ----------------------------------------------------------------
