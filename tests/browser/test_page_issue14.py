@@ -270,3 +270,24 @@ def test_play_survives_a_frame_stamped_before_the_press(page, walk_bvh):
     page.click("#play-button")
     assert page.get_attribute("body", "data-playing") == "false"
     assert page.console_errors == []
+
+
+def test_no_select_overflows_its_card_on_a_phone(page, walk_bvh, screenshot):
+    """A select is as wide as its longest option ("lct-coefficients (paper's
+    coefficient path)" ran 26 px past the Retime card at 390 px): every select
+    stays inside its card, and the page does not scroll sideways."""
+    page.set_viewport_size(PHONE)
+    upload(page, walk_bvh)
+    got = page.evaluate("""() => [...document.querySelectorAll('select')]
+        .filter(s => s.getClientRects().length)
+        .map(s => {
+            const card = s.closest('.panel') || s.closest('.controls') || document.body;
+            const r = s.getBoundingClientRect(), c = card.getBoundingClientRect();
+            const pad = parseFloat(getComputedStyle(card).paddingRight);
+            return {id: s.id, right: r.right, cardInner: c.right - pad, left: r.left, cardLeft: c.left};
+        })""")
+    assert {g["id"] for g in got} >= {"retime-method", "channel-select", "lct-source"}
+    over = [g for g in got if g["right"] > g["cardInner"] + 0.5 or g["left"] < g["cardLeft"] - 0.5]
+    assert not over, f"selects past their card: {over}"
+    assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
+    screenshot(page, "issue14-selects-phone", full_page=False)
