@@ -272,11 +272,12 @@ export function reportSummary(r, nOut, dtOut) {
   if (l.block_length != null) rows.push(["LCT", `block ${l.block_length}, blocks ${l.n_blocks_in} → ${l.n_blocks_out}`]);
   rows.push(...stringRows("LCT", l));
   rows.push(["loop", r.loop ? `yes${r.loop_cycles != null ? `, ${r.loop_cycles} cycles of ${fmtValue(r.loop_period_frames)} frames` : ""}` : "no"]);
+  rows.push(...rootRows(r));
   for (const note of r.notes || []) rows.push(["note", note]);
   // Anything else the service adds, so nothing it reports is hidden.
   const known = new Set(["method", "method_requested", "reason", "fps", "n_frames_in", "n_frames_out", "factor",
     "duration_in_s", "duration_out_s", "cycle", "lct", "loop", "loop_cycles", "loop_period_frames",
-    "root_velocity_per_s", "quality", "notes", "group_cycles"]);
+    "root_velocity_per_s", "root_motion", "quality", "notes", "group_cycles"]);
   for (const [k, v] of Object.entries(r)) {
     if (known.has(k) || isWarningKey(k)) continue;
     const name = k.replace(/_/g, " ");
@@ -284,6 +285,45 @@ export function reportSummary(r, nOut, dtOut) {
     else if (Array.isArray(v) && v.length && v.every((x) => typeof x === "string")) for (const x of v) rows.push([name, x]);
     else if (Array.isArray(v)) rows.push([name, fmtValue(v)]);
     else rows.push(...stringRows(name, v));
+  }
+  return rows;
+}
+
+// A figure rounded for reading: 3 significant digits, whole numbers from 100 up.
+export function roundFigure(v) {
+  if (v === null || v === undefined || !Number.isFinite(v)) return "—";
+  const r = Math.abs(v) >= 100 ? Math.round(v) : Number(v.toPrecision(3));
+  return String(r === 0 ? 0 : r);
+}
+
+// The root's motion as a game applies it (motioncore.retime RetimeReport.root_motion:
+// mean forward / sideways speed in the heading frame, turning rate, and the travel
+// over one cycle; root_velocity_per_s: the world velocity of each root position
+// channel, start to end), in numbers with their units. BVH positions are in the
+// file's own units.
+function rootRows(r) {
+  const rows = [];
+  const m = r.root_motion;
+  if (m && typeof m === "object") {
+    const parts = [];
+    if (m.forward_speed_per_s != null) parts.push(`forward ${roundFigure(m.forward_speed_per_s)} units/s`);
+    if (m.sideways_speed_per_s != null) parts.push(`sideways ${roundFigure(m.sideways_speed_per_s)} units/s`);
+    if (m.turn_rate_deg_per_s != null) parts.push(`turning ${roundFigure(m.turn_rate_deg_per_s)}°/s`);
+    rows.push(["root motion", `${m.joint ? `${m.joint}: ` : ""}${parts.join(", ") || "no speed reported"}`]);
+    const c = m.per_cycle;
+    if (c && typeof c === "object") {
+      const travel = [];
+      if (c.forward != null) travel.push(`forward ${roundFigure(c.forward)} units`);
+      if (c.sideways != null) travel.push(`sideways ${roundFigure(c.sideways)} units`);
+      if (c.turn_deg != null) travel.push(`turn ${roundFigure(c.turn_deg)}°`);
+      if (travel.length) rows.push(["root per cycle", travel.join(", ")]);
+    }
+    const known = new Set(["joint", "forward_speed_per_s", "sideways_speed_per_s", "turn_rate_deg_per_s", "per_cycle"]);
+    rows.push(...stringRows("root motion", Object.fromEntries(Object.entries(m).filter(([k]) => !known.has(k)))));
+  }
+  const v = r.root_velocity_per_s;
+  if (v && typeof v === "object" && Object.keys(v).length) {
+    rows.push(["root velocity (world)", Object.entries(v).map(([k, x]) => `${k} ${roundFigure(x)} units/s`).join(", ")]);
   }
   return rows;
 }

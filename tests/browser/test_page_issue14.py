@@ -160,6 +160,32 @@ def test_retime_brings_the_result_playback_into_view_on_a_phone(page, walk_bvh, 
     screenshot(page, "issue14-after-retime-phone", full_page=False)
 
 
+def _number_after(text: str, label: str) -> float:
+    m = re.search(re.escape(label) + r" (-?[0-9.]+(?:e-?[0-9]+)?)", text)
+    assert m, f"{label!r} not in {text!r}"
+    return float(m.group(1))
+
+
+def _assert_root_rows_show_the_numbers(page, report) -> None:
+    """The root motion rows give the speeds, turning rate and per-cycle travel
+    (rounded, with units), not only the joint's name."""
+    rows = dict(page.eval_on_selector_all("#retime-report tbody tr",
+                                          "rs => rs.map(r => [r.children[0].textContent, r.children[1].textContent])"))
+    root = report["root_motion"]
+    shown = rows["root motion"]
+    assert shown.startswith(f"{root['joint']}: ") and "units/s" in shown and "°/s" in shown, shown
+    for label, key in (("forward", "forward_speed_per_s"), ("sideways", "sideways_speed_per_s"),
+                       ("turning", "turn_rate_deg_per_s")):
+        assert _number_after(shown, label) == pytest.approx(root[key], rel=5e-3, abs=1e-9), label
+    if root.get("per_cycle"):
+        per_cycle = rows["root per cycle"]
+        assert _number_after(per_cycle, "forward") == pytest.approx(root["per_cycle"]["forward"], rel=5e-3)
+        assert "°" in per_cycle and "units" in per_cycle
+    velocity = rows["root velocity (world)"]
+    for channel, v in report["root_velocity_per_s"].items():
+        assert _number_after(velocity, channel) == pytest.approx(v, rel=5e-3, abs=1e-9), channel
+
+
 def test_report_shows_every_string_field_it_gets(page, walk_bvh, screenshot):
     """Today's report through the real server, then one with fields a newer
     server sends (a method path, plain-words warnings, a string in a nested
@@ -173,6 +199,7 @@ def test_report_shows_every_string_field_it_gets(page, walk_bvh, screenshot):
             assert value in text, key
     for note in real.get("notes", []):
         assert note in text
+    _assert_root_rows_show_the_numbers(page, real)
 
     warnings = ["Steps slow down: the cadence is 2× slower.", "Feet will slide: about 4× more than the input."]
 
