@@ -17,22 +17,53 @@ Every command runs on the local core (``motioncore``) unless ``--url`` names a
 server; then it goes through ``service.client.CadenceClient`` (``--api-key`` or
 ``CADENCE_API_KEY`` for a server with keys). Errors print one line to stderr
 and exit with status 1 (2 for bad usage); a server that does not answer is one
-line naming its URL. Results go to stdout only when ``-o -`` asks; every
-message goes to stderr, so a pipe carries nothing but BVH.
+line naming its URL, and a bad ``CADENCE_*`` setting is one line naming it and
+why (exit 2). Results go to stdout only when ``-o -`` asks; every message goes
+to stderr, so a pipe carries nothing but BVH. A reader that closes the pipe
+early (``| head``) ends the command quietly, with status 0.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from enum import Enum
 from pathlib import Path
 from typing import Any, Optional
 
 import typer
+from typer.core import TyperGroup
 
 __all__ = ["app", "main"]
 
+
+class _CadenceGroup(TyperGroup):
+    """The command group: a reader that closes the pipe early (``| head``) ends
+    the command quietly, with status 0, as ripgrep or ``git log`` do, not with
+    click's status 1 and Python's "Exception ignored ... BrokenPipeError"."""
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except BrokenPipeError:
+            _silence_closed_pipes()
+            raise typer.Exit(0) from None
+
+
+def _silence_closed_pipes() -> None:
+    """Point stdout and stderr at /dev/null (the Python docs' recipe for EPIPE:
+    the interpreter's last flush then has nowhere to fail)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(devnull, stream.fileno())
+        except (OSError, ValueError, AttributeError):  # not a real file (a test runner's buffer)
+            pass
+    os.close(devnull)
+
+
 app = typer.Typer(
+    cls=_CadenceGroup,
     name="cadence",
     help="Cadence: change how long a motion lasts without changing what the motion is (BVH in, BVH out).",
     no_args_is_help=True,
@@ -162,10 +193,32 @@ def serve(
         overrides["data_dir"] = data_dir
     if workers is not None:
         overrides["workers"] = workers
-    settings = Settings(**overrides)
+    try:
+        settings = Settings(**overrides)
+    except ValueError as exc:  # pydantic's ValidationError: a CADENCE_* variable or an option
+        raise _fail(_settings_problem(exc), code=2) from None
     typer.echo(f"cadence: serving on http://{host}:{port} (data in {Path(settings.data_dir).resolve()})", err=True)
     # The app warns too (its lifespan reads settings.host, which is this host).
     uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)
+
+
+def _settings_problem(exc: ValueError) -> str:
+    """One line naming each bad setting, its value and why (from pydantic's
+    ValidationError; the variable is CADENCE_ plus the field's name)."""
+    errors = getattr(exc, "errors", None)
+    if not callable(errors):
+        return f"bad setting: {exc}"
+    parts = []
+    for e in errors(include_url=False):
+        why = str(e.get("msg", "")).removeprefix("Value error, ")
+        loc = e.get("loc") or ()
+        if loc:
+            value = e.get("input")
+            setting = f"CADENCE_{str(loc[0]).upper()}"
+            parts.append(f"{setting}={value}: {why}" if not isinstance(value, dict) else f"{setting}: {why}")
+        else:  # a check across settings names them itself
+            parts.append(why)
+    return "bad setting: " + "; ".join(parts)
 
 
 API_KEY_OPTION = typer.Option(None, "--api-key", envvar="CADENCE_API_KEY",
@@ -221,6 +274,8 @@ def retime(
             text = motioncore.format_bvh(out)
             n_frames = out.n_frames
         _write_output(output, text)
+    except BrokenPipeError:
+        raise  # the reader left (| head): _CadenceGroup ends quietly
     except (OSError, ValueError) as exc:
         raise _fail(f"{name}: {exc}") from None
     if report:
@@ -317,7 +372,8 @@ def _batch_plan(folder: Path, pattern: str, output_dir: Path, *, overwrite: bool
         existing = [dst for _, dst in plan if dst.exists()]
         if existing:
             more = f" and {len(existing) - 1} more" if len(existing) > 1 else ""
-            raise _fail(f"{existing[0]}{more} already exist(s); pass --overwrite to replace them")
+            verb = "already exist" if len(existing) > 1 else "already exists"
+            raise _fail(f"{existing[0]}{more} {verb}; pass --overwrite to replace them")
     return plan
 
 

@@ -298,3 +298,56 @@ def test_worker_without_the_scale_module_says_what_to_install(runner: CliRunner,
     result = runner.invoke(app, ["worker"])
     assert result.exit_code == 1
     assert "scale" in result.stderr and "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("env, named", [({"CADENCE_MAX_FACTOR": "12"}, "CADENCE_MAX_FACTOR"),
+                                        ({"CADENCE_MAX_FRAMES": "lots"}, "CADENCE_MAX_FRAMES=lots")])
+def test_a_bad_setting_is_one_line_naming_it_and_exit_2(tmp_path: Path, env: dict[str, str], named: str) -> None:
+    run = subprocess.run([*_cli(), "serve", "--port", str(_free_port()), "--data-dir", str(tmp_path / "d")],
+                         env={**os.environ, **env}, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stderr
+    lines = [line for line in run.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and named in lines[0] and lines[0].startswith("cadence: bad setting"), run.stderr
+    assert "Traceback" not in run.stderr and not (tmp_path / "d").exists()
+
+
+def test_a_reader_that_closes_the_pipe_ends_the_command_quietly(tmp_path: Path) -> None:
+    """`cadence retime … -o - --report 2>&1 | head -8`: the reader leaves after
+    a few lines while the BVH (about 700 KB, more than a pipe holds) and the
+    report are still being written: exit 0, and nothing about a broken pipe."""
+    src = tmp_path / "long_walk.bvh"
+    src.write_text(format_bvh(walk_motion(600)))
+    proc = subprocess.Popen([*_cli(), "retime", str(src), "--factor", "8", "-o", "-", "--report"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    assert proc.stdout is not None
+    head = proc.stdout.read(200)
+    proc.stdout.close()
+    assert proc.wait(timeout=120) == 0
+    assert head.startswith(b"HIERARCHY")
+    # stdout alone to the closed pipe: stderr (a file here) shows no traceback either
+    with open(tmp_path / "err.txt", "wb") as err:
+        proc = subprocess.Popen([*_cli(), "retime", str(src), "--factor", "8", "-o", "-"],
+                                stdout=subprocess.PIPE, stderr=err)
+        assert proc.stdout is not None
+        proc.stdout.read(200)
+        proc.stdout.close()
+        assert proc.wait(timeout=120) == 0
+    messages = (tmp_path / "err.txt").read_text()
+    assert "Traceback" not in messages and "BrokenPipe" not in messages and "Broken pipe" not in messages, messages
+
+
+def test_batch_says_exists_for_one_file_and_exist_for_several(runner: CliRunner, tmp_path: Path) -> None:
+    folder = _tree(tmp_path)
+    out = tmp_path / "out"
+    (out / "a").mkdir(parents=True)
+    (out / "a" / "walk.bvh").write_text("taken")
+    one = runner.invoke(app, ["batch", str(folder), "--pattern", "**/*.bvh", "--factor", "2", "-o", str(out)])
+    assert one.exit_code == 1
+    assert f"{out / 'a' / 'walk.bvh'} already exists; pass --overwrite" in " ".join(one.stderr.split())
+    for sub in ("b", "b/deep"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+        (out / sub / "walk.bvh").write_text("taken")
+    several = runner.invoke(app, ["batch", str(folder), "--pattern", "**/*.bvh", "--factor", "2", "-o", str(out)])
+    assert several.exit_code == 1
+    assert "and 2 more already exist; pass --overwrite" in " ".join(several.stderr.split())
+    assert (out / "a" / "walk.bvh").read_text() == "taken"
