@@ -210,8 +210,10 @@ class HarmonicsParams(MotionParams):
         "pose", description=(
             "pose: decompose the motion's pose signals, what retime and the filters process (each "
             "joint's rotation as a log map about its mean, the root as heading-frame velocity, "
-            "height, tilt and turning rate; signal_units says what each row holds); channels: the "
-            "motion's own channels, rotations unwrapped."))
+            "height, tilt and turning rate; each answer row is named for what it holds, e.g. "
+            "RightLeg.logmap_x in the row of RightLeg.Xrotation, Hips.forward_velocity in the row of "
+            "Hips.Zposition, and signal_units gives its unit); channels: the motion's own channels, "
+            "rotations unwrapped."))
 
 
 class RetimeParams(MotionParams):

@@ -133,7 +133,10 @@ def test_harmonics(client, walk, walk_json):
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["n_partials"] == 3
-    assert body["channels"] == list(walk.channels)
+    # every row in its channel's place, named for what it holds (the pose signals)
+    assert len(body["channels"]) == walk.n_channels
+    assert body["channels"][walk.channels.index("LeftUpLeg.Xrotation")] == "LeftUpLeg.logmap_x"
+    assert body["channels"][walk.channels.index("Hips.Zposition")] == "Hips.forward_velocity"
     assert len(body["explained_variance"]) == walk.n_channels
     assert len(body["times_s"]) <= 40
     # The endpoint only translates: the core's own answer (the pose signals'
