@@ -26,7 +26,7 @@ from scipy.ndimage import percentile_filter, uniform_filter1d
 from scipy.spatial.transform import Rotation
 
 from .errors import MotionValidationError, ParameterError
-from .motion import Motion, POSITION_CHANNELS, ROTATION_CHANNELS
+from .motion import Motion, POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
 from .pose_signals import quat_from_euler, quat_mul
 
 __all__ = [
@@ -81,6 +81,20 @@ class Kinematics:
             raise ParameterError(f"no joint named {name!r}", parameter="joint") from None
 
 
+def _posable(motion: Motion, data: object | None) -> tuple[Skeleton, np.ndarray]:
+    """The motion's skeleton and the channels to pose [shape=(n_channels, n_frames)]
+    (``data``, or the motion's own), refused with a field name when they cannot be posed."""
+    skeleton = motion.skeleton
+    if skeleton is None:
+        raise MotionValidationError("forward kinematics needs a skeleton (a BVH hierarchy)",
+                                    field="skeleton")
+    x = motion.data if data is None else np.asarray(data, dtype=np.float64)
+    if x.ndim != 2 or x.shape[0] != motion.n_channels:
+        raise MotionValidationError(
+            f"data must have shape ({motion.n_channels}, n_frames), got {x.shape}", field="data")
+    return skeleton, x
+
+
 def forward_kinematics(motion: Motion, data: object | None = None, *,
                        end_sites: bool = True) -> Kinematics:
     """Pose every frame of ``motion`` (or of ``data``, the same channels) by forward kinematics.
@@ -100,14 +114,7 @@ def forward_kinematics(motion: Motion, data: object | None = None, *,
     joint, composed with its parent's (joints are in depth-first file order,
     so a parent is always posed before its children).
     """
-    skeleton = motion.skeleton
-    if skeleton is None:
-        raise MotionValidationError("forward kinematics needs a skeleton (a BVH hierarchy)",
-                                    field="skeleton")
-    x = motion.data if data is None else np.asarray(data, dtype=np.float64)
-    if x.ndim != 2 or x.shape[0] != motion.n_channels:
-        raise MotionValidationError(
-            f"data must have shape ({motion.n_channels}, n_frames), got {x.shape}", field="data")
+    skeleton, x = _posable(motion, data)
     n = x.shape[1]
     joints = skeleton.joints
     row = {name: i for i, name in enumerate(motion.channels)}
@@ -411,14 +418,7 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
     """World positions [shape=(n_frames, len(points), 3)] and world rotations,
     unit quaternions (x, y, z, w) [shape=(4, len(points), n_frames)], of some
     joints (see :func:`chain_positions`)."""
-    skeleton = motion.skeleton
-    if skeleton is None:
-        raise MotionValidationError("forward kinematics needs a skeleton (a BVH hierarchy)",
-                                    field="skeleton")
-    x = motion.data if data is None else np.asarray(data, dtype=np.float64)
-    if x.ndim != 2 or x.shape[0] != motion.n_channels:
-        raise MotionValidationError(
-            f"data must have shape ({motion.n_channels}, n_frames), got {x.shape}", field="data")
+    skeleton, x = _posable(motion, data)
     joints = skeleton.joints
     need: set[int] = set()
     for k in points:
