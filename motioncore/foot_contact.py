@@ -61,7 +61,7 @@ from .kinematics import (_FOOT_WORDS, Foot, Kinematics, chain_pose, chain_positi
 from .motion import Motion, ROTATION_CHANNELS
 from .pose_signals import quat_mul
 
-__all__ = ["FootPlanting", "plant_feet", "stance_weights"]
+__all__ = ["FeetInput", "FootPlanting", "analyse_feet", "plant_feet", "stance_weights"]
 
 # A point is near its lowest within this share of its height range (the yardstick's 15%),
 # and not at all beyond the second figure (the soft ramp in between).
@@ -549,9 +549,61 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
     return moved, largest
 
 
+@dataclass(frozen=True)
+class FeetInput:
+    """The input side of :func:`plant_feet`, whatever the output's length (a
+    retime plan keeps it): the path joint, the feet and legs, and the input's
+    foot positions, peak accelerations and heading-frame ankle ranges.
+    ``skip`` is why the stage does not run on this motion (None: it runs)."""
+
+    skip: str | None
+    target: tuple[str, int, int] = ("", -1, -1)  # the path joint, its X and Z rows
+    points: tuple[int, ...] = ()  # foot points, find_feet's order
+    legs: tuple[tuple[Foot, int, int, int], ...] = ()  # (foot, hip, knee, ankle)
+    chain: tuple[int, ...] = ()  # the joints posed on the output: root, points, leg chains
+    pos_in: np.ndarray | None = None  # [shape=(n_frames, 1 + n_points, 3)], root first
+    peaks: np.ndarray | None = None  # each point's peak acceleration in the input
+    ranges: tuple[tuple[int, np.ndarray], ...] = ()  # ankle → heading-frame x/z range (2, 2)
+
+
+def analyse_feet(motion: Motion) -> FeetInput:
+    """:class:`FeetInput` of ``motion`` (a Motion with a skeleton)."""
+    target = _path_joint(motion)
+    if target is None:
+        return FeetInput("the skeleton's ROOT has no X and Z position channels")
+    if motion.n_frames < 8:
+        return FeetInput("too few frames")
+    feet = _feet(motion)
+    points = [pt for foot in feet for pt in foot.points]
+    if not points:
+        return FeetInput("no feet found")
+    root = motion.skeleton.roots[0]  # type: ignore[union-attr]
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    legs = _legs(motion, feet)
+    hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
+    all_in = chain_positions(motion, [root] + points + hips)
+    pos_in = all_in[:, : 1 + len(points)]
+    share = _planted_share(pos_in[:, 1:])
+    if not share < PLANTED_SHARE:
+        return FeetInput(f"the input's feet are not planted (near the ground they move at "
+                         f"{share:.2f} of their fast speed: an in-place clip); left as they are")
+    chain = list(dict.fromkeys([root] + points + [j for _, hip, knee, ankle in legs
+                                                  for j in (joints[hip].parent, hip, knee, ankle)]))
+    ranges = []
+    if hips:
+        frame_in = _heading_frame(all_in[:, 0], all_in[:, -2], all_in[:, -1])
+        for _, _, _, ankle in legs:
+            local = _local_xz(pos_in[:, 1 + points.index(ankle)], frame_in)
+            ranges.append((ankle, np.stack([local.min(axis=0), local.max(axis=0)], axis=1)))
+    return FeetInput(None, target=target, points=tuple(points), legs=tuple(legs),
+                     chain=tuple(chain), pos_in=pos_in, peaks=_peak_accelerations(pos_in),
+                     ranges=tuple(ranges))
+
+
 def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                speed_scale: float = 1.0, ik: bool = True,
-               out: np.ndarray | None = None) -> tuple[np.ndarray, FootPlanting]:
+               out: np.ndarray | None = None, feet_input: "FeetInput | None" = None
+               ) -> tuple[np.ndarray, FootPlanting]:
     """Keep each planted foot of ``data`` (a retime of ``motion``) where it landed.
 
     Parameters
@@ -565,6 +617,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     ik : bool, then pin each stance foot with two-bone leg IK (hip, knee, ankle)
         where the root's correction leaves it sliding
     out : optional array to write into (may be ``data`` itself, in place)
+    feet_input : :func:`analyse_feet` of ``motion`` (its length-independent
+        part, kept in a retime plan); computed here when None
 
     Returns
     -------
@@ -581,30 +635,16 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         out = np.array(y, dtype=np.float64, copy=True)
     elif out is not y:
         out[...] = y
-    target = _path_joint(motion)
-    if target is None:
-        return out, FootPlanting(False, "the skeleton's ROOT has no X and Z position channels")
-    joint, row_x, row_z = target
-    n = y.shape[1]
-    if n < 8 or motion.n_frames < 8:
+    fin = analyse_feet(motion) if feet_input is None else feet_input
+    if fin.skip is not None:
+        return out, FootPlanting(False, fin.skip)
+    if y.shape[1] < 8:
         return out, FootPlanting(False, "too few frames")
-    feet = _feet(motion)
-    points = [pt for foot in feet for pt in foot.points]
-    if not points:
-        return out, FootPlanting(False, "no feet found")
-    root = motion.skeleton.roots[0]  # type: ignore[union-attr]
-    joints = motion.skeleton.joints  # type: ignore[union-attr]
-    legs = _legs(motion, feet) if ik else []
+    joint, row_x, row_z = fin.target
+    points, pos_in, root = list(fin.points), fin.pos_in, fin.chain[0]
+    legs = list(fin.legs) if ik else []
     hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
-    all_in = chain_positions(motion, [root] + points + hips)
-    pos_in = all_in[:, : 1 + len(points)]
-    share = _planted_share(pos_in[:, 1:])
-    if not share < PLANTED_SHARE:
-        return out, FootPlanting(
-            False, f"the input's feet are not planted (near the ground they move at {share:.2f} "
-                   "of their fast speed: an in-place clip); left as they are")
-    chain = list(dict.fromkeys([root] + points + [j for _, hip, knee, ankle in legs
-                                                  for j in (joints[hip].parent, hip, knee, ankle)]))
+    chain = list(fin.chain) if ik else list(dict.fromkeys([root] + points))
     pos_all, rot_all = chain_pose(motion, chain, y)
     pos = pos_all[:, : 1 + len(points)]
     correction, intervals = _root_correction(pos, pos_in, motion.fps, loop, speed_scale)
@@ -626,14 +666,10 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         moved = np.stack([pose[pt][0] for pt in points], axis=1)
         w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
         w_frames = _frame_weights(w_after, loop, motion.fps)
-        peaks = _peak_accelerations(pos_in) * speed_scale ** 2
+        peaks = fin.peaks * speed_scale ** 2
         frame, ranges = None, None
         if hips:
-            frame_in = _heading_frame(all_in[:, 0], all_in[:, -2], all_in[:, -1])
-            ranges = {}
-            for _, _, _, ankle in legs:
-                local = _local_xz(pos_in[:, 1 + points.index(ankle)], frame_in)
-                ranges[ankle] = np.stack([local.min(axis=0), local.max(axis=0)], axis=1)
+            ranges = dict(fin.ranges)
             frame = _heading_frame(pose[root][0], pose[hips[0]][0], pose[hips[1]][0])
         legs_moved, largest_shift = _pin_legs(
             motion, y, out, legs, pose,

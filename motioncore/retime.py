@@ -35,7 +35,7 @@ from scipy import sparse
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
-from .foot_contact import plant_feet
+from .foot_contact import FeetInput, analyse_feet, plant_feet
 from .errors import ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
@@ -1767,7 +1767,10 @@ def retime(
         if d.path == "tile" and not loop:  # the input's own cycle end to end: its own feet
             notes = notes + ["feet not planted: the tile path repeats the input's own cycle"]
         else:
-            out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out)
+            feet_input = (plan.feet if plan.feet is not None
+                          and plan.feet_skeleton == motion.skeleton else None)
+            out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out,
+                                   feet_input=feet_input)
             notes = notes + [feet.note("file units")]
     out.setflags(write=False)
     return _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
@@ -1799,7 +1802,8 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
 class RetimePlan:
     """The length-independent part of :func:`retime` for one motion (issue 14):
     its continuous signals, its cycle and whether it walks (the period track
-    on first use), and the input side of the quality report. Made by
+    on first use), and the input sides of the quality report and of the
+    planted-feet stage. Made by
     :func:`prepare_retime`; pass it as ``retime(..., plan=plan)`` for any
     factor, length, loop or not."""
 
@@ -1813,6 +1817,10 @@ class RetimePlan:
     # None in the plan a retime without one makes for itself (it measures the
     # rows its output needs).
     input_figures: _InputFigures | None = None
+    # The planted-feet stage's input side (foot_contact.analyse_feet) and the
+    # skeleton it was made for; None: made on use.
+    feet: FeetInput | None = None
+    feet_skeleton: object | None = None
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
@@ -1831,15 +1839,18 @@ def prepare_retime(
     channels: Sequence[str] | None = None,
 ) -> RetimePlan:
     """The analysis :func:`retime` does whatever the output length: continuous
-    signals, the cycle, the method's evidence, and the input side of the
-    quality report. ``retime(m, factor=f, plan=plan)`` then runs only the
+    signals, the cycle, the method's evidence, the input side of the quality
+    report and of the planted-feet stage. ``retime(m, factor=f, plan=plan)`` then runs only the
     length-dependent stages. Parameters as for :func:`retime`."""
     if method not in METHODS:
         raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
                              parameter="method")
-    raw, fps_v, names, _ = _coerce(data_or_motion, fps, channels)
+    raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
     plan = _prepare(raw, fps_v, names, method, groups)
-    return replace(plan, input_figures=_measure_input(plan.signals.x))
+    skeleton = motion.skeleton if motion is not None else None
+    return replace(plan, input_figures=_measure_input(plan.signals.x),
+                   feet=analyse_feet(motion) if skeleton is not None else None,
+                   feet_skeleton=skeleton)
 
 
 def _identity(raw, fps, motion, method, measure) -> RetimeResult:

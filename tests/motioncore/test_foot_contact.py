@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from motioncore import Joint, Motion, Skeleton, retime
+from motioncore import Joint, Motion, Skeleton, prepare_retime, retime
 from motioncore.foot_contact import plant_feet
 from motioncore.kinematics import chain_positions, find_feet, forward_kinematics
 from motioncore.pose_quality import foot_slide, pose_clip, pose_figures
@@ -275,3 +277,31 @@ def test_an_ik_shift_keeps_the_ankle_inside_the_inputs_heading_frame_range() -> 
     assert np.all(np.abs(after - now).max(axis=1) > 0.4)  # it still moves, up to the bound
     small = np.tile([[0.1, -0.1]], (n, 1))  # inside: untouched
     np.testing.assert_allclose(_within_range(small, ankle, frame, bounds), small, atol=1e-12)
+
+
+def test_a_plan_keeps_the_feet_analysis_and_the_answer_is_the_same() -> None:
+    """prepare_retime keeps the stage's input side (issue 14: a warm retime
+    does only what depends on its length); the answer is bit for bit the one
+    without a plan."""
+    motion = _walker(8 * PERIOD)
+    plan = prepare_retime(motion)
+    assert plan.feet is not None and plan.feet.skip is None
+    for kw in ({"factor": 2.0}, {"factor": 0.5}, {"factor": 2.0, "loop": True}):
+        with_plan, without = retime(motion, plan=plan, **kw), retime(motion, **kw)
+        np.testing.assert_array_equal(with_plan.data, without.data)
+        assert with_plan.report.notes == without.report.notes
+
+
+@pytest.mark.corpus
+def test_a_plan_is_not_used_for_another_skeletons_feet() -> None:
+    """The same channels on legs half as long again: the plan's feet analysis
+    (made for the first skeleton) is not used, so the answer is the one
+    without a plan."""
+    motion = read_corpus_motion("cmu_12_01_walk")
+    plan = prepare_retime(motion)
+    joints = [dataclasses.replace(j, offset=tuple(1.5 * v for v in j.offset))
+              if "Leg" in j.name else j for j in motion.skeleton.joints]
+    other = Motion(motion.data, motion.channels, motion.frame_time, Skeleton(tuple(joints)))
+    assert not np.array_equal(retime(other, factor=2.0).data, retime(motion, factor=2.0).data)
+    np.testing.assert_array_equal(retime(other, factor=2.0, plan=plan).data,
+                                  retime(other, factor=2.0).data)
