@@ -53,6 +53,7 @@ __all__ = [
     "RetimePlan",
     "prepare_retime",
     "retime",
+    "has_cycle",
     "cycle_splice",
 ]
 
@@ -936,41 +937,68 @@ def _row_max(a: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # the entry point
 # ---------------------------------------------------------------------------
-def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
-            groups: Mapping[str, Sequence[str]] | None) -> CycleAnalysis | None:
-    n = x.shape[1]
-    if n < 8:
-        return None
-    # A long clip is analysed at a lower frame rate: a cycle still spans many
-    # samples, the refinement over many cycles keeps the period sub-frame, and
-    # the autocorrelation's FFTs (and memory) shrink by the same step.
+def _detection_step(n_frames: int) -> int:
+    """The decimation step of cycle detection: a long clip is analysed at a
+    lower frame rate (a cycle still spans many samples, the refinement over
+    many cycles keeps the period sub-frame, and the autocorrelation's FFTs and
+    memory shrink by the same step)."""
     step = 1
-    while n // (2 * step) >= _DETECT_FRAMES:
+    while n_frames // (2 * step) >= _DETECT_FRAMES:
         step *= 2
+    return step
+
+
+def _detect_at_rate(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
+                    **options: Any) -> CycleAnalysis:
+    """:func:`detect_cycles` on ``x`` at the detection rate, its periods, groups
+    and track given back in frames of ``x``; ``options`` as for detect_cycles
+    (``track_window_frames`` in frames of ``x``)."""
+    n = x.shape[1]
+    step = _detection_step(n)
+    if options.get("track_window_frames") is not None:
+        options["track_window_frames"] = max(8, int(round(options["track_window_frames"] / step)))
     analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
-                             groups=groups, track=False, per_channel=False)
+                             per_channel=False, **options)
     if step == 1:
         return analysis
-    groups_full = {name: replace(g, period_frames=g.period_frames * step)
-                   for name, g in analysis.groups.items()}
-    return replace(analysis, period_frames=analysis.period_frames * step, fps=fps, n_frames=n,
-                   groups=groups_full)
+    return replace(
+        analysis, period_frames=analysis.period_frames * step, fps=fps, n_frames=n,
+        groups={name: replace(g, period_frames=g.period_frames * step)
+                for name, g in analysis.groups.items()},
+        track=tuple(replace(p, frame=p.frame * step, period_frames=p.period_frames * step)
+                    for p in analysis.track))
+
+
+def _has_period(period_frames: float) -> bool:
+    """A cycle the LCT methods can be built on (at least two frames long)."""
+    return math.isfinite(period_frames) and period_frames >= 2
+
+
+def has_cycle(data_or_motion: object, *, fps: float | None = None,
+              groups: Mapping[str, Sequence[str]] | None = None,
+              channels: Sequence[str] | None = None) -> bool:
+    """Whether :func:`retime` finds the cycle its ``"lct"`` methods need in this
+    motion: the analysis retime runs (its continuous signals, the whole
+    skeleton, the detection rate), without retiming. Parameters as for
+    :func:`retime`."""
+    raw, fps_v, names, _ = _coerce(data_or_motion, fps, channels)
+    analysis = _detect(_continuous_signals(raw, names, fps_v).x, fps_v, names, groups)
+    return analysis is not None and _has_period(float(analysis.period_frames))
+
+
+def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
+            groups: Mapping[str, Sequence[str]] | None) -> CycleAnalysis | None:
+    if x.shape[1] < 8:
+        return None
+    return _detect_at_rate(x, fps, names, groups=groups, track=False)
 
 
 def _detect_pace(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
                  period_frames: float) -> np.ndarray | None:
     """Local periods [shape=(n_frames,)] from detect_cycles' period track, or None."""
     n = x.shape[1]
-    step = 1
-    while n // (2 * step) >= _DETECT_FRAMES:
-        step *= 2
-    analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
-                             track=True, per_channel=False,
-                             track_window_frames=max(8, int(round(3.5 * period_frames / step))))
-    if step > 1:
-        analysis = replace(analysis, track=tuple(
-            replace(p, frame=p.frame * step, period_frames=p.period_frames * step)
-            for p in analysis.track))
+    analysis = _detect_at_rate(x, fps, names, track=True,
+                               track_window_frames=3.5 * period_frames)
     return _pace_warp(analysis, n, period_frames)
 
 
@@ -980,12 +1008,8 @@ def _detect_marks(sig: "_Signals", fps: float, names: tuple[str, ...] | None
     adaptive period track of :func:`detect_cycles`, or None."""
     x = sig.x
     n = x.shape[1]
-    step = 1
-    while n // (2 * step) >= _DETECT_FRAMES:
-        step *= 2
-    analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
-                             track=True, per_channel=False)
-    pts = [(p.frame * step, p.period_frames * step) for p in analysis.track
+    analysis = _detect_at_rate(x, fps, names, track=True)
+    pts = [(p.frame, p.period_frames) for p in analysis.track
            if math.isfinite(p.period_frames) and p.period_frames > 0]
     period_at = None
     if len(pts) >= 2:
@@ -1136,7 +1160,7 @@ class _Analysis:
         if (self.cyclic and method in _LCT_METHODS and analysis.period_source == "seam"
                 and analysis.seam is not None):
             self.seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
-        self.has_period = math.isfinite(self.period) and self.period >= 2
+        self.has_period = _has_period(self.period)
         self.speed, travelling = _travel(sig, fps)
         self.walks = False
         self._local: np.ndarray | None | bool = False  # False: not computed yet

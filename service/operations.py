@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 from motioncore.frame_rate import MAX_FPS, MIN_FPS
+from motioncore.retime import has_cycle
 
 from .analysis_cache import decode_stored, plan_for_request
 from .errors import LimitExceeded, NotFound
@@ -560,23 +561,6 @@ def _retime_factor(params: RetimeParams, motion: Motion) -> tuple[float, str]:
     return params.duration_s * motion.fps / motion.n_frames, f"duration_s={params.duration_s:g}"
 
 
-def _retime_cycle_found(motion: Motion, groups: dict[str, list[str]] | None) -> bool:
-    """Whether the cycle analysis finds a period, as retime's own runs it: on the
-    whole skeleton, at a frame rate lowered for a long clip (every channel
-    unwrapped and detrended by detect_cycles)."""
-    from motioncore import detect_cycles
-
-    n = motion.n_frames
-    if n < 8:
-        return False
-    step = 1
-    while n // (2 * step) >= 1024:  # motioncore.retime._DETECT_FRAMES
-        step *= 2
-    analysis = detect_cycles(motion.data[:, ::step] if step > 1 else motion.data, fps=motion.fps / step,
-                             channels=motion.channels, groups=groups, track=False, per_channel=False)
-    return math.isfinite(analysis.period_frames)
-
-
 def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
     # The server's own limits, before any work: the implied factor and the
     # output length. (Settings keeps the server's factor range inside the
@@ -597,7 +581,7 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
     limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
     if params.method == "harmonic":
         _check_harmonic_frames(motion, "method='harmonic'")
-    if thorough and params.method in ("lct", "lct-coefficients") and not _retime_cycle_found(motion, params.groups):
+    if thorough and params.method in ("lct", "lct-coefficients") and not has_cycle(motion, groups=params.groups):
         raise ParameterError(f"method={params.method!r} needs a cycle, and none was found in this clip",
                              parameter="method")
 

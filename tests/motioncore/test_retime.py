@@ -376,3 +376,18 @@ def test_a_loop_fitted_to_whole_cycles_says_its_steps_changed() -> None:
     assert report.cadence.startswith("fitted to the loop") and "slower" in report.cadence
     fitted = retime(x, fps=fps, frames=300, loop=True).report
     assert fitted.cadence.startswith("kept")
+
+
+def test_has_cycle_is_the_answer_retime_gives() -> None:
+    """The service refuses an lct job before queueing it with has_cycle: it must
+    say what retime itself decides (the same analysis), both ways."""
+    from motioncore.retime import has_cycle
+
+    t = np.arange(400)
+    walk = np.stack([np.sin(2 * np.pi * t / 50.0), np.cos(2 * np.pi * t / 50.0)])
+    ramp = np.stack([t / 400.0, (t / 400.0) ** 2])
+    assert has_cycle(walk, fps=100.0)
+    assert retime(walk, fps=100.0, factor=2, method="lct").report.path == "overlap-add"
+    assert not has_cycle(ramp, fps=100.0)
+    with pytest.raises(ParameterError, match="needs a cycle"):
+        retime(ramp, fps=100.0, factor=2, method="lct")
