@@ -1280,9 +1280,10 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                              "its start best, closed into a loop", seam_period=seam,
                              loop_start=start, notes=tuple(notes), **base)
         base.update(period=float(seam), cycles_in=n / seam)
+        how = (f"its middle {n_out} frames at its own rate (fewer frames than the clip holds)"
+               if n_out <= n else "whole cycles repeated, cross-faded at the same phase")
         return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
-                         "LCT blocks: whole cycles repeated or skipped, cross-faded at the same "
-                         "phase", notes=tuple(notes), **base)
+                         f"LCT blocks: {how}", notes=tuple(notes), **base)
     path = "lct-coefficients" if method == "lct-coefficients" else "overlap-add"
     how = ("forward LCT, the coefficient image's time axis dilated (Fig. 5), inverse LCT"
            if path == "lct-coefficients" else
@@ -1601,10 +1602,11 @@ def _last_block_note(plan: _Plan | None, n: int, n_out: int) -> list[str]:
 def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np.ndarray:
     """Cyclification of a clip too short for LCT blocks (1.05 … 1.5 cycles).
 
-    The output plays the clip at its own rate, from its first frame: output
+    An output no longer than the clip is its middle ``n_frames_out`` frames,
+    played at its own rate. A longer one plays the clip from its first frame: output
     frame ``i`` shows source frame ``u = i − k·P`` for a whole number of
     cycles ``k``. ``k`` starts at 0 and steps by one (a jump of one cycle back,
-    or on when compressing, to the same phase) when the source time ``i/s``
+    to the same phase) when the source time ``i/s``
     the output stands for has drifted half a cycle from ``u``, or when ``u``
     would run past the clip's end; each step is a cross-fade (C¹ smoothstep)
     over ``F = min(P/4, n − 1 − P)`` frames between the two frames one cycle
@@ -1618,6 +1620,14 @@ def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np
     if not (n - 1 > p >= 2):
         raise ParameterError(f"cycle_splice needs more than one cycle: {n} frames for a period "
                              f"of {p:.4g}", parameter="period_frames")
+    if n_frames_out <= n:
+        # Fewer frames than the clip: its middle at its own rate. Each output
+        # frame stands for source time i/s; a window's phase error against it
+        # is smallest (minimax) when the window's middle is the clip's middle,
+        # and the window holds every foot's stance that a start at frame 0
+        # could leave out (the Xia angry run ×0.5: one foot never planted).
+        first = (n - n_frames_out) // 2
+        return np.array(x[:, first : first + n_frames_out], dtype=np.float64)
     s = n_frames_out / n
     fade = max(1, int(min(0.25 * p, n - 1 - p)))
     last = n - 1.0
@@ -1633,8 +1643,6 @@ def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np
             drift = (i - i / s) / p - k  # cycles the output is ahead (> 0) of its source time
             if (drift > 0.5 or u + fade > last) and u - p >= 0.0:
                 target, start = k + 1, i
-            elif drift < -0.5 and u + p + fade <= last:
-                target, start = k - 1, i
         u_from[i] = u
         u_to[i] = i - target * p if start >= 0 else u
         if start >= 0:
