@@ -142,10 +142,11 @@ def loop_cycle(
         row's excess seam step ``e`` (the step from the cycle's last frame to its
         first, minus the one the steps beside it lead to: a game loop's slight
         kink) beyond what that prediction misses at ordinary frames (so a loop
-        as smooth at its seam as elsewhere is hardly touched) is spread evenly over
-        the cycle, ``+ e·t/P``. Frame 0 is kept; every step changes by ``e/P``,
-        the last frames by up to ``e`` (about one step). Without it, a kinked
-        asset repeats its kink at every cycle.
+        as smooth at its seam as elsewhere is hardly touched) is taken up by the
+        frames near the seam, half on each side (:func:`_seam_bump`): the
+        frames a quarter cycle or more from it are kept, none moves by more than
+        ``e/2`` (about half a step). Without it, a kinked asset repeats its kink
+        at every cycle.
     return_drift : bool, also return ``D``
 
     Returns
@@ -182,8 +183,26 @@ def loop_cycle(
                          - (np.roll(steps, 2, axis=1) + np.roll(steps, -2, axis=1))) / 6.0
             miss = np.abs(steps - predicted)[:, 2 : p - 3]  # stencils clear of the seam
             excess = np.sign(excess) * np.maximum(0.0, np.abs(excess) - miss.max(axis=1))
-        cycle += excess[:, None] * (np.arange(p) / p)[None, :]
+        cycle += excess[:, None] * _seam_bump(p)[None, :]
     return (cycle, drift) if return_drift else cycle
+
+
+# The seam's excess step is taken up within this share of the cycle on each side of it.
+_SEAM_SPREAD = 0.25
+
+
+def _seam_bump(p: int) -> np.ndarray:
+    """[shape=(p,)] the offsets, per unit of excess seam step, that close a
+    cycle's seam: ``+½`` just before it, ``−½`` just after, fading (C¹
+    smoothstep) to 0 over ``_SEAM_SPREAD·p`` frames on each side; the rest of
+    the cycle is untouched. A ramp over the whole cycle (``+ e·t/P``) also
+    closes it, but moves every pose, the last ones by the whole ``e``: the
+    one-cycle run's loop left the input's range by 3% of it."""
+    t = np.arange(p)
+    w = max(1.0, _SEAM_SPREAD * p)
+    d = np.where(t < p / 2, t + 0.5, t - p + 0.5)  # signed distance from the seam (at −½)
+    a = np.minimum(np.abs(d) / w, 1.0)
+    return -0.5 * np.sign(d) * (1.0 - a * a * (3.0 - 2.0 * a))
 
 
 def _step_across(c: np.ndarray, p: int) -> np.ndarray:

@@ -594,15 +594,19 @@ def test_loop_cycle_travel_and_seam_closure() -> None:
     np.testing.assert_allclose(loop_cycle(x, period, travel_rows=[1], close_seam=True)[0], cycle[0],
                                atol=1e-3)
     # a kink (the last frames bent away from the start) is closed: the seam step
-    # comes back to what the steps beside it lead to, frame 0 stays
+    # comes back to what the steps beside it lead to; the frames a quarter cycle
+    # or more from the seam stay, and none moves by more than half the excess
     kinked = x.copy()
     kinked[0, period - 4 : period] += np.array([0.5, 1.5, 3.0, 5.0])
     closed = loop_cycle(kinked, period, close_seam=True)
     raw = loop_cycle(kinked, period)
-    assert closed[0, 0] == raw[0, 0]
+    far = slice(period // 4, period - period // 4)
+    np.testing.assert_array_equal(closed[:, far], raw[:, far])
+    assert not np.array_equal(closed[0, :3], raw[0, :3])  # both sides take part
     seam_raw = abs(raw[0, 0] - raw[0, -1] - (raw[0, -1] - raw[0, -2]))
     seam_closed = abs(closed[0, 0] - closed[0, -1] - (closed[0, -1] - closed[0, -2]))
     assert seam_closed < 0.5 * seam_raw
+    assert np.abs(closed[0] - raw[0]).max() <= 0.5 * seam_raw
     with pytest.raises(ParameterError, match="period_frames"):
         loop_cycle(x, period - 5)
     with pytest.raises(ParameterError, match="travel_rows"):
