@@ -1462,16 +1462,21 @@ def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
     hi = min(n - 2, int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * period)))
     for p in range(lo, hi + 1):
         # The cycle fades into the one before it (_crossfaded_cycle): a ≥ F.
-        for a in range(_short_fade(p), n - p):
+        for a in range(_short_fade(p, n), n - p):
             cost = seam_cost(x, a, a + p, an.fps, rows=rows)
             if cost is not None and cost < best[0]:
                 best = (cost, a, p)
     return best[1], best[2]
 
 
-def _short_fade(period: int) -> int:
-    """Frames over which a cycle cut from a short clip fades into the cycle before it."""
-    return max(1, period // 4)
+def _short_fade(period: int, n_frames: int) -> int:
+    """Frames over which a cycle cut from a short clip fades into the cycle
+    before it: a quarter cycle, or half the frames the clip holds beyond one
+    cycle (the rest is left for the seam test's window after the cycle). A
+    fixed quarter cycle would leave a cycle of 1.2 cycles' clip no room: only
+    lengths at least 15% short of its stride could be tried (the Xia angry
+    run's 117-frame stride was cut to 102, its steps 15% quicker)."""
+    return max(1, min(period // 4, (n_frames - period) // 2))
 
 
 def _crossfaded_cycle(x: np.ndarray, start: int, period: int) -> np.ndarray:
@@ -1479,7 +1484,7 @@ def _crossfaded_cycle(x: np.ndarray, start: int, period: int) -> np.ndarray:
     cycle: over its last F frames it fades (C¹ smoothstep) into the frames one
     cycle earlier, which lead into its first frame as the clip did. Every frame
     is an input frame or a mix of two frames one cycle apart, at one phase."""
-    fade = _short_fade(period)
+    fade = _short_fade(period, x.shape[1])
     cycle = np.array(x[:, start : start + period], dtype=np.float64)
     t = np.arange(period - fade, period)
     f = (t - (period - fade) + 1) / (fade + 1)
