@@ -1,0 +1,80 @@
+"""Clips too short for LCT blocks (issue 12): a run of 1.2–1.6 strides, and a
+one-cycle game asset looped. They still come out with valid poses, planted
+feet and their cadence; a one-cycle loop's closed seam stays in the input's range."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motioncore import retime
+from motioncore.pose_quality import pose_clip, pose_figures
+from motioncore.retime import cycle_splice
+from tests.conftest import read_corpus_motion
+
+
+def _smooth_rows(n_frames: int, period: float) -> np.ndarray:
+    t = np.arange(n_frames)
+    w = 2 * np.pi * t / period
+    return np.vstack([np.sin(w) + 0.3 * np.sin(2 * w + 1.0), np.cos(w) + 0.01 * t, 0.5 * np.sin(3 * w)])
+
+
+def test_a_splice_shorter_than_the_clip_is_its_middle_at_its_own_rate() -> None:
+    x = _smooth_rows(140, 104.0)
+    # Each output frame stands for source time i/s: the window whose middle is
+    # the clip's middle errs least against it (a start at frame 0 errs by up
+    # to n − n_out frames at the end).
+    for n_out in (70, 35, 139, 140):
+        first = (140 - n_out) // 2
+        np.testing.assert_array_equal(cycle_splice(x, n_frames_out=n_out, period_frames=104.0),
+                                      x[:, first : first + n_out])
+    # longer: from the first frame, a cycle back where the clip runs out
+    y = cycle_splice(x, n_frames_out=280, period_frames=104.0)
+    np.testing.assert_array_equal(y[:, :100], x[:, :100])
+    assert y.shape == (3, 280)
+
+
+def _figures(name: str, factor: float, loop: bool) -> tuple[dict, object]:
+    m = read_corpus_motion(name)
+    result = retime(m, factor=factor, loop=loop)
+    return pose_figures(pose_clip(m), pose_clip(m, result.data), factor, loop=loop), result.report
+
+
+@pytest.mark.corpus
+def test_a_run_of_one_stride_and_a_bit_compressed_keeps_both_feet_planted(corpus_dir) -> None:
+    # xia_angry ×0.5: 70 of 140 frames. From frame 0 they hold no stance of
+    # one foot, whose lowest frames are then its swing (slide ratio 10.8).
+    fig, report = _figures("xia_angry_13_000_run", 0.5, False)
+    assert report.path == "cycle-splice" and "its middle 70 frames" in report.reason
+    assert fig["foot_slide_ratio"] <= 2.0
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+    assert np.median(fig["novelty_rel"]) <= 0.5
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+def test_a_short_runs_cycle_is_its_stride_not_the_longest_that_fits_a_fixed_fade(
+        corpus_dir, factor: float) -> None:
+    # xia_angry's stride is about 113–117 frames (FK foot contacts) in 140:
+    # with a quarter-cycle fade only lengths ≤ 102 fitted, and its steps came
+    # out 15% quicker (loop pace 1.51, accel p90 2.0–2.4 open).
+    fig, report = _figures("xia_angry_13_000_run", factor, True)
+    assert report.path == "tile" and report.loop_period_frames is not None
+    assert report.period_frames >= 108
+    assert 0.8 <= fig["loop_pace"] <= 1.25
+    fig, _ = _figures("xia_angry_13_000_run", factor, False)
+    assert np.percentile(fig["accel_ratio"], 90) <= 2.0
+    assert np.percentile(fig["jump_ratio"], 90) <= 1.3
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("factor", [0.5, 2.0, 3.3])
+def test_a_one_cycle_assets_closed_seam_stays_in_its_range(corpus_dir, factor: float) -> None:
+    # The Bandai run (24 frames, one cycle) looped: its seam's excess step was
+    # spread over the whole cycle, the last frames moved by all of it (overshoot
+    # p90 0.028–0.032); near the seam, half on each side, it stays in range.
+    fig, report = _figures("bandai_dataset-1_run_normal_001", factor, True)
+    assert report.path == "tile"
+    assert np.percentile(fig["overshoot"], 90) <= 0.02
+    assert fig["seam_ratio"] <= 1.1
+    assert np.median(fig["novelty_rel"]) <= 0.15
