@@ -1475,7 +1475,8 @@ def _short_fade(period: int, n_frames: int) -> int:
     cycle (the rest is left for the seam test's window after the cycle). A
     fixed quarter cycle would leave a cycle of 1.2 cycles' clip no room: only
     lengths at least 15% short of its stride could be tried (the Xia angry
-    run's 117-frame stride was cut to 102, its steps 15% quicker)."""
+    run's stride, 113–117 frames, was cut to 102: its steps came out 15%
+    quicker)."""
     return max(1, min(period // 4, (n_frames - period) // 2))
 
 
@@ -1628,9 +1629,8 @@ def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np
     if n_frames_out <= n:
         # Fewer frames than the clip: its middle at its own rate. Each output
         # frame stands for source time i/s; a window's phase error against it
-        # is smallest (minimax) when the window's middle is the clip's middle,
-        # and the window holds every foot's stance that a start at frame 0
-        # could leave out (the Xia angry run ×0.5: one foot never planted).
+        # is smallest (minimax) when the window's middle is the clip's middle.
+        # (From frame 0, the Xia angry run ×0.5 held no stance of one foot.)
         first = (n - n_frames_out) // 2
         return np.array(x[:, first : first + n_frames_out], dtype=np.float64)
     s = n_frames_out / n
