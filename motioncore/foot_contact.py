@@ -130,20 +130,10 @@ class FootPlanting:
                    if self.legs_pinned else ""))
 
 
-def _ramp(value: np.ndarray, full: float, none: float) -> np.ndarray:
-    """1 at or below ``full``, 0 at or above ``none``, linear between."""
-    return np.clip((none - value) / max(none - full, 1e-12), 0.0, 1.0)
-
-
-def _steps(p: np.ndarray, circular: bool) -> np.ndarray:
-    """Horizontal steps (x, z) of a point [shape=(n, 3)] → [shape=(n − 1 or n, 2)]."""
-    xz = p[:, [0, 2]]
-    d = np.diff(xz, axis=0)
-    if circular:
-        # The step from the last frame to the first is unknown in world axes (the
-        # loop travels); the mean of its neighbours stands in for it.
-        d = np.concatenate([d, 0.5 * (d[-1:] + d[:1])], axis=0)
-    return d
+def _ramp(value: np.ndarray, full: float | np.ndarray, none: float | np.ndarray) -> np.ndarray:
+    """1 at or below ``full``, 0 at or above ``none``, linear between (thresholds
+    broadcast against ``value``'s last axis)."""
+    return np.clip((none - value) / np.maximum(none - full, 1e-12), 0.0, 1.0)
 
 
 def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
@@ -159,25 +149,27 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
     the first frame).
     """
     smooth = max(1, int(round(SMOOTH_S * fps)))
-    weights, steps, lows = [], [], []
-    for k in range(positions.shape[1]):
-        p = positions[:, k]
-        h = p[:, 1]
-        lo, hi = np.percentile(h, [5, 95])
-        span = max(hi - lo, 1e-12)
-        d = _steps(p, circular)
-        speed = np.hypot(d[:, 0], d[:, 1])
-        v95 = max(float(np.percentile(speed, 95)), 1e-12)
-        low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
-        low_step = np.minimum(low, np.roll(low, -1)) if circular else np.minimum(low[:-1], low[1:])
-        w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
-        weights.append(uniform_filter1d(w, smooth, mode="wrap" if circular else "nearest"))
-        steps.append(d)
-        lows.append(low_step)
     n_steps = positions.shape[0] - (0 if circular else 1)
-    if not weights:
+    if not positions.shape[1]:
         return np.zeros((0, n_steps)), np.zeros((0, n_steps, 2)), np.zeros((0, n_steps))
-    return np.stack(weights), np.stack(steps), np.stack(lows)
+    # Every point at once, time first (one percentile call per figure, not per
+    # point: np.percentile's overhead was a third of a warm retime's feet stage).
+    h = positions[:, :, 1]
+    lo, hi = np.percentile(h, [5, 95], axis=0)
+    span = np.maximum(hi - lo, 1e-12)
+    d = np.diff(positions[:, :, [0, 2]], axis=0)  # (n - 1, points, 2)
+    if circular:
+        # The step from the last frame to the first is unknown in world axes (the
+        # loop travels); the mean of its neighbours stands in for it.
+        d = np.concatenate([d, 0.5 * (d[-1:] + d[:1])], axis=0)
+    speed = np.hypot(d[..., 0], d[..., 1])
+    v95 = np.maximum(np.percentile(speed, 95, axis=0), 1e-12)
+    low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
+    low_step = np.minimum(low, np.roll(low, -1, axis=0)) if circular \
+        else np.minimum(low[:-1], low[1:])
+    w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
+    weights = uniform_filter1d(w, smooth, axis=0, mode="wrap" if circular else "nearest")
+    return weights.T, d.transpose(1, 0, 2), low_step.T
 
 
 def _planted_share(positions: np.ndarray) -> float:
