@@ -108,11 +108,15 @@ def _unwrapped(data: np.ndarray, rot: np.ndarray | slice) -> np.ndarray:
     if sub.shape[0] == 0:
         return data
     # The data is finite (checked by detect_cycles), so the largest |step|
-    # decides exactly as "any step > 180".
-    if not np.abs(np.diff(sub, axis=-1)).max() > 180.0:
+    # decides exactly as "any step > 180", row by row: only the rows with
+    # such a step are unwrapped (retime's pose signals have one, the root's
+    # turning rate in deg/s, among 90-odd log-map rows np.unwrap would copy).
+    wraps = np.abs(np.diff(sub, axis=-1)).max(axis=-1) > 180.0
+    if not wraps.any():
         return data
+    rows = np.arange(data.shape[0])[rot][wraps]
     out = np.array(data, dtype=np.float64, copy=True)
-    out[rot] = np.unwrap(sub, period=360.0, axis=-1)
+    out[rows] = np.unwrap(data[rows], period=360.0, axis=-1)
     return out
 
 
