@@ -126,42 +126,13 @@ def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
 
 
 def _matrix_element(q: np.ndarray, a: int, b: int) -> np.ndarray:
-    """Element (a, b) of the rotation matrix of unit quaternions q (in place on
-    one new array: the undo takes five per output rotation)."""
+    """Element (a, b) of the rotation matrix of unit quaternions q."""
     if a == b:
         o1, o2 = (c for c in range(3) if c != a)
-        m = np.multiply(q[o1], q[o1])
-        m += q[o2] * q[o2]
-        m *= -2.0
-        m += 1.0  # 1 − 2·(q₁² + q₂²), the same roundings
-        return m
+        return 1.0 - 2.0 * (q[o1] * q[o1] + q[o2] * q[o2])
     c = 3 - a - b
-    m = np.multiply(q[c], q[3])
-    if (a, b) in ((0, 1), (1, 2), (2, 0)):
-        np.negative(m, out=m)
-    m += q[a] * q[b]  # (addition commutes exactly)
-    m *= 2.0
-    return m
-
-
-def atan2(y: np.ndarray, x: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
-    """``np.arctan2(y, x)`` to within 1 ulp, for arrays of one shape (into ``out``
-    if given): glibc's atan2 is correctly rounded and costs about 2.5× its atan,
-    and the undo takes two per output rotation (a quarter of a long retime).
-
-    ``arctan(y / x)`` is accurate for every ratio (its slope ``1/(1 + r²)``
-    shrinks the ratio's rounding); where ``x < 0`` it is off by π, added with
-    the sign of ``y``. Elsewhere ``-0.0`` is added, which keeps a result of −0
-    negative, as arctan2 has it; 0/0 (x = y = 0) is arctan2's ±0 or ±π.
-    """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.divide(y, x, out=out)
-    np.arctan(t, out=t)
-    t += np.where(np.signbit(x), np.copysign(np.pi, y), -0.0)
-    undefined = np.isnan(t)
-    if undefined.any():
-        t[undefined] = np.copysign(np.where(np.signbit(x[undefined]), np.pi, 0.0), y[undefined])
-    return t
+    sign = -1.0 if (a, b) in ((0, 1), (1, 2), (2, 0)) else 1.0
+    return 2.0 * (q[a] * q[b] + sign * q[c] * q[3])
 
 
 def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
@@ -177,10 +148,10 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
     np.arcsin(b, out=b)
     m = _matrix_element(q, j, k)
     m *= -e
-    atan2(m, _matrix_element(q, k, k), out=a)
+    np.arctan2(m, _matrix_element(q, k, k), out=a)
     m = _matrix_element(q, i, j)
     m *= -e
-    atan2(m, _matrix_element(q, i, i), out=c)
+    np.arctan2(m, _matrix_element(q, i, i), out=c)
     # Gimbal lock (|b| = 90°): a and c turn about one axis; put it all in a.
     lock = np.abs(m_ik) > 1.0 - 1e-12
     if lock.any():
@@ -191,11 +162,8 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
 
 def quat_log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors [shape=(3, ...)], radians, angle in [0, π] (the w ≥ 0 sign)."""
-    q = q * np.where(q[3] < 0, -1.0, 1.0)
-    norm = np.multiply(q[0], q[0])
-    norm += q[1] * q[1]
-    norm += q[2] * q[2]
-    np.sqrt(norm, out=norm)
+    q = np.where(q[3] < 0, -q, q)
+    norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
     angle = 2.0 * np.arctan2(norm, q[3])
     small = norm <= 1e-12
     scale = np.where(small, 2.0 / q[3], angle / np.where(small, 1.0, norm))
@@ -205,24 +173,15 @@ def quat_log(q: np.ndarray) -> np.ndarray:
 def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
     """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians;
     into ``out`` [shape=(4, ...)] if given."""
-    angle = np.multiply(rotvec[0], rotvec[0])
-    angle += rotvec[1] * rotvec[1]
-    angle += rotvec[2] * rotvec[2]
-    np.sqrt(angle, out=angle)
+    angle = np.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
     half = 0.5 * angle
+    # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
+    small = angle < 1e-8
+    scale = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, angle))
     if out is None:
         out = np.empty((4,) + angle.shape)
-    np.cos(half, out=out[3])
-    # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
-    scale = np.sin(half, out=half)
-    small = angle < 1e-8
-    if small.any():
-        angle[small] = 1.0
-        scale /= angle
-        scale[small] = 0.5
-    else:
-        scale /= angle
     np.multiply(rotvec, scale, out=out[:3])
+    np.cos(half, out=out[3])
     return out
 
 

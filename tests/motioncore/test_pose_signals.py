@@ -12,7 +12,6 @@ from scipy.spatial.transform import Rotation
 from motioncore import Motion, retime
 from motioncore import harmonics
 from motioncore.pose_signals import (
-    atan2,
     euler_from_quat,
     from_pose_signals,
     quat_exp,
@@ -51,22 +50,6 @@ def test_quaternion_kit_matches_scipy(order: str) -> None:
     near = Rotation.from_euler(order, 0.2 * e[:50], degrees=True)  # within 180° of each other
     mean = quat_mean(near.as_quat().T[:, None, :])[:, 0]
     assert abs(abs(mean @ near.mean().as_quat()) - 1.0) < 1e-9
-
-
-def test_atan2_is_numpys_to_one_ulp_with_its_zeros_and_half_turns() -> None:
-    rng = np.random.default_rng(3)
-    for scale in (1e-9, 1.0, 1e9):
-        y, x = scale * rng.standard_normal(20_000), rng.standard_normal(20_000)
-        ref = np.arctan2(y, x)
-        assert (np.abs(atan2(y, x) - ref) <= np.spacing(np.abs(ref))).all()
-    # every quadrant edge: ±0 (both signs of x), ±π, ±π/2 and 0/0, as arctan2 gives them
-    edges = np.array([0.0, -0.0, 1.0, -1.0, 1e-300, -1e-300])
-    y, x = (a.ravel() for a in np.meshgrid(edges, edges))
-    out = np.empty_like(y)
-    got = atan2(y, x, out=out)
-    assert got is out
-    np.testing.assert_array_equal(got, np.arctan2(y, x))
-    np.testing.assert_array_equal(np.signbit(got), np.signbit(np.arctan2(y, x)))
 
 
 def _circle_walker(n: int = 1200, radius: float = 200.0, period: float = 60.0) -> Motion:
