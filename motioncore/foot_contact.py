@@ -175,14 +175,16 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
 def _planted_share(positions: np.ndarray) -> float:
     """The median speed near the ground over the 95th-percentile speed, median over
     foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet."""
-    h = positions[:, :, 1]  # every point at once, as in stance_weights
-    lo, hi = np.percentile(h, [5, 95], axis=0)
-    low = h < lo + LOW_SHARE[0] * (hi - lo)
-    both = low[1:] & low[:-1]
-    speed = np.linalg.norm(np.diff(positions[:, :, [0, 2]], axis=0), axis=2)
-    fast = np.maximum(np.percentile(speed, 95, axis=0), 1e-12)
-    shares = [float(np.median(speed[both[:, k], k]) / fast[k])
-              for k in range(positions.shape[1]) if both[:, k].sum() > 5]
+    shares = []
+    for k in range(positions.shape[1]):
+        p = positions[:, k]
+        h = p[:, 1]
+        lo, hi = np.percentile(h, [5, 95])
+        low = h < lo + LOW_SHARE[0] * (hi - lo)
+        both = low[1:] & low[:-1]
+        speed = np.linalg.norm(np.diff(p[:, [0, 2]], axis=0), axis=1)
+        if both.sum() > 5:
+            shares.append(float(np.median(speed[both]) / max(np.percentile(speed, 95), 1e-12)))
     return float(np.median(shares)) if shares else float("inf")
 
 
@@ -283,14 +285,14 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     share = free + FREE_FLOOR
     share = share / uniform_filter1d(share, window, mode="nearest")
     give = np.concatenate([np.zeros((1, 2)), np.cumsum(slow_step * share[:, None], axis=0)])
-    # The smallest share of ``give`` that will do, else the largest scale of what is
-    # left: twenty tries of each at once (candidates [shape=(20, n, 2)]).
-    for tries in (correction[None] - np.linspace(0.05, 1.0, 20)[:, None, None] * give[None],
-                  np.linspace(0.95, 0.0, 20)[:, None, None] * (correction - give)[None]):
-        speeds = np.linalg.norm(np.diff(root_xz[None] + tries, axis=1), axis=2).mean(axis=1)
-        ok = np.abs(speeds / target_speed - 1.0) <= allowed
-        if ok.any():
-            return tries[int(np.argmax(ok))]
+    for a in np.linspace(0.05, 1.0, 20):
+        c = correction - a * give
+        if change(c) <= allowed:
+            return c
+    for b in np.linspace(0.95, 0.0, 20):
+        c = b * (correction - give)
+        if change(c) <= allowed:
+            return c
     return np.zeros_like(correction)
 
 
