@@ -486,6 +486,9 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
     position [shape=(n, 3)], heading [shape=(n,)]) and ``ranges`` each ankle's
     heading-frame x, z range in the input [shape=(2, 2)], which a shifted
     ankle does not leave (or not further than it was)."""
+    from .pose_signals import euler_from_quat  # quaternion → Euler in the joint's order
+    from .rotations import closest_euler_branch
+
     joints = motion.skeleton.joints  # type: ignore[union-attr]
     moved, largest = 0, 0.0
     for foot, hip, knee, ankle in legs:
@@ -528,31 +531,14 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
             knee: quat_mul(_conj(new_hip), new_knee),
             ankle: quat_mul(_conj(new_knee), q_ankle),
         }
-        _write_euler(motion, y, out, local, frames)
+        for j, q in local.items():
+            joint = joints[j]
+            rows = [motion.channel_index(f"{joint.name}.{c}") for c in joint.channels
+                    if c in ROTATION_CHANNELS]
+            primary = euler_from_quat(joint.rotation_order, q).T  # (m, 3)
+            near = closest_euler_branch(primary, None, y[np.ix_(rows, frames)].T)
+            out[np.ix_(rows, frames)] = near.T
     return moved, largest
-
-
-def _write_euler(motion: Motion, y: np.ndarray, out: np.ndarray, local: dict[int, np.ndarray],
-                 frames: np.ndarray) -> None:
-    """``out``'s rotation channels of each joint in ``local`` (joint → its new local
-    quaternions [shape=(4, m)]) on ``frames``: Euler angles in the joint's order,
-    the triple and turns nearest ``y``'s. Joints sharing an order in one batch
-    (each frame is converted on its own, so batching changes no value)."""
-    from .pose_signals import euler_from_quat  # quaternion → Euler in the joint's order
-    from .rotations import closest_euler_branch
-
-    joints = motion.skeleton.joints  # type: ignore[union-attr]
-    by_order: dict[str, list[int]] = {}
-    for j in local:
-        by_order.setdefault(joints[j].rotation_order, []).append(j)
-    for order, group in by_order.items():
-        rows = np.array([[motion.channel_index(f"{joints[j].name}.{c}") for c in joints[j].channels
-                          if c in ROTATION_CHANNELS] for j in group], dtype=np.intp)  # (J, 3)
-        primary = euler_from_quat(order, np.stack([local[j] for j in group], axis=1))  # (3, J, m)
-        m = frames.size
-        near = closest_euler_branch(primary.transpose(1, 2, 0).reshape(-1, 3), None,
-                                    y[rows[:, :, None], frames].transpose(0, 2, 1).reshape(-1, 3))
-        out[rows[:, :, None], frames] = near.reshape(len(group), m, 3).transpose(0, 2, 1)
 
 
 @dataclass(frozen=True)

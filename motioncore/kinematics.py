@@ -431,32 +431,18 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
     rot: dict[int, np.ndarray] = {}
     identity = np.zeros((4, n))
     identity[3] = 1.0
-
-    def rotation_rows(joint) -> list[int]:
-        return [row[f"{joint.name}.{c}"] for c in joint.channels if c in ROTATION_CHANNELS]
-
-    # The joints with three rotation channels, one quat_from_euler per Euler order
-    # (a call per joint cost more than its arithmetic on a short clip).
-    by_order: dict[str, list[int]] = {}
-    for k in sorted(need):
-        if len(joints[k].rotation_order) == 3:
-            by_order.setdefault(joints[k].rotation_order, []).append(k)
-    local_rot: dict[int, np.ndarray] = {}
-    for order, group in by_order.items():
-        rows = np.array([rotation_rows(joints[k]) for k in group], dtype=np.intp)  # (J, 3)
-        q_all = quat_from_euler(order, x[rows].transpose(1, 0, 2))  # (4, J, n)
-        local_rot.update((k, q_all[:, i]) for i, k in enumerate(group))
     for k in sorted(need):  # depth-first file order: a parent comes before its children
         joint = joints[k]
         local = np.repeat(np.asarray(joint.offset, dtype=np.float64)[:, None], n, axis=1)
         for c in joint.position_channels:
             local[POSITION_CHANNELS.index(c)] = x[row[f"{joint.name}.{c}"]]
         order = joint.rotation_order
-        if k in local_rot:
-            q = local_rot[k]
+        angles = [x[row[f"{joint.name}.{c}"]] for c in joint.channels if c in ROTATION_CHANNELS]
+        if len(order) == 3:
+            q = quat_from_euler(order, np.stack(angles))
         else:
             q = identity
-            for axis, a in zip(order, x[rotation_rows(joint)]):
+            for axis, a in zip(order, angles):
                 half = 0.5 * np.radians(a)
                 step = np.zeros((4, n))
                 step["XYZ".index(axis)] = np.sin(half)
