@@ -1165,6 +1165,7 @@ class _Analysis:
         self.walks = False
         self._local: np.ndarray | None | bool = False  # False: not computed yet
         self._marks: np.ndarray | None | bool = False
+        self._short: dict[float, tuple[int, int]] = {}
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
         stride = _stride(sig, names, fps, self.period)
@@ -1191,6 +1192,13 @@ class _Analysis:
         if self._marks is False:
             self._marks = _detect_marks(self.sig, self.fps, self.names)
         return self._marks  # type: ignore[return-value]
+
+    def short_cycle(self, period: float) -> tuple[int, int]:
+        """:func:`_short_cycle` of these signals, searched once per period (a
+        warm retime of a short clip would otherwise redo its ~1,500 seam tests)."""
+        if period not in self._short:
+            self._short[period] = _short_cycle(self, period)
+        return self._short[period]
 
     def base(self) -> dict[str, Any]:
         rows = self.sig.pose.rate_rows if self.sig.pose is not None else np.zeros(0, np.intp)
@@ -1269,7 +1277,7 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
-        start, seam = _short_cycle(an, period)
+        start, seam = an.short_cycle(period)
         if seam != int(round(period)):
             notes.append(f"the cycle of {period:.2f} frames is taken as {seam}: the lag at which "
                          "the pose and its motion come back closest")

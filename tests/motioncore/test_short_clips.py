@@ -78,3 +78,30 @@ def test_a_one_cycle_assets_closed_seam_stays_in_its_range(corpus_dir, factor: f
     assert np.percentile(fig["overshoot"], 90) <= 0.02
     assert fig["seam_ratio"] <= 1.1
     assert np.median(fig["novelty_rel"]) <= 0.15
+
+
+def test_a_plan_searches_a_short_clips_cycle_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Issue 14's warm retime: the seam search (~1,500 seam tests on the Xia run)
+    # does not depend on the output's length, so a plan runs it once; the answers
+    # stay those of a retime without a plan.
+    import importlib
+
+    rt = importlib.import_module("motioncore.retime")  # the module, not the function
+
+    m = read_corpus_motion("xia_old_13_000_run")
+    calls: list[float] = []
+    search = rt._short_cycle
+
+    def counted(an: object, period: float) -> tuple[int, int]:
+        calls.append(period)
+        return search(an, period)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(rt, "_short_cycle", counted)
+    plan = rt.prepare_retime(m)
+    warm = [retime(m, frames=n, plan=plan) for n in (230, 260, 300)]
+    warm.append(retime(m, factor=2.0, loop=True, plan=plan))
+    assert len(calls) == 1
+    assert all(r.report.method == "lct" for r in warm)
+    cold = retime(m, frames=260)
+    np.testing.assert_array_equal(warm[1].data, cold.data)
+    assert len(calls) == 2
