@@ -194,6 +194,26 @@ def quat_mean(q: np.ndarray) -> np.ndarray:
     return np.where(mean[3] < 0, -mean, mean)
 
 
+# Steps of the minimax centre's iteration (its reach is within a few degrees of
+# the smallest by then: 87° against the mean's 150.6° on the PFNN run's arm).
+_CENTRE_STEPS = 60
+
+
+def _minimax_centre(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, the rotation whose farthest frame is nearest (Bădoiu–Clarkson:
+    from the mean, step 1/(k + 1) of the way to the farthest frame), and that
+    farthest angle in degrees. q [shape=(4, n_joints, n_frames)] →
+    ([shape=(4, n_joints)], [shape=(n_joints,)])."""
+    centre = quat_mean(q)
+    joints = np.arange(q.shape[1])
+    for k in range(1, _CENTRE_STEPS + 1):
+        rv = quat_log(quat_mul(quat_conj(centre)[:, :, None], q))
+        farthest = (rv * rv).sum(axis=0).argmax(axis=-1)
+        centre = quat_mul(centre, quat_exp(rv[:, joints, farthest] / (k + 1)))
+    rv = quat_log(quat_mul(quat_conj(centre)[:, :, None], q))
+    return centre, np.degrees(np.sqrt((rv * rv).sum(axis=0)).max(axis=-1))
+
+
 def _yaw_quat(h: np.ndarray) -> np.ndarray:
     zero = np.zeros_like(h)
     return np.stack([zero, np.sin(0.5 * h), zero, np.cos(0.5 * h)])
@@ -324,13 +344,16 @@ class RootMotion:
 class _Batch:
     """Joints sharing one Euler order, converted together: ``rows`` [shape=(J, 3)]
     in order's axis order, ``means`` [shape=(4, J)] and ``left`` [shape=(J, 4, 4)],
-    their :func:`left_matrices` (the undo multiplies by them)."""
+    their :func:`left_matrices` (the undo multiplies by them). ``wide``: the
+    joints whose reference is not their mean but their minimax centre (their
+    rotation strays too far from the mean, :func:`_minimax_centre`)."""
 
     order: str
     joints: tuple[JointRotation, ...]
     rows: np.ndarray
     means: np.ndarray
     left: np.ndarray
+    wide: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -353,6 +376,11 @@ class PoseSignals:
     @property
     def logmap(self) -> tuple[JointRotation, ...]:
         return tuple(jr for b in self.batches for jr in b.joints)
+
+    @property
+    def wide(self) -> tuple[JointRotation, ...]:
+        """The log-map joints referred to their minimax centre (``_Batch.wide``)."""
+        return tuple(jr for b in self.batches for jr in b.joints if jr.joint in b.wide)
 
     @property
     def rate_rows(self) -> np.ndarray:
@@ -469,13 +497,27 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         means = quat_mean(quats)
         rv = np.degrees(quat_log(quat_mul(quat_conj(means)[:, :, None], quats)))  # (3, J, n)
         far = np.sqrt((rv * rv).sum(axis=0)).max(axis=-1) > _MAX_LOG_DEG
+        wide = np.zeros(0, dtype=np.intp)
+        if far.any():
+            # Far from its mean (an arm whose twist flips for a stretch of the
+            # capture): the rotation the clip's farthest frame is nearest to.
+            idx = np.flatnonzero(far)
+            centres, reach = _minimax_centre(quats[:, idx])
+            kept = idx[reach <= _MAX_LOG_DEG]
+            if kept.size:
+                means[:, kept] = centres[:, reach <= _MAX_LOG_DEG]
+                rv[:, kept] = np.degrees(quat_log(quat_mul(quat_conj(means[:, kept])[:, :, None],
+                                                           quats[:, kept])))
+                far[kept] = False
+                wide = kept
         for jr in (g for g, f in zip(group, far) if f):
             euler_rows.extend(jr.rows)
         keep = ~far
         if keep.any():
             x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
             batches.append(_Batch(order, tuple(g for g, k in zip(group, keep) if k),
-                                  rows[keep], means[:, keep], left_matrices(means[:, keep])))
+                                  rows[keep], means[:, keep], left_matrices(means[:, keep]),
+                                  wide=tuple(group[i].joint for i in wide)))
     if euler_rows:
         x[euler_rows] = np.unwrap(x[euler_rows], period=360.0, axis=-1)
     if root is not None:

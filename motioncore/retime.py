@@ -1488,10 +1488,15 @@ def _crossfaded_cycle(x: np.ndarray, start: int, period: int) -> np.ndarray:
 
 
 def _rotation_rows(sig: _Signals) -> np.ndarray | None:
-    """A skeleton's joint-rotation rows (one unit), or None (bare rows)."""
+    """A skeleton's joint-rotation rows (one unit), or None (bare rows). The
+    joints referred to their minimax centre are left out: one strays that far
+    where the capture flips its twist (PFNN Flat09's right arm, 150° from its
+    mean for 133 frames), which moves no joint but would decide the match."""
     if sig.pose is None or not sig.pose.logmap:
         return None
-    return np.array(sorted(r for jr in sig.pose.logmap for r in jr.rows), dtype=np.intp)
+    wide = {jr.joint for jr in sig.pose.wide}
+    rows = sorted(r for jr in sig.pose.logmap if jr.joint not in wide for r in jr.rows)
+    return np.array(rows, dtype=np.intp) if rows else None
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
