@@ -11,8 +11,10 @@ method runs, :func:`to_pose_signals` rewrites the rows of a motion in place
   relative to its mean rotation over the clip, ``log(M⁻¹·R(t))`` as a rotation
   vector in **degrees**, written in the joint's three rotation rows (a sum of
   such vectors is a mix on the rotation group, far from the log's ±180° wrap
-  for any joint that stays within 150° of its mean; a joint that does not
-  keeps its unwrapped Euler angles);
+  for any joint that stays within 150° of its mean; a joint that does not,
+  such as an arm whose twist the capture flips for a while, is taken relative
+  to its minimax centre instead, the rotation its farthest frame is nearest
+  to, and keeps its unwrapped Euler angles only if even that is over 150°);
 - **the root** (the first joint whose position channels move, with three of
   them), as a game engine sees it. Its rotation is split ``R = Ryaw(h)·T``
   into the heading ``h`` (yaw about +Y, world up) and the tilt ``T`` (no yaw
@@ -52,8 +54,9 @@ from .rotations import JointRotation, joint_rotations
 __all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
            "root_motion_joint", "root_path_end"]
 
-# A joint whose rotation leaves its mean by more than this (degrees) keeps
-# its unwrapped Euler angles: its log map would come near the ±180° wrap.
+# A joint whose rotation leaves its reference (its mean, else its minimax
+# centre) by more than this (degrees) keeps its unwrapped Euler angles: its
+# log map would come near the ±180° wrap.
 _MAX_LOG_DEG = 150.0
 
 
