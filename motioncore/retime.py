@@ -1056,6 +1056,9 @@ class _Decision:
     # tile of a clip too short for LCT blocks: the cycle starts at this frame,
     # and its rows are made periodic (the pose it ends on is bent onto its start)
     loop_start: int | None = None
+    # tile of a clip that repeats itself (a phrase of seam_period frames): the
+    # input is played to this frame, then jumps back a phrase (and on, open)
+    repeat_end: int | None = None
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
@@ -1157,6 +1160,8 @@ class _Analysis:
                            and math.isfinite(self.period))
         self.cycles_in = n / self.period if math.isfinite(self.period) and self.period > 0 else None
         self.seam: int | None = None
+        self.repeat: int | None = None  # the clip repeats itself after this many frames
+        self.stride = self.period
         if (self.cyclic and method in _LCT_METHODS and analysis.period_source == "seam"
                 and analysis.seam is not None):
             self.seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
@@ -1170,6 +1175,10 @@ class _Analysis:
         stride = _stride(sig, names, fps, self.period)
         if stride != self.period:
             self.period, self.cycles_in = stride, n / stride
+        self.repeat = _repeat_lag(sig, self.period)
+        if self.repeat is not None:
+            self.stride, self.seam = self.period, self.repeat
+            return
         if not self.cyclic and travelling >= 0.6:
             # A walker whose pace changes scores low on the whole-clip cycle: the
             # legs in anti-phase, or (a long clip) a period track that holds.
@@ -1209,11 +1218,21 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
     if an.seam is not None:
         seam, k = an.seam, max(1, int(round(n_out / an.seam)))
         base.update(period=float(seam), cycles_in=n / seam)
-        return _Decision("tile", "lct", (
-            f"one loopable cycle: the clip's end meets its start (period {seam} frames from "
-            f"the whole-clip seam, confidence {an.confidence:.2f}): "
-            + (f"{k} whole cycles on a circle" if loop else "whole cycles laid end to end")),
-            seam_period=seam, **base)
+        what = (f"one loopable cycle: the clip's end meets its start (period {seam} frames from "
+                f"the whole-clip seam, confidence {an.confidence:.2f}): ")
+        if an.repeat is None:
+            return _Decision("tile", "lct", what + (
+                f"{k} whole cycles on a circle" if loop else "whole cycles laid end to end"),
+                seam_period=seam, **base)
+        what = (f"the clip repeats itself every {seam} frames ({seam / an.stride:.2f} strides "
+                f"of {an.stride:.2f}, its poses matching there as no two strides do): that "
+                "phrase of strides is the cycle, ")
+        if loop:
+            return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
+                             seam_period=seam, **base)
+        end = _repeat_end(an.sig, seam, an.stride)
+        return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
+                         "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
         return _Decision(method, method, "requested", **base)
     if method == "auto" and not an.cyclic and not (an.walks and an.has_period):
@@ -1443,6 +1462,68 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     return min(found)[2:] if found else None
 
 
+# A clip "repeats itself" at a lag of several strides when its poses there
+# match this much closer than one stride matches the next (mean squared
+# difference of the joint rotations), and its strides differ by at least this
+# share of what two unrelated poses do: a game asset exported as its loop
+# played twice. The corpus: the Mixamo circle walk 3e-5 at 376 frames (five
+# strides of different bends, 0.21); every capture 0.79 or more (strides 0.08-0.9).
+_REPEAT_RATIO = 0.01
+
+
+def _lag_differences(f: np.ndarray) -> np.ndarray:
+    """Mean squared difference ``mean_t |f[:, t + L] − f[:, t]|²`` of the rows f
+    [shape=(c, n)] for every lag L = 0 … n − 1 (one FFT autocorrelation)."""
+    n = f.shape[1]
+    n_fft = 1 << (2 * n - 1).bit_length()
+    spectrum = np.fft.rfft(f, n_fft, axis=1)
+    cross = np.fft.irfft(spectrum * np.conj(spectrum), n_fft, axis=1)[:, :n].sum(axis=0)
+    energy = np.concatenate([[0.0], np.cumsum(np.einsum("ct,ct->t", f, f))])
+    lags = np.arange(n)
+    total = energy[n - lags] + (energy[n] - energy[lags]) - 2.0 * cross
+    return np.maximum(total, 0.0) / (n - lags)
+
+
+def _repeat_lag(sig: "_Signals", period: float) -> int | None:
+    """The shortest lag (frames) of at least 1.5 strides and at most half the
+    clip after which the clip repeats itself (``_REPEAT_RATIO``), or None.
+    Its cyclification lays that phrase of strides end to end: blocks of one
+    stride would repeat each stride in place (A A B B …), mixing strides that
+    differ (the circle walk's novelty p99 1.8) and bending its path off the
+    input's circle."""
+    rows = _rotation_rows(sig)
+    n = sig.x.shape[1]
+    lo, hi = int(math.ceil(1.5 * period)), n // 2
+    if rows is None or not math.isfinite(period) or period < 2 or hi <= lo:
+        return None
+    f = sig.x[rows] - sig.x[rows].mean(axis=1, keepdims=True)
+    d = _lag_differences(f)
+    near = d[max(1, int(0.8 * period)) : int(math.ceil(1.2 * period)) + 1].min()
+    # Strides that repeat (nearly) exactly need no phrase: one-stride blocks are exact.
+    unrelated = 2.0 * float(np.mean(np.einsum("ct,ct->t", f, f)))
+    if near < _REPEAT_RATIO * unrelated:
+        return None
+    lag = lo + int(np.argmin(d[lo : hi + 1]))
+    return lag if d[lag] <= _REPEAT_RATIO * near else None
+
+
+def _repeat_end(sig: "_Signals", lag: int, stride: float) -> int:
+    """The last input frame an open output plays before it jumps back ``lag``
+    frames (and on, every ``lag`` frames): the latest frame of the clip's last
+    stride whose last three frames match those ``lag`` earlier as well as the
+    repeat does on average (else the best match), so the jump's steps and
+    accelerations are the input's own (an asset's first frame, repeated as
+    its last, may be off the smooth path)."""
+    x = sig.x[_rotation_rows(sig)]
+    n = x.shape[1]
+    ends = np.arange(max(lag + 2, n - 1 - int(round(stride))), n)
+    cost = np.array([np.square(x[:, e - 2 : e + 1] - x[:, e - 2 - lag : e + 1 - lag]).sum()
+                     for e in ends])
+    typical = 3.0 * float(np.mean(np.square(x[:, lag:] - x[:, :-lag]).sum(axis=0)))
+    good = np.flatnonzero(cost <= typical)
+    return int(ends[good[-1]] if good.size else ends[int(np.argmin(cost))])
+
+
 # A short clip's cycle is looked for within this share of the detected period.
 _SHORT_CYCLE_SLACK = 0.15
 
@@ -1501,6 +1582,11 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     seam = d.seam_period
     assert seam is not None
     k = max(1, int(round(n_out / seam)))
+    if d.repeat_end is not None and not loop:
+        i = np.arange(n_out)
+        past = i > d.repeat_end
+        i[past] = d.repeat_end + 1 - seam + (i[past] - d.repeat_end - 1) % seam
+        return x[:, i], []
     if d.loop_start is not None:
         cycle = _crossfaded_cycle(x, d.loop_start, seam)
     else:

@@ -179,7 +179,7 @@ def _corpus(corpus_dir, name: str) -> Motion:
     ("pfnn_LocomotionFlat09_000_jog_run_walk", ("overlap-add",)),
     ("xia_angry_13_000_run", ("cycle-splice",)),
     ("xia_old_13_000_run", ("cycle-splice",)),
-    ("mixamo_walk_in_circle_60fps", ("overlap-add",)),
+    ("mixamo_walk_in_circle_60fps", ("tile",)),  # it repeats itself: its phrase of strides
     ("xia_neutral_16_000_jump", ("reparam",)),
     ("xia_depressed_18_000_punch", ("reparam",)),
 ])
