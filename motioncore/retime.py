@@ -1279,7 +1279,11 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             base.update(period=stride, cycles_in=n / stride)
             notes.append(note)
             why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
-    if plan is None:
+    # A loop whose blocks are all one source block would fade that cycle's end
+    # into its start over a whole cycle (every frame a mix of two cycles: pose
+    # novelty median 0.51 on a 2.3-cycle CMU walk): its best cycle, closed.
+    one_block = plan is not None and loop and bool(np.ptp(plan.positions) == 0)
+    if plan is None or one_block:
         if n - 1 <= 1.05 * period:
             if method != "auto":
                 raise ParameterError(
@@ -1294,8 +1298,9 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                          "the pose and its motion come back closest")
         if loop:
             base.update(period=float(seam), cycles_in=n / seam)
-            return _Decision("tile", "lct", why + f"; {cycles_in:.2f} cycles, too short for LCT "
-                             f"blocks: the {seam}-frame cycle from frame {start} whose end meets "
+            short = ("one LCT block" if one_block else "too short for LCT blocks")
+            return _Decision("tile", "lct", why + f"; {cycles_in:.2f} cycles, {short}: the "
+                             f"{seam}-frame cycle from frame {start} whose end meets "
                              "its start best, closed into a loop", seam_period=seam,
                              loop_start=start, notes=tuple(notes), **base)
         base.update(period=float(seam), cycles_in=n / seam)

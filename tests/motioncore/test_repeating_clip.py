@@ -6,6 +6,8 @@ repeated each stride in place (A A B B ...): the blends of two different
 strides scored pose novelty p99 1.8, and the root path, read stride by
 stride, bent off the input's circle by up to 4x its radius at x2. Its
 cyclification now lays the phrase end to end.
+
+Also here: a loop of a 2.3-cycle walk, whose LCT blocks were all one block.
 """
 
 from __future__ import annotations
@@ -95,3 +97,19 @@ def test_identical_strides_need_no_phrase() -> None:
     # a perfectly periodic walker matches itself at two strides as at one
     report = retime(_circle_walker(), factor=2.0).report
     assert report.path != "tile" and "repeats itself" not in report.reason
+
+
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+def test_a_loop_of_one_lct_block_is_its_best_cycle_closed(factor) -> None:
+    # 2.3 cycles: every block of the LCT loop was the one interior block, its
+    # end faded into its start over a whole cycle (every frame a mix of two
+    # cycles: novelty median 0.51 > the bar 0.5); now a quarter-cycle fade
+    from motioncore.pose_quality import pose_clip, pose_figures
+
+    motion = read_corpus_motion("cmu_08_01_walk_cgspeed_dme")
+    motion = motion.with_data(motion.data[:, 1:])  # frame 0 is a T-pose
+    result = retime(motion, factor=factor, loop=True)
+    assert result.report.path == "tile" and "one LCT block" in result.report.reason
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), factor, loop=True)
+    assert np.median(fig["novelty_rel"]) <= 0.47
+    assert fig["seam_ratio"] <= 1.1 and 0.8 <= fig["loop_pace"] <= 1.25
