@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+import scipy.fft
 from scipy import sparse
 
 from . import quality as _q
@@ -1477,12 +1478,15 @@ _REPEAT_RATIO = 0.01
 
 
 def _lag_differences(f: np.ndarray) -> np.ndarray:
-    """Mean squared difference ``mean_t |f[:, t + L] − f[:, t]|²`` of the rows f
-    [shape=(c, n)] for every lag L = 0 … n − 1 (one FFT autocorrelation)."""
+    """Mean squared difference ``mean_t Σ_rows (f[:, t + L] − f[:, t])²`` of the
+    rows f [shape=(c, n)] for every lag L = 0 … n − 1: the rows' power spectra
+    summed, one inverse FFT (the autocorrelation of every row, summed)."""
     n = f.shape[1]
-    n_fft = 1 << (2 * n - 1).bit_length()
-    spectrum = np.fft.rfft(f, n_fft, axis=1)
-    cross = np.fft.irfft(spectrum * np.conj(spectrum), n_fft, axis=1)[:, :n].sum(axis=0)
+    n_fft = scipy.fft.next_fast_len(2 * n - 1, real=True)
+    spectrum = scipy.fft.rfft(f, n_fft, axis=1)
+    power = np.einsum("ck,ck->k", spectrum.real, spectrum.real)
+    power += np.einsum("ck,ck->k", spectrum.imag, spectrum.imag)
+    cross = scipy.fft.irfft(power, n_fft)[:n]
     energy = np.concatenate([[0.0], np.cumsum(np.einsum("ct,ct->t", f, f))])
     lags = np.arange(n)
     total = energy[n - lags] + (energy[n] - energy[lags]) - 2.0 * cross
@@ -1495,21 +1499,33 @@ def _repeat_lag(sig: "_Signals", period: float) -> int | None:
     Its cyclification lays that phrase of strides end to end: blocks of one
     stride would repeat each stride in place (A A B B …), mixing strides that
     differ (the circle walk's novelty p99 1.8) and bending its path off the
-    input's circle."""
+    input's circle. A long clip is searched at the detection rate
+    (:func:`_detection_step`), the lag then refined frame by frame."""
     rows = _rotation_rows(sig)
     n = sig.x.shape[1]
-    lo, hi = int(math.ceil(1.5 * period)), n // 2
-    if rows is None or not math.isfinite(period) or period < 2 or hi <= lo:
+    if rows is None or not math.isfinite(period) or period < 2 or n // 2 <= 1.5 * period:
         return None
-    f = sig.x[rows] - sig.x[rows].mean(axis=1, keepdims=True)
-    d = _lag_differences(f)
-    near = d[max(1, int(0.8 * period)) : int(math.ceil(1.2 * period)) + 1].min()
+    f = sig.x[rows]
+    f = f - f.mean(axis=1, keepdims=True)
+    step = _detection_step(n)
+    d = _lag_differences(f[:, ::step])
+    p = period / step
+    near = d[max(1, int(0.8 * p)) : int(math.ceil(1.2 * p)) + 1].min()
     # Strides that repeat (nearly) exactly need no phrase: one-stride blocks are exact.
-    unrelated = 2.0 * float(np.mean(np.einsum("ct,ct->t", f, f)))
-    if near < _REPEAT_RATIO * unrelated:
+    unrelated = 2.0 * float(np.mean(np.einsum("ct,ct->t", f[:, ::step], f[:, ::step])))
+    lo, hi = int(math.ceil(1.5 * p)), (n // 2) // step
+    if near < _REPEAT_RATIO * unrelated or hi <= lo:
         return None
-    lag = lo + int(np.argmin(d[lo : hi + 1]))
-    return lag if d[lag] <= _REPEAT_RATIO * near else None
+    coarse = lo + int(np.argmin(d[lo : hi + 1]))
+    if d[coarse] > _REPEAT_RATIO * near:
+        return None
+    if step == 1:
+        return coarse
+    # the lag at full rate, within a step of the coarse one
+    lags = [k for k in range((coarse - 1) * step + 1, (coarse + 1) * step) if k < n]
+    cost = [np.mean(np.square(f[:, k:] - f[:, :-k]).sum(axis=0)) for k in lags]
+    best = int(np.argmin(cost))
+    return lags[best] if cost[best] <= _REPEAT_RATIO * near else None
 
 
 def _repeat_end(sig: "_Signals", lag: int, stride: float) -> int:

@@ -77,6 +77,15 @@ def test_the_root_walks_the_inputs_circle_again(circle) -> None:
     assert np.hypot(*(path_out[-1] - path_out[0])) < 3.0 * step
 
 
+def test_a_long_clip_is_searched_at_the_detection_rate(circle) -> None:
+    # at 180 fps (2259 frames) the search runs decimated, then the lag is
+    # refined frame by frame: 3 x 376
+    from motioncore.frame_rate import resample_frame_rate
+
+    report = retime(resample_frame_rate(circle, fps=180.0), factor=0.5).report
+    assert report.path == "tile" and f"repeats itself every {3 * PHRASE} frames" in report.reason
+
+
 @pytest.mark.parametrize("factor,cycles", [(0.5, 1), (2.0, 4), (3.3, 7)])
 def test_a_loop_is_whole_phrases(circle, factor, cycles) -> None:
     report = retime(circle, factor=factor, loop=True).report
