@@ -1475,6 +1475,8 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
 # played twice. The corpus: the Mixamo circle walk 3e-5 at 376 frames (five
 # strides of different bends, 0.21); every capture 0.79 or more (strides 0.08-0.9).
 _REPEAT_RATIO = 0.01
+# The search reads this many joint-rotation rows, those that move most.
+_REPEAT_ROWS = 24
 
 
 def _lag_differences(f: np.ndarray) -> np.ndarray:
@@ -1505,14 +1507,17 @@ def _repeat_lag(sig: "_Signals", period: float) -> int | None:
     n = sig.x.shape[1]
     if rows is None or not math.isfinite(period) or period < 2 or n // 2 <= 1.5 * period:
         return None
-    f = sig.x[rows]
-    f = f - f.mean(axis=1, keepdims=True)
     step = _detection_step(n)
-    d = _lag_differences(f[:, ::step])
+    g = sig.x[rows, ::step]
+    g = g - g.mean(axis=1, keepdims=True)
+    # the rows that move most (a repeat shows in every row; the FFTs cost per row)
+    moving = np.sort(np.argsort(-np.einsum("ct,ct->c", g, g))[:_REPEAT_ROWS])
+    rows, g = rows[moving], g[moving]
+    d = _lag_differences(g)
     p = period / step
     near = d[max(1, int(0.8 * p)) : int(math.ceil(1.2 * p)) + 1].min()
     # Strides that repeat (nearly) exactly need no phrase: one-stride blocks are exact.
-    unrelated = 2.0 * float(np.mean(np.einsum("ct,ct->t", f[:, ::step], f[:, ::step])))
+    unrelated = 2.0 * float(np.mean(np.einsum("ct,ct->t", g, g)))
     lo, hi = int(math.ceil(1.5 * p)), (n // 2) // step
     if near < _REPEAT_RATIO * unrelated or hi <= lo:
         return None
@@ -1522,6 +1527,7 @@ def _repeat_lag(sig: "_Signals", period: float) -> int | None:
     if step == 1:
         return coarse
     # the lag at full rate, within a step of the coarse one
+    f = sig.x[rows]
     lags = [k for k in range((coarse - 1) * step + 1, (coarse + 1) * step) if k < n]
     cost = [np.mean(np.square(f[:, k:] - f[:, :-k]).sum(axis=0)) for k in lags]
     best = int(np.argmin(cost))
