@@ -1472,8 +1472,9 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
 # match this much closer than one stride matches the next (mean squared
 # difference of the joint rotations), and its strides differ by at least this
 # share of what two unrelated poses do: a game asset exported as its loop
-# played twice. The corpus: the Mixamo circle walk 3e-5 at 376 frames (five
-# strides of different bends, 0.21); every capture 0.79 or more (strides 0.08-0.9).
+# played twice. The corpus (the 24 rows below): the Mixamo circle walk 3e-5 at
+# 376 frames (five strides of different bends, 0.21); every capture 0.80 or
+# more (its strides 0.08-0.9).
 _REPEAT_RATIO = 0.01
 # The search reads this many joint-rotation rows, those that move most.
 _REPEAT_ROWS = 24
