@@ -30,6 +30,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+import scipy.fft
 from scipy import sparse
 
 from . import quality as _q
@@ -1056,6 +1057,9 @@ class _Decision:
     # tile of a clip too short for LCT blocks: the cycle starts at this frame,
     # and its rows are made periodic (the pose it ends on is bent onto its start)
     loop_start: int | None = None
+    # tile of a clip that repeats itself (a phrase of seam_period frames): the
+    # input is played to this frame, then jumps back a phrase (and on, open)
+    repeat_end: int | None = None
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
@@ -1157,6 +1161,8 @@ class _Analysis:
                            and math.isfinite(self.period))
         self.cycles_in = n / self.period if math.isfinite(self.period) and self.period > 0 else None
         self.seam: int | None = None
+        self.repeat: int | None = None  # the clip repeats itself after this many frames
+        self.stride = self.period
         if (self.cyclic and method in _LCT_METHODS and analysis.period_source == "seam"
                 and analysis.seam is not None):
             self.seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
@@ -1171,6 +1177,10 @@ class _Analysis:
         stride = _stride(sig, names, fps, self.period)
         if stride != self.period:
             self.period, self.cycles_in = stride, n / stride
+        self.repeat = _repeat_lag(sig, self.period)
+        if self.repeat is not None:
+            self.stride, self.seam = self.period, self.repeat
+            return
         if not self.cyclic and travelling >= 0.6:
             # A walker whose pace changes scores low on the whole-clip cycle: the
             # legs in anti-phase, or (a long clip) a period track that holds.
@@ -1217,11 +1227,21 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
     if an.seam is not None:
         seam, k = an.seam, max(1, int(round(n_out / an.seam)))
         base.update(period=float(seam), cycles_in=n / seam)
-        return _Decision("tile", "lct", (
-            f"one loopable cycle: the clip's end meets its start (period {seam} frames from "
-            f"the whole-clip seam, confidence {an.confidence:.2f}): "
-            + (f"{k} whole cycles on a circle" if loop else "whole cycles laid end to end")),
-            seam_period=seam, **base)
+        what = (f"one loopable cycle: the clip's end meets its start (period {seam} frames from "
+                f"the whole-clip seam, confidence {an.confidence:.2f}): ")
+        if an.repeat is None:
+            return _Decision("tile", "lct", what + (
+                f"{k} whole cycles on a circle" if loop else "whole cycles laid end to end"),
+                seam_period=seam, **base)
+        what = (f"the clip repeats itself every {seam} frames ({seam / an.stride:.2f} strides "
+                f"of {an.stride:.2f}, its poses matching there as no two strides do): that "
+                "phrase of strides is the cycle, ")
+        if loop:
+            return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
+                             seam_period=seam, **base)
+        end = _repeat_end(an.sig, seam, an.stride)
+        return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
+                         "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
         return _Decision(method, method, "requested", **base)
     if method == "auto" and not an.cyclic and not (an.walks and an.has_period):
@@ -1268,7 +1288,11 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             base.update(period=stride, cycles_in=n / stride)
             notes.append(note)
             why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
-    if plan is None:
+    # A loop whose blocks are all one source block would fade that cycle's end
+    # into its start over a whole cycle (every frame a mix of two cycles: pose
+    # novelty median 0.51 on a 2.3-cycle CMU walk): its best cycle, closed.
+    one_block = plan is not None and loop and bool(np.ptp(plan.positions) == 0)
+    if plan is None or one_block:
         if n - 1 <= 1.05 * period:
             if method != "auto":
                 raise ParameterError(
@@ -1283,8 +1307,9 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                          "the pose and its motion come back closest")
         if loop:
             base.update(period=float(seam), cycles_in=n / seam)
-            return _Decision("tile", "lct", why + f"; {cycles_in:.2f} cycles, too short for LCT "
-                             f"blocks: the {seam}-frame cycle from frame {start} whose end meets "
+            short = ("one LCT block" if one_block else "too short for LCT blocks")
+            return _Decision("tile", "lct", why + f"; {cycles_in:.2f} cycles, {short}: the "
+                             f"{seam}-frame cycle from frame {start} whose end meets "
                              "its start best, closed into a loop", seam_period=seam,
                              loop_start=start, notes=tuple(notes), **base)
         base.update(period=float(seam), cycles_in=n / seam)
@@ -1452,6 +1477,90 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     return min(found)[2:] if found else None
 
 
+# A clip "repeats itself" at a lag of several strides when its poses there
+# match this much closer than one stride matches the next (mean squared
+# difference of the joint rotations), and its strides differ by at least this
+# share of what two unrelated poses do: a game asset exported as its loop
+# played twice. The corpus (the 24 rows below): the Mixamo circle walk 3e-5 at
+# 376 frames (five strides of different bends, 0.21); every capture 0.80 or
+# more (its strides 0.08-0.9).
+_REPEAT_RATIO = 0.01
+# The search reads this many joint-rotation rows, those that move most.
+_REPEAT_ROWS = 24
+
+
+def _lag_differences(f: np.ndarray) -> np.ndarray:
+    """Mean squared difference ``mean_t Σ_rows (f[:, t + L] − f[:, t])²`` of the
+    rows f [shape=(c, n)] for every lag L = 0 … n − 1: the rows' power spectra
+    summed, one inverse FFT (the autocorrelation of every row, summed)."""
+    n = f.shape[1]
+    n_fft = scipy.fft.next_fast_len(2 * n - 1, real=True)
+    spectrum = scipy.fft.rfft(f, n_fft, axis=1)
+    power = np.einsum("ck,ck->k", spectrum.real, spectrum.real)
+    power += np.einsum("ck,ck->k", spectrum.imag, spectrum.imag)
+    cross = scipy.fft.irfft(power, n_fft)[:n]
+    energy = np.concatenate([[0.0], np.cumsum(np.einsum("ct,ct->t", f, f))])
+    lags = np.arange(n)
+    total = energy[n - lags] + (energy[n] - energy[lags]) - 2.0 * cross
+    return np.maximum(total, 0.0) / (n - lags)
+
+
+def _repeat_lag(sig: "_Signals", period: float) -> int | None:
+    """The shortest lag (frames) of at least 1.5 strides and at most half the
+    clip after which the clip repeats itself (``_REPEAT_RATIO``), or None.
+    Its cyclification lays that phrase of strides end to end: blocks of one
+    stride would repeat each stride in place (A A B B …), mixing strides that
+    differ (the circle walk's novelty p99 1.8) and bending its path off the
+    input's circle. A long clip is searched at the detection rate
+    (:func:`_detection_step`), the lag then refined frame by frame."""
+    rows = _rotation_rows(sig)
+    n = sig.x.shape[1]
+    if rows is None or not math.isfinite(period) or period < 2 or n // 2 <= 1.5 * period:
+        return None
+    step = _detection_step(n)
+    g = sig.x[rows, ::step]
+    g = g - g.mean(axis=1, keepdims=True)
+    # the rows that move most (a repeat shows in every row; the FFTs cost per row)
+    moving = np.sort(np.argsort(-np.einsum("ct,ct->c", g, g))[:_REPEAT_ROWS])
+    rows, g = rows[moving], g[moving]
+    d = _lag_differences(g)
+    p = period / step
+    near = d[max(1, int(0.8 * p)) : int(math.ceil(1.2 * p)) + 1].min()
+    # Strides that repeat (nearly) exactly need no phrase: one-stride blocks are exact.
+    unrelated = 2.0 * float(np.mean(np.einsum("ct,ct->t", g, g)))
+    lo, hi = int(math.ceil(1.5 * p)), (n // 2) // step
+    if near < _REPEAT_RATIO * unrelated or hi <= lo:
+        return None
+    coarse = lo + int(np.argmin(d[lo : hi + 1]))
+    if d[coarse] > _REPEAT_RATIO * near:
+        return None
+    if step == 1:
+        return coarse
+    # the lag at full rate, within a step of the coarse one
+    f = sig.x[rows]
+    lags = [k for k in range((coarse - 1) * step + 1, (coarse + 1) * step) if k < n]
+    cost = [np.mean(np.square(f[:, k:] - f[:, :-k]).sum(axis=0)) for k in lags]
+    best = int(np.argmin(cost))
+    return lags[best] if cost[best] <= _REPEAT_RATIO * near else None
+
+
+def _repeat_end(sig: "_Signals", lag: int, stride: float) -> int:
+    """The last input frame an open output plays before it jumps back ``lag``
+    frames (and on, every ``lag`` frames): the latest frame of the clip's last
+    stride whose last three frames match those ``lag`` earlier as well as the
+    repeat does on average (else the best match), so the jump's steps and
+    accelerations are the input's own (an asset's first frame, repeated as
+    its last, may be off the smooth path)."""
+    x = sig.x[_rotation_rows(sig)]
+    n = x.shape[1]
+    ends = np.arange(max(lag + 2, n - 1 - int(round(stride))), n)
+    cost = np.array([np.square(x[:, e - 2 : e + 1] - x[:, e - 2 - lag : e + 1 - lag]).sum()
+                     for e in ends])
+    typical = 3.0 * float(np.mean(np.square(x[:, lag:] - x[:, :-lag]).sum(axis=0)))
+    good = np.flatnonzero(cost <= typical)
+    return int(ends[good[-1]] if good.size else ends[int(np.argmin(cost))])
+
+
 # A short clip's cycle is looked for within this share of the detected period.
 _SHORT_CYCLE_SLACK = 0.15
 
@@ -1521,6 +1630,11 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     seam = d.seam_period
     assert seam is not None
     k = max(1, int(round(n_out / seam)))
+    if d.repeat_end is not None and not loop:
+        i = np.arange(n_out)
+        past = i > d.repeat_end
+        i[past] = d.repeat_end + 1 - seam + (i[past] - d.repeat_end - 1) % seam
+        return x[:, i], []
     if d.loop_start is not None:
         cycle = _crossfaded_cycle(x, d.loop_start, seam)
     else:
