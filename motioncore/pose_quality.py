@@ -101,8 +101,9 @@ def _nearest_distance(a: np.ndarray, b: np.ndarray, exclude_within: float | None
     return out
 
 
-def _spread_period(x: np.ndarray, fps: float, *, min_lag: int = 4, threshold: float = 0.2) -> float:
-    """The cycle spread's period (frames), read as GUIDE's yardstick reads it:
+def _cycle_period(x: np.ndarray, fps: float, *, min_lag: int = 4, threshold: float = 0.2) -> float:
+    """One coordinate's period (frames) for the cycle spread and the envelope
+    window, read as GUIDE's yardstick reads it:
     YIN's first dip of ``d'`` below ``threshold``, else its lowest ``d'`` over
     lags ``min_lag`` … min(n/2, 2.5 s), however shallow, refined by a parabola
     through ``d'`` (at most half a lag). Unlike :func:`_yin` it never answers "no period": a clip
@@ -130,7 +131,7 @@ def cycle_spread(clip: PoseClip) -> float:
     heading-frame coordinate that moves most.
     """
     flat = clip.local.reshape(clip.n_frames, -1)
-    period = _spread_period(flat[:, int(np.argmax(flat.std(0)))], clip.fps)
+    period = _cycle_period(flat[:, int(np.argmax(flat.std(0)))], clip.fps)
     if not math.isfinite(period) or clip.n_frames < 2 * period:
         return 1.0
     best = _nearest_distance(flat, flat, exclude_within=0.5 * period)
@@ -181,6 +182,24 @@ def turn_rate(clip: PoseClip) -> float:
         return float("nan")
     smooth = np.convolve(yaw, np.ones(k) / k, mode="valid")
     return float(np.degrees(np.abs(np.diff(smooth)).mean() * clip.fps))
+
+
+def envelope_errors(x: np.ndarray, y: np.ndarray, fps: float) -> np.ndarray:
+    """:func:`motioncore.quality.envelope_error` of each row of ``y`` against
+    ``x`` [shape=(n_coords, n_frames)], as GUIDE's yardstick reads it: the
+    window is the coordinate's :func:`_cycle_period` (its lowest YIN dip
+    however shallow, so a clip of two cycles or one that mostly stands still
+    gets one cycle, not the quarter-clip fallback) and the trend a local
+    quadratic over four windows. Unlike the yardstick, only times whose
+    windows lie wholly inside both clips are compared: its zero-padded edges
+    read a half-empty window as lost amplitude where the two clips' edges do
+    not line up at ``s·t``."""
+    out = np.full(x.shape[0], np.nan)
+    for row, (a, b) in enumerate(zip(x, y)):
+        period = _cycle_period(a, fps)
+        out[row] = q.envelope_error(a, b, window_frames=period if math.isfinite(period) else None,
+                                    trend="quadratic")[0]
+    return out
 
 
 def _coordinate_tracks(x: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
@@ -244,7 +263,7 @@ def pose_figures(x: PoseClip, y: PoseClip, factor: float, *, loop: bool = False,
         # segment's mean).
         "spectral_dist": q.spectral_distance(scipy.signal.detrend(sx, axis=-1),
                                              scipy.signal.detrend(sy, axis=-1)),
-        "envelope_err": np.array([q.envelope_error(a, b)[0] for a, b in zip(sx, sy)]),
+        "envelope_err": envelope_errors(sx, sy, x.fps),
     }
     if not loop:
         period, _ = _yin(sx[0], x.fps)

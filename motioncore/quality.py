@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.fft
+import scipy.signal
 from scipy.ndimage import uniform_filter1d
 
 from ._checks import as_frames
@@ -520,20 +521,32 @@ def spectral_figures(
 # ---------------------------------------------------------------------------
 # envelope
 # ---------------------------------------------------------------------------
-def _sliding_rms(a: np.ndarray, window: int) -> np.ndarray:
-    """RMS about the sliding mean over ``window`` frames (a sliding standard deviation)."""
-    mean = uniform_filter1d(a, window, axis=-1, mode="nearest")
-    power = uniform_filter1d((a - mean) ** 2, window, axis=-1, mode="nearest")
+def _sliding_rms(a: np.ndarray, window: int, trend: str) -> np.ndarray:
+    """RMS over ``window`` frames of each row about its slow trend: the sliding
+    mean over the same window (``trend="mean"``: a sliding standard deviation),
+    or a local quadratic over ``4·window + 1`` frames (``trend="quadratic"``,
+    a Savitzky–Golay fit; the row's mean when it is shorter than that)."""
+    if trend == "mean":
+        residual = a - uniform_filter1d(a, window, axis=-1, mode="nearest")
+    elif a.shape[-1] > 4 * window + 2:
+        residual = a - scipy.signal.savgol_filter(a, 4 * window + 1, 2, axis=-1)
+    else:
+        residual = a - a.mean(axis=-1, keepdims=True)
+    power = uniform_filter1d(residual**2, window, axis=-1, mode="nearest")
     return np.sqrt(np.maximum(power, 0.0))
 
 
-def envelope_error(x: object, y: object, *, window_frames: float | None = None) -> np.ndarray:
+def envelope_error(x: object, y: object, *, window_frames: float | None = None,
+                   trend: str = "mean") -> np.ndarray:
     """Relative RMS difference of the sliding-RMS envelopes, ``y`` at ``s·t`` against ``x`` at ``t``.
 
-    The envelope is the RMS about the sliding mean over ``window_frames``
-    (default: the YIN period of each ``x`` channel, else a quarter of the clip),
-    the same window for ``y`` (a good retime keeps the period, so one cycle is
-    the same number of frames in both). Only times where both windows lie
+    The envelope is the RMS over ``window_frames`` (default: the YIN period
+    of each ``x`` channel, else a quarter of the clip) about the channel's slow
+    trend: the sliding mean over the same window (``trend="mean"``), or a
+    local quadratic over four windows (``trend="quadratic"``, the reading of
+    GUIDE's yardstick, which the pose-space figures use). The same window
+    serves ``y`` (a good retime keeps the period, so one cycle is the same
+    number of frames in both). Only times where both windows lie
     inside their clips are compared. ``s = n_frames(y) / n_frames(x)``.
     Returns ``rms(env_y(s·t) − env_x(t)) / rms(env_x)`` per channel; NaN for a
     flat channel.
@@ -544,6 +557,8 @@ def envelope_error(x: object, y: object, *, window_frames: float | None = None) 
     to fit, or edge frames filled in, would compare part of a cycle or
     padding, not amplitude.)
     """
+    if trend not in ("mean", "quadratic"):
+        raise ParameterError(f"trend must be 'mean' or 'quadratic', not {trend!r}", parameter="trend")
     x2, y2 = _pair(x, y)
     n_x, n_y = x2.shape[-1], y2.shape[-1]
     s = n_y / n_x
@@ -561,12 +576,15 @@ def envelope_error(x: object, y: object, *, window_frames: float | None = None) 
         out[short] = _ratio(np.abs(rms_y - rms_x), rms_x, np.abs(x2[short]).max(axis=-1))
     for w in np.unique(width[~short]):
         rows = np.flatnonzero((width == w) & ~short)
-        ex = _sliding_rms(x2[rows], w)
-        ey = _sliding_rms(y2[rows], w)
+        ex = _sliding_rms(x2[rows], w, trend)
+        ey = _sliding_rms(y2[rows], w, trend)
         half = w / 2.0
         t = np.arange(n_x, dtype=np.float64)
         # Two whole windows in each clip leave at least two such times.
         keep = (t >= half) & (t <= n_x - 1 - half) & (s * t >= half) & (s * t <= n_y - 1 - half)
+        if trend == "quadratic" and n_x > 3 * w:
+            # The quadratic is fitted from one side within a window of the ends.
+            keep &= (t >= w) & (t < n_x - w)
         tk = t[keep]
         ey_at = np.stack([np.interp(s * tk, np.arange(n_y), r) for r in ey])
         ex_at = ex[:, keep]
