@@ -476,7 +476,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="channel section: ours, resample and tile only; pose section: four clips")
     parser.add_argument("--section", choices=("channel", "pose", "all"), default="all")
     parser.add_argument("--yardstick", action="store_true",
-                        help="pose section: check some cells against ../shared/yardstick/posemetrics.py")
+                        help="pose section: check every cell of --yardstick-methods against "
+                             "../shared/yardstick/posemetrics.py and print the worst disagreement per figure")
+    parser.add_argument("--yardstick-methods", nargs="+", default=("auto",),
+                        help="pose section: the methods whose cells --yardstick checks (default: auto)")
     parser.add_argument("--clips", nargs="+", default=(),
                         help="pose section: only clips whose name contains one of these")
     parser.add_argument("--methods", nargs="+", default=(),
@@ -488,7 +491,8 @@ def main(argv: list[str] | None = None) -> int:
         from retime_quality_pose import run_pose_section
 
         run_pose_section(args.corpus, quick=args.quick, yardstick=args.yardstick,
-                         clips=args.clips, methods=args.methods)
+                         clips=args.clips, methods=args.methods,
+                         yardstick_methods=args.yardstick_methods)
         if args.section == "pose":
             print(f"total {time.perf_counter() - start:.0f} s")
             return 0

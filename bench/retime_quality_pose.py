@@ -159,44 +159,97 @@ def bars(cells: list[dict]) -> list[tuple[str, str, str, bool]]:
     return out
 
 
-def yardstick_check(motion: Motion, y: np.ndarray, factor: float, loop: bool, ours: dict) -> None:
-    """Run the yardstick on this cell (written as BVH) and print both figures."""
+# Figures near 0 are compared against their bar's scale, not their own size
+# (0.002 against 0.003 is 50% apart and means nothing at a bar of 0.01).
+AGREEMENT_FLOOR = {"spec_med": 0.01, "over_p90": 0.02, "ptrack": 0.01, "env_med": 0.05, "nov_med": 0.05,
+                   "nov_p99": 0.05}
+# Where ours differs from the yardstick by design (see the header printed with the table).
+BY_DESIGN = {
+    "jump_p90": "loops: ours is ÷ the loop pace (compared here on the raw figure, ours × pace)",
+    "accel_p90": "loops: ours is ÷ pace² (compared here on the raw figure, ours × pace²)",
+    "env_med": "a clip of under 3 cycles: the yardstick reads its zero-padded edges; under 2, ours compares one RMS",
+    "ptrack": "a cycle longer than 1.25 s: the yardstick takes the last lag it searches; ours says n/a",
+}
+
+
+def yardstick_figures(motion: Motion, y: np.ndarray, loop: bool) -> dict[str, float] | str:
+    """The yardstick's figures of this cell (written as BVH, run as a user runs
+    it), keyed as :func:`cell_summary`'s; an error text if it failed."""
     with tempfile.TemporaryDirectory() as tmp:
         write_bvh(motion, f"{tmp}/in.bvh", precision=None)
         write_bvh(motion.with_data(y), f"{tmp}/out.bvh", precision=None)
         args = [sys.executable, str(YARDSTICK), f"{tmp}/in.bvh", f"{tmp}/out.bvh"] + (["--loop"] if loop else [])
         done = subprocess.run(args, capture_output=True, text=True, cwd=str(YARDSTICK.parent))
     if done.returncode != 0:
-        print(f"      yardstick failed: {done.stderr.strip()[-200:]}")
-        return
+        return done.stderr.strip()[-200:]
     ys = json.loads(done.stdout)
 
-    def stat(key, q):
+    def stat(key, q=0):
         v = ys.get(key)
         if isinstance(v, dict):
             return float(v["median" if q == 50 else f"p{q}"])
         return float("nan") if v is None else float(v)
 
-    pairs = [("nov_med", stat("novelty_rel", 50)), ("nov_p99", stat("novelty_rel", 99)),
-             ("slide", stat("foot_slide_ratio", 0)), ("speed", stat("root_speed_ratio", 0)),
-             ("turn", stat("turn_rate_ratio", 0)), ("jump_p90", stat("jump_ratio", 90)),
-             ("accel_p90", stat("accel_ratio", 90)), ("over_p90", stat("overshoot", 90)),
-             ("spec_med", stat("spectral_dist", 50)), ("env_med", stat("envelope_err", 50)),
-             ("ptrack", stat("ptrack_skel", 0)), ("seam", stat("seam_ratio", 0)),
-             ("loop_pace", stat("loop_pace", 0))]
-    line = []
-    for key, theirs in pairs:
-        mine = ours[key]
-        if not (math.isfinite(mine) or math.isfinite(theirs)):
+    return {"nov_med": stat("novelty_rel", 50), "nov_p99": stat("novelty_rel", 99),
+            "slide": stat("foot_slide_ratio"), "speed": stat("root_speed_ratio"),
+            "turn": stat("turn_rate_ratio"), "jump_p90": stat("jump_ratio", 90),
+            "accel_p90": stat("accel_ratio", 90), "over_p90": stat("overshoot", 90),
+            "spec_med": stat("spectral_dist", 50), "env_med": stat("envelope_err", 50),
+            "ptrack": stat("ptrack_skel"), "seam": stat("seam_ratio"), "loop_pace": stat("loop_pace")}
+
+
+def comparable(ours: dict[str, float], pace: float, loop: bool) -> dict[str, float]:
+    """Our cell figures as the yardstick states them: a loop's jump and
+    acceleration ratios without our pace adjustment."""
+    out = dict(ours)
+    if loop:
+        out["jump_p90"] = ours["jump_p90"] * pace
+        out["accel_p90"] = ours["accel_p90"] * pace**2
+    return out
+
+
+def disagreement(key: str, mine: float, theirs: float) -> float:
+    """|ours − yardstick| over the yardstick's figure (at least the figure's floor); NaN
+    where either is undefined."""
+    if not (math.isfinite(mine) and math.isfinite(theirs)):
+        return float("nan")
+    return abs(mine - theirs) / max(abs(theirs), AGREEMENT_FLOOR.get(key, 1e-9))
+
+
+def yardstick_line(mine: dict[str, float], theirs: dict[str, float]) -> str:
+    parts = []
+    for key, _ in COLUMNS:
+        a, b = mine[key], theirs[key]
+        if not (math.isfinite(a) or math.isfinite(b)):
             continue
-        rel = abs(mine / theirs - 1) if math.isfinite(mine) and math.isfinite(theirs) and theirs != 0 else float("nan")
-        line.append(f"{key} {_f(mine, 0).strip()}|{_f(theirs, 0).strip()}"
-                    + (f" ({100 * rel:.0f}%)" if math.isfinite(rel) and rel > 0.03 else ""))
-    print("      ours|yardstick: " + ", ".join(line))
+        d = disagreement(key, a, b)
+        parts.append(f"{key} {_f(a, 0).strip()}|{_f(b, 0).strip()}"
+                     + (f" ({100 * d:.0f}%)" if math.isfinite(d) and d > 0.03 else ""))
+    return "      ours|yardstick: " + ", ".join(parts)
+
+
+def print_agreement(checks: list[tuple[str, dict[str, float], dict[str, float]]]) -> None:
+    """Per figure, the worst disagreement over the checked cells, and where."""
+    print(f"\n== ours against ../shared/yardstick/posemetrics.py: {len(checks)} cells ==")
+    print("  per figure: worst |ours − yardstick| / max(|yardstick|, floor), its cell and both figures; "
+          "cells where either is undefined (—) are not compared")
+    for key, title in COLUMNS:
+        rows = [(disagreement(key, m[key], t[key]), cell, m[key], t[key]) for cell, m, t in checks]
+        undefined = sum(1 for r in rows if not math.isfinite(r[0]))
+        rows = [r for r in rows if math.isfinite(r[0])]
+        if not rows:
+            print(f"    {title:8s} no cell where both are defined")
+            continue
+        d, cell, a, b = max(rows, key=lambda r: r[0])
+        within = sum(1 for r in rows if r[0] <= 0.03)
+        print(f"    {title:8s} worst {100 * d:5.1f}% at {cell:44s} ours {_f(a)} yardstick {_f(b)}; "
+              f"{within}/{len(rows)} cells within 3%" + (f", {undefined} not compared" if undefined else "")
+              + (f"  [by design: {BY_DESIGN[key]}]" if key in BY_DESIGN and d > 0.03 else ""))
 
 
 def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = False,
-                     clips: Sequence[str] = (), methods: Sequence[str] = ()) -> None:
+                     clips: Sequence[str] = (), methods: Sequence[str] = (),
+                     yardstick_methods: Sequence[str] = ("auto",)) -> None:
     if not (corpus / "MANIFEST.tsv").is_file():
         print(f"pose section: corpus not found at {corpus}; skipped")
         return
@@ -208,7 +261,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     cells: dict[str, list[dict]] = {m: [] for m in methods}
     skipped: dict[str, list[str]] = {}
     seconds: dict[str, float] = {m: 0.0 for m in methods}
-    checked = 0
+    checks: list[tuple[str, dict[str, float], dict[str, float]]] = []
     print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
     print("  cell figures: novelty (relative to the input's cycle spread) median/p99, foot slide, root "
           "speed, turn rate ratios; p90 over the 24 most-moving heading-frame coordinates of jump, accel "
@@ -243,10 +296,14 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                                      "envelope": np.asarray(fig["envelope_err"])})
                     print(f"  {m:16s} {factor:4.1f} {'loop' if loop else 'open':4s} "
                           + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS))
-                    if yardstick and m == "lct" and factor == 2.0:
-                        # One open and one loop cell per clip.
-                        yardstick_check(motion, y, factor, loop, summary)
-                        checked += 1
+                    if yardstick and m in yardstick_methods:
+                        theirs = yardstick_figures(motion, y, loop)
+                        if isinstance(theirs, str):
+                            print(f"      yardstick failed: {theirs}")
+                            continue
+                        mine = comparable(summary, float(fig["pace"]), loop)
+                        print(yardstick_line(mine, theirs))
+                        checks.append((f"{m} {name} ×{factor}{' loop' if loop else ''}", mine, theirs))
     print("\n== issue 12 \"Done when\" bars, pose space, every cell ==")
     for m in methods:
         if not cells[m]:
@@ -259,6 +316,5 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         for m, items in skipped.items():
             print(f"    {m}: {len(items)}: " + "; ".join(i[:110] for i in items[:4]))
     if yardstick:
-        print(f"  yardstick: {checked} cells checked (lct ×2, open and loop, per clip); a (n%) marks a "
-              "figure more than 3% apart")
+        print_agreement(checks)
     print("  seconds per method: " + ", ".join(f"{m} {s:.1f}" for m, s in seconds.items()))

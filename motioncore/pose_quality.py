@@ -41,6 +41,8 @@ TRACK_APERIODICITY = 0.3
 FOOT_LOW_SHARE = 0.15
 # Turn rate is not scored where the input turns slower than this (degrees per second).
 MIN_TURN_DEG_S = 5.0
+# Welch segments are zero-padded to this many points (GUIDE's yardstick: a finer grid).
+SPECTRUM_NFFT = 1024
 # Novelty is computed on at most this many output frames (an even subsample).
 NOVELTY_FRAMES = 1500
 
@@ -262,7 +264,7 @@ def pose_figures(x: PoseClip, y: PoseClip, factor: float, *, loop: bool = False,
         # short clip is one Welch segment, where a slope is not removed by the
         # segment's mean).
         "spectral_dist": q.spectral_distance(scipy.signal.detrend(sx, axis=-1),
-                                             scipy.signal.detrend(sy, axis=-1)),
+                                             scipy.signal.detrend(sy, axis=-1), nfft=SPECTRUM_NFFT),
         "envelope_err": envelope_errors(sx, sy, x.fps),
     }
     if not loop:

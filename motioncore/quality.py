@@ -388,7 +388,7 @@ _WELCH_BATCH = 1 << 15
 
 
 def _welch(x2: np.ndarray, seg: int, max_segments: int | None = None,
-           period_frames: int | None = None) -> np.ndarray:
+           period_frames: int | None = None, nfft: int | None = None) -> np.ndarray:
     """:func:`welch_power` of a checked float64 (n_channels, n_frames ≥ seg) array."""
     starts = _segment_starts(x2.shape[-1], seg, max_segments)
     counts = None
@@ -396,15 +396,16 @@ def _welch(x2: np.ndarray, seg: int, max_segments: int | None = None,
         _, first, counts = np.unique(starts % int(period_frames), return_index=True,
                                           return_counts=True)
         starts = starts[first]
-    window, density = _welch_weights(seg)
+    n_fft = seg if nfft is None else max(seg, int(nfft))
+    window, density = _welch_weights(seg, n_fft)
     view = np.lib.stride_tricks.sliding_window_view(x2, seg, axis=-1)
-    out = np.empty((x2.shape[0], seg // 2 + 1))
+    out = np.empty((x2.shape[0], n_fft // 2 + 1))
     chunk = max(1, _WELCH_BATCH // (starts.size * seg))
     for lo in range(0, x2.shape[0], chunk):
         segs = view[lo : lo + chunk, starts]  # a copy: (c, n_segments, seg)
         segs -= segs.mean(axis=-1, keepdims=True)
         segs *= window
-        spec = scipy.fft.rfft(segs, axis=-1)
+        spec = scipy.fft.rfft(segs, n=n_fft, axis=-1)
         power = spec.real**2 + spec.imag**2
         mean = power.mean(axis=1) if counts is None else np.average(power, axis=1, weights=counts)
         out[lo : lo + chunk] = mean * density
@@ -420,13 +421,13 @@ def _segment_starts(n: int, seg: int, max_segments: int | None) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def _welch_weights(seg: int) -> tuple[np.ndarray, np.ndarray]:
+def _welch_weights(seg: int, n_fft: int) -> tuple[np.ndarray, np.ndarray]:
     """The periodic Hann window of ``seg`` samples and the one-sided density
-    scale per frequency bin (``1 / Σ window²``, doubled except at 0 and at
-    Nyquist), both read-only."""
+    scale per bin of an ``n_fft``-point transform (``1 / Σ window²``, doubled
+    except at 0 and at Nyquist), both read-only."""
     window = _hann_periodic(seg)
-    density = np.full(seg // 2 + 1, 1.0 / np.sum(window**2))
-    if seg % 2:
+    density = np.full(n_fft // 2 + 1, 1.0 / np.sum(window**2))
+    if n_fft % 2:
         density[1:] *= 2.0
     else:
         density[1:-1] *= 2.0
@@ -436,7 +437,8 @@ def _welch_weights(seg: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _welch_pair(
-    x2: np.ndarray, y2: np.ndarray, nperseg: int | None, max_segments: int | None = None
+    x2: np.ndarray, y2: np.ndarray, nperseg: int | None, max_segments: int | None = None,
+    nfft: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     n = min(x2.shape[-1], y2.shape[-1])
     seg = min(n, 256) if nperseg is None else min(int(nperseg), n)
@@ -444,7 +446,7 @@ def _welch_pair(
         raise ParameterError(f"clips too short for a spectrum: {n} frames", parameter="x")
     # One segment length for both, so both spectra sit on the same frequency grid
     # (cycles per frame) whatever the clip lengths.
-    return _welch(x2, seg, max_segments), _welch(y2, seg, max_segments)
+    return _welch(x2, seg, max_segments, nfft=nfft), _welch(y2, seg, max_segments, nfft=nfft)
 
 
 def _moving(x2: np.ndarray) -> np.ndarray:
@@ -476,7 +478,8 @@ def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
 
 
 def spectral_distance(
-    x: object, y: object, *, nperseg: int | None = None, max_segments: int | None = None
+    x: object, y: object, *, nperseg: int | None = None, max_segments: int | None = None,
+    nfft: int | None = None,
 ) -> np.ndarray:
     """1 − cosine similarity of the Welch amplitude spectra of ``x`` and ``y``, per channel.
 
@@ -485,9 +488,11 @@ def spectral_distance(
     length)``; amplitude is the square root of the power spectral density.
     0 means the same spectral shape; resampling by 2 moves every peak an
     octave down and gives a large distance. NaN for a flat channel.
+    ``nfft`` zero-pads each segment to that many points (a finer frequency
+    grid of the same spectrum; GUIDE's yardstick uses 1024); default ``nperseg``.
     """
     x2, y2 = _pair(x, y)
-    px, py = _welch_pair(x2, y2, nperseg, max_segments)
+    px, py = _welch_pair(x2, y2, nperseg, max_segments, nfft)
     return _distance_from_power(px, py, _moving(x2))
 
 

@@ -68,3 +68,37 @@ def test_the_cycle_spread_reads_as_the_yardsticks(name: str) -> None:
     theirs = pm.cycle_spread(pm.local_positions(skel, pm.fk(skel, skel["data"])), skel["fps"])
     assert cycle_spread(pose_clip(motion)) == pytest.approx(theirs, rel=1e-6)
     assert theirs > 1.5
+
+
+def _yardstick():
+    if not (YARDSTICK / "posemetrics.py").is_file():
+        pytest.skip(f"no yardstick at {YARDSTICK}")
+    sys.path.insert(0, str(YARDSTICK))
+    try:
+        import posemetrics as pm
+    finally:
+        sys.path.remove(str(YARDSTICK))
+    return pm
+
+
+def test_the_envelope_and_spectral_figures_read_as_the_yardsticks() -> None:
+    """On a clip of over three cycles, each coordinate's envelope error and
+    spectral distance equal the yardstick's (its window: the coordinate's
+    lowest YIN dip; trend: a local quadratic over four windows; Welch
+    zero-padded to 1024). The old reading gave 0.057 against 0.051 here."""
+    pm = _yardstick()
+    motion = read_corpus_motion("cmu_12_01_walk")
+    motion = motion.with_data(motion.data[:, 1:])  # frame 0 is CMU's T-pose
+    n = motion.n_frames
+    t = np.linspace(0, n - 1, 2 * n)
+    y = np.stack([np.interp(t, np.arange(n), row) for row in motion.data])
+    x = pose_clip(motion)
+    ours = pose_figures(x, pose_clip(motion, y), 2.0, with_novelty=False)
+    skel = pm.read_skeleton(str(CORPUS / "cmu_12_01_walk.bvh"))
+    lx = x.local.reshape(n, -1)
+    keep = np.argsort(-lx.std(0))[:24]
+    ly = pose_clip(motion, y).local.reshape(2 * n, -1)
+    mm = sys.modules["motionmetrics"]
+    for k, (a, b) in enumerate(zip(lx[:, keep].T, ly[:, keep].T)):
+        assert ours["envelope_err"][k] == pytest.approx(mm.envelope_error(a, b, fps=skel["fps"]), rel=1e-6)
+        assert ours["spectral_dist"][k] == pytest.approx(mm.spectral_distance(a, b, skel["fps"]), rel=1e-6, abs=1e-9)

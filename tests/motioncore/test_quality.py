@@ -93,15 +93,46 @@ def test_spectral_distance_and_npss_separate_same_from_shifted_spectra() -> None
     assert q.npss(x, y_octave) > 10 * q.npss(x, y_same)
 
 
-def test_envelope_error_sees_a_decay_that_is_lost() -> None:
+@pytest.mark.parametrize("trend", ["mean", "quadratic"])
+def test_envelope_error_sees_a_decay_that_is_lost(trend: str) -> None:
     n, period = 800, 40.0
     t = np.arange(n)
     x = np.exp(-t / 300) * np.sin(2 * np.pi * t / period)
     t2 = np.arange(2 * n)
     stretched = np.exp(-t2 / 600) * np.sin(2 * np.pi * t2 / period)  # decays half as fast
     tiled = np.concatenate([x, x])  # decays, then starts over
-    assert q.envelope_error(x, stretched, window_frames=period)[0] < 0.05
-    assert q.envelope_error(x, tiled, window_frames=period)[0] > 0.3
+    assert q.envelope_error(x, stretched, window_frames=period, trend=trend)[0] < 0.05
+    assert q.envelope_error(x, tiled, window_frames=period, trend=trend)[0] > 0.3
+
+
+def test_envelope_error_about_a_quadratic_trend_ignores_a_slow_curve() -> None:
+    """A cycle riding on a slow bend: four windows of local quadratic take the
+    bend out, so a retime that keeps the cycle and stretches the bend scores
+    about 0, and one that halves the cycle's amplitude scores about 0.5."""
+    n, period = 900, 30.0
+    t, t2 = np.arange(n), np.arange(2 * n)
+    x = np.sin(2 * np.pi * t / period) + 8.0 * (t / n) ** 2
+    y = np.sin(2 * np.pi * t2 / period) + 8.0 * (t2 / (2 * n)) ** 2
+    assert q.envelope_error(x, y, window_frames=period, trend="quadratic")[0] < 0.02
+    quieter = 0.5 * np.sin(2 * np.pi * t2 / period) + 8.0 * (t2 / (2 * n)) ** 2
+    assert q.envelope_error(x, quieter, window_frames=period, trend="quadratic")[0] == pytest.approx(0.5, abs=0.03)
+    with pytest.raises(ParameterError, match="trend"):
+        q.envelope_error(x, y, trend="linear")
+
+
+def test_spectral_distance_on_a_zero_padded_grid_is_scipys() -> None:
+    import scipy.signal
+
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((2, 300)).cumsum(axis=1)
+    y = rng.standard_normal((2, 500)).cumsum(axis=1)
+    for nfft in (None, 1024):
+        _, px = scipy.signal.welch(x, nperseg=256, nfft=nfft, axis=-1)
+        _, py = scipy.signal.welch(y, nperseg=256, nfft=nfft, axis=-1)
+        ax, ay = np.sqrt(px), np.sqrt(py)
+        ref = 1 - (ax * ay).sum(-1) / (np.linalg.norm(ax, axis=-1) * np.linalg.norm(ay, axis=-1))
+        np.testing.assert_allclose(q.spectral_distance(x, y, nfft=nfft), ref, rtol=1e-9, atol=1e-12)
+    assert not np.allclose(q.spectral_distance(x, y), q.spectral_distance(x, y, nfft=1024))
 
 
 def test_phase_lag_and_coupling_change() -> None:
