@@ -78,13 +78,6 @@ def _steps(local: np.ndarray, circular: bool = False) -> np.ndarray:
     return np.sqrt((d**2).sum(-1).mean(-1))
 
 
-def _yin(x: np.ndarray, fps: float) -> tuple[float, float]:
-    """(period_frames, aperiodicity) of one coordinate, lags up to half the clip and 2.5 s."""
-    est = q.yin_period(x, max_period=min(len(x) / 2.0, 2.5 * fps), threshold=0.2,
-                       max_aperiodicity=1.0)
-    return float(est.period_frames[0]), float(est.aperiodicity[0])
-
-
 def _nearest_distance(a: np.ndarray, b: np.ndarray, exclude_within: float | None = None
                       ) -> np.ndarray:
     """For each row of ``b``, the RMS-per-point distance to the nearest row of ``a``
@@ -103,26 +96,42 @@ def _nearest_distance(a: np.ndarray, b: np.ndarray, exclude_within: float | None
     return out
 
 
-def _cycle_period(x: np.ndarray, fps: float, *, min_lag: int = 4, threshold: float = 0.2) -> float:
-    """One coordinate's period (frames) for the cycle spread and the envelope
-    window, read as GUIDE's yardstick reads it:
-    YIN's first dip of ``d'`` below ``threshold``, else its lowest ``d'`` over
-    lags ``min_lag`` … min(n/2, 2.5 s), however shallow, refined by a parabola
-    through ``d'`` (at most half a lag). Unlike :func:`_yin` it never answers "no period": a clip
-    that is mostly standing (PFNN Flat09, aperiodicity 1.35) still gets the lag
-    its poses come back closest at, so its spread counts its own repeats."""
+def _yin_rows(x: np.ndarray, max_lag: int, *, min_lag: int = 4, threshold: float = 0.2
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """YIN of each row of ``x`` [shape=(n_rows, n_frames)], read as GUIDE's
+    yardstick reads it: each row's line removed; the first dip of ``d'`` below
+    ``threshold`` over lags ``min_lag`` … ``max_lag − 1``, else the lowest
+    ``d'`` there, however shallow; a parabola through ``d'`` (at most half a
+    lag). Returns (period_frames, aperiodicity = ``d'`` at the lag, the
+    integer lag), NaN for a flat row."""
+    _, dn = q._yin_difference(scipy.signal.detrend(x, axis=-1), max_lag)
+    lags = np.arange(min_lag, max_lag)
+    at = dn[:, lags]
+    dips = (at < threshold) & (at <= dn[:, lags - 1]) & (at <= dn[:, lags + 1])
+    flat = ~np.isfinite(at).all(axis=1)
+    lowest = np.where(np.isfinite(at), at, np.inf).argmin(axis=1)
+    tau = lags[np.where(dips.any(axis=1), dips.argmax(axis=1), lowest)]
+    rows = np.arange(x.shape[0])
+    a, b, c = dn[rows, tau - 1], dn[rows, tau], dn[rows, tau + 1]
+    den = a - 2.0 * b + c
+    shift = np.zeros(x.shape[0])
+    np.divide(0.5 * (a - c), den, out=shift, where=np.abs(den) > 1e-12)
+    period = np.where(flat, np.nan, tau + np.clip(shift, -0.5, 0.5))
+    return period, np.where(flat, np.nan, b), tau
+
+
+def _cycle_period(x: np.ndarray, fps: float) -> float:
+    """One coordinate's period (frames) for the cycle spread, the envelope
+    window and the three-cycle rule: :func:`_yin_rows` over lags up to
+    min(n/2, 2.5 s). It never answers "no period": a clip that is mostly
+    standing (PFNN Flat09, aperiodicity 1.35) still gets the lag its poses
+    come back closest at, so its spread counts its own repeats. NaN only for
+    a clip too short to search (or flat)."""
     n = len(x)
-    max_lag = max(min_lag + 2, min(n // 2, int(2.5 * fps)))
+    max_lag = max(6, min(n // 2, int(2.5 * fps)))
     if n < max_lag + 2:
         return float("nan")
-    _, dn = q._yin_difference(scipy.signal.detrend(x)[None, :], max_lag)
-    dn = dn[0]
-    lags = np.arange(min_lag, max_lag)
-    dips = (dn[lags] < threshold) & (dn[lags] <= dn[lags - 1]) & (dn[lags] <= dn[lags + 1])
-    tau = int(lags[np.argmax(dips)]) if dips.any() else int(lags[np.argmin(dn[lags])])
-    a, b, c = dn[tau - 1], dn[tau], dn[tau + 1]
-    den = a - 2.0 * b + c
-    return tau + float(np.clip(0.5 * (a - c) / den, -0.5, 0.5) if abs(den) > 1e-12 else 0.0)
+    return float(_yin_rows(x[None, :], max_lag)[0][0])
 
 
 def cycle_spread(clip: PoseClip) -> float:
@@ -205,18 +214,21 @@ def envelope_errors(x: np.ndarray, y: np.ndarray, fps: float) -> np.ndarray:
 
 
 def _coordinate_tracks(x: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Windowed YIN of each row of ``x`` [shape=(n_coords, n_frames)]: window
-    centres (frames) and periods [shape=(n_coords, n_windows)], NaN where aperiodic."""
+    """Windowed YIN (:func:`_yin_rows`, lags up to half a window) of each row of
+    ``x`` [shape=(n_coords, n_frames)]: window centres (frames) and periods
+    [shape=(n_coords, n_windows)], NaN where aperiodic (``d'`` ≥ 0.3) or where
+    the lag is the last one searched (the cycle is longer than half a
+    window: the yardstick takes that lag, ours says the window shows no period)."""
     w, h = int(TRACK_WINDOW_S * fps), max(1, int(TRACK_HOP_S * fps))
+    max_lag = max(6, min(w // 2, int(TRACK_WINDOW_S / 2 * fps)))
     centres, periods = [], []
     for a in range(0, max(1, x.shape[1] - w + 1), h):
         seg = x[:, a : a + w]
         if seg.shape[1] < w:
             break
-        est = q.yin_period(seg, min_period=4.0, max_period=min(w / 2.0, TRACK_WINDOW_S * fps / 2),
-                           threshold=0.2, max_aperiodicity=1.0)
+        period, aperiodicity, lag = _yin_rows(seg, max_lag)
         centres.append(a + w / 2.0)
-        periods.append(np.where(est.aperiodicity < TRACK_APERIODICITY, est.period_frames, np.nan))
+        periods.append(np.where((aperiodicity < TRACK_APERIODICITY) & (lag < max_lag - 1), period, np.nan))
     if not centres:
         return np.zeros(0), np.zeros((x.shape[0], 0))
     return np.array(centres), np.stack(periods, axis=1)
@@ -268,7 +280,7 @@ def pose_figures(x: PoseClip, y: PoseClip, factor: float, *, loop: bool = False,
         "envelope_err": envelope_errors(sx, sy, x.fps),
     }
     if not loop:
-        period, _ = _yin(sx[0], x.fps)
+        period = _cycle_period(sx[0], x.fps)
         # YIN cannot see a period in fewer than 3 cycles (GUIDE): the output
         # keeps the cadence, so both hold n / period cycles.
         enough = math.isfinite(period) and min(x.n_frames, y.n_frames) >= 3 * period
