@@ -47,11 +47,14 @@ forward kinematics (``motioncore.pose_quality``): ``auto``, ``lct`` and
 pytsmod ``wsola`` (window one cycle, on the unwrapped channels), all measured
 in pose space; the baselines have no loop mode (their loop cells are left
 out). A table per clip and factor, then the issue's "Done when" bars with our
-figure and PASS/FAIL. ``--yardstick`` also writes some cells as BVH and runs
-``../shared/yardstick/posemetrics.py`` on them, printing both figures.
+figure and PASS/FAIL. ``--yardstick`` also writes every cell of
+``--yardstick-methods`` (default ``auto``) as BVH, runs
+``../shared/yardstick/posemetrics.py`` on it, prints both figures and then the
+worst disagreement per figure (where ours differs by design, and why: the
+header of ``bench/retime_quality_pose.py``).
 
 Run:  .venv/bin/python bench/retime_quality.py  [--quick] [--section channel|pose|all]
-      [--yardstick] [--corpus DIR]
+      [--yardstick [--yardstick-methods auto lct …]] [--clips NAME …] [--methods M …] [--corpus DIR]
 Not run in CI (a few minutes; ``--quick``: four clips, about two minutes; the full pose section about five).
 """
 

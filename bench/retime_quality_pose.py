@@ -6,6 +6,29 @@ pytsmod ``wsola`` (open only: they have no loop mode), each output posed by
 forward kinematics and scored by ``motioncore.pose_quality``. Inputs are the
 files as they are, except two data defects dropped with a note (as the channel
 section does): CMU's leading T-pose frame and the PFNN jog's frozen tail.
+
+``--yardstick`` writes every cell of ``--yardstick-methods`` (default auto) as
+BVH, runs ``../shared/yardstick/posemetrics.py`` on it and prints both figures,
+then per figure the worst disagreement. Ours reads every figure as the
+yardstick does (its YIN: first dip of d' below 0.2, else the lowest dip; the
+envelope's window that lag and its trend a local quadratic over four windows;
+Welch zero-padded to 1024) except, by design:
+
+- loops' jump and acceleration ratios are ÷ the loop pace and ÷ pace² (a loop
+  that plays faster takes larger steps; issue 12's bar is rate-adjusted). The
+  check compares the raw figure (ours × pace), which agrees to the digit.
+- envelope error on a clip of under three windows: the yardstick reads its
+  sliding RMS with zero-padded edges (a half-empty window reads as lost
+  amplitude where the input's edge and the output's do not meet at s·t), ours
+  only where both windows lie inside the clips, and under two windows one RMS
+  per clip (``quality.envelope_error``). The short clips (Xia runs, the in-place
+  walk, Bandai, the CMU 08 walks) differ; the long ones agree to the digit.
+- the period track: a window whose YIN lag is the last one searched (a cycle of
+  1.25 s or more, in 2.5-s windows searched to half a window) shows no period
+  in ours; the yardstick takes that lag in both clips and scores the ratio
+  74.5 / 74.5 as 0 (the CMU walks, the circle walk at 1.25 s, Xia neutral).
+- the period track skips a cell where the input holds under 3 cycles (issue 12);
+  the yardstick scores it.
 """
 
 from __future__ import annotations
@@ -265,8 +288,10 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
     print("  cell figures: novelty (relative to the input's cycle spread) median/p99, foot slide, root "
           "speed, turn rate ratios; p90 over the 24 most-moving heading-frame coordinates of jump, accel "
-          "(loops: ÷ pace, ÷ pace²), overshoot; medians of spectral distance and envelope error; "
-          "skeleton period track (— under 3 cycles); loop step ratio, loop pace")
+          "(loops: ÷ pace, ÷ pace²), overshoot; medians of spectral distance and envelope error (window: "
+          "each coordinate's YIN lag, about a local quadratic over 4 windows); skeleton period track (— under 3 "
+          "cycles; a window whose lag is the last searched, a cycle ≥ 1.25 s, shows none); loop step ratio, "
+          "loop pace")
     header = f"  {'method':16s} {'×':>4s} {'mode':4s} " + " ".join(f"{t:>7s}" for _, t in COLUMNS)
     for name in names:
         motion, notes = _trimmed(read_bvh(corpus / f"{name}.bvh"))

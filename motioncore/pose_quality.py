@@ -15,6 +15,12 @@ in the root's heading frame, where a turning walker's yaw does not wind:
 
 Lengths are in the file's unit, times in frames unless named ``_s``; all
 figures are ratios or relative errors (1 or 0 is the input's own).
+
+Periods are read as GUIDE's yardstick reads them (:func:`_yin_rows`), and the
+figures agree with ``yardstick/posemetrics.py`` except where stated: a period
+track window whose lag is the last one searched shows no period; the envelope
+is compared only where both sliding windows lie inside their clips; loops'
+jump and acceleration ratios are rate-adjusted by the loop pace.
 """
 
 from __future__ import annotations

@@ -102,3 +102,42 @@ def test_the_envelope_and_spectral_figures_read_as_the_yardsticks() -> None:
     for k, (a, b) in enumerate(zip(lx[:, keep].T, ly[:, keep].T)):
         assert ours["envelope_err"][k] == pytest.approx(mm.envelope_error(a, b, fps=skel["fps"]), rel=1e-6)
         assert ours["spectral_dist"][k] == pytest.approx(mm.spectral_distance(a, b, skel["fps"]), rel=1e-6, abs=1e-9)
+
+
+def _paced(n: int, fps: float, factor: float) -> np.ndarray:
+    """Two coordinates of a gait whose period glides 0.4 → 0.55 s over the
+    input's time, laid out ``factor`` times as long at the same cadence."""
+    t = np.arange(int(round(n * factor))) / fps / factor  # input time at each output frame
+    period_s = 0.4 + 0.15 * t / (n / fps)
+    phase = 2 * np.pi * np.cumsum(1.0 / period_s) / fps
+    return np.stack([np.sin(phase) + 0.3 * np.sin(2 * phase + 0.5), np.cos(phase)])
+
+
+def test_the_period_track_follows_a_changing_pace_and_reads_as_the_yardsticks() -> None:
+    from motioncore.pose_quality import period_track_errors
+
+    fps, n = 120.0, 1800
+    x, y = _paced(n, fps, 1.0), _paced(n, fps, 2.0)
+    ours = period_track_errors(x, y, fps, 2.0)
+    assert all(len(e) > 20 and np.median(e) < 0.01 for e in ours)
+    plain = np.stack([np.interp(np.linspace(0, n - 1, 2 * n), np.arange(n), r) for r in x])  # resampled
+    assert all(np.median(e) > 0.9 for e in period_track_errors(x, plain, fps, 2.0))
+    pm = _yardstick()
+    for mine, a, b in zip(ours, x, y):
+        np.testing.assert_allclose(mine, pm.period_track_error(a, b, fps, 2.0), rtol=1e-9, atol=1e-12)
+
+
+def test_a_cycle_beyond_the_windows_lags_shows_no_period() -> None:
+    """A 1.3-s cycle in 2.5-s windows searched to 1.25 s: YIN's lowest lag is
+    the last one in every window, in both clips. That is no period (the
+    yardstick scores it 0, a ratio of two equal search limits)."""
+    from motioncore.pose_quality import period_track_errors
+
+    fps = 120.0
+    t = np.arange(1200) / fps
+    x = np.sin(2 * np.pi * t / 1.3)[None, :]
+    y = np.sin(2 * np.pi * np.arange(2400) / fps / 1.3)[None, :]
+    assert period_track_errors(x, y, fps, 2.0)[0].size == 0
+    pm = _yardstick()
+    theirs = pm.period_track_error(x[0], y[0], fps, 2.0)
+    assert theirs.size > 0 and np.all(theirs == 0)
