@@ -47,7 +47,7 @@ from typing import Sequence
 import numpy as np
 
 from motioncore import Motion, ParameterError, detect_cycles, read_bvh, retime, unwrap_rotations, write_bvh
-from motioncore.pose_quality import PoseClip, pose_clip, pose_figures
+from motioncore.pose_quality import PoseClip, envelope_self_reference, pose_clip, pose_figures
 from motioncore.reparam import resample_linear
 
 FACTORS = (0.5, 2.0, 3.3)
@@ -285,6 +285,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     skipped: dict[str, list[str]] = {}
     seconds: dict[str, float] = {m: 0.0 for m in methods}
     checks: list[tuple[str, dict[str, float], dict[str, float]]] = []
+    references: list[tuple[np.ndarray, np.ndarray]] = []
     print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
     print("  cell figures: novelty (relative to the input's cycle spread) median/p99, foot slide, root "
           "speed, turn rate ratios; p90 over the 24 most-moving heading-frame coordinates of jump, accel "
@@ -298,9 +299,13 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         x: PoseClip = pose_clip(motion)
         a = detect_cycles(motion, track=False, per_channel=False)
         period = a.period_frames
+        half, whole = envelope_self_reference(x, 0.5), envelope_self_reference(x, 1.0)
+        references.append((half, whole))
         print(f"\n  {name}: {motion.n_frames} frames at {motion.fps:.0f} fps, period "
               f"{period:.1f} ({motion.n_frames / period:.1f} cycles, confidence {a.confidence:.2f})"
               + "".join(f"; {n}" for n in notes))
+        print(f"  envelope error of the input against itself ½ / 1 cycle on (no retime): median "
+              f"{_f(_p(half, 50)).strip()} / {_f(_p(whole, 50)).strip()}")
         print(header)
         for factor in FACTORS:
             for loop in (False, True):
@@ -336,6 +341,13 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         print(f"  [{m}] ({len(cells[m])} cells)")
         for bar, text, ours, ok in bars(cells[m]):
             print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'}")
+    if references:
+        half = np.concatenate([h for h, _ in references])
+        whole = np.concatenate([w for _, w in references])
+        print("  reference for the envelope bar, the inputs against themselves (no retime), pooled over clips "
+              f"and coordinates, median / p90: ½ cycle on {_f(_p(half, 50)).strip()} / {_f(_p(half, 90)).strip()}, "
+              f"1 cycle on {_f(_p(whole, 50)).strip()} / {_f(_p(whole, 90)).strip()} (a cadence-keeping retime is "
+              "out of step at s·t by up to ½ cycle stretching, 1 compressing)")
     if skipped:
         print("  skipped cells:")
         for m, items in skipped.items():

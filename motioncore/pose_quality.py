@@ -35,7 +35,7 @@ from . import quality as q
 from .kinematics import Kinematics, find_feet, forward_kinematics, heading, heading_frame_positions, hip_joints
 from .motion import Motion
 
-__all__ = ["PoseClip", "pose_clip", "pose_figures"]
+__all__ = ["PoseClip", "envelope_self_reference", "pose_clip", "pose_figures"]
 
 # The heading-frame coordinates scored per coordinate (GUIDE: the 24 that move most).
 N_COORDINATES = 24
@@ -208,14 +208,35 @@ def envelope_errors(x: np.ndarray, y: np.ndarray, fps: float) -> np.ndarray:
     however shallow, so a clip of two cycles or one that mostly stands still
     gets one cycle, not the quarter-clip fallback) and the trend a local
     quadratic over four windows. Unlike the yardstick, only times whose
-    windows lie wholly inside both clips are compared: its zero-padded edges
+    windows lie wholly inside both clips are compared (its zero-padded edges
     read a half-empty window as lost amplitude where the two clips' edges do
-    not line up at ``s·t``."""
+    not line up at ``s·t``)."""
     out = np.full(x.shape[0], np.nan)
     for row, (a, b) in enumerate(zip(x, y)):
         period = _cycle_period(a, fps)
         out[row] = q.envelope_error(a, b, window_frames=period if math.isfinite(period) else None,
                                     trend="quadratic")[0]
+    return out
+
+
+def envelope_self_reference(clip: PoseClip, cycles: float) -> np.ndarray:
+    """The envelope error of the input's :data:`N_COORDINATES` most-moving
+    heading-frame coordinates against themselves ``cycles`` of a cycle later
+    (each coordinate's :func:`_cycle_period`; factor 1). A retime that keeps
+    the cadence plays whole cycles, so at ``s·t`` it is out of step with the
+    input by up to half a cycle (stretching) or a cycle (compressing drops
+    every other one): on a capture whose cycles differ in amplitude this is
+    what the envelope figure reads with no fault in the output."""
+    flat = clip.local.reshape(clip.n_frames, -1)
+    rows = flat[:, np.argsort(-flat.std(0))[:N_COORDINATES]].T
+    out = np.full(rows.shape[0], np.nan)
+    for k, a in enumerate(rows):
+        period = _cycle_period(a, clip.fps)
+        if not math.isfinite(period):
+            continue
+        shift = max(1, int(round(cycles * period)))
+        if len(a) - shift >= round(period):
+            out[k] = q.envelope_error(a[shift:], a[:-shift], window_frames=period, trend="quadratic")[0]
     return out
 
 

@@ -141,3 +141,13 @@ def test_a_cycle_beyond_the_windows_lags_shows_no_period() -> None:
     pm = _yardstick()
     theirs = pm.period_track_error(x[0], y[0], fps, 2.0)
     assert theirs.size > 0 and np.all(theirs == 0)
+
+
+def test_the_envelope_self_reference_is_zero_for_repeated_cycles_only() -> None:
+    from motioncore.pose_quality import envelope_self_reference
+
+    motion = read_corpus_motion("cmu_12_01_walk")
+    real = motion.with_data(motion.data[:, 1:])  # frame 0 is CMU's T-pose
+    tiled = motion.with_data(np.tile(motion.data[:, 1:155], 4))  # one 154-frame cycle, four times
+    assert np.nanmax(envelope_self_reference(pose_clip(tiled), 1.0)) < 1e-9
+    assert np.nanmedian(envelope_self_reference(pose_clip(real), 1.0)) > 0.03
