@@ -270,6 +270,21 @@ def print_agreement(checks: list[tuple[str, dict[str, float], dict[str, float]]]
               + (f"  [by design: {BY_DESIGN[key]}]" if key in BY_DESIGN and d > 0.03 else ""))
 
 
+def clip_header(name: str, motion: Motion, x: PoseClip, notes: list[str],
+                references: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """Print a clip's line (its cycle, and what its envelope scores against itself
+    ½ and 1 cycle on, appended to ``references``); return its period (frames)."""
+    a = detect_cycles(motion, track=False, per_channel=False)
+    half, whole = envelope_self_reference(x, 0.5), envelope_self_reference(x, 1.0)
+    references.append((half, whole))
+    print(f"\n  {name}: {motion.n_frames} frames at {motion.fps:.0f} fps, period "
+          f"{a.period_frames:.1f} ({motion.n_frames / a.period_frames:.1f} cycles, confidence {a.confidence:.2f})"
+          + "".join(f"; {n}" for n in notes))
+    print(f"  envelope error of the input against itself ½ / 1 cycle on (no retime): median "
+          f"{_f(_p(half, 50)).strip()} / {_f(_p(whole, 50)).strip()}")
+    return a.period_frames
+
+
 def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = False,
                      clips: Sequence[str] = (), methods: Sequence[str] = (),
                      yardstick_methods: Sequence[str] = ("auto",)) -> None:
@@ -297,15 +312,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     for name in names:
         motion, notes = _trimmed(read_bvh(corpus / f"{name}.bvh"))
         x: PoseClip = pose_clip(motion)
-        a = detect_cycles(motion, track=False, per_channel=False)
-        period = a.period_frames
-        half, whole = envelope_self_reference(x, 0.5), envelope_self_reference(x, 1.0)
-        references.append((half, whole))
-        print(f"\n  {name}: {motion.n_frames} frames at {motion.fps:.0f} fps, period "
-              f"{period:.1f} ({motion.n_frames / period:.1f} cycles, confidence {a.confidence:.2f})"
-              + "".join(f"; {n}" for n in notes))
-        print(f"  envelope error of the input against itself ½ / 1 cycle on (no retime): median "
-              f"{_f(_p(half, 50)).strip()} / {_f(_p(whole, 50)).strip()}")
+        period = clip_header(name, motion, x, notes, references)
         print(header)
         for factor in FACTORS:
             for loop in (False, True):
