@@ -47,11 +47,14 @@ forward kinematics (``motioncore.pose_quality``): ``auto``, ``lct`` and
 pytsmod ``wsola`` (window one cycle, on the unwrapped channels), all measured
 in pose space; the baselines have no loop mode (their loop cells are left
 out). A table per clip and factor, then the issue's "Done when" bars with our
-figure and PASS/FAIL. ``--yardstick`` also writes some cells as BVH and runs
-``../shared/yardstick/posemetrics.py`` on them, printing both figures.
+figure and PASS/FAIL. ``--yardstick`` also writes every cell of
+``--yardstick-methods`` (default ``auto``) as BVH, runs
+``../shared/yardstick/posemetrics.py`` on it, prints both figures and then the
+worst disagreement per figure (where ours differs by design, and why: the
+header of ``bench/retime_quality_pose.py``).
 
 Run:  .venv/bin/python bench/retime_quality.py  [--quick] [--section channel|pose|all]
-      [--yardstick] [--corpus DIR]
+      [--yardstick [--yardstick-methods auto lct …]] [--clips NAME …] [--methods M …] [--corpus DIR]
 Not run in CI (a few minutes; ``--quick``: four clips, about two minutes; the full pose section about five).
 """
 
@@ -476,7 +479,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="channel section: ours, resample and tile only; pose section: four clips")
     parser.add_argument("--section", choices=("channel", "pose", "all"), default="all")
     parser.add_argument("--yardstick", action="store_true",
-                        help="pose section: check some cells against ../shared/yardstick/posemetrics.py")
+                        help="pose section: check every cell of --yardstick-methods against "
+                             "../shared/yardstick/posemetrics.py and print the worst disagreement per figure")
+    parser.add_argument("--yardstick-methods", nargs="+", default=("auto",),
+                        help="pose section: the methods whose cells --yardstick checks (default: auto)")
     parser.add_argument("--clips", nargs="+", default=(),
                         help="pose section: only clips whose name contains one of these")
     parser.add_argument("--methods", nargs="+", default=(),
@@ -488,7 +494,8 @@ def main(argv: list[str] | None = None) -> int:
         from retime_quality_pose import run_pose_section
 
         run_pose_section(args.corpus, quick=args.quick, yardstick=args.yardstick,
-                         clips=args.clips, methods=args.methods)
+                         clips=args.clips, methods=args.methods,
+                         yardstick_methods=args.yardstick_methods)
         if args.section == "pose":
             print(f"total {time.perf_counter() - start:.0f} s")
             return 0

@@ -6,6 +6,29 @@ pytsmod ``wsola`` (open only: they have no loop mode), each output posed by
 forward kinematics and scored by ``motioncore.pose_quality``. Inputs are the
 files as they are, except two data defects dropped with a note (as the channel
 section does): CMU's leading T-pose frame and the PFNN jog's frozen tail.
+
+``--yardstick`` writes every cell of ``--yardstick-methods`` (default auto) as
+BVH, runs ``../shared/yardstick/posemetrics.py`` on it and prints both figures,
+then per figure the worst disagreement. Ours reads every figure as the
+yardstick does (its YIN: first dip of d' below 0.2, else the lowest dip; the
+envelope's window that lag and its trend a local quadratic over four windows;
+Welch zero-padded to 1024) except, by design:
+
+- loops' jump and acceleration ratios are ÷ the loop pace and ÷ pace² (a loop
+  that plays faster takes larger steps; issue 12's bar is rate-adjusted). The
+  check compares the raw figure (ours × pace), which agrees to the digit.
+- envelope error on a clip of under three windows: the yardstick reads its
+  sliding RMS with zero-padded edges (a half-empty window reads as lost
+  amplitude where the input's edge and the output's do not meet at s·t), ours
+  only where both windows lie inside the clips, and under two windows one RMS
+  per clip (``quality.envelope_error``). The short clips (Xia runs, the in-place
+  walk, Bandai, the CMU 08 walks) differ; the long ones agree to the digit.
+- the period track: a window whose YIN lag is the last one searched (a cycle of
+  1.25 s or more, in 2.5-s windows searched to half a window) shows no period
+  in ours; the yardstick takes that lag in both clips and scores the ratio
+  74.5 / 74.5 as 0 (the CMU walks, the circle walk at 1.25 s, Xia neutral).
+- the period track skips a cell where the input holds under 3 cycles (issue 12);
+  the yardstick scores it.
 """
 
 from __future__ import annotations
@@ -24,7 +47,7 @@ from typing import Sequence
 import numpy as np
 
 from motioncore import Motion, ParameterError, detect_cycles, read_bvh, retime, unwrap_rotations, write_bvh
-from motioncore.pose_quality import PoseClip, pose_clip, pose_figures
+from motioncore.pose_quality import PoseClip, envelope_self_reference, pose_clip, pose_figures
 from motioncore.reparam import resample_linear
 
 FACTORS = (0.5, 2.0, 3.3)
@@ -159,44 +182,112 @@ def bars(cells: list[dict]) -> list[tuple[str, str, str, bool]]:
     return out
 
 
-def yardstick_check(motion: Motion, y: np.ndarray, factor: float, loop: bool, ours: dict) -> None:
-    """Run the yardstick on this cell (written as BVH) and print both figures."""
+# Figures near 0 are compared against their bar's scale, not their own size
+# (0.002 against 0.003 is 50% apart and means nothing at a bar of 0.01).
+AGREEMENT_FLOOR = {"spec_med": 0.01, "over_p90": 0.02, "ptrack": 0.01, "env_med": 0.05, "nov_med": 0.05,
+                   "nov_p99": 0.05}
+# Where ours differs from the yardstick by design (see the header printed with the table).
+BY_DESIGN = {
+    "jump_p90": "loops: ours is ÷ the loop pace (compared here on the raw figure, ours × pace)",
+    "accel_p90": "loops: ours is ÷ pace² (compared here on the raw figure, ours × pace²)",
+    "env_med": "a clip of under 3 cycles: the yardstick reads its zero-padded edges; under 2, ours compares one RMS",
+    "ptrack": "a cycle longer than 1.25 s: the yardstick takes the last lag it searches; ours says n/a",
+}
+
+
+def yardstick_figures(motion: Motion, y: np.ndarray, loop: bool) -> dict[str, float] | str:
+    """The yardstick's figures of this cell (written as BVH, run as a user runs
+    it), keyed as :func:`cell_summary`'s; an error text if it failed."""
     with tempfile.TemporaryDirectory() as tmp:
         write_bvh(motion, f"{tmp}/in.bvh", precision=None)
         write_bvh(motion.with_data(y), f"{tmp}/out.bvh", precision=None)
         args = [sys.executable, str(YARDSTICK), f"{tmp}/in.bvh", f"{tmp}/out.bvh"] + (["--loop"] if loop else [])
         done = subprocess.run(args, capture_output=True, text=True, cwd=str(YARDSTICK.parent))
     if done.returncode != 0:
-        print(f"      yardstick failed: {done.stderr.strip()[-200:]}")
-        return
+        return done.stderr.strip()[-200:]
     ys = json.loads(done.stdout)
 
-    def stat(key, q):
+    def stat(key, q=0):
         v = ys.get(key)
         if isinstance(v, dict):
             return float(v["median" if q == 50 else f"p{q}"])
         return float("nan") if v is None else float(v)
 
-    pairs = [("nov_med", stat("novelty_rel", 50)), ("nov_p99", stat("novelty_rel", 99)),
-             ("slide", stat("foot_slide_ratio", 0)), ("speed", stat("root_speed_ratio", 0)),
-             ("turn", stat("turn_rate_ratio", 0)), ("jump_p90", stat("jump_ratio", 90)),
-             ("accel_p90", stat("accel_ratio", 90)), ("over_p90", stat("overshoot", 90)),
-             ("spec_med", stat("spectral_dist", 50)), ("env_med", stat("envelope_err", 50)),
-             ("ptrack", stat("ptrack_skel", 0)), ("seam", stat("seam_ratio", 0)),
-             ("loop_pace", stat("loop_pace", 0))]
-    line = []
-    for key, theirs in pairs:
-        mine = ours[key]
-        if not (math.isfinite(mine) or math.isfinite(theirs)):
+    return {"nov_med": stat("novelty_rel", 50), "nov_p99": stat("novelty_rel", 99),
+            "slide": stat("foot_slide_ratio"), "speed": stat("root_speed_ratio"),
+            "turn": stat("turn_rate_ratio"), "jump_p90": stat("jump_ratio", 90),
+            "accel_p90": stat("accel_ratio", 90), "over_p90": stat("overshoot", 90),
+            "spec_med": stat("spectral_dist", 50), "env_med": stat("envelope_err", 50),
+            "ptrack": stat("ptrack_skel"), "seam": stat("seam_ratio"), "loop_pace": stat("loop_pace")}
+
+
+def comparable(ours: dict[str, float], pace: float, loop: bool) -> dict[str, float]:
+    """Our cell figures as the yardstick states them: a loop's jump and
+    acceleration ratios without our pace adjustment."""
+    out = dict(ours)
+    if loop:
+        out["jump_p90"] = ours["jump_p90"] * pace
+        out["accel_p90"] = ours["accel_p90"] * pace**2
+    return out
+
+
+def disagreement(key: str, mine: float, theirs: float) -> float:
+    """|ours − yardstick| over the yardstick's figure (at least the figure's floor); NaN
+    where either is undefined."""
+    if not (math.isfinite(mine) and math.isfinite(theirs)):
+        return float("nan")
+    return abs(mine - theirs) / max(abs(theirs), AGREEMENT_FLOOR.get(key, 1e-9))
+
+
+def yardstick_line(mine: dict[str, float], theirs: dict[str, float]) -> str:
+    parts = []
+    for key, _ in COLUMNS:
+        a, b = mine[key], theirs[key]
+        if not (math.isfinite(a) or math.isfinite(b)):
             continue
-        rel = abs(mine / theirs - 1) if math.isfinite(mine) and math.isfinite(theirs) and theirs != 0 else float("nan")
-        line.append(f"{key} {_f(mine, 0).strip()}|{_f(theirs, 0).strip()}"
-                    + (f" ({100 * rel:.0f}%)" if math.isfinite(rel) and rel > 0.03 else ""))
-    print("      ours|yardstick: " + ", ".join(line))
+        d = disagreement(key, a, b)
+        parts.append(f"{key} {_f(a, 0).strip()}|{_f(b, 0).strip()}"
+                     + (f" ({100 * d:.0f}%)" if math.isfinite(d) and d > 0.03 else ""))
+    return "      ours|yardstick: " + ", ".join(parts)
+
+
+def print_agreement(checks: list[tuple[str, dict[str, float], dict[str, float]]]) -> None:
+    """Per figure, the worst disagreement over the checked cells, and where."""
+    print(f"\n== ours against ../shared/yardstick/posemetrics.py: {len(checks)} cells ==")
+    print("  per figure: worst |ours − yardstick| / max(|yardstick|, floor), its cell and both figures; "
+          "cells where either is undefined (—) are not compared")
+    for key, title in COLUMNS:
+        rows = [(disagreement(key, m[key], t[key]), cell, m[key], t[key]) for cell, m, t in checks]
+        undefined = sum(1 for r in rows if not math.isfinite(r[0]))
+        rows = [r for r in rows if math.isfinite(r[0])]
+        if not rows:
+            print(f"    {title:8s} no cell where both are defined")
+            continue
+        d, cell, a, b = max(rows, key=lambda r: r[0])
+        within = sum(1 for r in rows if r[0] <= 0.03)
+        print(f"    {title:8s} worst {100 * d:5.1f}% at {cell:44s} ours {_f(a)} yardstick {_f(b)}; "
+              f"{within}/{len(rows)} cells within 3%" + (f", {undefined} not compared" if undefined else "")
+              + (f"  [by design: {BY_DESIGN[key]}]" if key in BY_DESIGN and d > 0.03 else ""))
+
+
+def clip_header(name: str, motion: Motion, x: PoseClip, notes: list[str],
+                references: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """Print a clip's line (its cycle, and what its envelope scores against itself
+    ½ and 1 cycle on, appended to ``references``); return its period (frames)."""
+    a = detect_cycles(motion, track=False, per_channel=False)
+    half, whole = envelope_self_reference(x, 0.5), envelope_self_reference(x, 1.0)
+    references.append((half, whole))
+    print(f"\n  {name}: {motion.n_frames} frames at {motion.fps:.0f} fps, period "
+          f"{a.period_frames:.1f} ({motion.n_frames / a.period_frames:.1f} cycles, confidence {a.confidence:.2f})"
+          + "".join(f"; {n}" for n in notes))
+    print(f"  envelope error of the input against itself ½ / 1 cycle on (no retime): median "
+          f"{_f(_p(half, 50)).strip()} / {_f(_p(whole, 50)).strip()}")
+    return a.period_frames
 
 
 def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = False,
-                     clips: Sequence[str] = (), methods: Sequence[str] = ()) -> None:
+                     clips: Sequence[str] = (), methods: Sequence[str] = (),
+                     yardstick_methods: Sequence[str] = ("auto",)) -> None:
     if not (corpus / "MANIFEST.tsv").is_file():
         print(f"pose section: corpus not found at {corpus}; skipped")
         return
@@ -208,21 +299,20 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     cells: dict[str, list[dict]] = {m: [] for m in methods}
     skipped: dict[str, list[str]] = {}
     seconds: dict[str, float] = {m: 0.0 for m in methods}
-    checked = 0
+    checks: list[tuple[str, dict[str, float], dict[str, float]]] = []
+    references: list[tuple[np.ndarray, np.ndarray]] = []
     print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
     print("  cell figures: novelty (relative to the input's cycle spread) median/p99, foot slide, root "
           "speed, turn rate ratios; p90 over the 24 most-moving heading-frame coordinates of jump, accel "
-          "(loops: ÷ pace, ÷ pace²), overshoot; medians of spectral distance and envelope error; "
-          "skeleton period track (— under 3 cycles); loop step ratio, loop pace")
+          "(loops: ÷ pace, ÷ pace²), overshoot; medians of spectral distance and envelope error (window: "
+          "each coordinate's YIN lag, about a local quadratic over 4 windows); skeleton period track (— under 3 "
+          "cycles; a window whose lag is the last searched, a cycle ≥ 1.25 s, shows none); loop step ratio, "
+          "loop pace")
     header = f"  {'method':16s} {'×':>4s} {'mode':4s} " + " ".join(f"{t:>7s}" for _, t in COLUMNS)
     for name in names:
         motion, notes = _trimmed(read_bvh(corpus / f"{name}.bvh"))
         x: PoseClip = pose_clip(motion)
-        a = detect_cycles(motion, track=False, per_channel=False)
-        period = a.period_frames
-        print(f"\n  {name}: {motion.n_frames} frames at {motion.fps:.0f} fps, period "
-              f"{period:.1f} ({motion.n_frames / period:.1f} cycles, confidence {a.confidence:.2f})"
-              + "".join(f"; {n}" for n in notes))
+        period = clip_header(name, motion, x, notes, references)
         print(header)
         for factor in FACTORS:
             for loop in (False, True):
@@ -243,10 +333,14 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                                      "envelope": np.asarray(fig["envelope_err"])})
                     print(f"  {m:16s} {factor:4.1f} {'loop' if loop else 'open':4s} "
                           + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS))
-                    if yardstick and m == "lct" and factor == 2.0:
-                        # One open and one loop cell per clip.
-                        yardstick_check(motion, y, factor, loop, summary)
-                        checked += 1
+                    if yardstick and m in yardstick_methods:
+                        theirs = yardstick_figures(motion, y, loop)
+                        if isinstance(theirs, str):
+                            print(f"      yardstick failed: {theirs}")
+                            continue
+                        mine = comparable(summary, float(fig["pace"]), loop)
+                        print(yardstick_line(mine, theirs))
+                        checks.append((f"{m} {name} ×{factor}{' loop' if loop else ''}", mine, theirs))
     print("\n== issue 12 \"Done when\" bars, pose space, every cell ==")
     for m in methods:
         if not cells[m]:
@@ -254,11 +348,17 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         print(f"  [{m}] ({len(cells[m])} cells)")
         for bar, text, ours, ok in bars(cells[m]):
             print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'}")
+    if references:
+        half = np.concatenate([h for h, _ in references])
+        whole = np.concatenate([w for _, w in references])
+        print("  reference for the envelope bar, the inputs against themselves (no retime), pooled over clips "
+              f"and coordinates, median / p90: ½ cycle on {_f(_p(half, 50)).strip()} / {_f(_p(half, 90)).strip()}, "
+              f"1 cycle on {_f(_p(whole, 50)).strip()} / {_f(_p(whole, 90)).strip()} (a cadence-keeping retime is "
+              "out of step at s·t by up to ½ cycle stretching, 1 compressing)")
     if skipped:
         print("  skipped cells:")
         for m, items in skipped.items():
             print(f"    {m}: {len(items)}: " + "; ".join(i[:110] for i in items[:4]))
     if yardstick:
-        print(f"  yardstick: {checked} cells checked (lct ×2, open and loop, per clip); a (n%) marks a "
-              "figure more than 3% apart")
+        print_agreement(checks)
     print("  seconds per method: " + ", ".join(f"{m} {s:.1f}" for m, s in seconds.items()))

@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.fft
+import scipy.signal
 from scipy.ndimage import uniform_filter1d
 
 from ._checks import as_frames
@@ -387,7 +388,7 @@ _WELCH_BATCH = 1 << 15
 
 
 def _welch(x2: np.ndarray, seg: int, max_segments: int | None = None,
-           period_frames: int | None = None) -> np.ndarray:
+           period_frames: int | None = None, nfft: int | None = None) -> np.ndarray:
     """:func:`welch_power` of a checked float64 (n_channels, n_frames ≥ seg) array."""
     starts = _segment_starts(x2.shape[-1], seg, max_segments)
     counts = None
@@ -395,15 +396,16 @@ def _welch(x2: np.ndarray, seg: int, max_segments: int | None = None,
         _, first, counts = np.unique(starts % int(period_frames), return_index=True,
                                           return_counts=True)
         starts = starts[first]
-    window, density = _welch_weights(seg)
+    n_fft = seg if nfft is None else max(seg, int(nfft))
+    window, density = _welch_weights(seg, n_fft)
     view = np.lib.stride_tricks.sliding_window_view(x2, seg, axis=-1)
-    out = np.empty((x2.shape[0], seg // 2 + 1))
+    out = np.empty((x2.shape[0], n_fft // 2 + 1))
     chunk = max(1, _WELCH_BATCH // (starts.size * seg))
     for lo in range(0, x2.shape[0], chunk):
         segs = view[lo : lo + chunk, starts]  # a copy: (c, n_segments, seg)
         segs -= segs.mean(axis=-1, keepdims=True)
         segs *= window
-        spec = scipy.fft.rfft(segs, axis=-1)
+        spec = scipy.fft.rfft(segs, n=n_fft, axis=-1)
         power = spec.real**2 + spec.imag**2
         mean = power.mean(axis=1) if counts is None else np.average(power, axis=1, weights=counts)
         out[lo : lo + chunk] = mean * density
@@ -419,13 +421,13 @@ def _segment_starts(n: int, seg: int, max_segments: int | None) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def _welch_weights(seg: int) -> tuple[np.ndarray, np.ndarray]:
+def _welch_weights(seg: int, n_fft: int) -> tuple[np.ndarray, np.ndarray]:
     """The periodic Hann window of ``seg`` samples and the one-sided density
-    scale per frequency bin (``1 / Σ window²``, doubled except at 0 and at
-    Nyquist), both read-only."""
+    scale per bin of an ``n_fft``-point transform (``1 / Σ window²``, doubled
+    except at 0 and at Nyquist), both read-only."""
     window = _hann_periodic(seg)
-    density = np.full(seg // 2 + 1, 1.0 / np.sum(window**2))
-    if seg % 2:
+    density = np.full(n_fft // 2 + 1, 1.0 / np.sum(window**2))
+    if n_fft % 2:
         density[1:] *= 2.0
     else:
         density[1:-1] *= 2.0
@@ -435,7 +437,8 @@ def _welch_weights(seg: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _welch_pair(
-    x2: np.ndarray, y2: np.ndarray, nperseg: int | None, max_segments: int | None = None
+    x2: np.ndarray, y2: np.ndarray, nperseg: int | None, max_segments: int | None = None,
+    nfft: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     n = min(x2.shape[-1], y2.shape[-1])
     seg = min(n, 256) if nperseg is None else min(int(nperseg), n)
@@ -443,7 +446,7 @@ def _welch_pair(
         raise ParameterError(f"clips too short for a spectrum: {n} frames", parameter="x")
     # One segment length for both, so both spectra sit on the same frequency grid
     # (cycles per frame) whatever the clip lengths.
-    return _welch(x2, seg, max_segments), _welch(y2, seg, max_segments)
+    return _welch(x2, seg, max_segments, nfft=nfft), _welch(y2, seg, max_segments, nfft=nfft)
 
 
 def _moving(x2: np.ndarray) -> np.ndarray:
@@ -475,7 +478,8 @@ def _npss_from_power(px: np.ndarray, py: np.ndarray) -> float:
 
 
 def spectral_distance(
-    x: object, y: object, *, nperseg: int | None = None, max_segments: int | None = None
+    x: object, y: object, *, nperseg: int | None = None, max_segments: int | None = None,
+    nfft: int | None = None,
 ) -> np.ndarray:
     """1 − cosine similarity of the Welch amplitude spectra of ``x`` and ``y``, per channel.
 
@@ -484,9 +488,11 @@ def spectral_distance(
     length)``; amplitude is the square root of the power spectral density.
     0 means the same spectral shape; resampling by 2 moves every peak an
     octave down and gives a large distance. NaN for a flat channel.
+    ``nfft`` zero-pads each segment to that many points (a finer frequency
+    grid of the same spectrum; GUIDE's yardstick uses 1024); default ``nperseg``.
     """
     x2, y2 = _pair(x, y)
-    px, py = _welch_pair(x2, y2, nperseg, max_segments)
+    px, py = _welch_pair(x2, y2, nperseg, max_segments, nfft)
     return _distance_from_power(px, py, _moving(x2))
 
 
@@ -520,20 +526,32 @@ def spectral_figures(
 # ---------------------------------------------------------------------------
 # envelope
 # ---------------------------------------------------------------------------
-def _sliding_rms(a: np.ndarray, window: int) -> np.ndarray:
-    """RMS about the sliding mean over ``window`` frames (a sliding standard deviation)."""
-    mean = uniform_filter1d(a, window, axis=-1, mode="nearest")
-    power = uniform_filter1d((a - mean) ** 2, window, axis=-1, mode="nearest")
+def _sliding_rms(a: np.ndarray, window: int, trend: str) -> np.ndarray:
+    """RMS over ``window`` frames of each row about its slow trend: the sliding
+    mean over the same window (``trend="mean"``: a sliding standard deviation),
+    or a local quadratic over ``4·window + 1`` frames (``trend="quadratic"``,
+    a Savitzky–Golay fit; the row's mean when it is shorter than that)."""
+    if trend == "mean":
+        residual = a - uniform_filter1d(a, window, axis=-1, mode="nearest")
+    elif a.shape[-1] > 4 * window + 2:
+        residual = a - scipy.signal.savgol_filter(a, 4 * window + 1, 2, axis=-1)
+    else:
+        residual = a - a.mean(axis=-1, keepdims=True)
+    power = uniform_filter1d(residual**2, window, axis=-1, mode="nearest")
     return np.sqrt(np.maximum(power, 0.0))
 
 
-def envelope_error(x: object, y: object, *, window_frames: float | None = None) -> np.ndarray:
+def envelope_error(x: object, y: object, *, window_frames: float | None = None,
+                   trend: str = "mean") -> np.ndarray:
     """Relative RMS difference of the sliding-RMS envelopes, ``y`` at ``s·t`` against ``x`` at ``t``.
 
-    The envelope is the RMS about the sliding mean over ``window_frames``
-    (default: the YIN period of each ``x`` channel, else a quarter of the clip),
-    the same window for ``y`` (a good retime keeps the period, so one cycle is
-    the same number of frames in both). Only times where both windows lie
+    The envelope is the RMS over ``window_frames`` (default: the YIN period
+    of each ``x`` channel, else a quarter of the clip) about the channel's slow
+    trend: the sliding mean over the same window (``trend="mean"``), or a
+    local quadratic over four windows (``trend="quadratic"``, the reading of
+    GUIDE's yardstick, which the pose-space figures use). The same window
+    serves ``y`` (a good retime keeps the period, so one cycle is the same
+    number of frames in both). Only times where both windows lie
     inside their clips are compared. ``s = n_frames(y) / n_frames(x)``.
     Returns ``rms(env_y(s·t) − env_x(t)) / rms(env_x)`` per channel; NaN for a
     flat channel.
@@ -544,6 +562,8 @@ def envelope_error(x: object, y: object, *, window_frames: float | None = None) 
     to fit, or edge frames filled in, would compare part of a cycle or
     padding, not amplitude.)
     """
+    if trend not in ("mean", "quadratic"):
+        raise ParameterError(f"trend must be 'mean' or 'quadratic', not {trend!r}", parameter="trend")
     x2, y2 = _pair(x, y)
     n_x, n_y = x2.shape[-1], y2.shape[-1]
     s = n_y / n_x
@@ -561,12 +581,15 @@ def envelope_error(x: object, y: object, *, window_frames: float | None = None) 
         out[short] = _ratio(np.abs(rms_y - rms_x), rms_x, np.abs(x2[short]).max(axis=-1))
     for w in np.unique(width[~short]):
         rows = np.flatnonzero((width == w) & ~short)
-        ex = _sliding_rms(x2[rows], w)
-        ey = _sliding_rms(y2[rows], w)
+        ex = _sliding_rms(x2[rows], w, trend)
+        ey = _sliding_rms(y2[rows], w, trend)
         half = w / 2.0
         t = np.arange(n_x, dtype=np.float64)
         # Two whole windows in each clip leave at least two such times.
         keep = (t >= half) & (t <= n_x - 1 - half) & (s * t >= half) & (s * t <= n_y - 1 - half)
+        if trend == "quadratic" and n_x > 3 * w:
+            # The quadratic is fitted from one side within a window of the ends.
+            keep &= (t >= w) & (t < n_x - w)
         tk = t[keep]
         ey_at = np.stack([np.interp(s * tk, np.arange(n_y), r) for r in ey])
         ex_at = ex[:, keep]
