@@ -129,13 +129,23 @@ def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
 
 
 def _matrix_element(q: np.ndarray, a: int, b: int) -> np.ndarray:
-    """Element (a, b) of the rotation matrix of unit quaternions q."""
+    """Element (a, b) of the rotation matrix of unit quaternions q (a new array;
+    in place after the first product: the same values, fewer temporaries)."""
     if a == b:
         o1, o2 = (c for c in range(3) if c != a)
-        return 1.0 - 2.0 * (q[o1] * q[o1] + q[o2] * q[o2])
+        m = q[o1] * q[o1]
+        m += q[o2] * q[o2]
+        m *= -2.0
+        m += 1.0
+        return m
     c = 3 - a - b
-    sign = -1.0 if (a, b) in ((0, 1), (1, 2), (2, 0)) else 1.0
-    return 2.0 * (q[a] * q[b] + sign * q[c] * q[3])
+    m = q[a] * q[b]
+    if (a, b) in ((0, 1), (1, 2), (2, 0)):
+        m -= q[c] * q[3]
+    else:
+        m += q[c] * q[3]
+    m *= 2.0
+    return m
 
 
 def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
@@ -165,11 +175,15 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
 
 def quat_log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors [shape=(3, ...)], radians, angle in [0, π] (the w ≥ 0 sign)."""
-    q = np.where(q[3] < 0, -q, q)
+    q = q * np.where(q[3] < 0, -1.0, 1.0)  # (−q where w < 0: a product by ±1 is exact)
     norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
-    angle = 2.0 * np.arctan2(norm, q[3])
+    scale = np.arctan2(norm, q[3])
+    scale *= 2.0  # the angle
     small = norm <= 1e-12
-    scale = np.where(small, 2.0 / q[3], angle / np.where(small, 1.0, norm))
+    if small.any():
+        scale = np.where(small, 2.0 / q[3], scale / np.where(small, 1.0, norm))
+    else:
+        scale /= norm
     return q[:3] * scale
 
 
@@ -180,7 +194,11 @@ def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray
     half = 0.5 * angle
     # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
     small = angle < 1e-8
-    scale = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, angle))
+    scale = np.sin(half)
+    if small.any():
+        scale = np.where(small, 0.5, scale / np.where(small, 1.0, angle))
+    else:
+        scale /= angle
     if out is None:
         out = np.empty((4,) + angle.shape)
     np.multiply(rotvec, scale, out=out[:3])
