@@ -618,8 +618,42 @@ def _dilate_chunk(
     return resample_out @ np.ascontiguousarray(signal.T)
 
 
+@dataclass(frozen=True, eq=False)
+class _OverlapWeights:
+    """What :func:`_overlap_add_chunk` reads of the plan, the same for every
+    chunk of channels (built once per dilation): output block j takes source
+    blocks ``k0[j]`` and ``k1[j]`` weighted by ``w0[j]`` and ``w1[j]``
+    [shape=(n_blocks, N + 2M)] (None: no block is mixed)."""
+
+    half_overlap: int
+    k0: np.ndarray
+    k1: np.ndarray
+    w0: np.ndarray
+    w1: np.ndarray | None
+
+
+def _overlap_weights(plan: _Plan, bell: np.ndarray) -> _OverlapWeights:
+    """The squared bell's rise and fall on every extended block (block 0 not
+    faded in, the last not faded out), times each block's mixing fraction."""
+    n_block = plan.block_length
+    m = bell.size // 2
+    p = plan.positions
+    k0 = np.floor(p).astype(np.intp)
+    frac = p - k0
+    k1 = np.where(frac > 0, np.minimum(k0 + 1, plan.interior), k0)
+    ext = n_block + 2 * m
+    weight = np.ones((p.size, ext))
+    rise, fall = bell * bell, bell[::-1] * bell[::-1]
+    weight[1:, : 2 * m] = rise
+    weight[:-1, ext - 2 * m :] = fall
+    weight[0, :m] = 0.0  # before the clip's first sample
+    w0 = weight * (1.0 - frac)[:, None]
+    w1 = weight * frac[:, None] if np.any(frac > 0) else None
+    return _OverlapWeights(m, k0, k1, w0, w1)
+
+
 def _overlap_add_chunk(
-    x: np.ndarray, plan: _Plan, bell: np.ndarray,
+    x: np.ndarray, plan: _Plan, weights: _OverlapWeights,
     resample_in: sparse.csc_matrix, resample_out: sparse.csc_matrix,
 ) -> np.ndarray:
     """The dilated image's inverse, with the folds' aliasing made to cancel (open clips).
@@ -649,26 +683,15 @@ def _overlap_add_chunk(
     block of every channel is one contiguous slice.
     """
     n_block = plan.block_length
-    m = bell.size // 2
+    m = weights.half_overlap
     # z[k·N … k·N + N + 2M) is the extended block k (M samples in front of the
     # mirror padding, so block 0's unused left ramp has something to read).
     z = resample_in @ np.ascontiguousarray(x.T)  # (n_padded, c)
     c = z.shape[1]
     zb = z[: z.shape[0] // n_block * n_block].reshape(-1, n_block, c)
-    p = plan.positions
-    n_b = p.size
-    k0 = np.floor(p).astype(np.intp)
-    frac = p - k0
-    k1 = np.where(frac > 0, np.minimum(k0 + 1, plan.interior), k0)
-    ext = n_block + 2 * m
-    weight = np.ones((n_b, ext))
-    rise, fall = bell * bell, bell[::-1] * bell[::-1]
-    weight[1:, : 2 * m] = rise
-    weight[:-1, ext - 2 * m :] = fall
-    weight[0, :m] = 0.0  # before the clip's first sample
-    w0 = weight * (1.0 - frac)[:, None]
-    mixed = bool(np.any(frac > 0))
-    w1 = weight * frac[:, None] if mixed else None
+    k0, k1, w0, w1 = weights.k0, weights.k1, weights.w0, weights.w1
+    n_b = k0.size
+    mixed = w1 is not None
     # Overlap-add: block j's first N samples land on output block j, its last 2M
     # on the first 2M of block j + 1 (the output is shifted M left). The block
     # indices are in range (mode="clip" only spares np.take a buffer for ``out``).
@@ -720,12 +743,13 @@ def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.nd
     resample_in, resample_out = warp_in.T, warp_out.T
     out = np.empty((x.shape[0], n_out))
     chunk = _chunk_channels(max(n_out, x.shape[1]))
+    weights = None if plan.circular or coefficients else _overlap_weights(plan, lct.bell)
     for start in range(0, x.shape[0], chunk):
         stop = min(start + chunk, x.shape[0])
         if plan.circular or coefficients:
             part = _dilate_chunk(x[start:stop], plan, lct, resample_in, resample_out)
         else:
-            part = _overlap_add_chunk(x[start:stop], plan, lct.bell, resample_in, resample_out)
+            part = _overlap_add_chunk(x[start:stop], plan, weights, resample_in, resample_out)
         out[start:stop] = part.T
     return out
 
