@@ -190,7 +190,10 @@ def quat_log(q: np.ndarray) -> np.ndarray:
 def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
     """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians;
     into ``out`` [shape=(4, ...)] if given."""
-    angle = np.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
+    angle = rotvec[0] * rotvec[0]
+    angle += rotvec[1] * rotvec[1]
+    angle += rotvec[2] * rotvec[2]
+    np.sqrt(angle, out=angle)
     half = 0.5 * angle
     # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
     small = angle < 1e-8
@@ -516,7 +519,8 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         rows = np.array([jr.rows for jr in group], dtype=np.intp)  # (J, 3)
         quats = quat_from_euler(order, data[rows].transpose(1, 0, 2))  # (4, J, n)
         means = quat_mean(quats)
-        rv = np.degrees(quat_log(quat_mul(quat_conj(means)[:, :, None], quats)))  # (3, J, n)
+        rv = quat_log(quat_mul(quat_conj(means)[:, :, None], quats))
+        np.degrees(rv, out=rv)  # (3, J, n)
         far = np.sqrt((rv * rv).sum(axis=0)).max(axis=-1) > _MAX_LOG_DEG
         wide = np.zeros(0, dtype=np.intp)
         if far.any():
@@ -591,7 +595,9 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
         for lo in range(0, b.rows.shape[0], step):
             rows = b.rows[lo : lo + step]
             unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
-            quat_exp(np.radians(y[rows]).transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            rotvec = y[rows]  # (a copy: radians in place)
+            quat_exp(np.radians(rotvec, out=rotvec).transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            del rotvec
             quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
             del unit
             primary = euler_from_quat(b.order, quats.transpose(1, 0, 2))
