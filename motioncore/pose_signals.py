@@ -129,13 +129,23 @@ def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
 
 
 def _matrix_element(q: np.ndarray, a: int, b: int) -> np.ndarray:
-    """Element (a, b) of the rotation matrix of unit quaternions q."""
+    """Element (a, b) of the rotation matrix of unit quaternions q (a new array;
+    in place after the first product: the same values, fewer temporaries)."""
     if a == b:
         o1, o2 = (c for c in range(3) if c != a)
-        return 1.0 - 2.0 * (q[o1] * q[o1] + q[o2] * q[o2])
+        m = q[o1] * q[o1]
+        m += q[o2] * q[o2]
+        m *= -2.0
+        m += 1.0
+        return m
     c = 3 - a - b
-    sign = -1.0 if (a, b) in ((0, 1), (1, 2), (2, 0)) else 1.0
-    return 2.0 * (q[a] * q[b] + sign * q[c] * q[3])
+    m = q[a] * q[b]
+    if (a, b) in ((0, 1), (1, 2), (2, 0)):
+        m -= q[c] * q[3]
+    else:
+        m += q[c] * q[3]
+    m *= 2.0
+    return m
 
 
 def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
@@ -165,22 +175,33 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
 
 def quat_log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors [shape=(3, ...)], radians, angle in [0, π] (the w ≥ 0 sign)."""
-    q = np.where(q[3] < 0, -q, q)
+    q = q * np.where(q[3] < 0, -1.0, 1.0)  # (−q where w < 0: a product by ±1 is exact)
     norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
-    angle = 2.0 * np.arctan2(norm, q[3])
+    scale = np.arctan2(norm, q[3])
+    scale *= 2.0  # the angle
     small = norm <= 1e-12
-    scale = np.where(small, 2.0 / q[3], angle / np.where(small, 1.0, norm))
+    if small.any():
+        scale = np.where(small, 2.0 / q[3], scale / np.where(small, 1.0, norm))
+    else:
+        scale /= norm
     return q[:3] * scale
 
 
 def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
     """Unit quaternions [shape=(4, ...)] of rotation vectors [shape=(3, ...)], radians;
     into ``out`` [shape=(4, ...)] if given."""
-    angle = np.sqrt(rotvec[0] * rotvec[0] + rotvec[1] * rotvec[1] + rotvec[2] * rotvec[2])
+    angle = rotvec[0] * rotvec[0]
+    angle += rotvec[1] * rotvec[1]
+    angle += rotvec[2] * rotvec[2]
+    np.sqrt(angle, out=angle)
     half = 0.5 * angle
     # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
     small = angle < 1e-8
-    scale = np.where(small, 0.5, np.sin(half) / np.where(small, 1.0, angle))
+    scale = np.sin(half)
+    if small.any():
+        scale = np.where(small, 0.5, scale / np.where(small, 1.0, angle))
+    else:
+        scale /= angle
     if out is None:
         out = np.empty((4,) + angle.shape)
     np.multiply(rotvec, scale, out=out[:3])
@@ -498,7 +519,8 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         rows = np.array([jr.rows for jr in group], dtype=np.intp)  # (J, 3)
         quats = quat_from_euler(order, data[rows].transpose(1, 0, 2))  # (4, J, n)
         means = quat_mean(quats)
-        rv = np.degrees(quat_log(quat_mul(quat_conj(means)[:, :, None], quats)))  # (3, J, n)
+        rv = quat_log(quat_mul(quat_conj(means)[:, :, None], quats))
+        np.degrees(rv, out=rv)  # (3, J, n)
         far = np.sqrt((rv * rv).sum(axis=0)).max(axis=-1) > _MAX_LOG_DEG
         wide = np.zeros(0, dtype=np.intp)
         if far.any():
@@ -573,7 +595,9 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
         for lo in range(0, b.rows.shape[0], step):
             rows = b.rows[lo : lo + step]
             unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
-            quat_exp(np.radians(y[rows]).transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            rotvec = y[rows]  # (a copy: radians in place)
+            quat_exp(np.radians(rotvec, out=rotvec).transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            del rotvec
             quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
             del unit
             primary = euler_from_quat(b.order, quats.transpose(1, 0, 2))
