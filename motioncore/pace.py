@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-__all__ = ["seam_cost", "stride_marks", "warp_from_marks"]
+__all__ = ["seam_cost", "seam_costs", "stride_marks", "warp_from_marks"]
 
 # A stride lasts between these (seconds): a fast run's is about 0.6 s, a slow walk's 1.6 s.
 _STRIDE_S = (0.3, 2.5)
@@ -167,3 +167,20 @@ def seam_cost(x: np.ndarray, a: int, b: int, fps: float, *, rows: np.ndarray | N
     if f.shape[0] == 0 or a - w < 0 or b + w >= x.shape[1] or b <= a:
         return None
     return float(_match_costs(f, a, np.array([b - a]), w)[0])
+
+
+def seam_costs(x: np.ndarray, starts: np.ndarray, lag: int, fps: float, *,
+               rows: np.ndarray | None = None) -> np.ndarray:
+    """:func:`seam_cost` ``(x, a, a + lag)`` for every ``a`` in ``starts`` at
+    once [shape=starts.shape]; NaN where a window does not fit."""
+    f = _features(x, rows)
+    w = max(2, int(round(_WINDOW_S * fps)))
+    a = np.asarray(starts, dtype=np.intp)
+    out = np.full(a.shape, np.nan)
+    fits = (a - w >= 0) & (a + lag + w < x.shape[1])
+    if f.shape[0] == 0 or lag <= 0 or not fits.any():
+        return out
+    idx = a[fits, None] + np.arange(-w, w + 1)  # (starts, 2w + 1)
+    d = f[:, idx + lag] - f[:, idx]  # (c, starts, 2w + 1)
+    out[fits] = np.einsum("cij,cij->i", d, d) / (f.shape[0] * (2 * w + 1))
+    return out

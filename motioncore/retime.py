@@ -41,7 +41,7 @@ from .errors import ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
-from .pace import seam_cost, stride_marks, warp_from_marks
+from .pace import seam_cost, seam_costs, stride_marks, warp_from_marks
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
 __all__ = [
@@ -1579,10 +1579,12 @@ def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
     hi = min(n - 2, int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * period)))
     for p in range(lo, hi + 1):
         # The cycle fades into the one before it (_crossfaded_cycle): a ≥ F.
-        for a in range(_short_fade(p, n), n - p):
-            cost = seam_cost(x, a, a + p, an.fps, rows=rows)
-            if cost is not None and cost < best[0]:
-                best = (cost, a, p)
+        starts = np.arange(_short_fade(p, n), n - p)
+        cost = seam_costs(x, starts, p, an.fps, rows=rows)
+        if starts.size and not np.isnan(cost).all():
+            i = int(np.nanargmin(cost))  # the first of equals, as a scan keeps it
+            if cost[i] < best[0]:
+                best = (float(cost[i]), int(starts[i]), p)
     return best[1], best[2]
 
 
