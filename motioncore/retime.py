@@ -1060,6 +1060,9 @@ class _Decision:
     # tile of a clip that repeats itself (a phrase of seam_period frames): the
     # input is played to this frame, then jumps back a phrase (and on, open)
     repeat_end: int | None = None
+    # open output holding part of a cycle (tile: the phase the cycles are laid
+    # from; cycle-splice shorter than the clip: its first frame), _likest_start
+    first: int = 0
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
@@ -1229,10 +1232,17 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
         base.update(period=float(seam), cycles_in=n / seam)
         what = (f"one loopable cycle: the clip's end meets its start (period {seam} frames from "
                 f"the whole-clip seam, confidence {an.confidence:.2f}): ")
+        if an.repeat is None and loop:
+            return _Decision("tile", "lct", what + f"{k} whole cycles on a circle",
+                             seam_period=seam, **base)
         if an.repeat is None:
-            return _Decision("tile", "lct", what + (
-                f"{k} whole cycles on a circle" if loop else "whole cycles laid end to end"),
-                seam_period=seam, **base)
+            # Fewer frames than the cycle: a stretch of it, no step across its
+            # seam (open, the seam is the asset's own; Bandai's: accel p90 1.7).
+            first = _likest_start(an.sig, seam, n_out, circular=n_out > seam)
+            return _Decision("tile", "lct", what + "whole cycles laid end to end" + (
+                f", from the cycle's frame {first} (the phase whose part cycle leaves the "
+                "output's amplitude and speed the input's)" if first else ""),
+                seam_period=seam, first=first, **base)
         what = (f"the clip repeats itself every {seam} frames ({seam / an.stride:.2f} strides "
                 f"of {an.stride:.2f}, its poses matching there as no two strides do): that "
                 "phrase of strides is the cycle, ")
@@ -1625,6 +1635,55 @@ def _rotation_rows(sig: _Signals) -> np.ndarray | None:
     return np.array(rows, dtype=np.intp) if rows else None
 
 
+def _likest_start(sig: _Signals, length: int, n_out: int, *, circular: bool) -> int:
+    """Where an open output that holds part of what it is cut from starts:
+    the start whose output is most like the whole in amplitude and speed.
+
+    The output is frames ``s … s + n_out − 1`` of the first ``length`` frames
+    of ``sig.x`` (circular: of that cycle repeated, whole cycles and a part
+    one). Of each start's output are compared, against the whole's, each
+    rotation row's RMS about its own mean (relative, summed over rows, so the
+    joints that move most weigh most; bare rows: each over its spread) and the
+    root's mean horizontal speed over the output's ``n_out − 1`` steps
+    (relative). The first of equals wins, so whole cycles start at frame 0.
+    A fixed start plays a fixed part of the cycle: from frame 0 the in-place
+    walk ×0.5 swung its legs at 0.52 of the clip's RMS (envelope error 0.475),
+    and ×3.3 its last 9 frames were the slow phase of its hip sway (root speed
+    0.965)."""
+    x = sig.x[:, :length]
+    rows = _rotation_rows(sig)
+    if rows is not None:
+        amp = x[rows]
+    else:
+        spread = x.std(axis=1)
+        amp = x[spread > 0] / spread[spread > 0][:, None]
+    root = sig.pose.root if sig.pose is not None else None
+    if amp.shape[0] == 0 or n_out % length == 0 and circular or n_out >= length and not circular:
+        return 0
+    starts = length if circular else length - n_out + 1
+    mean, square = (_output_means(v, n_out, starts, circular) for v in (amp, amp * amp))
+    rms_in = amp.std(axis=1)[:, None]
+    rms_out = np.sqrt(np.maximum(square - mean * mean, 0.0))
+    score = np.square(rms_out - rms_in).sum(axis=0) / max(float(np.square(rms_in).sum()), 1e-300)
+    if root is not None and root.pos_rows[0] >= 0 and root.pos_rows[2] >= 0 and n_out > 1:
+        # The root rows hold forward steps: the output's n_out − 1 steps.
+        speed = np.hypot(x[root.pos_rows[0]], x[root.pos_rows[2]])[None, :]
+        if speed.mean() > 0.0:
+            out = _output_means(speed, n_out - 1, starts, circular)[0]
+            score = score + np.square(out / speed.mean() - 1.0)
+    return int(np.argmin(score))
+
+
+def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.ndarray:
+    """Mean of each row of v [shape=(c, P)] over frames ``s … s + count − 1``
+    (circular: modulo P), for each start s < ``starts`` [shape=(c, starts)]."""
+    whole, tail = divmod(count, v.shape[1]) if circular else (0, count)
+    ext = np.concatenate([v, v[:, :tail]], axis=1) if circular else v
+    cum = np.concatenate([np.zeros((v.shape[0], 1)), np.cumsum(ext, axis=1)], axis=1)
+    part = cum[:, tail : tail + starts] - cum[:, :starts]
+    return (whole * v.sum(axis=1)[:, None] + part) / count
+
+
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
 def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
               ) -> tuple[np.ndarray, list[str]]:
@@ -1661,10 +1720,7 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     if loop:
         at = (np.arange(n_out) * (k * seam / n_out)) % seam
         return np.asarray(cycle @ _cubic_matrix(seam, at, circular=True)), []
-    y = np.empty((cycle.shape[0], n_out))
-    for lo in range(0, n_out, seam):
-        y[:, lo : lo + seam] = cycle[:, : min(seam, n_out - lo)]
-    return y, []
+    return cycle[:, (d.first + np.arange(n_out)) % seam], []
 
 
 def _run_overlap_add(x, d, n_out, loop, fps):

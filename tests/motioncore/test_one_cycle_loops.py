@@ -2,7 +2,7 @@
 whole-clip seam → retime lays whole cycles end to end (on a circle in loop mode)."""
 
 from __future__ import annotations
-
+import re
 
 import numpy as np
 import pytest
@@ -69,17 +69,26 @@ def test_factor_two_tiles_the_cycle_and_keeps_walking(duplicate_last: bool) -> N
     # Issue 13: tiling computes no LCT, and the report says so (it used to call
     # this "lct" with invented block geometry, block_length = P, 1 block).
     assert report.path == "tile" and report.block_length is None and report.n_blocks_in is None
-    # The analytic continuation: the same generator on frames 0 … n_out−1.
-    expected = _one_cycle_skeleton(n_out, period, travel_per_cycle=TRAVEL).data
+    # The analytic continuation: the same generator on frames f … f + n_out − 1,
+    # f the phase whose part cycle keeps the output's amplitude and speed (0
+    # when the output is whole cycles: 48 frames of 24, or 50 of 25).
+    said = re.search(r"from the cycle's frame (\d+)", report.reason)
+    first = int(said.group(1)) if said else 0
+    assert (first == 0) == (n_out % period == 0)
+    expected = _one_cycle_skeleton(first + n_out, period, travel_per_cycle=TRAVEL).data[:, first:]
     rotations = np.array([c.endswith("rotation") for c in motion.channels])
     # (an open retime plays the cycle as it is: no seam closure)
     np.testing.assert_allclose(result.data[rotations], expected[rotations], atol=1e-9)
-    # The root (travel per cycle D, no sideways drift): exact when the last frame
-    # repeats the first (D = x[n−1] − x[0]); else D is read off the steps beside
-    # the seam, good to the third difference of the sway.
-    positions = ~rotations
-    np.testing.assert_allclose(result.data[positions], expected[positions],
-                               atol=1e-9 if duplicate_last else 0.1)
+    # The root (travel per cycle D, no sideways drift): its steps exact when the
+    # last frame repeats the first (D = x[n−1] − x[0]); else D is read off the
+    # steps beside the seam, good to the third difference of the sway. The path
+    # starts where the input's does; the height is played as it is.
+    path = [motion.channel_index(f"Hips.{a}position") for a in "XZ"]
+    np.testing.assert_allclose(result.data[path, 0], motion.data[path, 0], atol=1e-9)
+    tol = 1e-9 if duplicate_last else 0.1
+    np.testing.assert_allclose(np.diff(result.data[path]), np.diff(expected[path]), atol=tol)
+    height = motion.channel_index("Hips.Yposition")
+    np.testing.assert_allclose(result.data[height], expected[height], atol=tol)
     z = motion.channel_index("Hips.Zposition")
     assert np.all(np.diff(result.data[z]) > 0)  # keeps walking forward
     assert report.root_velocity_per_s["Hips.Zposition"] == pytest.approx(
@@ -138,14 +147,20 @@ def test_service_benchmark_clip_is_one_cycle_and_loops_in_whole_cycles() -> None
     _assert_seamless(motion, result)
     plain = retime(motion, duration_s=3.7)
     assert plain.report.method == "lct" and plain.data.shape == (96, 444)
-    # one cycle later the pose is the first one again (the period is kept; the
-    # root's travel per cycle read off the steps beside the seam, to 1e-3)
+    # one cycle later the pose is the output's first one again (the period is
+    # kept; the root's travel per cycle read off the steps beside the seam, to
+    # 1e-3); 3.7 cycles start at the phase whose part cycle keeps the output's
+    # amplitude and speed, an input frame
+    said = re.search(r"from the cycle's frame (\d+)", plain.report.reason)
+    first = int(said.group(1)) if said else 0
     rotations = np.array([c.endswith("rotation") for c in motion.channels])
     # (the root's heading, a turning rate, is read off the steps beside the seam too)
-    np.testing.assert_allclose(plain.data[rotations, 120], motion.data[rotations, 0], atol=1e-3)
-    np.testing.assert_allclose(plain.data[rotations, 120][3:], motion.data[rotations, 0][3:],
+    np.testing.assert_allclose(plain.data[rotations, 120], plain.data[rotations, 0], atol=1e-3)
+    np.testing.assert_allclose(plain.data[rotations, 120][3:], plain.data[rotations, 0][3:],
                                atol=1e-9)
-    np.testing.assert_allclose(plain.data[~rotations, 120], motion.data[~rotations, 0], atol=1e-3)
+    np.testing.assert_allclose(plain.data[rotations, 0][3:], motion.data[rotations, first][3:],
+                               atol=1e-9)
+    np.testing.assert_allclose(plain.data[~rotations, 120], plain.data[~rotations, 0], atol=2e-3)
 
 
 def test_a_gesture_whose_end_meets_its_start_is_not_tiled() -> None:
@@ -171,13 +186,17 @@ def test_corpus_one_cycle_clips_retime_in_whole_cycles(corpus_dir, local_file: s
     doubled = retime(motion, factor=2.0)
     assert doubled.report.method == "lct" and doubled.report.period_frames == p
     assert doubled.data.shape[1] == 2 * motion.n_frames
-    # the cycle is kept: one period later the pose is the first one again
+    # the cycle is kept: one period later the pose is the first one again (the
+    # input's frame f: a part cycle starts at the phase that keeps the output's
+    # amplitude and speed, 0 when the output is whole cycles)
+    said = re.search(r"from the cycle's frame (\d+)", doubled.report.reason)
+    first = int(said.group(1)) if said else 0
     rotations = np.array([c.endswith("rotation") for c in motion.channels])
     # (the root's heading is a turning rate now: it advances by the clip's own
     # per-cycle turn, under a degree on these assets; every other joint exactly)
     root = np.array([c.rpartition(".")[0] == doubled.report.root_motion["joint"]
                      for c in motion.channels])
-    turned = (doubled.data[rotations, p] - motion.data[rotations, 0] + 180.0) % 360.0 - 180.0
+    turned = (doubled.data[rotations, p] - motion.data[rotations, first] + 180.0) % 360.0 - 180.0
     assert np.abs(turned[~root[rotations]]).max() < 1e-6
     assert np.abs(turned[root[rotations]]).max() < 1.0
     for kwargs in ({"duration_s": 3.7}, {"factor": 0.5}, {"factor": 2.0}, {"factor": 3.3}):

@@ -4,6 +4,8 @@ feet and their cadence; a one-cycle loop's closed seam stays in the input's rang
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pytest
 
@@ -105,3 +107,35 @@ def test_a_plan_searches_a_short_clips_cycle_once(monkeypatch: pytest.MonkeyPatc
     cold = retime(m, frames=260)
     np.testing.assert_array_equal(warm[1].data, cold.data)
     assert len(calls) == 2
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("name,factor", [("mixamo_walking_inplace_mixed6ch_30fps", 0.5),
+                                         ("mixamo_walking_inplace_mixed6ch_30fps", 3.3),
+                                         ("bandai_dataset-1_run_normal_001", 0.5)])
+def test_a_part_cycle_is_the_one_that_keeps_the_amplitude_and_speed(
+        corpus_dir, name: str, factor: float) -> None:
+    # From the cycle's frame 0, the in-place walk ×0.5 (16 of 31 frames) swung
+    # its legs at half the clip's RMS (envelope error 0.475), Bandai's ×0.5 0.393,
+    # and ×3.3 the walk's 9 frames past 3 cycles were its hip sway's slow phase
+    # (root speed 0.965).
+    fig, report = _figures(name, factor, False)
+    assert report.path == "tile" and "from the cycle's frame" in report.reason
+    assert np.median(fig["envelope_err"]) <= 0.15
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+    assert np.percentile(fig["accel_ratio"], 90) <= 1.3  # no step across the asset's seam
+
+
+def test_whole_cycles_start_at_the_first_frame_and_a_half_cycle_where_it_swings_fully() -> None:
+    rt = importlib.import_module("motioncore.retime")
+    t = np.arange(40)
+    x = np.vstack([np.sin(2 * np.pi * t / 40), 0.2 * np.cos(4 * np.pi * t / 40)])
+    sig = rt._continuous_signals(x, None, 30.0)
+    assert rt._likest_start(sig, 40, 80, circular=True) == 0
+    # Half a sine cycle keeps its RMS only centred on a zero crossing (the
+    # window from frame 10); centred on a crest (from 0, as a fixed start
+    # played it) it keeps 0.44 of it.
+    first = rt._likest_start(sig, 40, 20, circular=False)
+    assert abs(first - 10) <= 1
+    assert x[0, first : first + 20].std() >= 0.95 * x[0].std()
+    assert x[0, :20].std() <= 0.5 * x[0].std()
