@@ -1239,7 +1239,9 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
             # Fewer frames than the cycle: a stretch of it, no step across its
             # seam (open, the seam is the asset's own; Bandai's: accel p90 1.7).
             first = _likest_start(an.sig, seam, n_out, circular=n_out > seam)
-            return _Decision("tile", "lct", what + "whole cycles laid end to end" + (
+            how = ("whole cycles laid end to end" if n_out >= seam else
+                   f"{n_out} of its {seam} frames, fewer than one cycle")
+            return _Decision("tile", "lct", what + how + (
                 f", from the cycle's frame {first} (the phase whose part cycle leaves the "
                 "output's amplitude and speed the input's)" if first else ""),
                 seam_period=seam, first=first, **base)
