@@ -15,6 +15,8 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
+
 from motioncore import read_bvh
 from motioncore.pace import seam_cost
 
@@ -71,6 +73,23 @@ def searched(m) -> list[tuple[object, float]]:
     return calls
 
 
+def cold_retime(repeat: int) -> None:
+    """A cold retime (no plan) of the Xia old run ×2, with either search."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m = read_bvh(CORPUS / "xia_old_13_000_run.bvh")
+    search = rt._short_cycle
+    try:
+        rt._short_cycle = scan
+        t_old, a = best_of(lambda: rt.retime(m, factor=2.0), repeat)
+    finally:
+        rt._short_cycle = search
+    t_new, b = best_of(lambda: rt.retime(m, factor=2.0), repeat)
+    same = np.array_equal(a.data, b.data)
+    print(f"cold retime xia_old_13_000_run x2 (no plan), best of {repeat}: scan {1e3 * t_old:.1f} ms, "
+          f"vectorised {1e3 * t_new:.1f} ms; outputs {'identical' if same else 'DIFFER'}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
@@ -100,6 +119,7 @@ def main() -> None:
             total_new += t_new
             print(f"{path.stem:42s} {n:5d} {period:7.2f} {str(old):>17s} {str(new):>11s} "
                   f"{1e3 * t_old:8.1f} {1e3 * t_new:7.1f}{'' if old == new else '  DIFFERENT'}")
+    cold_retime(args.repeat)
     print(f"same (start, length) on {same} of {checked} searches ({len(clips)} clips); "
           f"search time, best of {args.repeat}, summed: scan {1e3 * total_old:.1f} ms, "
           f"vectorised {1e3 * total_new:.1f} ms")
