@@ -1438,6 +1438,12 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
 # cycles, from a stretch whose median frame step is within this (log) of the clip's.
 _LOOP_STRETCH_MAX = 4
 _LOOP_PACE_SLACK = math.log(1.15)
+# ... and whose cycles are each within this (log) of the stretch's mean cycle:
+# a block of a stride's half or double (a stride mark missed or doubled, as
+# PFNN Flat09's 44-frame block between 101- and 76-frame ones) does not meet
+# its neighbours' phase across a fade, and its length would pull an
+# irregular stretch's mean cycle to the clip's cadence.
+_LOOP_CYCLE_SPREAD = math.log(1.4)
 
 
 def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, int, float] | None:
@@ -1460,13 +1466,15 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     found: list[tuple[float, float, int, int, float]] = []
     for b0 in range(first, plan.interior + 1):
         for count in range(1, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
-            t_a, t_b = np.interp([b0 * n_block - q, (b0 + count) * n_block - q],
-                                 plan.warp_frames, frames)
+            times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
+            t_a, t_b = float(times[0]), float(times[-1])
             ia, ib = int(round(t_a)), int(round(t_b))
             cost = seam_cost(x, ia, ib, an.fps, rows=rows) if ib < n else None
             if cost is None or np.median(step[ia:ib]) < typical * math.exp(-_LOOP_PACE_SLACK):
                 continue  # no seam to judge, or a pause rather than the gait
             cycle = (t_b - t_a) / count
+            if np.abs(np.log(np.diff(times) / cycle)).max() > _LOOP_CYCLE_SPREAD:
+                continue  # a block of half or twice a stride
             moves = math.log(float(np.median(step[ia:ib])) / typical)
             off = max(abs(math.log(cycle / cadence)), abs(moves), _LOOP_PACE_SLACK)
             # The seam against the stretch's own motion over a cycle.
