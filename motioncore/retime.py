@@ -31,7 +31,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 import scipy.fft
-from scipy import sparse
+from scipy import ndimage, sparse
 
 from . import quality as _q
 from ._checks import motion_input
@@ -418,7 +418,8 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
 
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
-          marks: np.ndarray | None = None, nearest: bool = False) -> _Plan | None:
+          marks: np.ndarray | None = None, nearest: bool = False,
+          rates: np.ndarray | None = None) -> _Plan | None:
     """Block geometry, or None when the clip is too short for one interior block.
 
     ``marks``: the frames where successive cycles start at the same phase
@@ -426,7 +427,9 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     gives every cycle ``N`` samples, ``u(marks[k]) = u(marks[0]) + k·N``
     (docs/retime.md, step 3): every block border falls at the same phase.
     ``nearest``: each output block takes the nearest source block instead of
-    a linear mix of the two nearest (a skeleton's poses).
+    a linear mix of the two nearest (a skeleton's poses). ``rates``
+    [shape=(k, n_frames)]: what the picks of a compression keep the mean of
+    (the root's speed and turning, :func:`_even_picks`).
 
     The steps: the warped axis (:func:`_warped_axis`), the grid's offset
     (:func:`_grid_offset`), the interior blocks, then the output blocks of a
@@ -451,7 +454,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
                      np.zeros(0), warp_frames)
     if loop:
         return _loop_plan(geometry, n_frames, n_out, period_frames, first, nearest)
-    return _open_plan(geometry, n_frames, n_out, first, nearest)
+    return _open_plan(geometry, n_frames, n_out, first, nearest, rates)
 
 
 def _warped_axis(n_frames: int, period_frames: float, marks: np.ndarray | None
@@ -505,11 +508,12 @@ def _loop_plan(g: _Plan, n_frames: int, n_out: int, period_frames: float, first:
     return replace(g, positions=positions, circular=True, sample_at=sample_at)
 
 
-def _open_plan(g: _Plan, n_frames: int, n_out: int, first: int, nearest: bool) -> _Plan:
+def _open_plan(g: _Plan, n_frames: int, n_out: int, first: int, nearest: bool,
+               rates: np.ndarray | None = None) -> _Plan:
     """The output frames' warped coordinates and each output block's source block."""
     n_block, q, r, warp_frames = g.block_length, g.offset, g.warp_ratio, g.warp_frames
     if warp_frames is not None and nearest:
-        return _open_plan_own_cadence(g, n_frames, n_out, first)
+        return _open_plan_own_cadence(g, n_frames, n_out, first, rates)
     half = n_block // 2
     s = n_out / n_frames
     if warp_frames is None:
@@ -1326,15 +1330,18 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), **base)
 
 
-def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _Plan:
+def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
+                           rates: np.ndarray | None = None) -> _Plan:
     """Whole source blocks on a variable-rate warp, each played at its own
     cadence: output block ``j`` shows source block ``p_j`` for as many frames
     as that block lasted in the source (frame for frame on the source's own
     time map), and ``p_j`` is the block that starts nearest the source time
-    the output block's start stands for, ``t_out / s`` (compressing: every
-    k-th block, :func:`_even_picks`). (Timing the output by
-    the source time instead would play a 78-frame stride over the 107 frames
-    of the stride beside it.)"""
+    the output block's start stands for, ``t_out / s`` (compressing: the
+    blocks that keep each stretch's share of time, :func:`_even_picks`; of
+    those started a little early or late, the one that keeps the root's
+    speed and turning, :func:`_rate_error`). (Timing the output by the source
+    time instead would play a 78-frame stride over the 107 frames of the
+    stride beside it.)"""
     n_block, q, warp = g.block_length, g.offset, g.warp_frames
     assert warp is not None
     frames = np.arange(n_frames, dtype=np.float64)
@@ -1352,50 +1359,133 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int) -> _
         return u + q
 
     starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
-    lasts = np.diff(starts)
-    positions, begins = [0, 1], [starts[0], starts[1]]
-    end = starts[2]
-    if s < 1 and q < n_block - n_block // 2:
-        positions, begins, end = [0], [starts[0]], starts[1]
-    picks = _even_picks(lasts, first, g.interior, positions[-1], end, n_out) if s < 1 else None
-    if picks is not None:
-        for b in picks:
-            positions.append(int(b))
-            begins.append(end)
-            end += lasts[b]
-    # Blocks until the last frame (and two more) lies left of the last block's middle.
-    while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
-        # The block that starts nearest the source time this output block starts at.
-        b = int(np.clip(np.argmin(np.abs(starts[:-1] - end / s)), first, g.interior))
-        positions.append(b)
-        begins.append(end)
-        end += lasts[b]
-    begin = np.array(begins)
-    shown = np.array(positions, dtype=np.intp)
+    head = [0] if s < 1 and q < n_block - n_block // 2 else [0, 1]
+    end = float(starts[len(head)])
+    leads = _PICK_LEADS if s < 1 and rates is not None else (0.0,)
     i = np.arange(n_out, dtype=np.float64)
-    j = np.searchsorted(begin, i, side="right") - 1
-    sample_at = j * n_block + (sample_of(starts[shown[j]] + (i - begin[j])) - shown[j] * n_block)
+    best, best_error = None, math.inf
+    for lead in leads:
+        picks = (_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
+                 if s < 1 else None)
+        shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
+        j = np.searchsorted(begin, i, side="right") - 1
+        source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
+        error = 0.0 if len(leads) == 1 else _rate_error(rates, source)
+        if best is None or error < best_error - 1e-12:
+            best, best_error = (shown, j, source), error
+    shown, j, source = best
+    sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at)
 
 
-def _even_picks(lasts: np.ndarray, first: int, last: int, shown: int, end: float,
-                n_out: int) -> np.ndarray | None:
-    """Compressing: the fewest source blocks after ``shown``, evenly spread
-    over ``first … last`` (each once, in order, the last one included), whose
-    durations ``lasts`` carry the output from frame ``end`` past ``n_out``
-    (its last frame, and two more, left of the last block's middle); None
-    when even all of them fall short. Skipping every k-th cycle, not the
-    cycles a time rule happens to land on, keeps each stretch's share of the
-    output (a rule by source time showed the clip's slow last cycle twice)."""
+def _own_cadence_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray | None,
+                        first: int, last: int, n_out: int, s: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(the source block of each output block, the output frame it begins at):
+    ``head``, then ``picks``, then, until the last frame (and two more) lies
+    left of the last block's middle, the block that starts nearest the source
+    time the output block starts at."""
+    lasts = np.diff(starts)
+    positions, begins = list(head), [float(v) for v in starts[: len(head)]]
+    end = float(starts[len(head)])
+    for b in () if picks is None else picks:
+        positions.append(int(b))
+        begins.append(end)
+        end += lasts[b]
+    while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
+        b = int(np.clip(np.argmin(np.abs(starts[:-1] - end / s)), first, last))
+        positions.append(b)
+        begins.append(end)
+        end += lasts[b]
+    return np.array(positions, dtype=np.intp), np.array(begins)
+
+
+def _even_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
+                n_out: int, lead: float = 0.0) -> np.ndarray | None:
+    """Compressing: source blocks after ``shown`` (each once, in order, from
+    ``first … last``; block ``b`` lasts ``starts[b + 1] − starts[b]``) that carry
+    the output from frame ``end`` past ``n_out`` (its last frame, and two more,
+    left of the last block's middle) while keeping each stretch's share of
+    time: a block is kept when keeping it brings the output's end nearer to
+    ``ρ`` times the source time where the block ends, plus ``lead`` blocks
+    (:func:`_time_share`), with the smallest ``ρ`` that reaches ``n_out``;
+    None when even all of them fall short. (Every k-th block by count, on
+    cycles of 39–222 frames, played a run section 2.7× too long at ×0.5; a
+    rule by source time alone showed the clip's slow last cycle twice.)"""
     lo = max(first, shown + 1)
     if lo > last:
         return None
-    pool = np.arange(lo, last + 1)
-    for count in range(1, pool.size + 1):
-        picks = pool[np.round(np.linspace(0, pool.size - 1, count)).astype(np.intp)]
-        if end + lasts[picks[:-1]].sum() + 0.5 * lasts[picks[-1]] > n_out + 1.0:
-            return picks
-    return None
+    lasts = np.diff(starts)
+    step = float(np.median(lasts[lo : last + 1]))
+
+    def covers(picks: np.ndarray) -> bool:
+        return picks.size > 0 and bool(
+            end + lasts[picks[:-1]].sum() + 0.5 * lasts[picks[-1]] > n_out + 1.0)
+
+    def share(rho: float) -> np.ndarray:
+        return _time_share(starts, lo, last, end, rho, lead * step)
+
+    if not covers(share(1.0)):
+        everything = np.arange(lo, last + 1)
+        return everything if covers(everything) else None
+    rho_lo, rho_hi = 0.0, 1.0
+    for _ in range(30):  # bisection: the fewest blocks that reach n_out
+        mid = 0.5 * (rho_lo + rho_hi)
+        rho_lo, rho_hi = (rho_lo, mid) if covers(share(mid)) else (mid, rho_hi)
+    return share(rho_hi)
+
+
+# The time-share picks are tried started this share of a block early … late.
+_PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
+
+
+def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
+    """How far an output showing the source frame times ``source`` is from the
+    clip in the root's mean speed and mean turning over a second, as a game
+    (and the yardstick) reads them: Σ |log ratio|. ``rates``
+    [shape=(3, n_frames)]: speed, turning rate, and a second in frames."""
+    n = rates.shape[1]
+    shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
+    window = int(rates[2, 0])
+    error = 0.0
+    for got, want in ((rates[0, shown].mean(), rates[0].mean()),
+                      (_turning(rates[1, shown], window), _turning(rates[1], window))):
+        if want > 1e-9 and got > 1e-9:
+            error += abs(math.log(got / want))
+    return error
+
+
+def _turning(rate: np.ndarray, window: int) -> float:
+    """Mean size of the turning rate averaged over ``window`` frames."""
+    return float(np.abs(ndimage.uniform_filter1d(rate, window, mode="nearest")).mean())
+
+
+def _root_rates(sig: "_Signals") -> np.ndarray | None:
+    """The root's horizontal speed and turning rate per frame, and a second in
+    frames [shape=(3, n_frames)] (:func:`_rate_error`), or None (no root rates)."""
+    pose = sig.pose
+    if pose is None or pose.root is None:
+        return None
+    fwd, side = (sig.x[r] if r >= 0 else None for r in (pose.root.pos_rows[0], pose.root.pos_rows[2]))
+    if fwd is None and side is None:
+        return None
+    speed = np.hypot(fwd if fwd is not None else 0.0, side if side is not None else 0.0)
+    turn = sig.x[pose.root.rot_row("Y")] if pose.root.rot is not None else np.zeros_like(speed)
+    return np.stack([speed, turn, np.full_like(speed, max(1, int(round(pose.fps))))])
+
+
+def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
+                lead: float = 0.0) -> np.ndarray:
+    """Blocks ``lo … last`` kept in order where the output's end, after the
+    block, is nearer to ``ρ · starts[b + 1] + lead`` than without it (a running
+    time map from source to output, error under one block)."""
+    kept = []
+    for b in range(lo, last + 1):
+        length, target = starts[b + 1] - starts[b], rho * starts[b + 1] + lead
+        if abs(end + length - target) < abs(end - target):
+            kept.append(b)
+            end += length
+    return np.array(kept, dtype=np.intp)
 
 
 def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
@@ -1411,7 +1501,8 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     n = an.sig.x.shape[1]
     lags = np.diff(marks)
     stride = float(np.median(lags))
-    plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest)
+    plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest,
+                 rates=_root_rates(an.sig))
     if plan is None:
         return None
     note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
