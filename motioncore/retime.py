@@ -379,6 +379,9 @@ class _Plan:
     # Warped coordinate u of each input frame for a variable-rate warp (a clip
     # whose pace changes: stride marks, see _paced_plan); None: u = warp_ratio · t.
     warp_frames: np.ndarray | None = None
+    # Open blocks each at its own cadence (_open_plan_own_cadence): where two
+    # blocks that were not neighbours meet, the fade is short (_JUMP_FADE).
+    short_jumps: bool = False
 
 
 def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -670,6 +673,8 @@ def _overlap_add_chunk(
     weight[1:, : 2 * m] = rise
     weight[:-1, ext - 2 * m :] = fall
     weight[0, :m] = 0.0  # before the clip's first sample
+    if plan.short_jumps:
+        _short_jump_fades(weight, p, n_block, m)
     w0 = weight * (1.0 - frac)[:, None]
     mixed = bool(np.any(frac > 0))
     w1 = weight * frac[:, None] if mixed else None
@@ -692,6 +697,29 @@ def _overlap_add_chunk(
     del tail
     # out[i] is warped-axis sample i − M; the output grid is 0 … n_b·N − 1.
     return resample_out @ out.reshape(-1, c)[m : m + n_b * n_block]
+
+
+# Where two blocks that were not neighbours in the source meet (a pace warp's
+# picks and repeats), the cross-fade spans this share of the bell's overlap,
+# about the block border: a long fade plays a skipped cycle's end and the next
+# one's start over each other (root speed −3% at ×2 on the PFNN run).
+_JUMP_FADE = 0.75
+
+
+def _short_jump_fades(weight: np.ndarray, positions: np.ndarray, n_block: int, m: int) -> None:
+    """Shorten (in place) the fades of ``weight`` [shape=(n_blocks, N + 2M)]
+    where output blocks ``j`` and ``j + 1`` show source blocks that are not
+    consecutive: a squared-sine ramp over ``2·_JUMP_FADE·M`` samples about the
+    border, the two weights still summing to one."""
+    jumps = np.flatnonzero(np.diff(positions) != 1.0)
+    half = max(1, int(round(_JUMP_FADE * m)))
+    if jumps.size == 0 or half >= m:
+        return
+    t = np.arange(2 * m, dtype=np.float64)
+    ramp = np.clip((t - (m - half) + 0.5) / (2 * half), 0.0, 1.0)
+    rise = np.sin(0.5 * np.pi * ramp) ** 2
+    weight[jumps, n_block:] = 1.0 - rise
+    weight[jumps + 1, : 2 * m] = rise
 
 
 def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.ndarray:
@@ -1338,10 +1366,11 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     time map), and ``p_j`` is the block that starts nearest the source time
     the output block's start stands for, ``t_out / s`` (compressing: the
     blocks that keep each stretch's share of time, :func:`_even_picks`; of
-    those started a little early or late, the one that keeps the root's
-    speed and turning, :func:`_rate_error`). (Timing the output by the source
-    time instead would play a 78-frame stride over the 107 frames of the
-    stride beside it.)"""
+    those time maps started a little early or late, ``_PICK_LEADS``, the one
+    that keeps the root's speed and turning best, :func:`_rate_error`).
+    Where two blocks that were not neighbours meet, the fade is short
+    (``short_jumps``). (Timing the output by the source time instead would
+    play a 78-frame stride over the 107 frames of the stride beside it.)"""
     n_block, q, warp = g.block_length, g.offset, g.warp_frames
     assert warp is not None
     frames = np.arange(n_frames, dtype=np.float64)
@@ -1375,7 +1404,8 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
             best, best_error = (shown, j, source), error
     shown, j, source = best
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
-    return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at)
+    return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
+                   short_jumps=True)
 
 
 def _own_cadence_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray | None,
