@@ -30,7 +30,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import scipy.fft
 from scipy import ndimage, sparse
 
 from . import quality as _q
@@ -42,6 +41,7 @@ from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
 from .pace import seam_cost, seam_costs, stride_marks, warp_from_marks
+from . import phrase as _phrase
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
 __all__ = [
@@ -1236,7 +1236,9 @@ class _Analysis:
         stride = _stride(sig, names, fps, self.period)
         if stride != self.period:
             self.period, self.cycles_in = stride, n / stride
-        self.repeat = _repeat_lag(sig, self.period)
+        rows = _rotation_rows(sig)
+        self.repeat = None if rows is None else _phrase.repeat_lag(
+            sig.x[rows], self.period, step=_detection_step(n))
         if self.repeat is not None:
             self.stride, self.seam = self.period, self.repeat
             return
@@ -1307,7 +1309,7 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
         if loop:
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
-        end = _repeat_end(an.sig, seam, an.stride)
+        end = _phrase.repeat_end(an.sig.x[_rotation_rows(an.sig)], seam, an.stride)
         return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
                          "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
@@ -1640,90 +1642,6 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     # The moving stretch nearest the clip's cadence (within the slack all
     # count as one), then the best seam.
     return min(found)[2:] if found else None
-
-
-# A clip "repeats itself" at a lag of several strides when its poses there
-# match this much closer than one stride matches the next (mean squared
-# difference of the joint rotations), and its strides differ by at least this
-# share of what two unrelated poses do: a game asset exported as its loop
-# played twice. The corpus (the 24 rows below): the Mixamo circle walk 3e-5 at
-# 376 frames (five strides of different bends, 0.21); every capture 0.80 or
-# more (its strides 0.08-0.9).
-_REPEAT_RATIO = 0.01
-# The search reads this many joint-rotation rows, those that move most.
-_REPEAT_ROWS = 24
-
-
-def _lag_differences(f: np.ndarray) -> np.ndarray:
-    """Mean squared difference ``mean_t Σ_rows (f[:, t + L] − f[:, t])²`` of the
-    rows f [shape=(c, n)] for every lag L = 0 … n − 1: the rows' power spectra
-    summed, one inverse FFT (the autocorrelation of every row, summed)."""
-    n = f.shape[1]
-    n_fft = scipy.fft.next_fast_len(2 * n - 1, real=True)
-    spectrum = scipy.fft.rfft(f, n_fft, axis=1)
-    power = np.einsum("ck,ck->k", spectrum.real, spectrum.real)
-    power += np.einsum("ck,ck->k", spectrum.imag, spectrum.imag)
-    cross = scipy.fft.irfft(power, n_fft)[:n]
-    energy = np.concatenate([[0.0], np.cumsum(np.einsum("ct,ct->t", f, f))])
-    lags = np.arange(n)
-    total = energy[n - lags] + (energy[n] - energy[lags]) - 2.0 * cross
-    return np.maximum(total, 0.0) / (n - lags)
-
-
-def _repeat_lag(sig: "_Signals", period: float) -> int | None:
-    """The shortest lag (frames) of at least 1.5 strides and at most half the
-    clip after which the clip repeats itself (``_REPEAT_RATIO``), or None.
-    Its cyclification lays that phrase of strides end to end: blocks of one
-    stride would repeat each stride in place (A A B B …), mixing strides that
-    differ (the circle walk's novelty p99 1.8) and bending its path off the
-    input's circle. A long clip is searched at the detection rate
-    (:func:`_detection_step`), the lag then refined frame by frame."""
-    rows = _rotation_rows(sig)
-    n = sig.x.shape[1]
-    if rows is None or not math.isfinite(period) or period < 2 or n // 2 <= 1.5 * period:
-        return None
-    step = _detection_step(n)
-    g = sig.x[rows, ::step]
-    g = g - g.mean(axis=1, keepdims=True)
-    # the rows that move most (a repeat shows in every row; the FFTs cost per row)
-    moving = np.sort(np.argsort(-np.einsum("ct,ct->c", g, g))[:_REPEAT_ROWS])
-    rows, g = rows[moving], g[moving]
-    d = _lag_differences(g)
-    p = period / step
-    near = d[max(1, int(0.8 * p)) : int(math.ceil(1.2 * p)) + 1].min()
-    # Strides that repeat (nearly) exactly need no phrase: one-stride blocks are exact.
-    unrelated = 2.0 * float(np.mean(np.einsum("ct,ct->t", g, g)))
-    lo, hi = int(math.ceil(1.5 * p)), (n // 2) // step
-    if near < _REPEAT_RATIO * unrelated or hi <= lo:
-        return None
-    coarse = lo + int(np.argmin(d[lo : hi + 1]))
-    if d[coarse] > _REPEAT_RATIO * near:
-        return None
-    if step == 1:
-        return coarse
-    # the lag at full rate, within a step of the coarse one
-    f = sig.x[rows]
-    lags = [k for k in range((coarse - 1) * step + 1, (coarse + 1) * step) if k < n]
-    cost = [np.mean(np.square(f[:, k:] - f[:, :-k]).sum(axis=0)) for k in lags]
-    best = int(np.argmin(cost))
-    return lags[best] if cost[best] <= _REPEAT_RATIO * near else None
-
-
-def _repeat_end(sig: "_Signals", lag: int, stride: float) -> int:
-    """The last input frame an open output plays before it jumps back ``lag``
-    frames (and on, every ``lag`` frames): the latest frame of the clip's last
-    stride whose last three frames match those ``lag`` earlier as well as the
-    repeat does on average (else the best match), so the jump's steps and
-    accelerations are the input's own (an asset's first frame, repeated as
-    its last, may be off the smooth path)."""
-    x = sig.x[_rotation_rows(sig)]
-    n = x.shape[1]
-    ends = np.arange(max(lag + 2, n - 1 - int(round(stride))), n)
-    cost = np.array([np.square(x[:, e - 2 : e + 1] - x[:, e - 2 - lag : e + 1 - lag]).sum()
-                     for e in ends])
-    typical = 3.0 * float(np.mean(np.square(x[:, lag:] - x[:, :-lag]).sum(axis=0)))
-    good = np.flatnonzero(cost <= typical)
-    return int(ends[good[-1]] if good.size else ends[int(np.argmin(cost))])
 
 
 # A short clip's cycle is looked for within this share of the detected period.
