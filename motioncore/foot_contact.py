@@ -59,7 +59,8 @@ from scipy.ndimage import uniform_filter1d
 from .kinematics import (_FOOT_WORDS, Foot, Kinematics, chain_pose, chain_positions, cross3,
                          find_feet, rotate_by_quat)
 from .motion import Motion, ROTATION_CHANNELS
-from .pose_signals import quat_mul
+from .pose_signals import euler_from_quat, quat_conj, quat_mul
+from .rotations import closest_euler_branch
 
 __all__ = ["FeetInput", "FootPlanting", "analyse_feet", "plant_feet", "stance_weights"]
 
@@ -249,13 +250,6 @@ def _path_joint(motion: Motion) -> tuple[str, int, int] | None:
             motion.channel_index(f"{root.name}.Zposition"))
 
 
-def _runs(active: np.ndarray) -> int:
-    """Number of runs of True in a bool array."""
-    if not active.size:
-        return 0
-    return int(np.count_nonzero(np.diff(np.concatenate([[0], active.astype(np.int8)])) == 1))
-
-
 def _mean_speed(xz: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(xz, axis=0), axis=1).mean())
 
@@ -318,7 +312,7 @@ def _root_correction(pos: np.ndarray, pos_in: np.ndarray, fps: float, loop: bool
         free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
         target = _mean_speed(pos_in[:, 0, [0, 2]]) * speed_scale
         correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
-    return correction, sum(_runs(w >= 0.5) for w in weights)
+    return correction, sum(len(_runs_of(w >= 0.5)) for w in weights)
 
 
 # -- two-bone leg IK ------------------------------------------------------------
@@ -334,10 +328,6 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(v, axis=0)
     ok = norm > 1e-9
     return np.where(ok, v / np.where(ok, norm, 1.0), fallback)
-
-
-def _conj(q: np.ndarray) -> np.ndarray:
-    return np.concatenate([-q[:3], q[3:]], axis=0)
 
 
 def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
@@ -486,9 +476,6 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
     position [shape=(n, 3)], heading [shape=(n,)]) and ``ranges`` each ankle's
     heading-frame x, z range in the input [shape=(2, 2)], which a shifted
     ankle does not leave (or not further than it was)."""
-    from .pose_signals import euler_from_quat  # quaternion → Euler in the joint's order
-    from .rotations import closest_euler_branch
-
     joints = motion.skeleton.joints  # type: ignore[union-attr]
     moved, largest = 0, 0.0
     for foot, hip, knee, ankle in legs:
@@ -527,9 +514,9 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
         new_knee = quat_mul(swing, quat_mul(bend, q_knee))
         q_parent = rot[:, -1, frames] if parent is not None else None
         local = {
-            hip: new_hip if q_parent is None else quat_mul(_conj(q_parent), new_hip),
-            knee: quat_mul(_conj(new_hip), new_knee),
-            ankle: quat_mul(_conj(new_knee), q_ankle),
+            hip: new_hip if q_parent is None else quat_mul(quat_conj(q_parent), new_hip),
+            knee: quat_mul(quat_conj(new_hip), new_knee),
+            ankle: quat_mul(quat_conj(new_knee), q_ankle),
         }
         for j, q in local.items():
             joint = joints[j]

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-__all__ = ["seam_cost", "seam_costs", "stride_marks", "warp_from_marks"]
+__all__ = ["seam_cost", "seam_costs", "seam_features", "stride_marks", "warp_from_marks"]
 
 # A stride lasts between these (seconds): a fast run's is about 0.6 s, a slow walk's 1.6 s.
 _STRIDE_S = (0.3, 2.5)
@@ -157,23 +157,27 @@ def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarra
     return u - u[0]
 
 
-def seam_cost(x: np.ndarray, a: int, b: int, fps: float, *, rows: np.ndarray | None = None
-              ) -> float | None:
+def seam_features(x: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """The rows :func:`seam_cost` compares (about their means; see
+    :func:`stride_marks`): made once, passed as ``features=`` to many seam tests."""
+    return _features(x, rows)
+
+
+def seam_cost(x: np.ndarray, a: int, b: int, fps: float, *, rows: np.ndarray | None = None,
+              features: np.ndarray | None = None) -> float | None:
     """How far the pose and motion around frame ``b`` are from those around
     ``a`` (the window of :func:`stride_marks`, the same rows): the cost of
     playing ``b`` where ``a`` was, a loop's seam. None when a window does not fit."""
-    f = _features(x, rows)
-    w = max(2, int(round(_WINDOW_S * fps)))
-    if f.shape[0] == 0 or a - w < 0 or b + w >= x.shape[1] or b <= a:
-        return None
-    return float(_match_costs(f, a, np.array([b - a]), w)[0])
+    cost = float(seam_costs(x, np.array([a]), b - a, fps, rows=rows, features=features)[0])
+    return None if math.isnan(cost) else cost
 
 
 def seam_costs(x: np.ndarray, starts: np.ndarray, lag: int, fps: float, *,
-               rows: np.ndarray | None = None) -> np.ndarray:
+               rows: np.ndarray | None = None, features: np.ndarray | None = None) -> np.ndarray:
     """:func:`seam_cost` ``(x, a, a + lag)`` for every ``a`` in ``starts`` at
-    once [shape=starts.shape]; NaN where a window does not fit."""
-    f = _features(x, rows)
+    once [shape=starts.shape]; NaN where a window does not fit. ``features``:
+    :func:`seam_features` ``(x, rows)``, made once by the caller."""
+    f = _features(x, rows) if features is None else features
     w = max(2, int(round(_WINDOW_S * fps)))
     a = np.asarray(starts, dtype=np.intp)
     out = np.full(a.shape, np.nan)

@@ -40,7 +40,7 @@ from .errors import ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
-from .pace import seam_cost, seam_costs, stride_marks, warp_from_marks
+from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_marks
 from . import phrase as _phrase
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
 
@@ -1116,8 +1116,8 @@ class _Decision:
     # tile of a clip that repeats itself (a phrase of seam_period frames): the
     # input is played to this frame, then jumps back a phrase (and on, open)
     repeat_end: int | None = None
-    # open output holding part of a cycle (tile: the phase the cycles are laid
-    # from; cycle-splice shorter than the clip: its first frame), _likest_start
+    # open tile holding part of a cycle: the phase the cycles are laid from
+    # (_likest_start)
     first: int = 0
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
@@ -1221,7 +1221,7 @@ class _Analysis:
         self.cycles_in = n / self.period if math.isfinite(self.period) and self.period > 0 else None
         self.seam: int | None = None
         self.repeat: int | None = None  # the clip repeats itself after this many frames
-        self.stride = self.period
+        self.repeat_end: int | None = None  # ... and an open output jumps back after this frame
         if (self.cyclic and method in _LCT_METHODS and analysis.period_source == "seam"
                 and analysis.seam is not None):
             self.seam = n - 1 if analysis.seam.convention == "first_equals_last" else n
@@ -1231,6 +1231,7 @@ class _Analysis:
         self._local: np.ndarray | None | bool = False  # False: not computed yet
         self._marks: np.ndarray | None | bool = False
         self._short: dict[float, tuple[int, int]] = {}
+        self._seam_features: np.ndarray | None = None
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
         stride = _stride(sig, names, fps, self.period)
@@ -1240,7 +1241,8 @@ class _Analysis:
         self.repeat = None if rows is None else _phrase.repeat_lag(
             sig.x[rows], self.period, step=_detection_step(n))
         if self.repeat is not None:
-            self.stride, self.seam = self.period, self.repeat
+            self.seam = self.repeat
+            self.repeat_end = _phrase.repeat_end(sig.x[rows], self.repeat, self.period)
             return
         if not self.cyclic and travelling >= 0.6:
             # A walker whose pace changes scores low on the whole-clip cycle: the
@@ -1264,9 +1266,17 @@ class _Analysis:
             self._marks = _detect_marks(self.sig, self.fps, self.names)
         return self._marks  # type: ignore[return-value]
 
+    @property
+    def seam_features(self) -> np.ndarray:
+        """The rows the seam tests compare (:func:`motioncore.pace.seam_features`
+        of the joint rotations), made on first use, then kept."""
+        if self._seam_features is None:
+            self._seam_features = seam_features(self.sig.x, _rotation_rows(self.sig))
+        return self._seam_features
+
     def short_cycle(self, period: float) -> tuple[int, int]:
         """:func:`_short_cycle` of these signals, searched once per period (a
-        warm retime of a short clip would otherwise redo its ~1,500 seam tests)."""
+        warm retime of a short clip would otherwise redo its seam search)."""
         if period not in self._short:
             self._short[period] = _short_cycle(self, period)
         return self._short[period]
@@ -1303,13 +1313,13 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
                 f", from the cycle's frame {first} (the phase whose part cycle leaves the "
                 "output's amplitude and speed the input's)" if first else ""),
                 seam_period=seam, first=first, **base)
-        what = (f"the clip repeats itself every {seam} frames ({seam / an.stride:.2f} strides "
-                f"of {an.stride:.2f}, its poses matching there as no two strides do): that "
+        what = (f"the clip repeats itself every {seam} frames ({seam / an.period:.2f} strides "
+                f"of {an.period:.2f}, its poses matching there as no two strides do): that "
                 "phrase of strides is the cycle, ")
         if loop:
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
-        end = _phrase.repeat_end(an.sig.x[_rotation_rows(an.sig)], seam, an.stride)
+        end = an.repeat_end
         return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
                          "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
@@ -1628,7 +1638,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
             times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
             t_a, t_b = float(times[0]), float(times[-1])
             ia, ib = int(round(t_a)), int(round(t_b))
-            cost = seam_cost(x, ia, ib, an.fps, rows=rows) if ib < n else None
+            cost = seam_cost(x, ia, ib, an.fps, features=an.seam_features) if ib < n else None
             if cost is None or np.median(step[ia:ib]) < typical * math.exp(-_LOOP_PACE_SLACK):
                 continue  # no seam to judge, or a pause rather than the gait
             cycle = (t_b - t_a) / count
@@ -1655,7 +1665,6 @@ def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
     of ``period``, starting a fade (:func:`_short_fade`) or more into the clip;
     (0, round(period)) when no window fits."""
     x, n = an.sig.x, an.sig.x.shape[1]
-    rows = _rotation_rows(an.sig)
     p0 = int(round(period))
     best = (math.inf, 0, p0)
     lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * period)))
@@ -1663,7 +1672,7 @@ def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
     for p in range(lo, hi + 1):
         # The cycle fades into the one before it (_crossfaded_cycle): a ≥ F.
         starts = np.arange(_short_fade(p, n), n - p)
-        cost = seam_costs(x, starts, p, an.fps, rows=rows)
+        cost = seam_costs(x, starts, p, an.fps, features=an.seam_features)
         if starts.size and not np.isnan(cost).all():
             i = int(np.nanargmin(cost))  # the first of equals, as a scan keeps it
             if cost[i] < best[0]:
