@@ -290,11 +290,12 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     return np.zeros_like(correction)
 
 
-def _root_correction(pos: np.ndarray, pos_in: np.ndarray, fps: float, loop: bool,
+def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
                      speed_scale: float) -> tuple[np.ndarray, int]:
     """The root path's correction [shape=(n, 2)] (x, z; 0 on the first frame) and the
     number of contact intervals, from the output's ROOT and foot points ``pos``
-    [shape=(n, 1 + k, 3)] and the input's ``pos_in`` (the same points)."""
+    [shape=(n, 1 + k, 3)] and the input ROOT's mean horizontal step ``speed_in``
+    (units per frame: the open path's speed bound)."""
     weights, steps, lows = stance_weights(pos[:, 1:], fps, circular=loop)
     # Per step, minus the weighted mean step of the planted points (weights
     # summing under 1 blend the correction in and out).
@@ -310,7 +311,7 @@ def _root_correction(pos: np.ndarray, pos_in: np.ndarray, fps: float, loop: bool
         correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
         # where no foot is near the ground (a jog's flight): a step there slides nothing
         free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
-        target = _mean_speed(pos_in[:, 0, [0, 2]]) * speed_scale
+        target = speed_in * speed_scale
         correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
     return correction, sum(len(_runs_of(w >= 0.5)) for w in weights)
 
@@ -540,7 +541,7 @@ class FeetInput:
     points: tuple[int, ...] = ()  # foot points, find_feet's order
     legs: tuple[tuple[Foot, int, int, int], ...] = ()  # (foot, hip, knee, ankle)
     chain: tuple[int, ...] = ()  # the joints posed on the output: root, points, leg chains
-    pos_in: np.ndarray | None = None  # [shape=(n_frames, 1 + n_points, 3)], root first
+    root_speed_in: float = 0.0  # the input ROOT's mean horizontal step (units per frame)
     peaks: np.ndarray | None = None  # each point's peak acceleration in the input
     ranges: tuple[tuple[int, np.ndarray], ...] = ()  # ankle → heading-frame x/z range (2, 2)
 
@@ -575,7 +576,8 @@ def analyse_feet(motion: Motion) -> FeetInput:
             local = _local_xz(pos_in[:, 1 + points.index(ankle)], frame_in)
             ranges.append((ankle, np.stack([local.min(axis=0), local.max(axis=0)], axis=1)))
     return FeetInput(None, target=target, points=tuple(points), legs=tuple(legs),
-                     chain=tuple(chain), pos_in=pos_in, peaks=_peak_accelerations(pos_in),
+                     chain=tuple(chain), root_speed_in=_mean_speed(pos_in[:, 0, [0, 2]]),
+                     peaks=_peak_accelerations(pos_in),
                      ranges=tuple(ranges))
 
 
@@ -620,13 +622,13 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     if y.shape[1] < 8:
         return out, FootPlanting(False, "too few frames")
     joint, row_x, row_z = fin.target
-    points, pos_in, root = list(fin.points), fin.pos_in, fin.chain[0]
+    points, root = list(fin.points), fin.chain[0]
     legs = list(fin.legs) if ik else []
     hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
     chain = list(fin.chain) if ik else list(dict.fromkeys([root] + points))
     pos_all, rot_all = chain_pose(motion, chain, y)
     pos = pos_all[:, : 1 + len(points)]
-    correction, intervals = _root_correction(pos, pos_in, motion.fps, loop, speed_scale)
+    correction, intervals = _root_correction(pos, fin.root_speed_in, motion.fps, loop, speed_scale)
     root_xz = pos[:, 0, [0, 2]]
     base = _mean_speed(root_xz)
     speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
