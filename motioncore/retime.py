@@ -35,7 +35,8 @@ from scipy import ndimage, sparse
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
-from .foot_contact import FeetInput, analyse_feet, plant_feet
+from .foot_contact import MAX_SPEED_CHANGE, FeetInput, analyse_feet, plant_feet
+from .kinematics import Kinematics, chain_positions, heading, hip_joints
 from .errors import ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
@@ -1441,13 +1442,17 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     leads = _PICK_LEADS if s < 1 and rates is not None else (0.0,)
     i = np.arange(n_out, dtype=np.float64)
     best, best_error = None, math.inf
-    for lead in leads:
-        picks = (_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
-                 if s < 1 else None)
+    choices = [_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
+               if s < 1 else None for lead in leads]
+    if len(leads) > 1:
+        for weights in _PICK_WEIGHTS:
+            choices += _running_sum_picks(starts, first, g.interior, head[-1], end, n_out, rates,
+                                          weights)
+    for picks in choices:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
-        error = 0.0 if len(leads) == 1 else _rate_error(rates, source)
+        error = 0.0 if len(choices) == 1 else _rate_error(rates, source)
         if best is None or error < best_error - 1e-12:
             best, best_error = (shown, j, source), error
     shown, j, source = best
@@ -1513,34 +1518,134 @@ def _even_picks(starts: np.ndarray, first: int, last: int, shown: int, end: floa
     return share(rho_hi)
 
 
+# Compressing: how many partial choices of blocks the running-sum search keeps
+# (:func:`_running_sum_picks`), and how many of its finished ones are judged
+# by the root's speed and turning beside the time-share leads.
+_PICK_BEAM = 64
+_PICK_FINISHED = 16
+# ... run with these weights of (time, heading, travel): more choices to judge.
+_PICK_WEIGHTS = ((1.0, 1.0, 1.0), (1.0, 1.0, 4.0), (1.0, 4.0, 1.0), (1.0, 0.25, 4.0))
+
+
+def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
+                       n_out: int, rates: np.ndarray, weights: tuple[float, float, float]
+                       ) -> list[np.ndarray]:
+    """Compressing: choices of blocks after ``shown`` (each once, in order, from
+    ``first … last``) that carry the output from frame ``end`` past ``n_out``
+    (as :func:`_even_picks`) while the output's running sums of time, heading
+    change and root travel stay near ``ρ`` times the source's at each block
+    border: a beam search over keep/skip, cost Σ squared tracking errors in
+    typical blocks. The ``_PICK_FINISHED`` cheapest, cheapest first; [] when
+    none reaches ``n_out``. (Five time maps that only start earlier or later
+    chose between a Flat09 ×0.5 turning 1.21 or 0.92 times the input's.)"""
+    lo = max(first, shown + 1)
+    if lo > last:
+        return []
+    lasts = np.diff(starts)
+    fps = float(rates[2, 0])
+    frames = np.arange(rates.shape[1], dtype=np.float64)
+    # Heading (deg) and travel at each block border, from the lowest block on.
+    sums = np.stack([starts, *(np.interp(starts, frames, np.cumsum(r) / fps)
+                               for r in (rates[1], rates[0]))])
+    sums = sums[:, lo:] - sums[:, lo : lo + 1]
+    # The time map: the output's first frame after the head shows source time
+    # ``starts[lo]``, its last (and one more) the middle of the last block.
+    mid = lambda b: float(starts[b] + 0.5 * lasts[b])  # noqa: E731
+    rho = (n_out + 1.0 - end) / max(mid(last) - float(starts[lo]), 1e-9)
+    step = float(np.median(lasts[lo : last + 1]))
+    scale = np.array([step, max(float(np.median(np.abs(np.diff(sums[1])))), 5.0 * step / fps),
+                      max(float(np.median(np.diff(sums[2]))), 1e-9)]) / np.sqrt(weights)
+    beam = [(0.0, np.zeros(3), ())]
+    finished: list[tuple[float, tuple[int, ...]]] = []
+    for k, b in enumerate(range(lo, last + 1)):
+        block = np.array([lasts[b], sums[1, k + 1] - sums[1, k], sums[2, k + 1] - sums[2, k]])
+        target = rho * sums[:, k + 1]
+        grown = []
+        for cost, got, picks in beam:
+            if end + got[0] + 0.5 * lasts[b] > n_out + 1.0:
+                # The source time left unshown, in blocks of the output.
+                left = rho * (mid(last) - mid(b)) / step
+                finished.append((cost + left * left, picks + (b,)))
+                continue
+            for now, kept in ((got, picks), (got + block, picks + (b,))):
+                err = (now - target) / scale
+                grown.append((cost + float(err @ err), now, kept))
+        grown.sort(key=lambda t: t[0])
+        beam = grown[:_PICK_BEAM]
+    finished.sort(key=lambda t: t[0])
+    return [np.array(p, dtype=np.intp) for _, p in finished[:_PICK_FINISHED]]
+
+
+def _share_rate(starts: np.ndarray, lo: int, last: int, end: float, n_out: int) -> float:
+    """The smallest ``ρ`` whose time-share picks (:func:`_time_share`) reach
+    ``n_out`` (bisection), or 1."""
+    lasts = np.diff(starts)
+
+    def covers(rho: float) -> bool:
+        picks = _time_share(starts, lo, last, end, rho)
+        return picks.size > 0 and bool(
+            end + lasts[picks[:-1]].sum() + 0.5 * lasts[picks[-1]] > n_out + 1.0)
+
+    if not covers(1.0):
+        return 1.0
+    rho_lo, rho_hi = 0.0, 1.0
+    for _ in range(30):
+        mid = 0.5 * (rho_lo + rho_hi)
+        rho_lo, rho_hi = (rho_lo, mid) if covers(mid) else (mid, rho_hi)
+    return rho_hi
+
+
 # The time-share picks are tried started this share of a block early … late.
 _PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
 
 
 def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
     """How far an output showing the source frame times ``source`` is from the
-    clip in the root's mean speed and mean turning over a second, as a game
-    (and the yardstick) reads them: Σ |log ratio|. ``rates``
-    [shape=(3, n_frames)]: speed, turning rate, and a second in frames."""
+    clip in the root's mean speed and in its turning as the yardstick reads
+    it (the hips' heading over a second, :func:`_turning`): Σ |log ratio|.
+    ``rates`` [shape=(4, n_frames)]: :func:`_root_rates`. (The root's turning
+    row alone, without the hips' own swing, misread Flat09 ×0.5 by up to 8%.)"""
     n = rates.shape[1]
     shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
-    window = int(rates[2, 0])
+    fps = float(rates[2, 0])
+    # The output's heading: the root's turning integrated over what it shows,
+    # plus the hips' heading about the root's at each frame shown.
+    heading = np.cumsum(rates[1, shown]) / fps + rates[3, shown]
     error = 0.0
-    for got, want in ((rates[0, shown].mean(), rates[0].mean()),
-                      (_turning(rates[1, shown], window), _turning(rates[1], window))):
+    for got, want, band in ((rates[0, shown].mean(), rates[0].mean(), _SPEED_BAND),
+                            (_turning(heading, fps),
+                             _turning(np.cumsum(rates[1]) / fps + rates[3], fps), math.inf)):
         if want > 1e-9 and got > 1e-9:
-            error += abs(math.log(got / want))
+            off = abs(math.log(got / want))
+            error += off + _OUT_OF_BAND * max(0.0, off - band)
     return error
 
 
-def _turning(rate: np.ndarray, window: int) -> float:
-    """Mean size of the turning rate averaged over ``window`` frames."""
-    return float(np.abs(ndimage.uniform_filter1d(rate, window, mode="nearest")).mean())
+# The planted-feet stage moves an open clip's root speed by what its feet say,
+# but by at most MAX_SPEED_CHANGE where the retime's own is that near the
+# input's: picks whose root rows keep the speed within this band keep it after
+# the stage (Flat04/Flat09/NewCaptures10 ×0.5: 0.97–1.01), while picks
+# outside it came out at 0.90–1.01 times their rows' figure. An error past the
+# band counts this many times more.
+_SPEED_BAND = math.log1p(MAX_SPEED_CHANGE)
+_OUT_OF_BAND = 3.0
 
 
-def _root_rates(sig: "_Signals") -> np.ndarray | None:
-    """The root's horizontal speed and turning rate per frame, and a second in
-    frames [shape=(3, n_frames)] (:func:`_rate_error`), or None (no root rates)."""
+def _turning(heading: np.ndarray, fps: float) -> float:
+    """Mean size of the heading's change over a second (its mean over the
+    whole seconds that fit, per frame)."""
+    k = min(max(1, int(fps)), heading.size - 1)
+    if k < 1:
+        return 0.0
+    return float(np.abs(heading[k:] - heading[:-k]).mean()) / k
+
+
+def _root_rates(an: _Analysis) -> np.ndarray | None:
+    """The root's horizontal speed (units/s) and turning rate (deg/s) per
+    frame, the frame rate, and the hips' heading about the root's integrated
+    turning (deg; 0 without a skeleton) [shape=(4, n_frames)]
+    (:func:`_rate_error`), or None (no root rates)."""
+    sig = an.sig
     pose = sig.pose
     if pose is None or pose.root is None:
         return None
@@ -1549,7 +1654,28 @@ def _root_rates(sig: "_Signals") -> np.ndarray | None:
         return None
     speed = np.hypot(fwd if fwd is not None else 0.0, side if side is not None else 0.0)
     turn = sig.x[pose.root.rot_row("Y")] if pose.root.rot is not None else np.zeros_like(speed)
-    return np.stack([speed, turn, np.full_like(speed, max(1, int(round(pose.fps))))])
+    hips = _hips_heading(an)
+    swing = np.zeros_like(speed) if hips is None else hips - np.cumsum(turn) / an.fps
+    return np.stack([speed, turn, np.full_like(speed, an.fps), swing])
+
+
+def _hips_heading(an: _Analysis) -> np.ndarray | None:
+    """The hips' heading per frame (deg, unwrapped; the upper legs'
+    left-right axis by forward kinematics, as the yardstick reads a turn), or
+    None (no skeleton, no hips): made on first use, then kept."""
+    if "_hips" not in an.__dict__:
+        motion = getattr(an, "posed", None)
+        an.__dict__["_hips"] = None if motion is None else _posed_heading(motion)
+    return an.__dict__["_hips"]
+
+
+def _posed_heading(motion: Motion) -> np.ndarray | None:
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    kin = Kinematics(names=tuple(j.name for j in joints),
+                     parents=tuple(-1 if j.parent is None else j.parent for j in joints),
+                     is_end_site=np.zeros(len(joints), dtype=bool),
+                     positions=chain_positions(motion, range(len(joints))), fps=motion.fps)
+    return None if hip_joints(kin) is None else np.degrees(heading(kin))
 
 
 def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
@@ -1580,7 +1706,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     lags = np.diff(marks)
     stride = float(np.median(lags))
     plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest,
-                 rates=_root_rates(an.sig))
+                 rates=_root_rates(an) if n_out < n and not loop else None)
     if plan is None:
         return None
     note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
@@ -2048,7 +2174,7 @@ def retime(
     if n_out == n and not loop:
         return _identity(raw, fps_v, motion, method, measure)
     if plan is None:
-        plan = _prepare(raw, fps_v, names, method, groups)
+        plan = _prepare(raw, fps_v, names, method, groups, motion)
     elif (plan.method != method or plan.groups != groups or plan.fps != fps_v
           or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
         raise ParameterError("plan was prepared for another motion, method or groups "
@@ -2128,9 +2254,12 @@ class RetimePlan:
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
-             groups: Mapping[str, Sequence[str]] | None) -> RetimePlan:
+             groups: Mapping[str, Sequence[str]] | None, motion: Motion | None = None
+             ) -> RetimePlan:
     sig = _continuous_signals(raw, names, fps)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
+    # A compression of a pace-varying clip reads the hips' heading by FK (_hips_heading).
+    an.posed = motion if motion is not None and motion.skeleton is not None else None
     return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
 
 
@@ -2150,7 +2279,7 @@ def prepare_retime(
         raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
                              parameter="method")
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
-    plan = _prepare(raw, fps_v, names, method, groups)
+    plan = _prepare(raw, fps_v, names, method, groups, motion)
     skeleton = motion.skeleton if motion is not None else None
     return replace(plan, input_figures=_measure_input(plan.signals.x),
                    feet=analyse_feet(motion) if skeleton is not None else None,
