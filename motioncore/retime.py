@@ -1522,9 +1522,9 @@ def _even_picks(starts: np.ndarray, first: int, last: int, shown: int, end: floa
 # (:func:`_running_sum_picks`), and how many of its finished ones are judged
 # by the root's speed and turning beside the time-share leads.
 _PICK_BEAM = 64
-_PICK_FINISHED = 16
+_PICK_FINISHED = 32
 # ... run with these weights of (time, heading, travel): more choices to judge.
-_PICK_WEIGHTS = ((1.0, 1.0, 1.0), (1.0, 1.0, 4.0), (1.0, 4.0, 1.0), (1.0, 0.25, 4.0))
+_PICK_WEIGHTS = ((1.0, 1.0, 1.0), (1.0, 1.0, 4.0), (1.0, 4.0, 1.0), (1.0, 0.25, 4.0), (1.0, 4.0, 4.0))
 
 
 def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
@@ -1628,7 +1628,7 @@ def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
 # outside it came out at 0.90–1.01 times their rows' figure. An error past the
 # band counts this many times more.
 _SPEED_BAND = math.log1p(MAX_SPEED_CHANGE)
-_OUT_OF_BAND = 3.0
+_OUT_OF_BAND = 0.0
 
 
 def _turning(heading: np.ndarray, fps: float) -> float:
