@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Sequence
+from functools import partial
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage, sparse
@@ -35,8 +36,8 @@ from scipy import ndimage, sparse
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
-from .foot_contact import MAX_SPEED_CHANGE, FeetInput, analyse_feet, plant_feet
-from .kinematics import Kinematics, chain_positions, heading, hip_joints
+from .foot_contact import FeetInput, analyse_feet, plant_feet
+from .kinematics import Kinematics, chain_positions, find_feet, heading, hip_joints
 from .errors import ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
@@ -423,7 +424,7 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
           marks: np.ndarray | None = None, nearest: bool = False,
-          rates: np.ndarray | None = None) -> _Plan | None:
+          compression: "_Compression | None" = None) -> _Plan | None:
     """Block geometry, or None when the clip is too short for one interior block.
 
     ``marks``: the frames where successive cycles start at the same phase
@@ -431,9 +432,9 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     gives every cycle ``N`` samples, ``u(marks[k]) = u(marks[0]) + k·N``
     (docs/retime.md, step 3): every block border falls at the same phase.
     ``nearest``: each output block takes the nearest source block instead of
-    a linear mix of the two nearest (a skeleton's poses). ``rates``
-    [shape=(k, n_frames)]: what the picks of a compression keep the mean of
-    (the root's speed and turning, :func:`_even_picks`).
+    a linear mix of the two nearest (a skeleton's poses). ``compression``:
+    what a compression's choice of blocks is judged by (the root's speed and
+    turning, the feet across a fade: :func:`_compression_choices`).
 
     The steps: the warped axis (:func:`_warped_axis`), the grid's offset
     (:func:`_grid_offset`), the interior blocks, then the output blocks of a
@@ -458,7 +459,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
                      np.zeros(0), warp_frames)
     if loop:
         return _loop_plan(geometry, n_frames, n_out, period_frames, first, nearest)
-    return _open_plan(geometry, n_frames, n_out, first, nearest, rates)
+    return _open_plan(geometry, n_frames, n_out, first, nearest, compression)
 
 
 def _warped_axis(n_frames: int, period_frames: float, marks: np.ndarray | None
@@ -513,11 +514,11 @@ def _loop_plan(g: _Plan, n_frames: int, n_out: int, period_frames: float, first:
 
 
 def _open_plan(g: _Plan, n_frames: int, n_out: int, first: int, nearest: bool,
-               rates: np.ndarray | None = None) -> _Plan:
+               compression: "_Compression | None" = None) -> _Plan:
     """The output frames' warped coordinates and each output block's source block."""
     n_block, q, r, warp_frames = g.block_length, g.offset, g.warp_ratio, g.warp_frames
     if warp_frames is not None and nearest:
-        return _open_plan_own_cadence(g, n_frames, n_out, first, rates)
+        return _open_plan_own_cadence(g, n_frames, n_out, first, compression)
     half = n_block // 2
     s = n_out / n_frames
     if warp_frames is None:
@@ -1408,15 +1409,15 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
 
 
 def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
-                           rates: np.ndarray | None = None) -> _Plan:
+                           compression: "_Compression | None" = None) -> _Plan:
     """Whole source blocks on a variable-rate warp, each played at its own
     cadence: output block ``j`` shows source block ``p_j`` for as many frames
     as that block lasted in the source (frame for frame on the source's own
     time map), and ``p_j`` is the block that starts nearest the source time
-    the output block's start stands for, ``t_out / s`` (compressing: the
-    blocks that keep each stretch's share of time, :func:`_even_picks`; of
-    those time maps started a little early or late, ``_PICK_LEADS``, the one
-    that keeps the root's speed and turning best, :func:`_rate_error`).
+    the output block's start stands for, ``t_out / s``. Compressing, the
+    blocks are chosen (:func:`_compression_choices`): of the choices that
+    keep each stretch's share of time, the one whose root speed and turning,
+    as the yardstick reads them, are nearest the clip's (:func:`_rate_error`).
     Where two blocks that were not neighbours meet, the fade is short
     (``short_jumps``). (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
@@ -1439,20 +1440,20 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
     head = [0] if s < 1 and q < n_block - n_block // 2 else [0, 1]
     end = float(starts[len(head)])
-    leads = _PICK_LEADS if s < 1 and rates is not None else (0.0,)
+    if s >= 1:
+        choices: list[np.ndarray | None] = [None]
+    elif compression is None:
+        choices = [_even_picks(starts, first, g.interior, head[-1], end, n_out)]
+    else:
+        choices = _compression_choices(starts, first, g.interior, head[-1], end, n_out,
+                                       compression)
     i = np.arange(n_out, dtype=np.float64)
     best, best_error = None, math.inf
-    choices = [_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
-               if s < 1 else None for lead in leads]
-    if len(leads) > 1:
-        for weights in _PICK_WEIGHTS:
-            choices += _running_sum_picks(starts, first, g.interior, head[-1], end, n_out, rates,
-                                          weights)
     for picks in choices:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
-        error = 0.0 if len(choices) == 1 else _rate_error(rates, source)
+        error = 0.0 if len(choices) == 1 else _rate_error(compression.rates, source)
         if best is None or error < best_error - 1e-12:
             best, best_error = (shown, j, source), error
     shown, j, source = best
@@ -1518,81 +1519,118 @@ def _even_picks(starts: np.ndarray, first: int, last: int, shown: int, end: floa
     return share(rho_hi)
 
 
-# Compressing: how many partial choices of blocks the running-sum search keeps
-# (:func:`_running_sum_picks`), and how many of its finished ones are judged
-# by the root's speed and turning beside the time-share leads.
+@dataclass(frozen=True, eq=False)
+class _Compression:
+    """What a compression of a pace-varying clip judges its choice of blocks by
+    (:func:`_compression_choices`): the root's rates (:func:`_root_rates`),
+    and, with a skeleton, how far the fade between two source frames takes a
+    foot below the lowest the input reaches (:func:`_fade_dips`; None: not
+    judged)."""
+
+    rates: np.ndarray
+    dips: "Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None" = None
+
+
+# Compressing: the running-sum search keeps this many partial choices of
+# blocks (:func:`_running_sum_picks`); this many of its finished ones, run
+# with each of these weights of (time, heading, travel), are judged beside
+# the time-share leads.
 _PICK_BEAM = 64
 _PICK_FINISHED = 32
-# ... run with these weights of (time, heading, travel): more choices to judge.
 _PICK_WEIGHTS = ((1.0, 1.0, 1.0), (1.0, 1.0, 4.0), (1.0, 4.0, 1.0), (1.0, 0.25, 4.0), (1.0, 4.0, 4.0))
+# A choice skips at most this many blocks in a row, and takes no join whose
+# fade takes a foot lower than the input's lowest by more than this share of
+# the foot's height range (Flat09 ×0.5: blocks 4 → 7 put the toes 0.9 of it
+# through the floor).
+_PICK_GAP = 4
+_FOOT_DIP = 0.3
+# ... and keeps its time map within this many typical blocks of the source's
+# (the period track compares the output at t with the input at t / s).
+_PICK_LAG = 1.0
+
+
+def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, end: float,
+                         n_out: int, compression: _Compression) -> list[np.ndarray | None]:
+    """Compressing: the time-share picks started a little early or late
+    (:func:`_even_picks`, ``_PICK_LEADS``) and the running-sum picks
+    (:func:`_running_sum_picks`, each of ``_PICK_WEIGHTS``), without those
+    that join two blocks across a fade that takes a foot through the floor
+    (all of them when every one does)."""
+    lasts = np.diff(starts)
+    pairs = [(a, b) for a in range(shown, last + 1)
+             for b in range(a + 2, min(a + _PICK_GAP + 1, last + 1))]
+    dip = dict.fromkeys(pairs, 0.0)
+    if compression.dips is not None and pairs:
+        a, b = np.array(pairs).T
+        values = compression.dips(starts[a + 1], starts[b], 0.5 * (lasts[a] + lasts[b]))
+        dip = dict(zip(pairs, values.tolist()))
+
+    def fits(a: int, b: int) -> bool:
+        return b == a + 1 or dip.get((a, b), math.inf) <= _FOOT_DIP
+
+    choices = [_even_picks(starts, first, last, shown, end, n_out, lead) for lead in _PICK_LEADS]
+    for weights in _PICK_WEIGHTS:
+        choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates,
+                                      weights, fits)
+    clean = [p for p in choices if p is not None
+             and all(fits(a, b) for a, b in zip([shown, *p[:-1]], p))]
+    return clean or choices
 
 
 def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
-                       n_out: int, rates: np.ndarray, weights: tuple[float, float, float]
-                       ) -> list[np.ndarray]:
+                       n_out: int, rates: np.ndarray, weights: tuple[float, float, float],
+                       fits: "Callable[[int, int], bool]") -> list[np.ndarray]:
     """Compressing: choices of blocks after ``shown`` (each once, in order, from
-    ``first … last``) that carry the output from frame ``end`` past ``n_out``
-    (as :func:`_even_picks`) while the output's running sums of time, heading
-    change and root travel stay near ``ρ`` times the source's at each block
-    border: a beam search over keep/skip, cost Σ squared tracking errors in
-    typical blocks. The ``_PICK_FINISHED`` cheapest, cheapest first; [] when
-    none reaches ``n_out``. (Five time maps that only start earlier or later
-    chose between a Flat09 ×0.5 turning 1.21 or 0.92 times the input's.)"""
+    ``first … last``, each join one that ``fits``) that carry the output from
+    frame ``end`` past ``n_out`` (as :func:`_even_picks`) while the output's
+    running sums of time, heading change and root travel stay near ``ρ`` times
+    the source's at each block border (ρ maps the source from ``end`` to the
+    last block's middle onto the output's frames): a beam search over
+    keep/skip, cost Σ squared tracking errors in typical blocks (``weights``).
+    The ``_PICK_FINISHED`` cheapest, cheapest first; [] when none reaches
+    ``n_out``. (Time maps that only start earlier or later gave Flat09 ×0.5
+    a choice between turning 1.21 or 0.92 times the input's.)"""
     lo = max(first, shown + 1)
     if lo > last:
         return []
     lasts = np.diff(starts)
     fps = float(rates[2, 0])
     frames = np.arange(rates.shape[1], dtype=np.float64)
-    # Heading (deg) and travel at each block border, from the lowest block on.
+    # Time, heading (deg) and travel at each block border, from block lo on.
     sums = np.stack([starts, *(np.interp(starts, frames, np.cumsum(r) / fps)
                                for r in (rates[1], rates[0]))])
     sums = sums[:, lo:] - sums[:, lo : lo + 1]
-    # The time map: the output's first frame after the head shows source time
-    # ``starts[lo]``, its last (and one more) the middle of the last block.
-    mid = lambda b: float(starts[b] + 0.5 * lasts[b])  # noqa: E731
-    rho = (n_out + 1.0 - end) / max(mid(last) - float(starts[lo]), 1e-9)
+    mid = starts[:-1] + 0.5 * lasts
+    rho = (n_out + 1.0 - end) / max(float(mid[last] - starts[lo]), 1e-9)
     step = float(np.median(lasts[lo : last + 1]))
     scale = np.array([step, max(float(np.median(np.abs(np.diff(sums[1])))), 5.0 * step / fps),
                       max(float(np.median(np.diff(sums[2]))), 1e-9)]) / np.sqrt(weights)
-    beam = [(0.0, np.zeros(3), ())]
+    beam: list[tuple[float, np.ndarray, tuple[int, ...]]] = [(0.0, np.zeros(3), ())]
     finished: list[tuple[float, tuple[int, ...]]] = []
     for k, b in enumerate(range(lo, last + 1)):
-        block = np.array([lasts[b], sums[1, k + 1] - sums[1, k], sums[2, k + 1] - sums[2, k]])
+        block = sums[:, k + 1] - sums[:, k]
+        block[0] = lasts[b]
         target = rho * sums[:, k + 1]
         grown = []
         for cost, got, picks in beam:
-            if end + got[0] + 0.5 * lasts[b] > n_out + 1.0:
-                # The source time left unshown, in blocks of the output.
-                left = rho * (mid(last) - mid(b)) / step
+            if not fits(picks[-1] if picks else shown, b):
+                options = [(got, picks)]
+            elif end + got[0] + 0.5 * lasts[b] > n_out + 1.0:
+                # It reaches the output's end; the source time left unshown
+                # counts, in blocks of the output.
+                left = rho * float(mid[last] - mid[b]) / step
                 finished.append((cost + left * left, picks + (b,)))
                 continue
-            for now, kept in ((got, picks), (got + block, picks + (b,))):
+            else:
+                options = [(got, picks), (got + block, picks + (b,))]
+            for now, kept in options:
                 err = (now - target) / scale
-                grown.append((cost + float(err @ err), now, kept))
+                if abs(now[0] - target[0]) <= _PICK_LAG * step:
+                    grown.append((cost + float(err @ err), now, kept))
         grown.sort(key=lambda t: t[0])
         beam = grown[:_PICK_BEAM]
     finished.sort(key=lambda t: t[0])
     return [np.array(p, dtype=np.intp) for _, p in finished[:_PICK_FINISHED]]
-
-
-def _share_rate(starts: np.ndarray, lo: int, last: int, end: float, n_out: int) -> float:
-    """The smallest ``ρ`` whose time-share picks (:func:`_time_share`) reach
-    ``n_out`` (bisection), or 1."""
-    lasts = np.diff(starts)
-
-    def covers(rho: float) -> bool:
-        picks = _time_share(starts, lo, last, end, rho)
-        return picks.size > 0 and bool(
-            end + lasts[picks[:-1]].sum() + 0.5 * lasts[picks[-1]] > n_out + 1.0)
-
-    if not covers(1.0):
-        return 1.0
-    rho_lo, rho_hi = 0.0, 1.0
-    for _ in range(30):
-        mid = 0.5 * (rho_lo + rho_hi)
-        rho_lo, rho_hi = (rho_lo, mid) if covers(mid) else (mid, rho_hi)
-    return rho_hi
 
 
 # The time-share picks are tried started this share of a block early … late.
@@ -1612,23 +1650,11 @@ def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
     # plus the hips' heading about the root's at each frame shown.
     heading = np.cumsum(rates[1, shown]) / fps + rates[3, shown]
     error = 0.0
-    for got, want, band in ((rates[0, shown].mean(), rates[0].mean(), _SPEED_BAND),
-                            (_turning(heading, fps),
-                             _turning(np.cumsum(rates[1]) / fps + rates[3], fps), math.inf)):
+    for got, want in ((rates[0, shown].mean(), rates[0].mean()),
+                      (_turning(heading, fps), _turning(np.cumsum(rates[1]) / fps + rates[3], fps))):
         if want > 1e-9 and got > 1e-9:
-            off = abs(math.log(got / want))
-            error += off + _OUT_OF_BAND * max(0.0, off - band)
+            error += abs(math.log(got / want))
     return error
-
-
-# The planted-feet stage moves an open clip's root speed by what its feet say,
-# but by at most MAX_SPEED_CHANGE where the retime's own is that near the
-# input's: picks whose root rows keep the speed within this band keep it after
-# the stage (Flat04/Flat09/NewCaptures10 ×0.5: 0.97–1.01), while picks
-# outside it came out at 0.90–1.01 times their rows' figure. An error past the
-# band counts this many times more.
-_SPEED_BAND = math.log1p(MAX_SPEED_CHANGE)
-_OUT_OF_BAND = 0.0
 
 
 def _turning(heading: np.ndarray, fps: float) -> float:
@@ -1638,6 +1664,16 @@ def _turning(heading: np.ndarray, fps: float) -> float:
     if k < 1:
         return 0.0
     return float(np.abs(heading[k:] - heading[:-k]).mean()) / k
+
+
+def _compression(an: _Analysis) -> _Compression | None:
+    """What a compression of ``an``'s clip judges its blocks by, or None (no root rates)."""
+    rates = _root_rates(an)
+    if rates is None:
+        return None
+    facts = _posed_facts(an)
+    dips = None if facts is None or not facts.points else partial(_fade_dips, an)
+    return _Compression(rates, dips)
 
 
 def _root_rates(an: _Analysis) -> np.ndarray | None:
@@ -1654,28 +1690,70 @@ def _root_rates(an: _Analysis) -> np.ndarray | None:
         return None
     speed = np.hypot(fwd if fwd is not None else 0.0, side if side is not None else 0.0)
     turn = sig.x[pose.root.rot_row("Y")] if pose.root.rot is not None else np.zeros_like(speed)
-    hips = _hips_heading(an)
+    facts = _posed_facts(an)
+    hips = None if facts is None else facts.hips_heading
     swing = np.zeros_like(speed) if hips is None else hips - np.cumsum(turn) / an.fps
     return np.stack([speed, turn, np.full_like(speed, an.fps), swing])
 
 
-def _hips_heading(an: _Analysis) -> np.ndarray | None:
-    """The hips' heading per frame (deg, unwrapped; the upper legs'
-    left-right axis by forward kinematics, as the yardstick reads a turn), or
-    None (no skeleton, no hips): made on first use, then kept."""
-    if "_hips" not in an.__dict__:
+@dataclass(frozen=True, eq=False)
+class _PosedFacts:
+    """What a compression reads of the input's poses by forward kinematics."""
+
+    hips_heading: np.ndarray | None  # deg per frame, unwrapped; None: no hips found
+    points: tuple[int, ...]  # the feet's points (kinematics.find_feet)
+    lowest: np.ndarray  # each point's lowest height
+    span: np.ndarray  # each point's 5–95% height range
+
+
+def _posed_facts(an: _Analysis) -> _PosedFacts | None:
+    """:class:`_PosedFacts` of the input, or None (no skeleton): made on first
+    use (a compression of a pace-varying clip), then kept on the analysis."""
+    if "_posed_facts" not in an.__dict__:
         motion = getattr(an, "posed", None)
-        an.__dict__["_hips"] = None if motion is None else _posed_heading(motion)
-    return an.__dict__["_hips"]
+        an.__dict__["_posed_facts"] = None if motion is None else _pose_facts(motion)
+    return an.__dict__["_posed_facts"]
 
 
-def _posed_heading(motion: Motion) -> np.ndarray | None:
+def _pose_facts(motion: Motion) -> _PosedFacts:
     joints = motion.skeleton.joints  # type: ignore[union-attr]
     kin = Kinematics(names=tuple(j.name for j in joints),
                      parents=tuple(-1 if j.parent is None else j.parent for j in joints),
                      is_end_site=np.zeros(len(joints), dtype=bool),
                      positions=chain_positions(motion, range(len(joints))), fps=motion.fps)
-    return None if hip_joints(kin) is None else np.degrees(heading(kin))
+    hips = None if hip_joints(kin) is None else np.degrees(heading(kin))
+    points = tuple(p for foot in find_feet(kin) for p in foot.points)
+    height = kin.positions[:, list(points), 1]
+    lo, hi = (np.percentile(height, 5, axis=0), np.percentile(height, 95, axis=0)) if points else (
+        np.zeros(0), np.zeros(0))
+    return _PosedFacts(hips, points, height.min(axis=0) if points else np.zeros(0),
+                       np.maximum(hi - lo, 1e-9))
+
+
+def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.ndarray
+               ) -> np.ndarray:
+    """For each join of a source block ending at frame ``ends[k]`` to one
+    beginning at ``begins[k]`` (cycles of about ``cycles[k]`` frames): how far
+    the short fade between them (``_JUMP_FADE`` of a half cycle each side,
+    sampled every other frame) takes a foot below the lowest the input
+    reaches, in the foot's height ranges (≤ 0: never below)."""
+    facts = _posed_facts(an)
+    assert facts is not None and an.posed is not None and an.sig.pose is not None
+    x = an.sig.x
+    n = x.shape[1]
+    segments = []
+    for t1, t2, cycle in zip(ends, begins, cycles):
+        half = max(1, int(round(_JUMP_FADE * 0.5 * cycle)))
+        d = np.arange(-half, half + 1, 2)
+        rise = np.sin(0.25 * np.pi * (d + half) / half) ** 2
+        ia = np.clip(np.round(t1 + d).astype(np.intp), 0, n - 1)
+        ib = np.clip(np.round(t2 + d).astype(np.intp), 0, n - 1)
+        segments.append(x[:, ia] * (1.0 - rise) + x[:, ib] * rise)
+    mixed = from_pose_signals(np.concatenate(segments, axis=1), an.sig.pose)
+    height = chain_positions(an.posed, facts.points, data=mixed)[:, :, 1]
+    bounds = np.cumsum([seg.shape[1] for seg in segments])[:-1]
+    return np.array([float(((facts.lowest - h.min(axis=0)) / facts.span).max())
+                     for h in np.split(height, bounds)])
 
 
 def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
@@ -1706,7 +1784,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     lags = np.diff(marks)
     stride = float(np.median(lags))
     plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest,
-                 rates=_root_rates(an) if n_out < n and not loop else None)
+                 compression=_compression(an) if n_out < n and not loop else None)
     if plan is None:
         return None
     note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
