@@ -1572,9 +1572,10 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
     for weights in _PICK_WEIGHTS:
         choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates,
                                       weights, fits)
-    clean = [p for p in choices if p is not None
+    unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
+    clean = [p for p in unique if p is not None
              and all(fits(a, b) for a, b in zip([shown, *p[:-1]], p))]
-    return clean or choices
+    return clean or unique
 
 
 def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
@@ -1736,9 +1737,20 @@ def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.n
     beginning at ``begins[k]`` (cycles of about ``cycles[k]`` frames): how far
     the short fade between them (``_JUMP_FADE`` of a half cycle each side,
     sampled every other frame) takes a foot below the lowest the input
-    reaches, in the foot's height ranges (≤ 0: never below)."""
+    reaches, in the foot's height ranges (≤ 0: never below). Kept on the
+    analysis: every compression of a clip meets the same joins."""
     facts = _posed_facts(an)
     assert facts is not None and an.posed is not None and an.sig.pose is not None
+    known: dict[tuple[float, float, float], float] = an.__dict__.setdefault("_fade_dips", {})
+    keys = list(zip(ends.tolist(), begins.tolist(), cycles.tolist()))
+    new = list(dict.fromkeys(k for k in keys if k not in known))
+    if new:
+        known.update(zip(new, _fade_dips_of(an, facts, *map(np.array, zip(*new)))))
+    return np.array([known[k] for k in keys])
+
+
+def _fade_dips_of(an: _Analysis, facts: _PosedFacts, ends: np.ndarray, begins: np.ndarray,
+                  cycles: np.ndarray) -> list[float]:
     x = an.sig.x
     n = x.shape[1]
     segments = []
@@ -1752,8 +1764,8 @@ def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.n
     mixed = from_pose_signals(np.concatenate(segments, axis=1), an.sig.pose)
     height = chain_positions(an.posed, facts.points, data=mixed)[:, :, 1]
     bounds = np.cumsum([seg.shape[1] for seg in segments])[:-1]
-    return np.array([float(((facts.lowest - h.min(axis=0)) / facts.span).max())
-                     for h in np.split(height, bounds)])
+    return [float(((facts.lowest - h.min(axis=0)) / facts.span).max())
+            for h in np.split(height, bounds)]
 
 
 def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
