@@ -1565,30 +1565,31 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
         values = compression.dips(starts[a + 1], starts[b], 0.5 * (lasts[a] + lasts[b]))
         dip = dict(zip(pairs, values.tolist()))
 
-    def fits(a: int, b: int) -> bool:
-        return b == a + 1 or dip.get((a, b), math.inf) <= _FOOT_DIP
-
+    joins = np.zeros((last + 1, last + 1), dtype=bool)  # joins[a, b]: a → b may be played
+    joins[np.arange(last), np.arange(1, last + 1)] = True
+    for (a, b), value in dip.items():
+        joins[a, b] = value <= _FOOT_DIP
     choices = [_even_picks(starts, first, last, shown, end, n_out, lead) for lead in _PICK_LEADS]
     for weights in _PICK_WEIGHTS:
         choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates,
-                                      weights, fits)
+                                      weights, joins)
     unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
-    clean = [p for p in unique if p is not None
-             and all(fits(a, b) for a, b in zip([shown, *p[:-1]], p))]
+    clean = [p for p in unique if p is not None and joins[[shown, *p[:-1]], p].all()]
     return clean or unique
 
 
 def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
                        n_out: int, rates: np.ndarray, weights: tuple[float, float, float],
-                       fits: "Callable[[int, int], bool]") -> list[np.ndarray]:
+                       joins: np.ndarray) -> list[np.ndarray]:
     """Compressing: choices of blocks after ``shown`` (each once, in order, from
-    ``first … last``, each join one that ``fits``) that carry the output from
-    frame ``end`` past ``n_out`` (as :func:`_even_picks`) while the output's
-    running sums of time, heading change and root travel stay near ``ρ`` times
-    the source's at each block border (ρ maps the source from ``end`` to the
-    last block's middle onto the output's frames): a beam search over
-    keep/skip, cost Σ squared tracking errors in typical blocks (``weights``).
-    The ``_PICK_FINISHED`` cheapest, cheapest first; [] when none reaches
+    ``first … last``, each join ``a → b`` one that ``joins[a, b]`` allows) that
+    carry the output from frame ``end`` past ``n_out`` (as :func:`_even_picks`)
+    while the output's running sums of time, heading change and root travel
+    stay near ``ρ`` times the source's at each block border (ρ maps the
+    source from ``end`` to the last block's middle onto the output's frames;
+    time within ``_PICK_LAG`` blocks): a beam search over keep/skip, cost Σ
+    squared tracking errors in typical blocks (``weights``). The
+    ``_PICK_FINISHED`` cheapest, cheapest first; [] when none reaches
     ``n_out``. (Time maps that only start earlier or later gave Flat09 ×0.5
     a choice between turning 1.21 or 0.92 times the input's.)"""
     lo = max(first, shown + 1)
@@ -1606,30 +1607,33 @@ def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, en
     step = float(np.median(lasts[lo : last + 1]))
     scale = np.array([step, max(float(np.median(np.abs(np.diff(sums[1])))), 5.0 * step / fps),
                       max(float(np.median(np.diff(sums[2]))), 1e-9)]) / np.sqrt(weights)
-    beam: list[tuple[float, np.ndarray, tuple[int, ...]]] = [(0.0, np.zeros(3), ())]
+    # The beam: cost, running sums and last block kept of each partial choice.
+    cost, got, kept_last = np.zeros(1), np.zeros((1, 3)), np.array([shown])
+    picks: list[tuple[int, ...]] = [()]
     finished: list[tuple[float, tuple[int, ...]]] = []
     for k, b in enumerate(range(lo, last + 1)):
         block = sums[:, k + 1] - sums[:, k]
         block[0] = lasts[b]
         target = rho * sums[:, k + 1]
-        grown = []
-        for cost, got, picks in beam:
-            if not fits(picks[-1] if picks else shown, b):
-                options = [(got, picks)]
-            elif end + got[0] + 0.5 * lasts[b] > n_out + 1.0:
-                # It reaches the output's end; the source time left unshown
-                # counts, in blocks of the output.
-                left = rho * float(mid[last] - mid[b]) / step
-                finished.append((cost + left * left, picks + (b,)))
-                continue
-            else:
-                options = [(got, picks), (got + block, picks + (b,))]
-            for now, kept in options:
-                err = (now - target) / scale
-                if abs(now[0] - target[0]) <= _PICK_LAG * step:
-                    grown.append((cost + float(err @ err), now, kept))
-        grown.sort(key=lambda t: t[0])
-        beam = grown[:_PICK_BEAM]
+        can = joins[kept_last, b]
+        done = can & (end + got[:, 0] + 0.5 * lasts[b] > n_out + 1.0)
+        # It reaches the output's end; the source time left unshown counts,
+        # in blocks of the output.
+        left = rho * float(mid[last] - mid[b]) / step
+        finished += [(float(cost[i]) + left * left, picks[i] + (b,)) for i in np.flatnonzero(done)]
+        # Each partial choice skips b, or keeps it (interleaved: skip, keep).
+        grow = np.repeat(~done, 2) & np.tile([True, False], done.size)
+        grow[1::2] = can & ~done
+        origin = np.repeat(np.arange(done.size), 2)[grow]
+        keeps = np.tile([False, True], done.size)[grow]
+        now = got[origin] + keeps[:, None] * block
+        err = (now - target) / scale
+        total = cost[origin] + np.einsum("ij,ij->i", err, err)
+        near = np.abs(now[:, 0] - target[0]) <= _PICK_LAG * step
+        order = np.flatnonzero(near)[np.argsort(total[near], kind="stable")][:_PICK_BEAM]
+        cost, got = total[order], now[order]
+        kept_last = np.where(keeps[order], b, kept_last[origin[order]])
+        picks = [picks[origin[i]] + ((b,) if keeps[i] else ()) for i in order]
     finished.sort(key=lambda t: t[0])
     return [np.array(p, dtype=np.intp) for _, p in finished[:_PICK_FINISHED]]
 
