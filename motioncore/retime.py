@@ -1532,12 +1532,10 @@ class _Compression:
 
 
 # Compressing: the running-sum search keeps this many partial choices of
-# blocks (:func:`_running_sum_picks`); this many of its finished ones, run
-# with each of these weights of (time, heading, travel), are judged beside
-# the time-share leads.
+# blocks (:func:`_running_sum_picks`), and this many of its finished ones are
+# judged beside the time-share leads.
 _PICK_BEAM = 64
 _PICK_FINISHED = 32
-_PICK_WEIGHTS = ((1.0, 1.0, 1.0), (1.0, 1.0, 4.0), (1.0, 4.0, 1.0), (1.0, 0.25, 4.0), (1.0, 4.0, 4.0))
 # A choice skips at most this many blocks in a row, and takes no join whose
 # fade takes a foot lower than the input's lowest by more than this share of
 # the foot's height range (Flat09 ×0.5: blocks 4 → 7 put the toes 0.9 of it
@@ -1553,7 +1551,7 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
                          n_out: int, compression: _Compression) -> list[np.ndarray | None]:
     """Compressing: the time-share picks started a little early or late
     (:func:`_even_picks`, ``_PICK_LEADS``) and the running-sum picks
-    (:func:`_running_sum_picks`, each of ``_PICK_WEIGHTS``), without those
+    (:func:`_running_sum_picks`), without those
     that join two blocks across a fade that takes a foot through the floor
     (all of them when every one does)."""
     lasts = np.diff(starts)
@@ -1570,17 +1568,14 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
     for (a, b), value in dip.items():
         joins[a, b] = value <= _FOOT_DIP
     choices = [_even_picks(starts, first, last, shown, end, n_out, lead) for lead in _PICK_LEADS]
-    for weights in _PICK_WEIGHTS:
-        choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates,
-                                      weights, joins)
+    choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates, joins)
     unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
     clean = [p for p in unique if p is not None and joins[[shown, *p[:-1]], p].all()]
     return clean or unique
 
 
 def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
-                       n_out: int, rates: np.ndarray, weights: tuple[float, float, float],
-                       joins: np.ndarray) -> list[np.ndarray]:
+                       n_out: int, rates: np.ndarray, joins: np.ndarray) -> list[np.ndarray]:
     """Compressing: choices of blocks after ``shown`` (each once, in order, from
     ``first … last``, each join ``a → b`` one that ``joins[a, b]`` allows) that
     carry the output from frame ``end`` past ``n_out`` (as :func:`_even_picks`)
@@ -1588,7 +1583,7 @@ def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, en
     stay near ``ρ`` times the source's at each block border (ρ maps the
     source from ``end`` to the last block's middle onto the output's frames;
     time within ``_PICK_LAG`` blocks): a beam search over keep/skip, cost Σ
-    squared tracking errors in typical blocks (``weights``). The
+    squared tracking errors in typical blocks. The
     ``_PICK_FINISHED`` cheapest, cheapest first; [] when none reaches
     ``n_out``. (Time maps that only start earlier or later gave Flat09 ×0.5
     a choice between turning 1.21 or 0.92 times the input's.)"""
@@ -1606,7 +1601,7 @@ def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, en
     rho = (n_out + 1.0 - end) / max(float(mid[last] - starts[lo]), 1e-9)
     step = float(np.median(lasts[lo : last + 1]))
     scale = np.array([step, max(float(np.median(np.abs(np.diff(sums[1])))), 5.0 * step / fps),
-                      max(float(np.median(np.diff(sums[2]))), 1e-9)]) / np.sqrt(weights)
+                      max(float(np.median(np.diff(sums[2]))), 1e-9)])
     # The beam: cost, running sums and last block kept of each partial choice.
     cost, got, kept_last = np.zeros(1), np.zeros((1, 3)), np.array([shown])
     picks: list[tuple[int, ...]] = [()]

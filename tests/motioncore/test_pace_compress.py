@@ -69,7 +69,7 @@ def test_running_sums_keep_the_heading_that_every_other_block_loses() -> None:
     every_other = rt._even_picks(starts, 1, last, 0, float(starts[1]), n_out)
     assert every_other is not None
     picks = rt._running_sum_picks(starts, 1, last, 0, float(starts[1]), n_out, rates,
-                                  (1.0, 1.0, 1.0), np.ones((last + 1, last + 1), dtype=bool))
+                                  np.ones((last + 1, last + 1), dtype=bool))
     assert picks
     # every other block by count falls behind by whole stretches of turning
     assert _heading_lag(every_other, last) > 3 * per_turn
