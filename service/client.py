@@ -478,6 +478,36 @@ class _Calls:
         return _Call("DELETE", f"/v1/motions/{motion_id}", _nothing)
 
     @staticmethod
+    def cycles(motion: Any, motion_id: str | None, bvh: BVHArg | None, params: dict[str, Any],
+               respond_async: bool) -> "_Call[CyclesResult | Job]":
+        return _operation_call("/v1/cycles", params, motion=motion, motion_id=motion_id, bvh=bvh,
+                               accept="json", respond_async=respond_async)
+
+    @staticmethod
+    def lct(motion: Any, motion_id: str | None, bvh: BVHArg | None, params: dict[str, Any],
+            respond_async: bool) -> "_Call[LctResult | Job]":
+        return _operation_call("/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh,
+                               accept="json", respond_async=respond_async)
+
+    @staticmethod
+    def harmonics(motion: Any, motion_id: str | None, bvh: BVHArg | None, params: dict[str, Any],
+                  respond_async: bool) -> "_Call[HarmonicsResult | Job]":
+        return _operation_call("/v1/harmonics", params, motion=motion, motion_id=motion_id, bvh=bvh,
+                               accept="json", respond_async=respond_async)
+
+    @staticmethod
+    def retime(motion: Any, motion_id: str | None, bvh: BVHArg | None, fields: dict[str, Any],
+               accept: Accept, respond_async: bool) -> "_Call[RetimeResult | str | Job]":
+        return _operation_call("/v1/retime", fields, motion=motion, motion_id=motion_id, bvh=bvh,
+                               accept=accept, respond_async=respond_async)
+
+    @staticmethod
+    def filter(motion: Any, motion_id: str | None, bvh: BVHArg | None, params: dict[str, Any],
+               accept: Accept, respond_async: bool) -> "_Call[MotionResult | str | Job]":
+        return _operation_call("/v1/filter", params, motion=motion, motion_id=motion_id, bvh=bvh,
+                               accept=accept, respond_async=respond_async)
+
+    @staticmethod
     def lct_inverse(image: Any, output_fps: float | None, params: dict[str, Any], accept: Accept,
                     respond_async: bool) -> "_Call[MotionResult | str | Job]":
         body = {k: image[k] for k in _LCT_INVERSE_FIELDS if image.get(k) is not None}
@@ -628,10 +658,7 @@ class CadenceClient(_ClientBase):
     def cycles(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
                respond_async: bool = False, **params: Any) -> CyclesResult | Job:
         """POST /v1/cycles: fundamental, per channel/group periods and the period track."""
-        call: _Call[CyclesResult | Job] = _operation_call(
-            "/v1/cycles", params, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept="json", respond_async=respond_async)
-        return self._call(call)
+        return self._call(_Calls.cycles(motion, motion_id, bvh, params, respond_async))
 
     @overload
     def lct(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -642,10 +669,7 @@ class CadenceClient(_ClientBase):
     def lct(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
             respond_async: bool = False, **params: Any) -> LctResult | Job:
         """POST /v1/lct: the time × frequency image."""
-        call: _Call[LctResult | Job] = _operation_call(
-            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept="json", respond_async=respond_async)
-        return self._call(call)
+        return self._call(_Calls.lct(motion, motion_id, bvh, params, respond_async))
 
     @overload
     def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
@@ -680,10 +704,7 @@ class CadenceClient(_ClientBase):
     def harmonics(self, *, motion: MotionArg | None = None, motion_id: str | None = None,
                   bvh: BVHArg | None = None, respond_async: bool = False, **params: Any) -> HarmonicsResult | Job:
         """POST /v1/harmonics: partials, noise and explained variance."""
-        call: _Call[HarmonicsResult | Job] = _operation_call(
-            "/v1/harmonics", params, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept="json", respond_async=respond_async)
-        return self._call(call)
+        return self._call(_Calls.harmonics(motion, motion_id, bvh, params, respond_async))
 
     @overload
     def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -717,10 +738,7 @@ class CadenceClient(_ClientBase):
         """
         fields = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
                   "loop": loop, "fps": fps, **params}
-        call: _Call[RetimeResult | str | Job] = _operation_call(
-            "/v1/retime", fields, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept=accept, respond_async=respond_async)
-        return self._call(call)
+        return self._call(_Calls.retime(motion, motion_id, bvh, fields, accept, respond_async))
 
     @overload
     def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -737,10 +755,7 @@ class CadenceClient(_ClientBase):
                fps: float | None = None, accept: Accept = "json", respond_async: bool = False,
                **params: Any) -> MotionResult | str | Job:
         """POST /v1/filter: the motion filters; ``fps`` resamples the result to that frame rate."""
-        call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/filter", {**params, "fps": fps}, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept=accept, respond_async=respond_async)
-        return self._call(call)
+        return self._call(_Calls.filter(motion, motion_id, bvh, {**params, "fps": fps}, accept, respond_async))
 
     # -- jobs ------------------------------------------------------------------------
     def submit_job(self, operation: str, params: dict[str, Any] | None = None) -> Job:
@@ -867,10 +882,7 @@ class AsyncCadenceClient(_ClientBase):
     async def cycles(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
                respond_async: bool = False, **params: Any) -> CyclesResult | Job:
         """POST /v1/cycles: fundamental, per channel/group periods and the period track."""
-        call: _Call[CyclesResult | Job] = _operation_call(
-            "/v1/cycles", params, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept="json", respond_async=respond_async)
-        return await self._send(call)
+        return await self._send(_Calls.cycles(motion, motion_id, bvh, params, respond_async))
 
     @overload
     async def lct(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -881,10 +893,7 @@ class AsyncCadenceClient(_ClientBase):
     async def lct(self, *, motion: MotionArg | None = None, motion_id: str | None = None, bvh: BVHArg | None = None,
             respond_async: bool = False, **params: Any) -> LctResult | Job:
         """POST /v1/lct: the time × frequency image."""
-        call: _Call[LctResult | Job] = _operation_call(
-            "/v1/lct", params, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept="json", respond_async=respond_async)
-        return await self._send(call)
+        return await self._send(_Calls.lct(motion, motion_id, bvh, params, respond_async))
 
     @overload
     async def lct_inverse(self, image: LctResult | dict[str, Any], *, output_fps: float | None = ...,
@@ -913,10 +922,7 @@ class AsyncCadenceClient(_ClientBase):
     async def harmonics(self, *, motion: MotionArg | None = None, motion_id: str | None = None,
                   bvh: BVHArg | None = None, respond_async: bool = False, **params: Any) -> HarmonicsResult | Job:
         """POST /v1/harmonics: partials, noise and explained variance."""
-        call: _Call[HarmonicsResult | Job] = _operation_call(
-            "/v1/harmonics", params, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept="json", respond_async=respond_async)
-        return await self._send(call)
+        return await self._send(_Calls.harmonics(motion, motion_id, bvh, params, respond_async))
 
     @overload
     async def retime(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -944,10 +950,7 @@ class AsyncCadenceClient(_ClientBase):
         """POST /v1/retime (see ``CadenceClient.retime``)."""
         fields = {"factor": factor, "frames": frames, "duration_s": duration_s, "method": method,
                   "loop": loop, "fps": fps, **params}
-        call: _Call[RetimeResult | str | Job] = _operation_call(
-            "/v1/retime", fields, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept=accept, respond_async=respond_async)
-        return await self._send(call)
+        return await self._send(_Calls.retime(motion, motion_id, bvh, fields, accept, respond_async))
 
     @overload
     async def filter(self, *, motion: MotionArg | None = ..., motion_id: str | None = ..., bvh: BVHArg | None = ...,
@@ -964,10 +967,7 @@ class AsyncCadenceClient(_ClientBase):
                fps: float | None = None, accept: Accept = "json", respond_async: bool = False,
                **params: Any) -> MotionResult | str | Job:
         """POST /v1/filter: the motion filters; ``fps`` resamples the result to that frame rate."""
-        call: _Call[MotionResult | str | Job] = _operation_call(
-            "/v1/filter", {**params, "fps": fps}, motion=motion, motion_id=motion_id, bvh=bvh,
-            accept=accept, respond_async=respond_async)
-        return await self._send(call)
+        return await self._send(_Calls.filter(motion, motion_id, bvh, {**params, "fps": fps}, accept, respond_async))
 
     # -- jobs ------------------------------------------------------------------------
     async def submit_job(self, operation: str, params: dict[str, Any] | None = None) -> Job:
