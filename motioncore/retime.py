@@ -1121,6 +1121,7 @@ class _Decision:
     first: int = 0
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    turn_row: int = -1  # the root's turning-rate row (deg/s), or -1
 
 
 def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: float) -> _Signals:
@@ -1282,9 +1283,12 @@ class _Analysis:
         return self._short[period]
 
     def base(self) -> dict[str, Any]:
-        rows = self.sig.pose.rate_rows if self.sig.pose is not None else np.zeros(0, np.intp)
+        pose = self.sig.pose
+        rows = pose.rate_rows if pose is not None else np.zeros(0, np.intp)
+        turn = pose.root.rot_row("Y") if pose is not None and pose.root is not None \
+            and pose.root.rot is not None else -1
         return dict(analysis=self.analysis, period=self.period, confidence=self.confidence,
-                    cyclic=self.cyclic, cycles_in=self.cycles_in, rate_rows=rows)
+                    cyclic=self.cyclic, cycles_in=self.cycles_in, rate_rows=rows, turn_row=turn)
 
 
 _LCT_METHODS = ("auto", "lct", "lct-coefficients")
@@ -1766,6 +1770,47 @@ def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.
     return (whole * v.sum(axis=1)[:, None] + part) / count
 
 
+def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
+    """Each row of v [shape=(c, n)] averaged over every window of ``period``
+    frames it holds, the windows' means then averaged [shape=(c,)]; None when
+    no window fits. Every window is a whole cycle, so a rate that sways within
+    the cycle (a runner's hips turning left and right each step) averages out
+    at any phase: the mean of the first and last frames' difference would read
+    the sway (the Xia angry run: 6.6°/s against 16.0°/s over its strides)."""
+    n = v.shape[1]
+    if period < 1 or n < period:
+        return None
+    cum = np.concatenate([np.zeros((v.shape[0], 1)), np.cumsum(v, axis=1)], axis=1)
+    return (cum[:, period:] - cum[:, : n - period + 1]).mean(axis=1) / period
+
+
+def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) -> list[str]:
+    """Shift the root's rate rows of y [shape=(c, m)] (in place) by constants
+    so that, over every whole ``period``-frame cycle, they average what those
+    of the clip x do (:func:`_whole_cycle_means`); a note saying by how much.
+
+    A clip too short for LCT blocks repeats one cycle, the one whose end meets
+    its start best, and a game applies that cycle's root motion again and
+    again. Its turn per cycle need not be the clip's (the Xia angry run's
+    three strides turn 9.7 to 18.8°/s by the root). A constant keeps every
+    pose (they are read in the heading frame), every seam and the sway within
+    the cycle; only the path's mean curvature and speed become the clip's."""
+    rows = d.rate_rows
+    if rows.size == 0:
+        return []
+    want, have = _whole_cycle_means(x[rows], period), _whole_cycle_means(y[rows], period)
+    if want is None or have is None:
+        return []
+    change = want - have
+    y[rows] += change[:, None]
+    turning = rows == d.turn_row
+    turn = f"turning {float(change[turning][0]):+.2f}°/s, " if turning.any() else ""
+    speed = float(np.abs(change[~turning]).max(initial=0.0))
+    return [f"the repeated cycle's root motion is the clip's mean over every whole "
+            f"{period}-frame cycle it holds, not the chosen cycle's own: {turn}heading-frame "
+            f"velocity by at most {speed:.3g} units/s"]
+
+
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
 def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
               ) -> tuple[np.ndarray, list[str]]:
@@ -1778,8 +1823,10 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
         past = i > d.repeat_end
         i[past] = d.repeat_end + 1 - seam + (i[past] - d.repeat_end - 1) % seam
         return x[:, i], []
+    notes: list[str] = []
     if d.loop_start is not None:
         cycle = _crossfaded_cycle(x, d.loop_start, seam)
+        notes = _keep_root_rates(x, cycle, d, seam)
     else:
         src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
         cycle = loop_cycle(src, seam, close_seam=loop)
@@ -1796,13 +1843,13 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
         bins = np.zeros((cycle.shape[0], n_out // 2 + 1), dtype=np.complex128)
         bins[:, 0] = spectrum[:, 0]
         bins[:, k * np.arange(1, top + 1)] = spectrum[:, 1 : top + 1]
-        return np.fft.irfft(bins * (n_out / seam), n=n_out, axis=1), [
+        return np.fft.irfft(bins * (n_out / seam), n=n_out, axis=1), notes + [
             f"one-cycle loop compressed: harmonics above {top} of the cycle dropped "
             f"({n_out} frames for {k} cycles of {seam})"]
     if loop:
         at = (np.arange(n_out) * (k * seam / n_out)) % seam
-        return np.asarray(cycle @ _cubic_matrix(seam, at, circular=True)), []
-    return cycle[:, (d.first + np.arange(n_out)) % seam], []
+        return np.asarray(cycle @ _cubic_matrix(seam, at, circular=True)), notes
+    return cycle[:, (d.first + np.arange(n_out)) % seam], notes
 
 
 def _run_overlap_add(x, d, n_out, loop, fps):
@@ -1828,7 +1875,11 @@ def _run_lct_coefficients(x, d, n_out, loop, fps):
 
 
 def _run_cycle_splice(x, d, n_out, loop, fps):
-    return cycle_splice(x, n_frames_out=n_out, period_frames=d.period), []
+    y = cycle_splice(x, n_frames_out=n_out, period_frames=d.period)
+    # Longer than the clip: its last cycle played again and again (shorter: the
+    # clip's own frames at its own rate, left as they are).
+    notes = _keep_root_rates(x, y, d, int(round(d.period))) if n_out > x.shape[1] else []
+    return y, notes
 
 
 def _run_harmonic(x, d, n_out, loop, fps):

@@ -1,0 +1,92 @@
+"""A clip too short for LCT blocks repeats one cycle (issue 12): a game then
+applies that cycle's root motion again and again. It is the clip's mean over
+every whole cycle it holds, not the chosen cycle's own (the Xia angry run's
+strides turn 9.7 to 18.8°/s by the root; the one with the best seam 16.8–18.0)."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+from motioncore import retime
+from motioncore.pose_quality import pose_clip, pose_figures
+from motioncore.retime import cycle_splice
+from tests.conftest import read_corpus_motion
+
+rt = importlib.import_module("motioncore.retime")  # the module, not the function
+
+_ANGRY = "xia_angry_13_000_run"
+
+
+def _rates(n_frames: int, period: float) -> np.ndarray:
+    """Rows: forward speed, a joint, a turning rate (deg/s) whose strides turn
+    more and more, each swaying with the step."""
+    t = np.arange(n_frames, dtype=np.float64)
+    w = 2 * np.pi * t / period
+    return np.vstack([1.5 + 0.3 * np.sin(2 * w), 20 * np.sin(w + 0.4),
+                      -10.0 - 0.002 * t * t + 40 * np.sin(2 * w + 1.0)])
+
+
+def test_the_mean_over_whole_cycles_reads_no_sway() -> None:
+    t = np.arange(70, dtype=np.float64)
+    rate = 10.0 + 30.0 * np.sin(2 * np.pi * t / 50 + 0.7)
+    got = rt._whole_cycle_means(rate[None, :], 50)
+    np.testing.assert_allclose(got, [10.0], rtol=1e-12)
+    assert abs(rate.mean() - 10.0) > 1.0  # the plain mean reads the sway's part cycle
+    assert rt._whole_cycle_means(rate[None, :], 71) is None
+
+
+def test_a_repeated_cycle_keeps_the_clips_mean_rates_and_every_other_row() -> None:
+    x = _rates(140, 110.0)  # 1.27 cycles
+    d = rt._Decision("cycle-splice", "lct", "", None, 110.0, 1.0, True, 1.27,
+                     rate_rows=np.array([0, 2]), turn_row=2)
+    plain = cycle_splice(x, n_frames_out=400, period_frames=110.0)
+    y = plain.copy()
+    notes = rt._keep_root_rates(x, y, d, 110)
+    want = rt._whole_cycle_means(x, 110)
+    np.testing.assert_allclose(rt._whole_cycle_means(y, 110)[[0, 2]], want[[0, 2]], rtol=1e-12)
+    # the last cycle, repeated (its fade too), turns otherwise than the clip's strides do
+    assert abs(rt._whole_cycle_means(plain, 110)[2] - want[2]) > 0.1
+    np.testing.assert_array_equal(y[1], plain[1])
+    shift = y - plain
+    np.testing.assert_allclose(shift, shift[:, :1] * np.ones((1, 400)), atol=1e-12)  # a constant
+    assert len(notes) == 1 and "turning" in notes[0] and "110-frame cycle" in notes[0]
+
+
+def _turning_per_cycle(motion, data: np.ndarray, period: int) -> float:
+    sig = rt._continuous_signals(np.asarray(data, dtype=np.float64), motion.channels, motion.fps)
+    row = sig.pose.root.rot_row("Y")
+    return float(rt._whole_cycle_means(sig.x[row : row + 1], period)[0])
+
+
+@pytest.mark.corpus
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+def test_a_short_run_repeated_turns_as_the_clip_does_per_stride(corpus_dir, factor) -> None:
+    m = read_corpus_motion(_ANGRY)
+    result = retime(m, factor=factor)
+    report = result.report
+    assert report.path == "cycle-splice"
+    period = int(round(report.period_frames))
+    want = _turning_per_cycle(m, m.data, period)
+    # Before: the last stride, repeated, turned 16.84°/s against the clip's 16.00.
+    assert _turning_per_cycle(m, result.data, period) == pytest.approx(want, rel=0.005)
+    assert any("repeated cycle's root motion" in note for note in report.notes)
+    fig = pose_figures(pose_clip(m), pose_clip(m, result.data), factor, loop=False)
+    assert np.median(fig["novelty_rel"]) <= 0.05  # its own poses
+    assert fig["foot_slide_ratio"] <= 0.5
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+
+
+@pytest.mark.corpus
+def test_a_short_runs_loop_turns_per_cycle_as_the_clip_does(corpus_dir) -> None:
+    m = read_corpus_motion(_ANGRY)
+    report = retime(m, factor=2.0, loop=True).report
+    assert report.path == "tile" and report.loop_period_frames is not None
+    per_cycle = report.root_motion["per_cycle"]["turn_deg"]
+    # Its cycle is played at the loop's pace, its travel and turn per cycle kept.
+    # Before: 113 frames of the most-turning stride, -18.0°/s against -16.0.
+    seam = int(report.period_frames)
+    want = _turning_per_cycle(m, m.data, seam)
+    assert per_cycle == pytest.approx(want * seam / m.fps, rel=0.01)
