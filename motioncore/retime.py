@@ -1804,11 +1804,12 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     change = want - have
     y[rows] += change[:, None]
     turning = rows == d.turn_row
-    turn = f"turning {float(change[turning][0]):+.2f}°/s, " if turning.any() else ""
+    turn = (f"turning {float(have[turning][0]):.2f} → {float(want[turning][0]):.2f}°/s, "
+            if turning.any() else "")
     speed = float(np.abs(change[~turning]).max(initial=0.0))
     return [f"the repeated cycle's root motion is the clip's mean over every whole "
             f"{period}-frame cycle it holds, not the chosen cycle's own: {turn}heading-frame "
-            f"velocity by at most {speed:.3g} units/s"]
+            f"velocity by at most {speed:.3g} file units/s"]
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
