@@ -1775,8 +1775,9 @@ def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
     frames it holds, the windows' means then averaged [shape=(c,)]; None when
     no window fits. Every window is a whole cycle, so a rate that sways within
     the cycle (a runner's hips turning left and right each step) averages out
-    at any phase: the mean of the first and last frames' difference would read
-    the sway (the Xia angry run: 6.6°/s against 16.0°/s over its strides)."""
+    at any phase; the plain mean (the heading's change from the first frame to
+    the last) reads the sway's part cycle (the Xia angry run's turning: 6.6°/s,
+    against 16.0°/s over its whole strides)."""
     n = v.shape[1]
     if period < 1 or n < period:
         return None
@@ -1789,9 +1790,9 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     so that, over every whole ``period``-frame cycle, they average what those
     of the clip x do (:func:`_whole_cycle_means`); a note saying by how much.
 
-    A clip too short for LCT blocks repeats one cycle, the one whose end meets
-    its start best, and a game applies that cycle's root motion again and
-    again. Its turn per cycle need not be the clip's (the Xia angry run's
+    A clip too short for LCT blocks (or a loop of one LCT block) repeats one
+    cycle, the one whose end meets its start best, and a game applies that
+    cycle's root motion again and again. Its turn per cycle need not be the clip's (the Xia angry run's
     three strides turn 9.7 to 18.8°/s by the root). A constant keeps every
     pose (they are read in the heading frame), every seam and the sway within
     the cycle; only the path's mean curvature and speed become the clip's."""
