@@ -113,19 +113,59 @@ def _mul_axis(p: np.ndarray, axis: int, s: np.ndarray, c: np.ndarray, out: np.nd
         np.multiply(pw, c, out=out[3]); out[3] -= pz * s
 
 
+def _sin_cos(angle: np.ndarray, sin_out: np.ndarray, cos_out: np.ndarray) -> None:
+    """``sin_out, cos_out ← sin(angle), cos(angle)`` [any shape, radians] from one
+    tangent, ``t = tan(angle/2)``: ``sin = 2t/(1 + t²)``, ``cos = (1 − t)(1 + t)/(1 + t²)``.
+
+    NumPy's float64 sin, cos and tan are each a scalar libm call on this kind of
+    CPU (about 10 ns a value; the arithmetic is about 1 ns): one call instead of
+    two is most of the Euler ↔ quaternion cost. Within a few ulp of ``np.sin`` and
+    ``np.cos`` (absolute); ``(1 − t)(1 + t)`` rather than ``1 − t²`` keeps the
+    cosine's rounding absolute where t nears ±1, and |t| ≤ tan(π/2 − ulp) ≈ 1.6e16
+    never overflows t²."""
+    t = np.multiply(angle, 0.5)
+    np.tan(t, out=t)
+    denom = t * t
+    denom += 1.0
+    np.multiply(t, 2.0, out=sin_out)
+    sin_out /= denom
+    np.subtract(1.0, t, out=cos_out)
+    t += 1.0
+    cos_out *= t
+    cos_out /= denom
+
+
 def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
     """Intrinsic Euler ``order`` ("ZXY": R = Rz·Rx·Ry), angles [shape=(3, ...)] in degrees."""
     half = np.radians(degrees)
     half *= 0.5
     axes = ["XYZ".index(a) for a in order]
     first = np.zeros((4,) + half.shape[1:])
-    np.sin(half[0], out=first[axes[0]])
-    np.cos(half[0], out=first[3])
+    _sin_cos(half[0], first[axes[0]], first[3])
+    s, c = np.empty_like(half[0]), np.empty_like(half[0])
     out = np.empty_like(first)
     # R1·R2 (R1 has two zero components: their products are exact zeros), then ·R3
-    _mul_axis(first, axes[1], np.sin(half[1]), np.cos(half[1]), out)
-    _mul_axis(out, axes[2], np.sin(half[2]), np.cos(half[2]), first)
+    _sin_cos(half[1], s, c)
+    _mul_axis(first, axes[1], s, c, out)
+    _sin_cos(half[2], s, c)
+    _mul_axis(out, axes[2], s, c, first)
     return first
+
+
+def _atan2(y: np.ndarray, x: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
+    """``np.arctan2(y, x)`` [any shape] as ``arctan(y/x)``, plus ±π (the sign of
+    y) where x is negative (its sign bit: x = −0 too): NumPy's float64 arctan2
+    costs about twice its arctan on this kind of CPU (both scalar libm calls).
+    Within an ulp of ``np.arctan2``; x = y = 0 (no quotient) is handed to it."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.divide(y, x, out=out)
+    np.arctan(out, out=out)
+    turn = np.signbit(x) * np.pi  # (not np.add(…, where=): a masked loop costs half an arctan)
+    out += np.copysign(turn, y, out=turn)
+    nan = np.isnan(out)
+    if nan.any():
+        out[nan] = np.arctan2(y[nan], x[nan])
+    return out
 
 
 def _matrix_element(q: np.ndarray, a: int, b: int) -> np.ndarray:
@@ -161,10 +201,10 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
     np.arcsin(b, out=b)
     m = _matrix_element(q, j, k)
     m *= -e
-    np.arctan2(m, _matrix_element(q, k, k), out=a)
+    _atan2(m, _matrix_element(q, k, k), out=a)
     m = _matrix_element(q, i, j)
     m *= -e
-    np.arctan2(m, _matrix_element(q, i, i), out=c)
+    _atan2(m, _matrix_element(q, i, i), out=c)
     # Gimbal lock (|b| = 90°): a and c turn about one axis; put it all in a.
     lock = np.abs(m_ik) > 1.0 - 1e-12
     if lock.any():
@@ -175,15 +215,20 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
 
 def quat_log(q: np.ndarray) -> np.ndarray:
     """Rotation vectors [shape=(3, ...)], radians, angle in [0, π] (the w ≥ 0 sign)."""
-    q = q * np.where(q[3] < 0, -1.0, 1.0)  # (−q where w < 0: a product by ±1 is exact)
+    w = np.abs(q[3])  # (of −q where w < 0: the sign is put back on the scale below)
     norm = np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
-    scale = np.arctan2(norm, q[3])
+    # Half the angle, atan2(norm, |w|) in [0, π/2]: with |w| ≥ +0 it is arctan(norm/|w|)
+    # (w = 0, a half turn: π/2), and arctan costs half of NumPy's arctan2.
+    with np.errstate(divide="ignore"):
+        scale = np.divide(norm, w)
+    np.arctan(scale, out=scale)
     scale *= 2.0  # the angle
     small = norm <= 1e-12
     if small.any():
-        scale = np.where(small, 2.0 / q[3], scale / np.where(small, 1.0, norm))
+        scale = np.where(small, 2.0 / w, scale / np.where(small, 1.0, norm))
     else:
         scale /= norm
+    scale *= np.where(q[3] < 0, -1.0, 1.0)  # (a product by ±1 is exact)
     return q[:3] * scale
 
 
@@ -194,25 +239,25 @@ def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray
     angle += rotvec[1] * rotvec[1]
     angle += rotvec[2] * rotvec[2]
     np.sqrt(angle, out=angle)
-    half = 0.5 * angle
+    if out is None:
+        out = np.empty((4,) + angle.shape)
+    scale = np.empty_like(angle)
+    _sin_cos(0.5 * angle, scale, out[3])
     # sin(θ/2)/θ, and its limit ½ (to 1e-17 below 1e-8 rad)
     small = angle < 1e-8
-    scale = np.sin(half)
     if small.any():
         scale = np.where(small, 0.5, scale / np.where(small, 1.0, angle))
     else:
         scale /= angle
-    if out is None:
-        out = np.empty((4,) + angle.shape)
     np.multiply(rotvec, scale, out=out[:3])
-    np.cos(half, out=out[3])
     return out
 
 
 def quat_mean(q: np.ndarray) -> np.ndarray:
     """Chordal L2 mean over the last axis (``Rotation.mean``): the top eigenvector
     of Σ q qᵀ, w ≥ 0. q [shape=(4, n_joints, n_frames)] → [shape=(4, n_joints)]."""
-    scatter = np.einsum("ajt,bjt->jab", q, q)
+    joint_first = q.transpose(1, 0, 2)
+    scatter = joint_first @ joint_first.transpose(0, 2, 1)  # (J, 4, 4)
     _, vecs = np.linalg.eigh(scatter)
     mean = vecs[:, :, -1].T
     return np.where(mean[3] < 0, -mean, mean)
@@ -519,7 +564,10 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         rows = np.array([jr.rows for jr in group], dtype=np.intp)  # (J, 3)
         quats = quat_from_euler(order, data[rows].transpose(1, 0, 2))  # (4, J, n)
         means = quat_mean(quats)
-        rv = quat_log(quat_mul(quat_conj(means)[:, :, None], quats))
+        # M⁻¹·q as one 4 × 4 product per joint (left_matrices)
+        relative = np.matmul(left_matrices(quat_conj(means)), quats.transpose(1, 0, 2))
+        rv = quat_log(relative.transpose(1, 0, 2))
+        del relative
         np.degrees(rv, out=rv)  # (3, J, n)
         far = np.sqrt((rv * rv).sum(axis=0)).max(axis=-1) > _MAX_LOG_DEG
         wide = np.zeros(0, dtype=np.intp)
