@@ -59,6 +59,12 @@ __all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
 # log map would come near the ±180° wrap.
 _MAX_LOG_DEG = 150.0
 
+# The products np.radians and np.degrees compute (bit for bit), spelt as products
+# on the rotation rows: NumPy's multiply is vectorised and those two loops are
+# not, at five times the cost.
+_RAD_PER_DEG = np.pi / 180.0
+_DEG_PER_RAD = 180.0 / np.pi
+
 
 # ---------------------------------------------------------------------------
 # quaternions, component first: q [shape=(4, ...)] = (x, y, z, w)
@@ -137,7 +143,7 @@ def _sin_cos(angle: np.ndarray, sin_out: np.ndarray, cos_out: np.ndarray) -> Non
 
 def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
     """Intrinsic Euler ``order`` ("ZXY": R = Rz·Rx·Ry), angles [shape=(3, ...)] in degrees."""
-    half = np.radians(degrees)
+    half = np.multiply(degrees, _RAD_PER_DEG)
     half *= 0.5
     axes = ["XYZ".index(a) for a in order]
     first = np.zeros((4,) + half.shape[1:])
@@ -210,7 +216,8 @@ def euler_from_quat(order: str, q: np.ndarray) -> np.ndarray:
     if lock.any():
         a[...] = np.where(lock, np.arctan2(e * _matrix_element(q, k, j), _matrix_element(q, j, j)), a)
         c[lock] = 0.0
-    return np.degrees(out, out=out)
+    out *= _DEG_PER_RAD
+    return out
 
 
 def quat_log(q: np.ndarray) -> np.ndarray:
@@ -568,7 +575,7 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         relative = np.matmul(left_matrices(quat_conj(means)), quats.transpose(1, 0, 2))
         rv = quat_log(relative.transpose(1, 0, 2))
         del relative
-        np.degrees(rv, out=rv)  # (3, J, n)
+        rv *= _DEG_PER_RAD  # (3, J, n), degrees
         far = np.sqrt((rv * rv).sum(axis=0)).max(axis=-1) > _MAX_LOG_DEG
         wide = np.zeros(0, dtype=np.intp)
         if far.any():
@@ -644,7 +651,8 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
             rows = b.rows[lo : lo + step]
             unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
             rotvec = y[rows]  # (a copy: radians in place)
-            quat_exp(np.radians(rotvec, out=rotvec).transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
+            rotvec *= _RAD_PER_DEG
+            quat_exp(rotvec.transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
             del rotvec
             quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
             del unit

@@ -1,7 +1,8 @@
 """The faster spellings in the retime output path give the plain ones' answers:
 the 4 × 4 left-multiplication matrices, the in-place integer unwrap, Euler
-continuity batched over joints of every kind, and the frames-first LCT
-dilation whatever its channel chunks."""
+continuity batched over joints of every kind, the frames-first LCT dilation
+whatever its channel chunks, sine and cosine from one tangent, arctan2 from
+arctan, and degrees as a product."""
 
 from __future__ import annotations
 
@@ -12,7 +13,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from motioncore.pose_signals import (
+    _DEG_PER_RAD,
+    _RAD_PER_DEG,
+    _atan2,
     _continuous_euler,
+    _sin_cos,
     _unwrap_degrees,
     euler_from_quat,
     left_matrices,
@@ -96,3 +101,39 @@ def test_the_dilation_does_not_depend_on_its_channel_chunks(monkeypatch, loop: b
     chunked = retime_module._run_lct(x, plan)
     np.testing.assert_array_equal(chunked, whole)
     assert whole.shape == (x.shape[0], n_out) and whole.flags.c_contiguous
+
+
+def test_sine_and_cosine_from_one_tangent() -> None:
+    # Half angles of unwrapped Euler channels (several turns), exact quarter and
+    # half turns, where the tangent nears ±1 and its poles, and zeros of both signs.
+    rng = np.random.default_rng(7)
+    angle = np.concatenate([rng.uniform(-4 * np.pi, 4 * np.pi, 20_000),
+                            np.arange(-8, 9) * (np.pi / 2), [0.0, -0.0, 1e-300, np.pi - 1e-9]])
+    sin, cos = np.empty_like(angle), np.empty_like(angle)
+    _sin_cos(angle, sin, cos)
+    np.testing.assert_allclose(sin, np.sin(angle), rtol=0, atol=4e-16)
+    np.testing.assert_allclose(cos, np.cos(angle), rtol=0, atol=4e-16)
+    assert np.all(np.abs(sin * sin + cos * cos - 1.0) < 1e-15)
+    assert np.array_equal(np.signbit(sin[angle == 0.0]), np.signbit(angle[angle == 0.0]))
+
+
+def test_arctan2_from_arctan_in_every_quadrant_and_on_signed_zeros() -> None:
+    rng = np.random.default_rng(8)
+    y, x = rng.standard_normal((2, 20_000)) * rng.choice([1e-8, 1.0, 1e8], (2, 20_000))
+    edge = np.array([0.0, -0.0, 1.0, -1.0, np.inf, -np.inf])
+    ey, ex = (a.ravel() for a in np.meshgrid(edge, edge))
+    y, x = np.concatenate([y, ey, [np.nan, 1.0]]), np.concatenate([x, ex, [1.0, np.nan]])
+    want = np.arctan2(y, x)
+    got = _atan2(y, x)
+    finite = np.isfinite(want)
+    np.testing.assert_allclose(got[finite], want[finite], rtol=4e-16, atol=0)
+    assert np.array_equal(np.isnan(got), np.isnan(want))
+    assert np.array_equal(np.signbit(got[finite]), np.signbit(want[finite]))  # (±0 and ±π by y's sign)
+    out = np.empty_like(y)
+    assert _atan2(y, x, out=out) is out
+
+
+def test_degrees_as_a_product_are_numpys_degrees() -> None:
+    angle = np.random.default_rng(9).standard_normal(10_000) * 1e3
+    assert np.array_equal(angle * _DEG_PER_RAD, np.degrees(angle))
+    assert np.array_equal(angle * _RAD_PER_DEG, np.radians(angle))
