@@ -22,7 +22,10 @@ absolute times do not):
   its modules import each other relatively), interleaved with ours, so
   "before" and "after" come from one run, e.g.
   ``mkdir /tmp/before && git archive a6a4caa motioncore | tar -x -C /tmp/before``
-  then ``--code /tmp/before``.
+  then ``--code /tmp/before``. The outputs are compared: bit-identical, or their
+  largest change relative per channel, printed beside the baseline's own change
+  when every input value moves one ulp (rounding alone; joints that pass near
+  gimbal lock magnify it).
 
 Times are the process's CPU time (``time.process_time``; ``--clock wall`` for the
 wall clock): on a machine shared with other work the wall clock counts their
@@ -118,6 +121,12 @@ def describe(code: Path) -> str:
     return f"{code} @ {rev}"
 
 
+def relative_change(y: np.ndarray, reference: np.ndarray) -> float:
+    """The largest change of a channel over that channel's largest |value|."""
+    scale = np.maximum(np.abs(reference).max(axis=1), np.finfo(float).tiny)
+    return float((np.abs(y - reference).max(axis=1) / scale).max())
+
+
 def peak_bytes(fn) -> int:
     tracemalloc.start()
     fn()
@@ -178,7 +187,12 @@ def main(argv: list[str] | None = None) -> int:
         ours_out = retime(x, fps=FPS, factor=2.0, channels=names).data
         same = np.array_equal(base_out, ours_out)
         diff = float(np.max(np.abs(base_out - ours_out)))
-        del base_out, ours_out
+        diff_rel = relative_change(ours_out, base_out)
+        # What rounding alone moves: the baseline's own output when every input
+        # value moves one ulp (joints near gimbal lock magnify it; so they do ours).
+        nudged = baseline.retime(np.nextafter(x, np.inf), fps=FPS, factor=2.0, channels=names).data
+        ulp_rel = relative_change(nudged, base_out)
+        del base_out, ours_out, nudged
 
     def floor() -> None:
         scipy.fft.idct(scipy.fft.dct(x, type=4, axis=-1), type=4, axis=-1)
@@ -263,7 +277,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"                                       {1e3 * t_base:8.1f} ms {t_base / t_floor:5.1f}×   "
               f"ours {change:+.1%} against it (goal: no regression over 5%: "
               f"{'PASS' if change <= 0.05 else 'FAIL'}); outputs "
-              + ("bit-identical" if same else f"differ by up to {diff:.2e}"))
+              + ("bit-identical" if same else
+                 f"differ by up to {diff:.2e}, {diff_rel:.1e} relative per channel (the baseline's own "
+                 f"moves {ulp_rel:.1e} when its input moves one ulp)"))
     if np.isfinite(t_wsola):
         print(f"  pytsmod WSOLA (window one cycle)     {1e3 * t_wsola:8.1f} ms "
               f"{t_wsola / t_floor:5.1f}×")

@@ -263,8 +263,7 @@ def quat_exp(rotvec: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray
 def quat_mean(q: np.ndarray) -> np.ndarray:
     """Chordal L2 mean over the last axis (``Rotation.mean``): the top eigenvector
     of Σ q qᵀ, w ≥ 0. q [shape=(4, n_joints, n_frames)] → [shape=(4, n_joints)]."""
-    joint_first = q.transpose(1, 0, 2)
-    scatter = joint_first @ joint_first.transpose(0, 2, 1)  # (J, 4, 4)
+    scatter = np.einsum("ajt,bjt->jab", q, q)
     _, vecs = np.linalg.eigh(scatter)
     mean = vecs[:, :, -1].T
     return np.where(mean[3] < 0, -mean, mean)
@@ -571,10 +570,7 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         rows = np.array([jr.rows for jr in group], dtype=np.intp)  # (J, 3)
         quats = quat_from_euler(order, data[rows].transpose(1, 0, 2))  # (4, J, n)
         means = quat_mean(quats)
-        # M⁻¹·q as one 4 × 4 product per joint (left_matrices)
-        relative = np.matmul(left_matrices(quat_conj(means)), quats.transpose(1, 0, 2))
-        rv = quat_log(relative.transpose(1, 0, 2))
-        del relative
+        rv = quat_log(quat_mul(quat_conj(means)[:, :, None], quats))
         rv *= _DEG_PER_RAD  # (3, J, n), degrees
         far = np.sqrt((rv * rv).sum(axis=0)).max(axis=-1) > _MAX_LOG_DEG
         wide = np.zeros(0, dtype=np.intp)
