@@ -122,8 +122,9 @@ def describe(code: Path) -> str:
 
 
 def relative_change(y: np.ndarray, reference: np.ndarray) -> float:
-    """The largest change of a channel over that channel's largest |value|."""
-    scale = np.maximum(np.abs(reference).max(axis=1), np.finfo(float).tiny)
+    """The largest change of a channel over that channel's largest |value| (a
+    channel that stays near 0: over a millionth of the largest of all)."""
+    scale = np.maximum(np.abs(reference).max(axis=1), 1e-6 * np.abs(reference).max())
     return float((np.abs(y - reference).max(axis=1) / scale).max())
 
 
@@ -189,8 +190,10 @@ def main(argv: list[str] | None = None) -> int:
         diff = float(np.max(np.abs(base_out - ours_out)))
         diff_rel = relative_change(ours_out, base_out)
         # What rounding alone moves: the baseline's own output when every input
-        # value moves one ulp (joints near gimbal lock magnify it; so they do ours).
-        nudged = baseline.retime(np.nextafter(x, np.inf), fps=FPS, factor=2.0, channels=names).data
+        # value moves by one ulp of itself (zeros stay zeros; joints near gimbal
+        # lock magnify it, and so they do ours).
+        nudged = baseline.retime(x * (1.0 + np.finfo(float).eps), fps=FPS, factor=2.0,
+                                 channels=names).data
         ulp_rel = relative_change(nudged, base_out)
         del base_out, ours_out, nudged
 

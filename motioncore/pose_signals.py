@@ -38,9 +38,15 @@ Shapes: data (n_channels, n_frames), time last; degrees for rotation rows.
 The quaternion arithmetic is plain NumPy on component-first arrays (``q[0:3]``
 the vector part x, y, z and ``q[3]`` the scalar w, as scipy orders them, any
 trailing shape such as (n_joints, n_frames)), checked against
-``scipy.spatial.transform.Rotation`` in the tests: scipy's ``from_euler`` costs
-about 2.5 µs per rotation (18 ms per joint of a 7200-frame clip), and every
-joint sharing an Euler order is converted in one batch here.
+``scipy.spatial.transform.Rotation`` in the tests. Every joint sharing an Euler
+order is converted in one batch, about 20 000 rotations at a time (a chunk stays
+in the CPU's cache). On one such chunk (14 400 rotations) scipy 1.17 takes 40 ms
+for ``from_euler`` (1.6 ms here), 3.0 ms for ``as_euler`` (0.84), 0.36 ms for
+``from_rotvec`` (0.26) and 6.0 ms for ``as_rotvec`` (0.26). What is left of a
+round trip's cost is mostly float64 libm calls (sin, tan, arctan: about 10 ns a
+value each, where a multiply costs under 1 ns), so they are kept to one tangent
+per angle for its sine and cosine (:func:`_sin_cos`) and an arctan for each
+arctan2 (:func:`_atan2`): four per joint-frame each way.
 """
 
 from __future__ import annotations
@@ -123,9 +129,11 @@ def _sin_cos(angle: np.ndarray, sin_out: np.ndarray, cos_out: np.ndarray) -> Non
     """``sin_out, cos_out ← sin(angle), cos(angle)`` [any shape, radians] from one
     tangent, ``t = tan(angle/2)``: ``sin = 2t/(1 + t²)``, ``cos = (1 − t)(1 + t)/(1 + t²)``.
 
-    NumPy's float64 sin, cos and tan are each a scalar libm call on this kind of
-    CPU (about 10 ns a value; the arithmetic is about 1 ns): one call instead of
-    two is most of the Euler ↔ quaternion cost. Within a few ulp of ``np.sin`` and
+    NumPy's float64 sin, cos and tan cost about 10 ns a value each (on the
+    project's x86-64 machines), an in-cache multiply well under 1 ns: one call
+    instead of two for the cost of seven products. (On arrays far larger than the
+    cache those seven passes cost as much as the call they save: the callers
+    convert chunks of about 20 000 rotations.) Within a few ulp of ``np.sin`` and
     ``np.cos`` (absolute); ``(1 − t)(1 + t)`` rather than ``1 − t²`` keeps the
     cosine's rounding absolute where t nears ±1, and |t| ≤ tan(π/2 − ulp) ≈ 1.6e16
     never overflows t²."""
@@ -161,8 +169,9 @@ def quat_from_euler(order: str, degrees: np.ndarray) -> np.ndarray:
 def _atan2(y: np.ndarray, x: np.ndarray, *, out: np.ndarray | None = None) -> np.ndarray:
     """``np.arctan2(y, x)`` [any shape] as ``arctan(y/x)``, plus ±π (the sign of
     y) where x is negative (its sign bit: x = −0 too): NumPy's float64 arctan2
-    costs about twice its arctan on this kind of CPU (both scalar libm calls).
-    Within an ulp of ``np.arctan2``; x = y = 0 (no quotient) is handed to it."""
+    costs about twice its arctan (on the project's x86-64 machines). Within an
+    ulp of ``np.arctan2``; where the quotient is not a number (x = y = 0, both
+    infinite, a nan) the value is ``np.arctan2``'s own."""
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.divide(y, x, out=out)
     np.arctan(out, out=out)
