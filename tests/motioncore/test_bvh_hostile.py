@@ -46,12 +46,14 @@ FAMILIES = {
 
 
 def _parse_seconds(text: bytes) -> float:
-    start = time.perf_counter()
+    """CPU seconds of this process: other work on a shared machine does not
+    count (on the wall clock, a load of 13 once made 16x the input read 66x)."""
+    start = time.process_time()
     try:
         parse_bvh(text)
     except BVHParseError:
         pass
-    return time.perf_counter() - start
+    return time.process_time() - start
 
 
 def _best_parse_seconds(text: bytes, repeat: int = 5) -> float:
