@@ -49,6 +49,7 @@ import numpy as np
 from motioncore import Motion, ParameterError, detect_cycles, read_bvh, retime, unwrap_rotations, write_bvh
 from motioncore.pose_quality import PoseClip, envelope_self_reference, pose_clip, pose_figures
 from motioncore.reparam import resample_linear
+from pose_ptrack_reference import period_track_references
 
 FACTORS = (0.5, 2.0, 3.3)
 OURS = ("auto", "lct", "lct-coefficients", "harmonic")  # lct: overlap-add; lct-coefficients: the paper's path
@@ -195,6 +196,23 @@ BY_DESIGN = {
 }
 
 
+def print_ptrack_against_reference(cells: list[dict], refs: dict[tuple[str, float], float]) -> None:
+    """One line under a method's bars: its open period-track cells beside the
+    whole-cycle reference of the same clip and factor, and the cells more than
+    0.01 above it (a cadence the output does not keep, or a reading to look at)."""
+    pairs = [(c, refs.get((c["clip"], c["factor"]), float("nan"))) for c in cells
+             if not c["loop"] and math.isfinite(c["ptrack"])]
+    pairs = [(c, r) for c, r in pairs if math.isfinite(r)]
+    if not pairs:
+        return
+    excess = np.array([c["ptrack"] - r for c, r in pairs])
+    above = [f"{c['clip'].split('_000')[0]} ×{c['factor']:g} {c['ptrack']:.3f} vs {r:.3f}"
+             for c, r in pairs if c["ptrack"] - r > 0.01]
+    print(f"    {'period track − reference':30s} {'(whole input cycles, same cell)':38s} "
+          f"median {float(np.median(excess)):+.3f} over {len(pairs)} cells; "
+          f"more than 0.01 above: {', '.join(above) if above else 'none'}")
+
+
 def yardstick_figures(motion: Motion, y: np.ndarray, loop: bool) -> dict[str, float] | str:
     """The yardstick's figures of this cell (written as BVH, run as a user runs
     it), keyed as :func:`cell_summary`'s; an error text if it failed."""
@@ -301,6 +319,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     seconds: dict[str, float] = {m: 0.0 for m in methods}
     checks: list[tuple[str, dict[str, float], dict[str, float]]] = []
     references: list[tuple[np.ndarray, np.ndarray]] = []
+    ptrack_refs: dict[tuple[str, float], float] = {}
     print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
     print("  cell figures: novelty (relative to the input's cycle spread) median/p99, foot slide, root "
           "speed, turn rate ratios; p90 over the 24 most-moving heading-frame coordinates of jump, accel "
@@ -341,6 +360,12 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                         mine = comparable(summary, float(fig["pace"]), loop)
                         print(yardstick_line(mine, theirs))
                         checks.append((f"{m} {name} ×{factor}{' loop' if loop else ''}", mine, theirs))
+        refs = period_track_references(motion, x, FACTORS)
+        ptrack_refs.update({(name, f): refs[f"×{f:g}"] for f in FACTORS})
+        ptrack_refs[(name, 1.0)] = refs["shift"]
+        print("  period track with no cadence fault (open): whole input cycles (left-foot swing to swing, "
+              "by FK) repeated or skipped " + " / ".join(f"×{f:g} {_f(refs[f'×{f:g}']).strip()}" for f in FACTORS)
+              + f"; the input against itself ⅛ s on (the time matching's rounding) {_f(refs['shift']).strip()}")
     print("\n== issue 12 \"Done when\" bars, pose space, every cell ==")
     for m in methods:
         if not cells[m]:
@@ -348,6 +373,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         print(f"  [{m}] ({len(cells[m])} cells)")
         for bar, text, ours, ok in bars(cells[m]):
             print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'}")
+        print_ptrack_against_reference(cells[m], ptrack_refs)
     if references:
         half = np.concatenate([h for h, _ in references])
         whole = np.concatenate([w for _, w in references])
@@ -355,6 +381,15 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
               f"and coordinates, median / p90: ½ cycle on {_f(_p(half, 50)).strip()} / {_f(_p(half, 90)).strip()}, "
               f"1 cycle on {_f(_p(whole, 50)).strip()} / {_f(_p(whole, 90)).strip()} (a cadence-keeping retime is "
               "out of step at s·t by up to ½ cycle stretching, 1 compressing)")
+    if ptrack_refs:
+        whole = np.array([v for (_, f), v in ptrack_refs.items() if f != 1.0], dtype=float)
+        shift = np.array([v for (_, f), v in ptrack_refs.items() if f == 1.0], dtype=float)
+        whole, shift = whole[np.isfinite(whole)], shift[np.isfinite(shift)]
+        if whole.size:
+            print("  reference for the period-track bar, no cadence fault, over its scored cells (median / p90): "
+                  f"whole input cycles repeated or skipped {_f(_p(whole, 50)).strip()} / {_f(_p(whole, 90)).strip()} "
+                  f"({whole.size} cells); the inputs against themselves ⅛ s on {_f(_p(shift, 50)).strip()} / "
+                  f"{_f(_p(shift, 90)).strip()} ({shift.size} clips)")
     if skipped:
         print("  skipped cells:")
         for m, items in skipped.items():
