@@ -31,9 +31,10 @@ import numpy as np
 
 from motioncore import Motion
 from motioncore.kinematics import Kinematics, find_feet, swing_instants
-from motioncore.pose_quality import TRACK_HOP_S, PoseClip, pose_clip, pose_figures
+from motioncore.pose_quality import (N_COORDINATES, TRACK_HOP_S, TRACK_WINDOW_S, PoseClip, period_track_errors, pose_clip,
+                                     pose_figures)
 
-__all__ = ["left_foot_cycles", "period_track_references", "whole_cycle_frames"]
+__all__ = ["left_foot_cycles", "period_track_coverage", "period_track_references", "whole_cycle_frames"]
 
 
 def left_foot_cycles(kin: Kinematics) -> np.ndarray | None:
@@ -84,3 +85,17 @@ def period_track_references(motion: Motion, x: PoseClip, factors: tuple[float, .
         out[f"×{factor:g}"] = (_ptrack(x, pose_clip(motion, motion.data[:, frames]), factor)
                                if frames.size >= 2 else math.nan)
     return out
+
+
+def period_track_coverage(x: PoseClip, y: PoseClip, factor: float) -> tuple[int, int]:
+    """(scored, all): of the output's (coordinate, window) pairs over the
+    :data:`~motioncore.pose_quality.N_COORDINATES` coordinates the figure
+    reads, how many it scores (both windows show a period, the input's at
+    ``t / s`` inside the clip). A cell scored on a few dozen pairs (PFNN Flat09,
+    which mostly stands or changes gait) is a reading of a few windows."""
+    fx, fy = x.local.reshape(x.n_frames, -1), y.local.reshape(y.n_frames, -1)
+    keep = np.argsort(-fx.std(0))[:N_COORDINATES]
+    tracks = period_track_errors(fx[:, keep].T, fy[:, keep].T, x.fps, factor)
+    window, hop = int(TRACK_WINDOW_S * x.fps), max(1, int(TRACK_HOP_S * x.fps))
+    n_windows = max(0, (y.n_frames - window) // hop + 1)
+    return int(sum(len(t) for t in tracks)), len(tracks) * n_windows

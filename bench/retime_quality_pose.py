@@ -29,6 +29,14 @@ Welch zero-padded to 1024) except, by design:
   74.5 / 74.5 as 0 (the CMU walks, the circle walk at 1.25 s, Xia neutral).
 - the period track skips a cell where the input holds under 3 cycles (issue 12);
   the yardstick scores it.
+
+Beside the period-track bar, per clip and pooled, what the figure reads with
+no cadence fault (``pose_ptrack_reference``): a retime made of the input's own
+cycles (left-foot swing to swing, by FK), each played whole and repeated or
+skipped by a running count, and the input against itself ⅛ s on (the time
+matching's rounding). Under each method's bars, its open cells more than 0.01
+above that reference, with how many of the cell's coordinate-windows the
+figure was read on.
 """
 
 from __future__ import annotations
@@ -49,7 +57,7 @@ import numpy as np
 from motioncore import Motion, ParameterError, detect_cycles, read_bvh, retime, unwrap_rotations, write_bvh
 from motioncore.pose_quality import PoseClip, envelope_self_reference, pose_clip, pose_figures
 from motioncore.reparam import resample_linear
-from pose_ptrack_reference import period_track_references
+from pose_ptrack_reference import period_track_coverage, period_track_references
 
 FACTORS = (0.5, 2.0, 3.3)
 OURS = ("auto", "lct", "lct-coefficients", "harmonic")  # lct: overlap-add; lct-coefficients: the paper's path
@@ -200,17 +208,22 @@ def print_ptrack_against_reference(cells: list[dict], refs: dict[tuple[str, floa
     """One line under a method's bars: its open period-track cells beside the
     whole-cycle reference of the same clip and factor, and the cells more than
     0.01 above it (a cadence the output does not keep, or a reading to look at)."""
-    pairs = [(c, refs.get((c["clip"], c["factor"]), float("nan"))) for c in cells
-             if not c["loop"] and math.isfinite(c["ptrack"])]
+    pairs = [(c, refs.get((c["clip"], c["factor"]), float("nan"))) for c in cells if not c["loop"]]
     pairs = [(c, r) for c, r in pairs if math.isfinite(r)]
+    # Scored in the reference, not in the output: no window of the output shows
+    # a period YIN can see in 2.5 s (a cycle stretched past 1.25 s reads as none).
+    unscored = [f"{c['clip'].split('_000')[0]} ×{c['factor']:g}" for c, _ in pairs if not math.isfinite(c["ptrack"])]
+    pairs = [(c, r) for c, r in pairs if math.isfinite(c["ptrack"])]
     if not pairs:
         return
     excess = np.array([c["ptrack"] - r for c, r in pairs])
-    above = [f"{c['clip'].split('_000')[0]} ×{c['factor']:g} {c['ptrack']:.3f} vs {r:.3f}"
+    above = [f"{c['clip'].split('_000')[0]} ×{c['factor']:g} {c['ptrack']:.3f} vs {r:.3f} "
+             f"(on {c['coverage'][0]} of {c['coverage'][1]} coordinate-windows)"
              for c, r in pairs if c["ptrack"] - r > 0.01]
     print(f"    {'period track − reference':30s} {'(whole input cycles, same cell)':38s} "
           f"median {float(np.median(excess)):+.3f} over {len(pairs)} cells; "
-          f"more than 0.01 above: {', '.join(above) if above else 'none'}")
+          f"more than 0.01 above: {', '.join(above) if above else 'none'}"
+          + (f"; not scored where the reference is: {', '.join(unscored)}" if unscored else ""))
 
 
 def yardstick_figures(motion: Motion, y: np.ndarray, loop: bool) -> dict[str, float] | str:
@@ -345,9 +358,12 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                         skipped.setdefault(m, []).append(f"{name} ×{factor}{' loop' if loop else ''}: {exc}")
                         continue
                     seconds[m] += time.perf_counter() - t0
-                    fig = pose_figures(x, pose_clip(motion, y), factor, loop=loop)
+                    posed = pose_clip(motion, y)
+                    fig = pose_figures(x, posed, factor, loop=loop)
                     summary = cell_summary(fig)
-                    cells[m].append({**summary, "loop": loop, "factor": factor, "clip": name,
+                    coverage = (period_track_coverage(x, posed, factor)
+                                if not loop and math.isfinite(summary["ptrack"]) else (0, 0))
+                    cells[m].append({**summary, "loop": loop, "factor": factor, "clip": name, "coverage": coverage,
                                      "spectral": np.asarray(fig["spectral_dist"]),
                                      "envelope": np.asarray(fig["envelope_err"])})
                     print(f"  {m:16s} {factor:4.1f} {'loop' if loop else 'open':4s} "
