@@ -43,6 +43,9 @@ _END_REACH = 1.3
 # Rows whose spread is below this share of the median spread are left out
 # (their noise, scaled up, would decide the match).
 _FLAT_SHARE = 0.1
+# An interval is a whole number of strides, the nearest on a log scale: under
+# 1/√2 of its neighbours' it is a step (merged), over √2 a double (split).
+_WHOLE = math.sqrt(2.0)
 
 
 def _features(x: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
@@ -98,9 +101,74 @@ def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | N
         i = int(good[0])
     else:
         i = int(good[np.argmin(np.abs(np.log(lags[good] / prior)))])
+    return _refined(lags, cost, i)
+
+
+def _refined(lags: np.ndarray, cost: np.ndarray, i: int) -> float:
+    """The lag of the dip at ``i``, to a sub-frame (a parabola through three costs)."""
     a, b, c = cost[i - 1], cost[i], cost[i + 1]
     den = a - 2.0 * b + c
     return float(lags[i]) + (0.5 * (a - c) / den if den > 0 else 0.0)
+
+
+def _local_strides(marks: np.ndarray) -> np.ndarray:
+    """The stride each interval is measured against [shape=(marks.size - 1,)]:
+    the geometric mean of the intervals either side (the one there is, at an
+    end). Only the two neighbours, so that where the pace changes (a run's 76
+    frames, then a walk's 142) each interval is judged against its own gait."""
+    d = np.diff(marks)
+    if d.size < 2:
+        return d.copy()
+    logs = np.log(d)
+    before = np.concatenate([logs[1:2], logs[:-1]])  # the first has only the one after
+    after = np.concatenate([logs[1:], logs[-2:-1]])
+    return np.exp(0.5 * (before + after))
+
+
+def _merge_steps(marks: np.ndarray) -> np.ndarray:
+    """Drop marks until no interval is under ``1/_WHOLE`` of its local stride:
+    the shortest first, merged with the neighbour that brings it nearest."""
+    marks = marks.copy()
+    while marks.size > 3:
+        d = np.diff(marks)
+        refs = _local_strides(marks)
+        k = int(np.argmin(d / refs))
+        if d[k] / refs[k] >= 1.0 / _WHOLE:
+            break
+        ref = refs[k]
+        # Drop mark k (merge with the interval before) or k + 1 (the one after).
+        options = [(abs(math.log((d[k - 1] + d[k]) / ref)), k)] if k > 0 else []
+        if k + 1 < d.size:
+            options.append((abs(math.log((d[k] + d[k + 1]) / ref)), k + 1))
+        if not options:
+            break
+        marks = np.delete(marks, min(options)[1])
+    return marks
+
+
+def _split_doubles(f: np.ndarray, marks: np.ndarray, w: int) -> np.ndarray:
+    """Split each interval over ``_WHOLE`` local strides into the nearest whole
+    number of strides, each new mark at the best same-phase dip of the match
+    cost from the interval's start, within a quarter stride of an even split
+    (none there: the interval is kept)."""
+    ref = _local_strides(marks)
+    out = [marks[0]]
+    for k, (a, b) in enumerate(zip(marks[:-1], marks[1:])):
+        ratio = (b - a) / ref[k]
+        parts = max(2, int(round(ratio))) if ratio > _WHOLE else 1
+        t = int(round(a))
+        for j in range(1, parts):
+            centre = (b - a) * j / parts
+            lags = np.arange(max(2, int(centre - 0.25 * ref[k])), int(centre + 0.25 * ref[k]) + 1)
+            lags = lags[t + lags + w < f.shape[1]]
+            if lags.size < 3:
+                continue
+            cost = _match_costs(f, t, lags, w)
+            inner = np.flatnonzero((cost[1:-1] <= cost[:-2]) & (cost[1:-1] <= cost[2:])) + 1
+            if inner.size:
+                out.append(t + _refined(lags, cost, int(inner[np.argmin(cost[inner])])))
+        out.append(b)
+    return np.array(out)
 
 
 def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
@@ -141,7 +209,10 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
         if lag is None:
             break
         marks.append(marks[-1] + lag)
-    return np.array(marks) if len(marks) >= 3 else None
+    if len(marks) < 3:
+        return None
+    # Each interval a real stride: a step merged, a double split at its same-phase frame.
+    return _split_doubles(f, _merge_steps(np.array(marks)), w)
 
 
 def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarray:
