@@ -43,8 +43,8 @@ _END_REACH = 1.3
 # Rows whose spread is below this share of the median spread are left out
 # (their noise, scaled up, would decide the match).
 _FLAT_SHARE = 0.1
-# An interval is a whole number of strides, the nearest on a log scale: under
-# 1/√2 of its neighbours' it is a step (merged), over √2 a double (split).
+# An interval under 1/√2 of its neighbours' (their geometric mean) is nearer,
+# on a log scale, to half a stride than to one: a step, merged with a neighbour.
 _WHOLE = math.sqrt(2.0)
 
 
@@ -101,11 +101,6 @@ def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | N
         i = int(good[0])
     else:
         i = int(good[np.argmin(np.abs(np.log(lags[good] / prior)))])
-    return _refined(lags, cost, i)
-
-
-def _refined(lags: np.ndarray, cost: np.ndarray, i: int) -> float:
-    """The lag of the dip at ``i``, to a sub-frame (a parabola through three costs)."""
     a, b, c = cost[i - 1], cost[i], cost[i + 1]
     den = a - 2.0 * b + c
     return float(lags[i]) + (0.5 * (a - c) / den if den > 0 else 0.0)
@@ -126,8 +121,9 @@ def _local_strides(marks: np.ndarray) -> np.ndarray:
 
 
 def _merge_steps(marks: np.ndarray) -> np.ndarray:
-    """Drop marks until no interval is under ``1/_WHOLE`` of its local stride:
-    the shortest first, merged with the neighbour that brings it nearest."""
+    """Drop marks until no interval is under ``1/_WHOLE`` of its local stride,
+    the shortest first, joined with the interval before or after: whichever
+    makes the joined one nearest (log) its local stride."""
     marks = marks.copy()
     while marks.size > 3:
         d = np.diff(marks)
@@ -135,44 +131,17 @@ def _merge_steps(marks: np.ndarray) -> np.ndarray:
         k = int(np.argmin(d / refs))
         if d[k] / refs[k] >= 1.0 / _WHOLE:
             break
-        ref = refs[k]
-        # Drop mark k (merge with the interval before) or k + 1 (the one after).
-        options = [(abs(math.log((d[k - 1] + d[k]) / ref)), k)] if k > 0 else []
+        # Drop mark k (joining the interval before) or k + 1 (the one after).
+        options = [(abs(math.log((d[k - 1] + d[k]) / refs[k])), k)] if k > 0 else []
         if k + 1 < d.size:
-            options.append((abs(math.log((d[k] + d[k + 1]) / ref)), k + 1))
-        if not options:
-            break
+            options.append((abs(math.log((d[k] + d[k + 1]) / refs[k])), k + 1))
         marks = np.delete(marks, min(options)[1])
     return marks
 
 
-def _split_doubles(f: np.ndarray, marks: np.ndarray, w: int) -> np.ndarray:
-    """Split each interval over ``_WHOLE`` local strides into the nearest whole
-    number of strides, each new mark at the best same-phase dip of the match
-    cost from the interval's start, within a quarter stride of an even split
-    (none there: the interval is kept)."""
-    ref = _local_strides(marks)
-    out = [marks[0]]
-    for k, (a, b) in enumerate(zip(marks[:-1], marks[1:])):
-        ratio = (b - a) / ref[k]
-        parts = max(2, int(round(ratio))) if ratio > _WHOLE else 1
-        t = int(round(a))
-        for j in range(1, parts):
-            centre = (b - a) * j / parts
-            lags = np.arange(max(2, int(centre - 0.25 * ref[k])), int(centre + 0.25 * ref[k]) + 1)
-            lags = lags[t + lags + w < f.shape[1]]
-            if lags.size < 3:
-                continue
-            cost = _match_costs(f, t, lags, w)
-            inner = np.flatnonzero((cost[1:-1] <= cost[:-2]) & (cost[1:-1] <= cost[2:])) + 1
-            if inner.size:
-                out.append(t + _refined(lags, cost, int(inner[np.argmin(cost[inner])])))
-        out.append(b)
-    return np.array(out)
-
-
 def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
-                 period_at: np.ndarray | None = None) -> np.ndarray | None:
+                 period_at: np.ndarray | None = None, whole_strides: bool = False
+                 ) -> np.ndarray | None:
     """The frames where successive gait cycles start at the same phase.
 
     x : np.ndarray [shape=(n_channels, n_frames)], continuous signals
@@ -188,6 +157,9 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
     cost (:func:`_match_costs`) nearly as deep as the deepest (the nearest
     to the local period, or the first), searched up to ``_PRIOR_REACH`` local
     periods on; where nothing comes back (no dip), one local period on.
+    ``whole_strides``: then drop the marks of step-length intervals
+    (:func:`_merge_steps`). Off in :func:`motioncore.retime.retime`: on the
+    PFNN clips it fixed Flat09's open jumps but broke its loops (h-marks).
     Returns the marks (fractional frames, increasing, at least three) or None.
     """
     f = _features(x, rows)
@@ -211,8 +183,7 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
         marks.append(marks[-1] + lag)
     if len(marks) < 3:
         return None
-    # Each interval a real stride: a step merged, a double split at its same-phase frame.
-    return _split_doubles(f, _merge_steps(np.array(marks)), w)
+    return _merge_steps(np.array(marks)) if whole_strides else np.array(marks)
 
 
 def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarray:

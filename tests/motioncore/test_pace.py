@@ -107,3 +107,25 @@ def test_corpus_jog_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
                        with_novelty=False)
     assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
     assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
+
+
+def test_whole_strides_merges_a_step_length_interval_with_the_nearer_neighbour() -> None:
+    """NewCaptures10's pattern: 135, 58, 112 frames among ~130-frame strides."""
+    from motioncore.pace import _merge_steps
+
+    marks = np.cumsum([0.0, 129, 134, 135, 58, 112, 129, 145])
+    merged = _merge_steps(marks)
+    # 58 joins 112 (170) rather than 135 (193): the mark at 1 + 129 + 134 + 135 + 58 goes.
+    assert np.array_equal(merged, np.delete(marks, 4))
+    assert np.diff(merged).min() >= 112
+
+
+def test_whole_strides_keeps_a_pace_change_and_steady_strides() -> None:
+    """A run's 76-frame strides then a walk's 142 are not steps; nor is a sweep."""
+    from motioncore.pace import _merge_steps
+
+    marks = np.cumsum([0.0, 80, 76, 76, 142, 150, 140])
+    assert np.array_equal(_merge_steps(marks), marks)
+    x, _ = _walker()
+    plain = stride_marks(x, FPS)
+    assert np.array_equal(stride_marks(x, FPS, whole_strides=True), plain)
