@@ -140,8 +140,7 @@ def _merge_steps(marks: np.ndarray) -> np.ndarray:
 
 
 def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
-                 period_at: np.ndarray | None = None, whole_strides: bool = False
-                 ) -> np.ndarray | None:
+                 period_at: np.ndarray | None = None) -> np.ndarray | None:
     """The frames where successive gait cycles start at the same phase.
 
     x : np.ndarray [shape=(n_channels, n_frames)], continuous signals
@@ -183,7 +182,7 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
         marks.append(marks[-1] + lag)
     if len(marks) < 3:
         return None
-    return _merge_steps(np.array(marks)) if whole_strides else np.array(marks)
+    return _merge_steps(np.array(marks))
 
 
 def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarray:

@@ -1365,7 +1365,10 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
         paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
             plan, stride, note = paced
-            base.update(period=stride, cycles_in=n / stride)
+            # The stride the marks found, not the whole-clip period (on PFNN
+            # Flat09 two run strides, 231 frames): a one-block loop closes a stride.
+            period, cycles_in = stride, n / stride
+            base.update(period=period, cycles_in=cycles_in)
             notes.append(note)
             why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
     # A loop whose blocks are all one source block would fade that cycle's end
@@ -1603,9 +1606,10 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
         f"({count} of {period:.1f} frames on average), the stretch whose end meets its start best")
 
 
-# A loop of a clip whose pace changes repeats at most this many consecutive
-# cycles, from a stretch whose median frame step is within this (log) of the clip's.
-_LOOP_STRETCH_MAX = 4
+# A loop of a clip whose pace changes repeats 2 to this many consecutive
+# cycles (one block faded into itself is a mix of two cycles at every frame:
+# see _cyclification), from a stretch whose median frame step is within this (log) of the clip's.
+_LOOP_STRETCH_MIN, _LOOP_STRETCH_MAX = 2, 4
 _LOOP_PACE_SLACK = math.log(1.15)
 # ... and whose cycles are each within this (log) of the stretch's mean cycle:
 # a block of a stride's half or double (a stride mark missed or doubled, as
@@ -1634,7 +1638,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     cadence = float(np.median(np.diff(marks)))
     found: list[tuple[float, float, int, int, float]] = []
     for b0 in range(first, plan.interior + 1):
-        for count in range(1, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
+        for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
             times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
             t_a, t_b = float(times[0]), float(times[-1])
             ia, ib = int(round(t_a)), int(round(t_b))
