@@ -43,9 +43,10 @@ _END_REACH = 1.3
 # Rows whose spread is below this share of the median spread are left out
 # (their noise, scaled up, would decide the match).
 _FLAT_SHARE = 0.1
-# An interval under 1/√2 of its neighbours' (their geometric mean) is nearer,
-# on a log scale, to half a stride than to one: a step, merged with a neighbour.
-_WHOLE = math.sqrt(2.0)
+# A frame whose step (the compared rows' distance to the next frame) is over
+# this many times the median step is a capture glitch (PFNN Flat09's frames
+# 1504→1505: 15×; an ordinary stride's sharpest step is under 5×).
+_GLITCH_STEP = 10.0
 
 
 def _features(x: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
@@ -106,37 +107,26 @@ def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | N
     return float(lags[i]) + (0.5 * (a - c) / den if den > 0 else 0.0)
 
 
-def _local_strides(marks: np.ndarray) -> np.ndarray:
-    """The stride each interval is measured against [shape=(marks.size - 1,)]:
-    the geometric mean of the intervals either side (the one there is, at an
-    end). Only the two neighbours, so that where the pace changes (a run's 76
-    frames, then a walk's 142) each interval is judged against its own gait."""
-    d = np.diff(marks)
-    if d.size < 2:
-        return d.copy()
-    logs = np.log(d)
-    before = np.concatenate([logs[1:2], logs[:-1]])  # the first has only the one after
-    after = np.concatenate([logs[1:], logs[-2:-1]])
-    return np.exp(0.5 * (before + after))
+def _glitch_frames(f: np.ndarray) -> np.ndarray:
+    """The frames t whose step t → t + 1 is over ``_GLITCH_STEP`` times the
+    median step of the rows ``f`` [shape=(c, n_frames)] compares."""
+    step = np.sqrt(np.square(np.diff(f, axis=1)).sum(axis=0))
+    return np.flatnonzero(step > _GLITCH_STEP * max(float(np.median(step)), 1e-12))
 
 
-def _merge_steps(marks: np.ndarray) -> np.ndarray:
-    """Drop marks until no interval is under ``1/_WHOLE`` of its local stride,
-    the shortest first, joined with the interval before or after: whichever
-    makes the joined one nearest (log) its local stride."""
-    marks = marks.copy()
-    while marks.size > 3:
-        d = np.diff(marks)
-        refs = _local_strides(marks)
-        k = int(np.argmin(d / refs))
-        if d[k] / refs[k] >= 1.0 / _WHOLE:
-            break
-        # Drop mark k (joining the interval before) or k + 1 (the one after).
-        options = [(abs(math.log((d[k - 1] + d[k]) / refs[k])), k)] if k > 0 else []
-        if k + 1 < d.size:
-            options.append((abs(math.log((d[k] + d[k + 1]) / refs[k])), k + 1))
-        marks = np.delete(marks, min(options)[1])
-    return marks
+def _off_glitches(marks: np.ndarray, glitches: np.ndarray, w: int) -> np.ndarray:
+    """``marks`` without the inner ones whose window (``t − w … t + w``, the
+    frames matched to place the mark) holds or ends on a glitch step: such a mark sits
+    where the glitch matched, not where the gait came back, and the interval
+    either side of it is no stride (Flat09's 160 and 54 frames around frame
+    1504, among 142–222-frame walk strides). Its two intervals become one."""
+    if glitches.size == 0 or marks.size <= 3:
+        return marks
+    t = np.round(marks[1:-1]).astype(np.intp)
+    k = np.searchsorted(glitches, t - w)
+    near = (k < glitches.size) & (glitches[np.minimum(k, glitches.size - 1)] <= t + w)
+    kept = np.concatenate([[True], ~near, [True]])
+    return marks[kept] if kept.sum() >= 3 else marks
 
 
 def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
@@ -156,9 +146,8 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
     cost (:func:`_match_costs`) nearly as deep as the deepest (the nearest
     to the local period, or the first), searched up to ``_PRIOR_REACH`` local
     periods on; where nothing comes back (no dip), one local period on.
-    ``whole_strides``: then drop the marks of step-length intervals
-    (:func:`_merge_steps`). Off in :func:`motioncore.retime.retime`: on the
-    PFNN clips it fixed Flat09's open jumps but broke its loops (h-marks).
+    An inner mark whose window holds a capture glitch is dropped
+    (:func:`_off_glitches`).
     Returns the marks (fractional frames, increasing, at least three) or None.
     """
     f = _features(x, rows)
@@ -182,7 +171,7 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
         marks.append(marks[-1] + lag)
     if len(marks) < 3:
         return None
-    return _merge_steps(np.array(marks))
+    return _off_glitches(np.array(marks), _glitch_frames(f), w)
 
 
 def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarray:

@@ -109,23 +109,31 @@ def test_corpus_jog_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
     assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
 
 
-def test_whole_strides_merges_a_step_length_interval_with_the_nearer_neighbour() -> None:
-    """NewCaptures10's pattern: 135, 58, 112 frames among ~130-frame strides."""
-    from motioncore.pace import _merge_steps
+def test_a_mark_on_a_capture_glitch_is_dropped_and_its_intervals_joined() -> None:
+    """Flat09's pattern: a one-frame jump of the whole body (15× the median step)
+    near a mark; the mark goes, its two intervals become one, the others stay."""
+    x, phase = _walker(n=900, f0=1.0, f1=1.0)
+    clean = stride_marks(x, FPS)
+    assert clean is not None and clean.size >= 10
+    k = 6
+    at = int(round(clean[k])) + 2  # inside the mark's matching window (± 0.1 s)
+    glitched = x.copy()
+    glitched[:, at + 1] += 3.0 * np.std(x, axis=1)  # one frame off the gait, then back
+    marks = stride_marks(glitched, FPS)
+    assert marks is not None
+    assert not np.any(np.abs(marks - clean[k]) < 3.0)
+    joined = np.diff(marks)
+    assert np.isclose(joined.max(), 2 * FPS, rtol=0.05)  # the two strides around it, as one
+    assert np.sum(np.isclose(joined, FPS, rtol=0.05)) == joined.size - 1
 
-    marks = np.cumsum([0.0, 129, 134, 135, 58, 112, 129, 145])
-    merged = _merge_steps(marks)
-    # 58 joins 112 (170) rather than 135 (193): the mark at 1 + 129 + 134 + 135 + 58 goes.
-    assert np.array_equal(merged, np.delete(marks, 4))
-    assert np.diff(merged).min() >= 112
 
+def test_off_glitches_keeps_the_ends_and_three_marks() -> None:
+    from motioncore.pace import _off_glitches
 
-def test_whole_strides_keeps_a_pace_change_and_steady_strides() -> None:
-    """A run's 76-frame strides then a walk's 142 are not steps; nor is a sweep."""
-    from motioncore.pace import _merge_steps
-
-    marks = np.cumsum([0.0, 80, 76, 76, 142, 150, 140])
-    assert np.array_equal(_merge_steps(marks), marks)
-    x, _ = _walker()
-    plain = stride_marks(x, FPS)
-    assert np.array_equal(stride_marks(x, FPS, whole_strides=True), plain)
+    marks = np.array([10.0, 70.0, 130.0, 190.0, 250.0])
+    # A glitch at frame 128 (step 128 → 129) is in mark 130's window; none near the others.
+    assert np.array_equal(_off_glitches(marks, np.array([128]), 6), np.delete(marks, 2))
+    assert np.array_equal(_off_glitches(marks, np.array([8, 252]), 6), marks)  # the ends stay
+    assert np.array_equal(_off_glitches(marks, np.array([100]), 6), marks)  # no mark near it
+    three = marks[:3]
+    assert np.array_equal(_off_glitches(three, np.array([69]), 6), three)  # fewer than 3 left
