@@ -115,18 +115,28 @@ def _glitch_frames(f: np.ndarray) -> np.ndarray:
 
 
 def _off_glitches(marks: np.ndarray, glitches: np.ndarray, w: int) -> np.ndarray:
-    """``marks`` without the inner ones whose window (``t − w … t + w``, the
-    frames matched to place the mark) holds or ends on a glitch step: such a mark sits
-    where the glitch matched, not where the gait came back, and the interval
-    either side of it is no stride (Flat09's 160 and 54 frames around frame
-    1504, among 142–222-frame walk strides). Its two intervals become one."""
-    if glitches.size == 0 or marks.size <= 3:
-        return marks
-    t = np.round(marks[1:-1]).astype(np.intp)
-    k = np.searchsorted(glitches, t - w)
-    near = (k < glitches.size) & (glitches[np.minimum(k, glitches.size - 1)] <= t + w)
-    kept = np.concatenate([[True], ~near, [True]])
-    return marks[kept] if kept.sum() >= 3 else marks
+    """``marks`` without the inner ones that a capture glitch placed: the mark's
+    window (``t − w … t + w``, the frames matched to place it) holds or ends on
+    a glitch step, and its two intervals joined are nearer (log) the stride
+    either side of them (the geometric mean of the neighbouring intervals) than
+    the farther of the two is. Flat09's 160 and 54 frames around its frame-1504
+    glitch, among 222 and 197, become 214; NewCaptures10's 134 and 135 beside a
+    glitch, among 129 and 58, stay (joined they would be a double stride)."""
+    marks = marks.copy()
+    k = 1
+    while k < marks.size - 1 and marks.size > 3:
+        t = int(round(marks[k]))
+        g = np.searchsorted(glitches, t - w)
+        d = np.diff(marks)
+        outer = [d[i] for i in (k - 2, k + 1) if 0 <= i < d.size]
+        if g < glitches.size and glitches[g] <= t + w and outer:
+            ref = math.exp(float(np.mean(np.log(outer))))
+            parts = max(abs(math.log(d[k - 1] / ref)), abs(math.log(d[k] / ref)))
+            if abs(math.log((d[k - 1] + d[k]) / ref)) < parts:
+                marks = np.delete(marks, k)
+                continue
+        k += 1
+    return marks
 
 
 def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,

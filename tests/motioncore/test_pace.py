@@ -109,31 +109,29 @@ def test_corpus_jog_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
     assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
 
 
-def test_a_mark_on_a_capture_glitch_is_dropped_and_its_intervals_joined() -> None:
-    """Flat09's pattern: a one-frame jump of the whole body (15× the median step)
-    near a mark; the mark goes, its two intervals become one, the others stay."""
-    x, phase = _walker(n=900, f0=1.0, f1=1.0)
+def test_a_glitch_beside_regular_strides_leaves_the_marks_a_stride_apart() -> None:
+    """A one-frame jump of the whole body near a mark of a steady gait moves the
+    mark a little; it stays (dropping it would make a block of two strides)."""
+    x, _ = _walker(n=900, f0=1.0, f1=1.0)
     clean = stride_marks(x, FPS)
     assert clean is not None and clean.size >= 10
-    k = 6
-    at = int(round(clean[k])) + 2  # inside the mark's matching window (± 0.1 s)
     glitched = x.copy()
-    glitched[:, at + 1] += 3.0 * np.std(x, axis=1)  # one frame off the gait, then back
+    glitched[:, int(round(clean[6])) + 3] += 3.0 * np.std(x, axis=1)  # 15x the median step
     marks = stride_marks(glitched, FPS)
-    assert marks is not None
-    assert not np.any(np.abs(marks - clean[k]) < 3.0)
-    joined = np.diff(marks)
-    assert np.isclose(joined.max(), 2 * FPS, rtol=0.05)  # the two strides around it, as one
-    assert np.sum(np.isclose(joined, FPS, rtol=0.05)) == joined.size - 1
+    assert marks is not None and marks.size == clean.size
+    assert np.allclose(np.diff(marks), FPS, rtol=0.1)
 
 
-def test_off_glitches_keeps_the_ends_and_three_marks() -> None:
+def test_off_glitches_joins_the_intervals_a_glitch_mark_split() -> None:
+    """Flat09's pattern (222, 160, 54, 197 frames, a glitch by the mark between
+    160 and 54); not a glitch mark between regular strides, nor the ends."""
     from motioncore.pace import _off_glitches
 
-    marks = np.array([10.0, 70.0, 130.0, 190.0, 250.0])
-    # A glitch at frame 128 (step 128 → 129) is in mark 130's window; none near the others.
-    assert np.array_equal(_off_glitches(marks, np.array([128]), 6), np.delete(marks, 2))
-    assert np.array_equal(_off_glitches(marks, np.array([8, 252]), 6), marks)  # the ends stay
-    assert np.array_equal(_off_glitches(marks, np.array([100]), 6), marks)  # no mark near it
+    marks = np.cumsum([0.0, 222, 160, 54, 197])  # 0, 222, 382, 436, 633
+    assert np.array_equal(_off_glitches(marks, np.array([380]), 12), np.delete(marks, 2))
+    assert np.array_equal(_off_glitches(marks, np.array([100, 500]), 12), marks)  # no mark near
+    assert np.array_equal(_off_glitches(marks, np.array([2, 630]), 12), marks)  # the ends stay
+    steady = np.cumsum([0.0, 129, 134, 135, 58, 112])
+    assert np.array_equal(_off_glitches(steady, np.array([steady[2] - 5]), 12), steady)
     three = marks[:3]
-    assert np.array_equal(_off_glitches(three, np.array([69]), 6), three)  # fewer than 3 left
+    assert np.array_equal(_off_glitches(three, np.array([222]), 12), three)  # 3 marks stay
