@@ -1418,7 +1418,8 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     the output block's start stands for, ``t_out / s`` (compressing: the
     blocks that keep each stretch's share of time, :func:`_even_picks`; of
     those time maps started a little early or late, ``_PICK_LEADS``, the one
-    that keeps the root's speed and turning best, :func:`_rate_error`).
+    that keeps the root's speed and turning best, :func:`_rate_error`, then
+    changed a block at a time while that error falls, :func:`_refined_picks`).
     Where two blocks that were not neighbours meet, the fade is short
     (``short_jumps``). (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
@@ -1443,17 +1444,25 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     end = float(starts[len(head)])
     leads = _PICK_LEADS if s < 1 and rates is not None else (0.0,)
     i = np.arange(n_out, dtype=np.float64)
-    best, best_error = None, math.inf
-    for lead in leads:
-        picks = (_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
-                 if s < 1 else None)
+
+    def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
         error = 0.0 if len(leads) == 1 else _rate_error(rates, source)
-        if best is None or error < best_error - 1e-12:
-            best, best_error = (shown, j, source), error
-    shown, j, source = best
+        return error, shown, j, source
+
+    best, best_picks = None, None
+    for lead in leads:
+        picks = (_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
+                 if s < 1 else None)
+        got = shows(picks)
+        if best is None or got[0] < best[0] - 1e-12:
+            best, best_picks = got, picks
+    if best_picks is not None and len(leads) > 1:
+        best = shows(_refined_picks(best_picks, lambda p: shows(p)[0],
+                                    max(first, head[-1] + 1), g.interior))
+    _, shown, j, source = best
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
                    short_jumps=True)
@@ -1514,6 +1523,30 @@ def _even_picks(starts: np.ndarray, first: int, last: int, shown: int, end: floa
         mid = 0.5 * (rho_lo + rho_hi)
         rho_lo, rho_hi = (rho_lo, mid) if covers(share(mid)) else (mid, rho_hi)
     return share(rho_hi)
+
+
+def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:
+    """Compressing: ``picks`` (increasing blocks of ``lo … last``) changed one
+    block at a time while that lowers ``error_of(picks)`` (:func:`_rate_error`):
+    a pick moved to the block before or after it, dropped, or a block added.
+    Whole strides differ in the root's speed (PFNN Flat09's run: 11–41 units/s
+    stride to stride), so a time share alone is off by up to a third in speed
+    (Flat09 ×0.5: 0.94–1.34 over the five time maps) while a few changes keep it."""
+    current = [int(b) for b in picks]
+    error = error_of(np.array(current, dtype=np.intp))
+    for _ in range(2 * (last - lo + 1)):
+        options = [current[:k] + current[k + 1 :] for k in range(len(current))]
+        options += [sorted(current + [b]) for b in range(lo, last + 1) if b not in current]
+        for k, b in enumerate(current):
+            for moved in (b - 1, b + 1):
+                if lo <= moved <= last and moved not in current:
+                    options.append(sorted(current[:k] + [moved] + current[k + 1 :]))
+        scored = [(error_of(np.array(o, dtype=np.intp)), o) for o in options if o]
+        e, o = min(scored, key=lambda v: v[0]) if scored else (math.inf, current)
+        if e >= error - 1e-9:
+            break
+        current, error = o, e
+    return np.array(current, dtype=np.intp)
 
 
 # The time-share picks are tried started this share of a block early … late.

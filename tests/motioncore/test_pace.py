@@ -135,3 +135,36 @@ def test_off_glitches_joins_the_intervals_a_glitch_mark_split() -> None:
     assert np.array_equal(_off_glitches(steady, np.array([steady[2] - 5]), 12), steady)
     three = marks[:3]
     assert np.array_equal(_off_glitches(three, np.array([222]), 12), three)  # 3 marks stay
+
+
+def test_refined_picks_lower_the_rate_error_one_block_at_a_time() -> None:
+    """Strides alternate slow and fast (2 and 6 units/s): the time share's every
+    other block shows only the slow ones; a few changes bring the mean speed
+    back, the picks staying increasing, distinct and in range."""
+    from motioncore.retime import _refined_picks
+
+    speeds = np.array([2.0, 6.0] * 8)
+    want = float(speeds[1:].mean())
+
+    def error_of(picks: np.ndarray) -> float:
+        return abs(float(np.log(speeds[picks].mean() / want)))
+
+    start = np.arange(2, 16, 2)  # the slow blocks only: mean 2 against 4.1
+    refined = _refined_picks(start, error_of, 1, 15)
+    assert error_of(refined) < 0.1 * error_of(start)
+    assert np.all(np.diff(refined) > 0) and refined.min() >= 1 and refined.max() <= 15
+    assert np.array_equal(_refined_picks(refined, error_of, 1, 15), refined)  # nothing left to gain
+
+
+def test_corpus_jog_run_walk_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
+    """PFNN Flat09 ×0.5 (jog, run, walk; strides of 56–219 frames whose root
+    speeds differ 2–4× stride to stride): the refined picks keep speed and
+    turning (the five time maps alone: 0.94 / 1.26)."""
+    from tests.conftest import read_corpus_motion
+
+    motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
+    result = retime(motion, factor=0.5)
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 0.5,
+                       with_novelty=False)
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
