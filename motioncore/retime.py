@@ -1529,9 +1529,10 @@ def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarra
     """Compressing: ``picks`` (increasing blocks of ``lo … last``) changed one
     block at a time while that lowers ``error_of(picks)`` (:func:`_rate_error`):
     a pick moved to the block before or after it, dropped, or a block added.
-    Whole strides differ in the root's speed (PFNN Flat09's run: 11–41 units/s
-    stride to stride), so a time share alone is off by up to a third in speed
-    (Flat09 ×0.5: 0.94–1.34 over the five time maps) while a few changes keep it."""
+    Whole strides differ in the root's speed (PFNN Flat09's run strides: 13–35
+    file units/s), so a time share alone is off by up to a third in speed
+    (Flat09 ×0.5, the root rows' reading: 0.94–1.34 over the five time maps;
+    refined: 0.98 in pose space)."""
     current = [int(b) for b in picks]
     error = error_of(np.array(current, dtype=np.intp))
     for _ in range(2 * (last - lo + 1)):
@@ -1606,7 +1607,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
                 ) -> tuple[_Plan, float, str] | None:
     """A clip whose pace may change: blocks on the stride marks' warp (each
     cycle one block, every border at the same phase). Open: the whole clip;
-    a loop: the stretch of 1–4 consecutive cycles whose end comes back
+    a loop: the stretch of 2–4 consecutive cycles whose end comes back
     closest to its start (:func:`_loop_stretch`), repeated around the circle.
     Returns (plan, the period its cycles are kept at, a note), or None."""
     marks = an.stride_marks
