@@ -81,14 +81,21 @@ def test_lct_retime_of_a_changing_pace_blends_only_same_phase_frames(factor: flo
 
 def test_corpus_loop_of_a_stand_jog_run_walk_closes(corpus_dir) -> None:
     """The PFNN stand → jog → run → walk capture looped at ×2: no step of the
-    loop sharper than the input's sharpest, the seam included (it was 8.1)."""
+    loop sharper than the input's sharpest, the seam included (it was 8.1); a
+    stretch of at least two cycles, feet planted, at the clip's pace (a
+    one-cycle stretch tiled the whole-clip period: slide 3.4, loop pace 2.0)."""
+    import re
+
     from tests.conftest import read_corpus_motion
 
     motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
     result = retime(motion, factor=2.0, loop=True)
-    assert "the loop repeats source cycles" in " ".join(result.report.notes)
+    found = re.search(r"the loop repeats source cycles (\d+)–(\d+)", " ".join(result.report.notes))
+    assert found is not None and int(found[2]) > int(found[1])
     fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 2.0, loop=True,
                        with_novelty=False)
+    assert fig["foot_slide_ratio"] <= 2.0
+    assert 0.8 <= fig["loop_pace"] <= 1.25
     assert fig["seam_ratio"] <= 1.1
     assert np.percentile(fig["jump_ratio"], 90) <= 1.3
     assert np.percentile(fig["overshoot"], 90) <= 0.02
