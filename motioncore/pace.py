@@ -43,6 +43,10 @@ _END_REACH = 1.3
 # Rows whose spread is below this share of the median spread are left out
 # (their noise, scaled up, would decide the match).
 _FLAT_SHARE = 0.1
+# A frame whose step (the compared rows' distance to the next frame) is over
+# this many times the median step is a capture glitch (PFNN Flat09's frames
+# 1504→1505: 15×; an ordinary stride's sharpest step is under 5×).
+_GLITCH_STEP = 10.0
 
 
 def _features(x: np.ndarray, rows: np.ndarray | None) -> np.ndarray:
@@ -103,6 +107,38 @@ def _next_mark(f: np.ndarray, t: int, lo: int, hi: int, w: int, prior: float | N
     return float(lags[i]) + (0.5 * (a - c) / den if den > 0 else 0.0)
 
 
+def _glitch_frames(f: np.ndarray) -> np.ndarray:
+    """The frames t whose step t → t + 1 is over ``_GLITCH_STEP`` times the
+    median step of the rows ``f`` [shape=(c, n_frames)] compares."""
+    step = np.sqrt(np.square(np.diff(f, axis=1)).sum(axis=0))
+    return np.flatnonzero(step > _GLITCH_STEP * max(float(np.median(step)), 1e-12))
+
+
+def _off_glitches(marks: np.ndarray, glitches: np.ndarray, w: int) -> np.ndarray:
+    """``marks`` without the inner ones that a capture glitch placed: the mark's
+    window (``t − w … t + w``, the frames matched to place it) holds or ends on
+    a glitch step, and its two intervals joined are nearer (log) the stride
+    either side of them (the geometric mean of the neighbouring intervals) than
+    the farther of the two is. Flat09's 160 and 54 frames around its frame-1504
+    glitch, among 222 and 197, become 214; NewCaptures10's 134 and 135 beside a
+    glitch, among 129 and 58, stay (joined they would be a double stride)."""
+    marks = marks.copy()
+    k = 1
+    while k < marks.size - 1 and marks.size > 3:
+        t = int(round(marks[k]))
+        g = np.searchsorted(glitches, t - w)
+        d = np.diff(marks)
+        outer = [d[i] for i in (k - 2, k + 1) if 0 <= i < d.size]
+        if g < glitches.size and glitches[g] <= t + w and outer:
+            ref = math.exp(float(np.mean(np.log(outer))))
+            parts = max(abs(math.log(d[k - 1] / ref)), abs(math.log(d[k] / ref)))
+            if abs(math.log((d[k - 1] + d[k]) / ref)) < parts:
+                marks = np.delete(marks, k)
+                continue
+        k += 1
+    return marks
+
+
 def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
                  period_at: np.ndarray | None = None) -> np.ndarray | None:
     """The frames where successive gait cycles start at the same phase.
@@ -120,6 +156,8 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
     cost (:func:`_match_costs`) nearly as deep as the deepest (the nearest
     to the local period, or the first), searched up to ``_PRIOR_REACH`` local
     periods on; where nothing comes back (no dip), one local period on.
+    An inner mark whose window holds a capture glitch is dropped
+    (:func:`_off_glitches`).
     Returns the marks (fractional frames, increasing, at least three) or None.
     """
     f = _features(x, rows)
@@ -141,7 +179,9 @@ def stride_marks(x: np.ndarray, fps: float, *, rows: np.ndarray | None = None,
         if lag is None:
             break
         marks.append(marks[-1] + lag)
-    return np.array(marks) if len(marks) >= 3 else None
+    if len(marks) < 3:
+        return None
+    return _off_glitches(np.array(marks), _glitch_frames(f), w)
 
 
 def warp_from_marks(marks: np.ndarray, n_frames: int, n_block: int) -> np.ndarray:

@@ -1369,7 +1369,10 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
         paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
             plan, stride, note = paced
-            base.update(period=stride, cycles_in=n / stride)
+            # The stride the marks found, not the whole-clip period (on PFNN
+            # Flat09 two run strides, 231 frames): a one-block loop closes a stride.
+            period, cycles_in = stride, n / stride
+            base.update(period=period, cycles_in=cycles_in)
             notes.append(note)
             why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
     # A loop whose blocks are all one source block would fade that cycle's end
@@ -1419,7 +1422,8 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     the output block's start stands for, ``t_out / s`` (compressing: the
     blocks that keep each stretch's share of time, :func:`_even_picks`; of
     those time maps started a little early or late, ``_PICK_LEADS``, the one
-    that keeps the root's speed and turning best, :func:`_rate_error`).
+    that keeps the root's speed and turning best, :func:`_rate_error`, then
+    changed a block at a time while that error falls, :func:`_refined_picks`).
     Where two blocks that were not neighbours meet, the fade is short
     (``short_jumps``). (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
@@ -1444,17 +1448,25 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     end = float(starts[len(head)])
     leads = _PICK_LEADS if s < 1 and rates is not None else (0.0,)
     i = np.arange(n_out, dtype=np.float64)
-    best, best_error = None, math.inf
-    for lead in leads:
-        picks = (_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
-                 if s < 1 else None)
+
+    def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
         error = 0.0 if len(leads) == 1 else _rate_error(rates, source)
-        if best is None or error < best_error - 1e-12:
-            best, best_error = (shown, j, source), error
-    shown, j, source = best
+        return error, shown, j, source
+
+    best, best_picks = None, None
+    for lead in leads:
+        picks = (_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
+                 if s < 1 else None)
+        got = shows(picks)
+        if best is None or got[0] < best[0] - 1e-12:
+            best, best_picks = got, picks
+    if best_picks is not None and len(leads) > 1:
+        best = shows(_refined_picks(best_picks, lambda p: shows(p)[0],
+                                    max(first, head[-1] + 1), g.interior))
+    _, shown, j, source = best
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
                    short_jumps=True)
@@ -1517,6 +1529,31 @@ def _even_picks(starts: np.ndarray, first: int, last: int, shown: int, end: floa
     return share(rho_hi)
 
 
+def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:
+    """Compressing: ``picks`` (increasing blocks of ``lo … last``) changed one
+    block at a time while that lowers ``error_of(picks)`` (:func:`_rate_error`):
+    a pick moved to the block before or after it, dropped, or a block added.
+    Whole strides differ in the root's speed (PFNN Flat09's run strides: 13–35
+    file units/s), so a time share alone is off by up to a third in speed
+    (Flat09 ×0.5, the root rows' reading: 0.94–1.34 over the five time maps;
+    refined: 0.98 in pose space)."""
+    current = [int(b) for b in picks]
+    error = error_of(np.array(current, dtype=np.intp))
+    for _ in range(2 * (last - lo + 1)):
+        options = [current[:k] + current[k + 1 :] for k in range(len(current))]
+        options += [sorted(current + [b]) for b in range(lo, last + 1) if b not in current]
+        for k, b in enumerate(current):
+            for moved in (b - 1, b + 1):
+                if lo <= moved <= last and moved not in current:
+                    options.append(sorted(current[:k] + [moved] + current[k + 1 :]))
+        scored = [(error_of(np.array(o, dtype=np.intp)), o) for o in options if o]
+        e, o = min(scored, key=lambda v: v[0]) if scored else (math.inf, current)
+        if e >= error - 1e-9:
+            break
+        current, error = o, e
+    return np.array(current, dtype=np.intp)
+
+
 # The time-share picks are tried started this share of a block early … late.
 _PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
 
@@ -1574,7 +1611,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
                 ) -> tuple[_Plan, float, str] | None:
     """A clip whose pace may change: blocks on the stride marks' warp (each
     cycle one block, every border at the same phase). Open: the whole clip;
-    a loop: the stretch of 1–4 consecutive cycles whose end comes back
+    a loop: the stretch of 2–4 consecutive cycles whose end comes back
     closest to its start (:func:`_loop_stretch`), repeated around the circle.
     Returns (plan, the period its cycles are kept at, a note), or None."""
     marks = an.stride_marks
@@ -1607,9 +1644,10 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
         f"({count} of {period:.1f} frames on average), the stretch whose end meets its start best")
 
 
-# A loop of a clip whose pace changes repeats at most this many consecutive
-# cycles, from a stretch whose median frame step is within this (log) of the clip's.
-_LOOP_STRETCH_MAX = 4
+# A loop of a clip whose pace changes repeats 2 to this many consecutive
+# cycles (one block faded into itself is a mix of two cycles at every frame:
+# see _cyclification), from a stretch whose median frame step is within this (log) of the clip's.
+_LOOP_STRETCH_MIN, _LOOP_STRETCH_MAX = 2, 4
 _LOOP_PACE_SLACK = math.log(1.15)
 # ... and whose cycles are each within this (log) of the stretch's mean cycle:
 # a block of a stride's half or double (a stride mark missed or doubled, as
@@ -1638,7 +1676,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     cadence = float(np.median(np.diff(marks)))
     found: list[tuple[float, float, int, int, float]] = []
     for b0 in range(first, plan.interior + 1):
-        for count in range(1, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
+        for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
             times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
             t_a, t_b = float(times[0]), float(times[-1])
             ia, ib = int(round(t_a)), int(round(t_b))

@@ -81,14 +81,21 @@ def test_lct_retime_of_a_changing_pace_blends_only_same_phase_frames(factor: flo
 
 def test_corpus_loop_of_a_stand_jog_run_walk_closes(corpus_dir) -> None:
     """The PFNN stand → jog → run → walk capture looped at ×2: no step of the
-    loop sharper than the input's sharpest, the seam included (it was 8.1)."""
+    loop sharper than the input's sharpest, the seam included (it was 8.1); a
+    stretch of at least two cycles, feet planted, at the clip's pace (a
+    one-cycle stretch tiled the whole-clip period: slide 3.4, loop pace 2.0)."""
+    import re
+
     from tests.conftest import read_corpus_motion
 
     motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
     result = retime(motion, factor=2.0, loop=True)
-    assert "the loop repeats source cycles" in " ".join(result.report.notes)
+    found = re.search(r"the loop repeats source cycles (\d+)–(\d+)", " ".join(result.report.notes))
+    assert found is not None and int(found[2]) > int(found[1])
     fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 2.0, loop=True,
                        with_novelty=False)
+    assert fig["foot_slide_ratio"] <= 2.0
+    assert 0.8 <= fig["loop_pace"] <= 1.25
     assert fig["seam_ratio"] <= 1.1
     assert np.percentile(fig["jump_ratio"], 90) <= 1.3
     assert np.percentile(fig["overshoot"], 90) <= 0.02
@@ -103,6 +110,67 @@ def test_corpus_jog_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
     motion = read_corpus_motion("pfnn_LocomotionFlat04_000_jog")
     result = retime(motion, factor=0.5)
     assert "matched pose to pose" in " ".join(result.report.notes)
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 0.5,
+                       with_novelty=False)
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
+
+
+def test_a_glitch_beside_regular_strides_leaves_the_marks_a_stride_apart() -> None:
+    """A one-frame jump of the whole body near a mark of a steady gait moves the
+    mark a little; it stays (dropping it would make a block of two strides)."""
+    x, _ = _walker(n=900, f0=1.0, f1=1.0)
+    clean = stride_marks(x, FPS)
+    assert clean is not None and clean.size >= 10
+    glitched = x.copy()
+    glitched[:, int(round(clean[6])) + 3] += 3.0 * np.std(x, axis=1)  # 15x the median step
+    marks = stride_marks(glitched, FPS)
+    assert marks is not None and marks.size == clean.size
+    assert np.allclose(np.diff(marks), FPS, rtol=0.1)
+
+
+def test_off_glitches_joins_the_intervals_a_glitch_mark_split() -> None:
+    """Flat09's pattern (222, 160, 54, 197 frames, a glitch by the mark between
+    160 and 54); not a glitch mark between regular strides, nor the ends."""
+    from motioncore.pace import _off_glitches
+
+    marks = np.cumsum([0.0, 222, 160, 54, 197])  # 0, 222, 382, 436, 633
+    assert np.array_equal(_off_glitches(marks, np.array([380]), 12), np.delete(marks, 2))
+    assert np.array_equal(_off_glitches(marks, np.array([100, 500]), 12), marks)  # no mark near
+    assert np.array_equal(_off_glitches(marks, np.array([2, 630]), 12), marks)  # the ends stay
+    steady = np.cumsum([0.0, 129, 134, 135, 58, 112])
+    assert np.array_equal(_off_glitches(steady, np.array([steady[2] - 5]), 12), steady)
+    three = marks[:3]
+    assert np.array_equal(_off_glitches(three, np.array([222]), 12), three)  # 3 marks stay
+
+
+def test_refined_picks_lower_the_rate_error_one_block_at_a_time() -> None:
+    """Strides alternate slow and fast (2 and 6 units/s): the time share's every
+    other block shows only the slow ones; a few changes bring the mean speed
+    back, the picks staying increasing, distinct and in range."""
+    from motioncore.retime import _refined_picks
+
+    speeds = np.array([2.0, 6.0] * 8)
+    want = float(speeds[1:].mean())
+
+    def error_of(picks: np.ndarray) -> float:
+        return abs(float(np.log(speeds[picks].mean() / want)))
+
+    start = np.arange(2, 16, 2)  # the slow blocks only: mean 2 against 4.1
+    refined = _refined_picks(start, error_of, 1, 15)
+    assert error_of(refined) < 0.1 * error_of(start)
+    assert np.all(np.diff(refined) > 0) and refined.min() >= 1 and refined.max() <= 15
+    assert np.array_equal(_refined_picks(refined, error_of, 1, 15), refined)  # nothing left to gain
+
+
+def test_corpus_jog_run_walk_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
+    """PFNN Flat09 ×0.5 (jog, run, walk; strides of 56–219 frames whose root
+    speeds differ 2–4× stride to stride): the refined picks keep speed and
+    turning (the five time maps alone: 0.94 / 1.26)."""
+    from tests.conftest import read_corpus_motion
+
+    motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
+    result = retime(motion, factor=0.5)
     fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 0.5,
                        with_novelty=False)
     assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
