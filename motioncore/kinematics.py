@@ -417,7 +417,9 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
     """World positions [shape=(n_frames, len(points), 3)] and world rotations,
     unit quaternions (x, y, z, w) [shape=(4, len(points), n_frames)], of some
-    joints (see :func:`chain_positions`)."""
+    joints (see :func:`chain_positions`). The joints' local rotations are made
+    in one call per Euler order and composed one tree depth at a time (a few
+    hundred frames cost little; it is the count of NumPy calls that does)."""
     skeleton, x = _posable(motion, data)
     joints = skeleton.joints
     need: set[int] = set()
@@ -425,35 +427,57 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
         while k is not None and k not in need:
             need.add(k)
             k = joints[k].parent
-    row = {name: i for i, name in enumerate(motion.channels)}
     n = x.shape[1]
-    pos: dict[int, np.ndarray] = {}
-    rot: dict[int, np.ndarray] = {}
-    identity = np.zeros((4, n))
-    identity[3] = 1.0
-    for k in sorted(need):  # depth-first file order: a parent comes before its children
-        joint = joints[k]
-        local = np.repeat(np.asarray(joint.offset, dtype=np.float64)[:, None], n, axis=1)
-        for c in joint.position_channels:
-            local[POSITION_CHANNELS.index(c)] = x[row[f"{joint.name}.{c}"]]
-        order = joint.rotation_order
-        angles = [x[row[f"{joint.name}.{c}"]] for c in joint.channels if c in ROTATION_CHANNELS]
+    if not points:
+        return np.zeros((n, 0, 3)), np.zeros((4, 0, n))
+    chain = sorted(need)  # depth-first file order: a parent comes before its children
+    at = {k: i for i, k in enumerate(chain)}
+    row = {name: i for i, name in enumerate(motion.channels)}
+    local = np.repeat(np.array([joints[k].offset for k in chain], dtype=np.float64).T[:, :, None],
+                      n, axis=2)  # (3, joints, n)
+    for i, k in enumerate(chain):
+        for c in joints[k].position_channels:
+            local[POSITION_CHANNELS.index(c), i] = x[row[f"{joints[k].name}.{c}"]]
+    q = _local_rotations(joints, chain, x, row)
+    pos, rot = np.empty_like(local), np.empty_like(q)
+    depth: dict[int, int] = {}
+    for k in chain:
+        parent = joints[k].parent
+        depth[k] = 0 if parent is None else depth[parent] + 1
+    for level in range(max(depth.values()) + 1):
+        idx = [at[k] for k in chain if depth[k] == level]
+        if level == 0:
+            pos[:, idx], rot[:, idx] = local[:, idx], q[:, idx]
+            continue
+        up = [at[joints[chain[i]].parent] for i in idx]  # type: ignore[index]
+        pos[:, idx] = pos[:, up] + rotate_by_quat(rot[:, up], local[:, idx])
+        rot[:, idx] = quat_mul(rot[:, up], q[:, idx])
+    sel = [at[k] for k in points]
+    return (np.ascontiguousarray(pos[:, sel].transpose(0, 2, 1)).transpose(1, 2, 0),
+            rot[:, sel])
+
+
+def _local_rotations(joints, chain: list[int], x: np.ndarray, row: dict[str, int]) -> np.ndarray:
+    """Each chain joint's local rotation, unit quaternions [shape=(4, joints, n_frames)]:
+    one :func:`quat_from_euler` per Euler order of three axes; a joint of fewer
+    axes, its axes' rotations one after another (none: the identity)."""
+    n = x.shape[1]
+    q = np.zeros((4, len(chain), n))
+    q[3] = 1.0
+    by_order: dict[str, list[int]] = {}
+    for i, k in enumerate(chain):
+        by_order.setdefault(joints[k].rotation_order, []).append(i)
+    for order, idx in by_order.items():
+        angles = np.array([[x[row[f"{joints[chain[i]].name}.{c}"]] for c in joints[chain[i]].channels
+                            if c in ROTATION_CHANNELS] for i in idx])  # (joints, axes, n)
         if len(order) == 3:
-            q = quat_from_euler(order, np.stack(angles))
-        else:
-            q = identity
-            for axis, a in zip(order, angles):
+            q[:, idx] = quat_from_euler(order, angles.transpose(1, 0, 2))
+            continue
+        for j, i in enumerate(idx):
+            for axis, a in zip(order, angles[j]):
                 half = 0.5 * np.radians(a)
                 step = np.zeros((4, n))
                 step["XYZ".index(axis)] = np.sin(half)
                 step[3] = np.cos(half)
-                q = quat_mul(q, step)
-        if joint.parent is None:
-            pos[k], rot[k] = local, q
-        else:
-            pos[k] = pos[joint.parent] + rotate_by_quat(rot[joint.parent], local)
-            rot[k] = quat_mul(rot[joint.parent], q)
-    if not points:
-        return np.zeros((n, 0, 3)), np.zeros((4, 0, n))
-    return (np.stack([pos[k] for k in points], axis=-1).transpose(1, 2, 0),
-            np.stack([np.broadcast_to(rot[k], (4, n)) for k in points], axis=1))
+                q[:, i] = quat_mul(q[:, i], step)
+    return q
