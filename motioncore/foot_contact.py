@@ -478,55 +478,78 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
     heading-frame x, z range in the input [shape=(2, 2)], which a shifted
     ankle does not leave (or not further than it was)."""
     joints = motion.skeleton.joints  # type: ignore[union-attr]
-    moved, largest = 0, 0.0
+    largest = 0.0
+    held = []  # (hip, knee, ankle, frames, the ankle's target [shape=(3, m)])
     for foot, hip, knee, ankle in legs:
-        parent = joints[hip].parent
-        chain = [hip, knee, ankle] + list(foot.points) + ([parent] if parent is not None else [])
-        pos = np.stack([pose[j][0] for j in chain], axis=1)
-        rot = np.stack([pose[j][1] for j in chain], axis=1)
-        k = len(foot.points)
+        pos = {j: pose[j][0] for j in (hip, knee, ankle) + tuple(foot.points)}
         weights = np.stack([point_weights[p] for p in foot.points])
-        shift = _foot_shift(pos[:, 3 : 3 + k], weights)
+        shift = _foot_shift(np.stack([pos[p] for p in foot.points], axis=1), weights)
         size = np.hypot(shift[:, 0], shift[:, 1])
         # A foot moved by more than a small share of the leg is a pose the input
         # never had: the shift is capped (smoothly, by its size), kept inside the
         # input's range, then made gentle (a cap or a clip alone would kink it).
-        leg = float(np.median(np.linalg.norm(pos[:, 1] - pos[:, 0], axis=1)
-                              + np.linalg.norm(pos[:, 2] - pos[:, 1], axis=1)))
+        leg = float(np.median(np.linalg.norm(pos[knee] - pos[hip], axis=1)
+                              + np.linalg.norm(pos[ankle] - pos[knee], axis=1)))
         cap = MAX_LEG_SHIFT * leg
         shift *= (cap / np.maximum(size, cap))[:, None]
         if frame is not None:
-            shift = _within_range(shift, pos[:, 2], frame, ranges[ankle])
+            shift = _within_range(shift, pos[ankle], frame, ranges[ankle])
         shift = _gentle(shift, accel_limits[ankle], circular)
         size = np.hypot(shift[:, 0], shift[:, 1])
         frames = np.flatnonzero(size > 1e-9)
-        if not frames.size:
-            continue
-        moved += 1
-        largest = max(largest, float(size.max()))
-        p = pos[frames].transpose(1, 2, 0)  # (points, 3, m)
-        target = p[2].copy()
-        target[0] += shift[frames, 0]
-        target[2] += shift[frames, 1]
-        q_hip, q_knee, q_ankle = rot[:, 0, frames], rot[:, 1, frames], rot[:, 2, frames]
-        knee_axis = rotate_by_quat(q_knee, np.tile([[1.0], [0.0], [0.0]], (1, frames.size)))
-        bend, swing = _two_bone(p[0], p[1], p[2], target, knee_axis)
-        new_hip = quat_mul(swing, q_hip)
-        new_knee = quat_mul(swing, quat_mul(bend, q_knee))
-        q_parent = rot[:, -1, frames] if parent is not None else None
-        local = {
-            hip: new_hip if q_parent is None else quat_mul(quat_conj(q_parent), new_hip),
-            knee: quat_mul(quat_conj(new_hip), new_knee),
-            ankle: quat_mul(quat_conj(new_knee), q_ankle),
-        }
-        for j, q in local.items():
-            joint = joints[j]
-            rows = [motion.channel_index(f"{joint.name}.{c}") for c in joint.channels
-                    if c in ROTATION_CHANNELS]
-            primary = euler_from_quat(joint.rotation_order, q).T  # (m, 3)
-            near = closest_euler_branch(primary, None, y[np.ix_(rows, frames)].T)
-            out[np.ix_(rows, frames)] = near.T
-    return moved, largest
+        if frames.size:
+            largest = max(largest, float(size.max()))
+            target = pos[ankle][frames].T.copy()
+            target[0] += shift[frames, 0]
+            target[2] += shift[frames, 1]
+            held.append((hip, knee, ankle, frames, target))
+    if held:
+        _bend_legs(motion, y, out, pose, held)
+    return len(held), largest
+
+
+def _bend_legs(motion: Motion, y: np.ndarray, out: np.ndarray,
+               pose: dict[int, tuple[np.ndarray, np.ndarray]], held) -> None:
+    """The IK of :func:`_pin_legs` for every held leg at once (their frames side by
+    side: the same values as one leg at a time, in a third of the NumPy calls):
+    each ``(hip, knee, ankle, frames, target)`` brings that ankle to ``target``
+    on ``frames`` and writes the three joints' Euler channels into ``out``, on
+    the branch nearest ``y``'s."""
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+
+    def side_by_side(j_of, what: int) -> np.ndarray:  # (components, frames of all legs)
+        return np.concatenate([pose[j_of(h)][what][fr].T if what == 0 else pose[j_of(h)][what][:, fr]
+                               for h, fr in ((h, h[3]) for h in held)], axis=1)
+
+    hip_p, knee_p, ankle_p = (side_by_side(lambda h, i=i: h[i], 0) for i in range(3))
+    q_hip, q_knee, q_ankle = (side_by_side(lambda h, i=i: h[i], 1) for i in range(3))
+    q_parent = side_by_side(lambda h: joints[h[0]].parent, 1)
+    target = np.concatenate([h[4] for h in held], axis=1)
+    knee_axis = rotate_by_quat(q_knee, np.tile([[1.0], [0.0], [0.0]], (1, target.shape[1])))
+    bend, swing = _two_bone(hip_p, knee_p, ankle_p, target, knee_axis)
+    new_hip = quat_mul(swing, q_hip)
+    new_knee = quat_mul(swing, quat_mul(bend, q_knee))
+    local = (quat_mul(quat_conj(q_parent), new_hip), quat_mul(quat_conj(new_hip), new_knee),
+             quat_mul(quat_conj(new_knee), q_ankle))  # hip, knee, ankle: all legs
+    # Each joint's columns in ``local``, then one Euler conversion per rotation order.
+    spans, start = [], 0
+    for h in held:
+        for part in range(3):
+            spans.append((h[part], h[3], part, slice(start, start + h[3].size)))
+        start += h[3].size
+    by_order: dict[str, list] = {}
+    for span in spans:
+        by_order.setdefault(joints[span[0]].rotation_order, []).append(span)
+    for order, group in by_order.items():
+        rows = [[motion.channel_index(f"{joints[j].name}.{c}") for c in joints[j].channels
+                 if c in ROTATION_CHANNELS] for j, _, _, _ in group]
+        q = np.concatenate([local[part][:, cols] for _, _, part, cols in group], axis=1)
+        reference = np.concatenate([y[np.ix_(r, fr)].T for r, (_, fr, _, _) in zip(rows, group)])
+        near = closest_euler_branch(euler_from_quat(order, q).T, None, reference)
+        at = 0
+        for r, (_, fr, _, _) in zip(rows, group):
+            out[np.ix_(r, fr)] = near[at : at + fr.size].T
+            at += fr.size
 
 
 @dataclass(frozen=True)
