@@ -176,16 +176,15 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
 def _planted_share(positions: np.ndarray) -> float:
     """The median speed near the ground over the 95th-percentile speed, median over
     foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet."""
-    shares = []
-    for k in range(positions.shape[1]):
-        p = positions[:, k]
-        h = p[:, 1]
-        lo, hi = np.percentile(h, [5, 95])
-        low = h < lo + LOW_SHARE[0] * (hi - lo)
-        both = low[1:] & low[:-1]
-        speed = np.linalg.norm(np.diff(p[:, [0, 2]], axis=0), axis=1)
-        if both.sum() > 5:
-            shares.append(float(np.median(speed[both]) / max(np.percentile(speed, 95), 1e-12)))
+    h = positions[:, :, 1]
+    lo, hi = np.percentile(h, [5, 95], axis=0)
+    low = h < lo + LOW_SHARE[0] * (hi - lo)
+    both = low[1:] & low[:-1]
+    d = np.diff(positions[:, :, [0, 2]], axis=0)
+    speed = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+    fast = np.percentile(speed, 95, axis=0)
+    shares = [float(np.median(speed[both[:, k], k]) / max(fast[k], 1e-12))
+              for k in range(positions.shape[1]) if both[:, k].sum() > 5]
     return float(np.median(shares)) if shares else float("inf")
 
 
@@ -199,20 +198,21 @@ def _peak_accelerations(positions: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(rel[:, :, [0, 2]], 2, axis=0), axis=-1).max(axis=0)
 
 
-def _feet(motion: Motion) -> tuple[Foot, ...]:
+def _feet(motion: Motion, named: list[int], named_positions: np.ndarray | None
+          ) -> tuple[Foot, ...]:
     """The feet (:func:`motioncore.kinematics.find_feet`), found on a subsample of
     the input's frames: names decide, so only the joints whose names could be a
-    foot's are posed; all of them only when none is (feet found by height)."""
+    foot's (``named``, posed on every frame in ``named_positions``
+    [shape=(n_frames, len(named), 3)]) are read; all of them posed only when
+    none is a foot (feet found by height)."""
     stride = max(1, motion.n_frames // 64)
     joints = motion.skeleton.joints  # type: ignore[union-attr]
-    data = motion.data[:, ::stride]
-    named = [i for i, j in enumerate(joints)
-             if any(w in j.name.rsplit(":", 1)[-1].lower() for w in _FOOT_WORDS)]
     for candidates in (named, list(range(len(joints)))):
         if not candidates:
             continue
-        positions = np.zeros((data.shape[1], len(joints), 3))
-        positions[:, candidates] = chain_positions(motion, candidates, data)
+        positions = np.zeros((len(range(0, motion.n_frames, stride)), len(joints), 3))
+        positions[:, candidates] = (named_positions[::stride] if candidates is named else
+                                    chain_positions(motion, candidates, motion.data[:, ::stride]))
         kin = Kinematics(tuple(j.name for j in joints),
                          tuple(-1 if j.parent is None else j.parent for j in joints),
                          np.zeros(len(joints), dtype=bool), positions, motion.fps)
@@ -279,14 +279,16 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     share = free + FREE_FLOOR
     share = share / uniform_filter1d(share, window, mode="nearest")
     give = np.concatenate([np.zeros((1, 2)), np.cumsum(slow_step * share[:, None], axis=0)])
-    for a in np.linspace(0.05, 1.0, 20):
-        c = correction - a * give
-        if change(c) <= allowed:
-            return c
-    for b in np.linspace(0.95, 0.0, 20):
-        c = b * (correction - give)
-        if change(c) <= allowed:
-            return c
+    # The least given back that will do: first more of the slow part, then less of
+    # all; 20 candidates tried at once (the same sums as _mean_speed's, one at a time).
+    for first in (True, False):
+        tried = (correction[None] - np.linspace(0.05, 1.0, 20)[:, None, None] * give[None] if first
+                 else np.linspace(0.95, 0.0, 20)[:, None, None] * (correction - give)[None])
+        step = np.diff(root_xz[None] + tried, axis=1)
+        speeds = np.sqrt(step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1]).mean(axis=1)
+        within = np.flatnonzero(np.abs(speeds / target_speed - 1.0) <= allowed)
+        if within.size:
+            return tried[within[0]]
     return np.zeros_like(correction)
 
 
@@ -569,6 +571,16 @@ class FeetInput:
     ranges: tuple[tuple[int, np.ndarray], ...] = ()  # ankle → heading-frame x/z range (2, 2)
 
 
+def _with_ancestors(joints, ks: list[int]) -> set[int]:
+    """The joints ``ks`` and every joint above them."""
+    out: set[int] = set()
+    for k in ks:
+        while k is not None and k not in out:
+            out.add(k)
+            k = joints[k].parent
+    return out
+
+
 def analyse_feet(motion: Motion) -> FeetInput:
     """:class:`FeetInput` of ``motion`` (a Motion with a skeleton)."""
     target = _path_joint(motion)
@@ -576,15 +588,23 @@ def analyse_feet(motion: Motion) -> FeetInput:
         return FeetInput("the skeleton's ROOT has no X and Z position channels")
     if motion.n_frames < 8:
         return FeetInput("too few frames")
-    feet = _feet(motion)
+    root = motion.skeleton.roots[0]  # type: ignore[union-attr]
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    named = [i for i, j in enumerate(joints)
+             if any(w in j.name.rsplit(":", 1)[-1].lower() for w in _FOOT_WORDS)]
+    # The named feet's chains, every frame, in one pass: the feet are found on a
+    # subsample of it, and the ROOT, foot points and hips read from it.
+    posed = sorted(_with_ancestors(joints, named + [root])) if named else []
+    posed_in = chain_positions(motion, posed) if posed else None
+    feet = _feet(motion, named, None if posed_in is None else posed_in[:, [posed.index(j) for j in named]])
     points = [pt for foot in feet for pt in foot.points]
     if not points:
         return FeetInput("no feet found")
-    root = motion.skeleton.roots[0]  # type: ignore[union-attr]
-    joints = motion.skeleton.joints  # type: ignore[union-attr]
     legs = _legs(motion, feet)
     hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
-    all_in = chain_positions(motion, [root] + points + hips)
+    wanted = [root] + points + hips
+    all_in = (posed_in[:, [posed.index(j) for j in wanted]] if set(wanted) <= set(posed)
+              else chain_positions(motion, wanted))
     pos_in = all_in[:, : 1 + len(points)]
     share = _planted_share(pos_in[:, 1:])
     if not share < PLANTED_SHARE:
