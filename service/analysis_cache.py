@@ -89,6 +89,12 @@ def analysis_key(motion: Motion, *, method: str, groups: Mapping[str, Sequence[s
     return hashlib.sha256(orjson.dumps([content, method, groups])).hexdigest()
 
 
+# Leaves that hold no array: skipped by exact type before anything else (a cold
+# request measures a new plan of some 650 objects, most of them names and numbers).
+_ATOMS = frozenset({str, bytes, int, float, complex, bool, type(None), type, np.float64,
+                    np.int64, np.bool_})
+
+
 def plan_nbytes(plan: Any) -> int:
     """Bytes of the NumPy arrays ``plan`` holds (each buffer counted once: a
     view counts as the array it views). Walks dataclasses, objects' attributes,
@@ -98,7 +104,7 @@ def plan_nbytes(plan: Any) -> int:
     stack = [plan]
     while stack:
         obj = stack.pop()
-        if id(obj) in seen:
+        if type(obj) in _ATOMS or id(obj) in seen:
             continue
         seen.add(id(obj))
         if isinstance(obj, np.ndarray):
@@ -110,13 +116,13 @@ def plan_nbytes(plan: Any) -> int:
                     continue
                 seen.add(id(root))
             total += root.nbytes
-        elif isinstance(obj, (str, bytes, int, float, complex, bool, type(None), type)):
-            continue
-        elif isinstance(obj, Mapping):
-            stack.extend(obj.keys())
-            stack.extend(obj.values())
         elif isinstance(obj, (list, tuple, set, frozenset)):
             stack.extend(obj)
+        elif isinstance(obj, (dict, Mapping)):
+            stack.extend(obj.keys())
+            stack.extend(obj.values())
+        elif isinstance(obj, (str, bytes, int, float, complex, bool, type)):  # their subclasses
+            continue
         elif hasattr(obj, "__dict__"):  # a dataclass's fields, and what it keeps on first use
             stack.extend(vars(obj).values())
         elif is_dataclass(obj):  # slots
