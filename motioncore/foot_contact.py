@@ -315,7 +315,8 @@ def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
         free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
         target = speed_in * speed_scale
         correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
-    return correction, sum(len(_runs_of(w >= 0.5)) for w in weights)
+    held = (weights >= 0.5).astype(np.int8)  # contact intervals: runs of each point's
+    return correction, int(np.count_nonzero(np.diff(held, axis=1, prepend=0) == 1))
 
 
 # -- two-bone leg IK ------------------------------------------------------------
@@ -681,12 +682,10 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     if legs:
         # What the root could not take (its speed bound, two feet that disagree):
         # each stance leg holds its foot, weights from the corrected path.
-        pose = {}
-        for i, j in enumerate(chain):
-            p = pos_all[:, i].copy()
-            p[:, 0] += correction[:, 0]
-            p[:, 2] += correction[:, 1]
-            pose[j] = (p, rot_all[:, i])
+        pos_after = pos_all.copy()
+        pos_after[:, :, 0] += correction[:, :1]
+        pos_after[:, :, 2] += correction[:, 1:]
+        pose = {j: (pos_after[:, i], rot_all[:, i]) for i, j in enumerate(chain)}
         moved = np.stack([pose[pt][0] for pt in points], axis=1)
         w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
         w_frames = _frame_weights(w_after, loop, motion.fps)
