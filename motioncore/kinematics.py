@@ -468,14 +468,13 @@ def _local_rotations(joints, chain: list[int], x: np.ndarray, row: dict[str, int
     for i, k in enumerate(chain):
         by_order.setdefault(joints[k].rotation_order, []).append(i)
     for order, idx in by_order.items():
-        rows = [[row[f"{joints[chain[i]].name}.{c}"] for c in joints[chain[i]].channels
-                 if c in ROTATION_CHANNELS] for i in idx]
-        angles = x[np.array(rows, dtype=np.intp).reshape(len(idx), len(order)).T]  # (axes, joints, n)
+        angles = np.array([[x[row[f"{joints[chain[i]].name}.{c}"]] for c in joints[chain[i]].channels
+                            if c in ROTATION_CHANNELS] for i in idx])  # (joints, axes, n)
         if len(order) == 3:
-            q[:, idx] = quat_from_euler(order, angles)
+            q[:, idx] = quat_from_euler(order, angles.transpose(1, 0, 2))
             continue
         for j, i in enumerate(idx):
-            for axis, a in zip(order, angles[:, j]):
+            for axis, a in zip(order, angles[j]):
                 half = 0.5 * np.radians(a)
                 step = np.zeros((4, n))
                 step["XYZ".index(axis)] = np.sin(half)
