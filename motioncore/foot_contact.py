@@ -176,16 +176,15 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
 def _planted_share(positions: np.ndarray) -> float:
     """The median speed near the ground over the 95th-percentile speed, median over
     foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet."""
-    shares = []
-    for k in range(positions.shape[1]):
-        p = positions[:, k]
-        h = p[:, 1]
-        lo, hi = np.percentile(h, [5, 95])
-        low = h < lo + LOW_SHARE[0] * (hi - lo)
-        both = low[1:] & low[:-1]
-        speed = np.linalg.norm(np.diff(p[:, [0, 2]], axis=0), axis=1)
-        if both.sum() > 5:
-            shares.append(float(np.median(speed[both]) / max(np.percentile(speed, 95), 1e-12)))
+    h = positions[:, :, 1]
+    lo, hi = np.percentile(h, [5, 95], axis=0)
+    low = h < lo + LOW_SHARE[0] * (hi - lo)
+    both = low[1:] & low[:-1]
+    d = np.diff(positions[:, :, [0, 2]], axis=0)
+    speed = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+    fast = np.percentile(speed, 95, axis=0)
+    shares = [float(np.median(speed[both[:, k], k]) / max(fast[k], 1e-12))
+              for k in range(positions.shape[1]) if both[:, k].sum() > 5]
     return float(np.median(shares)) if shares else float("inf")
 
 
@@ -199,20 +198,21 @@ def _peak_accelerations(positions: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.diff(rel[:, :, [0, 2]], 2, axis=0), axis=-1).max(axis=0)
 
 
-def _feet(motion: Motion) -> tuple[Foot, ...]:
+def _feet(motion: Motion, named: list[int], named_positions: np.ndarray | None
+          ) -> tuple[Foot, ...]:
     """The feet (:func:`motioncore.kinematics.find_feet`), found on a subsample of
     the input's frames: names decide, so only the joints whose names could be a
-    foot's are posed; all of them only when none is (feet found by height)."""
+    foot's (``named``, posed on every frame in ``named_positions``
+    [shape=(n_frames, len(named), 3)]) are read; all of them posed only when
+    none is a foot (feet found by height)."""
     stride = max(1, motion.n_frames // 64)
     joints = motion.skeleton.joints  # type: ignore[union-attr]
-    data = motion.data[:, ::stride]
-    named = [i for i, j in enumerate(joints)
-             if any(w in j.name.rsplit(":", 1)[-1].lower() for w in _FOOT_WORDS)]
     for candidates in (named, list(range(len(joints)))):
         if not candidates:
             continue
-        positions = np.zeros((data.shape[1], len(joints), 3))
-        positions[:, candidates] = chain_positions(motion, candidates, data)
+        positions = np.zeros((len(range(0, motion.n_frames, stride)), len(joints), 3))
+        positions[:, candidates] = (named_positions[::stride] if candidates is named else
+                                    chain_positions(motion, candidates, motion.data[:, ::stride]))
         kin = Kinematics(tuple(j.name for j in joints),
                          tuple(-1 if j.parent is None else j.parent for j in joints),
                          np.zeros(len(joints), dtype=bool), positions, motion.fps)
@@ -279,14 +279,16 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     share = free + FREE_FLOOR
     share = share / uniform_filter1d(share, window, mode="nearest")
     give = np.concatenate([np.zeros((1, 2)), np.cumsum(slow_step * share[:, None], axis=0)])
-    for a in np.linspace(0.05, 1.0, 20):
-        c = correction - a * give
-        if change(c) <= allowed:
-            return c
-    for b in np.linspace(0.95, 0.0, 20):
-        c = b * (correction - give)
-        if change(c) <= allowed:
-            return c
+    # The least given back that will do: first more of the slow part, then less of
+    # all; 20 candidates tried at once (the same sums as _mean_speed's, one at a time).
+    for first in (True, False):
+        tried = (correction[None] - np.linspace(0.05, 1.0, 20)[:, None, None] * give[None] if first
+                 else np.linspace(0.95, 0.0, 20)[:, None, None] * (correction - give)[None])
+        step = np.diff(root_xz[None] + tried, axis=1)
+        speeds = np.sqrt(step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1]).mean(axis=1)
+        within = np.flatnonzero(np.abs(speeds / target_speed - 1.0) <= allowed)
+        if within.size:
+            return tried[within[0]]
     return np.zeros_like(correction)
 
 
@@ -313,7 +315,8 @@ def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
         free = 1.0 - np.minimum(lows.max(axis=0), 1.0)
         target = speed_in * speed_scale
         correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
-    return correction, sum(len(_runs_of(w >= 0.5)) for w in weights)
+    held = (weights >= 0.5).astype(np.int8)  # contact intervals: runs of each point's
+    return correction, int(np.count_nonzero(np.diff(held, axis=1, prepend=0) == 1))
 
 
 # -- two-bone leg IK ------------------------------------------------------------
@@ -478,55 +481,78 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
     heading-frame x, z range in the input [shape=(2, 2)], which a shifted
     ankle does not leave (or not further than it was)."""
     joints = motion.skeleton.joints  # type: ignore[union-attr]
-    moved, largest = 0, 0.0
+    largest = 0.0
+    held = []  # (hip, knee, ankle, frames, the ankle's target [shape=(3, m)])
     for foot, hip, knee, ankle in legs:
-        parent = joints[hip].parent
-        chain = [hip, knee, ankle] + list(foot.points) + ([parent] if parent is not None else [])
-        pos = np.stack([pose[j][0] for j in chain], axis=1)
-        rot = np.stack([pose[j][1] for j in chain], axis=1)
-        k = len(foot.points)
+        pos = {j: pose[j][0] for j in (hip, knee, ankle) + tuple(foot.points)}
         weights = np.stack([point_weights[p] for p in foot.points])
-        shift = _foot_shift(pos[:, 3 : 3 + k], weights)
+        shift = _foot_shift(np.stack([pos[p] for p in foot.points], axis=1), weights)
         size = np.hypot(shift[:, 0], shift[:, 1])
         # A foot moved by more than a small share of the leg is a pose the input
         # never had: the shift is capped (smoothly, by its size), kept inside the
         # input's range, then made gentle (a cap or a clip alone would kink it).
-        leg = float(np.median(np.linalg.norm(pos[:, 1] - pos[:, 0], axis=1)
-                              + np.linalg.norm(pos[:, 2] - pos[:, 1], axis=1)))
+        leg = float(np.median(np.linalg.norm(pos[knee] - pos[hip], axis=1)
+                              + np.linalg.norm(pos[ankle] - pos[knee], axis=1)))
         cap = MAX_LEG_SHIFT * leg
         shift *= (cap / np.maximum(size, cap))[:, None]
         if frame is not None:
-            shift = _within_range(shift, pos[:, 2], frame, ranges[ankle])
+            shift = _within_range(shift, pos[ankle], frame, ranges[ankle])
         shift = _gentle(shift, accel_limits[ankle], circular)
         size = np.hypot(shift[:, 0], shift[:, 1])
         frames = np.flatnonzero(size > 1e-9)
-        if not frames.size:
-            continue
-        moved += 1
-        largest = max(largest, float(size.max()))
-        p = pos[frames].transpose(1, 2, 0)  # (points, 3, m)
-        target = p[2].copy()
-        target[0] += shift[frames, 0]
-        target[2] += shift[frames, 1]
-        q_hip, q_knee, q_ankle = rot[:, 0, frames], rot[:, 1, frames], rot[:, 2, frames]
-        knee_axis = rotate_by_quat(q_knee, np.tile([[1.0], [0.0], [0.0]], (1, frames.size)))
-        bend, swing = _two_bone(p[0], p[1], p[2], target, knee_axis)
-        new_hip = quat_mul(swing, q_hip)
-        new_knee = quat_mul(swing, quat_mul(bend, q_knee))
-        q_parent = rot[:, -1, frames] if parent is not None else None
-        local = {
-            hip: new_hip if q_parent is None else quat_mul(quat_conj(q_parent), new_hip),
-            knee: quat_mul(quat_conj(new_hip), new_knee),
-            ankle: quat_mul(quat_conj(new_knee), q_ankle),
-        }
-        for j, q in local.items():
-            joint = joints[j]
-            rows = [motion.channel_index(f"{joint.name}.{c}") for c in joint.channels
-                    if c in ROTATION_CHANNELS]
-            primary = euler_from_quat(joint.rotation_order, q).T  # (m, 3)
-            near = closest_euler_branch(primary, None, y[np.ix_(rows, frames)].T)
-            out[np.ix_(rows, frames)] = near.T
-    return moved, largest
+        if frames.size:
+            largest = max(largest, float(size.max()))
+            target = pos[ankle][frames].T.copy()
+            target[0] += shift[frames, 0]
+            target[2] += shift[frames, 1]
+            held.append((hip, knee, ankle, frames, target))
+    if held:
+        _bend_legs(motion, y, out, pose, held)
+    return len(held), largest
+
+
+def _bend_legs(motion: Motion, y: np.ndarray, out: np.ndarray,
+               pose: dict[int, tuple[np.ndarray, np.ndarray]], held) -> None:
+    """The IK of :func:`_pin_legs` for every held leg at once (their frames side by
+    side: the same values as one leg at a time, in a third of the NumPy calls):
+    each ``(hip, knee, ankle, frames, target)`` brings that ankle to ``target``
+    on ``frames`` and writes the three joints' Euler channels into ``out``, on
+    the branch nearest ``y``'s."""
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+
+    def side_by_side(j_of, what: int) -> np.ndarray:  # (components, frames of all legs)
+        return np.concatenate([pose[j_of(h)][what][fr].T if what == 0 else pose[j_of(h)][what][:, fr]
+                               for h, fr in ((h, h[3]) for h in held)], axis=1)
+
+    hip_p, knee_p, ankle_p = (side_by_side(lambda h, i=i: h[i], 0) for i in range(3))
+    q_hip, q_knee, q_ankle = (side_by_side(lambda h, i=i: h[i], 1) for i in range(3))
+    q_parent = side_by_side(lambda h: joints[h[0]].parent, 1)
+    target = np.concatenate([h[4] for h in held], axis=1)
+    knee_axis = rotate_by_quat(q_knee, np.tile([[1.0], [0.0], [0.0]], (1, target.shape[1])))
+    bend, swing = _two_bone(hip_p, knee_p, ankle_p, target, knee_axis)
+    new_hip = quat_mul(swing, q_hip)
+    new_knee = quat_mul(swing, quat_mul(bend, q_knee))
+    local = (quat_mul(quat_conj(q_parent), new_hip), quat_mul(quat_conj(new_hip), new_knee),
+             quat_mul(quat_conj(new_knee), q_ankle))  # hip, knee, ankle: all legs
+    # Each joint's columns in ``local``, then one Euler conversion per rotation order.
+    spans, start = [], 0
+    for h in held:
+        for part in range(3):
+            spans.append((h[part], h[3], part, slice(start, start + h[3].size)))
+        start += h[3].size
+    by_order: dict[str, list] = {}
+    for span in spans:
+        by_order.setdefault(joints[span[0]].rotation_order, []).append(span)
+    for order, group in by_order.items():
+        rows = [[motion.channel_index(f"{joints[j].name}.{c}") for c in joints[j].channels
+                 if c in ROTATION_CHANNELS] for j, _, _, _ in group]
+        q = np.concatenate([local[part][:, cols] for _, _, part, cols in group], axis=1)
+        reference = np.concatenate([y[np.ix_(r, fr)].T for r, (_, fr, _, _) in zip(rows, group)])
+        near = closest_euler_branch(euler_from_quat(order, q).T, None, reference)
+        at = 0
+        for r, (_, fr, _, _) in zip(rows, group):
+            out[np.ix_(r, fr)] = near[at : at + fr.size].T
+            at += fr.size
 
 
 @dataclass(frozen=True)
@@ -546,6 +572,16 @@ class FeetInput:
     ranges: tuple[tuple[int, np.ndarray], ...] = ()  # ankle → heading-frame x/z range (2, 2)
 
 
+def _with_ancestors(joints, ks: list[int]) -> set[int]:
+    """The joints ``ks`` and every joint above them."""
+    out: set[int] = set()
+    for k in ks:
+        while k is not None and k not in out:
+            out.add(k)
+            k = joints[k].parent
+    return out
+
+
 def analyse_feet(motion: Motion) -> FeetInput:
     """:class:`FeetInput` of ``motion`` (a Motion with a skeleton)."""
     target = _path_joint(motion)
@@ -553,15 +589,23 @@ def analyse_feet(motion: Motion) -> FeetInput:
         return FeetInput("the skeleton's ROOT has no X and Z position channels")
     if motion.n_frames < 8:
         return FeetInput("too few frames")
-    feet = _feet(motion)
+    root = motion.skeleton.roots[0]  # type: ignore[union-attr]
+    joints = motion.skeleton.joints  # type: ignore[union-attr]
+    named = [i for i, j in enumerate(joints)
+             if any(w in j.name.rsplit(":", 1)[-1].lower() for w in _FOOT_WORDS)]
+    # The named feet's chains, every frame, in one pass: the feet are found on a
+    # subsample of it, and the ROOT, foot points and hips read from it.
+    posed = sorted(_with_ancestors(joints, named + [root])) if named else []
+    posed_in = chain_positions(motion, posed) if posed else None
+    feet = _feet(motion, named, None if posed_in is None else posed_in[:, [posed.index(j) for j in named]])
     points = [pt for foot in feet for pt in foot.points]
     if not points:
         return FeetInput("no feet found")
-    root = motion.skeleton.roots[0]  # type: ignore[union-attr]
-    joints = motion.skeleton.joints  # type: ignore[union-attr]
     legs = _legs(motion, feet)
     hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
-    all_in = chain_positions(motion, [root] + points + hips)
+    wanted = [root] + points + hips
+    all_in = (posed_in[:, [posed.index(j) for j in wanted]] if set(wanted) <= set(posed)
+              else chain_positions(motion, wanted))
     pos_in = all_in[:, : 1 + len(points)]
     share = _planted_share(pos_in[:, 1:])
     if not share < PLANTED_SHARE:
@@ -638,12 +682,10 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     if legs:
         # What the root could not take (its speed bound, two feet that disagree):
         # each stance leg holds its foot, weights from the corrected path.
-        pose = {}
-        for i, j in enumerate(chain):
-            p = pos_all[:, i].copy()
-            p[:, 0] += correction[:, 0]
-            p[:, 2] += correction[:, 1]
-            pose[j] = (p, rot_all[:, i])
+        pos_after = pos_all.copy()
+        pos_after[:, :, 0] += correction[:, :1]
+        pos_after[:, :, 2] += correction[:, 1:]
+        pose = {j: (pos_after[:, i], rot_all[:, i]) for i, j in enumerate(chain)}
         moved = np.stack([pose[pt][0] for pt in points], axis=1)
         w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
         w_frames = _frame_weights(w_after, loop, motion.fps)

@@ -1123,6 +1123,7 @@ class _Decision:
     first: int = 0
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
+    turn_row: int = -1  # the root's turning-rate row (deg/s), or -1
 
 
 def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: float) -> _Signals:
@@ -1284,9 +1285,12 @@ class _Analysis:
         return self._short[period]
 
     def base(self) -> dict[str, Any]:
-        rows = self.sig.pose.rate_rows if self.sig.pose is not None else np.zeros(0, np.intp)
+        pose = self.sig.pose
+        rows = pose.rate_rows if pose is not None else np.zeros(0, np.intp)
+        turn = pose.root.rot_row("Y") if pose is not None and pose.root is not None \
+            and pose.root.rot is not None else -1
         return dict(analysis=self.analysis, period=self.period, confidence=self.confidence,
-                    cyclic=self.cyclic, cycles_in=self.cycles_in, rate_rows=rows)
+                    cyclic=self.cyclic, cycles_in=self.cycles_in, rate_rows=rows, turn_row=turn)
 
 
 _LCT_METHODS = ("auto", "lct", "lct-coefficients")
@@ -1367,7 +1371,10 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
         paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
             plan, stride, note = paced
-            base.update(period=stride, cycles_in=n / stride)
+            # The stride the marks found, not the whole-clip period (on PFNN
+            # Flat09 two run strides, 231 frames): a one-block loop closes a stride.
+            period, cycles_in = stride, n / stride
+            base.update(period=period, cycles_in=cycles_in)
             notes.append(note)
             why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
     # A loop whose blocks are all one source block would fade that cycle's end
@@ -1417,7 +1424,9 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     the output block's start stands for, ``t_out / s``. Compressing, the
     blocks are chosen (:func:`_compression_choices`): of the choices that
     keep each stretch's share of time, the one whose root speed and turning,
-    as the yardstick reads them, are nearest the clip's (:func:`_rate_error`).
+    as the yardstick reads them, are nearest the clip's (:func:`_rate_error`),
+    then changed a block at a time while that error falls and every join
+    stays one the choices may take (:func:`_refined_picks`).
     Where two blocks that were not neighbours meet, the fade is short
     (``short_jumps``). (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
@@ -1445,18 +1454,29 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     elif compression is None:
         choices = [_even_picks(starts, first, g.interior, head[-1], end, n_out)]
     else:
-        choices = _compression_choices(starts, first, g.interior, head[-1], end, n_out,
-                                       compression)
+        choices, joins = _compression_choices(starts, first, g.interior, head[-1], end, n_out,
+                                              compression)
     i = np.arange(n_out, dtype=np.float64)
-    best, best_error = None, math.inf
-    for picks in choices:
+
+    def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
         error = 0.0 if len(choices) == 1 else _rate_error(compression.rates, source)
-        if best is None or error < best_error - 1e-12:
-            best, best_error = (shown, j, source), error
-    shown, j, source = best
+        return error, shown, j, source
+
+    best, best_picks = None, None
+    for picks in choices:
+        got = shows(picks)
+        if best is None or got[0] < best[0] - 1e-12:
+            best, best_picks = got, picks
+    if best_picks is not None and len(choices) > 1:
+
+        def error_of(p: np.ndarray) -> float:
+            return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
+
+        best = shows(_refined_picks(best_picks, error_of, max(first, head[-1] + 1), g.interior))
+    _, shown, j, source = best
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
                    short_jumps=True)
@@ -1548,12 +1568,14 @@ _PICK_LAG = 1.0
 
 
 def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, end: float,
-                         n_out: int, compression: _Compression) -> list[np.ndarray | None]:
+                         n_out: int, compression: _Compression
+                         ) -> tuple[list[np.ndarray | None], np.ndarray]:
     """Compressing: the time-share picks started a little early or late
     (:func:`_even_picks`, ``_PICK_LEADS``) and the running-sum picks
     (:func:`_running_sum_picks`), without those
     that join two blocks across a fade that takes a foot through the floor
-    (all of them when every one does)."""
+    (all of them when every one does); and the joins ``a → b`` that may be
+    played (``joins[a, b]``)."""
     lasts = np.diff(starts)
     pairs = [(a, b) for a in range(shown, last + 1)
              for b in range(a + 2, min(a + _PICK_GAP + 1, last + 1))]
@@ -1571,7 +1593,7 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
     choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates, joins)
     unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
     clean = [p for p in unique if p is not None and joins[[shown, *p[:-1]], p].all()]
-    return clean or unique
+    return clean or unique, joins
 
 
 def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
@@ -1631,6 +1653,31 @@ def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, en
         picks = [picks[origin[i]] + ((b,) if keeps[i] else ()) for i in order]
     finished.sort(key=lambda t: t[0])
     return [np.array(p, dtype=np.intp) for _, p in finished[:_PICK_FINISHED]]
+
+
+def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:
+    """Compressing: ``picks`` (increasing blocks of ``lo … last``) changed one
+    block at a time while that lowers ``error_of(picks)`` (:func:`_rate_error`):
+    a pick moved to the block before or after it, dropped, or a block added.
+    Whole strides differ in the root's speed (PFNN Flat09's run strides: 13–35
+    file units/s), so a time share alone is off by up to a third in speed
+    (Flat09 ×0.5, the root rows' reading: 0.94–1.34 over the five time maps;
+    refined: 0.98 in pose space)."""
+    current = [int(b) for b in picks]
+    error = error_of(np.array(current, dtype=np.intp))
+    for _ in range(2 * (last - lo + 1)):
+        options = [current[:k] + current[k + 1 :] for k in range(len(current))]
+        options += [sorted(current + [b]) for b in range(lo, last + 1) if b not in current]
+        for k, b in enumerate(current):
+            for moved in (b - 1, b + 1):
+                if lo <= moved <= last and moved not in current:
+                    options.append(sorted(current[:k] + [moved] + current[k + 1 :]))
+        scored = [(error_of(np.array(o, dtype=np.intp)), o) for o in options if o]
+        e, o = min(scored, key=lambda v: v[0]) if scored else (math.inf, current)
+        if e >= error - 1e-9:
+            break
+        current, error = o, e
+    return np.array(current, dtype=np.intp)
 
 
 # The time-share picks are tried started this share of a block early … late.
@@ -1785,7 +1832,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
                 ) -> tuple[_Plan, float, str] | None:
     """A clip whose pace may change: blocks on the stride marks' warp (each
     cycle one block, every border at the same phase). Open: the whole clip;
-    a loop: the stretch of 1–4 consecutive cycles whose end comes back
+    a loop: the stretch of 2–4 consecutive cycles whose end comes back
     closest to its start (:func:`_loop_stretch`), repeated around the circle.
     Returns (plan, the period its cycles are kept at, a note), or None."""
     marks = an.stride_marks
@@ -1818,9 +1865,10 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
         f"({count} of {period:.1f} frames on average), the stretch whose end meets its start best")
 
 
-# A loop of a clip whose pace changes repeats at most this many consecutive
-# cycles, from a stretch whose median frame step is within this (log) of the clip's.
-_LOOP_STRETCH_MAX = 4
+# A loop of a clip whose pace changes repeats 2 to this many consecutive
+# cycles (one block faded into itself is a mix of two cycles at every frame:
+# see _cyclification), from a stretch whose median frame step is within this (log) of the clip's.
+_LOOP_STRETCH_MIN, _LOOP_STRETCH_MAX = 2, 4
 _LOOP_PACE_SLACK = math.log(1.15)
 # ... and whose cycles are each within this (log) of the stretch's mean cycle:
 # a block of a stride's half or double (a stride mark missed or doubled, as
@@ -1849,7 +1897,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     cadence = float(np.median(np.diff(marks)))
     found: list[tuple[float, float, int, int, float]] = []
     for b0 in range(first, plan.interior + 1):
-        for count in range(1, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
+        for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
             times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
             t_a, t_b = float(times[0]), float(times[-1])
             ia, ib = int(round(t_a)), int(round(t_b))
@@ -1981,6 +2029,49 @@ def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.
     return (whole * v.sum(axis=1)[:, None] + part) / count
 
 
+def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
+    """Each row of v [shape=(c, n)] averaged over every window of ``period``
+    frames it holds, the windows' means then averaged [shape=(c,)]; None when
+    no window fits. Every window is a whole cycle, so a rate that sways within
+    the cycle (a runner's hips turning left and right each step) averages out
+    at any phase; the plain mean (the heading's change from the first frame to
+    the last) reads the sway's part cycle (the Xia angry run's turning: 6.6°/s,
+    against 16.0°/s over its whole strides)."""
+    n = v.shape[1]
+    if period < 1 or n < period:
+        return None
+    cum = np.concatenate([np.zeros((v.shape[0], 1)), np.cumsum(v, axis=1)], axis=1)
+    return (cum[:, period:] - cum[:, : n - period + 1]).mean(axis=1) / period
+
+
+def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) -> list[str]:
+    """Shift the root's rate rows of y [shape=(c, m)] (in place) by constants
+    so that, over every whole ``period``-frame cycle, they average what those
+    of the clip x do (:func:`_whole_cycle_means`); a note saying by how much.
+
+    A clip too short for LCT blocks (or a loop of one LCT block) repeats one
+    cycle, the one whose end meets its start best, and a game applies that
+    cycle's root motion again and again. Its turn per cycle need not be the clip's (the Xia angry run's
+    three strides turn 9.7 to 18.8°/s by the root). A constant keeps every
+    pose (they are read in the heading frame), every seam and the sway within
+    the cycle; only the path's mean curvature and speed become the clip's."""
+    rows = d.rate_rows
+    if rows.size == 0:
+        return []
+    want, have = _whole_cycle_means(x[rows], period), _whole_cycle_means(y[rows], period)
+    if want is None or have is None:
+        return []
+    change = want - have
+    y[rows] += change[:, None]
+    turning = rows == d.turn_row
+    turn = (f"turning {float(have[turning][0]):.2f} → {float(want[turning][0]):.2f}°/s, "
+            if turning.any() else "")
+    speed = float(np.abs(change[~turning]).max(initial=0.0))
+    return [f"the repeated cycle's root motion is the clip's mean over every whole "
+            f"{period}-frame cycle it holds, not the chosen cycle's own: {turn}heading-frame "
+            f"velocity by at most {speed:.3g} file units/s"]
+
+
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
 def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
               ) -> tuple[np.ndarray, list[str]]:
@@ -1993,8 +2084,10 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
         past = i > d.repeat_end
         i[past] = d.repeat_end + 1 - seam + (i[past] - d.repeat_end - 1) % seam
         return x[:, i], []
+    notes: list[str] = []
     if d.loop_start is not None:
         cycle = _crossfaded_cycle(x, d.loop_start, seam)
+        notes = _keep_root_rates(x, cycle, d, seam)
     else:
         src = x[:, : seam + 1] if x.shape[1] > seam + 1 else x
         cycle = loop_cycle(src, seam, close_seam=loop)
@@ -2011,13 +2104,13 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
         bins = np.zeros((cycle.shape[0], n_out // 2 + 1), dtype=np.complex128)
         bins[:, 0] = spectrum[:, 0]
         bins[:, k * np.arange(1, top + 1)] = spectrum[:, 1 : top + 1]
-        return np.fft.irfft(bins * (n_out / seam), n=n_out, axis=1), [
+        return np.fft.irfft(bins * (n_out / seam), n=n_out, axis=1), notes + [
             f"one-cycle loop compressed: harmonics above {top} of the cycle dropped "
             f"({n_out} frames for {k} cycles of {seam})"]
     if loop:
         at = (np.arange(n_out) * (k * seam / n_out)) % seam
-        return np.asarray(cycle @ _cubic_matrix(seam, at, circular=True)), []
-    return cycle[:, (d.first + np.arange(n_out)) % seam], []
+        return np.asarray(cycle @ _cubic_matrix(seam, at, circular=True)), notes
+    return cycle[:, (d.first + np.arange(n_out)) % seam], notes
 
 
 def _run_overlap_add(x, d, n_out, loop, fps):
@@ -2043,7 +2136,11 @@ def _run_lct_coefficients(x, d, n_out, loop, fps):
 
 
 def _run_cycle_splice(x, d, n_out, loop, fps):
-    return cycle_splice(x, n_frames_out=n_out, period_frames=d.period), []
+    y = cycle_splice(x, n_frames_out=n_out, period_frames=d.period)
+    # Longer than the clip: its last cycle played again and again (shorter: the
+    # clip's own frames at its own rate, left as they are).
+    notes = _keep_root_rates(x, y, d, int(round(d.period))) if n_out > x.shape[1] else []
+    return y, notes
 
 
 def _run_harmonic(x, d, n_out, loop, fps):

@@ -93,9 +93,15 @@ def test_no_join_whose_fade_puts_a_foot_through_the_floor() -> None:
         # a fade into an odd block (but from its neighbour) dips a foot
         return np.where((begins / BLOCK).round() % 2 == 1, 1.0, 0.0)
 
-    choices = rt._compression_choices(starts, 1, last, 0, float(starts[1]), n_out,
-                                      rt._Compression(rates, dips))
+    choices, joins = rt._compression_choices(starts, 1, last, 0, float(starts[1]), n_out,
+                                             rt._Compression(rates, dips))
     assert choices
+    a = np.arange(last)
+    assert joins[a, a + 1].all()  # neighbours always join
+    even = a[(a % 2 == 0) & (a + 3 <= last)]
+    assert not joins[even, even + 3].any()  # into an odd block: refused
+    assert joins[even, even + 2].all()  # into an even one: taken
+    assert not joins[0, rt._PICK_GAP + 1 :].any()  # too far
     for p in choices:
         for a, b in zip([0, *p[:-1]], p):
             assert b == a + 1 or b % 2 == 0, (a, b)
