@@ -31,7 +31,7 @@ from functools import partial
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import sparse
 
 from . import quality as _q
 from ._checks import motion_input
@@ -1449,6 +1449,7 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
     head = [0] if s < 1 and q < n_block - n_block // 2 else [0, 1]
     end = float(starts[len(head)])
+    joins = None  # compressing with a _Compression: the joins its choices may take
     if s >= 1:
         choices: list[np.ndarray | None] = [None]
     elif compression is None:
@@ -1470,7 +1471,7 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
         got = shows(picks)
         if best is None or got[0] < best[0] - 1e-12:
             best, best_picks = got, picks
-    if best_picks is not None and len(choices) > 1:
+    if best_picks is not None and joins is not None and len(choices) > 1:
 
         def error_of(p: np.ndarray) -> float:
             return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
@@ -1572,10 +1573,9 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
                          ) -> tuple[list[np.ndarray | None], np.ndarray]:
     """Compressing: the time-share picks started a little early or late
     (:func:`_even_picks`, ``_PICK_LEADS``) and the running-sum picks
-    (:func:`_running_sum_picks`), without those
-    that join two blocks across a fade that takes a foot through the floor
-    (all of them when every one does); and the joins ``a → b`` that may be
-    played (``joins[a, b]``)."""
+    (:func:`_running_sum_picks`), without those that join two blocks across a
+    fade that takes a foot through the floor (all of them when every one
+    does); and the joins ``a → b`` that may be played (``joins[a, b]``)."""
     lasts = np.diff(starts)
     pairs = [(a, b) for a in range(shown, last + 1)
              for b in range(a + 2, min(a + _PICK_GAP + 1, last + 1))]
@@ -1770,11 +1770,11 @@ def _pose_facts(motion: Motion) -> _PosedFacts:
                      positions=chain_positions(motion, range(len(joints))), fps=motion.fps)
     hips = None if hip_joints(kin) is None else np.degrees(heading(kin))
     points = tuple(p for foot in find_feet(kin) for p in foot.points)
+    if not points:
+        return _PosedFacts(hips, (), np.zeros(0), np.zeros(0))
     height = kin.positions[:, list(points), 1]
-    lo, hi = (np.percentile(height, 5, axis=0), np.percentile(height, 95, axis=0)) if points else (
-        np.zeros(0), np.zeros(0))
-    return _PosedFacts(hips, points, height.min(axis=0) if points else np.zeros(0),
-                       np.maximum(hi - lo, 1e-9))
+    span = np.percentile(height, 95, axis=0) - np.percentile(height, 5, axis=0)
+    return _PosedFacts(hips, points, height.min(axis=0), np.maximum(span, 1e-9))
 
 
 def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.ndarray
@@ -1787,7 +1787,7 @@ def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.n
     analysis: every compression of a clip meets the same joins."""
     facts = _posed_facts(an)
     assert facts is not None and an.posed is not None and an.sig.pose is not None
-    known: dict[tuple[float, float, float], float] = an.__dict__.setdefault("_fade_dips", {})
+    known: dict[tuple[float, float, float], float] = an.__dict__.setdefault("_fade_dip_cache", {})
     keys = list(zip(ends.tolist(), begins.tolist(), cycles.tolist()))
     new = list(dict.fromkeys(k for k in keys if k not in known))
     if new:
