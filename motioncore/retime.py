@@ -2038,12 +2038,18 @@ def _cadence_words(path: str, factor: float, *, period: float | None = None,
     return "kept: each step takes as long as in the input; cycles are repeated or skipped"
 
 
-def _root_report(y_signals: np.ndarray, sig: _Signals, fps: float, cycle_frames: float | None
-                 ) -> tuple[dict[str, float], dict[str, Any] | None]:
+def _root_report(y_signals: np.ndarray, sig: _Signals, fps: float, cycle_frames: float | None,
+                 *, loop: bool = False) -> tuple[dict[str, float], dict[str, Any] | None]:
     """The root's world velocity per position channel (units/s, over the output
     played as a loop when it is one), and its game-engine figures, from the
     output's signals [shape=(n_channels, n_frames_out)]; ``cycle_frames``: the
-    cycle the ``per_cycle`` travel is given for (the loop's in loop mode)."""
+    cycle the ``per_cycle`` travel is given for (the loop's in loop mode).
+
+    A loop is whole cycles, so its mean rates times the cycle are its travel per
+    cycle. An open output may end in part of a cycle, whose sway (a runner's
+    hips turning left and right each step) the plain mean would read: its
+    ``per_cycle`` is the mean over every whole cycle it holds
+    (:func:`_whole_cycle_means`), the plain mean when it holds none."""
     pose = sig.pose
     if pose is None or pose.root is None or y_signals.shape[1] < 2:
         return {}, None
@@ -2068,11 +2074,15 @@ def _root_report(y_signals: np.ndarray, sig: _Signals, fps: float, cycle_frames:
             y_signals[pose.root.rot.rows[pose.root.rot.order.index("Y")]]))
     if cycle_frames is not None:
         t = cycle_frames / fps
+        rates = [fwd, side] + ([] if pose.root.rot is None else
+                               [y_signals[pose.root.rot.rows[pose.root.rot.order.index("Y")]]])
+        means = None if loop else _whole_cycle_means(np.array(rates), int(round(cycle_frames)))
+        if means is None:
+            means = np.array([np.mean(r) for r in rates])
         info["per_cycle"] = {
-            "forward": info["forward_speed_per_s"] * t,
-            "sideways": info["sideways_speed_per_s"] * t,
-            "turn_deg": None if info["turn_rate_deg_per_s"] is None
-            else info["turn_rate_deg_per_s"] * t,
+            "forward": float(means[0]) * t,
+            "sideways": float(means[1]) * t,
+            "turn_deg": float(means[2]) * t if len(means) > 2 else None,
         }
     return velocity, info
 
@@ -2154,7 +2164,7 @@ def retime(
         y[sig.pose.rate_rows] *= scale
     loop_cycles, loop_period = _loop_geometry(d, n_out, loop)
     velocity, root_info = _root_report(
-        y, sig, fps_v, loop_period if loop else d.period if math.isfinite(d.period) else None)
+        y, sig, fps_v, loop_period if loop else d.period if math.isfinite(d.period) else None, loop=loop)
     out = _restore(y, sig)                                              # 4
     if out is raw or np.may_share_memory(out, raw):
         out = np.array(out, dtype=np.float64, copy=True)

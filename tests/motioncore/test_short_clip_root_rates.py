@@ -93,6 +93,21 @@ def test_a_short_runs_loop_turns_per_cycle_as_the_clip_does(corpus_dir) -> None:
 
 
 @pytest.mark.corpus
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+def test_an_open_short_runs_turn_per_cycle_is_its_repeated_cycles(corpus_dir, factor) -> None:
+    # Open, the output ends in part of a stride: the plain mean reads that
+    # part's sway (x2: -7.96 deg per cycle, where every repeated cycle turns
+    # -15.07). per_cycle is the mean over the whole cycles the output holds:
+    # the loop's per-cycle turn, which repeats the same cycle.
+    m = read_corpus_motion(_ANGRY)
+    open_report = retime(m, factor=factor).report
+    loop_report = retime(m, factor=factor, loop=True).report
+    assert open_report.path == "cycle-splice"
+    got = open_report.root_motion["per_cycle"]["turn_deg"]
+    assert got == pytest.approx(loop_report.root_motion["per_cycle"]["turn_deg"], rel=0.01)
+
+
+@pytest.mark.corpus
 def test_half_the_circle_walk_is_one_whole_phrase_and_turns_as_the_clip_does(corpus_dir) -> None:
     # The clip is one 376-frame phrase played twice: x0.5 plays it once from
     # frame 0. Total heading change over duration (the hips' heading, as a game
