@@ -43,6 +43,7 @@ from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linea
 from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_marks
 from . import phrase as _phrase
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
+from .clip_ends import ClipEnds, find_clip_ends
 
 __all__ = [
     "METHODS",
@@ -2101,11 +2102,20 @@ def retime(
     if n_out == n and not loop:
         return _identity(raw, fps_v, motion, method, measure)
     if plan is None:
-        plan = _prepare(raw, fps_v, names, method, groups)
+        plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     elif (plan.method != method or plan.groups != groups or plan.fps != fps_v
           or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
         raise ParameterError("plan was prepared for another motion, method or groups "
                              "(prepare_retime(motion, method=..., groups=...))", parameter="plan")
+    ends_notes: list[str] = []
+    if plan.ends is not None:  # 0: end segments that are not the motion (clip_ends)
+        n_inner = _frames_between_ends(plan.ends, n_out, loop)
+        if n_inner is not None:
+            return _retime_between_ends(raw, names, motion, plan, n_inner=n_inner, loop=loop,
+                                        measure=measure)
+        ends_notes = [f"{plan.ends.words(loop=loop)}: not done, the ends leave {n_out} frames "
+                      f"too few or too many for {plan.ends.n_motion}; the whole clip is retimed"]
+        plan = _prepare(raw, fps_v, names, method, groups, find_ends=False)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
@@ -2131,7 +2141,7 @@ def retime(
             notes = notes + [feet.note("file units")]
     out.setflags(write=False)
     return _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
-                   notes=list(d.notes) + notes, motion=motion, velocity=velocity,
+                   notes=ends_notes + list(d.notes) + notes, motion=motion, velocity=velocity,
                    root_info=root_info, loop_cycles=loop_cycles, loop_period=loop_period)
 
 
@@ -2178,13 +2188,78 @@ class RetimePlan:
     # skeleton it was made for; None: made on use.
     feet: FeetInput | None = None
     feet_skeleton: object | None = None
+    # The clip's end segments (motioncore.clip_ends), the motion between them
+    # (a Motion, or rows), and its plan, which a retime runs (signals and
+    # analysis above are that plan's); None: the clip has none.
+    ends: ClipEnds | None = None
+    inner: "RetimePlan | None" = None
+    inner_input: object | None = None
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
-             groups: Mapping[str, Sequence[str]] | None) -> RetimePlan:
+             groups: Mapping[str, Sequence[str]] | None, *, motion: Motion | None = None,
+             find_ends: bool = True, full: bool = False) -> RetimePlan:
+    """The plan; ``full``: with the input sides of the report and the feet
+    stage (prepare_retime's). End segments found: the plan of the motion
+    between them, inside one that names them."""
     sig = _continuous_signals(raw, names, fps)
+    ends = find_clip_ends(sig.x, sig.pose) if find_ends else None
+    if ends is not None:
+        inner_raw = np.array(raw[:, ends.first : ends.stop], dtype=np.float64, copy=True)
+        inner_motion = motion.with_data(inner_raw) if motion is not None else None
+        if inner_motion is not None:
+            inner_raw = inner_motion.data
+        inner = _prepare(inner_raw, fps, names, method, groups, motion=inner_motion,
+                         find_ends=False, full=full)
+        return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
+                          analysis=inner.analysis, ends=ends, inner=inner,
+                          inner_input=inner_motion if inner_motion is not None else inner_raw)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
-    return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
+    plan = RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
+    if not full:
+        return plan
+    skeleton = motion.skeleton if motion is not None else None
+    return replace(plan, input_figures=_measure_input(sig.x),
+                   feet=analyse_feet(motion) if skeleton is not None else None,
+                   feet_skeleton=skeleton)
+
+
+def _frames_between_ends(ends: ClipEnds, n_out: int, loop: bool) -> int | None:
+    """Output frames of the motion between the end segments: all of them in a
+    loop (it leaves them out), what the kept ends leave open; None where that
+    is no retime (:data:`FACTOR_RANGE`)."""
+    n_inner = n_out if loop else n_out - ends.n_kept
+    lo, hi = FACTOR_RANGE
+    return n_inner if n_inner >= 2 and lo <= n_inner / ends.n_motion <= hi else None
+
+
+def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion: Motion | None,
+                         plan: RetimePlan, *, n_inner: int, loop: bool, measure: bool
+                         ) -> RetimeResult:
+    """The motion between the clip's end segments retimed to ``n_inner`` frames;
+    open, the segments put back as they were (the input's own frames, at their
+    own rate) around it. The report is the inner retime's, for the whole clip's
+    lengths, its notes led by what the ends are."""
+    ends = plan.ends
+    assert ends is not None and plan.inner is not None
+    inner_input = plan.inner_input
+    res = retime(inner_input, fps=None if motion is not None else plan.fps,
+                 channels=None if motion is not None else names, frames=n_inner,
+                 method=plan.method, loop=loop, groups=plan.groups, measure=measure,
+                 plan=plan.inner)
+    out = res.data if loop else np.concatenate(
+        [raw[:, : ends.first], res.data, raw[:, ends.stop :]], axis=1)
+    out.setflags(write=False)
+    n, n_out, fps = raw.shape[1], out.shape[1], plan.fps
+    first, last = ends.first, ends.stop - 1
+    report = replace(
+        res.report, n_frames_in=n, n_frames_out=n_out, factor=n_out / n,
+        duration_in_s=n / fps, duration_out_s=n_out / fps,
+        reason=f"frames {first}…{last}, the motion between the clip's end segments: "
+               + res.report.reason,
+        notes=(ends.words(loop=loop),) + res.report.notes)
+    return RetimeResult(data=out, report=report,
+                        motion=motion.with_data(out) if motion is not None else None)
 
 
 def prepare_retime(
@@ -2203,11 +2278,7 @@ def prepare_retime(
         raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
                              parameter="method")
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
-    plan = _prepare(raw, fps_v, names, method, groups)
-    skeleton = motion.skeleton if motion is not None else None
-    return replace(plan, input_figures=_measure_input(plan.signals.x),
-                   feet=analyse_feet(motion) if skeleton is not None else None,
-                   feet_skeleton=skeleton)
+    return _prepare(raw, fps_v, names, method, groups, motion=motion, full=True)
 
 
 def _identity(raw, fps, motion, method, measure) -> RetimeResult:

@@ -1,0 +1,170 @@
+"""End segments of a capture that are not its motion (issue 12).
+
+Real files carry defects at their ends: a CMU cgspeed BVH starts with one
+bind (T-) pose frame, and a PFNN capture ends with a jump into a pose held
+after the capture was reset. Retimed with the clip, the bind pose is blended
+into cycles and a held tail becomes a "cycle" of its own. :func:`find_clip_ends`
+finds them with one rule, and :func:`retime` retimes only the motion between
+them, keeping each end segment as it was, at its own rate.
+
+The rule, on the joints' rotations (the root's excluded: its heading and path
+move on their own): a step between two frames is scored in *ordinary steps*,
+each joint's rotation step over that joint's median step, median over joints
+(so one joint flipping its twist does not count, and a bind pose, where every
+joint moves at once, does). An end segment is a run of at most
+:data:`MAX_END_SHARE` of the clip's frames at either end that is
+
+- cut from the motion by a jump of at least :data:`JUMP_STEPS` ordinary steps,
+  and at least :data:`JUMP_OVER_MOTION` times the largest step inside the
+  motion that is kept; and
+- not motion itself: one frame (an outlier pose), or a pose held still (its
+  own median step at most :data:`HELD_STEPS` ordinary steps).
+
+On the corpus the jumps score 27–59 (the cgspeed bind poses) and 190 (the
+PFNN jog's reset), against 15 for the largest step inside any motion.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .pose_signals import PoseSignals
+
+__all__ = ["ClipEnds", "find_clip_ends", "JUMP_STEPS", "JUMP_OVER_MOTION", "HELD_STEPS",
+           "MAX_END_SHARE"]
+
+#: A jump is at least this many ordinary steps (module docstring).
+JUMP_STEPS = 20.0
+#: … and this many times the largest step of the motion it cuts off.
+JUMP_OVER_MOTION = 4.0
+#: A held pose moves at most this many ordinary steps per frame (median).
+HELD_STEPS = 0.1
+#: An end segment holds at most this share of the clip's frames.
+MAX_END_SHARE = 0.1
+# Fewer frames than this: no ordinary step to score against.
+_MIN_FRAMES = 10
+
+
+@dataclass(frozen=True)
+class ClipEnds:
+    """Where the motion lies in a clip: frames ``first`` … ``stop - 1``.
+
+    ``head`` / ``tail``: what the frames before / after are (``"outlier"``,
+    one frame; ``"held"``, a pose held after a jump; None: no such segment),
+    and ``head_jump`` / ``tail_jump`` the jump that cuts each off, in
+    ordinary steps.
+    """
+
+    n_frames: int
+    first: int
+    stop: int
+    head: str | None = None
+    tail: str | None = None
+    head_jump: float = 0.0
+    tail_jump: float = 0.0
+
+    @property
+    def n_motion(self) -> int:
+        return self.stop - self.first
+
+    @property
+    def n_kept(self) -> int:
+        """Frames of the end segments, kept as they were in an open retime."""
+        return self.n_frames - self.n_motion
+
+    def words(self, *, loop: bool) -> str:
+        """``report.notes``: what the ends are and what was done with them."""
+        parts = []
+        if self.head is not None:
+            parts.append(_segment_words(0, self.first - 1, self.head, self.head_jump, "first")
+                         + (", left out of the loop" if loop else
+                            f", kept as {_frames(0, self.first - 1)}"))
+        if self.tail is not None:
+            parts.append(_segment_words(self.stop, self.n_frames - 1, self.tail, self.tail_jump,
+                                        "last")
+                         + (", left out of the loop (a loop cannot hold it)" if loop else
+                            ", kept as it was at the end"))
+        what = "the loop is of" if loop else "the retime covers"
+        return "; ".join(parts) + f"; {what} {_frames(self.first, self.stop - 1)}"
+
+
+def _frames(lo: int, hi: int) -> str:
+    return f"frame {lo}" if lo == hi else f"frames {lo}…{hi}"
+
+
+def _segment_words(lo: int, hi: int, kind: str, jump: float, end: str) -> str:
+    if kind == "outlier":
+        pose = "a bind pose outlier" if end == "first" else "an outlier pose"
+        return f"{_frames(lo, hi)} is {pose} ({jump:.0f} ordinary steps from the motion)"
+    return f"{_frames(lo, hi)} are a held pose after a jump ({jump:.0f} ordinary steps)"
+
+
+def step_scores(x: np.ndarray, pose: PoseSignals) -> np.ndarray | None:
+    """Each frame-to-frame step [shape=(n_frames - 1,)] in ordinary steps (module
+    docstring), from the log-map rows of ``x`` (:func:`to_pose_signals`'s
+    signals); None without log-map joints."""
+    rows = [b.rows for b in pose.batches]
+    if not rows:
+        return None
+    rv = x[np.concatenate(rows)]                       # (J, 3, n): degrees about a mean
+    steps = np.sqrt((np.diff(rv, axis=-1) ** 2).sum(axis=1))
+    ordinary = np.median(steps, axis=1)
+    moving = ordinary > 1e-9
+    if not moving.any():
+        return None
+    return np.median(steps[moving] / ordinary[moving, None], axis=0)
+
+
+def _segment_kind(own_steps: np.ndarray) -> str | None:
+    """"outlier" (one frame), "held" (still), or None (it moves: motion)."""
+    if own_steps.size == 0:
+        return "outlier"
+    return "held" if float(np.median(own_steps)) <= HELD_STEPS else None
+
+
+def _end_cut(r: np.ndarray, longest: int) -> tuple[int, str, float] | None:
+    """The head segment of scores ``r`` (reverse them for the tail): its length,
+    kind and jump, or None. The largest jump within reach that qualifies."""
+    reach = min(longest, r.size)
+    for k in np.argsort(r[:reach])[::-1]:
+        if r[k] < JUMP_STEPS:
+            return None
+        kind = _segment_kind(r[:k])
+        if kind is not None:
+            return int(k) + 1, kind, float(r[k])
+    return None
+
+
+def find_clip_ends(x: np.ndarray, pose: PoseSignals | None) -> ClipEnds | None:
+    """The end segments of a clip (module docstring), or None if it has none.
+
+    x : np.ndarray [shape=(n_channels, n_frames)], the continuous signals of
+        :func:`motioncore.pose_signals.to_pose_signals`; pose: their undo
+        (None, bare rows: no joints to read, no segments).
+    """
+    n = x.shape[1]
+    if pose is None or n < _MIN_FRAMES:
+        return None
+    r = step_scores(x, pose)
+    if r is None:
+        return None
+    longest = max(1, int(MAX_END_SHARE * n))
+    head = _end_cut(r, longest)
+    tail = _end_cut(r[::-1], longest)
+    first = head[0] if head is not None else 0
+    stop = n - tail[0] if tail is not None else n
+    inside = r[first : stop - 1]
+    biggest = float(inside.max()) if inside.size else 0.0
+    if head is not None and head[2] < JUMP_OVER_MOTION * biggest:
+        head, first = None, 0
+    if tail is not None and tail[2] < JUMP_OVER_MOTION * biggest:
+        tail, stop = None, n
+    if head is None and tail is None:
+        return None
+    return ClipEnds(n_frames=n, first=first, stop=stop,
+                    head=None if head is None else head[1],
+                    tail=None if tail is None else tail[1],
+                    head_jump=0.0 if head is None else head[2],
+                    tail_jump=0.0 if tail is None else tail[2])
