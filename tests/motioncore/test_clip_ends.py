@@ -1,0 +1,171 @@
+"""End segments that are not the motion (motioncore.clip_ends, issue 12): a bind
+pose frame 0, a held pose after a jump at the end. The retime keeps them as
+they were and retimes the motion between them; a loop leaves them out."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motioncore import Motion, prepare_retime, retime
+from motioncore.clip_ends import find_clip_ends, step_scores
+from motioncore.pose_signals import to_pose_signals
+from tests.conftest import read_corpus_motion
+
+FPS = 60.0
+TAIL = 40
+
+
+def _walker(n: int = 600, period: float = 60.0, seed: int = 0) -> np.ndarray:
+    """A straight walker (n_channels, n) with its channel names: root travel and
+    bob, legs in anti-phase, a knee and a spine, a little noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)
+    ph = 2 * np.pi * t / period
+    rows = {
+        "Hips.Xposition": 0.3 * np.sin(ph / 2), "Hips.Yposition": 90 + 2 * np.cos(2 * ph),
+        "Hips.Zposition": 1.5 * t,
+        "Hips.Zrotation": 3 * np.sin(ph), "Hips.Yrotation": 5 * np.sin(ph),
+        "Hips.Xrotation": 4 * np.sin(2 * ph),
+        "LeftUpLeg.Zrotation": 5 * np.sin(ph), "LeftUpLeg.Yrotation": 2 * np.cos(ph),
+        "LeftUpLeg.Xrotation": 30 * np.sin(ph),
+        "RightUpLeg.Zrotation": -5 * np.sin(ph), "RightUpLeg.Yrotation": -2 * np.cos(ph),
+        "RightUpLeg.Xrotation": -30 * np.sin(ph),
+        "LeftLeg.Zrotation": 2 * np.sin(ph), "LeftLeg.Yrotation": np.cos(ph),
+        "LeftLeg.Xrotation": 25 + 25 * np.sin(ph + 1),
+        "RightLeg.Zrotation": -2 * np.sin(ph), "RightLeg.Yrotation": -np.cos(ph),
+        "RightLeg.Xrotation": 25 - 25 * np.sin(ph + 1),
+        "Spine.Zrotation": 2 * np.sin(ph), "Spine.Yrotation": 6 * np.sin(ph),
+        "Spine.Xrotation": 8 + np.cos(2 * ph),
+    }
+    x = np.array(list(rows.values()))
+    x[3:] += 0.05 * rng.standard_normal(x[3:].shape)
+    return x, tuple(rows)
+
+
+def _defective(n: int = 600) -> Motion:
+    """The walker with a bind pose frame 0 (every joint turned 45° per axis from
+    the walk's first pose, as a T-pose's arms are from a walk's) and, after its
+    motion, a jump into a pose held for TAIL frames at the origin (a capture
+    reset)."""
+    x, names = _walker(n)
+    bind = x[:, :1].copy()
+    bind[3:] += 45.0
+    held = np.repeat(x[:, n // 3 : n // 3 + 1], TAIL, axis=1)
+    held[3:] += 40.0  # far from every pose of the walk
+    held[0], held[2] = 0.0, 0.0
+    return Motion.from_fps(np.concatenate([bind, x, held], axis=1), names, fps=FPS)
+
+
+def _ends(m: Motion):
+    x, pose = to_pose_signals(m.data, m.channels, fps=m.fps)
+    return find_clip_ends(x, pose)
+
+
+def test_finds_a_bind_pose_head_and_a_held_tail() -> None:
+    m = _defective()
+    e = _ends(m)
+    assert e is not None
+    assert (e.first, e.stop, e.head, e.tail) == (1, m.n_frames - TAIL, "outlier", "held")
+    words = e.words(loop=False)
+    assert "frame 0 is a bind pose outlier" in words and "kept as frame 0" in words
+    assert f"frames {m.n_frames - TAIL}…{m.n_frames - 1} are a held pose" in words
+    assert words.endswith(f"the retime covers frames 1…{m.n_frames - TAIL - 1}")
+
+
+def test_a_clean_clip_and_a_moving_end_have_no_end_segments() -> None:
+    x, names = _walker()
+    assert _ends(Motion.from_fps(x, names, fps=FPS)) is None
+    # a jump followed by motion is the motion (a cut in the capture), not an end
+    y = x.copy()
+    y[3:, -TAIL:] += 40.0
+    assert _ends(Motion.from_fps(y, names, fps=FPS)) is None
+    # bare rows: no joints to read
+    assert find_clip_ends(x, None) is None
+
+
+def test_step_scores_are_one_on_an_ordinary_step() -> None:
+    x, names = _walker()
+    s, pose = to_pose_signals(x, names, fps=FPS)
+    r = step_scores(s, pose)
+    assert r.shape == (x.shape[1] - 1,)
+    assert 0.8 < np.median(r) < 1.2 and r.max() < 5
+
+
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_open_retime_keeps_the_ends_and_retimes_the_motion_between(factor: float) -> None:
+    m = _defective()
+    n, stop = m.n_frames, m.n_frames - TAIL
+    res = retime(m, factor=factor)
+    n_out = round(factor * n)
+    assert res.data.shape == (m.n_channels, n_out)           # the requested total length
+    assert np.array_equal(res.data[:, 0], m.data[:, 0])      # the bind pose, as it was
+    assert np.array_equal(res.data[:, -TAIL:], m.data[:, stop:])  # the held tail, at its own rate
+    inner = retime(m.with_data(m.data[:, 1:stop]), frames=n_out - 1 - TAIL)
+    assert np.array_equal(res.data[:, 1:-TAIL], inner.data)  # the motion between, retimed alone
+    rep = res.report
+    assert (rep.n_frames_in, rep.n_frames_out, rep.factor) == (n, n_out, n_out / n)
+    assert rep.notes[0].startswith("frame 0 is a bind pose outlier")
+    assert rep.reason.startswith(f"frames 1…{stop - 1}, the motion between the clip's end segments")
+    # the output's jumps are the input's two, and every step between them is ordinary
+    s, pose = to_pose_signals(res.data, m.channels, fps=FPS)
+    r = step_scores(s, pose)
+    assert r[0] > 20 and r[n_out - TAIL - 1] > 20
+    assert r[1 : n_out - TAIL - 1].max() < 5
+
+
+def test_loop_leaves_the_ends_out_and_says_so() -> None:
+    m = _defective()
+    res = retime(m, factor=2.0, loop=True)
+    assert res.data.shape[1] == 2 * m.n_frames
+    assert "left out of the loop" in res.report.notes[0]
+    assert res.report.notes[0].endswith(f"the loop is of frames 1…{m.n_frames - TAIL - 1}")
+    s, pose = to_pose_signals(res.data, m.channels, fps=FPS)
+    circle = np.concatenate([s, s[:, :1]], axis=1)            # played as a circle
+    assert step_scores(circle, pose).max() < 5                 # no bind pose, no jump
+
+
+def test_factor_one_is_the_input_and_a_plan_gives_the_same_answer() -> None:
+    m = _defective()
+    assert np.array_equal(retime(m, factor=1.0).data, m.data)
+    plan = prepare_retime(m)
+    assert plan.ends is not None and plan.inner is not None
+    for factor, loop in ((2.0, False), (0.5, True)):
+        a = retime(m, factor=factor, loop=loop, plan=plan).data
+        b = retime(m, factor=factor, loop=loop).data
+        assert np.array_equal(a, b)
+
+
+def test_ends_that_leave_no_retime_fall_back_to_the_whole_clip() -> None:
+    m = _defective(400)  # 441 frames; x0.25 → 110, the ends keep 41: 69 for 400 is < 0.25
+    res = retime(m, factor=0.25)
+    assert res.data.shape[1] == round(0.25 * m.n_frames)
+    assert "not done" in res.report.notes[0] and "the whole clip is retimed" in res.report.notes[0]
+
+
+@pytest.mark.parametrize("name, first, tail", [
+    ("cmu_12_01_walk", 1, 0), ("cmu_08_01_walk_cgspeed_dme", 1, 0),
+    ("pfnn_LocomotionFlat04_000_jog", 0, 96)])
+def test_corpus_defects_are_found_and_kept(name: str, first: int, tail: int) -> None:
+    m = read_corpus_motion(name)
+    e = _ends(m)
+    assert e is not None and (e.first, e.n_frames - e.stop) == (first, tail)
+    res = retime(m, factor=2.0)
+    n_out = 2 * m.n_frames
+    assert res.data.shape[1] == n_out
+    assert np.array_equal(res.data[:, :first], m.data[:, :first])
+    assert np.array_equal(res.data[:, n_out - tail :], m.data[:, m.n_frames - tail :])
+    out = _ends(res.motion)
+    assert out is not None and (out.first, out.n_frames - out.stop) == (first, tail)
+
+
+def test_corpus_clips_without_defects_have_no_end_segments(corpus_dir) -> None:
+    from tests.conftest import corpus_manifest
+    defective = {"cmu_12_01_walk.bvh", "cmu_08_01_walk_cgspeed_dme.bvh", "cmu_01_01_hops.bvh",
+                 "pfnn_LocomotionFlat04_000_jog.bvh"}
+    found = set()
+    for row in corpus_manifest():
+        m = read_corpus_motion(row["local_file"])
+        if _ends(m) is not None:
+            found.add(row["local_file"])
+    assert found == defective
