@@ -2188,12 +2188,11 @@ class RetimePlan:
     # skeleton it was made for; None: made on use.
     feet: FeetInput | None = None
     feet_skeleton: object | None = None
-    # The clip's end segments (motioncore.clip_ends), the motion between them
-    # (a Motion, or rows), and its plan, which a retime runs (signals and
-    # analysis above are that plan's); None: the clip has none.
+    # The clip's end segments (motioncore.clip_ends) and the plan of the motion
+    # between them, which a retime runs (signals and analysis above are that
+    # plan's); None: the clip has none.
     ends: ClipEnds | None = None
     inner: "RetimePlan | None" = None
-    inner_input: object | None = None
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
@@ -2212,8 +2211,7 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
         inner = _prepare(inner_raw, fps, names, method, groups, motion=inner_motion,
                          find_ends=False, full=full)
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
-                          analysis=inner.analysis, ends=ends, inner=inner,
-                          inner_input=inner_motion if inner_motion is not None else inner_raw)
+                          analysis=inner.analysis, ends=ends, inner=inner)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
     plan = RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
     if not full:
@@ -2242,7 +2240,8 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
     lengths, its notes led by what the ends are."""
     ends = plan.ends
     assert ends is not None and plan.inner is not None
-    inner_input = plan.inner_input
+    # the caller's skeleton (the plan's feet are used only if it is the plan's)
+    inner_input = plan.inner.raw if motion is None else motion.with_data(plan.inner.raw)
     res = retime(inner_input, fps=None if motion is not None else plan.fps,
                  channels=None if motion is not None else names, frames=n_inner,
                  method=plan.method, loop=loop, groups=plan.groups, measure=measure,

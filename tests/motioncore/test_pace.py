@@ -100,7 +100,12 @@ def test_corpus_jog_compressed_keeps_its_speed_and_turning(corpus_dir) -> None:
     (it was 0.94 / 0.84 when the shown cycle followed the source time)."""
     from tests.conftest import read_corpus_motion
 
+    # The file's last 96 frames are a pose held after the capture was reset:
+    # a whole-file retime keeps them as they were and compresses the motion
+    # before them (clip_ends, tests/motioncore/test_clip_ends.py); here that
+    # motion is compressed x0.5 itself.
     motion = read_corpus_motion("pfnn_LocomotionFlat04_000_jog")
+    motion = motion.with_data(motion.data[:, :-96])
     result = retime(motion, factor=0.5)
     assert "matched pose to pose" in " ".join(result.report.notes)
     fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 0.5,
