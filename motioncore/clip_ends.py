@@ -101,20 +101,50 @@ def _segment_words(lo: int, hi: int, kind: str, jump: float, end: str) -> str:
     return f"{_frames(lo, hi)} are a held pose after a jump ({jump:.0f} ordinary steps)"
 
 
+def _rotation_rows(pose: PoseSignals) -> np.ndarray | None:
+    """Rows of the log-map joints in the signals [shape=(J, 3)]: degrees about a mean."""
+    rows = [b.rows for b in pose.batches]
+    return np.concatenate(rows) if rows else None
+
+
+def _steps(x: np.ndarray, rows: np.ndarray, at: slice) -> np.ndarray:
+    """Each joint's rotation step from the frames ``at`` to the next
+    [shape=(J, frames in at)]; a slice, read from ``x`` as it is (a gather of
+    frames, or a copy of the rows first, costs several times as much)."""
+    start, stop, step = at.indices(x.shape[-1] - 1)
+    d = x[rows, start + 1 : stop + 1 : step] - x[rows, start:stop:step]
+    return np.sqrt((d * d).sum(axis=1))
+
+
+def _ordinary(x: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The joints that move and each one's median step (over at most about 1024
+    steps, evenly spread)."""
+    every = slice(None, None, max(1, (x.shape[-1] - 1) // 1024))
+    ordinary = np.median(_steps(x, rows, every), axis=1)
+    moving = ordinary > 1e-9
+    return rows[moving], ordinary[moving]
+
+
+def _scores(x: np.ndarray, rows: np.ndarray, ordinary: np.ndarray, *at: slice) -> np.ndarray:
+    """The steps from the frames ``at`` in ordinary steps (module docstring)."""
+    steps = np.concatenate([_steps(x, rows, a) for a in at], axis=1)
+    return np.median(steps / ordinary[:, None], axis=0)
+
+
+def _moving_rows(x: np.ndarray, pose: PoseSignals | None) -> tuple[np.ndarray, np.ndarray] | None:
+    rows = _rotation_rows(pose) if pose is not None and x.shape[1] >= 2 else None
+    if rows is None:
+        return None
+    rows, ordinary = _ordinary(x, rows)
+    return (rows, ordinary) if rows.size else None
+
+
 def step_scores(x: np.ndarray, pose: PoseSignals) -> np.ndarray | None:
     """Each frame-to-frame step [shape=(n_frames - 1,)] in ordinary steps (module
     docstring), from the log-map rows of ``x`` (:func:`to_pose_signals`'s
-    signals); None without log-map joints."""
-    rows = [b.rows for b in pose.batches]
-    if not rows:
-        return None
-    rv = x[np.concatenate(rows)]                       # (J, 3, n): degrees about a mean
-    steps = np.sqrt((np.diff(rv, axis=-1) ** 2).sum(axis=1))
-    ordinary = np.median(steps, axis=1)
-    moving = ordinary > 1e-9
-    if not moving.any():
-        return None
-    return np.median(steps[moving] / ordinary[moving, None], axis=0)
+    signals); None without a log-map joint that moves."""
+    moving = _moving_rows(x, pose)
+    return None if moving is None else _scores(x, *moving, slice(None))
 
 
 def _segment_kind(own_steps: np.ndarray) -> str | None:
@@ -145,12 +175,14 @@ def find_clip_ends(x: np.ndarray, pose: PoseSignals | None) -> ClipEnds | None:
         (None, bare rows: no joints to read, no segments).
     """
     n = x.shape[1]
-    if pose is None or n < _MIN_FRAMES:
-        return None
-    r = step_scores(x, pose)
-    if r is None:
+    moving = _moving_rows(x, pose) if n >= _MIN_FRAMES else None
+    if moving is None:
         return None
     longest = max(1, int(MAX_END_SHARE * n))
+    at_ends = (slice(0, longest), slice(n - 1 - longest, n - 1))
+    if _scores(x, *moving, *at_ends).max() < JUMP_STEPS:  # the common case: no jump at an end
+        return None
+    r = _scores(x, *moving, slice(None))
     head = _end_cut(r, longest)
     tail = _end_cut(r[::-1], longest)
     first = head[0] if head is not None else 0
