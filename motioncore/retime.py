@@ -20,7 +20,9 @@ design, step by step, is in ``docs/retime.md``. The stages, one function each:
 5. ``_measure`` and ``_report`` — :class:`RetimeQuality`, and ``report.path``
    (what ran), ``reason`` (why), ``cadence`` (whether steps keep their duration).
 
-factor 1 (open) returns the input.
+factor 1 (open) returns the input. End segments that are not the motion (a
+bind pose frame 0, a pose held after a jump: :mod:`motioncore.clip_ends`) are
+kept as they were around the retimed motion (open), or left out (loop).
 """
 
 from __future__ import annotations
@@ -2083,7 +2085,11 @@ def retime(
     Returns
     -------
     RetimeResult with ``.data`` [shape=(n_channels, n_frames_out)], ``.report``
-    (:class:`RetimeReport`) and ``.motion`` (for a Motion input).
+    (:class:`RetimeReport`) and ``.motion`` (for a Motion input). End segments
+    (:func:`motioncore.clip_ends.find_clip_ends`) are kept as the input's own
+    frames at either end of an open output (the motion between them fills the
+    rest of the requested length), and left out of a loop; ``report.notes[0]``
+    says which frames, and ``report.quality`` is the retimed motion's.
 
     Raises
     ------
