@@ -2210,11 +2210,10 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
     sig = _continuous_signals(raw, names, fps)
     ends = find_clip_ends(sig.x, sig.pose) if find_ends else None
     if ends is not None:
-        inner_raw = np.array(raw[:, ends.first : ends.stop], dtype=np.float64, copy=True)
-        inner_motion = motion.with_data(inner_raw) if motion is not None else None
-        if inner_motion is not None:
-            inner_raw = inner_motion.data
-        inner = _prepare(inner_raw, fps, names, method, groups, motion=inner_motion,
+        # A view: the plan keeps no copy of the motion (a retime copies it, 0.1 ms).
+        inner_raw = raw[:, ends.first : ends.stop]
+        inner = _prepare(inner_raw, fps, names, method, groups,
+                         motion=None if motion is None else motion.with_data(inner_raw),
                          find_ends=False, full=full)
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
                           analysis=inner.analysis, ends=ends, inner=inner)
