@@ -74,18 +74,25 @@ class ClipEnds:
         """Frames of the end segments, kept as they were in an open retime."""
         return self.n_frames - self.n_motion
 
-    def words(self, *, loop: bool) -> str:
-        """``report.notes``: what the ends are and what was done with them."""
+    def segments(self) -> list[str]:
+        """What each end segment is, in words."""
         parts = []
         if self.head is not None:
-            parts.append(_segment_words(0, self.first - 1, self.head, self.head_jump, "first")
-                         + (", left out of the loop" if loop else
-                            f", kept as {_frames(0, self.first - 1)}"))
+            parts.append(_segment_words(0, self.first - 1, self.head, self.head_jump, "first"))
         if self.tail is not None:
             parts.append(_segment_words(self.stop, self.n_frames - 1, self.tail, self.tail_jump,
-                                        "last")
-                         + (", left out of the loop (a loop cannot hold it)" if loop else
-                            ", kept as it was at the end"))
+                                        "last"))
+        return parts
+
+    def words(self, *, loop: bool) -> str:
+        """``report.notes``: what the ends are and what was done with them."""
+        kept = {"first": f", kept as {_frames(0, self.first - 1)}",
+                "last": ", kept as the last frame" if self.stop == self.n_frames - 1
+                else f", kept as the last {self.n_frames - self.stop} frames"}
+        ends = [e for e, k in (("first", self.head), ("last", self.tail)) if k is not None]
+        parts = [w + (", left out of the loop" + (" (a loop cannot hold it)" if e == "last"
+                                                  else "") if loop else kept[e])
+                 for w, e in zip(self.segments(), ends)]
         what = "the loop is of" if loop else "the retime covers"
         return "; ".join(parts) + f"; {what} {_frames(self.first, self.stop - 1)}"
 

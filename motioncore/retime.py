@@ -2119,8 +2119,10 @@ def retime(
         if n_inner is not None:
             return _retime_between_ends(raw, names, motion, plan, n_inner=n_inner, loop=loop,
                                         measure=measure)
-        ends_notes = [f"{plan.ends.words(loop=loop)}: not done, the ends leave {n_out} frames "
-                      f"too few or too many for {plan.ends.n_motion}; the whole clip is retimed"]
+        e = plan.ends
+        ends_notes = [f"{'; '.join(e.segments())}: not kept, {n_out} output frames would leave "
+                      f"{n_out - e.n_kept} for the {e.n_motion} frames between them (a factor "
+                      f"outside {list(FACTOR_RANGE)}); the whole clip is retimed"]
         plan = _prepare(raw, fps_v, names, method, groups, find_ends=False)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b

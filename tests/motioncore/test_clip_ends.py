@@ -140,7 +140,10 @@ def test_ends_that_leave_no_retime_fall_back_to_the_whole_clip() -> None:
     m = _defective(400)  # 441 frames; x0.25 → 110, the ends keep 41: 69 for 400 is < 0.25
     res = retime(m, factor=0.25)
     assert res.data.shape[1] == round(0.25 * m.n_frames)
-    assert "not done" in res.report.notes[0] and "the whole clip is retimed" in res.report.notes[0]
+    note = res.report.notes[0]
+    assert note.startswith("frame 0 is a bind pose outlier")
+    assert "not kept, 110 output frames would leave 69 for the 400 frames between them" in note
+    assert note.endswith("the whole clip is retimed")
 
 
 @pytest.mark.parametrize("name, first, tail", [
