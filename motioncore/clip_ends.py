@@ -5,7 +5,9 @@ bind (T-) pose frame, and a PFNN capture ends with a jump into a pose held
 after the capture was reset. Retimed with the clip, the bind pose is blended
 into cycles and a held tail becomes a "cycle" of its own. :func:`find_clip_ends`
 finds them with one rule, and :func:`retime` retimes only the motion between
-them, keeping each end segment as it was, at its own rate.
+them, keeping each end segment as it was, at its own rate (its root's
+horizontal path placed from where the retimed motion starts or ends, so a
+walk stretched ×2 does not jump back to where the input's ended).
 
 The rule, on the joints' rotations (the root's excluded: its heading and path
 move on their own): a step between two frames is scored in *ordinary steps*,
@@ -87,8 +89,9 @@ class ClipEnds:
     def words(self, *, loop: bool) -> str:
         """``report.notes``: what the ends are and what was done with them."""
         kept = {"first": f", kept as {_frames(0, self.first - 1)}",
-                "last": ", kept as the last frame" if self.stop == self.n_frames - 1
-                else f", kept as the last {self.n_frames - self.stop} frames"}
+                "last": (", kept as the last frame" if self.stop == self.n_frames - 1
+                         else f", kept as the last {self.n_frames - self.stop} frames")
+                + " (the root's path from where the retimed motion ends)"}
         ends = [e for e, k in (("first", self.head), ("last", self.tail)) if k is not None]
         parts = [w + (", left out of the loop" + (" (a loop cannot hold it)" if e == "last"
                                                   else "") if loop else kept[e])

@@ -2286,6 +2286,24 @@ def _frames_between_ends(ends: ClipEnds, n_out: int, loop: bool) -> int | None:
     return n_inner if n_inner >= 2 and lo <= n_inner / ends.n_motion <= hi else None
 
 
+def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: PoseSignals | None
+               ) -> list[np.ndarray]:
+    """The output's parts: the head segment, the retimed motion, the tail
+    segment. The segments are the input's own frames, but where the root
+    travels, each keeps its horizontal offset from the motion's frame next to
+    it: a retimed walk ends elsewhere than the input's, and a held pose put back
+    where the input left it would add a jump across the whole stretched path
+    (Flat04 x2: 210 file units, where the input's reset jumps 36)."""
+    head, tail = raw[:, : ends.first], raw[:, ends.stop :]
+    if pose is not None and pose.root is not None:
+        head, tail = head.copy(), tail.copy()
+        for r in (pose.root.pos_rows[0], pose.root.pos_rows[2]):
+            if r >= 0:
+                head[r] += inner_out[r, 0] - raw[r, ends.first]
+                tail[r] += inner_out[r, -1] - raw[r, ends.stop - 1]
+    return [head, inner_out, tail]
+
+
 def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion: Motion | None,
                          plan: RetimePlan, *, n_inner: int, loop: bool, measure: bool
                          ) -> RetimeResult:
@@ -2302,7 +2320,7 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
                  method=plan.method, loop=loop, groups=plan.groups, measure=measure,
                  plan=plan.inner)
     out = res.data if loop else np.concatenate(
-        [raw[:, : ends.first], res.data, raw[:, ends.stop :]], axis=1)
+        _kept_ends(raw, res.data, ends, plan.signals.pose), axis=1)
     out.setflags(write=False)
     n, n_out, fps = raw.shape[1], out.shape[1], plan.fps
     first, last = ends.first, ends.stop - 1

@@ -57,6 +57,16 @@ def _defective(n: int = 600) -> Motion:
     return Motion.from_fps(np.concatenate([bind, x, held], axis=1), names, fps=FPS)
 
 
+def _assert_kept(out_seg: np.ndarray, in_seg: np.ndarray, shift_xz: np.ndarray, m: Motion) -> None:
+    """A kept end segment: the input's own frames, but its root's horizontal
+    path moved by ``shift_xz`` (where the retimed motion ends, less where the
+    input's did): every other channel bit for bit."""
+    xz = [m.channels.index(f"{m.channels[0].split('.')[0]}.{a}position") for a in "XZ"]
+    rest = [i for i in range(m.n_channels) if i not in xz]
+    assert np.array_equal(out_seg[rest], in_seg[rest])
+    assert np.allclose(out_seg[xz] - in_seg[xz], np.asarray(shift_xz)[:, None], rtol=0, atol=1e-9)
+
+
 def _ends(m: Motion):
     x, pose = to_pose_signals(m.data, m.channels, fps=m.fps)
     return find_clip_ends(x, pose)
@@ -100,9 +110,13 @@ def test_open_retime_keeps_the_ends_and_retimes_the_motion_between(factor: float
     n_out = round(factor * n)
     assert res.data.shape == (m.n_channels, n_out)           # the requested total length
     assert np.array_equal(res.data[:, 0], m.data[:, 0])      # the bind pose, as it was
-    assert np.array_equal(res.data[:, -TAIL:], m.data[:, stop:])  # the held tail, at its own rate
     inner = retime(m.with_data(m.data[:, 1:stop]), frames=n_out - 1 - TAIL)
     assert np.array_equal(res.data[:, 1:-TAIL], inner.data)  # the motion between, retimed alone
+    # the held tail at its own rate, its root placed from where the retimed walk
+    # ends: the jump into it is the input's, not one back across the whole path
+    _assert_kept(res.data[:, -TAIL:], m.data[:, stop:],
+                 inner.data[[0, 2], -1] - m.data[[0, 2], stop - 1], m)
+    assert abs(res.data[2, -1]) > 0.5 * abs(inner.data[2, -1])  # not back at the origin
     rep = res.report
     assert (rep.n_frames_in, rep.n_frames_out, rep.factor) == (n, n_out, n_out / n)
     assert rep.notes[0].startswith("frame 0 is a bind pose outlier")
@@ -157,7 +171,10 @@ def test_corpus_defects_are_found_and_kept(name: str, first: int, tail: int) -> 
     n_out = 2 * m.n_frames
     assert res.data.shape[1] == n_out
     assert np.array_equal(res.data[:, :first], m.data[:, :first])
-    assert np.array_equal(res.data[:, n_out - tail :], m.data[:, m.n_frames - tail :])
+    if tail:
+        xz = [m.channels.index(f"{m.channels[0].split('.')[0]}.{a}position") for a in "XZ"]
+        shift = res.data[xz, n_out - tail - 1] - m.data[xz, m.n_frames - tail - 1]
+        _assert_kept(res.data[:, n_out - tail :], m.data[:, m.n_frames - tail :], shift, m)
     out = _ends(res.motion)
     assert out is not None and (out.first, out.n_frames - out.stop) == (first, tail)
 
