@@ -1690,21 +1690,37 @@ _PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
 def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
     """How far an output showing the source frame times ``source`` is from the
     clip in the root's mean speed and in its turning as the yardstick reads
-    it (the hips' heading over a second, :func:`_turning`): Σ |log ratio|.
-    ``rates`` [shape=(4, n_frames)]: :func:`_root_rates`. (The root's turning
-    row alone, without the hips' own swing, misread Flat09 ×0.5 by up to 8%.)"""
+    it (the hips' heading over a second, :func:`_turning`): Σ |log ratio|,
+    plus ``_ROUTE_WEIGHT`` times how far the heading it ends on, per frame, is
+    from the clip's, in the clip's turning. ``rates`` [shape=(4, n_frames)]:
+    :func:`_root_rates`. (The root's turning row alone, without the hips' own
+    swing, misread Flat09 ×0.5 by up to 8%.)"""
     n = rates.shape[1]
     shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
     fps = float(rates[2, 0])
     # The output's heading: the root's turning integrated over what it shows,
     # plus the hips' heading about the root's at each frame shown.
     heading = np.cumsum(rates[1, shown]) / fps + rates[3, shown]
+    heading_in = np.cumsum(rates[1]) / fps + rates[3]
+    turning_in = _turning(heading_in, fps)
     error = 0.0
     for got, want in ((rates[0, shown].mean(), rates[0].mean()),
-                      (_turning(heading, fps), _turning(np.cumsum(rates[1]) / fps + rates[3], fps))):
+                      (_turning(heading, fps), turning_in)):
         if want > 1e-9 and got > 1e-9:
             error += abs(math.log(got / want))
+    if turning_in > 1e-9 and heading.size > 1:
+        # The route: a walker that turns left and right as much as the clip
+        # can still end facing elsewhere (whole-file Flat04 ×0.5 turned 509°
+        # where the clip's 727° at ×0.48 is 348°, and its kept tail then
+        # jumped 153°).
+        net = (heading[-1] - heading[0]) / (heading.size - 1)
+        error += _ROUTE_WEIGHT * abs(net - (heading_in[-1] - heading_in[0]) / (n - 1)) / turning_in
     return error
+
+
+# ... weighed this much beside speed and turning (0.3 chose Flat09 ×0.5 blocks
+# whose feet slide 4.1 times the input's; 0.1 keeps the bench's choices).
+_ROUTE_WEIGHT = 0.1
 
 
 def _turning(heading: np.ndarray, fps: float) -> float:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from motioncore import retime
+from motioncore.kinematics import heading
 from motioncore.pose_quality import pose_clip, pose_figures
 
 rt = importlib.import_module("motioncore.retime")
@@ -109,17 +110,21 @@ def test_no_join_whose_fade_puts_a_foot_through_the_floor() -> None:
 
 
 @pytest.mark.parametrize("name", ["pfnn_LocomotionFlat09_000_jog_run_walk",
-                                  "pfnn_NewCaptures10_000_walk"])
-def test_corpus_compression_keeps_speed_turning_and_planted_feet(name: str) -> None:
-    """×0.5 (it was turn 1.21 on Flat09 and 0.93 on NewCaptures10 when five
-    time maps started early or late were the only choices)."""
+                                  "pfnn_NewCaptures10_000_walk", "pfnn_LocomotionFlat04_000_jog"])
+def test_corpus_compression_keeps_speed_turning_route_and_planted_feet(name: str) -> None:
+    """×0.5 (turn 1.21 on Flat09 and 0.93 on NewCaptures10 when five time
+    maps started early or late were the only choices; the whole Flat04 file,
+    its held tail kept, turned 1.14 when the route was not judged)."""
     from tests.conftest import read_corpus_motion
 
     motion = read_corpus_motion(name)
     result = retime(motion, factor=0.5)
     assert "matched pose to pose" in " ".join(result.report.notes)
-    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 0.5,
-                       with_novelty=False)
+    x, y = pose_clip(motion), pose_clip(motion, result.data)
+    fig = pose_figures(x, y, 0.5, with_novelty=False)
     assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
     assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
     assert fig["foot_slide_ratio"] <= 2.0
+    # the route: it ends facing about where half the clip's turning takes it
+    hx, hy = heading(x.kin), heading(y.kin)
+    assert abs((hy[-1] - hy[0]) / (0.5 * (hx[-1] - hx[0])) - 1.0) <= 0.2
