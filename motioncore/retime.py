@@ -1766,6 +1766,7 @@ def _root_rates(an: _Analysis) -> np.ndarray | None:
 class _PosedFacts:
     """What a compression reads of the input's poses by forward kinematics."""
 
+    posable: Motion  # the skeleton, as a one-frame motion (chain_positions of any channels)
     hips_heading: np.ndarray | None  # deg per frame, unwrapped; None: no hips found
     points: tuple[int, ...]  # the feet's points (kinematics.find_feet)
     lowest: np.ndarray  # each point's lowest height
@@ -1776,24 +1777,29 @@ def _posed_facts(an: _Analysis) -> _PosedFacts | None:
     """:class:`_PosedFacts` of the input, or None (no skeleton): made on first
     use (a compression of a pace-varying clip), then kept on the analysis."""
     if "_posed_facts" not in an.__dict__:
-        motion = getattr(an, "posed", None)
-        an.__dict__["_posed_facts"] = None if motion is None else _pose_facts(motion)
+        posed = getattr(an, "posed", None)
+        an.__dict__["_posed_facts"] = None if posed is None else _pose_facts(*posed)
     return an.__dict__["_posed_facts"]
 
 
-def _pose_facts(motion: Motion) -> _PosedFacts:
-    joints = motion.skeleton.joints  # type: ignore[union-attr]
+def _pose_facts(skeleton: object, channels: tuple[str, ...], frame_time: float, data: np.ndarray
+                ) -> _PosedFacts:
+    # The skeleton as a one-frame motion: the poser of any channels (chain_positions' data).
+    posable = Motion(data=data[:, :1], channels=channels, frame_time=frame_time,
+                     skeleton=skeleton)  # type: ignore[arg-type]
+    joints = posable.skeleton.joints  # type: ignore[union-attr]
     kin = Kinematics(names=tuple(j.name for j in joints),
                      parents=tuple(-1 if j.parent is None else j.parent for j in joints),
                      is_end_site=np.zeros(len(joints), dtype=bool),
-                     positions=chain_positions(motion, range(len(joints))), fps=motion.fps)
+                     positions=chain_positions(posable, range(len(joints)), data),
+                     fps=posable.fps)
     hips = None if hip_joints(kin) is None else np.degrees(heading(kin))
     points = tuple(p for foot in find_feet(kin) for p in foot.points)
     if not points:
-        return _PosedFacts(hips, (), np.zeros(0), np.zeros(0))
+        return _PosedFacts(posable, hips, (), np.zeros(0), np.zeros(0))
     height = kin.positions[:, list(points), 1]
     span = np.percentile(height, 95, axis=0) - np.percentile(height, 5, axis=0)
-    return _PosedFacts(hips, points, height.min(axis=0), np.maximum(span, 1e-9))
+    return _PosedFacts(posable, hips, points, height.min(axis=0), np.maximum(span, 1e-9))
 
 
 def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.ndarray
@@ -1805,7 +1811,7 @@ def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.n
     reaches, in the foot's height ranges (≤ 0: never below). Kept on the
     analysis: every compression of a clip meets the same joins."""
     facts = _posed_facts(an)
-    assert facts is not None and an.posed is not None and an.sig.pose is not None
+    assert facts is not None and an.sig.pose is not None
     known: dict[tuple[float, float, float], float] = an.__dict__.setdefault("_fade_dip_cache", {})
     keys = list(zip(ends.tolist(), begins.tolist(), cycles.tolist()))
     new = list(dict.fromkeys(k for k in keys if k not in known))
@@ -1827,7 +1833,7 @@ def _fade_dips_of(an: _Analysis, facts: _PosedFacts, ends: np.ndarray, begins: n
         ib = np.clip(np.round(t2 + d).astype(np.intp), 0, n - 1)
         segments.append(x[:, ia] * (1.0 - rise) + x[:, ib] * rise)
     mixed = from_pose_signals(np.concatenate(segments, axis=1), an.sig.pose)
-    height = chain_positions(an.posed, facts.points, data=mixed)[:, :, 1]
+    height = chain_positions(facts.posable, facts.points, data=mixed)[:, :, 1]
     bounds = np.cumsum([seg.shape[1] for seg in segments])[:-1]
     return [float(((facts.lowest - h.min(axis=0)) / facts.span).max())
             for h in np.split(height, bounds)]
@@ -2505,9 +2511,11 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
                           analysis=inner.analysis, ends=ends, inner=inner)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
-    # A compression of a pace-varying clip reads the hips' heading and the feet by FK
-    # (_posed_facts), on first use.
-    an.posed = motion if motion is not None and motion.skeleton is not None else None
+    # What a compression of a pace-varying clip poses by FK on first use
+    # (_posed_facts): the motion's skeleton and the channels it poses (not
+    # the motion: between end segments it is a copy, and the plan keeps none).
+    an.posed = (None if motion is None or motion.skeleton is None
+                else (motion.skeleton, motion.channels, motion.frame_time, raw))
     plan = RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
     if not full:
         return plan
