@@ -5,9 +5,11 @@ bind (T-) pose frame, and a PFNN capture ends with a jump into a pose held
 after the capture was reset. Retimed with the clip, the bind pose is blended
 into cycles and a held tail becomes a "cycle" of its own. :func:`find_clip_ends`
 finds them with one rule, and :func:`retime` retimes only the motion between
-them, keeping each end segment as it was, at its own rate (its root's
-horizontal path placed from where the retimed motion starts or ends, so a
-walk stretched ×2 does not jump back to where the input's ended).
+them, keeping each end segment as it was: an outlier frame as itself, a held
+pose held for the factor's share of time (:meth:`ClipEnds.out_lengths`), each
+placed by :func:`placed_segment` from where the retimed motion starts or ends
+and turned as it faces there, so a walk stretched ×2 does not jump back to
+where the input's ended.
 
 The rule, on the joints' rotations (the root's excluded: its heading and path
 move on their own): a step between two frames is scored in *ordinary steps*,
@@ -32,9 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pose_signals import PoseSignals
+from .pose_signals import (PoseSignals, RootMotion, _continuous_euler, _yaw_quat, euler_from_quat,
+                           quat_from_euler, quat_mul)
 
-__all__ = ["ClipEnds", "find_clip_ends", "JUMP_STEPS", "JUMP_OVER_MOTION", "HELD_STEPS",
+__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "JUMP_STEPS", "JUMP_OVER_MOTION", "HELD_STEPS",
            "MAX_END_SHARE"]
 
 #: A jump is at least this many ordinary steps (module docstring).
@@ -71,10 +74,19 @@ class ClipEnds:
     def n_motion(self) -> int:
         return self.stop - self.first
 
-    @property
-    def n_kept(self) -> int:
-        """Frames of the end segments, kept as they were in an open retime."""
-        return self.n_frames - self.n_motion
+    def out_lengths(self, n_out: int) -> tuple[int, int]:
+        """Output frames of the head and of the tail in an open retime of the
+        clip to ``n_out`` frames: an outlier stays its one frame; a held pose
+        is held ``n_out / n_frames`` times as long (at least a frame), so the
+        motion between gets the factor asked for."""
+        s = n_out / self.n_frames
+
+        def length(kind: str | None, frames: int) -> int:
+            if kind is None:
+                return 0
+            return frames if kind == "outlier" else max(1, round(s * frames))
+
+        return length(self.head, self.first), length(self.tail, self.n_frames - self.stop)
 
     def segments(self) -> list[str]:
         """What each end segment is, in words."""
@@ -86,12 +98,16 @@ class ClipEnds:
                                         "last"))
         return parts
 
-    def words(self, *, loop: bool) -> str:
-        """``report.notes``: what the ends are and what was done with them."""
-        kept = {"first": f", kept as {_frames(0, self.first - 1)}",
-                "last": (", kept as the last frame" if self.stop == self.n_frames - 1
-                         else f", kept as the last {self.n_frames - self.stop} frames")
-                + " (the root's path from where the retimed motion ends)"}
+    def words(self, *, loop: bool, n_out: int | None = None) -> str:
+        """``report.notes``: what the ends are and what was done with them
+        (open: in an output of ``n_out`` frames)."""
+        head_out, tail_out = self.out_lengths(self.n_frames if n_out is None else n_out)
+        placed = " (placed where the retimed motion ends, turned as it faces)"
+        kept = {"first": f", kept as {_frames(0, head_out - 1)}" if self.head == "outlier"
+                else f", held for the first {head_out} frames (placed where the retimed motion "
+                     "starts, turned as it faces)",
+                "last": (f", kept as the last {tail_out} frames" if self.tail == "outlier"
+                         else f", held for the last {tail_out} frames") + placed}
         ends = [e for e, k in (("first", self.head), ("last", self.tail)) if k is not None]
         parts = [w + (", left out of the loop" + (" (a loop cannot hold it)" if e == "last"
                                                   else "") if loop else kept[e])
@@ -210,3 +226,54 @@ def find_clip_ends(x: np.ndarray, pose: PoseSignals | None) -> ClipEnds | None:
                     tail=None if tail is None else tail[1],
                     head_jump=0.0 if head is None else head[2],
                     tail_jump=0.0 if tail is None else tail[2])
+
+
+def held_frames(segment: np.ndarray, k: int) -> np.ndarray:
+    """A segment [shape=(c, m)] played over ``k`` frames by nearest frame (a
+    held pose, so no blend is needed), from its first frame."""
+    m = segment.shape[1]
+    if k == m:
+        return segment
+    return segment[:, np.minimum(np.arange(k) * m // k, m - 1)]
+
+
+def _heading(degrees: np.ndarray, root: RootMotion) -> float:
+    """The root's yaw (radians) at one frame's rotation angles [shape=(3,)]."""
+    assert root.rot is not None
+    q = quat_from_euler(root.rot.order, degrees[:, None])
+    return float(2.0 * np.arctan2(q[1, 0], q[3, 0]))
+
+
+def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.ndarray,
+                   root: RootMotion | None) -> np.ndarray:
+    """An end segment [shape=(c, k)] moved with the motion next to it.
+
+    ``anchor_in`` [shape=(c,)] is the input's frame of the motion beside the
+    segment, ``anchor_out`` the retimed motion's. The segment is turned about
+    +Y by how far ``anchor_out`` faces from ``anchor_in`` (the root's rotation
+    composed with that yaw, its Euler angles continued from ``anchor_out``'s),
+    and its root's horizontal offset from the anchor is turned by the same yaw
+    and added to ``anchor_out``'s position: the jump into or out of the
+    segment is the input's, seen from where the retimed motion is."""
+    if root is None or segment.shape[1] == 0:
+        return segment
+    seg = segment.copy()
+    px, _, pz = root.pos_rows
+    turn = 0.0
+    if root.rot is not None:
+        rows = list(root.rot.rows)
+        turn = _heading(anchor_out[rows], root) - _heading(anchor_in[rows], root)
+        turn = (turn + np.pi) % (2.0 * np.pi) - np.pi
+    if abs(turn) > 1e-9:
+        yaw = _yaw_quat(np.full(seg.shape[1], turn))
+        q = quat_mul(yaw, quat_from_euler(root.rot.order, seg[rows]))  # type: ignore[union-attr]
+        e = euler_from_quat(root.rot.order, q)[:, None, :]  # type: ignore[union-attr]
+        seg[rows] = _continuous_euler(e, anchor_out[rows][:, None])[:, 0, :]
+    c, s = np.cos(turn), np.sin(turn)
+    dx = seg[px] - anchor_in[px] if px >= 0 else 0.0
+    dz = seg[pz] - anchor_in[pz] if pz >= 0 else 0.0
+    if px >= 0:
+        seg[px] = anchor_out[px] + c * dx + s * dz
+    if pz >= 0:
+        seg[pz] = anchor_out[pz] - s * dx + c * dz
+    return seg

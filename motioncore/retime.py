@@ -45,7 +45,7 @@ from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linea
 from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_marks
 from . import phrase as _phrase
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
-from .clip_ends import ClipEnds, find_clip_ends
+from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment
 
 __all__ = [
     "METHODS",
@@ -2165,12 +2165,14 @@ def retime(
     if plan.ends is not None:  # 0: end segments that are not the motion (clip_ends)
         n_inner = _frames_between_ends(plan.ends, n_out, loop)
         if n_inner is not None:
-            return _retime_between_ends(raw, names, motion, plan, n_inner=n_inner, loop=loop,
-                                        measure=measure)
+            return _retime_between_ends(raw, names, motion, plan, n_out_asked=n_out,
+                                        n_inner=n_inner, loop=loop, measure=measure)
         e = plan.ends
-        ends_notes = [f"{'; '.join(e.segments())}: not kept, {n_out} output frames would leave "
-                      f"{n_out - e.n_kept} for the {e.n_motion} frames between them (a factor "
-                      f"outside {list(FACTOR_RANGE)}); the whole clip is retimed"]
+        left = n_out if loop else n_out - sum(e.out_lengths(n_out))
+        ends_notes = [f"{'; '.join(e.segments())}: not {'left out' if loop else 'kept'}, "
+                      f"{n_out} output frames would leave {left} for the {e.n_motion} frames "
+                      f"between them (a factor outside {list(FACTOR_RANGE)}); the whole clip is "
+                      + ("looped" if loop else "retimed")]
         plan = _prepare(raw, fps_v, names, method, groups, find_ends=False)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
@@ -2279,34 +2281,35 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
 
 def _frames_between_ends(ends: ClipEnds, n_out: int, loop: bool) -> int | None:
     """Output frames of the motion between the end segments: all of them in a
-    loop (it leaves them out), what the kept ends leave open; None where that
-    is no retime (:data:`FACTOR_RANGE`)."""
-    n_inner = n_out if loop else n_out - ends.n_kept
+    loop (it leaves them out); open, what the segments' own output lengths
+    leave (:meth:`ClipEnds.out_lengths`); None where that is no retime
+    (:data:`FACTOR_RANGE`)."""
+    n_inner = n_out if loop else n_out - sum(ends.out_lengths(n_out))
     lo, hi = FACTOR_RANGE
     return n_inner if n_inner >= 2 and lo <= n_inner / ends.n_motion <= hi else None
 
 
-def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: PoseSignals | None
-               ) -> list[np.ndarray]:
+def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: PoseSignals | None,
+               n_out: int) -> list[np.ndarray]:
     """The output's parts: the head segment, the retimed motion, the tail
-    segment. The segments are the input's own frames, but where the root
-    travels, each keeps its horizontal offset from the motion's frame next to
-    it: a retimed walk ends elsewhere than the input's, and a held pose put back
+    segment, each segment its input frames over its output length (a held pose
+    held longer or shorter) and placed where the retimed motion starts or ends
+    (:func:`motioncore.clip_ends.placed_segment`): a retimed walk ends
+    elsewhere, facing elsewhere, than the input's, and a held pose put back
     where the input left it would add a jump across the whole stretched path
     (Flat04 x2: 210 file units, where the input's reset jumps 36)."""
-    head, tail = raw[:, : ends.first], raw[:, ends.stop :]
-    if pose is not None and pose.root is not None:
-        head, tail = head.copy(), tail.copy()
-        for r in (pose.root.pos_rows[0], pose.root.pos_rows[2]):
-            if r >= 0:
-                head[r] += inner_out[r, 0] - raw[r, ends.first]
-                tail[r] += inner_out[r, -1] - raw[r, ends.stop - 1]
+    root = pose.root if pose is not None else None
+    head_out, tail_out = ends.out_lengths(n_out)
+    head = placed_segment(held_frames(raw[:, : ends.first], head_out),
+                          raw[:, ends.first], inner_out[:, 0], root)
+    tail = placed_segment(held_frames(raw[:, ends.stop :], tail_out),
+                          raw[:, ends.stop - 1], inner_out[:, -1], root)
     return [head, inner_out, tail]
 
 
 def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion: Motion | None,
-                         plan: RetimePlan, *, n_inner: int, loop: bool, measure: bool
-                         ) -> RetimeResult:
+                         plan: RetimePlan, *, n_out_asked: int, n_inner: int, loop: bool,
+                         measure: bool) -> RetimeResult:
     """The motion between the clip's end segments retimed to ``n_inner`` frames;
     open, the segments put back as they were (the input's own frames, at their
     own rate) around it. The report is the inner retime's, for the whole clip's
@@ -2320,7 +2323,7 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
                  method=plan.method, loop=loop, groups=plan.groups, measure=measure,
                  plan=plan.inner)
     out = res.data if loop else np.concatenate(
-        _kept_ends(raw, res.data, ends, plan.signals.pose), axis=1)
+        _kept_ends(raw, res.data, ends, plan.signals.pose, n_out_asked), axis=1)
     out.setflags(write=False)
     n, n_out, fps = raw.shape[1], out.shape[1], plan.fps
     first, last = ends.first, ends.stop - 1
@@ -2329,7 +2332,7 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
         duration_in_s=n / fps, duration_out_s=n_out / fps,
         reason=f"frames {first}…{last}, the motion between the clip's end segments: "
                + res.report.reason,
-        notes=(ends.words(loop=loop),) + res.report.notes)
+        notes=(ends.words(loop=loop, n_out=n_out_asked),) + res.report.notes)
     return RetimeResult(data=out, report=report,
                         motion=motion.with_data(out) if motion is not None else None)
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from motioncore import Motion, prepare_retime, retime
+from motioncore import clip_ends
 from motioncore.clip_ends import find_clip_ends, step_scores
 from motioncore.pose_signals import to_pose_signals
 from tests.conftest import read_corpus_motion
@@ -57,14 +58,36 @@ def _defective(n: int = 600) -> Motion:
     return Motion.from_fps(np.concatenate([bind, x, held], axis=1), names, fps=FPS)
 
 
-def _assert_kept(out_seg: np.ndarray, in_seg: np.ndarray, shift_xz: np.ndarray, m: Motion) -> None:
-    """A kept end segment: the input's own frames, but its root's horizontal
-    path moved by ``shift_xz`` (where the retimed motion ends, less where the
-    input's did): every other channel bit for bit."""
-    xz = [m.channels.index(f"{m.channels[0].split('.')[0]}.{a}position") for a in "XZ"]
-    rest = [i for i in range(m.n_channels) if i not in xz]
-    assert np.array_equal(out_seg[rest], in_seg[rest])
-    assert np.allclose(out_seg[xz] - in_seg[xz], np.asarray(shift_xz)[:, None], rtol=0, atol=1e-9)
+def _root(m: Motion):
+    _, pose = to_pose_signals(m.data, m.channels, fps=m.fps)
+    return pose.root
+
+
+def _yaw(frame: np.ndarray, root) -> float:
+    return clip_ends._heading(frame[list(root.rot.rows)], root)
+
+
+def _assert_placed(out_seg: np.ndarray, in_seg: np.ndarray, out_anchor: np.ndarray,
+                   in_anchor: np.ndarray, m: Motion) -> None:
+    """A kept end segment: the input's own frames (a held pose over its output
+    length by nearest frame), every channel but the root's rotation and
+    horizontal position bit for bit; those turned and carried so that the step
+    from the retimed motion's frame beside it (``out_anchor``) is the input's
+    step from ``in_anchor``, seen as the retimed motion faces."""
+    root = _root(m)
+    moved = list(root.rot.rows) + [root.pos_rows[0], root.pos_rows[2]]
+    rest = [i for i in range(m.n_channels) if i not in moved]
+    held = clip_ends.held_frames(in_seg, out_seg.shape[1])
+    assert np.array_equal(out_seg[rest], held[rest])
+    turn = _yaw(out_anchor, root) - _yaw(in_anchor, root)
+    for k in range(out_seg.shape[1]):
+        step_out = _yaw(out_seg[:, k], root) - _yaw(out_anchor, root)
+        step_in = _yaw(held[:, k], root) - _yaw(in_anchor, root)
+        assert np.isclose(np.remainder(step_out - step_in + np.pi, 2 * np.pi) - np.pi, 0.0, atol=1e-9)
+    xz = [root.pos_rows[0], root.pos_rows[2]]
+    d_out, d_in = out_seg[xz] - out_anchor[xz, None], held[xz] - in_anchor[xz, None]
+    c, s_ = np.cos(turn), np.sin(turn)
+    assert np.allclose(d_out, [c * d_in[0] + s_ * d_in[1], -s_ * d_in[0] + c * d_in[1]], atol=1e-9)
 
 
 def _ends(m: Motion):
@@ -79,6 +102,7 @@ def test_finds_a_bind_pose_head_and_a_held_tail() -> None:
     assert (e.first, e.stop, e.head, e.tail) == (1, m.n_frames - TAIL, "outlier", "held")
     words = e.words(loop=False)
     assert "frame 0 is a bind pose outlier" in words and "kept as frame 0" in words
+    assert f"held for the last {TAIL} frames" in words
     assert f"frames {m.n_frames - TAIL}…{m.n_frames - 1} are a held pose" in words
     assert words.endswith(f"the retime covers frames 1…{m.n_frames - TAIL - 1}")
 
@@ -110,22 +134,43 @@ def test_open_retime_keeps_the_ends_and_retimes_the_motion_between(factor: float
     n_out = round(factor * n)
     assert res.data.shape == (m.n_channels, n_out)           # the requested total length
     assert np.array_equal(res.data[:, 0], m.data[:, 0])      # the bind pose, as it was
-    inner = retime(m.with_data(m.data[:, 1:stop]), frames=n_out - 1 - TAIL)
-    assert np.array_equal(res.data[:, 1:-TAIL], inner.data)  # the motion between, retimed alone
-    # the held tail at its own rate, its root placed from where the retimed walk
-    # ends: the jump into it is the input's, not one back across the whole path
-    _assert_kept(res.data[:, -TAIL:], m.data[:, stop:],
-                 inner.data[[0, 2], -1] - m.data[[0, 2], stop - 1], m)
-    assert abs(res.data[2, -1]) > 0.5 * abs(inner.data[2, -1])  # not back at the origin
+    tail = round(factor * TAIL)                               # a held pose, held s times as long
+    inner = retime(m.with_data(m.data[:, 1:stop]), frames=n_out - 1 - tail)
+    assert inner.report.factor == pytest.approx(factor, abs=0.01)  # the motion: the factor asked
+    assert np.array_equal(res.data[:, 1:-tail], inner.data)  # the motion between, retimed alone
+    # the held tail, placed where the retimed walk ends: the jump into it is
+    # the input's, not one back across the whole path to where the input ended
+    _assert_placed(res.data[:, -tail:], m.data[:, stop:], inner.data[:, -1], m.data[:, stop - 1], m)
+    assert abs(res.data[2, -1]) > 0.5 * abs(inner.data[2, -1])
     rep = res.report
     assert (rep.n_frames_in, rep.n_frames_out, rep.factor) == (n, n_out, n_out / n)
     assert rep.notes[0].startswith("frame 0 is a bind pose outlier")
+    assert f"held for the last {tail} frames" in rep.notes[0]
     assert rep.reason.startswith(f"frames 1…{stop - 1}, the motion between the clip's end segments")
     # the output's jumps are the input's two, and every step between them is ordinary
     s, pose = to_pose_signals(res.data, m.channels, fps=FPS)
     r = step_scores(s, pose)
-    assert r[0] > 20 and r[n_out - TAIL - 1] > 20
-    assert r[1 : n_out - TAIL - 1].max() < 5
+    assert r[0] > 20 and r[n_out - tail - 1] > 20
+    assert r[1 : n_out - tail - 1].max() < 5
+
+
+def test_a_turning_walkers_tail_turns_with_it() -> None:
+    # The walker turns 0.3°/frame: retimed x2 it ends facing ~100° further round
+    # than the input did. Its held tail keeps the input's heading step and
+    # offset from the motion's last frame, seen from where the output faces.
+    x, names = _walker(600)
+    yaw = names.index("Hips.Yrotation")
+    x[yaw] += 0.3 * np.arange(x.shape[1])
+    held = np.repeat(x[:, 200:201], TAIL, axis=1)
+    held[3:] += 40.0
+    held[0], held[2], held[yaw] = 5.0, -7.0, 10.0
+    m = Motion.from_fps(np.concatenate([x, held], axis=1), names, fps=FPS)
+    assert _ends(m) is not None
+    res = retime(m, factor=2.0)
+    stop, tail = 600, 2 * TAIL
+    out, inp = res.data, m.data
+    assert abs(_yaw(out[:, -tail - 1], _root(m)) - _yaw(inp[:, stop - 1], _root(m))) > 0.5
+    _assert_placed(out[:, -tail:], inp[:, stop:], out[:, -tail - 1], inp[:, stop - 1], m)
 
 
 def test_loop_leaves_the_ends_out_and_says_so() -> None:
@@ -151,13 +196,19 @@ def test_factor_one_is_the_input_and_a_plan_gives_the_same_answer() -> None:
 
 
 def test_ends_that_leave_no_retime_fall_back_to_the_whole_clip() -> None:
-    m = _defective(400)  # 441 frames; x0.25 → 110, the ends keep 41: 69 for 400 is < 0.25
+    # 441 frames; x0.25 → 110, the ends take 1 + 10: 99 for 400 is < 0.25
+    m = _defective(400)
     res = retime(m, factor=0.25)
     assert res.data.shape[1] == round(0.25 * m.n_frames)
     note = res.report.notes[0]
     assert note.startswith("frame 0 is a bind pose outlier")
-    assert "not kept, 110 output frames would leave 69 for the 400 frames between them" in note
+    assert "not kept, 110 output frames would leave 99 for the 400 frames between them" in note
     assert note.endswith("the whole clip is retimed")
+    # a loop leaves the ends out: all its frames are the motion's (x8 of 441: 3528 for 400)
+    res = retime(m, factor=8.0, loop=True)
+    note = res.report.notes[0]
+    assert "not left out, 3528 output frames would leave 3528 for the 400 frames" in note
+    assert note.endswith("the whole clip is looped")
 
 
 @pytest.mark.parametrize("name, first, tail", [
@@ -171,12 +222,11 @@ def test_corpus_defects_are_found_and_kept(name: str, first: int, tail: int) -> 
     n_out = 2 * m.n_frames
     assert res.data.shape[1] == n_out
     assert np.array_equal(res.data[:, :first], m.data[:, :first])
-    if tail:
-        xz = [m.channels.index(f"{m.channels[0].split('.')[0]}.{a}position") for a in "XZ"]
-        shift = res.data[xz, n_out - tail - 1] - m.data[xz, m.n_frames - tail - 1]
-        _assert_kept(res.data[:, n_out - tail :], m.data[:, m.n_frames - tail :], shift, m)
+    if tail:  # held twice as long, placed where the retimed jog ends
+        _assert_placed(res.data[:, n_out - 2 * tail :], m.data[:, m.n_frames - tail :],
+                       res.data[:, n_out - 2 * tail - 1], m.data[:, m.n_frames - tail - 1], m)
     out = _ends(res.motion)
-    assert out is not None and (out.first, out.n_frames - out.stop) == (first, tail)
+    assert out is not None and (out.first, out.n_frames - out.stop) == (first, 2 * tail)
 
 
 def test_corpus_clips_without_defects_have_no_end_segments(corpus_dir) -> None:
