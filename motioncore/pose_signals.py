@@ -171,7 +171,10 @@ def _atan2(y: np.ndarray, x: np.ndarray, *, out: np.ndarray | None = None) -> np
     y) where x is negative (its sign bit: x = −0 too): NumPy's float64 arctan2
     costs about twice its arctan (on the project's x86-64 machines). Within an
     ulp of ``np.arctan2``; where the quotient is not a number (x = y = 0, both
-    infinite, a nan) the value is ``np.arctan2``'s own."""
+    infinite, a nan) the value is ``np.arctan2``'s own. ``out`` must not be
+    ``y`` or ``x``: their signs are read after the quotient is written."""
+    if out is not None and (np.may_share_memory(out, y) or np.may_share_memory(out, x)):
+        raise ValueError("_atan2: out must not share memory with y or x")
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.divide(y, x, out=out)
     np.arctan(out, out=out)

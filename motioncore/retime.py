@@ -1849,9 +1849,9 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     turn = (f"turning {float(have[turning][0]):.2f} → {float(want[turning][0]):.2f}°/s, "
             if turning.any() else "")
     speed = float(np.abs(change[~turning]).max(initial=0.0))
-    return [f"the repeated cycle's root motion is the clip's mean over every whole "
-            f"{period}-frame cycle it holds, not the chosen cycle's own: {turn}heading-frame "
-            f"velocity by at most {speed:.3g} file units/s"]
+    return [f"the output's root rates shifted by constants to the clip's mean over every whole "
+            f"{period}-frame cycle it holds (a repeated cycle moves as the clip does on average): "
+            f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---

@@ -72,7 +72,7 @@ def test_a_short_run_repeated_turns_as_the_clip_does_per_stride(corpus_dir, fact
     want = _turning_per_cycle(m, m.data, period)
     # Before: the last stride, repeated, turned 16.84°/s against the clip's 16.00.
     assert _turning_per_cycle(m, result.data, period) == pytest.approx(want, rel=0.005)
-    assert any("repeated cycle's root motion" in note for note in report.notes)
+    assert any("the output's root rates shifted by constants" in note for note in report.notes)
     fig = pose_figures(pose_clip(m), pose_clip(m, result.data), factor, loop=False)
     assert np.median(fig["novelty_rel"]) <= 0.05  # its own poses
     assert fig["foot_slide_ratio"] <= 0.5
