@@ -113,11 +113,14 @@ def test_no_join_whose_fade_puts_a_foot_through_the_floor() -> None:
                                   "pfnn_NewCaptures10_000_walk", "pfnn_LocomotionFlat04_000_jog"])
 def test_corpus_compression_keeps_speed_turning_route_and_planted_feet(name: str) -> None:
     """×0.5 (turn 1.21 on Flat09 and 0.93 on NewCaptures10 when five time
-    maps started early or late were the only choices; the whole Flat04 file,
-    its held tail kept, turned 1.14 when the route was not judged)."""
+    maps started early or late were the only choices). Flat04 without the
+    pose it holds after its capture reset (a whole-file retime keeps that
+    apart: clip_ends)."""
     from tests.conftest import read_corpus_motion
 
     motion = read_corpus_motion(name)
+    if name.startswith("pfnn_LocomotionFlat04"):
+        motion = motion.with_data(motion.data[:, :-96])
     result = retime(motion, factor=0.5)
     assert "matched pose to pose" in " ".join(result.report.notes)
     x, y = pose_clip(motion), pose_clip(motion, result.data)
