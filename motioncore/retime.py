@@ -1701,6 +1701,9 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
 
 # A short clip's cycle is looked for within this share of the detected period.
 _SHORT_CYCLE_SLACK = 0.15
+# A short clip's cycle search steps cycle // this many frames (_short_cycle):
+# frame by frame under twice as many.
+_SHORT_CYCLE_FINE = 256
 
 
 def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
@@ -1708,21 +1711,43 @@ def _short_cycle(an: _Analysis, period: float) -> tuple[int, int]:
     LCT blocks whose end comes back closest to its start in pose and motion
     (:func:`motioncore.pace.seam_cost`), lengths within ``_SHORT_CYCLE_SLACK``
     of ``period``, starting a fade (:func:`_short_fade`) or more into the clip;
-    (0, round(period)) when no window fits."""
-    x, n = an.sig.x, an.sig.x.shape[1]
+    (0, round(period)) when no window fits.
+
+    Every length and start is tried for a cycle under twice
+    ``_SHORT_CYCLE_FINE`` frames. A longer one is searched every ``step =
+    cycle // _SHORT_CYCLE_FINE`` frames of length and start first, then frame
+    by frame within a step of the best: the search costs O(lengths × starts),
+    and a 3700-frame cycle took a minute frame by frame (a seam moves little
+    over 1/256 of a cycle)."""
+    n = an.sig.x.shape[1]
     p0 = int(round(period))
-    best = (math.inf, 0, p0)
     lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * period)))
     hi = min(n - 2, int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * period)))
-    for p in range(lo, hi + 1):
+    step = max(1, p0 // _SHORT_CYCLE_FINE)
+    best = _best_seam(an, range(lo, hi + 1, step), step, (math.inf, 0, p0))
+    if step > 1 and math.isfinite(best[0]):
+        near = range(max(lo, best[2] - step), min(hi, best[2] + step) + 1)
+        best = _best_seam(an, near, 1, best, around=(best[1] - step, best[1] + step))
+    return best[1], best[2]
+
+
+def _best_seam(an: _Analysis, lengths: range, step: int, best: tuple[float, int, int], *,
+               around: tuple[int, int] | None = None) -> tuple[float, int, int]:
+    """The (cost, start, length) of the best-closing cycle over ``lengths`` and
+    every ``step``-th start (``around``: only starts in that range), or ``best``."""
+    x, n = an.sig.x, an.sig.x.shape[1]
+    for p in lengths:
         # The cycle fades into the one before it (_crossfaded_cycle): a ≥ F.
-        starts = np.arange(_short_fade(p, n), n - p)
+        first, stop = _short_fade(p, n), n - p
+        if around is not None:
+            first, stop = max(first, around[0]), min(stop, around[1] + 1)
+        starts = np.arange(first, stop, step)
         cost = seam_costs(x, starts, p, an.fps, features=an.seam_features)
         if starts.size and not np.isnan(cost).all():
             i = int(np.nanargmin(cost))  # the first of equals, as a scan keeps it
             if cost[i] < best[0]:
                 best = (float(cost[i]), int(starts[i]), p)
-    return best[1], best[2]
+    return best
 
 
 def _short_fade(period: int, n_frames: int) -> int:

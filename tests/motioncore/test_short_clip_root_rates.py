@@ -126,3 +126,32 @@ def test_half_the_circle_walk_is_one_whole_phrase_and_turns_as_the_clip_does(cor
 
     assert turn_per_frame(result.data) == pytest.approx(turn_per_frame(None), rel=0.01)
     np.testing.assert_allclose(result.data[6:], m.data[6:, :376], atol=1e-6)  # the input's own joints
+
+
+def test_a_long_cycles_search_steps_then_refines(monkeypatch) -> None:
+    # A 1.3-cycle clip of 1500-frame cycles (12.5 s at 120 fps): frame by frame
+    # the loop's cycle search would try every length within 15% over every start (a
+    # 3700-frame cycle took a minute). It steps cycle // 256 frames, then refines within
+    # a step of the best, and finds the cycle the full search finds.
+    period, fps = 1500, 120.0
+    t = np.arange(int(1.3 * period))
+    w = 2 * np.pi * t / period
+    x = np.vstack([np.sin(w), 0.5 * np.sin(2 * w + 0.3), np.cos(w) + 0.01 * np.sin(37 * w)])
+    calls: list[int] = []
+    real = rt.seam_costs
+
+    def counting(*args, **kwargs):
+        calls.append(len(args[1]))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rt, "seam_costs", counting)
+    an = rt.prepare_retime(x, fps=fps).analysis
+    start, length = rt._short_cycle(an, an.period)
+    assert len(calls) < 150  # frame by frame: one call per length, hundreds
+    # the full search's answer (every length, every start), for the same cost
+    lo = int(np.ceil((1 - rt._SHORT_CYCLE_SLACK) * an.period))
+    hi = min(x.shape[1] - 2, int(np.floor((1 + rt._SHORT_CYCLE_SLACK) * an.period)))
+    full = rt._best_seam(an, range(lo, hi + 1), 1, (np.inf, 0, 0))
+    stepped = rt._best_seam(an, range(length, length + 1), 1, (np.inf, 0, 0),
+                            around=(start, start))
+    assert stepped[0] <= full[0] * 1.05 + 1e-12
