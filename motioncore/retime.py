@@ -29,15 +29,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Sequence
+from functools import partial
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import sparse
 
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
 from .foot_contact import FeetInput, analyse_feet, plant_feet
+from .kinematics import Kinematics, chain_positions, find_feet, heading, hip_joints
 from .errors import ParameterError
 from .lct import LappedCosineTransform, fast_block_length
 from .motion import Motion
@@ -425,7 +427,7 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
           marks: np.ndarray | None = None, nearest: bool = False,
-          rates: np.ndarray | None = None) -> _Plan | None:
+          compression: "_Compression | None" = None) -> _Plan | None:
     """Block geometry, or None when the clip is too short for one interior block.
 
     ``marks``: the frames where successive cycles start at the same phase
@@ -433,9 +435,9 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
     gives every cycle ``N`` samples, ``u(marks[k]) = u(marks[0]) + k·N``
     (docs/retime.md, step 3): every block border falls at the same phase.
     ``nearest``: each output block takes the nearest source block instead of
-    a linear mix of the two nearest (a skeleton's poses). ``rates``
-    [shape=(k, n_frames)]: what the picks of a compression keep the mean of
-    (the root's speed and turning, :func:`_even_picks`).
+    a linear mix of the two nearest (a skeleton's poses). ``compression``:
+    what a compression's choice of blocks is judged by (the root's speed and
+    turning, the feet across a fade: :func:`_compression_choices`).
 
     The steps: the warped axis (:func:`_warped_axis`), the grid's offset
     (:func:`_grid_offset`), the interior blocks, then the output blocks of a
@@ -460,7 +462,7 @@ def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
                      np.zeros(0), warp_frames)
     if loop:
         return _loop_plan(geometry, n_frames, n_out, period_frames, first, nearest)
-    return _open_plan(geometry, n_frames, n_out, first, nearest, rates)
+    return _open_plan(geometry, n_frames, n_out, first, nearest, compression)
 
 
 def _warped_axis(n_frames: int, period_frames: float, marks: np.ndarray | None
@@ -515,11 +517,11 @@ def _loop_plan(g: _Plan, n_frames: int, n_out: int, period_frames: float, first:
 
 
 def _open_plan(g: _Plan, n_frames: int, n_out: int, first: int, nearest: bool,
-               rates: np.ndarray | None = None) -> _Plan:
+               compression: "_Compression | None" = None) -> _Plan:
     """The output frames' warped coordinates and each output block's source block."""
     n_block, q, r, warp_frames = g.block_length, g.offset, g.warp_ratio, g.warp_frames
     if warp_frames is not None and nearest:
-        return _open_plan_own_cadence(g, n_frames, n_out, first, rates)
+        return _open_plan_own_cadence(g, n_frames, n_out, first, compression)
     half = n_block // 2
     s = n_out / n_frames
     if warp_frames is None:
@@ -1417,16 +1419,17 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
 
 
 def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
-                           rates: np.ndarray | None = None) -> _Plan:
+                           compression: "_Compression | None" = None) -> _Plan:
     """Whole source blocks on a variable-rate warp, each played at its own
     cadence: output block ``j`` shows source block ``p_j`` for as many frames
     as that block lasted in the source (frame for frame on the source's own
     time map), and ``p_j`` is the block that starts nearest the source time
-    the output block's start stands for, ``t_out / s`` (compressing: the
-    blocks that keep each stretch's share of time, :func:`_even_picks`; of
-    those time maps started a little early or late, ``_PICK_LEADS``, the one
-    that keeps the root's speed and turning best, :func:`_rate_error`, then
-    changed a block at a time while that error falls, :func:`_refined_picks`).
+    the output block's start stands for, ``t_out / s``. Compressing, the
+    blocks are chosen (:func:`_compression_choices`): of the choices that
+    keep each stretch's share of time, the one whose root speed and turning,
+    as the yardstick reads them, are nearest the clip's (:func:`_rate_error`),
+    then changed a block at a time while that error falls and every join
+    stays one the choices may take (:func:`_refined_picks`).
     Where two blocks that were not neighbours meet, the fade is short
     (``short_jumps``). (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
@@ -1449,26 +1452,34 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
     head = [0] if s < 1 and q < n_block - n_block // 2 else [0, 1]
     end = float(starts[len(head)])
-    leads = _PICK_LEADS if s < 1 and rates is not None else (0.0,)
+    joins = None  # compressing with a _Compression: the joins its choices may take
+    if s >= 1:
+        choices: list[np.ndarray | None] = [None]
+    elif compression is None:
+        choices = [_even_picks(starts, first, g.interior, head[-1], end, n_out)]
+    else:
+        choices, joins = _compression_choices(starts, first, g.interior, head[-1], end, n_out,
+                                              compression)
     i = np.arange(n_out, dtype=np.float64)
 
     def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
-        error = 0.0 if len(leads) == 1 else _rate_error(rates, source)
+        error = 0.0 if len(choices) == 1 else _rate_error(compression.rates, source)
         return error, shown, j, source
 
     best, best_picks = None, None
-    for lead in leads:
-        picks = (_even_picks(starts, first, g.interior, head[-1], end, n_out, lead)
-                 if s < 1 else None)
+    for picks in choices:
         got = shows(picks)
         if best is None or got[0] < best[0] - 1e-12:
             best, best_picks = got, picks
-    if best_picks is not None and len(leads) > 1:
-        best = shows(_refined_picks(best_picks, lambda p: shows(p)[0],
-                                    max(first, head[-1] + 1), g.interior))
+    if best_picks is not None and joins is not None and len(choices) > 1:
+
+        def error_of(p: np.ndarray) -> float:
+            return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
+
+        best = shows(_refined_picks(best_picks, error_of, max(first, head[-1] + 1), g.interior))
     _, shown, j, source = best
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
@@ -1532,6 +1543,121 @@ def _even_picks(starts: np.ndarray, first: int, last: int, shown: int, end: floa
     return share(rho_hi)
 
 
+@dataclass(frozen=True, eq=False)
+class _Compression:
+    """What a compression of a pace-varying clip judges its choice of blocks by
+    (:func:`_compression_choices`): the root's rates (:func:`_root_rates`),
+    and, with a skeleton, how far the fade between two source frames takes a
+    foot below the lowest the input reaches (:func:`_fade_dips`; None: not
+    judged)."""
+
+    rates: np.ndarray
+    dips: "Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None" = None
+
+
+# Compressing: the running-sum search keeps this many partial choices of
+# blocks (:func:`_running_sum_picks`), and this many of its finished ones are
+# judged beside the time-share leads.
+_PICK_BEAM = 64
+_PICK_FINISHED = 32
+# A choice skips at most this many blocks in a row, and takes no join whose
+# fade takes a foot lower than the input's lowest by more than this share of
+# the foot's height range (Flat09 ×0.5: blocks 4 → 7 put the toes 0.9 of it
+# through the floor).
+_PICK_GAP = 4
+_FOOT_DIP = 0.3
+# ... and keeps its time map within this many typical blocks of the source's
+# (the period track compares the output at t with the input at t / s).
+_PICK_LAG = 1.0
+
+
+def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, end: float,
+                         n_out: int, compression: _Compression
+                         ) -> tuple[list[np.ndarray | None], np.ndarray]:
+    """Compressing: the time-share picks started a little early or late
+    (:func:`_even_picks`, ``_PICK_LEADS``) and the running-sum picks
+    (:func:`_running_sum_picks`), without those that join two blocks across a
+    fade that takes a foot through the floor (all of them when every one
+    does); and the joins ``a → b`` that may be played (``joins[a, b]``)."""
+    lasts = np.diff(starts)
+    pairs = [(a, b) for a in range(shown, last + 1)
+             for b in range(a + 2, min(a + _PICK_GAP + 1, last + 1))]
+    dip = dict.fromkeys(pairs, 0.0)
+    if compression.dips is not None and pairs:
+        a, b = np.array(pairs).T
+        values = compression.dips(starts[a + 1], starts[b], 0.5 * (lasts[a] + lasts[b]))
+        dip = dict(zip(pairs, values.tolist()))
+
+    joins = np.zeros((last + 1, last + 1), dtype=bool)  # joins[a, b]: a → b may be played
+    joins[np.arange(last), np.arange(1, last + 1)] = True
+    for (a, b), value in dip.items():
+        joins[a, b] = value <= _FOOT_DIP
+    choices = [_even_picks(starts, first, last, shown, end, n_out, lead) for lead in _PICK_LEADS]
+    choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates, joins)
+    unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
+    clean = [p for p in unique if p is not None and joins[[shown, *p[:-1]], p].all()]
+    return clean or unique, joins
+
+
+def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
+                       n_out: int, rates: np.ndarray, joins: np.ndarray) -> list[np.ndarray]:
+    """Compressing: choices of blocks after ``shown`` (each once, in order, from
+    ``first … last``, each join ``a → b`` one that ``joins[a, b]`` allows) that
+    carry the output from frame ``end`` past ``n_out`` (as :func:`_even_picks`)
+    while the output's running sums of time, heading change and root travel
+    stay near ``ρ`` times the source's at each block border (ρ maps the
+    source from ``end`` to the last block's middle onto the output's frames;
+    time within ``_PICK_LAG`` blocks): a beam search over keep/skip, cost Σ
+    squared tracking errors in typical blocks. The
+    ``_PICK_FINISHED`` cheapest, cheapest first; [] when none reaches
+    ``n_out``. (Time maps that only start earlier or later gave Flat09 ×0.5
+    a choice between turning 1.21 or 0.92 times the input's.)"""
+    lo = max(first, shown + 1)
+    if lo > last:
+        return []
+    lasts = np.diff(starts)
+    fps = float(rates[2, 0])
+    frames = np.arange(rates.shape[1], dtype=np.float64)
+    # Time, heading (deg) and travel at each block border, from block lo on.
+    sums = np.stack([starts, *(np.interp(starts, frames, np.cumsum(r) / fps)
+                               for r in (rates[1], rates[0]))])
+    sums = sums[:, lo:] - sums[:, lo : lo + 1]
+    mid = starts[:-1] + 0.5 * lasts
+    rho = (n_out + 1.0 - end) / max(float(mid[last] - starts[lo]), 1e-9)
+    step = float(np.median(lasts[lo : last + 1]))
+    scale = np.array([step, max(float(np.median(np.abs(np.diff(sums[1])))), 5.0 * step / fps),
+                      max(float(np.median(np.diff(sums[2]))), 1e-9)])
+    # The beam: cost, running sums and last block kept of each partial choice.
+    cost, got, kept_last = np.zeros(1), np.zeros((1, 3)), np.array([shown])
+    picks: list[tuple[int, ...]] = [()]
+    finished: list[tuple[float, tuple[int, ...]]] = []
+    for k, b in enumerate(range(lo, last + 1)):
+        block = sums[:, k + 1] - sums[:, k]
+        block[0] = lasts[b]
+        target = rho * sums[:, k + 1]
+        can = joins[kept_last, b]
+        done = can & (end + got[:, 0] + 0.5 * lasts[b] > n_out + 1.0)
+        # It reaches the output's end; the source time left unshown counts,
+        # in blocks of the output.
+        left = rho * float(mid[last] - mid[b]) / step
+        finished += [(float(cost[i]) + left * left, picks[i] + (b,)) for i in np.flatnonzero(done)]
+        # Each partial choice skips b, or keeps it (interleaved: skip, keep).
+        grow = np.repeat(~done, 2) & np.tile([True, False], done.size)
+        grow[1::2] = can & ~done
+        origin = np.repeat(np.arange(done.size), 2)[grow]
+        keeps = np.tile([False, True], done.size)[grow]
+        now = got[origin] + keeps[:, None] * block
+        err = (now - target) / scale
+        total = cost[origin] + np.einsum("ij,ij->i", err, err)
+        near = np.abs(now[:, 0] - target[0]) <= _PICK_LAG * step
+        order = np.flatnonzero(near)[np.argsort(total[near], kind="stable")][:_PICK_BEAM]
+        cost, got = total[order], now[order]
+        kept_last = np.where(keeps[order], b, kept_last[origin[order]])
+        picks = [picks[origin[i]] + ((b,) if keeps[i] else ()) for i in order]
+    finished.sort(key=lambda t: t[0])
+    return [np.array(p, dtype=np.intp) for _, p in finished[:_PICK_FINISHED]]
+
+
 def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:
     """Compressing: ``picks`` (increasing blocks of ``lo … last``) changed one
     block at a time while that lowers ``error_of(picks)`` (:func:`_rate_error`):
@@ -1563,28 +1689,65 @@ _PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
 
 def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
     """How far an output showing the source frame times ``source`` is from the
-    clip in the root's mean speed and mean turning over a second, as a game
-    (and the yardstick) reads them: Σ |log ratio|. ``rates``
-    [shape=(3, n_frames)]: speed, turning rate, and a second in frames."""
+    clip in the root's mean speed and in its turning as the yardstick reads
+    it (the hips' heading over a second, :func:`_turning`): Σ |log ratio|,
+    plus ``_ROUTE_WEIGHT`` times how far the heading it ends on, per frame, is
+    from the clip's, in the clip's turning. ``rates`` [shape=(4, n_frames)]:
+    :func:`_root_rates`. (The root's turning row alone, without the hips' own
+    swing, misread Flat09 ×0.5 by up to 8%.)"""
     n = rates.shape[1]
     shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
-    window = int(rates[2, 0])
+    fps = float(rates[2, 0])
+    # The output's heading: the root's turning integrated over what it shows,
+    # plus the hips' heading about the root's at each frame shown.
+    heading = np.cumsum(rates[1, shown]) / fps + rates[3, shown]
+    heading_in = np.cumsum(rates[1]) / fps + rates[3]
+    turning_in = _turning(heading_in, fps)
     error = 0.0
     for got, want in ((rates[0, shown].mean(), rates[0].mean()),
-                      (_turning(rates[1, shown], window), _turning(rates[1], window))):
+                      (_turning(heading, fps), turning_in)):
         if want > 1e-9 and got > 1e-9:
             error += abs(math.log(got / want))
+    if turning_in > 1e-9 and heading.size > 1:
+        # The route: a walker that turns left and right as much as the clip
+        # can still end facing elsewhere (whole-file Flat04 ×0.5 turned 509°
+        # where the clip's 727° at ×0.48 is 348°, and its kept tail then
+        # jumped 153°).
+        net = (heading[-1] - heading[0]) / (heading.size - 1)
+        error += _ROUTE_WEIGHT * abs(net - (heading_in[-1] - heading_in[0]) / (n - 1)) / turning_in
     return error
 
 
-def _turning(rate: np.ndarray, window: int) -> float:
-    """Mean size of the turning rate averaged over ``window`` frames."""
-    return float(np.abs(ndimage.uniform_filter1d(rate, window, mode="nearest")).mean())
+# ... weighed this much beside speed and turning (0.3 chose Flat09 ×0.5 blocks
+# whose feet slide 4.1 times the input's; 0.1 keeps the bench's choices).
+_ROUTE_WEIGHT = 0.1
 
 
-def _root_rates(sig: "_Signals") -> np.ndarray | None:
-    """The root's horizontal speed and turning rate per frame, and a second in
-    frames [shape=(3, n_frames)] (:func:`_rate_error`), or None (no root rates)."""
+def _turning(heading: np.ndarray, fps: float) -> float:
+    """Mean size of the heading's change over a second (its mean over the
+    whole seconds that fit, per frame)."""
+    k = min(max(1, int(fps)), heading.size - 1)
+    if k < 1:
+        return 0.0
+    return float(np.abs(heading[k:] - heading[:-k]).mean()) / k
+
+
+def _compression(an: _Analysis) -> _Compression | None:
+    """What a compression of ``an``'s clip judges its blocks by, or None (no root rates)."""
+    rates = _root_rates(an)
+    if rates is None:
+        return None
+    facts = _posed_facts(an)
+    dips = None if facts is None or not facts.points else partial(_fade_dips, an)
+    return _Compression(rates, dips)
+
+
+def _root_rates(an: _Analysis) -> np.ndarray | None:
+    """The root's horizontal speed (units/s) and turning rate (deg/s) per
+    frame, the frame rate, and the hips' heading about the root's integrated
+    turning (deg; 0 without a skeleton) [shape=(4, n_frames)]
+    (:func:`_rate_error`), or None (no root rates)."""
+    sig = an.sig
     pose = sig.pose
     if pose is None or pose.root is None:
         return None
@@ -1593,7 +1756,87 @@ def _root_rates(sig: "_Signals") -> np.ndarray | None:
         return None
     speed = np.hypot(fwd if fwd is not None else 0.0, side if side is not None else 0.0)
     turn = sig.x[pose.root.rot_row("Y")] if pose.root.rot is not None else np.zeros_like(speed)
-    return np.stack([speed, turn, np.full_like(speed, max(1, int(round(pose.fps))))])
+    facts = _posed_facts(an)
+    hips = None if facts is None else facts.hips_heading
+    swing = np.zeros_like(speed) if hips is None else hips - np.cumsum(turn) / an.fps
+    return np.stack([speed, turn, np.full_like(speed, an.fps), swing])
+
+
+@dataclass(frozen=True, eq=False)
+class _PosedFacts:
+    """What a compression reads of the input's poses by forward kinematics."""
+
+    posable: Motion  # the skeleton, as a one-frame motion (chain_positions of any channels)
+    hips_heading: np.ndarray | None  # deg per frame, unwrapped; None: no hips found
+    points: tuple[int, ...]  # the feet's points (kinematics.find_feet)
+    lowest: np.ndarray  # each point's lowest height
+    span: np.ndarray  # each point's 5–95% height range
+
+
+def _posed_facts(an: _Analysis) -> _PosedFacts | None:
+    """:class:`_PosedFacts` of the input, or None (no skeleton): made on first
+    use (a compression of a pace-varying clip), then kept on the analysis."""
+    if "_posed_facts" not in an.__dict__:
+        posed = getattr(an, "posed", None)
+        an.__dict__["_posed_facts"] = None if posed is None else _pose_facts(*posed)
+    return an.__dict__["_posed_facts"]
+
+
+def _pose_facts(skeleton: object, channels: tuple[str, ...], frame_time: float, data: np.ndarray
+                ) -> _PosedFacts:
+    # The skeleton as a one-frame motion: the poser of any channels (chain_positions' data).
+    posable = Motion(data=data[:, :1], channels=channels, frame_time=frame_time,
+                     skeleton=skeleton)  # type: ignore[arg-type]
+    joints = posable.skeleton.joints  # type: ignore[union-attr]
+    kin = Kinematics(names=tuple(j.name for j in joints),
+                     parents=tuple(-1 if j.parent is None else j.parent for j in joints),
+                     is_end_site=np.zeros(len(joints), dtype=bool),
+                     positions=chain_positions(posable, range(len(joints)), data),
+                     fps=posable.fps)
+    hips = None if hip_joints(kin) is None else np.degrees(heading(kin))
+    points = tuple(p for foot in find_feet(kin) for p in foot.points)
+    if not points:
+        return _PosedFacts(posable, hips, (), np.zeros(0), np.zeros(0))
+    height = kin.positions[:, list(points), 1]
+    span = np.percentile(height, 95, axis=0) - np.percentile(height, 5, axis=0)
+    return _PosedFacts(posable, hips, points, height.min(axis=0), np.maximum(span, 1e-9))
+
+
+def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.ndarray
+               ) -> np.ndarray:
+    """For each join of a source block ending at frame ``ends[k]`` to one
+    beginning at ``begins[k]`` (cycles of about ``cycles[k]`` frames): how far
+    the short fade between them (``_JUMP_FADE`` of a half cycle each side,
+    sampled every other frame) takes a foot below the lowest the input
+    reaches, in the foot's height ranges (≤ 0: never below). Kept on the
+    analysis: every compression of a clip meets the same joins."""
+    facts = _posed_facts(an)
+    assert facts is not None and an.sig.pose is not None
+    known: dict[tuple[float, float, float], float] = an.__dict__.setdefault("_fade_dip_cache", {})
+    keys = list(zip(ends.tolist(), begins.tolist(), cycles.tolist()))
+    new = list(dict.fromkeys(k for k in keys if k not in known))
+    if new:
+        known.update(zip(new, _fade_dips_of(an, facts, *map(np.array, zip(*new)))))
+    return np.array([known[k] for k in keys])
+
+
+def _fade_dips_of(an: _Analysis, facts: _PosedFacts, ends: np.ndarray, begins: np.ndarray,
+                  cycles: np.ndarray) -> list[float]:
+    x = an.sig.x
+    n = x.shape[1]
+    segments = []
+    for t1, t2, cycle in zip(ends, begins, cycles):
+        half = max(1, int(round(_JUMP_FADE * 0.5 * cycle)))
+        d = np.arange(-half, half + 1, 2)
+        rise = np.sin(0.25 * np.pi * (d + half) / half) ** 2
+        ia = np.clip(np.round(t1 + d).astype(np.intp), 0, n - 1)
+        ib = np.clip(np.round(t2 + d).astype(np.intp), 0, n - 1)
+        segments.append(x[:, ia] * (1.0 - rise) + x[:, ib] * rise)
+    mixed = from_pose_signals(np.concatenate(segments, axis=1), an.sig.pose)
+    height = chain_positions(facts.posable, facts.points, data=mixed)[:, :, 1]
+    bounds = np.cumsum([seg.shape[1] for seg in segments])[:-1]
+    return [float(((facts.lowest - h.min(axis=0)) / facts.span).max())
+            for h in np.split(height, bounds)]
 
 
 def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
@@ -1624,7 +1867,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     lags = np.diff(marks)
     stride = float(np.median(lags))
     plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest,
-                 rates=_root_rates(an.sig))
+                 compression=_compression(an) if n_out < n and not loop else None)
     if plan is None:
         return None
     note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
@@ -2198,7 +2441,7 @@ def retime(
                       f"{n_out} output frames would leave {left} for the {e.n_motion} frames "
                       f"between them (a factor outside {list(FACTOR_RANGE)}); the whole clip is "
                       + ("looped" if loop else "retimed")]
-        plan = _prepare(raw, fps_v, names, method, groups, find_ends=False)
+        plan = _prepare(raw, fps_v, names, method, groups, motion=motion, find_ends=False)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
@@ -2295,6 +2538,11 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
                           analysis=inner.analysis, ends=ends, inner=inner)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
+    # What a compression of a pace-varying clip poses by FK on first use
+    # (_posed_facts): the motion's skeleton and the channels it poses (not
+    # the motion: between end segments it is a copy, and the plan keeps none).
+    an.posed = (None if motion is None or motion.skeleton is None
+                else (motion.skeleton, motion.channels, motion.frame_time, raw))
     plan = RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
     if not full:
         return plan
