@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .pose_signals import (PoseSignals, RootMotion, _continuous_euler, _yaw_quat, euler_from_quat,
-                           quat_from_euler, quat_mul)
+from .pose_signals import (PoseSignals, RootMotion, _continuous_euler, _heading as _root_yaw,
+                           _yaw_quat, euler_from_quat, quat_from_euler, quat_mul)
 
 __all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "JUMP_STEPS", "JUMP_OVER_MOTION", "HELD_STEPS",
            "MAX_END_SHARE"]
@@ -240,8 +240,7 @@ def held_frames(segment: np.ndarray, k: int) -> np.ndarray:
 def _heading(degrees: np.ndarray, root: RootMotion) -> float:
     """The root's yaw (radians) at one frame's rotation angles [shape=(3,)]."""
     assert root.rot is not None
-    q = quat_from_euler(root.rot.order, degrees[:, None])
-    return float(2.0 * np.arctan2(q[1, 0], q[3, 0]))
+    return float(_root_yaw(quat_from_euler(root.rot.order, degrees[:, None]))[0])
 
 
 def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.ndarray,

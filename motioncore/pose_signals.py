@@ -286,19 +286,20 @@ def quat_mean(q: np.ndarray) -> np.ndarray:
 _CENTRE_STEPS = 60
 
 
-def _minimax_centre(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _minimax_centre(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per joint, the rotation whose farthest frame is nearest (Bădoiu–Clarkson:
-    from the mean, step 1/(k + 1) of the way to the farthest frame), and that
-    farthest angle in degrees. q [shape=(4, n_joints, n_frames)] →
-    ([shape=(4, n_joints)], [shape=(n_joints,)])."""
+    from the mean, step 1/(k + 1) of the way to the farthest frame), the log
+    map about it in degrees, and that farthest angle in degrees.
+    q [shape=(4, n_joints, n_frames)] → ([shape=(4, n_joints)],
+    [shape=(3, n_joints, n_frames)], [shape=(n_joints,)])."""
     centre = quat_mean(q)
     joints = np.arange(q.shape[1])
     for k in range(1, _CENTRE_STEPS + 1):
         rv = quat_log(quat_mul(quat_conj(centre)[:, :, None], q))
         farthest = (rv * rv).sum(axis=0).argmax(axis=-1)
         centre = quat_mul(centre, quat_exp(rv[:, joints, farthest] / (k + 1)))
-    rv = quat_log(quat_mul(quat_conj(centre)[:, :, None], q))
-    return centre, np.degrees(np.sqrt((rv * rv).sum(axis=0)).max(axis=-1))
+    rv = np.degrees(quat_log(quat_mul(quat_conj(centre)[:, :, None], q)))
+    return centre, rv, np.sqrt((rv * rv).sum(axis=0)).max(axis=-1)
 
 
 def _yaw_quat(h: np.ndarray) -> np.ndarray:
@@ -590,12 +591,12 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
             # Far from its mean (an arm whose twist flips for a stretch of the
             # capture): the rotation the clip's farthest frame is nearest to.
             idx = np.flatnonzero(far)
-            centres, reach = _minimax_centre(quats[:, idx])
-            kept = idx[reach <= _MAX_LOG_DEG]
+            centres, about, reach = _minimax_centre(quats[:, idx])
+            near = reach <= _MAX_LOG_DEG
+            kept = idx[near]
             if kept.size:
-                means[:, kept] = centres[:, reach <= _MAX_LOG_DEG]
-                rv[:, kept] = np.degrees(quat_log(quat_mul(quat_conj(means[:, kept])[:, :, None],
-                                                           quats[:, kept])))
+                means[:, kept] = centres[:, near]
+                rv[:, kept] = about[:, near]
                 far[kept] = False
                 wide = kept
         for jr in (g for g, f in zip(group, far) if f):
