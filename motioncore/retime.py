@@ -1238,6 +1238,7 @@ class _Analysis:
         self._marks: np.ndarray | None | bool = False
         self._short: dict[float, tuple[int, int]] = {}
         self._seam_features: np.ndarray | None = None
+        self._compression: _Compression | None | bool = False  # False: not made yet
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
         stride = _stride(sig, names, fps, self.period)
@@ -1279,6 +1280,13 @@ class _Analysis:
         if self._seam_features is None:
             self._seam_features = seam_features(self.sig.x, _rotation_rows(self.sig))
         return self._seam_features
+
+    def compression(self) -> "_Compression | None":
+        """:func:`_compression` of this clip, made on first use, then kept (it
+        depends only on the motion)."""
+        if self._compression is False:
+            self._compression = _compression(self)
+        return self._compression  # type: ignore[return-value]
 
     def short_cycle(self, period: float) -> tuple[int, int]:
         """:func:`_short_cycle` of these signals, searched once per period (a
@@ -1466,7 +1474,8 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
-        error = 0.0 if len(choices) == 1 else _rate_error(compression.rates, source)
+        error = 0.0 if len(choices) == 1 else _rate_error(compression.rates, source,
+                                                         compression.clip)
         return error, shown, j, source
 
     best, best_picks = None, None
@@ -1553,6 +1562,10 @@ class _Compression:
 
     rates: np.ndarray
     dips: "Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None" = None
+    clip: _ClipRates = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "clip", _clip_rates(self.rates))
 
 
 # Compressing: the running-sum search keeps this many partial choices of
@@ -1687,24 +1700,42 @@ def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarra
 _PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
 
 
-def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
+@dataclass(frozen=True)
+class _ClipRates:
+    """The clip's own side of :func:`_rate_error`: its mean speed, its turning
+    (:func:`_turning` of its heading), its net heading change per frame."""
+
+    speed: float
+    turning: float
+    route: float
+
+
+def _clip_rates(rates: np.ndarray) -> _ClipRates:
+    fps = float(rates[2, 0])
+    heading_in = np.cumsum(rates[1]) / fps + rates[3]
+    return _ClipRates(speed=rates[0].mean(), turning=_turning(heading_in, fps),
+                      route=(heading_in[-1] - heading_in[0]) / (rates.shape[1] - 1))
+
+
+def _rate_error(rates: np.ndarray, source: np.ndarray, clip: _ClipRates | None = None) -> float:
     """How far an output showing the source frame times ``source`` is from the
     clip in the root's mean speed and in its turning as the yardstick reads
     it (the hips' heading over a second, :func:`_turning`): Σ |log ratio|,
     plus ``_ROUTE_WEIGHT`` times how far the heading it ends on, per frame, is
     from the clip's, in the clip's turning. ``rates`` [shape=(4, n_frames)]:
-    :func:`_root_rates`. (The root's turning row alone, without the hips' own
+    :func:`_root_rates`; ``clip``: :func:`_clip_rates` of them (made here when
+    not given). (The root's turning row alone, without the hips' own
     swing, misread Flat09 ×0.5 by up to 8%.)"""
     n = rates.shape[1]
+    clip = _clip_rates(rates) if clip is None else clip
     shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
     fps = float(rates[2, 0])
     # The output's heading: the root's turning integrated over what it shows,
     # plus the hips' heading about the root's at each frame shown.
     heading = np.cumsum(rates[1, shown]) / fps + rates[3, shown]
-    heading_in = np.cumsum(rates[1]) / fps + rates[3]
-    turning_in = _turning(heading_in, fps)
+    turning_in = clip.turning
     error = 0.0
-    for got, want in ((rates[0, shown].mean(), rates[0].mean()),
+    for got, want in ((rates[0, shown].mean(), clip.speed),
                       (_turning(heading, fps), turning_in)):
         if want > 1e-9 and got > 1e-9:
             error += abs(math.log(got / want))
@@ -1714,7 +1745,7 @@ def _rate_error(rates: np.ndarray, source: np.ndarray) -> float:
         # where the clip's 727° at ×0.48 is 348°, and its kept tail then
         # jumped 153°).
         net = (heading[-1] - heading[0]) / (heading.size - 1)
-        error += _ROUTE_WEIGHT * abs(net - (heading_in[-1] - heading_in[0]) / (n - 1)) / turning_in
+        error += _ROUTE_WEIGHT * abs(net - clip.route) / turning_in
     return error
 
 
@@ -1867,7 +1898,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     lags = np.diff(marks)
     stride = float(np.median(lags))
     plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest,
-                 compression=_compression(an) if n_out < n and not loop else None)
+                 compression=an.compression() if n_out < n and not loop else None)
     if plan is None:
         return None
     note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
@@ -2342,11 +2373,11 @@ def _root_report(y_signals: np.ndarray, sig: _Signals, fps: float, cycle_frames:
     }
     if pose.root.rot is not None:
         info["turn_rate_deg_per_s"] = float(np.mean(
-            y_signals[pose.root.rot.rows[pose.root.rot.order.index("Y")]]))
+            y_signals[pose.root.rot_row("Y")]))
     if cycle_frames is not None:
         t = cycle_frames / fps
         rates = [fwd, side] + ([] if pose.root.rot is None else
-                               [y_signals[pose.root.rot.rows[pose.root.rot.order.index("Y")]]])
+                               [y_signals[pose.root.rot_row("Y")]])
         means = None if loop else _whole_cycle_means(np.array(rates), int(round(cycle_frames)))
         if means is None:
             means = np.array([np.mean(r) for r in rates])
