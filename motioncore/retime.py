@@ -1595,16 +1595,12 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
     lasts = np.diff(starts)
     pairs = [(a, b) for a in range(shown, last + 1)
              for b in range(a + 2, min(a + _PICK_GAP + 1, last + 1))]
-    dip = dict.fromkeys(pairs, 0.0)
-    if compression.dips is not None and pairs:
-        a, b = np.array(pairs).T
-        values = compression.dips(starts[a + 1], starts[b], 0.5 * (lasts[a] + lasts[b]))
-        dip = dict(zip(pairs, values.tolist()))
-
     joins = np.zeros((last + 1, last + 1), dtype=bool)  # joins[a, b]: a → b may be played
     joins[np.arange(last), np.arange(1, last + 1)] = True
-    for (a, b), value in dip.items():
-        joins[a, b] = value <= _FOOT_DIP
+    if pairs:
+        a, b = np.array(pairs).T
+        joins[a, b] = True if compression.dips is None else (
+            compression.dips(starts[a + 1], starts[b], 0.5 * (lasts[a] + lasts[b])) <= _FOOT_DIP)
     choices = [_even_picks(starts, first, last, shown, end, n_out, lead) for lead in _PICK_LEADS]
     choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates, joins)
     unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
