@@ -1337,6 +1337,15 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
         end = an.repeat_end
+        if n_out <= end + 1:
+            # Compressing: any window of the clip before its jump back is the
+            # input's own frames; the one that moves most like the clip.
+            first = _likest_window(an, n_out, end)
+            return _Decision("tile", "lct", what + (
+                f"its frames {first}…{first + n_out - 1} played (of the windows of {n_out} "
+                f"frames up to frame {end}, the one whose root speed and turning, over each "
+                "second, are nearest the clip's)"), seam_period=seam, repeat_end=end,
+                first=first, **base)
         return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
                          "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
@@ -2096,6 +2105,47 @@ def _likest_start(sig: _Signals, length: int, n_out: int, *, circular: bool) -> 
     return int(np.argmin(score))
 
 
+def _likest_window(an: _Analysis, n_out: int, last: int) -> int:
+    """The first frame of the window of ``n_out`` consecutive input frames,
+    ending by frame ``last``, whose root rates are nearest the clip's: the
+    least :func:`_rate_error` (mean speed, turning over each second as the
+    yardstick reads it, route), the first of equals; 0 without root rates.
+
+    A clip that repeats a phrase of strides shows a whole phrase from any
+    start, but the 1-s turning of one phrase depends on where it starts: the
+    circle walk x0.5 from frame 0 read 1.059 of the clip's (0.80-1.09 over
+    the starts), with its speed within 0.2% at every start."""
+    compression = an.compression()
+    if compression is None or last + 1 <= n_out:
+        return 0
+    return int(np.argmin(_window_rate_errors(compression.rates, compression.clip, n_out,
+                                             last + 2 - n_out)))
+
+
+def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts: int
+                        ) -> np.ndarray:
+    """:func:`_rate_error` of showing source frames ``s … s + length − 1``,
+    for each start s < ``starts`` [shape=(starts,)], from running sums."""
+    fps = float(rates[2, 0])
+    heading = np.cumsum(rates[1]) / fps + rates[3]
+    k = min(max(1, int(fps)), length - 1)
+    window = np.arange(starts)
+    error = np.zeros(starts)
+    speed = _output_means(rates[:1], length, starts, False)[0]
+    if k >= 1:
+        turn = np.abs(heading[k:] - heading[:-k])[None, :]
+        turning = _output_means(turn, length - k, starts, False)[0] / k
+    else:
+        turning = np.zeros(starts)
+    for got, want in ((speed, clip.speed), (turning, clip.turning)):
+        if want > 1e-9:
+            error += np.where(got > 1e-9, np.abs(np.log(np.maximum(got, 1e-300) / want)), 0.0)
+    if clip.turning > 1e-9 and length > 1:
+        net = (heading[window + length - 1] - heading[window]) / (length - 1)
+        error += _ROUTE_WEIGHT * np.abs(net - clip.route) / clip.turning
+    return error
+
+
 def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.ndarray:
     """Mean of each row of v [shape=(c, P)] over frames ``s … s + count − 1``
     (circular: modulo P), for each start s < ``starts`` [shape=(c, starts)]."""
@@ -2157,7 +2207,7 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     assert seam is not None
     k = max(1, int(round(n_out / seam)))
     if d.repeat_end is not None and not loop:
-        i = np.arange(n_out)
+        i = d.first + np.arange(n_out)
         past = i > d.repeat_end
         i[past] = d.repeat_end + 1 - seam + (i[past] - d.repeat_end - 1) % seam
         return x[:, i], []

@@ -40,7 +40,7 @@ def circle():
     return read_corpus_motion(CIRCLE)
 
 
-@pytest.mark.parametrize("factor", [0.5, 2.0, 3.3])
+@pytest.mark.parametrize("factor", [2.0, 3.3])  # x0.5: tests/motioncore/test_turn_windows.py
 def test_an_open_retime_plays_the_input_then_its_last_phrase_again(circle, factor) -> None:
     result = retime(circle, factor=factor)
     report = result.report

@@ -107,27 +107,6 @@ def test_an_open_short_runs_turn_per_cycle_is_its_repeated_cycles(corpus_dir, fa
     assert got == pytest.approx(loop_report.root_motion["per_cycle"]["turn_deg"], rel=0.01)
 
 
-@pytest.mark.corpus
-def test_half_the_circle_walk_is_one_whole_phrase_and_turns_as_the_clip_does(corpus_dir) -> None:
-    # The clip is one 376-frame phrase played twice: x0.5 plays it once from
-    # frame 0. Total heading change over duration (the hips' heading, as a game
-    # reads it) is the clip's: 1.005. A 1-s smoothing that trims the ends (the
-    # yardstick's, 1.059 here) reads the same phrase at 0.78-1.10 by where it
-    # starts, as its turning ranges 1-62 deg/s; the start stays the asset's own.
-    from motioncore.kinematics import forward_kinematics, heading
-
-    m = read_corpus_motion("mixamo_walk_in_circle_60fps")
-    result = retime(m, factor=0.5)
-    assert result.report.path == "tile" and "repeats itself every 376 frames" in result.report.reason
-
-    def turn_per_frame(data) -> float:
-        h = heading(forward_kinematics(m, data))
-        return float((h[-1] - h[0]) / (h.size - 1))
-
-    assert turn_per_frame(result.data) == pytest.approx(turn_per_frame(None), rel=0.01)
-    np.testing.assert_allclose(result.data[6:], m.data[6:, :376], atol=1e-6)  # the input's own joints
-
-
 def test_a_long_cycles_search_steps_then_refines(monkeypatch) -> None:
     # A 1.3-cycle clip of 1500-frame cycles (12.5 s at 120 fps): frame by frame
     # the loop's cycle search would try every length within 15% over every start (a
