@@ -2171,10 +2171,31 @@ def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
     return (cum[:, period:] - cum[:, : n - period + 1]).mean(axis=1) / period
 
 
+def _clip_mean_rates(v: np.ndarray, period: int) -> tuple[np.ndarray | None, str]:
+    """The mean rates a repeated cycle of the clip v [shape=(c, n)] should
+    carry [shape=(c,)] (None: no cycle fits), and how they were read.
+
+    Where the clip holds two whole cycles, its mean over every whole cycle
+    (:func:`_whole_cycle_means`): a sway within the cycle averages out in each
+    window, and the windows' starts span a cycle. Under two cycles they span
+    only part of one, so every window holds the clip's middle: the Xia angry
+    run (1.24 strides) read −16.0°/s there (−10 to −19 by the window), where
+    its root turns −6.6°/s from its first frame to its last and its path runs
+    straight (+1.3°/s). Its mean over all its frames is then the rate: what a
+    game that loops the clip itself applies, per second."""
+    n = v.shape[1]
+    if period < 1 or n < period:
+        return None, ""
+    if n >= 2 * period - 1:
+        return _whole_cycle_means(v, period), f"mean over every whole {period}-frame cycle it holds"
+    return v.mean(axis=1), (f"mean over all its frames (under two {period}-frame cycles: its "
+                            "rates first frame to last, what a game looping the clip applies)")
+
+
 def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) -> list[str]:
     """Shift the root's rate rows of y [shape=(c, m)] (in place) by constants
-    so that, over every whole ``period``-frame cycle, they average what those
-    of the clip x do (:func:`_whole_cycle_means`); a note saying by how much.
+    so that, over every whole ``period``-frame cycle, they average the clip
+    x's mean rates (:func:`_clip_mean_rates`); a note saying by how much.
 
     A clip too short for LCT blocks (or a loop of one LCT block) repeats one
     cycle, the one whose end meets its start best, and a game applies that
@@ -2185,7 +2206,7 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     rows = d.rate_rows
     if rows.size == 0:
         return []
-    want, have = _whole_cycle_means(x[rows], period), _whole_cycle_means(y[rows], period)
+    (want, how), have = _clip_mean_rates(x[rows], period), _whole_cycle_means(y[rows], period)
     if want is None or have is None:
         return []
     change = want - have
@@ -2194,8 +2215,8 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     turn = (f"turning {float(have[turning][0]):.2f} → {float(want[turning][0]):.2f}°/s, "
             if turning.any() else "")
     speed = float(np.abs(change[~turning]).max(initial=0.0))
-    return [f"the output's root rates shifted by constants to the clip's mean over every whole "
-            f"{period}-frame cycle it holds (a repeated cycle moves as the clip does on average): "
+    return [f"the output's root rates shifted by constants to the clip's {how} (a repeated "
+            "cycle moves as the clip does on average): "
             f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
 
 

@@ -1,7 +1,9 @@
 """A clip too short for LCT blocks repeats one cycle (issue 12): a game then
 applies that cycle's root motion again and again. It is the clip's mean over
-every whole cycle it holds, not the chosen cycle's own (the Xia angry run's
-strides turn 9.7 to 18.8°/s by the root; the one with the best seam 16.8–18.0)."""
+every whole cycle it holds (under two cycles, over all its frames: every
+whole-cycle window then holds the clip's middle), not the chosen cycle's own
+(the Xia angry run's strides turn 9.7 to 18.8°/s by the root; the one with the
+best seam 16.8–18.0; the clip, first frame to last, 6.63)."""
 
 from __future__ import annotations
 
@@ -45,20 +47,40 @@ def test_a_repeated_cycle_keeps_the_clips_mean_rates_and_every_other_row() -> No
     plain = cycle_splice(x, n_frames_out=400, period_frames=110.0)
     y = plain.copy()
     notes = rt._keep_root_rates(x, y, d, 110)
-    want = rt._whole_cycle_means(x, 110)
+    want = x.mean(axis=1)  # under two cycles: the clip's mean over all its frames
     np.testing.assert_allclose(rt._whole_cycle_means(y, 110)[[0, 2]], want[[0, 2]], rtol=1e-12)
     # the last cycle, repeated (its fade too), turns otherwise than the clip's strides do
     assert abs(rt._whole_cycle_means(plain, 110)[2] - want[2]) > 0.1
     np.testing.assert_array_equal(y[1], plain[1])
     shift = y - plain
     np.testing.assert_allclose(shift, shift[:, :1] * np.ones((1, 400)), atol=1e-12)  # a constant
-    assert len(notes) == 1 and "turning" in notes[0] and "110-frame cycle" in notes[0]
+    assert len(notes) == 1 and "turning" in notes[0] and "under two 110-frame cycles" in notes[0]
+
+
+def test_a_clip_of_two_cycles_or_more_carries_its_mean_over_whole_cycles() -> None:
+    x = _rates(260, 110.0)  # 2.36 cycles: the whole-cycle windows' starts span a cycle
+    d = rt._Decision("cycle-splice", "lct", "", None, 110.0, 1.0, True, 2.36,
+                     rate_rows=np.array([0, 2]), turn_row=2)
+    y = cycle_splice(x, n_frames_out=600, period_frames=110.0)
+    notes = rt._keep_root_rates(x, y, d, 110)
+    want = rt._whole_cycle_means(x, 110)
+    np.testing.assert_allclose(rt._whole_cycle_means(y, 110)[[0, 2]], want[[0, 2]], rtol=1e-12)
+    assert abs(want[2] - x[2].mean()) > 0.1  # not the plain mean
+    assert "every whole 110-frame cycle it holds" in notes[0]
 
 
 def _turning_per_cycle(motion, data: np.ndarray, period: int) -> float:
+    """The root's turning (deg/s) over every whole cycle the output holds."""
     sig = rt._continuous_signals(np.asarray(data, dtype=np.float64), motion.channels, motion.fps)
     row = sig.pose.root.rot_row("Y")
     return float(rt._whole_cycle_means(sig.x[row : row + 1], period)[0])
+
+
+def _clip_turning(motion) -> float:
+    """The clip's root turning (deg/s): under two cycles, first frame to last."""
+    sig = rt._continuous_signals(np.asarray(motion.data, dtype=np.float64), motion.channels,
+                                 motion.fps)
+    return float(sig.x[sig.pose.root.rot_row("Y")].mean())
 
 
 @pytest.mark.corpus
@@ -69,8 +91,10 @@ def test_a_short_run_repeated_turns_as_the_clip_does_per_stride(corpus_dir, fact
     report = result.report
     assert report.path == "cycle-splice"
     period = int(round(report.period_frames))
-    want = _turning_per_cycle(m, m.data, period)
-    # Before: the last stride, repeated, turned 16.84°/s against the clip's 16.00.
+    # The clip's root turns -6.63°/s first frame to last (-16.0 over its whole
+    # strides, all of which hold its middle); the last stride, repeated, -16.84.
+    want = _clip_turning(m)
+    assert want == pytest.approx(-6.63, abs=0.01)
     assert _turning_per_cycle(m, result.data, period) == pytest.approx(want, rel=0.005)
     assert any("the output's root rates shifted by constants" in note for note in report.notes)
     fig = pose_figures(pose_clip(m), pose_clip(m, result.data), factor, loop=False)
@@ -86,9 +110,10 @@ def test_a_short_runs_loop_turns_per_cycle_as_the_clip_does(corpus_dir) -> None:
     assert report.path == "tile" and report.loop_period_frames is not None
     per_cycle = report.root_motion["per_cycle"]["turn_deg"]
     # Its cycle is played at the loop's pace, its travel and turn per cycle kept.
-    # Before: 113 frames of the most-turning stride, -18.0°/s against -16.0.
+    # Before h-xia: 113 frames of the most-turning stride, -18.0°/s; now the
+    # clip's -6.63°/s first frame to last.
     seam = int(report.period_frames)
-    want = _turning_per_cycle(m, m.data, seam)
+    want = _clip_turning(m)
     assert per_cycle == pytest.approx(want * seam / m.fps, rel=0.01)
 
 
