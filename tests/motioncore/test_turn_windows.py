@@ -34,23 +34,17 @@ def _rates(n_frames: int, fps: float) -> np.ndarray:
     return np.stack([speed, turn, np.full(n_frames, fps), swing])
 
 
-def test_window_errors_are_the_rate_error_of_each_window() -> None:
-    rates = _rates(400, 60.0)
+# a window of 150 frames (its turning over whole seconds), and one shorter than a second
+@pytest.mark.parametrize("n_frames,length", [(400, 150), (100, 30)])
+def test_window_errors_are_the_rate_error_of_each_window(n_frames, length) -> None:
+    rates = _rates(n_frames, 60.0)
     clip = rt._clip_rates(rates)
-    got = rt._window_rate_errors(rates, clip, 150, 251)
-    want = [rt._rate_error(rates, np.arange(s, s + 150, dtype=np.float64), clip)
-            for s in range(251)]
+    starts = n_frames - length + 1
+    got = rt._window_rate_errors(rates, clip, length, starts)
+    want = [rt._rate_error(rates, np.arange(s, s + length, dtype=np.float64), clip)
+            for s in range(starts)]
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
     assert np.ptp(got) > 0.05  # the windows differ: the choice matters
-
-
-def test_a_window_shorter_than_a_second_reads_its_turning_over_its_length() -> None:
-    rates = _rates(100, 60.0)
-    clip = rt._clip_rates(rates)
-    got = rt._window_rate_errors(rates, clip, 30, 71)
-    want = [rt._rate_error(rates, np.arange(s, s + 30, dtype=np.float64), clip)
-            for s in range(71)]
-    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
 
 
 @pytest.fixture(scope="module")
