@@ -2188,8 +2188,8 @@ def _clip_mean_rates(v: np.ndarray, period: int) -> tuple[np.ndarray | None, str
         return None, ""
     if n >= 2 * period - 1:
         return _whole_cycle_means(v, period), f"mean over every whole {period}-frame cycle it holds"
-    return v.mean(axis=1), (f"mean over all its frames (under two {period}-frame cycles: its "
-                            "rates first frame to last, what a game looping the clip applies)")
+    return v.mean(axis=1), (f"mean over all its frames, first to last (it holds under two "
+                            f"{period}-frame cycles; a game looping the clip applies these)")
 
 
 def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) -> list[str]:
@@ -2215,8 +2215,8 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     turn = (f"turning {float(have[turning][0]):.2f} → {float(want[turning][0]):.2f}°/s, "
             if turning.any() else "")
     speed = float(np.abs(change[~turning]).max(initial=0.0))
-    return [f"the output's root rates shifted by constants to the clip's {how} (a repeated "
-            "cycle moves as the clip does on average): "
+    return [f"the output's root rates shifted by constants to the clip's {how}, so a "
+            "repeated cycle moves as the clip does on average: "
             f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
 
 
