@@ -1122,7 +1122,8 @@ class _Decision:
     # input is played to this frame, then jumps back a phrase (and on, open)
     repeat_end: int | None = None
     # open tile holding part of a cycle: the phase the cycles are laid from
-    # (_likest_start)
+    # (_likest_start); a compression of a clip that repeats itself: the first
+    # frame of the window it plays (_likest_window)
     first: int = 0
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
@@ -2113,8 +2114,9 @@ def _likest_window(an: _Analysis, n_out: int, last: int) -> int:
 
     A clip that repeats a phrase of strides shows a whole phrase from any
     start, but the 1-s turning of one phrase depends on where it starts: the
-    circle walk x0.5 from frame 0 read 1.059 of the clip's (0.80-1.09 over
-    the starts), with its speed within 0.2% at every start."""
+    circle walk x0.5 from frame 0 read 1.059 of the clip's (0.78-1.10 over
+    the starts), with its speed within 0.2% at every start. Shorter windows
+    differ in speed too (x0.3 from frame 0: speed 0.960)."""
     compression = an.compression()
     if compression is None or last + 1 <= n_out:
         return 0
@@ -2162,8 +2164,8 @@ def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
     no window fits. Every window is a whole cycle, so a rate that sways within
     the cycle (a runner's hips turning left and right each step) averages out
     at any phase; the plain mean (the heading's change from the first frame to
-    the last) reads the sway's part cycle (the Xia angry run's turning: 6.6°/s,
-    against 16.0°/s over its whole strides)."""
+    the last) reads the sway's part cycle. (Under two cycles every window holds
+    the clip's middle: :func:`_clip_mean_rates`.)"""
     n = v.shape[1]
     if period < 1 or n < period:
         return None
