@@ -1122,7 +1122,8 @@ class _Decision:
     # input is played to this frame, then jumps back a phrase (and on, open)
     repeat_end: int | None = None
     # open tile holding part of a cycle: the phase the cycles are laid from
-    # (_likest_start)
+    # (_likest_start); a compression of a clip that repeats itself: the first
+    # frame of the window it plays (_likest_window)
     first: int = 0
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
@@ -1337,6 +1338,15 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
         end = an.repeat_end
+        if n_out <= end + 1:
+            # Compressing: any window of the clip before its jump back is the
+            # input's own frames; the one that moves most like the clip.
+            first = _likest_window(an, n_out, end)
+            return _Decision("tile", "lct", what + (
+                f"its frames {first}…{first + n_out - 1} played (of the windows of {n_out} "
+                f"frames up to frame {end}, the one whose root speed and turning, over each "
+                "second, are nearest the clip's)"), seam_period=seam, repeat_end=end,
+                first=first, **base)
         return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
                          "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
@@ -2096,6 +2106,48 @@ def _likest_start(sig: _Signals, length: int, n_out: int, *, circular: bool) -> 
     return int(np.argmin(score))
 
 
+def _likest_window(an: _Analysis, n_out: int, last: int) -> int:
+    """The first frame of the window of ``n_out`` consecutive input frames,
+    ending by frame ``last``, whose root rates are nearest the clip's: the
+    least :func:`_rate_error` (mean speed, turning over each second as the
+    yardstick reads it, route), the first of equals; 0 without root rates.
+
+    A clip that repeats a phrase of strides shows a whole phrase from any
+    start, but the 1-s turning of one phrase depends on where it starts: the
+    circle walk x0.5 from frame 0 read 1.059 of the clip's (0.78-1.10 over
+    the starts), with its speed within 0.2% at every start. Shorter windows
+    differ in speed too (x0.3 from frame 0: speed 0.960)."""
+    compression = an.compression()
+    if compression is None or last + 1 <= n_out:
+        return 0
+    return int(np.argmin(_window_rate_errors(compression.rates, compression.clip, n_out,
+                                             last + 2 - n_out)))
+
+
+def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts: int
+                        ) -> np.ndarray:
+    """:func:`_rate_error` of showing source frames ``s … s + length − 1``,
+    for each start s < ``starts`` [shape=(starts,)], from running sums."""
+    fps = float(rates[2, 0])
+    heading = np.cumsum(rates[1]) / fps + rates[3]
+    k = min(max(1, int(fps)), length - 1)
+    window = np.arange(starts)
+    error = np.zeros(starts)
+    speed = _output_means(rates[:1], length, starts, False)[0]
+    if k >= 1:
+        turn = np.abs(heading[k:] - heading[:-k])[None, :]
+        turning = _output_means(turn, length - k, starts, False)[0] / k
+    else:
+        turning = np.zeros(starts)
+    for got, want in ((speed, clip.speed), (turning, clip.turning)):
+        if want > 1e-9:
+            error += np.where(got > 1e-9, np.abs(np.log(np.maximum(got, 1e-300) / want)), 0.0)
+    if clip.turning > 1e-9 and length > 1:
+        net = (heading[window + length - 1] - heading[window]) / (length - 1)
+        error += _ROUTE_WEIGHT * np.abs(net - clip.route) / clip.turning
+    return error
+
+
 def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.ndarray:
     """Mean of each row of v [shape=(c, P)] over frames ``s … s + count − 1``
     (circular: modulo P), for each start s < ``starts`` [shape=(c, starts)]."""
@@ -2112,8 +2164,8 @@ def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
     no window fits. Every window is a whole cycle, so a rate that sways within
     the cycle (a runner's hips turning left and right each step) averages out
     at any phase; the plain mean (the heading's change from the first frame to
-    the last) reads the sway's part cycle (the Xia angry run's turning: 6.6°/s,
-    against 16.0°/s over its whole strides)."""
+    the last) reads the sway's part cycle. (Under two cycles every window holds
+    the clip's middle: :func:`_clip_mean_rates`.)"""
     n = v.shape[1]
     if period < 1 or n < period:
         return None
@@ -2121,10 +2173,31 @@ def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
     return (cum[:, period:] - cum[:, : n - period + 1]).mean(axis=1) / period
 
 
+def _clip_mean_rates(v: np.ndarray, period: int) -> tuple[np.ndarray | None, str]:
+    """The mean rates a repeated cycle of the clip v [shape=(c, n)] should
+    carry [shape=(c,)] (None: no cycle fits), and how they were read.
+
+    Where the clip holds two whole cycles, its mean over every whole cycle
+    (:func:`_whole_cycle_means`): a sway within the cycle averages out in each
+    window, and the windows' starts span a cycle. Under two cycles they span
+    only part of one, so every window holds the clip's middle: the Xia angry
+    run (1.24 strides) read −16.0°/s there (−10 to −19 by the window), where
+    its root turns −6.6°/s from its first frame to its last and its path runs
+    straight (+1.3°/s). Its mean over all its frames is then the rate: what a
+    game that loops the clip itself applies, per second."""
+    n = v.shape[1]
+    if period < 1 or n < period:
+        return None, ""
+    if n >= 2 * period - 1:
+        return _whole_cycle_means(v, period), f"mean over every whole {period}-frame cycle it holds"
+    return v.mean(axis=1), (f"mean over all its frames, first to last (it holds under two "
+                            f"{period}-frame cycles; a game looping the clip applies these)")
+
+
 def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) -> list[str]:
     """Shift the root's rate rows of y [shape=(c, m)] (in place) by constants
-    so that, over every whole ``period``-frame cycle, they average what those
-    of the clip x do (:func:`_whole_cycle_means`); a note saying by how much.
+    so that, over every whole ``period``-frame cycle, they average the clip
+    x's mean rates (:func:`_clip_mean_rates`); a note saying by how much.
 
     A clip too short for LCT blocks (or a loop of one LCT block) repeats one
     cycle, the one whose end meets its start best, and a game applies that
@@ -2135,7 +2208,7 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     rows = d.rate_rows
     if rows.size == 0:
         return []
-    want, have = _whole_cycle_means(x[rows], period), _whole_cycle_means(y[rows], period)
+    (want, how), have = _clip_mean_rates(x[rows], period), _whole_cycle_means(y[rows], period)
     if want is None or have is None:
         return []
     change = want - have
@@ -2144,8 +2217,8 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     turn = (f"turning {float(have[turning][0]):.2f} → {float(want[turning][0]):.2f}°/s, "
             if turning.any() else "")
     speed = float(np.abs(change[~turning]).max(initial=0.0))
-    return [f"the output's root rates shifted by constants to the clip's mean over every whole "
-            f"{period}-frame cycle it holds (a repeated cycle moves as the clip does on average): "
+    return [f"the output's root rates shifted by constants to the clip's {how}, so a "
+            "repeated cycle moves as the clip does on average: "
             f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
 
 
@@ -2157,7 +2230,7 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     assert seam is not None
     k = max(1, int(round(n_out / seam)))
     if d.repeat_end is not None and not loop:
-        i = np.arange(n_out)
+        i = d.first + np.arange(n_out)
         past = i > d.repeat_end
         i[past] = d.repeat_end + 1 - seam + (i[past] - d.repeat_end - 1) % seam
         return x[:, i], []
