@@ -16,7 +16,17 @@ motion's own fps and prints the rate-free figures:
   against the input's at t / s (s = the duration ratio), median |ratio - 1|
   per coordinate, then the median;
 - peak speed ratio: max |dy/dt| / max |dx/dt| of the 24 joint coordinates that
-  move most (the rate-free form of the jump ratio), median over them.
+  move most (the rate-free form of the jump ratio), median over them;
+- nov_max: the largest novelty (one in-between pose across a capture's reset
+  is one frame of a thousand: p99 does not see it);
+- jump: the output's largest pose step over the input's (the yardstick's RMS
+  joint step in the heading frame). Where a capture jumps (a bind pose frame
+  0, a reset into a held pose) that step is the jump: kept a jump, ~1 at any
+  rate; split by an in-between frame, ~0.5. Elsewhere it is a frame step, so
+  it grows as the rate falls (120 -> 30: up to 4).
+
+Clips with end segments (``motioncore.clip_ends``) get a third line, "whole":
+the motion resampled whole (``ends=None``), as before the ends were kept apart.
 
 Beside ours, the naive baseline: each Euler channel interpolated linearly
 (``np.interp``), as a spreadsheet or a per-channel resampler does.
@@ -42,7 +52,8 @@ YARDSTICK = ROOT.parent / "shared" / "yardstick"
 CORPUS = ROOT.parent / "shared" / "corpus"
 
 from motioncore import Motion, read_bvh, retime  # noqa: E402
-from motioncore.frame_rate import nominal_fps, resample_frame_rate  # noqa: E402
+from motioncore.clip_ends import ClipEnds  # noqa: E402
+from motioncore.frame_rate import apply_frame_rate, nominal_fps, plan_frame_rate, resample_frame_rate  # noqa: E402
 
 
 def _yardstick():
@@ -69,7 +80,8 @@ def figures(pm, skel: dict, x: Motion, y: Motion) -> dict[str, float]:
     Lx, Ly = pm.local_positions(skel, Px), pm.local_positions(skel, Py)
     nov = pm.pose_novelty(Lx, Ly, stride=max(1, len(Ly) // 1500)) / pm.cycle_spread(Lx, fx)
     out = {"frames": y.n_frames, "dur_ratio": s,
-           "nov_med": float(np.median(nov)), "nov_p99": float(np.percentile(nov, 99))}
+           "nov_med": float(np.median(nov)), "nov_p99": float(np.percentile(nov, 99)),
+           "nov_max": float(nov.max()), "jump": float(pm._steps(Ly).max() / pm._steps(Lx).max())}
     a, b = pm.foot_slide(Px, skel, fx), pm.foot_slide(Py, skel, fy)
     out["foot_slide"] = b / a if a > 0 else float("nan")
     a, b = pm.pelvis_speed(skel, Px, fx), pm.pelvis_speed(skel, Py, fy)
@@ -102,7 +114,8 @@ def figures(pm, skel: dict, x: Motion, y: Motion) -> dict[str, float]:
     return out
 
 
-COLUMNS = ("frames", "dur_ratio", "nov_med", "nov_p99", "foot_slide", "root_speed", "turn_rate", "peak_speed", "ptrack")
+COLUMNS = ("frames", "dur_ratio", "nov_med", "nov_p99", "nov_max", "jump", "foot_slide", "root_speed", "turn_rate",
+           "peak_speed", "ptrack")
 
 
 def row(label: str, f: dict[str, float]) -> str:
@@ -113,12 +126,17 @@ def row(label: str, f: dict[str, float]) -> str:
 CASES = [  # (clip, output fps)
     ("cmu_12_01_walk", 30), ("cmu_12_01_walk", 60), ("cmu_12_01_walk", 50),
     ("pfnn_NewCaptures10_000_walk", 30), ("pfnn_NewCaptures10_000_walk", 60),
-    ("pfnn_LocomotionFlat04_000_jog", 30), ("pfnn_LocomotionFlat04_000_jog", 60),
+    ("pfnn_LocomotionFlat04_000_jog", 30), ("pfnn_LocomotionFlat04_000_jog", 60), ("pfnn_LocomotionFlat04_000_jog", 50),
     ("pfnn_LocomotionFlat09_000_jog_run_walk", 30), ("pfnn_LocomotionFlat09_000_jog_run_walk", 60),
     ("mixamo_walk_in_circle_60fps", 30), ("mixamo_walk_in_circle_60fps", 120), ("mixamo_walk_in_circle_60fps", 24),
+    # End segments: a pose held after a capture reset (Flat04 above: its last 96
+    # frames), a bind pose frame 0 (the CMU cgspeed clips, cmu_12_01_walk above).
+    ("cmu_08_01_walk_cgspeed_dme", 30),
+    ("cmu_08_01_walk_cgspeed_dme", 50), ("cmu_08_01_walk_cgspeed_dme", 60),
 ]
 RETIMES = [("cmu_12_01_walk", 2.0, 30), ("pfnn_NewCaptures10_000_walk", 2.0, 30),
-           ("mixamo_walk_in_circle_60fps", 2.0, 30)]
+           ("mixamo_walk_in_circle_60fps", 2.0, 30)] + [
+    (clip, 2.0, fps) for clip in ("pfnn_LocomotionFlat04_000_jog", "cmu_08_01_walk_cgspeed_dme") for fps in (30, 50, 60)]
 
 
 def main() -> None:
@@ -129,14 +147,23 @@ def main() -> None:
     for clip, fps in CASES:
         path = CORPUS / f"{clip}.bvh"
         skel, x = pm.read_skeleton(str(path)), read_bvh(path)
-        print(row(f"{clip} {nominal_fps(x.frame_time):g}->{fps} ours", figures(pm, skel, x, resample_frame_rate(x, fps=fps))))
+        plan = plan_frame_rate(x, fps=fps)
+        print(row(f"{clip} {nominal_fps(x.frame_time):g}->{fps} ours", figures(pm, skel, x, apply_frame_rate(x, plan))))
+        if plan.ends is not None:
+            print(row(f"{'':<{len(clip)}} {'':>7} whole", figures(pm, skel, x, resample_frame_rate(x, fps=fps, ends=None))))
         print(row(f"{'':<{len(clip)}} {'':>7} euler lerp", figures(pm, skel, x, euler_lerp(x, fps))))
     for clip, factor, fps in RETIMES:
         path = CORPUS / f"{clip}.bvh"
         skel, x = pm.read_skeleton(str(path)), read_bvh(path)
-        alone = retime(x, factor=factor).motion
+        result = retime(x, factor=factor)
+        alone = result.motion
         print(row(f"{clip} retime x{factor:g}", figures(pm, skel, x, alone)))
-        print(row(f"{clip} retime x{factor:g} + fps {fps}", figures(pm, skel, x, resample_frame_rate(alone, fps=fps))))
+        # as the service does: the end segments where the retime kept them
+        print(row(f"{clip} retime x{factor:g} + fps {fps}",
+                  figures(pm, skel, x, resample_frame_rate(alone, fps=fps, ends=result.ends))))
+        if isinstance(result.ends, ClipEnds):
+            print(row(f"{clip} retime x{factor:g} + fps {fps} whole",
+                      figures(pm, skel, x, resample_frame_rate(alone, fps=fps, ends=None))))
 
 
 if __name__ == "__main__":

@@ -13,6 +13,13 @@ seconds and the poses are kept; only the number of frames changes.
   (Catmull-Rom, :func:`_cubic_on_group`), written back in the joint's Euler
   order on the branch nearest the input. Other channels: a cubic spline.
   An output instant that is an input instant copies the input frame.
+- End segments that are not the motion (a bind pose frame 0, a pose held
+  after a capture reset: :mod:`motioncore.clip_ends`) are resampled apart, as
+  the retime keeps them (:meth:`ClipEnds.out_lengths`): a one-frame outlier
+  stays its one frame, a held pose is held for its share of the output by
+  nearest frame, and the motion between is resampled on its own instants, so
+  no output frame stands between the motion and a segment (the jump stays one
+  jump). ``ends="find"`` (the default) looks for them with the retime's rule.
 - ``fps`` lies in [:data:`MIN_FPS`, :data:`MAX_FPS`] = [1, 1000] frames per second.
 - Data (n_channels, n_frames) in, (n_channels, n_frames_out) out; the input Motion is never modified.
 
@@ -23,19 +30,21 @@ no low-pass filter, the nominal rate, the range): docs/notes/frame_rate.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from ._checks import positive_number
+from .clip_ends import ClipEnds, find_clip_ends, held_frames
 from .errors import ParameterError
 from .motion import Motion
+from .pose_signals import to_pose_signals
 from .rotations import euler_to_quaternions, quaternions_to_euler, rotation_rows
 
-__all__ = ["MIN_FPS", "MAX_FPS", "FrameRateChange", "check_fps", "plan_frame_rate", "resample_frame_rate",
-           "nominal_fps"]
+__all__ = ["MIN_FPS", "MAX_FPS", "FIND", "FrameRateChange", "check_fps", "plan_frame_rate", "resample_frame_rate",
+           "apply_frame_rate", "nominal_fps"]
 
 MIN_FPS = 1.0
 MAX_FPS = 1000.0
@@ -44,6 +53,9 @@ MAX_FPS = 1000.0
 _NOMINAL_TOLERANCE = 1e-4
 # Output positions (in input frames) this close to a whole frame are that frame.
 _ON_FRAME = 1e-9
+
+#: ``ends=FIND``: look for the motion's end segments (motioncore.clip_ends).
+FIND: Literal["find"] = "find"
 
 
 def nominal_fps(frame_time: float) -> float:
@@ -76,13 +88,15 @@ class FrameRateChange:
 
     ``n_frames``, ``frame_time`` describe the input (``frame_time`` as
     written); ``input_fps`` is its nominal rate (:func:`nominal_fps`);
-    ``fps`` the output rate. Build it with :func:`plan_frame_rate`.
+    ``fps`` the output rate; ``ends`` the end segments resampled apart (None:
+    the motion is resampled whole). Build it with :func:`plan_frame_rate`.
     """
 
     n_frames: int
     frame_time: float
     input_fps: float
     fps: float
+    ends: ClipEnds | None = None
 
     @property
     def duration_s(self) -> float:
@@ -104,12 +118,23 @@ class FrameRateChange:
         """True when the output rate is the input's nominal rate: the data pass unchanged."""
         return self.fps == self.input_fps
 
-    def positions(self) -> np.ndarray:
+    def positions(self, n: int | None = None) -> np.ndarray:
         """Each output frame's instant in input frames, ``j · input_fps / fps``
-        [shape=(n_frames_out,)]; whole numbers where an output frame is an input frame."""
-        pos = np.arange(self.n_frames_out) * (self.input_fps / self.fps)
+        [shape=(n,)], ``n`` = ``n_frames_out`` unless given; whole numbers where
+        an output frame is an input frame."""
+        pos = np.arange(self.n_frames_out if n is None else n) * (self.input_fps / self.fps)
         whole = np.round(pos)
         return np.where(np.abs(pos - whole) <= _ON_FRAME, whole, pos)
+
+    def end_lengths(self) -> tuple[int, int, int] | None:
+        """Output frames of the head segment, the motion and the tail segment
+        (``ends.out_lengths``), or None when the motion is resampled whole (no
+        ends, or too few output frames to keep them apart)."""
+        if self.ends is None or self.same_rate:
+            return None
+        head, tail = self.ends.out_lengths(self.n_frames_out)
+        inner = self.n_frames_out - head - tail
+        return (head, inner, tail) if inner >= 1 else None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary, for reports."""
@@ -122,32 +147,77 @@ class FrameRateChange:
             "n_frames": self.n_frames_out,
             "duration_s_in": self.duration_s,
             "duration_s": self.duration_s_out,
-            "method": ("same rate: data unchanged" if self.same_rate else
-                       "rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline"),
+            "method": self._method_words(),
         }
 
+    def _method_words(self) -> str:
+        if self.same_rate:
+            return "same rate: data unchanged"
+        words = "rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline"
+        lengths = self.end_lengths()
+        if lengths is None:
+            return words
+        assert self.ends is not None
+        head, inner, tail = lengths
+        segments = iter(self.ends.segments())  # the head's words first, then the tail's
+        apart = []
+        for kind, k, end in ((self.ends.head, head, "first"), (self.ends.tail, tail, "last")):
+            if kind is not None:
+                apart.append(f"{next(segments)}: " + (f"kept as the {end} frame" if kind == "outlier"
+                                                      else f"held for the {end} {k} frames (nearest input frame)"))
+        return (f"{words}, over the motion between its end segments (frames {self.ends.first}…"
+                f"{self.ends.stop - 1}: {inner} frames, from its own first frame); " + "; ".join(apart))
 
-def plan_frame_rate(motion: Motion, *, fps: float) -> FrameRateChange:
-    """The frame-rate change of ``motion`` to ``fps`` (frames per second), before any work.
+
+def plan_frame_rate(motion: Motion, *, fps: float,
+                    ends: ClipEnds | None | Literal["find"] = FIND) -> FrameRateChange:
+    """The frame-rate change of ``motion`` to ``fps`` (frames per second).
+
+    ``ends``: the motion's end segments (:class:`ClipEnds` over its frames, as
+    ``RetimeResult.ends`` gives them for a retime's output), None (resample it
+    whole), or ``"find"`` (default): find them (:func:`find_clip_ends` on the
+    motion's continuous signals: a few ms, only when the rate changes).
 
     Raises ``ParameterError`` (``parameter="fps"``) for an fps that is not a
-    finite number in [1, 1000], and (``parameter="motion"``) for anything but a Motion.
+    finite number in [1, 1000], (``parameter="motion"``) for anything but a
+    Motion, and (``parameter="ends"``) for ends of another number of frames.
     """
     if not isinstance(motion, Motion):  # an array has no frame time to keep
         raise ParameterError(f"a frame-rate change needs a Motion, got {type(motion).__name__}",
                              parameter="motion")
     rate = check_fps(fps)
-    return FrameRateChange(n_frames=motion.n_frames, frame_time=motion.frame_time,
+    plan = FrameRateChange(n_frames=motion.n_frames, frame_time=motion.frame_time,
                            input_fps=nominal_fps(motion.frame_time), fps=rate)
+    if plan.same_rate or ends is None:
+        return plan
+    if isinstance(ends, str):
+        if ends != FIND:
+            raise ParameterError(f"ends must be a ClipEnds, None or 'find', got {ends!r}", parameter="ends")
+        ends = _found_ends(motion)
+    elif not isinstance(ends, ClipEnds) or ends.n_frames != motion.n_frames:
+        raise ParameterError(f"ends must be the ClipEnds of this motion's {motion.n_frames} frames, "
+                             f"got {ends!r}", parameter="ends")
+    return FrameRateChange(plan.n_frames, plan.frame_time, plan.input_fps, plan.fps, ends=ends)
 
 
-def resample_frame_rate(motion: Motion, *, fps: float) -> Motion:
+def _found_ends(motion: Motion) -> ClipEnds | None:
+    """The motion's end segments by the retime's rule (None: none, or too few frames)."""
+    if motion.n_frames < 2:
+        return None
+    x, pose = to_pose_signals(motion.data, motion.channels, fps=motion.fps)
+    return find_clip_ends(x, pose)
+
+
+def resample_frame_rate(motion: Motion, *, fps: float,
+                        ends: ClipEnds | None | Literal["find"] = FIND) -> Motion:
     """``motion`` sampled at ``fps`` frames per second, over the same duration.
 
     Parameters
     ----------
     motion : Motion [data shape=(n_channels, n_frames)]
     fps : float, keyword-only, the output rate in [1, 1000] frames per second
+    ends : the end segments to resample apart (:func:`plan_frame_rate`):
+        ``"find"`` (default) finds them, None resamples the motion whole
 
     Returns
     -------
@@ -157,29 +227,53 @@ def resample_frame_rate(motion: Motion, *, fps: float) -> Motion:
     frame and the nominal input rate). Rotation channels are Euler
     degrees in each joint's own order, on the branch nearest the input.
     Frames at instants the input has are the input's frames, exactly.
+    With end segments: those kept apart (module docstring), the motion between
+    sampled from its own first frame.
 
     Raises
     ------
     ParameterError
-        ``fps`` not a finite number in [1, 1000] (``parameter="fps"``).
+        ``fps`` not a finite number in [1, 1000] (``parameter="fps"``); ``ends``
+        not this motion's (``parameter="ends"``).
     """
-    plan = plan_frame_rate(motion, fps=fps)
+    return apply_frame_rate(motion, plan_frame_rate(motion, fps=fps, ends=ends))
+
+
+def apply_frame_rate(motion: Motion, plan: FrameRateChange) -> Motion:
+    """``motion`` resampled as ``plan`` (:func:`plan_frame_rate` of this very
+    motion) says: :func:`resample_frame_rate` without planning again."""
     frame_time = 1.0 / plan.fps
     if plan.same_rate:
         return motion.with_data(motion.data, frame_time=frame_time)
-    pos = plan.positions()
+    lengths = plan.end_lengths()
+    if lengths is None:
+        return motion.with_data(_sampled(motion, plan.positions()), frame_time=frame_time)
+    assert plan.ends is not None
+    head, inner, tail = lengths
+    first, stop = plan.ends.first, plan.ends.stop
+    data = motion.data
+    between = Motion(data[:, first:stop], motion.channels, motion.frame_time)
+    parts = [held_frames(data[:, :first], head), _sampled(between, plan.positions(inner)),
+             held_frames(data[:, stop:], tail)]
+    return motion.with_data(np.concatenate(parts, axis=1), frame_time=frame_time)
+
+
+def _sampled(motion: Motion, pos: np.ndarray) -> np.ndarray:
+    """The motion at input-frame positions ``pos`` [shape=(n_channels, pos.size)]."""
     n_in = motion.n_frames
     if n_in == 1:
-        return motion.with_data(np.repeat(motion.data, pos.size, axis=1), frame_time=frame_time)
+        return np.repeat(motion.data, pos.size, axis=1)
     # A shared instant is the input's own frame: copied, so 120 → 30 is exact
-    # decimation (and costs no rotation maths at all).
-    on_frame = pos == np.round(pos)
+    # decimation (and costs no rotation maths at all). Past the last frame (the
+    # motion between end segments can be asked for a frame more than it holds),
+    # the last step continues.
+    on_frame = (pos == np.round(pos)) & (pos <= n_in - 1)
     out = np.empty((motion.n_channels, pos.size))
     out[:, on_frame] = motion.data[:, pos[on_frame].astype(np.intp)]
     between = ~on_frame
     if between.any():
         out[:, between] = _between_frames(motion, pos[between])
-    return motion.with_data(out, frame_time=frame_time)
+    return out
 
 
 def _between_frames(motion: Motion, pos: np.ndarray) -> np.ndarray:

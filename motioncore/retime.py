@@ -290,11 +290,19 @@ class RetimeResult:
     report : RetimeReport
     motion : Motion or None; for a Motion input, the same skeleton, channels
         and frame time with the new data
+    ends : where ``data`` holds the clip's end segments, kept as the retime
+        kept them (:class:`~motioncore.clip_ends.ClipEnds` over the output's
+        frames: an open retime between them); None where it holds none (the
+        clip has none, a loop leaves them out, bare rows are not scanned);
+        ``"find"`` where the retime did not look (factor 1) or retimed them
+        with the clip (the fallback). A frame-rate change of the output takes
+        it as is (:func:`motioncore.frame_rate.plan_frame_rate`'s ``ends``).
     """
 
     data: np.ndarray
     report: RetimeReport
     motion: Motion | None = None
+    ends: ClipEnds | None | str = "find"
 
 
 # ---------------------------------------------------------------------------
@@ -2449,7 +2457,8 @@ def retime(
     n = raw.shape[1]
     n_out = _output_frames(n, fps_v, factor, frames, duration_s)
     if n_out == n and not loop:
-        return _identity(raw, fps_v, motion, method, measure)
+        return replace(_identity(raw, fps_v, motion, method, measure),
+                       ends="find" if plan is None else plan.ends)
     if plan is None:
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     elif (plan.method != method or plan.groups != groups or plan.fps != fps_v
@@ -2468,7 +2477,7 @@ def retime(
                       f"{n_out} output frames would leave {left} for the {e.n_motion} frames "
                       f"between them (a factor outside {list(FACTOR_RANGE)}); the whole clip is "
                       + ("looped" if loop else "retimed")]
-        plan = _prepare(raw, fps_v, names, method, groups, motion=motion, find_ends=False)
+        plan = _whole_clip_plan(plan, names, motion)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
@@ -2493,9 +2502,12 @@ def retime(
                                    feet_input=feet_input)
             notes = notes + [feet.note("file units")]
     out.setflags(write=False)
-    return _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
-                   notes=ends_notes + list(d.notes) + notes, motion=motion, velocity=velocity,
-                   root_info=root_info, loop_cycles=loop_cycles, loop_period=loop_period)
+    result = _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
+                     notes=ends_notes + list(d.notes) + notes, motion=motion, velocity=velocity,
+                     root_info=root_info, loop_cycles=loop_cycles, loop_period=loop_period)
+    # The ends were retimed with the clip (the fallback above): whether the
+    # output still shows them is for a frame-rate change to find.
+    return replace(result, ends="find" if ends_notes else None)
 
 
 def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
@@ -2546,6 +2558,12 @@ class RetimePlan:
     # plan's); None: the clip has none.
     ends: ClipEnds | None = None
     inner: "RetimePlan | None" = None
+    # Whether the input sides above were made (prepare_retime's plan), and the
+    # plan of the whole clip, ends and all, made on the first retime whose
+    # factor the ends would leave outside FACTOR_RANGE and kept for the next
+    # ({"plan": RetimePlan}; _whole_clip_plan).
+    full: bool = False
+    whole: dict[str, "RetimePlan"] = field(default_factory=dict, repr=False)
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
@@ -2563,7 +2581,7 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
                          motion=None if motion is None else motion.with_data(inner_raw),
                          find_ends=False, full=full)
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
-                          analysis=inner.analysis, ends=ends, inner=inner)
+                          analysis=inner.analysis, ends=ends, inner=inner, full=full)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
     # What a compression of a pace-varying clip poses by FK on first use
     # (_posed_facts): the motion's skeleton and the channels it poses (not
@@ -2576,7 +2594,22 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
     skeleton = motion.skeleton if motion is not None else None
     return replace(plan, input_figures=_measure_input(sig.x),
                    feet=analyse_feet(motion) if skeleton is not None else None,
-                   feet_skeleton=skeleton)
+                   feet_skeleton=skeleton, full=True)
+
+
+def _whole_clip_plan(plan: RetimePlan, names: tuple[str, ...] | None, motion: Motion | None
+                     ) -> RetimePlan:
+    """The plan of the whole clip, its end segments included (a factor they
+    would leave outside FACTOR_RANGE), made once per ``plan``: a stored
+    motion's warm requests at such a factor reuse it, as every other warm
+    request reuses ``plan``. (Kept in the plan, it adds about the size of the
+    plan between the ends to it; a race makes it twice, the same.)"""
+    whole = plan.whole.get("plan")
+    if whole is None:
+        whole = _prepare(plan.raw, plan.fps, names, plan.method, plan.groups, motion=motion,
+                         find_ends=False, full=plan.full)
+        plan.whole["plan"] = whole
+    return whole
 
 
 def _frames_between_ends(ends: ClipEnds, n_out: int, loop: bool) -> int | None:
@@ -2625,6 +2658,9 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
     out = res.data if loop else np.concatenate(
         _kept_ends(raw, res.data, ends, plan.signals.pose, n_out_asked), axis=1)
     out.setflags(write=False)
+    head_out, tail_out = ends.out_lengths(n_out_asked)
+    placed = None if loop else replace(ends, n_frames=out.shape[1], first=head_out,
+                                       stop=out.shape[1] - tail_out)
     n, n_out, fps = raw.shape[1], out.shape[1], plan.fps
     first, last = ends.first, ends.stop - 1
     report = replace(
@@ -2634,7 +2670,7 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
                + res.report.reason,
         notes=(ends.words(loop=loop, n_out=n_out_asked),) + res.report.notes)
     return RetimeResult(data=out, report=report,
-                        motion=motion.with_data(out) if motion is not None else None)
+                        motion=motion.with_data(out) if motion is not None else None, ends=placed)
 
 
 def prepare_retime(

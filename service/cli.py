@@ -144,10 +144,10 @@ def _retime_local(bvh_text: str, target: dict[str, Any], *, method: str, loop: b
     result = core_retime(motion, method=method, loop=loop, **target)
     if fps is None:
         return result.motion, result.report.to_dict()
-    from motioncore.frame_rate import plan_frame_rate, resample_frame_rate
+    from motioncore.frame_rate import apply_frame_rate, plan_frame_rate
 
-    plan = plan_frame_rate(result.motion, fps=fps)
-    return resample_frame_rate(result.motion, fps=fps), {**result.report.to_dict(), "frame_rate": plan.to_dict()}
+    plan = plan_frame_rate(result.motion, fps=fps, ends=result.ends)  # the end segments apart, as the retime kept them
+    return apply_frame_rate(result.motion, plan), {**result.report.to_dict(), "frame_rate": plan.to_dict()}
 
 
 def _client(url: str, api_key: str | None) -> Any:

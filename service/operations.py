@@ -127,7 +127,8 @@ class _Params(BaseModel):
 
 
 _FPS_DOC = ("Output frame rate, frames per second (default: the input's). The result is resampled to it "
-            "over the same duration: rotations per joint on the rotation group, positions by a cubic spline.")
+            "over the same duration: rotations per joint on the rotation group, positions by a cubic spline; "
+            "end segments (a bind pose frame 0, a pose held after a jump) apart, as the retime keeps them.")
 
 
 class MotionParams(_Params):
@@ -320,6 +321,10 @@ class OperationResult:
 
     fields: dict[str, Any]
     motion: Motion | None = None
+    # Where ``motion`` holds end segments, for an output frame rate to keep
+    # apart (motioncore.frame_rate.plan_frame_rate's ``ends``): a retime says
+    # (RetimeResult.ends); "find": look.
+    ends: Any = "find"
 
     @property
     def result(self) -> dict[str, Any]:
@@ -394,7 +399,7 @@ class Operation:
             raise ParameterError(f"the result of {self.name} leaves the range of a motion: {exc}") from None
         fps = getattr(params, self.output_fps_field, None) if self.output_fps_field else None
         if fps is not None and out.motion is not None:
-            out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits)
+            out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits, ends=out.ends)
         _step(progress, 1.0)
         return out
 
@@ -410,13 +415,16 @@ class Operation:
             self.check(params, motion=motion, limits=limits, thorough=thorough)
 
 
-def _at_frame_rate(fields: dict[str, Any], motion: Motion, *, fps: float, limits: Limits) -> OperationResult:
-    """The result with its motion resampled to ``fps`` (same duration), saying so in ``frame_rate``."""
-    from motioncore.frame_rate import plan_frame_rate, resample_frame_rate
+def _at_frame_rate(fields: dict[str, Any], motion: Motion, *, fps: float, limits: Limits,
+                   ends: Any = "find") -> OperationResult:
+    """The result with its motion resampled to ``fps`` (same duration), its end
+    segments apart (``ends``), saying so in ``frame_rate``."""
+    from motioncore.frame_rate import apply_frame_rate, plan_frame_rate
 
-    plan = plan_frame_rate(motion, fps=fps)
-    limits.check_output_frames(plan.n_frames_out, what=f"the motion at {fps:g} fps")
-    return OperationResult({**fields, "frame_rate": plan.to_dict()}, resample_frame_rate(motion, fps=fps))
+    limits.check_output_frames(plan_frame_rate(motion, fps=fps, ends=None).n_frames_out,
+                               what=f"the motion at {fps:g} fps")
+    plan = plan_frame_rate(motion, fps=fps, ends=ends)
+    return OperationResult({**fields, "frame_rate": plan.to_dict()}, apply_frame_rate(motion, plan))
 
 
 def _step(progress: Progress, p: float) -> None:
@@ -596,7 +604,7 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
                     method=params.method, loop=params.loop, groups=params.groups, plan=plan)
     _step(progress, 0.9)
     out = result.motion if result.motion is not None else motion.with_data(result.data)
-    return OperationResult({"report": result.report.to_dict()}, out)
+    return OperationResult({"report": result.report.to_dict()}, out, ends=result.ends)
 
 
 def _check_harmonics(params: HarmonicsParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
