@@ -30,15 +30,15 @@ PFNN jog's reset), against 15 for the largest step inside any motion.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .pose_signals import (PoseSignals, RootMotion, _continuous_euler, _heading as _root_yaw,
-                           _yaw_quat, euler_from_quat, quat_from_euler, quat_mul)
+                           _root_signals, _yaw_quat, euler_from_quat, quat_from_euler, quat_mul)
 
-__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "JUMP_STEPS", "JUMP_OVER_MOTION", "HELD_STEPS",
-           "MAX_END_SHARE"]
+__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "signals_between", "JUMP_STEPS",
+           "JUMP_OVER_MOTION", "HELD_STEPS", "MAX_END_SHARE"]
 
 #: A jump is at least this many ordinary steps (module docstring).
 JUMP_STEPS = 20.0
@@ -226,6 +226,35 @@ def find_clip_ends(x: np.ndarray, pose: PoseSignals | None) -> ClipEnds | None:
                     tail=None if tail is None else tail[1],
                     head_jump=0.0 if head is None else head[2],
                     tail_jump=0.0 if tail is None else tail[2])
+
+
+def signals_between(x: np.ndarray, pose: PoseSignals, raw: np.ndarray, ends: ClipEnds
+                    ) -> tuple[np.ndarray, PoseSignals]:
+    """The continuous signals of the motion between the end segments, and their
+    undo, from the whole clip's (``x``, ``pose`` of :func:`to_pose_signals` on
+    ``raw`` [shape=(n_channels, n_frames)]) instead of a second conversion.
+
+    The log-map rows are the whole clip's, about its means (a bind pose frame
+    or a held tail moves a mean by 0.1-2.4 degrees on the corpus; a far
+    joint's minimax centre, by up to 21); Euler rows are unwrapped onto the
+    motion's own first frame, and the root's rows (velocity, turning) are made
+    anew from the motion's frames, so no rate carries the jump.
+    """
+    first, stop = ends.first, ends.stop
+    data = raw[:, first:stop]
+    xi = x[:, first:stop].copy()
+    rows = pose.euler_rows
+    if rows.size:
+        xi[rows] -= 360.0 * np.round((xi[rows, :1] - data[rows, :1]) / 360.0)
+    root = pose.root
+    if root is not None:
+        px, _, pz = root.pos_rows
+        root = replace(root, start_xz=(float(data[px, 0]) if px >= 0 else 0.0, float(data[pz, 0]) if pz >= 0 else 0.0),
+                       start_heading=_heading(data[list(root.rot.rows), 0], root) if root.rot is not None else 0.0)
+        _root_signals(xi, data, root, pose.fps)
+    first_frame = np.array(data[:, 0], dtype=np.float64, copy=True)
+    first_frame.setflags(write=False)
+    return xi, replace(pose, root=root, first_frame=first_frame)
 
 
 def held_frames(segment: np.ndarray, k: int) -> np.ndarray:

@@ -47,7 +47,7 @@ from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linea
 from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_marks
 from . import phrase as _phrase
 from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
-from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment
+from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment, signals_between
 
 __all__ = [
     "METHODS",
@@ -2568,18 +2568,20 @@ class RetimePlan:
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
              groups: Mapping[str, Sequence[str]] | None, *, motion: Motion | None = None,
-             find_ends: bool = True, full: bool = False) -> RetimePlan:
+             find_ends: bool = True, full: bool = False, signals: _Signals | None = None) -> RetimePlan:
     """The plan; ``full``: with the input sides of the report and the feet
     stage (prepare_retime's). End segments found: the plan of the motion
-    between them, inside one that names them."""
-    sig = _continuous_signals(raw, names, fps)
+    between them, inside one that names them. ``signals``: ``raw``'s, made."""
+    sig = _continuous_signals(raw, names, fps) if signals is None else signals
     ends = find_clip_ends(sig.x, sig.pose) if find_ends else None
     if ends is not None:
+        assert sig.pose is not None  # find_clip_ends reads the joints' rotations
         # A view: the plan keeps no copy of the motion (a retime copies it, 0.1 ms).
         inner_raw = raw[:, ends.first : ends.stop]
         inner = _prepare(inner_raw, fps, names, method, groups,
                          motion=None if motion is None else motion.with_data(inner_raw),
-                         find_ends=False, full=full)
+                         find_ends=False, full=full,
+                         signals=_Signals(*signals_between(sig.x, sig.pose, raw, ends)))
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
                           analysis=inner.analysis, ends=ends, inner=inner, full=full)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)

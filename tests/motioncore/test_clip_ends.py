@@ -137,10 +137,13 @@ def test_open_retime_keeps_the_ends_and_retimes_the_motion_between(factor: float
     tail = round(factor * TAIL)                               # a held pose, held s times as long
     inner = retime(m.with_data(m.data[:, 1:stop]), frames=n_out - 1 - tail)
     assert inner.report.factor == pytest.approx(factor, abs=0.01)  # the motion: the factor asked
-    assert np.array_equal(res.data[:, 1:-tail], inner.data)  # the motion between, retimed alone
+    # The motion between, retimed alone: the same to 0.01 (degrees or file units).
+    # Not bit for bit: its joints' log maps are taken about the whole clip's
+    # means (clip_ends.signals_between), which the ends move (here 2e-3 apart).
+    np.testing.assert_allclose(res.data[:, 1:-tail], inner.data, rtol=0, atol=0.01)
     # the held tail, placed where the retimed walk ends: the jump into it is
     # the input's, not one back across the whole path to where the input ended
-    _assert_placed(res.data[:, -tail:], m.data[:, stop:], inner.data[:, -1], m.data[:, stop - 1], m)
+    _assert_placed(res.data[:, -tail:], m.data[:, stop:], res.data[:, -tail - 1], m.data[:, stop - 1], m)
     assert abs(res.data[2, -1]) > 0.5 * abs(inner.data[2, -1])
     rep = res.report
     assert (rep.n_frames_in, rep.n_frames_out, rep.factor) == (n, n_out, n_out / n)
