@@ -241,7 +241,12 @@ def resample_frame_rate(motion: Motion, *, fps: float,
 
 def apply_frame_rate(motion: Motion, plan: FrameRateChange) -> Motion:
     """``motion`` resampled as ``plan`` (:func:`plan_frame_rate` of this very
-    motion) says: :func:`resample_frame_rate` without planning again."""
+    motion) says: :func:`resample_frame_rate` without planning again. Raises
+    ``ParameterError`` (``parameter="plan"``) for a plan of another length or frame time."""
+    if (plan.n_frames, plan.frame_time) != (motion.n_frames, motion.frame_time):
+        raise ParameterError(f"the plan is for {plan.n_frames} frames of {plan.frame_time:g} s, the motion has "
+                             f"{motion.n_frames} of {motion.frame_time:g} s (plan_frame_rate(motion, ...))",
+                             parameter="plan")
     frame_time = 1.0 / plan.fps
     if plan.same_rate:
         return motion.with_data(motion.data, frame_time=frame_time)

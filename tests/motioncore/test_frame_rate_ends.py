@@ -114,8 +114,11 @@ def test_a_retimes_kept_ends_are_where_it_put_them_and_stay_apart() -> None:
     assert retime(Motion.from_fps(x, names, fps=FPS), factor=2.0).ends is None
 
 
-def test_ends_of_another_motion_are_refused_naming_ends() -> None:
+def test_ends_or_a_plan_of_another_motion_are_refused_naming_them() -> None:
     m = _defective()
+    with pytest.raises(ParameterError) as err:
+        apply_frame_rate(m.with_data(m.data[:, 1:]), plan_frame_rate(m, fps=50.0))
+    assert err.value.parameter == "plan"
     other = ClipEnds(n_frames=m.n_frames + 1, first=1, stop=m.n_frames, head="outlier")
     for bad in (other, "everywhere", 3):
         with pytest.raises(ParameterError) as err:
