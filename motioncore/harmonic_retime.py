@@ -1,7 +1,10 @@
 """Harmonic retiming by the paper's eq. (3), open and looped.
 
 g(t) = Σ_k a_k(αt) cos(φ_k(αt)/α), α = N / n_out, applied to a
-decomposition with one shared fundamental (group "all"). The entry point
+decomposition with one shared fundamental (group "all"): the output phase
+integrates the input's instantaneous frequency at αt, and every part of the
+model is read at the input instants in phase with it around αt (the
+"tracks"), so each output pose is a mix of input poses. The entry point
 is :func:`motioncore.harmonics.retime_harmonic`; the choices made here and
 their measurements are in docs/notes/harmonics.md ("Harmonic retiming").
 """
@@ -13,7 +16,7 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .harmonic_model import _NYQUIST_GUARD, HarmonicDecomposition, _cumtrapz, _interp_frames, partial_sum
+from .harmonic_model import HarmonicDecomposition, _cumtrapz
 
 def _lag_correlation(x: np.ndarray, lag: int) -> float:
     """Mean over the rows of x (R, N) of the correlation of x(t) with x(t + lag)."""
@@ -65,102 +68,114 @@ def _stride_or_step(x: np.ndarray, period_frames: float) -> float:
     return 2 * p if (c2 > c1 + 0.25 and (c2 > 0.5 or c1 < 0.0)) else p
 
 
-def _held_model(d: HarmonicDecomposition, x: np.ndarray, fps: float):
-    """The model eq. (3) retimes, from a decomposition of x (C, N).
+def _effective_phase(d: HarmonicDecomposition, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (3)'s phase clock, from a decomposition with one shared fundamental.
 
-    Returns (omega, phi_eff, envelopes, residual): omega (N,) the effective
-    fundamental's rate in rad/frame, Φ_eff' = Φ' + the envelopes' common
-    phase drift; phi_eff (N,) its phase, Φ_eff(0) = 0; envelopes(pos) →
-    (a_k, θ̃_k), each (C, K, len(pos)), the amplitudes and the phases relative
-    to k·Φ_eff at fractional frames pos, held at the edge of the well-centred
-    span outside it (the one-sided end fits are extrapolations); and the
-    residual (C, N) against exactly that model, x − trend − Σ a_k cos(kΦ_eff + θ̃_k).
+    Returns (omega, phi_eff), each (N,): the effective fundamental's rate in
+    rad/frame, Φ_eff' = Φ' + the envelopes' common phase drift, and its phase,
+    Φ_eff(0) = 0. The drift is the Fisher-weighted mean of θ_k'/k over channels
+    and partials, each channel weighted by its own harmonic energy (positions
+    in cm and angles in degrees count alike): δω = Σ k·a_k²·θ_k' / Σ k²·a_k²;
+    outside the well-centred span (the one-sided end fits are extrapolations)
+    the rate is held at the span's edge.
     """
-    n = x.shape[1]
+    n = d.residual.shape[1]
     frames = np.arange(n, dtype=np.float64)
     grid = d._grid.astype(np.float64)
     ks = np.arange(1, d.n_partials + 1)[None, :, None]
     amp_g, theta_g = d._amp_grid, d._theta_grid
-    cubic = grid.size >= 4
-    theta_spline = CubicSpline(grid, theta_g, axis=-1) if cubic else None
-    amp_spline = CubicSpline(grid, amp_g, axis=-1) if cubic else None
+    if grid.size >= 4:
+        dtheta = CubicSpline(grid, theta_g, axis=-1)(grid, 1)
+    else:
+        dtheta = np.gradient(theta_g, grid, axis=-1) if grid.size > 1 else np.zeros_like(theta_g)
     span_lo, span_hi = (float(v) for v in d._span_frames[0])
     span_hi = min(span_hi, n - 1.0)
     if span_hi < span_lo:
         span_lo = span_hi = 0.5 * (span_lo + span_hi)
-
-    # The common phase drift (rad/frame) of the envelopes, each channel
-    # weighted by its own harmonic energy (positions in cm and angles in
-    # degrees count alike): δω = Σ k·a_k²·θ_k' / Σ k²·a_k².
-    dtheta = theta_spline(grid, 1) if cubic else np.gradient(theta_g, grid, axis=-1)
     weight = amp_g**2
     norm = weight.sum(axis=1).mean(axis=-1)
     weight = weight / np.where(norm > 0, norm, 1.0)[:, None, None]
     drift_rate = (weight * ks * dtheta).sum(axis=(0, 1)) / np.maximum((weight * ks**2).sum(axis=(0, 1)), 1e-300)
     held = np.clip(frames, span_lo, span_hi)
-    omega = 2 * math.pi * d.fundamental_hz[0] / fps + np.interp(held, grid, drift_rate)  # rad/frame
-    phi_eff = _cumtrapz(omega[None, :])[0]  # Φ_eff(0) = 0
-    phi_minus_eff = d.fundamental_phase[0] - phi_eff
-
-    def envelopes(pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # a_k and θ̃_k = θ_k + k·(Φ − Φ_eff) at frames pos, held outside the span
-        p = np.clip(pos, span_lo, span_hi)
-        if cubic:
-            amp, theta = amp_spline(p), theta_spline(p)
-        else:
-            amp, theta = _interp_frames(grid, amp_g, p), _interp_frames(grid, theta_g, p)
-        np.maximum(amp, 0.0, out=amp)
-        amp *= ks * np.interp(p, frames, d.fundamental_hz[0])[None, None, :] < _NYQUIST_GUARD * 0.5 * fps
-        theta += ks * np.interp(p, frames, phi_minus_eff)[None, None, :]
-        return amp, theta
-
-    amp_in, rel_in = envelopes(frames)
-    rel_in += ks * phi_eff[None, None, :]
-    residual = x - d.trend - partial_sum(amp_in, rel_in)
-    return omega, phi_eff, envelopes, residual
+    f0 = d.fundamental_hz[0]
+    if span_hi - span_lo >= fps / max(float(np.median(f0)), 1e-12):
+        # the ridge's one-sided ends drift too (a pure 40-frame sine: 0.990 of
+        # its rate); a span under one cycle (a clip of 1-2 strides) has no
+        # better rate to hold
+        f0 = np.interp(held, frames, f0)
+    omega = 2 * math.pi * f0 / fps + np.interp(held, grid, drift_rate)  # rad/frame
+    return omega, _cumtrapz(omega[None, :])[0]
 
 
-def _output_clock(omega: np.ndarray, n_out: int
+def _retime_open(x: np.ndarray, phase: np.ndarray, n_out: int, *,
+                 velocity: np.ndarray | None = None, repeat_frames: int | None = None) -> np.ndarray:
+    """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out);
+    ``phase`` (N,) the fundamental phase Φ_eff (Φ_eff(0) = 0, increasing);
+    ``velocity`` (C,) a steady drift (units/frame) carried on, or None.
+
+    Output frame j shows the decomposition read at the input instants s_m
+    whose phase is the output's, Φ_eff(s_m) = ψ(j) − 2π·m (the "tracks" of
+    :func:`_track_weights`), the two around u = α·j mixed linearly: every
+    part of the model (trend, each partial's complex envelope c_k, texture)
+    read at the same instants. Because Φ_eff(s_m) ≡ ψ(j), partial k there is
+    Re(c_k(s_m)·e^{ikψ(j)}), and trend + partials + texture at s_m is the
+    input frame x(s_m): the mix is Σ_m w_m·x(s_m), computed as that.
+    """
+    phase, per_track = _phrase_phase(phase, repeat_frames)
+    j, u, om_u, psi = _output_clock(np.gradient(phase), n_out)
+    weight, target = _track_weights(phase, psi, u, per_track)
+    out, at = _read_tracks(x, phase, target, weight)
+    if velocity is not None:
+        # a steady drift continues from where each frame was (at) to where it is shown (j)
+        out += velocity[:, None] * (j - at)[None, :]
+    return out
+
+
+def _phrase_phase(phase: np.ndarray, repeat_frames: int | None) -> tuple[np.ndarray, int]:
+    """The phase (N,) made to advance exactly 2π·M over each ``repeat_frames``
+    (a clip that repeats itself: an asset's phrase of M strides played twice),
+    and M; (phase, 1) when there is no repeat. Tracks M cycles apart then read
+    frames exactly one phrase apart, which are the same poses; tracks one
+    stride apart mix two strides that bend differently (the Mixamo circle
+    walk: pose novelty median 0.77 at ×2)."""
+    n = phase.size
+    if repeat_frames is None or not 2 <= repeat_frames <= n // 2:
+        return phase, 1
+    lag = int(repeat_frames)
+    per_track = max(1, int(round((phase[lag:] - phase[:-lag]).mean() / (2 * math.pi))))
+    if per_track < 2:
+        return phase, 1
+    # one phrase's phase, the mean over its copies (each less its whole phrases)
+    frames = np.arange(n)
+    copy, at = np.divmod(frames, lag)
+    rel = phase - 2 * math.pi * per_track * copy
+    whole = frames < (n // lag) * lag  # the phrases the clip holds whole
+    one = np.bincount(at[whole], rel[whole], minlength=lag) / np.bincount(at[whole], minlength=lag)
+    one -= one[0]
+    # scaled to exactly M cycles a phrase (the phase's own drift, a few % of a
+    # cycle, would otherwise come back as a jump at every phrase boundary)
+    one *= 2 * math.pi * per_track / (2 * one[-1] - one[-2])
+    return one[at] + 2 * math.pi * per_track * copy, per_track
+
+
+def _output_clock(omega: np.ndarray, n_out: int, span: float | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Eq. (3)'s clock for ``n_out`` output frames of an input whose fundamental
-    is ``omega`` [shape=(N,)] (rad per frame).
+    is ``omega`` [shape=(N,)] (rad per frame), over ``span`` input frames
+    (default N).
 
     Returns the output frames ``j``, the input instant ``u = j·α`` each plays
-    (``α = N / n_out``), the fundamental there, and the output phase ``ψ``:
+    (``α = span / n_out``), the fundamental there, and the output phase ``ψ``:
     that frequency integrated per *output* frame (trapezoids, ``ψ(0) = 0``),
     so the cycles keep the input's length in frames.
     """
     n = omega.size
     j = np.arange(n_out, dtype=np.float64)
-    u = j * (n / n_out)
+    u = j * ((n if span is None else span) / n_out)
     om_u = np.interp(u, np.arange(n, dtype=np.float64), omega)
     psi = np.zeros(n_out)
     psi[1:] = np.cumsum(0.5 * (om_u[1:] + om_u[:-1]))
     return j, u, om_u, psi
-
-
-def _retime_open(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int, *,
-                 carry_drift: bool = True) -> np.ndarray:
-    """Eq. (3), not looped: see :func:`retime_harmonic`. x (C, N) → (C, n_out)."""
-    ks = np.arange(1, d.n_partials + 1)[None, :, None]
-    omega, phi_eff, envelopes, residual = _held_model(d, x, fps)
-    j, u, om_u, psi = _output_clock(omega, n_out)
-    amp_u, rel_u = envelopes(u)
-    rel_u += ks * psi[None, None, :]
-    out = partial_sum(amp_u, rel_u)
-
-    trend = d.trend
-    velocity = _steady_velocity(d, x) if carry_drift else np.zeros(x.shape[0])
-    trend_out = _at_frames(trend, u) + velocity[:, None] * (j - u)[None, :]
-    period = float(2 * math.pi / np.median(omega))
-    texture, own, own_weight, own_at = _texture_by_cycles(residual, x, phi_eff, psi, u, period)
-    out += trend_out
-    out += texture
-    # The ends: the input's own frames, carried along a steady drift from
-    # where they were (frame own_at) to where they are shown (frame j).
-    own += velocity[:, None] * (j - own_at)[None, :]
-    out += own_weight[None, :] * (own - out)
-    return out
 
 
 def _steady_velocity(d: HarmonicDecomposition, x: np.ndarray) -> np.ndarray:
@@ -186,54 +201,43 @@ def _steady_velocity(d: HarmonicDecomposition, x: np.ndarray) -> np.ndarray:
     return np.where(steady, (trend[:, -1] - trend[:, 0]) / max(n - 1, 1), 0.0)
 
 
-def _at_frames(arr: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    """arr (C, N) linearly interpolated at fractional frames pos (clipped to the clip)."""
-    n = arr.shape[-1]
-    inside = np.clip(pos, 0, n - 1)
-    i0 = np.minimum(np.floor(inside).astype(np.int64), n - 2)
-    fr = inside - i0
-    return arr[:, i0] * (1 - fr) + arr[:, i0 + 1] * fr
-
-
-def _texture_by_cycles(
-    residual: np.ndarray, x: np.ndarray, phase: np.ndarray, psi: np.ndarray, u: np.ndarray, period: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Texture (C, n_out) from the residual by whole cycles; the input's own
-    frames (C, n_out) at the same instants; where to use those instead
-    (n_out,), 0..1; and the weighted input frame they come from (n_out,).
+def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track: int = 1,
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Which input instants output frame j shows, and how much of each:
+    (weight, target), each (n_tracks, n_out), ``target`` the phase read on
+    each track (an instant s with Φ(s) = target).
 
     Output frame j (phase ψ(j), input instant u(j)) reads the input at the
-    frames s_m with Φ(s_m) = ψ(j) − 2πm (one "track" per cycle offset m): the
-    two around u, one cycle apart, weighted linearly by where u lies between
-    them, so (1 − g)·s_a + g·s_b ≈ u and model + texture stays in the input's
-    range. A missing frame (before 0, after the last) gives its weight to its
-    partner and the output to the input's own frames; weights and that switch
-    are smoothed over a quarter cycle of output; at j = 0 the output is the
-    first pose. Why linear, and the alternatives measured:
-    docs/notes/harmonics.md, "The texture by cycles".
+    frames s_m with Φ(s_m) = ψ(j) − 2π·M·m (one "track" per offset m; M
+    cycles per track, 1 unless the clip repeats a phrase): the two around u,
+    weighted linearly by where u lies between them, so (1 − g)·s_a + g·s_b ≈ u
+    and the envelopes and trend there are those at u to first order (eq. (3)'s
+    a_k(αt)). Within a cycle a track plays at the input's own speed (every
+    partial and the texture keep their frequencies); a retime by α moves from
+    track to track, repeating or skipping cycles. A track with no frame at j
+    (before 0, after the last) gives its weight to its partner; weights are
+    smoothed over a quarter cycle of output, and at j = 0 the only frame is
+    s = 0: the first pose. Why: docs/notes/harmonics.md, "Harmonic retiming".
     """
-    n = residual.shape[-1]
+    n = phase.size
     n_out = u.size
-    frames = np.arange(n, dtype=np.float64)
-    two_pi = 2 * math.pi
-    lag = (psi - np.interp(u, frames, phase)) / two_pi  # output ahead of the input, in cycles
+    unit = 2 * math.pi * per_track
+    lag = (psi - np.interp(u, np.arange(n, dtype=np.float64), phase)) / unit
     m_ahead = np.floor(lag)
     g = lag - m_ahead
     m_lo, m_hi = int(m_ahead.min()), int(m_ahead.max()) + 1
     tracks = np.arange(m_lo, m_hi + 1)
     n_tr = tracks.size
-    # natural weights, track by track
     weight = np.zeros((n_tr, n_out))
     cols = np.arange(n_out)
     ia = (m_ahead - m_lo).astype(np.int64)
     weight[ia, cols] = 1.0 - g
     weight[ia + 1, cols] += g
-    natural = weight.copy()
-    target = psi[None, :] - two_pi * tracks[:, None].astype(np.float64)
+    target = psi[None, :] - unit * tracks[:, None].astype(np.float64)
     valid = (target >= phase[0]) & (target <= phase[-1])
     # the smoothing's reach, in output frames: a quarter cycle in all
-    step = float(np.median(np.diff(psi))) if n_out > 1 else two_pi / max(period, 1.0)
-    half = max(1, int(round(0.125 * two_pi / max(step, 1e-12))))
+    step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(n, 1)
+    half = max(1, int(round(0.125 * 2 * math.pi / max(step, 1e-12))))
     if half * 2 + 1 > n_out:
         half = max(0, (n_out - 1) // 2)
     if half > 0:
@@ -242,11 +246,7 @@ def _texture_by_cycles(
         padded = np.pad(bad, ((0, 0), (half, half)), mode="edge")
         c = np.concatenate([np.zeros((n_tr, 1)), np.cumsum(padded, axis=1)], axis=1)
         valid = (c[:, 2 * half + 1 :] - c[:, : n_out]) < 0.5
-    # a missing frame's weight goes to its partner (or, if both are missing,
-    # to the nearest track that exists)
     _reassign_missing(weight, valid, ia, cols)
-    forced = np.abs(weight - natural).sum(axis=0) > 1e-12
-    own_weight = forced.astype(np.float64)
     if half > 0:
         # Two running means, each of half-width min(half/2, j): the width
         # shrinks to 0 at frame 0, so frame 0 keeps its own weights (the
@@ -254,10 +254,7 @@ def _texture_by_cycles(
         reach = np.minimum(max(1, half // 2), cols)
         for _ in range(2):
             weight = _running_mean(weight, reach)
-            own_weight = _running_mean(own_weight[None, :], reach)[0]
-        np.clip(own_weight, 0.0, 1.0, out=own_weight)
-    texture, own, own_at = _read_tracks(residual, x, phase, target, weight)
-    return texture, own, own_weight, own_at
+    return weight, target
 
 
 def _reassign_missing(weight: np.ndarray, valid: np.ndarray, ia: np.ndarray, cols: np.ndarray) -> None:
@@ -282,31 +279,32 @@ def _reassign_missing(weight: np.ndarray, valid: np.ndarray, ia: np.ndarray, col
         weight[np.argmin(dist, axis=0), both] = 1.0
 
 
-def _read_tracks(
-    residual: np.ndarray, x: np.ndarray, phase: np.ndarray, target: np.ndarray, weight: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The residual and the input (C, n_out) read on each track at the frames
-    whose phase is ``target`` (n_tracks, n_out), mixed by ``weight``; and the
-    weighted input frame read (n_out,)."""
-    n = residual.shape[-1]
+def _read_tracks(x: np.ndarray, phase: np.ndarray, target: np.ndarray, weight: np.ndarray,
+                 *, circular: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The frames of x (C, N) on each track at the instants whose phase is
+    ``target`` (n_tracks, n_out), mixed by ``weight``; and the weighted input
+    instant read (n_out,). ``circular``: x's frame after its last is its first
+    and ``phase`` (N + 1,) ends one loop of whole cycles on (targets wrap)."""
+    n = x.shape[-1]
     n_out = target.shape[1]
-    frames = np.arange(n, dtype=np.float64)
-    n_tr = target.shape[0]
-    texture = np.zeros((residual.shape[0], n_out))
-    own = np.zeros_like(texture)
-    own_at = np.zeros(n_out)
-    for t in range(n_tr):
+    frames = np.arange(phase.size, dtype=np.float64)
+    out = np.zeros((x.shape[0], n_out))
+    at = np.zeros(n_out)
+    for t in range(target.shape[0]):
         on = np.nonzero(weight[t] > 1e-12)[0]
         if on.size == 0:
             continue
-        s = np.interp(np.clip(target[t, on], phase[0], phase[-1]), phase, frames)
+        want = target[t, on]
+        want = np.mod(want - phase[0], phase[-1] - phase[0]) + phase[0] if circular else \
+            np.clip(want, phase[0], phase[-1])
+        s = np.interp(want, phase, frames)
         w = weight[t, on]
-        i0 = np.minimum(np.floor(s).astype(np.int64), n - 2)
+        i0 = np.minimum(np.floor(s).astype(np.int64), frames.size - 2)
         fr = s - i0
-        texture[:, on] += w * (residual[:, i0] * (1 - fr) + residual[:, i0 + 1] * fr)
-        own[:, on] += w * (x[:, i0] * (1 - fr) + x[:, i0 + 1] * fr)
-        own_at[on] += w * s
-    return texture, own, own_at
+        i1 = (i0 + 1) % n if circular else i0 + 1
+        out[:, on] += w * (x[:, i0 % n] * (1 - fr) + x[:, i1] * fr)
+        at[on] += w * s
+    return out, at
 
 
 def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
@@ -319,81 +317,114 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
     return (c[..., hi + 1] - c[..., lo]) / (hi - lo + 1)
 
 
-def _retime_loop(d: HarmonicDecomposition, x: np.ndarray, fps: float, n_out: int, *,
-                 carry_drift: bool = True) -> np.ndarray:
-    """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out).
+def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
+                 velocity: np.ndarray | None = None, repeat_frames: int | None = None) -> np.ndarray:
+    """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out);
+    ``phase`` and ``velocity`` as for :func:`_retime_open`.
 
-    The same model as the open retime (:func:`_held_model`: the common
-    phase drift integrated, relative phases and amplitudes stretched and held
-    outside the well-centred span), with the output phase scaled by β so the
-    frame after the last has a whole number of cycles, and the envelopes
-    brought back over the last two cycles so that frame meets frame 0
-    (relative phases by the shortest way round, so a drift of whole turns is
-    not undone). Frame 0 is the model's frame 0 plus the residual's: the
-    first pose.
+    The loop plays a span [a, b) of the input of K whole cycles whose ends
+    match best (:func:`_loop_span`), read as a circle: its frame after the
+    last is x(a), the small mismatch x(a) − x(b) faded in over the span's
+    last quarter cycle. The output's phase ψ is the open retime's, scaled so
+    the loop holds a whole number of cycles, and each output frame reads the
+    circle on the tracks of :func:`_track_weights` (on a circle, every track
+    exists, and the frame after the last reads the circle where frame 0 does:
+    the loop closes exactly). A steady drift is dropped (a loop comes back).
+    Frame 0 is x(a), an input frame.
     """
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
-    ks = np.arange(1, d.n_partials + 1)[None, :, None]
-    omega, phi_eff, envelopes, residual = _held_model(d, x, fps)
-    j, u, om_u, psi = _output_clock(omega, n_out)
+    phase, per_track = _phrase_phase(phase, repeat_frames)
+    omega = np.gradient(phase)
+    unit = 2 * math.pi * per_track
+    xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
+    want = max(1, int(round(n_out * float(np.median(omega)) / unit)))
+    a, b = _loop_span(xd, phase, unit, want)
+    span = b - a
+    whole = max(1, int(round((phase[b] - phase[a]) / unit)))
+    circle = phase[a : b + 1] - phase[a]
+    circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
+    # the circle's frames: the span, its end brought to x(a) over a quarter cycle
+    closing = max(1, min(span, int(round(0.25 * 2 * math.pi / max(float(np.median(omega)), 1e-12)))))
+    ramp = 0.5 * (1 - np.cos(math.pi * np.clip((np.arange(span) - (span - closing)) / closing, 0.0, 1.0)))
+    xc = xd[:, a:b] + ramp[None, :] * (xd[:, a] - xd[:, b])[:, None]
+    j, u, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(span))
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
-    cycles = max(1, int(round(advance / (2 * math.pi))))
-    psi *= 2 * math.pi * cycles / advance if advance > 0 else 1.0
-    amp_u, rel_u = envelopes(u)
-    amp_end, rel_end = envelopes(np.array([float(n)]))
-    # Closed over the loop's last two cycles (a raised cosine), not ramped
-    # across all of it: the held envelopes at the two ends differ by what
-    # they change over a period, and a ramp over the whole loop would carry
-    # half of that into every cycle (+17 % std on a ±20 % swell).
-    width = min(float(n_out), 2 * 2 * math.pi / max(float(np.median(om_u)), 1e-12))
-    ramp = (0.5 * (1 - np.cos(math.pi * np.clip((j - (n_out - width)) / width, 0.0, 1.0))))[None, None, :]
-    amp_u += ramp * (amp_u[..., :1] - amp_end)
-    np.maximum(amp_u, 0.0, out=amp_u)
-    rel_u += ramp * np.angle(np.exp(1j * (rel_u[..., :1] - rel_end)))
-    rel_u += ks * psi[None, None, :]
-    out = partial_sum(amp_u, rel_u)
-    # The trend: its drift dropped (a loop comes back), the rest stretched
-    # and closed.
-    trend = d.trend
-    velocity = _steady_velocity(d, x) if carry_drift else np.zeros(x.shape[0])
-    deviation = trend - trend[:, :1] - velocity[:, None] * frames[None, :]
-    # Closed by c(s) = −D·s·(3s − 2), s = j / n_out: c(0) = 0 (the first
-    # pose), c(1) = −D (the frame after the last meets the first) and c has
-    # zero mean, so the loop keeps the stretched trend's mean. A plain ramp
-    # −D·s moved the mean by −D/2: a rate (the root's turning, pose_signals)
-    # then turned the loop's heading off its input's range, up to 16 % of it
-    # on the walker of bench/loop_synthetic.py.
-    s = (j / n_out)[None, :]
-    out += trend[:, :1] + _at_frames(deviation, u) - s * (3.0 * s - 2.0) * deviation[:, -1:]
-    period = float(2 * math.pi / np.median(omega))
-    # The texture by whole cycles, as in the open retime, of the
-    # decomposition's residual (the held model's also holds what the held
-    # envelopes miss near the ends, at the partials' own frequencies, which
-    # the loop's closed envelopes do not). Played cycles of real texture stay
-    # in the input's range; a resynthesis from the residual's spectrum with
-    # random phases (what this did before) left it by up to 5 % of a noisy
-    # channel's range (bench/loop_synthetic.py). Frame 0 and the frame after
-    # the last are pinned to the held model's residual, so frame 0 is the
-    # input's and the loop closes.
-    # One frame more than the loop: the texture the frame after the last
-    # would show (the end's offset to the first frame).
-    after = _texture_by_cycles(d.residual, x, phi_eff, np.append(psi, 2 * math.pi * cycles),
-                               np.append(u, float(n)), period)[0]
-    out += _pin_ends(after, residual[:, :1], period)
-    return out
+    cycles = max(1, int(round(advance / unit)))
+    psi *= cycles * unit / advance if advance > 0 else 1.0
+    weight, target = _circle_track_weights(circle, psi, u, unit, cycles - whole)
+    return _read_tracks(xc, circle, target, weight, circular=True)[0]
 
 
-def _pin_ends(texture: np.ndarray, first: np.ndarray, period: float) -> np.ndarray:
-    """A loop's texture (C, n_out) from ``texture`` (C, n_out + 1; its last
-    frame is the frame after the loop's last): frame 0 and that frame both
-    moved to ``first`` (C, 1), each by a raised-cosine blend a quarter period
-    wide with zero slope at the seam, so the loop closes on ``first``."""
-    n_out = texture.shape[-1] - 1
-    width = max(2, int(round(period / 4)))
-    j = np.arange(n_out)
-    back = n_out - j
-    start = np.where(j < width, 0.5 * (1 + np.cos(math.pi * j / width)), 0.0)
-    end = np.where(back < width, 0.5 * (1 + np.cos(math.pi * back / width)), 0.0)
-    return (texture[:, :n_out] + (first - texture[:, :1]) * start[None, :]
-            + (first - texture[:, n_out:]) * end[None, :])
+def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tuple[int, int]:
+    """The span [a, b] (frames) of K ≤ ``want`` whole cycles (``unit`` rad each)
+    whose ends match best, as (a, b).
+
+    Match: the squared distance between frames a and b and between their
+    velocities (each row over its std; velocities per radian of phase), so
+    the loop's seam is a step the input takes. The longest span within a
+    tenth of a cycle's own mismatch (the median distance between frames one
+    cycle apart) of the best is taken: more of the clip's cycles, no worse a
+    seam.
+    """
+    n = phase.size
+    frames = np.arange(n, dtype=np.float64)
+    total = int((phase[-1] - phase[0]) // unit)
+    if total < 1:
+        return 0, n - 1
+    scale = x.std(axis=1)
+    rows = scale > 1e-9
+    if not rows.any():
+        return 0, int(round(np.interp(phase[0] + unit, phase, frames)))
+    z = (x[rows] - x[rows].mean(axis=1, keepdims=True)) / scale[rows, None]
+    per_radian = unit / max(float(phase[-1] - phase[0]) / max(n - 1, 1), 1e-12) / (2 * math.pi)
+    dz = np.gradient(z, axis=1) * per_radian
+    feats = np.concatenate([z, dz])
+    step = max(1, n // 2000)
+
+    def best(k: int) -> tuple[float, int, int, float]:
+        target = phase[::step] + k * unit
+        ok = target <= phase[-1]
+        a = np.arange(0, n, step)[ok]
+        b = np.rint(np.interp(target[ok], phase, frames)).astype(np.int64)
+        cost = np.einsum("rn,rn->n", feats[:, a] - feats[:, b], feats[:, a] - feats[:, b])
+        i = int(np.argmin(cost))
+        return float(cost[i]), int(a[i]), int(b[i]), float(np.median(cost))
+
+    results = {k: best(k) for k in range(1, min(total, want) + 1)}
+    typical = results[1][3]
+    least = min(r[0] for r in results.values())
+    k = max(k for k, r in results.items() if r[0] <= least + 0.1 * typical)
+    return results[k][1], results[k][2]
+
+
+def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, unit: float,
+                          turns: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_track_weights` on a circle: the input span's phase ``circle``
+    (span + 1,), whole cycles of ``unit``; the output's ``psi`` and span
+    instants ``u`` (n_out,); the loop's output ends ``turns`` tracks ahead of
+    where it starts. Every track exists; the weights are smoothed over a
+    quarter cycle as the open ones are, across the seam (the output is
+    extended by the smoothing's reach on both sides, one loop on or back)."""
+    n_out = u.size
+    span = circle.size - 1
+    step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(span, 1)
+    reach = max(1, int(round(0.125 * 2 * math.pi / max(step, 1e-12))) // 2)
+    reach = min(reach, max(1, n_out // 4))
+    ext = np.arange(-2 * reach, n_out + 2 * reach)
+    laps, at = np.divmod(ext, n_out)
+    lag = (psi[at] - np.interp(u[at], np.arange(span + 1, dtype=np.float64), circle)) / unit + turns * laps
+    m_ahead = np.floor(lag)
+    g = lag - m_ahead
+    m_lo, m_hi = int(m_ahead.min()), int(m_ahead.max()) + 1
+    tracks = np.arange(m_lo, m_hi + 1)
+    weight = np.zeros((tracks.size, ext.size))
+    cols = np.arange(ext.size)
+    ia = (m_ahead - m_lo).astype(np.int64)
+    weight[ia, cols] = 1.0 - g
+    weight[ia + 1, cols] += g
+    for _ in range(2):
+        weight = _running_mean(weight, np.full(ext.size, reach))
+    weight = weight[:, 2 * reach : 2 * reach + n_out]
+    target = psi[None, :] - unit * tracks[:, None].astype(np.float64)
+    return weight, target

@@ -22,6 +22,7 @@ from scipy.interpolate import CubicSpline
 
 from .cycles import detect_cycles
 from .errors import ParameterError
+from .phrase import repeat_lag
 from .harmonic_fit import _fit_span, _local_fit, _phase_correction
 from .harmonic_model import (
     _NYQUIST_GUARD,
@@ -38,7 +39,7 @@ from .harmonic_model import (
     synthesize,
     unwrap_rotation_channels,
 )
-from .harmonic_retime import _retime_loop, _retime_open, _stride_or_step
+from .harmonic_retime import _effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step
 from .harmonic_ridge import (
     _BAND_HI,
     _BAND_LO,
@@ -391,11 +392,14 @@ def retime_harmonic(
 
     How eq. (3) is applied here: the fundamental phase Φ_eff (Φ plus the
     envelopes' common drift) is integrated at the input's instantaneous
-    frequency; amplitudes, relative phases θ̃_k and the trend are stretched
-    (a dominant steady drift continues at the input's velocity); the texture
-    plays whole cycles of the residual at its own speed; the ends show the
-    input's own frames. Loop mode closes all of it over the last two cycles.
-    The reasons and the measurements (``bench/retime_quality.py``) are in
+    frequency; output frame j reads every part of the model (trend, the
+    partials' envelopes with their relative phases, texture) at the same
+    input instants, those whose phase is the output's, around u = α·j, so
+    that each output pose is a mix of input poses in phase (a dominant
+    steady drift continues at the input's velocity). A clip that repeats a
+    phrase of strides reads instants a phrase apart. Loop mode plays a span
+    of whole cycles whose ends match best, as a circle. The reasons and the
+    measurements (``bench/retime_quality.py --section pose``) are in
     docs/notes/harmonics.md, "Harmonic retiming".
 
     Parameters
@@ -409,9 +413,8 @@ def retime_harmonic(
     carry_drift : continue a steady drift at the input's velocity (raw root
         positions and yaw); False for signals without drift by construction
         (:mod:`motioncore.pose_signals`: the root's rates, the tilt), whose slow
-        trend is then stretched like any other (a lean that eases off over the
+        trend is then read like any other (a lean that eases off over the
         clip must not be carried on past its range)
-
     Returns
     -------
     np.ndarray [shape=(n_channels, n_frames_out)]
@@ -435,6 +438,10 @@ def retime_harmonic(
     # Rotations are retimed as given: a retime must return the caller's
     # channels, and unwrapping would shift them by multiples of 360°.
     d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
+    phase = _effective_phase(d, fps)[1]
+    velocity = _steady_velocity(d, x) if carry_drift else None
+    # A clip that repeats a phrase of strides (an asset's loop played twice)
+    repeat = repeat_lag(x, 2 * math.pi * (n - 1) / max(phase[-1], 1e-12))
     if loop:
-        return _retime_loop(d, x, fps, n_out, carry_drift=carry_drift)
-    return _retime_open(d, x, fps, n_out, carry_drift=carry_drift)
+        return _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat)
+    return _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat)

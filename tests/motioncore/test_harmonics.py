@@ -363,7 +363,9 @@ def test_retime_loop_meets_its_start():
     v_seam = y[:, 0] - y[:, -1]
     acc = np.abs(np.diff(y, n=2, axis=-1)).max(axis=-1)
     assert np.all(np.abs(v_seam - v_end) <= 1.5 * acc)
-    assert np.abs(y[:, 0] - x[:, 0]).max() < 1e-9
+    # frame 0 is (to the weights' smoothing across the seam) an input frame
+    # (on the drift-free row: the loop drops the drift)
+    assert np.abs(x[0] - y[0, 0]).min() < 0.01 * np.ptp(x[0])
 
 
 def test_retime_parameters_are_checked():
@@ -482,25 +484,36 @@ def test_retime_uses_the_stride_when_given_a_step():
 
 @pytest.mark.parametrize("factor", [2.0, 3.3])
 def test_retime_loop_keeps_each_channels_amplitude(factor):
-    # The loop closes its envelopes over its last cycles: a ramp over the
-    # whole loop carried the envelope change of the ends' periods into every
-    # cycle (+12–17 % std on this ±20 % swell).
+    # The loop plays whole cycles of a span of the input (the one whose ends
+    # match best), so each channel keeps an amplitude the input has, within
+    # its ±20 % swell, and never more than the input's largest: a closing
+    # ramp over the whole loop once carried the envelope change of the ends'
+    # periods into every cycle (+12–17 % std on this swell).
     x = _gait(600, texture=0.0)
     y = retime_harmonic(x, fps=FPS, n_frames_out=int(round(factor * 600)), loop=True)
-    assert np.abs(y[:, 0] - x[:, 0]).max() < 1e-9
+    # frame 0 is (to the weights' smoothing across the seam) an input frame
+    assert (np.abs(x - y[:, :1]).max(axis=0) / np.ptp(x, axis=1).max()).min() < 0.01
     ratio = y.std(axis=1) / x.std(axis=1)
-    assert np.all(np.abs(ratio - 1.0) < 0.06)
+    assert np.all((ratio > 0.8) & (ratio < 1.05))
+    assert np.all(np.ptp(y, axis=1) <= 1.02 * np.ptp(x, axis=1))
 
 
 def test_retime_loop_keeps_a_rates_mean():
-    # A rate (the root's turning, pose_signals) whose level drifts over the
-    # clip: the loop closes the drift, and must keep its mean, or the
-    # integrated heading turns off. A ramp closing moved it by half the drift.
+    # A rate (the root's turning, pose_signals) that is steady: the loop keeps
+    # its mean, or the integrated heading turns off. One whose level drifts is
+    # looped over the span of its cycles whose ends match best, and keeps that
+    # span's mean, inside the clip's range of cycle means (the poses shown are
+    # that span's, so its turning is theirs).
     n = 720
     t = np.arange(n) / FPS
-    rate = 20.0 + 5.0 * np.sin(2 * np.pi * 1.1 * t) + 4.0 * t / t[-1]
-    for n_out in (540, 1080, 2376):
-        y = retime_harmonic(rate[None], fps=FPS, n_frames_out=n_out, loop=True, carry_drift=False)[0]
-        assert abs(y.mean() - rate.mean()) < 0.5, n_out  # the ramp: 2.0 (half the drift of 4)
-        assert abs(y[0] - rate[0]) < 1e-9
-        assert abs(y[-1] - y[0]) <= 1.05 * np.abs(np.diff(y)).max()
+    wave = 5.0 * np.sin(2 * np.pi * 1.1 * t) + 0.5 * np.sin(2 * np.pi * 3.3 * t + 1.0)
+    for drift in (0.0, 4.0):
+        rate = 20.0 + wave + drift * t / t[-1]
+        for n_out in (540, 1080, 2376):
+            y = retime_harmonic(rate[None], fps=FPS, n_frames_out=n_out, loop=True, carry_drift=False)[0]
+            if drift == 0.0:
+                assert abs(y.mean() - 20.0) < 0.1, n_out  # whole cycles: the level
+            else:
+                assert 20.0 - 0.1 < y.mean() < 24.0 + 0.1, n_out
+            assert np.abs(rate - y[0]).min() < 0.01 * np.ptp(rate)  # frame 0: an input frame
+            assert abs(y[-1] - y[0]) <= 1.05 * np.abs(np.diff(y)).max()
