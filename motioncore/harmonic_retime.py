@@ -318,9 +318,11 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 
 
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
-                 velocity: np.ndarray | None = None, repeat_frames: int | None = None) -> np.ndarray:
+                 velocity: np.ndarray | None = None, repeat_frames: int | None = None,
+                 closed: bool = True) -> np.ndarray:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out);
-    ``phase`` and ``velocity`` as for :func:`_retime_open`.
+    ``phase`` and ``velocity`` as for :func:`_retime_open`; ``closed`` False:
+    an open output read off the same circle (a clip of under two cycles).
 
     The loop plays a span [a, b) of the input of K whole cycles whose ends
     match best (:func:`_loop_span`), read as a circle: its frame after the
@@ -330,7 +332,8 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     circle on the tracks of :func:`_track_weights` (on a circle, every track
     exists, and the frame after the last reads the circle where frame 0 does:
     the loop closes exactly). A steady drift is dropped (a loop comes back).
-    Frame 0 is x(a), an input frame.
+    Frame 0 is x(a), an input frame. Open (``closed`` False), ψ is not
+    scaled and a steady drift continues from x(a).
     """
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -338,7 +341,7 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     omega = np.gradient(phase)
     unit = 2 * math.pi * per_track
     xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
-    want = max(1, int(round(n_out * float(np.median(omega)) / unit)))
+    want = max(1, int(round(n_out * float(np.median(omega)) / unit))) if closed else 1
     a, b = _loop_span(xd, phase, unit, want)
     span = b - a
     whole = max(1, int(round((phase[b] - phase[a]) / unit)))
@@ -349,6 +352,10 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     ramp = 0.5 * (1 - np.cos(math.pi * np.clip((np.arange(span) - (span - closing)) / closing, 0.0, 1.0)))
     xc = xd[:, a:b] + ramp[None, :] * (xd[:, a] - xd[:, b])[:, None]
     j, u, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(span))
+    if not closed:
+        weight, target = _circle_track_weights(circle, psi, u, unit, None)
+        out = _read_tracks(xc, circle, target, weight, circular=True)[0]
+        return out if velocity is None else out + velocity[:, None] * (a + j)[None, :]
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
     cycles = max(1, int(round(advance / unit)))
     psi *= cycles * unit / advance if advance > 0 else 1.0
@@ -399,21 +406,26 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tupl
 
 
 def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, unit: float,
-                          turns: int) -> tuple[np.ndarray, np.ndarray]:
+                          turns: int | None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_track_weights` on a circle: the input span's phase ``circle``
     (span + 1,), whole cycles of ``unit``; the output's ``psi`` and span
     instants ``u`` (n_out,); the loop's output ends ``turns`` tracks ahead of
     where it starts. Every track exists; the weights are smoothed over a
     quarter cycle as the open ones are, across the seam (the output is
-    extended by the smoothing's reach on both sides, one loop on or back)."""
+    extended by the smoothing's reach on both sides, one loop on or back);
+    ``turns`` None: an open output, the smoothing's width shrinking to 0 at
+    frame 0 (which keeps its own weights) and clipped at the last."""
     n_out = u.size
     span = circle.size - 1
     step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(span, 1)
     reach = max(1, int(round(0.125 * 2 * math.pi / max(step, 1e-12))) // 2)
     reach = min(reach, max(1, n_out // 4))
-    ext = np.arange(-2 * reach, n_out + 2 * reach)
+    pad = 0 if turns is None else 2 * reach
+    ext = np.arange(-pad, n_out + pad)
     laps, at = np.divmod(ext, n_out)
-    lag = (psi[at] - np.interp(u[at], np.arange(span + 1, dtype=np.float64), circle)) / unit + turns * laps
+    lag = (psi[at] - np.interp(u[at], np.arange(span + 1, dtype=np.float64), circle)) / unit
+    if turns is not None:
+        lag += turns * laps
     m_ahead = np.floor(lag)
     g = lag - m_ahead
     m_lo, m_hi = int(m_ahead.min()), int(m_ahead.max()) + 1
@@ -423,8 +435,9 @@ def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, un
     ia = (m_ahead - m_lo).astype(np.int64)
     weight[ia, cols] = 1.0 - g
     weight[ia + 1, cols] += g
+    widths = np.full(ext.size, reach) if turns is not None else np.minimum(reach, cols)
     for _ in range(2):
-        weight = _running_mean(weight, np.full(ext.size, reach))
-    weight = weight[:, 2 * reach : 2 * reach + n_out]
+        weight = _running_mean(weight, widths)
+    weight = weight[:, pad : pad + n_out]
     target = psi[None, :] - unit * tracks[:, None].astype(np.float64)
     return weight, target

@@ -442,6 +442,9 @@ def retime_harmonic(
     velocity = _steady_velocity(d, x) if carry_drift else None
     # A clip that repeats a phrase of strides (an asset's loop played twice)
     repeat = repeat_lag(x, 2 * math.pi * (n - 1) / max(phase[-1], 1e-12))
-    if loop:
-        return _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat)
+    if loop or (n_out > n and phase[-1] - phase[0] < 2.5 * math.pi):
+        # A clip of about one cycle (under 1.25): an open output longer than it
+        # repeats that cycle, read as a circle (tracks a cycle apart would have
+        # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
+        return _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
     return _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat)
