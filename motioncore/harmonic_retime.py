@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .harmonic_model import HarmonicDecomposition, _cumtrapz
 
@@ -129,6 +129,19 @@ def _retime_open(x: np.ndarray, phase: np.ndarray, n_out: int, *,
         # a steady drift continues from where each frame was (at) to where it is shown (j)
         out += velocity[:, None] * (j - at)[None, :]
     return out
+
+
+def phase_from_marks(marks: np.ndarray, n_frames: int) -> np.ndarray:
+    """The fundamental phase (n_frames,), radians, Φ(0) = 0, of a clip whose
+    cycles start at ``marks`` (fractional frames, increasing, at least 3):
+    2π from one mark to the next, a monotone cubic (PCHIP) between them, and
+    beyond the first and last the rate of the nearest interval."""
+    marks = np.asarray(marks, dtype=np.float64)
+    frames = np.arange(n_frames, dtype=np.float64)
+    phase = PchipInterpolator(marks, 2 * math.pi * np.arange(marks.size))(np.clip(frames, marks[0], marks[-1]))
+    phase += np.minimum(frames - marks[0], 0.0) * (2 * math.pi / (marks[1] - marks[0]))
+    phase += np.maximum(frames - marks[-1], 0.0) * (2 * math.pi / (marks[-1] - marks[-2]))
+    return phase - phase[0]
 
 
 def _phrase_phase(phase: np.ndarray, repeat_frames: int | None) -> tuple[np.ndarray, int]:
@@ -369,7 +382,8 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tupl
 
     Match: the squared distance between frames a and b and between their
     velocities (each row over its std; velocities per radian of phase), so
-    the loop's seam is a step the input takes. The longest span within a
+    the loop's seam is a step the input takes, over spans that move at least
+    half as much per frame as the clip does. The longest span within a
     tenth of a cycle's own mismatch (the median distance between frames one
     cycle apart) of the best is taken: more of the clip's cycles, no worse a
     seam.
@@ -388,18 +402,29 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tupl
     dz = np.gradient(z, axis=1) * per_radian
     feats = np.concatenate([z, dz])
     step = max(1, n // 2000)
+    # how much each frame moves, summed: a span that moves under half the
+    # clip's mean (a stand between strides) is no loop of the motion, however
+    # well its ends match (PFNN Flat09 x0.5: a loop of its first stand)
+    moved = np.concatenate([[0.0], np.cumsum(np.sqrt(np.einsum("rn,rn->n", dz, dz)))])
+    lively = 0.5 * moved[-1] / n
 
-    def best(k: int) -> tuple[float, int, int, float]:
+    def best(k: int) -> tuple[float, int, int, float] | None:
         target = phase[::step] + k * unit
         ok = target <= phase[-1]
         a = np.arange(0, n, step)[ok]
         b = np.rint(np.interp(target[ok], phase, frames)).astype(np.int64)
         cost = np.einsum("rn,rn->n", feats[:, a] - feats[:, b], feats[:, a] - feats[:, b])
+        typical = float(np.median(cost)) if cost.size else 0.0
+        cost[(moved[b] - moved[a]) < lively * np.maximum(b - a, 1)] = np.inf
+        if not cost.size or not np.isfinite(cost.min()):
+            return None
         i = int(np.argmin(cost))
-        return float(cost[i]), int(a[i]), int(b[i]), float(np.median(cost))
+        return float(cost[i]), int(a[i]), int(b[i]), typical
 
-    results = {k: best(k) for k in range(1, min(total, want) + 1)}
-    typical = results[1][3]
+    results = {k: r for k in range(1, min(total, want) + 1) if (r := best(k)) is not None}
+    if not results:
+        return 0, int(round(np.interp(phase[0] + min(total, want) * unit, phase, frames)))
+    typical = next(iter(results.values()))[3]
     least = min(r[0] for r in results.values())
     k = max(k for k, r in results.items() if r[0] <= least + 0.1 * typical)
     return results[k][1], results[k][2]

@@ -39,7 +39,8 @@ from .harmonic_model import (
     synthesize,
     unwrap_rotation_channels,
 )
-from .harmonic_retime import _effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step
+from .harmonic_retime import (_effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step,
+                               phase_from_marks)
 from .harmonic_ridge import (
     _BAND_HI,
     _BAND_LO,
@@ -381,6 +382,7 @@ def retime_harmonic(
     period_frames: float | None = None,
     loop: bool = False,
     carry_drift: bool = True,
+    cycle_starts: object = None,
 ) -> np.ndarray:
     """Change the duration of motion paths by eq. (3).
 
@@ -437,9 +439,12 @@ def retime_harmonic(
         fundamental = fps / _stride_or_step(x, p)
     # Rotations are retimed as given: a retime must return the caller's
     # channels, and unwrapping would shift them by multiples of 360°.
-    d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
-    phase = _effective_phase(d, fps)[1]
-    velocity = _steady_velocity(d, x) if carry_drift else None
+    marks = _checked_marks(cycle_starts, n)
+    d = None
+    if marks is None or carry_drift:
+        d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
+    phase = phase_from_marks(marks, n) if marks is not None else _effective_phase(d, fps)[1]
+    velocity = _steady_velocity(d, x) if carry_drift and d is not None else None
     # A clip that repeats a phrase of strides (an asset's loop played twice)
     repeat = repeat_lag(x, 2 * math.pi * (n - 1) / max(phase[-1], 1e-12))
     if loop or (n_out > n and phase[-1] - phase[0] < 2.5 * math.pi):
@@ -448,3 +453,14 @@ def retime_harmonic(
         # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
         return _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
     return _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat)
+
+
+def _checked_marks(cycle_starts: object, n: int) -> np.ndarray | None:
+    if cycle_starts is None:
+        return None
+    marks = np.asarray(cycle_starts, dtype=np.float64).ravel()
+    if (marks.size < 3 or not np.all(np.isfinite(marks)) or np.any(np.diff(marks) <= 0)
+            or marks[0] < 0 or marks[-1] > n - 1):
+        raise ParameterError(f"cycle_starts must be at least 3 increasing frames in [0, {n - 1}], "
+                             f"got {cycle_starts!r}", parameter="cycle_starts")
+    return marks
