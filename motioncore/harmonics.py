@@ -22,6 +22,7 @@ from scipy.interpolate import CubicSpline
 
 from .cycles import detect_cycles
 from .errors import ParameterError
+from .phrase import repeat_lag
 from .harmonic_fit import _fit_span, _local_fit, _phase_correction
 from .harmonic_model import (
     _NYQUIST_GUARD,
@@ -38,7 +39,8 @@ from .harmonic_model import (
     synthesize,
     unwrap_rotation_channels,
 )
-from .harmonic_retime import _retime_loop, _retime_open, _stride_or_step
+from .harmonic_retime import (_effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step,
+                               phase_from_marks)
 from .harmonic_ridge import (
     _BAND_HI,
     _BAND_LO,
@@ -380,6 +382,7 @@ def retime_harmonic(
     period_frames: float | None = None,
     loop: bool = False,
     carry_drift: bool = True,
+    cycle_starts: object = None,
 ) -> np.ndarray:
     """Change the duration of motion paths by eq. (3).
 
@@ -391,11 +394,14 @@ def retime_harmonic(
 
     How eq. (3) is applied here: the fundamental phase Φ_eff (Φ plus the
     envelopes' common drift) is integrated at the input's instantaneous
-    frequency; amplitudes, relative phases θ̃_k and the trend are stretched
-    (a dominant steady drift continues at the input's velocity); the texture
-    plays whole cycles of the residual at its own speed; the ends show the
-    input's own frames. Loop mode closes all of it over the last two cycles.
-    The reasons and the measurements (``bench/retime_quality.py``) are in
+    frequency; output frame j reads every part of the model (trend, the
+    partials' envelopes with their relative phases, texture) at the same
+    input instants, those whose phase is the output's, around u = α·j, so
+    that each output pose is a mix of input poses in phase (a dominant
+    steady drift continues at the input's velocity). A clip that repeats a
+    phrase of strides reads instants a phrase apart. Loop mode plays a span
+    of whole cycles whose ends match best, as a circle. The reasons and the
+    measurements (``bench/retime_quality.py --section pose``) are in
     docs/notes/harmonics.md, "Harmonic retiming".
 
     Parameters
@@ -409,9 +415,8 @@ def retime_harmonic(
     carry_drift : continue a steady drift at the input's velocity (raw root
         positions and yaw); False for signals without drift by construction
         (:mod:`motioncore.pose_signals`: the root's rates, the tilt), whose slow
-        trend is then stretched like any other (a lean that eases off over the
+        trend is then read like any other (a lean that eases off over the
         clip must not be carried on past its range)
-
     Returns
     -------
     np.ndarray [shape=(n_channels, n_frames_out)]
@@ -434,7 +439,28 @@ def retime_harmonic(
         fundamental = fps / _stride_or_step(x, p)
     # Rotations are retimed as given: a retime must return the caller's
     # channels, and unwrapping would shift them by multiples of 360°.
-    d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
-    if loop:
-        return _retime_loop(d, x, fps, n_out, carry_drift=carry_drift)
-    return _retime_open(d, x, fps, n_out, carry_drift=carry_drift)
+    marks = _checked_marks(cycle_starts, n)
+    d = None
+    if marks is None or carry_drift:
+        d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
+    phase = phase_from_marks(marks, n) if marks is not None else _effective_phase(d, fps)[1]
+    velocity = _steady_velocity(d, x) if carry_drift and d is not None else None
+    # A clip that repeats a phrase of strides (an asset's loop played twice)
+    repeat = repeat_lag(x, 2 * math.pi * (n - 1) / max(phase[-1], 1e-12))
+    if loop or (n_out > n and phase[-1] - phase[0] < 2.5 * math.pi):
+        # A clip of about one cycle (under 1.25): an open output longer than it
+        # repeats that cycle, read as a circle (tracks a cycle apart would have
+        # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
+        return _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
+    return _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat)
+
+
+def _checked_marks(cycle_starts: object, n: int) -> np.ndarray | None:
+    if cycle_starts is None:
+        return None
+    marks = np.asarray(cycle_starts, dtype=np.float64).ravel()
+    if (marks.size < 3 or not np.all(np.isfinite(marks)) or np.any(np.diff(marks) <= 0)
+            or marks[0] < 0 or marks[-1] > n - 1):
+        raise ParameterError(f"cycle_starts must be at least 3 increasing frames in [0, {n - 1}], "
+                             f"got {cycle_starts!r}", parameter="cycle_starts")
+    return marks
