@@ -1316,6 +1316,20 @@ class _Analysis:
 _LCT_METHODS = ("auto", "lct", "lct-coefficients")
 
 
+_PHRASE_LOOP_RATE = 0.10  # a loop of whole phrases may change the cadence this much
+
+
+def _phrase_loop_keeps_cadence(n_out: int, phrase: int, k: int, stride: float) -> bool:
+    """Whether a loop of ``k`` whole phrases in ``n_out`` frames keeps the
+    cadence within :data:`_PHRASE_LOOP_RATE`, or at least as well as whole
+    strides of ``stride`` frames would (a phrase loop also closes the path)."""
+    change = abs(k * phrase / n_out - 1.0)
+    if change <= _PHRASE_LOOP_RATE or not (math.isfinite(stride) and stride > 2):
+        return True
+    strides = max(1, round(n_out / stride))
+    return change <= abs(strides * stride / n_out - 1.0)
+
+
 def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
     """Stage 2b: the path. ``auto`` never gives a clip that walks (a cycle, or a
     root that travels with its legs in anti-phase) to a path that changes its cadence."""
@@ -1342,9 +1356,20 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
         what = (f"the clip repeats itself every {seam} frames ({seam / an.period:.2f} strides "
                 f"of {an.period:.2f}, its poses matching there as no two strides do): that "
                 "phrase of strides is the cycle, ")
-        if loop:
+        if loop and _phrase_loop_keeps_cadence(n_out, seam, k, an.period):
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
+        if loop:
+            # Whole phrases would change the cadence more than whole strides
+            # (the circle walk looped to 3.7 s: one 376-frame phrase in 222
+            # frames, steps 69% quicker): the strides are looped as any walk's.
+            # Its strides differ (they bend differently), so the loop is the
+            # stretch of consecutive strides that closes best, as a walker's.
+            base.update(period=an.period, cycles_in=an.cycles_in, cyclic=False)
+            return _cyclification(an, method=method, loop=loop, n_out=n_out, base=base, why=(
+                f"a clip that repeats itself every {seam} frames ({seam / an.period:.2f} strides "
+                f"of {an.period:.2f}); {n_out} frames hold no whole number of phrases within "
+                f"{_PHRASE_LOOP_RATE:.0%}, so its strides are looped"))
         end = an.repeat_end
         if n_out <= end + 1:
             # Compressing: any window of the clip before its jump back is the
