@@ -1463,45 +1463,43 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     # a stretch may then repeat it, when it is a clean interior block.
     head = [0] if (s < 1 and q < n_block - n_block // 2) or (stretching and first <= 1) else [0, 1]
     end = float(starts[len(head)])
+    lo = max(first, head[-1] + 1)
     joins = None  # compressing with a _Compression: the joins its choices may take
-    if stretching:
-        choices: list[np.ndarray | None] = _stretch_choices(starts, first, g.interior, head[-1],
-                                                            end, n_out)
-    elif s >= 1:
-        choices = [None]
+    if s >= 1:
+        choices: list[np.ndarray | None] = [None]
     elif compression is None:
         choices = [_even_picks(starts, first, g.interior, head[-1], end, n_out)]
     else:
         choices, joins = _compression_choices(starts, first, g.interior, head[-1], end, n_out,
                                               compression)
     i = np.arange(n_out, dtype=np.float64)
+    step = float(np.median(np.diff(starts)[lo : g.interior + 1])) if lo <= g.interior else 1.0
 
     def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
-        error = 0.0 if len(choices) == 1 and not stretching else _rate_error(
-            compression.rates, source, compression.clip)
+        if len(choices) == 1 and not stretching:
+            return 0.0, shown, j, source
+        error = _rate_error(compression.rates, source, compression.clip)
+        if stretching:  # (the period track and the envelope compare the output at t with t / s)
+            error += _STRETCH_MAP_WEIGHT * float(np.abs(source - i / s).mean()) / step
         return error, shown, j, source
 
-    best, best_picks = None, None
-    for picks in choices:
-        got = shows(picks)
-        if best is None or got[0] < best[0] - 1e-12:
-            best, best_picks = got, picks
-    lo = max(first, head[-1] + 1)
-    if best_picks is not None and joins is not None and len(choices) > 1:
+    if stretching and lo <= g.interior:
+        best = _stretched(shows, starts, lo, g.interior, end, n_out, s, step)
+    else:
+        best, best_picks = None, None
+        for picks in choices:
+            got = shows(picks)
+            if best is None or got[0] < best[0] - 1e-12:
+                best, best_picks = got, picks
+        if best_picks is not None and joins is not None and len(choices) > 1:
 
-        def error_of(p: np.ndarray) -> float:
-            return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
+            def error_of(p: np.ndarray) -> float:
+                return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
 
-        best = shows(_refined_picks(best_picks, error_of, lo, g.interior))
-    elif best_picks is not None and stretching:
-
-        def stretch_error(p: np.ndarray) -> float:
-            return shows(p)[0] if _reaches(starts, end, p, n_out) else math.inf
-
-        best = shows(_refined_repeats(best_picks, stretch_error, lo, g.interior, np.diff(starts)))
+            best = shows(_refined_picks(best_picks, error_of, lo, g.interior))
     _, shown, j, source = best
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
@@ -1595,11 +1593,12 @@ _FOOT_DIP = 0.3
 # ... and keeps its time map within this many typical blocks of the source's
 # (the period track compares the output at t with the input at t / s).
 _PICK_LAG = 1.0
-# Stretching: a refinement of the repeats keeps the output's time map within
-# this many typical blocks of the time share's, and takes a change only where
-# it lowers the rate error by this much (each change is a block played once
-# more or less than its neighbours: the envelope, read at s·t, sees it).
-_STRETCH_LAG = 2.0
+# Stretching: the time map's error (mean |source time − t / s| in typical
+# blocks) weighs this much beside the rate error (0.2: the envelope error of
+# the PFNN stretches at or under the nearest-start rule's, but PFNN
+# NewCaptures10 x2 0.170 against 0.164); a repeat is changed only where the
+# error falls by this much (each change is one block played once more or less).
+_STRETCH_MAP_WEIGHT = 0.2
 _STRETCH_GAIN = 0.005
 
 
@@ -1711,105 +1710,73 @@ def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarra
     return np.array(current, dtype=np.intp)
 
 
-def _stretch_choices(starts: np.ndarray, first: int, last: int, shown: int, end: float,
-                     n_out: int) -> list[np.ndarray | None]:
-    """Stretching: the time-share picks started a little early or late
-    (:func:`_stretch_picks`, ``_PICK_LEADS``), each distinct once."""
-    lo = max(first, shown + 1)
-    if lo > last:
-        return [None]
-    step = float(np.median(np.diff(starts)[lo : last + 1]))
-    choices = [_stretch_picks(starts, lo, last, end, n_out, lead * step) for lead in _PICK_LEADS]
-    unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
-    return [p for p in unique if p is not None] or [None]
 
-
-def _reaches(starts: np.ndarray, end: float, picks: np.ndarray, n_out: int) -> bool:
-    """Blocks ``picks`` played from output frame ``end`` on carry the output
-    past ``n_out`` (its last frame, and two more, left of the last block's
-    middle), and would not without the last of them."""
-    if picks.size == 0:
-        return False
+def _stretched(shows, starts: np.ndarray, lo: int, last: int, end: float, n_out: int, s: float,
+               step: float):
+    """Stretching: ``shows`` (error, blocks, ...) of the time-share picks
+    started a little early or late (:func:`_stretch_picks`, ``_PICK_LEADS``)
+    judged by their error, the best then changed a repeat at a time while
+    that error falls (:func:`_refined_repeats`) and the picks' last block is
+    still shown."""
     lasts = np.diff(starts)
-    before = end + float(lasts[picks[:-1]].sum())
-    return before + 0.5 * lasts[picks[-1]] > n_out + 1.0 and (
-        picks.size == 1 or before - 0.5 * lasts[picks[-2]] <= n_out + 1.0)
+
+    def error_of(p: np.ndarray) -> float:
+        shown_before = p.size < 2 or end + lasts[p[:-2]].sum() + 0.5 * lasts[p[-2]] <= n_out + 1.0
+        return shows(p)[0] if shown_before else math.inf
+
+    choices = {tuple(p.tolist()): p for p in (_stretch_picks(starts, lo, last, end, n_out, s,
+                                                             lead * step) for lead in _PICK_LEADS)}
+    picks = min(choices.values(), key=error_of)
+    return shows(_refined_repeats(picks, error_of, lo, last))
 
 
-def _stretch_picks(starts: np.ndarray, lo: int, last: int, end: float, n_out: int,
-                   lead: float = 0.0) -> np.ndarray | None:
+def _stretch_picks(starts: np.ndarray, lo: int, last: int, end: float, n_out: int, s: float,
+                   lead: float = 0.0) -> np.ndarray:
     """Stretching: every source block of ``lo … last`` in order, each played
-    as many times in a row as keeps each stretch's share of time (the output's
-    end after it nearest ``ρ`` times the source time where it ends, plus
-    ``lead`` frames: :func:`_time_share` with repeats), with the smallest
-    ``ρ`` that reaches ``n_out`` (:func:`_reaches`); None when none does.
-    (The block that starts nearest ``t_out / s`` showed PFNN Flat09's last
-    walk block 7 times at ×3.3 and never the clip's last frames: its speed
-    0.956.)"""
-    lasts = np.diff(starts)
-
-    def share(rho: float) -> np.ndarray:
-        return _time_share(starts, lo, last, end, rho, lead, repeats=True)
-
-    def covers(picks: np.ndarray) -> bool:
-        return picks.size > 0 and bool(
-            end + lasts[picks[:-1]].sum() + 0.5 * lasts[picks[-1]] > n_out + 1.0)
-
-    rho_lo, rho_hi = 0.0, max(1.0, 2.0 * n_out / max(float(starts[last + 1] - starts[lo]), 1.0))
-    for _ in range(8):
-        if covers(share(rho_hi)):
-            break
-        rho_lo, rho_hi = rho_hi, 2.0 * rho_hi
-    else:
-        return None
-    for _ in range(30):  # bisection: the fewest blocks that reach n_out
-        mid = 0.5 * (rho_lo + rho_hi)
-        rho_lo, rho_hi = (rho_lo, mid) if covers(share(mid)) else (mid, rho_hi)
-    picks = share(rho_hi)
-    # The first of the last block's repeats that reaches n_out ends the picks.
-    while picks.size > 1 and covers(picks[:-1]):
-        picks = picks[:-1]
-    return picks
+    as many times in a row as keeps the output's end after it nearest ``s``
+    times the source time where it ends, plus ``lead`` frames
+    (:func:`_time_share` with repeats), up to the first that carries the
+    output past ``n_out`` (its last frame, and two more, left of the last
+    block's middle); short of that, :func:`_own_cadence_blocks` goes on with
+    the last block. (The block that starts nearest ``t_out / s`` alone showed
+    PFNN Flat09's last walk block 7 times at ×3.3: root speed 0.956.)"""
+    picks = _time_share(starts, lo, last, end, s, lead, repeats=True)
+    reach = end + np.cumsum(np.diff(starts)[picks]) - 0.5 * np.diff(starts)[picks]
+    done = np.flatnonzero(reach > n_out + 1.0)
+    return picks[: done[0] + 1] if done.size else picks
 
 
-def _refined_repeats(picks: np.ndarray, error_of, lo: int, last: int, lasts: np.ndarray
-                     ) -> np.ndarray:
-    """Stretching: ``picks`` (every block of ``lo … last``, in order, each
-    repeated; block ``b`` lasts ``lasts[b]``) changed one repeat at a time
-    while that lowers ``error_of(picks)`` (:func:`_rate_error`; ``math.inf``
-    where the picks do not end the output): a repeat moved to another block,
-    dropped, or added; every block is kept at least once (the clip's turns in
-    their order), and the output's time map stays within ``_PICK_LAG``
-    typical blocks of the one ``picks`` gave (the period track compares the
-    output at t with the input at t / s)."""
+
+def _refined_repeats(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:
+    """Stretching: ``picks`` (blocks of ``lo … last`` in order, each repeated)
+    changed one repeat at a time while that lowers ``error_of(picks)`` by
+    ``_STRETCH_GAIN`` or more (:func:`_rate_error` and the time map): a
+    repeat moved to the block before or after it, dropped, or added. Every
+    block is kept at least once: the clip's turns in their order. (Whole
+    strides differ in speed, and the time share repeats whichever ends
+    nearest its mark: Flat09 ×2, root speed 1.056.)"""
     blocks = np.arange(lo, last + 1)
     counts = np.bincount(picks - lo, minlength=blocks.size)
-    start = counts.copy()
-    lengths = lasts[lo : last + 1]
-    slack = _STRETCH_LAG * float(np.median(lengths))
     error = error_of(picks)
     for _ in range(2 * int(counts.sum())):
         options = []
         for a in range(blocks.size):
-            for b in range(-1, blocks.size):  # b = −1: a's repeat dropped
-                if a != b and counts[a] > 1 and (b < 0 or abs(a - b) <= _PICK_GAP):
-                    c = counts.copy()
-                    c[a] -= 1
-                    if b >= 0:
-                        c[b] += 1
-                    options.append(c)
-            c = counts.copy()
-            c[a] += 1
-            options.append(c)
-        scored = [(error_of(np.repeat(blocks, c)), k) for k, c in enumerate(options)
-                  if np.abs(c - start).max() <= 1
-                  and np.abs(np.cumsum((c - start) * lengths)).max() <= slack]
-        e, k = min(scored, key=lambda v: v[0]) if scored else (math.inf, -1)
-        if e >= error - _STRETCH_GAIN:
+            for b in (a - 1, a + 1, None) if counts[a] > 1 else ():
+                if b is None or 0 <= b < blocks.size:  # None: a's repeat dropped
+                    moved = counts.copy()
+                    moved[a] -= 1
+                    if b is not None:
+                        moved[b] += 1
+                    options.append(moved)
+            added = counts.copy()
+            added[a] += 1
+            options.append(added)
+        scored = [(error_of(np.repeat(blocks, c)), k) for k, c in enumerate(options)]
+        e, k = min(scored, key=lambda v: v[0])
+        if e > error - _STRETCH_GAIN:
             break
         counts, error = options[k], e
     return np.repeat(blocks, counts)
-
 
 # The time-share picks are tried started this share of a block early … late.
 _PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
@@ -1990,14 +1957,12 @@ def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
     """Blocks ``lo … last`` kept in order where the output's end, after the
     block, is nearer to ``ρ · starts[b + 1] + lead`` than without it (a running
     time map from source to output, error under one block). ``repeats``
-    (stretching): each block is kept once, then again while that brings the
-    end nearer to ``end + ρ · (starts[b + 1] − starts[lo]) + lead``."""
+    (stretching): each block kept once, then again while that brings the end
+    nearer."""
     kept = []
-    start = end
     for b in range(lo, last + 1):
         length, target = starts[b + 1] - starts[b], rho * starts[b + 1] + lead
-        if repeats:  # a stretch's time map starts where its head ends
-            target = start + rho * (starts[b + 1] - starts[lo]) + lead
+        if repeats:
             kept.append(b)
             end += length
         while abs(end + length - target) < abs(end - target):
