@@ -1516,10 +1516,11 @@ def _own_cadence_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray |
     lasts = np.diff(starts)
     positions, begins = list(head), [float(v) for v in starts[: len(head)]]
     end = float(starts[len(head)])
-    for b in () if picks is None else picks:
-        positions.append(int(b))
-        begins.append(end)
-        end += lasts[b]
+    if picks is not None and picks.size:  # (a running sum, as one cumsum: the same floats)
+        ends = np.cumsum(np.concatenate([[end], lasts[picks]]))
+        positions += picks.tolist()
+        begins += ends[:-1].tolist()
+        end = float(ends[-1])
     while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
         b = int(np.clip(np.argmin(np.abs(starts[:-1] - end / s)), first, last))
         positions.append(b)

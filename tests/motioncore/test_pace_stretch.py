@@ -1,0 +1,141 @@
+"""Stretching a clip whose pace varies (issue 12, the PFNN clips at ×2 and
+×3.3): every block is shown, in order, each repeated as a time share at the
+factor says, then the repeats are changed one at a time while the root's
+speed and turning, as the yardstick reads them, come nearer the clip's."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+from motioncore import retime
+from motioncore.pose_quality import pose_clip, pose_figures
+
+rt = importlib.import_module("motioncore.retime")
+
+FPS = 120.0
+
+
+def _paced_clip() -> tuple[np.ndarray, np.ndarray]:
+    """Block starts of cycles of 80–120 frames, and root rates: fast strides
+    (speed 3) in the long blocks, slow ones (speed 1) in the short ones, and
+    a slow last block (a walk after a run, as PFNN Flat09 ends)."""
+    lengths = np.array([100, 100, 80, 120, 80, 120, 110, 90, 80, 120, 100, 100, 120, 100])
+    starts = np.concatenate([[0.0], np.cumsum(lengths)]).astype(np.float64)
+    n = int(starts[-1])
+    block = np.searchsorted(starts, np.arange(n), side="right") - 1
+    speed = np.where(lengths[block] >= 110, 3.0, 1.0)
+    speed[block == len(lengths) - 3] = 0.5  # the last interior block
+    rates = np.stack([speed, np.zeros(n), np.full(n, FPS), np.zeros(n)])
+    return starts, rates
+
+
+def _shows(starts: np.ndarray, rates: np.ndarray, n_out: int):
+    """What _open_plan_own_cadence judges picks by, with head [0] and the
+    interior blocks 1 … len − 3 (its ``shows``)."""
+    s = n_out / starts[-1]
+    last = len(starts) - 3
+    clip = rt._clip_rates(rates)
+    i = np.arange(n_out, dtype=np.float64)
+    step = float(np.median(np.diff(starts)[1 : last + 1]))
+
+    def shows(picks):
+        shown, begin = rt._own_cadence_blocks(starts, [0], picks, 1, last, n_out, s)
+        j = np.searchsorted(begin, i, side="right") - 1
+        source = starts[shown[j]] + (i - begin[j])
+        error = rt._rate_error(rates, source, clip)
+        error += rt._STRETCH_MAP_WEIGHT * float(np.abs(source - i / s).mean()) / step
+        return error, shown, j, source
+
+    return shows, last
+
+
+def _speed_ratio(rates: np.ndarray, source: np.ndarray) -> float:
+    shown = np.clip(np.round(source).astype(np.intp), 0, rates.shape[1] - 1)
+    return float(rates[0, shown].mean() / rates[0].mean())
+
+
+def test_the_time_share_with_repeats_shows_every_block_in_order_on_the_factors_map() -> None:
+    starts, _ = _paced_clip()
+    last = len(starts) - 3
+    for s in (2.0, 3.3):
+        picks = rt._time_share(starts, 1, last, float(starts[1]), s, repeats=True)
+        assert np.array_equal(np.unique(picks), np.arange(1, last + 1))  # each block, at least once
+        assert np.all(np.diff(picks) >= 0)  # in order
+        # after each block the output's end is within half a block of s times the source's
+        lasts = np.diff(starts)
+        ends = starts[1] + np.cumsum(lasts[picks])
+        final = np.flatnonzero(np.diff(np.append(picks, -1)) != 0)  # the last repeat of each block
+        gaps = np.abs(ends[final] - s * starts[picks[final] + 1])
+        assert gaps[1:].max() <= 0.5 * lasts.max() + 1e-9
+    # without repeats it is the compression's share: each block at most once
+    once = rt._time_share(starts, 1, last, float(starts[1]), 0.5)
+    assert np.all(np.diff(once) > 0)
+
+
+def test_stretch_picks_end_at_the_first_that_reaches_the_output_end() -> None:
+    starts, _ = _paced_clip()
+    last, n_out = len(starts) - 3, int(2.0 * starts[-1])
+    picks = rt._stretch_picks(starts, 1, last, float(starts[1]), n_out, 2.0)
+    lasts = np.diff(starts)
+
+    def reaches(p):
+        return float(starts[1] + lasts[p[:-1]].sum() + 0.5 * lasts[p[-1]]) > n_out + 1.0
+
+    assert not reaches(picks[:-1])
+    # short of n_out, the blocks go on with the last one (_own_cadence_blocks)
+    shown, begin = rt._own_cadence_blocks(starts, [0], picks, 1, last, n_out, 2.0)
+    assert np.array_equal(shown[1 : picks.size + 1], picks)
+    assert begin[-1] + 0.5 * lasts[shown[-1]] > n_out + 1.0
+
+
+def test_refined_repeats_bring_the_speed_back_where_the_time_share_misses_it() -> None:
+    starts, rates = _paced_clip()
+    for s in (2.0, 3.3):
+        n_out = int(round(s * starts[-1]))
+        shows, last = _shows(starts, rates, n_out)
+        nearest = shows(None)  # the block that starts nearest t / s, alone
+        got = rt._stretched(shows, starts, 1, last, float(starts[1]), n_out, s,
+                            float(np.median(np.diff(starts)[1 : last + 1])))
+        assert got[0] < nearest[0]
+        assert abs(_speed_ratio(rates, got[3]) - 1.0) <= 0.02
+        shown = got[1]
+        assert np.array_equal(np.unique(shown[1:]), np.arange(1, last + 1))  # every block shown
+        assert np.all(np.diff(shown) >= 0)
+        # the slow last block is shown fewer times than the nearest start shows it
+        assert np.count_nonzero(shown == last) < np.count_nonzero(nearest[1] == last)
+
+
+def test_refined_repeats_move_one_repeat_at_a_time_and_keep_every_block() -> None:
+    lengths = np.array([1.0, 2.0, 1.0, 2.0, 1.0])
+    target = 1.6
+
+    def error_of(p: np.ndarray) -> float:  # how far the mean length shown is from target
+        return abs(float(lengths[p - 1].mean()) - target)
+
+    start = np.repeat(np.arange(1, 6), 2)
+    refined = rt._refined_repeats(start, error_of, 1, 5)
+    assert error_of(refined) <= error_of(start) - rt._STRETCH_GAIN
+    assert np.array_equal(np.unique(refined), np.arange(1, 6))  # every block at least once
+    assert np.all(np.diff(refined) >= 0)
+    assert np.array_equal(rt._refined_repeats(refined, error_of, 1, 5), refined)  # nothing left
+
+
+@pytest.mark.parametrize("factor", [2.0, 3.3])
+@pytest.mark.parametrize("name", ["pfnn_LocomotionFlat09_000_jog_run_walk",
+                                  "pfnn_NewCaptures10_000_walk"])
+def test_corpus_stretch_keeps_speed_and_turning(name: str, factor: float) -> None:
+    """Flat09 ×3.3 showed its slow last walk block 7 times and never the
+    clip's last frames: root speed 0.956."""
+    from tests.conftest import read_corpus_motion
+
+    motion = read_corpus_motion(name)
+    result = retime(motion, factor=factor)
+    assert "matched pose to pose" in " ".join(result.report.notes)
+    x, y = pose_clip(motion), pose_clip(motion, result.data)
+    fig = pose_figures(x, y, factor, with_novelty=False)
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
+    assert fig["foot_slide_ratio"] <= 2.0
