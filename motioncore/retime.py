@@ -1717,18 +1717,42 @@ def _stretched(shows, starts: np.ndarray, lo: int, last: int, end: float, n_out:
     """Stretching: ``shows`` (error, blocks, ...) of the time-share picks
     started a little early or late (:func:`_stretch_picks`, ``_PICK_LEADS``)
     judged by their error, the best then changed a repeat at a time while
-    that error falls (:func:`_refined_repeats`) and the picks' last block is
-    still shown."""
+    that error falls (:func:`_refined_repeats`). Each choice is ended by the
+    block after the last interior one, in whose first half the output ends:
+    the clip's own last frames (its second half lies past them), and
+    :func:`_ended` repeats ``last`` as often as that takes. (Without it the
+    output ended a block and a half short of the clip's end, and a held pose
+    kept after the clip (clip_ends) was met by another jump: whole-file
+    PFNN Flat04 ×2, jump p90 1.81.)"""
     lasts = np.diff(starts)
+    tail = [last + 1] if last + 1 < lasts.size else []
 
-    def error_of(p: np.ndarray) -> float:
-        shown_before = p.size < 2 or end + lasts[p[:-2]].sum() + 0.5 * lasts[p[-2]] <= n_out + 1.0
-        return shows(p)[0] if shown_before else math.inf
+    def error_of(body: np.ndarray) -> float:
+        return shows(_ended(body, lasts, end, n_out, tail))[0]
 
     choices = {tuple(p.tolist()): p for p in (_stretch_picks(starts, lo, last, end, n_out, s,
                                                              lead * step) for lead in _PICK_LEADS)}
-    picks = min(choices.values(), key=error_of)
-    return shows(_refined_repeats(picks, error_of, lo, last))
+    body = min(choices.values(), key=error_of)
+    return shows(_ended(_refined_repeats(body, error_of, lo, last), lasts, end, n_out, tail))
+
+
+def _ended(body: np.ndarray, lasts: np.ndarray, end: float, n_out: int, tail: list[int]
+           ) -> np.ndarray:
+    """``body`` (blocks played from output frame ``end`` on; block ``b`` lasts
+    ``lasts[b]``) then ``tail``, with the body's last block repeated, or
+    its repeats dropped, until the output's end (its last frame, and two
+    more) lies left of the last block's middle, and would not without it."""
+    picks = body.tolist()
+
+    def reach(p: list[int]) -> float:  # the middle of the last block, in output frames
+        p = p + tail
+        return float(end + lasts[p[:-1]].sum() + 0.5 * lasts[p[-1]])
+
+    while reach(picks) <= n_out + 1.0:
+        picks.append(picks[-1])
+    while len(picks) > 1 and picks[-1] == picks[-2] and reach(picks[:-1]) > n_out + 1.0:
+        picks.pop()
+    return np.array(picks + tail, dtype=np.intp)
 
 
 def _stretch_picks(starts: np.ndarray, lo: int, last: int, end: float, n_out: int, s: float,
@@ -1736,16 +1760,10 @@ def _stretch_picks(starts: np.ndarray, lo: int, last: int, end: float, n_out: in
     """Stretching: every source block of ``lo … last`` in order, each played
     as many times in a row as keeps the output's end after it nearest ``s``
     times the source time where it ends, plus ``lead`` frames
-    (:func:`_time_share` with repeats), up to the first that carries the
-    output past ``n_out`` (its last frame, and two more, left of the last
-    block's middle); short of that, :func:`_own_cadence_blocks` goes on with
-    the last block. (The block that starts nearest ``t_out / s`` alone showed
-    PFNN Flat09's last walk block 7 times at ×3.3: root speed 0.956.)"""
-    picks = _time_share(starts, lo, last, end, s, lead, repeats=True)
-    reach = end + np.cumsum(np.diff(starts)[picks]) - 0.5 * np.diff(starts)[picks]
-    done = np.flatnonzero(reach > n_out + 1.0)
-    return picks[: done[0] + 1] if done.size else picks
-
+    (:func:`_time_share` with repeats). (The block that starts nearest
+    ``t_out / s`` alone showed PFNN Flat09's last walk block 7 times at ×3.3:
+    root speed 0.956.)"""
+    return _time_share(starts, lo, last, end, s, lead, repeats=True)
 
 
 def _refined_repeats(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:

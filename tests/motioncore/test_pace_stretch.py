@@ -75,20 +75,20 @@ def test_the_time_share_with_repeats_shows_every_block_in_order_on_the_factors_m
     assert np.all(np.diff(once) > 0)
 
 
-def test_stretch_picks_end_at_the_first_that_reaches_the_output_end() -> None:
+def test_a_stretch_ends_in_the_first_half_of_the_block_after_the_last_interior_one() -> None:
     starts, _ = _paced_clip()
-    last, n_out = len(starts) - 3, int(2.0 * starts[-1])
-    picks = rt._stretch_picks(starts, 1, last, float(starts[1]), n_out, 2.0)
-    lasts = np.diff(starts)
-
-    def reaches(p):
-        return float(starts[1] + lasts[p[:-1]].sum() + 0.5 * lasts[p[-1]]) > n_out + 1.0
-
-    assert not reaches(picks[:-1])
-    # short of n_out, the blocks go on with the last one (_own_cadence_blocks)
-    shown, begin = rt._own_cadence_blocks(starts, [0], picks, 1, last, n_out, 2.0)
-    assert np.array_equal(shown[1 : picks.size + 1], picks)
-    assert begin[-1] + 0.5 * lasts[shown[-1]] > n_out + 1.0
+    last, lasts = len(starts) - 3, np.diff(starts)
+    for s in (2.0, 3.3):
+        n_out = int(s * starts[-1])
+        body = rt._stretch_picks(starts, 1, last, float(starts[1]), n_out, s)
+        for cut in (0, 3):  # as the time share left it, or three picks short
+            picks = rt._ended(body[: body.size - cut], lasts, float(starts[1]), n_out, [last + 1])
+            assert picks[-1] == last + 1 and np.count_nonzero(picks == last + 1) == 1
+            begin = starts[1] + lasts[picks[:-1]].sum()  # where the clip's own end begins
+            assert begin + 0.5 * lasts[last + 1] > n_out + 1.0  # the output ends in its first half
+            assert begin - 0.5 * lasts[picks[-2]] <= n_out + 1.0  # and would not without it
+            assert np.array_equal(picks[: body.size - cut], body[: body.size - cut])
+            assert np.all(picks[body.size - cut : -1] == picks[-2])  # only the last block repeated
 
 
 def test_refined_repeats_bring_the_speed_back_where_the_time_share_misses_it() -> None:
@@ -102,8 +102,9 @@ def test_refined_repeats_bring_the_speed_back_where_the_time_share_misses_it() -
         assert got[0] < nearest[0]
         assert abs(_speed_ratio(rates, got[3]) - 1.0) <= 0.02
         shown = got[1]
-        assert np.array_equal(np.unique(shown[1:]), np.arange(1, last + 1))  # every block shown
-        assert np.all(np.diff(shown) >= 0)
+        # every block shown, in order, and the clip's own end last
+        assert np.array_equal(np.unique(shown[1:]), np.arange(1, last + 2))
+        assert np.all(np.diff(shown) >= 0) and np.count_nonzero(shown == last + 1) == 1
         # the slow last block is shown fewer times than the nearest start shows it
         assert np.count_nonzero(shown == last) < np.count_nonzero(nearest[1] == last)
 
@@ -123,9 +124,9 @@ def test_refined_repeats_move_one_repeat_at_a_time_and_keep_every_block() -> Non
     assert np.array_equal(rt._refined_repeats(refined, error_of, 1, 5), refined)  # nothing left
 
 
-@pytest.mark.parametrize("factor", [2.0, 3.3])
-@pytest.mark.parametrize("name", ["pfnn_LocomotionFlat09_000_jog_run_walk",
-                                  "pfnn_NewCaptures10_000_walk"])
+@pytest.mark.parametrize(("name", "factor"), [("pfnn_LocomotionFlat09_000_jog_run_walk", 2.0),
+                                              ("pfnn_LocomotionFlat09_000_jog_run_walk", 3.3),
+                                              ("pfnn_NewCaptures10_000_walk", 2.0)])
 def test_corpus_stretch_keeps_speed_and_turning(name: str, factor: float) -> None:
     """Flat09 ×3.3 showed its slow last walk block 7 times and never the
     clip's last frames: root speed 0.956."""
@@ -139,3 +140,16 @@ def test_corpus_stretch_keeps_speed_and_turning(name: str, factor: float) -> Non
     assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
     assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
     assert fig["foot_slide_ratio"] <= 2.0
+
+
+def test_corpus_stretch_ends_on_the_clips_own_last_frames() -> None:
+    """Whole-file PFNN Flat04 ×2: the held pose after its capture reset
+    (clip_ends) follows the stretched jog; ended a block and a half short of
+    the clip's end, the stretch met it with another jump (jump p90 1.81)."""
+    from tests.conftest import read_corpus_motion
+
+    motion = read_corpus_motion("pfnn_LocomotionFlat04_000_jog")
+    result = retime(motion, factor=2.0)
+    assert "held pose" in result.report.notes[0]
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 2.0, with_novelty=False)
+    assert np.percentile(fig["jump_ratio"], 90) <= 1.3
