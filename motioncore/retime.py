@@ -1727,8 +1727,14 @@ def _stretched(shows, starts: np.ndarray, lo: int, last: int, end: float, n_out:
     lasts = np.diff(starts)
     tail = [last + 1] if last + 1 < lasts.size else []
 
+    known: dict[tuple[int, ...], float] = {}  # (options that end alike are judged once)
+
     def error_of(body: np.ndarray) -> float:
-        return shows(_ended(body, lasts, end, n_out, tail))[0]
+        picks = _ended(body, lasts, end, n_out, tail)
+        key = tuple(picks.tolist())
+        if key not in known:
+            known[key] = shows(picks)[0]
+        return known[key]
 
     choices = {tuple(p.tolist()): p for p in (_stretch_picks(starts, lo, last, end, n_out, s,
                                                              lead * step) for lead in _PICK_LEADS)}
