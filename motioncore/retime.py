@@ -34,6 +34,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from scipy import sparse
+from scipy.spatial import cKDTree
 
 from . import quality as _q
 from ._checks import motion_input
@@ -1484,6 +1485,8 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
         error = _rate_error(compression.rates, source, compression.clip)
         if stretching:  # (the period track and the envelope compare the output at t with t / s)
             error += _STRETCH_MAP_WEIGHT * float(np.abs(source - i / s).mean()) / step
+            if compression.route is not None:
+                error += _STRETCH_ROUTE_WEIGHT * _route_error(compression.route, source)
         return error, shown, j, source
 
     if stretching and lo <= g.interior:
@@ -1570,10 +1573,11 @@ class _Compression:
     (:func:`_compression_choices`): the root's rates (:func:`_root_rates`),
     and, with a skeleton, how far the fade between two source frames takes a
     foot below the lowest the input reaches (:func:`_fade_dips`; None: not
-    judged)."""
+    judged); a stretch, by the rates and the root's route (:func:`_stretched`)."""
 
     rates: np.ndarray
     dips: "Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None" = None
+    route: "_Route | None" = None  # the input's path on the ground (a stretch's route term)
     clip: _ClipRates = field(init=False)
 
     def __post_init__(self) -> None:
@@ -1601,6 +1605,10 @@ _PICK_LAG = 1.0
 # error falls by this much (each change is one block played once more or less).
 _STRETCH_MAP_WEIGHT = 0.2
 _STRETCH_GAIN = 0.005
+# ... and the route's (:func:`_route_error`) this much (0.1: whole-file PFNN
+# Flat04 ×2 within 28 units of its input's box, was 154; the PFNN stretches'
+# speed and turning within 2% and 3.5%).
+_STRETCH_ROUTE_WEIGHT = 0.1
 
 
 def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, end: float,
@@ -1877,7 +1885,85 @@ def _compression(an: _Analysis) -> _Compression | None:
         return None
     facts = _posed_facts(an)
     dips = None if facts is None or not facts.points else partial(_fade_dips, an)
-    return _Compression(rates, dips)
+    return _Compression(rates, dips, _route(an.sig, an.fps))
+
+
+@dataclass(frozen=True, eq=False)
+class _Route:
+    """The input root's path on the ground, for a stretch's route term
+    (:func:`_route_error`): its heading and path in its own frame (heading 0
+    at frame 0), from its heading-frame velocity and turning as
+    :func:`motioncore.pose_signals.from_pose_signals` lays them."""
+
+    heading: np.ndarray  # (n_frames + 1,) radians turned before each frame
+    path: np.ndarray  # (n_frames + 1, 2) x, z before each frame's step
+    start_heading: float  # radians
+    scale: float  # the world path's RMS distance from its centroid (units)
+    tree: cKDTree  # every _ROUTE_STEP-th point of the world path
+
+
+# The route term reads every this many frames of a path.
+_ROUTE_STEP = 10
+
+
+def _route(sig: _Signals, fps: float) -> _Route | None:
+    """:class:`_Route` of the input's root, or None (no root travel)."""
+    root = None if sig.pose is None else sig.pose.root
+    if root is None:
+        return None
+    px, _, pz = root.pos_rows
+    zero = np.zeros(sig.x.shape[1])
+    side, fwd = (sig.x[r] / fps if r >= 0 else zero for r in (px, pz))
+    turn = np.radians(sig.x[root.rot_row("Y")]) / fps if root.rot is not None else zero
+    return _route_of(side, fwd, turn, root.start_heading if root.rot is not None else 0.0)
+
+
+def _route_of(side: np.ndarray, fwd: np.ndarray, turn: np.ndarray, start_heading: float
+              ) -> _Route | None:
+    """:class:`_Route` of a root's heading-frame steps (units per frame) and
+    turning (radians per frame) from ``start_heading``; None: it stays put."""
+    heading = np.concatenate([[0.0], np.cumsum(turn)])
+    mid = heading[:-1] + 0.5 * turn
+    c, s = np.cos(mid), np.sin(mid)
+    path = np.concatenate([np.zeros((1, 2)), np.cumsum(np.stack([c * side + s * fwd,
+                                                                 c * fwd - s * side], axis=1), axis=0)])
+    world = _turned(path[1:], np.full(len(path) - 1, start_heading))
+    scale = float(np.sqrt(((world - world.mean(axis=0)) ** 2).sum(axis=1).mean()))
+    if not scale > 1e-9:
+        return None
+    return _Route(heading, path, start_heading, scale, cKDTree(world[::_ROUTE_STEP]))
+
+
+def _turned(xz: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Ground vectors ``xz`` [shape=(n, 2)] turned by ``angle`` (radians, per
+    row) as a heading turns the root's heading-frame steps."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * xz[:, 0] + s * xz[:, 1], c * xz[:, 1] - s * xz[:, 0]], axis=1)
+
+
+def _route_error(route: _Route, source: np.ndarray) -> float:
+    """How far an output showing the source frame times ``source`` walks from
+    the input's path: the mean distance of its root, every ``_ROUTE_STEP``
+    frames, to the nearest point of the input's, in the input path's RMS
+    radius. Each run of consecutive source frames is a piece of the input's
+    own path, turned by the heading the output has reached and moved to
+    where it has walked (a sum over runs, not over frames). (A stretch
+    repeats every stride's turn: whole-file PFNN Flat04 ×2 jogged 175 units
+    out of the 30 × 60 box its input keeps to.)"""
+    n = route.heading.size - 1
+    shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
+    begins = np.flatnonzero(np.diff(shown, prepend=shown[0] - 2) != 1)
+    first = shown[begins]
+    after = np.append(shown[begins[1:] - 1], shown[-1]) + 1  # each run's end (exclusive)
+    turned = route.heading[after] - route.heading[first]
+    angle = route.start_heading + np.cumsum(turned) - turned - route.heading[first]
+    moved = _turned(route.path[after] - route.path[first], angle)
+    at = np.concatenate([np.zeros((1, 2)), np.cumsum(moved, axis=0)[:-1]])  # where each run begins
+    i = np.arange(0, shown.size, _ROUTE_STEP)
+    run = np.searchsorted(begins, i, side="right") - 1
+    where = at[run] + _turned(route.path[shown[i] + 1] - route.path[first[run]], angle[run])
+    distance, _ = route.tree.query(where)
+    return float(distance.mean()) / route.scale
 
 
 def _root_rates(an: _Analysis) -> np.ndarray | None:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from motioncore import retime
+from motioncore.kinematics import hip_joints
 from motioncore.pose_quality import pose_clip, pose_figures
 
 rt = importlib.import_module("motioncore.retime")
@@ -145,11 +146,49 @@ def test_corpus_stretch_keeps_speed_and_turning(name: str, factor: float) -> Non
 def test_corpus_stretch_ends_on_the_clips_own_last_frames() -> None:
     """Whole-file PFNN Flat04 ×2: the held pose after its capture reset
     (clip_ends) follows the stretched jog; ended a block and a half short of
-    the clip's end, the stretch met it with another jump (jump p90 1.81)."""
+    the clip's end, the stretch met it with another jump (jump p90 1.81).
+    Repeating every stride's turn, it jogged out of the input's box."""
     from tests.conftest import read_corpus_motion
 
     motion = read_corpus_motion("pfnn_LocomotionFlat04_000_jog")
     result = retime(motion, factor=2.0)
     assert "held pose" in result.report.notes[0]
-    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 2.0, with_novelty=False)
+    x, y = pose_clip(motion), pose_clip(motion, result.data)
+    fig = pose_figures(x, y, 2.0, with_novelty=False)
     assert np.percentile(fig["jump_ratio"], 90) <= 1.3
+    # and its route stays about the 30 × 60 box the input jogs in (it went 175 units out)
+    def pelvis(clip):
+        left, right = hip_joints(clip.kin)
+        return 0.5 * (clip.kin.positions[:, left] + clip.kin.positions[:, right])[:, [0, 2]]
+
+    p_in, p_out = pelvis(x), pelvis(y)
+    outside = np.maximum(np.maximum(p_in.min(axis=0) - p_out, p_out - p_in.max(axis=0)), 0.0)
+    assert outside.max() <= 60.0
+
+
+def _walked(side: np.ndarray, fwd: np.ndarray, turn: np.ndarray, start: float) -> np.ndarray:
+    """The ground path frame by frame, as from_pose_signals lays it."""
+    mid = start + np.cumsum(turn) - 0.5 * turn
+    c, s = np.cos(mid), np.sin(mid)
+    return np.cumsum(np.stack([c * side + s * fwd, c * fwd - s * side], axis=1), axis=0)
+
+
+def test_the_route_error_reads_the_path_the_shown_frames_walk() -> None:
+    rng = np.random.default_rng(7)
+    n = 1200
+    side = rng.normal(0.0, 0.05, n)
+    fwd = 0.3 + 0.1 * np.sin(np.arange(n) / 40.0)
+    turn = np.radians(np.where((np.arange(n) // 150) % 2 == 0, 0.6, -0.4))
+    route = rt._route_of(side, fwd, turn, 0.3)
+    assert route is not None
+    world = _walked(side, fwd, turn, 0.3)
+    assert rt._route_error(route, np.arange(n, dtype=np.float64)) < 1e-9  # the input walks its own path
+    # repeats, a skip and the clamped ends, as a stretch's blocks lay them
+    source = np.concatenate([np.arange(-4, 300), np.arange(150, 450), np.arange(150, 300),
+                             np.arange(600, 1200), np.arange(1100, 1210)]) + 0.2
+    shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
+    path = _walked(side[shown], fwd[shown], turn[shown], 0.3)[:: rt._ROUTE_STEP]
+    nearest = np.sqrt(((path[:, None] - world[None, :: rt._ROUTE_STEP]) ** 2).sum(-1)).min(axis=1)
+    assert rt._route_error(route, source) == pytest.approx(nearest.mean() / route.scale, rel=1e-9)
+    assert rt._route_error(route, source) > 0.1
+    assert rt._route_of(np.zeros(n), np.zeros(n), turn, 0.0) is None  # turning on the spot: no route
