@@ -1438,7 +1438,10 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     keep each stretch's share of time, the one whose root speed and turning,
     as the yardstick reads them, are nearest the clip's (:func:`_rate_error`),
     then changed a block at a time while that error falls and every join
-    stays one the choices may take (:func:`_refined_picks`).
+    stays one the choices may take (:func:`_refined_picks`). Stretching
+    (with root rates), every block is shown in order, repeated by the same
+    time share at ``s`` and judged by the same error, plus how far the time
+    map and the root's route stray from the input's (:func:`_stretched`).
     Where two blocks that were not neighbours meet, the fade is short
     (``short_jumps``). (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
@@ -2090,6 +2093,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     cycle one block, every border at the same phase). Open: the whole clip;
     a loop: the stretch of 2–4 consecutive cycles whose end comes back
     closest to its start (:func:`_loop_stretch`), repeated around the circle.
+    An open plan's blocks are judged by the root's rates (:func:`_compression`).
     Returns (plan, the period its cycles are kept at, a note), or None."""
     marks = an.stride_marks
     if marks is None:
