@@ -33,8 +33,7 @@ from functools import partial
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-from scipy import sparse
-from scipy.spatial import cKDTree
+from scipy import ndimage, sparse
 
 from . import quality as _q
 from ._checks import motion_input
@@ -1608,10 +1607,11 @@ _PICK_LAG = 1.0
 # error falls by this much (each change is one block played once more or less).
 _STRETCH_MAP_WEIGHT = 0.2
 _STRETCH_GAIN = 0.005
-# ... and the route's (:func:`_route_error`) this much (0.1: whole-file PFNN
-# Flat04 ×2 within 28 units of its input's box, was 154; the PFNN stretches'
-# speed and turning within 2% and 3.5%).
-_STRETCH_ROUTE_WEIGHT = 0.1
+# ... and the route's (:func:`_route_error`) this much, beside speed and
+# turning (0.03: whole-file PFNN Flat04 ×2 44 units out of its input's box,
+# was 154; 0.1 took it to 28 but traded speed for route where the feet stage
+# then leaves 1–3% less than the rate error reads: Flat04 ×3.3, 0.968).
+_STRETCH_ROUTE_WEIGHT = 0.03
 
 
 def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, end: float,
@@ -1902,11 +1902,18 @@ class _Route:
     path: np.ndarray  # (n_frames + 1, 2) x, z before each frame's step
     start_heading: float  # radians
     scale: float  # the world path's RMS distance from its centroid (units)
-    tree: cKDTree  # every _ROUTE_STEP-th point of the world path
+    corner: np.ndarray  # (2,) world x, z of the distance grid's first cell
+    cell: float  # the grid's cell size (units)
+    distance: np.ndarray  # each cell's distance to the world path (units)
 
 
-# The route term reads every this many frames of a path.
+# The route term reads every this many frames of an output's path, on a grid
+# of distances to the input's path with this many cells to the path's RMS
+# radius, reaching that radius past the path on every side (at most
+# _ROUTE_GRID cells a side).
 _ROUTE_STEP = 10
+_ROUTE_CELLS = 48
+_ROUTE_GRID = 1024
 
 
 def _route(sig: _Signals, fps: float) -> _Route | None:
@@ -1934,7 +1941,13 @@ def _route_of(side: np.ndarray, fwd: np.ndarray, turn: np.ndarray, start_heading
     scale = float(np.sqrt(((world - world.mean(axis=0)) ** 2).sum(axis=1).mean()))
     if not scale > 1e-9:
         return None
-    return _Route(heading, path, start_heading, scale, cKDTree(world[::_ROUTE_STEP]))
+    corner = world.min(axis=0) - scale
+    span = np.ptp(world, axis=0) + 2.0 * scale
+    cell = max(scale / _ROUTE_CELLS, float(span.max()) / (_ROUTE_GRID - 1))
+    on_path = np.ones(tuple(np.ceil(span / cell).astype(int) + 1), dtype=bool)
+    on_path[tuple(np.round((world - corner) / cell).astype(np.intp).T)] = False
+    return _Route(heading, path, start_heading, scale, corner, cell,
+                  ndimage.distance_transform_edt(on_path) * cell)
 
 
 def _turned(xz: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -1965,7 +1978,11 @@ def _route_error(route: _Route, source: np.ndarray) -> float:
     i = np.arange(0, shown.size, _ROUTE_STEP)
     run = np.searchsorted(begins, i, side="right") - 1
     where = at[run] + _turned(route.path[shown[i] + 1] - route.path[first[run]], angle[run])
-    distance, _ = route.tree.query(where)
+    # Bilinear on the grid; off it, the grid's edge and the way there.
+    grid = (where - route.corner) / route.cell
+    inside = np.clip(grid, 0.0, np.array(route.distance.shape) - 1.0)
+    distance = ndimage.map_coordinates(route.distance, inside.T, order=1)
+    distance += np.hypot(*(grid - inside).T) * route.cell
     return float(distance.mean()) / route.scale
 
 

@@ -182,13 +182,15 @@ def test_the_route_error_reads_the_path_the_shown_frames_walk() -> None:
     route = rt._route_of(side, fwd, turn, 0.3)
     assert route is not None
     world = _walked(side, fwd, turn, 0.3)
-    assert rt._route_error(route, np.arange(n, dtype=np.float64)) < 1e-9  # the input walks its own path
+    # the input walks its own path (within the grid's rounding: 1/48 of the path's radius)
+    assert rt._route_error(route, np.arange(n, dtype=np.float64)) < 1.0 / rt._ROUTE_CELLS
     # repeats, a skip and the clamped ends, as a stretch's blocks lay them
     source = np.concatenate([np.arange(-4, 300), np.arange(150, 450), np.arange(150, 300),
                              np.arange(600, 1200), np.arange(1100, 1210)]) + 0.2
     shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
     path = _walked(side[shown], fwd[shown], turn[shown], 0.3)[:: rt._ROUTE_STEP]
     nearest = np.sqrt(((path[:, None] - world[None, :: rt._ROUTE_STEP]) ** 2).sum(-1)).min(axis=1)
-    assert rt._route_error(route, source) == pytest.approx(nearest.mean() / route.scale, rel=1e-9)
+    # (read on a distance grid of 1/48 of the path's radius)
+    assert rt._route_error(route, source) == pytest.approx(nearest.mean() / route.scale, rel=0.03)
     assert rt._route_error(route, source) > 0.1
     assert rt._route_of(np.zeros(n), np.zeros(n), turn, 0.0) is None  # turning on the spot: no route
