@@ -33,7 +33,7 @@ from functools import partial
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-from scipy import sparse
+from scipy import ndimage, sparse
 
 from . import quality as _q
 from ._checks import motion_input
@@ -1480,7 +1480,10 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     keep each stretch's share of time, the one whose root speed and turning,
     as the yardstick reads them, are nearest the clip's (:func:`_rate_error`),
     then changed a block at a time while that error falls and every join
-    stays one the choices may take (:func:`_refined_picks`).
+    stays one the choices may take (:func:`_refined_picks`). Stretching
+    (with root rates), every block is shown in order, repeated by the same
+    time share at ``s`` and judged by the same error, plus how far the time
+    map and the root's route stray from the input's (:func:`_stretched`).
     Where two blocks that were not neighbours meet, the fade is short
     (``short_jumps``). (Timing the output by the source time instead would
     play a 78-frame stride over the 107 frames of the stride beside it.)"""
@@ -1501,8 +1504,12 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
         return u + q
 
     starts = time_at(np.arange(g.n_blocks_in + 1, dtype=np.float64) * n_block)
-    head = [0] if s < 1 and q < n_block - n_block // 2 else [0, 1]
+    stretching = s >= 1 and compression is not None
+    # Block 1 follows block 0 (the first frame may lie in block 0's fade-out);
+    # a stretch may then repeat it, when it is a clean interior block.
+    head = [0] if (s < 1 and q < n_block - n_block // 2) or (stretching and first <= 1) else [0, 1]
     end = float(starts[len(head)])
+    lo = max(first, head[-1] + 1)
     joins = None  # compressing with a _Compression: the joins its choices may take
     if s >= 1:
         choices: list[np.ndarray | None] = [None]
@@ -1512,26 +1519,35 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
         choices, joins = _compression_choices(starts, first, g.interior, head[-1], end, n_out,
                                               compression)
     i = np.arange(n_out, dtype=np.float64)
+    step = float(np.median(np.diff(starts)[lo : g.interior + 1])) if lo <= g.interior else 1.0
 
     def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
         j = np.searchsorted(begin, i, side="right") - 1
         source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
-        error = 0.0 if len(choices) == 1 else _rate_error(compression.rates, source,
-                                                         compression.clip)
+        if len(choices) == 1 and not stretching:
+            return 0.0, shown, j, source
+        error = _rate_error(compression.rates, source, compression.clip)
+        if stretching:  # (the period track and the envelope compare the output at t with t / s)
+            error += _STRETCH_MAP_WEIGHT * float(np.abs(source - i / s).mean()) / step
+            if compression.route is not None:
+                error += _STRETCH_ROUTE_WEIGHT * _route_error(compression.route, source)
         return error, shown, j, source
 
-    best, best_picks = None, None
-    for picks in choices:
-        got = shows(picks)
-        if best is None or got[0] < best[0] - 1e-12:
-            best, best_picks = got, picks
-    if best_picks is not None and joins is not None and len(choices) > 1:
+    if stretching and lo <= g.interior:
+        best = _stretched(shows, starts, lo, g.interior, end, n_out, s, step)
+    else:
+        best, best_picks = None, None
+        for picks in choices:
+            got = shows(picks)
+            if best is None or got[0] < best[0] - 1e-12:
+                best, best_picks = got, picks
+        if best_picks is not None and joins is not None and len(choices) > 1:
 
-        def error_of(p: np.ndarray) -> float:
-            return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
+            def error_of(p: np.ndarray) -> float:
+                return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
 
-        best = shows(_refined_picks(best_picks, error_of, max(first, head[-1] + 1), g.interior))
+            best = shows(_refined_picks(best_picks, error_of, lo, g.interior))
     _, shown, j, source = best
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
@@ -1548,10 +1564,11 @@ def _own_cadence_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray |
     lasts = np.diff(starts)
     positions, begins = list(head), [float(v) for v in starts[: len(head)]]
     end = float(starts[len(head)])
-    for b in () if picks is None else picks:
-        positions.append(int(b))
-        begins.append(end)
-        end += lasts[b]
+    if picks is not None and picks.size:  # (a running sum, as one cumsum: the same floats)
+        ends = np.cumsum(np.concatenate([[end], lasts[picks]]))
+        positions += picks.tolist()
+        begins += ends[:-1].tolist()
+        end = float(ends[-1])
     while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
         b = int(np.clip(np.argmin(np.abs(starts[:-1] - end / s)), first, last))
         positions.append(b)
@@ -1601,10 +1618,11 @@ class _Compression:
     (:func:`_compression_choices`): the root's rates (:func:`_root_rates`),
     and, with a skeleton, how far the fade between two source frames takes a
     foot below the lowest the input reaches (:func:`_fade_dips`; None: not
-    judged)."""
+    judged); a stretch, by the rates and the root's route (:func:`_stretched`)."""
 
     rates: np.ndarray
     dips: "Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None" = None
+    route: "_Route | None" = None  # the input's path on the ground (a stretch's route term)
     clip: _ClipRates = field(init=False)
 
     def __post_init__(self) -> None:
@@ -1625,6 +1643,18 @@ _FOOT_DIP = 0.3
 # ... and keeps its time map within this many typical blocks of the source's
 # (the period track compares the output at t with the input at t / s).
 _PICK_LAG = 1.0
+# Stretching: the time map's error (mean |source time − t / s| in typical
+# blocks) weighs this much beside the rate error (0.2: the envelope error of
+# the PFNN stretches at or under the nearest-start rule's, but PFNN
+# NewCaptures10 x2 0.170 against 0.164); a repeat is changed only where the
+# error falls by this much (each change is one block played once more or less).
+_STRETCH_MAP_WEIGHT = 0.2
+_STRETCH_GAIN = 0.005
+# ... and the route's (:func:`_route_error`) this much, beside speed and
+# turning (0.03: whole-file PFNN Flat04 ×2 44 units out of its input's box,
+# was 154; 0.1 took it to 28 but traded speed for route where the feet stage
+# then leaves 1–3% less than the rate error reads: Flat04 ×3.3, 0.968).
+_STRETCH_ROUTE_WEIGHT = 0.03
 
 
 def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, end: float,
@@ -1735,6 +1765,98 @@ def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarra
     return np.array(current, dtype=np.intp)
 
 
+
+def _stretched(shows, starts: np.ndarray, lo: int, last: int, end: float, n_out: int, s: float,
+               step: float):
+    """Stretching: ``shows`` (error, blocks, ...) of the time-share picks
+    started a little early or late (:func:`_stretch_picks`, ``_PICK_LEADS``)
+    judged by their error, the best then changed a repeat at a time while
+    that error falls (:func:`_refined_repeats`). Each choice is ended by the
+    block after the last interior one, in whose first half the output ends:
+    the clip's own last frames (its second half lies past them), and
+    :func:`_ended` repeats ``last`` as often as that takes. (Without it the
+    output ended a block and a half short of the clip's end, and a held pose
+    kept after the clip (clip_ends) was met by another jump: whole-file
+    PFNN Flat04 ×2, jump p90 1.81.)"""
+    lasts = np.diff(starts)
+    tail = [last + 1] if last + 1 < lasts.size else []
+
+    known: dict[tuple[int, ...], float] = {}  # (options that end alike are judged once)
+
+    def error_of(body: np.ndarray) -> float:
+        picks = _ended(body, lasts, end, n_out, tail)
+        key = tuple(picks.tolist())
+        if key not in known:
+            known[key] = shows(picks)[0]
+        return known[key]
+
+    choices = {tuple(p.tolist()): p for p in (_stretch_picks(starts, lo, last, end, n_out, s,
+                                                             lead * step) for lead in _PICK_LEADS)}
+    body = min(choices.values(), key=error_of)
+    return shows(_ended(_refined_repeats(body, error_of, lo, last), lasts, end, n_out, tail))
+
+
+def _ended(body: np.ndarray, lasts: np.ndarray, end: float, n_out: int, tail: list[int]
+           ) -> np.ndarray:
+    """``body`` (blocks played from output frame ``end`` on; block ``b`` lasts
+    ``lasts[b]``) then ``tail``, with the body's last block repeated, or
+    its repeats dropped, until the output's end (its last frame, and two
+    more) lies left of the last block's middle, and would not without it."""
+    picks = body.tolist()
+
+    def reach(p: list[int]) -> float:  # the middle of the last block, in output frames
+        p = p + tail
+        return float(end + lasts[p[:-1]].sum() + 0.5 * lasts[p[-1]])
+
+    while reach(picks) <= n_out + 1.0:
+        picks.append(picks[-1])
+    while len(picks) > 1 and picks[-1] == picks[-2] and reach(picks[:-1]) > n_out + 1.0:
+        picks.pop()
+    return np.array(picks + tail, dtype=np.intp)
+
+
+def _stretch_picks(starts: np.ndarray, lo: int, last: int, end: float, n_out: int, s: float,
+                   lead: float = 0.0) -> np.ndarray:
+    """Stretching: every source block of ``lo … last`` in order, each played
+    as many times in a row as keeps the output's end after it nearest ``s``
+    times the source time where it ends, plus ``lead`` frames
+    (:func:`_time_share` with repeats). (The block that starts nearest
+    ``t_out / s`` alone showed PFNN Flat09's last walk block 7 times at ×3.3:
+    root speed 0.956.)"""
+    return _time_share(starts, lo, last, end, s, lead, repeats=True)
+
+
+def _refined_repeats(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:
+    """Stretching: ``picks`` (blocks of ``lo … last`` in order, each repeated)
+    changed one repeat at a time while that lowers ``error_of(picks)`` by
+    ``_STRETCH_GAIN`` or more (:func:`_rate_error` and the time map): a
+    repeat moved to the block before or after it, dropped, or added. Every
+    block is kept at least once: the clip's turns in their order. (Whole
+    strides differ in speed, and the time share repeats whichever ends
+    nearest its mark: Flat09 ×2, root speed 1.056.)"""
+    blocks = np.arange(lo, last + 1)
+    counts = np.bincount(picks - lo, minlength=blocks.size)
+    error = error_of(picks)
+    for _ in range(2 * int(counts.sum())):
+        options = []
+        for a in range(blocks.size):
+            for b in (a - 1, a + 1, None) if counts[a] > 1 else ():
+                if b is None or 0 <= b < blocks.size:  # None: a's repeat dropped
+                    moved = counts.copy()
+                    moved[a] -= 1
+                    if b is not None:
+                        moved[b] += 1
+                    options.append(moved)
+            added = counts.copy()
+            added[a] += 1
+            options.append(added)
+        scored = [(error_of(np.repeat(blocks, c)), k) for k, c in enumerate(options)]
+        e, k = min(scored, key=lambda v: v[0])
+        if e > error - _STRETCH_GAIN:
+            break
+        counts, error = options[k], e
+    return np.repeat(blocks, counts)
+
 # The time-share picks are tried started this share of a block early … late.
 _PICK_LEADS = (0.0, -0.25, 0.25, -0.5, 0.5)
 
@@ -1809,7 +1931,102 @@ def _compression(an: _Analysis) -> _Compression | None:
         return None
     facts = _posed_facts(an)
     dips = None if facts is None or not facts.points else partial(_fade_dips, an)
-    return _Compression(rates, dips)
+    return _Compression(rates, dips, _route(an.sig, an.fps))
+
+
+@dataclass(frozen=True, eq=False)
+class _Route:
+    """The input root's path on the ground, for a stretch's route term
+    (:func:`_route_error`): its heading and path in its own frame (heading 0
+    at frame 0), from its heading-frame velocity and turning as
+    :func:`motioncore.pose_signals.from_pose_signals` lays them."""
+
+    heading: np.ndarray  # (n_frames + 1,) radians turned before each frame
+    path: np.ndarray  # (n_frames + 1, 2) x, z before each frame's step
+    start_heading: float  # radians
+    scale: float  # the world path's RMS distance from its centroid (units)
+    corner: np.ndarray  # (2,) world x, z of the distance grid's first cell
+    cell: float  # the grid's cell size (units)
+    distance: np.ndarray  # each cell's distance to the world path (units)
+
+
+# The route term reads every this many frames of an output's path, on a grid
+# of distances to the input's path with this many cells to the path's RMS
+# radius, reaching that radius past the path on every side (at most
+# _ROUTE_GRID cells a side).
+_ROUTE_STEP = 10
+_ROUTE_CELLS = 48
+_ROUTE_GRID = 1024
+
+
+def _route(sig: _Signals, fps: float) -> _Route | None:
+    """:class:`_Route` of the input's root, or None (no root travel)."""
+    root = None if sig.pose is None else sig.pose.root
+    if root is None:
+        return None
+    px, _, pz = root.pos_rows
+    zero = np.zeros(sig.x.shape[1])
+    side, fwd = (sig.x[r] / fps if r >= 0 else zero for r in (px, pz))
+    turn = np.radians(sig.x[root.rot_row("Y")]) / fps if root.rot is not None else zero
+    return _route_of(side, fwd, turn, root.start_heading if root.rot is not None else 0.0)
+
+
+def _route_of(side: np.ndarray, fwd: np.ndarray, turn: np.ndarray, start_heading: float
+              ) -> _Route | None:
+    """:class:`_Route` of a root's heading-frame steps (units per frame) and
+    turning (radians per frame) from ``start_heading``; None: it stays put."""
+    heading = np.concatenate([[0.0], np.cumsum(turn)])
+    mid = heading[:-1] + 0.5 * turn
+    c, s = np.cos(mid), np.sin(mid)
+    path = np.concatenate([np.zeros((1, 2)), np.cumsum(np.stack([c * side + s * fwd,
+                                                                 c * fwd - s * side], axis=1), axis=0)])
+    world = _turned(path[1:], np.full(len(path) - 1, start_heading))
+    scale = float(np.sqrt(((world - world.mean(axis=0)) ** 2).sum(axis=1).mean()))
+    if not scale > 1e-9:
+        return None
+    corner = world.min(axis=0) - scale
+    span = np.ptp(world, axis=0) + 2.0 * scale
+    cell = max(scale / _ROUTE_CELLS, float(span.max()) / (_ROUTE_GRID - 1))
+    on_path = np.ones(tuple(np.ceil(span / cell).astype(int) + 1), dtype=bool)
+    on_path[tuple(np.round((world - corner) / cell).astype(np.intp).T)] = False
+    return _Route(heading, path, start_heading, scale, corner, cell,
+                  ndimage.distance_transform_edt(on_path) * cell)
+
+
+def _turned(xz: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Ground vectors ``xz`` [shape=(n, 2)] turned by ``angle`` (radians, per
+    row) as a heading turns the root's heading-frame steps."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * xz[:, 0] + s * xz[:, 1], c * xz[:, 1] - s * xz[:, 0]], axis=1)
+
+
+def _route_error(route: _Route, source: np.ndarray) -> float:
+    """How far an output showing the source frame times ``source`` walks from
+    the input's path: the mean distance of its root, every ``_ROUTE_STEP``
+    frames, to the nearest point of the input's, in the input path's RMS
+    radius. Each run of consecutive source frames is a piece of the input's
+    own path, turned by the heading the output has reached and moved to
+    where it has walked (a sum over runs, not over frames). (A stretch
+    repeats every stride's turn: whole-file PFNN Flat04 ×2 jogged 175 units
+    out of the 30 × 60 box its input keeps to.)"""
+    n = route.heading.size - 1
+    shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
+    begins = np.flatnonzero(np.diff(shown, prepend=shown[0] - 2) != 1)
+    first = shown[begins]
+    after = np.append(shown[begins[1:] - 1], shown[-1]) + 1  # each run's end (exclusive)
+    turned = route.heading[after] - route.heading[first]
+    angle = route.start_heading + np.cumsum(turned) - turned - route.heading[first]
+    moved = _turned(route.path[after] - route.path[first], angle)
+    at = np.concatenate([np.zeros((1, 2)), np.cumsum(moved, axis=0)[:-1]])  # where each run begins
+    i = np.arange(0, shown.size, _ROUTE_STEP)
+    run = np.searchsorted(begins, i, side="right") - 1
+    where = at[run] + _turned(route.path[shown[i] + 1] - route.path[first[run]], angle[run])
+    # Bilinear on the grid; off it, the grid's edge and the way there.
+    grid = (where - route.corner) / route.cell
+    inside = np.clip(grid, 0.0, np.array(route.distance.shape) - 1.0)
+    distance = ndimage.map_coordinates(route.distance, inside.T, order=1)
+    distance += np.hypot(*(grid - inside).T) * route.cell
+    return float(distance.mean()) / route.scale
 
 
 def _root_rates(an: _Analysis) -> np.ndarray | None:
@@ -1910,16 +2127,23 @@ def _fade_dips_of(an: _Analysis, facts: _PosedFacts, ends: np.ndarray, begins: n
 
 
 def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
-                lead: float = 0.0) -> np.ndarray:
+                lead: float = 0.0, *, repeats: bool = False) -> np.ndarray:
     """Blocks ``lo … last`` kept in order where the output's end, after the
     block, is nearer to ``ρ · starts[b + 1] + lead`` than without it (a running
-    time map from source to output, error under one block)."""
+    time map from source to output, error under one block). ``repeats``
+    (stretching): each block kept once, then again while that brings the end
+    nearer."""
     kept = []
     for b in range(lo, last + 1):
         length, target = starts[b + 1] - starts[b], rho * starts[b + 1] + lead
-        if abs(end + length - target) < abs(end - target):
+        if repeats:
             kept.append(b)
             end += length
+        while abs(end + length - target) < abs(end - target):
+            kept.append(b)
+            end += length
+            if not repeats:
+                break
     return np.array(kept, dtype=np.intp)
 
 
@@ -1929,6 +2153,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     cycle one block, every border at the same phase). Open: the whole clip;
     a loop: the stretch of 2–4 consecutive cycles whose end comes back
     closest to its start (:func:`_loop_stretch`), repeated around the circle.
+    An open plan's blocks are judged by the root's rates (:func:`_compression`).
     Returns (plan, the period its cycles are kept at, a note), or None."""
     marks = an.stride_marks
     if marks is None:
@@ -1937,7 +2162,7 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     lags = np.diff(marks)
     stride = float(np.median(lags))
     plan = _plan(n, n_out, stride, loop=loop, marks=marks, nearest=nearest,
-                 compression=an.compression() if n_out < n and not loop else None)
+                 compression=an.compression() if not loop else None)
     if plan is None:
         return None
     note = (f"pace changes: variable-rate warp on {lags.size} cycles matched pose to pose "
