@@ -51,6 +51,7 @@ saying what ran.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -567,6 +568,7 @@ class FeetInput:
     points: tuple[int, ...] = ()  # foot points, find_feet's order
     legs: tuple[tuple[Foot, int, int, int], ...] = ()  # (foot, hip, knee, ankle)
     chain: tuple[int, ...] = ()  # the joints posed on the output: root, points, leg chains
+    chain_names: tuple[str, ...] = ()  # ... their names (whose rotations a retime's undo can hand over)
     root_speed_in: float = 0.0  # the input ROOT's mean horizontal step (units per frame)
     peaks: np.ndarray | None = None  # each point's peak acceleration in the input
     ranges: tuple[tuple[int, np.ndarray], ...] = ()  # ankle → heading-frame x/z range (2, 2)
@@ -620,14 +622,16 @@ def analyse_feet(motion: Motion) -> FeetInput:
             local = _local_xz(pos_in[:, 1 + points.index(ankle)], frame_in)
             ranges.append((ankle, np.stack([local.min(axis=0), local.max(axis=0)], axis=1)))
     return FeetInput(None, target=target, points=tuple(points), legs=tuple(legs),
-                     chain=tuple(chain), root_speed_in=_mean_speed(pos_in[:, 0, [0, 2]]),
+                     chain=tuple(chain), chain_names=tuple(joints[j].name for j in chain),
+                     root_speed_in=_mean_speed(pos_in[:, 0, [0, 2]]),
                      peaks=_peak_accelerations(pos_in),
                      ranges=tuple(ranges))
 
 
 def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                speed_scale: float = 1.0, ik: bool = True,
-               out: np.ndarray | None = None, feet_input: "FeetInput | None" = None
+               out: np.ndarray | None = None, feet_input: "FeetInput | None" = None,
+               rotations: Mapping[str, np.ndarray] | None = None
                ) -> tuple[np.ndarray, FootPlanting]:
     """Keep each planted foot of ``data`` (a retime of ``motion``) where it landed.
 
@@ -644,6 +648,11 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     out : optional array to write into (may be ``data`` itself, in place)
     feet_input : :func:`analyse_feet` of ``motion`` (its length-independent
         part, kept in a retime plan); computed here when None
+    rotations : optional local rotations of some joints in ``data``, unit
+        quaternions [shape=(4, n_frames_out)] by joint name (what a retime's
+        undo made: :func:`motioncore.pose_signals.from_pose_signals_and_rotations`),
+        so the output is posed without converting those angles again
+        (:func:`motioncore.kinematics.chain_pose`; the same poses to rounding)
 
     Returns
     -------
@@ -670,7 +679,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     legs = list(fin.legs) if ik else []
     hips = [legs[0][1], legs[1][1]] if len(legs) == 2 else []  # (left, right): find_feet's order
     chain = list(fin.chain) if ik else list(dict.fromkeys([root] + points))
-    pos_all, rot_all = chain_pose(motion, chain, y)
+    pos_all, rot_all = chain_pose(motion, chain, y, rotations=rotations)
     pos = pos_all[:, : 1 + len(points)]
     correction, intervals = _root_correction(pos, fin.root_speed_in, motion.fps, loop, speed_scale)
     root_xz = pos[:, 0, [0, 2]]

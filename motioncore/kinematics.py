@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from scipy.ndimage import percentile_filter, uniform_filter1d
@@ -413,13 +413,18 @@ def chain_positions(motion: Motion, points: Sequence[int], data: object | None =
     return pos
 
 
-def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
+def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None, *,
+               rotations: Mapping[str, np.ndarray] | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
     """World positions [shape=(n_frames, len(points), 3)] and world rotations,
     unit quaternions (x, y, z, w) [shape=(4, len(points), n_frames)], of some
     joints (see :func:`chain_positions`). The joints' local rotations are made
     in one call per Euler order and composed one tree depth at a time (a few
-    hundred frames cost little; it is the count of NumPy calls that does)."""
+    hundred frames cost little; it is the count of NumPy calls that does).
+    ``rotations``: local rotations already at hand by joint name, unit
+    quaternions [shape=(4, n_frames)] of the same angles as ``data``'s (a
+    retime's undo makes them: :func:`motioncore.pose_signals.from_pose_signals_and_rotations`),
+    used instead of converting those joints' angles again."""
     skeleton, x = _posable(motion, data)
     joints = skeleton.joints
     need: set[int] = set()
@@ -438,7 +443,7 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
     for i, k in enumerate(chain):
         for c in joints[k].position_channels:
             local[POSITION_CHANNELS.index(c), i] = x[row[f"{joints[k].name}.{c}"]]
-    q = _local_rotations(joints, chain, x, row)
+    q = _local_rotations(joints, chain, x, row, rotations or {})
     pos, rot = np.empty_like(local), np.empty_like(q)
     depth: dict[int, int] = {}
     for k in chain:
@@ -457,16 +462,21 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
             rot[:, sel])
 
 
-def _local_rotations(joints, chain: list[int], x: np.ndarray, row: dict[str, int]) -> np.ndarray:
+def _local_rotations(joints, chain: list[int], x: np.ndarray, row: dict[str, int],
+                     given: Mapping[str, np.ndarray]) -> np.ndarray:
     """Each chain joint's local rotation, unit quaternions [shape=(4, joints, n_frames)]:
-    one :func:`quat_from_euler` per Euler order of three axes; a joint of fewer
-    axes, its axes' rotations one after another (none: the identity)."""
+    ``given``'s where it has the joint; else one :func:`quat_from_euler` per
+    Euler order of three axes; a joint of fewer axes, its axes' rotations one
+    after another (none: the identity)."""
     n = x.shape[1]
     q = np.zeros((4, len(chain), n))
     q[3] = 1.0
     by_order: dict[str, list[int]] = {}
     for i, k in enumerate(chain):
-        by_order.setdefault(joints[k].rotation_order, []).append(i)
+        if joints[k].name in given:
+            q[:, i] = given[joints[k].name]
+        else:
+            by_order.setdefault(joints[k].rotation_order, []).append(i)
     for order, idx in by_order.items():
         angles = np.array([[x[row[f"{joints[chain[i]].name}.{c}"]] for c in joints[chain[i]].channels
                             if c in ROTATION_CHANNELS] for i in idx])  # (joints, axes, n)

@@ -51,6 +51,7 @@ arctan2 (:func:`_atan2`): four per joint-frame each way.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +59,7 @@ import numpy as np
 from .rotations import JointRotation, joint_rotations
 
 __all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
+           "from_pose_signals_and_rotations",
            "root_motion_joint", "root_path_end"]
 
 # A joint whose rotation leaves its reference (its mean, else its minimax
@@ -650,7 +652,20 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
     ``signals`` is not modified unless it is passed as ``out`` too (in place:
     the caller owns it). Rates are integrated at ``pose.fps``.
     """
+    return from_pose_signals_and_rotations(signals, pose, (), out=out)[0]
+
+
+def from_pose_signals_and_rotations(signals: np.ndarray, pose: PoseSignals, joints: Collection[str],
+                                    *, out: np.ndarray | None = None
+                                    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """:func:`from_pose_signals`, and the local rotations it made on the way of
+    those of ``joints`` that it converts as rotations (the log-map joints and
+    the root's heading and tilt), unit quaternions [shape=(4, n_frames)] by
+    joint name: the rotations the Euler angles written are of (to rounding,
+    and up to the sign of q), for a caller that poses the output (forward
+    kinematics) without converting those angles back."""
     y = np.asarray(signals, dtype=np.float64)
+    kept: dict[str, np.ndarray] = {}
     if out is None:
         out = np.array(y, dtype=np.float64, copy=True)
     first = pose.first_frame
@@ -665,6 +680,9 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
             del rotvec
             quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
             del unit
+            for jr, q in zip(b.joints[lo : lo + step], quats):
+                if jr.joint in joints:
+                    kept[jr.joint] = q.copy()  # (not a view: the chunk is let go)
             primary = euler_from_quat(b.order, quats.transpose(1, 0, 2))
             del quats
             out[rows] = _continuous_euler(primary, first[rows].T).transpose(1, 0, 2)
@@ -678,11 +696,13 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
             euler = _continuous_euler(euler_from_quat(root.rot.order, quats[:, None]),  # type: ignore[union-attr]
                                       first[rows][:, None])
             out[rows] = euler[:, 0]
+            if root.joint in joints:
+                kept[root.joint] = quats
         if px >= 0:
             out[px] = _integrate(root.start_xz[0], step_x)
         if pz >= 0:
             out[pz] = _integrate(root.start_xz[1], step_z)
-    return out
+    return out, kept
 
 
 def _root_path(y: np.ndarray, pose: PoseSignals, *, rotations: bool = True

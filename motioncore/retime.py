@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Collection, Mapping, Sequence
 
 import numpy as np
 from scipy import sparse
@@ -46,7 +46,8 @@ from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
 from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_marks
 from . import phrase as _phrase
-from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
+from .pose_signals import (PoseSignals, from_pose_signals, from_pose_signals_and_rotations,
+                           root_path_end, to_pose_signals)
 from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment
 
 __all__ = [
@@ -1141,9 +1142,17 @@ def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: flo
 def _restore(y: np.ndarray, sig: _Signals) -> np.ndarray:
     """Stage 4: back to the motion's own channels (Euler on the input's branch,
     the root's heading and path integrated)."""
+    return _restore_posed(y, sig, ())[0]
+
+
+def _restore_posed(y: np.ndarray, sig: _Signals, joints: Collection[str]
+                   ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """:func:`_restore`, and the local rotations it made of ``joints``
+    (quaternions by name, :func:`from_pose_signals_and_rotations`): the feet
+    stage poses those joints without converting their angles back."""
     if sig.pose is None:
-        return y
-    return from_pose_signals(y, sig.pose, out=y)
+        return y, {}
+    return from_pose_signals_and_rotations(y, sig.pose, joints, out=y)
 
 
 # Upper-leg joint names, left and right, by priority (lower case, substrings).
@@ -2480,17 +2489,23 @@ def retime(
     loop_cycles, loop_period = _loop_geometry(d, n_out, loop)
     velocity, root_info = _root_report(
         y, sig, fps_v, loop_period if loop else d.period if math.isfinite(d.period) else None, loop=loop)
-    out = _restore(y, sig)                                              # 4
+    plants = motion is not None and motion.skeleton is not None and not (d.path == "tile" and not loop)
+    # The feet stage's input side (the plan's, else made now) before the undo, so
+    # the undo hands over the rotations of the joints it poses (bit for bit the
+    # same answer with and without a plan).
+    feet_input = None if not plants else (
+        plan.feet if plan.feet is not None and plan.feet_skeleton == motion.skeleton  # type: ignore[union-attr]
+        else analyse_feet(motion))  # type: ignore[arg-type]
+    out, rotations = _restore_posed(y, sig, feet_input.chain_names if feet_input is not None  # 4
+                                    and feet_input.skip is None else ())
     if out is raw or np.may_share_memory(out, raw):
         out = np.array(out, dtype=np.float64, copy=True)
     if motion is not None and motion.skeleton is not None:              # 4b
-        if d.path == "tile" and not loop:  # the input's own cycle end to end: its own feet
+        if not plants:  # the tile path: the input's own cycle end to end, its own feet
             notes = notes + ["feet not planted: the tile path repeats the input's own cycle"]
         else:
-            feet_input = (plan.feet if plan.feet is not None
-                          and plan.feet_skeleton == motion.skeleton else None)
             out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out,
-                                   feet_input=feet_input)
+                                   feet_input=feet_input, rotations=rotations)
             notes = notes + [feet.note("file units")]
     out.setflags(write=False)
     return _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,

@@ -237,6 +237,33 @@ def test_chain_positions_are_forward_kinematics() -> None:
                                forward_kinematics(motion, other).positions[:, [4]], atol=1e-9)
 
 
+def test_the_undos_rotations_pose_the_output_as_its_angles_do() -> None:
+    """A retime's undo hands the feet stage the rotations it wrote as angles
+    (issue 14: no float64 trig round trip); they pose the same chains, and a
+    plant given them is the plant without them, to rounding."""
+    from motioncore.kinematics import chain_pose
+    from motioncore.pose_signals import from_pose_signals_and_rotations, to_pose_signals
+
+    motion = _kneed(_walker(4 * PERIOD))
+    x, pose = to_pose_signals(motion.data, motion.channels, fps=FPS)
+    y = x[:, ::2] * 1.1  # some other signals: a retime's output
+    data, rotations = from_pose_signals_and_rotations(y, pose, ("Hips", "LeftUpLeg", "LeftLeg", "Nope"))
+    np.testing.assert_array_equal(data, from_pose_signals_and_rotations(y, pose, ())[0])
+    assert set(rotations) == {"Hips", "LeftUpLeg", "LeftLeg"}
+    chain = [0, 1, 2, 3]
+    pos, rot = chain_pose(motion, chain, data)
+    pos_given, rot_given = chain_pose(motion, chain, data, rotations=rotations)
+    np.testing.assert_allclose(pos_given, pos, atol=1e-9)
+    # the same rotations, up to the sign of q
+    np.testing.assert_allclose(np.abs((rot_given * rot).sum(axis=0)), 1.0, atol=1e-12)
+    planted, _ = plant_feet(motion, data)
+    planted_given, _ = plant_feet(motion, data, rotations=rotations)
+    # (a straight knee's angle is an arccos near −1: a change of its positions in
+    # the last bits moves its bend by about 1e-6°)
+    np.testing.assert_allclose(planted_given, planted, atol=1e-5)
+    assert not np.allclose(planted, data, atol=1e-3)  # the stage did move something
+
+
 def test_retime_runs_the_stage_on_a_motion_and_says_so() -> None:
     motion = _walker(8 * PERIOD)
     result = retime(motion, factor=2.0)
