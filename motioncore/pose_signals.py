@@ -436,7 +436,12 @@ class _Batch:
     in order's axis order, ``means`` [shape=(4, J)] and ``left`` [shape=(J, 4, 4)],
     their :func:`left_matrices` (the undo multiplies by them). ``wide``: the
     joints whose reference is not their mean but their minimax centre (their
-    rotation strays too far from the mean, :func:`_minimax_centre`)."""
+    rotation strays too far from the mean, :func:`_minimax_centre`). ``moving``:
+    the indices of the joints whose angles change over the clip, and
+    ``still_rows`` [shape=(3·k,)] the rows of the others (None: every joint
+    moves): a still joint is its mean on every frame, its log map 0 (to
+    rounding), and so is any mix of its frames, so the undo writes its input
+    angles instead of converting them (issue 14: six of the CMU walk's 30)."""
 
     order: str
     joints: tuple[JointRotation, ...]
@@ -444,6 +449,8 @@ class _Batch:
     means: np.ndarray
     left: np.ndarray
     wide: tuple[str, ...] = ()
+    moving: np.ndarray | None = None
+    still_rows: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -606,9 +613,12 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
         keep = ~far
         if keep.any():
             x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
+            still = np.ptp(data[rows[keep]], axis=-1).max(axis=-1) == 0.0
             batches.append(_Batch(order, tuple(g for g, k in zip(group, keep) if k),
                                   rows[keep], means[:, keep], left_matrices(means[:, keep]),
-                                  wide=tuple(group[i].joint for i in wide)))
+                                  wide=tuple(group[i].joint for i in wide),
+                                  moving=np.flatnonzero(~still) if still.any() else None,
+                                  still_rows=rows[keep][still].ravel() if still.any() else None))
     if euler_rows:
         x[euler_rows] = np.unwrap(x[euler_rows], period=360.0, axis=-1)
     if root is not None:
@@ -671,16 +681,20 @@ def from_pose_signals_and_rotations(signals: np.ndarray, pose: PoseSignals, join
     first = pose.first_frame
     step = _joints_per_chunk(y.shape[1])
     for b in pose.batches:
-        for lo in range(0, b.rows.shape[0], step):
-            rows = b.rows[lo : lo + step]
+        b_rows, b_left, b_joints = b.rows, b.left, b.joints
+        if b.moving is not None:  # the still joints: their input angles (_Batch)
+            out[b.still_rows] = first[b.still_rows, None]
+            b_rows, b_left, b_joints = b.rows[b.moving], b.left[b.moving], [b.joints[i] for i in b.moving]
+        for lo in range(0, b_rows.shape[0], step):
+            rows = b_rows[lo : lo + step]
             unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
             rotvec = y[rows]  # (a copy: radians in place)
             rotvec *= _RAD_PER_DEG
             quat_exp(rotvec.transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
             del rotvec
-            quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
+            quats = np.matmul(b_left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
             del unit
-            for jr, q in zip(b.joints[lo : lo + step], quats):
+            for jr, q in zip(b_joints[lo : lo + step], quats):
                 if jr.joint in joints:
                     kept[jr.joint] = q.copy()  # (not a view: the chunk is let go)
             primary = euler_from_quat(b.order, quats.transpose(1, 0, 2))

@@ -249,7 +249,8 @@ def test_the_undos_rotations_pose_the_output_as_its_angles_do() -> None:
     y = x[:, ::2] * 1.1  # some other signals: a retime's output
     data, rotations = from_pose_signals_and_rotations(y, pose, ("Hips", "LeftUpLeg", "LeftLeg", "Nope"))
     np.testing.assert_array_equal(data, from_pose_signals_and_rotations(y, pose, ())[0])
-    assert set(rotations) == {"Hips", "LeftUpLeg", "LeftLeg"}
+    # (the knee is held straight: a still joint, whose angles are written as they are)
+    assert set(rotations) == {"Hips", "LeftUpLeg"}
     chain = [0, 1, 2, 3]
     pos, rot = chain_pose(motion, chain, data)
     pos_given, rot_given = chain_pose(motion, chain, data, rotations=rotations)

@@ -207,3 +207,23 @@ def test_a_prepared_plan_gives_the_same_answers_bit_for_bit() -> None:
         retime(m, factor=2.0, method="lct", plan=plan)
     with pytest.raises(Exception, match="plan"):
         retime(m.with_data(m.data * 1.01), factor=2.0, plan=plan)
+
+
+def test_a_still_joint_comes_back_as_its_input_angles() -> None:
+    """A joint whose angles never change is its mean on every frame: the undo
+    writes its input angles for any signals of any length (issue 14: it is
+    not converted), and a moving joint beside it is converted as before."""
+    m = _circle_walker()
+    data = m.data.copy()
+    rows = [m.channel_index(f"Knee.{a}rotation") for a in "ZXY"]
+    data[rows] = np.array([[12.5], [-40.0], [170.0]])  # held
+    x, pose = to_pose_signals(data, m.channels, fps=m.fps)
+    batch = next(b for b in pose.batches if any(jr.joint == "Knee" for jr in b.joints))
+    assert batch.still_rows is not None and set(batch.still_rows.tolist()) == set(rows)
+    assert np.abs(x[rows]).max() < 1e-9  # its log map about its mean: 0
+    mixed = 0.5 * (x[:, :-1] + x[:, 1:])  # a mix of neighbouring frames, one shorter
+    back = from_pose_signals(mixed, pose)
+    assert back.shape == mixed.shape
+    np.testing.assert_array_equal(back[rows], np.repeat(data[rows, :1], mixed.shape[1], axis=1))
+    moving = [m.channel_index(f"LeftUpLeg.{a}rotation") for a in "ZXY"]
+    assert np.ptp(back[moving], axis=1).max() > 1.0
