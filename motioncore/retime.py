@@ -412,7 +412,17 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
     repeat the edge frame (``circular=False``) or wrap around. One sparse
     product per channel chunk costs four multiply-adds per output sample.
     """
-    m = positions.size
+    weights, taps = _cubic_taps(n, positions, circular=circular)
+    cols = np.repeat(np.arange(positions.size), 4)
+    # Duplicate (row, col) pairs at the clamped edges are summed by the conversion.
+    return sparse.csr_matrix((weights.ravel(), (taps.ravel(), cols)), shape=(n, positions.size))
+
+
+def _cubic_taps(n: int, positions: np.ndarray, *, circular: bool = False
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_cubic_matrix`'s weights and input frames, four per position
+    [shape=(m, 4)] each, the frames ascending within a row except across a
+    circular wrap."""
     if circular:
         base = np.floor(positions).astype(np.intp)
     else:
@@ -420,10 +430,27 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
         base = np.minimum(np.floor(positions).astype(np.intp), max(n - 2, 0))
     weights = np.stack(_keys_weights(positions - base), axis=1)  # (m, 4)
     taps = base[:, None] + np.arange(-1, 3)[None, :]
-    taps = taps % n if circular else np.clip(taps, 0, n - 1)
-    cols = np.repeat(np.arange(m), 4)
-    # Duplicate (row, col) pairs at the clamped edges are summed by the conversion.
-    return sparse.csr_matrix((weights.ravel(), (taps.ravel(), cols)), shape=(n, m))
+    return weights, taps % n if circular else np.clip(taps, 0, n - 1)
+
+
+def _cubic_rows(n: int, positions: np.ndarray) -> sparse.csr_matrix:
+    """``_cubic_matrix(n, positions).T`` (not circular), frames first: ``M @ x``
+    samples x [shape=(n, c)] at ``positions``. Built as CSR directly (four
+    entries a row, no conversion: 0.1 ms less a matrix on a warm retime), the
+    same products bit for bit: each row's frames ascend, as the transpose's
+    do, and where a tap is clamped onto its neighbour (a position in the first
+    or last frame interval) its weight is added to the neighbour's and a zero
+    left in its place, the sum the conversion makes."""
+    if n < 2:
+        return sparse.csr_matrix(_cubic_matrix(n, positions).T)
+    weights, taps = _cubic_taps(n, positions)
+    low, high = taps[:, 0] == taps[:, 1], taps[:, 3] == taps[:, 2]
+    weights[low, 1] += weights[low, 0]
+    weights[low, 0] = 0.0
+    weights[high, 2] += weights[high, 3]
+    weights[high, 3] = 0.0
+    return sparse.csr_matrix((weights.ravel(), taps.ravel(), np.arange(0, taps.size + 1, 4)),
+                             shape=(positions.size, n))
 
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
@@ -597,7 +624,7 @@ def _pace_warp(analysis: CycleAnalysis, n_frames: int, period_frames: float
 
 def _dilate_chunk(
     x: np.ndarray, plan: _Plan, lct: LappedCosineTransform,
-    resample_in: sparse.csc_matrix, resample_out: sparse.csc_matrix,
+    resample_in: sparse.csr_matrix, resample_out: sparse.csr_matrix,
 ) -> np.ndarray:
     """LCT dilation of x [shape=(c, n_frames)] → [shape=(n_out, c)] (frames first) by ``plan``.
 
@@ -669,7 +696,7 @@ def _overlap_weights(plan: _Plan, bell: np.ndarray) -> _OverlapWeights:
 
 def _overlap_add_chunk(
     x: np.ndarray, plan: _Plan, weights: _OverlapWeights,
-    resample_in: sparse.csc_matrix, resample_out: sparse.csc_matrix,
+    resample_in: sparse.csr_matrix, resample_out: sparse.csr_matrix,
 ) -> np.ndarray:
     """The dilated image's inverse, with the folds' aliasing made to cancel (open clips).
 
@@ -767,18 +794,17 @@ def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.nd
     # past the last one read (the edge repeated; no weight reaches it).
     n_padded = (-(-(m + q + plan.n_warped) // n_block) + 2) * n_block
     behind = np.full(n_padded - (m + q + plan.n_warped), at[-1])
-    warp_in = _cubic_matrix(x.shape[1], np.concatenate([np.full(m, at[0]), at[q:0:-1], at, behind]))
+    # Frames first: (n_out, n) matrices times (n, c) chunks, C-contiguous both.
+    resample_in = _cubic_rows(x.shape[1], np.concatenate([np.full(m, at[0]), at[q:0:-1], at, behind]))
     n_out = plan.sample_at.size
     if plan.circular:
         n_k = plan.positions.size
         span = n_k * n_block
         at_out = 2 * n_block + plan.offset + np.arange(n_out) * (span / n_out)
-        warp_out = _cubic_matrix((n_k + 4) * n_block, at_out)
+        resample_out = _cubic_rows((n_k + 4) * n_block, at_out)
     else:
         n_blocks_out = plan.positions.size
-        warp_out = _cubic_matrix(n_blocks_out * n_block, plan.sample_at)
-    # Frames first: (n_out, n) matrices times (n, c) chunks, C-contiguous both.
-    resample_in, resample_out = warp_in.T, warp_out.T
+        resample_out = _cubic_rows(n_blocks_out * n_block, plan.sample_at)
     out = np.empty((x.shape[0], n_out))
     chunk = _chunk_channels(max(n_out, x.shape[1]))
     weights = None if plan.circular or coefficients else _overlap_weights(plan, lct.bell)
