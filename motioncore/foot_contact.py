@@ -139,7 +139,7 @@ def _ramp(value: np.ndarray, full: float | np.ndarray, none: float | np.ndarray)
 
 
 def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
-                   slow_share: tuple[float, float] = SLOW_SHARE
+                   slow_share: tuple[float, float] = SLOW_SHARE, lows: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Soft contact weights per step and the steps of each foot point.
 
@@ -148,17 +148,13 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
     [shape=(n_points, n_steps, 2)] (x, z per frame) and ``lows`` (the height
     part of the weights alone: near the ground, slow or not); ``n_steps`` is
     ``n_frames − 1`` (open) or ``n_frames`` (circular: the last step leads to
-    the first frame).
+    the first frame). ``lows``: that height part from an earlier call on the
+    same heights (the points moved horizontally only), not made again.
     """
     smooth = max(1, int(round(SMOOTH_S * fps)))
     n_steps = positions.shape[0] - (0 if circular else 1)
     if not positions.shape[1]:
         return np.zeros((0, n_steps)), np.zeros((0, n_steps, 2)), np.zeros((0, n_steps))
-    # Every point at once, time first (one percentile call per figure, not per
-    # point: np.percentile's overhead was a third of a warm retime's feet stage).
-    h = positions[:, :, 1]
-    lo, hi = np.percentile(h, [5, 95], axis=0)
-    span = np.maximum(hi - lo, 1e-12)
     d = np.diff(positions[:, :, [0, 2]], axis=0)  # (n - 1, points, 2)
     if circular:
         # The step from the last frame to the first is unknown in world axes (the
@@ -166,12 +162,21 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
         d = np.concatenate([d, 0.5 * (d[-1:] + d[:1])], axis=0)
     speed = np.hypot(d[..., 0], d[..., 1])
     v95 = np.maximum(np.percentile(speed, 95, axis=0), 1e-12)
-    low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
-    low_step = np.minimum(low, np.roll(low, -1, axis=0)) if circular \
-        else np.minimum(low[:-1], low[1:])
+    low_step = _near_ground(positions[:, :, 1], circular) if lows is None else lows.T
     w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
     weights = uniform_filter1d(w, smooth, axis=0, mode="wrap" if circular else "nearest")
     return weights.T, d.transpose(1, 0, 2), low_step.T
+
+
+def _near_ground(h: np.ndarray, circular: bool) -> np.ndarray:
+    """:func:`stance_weights`' height part per step [shape=(n_steps, n_points)] from
+    heights [shape=(n_frames, n_points)]: every point at once, time first (one
+    percentile call, not one per point: np.percentile's overhead was a third of a
+    warm retime's feet stage)."""
+    lo, hi = np.percentile(h, [5, 95], axis=0)
+    span = np.maximum(hi - lo, 1e-12)
+    low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
+    return np.minimum(low, np.roll(low, -1, axis=0)) if circular else np.minimum(low[:-1], low[1:])
 
 
 def _planted_share(positions: np.ndarray) -> float:
@@ -294,11 +299,12 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
 
 
 def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
-                     speed_scale: float) -> tuple[np.ndarray, int]:
-    """The root path's correction [shape=(n, 2)] (x, z; 0 on the first frame) and the
-    number of contact intervals, from the output's ROOT and foot points ``pos``
-    [shape=(n, 1 + k, 3)] and the input ROOT's mean horizontal step ``speed_in``
-    (units per frame: the open path's speed bound)."""
+                     speed_scale: float) -> tuple[np.ndarray, int, np.ndarray]:
+    """The root path's correction [shape=(n, 2)] (x, z; 0 on the first frame), the
+    number of contact intervals and the foot points' ``lows`` (:func:`stance_weights`),
+    from the output's ROOT and foot points ``pos`` [shape=(n, 1 + k, 3)] and the
+    input ROOT's mean horizontal step ``speed_in`` (units per frame: the open
+    path's speed bound)."""
     weights, steps, lows = stance_weights(pos[:, 1:], fps, circular=loop)
     # Per step, minus the weighted mean step of the planted points (weights
     # summing under 1 blend the correction in and out).
@@ -317,7 +323,7 @@ def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
         target = speed_in * speed_scale
         correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
     held = (weights >= 0.5).astype(np.int8)  # contact intervals: runs of each point's
-    return correction, int(np.count_nonzero(np.diff(held, axis=1, prepend=0) == 1))
+    return correction, int(np.count_nonzero(np.diff(held, axis=1, prepend=0) == 1)), lows
 
 
 # -- two-bone leg IK ------------------------------------------------------------
@@ -681,7 +687,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     chain = list(fin.chain) if ik else list(dict.fromkeys([root] + points))
     pos_all, rot_all = chain_pose(motion, chain, y, rotations=rotations)
     pos = pos_all[:, : 1 + len(points)]
-    correction, intervals = _root_correction(pos, fin.root_speed_in, motion.fps, loop, speed_scale)
+    correction, intervals, lows = _root_correction(pos, fin.root_speed_in, motion.fps, loop,
+                                                   speed_scale)
     root_xz = pos[:, 0, [0, 2]]
     base = _mean_speed(root_xz)
     speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
@@ -696,7 +703,9 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         pos_after[:, :, 2] += correction[:, 1:]
         pose = {j: (pos_after[:, i], rot_all[:, i]) for i, j in enumerate(chain)}
         moved = np.stack([pose[pt][0] for pt in points], axis=1)
-        w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE)
+        # (the correction is horizontal: the points' heights, and so their lows, are the same)
+        w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE,
+                                       lows=lows)
         w_frames = _frame_weights(w_after, loop, motion.fps)
         peaks = fin.peaks * speed_scale ** 2
         frame, ranges = None, None
