@@ -805,16 +805,22 @@ def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.nd
     else:
         n_blocks_out = plan.positions.size
         resample_out = _cubic_rows(n_blocks_out * n_block, plan.sample_at)
-    out = np.empty((x.shape[0], n_out))
+    # A row that is 0 throughout (a still joint's log map) dilates to 0 exactly
+    # (every output sample is a sum of products with its samples, into a +0):
+    # only the others are computed (the CMU walk: 74 of 96 rows).
+    live = np.flatnonzero(x.any(axis=1))
+    rows = None if live.size == x.shape[0] else live
+    out = np.empty((x.shape[0], n_out)) if rows is None else np.zeros((x.shape[0], n_out))
     chunk = _chunk_channels(max(n_out, x.shape[1]))
     weights = None if plan.circular or coefficients else _overlap_weights(plan, lct.bell)
-    for start in range(0, x.shape[0], chunk):
-        stop = min(start + chunk, x.shape[0])
+    for start in range(0, live.size, chunk):
+        stop = min(start + chunk, live.size)
+        sel = slice(start, stop) if rows is None else rows[start:stop]
         if plan.circular or coefficients:
-            part = _dilate_chunk(x[start:stop], plan, lct, resample_in, resample_out)
+            part = _dilate_chunk(x[sel], plan, lct, resample_in, resample_out)
         else:
-            part = _overlap_add_chunk(x[start:stop], plan, weights, resample_in, resample_out)
-        out[start:stop] = part.T
+            part = _overlap_add_chunk(x[sel], plan, weights, resample_in, resample_out)
+        out[sel] = part.T
     return out
 
 
