@@ -612,8 +612,9 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
             euler_rows.extend(jr.rows)
         keep = ~far
         if keep.any():
-            x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
             still = np.ptp(data[rows[keep]], axis=-1).max(axis=-1) == 0.0
+            rv[:, np.flatnonzero(keep)[still]] = 0.0  # (the identity about its mean, exactly)
+            x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
             batches.append(_Batch(order, tuple(g for g, k in zip(group, keep) if k),
                                   rows[keep], means[:, keep], left_matrices(means[:, keep]),
                                   wide=tuple(group[i].joint for i in wide),
