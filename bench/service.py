@@ -585,13 +585,15 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
 
 
 def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
-    """The median of ``repeats`` calls of ``fn`` in ms, after one warm-up call."""
+    """The median of ``repeats`` calls of ``fn`` in ms of this thread's CPU time
+    (as the server's figures are CPU time: on a shared machine the wall clock
+    also counts other processes' time slices), after one warm-up call."""
     fn()
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.thread_time() - t0)
     return statistics.median(times) * 1000.0
 
 
