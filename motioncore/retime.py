@@ -48,7 +48,7 @@ from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_
 from . import phrase as _phrase
 from .pose_signals import (PoseSignals, from_pose_signals, from_pose_signals_and_rotations,
                            root_path_end, to_pose_signals)
-from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment
+from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment, signals_between
 
 __all__ = [
     "METHODS",
@@ -291,11 +291,19 @@ class RetimeResult:
     report : RetimeReport
     motion : Motion or None; for a Motion input, the same skeleton, channels
         and frame time with the new data
+    ends : where ``data`` holds the clip's end segments, kept as the retime
+        kept them (:class:`~motioncore.clip_ends.ClipEnds` over the output's
+        frames: an open retime between them); None where it holds none (the
+        clip has none, a loop leaves them out, bare rows are not scanned);
+        ``"find"`` where the retime did not look (factor 1) or retimed them
+        with the clip (the fallback). A frame-rate change of the output takes
+        it as is (:func:`motioncore.frame_rate.plan_frame_rate`'s ``ends``).
     """
 
     data: np.ndarray
     report: RetimeReport
     motion: Motion | None = None
+    ends: ClipEnds | None | str = "find"
 
 
 # ---------------------------------------------------------------------------
@@ -1155,7 +1163,8 @@ class _Decision:
     # input is played to this frame, then jumps back a phrase (and on, open)
     repeat_end: int | None = None
     # open tile holding part of a cycle: the phase the cycles are laid from
-    # (_likest_start)
+    # (_likest_start); a compression of a clip that repeats itself: the first
+    # frame of the window it plays (_likest_window)
     first: int = 0
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
@@ -1378,6 +1387,15 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
         end = an.repeat_end
+        if n_out <= end + 1:
+            # Compressing: any window of the clip before its jump back is the
+            # input's own frames; the one that moves most like the clip.
+            first = _likest_window(an, n_out, end)
+            return _Decision("tile", "lct", what + (
+                f"its frames {first}…{first + n_out - 1} played (of the windows of {n_out} "
+                f"frames up to frame {end}, the one whose root speed and turning, over each "
+                "second, are nearest the clip's)"), seam_period=seam, repeat_end=end,
+                first=first, **base)
         return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
                          "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
@@ -2137,6 +2155,48 @@ def _likest_start(sig: _Signals, length: int, n_out: int, *, circular: bool) -> 
     return int(np.argmin(score))
 
 
+def _likest_window(an: _Analysis, n_out: int, last: int) -> int:
+    """The first frame of the window of ``n_out`` consecutive input frames,
+    ending by frame ``last``, whose root rates are nearest the clip's: the
+    least :func:`_rate_error` (mean speed, turning over each second as the
+    yardstick reads it, route), the first of equals; 0 without root rates.
+
+    A clip that repeats a phrase of strides shows a whole phrase from any
+    start, but the 1-s turning of one phrase depends on where it starts: the
+    circle walk x0.5 from frame 0 read 1.059 of the clip's (0.78-1.10 over
+    the starts), with its speed within 0.2% at every start. Shorter windows
+    differ in speed too (x0.3 from frame 0: speed 0.960)."""
+    compression = an.compression()
+    if compression is None or last + 1 <= n_out:
+        return 0
+    return int(np.argmin(_window_rate_errors(compression.rates, compression.clip, n_out,
+                                             last + 2 - n_out)))
+
+
+def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts: int
+                        ) -> np.ndarray:
+    """:func:`_rate_error` of showing source frames ``s … s + length − 1``,
+    for each start s < ``starts`` [shape=(starts,)], from running sums."""
+    fps = float(rates[2, 0])
+    heading = np.cumsum(rates[1]) / fps + rates[3]
+    k = min(max(1, int(fps)), length - 1)
+    window = np.arange(starts)
+    error = np.zeros(starts)
+    speed = _output_means(rates[:1], length, starts, False)[0]
+    if k >= 1:
+        turn = np.abs(heading[k:] - heading[:-k])[None, :]
+        turning = _output_means(turn, length - k, starts, False)[0] / k
+    else:
+        turning = np.zeros(starts)
+    for got, want in ((speed, clip.speed), (turning, clip.turning)):
+        if want > 1e-9:
+            error += np.where(got > 1e-9, np.abs(np.log(np.maximum(got, 1e-300) / want)), 0.0)
+    if clip.turning > 1e-9 and length > 1:
+        net = (heading[window + length - 1] - heading[window]) / (length - 1)
+        error += _ROUTE_WEIGHT * np.abs(net - clip.route) / clip.turning
+    return error
+
+
 def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.ndarray:
     """Mean of each row of v [shape=(c, P)] over frames ``s … s + count − 1``
     (circular: modulo P), for each start s < ``starts`` [shape=(c, starts)]."""
@@ -2153,8 +2213,8 @@ def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
     no window fits. Every window is a whole cycle, so a rate that sways within
     the cycle (a runner's hips turning left and right each step) averages out
     at any phase; the plain mean (the heading's change from the first frame to
-    the last) reads the sway's part cycle (the Xia angry run's turning: 6.6°/s,
-    against 16.0°/s over its whole strides)."""
+    the last) reads the sway's part cycle. (Under two cycles every window holds
+    the clip's middle: :func:`_clip_mean_rates`.)"""
     n = v.shape[1]
     if period < 1 or n < period:
         return None
@@ -2162,10 +2222,31 @@ def _whole_cycle_means(v: np.ndarray, period: int) -> np.ndarray | None:
     return (cum[:, period:] - cum[:, : n - period + 1]).mean(axis=1) / period
 
 
+def _clip_mean_rates(v: np.ndarray, period: int) -> tuple[np.ndarray | None, str]:
+    """The mean rates a repeated cycle of the clip v [shape=(c, n)] should
+    carry [shape=(c,)] (None: no cycle fits), and how they were read.
+
+    Where the clip holds two whole cycles, its mean over every whole cycle
+    (:func:`_whole_cycle_means`): a sway within the cycle averages out in each
+    window, and the windows' starts span a cycle. Under two cycles they span
+    only part of one, so every window holds the clip's middle: the Xia angry
+    run (1.24 strides) read −16.0°/s there (−10 to −19 by the window), where
+    its root turns −6.6°/s from its first frame to its last and its path runs
+    straight (+1.3°/s). Its mean over all its frames is then the rate: what a
+    game that loops the clip itself applies, per second."""
+    n = v.shape[1]
+    if period < 1 or n < period:
+        return None, ""
+    if n >= 2 * period - 1:
+        return _whole_cycle_means(v, period), f"mean over every whole {period}-frame cycle it holds"
+    return v.mean(axis=1), (f"mean over all its frames, first to last (it holds under two "
+                            f"{period}-frame cycles; a game looping the clip applies these)")
+
+
 def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) -> list[str]:
     """Shift the root's rate rows of y [shape=(c, m)] (in place) by constants
-    so that, over every whole ``period``-frame cycle, they average what those
-    of the clip x do (:func:`_whole_cycle_means`); a note saying by how much.
+    so that, over every whole ``period``-frame cycle, they average the clip
+    x's mean rates (:func:`_clip_mean_rates`); a note saying by how much.
 
     A clip too short for LCT blocks (or a loop of one LCT block) repeats one
     cycle, the one whose end meets its start best, and a game applies that
@@ -2176,7 +2257,7 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     rows = d.rate_rows
     if rows.size == 0:
         return []
-    want, have = _whole_cycle_means(x[rows], period), _whole_cycle_means(y[rows], period)
+    (want, how), have = _clip_mean_rates(x[rows], period), _whole_cycle_means(y[rows], period)
     if want is None or have is None:
         return []
     change = want - have
@@ -2185,8 +2266,8 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     turn = (f"turning {float(have[turning][0]):.2f} → {float(want[turning][0]):.2f}°/s, "
             if turning.any() else "")
     speed = float(np.abs(change[~turning]).max(initial=0.0))
-    return [f"the output's root rates shifted by constants to the clip's mean over every whole "
-            f"{period}-frame cycle it holds (a repeated cycle moves as the clip does on average): "
+    return [f"the output's root rates shifted by constants to the clip's {how}, so a "
+            "repeated cycle moves as the clip does on average: "
             f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
 
 
@@ -2198,7 +2279,7 @@ def _run_tile(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float
     assert seam is not None
     k = max(1, int(round(n_out / seam)))
     if d.repeat_end is not None and not loop:
-        i = np.arange(n_out)
+        i = d.first + np.arange(n_out)
         past = i > d.repeat_end
         i[past] = d.repeat_end + 1 - seam + (i[past] - d.repeat_end - 1) % seam
         return x[:, i], []
@@ -2490,7 +2571,8 @@ def retime(
     n = raw.shape[1]
     n_out = _output_frames(n, fps_v, factor, frames, duration_s)
     if n_out == n and not loop:
-        return _identity(raw, fps_v, motion, method, measure)
+        return replace(_identity(raw, fps_v, motion, method, measure),
+                       ends="find" if plan is None else plan.ends)
     if plan is None:
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     elif (plan.method != method or plan.groups != groups or plan.fps != fps_v
@@ -2509,7 +2591,7 @@ def retime(
                       f"{n_out} output frames would leave {left} for the {e.n_motion} frames "
                       f"between them (a factor outside {list(FACTOR_RANGE)}); the whole clip is "
                       + ("looped" if loop else "retimed")]
-        plan = _prepare(raw, fps_v, names, method, groups, motion=motion, find_ends=False)
+        plan = _whole_clip_plan(plan, names, motion)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
@@ -2540,9 +2622,12 @@ def retime(
                                    feet_input=feet_input, rotations=rotations)
             notes = notes + [feet.note("file units")]
     out.setflags(write=False)
-    return _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
-                   notes=ends_notes + list(d.notes) + notes, motion=motion, velocity=velocity,
-                   root_info=root_info, loop_cycles=loop_cycles, loop_period=loop_period)
+    result = _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
+                     notes=ends_notes + list(d.notes) + notes, motion=motion, velocity=velocity,
+                     root_info=root_info, loop_cycles=loop_cycles, loop_period=loop_period)
+    # The ends were retimed with the clip (the fallback above): whether the
+    # output still shows them is for a frame-rate change to find.
+    return replace(result, ends="find" if ends_notes else None)
 
 
 def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
@@ -2593,24 +2678,32 @@ class RetimePlan:
     # plan's); None: the clip has none.
     ends: ClipEnds | None = None
     inner: "RetimePlan | None" = None
+    # Whether the input sides above were made (prepare_retime's plan), and the
+    # plan of the whole clip, ends and all, made on the first retime whose
+    # factor the ends would leave outside FACTOR_RANGE and kept for the next
+    # ({"plan": RetimePlan}; _whole_clip_plan).
+    full: bool = False
+    whole: dict[str, "RetimePlan"] = field(default_factory=dict, repr=False)
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
              groups: Mapping[str, Sequence[str]] | None, *, motion: Motion | None = None,
-             find_ends: bool = True, full: bool = False) -> RetimePlan:
+             find_ends: bool = True, full: bool = False, signals: _Signals | None = None) -> RetimePlan:
     """The plan; ``full``: with the input sides of the report and the feet
     stage (prepare_retime's). End segments found: the plan of the motion
-    between them, inside one that names them."""
-    sig = _continuous_signals(raw, names, fps)
+    between them, inside one that names them. ``signals``: ``raw``'s, made."""
+    sig = _continuous_signals(raw, names, fps) if signals is None else signals
     ends = find_clip_ends(sig.x, sig.pose) if find_ends else None
     if ends is not None:
+        assert sig.pose is not None  # find_clip_ends reads the joints' rotations
         # A view: the plan keeps no copy of the motion (a retime copies it, 0.1 ms).
         inner_raw = raw[:, ends.first : ends.stop]
         inner = _prepare(inner_raw, fps, names, method, groups,
                          motion=None if motion is None else motion.with_data(inner_raw),
-                         find_ends=False, full=full)
+                         find_ends=False, full=full,
+                         signals=_Signals(*signals_between(sig.x, sig.pose, raw, ends)))
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
-                          analysis=inner.analysis, ends=ends, inner=inner)
+                          analysis=inner.analysis, ends=ends, inner=inner, full=full)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
     # What a compression of a pace-varying clip poses by FK on first use
     # (_posed_facts): the motion's skeleton and the channels it poses (not
@@ -2623,7 +2716,22 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
     skeleton = motion.skeleton if motion is not None else None
     return replace(plan, input_figures=_measure_input(sig.x),
                    feet=analyse_feet(motion) if skeleton is not None else None,
-                   feet_skeleton=skeleton)
+                   feet_skeleton=skeleton, full=True)
+
+
+def _whole_clip_plan(plan: RetimePlan, names: tuple[str, ...] | None, motion: Motion | None
+                     ) -> RetimePlan:
+    """The plan of the whole clip, its end segments included (a factor they
+    would leave outside FACTOR_RANGE), made once per ``plan``: a stored
+    motion's warm requests at such a factor reuse it, as every other warm
+    request reuses ``plan``. (Kept in the plan, it adds about the size of the
+    plan between the ends to it; a race makes it twice, the same.)"""
+    whole = plan.whole.get("plan")
+    if whole is None:
+        whole = _prepare(plan.raw, plan.fps, names, plan.method, plan.groups, motion=motion,
+                         find_ends=False, full=plan.full)
+        plan.whole["plan"] = whole
+    return whole
 
 
 def _frames_between_ends(ends: ClipEnds, n_out: int, loop: bool) -> int | None:
@@ -2672,6 +2780,9 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
     out = res.data if loop else np.concatenate(
         _kept_ends(raw, res.data, ends, plan.signals.pose, n_out_asked), axis=1)
     out.setflags(write=False)
+    head_out, tail_out = ends.out_lengths(n_out_asked)
+    placed = None if loop else replace(ends, n_frames=out.shape[1], first=head_out,
+                                       stop=out.shape[1] - tail_out)
     n, n_out, fps = raw.shape[1], out.shape[1], plan.fps
     first, last = ends.first, ends.stop - 1
     report = replace(
@@ -2681,7 +2792,7 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
                + res.report.reason,
         notes=(ends.words(loop=loop, n_out=n_out_asked),) + res.report.notes)
     return RetimeResult(data=out, report=report,
-                        motion=motion.with_data(out) if motion is not None else None)
+                        motion=motion.with_data(out) if motion is not None else None, ends=placed)
 
 
 def prepare_retime(
