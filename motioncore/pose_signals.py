@@ -51,6 +51,7 @@ arctan2 (:func:`_atan2`): four per joint-frame each way.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +59,7 @@ import numpy as np
 from .rotations import JointRotation, joint_rotations
 
 __all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
+           "from_pose_signals_and_rotations",
            "root_motion_joint", "root_path_end"]
 
 # A joint whose rotation leaves its reference (its mean, else its minimax
@@ -434,7 +436,12 @@ class _Batch:
     in order's axis order, ``means`` [shape=(4, J)] and ``left`` [shape=(J, 4, 4)],
     their :func:`left_matrices` (the undo multiplies by them). ``wide``: the
     joints whose reference is not their mean but their minimax centre (their
-    rotation strays too far from the mean, :func:`_minimax_centre`)."""
+    rotation strays too far from the mean, :func:`_minimax_centre`). ``moving``:
+    the indices of the joints whose angles change over the clip, and
+    ``still_rows`` [shape=(3·k,)] the rows of the others (None: every joint
+    moves): a still joint is its mean on every frame, its log map 0 (to
+    rounding), and so is any mix of its frames, so the undo writes its input
+    angles instead of converting them (issue 14: six of the CMU walk's 30)."""
 
     order: str
     joints: tuple[JointRotation, ...]
@@ -442,6 +449,8 @@ class _Batch:
     means: np.ndarray
     left: np.ndarray
     wide: tuple[str, ...] = ()
+    moving: np.ndarray | None = None
+    still_rows: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -603,10 +612,14 @@ def to_pose_signals(data: np.ndarray, channels: tuple[str, ...], *, fps: float
             euler_rows.extend(jr.rows)
         keep = ~far
         if keep.any():
+            still = np.ptp(data[rows[keep]], axis=-1).max(axis=-1) == 0.0
+            rv[:, np.flatnonzero(keep)[still]] = 0.0  # (the identity about its mean, exactly)
             x[rows[keep]] = rv[:, keep].transpose(1, 0, 2)
             batches.append(_Batch(order, tuple(g for g, k in zip(group, keep) if k),
                                   rows[keep], means[:, keep], left_matrices(means[:, keep]),
-                                  wide=tuple(group[i].joint for i in wide)))
+                                  wide=tuple(group[i].joint for i in wide),
+                                  moving=np.flatnonzero(~still) if still.any() else None,
+                                  still_rows=rows[keep][still].ravel() if still.any() else None))
     if euler_rows:
         x[euler_rows] = np.unwrap(x[euler_rows], period=360.0, axis=-1)
     if root is not None:
@@ -650,21 +663,41 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
     ``signals`` is not modified unless it is passed as ``out`` too (in place:
     the caller owns it). Rates are integrated at ``pose.fps``.
     """
+    return from_pose_signals_and_rotations(signals, pose, (), out=out)[0]
+
+
+def from_pose_signals_and_rotations(signals: np.ndarray, pose: PoseSignals, joints: Collection[str],
+                                    *, out: np.ndarray | None = None
+                                    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """:func:`from_pose_signals`, and the local rotations it made on the way of
+    those of ``joints`` that it converts as rotations (the log-map joints and
+    the root's heading and tilt), unit quaternions [shape=(4, n_frames)] by
+    joint name: the rotations the Euler angles written are of (to rounding,
+    and up to the sign of q), for a caller that poses the output (forward
+    kinematics) without converting those angles back."""
     y = np.asarray(signals, dtype=np.float64)
+    kept: dict[str, np.ndarray] = {}
     if out is None:
         out = np.array(y, dtype=np.float64, copy=True)
     first = pose.first_frame
     step = _joints_per_chunk(y.shape[1])
     for b in pose.batches:
-        for lo in range(0, b.rows.shape[0], step):
-            rows = b.rows[lo : lo + step]
+        b_rows, b_left, b_joints = b.rows, b.left, b.joints
+        if b.moving is not None:  # the still joints: their input angles (_Batch)
+            out[b.still_rows] = first[b.still_rows, None]
+            b_rows, b_left, b_joints = b.rows[b.moving], b.left[b.moving], [b.joints[i] for i in b.moving]
+        for lo in range(0, b_rows.shape[0], step):
+            rows = b_rows[lo : lo + step]
             unit = np.empty((rows.shape[0], 4, y.shape[1]))  # joint first: one 4 × 4 product each
             rotvec = y[rows]  # (a copy: radians in place)
             rotvec *= _RAD_PER_DEG
             quat_exp(rotvec.transpose(1, 0, 2), out=unit.transpose(1, 0, 2))
             del rotvec
-            quats = np.matmul(b.left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
+            quats = np.matmul(b_left[lo : lo + step], unit)  # (J, 4, n): M·exp(v)
             del unit
+            for jr, q in zip(b_joints[lo : lo + step], quats):
+                if jr.joint in joints:
+                    kept[jr.joint] = q.copy()  # (not a view: the chunk is let go)
             primary = euler_from_quat(b.order, quats.transpose(1, 0, 2))
             del quats
             out[rows] = _continuous_euler(primary, first[rows].T).transpose(1, 0, 2)
@@ -678,11 +711,13 @@ def from_pose_signals(signals: np.ndarray, pose: PoseSignals, *, out: np.ndarray
             euler = _continuous_euler(euler_from_quat(root.rot.order, quats[:, None]),  # type: ignore[union-attr]
                                       first[rows][:, None])
             out[rows] = euler[:, 0]
+            if root.joint in joints:
+                kept[root.joint] = quats
         if px >= 0:
             out[px] = _integrate(root.start_xz[0], step_x)
         if pz >= 0:
             out[pz] = _integrate(root.start_xz[1], step_z)
-    return out
+    return out, kept
 
 
 def _root_path(y: np.ndarray, pose: PoseSignals, *, rotations: bool = True

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Collection, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage, sparse
@@ -46,7 +46,8 @@ from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
 from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_marks
 from . import phrase as _phrase
-from .pose_signals import PoseSignals, from_pose_signals, root_path_end, to_pose_signals
+from .pose_signals import (PoseSignals, from_pose_signals, from_pose_signals_and_rotations,
+                           root_path_end, to_pose_signals)
 from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment, signals_between
 
 __all__ = [
@@ -419,7 +420,17 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
     repeat the edge frame (``circular=False``) or wrap around. One sparse
     product per channel chunk costs four multiply-adds per output sample.
     """
-    m = positions.size
+    weights, taps = _cubic_taps(n, positions, circular=circular)
+    cols = np.repeat(np.arange(positions.size), 4)
+    # Duplicate (row, col) pairs at the clamped edges are summed by the conversion.
+    return sparse.csr_matrix((weights.ravel(), (taps.ravel(), cols)), shape=(n, positions.size))
+
+
+def _cubic_taps(n: int, positions: np.ndarray, *, circular: bool = False
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_cubic_matrix`'s weights and input frames, four per position
+    [shape=(m, 4)] each, the frames ascending within a row except across a
+    circular wrap."""
     if circular:
         base = np.floor(positions).astype(np.intp)
     else:
@@ -427,10 +438,27 @@ def _cubic_matrix(n: int, positions: np.ndarray, *, circular: bool = False) -> s
         base = np.minimum(np.floor(positions).astype(np.intp), max(n - 2, 0))
     weights = np.stack(_keys_weights(positions - base), axis=1)  # (m, 4)
     taps = base[:, None] + np.arange(-1, 3)[None, :]
-    taps = taps % n if circular else np.clip(taps, 0, n - 1)
-    cols = np.repeat(np.arange(m), 4)
-    # Duplicate (row, col) pairs at the clamped edges are summed by the conversion.
-    return sparse.csr_matrix((weights.ravel(), (taps.ravel(), cols)), shape=(n, m))
+    return weights, taps % n if circular else np.clip(taps, 0, n - 1)
+
+
+def _cubic_rows(n: int, positions: np.ndarray) -> sparse.csr_matrix:
+    """``_cubic_matrix(n, positions).T`` (not circular), frames first: ``M @ x``
+    samples x [shape=(n, c)] at ``positions``. Built as CSR directly (four
+    entries a row, no conversion: 0.1 ms less a matrix on a warm retime), the
+    same products bit for bit: each row's frames ascend, as the transpose's
+    do, and where a tap is clamped onto its neighbour (a position in the first
+    or last frame interval) its weight is added to the neighbour's and a zero
+    left in its place, the sum the conversion makes."""
+    if n < 2:
+        return sparse.csr_matrix(_cubic_matrix(n, positions).T)
+    weights, taps = _cubic_taps(n, positions)
+    low, high = taps[:, 0] == taps[:, 1], taps[:, 3] == taps[:, 2]
+    weights[low, 1] += weights[low, 0]
+    weights[low, 0] = 0.0
+    weights[high, 2] += weights[high, 3]
+    weights[high, 3] = 0.0
+    return sparse.csr_matrix((weights.ravel(), taps.ravel(), np.arange(0, taps.size + 1, 4)),
+                             shape=(positions.size, n))
 
 
 def _plan(n_frames: int, n_out: int, period_frames: float, *, loop: bool,
@@ -604,7 +632,7 @@ def _pace_warp(analysis: CycleAnalysis, n_frames: int, period_frames: float
 
 def _dilate_chunk(
     x: np.ndarray, plan: _Plan, lct: LappedCosineTransform,
-    resample_in: sparse.csc_matrix, resample_out: sparse.csc_matrix,
+    resample_in: sparse.csr_matrix, resample_out: sparse.csr_matrix,
 ) -> np.ndarray:
     """LCT dilation of x [shape=(c, n_frames)] → [shape=(n_out, c)] (frames first) by ``plan``.
 
@@ -676,7 +704,7 @@ def _overlap_weights(plan: _Plan, bell: np.ndarray) -> _OverlapWeights:
 
 def _overlap_add_chunk(
     x: np.ndarray, plan: _Plan, weights: _OverlapWeights,
-    resample_in: sparse.csc_matrix, resample_out: sparse.csc_matrix,
+    resample_in: sparse.csr_matrix, resample_out: sparse.csr_matrix,
 ) -> np.ndarray:
     """The dilated image's inverse, with the folds' aliasing made to cancel (open clips).
 
@@ -774,28 +802,33 @@ def _run_lct(x: np.ndarray, plan: _Plan, *, coefficients: bool = False) -> np.nd
     # past the last one read (the edge repeated; no weight reaches it).
     n_padded = (-(-(m + q + plan.n_warped) // n_block) + 2) * n_block
     behind = np.full(n_padded - (m + q + plan.n_warped), at[-1])
-    warp_in = _cubic_matrix(x.shape[1], np.concatenate([np.full(m, at[0]), at[q:0:-1], at, behind]))
+    # Frames first: (n_out, n) matrices times (n, c) chunks, C-contiguous both.
+    resample_in = _cubic_rows(x.shape[1], np.concatenate([np.full(m, at[0]), at[q:0:-1], at, behind]))
     n_out = plan.sample_at.size
     if plan.circular:
         n_k = plan.positions.size
         span = n_k * n_block
         at_out = 2 * n_block + plan.offset + np.arange(n_out) * (span / n_out)
-        warp_out = _cubic_matrix((n_k + 4) * n_block, at_out)
+        resample_out = _cubic_rows((n_k + 4) * n_block, at_out)
     else:
         n_blocks_out = plan.positions.size
-        warp_out = _cubic_matrix(n_blocks_out * n_block, plan.sample_at)
-    # Frames first: (n_out, n) matrices times (n, c) chunks, C-contiguous both.
-    resample_in, resample_out = warp_in.T, warp_out.T
-    out = np.empty((x.shape[0], n_out))
+        resample_out = _cubic_rows(n_blocks_out * n_block, plan.sample_at)
+    # A row that is 0 throughout (a still joint's log map) dilates to 0 exactly
+    # (every output sample is a sum of products with its samples, into a +0):
+    # only the others are computed (the CMU walk: 74 of 96 rows).
+    live = np.flatnonzero(x.any(axis=1))
+    rows = None if live.size == x.shape[0] else live
+    out = np.empty((x.shape[0], n_out)) if rows is None else np.zeros((x.shape[0], n_out))
     chunk = _chunk_channels(max(n_out, x.shape[1]))
     weights = None if plan.circular or coefficients else _overlap_weights(plan, lct.bell)
-    for start in range(0, x.shape[0], chunk):
-        stop = min(start + chunk, x.shape[0])
+    for start in range(0, live.size, chunk):
+        stop = min(start + chunk, live.size)
+        sel = slice(start, stop) if rows is None else rows[start:stop]
         if plan.circular or coefficients:
-            part = _dilate_chunk(x[start:stop], plan, lct, resample_in, resample_out)
+            part = _dilate_chunk(x[sel], plan, lct, resample_in, resample_out)
         else:
-            part = _overlap_add_chunk(x[start:stop], plan, weights, resample_in, resample_out)
-        out[start:stop] = part.T
+            part = _overlap_add_chunk(x[sel], plan, weights, resample_in, resample_out)
+        out[sel] = part.T
     return out
 
 
@@ -1150,9 +1183,17 @@ def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: flo
 def _restore(y: np.ndarray, sig: _Signals) -> np.ndarray:
     """Stage 4: back to the motion's own channels (Euler on the input's branch,
     the root's heading and path integrated)."""
+    return _restore_posed(y, sig, ())[0]
+
+
+def _restore_posed(y: np.ndarray, sig: _Signals, joints: Collection[str]
+                   ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """:func:`_restore`, and the local rotations it made of ``joints``
+    (quaternions by name, :func:`from_pose_signals_and_rotations`): the feet
+    stage poses those joints without converting their angles back."""
     if sig.pose is None:
-        return y
-    return from_pose_signals(y, sig.pose, out=y)
+        return y, {}
+    return from_pose_signals_and_rotations(y, sig.pose, joints, out=y)
 
 
 # Upper-leg joint names, left and right, by priority (lower case, substrings).
@@ -2812,17 +2853,23 @@ def retime(
     loop_cycles, loop_period = _loop_geometry(d, n_out, loop)
     velocity, root_info = _root_report(
         y, sig, fps_v, loop_period if loop else d.period if math.isfinite(d.period) else None, loop=loop)
-    out = _restore(y, sig)                                              # 4
+    plants = motion is not None and motion.skeleton is not None and not (d.path == "tile" and not loop)
+    # The feet stage's input side (the plan's, else made now) before the undo, so
+    # the undo hands over the rotations of the joints it poses (bit for bit the
+    # same answer with and without a plan).
+    feet_input = None if not plants else (
+        plan.feet if plan.feet is not None and plan.feet_skeleton == motion.skeleton  # type: ignore[union-attr]
+        else analyse_feet(motion))  # type: ignore[arg-type]
+    out, rotations = _restore_posed(y, sig, feet_input.chain_names if feet_input is not None  # 4
+                                    and feet_input.skip is None else ())
     if out is raw or np.may_share_memory(out, raw):
         out = np.array(out, dtype=np.float64, copy=True)
     if motion is not None and motion.skeleton is not None:              # 4b
-        if d.path == "tile" and not loop:  # the input's own cycle end to end: its own feet
+        if not plants:  # the tile path: the input's own cycle end to end, its own feet
             notes = notes + ["feet not planted: the tile path repeats the input's own cycle"]
         else:
-            feet_input = (plan.feet if plan.feet is not None
-                          and plan.feet_skeleton == motion.skeleton else None)
             out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out,
-                                   feet_input=feet_input)
+                                   feet_input=feet_input, rotations=rotations)
             notes = notes + [feet.note("file units")]
     out.setflags(write=False)
     result = _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
