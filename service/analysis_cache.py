@@ -16,14 +16,22 @@ is bit for bit the one without the plan (the core guarantees it, and
   motion differs from the one it is given.)
 - **Bounded** by ``CADENCE_ANALYSIS_CACHE_MB`` with least-recently-used
   eviction; a plan's size is the sum of the ``nbytes`` of the arrays it holds
-  (:func:`plan_nbytes`). 0 turns the cache off.
+  (:func:`plan_nbytes`). 0 turns the cache off. A plan grows after it is kept:
+  what the core makes on first use and then keeps (the pace track, the stride
+  marks, a compression's choices, and the plan of the whole clip that a clip
+  with end segments falls back to: the CMU cgspeed walk's plan goes from 519 KB
+  to 827 KB on its first x0.25). So every plan a request used is measured again
+  when the request ends (:func:`analysis_cache_scope`; 0.24 ms for the CMU walk)
+  and the table re-counted: over the bound, the least recently used go; a plan
+  now larger than the whole bound is dropped.
 - **Thread safe**: the synchronous operations run in a thread pool; one lock
   guards the table. A plan is built outside the lock (it takes tens of
-  milliseconds); two threads that miss on the same key at once both build it
-  and the second insert is dropped: wasted work, never a wrong answer (a plan
-  is a pure function of its key). A plan is read-only once built except its
-  pace track, computed on first use: deterministic, so a race there computes
-  the same array twice.
+  milliseconds), once per key: a thread that misses on a key another is
+  building waits for that build and shares its plan (a game server's first
+  burst of lengths for one clip analyses it once). If that build raises, each
+  waiter builds its own (and raises, or answers, as without a cache); nothing
+  half-built is ever kept. What the core adds to a plan on first use it adds
+  whole, when made (a race there computes the same thing twice).
 - **Where it is used**: the API process's synchronous ``POST /v1/retime``
   (``service.operations`` asks :func:`plan_for_request`) and ``POST
   /v1/motions?analyse=true`` (built eagerly on upload). The cache reaches the
@@ -42,7 +50,7 @@ from collections import OrderedDict
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, fields, is_dataclass
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 import orjson
@@ -64,6 +72,8 @@ __all__ = [
 ]
 
 _CURRENT: ContextVar["AnalysisCache | None"] = ContextVar("cadence_analysis_cache", default=None)
+# The (key, plan)s this request's retimes used: measured again when it ends.
+_USED: ContextVar["list[tuple[str, Any]] | None"] = ContextVar("cadence_analysis_plans_used", default=None)
 
 
 def content_digest(motion: Motion) -> str:
@@ -142,6 +152,15 @@ class _Decoded:
     digest: str
 
 
+class _Build:
+    """A plan being built by one thread; the others missing on its key wait."""
+
+    def __init__(self) -> None:
+        self.done = threading.Event()
+        self.plan: RetimePlan | None = None  # None once done: the build raised
+        self.kept = False
+
+
 @dataclass(frozen=True)
 class CacheStats:
     """``hits``/``misses``: plan look-ups; ``motion_hits``/``motion_misses``:
@@ -156,6 +175,10 @@ class CacheStats:
     motion_hits: int
     motion_misses: int
     evictions: int
+    # Misses that waited for another thread's build of the same key (and used its plan).
+    shared_builds: int = 0
+    # Re-measures (after a request) that found a kept plan had grown or shrunk.
+    regrown: int = 0
 
 
 class AnalysisCache:
@@ -169,7 +192,10 @@ class AnalysisCache:
         # Plans by content key, and decoded stored motions by "motion:<id>".
         self._plans: OrderedDict[str, tuple[Any, int]] = OrderedDict()
         self._nbytes = 0
-        self._counts = {"hits": 0, "misses": 0, "motion_hits": 0, "motion_misses": 0, "evictions": 0}
+        self._counts = {"hits": 0, "misses": 0, "motion_hits": 0, "motion_misses": 0, "evictions": 0,
+                        "shared_builds": 0, "regrown": 0}
+        # Keys being built now, each with the event its waiters wait on.
+        self._building: dict[str, _Build] = {}
 
     @property
     def enabled(self) -> bool:
@@ -197,11 +223,39 @@ class AnalysisCache:
                 return True
             self._plans[key] = (plan, size)
             self._nbytes += size
-            while self._nbytes > self.max_bytes:
-                _, (_, evicted) = self._plans.popitem(last=False)
-                self._nbytes -= evicted
-                self._counts["evictions"] += 1
+            self._evict_over_bound()
             return True
+
+    def _evict_over_bound(self) -> None:
+        # (Under the lock.) The least recently used first.
+        while self._nbytes > self.max_bytes:
+            _, (_, evicted) = self._plans.popitem(last=False)
+            self._nbytes -= evicted
+            self._counts["evictions"] += 1
+
+    def remeasure(self, used: Sequence[tuple[str, Any]]) -> None:
+        """Count again the kept plans in ``used`` (``(key, plan)``s a request
+        retimed with): a plan the core grew on first use (see the module
+        docstring) is counted at its size now, and the table evicts down to
+        the bound; one now larger than the whole bound is dropped."""
+        for key, plan in dict(used).items():
+            try:
+                size = plan_nbytes(plan)
+            except RuntimeError:  # another thread grew a dict as it was walked: the next request measures it
+                continue
+            with self._lock:
+                entry = self._plans.get(key)
+                if entry is None or entry[0] is not plan or entry[1] == size:
+                    continue
+                self._counts["regrown"] += 1
+                if size > self.max_bytes:
+                    del self._plans[key]
+                    self._nbytes -= entry[1]
+                    self._counts["evictions"] += 1
+                    continue
+                self._plans[key] = (plan, size)  # (an OrderedDict keeps its place)
+                self._nbytes += size - entry[1]
+                self._evict_over_bound()
 
     def prepare(self, motion: Motion, *, method: str = "auto",
                 groups: Mapping[str, Sequence[str]] | None = None,
@@ -210,13 +264,49 @@ class AnalysisCache:
         (kept when the cache is on and it fits). ``motion_id``: ``motion`` is
         that stored motion as :meth:`stored_motion` decoded it (its digest is
         then the one kept with it). Raises what ``prepare_retime`` raises."""
-        key = (analysis_key(motion, method=method, groups=groups, digest=self._digest(motion, motion_id))
-               if self.enabled else "")
-        cached = self.get(key) if self.enabled else None
-        if cached is not None:
-            return cached, True
-        built = prepare_retime(motion, method=method, groups=groups)
-        return built, self.enabled and self.put(key, built)
+        return self._prepare(motion, method=method, groups=groups, motion_id=motion_id)[1:]
+
+    def _prepare(self, motion: Motion, *, method: str, groups: Mapping[str, Sequence[str]] | None,
+                 motion_id: str | None) -> tuple[str, RetimePlan, bool]:
+        """:meth:`prepare`'s answer after its key ("" when the cache is off)."""
+        if not self.enabled:
+            return "", prepare_retime(motion, method=method, groups=groups), False
+        key = analysis_key(motion, method=method, groups=groups, digest=self._digest(motion, motion_id))
+        return (key, *self._keyed(key, lambda: prepare_retime(motion, method=method, groups=groups)))
+
+    def _keyed(self, key: str, build: Callable[[], RetimePlan]) -> tuple[RetimePlan, bool]:
+        """``(plan, kept)`` for ``key``: kept, or built by ``build`` once
+        however many threads miss on it at once (they wait and share it)."""
+        with self._lock:
+            entry = self._plans.get(key)
+            if entry is not None:
+                self._counts["hits"] += 1
+                self._plans.move_to_end(key)
+                return entry[0], True
+            self._counts["misses"] += 1
+            pending = self._building.get(key)
+            if pending is None:
+                pending = self._building[key] = _Build()
+                owner = True
+            else:
+                owner = False
+        if not owner:
+            pending.done.wait()
+            if pending.plan is None:  # that build raised: ours raises, or is kept, as without a wait
+                plan = build()
+                return plan, self.put(key, plan)
+            with self._lock:
+                self._counts["shared_builds"] += 1
+            return pending.plan, pending.kept
+        try:
+            plan = build()
+            pending.kept = self.put(key, plan)  # before the waiters wake: no third build
+            pending.plan = plan
+        finally:
+            with self._lock:
+                del self._building[key]
+            pending.done.set()
+        return plan, pending.kept
 
     def plan(self, motion: Motion, *, method: str = "auto",
              groups: Mapping[str, Sequence[str]] | None = None,
@@ -228,9 +318,13 @@ class AnalysisCache:
         if not self.enabled:
             return None
         try:
-            return self.prepare(motion, method=method, groups=groups, motion_id=motion_id)[0]
+            key, plan, kept = self._prepare(motion, method=method, groups=groups, motion_id=motion_id)
         except Exception:  # noqa: BLE001 - see above: the answer, or the error, is the one without a cache
             return None
+        used = _USED.get()
+        if kept and used is not None:  # measured again when the request ends: the retime may grow it
+            used.append((key, plan))
+        return plan
 
     def stored_motion(self, stored: Any) -> Motion:
         """The decoded Motion of ``stored`` (a ``StoredMotion``), cached by its
@@ -312,10 +406,15 @@ def analysis_cache_scope(cache: AnalysisCache | None) -> Iterator[AnalysisCache 
     use in this context (the middleware does it per request; a job worker
     process could do it around its jobs with a cache of its own)."""
     token = _CURRENT.set(cache)
+    used: list[tuple[str, Any]] = []
+    used_token = _USED.set(used)
     try:
         yield cache
     finally:
+        _USED.reset(used_token)
         _CURRENT.reset(token)
+        if cache is not None and used:
+            cache.remeasure(used)
 
 
 class AnalysisCacheMiddleware:
