@@ -9,7 +9,7 @@ is bit for bit the one without the plan (the core guarantees it, and
 ``tests/service/test_analysis_cache.py`` checks it through HTTP).
 
 - **Keyed by content**: a SHA-256 of the motion's data bytes and shape, channel
-  names, frame time, and the ``method`` and ``groups`` the plan depends on
+  names, frame time and skeleton, and the ``method`` and ``groups`` the plan depends on
   (:func:`analysis_key`). A changed motion has another key, so it can never
   get a stale plan; the same motion sent inline twice, or stored and named by
   id, has the same key and shares one plan. (The core also refuses a plan whose
@@ -78,15 +78,29 @@ _USED: ContextVar["list[tuple[str, Any]] | None"] = ContextVar("cadence_analysis
 
 def content_digest(motion: Motion) -> str:
     """SHA-256 (hex) of what ``prepare_retime`` reads of ``motion``: the data
-    (bytes and shape, as float64), the channel names and the frame time."""
+    (bytes and shape, as float64), the channel names, the frame time and the
+    skeleton (its joints' names, parents, offsets, channels and end sites)."""
     data = np.ascontiguousarray(motion.data, dtype=np.float64)
     # SHA-256: twice blake2b's speed here (CPU SHA extensions: 0.25 ms for a
     # 524-frame walk's 0.4 MB), and no practical collisions (even one would be a
     # 422 from the core's own check, never another motion's answer).
     h = hashlib.sha256()
-    h.update(orjson.dumps([list(data.shape), list(motion.channels), float(motion.frame_time).hex()]))
+    h.update(orjson.dumps([list(data.shape), list(motion.channels), float(motion.frame_time).hex(),
+                           _skeleton_facts(motion)]))
     h.update(memoryview(data).cast("B"))
     return h.hexdigest()
+
+
+def _skeleton_facts(motion: Motion) -> list[Any] | None:
+    # The plan depends on the skeleton: the feet stage's input side and what a
+    # pace clip's compression or stretch poses by FK (hips heading, feet, the
+    # joins' foot dips). The same data on a rig with longer legs once got the
+    # first rig's plan: PFNN Flat09 x0.5 came out up to 355 units off.
+    skeleton = motion.skeleton
+    if skeleton is None:
+        return None
+    return [[j.name, j.parent, list(j.offset), list(j.channels), None if j.end_site is None else list(j.end_site)]
+            for j in skeleton.joints]
 
 
 def analysis_key(motion: Motion, *, method: str, groups: Mapping[str, Sequence[str]] | None,

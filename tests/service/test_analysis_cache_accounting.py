@@ -5,11 +5,14 @@ ways of going wrong (service/analysis_cache.py, issue 14):
   clip's plan on its first fallback retime): it is measured again when the
   request ends, and the bound holds by eviction, answers bit-identical;
 - two threads missing on one key build its plan once;
-- a build that raises keeps nothing and leaves no one waiting.
+- a build that raises keeps nothing and leaves no one waiting;
+- the same data on another skeleton gets a plan of its own (the plan depends
+  on the skeleton: a pace clip's compression poses it).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import threading
 import time
@@ -18,9 +21,10 @@ import numpy as np
 import pytest
 
 import service.analysis_cache as analysis_cache
-from motioncore import motion_to_json
+from motioncore import Skeleton, motion_to_json, read_bvh
 from motioncore.retime import prepare_retime, retime
 from service.analysis_cache import AnalysisCache, analysis_cache_scope, plan_nbytes
+from tests.conftest import CORPUS
 from tests.motioncore.test_clip_ends import _defective
 from tests.service.conftest import PERIOD_FRAMES, walk_motion
 
@@ -212,3 +216,39 @@ def test_a_failed_growth_leaves_no_half_plan(monkeypatch, factor, loop):
     with_plan = retime(m, factor=factor, loop=loop, plan=plan)
     assert "plan" in plan.whole
     assert np.array_equal(with_plan.data, retime(m, factor=factor, loop=loop).data)
+
+
+def _longer_legs(motion, scale: float = 1.4):
+    """``motion``'s data and channels on a rig whose legs are ``scale`` longer."""
+    joints = tuple(dataclasses.replace(j, offset=tuple(scale * v for v in j.offset))
+                   if j.parent is not None and any(k in j.name for k in ("Leg", "Foot", "Toe")) else j
+                   for j in motion.skeleton.joints)
+    return type(motion)(motion.data, motion.channels, motion.frame_time, Skeleton(joints))
+
+
+def test_the_same_data_on_another_skeleton_gets_its_own_plan(make_client):
+    walk = walk_motion(6 * PERIOD_FRAMES)
+    body = {"factor": 1.6}
+    with make_client(analysis_cache_mb=0) as cold, make_client() as warm:
+        for m in (walk, _longer_legs(walk)):
+            expected = cold.post("/v1/retime", json={"motion": motion_to_json(m), **body}, headers=JSON_OUT)
+            got = warm.post("/v1/retime", json={"motion": motion_to_json(m), **body}, headers=JSON_OUT)
+            assert expected.status_code == 200 and got.content == expected.content
+        assert warm.app.state.analysis_cache.stats().plans == 2
+
+
+FLAT09 = CORPUS / "pfnn_LocomotionFlat09_000_jog_run_walk.bvh"
+
+
+@pytest.mark.skipif(not FLAT09.is_file(), reason="corpus absent")
+def test_a_pace_clip_on_a_longer_legged_rig_is_not_compressed_with_the_first_rigs_plan(make_client):
+    # The compression judges its joins by FK of the skeleton (the feet's dips):
+    # with the first rig's plan, x0.5 of this one came out up to 355 units off.
+    flat09 = read_bvh(FLAT09)
+    taller = {"motion": motion_to_json(_longer_legs(flat09)), "factor": 0.5}
+    with make_client(analysis_cache_mb=0) as cold, make_client() as warm:
+        expected = cold.post("/v1/retime", json=taller, headers=JSON_OUT)
+        assert expected.status_code == 200, expected.text[:300]
+        first = warm.post("/v1/retime", json={**taller, "motion": motion_to_json(flat09)}, headers=JSON_OUT)
+        assert first.status_code == 200
+        assert warm.post("/v1/retime", json=taller, headers=JSON_OUT).content == expected.content
