@@ -21,9 +21,15 @@ is bit for bit the one without the plan (the core guarantees it, and
   marks, a compression's choices, and the plan of the whole clip that a clip
   with end segments falls back to: the CMU cgspeed walk's plan goes from 519 KB
   to 827 KB on its first x0.25). So every plan a request used is measured again
-  when the request ends (:func:`analysis_cache_scope`; 0.24 ms for the CMU walk)
-  and the table re-counted: over the bound, the least recently used go; a plan
-  now larger than the whole bound is dropped.
+  when the request ends (:func:`analysis_cache_scope`; 0.3 ms for the CMU walk's
+  0.9 MB plan, 2% of its warm retime: ``bench/plan_cache.py``) and the table
+  re-counted: over the bound, the least recently used go; a plan now larger
+  than the whole bound is dropped. (PFNN Flat09's plan grows 2.97 -> 3.45 MB
+  on its first compression.) Only arrays are counted: a plan's Python objects
+  (dicts of floats, names) are not (on Flat09's first compression tracemalloc
+  sees 613 KB retained for 481 KB of arrays); a stored motion's decoded data is
+  also its plan's ``raw``, one buffer counted in both entries (that errs on
+  the safe side).
 - **Thread safe**: the synchronous operations run in a thread pool; one lock
   guards the table. A plan is built outside the lock (it takes tens of
   milliseconds), once per key: a thread that misses on a key another is
