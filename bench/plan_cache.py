@@ -56,13 +56,15 @@ def core_lines(walk, rounds: int, calls: int) -> None:
     counted = []
 
     def counting(*args, **kwargs):
-        counted.append(1)
+        counted.append((args, kwargs))
         return real_check(*args, **kwargs)
 
     motion_module.check_finite_frames = counting
     retime(walk, duration_s=durations[0], plan=plan)
     motion_module.check_finite_frames = real_check
     checks_per_retime = len(counted)
+    # The checked arrays' sizes, timed alone (an A/B of 0.4 ms in 15 is noise on a loaded machine).
+    checked = [(args[0], kwargs) for args, kwargs in counted]
 
     def warm(i: int) -> object:
         return retime(walk, duration_s=durations[i], plan=plan)
@@ -74,13 +76,18 @@ def core_lines(walk, rounds: int, calls: int) -> None:
         finally:
             motion_module.check_finite_frames = real_check
 
-    rows: dict[str, list[float]] = {"warm": [], "remeasure": [], "unchecked": []}
+    def checks(i: int) -> None:
+        for data, kwargs in checked:
+            real_check(data, **kwargs)
+
+    rows: dict[str, list[float]] = {"warm": [], "remeasure": [], "unchecked": [], "checks": []}
     warm(0)
     for _ in range(rounds):
         rows["warm"].append(_cpu_per_call(warm, calls, time.thread_time))
         rows["remeasure"].append(_cpu_per_call(lambda i: plan_nbytes(plan), calls, time.thread_time))
         rows["unchecked"].append(_cpu_per_call(unchecked, calls, time.thread_time))
-    w, r, u = (statistics.median(rows[k]) for k in ("warm", "remeasure", "unchecked"))
+        rows["checks"].append(_cpu_per_call(checks, calls, time.thread_time))
+    w, r, u, c = (statistics.median(rows[k]) for k in ("warm", "remeasure", "unchecked", "checks"))
     print(f"core, thread CPU per call, median of {rounds} rounds x {calls} calls "
           f"({walk.n_frames} frames x {walk.n_channels} channels, plan {plan_nbytes(plan)} bytes"
           f"{', clip-ends path' if plan.ends is not None else ''}):")
@@ -88,6 +95,8 @@ def core_lines(walk, rounds: int, calls: int) -> None:
     print(f"  re-measure of the plan (plan_nbytes) {r:6.3f} ms  = {100 * r / w:.1f}% of a warm retime")
     print(f"  warm retime, Motion check patched out {u:5.3f} ms  = {100 * (u - w) / w:+.1f}% "
           f"({checks_per_retime} finite checks per warm retime)")
+    print(f"  those {checks_per_retime} checks timed alone       {c:6.3f} ms  = {100 * c / w:.1f}% of a warm retime "
+          f"(min over rounds: {min(rows['checks']):.3f} of {min(rows['warm']):.3f} ms)")
 
 
 def service_lines(walk, rounds: int, calls: int) -> None:
