@@ -71,8 +71,13 @@ _CYCLIC_CONFIDENCE = 0.5
 # Channels processed together: bounds the temporaries of a long clip
 # (the benchmark's 96 × 7200 clip) to a fraction of the input's size.
 _CHUNK_CHANNELS = 8
-# Cycle detection decimates clips longer than twice this (see _detect).
+# Cycle detection decimates clips longer than twice this (see _detection_step),
 _DETECT_FRAMES = 1024
+# but never below this many samples a stride of the shortest gait, 0.4 s (a
+# 40-Hz floor: what a plain subsample then aliases lies above 20 Hz, above
+# human motion; a 40 000-frame walk at 4.6 samples a stride read no cycle).
+_SHORTEST_STRIDE_S = 0.4
+_STRIDE_SAMPLES = 16
 # Pace warp (see _paced_plan): tried on open clips of at least this many cycles
 # whose whole-clip cycle confidence is below this (a steady clip scores 0.99+,
 # a 40 → 60-frame pace change 0.92).
@@ -1007,13 +1012,16 @@ def _row_max(a: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # the entry point
 # ---------------------------------------------------------------------------
-def _detection_step(n_frames: int) -> int:
+def _detection_step(n_frames: int, fps: float) -> int:
     """The decimation step of cycle detection: a long clip is analysed at a
-    lower frame rate (a cycle still spans many samples, the refinement over
-    many cycles keeps the period sub-frame, and the autocorrelation's FFTs and
-    memory shrink by the same step)."""
+    lower frame rate (the refinement over many cycles keeps the period
+    sub-frame, and the autocorrelation's FFTs and memory shrink by the same
+    step), a power of two, and no further than a 0.4-s stride keeps
+    :data:`_STRIDE_SAMPLES` samples (``fps`` in frames per second): the step
+    depends on the clip's length, its bound on the clip's frame rate."""
+    max_step = fps * _SHORTEST_STRIDE_S / _STRIDE_SAMPLES
     step = 1
-    while n_frames // (2 * step) >= _DETECT_FRAMES:
+    while n_frames // (2 * step) >= _DETECT_FRAMES and 2 * step <= max_step:
         step *= 2
     return step
 
@@ -1024,7 +1032,7 @@ def _detect_at_rate(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
     and track given back in frames of ``x``; ``options`` as for detect_cycles
     (``track_window_frames`` in frames of ``x``)."""
     n = x.shape[1]
-    step = _detection_step(n)
+    step = _detection_step(n, fps)
     if options.get("track_window_frames") is not None:
         options["track_window_frames"] = max(8, int(round(options["track_window_frames"] / step)))
     analysis = detect_cycles(x[:, ::step] if step > 1 else x, fps=fps / step, channels=names,
@@ -1255,7 +1263,7 @@ class _Analysis:
             self.period, self.cycles_in = stride, n / stride
         rows = _rotation_rows(sig)
         self.repeat = None if rows is None else _phrase.repeat_lag(
-            sig.x[rows], self.period, step=_detection_step(n))
+            sig.x[rows], self.period, step=_detection_step(n, fps))
         if self.repeat is not None:
             self.seam = self.repeat
             self.repeat_end = _phrase.repeat_end(sig.x[rows], self.repeat, self.period)
@@ -1377,7 +1385,7 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
                f"a period track that holds) with a period of {period:.2f} frames whose "
                f"whole-clip confidence is {confidence:.2f}: the pace may change")
     else:
-        why = f"requested (the cycle is unreliable: confidence {confidence:.2f})"
+        why = f"the cycle is unreliable (confidence {confidence:.2f})"
     if method != "auto":
         why = "requested; " + why
     return _cyclification(an, method=method, loop=loop, n_out=n_out, base=base, why=why)
