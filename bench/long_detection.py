@@ -9,6 +9,10 @@ code beside a baseline from the same run:
   2048-frame window of the row that moves most) of the output over the
   input's, minus 1 (0: each step lasts as long as in the input; +0.5 at ×1.5:
   the clip was slowed down, reparam or resample);
+- the swing kept: the smallest range of that row over a one-cycle window of
+  the output (the cycle ``detect_cycles`` reads at full rate) over the input's
+  median one (1: every cycle keeps its swing; cycles overlap-added out of
+  phase dip below);
 - the CPU time of the detection alone (``_detect`` on the continuous signals)
   and of the whole retime (×1.5, open, the report measured).
 
@@ -96,8 +100,24 @@ def _length_only_step(n_frames: int, *_: float) -> int:
     return step
 
 
+def _moving_row(x: np.ndarray) -> int:
+    return int(np.argmax(np.ptp(np.diff(x, axis=1), axis=1)))
+
+
+def _swing_kept(x: np.ndarray, y: np.ndarray, period_frames: float) -> float:
+    """The smallest range of the moving row over any one-cycle window of the
+    output, over the input's median one (1: every cycle keeps its swing; cycles
+    blended out of phase dip below)."""
+    row, w = _moving_row(x), max(2, int(round(period_frames)))
+
+    def ranges(a: np.ndarray) -> np.ndarray:
+        k = a.size // w
+        return np.ptp(a[: k * w].reshape(k, w), axis=1)
+    return float(ranges(y[row]).min() / np.median(ranges(x[row])))
+
+
 def _cadence(x: np.ndarray, y: np.ndarray) -> float:
-    row = int(np.argmax(np.ptp(np.diff(x, axis=1), axis=1)))
+    row = _moving_row(x)
 
     def yin(a: np.ndarray) -> float:
         start = (a.size - 2048) // 2
@@ -105,7 +125,7 @@ def _cadence(x: np.ndarray, y: np.ndarray) -> float:
     return yin(y[row]) / yin(x[row]) - 1.0
 
 
-def _run(pkg: ModuleType, m: motioncore.Motion) -> str:
+def _run(pkg: ModuleType, m: motioncore.Motion, period_frames: float) -> str:
     if pkg is not motioncore:  # another checkout's Motion class: its own parse of the clip
         m = pkg.parse_bvh(motioncore.format_bvh(m))
     mod = sys.modules[pkg.__name__ + ".retime"]
@@ -119,7 +139,8 @@ def _run(pkg: ModuleType, m: motioncore.Motion) -> str:
     t_retime = time.process_time() - t0
     rep = res.report
     return (f"{rep.path:<12} period {rep.period_frames:9.2f} conf {rep.cycle_confidence:4.2f} "
-            f"cadence {_cadence(m.data, res.data):+7.3f}  detect {t_detect:6.2f} s  "
+            f"cadence {_cadence(m.data, res.data):+7.3f} swing {_swing_kept(m.data, res.data, period_frames):4.2f}"
+            f"  detect {t_detect:6.2f} s  "
             f"retime {t_retime:6.2f} s")
 
 
@@ -149,19 +170,21 @@ def main(argv: list[str] | None = None) -> int:
             fps = m.fps
             print(f"{name} {n} frames, {fps:g} fps  (step: ours {ours_step(n, fps)}, "
                   f"length-only {_length_only_step(n)})")
-            print(f"  ours      {_run(motioncore, m)}")
+            t0 = time.process_time()
+            full = motioncore.detect_cycles(m, track=False, per_channel=False)
+            t_full = time.process_time() - t0
+            period = float(full.period_frames)
+            print(f"  ours      {_run(motioncore, m, period)}")
             if args.code:
-                print(f"  baseline  {_run(baseline, m)}")
+                print(f"  baseline  {_run(baseline, m, period)}")
             else:
                 ours_mod._detection_step = _length_only_step
                 try:
-                    print(f"  baseline  {_run(motioncore, m)}")
+                    print(f"  baseline  {_run(motioncore, m, period)}")
                 finally:
                     ours_mod._detection_step = ours_step
-            t0 = time.process_time()
-            full = motioncore.detect_cycles(m, track=False, per_channel=False)
-            print(f"  full rate detect_cycles: period {full.period_frames:.2f} conf "
-                  f"{full.confidence:.2f}, {time.process_time() - t0:.2f} s")
+            print(f"  full rate detect_cycles: period {period:.2f} conf {full.confidence:.2f}, "
+                  f"{t_full:.2f} s")
             sys.stdout.flush()
     return 0
 
