@@ -110,3 +110,16 @@ def test_explicit_method_says_requested_once() -> None:
     assert rep.method == "lct"
     assert rep.reason.startswith("requested; the cycle is unreliable (confidence "), rep.reason
     assert rep.reason.count("requested") == 1, rep.reason
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known, not mended here: with 0.2° of noise on the root's heading its turning-rate row "
+    "(the noise times the frame rate) weighs in once the clip is read at step 2, the whole-clip "
+    "confidence drops from 0.998 to 0.91 (< 0.95: the paced plan), the period track reads the "
+    "walker's step (61.7 frames, half its stride) and the stride marks follow it: the thigh's "
+    "period comes out 1.5 times the input's"))
+def test_noisy_heading_walker_keeps_its_cadence() -> None:
+    m = walker(3000, STRIDE, root_noise_deg=0.2)
+    res = retime(m, factor=1.5)
+    thigh = list(m.channels).index("LeftUpLeg.Xrotation")
+    assert _yin(res.data[thigh]) == pytest.approx(_yin(m.data[thigh]), rel=0.02), res.report.reason
