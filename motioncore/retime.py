@@ -2831,6 +2831,10 @@ def retime(
     if n_out == n and not loop:
         return replace(_identity(raw, fps_v, motion, method, measure),
                        ends="find" if plan is None else plan.ends)
+    if plan is not None and plan.skeleton != (None if motion is None else motion.skeleton):
+        # The same data on another rig: what the plan posed by FK (a compression's
+        # facts, the feet) is that rig's, so the answer is made without it.
+        plan = None
     if plan is None:
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     elif (plan.method != method or plan.groups != groups or plan.fps != fps_v
@@ -2942,6 +2946,9 @@ class RetimePlan:
     # ({"plan": RetimePlan}; _whole_clip_plan).
     full: bool = False
     whole: dict[str, "RetimePlan"] = field(default_factory=dict, repr=False)
+    # The skeleton the plan was made for (None: a bare array, or no skeleton):
+    # what a compression poses by FK and the feet stage depend on it.
+    skeleton: object | None = None
 
 
 def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method: str,
@@ -2961,14 +2968,16 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
                          find_ends=False, full=full,
                          signals=_Signals(*signals_between(sig.x, sig.pose, raw, ends)))
         return RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=inner.signals,
-                          analysis=inner.analysis, ends=ends, inner=inner, full=full)
+                          analysis=inner.analysis, ends=ends, inner=inner, full=full,
+                          skeleton=None if motion is None else motion.skeleton)
     an = _Analysis(sig, method=method, fps=fps, names=names, groups=groups)
     # What a compression of a pace-varying clip poses by FK on first use
     # (_posed_facts): the motion's skeleton and the channels it poses (not
     # the motion: between end segments it is a copy, and the plan keeps none).
     an.posed = (None if motion is None or motion.skeleton is None
                 else (motion.skeleton, motion.channels, motion.frame_time, raw))
-    plan = RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an)
+    plan = RetimePlan(raw=raw, fps=fps, method=method, groups=groups, signals=sig, analysis=an,
+                      skeleton=None if motion is None else motion.skeleton)
     if not full:
         return plan
     skeleton = motion.skeleton if motion is not None else None

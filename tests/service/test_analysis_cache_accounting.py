@@ -252,3 +252,16 @@ def test_a_pace_clip_on_a_longer_legged_rig_is_not_compressed_with_the_first_rig
         first = warm.post("/v1/retime", json={**taller, "motion": motion_to_json(flat09)}, headers=JSON_OUT)
         assert first.status_code == 200
         assert warm.post("/v1/retime", json=taller, headers=JSON_OUT).content == expected.content
+
+
+@pytest.mark.skipif(not FLAT09.is_file(), reason="corpus absent")
+def test_the_core_does_not_use_a_plan_made_for_another_skeleton() -> None:
+    # The same data on a rig with longer legs: a compression of a pace clip
+    # poses it by FK (hips heading, feet), so a plan of the first rig gave an
+    # answer up to 355 units off; the core now makes the answer without it.
+    m = read_bvh(FLAT09)
+    plan = prepare_retime(m)
+    retime(m, factor=0.5, plan=plan)  # the plan's compression, made for m's rig
+    other = _longer_legs(m)
+    np.testing.assert_array_equal(retime(other, factor=0.5, plan=plan).data,
+                                  retime(other, factor=0.5).data)
