@@ -89,9 +89,9 @@ def check_finite_frames(
     value = data[ch, fr]
     where = f"channel {channels[ch]!r} ({ch})" if channels is not None else f"channel {ch}"
     if not np.isfinite(value):
-        message = f"{name} holds a non-finite value ({value}) at {where}, frame {fr}"
+        message = f"{name} holds a non-finite value ({value}) at {where}, frame {fr} (0-based)"
     else:
-        message = (f"{name} holds {value:.6g} at {where}, frame {fr}: motion values must lie within "
+        message = (f"{name} holds {value:.6g} at {where}, frame {fr} (0-based): motion values must lie within "
                    f"±{limit:g} (degrees, or the rig's length unit)")
     raise MotionValidationError(message, field=name)
 

@@ -561,7 +561,7 @@ def _bad_token_error(text: str, line_no: int, col0: int, seen: int, channels: tu
     if bad is not None and _to_float(bad.group()) is None:
         tok = bad.group()
         frame, channel = divmod(seen + count, len(channels))
-        where = f"in frame {frame + 1} (channel {channels[channel]!r})"
+        where = f"in frame {frame} (0-based; channel {channels[channel]!r})"
         column = col0 + bad.start()
         if tok.lstrip("+-").lower() in ("nan", "inf", "infinity"):
             return _error(f"{_q(tok)} {where} is not a finite number", line_no, column, "a finite number")
@@ -703,7 +703,7 @@ def _out_of_range(raw: bytes, bounds: list[tuple[int, int]], codec: str, channel
                     if len(head) > 1:
                         line, column0 = line + len(head) - 1, 1
                     frame, channel = divmod(seen + k, n_channels)
-                    where = f"in frame {frame + 1} (channel {channels[channel]!r})"
+                    where = f"in frame {frame} (0-based; channel {channels[channel]!r})"
                     if not np.isfinite(values[k]):
                         return _error(f"{_q(match.group())} {where} overflows float64",
                                       line, column0 + len(head[-1]), "a finite number")

@@ -321,8 +321,13 @@ def _number(value: object, name: str) -> float:
 
 
 def _output_frames(
-    n_frames: int, fps: float, factor: object, frames: object, duration_s: object
+    n_frames: int, fps: float, factor: object, frames: object, duration_s: object,
+    *, loop: bool = False,
 ) -> int:
+    """The output length in frames. Open, its factor must lie in FACTOR_RANGE;
+    a loop is built of whole cycles, not of the clip, so only the upper bound
+    holds for it (a 3 s stride loop of a 20 s take): whether its cycles fit
+    at their own pace is checked once they are known (:func:`_check_short_loop`)."""
     given = [name for name, v in (("factor", factor), ("frames", frames),
                                   ("duration_s", duration_s)) if v is not None]
     if len(given) != 1:
@@ -334,9 +339,9 @@ def _output_frames(
     lo, hi = FACTOR_RANGE
     if factor is not None:
         f = _number(factor, "factor")
-        if not lo <= f <= hi:
-            raise ParameterError(f"factor must be in [{lo}, {hi}], got {factor!r}",
-                                 parameter="factor")
+        if not (f <= hi and (f > 0 if loop else f >= lo)):
+            raise ParameterError(f"factor must be in {f'(0, {hi}] for a loop' if loop else [lo, hi]}, "
+                                 f"got {factor!r}", parameter="factor")
         n_out = int(round(f * n_frames))
         name, shown = "factor", factor
     elif frames is not None:
@@ -355,13 +360,41 @@ def _output_frames(
     if n_out < 1:
         raise ParameterError(f"{name}={shown!r} gives {n_out} output frames (need ≥ 1)",
                              parameter=name)
-    if name != "factor" and not (lo - 1e-9 <= n_out / n_frames <= hi + 1e-9):
+    if name != "factor" and not ((loop or lo - 1e-9 <= n_out / n_frames) and n_out / n_frames <= hi + 1e-9):
         raise ParameterError(
             f"{name}={shown!r} gives {n_out} frames for {n_frames}, a factor of "
             f"{n_out / n_frames:.4g}, outside [{lo}, {hi}]",
             parameter=name,
         )
+    if loop and n_out < 2:
+        raise ParameterError(f"{name}={shown!r} gives a loop of {n_out} frame (need ≥ 2)", parameter=name)
     return n_out
+
+
+# A loop shorter than FACTOR_RANGE's lower bound of its clip is taken when its
+# whole cycles play within this of the input's pace (the GUIDE's loop pace bar).
+SHORT_LOOP_PACE = (0.8, 1.25)
+
+
+def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
+    """Refuse a loop below FACTOR_RANGE whose cycles would not keep the input's
+    cadence: a cadence-changing method, no cycle, or a pace (whole cycles ×
+    period / n_out, :func:`_rate_scale`) outside SHORT_LOOP_PACE."""
+    lo, hi = FACTOR_RANGE
+    head = (f"a loop of {n_out} frames ({n_out / fps:.3g} s) is shorter than {lo:g}× the clip's {n} "
+            f"frames, which a loop may be when its whole cycles keep the input's pace")
+    if d.path in _CADENCE_CHANGING or not math.isfinite(d.period) or d.period <= 0:
+        raise ParameterError(f"{head}; here the {d.path} path changes the cadence (no cycle to loop: "
+                             f"{d.reason})", parameter="loop")
+    pace = _rate_scale(d, n, n_out, True)
+    p_lo, p_hi = SHORT_LOOP_PACE
+    if not p_lo <= pace <= p_hi:
+        period = float(d.seam_period) if d.seam_period is not None else d.period
+        fits = ", ".join(f"{k * period / fps:.3g} s" for k in range(1, 4))
+        raise ParameterError(
+            f"{head}; its cycle is {period:.1f} frames ({period / fps:.3g} s), so it would play its "
+            f"steps at {pace:.2f}× the input's pace, outside [{p_lo:g}, {p_hi:g}]: ask for about a "
+            f"whole number of cycles ({fits}, …)", parameter="loop")
 
 
 def _coerce(
@@ -2491,7 +2524,8 @@ def retime(
     frames : int, the output length in frames
     duration_s : float, the output length in seconds → ``round(duration_s · fps)``
         (exactly one of ``factor``, ``frames``, ``duration_s``; the implied
-        factor must lie in [0.25, 8])
+        factor must lie in [0.25, 8]; a loop may be shorter when its whole
+        cycles play within SHORT_LOOP_PACE, [0.8, 1.25], of the input's pace)
     method : {"auto", "lct", "lct-coefficients", "reparam", "resample", "harmonic"};
         ``"lct"`` runs the LCT dilation by overlap-add (open) and
         ``"lct-coefficients"`` the paper's own path (forward LCT, dilated
@@ -2528,7 +2562,7 @@ def retime(
     loop = bool(loop)
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
     n = raw.shape[1]
-    n_out = _output_frames(n, fps_v, factor, frames, duration_s)
+    n_out = _output_frames(n, fps_v, factor, frames, duration_s, loop=loop)
     if n_out == n and not loop:
         return replace(_identity(raw, fps_v, motion, method, measure),
                        ends="find" if plan is None else plan.ends)
@@ -2553,6 +2587,8 @@ def retime(
         plan = _whole_clip_plan(plan, names, motion)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
+    if loop and n_out < FACTOR_RANGE[0] * n:
+        _check_short_loop(d, n, n_out, fps_v)
     y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
     y_period = d.seam_period if d.path == "tile" and not loop else None
     quality = _measure(sig.x, y, d.plan, loop, y_period, plan.input_figures) if measure else None
@@ -2694,7 +2730,9 @@ def _frames_between_ends(ends: ClipEnds, n_out: int, loop: bool) -> int | None:
     (:data:`FACTOR_RANGE`)."""
     n_inner = n_out if loop else n_out - sum(ends.out_lengths(n_out))
     lo, hi = FACTOR_RANGE
-    return n_inner if n_inner >= 2 and lo <= n_inner / ends.n_motion <= hi else None
+    # a loop may be shorter (_output_frames): its cycles are checked in the retime of the motion
+    return n_inner if n_inner >= 2 and (loop or lo <= n_inner / ends.n_motion) and n_inner / ends.n_motion <= hi \
+        else None
 
 
 def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: PoseSignals | None,

@@ -141,6 +141,10 @@ def _retime_local(bvh_text: str, target: dict[str, Any], *, method: str, loop: b
     from motioncore.retime import retime as core_retime
 
     motion = motioncore.parse_bvh(bvh_text)
+    if target.get("frames") is not None:  # --frames counts the output's frames, at --fps
+        from .operations import frames_at_input_rate
+
+        target = {"frames": frames_at_input_rate(motion, target["frames"], fps)}
     result = core_retime(motion, method=method, loop=loop, **target)
     if fps is None:
         return result.motion, result.report.to_dict()

@@ -226,7 +226,9 @@ class RetimeParams(MotionParams):
     model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "factor": 1.5, "method": "auto", "loop": False}]})
 
     factor: float | None = Field(None, gt=0, le=1000, description="Output length / input length.")
-    frames: int | None = Field(None, ge=1, le=100_000_000, description="Output length in frames.")
+    frames: int | None = Field(None, ge=1, le=100_000_000, description=(
+        "Output length in frames, at the output rate: `fps` when given (600 frames at fps 30 is 20 s), "
+        "else the input's."))
     duration_s: float | None = Field(None, gt=0, le=1e7, description="Output length in seconds.")
     method: Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"] = Field(
         "auto", description=(
@@ -561,11 +563,41 @@ def _check_channels(motion: Motion, channels: list[str] | None) -> None:
         motion.channel_indices(channels)  # a MotionValidationError names the unknown one
 
 
+def frames_at_input_rate(motion: Motion, frames: int, fps: float | None) -> int:
+    """The retime's length at ``motion``'s rate whose change to ``fps`` has
+    exactly ``frames`` frames (``frames`` itself when ``fps`` is None).
+
+    The retime runs at the input's rate and its output is resampled to
+    ``fps`` afterwards (``motioncore.frame_rate``: ``round(n · fps /
+    input_fps)`` frames); ``frames`` counts the output's frames, at ``fps``.
+    Raises ``ParameterError`` (``parameter="frames"``) when no length gives
+    it (a higher rate skips counts: 30 → 120 fps gives 600 or 604, never 601),
+    naming the counts next to it."""
+    from motioncore.frame_rate import FrameRateChange, nominal_fps
+
+    if fps is None:
+        return frames
+    in_fps = nominal_fps(motion.frame_time)
+    guess = max(1, int(round(frames * in_fps / fps)))
+    counts = {n: FrameRateChange(n, motion.frame_time, in_fps, float(fps)).n_frames_out
+              for n in (guess - 1, guess, guess + 1) if n >= 1}
+    for n, out in counts.items():
+        if out == frames:
+            return n
+    near = sorted(set(counts.values()))
+    raise ParameterError(
+        f"frames={frames} at fps {fps:g}: a change from the input's {in_fps:g} fps gives "
+        f"{' or '.join(str(c) for c in near)} frames near it, never {frames} (ask for one of those, "
+        "or for duration_s)", parameter="frames")
+
+
 def _retime_factor(params: RetimeParams, motion: Motion) -> tuple[float, str]:
     if params.factor is not None:
         return params.factor, f"factor {params.factor:g}"
     if params.frames is not None:
-        return params.frames / motion.n_frames, f"frames={params.frames}"
+        at = "" if params.fps is None else f" at {params.fps:g} fps"
+        return (frames_at_input_rate(motion, params.frames, params.fps) / motion.n_frames,
+                f"frames={params.frames}{at}")
     return params.duration_s * motion.fps / motion.n_frames, f"duration_s={params.duration_s:g}"
 
 
@@ -574,15 +606,19 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
     # output length. (Settings keeps the server's factor range inside the
     # core's, motioncore.retime.FACTOR_RANGE.)
     factor, what = _retime_factor(params, motion)
-    if not limits.min_factor <= factor <= limits.max_factor:
+    # A loop is built of whole cycles, not of the clip: it may be shorter than
+    # the smallest factor (a 3.7 s stride loop of a 20 s take); the core
+    # refuses one whose cycles would not keep their pace (SHORT_LOOP_PACE).
+    if not ((params.loop or limits.min_factor <= factor) and factor <= limits.max_factor):
         head = f"{what} is" if params.factor is not None else \
             f"{what} means a factor of {factor:.4g} for {motion.n_frames} frames,"
         raise LimitExceeded(
             f"{head} outside the factors this server accepts, [{limits.min_factor:g}, {limits.max_factor:g}] "
-            "(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR)",
+            "(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR; a loop may be shorter)",
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
     n_out = int(round(factor * motion.n_frames)) if params.factor is not None else \
-        params.frames if params.frames is not None else int(round(params.duration_s * motion.fps))
+        int(round(factor * motion.n_frames)) if params.frames is not None else \
+        int(round(params.duration_s * motion.fps))
     if n_out < 1:
         raise ParameterError(f"{what} gives {n_out} output frames (need ≥ 1)",
                              parameter=what.split("=")[0].split(" ")[0])
@@ -600,7 +636,8 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     # A synchronous request reuses the motion's length-independent analysis
     # (service.analysis_cache; None outside one): the same answer, bit for bit.
     plan = plan_for_request(motion, method=params.method, groups=params.groups, motion_id=params.motion_id)
-    result = retime(motion, factor=params.factor, frames=params.frames, duration_s=params.duration_s,
+    frames = None if params.frames is None else frames_at_input_rate(motion, params.frames, params.fps)
+    result = retime(motion, factor=params.factor, frames=frames, duration_s=params.duration_s,
                     method=params.method, loop=params.loop, groups=params.groups, plan=plan)
     _step(progress, 0.9)
     out = result.motion if result.motion is not None else motion.with_data(result.data)

@@ -84,7 +84,7 @@ def test_the_issue_reproduction_is_refused_at_once_naming_its_place():
     with pytest.raises(BVHParseError) as info:
         parse_bvh(text)
     assert (info.value.line, info.value.column) == (14, 5)
-    assert "30001 characters" in str(info.value) and "frame 1" in str(info.value)
+    assert "30001 characters" in str(info.value) and "frame 0 (0-based" in str(info.value)
 
 
 @pytest.mark.parametrize("family", sorted(FAMILIES))
@@ -159,7 +159,7 @@ def test_pieces_keep_the_line_and_column_of_an_error(small_pieces, bad_line):
         parse_bvh("\n".join(lines))
     assert info.value.line == index + 1
     assert info.value.column == len(" ".join(values[:10])) + 2
-    assert f"in frame {bad_line} " in str(info.value)
+    assert f"in frame {bad_line - 1} (0-based; " in str(info.value)
 
 
 def test_pieces_find_a_short_row_and_an_overflow(small_pieces):
@@ -175,7 +175,7 @@ def test_pieces_find_a_short_row_and_an_overflow(small_pieces):
     values = huge[first_row + 30].split(" ")
     values[4] = "1e999"
     huge[first_row + 30] = " ".join(values)
-    with pytest.raises(BVHParseError, match=r"'1e999' in frame 31 \(channel 'Hips.Xrotation'\) overflows") as info:
+    with pytest.raises(BVHParseError, match=r"'1e999' in frame 30 \(0-based; channel 'Hips.Xrotation'\) overflows") as info:
         parse_bvh("\n".join(huge))
     assert (info.value.line, info.value.column) == (first_row + 31, len(" ".join(values[:4])) + 2)
 
@@ -198,7 +198,7 @@ def test_the_frame_time_range_is_inclusive(frame_time):
 @pytest.mark.parametrize("value", ["1e308", "-1.5e9", "1000000001", "1e200"])
 def test_a_value_outside_the_range_names_channel_frame_and_place(value):
     text = HEAD + "0 0 0\n1 2 3\n4 " + value + " 6\n"
-    with pytest.raises(BVHParseError, match=r"in frame 3 \(channel 'Hips.Yposition'\) is outside ±1e\+09") as info:
+    with pytest.raises(BVHParseError, match=r"in frame 2 \(0-based; channel 'Hips.Yposition'\) is outside ±1e\+09") as info:
         parse_bvh(text)
     assert (info.value.line, info.value.column) == (16, 3)
 

@@ -46,7 +46,7 @@ from motioncore.filters import decompose_pose_signals
 from service.cli import app as cli_app
 from tests.service.conftest import assert_problem, walk_motion
 
-BAD_CHANNEL, BAD_FRAME = 3, 7  # Hips.Zrotation, frame 7 from 0 (BVH: frame 8, its line 40)
+BAD_CHANNEL, BAD_FRAME = 3, 7  # Hips.Zrotation, frame 7 from 0 (every door says "(0-based)"; BVH: its line 40)
 
 
 def _conflict_text() -> str:
@@ -98,7 +98,7 @@ def _core_error(text: str) -> MotionValidationError:
 @pytest.mark.parametrize("case, text, field, words", [
     ("fps conflict", _conflict_text(), "frame_time",
      "fps 30 and frame_time 0.00833333333 s disagree (frame_time is 120 fps)"),
-    ("NaN", _nan_text(), "data", "non-finite value (nan) at channel 'Hips.Zrotation' (3), frame 7"),
+    ("NaN", _nan_text(), "data", "non-finite value (nan) at channel 'Hips.Zrotation' (3), frame 7 (0-based)"),
 ])
 def test_every_json_door_gives_the_cores_answer(make_client: Callable[..., Any], case: str, text: str,
                                                 field: str, words: str) -> None:
@@ -121,7 +121,7 @@ def test_the_nan_in_a_bvh_file_is_one_answer_on_every_door(make_client: Callable
     with pytest.raises(BVHParseError) as info:
         motioncore.parse_bvh(text)
     detail = str(info.value)
-    assert "'nan' in frame 8 (channel 'Hips.Zrotation') is not a finite number" in detail and info.value.line == 40
+    assert "'nan' in frame 7 (0-based; channel 'Hips.Zrotation') is not a finite number" in detail and info.value.line == 40
     with make_client() as client:
         answers = [
             client.post("/v1/retime", files={"file": ("walk.bvh", text.encode())}, data={"factor": "2"}),
@@ -205,5 +205,17 @@ def test_every_core_door_refuses_a_nan_alike() -> None:
         with pytest.raises(MotionValidationError) as info:
             call(data, 30.0)
         answers[door] = (info.value.field, str(info.value))
-    expected = ("data", f"data holds a non-finite value (nan) at channel {BAD_CHANNEL}, frame {BAD_FRAME}")
+    expected = ("data", f"data holds a non-finite value (nan) at channel {BAD_CHANNEL}, frame {BAD_FRAME} (0-based)")
     assert answers == dict.fromkeys(CORE_DOORS, expected)
+
+
+def test_json_and_bvh_name_the_same_frame_of_a_nan(make_client: Callable[..., Any]) -> None:
+    """Issue 14: a JSON body said "frame 7", the BVH "frame 8" for the same sample."""
+    with make_client() as client:
+        body = '{"factor": 2, "motion": ' + _nan_text() + "}"
+        from_json = assert_problem(client.post("/v1/retime", content=body,
+                                               headers={"Content-Type": "application/json"}), 422)["detail"]
+        from_bvh = assert_problem(client.post("/v1/retime", files={"file": ("w.bvh", _nan_bvh())},
+                                              data={"factor": "2"}), 422)["detail"]
+    assert f"frame {BAD_FRAME} (0-based)" in from_json
+    assert f"frame {BAD_FRAME} (0-based; channel 'Hips.Zrotation')" in from_bvh

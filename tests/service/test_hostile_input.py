@@ -181,7 +181,7 @@ def test_a_bvh_value_beyond_the_range_names_line_channel_and_frame(client, walk)
     values[2] = "1e308"
     lines[first + 5] = " ".join(values)
     body = assert_problem(client.post("/v1/motions", files={"file": ("w.bvh", "\n".join(lines))}), 422)
-    assert body["line"] == first + 6 and "frame 6" in body["detail"] and "Hips.Zposition" in body["detail"]
+    assert body["line"] == first + 6 and "frame 5 (0-based" in body["detail"] and "Hips.Zposition" in body["detail"]
 
 
 def _finite(value: Any) -> bool:
