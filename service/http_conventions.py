@@ -26,12 +26,12 @@ import logging
 import os
 from typing import Iterable
 
-from fastapi import FastAPI
+from fastapi import APIRouter, FastAPI, Request
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.exceptions import HTTPException
 from starlette.middleware.cors import CORSMiddleware
 from starlette.middleware.gzip import GZipMiddleware
-from starlette.routing import Match, Mount, Router
+from starlette.routing import BaseRoute, Match, Mount, Router
 from starlette.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -46,6 +46,7 @@ __all__ = [
     "ExposureWarningMiddleware",
     "CompressionMiddleware",
     "allowed_methods",
+    "refuse_shadowed_methods",
     "network_exposure_warning",
     "PROTECTED_PREFIX",
     "CORS_EXPOSED_HEADERS",
@@ -77,11 +78,48 @@ def allowed_methods(router: Router, scope: Scope) -> set[str]:
     goes with ``GET`` (``service.head`` answers it for every ``GET``).
     """
     routes = [route for route in router.routes if not isinstance(route, Mount)]
-    methods = {method for method in _METHODS
-               if any(route.matches({**scope, "method": method})[0] is Match.FULL for route in routes)}
+    methods = {method for method in _METHODS if _answers(routes, {**scope, "method": method})}
     if "GET" in methods:
         methods.add("HEAD")
     return methods
+
+
+_REFUSES = "_cadence_refuses_method"
+
+
+def refuse_shadowed_methods(router: APIRouter, path: str, methods: list[str]) -> None:
+    """Answer ``methods`` at the literal ``path`` with 405 and its own ``Allow``.
+
+    Add it before the parameter route that would take them (``DELETE
+    /v1/jobs/{job_id}`` would take ``DELETE /v1/jobs/operations`` and say "no
+    job with id 'operations'", where the 405 to a ``POST`` there says ``Allow:
+    GET, HEAD``). :func:`allowed_methods` does not count what these routes take."""
+
+    async def method_not_allowed(request: Request) -> None:
+        raise HTTPException(405, headers={"Allow": _allow_header(allowed_methods(request.app.router,
+                                                                                 request.scope))})
+
+    setattr(method_not_allowed, _REFUSES, True)
+    router.add_api_route(path, method_not_allowed, methods=methods, include_in_schema=False)
+
+
+def _answers(routes: list[BaseRoute], scope: Scope) -> bool:
+    """Whether the route the router would give ``scope`` to (the first that
+    matches it fully) answers it, not one of :func:`refuse_shadowed_methods`'s."""
+    route = _first_full_match(routes, scope)
+    return route is not None and not getattr(getattr(route, "endpoint", None), _REFUSES, False)
+
+
+def _first_full_match(routes: list[BaseRoute], scope: Scope) -> BaseRoute | None:
+    for route in routes:
+        inner = getattr(route, "original_router", None)  # FastAPI's included router: its own routes
+        if inner is not None:
+            found = _first_full_match(inner.routes, scope)
+            if found is not None:
+                return found
+        elif route.matches(scope)[0] is Match.FULL:
+            return route
+    return None
 
 
 def _allow_header(methods: Iterable[str]) -> str:

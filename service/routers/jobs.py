@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from motioncore.errors import MotionError
 from motioncore.motion_json import motion_from_json
 from service.dependencies import QueueDep, SettingsDep, StoreDep
+from service.http_conventions import refuse_shadowed_methods
 from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
 from service.jobs.base import JobQueue
 from service.jobs.runner import UnknownOperationError, operation_names, validate_job
@@ -159,6 +160,9 @@ def list_jobs(
             summary="The operations a job can run")
 def list_job_operations() -> list[str]:
     return operation_names()
+
+
+refuse_shadowed_methods(router, "/operations", ["DELETE"])  # not cancel_job's: no job is called that
 
 
 _WAIT = re.compile(r"(?:^|,)\s*wait\s*=\s*\"?(\d+(?:\.\d+)?)\"?\s*(?:;[^,]*)?(?=,|$)", re.IGNORECASE)

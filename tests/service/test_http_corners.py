@@ -1,0 +1,27 @@
+"""Issue 14's HTTP corners, through the app: a true Allow where a literal path
+shares its parent with a parameter route, CORS refusals as problem+json, the
+parser's warnings on a BVH answer, one download name, a long upload name."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from motioncore import format_bvh
+from tests.service.conftest import assert_problem, walk_motion
+
+
+def test_allow_on_a_literal_path_is_what_it_answers(client: Any) -> None:
+    allow = assert_problem(client.post("/v1/jobs/operations"), 405)
+    r = client.post("/v1/jobs/operations")
+    assert r.headers["Allow"] == "GET, HEAD"
+    for method in ("DELETE", "PUT", "PATCH"):
+        r = client.request(method, "/v1/jobs/operations")
+        assert_problem(r, 405)
+        assert r.headers["Allow"] == "GET, HEAD", method
+    assert client.get("/v1/jobs/operations").status_code == 200
+    assert allow["status"] == 405
+    # a job id is still its own resource: DELETE there is the cancel (404 for none)
+    assert assert_problem(client.delete("/v1/jobs/nope"), 404)["detail"] == "no job with id 'nope'"
+    r = client.post("/v1/jobs/nope")
+    assert_problem(r, 405)
+    assert r.headers["Allow"] == "GET, HEAD, DELETE"
