@@ -29,6 +29,7 @@ from typing import Iterable
 from fastapi import APIRouter, FastAPI, Request
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.exceptions import HTTPException
+from starlette.responses import Response
 from starlette.middleware.cors import CORSMiddleware
 from starlette.middleware.gzip import GZipMiddleware
 from starlette.routing import BaseRoute, Match, Mount, Router
@@ -287,6 +288,38 @@ class CompressionMiddleware:
         await self._gzip(scope, receive, send_with_weak_etag)
 
 
+# -- CORS -----------------------------------------------------------------------------------
+
+
+class ProblemCORSMiddleware(CORSMiddleware):
+    """Starlette's CORS, with a refused preflight as problem+json (its own
+    answer is a 400 ``text/plain`` "Disallowed CORS origin") naming what was
+    refused: the origin, the method or a header, against what this server allows."""
+
+    def preflight_response(self, request_headers: Headers) -> Response:
+        answer = super().preflight_response(request_headers)
+        if answer.status_code != 400:
+            return answer
+        refused = []
+        origin = request_headers["origin"]
+        if not self.is_allowed_origin(origin=origin):
+            refused.append(f"origin {origin!r} is not one of CADENCE_CORS_ORIGINS")
+        method = request_headers["access-control-request-method"]
+        if method not in self.allow_methods:
+            refused.append(f"method {method} is not one of {', '.join(self.allow_methods)}")
+        asked = request_headers.get("access-control-request-headers")
+        if asked is not None and not self.allow_all_headers:
+            extra = [h.strip() for h in asked.lower().split(",") if h.strip() not in self.allow_headers]
+            if extra:
+                refused.append(f"header(s) {', '.join(extra)} not among {', '.join(sorted(self.allow_headers))}")
+        if not refused:  # e.g. a private-network request
+            refused.append(answer.body.decode("latin-1"))
+        headers = {k: v for k, v in answer.headers.items() if k.lower() not in ("content-type", "content-length")}
+        problem = {"type": "urn:cadence:problem:cors-refused", "title": "CORS preflight refused", "status": 400,
+                   "detail": "CORS preflight refused: " + "; ".join(refused)}
+        return problem_response(problem, headers=headers)
+
+
 # -- wiring ---------------------------------------------------------------------------------
 
 
@@ -302,7 +335,7 @@ def install_http_conventions(app: FastAPI, settings: Settings) -> None:
         app.add_middleware(ExposureWarningMiddleware)
     if settings.cors_origins:
         app.add_middleware(
-            CORSMiddleware,
+            ProblemCORSMiddleware,
             allow_origins=settings.cors_origins,
             allow_methods=["GET", "HEAD", "POST", "DELETE"],
             allow_headers=CORS_ALLOWED_HEADERS,

@@ -25,3 +25,21 @@ def test_allow_on_a_literal_path_is_what_it_answers(client: Any) -> None:
     r = client.post("/v1/jobs/nope")
     assert_problem(r, 405)
     assert r.headers["Allow"] == "GET, HEAD, DELETE"
+
+
+def test_a_refused_cors_preflight_is_problem_json_naming_what(make_client: Any) -> None:
+    origin = "https://tools.example"
+    with make_client(cors_origins=[origin]) as client:
+        r = client.options("/v1/retime", headers={"Origin": "https://elsewhere.example",
+                                                  "Access-Control-Request-Method": "POST"})
+        detail = assert_problem(r, 400)["detail"]
+        assert "origin 'https://elsewhere.example'" in detail and "CADENCE_CORS_ORIGINS" in detail
+        r = client.options("/v1/retime", headers={"Origin": origin, "Access-Control-Request-Method": "PUT"})
+        detail = assert_problem(r, 400)["detail"]
+        assert "method PUT" in detail and "origin" not in detail.split(":", 1)[1]
+        assert r.headers["access-control-allow-origin"] == origin  # the browser can read the refusal
+        r = client.options("/v1/retime", headers={"Origin": origin, "Access-Control-Request-Method": "POST",
+                                                  "Access-Control-Request-Headers": "x-secret"})
+        assert "x-secret" in assert_problem(r, 400)["detail"]
+        ok = client.options("/v1/retime", headers={"Origin": origin, "Access-Control-Request-Method": "POST"})
+        assert ok.status_code == 200
