@@ -30,6 +30,8 @@ from typing import Any, Callable
 import orjson
 import anyio.to_thread
 from starlette.datastructures import UploadFile
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.formparsers import MultiPartException
 from starlette.requests import Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -261,6 +263,25 @@ class ReceivedRequest:
         return out
 
 
+async def _read_form(request: Request, settings: Settings) -> Any:
+    """The form, or a 400 problem naming why it could not be read (Starlette
+    says only "Invalid multipart data."; the cause is python-multipart's, e.g.
+    a part header, such as a 5000-character file name, over its size)."""
+    try:
+        return await request.form(max_files=1, max_fields=256, max_part_size=settings.max_upload_bytes)
+    except StarletteHTTPException as exc:
+        refused = exc.__context__  # Starlette raises its 400 while handling the MultiPartException
+        if exc.status_code != 400 or not isinstance(refused, MultiPartException):
+            raise
+        cause = refused.__cause__
+        why = str(cause) if cause is not None and str(cause) else refused.message
+        if "header size" in why.lower():
+            why += (" (a part's header, its file name included, may be about 4 KB: python-multipart's "
+                    "limit; send a shorter file name)")
+        raise ProblemException(400, "Invalid multipart body", f"the multipart body could not be read: {why}",
+                               type="invalid-multipart", field="file") from None
+
+
 async def receive_request(request: Request, settings: Settings, *, bare_motion: bool = False) -> ReceivedRequest:
     """Read an operation request's body (I/O on the event loop; the upload limit
     applies while it streams). Nothing is decoded yet: see
@@ -269,7 +290,7 @@ async def receive_request(request: Request, settings: Settings, *, bare_motion: 
     if _is_json(media):
         return ReceivedRequest("json", media, bare_motion=bare_motion, body=await request.body())
     if media == MULTIPART or media == "application/x-www-form-urlencoded":
-        form = await request.form(max_files=1, max_fields=256, max_part_size=settings.max_upload_bytes)
+        form = await _read_form(request, settings)
         try:
             fields: dict[str, Any] = {}
             upload: UploadFile | None = None

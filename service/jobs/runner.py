@@ -230,8 +230,12 @@ def _output_name(store: Store, motion_id: object, operation: str) -> str | None:
     """``<input stem>_<retimed|filtered|...>.bvh`` from the input's stored name (None without one)."""
     record = store.get_motion(str(motion_id)) if motion_id else None
     source = (record.summary.get("name") if record is not None else None) or None
-    if not source:
-        return None
+    return output_file_name(source, operation) if source else None
+
+
+def output_file_name(source: str, operation: str) -> str:
+    """``<stem>_<retimed|filtered|...>.bvh`` for ``source`` (a file or stored
+    name): the one name a result is given, in a batch, a download, the page."""
     stem = source[:-4] if source.lower().endswith(".bvh") else source.rsplit(".", 1)[0] or source
     suffix = {"retime": "retimed", "filter": "filtered"}.get(operation, operation)
     return f"{stem}_{suffix}.bvh"[-255:]

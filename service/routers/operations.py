@@ -13,6 +13,7 @@ respond-async`` (RFC 7240) the same params become a job instead: 202 and
 
 from __future__ import annotations
 
+import json
 from typing import Any, Callable
 
 import anyio.to_thread
@@ -24,6 +25,7 @@ from motioncore import motion_to_json
 
 from ..dependencies import get_queue, get_settings, get_store
 from ..errors import PROBLEM_RESPONSES, ProblemException
+from ..jobs.runner import output_file_name
 from ..motion_input import MotionRequest, receive_request
 from ..negotiation import BVH, JSON, choose, json_response, motion_response
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
@@ -81,6 +83,15 @@ def _job_body(job: Any) -> dict[str, Any]:
     return job_out(job).model_dump(mode="json")
 
 
+WARNINGS_HEADER = "Cadence-Warnings"
+
+
+def warnings_header(warnings: list[str]) -> str:
+    """The parser's warnings as a JSON array of strings, ASCII (``\\uXXXX`` escapes):
+    one header value that neither a comma nor a non-Latin-1 letter can split or break."""
+    return json.dumps([w[:2000] for w in warnings[:20]], ensure_ascii=True)
+
+
 def _with_warnings(body: dict[str, Any], incoming: MotionRequest) -> dict[str, Any]:
     """The answer, plus ``warnings`` when parsing the uploaded file warned (a BVH
     ``Frames:`` count the rows disagree with: the rows win). Only then: an answer
@@ -122,10 +133,13 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
         out = op.execute(params, store=store, progress=lambda p: True, motion=incoming.motion, limits=limits)
         if out.motion is not None:
             # The client's file name, folders dropped; content_disposition makes it safe.
-            base = (incoming.filename or "").replace("\\", "/").rsplit("/", 1)[-1]
-            stem = (base.rsplit(".", 1)[0] if "." in base else base) or "motion"
+            base = (incoming.filename or "").replace("\\", "/").rsplit("/", 1)[-1] or "motion"
             body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
-            return motion_response(out.motion, media, json_body=body, filename=f"{stem}.{op.name}.bvh")
+            response = motion_response(out.motion, media, json_body=body,
+                                       filename=output_file_name(base, op.name))
+            if media == BVH and incoming.warnings:  # the JSON answer's `warnings`, where a BVH has no room
+                response.headers[WARNINGS_HEADER] = warnings_header(incoming.warnings)
+            return response
         return json_response(_with_warnings(out.fields, incoming))
 
     return await anyio.to_thread.run_sync(work, limiter=limiter)
@@ -143,7 +157,8 @@ def _endpoint(op: Operation) -> Callable[..., Any]:
     return endpoint
 
 
-_WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an uploaded file warned, "
+_WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an uploaded file warned (a BVH "
+                  "answer: the `Cadence-Warnings` header, the same list as a JSON array), "
                   "e.g. a BVH `Frames:` count the rows disagree with (the rows win)")
 _ACCEPTED_NOTE = ("Accepted as a job (Prefer: respond-async); poll Location. With `warnings` when parsing "
                   "an uploaded file warned (the job itself works on the parsed motion)")

@@ -249,7 +249,7 @@ def test_retime_download_names_are_safe_and_never_500(client, walk_bvh, name):
         from urllib.parse import unquote
 
         exact = unquote(disposition.split("filename*=UTF-8''", 1)[1])
-        assert exact.endswith(".retime.bvh") and "/" not in exact
+        assert exact.endswith("_retimed.bvh") and "/" not in exact
 
 
 def test_motion_and_retime_downloads_share_the_helper(client, walk_bvh):

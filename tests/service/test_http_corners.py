@@ -4,6 +4,7 @@ parser's warnings on a BVH answer, one download name, a long upload name."""
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from motioncore import format_bvh
@@ -43,3 +44,34 @@ def test_a_refused_cors_preflight_is_problem_json_naming_what(make_client: Any) 
         assert "x-secret" in assert_problem(r, 400)["detail"]
         ok = client.options("/v1/retime", headers={"Origin": origin, "Access-Control-Request-Method": "POST"})
         assert ok.status_code == 200
+
+
+def test_a_bvh_answer_carries_the_parsers_warnings_in_a_header(client: Any) -> None:
+    text = format_bvh(walk_motion(60)).replace("Frames: 60", "Frames: 70")
+    as_json = client.post("/v1/retime", files={"file": ("walk.bvh", text)}, data={"factor": "1.5"})
+    assert as_json.status_code == 200 and as_json.json()["warnings"], as_json.text[:300]
+    r = client.post("/v1/retime", files={"file": ("walk.bvh", text)}, data={"factor": "1.5"},
+                    headers={"Accept": "application/x-bvh"})
+    assert r.status_code == 200 and r.text.startswith("HIERARCHY")
+    assert json.loads(r.headers["Cadence-Warnings"]) == as_json.json()["warnings"]
+    clean = client.post("/v1/retime", files={"file": ("walk.bvh", format_bvh(walk_motion(60)))},
+                        data={"factor": "1.5"}, headers={"Accept": "application/x-bvh"})
+    assert "cadence-warnings" not in clean.headers
+
+
+def test_the_download_is_named_as_the_page_and_the_batch_name_it(client: Any) -> None:
+    r = client.post("/v1/retime", files={"file": ("walk.bvh", format_bvh(walk_motion(60)))},
+                    data={"factor": "1.5"}, headers={"Accept": "application/x-bvh"})
+    assert r.headers["content-disposition"] == 'attachment; filename="walk_retimed.bvh"'
+    r = client.post("/v1/filter", files={"file": ("walk.bvh", format_bvh(walk_motion(60)))},
+                    data={"filter": "texture_gain", "gain": "0.5"}, headers={"Accept": "application/x-bvh"})
+    assert r.status_code == 200, r.text[:300]
+    assert r.headers["content-disposition"] == 'attachment; filename="walk_filtered.bvh"'
+
+
+def test_a_file_name_too_long_for_the_multipart_parser_is_named_as_the_cause(client: Any) -> None:
+    r = client.post("/v1/retime", files={"file": ("x" * 5000 + ".bvh", format_bvh(walk_motion(60)))},
+                    data={"factor": "1.5"})
+    problem = assert_problem(r, 400)
+    assert "header size" in problem["detail"] and "file name" in problem["detail"], problem
+    assert problem["field"] == "file"

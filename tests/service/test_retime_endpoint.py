@@ -52,7 +52,7 @@ def test_retime_multipart_bvh_in_bvh_out_loop(client, walk):
                     data={"duration_s": "3.7", "loop": "true"}, headers={"accept": "application/x-bvh"})
     assert r.status_code == 200, r.text[:500]
     assert r.headers["content-type"].startswith("application/x-bvh")
-    assert "walk.retime.bvh" in r.headers["content-disposition"]
+    assert "walk_retimed.bvh" in r.headers["content-disposition"]
     out = parse_bvh(r.text)
     assert out.n_frames == round(3.7 * walk.fps)
     assert out.channels == walk.channels and out.frame_time == pytest.approx(walk.frame_time)
