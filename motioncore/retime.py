@@ -60,6 +60,7 @@ __all__ = [
     "prepare_retime",
     "retime",
     "has_cycle",
+    "check_loop_length",
     "cycle_splice",
 ]
 
@@ -1087,6 +1088,24 @@ def has_cycle(data_or_motion: object, *, fps: float | None = None,
     raw, fps_v, names, _ = _coerce(data_or_motion, fps, channels)
     analysis = _detect(_continuous_signals(raw, names, fps_v).x, fps_v, names, groups)
     return analysis is not None and _has_period(float(analysis.period_frames))
+
+
+def check_loop_length(data_or_motion: object, *, n_out: int, fps: float | None = None,
+                      method: str = "auto", groups: Mapping[str, Sequence[str]] | None = None,
+                      channels: Sequence[str] | None = None) -> None:
+    """Raise the ``ParameterError`` :func:`retime` raises for a loop of
+    ``n_out`` frames shorter than FACTOR_RANGE allows an open retime, whose
+    whole cycles would not keep the input's pace (SHORT_LOOP_PACE), without
+    retiming (the analysis only: a service's check before it queues a job).
+    ``plan``-free; parameters as for :func:`retime`."""
+    raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
+    n = raw.shape[1]
+    if n_out >= FACTOR_RANGE[0] * n:
+        return
+    plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
+    n_loop = plan.ends.n_motion if plan.ends is not None else n  # a loop leaves the ends out
+    if n_out < FACTOR_RANGE[0] * n_loop:
+        _check_short_loop(_decide(plan.analysis, method=method, loop=True, n_out=n_out), n_loop, n_out, fps_v)
 
 
 def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,

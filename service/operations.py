@@ -29,7 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
 from motioncore.frame_rate import MAX_FPS, MIN_FPS
-from motioncore.retime import has_cycle
+from motioncore.retime import check_loop_length, has_cycle
 
 from .analysis_cache import decode_stored, plan_for_request
 from .errors import LimitExceeded, NotFound
@@ -625,6 +625,8 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
     limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
     if params.method == "harmonic":
         _check_harmonic_frames(motion, "method='harmonic'")
+    if thorough and params.loop and factor < limits.min_factor:  # the core's refusal, before a job is queued
+        check_loop_length(motion, n_out=n_out, method=params.method, groups=params.groups)
     if thorough and params.method in ("lct", "lct-coefficients") and not has_cycle(motion, groups=params.groups):
         raise ParameterError(f"method={params.method!r} needs a cycle, and none was found in this clip",
                              parameter="method")

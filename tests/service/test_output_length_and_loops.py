@@ -87,3 +87,14 @@ def test_the_users_stride_loop_of_newcaptures10(client, corpus_dir):
     assert r.status_code == 200, r.text[:500]
     assert len(r.json()["motion"]["data"][0]) == 111  # 3.7 s at 30 fps
     assert r.json()["report"]["loop_cycles"] == 3
+
+
+def test_a_job_for_a_short_loop_is_checked_before_the_202(client):
+    walk = motion_to_json(walk_motion(600))
+    refused = client.post("/v1/retime", json={"motion": walk, "duration_s": 0.5, "loop": True},
+                          headers={"Prefer": "respond-async"})
+    assert "pace" in assert_problem(refused, 422)["detail"]
+    assert client.get("/v1/jobs").json()["total"] == 0
+    taken = client.post("/v1/retime", json={"motion": walk, "duration_s": 3.0, "loop": True},
+                        headers={"Prefer": "respond-async"})
+    assert taken.status_code == 202, taken.text[:300]
