@@ -91,7 +91,7 @@ def test_truncated_last_frame():
 def test_word_where_a_number_was_expected(word):
     err = _error(GOOD.replace("5 6 7 8", f"5 {word} 7 8"))
     assert (err.line, err.column) == (20, 3)
-    assert repr(word) in str(err) and "frame 2" in str(err)
+    assert repr(word) in str(err) and "frame 1 (0-based" in str(err)
     assert err.expected == "a number"
 
 
