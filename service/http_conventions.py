@@ -26,12 +26,13 @@ import logging
 import os
 from typing import Iterable
 
-from fastapi import FastAPI
+from fastapi import APIRouter, FastAPI, Request
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.exceptions import HTTPException
+from starlette.responses import Response
 from starlette.middleware.cors import CORSMiddleware
 from starlette.middleware.gzip import GZipMiddleware
-from starlette.routing import Match, Mount, Router
+from starlette.routing import BaseRoute, Match, Mount, Router
 from starlette.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -46,6 +47,7 @@ __all__ = [
     "ExposureWarningMiddleware",
     "CompressionMiddleware",
     "allowed_methods",
+    "refuse_shadowed_methods",
     "network_exposure_warning",
     "PROTECTED_PREFIX",
     "CORS_EXPOSED_HEADERS",
@@ -56,7 +58,7 @@ log = logging.getLogger("cadence.api")
 PROTECTED_PREFIX = "/v1/"
 # What a page on another origin may read of an answer (beyond the CORS-safelisted ones).
 CORS_EXPOSED_HEADERS = ["Location", "Retry-After", "ETag", "Preference-Applied", "Content-Disposition",
-                        "Accept-Post"]
+                        "Accept-Post", "Cadence-Warnings"]
 CORS_ALLOWED_HEADERS = ["Authorization", "Content-Type", "Accept", "Prefer", "If-None-Match"]
 
 
@@ -77,11 +79,48 @@ def allowed_methods(router: Router, scope: Scope) -> set[str]:
     goes with ``GET`` (``service.head`` answers it for every ``GET``).
     """
     routes = [route for route in router.routes if not isinstance(route, Mount)]
-    methods = {method for method in _METHODS
-               if any(route.matches({**scope, "method": method})[0] is Match.FULL for route in routes)}
+    methods = {method for method in _METHODS if _answers(routes, {**scope, "method": method})}
     if "GET" in methods:
         methods.add("HEAD")
     return methods
+
+
+_REFUSES = "_cadence_refuses_method"
+
+
+def refuse_shadowed_methods(router: APIRouter, path: str, methods: list[str]) -> None:
+    """Answer ``methods`` at the literal ``path`` with 405 and its own ``Allow``.
+
+    Add it before the parameter route that would take them (``DELETE
+    /v1/jobs/{job_id}`` would take ``DELETE /v1/jobs/operations`` and say "no
+    job with id 'operations'", where the 405 to a ``POST`` there says ``Allow:
+    GET, HEAD``). :func:`allowed_methods` does not count what these routes take."""
+
+    async def method_not_allowed(request: Request) -> None:
+        raise HTTPException(405, headers={"Allow": _allow_header(allowed_methods(request.app.router,
+                                                                                 request.scope))})
+
+    setattr(method_not_allowed, _REFUSES, True)
+    router.add_api_route(path, method_not_allowed, methods=methods, include_in_schema=False)
+
+
+def _answers(routes: list[BaseRoute], scope: Scope) -> bool:
+    """Whether the route the router would give ``scope`` to (the first that
+    matches it fully) answers it, not one of :func:`refuse_shadowed_methods`'s."""
+    route = _first_full_match(routes, scope)
+    return route is not None and not getattr(getattr(route, "endpoint", None), _REFUSES, False)
+
+
+def _first_full_match(routes: list[BaseRoute], scope: Scope) -> BaseRoute | None:
+    for route in routes:
+        inner = getattr(route, "original_router", None)  # FastAPI's included router: its own routes
+        if inner is not None:
+            found = _first_full_match(inner.routes, scope)
+            if found is not None:
+                return found
+        elif route.matches(scope)[0] is Match.FULL:
+            return route
+    return None
 
 
 def _allow_header(methods: Iterable[str]) -> str:
@@ -249,6 +288,38 @@ class CompressionMiddleware:
         await self._gzip(scope, receive, send_with_weak_etag)
 
 
+# -- CORS -----------------------------------------------------------------------------------
+
+
+class ProblemCORSMiddleware(CORSMiddleware):
+    """Starlette's CORS, with a refused preflight as problem+json (its own
+    answer is a 400 ``text/plain`` "Disallowed CORS origin") naming what was
+    refused: the origin, the method or a header, against what this server allows."""
+
+    def preflight_response(self, request_headers: Headers) -> Response:
+        answer = super().preflight_response(request_headers)
+        if answer.status_code != 400:
+            return answer
+        refused = []
+        origin = request_headers["origin"]
+        if not self.is_allowed_origin(origin=origin):
+            refused.append(f"origin {origin!r} is not one of CADENCE_CORS_ORIGINS")
+        method = request_headers["access-control-request-method"]
+        if method not in self.allow_methods:
+            refused.append(f"method {method} is not one of {', '.join(self.allow_methods)}")
+        asked = request_headers.get("access-control-request-headers")
+        if asked is not None and not self.allow_all_headers:
+            extra = [h.strip() for h in asked.lower().split(",") if h.strip() not in self.allow_headers]
+            if extra:
+                refused.append(f"header(s) {', '.join(extra)} not among {', '.join(sorted(self.allow_headers))}")
+        if not refused:  # e.g. a private-network request
+            refused.append(answer.body.decode("latin-1"))
+        headers = {k: v for k, v in answer.headers.items() if k.lower() not in ("content-type", "content-length")}
+        problem = {"type": "urn:cadence:problem:cors-refused", "title": "CORS preflight refused", "status": 400,
+                   "detail": "CORS preflight refused: " + "; ".join(refused)}
+        return problem_response(problem, headers=headers)
+
+
 # -- wiring ---------------------------------------------------------------------------------
 
 
@@ -264,7 +335,7 @@ def install_http_conventions(app: FastAPI, settings: Settings) -> None:
         app.add_middleware(ExposureWarningMiddleware)
     if settings.cors_origins:
         app.add_middleware(
-            CORSMiddleware,
+            ProblemCORSMiddleware,
             allow_origins=settings.cors_origins,
             allow_methods=["GET", "HEAD", "POST", "DELETE"],
             allow_headers=CORS_ALLOWED_HEADERS,

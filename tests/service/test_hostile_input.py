@@ -181,7 +181,7 @@ def test_a_bvh_value_beyond_the_range_names_line_channel_and_frame(client, walk)
     values[2] = "1e308"
     lines[first + 5] = " ".join(values)
     body = assert_problem(client.post("/v1/motions", files={"file": ("w.bvh", "\n".join(lines))}), 422)
-    assert body["line"] == first + 6 and "frame 6" in body["detail"] and "Hips.Zposition" in body["detail"]
+    assert body["line"] == first + 6 and "frame 5 (0-based" in body["detail"] and "Hips.Zposition" in body["detail"]
 
 
 def _finite(value: Any) -> bool:
@@ -249,7 +249,7 @@ def test_retime_download_names_are_safe_and_never_500(client, walk_bvh, name):
         from urllib.parse import unquote
 
         exact = unquote(disposition.split("filename*=UTF-8''", 1)[1])
-        assert exact.endswith(".retime.bvh") and "/" not in exact
+        assert exact.endswith("_retimed.bvh") and "/" not in exact
 
 
 def test_motion_and_retime_downloads_share_the_helper(client, walk_bvh):
