@@ -133,14 +133,29 @@ def _write_output(target: str, text: str) -> None:
         Path(target).write_text(text)
 
 
-def _retime_local(bvh_text: str, target: dict[str, Any], *, method: str, loop: bool,
+def _parse_local(raw: bytes, name: str, warned: list[str] | None = None) -> Any:
+    """The Motion of BVH bytes, decoded as the core and the server decode them
+    (UTF-8, else Latin-1: ``motioncore.parse_bvh`` of bytes). Each parser warning
+    is one ``cadence: warning: <name>: ...`` line on stderr, or, with ``warned``,
+    appended to it (a batch worker process prints nothing itself)."""
+    import motioncore
+
+    def warn(message: str) -> None:
+        line = f"cadence: warning: {name}: {message.removeprefix('BVH: ')}"
+        if warned is not None:
+            warned.append(line)
+        else:
+            typer.secho(line, err=True, fg=typer.colors.YELLOW)
+
+    return motioncore.parse_bvh(raw, on_warning=warn)
+
+
+def _retime_local(motion: Any, target: dict[str, Any], *, method: str, loop: bool,
                   fps: float | None = None) -> tuple[Any, dict[str, Any]]:
     """(retimed Motion, report dict) on the local core; with ``fps``, resampled to
     that frame rate afterwards, as the server does (``motioncore.frame_rate``)."""
-    import motioncore
     from motioncore.retime import retime as core_retime
 
-    motion = motioncore.parse_bvh(bvh_text)
     result = core_retime(motion, method=method, loop=loop, **target)
     if fps is None:
         return result.motion, result.report.to_dict()
@@ -156,18 +171,21 @@ def _client(url: str, api_key: str | None) -> Any:
     return CadenceClient(url, api_key=api_key)
 
 
-def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool, float | None]) -> tuple[str, str | None]:
-    """Worker of the local batch: (input name, error or None)."""
+def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool, float | None],
+                       ) -> tuple[str, str | None, list[str]]:
+    """Worker of the local batch: (input name, error or None, warning lines)."""
     import motioncore
 
     src, dst, target, method, loop, fps = args
+    warned: list[str] = []
     try:
-        out, _ = _retime_local(src.read_text(), target, method=method, loop=loop, fps=fps)
+        motion = _parse_local(src.read_bytes(), str(src), warned)
+        out, _ = _retime_local(motion, target, method=method, loop=loop, fps=fps)
         dst.parent.mkdir(parents=True, exist_ok=True)
         motioncore.write_bvh(out, dst)
     except (OSError, ValueError) as exc:
-        return str(src), str(exc)
-    return str(src), None
+        return str(src), str(exc), warned
+    return str(src), None, warned
 
 
 # -- commands ---------------------------------------------------------------------
@@ -175,31 +193,55 @@ def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool, float 
 
 @app.command()
 def serve(
-    host: str = typer.Option("127.0.0.1", envvar="CADENCE_HOST", help="Interface to listen on."),
-    port: int = typer.Option(8000, envvar="CADENCE_PORT", help="TCP port."),
-    data_dir: Optional[Path] = typer.Option(None, "--data-dir", envvar="CADENCE_DATA_DIR",
-                                            help="Store folder (default ./data)."),
-    workers: Optional[int] = typer.Option(None, envvar="CADENCE_WORKERS", help="Job worker processes (default 2)."),
-    log_level: str = typer.Option("info", envvar="CADENCE_LOG_LEVEL", help="uvicorn log level."),
+    # No typer envvar= here: Settings reads CADENCE_HOST, CADENCE_PORT, ... itself, so a bad
+    # value is its one line naming the setting (typer's would be a box without the value).
+    host: Optional[str] = typer.Option(None, help="Interface to listen on (CADENCE_HOST; default 127.0.0.1)."),
+    port: Optional[int] = typer.Option(None, help="TCP port (CADENCE_PORT; default 8000)."),
+    data_dir: Optional[Path] = typer.Option(None, "--data-dir",
+                                            help="Store folder (CADENCE_DATA_DIR; default ./data)."),
+    workers: Optional[int] = typer.Option(None, help="Job worker processes (CADENCE_WORKERS; default 2)."),
+    log_level: Optional[str] = typer.Option(None, help="uvicorn log level (CADENCE_LOG_LEVEL; default info)."),
 ) -> None:
     """Start the HTTP service (the embedded default: SQLite store, in-process job queue)."""
+    from service.settings import Settings
+
+    given = {"host": host, "port": port, "data_dir": data_dir, "workers": workers, "log_level": log_level}
+    try:
+        settings = Settings(**{k: v for k, v in given.items() if v is not None})
+    except ValueError as exc:  # pydantic's ValidationError: a CADENCE_* variable or an option
+        raise _fail(_settings_problem(exc), code=2) from None
+    _check_port_free(settings.host, settings.port)  # before the app starts its workers
     import uvicorn
 
     from service.app import create_app
-    from service.settings import Settings
 
-    overrides: dict[str, Any] = {"host": host, "port": port, "log_level": log_level}
-    if data_dir is not None:
-        overrides["data_dir"] = data_dir
-    if workers is not None:
-        overrides["workers"] = workers
-    try:
-        settings = Settings(**overrides)
-    except ValueError as exc:  # pydantic's ValidationError: a CADENCE_* variable or an option
-        raise _fail(_settings_problem(exc), code=2) from None
-    typer.echo(f"cadence: serving on http://{host}:{port} (data in {Path(settings.data_dir).resolve()})", err=True)
+    typer.echo(f"cadence: serving on http://{settings.host}:{settings.port} "
+               f"(data in {Path(settings.data_dir).resolve()})", err=True)
     # The app warns too (its lifespan reads settings.host, which is this host).
-    uvicorn.run(create_app(settings), host=host, port=port, log_level=log_level)
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level=settings.log_level)
+
+
+def _check_port_free(host: str, port: int) -> None:
+    """One line and exit 1 when ``host:port`` cannot be listened on (taken, or
+    an address this machine does not have), as uvicorn would find out only
+    after the app and its job workers had started. SO_REUSEADDR as uvicorn
+    binds, so a port in TIME_WAIT is not called taken."""
+    import errno
+    import socket
+
+    if port == 0:  # the OS picks one
+        return
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM,
+                                                             flags=socket.AI_PASSIVE)[0]
+        with socket.socket(family, kind, proto) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind(address)
+    except OSError as exc:  # socket.gaierror is one
+        why = exc.strerror or str(exc)
+        taken = exc.errno == errno.EADDRINUSE
+        hint = "; another server is listening there: stop it or choose another --port" if taken else ""
+        raise _fail(f"cannot listen on http://{host}:{port}: {why}{hint}") from None
 
 
 def _settings_problem(exc: ValueError) -> str:
@@ -214,6 +256,8 @@ def _settings_problem(exc: ValueError) -> str:
         loc = e.get("loc") or ()
         if loc:
             value = e.get("input")
+            if isinstance(value, list):
+                value = ",".join(map(str, value))
             setting = f"CADENCE_{str(loc[0]).upper()}"
             parts.append(f"{setting}={value}: {why}" if not isinstance(value, dict) else f"{setting}: {why}")
         else:  # a check across settings names them itself
@@ -269,7 +313,7 @@ def retime(
         else:
             import motioncore
 
-            out, report_dict = _retime_local(raw.decode("utf-8", errors="replace"), target,
+            out, report_dict = _retime_local(_parse_local(raw, name), target,
                                              method=method.value, loop=loop, fps=fps)
             text = motioncore.format_bvh(out)
             n_frames = out.n_frames
@@ -330,10 +374,9 @@ def cycles(
             except CadenceError as exc:
                 raise _fail(str(exc)) from None
         else:
-            import motioncore
             from motioncore.cycles import detect_cycles
 
-            motion = motioncore.parse_bvh(raw.decode("utf-8", errors="replace"))
+            motion = _parse_local(raw, name)
             analysis = detect_cycles(motion, track=as_json).to_dict()
     except (OSError, ValueError) as exc:
         raise _fail(f"{name}: {exc}") from None
@@ -356,18 +399,35 @@ def _cycle_line(c: dict[str, Any]) -> str:
             f"confidence {c.get('confidence', float('nan')):.2f}")
 
 
+def _any_case(pattern: str) -> str:
+    """``pattern`` with every letter outside a ``[...]`` class matching either
+    case, so ``*.bvh`` finds ``Walk.BVH`` on any file system (Python 3.11's
+    ``Path.glob`` has no ``case_sensitive``)."""
+    out, in_class = [], False
+    for c in pattern:
+        if c == "[":
+            in_class = True
+        elif c == "]":
+            in_class = False
+        out.append(f"[{c.lower()}{c.upper()}]" if c.isalpha() and not in_class and c.lower() != c.upper() else c)
+    return "".join(out)
+
+
 def _batch_plan(folder: Path, pattern: str, output_dir: Path, *, overwrite: bool) -> list[tuple[Path, Path]]:
     """(source, destination) pairs: each match's path under ``folder`` is kept under
     ``output_dir``, so ``a/walk.bvh`` and ``b/walk.bvh`` stay two files. Refuses
     (exit 1) to replace a file that exists unless ``overwrite``, before any work."""
-    files = sorted(p for p in folder.glob(pattern) if p.is_file())
+    into = output_dir.resolve()
+    if into == folder.resolve():
+        raise _fail(f"-o {output_dir} is the input folder: the results would write over the inputs; "
+                    "choose another folder", code=2)
+    # A results folder inside the input tree is never read as input, so the next
+    # recursive run does not retime the results again.
+    files = sorted(p for p in folder.glob(_any_case(pattern))
+                   if p.is_file() and into not in p.resolve().parents)
     if not files:
         raise _fail(f"no file matches {pattern!r} in {folder}")
     plan = [(src, output_dir / src.relative_to(folder)) for src in files]
-    outputs = {dst.resolve() for _, dst in plan}
-    inputs = {src.resolve() for src, _ in plan}
-    if outputs & inputs:
-        raise _fail(f"-o {output_dir} would write over the input files; choose another folder", code=2)
     if not overwrite:
         existing = [dst for _, dst in plan if dst.exists()]
         if existing:
@@ -410,27 +470,32 @@ def batch(
                                timeout_s=timeout)
     else:
         tasks = [(src, dst, target, method.value, loop, fps) for src, dst in plan]
-        failed = []
         with tqdm(total=len(tasks), unit="file", desc="retime", file=sys.stderr) as bar:
             if jobs == 1:
-                outcomes = map(_retime_file_local, tasks)
-                for name, error in outcomes:
-                    bar.update(1)
-                    if error:
-                        failed.append((name, error))
+                outcomes: Any = map(_retime_file_local, tasks)
+                failed = _tally(outcomes, bar)
             else:
                 from concurrent.futures import ProcessPoolExecutor
 
                 with ProcessPoolExecutor(max_workers=jobs) as pool:
-                    for name, error in pool.map(_retime_file_local, tasks):
-                        bar.update(1)
-                        if error:
-                            failed.append((name, error))
+                    failed = _tally(pool.map(_retime_file_local, tasks), bar)
     for name, error in failed:
         typer.secho(f"cadence: {name}: {error}", err=True, fg=typer.colors.RED)
     typer.echo(f"{len(plan) - len(failed)} of {len(plan)} file(s) written to {output_dir}", err=True)
     if failed:
         raise typer.Exit(1)
+
+
+def _tally(outcomes: Any, bar: Any) -> list[tuple[str, str]]:
+    """The (name, error) of each failed local outcome; warnings printed above the bar."""
+    failed = []
+    for name, error, warned in outcomes:
+        for line in warned:
+            bar.write(line, file=sys.stderr)
+        bar.update(1)
+        if error:
+            failed.append((name, error))
+    return failed
 
 
 def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], target: dict[str, Any], *,
@@ -455,14 +520,19 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
             if not ids:
                 return failed
             params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
-            job = client.submit_batch("retime", list(ids), params)
+            # The results come inline in the job's result: a pipeline's outputs are
+            # written here, not kept in (and never refused by a full) server store.
+            job = client.submit_batch("retime", list(ids), params, store_results=False)
             with tqdm(total=1.0, unit="job", desc="retime", file=sys.stderr,
                       bar_format="{l_bar}{bar}| {n:.0%} [{elapsed}<{remaining}]") as bar:
                 def show(j: Job) -> None:
                     bar.n = j["progress"]
                     bar.refresh()
 
-                done = client.wait_for_job(job["id"], timeout=timeout_s, poll_s=0.5, on_progress=show)
+                try:
+                    done = client.wait_for_job(job["id"], timeout=timeout_s, poll_s=0.5, on_progress=show)
+                except (JobTimeoutError, KeyboardInterrupt) as exc:
+                    raise _fail(_cancelled(client, job["id"], exc), code=1 if isinstance(exc, Exception) else 130)
             if done["status"] != "succeeded":
                 raise _fail(f"batch job {done['id']} ended {done['status']}: "
                             f"{(done['error'] or {}).get('detail', '')}")
@@ -473,11 +543,8 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
                     failed += [(str(src), str(item["error"].get("detail", item["error"]))) for src, _ in pairs]
                     continue
                 try:
-                    if item.get("output_motion_id"):  # stored on the server: fetch it as BVH
-                        text = client.get_motion(item["output_motion_id"], accept="bvh")
-                    else:
-                        text = motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
-                except (ValueError, KeyError, CadenceAPIError) as exc:
+                    text = motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
+                except (ValueError, KeyError) as exc:
                     failed += [(str(src), f"could not fetch the result: {exc}") for src, _ in pairs]
                     continue
                 for src, dst in pairs:
@@ -486,11 +553,22 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
                         dst.write_text(text)
                     except OSError as exc:
                         failed.append((str(src), f"could not write the result: {exc}"))
-    except JobTimeoutError as exc:
-        raise _fail(str(exc)) from None
     except CadenceError as exc:
         raise _fail(str(exc)) from None
     return failed
+
+
+def _cancelled(client: Any, job_id: str, why: BaseException) -> str:
+    """Cancel a batch job the CLI stops waiting for (``--timeout``, Ctrl-C), so it
+    does not run on unseen; the message says what happened to it."""
+    from service.client import CadenceError
+
+    reason = str(why) if isinstance(why, Exception) else "interrupted"
+    try:
+        job = client.cancel_job(job_id)
+    except CadenceError as exc:
+        return f"{reason}; could not cancel job {job_id}: {exc}"
+    return f"{reason}; cancelled job {job_id} (status: {job['status']})"
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})

@@ -515,9 +515,10 @@ class _Calls:
                                motion_id=None, bvh=None, accept=accept, respond_async=respond_async)
 
     @staticmethod
-    def submit_batch(operation: str, motion_ids: list[str], params: dict[str, Any] | None) -> _Call[Job]:
+    def submit_batch(operation: str, motion_ids: list[str], params: dict[str, Any] | None,
+                     store_results: bool = True) -> _Call[Job]:
         return _Calls.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
-                                           "params": params or {}})
+                                           "params": params or {}, "store_results": store_results})
 
     @staticmethod
     def get_job_result(job_id: str, accept: Accept) -> _Call[Any]:
@@ -762,9 +763,12 @@ class CadenceClient(_ClientBase):
         """POST /v1/jobs → the queued ``Job``."""
         return self._call(_Calls.submit_job(operation, params))
 
-    def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
-        """POST /v1/jobs with the ``batch`` operation over stored motions."""
-        return self._call(_Calls.submit_batch(operation, motion_ids, params))
+    def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None,
+                    *, store_results: bool = True) -> Job:
+        """POST /v1/jobs with the ``batch`` operation over stored motions. With
+        ``store_results=False`` each result motion comes inline in the job's
+        result instead of being stored (a pipeline's outputs do not fill the store)."""
+        return self._call(_Calls.submit_batch(operation, motion_ids, params, store_results))
 
     def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
         """GET /v1/jobs, newest first."""
@@ -974,9 +978,12 @@ class AsyncCadenceClient(_ClientBase):
         """POST /v1/jobs → the queued ``Job``."""
         return await self._send(_Calls.submit_job(operation, params))
 
-    async def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
-        """POST /v1/jobs with the ``batch`` operation over stored motions."""
-        return await self._send(_Calls.submit_batch(operation, motion_ids, params))
+    async def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None,
+                          *, store_results: bool = True) -> Job:
+        """POST /v1/jobs with the ``batch`` operation over stored motions. With
+        ``store_results=False`` each result motion comes inline in the job's
+        result instead of being stored (a pipeline's outputs do not fill the store)."""
+        return await self._send(_Calls.submit_batch(operation, motion_ids, params, store_results))
 
     async def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
         """GET /v1/jobs, newest first."""

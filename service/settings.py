@@ -118,6 +118,29 @@ class Settings(BaseSettings):
             return [item.strip() for item in text.split(",") if item.strip()]
         return value
 
+    @field_validator("cors_origins")
+    @classmethod
+    def _check_origins(cls, origins: list[str]) -> list[str]:
+        # A browser's Origin header is scheme://host[:port] and nothing more, so
+        # anything else would never match: refused at startup, not ignored.
+        from urllib.parse import urlsplit
+
+        for origin in origins:
+            if origin == "*":
+                continue
+            try:
+                parts = urlsplit(origin)
+                parts.port  # noqa: B018  (raises on a port that is not a number)
+            except ValueError:
+                parts = None
+            if parts is None or parts.scheme not in ("http", "https") or not parts.hostname:
+                raise ValueError(f"{origin!r} is not an origin: give scheme://host[:port], "
+                                 "e.g. https://tools.example.com, or *")
+            if parts.path or parts.query or parts.fragment or parts.username is not None:
+                raise ValueError(f"{origin!r} is not an origin: a browser sends scheme://host[:port] only, "
+                                 f"so give {parts.scheme}://{parts.netloc.rpartition('@')[2]}")
+        return origins
+
     @model_validator(mode="after")
     def _check_ranges(self) -> "Settings":
         if self.min_factor > self.max_factor:
