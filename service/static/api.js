@@ -68,6 +68,15 @@ async function json(path, options) {
   return response.json();
 }
 
+// The retime factor range this server takes ([min, max]), from its own contract
+// (/openapi.json states CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR); null if it says none.
+export async function factorRange() {
+  const doc = await json("/openapi.json");
+  const factor = doc?.components?.schemas?.RetimeParams?.properties?.factor || {};
+  const number = [factor, ...(factor.anyOf || [])].find((s) => s.minimum != null && s.maximum != null);
+  return number ? [number.minimum, number.maximum] : null;
+}
+
 export function uploadMotion(file) {
   const form = new FormData();
   form.append("file", file, file.name);

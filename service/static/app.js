@@ -35,6 +35,7 @@ const state = {
   playing: false,
   lastTick: 0,
   generation: 0, // bumps on every new motion, so late answers for an old one are dropped
+  factorRange: [0.25, 8], // the server's retime factor range; read from /openapi.json at start
   storedItems: new Map(), // id → the stored motion's summary (GET /v1/motions)
   outputNames: loadOutputNames(), // id → the name this page gave a batch output (the service stores none)
 };
@@ -266,6 +267,7 @@ async function loadMotion(id, summary) {
   state.motion = motion;
   state.summary = summary || null;
   state.time = 0;
+  applyValueBounds();
   preparePlayback();
   fillChannels();
   $("motion-summary").textContent = shapes.summaryText(id, motion, summary);
@@ -989,6 +991,37 @@ function onBy() {
     const v = Number($("retime-value").value) || 2;
     $("retime-value").value = byFactor ? (v / d).toPrecision(3) : (v * d).toPrecision(3);
   }
+  applyValueBounds();
+}
+
+// The value input's min/max are the server's factor range (its contract), or
+// that range times the motion's duration when the target is a duration, so the
+// browser refuses what the server would answer 422 to.
+function applyValueBounds() {
+  const [lo, hi] = state.factorRange;
+  const input = $("retime-value");
+  let scale = 1;
+  if (!$("by-factor").checked) {
+    if (!state.motion) {
+      input.removeAttribute("min");
+      input.removeAttribute("max");
+      return;
+    }
+    scale = state.motion.data[0].length * (state.motion.frame_time || 1 / state.motion.fps);
+  }
+  input.min = String(Number((lo * scale).toPrecision(6)));
+  input.max = String(Number((hi * scale).toPrecision(6)));
+}
+
+async function loadFactorRange() {
+  try {
+    const range = await api.factorRange();
+    if (range) state.factorRange = range;
+  } catch {
+    return; // the page still works with the default range
+  }
+  applyValueBounds();
+  $("retime-value").dataset.rangeFrom = "contract";
 }
 
 function init() {
@@ -1022,6 +1055,7 @@ function init() {
     drawMessage($(id), "Upload a BVH file or pick a stored motion");
   }
   refreshStored();
+  loadFactorRange();
   const wanted = new URLSearchParams(location.search).get("motion");
   if (wanted) loadMotion(wanted, { id: wanted });
   document.body.dataset.ready = "true";

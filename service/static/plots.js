@@ -93,15 +93,47 @@ function frame(ctx, width, height, xr, yr, { xLabel = "", yLabel = "", top = 10 
   return { sx, sy, m, w, h };
 }
 
-// A y-axis label, written upwards at the left edge, centred on the plot's height.
+// A y-axis label, written upwards at the left edge, centred on the plot's height
+// and kept inside the canvas: a label longer than the canvas is tall ("a_k(t),
+// mean, × component" on a short plot ran off both ends) is set smaller, then
+// on two lines. What was drawn, and where, is left in the canvas's
+// data-ylabel and data-ylabel-box (CSS px: left top width height).
 function yAxisLabel(ctx, text, m, h) {
+  const canvas = ctx.canvas;
+  const height = canvas.height / (window.devicePixelRatio || 1);
+  const room = height - 4;
+  let size = 12;
+  let lines = [text];
+  const widest = () => Math.max(...lines.map((l) => ctx.measureText(l).width));
   ctx.save();
-  ctx.translate(12, m.t + h / 2);
+  ctx.font = `${size}px system-ui, sans-serif`;
+  if (widest() > room) {
+    size = Math.max(10, Math.floor(12 * room / widest()));
+    ctx.font = `${size}px system-ui, sans-serif`;
+  }
+  if (widest() > room) lines = splitInTwo(text);
+  while (widest() > room && size > 8) ctx.font = `${--size}px system-ui, sans-serif`;
+  const long = widest();
+  const centre = Math.min(Math.max(m.t + h / 2, 2 + long / 2), height - 2 - long / 2);
+  const lineHeight = size + 2;
+  const x0 = 12 - ((lines.length - 1) * lineHeight) / 2;
   ctx.rotate(-Math.PI / 2);
   ctx.textAlign = "center";
   ctx.textBaseline = "middle";
-  ctx.fillText(text, 0, 0);
+  lines.forEach((line, i) => ctx.fillText(line, -centre, x0 + i * lineHeight));
   ctx.restore();
+  canvas.dataset.ylabel = lines.join(" ");
+  canvas.dataset.ylabelBox = [x0 - size / 2, centre - long / 2, (lines.length - 1) * lineHeight + size, long]
+    .map((v) => v.toFixed(1)).join(" ");
+}
+
+// Two lines of about equal length, split at the space nearest the middle.
+function splitInTwo(text) {
+  let best = -1;
+  for (let i = text.indexOf(" "); i !== -1; i = text.indexOf(" ", i + 1)) {
+    if (best < 0 || Math.abs(i - text.length / 2) < Math.abs(best - text.length / 2)) best = i;
+  }
+  return best < 0 ? [text] : [text.slice(0, best), text.slice(best + 1)];
 }
 
 function range(arrays) {

@@ -254,7 +254,9 @@ export function reportSummary(r, nOut, dtOut) {
   const rows = [];
   const method = r.method ? `${r.method}${r.method_requested && r.method_requested !== r.method ? ` (asked: ${r.method_requested})` : ""}` : "—";
   rows.push(["method", method]);
-  for (const text of reportWarnings(r)) rows.push(["warning", { text, warn: true }]);
+  const changed = cadenceWarning(r);
+  if (r.cadence) rows.push(["cadence", { text: r.cadence, warn: changed != null }]);
+  for (const text of keyWarnings(r)) rows.push(["warning", { text, warn: true }]);
   if (r.reason) rows.push(["why", r.reason]);
   rows.push(["frames", `${r.n_frames_in ?? "?"} → ${nOut}`]);
   const dIn = r.duration_in_s != null ? `${fmtValue(r.duration_in_s)} s → ` : "";
@@ -275,7 +277,7 @@ export function reportSummary(r, nOut, dtOut) {
   rows.push(...rootRows(r));
   for (const note of r.notes || []) rows.push(["note", note]);
   // Anything else the service adds, so nothing it reports is hidden.
-  const known = new Set(["method", "method_requested", "reason", "fps", "n_frames_in", "n_frames_out", "factor",
+  const known = new Set(["method", "method_requested", "cadence", "reason", "fps", "n_frames_in", "n_frames_out", "factor",
     "duration_in_s", "duration_out_s", "cycle", "lct", "loop", "loop_cycles", "loop_period_frames",
     "root_velocity_per_s", "root_motion", "quality", "notes", "group_cycles"]);
   for (const [k, v] of Object.entries(r)) {
@@ -330,10 +332,25 @@ function rootRows(r) {
 
 const isWarningKey = (k) => /warning/i.test(k);
 
-// Every warning in a report, as plain strings: the top-level fields whose
-// name says warning (a string or a list of strings; a list of objects gives
-// each one's message/detail/text), in the order the service sent them.
+// The report's cadence sentence when it says the steps change (motioncore's
+// report.cadence: "changed: steps slow down ...; feet will slide ..." for
+// reparam/resample, "fitted to the loop: ... steps are 7% quicker ..."), else
+// null: "kept: each step takes as long as in the input ..." is no warning.
+export function cadenceWarning(r) {
+  const c = r && r.cadence;
+  return typeof c === "string" && c && !/^kept\b/i.test(c) ? c : null;
+}
+
+// Every warning in a report, as plain strings: a changed cadence first, then
+// the top-level fields whose name says warning, in the order the service sent them.
 export function reportWarnings(r) {
+  const changed = cadenceWarning(r);
+  return [...(changed ? [changed] : []), ...keyWarnings(r)];
+}
+
+// The top-level fields whose name says warning (a string or a list of strings;
+// a list of objects gives each one's message/detail/text).
+function keyWarnings(r) {
   const out = [];
   for (const [k, v] of Object.entries(r || {})) {
     if (!isWarningKey(k) || v == null) continue;

@@ -5,7 +5,9 @@ boxes) and checks it against the API's own answer, at the size where the
 problem showed: the Dismiss button on a phone, the harmonic legend over the
 k = 1 and k = 2 curves, the LCT's padded block past the clip's end, the
 result's playback out of view after Retime, unnamed batch outputs, and a
-retime report whose new string fields (method_path, warnings) must show.
+retime report whose new string fields must show, the server's cadence
+warning under the players, the factor input's range and the harmonic plot's
+y-axis label.
 """
 
 from __future__ import annotations
@@ -188,8 +190,9 @@ def _assert_root_rows_show_the_numbers(page, report) -> None:
 
 def test_report_shows_every_string_field_it_gets(page, walk_bvh, screenshot):
     """Today's report through the real server, then one with fields a newer
-    server sends (a method path, plain-words warnings, a string in a nested
-    object, a list of strings), by rewriting the job's result in the browser."""
+    server might add (a string in a nested object, a list of strings), by
+    rewriting the job's result in the browser. Warnings are the server's own:
+    see the cadence test below."""
     upload(page, walk_bvh)
     real = _retime(page)["report"]
     _wait_result_player_in_view(page)  # at the desktop size too
@@ -201,34 +204,89 @@ def test_report_shows_every_string_field_it_gets(page, walk_bvh, screenshot):
         assert note in text
     _assert_root_rows_show_the_numbers(page, real)
 
-    warnings = ["Steps slow down: the cadence is 2× slower.", "Feet will slide: about 4× more than the input."]
-
     def newer(route):
         response = route.fetch()
         body = response.json()
-        body["report"] = {**body["report"], "method_path": "overlap-add", "warnings": warnings,
+        body["report"] = {**body["report"], "future_field": "overlap-add",
                           "lct": {**(body["report"].get("lct") or {}), "block_source": "fundamental"},
                           "future_list": ["first thing", "second thing"]}
         route.fulfill(response=response, body=json.dumps(body), content_type="application/json")
 
     page.route(re.compile(r".*/v1/jobs/[^/]+/result$"), newer)
-    page.select_option("#retime-method", "reparam")
     _retime(page)
     rows = page.eval_on_selector_all("#retime-report tbody tr", "rs => rs.map(r => [r.children[0].textContent, "
                                      "r.children[1].textContent, r.children[1].className])")
     shown = {(name, value) for name, value, _ in rows}
-    assert ("method path", "overlap-add") in shown
+    assert ("future field", "overlap-add") in shown
     assert ("LCT block source", "fundamental") in shown
     assert {("future list", "first thing"), ("future list", "second thing")} <= shown
-    warned = [value for name, value, cls in rows if name == "warning"]
-    assert warned == warnings
-    assert all(cls == "warn" for name, _, cls in rows if name == "warning")
-    assert [name for name, _, _ in rows][1:3] == ["warning", "warning"], "warnings come right after the method"
-    # ...and under the players, where a person looks after a retime.
-    assert page.is_visible("#playback-warnings")
-    assert page.eval_on_selector_all("#playback-warnings li", "ls => ls.map(l => l.textContent)") == warnings
     assert page.locator("#alerts .alert").count() == 0
-    screenshot(page, "issue14-report-warnings")
+
+
+@pytest.mark.parametrize("method", ["resample", "reparam"])
+def test_a_changed_cadence_is_warned_under_the_players(page, walk_bvh, screenshot, method):
+    """The server's own answer, untouched: a cadence-changing method ×2 sends
+    report.cadence "changed: steps slow down ...; feet will slide ...", which
+    the page shows under the players and flags in the report, right after the
+    method; the default method keeps the cadence, and the warning goes away."""
+    upload(page, walk_bvh)
+    page.select_option("#retime-method", method)
+    report = _retime(page)["report"]
+    assert report["cadence"].startswith("changed: steps slow down") and "feet will slide" in report["cadence"]
+    page.wait_for_selector("#playback-warnings", state="visible")
+    assert page.eval_on_selector_all("#playback-warnings li", "ls => ls.map(l => l.textContent)") == \
+        [report["cadence"]]
+    box = page.locator("#playback-warnings").bounding_box()
+    assert box["y"] > page.locator("#skeleton-output").bounding_box()["y"], "under the players"
+    rows = page.eval_on_selector_all("#retime-report tbody tr", "rs => rs.map(r => [r.children[0].textContent, "
+                                     "r.children[1].textContent, r.children[1].className])")
+    assert rows[1] == ["cadence", report["cadence"], "warn"], rows[:3]
+    screenshot(page, f"issue14-cadence-warning-{method}")
+
+    page.select_option("#retime-method", "auto")
+    kept = _retime(page)["report"]
+    assert kept["cadence"].startswith("kept")
+    assert page.is_hidden("#playback-warnings")
+    rows = page.eval_on_selector_all("#retime-report tbody tr", "rs => rs.map(r => [r.children[0].textContent, "
+                                     "r.children[1].className])")
+    assert rows[1] == ["cadence", ""]
+
+
+def test_the_factor_input_takes_the_servers_range(page, server, walk_bvh):
+    """The server's contract says the factor range (0.25-8 by default); the
+    input's min/max are that range, and a duration's are it times the clip's
+    length, so the browser refuses what the server would answer 422 to."""
+    factor = httpx.get(f"{server}/openapi.json").json()["components"]["schemas"]["RetimeParams"]["properties"][
+        "factor"]
+    number = next(s for s in [factor, *factor.get("anyOf", [])] if "minimum" in s)
+    page.wait_for_selector("#retime-value[data-range-from='contract']")
+    assert float(page.get_attribute("#retime-value", "min")) == number["minimum"] == 0.25
+    assert float(page.get_attribute("#retime-value", "max")) == number["maximum"]
+    upload(page, walk_bvh)
+    page.check("#by-duration")
+    summary = httpx.get(f"{server}/v1/motions/{page.get_attribute('body', 'data-motion-id')}").json()
+    duration_s = len(summary["data"][0]) * summary["frame_time"]
+    assert float(page.get_attribute("#retime-value", "min")) == pytest.approx(0.25 * duration_s, rel=1e-5)
+    assert float(page.get_attribute("#retime-value", "max")) == pytest.approx(number["maximum"] * duration_s,
+                                                                               rel=1e-5)
+    page.check("#by-factor")
+    page.fill("#retime-value", "0.1")
+    assert page.eval_on_selector("#retime-value", "e => e.validity.rangeUnderflow")
+
+
+def test_the_harmonic_y_label_is_whole_and_inside_the_canvas(page, walk_bvh):
+    upload(page, walk_bvh)
+    page.wait_for_selector("#harmonics[data-drawn='true']")
+    canvas = page.locator("#harmonics").bounding_box()
+    label = page.get_attribute("#harmonics", "data-ylabel")
+    assert label is not None and label.startswith("a_k(t), ")
+    unit = label.removeprefix("a_k(t), ")
+    assert unit, label
+    left, top, width, height = _box(page, "#harmonics", "data-ylabel-box")
+    assert left >= 0 and top >= 0, (left, top)
+    assert top + height <= canvas["height"] + 0.5, (top, height, canvas["height"])
+    pl, _, _, _ = _box(page, "#harmonics", "data-plot-box")
+    assert left + width <= pl, "the label stays left of the plot"
 
 
 def test_batch_outputs_are_listed_by_name(page, server, walk_bvh, tmp_path, screenshot):
