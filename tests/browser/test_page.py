@@ -238,10 +238,21 @@ def test_malformed_bvh_shows_the_error_with_its_line(page, walk_bvh, tmp_path, s
     page.click("#alerts .alert button")  # dismissable
     assert page.locator("#alerts .alert").count() == 0
 
-    # An operation the API refuses is a visible message too, not silence.
+    # A factor past the server's range is refused by the input itself (its
+    # max is the server's), with the browser's message and no request...
     upload(page, walk_bvh)
     page.check("#by-factor")
+    page.wait_for_selector("#retime-value[data-range-from='contract']")
     page.fill("#retime-value", "100000")
+    sent = []
+    page.on("request", lambda r: "/v1/" in r.url and r.method == "POST" and sent.append(r.url))
+    page.click("#retime-button")
+    assert page.eval_on_selector("#retime-value", "e => e.validity.rangeOverflow && e.validationMessage !== ''")
+    page.wait_for_timeout(300)
+    assert sent == [] and page.locator("#alerts .alert").count() == 0
+    # ...and an operation the API refuses is a visible message too, not silence
+    # (the input's bound lifted, as on a server whose range the page could not read).
+    page.eval_on_selector("#retime-value", "e => e.removeAttribute('max')")
     page.click("#retime-button")
     alert.wait_for(state="visible")
     assert "Retime" in alert.inner_text() and "factor" in alert.inner_text()
