@@ -578,11 +578,15 @@ class _ClientBase:
     as httpx's own two classes share theirs), its base URL and the retry policy."""
 
     def __init__(self, http: Any, owns: bool, base_url: str, api_key: str | None,
-                 retries: int | RetryPolicy) -> None:
+                 retries: int | RetryPolicy, compress: bool = True) -> None:
         self._owns = owns
         self._http = http
         if api_key:
             self._http.headers.update({"Authorization": f"Bearer {api_key}"})
+        if not compress:
+            # httpx asks for "gzip, deflate" by default; on loopback inflating a
+            # motion's JSON costs more than the bytes it saves (bench/client_encoding.py).
+            self._http.headers["Accept-Encoding"] = "identity"
         self.base_url = str(self._http.base_url) or base_url
         self.retry = _policy(retries)
 
@@ -591,13 +595,16 @@ class CadenceClient(_ClientBase):
     """Synchronous client. ``base_url`` like ``http://127.0.0.1:8000``; or pass
     ``http_client`` (an ``httpx.Client``, e.g. FastAPI's ``TestClient``).
     ``api_key`` is sent as ``Authorization: Bearer <key>``; ``retries`` is a
-    count or a ``RetryPolicy`` (0: no retries)."""
+    count or a ``RetryPolicy`` (0: no retries). ``compress=False`` asks for
+    uncompressed answers (``Accept-Encoding: identity``): faster for a game
+    server on the same host as its Cadence; the default (httpx's ``gzip,
+    deflate``) halves the bytes over a network."""
 
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
                  http_client: httpx.Client | None = None, api_key: str | None = None,
-                 retries: int | RetryPolicy = 3) -> None:
+                 retries: int | RetryPolicy = 3, compress: bool = True) -> None:
         http = http_client or httpx.Client(base_url=base_url, timeout=timeout_s)
-        super().__init__(http, http_client is None, base_url, api_key, retries)
+        super().__init__(http, http_client is None, base_url, api_key, retries, compress)
         self._http: httpx.Client
 
     def _call(self, call: _Call[T]) -> T:
@@ -822,13 +829,13 @@ class CadenceClient(_ClientBase):
 
 
 class AsyncCadenceClient(_ClientBase):
-    """Asynchronous client: the same methods as ``CadenceClient``, awaited."""
+    """Asynchronous client: the same methods and options as ``CadenceClient``, awaited."""
 
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
                  http_client: httpx.AsyncClient | None = None, api_key: str | None = None,
-                 retries: int | RetryPolicy = 3) -> None:
+                 retries: int | RetryPolicy = 3, compress: bool = True) -> None:
         http = http_client or httpx.AsyncClient(base_url=base_url, timeout=timeout_s)
-        super().__init__(http, http_client is None, base_url, api_key, retries)
+        super().__init__(http, http_client is None, base_url, api_key, retries, compress)
         self._http: httpx.AsyncClient
 
     async def _send(self, call: _Call[T]) -> T:
