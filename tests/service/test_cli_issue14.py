@@ -9,23 +9,18 @@ import contextlib
 import os
 import socket
 import subprocess
-import threading
-import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import pytest
-import uvicorn
 from typer.testing import CliRunner
 
 from motioncore import format_bvh, read_bvh
-from service.app import create_app
 from service.cli import app
 from service.settings import Settings
 from tests.service.conftest import walk_motion
 from tests.service.test_cli import _cli
-from tests.service.test_client import _free_port
+from tests.service.test_client import live_server
 
 # The bytes of a tiny BVH whose root joint is "Héps" in Latin-1 (0xE9), as some exporters write it.
 LATIN1_BVH = (b"HIERARCHY\nROOT H\xe9ps\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xposition Yposition Zposition\n"
@@ -37,23 +32,8 @@ def runner() -> CliRunner:
     return CliRunner()
 
 
-@contextlib.contextmanager
-def _server(tmp_path: Path, **settings: object) -> Iterator[str]:
-    """A real uvicorn on loopback in a thread, with these settings."""
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(Settings(data_dir=tmp_path / "data", **settings)),
-                                           host="127.0.0.1", port=port, log_level="warning", lifespan="on"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.02)
-    try:
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        server.should_exit = True
-        thread.join(30)
+def _server(tmp_path: Path, **settings: object) -> contextlib.AbstractContextManager[str]:
+    return live_server(Settings(data_dir=tmp_path / "data", **settings))  # type: ignore[arg-type]
 
 
 def _clips(tmp_path: Path, lengths: tuple[int, ...] = (60, 90, 120)) -> Path:

@@ -5,6 +5,7 @@ sync transport for the 429 path."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import socket
 import threading
 import time
@@ -29,10 +30,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture(scope="module")
-def server_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """A real uvicorn on loopback, in a thread of this process, with the lifespan."""
-    settings = Settings(data_dir=tmp_path_factory.mktemp("client") / "data", workers=1)
+@contextlib.contextmanager
+def live_server(settings: Settings) -> Iterator[str]:
+    """The base URL of a real uvicorn on loopback running ``create_app(settings)``,
+    in a thread of this process, with the lifespan."""
     port = _free_port()
     server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port,
                                            log_level="warning", lifespan="on"))
@@ -42,9 +43,18 @@ def server_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     while not server.started:
         assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
         time.sleep(0.02)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(30)
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        server.should_exit = True
+        thread.join(30)
+
+
+@pytest.fixture(scope="module")
+def server_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A real uvicorn on loopback, in a thread of this process, with the lifespan."""
+    with live_server(Settings(data_dir=tmp_path_factory.mktemp("client") / "data", workers=1)) as url:
+        yield url
 
 
 @pytest.fixture
