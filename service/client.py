@@ -515,9 +515,10 @@ class _Calls:
                                motion_id=None, bvh=None, accept=accept, respond_async=respond_async)
 
     @staticmethod
-    def submit_batch(operation: str, motion_ids: list[str], params: dict[str, Any] | None) -> _Call[Job]:
+    def submit_batch(operation: str, motion_ids: list[str], params: dict[str, Any] | None,
+                     store_results: bool = True) -> _Call[Job]:
         return _Calls.submit_job("batch", {"operation": operation, "motion_ids": list(motion_ids),
-                                           "params": params or {}})
+                                           "params": params or {}, "store_results": store_results})
 
     @staticmethod
     def get_job_result(job_id: str, accept: Accept) -> _Call[Any]:
@@ -577,11 +578,15 @@ class _ClientBase:
     as httpx's own two classes share theirs), its base URL and the retry policy."""
 
     def __init__(self, http: Any, owns: bool, base_url: str, api_key: str | None,
-                 retries: int | RetryPolicy) -> None:
+                 retries: int | RetryPolicy, compress: bool = True) -> None:
         self._owns = owns
         self._http = http
         if api_key:
             self._http.headers.update({"Authorization": f"Bearer {api_key}"})
+        if not compress:
+            # httpx asks for "gzip, deflate" by default; on loopback inflating a
+            # motion's JSON costs more than the bytes it saves (bench/client_encoding.py).
+            self._http.headers["Accept-Encoding"] = "identity"
         self.base_url = str(self._http.base_url) or base_url
         self.retry = _policy(retries)
 
@@ -590,13 +595,16 @@ class CadenceClient(_ClientBase):
     """Synchronous client. ``base_url`` like ``http://127.0.0.1:8000``; or pass
     ``http_client`` (an ``httpx.Client``, e.g. FastAPI's ``TestClient``).
     ``api_key`` is sent as ``Authorization: Bearer <key>``; ``retries`` is a
-    count or a ``RetryPolicy`` (0: no retries)."""
+    count or a ``RetryPolicy`` (0: no retries). ``compress=False`` asks for
+    uncompressed answers (``Accept-Encoding: identity``): faster for a game
+    server on the same host as its Cadence; the default (httpx's ``gzip,
+    deflate``) halves the bytes over a network."""
 
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
                  http_client: httpx.Client | None = None, api_key: str | None = None,
-                 retries: int | RetryPolicy = 3) -> None:
+                 retries: int | RetryPolicy = 3, compress: bool = True) -> None:
         http = http_client or httpx.Client(base_url=base_url, timeout=timeout_s)
-        super().__init__(http, http_client is None, base_url, api_key, retries)
+        super().__init__(http, http_client is None, base_url, api_key, retries, compress)
         self._http: httpx.Client
 
     def _call(self, call: _Call[T]) -> T:
@@ -762,9 +770,12 @@ class CadenceClient(_ClientBase):
         """POST /v1/jobs → the queued ``Job``."""
         return self._call(_Calls.submit_job(operation, params))
 
-    def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
-        """POST /v1/jobs with the ``batch`` operation over stored motions."""
-        return self._call(_Calls.submit_batch(operation, motion_ids, params))
+    def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None,
+                    *, store_results: bool = True) -> Job:
+        """POST /v1/jobs with the ``batch`` operation over stored motions. With
+        ``store_results=False`` each result motion comes inline in the job's
+        result instead of being stored (a pipeline's outputs do not fill the store)."""
+        return self._call(_Calls.submit_batch(operation, motion_ids, params, store_results))
 
     def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
         """GET /v1/jobs, newest first."""
@@ -818,13 +829,13 @@ class CadenceClient(_ClientBase):
 
 
 class AsyncCadenceClient(_ClientBase):
-    """Asynchronous client: the same methods as ``CadenceClient``, awaited."""
+    """Asynchronous client: the same methods and options as ``CadenceClient``, awaited."""
 
     def __init__(self, base_url: str = "http://127.0.0.1:8000", *, timeout_s: float = 60.0,
                  http_client: httpx.AsyncClient | None = None, api_key: str | None = None,
-                 retries: int | RetryPolicy = 3) -> None:
+                 retries: int | RetryPolicy = 3, compress: bool = True) -> None:
         http = http_client or httpx.AsyncClient(base_url=base_url, timeout=timeout_s)
-        super().__init__(http, http_client is None, base_url, api_key, retries)
+        super().__init__(http, http_client is None, base_url, api_key, retries, compress)
         self._http: httpx.AsyncClient
 
     async def _send(self, call: _Call[T]) -> T:
@@ -974,9 +985,12 @@ class AsyncCadenceClient(_ClientBase):
         """POST /v1/jobs → the queued ``Job``."""
         return await self._send(_Calls.submit_job(operation, params))
 
-    async def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None) -> Job:
-        """POST /v1/jobs with the ``batch`` operation over stored motions."""
-        return await self._send(_Calls.submit_batch(operation, motion_ids, params))
+    async def submit_batch(self, operation: str, motion_ids: list[str], params: dict[str, Any] | None = None,
+                          *, store_results: bool = True) -> Job:
+        """POST /v1/jobs with the ``batch`` operation over stored motions. With
+        ``store_results=False`` each result motion comes inline in the job's
+        result instead of being stored (a pipeline's outputs do not fill the store)."""
+        return await self._send(_Calls.submit_batch(operation, motion_ids, params, store_results))
 
     async def list_jobs(self, *, limit: int = 50, offset: int = 0, status: JobStatus | None = None) -> Page[Job]:
         """GET /v1/jobs, newest first."""
