@@ -1928,27 +1928,40 @@ def _rate_error(rates: np.ndarray, source: np.ndarray, clip: _ClipRates | None =
     :func:`_root_rates`; ``clip``: :func:`_clip_rates` of them (made here when
     not given). (The root's turning row alone, without the hips' own
     swing, misread Flat09 ×0.5 by up to 8%.)"""
+    return _rate_errors(rates, source[None], clip)[0]
+
+
+def _rate_errors(rates: np.ndarray, sources: np.ndarray, clip: _ClipRates | None = None
+                 ) -> list[float]:
+    """:func:`_rate_error` of each row of ``sources`` [shape=(n_options,
+    n_out)], the same floats as one call per row (row-wise reductions; the
+    logs in Python), in one pass of NumPy calls (a stretch scores 100–400
+    choices of ~8000 frames)."""
     n = rates.shape[1]
     clip = _clip_rates(rates) if clip is None else clip
-    shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
+    shown = np.clip(np.round(sources).astype(np.intp), 0, n - 1)
     fps = float(rates[2, 0])
     # The output's heading: the root's turning integrated over what it shows,
     # plus the hips' heading about the root's at each frame shown.
-    heading = np.cumsum(rates[1, shown]) / fps + rates[3, shown]
+    heading = np.cumsum(rates[1][shown], axis=1) / fps + rates[3][shown]
     turning_in = clip.turning
-    error = 0.0
-    for got, want in ((rates[0, shown].mean(), clip.speed),
-                      (_turning(heading, fps), turning_in)):
-        if want > 1e-9 and got > 1e-9:
-            error += abs(math.log(got / want))
-    if turning_in > 1e-9 and heading.size > 1:
-        # The route: a walker that turns left and right as much as the clip
-        # can still end facing elsewhere (whole-file Flat04 ×0.5 turned 509°
-        # where the clip's 727° at ×0.48 is 348°, and its kept tail then
-        # jumped 153°).
-        net = (heading[-1] - heading[0]) / (heading.size - 1)
-        error += _ROUTE_WEIGHT * abs(net - clip.route) / turning_in
-    return error
+    speeds, turnings = rates[0][shown].mean(axis=1), _turning(heading, fps)
+    nets = (heading[:, -1] - heading[:, 0]) / max(heading.shape[1] - 1, 1)
+    errors = []
+    for speed, turning, net in zip(speeds.tolist(), np.broadcast_to(turnings, speeds.shape).tolist(),
+                                   nets.tolist()):
+        error = 0.0
+        for got, want in ((speed, clip.speed), (turning, turning_in)):
+            if want > 1e-9 and got > 1e-9:
+                error += abs(math.log(got / want))
+        if turning_in > 1e-9 and heading.shape[1] > 1:
+            # The route: a walker that turns left and right as much as the clip
+            # can still end facing elsewhere (whole-file Flat04 ×0.5 turned 509°
+            # where the clip's 727° at ×0.48 is 348°, and its kept tail then
+            # jumped 153°).
+            error += _ROUTE_WEIGHT * abs(net - clip.route) / turning_in
+        errors.append(error)
+    return errors
 
 
 # ... weighed this much beside speed and turning (0.3 chose Flat09 ×0.5 blocks
@@ -1958,11 +1971,13 @@ _ROUTE_WEIGHT = 0.1
 
 def _turning(heading: np.ndarray, fps: float) -> float:
     """Mean size of the heading's change over a second (its mean over the
-    whole seconds that fit, per frame)."""
-    k = min(max(1, int(fps)), heading.size - 1)
+    whole seconds that fit, per frame); of each row, along the last axis, of
+    a 2-D ``heading`` (each row's figure as its own 1-D call's)."""
+    k = min(max(1, int(fps)), heading.shape[-1] - 1)
     if k < 1:
-        return 0.0
-    return float(np.abs(heading[k:] - heading[:-k]).mean()) / k
+        return 0.0 if heading.ndim == 1 else np.zeros(heading.shape[:-1])
+    mean = np.abs(heading[..., k:] - heading[..., :-k]).mean(axis=-1) / k
+    return float(mean) if heading.ndim == 1 else mean
 
 
 def _compression(an: _Analysis) -> _Compression | None:
@@ -2050,24 +2065,50 @@ def _route_error(route: _Route, source: np.ndarray) -> float:
     where it has walked (a sum over runs, not over frames). (A stretch
     repeats every stride's turn: whole-file PFNN Flat04 ×2 jogged 175 units
     out of the 30 × 60 box its input keeps to.)"""
+    return _route_errors(route, source[None])[0]
+
+
+def _route_errors(route: _Route, sources: np.ndarray) -> list[float]:
+    """:func:`_route_error` of each row of ``sources`` [shape=(n_options,
+    n_out)], the same floats as one call per row: the runs of every row in
+    one flat list (row-major), each row's running sums over its runs taken
+    along a zero-padded 2-D array (a running sum never reads the padding
+    after it)."""
     n = route.heading.size - 1
-    shown = np.clip(np.round(source).astype(np.intp), 0, n - 1)
-    begins = np.flatnonzero(np.diff(shown, prepend=shown[0] - 2) != 1)
-    first = shown[begins]
-    after = np.append(shown[begins[1:] - 1], shown[-1]) + 1  # each run's end (exclusive)
+    n_rows, n_out = sources.shape
+    shown = np.clip(np.round(sources).astype(np.intp), 0, n - 1)
+    row, begin = np.nonzero(np.diff(shown, axis=1, prepend=shown[:, :1] - 2) != 1)
+    first = shown[row, begin]
+    last_of_row = np.append(row[1:] != row[:-1], True)  # each row's last run
+    ends = np.where(last_of_row, n_out, np.append(begin[1:], n_out))  # each run's end (exclusive)
+    after = shown[row, ends - 1] + 1
+    # Where each row's runs sit in the padded (n_rows, most runs) layout.
+    count = np.bincount(row, minlength=n_rows)
+    slot = np.arange(row.size) - np.repeat(np.cumsum(count) - count, count)
+
+    def running(v: np.ndarray, shift: int = 0) -> np.ndarray:
+        """Each row's running sum of ``v`` over its runs, up to each run
+        (``shift`` 0) or to the run before it (1; 0 before the first)."""
+        padded = np.zeros((n_rows, int(count.max()) + 1) + v.shape[1:])
+        padded[row, slot + 1] = v
+        return np.cumsum(padded, axis=1)[row, slot + 1 - shift]
+
     turned = route.heading[after] - route.heading[first]
-    angle = route.start_heading + np.cumsum(turned) - turned - route.heading[first]
+    angle = route.start_heading + running(turned) - turned - route.heading[first]
     moved = _turned(route.path[after] - route.path[first], angle)
-    at = np.concatenate([np.zeros((1, 2)), np.cumsum(moved, axis=0)[:-1]])  # where each run begins
-    i = np.arange(0, shown.size, _ROUTE_STEP)
-    run = np.searchsorted(begins, i, side="right") - 1
-    where = at[run] + _turned(route.path[shown[i] + 1] - route.path[first[run]], angle[run])
+    at = running(moved, shift=1)  # where each run begins
+    i = np.arange(0, n_out, _ROUTE_STEP)
+    flat = np.searchsorted(row * n_out + begin, (np.arange(n_rows)[:, None] * n_out + i).ravel(),
+                           side="right") - 1
+    frame = shown[row[flat], np.tile(i, n_rows)]
+    where = at[flat] + _turned(route.path[frame + 1] - route.path[first[flat]], angle[flat])
     # Bilinear on the grid; off it, the grid's edge and the way there.
     grid = (where - route.corner) / route.cell
     inside = np.clip(grid, 0.0, np.array(route.distance.shape) - 1.0)
     distance = ndimage.map_coordinates(route.distance, inside.T, order=1)
     distance += np.hypot(*(grid - inside).T) * route.cell
-    return float(distance.mean()) / route.scale
+    return [float(m) / route.scale for m in distance.reshape(n_rows, i.size).mean(axis=1)]
+
 
 
 def _root_rates(an: _Analysis) -> np.ndarray | None:
