@@ -1562,21 +1562,42 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     i = np.arange(n_out, dtype=np.float64)
     step = float(np.median(np.diff(starts)[lo : g.interior + 1])) if lo <= g.interior else 1.0
 
-    def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    def placed(picks: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
-        j = np.searchsorted(begin, i, side="right") - 1
-        source = starts[shown[j]] + (i - begin[j])  # the source time each output frame shows
-        if len(choices) == 1 and not stretching:
+        # The output block of each frame, the last that begins at or before
+        # it (frame i >= begin ⇔ i >= ceil(begin); -1 before the first),
+        # then the source time each frame shows.
+        edges = np.clip(np.ceil(begin), 0, n_out).astype(np.intp)
+        counts = np.diff(edges, prepend=0, append=n_out)
+        j = np.repeat(np.arange(-1, shown.size), counts)
+        return shown, j, np.repeat(starts[shown[[-1, *range(shown.size)]]], counts) + (
+            i - np.repeat(begin[[-1, *range(begin.size)]], counts))
+
+    def stretch_errors(picks: list[np.ndarray]) -> list[float]:
+        """The rate error of each choice, plus its time map's and route's
+        (the period track and the envelope compare the output at t with t / s)."""
+        sources = np.stack([placed(p)[2] for p in picks])
+        shown = _shown_frames(sources, compression.rates.shape[1])
+        rate = _rate_errors(compression.rates, shown, compression.clip)
+        lag = (np.abs(sources - i / s).mean(axis=1)).tolist()
+        if compression.route is None:
+            route = [0.0] * len(picks)
+        else:
+            n_route = compression.route.heading.size - 1
+            route = _route_errors(compression.route, shown if n_route == compression.rates.shape[1]
+                                  else _shown_frames(sources, n_route))
+        return [e + _STRETCH_MAP_WEIGHT * m / step + (_STRETCH_ROUTE_WEIGHT * r if compression.route
+                                                      is not None else 0.0)
+                for e, m, r in zip(rate, lag, route)]
+
+    def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        shown, j, source = placed(picks)
+        if len(choices) == 1:
             return 0.0, shown, j, source
-        error = _rate_error(compression.rates, source, compression.clip)
-        if stretching:  # (the period track and the envelope compare the output at t with t / s)
-            error += _STRETCH_MAP_WEIGHT * float(np.abs(source - i / s).mean()) / step
-            if compression.route is not None:
-                error += _STRETCH_ROUTE_WEIGHT * _route_error(compression.route, source)
-        return error, shown, j, source
+        return _rate_error(compression.rates, source, compression.clip), shown, j, source
 
     if stretching and lo <= g.interior:
-        best = _stretched(shows, starts, lo, g.interior, end, n_out, s, step)
+        best = (0.0, *placed(_stretched(stretch_errors, starts, lo, g.interior, end, n_out, s, step)))
     else:
         best, best_picks = None, None
         for picks in choices:
@@ -1807,12 +1828,13 @@ def _refined_picks(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarra
 
 
 
-def _stretched(shows, starts: np.ndarray, lo: int, last: int, end: float, n_out: int, s: float,
-               step: float):
-    """Stretching: ``shows`` (error, blocks, ...) of the time-share picks
-    started a little early or late (:func:`_stretch_picks`, ``_PICK_LEADS``)
-    judged by their error, the best then changed a repeat at a time while
-    that error falls (:func:`_refined_repeats`). Each choice is ended by the
+def _stretched(errors, starts: np.ndarray, lo: int, last: int, end: float, n_out: int, s: float,
+               step: float) -> np.ndarray:
+    """Stretching: the blocks played from output frame ``end`` on. The
+    time-share picks started a little early or late (:func:`_stretch_picks`,
+    ``_PICK_LEADS``) are judged by ``errors`` (a list of choices → their
+    errors, scored ``_STRETCH_BATCH`` at a time), the best then changed a
+    repeat at a time while that error falls (:func:`_refined_repeats`). Each choice is ended by the
     block after the last interior one, in whose first half the output ends:
     the clip's own last frames (its second half lies past them), and
     :func:`_ended` repeats ``last`` as often as that takes. (Without it the
@@ -1824,17 +1846,24 @@ def _stretched(shows, starts: np.ndarray, lo: int, last: int, end: float, n_out:
 
     known: dict[tuple[int, ...], float] = {}  # (options that end alike are judged once)
 
-    def error_of(body: np.ndarray) -> float:
-        picks = _ended(body, lasts, end, n_out, tail)
-        key = tuple(picks.tolist())
-        if key not in known:
-            known[key] = shows(picks)[0]
-        return known[key]
+    def errors_of(bodies: list[np.ndarray]) -> list[float]:
+        keys = [tuple(_ended(b, lasts, end, n_out, tail).tolist()) for b in bodies]
+        fresh = list(dict.fromkeys(k for k in keys if k not in known))
+        for at in range(0, len(fresh), _STRETCH_BATCH):
+            batch = fresh[at : at + _STRETCH_BATCH]
+            known.update(zip(batch, errors([np.array(k, dtype=np.intp) for k in batch])))
+        return [known[k] for k in keys]
 
-    choices = {tuple(p.tolist()): p for p in (_stretch_picks(starts, lo, last, end, n_out, s,
-                                                             lead * step) for lead in _PICK_LEADS)}
-    body = min(choices.values(), key=error_of)
-    return shows(_ended(_refined_repeats(body, error_of, lo, last), lasts, end, n_out, tail))
+    choices = list({tuple(p.tolist()): p for p in (_stretch_picks(starts, lo, last, end, n_out, s,
+                                                                  lead * step)
+                                                   for lead in _PICK_LEADS)}.values())
+    scored = errors_of(choices)
+    body = choices[scored.index(min(scored))]
+    return _ended(_refined_repeats(body, errors_of, lo, last), lasts, end, n_out, tail)
+
+
+# A stretch scores this many choices in one pass (rows of ~n_out source times).
+_STRETCH_BATCH = 32
 
 
 def _ended(body: np.ndarray, lasts: np.ndarray, end: float, n_out: int, tail: list[int]
@@ -1867,9 +1896,10 @@ def _stretch_picks(starts: np.ndarray, lo: int, last: int, end: float, n_out: in
     return _time_share(starts, lo, last, end, s, lead, repeats=True)
 
 
-def _refined_repeats(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndarray:
+def _refined_repeats(picks: np.ndarray, errors_of, lo: int, last: int) -> np.ndarray:
     """Stretching: ``picks`` (blocks of ``lo … last`` in order, each repeated)
-    changed one repeat at a time while that lowers ``error_of(picks)`` by
+    changed one repeat at a time while that lowers its error (``errors_of``:
+    a list of choices → their errors, each round's options at once) by
     ``_STRETCH_GAIN`` or more (:func:`_rate_error` and the time map): a
     repeat moved to the block before or after it, dropped, or added. Every
     block is kept at least once: the clip's turns in their order. (Whole
@@ -1877,7 +1907,7 @@ def _refined_repeats(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndar
     nearest its mark: Flat09 ×2, root speed 1.056.)"""
     blocks = np.arange(lo, last + 1)
     counts = np.bincount(picks - lo, minlength=blocks.size)
-    error = error_of(picks)
+    error = errors_of([picks])[0]
     for _ in range(2 * int(counts.sum())):
         options = []
         for a in range(blocks.size):
@@ -1891,8 +1921,9 @@ def _refined_repeats(picks: np.ndarray, error_of, lo: int, last: int) -> np.ndar
             added = counts.copy()
             added[a] += 1
             options.append(added)
-        scored = [(error_of(np.repeat(blocks, c)), k) for k, c in enumerate(options)]
-        e, k = min(scored, key=lambda v: v[0])
+        scored = errors_of([np.repeat(blocks, c) for c in options])
+        e = min(scored)
+        k = scored.index(e)  # (the first of equals)
         if e > error - _STRETCH_GAIN:
             break
         counts, error = options[k], e
@@ -1928,18 +1959,21 @@ def _rate_error(rates: np.ndarray, source: np.ndarray, clip: _ClipRates | None =
     :func:`_root_rates`; ``clip``: :func:`_clip_rates` of them (made here when
     not given). (The root's turning row alone, without the hips' own
     swing, misread Flat09 ×0.5 by up to 8%.)"""
-    return _rate_errors(rates, source[None], clip)[0]
+    return _rate_errors(rates, _shown_frames(source[None], rates.shape[1]), clip)[0]
 
 
-def _rate_errors(rates: np.ndarray, sources: np.ndarray, clip: _ClipRates | None = None
+def _shown_frames(sources: np.ndarray, n_frames: int) -> np.ndarray:
+    """The source frame nearest each source time, within the clip's ``n_frames``."""
+    return np.clip(np.round(sources).astype(np.intp), 0, n_frames - 1)
+
+
+def _rate_errors(rates: np.ndarray, shown: np.ndarray, clip: _ClipRates | None = None
                  ) -> list[float]:
-    """:func:`_rate_error` of each row of ``sources`` [shape=(n_options,
-    n_out)], the same floats as one call per row (row-wise reductions; the
-    logs in Python), in one pass of NumPy calls (a stretch scores 100–400
-    choices of ~8000 frames)."""
-    n = rates.shape[1]
+    """:func:`_rate_error` of each row of ``shown`` [shape=(n_options,
+    n_out)] (:func:`_shown_frames` of the source times), the same floats as
+    one call per row (row-wise reductions; the logs in Python), in one pass
+    of NumPy calls (a stretch scores 100–400 choices of ~8000 frames)."""
     clip = _clip_rates(rates) if clip is None else clip
-    shown = np.clip(np.round(sources).astype(np.intp), 0, n - 1)
     fps = float(rates[2, 0])
     # The output's heading: the root's turning integrated over what it shows,
     # plus the hips' heading about the root's at each frame shown.
@@ -2065,18 +2099,17 @@ def _route_error(route: _Route, source: np.ndarray) -> float:
     where it has walked (a sum over runs, not over frames). (A stretch
     repeats every stride's turn: whole-file PFNN Flat04 ×2 jogged 175 units
     out of the 30 × 60 box its input keeps to.)"""
-    return _route_errors(route, source[None])[0]
+    return _route_errors(route, _shown_frames(source[None], route.heading.size - 1))[0]
 
 
-def _route_errors(route: _Route, sources: np.ndarray) -> list[float]:
-    """:func:`_route_error` of each row of ``sources`` [shape=(n_options,
-    n_out)], the same floats as one call per row: the runs of every row in
+def _route_errors(route: _Route, shown: np.ndarray) -> list[float]:
+    """:func:`_route_error` of each row of ``shown`` [shape=(n_options,
+    n_out)] (:func:`_shown_frames` of the source times), the same floats as
+    one call per row: the runs of every row in
     one flat list (row-major), each row's running sums over its runs taken
     along a zero-padded 2-D array (a running sum never reads the padding
     after it)."""
-    n = route.heading.size - 1
-    n_rows, n_out = sources.shape
-    shown = np.clip(np.round(sources).astype(np.intp), 0, n - 1)
+    n_rows, n_out = shown.shape
     row, begin = np.nonzero(np.diff(shown, axis=1, prepend=shown[:, :1] - 2) != 1)
     first = shown[row, begin]
     last_of_row = np.append(row[1:] != row[:-1], True)  # each row's last run

@@ -53,6 +53,11 @@ def _shows(starts: np.ndarray, rates: np.ndarray, n_out: int):
     return shows, last
 
 
+def _errors(shows):
+    """The batched scorer _stretched takes (choices → their errors)."""
+    return lambda picks: [shows(p)[0] for p in picks]
+
+
 def _speed_ratio(rates: np.ndarray, source: np.ndarray) -> float:
     shown = np.clip(np.round(source).astype(np.intp), 0, rates.shape[1] - 1)
     return float(rates[0, shown].mean() / rates[0].mean())
@@ -98,8 +103,8 @@ def test_refined_repeats_bring_the_speed_back_where_the_time_share_misses_it() -
         n_out = int(round(s * starts[-1]))
         shows, last = _shows(starts, rates, n_out)
         nearest = shows(None)  # the block that starts nearest t / s, alone
-        got = rt._stretched(shows, starts, 1, last, float(starts[1]), n_out, s,
-                            float(np.median(np.diff(starts)[1 : last + 1])))
+        got = shows(rt._stretched(_errors(shows), starts, 1, last, float(starts[1]), n_out, s,
+                                  float(np.median(np.diff(starts)[1 : last + 1]))))
         assert got[0] < nearest[0]
         assert abs(_speed_ratio(rates, got[3]) - 1.0) <= 0.02
         shown = got[1]
@@ -117,12 +122,15 @@ def test_refined_repeats_move_one_repeat_at_a_time_and_keep_every_block() -> Non
     def error_of(p: np.ndarray) -> float:  # how far the mean length shown is from target
         return abs(float(lengths[p - 1].mean()) - target)
 
+    def errors_of(picks: list[np.ndarray]) -> list[float]:
+        return [error_of(p) for p in picks]
+
     start = np.repeat(np.arange(1, 6), 2)
-    refined = rt._refined_repeats(start, error_of, 1, 5)
+    refined = rt._refined_repeats(start, errors_of, 1, 5)
     assert error_of(refined) <= error_of(start) - rt._STRETCH_GAIN
     assert np.array_equal(np.unique(refined), np.arange(1, 6))  # every block at least once
     assert np.all(np.diff(refined) >= 0)
-    assert np.array_equal(rt._refined_repeats(refined, error_of, 1, 5), refined)  # nothing left
+    assert np.array_equal(rt._refined_repeats(refined, errors_of, 1, 5), refined)  # nothing left
 
 
 @pytest.mark.parametrize(("name", "factor"), [("pfnn_LocomotionFlat09_000_jog_run_walk", 2.0),
@@ -194,3 +202,33 @@ def test_the_route_error_reads_the_path_the_shown_frames_walk() -> None:
     assert rt._route_error(route, source) == pytest.approx(nearest.mean() / route.scale, rel=0.03)
     assert rt._route_error(route, source) > 0.1
     assert rt._route_of(np.zeros(n), np.zeros(n), turn, 0.0) is None  # turning on the spot: no route
+
+
+def test_choices_scored_at_once_get_the_floats_each_gets_alone() -> None:
+    """_rate_errors/_route_errors score a stretch's options as rows: each row's
+    error is the one it gets scored alone, bit for bit, whatever its
+    neighbours' runs (rows of 1 to 40 runs share one padded layout)."""
+    rng = np.random.default_rng(3)
+    n = 1200
+    side, fwd = rng.normal(0.0, 0.05, n), 0.3 + 0.1 * np.sin(np.arange(n) / 40.0)
+    turn = np.radians(np.where((np.arange(n) // 150) % 2 == 0, 0.6, -0.4))
+    route = rt._route_of(side, fwd, turn, 0.3)
+    rates = np.stack([np.hypot(side, fwd) * FPS, np.degrees(turn) * FPS, np.full(n, FPS),
+                      rng.normal(0.0, 2.0, n)])
+    clip = rt._clip_rates(rates)
+    n_out = 2500
+    rows = [np.arange(n_out) * (n / n_out) + 0.3]  # one run of frames, each nearly twice
+    for runs in (1, 7, 40):
+        begin = np.sort(rng.choice(np.arange(1, n_out), runs - 1, replace=False))
+        piece = np.diff(np.concatenate([[0], begin, [n_out]]))
+        rows.append(np.concatenate([a + np.arange(k) for a, k in
+                                    zip(rng.uniform(-5.0, n - 100.0, runs), piece)]))
+    sources = np.stack(rows)
+    shown = rt._shown_frames(sources, n)
+    rate, route_errors = rt._rate_errors(rates, shown, clip), rt._route_errors(route, shown)
+    for k, source in enumerate(rows):
+        assert rate[k] == rt._rate_error(rates, source, clip)
+        assert route_errors[k] == rt._route_error(route, source)
+        assert rt._rate_errors(rates, shown[[k, 0]], clip)[0] == rate[k]
+        assert rt._route_errors(route, shown[[k, 0]])[0] == route_errors[k]
+    assert len(set(route_errors)) == len(rows)  # (rows that differ score differently)
