@@ -2086,7 +2086,11 @@ def _route_of(side: np.ndarray, fwd: np.ndarray, turn: np.ndarray, start_heading
 def _turned(xz: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Ground vectors ``xz`` [shape=(n, 2)] turned by ``angle`` (radians, per
     row) as a heading turns the root's heading-frame steps."""
-    c, s = np.cos(angle), np.sin(angle)
+    return _turned_by(xz, np.cos(angle), np.sin(angle))
+
+
+def _turned_by(xz: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """:func:`_turned`, given the angles' cosines ``c`` and sines ``s``."""
     return np.stack([c * xz[:, 0] + s * xz[:, 1], c * xz[:, 1] - s * xz[:, 0]], axis=1)
 
 
@@ -2128,13 +2132,15 @@ def _route_errors(route: _Route, shown: np.ndarray) -> list[float]:
 
     turned = route.heading[after] - route.heading[first]
     angle = route.start_heading + running(turned) - turned - route.heading[first]
-    moved = _turned(route.path[after] - route.path[first], angle)
+    c, s = np.cos(angle), np.sin(angle)  # (once a run, not once a frame read)
+    moved = _turned_by(route.path[after] - route.path[first], c, s)
     at = running(moved, shift=1)  # where each run begins
     i = np.arange(0, n_out, _ROUTE_STEP)
+    # The run each frame read lies in (every row's first run begins at its frame 0).
     flat = np.searchsorted(row * n_out + begin, (np.arange(n_rows)[:, None] * n_out + i).ravel(),
                            side="right") - 1
-    frame = shown[row[flat], np.tile(i, n_rows)]
-    where = at[flat] + _turned(route.path[frame + 1] - route.path[first[flat]], angle[flat])
+    frame = shown[:, ::_ROUTE_STEP].ravel()
+    where = at[flat] + _turned_by(route.path[frame + 1] - route.path[first[flat]], c[flat], s[flat])
     # Bilinear on the grid; off it, the grid's edge and the way there.
     grid = (where - route.corner) / route.cell
     inside = np.clip(grid, 0.0, np.array(route.distance.shape) - 1.0)
