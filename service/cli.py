@@ -426,9 +426,11 @@ def _batch_plan(folder: Path, pattern: str, output_dir: Path, *, overwrite: bool
         raise _fail(f"-o {output_dir} is the input folder: the results would write over the inputs; "
                     "choose another folder", code=2)
     # A results folder inside the input tree is never read as input, so the next
-    # recursive run does not retime the results again.
+    # recursive run does not retime the results again (one above it, `-o .` for
+    # `clips/a`, holds every input: nothing is skipped then).
+    inside = folder.resolve() in into.parents
     files = sorted(p for p in folder.glob(_any_case(pattern))
-                   if p.is_file() and into not in p.resolve().parents)
+                   if p.is_file() and not (inside and into in p.resolve().parents))
     if not files:
         raise _fail(f"no file matches {pattern!r} in {folder}")
     plan = [(src, output_dir / src.relative_to(folder)) for src in files]

@@ -109,6 +109,16 @@ def test_batch_never_reads_its_output_folder_as_input(runner: CliRunner, tmp_pat
     assert same.exit_code == 2 and "write over the inputs" in " ".join(same.stderr.split())
 
 
+
+def test_batch_into_a_folder_above_the_inputs_reads_every_input(runner: CliRunner, tmp_path: Path) -> None:
+    """``-o`` an ancestor of the input folder holds every input: none is skipped
+    (the output-folder rule skipped them all: "no file matches")."""
+    folder = _clips(tmp_path, (60, 90))
+    result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(folder.parent)])
+    assert result.exit_code == 0, result.output
+    assert "2 of 2 file(s) written" in result.stderr
+    assert read_bvh(folder.parent / "walk1.bvh").n_frames == 180
+
 def test_batch_default_pattern_matches_the_extension_in_any_case(runner: CliRunner, tmp_path: Path) -> None:
     folder = tmp_path / "clips"
     folder.mkdir()
