@@ -225,7 +225,10 @@ class RetimeParams(MotionParams):
 
     model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "factor": 1.5, "method": "auto", "loop": False}]})
 
-    factor: float | None = Field(None, gt=0, le=1000, description="Output length / input length.")
+    factor: float | None = Field(None, gt=0, le=1000, description=(
+        "Output length / input length. The server's range binds open retimes; a loop (built of whole "
+        "cycles) may be shorter when its cycles keep 0.8-1.25x the input's pace, else a 422 names the "
+        "lengths that fit."))
     frames: int | None = Field(None, ge=1, le=100_000_000, description=(
         "Output length in frames, at the output rate: `fps` when given (600 frames at fps 30 is 20 s), "
         "else the input's."))
@@ -612,9 +615,10 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
     if not ((params.loop or limits.min_factor <= factor) and factor <= limits.max_factor):
         head = f"{what} is" if params.factor is not None else \
             f"{what} means a factor of {factor:.4g} for {motion.n_frames} frames,"
+        shorter = "; a loop may be shorter" if factor < limits.min_factor and not params.loop else ""
         raise LimitExceeded(
             f"{head} outside the factors this server accepts, [{limits.min_factor:g}, {limits.max_factor:g}] "
-            "(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR; a loop may be shorter)",
+            f"(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR{shorter})",
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
     n_out = int(round(factor * motion.n_frames)) if params.factor is not None else \
         int(round(factor * motion.n_frames)) if params.frames is not None else \

@@ -1009,7 +1009,10 @@ function applyValueBounds() {
     }
     scale = state.motion.data[0].length * (state.motion.frame_time || 1 / state.motion.fps);
   }
-  input.min = String(Number((lo * scale).toPrecision(6)));
+  // A loop is built of whole cycles and may be shorter than the open range's
+  // minimum (the server answers a loop whose cycles lose their pace with a 422).
+  if ($("retime-loop").checked) input.removeAttribute("min");
+  else input.min = String(Number((lo * scale).toPrecision(6)));
   input.max = String(Number((hi * scale).toPrecision(6)));
 }
 
@@ -1041,6 +1044,7 @@ function init() {
   $("lct-source").addEventListener("change", () => runLct(state.generation));
   $("by-factor").addEventListener("change", onBy);
   $("by-duration").addEventListener("change", onBy);
+  $("retime-loop").addEventListener("change", applyValueBounds);
   $("download-bvh").addEventListener("click", downloadBvh);
   $("download-json").addEventListener("click", downloadJson);
   document.addEventListener("keydown", onKey);
