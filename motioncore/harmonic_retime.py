@@ -12,11 +12,37 @@ their measurements are in docs/notes/harmonics.md ("Harmonic retiming").
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .harmonic_model import HarmonicDecomposition, _cumtrapz
+
+
+@dataclass(frozen=True)
+class HarmonicLayout:
+    """What a harmonic retime played (``retime_harmonic(..., return_layout=True)``).
+
+    ``first``: the input frame the output's frame 0 shows (0 for an open retime
+    of the whole clip); ``span``: the input frames [a, b) read as a circle, of
+    ``span_cycles`` whole fundamental cycles (None: the clip itself, open);
+    ``loop_cycles``: the whole fundamental cycles the loop holds (None: open).
+    """
+
+    first: int = 0
+    span: tuple[int, int] | None = None
+    span_cycles: int | None = None
+    loop_cycles: int | None = None
+
+    def pace(self, n_out: int) -> float:
+        """How much faster than the input the loop steps through its cycles
+        (its cycles' length in the span over theirs in the output), 1.0 open:
+        the factor a loop's per-frame root rates take to keep the travel and
+        turn per cycle."""
+        if self.span is None or not self.span_cycles or not self.loop_cycles:
+            return 1.0
+        return (self.span[1] - self.span[0]) * self.loop_cycles / (self.span_cycles * n_out)
 
 def _lag_correlation(x: np.ndarray, lag: int) -> float:
     """Mean over the rows of x (R, N) of the correlation of x(t) with x(t + lag)."""
@@ -332,8 +358,9 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
                  velocity: np.ndarray | None = None, repeat_frames: int | None = None,
-                 closed: bool = True) -> np.ndarray:
-    """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out);
+                 closed: bool = True) -> tuple[np.ndarray, HarmonicLayout]:
+    """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out)
+    and what it played (:class:`HarmonicLayout`);
     ``phase`` and ``velocity`` as for :func:`_retime_open`; ``closed`` False:
     an open output read off the same circle (a clip of under two cycles).
 
@@ -368,12 +395,15 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     if not closed:
         weight, target = _circle_track_weights(circle, psi, u, unit, None)
         out = _read_tracks(xc, circle, target, weight, circular=True)[0]
-        return out if velocity is None else out + velocity[:, None] * (a + j)[None, :]
+        layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track)
+        return (out if velocity is None else out + velocity[:, None] * (a + j)[None, :]), layout
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
     cycles = max(1, int(round(advance / unit)))
     psi *= cycles * unit / advance if advance > 0 else 1.0
     weight, target = _circle_track_weights(circle, psi, u, unit, cycles - whole)
-    return _read_tracks(xc, circle, target, weight, circular=True)[0]
+    layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track,
+                            loop_cycles=cycles * per_track)
+    return _read_tracks(xc, circle, target, weight, circular=True)[0], layout
 
 
 def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tuple[int, int]:

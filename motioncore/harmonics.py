@@ -39,7 +39,7 @@ from .harmonic_model import (
     synthesize,
     unwrap_rotation_channels,
 )
-from .harmonic_retime import (_effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step,
+from .harmonic_retime import (HarmonicLayout, _effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step,
                                phase_from_marks)
 from .harmonic_ridge import (
     _BAND_HI,
@@ -383,7 +383,8 @@ def retime_harmonic(
     loop: bool = False,
     carry_drift: bool = True,
     cycle_starts: object = None,
-) -> np.ndarray:
+    return_layout: bool = False,
+) -> np.ndarray | tuple[np.ndarray, HarmonicLayout]:
     """Change the duration of motion paths by eq. (3).
 
     g(t) = Σ_k a_k(αt) cos(φ_k(αt)/α), α = n_frames / n_frames_out: every
@@ -417,9 +418,15 @@ def retime_harmonic(
         (:mod:`motioncore.pose_signals`: the root's rates, the tilt), whose slow
         trend is then read like any other (a lean that eases off over the
         clip must not be carried on past its range)
+    cycle_starts : frames where successive cycles start (at least 3, increasing):
+        the phase goes 2π from one to the next in place of the ridge's
+    return_layout : also return what was played (:class:`HarmonicLayout`: the
+        input frame the output starts on, a loop's span and cycle counts)
+
     Returns
     -------
-    np.ndarray [shape=(n_channels, n_frames_out)]
+    np.ndarray [shape=(n_channels, n_frames_out)], and the layout when
+    ``return_layout`` is true
     """
     if isinstance(n_frames_out, bool) or not isinstance(n_frames_out, (int, np.integer)) or n_frames_out < 2:
         raise ParameterError(f"n_frames_out must be an int ≥ 2, got {n_frames_out!r}", parameter="n_frames_out")
@@ -451,8 +458,10 @@ def retime_harmonic(
         # A clip of about one cycle (under 1.25): an open output longer than it
         # repeats that cycle, read as a circle (tracks a cycle apart would have
         # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
-        return _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
-    return _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat)
+        out, layout = _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
+    else:
+        out, layout = _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat), HarmonicLayout()
+    return (out, layout) if return_layout else out
 
 
 def _checked_marks(cycle_starts: object, n: int) -> np.ndarray | None:

@@ -1136,6 +1136,9 @@ class _Decision:
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     turn_row: int = -1  # the root's turning-rate row (deg/s), or -1
+    # harmonic: what the retime played (the frame it starts on, a loop's span and
+    # cycles), set by its runner (_run_harmonic)
+    harmonic_layout: Any = None
 
 
 def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: float) -> _Signals:
@@ -2302,13 +2305,35 @@ def _run_cycle_splice(x, d, n_out, loop, fps):
 
 
 def _run_harmonic(x, d, n_out, loop, fps):
+    """Eq. (3) (:func:`motioncore.harmonics.retime_harmonic`), and the decision
+    told what it played (``harmonic_layout``: its first frame, a loop's cycles)."""
     from .harmonics import retime_harmonic
 
     period = d.period if math.isfinite(d.period) and 2 < d.period <= x.shape[1] else None
     # Pose signals hold rates and tilts, no travel to carry on (d.rate_rows: a skeleton).
-    return np.array(retime_harmonic(x, fps=fps, n_frames_out=n_out, period_frames=period,
-                                    loop=loop, carry_drift=not d.rate_rows.size),
-                    dtype=np.float64), []
+    y, layout = retime_harmonic(x, fps=fps, n_frames_out=n_out, period_frames=period, loop=loop,
+                                carry_drift=not d.rate_rows.size, return_layout=True)
+    notes = []
+    if layout.span is not None:
+        a, b = layout.span
+        k = layout.span_cycles
+        notes.append(f"harmonic: input frames {a}…{b - 1} ({k} whole cycle{'s' * (k != 1)}) read as "
+                     f"a circle, from frame {a}" + (f", into {layout.loop_cycles} cycles" if loop else ""))
+    return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
+
+
+def _started_at(sig: _Signals, first: int) -> _Signals:
+    """The signals whose root path and heading are integrated from input frame
+    ``first`` (where an output that shows that frame first starts), not frame 0."""
+    pose = sig.pose
+    if not first or pose is None or pose.root is None:
+        return sig
+    root = pose.root
+    heading = root.start_heading
+    if root.rot is not None:
+        heading += math.radians(float(sig.x[root.rot_row("Y"), :first].sum()) / pose.fps)
+    start = replace(root, start_xz=root_path_end(sig.x[:, :first], pose), start_heading=heading)
+    return replace(sig, pose=replace(pose, root=start))
 
 
 def _run_reparam(x, d, n_out, loop, fps):
@@ -2553,7 +2578,10 @@ def retime(
         plan = _whole_clip_plan(plan, names, motion)
     sig, an = plan.signals, plan.analysis                               # 1, 2a
     d = _decide(an, method=method, loop=loop, n_out=n_out)              # 2b
-    y, notes = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)           # 3
+    y, notes, *played = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)  # 3
+    if played:  # harmonic: what it played; its root starts where its first frame is
+        d = played[0]
+        sig = _started_at(sig, d.harmonic_layout.first)
     y_period = d.seam_period if d.path == "tile" and not loop else None
     quality = _measure(sig.x, y, d.plan, loop, y_period, plan.input_figures) if measure else None
     scale = _rate_scale(d, n, n_out, loop)
@@ -2588,6 +2616,8 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
     a cadence-changing method plays the path slower or faster (n / n_out); a
     loop of K cycles in n_out frames keeps the per-cycle travel and turn
     (K·P / n_out: its pace, within half a cycle over K of 1)."""
+    if d.harmonic_layout is not None:  # its loop's own cycles (HarmonicLayout.pace)
+        return d.harmonic_layout.pace(n_out) if loop else 1.0
     if d.path in _CADENCE_CHANGING:
         # reparam.source_times' spacing: first frame on first, last on last, over
         # n_out frames (open) or n_out + the loop's cross-fade (loop: fold_loop)
@@ -2792,6 +2822,8 @@ def _loop_geometry(d: _Decision, n_out: int, loop: bool) -> tuple[int | None, fl
         return None, None
     if d.plan is not None and d.plan.circular:
         k = int(d.plan.positions.size)
+    elif d.harmonic_layout is not None and d.harmonic_layout.loop_cycles:
+        k = int(d.harmonic_layout.loop_cycles)
     elif d.seam_period is not None:
         k = max(1, int(round(n_out / d.seam_period)))
     elif math.isfinite(d.period) and d.period > 0:
