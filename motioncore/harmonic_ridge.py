@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 from scipy import fft as sp_fft
+from scipy import ndimage
 from scipy import signal as sp_signal
 
 # Motion lives between 0.3 and 10 Hz (walks ~1 Hz, tremor up to ~10 Hz).
@@ -83,12 +84,21 @@ def _local_period_frames(x: np.ndarray, fps: float) -> float:
 # --------------------------------------------------------------------------
 # time × frequency analyses and the fundamental ridge
 # --------------------------------------------------------------------------
-def _analysis_signals(x: np.ndarray) -> np.ndarray:
+def _analysis_signals(x: np.ndarray, period: float | None = None) -> np.ndarray:
     """At most 3 rows carrying the group's oscillation (normalised, detrended).
 
     The summed power of all channels equals that of all their principal
-    components; the first three carry nearly all of it.
+    components; the first three carry nearly all of it. With ``period``
+    (frames, the coarse estimate) each row first loses its slow part, a
+    Gaussian smoothing of std half a period (it passes 0.01 of the
+    fundamental, 0.15 of the band's lowest candidate), for the ridge: otherwise
+    a clip whose posture or turning drifts over many cycles (the PFNN
+    captures) has its principal components taken by the drift, and the ridge
+    sits at the band's low edge (NewCaptures10: 14.2 cycles by the phase where
+    its stride marks count 19; 16.2 with the slow part removed).
     """
+    if period is not None and x.shape[-1] > 2:
+        x = x - ndimage.gaussian_filter1d(x, 0.5 * period, axis=-1, mode="reflect")
     y = _normalize_rows(_detrend_linear(x))
     if y.shape[0] <= 3:
         return y

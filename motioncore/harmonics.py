@@ -100,6 +100,7 @@ def decompose_harmonics(
     groups: object = None,
     unwrap: bool = True,
     refine: bool = True,
+    slow_removed: bool = False,
 ) -> HarmonicDecomposition:
     """Decompose motion paths into partials, trend and texture (eq. (2)).
 
@@ -123,6 +124,10 @@ def decompose_harmonics(
         first; the decomposition, and its synthesis, are of the unwrapped data
     refine : fold the envelopes' common phase drift back into Φ (two rounds);
         False keeps the raw ridge
+    slow_removed : read the ridge off the rows less their slow part (a
+        Gaussian smoothing of std half the coarse period): for rows whose
+        posture or turning drifts over many cycles (:func:`retime_harmonic`'s
+        pose signals), whose drift otherwise pulls the ridge to long periods
 
     Returns
     -------
@@ -140,7 +145,8 @@ def decompose_harmonics(
         channel_group[idx] = g
 
     # 1-2: coarse period and fundamental ridge per group.
-    periods, f0, source, pc_rows, pc_of = _fundamentals(x, group_list, fps, fundamental_hz, method)
+    periods, f0, source, pc_rows, pc_of = _fundamentals(x, group_list, fps, fundamental_hz, method,
+                                                        slow_removed)
     # 3: local least squares on a grid of 1/8 cycle, with phase refinement.
     fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1)
     # 4: the grid's envelopes on every frame, and what they leave.
@@ -240,7 +246,8 @@ def _check_decompose_args(method: object, n_partials: object, fundamental_hz: ob
 
 
 def _fundamentals(
-    x: np.ndarray, group_list: list[tuple[str, list[int]]], fps: float, fundamental_hz: float | None, method: str
+    x: np.ndarray, group_list: list[tuple[str, list[int]]], fps: float, fundamental_hz: float | None, method: str,
+    slow_removed: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, str, np.ndarray, np.ndarray]:
     """Per group: the coarse period (frames, (G,)) and the ridge f0(t) (Hz, (G, N)).
 
@@ -281,7 +288,7 @@ def _fundamentals(
             # the refinement below may still bend it).
             f0[g] = fps / p
         else:
-            f0[g] = _fundamental_track(y, fps, p, method)
+            f0[g] = _fundamental_track(_analysis_signals(block, p) if slow_removed else y, fps, p, method)
     if fundamental_hz is None:
         source = "cycles" if sources == {"cycles"} else "local" if sources == {"local"} else "cycles+local"
     return periods, f0, source, np.concatenate(pcs, axis=0), np.asarray(pc_group, dtype=np.int64)
@@ -449,7 +456,8 @@ def retime_harmonic(
     marks = _checked_marks(cycle_starts, n)
     d = None
     if marks is None or carry_drift:
-        d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
+        d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False,
+                                slow_removed=True)
     phase = phase_from_marks(marks, n) if marks is not None else _effective_phase(d, fps)[1]
     velocity = _steady_velocity(d, x) if carry_drift and d is not None else None
     # A clip that repeats a phrase of strides (an asset's loop played twice)
