@@ -39,7 +39,7 @@ from .harmonic_model import (
     synthesize,
     unwrap_rotation_channels,
 )
-from .harmonic_retime import (_effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step,
+from .harmonic_retime import (HarmonicLayout, _effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step,
                                phase_from_marks)
 from .harmonic_ridge import (
     _BAND_HI,
@@ -100,6 +100,7 @@ def decompose_harmonics(
     groups: object = None,
     unwrap: bool = True,
     refine: bool = True,
+    slow_removed: bool = False,
 ) -> HarmonicDecomposition:
     """Decompose motion paths into partials, trend and texture (eq. (2)).
 
@@ -123,6 +124,10 @@ def decompose_harmonics(
         first; the decomposition, and its synthesis, are of the unwrapped data
     refine : fold the envelopes' common phase drift back into Φ (two rounds);
         False keeps the raw ridge
+    slow_removed : read the ridge off the rows less their slow part (a
+        Gaussian smoothing of std half the coarse period): for rows whose
+        posture or turning drifts over many cycles (:func:`retime_harmonic`'s
+        pose signals), whose drift otherwise pulls the ridge to long periods
 
     Returns
     -------
@@ -140,7 +145,8 @@ def decompose_harmonics(
         channel_group[idx] = g
 
     # 1-2: coarse period and fundamental ridge per group.
-    periods, f0, source, pc_rows, pc_of = _fundamentals(x, group_list, fps, fundamental_hz, method)
+    periods, f0, source, pc_rows, pc_of = _fundamentals(x, group_list, fps, fundamental_hz, method,
+                                                        slow_removed)
     # 3: local least squares on a grid of 1/8 cycle, with phase refinement.
     fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1)
     # 4: the grid's envelopes on every frame, and what they leave.
@@ -240,7 +246,8 @@ def _check_decompose_args(method: object, n_partials: object, fundamental_hz: ob
 
 
 def _fundamentals(
-    x: np.ndarray, group_list: list[tuple[str, list[int]]], fps: float, fundamental_hz: float | None, method: str
+    x: np.ndarray, group_list: list[tuple[str, list[int]]], fps: float, fundamental_hz: float | None, method: str,
+    slow_removed: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, str, np.ndarray, np.ndarray]:
     """Per group: the coarse period (frames, (G,)) and the ridge f0(t) (Hz, (G, N)).
 
@@ -281,7 +288,7 @@ def _fundamentals(
             # the refinement below may still bend it).
             f0[g] = fps / p
         else:
-            f0[g] = _fundamental_track(y, fps, p, method)
+            f0[g] = _fundamental_track(_analysis_signals(block, p) if slow_removed else y, fps, p, method)
     if fundamental_hz is None:
         source = "cycles" if sources == {"cycles"} else "local" if sources == {"local"} else "cycles+local"
     return periods, f0, source, np.concatenate(pcs, axis=0), np.asarray(pc_group, dtype=np.int64)
@@ -383,7 +390,8 @@ def retime_harmonic(
     loop: bool = False,
     carry_drift: bool = True,
     cycle_starts: object = None,
-) -> np.ndarray:
+    return_layout: bool = False,
+) -> np.ndarray | tuple[np.ndarray, HarmonicLayout]:
     """Change the duration of motion paths by eq. (3).
 
     g(t) = Σ_k a_k(αt) cos(φ_k(αt)/α), α = n_frames / n_frames_out: every
@@ -417,9 +425,15 @@ def retime_harmonic(
         (:mod:`motioncore.pose_signals`: the root's rates, the tilt), whose slow
         trend is then read like any other (a lean that eases off over the
         clip must not be carried on past its range)
+    cycle_starts : frames where successive cycles start (at least 3, increasing):
+        the phase goes 2π from one to the next in place of the ridge's
+    return_layout : also return what was played (:class:`HarmonicLayout`: the
+        input frame the output starts on, a loop's span and cycle counts)
+
     Returns
     -------
-    np.ndarray [shape=(n_channels, n_frames_out)]
+    np.ndarray [shape=(n_channels, n_frames_out)], and the layout when
+    ``return_layout`` is true
     """
     if isinstance(n_frames_out, bool) or not isinstance(n_frames_out, (int, np.integer)) or n_frames_out < 2:
         raise ParameterError(f"n_frames_out must be an int ≥ 2, got {n_frames_out!r}", parameter="n_frames_out")
@@ -442,7 +456,8 @@ def retime_harmonic(
     marks = _checked_marks(cycle_starts, n)
     d = None
     if marks is None or carry_drift:
-        d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False)
+        d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False,
+                                slow_removed=True)
     phase = phase_from_marks(marks, n) if marks is not None else _effective_phase(d, fps)[1]
     velocity = _steady_velocity(d, x) if carry_drift and d is not None else None
     # A clip that repeats a phrase of strides (an asset's loop played twice)
@@ -451,8 +466,10 @@ def retime_harmonic(
         # A clip of about one cycle (under 1.25): an open output longer than it
         # repeats that cycle, read as a circle (tracks a cycle apart would have
         # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
-        return _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
-    return _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat)
+        out, layout = _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
+    else:
+        out, layout = _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat), HarmonicLayout()
+    return (out, layout) if return_layout else out
 
 
 def _checked_marks(cycle_starts: object, n: int) -> np.ndarray | None:
