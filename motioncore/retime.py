@@ -2986,19 +2986,19 @@ def retime(
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
     n = raw.shape[1]
     n_out = _output_frames(n, fps_v, factor, frames, duration_s, loop=loop)
-    if n_out == n and not loop:
-        return replace(_identity(raw, fps_v, motion, method, measure),
-                       ends="find" if plan is None else plan.ends)
+    if plan is not None and (plan.method != method or plan.groups != groups or plan.fps != fps_v
+                             or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
+        raise ParameterError("plan was prepared for another motion, method or groups "
+                             "(prepare_retime(motion, method=..., groups=...))", parameter="plan")
     if plan is not None and plan.skeleton != (None if motion is None else motion.skeleton):
         # The same data on another rig: what the plan posed by FK (a compression's
         # facts, the feet) is that rig's, so the answer is made without it.
         plan = None
+    if n_out == n and not loop:
+        return replace(_identity(raw, fps_v, motion, method, measure),
+                       ends="find" if plan is None else plan.ends)
     if plan is None:
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
-    elif (plan.method != method or plan.groups != groups or plan.fps != fps_v
-          or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
-        raise ParameterError("plan was prepared for another motion, method or groups "
-                             "(prepare_retime(motion, method=..., groups=...))", parameter="plan")
     ends_notes: list[str] = []
     if plan.ends is not None:  # 0: end segments that are not the motion (clip_ends)
         n_inner = _frames_between_ends(plan.ends, n_out, loop)

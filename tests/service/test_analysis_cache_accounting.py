@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import service.analysis_cache as analysis_cache
-from motioncore import Skeleton, motion_to_json, read_bvh
+from motioncore import ParameterError, Skeleton, motion_to_json, read_bvh
 from motioncore.retime import prepare_retime, retime
 from service.analysis_cache import AnalysisCache, analysis_cache_scope, plan_nbytes
 from tests.conftest import CORPUS
@@ -265,3 +265,14 @@ def test_the_core_does_not_use_a_plan_made_for_another_skeleton() -> None:
     other = _longer_legs(m)
     np.testing.assert_array_equal(retime(other, factor=0.5, plan=plan).data,
                                   retime(other, factor=0.5).data)
+
+
+def test_a_plan_of_other_data_is_refused_at_factor_one_too() -> None:
+    # The factor-1 shortcut returned the plan's end segments for another motion
+    # before the plan was checked.
+    walk = walk_motion(6 * PERIOD_FRAMES)
+    plan = prepare_retime(walk)
+    reversed_walk = type(walk)(walk.data[:, ::-1].copy(), walk.channels, walk.frame_time, walk.skeleton)
+    for factor in (1.0, 1.6):
+        with pytest.raises(ParameterError, match="another motion"):
+            retime(reversed_walk, factor=factor, plan=plan)
