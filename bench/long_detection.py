@@ -54,7 +54,7 @@ if str(ROOT) not in sys.path:  # run as a script: the helpers live in tests/ and
 import motioncore  # noqa: E402
 from bench.retime_speed import load_checkout  # noqa: E402
 from motioncore import quality  # noqa: E402
-from tests.motioncore.synthetic import walker  # noqa: E402
+from tests.motioncore.synthetic import two_joint_sine, walker  # noqa: E402
 
 CORPUS = ROOT.parent / "shared" / "corpus"
 FACTOR = 1.5
@@ -62,12 +62,7 @@ FACTOR = 1.5
 
 def _sine(n_frames: int) -> motioncore.Motion:
     """Two joints (Hips travelling 10 units/s, a thigh), a 20π-frame sine at 100 fps."""
-    phase = np.arange(n_frames) / 10.0
-    data = np.zeros((9, n_frames))
-    data[0] = 0.1 * np.arange(n_frames)
-    data[1] = 45.0
-    data[3] = 10 * np.sin(phase)
-    data[6] = 30 * np.sin(phase)
+    data = two_joint_sine(n_frames, hips_height=45.0)
     rig = walker(2, 123.4, legs=1)  # its two-joint skeleton and channel names
     return motioncore.Motion(data=data, channels=rig.channels, frame_time=0.01, skeleton=rig.skeleton)
 

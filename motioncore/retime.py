@@ -3033,8 +3033,7 @@ def retime(
     # the undo hands over the rotations of the joints it poses (bit for bit the
     # same answer with and without a plan).
     feet_input = None if not plants else (
-        plan.feet if plan.feet is not None and plan.feet_skeleton == motion.skeleton  # type: ignore[union-attr]
-        else analyse_feet(motion))  # type: ignore[arg-type]
+        plan.feet if plan.feet is not None else analyse_feet(motion))  # type: ignore[arg-type]
     out, rotations = _restore_posed(y, sig, feet_input.chain_names if feet_input is not None  # 4
                                     and feet_input.skip is None else ())
     if out is raw or np.may_share_memory(out, raw):
@@ -3096,10 +3095,9 @@ class RetimePlan:
     # None in the plan a retime without one makes for itself (it measures the
     # rows its output needs).
     input_figures: _InputFigures | None = None
-    # The planted-feet stage's input side (foot_contact.analyse_feet) and the
-    # skeleton it was made for; None: made on use.
+    # The planted-feet stage's input side (foot_contact.analyse_feet), made for
+    # ``skeleton`` (retime does not use a plan of another rig); None: made on use.
     feet: FeetInput | None = None
-    feet_skeleton: object | None = None
     # The clip's end segments (motioncore.clip_ends) and the plan of the motion
     # between them, which a retime runs (signals and analysis above are that
     # plan's); None: the clip has none.
@@ -3148,7 +3146,7 @@ def _prepare(raw: np.ndarray, fps: float, names: tuple[str, ...] | None, method:
     skeleton = motion.skeleton if motion is not None else None
     return replace(plan, input_figures=_measure_input(sig.x),
                    feet=analyse_feet(motion) if skeleton is not None else None,
-                   feet_skeleton=skeleton, full=True)
+                   full=True)
 
 
 def _whole_clip_plan(plan: RetimePlan, names: tuple[str, ...] | None, motion: Motion | None

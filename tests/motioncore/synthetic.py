@@ -66,3 +66,16 @@ def walker(n_frames: int, period_frames: float, *, fps: float = 120.0, seed: int
     parsed = motioncore.parse_bvh(_walker_bvh(legs, 1.0 / fps))
     return motioncore.Motion(data=data, channels=parsed.channels, frame_time=1.0 / fps,
                              skeleton=parsed.skeleton)
+
+
+def two_joint_sine(n_frames: int, *, hips_height: float) -> np.ndarray:
+    """(9, n_frames) rows of a Hips (XYZ position, three rotations) and a thigh
+    (three rotations): the Hips travel 0.1 a frame at ``hips_height``, and the
+    Hips' and thigh's first rotation swing as 10° and 30° sines of period 20π frames."""
+    phase = np.arange(n_frames) / 10.0
+    data = np.zeros((9, n_frames))
+    data[0] = 0.1 * np.arange(n_frames)
+    data[1] = hips_height
+    data[3] = 10 * np.sin(phase)
+    data[6] = 30 * np.sin(phase)
+    return data

@@ -15,7 +15,7 @@ import motioncore
 from motioncore import quality, retime
 from motioncore.retime import _detection_step
 from tests.conftest import read_corpus_motion
-from tests.motioncore.synthetic import walker
+from tests.motioncore.synthetic import two_joint_sine, walker
 
 STRIDE = 123.4  # frames, at 120 fps: a 1.03-s stride
 
@@ -47,12 +47,7 @@ def test_long_sine_keeps_its_amplitude() -> None:
     # read at 0.98 samples a period it reported 3442 frames, and overlap-add
     # blended cycles out of phase (the swing's range dipped from 60 to 47).
     n, fps = 80_000, 100.0
-    phase = np.arange(n) / 10.0
-    data = np.zeros((9, n))
-    data[0] = 0.1 * np.arange(n)
-    data[1] = 1.0
-    data[3] = 10 * np.sin(phase)
-    data[6] = 30 * np.sin(phase)
+    data = two_joint_sine(n, hips_height=1.0)
     names = ["Hips.Xposition", "Hips.Yposition", "Hips.Zposition", "Hips.Zrotation",
              "Hips.Yrotation", "Hips.Xrotation", "Leg.Zrotation", "Leg.Yrotation", "Leg.Xrotation"]
     res = retime(data, fps=fps, channels=names, factor=1.3)
