@@ -39,9 +39,17 @@ from pose_ptrack_reference import left_foot_cycles, whole_cycle_frames  # noqa: 
 from retime_quality_pose import _trimmed  # noqa: E402
 
 
+def coordinate_names(x: PoseClip) -> list[str]:
+    """The figure's coordinates (the input's most-moving, rank order) by point
+    and heading-frame axis, e.g. ``LeftFoot z``."""
+    flat = x.local.reshape(x.n_frames, -1)
+    return [f"{x.kin.names[c // 3]} {'xyz'[c % 3]}" for c in np.argsort(-flat.std(0))[:N_COORDINATES]]
+
+
 def scored_pairs(x: PoseClip, y: PoseClip, factor: float) -> list[tuple[int, float, float, float, float]]:
     """(coordinate rank, output window centre, input window centre, P_y, P_x)
-    of every pair the figure reads, as :func:`period_track_errors` reads them."""
+    of every pair the figure reads, as
+    :func:`motioncore.pose_quality.period_track_errors` reads them."""
     fx, fy = x.local.reshape(x.n_frames, -1), y.local.reshape(y.n_frames, -1)
     keep = np.argsort(-fx.std(0))[:N_COORDINATES]
     cx, px = _coordinate_tracks(fx[:, keep].T, x.fps)
@@ -90,8 +98,9 @@ def report(label: str, x: PoseClip, y: PoseClip, factor: float) -> set[float]:
         per.setdefault(row, []).append(abs(p_out / p_in - 1.0))
         print(f"  {row:5d} {out_c:10.0f} {nearest_input_frame(x, y, int(out_c)):6d} {in_c:9.0f} "
               f"{p_out:7.1f} {p_in:7.1f} {p_out / p_in:6.3f}")
+    names = coordinate_names(x)
     print("  per coordinate (median |ratio - 1|, pairs): "
-          + ", ".join(f"{row}: {np.median(v):.3f} ({len(v)})" for row, v in sorted(per.items())))
+          + ", ".join(f"{row} {names[row]}: {np.median(v):.3f} ({len(v)})" for row, v in sorted(per.items())))
     return {in_c for _, _, in_c, _, _ in pairs}
 
 
