@@ -1133,17 +1133,24 @@ def has_cycle(data_or_motion: object, *, fps: float | None = None,
 
 def check_loop_length(data_or_motion: object, *, n_out: int, fps: float | None = None,
                       method: str = "auto", groups: Mapping[str, Sequence[str]] | None = None,
-                      channels: Sequence[str] | None = None) -> None:
+                      channels: Sequence[str] | None = None, plan: "RetimePlan | None" = None) -> None:
     """Raise the ``ParameterError`` :func:`retime` raises for a loop of
     ``n_out`` frames shorter than FACTOR_RANGE allows an open retime, whose
     whole cycles would not keep the input's pace (SHORT_LOOP_PACE), without
     retiming (the analysis only: a service's check before it queues a job).
-    ``plan``-free; parameters as for :func:`retime`."""
+    ``plan``: this motion's :func:`prepare_retime` plan, whose analysis is then
+    read instead of made (a service's cached plan: one analysis serves the
+    check and later retimes); a plan of other data, method or groups is a
+    ``ParameterError``, as in :func:`retime`. Other parameters as for :func:`retime`."""
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
     n = raw.shape[1]
     if n_out >= FACTOR_RANGE[0] * n:
         return
-    plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
+    if plan is not None and (plan.method != method or plan.groups != groups or plan.fps != fps_v
+                             or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
+        raise ParameterError("plan was prepared for another motion, method or groups", parameter="plan")
+    if plan is None:
+        plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     n_loop = plan.ends.n_motion if plan.ends is not None else n  # a loop leaves the ends out
     if n_out < FACTOR_RANGE[0] * n_loop:
         _check_short_loop(_decide(plan.analysis, method=method, loop=True, n_out=n_out), n_loop, n_out, fps_v)

@@ -630,7 +630,10 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
     if params.method == "harmonic":
         _check_harmonic_frames(motion, "method='harmonic'")
     if thorough and params.loop and factor < limits.min_factor:  # the core's refusal, before a job is queued
-        check_loop_length(motion, n_out=n_out, method=params.method, groups=params.groups)
+        # Read off the request's cached plan (built and kept now if new): the
+        # check's analysis then also serves the motion's later retimes here.
+        plan = plan_for_request(motion, method=params.method, groups=params.groups, motion_id=params.motion_id)
+        check_loop_length(motion, n_out=n_out, method=params.method, groups=params.groups, plan=plan)
     if thorough and params.method in ("lct", "lct-coefficients") and not has_cycle(motion, groups=params.groups):
         raise ParameterError(f"method={params.method!r} needs a cycle, and none was found in this clip",
                              parameter="method")
