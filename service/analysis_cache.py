@@ -21,8 +21,9 @@ is bit for bit the one without the plan (the core guarantees it, and
   marks, a compression's choices, and the plan of the whole clip that a clip
   with end segments falls back to: the CMU cgspeed walk's plan goes from 519 KB
   to 827 KB on its first x0.25). So every plan a request used is measured again
-  when the request ends (:func:`analysis_cache_scope`; 0.3 ms for the CMU walk's
-  0.9 MB plan, 2% of its warm retime: ``bench/plan_cache.py``) and the table
+  when the request ends, in a worker thread after the answer is sent
+  (:class:`AnalysisCacheMiddleware`; 0.3 ms for the CMU walk's 0.9 MB plan,
+  2% of its warm retime: ``bench/plan_cache.py``) and the table
   re-counted: over the bound, the least recently used go; a plan now larger
   than the whole bound is dropped. (PFNN Flat09's plan grows 2.97 -> 3.45 MB
   on its first compression.) Only arrays are counted: a plan's Python objects
@@ -58,6 +59,8 @@ from contextvars import ContextVar
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
+import anyio
+import anyio.to_thread
 import numpy as np
 import orjson
 
@@ -423,24 +426,36 @@ def analyse_upload(cache: AnalysisCache, motion: Motion) -> dict[str, Any]:
 @contextmanager
 def analysis_cache_scope(cache: AnalysisCache | None) -> Iterator[AnalysisCache | None]:
     """Make ``cache`` the one :func:`plan_for_request` and :func:`decode_stored`
-    use in this context (the middleware does it per request; a job worker
-    process could do it around its jobs with a cache of its own)."""
+    use in this context, and measure again the plans used in it when it ends
+    (a job worker process could do it around its jobs with a cache of its own;
+    the middleware re-measures in a worker thread instead)."""
+    with _plans_used_scope(cache) as used:
+        yield cache
+    if cache is not None and used:
+        cache.remeasure(used)
+
+
+@contextmanager
+def _plans_used_scope(cache: AnalysisCache | None) -> Iterator[list[tuple[str, Any]]]:
+    """``cache`` current in this context; yields the list of ``(key, plan)``s
+    its retimes use (:meth:`AnalysisCache.plan`), to re-measure after."""
     token = _CURRENT.set(cache)
     used: list[tuple[str, Any]] = []
     used_token = _USED.set(used)
     try:
-        yield cache
+        yield used
     finally:
         _USED.reset(used_token)
         _CURRENT.reset(token)
-        if cache is not None and used:
-            cache.remeasure(used)
 
 
 class AnalysisCacheMiddleware:
     """Pure ASGI: makes ``cache`` the one :func:`plan_for_request` sees while
     this app serves an HTTP request (a context variable, which the thread hop
-    of the synchronous operations carries along)."""
+    of the synchronous operations carries along). After the answer, the plans
+    the request used are measured again in a worker thread (0.4-1 ms of a
+    large plan's walk; never on the event loop), and the request ends when
+    that is done, so the bound holds from one request to the next."""
 
     def __init__(self, app: Any, cache: AnalysisCache) -> None:
         self.app = app
@@ -450,5 +465,11 @@ class AnalysisCacheMiddleware:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        with analysis_cache_scope(self.cache):
-            await self.app(scope, receive, send)
+        with _plans_used_scope(self.cache) as used:
+            try:
+                await self.app(scope, receive, send)
+            finally:
+                if used:
+                    # Shielded: a client that hung up still leaves the table counted right.
+                    with anyio.CancelScope(shield=True):
+                        await anyio.to_thread.run_sync(self.cache.remeasure, list(used))

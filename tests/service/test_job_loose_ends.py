@@ -75,3 +75,31 @@ def test_with_the_cache_off_the_check_still_refuses_before_the_202(make_client, 
         assert refused.status_code == 422 and "pace" in refused.json()["detail"]
         assert analyses == [600]
         assert client.get("/v1/jobs").json()["total"] == 0
+
+
+def test_the_plan_cache_is_measured_again_off_the_event_loop(client, monkeypatch):
+    import asyncio
+    import threading
+
+    from service.analysis_cache import AnalysisCache
+
+    where: list[tuple[str, bool]] = []
+    remeasure = AnalysisCache.remeasure
+
+    def spy(self: AnalysisCache, used: Any) -> None:
+        try:
+            asyncio.get_running_loop()
+            on_loop = True
+        except RuntimeError:
+            on_loop = False
+        where.append((threading.current_thread().name, on_loop))
+        remeasure(self, used)
+
+    monkeypatch.setattr(AnalysisCache, "remeasure", spy)
+    walk = motion_to_json(walk_motion(300))
+    for factor in (1.5, 2.0):
+        assert client.post("/v1/retime", json={"motion": walk, "factor": factor}).status_code == 200
+    assert len(where) == 2 and not any(on_loop for _, on_loop in where), where
+    # the request ended after it: the table is counted at the plan's size now
+    stats = client.app.state.analysis_cache.stats()
+    assert stats.plans == 1 and stats.nbytes > 0
