@@ -2942,6 +2942,7 @@ def retime(
     channels: Sequence[str] | None = None,
     measure: bool = True,
     plan: "RetimePlan | None" = None,
+    progress: Callable[[float], object] | None = None,
 ) -> RetimeResult:
     """Change the duration of a motion, keeping its poses, feet, speed, turning and cadence.
 
@@ -2969,6 +2970,10 @@ def retime(
         object), method and groups: its length-independent analysis is reused
         (a service answering many lengths of one clip); the answer is bit for
         bit the one without it
+    progress : callable(fraction), called between the stages with the share of
+        the work done (:data:`PROGRESS_STAGES`: after the analysis, the
+        synthesis and the feet); whatever it raises stops the retime there
+        (a job's cancel)
 
     Returns
     -------
@@ -3006,12 +3011,13 @@ def retime(
                        ends="find" if plan is None else plan.ends)
     if plan is None:
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
+    _progress(progress, "analysis")
     ends_notes: list[str] = []
     if plan.ends is not None:  # 0: end segments that are not the motion (clip_ends)
         n_inner = _frames_between_ends(plan.ends, n_out, loop)
         if n_inner is not None:
             return _retime_between_ends(raw, names, motion, plan, n_out_asked=n_out,
-                                        n_inner=n_inner, loop=loop, measure=measure)
+                                        n_inner=n_inner, loop=loop, measure=measure, progress=progress)
         e = plan.ends
         left = n_out if loop else n_out - sum(e.out_lengths(n_out))
         ends_notes = [f"{'; '.join(e.segments())}: not {'left out' if loop else 'kept'}, "
@@ -3024,6 +3030,7 @@ def retime(
     if loop and n_out < FACTOR_RANGE[0] * n:
         _check_short_loop(d, n, n_out, fps_v)
     y, notes, *played = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)  # 3
+    _progress(progress, "synthesis")
     if played:  # harmonic: what it played; its root starts where its first frame is
         d = played[0]
         sig = _started_at(sig, d.harmonic_layout.first)
@@ -3052,6 +3059,7 @@ def retime(
             out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out,
                                    feet_input=feet_input, rotations=rotations)
             notes = notes + [feet.note("file units")]
+    _progress(progress, "feet")
     out.setflags(write=False)
     result = _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
                      notes=ends_notes + list(d.notes) + notes, motion=motion, velocity=velocity,
@@ -3081,6 +3089,18 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
             k = max(1, int(round(n_out / period)))
         return k * period / n_out
     return 1.0
+
+
+#: The share of a retime's work done after each stage, as ``retime(progress=)``
+#: reports it: about the mean of what cold x1.5-x2 retimes of the CMU walk,
+#: PFNN Flat09 and NewCaptures10 spend (analysis 0.11-0.30 of the time, then
+#: synthesis to 0.37-0.87, the quality measure and feet to 0.99).
+PROGRESS_STAGES = {"analysis": 0.25, "synthesis": 0.65, "feet": 0.95}
+
+
+def _progress(progress: Callable[[float], object] | None, stage: str) -> None:
+    if progress is not None:
+        progress(PROGRESS_STAGES[stage])
 
 
 @dataclass(frozen=True, eq=False)
@@ -3203,7 +3223,7 @@ def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: Pos
 
 def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion: Motion | None,
                          plan: RetimePlan, *, n_out_asked: int, n_inner: int, loop: bool,
-                         measure: bool) -> RetimeResult:
+                         measure: bool, progress: Callable[[float], object] | None = None) -> RetimeResult:
     """The motion between the clip's end segments retimed to ``n_inner`` frames;
     open, the segments put back as they were (the input's own frames, at their
     own rate) around it. The report is the inner retime's, for the whole clip's
@@ -3215,7 +3235,7 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
     res = retime(inner_input, fps=None if motion is not None else plan.fps,
                  channels=None if motion is not None else names, frames=n_inner,
                  method=plan.method, loop=loop, groups=plan.groups, measure=measure,
-                 plan=plan.inner)
+                 plan=plan.inner, progress=progress)
     out = res.data if loop else np.concatenate(
         _kept_ends(raw, res.data, ends, plan.signals.pose, n_out_asked), axis=1)
     out.setflags(write=False)

@@ -646,8 +646,11 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     # (service.analysis_cache; None outside one): the same answer, bit for bit.
     plan = plan_for_request(motion, method=params.method, groups=params.groups, motion_id=params.motion_id)
     frames = None if params.frames is None else frames_at_input_rate(motion, params.frames, params.fps)
+    # The core reports its stages (analysis, synthesis, feet: a share of its
+    # work); a cancelled job stops at the next one (_step raises JobCancelled).
     result = retime(motion, factor=params.factor, frames=frames, duration_s=params.duration_s,
-                    method=params.method, loop=params.loop, groups=params.groups, plan=plan)
+                    method=params.method, loop=params.loop, groups=params.groups, plan=plan,
+                    progress=lambda done: _step(progress, 0.05 + 0.85 * done))
     _step(progress, 0.9)
     out = result.motion if result.motion is not None else motion.with_data(result.data)
     return OperationResult({"report": result.report.to_dict()}, out, ends=result.ends)

@@ -103,3 +103,110 @@ def test_the_plan_cache_is_measured_again_off_the_event_loop(client, monkeypatch
     # the request ended after it: the table is counted at the plan's size now
     stats = client.app.state.analysis_cache.stats()
     assert stats.plans == 1 and stats.nbytes > 0
+
+
+# -- job progress ------------------------------------------------------------------------
+
+@pytest.fixture
+def stored_progress(monkeypatch: pytest.MonkeyPatch) -> list[float]:
+    """Every progress value a job worker (a thread of this process) writes,
+    unthrottled: the runner's 0.1 s interval would make the list depend on
+    the machine's speed."""
+    import functools
+
+    import service.jobs.inprocess as inprocess
+    from service.jobs.runner import run_job
+    from service.store.sqlite import SQLiteStore
+
+    written: list[float] = []
+    update = SQLiteStore.update_progress
+
+    def spy(self: SQLiteStore, job_id: str, progress: float) -> bool:
+        written.append(float(progress))
+        return update(self, job_id, progress)
+
+    monkeypatch.setattr(SQLiteStore, "update_progress", spy)
+    monkeypatch.setattr(inprocess, "run_job", functools.partial(run_job, progress_interval_s=0.0))
+    return written
+
+
+def _finished(client: Any, job_id: str) -> dict[str, Any]:
+    job = client.get(f"/v1/jobs/{job_id}", headers={"Prefer": "wait=60"}).json()
+    assert job["status"] not in ("queued", "running"), job
+    return job
+
+
+@pytest.mark.embedded_only
+def test_a_retime_jobs_progress_moves_with_its_stages(make_client, stored_progress):
+    from motioncore.retime import PROGRESS_STAGES
+
+    with make_client(workers=1, job_worker_mode="thread", job_poll_s=0.05) as client:
+        walk = motion_to_json(walk_motion(600))
+        r = client.post("/v1/retime", json={"motion": walk, "factor": 1.5}, headers={"Prefer": "respond-async"})
+        assert r.status_code == 202, r.text[:300]
+        job = _finished(client, r.json()["id"])
+    assert job["status"] == "succeeded" and job["progress"] == 1.0
+    between = sorted({p for p in stored_progress if 0.0 < p < 1.0})
+    # the operation's start, each core stage (analysis, synthesis, feet), the answer made
+    assert between == pytest.approx([0.05] + [0.05 + 0.85 * f for f in PROGRESS_STAGES.values()] + [0.9])
+    assert stored_progress == sorted(stored_progress)  # never backwards
+
+
+@pytest.mark.embedded_only
+def test_a_batch_jobs_progress_moves_per_item_and_within_each(make_client, stored_progress):
+    with make_client(workers=1, job_worker_mode="thread", job_poll_s=0.05) as client:
+        ids = [client.post("/v1/motions", json=motion_to_json(walk_motion(300, phase=0.1 * k))).json()["id"]
+               for k in range(3)]
+        r = client.post("/v1/jobs", json={"operation": "batch", "params": {
+            "operation": "retime", "motion_ids": ids, "params": {"factor": 1.5}, "store_results": False}})
+        assert r.status_code == 202, r.text[:300]
+        job = _finished(client, r.json()["id"])
+    assert job["status"] == "succeeded" and job["progress"] == 1.0
+    values = set(stored_progress)
+    assert {1 / 3, 2 / 3} <= values  # each item's end
+    assert len([p for p in values if 0.0 < p < 1 / 3]) >= 3  # and the first item's stages
+    assert stored_progress == sorted(stored_progress)
+
+
+@pytest.mark.embedded_only
+def test_a_cancel_stops_a_retime_job_at_its_next_stage(make_client, monkeypatch):
+    """The README: "a running one at its next progress report". Cancel is
+    requested as the analysis ends; the job stops before the synthesis."""
+    import functools
+
+    import service.jobs.inprocess as inprocess
+    from motioncore.retime import PROGRESS_STAGES
+    from service.jobs.runner import run_job
+    from service.store.sqlite import SQLiteStore
+
+    after_analysis = 0.05 + 0.85 * PROGRESS_STAGES["analysis"]
+    written: list[float] = []
+    update = SQLiteStore.update_progress
+
+    def cancel_after_analysis(self: SQLiteStore, job_id: str, progress: float) -> bool:
+        written.append(float(progress))
+        if progress >= after_analysis - 1e-9:
+            self.request_cancel(job_id)
+        return update(self, job_id, progress)
+
+    monkeypatch.setattr(SQLiteStore, "update_progress", cancel_after_analysis)
+    monkeypatch.setattr(inprocess, "run_job", functools.partial(run_job, progress_interval_s=0.0))
+    with make_client(workers=1, job_worker_mode="thread", job_poll_s=0.05) as client:
+        r = client.post("/v1/retime", json={"motion": motion_to_json(walk_motion(600)), "factor": 1.5},
+                        headers={"Prefer": "respond-async"})
+        job = _finished(client, r.json()["id"])
+    assert job["status"] == "cancelled"
+    assert max(written) == pytest.approx(after_analysis)  # no stage after it reported
+
+
+def test_the_cores_progress_changes_nothing_in_the_answer():
+    import numpy as np
+
+    from motioncore.retime import PROGRESS_STAGES, retime
+
+    walk = walk_motion(300)
+    seen: list[float] = []
+    with_progress = retime(walk, factor=1.7, progress=seen.append)
+    without = retime(walk, factor=1.7)
+    assert np.array_equal(with_progress.data, without.data)
+    assert seen == list(PROGRESS_STAGES.values())
