@@ -506,75 +506,174 @@ def _tally(outcomes: Any, bar: Any) -> list[tuple[str, str]]:
 
 def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], target: dict[str, Any], *,
                   method: str, loop: bool, fps: float | None, timeout_s: float) -> list[tuple[str, str]]:
-    """Upload, run one ``batch`` job, download: the (name, error) of each failure."""
-    from tqdm import tqdm
-
-    import motioncore
-    from motioncore.motion_json import motion_from_json
-    from service.client import CadenceAPIError, CadenceError, Job, JobTimeoutError
+    """Upload, run one ``batch`` job, download each result as BVH, and delete
+    what this run stored (its uploads, its outputs; also on an error or a
+    cancel): the (name, error) of each failure."""
+    from service.client import CadenceError
 
     failed: list[tuple[str, str]] = []
+    made: set[str] = set()  # stored by this run (an upload or output the server held already is not)
+    params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
     try:
         with _client(url, api_key) as client:
             client.health()  # a dead server is one line, before any progress bar
-            ids: dict[str, list[tuple[Path, Path]]] = {}  # two identical files share one stored motion
-            for src, dst in tqdm(plan, unit="file", desc="upload", file=sys.stderr):
-                try:
-                    ids.setdefault(client.upload_motion(src)["id"], []).append((src, dst))
-                except CadenceAPIError as exc:
-                    failed.append((str(src), str(exc)))
-            if not ids:
-                return failed
-            params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
-            # The results come inline in the job's result: a pipeline's outputs are
-            # written here, not kept in (and never refused by a full) server store.
-            job = client.submit_batch("retime", list(ids), params, store_results=False)
-            with tqdm(total=1.0, unit="job", desc="retime", file=sys.stderr,
-                      bar_format="{l_bar}{bar}| {n:.0%} [{elapsed}<{remaining}]") as bar:
-                def show(j: Job) -> None:
-                    bar.n = j["progress"]
-                    bar.refresh()
-
-                try:
-                    done = client.wait_for_job(job["id"], timeout=timeout_s, poll_s=0.5, on_progress=show)
-                except (JobTimeoutError, KeyboardInterrupt) as exc:
-                    raise _fail(_cancelled(client, job["id"], exc), code=1 if isinstance(exc, Exception) else 130)
-            if done["status"] != "succeeded":
-                raise _fail(f"batch job {done['id']} ended {done['status']}: "
-                            f"{(done['error'] or {}).get('detail', '')}")
-            result = client.get_job_result(done["id"])
-            for item in result["items"]:
-                pairs = ids[item["motion_id"]]
-                if not item["ok"]:
-                    failed += [(str(src), str(item["error"].get("detail", item["error"]))) for src, _ in pairs]
-                    continue
-                try:
-                    text = motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
-                except (ValueError, KeyError) as exc:
-                    failed += [(str(src), f"could not fetch the result: {exc}") for src, _ in pairs]
-                    continue
-                for src, dst in pairs:
-                    try:
-                        dst.parent.mkdir(parents=True, exist_ok=True)
-                        dst.write_text(text)
-                    except OSError as exc:
-                        failed.append((str(src), f"could not write the result: {exc}"))
+            try:
+                ids = _upload_all(client, plan, made, failed)
+                if ids:
+                    failed += _retime_remote(client, ids, params, made, timeout_s=timeout_s)
+            finally:
+                _delete_stored(client, made)
     except CadenceError as exc:
         raise _fail(str(exc)) from None
     return failed
 
 
-def _cancelled(client: Any, job_id: str, why: BaseException) -> str:
+def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: set[str],
+                failed: list[tuple[str, str]]) -> dict[str, list[tuple[Path, Path]]]:
+    """Upload each input: {motion id: its (input, output) pairs}; ``made`` gets
+    the ids this upload stored (201), ``failed`` the refused inputs."""
+    from tqdm import tqdm
+
+    from service.client import CadenceAPIError
+
+    ids: dict[str, list[tuple[Path, Path]]] = {}  # two identical files share one stored motion
+    for src, dst in tqdm(plan, unit="file", desc="upload", file=sys.stderr):
+        try:
+            summary, created = client.upload_motion_created(src)
+        except CadenceAPIError as exc:
+            failed.append((str(src), str(exc)))
+            continue
+        if created:
+            made.add(summary["id"])
+        ids.setdefault(summary["id"], []).append((src, dst))
+    return ids
+
+
+def _retime_remote(client: Any, ids: dict[str, list[tuple[Path, Path]]], params: dict[str, Any],
+                   made: set[str], *, timeout_s: float) -> list[tuple[str, str]]:
+    """The batch job, its outputs stored on the server and fetched one by one
+    as BVH (a 28-file corpus batch inline was one 49 MB JSON answer); the items
+    a full store could not keep (CADENCE_MAX_STORED_MOTIONS) run again in a
+    second job with their outputs inline."""
+    failed: list[tuple[str, str]] = []
+    result = _wait_for_batch(client, _submit_batch(client, list(ids), params, store_results=True), made,
+                             timeout_s=timeout_s)
+    full = [item["motion_id"] for item in result["items"] if not item["ok"] and _store_full(item["error"])]
+    failed += _write_items(client, [item for item in result["items"] if item["motion_id"] not in full], ids, made)
+    if full:
+        job = _submit_batch(client, full, params, store_results=False)
+        failed += _write_items(client, _wait_for_batch(client, job, made, timeout_s=timeout_s)["items"], ids, made)
+    return failed
+
+
+def _store_full(problem: dict[str, Any]) -> bool:
+    return problem.get("limit_name") == "max_stored_motions"
+
+
+def _submit_batch(client: Any, motion_ids: list[str], params: dict[str, Any], *, store_results: bool) -> Any:
+    return client.submit_batch("retime", motion_ids, params, store_results=store_results)
+
+
+def _wait_for_batch(client: Any, job: Any, made: set[str], *, timeout_s: float) -> dict[str, Any]:
+    """The finished job's result, with a progress bar; a timeout or Ctrl-C
+    cancels the job (and ``made`` gets the outputs of one that ended first)."""
+    from tqdm import tqdm
+
+    from service.client import Job, JobTimeoutError
+
+    with tqdm(total=1.0, unit="job", desc="retime", file=sys.stderr,
+              bar_format="{l_bar}{bar}| {n:.0%} [{elapsed}<{remaining}]") as bar:
+        def show(j: Job) -> None:
+            bar.n = j["progress"]
+            bar.refresh()
+
+        try:
+            done = client.wait_for_job(job["id"], timeout=timeout_s, poll_s=0.5, on_progress=show)
+        except (JobTimeoutError, KeyboardInterrupt) as exc:
+            message, ended = _cancelled(client, job["id"], exc)
+            if ended == "succeeded":  # it ended before the cancel: its outputs are stored
+                made.update(_created_outputs(client.get_job_result(job["id"])))
+            raise _fail(message, code=1 if isinstance(exc, Exception) else 130) from None
+    if done["status"] != "succeeded":
+        raise _fail(f"batch job {done['id']} ended {done['status']}: {(done['error'] or {}).get('detail', '')}")
+    result: dict[str, Any] = client.get_job_result(done["id"])
+    made.update(_created_outputs(result))
+    return result
+
+
+def _created_outputs(result: dict[str, Any]) -> set[str]:
+    return {item["output_motion_id"] for item in result["items"] if item.get("output_created")}
+
+
+def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[tuple[Path, Path]]],
+                 made: set[str]) -> list[tuple[str, str]]:
+    """Write each item's output (fetched as BVH, or inline) to its files, and
+    delete a fetched output this run stored as soon as it is written."""
+    from tqdm import tqdm
+
+    failed: list[tuple[str, str]] = []
+    for item in tqdm(items, unit="file", desc="download", file=sys.stderr):
+        pairs = ids[item["motion_id"]]
+        if not item["ok"]:
+            failed += [(str(src), str(item["error"].get("detail", item["error"]))) for src, _ in pairs]
+            continue
+        try:
+            text = _item_bvh(client, item)
+        except (ValueError, KeyError) as exc:
+            failed += [(str(src), f"could not fetch the result: {exc}") for src, _ in pairs]
+            continue
+        for src, dst in pairs:
+            try:
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                dst.write_text(text)
+            except OSError as exc:
+                failed.append((str(src), f"could not write the result: {exc}"))
+        output_id = item.get("output_motion_id")
+        if output_id in made and output_id not in ids:  # (an output that is also an input goes at the end)
+            _delete_stored(client, {output_id})
+            made.discard(output_id)
+    return failed
+
+
+def _item_bvh(client: Any, item: dict[str, Any]) -> str:
+    import motioncore
+    from motioncore.motion_json import motion_from_json
+
+    if "output_motion_id" in item:
+        text: str = client.get_motion(item["output_motion_id"], accept="bvh")
+        return text
+    return motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
+
+
+def _delete_stored(client: Any, motion_ids: set[str]) -> None:
+    """Delete what this run stored; one line for what could not be (never an error of the run)."""
+    from service.client import CadenceAPIError, CadenceError
+
+    left = []
+    for motion_id in sorted(motion_ids):
+        try:
+            client.delete_motion(motion_id)
+        except CadenceAPIError as exc:
+            if exc.status != 404:  # gone already is what was wanted
+                left.append(motion_id)
+        except CadenceError:
+            left.append(motion_id)
+    if left:
+        typer.secho(f"cadence: could not delete {len(left)} motion(s) this batch stored on the server: "
+                    f"{', '.join(left[:5])}{' …' if len(left) > 5 else ''}", err=True, fg=typer.colors.YELLOW)
+
+
+def _cancelled(client: Any, job_id: str, why: BaseException) -> tuple[str, str | None]:
     """Cancel a batch job the CLI stops waiting for (``--timeout``, Ctrl-C), so it
-    does not run on unseen; the message says what happened to it."""
+    does not run on unseen: what happened to it, in words, and its status."""
     from service.client import CadenceError
 
     reason = str(why) if isinstance(why, Exception) else "interrupted"
     try:
         job = client.cancel_job(job_id)
     except CadenceError as exc:
-        return f"{reason}; could not cancel job {job_id}: {exc}"
-    return f"{reason}; cancelled job {job_id} (status: {job['status']})"
+        return f"{reason}; could not cancel job {job_id}: {exc}", None
+    return f"{reason}; cancelled job {job_id} (status: {job['status']})", job["status"]
 
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})

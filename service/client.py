@@ -529,7 +529,8 @@ class _Calls:
         return _Call("DELETE", f"/v1/jobs/{job_id}", _json)
 
     @staticmethod
-    def upload_motion(source: Any, name: str | None) -> _Call[MotionSummary]:
+    def upload_motion(source: Any, name: str | None) -> _Call[tuple[MotionSummary, bool]]:
+        """The summary, and whether this upload stored it (201; 200: already stored)."""
         if isinstance(source, (bytes, str, os.PathLike)):
             filename, content = _bvh_bytes(source)
             kwargs: dict[str, Any] = {"files": {"file": (filename, content, BVH_MEDIA_TYPE)}}
@@ -538,7 +539,11 @@ class _Calls:
                       "headers": {"Content-Type": "application/json"}}
         if name is not None:
             kwargs["params"] = {"name": name}
-        return _Call("POST", "/v1/motions", _json, kwargs)
+
+        def decode(response: httpx.Response) -> tuple[MotionSummary, bool]:
+            return cast(MotionSummary, _json(response)), response.status_code == 201
+
+        return _Call("POST", "/v1/motions", decode, kwargs)
 
     @staticmethod
     def submit_job(operation: str, params: dict[str, Any] | None) -> _Call[Job]:
@@ -638,6 +643,14 @@ class CadenceClient(_ClientBase):
         ``name`` lists it by that name; by default a path's file name (text or
         bytes go as ``motion.bvh``; a JSON-form motion has none).
         """
+        summary, _ = self._call(_Calls.upload_motion(source, name))
+        return summary
+
+    def upload_motion_created(self, source: BVHArg | MotionArg, *,
+                              name: str | None = None) -> tuple[MotionSummary, bool]:
+        """``upload_motion``, and whether this upload stored the motion (201)
+        rather than finding it stored already (200): what a caller that
+        cleans up after itself may delete without deleting someone's data."""
         return self._call(_Calls.upload_motion(source, name))
 
     def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
@@ -865,6 +878,12 @@ class AsyncCadenceClient(_ClientBase):
     # -- motions -----------------------------------------------------------------
     async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
         """POST /v1/motions (see ``CadenceClient.upload_motion``)."""
+        summary, _ = await self._send(_Calls.upload_motion(source, name))
+        return summary
+
+    async def upload_motion_created(self, source: BVHArg | MotionArg, *,
+                                    name: str | None = None) -> tuple[MotionSummary, bool]:
+        """POST /v1/motions (see ``CadenceClient.upload_motion_created``)."""
         return await self._send(_Calls.upload_motion(source, name))
 
     async def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:

@@ -85,8 +85,10 @@ class BatchParams(BaseModel):
     store_results: bool = Field(
         True,
         description="For an operation whose result is a motion (retime, filter): store each result motion "
-        "(content-addressed, like an upload) and list its id as output_motion_id, instead of inlining it. "
-        "Keeps the batch result small; fetch each one as BVH from GET /v1/motions/{id}.",
+        "(content-addressed, like an upload) and list its id as output_motion_id, instead of inlining it, "
+        "with output_created: true when this batch stored it (false: the store held it already). "
+        "Keeps the batch result small; fetch each one as BVH from GET /v1/motions/{id}. A batch "
+        "cancelled or failed as a whole deletes the outputs it stored (it has no result to name them).",
     )
 
 
@@ -176,8 +178,30 @@ def execute_operation(operation: str, params: dict[str, Any], *, store: Store, p
 
 
 def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings: Settings | None) -> dict[str, Any]:
-    n_items = len(batch.motion_ids)
     items: list[dict[str, Any]] = []
+    try:
+        return _run_items(batch, items, store=store, progress=progress, settings=settings)
+    except BaseException:
+        drop_batch_outputs(store, items)
+        raise
+
+
+def drop_batch_outputs(store: Store, items: list[dict[str, Any]]) -> None:
+    """Delete the outputs a batch stored itself (``output_created``) when no
+    result will name them (the batch was cancelled or failed): they would
+    stay in the store, listed nowhere a client looks."""
+    for item in items:
+        if item.get("output_created"):
+            try:
+                store.delete_motion(item["output_motion_id"])
+            except Exception:  # best effort: the job's own outcome is what matters
+                log.warning("batch output %s not deleted", item["output_motion_id"], exc_info=True)
+
+
+def _run_items(batch: BatchParams, items: list[dict[str, Any]], *, store: Store, progress: Progress,
+               settings: Settings | None) -> dict[str, Any]:
+    """:func:`_run_batch`'s loop; ``items`` fills as each item ends."""
+    n_items = len(batch.motion_ids)
     n_failed = 0
     for index, motion_id in enumerate(batch.motion_ids):
 
@@ -221,9 +245,8 @@ def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progr
     if out.motion is None:
         return {"result": out.result}
     name = _output_name(store, params.get("motion_id"), batch.operation)
-    return {"result": result,
-            "output_motion_id": _store_motion(out.motion, store=store, settings=settings, name=name),
-            "output_name": name}
+    output_id, created = _store_motion(out.motion, store=store, settings=settings, name=name)
+    return {"result": result, "output_motion_id": output_id, "output_name": name, "output_created": created}
 
 
 def _output_name(store: Store, motion_id: object, operation: str) -> str | None:
@@ -241,8 +264,10 @@ def output_file_name(source: str, operation: str) -> str:
     return f"{stem}_{suffix}.bvh"[-255:]
 
 
-def _store_motion(motion: Any, *, store: Store, settings: Settings | None, name: str | None = None) -> str:
-    """Store a result motion as an upload would (content-addressed); its id.
+def _store_motion(motion: Any, *, store: Store, settings: Settings | None,
+                  name: str | None = None) -> tuple[str, bool]:
+    """Store a result motion as an upload would (content-addressed): its id,
+    and whether it was stored now (False: the store held it already).
     ``name`` is kept the way an upload's is: a motion stored before keeps its first name."""
     from service.motion_input import stored_motion
 
@@ -254,8 +279,8 @@ def _store_motion(motion: Any, *, store: Store, settings: Settings | None, name:
 
             raise LimitExceeded(f"the store already holds {limit} motions (CADENCE_MAX_STORED_MOTIONS); "
                                 "this result was not stored", limit_name="max_stored_motions", limit=limit)
-        store.put_motion(record)
-    return record.motion_id
+        return record.motion_id, bool(store.put_motion(record))
+    return record.motion_id, False
 
 
 # -- errors as problem+json dicts ---------------------------------------------------
@@ -369,7 +394,7 @@ def run_job(
 
     progress = _StoreProgress(store, job_id, interval_s=progress_interval_s)
     started = time.monotonic()
-    status, result, error = "succeeded", None, None
+    status, result, error, value = "succeeded", None, None, None
     try:
         progress(0.0)
         value = execute_operation(job.operation, job.params, store=store, progress=progress, settings=settings)
@@ -387,6 +412,8 @@ def run_job(
         # A cancel that arrived after the last progress report still wins:
         # the client was told the job is being cancelled.
         status, result = "cancelled", None
+    if status == "cancelled" and job.operation == BATCH_OPERATION and isinstance(value, dict):
+        drop_batch_outputs(store, value["items"])  # a batch that ended before its cancel was read
     try:
         written = _finish(store, job_id, status=status, result=result, error=error)
     except StoreFull as exc:

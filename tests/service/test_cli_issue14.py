@@ -144,7 +144,7 @@ def test_remote_batch_writes_every_output_without_filling_the_store(runner: CliR
         for i, n in enumerate((60, 90, 120)):
             assert read_bvh(tmp_path / "out" / f"walk{i}.bvh").n_frames == 2 * n
         stored = httpx.get(f"{url}/v1/motions").json()
-        assert len(stored["items"]) == 3  # the uploads only: no output was stored
+        assert stored["total"] == 0  # the uploads deleted when done; the outputs came inline (a full store)
 
 
 def test_remote_batch_timeout_cancels_its_job(runner: CliRunner, tmp_path: Path) -> None:
@@ -157,6 +157,7 @@ def test_remote_batch_timeout_cancels_its_job(runner: CliRunner, tmp_path: Path)
         assert "cancelled job" in message, result.stderr
         jobs = httpx.get(f"{url}/v1/jobs").json()["items"]
         assert [j["status"] for j in jobs] == ["cancelled"]
+        assert httpx.get(f"{url}/v1/motions").json()["total"] == 0  # its upload deleted too
 
 
 # -- 5. a taken port, 8. bad settings -----------------------------------------------------------

@@ -210,3 +210,31 @@ def test_the_cores_progress_changes_nothing_in_the_answer():
     without = retime(walk, factor=1.7)
     assert np.array_equal(with_progress.data, without.data)
     assert seen == list(PROGRESS_STAGES.values())
+
+
+@pytest.mark.embedded_only
+def test_a_cancelled_batch_deletes_the_outputs_it_stored(make_client, monkeypatch):
+    import functools
+
+    import service.jobs.inprocess as inprocess
+    from service.jobs.runner import run_job
+    from service.store.sqlite import SQLiteStore
+
+    update = SQLiteStore.update_progress
+
+    def cancel_after_one_item(self: SQLiteStore, job_id: str, progress: float) -> bool:
+        if progress > 0.34:  # as the second item starts
+            self.request_cancel(job_id)
+        return update(self, job_id, progress)
+
+    monkeypatch.setattr(SQLiteStore, "update_progress", cancel_after_one_item)
+    monkeypatch.setattr(inprocess, "run_job", functools.partial(run_job, progress_interval_s=0.0))
+    with make_client(workers=1, job_worker_mode="thread", job_poll_s=0.05) as client:
+        ids = [client.post("/v1/motions", json=motion_to_json(walk_motion(300, phase=0.1 * k))).json()["id"]
+               for k in range(3)]
+        r = client.post("/v1/jobs", json={"operation": "batch", "params": {
+            "operation": "retime", "motion_ids": ids, "params": {"factor": 1.5}}})
+        job = _finished(client, r.json()["id"])
+        assert job["status"] == "cancelled"
+        stored = {m["id"] for m in client.get("/v1/motions").json()["items"]}
+    assert stored == set(ids)  # the first item's output was stored, then deleted with the cancel

@@ -1,0 +1,72 @@
+"""``cadence batch --url`` cleans up after itself (issue 14): it deletes the
+motions it stored (its uploads, its outputs) when done, on an error and on a
+cancel, never a motion the server held before; and it fetches each output as
+BVH rather than as one inline job answer. Through the CLI against a live server."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import httpx
+import pytest
+from typer.testing import CliRunner
+
+from motioncore import format_bvh, read_bvh
+from service.cli import app
+from tests.service.conftest import walk_motion
+from tests.service.test_cli_issue14 import _clips, _server
+
+
+@pytest.fixture
+def runner() -> CliRunner:
+    return CliRunner()
+
+
+def _stored(url: str) -> dict[str, str | None]:
+    return {m["id"]: m["name"] for m in httpx.get(f"{url}/v1/motions?limit=1000").json()["items"]}
+
+
+def test_a_remote_batch_leaves_only_what_the_server_held_before(runner: CliRunner, tmp_path: Path) -> None:
+    folder = _clips(tmp_path)
+    (folder / "twin.bvh").write_text(format_bvh(walk_motion(60)))  # the same motion as walk0.bvh
+    with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05) as url:
+        mine = httpx.post(f"{url}/v1/motions?name=users.bvh", content=format_bvh(walk_motion(90)),
+                          headers={"Content-Type": "application/x-bvh"})
+        assert mine.status_code == 201  # a user's motion, the same as walk1.bvh
+        result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
+                                     "--url", url])
+        assert result.exit_code == 0, result.output
+        assert "4 of 4 file(s) written" in result.stderr
+        for name, n in (("walk0", 60), ("walk1", 90), ("walk2", 120), ("twin", 60)):
+            assert read_bvh(tmp_path / "out" / f"{name}.bvh").n_frames == 2 * n
+        assert _stored(url) == {mine.json()["id"]: "users.bvh"}  # the uploads and outputs are gone
+        # The outputs came one by one (stored, fetched as BVH, deleted), not inline in the job's answer.
+        job = httpx.get(f"{url}/v1/jobs").json()["items"][0]
+        items = httpx.get(f"{url}/v1/jobs/{job['id']}/result").json()["items"]
+        assert len(items) == 3 and all("motion" not in item["result"] for item in items)
+        assert sorted(item["output_created"] for item in items) == [True, True, True]
+
+
+def test_a_batch_output_the_server_held_before_is_kept(runner: CliRunner, tmp_path: Path) -> None:
+    """Factor 1 gives back the input itself, so its output is the user's stored motion."""
+    folder = _clips(tmp_path, (60,))
+    with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05) as url:
+        mine = httpx.post(f"{url}/v1/motions?name=users.bvh", content=(folder / "walk0.bvh").read_text(),
+                          headers={"Content-Type": "application/x-bvh"})
+        result = runner.invoke(app, ["batch", str(folder), "--factor", "1", "-o", str(tmp_path / "out"),
+                                     "--url", url])
+        assert result.exit_code == 0, result.output
+        assert _stored(url) == {mine.json()["id"]: "users.bvh"}
+        assert read_bvh(tmp_path / "out" / "walk0.bvh").n_frames == 60
+
+
+def test_a_failed_remote_batch_item_still_leaves_nothing_stored(runner: CliRunner, tmp_path: Path) -> None:
+    folder = _clips(tmp_path, (60, 120))
+    # 120 frames x2 is past the server's 200: that item fails, the other is written
+    with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05, max_frames=200) as url:
+        result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
+                                     "--url", url])
+        assert result.exit_code == 1, result.output
+        message = " ".join(result.stderr.split())
+        assert "1 of 2 file(s) written" in message and "walk1.bvh" in message and "240 frames" in message
+        assert _stored(url) == {}
