@@ -28,9 +28,10 @@ kept as they were around the retimed motion (open), or left out (loop).
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any, Callable, Collection, Mapping, Sequence
+from typing import Any, Callable, Collection, Iterator, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage, sparse
@@ -388,8 +389,8 @@ def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
     cadence: a cadence-changing method, no cycle, or a pace (whole cycles ×
     period / n_out, :func:`_rate_scale`) outside SHORT_LOOP_PACE."""
     lo, hi = FACTOR_RANGE
-    head = (f"a loop of {n_out} frames ({n_out / fps:.3g} s) is shorter than {lo:g}× the clip's {n} "
-            f"frames, which a loop may be when its whole cycles keep the input's pace")
+    head = (f"a loop of {n_out} frames ({n_out / fps:.3g} s) is shorter than {lo:g}× the {n} frames of "
+            f"motion it loops, which a loop may be when its whole cycles keep the input's pace")
     if d.path in _CADENCE_CHANGING or not math.isfinite(d.period) or d.period <= 0:
         raise ParameterError(f"{head}; here the {d.path} path changes the cadence (no cycle to loop: "
                              f"{d.reason})", parameter="loop")
@@ -1153,7 +1154,23 @@ def check_loop_length(data_or_motion: object, *, n_out: int, fps: float | None =
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     n_loop = plan.ends.n_motion if plan.ends is not None else n  # a loop leaves the ends out
     if n_out < FACTOR_RANGE[0] * n_loop:
-        _check_short_loop(_decide(plan.analysis, method=method, loop=True, n_out=n_out), n_loop, n_out, fps_v)
+        with _short_loop_words(plan.ends):
+            _check_short_loop(_decide(plan.analysis, method=method, loop=True, n_out=n_out), n_loop, n_out, fps_v)
+
+
+@contextmanager
+def _short_loop_words(ends: ClipEnds | None) -> Iterator[None]:
+    """A short loop's refusal (``parameter="loop"``) inside, told in the whole
+    clip's frames: which it loops of how many, and the end segments it leaves out."""
+    try:
+        yield
+    except ParameterError as exc:
+        if ends is None or exc.parameter != "loop":
+            raise
+        where = (f" frames of motion it loops (frames {ends.first}…{ends.stop - 1} of the clip's {ends.n_frames}, "
+                 f"where a loop leaves out the end segments: {'; '.join(ends.segments())}),")
+        # (_check_short_loop's words: " frames of motion it loops,")
+        raise ParameterError(str(exc).replace(" frames of motion it loops,", where, 1), parameter="loop") from None
 
 
 def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
@@ -3232,10 +3249,11 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
     assert ends is not None and plan.inner is not None
     # the caller's skeleton (the plan's feet are used only if it is the plan's)
     inner_input = plan.inner.raw if motion is None else motion.with_data(plan.inner.raw)
-    res = retime(inner_input, fps=None if motion is not None else plan.fps,
-                 channels=None if motion is not None else names, frames=n_inner,
-                 method=plan.method, loop=loop, groups=plan.groups, measure=measure,
-                 plan=plan.inner, progress=progress)
+    with _short_loop_words(ends if loop else None):
+        res = retime(inner_input, fps=None if motion is not None else plan.fps,
+                     channels=None if motion is not None else names, frames=n_inner,
+                     method=plan.method, loop=loop, groups=plan.groups, measure=measure,
+                     plan=plan.inner, progress=progress)
     out = res.data if loop else np.concatenate(
         _kept_ends(raw, res.data, ends, plan.signals.pose, n_out_asked), axis=1)
     out.setflags(write=False)

@@ -238,3 +238,49 @@ def test_a_cancelled_batch_deletes_the_outputs_it_stored(make_client, monkeypatc
         assert job["status"] == "cancelled"
         stored = {m["id"] for m in client.get("/v1/motions").json()["items"]}
     assert stored == set(ids)  # the first item's output was stored, then deleted with the cancel
+
+
+# -- words a user reads ------------------------------------------------------------------
+
+def _with_a_bind_pose_first() -> Any:
+    """A 600-frame walk whose frame 0 is a bind pose (every rotation at 80°): an end segment."""
+    import numpy as np
+
+    from motioncore import Motion
+
+    walk = walk_motion(600)
+    data = np.array(walk.data)
+    data[3:, 0] = 80.0
+    return Motion(data, walk.channels, walk.frame_time, walk.skeleton)
+
+
+@pytest.mark.parametrize("prefer", [None, "respond-async"])
+def test_the_short_loop_422_counts_the_uploads_frames_and_says_what_it_loops(client, prefer):
+    from motioncore import format_bvh
+
+    headers = {"Prefer": prefer} if prefer else {}
+    r = client.post("/v1/retime", files={"file": ("walk.bvh", format_bvh(_with_a_bind_pose_first()))},
+                    data={"duration_s": "0.5", "loop": "true"}, headers=headers)
+    assert r.status_code == 422, r.text[:300]
+    detail = r.json()["detail"]
+    assert "the 599 frames of motion it loops (frames 1…599 of the clip's 600" in detail, detail
+    assert "frame 0 is a bind pose outlier" in detail and "the clip's 599" not in detail
+
+
+def test_without_end_segments_the_short_loop_422_names_the_clips_own_frames(client):
+    r = client.post("/v1/retime", json={"motion": motion_to_json(walk_motion(600)), "duration_s": 0.5,
+                                        "loop": True})
+    detail = r.json()["detail"]
+    assert r.status_code == 422 and "0.25× the 600 frames of motion it loops, which" in detail, detail
+
+
+@pytest.mark.parametrize("path, fields", [
+    ("/v1/harmonics", {}), ("/v1/retime", {"factor": 2, "method": "harmonic"}),
+    ("/v1/filter", {"filter": "texture_gain", "gain": 0.5}), ("/v1/cycles", {})])
+def test_cycle_starts_junk_is_a_422_on_every_route(client, path, fields):
+    """``harmonics._checked_marks`` raises numpy's ValueError on junk; no route takes
+    ``cycle_starts``, so it never gets there: a 422 naming the field."""
+    walk = motion_to_json(walk_motion(120))
+    for junk in (["a", "b"], [[1], "x"], "junk"):
+        r = client.post(path, json={"motion": walk, **fields, "cycle_starts": junk})
+        assert r.status_code == 422 and "cycle_starts" in r.text, r.text[:300]
