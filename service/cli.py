@@ -152,21 +152,27 @@ def _parse_local(raw: bytes, name: str, warned: list[str] | None = None) -> Any:
 
 def _retime_local(motion: Any, target: dict[str, Any], *, method: str, loop: bool,
                   fps: float | None = None) -> tuple[Any, dict[str, Any]]:
-    """(retimed Motion, report dict) on the local core; with ``fps``, resampled to
-    that frame rate afterwards, as the server does (``motioncore.frame_rate``)."""
-    from motioncore.retime import retime as core_retime
+    """(retimed Motion, report dict) on the local core: the server's own retime
+    operation (``service.operations``: ``frames`` counted at ``fps``, the
+    frame-rate change with the end segments apart), under no server's limits."""
+    from .operations import OPERATIONS
 
-    if target.get("frames") is not None:  # --frames counts the output's frames, at --fps
-        from .operations import frames_at_input_rate
+    params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
+    out = OPERATIONS["retime"].execute(params, store=None, progress=lambda p: True, motion=motion,
+                                       limits=_local_limits())
+    return out.motion, out.fields
 
-        target = {"frames": frames_at_input_rate(motion, target["frames"], fps)}
-    result = core_retime(motion, method=method, loop=loop, **target)
-    if fps is None:
-        return result.motion, result.report.to_dict()
-    from motioncore.frame_rate import apply_frame_rate, plan_frame_rate
 
-    plan = plan_frame_rate(result.motion, fps=fps, ends=result.ends)  # the end segments apart, as the retime kept them
-    return apply_frame_rate(result.motion, plan), {**result.report.to_dict(), "frame_rate": plan.to_dict()}
+def _local_limits() -> Any:
+    """The core's own refusals only: no frame, channel or memory caps, and the
+    factor range left to the core (its ParameterError, not a server's 422 naming
+    CADENCE_* settings)."""
+    import math
+
+    from .operations import Limits
+
+    return Limits(max_frames=sys.maxsize, max_channels=sys.maxsize, min_factor=0.0, max_factor=math.inf,
+                  max_request_memory_mb=sys.maxsize)
 
 
 def _client(url: str, api_key: str | None) -> Any:
