@@ -113,11 +113,12 @@ def _answers(routes: list[BaseRoute], scope: Scope) -> bool:
 
 def _first_full_match(routes: list[BaseRoute], scope: Scope) -> BaseRoute | None:
     for route in routes:
-        inner = getattr(route, "original_router", None)  # FastAPI's included router: its own routes
-        if inner is not None:
-            found = _first_full_match(inner.routes, scope)
-            if found is not None:
-                return found
+        if hasattr(route, "original_router") and hasattr(route, "_match"):
+            # FastAPI's included router (0.16x includes lazily): its own match
+            # applies the prefix given at include_router, which its routes' paths lack.
+            kind, _, found, _ = route._match(scope)
+            if kind is Match.FULL and found is not None:
+                return _first_full_match([found], scope) if hasattr(found, "original_router") else found
         elif route.matches(scope)[0] is Match.FULL:
             return route
     return None

@@ -274,3 +274,28 @@ def test_the_first_request_through_a_non_loopback_address_warns_once(caplog: pyt
     warnings = [r.getMessage() for r in caplog.records]
     assert len(warnings) == 1 and "203.0.113.9" in warnings[0] and "CADENCE_API_KEYS" in warnings[0]
     assert len(calls) == 5  # every request still went through
+
+
+def test_allow_counts_a_prefix_given_at_include_router() -> None:
+    """A router included with ``prefix=`` (FastAPI includes it lazily: its
+    routes' own paths lack the prefix) still gives the path's true ``Allow``."""
+    from fastapi import APIRouter, FastAPI
+
+    from service.http_conventions import allowed_methods
+
+    things = APIRouter()
+    things.add_api_route("/things/{thing_id}", lambda thing_id: {}, methods=["GET"])
+    things.add_api_route("/things/{thing_id}", lambda thing_id: None, methods=["DELETE"])
+    nested = APIRouter(prefix="/v2")
+    nested.add_api_route("/jobs", lambda: None, methods=["POST"])
+    things.include_router(nested, prefix="/nested")
+    app = FastAPI()
+    app.include_router(things, prefix="/api")
+
+    def allow(path: str) -> list[str]:
+        scope = {"type": "http", "path": path, "method": "PUT", "root_path": "", "query_string": b"", "headers": []}
+        return sorted(allowed_methods(app.router, scope))
+
+    assert allow("/api/things/1") == ["DELETE", "GET", "HEAD"]
+    assert allow("/api/nested/v2/jobs") == ["POST"]
+    assert allow("/things/1") == [] and allow("/nested/v2/jobs") == []
