@@ -82,6 +82,12 @@ def _retime_out_frames(params: Any, n_frames: int, fps: float) -> int:
     return n_frames
 
 
+def _at_output_fps(n_frames: int, fps: float, out_fps: float | None) -> int:
+    """Frames of the result resampled to ``out_fps`` (another motion-sized
+    result beside it), 0 without a frame-rate change."""
+    return 0 if not out_fps else int(math.ceil(n_frames * float(out_fps) / fps))
+
+
 def _harmonics_core(n_channels: int, n_frames: int, n_partials: int) -> int:
     return (_HARMONICS_PER_CKF * n_channels * n_partials * n_frames
             + _HARMONICS_PER_KF * n_partials * n_frames + _PER_CF * n_channels * n_frames)
@@ -110,17 +116,23 @@ def estimate_request_bytes(operation: str, params: Any, *, n_channels: int, n_fr
         if answer > core:
             return answer, "max_frames" if f_out > 1000 else "n_partials"
         return core, "n_partials"
+    out_fps = getattr(params, "fps", None)
     if operation == "filter":
         uses_harmonics = getattr(params, "filter", None) != "equalize" or getattr(params, "domain", None) == "harmonic"
         core = _harmonics_core(C, F, _n(getattr(params, "n_partials", None), 6)) if uses_harmonics else 0
-        return core + _PER_OUTPUT_CF * n_channels * F, "n_partials" if uses_harmonics else "motion"
+        at_fps = _at_output_fps(F, fps, out_fps)
+        work = core + _PER_OUTPUT_CF * n_channels * (F + at_fps)
+        return work, "fps" if at_fps > F else "n_partials" if uses_harmonics else "motion"
     if operation == "retime":
         f_out = _retime_out_frames(params, F, fps)
+        if out_fps and getattr(params, "frames", None) is not None:  # frames counts at the output rate
+            f_out = int(math.ceil(f_out * fps / float(out_fps)))
         what = next((n for n in ("frames", "factor", "duration_s") if getattr(params, n, None) is not None), "factor")
-        work = _PER_OUTPUT_CF * C * (F + f_out)
+        at_fps = _at_output_fps(f_out, fps, out_fps)
+        work = _PER_OUTPUT_CF * C * (F + f_out + at_fps)
         if getattr(params, "method", None) == "harmonic":
             work += int(_HARMONIC_RETIME_PER_OUT2 * f_out * f_out) + _harmonics_core(C, F, 6)
-        return work, what
+        return work, "fps" if at_fps > max(F, f_out) else what
     if operation == "lct_inverse":
         f_out = _n(getattr(params, "n_frames", None), 0) or F
         return _PER_OUTPUT_CF * C * f_out, "n_frames"
@@ -138,7 +150,7 @@ def check_request_memory(operation: str, params: Any, *, n_channels: int, n_fram
         return
     sizes = f"{n_channels} channels × {n_frames} frames"
     for name in ("n_partials", "include_series", "max_frames", "method", "factor", "frames", "duration_s",
-                 "n_frames", "filter"):
+                 "fps", "n_frames", "filter"):
         value = getattr(params, name, None)
         if value is not None:
             sizes += f", {name}={str(value).lower() if isinstance(value, bool) else value}"

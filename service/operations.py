@@ -594,6 +594,17 @@ def frames_at_input_rate(motion: Motion, frames: int, fps: float | None) -> int:
         "or for duration_s)", parameter="frames")
 
 
+def _check_frames_at_fps(motion: Motion, n_frames: int, fps: float | None, limits: Limits) -> None:
+    """The result's ``n_frames`` (at ``motion``'s rate) changed to ``fps``
+    against the server's frame limit, before any work (the same count and
+    words as ``_at_frame_rate`` after it)."""
+    from motioncore.frame_rate import FrameRateChange, nominal_fps
+
+    if fps is not None:
+        change = FrameRateChange(n_frames, motion.frame_time, nominal_fps(motion.frame_time), float(fps))
+        limits.check_output_frames(change.n_frames_out, what=f"the motion at {fps:g} fps")
+
+
 def _retime_factor(params: RetimeParams, motion: Motion) -> tuple[float, str]:
     if params.factor is not None:
         return params.factor, f"factor {params.factor:g}"
@@ -627,6 +638,7 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
         raise ParameterError(f"{what} gives {n_out} output frames (need ≥ 1)",
                              parameter=what.split("=")[0].split(" ")[0])
     limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
+    _check_frames_at_fps(motion, n_out, params.fps, limits)
     if params.method == "harmonic":
         _check_harmonic_frames(motion, "method='harmonic'")
     if thorough and params.loop and factor < limits.min_factor:  # the core's refusal, before a job is queued
@@ -670,6 +682,7 @@ def _check_harmonics(params: HarmonicsParams, *, motion: Motion, limits: Limits,
 
 def _check_filter(params: FilterParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
     _check_channels(motion, params.channels)
+    _check_frames_at_fps(motion, motion.n_frames, params.fps, limits)
     if params.filter != "equalize" or params.domain == "harmonic":
         _check_harmonic_frames(motion, f"filter {params.filter!r}")
     if params.block_length is not None and params.block_length > motion.n_frames:

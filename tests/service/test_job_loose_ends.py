@@ -284,3 +284,32 @@ def test_cycle_starts_junk_is_a_422_on_every_route(client, path, fields):
     for junk in (["a", "b"], [[1], "x"], "junk"):
         r = client.post(path, json={"motion": walk, **fields, "cycle_starts": junk})
         assert r.status_code == 422 and "cycle_starts" in r.text, r.text[:300]
+
+
+# -- a user's walkthrough (h-user9): what a job must refuse before its 202 -------------------
+
+@pytest.mark.parametrize("route, body", [
+    ("/v1/retime", {"factor": 2.0, "fps": 120}),
+    ("/v1/retime", {"frames": 2400, "fps": 120}),
+    ("/v1/filter", {"filter": "texture_gain", "gain": 0.5, "fps": 240}),
+])
+def test_output_frames_at_fps_are_refused_before_any_work_and_before_a_202(make_client, route, body):
+    """The 30 fps walk's 600 output frames at 120 fps are 2400, past the server's 1000:
+    a 422 at once (it came after the retime, or from a job that ran first)."""
+    with make_client(max_frames=1000) as client:
+        walk = motion_to_json(walk_motion(300))
+        for headers in ({}, {"Prefer": "respond-async"}):
+            r = client.post(route, json={"motion": walk, **body}, headers=headers)
+            assert r.status_code == 422, r.text[:300]
+            assert "fps would have 2400 frames" in r.json()["detail"] and "at most 1000" in r.json()["detail"]
+        assert client.get("/v1/jobs").json()["total"] == 0
+
+
+def test_the_memory_estimate_counts_the_output_frame_rate(make_client):
+    with make_client(max_request_memory_mb=1) as client:
+        walk = motion_to_json(walk_motion(300))
+        assert client.post("/v1/retime", json={"motion": walk, "factor": 1.2}).status_code == 200
+        r = client.post("/v1/retime", json={"motion": walk, "factor": 1.2, "fps": 1000},
+                        headers={"Prefer": "respond-async"})
+        assert r.status_code == 422 and r.json()["parameter"] == "fps", r.text[:300]
+        assert "fps=1000" in r.json()["detail"] and "lower fps" in r.json()["detail"]
