@@ -251,9 +251,14 @@ def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progr
 
 def _output_name(store: Store, motion_id: object, operation: str) -> str | None:
     """``<input stem>_<retimed|filtered|...>.bvh`` from the input's stored name (None without one)."""
-    record = store.get_motion(str(motion_id)) if motion_id else None
-    source = (record.summary.get("name") if record is not None else None) or None
+    source = stored_name(store, motion_id)
     return output_file_name(source, operation) if source else None
+
+
+def stored_name(store: Store | None, motion_id: object) -> str | None:
+    """The name stored motion ``motion_id`` is listed by (None: no id, no such motion, or no name)."""
+    record = store.get_motion(str(motion_id)) if motion_id and store is not None else None
+    return (record.summary.get("name") if record is not None else None) or None
 
 
 def output_file_name(source: str, operation: str) -> str:

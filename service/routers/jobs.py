@@ -26,8 +26,8 @@ from service.dependencies import QueueDep, SettingsDep, StoreDep
 from service.http_conventions import refuse_shadowed_methods
 from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
 from service.jobs.base import JobQueue
-from service.jobs.runner import UnknownOperationError, operation_names, validate_job
-from service.negotiation import BVH, JSON, bvh_text, choose
+from service.jobs.runner import UnknownOperationError, operation_names, output_file_name, stored_name, validate_job
+from service.negotiation import BVH, JSON, bvh_text, choose, content_disposition
 from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord, Store
 
 __all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
@@ -255,8 +255,11 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
         motion = motion_from_json(motion_json)
     except MotionError as exc:
         raise NotAcceptable(f"the result motion cannot be written as BVH: {exc}", available=[JSON]) from None
-    return Response(bvh_text(motion).encode(), media_type=BVH,
-                    headers={"Content-Disposition": f'attachment; filename="{job_id}.bvh"'})
+    # Named as the synchronous answer is (<input name>_retimed.bvh) when the input
+    # was a stored motion with a name; else by the job.
+    source = stored_name(store, job.params.get("motion_id"))
+    name = output_file_name(source, job.operation) if source else f"{job_id}.bvh"
+    return Response(bvh_text(motion).encode(), media_type=BVH, headers={"Content-Disposition": content_disposition(name)})
 
 
 @router.delete(

@@ -25,7 +25,7 @@ from motioncore import motion_to_json
 
 from ..dependencies import get_queue, get_settings, get_store
 from ..errors import PROBLEM_RESPONSES, ProblemException
-from ..jobs.runner import output_file_name
+from ..jobs.runner import output_file_name, stored_name
 from ..motion_input import MotionRequest, receive_request
 from ..negotiation import BVH, JSON, choose, json_response, motion_response
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
@@ -132,8 +132,10 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
         params = _validate(op, incoming)
         out = op.execute(params, store=store, progress=lambda p: True, motion=incoming.motion, limits=limits)
         if out.motion is not None:
-            # The client's file name, folders dropped; content_disposition makes it safe.
-            base = (incoming.filename or "").replace("\\", "/").rsplit("/", 1)[-1] or "motion"
+            # The client's file name (folders dropped; content_disposition makes it safe), else
+            # the stored motion's name when it came by id (asked only for a BVH answer).
+            base = (incoming.filename or "").replace("\\", "/").rsplit("/", 1)[-1] or \
+                (stored_name(store, incoming.motion_id) if media == BVH else None) or "motion"
             body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
             response = motion_response(out.motion, media, json_body=body,
                                        filename=output_file_name(base, op.name))

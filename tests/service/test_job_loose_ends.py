@@ -313,3 +313,24 @@ def test_the_memory_estimate_counts_the_output_frame_rate(make_client):
                         headers={"Prefer": "respond-async"})
         assert r.status_code == 422 and r.json()["parameter"] == "fps", r.text[:300]
         assert "fps=1000" in r.json()["detail"] and "lower fps" in r.json()["detail"]
+
+
+def test_a_bvh_answer_by_id_is_named_for_the_stored_motion(make_client):
+    from motioncore import format_bvh
+
+    with make_client(workers=1, job_worker_mode="thread", job_poll_s=0.05) as client:
+        up = client.post("/v1/motions", files={"file": ("cmu walk.bvh", format_bvh(walk_motion(120)))}).json()
+        bvh = {"Accept": "application/x-bvh"}
+        r = client.post("/v1/retime", json={"motion_id": up["id"], "factor": 2}, headers=bvh)
+        assert r.status_code == 200 and 'filename="cmu walk_retimed.bvh"' in r.headers["content-disposition"]
+        job = client.post("/v1/retime", json={"motion_id": up["id"], "factor": 2},
+                          headers={"Prefer": "respond-async"}).json()
+        assert _finished(client, job["id"])["status"] == "succeeded"
+        r = client.get(f"/v1/jobs/{job['id']}/result", headers=bvh)
+        assert r.status_code == 200 and 'filename="cmu walk_retimed.bvh"' in r.headers["content-disposition"]
+        # an inline motion has no name: the job's id, as before
+        inline = client.post("/v1/retime", json={"motion": motion_to_json(walk_motion(120)), "factor": 2},
+                             headers={"Prefer": "respond-async"}).json()
+        _finished(client, inline["id"])
+        r = client.get(f"/v1/jobs/{inline['id']}/result", headers=bvh)
+        assert f'filename="{inline["id"]}.bvh"' in r.headers["content-disposition"]
