@@ -28,9 +28,10 @@ kept as they were around the retimed motion (open), or left out (loop).
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import partial
-from typing import Any, Callable, Collection, Mapping, Sequence
+from typing import Any, Callable, Collection, Iterator, Mapping, Sequence
 
 import numpy as np
 from scipy import ndimage, sparse
@@ -388,8 +389,8 @@ def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
     cadence: a cadence-changing method, no cycle, or a pace (whole cycles ×
     period / n_out, :func:`_rate_scale`) outside SHORT_LOOP_PACE."""
     lo, hi = FACTOR_RANGE
-    head = (f"a loop of {n_out} frames ({n_out / fps:.3g} s) is shorter than {lo:g}× the clip's {n} "
-            f"frames, which a loop may be when its whole cycles keep the input's pace")
+    head = (f"a loop of {n_out} frames ({n_out / fps:.3g} s) is shorter than {lo:g}× the {n} frames of "
+            f"motion it loops, which a loop may be when its whole cycles keep the input's pace")
     if d.path in _CADENCE_CHANGING or not math.isfinite(d.period) or d.period <= 0:
         raise ParameterError(f"{head}; here the {d.path} path changes the cadence (no cycle to loop: "
                              f"{d.reason})", parameter="loop")
@@ -1133,20 +1134,43 @@ def has_cycle(data_or_motion: object, *, fps: float | None = None,
 
 def check_loop_length(data_or_motion: object, *, n_out: int, fps: float | None = None,
                       method: str = "auto", groups: Mapping[str, Sequence[str]] | None = None,
-                      channels: Sequence[str] | None = None) -> None:
+                      channels: Sequence[str] | None = None, plan: "RetimePlan | None" = None) -> None:
     """Raise the ``ParameterError`` :func:`retime` raises for a loop of
     ``n_out`` frames shorter than FACTOR_RANGE allows an open retime, whose
     whole cycles would not keep the input's pace (SHORT_LOOP_PACE), without
     retiming (the analysis only: a service's check before it queues a job).
-    ``plan``-free; parameters as for :func:`retime`."""
+    ``plan``: this motion's :func:`prepare_retime` plan, whose analysis is then
+    read instead of made (a service's cached plan: one analysis serves the
+    check and later retimes); a plan of other data, method or groups is a
+    ``ParameterError``, as in :func:`retime`. Other parameters as for :func:`retime`."""
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
     n = raw.shape[1]
     if n_out >= FACTOR_RANGE[0] * n:
         return
-    plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
+    if plan is not None and (plan.method != method or plan.groups != groups or plan.fps != fps_v
+                             or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
+        raise ParameterError("plan was prepared for another motion, method or groups", parameter="plan")
+    if plan is None:
+        plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     n_loop = plan.ends.n_motion if plan.ends is not None else n  # a loop leaves the ends out
     if n_out < FACTOR_RANGE[0] * n_loop:
-        _check_short_loop(_decide(plan.analysis, method=method, loop=True, n_out=n_out), n_loop, n_out, fps_v)
+        with _short_loop_words(plan.ends):
+            _check_short_loop(_decide(plan.analysis, method=method, loop=True, n_out=n_out), n_loop, n_out, fps_v)
+
+
+@contextmanager
+def _short_loop_words(ends: ClipEnds | None) -> Iterator[None]:
+    """A short loop's refusal (``parameter="loop"``) inside, told in the whole
+    clip's frames: which it loops of how many, and the end segments it leaves out."""
+    try:
+        yield
+    except ParameterError as exc:
+        if ends is None or exc.parameter != "loop":
+            raise
+        where = (f" frames of motion it loops (frames {ends.first}…{ends.stop - 1} of the clip's {ends.n_frames}, "
+                 f"where a loop leaves out the end segments: {'; '.join(ends.segments())}),")
+        # (_check_short_loop's words: " frames of motion it loops,")
+        raise ParameterError(str(exc).replace(" frames of motion it loops,", where, 1), parameter="loop") from None
 
 
 def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
@@ -2935,6 +2959,7 @@ def retime(
     channels: Sequence[str] | None = None,
     measure: bool = True,
     plan: "RetimePlan | None" = None,
+    progress: Callable[[float], object] | None = None,
 ) -> RetimeResult:
     """Change the duration of a motion, keeping its poses, feet, speed, turning and cadence.
 
@@ -2962,6 +2987,10 @@ def retime(
         object), method and groups: its length-independent analysis is reused
         (a service answering many lengths of one clip); the answer is bit for
         bit the one without it
+    progress : callable(fraction), called between the stages with the share of
+        the work done (:data:`PROGRESS_STAGES`: after the analysis, the
+        synthesis and the feet); whatever it raises stops the retime there
+        (a job's cancel)
 
     Returns
     -------
@@ -2999,12 +3028,13 @@ def retime(
                        ends="find" if plan is None else plan.ends)
     if plan is None:
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
+    _progress(progress, "analysis")
     ends_notes: list[str] = []
     if plan.ends is not None:  # 0: end segments that are not the motion (clip_ends)
         n_inner = _frames_between_ends(plan.ends, n_out, loop)
         if n_inner is not None:
             return _retime_between_ends(raw, names, motion, plan, n_out_asked=n_out,
-                                        n_inner=n_inner, loop=loop, measure=measure)
+                                        n_inner=n_inner, loop=loop, measure=measure, progress=progress)
         e = plan.ends
         left = n_out if loop else n_out - sum(e.out_lengths(n_out))
         ends_notes = [f"{'; '.join(e.segments())}: not {'left out' if loop else 'kept'}, "
@@ -3017,6 +3047,7 @@ def retime(
     if loop and n_out < FACTOR_RANGE[0] * n:
         _check_short_loop(d, n, n_out, fps_v)
     y, notes, *played = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)  # 3
+    _progress(progress, "synthesis")
     if played:  # harmonic: what it played; its root starts where its first frame is
         d = played[0]
         sig = _started_at(sig, d.harmonic_layout.first)
@@ -3045,6 +3076,7 @@ def retime(
             out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out,
                                    feet_input=feet_input, rotations=rotations)
             notes = notes + [feet.note("file units")]
+    _progress(progress, "feet")
     out.setflags(write=False)
     result = _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,
                      notes=ends_notes + list(d.notes) + notes, motion=motion, velocity=velocity,
@@ -3074,6 +3106,18 @@ def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:
             k = max(1, int(round(n_out / period)))
         return k * period / n_out
     return 1.0
+
+
+#: The share of a retime's work done after each stage, as ``retime(progress=)``
+#: reports it: about the mean of what cold x1.5-x2 retimes of the CMU walk,
+#: PFNN Flat09 and NewCaptures10 spend (analysis 0.11-0.30 of the time, then
+#: synthesis to 0.37-0.87, the quality measure and feet to 0.99).
+PROGRESS_STAGES = {"analysis": 0.25, "synthesis": 0.65, "feet": 0.95}
+
+
+def _progress(progress: Callable[[float], object] | None, stage: str) -> None:
+    if progress is not None:
+        progress(PROGRESS_STAGES[stage])
 
 
 @dataclass(frozen=True, eq=False)
@@ -3196,7 +3240,7 @@ def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: Pos
 
 def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion: Motion | None,
                          plan: RetimePlan, *, n_out_asked: int, n_inner: int, loop: bool,
-                         measure: bool) -> RetimeResult:
+                         measure: bool, progress: Callable[[float], object] | None = None) -> RetimeResult:
     """The motion between the clip's end segments retimed to ``n_inner`` frames;
     open, the segments put back as they were (the input's own frames, at their
     own rate) around it. The report is the inner retime's, for the whole clip's
@@ -3205,10 +3249,11 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
     assert ends is not None and plan.inner is not None
     # the caller's skeleton (the plan's feet are used only if it is the plan's)
     inner_input = plan.inner.raw if motion is None else motion.with_data(plan.inner.raw)
-    res = retime(inner_input, fps=None if motion is not None else plan.fps,
-                 channels=None if motion is not None else names, frames=n_inner,
-                 method=plan.method, loop=loop, groups=plan.groups, measure=measure,
-                 plan=plan.inner)
+    with _short_loop_words(ends if loop else None):
+        res = retime(inner_input, fps=None if motion is not None else plan.fps,
+                     channels=None if motion is not None else names, frames=n_inner,
+                     method=plan.method, loop=loop, groups=plan.groups, measure=measure,
+                     plan=plan.inner, progress=progress)
     out = res.data if loop else np.concatenate(
         _kept_ends(raw, res.data, ends, plan.signals.pose, n_out_asked), axis=1)
     out.setflags(write=False)
