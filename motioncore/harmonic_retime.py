@@ -44,6 +44,36 @@ class HarmonicLayout:
             return 1.0
         return (self.span[1] - self.span[0]) * self.loop_cycles / (self.span_cycles * n_out)
 
+@dataclass(frozen=True, eq=False)
+class HarmonicClock:
+    """What a harmonic retime of one clip reads whatever the output's length
+    (:func:`motioncore.harmonics.harmonic_clock`; a warm plan keeps it).
+
+    ``phase`` [shape=(N,)]: the fundamental phase Φ_eff in radians, Φ_eff(0) = 0,
+    increasing; ``velocity`` [shape=(C,)]: a steady drift carried on, units per
+    frame (None: none is); ``repeat_frames``: the phrase the clip repeats
+    (:func:`motioncore.phrase.repeat_lag`), or None."""
+
+    phase: np.ndarray
+    velocity: np.ndarray | None
+    repeat_frames: int | None
+
+
+def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False
+                    ) -> tuple[np.ndarray, HarmonicLayout]:
+    """Eq. (3) on x [shape=(C, N)] with its :class:`HarmonicClock`: the output
+    [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`)."""
+    n, phase = x.shape[1], clock.phase
+    if loop or (n_out > n and phase[-1] - phase[0] < 2.5 * math.pi):
+        # A clip of about one cycle (under 1.25): an open output longer than it
+        # repeats that cycle, read as a circle (tracks a cycle apart would have
+        # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
+        return _retime_loop(x, phase, n_out, velocity=clock.velocity,
+                            repeat_frames=clock.repeat_frames, closed=loop)
+    return (_retime_open(x, phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames),
+            HarmonicLayout())
+
+
 def _lag_correlation(x: np.ndarray, lag: int) -> float:
     """Mean over the rows of x (R, N) of the correlation of x(t) with x(t + lag)."""
     a, b = x[:, :-lag], x[:, lag:]

@@ -39,8 +39,8 @@ from .harmonic_model import (
     synthesize,
     unwrap_rotation_channels,
 )
-from .harmonic_retime import (HarmonicLayout, _effective_phase, _retime_loop, _retime_open, _steady_velocity, _stride_or_step,
-                               phase_from_marks)
+from .harmonic_retime import (HarmonicClock, HarmonicLayout, _effective_phase, _steady_velocity, _stride_or_step,
+                               phase_from_marks, retime_on_clock)
 from .harmonic_ridge import (
     _BAND_HI,
     _BAND_LO,
@@ -58,6 +58,7 @@ __all__ = [
     "decompose_harmonics",
     "synthesize",
     "retime_harmonic",
+    "harmonic_clock",
     "channel_index",
     "partial_sum",
     "read_input",
@@ -438,7 +439,32 @@ def retime_harmonic(
     if isinstance(n_frames_out, bool) or not isinstance(n_frames_out, (int, np.integer)) or n_frames_out < 2:
         raise ParameterError(f"n_frames_out must be an int ≥ 2, got {n_frames_out!r}", parameter="n_frames_out")
     n_out = int(n_frames_out)
-    x, fps, names = read_input(data, fps)
+    x, fps, _ = read_input(data, fps)
+    clock = _clock(x, fps, period_frames, carry_drift, cycle_starts)
+    out, layout = retime_on_clock(x, clock, n_out, loop=loop)
+    return (out, layout) if return_layout else out
+
+
+def harmonic_clock(
+    data: object,
+    *,
+    fps: float,
+    period_frames: float | None = None,
+    carry_drift: bool = True,
+    cycle_starts: object = None,
+) -> HarmonicClock:
+    """The part of :func:`retime_harmonic` that does not depend on the output's
+    length (its harmonic analysis: the fundamental phase Φ_eff, a steady drift,
+    a phrase the clip repeats), for :func:`motioncore.harmonic_retime.retime_on_clock`;
+    ``retime_harmonic(x, n_frames_out=m, ...)`` is ``retime_on_clock(x,
+    harmonic_clock(x, ...), m, loop=...)``, bit for bit. Parameters as for
+    :func:`retime_harmonic`."""
+    x, fps, _ = read_input(data, fps)
+    return _clock(x, fps, period_frames, carry_drift, cycle_starts)
+
+
+def _clock(x: np.ndarray, fps: float, period_frames: float | None, carry_drift: bool,
+           cycle_starts: object) -> HarmonicClock:
     n = x.shape[1]
     fundamental = None
     if period_frames is not None:
@@ -462,14 +488,7 @@ def retime_harmonic(
     velocity = _steady_velocity(d, x) if carry_drift and d is not None else None
     # A clip that repeats a phrase of strides (an asset's loop played twice)
     repeat = repeat_lag(x, 2 * math.pi * (n - 1) / max(phase[-1], 1e-12))
-    if loop or (n_out > n and phase[-1] - phase[0] < 2.5 * math.pi):
-        # A clip of about one cycle (under 1.25): an open output longer than it
-        # repeats that cycle, read as a circle (tracks a cycle apart would have
-        # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
-        out, layout = _retime_loop(x, phase, n_out, velocity=velocity, repeat_frames=repeat, closed=loop)
-    else:
-        out, layout = _retime_open(x, phase, n_out, velocity=velocity, repeat_frames=repeat), HarmonicLayout()
-    return (out, layout) if return_layout else out
+    return HarmonicClock(phase=phase, velocity=velocity, repeat_frames=repeat)
 
 
 def _checked_marks(cycle_starts: object, n: int) -> np.ndarray | None:

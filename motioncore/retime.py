@@ -1232,6 +1232,9 @@ class _Decision:
     # harmonic: what the retime played (the frame it starts on, a loop's span and
     # cycles), set by its runner (_run_harmonic)
     harmonic_layout: Any = None
+    # harmonic: the clip's analysis its runner reads (stride marks; the kept
+    # harmonic analysis, :meth:`_Analysis.harmonic_clock`)
+    source: Any = field(default=None, repr=False, compare=False)
 
 
 def _continuous_signals(raw: np.ndarray, names: tuple[str, ...] | None, fps: float) -> _Signals:
@@ -1401,6 +1404,18 @@ class _Analysis:
             self._compression = _compression(self)
         return self._compression  # type: ignore[return-value]
 
+    def harmonic_clock(self, period: float | None, carry_drift: bool) -> Any:
+        """The harmonic analysis ``method="harmonic"`` retimes on
+        (:func:`motioncore.harmonics.harmonic_clock`: its phase, drift, phrase),
+        made on first use, then kept per (period, carry_drift): a warm retime
+        would otherwise decompose the clip again (262 ms of a 422-ms request on
+        the circle walk). Kept in an attribute added on first use."""
+        kept = self.__dict__.setdefault("_harmonic_clocks", {})
+        key = (period, bool(carry_drift))
+        if key not in kept:
+            kept[key] = _harmonic_clock(self.sig.x, self.fps, period, carry_drift)
+        return kept[key]
+
     def short_cycle(self, period: float) -> tuple[int, int]:
         """:func:`_short_cycle` of these signals, searched once per period (a
         warm retime of a short clip would otherwise redo its seam search)."""
@@ -1487,7 +1502,8 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
         return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
                          "phrase again and again", seam_period=seam, repeat_end=end, **base)
     if method in ("reparam", "resample", "harmonic"):
-        return _Decision(method, method, "requested", **base)
+        return _Decision(method, method, "requested", source=an if method == "harmonic" else None,
+                         **base)
     if method == "auto" and not an.cyclic and not (an.walks and an.has_period):
         why = ("no cycle found" if not an.has_period else
                f"no reliable cycle (confidence {an.confidence:.2f} < {_CYCLIC_CONFIDENCE})")
@@ -2736,14 +2752,18 @@ def _run_cycle_splice(x, d, n_out, loop, fps):
 
 
 def _run_harmonic(x, d, n_out, loop, fps):
-    """Eq. (3) (:func:`motioncore.harmonics.retime_harmonic`), and the decision
-    told what it played (``harmonic_layout``: its first frame, a loop's cycles)."""
-    from .harmonics import retime_harmonic
+    """Eq. (3) (:func:`motioncore.harmonics.retime_harmonic`) on the clip's
+    harmonic analysis (kept on the plan: :meth:`_Analysis.harmonic_clock`), and
+    the decision told what it played (``harmonic_layout``: its first frame, a
+    loop's cycles)."""
+    from .harmonic_retime import retime_on_clock
 
     period = d.period if math.isfinite(d.period) and 2 < d.period <= x.shape[1] else None
     # Pose signals hold rates and tilts, no travel to carry on (d.rate_rows: a skeleton).
-    y, layout = retime_harmonic(x, fps=fps, n_frames_out=n_out, period_frames=period, loop=loop,
-                                carry_drift=not d.rate_rows.size, return_layout=True)
+    carry = not d.rate_rows.size
+    kept = d.source is not None and d.source.sig.x is x
+    clock = d.source.harmonic_clock(period, carry) if kept else _harmonic_clock(x, fps, period, carry)
+    y, layout = retime_on_clock(x, clock, n_out, loop=loop)
     notes = []
     if layout.span is not None:
         a, b = layout.span
@@ -2751,6 +2771,13 @@ def _run_harmonic(x, d, n_out, loop, fps):
         notes.append(f"harmonic: input frames {a}…{b - 1} ({k} whole cycle{'s' * (k != 1)}) read as "
                      f"a circle, from frame {a}" + (f", into {layout.loop_cycles} cycles" if loop else ""))
     return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
+
+
+def _harmonic_clock(x: np.ndarray, fps: float, period: float | None, carry_drift: bool) -> Any:
+    """:func:`motioncore.harmonics.harmonic_clock` of the signals x."""
+    from .harmonics import harmonic_clock
+
+    return harmonic_clock(x, fps=fps, period_frames=period, carry_drift=carry_drift)
 
 
 def _started_at(sig: _Signals, first: int) -> _Signals:
