@@ -417,10 +417,9 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     whole = max(1, int(round((phase[b] - phase[a]) / unit)))
     circle = phase[a : b + 1] - phase[a]
     circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
-    # the circle's frames: the span, its end brought to x(a) over a quarter cycle
+    # the circle's frames: the span, its end brought to x(a) over a quarter cycle (value and velocity)
     closing = max(1, min(span, int(round(0.25 * 2 * math.pi / max(float(np.median(omega)), 1e-12)))))
-    ramp = 0.5 * (1 - np.cos(math.pi * np.clip((np.arange(span) - (span - closing)) / closing, 0.0, 1.0)))
-    xc = xd[:, a:b] + ramp[None, :] * (xd[:, a] - xd[:, b])[:, None]
+    xc = xd[:, a:b] + _closing(xd, a, b, closing)
     j, u, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(span))
     if not closed:
         weight, target = _circle_track_weights(circle, psi, u, unit, None)
@@ -434,6 +433,37 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track,
                             loop_cycles=cycles * per_track)
     return _read_tracks(xc, circle, target, weight, circular=True)[0], layout
+
+
+def _closing(x: np.ndarray, a: int, b: int, closing: int) -> np.ndarray:
+    """What is added to frames a … b − 1 of x (C, N) [shape=(C, b − a)] so that
+    the frame after the last is x(a), in value and in velocity: over the last
+    ``closing`` frames, the mismatch x(a) − x(b) faded in by a smoothstep and
+    the velocity's by the cubic Hermite whose slope it is at the end. The
+    velocities are central differences at a and at b (else the same one-sided
+    step at both; a span of the whole clip has neither, and keeps its own). A
+    value-only fade left the velocity's step at the seam: the Xia angry run's
+    1-cycle loop, acceleration p90 2.6× the input's. (Velocities from
+    np.gradient, one-sided at the clip's ends, bent the Bandai run's whole
+    24-frame cycle, whose last frame is its first, by its acceleration there:
+    overshoot 7%.)"""
+    n = x.shape[1]
+    tau = np.clip((np.arange(b - a) - (b - a - closing)) / closing, 0.0, 1.0)
+    out = np.outer(x[:, a] - x[:, b], tau * tau * (3 - 2 * tau))
+    # a central difference over up to a quarter of the closing where the clip
+    # has the frames (one frame's step is mostly noise on a noisy row:
+    # loop_synthetic's 5%-noise harmonics, overshoot max 0.19; a one-sided mean
+    # step reads the velocity half its width on: CMU 12_01 loops overshoot 0.026)
+    h = min(max(1, closing // 4), a, n - 1 - b)
+    if h >= 1:
+        dv = ((x[:, a + h] - x[:, a - h]) - (x[:, b + h] - x[:, b - h])) / (2 * h)
+    elif b + 1 < n:
+        dv = (x[:, a + 1] - x[:, a]) - (x[:, b + 1] - x[:, b])
+    elif a >= 1:
+        dv = (x[:, a] - x[:, a - 1]) - (x[:, b] - x[:, b - 1])
+    else:
+        return out
+    return out + np.outer(closing * dv, tau * tau * (tau - 1))
 
 
 def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tuple[int, int]:
