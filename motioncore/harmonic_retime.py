@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
@@ -59,17 +60,31 @@ class HarmonicClock:
     repeat_frames: int | None
 
 
-def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False
+def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False,
+                    start: Callable[[np.ndarray, int], int] | None = None
                     ) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) on x [shape=(C, N)] with its :class:`HarmonicClock`: the output
-    [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`)."""
+    [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`).
+
+    ``start``: for a clip of about one cycle (under 1.25), whose open output,
+    shorter or longer than the clip, is then read off its cycle as a circle
+    (and one of under two cycles, compressed):
+    given that read one cycle longer than the output [shape=(C, n_out + span)]
+    and ``n_out``, the frame of it the output starts on (None: an output
+    shorter than the clip is the open retime, a longer one starts at the span's
+    first frame)."""
     n, phase = x.shape[1], clock.phase
-    if loop or (n_out > n and phase[-1] - phase[0] < 2.5 * math.pi):
+    cycles = (phase[-1] - phase[0]) / (2 * math.pi)
+    if loop or (cycles < 1.25 and (n_out > n or start is not None)) or (
+            start is not None and n_out < n and cycles < 2.0):
         # A clip of about one cycle (under 1.25): an open output longer than it
         # repeats that cycle, read as a circle (tracks a cycle apart would have
-        # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7)
+        # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7). Compressed,
+        # a clip of under two cycles too (``start``): tracks a cycle apart
+        # share under one cycle, and the Xia angry run's (1.3 strides) x0.5
+        # switched between them (foot slide 10.6; 0.23 read off its circle)
         return _retime_loop(x, phase, n_out, velocity=clock.velocity,
-                            repeat_frames=clock.repeat_frames, closed=loop)
+                            repeat_frames=clock.repeat_frames, closed=loop, start=start)
     return (_retime_open(x, phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames),
             HarmonicLayout())
 
@@ -388,7 +403,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
                  velocity: np.ndarray | None = None, repeat_frames: int | None = None,
-                 closed: bool = True) -> tuple[np.ndarray, HarmonicLayout]:
+                 closed: bool = True, start: Callable[[np.ndarray, int], int] | None = None
+                 ) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out)
     and what it played (:class:`HarmonicLayout`);
     ``phase`` and ``velocity`` as for :func:`_retime_open`; ``closed`` False:
@@ -422,10 +438,7 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     xc = xd[:, a:b] + _closing(xd, a, b, closing)
     j, u, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(span))
     if not closed:
-        weight, target = _circle_track_weights(circle, psi, u, unit, None)
-        out = _read_tracks(xc, circle, target, weight, circular=True)[0]
-        layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track)
-        return (out if velocity is None else out + velocity[:, None] * (a + j)[None, :]), layout
+        return _open_circle(xc, circle, n_out, (a, b), unit, velocity, start, whole * per_track)
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
     cycles = max(1, int(round(advance / unit)))
     psi *= cycles * unit / advance if advance > 0 else 1.0
@@ -433,6 +446,26 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track,
                             loop_cycles=cycles * per_track)
     return _read_tracks(xc, circle, target, weight, circular=True)[0], layout
+
+
+def _open_circle(xc: np.ndarray, circle: np.ndarray, n_out: int, ab: tuple[int, int], unit: float,
+                 velocity: np.ndarray | None, start: Callable[[np.ndarray, int], int] | None,
+                 span_cycles: int) -> tuple[np.ndarray, HarmonicLayout]:
+    """An open output read off the circle ``xc`` (C, span) of the input's frames
+    [a, b) (phase ``circle``): from its first frame, or (``start``) from the
+    frame ``start`` picks of the read one cycle longer; a steady drift continues
+    from the frame shown first."""
+    span = circle.size - 1
+    extra = span if start is not None else 0
+    j, u, _, psi = _output_clock(np.gradient(circle), n_out + extra, span=span * (n_out + extra) / n_out)
+    weight, target = _circle_track_weights(circle, psi, u, unit, None)
+    out, at = _read_tracks(xc, circle, target, weight, circular=True)
+    s = 0 if start is None else int(start(out, n_out))
+    first = ab[0] + int(round(at[s])) % span
+    out = out[:, s : s + n_out]
+    if velocity is not None:
+        out = out + velocity[:, None] * (first + j[:n_out])[None, :]
+    return out, HarmonicLayout(first=first, span=ab, span_cycles=span_cycles)
 
 
 def _closing(x: np.ndarray, a: int, b: int, closing: int) -> np.ndarray:

@@ -2763,7 +2763,14 @@ def _run_harmonic(x, d, n_out, loop, fps):
     carry = not d.rate_rows.size
     kept = d.source is not None and d.source.sig.x is x
     clock = d.source.harmonic_clock(period, carry) if kept else _harmonic_clock(x, fps, period, carry)
-    y, layout = retime_on_clock(x, clock, n_out, loop=loop)
+    sig = d.source.sig if kept else _Signals(x, None)
+
+    def start(read: np.ndarray, length: int) -> int:
+        # A clip of about one cycle: the part of its circle whose amplitude and
+        # speed are the whole's (the tile path's _likest_start, on eq. (3)'s read)
+        return _likest_start(replace(sig, x=read), read.shape[1], length, circular=False)
+
+    y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start)
     notes = []
     if layout.span is not None:
         a, b = layout.span
