@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
@@ -43,6 +44,50 @@ class HarmonicLayout:
         if self.span is None or not self.span_cycles or not self.loop_cycles:
             return 1.0
         return (self.span[1] - self.span[0]) * self.loop_cycles / (self.span_cycles * n_out)
+
+@dataclass(frozen=True, eq=False)
+class HarmonicClock:
+    """What a harmonic retime of one clip reads whatever the output's length
+    (:func:`motioncore.harmonics.harmonic_clock`; a warm plan keeps it).
+
+    ``phase`` [shape=(N,)]: the fundamental phase Φ_eff in radians, Φ_eff(0) = 0,
+    increasing; ``velocity`` [shape=(C,)]: a steady drift carried on, units per
+    frame (None: none is); ``repeat_frames``: the phrase the clip repeats
+    (:func:`motioncore.phrase.repeat_lag`), or None."""
+
+    phase: np.ndarray
+    velocity: np.ndarray | None
+    repeat_frames: int | None
+
+
+def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False,
+                    start: Callable[[np.ndarray, int], int] | None = None
+                    ) -> tuple[np.ndarray, HarmonicLayout]:
+    """Eq. (3) on x [shape=(C, N)] with its :class:`HarmonicClock`: the output
+    [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`).
+
+    ``start``: for a clip of about one cycle (under 1.25), whose open output,
+    shorter or longer than the clip, is then read off its cycle as a circle
+    (and one of under two cycles, compressed):
+    given that read one cycle longer than the output [shape=(C, n_out + span)]
+    and ``n_out``, the frame of it the output starts on (None: an output
+    shorter than the clip is the open retime, a longer one starts at the span's
+    first frame)."""
+    n, phase = x.shape[1], clock.phase
+    cycles = (phase[-1] - phase[0]) / (2 * math.pi)
+    if loop or (cycles < 1.25 and (n_out > n or start is not None)) or (
+            start is not None and n_out < n and cycles < 2.0):
+        # A clip of about one cycle (under 1.25): an open output longer than it
+        # repeats that cycle, read as a circle (tracks a cycle apart would have
+        # one frame in common: Bandai run x2 accel p90 3.4 -> 1.7). Compressed,
+        # a clip of under two cycles too (``start``): tracks a cycle apart
+        # share under one cycle, and the Xia angry run's (1.3 strides) x0.5
+        # switched between them (foot slide 10.6; 0.23 read off its circle)
+        return _retime_loop(x, phase, n_out, velocity=clock.velocity,
+                            repeat_frames=clock.repeat_frames, closed=loop, start=start)
+    return (_retime_open(x, phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames),
+            HarmonicLayout())
+
 
 def _lag_correlation(x: np.ndarray, lag: int) -> float:
     """Mean over the rows of x (R, N) of the correlation of x(t) with x(t + lag)."""
@@ -358,7 +403,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
                  velocity: np.ndarray | None = None, repeat_frames: int | None = None,
-                 closed: bool = True) -> tuple[np.ndarray, HarmonicLayout]:
+                 closed: bool = True, start: Callable[[np.ndarray, int], int] | None = None
+                 ) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out)
     and what it played (:class:`HarmonicLayout`);
     ``phase`` and ``velocity`` as for :func:`_retime_open`; ``closed`` False:
@@ -387,16 +433,12 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     whole = max(1, int(round((phase[b] - phase[a]) / unit)))
     circle = phase[a : b + 1] - phase[a]
     circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
-    # the circle's frames: the span, its end brought to x(a) over a quarter cycle
+    # the circle's frames: the span, its end brought to x(a) over a quarter cycle (value and velocity)
     closing = max(1, min(span, int(round(0.25 * 2 * math.pi / max(float(np.median(omega)), 1e-12)))))
-    ramp = 0.5 * (1 - np.cos(math.pi * np.clip((np.arange(span) - (span - closing)) / closing, 0.0, 1.0)))
-    xc = xd[:, a:b] + ramp[None, :] * (xd[:, a] - xd[:, b])[:, None]
+    xc = xd[:, a:b] + _closing(xd, a, b, closing)
     j, u, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(span))
     if not closed:
-        weight, target = _circle_track_weights(circle, psi, u, unit, None)
-        out = _read_tracks(xc, circle, target, weight, circular=True)[0]
-        layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track)
-        return (out if velocity is None else out + velocity[:, None] * (a + j)[None, :]), layout
+        return _open_circle(xc, circle, n_out, (a, b), unit, velocity, start, whole * per_track)
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
     cycles = max(1, int(round(advance / unit)))
     psi *= cycles * unit / advance if advance > 0 else 1.0
@@ -404,6 +446,57 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track,
                             loop_cycles=cycles * per_track)
     return _read_tracks(xc, circle, target, weight, circular=True)[0], layout
+
+
+def _open_circle(xc: np.ndarray, circle: np.ndarray, n_out: int, ab: tuple[int, int], unit: float,
+                 velocity: np.ndarray | None, start: Callable[[np.ndarray, int], int] | None,
+                 span_cycles: int) -> tuple[np.ndarray, HarmonicLayout]:
+    """An open output read off the circle ``xc`` (C, span) of the input's frames
+    [a, b) (phase ``circle``): from its first frame, or (``start``) from the
+    frame ``start`` picks of the read one cycle longer; a steady drift continues
+    from the frame shown first."""
+    span = circle.size - 1
+    extra = span if start is not None else 0
+    j, u, _, psi = _output_clock(np.gradient(circle), n_out + extra, span=span * (n_out + extra) / n_out)
+    weight, target = _circle_track_weights(circle, psi, u, unit, None)
+    out, at = _read_tracks(xc, circle, target, weight, circular=True)
+    s = 0 if start is None else int(start(out, n_out))
+    first = ab[0] + int(round(at[s])) % span
+    out = out[:, s : s + n_out]
+    if velocity is not None:
+        out = out + velocity[:, None] * (first + j[:n_out])[None, :]
+    return out, HarmonicLayout(first=first, span=ab, span_cycles=span_cycles)
+
+
+def _closing(x: np.ndarray, a: int, b: int, closing: int) -> np.ndarray:
+    """What is added to frames a … b − 1 of x (C, N) [shape=(C, b − a)] so that
+    the frame after the last is x(a), in value and in velocity: over the last
+    ``closing`` frames, the mismatch x(a) − x(b) faded in by a smoothstep and
+    the velocity's by the cubic Hermite whose slope it is at the end. The
+    velocities are central differences at a and at b (else the same one-sided
+    step at both; a span of the whole clip has neither, and keeps its own). A
+    value-only fade left the velocity's step at the seam: the Xia angry run's
+    1-cycle loop, acceleration p90 2.6× the input's. (Velocities from
+    np.gradient, one-sided at the clip's ends, bent the Bandai run's whole
+    24-frame cycle, whose last frame is its first, by its acceleration there:
+    overshoot 7%.)"""
+    n = x.shape[1]
+    tau = np.clip((np.arange(b - a) - (b - a - closing)) / closing, 0.0, 1.0)
+    out = np.outer(x[:, a] - x[:, b], tau * tau * (3 - 2 * tau))
+    # a central difference over up to a quarter of the closing where the clip
+    # has the frames (one frame's step is mostly noise on a noisy row:
+    # loop_synthetic's 5%-noise harmonics, overshoot max 0.19; a one-sided mean
+    # step reads the velocity half its width on: CMU 12_01 loops overshoot 0.026)
+    h = min(max(1, closing // 4), a, n - 1 - b)
+    if h >= 1:
+        dv = ((x[:, a + h] - x[:, a - h]) - (x[:, b + h] - x[:, b - h])) / (2 * h)
+    elif b + 1 < n:
+        dv = (x[:, a + 1] - x[:, a]) - (x[:, b + 1] - x[:, b])
+    elif a >= 1:
+        dv = (x[:, a] - x[:, a - 1]) - (x[:, b] - x[:, b - 1])
+    else:
+        return out
+    return out + np.outer(closing * dv, tau * tau * (tau - 1))
 
 
 def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tuple[int, int]:
