@@ -2354,19 +2354,67 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
             "cycle one block, every block border at the same phase")
     if not loop:
         return plan, stride, note
-    stretch = _loop_stretch(plan, an, marks)
-    if stretch is None:
+    chosen = _loop_stretch(plan, an, marks, n_out, nearest)
+    if chosen is None:
         return None
-    first_block, count, period = stretch
-    # K whole cycles of the stretch's own length (the warp is the same).
-    plan = _plan(n, n_out, period, loop=True, marks=marks, nearest=nearest)
+    stretch, why = chosen
+    first_block, count = stretch.first, stretch.count
+    looped = _stretch_loop(an, marks, stretch, n_out, nearest)
+    if looped is None:
+        return None
+    plan, period = looped
+    return plan, period, note + (
+        f"; the loop repeats source cycles {first_block}–{first_block + count - 1} "
+        f"({count} of {stretch.cycle:.1f} frames on average, each played at its own cadence), {why}")
+
+
+def _stretch_loop(an: _Analysis, marks: np.ndarray, stretch: "_LoopStretch", n_out: int,
+                  nearest: bool) -> tuple[_Plan, float] | None:
+    """The loop plan that repeats ``stretch``: K whole cycles of its own mean
+    length (the warp is the same), each block at its own cadence, and the
+    loop's mean cycle; None when no block fits."""
+    n = an.sig.x.shape[1]
+    plan = _plan(n, n_out, stretch.cycle, loop=True, marks=marks, nearest=nearest)
     if plan is None:
         return None
     k = plan.positions.size
-    positions = first_block + np.arange(k, dtype=np.float64) % count
-    return replace(plan, positions=positions), period, note + (
-        f"; the loop repeats source cycles {first_block}–{first_block + count - 1} "
-        f"({count} of {period:.1f} frames on average), the stretch whose end meets its start best")
+    positions = stretch.first + np.arange(k, dtype=np.float64) % stretch.count
+    return _own_cadence_loop(replace(plan, positions=positions), n)
+
+
+def _block_times(plan: _Plan, n_frames: int, blocks: np.ndarray) -> np.ndarray:
+    """The source time (frames) where each of ``blocks`` starts, on the warp."""
+    return np.interp(blocks * plan.block_length - plan.offset, plan.warp_frames,
+                     np.arange(n_frames, dtype=np.float64))
+
+
+def _loop_clock(lengths: np.ndarray, n_out: int, start: float) -> np.ndarray:
+    """Where each of a loop's ``n_out`` frames falls on its circle of K blocks
+    (block units, 0 … K), each block given output frames in proportion to its
+    source ``lengths`` [shape=(K,)], the first frame ``start`` blocks in."""
+    k = lengths.size
+    edges = n_out * np.concatenate([[0.0], np.cumsum(lengths)]) / float(lengths.sum())
+    blocks = np.arange(k + 1, dtype=np.float64)
+    first = float(np.interp(start, blocks, edges))
+    return np.interp((first + np.arange(n_out)) % n_out, edges, blocks)
+
+
+def _own_cadence_loop(plan: _Plan, n_frames: int) -> tuple[_Plan, float]:
+    """A paced loop whose blocks each last as long as their cycle did in the
+    source (times the loop's pace), and its mean cycle (frames).
+
+    Sampled uniformly, every block of the circle lasted n_out / K frames
+    whatever its cycle: PFNN Flat04's cycles 11–12 (of 72–200 frames) were
+    played 19% slower and 14% quicker than captured, while the root's
+    velocity per frame stayed the captured one, so the root travelled
+    further than the legs stepped (yardstick speed 1.11, foot slide 4.4 before
+    the feet stage, which then took 18% of the root's path back)."""
+    blocks = plan.positions.astype(np.intp)
+    lengths = _block_times(plan, n_frames, blocks + 1) - _block_times(plan, n_frames, blocks)
+    n_out, n_block = plan.sample_at.size, plan.block_length
+    at = _loop_clock(lengths, n_out, plan.offset / n_block)
+    span = blocks.size * n_block
+    return replace(plan, sample_at=(at * n_block) % span), float(lengths.mean())
 
 
 # A loop of a clip whose pace changes repeats 2 to this many consecutive
@@ -2382,14 +2430,27 @@ _LOOP_PACE_SLACK = math.log(1.15)
 _LOOP_CYCLE_SPREAD = math.log(1.4)
 
 
-def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, int, float] | None:
-    """(first block, block count, mean cycle in frames) of the consecutive
-    interior blocks whose end (the next block's start) matches their start
-    best in pose and motion (:func:`motioncore.pace.seam_cost`, over the
-    stretch's own motion), among the stretches that move (their median frame
-    step at least the clip's, within ``_LOOP_PACE_SLACK``), those whose cycle
-    and frame step are nearest the clip's median ones first: a loop of the
-    gait, at the clip's cadence and pace where it can."""
+@dataclass(frozen=True)
+class _LoopStretch:
+    """One stretch a paced loop may repeat (:func:`_loop_stretches`): blocks
+    ``first … first + count − 1``, source frames ``start … stop − 1``."""
+
+    off: float  # how far its cycle or frame step is from the clip's (log; the slack counts as one)
+    seam: float  # its seam cost over its own motion over a cycle
+    first: int
+    count: int
+    cycle: float  # its mean cycle, frames
+    start: int
+    stop: int
+
+
+def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_LoopStretch]:
+    """The consecutive interior blocks a loop may repeat, with how well each
+    closes: its end (the next block's start) against its start in pose and
+    motion (:func:`motioncore.pace.seam_cost`, over the stretch's own motion),
+    among the stretches that move (their median frame step at least the
+    clip's, within ``_LOOP_PACE_SLACK``) and hold no block of half or twice
+    their mean cycle."""
     x = an.sig.x
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -2399,7 +2460,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
     step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
     typical = float(np.median(step))
     cadence = float(np.median(np.diff(marks)))
-    found: list[tuple[float, float, int, int, float]] = []
+    found: list[_LoopStretch] = []
     for b0 in range(first, plan.interior + 1):
         for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
             times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
@@ -2415,10 +2476,79 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray) -> tuple[int, i
             off = max(abs(math.log(cycle / cadence)), abs(moves), _LOOP_PACE_SLACK)
             # The seam against the stretch's own motion over a cycle.
             motion = float(np.mean(np.square(step[ia:ib]))) * cycle**2
-            found.append((off, cost / max(motion, 1e-12), b0, count, cycle))
-    # The moving stretch nearest the clip's cadence (within the slack all
-    # count as one), then the best seam.
-    return min(found)[2:] if found else None
+            found.append(_LoopStretch(off, cost / max(motion, 1e-12), b0, count, cycle, ia, ib))
+    return found
+
+
+def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, period: float
+                     ) -> float:
+    """:func:`_rate_error` of a paced loop ``plan`` (of mean cycle ``period``)
+    as it will play: the root's forward and sideways speed, turning and the
+    hips' heading about it dilated by the plan itself (4 rows: what the
+    output's root will carry, blends at the block borders included; the
+    source frames each block shows read Flat04's and NewCaptures10's
+    turning up to 20% off), its rates at the loop's pace (:func:`_rate_scale`)."""
+    sig, rates = an.sig, compression.rates
+    root = sig.pose.root  # compression rates exist only with a root
+    fwd, side = (sig.x[r] if r >= 0 else np.zeros(sig.x.shape[1]) for r in
+                 (root.pos_rows[0], root.pos_rows[2]))
+    rows = np.stack([fwd, side, rates[1], rates[3]])
+    played = _run_lct(rows, _unrolled_loop(plan))
+    scale = plan.positions.size * period / played.shape[1]
+    fps = float(rates[2, 0])
+    speed = float(np.hypot(played[0], played[1]).mean()) * scale
+    heading = np.cumsum(played[2] * scale) / fps + played[3]
+    turning = _turning(heading, fps)
+    net = (heading[-1] - heading[0]) / max(heading.size - 1, 1)
+    clip = compression.clip
+    error = 0.0
+    for got, want in ((speed, clip.speed), (turning, clip.turning)):
+        if want > 1e-9 and got > 1e-9:
+            error += abs(math.log(got / want))
+    if clip.turning > 1e-9:
+        error += _ROUTE_WEIGHT * abs(net - clip.route) / clip.turning
+    return error
+
+
+# A paced loop's stretch is chosen by the root's rates among those whose seam
+# cost is within this many times the best one's (the circle walk's stretches
+# all lie within 6.4×, Flat04's best-moving at 3.5–10×, NewCaptures10's at
+# 7–12×; every loop step ratio of the pose bench stays at or under 0.82).
+_LOOP_SEAM_SLACK = 12.0
+
+
+def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
+                  nearest: bool = True) -> tuple[_LoopStretch, str] | None:
+    """The stretch a paced loop of ``n_out`` frames repeats
+    (:func:`_loop_stretches`), and why: of the moving stretches nearest the
+    clip's cadence and pace (within the slack all count as one) whose seam
+    cost is within ``_LOOP_SEAM_SLACK`` of the best one's, the one whose root
+    moves most like the clip as the loop plays it (:func:`_loop_rate_error`:
+    speed, turning over each second, the heading gained per frame; what a
+    game applies); the best seam without root rates.
+
+    A loop by seam alone of the circle walk to 3.7 s turned 47.8° per
+    74-frame cycle where the clip turns 36° a stride (yardstick turn 1.47);
+    PFNN Flat04's turned 87° per cycle (turn 1.41, speed 0.85)."""
+    found = _loop_stretches(plan, an, marks)
+    if not found:
+        return None
+    off = min(c.off for c in found)
+    pool = [c for c in found if c.off == off]
+    best = min(pool, key=lambda c: c.seam)
+    compression = an.compression()
+    if compression is None:
+        return best, "the stretch whose end meets its start best"
+    near = [c for c in pool if c.seam <= _LOOP_SEAM_SLACK * best.seam]
+    errors = []
+    for c in near:
+        looped = _stretch_loop(an, marks, c, n_out, nearest)
+        errors.append(math.inf if looped is None else
+                      _loop_rate_error(an, compression, *looped))
+    pick = near[int(np.argmin(errors))]
+    return pick, (f"of the stretches whose end meets their start within {_LOOP_SEAM_SLACK:g}× "
+                  "the best one's, the one whose root speed and turning, over each second, "
+                  "are nearest the clip's")
 
 
 # A short clip's cycle is looked for within this share of the detected period.

@@ -1,0 +1,47 @@
+"""A loop of a walker whose pace changes moves like the clip (issue 12: "Loop
+mode keeps the root's per-cycle travel ... That is what a game applies").
+
+Each cycle of the loop is played at its own cadence (a cycle of 80 frames is
+not stretched to the loop's mean cycle while its root keeps the captured
+velocity per frame), and of the stretches that close well the loop repeats
+the one whose root speed and turning are nearest the clip's."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+from motioncore import retime
+from motioncore.pose_quality import pose_clip, pose_figures
+from tests.conftest import read_corpus_motion
+
+rt = importlib.import_module("motioncore.retime")  # the module, not the function
+
+
+def test_the_loop_clock_gives_each_block_its_share_of_frames() -> None:
+    lengths = np.array([80.0, 110.0, 95.0])
+    n_out = 570  # 2 frames per source frame
+    at = rt._loop_clock(lengths, n_out, 0.0)
+    assert at[0] == 0.0
+    frames_per_block = np.bincount(np.floor(at).astype(int), minlength=3)
+    np.testing.assert_array_equal(frames_per_block, [160, 220, 190])
+    # Within a block the clock runs evenly: one source frame per 2 output frames.
+    np.testing.assert_allclose(np.diff(at[:160]), 1 / 160, rtol=1e-12)
+    np.testing.assert_allclose(np.diff(at[160:380]), 1 / 220, rtol=1e-12)
+
+
+def test_equal_blocks_keep_the_uniform_circle() -> None:
+    # Equal cycles: the clock is _loop_plan's uniform sampling, half a block in.
+    k, n_out = 5, 377
+    at = rt._loop_clock(np.full(k, 90.0), n_out, 0.5)
+    np.testing.assert_allclose(at, (0.5 + np.arange(n_out) * k / n_out) % k, atol=1e-12)
+
+
+def _loop_figures(name: str, **kw) -> tuple[dict, object]:
+    motion = read_corpus_motion(name)
+    result = retime(motion, loop=True, **kw)
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data),
+                       result.data.shape[1] / motion.n_frames, loop=True)
+    return fig, result.report
