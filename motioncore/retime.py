@@ -2403,12 +2403,13 @@ def _own_cadence_loop(plan: _Plan, n_frames: int) -> tuple[_Plan, float]:
     """A paced loop whose blocks each last as long as their cycle did in the
     source (times the loop's pace), and its mean cycle (frames).
 
-    Sampled uniformly, every block of the circle lasted n_out / K frames
-    whatever its cycle: PFNN Flat04's cycles 11–12 (of 72–200 frames) were
-    played 19% slower and 14% quicker than captured, while the root's
-    velocity per frame stayed the captured one, so the root travelled
-    further than the legs stepped (yardstick speed 1.11, foot slide 4.4 before
-    the feet stage, which then took 18% of the root's path back)."""
+    Sampled uniformly, every block of the circle lasts n_out / K frames
+    whatever its cycle (PFNN cycles of 72–200 frames, a stretch's within
+    1.4× of its mean), so a short cycle is played slower and a long one
+    quicker than captured while the root keeps the captured velocity per
+    frame: the root travels unlike the legs step. With the same choice of
+    stretch, PFNN NewCaptures10's ×2 / ×3.3 loops read yardstick speed
+    0.84 / 0.83 and novelty p99 1.42 uniformly, 0.99 / 0.98 and 1.24 so."""
     blocks = plan.positions.astype(np.intp)
     lengths = _block_times(plan, n_frames, blocks + 1) - _block_times(plan, n_frames, blocks)
     n_out, n_block = plan.sample_at.size, plan.block_length

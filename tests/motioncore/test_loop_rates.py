@@ -45,3 +45,31 @@ def _loop_figures(name: str, **kw) -> tuple[dict, object]:
     fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data),
                        result.data.shape[1] / motion.n_frames, loop=True)
     return fig, result.report
+
+
+def test_the_circle_walk_looped_to_3_7_s_turns_as_the_clip_does(corpus_dir) -> None:
+    """Three 74-frame strides of the circle walk: the best-closing stretch
+    turned 47.8° a cycle where the clip turns 36° a stride (yardstick turn
+    1.47, speed 0.93)."""
+    fig, report = _loop_figures("mixamo_walk_in_circle_60fps", duration_s=3.7)
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.06  # 0.961
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.06  # 0.967
+    assert fig["seam_ratio"] <= 1.1
+    assert report.loop_cycles == 3
+    per_cycle = report.root_motion["per_cycle"]["turn_deg"]
+    assert 30.0 <= per_cycle <= 42.0  # the clip: 36° a stride (180° per 5.01 strides)
+    assert any("root speed and turning, over each second, are nearest the clip's" in n
+               for n in report.notes)
+
+
+@pytest.mark.parametrize("how", [dict(factor=0.5), dict(duration_s=5.0)])
+def test_the_flat04_jog_loop_moves_like_the_clip(corpus_dir, how: dict) -> None:
+    """PFNN Flat04 (stand, jog on a winding path, stop), the held pose after
+    the capture's reset left out of the loop: the stretch that closed best
+    turned 87° a cycle (yardstick turn 1.40 / 1.41, speed 0.90 / 0.85; the
+    whole file's input speed holds the reset's jump)."""
+    fig, _ = _loop_figures("pfnn_LocomotionFlat04_000_jog", **how)
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.1  # 0.980 / 1.052
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.1  # 1.025 / 0.990
+    assert fig["foot_slide_ratio"] <= 2.0
+    assert np.percentile(np.asarray(fig["novelty_rel"]), 99) <= 1.5
