@@ -21,7 +21,8 @@ from .autocorrelation import CYCLIC_CONFIDENCE, _channel_meta, _Estimate, _json_
 from .cycle_weights import _median, _upper_decile, _weights
 from .errors import MotionValidationError, ParameterError
 
-__all__ = ["SEAM_CONFIDENCE", "SeamCycle", "loop_cycle"]
+__all__ = ["CYCLE_CLOSURE", "SEAM_CONFIDENCE", "SeamCycle", "best_cycle_closure", "cycle_closure",
+           "loop_cycle"]
 
 
 @dataclass(frozen=True)
@@ -475,3 +476,57 @@ def _seam_verdict(features: tuple, n: int, est: _Estimate) -> SeamCycle:
 
 def _clip01(v: float) -> float:
     return float(min(1.0, max(0.0, v)))
+
+
+# A candidate cycle comes back: the mean squared distance from its end to its
+# start at most this share of the mean squared distance between two of its
+# poses (twice their variance). A part of a stride, whose end is its farthest
+# pose from its start, reads at least 1.13 on the corpus (0.1–0.9 strides of
+# the CMU, circle, PFNN and Xia walks); real cycles at most 0.84 (whole clips,
+# excerpts of 1.05 strides or more, the Xia runs): bench/fragment_closure.py.
+CYCLE_CLOSURE = 1.0
+
+
+def cycle_closure(features: np.ndarray, start: int, period: int, *, window: int = 0) -> float:
+    """How far the cycle of ``period`` frames from ``start`` comes back to its start.
+
+    features : np.ndarray [shape=(c, n_frames)], the rows compared (a pose
+        per column; in one unit, e.g. joint rotations about their means)
+    start, period : int, the candidate cycle is frames ``start … start + period − 1``
+    window : int ≥ 0, frames each side of ``start`` whose lag-``period``
+        distances are averaged (the pose and its motion, as a seam test reads
+        them); offsets whose later frame falls past the clip are left out
+
+    Returns the mean squared distance between frames ``t`` and ``t + period``
+    (``t`` within ``window`` of ``start``) over the mean squared distance
+    between two frames of the cycle (twice the rows' summed variance over it):
+    near 0 for a cycle, about 1 when its end is as far from its start as two
+    of its poses are on average, and 2–5 for a part of a stride (its end the
+    farthest pose from its start). Where no ``t + period`` is in the clip (a
+    clip that is one cycle of ``n_frames`` frames, its last frame one step
+    before its first), the last frame is compared with ``start``. ``inf`` when
+    nothing moves within the cycle.
+    """
+    f = np.asarray(features, dtype=np.float64)
+    n = f.shape[1]
+    t = np.arange(max(0, start - window), min(start + window, n - 1 - period) + 1)
+    if t.size:
+        d = f[:, t + period] - f[:, t]
+    else:
+        d = f[:, n - 1 : n] - f[:, start : start + 1]
+    spread = 2.0 * float(f[:, start : start + period].var(axis=1).sum())
+    seam = float(np.einsum("ij,ij->", d, d)) / d.shape[1]
+    return seam / spread if spread > 0 else math.inf
+
+
+def best_cycle_closure(features: np.ndarray, period: int, *, n_starts: int = 64
+                       ) -> tuple[float, int]:
+    """(closure, start): the smallest :func:`cycle_closure` (single frames) of
+    the ``period``-frame cycles from ``n_starts`` evenly spaced starts of the
+    clip: whether the pose comes back after ``period`` frames anywhere in it
+    (a walker whose pace changes comes back where it walks at that period)."""
+    n = np.asarray(features).shape[1]
+    starts = np.unique(np.linspace(0, max(0, n - 1 - period), n_starts).astype(np.intp))
+    closures = [cycle_closure(features, int(s), period) for s in starts]
+    i = int(np.argmin(closures))
+    return float(closures[i]), int(starts[i])

@@ -38,6 +38,7 @@ from scipy import ndimage, sparse
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
+from .cycle_seam import CYCLE_CLOSURE, best_cycle_closure, cycle_closure
 from .foot_contact import FeetInput, analyse_feet, plant_feet
 from .kinematics import Kinematics, chain_positions, find_feet, heading, hip_joints
 from .errors import ParameterError
@@ -1351,6 +1352,8 @@ class _Analysis:
         self._marks: np.ndarray | None | bool = False
         self._short: dict[float, tuple[int, int]] = {}
         self._seam_features: np.ndarray | None = None
+        self._closure_features: np.ndarray | None = None
+        self._best_closure: dict[int, tuple[float, int]] = {}
         self._compression: _Compression | None | bool = False  # False: not made yet
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
@@ -1394,6 +1397,21 @@ class _Analysis:
             self._seam_features = seam_features(self.sig.x, _rotation_rows(self.sig))
         return self._seam_features
 
+    @property
+    def closure_features(self) -> np.ndarray:
+        """The rows the cycle-closure test compares (:func:`_closure_features`),
+        made on first use, then kept."""
+        if self._closure_features is None:
+            self._closure_features = _closure_features(self.sig)
+        return self._closure_features
+
+    def best_closure(self, period: int) -> tuple[float, int]:
+        """:func:`motioncore.cycle_seam.best_cycle_closure` of these signals'
+        closure rows at ``period``, made once per period."""
+        if period not in self._best_closure:
+            self._best_closure[period] = best_cycle_closure(self.closure_features, period)
+        return self._best_closure[period]
+
     def compression(self) -> "_Compression | None":
         """:func:`_compression` of this clip, made on first use, then kept (it
         depends only on the motion)."""
@@ -1419,6 +1437,57 @@ class _Analysis:
 
 _LCT_METHODS = ("auto", "lct", "lct-coefficients")
 
+# Joint-name parts of a leg (lower case). The cycle-closure test reads the
+# legs: they repeat stride to stride where the arms often do not (a PFNN
+# walker's forearm ends a stride farther from where it began than its poses
+# within the stride are apart).
+_LEG_WORDS = ("leg", "thigh", "knee", "foot", "shin", "calf", "toe", "ankle")
+# The seam window of the closure test of a cycle cut from a short clip
+# (seconds each side: the pose and its motion, as motioncore.pace's seam tests).
+_CLOSURE_WINDOW_S = 0.1
+
+
+def _closure_features(sig: _Signals) -> np.ndarray:
+    """The rows the cycle-closure test compares: the legs' joint rotations
+    (every joint rotation when no joint is named as a leg; bare rows: each
+    moving row over its spread), about their means."""
+    rows = _rotation_rows(sig)
+    if rows is None:
+        return seam_features(sig.x, None)
+    assert sig.pose is not None
+    legs = {r for jr in sig.pose.logmap if any(w in jr.joint.lower() for w in _LEG_WORDS)
+            for r in jr.rows}
+    picked = np.array([r for r in rows if r in legs], dtype=np.intp)
+    return seam_features(sig.x, picked if picked.size else rows)
+
+
+def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> str | None:
+    """Why frames ``start … start + period − 1`` are no cycle (a part of a
+    stride: :data:`motioncore.cycle_seam.CYCLE_CLOSURE`), in words; None when
+    they come back to their start. ``window``: the seam read over the
+    closure window (a cycle cut from within the clip), else at one frame."""
+    w = max(2, int(round(_CLOSURE_WINDOW_S * an.fps))) if window else 0
+    closure = cycle_closure(an.closure_features, start, period, window=w)
+    if closure <= CYCLE_CLOSURE:
+        return None
+    return (f"the clip holds under one stride: its {period}-frame cycle (frames {start}…"
+            f"{start + period - 1}) does not come back to its start, its end "
+            f"{_closure_words(closure)}")
+
+
+def _closure_words(closure: float) -> str:
+    return (f"{closure:.2f} times as far (squared) from its start as two of its poses are apart "
+            f"on average (a cycle comes back within {CYCLE_CLOSURE:.2f})")
+
+
+def _not_a_cycle(an: _Analysis, base: dict[str, Any], words: str, why: str) -> _Decision:
+    """``auto``'s decision for a cycle candidate that does not come back
+    (``words``): motion with no cycle, reparametrized; ``why``: what the
+    detection said."""
+    travel = "" if an.speed is None else f", the root travels {an.speed:.2f} hip heights/s"
+    return _Decision("reparam", "reparam", f"{words}; taken for no cycle ({why}){travel}: "
+                     "smooth spline time reparametrization (ref. [6])", **dict(base, cyclic=False))
+
 
 _PHRASE_LOOP_RATE = 0.10  # a loop of whole phrases may change the cadence this much
 
@@ -1439,6 +1508,11 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
     root that travels with its legs in anti-phase) to a path that changes its cadence."""
     n = an.sig.x.shape[1]
     base = an.base()
+    unclosed = (_unclosed_cycle(an, 0, an.seam, window=False)
+                if an.seam is not None and method == "auto" else None)
+    if unclosed is not None:
+        return _not_a_cycle(an, base, unclosed, f"the whole-clip seam gave a period of {an.seam} "
+                            f"frames, confidence {an.confidence:.2f}")
     if an.seam is not None:
         seam, k = an.seam, max(1, int(round(n_out / an.seam)))
         base.update(period=float(seam), cycles_in=n / seam)
@@ -1549,6 +1623,9 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
         start, seam = an.short_cycle(period)
+        unclosed = _unclosed_cycle(an, start, seam, window=True) if method == "auto" else None
+        if unclosed is not None:
+            return _not_a_cycle(an, base, unclosed, why)
         if seam != int(round(period)):
             notes.append(f"the cycle of {period:.2f} frames is taken as {seam}: the lag at which "
                          "the pose and its motion come back closest")
@@ -1564,6 +1641,13 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                if n_out <= n else "whole cycles repeated, cross-faded at the same phase")
         return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
                          f"LCT blocks: {how}", notes=tuple(notes), **base)
+    if method == "auto":
+        closure, start = an.best_closure(int(round(period)))
+        if closure > CYCLE_CLOSURE:
+            return _not_a_cycle(an, base, (
+                f"no stride repeats in the clip: nowhere does its pose come back after the "
+                f"{int(round(period))}-frame cycle; at best (from frame {start}) its end is "
+                f"{_closure_words(closure)}"), why)
     path = "lct-coefficients" if method == "lct-coefficients" else "overlap-add"
     how = ("forward LCT, the coefficient image's time axis dilated (Fig. 5), inverse LCT"
            if path == "lct-coefficients" else
