@@ -77,11 +77,12 @@ def _line(label: str, motion: motioncore.Motion, kind: str, table: dict[str, lis
     an = _analysis(motion)
     n = an.sig.x.shape[1]
     before, closure, start, length = _candidate(an, 2 * n)
-    after = R._decide(an, method="auto", loop=False, n_out=2 * n).path
+    d = R._decide(an, method="auto", loop=False, n_out=2 * n)
+    after = d.path if d.path == "reparam" else f"{d.path} on {d.period:.0f} f"
     if closure is None:
         print(f"  {label:44s} {n:5d}  {before:13s} {'—':>17s} {'—':>8s}  {after}")
         return
-    strides = "" if stride is None else f" ({length / stride:.2f} strides)"
+    strides = "" if stride is None else f" (candidate {length / stride:.2f} strides)"
     if kind == "cycle" and stride is not None and abs(length / stride - round(length / stride)) > 0.15:
         kind = "wrong length"  # an excerpt of whole strides whose candidate is not
     table[kind].append(closure)

@@ -1354,6 +1354,7 @@ class _Analysis:
         self._seam_features: np.ndarray | None = None
         self._closure_features: np.ndarray | None = None
         self._best_closure: dict[int, tuple[float, int]] = {}
+        self._closed: dict[float, tuple[float, int, int] | None] = {}
         self._compression: _Compression | None | bool = False  # False: not made yet
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
@@ -1412,6 +1413,12 @@ class _Analysis:
             self._best_closure[period] = best_cycle_closure(self.closure_features, period)
         return self._best_closure[period]
 
+    def closed_cycle(self, period: float) -> tuple[float, int, int] | None:
+        """:func:`_closed_cycle` of these signals, searched once per period."""
+        if period not in self._closed:
+            self._closed[period] = _closed_cycle(self, period)
+        return self._closed[period]
+
     def compression(self) -> "_Compression | None":
         """:func:`_compression` of this clip, made on first use, then kept (it
         depends only on the motion)."""
@@ -1445,6 +1452,9 @@ _LEG_WORDS = ("leg", "thigh", "knee", "foot", "shin", "calf", "toe", "ankle")
 # The seam window of the closure test of a cycle cut from a short clip
 # (seconds each side: the pose and its motion, as motioncore.pace's seam tests).
 _CLOSURE_WINDOW_S = 0.1
+# The longest stride a cycle cut from a short clip is looked for at (seconds:
+# a slow walk's is 1.6 s; motioncore.pace reads strides up to 2.5 s).
+_SLOWEST_STRIDE_S = 2.5
 
 
 def _closure_features(sig: _Signals) -> np.ndarray:
@@ -1478,6 +1488,46 @@ def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> 
 def _closure_words(closure: float) -> str:
     return (f"{closure:.2f} times as far (squared) from its start as two of its poses are apart "
             f"on average (a cycle comes back within {CYCLE_CLOSURE:.2f})")
+
+
+def _closed_cycle(an: _Analysis, period: float) -> tuple[float, int, int] | None:
+    """(closure, first frame, length) of the cycle cut from a short clip that
+    comes back to its start best relative to its spread (the closure of
+    :func:`motioncore.cycle_seam.cycle_closure` over the closure window),
+    lengths from ``_SHORT_CYCLE_SLACK`` under ``period`` to what a splice
+    repeats (the clip a little over one cycle; at most the slowest stride,
+    2.5 s), starting a fade into the clip; None when none comes back
+    (closure over CYCLE_CLOSURE) or none fits. Where the seam search's
+    cycle is a part of a stride (its absolute seam cost favours short lags),
+    the stride itself: NewCaptures10's 1.3-stride excerpt from frame 1000,
+    131 frames where the seam search took 109 (0.84 strides)."""
+    f = an.closure_features
+    n = f.shape[1]
+    w = max(2, int(round(_CLOSURE_WINDOW_S * an.fps)))
+    lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * period)))
+    hi = min(n - 2, int((n - 1) / 1.05), int(_SLOWEST_STRIDE_S * an.fps))
+    s1 = np.concatenate([np.zeros((f.shape[0], 1)), np.cumsum(f, axis=1)], axis=1)
+    s2 = np.concatenate([np.zeros((f.shape[0], 1)), np.cumsum(f * f, axis=1)], axis=1)
+    best: tuple[float, int, int] | None = None
+    for length in range(lo, hi + 1):
+        starts = np.arange(max(w, _short_fade(length, n)), n - length - w)
+        if starts.size == 0:
+            continue
+        # Summed variance of each window of `length` frames, from running sums.
+        mean = (s1[:, starts + length] - s1[:, starts]) / length
+        spread = 2.0 * ((s2[:, starts + length] - s2[:, starts]) / length - mean * mean).sum(axis=0)
+        seam = seam_costs(f, starts, length, an.fps, features=f) * f.shape[0]
+        closure = np.where(spread > 0, seam / np.where(spread > 0, spread, 1.0), np.inf)
+        i = int(np.nanargmin(closure))
+        if best is None or closure[i] < best[0]:
+            best = (float(closure[i]), int(starts[i]), length)
+    return best if best is not None and best[0] <= CYCLE_CLOSURE else None
+
+
+def _closed_words(closed: tuple[float, int, int]) -> str:
+    closure, start, length = closed
+    return (f"the {length}-frame cycle from frame {start} does (closure {closure:.2f} ≤ "
+            f"{CYCLE_CLOSURE:.2f}), the one it repeats")
 
 
 def _not_a_cycle(an: _Analysis, base: dict[str, Any], words: str, why: str) -> _Decision:
@@ -1613,6 +1663,22 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     # into its start over a whole cycle (every frame a mix of two cycles: pose
     # novelty median 0.51 on a 2.3-cycle CMU walk): its best cycle, closed.
     one_block = plan is not None and loop and bool(np.ptp(plan.positions) == 0)
+    closed = None
+    if method == "auto" and plan is not None and not one_block:
+        closure, start = an.best_closure(int(round(period)))
+        if closure > CYCLE_CLOSURE:
+            # A part of a stride taken for the cycle: a clip that holds a
+            # whole one is spliced on it (the circle walk's 1.2 strides,
+            # whose 44-frame period is 0.58 of its stride).
+            closed = an.closed_cycle(period)
+            if closed is None:
+                return _not_a_cycle(an, base, (
+                    f"no stride repeats in the clip: nowhere does its pose come back after the "
+                    f"{int(round(period))}-frame cycle; at best (from frame {start}) its end is "
+                    f"{_closure_words(closure)}"), why)
+            plan, cycles_in = None, n / closed[2]
+            notes.append(f"the {int(round(period))}-frame cycle does not come back to its start "
+                         f"anywhere (at best {closure:.2f}): {_closed_words(closed)}")
     if plan is None or one_block:
         if n - 1 <= 1.05 * period:
             if method != "auto":
@@ -1622,11 +1688,17 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
-        start, seam = an.short_cycle(period)
-        unclosed = _unclosed_cycle(an, start, seam, window=True) if method == "auto" else None
+        start, seam = an.short_cycle(period) if closed is None else closed[1:]
+        unclosed = (_unclosed_cycle(an, start, seam, window=True)
+                    if method == "auto" and closed is None else None)
         if unclosed is not None:
-            return _not_a_cycle(an, base, unclosed, why)
-        if seam != int(round(period)):
+            closed = an.closed_cycle(period)
+            if closed is None:
+                return _not_a_cycle(an, base, unclosed, why)
+            start, seam = closed[1:]
+            notes.append(f"the {period:.2f}-frame cycle whose end meets its start best does not "
+                         f"come back to it: {_closed_words(closed)}")
+        elif seam != int(round(period)):
             notes.append(f"the cycle of {period:.2f} frames is taken as {seam}: the lag at which "
                          "the pose and its motion come back closest")
         if loop:
