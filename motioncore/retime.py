@@ -1524,6 +1524,42 @@ def _closed_cycle(an: _Analysis, period: float) -> tuple[float, int, int] | None
     return best if best is not None and best[0] <= CYCLE_CLOSURE else None
 
 
+def _blocks_closure(an: _Analysis, period: float
+                    ) -> tuple[str | None, tuple[float, int, int] | None, str]:
+    """LCT blocks of ``period`` frames need the pose to come back after it
+    somewhere in the clip: (why not, in words, or None; the short clip's
+    cycle that does come back, to splice instead, or None; a note on it)."""
+    p = int(round(period))
+    closure, start = an.best_closure(p)
+    if closure <= CYCLE_CLOSURE:
+        return None, None, ""
+    # A part of a stride taken for the cycle: a clip that holds a whole one is
+    # spliced on it (the circle walk's 1.2 strides, whose 44-frame period is
+    # 0.58 of its stride).
+    closed = an.closed_cycle(period)
+    if closed is None:
+        return (f"no stride repeats in the clip: nowhere does its pose come back after the "
+                f"{p}-frame cycle; at best (from frame {start}) its end is "
+                f"{_closure_words(closure)}"), None, ""
+    return None, closed, (f"the {p}-frame cycle does not come back to its start anywhere (at "
+                          f"best {closure:.2f}): {_closed_words(closed)}")
+
+
+def _short_closure(an: _Analysis, start: int, seam: int, period: float
+                   ) -> tuple[str | None, tuple[float, int, int] | None, str]:
+    """The cycle cut from a short clip (frames ``start … start + seam − 1``,
+    the seam search's) must come back to its start: (why not, in words, or
+    None; the cycle that does, to splice instead, or None; a note on it)."""
+    unclosed = _unclosed_cycle(an, start, seam, window=True)
+    if unclosed is None:
+        return None, None, ""
+    closed = an.closed_cycle(period)
+    if closed is None:
+        return unclosed, None, ""
+    return None, closed, (f"the {seam}-frame cycle whose end meets its start best does not "
+                          f"come back to it: {_closed_words(closed)}")
+
+
 def _closed_words(closed: tuple[float, int, int]) -> str:
     closure, start, length = closed
     return (f"the {length}-frame cycle from frame {start} does (closure {closure:.2f} ≤ "
@@ -1665,20 +1701,12 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     one_block = plan is not None and loop and bool(np.ptp(plan.positions) == 0)
     closed = None
     if method == "auto" and plan is not None and not one_block:
-        closure, start = an.best_closure(int(round(period)))
-        if closure > CYCLE_CLOSURE:
-            # A part of a stride taken for the cycle: a clip that holds a
-            # whole one is spliced on it (the circle walk's 1.2 strides,
-            # whose 44-frame period is 0.58 of its stride).
-            closed = an.closed_cycle(period)
-            if closed is None:
-                return _not_a_cycle(an, base, (
-                    f"no stride repeats in the clip: nowhere does its pose come back after the "
-                    f"{int(round(period))}-frame cycle; at best (from frame {start}) its end is "
-                    f"{_closure_words(closure)}"), why)
+        unclosed, closed, note = _blocks_closure(an, period)
+        if unclosed is not None:
+            return _not_a_cycle(an, base, unclosed, why)
+        if closed is not None:
             plan, cycles_in = None, n / closed[2]
-            notes.append(f"the {int(round(period))}-frame cycle does not come back to its start "
-                         f"anywhere (at best {closure:.2f}): {_closed_words(closed)}")
+            notes.append(note)
     if plan is None or one_block:
         if n - 1 <= 1.05 * period:
             if method != "auto":
@@ -1689,16 +1717,14 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
         start, seam = an.short_cycle(period) if closed is None else closed[1:]
-        unclosed = (_unclosed_cycle(an, start, seam, window=True)
-                    if method == "auto" and closed is None else None)
-        if unclosed is not None:
-            closed = an.closed_cycle(period)
-            if closed is None:
+        if method == "auto" and closed is None:
+            unclosed, closed, note = _short_closure(an, start, seam, period)
+            if unclosed is not None:
                 return _not_a_cycle(an, base, unclosed, why)
-            start, seam = closed[1:]
-            notes.append(f"the {period:.2f}-frame cycle whose end meets its start best does not "
-                         f"come back to it: {_closed_words(closed)}")
-        elif seam != int(round(period)):
+            if closed is not None:
+                start, seam = closed[1:]
+                notes.append(note)
+        if closed is None and seam != int(round(period)):
             notes.append(f"the cycle of {period:.2f} frames is taken as {seam}: the lag at which "
                          "the pose and its motion come back closest")
         if loop:

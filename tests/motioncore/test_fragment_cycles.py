@@ -111,3 +111,18 @@ def test_whole_strides_keep_their_path(name: str, first: int, frames: int | None
         m = m.with_data(m.data[:, first : first + frames])
     report = _auto(m)
     assert report.path == path, report.reason
+
+
+# Excerpts of more than a stride whose detected period is a part of one: the
+# stride that comes back is found and spliced (it was the part before).
+@pytest.mark.parametrize(("name", "first", "frames", "stride"), [
+    ("mixamo_walk_in_circle_60fps", 400, 91, 76.0),  # 1.2 strides, period 44 (LCT blocks)
+    ("pfnn_NewCaptures10_000_walk", 1000, 168, 129.0),  # 1.3 strides, the seam search's 109
+])
+def test_a_stride_is_spliced_where_the_period_is_part_of_one(name: str, first: int, frames: int,
+                                                              stride: float) -> None:
+    m = _clip(name)
+    report = _auto(m.with_data(m.data[:, first : first + frames]))
+    assert report.path == "cycle-splice", report.reason
+    assert report.period_frames == pytest.approx(stride, rel=0.05)
+    assert any("does (closure" in note for note in report.notes), report.notes
