@@ -21,8 +21,7 @@ from .autocorrelation import CYCLIC_CONFIDENCE, _channel_meta, _Estimate, _json_
 from .cycle_weights import _median, _upper_decile, _weights
 from .errors import MotionValidationError, ParameterError
 
-__all__ = ["CYCLE_CLOSURE", "SEAM_CONFIDENCE", "SeamCycle", "best_cycle_closure", "cycle_closure",
-           "loop_cycle"]
+__all__ = ["CYCLE_CLOSURE", "SEAM_CONFIDENCE", "SeamCycle", "cycle_closure", "loop_cycle"]
 
 
 @dataclass(frozen=True)
@@ -518,15 +517,3 @@ def cycle_closure(features: np.ndarray, start: int, period: int, *, window: int 
     seam = float(np.einsum("ij,ij->", d, d)) / d.shape[1]
     return seam / spread if spread > 0 else math.inf
 
-
-def best_cycle_closure(features: np.ndarray, period: int, *, n_starts: int = 64
-                       ) -> tuple[float, int]:
-    """(closure, start): the smallest :func:`cycle_closure` (single frames) of
-    the ``period``-frame cycles from ``n_starts`` evenly spaced starts of the
-    clip: whether the pose comes back after ``period`` frames anywhere in it
-    (a walker whose pace changes comes back where it walks at that period)."""
-    n = np.asarray(features).shape[1]
-    starts = np.unique(np.linspace(0, max(0, n - 1 - period), n_starts).astype(np.intp))
-    closures = [cycle_closure(features, int(s), period) for s in starts]
-    i = int(np.argmin(closures))
-    return float(closures[i]), int(starts[i])

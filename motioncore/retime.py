@@ -38,7 +38,7 @@ from scipy import ndimage, sparse
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
-from .cycle_seam import CYCLE_CLOSURE, best_cycle_closure, cycle_closure
+from .cycle_seam import CYCLE_CLOSURE, cycle_closure
 from .foot_contact import FeetInput, analyse_feet, plant_feet
 from .kinematics import Kinematics, chain_positions, find_feet, heading, hip_joints
 from .errors import ParameterError
@@ -1352,6 +1352,7 @@ class _Analysis:
         self._marks: np.ndarray | None | bool = False
         self._short: dict[float, tuple[int, int]] = {}
         self._seam_features: np.ndarray | None = None
+        self._closure_rows: tuple[np.ndarray, np.ndarray | None] | None = None
         self._closure_features: np.ndarray | None = None
         self._best_closure: dict[int, tuple[float, int]] = {}
         self._closed: dict[float, tuple[float, int, int] | None] = {}
@@ -1398,19 +1399,37 @@ class _Analysis:
             self._seam_features = seam_features(self.sig.x, _rotation_rows(self.sig))
         return self._seam_features
 
+    def closure_frames(self, first: int, stop: int) -> np.ndarray:
+        """Frames ``first … stop − 1`` of the rows the cycle-closure test
+        compares (:func:`_closure_rows`), a new array."""
+        if self._closure_rows is None:
+            self._closure_rows = _closure_rows(self.sig)
+        rows, scale = self._closure_rows
+        f = self.sig.x[rows, first:stop]
+        return f if scale is None else f * scale[:, None]
+
     @property
     def closure_features(self) -> np.ndarray:
-        """The rows the cycle-closure test compares (:func:`_closure_features`),
-        made on first use, then kept."""
+        """:meth:`closure_frames` of the whole clip, made on first use, then
+        kept (a short clip's cycle searches read it)."""
         if self._closure_features is None:
-            self._closure_features = _closure_features(self.sig)
+            self._closure_features = self.closure_frames(0, self.sig.x.shape[1])
         return self._closure_features
 
     def best_closure(self, period: int) -> tuple[float, int]:
-        """:func:`motioncore.cycle_seam.best_cycle_closure` of these signals'
-        closure rows at ``period``, made once per period."""
+        """(closure, start): the smallest single-frame :func:`cycle_closure`
+        of the ``period``-frame cycles from 64 evenly spaced starts, made once
+        per period: whether the pose comes back after ``period`` frames
+        anywhere in the clip (a walker whose pace changes does where it walks
+        at that period). Each start reads only its own frames (a long clip's
+        closure rows are never copied whole)."""
         if period not in self._best_closure:
-            self._best_closure[period] = best_cycle_closure(self.closure_features, period)
+            n = self.sig.x.shape[1]
+            starts = np.unique(np.linspace(0, max(0, n - 1 - period), 64).astype(np.intp))
+            closures = [cycle_closure(self.closure_frames(int(s), int(s) + period + 1), 0, period)
+                        for s in starts]
+            i = int(np.argmin(closures))
+            self._best_closure[period] = (float(closures[i]), int(starts[i]))
         return self._best_closure[period]
 
     def closed_cycle(self, period: float) -> tuple[float, int, int] | None:
@@ -1457,18 +1476,22 @@ _CLOSURE_WINDOW_S = 0.1
 _SLOWEST_STRIDE_S = 2.5
 
 
-def _closure_features(sig: _Signals) -> np.ndarray:
-    """The rows the cycle-closure test compares: the legs' joint rotations
-    (every joint rotation when no joint is named as a leg; bare rows: each
-    moving row over its spread), about their means."""
+def _closure_rows(sig: _Signals) -> tuple[np.ndarray, np.ndarray | None]:
+    """The rows the cycle-closure test compares, and their scales: the legs'
+    joint rotations as they are (every joint rotation when no joint is named
+    as a leg); bare rows, those that move (as :func:`motioncore.pace.seam_features`
+    picks them), each over its spread. (The closure is unchanged by a row's
+    mean, which is not removed.)"""
     rows = _rotation_rows(sig)
-    if rows is None:
-        return seam_features(sig.x, None)
-    assert sig.pose is not None
-    legs = {r for jr in sig.pose.logmap if any(w in jr.joint.lower() for w in _LEG_WORDS)
-            for r in jr.rows}
-    picked = np.array([r for r in rows if r in legs], dtype=np.intp)
-    return seam_features(sig.x, picked if picked.size else rows)
+    if rows is not None:
+        assert sig.pose is not None
+        legs = {r for jr in sig.pose.logmap if any(w in jr.joint.lower() for w in _LEG_WORDS)
+                for r in jr.rows}
+        picked = np.array([r for r in rows if r in legs], dtype=np.intp)
+        return (picked if picked.size else rows), None
+    spread = np.array([float(np.std(row)) for row in sig.x])
+    moving = np.flatnonzero(spread > 0.1 * max(float(np.median(spread)), 1e-12))
+    return moving, 1.0 / spread[moving]
 
 
 def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> str | None:
@@ -1476,8 +1499,12 @@ def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> 
     stride: :data:`motioncore.cycle_seam.CYCLE_CLOSURE`), in words; None when
     they come back to their start. ``window``: the seam read over the
     closure window (a cycle cut from within the clip), else at one frame."""
-    w = max(2, int(round(_CLOSURE_WINDOW_S * an.fps))) if window else 0
-    closure = cycle_closure(an.closure_features, start, period, window=w)
+    if window:
+        w = max(2, int(round(_CLOSURE_WINDOW_S * an.fps)))
+        closure = cycle_closure(an.closure_features, start, period, window=w)
+    else:  # only the cycle's own frames (a long phrase's clip is not copied whole)
+        stop = min(start + period + 1, an.sig.x.shape[1])
+        closure = cycle_closure(an.closure_frames(start, stop), 0, period)
     if closure <= CYCLE_CLOSURE:
         return None
     return (f"the clip holds under one stride: its {period}-frame cycle (frames {start}…"

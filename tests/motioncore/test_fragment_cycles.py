@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import motioncore as mc
-from motioncore.cycle_seam import CYCLE_CLOSURE, best_cycle_closure, cycle_closure
+from motioncore.cycle_seam import CYCLE_CLOSURE, cycle_closure
 
 from tests.conftest import read_corpus_motion
 from .synthetic import walker
@@ -39,8 +39,6 @@ def test_closure_of_a_sine_is_zero_at_its_period_and_large_at_half() -> None:
     # Half a period of (sin, cos): the end is the diametrically opposite pose,
     # 4 against twice the spread of a half circle.
     assert cycle_closure(x, 10, 25) > 3 * CYCLE_CLOSURE
-    closure, start = best_cycle_closure(x, 50)
-    assert closure < 1e-20 and 0 <= start <= 300 - 51
 
 
 def test_closure_of_a_one_cycle_clip_compares_its_last_frame_with_its_first() -> None:
