@@ -480,9 +480,10 @@ def _clip01(v: float) -> float:
 # A candidate cycle comes back: the mean squared distance from its end to its
 # start at most this share of the mean squared distance between two of its
 # poses (twice their variance). A part of a stride, whose end is its farthest
-# pose from its start, reads at least 1.13 on the corpus (0.1–0.9 strides of
-# the CMU, circle, PFNN and Xia walks); real cycles at most 0.84 (whole clips,
-# excerpts of 1.05 strides or more, the Xia runs): bench/fragment_closure.py.
+# pose from its start, reads at least 1.13 on the corpus (45 candidates in
+# 0.1–0.9 strides of the CMU, circle, PFNN NewCaptures10 and Flat04 and Xia
+# walks); real cycles at most 0.84 (54: whole clips, the Xia runs, excerpts of
+# 1.05–2.5 strides): bench/fragment_closure.py.
 CYCLE_CLOSURE = 1.0
 
 
