@@ -1352,8 +1352,7 @@ class _Analysis:
         self._marks: np.ndarray | None | bool = False
         self._short: dict[float, tuple[int, int]] = {}
         self._seam_features: np.ndarray | None = None
-        self._closure_rows: tuple[np.ndarray, np.ndarray | None] | None = None
-        self._closure_features: np.ndarray | None = None
+        self._closure_rows: tuple[tuple[int, ...], tuple[float, ...] | None] | None = None
         self._best_closure: dict[int, tuple[float, int]] = {}
         self._closed: dict[float, tuple[float, int, int] | None] = {}
         self._compression: _Compression | None | bool = False  # False: not made yet
@@ -1405,16 +1404,16 @@ class _Analysis:
         if self._closure_rows is None:
             self._closure_rows = _closure_rows(self.sig)
         rows, scale = self._closure_rows
-        f = self.sig.x[rows, first:stop]
-        return f if scale is None else f * scale[:, None]
+        f = self.sig.x[np.array(rows, dtype=np.intp), first:stop]
+        return f if scale is None else f * np.array(scale)[:, None]
 
     @property
     def closure_features(self) -> np.ndarray:
-        """:meth:`closure_frames` of the whole clip, made on first use, then
-        kept (a short clip's cycle searches read it)."""
-        if self._closure_features is None:
-            self._closure_features = self.closure_frames(0, self.sig.x.shape[1])
-        return self._closure_features
+        """:meth:`closure_frames` of the whole clip (a short clip's cycle
+        searches read it), made on each use: what a kept plan holds of the
+        closure test (its rows, its results) is plain numbers, so a plan does
+        not grow on first use (the service's cache counts arrays)."""
+        return self.closure_frames(0, self.sig.x.shape[1])
 
     def best_closure(self, period: int) -> tuple[float, int]:
         """(closure, start): the smallest single-frame :func:`cycle_closure`
@@ -1476,7 +1475,7 @@ _CLOSURE_WINDOW_S = 0.1
 _SLOWEST_STRIDE_S = 2.5
 
 
-def _closure_rows(sig: _Signals) -> tuple[np.ndarray, np.ndarray | None]:
+def _closure_rows(sig: _Signals) -> tuple[tuple[int, ...], tuple[float, ...] | None]:
     """The rows the cycle-closure test compares, and their scales: the legs'
     joint rotations as they are (every joint rotation when no joint is named
     as a leg); bare rows, those that move (as :func:`motioncore.pace.seam_features`
@@ -1487,11 +1486,11 @@ def _closure_rows(sig: _Signals) -> tuple[np.ndarray, np.ndarray | None]:
         assert sig.pose is not None
         legs = {r for jr in sig.pose.logmap if any(w in jr.joint.lower() for w in _LEG_WORDS)
                 for r in jr.rows}
-        picked = np.array([r for r in rows if r in legs], dtype=np.intp)
-        return (picked if picked.size else rows), None
+        picked = tuple(int(r) for r in rows if r in legs)
+        return (picked or tuple(int(r) for r in rows)), None
     spread = np.array([float(np.std(row)) for row in sig.x])
     moving = np.flatnonzero(spread > 0.1 * max(float(np.median(spread)), 1e-12))
-    return moving, 1.0 / spread[moving]
+    return tuple(int(r) for r in moving), tuple(float(v) for v in 1.0 / spread[moving])
 
 
 def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> str | None:
