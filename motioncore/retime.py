@@ -39,6 +39,7 @@ from scipy import ndimage, sparse
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, detect_cycles, loop_cycle
+from .cycle_seam import CYCLE_CLOSURE, cycle_closure
 from .foot_contact import FeetInput, analyse_feet, plant_feet
 from .kinematics import Kinematics, chain_positions, find_feet, heading, hip_joints
 from .errors import ParameterError
@@ -1378,6 +1379,9 @@ class _Analysis:
         self._marks: np.ndarray | None | bool = False
         self._short: dict[float, tuple[int, int]] = {}
         self._seam_features: np.ndarray | None = None
+        self._closure_rows: tuple[tuple[int, ...], tuple[float, ...] | None] | None = None
+        self._best_closure: dict[int, tuple[float, int]] = {}
+        self._closed: dict[float, tuple[float, int, int] | None] = {}
         self._compression: _Compression | None | bool = False  # False: not made yet
         if self.seam is not None or method not in _LCT_METHODS or not self.has_period:
             return
@@ -1421,6 +1425,45 @@ class _Analysis:
             self._seam_features = seam_features(self.sig.x, _rotation_rows(self.sig))
         return self._seam_features
 
+    def closure_frames(self, first: int, stop: int) -> np.ndarray:
+        """Frames ``first … stop − 1`` of the rows the cycle-closure test
+        compares (:func:`_closure_rows`), a new array."""
+        if self._closure_rows is None:
+            self._closure_rows = _closure_rows(self.sig)
+        rows, scale = self._closure_rows
+        f = self.sig.x[np.array(rows, dtype=np.intp), first:stop]
+        return f if scale is None else f * np.array(scale)[:, None]
+
+    @property
+    def closure_features(self) -> np.ndarray:
+        """:meth:`closure_frames` of the whole clip (a short clip's cycle
+        searches read it), made on each use: what a kept plan holds of the
+        closure test (its rows, its results) is plain numbers, so a plan does
+        not grow on first use (the service's cache counts arrays)."""
+        return self.closure_frames(0, self.sig.x.shape[1])
+
+    def best_closure(self, period: int) -> tuple[float, int]:
+        """(closure, start): the smallest single-frame :func:`cycle_closure`
+        of the ``period``-frame cycles from 64 evenly spaced starts, made once
+        per period: whether the pose comes back after ``period`` frames
+        anywhere in the clip (a walker whose pace changes does where it walks
+        at that period). Each start reads only its own frames (a long clip's
+        closure rows are never copied whole)."""
+        if period not in self._best_closure:
+            n = self.sig.x.shape[1]
+            starts = np.unique(np.linspace(0, max(0, n - 1 - period), 64).astype(np.intp))
+            closures = [cycle_closure(self.closure_frames(int(s), int(s) + period + 1), 0, period)
+                        for s in starts]
+            i = int(np.argmin(closures))
+            self._best_closure[period] = (float(closures[i]), int(starts[i]))
+        return self._best_closure[period]
+
+    def closed_cycle(self, period: float) -> tuple[float, int, int] | None:
+        """:func:`_closed_cycle` of these signals, searched once per period."""
+        if period not in self._closed:
+            self._closed[period] = _closed_cycle(self, period)
+        return self._closed[period]
+
     def compression(self) -> "_Compression | None":
         """:func:`_compression` of this clip, made on first use, then kept (it
         depends only on the motion)."""
@@ -1458,6 +1501,144 @@ class _Analysis:
 
 _LCT_METHODS = ("auto", "lct", "lct-coefficients")
 
+# Joint-name parts of a leg (lower case). The cycle-closure test reads the
+# legs: they repeat stride to stride where the arms often do not (a PFNN
+# walker's forearm ends a stride farther from where it began than its poses
+# within the stride are apart).
+_LEG_WORDS = ("leg", "thigh", "knee", "foot", "shin", "calf", "toe", "ankle")
+# The seam window of the closure test of a cycle cut from a short clip
+# (seconds each side: the pose and its motion, as motioncore.pace's seam tests).
+_CLOSURE_WINDOW_S = 0.1
+# The longest stride a cycle cut from a short clip is looked for at (seconds:
+# a slow walk's is 1.6 s; motioncore.pace reads strides up to 2.5 s).
+_SLOWEST_STRIDE_S = 2.5
+
+
+def _closure_rows(sig: _Signals) -> tuple[tuple[int, ...], tuple[float, ...] | None]:
+    """The rows the cycle-closure test compares, and their scales: the legs'
+    joint rotations as they are (every joint rotation when no joint is named
+    as a leg); bare rows, those that move (as :func:`motioncore.pace.seam_features`
+    picks them), each over its spread. (The closure is unchanged by a row's
+    mean, which is not removed.)"""
+    rows = _rotation_rows(sig)
+    if rows is not None:
+        assert sig.pose is not None
+        legs = {r for jr in sig.pose.logmap if any(w in jr.joint.lower() for w in _LEG_WORDS)
+                for r in jr.rows}
+        picked = tuple(int(r) for r in rows if r in legs)
+        return (picked or tuple(int(r) for r in rows)), None
+    spread = np.array([float(np.std(row)) for row in sig.x])
+    moving = np.flatnonzero(spread > 0.1 * max(float(np.median(spread)), 1e-12))
+    return tuple(int(r) for r in moving), tuple(float(v) for v in 1.0 / spread[moving])
+
+
+def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> str | None:
+    """Why frames ``start … start + period − 1`` are no cycle (a part of a
+    stride: :data:`motioncore.cycle_seam.CYCLE_CLOSURE`), in words; None when
+    they come back to their start. ``window``: the seam read over the
+    closure window (a cycle cut from within the clip), else at one frame."""
+    if window:
+        w = max(2, int(round(_CLOSURE_WINDOW_S * an.fps)))
+        closure = cycle_closure(an.closure_features, start, period, window=w)
+    else:  # only the cycle's own frames (a long phrase's clip is not copied whole)
+        stop = min(start + period + 1, an.sig.x.shape[1])
+        closure = cycle_closure(an.closure_frames(start, stop), 0, period)
+    if closure <= CYCLE_CLOSURE:
+        return None
+    return (f"the clip holds under one stride: its {period}-frame cycle (frames {start}…"
+            f"{start + period - 1}) does not come back to its start, its end "
+            f"{_closure_words(closure)}")
+
+
+def _closure_words(closure: float) -> str:
+    return (f"{closure:.2f} times as far (squared) from its start as two of its poses are apart "
+            f"on average (a cycle comes back within {CYCLE_CLOSURE:.2f})")
+
+
+def _closed_cycle(an: _Analysis, period: float) -> tuple[float, int, int] | None:
+    """(closure, first frame, length) of the cycle cut from a short clip that
+    comes back to its start best relative to its spread (the closure of
+    :func:`motioncore.cycle_seam.cycle_closure` over the closure window),
+    lengths from ``_SHORT_CYCLE_SLACK`` under ``period`` to what a splice
+    repeats (the clip a little over one cycle; at most the slowest stride,
+    2.5 s), starting a fade into the clip; None when none comes back
+    (closure over CYCLE_CLOSURE) or none fits. Where the seam search's
+    cycle is a part of a stride (its absolute seam cost favours short lags),
+    the stride itself: NewCaptures10's 1.3-stride excerpt from frame 1000,
+    131 frames where the seam search took 109 (0.84 strides)."""
+    f = an.closure_features
+    n = f.shape[1]
+    w = max(2, int(round(_CLOSURE_WINDOW_S * an.fps)))
+    lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * period)))
+    hi = min(n - 2, int((n - 1) / 1.05), int(_SLOWEST_STRIDE_S * an.fps))
+    s1 = np.concatenate([np.zeros((f.shape[0], 1)), np.cumsum(f, axis=1)], axis=1)
+    s2 = np.concatenate([np.zeros((f.shape[0], 1)), np.cumsum(f * f, axis=1)], axis=1)
+    best: tuple[float, int, int] | None = None
+    for length in range(lo, hi + 1):
+        starts = np.arange(max(w, _short_fade(length, n)), n - length - w)
+        if starts.size == 0:
+            continue
+        # Summed variance of each window of `length` frames, from running sums.
+        mean = (s1[:, starts + length] - s1[:, starts]) / length
+        spread = 2.0 * ((s2[:, starts + length] - s2[:, starts]) / length - mean * mean).sum(axis=0)
+        seam = seam_costs(f, starts, length, an.fps, features=f) * f.shape[0]
+        closure = np.where(spread > 0, seam / np.where(spread > 0, spread, 1.0), np.inf)
+        i = int(np.nanargmin(closure))
+        if best is None or closure[i] < best[0]:
+            best = (float(closure[i]), int(starts[i]), length)
+    return best if best is not None and best[0] <= CYCLE_CLOSURE else None
+
+
+def _blocks_closure(an: _Analysis, period: float
+                    ) -> tuple[str | None, tuple[float, int, int] | None, str]:
+    """LCT blocks of ``period`` frames need the pose to come back after it
+    somewhere in the clip: (why not, in words, or None; the short clip's
+    cycle that does come back, to splice instead, or None; a note on it)."""
+    p = int(round(period))
+    closure, start = an.best_closure(p)
+    if closure <= CYCLE_CLOSURE:
+        return None, None, ""
+    # A part of a stride taken for the cycle: a clip that holds a whole one is
+    # spliced on it (the circle walk's 1.2 strides, whose 44-frame period is
+    # 0.58 of its stride).
+    closed = an.closed_cycle(period)
+    if closed is None:
+        return (f"no stride repeats in the clip: nowhere does its pose come back after the "
+                f"{p}-frame cycle; at best (from frame {start}) its end is "
+                f"{_closure_words(closure)}"), None, ""
+    return None, closed, (f"the {p}-frame cycle does not come back to its start anywhere (at "
+                          f"best {closure:.2f}): {_closed_words(closed)}")
+
+
+def _short_closure(an: _Analysis, start: int, seam: int, period: float
+                   ) -> tuple[str | None, tuple[float, int, int] | None, str]:
+    """The cycle cut from a short clip (frames ``start … start + seam − 1``,
+    the seam search's) must come back to its start: (why not, in words, or
+    None; the cycle that does, to splice instead, or None; a note on it)."""
+    unclosed = _unclosed_cycle(an, start, seam, window=True)
+    if unclosed is None:
+        return None, None, ""
+    closed = an.closed_cycle(period)
+    if closed is None:
+        return unclosed, None, ""
+    return None, closed, (f"the {seam}-frame cycle whose end meets its start best does not "
+                          f"come back to it: {_closed_words(closed)}")
+
+
+def _closed_words(closed: tuple[float, int, int]) -> str:
+    closure, start, length = closed
+    return (f"the {length}-frame cycle from frame {start} does (closure {closure:.2f} ≤ "
+            f"{CYCLE_CLOSURE:.2f}), the one it repeats")
+
+
+def _not_a_cycle(an: _Analysis, base: dict[str, Any], words: str, why: str) -> _Decision:
+    """``auto``'s decision for a cycle candidate that does not come back
+    (``words``): motion with no cycle, reparametrized; ``why``: what the
+    detection said."""
+    travel = "" if an.speed is None else f", the root travels {an.speed:.2f} hip heights/s"
+    return _Decision("reparam", "reparam", f"{words}; taken for no cycle ({why}){travel}: "
+                     "smooth spline time reparametrization (ref. [6])", **dict(base, cyclic=False))
+
 
 _PHRASE_LOOP_RATE = 0.10  # a loop of whole phrases may change the cadence this much
 
@@ -1478,6 +1659,11 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
     root that travels with its legs in anti-phase) to a path that changes its cadence."""
     n = an.sig.x.shape[1]
     base = an.base()
+    unclosed = (_unclosed_cycle(an, 0, an.seam, window=False)
+                if an.seam is not None and method == "auto" else None)
+    if unclosed is not None:
+        return _not_a_cycle(an, base, unclosed, f"the whole-clip seam gave a period of {an.seam} "
+                            f"frames, confidence {an.confidence:.2f}")
     if an.seam is not None:
         seam, k = an.seam, max(1, int(round(n_out / an.seam)))
         base.update(period=float(seam), cycles_in=n / seam)
@@ -1579,6 +1765,14 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     # into its start over a whole cycle (every frame a mix of two cycles: pose
     # novelty median 0.51 on a 2.3-cycle CMU walk): its best cycle, closed.
     one_block = plan is not None and loop and bool(np.ptp(plan.positions) == 0)
+    closed = None
+    if method == "auto" and plan is not None and not one_block:
+        unclosed, closed, note = _blocks_closure(an, period)
+        if unclosed is not None:
+            return _not_a_cycle(an, base, unclosed, why)
+        if closed is not None:
+            plan, cycles_in = None, n / closed[2]
+            notes.append(note)
     if plan is None or one_block:
         if n - 1 <= 1.05 * period:
             if method != "auto":
@@ -1588,8 +1782,15 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
-        start, seam = an.short_cycle(period)
-        if seam != int(round(period)):
+        start, seam = an.short_cycle(period) if closed is None else closed[1:]
+        if method == "auto" and closed is None:
+            unclosed, closed, note = _short_closure(an, start, seam, period)
+            if unclosed is not None:
+                return _not_a_cycle(an, base, unclosed, why)
+            if closed is not None:
+                start, seam = closed[1:]
+                notes.append(note)
+        if closed is None and seam != int(round(period)):
             notes.append(f"the cycle of {period:.2f} frames is taken as {seam}: the lag at which "
                          "the pose and its motion come back closest")
         if loop:
@@ -1604,6 +1805,13 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                if n_out <= n else "whole cycles repeated, cross-faded at the same phase")
         return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
                          f"LCT blocks: {how}", notes=tuple(notes), **base)
+    if method == "auto":
+        closure, start = an.best_closure(int(round(period)))
+        if closure > CYCLE_CLOSURE:
+            return _not_a_cycle(an, base, (
+                f"no stride repeats in the clip: nowhere does its pose come back after the "
+                f"{int(round(period))}-frame cycle; at best (from frame {start}) its end is "
+                f"{_closure_words(closure)}"), why)
     path = "lct-coefficients" if method == "lct-coefficients" else "overlap-add"
     how = ("forward LCT, the coefficient image's time axis dilated (Fig. 5), inverse LCT"
            if path == "lct-coefficients" else
