@@ -335,8 +335,14 @@ def _axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.concatenate([axis * np.sin(half), np.cos(half)[None]], axis=0)
 
 
+def _norm0(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=0)`` (its very sums), without its dispatch: the IK
+    takes a dozen norms of (3, n) arrays a call."""
+    return np.sqrt(np.add.reduce(v * v, axis=0))
+
+
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    norm = np.linalg.norm(v, axis=0)
+    norm = _norm0(v)
     ok = norm > 1e-9
     return np.where(ok, v / np.where(ok, norm, 1.0), fallback)
 
@@ -347,12 +353,12 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     ``bend`` about the knee plane's normal (the knee stays in its plane; where the leg
     is straight, ``knee_axis``), then ``swing`` about the hip. Positions [shape=(3, n)]."""
     u, v = hip - knee, ankle - knee
-    l1, l2 = np.linalg.norm(u, axis=0), np.linalg.norm(v, axis=0)
-    reach = np.linalg.norm(target - hip, axis=0)
+    l1, l2 = _norm0(u), _norm0(v)
+    reach = _norm0(target - hip)
     # Near full extension the knee angle changes fast with the reach (it would snap
     # straight): the leg is not stretched beyond STRAIGHT_SHARE of its length, or
     # beyond its own reach where it is already longer.
-    now = np.linalg.norm(ankle - hip, axis=0)
+    now = _norm0(ankle - hip)
     longest = np.maximum(STRAIGHT_SHARE * (l1 + l2), now)
     reach = np.clip(reach, np.abs(l1 - l2) * 1.001 + 1e-9, longest)
     normal = _unit(cross3(u, v), knee_axis)
@@ -368,14 +374,16 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     bent = knee + rotate_by_quat(bend, v)
     a, b = bent - hip, target - hip
     cross = cross3(a, b)
-    angle = np.arctan2(np.linalg.norm(cross, axis=0), (a * b).sum(axis=0))
+    angle = np.arctan2(_norm0(cross), (a * b).sum(axis=0))
     swing = _axis_angle_quat(_unit(cross, normal), angle)
     return bend, swing
 
 
 def _runs_of(active: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) of each run of True."""
-    edges = np.diff(np.concatenate([[0], active.astype(np.int8), [0]]))
+    padded = np.zeros(active.size + 2, dtype=np.int8)
+    padded[1:-1] = active
+    edges = padded[1:] - padded[:-1]
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
@@ -554,12 +562,12 @@ def _bend_legs(motion: Motion, y: np.ndarray, out: np.ndarray,
         rows = [[motion.channel_index(f"{joints[j].name}.{c}") for c in joints[j].channels
                  if c in ROTATION_CHANNELS] for j, _, _, _ in group]
         q = np.concatenate([local[part][:, cols] for _, _, part, cols in group], axis=1)
-        reference = np.concatenate([y[np.ix_(r, fr)].T for r, (_, fr, _, _) in zip(rows, group)])
-        near = closest_euler_branch(euler_from_quat(order, q).T, None, reference)
-        at = 0
-        for r, (_, fr, _, _) in zip(rows, group):
-            out[np.ix_(r, fr)] = near[at : at + fr.size].T
-            at += fr.size
+        # Each column's three channel rows and its frame: one gather and one
+        # scatter for the group (no two columns share a joint and a frame).
+        row_of = np.repeat(np.array(rows, dtype=np.intp), [fr.size for _, fr, _, _ in group], axis=0)
+        frame_of = np.concatenate([fr for _, fr, _, _ in group])[:, None]
+        near = closest_euler_branch(euler_from_quat(order, q).T, None, y[row_of, frame_of])
+        out[row_of, frame_of] = near
 
 
 @dataclass(frozen=True)

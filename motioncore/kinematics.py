@@ -386,17 +386,26 @@ def stride_labels(kin: Kinematics, *, max_stride_s: float = 2.5) -> np.ndarray:
 # -- a few chains, fast ----------------------------------------------------------
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross products of vectors [shape=(3, n)] (``np.cross`` with ``axis=0``
-    spends most of its time moving axes at these sizes)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
+    """Cross products of vectors [shape=(3, ...)], broadcasting (``np.cross`` with
+    ``axis=0`` spends most of its time moving axes at these sizes; each
+    component is written in place, not stacked: the same values)."""
+    out = np.empty((3,) + np.broadcast_shapes(a.shape[1:], b.shape[1:]))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(a[j], b[k], out=out[i])
+        out[i] -= a[k] * b[j]
+    return out
 
 
 def rotate_by_quat(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Vectors v [shape=(3, n)] rotated by unit quaternions q [shape=(4, n)], (x, y, z, w)."""
+    """Vectors v [shape=(3, n)] rotated by unit quaternions q [shape=(4, n)], (x, y, z, w):
+    ``v + w·t + u × t``, ``t = 2·u × v`` (u the vector part)."""
     u, w = q[:3], q[3]
-    t = 2.0 * cross3(u, v)
-    return v + w * t + cross3(u, t)
+    t = cross3(u, v)
+    t *= 2.0
+    out = w * t
+    out += v
+    out += cross3(u, t)
+    return out
 
 
 def chain_positions(motion: Motion, points: Sequence[int], data: object | None = None
@@ -435,31 +444,51 @@ def chain_pose(motion: Motion, points: Sequence[int], data: object | None = None
     n = x.shape[1]
     if not points:
         return np.zeros((n, 0, 3)), np.zeros((4, 0, n))
-    chain = sorted(need)  # depth-first file order: a parent comes before its children
-    at = {k: i for i, k in enumerate(chain)}
-    row = {name: i for i, name in enumerate(motion.channels)}
-    local = np.repeat(np.array([joints[k].offset for k in chain], dtype=np.float64).T[:, :, None],
-                      n, axis=2)  # (3, joints, n)
-    for i, k in enumerate(chain):
-        for c in joints[k].position_channels:
-            local[POSITION_CHANNELS.index(c), i] = x[row[f"{joints[k].name}.{c}"]]
-    q = _local_rotations(joints, chain, x, row, rotations or {})
-    pos, rot = np.empty_like(local), np.empty_like(q)
     depth: dict[int, int] = {}
-    for k in chain:
+    for k in sorted(need):  # file order: a parent comes before its children
         parent = joints[k].parent
         depth[k] = 0 if parent is None else depth[parent] + 1
-    for level in range(max(depth.values()) + 1):
-        idx = [at[k] for k in chain if depth[k] == level]
-        if level == 0:
-            pos[:, idx], rot[:, idx] = local[:, idx], q[:, idx]
-            continue
-        up = [at[joints[chain[i]].parent] for i in idx]  # type: ignore[index]
-        pos[:, idx] = pos[:, up] + rotate_by_quat(rot[:, up], local[:, idx])
-        rot[:, idx] = quat_mul(rot[:, up], q[:, idx])
+    # Tree depth first, then file order: each depth is one contiguous span of the
+    # working arrays, and (for chains side by side, e.g. two legs) so are its
+    # parents, so a depth reads and writes views, not copies.
+    chain = sorted(need, key=lambda k: (depth[k], k))
+    at = {k: i for i, k in enumerate(chain)}
+    row = {name: i for i, name in enumerate(motion.channels)}
+    offsets = np.array([joints[k].offset for k in chain], dtype=np.float64).T[:, :, None]  # (3, J, 1)
+    q = _local_rotations(joints, chain, x, row, rotations or {})
+    pos, rot = np.empty((3, len(chain), n)), np.empty_like(q)
+    lo = 0
+    while lo < len(chain):
+        hi = lo
+        while hi < len(chain) and depth[chain[hi]] == depth[chain[lo]]:
+            hi += 1
+        span = slice(lo, hi)
+        local: np.ndarray = offsets[:, span]  # a joint's offset, or its position channels
+        if any(joints[k].position_channels for k in chain[span]):
+            local = np.repeat(local, n, axis=2)
+            for i, k in enumerate(chain[span]):
+                for c in joints[k].position_channels:
+                    local[POSITION_CHANNELS.index(c), i] = x[row[f"{joints[k].name}.{c}"]]
+        if depth[chain[lo]] == 0:
+            pos[:, span], rot[:, span] = local, q[:, span]
+        else:
+            up = _span_of([at[joints[k].parent] for k in chain[span]])  # type: ignore[index]
+            pos[:, span] = pos[:, up] + rotate_by_quat(rot[:, up], local)
+            quat_mul(rot[:, up], q[:, span], out=rot[:, span])
+        lo = hi
     sel = [at[k] for k in points]
     return (np.ascontiguousarray(pos[:, sel].transpose(0, 2, 1)).transpose(1, 2, 0),
             rot[:, sel])
+
+
+def _span_of(idx: list[int]) -> slice | list[int]:
+    """``idx`` as a slice where it is one (a run of consecutive indices, or one
+    index repeated: a slice of one that broadcasts), else the list itself."""
+    if all(i == idx[0] for i in idx):
+        return slice(idx[0], idx[0] + 1)
+    if idx == list(range(idx[0], idx[0] + len(idx))):
+        return slice(idx[0], idx[0] + len(idx))
+    return idx
 
 
 def _local_rotations(joints, chain: list[int], x: np.ndarray, row: dict[str, int],
