@@ -51,6 +51,7 @@ saying what ran.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -132,6 +133,35 @@ class FootPlanting:
                    if self.legs_pinned else ""))
 
 
+def _percentiles(a: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
+    """``np.percentile(a, q, axis=0)`` for each q (numpy's default "linear"
+    method, bit for bit: the same order statistics, one partition for all q,
+    and numpy's own interpolation, ``a + (b − a)·γ``, or ``b − (b − a)·(1 − γ)``
+    from γ = ½ on; NaN where a column holds one) without np.percentile's
+    dispatch, which cost several times the partition on the feet stage's
+    (n_frames, n_points) arrays, three times a warm retime."""
+    n = a.shape[0]
+    at = []
+    for q in qs:
+        v = (n - 1) * (q / 100.0)
+        lo = n - 1 if v >= n - 1 else math.floor(v)
+        at.append((v, lo, n - 1 if v >= n - 1 else lo + 1))
+    # numpy's own kth (the ends, then each q's two neighbours): the same partition,
+    # so even equal values of opposite zero sign land where they do in numpy
+    part = np.partition(a, sorted({0, n - 1} | {i for _, lo, hi in at for i in (lo, hi)}), axis=0)
+    nan = np.isnan(part[-1])
+    out = []
+    for v, lo, hi in at:
+        below, above = part[lo], part[hi]
+        gamma = v - lo if v < n - 1 else v - (n - 1)  # numpy's γ: against the index it reads
+        diff = above - below
+        r = below + diff * gamma if gamma < 0.5 else above - diff * (1 - gamma)
+        if nan.any():
+            r = np.where(nan, np.nan, r)
+        out.append(r)
+    return out
+
+
 def _ramp(value: np.ndarray, full: float | np.ndarray, none: float | np.ndarray) -> np.ndarray:
     """1 at or below ``full``, 0 at or above ``none``, linear between (thresholds
     broadcast against ``value``'s last axis)."""
@@ -161,7 +191,7 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
         # loop travels); the mean of its neighbours stands in for it.
         d = np.concatenate([d, 0.5 * (d[-1:] + d[:1])], axis=0)
     speed = np.hypot(d[..., 0], d[..., 1])
-    v95 = np.maximum(np.percentile(speed, 95, axis=0), 1e-12)
+    v95 = np.maximum(_percentiles(speed, (95,))[0], 1e-12)
     low_step = _near_ground(positions[:, :, 1], circular) if lows is None else lows.T
     w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
     weights = uniform_filter1d(w, smooth, axis=0, mode="wrap" if circular else "nearest")
@@ -173,7 +203,7 @@ def _near_ground(h: np.ndarray, circular: bool) -> np.ndarray:
     heights [shape=(n_frames, n_points)]: every point at once, time first (one
     percentile call, not one per point: np.percentile's overhead was a third of a
     warm retime's feet stage)."""
-    lo, hi = np.percentile(h, [5, 95], axis=0)
+    lo, hi = _percentiles(h, (5, 95))
     span = np.maximum(hi - lo, 1e-12)
     low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
     return np.minimum(low, np.roll(low, -1, axis=0)) if circular else np.minimum(low[:-1], low[1:])
@@ -398,14 +428,23 @@ def _foot_shift(positions: np.ndarray, weights: np.ndarray) -> np.ndarray:
     for k in range(positions.shape[1]):
         w = weights[k]
         xz = positions[:, k, [0, 2]]
-        for a, b in _runs_of(w > 1e-3):
+        inside = w > 1e-3
+        runs = _runs_of(inside)
+        if not runs:
+            total += w
+            continue
+        wide = w[:, None]
+        weighted = wide * xz  # (each run's slice of it: the products a run's sum reads)
+        anchors = np.zeros((n, 2))
+        for a, b in runs:
             if a == 0:
-                anchor = xz[0]
+                anchors[a:b] = xz[0]
             elif b == n:
-                anchor = xz[-1]
+                anchors[a:b] = xz[-1]
             else:
-                anchor = (w[a:b, None] * xz[a:b]).sum(axis=0) / w[a:b].sum()
-            pull[a:b] += w[a:b, None] * (anchor[None] - xz[a:b])
+                anchors[a:b] = weighted[a:b].sum(axis=0) / w[a:b].sum()
+        # every run's pull at once (the same products, frame by frame), added on its frames only
+        pull[inside] += (wide * (anchors - xz))[inside]
         total += w
     return pull / np.maximum(total, 1.0)[:, None]
 
@@ -436,22 +475,26 @@ def _heading_frame(root: np.ndarray, left: np.ndarray, right: np.ndarray
     return root, np.unwrap(np.arctan2(-across[:, 2], across[:, 0]))
 
 
-def _local_xz(point: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """A point's x, z in the heading frame [shape=(n, 2)] (relative to the ROOT, −heading)."""
+def _local_xz(point: np.ndarray, frame: tuple[np.ndarray, np.ndarray],
+              cos_sin: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """A point's x, z in the heading frame [shape=(n, 2)] (relative to the ROOT, −heading);
+    ``cos_sin``: the heading's cosine and sine, when the caller has them."""
     root, yaw = frame
     rel = point - root
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = (np.cos(yaw), np.sin(yaw)) if cos_sin is None else cos_sin
     return np.stack([c * rel[:, 0] - s * rel[:, 2], s * rel[:, 0] + c * rel[:, 2]], axis=1)
 
 
 def _within_range(shift: np.ndarray, ankle: np.ndarray, frame: tuple[np.ndarray, np.ndarray],
-                  bounds: np.ndarray) -> np.ndarray:
+                  bounds: np.ndarray, cos_sin: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> np.ndarray:
     """The shift [shape=(n, 2)] reduced where it would take the ankle's heading-frame
     x or z outside the input's ``bounds`` [shape=(2, 2)]: (min, max) per axis, widened
-    to where the ankle already is (the IK adds no overshoot)."""
+    to where the ankle already is (the IK adds no overshoot). ``cos_sin``: the
+    heading's cosine and sine (both legs read the same)."""
     _, yaw = frame
-    now = _local_xz(ankle, frame)
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = (np.cos(yaw), np.sin(yaw)) if cos_sin is None else cos_sin
+    now = _local_xz(ankle, frame, (c, s))
     local = np.stack([c * shift[:, 0] - s * shift[:, 1], s * shift[:, 0] + c * shift[:, 1]], axis=1)
     lo = np.minimum(bounds[:, 0][None], now)
     hi = np.maximum(bounds[:, 1][None], now)
@@ -498,6 +541,7 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
     joints = motion.skeleton.joints  # type: ignore[union-attr]
     largest = 0.0
     held = []  # (hip, knee, ankle, frames, the ankle's target [shape=(3, m)])
+    cos_sin = None if frame is None else (np.cos(frame[1]), np.sin(frame[1]))
     for foot, hip, knee, ankle in legs:
         pos = {j: pose[j][0] for j in (hip, knee, ankle) + tuple(foot.points)}
         weights = np.stack([point_weights[p] for p in foot.points])
@@ -506,12 +550,13 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
         # A foot moved by more than a small share of the leg is a pose the input
         # never had: the shift is capped (smoothly, by its size), kept inside the
         # input's range, then made gentle (a cap or a clip alone would kink it).
-        leg = float(np.median(np.linalg.norm(pos[knee] - pos[hip], axis=1)
-                              + np.linalg.norm(pos[ankle] - pos[knee], axis=1)))
+        thigh, shin = pos[knee] - pos[hip], pos[ankle] - pos[knee]
+        leg = float(np.median(np.sqrt(np.add.reduce(thigh * thigh, axis=1))
+                              + np.sqrt(np.add.reduce(shin * shin, axis=1))))  # (np.linalg.norm's sums)
         cap = MAX_LEG_SHIFT * leg
         shift *= (cap / np.maximum(size, cap))[:, None]
         if frame is not None:
-            shift = _within_range(shift, pos[ankle], frame, ranges[ankle])
+            shift = _within_range(shift, pos[ankle], frame, ranges[ankle], cos_sin)
         shift = _gentle(shift, accel_limits[ankle], circular)
         size = np.hypot(shift[:, 0], shift[:, 1])
         frames = np.flatnonzero(size > 1e-9)

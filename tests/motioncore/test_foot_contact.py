@@ -333,3 +333,23 @@ def test_a_plan_is_not_used_for_another_skeletons_feet() -> None:
     assert not np.array_equal(retime(other, factor=2.0).data, retime(motion, factor=2.0).data)
     np.testing.assert_array_equal(retime(other, factor=2.0, plan=plan).data,
                                   retime(other, factor=2.0).data)
+
+
+def test_the_stages_percentiles_are_numpys_bit_for_bit() -> None:
+    # The feet stage's own percentile (one partition, no dispatch) must give
+    # np.percentile's values exactly, signed zeros and NaN columns included.
+    from motioncore.foot_contact import _percentiles
+
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        n, k = int(rng.integers(1, 400)), int(rng.integers(1, 5))
+        a = rng.standard_normal((n, k)) * 10.0 ** rng.uniform(-4, 4)
+        if trial % 3 == 0:
+            a = np.round(a, 1)  # ties, and zeros of both signs
+        if trial % 7 == 0:
+            a[rng.integers(0, n), rng.integers(0, k)] = np.nan
+        for qs in ((95,), (5, 95), (0, 50, 100), (37.5,)):
+            want = np.percentile(a, list(qs), axis=0)
+            got = np.stack(_percentiles(a, qs))
+            assert np.array_equal(got, want, equal_nan=True), (trial, qs)
+            assert np.array_equal(np.signbit(got), np.signbit(want)), (trial, qs)

@@ -124,3 +124,19 @@ def test_corpus_strides_of_the_circle_walk(corpus_dir) -> None:
     assert len(labels) >= 15
     np.testing.assert_allclose(np.median(labels[:, 1]), 76.0, rtol=0.03)
     assert set(labels[:, 2]) == {0.0, 1.0}
+
+
+def test_chain_pose_of_a_whole_branching_skeleton_is_forward_kinematics() -> None:
+    # Every joint of a real rig at once: depths whose joints (and parents) are
+    # not side by side in file order, a ROOT with positions, both legs and arms.
+    from motioncore.kinematics import chain_pose
+    from tests.conftest import read_corpus_motion
+
+    motion = read_corpus_motion("cmu_12_01_walk")
+    data = motion.data[:, :40]
+    kin = forward_kinematics(motion, data, end_sites=False)
+    every = list(range(len(motion.skeleton.joints)))[::-1]  # any order of points
+    pos, rot = chain_pose(motion, every, data)
+    np.testing.assert_allclose(pos, kin.positions[:, every], atol=1e-9)
+    assert rot.shape == (4, len(every), 40)
+    np.testing.assert_allclose(np.linalg.norm(rot, axis=0), 1.0, atol=1e-12)
