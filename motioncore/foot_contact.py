@@ -162,6 +162,18 @@ def _percentiles(a: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
     return out
 
 
+def _median(v: np.ndarray) -> float:
+    """``float(np.median(v))`` of a 1-D array, bit for bit (numpy's partition and its
+    mean of the middle two), without np.median's dispatch."""
+    n = v.size
+    half = n // 2
+    part = np.partition(v, [half - 1, half, -1] if n % 2 == 0 else [half, -1])
+    if np.isnan(part[-1]):
+        return float("nan")
+    # np.mean's sum starts from +0.0 (so a −0.0 median comes out +0.0, as numpy's)
+    return float((0.0 + part[half - 1] + part[half]) / 2 if n % 2 == 0 else 0.0 + part[half])
+
+
 def _ramp(value: np.ndarray, full: float | np.ndarray, none: float | np.ndarray) -> np.ndarray:
     """1 at or below ``full``, 0 at or above ``none``, linear between (thresholds
     broadcast against ``value``'s last axis)."""
@@ -185,7 +197,8 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
     n_steps = positions.shape[0] - (0 if circular else 1)
     if not positions.shape[1]:
         return np.zeros((0, n_steps)), np.zeros((0, n_steps, 2)), np.zeros((0, n_steps))
-    d = np.diff(positions[:, :, [0, 2]], axis=0)  # (n - 1, points, 2)
+    xz = positions[:, :, [0, 2]]
+    d = xz[1:] - xz[:-1]  # (n - 1, points, 2): np.diff's steps, without its dispatch
     if circular:
         # The step from the last frame to the first is unknown in world axes (the
         # loop travels); the mean of its neighbours stands in for it.
@@ -287,7 +300,10 @@ def _path_joint(motion: Motion) -> tuple[str, int, int] | None:
 
 
 def _mean_speed(xz: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(xz, axis=0), axis=1).mean())
+    """The mean length of the steps of ``xz`` [shape=(n, 2)] (np.diff's steps and
+    np.linalg.norm's sums, spelt out: four calls a warm retime)."""
+    d = xz[1:] - xz[:-1]
+    return float(np.sqrt(np.add.reduce(d * d, axis=1)).mean())
 
 
 def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps: float,
@@ -311,7 +327,7 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
         return correction
     window = max(1, int(round(fps)))
     slow = uniform_filter1d(correction, window, axis=0, mode="nearest")
-    slow_step = np.diff(slow, axis=0)
+    slow_step = slow[1:] - slow[:-1]
     share = free + FREE_FLOOR
     share = share / uniform_filter1d(share, window, mode="nearest")
     give = np.concatenate([np.zeros((1, 2)), np.cumsum(slow_step * share[:, None], axis=0)])
@@ -320,7 +336,8 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     for first in (True, False):
         tried = (correction[None] - np.linspace(0.05, 1.0, 20)[:, None, None] * give[None] if first
                  else np.linspace(0.95, 0.0, 20)[:, None, None] * (correction - give)[None])
-        step = np.diff(root_xz[None] + tried, axis=1)
+        path = root_xz[None] + tried
+        step = path[:, 1:] - path[:, :-1]
         speeds = np.sqrt(step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1]).mean(axis=1)
         within = np.flatnonzero(np.abs(speeds / target_speed - 1.0) <= allowed)
         if within.size:
@@ -457,7 +474,11 @@ def _gentle(shift: np.ndarray, limit: float, circular: bool) -> np.ndarray:
     mode = "wrap" if circular else "nearest"
     out = shift
     for size in (1, 2, 4, 8, 16, 32):
-        if len(out) < 3 or np.linalg.norm(np.diff(out, 2, axis=0), axis=1).max() <= limit:
+        if len(out) < 3:
+            break
+        d = out[1:] - out[:-1]
+        d2 = d[1:] - d[:-1]  # np.diff(out, 2, axis=0), and below np.linalg.norm's sums
+        if np.sqrt(np.add.reduce(d2 * d2, axis=1)).max() <= limit:
             break
         out = uniform_filter1d(uniform_filter1d(shift, size + 1, axis=0, mode=mode), size + 1,
                                axis=0, mode=mode)
@@ -551,8 +572,8 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
         # never had: the shift is capped (smoothly, by its size), kept inside the
         # input's range, then made gentle (a cap or a clip alone would kink it).
         thigh, shin = pos[knee] - pos[hip], pos[ankle] - pos[knee]
-        leg = float(np.median(np.sqrt(np.add.reduce(thigh * thigh, axis=1))
-                              + np.sqrt(np.add.reduce(shin * shin, axis=1))))  # (np.linalg.norm's sums)
+        leg = _median(np.sqrt(np.add.reduce(thigh * thigh, axis=1))
+                      + np.sqrt(np.add.reduce(shin * shin, axis=1)))  # (np.linalg.norm's sums)
         cap = MAX_LEG_SHIFT * leg
         shift *= (cap / np.maximum(size, cap))[:, None]
         if frame is not None:

@@ -335,10 +335,10 @@ def test_a_plan_is_not_used_for_another_skeletons_feet() -> None:
                                   retime(other, factor=2.0).data)
 
 
-def test_the_stages_percentiles_are_numpys_bit_for_bit() -> None:
+def test_the_stages_percentiles_and_median_are_numpys_bit_for_bit() -> None:
     # The feet stage's own percentile (one partition, no dispatch) must give
     # np.percentile's values exactly, signed zeros and NaN columns included.
-    from motioncore.foot_contact import _percentiles
+    from motioncore.foot_contact import _median, _percentiles
 
     rng = np.random.default_rng(7)
     for trial in range(300):
@@ -353,3 +353,6 @@ def test_the_stages_percentiles_are_numpys_bit_for_bit() -> None:
             got = np.stack(_percentiles(a, qs))
             assert np.array_equal(got, want, equal_nan=True), (trial, qs)
             assert np.array_equal(np.signbit(got), np.signbit(want)), (trial, qs)
+        want_median, got_median = float(np.median(a[:, 0])), _median(a[:, 0])
+        assert want_median == got_median or (np.isnan(want_median) and np.isnan(got_median))
+        assert np.signbit(want_median) == np.signbit(got_median), trial
