@@ -51,6 +51,7 @@ saying what ran.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -132,6 +133,47 @@ class FootPlanting:
                    if self.legs_pinned else ""))
 
 
+def _percentiles(a: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
+    """``np.percentile(a, q, axis=0)`` for each q (numpy's default "linear"
+    method, bit for bit: the same order statistics, one partition for all q,
+    and numpy's own interpolation, ``a + (b − a)·γ``, or ``b − (b − a)·(1 − γ)``
+    from γ = ½ on; NaN where a column holds one) without np.percentile's
+    dispatch, which cost several times the partition on the feet stage's
+    (n_frames, n_points) arrays, three times a warm retime."""
+    n = a.shape[0]
+    at = []
+    for q in qs:
+        v = (n - 1) * (q / 100.0)
+        lo = n - 1 if v >= n - 1 else math.floor(v)
+        at.append((v, lo, n - 1 if v >= n - 1 else lo + 1))
+    # numpy's own kth (the ends, then each q's two neighbours): the same partition,
+    # so even equal values of opposite zero sign land where they do in numpy
+    part = np.partition(a, sorted({0, n - 1} | {i for _, lo, hi in at for i in (lo, hi)}), axis=0)
+    nan = np.isnan(part[-1])
+    out = []
+    for v, lo, hi in at:
+        below, above = part[lo], part[hi]
+        gamma = v - lo if v < n - 1 else v - (n - 1)  # numpy's γ: against the index it reads
+        diff = above - below
+        r = below + diff * gamma if gamma < 0.5 else above - diff * (1 - gamma)
+        if nan.any():
+            r = np.where(nan, np.nan, r)
+        out.append(r)
+    return out
+
+
+def _median(v: np.ndarray) -> float:
+    """``float(np.median(v))`` of a 1-D array, bit for bit (numpy's partition and its
+    mean of the middle two), without np.median's dispatch."""
+    n = v.size
+    half = n // 2
+    part = np.partition(v, [half - 1, half, -1] if n % 2 == 0 else [half, -1])
+    if np.isnan(part[-1]):
+        return float("nan")
+    # np.mean's sum starts from +0.0 (so a −0.0 median comes out +0.0, as numpy's)
+    return float((0.0 + part[half - 1] + part[half]) / 2 if n % 2 == 0 else 0.0 + part[half])
+
+
 def _ramp(value: np.ndarray, full: float | np.ndarray, none: float | np.ndarray) -> np.ndarray:
     """1 at or below ``full``, 0 at or above ``none``, linear between (thresholds
     broadcast against ``value``'s last axis)."""
@@ -155,13 +197,14 @@ def stance_weights(positions: np.ndarray, fps: float, *, circular: bool = False,
     n_steps = positions.shape[0] - (0 if circular else 1)
     if not positions.shape[1]:
         return np.zeros((0, n_steps)), np.zeros((0, n_steps, 2)), np.zeros((0, n_steps))
-    d = np.diff(positions[:, :, [0, 2]], axis=0)  # (n - 1, points, 2)
+    xz = positions[:, :, [0, 2]]
+    d = xz[1:] - xz[:-1]  # (n - 1, points, 2): np.diff's steps, without its dispatch
     if circular:
         # The step from the last frame to the first is unknown in world axes (the
         # loop travels); the mean of its neighbours stands in for it.
         d = np.concatenate([d, 0.5 * (d[-1:] + d[:1])], axis=0)
     speed = np.hypot(d[..., 0], d[..., 1])
-    v95 = np.maximum(np.percentile(speed, 95, axis=0), 1e-12)
+    v95 = np.maximum(_percentiles(speed, (95,))[0], 1e-12)
     low_step = _near_ground(positions[:, :, 1], circular) if lows is None else lows.T
     w = low_step * _ramp(speed, slow_share[0] * v95, slow_share[1] * v95)
     weights = uniform_filter1d(w, smooth, axis=0, mode="wrap" if circular else "nearest")
@@ -173,7 +216,7 @@ def _near_ground(h: np.ndarray, circular: bool) -> np.ndarray:
     heights [shape=(n_frames, n_points)]: every point at once, time first (one
     percentile call, not one per point: np.percentile's overhead was a third of a
     warm retime's feet stage)."""
-    lo, hi = np.percentile(h, [5, 95], axis=0)
+    lo, hi = _percentiles(h, (5, 95))
     span = np.maximum(hi - lo, 1e-12)
     low = _ramp(h - lo, LOW_SHARE[0] * span, LOW_SHARE[1] * span)
     return np.minimum(low, np.roll(low, -1, axis=0)) if circular else np.minimum(low[:-1], low[1:])
@@ -257,7 +300,10 @@ def _path_joint(motion: Motion) -> tuple[str, int, int] | None:
 
 
 def _mean_speed(xz: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(xz, axis=0), axis=1).mean())
+    """The mean length of the steps of ``xz`` [shape=(n, 2)] (np.diff's steps and
+    np.linalg.norm's sums, spelt out: four calls a warm retime)."""
+    d = xz[1:] - xz[:-1]
+    return float(np.sqrt(np.add.reduce(d * d, axis=1)).mean())
 
 
 def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps: float,
@@ -281,7 +327,7 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
         return correction
     window = max(1, int(round(fps)))
     slow = uniform_filter1d(correction, window, axis=0, mode="nearest")
-    slow_step = np.diff(slow, axis=0)
+    slow_step = slow[1:] - slow[:-1]
     share = free + FREE_FLOOR
     share = share / uniform_filter1d(share, window, mode="nearest")
     give = np.concatenate([np.zeros((1, 2)), np.cumsum(slow_step * share[:, None], axis=0)])
@@ -290,7 +336,8 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
     for first in (True, False):
         tried = (correction[None] - np.linspace(0.05, 1.0, 20)[:, None, None] * give[None] if first
                  else np.linspace(0.95, 0.0, 20)[:, None, None] * (correction - give)[None])
-        step = np.diff(root_xz[None] + tried, axis=1)
+        path = root_xz[None] + tried
+        step = path[:, 1:] - path[:, :-1]
         speeds = np.sqrt(step[..., 0] * step[..., 0] + step[..., 1] * step[..., 1]).mean(axis=1)
         within = np.flatnonzero(np.abs(speeds / target_speed - 1.0) <= allowed)
         if within.size:
@@ -335,8 +382,14 @@ def _axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.concatenate([axis * np.sin(half), np.cos(half)[None]], axis=0)
 
 
+def _norm0(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=0)`` (its very sums), without its dispatch: the IK
+    takes a dozen norms of (3, n) arrays a call."""
+    return np.sqrt(np.add.reduce(v * v, axis=0))
+
+
 def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    norm = np.linalg.norm(v, axis=0)
+    norm = _norm0(v)
     ok = norm > 1e-9
     return np.where(ok, v / np.where(ok, norm, 1.0), fallback)
 
@@ -347,12 +400,12 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     ``bend`` about the knee plane's normal (the knee stays in its plane; where the leg
     is straight, ``knee_axis``), then ``swing`` about the hip. Positions [shape=(3, n)]."""
     u, v = hip - knee, ankle - knee
-    l1, l2 = np.linalg.norm(u, axis=0), np.linalg.norm(v, axis=0)
-    reach = np.linalg.norm(target - hip, axis=0)
+    l1, l2 = _norm0(u), _norm0(v)
+    reach = _norm0(target - hip)
     # Near full extension the knee angle changes fast with the reach (it would snap
     # straight): the leg is not stretched beyond STRAIGHT_SHARE of its length, or
     # beyond its own reach where it is already longer.
-    now = np.linalg.norm(ankle - hip, axis=0)
+    now = _norm0(ankle - hip)
     longest = np.maximum(STRAIGHT_SHARE * (l1 + l2), now)
     reach = np.clip(reach, np.abs(l1 - l2) * 1.001 + 1e-9, longest)
     normal = _unit(cross3(u, v), knee_axis)
@@ -368,14 +421,16 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     bent = knee + rotate_by_quat(bend, v)
     a, b = bent - hip, target - hip
     cross = cross3(a, b)
-    angle = np.arctan2(np.linalg.norm(cross, axis=0), (a * b).sum(axis=0))
+    angle = np.arctan2(_norm0(cross), (a * b).sum(axis=0))
     swing = _axis_angle_quat(_unit(cross, normal), angle)
     return bend, swing
 
 
 def _runs_of(active: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) of each run of True."""
-    edges = np.diff(np.concatenate([[0], active.astype(np.int8), [0]]))
+    padded = np.zeros(active.size + 2, dtype=np.int8)
+    padded[1:-1] = active
+    edges = padded[1:] - padded[:-1]
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
@@ -390,14 +445,23 @@ def _foot_shift(positions: np.ndarray, weights: np.ndarray) -> np.ndarray:
     for k in range(positions.shape[1]):
         w = weights[k]
         xz = positions[:, k, [0, 2]]
-        for a, b in _runs_of(w > 1e-3):
+        inside = w > 1e-3
+        runs = _runs_of(inside)
+        if not runs:
+            total += w
+            continue
+        wide = w[:, None]
+        weighted = wide * xz  # (each run's slice of it: the products a run's sum reads)
+        anchors = np.zeros((n, 2))
+        for a, b in runs:
             if a == 0:
-                anchor = xz[0]
+                anchors[a:b] = xz[0]
             elif b == n:
-                anchor = xz[-1]
+                anchors[a:b] = xz[-1]
             else:
-                anchor = (w[a:b, None] * xz[a:b]).sum(axis=0) / w[a:b].sum()
-            pull[a:b] += w[a:b, None] * (anchor[None] - xz[a:b])
+                anchors[a:b] = weighted[a:b].sum(axis=0) / w[a:b].sum()
+        # every run's pull at once (the same products, frame by frame), added on its frames only
+        pull[inside] += (wide * (anchors - xz))[inside]
         total += w
     return pull / np.maximum(total, 1.0)[:, None]
 
@@ -410,7 +474,11 @@ def _gentle(shift: np.ndarray, limit: float, circular: bool) -> np.ndarray:
     mode = "wrap" if circular else "nearest"
     out = shift
     for size in (1, 2, 4, 8, 16, 32):
-        if len(out) < 3 or np.linalg.norm(np.diff(out, 2, axis=0), axis=1).max() <= limit:
+        if len(out) < 3:
+            break
+        d = out[1:] - out[:-1]
+        d2 = d[1:] - d[:-1]  # np.diff(out, 2, axis=0), and below np.linalg.norm's sums
+        if np.sqrt(np.add.reduce(d2 * d2, axis=1)).max() <= limit:
             break
         out = uniform_filter1d(uniform_filter1d(shift, size + 1, axis=0, mode=mode), size + 1,
                                axis=0, mode=mode)
@@ -428,22 +496,26 @@ def _heading_frame(root: np.ndarray, left: np.ndarray, right: np.ndarray
     return root, np.unwrap(np.arctan2(-across[:, 2], across[:, 0]))
 
 
-def _local_xz(point: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """A point's x, z in the heading frame [shape=(n, 2)] (relative to the ROOT, −heading)."""
+def _local_xz(point: np.ndarray, frame: tuple[np.ndarray, np.ndarray],
+              cos_sin: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """A point's x, z in the heading frame [shape=(n, 2)] (relative to the ROOT, −heading);
+    ``cos_sin``: the heading's cosine and sine, when the caller has them."""
     root, yaw = frame
     rel = point - root
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = (np.cos(yaw), np.sin(yaw)) if cos_sin is None else cos_sin
     return np.stack([c * rel[:, 0] - s * rel[:, 2], s * rel[:, 0] + c * rel[:, 2]], axis=1)
 
 
 def _within_range(shift: np.ndarray, ankle: np.ndarray, frame: tuple[np.ndarray, np.ndarray],
-                  bounds: np.ndarray) -> np.ndarray:
+                  bounds: np.ndarray, cos_sin: tuple[np.ndarray, np.ndarray] | None = None
+                  ) -> np.ndarray:
     """The shift [shape=(n, 2)] reduced where it would take the ankle's heading-frame
     x or z outside the input's ``bounds`` [shape=(2, 2)]: (min, max) per axis, widened
-    to where the ankle already is (the IK adds no overshoot)."""
+    to where the ankle already is (the IK adds no overshoot). ``cos_sin``: the
+    heading's cosine and sine (both legs read the same)."""
     _, yaw = frame
-    now = _local_xz(ankle, frame)
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = (np.cos(yaw), np.sin(yaw)) if cos_sin is None else cos_sin
+    now = _local_xz(ankle, frame, (c, s))
     local = np.stack([c * shift[:, 0] - s * shift[:, 1], s * shift[:, 0] + c * shift[:, 1]], axis=1)
     lo = np.minimum(bounds[:, 0][None], now)
     hi = np.maximum(bounds[:, 1][None], now)
@@ -490,6 +562,7 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
     joints = motion.skeleton.joints  # type: ignore[union-attr]
     largest = 0.0
     held = []  # (hip, knee, ankle, frames, the ankle's target [shape=(3, m)])
+    cos_sin = None if frame is None else (np.cos(frame[1]), np.sin(frame[1]))
     for foot, hip, knee, ankle in legs:
         pos = {j: pose[j][0] for j in (hip, knee, ankle) + tuple(foot.points)}
         weights = np.stack([point_weights[p] for p in foot.points])
@@ -498,12 +571,13 @@ def _pin_legs(motion: Motion, y: np.ndarray, out: np.ndarray, legs,
         # A foot moved by more than a small share of the leg is a pose the input
         # never had: the shift is capped (smoothly, by its size), kept inside the
         # input's range, then made gentle (a cap or a clip alone would kink it).
-        leg = float(np.median(np.linalg.norm(pos[knee] - pos[hip], axis=1)
-                              + np.linalg.norm(pos[ankle] - pos[knee], axis=1)))
+        thigh, shin = pos[knee] - pos[hip], pos[ankle] - pos[knee]
+        leg = _median(np.sqrt(np.add.reduce(thigh * thigh, axis=1))
+                      + np.sqrt(np.add.reduce(shin * shin, axis=1)))  # (np.linalg.norm's sums)
         cap = MAX_LEG_SHIFT * leg
         shift *= (cap / np.maximum(size, cap))[:, None]
         if frame is not None:
-            shift = _within_range(shift, pos[ankle], frame, ranges[ankle])
+            shift = _within_range(shift, pos[ankle], frame, ranges[ankle], cos_sin)
         shift = _gentle(shift, accel_limits[ankle], circular)
         size = np.hypot(shift[:, 0], shift[:, 1])
         frames = np.flatnonzero(size > 1e-9)
@@ -554,12 +628,12 @@ def _bend_legs(motion: Motion, y: np.ndarray, out: np.ndarray,
         rows = [[motion.channel_index(f"{joints[j].name}.{c}") for c in joints[j].channels
                  if c in ROTATION_CHANNELS] for j, _, _, _ in group]
         q = np.concatenate([local[part][:, cols] for _, _, part, cols in group], axis=1)
-        reference = np.concatenate([y[np.ix_(r, fr)].T for r, (_, fr, _, _) in zip(rows, group)])
-        near = closest_euler_branch(euler_from_quat(order, q).T, None, reference)
-        at = 0
-        for r, (_, fr, _, _) in zip(rows, group):
-            out[np.ix_(r, fr)] = near[at : at + fr.size].T
-            at += fr.size
+        # Each column's three channel rows and its frame: one gather and one
+        # scatter for the group (no two columns share a joint and a frame).
+        row_of = np.repeat(np.array(rows, dtype=np.intp), [fr.size for _, fr, _, _ in group], axis=0)
+        frame_of = np.concatenate([fr for _, fr, _, _ in group])[:, None]
+        near = closest_euler_branch(euler_from_quat(order, q).T, None, y[row_of, frame_of])
+        out[row_of, frame_of] = near
 
 
 @dataclass(frozen=True)
