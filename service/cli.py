@@ -155,12 +155,16 @@ def _retime_local(motion: Any, target: dict[str, Any], *, method: str, loop: boo
     """(retimed Motion, report dict) on the local core: the server's own retime
     operation (``service.operations``: ``frames`` counted at ``fps``, the
     frame-rate change with the end segments apart), under no server's limits."""
-    from .operations import OPERATIONS
+    from .operations import OPERATIONS, _never_cancelled
 
     params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
-    out = OPERATIONS["retime"].execute(params, store=None, progress=lambda p: True, motion=motion,
+    out = OPERATIONS["retime"].execute(params, store=None, progress=_never_cancelled, motion=motion,
                                        limits=_local_limits())
-    return out.motion, out.fields
+    # The report as `--url` prints it: the retime's report with the frame-rate change beside it.
+    report = dict(out.fields["report"])
+    if "frame_rate" in out.fields:
+        report["frame_rate"] = out.fields["frame_rate"]
+    return out.motion, report
 
 
 def _local_limits() -> Any:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -163,6 +164,19 @@ def test_fps_on_a_server_matches_local(runner: CliRunner, server_url: str, walk_
                                  "--url", server_url])
     assert result.exit_code == 0, result.output
     assert _frame_time_of(tmp_path / "o" / "walk.bvh") == 1 / 15 and read_bvh(tmp_path / "o" / "walk.bvh").n_frames == 120
+
+
+def test_report_on_a_server_has_the_local_shape(runner: CliRunner, server_url: str, walk_file: Path,  # noqa: F811
+                                                tmp_path: Path) -> None:
+    """`--report` prints one JSON shape, local or `--url`: the retime's report
+    with `frame_rate` beside it (not the operation's {"report": …} wrapper)."""
+    args = ["retime", str(walk_file), "--factor", "1.5", "--fps", "60", "--report"]
+    local = runner.invoke(app, [*args, "-o", str(tmp_path / "l.bvh")])
+    remote = runner.invoke(app, [*args, "-o", str(tmp_path / "r.bvh"), "--url", server_url])
+    assert local.exit_code == 0 and remote.exit_code == 0, (local.output, remote.output)
+    mine, theirs = json.loads(local.stdout), json.loads(remote.stdout)
+    assert "report" not in mine and mine["method"] and mine["frame_rate"]["fps"] == 60.0
+    assert set(mine) == set(theirs)
 
 
 def test_cycles_on_a_server_matches_local(runner: CliRunner, server_url: str, walk_file: Path) -> None:  # noqa: F811
