@@ -473,6 +473,9 @@ def batch(
     api_key: Optional[str] = API_KEY_OPTION,
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Local worker processes."),
     timeout: float = typer.Option(3600.0, "--timeout", help="With --url: how long to wait for the job, s."),
+    clean_up: bool = typer.Option(False, "--clean-up", help="With --url: delete the motions this run stored on "
+                                  "the server (its uploads and outputs) when done. The store is keyed by content: "
+                                  "another client's upload of the same file shares the id and goes too."),
 ) -> None:
     """Retime every BVH file of a folder, with a progress bar."""
     from tqdm import tqdm
@@ -483,7 +486,7 @@ def batch(
     output_dir.mkdir(parents=True, exist_ok=True)
     if url:
         failed = _batch_remote(url, api_key, plan, target, method=method.value, loop=loop, fps=fps,
-                               timeout_s=timeout)
+                               timeout_s=timeout, clean_up=clean_up)
     else:
         tasks = [(src, dst, target, method.value, loop, fps) for src, dst in plan]
         with tqdm(total=len(tasks), unit="file", desc="retime", file=sys.stderr) as bar:
@@ -515,10 +518,13 @@ def _tally(outcomes: Any, bar: Any) -> list[tuple[str, str]]:
 
 
 def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], target: dict[str, Any], *,
-                  method: str, loop: bool, fps: float | None, timeout_s: float) -> list[tuple[str, str]]:
-    """Upload, run one ``batch`` job, download each result as BVH, and delete
-    what this run stored (its uploads, its outputs; also on an error or a
-    cancel): the (name, error) of each failure."""
+                  method: str, loop: bool, fps: float | None, timeout_s: float,
+                  clean_up: bool = False) -> list[tuple[str, str]]:
+    """Upload, run one ``batch`` job, download each result as BVH, and with
+    ``clean_up`` delete what this run stored (its uploads, its outputs; also on
+    an error or a cancel): the (name, error) of each failure. Without it what
+    it stored stays: the store is keyed by content, so a motion this run
+    stored may since be another client's too."""
     from service.client import CadenceError
 
     failed: list[tuple[str, str]] = []
@@ -530,9 +536,10 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
             try:
                 ids = _upload_all(client, plan, made, failed)
                 if ids:
-                    failed += _retime_remote(client, ids, params, made, timeout_s=timeout_s)
+                    failed += _retime_remote(client, ids, params, made, timeout_s=timeout_s, clean_up=clean_up)
             finally:
-                _delete_stored(client, made)
+                if clean_up:
+                    _delete_stored(client, made)
     except CadenceError as exc:
         raise _fail(str(exc)) from None
     return failed
@@ -560,7 +567,7 @@ def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: set[str],
 
 
 def _retime_remote(client: Any, ids: dict[str, list[tuple[Path, Path]]], params: dict[str, Any],
-                   made: set[str], *, timeout_s: float) -> list[tuple[str, str]]:
+                   made: set[str], *, timeout_s: float, clean_up: bool) -> list[tuple[str, str]]:
     """The batch job, its outputs stored on the server and fetched one by one
     as BVH (a 28-file corpus batch inline was one 49 MB JSON answer); the items
     a full store could not keep (CADENCE_MAX_STORED_MOTIONS) run again in a
@@ -569,10 +576,12 @@ def _retime_remote(client: Any, ids: dict[str, list[tuple[Path, Path]]], params:
     result = _wait_for_batch(client, _submit_batch(client, list(ids), params, store_results=True), made,
                              timeout_s=timeout_s)
     full = [item["motion_id"] for item in result["items"] if not item["ok"] and _store_full(item["error"])]
-    failed += _write_items(client, [item for item in result["items"] if item["motion_id"] not in full], ids, made)
+    failed += _write_items(client, [item for item in result["items"] if item["motion_id"] not in full], ids,
+                           made if clean_up else set())
     if full:
         job = _submit_batch(client, full, params, store_results=False)
-        failed += _write_items(client, _wait_for_batch(client, job, made, timeout_s=timeout_s)["items"], ids, made)
+        failed += _write_items(client, _wait_for_batch(client, job, made, timeout_s=timeout_s)["items"], ids,
+                               made if clean_up else set())
     return failed
 
 
@@ -618,8 +627,11 @@ def _created_outputs(result: dict[str, Any]) -> set[str]:
 def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[tuple[Path, Path]]],
                  made: set[str]) -> list[tuple[str, str]]:
     """Write each item's output (fetched as BVH, or inline) to its files, and
-    delete a fetched output this run stored as soon as it is written."""
+    delete a fetched output in ``made`` (this run stored it; with --clean-up) as
+    soon as it is written."""
     from tqdm import tqdm
+
+    from service.client import CadenceAPIError
 
     failed: list[tuple[str, str]] = []
     for item in tqdm(items, unit="file", desc="download", file=sys.stderr):
@@ -629,7 +641,7 @@ def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[t
             continue
         try:
             text = _item_bvh(client, item)
-        except (ValueError, KeyError) as exc:
+        except (ValueError, KeyError, CadenceAPIError) as exc:  # one item lost, not the run
             failed += [(str(src), f"could not fetch the result: {exc}") for src, _ in pairs]
             continue
         for src, dst in pairs:

@@ -429,6 +429,8 @@ def run_job(
         n_bytes, status, result = len(result), "failed", None
         error = {**exc.to_problem(), "detail": f"the job's result ({n_bytes} bytes) could not be stored: {exc.detail}"}
         written = _finish(store, job_id, status=status, result=None, error=error)
+        if job.operation == BATCH_OPERATION and isinstance(value, dict):
+            drop_batch_outputs(store, value["items"])  # nothing names them now
     log.info("job %s (%s) %s in %.3f s on %s%s", job_id, job.operation, status,
              time.monotonic() - started, worker, "" if written else " (already finished elsewhere)")
     return status if written else None

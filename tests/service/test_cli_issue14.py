@@ -138,7 +138,7 @@ def test_remote_batch_writes_every_output_without_filling_the_store(runner: CliR
     folder = _clips(tmp_path)  # 3 inputs on a server that keeps at most 3 motions
     with _server(tmp_path, workers=1, max_stored_motions=3, job_worker_mode="thread") as url:
         result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
-                                     "--url", url])
+                                     "--url", url, "--clean-up"])
         assert result.exit_code == 0, result.output  # was: "the store already holds 3 motions"
         assert "3 of 3 file(s) written" in result.stderr
         for i, n in enumerate((60, 90, 120)):
@@ -151,7 +151,7 @@ def test_remote_batch_timeout_cancels_its_job(runner: CliRunner, tmp_path: Path)
     folder = _clips(tmp_path, (60,))
     with _server(tmp_path, workers=0) as url:  # jobs queue and never run
         result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
-                                     "--url", url, "--timeout", "0.5"])
+                                     "--url", url, "--timeout", "0.5", "--clean-up"])
         assert result.exit_code == 1
         message = " ".join(result.stderr.split())
         assert "cancelled job" in message, result.stderr

@@ -1,7 +1,9 @@
-"""``cadence batch --url`` cleans up after itself (issue 14): it deletes the
-motions it stored (its uploads, its outputs) when done, on an error and on a
-cancel, never a motion the server held before; and it fetches each output as
-BVH rather than as one inline job answer. Through the CLI against a live server."""
+"""``cadence batch --url --clean-up`` cleans up after itself (issue 14): it deletes
+the motions it stored (its uploads, its outputs) when done, on an error and on a
+cancel, never a motion the server held before; without ``--clean-up`` what it
+stored stays (the store is keyed by content: another client may hold the same
+motion). It fetches each output as BVH rather than as one inline job answer.
+Through the CLI against a live server."""
 
 from __future__ import annotations
 
@@ -34,7 +36,7 @@ def test_a_remote_batch_leaves_only_what_the_server_held_before(runner: CliRunne
                           headers={"Content-Type": "application/x-bvh"})
         assert mine.status_code == 201  # a user's motion, the same as walk1.bvh
         result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
-                                     "--url", url])
+                                     "--url", url, "--clean-up"])
         assert result.exit_code == 0, result.output
         assert "4 of 4 file(s) written" in result.stderr
         for name, n in (("walk0", 60), ("walk1", 90), ("walk2", 120), ("twin", 60)):
@@ -54,7 +56,7 @@ def test_a_batch_output_the_server_held_before_is_kept(runner: CliRunner, tmp_pa
         mine = httpx.post(f"{url}/v1/motions?name=users.bvh", content=(folder / "walk0.bvh").read_text(),
                           headers={"Content-Type": "application/x-bvh"})
         result = runner.invoke(app, ["batch", str(folder), "--factor", "1", "-o", str(tmp_path / "out"),
-                                     "--url", url])
+                                     "--url", url, "--clean-up"])
         assert result.exit_code == 0, result.output
         assert _stored(url) == {mine.json()["id"]: "users.bvh"}
         assert read_bvh(tmp_path / "out" / "walk0.bvh").n_frames == 60
@@ -65,8 +67,18 @@ def test_a_failed_remote_batch_item_still_leaves_nothing_stored(runner: CliRunne
     # 120 frames x2 is past the server's 200: that item fails, the other is written
     with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05, max_frames=200) as url:
         result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
-                                     "--url", url])
+                                     "--url", url, "--clean-up"])
         assert result.exit_code == 1, result.output
         message = " ".join(result.stderr.split())
         assert "1 of 2 file(s) written" in message and "walk1.bvh" in message and "240 frames" in message
         assert _stored(url) == {}
+
+
+def test_without_clean_up_a_remote_batch_keeps_what_it_stored(runner: CliRunner, tmp_path: Path) -> None:
+    folder = _clips(tmp_path, (60, 90))
+    with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05) as url:
+        result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
+                                     "--url", url])
+        assert result.exit_code == 0, result.output
+        names = sorted(name or "" for name in _stored(url).values())
+        assert names == ["walk0.bvh", "walk0_retimed.bvh", "walk1.bvh", "walk1_retimed.bvh"], names
