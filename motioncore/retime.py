@@ -1133,6 +1133,21 @@ def has_cycle(data_or_motion: object, *, fps: float | None = None,
     return analysis is not None and _has_period(float(analysis.period_frames))
 
 
+def _checked_plan(plan: "RetimePlan | None", raw: np.ndarray, fps: float, method: str,
+                  groups: Any, motion: Motion | None) -> "RetimePlan | None":
+    """``plan`` if it was prepared for this data, frame time, method and groups
+    (else a ParameterError), or None when it was made for the same data on
+    another rig: what the plan posed by FK (a compression's facts, the feet)
+    is that rig's, so the answer is made without it."""
+    if plan is None:
+        return None
+    if (plan.method != method or plan.groups != groups or plan.fps != fps
+            or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
+        raise ParameterError("plan was prepared for another motion, method or groups "
+                             "(prepare_retime(motion, method=..., groups=...))", parameter="plan")
+    return plan if plan.skeleton == (None if motion is None else motion.skeleton) else None
+
+
 def check_loop_length(data_or_motion: object, *, n_out: int, fps: float | None = None,
                       method: str = "auto", groups: Mapping[str, Sequence[str]] | None = None,
                       channels: Sequence[str] | None = None, plan: "RetimePlan | None" = None) -> None:
@@ -1148,9 +1163,7 @@ def check_loop_length(data_or_motion: object, *, n_out: int, fps: float | None =
     n = raw.shape[1]
     if n_out >= FACTOR_RANGE[0] * n:
         return
-    if plan is not None and (plan.method != method or plan.groups != groups or plan.fps != fps_v
-                             or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
-        raise ParameterError("plan was prepared for another motion, method or groups", parameter="plan")
+    plan = _checked_plan(plan, raw, fps_v, method, groups, motion)
     if plan is None:
         plan = _prepare(raw, fps_v, names, method, groups, motion=motion)
     n_loop = plan.ends.n_motion if plan.ends is not None else n  # a loop leaves the ends out
@@ -1805,13 +1818,6 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                if n_out <= n else "whole cycles repeated, cross-faded at the same phase")
         return _Decision("cycle-splice", "lct", why + f"; {cycles_in:.2f} cycles, too short for "
                          f"LCT blocks: {how}", notes=tuple(notes), **base)
-    if method == "auto":
-        closure, start = an.best_closure(int(round(period)))
-        if closure > CYCLE_CLOSURE:
-            return _not_a_cycle(an, base, (
-                f"no stride repeats in the clip: nowhere does its pose come back after the "
-                f"{int(round(period))}-frame cycle; at best (from frame {start}) its end is "
-                f"{_closure_words(closure)}"), why)
     path = "lct-coefficients" if method == "lct-coefficients" else "overlap-add"
     how = ("forward LCT, the coefficient image's time axis dilated (Fig. 5), inverse LCT"
            if path == "lct-coefficients" else
@@ -3388,14 +3394,7 @@ def retime(
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
     n = raw.shape[1]
     n_out = _output_frames(n, fps_v, factor, frames, duration_s, loop=loop)
-    if plan is not None and (plan.method != method or plan.groups != groups or plan.fps != fps_v
-                             or (plan.raw is not raw and not np.array_equal(plan.raw, raw))):
-        raise ParameterError("plan was prepared for another motion, method or groups "
-                             "(prepare_retime(motion, method=..., groups=...))", parameter="plan")
-    if plan is not None and plan.skeleton != (None if motion is None else motion.skeleton):
-        # The same data on another rig: what the plan posed by FK (a compression's
-        # facts, the feet) is that rig's, so the answer is made without it.
-        plan = None
+    plan = _checked_plan(plan, raw, fps_v, method, groups, motion)
     if n_out == n and not loop:
         return replace(_identity(raw, fps_v, motion, method, measure),
                        ends="find" if plan is None else plan.ends)
