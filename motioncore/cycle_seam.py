@@ -501,8 +501,8 @@ def cycle_closure(features: np.ndarray, start: int, period: int, *, window: int 
     (``t`` within ``window`` of ``start``) over the mean squared distance
     between two frames of the cycle (twice the rows' summed variance over it):
     near 0 for a cycle, about 1 when its end is as far from its start as two
-    of its poses are on average, and 2–5 for a part of a stride (its end the
-    farthest pose from its start). Where no ``t + period`` is in the clip (a
+    of its poses are on average, and above 1 for a part of a stride (its end the
+    farthest pose from its start: 1.13–6.1 on the corpus, bench/fragment_closure.py). Where no ``t + period`` is in the clip (a
     clip that is one cycle of ``n_frames`` frames, its last frame one step
     before its first), the last frame is compared with ``start``. ``inf`` when
     nothing moves within the cycle.

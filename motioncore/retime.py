@@ -3121,8 +3121,10 @@ def _run_cycle_splice(x, d, n_out, loop, fps):
 
 
 def _run_harmonic(x, d, n_out, loop, fps):
-    """Eq. (3) (:func:`motioncore.harmonics.retime_harmonic`) on the clip's
-    harmonic analysis (kept on the plan: :meth:`_Analysis.harmonic_clock`), and
+    """Eq. (3) (:func:`motioncore.harmonic_retime.retime_on_clock`) on the clip's
+    harmonic analysis (kept on the plan: :meth:`_Analysis.harmonic_clock`); a
+    clip under two cycles is read from the start whose amplitude and speed are
+    the whole's (``start=``), where ``retime_harmonic`` starts at frame 0; and
     the decision told what it played (``harmonic_layout``: its first frame, a
     loop's cycles)."""
     from .harmonic_retime import retime_on_clock

@@ -88,8 +88,11 @@ def test_the_users_stride_loop_of_newcaptures10(client, corpus_dir):
     assert len(r.json()["motion"]["data"][0]) == 111  # 3.7 s at 30 fps
     # Whole strides of the stretch whose root moves like the clip (h-looprate:
     # 4 of 111 frames; the best seam alone gave 3 of 148), within the short
-    # loop's pace bounds.
-    assert r.json()["report"]["loop_cycles"] in (3, 4)
+    # loop's pace bounds against the clip's cycle.
+    report = r.json()["report"]
+    assert report["loop_cycles"] == 4
+    pace = report["cycle"]["period_s"] * 120 / report["loop_period_frames"]
+    assert 0.8 <= pace <= 1.25, pace
 
 
 def test_a_job_for_a_short_loop_is_checked_before_the_202(client):
