@@ -116,7 +116,13 @@ def _first_full_match(routes: list[BaseRoute], scope: Scope) -> BaseRoute | None
         if hasattr(route, "original_router") and hasattr(route, "_match"):
             # FastAPI's included router (0.16x includes lazily): its own match
             # applies the prefix given at include_router, which its routes' paths lack.
-            kind, _, found, _ = route._match(scope)
+            try:
+                kind, _, found, _ = route._match(scope)
+            except (TypeError, ValueError):  # a private API: another FastAPI's shape
+                found = _first_full_match(list(route.original_router.routes), scope)
+                if found is not None:
+                    return found
+                continue
             if kind is Match.FULL and found is not None:
                 return _first_full_match([found], scope) if hasattr(found, "original_router") else found
         elif route.matches(scope)[0] is Match.FULL:
