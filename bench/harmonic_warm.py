@@ -8,7 +8,7 @@ a new length each (open and loop) are timed, thread CPU per call, each with
 the plan and again without one, and printed: the first request with the plan
 (it makes the analysis), the median of the later ones (warm), the median
 without a plan (cold, what every request paid before), and whether every
-answer with the plan is bit for bit the one without. With ``--code DIR`` the same requests run, interleaved, through
+answer with the plan is bit for bit the one without. With ``--code DIR`` the same requests run after ours, clip by clip, through
 another checkout's ``motioncore`` (the baseline, e.g. the tree before this
 change: ``mkdir /tmp/before && git archive 2a9896e motioncore | tar -x -C
 /tmp/before``), and its answers are compared with ours, bit for bit.
