@@ -421,18 +421,10 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     Frame 0 is x(a), an input frame. Open (``closed`` False), ψ is not
     scaled and a steady drift continues from x(a).
     """
-    n = x.shape[1]
-    frames = np.arange(n, dtype=np.float64)
-    phase, per_track = _phrase_phase(phase, repeat_frames)
-    omega = np.gradient(phase)
-    unit = 2 * math.pi * per_track
-    xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
-    want = max(1, int(round(n_out * float(np.median(omega)) / unit))) if closed else 1
-    a, b = _loop_span(xd, phase, unit, want)
+    lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed)
+    a, b, whole, unit, per_track, circle, omega = lp.a, lp.b, lp.whole, lp.unit, lp.per_track, lp.circle, lp.omega
+    xd = lp.xd
     span = b - a
-    whole = max(1, int(round((phase[b] - phase[a]) / unit)))
-    circle = phase[a : b + 1] - phase[a]
-    circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
     # the circle's frames: the span, its end brought to x(a) over a quarter cycle (value and velocity)
     closing = max(1, min(span, int(round(0.25 * 2 * math.pi / max(float(np.median(omega)), 1e-12)))))
     xc = xd[:, a:b] + _closing(xd, a, b, closing)
@@ -440,12 +432,63 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     if not closed:
         return _open_circle(xc, circle, n_out, (a, b), unit, velocity, start, whole * per_track)
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
-    cycles = max(1, int(round(advance / unit)))
+    cycles = lp.cycles
     psi *= cycles * unit / advance if advance > 0 else 1.0
     weight, target = _circle_track_weights(circle, psi, u, unit, cycles - whole)
-    layout = HarmonicLayout(first=a, span=(a, b), span_cycles=whole * per_track,
-                            loop_cycles=cycles * per_track)
+    layout = lp.layout()
     return _read_tracks(xc, circle, target, weight, circular=True)[0], layout
+
+
+@dataclass(frozen=True, eq=False)
+class _LoopPlan:
+    """What a loop (or an open output read off a circle) plays, before any frame
+    is read (:func:`_loop_plan`): the span [a, b) of ``whole`` units of ``unit``
+    rad (``per_track`` cycles each), its phase ``circle`` (b − a + 1,) scaled to
+    whole units, the clip's phase rate ``omega`` (N,), the data less a steady
+    drift ``xd``, and the ``cycles`` (units) the loop holds."""
+
+    a: int
+    b: int
+    whole: int
+    unit: float
+    per_track: int
+    circle: np.ndarray
+    omega: np.ndarray
+    xd: np.ndarray
+    cycles: int
+
+    def layout(self) -> HarmonicLayout:
+        return HarmonicLayout(first=self.a, span=(self.a, self.b), span_cycles=self.whole * self.per_track,
+                              loop_cycles=self.cycles * self.per_track)
+
+
+def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.ndarray | None,
+               repeat_frames: int | None, closed: bool) -> _LoopPlan:
+    """The span, phase and cycles :func:`_retime_loop` plays (arguments as
+    there). The loop's cycles: the output's phase at the span's rate over
+    ``n_out`` frames, rounded to whole units (at least 1)."""
+    n = x.shape[1]
+    frames = np.arange(n, dtype=np.float64)
+    phase, per_track = _phrase_phase(phase, repeat_frames)
+    omega = np.gradient(phase)
+    unit = 2 * math.pi * per_track
+    xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
+    want = max(1, int(round(n_out * float(np.median(omega)) / unit))) if closed else 1
+    a, b = _loop_span(xd, phase, unit, want, n_out if closed else None)
+    whole = max(1, int(round((phase[b] - phase[a]) / unit)))
+    circle = phase[a : b + 1] - phase[a]
+    circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
+    _, _, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(b - a))
+    cycles = max(1, int(round((psi[-1] + om_u[-1]) / unit)))
+    return _LoopPlan(a, b, whole, unit, per_track, circle, omega, xd, cycles)
+
+
+def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int) -> HarmonicLayout:
+    """What :func:`retime_on_clock` (``loop=True``) of x [shape=(C, N)] into
+    ``n_out`` frames plays (its span and cycles: :meth:`HarmonicLayout.pace`),
+    without reading a frame (a short loop's check)."""
+    return _loop_plan(x, clock.phase, n_out, velocity=clock.velocity,
+                      repeat_frames=clock.repeat_frames, closed=True).layout()
 
 
 def _open_circle(xc: np.ndarray, circle: np.ndarray, n_out: int, ab: tuple[int, int], unit: float,
@@ -499,9 +542,30 @@ def _closing(x: np.ndarray, a: int, b: int, closing: int) -> np.ndarray:
     return out + np.outer(closing * dv, tau * tau * (tau - 1))
 
 
-def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tuple[int, int]:
+#: A loop's span is taken, where the clip has one, among those whose cycles
+#: its whole cycles in the output play within this of their pace.
+LOOP_PACE_RATE = 0.10
+
+
+def _loop_pace(length: np.ndarray, k: int, n_out: int) -> np.ndarray:
+    """The pace (:meth:`HarmonicLayout.pace`) of a loop of ``n_out`` frames read
+    off spans of ``length`` frames [shape=(M,)] of ``k`` cycles each: the
+    loop's whole cycles, round(n_out·k / length), at least 1, played at
+    length / k frames each."""
+    cycles = np.maximum(1, np.rint(n_out * k / np.maximum(length, 1)))
+    return length * cycles / (k * n_out)
+
+
+def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
+               n_out: int | None = None) -> tuple[int, int]:
     """The span [a, b] (frames) of K ≤ ``want`` whole cycles (``unit`` rad each)
     whose ends match best, as (a, b).
+
+    ``n_out``: the loop's frames. Spans whose cycles its whole cycles play
+    within :data:`LOOP_PACE_RATE` of their own length (:func:`_loop_pace`) are
+    preferred when there are any: a clip whose cadence changes (PFNN Flat09's
+    jog, run and walk) has spans that fit the loop and spans that do not (its
+    3.7 s loop read one 360-frame walk cycle into 444 frames: pace 0.81).
 
     Match: the squared distance between frames a and b and between their
     velocities (each row over its std; velocities per radian of phase), so
@@ -531,7 +595,7 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tupl
     moved = np.concatenate([[0.0], np.cumsum(np.sqrt(np.einsum("rn,rn->n", dz, dz)))])
     lively = 0.5 * moved[-1] / n
 
-    def best(k: int) -> tuple[float, int, int, float] | None:
+    def best(k: int, paced: bool) -> tuple[float, int, int, float] | None:
         target = phase[::step] + k * unit
         ok = target <= phase[-1]
         a = np.arange(0, n, step)[ok]
@@ -539,12 +603,18 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int) -> tupl
         cost = np.einsum("rn,rn->n", feats[:, a] - feats[:, b], feats[:, a] - feats[:, b])
         typical = float(np.median(cost)) if cost.size else 0.0
         cost[(moved[b] - moved[a]) < lively * np.maximum(b - a, 1)] = np.inf
+        if paced:
+            cost[np.abs(_loop_pace((b - a).astype(np.float64), k, n_out) - 1.0) > LOOP_PACE_RATE] = np.inf
         if not cost.size or not np.isfinite(cost.min()):
             return None
         i = int(np.argmin(cost))
         return float(cost[i]), int(a[i]), int(b[i]), typical
 
-    results = {k: r for k in range(1, min(total, want) + 1) if (r := best(k)) is not None}
+    results: dict[int, tuple[float, int, int, float]] = {}
+    for paced in ([True, False] if n_out else [False]):
+        results = {k: r for k in range(1, min(total, want) + 1) if (r := best(k, paced)) is not None}
+        if results:
+            break
     if not results:
         return 0, int(round(np.interp(phase[0] + min(total, want) * unit, phase, frames)))
     typical = next(iter(results.values()))[3]

@@ -394,10 +394,13 @@ def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
     if d.path in _CADENCE_CHANGING or not math.isfinite(d.period) or d.period <= 0:
         raise ParameterError(f"{head}; here the {d.path} path changes the cadence (no cycle to loop: "
                              f"{d.reason})", parameter="loop")
+    if d.path == "harmonic" and d.harmonic_layout is None and d.source is not None:
+        d = replace(d, harmonic_layout=_harmonic_loop_layout(d, n_out, fps))
     pace = _rate_scale(d, n, n_out, True)
     p_lo, p_hi = SHORT_LOOP_PACE
     if not p_lo <= pace <= p_hi:
         period = float(d.seam_period) if d.seam_period is not None else d.period
+        period = _played_period(d, True) or period
         fits = ", ".join(f"{k * period / fps:.3g} s" for k in range(1, 4))
         raise ParameterError(
             f"{head}; its cycle is {period:.1f} frames ({period / fps:.3g} s), so it would play its "
@@ -2782,11 +2785,8 @@ def _run_harmonic(x, d, n_out, loop, fps):
     loop's cycles)."""
     from .harmonic_retime import retime_on_clock
 
-    period = d.period if math.isfinite(d.period) and 2 < d.period <= x.shape[1] else None
-    # Pose signals hold rates and tilts, no travel to carry on (d.rate_rows: a skeleton).
-    carry = not d.rate_rows.size
     kept = d.source is not None and d.source.sig.x is x
-    clock = d.source.harmonic_clock(period, carry) if kept else _harmonic_clock(x, fps, period, carry)
+    clock = _harmonic_loop_clock(x, d, n_out, loop, fps)
     sig = d.source.sig if kept else _Signals(x, None)
 
     def start(read: np.ndarray, length: int) -> int:
@@ -2802,6 +2802,49 @@ def _run_harmonic(x, d, n_out, loop, fps):
         notes.append(f"harmonic: input frames {a}…{b - 1} ({k} whole cycle{'s' * (k != 1)}) read as "
                      f"a circle, from frame {a}" + (f", into {layout.loop_cycles} cycles" if loop else ""))
     return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
+
+
+def _harmonic_loop_clock(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float) -> Any:
+    """The :class:`~motioncore.harmonic_retime.HarmonicClock` ``method="harmonic"``
+    retimes x on (the plan's, :meth:`_Analysis.harmonic_clock`, when x is its
+    signals). A loop of a clip that repeats a phrase plays whole phrases only
+    when they keep the cadence as ``auto``'s do (:func:`_phrase_loop_keeps_cadence`):
+    else its phrase is dropped and whole strides (the fundamental's cycles) are
+    looped (the circle walk in 3.7 s: one 376-frame phrase of 5 strides in 222
+    frames, steps 69% quicker; 3 strides of 75 keep them)."""
+    period = d.period if math.isfinite(d.period) and 2 < d.period <= x.shape[1] else None
+    # Pose signals hold rates and tilts, no travel to carry on (d.rate_rows: a skeleton).
+    carry = not d.rate_rows.size
+    kept = d.source is not None and d.source.sig.x is x
+    clock = d.source.harmonic_clock(period, carry) if kept else _harmonic_clock(x, fps, period, carry)
+    phrase = clock.repeat_frames
+    if not loop or phrase is None or clock.phase.size < 2:
+        return clock
+    stride = 2 * math.pi * (clock.phase.size - 1) / max(float(clock.phase[-1] - clock.phase[0]), 1e-12)
+    if _phrase_loop_keeps_cadence(n_out, phrase, max(1, round(n_out / phrase)), stride):
+        return clock
+    return replace(clock, repeat_frames=None)
+
+
+def _harmonic_loop_layout(d: _Decision, n_out: int, fps: float) -> Any:
+    """What ``method="harmonic"`` will play looping the decision's clip into
+    ``n_out`` frames (:func:`motioncore.harmonic_retime.loop_layout`: its span
+    and cycles, so its pace), without retiming: a short loop's check."""
+    from .harmonic_retime import loop_layout
+
+    x = d.source.sig.x
+    return loop_layout(x, _harmonic_loop_clock(x, d, n_out, True, fps), n_out)
+
+
+def _played_period(d: _Decision, loop: bool) -> float | None:
+    """A harmonic loop's cycle where it read it (frames: its span over the span's
+    cycles), or None: the cycle its pace and ``report.cadence`` are told against
+    (a clip's whole-clip period may be a step where harmonic's cycle is the
+    stride: the Xia angry run's 52.3 against its span's 107)."""
+    lay = d.harmonic_layout
+    if not loop or lay is None or lay.span is None or not lay.span_cycles:
+        return None
+    return (lay.span[1] - lay.span[0]) / lay.span_cycles
 
 
 def _harmonic_clock(x: np.ndarray, fps: float, period: float | None, carry_drift: bool) -> Any:
@@ -3397,7 +3440,7 @@ def _report(raw, out, d: _Decision, *, method, loop, fps, quality, notes, motion
             name: {"period_frames": _json(g.period_frames), "confidence": float(g.confidence)}
             for name, g in d.analysis.groups.items()},
         path=d.path,
-        cadence=_cadence_words(d.path, n_out / n, period=d.period if finite else None,
+        cadence=_cadence_words(d.path, n_out / n, period=_played_period(d, loop) or (d.period if finite else None),
                                loop_cycles=loop_cycles, loop_period=loop_period),
         root_motion=root_info,
     )
