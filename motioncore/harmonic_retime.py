@@ -542,8 +542,8 @@ def _closing(x: np.ndarray, a: int, b: int, closing: int) -> np.ndarray:
     return out + np.outer(closing * dv, tau * tau * (tau - 1))
 
 
-#: A loop's span is taken, where the clip has one, among those whose cycles
-#: its whole cycles in the output play within this of their pace.
+#: A loop's span is taken among those whose pace is within this of the pace
+#: nearest 1 the clip's spans give (:func:`_loop_span`).
 LOOP_PACE_RATE = 0.10
 
 
@@ -561,11 +561,13 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
     """The span [a, b] (frames) of K ≤ ``want`` whole cycles (``unit`` rad each)
     whose ends match best, as (a, b).
 
-    ``n_out``: the loop's frames. Spans whose cycles its whole cycles play
-    within :data:`LOOP_PACE_RATE` of their own length (:func:`_loop_pace`) are
-    preferred when there are any: a clip whose cadence changes (PFNN Flat09's
-    jog, run and walk) has spans that fit the loop and spans that do not (its
-    3.7 s loop read one 360-frame walk cycle into 444 frames: pace 0.81).
+    ``n_out``: the loop's frames. Only spans whose pace (:func:`_loop_pace`:
+    the loop's whole cycles played against the span's) is within
+    :data:`LOOP_PACE_RATE` of the pace nearest 1 any span gives are taken: a
+    clip whose cadence changes (PFNN Flat09's jog, run and walk) has spans
+    that fit the loop and spans that do not (its 3.7 s loop read one
+    360-frame walk cycle into 444 frames: pace 0.81; spans of 232 frames give
+    1.05).
 
     Match: the squared distance between frames a and b and between their
     velocities (each row over its std; velocities per radian of phase), so
@@ -595,7 +597,9 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
     moved = np.concatenate([[0.0], np.cumsum(np.sqrt(np.einsum("rn,rn->n", dz, dz)))])
     lively = 0.5 * moved[-1] / n
 
-    def best(k: int, paced: bool) -> tuple[float, int, int, float] | None:
+    def spans(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
+        """Each start a, end b, seam cost (inf: not lively), the median cost, and
+        the loop's pace off the span (1: no ``n_out``)."""
         target = phase[::step] + k * unit
         ok = target <= phase[-1]
         a = np.arange(0, n, step)[ok]
@@ -603,18 +607,23 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
         cost = np.einsum("rn,rn->n", feats[:, a] - feats[:, b], feats[:, a] - feats[:, b])
         typical = float(np.median(cost)) if cost.size else 0.0
         cost[(moved[b] - moved[a]) < lively * np.maximum(b - a, 1)] = np.inf
-        if paced:
-            cost[np.abs(_loop_pace((b - a).astype(np.float64), k, n_out) - 1.0) > LOOP_PACE_RATE] = np.inf
+        pace = _loop_pace((b - a).astype(np.float64), k, n_out) if n_out else np.ones(a.size)
+        return a, b, cost, typical, np.abs(pace - 1.0)
+
+    found = {k: spans(k) for k in range(1, min(total, want) + 1)}
+    # the spans within LOOP_PACE_RATE of the nearest pace any lively span gives
+    near = min((float(s[4][np.isfinite(s[2])].min()) for s in found.values() if np.isfinite(s[2]).any()),
+               default=0.0) + LOOP_PACE_RATE
+
+    def best(k: int) -> tuple[float, int, int, float] | None:
+        a, b, cost, typical, off = found[k]
+        cost = np.where(off <= near, cost, np.inf)
         if not cost.size or not np.isfinite(cost.min()):
             return None
         i = int(np.argmin(cost))
         return float(cost[i]), int(a[i]), int(b[i]), typical
 
-    results: dict[int, tuple[float, int, int, float]] = {}
-    for paced in ([True, False] if n_out else [False]):
-        results = {k: r for k in range(1, min(total, want) + 1) if (r := best(k, paced)) is not None}
-        if results:
-            break
+    results = {k: r for k in found if (r := best(k)) is not None}
     if not results:
         return 0, int(round(np.interp(phase[0] + min(total, want) * unit, phase, frames)))
     typical = next(iter(results.values()))[3]
