@@ -302,6 +302,9 @@ def retime(
     """Retime one BVH file to a duration, a factor or a frame count."""
     target = _target(duration, factor, frames)
     _check_fps(fps)
+    if input != "-" and output != "-" and Path(output).resolve() == Path(input).resolve():
+        raise _fail(f"-o {output} is the input file itself: write the result elsewhere "
+                    "(the input would be lost)", code=2)
     name, raw = _read_input(input)
     try:
         if url:

@@ -365,3 +365,12 @@ def test_batch_says_exists_for_one_file_and_exist_for_several(runner: CliRunner,
     assert several.exit_code == 1
     assert "and 2 more already exist; pass --overwrite" in " ".join(several.stderr.split())
     assert (out / "a" / "walk.bvh").read_text() == "taken"
+
+
+def test_retime_refuses_to_write_over_its_input(runner: CliRunner, walk_file: Path, tmp_path: Path) -> None:
+    src = tmp_path / "walk.bvh"
+    src.write_text(walk_file.read_text())
+    before = src.read_text()
+    result = runner.invoke(app, ["retime", str(src), "--factor", "2", "-o", str(tmp_path / "." / "walk.bvh")])
+    assert result.exit_code == 2 and "is the input file itself" in result.stderr
+    assert src.read_text() == before
