@@ -347,5 +347,9 @@ def install_http_conventions(app: FastAPI, settings: Settings) -> None:
             allow_methods=["GET", "HEAD", "POST", "DELETE"],
             allow_headers=CORS_ALLOWED_HEADERS,
             expose_headers=CORS_EXPOSED_HEADERS,
+            # A page on a named origin may call this server on loopback or a private
+            # network (Chrome's Private Network Access preflight); `*` does not
+            # open a private server to every public page.
+            allow_private_network="*" not in settings.cors_origins,
             max_age=600,
         )

@@ -77,6 +77,12 @@ def test_cors_preflight_and_answers_for_a_configured_origin(make_client: Any) ->
         assert r.headers["access-control-allow-origin"] == origin
         assert "location" in r.headers["access-control-expose-headers"].lower()
 
+        private = client.options("/v1/retime", headers={
+            "Origin": origin, "Access-Control-Request-Method": "POST",
+            "Access-Control-Request-Private-Network": "true"})
+        assert private.status_code == 200, private.text  # was 400 "Disallowed CORS private-network"
+        assert private.headers["access-control-allow-private-network"] == "true"
+
         other = client.options("/v1/retime", headers={"Origin": "https://elsewhere.example",
                                                       "Access-Control-Request-Method": "POST"})
         assert "access-control-allow-origin" not in other.headers
