@@ -59,6 +59,15 @@ def test_head_of_a_route_is_still_its_get(client: Any) -> None:
 # -- CORS ----------------------------------------------------------------------------------
 
 
+def test_a_wildcard_origin_does_not_open_a_private_server(make_client: Any) -> None:
+    with make_client(cors_origins=["*"]) as client:
+        pre = client.options("/v1/retime", headers={
+            "Origin": "https://any.example", "Access-Control-Request-Method": "POST",
+            "Access-Control-Request-Private-Network": "true"})
+        assert pre.status_code == 400 and "access-control-allow-private-network" not in pre.headers
+        assert pre.headers["content-type"].startswith("application/problem+json")
+
+
 def test_cors_preflight_and_answers_for_a_configured_origin(make_client: Any) -> None:
     origin = "https://tools.example"
     with make_client(cors_origins=[origin]) as client:
