@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -53,18 +52,15 @@ CASES = [
 
 
 def load_core(code_dir: str | None) -> ModuleType:
-    """``motioncore`` of this tree, or of ``code_dir`` under the name ``motioncore_other``."""
+    """``motioncore`` of this tree, or of ``code_dir`` (``retime_speed.load_checkout``:
+    under the name ``motioncore_baseline``)."""
     if code_dir is None:
         sys.path.insert(0, str(ROOT))
         import motioncore
         return motioncore
-    init = Path(code_dir) / "motioncore" / "__init__.py"
-    spec = importlib.util.spec_from_file_location("motioncore_other", init,
-                                                  submodule_search_locations=[str(init.parent)])
-    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-    sys.modules["motioncore_other"] = module
-    spec.loader.exec_module(module)  # type: ignore[union-attr]
-    return module
+    sys.path.insert(0, str(ROOT / "bench"))
+    from retime_speed import load_checkout
+    return load_checkout(Path(code_dir))
 
 
 def answers(core: ModuleType, cold: bool) -> dict[str, tuple[np.ndarray, np.ndarray | None, str]]:

@@ -2691,15 +2691,13 @@ _LOOP_CYCLE_SPREAD = math.log(1.4)
 @dataclass(frozen=True)
 class _LoopStretch:
     """One stretch a paced loop may repeat (:func:`_loop_stretches`): blocks
-    ``first … first + count − 1``, source frames ``start … stop − 1``."""
+    ``first … first + count − 1``."""
 
     off: float  # how far its cycle or frame step is from the clip's (log; the slack counts as one)
     seam: float  # its seam cost over its own motion over a cycle
     first: int
     count: int
     cycle: float  # its mean cycle, frames
-    start: int
-    stop: int
 
 
 def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_LoopStretch]:
@@ -2734,7 +2732,7 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_Loop
             off = max(abs(math.log(cycle / cadence)), abs(moves), _LOOP_PACE_SLACK)
             # The seam against the stretch's own motion over a cycle.
             motion = float(np.mean(np.square(step[ia:ib]))) * cycle**2
-            found.append(_LoopStretch(off, cost / max(motion, 1e-12), b0, count, cycle, ia, ib))
+            found.append(_LoopStretch(off, cost / max(motion, 1e-12), b0, count, cycle))
     return found
 
 
