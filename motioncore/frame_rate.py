@@ -20,6 +20,16 @@ seconds and the poses are kept; only the number of frames changes.
   nearest frame, and the motion between is resampled on its own instants, so
   no output frame stands between the motion and a segment (the jump stays one
   jump). ``ends="find"`` (the default) looks for them with the retime's rule.
+- A loop (``loop=True``) is one period played end to start: its
+  ``n_frames_out`` output frames are equal steps around that period, output
+  frame ``j`` at input position ``j · n_frames / n_frames_out``, so the step
+  from the last output frame back to the first is one output step too (an
+  open clip's instants would leave the seam 0.5–1.5 steps long when the rate
+  ratio does not divide the loop's frame count). Where every such position is
+  a whole frame (a 444-frame loop at 120 → 30 fps) the frames are copied;
+  between the last frame and the wrap, every joint but the root interpolates
+  towards the loop's first frame, and the root (which travels and turns from
+  pass to pass) continues its last step. A loop has no end segments.
 - ``fps`` lies in [:data:`MIN_FPS`, :data:`MAX_FPS`] = [1, 1000] frames per second.
 - Data (n_channels, n_frames) in, (n_channels, n_frames_out) out; the input Motion is never modified.
 
@@ -40,7 +50,7 @@ from ._checks import positive_number
 from .clip_ends import ClipEnds, find_clip_ends, held_frames
 from .errors import ParameterError
 from .motion import Motion
-from .pose_signals import to_pose_signals
+from .pose_signals import root_motion_joint, to_pose_signals
 from .rotations import euler_to_quaternions, quaternions_to_euler, rotation_rows
 
 __all__ = ["MIN_FPS", "MAX_FPS", "FIND", "FrameRateChange", "check_fps", "plan_frame_rate", "resample_frame_rate",
@@ -89,7 +99,9 @@ class FrameRateChange:
     ``n_frames``, ``frame_time`` describe the input (``frame_time`` as
     written); ``input_fps`` is its nominal rate (:func:`nominal_fps`);
     ``fps`` the output rate; ``ends`` the end segments resampled apart (None:
-    the motion is resampled whole). Build it with :func:`plan_frame_rate`.
+    the motion is resampled whole); ``loop``: the motion is a loop, sampled
+    in equal steps around its period (module docstring). Build it with
+    :func:`plan_frame_rate`.
     """
 
     n_frames: int
@@ -97,6 +109,7 @@ class FrameRateChange:
     input_fps: float
     fps: float
     ends: ClipEnds | None = None
+    loop: bool = False
 
     @property
     def duration_s(self) -> float:
@@ -121,8 +134,10 @@ class FrameRateChange:
     def positions(self, n: int | None = None) -> np.ndarray:
         """Each output frame's instant in input frames, ``j · input_fps / fps``
         [shape=(n,)], ``n`` = ``n_frames_out`` unless given; whole numbers where
-        an output frame is an input frame."""
-        pos = np.arange(self.n_frames_out if n is None else n) * (self.input_fps / self.fps)
+        an output frame is an input frame. A loop's: ``j · n_frames / n_frames_out``,
+        equal steps around its period."""
+        step = self.n_frames / self.n_frames_out if self.loop else self.input_fps / self.fps
+        pos = np.arange(self.n_frames_out if n is None else n) * step
         whole = np.round(pos)
         return np.where(np.abs(pos - whole) <= _ON_FRAME, whole, pos)
 
@@ -138,7 +153,7 @@ class FrameRateChange:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary, for reports."""
-        return {
+        out = {
             "input_fps": self.input_fps,
             "input_frame_time": self.frame_time,
             "fps": self.fps,
@@ -149,10 +164,15 @@ class FrameRateChange:
             "duration_s": self.duration_s_out,
             "method": self._method_words(),
         }
+        if self.loop:
+            out["loop"] = True
+        return out
 
     def _method_words(self) -> str:
         if self.same_rate:
             return "same rate: data unchanged"
+        if self.loop:
+            return _loop_words(self.positions(), self.n_frames)
         lengths = self.end_lengths()
         if lengths is None:
             return _sampling_words(self.positions(), self.n_frames, self.input_fps / self.fps)
@@ -170,8 +190,12 @@ class FrameRateChange:
 
 
 def plan_frame_rate(motion: Motion, *, fps: float,
-                    ends: ClipEnds | None | Literal["find"] = FIND) -> FrameRateChange:
+                    ends: ClipEnds | None | Literal["find"] = FIND, loop: bool = False) -> FrameRateChange:
     """The frame-rate change of ``motion`` to ``fps`` (frames per second).
+
+    ``loop``: ``motion`` is a loop (its last frame leads to its first): its
+    output frames are equal steps around its period and ``ends`` is not used
+    (a loop has none).
 
     ``ends``: the motion's end segments (:class:`ClipEnds` over its frames, as
     ``RetimeResult.ends`` gives them for a retime's output), None (resample it
@@ -186,9 +210,11 @@ def plan_frame_rate(motion: Motion, *, fps: float,
         raise ParameterError(f"a frame-rate change needs a Motion, got {type(motion).__name__}",
                              parameter="motion")
     rate = check_fps(fps)
+    if not isinstance(loop, (bool, np.bool_)):
+        raise ParameterError(f"loop must be true or false, got {loop!r}", parameter="loop")
     plan = FrameRateChange(n_frames=motion.n_frames, frame_time=motion.frame_time,
-                           input_fps=nominal_fps(motion.frame_time), fps=rate)
-    if plan.same_rate or ends is None:
+                           input_fps=nominal_fps(motion.frame_time), fps=rate, loop=bool(loop))
+    if plan.same_rate or ends is None or plan.loop:
         return plan
     if isinstance(ends, str):
         if ends != FIND:
@@ -209,7 +235,7 @@ def _found_ends(motion: Motion) -> ClipEnds | None:
 
 
 def resample_frame_rate(motion: Motion, *, fps: float,
-                        ends: ClipEnds | None | Literal["find"] = FIND) -> Motion:
+                        ends: ClipEnds | None | Literal["find"] = FIND, loop: bool = False) -> Motion:
     """``motion`` sampled at ``fps`` frames per second, over the same duration.
 
     Parameters
@@ -218,6 +244,8 @@ def resample_frame_rate(motion: Motion, *, fps: float,
     fps : float, keyword-only, the output rate in [1, 1000] frames per second
     ends : the end segments to resample apart (:func:`plan_frame_rate`):
         ``"find"`` (default) finds them, None resamples the motion whole
+    loop : bool, keyword-only: ``motion`` is a loop, sampled in equal steps
+        around its period (module docstring; ``ends`` is then not used)
 
     Returns
     -------
@@ -236,7 +264,7 @@ def resample_frame_rate(motion: Motion, *, fps: float,
         ``fps`` not a finite number in [1, 1000] (``parameter="fps"``); ``ends``
         not this motion's (``parameter="ends"``).
     """
-    return apply_frame_rate(motion, plan_frame_rate(motion, fps=fps, ends=ends))
+    return apply_frame_rate(motion, plan_frame_rate(motion, fps=fps, ends=ends, loop=loop))
 
 
 def apply_frame_rate(motion: Motion, plan: FrameRateChange) -> Motion:
@@ -250,6 +278,8 @@ def apply_frame_rate(motion: Motion, plan: FrameRateChange) -> Motion:
     frame_time = 1.0 / plan.fps
     if plan.same_rate:
         return motion.with_data(motion.data, frame_time=frame_time)
+    if plan.loop:
+        return motion.with_data(_sampled_loop(motion, plan.positions()), frame_time=frame_time)
     lengths = plan.end_lengths()
     if lengths is None:
         return motion.with_data(_sampled(motion, plan.positions()), frame_time=frame_time)
@@ -261,6 +291,41 @@ def apply_frame_rate(motion: Motion, plan: FrameRateChange) -> Motion:
     parts = [held_frames(data[:, :first], head), _sampled(between, plan.positions(inner)),
              held_frames(data[:, stop:], tail)]
     return motion.with_data(np.concatenate(parts, axis=1), frame_time=frame_time)
+
+
+def _sampled_loop(motion: Motion, pos: np.ndarray) -> np.ndarray:
+    """The loop ``motion`` at input-frame positions ``pos`` in [0, n_frames)
+    [shape=(n_channels, pos.size)]: past its last frame, every joint but the
+    root heads for the first frame (two frames of it appended: a cubic needs
+    both neighbours), and the root continues its last step (from pass to pass
+    it travels and turns: its first frame is elsewhere)."""
+    n_in = motion.n_frames
+    if n_in < 2 or _on_input_frames(pos, n_in).all():
+        return _sampled(motion, pos)
+    data = motion.data
+    wrap = data[:, :2].copy()
+    root = root_motion_joint(data, motion.channels)
+    rows = [i for i, name in enumerate(motion.channels) if name.rpartition(".")[0] == root]
+    if rows:
+        step = data[rows, -1] - data[rows, -2]
+        wrap[rows] = data[rows, -1:] + step[:, None] * np.arange(1, 3)
+    circle = Motion(np.concatenate([data, wrap], axis=1), motion.channels, motion.frame_time)
+    return _sampled(circle, pos)
+
+
+def _loop_words(pos: np.ndarray, n_in: int) -> str:
+    """What :func:`_sampled_loop` does at ``pos`` on a loop of ``n_in`` frames, in words."""
+    n_out = pos.size
+    head = (f"a loop: its {n_out} output frames are equal steps around its period of {n_in} input "
+            f"frames ({n_in / n_out:.4g} input frames each, the last back to the first included), ")
+    if n_in == 1:
+        return head + "the input's one frame, repeated"
+    copied = int(_on_input_frames(pos, n_in).sum())
+    if copied == n_out:
+        return head + "every one an input frame, copied: nothing interpolated"
+    return head + ("rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline; "
+                   "towards the loop's first frame after its last (the root: its last step continued)"
+                   + (f" ({copied} of {n_out} output frames are input frames, copied)" if copied else ""))
 
 
 def _on_input_frames(pos: np.ndarray, n_in: int) -> np.ndarray:

@@ -60,7 +60,7 @@ from .rotations import JointRotation, joint_rotations
 
 __all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
            "from_pose_signals_and_rotations",
-           "root_motion_joint", "root_path_end"]
+           "root_motion_joint", "root_path_end", "BranchChange", "loop_on_first_branch"]
 
 # A joint whose rotation leaves its reference (its mean, else its minimax
 # centre) by more than this (degrees) keeps its unwrapped Euler angles: its
@@ -748,3 +748,116 @@ def root_path_end(signals: np.ndarray, pose: PoseSignals) -> tuple[float, float]
     assert pose.root is not None
     step_x, step_z, _ = _root_path(np.asarray(signals, dtype=np.float64), pose, rotations=False)
     return pose.root.start_xz[0] + float(step_x.sum()), pose.root.start_xz[1] + float(step_z.sum())
+
+
+# ---------------------------------------------------------------------------
+# a loop's Euler channels, closed
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BranchChange:
+    """Where :func:`loop_on_first_branch` moved a joint's Euler channels: from
+    ``frame`` on they are another triple of the same rotations (the first
+    frame's branch), ``pole_deg`` from gimbal lock there; ``step_deg`` the
+    largest step left in its channels at ``frame``, and ``turn_deg`` the most
+    a tool interpolating those channels turns the joint away from the rotation
+    between the two frames (``seam_turn_deg``: the same, had the seam kept
+    the jump)."""
+
+    joint: str
+    frame: int
+    pole_deg: float
+    step_deg: float
+    turn_deg: float
+    seam_turn_deg: float
+
+    def words(self) -> str:
+        return (f"{self.joint}: its Euler channels change branch at frame {self.frame}, {self.pole_deg:.2g}° "
+                f"from gimbal lock, so that the loop's last frame is on its first frame's branch (the rotation "
+                f"winds round the pole over the loop): a {self.step_deg:.0f}° step in the channel values that "
+                f"turns the joint by at most {self.turn_deg:.2g}° where a tool interpolates them (at the seam: "
+                f"{self.seam_turn_deg:.0f}°)")
+
+
+def _branch_of(triple: np.ndarray, near: np.ndarray) -> tuple[bool, np.ndarray]:
+    """The alternate flag and turns (degrees, [shape=(3,)]) that put ``triple``
+    (a, b, c) on the Euler branch nearest ``near``: ``(a+180f, f ? 180−b : b,
+    c+180f) + turns``, the same rotation."""
+    best = None
+    for flip in (False, True):
+        base = _branched(triple[:, None], flip, np.zeros(3))[:, 0]
+        turns = 360.0 * np.round((near - base) / 360.0)
+        cost = float(np.abs(base + turns - near).sum())
+        if best is None or cost < best[0]:
+            best = (cost, flip, turns)
+    assert best is not None
+    return best[1], best[2]
+
+
+def _branched(e: np.ndarray, flip: bool, turns: np.ndarray) -> np.ndarray:
+    """Euler triples [shape=(3, n)] on another branch (:func:`_branch_of`)."""
+    out = e + turns[:, None]
+    if flip:
+        out[0] += 180.0
+        out[1] = 180.0 - e[1] + turns[1]
+        out[2] += 180.0
+    return out
+
+
+def _lerp_turn(order: str, lo: np.ndarray, hi: np.ndarray, lo_ref: np.ndarray, hi_ref: np.ndarray
+               ) -> np.ndarray:
+    """The most (degrees, [shape=(n,)]) that interpolating the channels from
+    ``lo`` to ``hi`` [shape=(3, n)] turns away from interpolating ``lo_ref`` →
+    ``hi_ref`` (the same rotations on one branch), over a quarter, half and
+    three quarters of each step."""
+    worst = np.zeros(lo.shape[1])
+    for s in (0.25, 0.5, 0.75):
+        p = quat_from_euler(order, lo + s * (hi - lo))
+        q = quat_from_euler(order, lo_ref + s * (hi_ref - lo_ref))
+        dot = np.minimum(np.abs((p * q).sum(axis=0)), 1.0)
+        np.maximum(worst, 2.0 * np.degrees(np.arccos(dot)), out=worst)
+    return worst
+
+
+def loop_on_first_branch(data: np.ndarray, channels: tuple[str, ...], *, skip: Collection[str] = ()
+                         ) -> tuple[np.ndarray, tuple[BranchChange, ...]]:
+    """A loop's Euler channels with each joint's last frame on its first frame's branch.
+
+    The undo follows each joint's branch frame to frame; a loop whose rotation
+    winds round the gimbal pole (a forearm near it, mixed from several cycles)
+    ends a turn or more away from where it started in channel values, though
+    the rotation closes: a tool that loops the curves (an Euler-key engine,
+    Blender's Cycles modifier) spins it at every seam. The change of branch
+    (the same rotations, other triples: no pose changes) is made where it
+    harms least, the step whose channel-value interpolation turns the joint
+    least, which is where the rotation passes nearest gimbal lock; not at all
+    where even that harms more than the seam's jump.
+
+    data : [shape=(n_channels, n_frames)], Euler degrees; ``skip``: joints
+        left as they are (the root: its heading winds from pass to pass).
+    Returns the data (a new array where a joint moved; ``data`` itself
+    otherwise, never modified) and what moved, for the report.
+    """
+    n = data.shape[1]
+    changes = []
+    out = data
+    for jr in joint_rotations(channels):
+        if n < 3 or jr.axes_used != 3 or len(set(jr.order)) != 3 or jr.joint in skip:
+            continue
+        e = data[list(jr.rows)]
+        flip, turns = _branch_of(e[:, -1], e[:, 0])
+        if not flip and not turns.any():
+            continue
+        moved = _branched(e, flip, turns)
+        # Interpolating e[t-1] → moved[t] against e[t-1] → e[t], at every t ≥ 1.
+        harm = _lerp_turn(jr.order, e[:, :-1], moved[:, 1:], e[:, :-1], e[:, 1:])
+        seam = _lerp_turn(jr.order, e[:, -1:], e[:, :1], moved[:, -1:], e[:, :1])[0]
+        t = int(np.argmin(harm)) + 1
+        if harm[t - 1] >= seam:
+            continue
+        if out is data:
+            out = np.array(data, dtype=np.float64, copy=True)
+        out[list(jr.rows), t:] = moved[:, t:]
+        pole = 90.0 - abs(float(out[jr.rows[1], t] + 90.0) % 180.0 - 90.0)
+        step = float(np.abs(out[list(jr.rows), t] - out[list(jr.rows), t - 1]).max())
+        changes.append(BranchChange(jr.joint, t, pole, step, float(harm[t - 1]), float(seam)))
+    return out, tuple(changes)

@@ -48,7 +48,7 @@ from .motion import Motion
 from .reparam import fold_loop, loop_blend_frames, reparametrize, resample_linear
 from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_marks
 from . import phrase as _phrase
-from .pose_signals import (PoseSignals, from_pose_signals, from_pose_signals_and_rotations,
+from .pose_signals import (PoseSignals, from_pose_signals, from_pose_signals_and_rotations, loop_on_first_branch,
                            root_path_end, to_pose_signals)
 from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment, signals_between
 
@@ -3491,6 +3491,10 @@ def retime(
             out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out,
                                    feet_input=feet_input, rotations=rotations)
             notes = notes + [feet.note("file units")]
+    if loop and sig.pose is not None:  # 4c: each joint's last frame on its first frame's Euler branch
+        out, moved = loop_on_first_branch(out, sig.pose.channels, skip=(
+            () if sig.pose.root is None else (sig.pose.root.joint,)))
+        notes = notes + [change.words() for change in moved]
     _progress(progress, "feet")
     out.setflags(write=False)
     result = _report(raw, out, d, method=method, loop=loop, fps=fps_v, quality=quality,

@@ -404,7 +404,8 @@ class Operation:
             raise ParameterError(f"the result of {self.name} leaves the range of a motion: {exc}") from None
         fps = getattr(params, self.output_fps_field, None) if self.output_fps_field else None
         if fps is not None and out.motion is not None:
-            out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits, ends=out.ends)
+            out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits, ends=out.ends,
+                                 loop=bool(getattr(params, "loop", False)))
         _step(progress, 1.0)
         return out
 
@@ -421,14 +422,15 @@ class Operation:
 
 
 def _at_frame_rate(fields: dict[str, Any], motion: Motion, *, fps: float, limits: Limits,
-                   ends: Any = "find") -> OperationResult:
+                   ends: Any = "find", loop: bool = False) -> OperationResult:
     """The result with its motion resampled to ``fps`` (same duration), its end
-    segments apart (``ends``), saying so in ``frame_rate``."""
+    segments apart (``ends``), saying so in ``frame_rate``; a ``loop`` in equal
+    steps around its period (its seam one output step too)."""
     from motioncore.frame_rate import apply_frame_rate, plan_frame_rate
 
     limits.check_output_frames(plan_frame_rate(motion, fps=fps, ends=None).n_frames_out,
                                what=f"the motion at {fps:g} fps")
-    plan = plan_frame_rate(motion, fps=fps, ends=ends)
+    plan = plan_frame_rate(motion, fps=fps, ends=ends, loop=loop)
     return OperationResult({**fields, "frame_rate": plan.to_dict()}, apply_frame_rate(motion, plan))
 
 
@@ -594,6 +596,35 @@ def frames_at_input_rate(motion: Motion, frames: int, fps: float | None) -> int:
         "or for duration_s)", parameter="frames")
 
 
+def loop_frames_at_input_rate(motion: Motion, n_out: int, fps: float | None) -> int | None:
+    """The length at ``motion``'s rate of a loop that is ``n_out`` frames at
+    ``fps``, where the rate ratio divides it (``n_out · input_fps / fps``
+    whole: 111 frames at 30 fps of a 120 fps capture → 444): every output
+    frame is then one of the loop's own, and its seam one output step. None
+    without ``fps`` or where no whole length gives it (the frame-rate change
+    then samples the loop on its circle: motioncore.frame_rate)."""
+    from motioncore.frame_rate import nominal_fps
+
+    if fps is None:
+        return None
+    n_in = n_out * nominal_fps(motion.frame_time) / fps
+    whole = round(n_in)
+    return int(whole) if whole >= 2 and abs(n_in - whole) <= 1e-6 else None
+
+
+def _loop_output_frames(params: RetimeParams, motion: Motion) -> int:
+    """A loop's frames at ``params.fps`` as the frame-rate change would count them."""
+    from motioncore.frame_rate import FrameRateChange, nominal_fps
+
+    assert params.fps is not None
+    if params.frames is not None:
+        return params.frames
+    if params.duration_s is not None:
+        return max(1, int(round(params.duration_s * params.fps)))
+    n = int(round(params.factor * motion.n_frames))  # type: ignore[operator]
+    return FrameRateChange(max(n, 1), motion.frame_time, nominal_fps(motion.frame_time), params.fps).n_frames_out
+
+
 def _check_frames_at_fps(motion: Motion, n_frames: int, fps: float | None, limits: Limits) -> None:
     """The result's ``n_frames`` (at ``motion``'s rate) changed to ``fps``
     against the server's frame limit, before any work (the same count and
@@ -658,9 +689,16 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     # (service.analysis_cache; None outside one): the same answer, bit for bit.
     plan = plan_for_request(motion, method=params.method, groups=params.groups, motion_id=params.motion_id)
     frames = None if params.frames is None else frames_at_input_rate(motion, params.frames, params.fps)
+    factor, duration_s = params.factor, params.duration_s
+    # A loop delivered at fps is made in a length the rate ratio divides, so
+    # that its frames at fps are its own, equally spaced around its period.
+    n_loop = loop_frames_at_input_rate(motion, _loop_output_frames(params, motion), params.fps) \
+        if params.loop and params.fps is not None else None
+    if n_loop is not None:
+        frames, factor, duration_s = n_loop, None, None
     # The core reports its stages (analysis, synthesis, feet: a share of its
     # work); a cancelled job stops at the next one (_step raises JobCancelled).
-    result = retime(motion, factor=params.factor, frames=frames, duration_s=params.duration_s,
+    result = retime(motion, factor=factor, frames=frames, duration_s=duration_s,
                     method=params.method, loop=params.loop, groups=params.groups, plan=plan,
                     progress=lambda done: _step(progress, 0.05 + 0.85 * done))
     _step(progress, 0.9)
