@@ -153,7 +153,7 @@ class FrameRateChange:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able summary, for reports."""
-        out = {
+        return {
             "input_fps": self.input_fps,
             "input_frame_time": self.frame_time,
             "fps": self.fps,
@@ -164,9 +164,6 @@ class FrameRateChange:
             "duration_s": self.duration_s_out,
             "method": self._method_words(),
         }
-        if self.loop:
-            out["loop"] = True
-        return out
 
     def _method_words(self) -> str:
         if self.same_rate:

@@ -62,7 +62,7 @@ def _check_seam_and_duration(client: Any, motion: Motion, duration_s: float, fps
     change = answer["frame_rate"]
     assert out.n_frames == n_out and out.frame_time == 1.0 / fps
     assert change["duration_s"] == pytest.approx(n_out / fps) == change["duration_s_in"]
-    assert change["loop"] is True and "equal steps around its period" in change["method"]
+    assert change["method"].startswith("a loop: ") and "equal steps around its period" in change["method"]
 
 
 @pytest.mark.parametrize("duration_s", [3.70, 3.71, 3.72, 5.49])
