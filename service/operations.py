@@ -128,7 +128,9 @@ class _Params(BaseModel):
 
 _FPS_DOC = ("Output frame rate, frames per second (default: the input's). The result is resampled to it "
             "over the same duration: rotations per joint on the rotation group, positions by a cubic spline; "
-            "end segments (a bind pose frame 0, a pose held after a jump) apart, as the retime keeps them.")
+            "end segments (a bind pose frame 0, a pose held after a jump) apart, as the retime keeps them. "
+            "A loop's frames at fps are equal steps around its period (its seam one step too), made in a "
+            "length the rate ratio divides where one exists.")
 
 
 class MotionParams(_Params):
