@@ -57,12 +57,16 @@ def _check_seam_and_duration(client: Any, motion: Motion, duration_s: float, fps
     # nor a shorter one (a stall) at the seam, against the median step.
     ratio = seam_ratio(out) / seam_ratio(at_input_rate)
     assert 0.9 <= ratio <= 1.1, (duration_s, fps, seam_ratio(out), seam_ratio(at_input_rate))
-    # Its duration: the frames asked for at fps, and its period is that long.
+    # Its duration: the frames asked for at fps, and its period is that long
+    # (exactly where the rate ratio divides a length: the loop is made in it).
     n_out = round(duration_s * fps)
     change = answer["frame_rate"]
     assert out.n_frames == n_out and out.frame_time == 1.0 / fps
-    assert change["duration_s"] == pytest.approx(n_out / fps) == change["duration_s_in"]
+    assert change["duration_s"] == pytest.approx(n_out / fps)
+    divides = (n_out * 120 / fps).is_integer()
+    assert abs(change["duration_s_in"] - change["duration_s"]) <= (1e-9 if divides else 0.5 / 120)
     assert change["method"].startswith("a loop: ") and "equal steps around its period" in change["method"]
+    assert ("every one an input frame, copied" in change["method"]) == divides
 
 
 @pytest.mark.parametrize("duration_s", [3.70, 3.71, 3.72, 5.49])
@@ -71,7 +75,7 @@ def test_a_30fps_loop_of_the_cmu_walk_closes_and_keeps_its_duration(client, dura
     _check_seam_and_duration(client, walk, duration_s, 30.0)
 
 
-@pytest.mark.parametrize(("duration_s", "fps"), [(2.01, 30.0), (1.99, 60.0), (2.02, 30.0)])
+@pytest.mark.parametrize(("duration_s", "fps"), [(2.01, 30.0), (1.99, 60.0), (2.02, 30.0), (2.02, 50.0)])
 def test_a_loop_at_another_rate_closes_and_keeps_its_duration(client, duration_s, fps):
     _check_seam_and_duration(client, capture_120fps(), duration_s, fps)
 
