@@ -243,22 +243,43 @@ def _set_range(prop: dict[str, Any] | None, minimum: float | None, maximum: floa
     value["maximum"] = maximum
 
 
+def _state_factor_ranges(form: dict[str, Any], settings: Settings) -> None:
+    """The factors the server takes, per mode (``service.operations._check_retime``):
+    a loop any factor > 0 up to ``max_factor`` (its cycles' pace is checked on the
+    motion, which no schema can say); an open retime ``[min_factor, max_factor]``.
+    JSON Schema only narrows, so ``factor`` states the loop's range and an
+    ``if``/``else`` narrows it when ``loop`` is not ``true``."""
+    factor = form.get("properties", {}).get("factor")
+    if factor is None:
+        return
+    _set_range(factor, None, settings.max_factor)
+    _value_schema(factor).pop("minimum", None)
+    _value_schema(factor)["exclusiveMinimum"] = 0
+    factor["description"] = (
+        f"Output length / input length. An open retime takes [{settings.min_factor:g}, {settings.max_factor:g}] "
+        f"(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR); a loop, built of whole cycles, takes any factor up to "
+        f"{settings.max_factor:g} whose cycles keep 0.8-1.25x the input's pace, else a 422 names the lengths "
+        f"that fit.")
+    form["if"] = {"properties": {"loop": {"const": True}}, "required": ["loop"]}
+    form["else"] = {"properties": {"factor": {"minimum": settings.min_factor}}}
+
+
 def document_server(schema: dict[str, Any], settings: Settings) -> dict[str, Any]:
     """State ``settings``' limits and the service's conventions in ``schema`` (in place).
 
     The params models validate wide bounds (a sanity check); the limits this
-    server enforces (``CADENCE_MIN_FACTOR``/``CADENCE_MAX_FACTOR``,
-    ``CADENCE_MAX_FRAMES``: 422 past them) are settings, so the document takes
-    them from ``settings``. Every 202 declares its ``Location``, and every
-    ``/v1`` operation the optional bearer key.
+    server enforces (``CADENCE_MIN_FACTOR``/``CADENCE_MAX_FACTOR`` for an open
+    retime, ``CADENCE_MAX_FRAMES``: 422 past them) are settings, so the
+    document takes them from ``settings``. Every 202 declares its
+    ``Location``, and every ``/v1`` operation the optional bearer key.
     """
     retime_forms = [schema.get("components", {}).get("schemas", {}).get("RetimeParams", {})]
     body = schema.get("paths", {}).get("/v1/retime", {}).get("post", {}).get("requestBody", {})
-    retime_forms += [media.get("schema", {}) for media in body.get("content", {}).values()]
+    retime_forms += [media.get("schema", {}) for media in body.get("content", {}).values() if "$ref" not in
+                     media.get("schema", {})]
     for form in retime_forms:
-        props = form.get("properties", {})
-        _set_range(props.get("factor"), settings.min_factor, settings.max_factor)
-        _set_range(props.get("frames"), None, settings.max_frames)
+        _state_factor_ranges(form, settings)
+        _set_range(form.get("properties", {}).get("frames"), None, settings.max_frames)
 
     schema.setdefault("components", {}).setdefault("securitySchemes", {})[BEARER_SCHEME] = {
         "type": "http", "scheme": "bearer",

@@ -68,13 +68,17 @@ async function json(path, options) {
   return response.json();
 }
 
-// The retime factor range this server takes ([min, max]), from its own contract
-// (/openapi.json states CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR); null if it says none.
+// The open retime factor range this server takes ([min, max]), from its own
+// contract (/openapi.json states CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR: the
+// maximum on `factor`, the open minimum in the `else` of `if loop`, as a loop
+// may be shorter); null if it says none.
 export async function factorRange() {
   const doc = await json("/openapi.json");
-  const factor = doc?.components?.schemas?.RetimeParams?.properties?.factor || {};
-  const number = [factor, ...(factor.anyOf || [])].find((s) => s.minimum != null && s.maximum != null);
-  return number ? [number.minimum, number.maximum] : null;
+  const params = doc?.components?.schemas?.RetimeParams || {};
+  const factor = params.properties?.factor || {};
+  const number = [factor, ...(factor.anyOf || [])].find((s) => s.maximum != null);
+  const openMinimum = params.else?.properties?.factor?.minimum ?? number?.minimum;
+  return number && openMinimum != null ? [openMinimum, number.maximum] : null;
 }
 
 export function uploadMotion(file) {

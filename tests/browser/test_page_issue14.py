@@ -256,11 +256,13 @@ def test_the_factor_input_takes_the_servers_range(page, server, walk_bvh):
     """The server's contract says the factor range (0.25-8 by default); the
     input's min/max are that range, and a duration's are it times the clip's
     length, so the browser refuses what the server would answer 422 to."""
-    factor = httpx.get(f"{server}/openapi.json").json()["components"]["schemas"]["RetimeParams"]["properties"][
-        "factor"]
-    number = next(s for s in [factor, *factor.get("anyOf", [])] if "minimum" in s)
+    params = httpx.get(f"{server}/openapi.json").json()["components"]["schemas"]["RetimeParams"]
+    factor = params["properties"]["factor"]
+    number = next(s for s in [factor, *factor.get("anyOf", [])] if "maximum" in s)
+    # The open minimum is stated where loop is not true (a loop may be shorter).
+    open_minimum = params["else"]["properties"]["factor"]["minimum"]
     page.wait_for_selector("#retime-value[data-range-from='contract']")
-    assert float(page.get_attribute("#retime-value", "min")) == number["minimum"] == 0.25
+    assert float(page.get_attribute("#retime-value", "min")) == open_minimum == 0.25
     assert float(page.get_attribute("#retime-value", "max")) == number["maximum"]
     upload(page, walk_bvh)
     page.check("#by-duration")

@@ -54,7 +54,19 @@ def test_docs_page_is_served_from_local_files(tmp_path):
         assert client.get("/redoc").status_code == 404  # ReDoc needs a CDN: off
 
 
-def test_the_contract_states_the_servers_factor_and_frame_limits(tmp_path):
+def _retime_contract(schema, media):
+    """A validator for a /v1/retime body as the contract states it (``media``:
+    "json", the RetimeParams component; "form", the multipart form)."""
+    import jsonschema_rs  # schemathesis's own validator (the test extra)
+
+    if media == "json":
+        root = {"$ref": "#/components/schemas/RetimeParams", "components": schema["components"]}
+    else:
+        root = schema["paths"]["/v1/retime"]["post"]["requestBody"]["content"]["multipart/form-data"]["schema"]
+    return jsonschema_rs.Draft202012Validator(root)
+
+
+def test_the_contract_states_the_servers_factor_range_for_each_mode_and_frame_limits(tmp_path):
     from service.app import create_app
     from service.settings import Settings
 
@@ -62,24 +74,44 @@ def test_the_contract_states_the_servers_factor_and_frame_limits(tmp_path):
                                                            max_frames=5_000)):
         schema = create_app(settings).openapi()
         json_props = schema["components"]["schemas"]["RetimeParams"]["properties"]
-        form_props = schema["paths"]["/v1/retime"]["post"]["requestBody"]["content"]["multipart/form-data"][
-            "schema"]["properties"]
-        for factor in (json_props["factor"]["anyOf"][0], form_props["factor"]):
-            assert (factor["minimum"], factor["maximum"]) == (settings.min_factor, settings.max_factor)
-            assert "exclusiveMinimum" not in factor
         assert json_props["frames"]["anyOf"][0]["maximum"] == settings.max_frames
+        for media in ("json", "form"):
+            contract = _retime_contract(schema, media)
+            file = {"file": "HIERARCHY"} if media == "form" else {}
+            lo, hi = settings.min_factor, settings.max_factor
+            for loop, factor, stated in ((False, lo, True), (False, hi, True), (False, lo * 0.99, False),
+                                         (False, hi * 1.01, False), (True, lo * 0.5, True), (True, hi, True),
+                                         (True, hi * 1.01, False), (True, 0.0, False)):
+                body = {"factor": factor, "loop": loop, **file}
+                assert contract.is_valid(body) == stated, (media, body, settings.min_factor)
+            # loop left out is an open retime (its default is false)
+            assert not contract.is_valid({"factor": lo * 0.99, **file}) and contract.is_valid({"factor": lo, **file})
 
 
 def test_the_server_takes_exactly_the_factors_the_contract_states(client):
     from tests.service.conftest import walk_motion
     from motioncore import motion_to_json
 
-    factor = client.get("/openapi.json").json()["components"]["schemas"]["RetimeParams"]["properties"]["factor"]
-    low, high = factor["anyOf"][0]["minimum"], factor["anyOf"][0]["maximum"]
-    motion = motion_to_json(walk_motion(60))
+    schema = client.get("/openapi.json").json()
+    contract = _retime_contract(schema, "json")
+    factor = schema["components"]["schemas"]["RetimeParams"]["properties"]["factor"]["anyOf"][0]
+    low, high = schema["components"]["schemas"]["RetimeParams"]["else"]["properties"]["factor"]["minimum"], \
+        factor["maximum"]
+    open_motion = motion_to_json(walk_motion(60))
     for value, ok in ((low, True), (high, True), (low * 0.99, False), (high * 1.01, False)):
-        r = client.post("/v1/retime", json={"motion": motion, "factor": value, "method": "resample"})
+        assert contract.is_valid({"factor": value, "method": "resample"}) == ok, value
+        r = client.post("/v1/retime", json={"motion": open_motion, "factor": value, "method": "resample"})
         assert (r.status_code == 200) == ok, (value, r.status_code, r.text[:200])
+    # A loop of 2 of a 20-cycle walk's strides: under the open minimum, stated and taken.
+    long_walk = walk_motion(600)
+    loop = {"factor": 60 / 600, "loop": True}
+    assert loop["factor"] < low and contract.is_valid(loop)
+    r = client.post("/v1/retime", json={"motion": motion_to_json(long_walk), **loop})
+    assert r.status_code == 200, r.text[:300]
+    assert len(r.json()["motion"]["data"][0]) == 60
+    assert not contract.is_valid({"factor": high * 1.01, "loop": True})
+    r = client.post("/v1/retime", json={"motion": motion_to_json(long_walk), "factor": high * 1.01, "loop": True})
+    assert r.status_code == 422, r.text[:300]
 
 
 def test_every_202_declares_location_and_the_version_is_the_packages():
