@@ -196,18 +196,23 @@ def _count(tok: str) -> int | None:
     return int(tok) if len(tok) <= 30 else 10**30
 
 
-def _float_token(tokens: _Tokens, what: str) -> float:
+def _float_token(tokens: _Tokens, what: str, *, limit: float = math.inf) -> float:
     tok, line, column = tokens.next(what)
     value = _to_float(tok)
     if value is None:
         raise _error(f"{_q(tok)} is not a number", line, column, what)
     if not math.isfinite(value):
         raise _error(f"{_q(tok)} is not a finite number", line, column, what)
+    if not abs(value) <= limit:
+        raise _error(f"{what} {_q(tok)} is outside ±{limit:g}", line, column, f"{what} within ±{limit:g}")
     return value
 
 
 def _offset(tokens: _Tokens) -> tuple[float, float, float]:
-    return tuple(_float_token(tokens, "an OFFSET number") for _ in range(3))  # type: ignore[return-value]
+    # Bounded as the samples are (the rig's length unit): forward kinematics
+    # sums offsets and squares their differences, which overflow from ~1e154.
+    return tuple(_float_token(tokens, "an OFFSET number", limit=VALUE_LIMIT)  # type: ignore[return-value]
+                 for _ in range(3))
 
 
 class _JointDraft:

@@ -39,7 +39,7 @@ from motioncore import Motion, motion_from_json, motion_to_json, parse_bvh
 from motioncore.errors import MotionValidationError
 
 from .errors import LimitExceeded, NotFound, PayloadTooLarge, ProblemException, UnsupportedMediaType, problem_response
-from .operations import Limits
+from .operations import Limits, bounded_offsets
 from .settings import Settings
 from .store.base import Store, StoredMotion
 
@@ -148,8 +148,8 @@ def parse_motion_bytes(raw: bytes, *, filename: str | None = None, content_type:
     ctype = (content_type or "").lower()
     head = raw[:64].lstrip(b"\xef\xbb\xbf \t\r\n")
     if name.endswith(".json") or "json" in ctype or head.startswith(b"{"):
-        return motion_from_json(_loads(raw, what=f"file {filename or ''}".strip()))
-    return parse_bvh(raw, on_warning=on_warning)
+        return bounded_offsets(motion_from_json(_loads(raw, what=f"file {filename or ''}".strip())))
+    return parse_bvh(raw, on_warning=on_warning)  # (the BVH parser bounds OFFSETs, naming the line)
 
 
 def _loads(raw: bytes, *, what: str = "request body") -> Any:
@@ -186,7 +186,7 @@ def check_motion_limits(motion: Motion, settings: Settings) -> Motion:
 
 def _inline_motion(obj: Any, settings: Settings) -> Motion:
     try:
-        motion = motion_from_json(obj)
+        motion = bounded_offsets(motion_from_json(obj))
     except MotionValidationError as exc:
         # Name the member as the client sent it: the motion sits under "motion".
         exc.field = f"motion.{exc.field}" if exc.field else "motion"

@@ -18,7 +18,9 @@ job was cancelled, and the operation then raises ``JobCancelled``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Literal, Mapping
 
@@ -28,6 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
+from motioncore.motion import VALUE_LIMIT
 from motioncore.frame_rate import MAX_FPS, MIN_FPS
 from motioncore.retime import check_loop_length, has_cycle
 
@@ -113,6 +116,22 @@ class Limits:
 
 
 DEFAULT_LIMITS = Limits()
+
+
+def bounded_offsets(motion: Motion) -> Motion:
+    """The JSON form's skeleton offsets within ±VALUE_LIMIT, as the BVH parser
+    bounds OFFSETs and every sample is: forward kinematics (foot contact, the
+    pose report) overflows on offsets from ~1e154 and would report nan."""
+    if motion.skeleton is None:
+        return motion
+    for i, joint in enumerate(motion.skeleton.joints):
+        for member, offset in (("offset", joint.offset), ("end_site", joint.end_site)):
+            if offset is not None and not all(abs(v) <= VALUE_LIMIT for v in offset):
+                field = f"skeleton.joints[{i}].{member}"
+                raise MotionValidationError(f"{field} of joint {joint.name!r} is {list(offset)!r:.80}: each "
+                                            f"must be within ±{VALUE_LIMIT:g} (the rig's length unit)",
+                                            field=field)
+    return motion
 
 
 # -- params ------------------------------------------------------------------------
@@ -341,6 +360,27 @@ class OperationResult:
         return {"motion": motion_json(self.motion, numpy=numpy), **self.fields}
 
 
+# A figure the core printed from a 0/0 or an overflow ("nan", "inf", "-inf"):
+# a word of its own, not part of "info" or "infer".
+_NON_FINITE_FIGURE = re.compile(r"(?<![\w.])[-+]?(?:nan|inf(?:inity)?)(?!\w)", re.IGNORECASE)
+NO_FIGURE = "[no finite figure]"
+
+
+def finite_words(report: Any) -> Any:
+    """``report`` with every non-finite figure in its strings said as
+    :data:`NO_FIGURE` (a user reads words; the JSON numbers are already null).
+    Inputs are bounded (samples and offsets within ±VALUE_LIMIT), so this is the
+    last guard, for a figure that is undefined on a degenerate clip (a ratio to
+    a speed that is 0), not an overflow."""
+    if isinstance(report, str):
+        return _NON_FINITE_FIGURE.sub(NO_FIGURE, report)
+    if isinstance(report, dict):
+        return {k: finite_words(v) for k, v in report.items()}
+    if isinstance(report, list):
+        return [finite_words(v) for v in report]
+    return report
+
+
 def motion_json(motion: Motion, *, numpy: bool = False) -> dict[str, Any]:
     """``motioncore.motion_to_json(motion)``; with ``numpy``, ``data`` stays an array
     (``tests/service/test_operations.py`` checks both encode to the same bytes)."""
@@ -405,6 +445,8 @@ class Operation:
         fps = getattr(params, self.output_fps_field, None) if self.output_fps_field else None
         if fps is not None and out.motion is not None:
             out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits, ends=out.ends)
+        if "report" in out.fields:
+            out = dataclasses.replace(out, fields={**out.fields, "report": finite_words(out.fields["report"])})
         _step(progress, 1.0)
         return out
 
@@ -448,7 +490,7 @@ def resolve_motion(params: BaseModel, *, store: Store | None, motion: Motion | N
     inline = getattr(params, "motion", None)
     if inline is not None:
         try:
-            return motion_from_json(inline.model_dump(exclude_none=True))
+            return bounded_offsets(motion_from_json(inline.model_dump(exclude_none=True)))
         except MotionValidationError as exc:
             exc.field = f"motion.{exc.field}" if exc.field else "motion"
             raise

@@ -243,12 +243,14 @@ def _set_range(prop: dict[str, Any] | None, minimum: float | None, maximum: floa
     value["maximum"] = maximum
 
 
-def _state_factor_ranges(form: dict[str, Any], settings: Settings) -> None:
+def _state_factor_ranges(form: dict[str, Any], settings: Settings, *, conditional: bool) -> None:
     """The factors the server takes, per mode (``service.operations._check_retime``):
     a loop any factor > 0 up to ``max_factor`` (its cycles' pace is checked on the
     motion, which no schema can say); an open retime ``[min_factor, max_factor]``.
-    JSON Schema only narrows, so ``factor`` states the loop's range and an
-    ``if``/``else`` narrows it when ``loop`` is not ``true``."""
+    JSON Schema only narrows, so ``factor`` states the loop's range and, with
+    ``conditional``, an ``if``/``else`` narrows it when ``loop`` is not ``true``.
+    The multipart form says the open range in words only: schemathesis (4.32)
+    cannot generate a form with a binary part under a conditional."""
     factor = form.get("properties", {}).get("factor")
     if factor is None:
         return
@@ -260,8 +262,9 @@ def _state_factor_ranges(form: dict[str, Any], settings: Settings) -> None:
         f"(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR); a loop, built of whole cycles, takes any factor up to "
         f"{settings.max_factor:g} whose cycles keep 0.8-1.25x the input's pace, else a 422 names the lengths "
         f"that fit.")
-    form["if"] = {"properties": {"loop": {"const": True}}, "required": ["loop"]}
-    form["else"] = {"properties": {"factor": {"minimum": settings.min_factor}}}
+    if conditional:
+        form["if"] = {"properties": {"loop": {"const": True}}, "required": ["loop"]}
+        form["else"] = {"properties": {"factor": {"minimum": settings.min_factor}}}
 
 
 def document_server(schema: dict[str, Any], settings: Settings) -> dict[str, Any]:
@@ -278,7 +281,7 @@ def document_server(schema: dict[str, Any], settings: Settings) -> dict[str, Any
     retime_forms += [media.get("schema", {}) for media in body.get("content", {}).values() if "$ref" not in
                      media.get("schema", {})]
     for form in retime_forms:
-        _state_factor_ranges(form, settings)
+        _state_factor_ranges(form, settings, conditional="file" not in form.get("properties", {}))
         _set_range(form.get("properties", {}).get("frames"), None, settings.max_frames)
 
     schema.setdefault("components", {}).setdefault("securitySchemes", {})[BEARER_SCHEME] = {

@@ -162,3 +162,22 @@ def test_huge_counts_are_errors():
 def test_values_but_no_channels():
     text = "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n1 2\n"
     assert "no channels" in str(_error(text))
+
+
+@pytest.mark.parametrize("line, old, new, bad", [
+    (4, "\tOFFSET 0 0 0", "\tOFFSET 0 1e300 0", "1e300"),
+    (8, "\t\tOFFSET 0 1 0\n\t\tCHANNELS", "\t\tOFFSET -1.5e9 1 0\n\t\tCHANNELS", "-1.5e9"),
+    (12, "\t\t\tOFFSET 0 1 0", "\t\t\tOFFSET 0 1 1000000001", "1000000001"),  # the End Site
+])
+def test_an_offset_outside_the_sample_bound_names_its_line(line, old, new, bad):
+    from motioncore.motion import VALUE_LIMIT
+
+    assert old in GOOD
+    err = _error(GOOD.replace(old, new, 1))
+    assert (err.line, err.column) == (line, new.index(bad) + 1)
+    assert f"'{bad}' is outside ±{VALUE_LIMIT:g}" in str(err)
+
+
+def test_an_offset_at_the_sample_bound_parses():
+    motion = parse_bvh(GOOD.replace("\tOFFSET 0 0 0", "\tOFFSET 0 -1e9 1e9", 1))
+    assert motion.skeleton.joints[0].offset == (0.0, -1e9, 1e9)

@@ -75,17 +75,23 @@ def test_the_contract_states_the_servers_factor_range_for_each_mode_and_frame_li
         schema = create_app(settings).openapi()
         json_props = schema["components"]["schemas"]["RetimeParams"]["properties"]
         assert json_props["frames"]["anyOf"][0]["maximum"] == settings.max_frames
-        for media in ("json", "form"):
-            contract = _retime_contract(schema, media)
-            file = {"file": "HIERARCHY"} if media == "form" else {}
-            lo, hi = settings.min_factor, settings.max_factor
-            for loop, factor, stated in ((False, lo, True), (False, hi, True), (False, lo * 0.99, False),
-                                         (False, hi * 1.01, False), (True, lo * 0.5, True), (True, hi, True),
-                                         (True, hi * 1.01, False), (True, 0.0, False)):
-                body = {"factor": factor, "loop": loop, **file}
-                assert contract.is_valid(body) == stated, (media, body, settings.min_factor)
-            # loop left out is an open retime (its default is false)
-            assert not contract.is_valid({"factor": lo * 0.99, **file}) and contract.is_valid({"factor": lo, **file})
+        lo, hi = settings.min_factor, settings.max_factor
+        contract = _retime_contract(schema, "json")
+        for loop, factor, stated in ((False, lo, True), (False, hi, True), (False, lo * 0.99, False),
+                                     (False, hi * 1.01, False), (True, lo * 0.5, True), (True, hi, True),
+                                     (True, hi * 1.01, False), (True, 0.0, False)):
+            assert contract.is_valid({"factor": factor, "loop": loop}) == stated, (factor, loop, lo)
+        # loop left out is an open retime (its default is false)
+        assert not contract.is_valid({"factor": lo * 0.99}) and contract.is_valid({"factor": lo})
+        # The multipart form states the loop's range, and the open one in words
+        # (schemathesis cannot fuzz a form with a file under a conditional).
+        form = _retime_contract(schema, "form")
+        for loop, factor, stated in ((True, lo * 0.5, True), (True, hi, True), (True, hi * 1.01, False),
+                                     (False, 0.0, False)):
+            assert form.is_valid({"file": "HIERARCHY", "factor": factor, "loop": loop}) == stated, (factor, loop)
+        form_factor = schema["paths"]["/v1/retime"]["post"]["requestBody"]["content"]["multipart/form-data"][
+            "schema"]["properties"]["factor"]
+        assert f"open retime takes [{lo:g}, {hi:g}]" in form_factor["description"]
 
 
 def test_the_server_takes_exactly_the_factors_the_contract_states(client):
