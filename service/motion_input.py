@@ -30,8 +30,8 @@ from typing import Any, Callable
 import orjson
 import anyio.to_thread
 from starlette.datastructures import UploadFile
-from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.formparsers import MultiPartException
+from python_multipart.multipart import parse_options_header
+from starlette.formparsers import MultiPartException, MultiPartParser
 from starlette.requests import Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -263,23 +263,48 @@ class ReceivedRequest:
         return out
 
 
+class _ClosedMultiPartParser(MultiPartParser):
+    """Starlette's multipart parser, which also knows whether the body reached
+    its close delimiter (``--boundary--``): python-multipart calls ``on_end``
+    there only, and its ``finalize`` does not check (a body cut short parses as
+    a form without its last part)."""
+
+    closed = False
+
+    def on_end(self) -> None:
+        self.closed = True
+
+
+def _invalid_multipart(why: str) -> ProblemException:
+    return ProblemException(400, "Invalid multipart body", f"the multipart body could not be read: {why}",
+                            type="invalid-multipart", field="file")
+
+
 async def _read_form(request: Request, settings: Settings) -> Any:
     """The form, or a 400 problem naming why it could not be read (Starlette
     says only "Invalid multipart data."; the cause is python-multipart's, e.g.
-    a part header, such as a 5000-character file name, over its size)."""
+    a part header, such as a 5000-character file name, over its size; or the
+    body ends before its closing boundary, which python-multipart lets pass)."""
+    limits = {"max_files": 1, "max_fields": 256, "max_part_size": settings.max_upload_bytes}
+    if _media_type(request) != MULTIPART:
+        return await request.form(**limits)  # urlencoded: Starlette's FormParser
+    parser = _ClosedMultiPartParser(request.headers, request.stream(), **limits)
     try:
-        return await request.form(max_files=1, max_fields=256, max_part_size=settings.max_upload_bytes)
-    except StarletteHTTPException as exc:
-        refused = exc.__context__  # Starlette raises its 400 while handling the MultiPartException
-        if exc.status_code != 400 or not isinstance(refused, MultiPartException):
-            raise
+        form = await parser.parse()
+    except MultiPartException as refused:
         cause = refused.__cause__
         why = str(cause) if cause is not None and str(cause) else refused.message
         if "header size" in why.lower():
             why += (" (a part's header, its file name included, may be about 4 KB: python-multipart's "
                     "limit; send a shorter file name)")
-        raise ProblemException(400, "Invalid multipart body", f"the multipart body could not be read: {why}",
-                               type="invalid-multipart", field="file") from None
+        raise _invalid_multipart(why) from None
+    if not parser.closed:
+        await form.close()
+        boundary = parse_options_header(request.headers["content-type"])[1].get(b"boundary", b"")
+        raise _invalid_multipart(
+            f"it ends before its closing boundary ('--{boundary.decode('latin-1')[:70]}--'): the body was cut short, "
+            f"or a part was not ended")
+    return form
 
 
 async def receive_request(request: Request, settings: Settings, *, bare_motion: bool = False) -> ReceivedRequest:

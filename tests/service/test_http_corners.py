@@ -75,3 +75,26 @@ def test_a_file_name_too_long_for_the_multipart_parser_is_named_as_the_cause(cli
     problem = assert_problem(r, 400)
     assert "header size" in problem["detail"] and "file name" in problem["detail"], problem
     assert problem["field"] == "file"
+
+
+def test_a_multipart_body_cut_short_is_a_400_naming_its_missing_close(client: Any) -> None:
+    """python-multipart reads a body without its close delimiter as a form
+    without its last part; that was a 422 "send a motion" though a file part
+    was sent."""
+    whole = (b'--XX\r\nContent-Disposition: form-data; name="factor"\r\n\r\n1.5\r\n'
+             b'--XX\r\nContent-Disposition: form-data; name="file"; filename="walk.bvh"\r\n\r\n'
+             + format_bvh(walk_motion(60)).encode() + b"\r\n--XX--\r\n")
+    headers = {"content-type": "multipart/form-data; boundary=XX"}
+    assert client.post("/v1/retime", content=whole, headers=headers).status_code == 200
+    assert client.post("/v1/retime", content=whole + b"an epilogue after the close", headers=headers
+                       ).status_code == 200
+    for cut in (whole[:-10], whole[: whole.index(b"MOTION")], b'--XX\r\nContent-Disposition: form-data; '
+                b'name="file"; filename="a.bvh"\r\n\r\nHIERARCHY', b"--XX\r\nContent-Disp", b""):
+        for path in ("/v1/retime", "/v1/motions"):
+            problem = assert_problem(client.post(path, content=cut, headers=headers), 400)
+            assert problem["type"].endswith("invalid-multipart"), problem
+            assert "ends before its closing boundary ('--XX--')" in problem["detail"], problem
+    assert client.get("/v1/motions").json()["total"] == 0
+    # A closed body without a file is still "send a motion".
+    problem = assert_problem(client.post("/v1/motions", content=b"--XX--\r\n", headers=headers), 422)
+    assert "send a motion" in problem["detail"]
