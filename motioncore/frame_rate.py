@@ -153,12 +153,12 @@ class FrameRateChange:
     def _method_words(self) -> str:
         if self.same_rate:
             return "same rate: data unchanged"
-        words = "rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline"
         lengths = self.end_lengths()
         if lengths is None:
-            return words
+            return _sampling_words(self.positions(), self.n_frames, self.input_fps / self.fps)
         assert self.ends is not None
         head, inner, tail = lengths
+        words = _sampling_words(self.positions(inner), self.ends.stop - self.ends.first, self.input_fps / self.fps)
         segments = iter(self.ends.segments())  # the head's words first, then the tail's
         apart = []
         for kind, k, end in ((self.ends.head, head, "first"), (self.ends.tail, tail, "last")):
@@ -263,6 +263,28 @@ def apply_frame_rate(motion: Motion, plan: FrameRateChange) -> Motion:
     return motion.with_data(np.concatenate(parts, axis=1), frame_time=frame_time)
 
 
+def _on_input_frames(pos: np.ndarray, n_in: int) -> np.ndarray:
+    """Which output positions are input frames (copied by :func:`_sampled`)."""
+    return (pos == np.round(pos)) & (pos <= n_in - 1)
+
+
+def _ordinal(k: int) -> str:
+    return f"{k}{'th' if 10 <= k % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(k % 10, 'th')}"
+
+
+def _sampling_words(pos: np.ndarray, n_in: int, step: float) -> str:
+    """What :func:`_sampled` does at ``pos`` on ``n_in`` input frames, in words
+    (``step``: input frames per output frame): say what ran."""
+    if n_in == 1:
+        return "the input's one frame, repeated"
+    copied = int(_on_input_frames(pos, n_in).sum())
+    if copied == pos.size:
+        every = f" (every {_ordinal(round(step))})" if step > 1 and step == round(step) else ""
+        return f"every output frame is an input frame{every}, copied: nothing interpolated"
+    words = "rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline"
+    return words + (f" ({copied} of {pos.size} output frames are input frames, copied)" if copied else "")
+
+
 def _sampled(motion: Motion, pos: np.ndarray) -> np.ndarray:
     """The motion at input-frame positions ``pos`` [shape=(n_channels, pos.size)]."""
     n_in = motion.n_frames
@@ -272,7 +294,7 @@ def _sampled(motion: Motion, pos: np.ndarray) -> np.ndarray:
     # decimation (and costs no rotation maths at all). Past the last frame (the
     # motion between end segments can be asked for a frame more than it holds),
     # the last step continues.
-    on_frame = (pos == np.round(pos)) & (pos <= n_in - 1)
+    on_frame = _on_input_frames(pos, n_in)
     out = np.empty((motion.n_channels, pos.size))
     out[:, on_frame] = motion.data[:, pos[on_frame].astype(np.intp)]
     between = ~on_frame
