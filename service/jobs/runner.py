@@ -257,8 +257,8 @@ def _output_name(store: Store, motion_id: object, operation: str) -> str | None:
 
 def stored_name(store: Store | None, motion_id: object) -> str | None:
     """The name stored motion ``motion_id`` is listed by (None: no id, no such motion, or no name)."""
-    record = store.get_motion(str(motion_id)) if motion_id and store is not None else None
-    return (record.summary.get("name") if record is not None else None) or None
+    summary = store.get_motion_summary(str(motion_id)) if motion_id and store is not None else None
+    return (summary.get("name") if summary is not None else None) or None
 
 
 def output_file_name(source: str, operation: str) -> str:

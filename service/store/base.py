@@ -98,6 +98,9 @@ class Store(Protocol):
 
     def get_motion(self, motion_id: str) -> StoredMotion | None: ...
 
+    def get_motion_summary(self, motion_id: str) -> dict[str, Any] | None:
+        """The stored motion's ``summary`` alone (its payload is not read); None when absent."""
+
     def list_motions(self, *, limit: int, offset: int) -> tuple[list[StoredMotion], int]:
         """A page (newest first, payload may be empty bytes) and the total count."""
 

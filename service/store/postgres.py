@@ -47,6 +47,7 @@ import time
 from contextlib import contextmanager
 from typing import Any, Iterator
 
+import orjson
 import psycopg
 from psycopg_pool import ConnectionPool
 
@@ -233,6 +234,10 @@ class PostgresStore:
         if not rows:
             return None
         return _rows.motion_from_row(*rows[0])
+
+    def get_motion_summary(self, motion_id: str) -> dict[str, Any] | None:
+        rows = self._read("SELECT summary::text FROM motions WHERE motion_id = %s", (motion_id,))
+        return orjson.loads(rows[0][0]) if rows else None
 
     def list_motions(self, *, limit: int, offset: int) -> tuple[list[StoredMotion], int]:
         with self._tx() as cur:

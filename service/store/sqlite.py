@@ -53,6 +53,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterator, TypeVar
 
+import orjson
+
 from . import _rows
 from .base import JobRecord, StoredMotion, StoreFull, StoreUnavailable
 
@@ -396,6 +398,10 @@ class SQLiteStore:
         if not rows:
             return None
         return _rows.motion_from_row(*rows[0])
+
+    def get_motion_summary(self, motion_id: str) -> dict[str, Any] | None:
+        rows = self._read("SELECT summary FROM motions WHERE motion_id = ?", (motion_id,))
+        return orjson.loads(rows[0][0]) if rows else None
 
     def list_motions(self, *, limit: int, offset: int) -> tuple[list[StoredMotion], int]:
         with self._lock:

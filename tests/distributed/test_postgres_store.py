@@ -62,6 +62,8 @@ def _script(store: Any) -> list[Any]:
     out.append(store.put_motion(StoredMotion("m2", b"payload-2", {"n_frames": 3}, 101.0)))
     out.append(store.get_motion("m1"))
     out.append(store.get_motion("missing"))
+    out.append(store.get_motion_summary("m1"))
+    out.append(store.get_motion_summary("missing"))
     out.append(store.list_motions(limit=1, offset=0))
     out.append(store.list_motions(limit=10, offset=1))
     out.append(store.count_motions())

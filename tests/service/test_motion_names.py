@@ -51,3 +51,21 @@ def test_a_bad_name_is_a_422_that_says_why_and_stores_nothing(client):
         assert "motion name" in r.json()["detail"]
         assert r.json()["field"] == "name"
     assert client.get("/v1/motions").json()["total"] == before
+
+
+def test_a_result_is_named_from_the_stored_summary_without_reading_the_payload(client, walk_bvh):
+    """A by-id BVH answer is named after the stored motion; the name is read
+    from the summary alone, not from the whole stored record again."""
+    stored = client.post("/v1/motions", files={"file": ("walk_fwd.bvh", walk_bvh)}).json()
+    store = client.app.state.store
+    payload_reads = []
+    read_motion = store.get_motion
+    store.get_motion = lambda motion_id: payload_reads.append(motion_id) or read_motion(motion_id)
+    try:
+        r = client.post("/v1/retime", json={"motion_id": stored["id"], "factor": 1.5, "method": "resample"},
+                        headers={"Accept": "application/x-bvh"})
+    finally:
+        del store.get_motion
+    assert r.status_code == 200, r.text[:300]
+    assert r.headers["content-disposition"] == 'attachment; filename="walk_fwd_retimed.bvh"'
+    assert payload_reads.count(stored["id"]) <= 1, payload_reads  # the motion itself; not again for its name

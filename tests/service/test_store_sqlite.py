@@ -47,6 +47,7 @@ def test_motions_put_get_list_delete(store):
     assert store.put_motion(m)
     assert not store.put_motion(StoredMotion("a", b"other", {}, 2.0))  # no overwrite
     assert store.get_motion("a").payload == b'{"x":1}'
+    assert store.get_motion_summary("a") == {"id": "a", "n_frames": 3} and store.get_motion_summary("z") is None
     store.put_motion(StoredMotion("b", b"{}", {"id": "b"}, created_at=2.0))
     page, total = store.list_motions(limit=1, offset=0)
     assert total == 2 and [p.motion_id for p in page] == ["b"] and page[0].payload == b""
