@@ -88,7 +88,8 @@ class BatchParams(BaseModel):
         "(content-addressed, like an upload) and list its id as output_motion_id, instead of inlining it, "
         "with output_created: true when this batch stored it (false: the store held it already). "
         "Keeps the batch result small; fetch each one as BVH from GET /v1/motions/{id}. A batch "
-        "cancelled or failed as a whole deletes the outputs it stored (it has no result to name them).",
+        "cancelled or failed as a whole deletes the outputs only it produced (it has no result to name them); "
+        "an output another job or upload also produced stays.",
     )
 
 
@@ -187,15 +188,17 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings
 
 
 def drop_batch_outputs(store: Store, items: list[dict[str, Any]]) -> None:
-    """Delete the outputs a batch stored itself (``output_created``) when no
-    result will name them (the batch was cancelled or failed): they would
-    stay in the store, listed nowhere a client looks."""
+    """Release the outputs a batch stored or found stored when no result will
+    name them (the batch was cancelled or failed): one the batch alone produced
+    would stay in the store, listed nowhere a client looks, and is deleted. One
+    another job or client also produced (stored before, or found since: ids are
+    content-keyed) stays (``Store.release_motion`` counts its producers)."""
     for item in items:
-        if item.get("output_created"):
+        if item.get("output_motion_id"):
             try:
-                store.delete_motion(item["output_motion_id"])
+                store.release_motion(item["output_motion_id"])
             except Exception:  # best effort: the job's own outcome is what matters
-                log.warning("batch output %s not deleted", item["output_motion_id"], exc_info=True)
+                log.warning("batch output %s not released", item["output_motion_id"], exc_info=True)
 
 
 def _run_items(batch: BatchParams, items: list[dict[str, Any]], *, store: Store, progress: Progress,
@@ -277,15 +280,16 @@ def _store_motion(motion: Any, *, store: Store, settings: Settings | None,
     from service.motion_input import stored_motion
 
     record = stored_motion(motion, name=name)
-    if store.get_motion(record.motion_id) is None:
+    if store.get_motion_summary(record.motion_id) is None:
         limit = settings.max_stored_motions if settings is not None else None
         if limit is not None and store.count_motions() >= limit:
             from service.errors import LimitExceeded
 
             raise LimitExceeded(f"the store already holds {limit} motions (CADENCE_MAX_STORED_MOTIONS); "
                                 "this result was not stored", limit_name="max_stored_motions", limit=limit)
-        return record.motion_id, bool(store.put_motion(record))
-    return record.motion_id, False
+    # Found or not, put it: a motion stored before counts this batch as one
+    # more producer, so another's release (a cancelled batch) cannot delete it.
+    return record.motion_id, bool(store.put_motion(record))
 
 
 # -- errors as problem+json dicts ---------------------------------------------------

@@ -57,9 +57,11 @@ async def upload_motion(
 
     def save() -> tuple[dict, bool]:
         record = stored_motion(incoming.motion, name=label)
-        existing = store.get_motion(record.motion_id)
+        existing = store.get_motion_summary(record.motion_id)
         if existing is not None:
-            return existing.summary, False
+            # Counted as one more producer of it (Store.put_motion), so a cancelled
+            # batch that stored the same motion cannot delete it from under this client.
+            return (existing, False) if not store.put_motion(record) else (record.summary, True)
         if store.count_motions() >= settings.max_stored_motions:
             raise LimitExceeded(
                 f"the store already holds {settings.max_stored_motions} motions (CADENCE_MAX_STORED_MOTIONS); "

@@ -94,7 +94,8 @@ class JobRecord:
 class Store(Protocol):
     # -- motions -----------------------------------------------------------
     def put_motion(self, motion: StoredMotion) -> bool:
-        """Insert; False (and no change) when the id already exists."""
+        """Insert; False when the id already exists: then its payload, summary and
+        name stay, and one more producer of it is counted (see ``release_motion``)."""
 
     def get_motion(self, motion_id: str) -> StoredMotion | None: ...
 
@@ -105,6 +106,11 @@ class Store(Protocol):
         """A page (newest first, payload may be empty bytes) and the total count."""
 
     def delete_motion(self, motion_id: str) -> bool: ...
+
+    def release_motion(self, motion_id: str) -> bool:
+        """One producer (a ``put_motion`` that stored or found it) gives the motion
+        up: it is deleted, True, only when no other producer is left. A cancelled
+        batch's outputs are released so, never deleted under another client."""
 
     def count_motions(self) -> int: ...
 

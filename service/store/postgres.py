@@ -56,7 +56,7 @@ from .base import JobRecord, StoredMotion, StoreFull, StoreUnavailable
 
 __all__ = ["PostgresStore", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 # Each entry migrates from version i to i+1 (index i). Add, never edit.
 _MIGRATIONS: tuple[str, ...] = (
@@ -98,6 +98,12 @@ _MIGRATIONS: tuple[str, ...] = (
     """
     ALTER TABLE motions ALTER COLUMN payload SET STORAGE EXTERNAL;
     ALTER TABLE results ALTER COLUMN result SET STORAGE EXTERNAL;
+    """,
+    # 3: how many producers (uploads, batch outputs) stored or found each
+    # motion: a cancelled batch releases its outputs, and only the last
+    # producer's release deletes one (content-keyed ids are shared).
+    """
+    ALTER TABLE motions ADD COLUMN producers INTEGER NOT NULL DEFAULT 1;
     """,
 )
 
@@ -219,12 +225,15 @@ class PostgresStore:
     # -- motions --------------------------------------------------------------
     def put_motion(self, motion: StoredMotion) -> bool:
         with self._tx() as cur:
+            # One statement: a concurrent release either ends before (then
+            # this inserts) or waits for this producer to be counted.
             cur.execute(
                 "INSERT INTO motions (motion_id, payload, summary, created_at) VALUES (%s, %b, %s, %s) "
-                "ON CONFLICT (motion_id) DO NOTHING",
+                "ON CONFLICT (motion_id) DO UPDATE SET producers = motions.producers + 1 "
+                "RETURNING (xmax = 0)",
                 (motion.motion_id, motion.payload, _rows.dumps(motion.summary), motion.created_at),
             )
-            return cur.rowcount == 1
+            return bool(cur.fetchone()[0])
 
     def get_motion(self, motion_id: str) -> StoredMotion | None:
         rows = self._read(
@@ -257,6 +266,13 @@ class PostgresStore:
     def delete_motion(self, motion_id: str) -> bool:
         with self._tx() as cur:
             cur.execute("DELETE FROM motions WHERE motion_id = %s", (motion_id,))
+            return cur.rowcount == 1
+
+    def release_motion(self, motion_id: str) -> bool:
+        with self._tx() as cur:
+            # The UPDATE locks the row until commit: a put waits, then counts or inserts.
+            cur.execute("UPDATE motions SET producers = producers - 1 WHERE motion_id = %s", (motion_id,))
+            cur.execute("DELETE FROM motions WHERE motion_id = %s AND producers <= 0", (motion_id,))
             return cur.rowcount == 1
 
     def count_motions(self) -> int:

@@ -62,7 +62,7 @@ __all__ = ["SQLiteStore", "SCHEMA_VERSION", "DEFAULT_RESERVE_BYTES"]
 
 log = logging.getLogger("cadence.store")
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 SQLITE_HEADER = b"SQLite format 3\x00"
 DEFAULT_RESERVE_BYTES = 8 * 1024 * 1024
 # What a small write (a job row, a progress update) may need on top of its data, bytes.
@@ -106,6 +106,12 @@ _MIGRATIONS: tuple[str, ...] = (
         job_id TEXT PRIMARY KEY REFERENCES jobs (job_id) ON DELETE CASCADE,
         result BLOB NOT NULL
     );
+    """,
+    # 2: how many producers (uploads, batch outputs) stored or found each
+    # motion: a cancelled batch releases its outputs, and only the last
+    # producer's release deletes one (content-keyed ids are shared).
+    """
+    ALTER TABLE motions ADD COLUMN producers INTEGER NOT NULL DEFAULT 1;
     """,
 )
 
@@ -387,9 +393,20 @@ class SQLiteStore:
                 "INSERT OR IGNORE INTO motions (motion_id, payload, summary, created_at) VALUES (?, ?, ?, ?)",
                 (motion.motion_id, motion.payload, _rows.dumps(motion.summary), motion.created_at),
             )
-            return cur.rowcount == 1
+            if cur.rowcount == 1:
+                return True
+            db.execute("UPDATE motions SET producers = producers + 1 WHERE motion_id = ?", (motion.motion_id,))
+            return False
 
         return self._transact(insert, adds_bytes=len(motion.payload))
+
+    def release_motion(self, motion_id: str) -> bool:
+        def release(db: sqlite3.Connection) -> bool:
+            db.execute("UPDATE motions SET producers = producers - 1 WHERE motion_id = ?", (motion_id,))
+            return db.execute("DELETE FROM motions WHERE motion_id = ? AND producers <= 0",
+                              (motion_id,)).rowcount == 1
+
+        return self._transact(release)
 
     def get_motion(self, motion_id: str) -> StoredMotion | None:
         rows = self._read(

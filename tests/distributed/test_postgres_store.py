@@ -64,6 +64,8 @@ def _script(store: Any) -> list[Any]:
     out.append(store.get_motion("missing"))
     out.append(store.get_motion_summary("m1"))
     out.append(store.get_motion_summary("missing"))
+    out.append(store.release_motion("m1"))  # put twice: one producer is left, the motion stays
+    out.append(store.get_motion_summary("m1") is not None)
     out.append(store.list_motions(limit=1, offset=0))
     out.append(store.list_motions(limit=10, offset=1))
     out.append(store.count_motions())

@@ -177,3 +177,24 @@ def test_constraint_errors_stay_bugs(store):
     """An IntegrityError is our SQL's fault, not the storage's: it is not hidden as a 503."""
     with pytest.raises(sqlite3.IntegrityError):
         store._transact(lambda db: db.execute("INSERT INTO jobs (job_id) VALUES (NULL)"))
+
+
+def test_a_version_1_store_is_migrated_and_counts_producers(tmp_path):
+    path = tmp_path / "v1.db"
+    first = SQLiteStore(path)
+    first.put_motion(StoredMotion("a", b"{}", {"id": "a"}, created_at=1.0))
+    first.close()
+    db = sqlite3.connect(path)
+    db.execute("ALTER TABLE motions DROP COLUMN producers")  # the version-1 table
+    db.execute("UPDATE schema_version SET version = 1")
+    db.commit()
+    db.close()
+    store = SQLiteStore(path)
+    try:
+        assert store.schema_version() == SCHEMA_VERSION == 2
+        assert not store.put_motion(StoredMotion("a", b"other", {}, created_at=2.0))  # a second producer
+        assert not store.release_motion("a") and store.get_motion("a").payload == b"{}"
+        assert store.release_motion("a") and store.get_motion("a") is None
+        assert not store.release_motion("a")
+    finally:
+        store.close()
