@@ -34,7 +34,7 @@ CORPUS = ROOT.parent / "shared" / "corpus"
 
 from motioncore import read_bvh, retime  # noqa: E402
 from motioncore.pose_quality import (N_COORDINATES, TRACK_WINDOW_S, PoseClip, _coordinate_tracks,  # noqa: E402
-                                     pose_clip, pose_figures)
+                                     period_track_errors, pose_clip, pose_figures)
 from pose_ptrack_reference import left_foot_cycles, whole_cycle_frames  # noqa: E402
 from retime_quality_pose import _trimmed  # noqa: E402
 
@@ -48,22 +48,32 @@ def coordinate_names(x: PoseClip) -> list[str]:
 
 def scored_pairs(x: PoseClip, y: PoseClip, factor: float) -> list[tuple[int, float, float, float, float]]:
     """(coordinate rank, output window centre, input window centre, P_y, P_x)
-    of every pair the figure reads, as
-    :func:`motioncore.pose_quality.period_track_errors` reads them."""
+    of every pair the figure reads.
+
+    The figure's own pairing, :func:`motioncore.pose_quality.period_track_errors`,
+    returns only each pair's error, so the windows come from the core's tracks
+    (``_coordinate_tracks``) and the output window's time-matched input window
+    (the nearest centre to ``t / factor``). Each coordinate's pairs must give
+    exactly the core's errors, or this stops: the listing is the core's pairing,
+    checked, not a copy that could drift from it."""
     fx, fy = x.local.reshape(x.n_frames, -1), y.local.reshape(y.n_frames, -1)
     keep = np.argsort(-fx.std(0))[:N_COORDINATES]
     cx, px = _coordinate_tracks(fx[:, keep].T, x.fps)
     cy, py = _coordinate_tracks(fy[:, keep].T, x.fps)
+    core = period_track_errors(fx[:, keep].T, fy[:, keep].T, x.fps, factor)
     if not len(cx) or not len(cy):
         return []
-    src = cy / factor
-    inside = (src >= cx[0]) & (src <= cx[-1])
-    k = np.abs(cx[None, :] - src[:, None]).argmin(axis=1)
+    matched = np.abs(cx[None, :] - (cy / factor)[:, None]).argmin(axis=1)
     pairs = []
     for row in range(len(keep)):
-        ratio = py[row] / px[row, k]
-        for w in np.flatnonzero(inside & np.isfinite(ratio)):
-            pairs.append((row, float(cy[w]), float(cx[k[w]]), float(py[row, w]), float(px[row, k[w]])))
+        read = [w for w in range(len(cy)) if cx[0] <= cy[w] / factor <= cx[-1]
+                and np.isfinite(py[row, w] / px[row, matched[w]])]
+        mine = [abs(py[row, w] / px[row, matched[w]] - 1.0) for w in read]
+        if not np.array_equal(np.asarray(mine), core[row]):
+            raise SystemExit(f"coordinate {row}: these windows do not give period_track_errors' pairs; "
+                             "the core's pairing changed: follow it here")
+        pairs += [(row, float(cy[w]), float(cx[matched[w]]), float(py[row, w]), float(px[row, matched[w]]))
+                  for w in read]
     return pairs
 
 
