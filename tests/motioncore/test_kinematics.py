@@ -140,3 +140,13 @@ def test_chain_pose_of_a_whole_branching_skeleton_is_forward_kinematics() -> Non
     np.testing.assert_allclose(pos, kin.positions[:, every], atol=1e-9)
     assert rot.shape == (4, len(every), 40)
     np.testing.assert_allclose(np.linalg.norm(rot, axis=0), 1.0, atol=1e-12)
+    # Each joint's world rotation is its chain's local Euler rotations composed
+    # root first, as scipy composes them: the angle between the two is ~0.
+    from scipy.spatial.transform import Rotation
+
+    from tests.motioncore.test_feet_speed_paths import forward_kinematics_rotation
+
+    for i, k in enumerate(every):
+        want = Rotation.from_quat(forward_kinematics_rotation(motion, data, k))
+        np.testing.assert_allclose((Rotation.from_quat(rot[:, i].T).inv() * want).magnitude(), 0.0, atol=1e-9,
+                                   err_msg=motion.skeleton.joints[k].name)
