@@ -105,7 +105,8 @@ export async function getText(path, accept) {
 }
 
 // Run an operation through the job API: POST with Prefer: respond-async,
-// then poll the job until it finishes, reporting progress (0..1) on the way.
+// then follow the job (held requests: Prefer: wait) until it finishes,
+// reporting progress (0..1) on the way.
 // A server that answers synchronously (200) is accepted too.
 export async function runJob(operation, params, options = {}) {
   const response = await request(`/v1/${operation}`, {
@@ -123,6 +124,24 @@ export async function submitJob(operation, params, options = {}) {
   return followJob(response, operation, options);
 }
 
+// How long one GET /v1/jobs/{id} may be held (Prefer: wait, RFC 7240): the
+// server answers as soon as the job ends, else after this, with its progress.
+export const JOB_WAIT_S = 1;
+
+// The job's next state: held by the server (Prefer: wait) until it ends or
+// JOB_WAIT_S pass; a server that did not hold it (no Preference-Applied) is
+// polled every intervalMs instead.
+async function nextJobState(location, intervalMs) {
+  const started = performance.now();
+  const response = await request(location, { headers: { Prefer: `wait=${JOB_WAIT_S}` } });
+  const job = await response.json();
+  if (!response.headers.get("Preference-Applied")) {
+    const left = intervalMs - (performance.now() - started);
+    if (left > 0) await new Promise((resolve) => setTimeout(resolve, left));
+  }
+  return job;
+}
+
 async function followJob(response, operation, { onProgress = () => {}, intervalMs = 150, signal } = {}) {
   if (response.status !== 202) {
     onProgress(1, "succeeded");
@@ -135,8 +154,7 @@ async function followJob(response, operation, { onProgress = () => {}, intervalM
   onProgress(job.progress || 0, job.status || "queued");
   while (!terminal.has(job.status)) {
     if (signal && signal.aborted) throw new ApiError({ title: "Cancelled", detail: "the job was abandoned" });
-    await new Promise((resolve) => setTimeout(resolve, intervalMs));
-    job = await json(location);
+    job = await nextJobState(location, intervalMs);
     onProgress(job.progress || 0, job.status);
   }
   if (job.status !== "succeeded") {

@@ -37,7 +37,7 @@ const state = {
   generation: 0, // bumps on every new motion, so late answers for an old one are dropped
   factorRange: [0.25, 8], // the server's retime factor range; read from /openapi.json at start
   storedItems: new Map(), // id → the stored motion's summary (GET /v1/motions)
-  outputNames: loadOutputNames(), // id → the name this page gave a batch output (the service stores none)
+  outputNames: loadOutputNames(), // id → the name this page gave a batch output the store holds unnamed
 };
 
 // The names given to batch outputs outlive a reload (the newest 500, in this browser only).
@@ -194,8 +194,13 @@ function showBatch(rows) {
     }
     const name = Object.assign(document.createElement("span"), { className: "output-name", textContent: r.outputName });
     name.title = `stored as ${r.outputId}`;
-    const what = [r.nFrames != null ? `${r.nFrames} frames` : "", r.durationS != null ? `${r.durationS.toFixed(2)} s` : "", r.method || ""];
-    detail.append("from ", from, ...what.filter(Boolean).map((w) => ` · ${w}`));
+    const length = [r.durationS != null ? `${r.durationS.toFixed(2)} s` : "",
+      r.nFrames != null ? `${r.nFrames} frames${r.fps != null ? ` at ${Number(r.fps.toPrecision(4))} fps` : ""}` : ""];
+    // What ran (report.path), and the method asked when it is not the same word.
+    const ran = r.path ? `ran ${r.path}${r.method && r.method !== r.path ? ` (${r.method})` : ""}` : r.method || "";
+    detail.append("from ", from, ...[...length, ran].filter(Boolean).map((w) => ` · ${w}`));
+    tr.dataset.path = r.path || "";
+    tr.dataset.durationS = r.durationS != null ? String(r.durationS) : "";
     cell.append(name, detail);
     const actions = Object.assign(document.createElement("td"), { className: "actions" });
     const download = Object.assign(document.createElement("button"), { type: "button", textContent: "BVH", className: "batch-download" });

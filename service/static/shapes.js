@@ -27,28 +27,35 @@ export function motionStem(item) {
 }
 
 // What a batch output is called: its input's stem and the operation, as a
-// BVH file name ("walk.bvh" retimed → "walk_retimed.bvh"). The service stores
-// batch outputs without a name, so the page names them after their inputs.
+// BVH file name ("walk.bvh" retimed → "walk_retimed.bvh"), as the service
+// names a batch output (its output_name); for an input stored without a name,
+// the page names it after the input's id.
 export function batchOutputName(inputItem, operation = "retime") {
   const done = { retime: "retimed", filter: "filtered" }[operation] || operation;
   return `${motionStem(inputItem)}_${done}.bvh`;
 }
 
 // One row per batch item (service/jobs/runner.py's batch result):
-// {inputId, inputName, ok, outputId, outputName, nFrames, durationS, method, error}.
+// {inputId, inputName, ok, outputId, outputName, nFrames, durationS, fps, path, method, error}.
+// The output's length is the stored output's: at its own frame rate when the
+// batch asked one (the item's frame_rate block), else the report's. `path` is
+// what ran (report.path: "tile", "overlap-add", ...), `method` what was asked.
 export function batchRows(result, itemsById, operation = "retime") {
   return ((result && result.items) || []).map((it) => {
     const input = itemsById.get(it.motion_id) || { id: it.motion_id };
     const report = (it.result && it.result.report) || {};
+    const rate = (it.result && it.result.frame_rate) || null;
     return {
       inputId: it.motion_id,
       inputName: input.name || input.filename || `unnamed ${String(it.motion_id).slice(0, 12)}`,
       ok: it.ok !== false,
       outputId: it.output_motion_id || null,
-      outputName: batchOutputName(input, operation),
-      nFrames: report.n_frames_out ?? null,
-      durationS: report.duration_out_s ?? null,
-      method: report.method || null,
+      outputName: it.output_name || batchOutputName(input, operation),
+      nFrames: rate ? rate.n_frames : report.n_frames_out ?? null,
+      durationS: rate ? rate.duration_s : report.duration_out_s ?? null,
+      fps: rate ? rate.fps : report.fps ?? null,
+      path: report.path || null,
+      method: report.method_requested || report.method || null,
       error: it.ok === false ? (it.error && (it.error.detail || it.error.title)) || "failed" : null,
     };
   });

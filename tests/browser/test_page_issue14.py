@@ -319,10 +319,14 @@ def test_batch_outputs_are_listed_by_name(page, server, walk_bvh, tmp_path, scre
         input: r.querySelector('.input-name').textContent, text: r.innerText}))""")
     assert len(rows) == 2
     for row, item in zip(rows, result["items"]):
+        report = item["result"]["report"]
         assert row["id"] == item["output_motion_id"]
         assert row["input"] == names[item["motion_id"]]
-        assert row["output"] == names[item["motion_id"]].removesuffix(".bvh") + "_retimed.bvh"
-        assert f"{item['result']['report']['n_frames_out']} frames" in row["text"]
+        # The server's name for the output, which it stored the output under.
+        assert row["output"] == item["output_name"] == names[item["motion_id"]].removesuffix(".bvh") + "_retimed.bvh"
+        assert f"{report['duration_out_s']:.2f} s · {report['n_frames_out']} frames at " in row["text"], row["text"]
+        # What ran (report.path, e.g. "tile" where report.method says "lct"), and what was asked.
+        assert f"ran {report['path']} ({report['method_requested']})" in row["text"], row["text"]
     assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
     assert page.eval_on_selector("#batch-panel", "e => e.scrollWidth - e.clientWidth") <= 0
     screenshot(page, "issue14-batch-phone")
@@ -378,3 +382,27 @@ def test_no_select_overflows_its_card_on_a_phone(page, walk_bvh, screenshot):
     assert not over, f"selects past their card: {over}"
     assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
     screenshot(page, "issue14-selects-phone", full_page=False)
+
+
+
+def test_a_job_is_followed_with_held_requests_not_a_polling_loop(page, walk_bvh):
+    """The page asks GET /v1/jobs/{id} with Prefer: wait (RFC 7240): the server
+    holds each answer until the job ends or a second passes, so a job is
+    followed with about one request a second (it polled every 150 ms)."""
+    import time
+
+    upload(page, walk_bvh)
+    polls = []
+    page.on("response", lambda r: re.search(r"/v1/jobs/[^/]+$", r.url) and r.request.method == "GET"
+            and polls.append((r.request.headers.get("prefer"), r.headers.get("preference-applied"),
+                              r.json()["status"])))
+    started = time.monotonic()
+    _retime(page, "2")
+    elapsed = time.monotonic() - started
+    assert polls, "the job was followed"
+    assert all(prefer == "wait=1" and applied == "wait=1" for prefer, applied, _ in polls), polls
+    assert polls[-1][2] == "succeeded"
+    # Each held answer comes back when the job ends or after the second: no more
+    # requests than seconds, and one more for the one that saw the end.
+    assert len(polls) <= elapsed + 1, (len(polls), elapsed)
+    assert page.console_errors == []
