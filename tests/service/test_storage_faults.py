@@ -98,7 +98,7 @@ def test_a_write_whose_file_goes_away_meanwhile_is_not_acknowledged(tmp_path):
     store = SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=0)
 
     def insert_then_lose_the_file(db):
-        db.execute("INSERT INTO motions VALUES ('m', x'00', '{}', 1.0)")
+        db.execute("INSERT INTO motions (motion_id, payload, summary, created_at) VALUES ('m', x'00', '{}', 1.0)")
         os.unlink(tmp_path / "s.sqlite3")
         return True
 
