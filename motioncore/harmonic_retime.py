@@ -202,6 +202,40 @@ def _retime_open(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     return out
 
 
+def cycle_starts(clock: HarmonicClock) -> np.ndarray:
+    """The input instants (fractional frames) where the clock's whole cycles
+    start, Φ_eff = 2π·c for c = 0 … C [shape=(C + 1,)], C the whole cycles the
+    clip holds (cycle c lasts from ``starts[c]`` to ``starts[c + 1]``)."""
+    phase = clock.phase
+    whole = int((phase[-1] - phase[0]) // (2 * math.pi))
+    return np.interp(phase[0] + 2 * math.pi * np.arange(whole + 1), phase,
+                     np.arange(phase.size, dtype=np.float64))
+
+
+def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cycle_lag: np.ndarray
+                     ) -> np.ndarray:
+    """Eq. (3) on x [shape=(C, N)] whose output frame j plays the input at
+    ``source[j]`` (fractional frames, at the input's own rate within each
+    cycle: a chosen sequence of whole input cycles, :func:`cycle_starts`), in
+    place of u = α·j; ``cycle_lag[j]`` (integers): the output's cycle there
+    less the input cycle it shows. The output phase is ψ = Φ_eff(source) +
+    2π·cycle_lag, continuous where one whole cycle follows another, and the
+    tracks' weights (:func:`_track_weights`, one track at a time between
+    joins) are smoothed across each join over a quarter cycle as eq. (3)'s
+    are. Returns the output [shape=(C, n_out)]. (An output frame j read
+    around α·j shows every stretch of the input in turn: compressed ×0.5, an
+    output second held two input seconds of PFNN Flat04's zig-zag, whose
+    left and right turns cancelled in the turn rate: 0.78.)"""
+    phase = clock.phase
+    lag = np.asarray(cycle_lag, dtype=np.float64)
+    psi = np.interp(source, np.arange(phase.size, dtype=np.float64), phase) + 2 * math.pi * lag
+    weight, target = _track_weights(phase, psi, source, 1, lag=lag)
+    out, at = _read_tracks(x, phase, target, weight)
+    if clock.velocity is not None:
+        out += clock.velocity[:, None] * (np.arange(source.size) - at)[None, :]
+    return out
+
+
 def phase_from_marks(marks: np.ndarray, n_frames: int) -> np.ndarray:
     """The fundamental phase (n_frames,), radians, Φ(0) = 0, of a clip whose
     cycles start at ``marks`` (fractional frames, increasing, at least 3):
@@ -286,7 +320,7 @@ def _steady_velocity(d: HarmonicDecomposition, x: np.ndarray) -> np.ndarray:
 
 
 def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track: int = 1,
-                   ) -> tuple[np.ndarray, np.ndarray]:
+                   lag: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Which input instants output frame j shows, and how much of each:
     (weight, target), each (n_tracks, n_out), ``target`` the phase read on
     each track (an instant s with Φ(s) = target).
@@ -306,7 +340,8 @@ def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track:
     n = phase.size
     n_out = u.size
     unit = 2 * math.pi * per_track
-    lag = (psi - np.interp(u, np.arange(n, dtype=np.float64), phase)) / unit
+    if lag is None:
+        lag = (psi - np.interp(u, np.arange(n, dtype=np.float64), phase)) / unit
     m_ahead = np.floor(lag)
     g = lag - m_ahead
     m_lo, m_hi = int(m_ahead.min()), int(m_ahead.max()) + 1

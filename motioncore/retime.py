@@ -1883,15 +1883,7 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     step = float(np.median(np.diff(starts)[lo : g.interior + 1])) if lo <= g.interior else 1.0
 
     def placed(picks: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        shown, begin = _own_cadence_blocks(starts, head, picks, first, g.interior, n_out, s)
-        # The output block of each frame, the last that begins at or before
-        # it (frame i >= begin ⇔ i >= ceil(begin); -1 before the first),
-        # then the source time each frame shows.
-        edges = np.clip(np.ceil(begin), 0, n_out).astype(np.intp)
-        counts = np.diff(edges, prepend=0, append=n_out)
-        j = np.repeat(np.arange(-1, shown.size), counts)
-        return shown, j, np.repeat(starts[shown[[-1, *range(shown.size)]]], counts) + (
-            i - np.repeat(begin[[-1, *range(begin.size)]], counts))
+        return _placed_blocks(starts, head, picks, first, g.interior, n_out, s)
 
     def stretch_errors(picks: list[np.ndarray]) -> list[float]:
         """The rate error of each choice, plus its time map's and route's
@@ -1910,30 +1902,61 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
                                                       is not None else 0.0)
                 for e, m, r in zip(rate, lag, route)]
 
-    def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        shown, j, source = placed(picks)
-        if len(choices) == 1:
-            return 0.0, shown, j, source
-        return _rate_error(compression.rates, source, compression.clip), shown, j, source
-
     if stretching and lo <= g.interior:
-        best = (0.0, *placed(_stretched(stretch_errors, starts, lo, g.interior, end, n_out, s, step)))
+        shown, j, source = placed(_stretched(stretch_errors, starts, lo, g.interior, end, n_out, s, step))
     else:
-        best, best_picks = None, None
-        for picks in choices:
-            got = shows(picks)
-            if best is None or got[0] < best[0] - 1e-12:
-                best, best_picks = got, picks
-        if best_picks is not None and joins is not None and len(choices) > 1:
-
-            def error_of(p: np.ndarray) -> float:
-                return shows(p)[0] if joins[[head[-1], *p[:-1]], p].all() else math.inf
-
-            best = shows(_refined_picks(best_picks, error_of, lo, g.interior))
-    _, shown, j, source = best
+        shown, j, source = _best_picks(placed, choices, joins, compression, head[-1], lo, g.interior)
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
     return replace(g, positions=shown.astype(np.float64), circular=False, sample_at=sample_at,
                    short_jumps=True)
+
+
+def _placed_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray | None, first: int,
+                   last: int, n_out: int, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The output's blocks (:func:`_own_cadence_blocks`) as (the source block of
+    each output block, the output block of each frame, the source time each
+    frame shows) [shapes=(n_blocks,), (n_out,), (n_out,)]."""
+    shown, begin = _own_cadence_blocks(starts, head, picks, first, last, n_out, s)
+    # The output block of each frame, the last that begins at or before
+    # it (frame i >= begin ⇔ i >= ceil(begin); -1 before the first),
+    # then the source time each frame shows.
+    i = np.arange(n_out, dtype=np.float64)
+    edges = np.clip(np.ceil(begin), 0, n_out).astype(np.intp)
+    counts = np.diff(edges, prepend=0, append=n_out)
+    j = np.repeat(np.arange(-1, shown.size), counts)
+    return shown, j, np.repeat(starts[shown[[-1, *range(shown.size)]]], counts) + (
+        i - np.repeat(begin[[-1, *range(begin.size)]], counts))
+
+
+def _best_picks(placed: Callable[[np.ndarray | None], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                choices: list[np.ndarray | None], joins: np.ndarray | None,
+                compression: "_Compression | None", shown: int, lo: int, last: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of the ``choices`` of blocks (each laid out by ``placed``: :func:`_placed_blocks`),
+    the one whose root rates are nearest the clip's (:func:`_rate_error`), then
+    changed a block at a time while that error falls and every join (from the
+    last block ``shown`` before them) stays one ``joins`` allows
+    (:func:`_refined_picks`); one choice is taken as it is."""
+
+    def shows(picks: np.ndarray | None) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        blocks, j, source = placed(picks)
+        if len(choices) == 1:
+            return 0.0, blocks, j, source
+        return _rate_error(compression.rates, source, compression.clip), blocks, j, source
+
+    best, best_picks = None, None
+    for picks in choices:
+        got = shows(picks)
+        if best is None or got[0] < best[0] - 1e-12:
+            best, best_picks = got, picks
+    if best_picks is not None and joins is not None and len(choices) > 1:
+
+        def error_of(p: np.ndarray) -> float:
+            return shows(p)[0] if joins[[shown, *p[:-1]], p].all() else math.inf
+
+        best = shows(_refined_picks(best_picks, error_of, lo, last))
+    assert best is not None
+    return best[1], best[2], best[3]
 
 
 def _own_cadence_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray | None,
@@ -3128,7 +3151,7 @@ def _run_harmonic(x, d, n_out, loop, fps):
     the whole's (``start=``), where ``retime_harmonic`` starts at frame 0; and
     the decision told what it played (``harmonic_layout``: its first frame, a
     loop's cycles)."""
-    from .harmonic_retime import retime_on_clock
+    from .harmonic_retime import HarmonicLayout, retime_on_clock, retime_on_cycles
 
     kept = d.source is not None and d.source.sig.x is x
     clock = _harmonic_loop_clock(x, d, n_out, loop, fps)
@@ -3139,6 +3162,11 @@ def _run_harmonic(x, d, n_out, loop, fps):
         # speed are the whole's (the tile path's _likest_start, on eq. (3)'s read)
         return _likest_start(replace(sig, x=read), read.shape[1], length, circular=False)
 
+    chosen = None if loop or not kept else _harmonic_compression(d.source, clock, n_out)
+    if chosen is not None:
+        source, cycle_lag, words = chosen
+        y, layout, notes = retime_on_cycles(x, clock, source, cycle_lag), HarmonicLayout(), [words]
+        return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
     y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start)
     notes = []
     if layout.span is not None:
@@ -3147,6 +3175,40 @@ def _run_harmonic(x, d, n_out, loop, fps):
         notes.append(f"harmonic: input frames {a}…{b - 1} ({k} whole cycle{'s' * (k != 1)}) read as "
                      f"a circle, from frame {a}" + (f", into {layout.loop_cycles} cycles" if loop else ""))
     return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
+
+
+def _harmonic_compression(an: _Analysis, clock: Any, n_out: int
+                          ) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """A compression's choice of whole harmonic cycles (the clock's, between
+    :func:`motioncore.harmonic_retime.cycle_starts`), by ``auto``'s rule: the
+    choices that keep each stretch's share of time (:func:`_compression_choices`),
+    the one whose root speed and turning, as the yardstick reads them, are
+    nearest the clip's, refined a cycle at a time (:func:`_best_picks`), each
+    cycle played at its own cadence (:func:`_placed_blocks`). Returns (the
+    source time of each output frame, the output's cycle less the input's
+    there, a note), or None: no compression, no root rates, under three
+    whole cycles, or a clip that repeats a phrase (eq. (3)'s tracks a phrase
+    apart read the same poses; whole strides chosen apart mix strides that
+    bend differently: the Mixamo circle walk ×0.5, novelty p99 0.70 → 1.68)."""
+    from .harmonic_retime import cycle_starts
+
+    n = an.sig.x.shape[1]
+    compression = an.compression() if n_out < n and clock.repeat_frames is None else None
+    if compression is None:
+        return None
+    starts = cycle_starts(clock)
+    last = starts.size - 2  # the last whole cycle
+    if last < 2:
+        return None
+    choices, joins = _compression_choices(starts, 0, last, 0, float(starts[1]), n_out, compression)
+
+    def placed(picks: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return _placed_blocks(starts, [0], picks, 0, last, n_out, n_out / n)
+
+    shown, j, source = _best_picks(placed, choices, joins, compression, 0, 1, last)
+    words = (f"harmonic: {shown.size} of the clip's {last + 1} whole cycles shown, chosen by their "
+             "root speed and turning (auto's compression rule), each at its own cadence")
+    return source, j - shown[j], words
 
 
 def _harmonic_loop_clock(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float) -> Any:
