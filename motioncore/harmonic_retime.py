@@ -202,6 +202,14 @@ def _retime_open(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     return out
 
 
+#: Where :func:`retime_on_cycles` joins two input cycles, the tracks' weights
+#: are smoothed over this share of a cycle each way (eq. (3)'s own: 0.125). A
+#: cycle repeated ends on a pose its start does not begin from: PFNN Flat04
+#: ×2 / ×3.3 jump p90 1.56 / 1.56 at 0.125, 1.00 / 1.08 at 0.25 (0.5: novelty
+#: p99 1.04 → 1.21 at ×2).
+JOIN_FADE = 0.25
+
+
 def cycle_starts(clock: HarmonicClock) -> np.ndarray:
     """The input instants (fractional frames) where the clock's whole cycles
     start, Φ_eff = 2π·c for c = 0 … C [shape=(C + 1,)], C the whole cycles the
@@ -221,15 +229,15 @@ def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cy
     less the input cycle it shows. The output phase is ψ = Φ_eff(source) +
     2π·cycle_lag, continuous where one whole cycle follows another, and the
     tracks' weights (:func:`_track_weights`, one track at a time between
-    joins) are smoothed across each join over a quarter cycle as eq. (3)'s
-    are. Returns the output [shape=(C, n_out)]. (An output frame j read
+    joins) are smoothed across each join over :data:`JOIN_FADE` of a cycle
+    each way. Returns the output [shape=(C, n_out)]. (An output frame j read
     around α·j shows every stretch of the input in turn: compressed ×0.5, an
     output second held two input seconds of PFNN Flat04's zig-zag, whose
     left and right turns cancelled in the turn rate: 0.78.)"""
     phase = clock.phase
     lag = np.asarray(cycle_lag, dtype=np.float64)
     psi = np.interp(source, np.arange(phase.size, dtype=np.float64), phase) + 2 * math.pi * lag
-    weight, target = _track_weights(phase, psi, source, 1, lag=lag)
+    weight, target = _track_weights(phase, psi, source, 1, lag=lag, fade=JOIN_FADE)
     out, at = _read_tracks(x, phase, target, weight)
     if clock.velocity is not None:
         out += clock.velocity[:, None] * (np.arange(source.size) - at)[None, :]
@@ -320,7 +328,7 @@ def _steady_velocity(d: HarmonicDecomposition, x: np.ndarray) -> np.ndarray:
 
 
 def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track: int = 1,
-                   lag: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   lag: np.ndarray | None = None, fade: float = 0.125) -> tuple[np.ndarray, np.ndarray]:
     """Which input instants output frame j shows, and how much of each:
     (weight, target), each (n_tracks, n_out), ``target`` the phase read on
     each track (an instant s with Φ(s) = target).
@@ -334,8 +342,10 @@ def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track:
     partial and the texture keep their frequencies); a retime by α moves from
     track to track, repeating or skipping cycles. A track with no frame at j
     (before 0, after the last) gives its weight to its partner; weights are
-    smoothed over a quarter cycle of output, and at j = 0 the only frame is
-    s = 0: the first pose. Why: docs/notes/harmonics.md, "Harmonic retiming".
+    smoothed over a quarter cycle of output (``fade``: an eighth each way),
+    and at j = 0 the only frame is s = 0: the first pose. ``lag`` (n_out,):
+    the track of each frame, given (:func:`retime_on_cycles`) in place of
+    (ψ − Φ(u)) / 2πM. Why: docs/notes/harmonics.md, "Harmonic retiming".
     """
     n = phase.size
     n_out = u.size
@@ -356,7 +366,7 @@ def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track:
     valid = (target >= phase[0]) & (target <= phase[-1])
     # the smoothing's reach, in output frames: a quarter cycle in all
     step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(n, 1)
-    half = max(1, int(round(0.125 * 2 * math.pi / max(step, 1e-12))))
+    half = max(1, int(round(fade * 2 * math.pi / max(step, 1e-12))))
     if half * 2 + 1 > n_out:
         half = max(0, (n_out - 1) // 2)
     if half > 0:

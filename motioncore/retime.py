@@ -1879,31 +1879,14 @@ def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
     else:
         choices, joins = _compression_choices(starts, first, g.interior, head[-1], end, n_out,
                                               compression)
-    i = np.arange(n_out, dtype=np.float64)
     step = float(np.median(np.diff(starts)[lo : g.interior + 1])) if lo <= g.interior else 1.0
 
     def placed(picks: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return _placed_blocks(starts, head, picks, first, g.interior, n_out, s)
 
-    def stretch_errors(picks: list[np.ndarray]) -> list[float]:
-        """The rate error of each choice, plus its time map's and route's
-        (the period track and the envelope compare the output at t with t / s)."""
-        sources = np.stack([placed(p)[2] for p in picks])
-        shown = _shown_frames(sources, compression.rates.shape[1])
-        rate = _rate_errors(compression.rates, shown, compression.clip)
-        lag = (np.abs(sources - i / s).mean(axis=1)).tolist()
-        if compression.route is None:
-            route = [0.0] * len(picks)
-        else:
-            n_route = compression.route.heading.size - 1
-            route = _route_errors(compression.route, shown if n_route == compression.rates.shape[1]
-                                  else _shown_frames(sources, n_route))
-        return [e + _STRETCH_MAP_WEIGHT * m / step + (_STRETCH_ROUTE_WEIGHT * r if compression.route
-                                                      is not None else 0.0)
-                for e, m, r in zip(rate, lag, route)]
-
     if stretching and lo <= g.interior:
-        shown, j, source = placed(_stretched(stretch_errors, starts, lo, g.interior, end, n_out, s, step))
+        errors = partial(_stretch_errors, placed, compression, s, step)
+        shown, j, source = placed(_stretched(errors, starts, lo, g.interior, end, n_out, s, step))
     else:
         shown, j, source = _best_picks(placed, choices, joins, compression, head[-1], lo, g.interior)
     sample_at = j * n_block + (sample_of(source) - shown[j] * n_block)
@@ -1926,6 +1909,29 @@ def _placed_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray | None
     j = np.repeat(np.arange(-1, shown.size), counts)
     return shown, j, np.repeat(starts[shown[[-1, *range(shown.size)]]], counts) + (
         i - np.repeat(begin[[-1, *range(begin.size)]], counts))
+
+
+def _stretch_errors(placed: Callable[[np.ndarray | None], tuple[np.ndarray, np.ndarray, np.ndarray]],
+                    compression: "_Compression", s: float, step: float, picks: list[np.ndarray]
+                    ) -> list[float]:
+    """Stretching: the rate error of each choice of blocks (laid out by
+    ``placed``: :func:`_placed_blocks`), plus its time map's (mean |source
+    time − t / s| in blocks of ``step`` frames) and route's (the period track
+    and the envelope compare the output at t with t / s)."""
+    sources = np.stack([placed(p)[2] for p in picks])
+    i = np.arange(sources.shape[1], dtype=np.float64)
+    shown = _shown_frames(sources, compression.rates.shape[1])
+    rate = _rate_errors(compression.rates, shown, compression.clip)
+    lag = (np.abs(sources - i / s).mean(axis=1)).tolist()
+    if compression.route is None:
+        route = [0.0] * len(picks)
+    else:
+        n_route = compression.route.heading.size - 1
+        route = _route_errors(compression.route, shown if n_route == compression.rates.shape[1]
+                              else _shown_frames(sources, n_route))
+    return [e + _STRETCH_MAP_WEIGHT * m / step + (_STRETCH_ROUTE_WEIGHT * r if compression.route
+                                                  is not None else 0.0)
+            for e, m, r in zip(rate, lag, route)]
 
 
 def _best_picks(placed: Callable[[np.ndarray | None], tuple[np.ndarray, np.ndarray, np.ndarray]],
@@ -3193,19 +3199,26 @@ def _harmonic_compression(an: _Analysis, clock: Any, n_out: int
     from .harmonic_retime import cycle_starts
 
     n = an.sig.x.shape[1]
-    compression = an.compression() if n_out < n and clock.repeat_frames is None else None
+    compression = an.compression() if n_out != n and clock.repeat_frames is None else None
     if compression is None:
         return None
     starts = cycle_starts(clock)
     last = starts.size - 2  # the last whole cycle
     if last < 2:
         return None
-    choices, joins = _compression_choices(starts, 0, last, 0, float(starts[1]), n_out, compression)
+    s = n_out / n
 
     def placed(picks: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return _placed_blocks(starts, [0], picks, 0, last, n_out, n_out / n)
+        return _placed_blocks(starts, [0], picks, 0, last, n_out, s)
 
-    shown, j, source = _best_picks(placed, choices, joins, compression, 0, 1, last)
+    end = float(starts[1])
+    if s > 1:
+        step = float(np.median(np.diff(starts)[1 : last + 1]))
+        errors = partial(_stretch_errors, placed, compression, s, step)
+        shown, j, source = placed(_stretched(errors, starts, 1, last, end, n_out, s, step))
+    else:
+        choices, joins = _compression_choices(starts, 0, last, 0, end, n_out, compression)
+        shown, j, source = _best_picks(placed, choices, joins, compression, 0, 1, last)
     words = (f"harmonic: {shown.size} of the clip's {last + 1} whole cycles shown, chosen by their "
              "root speed and turning (auto's compression rule), each at its own cadence")
     return source, j - shown[j], words

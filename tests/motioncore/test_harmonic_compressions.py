@@ -65,7 +65,7 @@ def test_whole_cycles_played_on_their_own_tracks_are_the_input_frames() -> None:
     y = retime_on_cycles(x, clock, source, j - shown[j])
     assert y.shape == (2, shown.size * p)
     inside = np.tile(np.arange(p), shown.size)
-    away = (inside >= 6) & (inside <= p - 6)
+    away = (inside >= 7) & (inside <= p - 8)
     assert np.allclose(y[:, away], x[:, source[away].astype(int)], atol=1e-9)
     # across a join the two cycles' frames are mixed, at the same phase
     assert np.allclose(y[0], np.sin(2 * math.pi * np.arange(y.shape[1]) / p), atol=1e-9)
