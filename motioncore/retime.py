@@ -3152,7 +3152,9 @@ def _run_cycle_splice(x, d, n_out, loop, fps):
 
 def _run_harmonic(x, d, n_out, loop, fps):
     """Eq. (3) (:func:`motioncore.harmonic_retime.retime_on_clock`) on the clip's
-    harmonic analysis (kept on the plan: :meth:`_Analysis.harmonic_clock`); a
+    harmonic analysis (kept on the plan: :meth:`_Analysis.harmonic_clock`); an
+    open retime of a clip with root rates plays whole cycles chosen by their
+    rates (:func:`_harmonic_cycles`, ``retime_on_cycles``) in place of u = α·j; a
     clip under two cycles is read from the start whose amplitude and speed are
     the whole's (``start=``), where ``retime_harmonic`` starts at frame 0; and
     the decision told what it played (``harmonic_layout``: its first frame, a
@@ -3168,7 +3170,7 @@ def _run_harmonic(x, d, n_out, loop, fps):
         # speed are the whole's (the tile path's _likest_start, on eq. (3)'s read)
         return _likest_start(replace(sig, x=read), read.shape[1], length, circular=False)
 
-    chosen = None if loop or not kept else _harmonic_compression(d.source, clock, n_out)
+    chosen = None if loop or not kept else _harmonic_cycles(d.source, clock, n_out)
     if chosen is not None:
         source, cycle_lag, words = chosen
         y, layout, notes = retime_on_cycles(x, clock, source, cycle_lag), HarmonicLayout(), [words]
@@ -3183,19 +3185,23 @@ def _run_harmonic(x, d, n_out, loop, fps):
     return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
 
 
-def _harmonic_compression(an: _Analysis, clock: Any, n_out: int
-                          ) -> tuple[np.ndarray, np.ndarray, str] | None:
-    """A compression's choice of whole harmonic cycles (the clock's, between
-    :func:`motioncore.harmonic_retime.cycle_starts`), by ``auto``'s rule: the
-    choices that keep each stretch's share of time (:func:`_compression_choices`),
-    the one whose root speed and turning, as the yardstick reads them, are
-    nearest the clip's, refined a cycle at a time (:func:`_best_picks`), each
-    cycle played at its own cadence (:func:`_placed_blocks`). Returns (the
-    source time of each output frame, the output's cycle less the input's
-    there, a note), or None: no compression, no root rates, under three
+def _harmonic_cycles(an: _Analysis, clock: Any, n_out: int
+                     ) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """Which whole harmonic cycles (the clock's, between
+    :func:`motioncore.harmonic_retime.cycle_starts`) an open retime of a clip
+    with root rates plays, each at its own cadence (:func:`_placed_blocks`),
+    by ``auto``'s rules. Compressing: of the choices that keep each stretch's
+    share of time (:func:`_compression_choices`), the one whose root speed and
+    turning, as the yardstick reads them, are nearest the clip's, refined a
+    cycle at a time (:func:`_best_picks`). Stretching: every cycle in order,
+    repeated by the time share, the repeats then moved while the rate, time-map
+    and route error falls (:func:`_stretched`, :func:`_stretch_errors`).
+    Returns (the source time of each output frame, the output's cycle less
+    the input's there, a note), or None: factor 1, no root rates, under three
     whole cycles, or a clip that repeats a phrase (eq. (3)'s tracks a phrase
     apart read the same poses; whole strides chosen apart mix strides that
-    bend differently: the Mixamo circle walk ×0.5, novelty p99 0.70 → 1.68)."""
+    bend differently: the Mixamo circle walk ×0.5 novelty p99 0.70 → 1.68, ×3.3
+    0.78 → 2.31 and foot slide 0.66 → 2.26, with its turn 0.949 → 0.997)."""
     from .harmonic_retime import cycle_starts
 
     n = an.sig.x.shape[1]
@@ -3219,8 +3225,13 @@ def _harmonic_compression(an: _Analysis, clock: Any, n_out: int
     else:
         choices, joins = _compression_choices(starts, 0, last, 0, end, n_out, compression)
         shown, j, source = _best_picks(placed, choices, joins, compression, 0, 1, last)
-    words = (f"harmonic: {shown.size} of the clip's {last + 1} whole cycles shown, chosen by their "
-             "root speed and turning (auto's compression rule), each at its own cadence")
+    if s > 1:
+        words = (f"harmonic: the clip's {last + 1} whole cycles played in order, {shown.size - last - 1} "
+                 "repeats chosen by their root speed and turning and the time map (auto's stretch rule), "
+                 "each at its own cadence")
+    else:
+        words = (f"harmonic: {shown.size} of the clip's {last + 1} whole cycles shown, chosen by their "
+                 "root speed and turning (auto's compression rule), each at its own cadence")
     return source, j - shown[j], words
 
 

@@ -1,12 +1,13 @@
-"""method="harmonic" compressing a long capture (issue 12): which input cycles
-it shows is chosen by their root rates, as ``auto`` chooses its blocks.
+"""method="harmonic" retiming a long capture (issue 12): which input cycles
+it shows, and repeats, is chosen by their root rates, as ``auto`` chooses its
+blocks.
 
 Eq. (3) read output frame j around the input instant α·j, so at ×0.5 an output
 second held two input seconds of PFNN Flat04's zig-zag, whose left and right
 turns cancel in the yardstick's 1-s turn rate (0.78; speed 0.95). The output
 now plays a sequence of whole harmonic cycles (``retime_on_cycles``), each at
 its own cadence, chosen by ``auto``'s rule (``_compression_choices``,
-``_best_picks``)."""
+``_best_picks``; stretching, ``_stretched``)."""
 
 from __future__ import annotations
 
@@ -34,6 +35,19 @@ def test_a_compressed_capture_keeps_its_speed_and_turning(corpus_dir, name: str)
     assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03  # around α·j: 0.951 (Flat04), 0.923
     assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05  # 0.782, 0.901
     assert np.median(fig["novelty_rel"]) <= 0.5
+
+
+@pytest.mark.corpus
+def test_a_stretched_capture_repeats_whole_cycles_without_a_jump(corpus_dir) -> None:
+    m = read_corpus_motion("pfnn_LocomotionFlat04_000_jog")
+    m = m.with_data(m.data[:, :2326])
+    result = retime(m, factor=3.3, method="harmonic")
+    fig = pose_figures(pose_clip(m), pose_clip(m, result.data), 3.3)
+    assert any("chosen by their root speed and turning" in n for n in result.report.notes)
+    # joins faded over an eighth of a cycle each way: 1.56; eq. (3) around α·j: 1.747
+    assert np.percentile(fig["jump_ratio"], 90) <= 1.3
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.03
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
 
 
 @pytest.mark.corpus
