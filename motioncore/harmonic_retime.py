@@ -212,12 +212,20 @@ JOIN_FADE = 0.25
 
 def cycle_starts(clock: HarmonicClock) -> np.ndarray:
     """The input instants (fractional frames) where the clock's whole cycles
-    start, Φ_eff = 2π·c for c = 0 … C [shape=(C + 1,)], C the whole cycles the
-    clip holds (cycle c lasts from ``starts[c]`` to ``starts[c + 1]``)."""
-    phase = clock.phase
-    whole = int((phase[-1] - phase[0]) // (2 * math.pi))
-    return np.interp(phase[0] + 2 * math.pi * np.arange(whole + 1), phase,
-                     np.arange(phase.size, dtype=np.float64))
+    start, Φ_eff = 2π·M·c for c = 0 … C [shape=(C + 1,)], C the whole cycles the
+    clip holds (cycle c lasts from ``starts[c]`` to ``starts[c + 1]``); a clip
+    that repeats a phrase of M strides (:func:`phrase_cycles`) has whole
+    phrases for cycles, on the phrase's phase (:func:`_phrase_phase`)."""
+    phase, per_track = _phrase_phase(clock.phase, clock.repeat_frames)
+    unit = 2 * math.pi * per_track
+    whole = int((phase[-1] - phase[0]) // unit)
+    return np.interp(phase[0] + unit * np.arange(whole + 1), phase, np.arange(phase.size, dtype=np.float64))
+
+
+def phrase_cycles(clock: HarmonicClock) -> int:
+    """The fundamental cycles in one of the clip's phrases (1: no phrase), the
+    unit of :func:`cycle_starts`."""
+    return _phrase_phase(clock.phase, clock.repeat_frames)[1]
 
 
 def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cycle_lag: np.ndarray
@@ -227,17 +235,17 @@ def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cy
     cycle: a chosen sequence of whole input cycles, :func:`cycle_starts`), in
     place of u = α·j; ``cycle_lag[j]`` (integers): the output's cycle there
     less the input cycle it shows. The output phase is ψ = Φ_eff(source) +
-    2π·cycle_lag, continuous where one whole cycle follows another, and the
+    2π·M·cycle_lag (M: :func:`phrase_cycles`), continuous where one whole cycle follows another, and the
     tracks' weights (:func:`_track_weights`, one track at a time between
     joins) are smoothed across each join over :data:`JOIN_FADE` of a cycle
     each way. Returns the output [shape=(C, n_out)]. (An output frame j read
     around α·j shows every stretch of the input in turn: compressed ×0.5, an
     output second held two input seconds of PFNN Flat04's zig-zag, whose
     left and right turns cancelled in the turn rate: 0.78.)"""
-    phase = clock.phase
+    phase, per_track = _phrase_phase(clock.phase, clock.repeat_frames)
     lag = np.asarray(cycle_lag, dtype=np.float64)
-    psi = np.interp(source, np.arange(phase.size, dtype=np.float64), phase) + 2 * math.pi * lag
-    weight, target = _track_weights(phase, psi, source, 1, lag=lag, fade=JOIN_FADE)
+    psi = np.interp(source, np.arange(phase.size, dtype=np.float64), phase) + 2 * math.pi * per_track * lag
+    weight, target = _track_weights(phase, psi, source, per_track, lag=lag, fade=JOIN_FADE)
     out, at = _read_tracks(x, phase, target, weight)
     if clock.velocity is not None:
         out += clock.velocity[:, None] * (np.arange(source.size) - at)[None, :]

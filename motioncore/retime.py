@@ -3196,21 +3196,27 @@ def _harmonic_cycles(an: _Analysis, clock: Any, n_out: int
     cycle at a time (:func:`_best_picks`). Stretching: every cycle in order,
     repeated by the time share, the repeats then moved while the rate, time-map
     and route error falls (:func:`_stretched`, :func:`_stretch_errors`).
-    Returns (the source time of each output frame, the output's cycle less
-    the input's there, a note), or None: factor 1, no root rates, under three
-    whole cycles, or a clip that repeats a phrase (eq. (3)'s tracks a phrase
-    apart read the same poses; whole strides chosen apart mix strides that
-    bend differently: the Mixamo circle walk ×0.5 novelty p99 0.70 → 1.68, ×3.3
-    0.78 → 2.31 and foot slide 0.66 → 2.26, with its turn 0.949 → 0.997)."""
-    from .harmonic_retime import cycle_starts
+    A clip that repeats a phrase (the Mixamo circle walk: 5 strides, twice)
+    has whole phrases for cycles (tracks a phrase apart read the same poses;
+    strides chosen apart mix strides that bend differently: ×0.5 novelty p99
+    0.70 → 1.68, ×3.3 0.78 → 2.31); stretched, its phrases are repeated (×3.3
+    turn 0.949 → 0.957, novelty p99 0.78 → 0.30); compressed, eq. (3) is kept:
+    two phrases shown as one is one phrase exactly, whose turn reads 1.059
+    against the clip (eq. (3): 1.047). Returns (the source time of each
+    output frame, the output's cycle less the input's there, a note), or
+    None: factor 1, no root rates, under three whole cycles (two phrases), or
+    a phrase clip compressed."""
+    from .harmonic_retime import cycle_starts, phrase_cycles
 
     n = an.sig.x.shape[1]
-    compression = an.compression() if n_out != n and clock.repeat_frames is None else None
+    phrased = phrase_cycles(clock) > 1
+    # (a clip that repeats a phrase, compressed, keeps eq. (3): see above)
+    compression = an.compression() if n_out > n or (n_out < n and not phrased) else None
     if compression is None:
         return None
     starts = cycle_starts(clock)
     last = starts.size - 2  # the last whole cycle
-    if last < 2:
+    if last < (1 if phrased else 2):
         return None
     s = n_out / n
 
@@ -3225,12 +3231,13 @@ def _harmonic_cycles(an: _Analysis, clock: Any, n_out: int
     else:
         choices, joins = _compression_choices(starts, 0, last, 0, end, n_out, compression)
         shown, j, source = _best_picks(placed, choices, joins, compression, 0, 1, last)
+    cycles = "phrases" if phrased else "cycles"
     if s > 1:
-        words = (f"harmonic: the clip's {last + 1} whole cycles played in order, {shown.size - last - 1} "
+        words = (f"harmonic: the clip's {last + 1} whole {cycles} played in order, {shown.size - last - 1} "
                  "repeats chosen by their root speed and turning and the time map (auto's stretch rule), "
                  "each at its own cadence")
     else:
-        words = (f"harmonic: {shown.size} of the clip's {last + 1} whole cycles shown, chosen by their "
+        words = (f"harmonic: {shown.size} of the clip's {last + 1} whole {cycles} shown, chosen by their "
                  "root speed and turning (auto's compression rule), each at its own cadence")
     return source, j - shown[j], words
 

@@ -51,11 +51,18 @@ def test_a_stretched_capture_repeats_whole_cycles_without_a_jump(corpus_dir) -> 
 
 
 @pytest.mark.corpus
-def test_a_clip_that_repeats_a_phrase_keeps_eq3s_tracks(corpus_dir) -> None:
-    # Tracks a phrase apart read the same poses; strides chosen apart do not.
+def test_a_clip_that_repeats_a_phrase_repeats_whole_phrases(corpus_dir) -> None:
+    # Tracks a phrase apart read the same poses; strides chosen apart do not
+    # (x0.5 novelty p99 0.70 -> 1.68), so compressed it keeps eq. (3) ...
     m = read_corpus_motion("mixamo_walk_in_circle_60fps")
-    result = retime(m, factor=0.5, method="harmonic")
-    assert not any("chosen by their root speed" in n for n in result.report.notes)
+    short = retime(m, factor=0.5, method="harmonic")
+    assert not any("chosen by their root speed" in n for n in short.report.notes)
+    # ... and stretched it repeats whole phrases (eq. (3): turn 0.949, novelty p99 0.78)
+    result = retime(m, factor=3.3, method="harmonic")
+    assert any("2 whole phrases played in order" in n for n in result.report.notes)
+    fig = pose_figures(pose_clip(m), pose_clip(m, result.data), 3.3)
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.05
+    assert np.percentile(fig["novelty_rel"], 99) <= 0.5
 
 
 def test_the_cycles_start_where_the_phase_is_a_whole_turn() -> None:
