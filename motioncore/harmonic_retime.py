@@ -202,6 +202,56 @@ def _retime_open(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     return out
 
 
+#: Where :func:`retime_on_cycles` joins two input cycles, the tracks' weights
+#: are smoothed over this share of a cycle each way (eq. (3)'s own: 0.125). A
+#: cycle repeated ends on a pose its start does not begin from: PFNN Flat04
+#: ×2 / ×3.3 jump p90 1.56 / 1.56 at 0.125, 1.00 / 1.08 at 0.25 (0.5: novelty
+#: p99 1.04 → 1.21 at ×2).
+JOIN_FADE = 0.25
+
+
+def cycle_starts(clock: HarmonicClock) -> np.ndarray:
+    """The input instants (fractional frames) where the clock's whole cycles
+    start, Φ_eff = 2π·M·c for c = 0 … C [shape=(C + 1,)], C the whole cycles the
+    clip holds (cycle c lasts from ``starts[c]`` to ``starts[c + 1]``); a clip
+    that repeats a phrase of M strides (:func:`phrase_cycles`) has whole
+    phrases for cycles, on the phrase's phase (:func:`_phrase_phase`)."""
+    phase, per_track = _phrase_phase(clock.phase, clock.repeat_frames)
+    unit = 2 * math.pi * per_track
+    whole = int((phase[-1] - phase[0]) // unit)
+    return np.interp(phase[0] + unit * np.arange(whole + 1), phase, np.arange(phase.size, dtype=np.float64))
+
+
+def phrase_cycles(clock: HarmonicClock) -> int:
+    """The fundamental cycles in one of the clip's phrases (1: no phrase), the
+    unit of :func:`cycle_starts`."""
+    return _phrase_phase(clock.phase, clock.repeat_frames)[1]
+
+
+def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cycle_lag: np.ndarray
+                     ) -> np.ndarray:
+    """Eq. (3) on x [shape=(C, N)] whose output frame j plays the input at
+    ``source[j]`` (fractional frames, at the input's own rate within each
+    cycle: a chosen sequence of whole input cycles, :func:`cycle_starts`), in
+    place of u = α·j; ``cycle_lag[j]`` (integers): the output's cycle there
+    less the input cycle it shows. The output phase is ψ = Φ_eff(source) +
+    2π·M·cycle_lag (M: :func:`phrase_cycles`), continuous where one whole cycle follows another, and the
+    tracks' weights (:func:`_track_weights`, one track at a time between
+    joins) are smoothed across each join over :data:`JOIN_FADE` of a cycle
+    each way. Returns the output [shape=(C, n_out)]. (An output frame j read
+    around α·j shows every stretch of the input in turn: compressed ×0.5, an
+    output second held two input seconds of PFNN Flat04's zig-zag, whose
+    left and right turns cancelled in the turn rate: 0.78.)"""
+    phase, per_track = _phrase_phase(clock.phase, clock.repeat_frames)
+    lag = np.asarray(cycle_lag, dtype=np.float64)
+    psi = np.interp(source, np.arange(phase.size, dtype=np.float64), phase) + 2 * math.pi * per_track * lag
+    weight, target = _track_weights(phase, psi, source, per_track, lag=lag, fade=JOIN_FADE)
+    out, at = _read_tracks(x, phase, target, weight)
+    if clock.velocity is not None:
+        out += clock.velocity[:, None] * (np.arange(source.size) - at)[None, :]
+    return out
+
+
 def phase_from_marks(marks: np.ndarray, n_frames: int) -> np.ndarray:
     """The fundamental phase (n_frames,), radians, Φ(0) = 0, of a clip whose
     cycles start at ``marks`` (fractional frames, increasing, at least 3):
@@ -286,7 +336,7 @@ def _steady_velocity(d: HarmonicDecomposition, x: np.ndarray) -> np.ndarray:
 
 
 def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track: int = 1,
-                   ) -> tuple[np.ndarray, np.ndarray]:
+                   lag: np.ndarray | None = None, fade: float = 0.125) -> tuple[np.ndarray, np.ndarray]:
     """Which input instants output frame j shows, and how much of each:
     (weight, target), each (n_tracks, n_out), ``target`` the phase read on
     each track (an instant s with Φ(s) = target).
@@ -300,13 +350,16 @@ def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track:
     partial and the texture keep their frequencies); a retime by α moves from
     track to track, repeating or skipping cycles. A track with no frame at j
     (before 0, after the last) gives its weight to its partner; weights are
-    smoothed over a quarter cycle of output, and at j = 0 the only frame is
-    s = 0: the first pose. Why: docs/notes/harmonics.md, "Harmonic retiming".
+    smoothed over a quarter cycle of output (``fade``: an eighth each way),
+    and at j = 0 the only frame is s = 0: the first pose. ``lag`` (n_out,):
+    the track of each frame, given (:func:`retime_on_cycles`) in place of
+    (ψ − Φ(u)) / 2πM. Why: docs/notes/harmonics.md, "Harmonic retiming".
     """
     n = phase.size
     n_out = u.size
     unit = 2 * math.pi * per_track
-    lag = (psi - np.interp(u, np.arange(n, dtype=np.float64), phase)) / unit
+    if lag is None:
+        lag = (psi - np.interp(u, np.arange(n, dtype=np.float64), phase)) / unit
     m_ahead = np.floor(lag)
     g = lag - m_ahead
     m_lo, m_hi = int(m_ahead.min()), int(m_ahead.max()) + 1
@@ -321,7 +374,7 @@ def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track:
     valid = (target >= phase[0]) & (target <= phase[-1])
     # the smoothing's reach, in output frames: a quarter cycle in all
     step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(n, 1)
-    half = max(1, int(round(0.125 * 2 * math.pi / max(step, 1e-12))))
+    half = max(1, int(round(fade * 2 * math.pi / max(step, 1e-12))))
     if half * 2 + 1 > n_out:
         half = max(0, (n_out - 1) // 2)
     if half > 0:
