@@ -216,7 +216,15 @@ def seam_costs(x: np.ndarray, starts: np.ndarray, lag: int, fps: float, *,
                rows: np.ndarray | None = None, features: np.ndarray | None = None) -> np.ndarray:
     """:func:`seam_cost` ``(x, a, a + lag)`` for every ``a`` in ``starts`` at
     once [shape=starts.shape]; NaN where a window does not fit. ``features``:
-    :func:`seam_features` ``(x, rows)``, made once by the caller."""
+    :func:`seam_features` ``(x, rows)``, made once by the caller.
+
+    The windows of neighbouring starts share all but one frame pair: the
+    squared distance ``D(t)`` between frames ``t`` and ``t + lag`` is made once
+    per frame of the span the starts cover, and each start's cost is the sum
+    of ``D`` over its window (:func:`_window_sums`), where forming every
+    window's differences apart cost ``2w + 1`` times as much (the short-clip
+    cycle search: 2.4 s of a PFNN take's first short loop).
+    """
     f = _features(x, rows) if features is None else features
     w = max(2, int(round(_WINDOW_S * fps)))
     a = np.asarray(starts, dtype=np.intp)
@@ -224,7 +232,30 @@ def seam_costs(x: np.ndarray, starts: np.ndarray, lag: int, fps: float, *,
     fits = (a - w >= 0) & (a + lag + w < x.shape[1])
     if f.shape[0] == 0 or lag <= 0 or not fits.any():
         return out
-    idx = a[fits, None] + np.arange(-w, w + 1)  # (starts, 2w + 1)
-    d = f[:, idx + lag] - f[:, idx]  # (c, starts, 2w + 1)
-    out[fits] = np.einsum("cij,cij->i", d, d) / (f.shape[0] * (2 * w + 1))
+    inside = a[fits]
+    first, last = int(inside.min()) - w, int(inside.max()) + w  # frames t whose D is read
+    d = f[:, first + lag : last + lag + 1] - f[:, first : last + 1]
+    sums = _window_sums(np.square(d).sum(axis=0), 2 * w + 1)  # sums[i]: the window from first + i
+    out[fits] = sums[inside - w - first] / (f.shape[0] * (2 * w + 1))
     return out
+
+
+def _window_sums(v: np.ndarray, width: int) -> np.ndarray:
+    """``out[i] = v[i : i + width].sum()`` for every window inside ``v``
+    [shape=(v.size − width + 1,)], in about log2(width) passes: sums of 1, 2,
+    4, … entries are doubled, and each window is the sum of those its width's
+    binary digits name. Every window is summed by the same tree, so equal
+    windows give equal sums, and (``v ≥ 0``) each sum is within a few
+    rounding steps of the exact one (a running sum's differences are not:
+    they cancel down to a small window from the whole clip's total)."""
+    n_out = v.size - width + 1
+    out = np.zeros(n_out)
+    block, size, offset = v, 1, 0  # block[j] = v[j : j + size].sum()
+    while True:
+        if width & size:
+            out += block[offset : offset + n_out]
+            offset += size
+        if 2 * size > width:
+            return out
+        block = block[: block.size - size] + block[size:]
+        size *= 2
