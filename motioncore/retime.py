@@ -38,7 +38,7 @@ from scipy import ndimage, sparse
 
 from . import quality as _q
 from ._checks import motion_input
-from .cycles import CycleAnalysis, detect_cycles, loop_cycle
+from .cycles import CycleAnalysis, default_joint_groups, detect_cycles, loop_cycle
 from .cycle_seam import CYCLE_CLOSURE, cycle_closure
 from .foot_contact import FeetInput, analyse_feet, plant_feet
 from .kinematics import Kinematics, chain_positions, find_feet, heading, hip_joints
@@ -1517,11 +1517,10 @@ class _Analysis:
 
 _LCT_METHODS = ("auto", "lct", "lct-coefficients")
 
-# Joint-name parts of a leg (lower case). The cycle-closure test reads the
-# legs: they repeat stride to stride where the arms often do not (a PFNN
-# walker's forearm ends a stride farther from where it began than its poses
-# within the stride are apart).
-_LEG_WORDS = ("leg", "thigh", "knee", "foot", "shin", "calf", "toe", "ankle")
+# Bare joint names (lower case) of a pelvis, which default_joint_groups'
+# "*Hip is a thigh" would take for a leg where it is not the root (Bandai's
+# Hips under a static joint_Root).
+_PELVIS_NAMES = ("hips", "hip", "pelvis")
 # The seam window of the closure test of a cycle cut from a short clip
 # (seconds each side: the pose and its motion, as motioncore.pace's seam tests).
 _CLOSURE_WINDOW_S = 0.1
@@ -1539,13 +1538,24 @@ def _closure_rows(sig: _Signals) -> tuple[tuple[int, ...], tuple[float, ...] | N
     rows = _rotation_rows(sig)
     if rows is not None:
         assert sig.pose is not None
-        legs = {r for jr in sig.pose.logmap if any(w in jr.joint.lower() for w in _LEG_WORDS)
-                for r in jr.rows}
+        leg_joints = _leg_joints(sig.pose)
+        legs = {r for jr in sig.pose.logmap if jr.joint in leg_joints for r in jr.rows}
         picked = tuple(int(r) for r in rows if r in legs)
         return (picked or tuple(int(r) for r in rows)), None
     spread = np.array([float(np.std(row)) for row in sig.x])
     moving = np.flatnonzero(spread > 0.1 * max(float(np.median(spread)), 1e-12))
     return tuple(int(r) for r in moving), tuple(float(v) for v in 1.0 / spread[moving])
+
+
+def _leg_joints(pose: PoseSignals) -> set[str]:
+    """The joints the cycle-closure test reads: the legs of
+    :func:`motioncore.cycles.default_joint_groups` (thighs named ``*Hip`` and
+    ``*UpLeg`` included), not the pelvis. The legs repeat stride to stride where
+    the arms often do not (a PFNN walker's forearm ends a stride farther from
+    where it began than its poses within the stride are apart)."""
+    legs = set(default_joint_groups(pose.channels).get("legs", ()))
+    return {j for j in legs if j.split(":")[-1].lower() not in _PELVIS_NAMES
+            and (pose.root is None or j != pose.root.joint)}
 
 
 def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> str | None:
@@ -1591,12 +1601,15 @@ def _closed_cycle(an: _Analysis, period: float) -> tuple[float, int, int] | None
     s2 = np.concatenate([np.zeros((f.shape[0], 1)), np.cumsum(f * f, axis=1)], axis=1)
     best: tuple[float, int, int] | None = None
     for length in range(lo, hi + 1):
-        starts = np.arange(max(w, _short_fade(length, n)), n - length - w)
-        if starts.size == 0:
+        first, stop = max(w, _short_fade(length, n)), n - length - w
+        if stop <= first:
             continue
-        # Summed variance of each window of `length` frames, from running sums.
-        mean = (s1[:, starts + length] - s1[:, starts]) / length
-        spread = 2.0 * ((s2[:, starts + length] - s2[:, starts]) / length - mean * mean).sum(axis=0)
+        starts = np.arange(first, stop)
+        # Summed variance of each window of `length` frames, from running sums
+        # (the starts are consecutive: slices, not gathers).
+        ends = slice(first + length, stop + length)
+        mean = (s1[:, ends] - s1[:, first:stop]) / length
+        spread = 2.0 * ((s2[:, ends] - s2[:, first:stop]) / length - mean * mean).sum(axis=0)
         seam = seam_costs(f, starts, length, an.fps, features=f) * f.shape[0]
         closure = np.where(spread > 0, seam / np.where(spread > 0, spread, 1.0), np.inf)
         i = int(np.nanargmin(closure))
@@ -3703,7 +3716,26 @@ def prepare_retime(
         raise ParameterError(f"method must be one of {METHODS}, got {method!r}",
                              parameter="method")
     raw, fps_v, names, motion = _coerce(data_or_motion, fps, channels)
-    return _prepare(raw, fps_v, names, method, groups, motion=motion, full=True)
+    plan = _prepare(raw, fps_v, names, method, groups, motion=motion, full=True)
+    if _reads_marks(plan.analysis):
+        plan.analysis.stride_marks  # made now, kept: see _reads_marks
+    return plan
+
+
+def _reads_marks(an: _Analysis) -> bool:
+    """Whether the retimes of this clip read its stride marks (the paced plan
+    of :func:`_cyclification`), whatever their length: a clip with a period
+    but no reliable whole-clip cycle (a walker whose pace may change).
+    prepare_retime then makes them, as a request would on first use (0.3–0.4 s
+    of a PFNN take's first loop after ``?analyse=true``:
+    ``bench/loop_prepare.py``). Where only some requests read them (the open
+    retimes of a long cyclic clip of low confidence, a phrase's loops of
+    strides) they stay lazy, so that a plan built for one request (the
+    service's cache on a miss) costs no more than that request's analysis."""
+    if (an.method not in _LCT_METHODS or an.seam is not None or not an.has_period
+            or an.cycles_in is None or an.cyclic or an.cycles_in < 2.0):
+        return False  # (under two cycles no LCT block fits: _plan)
+    return an.method != "auto" or an.walks  # auto: reparam, unless it walks
 
 
 def _identity(raw, fps, motion, method, measure) -> RetimeResult:
