@@ -6,7 +6,8 @@ walk, 524 frames × 96 channels, a stored motion with its plan, a new length
 each request, about 600 frames) is run in process: ``retime(plan=)``, then
 ``retime(plan=, measure=False)`` (no output side of the quality report), and
 the stages of the first are timed by wrapping the functions ``retime`` calls
-(the wrappers' own cost, about 1 µs a call, is in the "rest" line). Printed:
+(the wrappers' own cost, about 1 µs a call, is in the "rest" line), all in
+this thread's CPU time (``time.thread_time``). Printed:
 median ms per request of each stage and of the whole, and the core's floor
 without the feet stage and the report, beside one DCT-IV round trip of the
 same (96, 600) array (the speed bar's unit: ``bench/retime_speed.py``).
@@ -34,6 +35,9 @@ import motioncore as mc  # noqa: E402
 
 rt = importlib.import_module("motioncore.retime")
 
+# The CPU time of this thread: other processes' time slices on a shared machine are not counted.
+clock = time.thread_time
+
 # The stages: the names retime's module calls them by, and what they are.
 STAGES = [
     ("_decide", "2b: the path (blocks, loop layout)"),
@@ -53,11 +57,11 @@ class Timed:
         self.module, self.name, self.inner, self.total = module, name, getattr(module, name), 0.0
 
     def __call__(self, *args, **kwargs):
-        t0 = time.perf_counter()
+        t0 = clock()
         try:
             return self.inner(*args, **kwargs)
         finally:
-            self.total += time.perf_counter() - t0
+            self.total += clock() - t0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     timers = [Timed(rt, name) for name, _ in STAGES]
     runner = rt._RUNNERS["overlap-add"]
     per_stage: dict[str, list[float]] = {name: [] for name, _ in STAGES}
-    whole, bare, paths = [], [], set()
+    whole, bare, plain, paths = [], [], [], set()
     for t in timers:
         if t.name == "_run_overlap_add":
             rt._RUNNERS["overlap-add"] = t
@@ -89,9 +93,9 @@ def main(argv: list[str] | None = None) -> int:
         for n_out in lengths:
             for t in timers:
                 t.total = 0.0
-            t0 = time.perf_counter()
+            t0 = clock()
             result = mc.retime(motion, frames=n_out, plan=plan)
-            whole.append(time.perf_counter() - t0)
+            whole.append(clock() - t0)
             paths.add(result.report.path)
             for t in timers:
                 per_stage[t.name].append(t.total)
@@ -99,17 +103,20 @@ def main(argv: list[str] | None = None) -> int:
         for t in timers:
             setattr(rt, t.name, t.inner)
         rt._RUNNERS["overlap-add"] = runner
-    for n_out in lengths:
-        t0 = time.perf_counter()
+    for n_out in lengths:  # (without the wrappers)
+        t0 = clock()
         mc.retime(motion, frames=n_out, plan=plan, measure=False)
-        bare.append(time.perf_counter() - t0)
+        bare.append(clock() - t0)
+        t0 = clock()
+        mc.retime(motion, frames=n_out, plan=plan)
+        plain.append(clock() - t0)
 
     x = np.random.default_rng(0).normal(size=(motion.data.shape[0], 600))
     dct = []
     for _ in range(args.requests):
-        t0 = time.perf_counter()
+        t0 = clock()
         scipy.fft.idct(scipy.fft.dct(x, type=4, axis=1, norm="ortho"), type=4, axis=1, norm="ortho")
-        dct.append(time.perf_counter() - t0)
+        dct.append(clock() - t0)
 
     med = lambda v: statistics.median(v) * 1e3  # noqa: E731
     total = med(whole)
@@ -122,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:18s} {v:7.2f}  {v / total:5.0%}  {what}")
     print(f"  {'rest':18s} {total - accounted:7.2f}  {(total - accounted) / total:5.0%}  "
           "plan check, end segments, rate scaling, copies")
-    print(f"  {'whole retime':18s} {total:7.2f}")
-    print(f"  {'measure=False':18s} {med(bare):7.2f}  (the retime without the output side of the report)")
+    print(f"  {'whole retime':18s} {total:7.2f}  ({med(plain):.2f} without the timing wrappers)")
+    print(f"  {'measure=False':18s} {med(bare):7.2f}  (the retime without the output side of the "
+          "report; interleaved with the line above)")
     floor = total - med(per_stage["plant_feet"]) - med(per_stage["_measure"]) - med(per_stage["_report"]) \
         - med(per_stage["_root_report"])
     print(f"  {'floor':18s} {floor:7.2f}  (without the feet stage and the report)")
