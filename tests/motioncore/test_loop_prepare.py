@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 from types import SimpleNamespace
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -69,26 +70,21 @@ def test_the_closure_test_reads_the_thighs_not_the_pelvis() -> None:
     assert "Hips" not in legs and "LeftUpLeg" in legs
 
 
-def _count_marks(monkeypatch: pytest.MonkeyPatch) -> list[int]:
-    calls: list[int] = []
-    made = rt._detect_marks
-
-    def counted(*args, **kwargs):
-        calls.append(1)
-        return made(*args, **kwargs)
-
-    monkeypatch.setattr(rt, "_detect_marks", counted)
-    return calls
+def _count_marks(monkeypatch: pytest.MonkeyPatch) -> mock.Mock:
+    """``retime._detect_marks`` counted (its calls: ``.call_count``)."""
+    spy = mock.Mock(wraps=rt._detect_marks)
+    monkeypatch.setattr(rt, "_detect_marks", spy)
+    return spy
 
 
 def test_prepare_retime_makes_a_walkers_stride_marks(monkeypatch: pytest.MonkeyPatch) -> None:
     motion = read_corpus_motion("pfnn_NewCaptures10_000_walk")
     calls = _count_marks(monkeypatch)
     plan = mc.prepare_retime(motion)
-    assert len(calls) == 1
+    assert calls.call_count == 1
     looped = mc.retime(motion, duration_s=1.0, loop=True, plan=plan, measure=False)
     mc.retime(motion, duration_s=3.7, loop=True, plan=plan, measure=False)
-    assert len(calls) == 1  # the requests read the plan's
+    assert calls.call_count == 1  # the requests read the plan's
     cold = mc.retime(motion, duration_s=1.0, loop=True, measure=False)
     assert np.array_equal(looped.data, cold.data) and looped.report == cold.report
 
@@ -98,4 +94,4 @@ def test_a_cyclic_clips_plan_and_a_cold_retime_make_no_marks(monkeypatch: pytest
     calls = _count_marks(monkeypatch)
     mc.prepare_retime(motion)
     mc.retime(read_corpus_motion("xia_angry_13_000_run"), factor=2.0, measure=False)
-    assert calls == []
+    assert calls.call_count == 0
