@@ -7,7 +7,7 @@ loop of about one stride first: the short-clip cycle search and the cycle
 closure search; then 3.7 s: the stride marks), each with the plan, each timed;
 then the same with ``--code DIR``'s ``motioncore`` (e.g. ``git archive main
 motioncore | tar -x -C /tmp/base``). Printed per request: ours and theirs in
-ms, and ``same`` when the output channels and the report are bit-identical
+ms of this thread's CPU time, and ``same`` when the output channels and the report are bit-identical
 (else the largest change over a channel's range). One clip is also brought to
 960 fps (``motioncore.frame_rate``): the closure search then tries some 2000
 lengths.
@@ -32,6 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT.parent / "shared" / "corpus"
 sys.path.insert(0, str(ROOT / "bench"))
 from retime_digest import load_core, relative_change  # noqa: E402
+
+# This thread's CPU time: other processes' time slices on a shared machine are not counted.
+clock = time.thread_time
 
 # (clip, output fps to bring it to first or None, loop durations in seconds)
 CASES = [
@@ -58,18 +61,18 @@ def run(core: ModuleType) -> dict[str, tuple[float, object]]:
     for name, fps, durations in CASES:
         motion = _motion(core, name, fps)
         label = name.removesuffix(".bvh") + (f" at {fps:g} fps" if fps else "")
-        t0 = time.perf_counter()
+        t0 = clock()
         plan = retime_mod.prepare_retime(motion)
-        out[f"{label}: prepare_retime"] = (time.perf_counter() - t0, None)
+        out[f"{label}: prepare_retime"] = (clock() - t0, None)
         for d in durations:
-            t0 = time.perf_counter()
+            t0 = clock()
             try:
                 r = retime_mod.retime(motion, duration_s=d, loop=True, plan=plan)
                 answer: object = (np.asarray(r.data), json.dumps(r.report.to_dict(), sort_keys=True,
                                                                  default=str))
             except ValueError as e:  # the core's errors (a short loop's 422)
                 answer = type(e).__name__
-            out[f"{label}: loop {d:g} s"] = (time.perf_counter() - t0, answer)
+            out[f"{label}: loop {d:g} s"] = (clock() - t0, answer)
     return out
 
 
