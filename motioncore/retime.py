@@ -1521,6 +1521,9 @@ _LCT_METHODS = ("auto", "lct", "lct-coefficients")
 # "*Hip is a thigh" would take for a leg where it is not the root (Bandai's
 # Hips under a static joint_Root).
 _PELVIS_NAMES = ("hips", "hip", "pelvis")
+# Name parts of a thigh: a rig that names its thighs so has hip bones above
+# them where it names a joint *Hip (CMU's LHipJoint > LeftUpLeg).
+_THIGH_WORDS = ("upleg", "thigh")
 # The seam window of the closure test of a cycle cut from a short clip
 # (seconds each side: the pose and its motion, as motioncore.pace's seam tests).
 _CLOSURE_WINDOW_S = 0.1
@@ -1549,13 +1552,19 @@ def _closure_rows(sig: _Signals) -> tuple[tuple[int, ...], tuple[float, ...] | N
 
 def _leg_joints(pose: PoseSignals) -> set[str]:
     """The joints the cycle-closure test reads: the legs of
-    :func:`motioncore.cycles.default_joint_groups` (thighs named ``*Hip`` and
-    ``*UpLeg`` included), not the pelvis. The legs repeat stride to stride where
-    the arms often do not (a PFNN walker's forearm ends a stride farther from
-    where it began than its poses within the stride are apart)."""
-    legs = set(default_joint_groups(pose.channels).get("legs", ()))
-    return {j for j in legs if j.split(":")[-1].lower() not in _PELVIS_NAMES
+    :func:`motioncore.cycles.default_joint_groups`, not the pelvis, and a
+    joint named ``*Hip`` only where it is the thigh (a rig without
+    ``*UpLeg``/``*Thigh`` joints: ``LeftHip > LeftKnee``; CMU's ``LHipJoint``
+    is the hip bone above ``LeftUpLeg``). The legs repeat stride to stride
+    where the arms often do not (a PFNN walker's forearm ends a stride
+    farther from where it began than its poses within the stride are apart)."""
+    bare = {j: j.split(":")[-1].lower()
+            for j in default_joint_groups(pose.channels).get("legs", ())}
+    legs = {j for j, b in bare.items() if b not in _PELVIS_NAMES
             and (pose.root is None or j != pose.root.joint)}
+    if any(w in bare[j] for j in legs for w in _THIGH_WORDS):
+        legs = {j for j in legs if "hip" not in bare[j] or any(w in bare[j] for w in _THIGH_WORDS)}
+    return legs
 
 
 def _unclosed_cycle(an: _Analysis, start: int, period: int, *, window: bool) -> str | None:

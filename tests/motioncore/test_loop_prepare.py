@@ -62,12 +62,17 @@ def test_the_closure_test_reads_the_thighs_not_the_pelvis() -> None:
               "LeftArm", "LeftHand")
     channels = tuple(f"{j}.Zrotation" for j in joints)
     legs = rt._leg_joints(SimpleNamespace(channels=channels, root=SimpleNamespace(joint="Hips")))
-    assert legs == {"LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "RightHip"}
+    assert legs == {"LeftUpLeg", "LeftLeg", "LeftFoot"}  # LHipJoint, RightHip: hip bones above UpLeg
     # A pelvis under a static root (Bandai's joint_Root > Hips) is no thigh either.
     under = ("joint_Root",) + joints
     legs = rt._leg_joints(SimpleNamespace(channels=tuple(f"{j}.Zrotation" for j in under),
                                           root=SimpleNamespace(joint="joint_Root")))
     assert "Hips" not in legs and "LeftUpLeg" in legs
+    # Where no joint is named a thigh, *Hip is the thigh (LeftHip > LeftKnee > LeftAnkle).
+    plain = ("Hips", "LeftHip", "LeftKnee", "LeftAnkle", "RightHip", "Chest")
+    legs = rt._leg_joints(SimpleNamespace(channels=tuple(f"{j}.Zrotation" for j in plain),
+                                          root=SimpleNamespace(joint="Hips")))
+    assert legs == {"LeftHip", "LeftKnee", "LeftAnkle", "RightHip"}
 
 
 def _count_marks(monkeypatch: pytest.MonkeyPatch) -> mock.Mock:
