@@ -9,8 +9,9 @@ then the same with ``--code DIR``'s ``motioncore`` (e.g. ``git archive main
 motioncore | tar -x -C /tmp/base``). Printed per request: ours and theirs in
 ms of this thread's CPU time, and ``same`` when the output channels and the report are bit-identical
 (else the largest change over a channel's range). One clip is also brought to
-960 fps (``motioncore.frame_rate``): the closure search then tries some 2000
-lengths.
+960 fps (``motioncore.frame_rate``), and two excerpts of 1.2-1.3 strides whose
+detected period is a part of one: the closure search for the stride then
+tries some 1300 lengths.
 
 Skips (exit 0, says so) when ``../shared/corpus`` is absent.
 
@@ -36,18 +37,25 @@ from retime_digest import load_core, relative_change  # noqa: E402
 # This thread's CPU time: other processes' time slices on a shared machine are not counted.
 clock = time.thread_time
 
-# (clip, output fps to bring it to first or None, loop durations in seconds)
+# (clip, frames kept or None for all, output fps to bring it to first or None,
+# loop durations in seconds)
 CASES = [
-    ("pfnn_NewCaptures10_000_walk.bvh", None, (1.0, 1.1, 3.7)),
-    ("pfnn_LocomotionFlat04_000_jog.bvh", None, (1.0, 3.7)),
-    ("pfnn_LocomotionFlat09_000_jog_run_walk.bvh", None, (1.0, 3.7)),
-    ("cmu_12_01_walk.bvh", None, (1.0, 3.7)),
-    ("xia_angry_13_000_run.bvh", 960.0, (1.0, 3.7)),
+    ("pfnn_NewCaptures10_000_walk.bvh", None, None, (1.0, 1.1, 3.7)),
+    ("pfnn_LocomotionFlat04_000_jog.bvh", None, None, (1.0, 3.7)),
+    ("pfnn_LocomotionFlat09_000_jog_run_walk.bvh", None, None, (1.0, 3.7)),
+    ("cmu_12_01_walk.bvh", None, None, (1.0, 3.7)),
+    ("xia_angry_13_000_run.bvh", None, 960.0, (1.0, 3.7)),
+    # 1.2 and 1.3 strides whose detected period is a part of one: the closure
+    # search for the stride (test_fragment_cycles), at 960 fps some 1300 lengths.
+    ("mixamo_walk_in_circle_60fps.bvh", (400, 491), 960.0, (1.0, 3.7)),
+    ("pfnn_NewCaptures10_000_walk.bvh", (1000, 1168), 960.0, (1.0, 3.7)),
 ]
 
 
-def _motion(core: ModuleType, name: str, fps: float | None):
+def _motion(core: ModuleType, name: str, frames: tuple[int, int] | None, fps: float | None):
     motion = core.parse_bvh((CORPUS / name).read_text())
+    if frames is not None:
+        motion = motion.with_data(motion.data[:, frames[0] : frames[1]])
     if fps is None:
         return motion
     frame_rate = __import__(core.__name__ + ".frame_rate", fromlist=["x"])
@@ -58,9 +66,10 @@ def run(core: ModuleType) -> dict[str, tuple[float, object]]:
     """{request: (seconds, answer)}; the answer is (data, report JSON) or the error's name."""
     retime_mod = sys.modules[core.__name__ + ".retime"]
     out: dict[str, tuple[float, object]] = {}
-    for name, fps, durations in CASES:
-        motion = _motion(core, name, fps)
-        label = name.removesuffix(".bvh") + (f" at {fps:g} fps" if fps else "")
+    for name, frames, fps, durations in CASES:
+        motion = _motion(core, name, frames, fps)
+        label = name.removesuffix(".bvh") + (f"[{frames[0]}:{frames[1]}]" if frames else "") + (
+            f" at {fps:g} fps" if fps else "")
         t0 = clock()
         plan = retime_mod.prepare_retime(motion)
         out[f"{label}: prepare_retime"] = (clock() - t0, None)
@@ -98,9 +107,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     ours = run(load_core(None))
     theirs = run(load_core(args.code)) if args.code else None
-    print(f"{'request':58s} {'ours ms':>9s}" + (f" {'theirs ms':>10s}  answer" if theirs else ""))
+    print(f"{'request':66s} {'ours ms':>9s}" + (f" {'theirs ms':>10s}  answer" if theirs else ""))
     for key, (t, answer) in ours.items():
-        line = f"{key:58s} {t * 1e3:9.1f}"
+        line = f"{key:66s} {t * 1e3:9.1f}"
         if theirs is not None:
             t_b, answer_b = theirs[key]
             line += f" {t_b * 1e3:10.1f}  {same(answer, answer_b)}"
