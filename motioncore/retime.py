@@ -385,16 +385,37 @@ def _output_frames(
 SHORT_LOOP_PACE = (0.8, 1.25)
 
 
+class _ShortLoop(ParameterError):
+    """:func:`_check_short_loop`'s refusal (``parameter="loop"``), kept in its
+    parts so that a retime of the motion between a clip's end segments can
+    tell it in the whole clip's frames (:meth:`told_in`)."""
+
+    def __init__(self, n_out: int, fps: float, n: int, why: str,
+                 ends: ClipEnds | None = None) -> None:
+        self.parts, self.ends = (n_out, fps, n, why), ends
+        looped = f"the {n} frames of motion it loops"
+        if ends is not None:
+            looped += (f" (frames {ends.first}…{ends.stop - 1} of the clip's {ends.n_frames}, "
+                       f"where a loop leaves out the end segments: {'; '.join(ends.segments())})")
+        super().__init__(f"a loop of {n_out} frames ({n_out / fps:.3g} s) is shorter than "
+                         f"{FACTOR_RANGE[0]:g}× {looped}, which a loop may be when its whole "
+                         f"cycles keep the input's pace; {why}", parameter="loop")
+
+    def told_in(self, ends: ClipEnds) -> "_ShortLoop":
+        """The same refusal, its frames those between ``ends`` of the whole clip."""
+        return _ShortLoop(*self.parts, ends=ends)
+
+    def __reduce__(self) -> tuple[Any, ...]:  # a worker process's refusal, unpickled whole
+        return (_ShortLoop, (*self.parts, self.ends))
+
+
 def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
     """Refuse a loop below FACTOR_RANGE whose cycles would not keep the input's
     cadence: a cadence-changing method, no cycle, or a pace (whole cycles ×
-    period / n_out, :func:`_rate_scale`) outside SHORT_LOOP_PACE."""
-    lo, hi = FACTOR_RANGE
-    head = (f"a loop of {n_out} frames ({n_out / fps:.3g} s) is shorter than {lo:g}× the {n} frames of "
-            f"motion it loops, which a loop may be when its whole cycles keep the input's pace")
+    period / n_out, :func:`_rate_scale`) outside SHORT_LOOP_PACE (:class:`_ShortLoop`)."""
     if d.path in _CADENCE_CHANGING or not math.isfinite(d.period) or d.period <= 0:
-        raise ParameterError(f"{head}; here the {d.path} path changes the cadence (no cycle to loop: "
-                             f"{d.reason})", parameter="loop")
+        raise _ShortLoop(n_out, fps, n, f"here the {d.path} path changes the cadence (no cycle "
+                         f"to loop: {d.reason})")
     if d.path == "harmonic" and d.harmonic_layout is None and d.source is not None:
         d = replace(d, harmonic_layout=_harmonic_loop_layout(d, n_out, fps))
     pace = _rate_scale(d, n, n_out, True)
@@ -403,10 +424,10 @@ def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
         period = float(d.seam_period) if d.seam_period is not None else d.period
         period = _played_period(d, True) or period
         fits = ", ".join(f"{k * period / fps:.3g} s" for k in range(1, 4))
-        raise ParameterError(
-            f"{head}; its cycle is {period:.1f} frames ({period / fps:.3g} s), so it would play its "
+        raise _ShortLoop(n_out, fps, n, (
+            f"its cycle is {period:.1f} frames ({period / fps:.3g} s), so it would play its "
             f"steps at {pace:.2f}× the input's pace, outside [{p_lo:g}, {p_hi:g}]: ask for about a "
-            f"whole number of cycles ({fits}, …)", parameter="loop")
+            f"whole number of cycles ({fits}, …)"))
 
 
 def _coerce(
@@ -1177,17 +1198,14 @@ def check_loop_length(data_or_motion: object, *, n_out: int, fps: float | None =
 
 @contextmanager
 def _short_loop_words(ends: ClipEnds | None) -> Iterator[None]:
-    """A short loop's refusal (``parameter="loop"``) inside, told in the whole
+    """A short loop's refusal (:class:`_ShortLoop`) inside, told in the whole
     clip's frames: which it loops of how many, and the end segments it leaves out."""
     try:
         yield
-    except ParameterError as exc:
-        if ends is None or exc.parameter != "loop":
+    except _ShortLoop as exc:
+        if ends is None:
             raise
-        where = (f" frames of motion it loops (frames {ends.first}…{ends.stop - 1} of the clip's {ends.n_frames}, "
-                 f"where a loop leaves out the end segments: {'; '.join(ends.segments())}),")
-        # (_check_short_loop's words: " frames of motion it loops,")
-        raise ParameterError(str(exc).replace(" frames of motion it loops,", where, 1), parameter="loop") from None
+        raise exc.told_in(ends) from None
 
 
 def _detect(x: np.ndarray, fps: float, names: tuple[str, ...] | None,
@@ -1270,6 +1288,10 @@ class _Decision:
     notes: tuple[str, ...] = ()
     rate_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
     turn_row: int = -1  # the root's turning-rate row (deg/s), or -1
+    # a paced loop (a stretch of a walker whose pace changes, _paced_plan): the
+    # clip's median stride (frames), which its cadence is told against; its
+    # root turning is shifted to the clip's mean (_keep_loop_turning)
+    stride: float | None = None
     # harmonic: what the retime played (the frame it starts on, a loop's span and
     # cycles), set by its runner (_run_harmonic)
     harmonic_layout: Any = None
@@ -1764,19 +1786,22 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     notes: list[str] = []
     nearest = an.sig.pose is not None
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
+    stride = None  # a paced loop's: the clip's median stride
     # A loop of a cyclic clip samples the whole clip on a uniform warp; a loop
     # of a walker whose pace changes repeats its best stretch (_paced_plan).
     if plan is not None and cycles_in is not None and (not cyclic or not loop and (
             cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE)):
         paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
-            plan, stride, note = paced
+            plan, cycle, note = paced
             # The stride the marks found, not the whole-clip period (on PFNN
             # Flat09 two run strides, 231 frames): a one-block loop closes a stride.
-            period, cycles_in = stride, n / stride
+            period, cycles_in = cycle, n / cycle
             base.update(period=period, cycles_in=cycles_in)
             notes.append(note)
-            why += f"; its cycles found pose to pose (stride marks, blocks of {stride:.2f} frames)"
+            why += f"; its cycles found pose to pose (stride marks, blocks of {cycle:.2f} frames)"
+            if loop:
+                stride = float(np.median(np.diff(an.stride_marks)))
     # A loop whose blocks are all one source block would fade that cycle's end
     # into its start over a whole cycle (every frame a mix of two cycles: pose
     # novelty median 0.51 on a 2.3-cycle CMU walk): its best cycle, closed.
@@ -1827,7 +1852,8 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
            "one-cycle blocks overlap-added (the LCT dilation's time-domain form)")
     if loop:
         how += ", on a circle"
-    return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), **base)
+    return _Decision(path, "lct", f"{why}: {how}", plan=plan, notes=tuple(notes), stride=stride,
+                     **base)
 
 
 def _open_plan_own_cadence(g: _Plan, n_frames: int, n_out: int, first: int,
@@ -2298,24 +2324,33 @@ def _rate_errors(rates: np.ndarray, shown: np.ndarray, clip: _ClipRates | None =
     # The output's heading: the root's turning integrated over what it shows,
     # plus the hips' heading about the root's at each frame shown.
     heading = np.cumsum(rates[1][shown], axis=1) / fps + rates[3][shown]
-    turning_in = clip.turning
     speeds, turnings = rates[0][shown].mean(axis=1), _turning(heading, fps)
     nets = (heading[:, -1] - heading[:, 0]) / max(heading.shape[1] - 1, 1)
-    errors = []
-    for speed, turning, net in zip(speeds.tolist(), np.broadcast_to(turnings, speeds.shape).tolist(),
-                                   nets.tolist()):
-        error = 0.0
-        for got, want in ((speed, clip.speed), (turning, turning_in)):
-            if want > 1e-9 and got > 1e-9:
-                error += abs(math.log(got / want))
-        if turning_in > 1e-9 and heading.shape[1] > 1:
-            # The route: a walker that turns left and right as much as the clip
-            # can still end facing elsewhere (whole-file Flat04 ×0.5 turned 509°
-            # where the clip's 727° at ×0.48 is 348°, and its kept tail then
-            # jumped 153°).
-            error += _ROUTE_WEIGHT * abs(net - clip.route) / turning_in
-        errors.append(error)
-    return errors
+    return _rate_scores(speeds, turnings, nets if heading.shape[1] > 1 else None, clip).tolist()
+
+
+def _rate_scores(speeds: np.ndarray, turnings: np.ndarray | float, nets: np.ndarray | float | None,
+                 clip: _ClipRates) -> np.ndarray:
+    """The rate error of each option [shape=speeds.shape] from its mean speed,
+    its turning (:func:`_turning`) and its net heading change per frame
+    (None: not scored): Σ |log ratio| against the clip's speed and turning
+    (a rate at or under 1e-9 on either side scores 0), plus
+    ``_ROUTE_WEIGHT`` times how far the net is from the clip's, in the
+    clip's turning. The one scoring of :func:`_rate_errors` (an open
+    stretch's or compression's blocks), :func:`_window_rate_errors` (a
+    compression's window) and :func:`_loop_rate_error` (a paced loop)."""
+    speeds = np.asarray(speeds, dtype=np.float64)
+    error = np.zeros(speeds.shape)
+    for got, want in ((speeds, clip.speed), (np.broadcast_to(turnings, speeds.shape), clip.turning)):
+        if want > 1e-9:
+            error += np.where(got > 1e-9, np.abs(np.log(np.maximum(got, 1e-300) / want)), 0.0)
+    if clip.turning > 1e-9 and nets is not None:
+        # The route: a walker that turns left and right as much as the clip
+        # can still end facing elsewhere (whole-file Flat04 ×0.5 turned 509°
+        # where the clip's 727° at ×0.48 is 348°, and its kept tail then
+        # jumped 153°).
+        error += _ROUTE_WEIGHT * np.abs(nets - clip.route) / clip.turning
+    return error
 
 
 # ... weighed this much beside speed and turning (0.3 chose Flat09 ×0.5 blocks
@@ -2614,12 +2649,8 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
     chosen = _loop_stretch(plan, an, marks, n_out, nearest)
     if chosen is None:
         return None
-    stretch, why = chosen
+    stretch, (plan, period), why = chosen
     first_block, count = stretch.first, stretch.count
-    looped = _stretch_loop(an, marks, stretch, n_out, nearest)
-    if looped is None:
-        return None
-    plan, period = looped
     return plan, period, note + (
         f"; the loop repeats source cycles {first_block}–{first_block + count - 1} "
         f"({count} of {stretch.cycle:.1f} frames on average, each played at its own cadence), {why}")
@@ -2736,34 +2767,46 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_Loop
     return found
 
 
-def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, period: float
-                     ) -> float:
-    """:func:`_rate_error` of a paced loop ``plan`` (of mean cycle ``period``)
+def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, period: float,
+                     turn_want: float | None) -> float:
+    """:func:`_rate_scores` of a paced loop ``plan`` (of mean cycle ``period``)
     as it will play: the root's forward and sideways speed, turning and the
     hips' heading about it dilated by the plan itself (4 rows: what the
     output's root will carry, blends at the block borders included; the
     source frames each block shows read Flat04's and NewCaptures10's
-    turning up to 20% off), its rates at the loop's pace (:func:`_rate_scale`)."""
+    turning up to 20% off), its rates at the loop's pace (:func:`_rate_scale`).
+
+    ``turn_want``: the clip's mean turning rate (deg/s,
+    :func:`_clip_turn_rate`), which the loop's turning row is shifted to before it is scored,
+    as the retime will shift it (:func:`_keep_loop_turning`), the shift's size
+    counted too (``_LOOP_TURN_SHIFT_WEIGHT``); the speed is the stretch's own,
+    as the loop keeps it."""
     sig, rates = an.sig, compression.rates
     root = sig.pose.root  # compression rates exist only with a root
     fwd, side = (sig.x[r] if r >= 0 else np.zeros(sig.x.shape[1]) for r in
                  (root.pos_rows[0], root.pos_rows[2]))
     rows = np.stack([fwd, side, rates[1], rates[3]])
     played = _run_lct(rows, _unrolled_loop(plan))
+    fps, clip = float(rates[2, 0]), compression.clip
+    shift = 0.0 if turn_want is None else turn_want - float(played[2].mean())
+    played[2] += shift
     scale = plan.positions.size * period / played.shape[1]
-    fps = float(rates[2, 0])
-    speed = float(np.hypot(played[0], played[1]).mean()) * scale
+    speed = np.hypot(played[0], played[1]).mean() * scale
     heading = np.cumsum(played[2] * scale) / fps + played[3]
-    turning = _turning(heading, fps)
     net = (heading[-1] - heading[0]) / max(heading.size - 1, 1)
-    clip = compression.clip
-    error = 0.0
-    for got, want in ((speed, clip.speed), (turning, clip.turning)):
-        if want > 1e-9 and got > 1e-9:
-            error += abs(math.log(got / want))
+    error = float(_rate_scores(np.array([speed]), _turning(heading, fps), np.array([net]), clip)[0])
     if clip.turning > 1e-9:
-        error += _ROUTE_WEIGHT * abs(net - clip.route) / clip.turning
+        error += _LOOP_TURN_SHIFT_WEIGHT * abs(shift) / (clip.turning * fps)
     return error
+
+
+# ... plus this much times the turning shift it needs (deg/s, in the clip's
+# 1-s turning): a loop that turns unlike the clip is shifted, but a large
+# shift turns the heading against the legs (0.25 took the circle walk's
+# 3.7-s loop to a stretch 15.7°/s short of the clip's turning: foot slide
+# 1.19, loop step 1.05; 0.5: 0.86, 0.88, and PFNN Flat04 ×0.5 slide 1.00 →
+# 0.66).
+_LOOP_TURN_SHIFT_WEIGHT = 0.5
 
 
 # A paced loop's stretch is chosen by the root's rates among those whose seam
@@ -2774,14 +2817,17 @@ _LOOP_SEAM_SLACK = 12.0
 
 
 def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
-                  nearest: bool = True) -> tuple[_LoopStretch, str] | None:
+                  nearest: bool = True
+                  ) -> tuple[_LoopStretch, tuple[_Plan, float], str] | None:
     """The stretch a paced loop of ``n_out`` frames repeats
-    (:func:`_loop_stretches`), and why: of the moving stretches nearest the
-    clip's cadence and pace (within the slack all count as one) whose seam
-    cost is within ``_LOOP_SEAM_SLACK`` of the best one's, the one whose root
-    moves most like the clip as the loop plays it (:func:`_loop_rate_error`:
-    speed, turning over each second, the heading gained per frame; what a
-    game applies); the best seam without root rates.
+    (:func:`_loop_stretches`), its loop (:func:`_stretch_loop`: the plan and
+    its mean cycle), and why: of the moving stretches nearest the clip's
+    cadence and pace (within the slack all count as one) whose seam cost is
+    within ``_LOOP_SEAM_SLACK`` of the best one's, the one whose root moves
+    most like the clip as the loop plays it (:func:`_loop_rate_error`: speed,
+    turning over each second once its mean turning is the clip's, the
+    heading gained per frame; what a game applies); the best seam without
+    root rates. Each candidate's loop is built once.
 
     A loop by seam alone of the circle walk to 3.7 s turned 47.8° per
     74-frame cycle where the clip turns 36° a stride (yardstick turn 1.47);
@@ -2794,17 +2840,36 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     best = min(pool, key=lambda c: c.seam)
     compression = an.compression()
     if compression is None:
-        return best, "the stretch whose end meets its start best"
-    near = [c for c in pool if c.seam <= _LOOP_SEAM_SLACK * best.seam]
-    errors = []
-    for c in near:
-        looped = _stretch_loop(an, marks, c, n_out, nearest)
-        errors.append(math.inf if looped is None else
-                      _loop_rate_error(an, compression, *looped))
-    pick = near[int(np.argmin(errors))]
-    return pick, (f"of the stretches whose end meets their start within {_LOOP_SEAM_SLACK:g}× "
-                  "the best one's, the one whose root speed and turning, over each second, "
-                  "are nearest the clip's")
+        looped = _stretch_loop(an, marks, best, n_out, nearest)
+        return None if looped is None else (best, looped, "the stretch whose end meets its start best")
+    turn_want = _clip_turn_rate(an)
+    scored = []
+    for c in pool:
+        if c.seam <= _LOOP_SEAM_SLACK * best.seam:
+            looped = _stretch_loop(an, marks, c, n_out, nearest)
+            if looped is not None:
+                scored.append((_loop_rate_error(an, compression, *looped, turn_want), c, looped))
+    if not scored:
+        return None
+    _, pick, looped = min(scored, key=lambda e: e[0])  # the first of equals
+    return pick, looped, (f"of the stretches whose end meets their start within "
+                          f"{_LOOP_SEAM_SLACK:g}× the best one's, the one whose root speed and "
+                          "turning, over each second, are nearest the clip's")
+
+
+def _clip_turn_rate(an: _Analysis) -> float | None:
+    """The clip's mean root turning rate (deg/s), first frame to last: what a
+    paced loop's turning is shifted to (:func:`_keep_loop_turning`); None
+    without a turning row.
+
+    Its total turn over its duration, so a loop cycle turns the clip's turn
+    per stride on average. The mean over every whole median stride
+    (:func:`_clip_mean_rates`, for a short clip's sway) weighs the clip's
+    middle: the circle walk's 753 frames (two 376-frame phrases of five
+    strides that turn 15–43°/s) read 30.6°/s there where the clip turns
+    28.6°/s (180° a phrase), and its 3.7-s loop turned 1.08 of the clip."""
+    root = an.sig.pose.root  # a compression's rates exist only with a root
+    return None if root.rot is None else float(an.sig.x[root.rot_row("Y")].mean())
 
 
 # A short clip's cycle is looked for within this share of the detected period.
@@ -2960,20 +3025,14 @@ def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts
     heading = np.cumsum(rates[1]) / fps + rates[3]
     k = min(max(1, int(fps)), length - 1)
     window = np.arange(starts)
-    error = np.zeros(starts)
     speed = _output_means(rates[:1], length, starts, False)[0]
     if k >= 1:
         turn = np.abs(heading[k:] - heading[:-k])[None, :]
         turning = _output_means(turn, length - k, starts, False)[0] / k
     else:
         turning = np.zeros(starts)
-    for got, want in ((speed, clip.speed), (turning, clip.turning)):
-        if want > 1e-9:
-            error += np.where(got > 1e-9, np.abs(np.log(np.maximum(got, 1e-300) / want)), 0.0)
-    if clip.turning > 1e-9 and length > 1:
-        net = (heading[window + length - 1] - heading[window]) / (length - 1)
-        error += _ROUTE_WEIGHT * np.abs(net - clip.route) / clip.turning
-    return error
+    net = (heading[window + length - 1] - heading[window]) / (length - 1) if length > 1 else None
+    return _rate_scores(speed, turning, net, clip)
 
 
 def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.ndarray:
@@ -3048,6 +3107,29 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
     return [f"the output's root rates shifted by constants to the clip's {how}, so a "
             "repeated cycle moves as the clip does on average: "
             f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
+
+
+def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
+    """A paced loop's root turning row of y [shape=(c, n_out)] shifted (in
+    place) by a constant to the clip x's mean turning, first frame to last
+    (:func:`_clip_turn_rate`); a note saying by how much. Then each loop
+    cycle turns, as a game applies it, as the clip's strides do on average
+    (PFNN Flat04 ×0.5 looped turned 0.3° a cycle where the clip turns 29° a
+    stride). A constant keeps every pose (they are read in the heading frame)
+    and the sway within each cycle.
+
+    The loop keeps the stretch's own speed: its legs stride for it. A constant
+    added to its heading-frame velocity (as :func:`_keep_root_rates` adds to a
+    repeated short cycle's) slid the circle walk's 3.7-s loop's feet 1.61
+    times the input's where they slid 0.86, and on a loop that turns the feet
+    stage takes most of it back (PFNN Flat09 ×2: speed 0.800 → 0.813)."""
+    if d.turn_row < 0 or d.stride is None:
+        return []
+    want, have = float(x[d.turn_row].mean()), float(y[d.turn_row].mean())
+    y[d.turn_row] += want - have
+    return [f"the loop's root turning shifted by a constant to the clip's mean, first frame to "
+            f"last ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop cycle "
+            "turns as the clip's strides do on average; its speed is the stretch's own"]
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
@@ -3298,13 +3380,25 @@ def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np
 
 
 def _cadence_words(path: str, factor: float, *, period: float | None = None,
-                   loop_cycles: int | None = None, loop_period: float | None = None) -> str:
+                   loop_cycles: int | None = None, loop_period: float | None = None,
+                   stride: float | None = None) -> str:
     """``report.cadence``: whether each step takes as long as in the input, in
     words a game developer reads. A loop of ``loop_cycles`` whole cycles of
     ``loop_period`` frames, against the input's ``period``, says by how much its
-    steps are quicker or slower when that is over 1%."""
-    if (path not in _CADENCE_CHANGING and loop_period is not None and period is not None
-            and period > 0 and abs(loop_period / period - 1.0) > 0.01):
+    steps are quicker or slower when that is over 1%. A paced loop (a stretch
+    of a clip whose pace changes, its cycles of ``period`` frames on average) is
+    told against the clip's median ``stride``: its steps are the stretch's,
+    which a length near a whole number of cycles does not change."""
+    if path in _CADENCE_CHANGING or loop_period is None:
+        pass
+    elif stride is not None and stride > 0 and abs(loop_period / stride - 1.0) > 0.01:
+        change = stride / loop_period - 1.0
+        return (f"fitted to the loop: {loop_cycles} whole cycle(s) of {loop_period:.1f} frames "
+                f"against the clip's median stride of {stride:.1f}, so steps are "
+                f"{abs(change):.0%} {'quicker' if change > 0 else 'slower'} (the clip's pace "
+                f"changes: the looped cycles last {period:.1f} frames on average in the clip)")
+    elif (stride is None and period is not None and period > 0
+          and abs(loop_period / period - 1.0) > 0.01):
         change = period / loop_period - 1.0
         return (f"fitted to the loop: {loop_cycles} whole cycle(s) of {loop_period:.1f} frames "
                 f"against the input's {period:.1f}, so steps are {abs(change):.0%} "
@@ -3462,6 +3556,8 @@ def retime(
     if loop and n_out < FACTOR_RANGE[0] * n:
         _check_short_loop(d, n, n_out, fps_v)
     y, notes, *played = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)  # 3
+    if d.stride is not None:  # a paced loop: its root turns, per cycle, as the clip's on average
+        notes = notes + _keep_loop_turning(sig.x, y, d)
     _progress(progress, "synthesis")
     if played:  # harmonic: what it played; its root starts where its first frame is
         d = played[0]
@@ -3779,7 +3875,8 @@ def _report(raw, out, d: _Decision, *, method, loop, fps, quality, notes, motion
             for name, g in d.analysis.groups.items()},
         path=d.path,
         cadence=_cadence_words(d.path, n_out / n, period=_played_period(d, loop) or (d.period if finite else None),
-                               loop_cycles=loop_cycles, loop_period=loop_period),
+                               loop_cycles=loop_cycles, loop_period=loop_period,
+                               stride=d.stride if loop else None),
         root_motion=root_info,
     )
     return RetimeResult(data=out, report=report,
