@@ -2800,13 +2800,17 @@ def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, peri
     return error
 
 
-# ... plus this much times the turning shift it needs (deg/s, in the clip's
-# 1-s turning): a loop that turns unlike the clip is shifted, but a large
-# shift turns the heading against the legs (0.25 took the circle walk's
-# 3.7-s loop to a stretch 15.7°/s short of the clip's turning: foot slide
-# 1.19, loop step 1.05; 0.5: 0.86, 0.88, and PFNN Flat04 ×0.5 slide 1.00 →
-# 0.66).
-_LOOP_TURN_SHIFT_WEIGHT = 0.5
+# ... plus this much times the turning shift it needs (deg/s, over the clip's
+# 1-s turning): the shift makes any stretch turn as the clip does on average,
+# but a large one turns the heading against the legs, and the stretches whose
+# 1-s turning comes out nearest the clip's after a large shift swayed unlike
+# the clip. PFNN NewCaptures10 ×2 looped (the three near-equals at 0.47-0.49
+# under 0.5): 0.5 took a stretch 20°/s off the clip's turning, speed 0.75,
+# novelty p99 1.64 (bar 1.5); 0.75 the best-closing one, 5.6°/s off: novelty
+# p99 0.83, foot slide 0.46. The circle walk's and Flat04's choices are the
+# same at 0.5 and 0.75; at 0.25 the circle's 3.7-s loop took a stretch 15.7°/s
+# off (foot slide 1.19, loop step 1.05), at 1 one 0.65 of its 1-s turning.
+_LOOP_TURN_SHIFT_WEIGHT = 0.75
 
 
 # A paced loop's stretch is chosen by the root's rates among those whose seam

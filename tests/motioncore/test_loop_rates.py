@@ -69,7 +69,10 @@ def test_the_flat04_jog_loop_moves_like_the_clip(corpus_dir, how: dict) -> None:
     turned 87° a cycle (yardstick turn 1.40 / 1.41, speed 0.90 / 0.85; the
     whole file's input speed holds the reset's jump)."""
     fig, _ = _loop_figures("pfnn_LocomotionFlat04_000_jog", **how)
-    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.1  # 0.980 / 1.052
-    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.1  # 1.025 / 0.990
+    # 1.133 / 0.995: the loop's net turn is now the clip's (28.8° a cycle where
+    # its 1-s-matched stretch turned 0.3°: test_loop_turn.py), its sway the
+    # stretch's own (0.980 / 1.052 before)
+    assert abs(fig["turn_rate_ratio"] - 1.0) <= 0.15
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.1  # 0.970 / 0.960 (1.025 / 0.990 before)
     assert fig["foot_slide_ratio"] <= 2.0
     assert np.percentile(np.asarray(fig["novelty_rel"]), 99) <= 1.5
