@@ -2317,8 +2317,8 @@ def _rate_errors(rates: np.ndarray, shown: np.ndarray, clip: _ClipRates | None =
                  ) -> list[float]:
     """:func:`_rate_error` of each row of ``shown`` [shape=(n_options,
     n_out)] (:func:`_shown_frames` of the source times), the same floats as
-    one call per row (row-wise reductions; the logs in Python), in one pass
-    of NumPy calls (a stretch scores 100–400 choices of ~8000 frames)."""
+    one call per row (row-wise reductions, then :func:`_rate_scores`), in one
+    pass of NumPy calls (a stretch scores 100–400 choices of ~8000 frames)."""
     clip = _clip_rates(rates) if clip is None else clip
     fps = float(rates[2, 0])
     # The output's heading: the root's turning integrated over what it shows,
@@ -2858,7 +2858,8 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     _, pick, looped = min(scored, key=lambda e: e[0])  # the first of equals
     return pick, looped, (f"of the stretches whose end meets their start within "
                           f"{_LOOP_SEAM_SLACK:g}× the best one's, the one whose root speed and "
-                          "turning, over each second, are nearest the clip's")
+                          "turning, over each second, are nearest the clip's once its mean "
+                          "turning is the clip's (the shift that takes counted too)")
 
 
 def _clip_turn_rate(an: _Analysis) -> float | None:
@@ -3395,12 +3396,16 @@ def _cadence_words(path: str, factor: float, *, period: float | None = None,
     which a length near a whole number of cycles does not change."""
     if path in _CADENCE_CHANGING or loop_period is None:
         pass
-    elif stride is not None and stride > 0 and abs(loop_period / stride - 1.0) > 0.01:
-        change = stride / loop_period - 1.0
-        return (f"fitted to the loop: {loop_cycles} whole cycle(s) of {loop_period:.1f} frames "
-                f"against the clip's median stride of {stride:.1f}, so steps are "
-                f"{abs(change):.0%} {'quicker' if change > 0 else 'slower'} (the clip's pace "
-                f"changes: the looped cycles last {period:.1f} frames on average in the clip)")
+    elif stride is not None and stride > 0 and period is not None and period > 0 and max(
+            abs(loop_period / stride - 1.0), abs(loop_period / period - 1.0)) > 0.01:
+        to_stride, to_own = stride / loop_period - 1.0, period / loop_period - 1.0
+        steps = ("each step lasts as long as" if abs(to_stride) <= 0.01 else
+                 f"steps are {_quicker(to_stride)} than")
+        return (f"fitted to the loop: {loop_cycles} whole cycle(s) of {loop_period:.1f} frames: "
+                f"{steps} the clip's median stride ({stride:.1f} frames; its pace changes), "
+                "and the looped cycles play "
+                + ("as" if abs(to_own) <= 0.01 else f"{_quicker(to_own)} than")
+                + f" captured ({period:.1f} frames on average)")
     elif (stride is None and period is not None and period > 0
           and abs(loop_period / period - 1.0) > 0.01):
         change = period / loop_period - 1.0
@@ -3415,6 +3420,11 @@ def _cadence_words(path: str, factor: float, *, period: float | None = None,
                 f"changed: steps speed up (the whole motion plays fast, x{1 / factor:.3g} "
                 "speed); feet will slide on a game's root motion")
     return "kept: each step takes as long as in the input; cycles are repeated or skipped"
+
+
+def _quicker(change: float) -> str:
+    """A step's change of rate in words: "14% quicker", "3% slower"."""
+    return f"{abs(change):.0%} {'quicker' if change > 0 else 'slower'}"
 
 
 def _root_report(y_signals: np.ndarray, sig: _Signals, fps: float, cycle_frames: float | None,

@@ -92,17 +92,23 @@ def test_a_paced_loops_cadence_is_told_against_the_clips_median_stride(corpus_di
     report = retime(motion, loop=True, duration_s=3.7).report
     change = stride / report.loop_period_frames - 1.0
     assert change > 0.1
-    assert f"the clip's median stride of {stride:.1f}" in report.cadence, report.cadence
-    assert f"steps are {change:.0%} quicker" in report.cadence, report.cadence
-    assert f"the looped cycles last {report.period_frames:.1f} frames" in report.cadence
+    assert (f"steps are {change:.0%} quicker than the clip's median stride ({stride:.1f} frames"
+            in report.cadence), report.cadence
+    assert f"captured ({report.period_frames:.1f} frames on average)" in report.cadence
 
 
 def test_cadence_words_of_a_paced_loop() -> None:
     words = rt._cadence_words("overlap-add", 2.0, period=97.4, loop_cycles=38, loop_period=97.4,
                               stride=88.2)
-    assert "against the clip's median stride of 88.2, so steps are 9% slower" in words
-    # within 1% of the clip's stride: kept, whatever the stretch's own cycles
-    kept = rt._cadence_words("overlap-add", 2.0, period=97.4, loop_cycles=38, loop_period=88.5,
+    assert "steps are 9% slower than the clip's median stride (88.2 frames" in words
+    assert "the looped cycles play as captured (97.4 frames" in words
+    # the clip's cadence, but the stretch's slower cycles played 14% quicker
+    # (PFNN Flat09 looped to 3.7 s: "kept" when told against the stride alone)
+    quick = rt._cadence_words("overlap-add", 2.0, period=100.9, loop_cycles=5, loop_period=88.8,
+                              stride=88.2)
+    assert "each step lasts as long as the clip's median stride (88.2 frames" in quick
+    assert "the looped cycles play 14% quicker than captured (100.9 frames" in quick
+    kept = rt._cadence_words("overlap-add", 2.0, period=88.9, loop_cycles=38, loop_period=88.5,
                              stride=88.2)
     assert kept.startswith("kept:")
     # not a paced loop: against the period, as before
