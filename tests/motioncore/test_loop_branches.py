@@ -9,6 +9,8 @@ interpolating the channels barely turns the joint.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -87,26 +89,50 @@ def test_the_further_from_the_pole_the_more_the_change_turns_and_the_words_say_s
     assert turns == sorted(turns) and turns[0] < 1.0 < 5.0 < turns[-1]
 
 
-def test_the_nc10_loop_ends_on_its_first_frame_s_branch():
-    motion = read_corpus_motion("pfnn_NewCaptures10_000_walk")  # skips without the corpus
-    result = retime(motion, duration_s=11.01, loop=True)
+def _seam_deg(motion, data: np.ndarray) -> float:
+    """The largest first-to-last difference of a non-root rotation channel."""
     root = root_motion_joint(motion.data, motion.channels)
     rows = [i for i in rotation_rows(motion.channels) if not motion.channels[i].startswith(f"{root}.")]
-    seam = np.abs(result.data[rows, -1] - result.data[rows, 0])
-    assert seam.max() < 10.0, motion.channels[rows[int(np.argmax(seam))]]  # was 540° (LeftForeArm)
-    (note,) = [n for n in result.report.notes if "change branch" in n]
-    assert note.startswith("LeftForeArm:")
-    turned = float(note.split("at most ")[1].split("°")[0])
-    assert turned < 2.0
+    return float(np.abs(data[rows, -1] - data[rows, 0]).max())
 
 
-@pytest.mark.parametrize("fps", [60.0])
-def test_the_flat04_loop_at_fps_closes_in_channel_values(fps):
+def _loop_with_and_without(monkeypatch, motion, duration_s: float):
+    """The loop, and the same loop with loop_on_first_branch switched off (the undo alone)."""
+    on = retime(motion, duration_s=duration_s, loop=True)
+    with monkeypatch.context() as patch:
+        patch.setattr(sys.modules["motioncore.retime"], "loop_on_first_branch",
+                      lambda data, channels, skip=(): (data, ()))
+        off = retime(motion, duration_s=duration_s, loop=True)
+    return on, off
+
+
+@pytest.mark.parametrize(("clip", "duration_s"), [("pfnn_NewCaptures10_000_walk", 11.01),
+                                                  ("pfnn_LocomotionFlat04_000_jog", 6.6),
+                                                  ("pfnn_LocomotionFlat04_000_jog", 4.4)])
+def test_pfnn_loops_end_on_their_first_frame_s_branch(monkeypatch, clip, duration_s):
+    motion = read_corpus_motion(clip)  # skips without the corpus
+    on, off = _loop_with_and_without(monkeypatch, motion, duration_s)
+    assert _seam_deg(motion, on.data) < 10.0  # NC10 11.01 s was 540° (LeftForeArm) on main at 954b9da
+    notes = [n for n in on.report.notes if "change branch" in n]
+    if _seam_deg(motion, off.data) > 300.0:  # the undo alone winds (Flat04 6.6 s: 540°, RightForeArm)
+        (note,) = notes
+        assert float(note.split("at most ")[1].split("°")[0]) < 2.0
+        # only that joint's channels differ, and they are the same rotations
+        joint = note.split(":")[0]
+        rows = [i for i, c in enumerate(motion.channels) if c.startswith(f"{joint}.") and "rotation" in c]
+        others = np.setdiff1d(np.arange(motion.n_channels), rows)
+        np.testing.assert_array_equal(on.data[others], off.data[others])
+        order = "".join(motion.channels[i].rpartition(".")[2][0] for i in rows)
+        dot = np.abs((quat_from_euler(order, on.data[rows]) * quat_from_euler(order, off.data[rows])).sum(axis=0))
+        assert dot.min() > 1 - 1e-12
+    else:
+        assert notes == [] and np.array_equal(on.data, off.data)
+
+
+def test_a_flat04_loop_at_fps_closes_in_channel_values():
     motion = read_corpus_motion("pfnn_LocomotionFlat04_000_jog")  # skips without the corpus
     from motioncore.frame_rate import resample_frame_rate
 
-    looped = retime(motion, duration_s=9.08, loop=True).motion
-    out = resample_frame_rate(looped, fps=fps, loop=True)
-    root = root_motion_joint(motion.data, motion.channels)
-    rows = [i for i in rotation_rows(motion.channels) if not motion.channels[i].startswith(f"{root}.")]
-    assert np.abs(out.data[rows, -1] - out.data[rows, 0]).max() < 20.0  # was 720° (RightForeArm)
+    looped = retime(motion, duration_s=6.6, loop=True).motion
+    out = resample_frame_rate(looped, fps=60.0, loop=True)
+    assert _seam_deg(motion, out.data) < 20.0  # was 540° (RightForeArm)
