@@ -96,6 +96,9 @@ MAX_SPEED_CHANGE = 0.02
 # What the speed bound gives back goes to steps by their freedom (1 − the largest
 # near-the-ground weight: a jog's flight) plus this floor (a walk is never free).
 FREE_FLOOR = 0.02
+# A loop's heading frame, where the feet's correction is given back, is smoothed over
+# this many seconds (the yardstick reads turning over 1 s): a jog's root sways each step.
+HEADING_SMOOTH_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -346,23 +349,22 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
 
 
 def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
-                     speed_scale: float) -> tuple[np.ndarray, int, np.ndarray]:
+                     speed_scale: float, root_rotation: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, int, np.ndarray]:
     """The root path's correction [shape=(n, 2)] (x, z; 0 on the first frame), the
     number of contact intervals and the foot points' ``lows`` (:func:`stance_weights`),
     from the output's ROOT and foot points ``pos`` [shape=(n, 1 + k, 3)] and the
     input ROOT's mean horizontal step ``speed_in`` (units per frame: the open
-    path's speed bound)."""
+    path's speed bound); ``root_rotation``: the ROOT's world rotation, unit
+    quaternions (x, y, z, w) [shape=(4, n)] (a loop's heading frame,
+    :func:`_loop_correction`)."""
     weights, steps, lows = stance_weights(pos[:, 1:], fps, circular=loop)
     # Per step, minus the weighted mean step of the planted points (weights
     # summing under 1 blend the correction in and out).
     total = weights.sum(axis=0)
     delta = -(weights[:, :, None] * steps).sum(axis=0) / np.maximum(total, 1.0)[:, None]
     if loop:
-        # The net change goes back where nothing is planted, so c loops (c(n) = c(0))
-        # and the loop's travel per cycle is kept.
-        free = np.maximum(1.0 - np.minimum(total, 1.0), 1e-3)
-        delta -= free[:, None] * (delta.sum(axis=0) / free.sum())[None]
-        correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
+        correction = _loop_correction(delta, total, root_rotation, fps)
     else:
         correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
         # where no foot is near the ground (a jog's flight): a step there slides nothing
@@ -371,6 +373,54 @@ def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
         correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
     held = (weights >= 0.5).astype(np.int8)  # contact intervals: runs of each point's
     return correction, int(np.count_nonzero(np.diff(held, axis=1, prepend=0) == 1)), lows
+
+
+def _loop_correction(delta: np.ndarray, total: np.ndarray, root_rotation: np.ndarray | None,
+                     fps: float) -> np.ndarray:
+    """A loop's root correction [shape=(n, 2)] (x, z; 0 on the first frame) from
+    the planted steps' corrections ``delta`` [shape=(n, 2)] (world, on the circle:
+    the last step leads to the first frame) and their summed contact weights
+    ``total`` [shape=(n,)].
+
+    What the planted steps take is given back where nothing is planted, in the
+    ROOT's heading frame (sideways, forward), so the correction's steps sum to
+    zero there over the loop: the loop's per-cycle travel in that frame, what a
+    game applies frame by frame (``root_motion.per_cycle``), is the uncorrected
+    loop's. Given back in world axes, the corrections of a loop that turns cancel
+    in the sum: PFNN NewCaptures10's 5.78 s loop turns 357° and lost 12% of its
+    travel. The heading is ``root_rotation``'s twist about +Y (as
+    :mod:`motioncore.pose_signals` reads it) smoothed over :data:`HEADING_SMOOTH_S`
+    on the circle: a jog's root sways left and right each step, and a give-back in
+    the swaying frame zig-zags (PFNN Flat04 looped to 5 s: path +7%, against +1.4%).
+    The seam's step is corrected like the steps beside it, so a game that applies
+    the loop's steps pass after pass (the frame after the last is the first, moved
+    by the loop's own root transform) sees no seam; where the loop turns, that
+    transform's translation moves by the correction's world sum (c(n) ≠ 0).
+    Without ``root_rotation``: world axes."""
+    free = np.maximum(1.0 - np.minimum(total, 1.0), 1e-3)
+    if root_rotation is None:
+        return _cumulative(delta - free[:, None] * (delta.sum(axis=0) / free.sum())[None])
+    h = np.unwrap(2.0 * np.arctan2(root_rotation[1], root_rotation[3]))
+    n = h.size
+    # each step's heading halfway between its frames (the seam's by the last turn),
+    # smoothed on the circle: the loop's turn per pass taken out, then put back
+    mid = np.concatenate([0.5 * (h[:-1] + h[1:]), h[-1:] + 0.5 * (h[-1:] - h[-2:-1])])
+    ramp = (mid[-1] - mid[0] + (mid[-1] - mid[-2])) * np.arange(n) / n
+    size = min(n, max(1, int(round(HEADING_SMOOTH_S * fps))))
+    mid = uniform_filter1d(mid - ramp, size, mode="wrap") + ramp
+    c, s = np.cos(mid), np.sin(mid)
+    # world (x, z) → heading frame (sideways, forward), as pose_signals' root path
+    side = c * delta[:, 0] - s * delta[:, 1]
+    fwd = s * delta[:, 0] + c * delta[:, 1]
+    side -= free * (side.sum() / free.sum())
+    fwd -= free * (fwd.sum() / free.sum())
+    return _cumulative(np.stack([c * side + s * fwd, -s * side + c * fwd], axis=1))
+
+
+def _cumulative(delta: np.ndarray) -> np.ndarray:
+    """The correction per frame [shape=(n, 2)] from its circular steps (0 first;
+    the last step, back to the first frame, is the seam's)."""
+    return np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
 
 
 # -- two-bone leg IK ------------------------------------------------------------
@@ -762,7 +812,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     pos_all, rot_all = chain_pose(motion, chain, y, rotations=rotations)
     pos = pos_all[:, : 1 + len(points)]
     correction, intervals, lows = _root_correction(pos, fin.root_speed_in, motion.fps, loop,
-                                                   speed_scale)
+                                                   speed_scale, root_rotation=rot_all[:, 0])
     root_xz = pos[:, 0, [0, 2]]
     base = _mean_speed(root_xz)
     speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
