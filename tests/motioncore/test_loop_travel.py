@@ -1,0 +1,117 @@
+"""A loop keeps its travel through the feet stage (issue 12: "Loop mode keeps the
+root's per-cycle travel"; README: "a loop keeps the input's per-cycle travel").
+
+The feet stage corrects the root where a foot is planted and gives what it took
+back where nothing is planted. Given back in world axes, the corrections of a
+loop that turns cancel in the sum: PFNN NewCaptures10 looped to 5.78 s turns
+357° a pass, and its feet stage took 12% of its speed (yardstick speed 0.86).
+Given back in the root's heading frame, the loop's travel per pass in that frame
+is the uncorrected loop's."""
+
+from __future__ import annotations
+
+import importlib
+import re
+
+import numpy as np
+import pytest
+from scipy.ndimage import uniform_filter1d
+
+from motioncore import retime
+from motioncore.pose_quality import pose_clip, pose_figures
+from motioncore.pose_signals import _yaw_quat, quat_from_euler
+from tests.conftest import read_corpus_motion
+
+fc = importlib.import_module("motioncore.foot_contact")
+rt = importlib.import_module("motioncore.retime")  # the module, not the function
+
+
+def _circle_steps(n: int, turns: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    """World steps (x, z) [shape=(n, 2)] of a root walking forward at ``speed``
+    per frame while it turns ``turns`` full circles over the n circular steps, and
+    its rotation, quaternions (x, y, z, w) [shape=(4, n)]."""
+    h = 2 * np.pi * turns * np.arange(n) / n
+    mid = h + np.pi * turns / n
+    steps = speed * np.stack([np.sin(mid), np.cos(mid)], axis=1)  # forward is (sin h, cos h)
+    return steps, _yaw_quat(h)
+
+
+@pytest.mark.parametrize("turns", [0.0, 0.3, 1.0])
+def test_a_slow_down_along_the_heading_is_all_given_back(turns: float) -> None:
+    """Every planted step asks the root 10% slower along its heading, and some
+    steps are free: on a straight loop, a part-circle and a full circle alike,
+    what the planted steps took is given back on the free ones, so the loop's
+    forward travel per pass, in its heading frame, is the uncorrected loop's."""
+    n = 240
+    steps, rotation = _circle_steps(n, turns, 1.5)
+    free = (np.arange(n) % 40) >= 30  # a quarter of the steps: nothing planted
+    total = np.where(free, 0.0, 2.0)
+    delta = np.where(free[:, None], 0.0, -0.1 * steps)
+    c = fc._loop_correction(delta, total, rotation, 60.0)
+    assert c.shape == (n, 2) and np.all(c[0] == 0.0)
+    corrected = steps[:-1] + np.diff(c, axis=0)  # the n − 1 steps in the file
+    h = 2 * np.pi * turns * (np.arange(n - 1) + 0.5) / n
+    forward = (np.sin(h) * corrected[:, 0] + np.cos(h) * corrected[:, 1]).sum()
+    sideways = (np.cos(h) * corrected[:, 0] - np.sin(h) * corrected[:, 1]).sum()
+    # the uncorrected loop's 1.5 a step (the seam's step, a free one, carries 0.45 more)
+    assert forward == pytest.approx(1.5 * (n - 1), rel=2e-3)
+    assert abs(sideways) <= 2e-3 * 1.5 * n
+    # free steps take it back: 0.1 · 1.5 · 3 planted per free step, along the heading
+    step_len = np.hypot(*corrected.T)
+    assert step_len[free[:-1]].mean() == pytest.approx(1.5 * (1 + 0.1 * 3), rel=1e-2)
+    assert step_len[~free[:-1]].mean() == pytest.approx(1.5 * 0.9, rel=1e-2)
+
+
+def _heading_frame_travel(motion, data: np.ndarray, smooth_s: float) -> np.ndarray:
+    """The root's travel over the loop's n − 1 steps in the file [shape=(2,)]
+    (sideways, forward), in its heading (the ROOT's twist about +Y, as
+    motioncore.pose_signals reads it), smoothed over ``smooth_s`` on the circle
+    (0: as it is)."""
+    root = motion.skeleton.joints[motion.skeleton.roots[0]]
+    rows = [motion.channel_index(f"{root.name}.{c}") for c in root.channels if c.endswith("rotation")]
+    order = "".join(c[0] for c in root.channels if c.endswith("rotation"))
+    q = quat_from_euler(order, data[rows])
+    h = np.unwrap(2 * np.arctan2(q[1], q[3]))
+    n = h.size
+    mid = np.concatenate([0.5 * (h[:-1] + h[1:]), h[-1:] + 0.5 * (h[-1:] - h[-2:-1])])
+    if smooth_s > 0:
+        ramp = (mid[-1] - mid[0] + (mid[-1] - mid[-2])) * np.arange(n) / n
+        mid = uniform_filter1d(mid - ramp, int(round(smooth_s * motion.fps)), mode="wrap") + ramp
+    mid = mid[:-1]
+    dx = np.diff(data[motion.channel_index(f"{root.name}.Xposition")])
+    dz = np.diff(data[motion.channel_index(f"{root.name}.Zposition")])
+    return np.array([(np.cos(mid) * dx - np.sin(mid) * dz).sum(),
+                     (np.sin(mid) * dx + np.cos(mid) * dz).sum()])
+
+
+def test_the_newcaptures10_loop_keeps_its_travel_through_the_feet_stage(
+        corpus_dir, monkeypatch) -> None:
+    """NC10 looped to 5.78 s (6 cycles of source cycles 10–12, turning 357° a
+    pass): main's feet stage took −12.08% of its speed, its heading-frame forward
+    travel 0.89 of the uncorrected loop's, yardstick speed 0.860."""
+    motion = read_corpus_motion("pfnn_NewCaptures10_000_walk")
+    seen = {}
+    plant = rt.plant_feet
+
+    def spy(m, data, **kw):
+        seen["before"] = np.array(data, copy=True)
+        return plant(m, data, **kw)
+
+    monkeypatch.setattr(rt, "plant_feet", spy)
+    result = retime(motion, duration_s=5.78, loop=True)
+    before, after = seen["before"], result.data
+    note = next(n for n in result.report.notes if n.startswith("feet planted"))
+    change = float(re.search(r"root speed changed by ([-+0-9.]+)%", note).group(1))
+    assert abs(change) <= 3.0, note  # +1.19
+    # per pass, in the heading frame smoothed over 1 s (the yardstick's turning
+    # window): the uncorrected loop's travel (0.9996; main 0.880)
+    want, got = (_heading_frame_travel(motion, d, 1.0) for d in (before, after))
+    assert np.hypot(*(got - want)) <= 0.01 * np.hypot(*want)
+    # ... and in the root's own swaying heading, within 5% (2.9%; main 20%)
+    want, got = (_heading_frame_travel(motion, d, 0.0) for d in (before, after))
+    assert np.hypot(*(got - want)) <= 0.05 * np.hypot(*want)
+    fig = pose_figures(pose_clip(motion), pose_clip(motion, after), after.shape[1] / motion.n_frames,
+                       loop=True)
+    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.05  # 0.986; main 0.860
+    assert fig["foot_slide_ratio"] <= 1.0  # 0.835; main 0.853
+    assert fig["seam_ratio"] <= 1.1
