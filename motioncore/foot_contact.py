@@ -18,8 +18,9 @@ Two corrections, the least invasive first:
    slow part (its drift over a second: legs that sweep too little) is given
    back where no foot is near the ground (a jog's flight), evenly on a walk.
    Loop mode: the steps are taken on the circle (the last frame leads to the
-   first) and the correction's net travel is given back where nothing is
-   planted, so the correction itself loops and the per-cycle travel is kept.
+   first) and what the planted steps took is given back where nothing is
+   planted, in the root's heading frame, so the loop's per-cycle travel in
+   that frame is kept (:func:`_loop_correction`).
 2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take:
    each stance foot is shifted horizontally onto its contact's anchor (the
    run's weighted mean position; a run at either end of the clip anchors
@@ -111,7 +112,9 @@ class FootPlanting:
     ``max_correction``: the largest horizontal offset applied (file units);
     ``speed_change``: the relative change of the root's mean speed;
     ``legs_pinned``: legs whose IK moved their foot; ``max_leg_shift``: the
-    largest horizontal shift of a foot by IK (file units).
+    largest horizontal shift of a foot by IK (file units); ``loop``: the
+    correction was a loop's, given back in the root's heading frame
+    (:func:`_loop_correction`).
     """
 
     ran: bool
@@ -122,6 +125,7 @@ class FootPlanting:
     speed_change: float = 0.0
     legs_pinned: int = 0
     max_leg_shift: float = 0.0
+    loop: bool = False
 
     def note(self, unit: str = "units") -> str:
         """One line for a report: the path taken, in words."""
@@ -131,6 +135,9 @@ class FootPlanting:
                 f"{self.contact_intervals} contact intervals, max correction "
                 f"{self.max_correction:.3g} {unit}, root speed changed by "
                 f"{100 * self.speed_change:+.2f}%"
+                + (" (a loop: what the planted steps took given back where nothing is planted, "
+                   "in the root's heading frame, so the loop's travel per cycle is kept)"
+                   if self.loop else "")
                 + (f"; then {self.legs_pinned} stance legs held by two-bone IK, foot "
                    f"shifted by at most {self.max_leg_shift:.3g} {unit}"
                    if self.legs_pinned else ""))
@@ -845,4 +852,4 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),
                              speed_change=float(speed_change), legs_pinned=legs_moved,
-                             max_leg_shift=largest_shift)
+                             max_leg_shift=largest_shift, loop=loop)
