@@ -256,11 +256,13 @@ def test_the_factor_input_takes_the_servers_range(page, server, walk_bvh):
     """The server's contract says the factor range (0.25-8 by default); the
     input's min/max are that range, and a duration's are it times the clip's
     length, so the browser refuses what the server would answer 422 to."""
-    factor = httpx.get(f"{server}/openapi.json").json()["components"]["schemas"]["RetimeParams"]["properties"][
-        "factor"]
-    number = next(s for s in [factor, *factor.get("anyOf", [])] if "minimum" in s)
+    params = httpx.get(f"{server}/openapi.json").json()["components"]["schemas"]["RetimeParams"]
+    factor = params["properties"]["factor"]
+    number = next(s for s in [factor, *factor.get("anyOf", [])] if "maximum" in s)
+    # The open minimum is stated where loop is not true (a loop may be shorter).
+    open_minimum = params["else"]["properties"]["factor"]["minimum"]
     page.wait_for_selector("#retime-value[data-range-from='contract']")
-    assert float(page.get_attribute("#retime-value", "min")) == number["minimum"] == 0.25
+    assert float(page.get_attribute("#retime-value", "min")) == open_minimum == 0.25
     assert float(page.get_attribute("#retime-value", "max")) == number["maximum"]
     upload(page, walk_bvh)
     page.check("#by-duration")
@@ -317,10 +319,14 @@ def test_batch_outputs_are_listed_by_name(page, server, walk_bvh, tmp_path, scre
         input: r.querySelector('.input-name').textContent, text: r.innerText}))""")
     assert len(rows) == 2
     for row, item in zip(rows, result["items"]):
+        report = item["result"]["report"]
         assert row["id"] == item["output_motion_id"]
         assert row["input"] == names[item["motion_id"]]
-        assert row["output"] == names[item["motion_id"]].removesuffix(".bvh") + "_retimed.bvh"
-        assert f"{item['result']['report']['n_frames_out']} frames" in row["text"]
+        # The server's name for the output, which it stored the output under.
+        assert row["output"] == item["output_name"] == names[item["motion_id"]].removesuffix(".bvh") + "_retimed.bvh"
+        assert f"{report['duration_out_s']:.2f} s · {report['n_frames_out']} frames at " in row["text"], row["text"]
+        # What ran (report.path, e.g. "tile" where report.method says "lct"), and what was asked.
+        assert f"ran {report['path']} ({report['method_requested']})" in row["text"], row["text"]
     assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
     assert page.eval_on_selector("#batch-panel", "e => e.scrollWidth - e.clientWidth") <= 0
     screenshot(page, "issue14-batch-phone")
@@ -376,3 +382,27 @@ def test_no_select_overflows_its_card_on_a_phone(page, walk_bvh, screenshot):
     assert not over, f"selects past their card: {over}"
     assert page.evaluate("() => document.documentElement.scrollWidth - window.innerWidth") <= 0
     screenshot(page, "issue14-selects-phone", full_page=False)
+
+
+
+def test_a_job_is_followed_with_held_requests_not_a_polling_loop(page, walk_bvh):
+    """The page asks GET /v1/jobs/{id} with Prefer: wait (RFC 7240): the server
+    holds each answer until the job ends or a second passes, so a job is
+    followed with about one request a second (it polled every 150 ms)."""
+    import time
+
+    upload(page, walk_bvh)
+    polls = []
+    page.on("response", lambda r: re.search(r"/v1/jobs/[^/]+$", r.url) and r.request.method == "GET"
+            and polls.append((r.request.headers.get("prefer"), r.headers.get("preference-applied"),
+                              r.json()["status"])))
+    started = time.monotonic()
+    _retime(page, "2")
+    elapsed = time.monotonic() - started
+    assert polls, "the job was followed"
+    assert all(prefer == "wait=1" and applied == "wait=1" for prefer, applied, _ in polls), polls
+    assert polls[-1][2] == "succeeded"
+    # Each held answer comes back when the job ends or after the second: no more
+    # requests than seconds, and one more for the one that saw the end.
+    assert len(polls) <= elapsed + 1, (len(polls), elapsed)
+    assert page.console_errors == []
