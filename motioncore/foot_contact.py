@@ -393,17 +393,17 @@ def _loop_correction(delta: np.ndarray, total: np.ndarray, root_rotation: np.nda
     ROOT's heading frame (sideways, forward), so the correction's steps sum to
     zero there over the loop: the loop's per-cycle travel in that frame is the
     uncorrected loop's. Given back in world axes, the corrections of a loop that
-    turns cancel in the sum: PFNN NewCaptures10's 5.78 s loop turns 357° and
-    lost 12% of its travel. The heading is ``root_rotation``'s twist about +Y (as
+    turns cancel in the sum: PFNN NewCaptures10 looped to 5.78 s as its cycles
+    10–12 turns 357° a pass, and lost 12% of its travel. The heading is ``root_rotation``'s twist about +Y (as
     :mod:`motioncore.pose_signals` reads it) smoothed over :data:`HEADING_SMOOTH_S`
     on the circle: a jog's root sways left and right each step, and a give-back in
     the swaying frame zig-zags (PFNN Flat04 looped to 5 s: path +7%, against +1.4%).
     ``root_motion.per_cycle`` reads the unsmoothed heading: there the corrected
-    travel is within 2% (NC10) to 5% (Flat04 forward) of it.
+    travel is within 0.3–5% of it (NC10, Flat04 forward).
     The seam's step is corrected like the steps beside it, so a game that applies
     the loop's own steps pass after pass sees no seam. Where the loop turns, the
     pass's world translation moves by the correction's world sum (c(n) ≠ 0: NC10
-    looped to 2.82 s, 6.4 units of a 36-unit pass; Flat04 5 s, 12.8 of 97), away
+    looped to 2.82 s, 4.6 units of a 34-unit pass; Flat04 5 s, 9.8 of 91), away
     from the uncorrected loop's (``root_velocity_per_s``, measured before this stage).
     Without ``root_rotation``: world axes."""
     free = np.maximum(1.0 - np.minimum(total, 1.0), 1e-3)

@@ -86,9 +86,12 @@ def _heading_frame_travel(motion, data: np.ndarray, smooth_s: float) -> np.ndarr
 
 def test_the_newcaptures10_loop_keeps_its_travel_through_the_feet_stage(
         corpus_dir, monkeypatch) -> None:
-    """NC10 looped to 5.78 s (6 cycles of source cycles 10–12, turning 357° a
-    pass): main's feet stage took −12.08% of its speed, its heading-frame forward
-    travel 0.89 of the uncorrected loop's, yardstick speed 0.860."""
+    """NC10 looped to 5.78 s. At 954b9da it was 6 cycles of source cycles 10–12,
+    turning 357° a pass, and the feet stage (world give-back) took −12.08% of its
+    speed and 12% of its heading-frame travel (yardstick speed 0.860). Since
+    h-loop10 it is 4 cycles of source cycles 2–5 (5 whole loop cycles), and the
+    world give-back leaves its travel 8 units sideways of the uncorrected loop's
+    (13% of it, in the root's own heading)."""
     motion = read_corpus_motion("pfnn_NewCaptures10_000_walk")
     seen = {}
     plant = rt.plant_feet
@@ -101,17 +104,24 @@ def test_the_newcaptures10_loop_keeps_its_travel_through_the_feet_stage(
     result = retime(motion, duration_s=5.78, loop=True)
     before, after = seen["before"], result.data
     note = next(n for n in result.report.notes if n.startswith("feet planted"))
+    assert "given back where nothing is planted, in the root's heading frame" in note
     change = float(re.search(r"root speed changed by ([-+0-9.]+)%", note).group(1))
-    assert abs(change) <= 3.0, note  # +1.19
+    # +3.70 (the path is a little longer: what the planted steps took sideways comes
+    # back sideways on the free steps); 954b9da's world give-back: −12.08
+    assert abs(change) <= 5.0, note
     # per pass, in the heading frame smoothed over 1 s (the yardstick's turning
-    # window): the uncorrected loop's travel (0.9996; main 0.880)
+    # window): the uncorrected loop's travel (to 1e-4)
     want, got = (_heading_frame_travel(motion, d, 1.0) for d in (before, after))
     assert np.hypot(*(got - want)) <= 0.01 * np.hypot(*want)
-    # ... and in the root's own swaying heading, within 5% (2.9%; main 20%)
+    # ... and in the root's own swaying heading (root_motion.per_cycle's), within 3%
+    # (0.3%; the world give-back: 13%, and 20% at 954b9da)
     want, got = (_heading_frame_travel(motion, d, 0.0) for d in (before, after))
-    assert np.hypot(*(got - want)) <= 0.05 * np.hypot(*want)
-    fig = pose_figures(pose_clip(motion), pose_clip(motion, after), after.shape[1] / motion.n_frames,
-                       loop=True)
-    assert abs(fig["root_speed_ratio"] - 1.0) <= 0.05  # 0.986; main 0.860
-    assert fig["foot_slide_ratio"] <= 1.0  # 0.835; main 0.853
+    assert np.hypot(*(got - want)) <= 0.03 * np.hypot(*want)
+    # the yardstick's speed through the feet stage, and the feet still planted
+    x = pose_clip(motion)
+    factor = after.shape[1] / motion.n_frames
+    fig_before = pose_figures(x, pose_clip(motion, before), factor, loop=True)
+    fig = pose_figures(x, pose_clip(motion, after), factor, loop=True)
+    assert abs(fig["root_speed_ratio"] / fig_before["root_speed_ratio"] - 1.0) <= 0.05
+    assert fig["foot_slide_ratio"] <= 1.0  # 0.891
     assert fig["seam_ratio"] <= 1.1
