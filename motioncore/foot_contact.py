@@ -114,7 +114,8 @@ class FootPlanting:
     ``legs_pinned``: legs whose IK moved their foot; ``max_leg_shift``: the
     largest horizontal shift of a foot by IK (file units); ``loop``: the
     correction was a loop's, given back in the root's heading frame
-    (:func:`_loop_correction`).
+    (:func:`_loop_correction`); ``pass_shift``: a loop's correction (x, z) of the
+    frame after its last, by which each pass's world translation moves.
     """
 
     ran: bool
@@ -126,6 +127,7 @@ class FootPlanting:
     legs_pinned: int = 0
     max_leg_shift: float = 0.0
     loop: bool = False
+    pass_shift: tuple[float, float] | None = None
 
     def note(self, unit: str = "units") -> str:
         """One line for a report: the path taken, in words."""
@@ -357,9 +359,11 @@ def _bounded(correction: np.ndarray, root_xz: np.ndarray, free: np.ndarray, fps:
 
 def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
                      speed_scale: float, root_rotation: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, int, np.ndarray]:
+                     ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray | None]:
     """The root path's correction [shape=(n, 2)] (x, z; 0 on the first frame), the
-    number of contact intervals and the foot points' ``lows`` (:func:`stance_weights`),
+    number of contact intervals, the foot points' ``lows`` (:func:`stance_weights`)
+    and, for a loop, the correction of the frame after the last (the next pass's
+    first frame: the pass's world translation moves by it; None open),
     from the output's ROOT and foot points ``pos`` [shape=(n, 1 + k, 3)] and the
     input ROOT's mean horizontal step ``speed_in`` (units per frame: the open
     path's speed bound); ``root_rotation``: the ROOT's world rotation, unit
@@ -370,8 +374,10 @@ def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
     # summing under 1 blend the correction in and out).
     total = weights.sum(axis=0)
     delta = -(weights[:, :, None] * steps).sum(axis=0) / np.maximum(total, 1.0)[:, None]
+    pass_shift = None
     if loop:
-        correction = _loop_correction(delta, total, root_rotation, fps)
+        whole = _loop_correction(delta, total, root_rotation, fps)
+        correction, pass_shift = whole[:-1], whole[-1]
     else:
         correction = np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
         # where no foot is near the ground (a jog's flight): a step there slides nothing
@@ -379,12 +385,13 @@ def _root_correction(pos: np.ndarray, speed_in: float, fps: float, loop: bool,
         target = speed_in * speed_scale
         correction = _bounded(correction, pos[:, 0, [0, 2]], free, fps, target)
     held = (weights >= 0.5).astype(np.int8)  # contact intervals: runs of each point's
-    return correction, int(np.count_nonzero(np.diff(held, axis=1, prepend=0) == 1)), lows
+    return correction, int(np.count_nonzero(np.diff(held, axis=1, prepend=0) == 1)), lows, pass_shift
 
 
 def _loop_correction(delta: np.ndarray, total: np.ndarray, root_rotation: np.ndarray | None,
                      fps: float) -> np.ndarray:
-    """A loop's root correction [shape=(n, 2)] (x, z; 0 on the first frame) from
+    """A loop's root correction [shape=(n + 1, 2)] (x, z; 0 on the first frame, the
+    last row the next pass's first frame's) from
     the planted steps' corrections ``delta`` [shape=(n, 2)] (world, on the circle:
     the last step leads to the first frame) and their summed contact weights
     ``total`` [shape=(n,)].
@@ -404,7 +411,8 @@ def _loop_correction(delta: np.ndarray, total: np.ndarray, root_rotation: np.nda
     the loop's own steps pass after pass sees no seam. Where the loop turns, the
     pass's world translation moves by the correction's world sum (c(n) ≠ 0: NC10
     looped to 2.82 s, 4.6 units of a 34-unit pass; Flat04 5 s, 9.8 of 91), away
-    from the uncorrected loop's (``root_velocity_per_s``, measured before this stage).
+    from the uncorrected loop's (the last row; ``retime`` adds it to the report's
+    ``root_velocity_per_s``).
     Without ``root_rotation``: world axes."""
     free = np.maximum(1.0 - np.minimum(total, 1.0), 1e-3)
     if root_rotation is None:
@@ -427,9 +435,10 @@ def _loop_correction(delta: np.ndarray, total: np.ndarray, root_rotation: np.nda
 
 
 def _cumulative(delta: np.ndarray) -> np.ndarray:
-    """The correction per frame [shape=(n, 2)] from its circular steps (0 first;
-    the last step, back to the first frame, is the seam's)."""
-    return np.concatenate([np.zeros((1, 2)), np.cumsum(delta[:-1], axis=0)])
+    """The correction per frame and of the frame after the last [shape=(n + 1, 2)]
+    from its circular steps ``delta`` [shape=(n, 2)] (0 first; the last step, back
+    to the first frame, is the seam's)."""
+    return np.concatenate([np.zeros((1, 2)), np.cumsum(delta, axis=0)])
 
 
 # -- two-bone leg IK ------------------------------------------------------------
@@ -820,7 +829,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     chain = list(fin.chain) if ik else list(dict.fromkeys([root] + points))
     pos_all, rot_all = chain_pose(motion, chain, y, rotations=rotations)
     pos = pos_all[:, : 1 + len(points)]
-    correction, intervals, lows = _root_correction(pos, fin.root_speed_in, motion.fps, loop,
+    correction, intervals, lows, pass_shift = _root_correction(pos, fin.root_speed_in, motion.fps, loop,
                                                    speed_scale, root_rotation=rot_all[:, 0])
     root_xz = pos[:, 0, [0, 2]]
     base = _mean_speed(root_xz)
@@ -854,4 +863,6 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),
                              speed_change=float(speed_change), legs_pinned=legs_moved,
-                             max_leg_shift=largest_shift, loop=loop)
+                             max_leg_shift=largest_shift, loop=loop,
+                             pass_shift=None if pass_shift is None else (float(pass_shift[0]),
+                                                                         float(pass_shift[1])))

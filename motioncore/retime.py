@@ -3716,6 +3716,7 @@ def retime(
             out, feet = plant_feet(motion, out, loop=loop, speed_scale=scale, out=out,
                                    feet_input=feet_input, rotations=rotations)
             notes = notes + [feet.note("file units")]
+            velocity = _with_pass_shift(velocity, sig, feet.pass_shift, n_out, fps_v)
     if loop and sig.pose is not None:  # 4c: each joint's last frame on its first frame's Euler branch
         out, moved = loop_on_first_branch(out, sig.pose.channels, skip=(
             () if sig.pose.root is None else (sig.pose.root.joint,)))
@@ -3728,6 +3729,22 @@ def retime(
     # The ends were retimed with the clip (the fallback above): whether the
     # output still shows them is for a frame-rate change to find.
     return replace(result, ends="find" if ends_notes else None)
+
+
+def _with_pass_shift(velocity: dict[str, float], sig: _Signals,
+                     shift: tuple[float, float] | None, n_out: int, fps: float) -> dict[str, float]:
+    """The root's world velocity of a loop whose feet stage moved each pass's world
+    translation by ``shift`` (x, z: :attr:`FootPlanting.pass_shift`), so that
+    ``root_velocity_per_s`` is the output's, as a game moving each pass by it sees."""
+    if shift is None or sig.pose is None or sig.pose.root is None:
+        return velocity
+    rows = sig.pose.root.pos_rows
+    moved = dict(velocity)
+    for r, ds in zip((rows[0], rows[2]), shift):
+        name = sig.pose.channels[r] if r >= 0 else None
+        if name in moved:
+            moved[name] += ds / n_out * fps
+    return moved
 
 
 def _rate_scale(d: _Decision, n: int, n_out: int, loop: bool) -> float:

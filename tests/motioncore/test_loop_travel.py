@@ -47,8 +47,9 @@ def test_a_slow_down_along_the_heading_is_all_given_back(turns: float) -> None:
     free = (np.arange(n) % 40) >= 30  # a quarter of the steps: nothing planted
     total = np.where(free, 0.0, 2.0)
     delta = np.where(free[:, None], 0.0, -0.1 * steps)
-    c = fc._loop_correction(delta, total, rotation, 60.0)
-    assert c.shape == (n, 2) and np.all(c[0] == 0.0)
+    whole = fc._loop_correction(delta, total, rotation, 60.0)
+    assert whole.shape == (n + 1, 2) and np.all(whole[0] == 0.0)
+    c = whole[:n]  # the file's frames; the last row is the next pass's first frame's
     corrected = steps[:-1] + np.diff(c, axis=0)  # the n − 1 steps in the file
     h = 2 * np.pi * turns * (np.arange(n - 1) + 0.5) / n
     forward = (np.sin(h) * corrected[:, 0] + np.cos(h) * corrected[:, 1]).sum()
@@ -125,3 +126,24 @@ def test_the_newcaptures10_loop_keeps_its_travel_through_the_feet_stage(
     assert abs(fig["root_speed_ratio"] / fig_before["root_speed_ratio"] - 1.0) <= 0.05
     assert fig["foot_slide_ratio"] <= 1.0  # 0.891
     assert fig["seam_ratio"] <= 1.1
+
+
+@pytest.mark.parametrize("clip, duration_s", [("pfnn_NewCaptures10_000_walk", 2.82),
+                                              ("pfnn_LocomotionFlat04_000_jog", 5.0)])
+def test_a_turning_loops_reported_velocity_is_its_output_pass(corpus_dir, clip: str,
+                                                               duration_s: float) -> None:
+    """Given back in the heading frame, a turning loop's pass moves by a few units
+    in world axes (Flat04 5 s: 9.8 of 91): ``root_velocity_per_s`` says where the
+    output's next pass starts, not where the uncorrected loop's would (before, the
+    report read the loop before the feet stage: Flat04 X −1.85 per pass where its
+    frames go +3.2)."""
+    motion = read_corpus_motion(clip)
+    result = retime(motion, duration_s=duration_s, loop=True)
+    names = list(motion.channels)
+    n = result.data.shape[1]
+    for channel, velocity in result.report.root_velocity_per_s.items():
+        row = result.data[names.index(channel)]
+        per_pass = velocity * n / motion.fps
+        # the frames' own travel, first to last, over n − 1 of the pass's n steps
+        frames = (row[-1] - row[0]) * n / (n - 1)
+        assert per_pass == pytest.approx(frames, abs=0.03 * 30.0), channel
