@@ -8,6 +8,7 @@ stdlib encoder would be the bottleneck of every retime.
 
 from __future__ import annotations
 
+import json
 from typing import Any, Iterable
 from urllib.parse import quote
 
@@ -21,11 +22,20 @@ from motioncore.errors import MotionValidationError
 from .errors import NotAcceptable
 
 __all__ = ["JSON", "BVH", "OrjsonResponse", "json_response", "choose", "motion_response", "encode_json",
-           "content_disposition"]
+           "content_disposition", "WARNINGS_HEADER", "warnings_header"]
 
 JSON = "application/json"
 BVH = "application/x-bvh"
 _ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
+
+# A BVH answer's parser warnings (a JSON answer has them as its `warnings`).
+WARNINGS_HEADER = "Cadence-Warnings"
+
+
+def warnings_header(warnings: list[str]) -> str:
+    """The parser's warnings as a JSON array of strings, ASCII (``\\uXXXX`` escapes):
+    one header value that neither a comma nor a non-Latin-1 letter can split or break."""
+    return json.dumps([w[:2000] for w in warnings[:20]], ensure_ascii=True)
 
 
 def encode_json(content: Any) -> bytes:

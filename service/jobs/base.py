@@ -22,7 +22,12 @@ from typing import Any, Callable, Protocol, runtime_checkable
 from service.errors import ProblemException
 from service.store.base import JobRecord, Store
 
-__all__ = ["JobQueue", "QueueFullError", "persist_queued_job"]
+__all__ = ["JobQueue", "QueueFullError", "persist_queued_job", "JOB_EXTRA_KEYS"]
+
+# What a job row's ``extra`` holds, for the answers about the job: the file
+# name an upload came with (folders dropped), and what its parser warned about.
+# The job itself runs on its params alone.
+JOB_EXTRA_KEYS = ("source_name", "warnings")
 
 
 class QueueFullError(ProblemException):
@@ -38,8 +43,10 @@ class QueueFullError(ProblemException):
 
 @runtime_checkable
 class JobQueue(Protocol):
-    def submit(self, operation: str, params: dict[str, Any]) -> JobRecord:
-        """Persist a queued job and hand it to the workers. Raises QueueFullError."""
+    def submit(self, operation: str, params: dict[str, Any], *, extra: dict[str, Any] | None = None) -> JobRecord:
+        """Persist a queued job and hand it to the workers. Raises QueueFullError.
+        ``extra`` is kept in the row for the API, never read by the runner
+        (``JOB_EXTRA_KEYS``: an upload's file name and its parser's warnings)."""
 
     def cancel(self, job_id: str) -> JobRecord | None:
         """Request cancellation; a running job stops at its next progress report."""
@@ -58,6 +65,7 @@ def persist_queued_job(
     *,
     max_queued: int | None,
     retry_after_s: Callable[[], int],
+    extra: dict[str, Any] | None = None,
 ) -> JobRecord:
     """Write a new ``queued`` job (a fresh id, created now) to ``store``.
 
@@ -71,6 +79,7 @@ def persist_queued_job(
         params=params,
         status="queued",
         created_at=time.time(),
+        extra=dict(extra or {}),
     )
     if not store.create_job(job, max_queued=max_queued):
         wait_s = retry_after_s()

@@ -326,9 +326,11 @@ class CeleryQueue:
         )
 
     # -- JobQueue ---------------------------------------------------------------
-    def submit(self, operation: str, params: dict[str, Any]) -> JobRecord:
+    def submit(self, operation: str, params: dict[str, Any], *,
+               extra: dict[str, Any] | None = None) -> JobRecord:
         job = persist_queued_job(
-            self.store, operation, params, max_queued=self.max_queued, retry_after_s=lambda: self.retry_after_s
+            self.store, operation, params, extra=extra, max_queued=self.max_queued,
+            retry_after_s=lambda: self.retry_after_s,
         )
         try:
             self._send(job.job_id)
@@ -336,7 +338,7 @@ class CeleryQueue:
             # No message, no worker will ever run it: do not leave it "queued".
             log.exception("broker refused job %s", job.job_id)
             self.store.finish_job(job.job_id, status="failed", error={
-                "type": "about:blank", "title": "Broker unavailable", "status": 503,
+                "type": "urn:cadence:problem:broker-unavailable", "title": "Broker unavailable", "status": 503,
                 "detail": f"the job could not be sent to the workers ({type(exc).__name__}); submit it again",
             })
             raise BrokerUnavailableError(

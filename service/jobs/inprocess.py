@@ -57,7 +57,7 @@ from typing import Any, Callable, Literal
 
 from service.fields import attributes
 from service.settings import Settings
-from service.store.base import JobRecord, Store
+from service.store.base import JobRecord, Store, worker_died_error
 
 from .base import persist_queued_job
 from .runner import run_job
@@ -239,9 +239,11 @@ class InProcessQueue:
         )
 
     # -- JobQueue ---------------------------------------------------------------
-    def submit(self, operation: str, params: dict[str, Any]) -> JobRecord:
+    def submit(self, operation: str, params: dict[str, Any], *,
+               extra: dict[str, Any] | None = None) -> JobRecord:
         job = persist_queued_job(
-            self.store, operation, params, max_queued=self.max_queued, retry_after_s=self._retry_after_s
+            self.store, operation, params, extra=extra, max_queued=self.max_queued,
+            retry_after_s=self._retry_after_s,
         )
         if self._wake is not None:
             self._wake.release()
@@ -365,7 +367,7 @@ class InProcessQueue:
                 log.error("worker %s died (exit code %s); its job is interrupted, starting a new worker",
                           name, getattr(worker, "exitcode", None))
                 try:
-                    self.store.requeue_or_interrupt_running(worker=name)
+                    self.store.requeue_or_interrupt_running(worker=name, error=worker_died_error())
                 except Exception:
                     log.exception("could not mark the jobs of %s interrupted", name)
                 del self._workers[name]

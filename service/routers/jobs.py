@@ -27,7 +27,8 @@ from service.http_conventions import refuse_shadowed_methods
 from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
 from service.jobs.base import JobQueue
 from service.jobs.runner import UnknownOperationError, operation_names, output_file_name, stored_name, validate_job
-from service.negotiation import BVH, JSON, bvh_text, choose, content_disposition
+from service.negotiation import (BVH, JSON, WARNINGS_HEADER, bvh_text, choose, content_disposition,
+                                 warnings_header)
 from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord, Store
 
 __all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
@@ -226,8 +227,13 @@ async def get_job(
     operation_id="getJobResult",
     summary="A finished job's result (JSON, or BVH for a motion result)",
     responses={
-        200: {"description": "The result", "content": {"application/json": {"schema": {"type": "object"}},
-                                                       BVH: {"schema": {"type": "string"}}}},
+        200: {"description": "The result. A BVH answer is named `<input name>_retimed.bvh` (`_filtered`, "
+              "...) after the uploaded file or the stored motion, `<job id>.bvh` for an inline motion. When "
+              "parsing the uploaded file warned, the JSON has `warnings` and a BVH answer the "
+              "`Cadence-Warnings` header, as the synchronous answer does.",
+              "content": {"application/json": {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}},
+              "headers": {WARNINGS_HEADER: {"description": "The upload's parser warnings, a JSON array of "
+                                                           "strings (BVH answers)", "schema": {"type": "string"}}}},
         404: PROBLEM_RESPONSES[404],
         406: PROBLEM_RESPONSES[406],
         409: {"description": "The job has not succeeded (yet)", "content": _PROBLEM_CONTENT},
@@ -242,24 +248,40 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     raw = store.get_result(job_id)
     if raw is None:  # a purge raced this request
         raise NotFound(f"the result of job {job_id!r} is no longer stored", job_id=job_id)
+    # The upload's parser warnings, said again as the synchronous answer says them.
+    warned = [str(w) for w in job.extra.get("warnings") or []]
     # Only a result that carries a motion has a BVH form; peek at it only then.
     media = choose(request, [JSON, BVH])
     if media == JSON:
-        return Response(raw, media_type=JSON)
+        return Response(_with_warnings(raw, warned), media_type=JSON)
     result = orjson.loads(raw)
     motion_json = result.get("motion") if isinstance(result, dict) else None
     if not isinstance(motion_json, dict):
         choose(request, [JSON])  # raises 406, saying this result has no BVH form
-        return Response(raw, media_type=JSON)
+        return Response(_with_warnings(raw, warned), media_type=JSON)
     try:
         motion = motion_from_json(motion_json)
     except MotionError as exc:
         raise NotAcceptable(f"the result motion cannot be written as BVH: {exc}", available=[JSON]) from None
-    # Named as the synchronous answer is (<input name>_retimed.bvh) when the input
-    # was a stored motion with a name; else by the job.
-    source = stored_name(store, job.params.get("motion_id"))
-    name = output_file_name(source, job.operation) if source else f"{job_id}.bvh"
-    return Response(bvh_text(motion).encode(), media_type=BVH, headers={"Content-Disposition": content_disposition(name)})
+    # Named as the synchronous answer is (<input name>_retimed.bvh): by the uploaded
+    # file's name, else the stored motion's; an inline motion has none: by the job.
+    source = job.extra.get("source_name") or stored_name(store, job.params.get("motion_id"))
+    name = output_file_name(str(source), job.operation) if source else f"{job_id}.bvh"
+    headers = {"Content-Disposition": content_disposition(name)}
+    if warned:
+        headers[WARNINGS_HEADER] = warnings_header(warned)
+    return Response(bvh_text(motion).encode(), media_type=BVH, headers=headers)
+
+
+def _with_warnings(raw: bytes, warnings: list[str]) -> bytes:
+    """A JSON result with the upload's ``warnings`` added, as the synchronous
+    answer has them; the stored bytes as they are when parsing did not warn."""
+    if not warnings:
+        return raw
+    result = orjson.loads(raw)
+    if not isinstance(result, dict):
+        return raw
+    return orjson.dumps({**result, "warnings": warnings})
 
 
 @router.delete(

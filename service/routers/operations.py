@@ -13,7 +13,6 @@ respond-async`` (RFC 7240) the same params become a job instead: 202 and
 
 from __future__ import annotations
 
-import json
 from typing import Any, Callable
 
 import anyio.to_thread
@@ -27,12 +26,12 @@ from ..dependencies import get_queue, get_settings, get_store
 from ..errors import PROBLEM_RESPONSES, ProblemException
 from ..jobs.runner import output_file_name, stored_name
 from ..motion_input import MotionRequest, receive_request
-from ..negotiation import BVH, JSON, choose, json_response, motion_response
+from ..negotiation import BVH, JSON, WARNINGS_HEADER, choose, json_response, motion_response, warnings_header
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
 from ..schemas import operation_body
 from .jobs import JobOut, job_out
 
-__all__ = ["router", "ROUTES", "body_models", "prefers_async"]
+__all__ = ["router", "ROUTES", "body_models", "prefers_async", "upload_name"]
 
 # (path, operation name, operation id)
 ROUTES: tuple[tuple[str, str, str], ...] = (
@@ -79,17 +78,28 @@ def _job_params(op: Operation, incoming: MotionRequest) -> dict[str, Any]:
     return params
 
 
+def upload_name(filename: str | None) -> str | None:
+    """The client's file name with its folders dropped (``content_disposition``
+    makes it safe to send back), or None without one."""
+    return (filename or "").replace("\\", "/").rsplit("/", 1)[-1] or None
+
+
+def _job_extra(incoming: MotionRequest) -> dict[str, Any]:
+    """What the job's answers need of the upload and the job itself does not
+    (``service.jobs.base.JOB_EXTRA_KEYS``): its file name, to name the result
+    as the synchronous answer does, and its parser's warnings, to say them again
+    with the result."""
+    extra: dict[str, Any] = {}
+    name = upload_name(incoming.filename)
+    if name:
+        extra["source_name"] = name
+    if incoming.warnings:
+        extra["warnings"] = list(incoming.warnings)
+    return extra
+
+
 def _job_body(job: Any) -> dict[str, Any]:
     return job_out(job).model_dump(mode="json")
-
-
-WARNINGS_HEADER = "Cadence-Warnings"
-
-
-def warnings_header(warnings: list[str]) -> str:
-    """The parser's warnings as a JSON array of strings, ASCII (``\\uXXXX`` escapes):
-    one header value that neither a comma nor a non-Latin-1 letter can split or break."""
-    return json.dumps([w[:2000] for w in warnings[:20]], ensure_ascii=True)
 
 
 def _with_warnings(body: dict[str, Any], incoming: MotionRequest) -> dict[str, Any]:
@@ -118,7 +128,7 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             # Every check the synchronous call makes, before the 202: bad params,
             # limits, "lct needs a cycle" are 422 now, not a failed job later.
             check_request(op, _validate(op, incoming), store=store, limits=limits, motion=incoming.motion)
-            job = queue.submit(op.name, params)
+            job = queue.submit(op.name, params, extra=_job_extra(incoming))
             location = f"/v1/jobs/{job.job_id}"
             # The job keeps the parsed motion, not the file: its parser's warnings are said now.
             return json_response(_with_warnings(_job_body(job), incoming), status_code=202,
@@ -134,7 +144,7 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
         if out.motion is not None:
             # The client's file name (folders dropped; content_disposition makes it safe), else
             # the stored motion's name when it came by id (asked only for a BVH answer).
-            base = (incoming.filename or "").replace("\\", "/").rsplit("/", 1)[-1] or \
+            base = upload_name(incoming.filename) or \
                 (stored_name(store, incoming.motion_id) if media == BVH else None) or "motion"
             body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
             response = motion_response(out.motion, media, json_body=body,

@@ -12,7 +12,7 @@ from typing import Any, Callable, Sequence
 
 import orjson
 
-from .base import TERMINAL_STATUSES, JobRecord, StoredMotion
+from .base import INTERRUPTED_ERROR, TERMINAL_STATUSES, JobRecord, StoredMotion, worker_died_error  # noqa: F401
 
 # The jobs columns, in the order ``job_from_row`` and ``job_values`` use.
 JOB_FIELDS = (
@@ -23,15 +23,6 @@ _JSON_FIELDS = frozenset({"params", "error", "extra"})
 
 # ``status IN (...)`` over the terminal statuses, a literal list both dialects read.
 TERMINAL_SQL = "(" + ",".join(f"'{s}'" for s in sorted(TERMINAL_STATUSES)) + ")"
-
-# The error a job left running by a crash is finished with (problem+json).
-INTERRUPTED_ERROR = {
-    "type": "about:blank",
-    "title": "Interrupted",
-    "status": 500,
-    "detail": "the service stopped while this job was running; submit it again",
-}
-
 
 def job_columns(json_suffix: str = "") -> str:
     """The jobs column list for SELECT/RETURNING; ``json_suffix`` (e.g. ``"::text"``)

@@ -30,11 +30,35 @@ __all__ = [
     "JobRecord",
     "JOB_STATUSES",
     "TERMINAL_STATUSES",
+    "INTERRUPTED_ERROR",
+    "worker_died_error",
     "Store",
 ]
 
 JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
 TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+
+
+# The error a job left running by a crash is finished with (problem+json, a
+# typed problem: an ``about:blank`` title must be the status phrase). 503: the
+# service was unavailable to finish it, for a while; the job itself was not at
+# fault, and the same submission may well succeed now.
+INTERRUPTED_ERROR = {
+    "type": "urn:cadence:problem:job-interrupted",
+    "title": "Job interrupted",
+    "status": 503,
+    "detail": "the server restarted while this job was running, so it never finished and kept no result; "
+              "submit it again (the same operation and params)",
+}
+
+
+def worker_died_error(times: int = 1) -> dict[str, Any]:
+    """INTERRUPTED_ERROR for a job whose worker process died under it (the
+    server itself went on), ``times`` times in a row."""
+    again = f"{times} time(s) " if times > 1 else ""
+    return {**INTERRUPTED_ERROR,
+            "detail": f"the worker process running this job died {again}while running it, so it never "
+                      "finished and kept no result; submit it again (the same operation and params)"}
 
 
 class StoreUnavailable(ProblemException):
@@ -143,8 +167,10 @@ class Store(Protocol):
     def request_cancel(self, job_id: str) -> JobRecord | None:
         """Queued → cancelled at once; running → cancel_requested; terminal → as is."""
 
-    def requeue_or_interrupt_running(self, *, worker: str | None = None) -> int:
-        """At start-up: jobs left running by a crash become ``interrupted``."""
+    def requeue_or_interrupt_running(self, *, worker: str | None = None,
+                                     error: dict[str, Any] | None = None) -> int:
+        """At start-up: jobs left running by a crash become ``interrupted``, with
+        ``error`` (default: the server restarted while it ran; see ``_rows``)."""
 
     def get_result(self, job_id: str) -> bytes | None: ...
 

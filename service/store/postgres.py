@@ -382,8 +382,7 @@ class PostgresStore:
                 f"WHERE job_id IN ({expired}) AND cancel_requested",
                 (now,),
             )
-            error = {**_rows.INTERRUPTED_ERROR,
-                       "detail": f"its worker died {max_attempts} time(s) while running it; submit it again"}
+            error = _rows.worker_died_error(int(max_attempts))
             cur.execute(
                 f"UPDATE jobs SET status = 'interrupted', finished_at = %s, error = %s, lease_expires_at = NULL "
                 f"WHERE job_id IN ({expired}) AND attempts >= %s",
@@ -446,7 +445,8 @@ class PostgresStore:
             row = cur.fetchone()
         return _rows.job_from_row(row) if row else None
 
-    def requeue_or_interrupt_running(self, *, worker: str | None = None) -> int:
+    def requeue_or_interrupt_running(self, *, worker: str | None = None,
+                                     error: dict[str, Any] | None = None) -> int:
         """Jobs left ``running`` (of ``worker``, or all) become ``interrupted`` —
         ``cancelled`` when their cancel had been requested — exactly as in SQLite.
 
@@ -466,7 +466,7 @@ class PostgresStore:
             cur.execute(
                 "UPDATE jobs SET status = 'interrupted', finished_at = %s, error = %s, lease_expires_at = NULL "
                 f"WHERE status = 'running' {where}",
-                (now, _rows.dumps(_rows.INTERRUPTED_ERROR), *args),
+                (now, _rows.dumps(error or _rows.INTERRUPTED_ERROR), *args),
             )
             n_interrupted = cur.rowcount
         return n_cancelled + n_interrupted

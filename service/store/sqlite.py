@@ -535,7 +535,8 @@ class SQLiteStore:
         row = self._transact(cancel)
         return _rows.job_from_row(row) if row else None
 
-    def requeue_or_interrupt_running(self, *, worker: str | None = None) -> int:
+    def requeue_or_interrupt_running(self, *, worker: str | None = None,
+                                     error: dict[str, Any] | None = None) -> int:
         """Jobs left ``running`` (by a crash) become ``interrupted`` — or
         ``cancelled`` when their cancel had been requested. They are not re-run:
         an operation may have been the cause of the crash."""
@@ -551,7 +552,7 @@ class SQLiteStore:
             n_interrupted = db.execute(
                 f"UPDATE jobs SET status = 'interrupted', finished_at = ?, error = ? "
                 f"WHERE status = 'running' {where}",
-                (now, _rows.dumps(_rows.INTERRUPTED_ERROR), *args),
+                (now, _rows.dumps(error or _rows.INTERRUPTED_ERROR), *args),
             ).rowcount
             return n_cancelled + n_interrupted
 

@@ -190,7 +190,13 @@ def test_job_running_at_a_crash_is_interrupted_at_the_next_start(make_settings: 
     with make_client(settings) as client:
         job = client.get("/v1/jobs/orphan").json()
         assert job["status"] == "interrupted"
-        assert job["error"]["status"] == 500 and "again" in job["error"]["detail"]
+        # A typed problem (about:blank's title would have to be the status phrase), not a 500:
+        # the server lost the job, the job was not at fault, and resubmitting is the remedy.
+        error = job["error"]
+        assert error["type"] == "urn:cadence:problem:job-interrupted" and error["title"] == "Job interrupted"
+        assert error["status"] == 503
+        assert "server restarted while this job was running" in error["detail"]
+        assert "submit it again" in error["detail"]
         assert_problem(client.get("/v1/jobs/orphan/result"), 409)
 
 
@@ -205,6 +211,9 @@ def test_worker_killed_mid_job_interrupts_it_and_is_replaced(make_client: Any) -
         os.kill(pid, signal.SIGKILL)
         done = _wait(client, job["id"], {"interrupted", "succeeded"}, timeout_s=10)
         assert done["status"] == "interrupted"
+        # Its error says what happened: the worker died, the server went on.
+        assert done["error"]["type"] == "urn:cadence:problem:job-interrupted" and done["error"]["status"] == 503
+        assert "worker process running this job died" in done["error"]["detail"], done["error"]
         # The supervisor started a fresh worker, which runs the next job.
         deadline = time.monotonic() + 10
         while list(queue.worker_pids()) == [name]:

@@ -204,7 +204,8 @@ def test_start_marks_jobs_left_running_interrupted(store: Any, count_op: _Count)
     queue.start()
     queue.stop()
     job = store.get_job(orphan)
-    assert job.status == "interrupted" and job.error["status"] == 500
+    assert job.status == "interrupted" and job.error["status"] == 503
+    assert job.error["type"] == "urn:cadence:problem:job-interrupted"
     assert store.get_job(cancelled).status == "cancelled"
 
 
