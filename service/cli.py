@@ -476,9 +476,10 @@ def batch(
     api_key: Optional[str] = API_KEY_OPTION,
     jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Local worker processes."),
     timeout: float = typer.Option(3600.0, "--timeout", help="With --url: how long to wait for the job, s."),
-    clean_up: bool = typer.Option(False, "--clean-up", help="With --url: delete the motions this run stored on "
-                                  "the server (its uploads and outputs) when done. The store is keyed by content: "
-                                  "another client's upload of the same file shares the id and goes too."),
+    clean_up: bool = typer.Option(False, "--clean-up", help="With --url: release what this run stored on the "
+                                  "server (its uploads and outputs) when done: each is deleted unless another "
+                                  "client's upload or job holds the same motion too (the store is keyed by "
+                                  "content)."),
 ) -> None:
     """Retime every BVH file of a folder, with a progress bar."""
     from tqdm import tqdm
@@ -524,14 +525,15 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
                   method: str, loop: bool, fps: float | None, timeout_s: float,
                   clean_up: bool = False) -> list[tuple[str, str]]:
     """Upload, run one ``batch`` job, download each result as BVH, and with
-    ``clean_up`` delete what this run stored (its uploads, its outputs; also on
-    an error or a cancel): the (name, error) of each failure. Without it what
-    it stored stays: the store is keyed by content, so a motion this run
-    stored may since be another client's too."""
+    ``clean_up`` release what this run holds (its uploads, its outputs; also on
+    an error or a cancel): the (name, error) of each failure. A release deletes
+    only what nothing else holds (``POST /v1/motions/{id}/release``): the store
+    is keyed by content, so another client may hold the same motion. Without
+    ``clean_up`` what it stored stays."""
     from service.client import CadenceError
 
     failed: list[tuple[str, str]] = []
-    made: set[str] = set()  # stored by this run (an upload or output the server held already is not)
+    made: list[str] = []  # one entry per hold this run took: each upload, each output of its batch
     params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
     try:
         with _client(url, api_key) as client:
@@ -542,16 +544,17 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
                     failed += _retime_remote(client, ids, params, made, timeout_s=timeout_s, clean_up=clean_up)
             finally:
                 if clean_up:
-                    _delete_stored(client, made)
+                    _release_stored(client, made)
     except CadenceError as exc:
         raise _fail(str(exc)) from None
     return failed
 
 
-def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: set[str],
+def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: list[str],
                 failed: list[tuple[str, str]]) -> dict[str, list[tuple[Path, Path]]]:
     """Upload each input: {motion id: its (input, output) pairs}; ``made`` gets
-    the ids this upload stored (201), ``failed`` the refused inputs."""
+    the id of each upload (stored now or found: either is one hold), ``failed``
+    the refused inputs."""
     from tqdm import tqdm
 
     from service.client import CadenceAPIError
@@ -559,18 +562,17 @@ def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: set[str],
     ids: dict[str, list[tuple[Path, Path]]] = {}  # two identical files share one stored motion
     for src, dst in tqdm(plan, unit="file", desc="upload", file=sys.stderr):
         try:
-            summary, created = client.upload_motion_created(src)
+            summary = client.upload_motion(src)
         except CadenceAPIError as exc:
             failed.append((str(src), str(exc)))
             continue
-        if created:
-            made.add(summary["id"])
+        made.append(summary["id"])
         ids.setdefault(summary["id"], []).append((src, dst))
     return ids
 
 
 def _retime_remote(client: Any, ids: dict[str, list[tuple[Path, Path]]], params: dict[str, Any],
-                   made: set[str], *, timeout_s: float, clean_up: bool) -> list[tuple[str, str]]:
+                   made: list[str], *, timeout_s: float, clean_up: bool) -> list[tuple[str, str]]:
     """The batch job, its outputs stored on the server and fetched one by one
     as BVH (a 28-file corpus batch inline was one 49 MB JSON answer); the items
     a full store could not keep (CADENCE_MAX_STORED_MOTIONS) run again in a
@@ -580,11 +582,11 @@ def _retime_remote(client: Any, ids: dict[str, list[tuple[Path, Path]]], params:
                              timeout_s=timeout_s)
     full = [item["motion_id"] for item in result["items"] if not item["ok"] and _store_full(item["error"])]
     failed += _write_items(client, [item for item in result["items"] if item["motion_id"] not in full], ids,
-                           made if clean_up else set())
+                           made if clean_up else [])
     if full:
         job = _submit_batch(client, full, params, store_results=False)
         failed += _write_items(client, _wait_for_batch(client, job, made, timeout_s=timeout_s)["items"], ids,
-                               made if clean_up else set())
+                               made if clean_up else [])
     return failed
 
 
@@ -596,9 +598,10 @@ def _submit_batch(client: Any, motion_ids: list[str], params: dict[str, Any], *,
     return client.submit_batch("retime", motion_ids, params, store_results=store_results)
 
 
-def _wait_for_batch(client: Any, job: Any, made: set[str], *, timeout_s: float) -> dict[str, Any]:
-    """The finished job's result, with a progress bar; a timeout or Ctrl-C
-    cancels the job (and ``made`` gets the outputs of one that ended first)."""
+def _wait_for_batch(client: Any, job: Any, made: list[str], *, timeout_s: float) -> dict[str, Any]:
+    """The finished job's result, with a progress bar; ``made`` gets its outputs
+    (a cancelled or failed batch releases its own). A timeout or Ctrl-C cancels
+    the job (and ``made`` gets the outputs of one that ended first)."""
     from tqdm import tqdm
 
     from service.client import Job, JobTimeoutError
@@ -614,23 +617,25 @@ def _wait_for_batch(client: Any, job: Any, made: set[str], *, timeout_s: float) 
         except (JobTimeoutError, KeyboardInterrupt) as exc:
             message, ended = _cancelled(client, job["id"], exc)
             if ended == "succeeded":  # it ended before the cancel: its outputs are stored
-                made.update(_created_outputs(client.get_job_result(job["id"])))
+                made.extend(_outputs(client.get_job_result(job["id"])))
             raise _fail(message, code=1 if isinstance(exc, Exception) else 130) from None
     if done["status"] != "succeeded":
         raise _fail(f"batch job {done['id']} ended {done['status']}: {(done['error'] or {}).get('detail', '')}")
     result: dict[str, Any] = client.get_job_result(done["id"])
-    made.update(_created_outputs(result))
+    made.extend(_outputs(result))
     return result
 
 
-def _created_outputs(result: dict[str, Any]) -> set[str]:
-    return {item["output_motion_id"] for item in result["items"] if item.get("output_created")}
+def _outputs(result: dict[str, Any]) -> list[str]:
+    """The outputs a batch stored or found stored: each is one hold of the batch's
+    (``output_created`` says only whether it was new), so each is released."""
+    return [item["output_motion_id"] for item in result["items"] if item.get("output_motion_id")]
 
 
 def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[tuple[Path, Path]]],
-                 made: set[str]) -> list[tuple[str, str]]:
+                 made: list[str]) -> list[tuple[str, str]]:
     """Write each item's output (fetched as BVH, or inline) to its files, and
-    delete a fetched output in ``made`` (this run stored it; with --clean-up) as
+    release a fetched output in ``made`` (this run's hold; with --clean-up) as
     soon as it is written."""
     from tqdm import tqdm
 
@@ -654,37 +659,41 @@ def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[t
             except OSError as exc:
                 failed.append((str(src), f"could not write the result: {exc}"))
         output_id = item.get("output_motion_id")
-        if output_id in made and output_id not in ids:  # (an output that is also an input goes at the end)
-            _delete_stored(client, {output_id})
-            made.discard(output_id)
+        if output_id in made:  # (its input's hold is another entry, released at the end)
+            made.remove(output_id)
+            _release_stored(client, [output_id])
     return failed
 
 
 def _item_bvh(client: Any, item: dict[str, Any]) -> str:
+    if "output_motion_id" in item:
+        # Fetched as BVH text and written as it is: no parsing, so no core (and
+        # no SciPy) to import, which took seconds before the first download.
+        text: str = client.get_motion(item["output_motion_id"], accept="bvh")
+        return text
     import motioncore
     from motioncore.motion_json import motion_from_json
 
-    if "output_motion_id" in item:
-        text: str = client.get_motion(item["output_motion_id"], accept="bvh")
-        return text
     return motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
 
 
-def _delete_stored(client: Any, motion_ids: set[str]) -> None:
-    """Delete what this run stored; one line for what could not be (never an error of the run)."""
+def _release_stored(client: Any, motion_ids: list[str]) -> None:
+    """Release this run's holds (one per entry): each motion is deleted only when
+    nothing else holds it; one line for what could not be released (never an
+    error of the run)."""
     from service.client import CadenceAPIError, CadenceError
 
     left = []
-    for motion_id in sorted(motion_ids):
+    for motion_id in motion_ids:
         try:
-            client.delete_motion(motion_id)
+            client.release_motion(motion_id)
         except CadenceAPIError as exc:
             if exc.status != 404:  # gone already is what was wanted
                 left.append(motion_id)
         except CadenceError:
             left.append(motion_id)
     if left:
-        typer.secho(f"cadence: could not delete {len(left)} motion(s) this batch stored on the server: "
+        typer.secho(f"cadence: could not release {len(left)} motion(s) this batch stored on the server: "
                     f"{', '.join(left[:5])}{' …' if len(left) > 5 else ''}", err=True, fg=typer.colors.YELLOW)
 
 

@@ -366,6 +366,10 @@ def _json(response: httpx.Response) -> Any:
     return orjson.loads(response.content) if response.content else None
 
 
+def _deleted(response: httpx.Response) -> bool:
+    return bool(response.json()["deleted"])
+
+
 def _nothing(response: httpx.Response) -> None:
     return None
 
@@ -476,6 +480,10 @@ class _Calls:
     @staticmethod
     def delete_motion(motion_id: str) -> _Call[None]:
         return _Call("DELETE", f"/v1/motions/{motion_id}", _nothing)
+
+    @staticmethod
+    def release_motion(motion_id: str) -> _Call[bool]:
+        return _Call("POST", f"/v1/motions/{motion_id}/release", _deleted)
 
     @staticmethod
     def cycles(motion: Any, motion_id: str | None, bvh: BVHArg | None, params: dict[str, Any],
@@ -668,6 +676,11 @@ class CadenceClient(_ClientBase):
     def delete_motion(self, motion_id: str) -> None:
         """DELETE /v1/motions/{id}."""
         return self._call(_Calls.delete_motion(motion_id))
+
+    def release_motion(self, motion_id: str) -> bool:
+        """POST /v1/motions/{id}/release: give up one hold (an upload of it, a
+        batch output); True when that was the last one and the motion is deleted."""
+        return self._call(_Calls.release_motion(motion_id))
 
     # -- operations ----------------------------------------------------------------
     @overload
@@ -901,6 +914,10 @@ class AsyncCadenceClient(_ClientBase):
     async def delete_motion(self, motion_id: str) -> None:
         """DELETE /v1/motions/{id}."""
         return await self._send(_Calls.delete_motion(motion_id))
+
+    async def release_motion(self, motion_id: str) -> bool:
+        """POST /v1/motions/{id}/release (see ``CadenceClient.release_motion``)."""
+        return await self._send(_Calls.release_motion(motion_id))
 
     # -- operations ----------------------------------------------------------------
     @overload

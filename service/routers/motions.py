@@ -1,9 +1,10 @@
-"""``/v1/motions``: upload (content-addressed), list, fetch (JSON or BVH), delete."""
+"""``/v1/motions``: upload (content-addressed), list, fetch (JSON or BVH), release, delete."""
 
 from __future__ import annotations
 
 import anyio.to_thread
 from fastapi import APIRouter, Query, Request
+from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 from starlette.responses import Response
 
@@ -120,6 +121,31 @@ def delete_motion(motion_id: str, store: StoreDep) -> Response:
     if not store.delete_motion(motion_id):
         raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
     return Response(status_code=204)
+
+
+class MotionRelease(BaseModel):
+    """What a release did: ``deleted`` when no other producer held the motion."""
+
+    id: str
+    deleted: bool = Field(description="True: this was the last hold and the motion is gone; false: "
+                          "another upload or batch output still holds it, and it stays.")
+
+
+@router.post(
+    "/{motion_id}/release",
+    operation_id="releaseMotion",
+    response_model=MotionRelease,
+    summary="Give up one hold on a stored motion; deleted only when nothing else holds it",
+    description="Every upload of a motion (201 or 200: the store is keyed by content) and every batch "
+    "output stored or found counts as one hold. A release gives one up, and the motion is deleted only "
+    "with the last one, so a client that cleans up after itself never deletes what another client "
+    "uploaded too. `DELETE /v1/motions/{id}` deletes whatever holds it.",
+    responses={404: PROBLEM_RESPONSES[404]},
+)
+def release_motion(motion_id: str, store: StoreDep) -> MotionRelease:
+    if store.get_motion_summary(motion_id) is None:
+        raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
+    return MotionRelease(id=motion_id, deleted=store.release_motion(motion_id))
 
 
 def _attachment(summary: dict, motion_id: str) -> str:

@@ -1,9 +1,10 @@
-"""``cadence batch --url --clean-up`` cleans up after itself (issue 14): it deletes
+"""``cadence batch --url --clean-up`` cleans up after itself (issue 14): it releases
 the motions it stored (its uploads, its outputs) when done, on an error and on a
-cancel, never a motion the server held before; without ``--clean-up`` what it
-stored stays (the store is keyed by content: another client may hold the same
-motion). It fetches each output as BVH rather than as one inline job answer.
-Through the CLI against a live server."""
+cancel, so each is deleted unless something else holds it: never a motion the
+server held before, nor one another client stored meanwhile (the store is keyed
+by content and counts its producers); without ``--clean-up`` what it stored
+stays. It fetches each output as BVH rather than as one inline job answer, and
+never imports the core to write it. Through the CLI against a live server."""
 
 from __future__ import annotations
 
@@ -82,3 +83,65 @@ def test_without_clean_up_a_remote_batch_keeps_what_it_stored(runner: CliRunner,
         assert result.exit_code == 0, result.output
         names = sorted(name or "" for name in _stored(url).values())
         assert names == ["walk0.bvh", "walk0_retimed.bvh", "walk1.bvh", "walk1_retimed.bvh"], names
+
+
+def test_clean_up_releases_what_another_client_stored_meanwhile(runner: CliRunner, tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """Another client uploads the same motion as this run's input, and the same
+    motion as one of its outputs, while the run goes: --clean-up releases this
+    run's holds (POST /v1/motions/{id}/release), so both stay, and only what
+    nothing else holds is deleted."""
+    from service.client import CadenceClient
+
+    folder = _clips(tmp_path, (60, 90))
+    theirs: dict[str, str] = {}
+    with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05) as url:
+        submit, fetch = CadenceClient.submit_batch, CadenceClient.get_motion
+
+        def submit_then_they_upload(self: CadenceClient, *args: object, **kwargs: object) -> object:
+            r = httpx.post(f"{url}/v1/motions?name=theirs.bvh", content=(folder / "walk0.bvh").read_text(),
+                           headers={"Content-Type": "application/x-bvh"})
+            assert r.status_code == 200  # this run stored it first: they found it
+            theirs["input"] = r.json()["id"]
+            return submit(self, *args, **kwargs)
+
+        def they_store_the_output_too(self: CadenceClient, motion_id: str, **kwargs: object) -> object:
+            if "output" not in theirs:
+                same = httpx.get(f"{url}/v1/motions/{motion_id}").json()
+                r = httpx.post(f"{url}/v1/motions", json=same)
+                assert r.status_code == 200 and r.json()["id"] == motion_id
+                theirs["output"] = motion_id
+            return fetch(self, motion_id, **kwargs)
+
+        monkeypatch.setattr(CadenceClient, "submit_batch", submit_then_they_upload)
+        monkeypatch.setattr(CadenceClient, "get_motion", they_store_the_output_too)
+        result = runner.invoke(app, ["batch", str(folder), "--factor", "2", "-o", str(tmp_path / "out"),
+                                     "--url", url, "--clean-up"])
+        assert result.exit_code == 0, result.output
+        assert "could not" not in result.stderr
+        assert set(_stored(url)) == {theirs["input"], theirs["output"]}
+        # Their holds are theirs to give up: one release each deletes them.
+        for motion_id in theirs.values():
+            released = httpx.post(f"{url}/v1/motions/{motion_id}/release")
+            assert released.status_code == 200 and released.json() == {"id": motion_id, "deleted": True}
+        assert _stored(url) == {}
+        gone = httpx.post(f"{url}/v1/motions/{theirs['input']}/release")
+        assert gone.status_code == 404 and gone.headers["content-type"].startswith("application/problem+json")
+
+
+def test_a_remote_batch_that_fetches_bvh_never_imports_the_core(tmp_path: Path) -> None:
+    """Its outputs come as BVH text and are written as they are: importing
+    motioncore (and SciPy) for them took seconds before the first download."""
+    import subprocess
+    import sys
+
+    folder = _clips(tmp_path, (60,))
+    script = ("import sys\nfrom service.cli import main\nsys.argv = ['cadence', *sys.argv[1:]]\n"
+              "try:\n    main()\nexcept SystemExit as exc:\n    code = exc.code\n"
+              "print('core imported:', 'motioncore' in sys.modules, 'scipy' in sys.modules, 'rc', code)\n")
+    with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05) as url:
+        run = subprocess.run([sys.executable, "-c", script, "batch", str(folder), "--factor", "2",
+                              "-o", str(tmp_path / "out"), "--url", url, "--clean-up"],
+                             capture_output=True, text=True, timeout=120)
+    assert "core imported: False False rc 0" in run.stdout, (run.stdout, run.stderr[-2000:])
+    assert (tmp_path / "out" / "walk0.bvh").read_text().startswith("HIERARCHY")
