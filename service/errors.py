@@ -46,6 +46,8 @@ __all__ = [
     "UnsupportedMediaType",
     "NotAcceptable",
     "LimitExceeded",
+    "malformed_json",
+    "text_place",
     "problem_from_exception",
     "problem_response",
     "install_error_handlers",
@@ -135,6 +137,37 @@ class LimitExceeded(ProblemException):
                          limit_name=limit_name, limit=limit, **extra)
 
 
+def text_place(raw: bytes, offset: int) -> tuple[int, int]:
+    """The 1-based (line, column) of byte ``offset`` of ``raw``: lines end at
+    ``\\n``, and the column counts the characters before it on its line (the
+    bytes before ``offset`` are valid UTF-8; any undecodable one counts as one)."""
+    line_start = raw.rfind(b"\n", 0, offset) + 1
+    before = raw[line_start:offset].decode("utf-8", errors="replace")
+    return raw.count(b"\n", 0, offset) + 1, len(before) + 1
+
+
+def malformed_json(raw: bytes, error: Any, *, what: str = "request body") -> ProblemException:
+    """The 400 for JSON bytes that do not parse, naming the place as a BVH parse
+    error does (``line``, ``column``, 1-based): the first byte that is not UTF-8
+    (RFC 8259 §8.1: JSON text is UTF-8), else where the parser (``error``, a
+    ``json.JSONDecodeError``) stopped."""
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError as bad:
+        line, column = text_place(raw, bad.start)
+        return ProblemException(
+            400, "Malformed JSON",
+            f"the {what} is not valid JSON: line {line}, column {column}: byte 0x{raw[bad.start]:02X} "
+            f"(byte offset {bad.start}) is not UTF-8 (JSON text must be UTF-8)",
+            type="malformed-json", line=line, column=column, byte_offset=bad.start)
+    if error is None or getattr(error, "lineno", None) is None:
+        return ProblemException(400, "Malformed JSON", f"the {what} is not valid JSON: {error}",
+                                type="malformed-json")
+    return ProblemException(
+        400, "Malformed JSON", f"the {what} is not valid JSON: line {error.lineno}, column {error.colno}: "
+        f"{error.msg}", type="malformed-json", line=error.lineno, column=error.colno)
+
+
 # What a problem echoes of the request is cut to these sizes: a 5 MB unknown
 # JSON key came back as a 10 MB 422 (in ``detail`` and ``errors[].loc``).
 MAX_ECHO_CHARS = 1000  # any string member (detail, msg, ...)
@@ -211,6 +244,10 @@ def _problem_of(exc: BaseException) -> dict[str, Any]:
     if isinstance(exc, MotionError):
         return {"type": _type_uri("invalid-input"), "title": "Invalid input", "status": 422, "detail": str(exc)}
     if isinstance(exc, StarletteHTTPException):
+        cause = exc.__cause__
+        if exc.status_code == 400 and isinstance(cause, UnicodeDecodeError) and isinstance(cause.object, bytes):
+            # FastAPI's own JSON bodies (POST /v1/jobs): "There was an error parsing the body".
+            return malformed_json(cause.object, None).to_problem()
         phrase = _phrase(exc.status_code)
         detail = exc.detail if isinstance(exc.detail, str) else orjson.dumps(exc.detail, default=str).decode()
         body = {"type": "about:blank", "title": phrase, "status": exc.status_code}

@@ -38,7 +38,8 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from motioncore import Motion, motion_from_json, motion_to_json, parse_bvh
 from motioncore.errors import MotionValidationError
 
-from .errors import LimitExceeded, NotFound, PayloadTooLarge, ProblemException, UnsupportedMediaType, problem_response
+from .errors import (LimitExceeded, NotFound, PayloadTooLarge, ProblemException, UnsupportedMediaType, malformed_json,
+                     problem_response)
 from .operations import Limits, bounded_offsets
 from .settings import Settings
 from .store.base import Store, StoredMotion
@@ -173,9 +174,7 @@ def _loads(raw: bytes, *, what: str = "request body") -> Any:
         constants.clear()
     if constants:
         return value
-    raise ProblemException(
-        400, "Malformed JSON", f"the {what} is not valid JSON: {error}", type="malformed-json"
-    ) from None
+    raise malformed_json(raw, error, what=what) from None
 
 
 def check_motion_limits(motion: Motion, settings: Settings) -> Motion:
