@@ -599,8 +599,8 @@ class _Diagnosis:
         self.line_count = 0  # values on the current line so far
         self.line_end = first_column  # column just past its last value
         self.seen = 0  # values before the current line
-        self.row = 0  # non-blank lines seen
-        self.short_row: tuple[int, int, int, int] | None = None  # (row, line, count, end column)
+        # (the frame its row starts, line, count, end column) of the first row that is not whole frames
+        self.short_row: tuple[int, int, int, int] | None = None
         self.last = (first_line, first_column)
 
     def feed(self, piece: str) -> None:
@@ -622,9 +622,8 @@ class _Diagnosis:
     def end_line(self) -> None:
         count = self.line_count
         if count:
-            self.row += 1
             if count % self.n_channels and self.short_row is None:
-                self.short_row = (self.row, self.line_no, count, self.line_end)
+                self.short_row = (self.seen // self.n_channels, self.line_no, count, self.line_end)
             self.last = (self.line_no, self.line_end)
             self.seen += count
         self.line_no += 1
@@ -659,13 +658,14 @@ def _diagnose(raw: bytes, bounds: list[tuple[int, int]], codec: str, channels: t
     seen = state.seen
     if seen % n_channels:
         if state.short_row is not None:
-            row_no, line_no, count, column = state.short_row
+            frame, line_no, count, column = state.short_row
+            # Frames counted from 0, as every other message (a bad value's, a NaN's) counts them.
             return _error(
-                f"row {row_no} has {count} values where {n_channels} were expected",
+                f"the row of frame {frame} (0-based) has {count} values where {n_channels} were expected",
                 line_no, column, f"{n_channels} values per frame",
             )
         return _error(
-            f"the last frame ({seen // n_channels + 1}) has {seen % n_channels} values where "
+            f"the last frame, frame {seen // n_channels} (0-based), has {seen % n_channels} values where "
             f"{n_channels} were expected",
             state.last[0], state.last[1], f"{n_channels} values per frame",
         )
@@ -683,7 +683,6 @@ def _skip_pieces(state: _Diagnosis, raw: bytes, bounds: list[tuple[int, int]], s
         state.col0 = 1 + b0 - max(raw.rfind(b"\n", a0, b0), raw.rfind(b"\r", a0, b0)) - 1
     else:
         state.col0 = first_column + b0 - a0
-    state.row = skip.rows_before
     state.seen = skip.rows_before * state.n_channels
     state.last = (state.line_no, state.col0)
 

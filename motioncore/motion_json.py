@@ -169,7 +169,8 @@ def _data(value: object, n_channels: int) -> np.ndarray:
             for j, item in enumerate(row):
                 if type(item) not in allowed:
                     raise MotionValidationError(
-                        f"data[{i}][{j}] must be a number, got {type(item).__name__} {item!r:.40}",
+                        f"data[{i}][{j}] (channel {i}, frame {j}, 0-based) must be a number, "
+                        f"got {type(item).__name__} {item!r:.40}",
                         field="data",
                     )
     try:

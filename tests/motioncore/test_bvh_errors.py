@@ -77,13 +77,13 @@ def test_missing_motion_section():
 def test_short_row_names_row_line_and_counts():
     text = GOOD.replace("5 6 7 8\n", "5 6 7\n")
     err = _error(text)
-    assert "row 2 has 3 values where 4 were expected" in str(err)
+    assert "the row of frame 1 (0-based) has 3 values where 4 were expected" in str(err)
     assert err.line == 20 and err.column == 6  # just past "5 6 7"
 
 
 def test_truncated_last_frame():
     err = _error(GOOD.rstrip("\n")[:-3])  # the file ends in "9 10 1": 3 values of 4
-    assert "row 3 has 3 values where 4 were expected" in str(err)
+    assert "the row of frame 2 (0-based) has 3 values where 4 were expected" in str(err)
     assert err.line == 21
 
 

@@ -168,7 +168,7 @@ def test_pieces_find_a_short_row_and_an_overflow(small_pieces):
     first_row = lines.index("MOTION") + 3
     short = list(lines)
     short[first_row + 20] = " ".join(short[first_row + 20].split()[:-1])
-    with pytest.raises(BVHParseError, match="row 21 has 14 values where 15") as info:
+    with pytest.raises(BVHParseError, match=r"the row of frame 20 \(0-based\) has 14 values where 15") as info:
         parse_bvh("\n".join(short))
     assert info.value.line == first_row + 21
     huge = list(lines)

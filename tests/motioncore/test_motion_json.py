@@ -48,8 +48,8 @@ def test_skeleton_lets_a_bvh_motion_go_back_to_bvh(fixtures_dir):
     "changes, field, words",
     [
         ({"data": [[0.0, 1.0, 2.0], [5.0, 6.0]]}, "data", "unequal length"),
-        ({"data": [[0.0, 1.0, "2"], [5.0, 6.0, 7.0]]}, "data", "data[0][2] must be a number, got str"),
-        ({"data": [[0.0, None, 2.0], [5.0, 6.0, 7.0]]}, "data", "data[0][1] must be a number, got NoneType"),
+        ({"data": [[0.0, 1.0, "2"], [5.0, 6.0, 7.0]]}, "data", "data[0][2] (channel 0, frame 2, 0-based) must be a number, got str"),
+        ({"data": [[0.0, None, 2.0], [5.0, 6.0, 7.0]]}, "data", "data[0][1] (channel 0, frame 1, 0-based) must be a number, got NoneType"),
         ({"data": [[0.0, True, 2.0], [5.0, 6.0, 7.0]]}, "data", "bool"),
         ({"data": [[0.0, float("nan"), 2.0], [5.0, 6.0, 7.0]]}, "data", "non-finite value (nan) at channel 'Hips.Xposition' (0), frame 1"),
         ({"data": [[0.0, float("inf"), 2.0], [5.0, 6.0, 7.0]]}, "data", "non-finite value (inf)"),

@@ -40,3 +40,34 @@ def test_a_json_syntax_error_says_its_line_and_column_the_same_way(client: Any) 
                                          headers={"Content-Type": "application/json"}), 400)
     assert (problem["line"], problem["column"]) == (2, 10)
     assert re.match(r"the request body is not valid JSON: line 2, column 10: ", problem["detail"])
+
+
+def _walk_rows(walk_bvh: bytes) -> tuple[list[str], int]:
+    lines = walk_bvh.decode().split("\n")
+    return lines, next(k for k, line in enumerate(lines) if line.startswith("Frame Time")) + 1
+
+
+@pytest.mark.parametrize("defect", ["a value too many", "nan"])
+def test_a_bvh_rows_defect_names_its_frame_from_0_and_its_line(client: Any, walk_bvh: bytes, defect: str) -> None:
+    """Frame 10 is the 11th row: a row of the wrong length and a NaN in it say the same frame."""
+    lines, first = _walk_rows(walk_bvh)
+    values = lines[first + 10].split()
+    if defect == "nan":
+        values[3] = "nan"
+    else:
+        values.append("1.0")
+    lines[first + 10] = " ".join(values)
+    problem = assert_problem(client.post("/v1/retime", files={"file": ("walk.bvh", "\n".join(lines).encode(),
+                                                                       "application/x-bvh")},
+                                         data={"factor": "2"}), 422)
+    assert problem["line"] == first + 11  # the file's own line number, 1-based, is kept
+    assert "frame 10 (0-based" in problem["detail"], problem["detail"]
+    assert "row 11" not in problem["detail"]
+
+
+def test_a_json_motions_bad_value_names_its_frame_from_0(client: Any, walk_json: dict[str, Any]) -> None:
+    data = [list(row) for row in walk_json["data"]]
+    data[2][10] = "1.5"
+    problem = assert_problem(client.post("/v1/retime", json={"motion": {**walk_json, "data": data}, "factor": 2}),
+                             422)
+    assert "data[2][10] (channel 2, frame 10, 0-based) must be a number" in problem["detail"]
