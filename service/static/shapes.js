@@ -251,6 +251,18 @@ function fmtValue(v) {
   return String(v);
 }
 
+// What ran, first: the path (report.path: "tile", "overlap-add", ...), then the
+// method it is part of and the method asked, each only when it says more
+// ("overlap-add (method lct, asked: auto)"; "reparam"; a report without a path: its method).
+export function ranText(r) {
+  const ran = r.path || r.method;
+  if (!ran) return "—";
+  const more = [];
+  if (r.method && r.method !== ran) more.push(`method ${r.method}`);
+  if (r.method_requested && r.method_requested !== r.method) more.push(`asked: ${r.method_requested}`);
+  return more.length ? `${ran} (${more.join(", ")})` : ran;
+}
+
 // The summary rows of a retime report (motioncore.retime RetimeReport.to_dict).
 // The fields read by name are the ones the report has today; every other
 // string the service adds (a method_path, a list of warnings, a string inside
@@ -259,8 +271,7 @@ function fmtValue(v) {
 // whose name says warning) come first and are flagged.
 export function reportSummary(r, nOut, dtOut) {
   const rows = [];
-  const method = r.method ? `${r.method}${r.method_requested && r.method_requested !== r.method ? ` (asked: ${r.method_requested})` : ""}` : "—";
-  rows.push(["method", method]);
+  rows.push(["ran", ranText(r)]);
   const changed = cadenceWarning(r);
   if (r.cadence) rows.push(["cadence", { text: r.cadence, warn: changed != null }]);
   for (const text of keyWarnings(r)) rows.push(["warning", { text, warn: true }]);
@@ -284,7 +295,7 @@ export function reportSummary(r, nOut, dtOut) {
   rows.push(...rootRows(r));
   for (const note of r.notes || []) rows.push(["note", note]);
   // Anything else the service adds, so nothing it reports is hidden.
-  const known = new Set(["method", "method_requested", "cadence", "reason", "fps", "n_frames_in", "n_frames_out", "factor",
+  const known = new Set(["method", "method_requested", "path", "cadence", "reason", "fps", "n_frames_in", "n_frames_out", "factor",
     "duration_in_s", "duration_out_s", "cycle", "lct", "loop", "loop_cycles", "loop_period_frames",
     "root_velocity_per_s", "root_motion", "quality", "notes", "group_cycles"]);
   for (const [k, v] of Object.entries(r)) {

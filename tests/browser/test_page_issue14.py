@@ -203,11 +203,15 @@ def test_report_shows_every_string_field_it_gets(page, walk_bvh, screenshot):
     for note in real.get("notes", []):
         assert note in text
     _assert_root_rows_show_the_numbers(page, real)
+    first = page.eval_on_selector("#retime-report tbody tr", "r => [...r.children].map(c => c.textContent)")
+    assert first[0] == "ran" and first[1].startswith(real["path"]), (first, real["path"], real["method"])
 
     def newer(route):
         response = route.fetch()
         body = response.json()
-        body["report"] = {**body["report"], "future_field": "overlap-add",
+        # The walkthrough's report: the path that ran is not the method's name.
+        body["report"] = {**body["report"], "path": "overlap-add", "method": "lct", "method_requested": "auto",
+                          "future_field": "overlap-add",
                           "lct": {**(body["report"].get("lct") or {}), "block_source": "fundamental"},
                           "future_list": ["first thing", "second thing"]}
         route.fulfill(response=response, body=json.dumps(body), content_type="application/json")
@@ -217,6 +221,9 @@ def test_report_shows_every_string_field_it_gets(page, walk_bvh, screenshot):
     rows = page.eval_on_selector_all("#retime-report tbody tr", "rs => rs.map(r => [r.children[0].textContent, "
                                      "r.children[1].textContent, r.children[1].className])")
     shown = {(name, value) for name, value, _ in rows}
+    # Say what ran: the path first, then the method and what was asked; no second "path" row.
+    assert rows[0][:2] == ["ran", "overlap-add (method lct, asked: auto)"], rows[:3]
+    assert not [name for name, _, _ in rows if name in ("method", "path")]
     assert ("future field", "overlap-add") in shown
     assert ("LCT block source", "fundamental") in shown
     assert {("future list", "first thing"), ("future list", "second thing")} <= shown
