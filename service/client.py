@@ -243,7 +243,13 @@ class MotionResult(TypedDict):
 
 
 class RetimeResult(TypedDict):
-    """``POST /v1/retime``: the motion and its quality report (what ran, the figures)."""
+    """``POST /v1/retime``: the motion and its quality report (what ran, the figures).
+
+    With ``fps``, ``frame_rate`` holds the output's rate and frames; the report
+    counts frames at the input's rate (``report["fps"]``: ``n_frames_out``,
+    ``loop_period_frames``, the frames ``report["cadence"]`` names). Multiply by
+    ``frame_rate["fps"] / report["fps"]`` for output frames; seconds hold as they are.
+    """
 
     motion: MotionJSON
     report: dict[str, Any]

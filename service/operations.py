@@ -147,7 +147,12 @@ class _Params(BaseModel):
 
 _FPS_DOC = ("Output frame rate, frames per second (default: the input's). The result is resampled to it "
             "over the same duration: rotations per joint on the rotation group, positions by a cubic spline; "
-            "end segments (a bind pose frame 0, a pose held after a jump) apart, as the retime keeps them.")
+            "end segments (a bind pose frame 0, a pose held after a jump) apart, as the retime keeps them. "
+            "The answer's `frame_rate` gives the output's rate and frames (`fps`, `n_frames`); the `report` "
+            "counts frames at the input's rate, where the retime ran (`report.fps`): `n_frames_out`, "
+            "`cycle.period_frames`, `loop_period_frames` and the frames of `report.cadence` "
+            "(\"6 whole cycle(s) of 115.7 frames\" at 120 fps is 57.9 frames a cycle at `fps` 60: "
+            "multiply by `frame_rate.fps / report.fps`); its seconds hold at any rate.")
 
 
 class MotionParams(_Params):

@@ -179,6 +179,10 @@ _ACCEPTED_NOTE = ("Accepted as a job (Prefer: respond-async); poll Location. Wit
 def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
     note = _WARNINGS_NOTE if op.takes_motion else ""
     ok: dict[str, Any] = {"description": "The result (JSON)" + note}
+    if op.name == "retime":
+        note += ("; `report` counts frames at the input's rate (`report.fps`: `n_frames_out`, "
+                 "`cycle.period_frames`, `loop_period_frames`, the frames `report.cadence` names), "
+                 "`frame_rate` (with `fps`) the output's")
     if op.returns_motion:
         ok = {"description": "The result: JSON, or the motion as BVH with Accept: application/x-bvh" + note,
               "content": {JSON: {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}}}
