@@ -230,7 +230,8 @@ def test_requeue_expired_hands_each_job_to_one_reaper(pg: Any, pg_url: str) -> N
             requeued = pg.requeue_expired(max_attempts=3)
             assert ("a" in requeued) == (attempt < 3)
         final = pg.get_job("a")
-        assert final.status == "interrupted" and final.error["status"] == 500
+        assert final.status == "interrupted" and final.error["status"] == 503
+        assert final.error["type"] == "urn:cadence:problem:job-interrupted" and "died 3 time(s)" in final.error["detail"]
     finally:
         other.close()
 
