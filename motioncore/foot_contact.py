@@ -108,7 +108,8 @@ class FootPlanting:
     ``max_correction``: the largest horizontal offset applied (file units);
     ``speed_change``: the relative change of the root's mean speed;
     ``legs_pinned``: legs whose IK moved their foot; ``max_leg_shift``: the
-    largest horizontal shift of a foot by IK (file units).
+    largest horizontal shift of a foot by IK (file units); ``ik_skipped``: why
+    the leg IK did not run after the root's correction ("": it ran, or was not asked).
     """
 
     ran: bool
@@ -119,6 +120,7 @@ class FootPlanting:
     speed_change: float = 0.0
     legs_pinned: int = 0
     max_leg_shift: float = 0.0
+    ik_skipped: str = ""
 
     def note(self, unit: str = "units") -> str:
         """One line for a report: the path taken, in words."""
@@ -130,7 +132,8 @@ class FootPlanting:
                 f"{100 * self.speed_change:+.2f}%"
                 + (f"; then {self.legs_pinned} stance legs held by two-bone IK, foot "
                    f"shifted by at most {self.max_leg_shift:.3g} {unit}"
-                   if self.legs_pinned else ""))
+                   if self.legs_pinned else "")
+                + (f"; no leg IK: {self.ik_skipped}" if self.ik_skipped else ""))
 
 
 def _percentiles(a: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
@@ -224,7 +227,8 @@ def _near_ground(h: np.ndarray, circular: bool) -> np.ndarray:
 
 def _planted_share(positions: np.ndarray) -> float:
     """The median speed near the ground over the 95th-percentile speed, median over
-    foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet."""
+    foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet;
+    inf where no point stays near the ground for 6 frame steps (nothing to read)."""
     h = positions[:, :, 1]
     lo, hi = np.percentile(h, [5, 95], axis=0)
     low = h < lo + LOW_SHARE[0] * (hi - lo)
@@ -652,6 +656,7 @@ class FeetInput:
     root_speed_in: float = 0.0  # the input ROOT's mean horizontal step (units per frame)
     peaks: np.ndarray | None = None  # each point's peak acceleration in the input
     ranges: tuple[tuple[int, np.ndarray], ...] = ()  # ankle → heading-frame x/z range (2, 2)
+    planted_share: float = 0.0  # the input's feet near the ground: _planted_share
 
 
 def _with_ancestors(joints, ks: list[int]) -> set[int]:
@@ -690,6 +695,9 @@ def analyse_feet(motion: Motion) -> FeetInput:
               else chain_positions(motion, wanted))
     pos_in = all_in[:, : 1 + len(points)]
     share = _planted_share(pos_in[:, 1:])
+    if not np.isfinite(share):
+        return FeetInput("the input's feet are not planted (no foot stays near the ground "
+                         "for 6 frames); left as they are")
     if not share < PLANTED_SHARE:
         return FeetInput(f"the input's feet are not planted (near the ground they move at "
                          f"{share:.2f} of their fast speed: an in-place clip); left as they are")
@@ -705,7 +713,7 @@ def analyse_feet(motion: Motion) -> FeetInput:
                      chain=tuple(chain), chain_names=tuple(joints[j].name for j in chain),
                      root_speed_in=_mean_speed(pos_in[:, 0, [0, 2]]),
                      peaks=_peak_accelerations(pos_in),
-                     ranges=tuple(ranges))
+                     ranges=tuple(ranges), planted_share=share)
 
 
 def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
@@ -768,7 +776,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
     out[row_x] = y[row_x] + correction[:, 0]
     out[row_z] = y[row_z] + correction[:, 1]
-    legs_moved, largest_shift = 0, 0.0
+    legs_moved, largest_shift, ik_skipped = 0, 0.0, ""
     if legs:
         # What the root could not take (its speed bound, two feet that disagree):
         # each stance leg holds its foot, weights from the corrected path.
@@ -777,6 +785,15 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         pos_after[:, :, 2] += correction[:, 1:]
         pose = {j: (pos_after[:, i], rot_all[:, i]) for i, j in enumerate(chain)}
         moved = np.stack([pose[pt][0] for pt in points], axis=1)
+        share = _planted_share(moved)
+        if share <= fin.planted_share:
+            # The root's correction already plants the feet as the input's are: the
+            # IK would only bend the legs off the input's poses (cmu_08_01 cgspeed
+            # x0.5 harmonic loop: novelty 0.20 -> 0.72 for a slide of 0.74 -> 0.58).
+            ik_skipped = (f"after the root's correction the output's feet near the ground move at "
+                          f"{share:.3f} of their fast speed, no more than the input's {fin.planted_share:.3f}")
+            legs = []
+    if legs:
         # (the correction is horizontal: the points' heights, and so their lows, are the same)
         w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE,
                                        lows=lows)
@@ -795,4 +812,4 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                              contact_intervals=intervals,
                              max_correction=float(np.hypot(*correction.T).max()),
                              speed_change=float(speed_change), legs_pinned=legs_moved,
-                             max_leg_shift=largest_shift)
+                             max_leg_shift=largest_shift, ik_skipped=ik_skipped)
