@@ -148,7 +148,12 @@ def test_the_planted_share_of_all_points_at_once_is_the_per_point_one() -> None:
 def test_both_legs_held_at_once_are_each_leg_held_alone(monkeypatch, loop) -> None:
     """_pin_legs runs the two legs' IK side by side; one leg per call must write
     the same channels, bit for bit."""
+    import dataclasses
+    import importlib
+
     from motioncore.retime import retime
+
+    rt = importlib.import_module("motioncore.retime")  # the module (the package's `retime` is the function)
 
     motion = read_corpus_motion("cmu_12_01_walk")
     calls = []
@@ -159,6 +164,10 @@ def test_both_legs_held_at_once_are_each_leg_held_alone(monkeypatch, loop) -> No
         return real(motion_, y, out, legs, pose, **kw)
 
     monkeypatch.setattr(fc, "_pin_legs", spy)
+    # the IK must run to be compared: the loop's root correction alone leaves its feet
+    # sliding less than the input's, so hold them to feet that do not slide at all
+    monkeypatch.setattr(rt, "analyse_feet", lambda m: dataclasses.replace(
+        fc.analyse_feet(m), planted_share=0.0))
     retime(motion, factor=1.7, loop=loop)
     (y, before, legs, pose, kw), = calls
     assert len(legs) == 2
