@@ -20,7 +20,11 @@ Two corrections, the least invasive first:
    Loop mode: the steps are taken on the circle (the last frame leads to the
    first) and the correction's net travel is given back where nothing is
    planted, so the correction itself loops and the per-cycle travel is kept.
-2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take:
+2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take,
+   only where the root's correction leaves the output's feet sliding more than
+   the input's own (:func:`_planted_share`, stance speed over fast speed; else the IK
+   would pin the legs harder than the input pins its feet, bending hips and
+   knees off the input's poses for nothing the input has):
    each stance foot is shifted horizontally onto its contact's anchor (the
    run's weighted mean position; a run at either end of the clip anchors
    there, so the first frame and a loop's seam are kept), its orientation
@@ -732,7 +736,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         the retime meant it (1 where the cadence is kept; ``n / n_out`` where the
         motion plays slower): the bound on the speed change is taken from it
     ik : bool, then pin each stance foot with two-bone leg IK (hip, knee, ankle)
-        where the root's correction leaves it sliding
+        where the root's correction leaves it sliding; not run where the feet
+        then slide no more than the input's own (``FootPlanting.ik_skipped`` says so)
     out : optional array to write into (may be ``data`` itself, in place)
     feet_input : :func:`analyse_feet` of ``motion`` (its length-independent
         part, kept in a retime plan); computed here when None
