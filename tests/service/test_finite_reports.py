@@ -89,15 +89,13 @@ def test_offsets_at_the_bound_give_finite_reports(client, method):
 def test_a_still_clip_reports_words_not_inf(client):
     """A clip whose feet never come near the ground for long (a held pose): the
     feet stage's planted share is undefined there (the core printed "inf");
-    the answer says so in words."""
-    from service.operations import NO_FIGURE
-
+    the answer says so in words: the core's own, what it found."""
     walk = walk_motion(240)
     still = walk.with_data(np.ones_like(walk.data) * 5.0)
     r = client.post("/v1/retime", json={"motion": motion_to_json(still), "factor": 2, "method": "resample"})
     assert r.status_code == 200, r.text[:300]
     notes = r.json()["report"]["notes"]
-    assert any(NO_FIGURE in note for note in notes), notes
+    assert any("no foot stays near the ground for 6 frames" in note for note in notes), notes
     for where, value in _leaves(r.json()["report"], "report"):
         assert not (isinstance(value, str) and NON_FINITE_WORD.search(value)), (where, value)
 
