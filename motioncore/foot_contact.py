@@ -21,7 +21,11 @@ Two corrections, the least invasive first:
    first) and what the planted steps took is given back where nothing is
    planted, in the root's heading frame, so the loop's per-cycle travel in
    that frame is kept (:func:`_loop_correction`).
-2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take:
+2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take,
+   only where the root's correction leaves the output's feet sliding more than
+   the input's own (:func:`_planted_share`, stance speed over fast speed; else the IK
+   would pin the legs harder than the input pins its feet, bending hips and
+   knees off the input's poses for nothing the input has):
    each stance foot is shifted horizontally onto its contact's anchor (the
    run's weighted mean position; a run at either end of the clip anchors
    there, so the first frame and a loop's seam are kept), its orientation
@@ -115,7 +119,8 @@ class FootPlanting:
     largest horizontal shift of a foot by IK (file units); ``loop``: the
     correction was a loop's, given back in the root's heading frame
     (:func:`_loop_correction`); ``pass_shift``: a loop's correction (x, z) of the
-    frame after its last, by which each pass's world translation moves.
+    frame after its last, by which each pass's world translation moves; ``ik_skipped``: why
+    the leg IK did not run after the root's correction ("": it ran, or was not asked).
     """
 
     ran: bool
@@ -128,6 +133,7 @@ class FootPlanting:
     max_leg_shift: float = 0.0
     loop: bool = False
     pass_shift: tuple[float, float] | None = None
+    ik_skipped: str = ""
 
     def note(self, unit: str = "units") -> str:
         """One line for a report: the path taken, in words."""
@@ -142,7 +148,8 @@ class FootPlanting:
                    if self.loop else "")
                 + (f"; then {self.legs_pinned} stance legs held by two-bone IK, foot "
                    f"shifted by at most {self.max_leg_shift:.3g} {unit}"
-                   if self.legs_pinned else ""))
+                   if self.legs_pinned else "")
+                + (f"; no leg IK: {self.ik_skipped}" if self.ik_skipped else ""))
 
 
 def _percentiles(a: np.ndarray, qs: tuple[float, ...]) -> list[np.ndarray]:
@@ -236,7 +243,8 @@ def _near_ground(h: np.ndarray, circular: bool) -> np.ndarray:
 
 def _planted_share(positions: np.ndarray) -> float:
     """The median speed near the ground over the 95th-percentile speed, median over
-    foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet."""
+    foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet;
+    inf where no point stays near the ground for 6 frame steps (nothing to read)."""
     h = positions[:, :, 1]
     lo, hi = np.percentile(h, [5, 95], axis=0)
     low = h < lo + LOW_SHARE[0] * (hi - lo)
@@ -720,6 +728,7 @@ class FeetInput:
     root_speed_in: float = 0.0  # the input ROOT's mean horizontal step (units per frame)
     peaks: np.ndarray | None = None  # each point's peak acceleration in the input
     ranges: tuple[tuple[int, np.ndarray], ...] = ()  # ankle → heading-frame x/z range (2, 2)
+    planted_share: float = 0.0  # the input's feet near the ground: _planted_share
 
 
 def _with_ancestors(joints, ks: list[int]) -> set[int]:
@@ -758,6 +767,9 @@ def analyse_feet(motion: Motion) -> FeetInput:
               else chain_positions(motion, wanted))
     pos_in = all_in[:, : 1 + len(points)]
     share = _planted_share(pos_in[:, 1:])
+    if not np.isfinite(share):
+        return FeetInput("the input's feet are not planted (no foot stays near the ground "
+                         "for 6 frames); left as they are")
     if not share < PLANTED_SHARE:
         return FeetInput(f"the input's feet are not planted (near the ground they move at "
                          f"{share:.2f} of their fast speed: an in-place clip); left as they are")
@@ -773,7 +785,7 @@ def analyse_feet(motion: Motion) -> FeetInput:
                      chain=tuple(chain), chain_names=tuple(joints[j].name for j in chain),
                      root_speed_in=_mean_speed(pos_in[:, 0, [0, 2]]),
                      peaks=_peak_accelerations(pos_in),
-                     ranges=tuple(ranges))
+                     ranges=tuple(ranges), planted_share=share)
 
 
 def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
@@ -792,7 +804,8 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         the retime meant it (1 where the cadence is kept; ``n / n_out`` where the
         motion plays slower): the bound on the speed change is taken from it
     ik : bool, then pin each stance foot with two-bone leg IK (hip, knee, ankle)
-        where the root's correction leaves it sliding
+        where the root's correction leaves it sliding; not run where the feet
+        then slide no more than the input's own (``FootPlanting.ik_skipped`` says so)
     out : optional array to write into (may be ``data`` itself, in place)
     feet_input : :func:`analyse_feet` of ``motion`` (its length-independent
         part, kept in a retime plan); computed here when None
@@ -836,7 +849,7 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
     speed_change = _mean_speed(root_xz + correction) / base - 1.0 if base > 0 else 0.0
     out[row_x] = y[row_x] + correction[:, 0]
     out[row_z] = y[row_z] + correction[:, 1]
-    legs_moved, largest_shift = 0, 0.0
+    legs_moved, largest_shift, ik_skipped = 0, 0.0, ""
     if legs:
         # What the root could not take (its speed bound, two feet that disagree):
         # each stance leg holds its foot, weights from the corrected path.
@@ -845,6 +858,15 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
         pos_after[:, :, 2] += correction[:, 1:]
         pose = {j: (pos_after[:, i], rot_all[:, i]) for i, j in enumerate(chain)}
         moved = np.stack([pose[pt][0] for pt in points], axis=1)
+        share = _planted_share(moved)
+        if share <= fin.planted_share:
+            # The root's correction already plants the feet as the input's are: the
+            # IK would only bend the legs off the input's poses (cmu_08_01 cgspeed
+            # x0.5 harmonic loop: novelty 0.20 -> 0.72 for a slide of 0.74 -> 0.58).
+            ik_skipped = (f"after the root's correction the output's feet near the ground move at "
+                          f"{share:.3f} of their fast speed, no more than the input's {fin.planted_share:.3f}")
+            legs = []
+    if legs:
         # (the correction is horizontal: the points' heights, and so their lows, are the same)
         w_after, _, _ = stance_weights(moved, motion.fps, circular=loop, slow_share=IK_SLOW_SHARE,
                                        lows=lows)
@@ -865,4 +887,5 @@ def plant_feet(motion: Motion, data: np.ndarray, *, loop: bool = False,
                              speed_change=float(speed_change), legs_pinned=legs_moved,
                              max_leg_shift=largest_shift, loop=loop,
                              pass_shift=None if pass_shift is None else (float(pass_shift[0]),
-                                                                         float(pass_shift[1])))
+                                                                         float(pass_shift[1])),
+                             ik_skipped=ik_skipped)
