@@ -2768,6 +2768,15 @@ _LOOP_PACE_SLACK = math.log(1.15)
 # its neighbours' phase across a fade, and its length would pull an
 # irregular stretch's mean cycle to the clip's cadence.
 _LOOP_CYCLE_SPREAD = math.log(1.4)
+# ... and whose cycles are each the gait (:func:`_gait_blocks`): a block whose
+# root moves under this share of the median block's mean speed (the plan's
+# root rates) is a stand or a shuffle, and one whose median frame step is under
+# this share of the clip's holds a pose. PFNN Flat09's block 1 (frames 51–157,
+# the standing start) moves at 0.20 of its blocks' median and every loop
+# repeated it; NewCaptures10's start block moves at 0.34, Flat04's at or over
+# 0.73 (their loops repeat none of these).
+_LOOP_GAIT_SPEED = 0.25
+_LOOP_GAIT_STEP = 0.25
 
 
 @dataclass(frozen=True)
@@ -2788,7 +2797,7 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_Loop
     motion (:func:`motioncore.pace.seam_cost`, over the stretch's own motion),
     among the stretches that move (their median frame step at least the
     clip's, within ``_LOOP_PACE_SLACK``) and hold no block of half or twice
-    their mean cycle."""
+    their mean cycle, nor one that is not the gait (:func:`_gait_blocks`)."""
     x = an.sig.x
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -2798,9 +2807,12 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_Loop
     step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
     typical = float(np.median(step))
     cadence = float(np.median(np.diff(marks)))
+    gait = _gait_blocks(plan, an, step, first)
     found: list[_LoopStretch] = []
     for b0 in range(first, plan.interior + 1):
         for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
+            if not gait[b0:b0 + count].all():
+                continue  # a stand, a shuffle or a held pose is not a cycle to repeat
             times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
             t_a, t_b = float(times[0]), float(times[-1])
             ia, ib = int(round(t_a)), int(round(t_b))
@@ -2816,6 +2828,25 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_Loop
             motion = float(np.mean(np.square(step[ia:ib]))) * cycle**2
             found.append(_LoopStretch(off, cost / max(motion, 1e-12), b0, count, cycle))
     return found
+
+
+def _gait_blocks(plan: _Plan, an: _Analysis, step: np.ndarray, first: int) -> np.ndarray:
+    """Whether each block [shape=(interior + 1,)] is the clip's gait: its
+    root's mean speed (the plan's root rates, :func:`_root_rates`) at least
+    ``_LOOP_GAIT_SPEED`` of the median interior block's, and its median frame
+    step (``step`` [shape=(n_frames − 1,)]) at least ``_LOOP_GAIT_STEP`` of
+    the clip's. Without root rates, by the step alone."""
+    n = an.sig.x.shape[1]
+    times = np.interp(np.arange(plan.interior + 2) * plan.block_length - plan.offset,
+                      plan.warp_frames, np.arange(n, dtype=np.float64))
+    spans = [(int(round(a)), max(int(round(b)), int(round(a)) + 1)) for a, b in
+             zip(np.clip(times[:-1], 0, n - 2), np.clip(times[1:], 1, n - 1))]
+    gait = np.array([np.median(step[a:b]) >= _LOOP_GAIT_STEP * np.median(step) for a, b in spans])
+    compression = an.compression()
+    if compression is not None:
+        speed = np.array([compression.rates[0][a:b].mean() for a, b in spans])
+        gait &= speed >= _LOOP_GAIT_SPEED * float(np.median(speed[first:]))
+    return gait
 
 
 def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, period: float,
