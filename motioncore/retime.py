@@ -1808,14 +1808,14 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     notes: list[str] = []
     nearest = an.sig.pose is not None
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
-    stride = None  # a paced loop's: the clip's median stride
+    stride = stretch = None  # a paced loop's: the clip's median stride, its stretch
     # A loop of a cyclic clip samples the whole clip on a uniform warp; a loop
     # of a walker whose pace changes repeats its best stretch (_paced_plan).
     if plan is not None and cycles_in is not None and (not cyclic or not loop and (
             cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE)):
         paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
-            plan, cycle, note = paced
+            plan, cycle, note, stretch = paced
             # The stride the marks found, not the whole-clip period (on PFNN
             # Flat09 two run strides, 231 frames): a one-block loop closes a stride.
             period, cycles_in = cycle, n / cycle
@@ -1846,6 +1846,9 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
         start, seam = an.short_cycle(period) if closed is None else closed[1:]
+        if one_block and stretch is not None:  # a paced loop: a cycle of its gait (_gait_cycle)
+            start, seam, notes[-1] = _gait_cycle(an, stretch, n_out)
+            closed = (0.0, start, seam)
         if method == "auto" and closed is None:
             unclosed, closed, note = _short_closure(an, start, seam, period)
             if unclosed is not None:
@@ -2675,13 +2678,14 @@ def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
 
 
 def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
-                ) -> tuple[_Plan, float, str] | None:
+                ) -> tuple[_Plan, float, str, "_PacedStretch | None"] | None:
     """A clip whose pace may change: blocks on the stride marks' warp (each
     cycle one block, every border at the same phase). Open: the whole clip;
     a loop: the stretch of 2–4 consecutive cycles whose end comes back
     closest to its start (:func:`_loop_stretch`), repeated around the circle.
     An open plan's blocks are judged by the root's rates (:func:`_compression`).
-    Returns (plan, the period its cycles are kept at, a note), or None."""
+    Returns (plan, the period its cycles are kept at, a note, a loop's
+    stretch or None), or None."""
     marks = an.stride_marks
     if marks is None:
         return None
@@ -2696,15 +2700,67 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
             f"(cycles of {lags.min():.1f}–{lags.max():.1f} frames, median {stride:.1f}), each "
             "cycle one block, every block border at the same phase")
     if not loop:
-        return plan, stride, note
+        return plan, stride, note, None
     chosen = _loop_stretch(plan, an, marks, n_out, nearest)
     if chosen is None:
         return None
-    stretch, (plan, period), why = chosen
-    first_block, count = stretch.first, stretch.count
-    return plan, period, note + (
+    stretch, (looped, period), why = chosen
+    # What the loop plays: its K blocks, the stretch's first K cycles when it
+    # holds more (a 1.72-s loop of Flat09's three-cycle stretch played two).
+    first_block, count = stretch.first, min(stretch.count, int(looped.positions.size))
+    times = _block_times(plan, n, first_block + np.arange(stretch.count + 1, dtype=np.float64))
+    return looped, period, note + (
         f"; the loop repeats source cycles {first_block}–{first_block + count - 1} "
-        f"({count} of {stretch.cycle:.1f} frames on average, each played at its own cadence), {why}")
+        f"({count} of {period:.1f} frames on average, each played at its own cadence), {why}"), \
+        _PacedStretch(first_block, times, note)
+
+
+@dataclass(frozen=True)
+class _PacedStretch:
+    """The stretch a paced loop repeats (:func:`_paced_plan`): its first
+    block, the source frame where each of its cycles starts and where the
+    last ends [shape=(count + 1,)], and the note on the clip's pace."""
+
+    first: int
+    times: np.ndarray
+    note: str
+
+
+def _gait_cycle(an: _Analysis, stretch: _PacedStretch, n_out: int) -> tuple[int, int, str]:
+    """(first frame, length, a note) of the one cycle a paced loop too short
+    for two blocks repeats: cut from its stretch (:func:`_loop_stretch`: the
+    gait), not from the whole clip, whose best-closing cycle may be a stand
+    (PFNN Flat09's 1-s loop took 206 frames of its mid-clip stand, 1083–1288).
+    Its length is within ``_SHORT_CYCLE_SLACK`` of the stretch's cycles and,
+    where one is, within SHORT_LOOP_PACE of ``n_out`` (one of the cycles the
+    loop may play that keeps the pace); the start and length whose end meets
+    its start best (:func:`_best_seam`) of those that come back to it
+    (:func:`_unclosed_cycle`: Flat09's best 66-frame one for a 0.5-s loop is
+    a part of its 76-frame stride, closure 1.91)."""
+    times = stretch.times
+    lags = np.diff(times)
+    a, b = int(math.ceil(times[0])), int(math.floor(times[-1]))
+    lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * lags.min())))
+    hi = int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * lags.max()))
+    fits = range(max(lo, int(math.ceil(SHORT_LOOP_PACE[0] * n_out))),
+                 min(hi, int(math.floor(SHORT_LOOP_PACE[1] * n_out))) + 1)
+    best = None
+    for lengths in (fits, range(lo, hi + 1)):
+        for length in lengths:
+            cost, start, _ = _best_seam(an, range(length, length + 1), 1, (math.inf, a, length),
+                                        around=(a, b - length))
+            if (math.isfinite(cost) and (best is None or cost < best[0])
+                    and _unclosed_cycle(an, start, length, window=True) is None):
+                best = (cost, start, length)
+        if best is not None:
+            break
+        fits = range(0)  # none that keeps the pace comes back: the stretch's best that does
+    _, start, length = best if best is not None else (0.0, a, int(round(lags.mean())))
+    last = stretch.first + lags.size - 1
+    return start, length, stretch.note + (
+        f"; the loop is one cycle of source cycles {stretch.first}–{last} (frames {a}…{b - 1}): "
+        f"the {length} frames from frame {start}, of its lengths"
+        + (" that keep the loop's pace" if fits else "") + " the one whose end meets its start best")
 
 
 def _stretch_loop(an: _Analysis, marks: np.ndarray, stretch: "_LoopStretch", n_out: int,
