@@ -424,8 +424,12 @@ def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
         period = float(d.seam_period) if d.seam_period is not None else d.period
         period = _played_period(d, True) or period
         fits = ", ".join(f"{k * period / fps:.3g} s" for k in range(1, 4))
+        k = 0 if d.stride is None or d.plan is None else int(d.plan.positions.size)
+        cycle = (f"the {k} cycles it would play (of the stretch it loops) last {period:.1f} frames "
+                 f"({period / fps:.3g} s) on average" if k > 1 else
+                 f"its cycle is {period:.1f} frames ({period / fps:.3g} s)")
         raise _ShortLoop(n_out, fps, n, (
-            f"its cycle is {period:.1f} frames ({period / fps:.3g} s), so it would play its "
+            f"{cycle}, so it would play its "
             f"steps at {pace:.2f}× the input's pace, outside [{p_lo:g}, {p_hi:g}]: ask for about a "
             f"whole number of cycles ({fits}, …)"))
 
