@@ -1849,10 +1849,9 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
-        start, seam = an.short_cycle(period) if closed is None else closed[1:]
         if one_block and stretch is not None:  # a paced loop: a cycle of its gait (_gait_cycle)
-            start, seam, notes[-1] = _gait_cycle(an, stretch, n_out)
-            closed = (0.0, start, seam)
+            closed, notes[-1] = _gait_cycle(an, stretch, n_out)
+        start, seam = an.short_cycle(period) if closed is None else closed[1:]
         if method == "auto" and closed is None:
             unclosed, closed, note = _short_closure(an, start, seam, period)
             if unclosed is not None:
@@ -2730,8 +2729,9 @@ class _PacedStretch:
     note: str
 
 
-def _gait_cycle(an: _Analysis, stretch: _PacedStretch, n_out: int) -> tuple[int, int, str]:
-    """(first frame, length, a note) of the one cycle a paced loop too short
+def _gait_cycle(an: _Analysis, stretch: _PacedStretch, n_out: int
+                ) -> tuple[tuple[float, int, int], str]:
+    """((seam cost, first frame, length), a note) of the one cycle a paced loop too short
     for two blocks repeats: cut from its stretch (:func:`_loop_stretch`: the
     gait), not from the whole clip, whose best-closing cycle may be a stand
     (PFNN Flat09's 1-s loop took 206 frames of its mid-clip stand, 1083–1288).
@@ -2759,9 +2759,9 @@ def _gait_cycle(an: _Analysis, stretch: _PacedStretch, n_out: int) -> tuple[int,
         if best is not None:
             break
         fits = range(0)  # none that keeps the pace comes back: the stretch's best that does
-    _, start, length = best if best is not None else (0.0, a, int(round(lags.mean())))
-    last = stretch.first + lags.size - 1
-    return start, length, stretch.note + (
+    best = best if best is not None else (math.inf, a, int(round(lags.mean())))
+    start, length, last = best[1], best[2], stretch.first + lags.size - 1
+    return best, stretch.note + (
         f"; the loop is one cycle of source cycles {stretch.first}–{last} (frames {a}…{b - 1}): "
         f"the {length} frames from frame {start}, of its lengths"
         + (" that keep the loop's pace" if fits else "") + " the one whose end meets its start best")
