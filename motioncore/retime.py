@@ -424,8 +424,12 @@ def _check_short_loop(d: "_Decision", n: int, n_out: int, fps: float) -> None:
         period = float(d.seam_period) if d.seam_period is not None else d.period
         period = _played_period(d, True) or period
         fits = ", ".join(f"{k * period / fps:.3g} s" for k in range(1, 4))
+        k = 0 if d.stride is None or d.plan is None else int(d.plan.positions.size)
+        cycle = (f"the {k} cycles it would play (of the stretch it loops) last {period:.1f} frames "
+                 f"({period / fps:.3g} s) on average" if k > 1 else
+                 f"its cycle is {period:.1f} frames ({period / fps:.3g} s)")
         raise _ShortLoop(n_out, fps, n, (
-            f"its cycle is {period:.1f} frames ({period / fps:.3g} s), so it would play its "
+            f"{cycle}, so it would play its "
             f"steps at {pace:.2f}× the input's pace, outside [{p_lo:g}, {p_hi:g}]: ask for about a "
             f"whole number of cycles ({fits}, …)"))
 
@@ -1808,14 +1812,14 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
     notes: list[str] = []
     nearest = an.sig.pose is not None
     plan = _plan(n, n_out, period, loop=loop, nearest=nearest)
-    stride = None  # a paced loop's: the clip's median stride
+    stride = stretch = None  # a paced loop's: the clip's median stride, its stretch
     # A loop of a cyclic clip samples the whole clip on a uniform warp; a loop
     # of a walker whose pace changes repeats its best stretch (_paced_plan).
     if plan is not None and cycles_in is not None and (not cyclic or not loop and (
             cycles_in >= _PACE_CYCLES and confidence < _PACE_MAX_CONFIDENCE)):
         paced = _paced_plan(an, n_out, loop=loop, nearest=nearest)
         if paced is not None:
-            plan, cycle, note = paced
+            plan, cycle, note, stretch = paced
             # The stride the marks found, not the whole-clip period (on PFNN
             # Flat09 two run strides, 231 frames): a one-block loop closes a stride.
             period, cycles_in = cycle, n / cycle
@@ -1845,6 +1849,8 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
             return _Decision("reparam", "reparam", why + f"; only {cycles_in:.2f} cycles, too "
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
+        if one_block and stretch is not None:  # a paced loop: a cycle of its gait (_gait_cycle)
+            closed, notes[-1] = _gait_cycle(an, stretch, n_out)
         start, seam = an.short_cycle(period) if closed is None else closed[1:]
         if method == "auto" and closed is None:
             unclosed, closed, note = _short_closure(an, start, seam, period)
@@ -2675,13 +2681,14 @@ def _time_share(starts: np.ndarray, lo: int, last: int, end: float, rho: float,
 
 
 def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
-                ) -> tuple[_Plan, float, str] | None:
+                ) -> tuple[_Plan, float, str, "_PacedStretch | None"] | None:
     """A clip whose pace may change: blocks on the stride marks' warp (each
     cycle one block, every border at the same phase). Open: the whole clip;
     a loop: the stretch of 2–4 consecutive cycles whose end comes back
     closest to its start (:func:`_loop_stretch`), repeated around the circle.
     An open plan's blocks are judged by the root's rates (:func:`_compression`).
-    Returns (plan, the period its cycles are kept at, a note), or None."""
+    Returns (plan, the period its cycles are kept at, a note, a loop's
+    stretch or None), or None."""
     marks = an.stride_marks
     if marks is None:
         return None
@@ -2696,15 +2703,68 @@ def _paced_plan(an: _Analysis, n_out: int, *, loop: bool, nearest: bool
             f"(cycles of {lags.min():.1f}–{lags.max():.1f} frames, median {stride:.1f}), each "
             "cycle one block, every block border at the same phase")
     if not loop:
-        return plan, stride, note
+        return plan, stride, note, None
     chosen = _loop_stretch(plan, an, marks, n_out, nearest)
     if chosen is None:
         return None
-    stretch, (plan, period), why = chosen
-    first_block, count = stretch.first, stretch.count
-    return plan, period, note + (
+    stretch, (looped, period), why = chosen
+    # What the loop plays: its K blocks, the stretch's first K cycles when it
+    # holds more (a 1.72-s loop of Flat09's three-cycle stretch played two).
+    first_block, count = stretch.first, min(stretch.count, int(looped.positions.size))
+    times = _block_times(plan, n, first_block + np.arange(stretch.count + 1, dtype=np.float64))
+    return looped, period, note + (
         f"; the loop repeats source cycles {first_block}–{first_block + count - 1} "
-        f"({count} of {stretch.cycle:.1f} frames on average, each played at its own cadence), {why}")
+        f"({count} of {period:.1f} frames on average, each played at its own cadence), {why}"), \
+        _PacedStretch(first_block, times, note)
+
+
+@dataclass(frozen=True)
+class _PacedStretch:
+    """The stretch a paced loop repeats (:func:`_paced_plan`): its first
+    block, the source frame where each of its cycles starts and where the
+    last ends [shape=(count + 1,)], and the note on the clip's pace."""
+
+    first: int
+    times: np.ndarray
+    note: str
+
+
+def _gait_cycle(an: _Analysis, stretch: _PacedStretch, n_out: int
+                ) -> tuple[tuple[float, int, int], str]:
+    """((seam cost, first frame, length), a note) of the one cycle a paced loop too short
+    for two blocks repeats: cut from its stretch (:func:`_loop_stretch`: the
+    gait), not from the whole clip, whose best-closing cycle may be a stand
+    (PFNN Flat09's 1-s loop took 206 frames of its mid-clip stand, 1083–1288).
+    Its length is within ``_SHORT_CYCLE_SLACK`` of the stretch's cycles and,
+    where one is, within SHORT_LOOP_PACE of ``n_out`` (one of the cycles the
+    loop may play that keeps the pace); the start and length whose end meets
+    its start best (:func:`_best_seam`) of those that come back to it
+    (:func:`_unclosed_cycle`: Flat09's best 66-frame one for a 0.5-s loop is
+    a part of its 76-frame stride, closure 1.91)."""
+    times = stretch.times
+    lags = np.diff(times)
+    a, b = int(math.ceil(times[0])), int(math.floor(times[-1]))
+    lo = max(2, int(math.ceil((1.0 - _SHORT_CYCLE_SLACK) * lags.min())))
+    hi = int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * lags.max()))
+    fits = range(max(lo, int(math.ceil(SHORT_LOOP_PACE[0] * n_out))),
+                 min(hi, int(math.floor(SHORT_LOOP_PACE[1] * n_out))) + 1)
+    best = None
+    for lengths in (fits, range(lo, hi + 1)):
+        for length in lengths:
+            cost, start, _ = _best_seam(an, range(length, length + 1), 1, (math.inf, a, length),
+                                        around=(a, b - length))
+            if (math.isfinite(cost) and (best is None or cost < best[0])
+                    and _unclosed_cycle(an, start, length, window=True) is None):
+                best = (cost, start, length)
+        if best is not None:
+            break
+        fits = range(0)  # none that keeps the pace comes back: the stretch's best that does
+    best = best if best is not None else (math.inf, a, int(round(lags.mean())))
+    start, length, last = best[1], best[2], stretch.first + lags.size - 1
+    return best, stretch.note + (
+        f"; the loop is one cycle of source cycles {stretch.first}–{last} (frames {a}…{b - 1}): "
+        f"the {length} frames from frame {start}, of its lengths"
+        + (" that keep the loop's pace" if fits else "") + " the one whose end meets its start best")
 
 
 def _stretch_loop(an: _Analysis, marks: np.ndarray, stretch: "_LoopStretch", n_out: int,
@@ -2768,6 +2828,15 @@ _LOOP_PACE_SLACK = math.log(1.15)
 # its neighbours' phase across a fade, and its length would pull an
 # irregular stretch's mean cycle to the clip's cadence.
 _LOOP_CYCLE_SPREAD = math.log(1.4)
+# ... and whose cycles are each the gait (:func:`_gait_blocks`): a block whose
+# root moves under this share of the median block's mean speed (the plan's
+# root rates) is a stand or a shuffle, and one whose median frame step is under
+# this share of the clip's holds a pose. PFNN Flat09's block 1 (frames 51–157,
+# the standing start) moves at 0.20 of its blocks' median and every loop
+# repeated it; NewCaptures10's start block moves at 0.34, Flat04's at or over
+# 0.73 (their loops repeat none of these).
+_LOOP_GAIT_SPEED = 0.25
+_LOOP_GAIT_STEP = 0.25
 
 
 @dataclass(frozen=True)
@@ -2782,13 +2851,14 @@ class _LoopStretch:
     cycle: float  # its mean cycle, frames
 
 
-def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_LoopStretch]:
+def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray, *, gait_only: bool = True
+                    ) -> list[_LoopStretch]:
     """The consecutive interior blocks a loop may repeat, with how well each
     closes: its end (the next block's start) against its start in pose and
     motion (:func:`motioncore.pace.seam_cost`, over the stretch's own motion),
     among the stretches that move (their median frame step at least the
     clip's, within ``_LOOP_PACE_SLACK``) and hold no block of half or twice
-    their mean cycle."""
+    their mean cycle, nor (``gait_only``) one that is not the gait (:func:`_gait_blocks`)."""
     x = an.sig.x
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -2798,9 +2868,12 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_Loop
     step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
     typical = float(np.median(step))
     cadence = float(np.median(np.diff(marks)))
+    gait = _gait_blocks(plan, an, step, first) if gait_only else np.ones(plan.interior + 1, bool)
     found: list[_LoopStretch] = []
     for b0 in range(first, plan.interior + 1):
         for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
+            if not gait[b0:b0 + count].all():
+                continue  # a stand, a shuffle or a held pose is not a cycle to repeat
             times = np.interp((b0 + np.arange(count + 1)) * n_block - q, plan.warp_frames, frames)
             t_a, t_b = float(times[0]), float(times[-1])
             ia, ib = int(round(t_a)), int(round(t_b))
@@ -2816,6 +2889,25 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_Loop
             motion = float(np.mean(np.square(step[ia:ib]))) * cycle**2
             found.append(_LoopStretch(off, cost / max(motion, 1e-12), b0, count, cycle))
     return found
+
+
+def _gait_blocks(plan: _Plan, an: _Analysis, step: np.ndarray, first: int) -> np.ndarray:
+    """Whether each block [shape=(interior + 1,)] is the clip's gait: its
+    root's mean speed (the plan's root rates, :func:`_root_rates`) at least
+    ``_LOOP_GAIT_SPEED`` of the median interior block's, and its median frame
+    step (``step`` [shape=(n_frames − 1,)]) at least ``_LOOP_GAIT_STEP`` of
+    the clip's. Without root rates, by the step alone."""
+    n = an.sig.x.shape[1]
+    times = np.interp(np.arange(plan.interior + 2) * plan.block_length - plan.offset,
+                      plan.warp_frames, np.arange(n, dtype=np.float64))
+    spans = [(int(round(a)), max(int(round(b)), int(round(a)) + 1)) for a, b in
+             zip(np.clip(times[:-1], 0, n - 2), np.clip(times[1:], 1, n - 1))]
+    gait = np.array([np.median(step[a:b]) >= _LOOP_GAIT_STEP * np.median(step) for a, b in spans])
+    compression = an.compression()
+    if compression is not None:
+        speed = np.array([compression.rates[0][a:b].mean() for a, b in spans])
+        gait &= speed >= _LOOP_GAIT_SPEED * float(np.median(speed[first:]))
+    return gait
 
 
 def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, period: float,
@@ -2887,7 +2979,13 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     A loop by seam alone of the circle walk to 3.7 s turned 47.8° per
     74-frame cycle where the clip turns 36° a stride (yardstick turn 1.47);
     PFNN Flat04's turned 87° per cycle (turn 1.41, speed 0.85)."""
-    found = _loop_stretches(plan, an, marks)
+    # Only a short loop (under FACTOR_RANGE of the clip: one a game asks for by
+    # its length) is held to the gait: PFNN Flat09's ×0.5–×3.3 loops of the
+    # jog read foot slide 3.2 against the whole clip, whose planted feet are
+    # its stands' (0.89 against the frames they play), where its standing
+    # start reads 0.97–1.10 (the pose bench's bar: 2).
+    found = _loop_stretches(plan, an, marks,
+                            gait_only=n_out < FACTOR_RANGE[0] * an.sig.x.shape[1])
     if not found:
         return None
     off = min(c.off for c in found)
