@@ -487,9 +487,37 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     advance = psi[-1] + om_u[-1]  # the phase of the frame after the last
     cycles = lp.cycles
     psi *= cycles * unit / advance if advance > 0 else 1.0
-    weight, target = _circle_track_weights(circle, psi, u, unit, cycles - whole)
+    fade = 0.125
+    if cycles != whole:
+        # whole input cycles, each at its own cadence, repeated or skipped
+        # evenly (output frames mixing two tracks throughout: PFNN
+        # NewCaptures10 x0.5 novelty median 0.506 -> 0.037), joined as
+        # retime_on_cycles joins them (at 0.125: Flat04 loops jump p90 1.56)
+        u, psi = _whole_cycle_circle(circle, unit, whole, cycles, n_out)
+        fade = JOIN_FADE
+    weight, target = _circle_track_weights(circle, psi, u, unit, cycles - whole, fade=fade)
     layout = lp.layout()
     return _read_tracks(xc, circle, target, weight, circular=True)[0], layout
+
+
+def _whole_cycle_circle(circle: np.ndarray, unit: float, whole: int, cycles: int, n_out: int
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """A loop of ``cycles`` output cycles off a circle of ``whole`` input cycles
+    (phase ``circle`` (span + 1,)), each output cycle one whole input cycle,
+    repeated or skipped evenly (output cycle i shows cycle ⌊i·whole/cycles⌋),
+    each at its own cadence, all scaled to ``n_out`` frames: (u, ψ) per output
+    frame, u on the span's frames, ψ = circle(u) + unit·(i − c_i)."""
+    span = circle.size - 1
+    frames = np.arange(span + 1, dtype=np.float64)
+    starts = np.interp(unit * np.arange(whole + 1), circle, frames)
+    shown = (np.arange(cycles) * whole) // cycles
+    lengths = starts[shown + 1] - starts[shown]
+    edges = np.concatenate([[0.0], np.cumsum(lengths)])
+    tau = np.arange(n_out) * (edges[-1] / n_out)
+    i = np.clip(np.searchsorted(edges, tau, side="right") - 1, 0, cycles - 1)
+    u = starts[shown[i]] + (tau - edges[i])
+    psi = np.interp(u, frames, circle) + unit * (i - shown[i])
+    return u, psi
 
 
 @dataclass(frozen=True, eq=False)
@@ -686,7 +714,7 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
 
 
 def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, unit: float,
-                          turns: int | None) -> tuple[np.ndarray, np.ndarray]:
+                          turns: int | None, fade: float = 0.125) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_track_weights` on a circle: the input span's phase ``circle``
     (span + 1,), whole cycles of ``unit``; the output's ``psi`` and span
     instants ``u`` (n_out,); the loop's output ends ``turns`` tracks ahead of
@@ -698,7 +726,7 @@ def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, un
     n_out = u.size
     span = circle.size - 1
     step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(span, 1)
-    reach = max(1, int(round(0.125 * 2 * math.pi / max(step, 1e-12))) // 2)
+    reach = max(1, int(round(fade * 2 * math.pi / max(step, 1e-12))) // 2)
     reach = min(reach, max(1, n_out // 4))
     pad = 0 if turns is None else 2 * reach
     ext = np.arange(-pad, n_out + pad)
