@@ -4,9 +4,10 @@
 
 For each clip, duration and fps, three 30/60 fps loops of the same request:
 
-- **ours** (what ``POST /v1/retime`` with ``loop`` and ``fps`` runs): the loop is
-  made at the input rate in a length the rate ratio divides (111 frames at 30
-  fps of a 120 fps capture: 444), then every 4th frame is copied;
+- **ours**: what ``POST /v1/retime`` with ``loop`` and ``fps`` runs, called as the
+  service calls it (``OPERATIONS["retime"].execute``): the loop is made at the
+  input rate in a length the rate ratio divides (111 frames at 30 fps of a 120
+  fps capture: 444), then every 4th frame is copied;
 - **circle**: the loop made at the asked length (445) and sampled in equal
   steps around its period (``resample_frame_rate(loop=True)``: interpolated);
 - **open** (before): the loop at the asked length decimated as an open clip.
@@ -36,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 from motioncore import Motion, read_bvh, retime, write_bvh  # noqa: E402
 from motioncore.frame_rate import resample_frame_rate  # noqa: E402
 from motioncore.kinematics import forward_kinematics, heading_frame_positions  # noqa: E402
+from service.operations import OPERATIONS  # noqa: E402
 
 CORPUS = ROOT.parent / "shared" / "corpus"
 CASES = [("cmu_12_01_walk", 30.0, [3.70, 3.71, 3.72, 3.73, 5.49]),
@@ -70,14 +72,17 @@ def main() -> None:
                       args.write / f"{name}_in_{fps:g}.bvh")
         for duration in durations:
             asked = retime(motion, duration_s=duration, loop=True).motion
-            made = retime(motion, frames=round(duration * fps) * k, loop=True).motion
-            ways = {"ours": (made, resample_frame_rate(made, fps=fps, loop=True)),
+            served = OPERATIONS["retime"].execute({"duration_s": duration, "loop": True, "fps": fps},
+                                                  store=None, progress=lambda p: None, motion=motion)
+            made = served.motion  # at fps; its loop at the input rate lasted frame_rate's duration_s
+            ways = {"ours": (None, made),
                     "circle": (asked, resample_frame_rate(asked, fps=fps, loop=True)),
                     "open": (asked, resample_frame_rate(asked, fps=fps, ends=None))}
             for way, (loop, out) in ways.items():
                 ratio, to_neighbours = seam_figures(out)
+                period = (served.fields["report"]["n_frames_out"] if loop is None else loop.n_frames) / motion.fps
                 print(f"{name:30} {fps:4g} {duration:6.2f} {way:7} {out.n_frames:6d} {ratio:8.3f} "
-                      f"{to_neighbours:7.3f} {loop.n_frames / motion.fps:8.4f} {out.n_frames / fps:6.3f}")
+                      f"{to_neighbours:7.3f} {period:8.4f} {out.n_frames / fps:6.3f}")
                 if args.write:
                     write_bvh(out, args.write / f"{name}_{duration:g}_{fps:g}_{way}.bvh")
 

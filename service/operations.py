@@ -648,8 +648,10 @@ def frames_at_input_rate(motion: Motion, frames: int, fps: float | None) -> int:
 def loop_frames_at_input_rate(motion: Motion, n_out: int, fps: float | None) -> int | None:
     """The length at ``motion``'s rate of a loop that is ``n_out`` frames at
     ``fps``, where the rate ratio divides it (``n_out · input_fps / fps``
-    whole: 111 frames at 30 fps of a 120 fps capture → 444): every output
-    frame is then one of the loop's own, and its seam one output step. None
+    whole: 111 frames at 30 fps of a 120 fps capture → 444): its seam is then
+    one output step, and, where ``fps`` is below the input's, every output
+    frame is one of the loop's own (above it, 30 → 120, the frames between
+    are interpolated on the loop's circle). None
     without ``fps`` or where no whole length gives it (the frame-rate change
     then samples the loop on its circle: motioncore.frame_rate)."""
     from motioncore.frame_rate import nominal_fps
