@@ -3439,13 +3439,17 @@ def _harmonic_cycles(an: _Analysis, clock: Any, n_out: int
         choices, joins = _compression_choices(starts, 0, last, 0, end, n_out, compression)
         shown, j, source = _best_picks(placed, choices, joins, compression, 0, 1, last)
     cycles = "phrases" if phrased else "cycles"
+    played = np.unique(j[j >= 0])  # the output blocks that get frames, and their source cycles
+    seen = np.unique(shown[played]).size
     if s > 1:
-        words = (f"harmonic: the clip's {last + 1} whole {cycles} played in order, {shown.size - last - 1} "
-                 "repeats chosen by their root speed and turning and the time map (auto's stretch rule), "
-                 "each at its own cadence")
+        words = (f"harmonic: {seen} of the clip's {last + 1} whole {cycles} played in order, "
+                 f"{played.size - seen} repeats chosen by their root speed and turning and the time "
+                 "map (auto's stretch rule), each at its own cadence")
     else:
-        words = (f"harmonic: {shown.size} of the clip's {last + 1} whole {cycles} shown, chosen by their "
-                 "root speed and turning (auto's compression rule), each at its own cadence")
+        how = ("chosen by their root speed and turning (auto's compression rule)" if len(choices) > 1
+               else "the one layout auto's compression rule offers")
+        words = (f"harmonic: {seen} of the clip's {last + 1} whole {cycles} shown, {how}, "
+                 "each at its own cadence")
     return source, j - shown[j], words
 
 

@@ -90,3 +90,14 @@ def test_whole_cycles_played_on_their_own_tracks_are_the_input_frames() -> None:
     assert np.allclose(y[:, away], x[:, source[away].astype(int)], atol=1e-9)
     # across a join the two cycles' frames are mixed, at the same phase
     assert np.allclose(y[0], np.sin(2 * math.pi * np.arange(y.shape[1]) / p), atol=1e-9)
+
+
+def test_the_note_counts_the_cycles_that_get_frames(corpus_dir) -> None:
+    """CMU 12_01 x0.5: of its 3 whole cycles, the layout gives one no frame (blocks
+    of 151, 110 and 0 frames); the note said "3 of the clip's 3 whole cycles shown,
+    chosen by their root speed and turning" where there was one layout to take."""
+    motion = read_corpus_motion("cmu_12_01_walk")
+    notes = [n for n in retime(motion, factor=0.5, method="harmonic").report.notes
+             if n.startswith("harmonic:")]
+    assert notes == ["harmonic: 2 of the clip's 3 whole cycles shown, the one layout auto's "
+                     "compression rule offers, each at its own cadence"]
