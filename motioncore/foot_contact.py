@@ -22,8 +22,8 @@ Two corrections, the least invasive first:
    planted, in the root's heading frame, so the loop's per-cycle travel in
    that frame is kept (:func:`_loop_correction`).
 2. **Two-bone leg IK** (hip, knee, ankle) for what the root could not take,
-   only where the root's correction leaves the output's feet sliding more than
-   the input's own (:func:`_planted_share`, stance speed over fast speed; else the IK
+   only when the root's correction leaves the output's feet sliding more than
+   the input's own (one figure for the whole output: all legs or none) (:func:`_planted_share`, stance speed over fast speed; else the IK
    would pin the legs harder than the input pins its feet, bending hips and
    knees off the input's poses for nothing the input has):
    each stance foot is shifted horizontally onto its contact's anchor (the
