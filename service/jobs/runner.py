@@ -280,15 +280,19 @@ def _store_motion(motion: Any, *, store: Store, settings: Settings | None,
     from service.motion_input import stored_motion
 
     record = stored_motion(motion, name=name)
-    if store.get_motion_summary(record.motion_id) is None:
-        limit = settings.max_stored_motions if settings is not None else None
-        if limit is not None and store.count_motions() >= limit:
-            from service.errors import LimitExceeded
+    # A motion stored before counts this batch as one more producer, so another's
+    # release (a cancelled batch) cannot delete it. hold_motion sends no payload,
+    # so a nearly full disk does not refuse a result the store already holds.
+    if store.get_motion_summary(record.motion_id) is not None and store.hold_motion(record.motion_id):
+        return record.motion_id, False
+    limit = settings.max_stored_motions if settings is not None else None
+    if limit is not None and store.count_motions() >= limit:
+        from service.errors import LimitExceeded
 
-            raise LimitExceeded(f"the store already holds {limit} motions (CADENCE_MAX_STORED_MOTIONS); "
-                                "this result was not stored", limit_name="max_stored_motions", limit=limit)
-    # Found or not, put it: a motion stored before counts this batch as one
-    # more producer, so another's release (a cancelled batch) cannot delete it.
+        raise LimitExceeded(f"the store already holds {limit} motions (CADENCE_MAX_STORED_MOTIONS); "
+                            "this result was not stored", limit_name="max_stored_motions", limit=limit)
+    # Absent (or deleted since the read): put_motion still counts a producer if
+    # another stores it first.
     return record.motion_id, bool(store.put_motion(record))
 
 

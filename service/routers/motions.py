@@ -59,10 +59,13 @@ async def upload_motion(
     def save() -> tuple[dict, bool]:
         record = stored_motion(incoming.motion, name=label)
         existing = store.get_motion_summary(record.motion_id)
-        if existing is not None:
-            # Counted as one more producer of it (Store.put_motion), so a cancelled
-            # batch that stored the same motion cannot delete it from under this client.
-            return (existing, False) if not store.put_motion(record) else (record.summary, True)
+        # Found: counted as one more producer of it (Store.hold_motion, which sends no
+        # payload, so a nearly full disk does not refuse it), so a cancelled batch
+        # that stored the same motion cannot delete it from under this client.
+        if existing is not None and store.hold_motion(record.motion_id):
+            return existing, False
+        # Absent (or deleted since the read): stored now; put_motion still counts
+        # a producer if another request stores it first.
         if store.count_motions() >= settings.max_stored_motions:
             raise LimitExceeded(
                 f"the store already holds {settings.max_stored_motions} motions (CADENCE_MAX_STORED_MOTIONS); "

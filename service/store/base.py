@@ -121,6 +121,11 @@ class Store(Protocol):
         """Insert; False when the id already exists: then its payload, summary and
         name stay, and one more producer of it is counted (see ``release_motion``)."""
 
+    def hold_motion(self, motion_id: str) -> bool:
+        """Count one more producer of a stored motion (as ``put_motion`` does when it
+        finds the id), without sending its payload: a small write that adds no data,
+        so a nearly full disk does not refuse it. False when the id is absent."""
+
     def get_motion(self, motion_id: str) -> StoredMotion | None: ...
 
     def get_motion_summary(self, motion_id: str) -> dict[str, Any] | None:

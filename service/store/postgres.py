@@ -235,6 +235,11 @@ class PostgresStore:
             )
             return bool(cur.fetchone()[0])
 
+    def hold_motion(self, motion_id: str) -> bool:
+        with self._tx() as cur:
+            cur.execute("UPDATE motions SET producers = producers + 1 WHERE motion_id = %s", (motion_id,))
+            return cur.rowcount == 1
+
     def get_motion(self, motion_id: str) -> StoredMotion | None:
         rows = self._read(
             "SELECT motion_id, payload, summary::text, created_at FROM motions WHERE motion_id = %s", (motion_id,),

@@ -400,6 +400,11 @@ class SQLiteStore:
 
         return self._transact(insert, adds_bytes=len(motion.payload))
 
+    def hold_motion(self, motion_id: str) -> bool:
+        # No adds_bytes: the free-space check is for writes that store data.
+        return self._transact(lambda db: db.execute(
+            "UPDATE motions SET producers = producers + 1 WHERE motion_id = ?", (motion_id,)).rowcount == 1)
+
     def release_motion(self, motion_id: str) -> bool:
         def release(db: sqlite3.Connection) -> bool:
             db.execute("UPDATE motions SET producers = producers - 1 WHERE motion_id = ?", (motion_id,))

@@ -65,6 +65,9 @@ def _script(store: Any) -> list[Any]:
     out.append(store.get_motion_summary("m1"))
     out.append(store.get_motion_summary("missing"))
     out.append(store.release_motion("m1"))  # put twice: one producer is left, the motion stays
+    out.append(store.hold_motion("m1"))  # found: one more producer, counted without a payload
+    out.append(store.hold_motion("missing"))
+    out.append(store.release_motion("m1"))  # held once: one producer is still left
     out.append(store.get_motion_summary("m1") is not None)
     out.append(store.list_motions(limit=1, offset=0))
     out.append(store.list_motions(limit=10, offset=1))

@@ -236,3 +236,47 @@ def test_a_result_that_cannot_be_stored_fails_the_job(tmp_path, monkeypatch):
     job = store.get_job("j")
     assert job.status == "failed" and job.error["status"] == 507 and "could not be stored" in job.error["detail"]
     store.close()
+
+
+def _report_no_free_space(monkeypatch, folder: Path) -> None:
+    """Stand in a full disk under ``folder``: statvfs says 0 bytes are free there."""
+    real_statvfs = os.statvfs
+
+    class Full:
+        def __init__(self, real):
+            self.f_flag, self.f_frsize, self.f_bavail = real.f_flag, real.f_frsize, 0
+
+    monkeypatch.setattr(os, "statvfs", lambda p: Full(real_statvfs(p)) if Path(p) == folder else real_statvfs(p))
+
+
+def test_a_re_upload_on_a_full_disk_answers_200_and_counts_its_producer(make_client, make_settings, monkeypatch):
+    """A motion the store holds already is found, not written again: no free-space
+    check for its payload (before, the second put_motion ran it and answered 507)."""
+    settings = make_settings()
+    with make_client(settings) as client:
+        first = _upload(client, 0)
+        assert first.status_code == 201
+        motion_id = first.json()["id"]
+        _report_no_free_space(monkeypatch, settings.sqlite_path.parent)
+        assert_problem(_upload(client, 1), 507)  # a new motion is refused: the stand-in works
+        again = _upload(client, 0)
+        assert again.status_code == 200 and again.json()["id"] == motion_id
+        store = client.app.state.store
+        assert not store.release_motion(motion_id)  # the re-upload counted: one producer is left
+        assert client.get(f"/v1/motions/{motion_id}").status_code == 200
+
+
+def test_a_batch_result_the_store_holds_is_kept_on_a_full_disk(tmp_path, monkeypatch):
+    from service.motion_input import stored_motion
+
+    store = SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=0)
+    motion = walk_motion(90)
+    record = stored_motion(motion, name="w.bvh")
+    assert store.put_motion(record)
+    _report_no_free_space(monkeypatch, tmp_path)
+    with pytest.raises(StoreFull):
+        store.put_motion(StoredMotion("other", record.payload, {"id": "other"}, 2.0))
+    assert runner._store_motion(motion, store=store, settings=None, name="w.bvh") == (record.motion_id, False)
+    assert not store.release_motion(record.motion_id) and store.get_motion_summary(record.motion_id)
+    assert not store.hold_motion("missing")
+    store.close()
