@@ -126,7 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(operation_routes.router)
     app.include_router(jobs.router)
 
-    _add_model_schemas(app, [MotionJSON, *operation_routes.body_models()], settings)
+    _add_model_schemas(app, [MotionJSON, jobs.JobSubmit, *operation_routes.body_models()], settings)
     install_docs(app)
 
     # The web page (package data), after every API route so it never shadows one;

@@ -244,10 +244,6 @@ def _problem_of(exc: BaseException) -> dict[str, Any]:
     if isinstance(exc, MotionError):
         return {"type": _type_uri("invalid-input"), "title": "Invalid input", "status": 422, "detail": str(exc)}
     if isinstance(exc, StarletteHTTPException):
-        cause = exc.__cause__
-        if exc.status_code == 400 and isinstance(cause, UnicodeDecodeError) and isinstance(cause.object, bytes):
-            # FastAPI's own JSON bodies (POST /v1/jobs): "There was an error parsing the body".
-            return malformed_json(cause.object, None).to_problem()
         phrase = _phrase(exc.status_code)
         detail = exc.detail if isinstance(exc.detail, str) else orjson.dumps(exc.detail, default=str).decode()
         body = {"type": "about:blank", "title": phrase, "status": exc.status_code}

@@ -158,8 +158,8 @@ def _loads(raw: bytes, *, what: str = "request body") -> Any:
         return orjson.loads(raw)
     except orjson.JSONDecodeError as exc:
         error = exc
-    # orjson refuses NaN and Infinity, which Python's json (and so POST /v1/jobs,
-    # parsed by FastAPI) reads. Read them here too, so that the motion's own check
+    # orjson refuses NaN and Infinity, which Python's json reads. Read them here
+    # too (POST /v1/jobs reads its body here as well), so that the motion's own check
     # answers 422 naming the channel and frame, the same answer on every route;
     # anything else orjson refused (bad UTF-8, nesting past its limit) stays a 400.
     constants: list[str] = []

@@ -12,11 +12,11 @@ from __future__ import annotations
 import re
 import time
 from datetime import datetime, timezone
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import anyio
 import orjson
-from fastapi import APIRouter, Header, Query, Request
+from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -24,8 +24,10 @@ from motioncore.errors import MotionError
 from motioncore.motion_json import motion_from_json
 from service.dependencies import QueueDep, SettingsDep, StoreDep
 from service.http_conventions import refuse_shadowed_methods
-from service.errors import PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException
+from service.errors import (PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable, NotFound, ProblemException,
+                            UnsupportedMediaType)
 from service.jobs.base import JobQueue
+from service.motion_input import JSON_TYPES, _is_json, _loads, _media_type
 from service.jobs.runner import UnknownOperationError, operation_names, output_file_name, stored_name, validate_job
 from service.negotiation import (BVH, JSON, WARNINGS_HEADER, bvh_text, choose, content_disposition,
                                  warnings_header)
@@ -117,6 +119,20 @@ _JOB_RESPONSES: dict[int | str, dict[str, Any]] = {k: v for k, v in PROBLEM_RESP
 _PROBLEM_CONTENT = {PROBLEM_MEDIA_TYPE: {"schema": {"type": "object"}}}
 
 
+async def read_job_submit(request: Request) -> JobSubmit:
+    """The body read as every route reads JSON (``service.motion_input._loads``): a
+    syntax error is a 400 ``malformed-json`` naming its line and column (FastAPI's
+    own body parsing answered 422 "JSON decode error"); then the model's 422."""
+    media = _media_type(request)
+    if not _is_json(media):
+        raise UnsupportedMediaType(media, list(JSON_TYPES))
+    obj = _loads(await request.body())
+    if not isinstance(obj, dict):  # as every route answers a JSON body that is no object
+        raise ProblemException(400, "Malformed request", "the JSON body must be an object",
+                               type="malformed-request")
+    return JobSubmit.model_validate(obj)
+
+
 @router.post(
     "",
     operation_id="submitJob",
@@ -127,12 +143,16 @@ _PROBLEM_CONTENT = {PROBLEM_MEDIA_TYPE: {"schema": {"type": "object"}}}
         202: {"description": "Queued; poll the Location.", "headers": {"Location": {"schema": {"type": "string"}}}},
         400: PROBLEM_RESPONSES[400],  # a body that is not JSON
         404: PROBLEM_RESPONSES[404],  # params.motion_id names no stored motion (checked before queueing)
+        415: PROBLEM_RESPONSES[415],  # a Content-Type other than JSON
         422: PROBLEM_RESPONSES[422],
         429: {"description": "The queue is full; retry after Retry-After seconds.",
               "headers": {"Retry-After": {"schema": {"type": "integer"}}}, "content": _PROBLEM_CONTENT},
     },
+    # Read by hand (read_job_submit): the schema is stated here, the model added by service.app.
+    openapi_extra={"requestBody": {"required": True, "content": {
+        "application/json": {"schema": {"$ref": "#/components/schemas/JobSubmit"}}}}},
 )
-def submit_job(body: JobSubmit, queue: QueueDep, store: StoreDep, settings: SettingsDep,
+def submit_job(body: Annotated[JobSubmit, Depends(read_job_submit)], queue: QueueDep, store: StoreDep, settings: SettingsDep,
                response: Response) -> JobOut:
     try:
         validate_job(body.operation, body.params, store=store, settings=settings)

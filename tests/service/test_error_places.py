@@ -35,9 +35,12 @@ def test_an_uploaded_json_file_that_is_not_utf8_names_the_file_and_the_place(cli
     assert problem["detail"].startswith("the file m.json is not valid JSON: line 2, column 22: byte 0xFF")
 
 
-def test_a_json_syntax_error_says_its_line_and_column_the_same_way(client: Any) -> None:
-    problem = assert_problem(client.post("/v1/retime", content=b'{"factor": 2,\n "loop": tru}',
+@pytest.mark.parametrize("path", ["/v1/retime", "/v1/motions", "/v1/jobs"])
+def test_a_json_syntax_error_says_its_line_and_column_the_same_way(client: Any, path: str) -> None:
+    """On every route (POST /v1/jobs answered 422 "35: JSON decode error", FastAPI's words)."""
+    problem = assert_problem(client.post(path, content=b'{"factor": 2,\n "loop": tru}',
                                          headers={"Content-Type": "application/json"}), 400)
+    assert problem["type"] == "urn:cadence:problem:malformed-json"
     assert (problem["line"], problem["column"]) == (2, 10)
     assert re.match(r"the request body is not valid JSON: line 2, column 10: ", problem["detail"])
 

@@ -96,7 +96,15 @@ def test_job_errors_are_problems(make_client: Any) -> None:
         assert_problem(_submit(client, "cycles", {}), 422)  # no motion
         assert_problem(_submit(client, "cycles", {"motion_id": "not-stored"}), 404)
         assert_problem(client.post("/v1/jobs", json={"operation": "cycles", "params": {}, "x": 1}), 422)
-        assert_problem(client.post("/v1/jobs", content=b"{", headers={"Content-Type": "application/json"}), 422)
+        broken = assert_problem(client.post("/v1/jobs", content=b"{", headers={"Content-Type": "application/json"}),
+                                400)
+        assert broken["type"] == "urn:cadence:problem:malformed-json" and (broken["line"], broken["column"]) == (1, 2)
+        assert assert_problem(client.post("/v1/jobs", json=[{"operation": "cycles"}]),
+                              400)["type"] == "urn:cadence:problem:malformed-request"
+        assert assert_problem(client.post("/v1/jobs", content=b'{"operation": "cycles"}',
+                                          headers={"Content-Type": "text/plain"}), 415)["supported"] == ["application/json"]
+        missing = assert_problem(client.post("/v1/jobs", json={"params": {}}), 422)
+        assert missing["errors"][0]["loc"] == ["operation"]
         assert_problem(client.get("/v1/jobs", params={"status": "sleeping"}), 422)
         assert_problem(client.get("/v1/jobs", params={"limit": 0}), 422)
         assert client.get("/v1/jobs").json() == {"items": [], "total": 0, "limit": 50, "offset": 0}
