@@ -19,6 +19,7 @@ import pytest
 
 from motioncore import Motion, Skeleton, format_bvh, motion_to_json
 from motioncore.motion import VALUE_LIMIT
+from service.operations import NO_FIGURE
 from tests.service.conftest import assert_problem, walk_motion
 
 NON_FINITE_WORD = re.compile(r"\b(?:nan|inf|infinity)\b", re.IGNORECASE)
@@ -75,15 +76,25 @@ def test_offsets_at_the_bound_give_finite_reports(client, method):
     walk = walk_motion(240)
     largest = max(abs(v) for j in walk.skeleton.joints for v in (*j.offset, *(j.end_site or ())))
     at_bound = _scaled(walk, VALUE_LIMIT / largest * (1 - 1e-12))  # (inside it after rounding)
-    r = client.post("/v1/retime", json={"motion": motion_to_json(at_bound), "factor": 2, "method": method})
-    assert r.status_code == 200, r.text[:300]
-    report = r.json()["report"]
-    assert report["notes"], "the feet stage says what it did"
-    for where, value in _leaves(report, "report"):
+    reports = {}
+    for scale, motion in (("normal", walk), ("at the bound", at_bound)):
+        r = client.post("/v1/retime", json={"motion": motion_to_json(motion), "factor": 2, "method": method})
+        assert r.status_code == 200, (scale, r.text[:300])
+        reports[scale] = dict(_leaves(r.json()["report"], "report"))
+    normal, report = reports["normal"], reports["at the bound"]
+    assert any(where.startswith("report.notes") for where in report), "the feet stage says what it did"
+    for where, value in report.items():
         if isinstance(value, str):
-            assert not NON_FINITE_WORD.search(value), (where, value)
+            # A figure that was not finite reads NO_FIGURE (finite_words); none may be left.
+            assert NO_FIGURE not in value and not NON_FINITE_WORD.search(value), (where, value)
         elif isinstance(value, float):
             assert math.isfinite(value), (where, value)
+    # orjson writes a NaN as null: every number the clip at normal scale reports is a number here too.
+    numbers = [where for where, value in normal.items()
+               if isinstance(value, (int, float)) and not isinstance(value, bool)]
+    assert numbers
+    for where in numbers:
+        assert where in report and report[where] is not None, (where, normal[where], report.get(where, "absent"))
 
 
 def test_a_still_clip_reports_words_not_inf(client):
@@ -101,7 +112,7 @@ def test_a_still_clip_reports_words_not_inf(client):
 
 
 def test_finite_words_keeps_words_that_start_like_a_figure():
-    from service.operations import NO_FIGURE, finite_words
+    from service.operations import finite_words
 
     said = finite_words({"notes": ["moves at inf of", "nan", "-inf x", "info: inflection, nano 1e-5, NaN."],
                          "n": float("nan")})
