@@ -47,9 +47,9 @@ def _batch(store: Any, motion_id: str, progress: Any = lambda p: True) -> dict[s
                                     store=store, progress=progress)
 
 
-def _cancelled_after_storing(store: Any, motion_id: str, meanwhile: Any) -> None:
+def _cancelled_after_storing(store: Any, motion_id: str, meanwhile: Any) -> list[Any]:
     """Run a batch whose cancel is seen after its output is stored; ``meanwhile()``
-    runs in between (the other producer)."""
+    runs in between (the other producer). Returns ``[meanwhile()]``."""
     ran = []
 
     def progress(p: float) -> bool:
@@ -61,6 +61,7 @@ def _cancelled_after_storing(store: Any, motion_id: str, meanwhile: Any) -> None
     with pytest.raises(JobCancelled):
         _batch(store, motion_id, progress)
     assert ran, "the other producer ran"
+    return ran
 
 
 def test_a_cancelled_batch_keeps_an_output_a_concurrent_batch_found_stored(store):
@@ -85,7 +86,8 @@ def test_a_cancelled_batch_keeps_an_output_a_client_uploaded_meanwhile(store):
         out_id.append(record.motion_id)
         return store.put_motion(record)  # False: "already stored", as POST /v1/motions says 200
 
-    _cancelled_after_storing(store, source, upload)
+    ran = _cancelled_after_storing(store, source, upload)
+    assert ran == [False], "the client's upload did not find the batch's output (the ids differ)"
     assert store.get_motion(out_id[0]) is not None
 
 
