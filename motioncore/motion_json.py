@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from .errors import MotionValidationError
+from ._checks import VALUE_LIMIT
 from .motion import FRAME_TIME_RANGE, POSITION_CHANNELS, ROTATION_CHANNELS, Joint, Motion, Skeleton
 
 __all__ = ["motion_to_json", "motion_from_json", "skeleton_to_json", "skeleton_from_json"]
@@ -85,10 +86,17 @@ def _number(value: object, field: str) -> float:
     return number
 
 
-def _triple(value: object, field: str) -> tuple[float, float, float]:
+def _offset(value: object, field: str) -> tuple[float, float, float]:
+    """A joint's OFFSET or End Site: 3 finite numbers within ±VALUE_LIMIT, as the
+    BVH parser bounds OFFSETs and every sample is (forward kinematics overflows on
+    offsets from ~1e154: the pose report would read nan)."""
     if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise MotionValidationError(f"{field} must be a list of 3 numbers, got {value!r:.60}", field=field)
-    return tuple(_number(v, field) for v in value)  # type: ignore[return-value]
+    numbers = tuple(_number(v, field) for v in value)
+    if not all(abs(v) <= VALUE_LIMIT for v in numbers):
+        raise MotionValidationError(f"{field} is {list(numbers)!r:.80}: each must be within "
+                                    f"±{VALUE_LIMIT:g} (the rig's length unit)", field=field)
+    return numbers  # type: ignore[return-value]
 
 
 def skeleton_from_json(obj: object) -> Skeleton:
@@ -121,7 +129,7 @@ def skeleton_from_json(obj: object) -> Skeleton:
                 f"{where}.parent {parent_name!r} is not a joint listed before it (or null)",
                 field=f"{where}.parent",
             )
-        offset = _triple(entry.get("offset"), f"{where}.offset")
+        offset = _offset(entry.get("offset"), f"{where}.offset")
         channels = entry.get("channels", [])
         if not isinstance(channels, list) or not all(
             isinstance(c, str) and c in _CHANNEL_KINDS for c in channels
@@ -133,7 +141,7 @@ def skeleton_from_json(obj: object) -> Skeleton:
         if len(set(channels)) != len(channels):
             raise MotionValidationError(f"{where}.channels repeats a channel", field=f"{where}.channels")
         end_site_value = entry.get("end_site")
-        end_site = None if end_site_value is None else _triple(end_site_value, f"{where}.end_site")
+        end_site = None if end_site_value is None else _offset(end_site_value, f"{where}.end_site")
         index_of[name] = i
         joints.append(Joint(name=name, parent=parent, offset=offset, channels=tuple(channels), end_site=end_site))
     return Skeleton(tuple(joints))

@@ -40,7 +40,7 @@ from motioncore.errors import MotionValidationError
 
 from .errors import (LimitExceeded, NotFound, PayloadTooLarge, ProblemException, UnsupportedMediaType, malformed_json,
                      problem_response)
-from .operations import Limits, bounded_offsets
+from .operations import Limits
 from .settings import Settings
 from .store.base import Store, StoredMotion
 
@@ -149,7 +149,7 @@ def parse_motion_bytes(raw: bytes, *, filename: str | None = None, content_type:
     ctype = (content_type or "").lower()
     head = raw[:64].lstrip(b"\xef\xbb\xbf \t\r\n")
     if name.endswith(".json") or "json" in ctype or head.startswith(b"{"):
-        return bounded_offsets(motion_from_json(_loads(raw, what=f"file {filename or ''}".strip())))
+        return motion_from_json(_loads(raw, what=f"file {filename or ''}".strip()))
     return parse_bvh(raw, on_warning=on_warning)  # (the BVH parser bounds OFFSETs, naming the line)
 
 
@@ -185,7 +185,7 @@ def check_motion_limits(motion: Motion, settings: Settings) -> Motion:
 
 def _inline_motion(obj: Any, settings: Settings) -> Motion:
     try:
-        motion = bounded_offsets(motion_from_json(obj))
+        motion = motion_from_json(obj)
     except MotionValidationError as exc:
         # Name the member as the client sent it: the motion sits under "motion".
         exc.field = f"motion.{exc.field}" if exc.field else "motion"

@@ -30,7 +30,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, model_validat
 
 from motioncore import Motion, motion_from_json, motion_to_json
 from motioncore.errors import MotionValidationError, ParameterError
-from motioncore.motion import VALUE_LIMIT
 from motioncore.frame_rate import MAX_FPS, MIN_FPS
 from motioncore.retime import check_loop_length, has_cycle
 
@@ -116,22 +115,6 @@ class Limits:
 
 
 DEFAULT_LIMITS = Limits()
-
-
-def bounded_offsets(motion: Motion) -> Motion:
-    """The JSON form's skeleton offsets within ±VALUE_LIMIT, as the BVH parser
-    bounds OFFSETs and every sample is: forward kinematics (foot contact, the
-    pose report) overflows on offsets from ~1e154 and would report nan."""
-    if motion.skeleton is None:
-        return motion
-    for i, joint in enumerate(motion.skeleton.joints):
-        for member, offset in (("offset", joint.offset), ("end_site", joint.end_site)):
-            if offset is not None and not all(abs(v) <= VALUE_LIMIT for v in offset):
-                field = f"skeleton.joints[{i}].{member}"
-                raise MotionValidationError(f"{field} of joint {joint.name!r} is {list(offset)!r:.80}: each "
-                                            f"must be within ±{VALUE_LIMIT:g} (the rig's length unit)",
-                                            field=field)
-    return motion
 
 
 # -- params ------------------------------------------------------------------------
@@ -499,7 +482,7 @@ def resolve_motion(params: BaseModel, *, store: Store | None, motion: Motion | N
     inline = getattr(params, "motion", None)
     if inline is not None:
         try:
-            return bounded_offsets(motion_from_json(inline.model_dump(exclude_none=True)))
+            return motion_from_json(inline.model_dump(exclude_none=True))
         except MotionValidationError as exc:
             exc.field = f"motion.{exc.field}" if exc.field else "motion"
             raise

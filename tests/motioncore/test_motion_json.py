@@ -162,3 +162,16 @@ def test_fps_and_values_outside_the_motion_range_name_their_field():
     with pytest.raises(MotionValidationError, match="channel 'b' .1., frame 0") as info:
         motion_from_json({**base, "data": [[0.0, 1.0], [1e200, 3.0]]})
     assert info.value.field == "data"
+
+
+@pytest.mark.parametrize("member", ["offset", "end_site"])
+def test_an_offset_beyond_the_value_limit_is_refused_naming_its_field(fixtures_dir, member):
+    """The core bounds a JSON skeleton's offsets as the BVH parser bounds OFFSETs
+    (±1e9): forward kinematics overflows on ~1e154 and the pose report read nan."""
+    obj = motion_to_json(read_bvh(fixtures_dir / "cmu_12_01_walk_40frames.bvh"))
+    joint = next(i for i, j in enumerate(obj["skeleton"]["joints"]) if j.get(member) is not None)
+    obj["skeleton"]["joints"][joint][member] = [0.0, 1e200, 0.0]
+    with pytest.raises(MotionValidationError) as info:
+        motion_from_json(obj)
+    assert info.value.field == f"skeleton.joints[{joint}].{member}"
+    assert "±1e+09" in str(info.value)
