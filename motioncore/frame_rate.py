@@ -313,16 +313,10 @@ def _sampled_loop(motion: Motion, pos: np.ndarray) -> np.ndarray:
 def _loop_words(pos: np.ndarray, n_in: int) -> str:
     """What :func:`_sampled_loop` does at ``pos`` on a loop of ``n_in`` frames, in words."""
     n_out = pos.size
-    head = (f"a loop: its {n_out} output frames are equal steps around its period of {n_in} input "
-            f"frames ({n_in / n_out:.4g} input frames each, the last back to the first included), ")
-    if n_in == 1:
-        return head + "the input's one frame, repeated"
-    copied = int(_on_input_frames(pos, n_in).sum())
-    if copied == n_out:
-        return head + "every one an input frame, copied: nothing interpolated"
-    return head + ("rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline; "
-                   "towards the loop's first frame after its last (the root: its last step continued)"
-                   + (f" ({copied} of {n_out} output frames are input frames, copied)" if copied else ""))
+    return (f"a loop: its {n_out} output frames are equal steps around its period of {n_in} input "
+            f"frames ({n_in / n_out:.4g} input frames each, the last back to the first included): "
+            + _sampling_words(pos, n_in, n_in / n_out, past_end=(
+                " towards the loop's first frame after its last (the root: its last step continued)")))
 
 
 def _on_input_frames(pos: np.ndarray, n_in: int) -> np.ndarray:
@@ -334,9 +328,10 @@ def _ordinal(k: int) -> str:
     return f"{k}{'th' if 10 <= k % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(k % 10, 'th')}"
 
 
-def _sampling_words(pos: np.ndarray, n_in: int, step: float) -> str:
+def _sampling_words(pos: np.ndarray, n_in: int, step: float, past_end: str = "") -> str:
     """What :func:`_sampled` does at ``pos`` on ``n_in`` input frames, in words
-    (``step``: input frames per output frame): say what ran."""
+    (``step``: input frames per output frame; ``past_end``: where the curves
+    head after the last frame, when it differs): say what ran."""
     if n_in == 1:
         return "the input's one frame, repeated"
     copied = int(_on_input_frames(pos, n_in).sum())
@@ -344,7 +339,8 @@ def _sampling_words(pos: np.ndarray, n_in: int, step: float) -> str:
         every = f" (every {_ordinal(round(step))})" if step > 1 and step == round(step) else ""
         return f"every output frame is an input frame{every}, copied: nothing interpolated"
     words = "rotations: cubic Hermite on the rotation group per joint; other channels: cubic spline"
-    return words + (f" ({copied} of {pos.size} output frames are input frames, copied)" if copied else "")
+    return words + past_end + (f" ({copied} of {pos.size} output frames are input frames, copied)"
+                               if copied else "")
 
 
 def _sampled(motion: Motion, pos: np.ndarray) -> np.ndarray:

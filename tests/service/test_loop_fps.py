@@ -66,7 +66,8 @@ def _check_seam_and_duration(client: Any, motion: Motion, duration_s: float, fps
     divides = (n_out * 120 / fps).is_integer()
     assert abs(change["duration_s_in"] - change["duration_s"]) <= (1e-9 if divides else 0.5 / 120)
     assert change["method"].startswith("a loop: ") and "equal steps around its period" in change["method"]
-    assert ("every one an input frame, copied" in change["method"]) == divides
+    assert ("every output frame is an input frame" in change["method"]
+            and "copied: nothing interpolated" in change["method"]) == divides
 
 
 @pytest.mark.parametrize("duration_s", [3.70, 3.71, 3.72, 5.49])
@@ -86,7 +87,7 @@ def test_the_frames_at_fps_are_the_loop_s_own_made_in_a_length_the_ratio_divides
     made, _ = _loop(client, capture, frames=240)  # the loop 4 × 60 frames long, at 120 fps
     assert answer["frame_rate"]["n_frames_in"] == 240
     np.testing.assert_array_equal(out.data, made.data[:, ::4])
-    assert "every one an input frame, copied" in answer["frame_rate"]["method"]
+    assert "every output frame is an input frame (every 4th), copied" in answer["frame_rate"]["method"]
 
 
 def test_a_loop_upsampled_heads_for_its_first_frame_after_its_last(client):
