@@ -22,12 +22,7 @@ from typing import Any, Callable, Protocol, runtime_checkable
 from service.errors import ProblemException
 from service.store.base import JobRecord, Store
 
-__all__ = ["JobQueue", "QueueFullError", "persist_queued_job", "JOB_EXTRA_KEYS"]
-
-# What a job row's ``extra`` holds, for the answers about the job: the file
-# name an upload came with (folders dropped), and what its parser warned about.
-# The job itself runs on its params alone.
-JOB_EXTRA_KEYS = ("source_name", "warnings")
+__all__ = ["JobQueue", "QueueFullError", "persist_queued_job"]
 
 
 class QueueFullError(ProblemException):
@@ -46,7 +41,8 @@ class JobQueue(Protocol):
     def submit(self, operation: str, params: dict[str, Any], *, extra: dict[str, Any] | None = None) -> JobRecord:
         """Persist a queued job and hand it to the workers. Raises QueueFullError.
         ``extra`` is kept in the row for the API, never read by the runner
-        (``JOB_EXTRA_KEYS``: an upload's file name and its parser's warnings)."""
+        (``source_name``: an upload's file name, folders dropped; ``warnings``: what its
+        parser warned about; the job itself runs on its params alone)."""
 
     def cancel(self, job_id: str) -> JobRecord | None:
         """Request cancellation; a running job stops at its next progress report."""

@@ -86,7 +86,7 @@ def upload_name(filename: str | None) -> str | None:
 
 def _job_extra(incoming: MotionRequest) -> dict[str, Any]:
     """What the job's answers need of the upload and the job itself does not
-    (``service.jobs.base.JOB_EXTRA_KEYS``): its file name, to name the result
+    (``source_name``, ``warnings``: :meth:`service.jobs.base.JobQueue.submit`): its file name, to name the result
     as the synchronous answer does, and its parser's warnings, to say them again
     with the result."""
     extra: dict[str, Any] = {}
