@@ -2995,7 +2995,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     if compression is None:
         looped = _stretch_loop(an, marks, best, n_out, nearest)
         return None if looped is None else (best, looped, "the stretch whose end meets its start best")
-    turn_want = _clip_turn_rate(an)
+    turn_want = _clip_turn_rate(an.sig.x, an.base()["turn_row"])
     scored = []
     for c in pool:
         if c.seam <= _LOOP_SEAM_SLACK * best.seam:
@@ -3011,10 +3011,10 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
                           "turning is the clip's (the shift that takes counted too)")
 
 
-def _clip_turn_rate(an: _Analysis) -> float | None:
-    """The clip's mean root turning rate (deg/s), first frame to last: what a
-    paced loop's turning is shifted to (:func:`_keep_loop_turning`); None
-    without a turning row.
+def _clip_turn_rate(x: np.ndarray, turn_row: int) -> float | None:
+    """The clip x's mean root turning rate (deg/s) on its ``turn_row``
+    (``_Decision.turn_row``; -1: none, then None), first frame to last: what a
+    paced loop's turning is shifted to (:func:`_keep_loop_turning`).
 
     Its total turn over its duration, so a loop cycle turns the clip's turn
     per stride on average. The mean over every whole median stride
@@ -3022,8 +3022,7 @@ def _clip_turn_rate(an: _Analysis) -> float | None:
     middle: the circle walk's 753 frames (two 376-frame phrases of five
     strides that turn 15–43°/s) read 30.6°/s there where the clip turns
     28.6°/s (180° a phrase), and its 3.7-s loop turned 1.08 of the clip."""
-    root = an.sig.pose.root  # a compression's rates exist only with a root
-    return None if root.rot is None else float(an.sig.x[root.rot_row("Y")].mean())
+    return None if turn_row < 0 else float(x[turn_row].mean())
 
 
 # A short clip's cycle is looked for within this share of the detected period.
@@ -3277,9 +3276,10 @@ def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     repeated short cycle's) slid the circle walk's 3.7-s loop's feet 1.61
     times the input's where they slid 0.86, and on a loop that turns the feet
     stage takes most of it back (PFNN Flat09 ×2: speed 0.800 → 0.813)."""
-    if d.turn_row < 0 or d.stride is None:
+    want = _clip_turn_rate(x, d.turn_row)
+    if want is None or d.stride is None:
         return []
-    want, have = float(x[d.turn_row].mean()), float(y[d.turn_row].mean())
+    have = float(y[d.turn_row].mean())
     y[d.turn_row] += want - have
     return [f"the loop's root turning shifted by a constant to the clip's mean, first frame to "
             f"last ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop cycle "
