@@ -56,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import JointRotation, joint_rotations
+from .rotations import JointRotation, joint_rotations, nearest_euler_branch
 
 __all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
            "from_pose_signals_and_rotations",
@@ -778,23 +778,10 @@ class BranchChange:
                 f"{self.seam_turn_deg:.0f}°)")
 
 
-def _branch_of(triple: np.ndarray, near: np.ndarray) -> tuple[bool, np.ndarray]:
-    """The alternate flag and turns (degrees, [shape=(3,)]) that put ``triple``
-    (a, b, c) on the Euler branch nearest ``near``: ``(a+180f, f ? 180−b : b,
-    c+180f) + turns``, the same rotation."""
-    best = None
-    for flip in (False, True):
-        base = _branched(triple[:, None], flip, np.zeros(3))[:, 0]
-        turns = 360.0 * np.round((near - base) / 360.0)
-        cost = float(np.abs(base + turns - near).sum())
-        if best is None or cost < best[0]:
-            best = (cost, flip, turns)
-    assert best is not None
-    return best[1], best[2]
-
-
 def _branched(e: np.ndarray, flip: bool, turns: np.ndarray) -> np.ndarray:
-    """Euler triples [shape=(3, n)] on another branch (:func:`_branch_of`)."""
+    """Euler triples [shape=(3, n)] on another branch: ``(a+180f, f ? 180−b : b,
+    c+180f) + turns`` (f = ``flip``), the same rotations; one frame's choice
+    (:func:`motioncore.rotations.nearest_euler_branch`) applied to them all."""
     out = e + turns[:, None]
     if flip:
         out[0] += 180.0
@@ -844,7 +831,8 @@ def loop_on_first_branch(data: np.ndarray, channels: tuple[str, ...], *, skip: C
         if n < 3 or jr.axes_used != 3 or len(set(jr.order)) != 3 or jr.joint in skip:
             continue
         e = data[list(jr.rows)]
-        flip, turns = _branch_of(e[:, -1], e[:, 0])
+        alternate, near = nearest_euler_branch(e[:, -1:].T, e[:, :1].T)
+        flip, turns = bool(alternate[0]), near[0]
         if not flip and not turns.any():
             continue
         moved = _branched(e, flip, turns)

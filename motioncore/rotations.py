@@ -233,11 +233,6 @@ def euler_to_quaternions(motion: Motion) -> dict[str, np.ndarray]:
     return out
 
 
-def _nearest_turn(angles: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """``angles`` plus the multiple of 360° that brings each closest to ``target``."""
-    return angles + 360.0 * np.round((target - angles) / 360.0)
-
-
 def _closest_euler(
     rotations: Rotation, order: str, start: np.ndarray | None, reference: np.ndarray | None
 ) -> np.ndarray:
@@ -260,13 +255,10 @@ def closest_euler_branch(
 ) -> np.ndarray:
     """:func:`_closest_euler` from the primary Euler triples (n_frames, 3), degrees,
     of any 3-distinct-axis order (for a caller that computed them itself)."""
-    alternate = primary + np.array([180.0, 0.0, 180.0])
-    alternate[:, 1] = 180.0 - primary[:, 1]
     if reference is not None:
-        a = _nearest_turn(primary, reference)
-        b = _nearest_turn(alternate, reference)
-        use_b = np.abs(b - reference).sum(axis=1) < np.abs(a - reference).sum(axis=1)
-        return np.where(use_b[:, None], b, a)
+        use_alternate, turns = nearest_euler_branch(primary, reference)
+        return np.where(use_alternate[:, None], _alternate(primary), primary) + turns
+    alternate = _alternate(primary)
     # Without a reference, follow time. The branch (primary or alternate)
     # switches between t-1 and t exactly when the crossed pair is closer
     # than the same-branch pair (the two distances are symmetric), so the
@@ -285,6 +277,30 @@ def closest_euler_branch(
     if start is not None:
         chosen = chosen + 360.0 * np.round((start - chosen[0]) / 360.0)
     return chosen
+
+
+def _alternate(primary: np.ndarray) -> np.ndarray:
+    """The other Euler triples (n_frames, 3) of the same rotations: ``(a+180, 180-b, c+180)``."""
+    alternate = primary + np.array([180.0, 0.0, 180.0])
+    alternate[:, 1] = 180.0 - primary[:, 1]
+    return alternate
+
+
+def nearest_euler_branch(primary: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which triple and turns put each of ``primary`` (n_frames, 3), degrees, nearest
+    ``reference`` (n_frames, 3): ``(use_alternate [shape=(n_frames,)], turns
+    [shape=(n_frames, 3)])``, so that the triple closest to the reference (the
+    least sum of absolute differences; the primary one on a tie) is ``(alternate
+    if use_alternate else primary) + turns``, turns whole multiples of 360°.
+    :func:`closest_euler_branch`'s choice with a reference, for a caller that
+    applies one frame's choice to other frames (a loop's last frame brought onto
+    its first frame's branch, and every frame after the change with it)."""
+    alternate = _alternate(primary)
+    turns_p = 360.0 * np.round((reference - primary) / 360.0)
+    turns_a = 360.0 * np.round((reference - alternate) / 360.0)
+    use_alternate = (np.abs(alternate + turns_a - reference).sum(axis=1)
+                     < np.abs(primary + turns_p - reference).sum(axis=1))
+    return use_alternate, np.where(use_alternate[:, None], turns_a, turns_p)
 
 
 def _turn_distance(u: np.ndarray, v: np.ndarray) -> np.ndarray:
