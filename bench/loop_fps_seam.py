@@ -43,7 +43,10 @@ CORPUS = ROOT.parent / "shared" / "corpus"
 CASES = [("cmu_12_01_walk", 30.0, [3.70, 3.71, 3.72, 3.73, 5.49]),
          ("pfnn_NewCaptures10_000_walk", 30.0, [11.01]),
          ("pfnn_NewCaptures10_000_walk", 60.0, [11.01]),
-         ("pfnn_LocomotionFlat04_000_jog", 60.0, [9.08])]
+         ("pfnn_LocomotionFlat04_000_jog", 60.0, [9.08]),
+         # Above the input's rate (sampled on the circle past the last frame, ours too):
+         ("cmu_12_01_walk", 144.0, [3.71]),
+         ("mixamo_walk_in_circle_60fps", 120.0, [7.3])]
 
 
 def seam_figures(motion: Motion) -> tuple[float, float]:

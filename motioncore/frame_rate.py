@@ -27,9 +27,10 @@ seconds and the poses are kept; only the number of frames changes.
   open clip's instants would leave the seam 0.5–1.5 steps long when the rate
   ratio does not divide the loop's frame count). Where every such position is
   a whole frame (a 444-frame loop at 120 → 30 fps) the frames are copied;
-  between the last frame and the wrap, every joint but the root interpolates
-  towards the loop's first frame, and the root (which travels and turns from
-  pass to pass) continues its last step. A loop has no end segments.
+  between the last frame and the wrap, every joint interpolates towards the
+  loop's first frame, the root's height and tilt too, while the root's heading
+  and ground position (it travels and turns from pass to pass) continue its
+  last step. A loop has no end segments.
 - ``fps`` lies in [:data:`MIN_FPS`, :data:`MAX_FPS`] = [1, 1000] frames per second.
 - Data (n_channels, n_frames) in, (n_channels, n_frames_out) out; the input Motion is never modified.
 
@@ -50,7 +51,7 @@ from ._checks import positive_number
 from .clip_ends import ClipEnds, find_clip_ends, held_frames
 from .errors import ParameterError
 from .motion import Motion
-from .pose_signals import root_motion_joint, to_pose_signals
+from .pose_signals import next_pass_start, to_pose_signals
 from .rotations import euler_to_quaternions, quaternions_to_euler, rotation_rows
 
 __all__ = ["MIN_FPS", "MAX_FPS", "FIND", "FrameRateChange", "check_fps", "plan_frame_rate", "resample_frame_rate",
@@ -292,21 +293,17 @@ def apply_frame_rate(motion: Motion, plan: FrameRateChange) -> Motion:
 
 def _sampled_loop(motion: Motion, pos: np.ndarray) -> np.ndarray:
     """The loop ``motion`` at input-frame positions ``pos`` in [0, n_frames)
-    [shape=(n_channels, pos.size)]: past its last frame, every joint but the
-    root heads for the first frame (two frames of it appended: a cubic needs
-    both neighbours), and the root continues its last step (from pass to pass
-    it travels and turns: its first frame is elsewhere)."""
+    [shape=(n_channels, pos.size)]: past its last frame the curves head for its
+    next pass's first frame (:func:`motioncore.pose_signals.next_pass_start`,
+    two frames appended: a cubic needs both neighbours): every joint for the
+    first frame's pose, the root's height and tilt too; its heading and ground
+    position continue its last step (from pass to pass it travels and turns)."""
     n_in = motion.n_frames
     if n_in < 2 or _on_input_frames(pos, n_in).all():
         return _sampled(motion, pos)
     data = motion.data
-    wrap = data[:, :2].copy()
-    root = root_motion_joint(data, motion.channels)
-    rows = [i for i, name in enumerate(motion.channels) if name.rpartition(".")[0] == root]
-    if rows:
-        step = data[rows, -1] - data[rows, -2]
-        wrap[rows] = data[rows, -1:] + step[:, None] * np.arange(1, 3)
-    circle = Motion(np.concatenate([data, wrap], axis=1), motion.channels, motion.frame_time)
+    circle = Motion(np.concatenate([data, next_pass_start(data, motion.channels)], axis=1),
+                    motion.channels, motion.frame_time)
     return _sampled(circle, pos)
 
 
@@ -316,7 +313,8 @@ def _loop_words(pos: np.ndarray, n_in: int) -> str:
     return (f"a loop: its {n_out} output frames are equal steps around its period of {n_in} input "
             f"frames ({n_in / n_out:.4g} input frames each, the last back to the first included): "
             + _sampling_words(pos, n_in, n_in / n_out, past_end=(
-                " towards the loop's first frame after its last (the root: its last step continued)")))
+                " towards the loop's first frame after its last (the root's heading and ground "
+                "position: its last step continued)")))
 
 
 def _on_input_frames(pos: np.ndarray, n_in: int) -> np.ndarray:

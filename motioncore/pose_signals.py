@@ -56,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import JointRotation, joint_rotations, nearest_euler_branch
+from .rotations import JointRotation, closest_euler_branch, joint_rotations, nearest_euler_branch
 
 __all__ = ["PoseSignals", "RootMotion", "to_pose_signals", "from_pose_signals",
            "from_pose_signals_and_rotations",
@@ -748,6 +748,61 @@ def root_path_end(signals: np.ndarray, pose: PoseSignals) -> tuple[float, float]
     assert pose.root is not None
     step_x, step_z, _ = _root_path(np.asarray(signals, dtype=np.float64), pose, rotations=False)
     return pose.root.start_xz[0] + float(step_x.sum()), pose.root.start_xz[1] + float(step_z.sum())
+
+
+def next_pass_start(data: np.ndarray, channels: tuple[str, ...]) -> np.ndarray:
+    """A loop's first two frames as the two after its last [shape=(n_channels, 2)]:
+    where its last frame leads (``data`` [shape=(n_channels, n_frames)], n_frames ≥ 2,
+    Euler degrees), for a curve through the seam.
+
+    Every joint but the root is as on those frames: the pose repeats. The root
+    (:func:`root_motion_joint`) travels and turns from pass to pass, so the next
+    pass is the first two frames carried by a turn about +Y and a ground shift
+    that put its first frame one step on from the last as the last step went
+    (the heading's last step again, and the last ground step turned by it, as
+    a walker on a circle steps): its height, its tilt and the shape of its path
+    repeat, as the rest of the pose does. A root rotation of fewer than three
+    channels (no heading to split off) continues its last step, and the ground
+    step is not turned. Rotation rows are on the branch nearest their last step
+    continued.
+    """
+    out = np.array(data[:, :2], dtype=np.float64, copy=True)
+    root = root_motion_joint(data, channels)
+    if root is None:
+        return out
+    ahead = data[:, -1:] + (data[:, -1:] - data[:, -2:-1]) * np.arange(1.0, 3.0)  # the last step on
+    last_turn = turn = 0.0
+    for jr in (jr for jr in joint_rotations(channels) if jr.joint == root):
+        rows = list(jr.rows)
+        if jr.axes_used != 3:
+            out[rows] = ahead[rows]
+            continue
+        q = quat_from_euler(jr.order, data[rows][:, [0, -2, -1]])
+        h = 2.0 * np.arctan2(q[1], q[3])  # the heading (twist about +Y, as _heading reads it)
+        last_turn = float(np.angle(np.exp(1j * (h[2] - h[1]))))
+        turn = float(h[2] + last_turn - h[0])
+        moved = quat_mul(_yaw_quat(np.full(2, turn)), quat_from_euler(jr.order, out[rows]))
+        out[rows] = closest_euler_branch(euler_from_quat(jr.order, moved).T, None, ahead[rows].T).T
+    pos = {c.rpartition(".")[2]: i for i, c in enumerate(channels)
+           if c.rpartition(".")[0] == root and c.endswith("position")}
+    x, z = pos.get("Xposition"), pos.get("Zposition")
+    if x is None and z is None:
+        return out
+    ground = np.zeros((2, 3))  # x, z of frames 0, 1 and of the last step
+    for k, row in enumerate((x, z)):
+        if row is not None:
+            ground[k] = data[row, 0], data[row, 1], data[row, -1] - data[row, -2]
+    # A turn θ about +Y takes (x, z) to (c·x + s·z, −s·x + c·z), c, s = cos θ, sin θ.
+    c, s = np.cos(last_turn), np.sin(last_turn)
+    first = (data[x, -1] if x is not None else 0.0) + c * ground[0, 2] + s * ground[1, 2], \
+        (data[z, -1] if z is not None else 0.0) - s * ground[0, 2] + c * ground[1, 2]
+    c, s = np.cos(turn), np.sin(turn)
+    dx, dz = ground[0, :2] - ground[0, 0], ground[1, :2] - ground[1, 0]
+    if x is not None:
+        out[x] = first[0] + c * dx + s * dz
+    if z is not None:
+        out[z] = first[1] - s * dx + c * dz
+    return out
 
 
 # ---------------------------------------------------------------------------
