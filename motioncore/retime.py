@@ -1850,8 +1850,9 @@ def _cyclification(an: _Analysis, *, method: str, loop: bool, n_out: int,
                              "few to repeat one: smooth spline time reparametrization (ref. [6])",
                              **base)
         if one_block and stretch is not None:  # a paced loop: a cycle of its gait (_gait_cycle)
-            closed, notes[-1] = _gait_cycle(an, stretch, n_out)
-        start, seam = an.short_cycle(period) if closed is None else closed[1:]
+            closed, (start, seam), notes[-1] = _gait_cycle(an, stretch, n_out)
+        else:
+            start, seam = an.short_cycle(period) if closed is None else closed[1:]
         if method == "auto" and closed is None:
             unclosed, closed, note = _short_closure(an, start, seam, period)
             if unclosed is not None:
@@ -2730,17 +2731,21 @@ class _PacedStretch:
 
 
 def _gait_cycle(an: _Analysis, stretch: _PacedStretch, n_out: int
-                ) -> tuple[tuple[float, int, int], str]:
-    """((seam cost, first frame, length), a note) of the one cycle a paced loop too short
-    for two blocks repeats: cut from its stretch (:func:`_loop_stretch`: the
-    gait), not from the whole clip, whose best-closing cycle may be a stand
-    (PFNN Flat09's 1-s loop took 206 frames of its mid-clip stand, 1083–1288).
-    Its length is within ``_SHORT_CYCLE_SLACK`` of the stretch's cycles and,
-    where one is, within SHORT_LOOP_PACE of ``n_out`` (one of the cycles the
-    loop may play that keeps the pace); the start and length whose end meets
-    its start best (:func:`_best_seam`) of those that come back to it
-    (:func:`_unclosed_cycle`: Flat09's best 66-frame one for a 0.5-s loop is
-    a part of its 76-frame stride, closure 1.91)."""
+                ) -> tuple[tuple[float, int, int] | None, tuple[int, int], str]:
+    """(the cycle (seam cost, first frame, length) or None, its (first frame,
+    length), a note) of the one cycle a paced loop too short for two blocks
+    repeats: cut from its stretch (:func:`_loop_stretch`: the gait), not from
+    the whole clip, whose best-closing cycle may be a stand (PFNN Flat09's 1-s
+    loop took 206 frames of its mid-clip stand, 1083–1288). Its length is
+    within ``_SHORT_CYCLE_SLACK`` of the stretch's cycles and, where one is,
+    within SHORT_LOOP_PACE of ``n_out`` (one of the cycles the loop may play
+    that keeps the pace); the start and length whose end meets its start best
+    (:func:`_best_seam`) of those that come back to it (:func:`_unclosed_cycle`:
+    Flat09's best 66-frame one for a 0.5-s loop is a part of its 76-frame
+    stride, closure 1.91). Where none comes back, the cycle is None and its
+    frames the best-meeting one's (the stretch's first frame and mean cycle
+    where none fits): the caller's closure test (:func:`_short_closure`, as
+    for any cycle cut from a short clip) judges it."""
     times = stretch.times
     lags = np.diff(times)
     a, b = int(math.ceil(times[0])), int(math.floor(times[-1]))
@@ -2748,23 +2753,29 @@ def _gait_cycle(an: _Analysis, stretch: _PacedStretch, n_out: int
     hi = int(math.floor((1.0 + _SHORT_CYCLE_SLACK) * lags.max()))
     fits = range(max(lo, int(math.ceil(SHORT_LOOP_PACE[0] * n_out))),
                  min(hi, int(math.floor(SHORT_LOOP_PACE[1] * n_out))) + 1)
-    best = None
+    best = meets = None  # the best that comes back; the best, whether or not
     for lengths in (fits, range(lo, hi + 1)):
         for length in lengths:
             cost, start, _ = _best_seam(an, range(length, length + 1), 1, (math.inf, a, length),
                                         around=(a, b - length))
+            if math.isfinite(cost) and (meets is None or cost < meets[0]):
+                meets = (cost, start, length)
             if (math.isfinite(cost) and (best is None or cost < best[0])
                     and _unclosed_cycle(an, start, length, window=True) is None):
                 best = (cost, start, length)
         if best is not None:
             break
         fits = range(0)  # none that keeps the pace comes back: the stretch's best that does
-    best = best if best is not None else (math.inf, a, int(round(lags.mean())))
-    start, length, last = best[1], best[2], stretch.first + lags.size - 1
-    return best, stretch.note + (
-        f"; the loop is one cycle of source cycles {stretch.first}–{last} (frames {a}…{b - 1}): "
-        f"the {length} frames from frame {start}, of its lengths"
-        + (" that keep the loop's pace" if fits else "") + " the one whose end meets its start best")
+    pick = best if best is not None else meets if meets is not None else (math.inf, a, int(round(lags.mean())))
+    start, length, last = pick[1], pick[2], stretch.first + lags.size - 1
+    how = (f"the {length} frames from frame {start}, of its lengths"
+           + (" that keep the loop's pace" if fits else "") + " the one whose end meets its start best"
+           if best is not None else
+           f"the {length} frames from frame {start}, " + (
+               "of its lengths the one whose end meets its start best; none comes back to its start"
+               if meets is not None else "its first frame and mean cycle: no cycle of its lengths fits in it"))
+    return best, (start, length), stretch.note + (
+        f"; the loop is one cycle of source cycles {stretch.first}–{last} (frames {a}…{b - 1}): " + how)
 
 
 def _stretch_loop(an: _Analysis, marks: np.ndarray, stretch: "_LoopStretch", n_out: int,
