@@ -18,9 +18,7 @@ job was cancelled, and the operation then raises ``JobCancelled``.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Literal, Mapping
 
@@ -350,27 +348,6 @@ class OperationResult:
         return {"motion": motion_json(self.motion, numpy=numpy), **self.fields}
 
 
-# A figure the core printed from a 0/0 or an overflow ("nan", "inf", "-inf"):
-# a word of its own, not part of "info" or "infer".
-_NON_FINITE_FIGURE = re.compile(r"(?<![\w.])[-+]?(?:nan|inf(?:inity)?)(?!\w)", re.IGNORECASE)
-NO_FIGURE = "[no finite figure]"
-
-
-def finite_words(report: Any) -> Any:
-    """``report`` with every non-finite figure in its strings said as
-    :data:`NO_FIGURE` (a user reads words; the JSON numbers are already null).
-    Inputs are bounded (samples and offsets within ±VALUE_LIMIT), so this is the
-    last guard, for a figure that is undefined on a degenerate clip (a ratio to
-    a speed that is 0), not an overflow."""
-    if isinstance(report, str):
-        return _NON_FINITE_FIGURE.sub(NO_FIGURE, report)
-    if isinstance(report, dict):
-        return {k: finite_words(v) for k, v in report.items()}
-    if isinstance(report, list):
-        return [finite_words(v) for v in report]
-    return report
-
-
 def motion_json(motion: Motion, *, numpy: bool = False) -> dict[str, Any]:
     """``motioncore.motion_to_json(motion)``; with ``numpy``, ``data`` stays an array
     (``tests/service/test_operations.py`` checks both encode to the same bytes)."""
@@ -436,8 +413,6 @@ class Operation:
         if fps is not None and out.motion is not None:
             out = _at_frame_rate(out.fields, out.motion, fps=fps, limits=limits, ends=out.ends,
                                  loop=bool(getattr(params, "loop", False)))
-        if "report" in out.fields:
-            out = dataclasses.replace(out, fields={**out.fields, "report": finite_words(out.fields["report"])})
         _step(progress, 1.0)
         return out
 

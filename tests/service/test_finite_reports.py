@@ -5,6 +5,13 @@ overflowed and ``report.notes`` read "they move at nan of their fast speed".
 Now the BVH parser refuses it naming the line, the JSON form naming the field,
 and offsets at the bound (±VALUE_LIMIT) give finite words and numbers in every
 operation's answer.
+
+The words are the core's own: a figure that is undefined on a degenerate clip
+is said where it is formatted (a still clip's planted share: "no foot stays
+near the ground"). The service's regex guard over every report string
+(``finite_words``, "[no finite figure]") is gone: nothing reached it (every
+service test, 143 requests on degenerate clips, 137 corpus retimes), and the
+degenerate clips below check the core's words directly.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import pytest
 
 from motioncore import Motion, Skeleton, format_bvh, motion_to_json
 from motioncore.motion import VALUE_LIMIT
-from service.operations import NO_FIGURE
+from service.operations import OPERATIONS
 from tests.service.conftest import assert_problem, walk_motion
 
 NON_FINITE_WORD = re.compile(r"\b(?:nan|inf|infinity)\b", re.IGNORECASE)
@@ -85,8 +92,7 @@ def test_offsets_at_the_bound_give_finite_reports(client, method):
     assert any(where.startswith("report.notes") for where in report), "the feet stage says what it did"
     for where, value in report.items():
         if isinstance(value, str):
-            # A figure that was not finite reads NO_FIGURE (finite_words); none may be left.
-            assert NO_FIGURE not in value and not NON_FINITE_WORD.search(value), (where, value)
+            assert not NON_FINITE_WORD.search(value), (where, value)
         elif isinstance(value, float):
             assert math.isfinite(value), (where, value)
     # orjson writes a NaN as null: every number the clip at normal scale reports is a number here too.
@@ -111,11 +117,30 @@ def test_a_still_clip_reports_words_not_inf(client):
         assert not (isinstance(value, str) and NON_FINITE_WORD.search(value)), (where, value)
 
 
-def test_finite_words_keeps_words_that_start_like_a_figure():
-    from service.operations import finite_words
+def _degenerate(name: str) -> Motion:
+    walk = walk_motion(240)
+    d = np.array(walk.data, copy=True)
+    if name == "zeros":
+        d[:] = 0.0
+    elif name == "root still":
+        d[:3] = d[:3, :1]
+    elif name == "noise":
+        d = np.random.default_rng(1).normal(0.0, 50.0, d.shape)
+    elif name == "two frames":
+        d = d[:, :2]
+    elif name == "one frame":
+        d = d[:, :1]
+    return Motion(d, walk.channels, walk.frame_time, walk.skeleton)
 
-    said = finite_words({"notes": ["moves at inf of", "nan", "-inf x", "info: inflection, nano 1e-5, NaN."],
-                         "n": float("nan")})
-    assert said["notes"] == [f"moves at {NO_FIGURE} of", NO_FIGURE, f"{NO_FIGURE} x",
-                             f"info: inflection, nano 1e-5, {NO_FIGURE}."]
-    assert math.isnan(said["n"])  # numbers are left to the JSON encoder (null)
+
+@pytest.mark.parametrize("name", ["zeros", "root still", "noise", "two frames", "one frame"])
+def test_degenerate_clips_report_words_not_nan(name):
+    """Each figure the core words is finite or said in words, on clips where a
+    speed, a spread or a cycle is 0 or absent (no guard rewrites them)."""
+    motion = _degenerate(name)
+    for params in ({"factor": 2.0}, {"factor": 2.0, "loop": True, "fps": 24}, {"factor": 3.0, "method": "reparam"},
+                   {"factor": 1.5, "method": "resample"}):
+        report = OPERATIONS["retime"].execute(dict(params), store=None, progress=lambda p: None,
+                                              motion=motion).fields["report"]
+        for where, value in _leaves(report, "report"):
+            assert not (isinstance(value, str) and NON_FINITE_WORD.search(value)), (name, params, where, value)
