@@ -792,17 +792,19 @@ def next_pass_start(data: np.ndarray, channels: tuple[str, ...]) -> np.ndarray:
     for k, row in enumerate((x, z)):
         if row is not None:
             ground[k] = data[row, 0], data[row, 1], data[row, -1] - data[row, -2]
-    # A turn θ about +Y takes (x, z) to (c·x + s·z, −s·x + c·z), c, s = cos θ, sin θ.
-    c, s = np.cos(last_turn), np.sin(last_turn)
-    first = (data[x, -1] if x is not None else 0.0) + c * ground[0, 2] + s * ground[1, 2], \
-        (data[z, -1] if z is not None else 0.0) - s * ground[0, 2] + c * ground[1, 2]
-    c, s = np.cos(turn), np.sin(turn)
-    dx, dz = ground[0, :2] - ground[0, 0], ground[1, :2] - ground[1, 0]
+    step_x, step_z = _turned(last_turn, ground[0, 2], ground[1, 2])
+    on_x, on_z = _turned(turn, ground[0, :2] - ground[0, 0], ground[1, :2] - ground[1, 0])
     if x is not None:
-        out[x] = first[0] + c * dx + s * dz
+        out[x] = data[x, -1] + step_x + on_x
     if z is not None:
-        out[z] = first[1] - s * dx + c * dz
+        out[z] = data[z, -1] + step_z + on_z
     return out
+
+
+def _turned(angle: float, x: np.ndarray | float, z: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """Ground vectors (x, z) turned by ``angle`` (radians) about +Y, as ``_yaw_quat`` turns them."""
+    c, s = np.cos(angle), np.sin(angle)
+    return c * np.asarray(x) + s * np.asarray(z), -s * np.asarray(x) + c * np.asarray(z)
 
 
 # ---------------------------------------------------------------------------
