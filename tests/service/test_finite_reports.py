@@ -9,9 +9,10 @@ operation's answer.
 The words are the core's own: a figure that is undefined on a degenerate clip
 is said where it is formatted (a still clip's planted share: "no foot stays
 near the ground"). The service's regex guard over every report string
-(``finite_words``, "[no finite figure]") is gone: nothing reached it (every
-service test, 143 requests on degenerate clips, 137 corpus retimes), and the
-degenerate clips below check the core's words directly.
+(``finite_words``, "[no finite figure]") is gone: with it replaced by a
+recorder, nothing reached it (this file's tests, 143 requests on degenerate
+clips, 137 corpus retimes), and the degenerate clips below check the core's
+words directly.
 """
 
 from __future__ import annotations
