@@ -3642,11 +3642,16 @@ def _cadence_words(path: str, factor: float, *, period: float | None = None,
                 f"{'quicker' if change > 0 else 'slower'}; a length near a whole number of "
                 "cycles keeps the cadence")
     if path in _CADENCE_CHANGING and abs(factor - 1.0) > 1e-9:
+        # the output's root travels at the same changed speed, so its feet keep
+        # in step with it; they slide where a game moves the character at the
+        # clip's own speed (h-user11: yardstick slide 0.13 on a CMU reparam ×2)
         return ("changed: steps slow down (the whole motion plays in slow motion, x"
-                f"{1 / factor:.3g} speed); feet will slide on a game's root motion"
+                f"{1 / factor:.3g} speed, the root's travel included); feet will slide "
+                "where a game moves the character at the clip's own speed"
                 if factor > 1 else
                 f"changed: steps speed up (the whole motion plays fast, x{1 / factor:.3g} "
-                "speed); feet will slide on a game's root motion")
+                "speed, the root's travel included); feet will slide where a game moves "
+                "the character at the clip's own speed")
     return "kept: each step takes as long as in the input; cycles are repeated or skipped"
 
 
