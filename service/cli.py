@@ -25,11 +25,12 @@ early (``| head``) ends the command quietly, with status 0.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Iterator, Optional
 
 import typer
 from typer.core import TyperGroup
@@ -185,6 +186,43 @@ def _client(url: str, api_key: str | None) -> Any:
     return CadenceClient(url, api_key=api_key)
 
 
+@contextlib.contextmanager
+def _client_hearing(url: str, api_key: str | None, heard: dict[str, str]) -> Iterator[Any]:
+    """``_client``, and ``heard`` filled with the last answer's headers (a BVH
+    answer's report is in them: ``Cadence-Cadence``)."""
+    import httpx
+
+    from service.client import CadenceClient
+
+    def hear(response: httpx.Response) -> None:
+        heard.clear()
+        heard.update({k.lower(): v for k, v in response.headers.items()})
+
+    with httpx.Client(base_url=url, timeout=60.0, event_hooks={"response": [hear]}) as http, \
+            CadenceClient(url, api_key=api_key, http_client=http) as client:
+        yield client
+
+
+def _cadence_warning(name: str, cadence: str | None) -> str | None:
+    """The ``cadence: warning: <name>: ...`` line when a retime changed the
+    cadence (``report.cadence`` starts ``changed:``: reparam, resample), else None.
+    ``cadence`` may be a header's RFC 8187 ``UTF-8''...`` value."""
+    if not cadence:
+        return None
+    if cadence.startswith("UTF-8''"):
+        from urllib.parse import unquote
+
+        cadence = unquote(cadence.removeprefix("UTF-8''"))
+    if not cadence.startswith("changed"):
+        return None
+    return f"cadence: warning: {name}: the cadence {cadence}"
+
+
+def _warn(line: str | None) -> None:
+    if line:
+        typer.secho(line, err=True, fg=typer.colors.YELLOW)
+
+
 def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool, float | None],
                        ) -> tuple[str, str | None, list[str]]:
     """Worker of the local batch: (input name, error or None, warning lines)."""
@@ -194,7 +232,8 @@ def _retime_file_local(args: tuple[Path, Path, dict[str, Any], str, bool, float 
     warned: list[str] = []
     try:
         motion = _parse_local(src.read_bytes(), str(src), warned)
-        out, _ = _retime_local(motion, target, method=method, loop=loop, fps=fps)
+        out, report = _retime_local(motion, target, method=method, loop=loop, fps=fps)
+        warned += filter(None, [_cadence_warning(str(src), report.get("cadence"))])
         dst.parent.mkdir(parents=True, exist_ok=True)
         motioncore.write_bvh(out, dst)
     except (OSError, ValueError) as exc:
@@ -310,8 +349,9 @@ def retime(
         if url:
             from service.client import CadenceError
 
+            heard: dict[str, str] = {}
             try:
-                with _client(url, api_key) as client:
+                with _client_hearing(url, api_key, heard) as client:
                     if report:
                         answer = client.retime(bvh=raw, method=method.value, loop=loop, fps=fps, **target)
                         import motioncore
@@ -324,6 +364,7 @@ def retime(
                     else:
                         text = client.retime(bvh=raw, method=method.value, loop=loop, fps=fps, accept="bvh",
                                              **target)
+                        report_dict = {"cadence": heard.get("cadence-cadence")}
             except CadenceError as exc:
                 raise _fail(str(exc)) from None
             n_frames = _frames_in_bvh_text(text)
@@ -345,6 +386,7 @@ def retime(
         typer.echo(orjson.dumps(report_dict, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY,
                                 default=str).decode(), err=output == STDIO)
     typer.echo(f"{'<stdout>' if output == STDIO else output}: {n_frames} frames", err=True)
+    _warn(_cadence_warning(name, report_dict.get("cadence")))
 
 
 def _check_fps(fps: float | None) -> None:
@@ -652,12 +694,16 @@ def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[t
         except (ValueError, KeyError, CadenceAPIError) as exc:  # one item lost, not the run
             failed += [(str(src), f"could not fetch the result: {exc}") for src, _ in pairs]
             continue
+        cadence = ((item.get("result") or {}).get("report") or {}).get("cadence")
         for src, dst in pairs:
             try:
                 dst.parent.mkdir(parents=True, exist_ok=True)
                 dst.write_text(text)
             except OSError as exc:
                 failed.append((str(src), f"could not write the result: {exc}"))
+            else:
+                if line := _cadence_warning(str(src), cadence):
+                    tqdm.write(line, file=sys.stderr)
         output_id = item.get("output_motion_id")
         if output_id in made:  # (its input's hold is another entry, released at the end)
             made.remove(output_id)

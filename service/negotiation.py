@@ -22,7 +22,8 @@ from motioncore.errors import MotionValidationError
 from .errors import NotAcceptable
 
 __all__ = ["JSON", "BVH", "OrjsonResponse", "json_response", "choose", "motion_response", "encode_json",
-           "content_disposition", "WARNINGS_HEADER", "warnings_header"]
+           "content_disposition", "WARNINGS_HEADER", "warnings_header", "REPORT_HEADERS", "report_headers",
+           "header_words"]
 
 JSON = "application/json"
 BVH = "application/x-bvh"
@@ -36,6 +37,31 @@ def warnings_header(warnings: list[str]) -> str:
     """The parser's warnings as a JSON array of strings, ASCII (``\\uXXXX`` escapes):
     one header value that neither a comma nor a non-Latin-1 letter can split or break."""
     return json.dumps([w[:2000] for w in warnings[:20]], ensure_ascii=True)
+
+
+# A BVH answer of a retime: what its JSON ``report`` says of the path that ran
+# and of the steps' cadence, where a BVH has no room (no X- prefix: RFC 6648).
+REPORT_HEADERS = {"Cadence-Method": "method", "Cadence-Path": "path", "Cadence-Cadence": "cadence"}
+
+
+def header_words(text: str) -> str:
+    """``text`` as a header value: as it is when it is printable ASCII (the
+    report's words are), else the RFC 8187 ext-value ``UTF-8''<percent-encoded>``,
+    so a "×" or a "…" can neither break the latin-1 header nor be misread."""
+    text = " ".join(text.split())[:2000]
+    if text.isascii() and text.isprintable():
+        return text
+    return "UTF-8''" + quote(text, safe="")
+
+
+def report_headers(fields: dict[str, Any]) -> dict[str, str]:
+    """:data:`REPORT_HEADERS` from an operation's ``fields`` (its ``report``'s
+    ``method``, ``path``, ``cadence``): empty for an operation whose report has none."""
+    report = fields.get("report") if isinstance(fields, dict) else None
+    if not isinstance(report, dict):
+        return {}
+    return {name: header_words(str(report[key])) for name, key in REPORT_HEADERS.items()
+            if isinstance(report.get(key), str) and report[key]}
 
 
 def encode_json(content: Any) -> bytes:

@@ -29,8 +29,8 @@ from service.errors import (PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable
 from service.jobs.base import JobQueue
 from service.motion_input import JSON_TYPES, _is_json, _loads, _media_type
 from service.jobs.runner import UnknownOperationError, operation_names, output_file_name, stored_name, validate_job
-from service.negotiation import (BVH, JSON, WARNINGS_HEADER, bvh_text, choose, content_disposition,
-                                 warnings_header)
+from service.negotiation import (BVH, JSON, REPORT_HEADERS, WARNINGS_HEADER, bvh_text, choose, content_disposition,
+                                 report_headers, warnings_header)
 from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord, Store
 
 __all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
@@ -253,7 +253,9 @@ async def get_job(
               "`Cadence-Warnings` header, as the synchronous answer does.",
               "content": {"application/json": {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}},
               "headers": {WARNINGS_HEADER: {"description": "The upload's parser warnings, a JSON array of "
-                                                           "strings (BVH answers)", "schema": {"type": "string"}}}},
+                                                           "strings (BVH answers)", "schema": {"type": "string"}},
+                          **{name: {"description": f"BVH answers of a retime: its `report.{key}`",
+                                    "schema": {"type": "string"}} for name, key in REPORT_HEADERS.items()}}},
         404: PROBLEM_RESPONSES[404],
         406: PROBLEM_RESPONSES[406],
         409: {"description": "The job has not succeeded (yet)", "content": _PROBLEM_CONTENT},
@@ -287,7 +289,7 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     # file's name, else the stored motion's; an inline motion has none: by the job.
     source = job.extra.get("source_name") or stored_name(store, job.params.get("motion_id"))
     name = output_file_name(str(source), job.operation) if source else f"{job_id}.bvh"
-    headers = {"Content-Disposition": content_disposition(name)}
+    headers = {"Content-Disposition": content_disposition(name), **report_headers(result)}
     if warned:
         headers[WARNINGS_HEADER] = warnings_header(warned)
     return Response(bvh_text(motion).encode(), media_type=BVH, headers=headers)

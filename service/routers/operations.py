@@ -26,7 +26,8 @@ from ..dependencies import get_queue, get_settings, get_store
 from ..errors import PROBLEM_RESPONSES, ProblemException
 from ..jobs.runner import output_file_name, stored_name
 from ..motion_input import MotionRequest, receive_request
-from ..negotiation import BVH, JSON, WARNINGS_HEADER, choose, json_response, motion_response, warnings_header
+from ..negotiation import (BVH, JSON, REPORT_HEADERS, WARNINGS_HEADER, choose, json_response, motion_response,
+                           report_headers, warnings_header)
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
 from ..schemas import operation_body
 from .jobs import JobOut, job_out
@@ -148,7 +149,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
                 (stored_name(store, incoming.motion_id) if media == BVH else None) or "motion"
             body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
             response = motion_response(out.motion, media, json_body=body,
-                                       filename=output_file_name(base, op.name))
+                                       filename=output_file_name(base, op.name),
+                                       # the report's method, path and cadence, where a BVH has no room
+                                       headers=report_headers(out.fields) if media == BVH else None)
             if media == BVH and incoming.warnings:  # the JSON answer's `warnings`, where a BVH has no room
                 response.headers[WARNINGS_HEADER] = warnings_header(incoming.warnings)
             return response
@@ -176,6 +179,23 @@ _ACCEPTED_NOTE = ("Accepted as a job (Prefer: respond-async); poll Location. Wit
                   "an uploaded file warned (the job itself works on the parsed motion)")
 
 
+def _bvh_headers(op: Operation) -> dict[str, Any]:
+    """The headers a BVH answer of ``op`` may carry (OpenAPI ``headers``)."""
+    headers: dict[str, Any] = {}
+    if op.takes_motion:
+        headers[WARNINGS_HEADER] = {"description": "BVH answers: the upload's parser warnings, a JSON array of "
+                                                   "strings (only when parsing warned)", "schema": {"type": "string"}}
+    if op.name == "retime":
+        words = {"method": "`report.method`, the method that ran (lct, harmonic, reparam, resample, identity)",
+                 "path": "`report.path`, the path that ran (tile, overlap-add, lct-coefficients, ...)",
+                 "cadence": "`report.cadence`: whether steps keep their duration, in words; it starts "
+                            "`changed:` when they slow down or speed up (reparam, resample: feet slide)"}
+        for name, key in REPORT_HEADERS.items():
+            headers[name] = {"description": f"BVH answers: {words[key]}. Printable ASCII, or an RFC 8187 "
+                                            "`UTF-8''...` value", "schema": {"type": "string"}}
+    return headers
+
+
 def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
     note = _WARNINGS_NOTE if op.takes_motion else ""
     ok: dict[str, Any] = {"description": "The result (JSON)" + note}
@@ -185,7 +205,8 @@ def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
                  "`frame_rate` (with `fps`) the output's")
     if op.returns_motion:
         ok = {"description": "The result: JSON, or the motion as BVH with Accept: application/x-bvh" + note,
-              "content": {JSON: {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}}}
+              "content": {JSON: {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}},
+              "headers": _bvh_headers(op)}
     else:
         ok["content"] = {JSON: {"schema": {"type": "object"}}}
     return {
