@@ -13,6 +13,7 @@ respond-async`` (RFC 7240) the same params become a job instead: 202 and
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, Callable
 
 import anyio.to_thread
@@ -168,8 +169,19 @@ def _endpoint(op: Operation) -> Callable[..., Any]:
         return await _handle(op, request, prefer)
 
     endpoint.__name__ = f"post_{op.name}"
-    endpoint.__doc__ = op.params_model.__doc__
+    note = _TRY_IT_NOTE if op.returns_motion and op.takes_motion else ""
+    endpoint.__doc__ = inspect.cleandoc(op.params_model.__doc__ or "") + note
     return endpoint
+
+
+# What Swagger UI shows above "Try it out" (h-user11 defect 10: the README's walk x2 as
+# JSON, 1.6 MB, took Swagger UI about 80 s to draw, the page frozen meanwhile).
+_TRY_IT_NOTE = (
+    "\n\n**In /docs, \"Try it out\" with a real clip:** first set the 200 response's media type to "
+    "`application/x-bvh` (the select under Responses sets the `Accept` header): the answer is then a "
+    "\"Download file\" link. Its JSON form is the whole motion as numbers (1.6 MB for a 4 s, 96-channel "
+    "walk retimed x2), which Swagger UI takes a minute or more to draw, the page frozen meanwhile; "
+    "or try a short clip (a few dozen frames).")
 
 
 _WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an uploaded file warned (a BVH "
