@@ -22,6 +22,8 @@ _F0_MAX_HZ = 10.0
 # ±30 %, narrow enough to exclude the octaves (0.5·f0 and 2·f0).
 _BAND_LO, _BAND_HI = 0.62, 1.6
 _N_SALIENCE_HARMONICS = 3
+# The paced ridge's salience is weighted by f to this power (:func:`_paced_fundamental_track`).
+_PACED_POWER = 2
 
 
 # --------------------------------------------------------------------------
@@ -235,9 +237,15 @@ def _ridge(sal: np.ndarray, penalty: float) -> np.ndarray:
 
 
 def _fundamental_track(
-    y: np.ndarray, fps: float, period: float, method: str
+    y: np.ndarray, fps: float, period: float, method: str, centre: np.ndarray | None = None
 ) -> np.ndarray:
-    """f0(t) in Hz at every frame (N,) along the fundamental ridge."""
+    """f0(t) in Hz at every frame (N,) along the fundamental ridge.
+
+    ``centre`` [shape=(N,)]: a local coarse period (frames) for a clip whose
+    pace changes beyond the band around ``period``
+    (:func:`_paced_fundamental_track`); None: the band around ``period``."""
+    if centre is not None:
+        return _paced_fundamental_track(y, fps, centre)
     n = y.shape[-1]
     hop = max(1, int(round(period / 4)))  # a quarter cycle per ridge step
     n_steps = int(math.ceil((n - 1) / hop)) + 1
@@ -256,14 +264,50 @@ def _fundamental_track(
     bin_hz = f_c * (math.log(_BAND_HI) - math.log(_BAND_LO)) / (cand.size - 1)
     sigma_bins = sigma_f / bin_hz
     frac = _ridge(sal, penalty=0.25 / sigma_bins**2)
-    log_ratio = np.interp(frac, np.arange(cand.size), np.log(cand))
-    # A ripple of the ridge at the cycle rate would become a phase modulation
-    # the envelopes cannot follow: smooth the track over a cycle (4 steps),
-    # twice, with local lines (Savitzky–Golay, order 1) so the ends and a
-    # chirp's slope are kept.
+    return _track_on_frames(np.interp(frac, np.arange(cand.size), np.log(cand)), hop, n)
+
+
+def _track_on_frames(log_f: np.ndarray, hop: int, n: int) -> np.ndarray:
+    """The ridge's log frequency per step (one every ``hop`` frames), smoothed,
+    in Hz on every frame (n,). A ripple of the ridge at the cycle rate would
+    become a phase modulation the envelopes cannot follow: the track is
+    smoothed over a cycle (4 steps), twice, with local lines (Savitzky–Golay,
+    order 1) so the ends and a chirp's slope are kept."""
     width = 5
-    if log_ratio.size > width:
+    if log_f.size > width:
         for _ in range(2):
-            log_ratio = sp_signal.savgol_filter(log_ratio, width, 1, mode="interp")
-    t_steps = np.arange(n_steps) * hop
-    return np.exp(np.interp(np.arange(n), t_steps, log_ratio))
+            log_f = sp_signal.savgol_filter(log_f, width, 1, mode="interp")
+    return np.exp(np.interp(np.arange(n), np.arange(log_f.size) * hop, log_f))
+
+
+def _paced_fundamental_track(y: np.ndarray, fps: float, centre: np.ndarray) -> np.ndarray:
+    """f0(t) in Hz (N,) along the ridge of a clip whose pace changes: the band
+    (:data:`_BAND_LO`…:data:`_BAND_HI`) moves with a local coarse period
+    ``centre`` [shape=(N,), frames], on one log-frequency grid spanning all of
+    them. A band around one whole-clip period cannot hold a jog → run → walk
+    (PFNN Flat09: strides of 69–222 frames, whole-clip period 231, band
+    144–373): there the ridge reads the run's fundamental as the third partial
+    of a third of it, and counts 6.8 cycles where the clip has 16 strides. The
+    picture is the Gabor one (constant Q: the same cycles of support at every
+    pace, whichever ``method`` the decomposition names; a Fourier window of one
+    width holds two strides of a walk or six of a run)."""
+    n = y.shape[-1]
+    short = float(centre.min())
+    typical = float(np.exp(np.mean(np.log(centre))))
+    hop = max(1, int(round(short / 4)))
+    n_steps = int(math.ceil((n - 1) / hop)) + 1
+    t_steps = np.minimum(np.arange(n_steps) * hop, n - 1)
+    f_c = fps / centre[t_steps]  # (n_steps,) the band's centre at each step
+    d_log = (math.log(_BAND_HI) - math.log(_BAND_LO)) / 48  # the default grid's bin
+    lo, hi = math.log(_BAND_LO * fps / float(centre.max())), math.log(_BAND_HI * fps / short)
+    cand = np.exp(np.linspace(lo, hi, int(math.ceil((hi - lo) / d_log)) + 1))
+    # Weighted by f² (the salience of the rows' velocities): a drift of posture
+    # or turning over a few strides falls off as 1/f² there, and the stride
+    # stands out of it (Flat09 by the clock: 13.2 cycles unweighted, 16.2).
+    sal = _gabor_salience(y, fps, typical, hop, n_steps, cand) * (cand / cand.mean())[:, None] ** _PACED_POWER
+    inside = (cand[:, None] >= _BAND_LO * f_c[None, :]) & (cand[:, None] <= _BAND_HI * f_c[None, :])
+    sal = np.where(inside, sal, 0.0)
+    q = _window_sigma_frames(typical, n) / typical  # cycles of the wavelets' std
+    sigma_bins = 1.0 / (2 * math.pi * q * d_log)
+    frac = _ridge(sal, penalty=0.25 / sigma_bins**2)
+    return _track_on_frames(np.interp(frac, np.arange(cand.size), np.log(cand)), hop, n)

@@ -18,6 +18,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy import ndimage
 from scipy.interpolate import CubicSpline
 
 from .cycles import detect_cycles
@@ -102,6 +103,7 @@ def decompose_harmonics(
     unwrap: bool = True,
     refine: bool = True,
     slow_removed: bool = False,
+    period_track: np.ndarray | None = None,
 ) -> HarmonicDecomposition:
     """Decompose motion paths into partials, trend and texture (eq. (2)).
 
@@ -129,6 +131,9 @@ def decompose_harmonics(
         Gaussian smoothing of std half the coarse period): for rows whose
         posture or turning drifts over many cycles (:func:`retime_harmonic`'s
         pose signals), whose drift otherwise pulls the ridge to long periods
+    period_track : a local coarse period [shape=(n_frames,), frames] for a clip
+        whose pace changes (:func:`pace_track`): the ridge's band moves with it
+        (one group only; None: the band around one period)
 
     Returns
     -------
@@ -146,10 +151,12 @@ def decompose_harmonics(
         channel_group[idx] = g
 
     # 1-2: coarse period and fundamental ridge per group.
+    centre = _checked_track(period_track, len(group_list), x.shape[1])
     periods, f0, source, pc_rows, pc_of = _fundamentals(x, group_list, fps, fundamental_hz, method,
-                                                        slow_removed)
+                                                        slow_removed, centre)
     # 3: local least squares on a grid of 1/8 cycle, with phase refinement.
-    fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1)
+    fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1,
+                       centre)
     # 4: the grid's envelopes on every frame, and what they leave.
     return _decomposition(x, fit, channel_group, group_list, groups, fps, method, source,
                           tuple(names[i] for i in selected), tuple(selected))
@@ -248,7 +255,7 @@ def _check_decompose_args(method: object, n_partials: object, fundamental_hz: ob
 
 def _fundamentals(
     x: np.ndarray, group_list: list[tuple[str, list[int]]], fps: float, fundamental_hz: float | None, method: str,
-    slow_removed: bool = False,
+    slow_removed: bool = False, centre: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, str, np.ndarray, np.ndarray]:
     """Per group: the coarse period (frames, (G,)) and the ridge f0(t) (Hz, (G, N)).
 
@@ -289,7 +296,8 @@ def _fundamentals(
             # the refinement below may still bend it).
             f0[g] = fps / p
         else:
-            f0[g] = _fundamental_track(_analysis_signals(block, p) if slow_removed else y, fps, p, method)
+            f0[g] = _fundamental_track(_analysis_signals(block, p) if slow_removed else y, fps, p, method,
+                                       centre)
     if fundamental_hz is None:
         source = "cycles" if sources == {"cycles"} else "local" if sources == {"local"} else "cycles+local"
     return periods, f0, source, np.concatenate(pcs, axis=0), np.asarray(pc_group, dtype=np.int64)
@@ -298,6 +306,7 @@ def _fundamentals(
 def _refined_fit(
     x: np.ndarray, channel_group: np.ndarray, periods: np.ndarray, f0: np.ndarray,
     pc_rows: np.ndarray, pc_of: np.ndarray, fps: float, n_partials: int, rounds: int,
+    centre: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, np.ndarray]:
     """The local fit (:func:`motioncore.harmonic_fit._local_fit`) on a grid of
     1/8 cycle, after ``rounds − 1`` rounds that fold the envelopes' common
@@ -334,7 +343,7 @@ def _refined_fit(
         # Where a group barely oscillates its envelopes' drift is noise: keep
         # each correction small and f0 inside the ridge's search band, so the
         # refinement can sharpen the ridge but never leave it.
-        f_c = (fps / periods)[:, None]
+        f_c = (fps / periods)[:, None] if centre is None else fps / centre[None, :]
         step = np.clip(domega * fps / (2 * math.pi), -0.1 * f_c, 0.1 * f_c)
         f0 = np.clip(f0 + step, _BAND_LO * f_c, _BAND_HI * f_c)
         phase = 2 * math.pi * _cumtrapz(f0) / fps
@@ -482,13 +491,53 @@ def _clock(x: np.ndarray, fps: float, period_frames: float | None, carry_drift: 
     marks = _checked_marks(cycle_starts, n)
     d = None
     if marks is None or carry_drift:
+        track = pace_track(x, fps, fps / fundamental if fundamental else None)
         d = decompose_harmonics(x, fps=fps, groups="all", fundamental_hz=fundamental, unwrap=False,
-                                slow_removed=True)
+                                slow_removed=True, period_track=track)
     phase = phase_from_marks(marks, n) if marks is not None else _effective_phase(d, fps)[1]
     velocity = _steady_velocity(d, x) if carry_drift and d is not None else None
     # A clip that repeats a phrase of strides (an asset's loop played twice)
     repeat = repeat_lag(x, 2 * math.pi * (n - 1) / max(phase[-1], 1e-12))
     return HarmonicClock(phase=phase, velocity=velocity, repeat_frames=repeat)
+
+
+def pace_track(x: np.ndarray, fps: float, period: float | None = None) -> np.ndarray | None:
+    """A local coarse period [shape=(N,), frames] of the rows of x [shape=(C, N)]
+    taken together, where their pace leaves the ridge's band around one period
+    (``period``, else :func:`fundamental_period_frames`); None where it does not.
+
+    :func:`motioncore.detect_cycles`' period track, interpolated in log period
+    and smoothed (a Gaussian of std its median period), so the band moves
+    slowly. Used when the pace changes by more than the band's width
+    (:data:`~motioncore.harmonic_ridge._BAND_HI` / ``_BAND_LO``, 2.6×) and over a
+    tenth of the clip's frames have a period outside the band (PFNN Flat09:
+    jog, run, walk; strides of 69–222 frames, a whole-clip period of 231;
+    Flat04's jog with its stops, 60–198 against 89)."""
+    n = x.shape[1]
+    if period is None:
+        period = fundamental_period_frames(x, fps)
+    analysis = detect_cycles(x, fps=fps, track=True, per_channel=False)
+    pts = [(p.frame, p.period_frames) for p in analysis.track if math.isfinite(p.period_frames) and p.period_frames > 2]
+    if len(pts) < 2:
+        return None
+    frames, periods = (np.array(v, dtype=np.float64) for v in zip(*pts))
+    log_p = np.interp(np.arange(n, dtype=np.float64), frames, np.log(periods))
+    centre = np.exp(ndimage.gaussian_filter1d(log_p, float(np.median(periods)), mode="nearest"))
+    outside = (centre < period / _BAND_HI) | (centre > period / _BAND_LO)
+    # a change of pace no one band holds; not a track that says "step" where
+    # the period is the stride (a clip of 1–2 strides: the Xia runs, 53 against 105)
+    changes = float(centre.max() / centre.min()) > _BAND_HI / _BAND_LO
+    return centre if changes and outside.mean() > 0.1 else None
+
+
+def _checked_track(track: object, n_groups: int, n: int) -> np.ndarray | None:
+    if track is None:
+        return None
+    centre = np.asarray(track, dtype=np.float64).ravel()
+    if n_groups != 1 or centre.size != n or not np.all(np.isfinite(centre)) or np.any(centre <= 2):
+        raise ParameterError(f"period_track must be {n} finite periods over 2 frames, for one group",
+                             parameter="period_track")
+    return centre
 
 
 def _checked_marks(cycle_starts: object, n: int) -> np.ndarray | None:

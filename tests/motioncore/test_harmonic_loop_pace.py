@@ -79,13 +79,16 @@ def test_flat09_short_loop_plays_a_span_that_fits(flat09):
     check_loop_length(motion, n_out=444, method="harmonic", plan=plan)
     r = retime(motion, frames=444, loop=True, method="harmonic", plan=plan)
     assert abs(_pace(r) - 1.0) <= 0.10
-    assert r.report.loop_cycles == 2
+    # its cycles are strides of the jog/run (69-113 frames), not the ~230-frame
+    # ridge cycles of about 2.6 strides the clock read before h-harm5 (2 of them)
+    assert r.report.loop_period_frames < 120 and r.report.loop_cycles >= 4
 
 
-def test_check_refuses_what_harmonic_would_play_out_of_range(flat09, circle):
-    # Flat09 in 185 frames: no span's whole cycles play within [0.8, 1.25];
-    # the circle walk in 110 (1.47 strides)
-    for (motion, plan), n_out in ((flat09, 185), (circle, 110)):
+def test_check_refuses_what_harmonic_would_play_out_of_range(circle):
+    # the circle walk in 110 frames (1.47 strides). (Flat09 in 185 was refused
+    # too while its clock's cycle was ~2.6 strides; with stride cycles a walk
+    # stride fits: test_check_passes_what_harmonic_plays_in_range.)
+    for (motion, plan), n_out in ((circle, 110),):
         with pytest.raises(ParameterError) as caught:
             check_loop_length(motion, n_out=n_out, method="harmonic", plan=plan)
         assert caught.value.parameter == "loop"
@@ -103,6 +106,7 @@ def test_check_passes_what_harmonic_plays_in_range(flat09):
     # Flat09 in 200 frames: by the clip's period (231) one cycle at 1.16, but the
     # span harmonic chose played 1.80; now the check and the loop agree
     motion, plan = flat09
-    check_loop_length(motion, n_out=200, method="harmonic", plan=plan)
-    r = retime(motion, frames=200, loop=True, method="harmonic", plan=plan)
-    assert SHORT_LOOP_PACE[0] <= _pace(r) <= SHORT_LOOP_PACE[1]
+    for n_out in (185, 200):
+        check_loop_length(motion, n_out=n_out, method="harmonic", plan=plan)
+        r = retime(motion, frames=n_out, loop=True, method="harmonic", plan=plan)
+        assert SHORT_LOOP_PACE[0] <= _pace(r) <= SHORT_LOOP_PACE[1]
