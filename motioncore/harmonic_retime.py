@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy import ndimage
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .harmonic_model import HarmonicDecomposition, _cumtrapz
@@ -228,8 +229,8 @@ def phrase_cycles(clock: HarmonicClock) -> int:
     return _phrase_phase(clock.phase, clock.repeat_frames)[1]
 
 
-def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cycle_lag: np.ndarray
-                     ) -> np.ndarray:
+def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cycle_lag: np.ndarray,
+                     *, rates: np.ndarray | None = None) -> np.ndarray:
     """Eq. (3) on x [shape=(C, N)] whose output frame j plays the input at
     ``source[j]`` (fractional frames, at the input's own rate within each
     cycle: a chosen sequence of whole input cycles, :func:`cycle_starts`), in
@@ -241,15 +242,65 @@ def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cy
     each way. Returns the output [shape=(C, n_out)]. (An output frame j read
     around α·j shows every stretch of the input in turn: compressed ×0.5, an
     output second held two input seconds of PFNN Flat04's zig-zag, whose
-    left and right turns cancelled in the turn rate: 0.78.)"""
+    left and right turns cancelled in the turn rate: 0.78.) The input's capture
+    glitches are read drawn straight (:func:`_glitch_free`; ``rates``: rows
+    left as they are)."""
     phase, per_track = _phrase_phase(clock.phase, clock.repeat_frames)
     lag = np.asarray(cycle_lag, dtype=np.float64)
     psi = np.interp(source, np.arange(phase.size, dtype=np.float64), phase) + 2 * math.pi * per_track * lag
     weight, target = _track_weights(phase, psi, source, per_track, lag=lag, fade=JOIN_FADE)
-    out, at = _read_tracks(x, phase, target, weight)
+    out, at = _read_tracks(_glitch_free(x, clock.phase, rates), phase, target, weight)
     if clock.velocity is not None:
         out += clock.velocity[:, None] * (np.arange(source.size) - at)[None, :]
     return out
+
+
+#: A frame's step (every row over its spread, taken together) this many times
+#: the median step of the cycle around it is a capture glitch's
+#: (:func:`_glitch_free`); PFNN Flat09's walk steps 30–45 times its own median
+#: at frames 1504 and 1599, where its run's largest ordinary steps are 3 times.
+GLITCH_STEP = 8.0
+#: ... and a glitch's steps, off and back, are at most this many frames apart.
+GLITCH_FRAMES = 3
+
+
+def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = None) -> np.ndarray:
+    """x [shape=(C, N)] with its capture glitches drawn straight: where the
+    pose steps away by :data:`GLITCH_STEP` times the median step of the cycle
+    around it (the cycle: the clock ``phase``'s median one) and back within
+    :data:`GLITCH_FRAMES`, the frames between are the line from the frame
+    before to the frame after (x itself when there is none). A whole cycle
+    read on one track shows such a frame as the input does; mixed across a
+    join it steps the input's step plus the fade's (Flat09 ×3.3 jump p90 1.63:
+    the join of its walk cycle ending on frame 1599's glitch), and a loop
+    whose median step is a slow walk's read it as a seam 1.6 times the
+    input's sharpest. A single step that does not come back is motion, kept.
+    ``rates``: rows (indices) left as they are and not read, the root's rates:
+    the yardstick's speed counts a glitch's travel out and back (PFNN
+    NewCaptures10 ×3.3 root speed 0.981 → 0.969 with them drawn straight)."""
+    n = x.shape[1]
+    spread = x.std(axis=1)
+    rows = spread > 1e-9
+    if rates is not None:
+        rows[np.asarray(rates, dtype=np.intp)] = False
+    if n < 4 or not rows.any():
+        return x
+    step = np.sqrt(np.square(np.diff(x[rows] / spread[rows, None], axis=1)).sum(axis=0))
+    cycle = 2 * math.pi / max(float(np.median(np.gradient(phase))), 1e-12)
+    size = int(min(n - 1, max(3, round(cycle)))) | 1
+    local = ndimage.median_filter(step, size=size, mode="nearest")
+    jumps = np.nonzero(step > GLITCH_STEP * np.maximum(local, 1e-12))[0]  # step t: frame t → t + 1
+    out, i = None, 0
+    while i + 1 < jumps.size:
+        t0, t1 = int(jumps[i]), int(jumps[i + 1])
+        if t1 - t0 > GLITCH_FRAMES:
+            i += 1
+            continue
+        out = x.copy() if out is None else out
+        g = np.arange(1, t1 - t0 + 1) / (t1 - t0 + 1)
+        out[rows, t0 + 1 : t1 + 1] = x[rows][:, [t0]] * (1 - g) + x[rows][:, [t1 + 1]] * g
+        i += 2
+    return x if out is None else out
 
 
 def phase_from_marks(marks: np.ndarray, n_frames: int) -> np.ndarray:
@@ -358,6 +409,7 @@ def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track:
     n = phase.size
     n_out = u.size
     unit = 2 * math.pi * per_track
+    given = lag is not None
     if lag is None:
         lag = (psi - np.interp(u, np.arange(n, dtype=np.float64), phase)) / unit
     m_ahead = np.floor(lag)
@@ -372,23 +424,28 @@ def _track_weights(phase: np.ndarray, psi: np.ndarray, u: np.ndarray, per_track:
     weight[ia + 1, cols] += g
     target = psi[None, :] - unit * tracks[:, None].astype(np.float64)
     valid = (target >= phase[0]) & (target <= phase[-1])
-    # the smoothing's reach, in output frames: a quarter cycle in all
-    step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(n, 1)
-    half = max(1, int(round(fade * 2 * math.pi / max(step, 1e-12))))
-    if half * 2 + 1 > n_out:
-        half = max(0, (n_out - 1) // 2)
-    if half > 0:
-        # a track counts as valid at j only if it is valid over [j − half, j + half]
-        bad = (~valid).astype(np.float64)
-        padded = np.pad(bad, ((0, 0), (half, half)), mode="edge")
-        c = np.concatenate([np.zeros((n_tr, 1)), np.cumsum(padded, axis=1)], axis=1)
-        valid = (c[:, 2 * half + 1 :] - c[:, : n_out]) < 0.5
+    # the smoothing's reach, in output frames: a quarter cycle in all; across
+    # the joins of given cycles (``lag``), a quarter of the cycle played there
+    # (the clock's own rate at u), so a clip whose pace changes fades a walk's
+    # long cycles as widely as a run's short ones (PFNN Flat09: one reach from
+    # the median step faded its 242-frame walk cycles over 40 frames, a sixth
+    # of a cycle, and ×2 read jump p90 1.80; eq. (3)'s own mix keeps the one
+    # reach: the Xia angry run ×3.3 accel p90 1.68 → 2.05 with the local one)
+    step = np.full(n_out, float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(n, 1))
+    if given and n > 1:
+        step = np.interp(u, np.arange(n, dtype=np.float64), np.gradient(phase))
+    half = np.maximum(1, np.rint(fade * 2 * math.pi / np.maximum(step, 1e-12))).astype(np.int64)
+    half = np.minimum(half, max(0, (n_out - 1) // 2))
+    if half.max() > 0:
+        # a track counts as valid at j only if it is valid over [j − half_j, j + half_j]
+        c = np.concatenate([np.zeros((n_tr, 1)), np.cumsum(~valid, axis=1)], axis=1)
+        valid = (c[:, np.minimum(cols + half + 1, n_out)] - c[:, np.maximum(cols - half, 0)]) < 0.5
     _reassign_missing(weight, valid, ia, cols)
-    if half > 0:
-        # Two running means, each of half-width min(half/2, j): the width
+    if half.max() > 0:
+        # Two running means, each of half-width min(half_j/2, j): the width
         # shrinks to 0 at frame 0, so frame 0 keeps its own weights (the
         # first pose, exactly) and nothing is read from before it.
-        reach = np.minimum(max(1, half // 2), cols)
+        reach = np.minimum(np.maximum(1, half // 2), cols)
         for _ in range(2):
             weight = _running_mean(weight, reach)
     return weight, target
@@ -495,7 +552,8 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
         # retime_on_cycles joins them (at 0.125: Flat04 loops jump p90 1.56)
         u, psi = _whole_cycle_circle(circle, unit, whole, cycles, n_out)
         fade = JOIN_FADE
-    weight, target = _circle_track_weights(circle, psi, u, unit, cycles - whole, fade=fade)
+    weight, target = _circle_track_weights(circle, psi, u, unit, cycles - whole, fade=fade,
+                                           local=cycles != whole)
     layout = lp.layout()
     return _read_tracks(xc, circle, target, weight, circular=True)[0], layout
 
@@ -714,7 +772,8 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
 
 
 def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, unit: float,
-                          turns: int | None, fade: float = 0.125) -> tuple[np.ndarray, np.ndarray]:
+                          turns: int | None, fade: float = 0.125, local: bool = False
+                          ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_track_weights` on a circle: the input span's phase ``circle``
     (span + 1,), whole cycles of ``unit``; the output's ``psi`` and span
     instants ``u`` (n_out,); the loop's output ends ``turns`` tracks ahead of
@@ -722,13 +781,17 @@ def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, un
     quarter cycle as the open ones are, across the seam (the output is
     extended by the smoothing's reach on both sides, one loop on or back);
     ``turns`` None: an open output, the smoothing's width shrinking to 0 at
-    frame 0 (which keeps its own weights) and clipped at the last."""
+    frame 0 (which keeps its own weights) and clipped at the last. ``local``:
+    the smoothing's width follows the cycle played at each frame (ψ's own
+    step there), as :func:`_track_weights` does across the joins of whole cycles."""
     n_out = u.size
     span = circle.size - 1
-    step = float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(span, 1)
-    reach = max(1, int(round(fade * 2 * math.pi / max(step, 1e-12))) // 2)
-    reach = min(reach, max(1, n_out // 4))
-    pad = 0 if turns is None else 2 * reach
+    step = np.full(n_out, float(np.median(np.diff(psi))) if n_out > 1 else 2 * math.pi / max(span, 1))
+    if local and n_out > 1:
+        step = np.gradient(psi)
+    reach = np.maximum(1, np.rint(fade * 2 * math.pi / np.maximum(step, 1e-12)).astype(np.int64) // 2)
+    reach = np.minimum(reach, max(1, n_out // 4))
+    pad = 0 if turns is None else 2 * int(reach.max())
     ext = np.arange(-pad, n_out + pad)
     laps, at = np.divmod(ext, n_out)
     lag = (psi[at] - np.interp(u[at], np.arange(span + 1, dtype=np.float64), circle)) / unit
@@ -743,7 +806,7 @@ def _circle_track_weights(circle: np.ndarray, psi: np.ndarray, u: np.ndarray, un
     ia = (m_ahead - m_lo).astype(np.int64)
     weight[ia, cols] = 1.0 - g
     weight[ia + 1, cols] += g
-    widths = np.full(ext.size, reach) if turns is not None else np.minimum(reach, cols)
+    widths = reach[at] if turns is not None else np.minimum(reach[at], cols)
     for _ in range(2):
         weight = _running_mean(weight, widths)
     weight = weight[:, pad : pad + n_out]

@@ -3380,7 +3380,8 @@ def _run_harmonic(x, d, n_out, loop, fps):
     chosen = None if loop or not kept else _harmonic_cycles(d.source, clock, n_out)
     if chosen is not None:
         source, cycle_lag, words = chosen
-        y, layout, notes = retime_on_cycles(x, clock, source, cycle_lag), HarmonicLayout(), [words]
+        y = retime_on_cycles(x, clock, source, cycle_lag, rates=d.rate_rows)
+        layout, notes = HarmonicLayout(), [words]
         return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
     y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start)
     notes = []
