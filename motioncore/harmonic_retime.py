@@ -62,7 +62,7 @@ class HarmonicClock:
 
 
 def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False,
-                    start: Callable[[np.ndarray, int], int] | None = None
+                    start: Callable[[np.ndarray, int], int] | None = None, rates: np.ndarray | None = None
                     ) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) on x [shape=(C, N)] with its :class:`HarmonicClock`: the output
     [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`).
@@ -73,7 +73,8 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
     given that read one cycle longer than the output [shape=(C, n_out + span)]
     and ``n_out``, the frame of it the output starts on (None: an output
     shorter than the clip is the open retime, a longer one starts at the span's
-    first frame)."""
+    first frame). ``rates``: a loop's rows left as they are where its capture
+    glitches are drawn straight (:func:`_glitch_free`)."""
     n, phase = x.shape[1], clock.phase
     cycles = (phase[-1] - phase[0]) / (2 * math.pi)
     if loop or (cycles < 1.25 and (n_out > n or start is not None)) or (
@@ -85,7 +86,7 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
         # share under one cycle, and the Xia angry run's (1.3 strides) x0.5
         # switched between them (foot slide 10.6; 0.23 read off its circle)
         return _retime_loop(x, phase, n_out, velocity=clock.velocity,
-                            repeat_frames=clock.repeat_frames, closed=loop, start=start)
+                            repeat_frames=clock.repeat_frames, closed=loop, start=start, rates=rates)
     return (_retime_open(x, phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames),
             HarmonicLayout())
 
@@ -513,8 +514,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
                  velocity: np.ndarray | None = None, repeat_frames: int | None = None,
-                 closed: bool = True, start: Callable[[np.ndarray, int], int] | None = None
-                 ) -> tuple[np.ndarray, HarmonicLayout]:
+                 closed: bool = True, start: Callable[[np.ndarray, int], int] | None = None,
+                 rates: np.ndarray | None = None) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out)
     and what it played (:class:`HarmonicLayout`);
     ``phase`` and ``velocity`` as for :func:`_retime_open`; ``closed`` False:
@@ -531,7 +532,7 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     Frame 0 is x(a), an input frame. Open (``closed`` False), ψ is not
     scaled and a steady drift continues from x(a).
     """
-    lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed)
+    lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed, rates=rates)
     a, b, whole, unit, per_track, circle, omega = lp.a, lp.b, lp.whole, lp.unit, lp.per_track, lp.circle, lp.omega
     xd = lp.xd
     span = b - a
@@ -602,16 +603,21 @@ class _LoopPlan:
 
 
 def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.ndarray | None,
-               repeat_frames: int | None, closed: bool) -> _LoopPlan:
+               repeat_frames: int | None, closed: bool, rates: np.ndarray | None = None) -> _LoopPlan:
     """The span, phase and cycles :func:`_retime_loop` plays (arguments as
     there). The loop's cycles: the output's phase at the span's rate over
-    ``n_out`` frames, rounded to whole units (at least 1)."""
+    ``n_out`` frames, rounded to whole units (at least 1). A loop (``closed``)
+    reads the input with its capture glitches drawn straight
+    (:func:`_glitch_free`, ``rates`` left as they are): a loop whose median
+    step is a slow walk's read one as a seam (PFNN Flat09 ×0.5)."""
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
     phase, per_track = _phrase_phase(phase, repeat_frames)
     omega = np.gradient(phase)
     unit = 2 * math.pi * per_track
     xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
+    if closed:
+        xd = _glitch_free(xd, phase, rates)
     want = max(1, int(round(n_out * float(np.median(omega)) / unit))) if closed else 1
     a, b = _loop_span(xd, phase, unit, want, n_out if closed else None)
     whole = max(1, int(round((phase[b] - phase[a]) / unit)))
@@ -622,12 +628,13 @@ def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.nda
     return _LoopPlan(a, b, whole, unit, per_track, circle, omega, xd, cycles)
 
 
-def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int) -> HarmonicLayout:
+def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int, *, rates: np.ndarray | None = None
+                ) -> HarmonicLayout:
     """What :func:`retime_on_clock` (``loop=True``) of x [shape=(C, N)] into
     ``n_out`` frames plays (its span and cycles: :meth:`HarmonicLayout.pace`),
     without reading a frame (a short loop's check)."""
     return _loop_plan(x, clock.phase, n_out, velocity=clock.velocity,
-                      repeat_frames=clock.repeat_frames, closed=True).layout()
+                      repeat_frames=clock.repeat_frames, closed=True, rates=rates).layout()
 
 
 def _open_circle(xc: np.ndarray, circle: np.ndarray, n_out: int, ab: tuple[int, int], unit: float,

@@ -3383,7 +3383,7 @@ def _run_harmonic(x, d, n_out, loop, fps):
         y = retime_on_cycles(x, clock, source, cycle_lag, rates=d.rate_rows)
         layout, notes = HarmonicLayout(), [words]
         return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
-    y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start)
+    y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start, rates=d.rate_rows)
     notes = []
     if layout.span is not None:
         a, b = layout.span
@@ -3483,7 +3483,7 @@ def _harmonic_loop_layout(d: _Decision, n_out: int, fps: float) -> Any:
     from .harmonic_retime import loop_layout
 
     x = d.source.sig.x
-    return loop_layout(x, _harmonic_loop_clock(x, d, n_out, True, fps), n_out)
+    return loop_layout(x, _harmonic_loop_clock(x, d, n_out, True, fps), n_out, rates=d.rate_rows)
 
 
 def _played_period(d: _Decision, loop: bool) -> float | None:
