@@ -14,6 +14,10 @@ same (96, 600) array (the speed bar's unit: ``bench/retime_speed.py``).
 
 - ``--detail``: the feet stage and the report's output side split further
   (the functions they call, wrapped the same way: :data:`DETAIL`).
+- ``--cold``: each request as the service's cold one runs it (a new motion:
+  ``prepare_retime``, then the retime with that plan), with
+  ``prepare_retime``'s line and the stages of the cycle decision it leaves to
+  the first retime (:data:`COLD`).
 - ``--code DIR``: the same requests by another checkout's ``motioncore``
   (``DIR/motioncore``, as ``bench/retime_speed.py --code`` loads it), request
   by request in turn with ours (ours, theirs, ours, …: the machine's drift
@@ -22,7 +26,7 @@ same (96, 600) array (the speed bar's unit: ``bench/retime_speed.py``).
   then ``--code /tmp/base``. Both trees' answers are compared (bit-identical,
   or the request whose channels differ is named).
 
-Run:  .venv/bin/python bench/warm_stages.py [--requests 60] [--clip cmu_12_01_walk] [--detail] [--code DIR]
+Run:  .venv/bin/python bench/warm_stages.py [--requests 60] [--clip cmu_12_01_walk] [--detail] [--cold] [--code DIR]
 """
 
 from __future__ import annotations
@@ -70,6 +74,15 @@ DETAIL = [
     ("retime", "_output_figures", "report: steps, range, Welch of the output"),
     ("retime", "_period_change", "report: YIN of the output"),
 ]
+# --cold: the analysis (module, name, what), each also inside a line above or prepare_retime's.
+COLD = [
+    ("retime", "prepare_retime", "cold: the whole length-independent analysis"),
+    ("retime", "_continuous_signals", "  prepare: rotations on the rotation group, the root's signals"),
+    ("retime", "_detect", "  prepare: the cycle (windowed autocorrelation)"),
+    ("retime", "_measure_input", "  prepare: the report's input side"),
+    ("retime", "analyse_feet", "  prepare: the feet stage's input side"),
+    ("retime", "_blocks_closure", "2b: does the pose come back after the cycle (first retime)"),
+]
 
 
 class Timed:
@@ -86,11 +99,14 @@ class Timed:
             self.total += clock() - t0
 
 
-def _timers(core: ModuleType, detail: bool) -> list[Timed]:
-    """The wrappers of ``core``'s stages (and, with ``detail``, of :data:`DETAIL`),
-    installed: each is the module attribute its callers look up."""
+def _timers(core: ModuleType, detail: bool, cold: bool = False) -> list[Timed]:
+    """The wrappers of ``core``'s stages (and, with ``detail``, of :data:`DETAIL`;
+    with ``cold``, of :data:`COLD`), installed: each is the module attribute
+    its callers look up."""
     rt = sys.modules[core.__name__ + ".retime"]
     timers = [Timed(rt, name) for name, _ in STAGES]
+    if cold:
+        timers += [Timed(rt, name) for _, name, _ in COLD]
     if detail:
         for module, name, _ in DETAIL:
             timers.append(Timed(importlib.import_module(f"{core.__name__}.{module}"), name))
@@ -116,11 +132,12 @@ def _remove(core: ModuleType, timers: list[Timed]) -> None:
 class Tree:
     """One checkout's core with its motion, plan and figures."""
 
-    def __init__(self, label: str, core: ModuleType, path: Path, detail: bool) -> None:
+    def __init__(self, label: str, core: ModuleType, path: Path, detail: bool, cold: bool) -> None:
         self.label, self.core = label, core
         self.motion = core.read_bvh(path)
         self.plan = core.prepare_retime(self.motion)
-        self.detail = detail
+        self.detail, self.cold = detail, cold
+        self.rt = sys.modules[core.__name__ + ".retime"]
         self.whole: list[float] = []
         self.bare: list[float] = []
         self.plain: list[float] = []
@@ -130,13 +147,19 @@ class Tree:
 
     def warm_up(self, lengths: list[int]) -> None:
         for n_out in lengths:  # (first-use caches, allocator)
-            self.core.retime(self.motion, frames=n_out, plan=self.plan)
+            self.request(n_out)
+
+    def request(self, n_out: int, measure: bool = True):
+        """One request: warm, with the kept plan; cold, with a plan made now
+        (the service's cold request: prepare_retime, then the retime with it)."""
+        plan = self.rt.prepare_retime(self.motion) if self.cold else self.plan
+        return self.core.retime(self.motion, frames=n_out, plan=plan, measure=measure)
 
     def timed(self, n_out: int, timers: list[Timed]) -> None:
         for t in timers:
             t.total = 0.0
         t0 = clock()
-        result = self.core.retime(self.motion, frames=n_out, plan=self.plan)
+        result = self.request(n_out)
         self.whole.append(clock() - t0)
         self.paths.add(result.report.path)
         self.answers.append(np.asarray(result.data))
@@ -146,10 +169,10 @@ class Tree:
 
     def untimed(self, n_out: int) -> None:  # (without the wrappers)
         t0 = clock()
-        self.core.retime(self.motion, frames=n_out, plan=self.plan, measure=False)
+        self.request(n_out, measure=False)
         self.bare.append(clock() - t0)
         t0 = clock()
-        self.core.retime(self.motion, frames=n_out, plan=self.plan)
+        self.request(n_out)
         self.plain.append(clock() - t0)
 
     def stage(self, module: str, name: str) -> float:
@@ -167,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--requests", type=int, default=60)
     parser.add_argument("--clip", default="cmu_12_01_walk")
     parser.add_argument("--detail", action="store_true", help="split the feet stage and the report further")
+    parser.add_argument("--cold", action="store_true", help="a new motion each request (its analysis too)")
     parser.add_argument("--code", type=Path, default=None,
                         help="another checkout, run request by request in turn with this one")
     args = parser.parse_args(argv)
@@ -174,17 +198,18 @@ def main(argv: list[str] | None = None) -> int:
     if not path.is_file():
         print(f"skipped: {path} is absent")
         return 0
-    trees = [Tree("ours", mc, path, args.detail)]
+    trees = [Tree("ours", mc, path, args.detail, args.cold)]
     if args.code is not None:
         sys.path.insert(0, str(ROOT / "bench"))
         from retime_speed import describe, load_checkout
-        trees.append(Tree(f"--code {describe(args.code)}", load_checkout(args.code), path, args.detail))
+        trees.append(Tree(f"--code {describe(args.code)}", load_checkout(args.code), path, args.detail,
+                          args.cold))
     lengths = [560 + (7 * i) % 90 for i in range(args.requests)]
     for tree in trees:
         tree.warm_up(lengths[:5])
     for n_out in lengths:  # in turn: one request of each tree, then the next length
         for tree in trees:
-            timers = _timers(tree.core, args.detail)
+            timers = _timers(tree.core, args.detail, args.cold)
             try:
                 tree.timed(n_out, timers)
             finally:
@@ -216,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
 def _print_tree(tree: Tree, args: argparse.Namespace, dct_ms: float) -> None:
     motion = tree.motion
     total = med(tree.whole)
-    print(f"[{tree.label}] {args.clip} {motion.data.shape}, {args.requests} warm requests of 560-649 frames "
+    print(f"[{tree.label}] {args.clip} {motion.data.shape}, {args.requests} {'cold' if tree.cold else 'warm'} "
+          "requests of 560-649 frames "
           f"(path: {', '.join(sorted(tree.paths))}); median ms per request")
     accounted = 0.0
     for name, what in STAGES:
@@ -225,6 +251,9 @@ def _print_tree(tree: Tree, args: argparse.Namespace, dct_ms: float) -> None:
         print(f"  {name:18s} {v:7.2f}  {v / total:5.0%}  {what}")
     print(f"  {'rest':18s} {total - accounted:7.2f}  {(total - accounted) / total:5.0%}  "
           "plan check, end segments, rate scaling, copies")
+    for module, name, what in COLD if tree.cold else ():
+        v = tree.stage(module, name)
+        print(f"    {name:16s} {v:7.2f}  {v / total:5.0%}  {what}")
     if args.detail:
         for module, name, what in DETAIL:
             v = tree.stage(module, name)
@@ -232,8 +261,10 @@ def _print_tree(tree: Tree, args: argparse.Namespace, dct_ms: float) -> None:
     print(f"  {'whole retime':18s} {total:7.2f}  ({med(tree.plain):.2f} without the timing wrappers)")
     print(f"  {'measure=False':18s} {med(tree.bare):7.2f}  (the retime without the output side of the "
           "report; interleaved with the line above)")
-    floor = total - sum(tree.stage("retime", name) for name in ("plant_feet", "_measure", "_report", "_root_report"))
-    print(f"  {'floor':18s} {floor:7.2f}  (without the feet stage and the report)")
+    floor = total - sum(tree.stage("retime", name) for name in ("plant_feet", "_measure", "_report", "_root_report")) \
+        - tree.stage("retime", "prepare_retime")
+    print(f"  {'floor':18s} {floor:7.2f}  (without the feet stage and the report"
+          f"{', nor prepare_retime' if tree.cold else ''})")
     print(f"  DCT-IV round trip of ({motion.data.shape[0]}, 600): {dct_ms:.3f} ms; the whole retime is "
           f"{total / dct_ms:.0f}x it, the floor {floor / dct_ms:.0f}x")
 

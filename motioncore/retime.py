@@ -1494,11 +1494,37 @@ class _Analysis:
         if period not in self._best_closure:
             n = self.sig.x.shape[1]
             starts = np.unique(np.linspace(0, max(0, n - 1 - period), 64).astype(np.intp))
-            closures = [cycle_closure(self.closure_frames(int(s), int(s) + period + 1), 0, period)
-                        for s in starts]
+            closures = (self._closures(starts, period) if n - 1 - period >= 0 else
+                        [cycle_closure(self.closure_frames(int(s), int(s) + period + 1), 0, period)
+                         for s in starts])
             i = int(np.argmin(closures))
             self._best_closure[period] = (float(closures[i]), int(starts[i]))
         return self._best_closure[period]
+
+    def _closures(self, starts: np.ndarray, period: int) -> list[float]:
+        """:func:`cycle_closure` ``(closure_frames(s, s + period + 1), 0, period)``
+        for each of ``starts`` (each ``s + period`` a frame of the clip), the
+        same values: a few starts' frames gathered at once [shape=(k, rows,
+        period + 1)], their variances taken over the last axis and summed over
+        the rows as cycle_closure sums them, and each start's seam distance by
+        cycle_closure's own product of one (rows, 1) column (a cold retime
+        spent a tenth of its server CPU in the 64 calls, 2.6 ms of a CMU walk)."""
+        if self._closure_rows is None:
+            self._closure_rows = _closure_rows(self.sig)
+        rows, scale = self._closure_rows
+        idx = np.array(rows, dtype=np.intp)[None, :]
+        windows = np.lib.stride_tricks.sliding_window_view(self.sig.x, period + 1, axis=1)  # (a view)
+        out: list[float] = []
+        for lo in range(0, starts.size, 16):
+            f = windows[idx, starts[lo : lo + 16, None]]
+            if scale is not None:
+                f = f * np.array(scale)[:, None]
+            spread = 2.0 * f[:, :, :period].var(axis=2).sum(axis=1)
+            d = f[:, :, [period]] - f[:, :, [0]]  # (k, rows, 1): each start's seam step
+            for k in range(d.shape[0]):
+                seam = float(np.einsum("ij,ij->", d[k], d[k]))  # (over one column)
+                out.append(seam / float(spread[k]) if spread[k] > 0 else math.inf)
+        return out
 
     def closed_cycle(self, period: float) -> tuple[float, int, int] | None:
         """:func:`_closed_cycle` of these signals, searched once per period."""

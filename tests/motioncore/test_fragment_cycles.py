@@ -124,3 +124,21 @@ def test_a_stride_is_spliced_where_the_period_is_part_of_one(name: str, first: i
     assert report.path == "cycle-splice", report.reason
     assert report.period_frames == pytest.approx(stride, rel=0.05)
     assert any("does (closure" in note for note in report.notes), report.notes
+
+
+@pytest.mark.parametrize("source", ["walker", "cmu_12_01_walk", "mixamo_walk_in_circle_60fps"])
+def test_best_closure_is_cycle_closure_of_each_start_bit_for_bit(source: str) -> None:
+    # best_closure gathers its 64 starts' frames at once (a cold retime's decision
+    # step); each closure must be cycle_closure's own value for that start.
+    from motioncore.retime import prepare_retime
+
+    motion = walker(600, 97.0, seed=3) if source == "walker" else _clip(source)
+    an = prepare_retime(motion).analysis
+    n = an.sig.x.shape[1]
+    for period in (7, 41, int(round(an.period)), n // 2, n - 1):
+        starts = np.unique(np.linspace(0, max(0, n - 1 - period), 64).astype(np.intp))
+        one_by_one = [cycle_closure(an.closure_frames(int(s), int(s) + period + 1), 0, period) for s in starts]
+        assert an._closures(starts, period) == one_by_one
+        i = int(np.argmin(one_by_one))
+        an._best_closure.pop(period, None)
+        assert an.best_closure(period) == (one_by_one[i], int(starts[i]))
