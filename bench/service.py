@@ -55,6 +55,12 @@ is the core's share); and line 4's work in this process without HTTP (decode +
 motion, core retime and its report, the JSON answer). A ``--quick`` run's
 rounds are too short for the ratio (a fixed per-round cost weighs on every
 line): read the ratio from a full run.
+
+``--code DIR`` (the walk lines): a second server from another checkout
+(``DIR/bench/service.py --serve``, that checkout first on PYTHONPATH; e.g.
+``git archive main | tar -x -C /tmp/base``), whose walk cold and warm lines
+run in the same alternating rounds as ours, each with its own server CPU per
+request and its share of our ceiling: a before/after through the same drift.
 """
 
 from __future__ import annotations
@@ -320,6 +326,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=15.0, help="time bound of each line, s")
     parser.add_argument("--only", choices=["small", "walk", "big", "load"], action="append",
                         help="run only these lines (repeatable; /healthz idle always runs)")
+    parser.add_argument("--code", type=Path, default=None,
+                        help="another checkout: its server's walk lines beside ours, in the same rounds")
     args = parser.parse_args(argv)
     if args.serve:
         _serve(args.port, args.data_dir, args.workers)
@@ -331,14 +339,28 @@ def main(argv: list[str] | None = None) -> int:
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory(prefix="cadence-bench-") as data_dir:
-        env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-        proc = subprocess.Popen([sys.executable, __file__, "--serve", "--port", str(port), "--data-dir", data_dir,
-                                 "--workers", str(args.workers)], env=env)
+        proc = _start_server(ROOT, port, data_dir, args.workers)
+        other = None
         try:
             _wait_up(base, proc)
+            if args.code is not None:
+                other_port = free_port()
+                other = _start_server(args.code.resolve(), other_port, os.path.join(data_dir, "code"), args.workers)
+                _wait_up(f"http://127.0.0.1:{other_port}", other)
+                args.other = (f"http://127.0.0.1:{other_port}", other.pid)
             return _run(base, n_health, n_small, n_big, n_loaded, seconds, args, server_pid=proc.pid)
         finally:
+            if other is not None:
+                terminate(other, timeout_s=30)
             terminate(proc, timeout_s=30)
+
+
+def _start_server(tree: Path, port: int, data_dir: str, workers: int) -> subprocess.Popen:
+    """The bench server of checkout ``tree`` (its own bench/service.py and code)."""
+    os.makedirs(data_dir, exist_ok=True)
+    env = {**os.environ, "PYTHONPATH": f"{tree}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.Popen([sys.executable, str(tree / "bench" / "service.py"), "--serve", "--port", str(port),
+                             "--data-dir", data_dir, "--workers", str(workers)], env=env, cwd=str(tree))
 
 
 def _run(base: str, n_health: int, n_small: int, n_big: int, n_loaded: int, seconds: float,
@@ -396,7 +418,7 @@ def _cpu_s(pid: int | None) -> float | None:
         return None
 
 
-def _interleaved(base: str, lines: dict[str, Callable[[httpx.Client], httpx.Response]], n: int,
+def _interleaved(base: str, lines: dict[str, Any], n: int,
                  seconds: float, args: argparse.Namespace, server_pid: int | None,
                  rounds: int = 4) -> tuple[dict[str, Figures], dict[str, float | None], dict[str, list[float]]]:
     """Each of ``lines`` driven for ``n`` requests (or ``seconds``) in alternating
@@ -408,12 +430,14 @@ def _interleaved(base: str, lines: dict[str, Callable[[httpx.Client], httpx.Resp
     per_round = max(1, n // rounds)
     parts: dict[str, list[Figures]] = {key: [] for key in lines}
     cpu_s: dict[str, float | None] = {key: 0.0 for key in lines}
+    # A line may name its own server: (base URL, pid, request) (--code's lines).
+    served = {key: value if isinstance(value, tuple) else (base, server_pid, value) for key, value in lines.items()}
     for _ in range(rounds):
-        for key, request in lines.items():
-            before = _cpu_s(server_pid)
-            parts[key].append(drive(key, base, request, count=per_round, seconds=seconds / rounds,
+        for key, (url, pid, request) in served.items():
+            before = _cpu_s(pid)
+            parts[key].append(drive(key, url, request, count=per_round, seconds=seconds / rounds,
                                     concurrency=args.concurrency))
-            after = _cpu_s(server_pid)
+            after = _cpu_s(pid)
             if before is None or after is None or cpu_s[key] is None:
                 cpu_s[key] = None
             else:
@@ -539,12 +563,13 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
         step = (k // 2) % 400
         return step if k % 2 else -step
 
-    def warm_request(gzip: bool) -> Callable[[httpx.Client], httpx.Response]:
+    def warm_request(gzip: bool, stored_id: str | None = None) -> Callable[[httpx.Client], httpx.Response]:
         h = {k: v for k, v in headers.items() if not (gzip and k == "Accept-Encoding")}
+        sid = motion_id if stored_id is None else stored_id
 
         def request(c: httpx.Client) -> httpx.Response:
             frames = WALK_FRAMES_OUT + next_offset()
-            return c.post("/v1/retime", content=orjson.dumps({"motion_id": motion_id, "duration_s": frames / fps}),
+            return c.post("/v1/retime", content=orjson.dumps({"motion_id": sid, "duration_s": frames / fps}),
                           headers=h)
         return request
 
@@ -556,6 +581,19 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
         "warm": warm_request(gzip=False),
         "warm-gzip": warm_request(gzip=True),
     }
+    other = getattr(args, "other", None)  # --code: (its base URL, its pid)
+    if other is not None:
+        with httpx.Client(base_url=other[0], timeout=60.0) as c:
+            theirs = c.post("/v1/motions", params={"analyse": "true", "name": WALK_BVH},
+                            content=orjson.dumps(walk_json), headers=headers)
+            theirs.raise_for_status()
+            first = c.post("/v1/retime", content=warm_body.replace(motion_id.encode(), theirs.json()["id"].encode()),
+                           headers=headers)
+            if first.content != warm_first.content:
+                print("  --code: its warm answer differs from ours (the lines below time other work)")
+        lines["cold-code"] = (other[0], other[1],
+                              lambda c: c.post("/v1/retime", content=cold_body(), headers=headers))
+        lines["warm-code"] = (other[0], other[1], warm_request(gzip=False, stored_id=theirs.json()["id"]))
     figs, per, rates = _interleaved(base, lines, n, seconds, args, server_pid)
     labels = {
         "ceiling-cold": f"  ceiling, cold sizes ({cold_mb:.2f} MB in, same-size answer)",
@@ -564,6 +602,8 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
         "floor-warm": "  service floor, warm (stored walk by id, core precomputed)",
         "warm": "POST /v1/retime walk warm (stored, ?analyse=true)",
         "warm-gzip": "  the warm line with gzip (httpx's default; level 1)",
+        "cold-code": f"  --code {args.code}: walk cold, its server",
+        "warm-code": f"  --code {args.code}: walk warm, its server",
     }
     figs = {k: _named(f, labels[k]) for k, f in figs.items()}
     cold_ratio = figs["cold"].throughput / figs["ceiling-cold"].throughput
@@ -578,9 +618,16 @@ def _walk_lines(base: str, headers: dict[str, str], n: int, seconds: float, args
                             f"; by round {_round_ratios(rates, 'warm', 'ceiling-warm')}"))
     print(figs["warm-gzip"].line(f"{figs['warm-gzip'].throughput / figs['ceiling-warm'].throughput:.0%} "
                                  "of the identity ceiling"))
+    for key, ceiling in (("cold-code", "ceiling-cold"), ("warm-code", "ceiling-warm")):
+        if key in figs:
+            ratio = figs[key].throughput / figs[ceiling].throughput
+            print(figs[key].line(f"{ratio:.0%} of our ceiling; by round {_round_ratios(rates, key, ceiling)}"))
     if all(v is not None for v in per.values()):
         print("  server CPU per request (/proc): " + ", ".join(f"{k} {v:.2f} ms" for k, v in per.items())
               + f"; the core's share warm {per['warm'] - per['floor-warm']:.2f} ms")  # type: ignore[operator]
+        for key in ("cold", "warm"):
+            if f"{key}-code" in per:
+                print(f"  {key}: server CPU per request ours / --code's {per[key] / per[key + '-code']:.3f}")  # type: ignore[operator]
     print("  " + _walk_work_figures(walk, duration_s))
 
 
