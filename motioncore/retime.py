@@ -1507,7 +1507,7 @@ class _Analysis:
         same values: a few starts' frames gathered at once [shape=(k, rows,
         period + 1)], their variances taken over the last axis and summed over
         the rows as cycle_closure sums them, and each start's seam distance by
-        cycle_closure's own product of one (rows, 1) column (a cold retime
+        the einsum cycle_closure makes of its (rows, 1) column (a cold retime
         spent a tenth of its server CPU in the 64 calls, 2.6 ms of a CMU walk)."""
         if self._closure_rows is None:
             self._closure_rows = _closure_rows(self.sig)
@@ -1521,9 +1521,8 @@ class _Analysis:
                 f = f * np.array(scale)[:, None]
             spread = 2.0 * f[:, :, :period].var(axis=2).sum(axis=1)
             d = f[:, :, [period]] - f[:, :, [0]]  # (k, rows, 1): each start's seam step
-            for k in range(d.shape[0]):
-                seam = float(np.einsum("ij,ij->", d[k], d[k]))  # (over one column)
-                out.append(seam / float(spread[k]) if spread[k] > 0 else math.inf)
+            seam = np.einsum("kij,kij->k", d, d)  # (each k: cycle_closure's sum over its (rows, 1))
+            out += [float(a) / float(b) if b > 0 else math.inf for a, b in zip(seam, spread)]
         return out
 
     def closed_cycle(self, period: float) -> tuple[float, int, int] | None:
