@@ -245,20 +245,16 @@ def _planted_share(positions: np.ndarray) -> float:
     """The median speed near the ground over the 95th-percentile speed, median over
     foot points [shape=(n_frames, n_points, 3)]: about 0.01–0.03 for planted feet;
     inf where no point stays near the ground for 6 frame steps (nothing to read)."""
-    # (np.percentile, np.median and np.diff bit for bit, without their dispatch:
-    # a warm retime calls this on its output, where it was a tenth of the feet stage)
     h = positions[:, :, 1]
-    lo, hi = _percentiles(h, (5, 95))
+    lo, hi = np.percentile(h, [5, 95], axis=0)
     low = h < lo + LOW_SHARE[0] * (hi - lo)
     both = low[1:] & low[:-1]
-    xz = positions[:, :, [0, 2]]
-    d = xz[1:] - xz[:-1]
+    d = np.diff(positions[:, :, [0, 2]], axis=0)
     speed = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
-    fast = _percentiles(speed, (95,))[0]
-    counts = np.count_nonzero(both, axis=0)
-    shares = [_median(speed[both[:, k], k]) / max(fast[k], 1e-12)
-              for k in range(positions.shape[1]) if counts[k] > 5]
-    return _median(np.array(shares)) if shares else float("inf")
+    fast = np.percentile(speed, 95, axis=0)
+    shares = [float(np.median(speed[both[:, k], k]) / max(fast[k], 1e-12))
+              for k in range(positions.shape[1]) if both[:, k].sum() > 5]
+    return float(np.median(shares)) if shares else float("inf")
 
 
 def _peak_accelerations(positions: np.ndarray) -> np.ndarray:
