@@ -27,7 +27,7 @@ def wal_bytes_of_one_delete(payload_bytes: int, secure_delete: str) -> int:
         store = SQLiteStore(Path(d) / "s.sqlite3", reserve_bytes=0)
         store._conn.execute(f"PRAGMA secure_delete = {secure_delete}")
         for i in range(4):
-            store.put_motion(StoredMotion(f"m{i}", os.urandom(payload_bytes), {"id": f"m{i}"}, float(i)))
+            store.put_motion(StoredMotion(f"m{i}", os.urandom(payload_bytes), {"id": f"m{i}"}, float(i)), holder="bench")
         store._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchall()
         assert store.wal_path.stat().st_size == 0
         store.delete_motion("m1")

@@ -456,6 +456,10 @@ def _batch_plan(folder: Path, pattern: str, output_dir: Path, *, overwrite: bool
     return plan
 
 
+# A hold this run took on the server: (motion id, holder).
+Hold = tuple[str, str]
+
+
 @app.command()
 def batch(
     folder: Path = typer.Argument(..., exists=True, file_okay=False, help="Folder of BVH files."),
@@ -529,17 +533,24 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
     an error or a cancel): the (name, error) of each failure. A release deletes
     only what nothing else holds (``POST /v1/motions/{id}/release``): the store
     is keyed by content, so another client may hold the same motion. Without
-    ``clean_up`` what it stored stays."""
+    ``clean_up`` what it stored stays.
+
+    The uploads are held for one holder of this run's own, the outputs for the
+    batch job's (``job:<id>``, its result's ``holder``): a release is per
+    holder and idempotent, so releasing never drops another client's hold."""
+    import uuid
+
     from service.client import CadenceError
 
     failed: list[tuple[str, str]] = []
-    made: list[str] = []  # one entry per hold this run took: each upload, each output of its batch
+    made: list[Hold] = []  # each hold this run took: its uploads', its batch's outputs'
+    holder = f"cli-batch-{uuid.uuid4().hex}"
     params = {**target, "method": method, "loop": loop, **({"fps": fps} if fps is not None else {})}
     try:
         with _client(url, api_key) as client:
             client.health()  # a dead server is one line, before any progress bar
             try:
-                ids = _upload_all(client, plan, made, failed)
+                ids = _upload_all(client, plan, made, failed, holder=holder)
                 if ids:
                     failed += _retime_remote(client, ids, params, made, timeout_s=timeout_s, clean_up=clean_up)
             finally:
@@ -550,11 +561,11 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
     return failed
 
 
-def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: list[str],
-                failed: list[tuple[str, str]]) -> dict[str, list[tuple[Path, Path]]]:
-    """Upload each input: {motion id: its (input, output) pairs}; ``made`` gets
-    the id of each upload (stored now or found: either is one hold), ``failed``
-    the refused inputs."""
+def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: list[Hold],
+                failed: list[tuple[str, str]], *, holder: str) -> dict[str, list[tuple[Path, Path]]]:
+    """Upload each input, held for ``holder``: {motion id: its (input, output)
+    pairs}; ``made`` gets each motion's hold (stored now or found: either is
+    held; two identical files are one hold), ``failed`` the refused inputs."""
     from tqdm import tqdm
 
     from service.client import CadenceAPIError
@@ -562,27 +573,28 @@ def _upload_all(client: Any, plan: list[tuple[Path, Path]], made: list[str],
     ids: dict[str, list[tuple[Path, Path]]] = {}  # two identical files share one stored motion
     for src, dst in tqdm(plan, unit="file", desc="upload", file=sys.stderr):
         try:
-            summary = client.upload_motion(src)
+            summary = client.upload_motion(src, holder=holder)
         except CadenceAPIError as exc:
             failed.append((str(src), str(exc)))
             continue
-        made.append(summary["id"])
+        if summary["id"] not in ids:
+            made.append((summary["id"], summary.get("holder", holder)))
         ids.setdefault(summary["id"], []).append((src, dst))
     return ids
 
 
 def _retime_remote(client: Any, ids: dict[str, list[tuple[Path, Path]]], params: dict[str, Any],
-                   made: list[str], *, timeout_s: float, clean_up: bool) -> list[tuple[str, str]]:
+                   made: list[Hold], *, timeout_s: float, clean_up: bool) -> list[tuple[str, str]]:
     """The batch job, its outputs stored on the server and fetched one by one
     as BVH (a 28-file corpus batch inline was one 49 MB JSON answer); the items
     a full store could not keep (CADENCE_MAX_STORED_MOTIONS) run again in a
     second job with their outputs inline."""
     failed: list[tuple[str, str]] = []
-    result = _wait_for_batch(client, _submit_batch(client, list(ids), params, store_results=True), made,
-                             timeout_s=timeout_s)
+    job = _submit_batch(client, list(ids), params, store_results=True)
+    result = _wait_for_batch(client, job, made, timeout_s=timeout_s)
     full = [item["motion_id"] for item in result["items"] if not item["ok"] and _store_full(item["error"])]
     failed += _write_items(client, [item for item in result["items"] if item["motion_id"] not in full], ids,
-                           made if clean_up else [])
+                           made if clean_up else [], _batch_holder(result, job["id"]))
     if full:
         job = _submit_batch(client, full, params, store_results=False)
         failed += _write_items(client, _wait_for_batch(client, job, made, timeout_s=timeout_s)["items"], ids,
@@ -598,7 +610,7 @@ def _submit_batch(client: Any, motion_ids: list[str], params: dict[str, Any], *,
     return client.submit_batch("retime", motion_ids, params, store_results=store_results)
 
 
-def _wait_for_batch(client: Any, job: Any, made: list[str], *, timeout_s: float) -> dict[str, Any]:
+def _wait_for_batch(client: Any, job: Any, made: list[Hold], *, timeout_s: float) -> dict[str, Any]:
     """The finished job's result, with a progress bar; ``made`` gets its outputs
     (a cancelled or failed batch releases its own). A timeout or Ctrl-C cancels
     the job (and ``made`` gets the outputs of one that ended first)."""
@@ -617,26 +629,32 @@ def _wait_for_batch(client: Any, job: Any, made: list[str], *, timeout_s: float)
         except (JobTimeoutError, KeyboardInterrupt) as exc:
             message, ended = _cancelled(client, job["id"], exc)
             if ended == "succeeded":  # it ended before the cancel: its outputs are stored
-                made.extend(_outputs(client.get_job_result(job["id"])))
+                made.extend(_outputs(client.get_job_result(job["id"]), job["id"]))
             raise _fail(message, code=1 if isinstance(exc, Exception) else 130) from None
     if done["status"] != "succeeded":
         raise _fail(f"batch job {done['id']} ended {done['status']}: {(done['error'] or {}).get('detail', '')}")
     result: dict[str, Any] = client.get_job_result(done["id"])
-    made.extend(_outputs(result))
+    made.extend(_outputs(result, done["id"]))
     return result
 
 
-def _outputs(result: dict[str, Any]) -> list[str]:
-    """The outputs a batch stored or found stored: each is one hold of the batch's
-    (``output_created`` says only whether it was new), so each is released."""
-    return [item["output_motion_id"] for item in result["items"] if item.get("output_motion_id")]
+def _outputs(result: dict[str, Any], job_id: str) -> list[Hold]:
+    """The outputs a batch stored or found stored, each held for the batch's
+    holder (``output_created`` says only whether it was new), so each is released."""
+    holder = _batch_holder(result, job_id)
+    return [(item["output_motion_id"], holder) for item in result["items"] if item.get("output_motion_id")]
+
+
+def _batch_holder(result: dict[str, Any], job_id: str) -> str:
+    """Whom a batch job holds its stored outputs for (its result says so)."""
+    return str(result.get("holder") or f"job:{job_id}")
 
 
 def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[tuple[Path, Path]]],
-                 made: list[str]) -> list[tuple[str, str]]:
+                 made: list[Hold], holder: str = "") -> list[tuple[str, str]]:
     """Write each item's output (fetched as BVH, or inline) to its files, and
-    release a fetched output in ``made`` (this run's hold; with --clean-up) as
-    soon as it is written."""
+    release a fetched output's hold in ``made`` (``holder``'s: the batch's; with
+    --clean-up) as soon as it is written."""
     from tqdm import tqdm
 
     from service.client import CadenceAPIError
@@ -658,10 +676,10 @@ def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[t
                 dst.write_text(text)
             except OSError as exc:
                 failed.append((str(src), f"could not write the result: {exc}"))
-        output_id = item.get("output_motion_id")
-        if output_id in made:  # (its input's hold is another entry, released at the end)
-            made.remove(output_id)
-            _release_stored(client, [output_id])
+        output = (str(item.get("output_motion_id")), holder)
+        if output in made:  # (its input's hold is another entry, released at the end)
+            made.remove(output)
+            _release_stored(client, [output])
     return failed
 
 
@@ -677,16 +695,16 @@ def _item_bvh(client: Any, item: dict[str, Any]) -> str:
     return motioncore.format_bvh(motion_from_json(item["result"]["motion"]))
 
 
-def _release_stored(client: Any, motion_ids: list[str]) -> None:
-    """Release this run's holds (one per entry): each motion is deleted only when
-    nothing else holds it; one line for what could not be released (never an
-    error of the run)."""
+def _release_stored(client: Any, holds: list[Hold]) -> None:
+    """Release this run's holds (motion id, holder): each motion is deleted only
+    when nothing else holds it; one line for what could not be released (never
+    an error of the run)."""
     from service.client import CadenceAPIError, CadenceError
 
     left = []
-    for motion_id in motion_ids:
+    for motion_id, holder in holds:
         try:
-            client.release_motion(motion_id)
+            client.release_motion(motion_id, holder)
         except CadenceAPIError as exc:
             if exc.status != 404:  # gone already is what was wanted
                 left.append(motion_id)

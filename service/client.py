@@ -76,6 +76,7 @@ __all__ = [
     "Ready",
     "MotionJSON",
     "MotionSummary",
+    "MotionRelease",
     "Page",
     "Job",
     "CyclesResult",
@@ -134,6 +135,19 @@ class MotionSummary(TypedDict):
     skeleton: dict[str, Any] | None
     name: str | None
     warnings: list[str]
+    holder: NotRequired[str]  # an upload's answer only: whom it holds the motion for
+
+
+class MotionRelease(TypedDict):
+    """What ``POST /v1/motions/{id}/release`` did: ``released`` when ``holder`` held
+    the motion (false: it released before, nothing changed), ``deleted`` when
+    that was the last hold."""
+
+    id: str
+    holder: str
+    released: bool
+    deleted: bool
+    holds_left: int
 
 
 class Page(TypedDict, Generic[T]):
@@ -372,10 +386,6 @@ def _json(response: httpx.Response) -> Any:
     return orjson.loads(response.content) if response.content else None
 
 
-def _deleted(response: httpx.Response) -> bool:
-    return bool(response.json()["deleted"])
-
-
 def _nothing(response: httpx.Response) -> None:
     return None
 
@@ -488,8 +498,8 @@ class _Calls:
         return _Call("DELETE", f"/v1/motions/{motion_id}", _nothing)
 
     @staticmethod
-    def release_motion(motion_id: str) -> _Call[bool]:
-        return _Call("POST", f"/v1/motions/{motion_id}/release", _deleted)
+    def release_motion(motion_id: str, holder: str) -> _Call[MotionRelease]:
+        return _Call("POST", f"/v1/motions/{motion_id}/release", _json, {"params": {"holder": holder}})
 
     @staticmethod
     def cycles(motion: Any, motion_id: str | None, bvh: BVHArg | None, params: dict[str, Any],
@@ -543,7 +553,7 @@ class _Calls:
         return _Call("DELETE", f"/v1/jobs/{job_id}", _json)
 
     @staticmethod
-    def upload_motion(source: Any, name: str | None) -> _Call[tuple[MotionSummary, bool]]:
+    def upload_motion(source: Any, name: str | None, holder: str | None) -> _Call[tuple[MotionSummary, bool]]:
         """The summary, and whether this upload stored it (201; 200: already stored)."""
         if isinstance(source, (bytes, str, os.PathLike)):
             filename, content = _bvh_bytes(source)
@@ -551,8 +561,9 @@ class _Calls:
         else:
             kwargs = {"content": orjson.dumps(_motion_json(source), option=orjson.OPT_SERIALIZE_NUMPY),
                       "headers": {"Content-Type": "application/json"}}
-        if name is not None:
-            kwargs["params"] = {"name": name}
+        query = {key: value for key, value in (("name", name), ("holder", holder)) if value is not None}
+        if query:
+            kwargs["params"] = query
 
         def decode(response: httpx.Response) -> tuple[MotionSummary, bool]:
             return cast(MotionSummary, _json(response)), response.status_code == 201
@@ -651,21 +662,23 @@ class CadenceClient(_ClientBase):
         return self._call(_Calls.ready())
 
     # -- motions -----------------------------------------------------------------
-    def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
+    def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                      holder: str | None = None) -> MotionSummary:
         """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
 
         ``name`` lists it by that name; by default a path's file name (text or
-        bytes go as ``motion.bvh``; a JSON-form motion has none).
+        bytes go as ``motion.bvh``; a JSON-form motion has none). ``holder``:
+        whom the upload holds it for (default: a name of the upload's own);
+        the answer's ``holder`` is what ``release_motion`` takes.
         """
-        summary, _ = self._call(_Calls.upload_motion(source, name))
+        summary, _ = self._call(_Calls.upload_motion(source, name, holder))
         return summary
 
-    def upload_motion_created(self, source: BVHArg | MotionArg, *,
-                              name: str | None = None) -> tuple[MotionSummary, bool]:
+    def upload_motion_created(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                              holder: str | None = None) -> tuple[MotionSummary, bool]:
         """``upload_motion``, and whether this upload stored the motion (201)
-        rather than finding it stored already (200): what a caller that
-        cleans up after itself may delete without deleting someone's data."""
-        return self._call(_Calls.upload_motion(source, name))
+        rather than finding it stored already (200)."""
+        return self._call(_Calls.upload_motion(source, name, holder))
 
     def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""
@@ -683,10 +696,11 @@ class CadenceClient(_ClientBase):
         """DELETE /v1/motions/{id}."""
         return self._call(_Calls.delete_motion(motion_id))
 
-    def release_motion(self, motion_id: str) -> bool:
-        """POST /v1/motions/{id}/release: give up one hold (an upload of it, a
-        batch output); True when that was the last one and the motion is deleted."""
-        return self._call(_Calls.release_motion(motion_id))
+    def release_motion(self, motion_id: str, holder: str) -> MotionRelease:
+        """POST /v1/motions/{id}/release: give up ``holder``'s hold (an upload's
+        ``holder``, a batch result's ``holder``); ``deleted`` when that was the
+        last hold. Idempotent: a second release by the same holder changes nothing."""
+        return self._call(_Calls.release_motion(motion_id, holder))
 
     # -- operations ----------------------------------------------------------------
     @overload
@@ -895,15 +909,16 @@ class AsyncCadenceClient(_ClientBase):
         return await self._send(_Calls.ready())
 
     # -- motions -----------------------------------------------------------------
-    async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
+    async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                            holder: str | None = None) -> MotionSummary:
         """POST /v1/motions (see ``CadenceClient.upload_motion``)."""
-        summary, _ = await self._send(_Calls.upload_motion(source, name))
+        summary, _ = await self._send(_Calls.upload_motion(source, name, holder))
         return summary
 
-    async def upload_motion_created(self, source: BVHArg | MotionArg, *,
-                                    name: str | None = None) -> tuple[MotionSummary, bool]:
+    async def upload_motion_created(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                                    holder: str | None = None) -> tuple[MotionSummary, bool]:
         """POST /v1/motions (see ``CadenceClient.upload_motion_created``)."""
-        return await self._send(_Calls.upload_motion(source, name))
+        return await self._send(_Calls.upload_motion(source, name, holder))
 
     async def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""
@@ -921,9 +936,9 @@ class AsyncCadenceClient(_ClientBase):
         """DELETE /v1/motions/{id}."""
         return await self._send(_Calls.delete_motion(motion_id))
 
-    async def release_motion(self, motion_id: str) -> bool:
+    async def release_motion(self, motion_id: str, holder: str) -> MotionRelease:
         """POST /v1/motions/{id}/release (see ``CadenceClient.release_motion``)."""
-        return await self._send(_Calls.release_motion(motion_id))
+        return await self._send(_Calls.release_motion(motion_id, holder))
 
     # -- operations ----------------------------------------------------------------
     @overload

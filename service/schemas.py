@@ -119,6 +119,9 @@ class MotionSummary(BaseModel):
         default_factory=list,
         description="On upload only: what the parser warned about (e.g. a BVH 'Frames:' count "
                     "that disagrees with the rows; the rows win). Not stored.")
+    holder: str | None = Field(
+        None, description="On upload only: the holder this upload holds the motion for (its 'holder' "
+                          "parameter, or a name of its own); give it to POST /v1/motions/{id}/release.")
     analysis: MotionAnalysis | None = Field(
         None, description="On upload with ?analyse=true only: the retime analysis built and kept.")
 

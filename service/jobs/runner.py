@@ -28,6 +28,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+import uuid
 from typing import Any, Callable, Mapping
 
 import orjson
@@ -44,6 +45,7 @@ __all__ = [
     "run_job",
     "validate_job",
     "execute_operation",
+    "job_holder",
     "operation_names",
     "problem_from_exception",
 ]
@@ -87,9 +89,12 @@ class BatchParams(BaseModel):
         description="For an operation whose result is a motion (retime, filter): store each result motion "
         "(content-addressed, like an upload) and list its id as output_motion_id, instead of inlining it, "
         "with output_created: true when this batch stored it (false: the store held it already). "
-        "Keeps the batch result small; fetch each one as BVH from GET /v1/motions/{id}. A batch "
-        "cancelled or failed as a whole deletes the outputs only it produced (it has no result to name them); "
-        "an output another job or upload also produced stays.",
+        "Keeps the batch result small; fetch each one as BVH from GET /v1/motions/{id}. The job holds each "
+        "output it stores or finds stored for the holder `job:<job id>` (the result's `holder`; a run of the "
+        "job again, after its lease expired, holds for the same name and adds no hold): release it with "
+        "POST /v1/motions/{id}/release?holder=job:<job id>. A batch cancelled or failed as a whole "
+        "releases its outputs (it has no result to name them): one only it held is deleted, one another "
+        "job or upload also holds stays.",
     )
 
 
@@ -161,15 +166,27 @@ def _limits(settings: Settings | None) -> Any:
     return Limits.from_settings(settings)
 
 
+def job_holder(job_id: str) -> str:
+    """The holder a batch job holds its stored outputs for (``Store.release_motion``):
+    the same for every run of the job, so a re-run (its lease expired) adds no hold."""
+    return f"job:{job_id}"
+
+
 def execute_operation(operation: str, params: dict[str, Any], *, store: Store, progress: Progress,
-                      settings: Settings | None = None) -> Any:
+                      settings: Settings | None = None, holder: str | None = None,
+                      keep_outputs: Callable[[], bool] = lambda: False) -> Any:
     """Validate and run one operation (or a batch); returns its JSON-able result.
 
     With ``settings``, the operation checks the server's limits (frames,
-    channels, factor range) rather than the defaults.
+    channels, factor range) rather than the defaults. ``holder``: whom a
+    batch's stored outputs are held for (a job's ``job_holder``; default a
+    name of this run's own); its result says it as ``holder``. ``keep_outputs``:
+    see ``_run_batch``.
     """
     if operation == BATCH_OPERATION:
-        return _run_batch(BatchParams.model_validate(params), store=store, progress=progress, settings=settings)
+        return _run_batch(BatchParams.model_validate(params), store=store, progress=progress, settings=settings,
+                          holder=holder if holder is not None else f"batch-{uuid.uuid4().hex}",
+                          keep_outputs=keep_outputs)
     op = _operation(operation)
     model = _params_model(op).model_validate(params)
     limits = _limits(settings)
@@ -178,31 +195,37 @@ def execute_operation(operation: str, params: dict[str, Any], *, store: Store, p
     return _run_callable(op)(model, store=store, progress=progress)
 
 
-def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings: Settings | None) -> dict[str, Any]:
+def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings: Settings | None,
+               holder: str, keep_outputs: Callable[[], bool] = lambda: False) -> dict[str, Any]:
+    """The batch's result; on an error or a cancel its outputs are released unless
+    ``keep_outputs()`` (another run of the same job, holding for the same
+    holder, ended it succeeded: its result names them)."""
     items: list[dict[str, Any]] = []
     try:
-        return _run_items(batch, items, store=store, progress=progress, settings=settings)
+        return {**_run_items(batch, items, store=store, progress=progress, settings=settings, holder=holder),
+                "holder": holder}
     except BaseException:
-        drop_batch_outputs(store, items)
+        if not keep_outputs():
+            drop_batch_outputs(store, items, holder)
         raise
 
 
-def drop_batch_outputs(store: Store, items: list[dict[str, Any]]) -> None:
-    """Release the outputs a batch stored or found stored when no result will
-    name them (the batch was cancelled or failed): one the batch alone produced
-    would stay in the store, listed nowhere a client looks, and is deleted. One
-    another job or client also produced (stored before, or found since: ids are
-    content-keyed) stays (``Store.release_motion`` counts its producers)."""
+def drop_batch_outputs(store: Store, items: list[dict[str, Any]], holder: str) -> None:
+    """Release ``holder``'s hold on the outputs a batch stored or found stored
+    when no result will name them (the batch was cancelled or failed): one the
+    batch alone held would stay in the store, listed nowhere a client looks, and
+    is deleted. One another job or client also holds (stored before, or found
+    since: ids are content-keyed) stays (``Store.release_motion`` is per holder)."""
     for item in items:
         if item.get("output_motion_id"):
             try:
-                store.release_motion(item["output_motion_id"])
+                store.release_motion(item["output_motion_id"], holder)
             except Exception:  # best effort: the job's own outcome is what matters
                 log.warning("batch output %s not released", item["output_motion_id"], exc_info=True)
 
 
 def _run_items(batch: BatchParams, items: list[dict[str, Any]], *, store: Store, progress: Progress,
-               settings: Settings | None) -> dict[str, Any]:
+               settings: Settings | None, holder: str) -> dict[str, Any]:
     """:func:`_run_batch`'s loop; ``items`` fills as each item ends."""
     n_items = len(batch.motion_ids)
     n_failed = 0
@@ -213,7 +236,7 @@ def _run_items(batch: BatchParams, items: list[dict[str, Any]], *, store: Store,
 
         params = {**batch.params, "motion_id": motion_id}
         try:
-            item = _run_item(batch, params, store=store, progress=item_progress, settings=settings)
+            item = _run_item(batch, params, store=store, progress=item_progress, settings=settings, holder=holder)
         except JobCancelled:
             raise
         except Exception as exc:  # one bad item must not sink the batch
@@ -234,7 +257,7 @@ def _run_items(batch: BatchParams, items: list[dict[str, Any]], *, store: Store,
 
 
 def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progress: Progress,
-              settings: Settings | None) -> dict[str, Any]:
+              settings: Settings | None, holder: str) -> dict[str, Any]:
     """One batch item: ``{"result": ...}``, plus ``output_motion_id`` when its
     result motion was stored (then ``result`` holds everything but the motion)."""
     op = _operation(batch.operation)
@@ -248,7 +271,7 @@ def _run_item(batch: BatchParams, params: dict[str, Any], *, store: Store, progr
     if out.motion is None:
         return {"result": out.result}
     name = _output_name(store, params.get("motion_id"), batch.operation)
-    output_id, created = _store_motion(out.motion, store=store, settings=settings, name=name)
+    output_id, created = _store_motion(out.motion, store=store, settings=settings, name=name, holder=holder)
     return {"result": result, "output_motion_id": output_id, "output_name": name, "output_created": created}
 
 
@@ -272,18 +295,19 @@ def output_file_name(source: str, operation: str) -> str:
     return f"{stem}_{suffix}.bvh"[-255:]
 
 
-def _store_motion(motion: Any, *, store: Store, settings: Settings | None,
+def _store_motion(motion: Any, *, store: Store, settings: Settings | None, holder: str,
                   name: str | None = None) -> tuple[str, bool]:
-    """Store a result motion as an upload would (content-addressed): its id,
-    and whether it was stored now (False: the store held it already).
-    ``name`` is kept the way an upload's is: a motion stored before keeps its first name."""
+    """Store a result motion as an upload would (content-addressed), held by
+    ``holder``: its id, and whether it was stored now (False: the store held it
+    already). ``name`` is kept the way an upload's is: a motion stored before
+    keeps its first name."""
     from service.motion_input import stored_motion
 
     record = stored_motion(motion, name=name)
-    # A motion stored before counts this batch as one more producer, so another's
-    # release (a cancelled batch) cannot delete it. hold_motion sends no payload,
-    # so a nearly full disk does not refuse a result the store already holds.
-    if store.get_motion_summary(record.motion_id) is not None and store.hold_motion(record.motion_id):
+    # A motion stored before is held by this batch too, so another's release (a
+    # cancelled batch) cannot delete it. hold_motion sends no payload, so a
+    # nearly full disk does not refuse a result the store already holds.
+    if store.get_motion_summary(record.motion_id) is not None and store.hold_motion(record.motion_id, holder):
         return record.motion_id, False
     limit = settings.max_stored_motions if settings is not None else None
     if limit is not None and store.count_motions() >= limit:
@@ -291,9 +315,9 @@ def _store_motion(motion: Any, *, store: Store, settings: Settings | None,
 
         raise LimitExceeded(f"the store already holds {limit} motions (CADENCE_MAX_STORED_MOTIONS); "
                             "this result was not stored", limit_name="max_stored_motions", limit=limit)
-    # Absent (or deleted since the read): put_motion still counts a producer if
-    # another stores it first.
-    return record.motion_id, bool(store.put_motion(record))
+    # Absent (or deleted since the read): put_motion still holds it for this
+    # batch if another stores it first.
+    return record.motion_id, bool(store.put_motion(record, holder=holder))
 
 
 # -- errors as problem+json dicts ---------------------------------------------------
@@ -375,6 +399,11 @@ def _finish(store: Store, job_id: str, *, status: str, result: bytes | None, err
     return False  # pragma: no cover
 
 
+def _succeeded(store: Store, job_id: str) -> bool:
+    job = store.get_job(job_id)
+    return job is not None and job.status == "succeeded"
+
+
 def run_job(
     store: Store,
     job_id: str,
@@ -410,7 +439,8 @@ def run_job(
     status, result, error, value = "succeeded", None, None, None
     try:
         progress(0.0)
-        value = execute_operation(job.operation, job.params, store=store, progress=progress, settings=settings)
+        value = execute_operation(job.operation, job.params, store=store, progress=progress, settings=settings,
+                                  holder=job_holder(job_id), keep_outputs=lambda: _succeeded(store, job_id))
         if progress.cancelled:
             status = "cancelled"
         else:
@@ -425,8 +455,6 @@ def run_job(
         # A cancel that arrived after the last progress report still wins:
         # the client was told the job is being cancelled.
         status, result = "cancelled", None
-    if status == "cancelled" and job.operation == BATCH_OPERATION and isinstance(value, dict):
-        drop_batch_outputs(store, value["items"])  # a batch that ended before its cancel was read
     try:
         written = _finish(store, job_id, status=status, result=result, error=error)
     except StoreFull as exc:
@@ -437,8 +465,12 @@ def run_job(
         n_bytes, status, result = len(result), "failed", None
         error = {**exc.to_problem(), "detail": f"the job's result ({n_bytes} bytes) could not be stored: {exc.detail}"}
         written = _finish(store, job_id, status=status, result=None, error=error)
-        if job.operation == BATCH_OPERATION and isinstance(value, dict):
-            drop_batch_outputs(store, value["items"])  # nothing names them now
+    if status != "succeeded" and job.operation == BATCH_OPERATION and isinstance(value, dict) \
+            and not _succeeded(store, job_id):
+        # A batch that ended before its cancel was read, or whose result found no
+        # room: nothing names its outputs. (Another run of this job that ended it
+        # succeeded holds them for the same holder, and its result names them.)
+        drop_batch_outputs(store, value["items"], value["holder"])
     log.info("job %s (%s) %s in %.3f s on %s%s", job_id, job.operation, status,
              time.monotonic() - started, worker, "" if written else " (already finished elsewhere)")
     return status if written else None

@@ -27,6 +27,7 @@ __all__ = [
     "StoreUnavailable",
     "StoreFull",
     "StoredMotion",
+    "HoldRelease",
     "JobRecord",
     "JOB_STATUSES",
     "TERMINAL_STATUSES",
@@ -96,6 +97,21 @@ class StoredMotion:
 
 
 @dataclass(frozen=True)
+class HoldRelease:
+    """What ``Store.release_motion(motion_id, holder)`` did.
+
+    ``released``: ``holder`` held the motion and now does not (False: it held
+    none, e.g. it released before: a release is idempotent per holder).
+    ``deleted``: that was the last hold, so the motion is gone.
+    ``holds_left``: how many holders still hold it (0 when deleted or absent).
+    """
+
+    released: bool
+    deleted: bool
+    holds_left: int
+
+
+@dataclass(frozen=True)
 class JobRecord:
     """One job row. ``result`` is absent here; fetch it with ``get_result``."""
 
@@ -117,14 +133,16 @@ class JobRecord:
 @runtime_checkable
 class Store(Protocol):
     # -- motions -----------------------------------------------------------
-    def put_motion(self, motion: StoredMotion) -> bool:
-        """Insert; False when the id already exists: then its payload, summary and
-        name stay, and one more producer of it is counted (see ``release_motion``)."""
+    def put_motion(self, motion: StoredMotion, *, holder: str) -> bool:
+        """Insert, held by ``holder``; False when the id already exists: then its
+        payload, summary and name stay, and ``holder`` holds it too (once: a holder
+        that holds it already adds nothing). See ``release_motion``."""
 
-    def hold_motion(self, motion_id: str) -> bool:
-        """Count one more producer of a stored motion (as ``put_motion`` does when it
-        finds the id), without sending its payload: a small write that adds no data,
-        so a nearly full disk does not refuse it. False when the id is absent."""
+    def hold_motion(self, motion_id: str, holder: str) -> bool:
+        """``holder`` holds a stored motion (as ``put_motion`` does when it finds the
+        id), without sending its payload: a small write that adds no data, so a
+        nearly full disk does not refuse it. Idempotent per holder. False when the
+        id is absent."""
 
     def get_motion(self, motion_id: str) -> StoredMotion | None: ...
 
@@ -136,10 +154,12 @@ class Store(Protocol):
 
     def delete_motion(self, motion_id: str) -> bool: ...
 
-    def release_motion(self, motion_id: str) -> bool:
-        """One producer (a ``put_motion`` that stored or found it) gives the motion
-        up: it is deleted, True, only when no other producer is left. A cancelled
-        batch's outputs are released so, never deleted under another client."""
+    def release_motion(self, motion_id: str, holder: str) -> HoldRelease:
+        """``holder`` gives its hold up; the motion is deleted only when that was
+        the last one. Idempotent per holder: a second release by the same holder
+        (a retried request, a batch re-run) changes nothing, so it can never drop
+        another holder's hold. A cancelled batch's outputs are released so, never
+        deleted under another client."""
 
     def count_motions(self) -> int: ...
 

@@ -52,11 +52,11 @@ import psycopg
 from psycopg_pool import ConnectionPool
 
 from . import _rows
-from .base import JobRecord, StoredMotion, StoreFull, StoreUnavailable
+from .base import HoldRelease, JobRecord, StoredMotion, StoreFull, StoreUnavailable
 
 __all__ = ["PostgresStore", "SCHEMA_VERSION"]
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 
 # Each entry migrates from version i to i+1 (index i). Add, never edit.
 _MIGRATIONS: tuple[str, ...] = (
@@ -105,6 +105,21 @@ _MIGRATIONS: tuple[str, ...] = (
     """
     ALTER TABLE motions ADD COLUMN producers INTEGER NOT NULL DEFAULT 1;
     """,
+    # 4: holds per holder, not a count: a release is idempotent per holder, and
+    # a batch re-run (its lease expired) holds under its job's name again,
+    # adding nothing. Each counted producer becomes a holder legacy-1 ... legacy-N.
+    """
+    CREATE TABLE motion_holds (
+        motion_id  TEXT NOT NULL REFERENCES motions (motion_id) ON DELETE CASCADE,
+        holder     TEXT NOT NULL,
+        created_at DOUBLE PRECISION NOT NULL,
+        PRIMARY KEY (motion_id, holder)
+    );
+    INSERT INTO motion_holds (motion_id, holder, created_at)
+        SELECT m.motion_id, 'legacy-' || i, m.created_at
+        FROM motions AS m, generate_series(1, greatest(m.producers, 1)) AS i;
+    ALTER TABLE motions DROP COLUMN producers;
+    """,
 )
 
 # pg_advisory_xact_lock keys (any fixed bigints unique to this schema).
@@ -117,6 +132,12 @@ _INSERT_COLUMNS = _rows.job_columns()
 # The database's clock in unix seconds; clock_timestamp() (not now()) advances
 # inside a transaction.
 _DB_NOW = "extract(epoch FROM clock_timestamp())::double precision"
+
+
+def _hold(cur: psycopg.Cursor, motion_id: str, holder: str) -> None:
+    """``holder`` holds stored motion ``motion_id`` (once: holding again adds nothing)."""
+    cur.execute("INSERT INTO motion_holds (motion_id, holder, created_at) VALUES (%s, %s, %s) "
+                "ON CONFLICT DO NOTHING", (motion_id, holder, time.time()))
 
 
 class PostgresStore:
@@ -223,22 +244,30 @@ class PostgresStore:
         return {"schema_version": SCHEMA_VERSION}
 
     # -- motions --------------------------------------------------------------
-    def put_motion(self, motion: StoredMotion) -> bool:
+    def put_motion(self, motion: StoredMotion, *, holder: str) -> bool:
         with self._tx() as cur:
-            # One statement: a concurrent release either ends before (then
-            # this inserts) or waits for this producer to be counted.
+            # DO UPDATE (a no-op), not DO NOTHING: it locks the motion's row, so a
+            # concurrent release either ends before (then this inserts) or waits
+            # for this hold and then sees it.
             cur.execute(
                 "INSERT INTO motions (motion_id, payload, summary, created_at) VALUES (%s, %b, %s, %s) "
-                "ON CONFLICT (motion_id) DO UPDATE SET producers = motions.producers + 1 "
+                "ON CONFLICT (motion_id) DO UPDATE SET created_at = motions.created_at "
                 "RETURNING (xmax = 0)",
                 (motion.motion_id, motion.payload, _rows.dumps(motion.summary), motion.created_at),
             )
-            return bool(cur.fetchone()[0])
+            created = bool(cur.fetchone()[0])
+            _hold(cur, motion.motion_id, holder)
+            return created
 
-    def hold_motion(self, motion_id: str) -> bool:
+    def hold_motion(self, motion_id: str, holder: str) -> bool:
         with self._tx() as cur:
-            cur.execute("UPDATE motions SET producers = producers + 1 WHERE motion_id = %s", (motion_id,))
-            return cur.rowcount == 1
+            # FOR SHARE: a release deleting the row waits for this hold, or ends
+            # first and the row is gone (False: the caller stores it again).
+            cur.execute("SELECT 1 FROM motions WHERE motion_id = %s FOR SHARE", (motion_id,))
+            if cur.fetchone() is None:
+                return False
+            _hold(cur, motion_id, holder)
+            return True
 
     def get_motion(self, motion_id: str) -> StoredMotion | None:
         rows = self._read(
@@ -273,12 +302,23 @@ class PostgresStore:
             cur.execute("DELETE FROM motions WHERE motion_id = %s", (motion_id,))
             return cur.rowcount == 1
 
-    def release_motion(self, motion_id: str) -> bool:
+    def release_motion(self, motion_id: str, holder: str) -> HoldRelease:
         with self._tx() as cur:
-            # The UPDATE locks the row until commit: a put waits, then counts or inserts.
-            cur.execute("UPDATE motions SET producers = producers - 1 WHERE motion_id = %s", (motion_id,))
-            cur.execute("DELETE FROM motions WHERE motion_id = %s AND producers <= 0", (motion_id,))
-            return cur.rowcount == 1
+            # The row lock until commit: a put or hold of the same motion waits,
+            # then inserts it again or holds it; each later statement here reads
+            # every hold committed before the lock was granted.
+            cur.execute("SELECT 1 FROM motions WHERE motion_id = %s FOR UPDATE", (motion_id,))
+            if cur.fetchone() is None:
+                return HoldRelease(released=False, deleted=False, holds_left=0)
+            cur.execute("DELETE FROM motion_holds WHERE motion_id = %s AND holder = %s", (motion_id, holder))
+            released = cur.rowcount == 1
+            cur.execute("SELECT count(*) FROM motion_holds WHERE motion_id = %s", (motion_id,))
+            left = int(cur.fetchone()[0])
+            deleted = False
+            if released and left == 0:  # only the last hold's release deletes
+                cur.execute("DELETE FROM motions WHERE motion_id = %s", (motion_id,))
+                deleted = cur.rowcount == 1
+            return HoldRelease(released=released, deleted=deleted, holds_left=left)
 
     def count_motions(self) -> int:
         return int(self._read("SELECT count(*) FROM motions")[0][0])

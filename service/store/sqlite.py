@@ -56,13 +56,13 @@ from typing import Any, Callable, Iterator, TypeVar
 import orjson
 
 from . import _rows
-from .base import JobRecord, StoredMotion, StoreFull, StoreUnavailable
+from .base import HoldRelease, JobRecord, StoredMotion, StoreFull, StoreUnavailable
 
 __all__ = ["SQLiteStore", "SCHEMA_VERSION", "DEFAULT_RESERVE_BYTES"]
 
 log = logging.getLogger("cadence.store")
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 SQLITE_HEADER = b"SQLite format 3\x00"
 DEFAULT_RESERVE_BYTES = 8 * 1024 * 1024
 # What a small write (a job row, a progress update) may need on top of its data, bytes.
@@ -113,6 +113,22 @@ _MIGRATIONS: tuple[str, ...] = (
     """
     ALTER TABLE motions ADD COLUMN producers INTEGER NOT NULL DEFAULT 1;
     """,
+    # 3: holds per holder, not a count: a release is idempotent per holder, and
+    # a batch re-run (its lease expired) holds under its job's name again,
+    # adding nothing. Each counted producer becomes a holder legacy-1 ... legacy-N.
+    """
+    CREATE TABLE motion_holds (
+        motion_id  TEXT NOT NULL REFERENCES motions (motion_id) ON DELETE CASCADE,
+        holder     TEXT NOT NULL,
+        created_at REAL NOT NULL,
+        PRIMARY KEY (motion_id, holder)
+    ) WITHOUT ROWID;
+    INSERT INTO motion_holds (motion_id, holder, created_at)
+        WITH RECURSIVE n (i) AS (SELECT 1 UNION ALL SELECT i + 1 FROM n
+                                 WHERE i < (SELECT coalesce(max(producers), 1) FROM motions))
+        SELECT m.motion_id, 'legacy-' || n.i, m.created_at FROM motions AS m JOIN n ON n.i <= max(m.producers, 1);
+    ALTER TABLE motions DROP COLUMN producers;
+    """,
 )
 
 _JOB_COLUMNS = _rows.job_columns()
@@ -140,6 +156,12 @@ def _fault(exc: sqlite3.Error, path: Path) -> Exception:
     if primary == _READONLY:
         return StoreUnavailable(f"the store {path} cannot be written: read-only ({name}: {exc})")
     return StoreUnavailable(f"the store {path} failed: {name}: {exc}")
+
+
+def _hold(db: sqlite3.Connection, motion_id: str, holder: str) -> None:
+    """``holder`` holds stored motion ``motion_id`` (once: holding again adds nothing)."""
+    db.execute("INSERT OR IGNORE INTO motion_holds (motion_id, holder, created_at) VALUES (?, ?, ?)",
+               (motion_id, holder, time.time()))
 
 
 class SQLiteStore:
@@ -387,29 +409,36 @@ class SQLiteStore:
                 "reserve_bytes": self.reserve_path.stat().st_size if self.reserve_path.exists() else 0}
 
     # -- motions --------------------------------------------------------------
-    def put_motion(self, motion: StoredMotion) -> bool:
+    def put_motion(self, motion: StoredMotion, *, holder: str) -> bool:
         def insert(db: sqlite3.Connection) -> bool:
-            cur = db.execute(
+            created = db.execute(
                 "INSERT OR IGNORE INTO motions (motion_id, payload, summary, created_at) VALUES (?, ?, ?, ?)",
                 (motion.motion_id, motion.payload, _rows.dumps(motion.summary), motion.created_at),
-            )
-            if cur.rowcount == 1:
-                return True
-            db.execute("UPDATE motions SET producers = producers + 1 WHERE motion_id = ?", (motion.motion_id,))
-            return False
+            ).rowcount == 1
+            _hold(db, motion.motion_id, holder)
+            return created
 
         return self._transact(insert, adds_bytes=len(motion.payload))
 
-    def hold_motion(self, motion_id: str) -> bool:
-        # No adds_bytes: the free-space check is for writes that store data.
-        return self._transact(lambda db: db.execute(
-            "UPDATE motions SET producers = producers + 1 WHERE motion_id = ?", (motion_id,)).rowcount == 1)
+    def hold_motion(self, motion_id: str, holder: str) -> bool:
+        def hold(db: sqlite3.Connection) -> bool:
+            if db.execute("SELECT 1 FROM motions WHERE motion_id = ?", (motion_id,)).fetchone() is None:
+                return False
+            _hold(db, motion_id, holder)
+            return True
 
-    def release_motion(self, motion_id: str) -> bool:
-        def release(db: sqlite3.Connection) -> bool:
-            db.execute("UPDATE motions SET producers = producers - 1 WHERE motion_id = ?", (motion_id,))
-            return db.execute("DELETE FROM motions WHERE motion_id = ? AND producers <= 0",
-                              (motion_id,)).rowcount == 1
+        # No adds_bytes: the free-space check is for writes that store data.
+        return self._transact(hold)
+
+    def release_motion(self, motion_id: str, holder: str) -> HoldRelease:
+        def release(db: sqlite3.Connection) -> HoldRelease:
+            released = db.execute("DELETE FROM motion_holds WHERE motion_id = ? AND holder = ?",
+                                  (motion_id, holder)).rowcount == 1
+            left = db.execute("SELECT count(*) FROM motion_holds WHERE motion_id = ?", (motion_id,)).fetchone()[0]
+            # Only the release of the last hold deletes: one by a non-holder never does.
+            deleted = released and left == 0 and db.execute(
+                "DELETE FROM motions WHERE motion_id = ?", (motion_id,)).rowcount == 1
+            return HoldRelease(released=released, deleted=deleted, holds_left=int(left))
 
         return self._transact(release)
 

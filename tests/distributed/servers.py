@@ -193,7 +193,7 @@ class PostgresServer:
         with psycopg.connect(self.url, autocommit=True) as conn:
             exists = conn.execute("SELECT to_regclass('jobs') IS NOT NULL").fetchone()[0]
             if exists:
-                conn.execute("TRUNCATE results, jobs, motions")
+                conn.execute("TRUNCATE results, jobs, motions CASCADE")  # and motion_holds
 
     def stop(self) -> None:
         _as_user(self.user, [str(self._bindir / "pg_ctl"), "-D", str(self.workdir / "data"),

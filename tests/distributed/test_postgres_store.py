@@ -57,18 +57,25 @@ def _script(store: Any) -> list[Any]:
     """Every Store method, including the edge cases, in one deterministic sequence."""
     out: list[Any] = []
     summary = {"n_frames": 120, "channels": ["Hips.Xposition", "Hips.Zrotation"], "fps": 30.0, "z": 1, "a": 2}
-    out.append(store.put_motion(StoredMotion("m1", b"payload-1", summary, 100.0)))
-    out.append(store.put_motion(StoredMotion("m1", b"other", {}, 200.0)))  # same id: no change
-    out.append(store.put_motion(StoredMotion("m2", b"payload-2", {"n_frames": 3}, 101.0)))
+    out.append(store.put_motion(StoredMotion("m1", b"payload-1", summary, 100.0), holder="t"))
+    out.append(store.put_motion(StoredMotion("m1", b"other", {}, 200.0), holder="t"))  # same id: no change
+    out.append(store.put_motion(StoredMotion("m2", b"payload-2", {"n_frames": 3}, 101.0), holder="t"))
     out.append(store.get_motion("m1"))
     out.append(store.get_motion("missing"))
     out.append(store.get_motion_summary("m1"))
     out.append(store.get_motion_summary("missing"))
-    out.append(store.release_motion("m1"))  # put twice: one producer is left, the motion stays
-    out.append(store.hold_motion("m1"))  # found: one more producer, counted without a payload
-    out.append(store.hold_motion("missing"))
-    out.append(store.release_motion("m1"))  # held once: one producer is still left
+    out.append(store.put_motion(StoredMotion("m1", b"other", {}, 300.0), holder="u"))  # found: u holds it too
+    out.append(store.release_motion("m1", "t"))  # u's hold is left, the motion stays
+    out.append(store.release_motion("m1", "t"))  # again: idempotent, u's hold is not dropped
+    out.append(store.hold_motion("m1", "v"))  # found: v holds it, without a payload
+    out.append(store.hold_motion("m1", "v"))  # once
+    out.append(store.hold_motion("missing", "v"))
+    out.append(store.release_motion("m1", "u"))  # v's hold is still left
     out.append(store.get_motion_summary("m1") is not None)
+    out.append(store.put_motion(StoredMotion("m3", b"3", {}, 102.0), holder="w"))
+    out.append(store.release_motion("m3", "nobody"))  # never held: nothing changes
+    out.append(store.release_motion("m3", "w"))  # the last hold: deleted
+    out.append(store.release_motion("m3", "w"))  # gone
     out.append(store.list_motions(limit=1, offset=0))
     out.append(store.list_motions(limit=10, offset=1))
     out.append(store.count_motions())
@@ -259,6 +266,43 @@ def test_migrations_are_idempotent_and_refuse_a_newer_schema(pg_url: str) -> Non
             conn.execute("UPDATE schema_version SET version = %s", (SCHEMA_VERSION,))
 
 
+def test_a_version_3_store_is_migrated_each_counted_producer_a_legacy_holder(
+        postgres_server: servers.PostgresServer) -> None:
+    """3 → 4: the producer counts become holders legacy-1 … legacy-N; no motion,
+    job or result is lost, and a release by a legacy name is per holder."""
+    import psycopg
+
+    from service.store.postgres import _MIGRATIONS, SCHEMA_VERSION, PostgresStore
+
+    pg_url = postgres_server.create_database(f"cadence_v3_{int(time.time() * 1000)}")
+    with psycopg.connect(pg_url, autocommit=True) as conn:
+        conn.execute("CREATE TABLE schema_version (version INTEGER NOT NULL)")
+        for step in _MIGRATIONS[:3]:
+            conn.execute(step)
+        conn.execute("INSERT INTO schema_version (version) VALUES (3)")
+        for motion_id, producers in (("a", 1), ("b", 3)):
+            conn.execute("INSERT INTO motions (motion_id, payload, summary, created_at, producers) "
+                         "VALUES (%s, %s, '{\"name\": \"x\"}', 1.0, %s)",
+                         (motion_id, f"payload-{motion_id}".encode(), producers))
+        conn.execute("INSERT INTO jobs (job_id, operation, params, status, created_at) "
+                     "VALUES ('j', 'cycles', '{}', 'succeeded', 1.0)")
+        conn.execute("INSERT INTO results (job_id, result) VALUES ('j', '\\x7b7d')")
+    store = PostgresStore(pg_url, pool_size=1)
+    try:
+        assert store.schema_version() == SCHEMA_VERSION == 4
+        assert store.get_motion("b").payload == b"payload-b" and store.get_motion_summary("a") == {"name": "x"}
+        assert store.get_job("j").status == "succeeded" and store.get_result("j") == b"{}"
+        holders = store._read("SELECT motion_id, holder FROM motion_holds ORDER BY motion_id, holder")
+        assert holders == [("a", "legacy-1"), ("b", "legacy-1"), ("b", "legacy-2"), ("b", "legacy-3")]
+        assert store.release_motion("b", "legacy-2").released and store.get_motion("b") is not None
+        assert not store.release_motion("b", "legacy-2").released  # idempotent
+        store.release_motion("b", "legacy-1")
+        last = store.release_motion("b", "legacy-3")
+        assert (last.released, last.deleted, last.holds_left) == (True, True, 0) and store.get_motion("b") is None
+    finally:
+        store.close()
+
+
 def test_failed_write_leaves_nothing(pg: Any) -> None:
     job = JobRecord("dup", "cycles", {"x": 1}, created_at=5.0)
     assert pg.create_job(job)
@@ -280,7 +324,7 @@ def test_check_ready_touches_data_and_lost_tables_are_a_503(postgres_server: ser
     pg_url = postgres_server.create_database(f"cadence_faults_{int(time.time() * 1000)}")
     store = PostgresStore(pg_url, pool_size=1, connect_timeout_s=2)
     try:
-        store.put_motion(StoredMotion("m", b"{}", {"id": "m"}, 1.0))
+        store.put_motion(StoredMotion("m", b"{}", {"id": "m"}, 1.0), holder="t")
         assert store.check_ready() == {"schema_version": SCHEMA_VERSION}
         import psycopg
 
@@ -291,6 +335,6 @@ def test_check_ready_touches_data_and_lost_tables_are_a_503(postgres_server: ser
         with pytest.raises(StoreUnavailable):
             store.check_ready()
         with pytest.raises(StoreUnavailable):
-            store.put_motion(StoredMotion("n", b"{}", {"id": "n"}, 2.0))
+            store.put_motion(StoredMotion("n", b"{}", {"id": "n"}, 2.0), holder="t")
     finally:
         store.close()

@@ -37,7 +37,7 @@ def store(tmp_path: Path) -> Any:
 
 def _input(store: Any) -> str:
     record = stored_motion(walk_motion(120), name="walk.bvh")
-    store.put_motion(record)
+    store.put_motion(record, holder="upload")
     return record.motion_id
 
 
@@ -84,7 +84,7 @@ def test_a_cancelled_batch_keeps_an_output_a_client_uploaded_meanwhile(store):
         record = stored_motion(runner._operation("retime").execute(
             {**PARAMS, "motion_id": source}, store=store, progress=lambda p: True).motion, name="mine.bvh")
         out_id.append(record.motion_id)
-        return store.put_motion(record)  # False: "already stored", as POST /v1/motions says 200
+        return store.put_motion(record, holder="client")  # False: "already stored", as POST /v1/motions says 200
 
     ran = _cancelled_after_storing(store, source, upload)
     assert ran == [False], "the client's upload did not find the batch's output (the ids differ)"
@@ -100,13 +100,15 @@ def test_an_output_only_the_cancelled_batch_produced_is_deleted(store):
 
 def test_the_last_producers_release_deletes(store):
     source = _input(store)
-    first = _batch(store, source)["items"][0]
-    second = _batch(store, source)["items"][0]
+    first_batch, second_batch = _batch(store, source), _batch(store, source)
+    first, second = first_batch["items"][0], second_batch["items"][0]
     assert first["output_motion_id"] == second["output_motion_id"]
     assert (first["output_created"], second["output_created"]) == (True, False)
-    runner.drop_batch_outputs(store, [first])
+    assert first_batch["holder"] != second_batch["holder"]  # two runs, not one job: two holders
+    runner.drop_batch_outputs(store, [first], first_batch["holder"])
+    runner.drop_batch_outputs(store, [first], first_batch["holder"])  # twice: still only its own hold
     assert store.get_motion(first["output_motion_id"]) is not None
-    runner.drop_batch_outputs(store, [second])
+    runner.drop_batch_outputs(store, [second], second_batch["holder"])
     assert store.get_motion(first["output_motion_id"]) is None
     assert store.get_motion(source) is not None
 
@@ -118,10 +120,11 @@ def test_an_upload_after_a_batch_output_survives_the_batchs_cancel_over_http(mak
     with make_client() as client:
         source = client.post("/v1/motions", files={"file": ("walk.bvh", format_bvh(walk_motion(120)))}).json()
         store = client.app.state.store
-        item = _batch(store, source["id"])["items"][0]
+        batch = _batch(store, source["id"])
+        item = batch["items"][0]
         out = client.get(f"/v1/motions/{item['output_motion_id']}")
         assert out.status_code == 200
         again = client.post("/v1/motions", params={"name": "mine.bvh"}, json=out.json())
         assert again.status_code == 200 and again.json()["id"] == item["output_motion_id"], again.text[:200]
-        runner.drop_batch_outputs(store, [item])  # what a cancelled or failed batch does with its items
+        runner.drop_batch_outputs(store, [item], batch["holder"])  # what a cancelled or failed batch does
         assert client.get(f"/v1/motions/{item['output_motion_id']}").status_code == 200

@@ -2,7 +2,7 @@
 the motions it stored (its uploads, its outputs) when done, on an error and on a
 cancel, so each is deleted unless something else holds it: never a motion the
 server held before, nor one another client stored meanwhile (the store is keyed
-by content and counts its producers); without ``--clean-up`` what it stored
+by content and holds each motion per holder); without ``--clean-up`` what it stored
 stays. It fetches each output as BVH rather than as one inline job answer, and
 never imports the core to write it. Through the CLI against a live server."""
 
@@ -95,6 +95,7 @@ def test_clean_up_releases_what_another_client_stored_meanwhile(runner: CliRunne
 
     folder = _clips(tmp_path, (60, 90))
     theirs: dict[str, str] = {}
+    held: dict[str, str] = {}  # motion id: the holder their upload answered
     with _server(tmp_path, workers=1, job_worker_mode="thread", job_poll_s=0.05) as url:
         submit, fetch = CadenceClient.submit_batch, CadenceClient.get_motion
 
@@ -103,6 +104,7 @@ def test_clean_up_releases_what_another_client_stored_meanwhile(runner: CliRunne
                            headers={"Content-Type": "application/x-bvh"})
             assert r.status_code == 200  # this run stored it first: they found it
             theirs["input"] = r.json()["id"]
+            held[r.json()["id"]] = r.json()["holder"]
             return submit(self, *args, **kwargs)
 
         def they_store_the_output_too(self: CadenceClient, motion_id: str, **kwargs: object) -> object:
@@ -111,6 +113,7 @@ def test_clean_up_releases_what_another_client_stored_meanwhile(runner: CliRunne
                 r = httpx.post(f"{url}/v1/motions", json=same)
                 assert r.status_code == 200 and r.json()["id"] == motion_id
                 theirs["output"] = motion_id
+                held[motion_id] = r.json()["holder"]
             return fetch(self, motion_id, **kwargs)
 
         monkeypatch.setattr(CadenceClient, "submit_batch", submit_then_they_upload)
@@ -122,10 +125,11 @@ def test_clean_up_releases_what_another_client_stored_meanwhile(runner: CliRunne
         assert set(_stored(url)) == {theirs["input"], theirs["output"]}
         # Their holds are theirs to give up: one release each deletes them.
         for motion_id in theirs.values():
-            released = httpx.post(f"{url}/v1/motions/{motion_id}/release")
-            assert released.status_code == 200 and released.json() == {"id": motion_id, "deleted": True}
+            released = httpx.post(f"{url}/v1/motions/{motion_id}/release", params={"holder": held[motion_id]})
+            assert released.status_code == 200 and released.json() == {
+                "id": motion_id, "holder": held[motion_id], "released": True, "deleted": True, "holds_left": 0}
         assert _stored(url) == {}
-        gone = httpx.post(f"{url}/v1/motions/{theirs['input']}/release")
+        gone = httpx.post(f"{url}/v1/motions/{theirs['input']}/release", params={"holder": held[theirs["input"]]})
         assert gone.status_code == 404 and gone.headers["content-type"].startswith("application/problem+json")
 
 

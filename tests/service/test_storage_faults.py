@@ -109,10 +109,10 @@ def test_a_write_whose_file_goes_away_meanwhile_is_not_acknowledged(tmp_path):
 
 def test_deleted_wal_is_detected(tmp_path):
     store = SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=0)
-    store.put_motion(StoredMotion("a", b"{}", {"id": "a"}, 1.0))
+    store.put_motion(StoredMotion("a", b"{}", {"id": "a"}, 1.0), holder="t")
     os.unlink(tmp_path / "s.sqlite3-wal")
     with pytest.raises(StoreUnavailable, match="write-ahead log"):
-        store.put_motion(StoredMotion("b", b"{}", {"id": "b"}, 2.0))
+        store.put_motion(StoredMotion("b", b"{}", {"id": "b"}, 2.0), holder="t")
     store.close()
 
 
@@ -138,7 +138,7 @@ def test_sqlite_errors_of_the_storage_become_store_problems(tmp_path):
     path = tmp_path / "s.sqlite3"
     store = SQLiteStore(path, reserve_bytes=0)
     for i in range(50):
-        store.put_motion(StoredMotion(f"m{i}", os.urandom(3000), {"id": f"m{i}"}, float(i)))
+        store.put_motion(StoredMotion(f"m{i}", os.urandom(3000), {"id": f"m{i}"}, float(i)), holder="t")
     store._conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
     store.close()
     with open(path, "r+b") as f:  # keep page 1 (the header and schema), trash the rest
@@ -184,7 +184,7 @@ def test_store_file_made_read_only_by_its_permissions_answers_503(tmp_path, monk
     real_access = os.access
     monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(store.path) else real_access(p, mode))
     with pytest.raises(StoreUnavailable, match="read-only"):
-        store.put_motion(StoredMotion("a", b"{}", {"id": "a"}, 1.0))
+        store.put_motion(StoredMotion("a", b"{}", {"id": "a"}, 1.0), holder="t")
     assert store.count_motions() == 0  # reads still answer
     store.close()
 
@@ -262,7 +262,9 @@ def test_a_re_upload_on_a_full_disk_answers_200_and_counts_its_producer(make_cli
         again = _upload(client, 0)
         assert again.status_code == 200 and again.json()["id"] == motion_id
         store = client.app.state.store
-        assert not store.release_motion(motion_id)  # the re-upload counted: one producer is left
+        released = store.release_motion(motion_id, first.json()["holder"])
+        assert released.released and not released.deleted  # the re-upload held it too: one hold is left
+        assert released.holds_left == 1 and again.json()["holder"] != first.json()["holder"]
         assert client.get(f"/v1/motions/{motion_id}").status_code == 200
 
 
@@ -272,11 +274,13 @@ def test_a_batch_result_the_store_holds_is_kept_on_a_full_disk(tmp_path, monkeyp
     store = SQLiteStore(tmp_path / "s.sqlite3", reserve_bytes=0)
     motion = walk_motion(90)
     record = stored_motion(motion, name="w.bvh")
-    assert store.put_motion(record)
+    assert store.put_motion(record, holder="t")
     _report_no_free_space(monkeypatch, tmp_path)
     with pytest.raises(StoreFull):
-        store.put_motion(StoredMotion("other", record.payload, {"id": "other"}, 2.0))
-    assert runner._store_motion(motion, store=store, settings=None, name="w.bvh") == (record.motion_id, False)
-    assert not store.release_motion(record.motion_id) and store.get_motion_summary(record.motion_id)
-    assert not store.hold_motion("missing")
+        store.put_motion(StoredMotion("other", record.payload, {"id": "other"}, 2.0), holder="t")
+    assert runner._store_motion(motion, store=store, settings=None, name="w.bvh",
+                                holder="job:j") == (record.motion_id, False)
+    released = store.release_motion(record.motion_id, "t")
+    assert released.released and not released.deleted and store.get_motion_summary(record.motion_id)
+    assert not store.hold_motion("missing", "t")
     store.close()

@@ -10,7 +10,7 @@ import orjson
 import pytest
 
 from service.store.base import JobRecord, Store, StoredMotion
-from service.store.sqlite import SCHEMA_VERSION, SQLiteStore
+from service.store.sqlite import _MIGRATIONS, SCHEMA_VERSION, SQLiteStore
 
 
 @pytest.fixture
@@ -44,11 +44,11 @@ def test_newer_schema_is_refused(tmp_path):
 
 def test_motions_put_get_list_delete(store):
     m = StoredMotion("a", b'{"x":1}', {"id": "a", "n_frames": 3}, created_at=1.0)
-    assert store.put_motion(m)
-    assert not store.put_motion(StoredMotion("a", b"other", {}, 2.0))  # no overwrite
+    assert store.put_motion(m, holder="t")
+    assert not store.put_motion(StoredMotion("a", b"other", {}, 2.0), holder="t")  # no overwrite
     assert store.get_motion("a").payload == b'{"x":1}'
     assert store.get_motion_summary("a") == {"id": "a", "n_frames": 3} and store.get_motion_summary("z") is None
-    store.put_motion(StoredMotion("b", b"{}", {"id": "b"}, created_at=2.0))
+    store.put_motion(StoredMotion("b", b"{}", {"id": "b"}, created_at=2.0), holder="t")
     page, total = store.list_motions(limit=1, offset=0)
     assert total == 2 and [p.motion_id for p in page] == ["b"] and page[0].payload == b""
     assert store.delete_motion("a") and not store.delete_motion("a")
@@ -179,22 +179,71 @@ def test_constraint_errors_stay_bugs(store):
         store._transact(lambda db: db.execute("INSERT INTO jobs (job_id) VALUES (NULL)"))
 
 
-def test_a_version_1_store_is_migrated_and_counts_producers(tmp_path):
-    path = tmp_path / "v1.db"
-    first = SQLiteStore(path)
-    first.put_motion(StoredMotion("a", b"{}", {"id": "a"}, created_at=1.0))
-    first.close()
+def _old_store(path, version: int, producers: dict[str, int]) -> None:
+    """A store as version ``version`` of this code left it (its own migration
+    steps), with motions held ``producers[id]`` times (version 2 counted them;
+    version 1 could not) and one finished job with a result."""
     db = sqlite3.connect(path)
-    db.execute("ALTER TABLE motions DROP COLUMN producers")  # the version-1 table
-    db.execute("UPDATE schema_version SET version = 1")
+    db.execute("CREATE TABLE schema_version (version INTEGER NOT NULL)")
+    for step in _MIGRATIONS[:version]:
+        db.executescript(step)
+    db.execute("INSERT INTO schema_version (version) VALUES (?)", (version,))
+    for k, (motion_id, n) in enumerate(producers.items()):
+        db.execute("INSERT INTO motions (motion_id, payload, summary, created_at) VALUES (?, ?, ?, ?)",
+                   (motion_id, f"payload-{motion_id}".encode(), '{"name": "x"}', float(k)))
+        if version >= 2:
+            db.execute("UPDATE motions SET producers = ? WHERE motion_id = ?", (n, motion_id))
+    db.execute("INSERT INTO jobs (job_id, operation, params, status, created_at) "
+               "VALUES ('j', 'cycles', '{}', 'succeeded', 1.0)")
+    db.execute("INSERT INTO results (job_id, result) VALUES ('j', X'7b7d')")
     db.commit()
     db.close()
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_an_older_store_is_migrated_each_counted_producer_a_legacy_holder(tmp_path, version):
+    path = tmp_path / f"v{version}.db"
+    counts = {"a": 1, "b": 3} if version == 2 else {"a": 1, "b": 1}
+    _old_store(path, version, counts)
     store = SQLiteStore(path)
     try:
-        assert store.schema_version() == SCHEMA_VERSION == 2
-        assert not store.put_motion(StoredMotion("a", b"other", {}, created_at=2.0))  # a second producer
-        assert not store.release_motion("a") and store.get_motion("a").payload == b"{}"
-        assert store.release_motion("a") and store.get_motion("a") is None
-        assert not store.release_motion("a")
+        assert store.schema_version() == SCHEMA_VERSION == 3
+        # Nothing lost: every motion (payload, summary) and the job with its result.
+        assert store.get_motion("b").payload == b"payload-b" and store.get_motion_summary("a") == {"name": "x"}
+        assert store.get_job("j").status == "succeeded" and store.get_result("j") == b"{}"
+        holders = store._read("SELECT motion_id, holder FROM motion_holds ORDER BY motion_id, holder")
+        assert holders == [(m, f"legacy-{i}") for m, n in counts.items() for i in range(1, n + 1)]
+        assert "producers" not in [row[1] for row in store._read("PRAGMA table_info(motions)")]
+        for i in range(1, counts["b"]):
+            assert store.release_motion("b", f"legacy-{i}").released and store.get_motion("b") is not None
+        last = store.release_motion("b", f"legacy-{counts['b']}")
+        assert (last.released, last.deleted, last.holds_left) == (True, True, 0) and store.get_motion("b") is None
+        assert store.get_motion("a") is not None
     finally:
         store.close()
+    SQLiteStore(path).close()  # reopening migrates nothing
+
+
+def test_holds_are_per_holder_and_a_release_is_idempotent(store):
+    motion = StoredMotion("a", b"{}", {"id": "a"}, 1.0)
+    assert store.put_motion(motion, holder="alice")
+    assert not store.put_motion(motion, holder="alice")  # found: alice holds it already, no second hold
+    assert store.hold_motion("a", "bob") and store.hold_motion("a", "bob")
+    assert not store.hold_motion("missing", "bob")
+    first = store.release_motion("a", "alice")
+    assert (first.released, first.deleted, first.holds_left) == (True, False, 1)
+    again = store.release_motion("a", "alice")  # a retried release: bob's hold is not dropped
+    assert (again.released, again.deleted, again.holds_left) == (False, False, 1)
+    assert store.get_motion("a") is not None
+    assert store.release_motion("a", "carol").released is False  # never held it: nothing changes
+    last = store.release_motion("a", "bob")
+    assert (last.released, last.deleted, last.holds_left) == (True, True, 0) and store.get_motion("a") is None
+    assert store.release_motion("a", "bob") == type(last)(released=False, deleted=False, holds_left=0)
+
+
+def test_deleting_a_motion_drops_its_holds(store):
+    store.put_motion(StoredMotion("a", b"{}", {"id": "a"}, 1.0), holder="alice")
+    assert store.delete_motion("a")
+    assert store._read("SELECT count(*) FROM motion_holds")[0][0] == 0
+    assert store.put_motion(StoredMotion("a", b"{}", {"id": "a"}, 2.0), holder="bob")  # stored anew
+    assert store.release_motion("a", "alice").released is False
