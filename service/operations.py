@@ -647,16 +647,37 @@ def loop_frames_at_input_rate(motion: Motion, n_out: int, fps: float | None) -> 
 
 
 def _loop_output_frames(params: RetimeParams, motion: Motion) -> int:
-    """A loop's frames at ``params.fps`` as the frame-rate change would count them."""
-    from motioncore.frame_rate import FrameRateChange, nominal_fps
+    """A loop's frames at ``params.fps``: the requested duration (a clip lasts
+    ``n_frames / fps``, as ``Motion.duration_s`` and the frame-rate change count
+    it) rounded once, at ``fps``. A factor's length is not first rounded to
+    whole input frames: that second rounding could land a frame off (481
+    frames at 120 fps × 2.5 is 10.021 s: 301 frames at 30 fps, where 1202
+    input frames gave 300)."""
+    from motioncore.frame_rate import nominal_fps
 
     assert params.fps is not None
     if params.frames is not None:
         return params.frames
     if params.duration_s is not None:
         return max(1, int(round(params.duration_s * params.fps)))
-    n = int(round(params.factor * motion.n_frames))  # type: ignore[operator]
-    return FrameRateChange(max(n, 1), motion.frame_time, nominal_fps(motion.frame_time), params.fps).n_frames_out
+    duration_s = params.factor * motion.n_frames / nominal_fps(motion.frame_time)  # type: ignore[operator]
+    return max(1, int(round(duration_s * params.fps)))
+
+
+def _loop_frames_for_fps(params: RetimeParams, motion: Motion) -> int | None:
+    """The input-rate length of a loop delivered at ``params.fps`` in
+    ``_loop_output_frames`` frames: one the rate ratio divides
+    (``loop_frames_at_input_rate``), else one whose change to ``fps`` has that
+    many frames (sampled on its circle); None where none does (a higher rate
+    skips counts: the loop then takes the requested length at the input rate)."""
+    n_out = _loop_output_frames(params, motion)
+    whole = loop_frames_at_input_rate(motion, n_out, params.fps)
+    if whole is not None:
+        return whole
+    try:
+        return frames_at_input_rate(motion, n_out, params.fps)
+    except ParameterError:
+        return None
 
 
 def _check_frames_at_fps(motion: Motion, n_frames: int, fps: float | None, limits: Limits) -> None:
@@ -726,8 +747,7 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     factor, duration_s = params.factor, params.duration_s
     # A loop delivered at fps is made in a length the rate ratio divides, so
     # that its frames at fps are its own, equally spaced around its period.
-    n_loop = loop_frames_at_input_rate(motion, _loop_output_frames(params, motion), params.fps) \
-        if params.loop and params.fps is not None else None
+    n_loop = _loop_frames_for_fps(params, motion) if params.loop and params.fps is not None else None
     if n_loop is not None:
         frames, factor, duration_s = n_loop, None, None
     # The core reports its stages (analysis, synthesis, feet: a share of its

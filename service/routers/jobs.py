@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 import time
 from datetime import datetime, timezone
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Sequence
 
 import anyio
 import orjson
@@ -273,12 +273,12 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     # Only a result that carries a motion has a BVH form; peek at it only then.
     media = choose(request, [JSON, BVH])
     if media == JSON:
-        return Response(_with_warnings(raw, warned), media_type=JSON)
+        return Response(_result_with_warnings(raw, warned), media_type=JSON)
     result = orjson.loads(raw)
     motion_json = result.get("motion") if isinstance(result, dict) else None
     if not isinstance(motion_json, dict):
         choose(request, [JSON])  # raises 406, saying this result has no BVH form
-        return Response(_with_warnings(raw, warned), media_type=JSON)
+        return Response(_result_with_warnings(raw, warned), media_type=JSON)
     try:
         motion = motion_from_json(motion_json)
     except MotionError as exc:
@@ -293,15 +293,21 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     return Response(bvh_text(motion).encode(), media_type=BVH, headers=headers)
 
 
-def _with_warnings(raw: bytes, warnings: list[str]) -> bytes:
-    """A JSON result with the upload's ``warnings`` added, as the synchronous
-    answer has them; the stored bytes as they are when parsing did not warn."""
+def with_warnings(body: dict[str, Any], warnings: Sequence[str]) -> dict[str, Any]:
+    """An answer plus ``warnings`` when parsing the uploaded file warned (a BVH
+    ``Frames:`` count the rows disagree with: the rows win). Only then: an
+    answer without warnings stays exactly the operation's result. The one rule
+    for a synchronous answer (routers/operations.py) and a job's result."""
+    return {**body, "warnings": list(warnings)} if warnings else body
+
+
+def _result_with_warnings(raw: bytes, warnings: list[str]) -> bytes:
+    """A stored JSON result with the upload's ``warnings`` (``with_warnings``);
+    the stored bytes as they are when parsing did not warn."""
     if not warnings:
         return raw
     result = orjson.loads(raw)
-    if not isinstance(result, dict):
-        return raw
-    return orjson.dumps({**result, "warnings": warnings})
+    return orjson.dumps(with_warnings(result, warnings)) if isinstance(result, dict) else raw
 
 
 @router.delete(

@@ -29,7 +29,7 @@ from ..motion_input import MotionRequest, receive_request
 from ..negotiation import BVH, JSON, WARNINGS_HEADER, choose, json_response, motion_response, warnings_header
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
 from ..schemas import operation_body
-from .jobs import JobOut, job_out
+from .jobs import JobOut, job_out, with_warnings
 
 __all__ = ["router", "ROUTES", "body_models", "prefers_async", "upload_name"]
 
@@ -102,13 +102,6 @@ def _job_body(job: Any) -> dict[str, Any]:
     return job_out(job).model_dump(mode="json")
 
 
-def _with_warnings(body: dict[str, Any], incoming: MotionRequest) -> dict[str, Any]:
-    """The answer, plus ``warnings`` when parsing the uploaded file warned (a BVH
-    ``Frames:`` count the rows disagree with: the rows win). Only then: an answer
-    without warnings stays exactly the operation's result, as its job returns it."""
-    return {**body, "warnings": list(incoming.warnings)} if incoming.warnings else body
-
-
 async def _handle(op: Operation, request: Request, prefer: str | None) -> Response:
     settings = get_settings(request)
     store = get_store(request)
@@ -131,7 +124,7 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             job = queue.submit(op.name, params, extra=_job_extra(incoming))
             location = f"/v1/jobs/{job.job_id}"
             # The job keeps the parsed motion, not the file: its parser's warnings are said now.
-            return json_response(_with_warnings(_job_body(job), incoming), status_code=202,
+            return json_response(with_warnings(_job_body(job), incoming.warnings), status_code=202,
                                  headers={"Location": location, "Preference-Applied": "respond-async"})
 
         return await anyio.to_thread.run_sync(submit, limiter=limiter)
@@ -146,13 +139,13 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             # the stored motion's name when it came by id (asked only for a BVH answer).
             base = upload_name(incoming.filename) or \
                 (stored_name(store, incoming.motion_id) if media == BVH else None) or "motion"
-            body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
+            body = with_warnings(out.to_json(numpy=True), incoming.warnings) if media == JSON else None
             response = motion_response(out.motion, media, json_body=body,
                                        filename=output_file_name(base, op.name))
             if media == BVH and incoming.warnings:  # the JSON answer's `warnings`, where a BVH has no room
                 response.headers[WARNINGS_HEADER] = warnings_header(incoming.warnings)
             return response
-        return json_response(_with_warnings(out.fields, incoming))
+        return json_response(with_warnings(out.fields, incoming.warnings))
 
     return await anyio.to_thread.run_sync(work, limiter=limiter)
 

@@ -71,3 +71,15 @@ def test_an_inline_motions_job_result_is_named_by_the_job(worker_client, walk_js
     assert result.status_code == 200, result.text[:300]
     assert f'filename="{job["id"]}.bvh"' in result.headers["content-disposition"]
     assert "cadence-warnings" not in result.headers
+
+
+def test_the_synchronous_answer_and_a_jobs_result_add_warnings_by_one_rule():
+    """One function says when and how an answer carries the upload's warnings
+    (review: ``_with_warnings`` was written in both routers)."""
+    from service.routers import jobs, operations
+
+    assert operations.with_warnings is jobs.with_warnings
+    body = {"report": {"n_frames": 3}}
+    assert jobs.with_warnings(body, []) is body  # no warnings: the result exactly
+    assert jobs.with_warnings(body, ("Frames: says 4",)) == {**body, "warnings": ["Frames: says 4"]}
+    assert jobs._result_with_warnings(b"[1]", ["w"]) == b"[1]"  # not an object: as stored
