@@ -90,8 +90,8 @@ class BatchParams(BaseModel):
         "(content-addressed, like an upload) and list its id as output_motion_id, instead of inlining it, "
         "with output_created: true when this batch stored it (false: the store held it already). "
         "Keeps the batch result small; fetch each one as BVH from GET /v1/motions/{id}. The job holds each "
-        "output it stores or finds stored for the holder `job:<job id>` (the result's `holder`; a run of the "
-        "job again, after its lease expired, holds for the same name and adds no hold): release it with "
+        "output it stores or finds stored for the holder `job:<job id>` (a run of the job again, after its "
+        "lease expired, holds for the same name and adds no hold): release it with "
         "POST /v1/motions/{id}/release?holder=job:<job id>. A batch cancelled or failed as a whole "
         "releases its outputs (it has no result to name them): one only it held is deleted, one another "
         "job or upload also holds stays.",
@@ -180,8 +180,8 @@ def execute_operation(operation: str, params: dict[str, Any], *, store: Store, p
     With ``settings``, the operation checks the server's limits (frames,
     channels, factor range) rather than the defaults. ``holder``: whom a
     batch's stored outputs are held for (a job's ``job_holder``; default a
-    name of this run's own); its result says it as ``holder``. ``keep_outputs``:
-    see ``_run_batch``.
+    name of this run's own). ``keep_outputs``: see ``_run_batch``. (The
+    result does not name the holder: the same work gives the same result.)
     """
     if operation == BATCH_OPERATION:
         return _run_batch(BatchParams.model_validate(params), store=store, progress=progress, settings=settings,
@@ -202,8 +202,7 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings
     holder, ended it succeeded: its result names them)."""
     items: list[dict[str, Any]] = []
     try:
-        return {**_run_items(batch, items, store=store, progress=progress, settings=settings, holder=holder),
-                "holder": holder}
+        return _run_items(batch, items, store=store, progress=progress, settings=settings, holder=holder)
     except BaseException:
         if not keep_outputs():
             drop_batch_outputs(store, items, holder)
@@ -470,7 +469,7 @@ def run_job(
         # A batch that ended before its cancel was read, or whose result found no
         # room: nothing names its outputs. (Another run of this job that ended it
         # succeeded holds them for the same holder, and its result names them.)
-        drop_batch_outputs(store, value["items"], value["holder"])
+        drop_batch_outputs(store, value["items"], job_holder(job_id))
     log.info("job %s (%s) %s in %.3f s on %s%s", job_id, job.operation, status,
              time.monotonic() - started, worker, "" if written else " (already finished elsewhere)")
     return status if written else None

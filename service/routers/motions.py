@@ -160,8 +160,8 @@ class MotionRelease(BaseModel):
     summary="Give up a holder's hold on a stored motion; deleted only when nothing else holds it",
     description="A stored motion is held by named holders. An upload holds it for its `holder` "
     "parameter (or for a name of its own, `upload-…`, when none is given); the upload's answer says "
-    "which, as `holder`. A batch job holds each output it stores or finds stored for `job:<job id>` "
-    "(its result says so, as `holder`). A holder holds a motion once however often it uploads or stores "
+    "which, as `holder`. A batch job holds each output it stores or finds stored for `job:<job id>`. "
+    "A holder holds a motion once however often it uploads or stores "
     "it (the store is keyed by content), so a retried upload or a batch job run again after its lease "
     "expired adds no hold.\n\n"
     "A release gives up `holder`'s hold, and the motion is deleted only with the last hold, so a client "

@@ -41,10 +41,10 @@ def _input(store: Any) -> str:
     return record.motion_id
 
 
-def _batch(store: Any, motion_id: str, progress: Any = lambda p: True) -> dict[str, Any]:
+def _batch(store: Any, motion_id: str, progress: Any = lambda p: True, holder: str | None = None) -> dict[str, Any]:
     return runner.execute_operation(runner.BATCH_OPERATION,
                                     {"operation": "retime", "motion_ids": [motion_id], "params": PARAMS},
-                                    store=store, progress=progress)
+                                    store=store, progress=progress, holder=holder)
 
 
 def _cancelled_after_storing(store: Any, motion_id: str, meanwhile: Any) -> list[Any]:
@@ -100,15 +100,14 @@ def test_an_output_only_the_cancelled_batch_produced_is_deleted(store):
 
 def test_the_last_producers_release_deletes(store):
     source = _input(store)
-    first_batch, second_batch = _batch(store, source), _batch(store, source)
-    first, second = first_batch["items"][0], second_batch["items"][0]
+    first = _batch(store, source, holder="job:1")["items"][0]
+    second = _batch(store, source, holder="job:2")["items"][0]
     assert first["output_motion_id"] == second["output_motion_id"]
     assert (first["output_created"], second["output_created"]) == (True, False)
-    assert first_batch["holder"] != second_batch["holder"]  # two runs, not one job: two holders
-    runner.drop_batch_outputs(store, [first], first_batch["holder"])
-    runner.drop_batch_outputs(store, [first], first_batch["holder"])  # twice: still only its own hold
+    runner.drop_batch_outputs(store, [first], "job:1")
+    runner.drop_batch_outputs(store, [first], "job:1")  # twice: still only its own hold
     assert store.get_motion(first["output_motion_id"]) is not None
-    runner.drop_batch_outputs(store, [second], second_batch["holder"])
+    runner.drop_batch_outputs(store, [second], "job:2")
     assert store.get_motion(first["output_motion_id"]) is None
     assert store.get_motion(source) is not None
 
@@ -120,11 +119,10 @@ def test_an_upload_after_a_batch_output_survives_the_batchs_cancel_over_http(mak
     with make_client() as client:
         source = client.post("/v1/motions", files={"file": ("walk.bvh", format_bvh(walk_motion(120)))}).json()
         store = client.app.state.store
-        batch = _batch(store, source["id"])
-        item = batch["items"][0]
+        item = _batch(store, source["id"], holder="job:1")["items"][0]
         out = client.get(f"/v1/motions/{item['output_motion_id']}")
         assert out.status_code == 200
         again = client.post("/v1/motions", params={"name": "mine.bvh"}, json=out.json())
         assert again.status_code == 200 and again.json()["id"] == item["output_motion_id"], again.text[:200]
-        runner.drop_batch_outputs(store, [item], batch["holder"])  # what a cancelled or failed batch does
+        runner.drop_batch_outputs(store, [item], "job:1")  # what a cancelled or failed batch does
         assert client.get(f"/v1/motions/{item['output_motion_id']}").status_code == 200

@@ -102,9 +102,8 @@ def test_a_batch_run_again_after_its_lease_expired_adds_no_hold(client, monkeypa
     assert runner.run_job(store, "batch-1", worker="w2", takeover=True) == "succeeded"
 
     result = client.get("/v1/jobs/batch-1/result").json()
-    assert result["holder"] == "job:batch-1"
     output = result["items"][0]["output_motion_id"]
-    released = _release(client, output, result["holder"]).json()
+    released = _release(client, output, "job:batch-1").json()  # a batch job holds for job:<id>
     assert (released["released"], released["deleted"], released["holds_left"]) == (True, True, 0)
     assert client.get("/v1/motions").json()["total"] == 1  # the input alone, still held by its uploader
 
@@ -132,3 +131,29 @@ def test_a_slow_first_run_that_finds_the_job_ended_keeps_the_outputs_its_result_
     result = client.get("/v1/jobs/batch-2/result").json()
     for item in result["items"]:
         assert client.get(f"/v1/motions/{item['output_motion_id']}").status_code == 200
+
+
+def test_the_clients_hold_and_release_per_holder(tmp_path):
+    """``upload_motion(holder=)`` and ``release_motion(id, holder)`` (sync and
+    async), over real HTTP: the answer says the holder and what the release did."""
+    import asyncio
+
+    from service.client import AsyncCadenceClient, CadenceClient
+    from service.settings import Settings
+    from tests.service.test_client import live_server
+
+    bvh = format_bvh(walk_motion(90))
+    with live_server(Settings(data_dir=tmp_path / "data", workers=0)) as url:
+        with CadenceClient(url) as cadence:
+            mine = cadence.upload_motion(bvh, holder="run-1")
+            theirs = cadence.upload_motion(bvh)  # a holder of its own
+            assert mine["holder"] == "run-1" and theirs["holder"].startswith("upload-")
+            assert cadence.release_motion(mine["id"], "run-1") == {
+                "id": mine["id"], "holder": "run-1", "released": True, "deleted": False, "holds_left": 1}
+            assert cadence.release_motion(mine["id"], "run-1")["released"] is False
+
+        async def release_theirs() -> dict:
+            async with AsyncCadenceClient(url) as cadence:
+                return dict(await cadence.release_motion(theirs["id"], theirs["holder"]))
+
+        assert asyncio.run(release_theirs())["deleted"] is True
