@@ -234,14 +234,16 @@ class RetimeParams(MotionParams):
 
     model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "factor": 1.5, "method": "auto", "loop": False}]})
 
-    factor: float | None = Field(None, gt=0, le=1000, description=(
+    # No upper bound here: the server's own range (CADENCE_MAX_FACTOR) answers a
+    # factor above it, in its words; NaN and infinities are not numbers of it.
+    factor: float | None = Field(None, gt=0, allow_inf_nan=False, description=(
         "Output length / input length. The server's range binds open retimes; a loop (built of whole "
         "cycles) may be shorter when its cycles keep 0.8-1.25x the input's pace, else a 422 names the "
         "lengths that fit."))
     frames: int | None = Field(None, ge=1, le=100_000_000, description=(
         "Output length in frames, at the output rate: `fps` when given (600 frames at fps 30 is 20 s), "
         "else the input's."))
-    duration_s: float | None = Field(None, gt=0, le=1e7, description="Output length in seconds.")
+    duration_s: float | None = Field(None, gt=0, allow_inf_nan=False, description="Output length in seconds.")
     method: Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"] = Field(
         "auto", description=(
             "auto: cyclification (the LCT's overlap-add) for a cyclic clip or a walker, else "
@@ -249,7 +251,7 @@ class RetimeParams(MotionParams):
             "dilated image, inverse LCT); report.path names what ran."))
     loop: bool = Field(False, description="Make the output loop seamlessly.")
     groups: dict[str, list[str]] | None = Field(None, description="Joint groups reported by the cycle analysis.")
-    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, allow_inf_nan=False, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _one_length(self) -> "RetimeParams":
@@ -305,7 +307,7 @@ class FilterParams(MotionParams):
     channels: list[str] | None = Field(None, min_length=1, description=(
         "Filter only these: a rotation channel stands for its joint's rotation, the root's X or Z "
         "position for its travel, its X or Z rotation for its tilt; joints not reached pass exactly."))
-    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, allow_inf_nan=False, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _fields_of_the_filter(self) -> "FilterParams":
@@ -409,6 +411,9 @@ class Operation:
     summary: str = ""
     check: Callable[..., None] | None = None
     output_fps_field: str | None = None  # the params field with the output frame rate, if any
+    # The params against the server's ranges (the retime's factor), before the
+    # memory estimate: a factor out of range is told so, not "would need 3 GB".
+    check_range: Callable[..., None] | None = None
 
     def run(self, params: BaseModel | Mapping[str, Any], *, store: Store, progress: Progress,
             motion: Motion | None = None, limits: Limits | None = None) -> dict[str, Any]:
@@ -448,6 +453,8 @@ class Operation:
         if self.takes_motion:
             assert motion is not None
             limits.check_motion(motion)
+        if self.check_range is not None:
+            self.check_range(params, motion=motion, limits=limits)
         limits.check_memory(self.name, params, motion)
         if self.check is not None:
             self.check(params, motion=motion, limits=limits, thorough=thorough)
@@ -701,10 +708,9 @@ def _retime_factor(params: RetimeParams, motion: Motion) -> tuple[float, str]:
     return params.duration_s * motion.fps / motion.n_frames, f"duration_s={params.duration_s:g}"
 
 
-def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
-    # The server's own limits, before any work: the implied factor and the
-    # output length. (Settings keeps the server's factor range inside the
-    # core's, motioncore.retime.FACTOR_RANGE.)
+def _check_retime_range(params: RetimeParams, *, motion: Motion, limits: Limits) -> None:
+    """The implied factor against the server's range. (Settings keeps the
+    server's range inside the core's, motioncore.retime.FACTOR_RANGE.)"""
     factor, what = _retime_factor(params, motion)
     # A loop is built of whole cycles, not of the clip: it may be shorter than
     # the smallest factor (a 3.7 s stride loop of a 20 s take); the core
@@ -717,6 +723,12 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
             f"{head} outside the factors this server accepts, [{limits.min_factor:g}, {limits.max_factor:g}] "
             f"(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR{shorter})",
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
+
+
+def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
+    # The server's own limits, before any work: the output length (the factor's
+    # range is checked first, by _check_retime_range).
+    factor, what = _retime_factor(params, motion)
     n_out = int(round(factor * motion.n_frames)) if params.factor is not None else \
         int(round(factor * motion.n_frames)) if params.frames is not None else \
         int(round(params.duration_s * motion.fps))
@@ -852,7 +864,7 @@ def _registry() -> dict[str, Operation]:
                   check=_check_harmonics),
         Operation("retime", RetimeParams, _retime, returns_motion=True,
                   summary="Retime: change the duration (factor, frames or seconds), optionally looping",
-                  check=_check_retime, output_fps_field="fps"),
+                  check=_check_retime, output_fps_field="fps", check_range=_check_retime_range),
         Operation("filter", FilterParams, _filter, returns_motion=True,
                   summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain",
                   check=_check_filter, output_fps_field="fps"),
