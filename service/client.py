@@ -43,21 +43,19 @@ Exceptions::
 from __future__ import annotations
 
 import asyncio
+import importlib
 import os
 import time
 from dataclasses import dataclass, field
 from email.utils import parsedate_to_datetime
 from pathlib import Path
-from typing import (TYPE_CHECKING, Any, Callable, Generic, Literal, NotRequired, TypeAlias, TypedDict, TypeVar,
+from typing import (Any, Callable, Generic, Literal, NotRequired, Protocol, Sequence, TypeAlias, TypedDict, TypeVar,
                     cast, overload)
 
 import httpx
 import orjson
 
 from .version import __version__
-
-if TYPE_CHECKING:
-    from motioncore import Motion
 
 __all__ = [
     "__version__",
@@ -94,7 +92,20 @@ JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "in
 TERMINAL_STATUSES: frozenset[JobStatus] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
 RetimeMethod = Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"]
 BVHArg: TypeAlias = "str | bytes | os.PathLike[str]"  # a path, or BVH text/bytes
-MotionArg: TypeAlias = "MotionJSON | dict[str, Any] | Motion"  # the JSON form, or a motioncore.Motion
+
+
+class MotionObject(Protocol):
+    """What the client reads of a ``motioncore.Motion`` it is given (typed by
+    shape, so a user's mypy checks this module without reading the core,
+    which ships no ``py.typed``)."""
+
+    @property
+    def channels(self) -> Sequence[str]: ...
+    @property
+    def frame_time(self) -> float: ...
+
+
+MotionArg: TypeAlias = "MotionJSON | dict[str, Any] | MotionObject"  # the JSON form, or a motioncore.Motion
 
 T = TypeVar("T")
 
@@ -424,9 +435,10 @@ def _bvh_bytes(bvh: BVHArg) -> tuple[str, bytes]:
 def _motion_json(motion: Any) -> dict[str, Any]:
     if isinstance(motion, dict):
         return motion
-    from motioncore.motion_json import motion_to_json  # only when a Motion object is passed
-
-    return motion_to_json(motion)
+    # Imported by name, and only when a Motion object is passed: a type checker
+    # reading this module then does not follow it into the core.
+    motion_to_json = importlib.import_module("motioncore.motion_json").motion_to_json
+    return cast(dict[str, Any], motion_to_json(motion))
 
 
 def _accept_header(accept: Accept) -> dict[str, str]:

@@ -47,3 +47,26 @@ def test_client_is_strictly_typed_and_its_overloads_say_what_comes_back(tmp_path
     errors = [line for line in lines if ": error:" in line]
     assert len(errors) == 3, "\n".join(lines)
     assert "retime" in errors[0] and "nope" in errors[1] and "list_jobs" in errors[2]
+
+
+def test_a_users_mypy_checks_the_client_without_reading_the_core(tmp_path: Path) -> None:
+    """Without ``--follow-imports=silent`` (a user's default), mypy reads what the
+    client imports: it must not be the core (no ``py.typed``, 79 errors in 22
+    files before; h-user11 defect 2). A ``motioncore.Motion`` still type-checks
+    as a ``motion=`` argument, by its shape."""
+    usage = tmp_path / "usage.py"
+    usage.write_text("from service.client import CadenceClient\n"
+                     "reveal_type(CadenceClient().upload_motion('walk.bvh')['id'])\n")
+    run = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--no-error-summary",
+                          "--cache-dir", str(tmp_path / "cache"), str(usage)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    lines = run.stdout.splitlines()
+    assert [line for line in lines if not line.startswith(str(usage))] == [], "\n".join(lines)
+    assert 'Revealed type is "builtins.str"' in run.stdout or 'Revealed type is "str"' in run.stdout
+
+    usage.write_text("from motioncore import Motion\nfrom service.client import CadenceClient\n"
+                     "def f(m: Motion) -> None:\n    CadenceClient().retime(motion=m, factor=2.0)\n")
+    run = subprocess.run([sys.executable, "-m", "mypy", "--strict", "--follow-imports=silent", "--no-error-summary",
+                          "--cache-dir", str(tmp_path / "cache"), str(usage)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert run.stdout.strip() == "", run.stdout
