@@ -451,8 +451,8 @@ def _batch_plan(folder: Path, pattern: str, output_dir: Path, *, overwrite: bool
         existing = [dst for _, dst in plan if dst.exists()]
         if existing:
             more = f" and {len(existing) - 1} more" if len(existing) > 1 else ""
-            verb = "already exist" if len(existing) > 1 else "already exists"
-            raise _fail(f"{existing[0]}{more} {verb}; pass --overwrite to replace them")
+            verb, them = ("already exist", "them") if len(existing) > 1 else ("already exists", "it")
+            raise _fail(f"{existing[0]}{more} {verb}; pass --overwrite to replace {them}")
     return plan
 
 

@@ -357,13 +357,13 @@ def test_batch_says_exists_for_one_file_and_exist_for_several(runner: CliRunner,
     (out / "a" / "walk.bvh").write_text("taken")
     one = runner.invoke(app, ["batch", str(folder), "--pattern", "**/*.bvh", "--factor", "2", "-o", str(out)])
     assert one.exit_code == 1
-    assert f"{out / 'a' / 'walk.bvh'} already exists; pass --overwrite" in " ".join(one.stderr.split())
+    assert f"{out / 'a' / 'walk.bvh'} already exists; pass --overwrite to replace it" in " ".join(one.stderr.split())
     for sub in ("b", "b/deep"):
         (out / sub).mkdir(parents=True, exist_ok=True)
         (out / sub / "walk.bvh").write_text("taken")
     several = runner.invoke(app, ["batch", str(folder), "--pattern", "**/*.bvh", "--factor", "2", "-o", str(out)])
     assert several.exit_code == 1
-    assert "and 2 more already exist; pass --overwrite" in " ".join(several.stderr.split())
+    assert "and 2 more already exist; pass --overwrite to replace them" in " ".join(several.stderr.split())
     assert (out / "a" / "walk.bvh").read_text() == "taken"
 
 
