@@ -75,6 +75,7 @@ __all__ = [
     "MotionJSON",
     "MotionSummary",
     "MotionRelease",
+    "MotionAnalysis",
     "Page",
     "Job",
     "CyclesResult",
@@ -133,6 +134,16 @@ class MotionJSON(TypedDict):
     skeleton: NotRequired[dict[str, Any] | None]
 
 
+class MotionAnalysis(TypedDict):
+    """What ``upload_motion(..., analyse=True)`` built: the motion's retime plan,
+    ``kept`` for later retimes of any length (else ``reason`` says why)."""
+
+    method: str
+    kept: bool
+    plan_bytes: int | None
+    reason: NotRequired[str | None]
+
+
 class MotionSummary(TypedDict):
     """A stored motion (``POST /v1/motions``, ``GET /v1/motions`` items)."""
 
@@ -147,6 +158,7 @@ class MotionSummary(TypedDict):
     name: str | None
     warnings: list[str]
     holder: NotRequired[str]  # an upload's answer only: whom it holds the motion for
+    analysis: NotRequired[MotionAnalysis]  # an upload with analyse=True only
 
 
 class MotionRelease(TypedDict):
@@ -565,7 +577,8 @@ class _Calls:
         return _Call("DELETE", f"/v1/jobs/{job_id}", _json)
 
     @staticmethod
-    def upload_motion(source: Any, name: str | None, holder: str | None) -> _Call[tuple[MotionSummary, bool]]:
+    def upload_motion(source: Any, name: str | None, holder: str | None,
+                      analyse: bool = False) -> _Call[tuple[MotionSummary, bool]]:
         """The summary, and whether this upload stored it (201; 200: already stored)."""
         if isinstance(source, (bytes, str, os.PathLike)):
             filename, content = _bvh_bytes(source)
@@ -574,6 +587,8 @@ class _Calls:
             kwargs = {"content": orjson.dumps(_motion_json(source), option=orjson.OPT_SERIALIZE_NUMPY),
                       "headers": {"Content-Type": "application/json"}}
         query = {key: value for key, value in (("name", name), ("holder", holder)) if value is not None}
+        if analyse:
+            query["analyse"] = "true"
         if query:
             kwargs["params"] = query
 
@@ -675,22 +690,24 @@ class CadenceClient(_ClientBase):
 
     # -- motions -----------------------------------------------------------------
     def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None,
-                      holder: str | None = None) -> MotionSummary:
+                      holder: str | None = None, analyse: bool = False) -> MotionSummary:
         """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
 
         ``name`` lists it by that name; by default a path's file name (text or
         bytes go as ``motion.bvh``; a JSON-form motion has none). ``holder``:
         whom the upload holds it for (default: a name of the upload's own);
-        the answer's ``holder`` is what ``release_motion`` takes.
+        the answer's ``holder`` is what ``release_motion`` takes. ``analyse``:
+        build its retime plan now (the answer's ``analysis``), so the first
+        retime of it is warm too.
         """
-        summary, _ = self._call(_Calls.upload_motion(source, name, holder))
+        summary, _ = self._call(_Calls.upload_motion(source, name, holder, analyse))
         return summary
 
     def upload_motion_created(self, source: BVHArg | MotionArg, *, name: str | None = None,
-                              holder: str | None = None) -> tuple[MotionSummary, bool]:
+                              holder: str | None = None, analyse: bool = False) -> tuple[MotionSummary, bool]:
         """``upload_motion``, and whether this upload stored the motion (201)
         rather than finding it stored already (200)."""
-        return self._call(_Calls.upload_motion(source, name, holder))
+        return self._call(_Calls.upload_motion(source, name, holder, analyse))
 
     def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""
@@ -922,15 +939,15 @@ class AsyncCadenceClient(_ClientBase):
 
     # -- motions -----------------------------------------------------------------
     async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None,
-                            holder: str | None = None) -> MotionSummary:
+                            holder: str | None = None, analyse: bool = False) -> MotionSummary:
         """POST /v1/motions (see ``CadenceClient.upload_motion``)."""
-        summary, _ = await self._send(_Calls.upload_motion(source, name, holder))
+        summary, _ = await self._send(_Calls.upload_motion(source, name, holder, analyse))
         return summary
 
     async def upload_motion_created(self, source: BVHArg | MotionArg, *, name: str | None = None,
-                                    holder: str | None = None) -> tuple[MotionSummary, bool]:
+                                    holder: str | None = None, analyse: bool = False) -> tuple[MotionSummary, bool]:
         """POST /v1/motions (see ``CadenceClient.upload_motion_created``)."""
-        return await self._send(_Calls.upload_motion(source, name, holder))
+        return await self._send(_Calls.upload_motion(source, name, holder, analyse))
 
     async def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""

@@ -134,8 +134,9 @@ def test_a_slow_first_run_that_finds_the_job_ended_keeps_the_outputs_its_result_
 
 
 def test_the_clients_hold_and_release_per_holder(tmp_path):
-    """``upload_motion(holder=)`` and ``release_motion(id, holder)`` (sync and
-    async), over real HTTP: the answer says the holder and what the release did."""
+    """``upload_motion(holder=, analyse=)`` and ``release_motion(id, holder)``
+    (sync and async), over real HTTP: the answer says the holder, the plan built
+    (h-user11: the typed client could not ask for it), and what the release did."""
     import asyncio
 
     from service.client import AsyncCadenceClient, CadenceClient
@@ -145,7 +146,8 @@ def test_the_clients_hold_and_release_per_holder(tmp_path):
     bvh = format_bvh(walk_motion(90))
     with live_server(Settings(data_dir=tmp_path / "data", workers=0)) as url:
         with CadenceClient(url) as cadence:
-            mine = cadence.upload_motion(bvh, holder="run-1")
+            mine = cadence.upload_motion(bvh, holder="run-1", analyse=True)
+            assert mine["analysis"]["method"] == "auto" and mine["analysis"]["kept"] is True
             theirs = cadence.upload_motion(bvh)  # a holder of its own
             assert mine["holder"] == "run-1" and theirs["holder"].startswith("upload-")
             assert cadence.release_motion(mine["id"], "run-1") == {
