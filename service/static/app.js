@@ -890,7 +890,10 @@ function saveBlob(blob, name) {
 }
 
 function baseName() {
-  const name = (state.summary && (state.summary.name || state.summary.filename)) || state.id || "motion";
+  // A stored motion picked by id (the list, ?motion=) is named by its stored summary's name.
+  const stored = state.id ? state.storedItems.get(state.id) : undefined;
+  const name = (state.summary && (state.summary.name || state.summary.filename)) || (stored && stored.name)
+    || state.id || "motion";
   return String(name).replace(/\.bvh$/i, "").replace(/[^\w.-]+/g, "_");
 }
 
@@ -950,7 +953,7 @@ async function onPickStored(event) {
     return;
   }
   clearErrors();
-  await loadMotion(id, { id });
+  await loadMotion(id, state.storedItems.get(id) || { id });
 }
 
 function onChannel() {
