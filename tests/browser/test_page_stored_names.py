@@ -23,8 +23,12 @@ def _retime_and_download(page) -> str:
 
 @pytest.mark.parametrize("how", ["picked", "by-url"])
 def test_a_stored_motions_download_is_named_by_its_stored_name(page, server, walk_bvh, how):
-    stored = httpx.post(f"{server}/v1/motions", params={"name": "left walk.bvh"},
-                        files={"file": walk_bvh.open("rb")}).json()["id"]
+    answer = httpx.post(f"{server}/v1/motions", params={"name": "left walk.bvh"},
+                        files={"file": walk_bvh.open("rb")}).json()
+    # The session's server may hold this walk already: its first upload's name is kept.
+    stored, name = answer["id"], answer["name"]
+    expected = name.removesuffix(".bvh").replace(" ", "_") + "_retimed.bvh"
+    assert not expected.startswith(stored)
     if how == "picked":
         page.click("#refresh-button")
         page.wait_for_function(
@@ -35,4 +39,4 @@ def test_a_stored_motions_download_is_named_by_its_stored_name(page, server, wal
         page.goto(f"/?motion={stored}")
         page.wait_for_function(
             "id => [...document.querySelectorAll('#stored-select option')].some(o => o.value === id)", arg=stored)
-    assert _retime_and_download(page) == "left_walk_retimed.bvh"
+    assert _retime_and_download(page) == expected
