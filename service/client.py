@@ -43,21 +43,19 @@ Exceptions::
 from __future__ import annotations
 
 import asyncio
+import importlib
 import os
 import time
 from dataclasses import dataclass, field
 from email.utils import parsedate_to_datetime
 from pathlib import Path
-from typing import (TYPE_CHECKING, Any, Callable, Generic, Literal, NotRequired, TypeAlias, TypedDict, TypeVar,
+from typing import (Any, Callable, Generic, Literal, NotRequired, Protocol, Sequence, TypeAlias, TypedDict, TypeVar,
                     cast, overload)
 
 import httpx
 import orjson
 
 from .version import __version__
-
-if TYPE_CHECKING:
-    from motioncore import Motion
 
 __all__ = [
     "__version__",
@@ -76,6 +74,8 @@ __all__ = [
     "Ready",
     "MotionJSON",
     "MotionSummary",
+    "MotionRelease",
+    "MotionAnalysis",
     "Page",
     "Job",
     "CyclesResult",
@@ -93,7 +93,20 @@ JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "in
 TERMINAL_STATUSES: frozenset[JobStatus] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
 RetimeMethod = Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"]
 BVHArg: TypeAlias = "str | bytes | os.PathLike[str]"  # a path, or BVH text/bytes
-MotionArg: TypeAlias = "MotionJSON | dict[str, Any] | Motion"  # the JSON form, or a motioncore.Motion
+
+
+class MotionObject(Protocol):
+    """What the client reads of a ``motioncore.Motion`` it is given (typed by
+    shape, so a user's mypy checks this module without reading the core,
+    which ships no ``py.typed``)."""
+
+    @property
+    def channels(self) -> Sequence[str]: ...
+    @property
+    def frame_time(self) -> float: ...
+
+
+MotionArg: TypeAlias = "MotionJSON | dict[str, Any] | MotionObject"  # the JSON form, or a motioncore.Motion
 
 T = TypeVar("T")
 
@@ -121,6 +134,16 @@ class MotionJSON(TypedDict):
     skeleton: NotRequired[dict[str, Any] | None]
 
 
+class MotionAnalysis(TypedDict):
+    """What ``upload_motion(..., analyse=True)`` built: the motion's retime plan,
+    ``kept`` for later retimes of any length (else ``reason`` says why)."""
+
+    method: str
+    kept: bool
+    plan_bytes: int | None
+    reason: NotRequired[str | None]
+
+
 class MotionSummary(TypedDict):
     """A stored motion (``POST /v1/motions``, ``GET /v1/motions`` items)."""
 
@@ -134,6 +157,20 @@ class MotionSummary(TypedDict):
     skeleton: dict[str, Any] | None
     name: str | None
     warnings: list[str]
+    holder: NotRequired[str]  # an upload's answer only: whom it holds the motion for
+    analysis: NotRequired[MotionAnalysis]  # an upload with analyse=True only
+
+
+class MotionRelease(TypedDict):
+    """What ``POST /v1/motions/{id}/release`` did: ``released`` when ``holder`` held
+    the motion (false: it released before, nothing changed), ``deleted`` when
+    that was the last hold."""
+
+    id: str
+    holder: str
+    released: bool
+    deleted: bool
+    holds_left: int
 
 
 class Page(TypedDict, Generic[T]):
@@ -372,10 +409,6 @@ def _json(response: httpx.Response) -> Any:
     return orjson.loads(response.content) if response.content else None
 
 
-def _deleted(response: httpx.Response) -> bool:
-    return bool(response.json()["deleted"])
-
-
 def _nothing(response: httpx.Response) -> None:
     return None
 
@@ -414,9 +447,10 @@ def _bvh_bytes(bvh: BVHArg) -> tuple[str, bytes]:
 def _motion_json(motion: Any) -> dict[str, Any]:
     if isinstance(motion, dict):
         return motion
-    from motioncore.motion_json import motion_to_json  # only when a Motion object is passed
-
-    return motion_to_json(motion)
+    # Imported by name, and only when a Motion object is passed: a type checker
+    # reading this module then does not follow it into the core.
+    motion_to_json = importlib.import_module("motioncore.motion_json").motion_to_json
+    return cast(dict[str, Any], motion_to_json(motion))
 
 
 def _accept_header(accept: Accept) -> dict[str, str]:
@@ -488,8 +522,8 @@ class _Calls:
         return _Call("DELETE", f"/v1/motions/{motion_id}", _nothing)
 
     @staticmethod
-    def release_motion(motion_id: str) -> _Call[bool]:
-        return _Call("POST", f"/v1/motions/{motion_id}/release", _deleted)
+    def release_motion(motion_id: str, holder: str) -> _Call[MotionRelease]:
+        return _Call("POST", f"/v1/motions/{motion_id}/release", _json, {"params": {"holder": holder}})
 
     @staticmethod
     def cycles(motion: Any, motion_id: str | None, bvh: BVHArg | None, params: dict[str, Any],
@@ -543,7 +577,8 @@ class _Calls:
         return _Call("DELETE", f"/v1/jobs/{job_id}", _json)
 
     @staticmethod
-    def upload_motion(source: Any, name: str | None) -> _Call[tuple[MotionSummary, bool]]:
+    def upload_motion(source: Any, name: str | None, holder: str | None,
+                      analyse: bool = False) -> _Call[tuple[MotionSummary, bool]]:
         """The summary, and whether this upload stored it (201; 200: already stored)."""
         if isinstance(source, (bytes, str, os.PathLike)):
             filename, content = _bvh_bytes(source)
@@ -551,8 +586,11 @@ class _Calls:
         else:
             kwargs = {"content": orjson.dumps(_motion_json(source), option=orjson.OPT_SERIALIZE_NUMPY),
                       "headers": {"Content-Type": "application/json"}}
-        if name is not None:
-            kwargs["params"] = {"name": name}
+        query = {key: value for key, value in (("name", name), ("holder", holder)) if value is not None}
+        if analyse:
+            query["analyse"] = "true"
+        if query:
+            kwargs["params"] = query
 
         def decode(response: httpx.Response) -> tuple[MotionSummary, bool]:
             return cast(MotionSummary, _json(response)), response.status_code == 201
@@ -651,21 +689,25 @@ class CadenceClient(_ClientBase):
         return self._call(_Calls.ready())
 
     # -- motions -----------------------------------------------------------------
-    def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
+    def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                      holder: str | None = None, analyse: bool = False) -> MotionSummary:
         """POST /v1/motions: a BVH path/text/bytes (multipart) or a JSON-form motion.
 
         ``name`` lists it by that name; by default a path's file name (text or
-        bytes go as ``motion.bvh``; a JSON-form motion has none).
+        bytes go as ``motion.bvh``; a JSON-form motion has none). ``holder``:
+        whom the upload holds it for (default: a name of the upload's own);
+        the answer's ``holder`` is what ``release_motion`` takes. ``analyse``:
+        build its retime plan now (the answer's ``analysis``), so the first
+        retime of it is warm too.
         """
-        summary, _ = self._call(_Calls.upload_motion(source, name))
+        summary, _ = self._call(_Calls.upload_motion(source, name, holder, analyse))
         return summary
 
-    def upload_motion_created(self, source: BVHArg | MotionArg, *,
-                              name: str | None = None) -> tuple[MotionSummary, bool]:
+    def upload_motion_created(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                              holder: str | None = None, analyse: bool = False) -> tuple[MotionSummary, bool]:
         """``upload_motion``, and whether this upload stored the motion (201)
-        rather than finding it stored already (200): what a caller that
-        cleans up after itself may delete without deleting someone's data."""
-        return self._call(_Calls.upload_motion(source, name))
+        rather than finding it stored already (200)."""
+        return self._call(_Calls.upload_motion(source, name, holder, analyse))
 
     def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""
@@ -683,10 +725,11 @@ class CadenceClient(_ClientBase):
         """DELETE /v1/motions/{id}."""
         return self._call(_Calls.delete_motion(motion_id))
 
-    def release_motion(self, motion_id: str) -> bool:
-        """POST /v1/motions/{id}/release: give up one hold (an upload of it, a
-        batch output); True when that was the last one and the motion is deleted."""
-        return self._call(_Calls.release_motion(motion_id))
+    def release_motion(self, motion_id: str, holder: str) -> MotionRelease:
+        """POST /v1/motions/{id}/release: give up ``holder``'s hold (an upload's
+        ``holder``, a batch result's ``holder``); ``deleted`` when that was the
+        last hold. Idempotent: a second release by the same holder changes nothing."""
+        return self._call(_Calls.release_motion(motion_id, holder))
 
     # -- operations ----------------------------------------------------------------
     @overload
@@ -895,15 +938,16 @@ class AsyncCadenceClient(_ClientBase):
         return await self._send(_Calls.ready())
 
     # -- motions -----------------------------------------------------------------
-    async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None) -> MotionSummary:
+    async def upload_motion(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                            holder: str | None = None, analyse: bool = False) -> MotionSummary:
         """POST /v1/motions (see ``CadenceClient.upload_motion``)."""
-        summary, _ = await self._send(_Calls.upload_motion(source, name))
+        summary, _ = await self._send(_Calls.upload_motion(source, name, holder, analyse))
         return summary
 
-    async def upload_motion_created(self, source: BVHArg | MotionArg, *,
-                                    name: str | None = None) -> tuple[MotionSummary, bool]:
+    async def upload_motion_created(self, source: BVHArg | MotionArg, *, name: str | None = None,
+                                    holder: str | None = None, analyse: bool = False) -> tuple[MotionSummary, bool]:
         """POST /v1/motions (see ``CadenceClient.upload_motion_created``)."""
-        return await self._send(_Calls.upload_motion(source, name))
+        return await self._send(_Calls.upload_motion(source, name, holder, analyse))
 
     async def list_motions(self, *, limit: int = 50, offset: int = 0) -> Page[MotionSummary]:
         """GET /v1/motions."""
@@ -921,9 +965,9 @@ class AsyncCadenceClient(_ClientBase):
         """DELETE /v1/motions/{id}."""
         return await self._send(_Calls.delete_motion(motion_id))
 
-    async def release_motion(self, motion_id: str) -> bool:
+    async def release_motion(self, motion_id: str, holder: str) -> MotionRelease:
         """POST /v1/motions/{id}/release (see ``CadenceClient.release_motion``)."""
-        return await self._send(_Calls.release_motion(motion_id))
+        return await self._send(_Calls.release_motion(motion_id, holder))
 
     # -- operations ----------------------------------------------------------------
     @overload
