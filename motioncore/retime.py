@@ -1494,11 +1494,36 @@ class _Analysis:
         if period not in self._best_closure:
             n = self.sig.x.shape[1]
             starts = np.unique(np.linspace(0, max(0, n - 1 - period), 64).astype(np.intp))
-            closures = [cycle_closure(self.closure_frames(int(s), int(s) + period + 1), 0, period)
-                        for s in starts]
+            closures = (self._closures(starts, period) if n - 1 - period >= 0 else
+                        [cycle_closure(self.closure_frames(int(s), int(s) + period + 1), 0, period)
+                         for s in starts])
             i = int(np.argmin(closures))
             self._best_closure[period] = (float(closures[i]), int(starts[i]))
         return self._best_closure[period]
+
+    def _closures(self, starts: np.ndarray, period: int) -> list[float]:
+        """:func:`cycle_closure` ``(closure_frames(s, s + period + 1), 0, period)``
+        for each of ``starts`` (each ``s + period`` a frame of the clip), the
+        same values: a few starts' frames gathered at once [shape=(k, rows,
+        period + 1)], their variances taken over the last axis and summed over
+        the rows as cycle_closure sums them, and each start's seam distance by
+        the einsum cycle_closure makes of its (rows, 1) column (a cold retime
+        spent a tenth of its server CPU in the 64 calls, 2.6 ms of a CMU walk)."""
+        if self._closure_rows is None:
+            self._closure_rows = _closure_rows(self.sig)
+        rows, scale = self._closure_rows
+        idx = np.array(rows, dtype=np.intp)[None, :]
+        windows = np.lib.stride_tricks.sliding_window_view(self.sig.x, period + 1, axis=1)  # (a view)
+        out: list[float] = []
+        for lo in range(0, starts.size, 16):
+            f = windows[idx, starts[lo : lo + 16, None]]
+            if scale is not None:
+                f = f * np.array(scale)[:, None]
+            spread = 2.0 * f[:, :, :period].var(axis=2).sum(axis=1)
+            d = f[:, :, [period]] - f[:, :, [0]]  # (k, rows, 1): each start's seam step
+            seam = np.einsum("kij,kij->k", d, d)  # (each k: cycle_closure's sum over its (rows, 1))
+            out += [float(a) / float(b) if b > 0 else math.inf for a, b in zip(seam, spread)]
+        return out
 
     def closed_cycle(self, period: float) -> tuple[float, int, int] | None:
         """:func:`_closed_cycle` of these signals, searched once per period."""
@@ -3391,9 +3416,10 @@ def _run_harmonic(x, d, n_out, loop, fps):
     chosen = None if loop or not kept else _harmonic_cycles(d.source, clock, n_out)
     if chosen is not None:
         source, cycle_lag, words = chosen
-        y, layout, notes = retime_on_cycles(x, clock, source, cycle_lag), HarmonicLayout(), [words]
+        y = retime_on_cycles(x, clock, source, cycle_lag, rates=d.rate_rows)
+        layout, notes = HarmonicLayout(), [words]
         return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
-    y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start)
+    y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start, rates=d.rate_rows)
     notes = []
     if layout.span is not None:
         a, b = layout.span
@@ -3493,7 +3519,7 @@ def _harmonic_loop_layout(d: _Decision, n_out: int, fps: float) -> Any:
     from .harmonic_retime import loop_layout
 
     x = d.source.sig.x
-    return loop_layout(x, _harmonic_loop_clock(x, d, n_out, True, fps), n_out)
+    return loop_layout(x, _harmonic_loop_clock(x, d, n_out, True, fps), n_out, rates=d.rate_rows)
 
 
 def _played_period(d: _Decision, loop: bool) -> float | None:

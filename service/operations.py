@@ -232,14 +232,16 @@ class RetimeParams(MotionParams):
 
     model_config = ConfigDict(json_schema_extra={"examples": [{"motion": EXAMPLE_MOTION, "factor": 1.5, "method": "auto", "loop": False}]})
 
-    factor: float | None = Field(None, gt=0, le=1000, description=(
+    # No upper bound here: the server's own range (CADENCE_MAX_FACTOR) answers a
+    # factor above it, in its words; NaN and infinities are not numbers of it.
+    factor: float | None = Field(None, gt=0, allow_inf_nan=False, description=(
         "Output length / input length. The server's range binds open retimes; a loop (built of whole "
         "cycles) may be shorter when its cycles keep 0.8-1.25x the input's pace, else a 422 names the "
         "lengths that fit."))
     frames: int | None = Field(None, ge=1, le=100_000_000, description=(
         "Output length in frames, at the output rate: `fps` when given (600 frames at fps 30 is 20 s), "
         "else the input's."))
-    duration_s: float | None = Field(None, gt=0, le=1e7, description="Output length in seconds.")
+    duration_s: float | None = Field(None, gt=0, allow_inf_nan=False, description="Output length in seconds.")
     method: Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"] = Field(
         "auto", description=(
             "auto: cyclification (the LCT's overlap-add) for a cyclic clip or a walker, else "
@@ -247,7 +249,7 @@ class RetimeParams(MotionParams):
             "dilated image, inverse LCT); report.path names what ran."))
     loop: bool = Field(False, description="Make the output loop seamlessly.")
     groups: dict[str, list[str]] | None = Field(None, description="Joint groups reported by the cycle analysis.")
-    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, allow_inf_nan=False, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _one_length(self) -> "RetimeParams":
@@ -303,7 +305,7 @@ class FilterParams(MotionParams):
     channels: list[str] | None = Field(None, min_length=1, description=(
         "Filter only these: a rotation channel stands for its joint's rotation, the root's X or Z "
         "position for its travel, its X or Z rotation for its tilt; joints not reached pass exactly."))
-    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, description=_FPS_DOC)
+    fps: float | None = Field(None, ge=MIN_FPS, le=MAX_FPS, allow_inf_nan=False, description=_FPS_DOC)
 
     @model_validator(mode="after")
     def _fields_of_the_filter(self) -> "FilterParams":
@@ -386,6 +388,9 @@ class Operation:
     summary: str = ""
     check: Callable[..., None] | None = None
     output_fps_field: str | None = None  # the params field with the output frame rate, if any
+    # The params against the server's ranges (the retime's factor), before the
+    # memory estimate: a factor out of range is told so, not "would need 3 GB".
+    check_range: Callable[..., None] | None = None
 
     def run(self, params: BaseModel | Mapping[str, Any], *, store: Store, progress: Progress,
             motion: Motion | None = None, limits: Limits | None = None) -> dict[str, Any]:
@@ -423,6 +428,8 @@ class Operation:
         if self.takes_motion:
             assert motion is not None
             limits.check_motion(motion)
+        if self.check_range is not None:
+            self.check_range(params, motion=motion, limits=limits)
         limits.check_memory(self.name, params, motion)
         if self.check is not None:
             self.check(params, motion=motion, limits=limits, thorough=thorough)
@@ -622,16 +629,37 @@ def loop_frames_at_input_rate(motion: Motion, n_out: int, fps: float | None) -> 
 
 
 def _loop_output_frames(params: RetimeParams, motion: Motion) -> int:
-    """A loop's frames at ``params.fps`` as the frame-rate change would count them."""
-    from motioncore.frame_rate import FrameRateChange, nominal_fps
+    """A loop's frames at ``params.fps``: the requested duration (a clip lasts
+    ``n_frames / fps``, as ``Motion.duration_s`` and the frame-rate change count
+    it) rounded once, at ``fps``. A factor's length is not first rounded to
+    whole input frames: that second rounding could land a frame off (481
+    frames at 120 fps × 2.5 is 10.021 s: 301 frames at 30 fps, where 1202
+    input frames gave 300)."""
+    from motioncore.frame_rate import nominal_fps
 
     assert params.fps is not None
     if params.frames is not None:
         return params.frames
     if params.duration_s is not None:
         return max(1, int(round(params.duration_s * params.fps)))
-    n = int(round(params.factor * motion.n_frames))  # type: ignore[operator]
-    return FrameRateChange(max(n, 1), motion.frame_time, nominal_fps(motion.frame_time), params.fps).n_frames_out
+    duration_s = params.factor * motion.n_frames / nominal_fps(motion.frame_time)  # type: ignore[operator]
+    return max(1, int(round(duration_s * params.fps)))
+
+
+def _loop_frames_for_fps(params: RetimeParams, motion: Motion) -> int | None:
+    """The input-rate length of a loop delivered at ``params.fps`` in
+    ``_loop_output_frames`` frames: one the rate ratio divides
+    (``loop_frames_at_input_rate``), else one whose change to ``fps`` has that
+    many frames (sampled on its circle); None where none does (a higher rate
+    skips counts: the loop then takes the requested length at the input rate)."""
+    n_out = _loop_output_frames(params, motion)
+    whole = loop_frames_at_input_rate(motion, n_out, params.fps)
+    if whole is not None:
+        return whole
+    try:
+        return frames_at_input_rate(motion, n_out, params.fps)
+    except ParameterError:
+        return None
 
 
 def _check_frames_at_fps(motion: Motion, n_frames: int, fps: float | None, limits: Limits) -> None:
@@ -655,10 +683,9 @@ def _retime_factor(params: RetimeParams, motion: Motion) -> tuple[float, str]:
     return params.duration_s * motion.fps / motion.n_frames, f"duration_s={params.duration_s:g}"
 
 
-def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
-    # The server's own limits, before any work: the implied factor and the
-    # output length. (Settings keeps the server's factor range inside the
-    # core's, motioncore.retime.FACTOR_RANGE.)
+def _check_retime_range(params: RetimeParams, *, motion: Motion, limits: Limits) -> None:
+    """The implied factor against the server's range. (Settings keeps the
+    server's range inside the core's, motioncore.retime.FACTOR_RANGE.)"""
     factor, what = _retime_factor(params, motion)
     # A loop is built of whole cycles, not of the clip: it may be shorter than
     # the smallest factor (a 3.7 s stride loop of a 20 s take); the core
@@ -671,6 +698,12 @@ def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thoro
             f"{head} outside the factors this server accepts, [{limits.min_factor:g}, {limits.max_factor:g}] "
             f"(CADENCE_MIN_FACTOR/CADENCE_MAX_FACTOR{shorter})",
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
+
+
+def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
+    # The server's own limits, before any work: the output length (the factor's
+    # range is checked first, by _check_retime_range).
+    factor, what = _retime_factor(params, motion)
     n_out = int(round(factor * motion.n_frames)) if params.factor is not None else \
         int(round(factor * motion.n_frames)) if params.frames is not None else \
         int(round(params.duration_s * motion.fps))
@@ -701,8 +734,7 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     factor, duration_s = params.factor, params.duration_s
     # A loop delivered at fps is made in a length the rate ratio divides, so
     # that its frames at fps are its own, equally spaced around its period.
-    n_loop = loop_frames_at_input_rate(motion, _loop_output_frames(params, motion), params.fps) \
-        if params.loop and params.fps is not None else None
+    n_loop = _loop_frames_for_fps(params, motion) if params.loop and params.fps is not None else None
     if n_loop is not None:
         frames, factor, duration_s = n_loop, None, None
     # The core reports its stages (analysis, synthesis, feet: a share of its
@@ -807,7 +839,7 @@ def _registry() -> dict[str, Operation]:
                   check=_check_harmonics),
         Operation("retime", RetimeParams, _retime, returns_motion=True,
                   summary="Retime: change the duration (factor, frames or seconds), optionally looping",
-                  check=_check_retime, output_fps_field="fps"),
+                  check=_check_retime, output_fps_field="fps", check_range=_check_retime_range),
         Operation("filter", FilterParams, _filter, returns_motion=True,
                   summary="Motion filters: band equaliser, per-harmonic gain/phase, texture gain",
                   check=_check_filter, output_fps_field="fps"),

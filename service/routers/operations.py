@@ -31,7 +31,7 @@ from ..negotiation import (BVH, JSON, REPORT_HEADERS, WARNINGS_HEADER, choose, j
                            report_headers, warnings_header)
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
 from ..schemas import operation_body
-from .jobs import JobOut, job_out
+from .jobs import JobOut, job_out, with_warnings
 
 __all__ = ["router", "ROUTES", "body_models", "prefers_async", "upload_name"]
 
@@ -104,13 +104,6 @@ def _job_body(job: Any) -> dict[str, Any]:
     return job_out(job).model_dump(mode="json")
 
 
-def _with_warnings(body: dict[str, Any], incoming: MotionRequest) -> dict[str, Any]:
-    """The answer, plus ``warnings`` when parsing the uploaded file warned (a BVH
-    ``Frames:`` count the rows disagree with: the rows win). Only then: an answer
-    without warnings stays exactly the operation's result, as its job returns it."""
-    return {**body, "warnings": list(incoming.warnings)} if incoming.warnings else body
-
-
 async def _handle(op: Operation, request: Request, prefer: str | None) -> Response:
     settings = get_settings(request)
     store = get_store(request)
@@ -133,7 +126,7 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             job = queue.submit(op.name, params, extra=_job_extra(incoming))
             location = f"/v1/jobs/{job.job_id}"
             # The job keeps the parsed motion, not the file: its parser's warnings are said now.
-            return json_response(_with_warnings(_job_body(job), incoming), status_code=202,
+            return json_response(with_warnings(_job_body(job), incoming.warnings), status_code=202,
                                  headers={"Location": location, "Preference-Applied": "respond-async"})
 
         return await anyio.to_thread.run_sync(submit, limiter=limiter)
@@ -148,15 +141,17 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             # the stored motion's name when it came by id (asked only for a BVH answer).
             base = upload_name(incoming.filename) or \
                 (stored_name(store, incoming.motion_id) if media == BVH else None) or "motion"
-            body = _with_warnings(out.to_json(numpy=True), incoming) if media == JSON else None
+            body = with_warnings(out.to_json(numpy=True), incoming.warnings) if media == JSON else None
             response = motion_response(out.motion, media, json_body=body,
                                        filename=output_file_name(base, op.name),
                                        # the report's method, path and cadence, where a BVH has no room
                                        headers=report_headers(out.fields) if media == BVH else None)
             if media == BVH and incoming.warnings:  # the JSON answer's `warnings`, where a BVH has no room
                 response.headers[WARNINGS_HEADER] = warnings_header(incoming.warnings)
+            # JSON or BVH by Accept: a cache must key the answer on it (as GET /v1/motions/{id} says).
+            response.headers["Vary"] = ", ".join(filter(None, (response.headers.get("Vary"), "Accept")))
             return response
-        return json_response(_with_warnings(out.fields, incoming))
+        return json_response(with_warnings(out.fields, incoming.warnings))
 
     return await anyio.to_thread.run_sync(work, limiter=limiter)
 
