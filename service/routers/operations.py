@@ -13,6 +13,7 @@ respond-async`` (RFC 7240) the same params become a job instead: 202 and
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, Callable
 
 import anyio.to_thread
@@ -26,7 +27,8 @@ from ..dependencies import get_queue, get_settings, get_store
 from ..errors import PROBLEM_RESPONSES, ProblemException
 from ..jobs.runner import output_file_name, stored_name
 from ..motion_input import MotionRequest, receive_request
-from ..negotiation import BVH, JSON, WARNINGS_HEADER, choose, json_response, motion_response, warnings_header
+from ..negotiation import (BVH, JSON, REPORT_HEADERS, WARNINGS_HEADER, choose, json_response, motion_response,
+                           report_headers, warnings_header)
 from ..operations import MOTION_ATTACHED, OPERATIONS, Limits, Operation, check_request
 from ..schemas import operation_body
 from .jobs import JobOut, job_out, with_warnings
@@ -141,7 +143,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
                 (stored_name(store, incoming.motion_id) if media == BVH else None) or "motion"
             body = with_warnings(out.to_json(numpy=True), incoming.warnings) if media == JSON else None
             response = motion_response(out.motion, media, json_body=body,
-                                       filename=output_file_name(base, op.name))
+                                       filename=output_file_name(base, op.name),
+                                       # the report's method, path and cadence, where a BVH has no room
+                                       headers=report_headers(out.fields) if media == BVH else None)
             if media == BVH and incoming.warnings:  # the JSON answer's `warnings`, where a BVH has no room
                 response.headers[WARNINGS_HEADER] = warnings_header(incoming.warnings)
             # JSON or BVH by Accept: a cache must key the answer on it (as GET /v1/motions/{id} says).
@@ -160,8 +164,19 @@ def _endpoint(op: Operation) -> Callable[..., Any]:
         return await _handle(op, request, prefer)
 
     endpoint.__name__ = f"post_{op.name}"
-    endpoint.__doc__ = op.params_model.__doc__
+    note = _TRY_IT_NOTE if op.returns_motion and op.takes_motion else ""
+    endpoint.__doc__ = inspect.cleandoc(op.params_model.__doc__ or "") + note
     return endpoint
+
+
+# What Swagger UI shows above "Try it out" (h-user11 defect 10: the README's walk x2 as
+# JSON, 1.6 MB, took Swagger UI about 80 s to draw, the page frozen meanwhile).
+_TRY_IT_NOTE = (
+    "\n\n**In /docs, \"Try it out\" with a real clip:** first set the 200 response's media type to "
+    "`application/x-bvh` (the select under Responses sets the `Accept` header): the answer is then a "
+    "\"Download file\" link. Its JSON form is the whole motion as numbers (1.6 MB for a 4 s, 96-channel "
+    "walk retimed x2), which Swagger UI takes a minute or more to draw, the page frozen meanwhile; "
+    "or try a short clip (a few dozen frames).")
 
 
 _WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an uploaded file warned (a BVH "
@@ -169,6 +184,23 @@ _WARNINGS_NOTE = ("; its JSON has `warnings` (a list of strings) when parsing an
                   "e.g. a BVH `Frames:` count the rows disagree with (the rows win)")
 _ACCEPTED_NOTE = ("Accepted as a job (Prefer: respond-async); poll Location. With `warnings` when parsing "
                   "an uploaded file warned (the job itself works on the parsed motion)")
+
+
+def _bvh_headers(op: Operation) -> dict[str, Any]:
+    """The headers a BVH answer of ``op`` may carry (OpenAPI ``headers``)."""
+    headers: dict[str, Any] = {}
+    if op.takes_motion:
+        headers[WARNINGS_HEADER] = {"description": "BVH answers: the upload's parser warnings, a JSON array of "
+                                                   "strings (only when parsing warned)", "schema": {"type": "string"}}
+    if op.name == "retime":
+        words = {"method": "`report.method`, the method that ran (lct, harmonic, reparam, resample, identity)",
+                 "path": "`report.path`, the path that ran (tile, overlap-add, lct-coefficients, ...)",
+                 "cadence": "`report.cadence`: whether steps keep their duration, in words; it starts "
+                            "`changed:` when they slow down or speed up (reparam, resample: feet slide)"}
+        for name, key in REPORT_HEADERS.items():
+            headers[name] = {"description": f"BVH answers: {words[key]}. Printable ASCII, or an RFC 8187 "
+                                            "`UTF-8''...` value", "schema": {"type": "string"}}
+    return headers
 
 
 def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
@@ -180,7 +212,8 @@ def _responses(op: Operation) -> dict[int | str, dict[str, Any]]:
                  "`frame_rate` (with `fps`) the output's")
     if op.returns_motion:
         ok = {"description": "The result: JSON, or the motion as BVH with Accept: application/x-bvh" + note,
-              "content": {JSON: {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}}}
+              "content": {JSON: {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}},
+              "headers": _bvh_headers(op)}
     else:
         ok["content"] = {JSON: {"schema": {"type": "object"}}}
     return {
