@@ -62,8 +62,8 @@ class HarmonicClock:
 
 
 def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False,
-                    start: Callable[[np.ndarray, int], int] | None = None, rates: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, HarmonicLayout]:
+                    start: Callable[[np.ndarray, int], int] | None = None, rates: np.ndarray | None = None,
+                    loop_cycles: int | None = None) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) on x [shape=(C, N)] with its :class:`HarmonicClock`: the output
     [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`).
 
@@ -74,7 +74,8 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
     and ``n_out``, the frame of it the output starts on (None: an output
     shorter than the clip is the open retime, a longer one starts at the span's
     first frame). ``rates``: a loop's rows left as they are where its capture
-    glitches are drawn straight (:func:`_glitch_free`)."""
+    glitches are drawn straight (:func:`_glitch_free`). ``loop_cycles``: the whole
+    cycles a loop holds (None: its output's phase rounded, :func:`_loop_plan`)."""
     n, phase = x.shape[1], clock.phase
     cycles = (phase[-1] - phase[0]) / (2 * math.pi)
     if loop or (cycles < 1.25 and (n_out > n or start is not None)) or (
@@ -86,7 +87,8 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
         # share under one cycle, and the Xia angry run's (1.3 strides) x0.5
         # switched between them (foot slide 10.6; 0.23 read off its circle)
         return _retime_loop(x, phase, n_out, velocity=clock.velocity,
-                            repeat_frames=clock.repeat_frames, closed=loop, start=start, rates=rates)
+                            repeat_frames=clock.repeat_frames, closed=loop, start=start, rates=rates,
+                            cycles=loop_cycles)
     return (_retime_open(x, phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames),
             HarmonicLayout())
 
@@ -222,6 +224,11 @@ def cycle_starts(clock: HarmonicClock) -> np.ndarray:
     unit = 2 * math.pi * per_track
     whole = int((phase[-1] - phase[0]) // unit)
     return np.interp(phase[0] + unit * np.arange(whole + 1), phase, np.arange(phase.size, dtype=np.float64))
+
+
+def whole_cycles(clock: HarmonicClock) -> int:
+    """The whole cycles (units of :func:`cycle_starts`) the clip holds."""
+    return cycle_starts(clock).size - 1
 
 
 def phrase_cycles(clock: HarmonicClock) -> int:
@@ -515,7 +522,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
                  velocity: np.ndarray | None = None, repeat_frames: int | None = None,
                  closed: bool = True, start: Callable[[np.ndarray, int], int] | None = None,
-                 rates: np.ndarray | None = None) -> tuple[np.ndarray, HarmonicLayout]:
+                 rates: np.ndarray | None = None, cycles: int | None = None
+                 ) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out)
     and what it played (:class:`HarmonicLayout`);
     ``phase`` and ``velocity`` as for :func:`_retime_open`; ``closed`` False:
@@ -532,7 +540,8 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     Frame 0 is x(a), an input frame. Open (``closed`` False), ψ is not
     scaled and a steady drift continues from x(a).
     """
-    lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed, rates=rates)
+    lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed,
+                    rates=rates, cycles=cycles)
     a, b, whole, unit, per_track, circle, omega = lp.a, lp.b, lp.whole, lp.unit, lp.per_track, lp.circle, lp.omega
     xd = lp.xd
     span = b - a
@@ -603,10 +612,12 @@ class _LoopPlan:
 
 
 def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.ndarray | None,
-               repeat_frames: int | None, closed: bool, rates: np.ndarray | None = None) -> _LoopPlan:
+               repeat_frames: int | None, closed: bool, rates: np.ndarray | None = None,
+               cycles: int | None = None) -> _LoopPlan:
     """The span, phase and cycles :func:`_retime_loop` plays (arguments as
-    there). The loop's cycles: the output's phase at the span's rate over
-    ``n_out`` frames, rounded to whole units (at least 1). A loop (``closed``)
+    there). The loop's cycles: ``cycles`` (a loop's, when given), else the
+    output's phase at the span's rate over ``n_out`` frames, rounded to whole
+    units (at least 1). A loop (``closed``)
     reads the input with its capture glitches drawn straight
     (:func:`_glitch_free`, ``rates`` left as they are): a loop whose median
     step is a slow walk's read one as a seam (PFNN Flat09 ×0.5)."""
@@ -623,18 +634,19 @@ def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.nda
     whole = max(1, int(round((phase[b] - phase[a]) / unit)))
     circle = phase[a : b + 1] - phase[a]
     circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
-    _, _, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(b - a))
-    cycles = max(1, int(round((psi[-1] + om_u[-1]) / unit)))
+    if cycles is None or not closed:
+        _, _, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(b - a))
+        cycles = max(1, int(round((psi[-1] + om_u[-1]) / unit)))
     return _LoopPlan(a, b, whole, unit, per_track, circle, omega, xd, cycles)
 
 
-def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int, *, rates: np.ndarray | None = None
-                ) -> HarmonicLayout:
-    """What :func:`retime_on_clock` (``loop=True``) of x [shape=(C, N)] into
-    ``n_out`` frames plays (its span and cycles: :meth:`HarmonicLayout.pace`),
+def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int, *, rates: np.ndarray | None = None,
+                cycles: int | None = None) -> HarmonicLayout:
+    """What :func:`retime_on_clock` (``loop=True``, ``cycles``) of x [shape=(C, N)]
+    into ``n_out`` frames plays (its span and cycles: :meth:`HarmonicLayout.pace`),
     without reading a frame (a short loop's check)."""
-    return _loop_plan(x, clock.phase, n_out, velocity=clock.velocity,
-                      repeat_frames=clock.repeat_frames, closed=True, rates=rates).layout()
+    return _loop_plan(x, clock.phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames,
+                      closed=True, rates=rates, cycles=cycles).layout()
 
 
 def _open_circle(xc: np.ndarray, circle: np.ndarray, n_out: int, ab: tuple[int, int], unit: float,

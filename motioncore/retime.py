@@ -3394,13 +3394,18 @@ def _run_harmonic(x, d, n_out, loop, fps):
         y = retime_on_cycles(x, clock, source, cycle_lag, rates=d.rate_rows)
         layout, notes = HarmonicLayout(), [words]
         return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
-    y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start, rates=d.rate_rows)
+    counted = _harmonic_loop_cycles(d, clock, n_out) if loop else None
+    y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start, rates=d.rate_rows,
+                                loop_cycles=None if counted is None else counted[0])
     notes = []
     if layout.span is not None:
         a, b = layout.span
         k = layout.span_cycles
+        how = "" if counted is None else (
+            f" (the clip holds under two whole cycles: counted as auto's loop counts them, on its "
+            f"{counted[1]}-frame cycle where the pose and its motion come back closest)")
         notes.append(f"harmonic: input frames {a}…{b - 1} ({k} whole cycle{'s' * (k != 1)}) read as "
-                     f"a circle, from frame {a}" + (f", into {layout.loop_cycles} cycles" if loop else ""))
+                     f"a circle, from frame {a}" + (f", into {layout.loop_cycles} cycles{how}" if loop else ""))
     return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
 
 
@@ -3465,6 +3470,32 @@ def _harmonic_cycles(an: _Analysis, clock: Any, n_out: int
     return source, j - shown[j], words
 
 
+def _harmonic_loop_cycles(d: _Decision, clock: Any, n_out: int) -> tuple[int, int] | None:
+    """The whole cycles a harmonic loop of a clip holding under two whole
+    harmonic cycles plays, and the cycle they are counted on; None: the
+    loop's own count (its output's phase rounded). Such a clip's one span is
+    its one reading of a stride, so the loop is counted as ``auto``'s loop of
+    a clip too short for LCT blocks is (``auto``'s decision and
+    :func:`_loop_geometry`: K = round(n_out / the cycle where the pose and
+    its motion come back closest)), when ``auto`` loops it whole cycles of
+    one cycle: the Xia angry run (1.24 strides) ×2 played its 108-frame span
+    3 times in 280 frames, its steps 1.43× the clip's median (auto: 2 of
+    113, 0.99)."""
+    from .harmonic_retime import whole_cycles
+
+    an = d.source
+    if an is None or whole_cycles(clock) >= 2:
+        return None
+    # auto's own analysis of the clip (harmonic's skips the stride and walker tests)
+    auto_an = _Analysis(an.sig, method="auto", fps=an.fps, names=an.names, groups=None)
+    if not auto_an.has_period:
+        return None
+    auto = _decide(auto_an, method="auto", loop=True, n_out=n_out)
+    if auto.path != "tile" or auto.seam_period is None:
+        return None
+    return _loop_geometry(auto, n_out, True)[0], auto.seam_period
+
+
 def _harmonic_loop_clock(x: np.ndarray, d: _Decision, n_out: int, loop: bool, fps: float) -> Any:
     """The :class:`~motioncore.harmonic_retime.HarmonicClock` ``method="harmonic"``
     retimes x on (the plan's, :meth:`_Analysis.harmonic_clock`, when x is its
@@ -3494,7 +3525,9 @@ def _harmonic_loop_layout(d: _Decision, n_out: int, fps: float) -> Any:
     from .harmonic_retime import loop_layout
 
     x = d.source.sig.x
-    return loop_layout(x, _harmonic_loop_clock(x, d, n_out, True, fps), n_out, rates=d.rate_rows)
+    clock = _harmonic_loop_clock(x, d, n_out, True, fps)
+    counted = _harmonic_loop_cycles(d, clock, n_out)
+    return loop_layout(x, clock, n_out, rates=d.rate_rows, cycles=None if counted is None else counted[0])
 
 
 def _played_period(d: _Decision, loop: bool) -> float | None:
