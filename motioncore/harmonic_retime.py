@@ -270,6 +270,13 @@ def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cy
 GLITCH_STEP = 8.0
 #: ... and a glitch's steps, off and back, are at most this many frames apart.
 GLITCH_FRAMES = 3
+#: ... or this many, where the frame after the step back is within
+#: :data:`GLITCH_BACK` of the frame before the step off (of the way the pose
+#: went): PFNN Flat09's upper body turns 13° in two frames at 1623–1624 and
+#: back at 1630–1631 (spine, lower back and shoulders; steps 11–17 times the
+#: local median), no move a spine makes in 1/60 s and back in 1/15 s.
+GLITCH_BACK_FRAMES = 8
+GLITCH_BACK = 0.5
 
 
 def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = None) -> np.ndarray:
@@ -298,17 +305,36 @@ def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = No
     size = int(min(n - 1, max(3, round(cycle)))) | 1
     local = ndimage.median_filter(step, size=size, mode="nearest")
     jumps = np.nonzero(step > GLITCH_STEP * np.maximum(local, 1e-12))[0]  # step t: frame t → t + 1
+    z = x[rows] / spread[rows, None]
     out, i = None, 0
     while i + 1 < jumps.size:
-        t0, t1 = int(jumps[i]), int(jumps[i + 1])
-        if t1 - t0 > GLITCH_FRAMES:
+        t0, k = int(jumps[i]), _glitch_back(z, jumps, i)
+        if k is None and int(jumps[i + 1]) - t0 > GLITCH_FRAMES:
             i += 1
             continue
+        k = i + 1 if k is None else k
+        t1 = int(jumps[k])
         out = x.copy() if out is None else out
         g = np.arange(1, t1 - t0 + 1) / (t1 - t0 + 1)
         out[rows, t0 + 1 : t1 + 1] = x[rows][:, [t0]] * (1 - g) + x[rows][:, [t1 + 1]] * g
-        i += 2
+        i = k + 1
     return x if out is None else out
+
+
+def _glitch_back(z: np.ndarray, jumps: np.ndarray, i: int) -> int | None:
+    """The index (into ``jumps``, glitch-sized steps of the rows z (R, N)) of
+    the first step within :data:`GLITCH_BACK_FRAMES` after step ``jumps[i]``
+    whose next frame is back within :data:`GLITCH_BACK` of the way the pose
+    went from the frame before it, or None."""
+    t0 = int(jumps[i])
+    for k in range(i + 1, jumps.size):
+        t1 = int(jumps[k])
+        if t1 - t0 > GLITCH_BACK_FRAMES:
+            break
+        away = np.sqrt(np.square(z[:, t0 + 1 : t1 + 1] - z[:, [t0]]).sum(axis=0)).max()
+        if np.sqrt(np.square(z[:, t1 + 1] - z[:, t0]).sum()) <= GLITCH_BACK * away:
+            return k
+    return None
 
 
 def phase_from_marks(marks: np.ndarray, n_frames: int) -> np.ndarray:
