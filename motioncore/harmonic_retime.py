@@ -307,9 +307,13 @@ def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = No
     jumps = np.nonzero(step > GLITCH_STEP * np.maximum(local, 1e-12))[0]  # step t: frame t → t + 1
     z = x[rows] / spread[rows, None]
     out, i = None, 0
-    while i + 1 < jumps.size:
-        t0, k = int(jumps[i]), _glitch_back(z, jumps, i)
-        if k is None and int(jumps[i + 1]) - t0 > GLITCH_FRAMES:
+    while i < jumps.size:
+        t0 = int(jumps[i])
+        k = _glitch_back(z, jumps, i) if i + 1 < jumps.size else None
+        if k is None and (i + 1 >= jumps.size or int(jumps[i + 1]) - t0 > GLITCH_FRAMES):
+            if 0 < t0 < n - 2:  # a lasting step: kept, over 2·GLITCH_FRAMES frames
+                out = x.copy() if out is None else out
+                out[rows] += _ramped_step(out[rows], t0)
             i += 1
             continue
         k = i + 1 if k is None else k
@@ -319,6 +323,20 @@ def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = No
         out[rows, t0 + 1 : t1 + 1] = x[rows][:, [t0]] * (1 - g) + x[rows][:, [t1 + 1]] * g
         i = k + 1
     return x if out is None else out
+
+
+def _ramped_step(x: np.ndarray, t: int) -> np.ndarray:
+    """What is added to x (R, N) so that its step t (frame t → t + 1), less
+    the mean of the steps either side, is taken over 2·:data:`GLITCH_FRAMES`
+    frames around it: the pose before and after them is x's, the step's
+    excess spread evenly over them (a lasting capture step, which a loop
+    that steps slower than the clip reads against its own pace: PFNN Flat09
+    ×0.5, its walk's steps at 1504, 1733 and 1770–1780, jump p90 1.32)."""
+    n, h = x.shape[1], GLITCH_FRAMES
+    excess = (x[:, t + 1] - x[:, t]) - 0.5 * ((x[:, t] - x[:, t - 1]) + (x[:, t + 2] - x[:, t + 1]))
+    f = np.arange(n)
+    ramp = np.clip((f - (t - h + 1)) / (2 * h), 0.0, 1.0) - (f > t)
+    return np.outer(excess, ramp)
 
 
 def _glitch_back(z: np.ndarray, jumps: np.ndarray, i: int) -> int | None:
