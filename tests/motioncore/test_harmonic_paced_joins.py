@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from motioncore import retime
-from motioncore.harmonic_retime import (GLITCH_STEP, HarmonicClock, _glitch_free, _track_weights,
+from motioncore.harmonic_retime import (GLITCH_FRAMES, GLITCH_STEP, HarmonicClock, _glitch_free, _track_weights,
                                         retime_on_clock, retime_on_cycles)
 from motioncore.pose_quality import pose_clip, pose_figures
 from tests.conftest import read_corpus_motion
@@ -63,8 +63,11 @@ def test_a_glitch_off_and_back_is_drawn_straight_and_a_lasting_step_is_kept():
     assert np.abs(fixed - clean).max() < 2e-3  # the line between its neighbours
     assert fixed is not x and np.abs(x[:, 290] - clean[:, 290]).max() == 1.5  # the input is not modified
     stepped = clean.copy()
-    stepped[:, 290:] += 1.5  # a step that stays is motion
-    assert _glitch_free(stepped, clock.phase) is stepped
+    stepped[:, 290:] += 1.5  # a step that stays is kept, taken over 2·GLITCH_FRAMES frames
+    kept = _glitch_free(stepped, clock.phase)
+    near = np.abs(np.arange(600) - 289.5) < GLITCH_FRAMES
+    assert np.array_equal(kept[:, ~near], stepped[:, ~near])  # the poses either side are the input's
+    assert np.abs(np.diff(kept, axis=1)).max() <= 1.5 / (2 * GLITCH_FRAMES) + 0.07
     assert _glitch_free(clean, clock.phase) is clean
     # the root's rates (rows given) are left as they are
     assert np.array_equal(_glitch_free(x, clock.phase, np.array([1]))[1], x[1])
