@@ -62,8 +62,8 @@ class HarmonicClock:
 
 
 def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False,
-                    start: Callable[[np.ndarray, int], int] | None = None, rates: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, HarmonicLayout]:
+                    start: Callable[[np.ndarray, int], int] | None = None, rates: np.ndarray | None = None,
+                    loop_cycles: int | None = None) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) on x [shape=(C, N)] with its :class:`HarmonicClock`: the output
     [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`).
 
@@ -74,7 +74,8 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
     and ``n_out``, the frame of it the output starts on (None: an output
     shorter than the clip is the open retime, a longer one starts at the span's
     first frame). ``rates``: a loop's rows left as they are where its capture
-    glitches are drawn straight (:func:`_glitch_free`)."""
+    glitches are drawn straight (:func:`_glitch_free`). ``loop_cycles``: the whole
+    cycles a loop holds (None: its output's phase rounded, :func:`_loop_plan`)."""
     n, phase = x.shape[1], clock.phase
     cycles = (phase[-1] - phase[0]) / (2 * math.pi)
     if loop or (cycles < 1.25 and (n_out > n or start is not None)) or (
@@ -86,7 +87,8 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
         # share under one cycle, and the Xia angry run's (1.3 strides) x0.5
         # switched between them (foot slide 10.6; 0.23 read off its circle)
         return _retime_loop(x, phase, n_out, velocity=clock.velocity,
-                            repeat_frames=clock.repeat_frames, closed=loop, start=start, rates=rates)
+                            repeat_frames=clock.repeat_frames, closed=loop, start=start, rates=rates,
+                            cycles=loop_cycles)
     return (_retime_open(x, phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames),
             HarmonicLayout())
 
@@ -224,6 +226,11 @@ def cycle_starts(clock: HarmonicClock) -> np.ndarray:
     return np.interp(phase[0] + unit * np.arange(whole + 1), phase, np.arange(phase.size, dtype=np.float64))
 
 
+def whole_cycles(clock: HarmonicClock) -> int:
+    """The whole cycles (units of :func:`cycle_starts`) the clip holds."""
+    return cycle_starts(clock).size - 1
+
+
 def phrase_cycles(clock: HarmonicClock) -> int:
     """The fundamental cycles in one of the clip's phrases (1: no phrase), the
     unit of :func:`cycle_starts`."""
@@ -263,6 +270,13 @@ def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cy
 GLITCH_STEP = 8.0
 #: ... and a glitch's steps, off and back, are at most this many frames apart.
 GLITCH_FRAMES = 3
+#: ... or this many, where the frame after the step back is within
+#: :data:`GLITCH_BACK` of the frame before the step off (of the way the pose
+#: went): PFNN Flat09's upper body turns 13° in two frames at 1623–1624 and
+#: back at 1630–1631 (spine, lower back and shoulders; steps 11–17 times the
+#: local median), no move a spine makes in 1/60 s and back in 1/15 s.
+GLITCH_BACK_FRAMES = 8
+GLITCH_BACK = 0.5
 
 
 def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = None) -> np.ndarray:
@@ -291,17 +305,54 @@ def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = No
     size = int(min(n - 1, max(3, round(cycle)))) | 1
     local = ndimage.median_filter(step, size=size, mode="nearest")
     jumps = np.nonzero(step > GLITCH_STEP * np.maximum(local, 1e-12))[0]  # step t: frame t → t + 1
+    z = x[rows] / spread[rows, None]
     out, i = None, 0
-    while i + 1 < jumps.size:
-        t0, t1 = int(jumps[i]), int(jumps[i + 1])
-        if t1 - t0 > GLITCH_FRAMES:
+    while i < jumps.size:
+        t0 = int(jumps[i])
+        k = _glitch_back(z, jumps, i) if i + 1 < jumps.size else None
+        if k is None and (i + 1 >= jumps.size or int(jumps[i + 1]) - t0 > GLITCH_FRAMES):
+            if 0 < t0 < n - 2:  # a lasting step: kept, over 2·GLITCH_FRAMES frames
+                out = x.copy() if out is None else out
+                out[rows] += _ramped_step(out[rows], t0)
             i += 1
             continue
+        k = i + 1 if k is None else k
+        t1 = int(jumps[k])
         out = x.copy() if out is None else out
         g = np.arange(1, t1 - t0 + 1) / (t1 - t0 + 1)
         out[rows, t0 + 1 : t1 + 1] = x[rows][:, [t0]] * (1 - g) + x[rows][:, [t1 + 1]] * g
-        i += 2
+        i = k + 1
     return x if out is None else out
+
+
+def _ramped_step(x: np.ndarray, t: int) -> np.ndarray:
+    """What is added to x (R, N) so that its step t (frame t → t + 1), less
+    the mean of the steps either side, is taken over 2·:data:`GLITCH_FRAMES`
+    frames around it: the pose before and after them is x's, the step's
+    excess spread evenly over them (a lasting capture step, which a loop
+    that steps slower than the clip reads against its own pace: PFNN Flat09
+    ×0.5, its walk's steps at 1504, 1733 and 1770–1780, jump p90 1.32)."""
+    n, h = x.shape[1], GLITCH_FRAMES
+    excess = (x[:, t + 1] - x[:, t]) - 0.5 * ((x[:, t] - x[:, t - 1]) + (x[:, t + 2] - x[:, t + 1]))
+    f = np.arange(n)
+    ramp = np.clip((f - (t - h + 1)) / (2 * h), 0.0, 1.0) - (f > t)
+    return np.outer(excess, ramp)
+
+
+def _glitch_back(z: np.ndarray, jumps: np.ndarray, i: int) -> int | None:
+    """The index (into ``jumps``, glitch-sized steps of the rows z (R, N)) of
+    the first step within :data:`GLITCH_BACK_FRAMES` after step ``jumps[i]``
+    whose next frame is back within :data:`GLITCH_BACK` of the way the pose
+    went from the frame before it, or None."""
+    t0 = int(jumps[i])
+    for k in range(i + 1, jumps.size):
+        t1 = int(jumps[k])
+        if t1 - t0 > GLITCH_BACK_FRAMES:
+            break
+        away = np.sqrt(np.square(z[:, t0 + 1 : t1 + 1] - z[:, [t0]]).sum(axis=0)).max()
+        if np.sqrt(np.square(z[:, t1 + 1] - z[:, t0]).sum()) <= GLITCH_BACK * away:
+            return k
+    return None
 
 
 def phase_from_marks(marks: np.ndarray, n_frames: int) -> np.ndarray:
@@ -515,7 +566,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
                  velocity: np.ndarray | None = None, repeat_frames: int | None = None,
                  closed: bool = True, start: Callable[[np.ndarray, int], int] | None = None,
-                 rates: np.ndarray | None = None) -> tuple[np.ndarray, HarmonicLayout]:
+                 rates: np.ndarray | None = None, cycles: int | None = None
+                 ) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out)
     and what it played (:class:`HarmonicLayout`);
     ``phase`` and ``velocity`` as for :func:`_retime_open`; ``closed`` False:
@@ -532,7 +584,8 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     Frame 0 is x(a), an input frame. Open (``closed`` False), ψ is not
     scaled and a steady drift continues from x(a).
     """
-    lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed, rates=rates)
+    lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed,
+                    rates=rates, cycles=cycles)
     a, b, whole, unit, per_track, circle, omega = lp.a, lp.b, lp.whole, lp.unit, lp.per_track, lp.circle, lp.omega
     xd = lp.xd
     span = b - a
@@ -603,10 +656,12 @@ class _LoopPlan:
 
 
 def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.ndarray | None,
-               repeat_frames: int | None, closed: bool, rates: np.ndarray | None = None) -> _LoopPlan:
+               repeat_frames: int | None, closed: bool, rates: np.ndarray | None = None,
+               cycles: int | None = None) -> _LoopPlan:
     """The span, phase and cycles :func:`_retime_loop` plays (arguments as
-    there). The loop's cycles: the output's phase at the span's rate over
-    ``n_out`` frames, rounded to whole units (at least 1). A loop (``closed``)
+    there). The loop's cycles: ``cycles`` (a loop's, when given), else the
+    output's phase at the span's rate over ``n_out`` frames, rounded to whole
+    units (at least 1). A loop (``closed``)
     reads the input with its capture glitches drawn straight
     (:func:`_glitch_free`, ``rates`` left as they are): a loop whose median
     step is a slow walk's read one as a seam (PFNN Flat09 ×0.5)."""
@@ -623,18 +678,19 @@ def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.nda
     whole = max(1, int(round((phase[b] - phase[a]) / unit)))
     circle = phase[a : b + 1] - phase[a]
     circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
-    _, _, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(b - a))
-    cycles = max(1, int(round((psi[-1] + om_u[-1]) / unit)))
+    if cycles is None or not closed:
+        _, _, om_u, psi = _output_clock(np.gradient(circle), n_out, span=float(b - a))
+        cycles = max(1, int(round((psi[-1] + om_u[-1]) / unit)))
     return _LoopPlan(a, b, whole, unit, per_track, circle, omega, xd, cycles)
 
 
-def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int, *, rates: np.ndarray | None = None
-                ) -> HarmonicLayout:
-    """What :func:`retime_on_clock` (``loop=True``) of x [shape=(C, N)] into
-    ``n_out`` frames plays (its span and cycles: :meth:`HarmonicLayout.pace`),
+def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int, *, rates: np.ndarray | None = None,
+                cycles: int | None = None) -> HarmonicLayout:
+    """What :func:`retime_on_clock` (``loop=True``, ``cycles``) of x [shape=(C, N)]
+    into ``n_out`` frames plays (its span and cycles: :meth:`HarmonicLayout.pace`),
     without reading a frame (a short loop's check)."""
-    return _loop_plan(x, clock.phase, n_out, velocity=clock.velocity,
-                      repeat_frames=clock.repeat_frames, closed=True, rates=rates).layout()
+    return _loop_plan(x, clock.phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames,
+                      closed=True, rates=rates, cycles=cycles).layout()
 
 
 def _open_circle(xc: np.ndarray, circle: np.ndarray, n_out: int, ab: tuple[int, int], unit: float,
