@@ -2870,7 +2870,11 @@ _LOOP_CYCLE_SPREAD = math.log(1.4)
 # this share of the clip's holds a pose. PFNN Flat09's block 1 (frames 51–157,
 # the standing start) moves at 0.20 of its blocks' median and every loop
 # repeated it; NewCaptures10's start block moves at 0.34, Flat04's at or over
-# 0.73 (their loops repeat none of these).
+# 0.73 (their loops repeat none of these). Every paced loop is held to it, of
+# any length: Flat09's ×0.5–×3.3 loops played the stand and the jog (yardstick
+# speed 0.79–0.80 of the clip, novelty p99 1.40–1.42) and now play the jog
+# (0.96, 0.78; foot slide 0.89 of the frames it plays, 3.23 of the whole
+# clip's, whose planted feet are mostly its stands').
 _LOOP_GAIT_SPEED = 0.25
 _LOOP_GAIT_STEP = 0.25
 
@@ -2887,14 +2891,13 @@ class _LoopStretch:
     cycle: float  # its mean cycle, frames
 
 
-def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray, *, gait_only: bool = True
-                    ) -> list[_LoopStretch]:
+def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_LoopStretch]:
     """The consecutive interior blocks a loop may repeat, with how well each
     closes: its end (the next block's start) against its start in pose and
     motion (:func:`motioncore.pace.seam_cost`, over the stretch's own motion),
     among the stretches that move (their median frame step at least the
     clip's, within ``_LOOP_PACE_SLACK``) and hold no block of half or twice
-    their mean cycle, nor (``gait_only``) one that is not the gait (:func:`_gait_blocks`)."""
+    their mean cycle, nor one that is not the gait (:func:`_gait_blocks`)."""
     x = an.sig.x
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -2904,7 +2907,7 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray, *, gait_only:
     step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
     typical = float(np.median(step))
     cadence = float(np.median(np.diff(marks)))
-    gait = _gait_blocks(plan, an, step, first) if gait_only else np.ones(plan.interior + 1, bool)
+    gait = _gait_blocks(plan, an, step, first)
     found: list[_LoopStretch] = []
     for b0 in range(first, plan.interior + 1):
         for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
@@ -3015,13 +3018,7 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     A loop by seam alone of the circle walk to 3.7 s turned 47.8° per
     74-frame cycle where the clip turns 36° a stride (yardstick turn 1.47);
     PFNN Flat04's turned 87° per cycle (turn 1.41, speed 0.85)."""
-    # Only a short loop (under FACTOR_RANGE of the clip: one a game asks for by
-    # its length) is held to the gait: PFNN Flat09's ×0.5–×3.3 loops of the
-    # jog read foot slide 3.2 against the whole clip, whose planted feet are
-    # its stands' (0.89 against the frames they play), where its standing
-    # start reads 0.97–1.10 (the pose bench's bar: 2).
-    found = _loop_stretches(plan, an, marks,
-                            gait_only=n_out < FACTOR_RANGE[0] * an.sig.x.shape[1])
+    found = _loop_stretches(plan, an, marks)
     if not found:
         return None
     off = min(c.off for c in found)

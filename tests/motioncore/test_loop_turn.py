@@ -71,16 +71,30 @@ def test_flat09_loops_turn_and_keep_their_bars(corpus_dir) -> None:
     like its mean: its loops read yardstick turn 0.31 (no net turn). They now
     turn as the clip does on average; the speed stays the stretch's own (0.80:
     a constant added to it slid the circle walk's feet, and the feet stage
-    takes it back on a loop that turns)."""
+    takes it back on a loop that turns).
+
+    The loop plays the jog (cycles 2–3, frames 157–341), no longer the
+    standing start before it (test_loop_gait_paced.py): its speed went 0.798 →
+    0.958 of the whole clip, and its feet slide is read against the frames it
+    plays (0.89), since the whole clip's planted feet are mostly its stands'
+    (3.23 against those; the standing start's loop read 1.10)."""
     motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
-    result = retime(motion, loop=True, factor=2.0)
-    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data),
-                       result.data.shape[1] / motion.n_frames, loop=True)
+    plan = rt.prepare_retime(motion)
+    result = retime(motion, loop=True, factor=2.0, plan=plan)
+    out = pose_clip(motion, result.data)
+    factor = result.data.shape[1] / motion.n_frames
+    fig = pose_figures(pose_clip(motion), out, factor, loop=True)
     assert fig["turn_rate_ratio"] >= 0.6  # 0.313 before; 0.718
-    assert 0.7 <= fig["root_speed_ratio"] <= 1.1  # 0.778 before; 0.798
+    assert 0.9 <= fig["root_speed_ratio"] <= 1.1  # 0.778 before; 0.798 (the stand); 0.958
     assert fig["seam_ratio"] <= 1.1
-    assert fig["foot_slide_ratio"] <= 2.0
     assert np.percentile(np.asarray(fig["novelty_rel"]), 99) <= 1.5
+    d = rt._decide(plan.analysis, method="auto", loop=True, n_out=result.data.shape[1])
+    blocks = d.plan.positions.astype(int)
+    a, b = np.round(rt._block_times(d.plan, motion.n_frames,
+                                    np.array([blocks.min(), blocks.max() + 1.0]))).astype(int)
+    played = pose_figures(pose_clip(motion, motion.data[:, a:b + 1]), out, factor, loop=True,
+                          with_novelty=False)
+    assert played["foot_slide_ratio"] <= 2.0
 
 
 def test_a_paced_loops_cadence_is_told_against_the_clips_median_stride(corpus_dir) -> None:
