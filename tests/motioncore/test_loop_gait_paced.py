@@ -26,9 +26,9 @@ def flat09(corpus_dir):
     return motion, prepare_retime(motion)
 
 
-def _played(plan, n_frames: int, n_out: int) -> tuple[np.ndarray, np.ndarray]:
-    """The blocks the paced loop of ``n_out`` frames plays, and the gait rule's
-    verdict on every block."""
+def _played(plan, n_out: int) -> tuple[object, np.ndarray, np.ndarray]:
+    """The paced loop of ``n_out`` frames (its decision), the blocks it plays,
+    and the gait rule's verdict on every block."""
     an = plan.analysis
     d = rt._decide(an, method="auto", loop=True, n_out=n_out)
     assert d.plan is not None and d.plan.positions.size >= 2, d.path  # a paced loop of blocks
@@ -37,18 +37,17 @@ def _played(plan, n_frames: int, n_out: int) -> tuple[np.ndarray, np.ndarray]:
     step = np.sqrt(np.square(np.diff(x, axis=1)).sum(axis=0))
     first = max(1, -(-(d.plan.offset + d.plan.block_length // 2) // d.plan.block_length))
     gait = rt._gait_blocks(d.plan, an, step, first)
-    return np.unique(d.plan.positions.astype(int)), gait
+    return d, np.unique(d.plan.positions.astype(int)), gait
 
 
 @pytest.mark.parametrize("factor", [0.5, 2.0, 3.3])
 def test_a_flat09_loop_plays_no_standing_block(flat09, factor) -> None:
     motion, plan = flat09
     n_out = int(round(factor * motion.n_frames))
-    blocks, gait = _played(plan, motion.n_frames, n_out)
+    d, blocks, gait = _played(plan, n_out)
     assert gait[blocks].all(), (blocks, gait)
     assert not gait[1]  # the stand is block 1: the rule can fail this loop
-    times = rt._block_times(rt._decide(plan.analysis, method="auto", loop=True, n_out=n_out).plan,
-                            motion.n_frames, np.array([blocks.min(), blocks.max() + 1.0]))
+    times = rt._block_times(d.plan, motion.n_frames, np.array([blocks.min(), blocks.max() + 1.0]))
     assert times[0] >= STAND_ENDS, times  # before: 51 (cycles 1–3, the stand and the jog)
 
 
