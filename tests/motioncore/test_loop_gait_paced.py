@@ -40,6 +40,18 @@ def _played(plan, n_out: int) -> tuple[object, np.ndarray, np.ndarray]:
     return d, np.unique(d.plan.positions.astype(int)), gait
 
 
+def frames_played(motion, plan, n_out: int) -> np.ndarray:
+    """The input frames [shape=(n_channels, m)] that the paced loop of
+    ``n_out`` frames plays, first block's start to last block's end: the
+    reference a loop's foot slide is read against where the whole clip's
+    planted feet are its stands' (Flat09)."""
+    d = rt._decide(plan.analysis, method="auto", loop=True, n_out=n_out)
+    blocks = d.plan.positions.astype(int)
+    a, b = np.round(rt._block_times(d.plan, motion.n_frames,
+                                    np.array([blocks.min(), blocks.max() + 1.0]))).astype(int)
+    return motion.data[:, a:b + 1]
+
+
 @pytest.mark.parametrize("factor", [0.5, 2.0, 3.3])
 def test_a_flat09_loop_plays_no_standing_block(flat09, factor) -> None:
     motion, plan = flat09
@@ -63,6 +75,6 @@ def test_a_flat09_loop_moves_as_the_gait_it_plays(flat09) -> None:
     assert whole["root_speed_ratio"] >= 0.9  # 0.785 before
     assert np.percentile(np.asarray(whole["novelty_rel"]), 99) <= 1.0  # 1.40 before
     assert whole["seam_ratio"] <= 1.1
-    played = pose_figures(pose_clip(motion, motion.data[:, 157:342]), out, factor, loop=True,
-                          with_novelty=False)
+    played = pose_figures(pose_clip(motion, frames_played(motion, plan, result.data.shape[1])), out,
+                          factor, loop=True, with_novelty=False)
     assert played["foot_slide_ratio"] <= 1.3

@@ -21,6 +21,7 @@ from motioncore import retime
 from motioncore.errors import ParameterError
 from motioncore.pose_quality import pose_clip, pose_figures
 from tests.conftest import read_corpus_motion
+from tests.motioncore.test_loop_gait_paced import frames_played
 
 rt = importlib.import_module("motioncore.retime")  # the module, not the function
 
@@ -88,12 +89,8 @@ def test_flat09_loops_turn_and_keep_their_bars(corpus_dir) -> None:
     assert 0.9 <= fig["root_speed_ratio"] <= 1.1  # 0.778 before; 0.798 (the stand); 0.958
     assert fig["seam_ratio"] <= 1.1
     assert np.percentile(np.asarray(fig["novelty_rel"]), 99) <= 1.5
-    d = rt._decide(plan.analysis, method="auto", loop=True, n_out=result.data.shape[1])
-    blocks = d.plan.positions.astype(int)
-    a, b = np.round(rt._block_times(d.plan, motion.n_frames,
-                                    np.array([blocks.min(), blocks.max() + 1.0]))).astype(int)
-    played = pose_figures(pose_clip(motion, motion.data[:, a:b + 1]), out, factor, loop=True,
-                          with_novelty=False)
+    played = pose_figures(pose_clip(motion, frames_played(motion, plan, result.data.shape[1])), out,
+                          factor, loop=True, with_novelty=False)
     assert played["foot_slide_ratio"] <= 2.0
 
 

@@ -83,18 +83,27 @@ def test_corpus_loop_of_a_stand_jog_run_walk_closes(corpus_dir) -> None:
     """The PFNN stand → jog → run → walk capture looped at ×2: no step of the
     loop sharper than the input's sharpest, the seam included (it was 8.1); a
     stretch of at least two cycles, feet planted, at the clip's pace (a
-    one-cycle stretch tiled the whole-clip period: slide 3.4, loop pace 2.0)."""
+    one-cycle stretch tiled the whole-clip period: slide 3.4, loop pace 2.0).
+
+    The feet are read against the frames the loop plays (its jog, 0.89): it
+    no longer repeats the standing start, and the whole clip's planted feet
+    are mostly its stands' (3.23 against those; 0.97 for stand + jog)."""
     import re
 
+    from motioncore import prepare_retime
     from tests.conftest import read_corpus_motion
+    from tests.motioncore.test_loop_gait_paced import frames_played
 
     motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
-    result = retime(motion, factor=2.0, loop=True)
+    plan = prepare_retime(motion)
+    result = retime(motion, factor=2.0, loop=True, plan=plan)
     found = re.search(r"the loop repeats source cycles (\d+)–(\d+)", " ".join(result.report.notes))
     assert found is not None and int(found[2]) > int(found[1])
-    fig = pose_figures(pose_clip(motion), pose_clip(motion, result.data), 2.0, loop=True,
-                       with_novelty=False)
-    assert fig["foot_slide_ratio"] <= 2.0
+    out = pose_clip(motion, result.data)
+    fig = pose_figures(pose_clip(motion), out, 2.0, loop=True, with_novelty=False)
+    played = pose_figures(pose_clip(motion, frames_played(motion, plan, result.data.shape[1])), out,
+                          2.0, loop=True, with_novelty=False)
+    assert played["foot_slide_ratio"] <= 2.0
     assert 0.8 <= fig["loop_pace"] <= 1.25
     assert fig["seam_ratio"] <= 1.1
     assert np.percentile(fig["jump_ratio"], 90) <= 1.3
