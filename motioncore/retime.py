@@ -200,6 +200,9 @@ class RetimeReport:
     loop : bool
     loop_cycles : int or None, whole cycles in the loop (loop mode)
     loop_period_frames : float or None, the loop's period, ``n_frames_out / loop_cycles``
+    loop_source_frames : (first, last) or None, the input frames a loop plays
+        (inclusive, the input's numbering; the whole clip where it plays it all);
+        None open
     root_velocity_per_s : dict channel → velocity (units/s) of the ROOT trends kept
     group_cycles : dict group name → {"period_frames", "confidence"}: the groups
         passed to :func:`retime` (and ``"all"``), as :func:`detect_cycles` saw them
@@ -249,6 +252,7 @@ class RetimeReport:
     path: str = ""
     cadence: str = ""
     root_motion: dict[str, Any] | None = None
+    loop_source_frames: tuple[int, int] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able python (no NaN: undefined values are None)."""
@@ -286,6 +290,7 @@ class RetimeReport:
             "path": self.path,
             "cadence": self.cadence,
             "root_motion": None if self.root_motion is None else _plain(self.root_motion),
+            "loop_source_frames": None if self.loop_source_frames is None else list(self.loop_source_frames),
         }
 
 
@@ -4047,7 +4052,9 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
         duration_in_s=n / fps, duration_out_s=n_out / fps,
         reason=f"frames {first}…{last}, the motion between the clip's end segments: "
                + res.report.reason,
-        notes=(ends.words(loop=loop, n_out=n_out_asked),) + res.report.notes)
+        notes=(ends.words(loop=loop, n_out=n_out_asked),) + res.report.notes,
+        loop_source_frames=None if res.report.loop_source_frames is None
+        else tuple(first + f for f in res.report.loop_source_frames))
     return RetimeResult(data=out, report=report,
                         motion=motion.with_data(out) if motion is not None else None, ends=placed)
 
@@ -4166,6 +4173,28 @@ def _report(raw, out, d: _Decision, *, method, loop, fps, quality, notes, motion
                                loop_cycles=loop_cycles, loop_period=loop_period,
                                stride=d.stride if loop else None),
         root_motion=root_info,
+        loop_source_frames=_loop_source_frames(d, n) if loop else None,
     )
     return RetimeResult(data=out, report=report,
                         motion=motion.with_data(out) if motion is not None else None)
+
+
+def _loop_source_frames(d: _Decision, n: int) -> tuple[int, int]:
+    """The input frames (first, last, inclusive) a loop plays: the harmonic
+    span, the source blocks of an LCT circle (fractional positions read both
+    neighbours), a tile's cycle; the whole clip otherwise (reparam, resample)."""
+    layout = d.harmonic_layout
+    if layout is not None and layout.span is not None:
+        a, b = layout.span
+        return int(a), int(b) - 1
+    if d.plan is not None and d.plan.circular and d.plan.positions.size:
+        p, g = d.plan.positions, d.plan
+        edges = np.array([math.floor(p.min()), math.ceil(p.max()) + 1], dtype=np.float64) * g.block_length - g.offset
+        frames = np.arange(n, dtype=np.float64)
+        u = frames * g.warp_ratio if g.warp_frames is None else g.warp_frames
+        t = np.interp(edges, u, frames)
+        return int(math.ceil(t[0] - 1e-9)), int(min(n - 1, math.ceil(t[1] - 1e-9) - 1))
+    if d.path == "tile" and d.seam_period is not None:
+        first = d.loop_start or 0
+        return int(first), int(min(n - 1, first + d.seam_period - 1))
+    return 0, n - 1
