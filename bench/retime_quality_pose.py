@@ -42,6 +42,7 @@ figure was read on.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import subprocess
@@ -82,14 +83,18 @@ def _trimmed(motion: Motion) -> tuple[Motion, list[str]]:
     return motion, notes
 
 
-def run(method: str, motion: Motion, factor: float, loop: bool, period: float) -> np.ndarray:
-    """The output channels [shape=(n_channels, n_out)] of one method."""
+def run(method: str, motion: Motion, factor: float, loop: bool, period: float
+        ) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """The output channels [shape=(n_channels, n_out)] of one method, and the
+    input frames (first, last) a loop of ours played (``report.loop_source_frames``;
+    None open, and for the baselines, which have no loop mode)."""
     if method in OURS:
-        return retime(motion, factor=factor, method=method, loop=loop).data
+        res = retime(motion, factor=factor, method=method, loop=loop)
+        return res.data, res.report.loop_source_frames
     x = unwrap_rotations(motion.data, motion.channels)
     n_out = int(round(factor * motion.n_frames))
     if method == "resample":
-        return resample_linear(x, n_frames_out=n_out)
+        return resample_linear(x, n_frames_out=n_out), None
     if method == "wsola":
         try:
             import pytsmod
@@ -100,8 +105,31 @@ def run(method: str, motion: Motion, factor: float, loop: bool, period: float) -
         rows = [np.asarray(pytsmod.wsola(r, factor, win_size=win, syn_hop_size=win // 2,
                                          tolerance=win // 2), dtype=np.float64) for r in x - mean]
         y = np.stack(rows) + mean
-        return y[:, :n_out] if y.shape[1] >= n_out else resample_linear(y, n_frames_out=n_out)
+        return (y[:, :n_out] if y.shape[1] >= n_out else resample_linear(y, n_frames_out=n_out)), None
     raise LookupError(method)
+
+
+def played_input(motion: Motion, span: tuple[int, int]) -> Motion:
+    """The input frames ``span`` = (first, last, inclusive) a loop played, as a
+    Motion of their own: the reference of the second loop reading."""
+    a, b = (int(v) for v in span)
+    if not 0 <= a <= b < motion.n_frames:
+        raise ValueError(f"span {span} is not inside the clip's {motion.n_frames} frames")
+    return dataclasses.replace(motion, data=motion.data[:, a : b + 1].copy())
+
+
+def read_against_played(motion: Motion, posed: PoseClip, span: tuple[int, int]
+                        ) -> tuple[dict[str, float], dict, Motion]:
+    """A loop cell's figures (:func:`cell_summary`, the full figures, the cropped
+    input) with the frames it played as the input: foot slide, loop pace and
+    novelty against what the loop shows, not against a whole clip whose other
+    sections (a stand, a run) it never plays."""
+    crop = played_input(motion, span)
+    # The loop's length over the frames it plays (what the yardstick reads on
+    # the cropped input): a ×0.5 loop of a clip that plays a tenth of it is a
+    # stretch of those frames, and its loop pace is scored.
+    fig = pose_figures(pose_clip(crop), posed, posed.n_frames / crop.n_frames, loop=True)
+    return cell_summary(fig), fig, crop
 
 
 def _p(v, q):
@@ -185,7 +213,8 @@ def bars(cells: list[dict]) -> list[tuple[str, str, str, bool]]:
     if loops:
         se = finite(vals("seam", loops))
         out.append(("loop step ratio", "≤ 1.1 every cell", f"max {_f(se.max())}", bool(se.max() <= 1.1)))
-        lp = finite(np.array([c["loop_pace"] for c in loops if c["factor"] >= 1], dtype=float))
+        lp = finite(np.array([c["loop_pace"] for c in loops if c.get("pace_scored", c["factor"] >= 1)],
+                             dtype=float))
         out.append(("loop pace (factor ≥ 1)", "within 0.8–1.25", f"{_f(lp.min())} … {_f(lp.max())}",
                     bool(lp.min() >= 0.8 and lp.max() <= 1.25)))
     return out
@@ -282,9 +311,10 @@ def yardstick_line(mine: dict[str, float], theirs: dict[str, float]) -> str:
     return "      ours|yardstick: " + ", ".join(parts)
 
 
-def print_agreement(checks: list[tuple[str, dict[str, float], dict[str, float]]]) -> None:
+def print_agreement(checks: list[tuple[str, dict[str, float], dict[str, float]]], what: str = "") -> None:
     """Per figure, the worst disagreement over the checked cells, and where."""
-    print(f"\n== ours against ../shared/yardstick/posemetrics.py: {len(checks)} cells ==")
+    print(f"\n== ours against ../shared/yardstick/posemetrics.py: {len(checks)} cells"
+          + (f", {what}" if what else "") + " ==")
     print("  per figure: worst |ours − yardstick| / max(|yardstick|, floor), its cell and both figures; "
           "cells where either is undefined (—) are not compared")
     for key, title in COLUMNS:
@@ -299,6 +329,95 @@ def print_agreement(checks: list[tuple[str, dict[str, float], dict[str, float]]]
         print(f"    {title:8s} worst {100 * d:5.1f}% at {cell:44s} ours {_f(a)} yardstick {_f(b)}; "
               f"{within}/{len(rows)} cells within 3%" + (f", {undefined} not compared" if undefined else "")
               + (f"  [by design: {BY_DESIGN[key]}]" if key in BY_DESIGN and d > 0.03 else ""))
+
+
+# The per-cell bars a loop cell is held to (issue 12's table); the slide's
+# median ≤ 1.3 and the loop pace (factor ≥ 1) are read apart.
+LOOP_CELL_LIMITS = (("nov_med", 0.5), ("nov_p99", 1.5), ("slide", 2.0), ("jump_p90", 1.3),
+                    ("accel_p90", 2.0), ("over_p90", 0.02), ("seam", 1.1))
+
+
+def loop_cell_failures(cell: dict) -> list[str]:
+    """The per-cell bars a loop cell fails, as "figure value" words."""
+    out = [f"{key} {_f(cell[key]).strip()}" for key, limit in LOOP_CELL_LIMITS
+           if math.isfinite(cell[key]) and cell[key] > limit]
+    pace = cell["loop_pace"]
+    if cell.get("pace_scored", cell["factor"] >= 1) and math.isfinite(pace) and not 0.8 <= pace <= 1.25:
+        out.append(f"lpace {_f(pace).strip()}")
+    return out
+
+
+def _played_cell(method: str, motion: Motion, posed: PoseClip, cell: dict, span: tuple[int, int],
+                 yardstick: bool, y: np.ndarray, checks: list) -> dict:
+    """A loop cell read against the frames it played (``span``), printed under
+    its whole-clip row; with ``yardstick``, the yardstick run on the cropped
+    input beside it (appended to ``checks``)."""
+    whole = span[0] == 0 and span[1] == motion.n_frames - 1
+    if whole:  # the loop plays the whole clip: the same reading
+        summary, pace, crop = {k: cell[k] for k, _ in COLUMNS}, float("nan"), motion
+    else:
+        summary, fig, crop = read_against_played(motion, posed, span)
+        pace = float(fig["pace"])
+    out = {**cell, **summary, "span": span, "whole": whole,
+           "pace_scored": cell["factor"] >= 1 or posed.n_frames >= crop.n_frames}
+    label = f"↳ {span[0]}…{span[1]}"
+    print(f"  {label:16s} {cell['factor']:4.1f} play " + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS)
+          + ("  (the whole clip)" if whole else ""))
+    if yardstick and not whole:
+        theirs = yardstick_figures(crop, y, True)
+        if isinstance(theirs, str):
+            print(f"      yardstick failed: {theirs}")
+        else:
+            mine = comparable(summary, pace, True)
+            print(yardstick_line(mine, theirs))
+            checks.append((f"{method} {cell['clip'].split('_000')[0]} ×{cell['factor']} loop {span[0]}…{span[1]}",
+                           mine, theirs))
+    return out
+
+
+def print_played_table(cells: dict[str, list[dict]], played: dict[str, list[dict]]) -> None:
+    """The second loop table: every loop cell against the frames it played, beside
+    its whole-clip figures for slide, loop pace and novelty, and the per-cell
+    bars each reading fails."""
+    rows = [(m, c) for m, cs in played.items() for c in cs]
+    if not rows:
+        return
+    print("\n== loop cells, against the frames played (report.loop_source_frames: the input cropped to them "
+          "is the reference) ==")
+    print("  whole → played: slide, loop pace, novelty median / p99; then the per-cell bars each reading fails "
+          "(novelty ≤ 0.5 / 1.5, slide ≤ 2, jump ≤ 1.3, accel ≤ 2, overshoot ≤ 0.02, loop step ≤ 1.1, "
+          "loop pace 0.8–1.25 at factor ≥ 1; against the frames played, the factor is the loop's length over "
+          "theirs, as the yardstick run on them reads it)")
+    print(f"  {'method':10s} {'clip':28s} {'×':>4s} {'frames played':>18s}  {'slide':>15s} {'lpace':>15s} "
+          f"{'nov med':>15s} {'nov p99':>15s}  fails (whole clip | frames played)")
+    whole_of = {(m, c["clip"], c["factor"]): c for m, cs in cells.items() for c in cs if c["loop"]}
+    for m, c in rows:
+        w = whole_of[(m, c["clip"], c["factor"])]
+        a, b = c["span"]
+        pair = " ".join(f"{_f(w[k]).strip():>6s} → {_f(c[k]).strip():<6s}" for k in ("slide", "loop_pace",
+                                                                                    "nov_med", "nov_p99"))
+        fails = [", ".join(loop_cell_failures(v)) or "none" for v in (w, c)]
+        print(f"  {m:10s} {c['clip'].split('_000')[0][:28]:28s} {c['factor']:4.1f} "
+              f"{f'{a}…{b} ({b - a + 1})':>18s}  {pair}  {fails[0]} | {fails[1]}")
+
+
+def print_bars_both_readings(cells: dict[str, list[dict]], played: dict[str, list[dict]]) -> None:
+    """Each method's bars as written (loop cells against the whole clip) beside
+    the same bars with its loop cells read against the frames they played."""
+    print("\n== the bars under both readings: loop cells against the whole clip (as written, judged) | "
+          "against the frames each loop played ==")
+    for m, cs in cells.items():
+        by_cell = {(c["clip"], c["factor"]): c for c in played.get(m, [])}
+        if not cs or not by_cell:
+            continue
+        other = [by_cell.get((c["clip"], c["factor"]), c) if c["loop"] else c for c in cs]
+        print(f"  [{m}] ({len(cs)} cells, {len(by_cell)} loop cells read on their frames)")
+        for (bar, text, ours, ok), (_, _, theirs, ok2) in zip(bars(cs), bars(other)):
+            if ours == theirs:
+                print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'} (the same)")
+            else:
+                print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'} | "
+                      f"{theirs:40s} {'PASS' if ok2 else 'FAIL'}")
 
 
 def clip_header(name: str, motion: Motion, x: PoseClip, notes: list[str],
@@ -331,6 +450,8 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     skipped: dict[str, list[str]] = {}
     seconds: dict[str, float] = {m: 0.0 for m in methods}
     checks: list[tuple[str, dict[str, float], dict[str, float]]] = []
+    checks_played: list[tuple[str, dict[str, float], dict[str, float]]] = []
+    played: dict[str, list[dict]] = {m: [] for m in methods}
     references: list[tuple[np.ndarray, np.ndarray]] = []
     ptrack_refs: dict[tuple[str, float], float] = {}
     print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
@@ -353,7 +474,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                         continue
                     t0 = time.perf_counter()
                     try:
-                        y = run(m, motion, factor, loop, period)
+                        y, span = run(m, motion, factor, loop, period)
                     except (LookupError, ParameterError) as exc:
                         skipped.setdefault(m, []).append(f"{name} ×{factor}{' loop' if loop else ''}: {exc}")
                         continue
@@ -376,12 +497,16 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                         mine = comparable(summary, float(fig["pace"]), loop)
                         print(yardstick_line(mine, theirs))
                         checks.append((f"{m} {name} ×{factor}{' loop' if loop else ''}", mine, theirs))
+                    if loop and span is not None:
+                        played[m].append(_played_cell(m, motion, posed, cells[m][-1], span,
+                                                      yardstick and m in yardstick_methods, y, checks_played))
         refs = period_track_references(motion, x, FACTORS)
         ptrack_refs.update({(name, f): refs[f"×{f:g}"] for f in FACTORS})
         ptrack_refs[(name, 1.0)] = refs["shift"]
         print("  period track with no cadence fault (open): whole input cycles (left-foot swing to swing, "
               "by FK) repeated or skipped " + " / ".join(f"×{f:g} {_f(refs[f'×{f:g}']).strip()}" for f in FACTORS)
               + f"; the input against itself ⅛ s on (the time matching's rounding) {_f(refs['shift']).strip()}")
+    print_played_table(cells, played)
     print("\n== issue 12 \"Done when\" bars, pose space, every cell ==")
     for m in methods:
         if not cells[m]:
@@ -390,6 +515,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         for bar, text, ours, ok in bars(cells[m]):
             print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'}")
         print_ptrack_against_reference(cells[m], ptrack_refs)
+    print_bars_both_readings(cells, played)
     if references:
         half = np.concatenate([h for h, _ in references])
         whole = np.concatenate([w for _, w in references])
@@ -412,4 +538,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
             print(f"    {m}: {len(items)}: " + "; ".join(i[:110] for i in items[:4]))
     if yardstick:
         print_agreement(checks)
+        if checks_played:
+            print_agreement(checks_played, "loop cells against the frames played: the yardstick run on the "
+                            "cropped input")
     print("  seconds per method: " + ", ".join(f"{m} {s:.1f}" for m, s in seconds.items()))
