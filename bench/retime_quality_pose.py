@@ -30,6 +30,19 @@ Welch zero-padded to 1024) except, by design:
 - the period track skips a cell where the input holds under 3 cycles (issue 12);
   the yardstick scores it.
 
+Every loop cell of ours is read twice. As written (and judged): against the
+whole input clip. And against the input frames the loop played
+(``report.loop_source_frames``, the input cropped to them): a row ``↳ a…b``
+under the cell, the table "loop cells, against the frames played" (slide,
+loop pace, novelty, whole → played, and the per-cell bars each reading
+fails), and each method's bars under both readings side by side. A loop of a
+clip whose pace changes (PFNN Flat09: stand, jog, run, walk) plays one
+section; the whole clip's stands make any jog loop's feet read as sliding.
+Against the frames played, the loop pace is scored where the loop is at least
+as long as those frames (the factor the yardstick reads on them), whatever
+the factor asked. With ``--yardstick``, the yardstick is also run on the
+cropped input of those cells.
+
 Beside the period-track bar, per clip and pooled, what the figure reads with
 no cadence fault (``pose_ptrack_reference``): a retime made of the input's own
 cycles (left-foot swing to swing, by FK), each played whole and repeated or

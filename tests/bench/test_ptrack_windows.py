@@ -3,34 +3,15 @@ the skeleton period track reads, so a cell's figure can be traced to them."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 
 from motioncore.pose_quality import pose_clip, pose_figures
+from tests.bench.bench_module import load_bench
 from tests.bench.test_pose_ptrack_reference import _walker
-
-_BENCH = Path(__file__).resolve().parents[2] / "bench"
 
 
 def _load():
-    # Loaded from its file, with bench/ on sys.path only while it imports its
-    # neighbours (bench/service.py would shadow the service package after).
-    spec = importlib.util.spec_from_file_location("ptrack_windows", _BENCH / "ptrack_windows.py")
-    module = importlib.util.module_from_spec(spec)
-    added = str(_BENCH) not in sys.path
-    if added:
-        sys.path.insert(0, str(_BENCH))
-    try:
-        spec.loader.exec_module(module)
-    finally:
-        if added:
-            sys.path.remove(str(_BENCH))
-        for name in ("retime_quality_pose", "retime_quality", "pose_ptrack_reference"):
-            sys.modules.pop(name, None)
-    return module
+    return load_bench("ptrack_windows")
 
 
 def _figure_from_pairs(pairs) -> float:
