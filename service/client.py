@@ -81,6 +81,7 @@ __all__ = [
     "CyclesResult",
     "LctResult",
     "HarmonicsResult",
+    "HarmonicGroup",
     "MotionResult",
     "RetimeResult",
     "FrameRate",
@@ -236,20 +237,38 @@ class LctResult(TypedDict, total=False):
     warnings: list[str]
 
 
-class HarmonicsResult(TypedDict, total=False):
-    """``POST /v1/harmonics``: partials, noise and explained variance."""
+class HarmonicGroup(TypedDict):
+    """One named channel group of a harmonic decomposition."""
 
-    fundamental_hz: Any
-    mean_fundamental_hz: float
-    n_partials: int
-    amplitudes: Any
-    phases: Any
-    frequencies_hz: Any
-    explained_variance: Any
+    name: str
     channels: list[str]
+
+
+class HarmonicsResult(TypedDict, total=False):
+    """``POST /v1/harmonics``: partials, trend, noise and explained variance
+    (``HarmonicDecomposition.to_dict``; the series keys, from ``frame_stride``
+    to ``residual``, every ``frame_stride``-th frame at ``times_s``)."""
+
     fps: float
-    n_frames: int
     method: str
+    period_source: str
+    n_frames: int
+    n_partials: int
+    channels: list[str]
+    explained_variance: list[float]
+    phase_offsets: list[list[float]]
+    groups: list[HarmonicGroup]
+    channel_group: list[int]
+    mean_fundamental_hz: list[float]
+    phase_relations: list[dict[str, Any]]
+    frame_stride: int
+    times_s: list[float]
+    fundamental_hz: list[list[float]]
+    amplitudes: list[list[list[float]]]
+    frequencies_hz: list[list[list[float]]]
+    phases: list[list[list[float]]]
+    trend: list[list[float]]
+    residual: list[list[float]]
     signals: str
     signal_units: list[str]
     warnings: list[str]

@@ -368,3 +368,18 @@ def test_version_and_py_typed_ship_with_the_package() -> None:
     shipped = {str(f) for f in files("cadence") or []}
     source_tree = Path(service.client.__file__).with_name("py.typed")
     assert source_tree.is_file() or any(f.endswith("service/py.typed") for f in shipped)
+
+
+def test_harmonics_result_types_every_key_the_server_sends(server_url: str, walk_file: Path) -> None:
+    """``HarmonicsResult`` names every key of a live ``/v1/harmonics`` answer
+    (h-user11: trend, residual, times_s and six more were missing, so a
+    user's mypy refused ``h["trend"]``), and its groups are ``HarmonicGroup``."""
+    from service.client import HarmonicGroup, HarmonicsResult
+
+    with CadenceClient(server_url) as cadence:
+        answer = cadence.harmonics(bvh=walk_file, n_partials=2)
+    missing = set(answer) - set(HarmonicsResult.__annotations__)
+    assert not missing, f"HarmonicsResult lacks {sorted(missing)}"
+    assert {"trend", "residual", "times_s", "phase_relations"} <= set(answer)
+    assert answer["groups"] and all(set(g) == set(HarmonicGroup.__annotations__) for g in answer["groups"])
+    assert isinstance(answer["mean_fundamental_hz"], list)
