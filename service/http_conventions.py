@@ -259,6 +259,26 @@ class ExposureWarningMiddleware:
 # -- compression -------------------------------------------------------------------------
 
 
+def accepts_gzip(accept_encoding: str) -> bool:
+    """Whether an ``Accept-Encoding`` value lists gzip (or x-gzip) with a
+    q-value above 0 (RFC 9110 §12.5.3); a coding it does not name is not
+    sent, as Starlette does (``*`` alone gets the identity)."""
+    for item in accept_encoding.split(","):
+        coding, _, params = item.strip().partition(";")
+        if coding.strip().lower() not in ("gzip", "x-gzip"):
+            continue
+        q = 1.0
+        for param in params.split(";"):
+            key, _, value = param.strip().partition("=")
+            if key.strip().lower() == "q":
+                try:
+                    q = float(value)
+                except ValueError:
+                    q = 0.0
+        return q > 0
+    return False
+
+
 class CompressionMiddleware:
     """Starlette's ``GZipMiddleware``, with validators that stay honest.
 
@@ -278,6 +298,12 @@ class CompressionMiddleware:
             await self.app(scope, receive, send)
             return
         headers = Headers(scope=scope)
+        if "gzip" in headers.get("accept-encoding", "").lower() and not accepts_gzip(headers["accept-encoding"]):
+            # Starlette's test is the substring "gzip": "gzip;q=0" (RFC 9110
+            # §12.5.3: not acceptable) would still be compressed. Answered as
+            # an "identity" request is, headers and all.
+            raw = [(k, v) for k, v in scope["headers"] if k != b"accept-encoding"]
+            scope = {**scope, "headers": [*raw, (b"accept-encoding", b"identity")]}
         if "w/" in headers.get("if-none-match", "").lower():
             raw = [(k, v) for k, v in scope["headers"] if k != b"if-none-match"]
             tags = [t.strip() for t in headers["if-none-match"].split(",")]

@@ -149,6 +149,21 @@ def test_small_answers_and_clients_without_gzip_are_left_alone(client: Any) -> N
     motion_id = _upload(client)
     r = client.get(f"/v1/motions/{motion_id}", headers={"Accept-Encoding": "br"})
     assert "content-encoding" not in r.headers
+    # q=0 means "not acceptable" (RFC 9110 §12.5.3), though the word gzip is there (h-user11)
+    for refused in ("gzip;q=0", "br, gzip; q=0.0", "gzip;q=0, identity"):
+        r = client.get(f"/v1/motions/{motion_id}", headers={"Accept-Encoding": refused})
+        assert "content-encoding" not in r.headers, refused
+        assert r.status_code == 200 and r.json()["channels"]
+    r = client.get(f"/v1/motions/{motion_id}", headers={"Accept-Encoding": "br;q=1, gzip;q=0.5"})
+    assert r.headers["content-encoding"] == "gzip"
+
+
+def test_accepts_gzip_reads_q_values() -> None:
+    from service.http_conventions import accepts_gzip
+
+    assert accepts_gzip("gzip") and accepts_gzip("deflate, gzip;q=0.1") and accepts_gzip("X-GZIP")
+    assert not accepts_gzip("gzip;q=0") and not accepts_gzip("gzip;q=0.000") and not accepts_gzip("gzip;q=abc")
+    assert not accepts_gzip("") and not accepts_gzip("*") and not accepts_gzip("identity, br")
 
 
 def test_bvh_download_gzipped_is_the_same_bvh(client: Any) -> None:
