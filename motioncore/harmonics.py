@@ -21,7 +21,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.interpolate import CubicSpline
 
-from .cycles import detect_cycles
+from .cycles import CycleAnalysis, detect_cycles
 from .errors import ParameterError
 from .phrase import repeat_lag
 from .harmonic_fit import _fit_span, _local_fit, _phase_correction
@@ -73,10 +73,13 @@ _METHODS = ("stft", "gabor")
 # --------------------------------------------------------------------------
 # coarse period
 # --------------------------------------------------------------------------
-def _cycles_period_frames(x: np.ndarray, fps: float) -> float | None:
+def _cycles_period_frames(x: np.ndarray, fps: float, analysis: CycleAnalysis | None = None) -> float | None:
     """The whole-clip period of :func:`motioncore.detect_cycles` (frames), or
-    None when it finds none. Its errors propagate."""
-    period = float(detect_cycles(x, fps=fps, track=False, per_channel=False).period_frames)
+    None when it finds none. Its errors propagate. ``analysis``: that call's
+    answer when the caller has it (the track does not change the period)."""
+    if analysis is None:
+        analysis = detect_cycles(x, fps=fps, track=False, per_channel=False)
+    period = float(analysis.period_frames)
     return period if math.isfinite(period) and period > 0 else None
 
 
@@ -514,9 +517,11 @@ def pace_track(x: np.ndarray, fps: float, period: float | None = None) -> np.nda
     jog, run, walk; strides of 69–222 frames, a whole-clip period of 231;
     Flat04's jog with its stops, 60–198 against 89)."""
     n = x.shape[1]
-    if period is None:
-        period = fundamental_period_frames(x, fps)
     analysis = detect_cycles(x, fps=fps, track=True, per_channel=False)
+    if period is None:
+        # fundamental_period_frames' answer, from the one detect_cycles
+        whole = _cycles_period_frames(x, fps, analysis)
+        period = _local_period_frames(x, fps) if whole is None else whole
     pts = [(p.frame, p.period_frames) for p in analysis.track if math.isfinite(p.period_frames) and p.period_frames > 2]
     if len(pts) < 2:
         return None
