@@ -21,7 +21,7 @@ from .autocorrelation import CYCLIC_CONFIDENCE, _channel_meta, _Estimate, _json_
 from .cycle_weights import _median, _upper_decile, _weights
 from .errors import MotionValidationError, ParameterError
 
-__all__ = ["CYCLE_CLOSURE", "SEAM_CONFIDENCE", "SeamCycle", "cycle_closure", "loop_cycle"]
+__all__ = ["CYCLE_CLOSURE", "SEAM_CONFIDENCE", "SeamCycle", "cycle_closure", "cycle_closures", "loop_cycle"]
 
 
 @dataclass(frozen=True)
@@ -508,13 +508,28 @@ def cycle_closure(features: np.ndarray, start: int, period: int, *, window: int 
     nothing moves within the cycle.
     """
     f = np.asarray(features, dtype=np.float64)
-    n = f.shape[1]
+    return float(cycle_closures(f[None], start, period, window=window)[0])
+
+
+def cycle_closures(windows: np.ndarray, start: int, period: int, *, window: int = 0) -> np.ndarray:
+    """:func:`cycle_closure` of each of k feature arrays of one shape at once.
+
+    windows : np.ndarray [shape=(k, c, n_frames)], k arrays of the rows compared
+        (e.g. k stretches of one clip, each from a candidate cycle's start)
+    start, period, window : as for :func:`cycle_closure`, the same for all k
+
+    Returns np.ndarray [shape=(k,)], each array's :func:`cycle_closure`, the
+    same floats (``cycle_closure`` is this with k = 1).
+    """
+    f = np.asarray(windows, dtype=np.float64)
+    n = f.shape[2]
     t = np.arange(max(0, start - window), min(start + window, n - 1 - period) + 1)
     if t.size:
-        d = f[:, t + period] - f[:, t]
+        d = f[:, :, t + period] - f[:, :, t]
     else:
-        d = f[:, n - 1 : n] - f[:, start : start + 1]
-    spread = 2.0 * float(f[:, start : start + period].var(axis=1).sum())
-    seam = float(np.einsum("ij,ij->", d, d)) / d.shape[1]
-    return seam / spread if spread > 0 else math.inf
+        d = f[:, :, n - 1 : n] - f[:, :, start : start + 1]
+    spread = 2.0 * f[:, :, start : start + period].var(axis=2).sum(axis=1)
+    seam = np.einsum("kij,kij->k", d, d) / d.shape[2]
+    out = np.full(f.shape[0], math.inf)
+    return np.divide(seam, spread, out=out, where=spread > 0)
 

@@ -39,7 +39,7 @@ from scipy import ndimage, sparse
 from . import quality as _q
 from ._checks import motion_input
 from .cycles import CycleAnalysis, default_joint_groups, detect_cycles, loop_cycle
-from .cycle_seam import CYCLE_CLOSURE, cycle_closure
+from .cycle_seam import CYCLE_CLOSURE, cycle_closure, cycle_closures
 from .foot_contact import FeetInput, analyse_feet, plant_feet
 from .kinematics import Kinematics, chain_positions, find_feet, heading, hip_joints
 from .errors import ParameterError
@@ -1470,11 +1470,17 @@ class _Analysis:
     def closure_frames(self, first: int, stop: int) -> np.ndarray:
         """Frames ``first … stop − 1`` of the rows the cycle-closure test
         compares (:func:`_closure_rows`), a new array."""
+        rows, scale = self._closure_selection()
+        f = self.sig.x[rows, first:stop]
+        return f if scale is None else f * scale
+
+    def _closure_selection(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """(row indices [shape=(rows,)], scale [shape=(rows, 1)] or None) of
+        :func:`_closure_rows`, made once (kept as plain numbers)."""
         if self._closure_rows is None:
             self._closure_rows = _closure_rows(self.sig)
         rows, scale = self._closure_rows
-        f = self.sig.x[np.array(rows, dtype=np.intp), first:stop]
-        return f if scale is None else f * np.array(scale)[:, None]
+        return np.array(rows, dtype=np.intp), None if scale is None else np.array(scale)[:, None]
 
     @property
     def closure_features(self) -> np.ndarray:
@@ -1505,24 +1511,17 @@ class _Analysis:
         """:func:`cycle_closure` ``(closure_frames(s, s + period + 1), 0, period)``
         for each of ``starts`` (each ``s + period`` a frame of the clip), the
         same values: a few starts' frames gathered at once [shape=(k, rows,
-        period + 1)], their variances taken over the last axis and summed over
-        the rows as cycle_closure sums them, and each start's seam distance by
-        the einsum cycle_closure makes of its (rows, 1) column (a cold retime
-        spent a tenth of its server CPU in the 64 calls, 2.6 ms of a CMU walk)."""
-        if self._closure_rows is None:
-            self._closure_rows = _closure_rows(self.sig)
-        rows, scale = self._closure_rows
-        idx = np.array(rows, dtype=np.intp)[None, :]
+        period + 1)] (the rows and scale :meth:`closure_frames` takes) for
+        :func:`cycle_closures` (a cold retime spent a tenth of its server CPU
+        in the 64 calls, 2.6 ms of a CMU walk)."""
+        rows, scale = self._closure_selection()
         windows = np.lib.stride_tricks.sliding_window_view(self.sig.x, period + 1, axis=1)  # (a view)
         out: list[float] = []
         for lo in range(0, starts.size, 16):
-            f = windows[idx, starts[lo : lo + 16, None]]
+            f = windows[rows[None, :], starts[lo : lo + 16, None]]
             if scale is not None:
-                f = f * np.array(scale)[:, None]
-            spread = 2.0 * f[:, :, :period].var(axis=2).sum(axis=1)
-            d = f[:, :, [period]] - f[:, :, [0]]  # (k, rows, 1): each start's seam step
-            seam = np.einsum("kij,kij->k", d, d)  # (each k: cycle_closure's sum over its (rows, 1))
-            out += [float(a) / float(b) if b > 0 else math.inf for a, b in zip(seam, spread)]
+                f = f * scale
+            out += cycle_closures(f, 0, period).tolist()
         return out
 
     def closed_cycle(self, period: float) -> tuple[float, int, int] | None:
