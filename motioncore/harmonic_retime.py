@@ -268,28 +268,44 @@ def retime_on_cycles(x: np.ndarray, clock: HarmonicClock, source: np.ndarray, cy
 #: (:func:`_glitch_free`); PFNN Flat09's walk steps 30–45 times its own median
 #: at frames 1504 and 1599, where its run's largest ordinary steps are 3 times.
 GLITCH_STEP = 8.0
-#: ... and a glitch's steps, off and back, are at most this many frames apart.
+#: ... two such steps at most this many frames apart, whatever their
+#: directions, are one glitch (:func:`_glitch_free` draws the frames between
+#: straight); a lasting step is spread over twice this many steps.
 GLITCH_FRAMES = 3
-#: ... or this many, where the frame after the step back is within
-#: :data:`GLITCH_BACK` of the frame before the step off (of the way the pose
-#: went): PFNN Flat09's upper body turns 13° in two frames at 1623–1624 and
-#: back at 1630–1631 (spine, lower back and shoulders; steps 11–17 times the
-#: local median), no move a spine makes in 1/60 s and back in 1/15 s.
+#: ... or at most this many, where the frame after the second step is within
+#: :data:`GLITCH_BACK` times the farthest the pose went from the frame before
+#: the first (:func:`_glitch_back`: a step off and back): PFNN Flat09's upper
+#: body turns 13° in two frames at 1623–1624 and back at 1630–1631 (spine,
+#: lower back and shoulders; steps 11–17 times the local median), no move a
+#: spine makes in 1/60 s and back in 1/15 s.
 GLITCH_BACK_FRAMES = 8
 GLITCH_BACK = 0.5
 
 
 def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = None) -> np.ndarray:
-    """x [shape=(C, N)] with its capture glitches drawn straight: where the
-    pose steps away by :data:`GLITCH_STEP` times the median step of the cycle
-    around it (the cycle: the clock ``phase``'s median one) and back within
-    :data:`GLITCH_FRAMES`, the frames between are the line from the frame
-    before to the frame after (x itself when there is none). A whole cycle
-    read on one track shows such a frame as the input does; mixed across a
-    join it steps the input's step plus the fade's (Flat09 ×3.3 jump p90 1.63:
-    the join of its walk cycle ending on frame 1599's glitch), and a loop
-    whose median step is a slow walk's read it as a seam 1.6 times the
-    input's sharpest. A single step that does not come back is motion, kept.
+    """x [shape=(C, N)] with its capture glitches drawn straight.
+
+    A glitch-sized step is one over :data:`GLITCH_STEP` times the median
+    step of the cycle around it (steps of every row over its spread, taken
+    together; the cycle: the clock ``phase``'s median one). Taken in order,
+    from glitch-sized step t0 (frame t0 → t0 + 1):
+
+    - paired with a later one t1 (:func:`_glitch_back`'s: the first within
+      :data:`GLITCH_BACK_FRAMES` after which the pose is back, within
+      :data:`GLITCH_BACK`, near frame t0), else with the next one when it is
+      at most :data:`GLITCH_FRAMES` later, whatever the two steps' directions:
+      frames t0 + 1 … t1 become the line from frame t0 to frame t1 + 1 (the
+      pose either side kept), and the steps between are not looked at again;
+    - unpaired (a step that does not come back: motion, kept), its excess
+      over the steps either side is spread over the 2·:data:`GLITCH_FRAMES`
+      steps around it (:func:`_ramped_step`; not for the clip's first or
+      last step).
+
+    x itself when nothing changes. A whole cycle read on one track shows such
+    a frame as the input does; mixed across a join it steps the input's step
+    plus the fade's (Flat09 ×3.3 jump p90 1.63: the join of its walk cycle
+    ending on frame 1599's glitch), and a loop whose median step is a slow
+    walk's read it as a seam 1.6 times the input's sharpest.
     ``rates``: rows (indices) left as they are and not read, the root's rates:
     the yardstick's speed counts a glitch's travel out and back (PFNN
     NewCaptures10 ×3.3 root speed 0.981 → 0.969 with them drawn straight)."""
@@ -326,12 +342,15 @@ def _glitch_free(x: np.ndarray, phase: np.ndarray, rates: np.ndarray | None = No
 
 
 def _ramped_step(x: np.ndarray, t: int) -> np.ndarray:
-    """What is added to x (R, N) so that its step t (frame t → t + 1), less
-    the mean of the steps either side, is taken over 2·:data:`GLITCH_FRAMES`
-    frames around it: the pose before and after them is x's, the step's
-    excess spread evenly over them (a lasting capture step, which a loop
-    that steps slower than the clip reads against its own pace: PFNN Flat09
-    ×0.5, its walk's steps at 1504, 1733 and 1770–1780, jump p90 1.32)."""
+    """What is added to x (R, N) so that the excess of its step t (frame t →
+    t + 1) over the mean of the steps either side is spread evenly over the
+    2·:data:`GLITCH_FRAMES` steps t − GLITCH_FRAMES + 1 … t + GLITCH_FRAMES
+    (step t keeps 1/(2·GLITCH_FRAMES) of it). Frames up to t − GLITCH_FRAMES + 1
+    and from t + GLITCH_FRAMES + 1 are x's; where the ramp runs past an end
+    of the clip it is cut there, and that end's frames move too. (A lasting
+    capture step, which a loop that steps slower than the clip reads against
+    its own pace: PFNN Flat09 ×0.5, its walk's steps at 1504, 1733 and
+    1770–1780, jump p90 1.32.)"""
     n, h = x.shape[1], GLITCH_FRAMES
     excess = (x[:, t + 1] - x[:, t]) - 0.5 * ((x[:, t] - x[:, t - 1]) + (x[:, t + 2] - x[:, t + 1]))
     f = np.arange(n)
@@ -340,10 +359,11 @@ def _ramped_step(x: np.ndarray, t: int) -> np.ndarray:
 
 
 def _glitch_back(z: np.ndarray, jumps: np.ndarray, i: int) -> int | None:
-    """The index (into ``jumps``, glitch-sized steps of the rows z (R, N)) of
-    the first step within :data:`GLITCH_BACK_FRAMES` after step ``jumps[i]``
-    whose next frame is back within :data:`GLITCH_BACK` of the way the pose
-    went from the frame before it, or None."""
+    """The index k (into ``jumps``, glitch-sized steps of the rows z (R, N))
+    of the first later step t1 = ``jumps[k]`` at most :data:`GLITCH_BACK_FRAMES`
+    after t0 = ``jumps[i]`` whose next frame t1 + 1 is within :data:`GLITCH_BACK`
+    times the farthest frames t0 + 1 … t1 go from frame t0 (distances over
+    all rows of z) of frame t0: a step off and back; or None."""
     t0 = int(jumps[i])
     for k in range(i + 1, jumps.size):
         t1 = int(jumps[k])
