@@ -98,7 +98,8 @@ class HarmonicDecomposition:
     phase_relations : the relations between named groups (group mode only)
     channels : names of the C channels; ``source_channels`` their indices in
         the input
-    fps : frames per second; ``method``: "stft" or "gabor";
+    fps : frames per second; ``method``: "stft" or "gabor", the picture the
+        ridge was read from ("gabor" whenever a period track moved its band);
     period_source : "cycles" (motioncore.cycles), "local" (autocorrelation
         here) or "given" (fundamental_hz)
     """

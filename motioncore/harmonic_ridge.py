@@ -289,8 +289,9 @@ def _paced_fundamental_track(y: np.ndarray, fps: float, centre: np.ndarray) -> n
     144–373): there the ridge reads the run's fundamental as the third partial
     of a third of it, and counts 6.8 cycles where the clip has 16 strides. The
     picture is the Gabor one (constant Q: the same cycles of support at every
-    pace, whichever ``method`` the decomposition names; a Fourier window of one
-    width holds two strides of a walk or six of a run)."""
+    pace; a Fourier window of one width holds two strides of a walk or six of
+    a run), whichever ``method`` was asked: the decomposition records
+    ``"gabor"``."""
     n = y.shape[-1]
     short = float(centre.min())
     typical = float(np.exp(np.mean(np.log(centre))))

@@ -115,7 +115,10 @@ def decompose_harmonics(
     data_or_motion : Motion, or array_like [shape=(n_channels, n_frames)]
     fps : frames per second (required for an array; checked against a motion)
     method : ``"stft"`` (windowed Fourier ridges) or ``"gabor"`` (Morlet
-        wavelet ridges) — the picture the fundamental ridge is read from
+        wavelet ridges) — the picture the fundamental ridge is read from;
+        with a ``period_track`` the ridge is always the Gabor one (constant Q,
+        :mod:`motioncore.harmonic_ridge`), and the result's ``method`` says
+        ``"gabor"`` whatever was asked
     n_partials : K ≥ 1, partials per channel (those above 0.9·Nyquist stay 0)
     fundamental_hz : a starting f0 in Hz (0.3–10 typical); else estimated
     channels : names or indices to decompose (default: all)
@@ -161,7 +164,8 @@ def decompose_harmonics(
     fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1,
                        centre)
     # 4: the grid's envelopes on every frame, and what they leave.
-    return _decomposition(x, fit, channel_group, group_list, groups, fps, method, source,
+    ran = "gabor" if centre is not None else method  # (the paced ridge is read off the Gabor picture)
+    return _decomposition(x, fit, channel_group, group_list, groups, fps, ran, source,
                           tuple(names[i] for i in selected), tuple(selected))
 
 

@@ -56,3 +56,15 @@ def test_a_steady_pace_keeps_the_one_band():
     x = np.stack([np.cos(2 * math.pi * t / 90 + c) + 0.7 * np.cos(4 * math.pi * t / 90 + 2 * c) for c in range(4)])
     assert pace_track(x, FPS) is None
     assert pace_track(_gait()[0], FPS) is not None
+
+
+def test_a_paced_decomposition_says_its_ridge_is_the_gabor_one():
+    # with a period track the ridge is always read off the Gabor picture: the
+    # result must say so, not the "stft" asked for (say what ran)
+    from motioncore.harmonics import decompose_harmonics
+
+    x = _gait()[0]
+    track = pace_track(x, FPS)
+    paced = decompose_harmonics(x, fps=FPS, groups="all", unwrap=False, method="stft", period_track=track)
+    assert paced.method == "gabor" and paced.to_dict()["method"] == "gabor"
+    assert decompose_harmonics(x, fps=FPS, groups="all", unwrap=False, method="stft").method == "stft"
