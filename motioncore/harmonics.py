@@ -21,7 +21,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.interpolate import CubicSpline
 
-from .cycles import detect_cycles
+from .cycles import CycleAnalysis, detect_cycles
 from .errors import ParameterError
 from .phrase import repeat_lag
 from .harmonic_fit import _fit_span, _local_fit, _phase_correction
@@ -73,10 +73,13 @@ _METHODS = ("stft", "gabor")
 # --------------------------------------------------------------------------
 # coarse period
 # --------------------------------------------------------------------------
-def _cycles_period_frames(x: np.ndarray, fps: float) -> float | None:
+def _cycles_period_frames(x: np.ndarray, fps: float, analysis: CycleAnalysis | None = None) -> float | None:
     """The whole-clip period of :func:`motioncore.detect_cycles` (frames), or
-    None when it finds none. Its errors propagate."""
-    period = float(detect_cycles(x, fps=fps, track=False, per_channel=False).period_frames)
+    None when it finds none. Its errors propagate. ``analysis``: that call's
+    answer when the caller has it (the track does not change the period)."""
+    if analysis is None:
+        analysis = detect_cycles(x, fps=fps, track=False, per_channel=False)
+    period = float(analysis.period_frames)
     return period if math.isfinite(period) and period > 0 else None
 
 
@@ -112,7 +115,10 @@ def decompose_harmonics(
     data_or_motion : Motion, or array_like [shape=(n_channels, n_frames)]
     fps : frames per second (required for an array; checked against a motion)
     method : ``"stft"`` (windowed Fourier ridges) or ``"gabor"`` (Morlet
-        wavelet ridges) — the picture the fundamental ridge is read from
+        wavelet ridges) — the picture the fundamental ridge is read from;
+        with a ``period_track`` the ridge is always the Gabor one (constant Q,
+        :mod:`motioncore.harmonic_ridge`), and the result's ``method`` says
+        ``"gabor"`` whatever was asked
     n_partials : K ≥ 1, partials per channel (those above 0.9·Nyquist stay 0)
     fundamental_hz : a starting f0 in Hz (0.3–10 typical); else estimated
     channels : names or indices to decompose (default: all)
@@ -158,7 +164,8 @@ def decompose_harmonics(
     fit = _refined_fit(x, channel_group, periods, f0, pc_rows, pc_of, fps, n_partials, 2 if refine else 1,
                        centre)
     # 4: the grid's envelopes on every frame, and what they leave.
-    return _decomposition(x, fit, channel_group, group_list, groups, fps, method, source,
+    ran = "gabor" if centre is not None else method  # (the paced ridge is read off the Gabor picture)
+    return _decomposition(x, fit, channel_group, group_list, groups, fps, ran, source,
                           tuple(names[i] for i in selected), tuple(selected))
 
 
@@ -514,9 +521,11 @@ def pace_track(x: np.ndarray, fps: float, period: float | None = None) -> np.nda
     jog, run, walk; strides of 69–222 frames, a whole-clip period of 231;
     Flat04's jog with its stops, 60–198 against 89)."""
     n = x.shape[1]
-    if period is None:
-        period = fundamental_period_frames(x, fps)
     analysis = detect_cycles(x, fps=fps, track=True, per_channel=False)
+    if period is None:
+        # fundamental_period_frames' answer, from the one detect_cycles
+        whole = _cycles_period_frames(x, fps, analysis)
+        period = _local_period_frames(x, fps) if whole is None else whole
     pts = [(p.frame, p.period_frames) for p in analysis.track if math.isfinite(p.period_frames) and p.period_frames > 2]
     if len(pts) < 2:
         return None
