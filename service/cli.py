@@ -536,8 +536,9 @@ def _batch_remote(url: str, api_key: str | None, plan: list[tuple[Path, Path]], 
     ``clean_up`` what it stored stays.
 
     The uploads are held for one holder of this run's own, the outputs for the
-    batch job's (``job:<id>``, its result's ``holder``): a release is per
-    holder and idempotent, so releasing never drops another client's hold."""
+    batch job's holder, ``job:<job id>`` (the result does not name it): a
+    release is per holder and idempotent, so releasing never drops another
+    client's hold."""
     import uuid
 
     from service.client import CadenceError

@@ -727,7 +727,7 @@ class CadenceClient(_ClientBase):
 
     def release_motion(self, motion_id: str, holder: str) -> MotionRelease:
         """POST /v1/motions/{id}/release: give up ``holder``'s hold (an upload's
-        ``holder``, a batch result's ``holder``); ``deleted`` when that was the
+        ``holder``, or the batch job's holder, ``job:<job id>``); ``deleted`` when that was the
         last hold. Idempotent: a second release by the same holder changes nothing."""
         return self._call(_Calls.release_motion(motion_id, holder))
 

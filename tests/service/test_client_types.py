@@ -70,3 +70,4 @@ def test_a_users_mypy_checks_the_client_without_reading_the_core(tmp_path: Path)
                           "--cache-dir", str(tmp_path / "cache"), str(usage)],
                          cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert run.stdout.strip() == "", run.stdout
+    assert run.returncode == 0, run.stderr  # mypy itself ran (a crash prints to stderr only)
