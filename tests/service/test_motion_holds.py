@@ -81,9 +81,8 @@ class _Died(BaseException):
 def test_a_batch_run_again_after_its_lease_expired_adds_no_hold(client, monkeypatch):
     """The first run stores the outputs and dies; a second worker takes the job
     over (as after an expired lease) and runs it again. One release per output,
-    by the batch job's holder, ``job:<job id>`` (what ``cadence batch --clean-up``
-    does), deletes
-    them: the re-run held them for the same holder."""
+    by the batch job's holder, ``job:<job id>`` (what ``cadence batch
+    --clean-up`` does), deletes them: the re-run held them for the same holder."""
     store = client.app.state.store
     source = _upload(client, holder="cli").json()["id"]
     params = {"operation": "retime", "motion_ids": [source], "params": {"factor": 1.5, "method": "resample"}}
