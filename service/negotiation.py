@@ -22,7 +22,7 @@ from motioncore.errors import MotionValidationError
 from .errors import NotAcceptable
 
 __all__ = ["JSON", "BVH", "OrjsonResponse", "json_response", "choose", "motion_response", "encode_json",
-           "content_disposition", "WARNINGS_HEADER", "warnings_header"]
+           "content_disposition", "WARNINGS_HEADER", "warnings_header", "vary_on_accept"]
 
 JSON = "application/json"
 BVH = "application/x-bvh"
@@ -36,6 +36,18 @@ def warnings_header(warnings: list[str]) -> str:
     """The parser's warnings as a JSON array of strings, ASCII (``\\uXXXX`` escapes):
     one header value that neither a comma nor a non-Latin-1 letter can split or break."""
     return json.dumps([w[:2000] for w in warnings[:20]], ensure_ascii=True)
+
+
+def vary_on_accept(headers: dict[str, str] | None = None) -> dict[str, str]:
+    """``headers`` plus ``Vary: Accept``, for an answer whose form ``choose`` picked:
+    a cache must then key it on ``Accept`` (the gzip middleware adds
+    ``Accept-Encoding`` after it)."""
+    out = dict(headers or {})
+    vary = [v.strip() for v in out.get("Vary", "").split(",") if v.strip()]
+    if "accept" not in (v.lower() for v in vary):
+        vary.append("Accept")
+    out["Vary"] = ", ".join(vary)
+    return out
 
 
 def encode_json(content: Any) -> bytes:
@@ -157,9 +169,10 @@ def content_disposition(filename: str | None, *, fallback: str = "motion.bvh") -
 
 def motion_response(motion: Motion, media_type: str, *, json_body: Any = None, status_code: int = 200,
                     headers: dict[str, str] | None = None, filename: str = "motion.bvh") -> Response:
-    """BVH text of ``motion`` when ``media_type`` is BVH, else ``json_body`` as JSON.
+    """BVH text of ``motion`` when ``media_type`` is BVH, else ``json_body`` as JSON,
+    either saying ``Vary: Accept`` (``media_type`` is what ``choose`` picked).
     ``filename`` may be anything a client sent (see :func:`content_disposition`)."""
     if media_type == BVH:
-        out_headers = {"Content-Disposition": content_disposition(filename), **(headers or {})}
+        out_headers = vary_on_accept({"Content-Disposition": content_disposition(filename), **(headers or {})})
         return Response(bvh_text(motion).encode(), status_code=status_code, media_type=BVH, headers=out_headers)
-    return json_response(json_body, status_code=status_code, headers=headers)
+    return json_response(json_body, status_code=status_code, headers=vary_on_accept(headers))

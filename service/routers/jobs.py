@@ -30,7 +30,7 @@ from service.jobs.base import JobQueue
 from service.motion_input import JSON_TYPES, _is_json, _loads, _media_type
 from service.jobs.runner import UnknownOperationError, operation_names, output_file_name, stored_name, validate_job
 from service.negotiation import (BVH, JSON, WARNINGS_HEADER, bvh_text, choose, content_disposition,
-                                 warnings_header)
+                                 vary_on_accept, warnings_header)
 from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord, Store
 
 __all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
@@ -273,12 +273,12 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     # Only a result that carries a motion has a BVH form; peek at it only then.
     media = choose(request, [JSON, BVH])
     if media == JSON:
-        return Response(_result_with_warnings(raw, warned), media_type=JSON)
+        return Response(_result_with_warnings(raw, warned), media_type=JSON, headers=vary_on_accept())
     result = orjson.loads(raw)
     motion_json = result.get("motion") if isinstance(result, dict) else None
     if not isinstance(motion_json, dict):
         choose(request, [JSON])  # raises 406, saying this result has no BVH form
-        return Response(_result_with_warnings(raw, warned), media_type=JSON)
+        return Response(_result_with_warnings(raw, warned), media_type=JSON, headers=vary_on_accept())
     try:
         motion = motion_from_json(motion_json)
     except MotionError as exc:
@@ -287,7 +287,7 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     # file's name, else the stored motion's; an inline motion has none: by the job.
     source = job.extra.get("source_name") or stored_name(store, job.params.get("motion_id"))
     name = output_file_name(str(source), job.operation) if source else f"{job_id}.bvh"
-    headers = {"Content-Disposition": content_disposition(name)}
+    headers = vary_on_accept({"Content-Disposition": content_disposition(name)})
     if warned:
         headers[WARNINGS_HEADER] = warnings_header(warned)
     return Response(bvh_text(motion).encode(), media_type=BVH, headers=headers)

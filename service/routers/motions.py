@@ -18,7 +18,7 @@ from ..analysis_cache import analyse_upload
 from ..dependencies import AnalysisCacheDep, SettingsDep, StoreDep
 from ..errors import PROBLEM_RESPONSES, LimitExceeded, NotFound, ProblemException
 from ..motion_input import MAX_NAME_LENGTH, motion_name, read_motion_request, stored_motion
-from ..negotiation import BVH, JSON, bvh_text, choose, content_disposition, json_response
+from ..negotiation import BVH, JSON, bvh_text, choose, content_disposition, json_response, vary_on_accept
 from ..schemas import MotionJSON, MotionList, MotionSummary, motion_upload_body
 
 router = APIRouter(prefix="/v1/motions", tags=["motions"])
@@ -121,7 +121,7 @@ def get_motion(motion_id: str, request: Request, store: StoreDep) -> Response:
         raise NotFound(f"no stored motion with id {motion_id!r}", motion_id=motion_id)
     # The id is a hash of the content, so it is a strong validator of each form.
     etag = f'"{motion_id}-{"bvh" if media == BVH else "json"}"'
-    headers = {"ETag": etag, "Vary": "Accept"}
+    headers = vary_on_accept({"ETag": etag})
     if etag in [t.strip() for t in request.headers.get("if-none-match", "").split(",")]:
         return Response(status_code=304, headers=headers)
     if media == BVH:

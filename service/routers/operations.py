@@ -144,8 +144,6 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
                                        filename=output_file_name(base, op.name))
             if media == BVH and incoming.warnings:  # the JSON answer's `warnings`, where a BVH has no room
                 response.headers[WARNINGS_HEADER] = warnings_header(incoming.warnings)
-            # JSON or BVH by Accept: a cache must key the answer on it (as GET /v1/motions/{id} says).
-            response.headers["Vary"] = ", ".join(filter(None, (response.headers.get("Vary"), "Accept")))
             return response
         return json_response(with_warnings(out.fields, incoming.warnings))
 
