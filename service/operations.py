@@ -700,17 +700,31 @@ def _check_retime_range(params: RetimeParams, *, motion: Motion, limits: Limits)
             limit_name="factor_range", limit=[limits.min_factor, limits.max_factor])
 
 
+def _retime_length(params: RetimeParams, motion: Motion) -> tuple[float | None, int | None, float | None]:
+    """The (factor, frames, duration_s) the core is asked for, one of them set;
+    ``frames`` at the input rate. A loop delivered at fps is made in a length
+    the rate ratio divides (``_loop_frames_for_fps``), so that its frames at fps
+    are its own, equally spaced around its period; where none is found, the
+    request's own length. The one rule for ``_check_retime`` and ``_retime``."""
+    n_loop = _loop_frames_for_fps(params, motion) if params.loop and params.fps is not None else None
+    if n_loop is not None:
+        return None, n_loop, None
+    frames = None if params.frames is None else frames_at_input_rate(motion, params.frames, params.fps)
+    return params.factor, frames, params.duration_s
+
+
 def _check_retime(params: RetimeParams, *, motion: Motion, limits: Limits, thorough: bool) -> None:
     # The server's own limits, before any work: the output length (the factor's
-    # range is checked first, by _check_retime_range).
+    # range is checked first, by _check_retime_range), as _retime will make it.
     factor, what = _retime_factor(params, motion)
-    n_out = int(round(factor * motion.n_frames)) if params.factor is not None else \
-        int(round(factor * motion.n_frames)) if params.frames is not None else \
-        int(round(params.duration_s * motion.fps))
+    made_factor, made_frames, made_duration_s = _retime_length(params, motion)
+    n_out = made_frames if made_frames is not None else \
+        int(round(made_factor * motion.n_frames)) if made_factor is not None else \
+        int(round(made_duration_s * motion.fps))  # type: ignore[operator]
     if n_out < 1:
         raise ParameterError(f"{what} gives {n_out} output frames (need ≥ 1)",
                              parameter=what.split("=")[0].split(" ")[0])
-    limits.check_output_frames(int(math.ceil(factor * motion.n_frames)), what="the retimed motion")
+    limits.check_output_frames(max(n_out, int(math.ceil(factor * motion.n_frames))), what="the retimed motion")
     _check_frames_at_fps(motion, n_out, params.fps, limits)
     if params.method == "harmonic":
         _check_harmonic_frames(motion, "method='harmonic'")
@@ -730,13 +744,7 @@ def _retime(params: RetimeParams, *, motion: Motion, progress: Progress, limits:
     # A synchronous request reuses the motion's length-independent analysis
     # (service.analysis_cache; None outside one): the same answer, bit for bit.
     plan = plan_for_request(motion, method=params.method, groups=params.groups, motion_id=params.motion_id)
-    frames = None if params.frames is None else frames_at_input_rate(motion, params.frames, params.fps)
-    factor, duration_s = params.factor, params.duration_s
-    # A loop delivered at fps is made in a length the rate ratio divides, so
-    # that its frames at fps are its own, equally spaced around its period.
-    n_loop = _loop_frames_for_fps(params, motion) if params.loop and params.fps is not None else None
-    if n_loop is not None:
-        frames, factor, duration_s = n_loop, None, None
+    factor, frames, duration_s = _retime_length(params, motion)
     # The core reports its stages (analysis, synthesis, feet: a share of its
     # work); a cancelled job stops at the next one (_step raises JobCancelled).
     result = retime(motion, factor=factor, frames=frames, duration_s=duration_s,

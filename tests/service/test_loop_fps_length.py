@@ -31,3 +31,29 @@ def test_a_loop_at_fps_is_its_duration_rounded_once_at_fps(client, request_lengt
     assert abs(n_out / fps - wanted_s) <= 0.5 / fps  # the nearest count at fps
     assert out.n_frames == n_out and out.frame_time == 1.0 / fps
     assert r.json()["frame_rate"]["n_frames"] == n_out
+
+
+def test_the_check_counts_the_loop_at_fps_that_the_retime_makes(make_client, monkeypatch):
+    """The check before any work counts the frames the retime makes: a loop at
+    fps is made in a length the rate ratio divides (1204 input frames, 301 at
+    30 fps, for 481 × 2.5), where the check counted round(2.5 · 481) = 1202 and
+    300. Seen through CADENCE_MAX_FRAMES: 1203 let the check pass and the retime
+    make 1204 frames."""
+    from service.operations import Limits
+
+    checked: list[tuple[int, str]] = []
+    real = Limits.check_output_frames
+
+    def spy(self, n_frames: int, *, what: str = "the result") -> None:
+        checked.append((n_frames, what))
+        real(self, n_frames, what=what)
+
+    monkeypatch.setattr(Limits, "check_output_frames", spy)
+    body = {"motion": motion_to_json(capture_120fps(481)), "loop": True, "fps": 30.0, "factor": 2.5}
+    with make_client() as client:
+        r = client.post("/v1/retime", json=body, headers={"Prefer": "respond-async"})  # the check alone
+        assert r.status_code == 202, r.text[:300]
+        assert (1204, "the retimed motion") in checked and (301, "the motion at 30 fps") in checked, checked
+    with make_client(max_frames=1203) as client:
+        r = client.post("/v1/retime", json=body)
+        assert r.status_code in (413, 422) and "1204 frames" in r.json()["detail"], r.text[:300]
