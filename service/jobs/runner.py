@@ -199,7 +199,7 @@ def _run_batch(batch: BatchParams, *, store: Store, progress: Progress, settings
                holder: str, keep_outputs: Callable[[], bool] = lambda: False) -> dict[str, Any]:
     """The batch's result; on an error or a cancel its outputs are released unless
     ``keep_outputs()`` (another run of the same job, holding for the same
-    holder, ended it succeeded: its result names them)."""
+    holder, ended it succeeded or still runs it: its result names them)."""
     items: list[dict[str, Any]] = []
     try:
         return _run_items(batch, items, store=store, progress=progress, settings=settings, holder=holder)
@@ -398,9 +398,13 @@ def _finish(store: Store, job_id: str, *, status: str, result: bytes | None, err
     return False  # pragma: no cover
 
 
-def _succeeded(store: Store, job_id: str) -> bool:
+def _outputs_kept_elsewhere(store: Store, job_id: str, worker: str) -> bool:
+    """Whether another run of job ``job_id`` holds its outputs for the same
+    holder (``job_holder``: one name for every run) and names them in its
+    result: it ended the job succeeded, or it still runs it (a takeover after
+    ``worker``'s lease expired). ``worker``'s run must not release them then."""
     job = store.get_job(job_id)
-    return job is not None and job.status == "succeeded"
+    return job is not None and (job.status == "succeeded" or (job.status == "running" and job.worker != worker))
 
 
 def run_job(
@@ -439,7 +443,8 @@ def run_job(
     try:
         progress(0.0)
         value = execute_operation(job.operation, job.params, store=store, progress=progress, settings=settings,
-                                  holder=job_holder(job_id), keep_outputs=lambda: _succeeded(store, job_id))
+                                  holder=job_holder(job_id),
+                                  keep_outputs=lambda: _outputs_kept_elsewhere(store, job_id, worker))
         if progress.cancelled:
             status = "cancelled"
         else:
@@ -465,10 +470,11 @@ def run_job(
         error = {**exc.to_problem(), "detail": f"the job's result ({n_bytes} bytes) could not be stored: {exc.detail}"}
         written = _finish(store, job_id, status=status, result=None, error=error)
     if status != "succeeded" and job.operation == BATCH_OPERATION and isinstance(value, dict) \
-            and not _succeeded(store, job_id):
+            and not _outputs_kept_elsewhere(store, job_id, worker):
         # A batch that ended before its cancel was read, or whose result found no
         # room: nothing names its outputs. (Another run of this job that ended it
-        # succeeded holds them for the same holder, and its result names them.)
+        # succeeded, or still runs it, holds them for the same holder, and its
+        # result names them.)
         drop_batch_outputs(store, value["items"], job_holder(job_id))
     log.info("job %s (%s) %s in %.3f s on %s%s", job_id, job.operation, status,
              time.monotonic() - started, worker, "" if written else " (already finished elsewhere)")

@@ -8,6 +8,7 @@ hold was one ``cadence batch --clean-up`` never gave up."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import pytest
@@ -131,6 +132,36 @@ def test_a_slow_first_run_that_finds_the_job_ended_keeps_the_outputs_its_result_
     result = client.get("/v1/jobs/batch-2/result").json()
     for item in result["items"]:
         assert client.get(f"/v1/motions/{item['output_motion_id']}").status_code == 200
+
+
+@pytest.mark.parametrize("taken_over", [True, False])
+def test_a_first_run_that_dies_while_a_takeover_runs_keeps_the_outputs(client, monkeypatch, taken_over):
+    """Two runs of one job hold for one holder (``job:<job id>``). The first
+    run, its lease expired and the job taken over (running under w2), dies
+    after storing an output: the takeover found it stored and will name it, so
+    the dying run must not release it. Without a takeover (the job still
+    w1's) nothing will name it, and it is released (deleted)."""
+    store = client.app.state.store
+    sources = [_upload(client, n, holder="cli").json()["id"] for n in (90, 120)]
+    params = {"operation": "retime", "motion_ids": sources, "params": {"factor": 1.5, "method": "resample"}}
+    assert store.create_job(JobRecord("batch-3", runner.BATCH_OPERATION, params))
+    store.claim_job("w1", "batch-3")
+    real_get, real_update = store.get_job, store.update_progress
+
+    def get_job(job_id: str) -> Any:  # as a takeover shows the job (PostgresStore.reclaim_job)
+        job = real_get(job_id)
+        return dataclasses.replace(job, worker="w2") if taken_over and job is not None else job
+
+    def update(job_id: str, p: float) -> bool:
+        if store.count_motions() == 3:  # w1 stored its first output (held for job:batch-3), then dies
+            monkeypatch.setattr(store, "get_job", get_job)
+            raise _Died
+        return real_update(job_id, p)
+
+    monkeypatch.setattr(store, "update_progress", update)
+    with pytest.raises(_Died):
+        runner.run_job(store, "batch-3", worker="w1", progress_interval_s=0)
+    assert store.count_motions() == (3 if taken_over else 2)
 
 
 def test_the_clients_hold_and_release_per_holder(tmp_path):
