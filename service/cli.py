@@ -590,12 +590,14 @@ def _retime_remote(client: Any, ids: dict[str, list[tuple[Path, Path]]], params:
     as BVH (a 28-file corpus batch inline was one 49 MB JSON answer); the items
     a full store could not keep (CADENCE_MAX_STORED_MOTIONS) run again in a
     second job with their outputs inline."""
+    from service.holders import job_holder
+
     failed: list[tuple[str, str]] = []
     job = _submit_batch(client, list(ids), params, store_results=True)
     result = _wait_for_batch(client, job, made, timeout_s=timeout_s)
     full = [item["motion_id"] for item in result["items"] if not item["ok"] and _store_full(item["error"])]
     failed += _write_items(client, [item for item in result["items"] if item["motion_id"] not in full], ids,
-                           made if clean_up else [], _batch_holder(job["id"]))
+                           made if clean_up else [], job_holder(job["id"]))
     if full:
         job = _submit_batch(client, full, params, store_results=False)
         failed += _write_items(client, _wait_for_batch(client, job, made, timeout_s=timeout_s)["items"], ids,
@@ -642,14 +644,10 @@ def _wait_for_batch(client: Any, job: Any, made: list[Hold], *, timeout_s: float
 def _outputs(result: dict[str, Any], job_id: str) -> list[Hold]:
     """The outputs a batch stored or found stored, each held for the batch's
     holder (``output_created`` says only whether it was new), so each is released."""
-    holder = _batch_holder(job_id)
+    from service.holders import job_holder
+
+    holder = job_holder(job_id)
     return [(item["output_motion_id"], holder) for item in result["items"] if item.get("output_motion_id")]
-
-
-def _batch_holder(job_id: str) -> str:
-    """Whom a batch job holds its stored outputs for (the API's rule:
-    ``service.jobs.runner.job_holder``, not imported to keep --url light)."""
-    return f"job:{job_id}"
 
 
 def _write_items(client: Any, items: list[dict[str, Any]], ids: dict[str, list[tuple[Path, Path]]],

@@ -34,6 +34,7 @@ from typing import Any, Callable, Mapping
 import orjson
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from service.holders import job_holder
 from service.settings import Settings
 from service.store.base import TERMINAL_STATUSES, Store, StoreFull
 
@@ -164,12 +165,6 @@ def _limits(settings: Settings | None) -> Any:
     from service.operations import Limits
 
     return Limits.from_settings(settings)
-
-
-def job_holder(job_id: str) -> str:
-    """The holder a batch job holds its stored outputs for (``Store.release_motion``):
-    the same for every run of the job, so a re-run (its lease expired) adds no hold."""
-    return f"job:{job_id}"
 
 
 def execute_operation(operation: str, params: dict[str, Any], *, store: Store, progress: Progress,

@@ -190,3 +190,22 @@ def test_the_clients_hold_and_release_per_holder(tmp_path):
                 return dict(await cadence.release_motion(theirs["id"], theirs["holder"]))
 
         assert asyncio.run(release_theirs())["deleted"] is True
+
+
+def test_the_runner_and_the_cli_name_a_batch_jobs_holder_with_one_light_function():
+    """``job:<job id>`` is spelled once (service/holders.py), imported by the
+    runner and by ``cadence batch --url``, which must not load the core."""
+    import subprocess
+    import sys
+
+    from service import cli, holders
+
+    assert runner.job_holder is holders.job_holder and holders.job_holder("b-1") == "job:b-1"
+    assert not hasattr(cli, "_batch_holder")
+    from pathlib import Path
+
+    script = ("import sys, service.holders\n"
+              "print(sorted(m for m in ('motioncore', 'numpy', 'fastapi') if m in sys.modules))")
+    run = subprocess.run([sys.executable, "-c", script], cwd=Path(__file__).resolve().parents[2],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and run.stdout.strip() == "[]", (run.stdout, run.stderr)
