@@ -37,8 +37,16 @@ def test_a_multipart_retime_says_vary_accept_too(client):
 def _finished_job(client, path: str, body: dict) -> str:
     r = client.post(path, json={"motion": motion_to_json(WALK), **body}, headers={"Prefer": "respond-async"})
     assert r.status_code == 202, r.text[:300]
-    job_id = r.json()["id"]  # no workers here (workers=0): run it in this thread
-    assert runner.run_job(client.app.state.store, job_id, worker="w1") == "succeeded"
+    job_id = r.json()["id"]
+    # The embedded pass has no workers (workers=0): run it in this thread. In
+    # the Celery pass a worker may claim it first (run_job: None); wait for it.
+    outcome = runner.run_job(client.app.state.store, job_id, worker="w1")
+    for _ in range(60):
+        if outcome is not None:
+            break
+        job = client.get(f"/v1/jobs/{job_id}", headers={"Prefer": "wait=5"}).json()
+        outcome = job["status"] if job["status"] in ("succeeded", "failed", "cancelled") else None
+    assert outcome == "succeeded"
     return job_id
 
 
