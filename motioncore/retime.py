@@ -1554,6 +1554,17 @@ class _Analysis:
             kept[key] = _harmonic_clock(self.sig.x, self.fps, period, carry_drift)
         return kept[key]
 
+    def auto_analysis(self) -> "_Analysis":
+        """``auto``'s analysis of these signals (``method="harmonic"``'s skips
+        the stride and walker tests), for a harmonic loop counted as ``auto``'s
+        (:func:`_harmonic_loop_cycles`): made on first use, then kept, so the
+        loop check and the run, and a warm request, do not analyse the clip
+        again. Kept in an attribute added on first use."""
+        if "_auto_analysis" not in self.__dict__:
+            self.__dict__["_auto_analysis"] = _Analysis(self.sig, method="auto", fps=self.fps,
+                                                        names=self.names, groups=None)
+        return self.__dict__["_auto_analysis"]
+
     def short_cycle(self, period: float) -> tuple[int, int]:
         """:func:`_short_cycle` of these signals, searched once per period (a
         warm retime of a short clip would otherwise redo its seam search)."""
@@ -3512,8 +3523,7 @@ def _harmonic_loop_cycles(d: _Decision, clock: Any, n_out: int) -> tuple[int, in
     an = d.source
     if an is None or whole_cycles(clock) >= 2:
         return None
-    # auto's own analysis of the clip (harmonic's skips the stride and walker tests)
-    auto_an = _Analysis(an.sig, method="auto", fps=an.fps, names=an.names, groups=None)
+    auto_an = an.auto_analysis()
     if not auto_an.has_period:
         return None
     auto = _decide(auto_an, method="auto", loop=True, n_out=n_out)
