@@ -62,7 +62,8 @@ class JobSubmit(BaseModel):
 
 class JobOut(BaseModel):
     """A job's state. ``progress`` runs from 0 to 1; ``error`` is a problem+json
-    object when the job failed or was interrupted."""
+    object when the job failed or was interrupted; ``warnings`` what parsing its
+    uploaded file warned about, only when it did (the 202's list, kept with the job)."""
 
     id: str
     operation: str
@@ -75,6 +76,10 @@ class JobOut(BaseModel):
     attempts: int = 0
     error: dict[str, Any] | None = None
     links: dict[str, str]
+    # Absent, not [], without warnings: every answer carries `warnings` only when parsing warned.
+    warnings: list[str] = Field(default_factory=list, exclude_if=lambda w: not w,
+                                description="What parsing the job's uploaded file warned about (a BVH "
+                                "`Frames:` count the rows disagree with: the rows win); absent when it did not.")
 
 
 class JobPage(BaseModel):
@@ -105,7 +110,14 @@ def job_out(job: JobRecord) -> JobOut:
         attempts=job.attempts,
         error=job.error,
         links=links,
+        warnings=job_warnings(job),
     )
+
+
+def job_warnings(job: JobRecord) -> list[str]:
+    """The upload's parser warnings the job was submitted with (``extra``; a job
+    stored before they were kept, or of no upload, has none)."""
+    return [str(w) for w in job.extra.get("warnings") or []]
 
 
 def _get(store: Store, job_id: str) -> JobRecord:
@@ -271,7 +283,7 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     if raw is None:  # a purge raced this request
         raise NotFound(f"the result of job {job_id!r} is no longer stored", job_id=job_id)
     # The upload's parser warnings, said again as the synchronous answer says them.
-    warned = [str(w) for w in job.extra.get("warnings") or []]
+    warned = job_warnings(job)
     # Only a result that carries a motion has a BVH form; peek at it only then.
     media = choose(request, [JSON, BVH])
     if media == JSON:

@@ -125,8 +125,9 @@ async def _handle(op: Operation, request: Request, prefer: str | None) -> Respon
             check_request(op, _validate(op, incoming), store=store, limits=limits, motion=incoming.motion)
             job = queue.submit(op.name, params, extra=_job_extra(incoming))
             location = f"/v1/jobs/{job.job_id}"
-            # The job keeps the parsed motion, not the file: its parser's warnings are said now.
-            return json_response(with_warnings(_job_body(job), incoming.warnings), status_code=202,
+            # The job keeps the parsed motion, not the file: its parser's warnings are kept with
+            # the job (``extra``), said now and by every status and result of it.
+            return json_response(_job_body(job), status_code=202,
                                  headers={"Location": location, "Preference-Applied": "respond-async"})
 
         return await anyio.to_thread.run_sync(submit, limiter=limiter)
