@@ -325,32 +325,62 @@ class CompressionMiddleware:
 
 
 class ProblemCORSMiddleware(CORSMiddleware):
-    """Starlette's CORS, with a refused preflight as problem+json (its own
-    answer is a 400 ``text/plain`` "Disallowed CORS origin") naming what was
-    refused: the origin, the method or a header, against what this server allows."""
+    """Starlette's CORS, with two changes to its preflight.
 
-    def preflight_response(self, request_headers: Headers) -> Response:
-        answer = super().preflight_response(request_headers)
-        if answer.status_code != 400:
+    - ``Access-Control-Allow-Methods`` names the methods the asked path allows
+      (:func:`allowed_methods`, the set a 405's ``Allow`` gives there, within
+      ``allow_methods``), not every method of the app; a path no route has is
+      the page's (``GET, HEAD``).
+    - A refused preflight is problem+json naming what was refused (the origin,
+      the method or a header, against what is allowed), where Starlette answers
+      a 400 ``text/plain`` "Disallowed CORS origin".
+    """
+
+    def __init__(self, app: ASGIApp, *, router: Router, **options: object) -> None:
+        super().__init__(app, **options)  # type: ignore[arg-type]
+        self._router = router
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and scope["method"] == "OPTIONS":
+            headers = Headers(scope=scope)
+            if "origin" in headers and "access-control-request-method" in headers:
+                await self.path_preflight(scope, headers)(scope, receive, send)
+                return
+        await super().__call__(scope, receive, send)
+
+    def path_methods(self, scope: Scope) -> list[str]:
+        """The methods a preflight to ``scope``'s path may allow, in ``Allow``'s order."""
+        methods = allowed_methods(self._router, scope) or {"GET", "HEAD"}
+        return _allow_header(m for m in methods if m in self.allow_methods).split(", ")
+
+    def path_preflight(self, scope: Scope, request_headers: Headers) -> Response:
+        methods = self.path_methods(scope)
+        answer = self.preflight_response(request_headers)  # Starlette's: origin, headers, private network
+        answer.headers["Access-Control-Allow-Methods"] = ", ".join(methods)
+        refused = self._refusals(request_headers, methods, scope["path"])
+        if not refused and answer.status_code == 200:
             return answer
-        refused = []
-        origin = request_headers["origin"]
-        if not self.is_allowed_origin(origin=origin):
-            refused.append(f"origin {origin!r} is not one of CADENCE_CORS_ORIGINS")
-        method = request_headers["access-control-request-method"]
-        if method not in self.allow_methods:
-            refused.append(f"method {method} is not one of {', '.join(self.allow_methods)}")
-        asked = request_headers.get("access-control-request-headers")
-        if asked is not None and not self.allow_all_headers:
-            extra = [h.strip() for h in asked.lower().split(",") if h.strip() not in self.allow_headers]
-            if extra:
-                refused.append(f"header(s) {', '.join(extra)} not among {', '.join(sorted(self.allow_headers))}")
         if not refused:  # e.g. a private-network request
             refused.append(answer.body.decode("latin-1"))
         headers = {k: v for k, v in answer.headers.items() if k.lower() not in ("content-type", "content-length")}
         problem = {"type": "urn:cadence:problem:cors-refused", "title": "CORS preflight refused", "status": 400,
                    "detail": "CORS preflight refused: " + "; ".join(refused)}
         return problem_response(problem, headers=headers)
+
+    def _refusals(self, request_headers: Headers, methods: list[str], path: str) -> list[str]:
+        refused = []
+        origin = request_headers["origin"]
+        if not self.is_allowed_origin(origin=origin):
+            refused.append(f"origin {origin!r} is not one of CADENCE_CORS_ORIGINS")
+        method = request_headers["access-control-request-method"]
+        if method not in methods:
+            refused.append(f"method {method} is not one {path} allows ({', '.join(methods)})")
+        asked = request_headers.get("access-control-request-headers")
+        if asked is not None and not self.allow_all_headers:
+            extra = [h.strip() for h in asked.lower().split(",") if h.strip() not in self.allow_headers]
+            if extra:
+                refused.append(f"header(s) {', '.join(extra)} not among {', '.join(sorted(self.allow_headers))}")
+        return refused
 
 
 # -- wiring ---------------------------------------------------------------------------------
@@ -369,6 +399,7 @@ def install_http_conventions(app: FastAPI, settings: Settings) -> None:
     if settings.cors_origins:
         app.add_middleware(
             ProblemCORSMiddleware,
+            router=app.router,  # a preflight allows the methods of the path it asks about
             allow_origins=settings.cors_origins,
             allow_methods=["GET", "HEAD", "POST", "DELETE"],
             allow_headers=CORS_ALLOWED_HEADERS,
