@@ -306,6 +306,16 @@ async def _read_form(request: Request, settings: Settings) -> Any:
     return form
 
 
+def _file_not_uploaded(text: str) -> ProblemException:
+    """The 422 for a ``file`` form field that came as text, not as a file part
+    (pydantic would say "Extra inputs are not permitted" of it)."""
+    shown = repr(text[:40]) + ("..." if len(text) > 40 else "")
+    return ProblemException(422, "Invalid request",
+                            f"'file' must be a file upload, not a text field (it held {shown}): with curl, "
+                            "-F file=@walk.bvh (the @ sends the file's content; -F file=walk.bvh sends the name)",
+                            type="validation", field="file")
+
+
 async def receive_request(request: Request, settings: Settings, *, bare_motion: bool = False) -> ReceivedRequest:
     """Read an operation request's body (I/O on the event loop; the upload limit
     applies while it streams). Nothing is decoded yet: see
@@ -325,6 +335,8 @@ async def receive_request(request: Request, settings: Settings, *, bare_motion: 
                                                f"the file part must be named 'file', not {key!r}",
                                                type="validation", field=key)
                     upload = value  # type: ignore[assignment]
+                elif key == "file":  # `-F file=walk.bvh` (no @) sends the name as text
+                    raise _file_not_uploaded(value)
                 elif value.strip() != "":
                     fields[key] = _form_value(value)
             motion_id = fields.pop("motion_id", None)
