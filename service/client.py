@@ -276,10 +276,17 @@ class HarmonicsResult(TypedDict, total=False):
 
 class FrameRate(TypedDict):
     """What ``fps`` (``output_fps`` for the LCT inverse) changed: the motion's rate,
-    frames and duration before (``*_in``) and after."""
+    frames and duration before (``*_in``) and after.
+
+    ``input_fps`` is ``1 / input_frame_time``, the Frame Time as read (the same
+    figure as ``report["fps"]``: 120.00048 for ``.0083333``), and
+    ``duration_s_in`` is ``n_frames_in * input_frame_time``; ``nominal_input_fps``
+    is the whole rate that Frame Time was written for (120.0), at which the
+    output instants count the input frames (120 → 30: every 4th frame)."""
 
     input_fps: float
     input_frame_time: float
+    nominal_input_fps: float
     fps: float
     frame_time: float
     n_frames_in: int

@@ -131,7 +131,10 @@ _FPS_DOC = ("Output frame rate, frames per second (default: the input's). The re
             "end segments (a bind pose frame 0, a pose held after a jump) apart, as the retime keeps them. "
             "A loop's frames at fps are equal steps around its period (its seam one step too), made in a "
             "length the rate ratio divides where one exists. "
-            "The answer's `frame_rate` gives the output's rate and frames (`fps`, `n_frames`); the `report` "
+            "The answer's `frame_rate` gives the output's rate and frames (`fps`, `n_frames`) and the input's "
+            "as its Frame Time reads (`input_fps` = 1 / `input_frame_time`, the figure `report.fps` gives: "
+            "120.00048 for .0083333), with `nominal_input_fps`, the whole rate that Frame Time was written for "
+            "(120), at which the output instants count the input frames; the `report` "
             "counts frames at the input's rate, where the retime ran (`report.fps`): `n_frames_out`, "
             "`cycle.period_frames`, `loop_period_frames` and the frames of `report.cadence` "
             "(\"6 whole cycle(s) of 115.7 frames\" at 120 fps is 57.9 frames a cycle at `fps` 60: "
@@ -445,7 +448,24 @@ def _at_frame_rate(fields: dict[str, Any], motion: Motion, *, fps: float, limits
     limits.check_output_frames(plan_frame_rate(motion, fps=fps, ends=None).n_frames_out,
                                what=f"the motion at {fps:g} fps")
     plan = plan_frame_rate(motion, fps=fps, ends=ends, loop=loop)
-    return OperationResult({**fields, "frame_rate": plan.to_dict()}, apply_frame_rate(motion, plan))
+    return OperationResult({**fields, "frame_rate": frame_rate_fields(plan, motion)}, apply_frame_rate(motion, plan))
+
+
+def frame_rate_fields(plan: Any, motion: Motion) -> dict[str, Any]:
+    """An answer's ``frame_rate`` (``plan``: ``motion``'s ``FrameRateChange``):
+    ``plan.to_dict()`` with the input's rate and duration as its Frame Time
+    reads, ``input_fps = 1 / input_frame_time`` (the figure ``report.fps``
+    gives: 120.00048 for ``.0083333``) and ``duration_s_in = n_frames_in ×
+    input_frame_time``; and ``nominal_input_fps``, the whole rate that Frame
+    Time was written for (120), at which the output instants count the input
+    frames (``motioncore.frame_rate.nominal_fps``: every 4th frame at 30 fps)."""
+    as_read = {"input_fps": motion.fps, "duration_s_in": motion.duration_s}
+    fields: dict[str, Any] = {}
+    for key, value in plan.to_dict().items():
+        fields[key] = as_read.get(key, value)
+        if key == "input_frame_time":  # beside the rate it is read as
+            fields["nominal_input_fps"] = plan.input_fps
+    return fields
 
 
 def _step(progress: Progress, p: float) -> None:

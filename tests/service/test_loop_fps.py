@@ -64,7 +64,11 @@ def _check_seam_and_duration(client: Any, motion: Motion, duration_s: float, fps
     assert out.n_frames == n_out and out.frame_time == 1.0 / fps
     assert change["duration_s"] == pytest.approx(n_out / fps)
     divides = (n_out * 120 / fps).is_integer()
-    assert abs(change["duration_s_in"] - change["duration_s"]) <= (1e-9 if divides else 0.5 / 120)
+    # At the nominal rate the output instants count (120 for the CMU walk's .0083333);
+    # duration_s_in is the Frame Time as read (n_frames_in × .0083333, 4e-6 shorter).
+    at_nominal_s = change["n_frames_in"] / change["nominal_input_fps"]
+    assert abs(at_nominal_s - change["duration_s"]) <= (1e-9 if divides else 0.5 / 120)
+    assert change["duration_s_in"] == pytest.approx(change["n_frames_in"] * change["input_frame_time"], rel=1e-12)
     assert change["method"].startswith("a loop: ") and "equal steps around its period" in change["method"]
     assert ("every output frame is an input frame" in change["method"]
             and "copied: nothing interpolated" in change["method"]) == divides

@@ -54,7 +54,8 @@ def test_retime_json_at_another_rate_is_the_retime_resampled(client, capture, fp
     assert abs(n_out / fps - retimed.duration_s) <= 0.5 / fps
     assert r.json()["report"] == alone.json()["report"]
     change = r.json()["frame_rate"]
-    assert change["input_fps"] == 120.0 and change["fps"] == fps
+    assert change["nominal_input_fps"] == 120.0 and change["fps"] == fps
+    assert change["input_fps"] == r.json()["report"]["fps"] == 1 / 0.0083333  # the Frame Time as read
     assert change["n_frames_in"] == retimed.n_frames and change["n_frames"] == n_out
     assert "frame_rate" not in alone.json()  # without fps, the answer is as before
 
