@@ -69,6 +69,7 @@ __all__ = [
     "Accept",
     "JobStatus",
     "RetimeMethod",
+    "OperationName",
     "TERMINAL_STATUSES",
     "Health",
     "Ready",
@@ -85,6 +86,9 @@ __all__ = [
     "MotionResult",
     "RetimeResult",
     "FrameRate",
+    "BatchItem",
+    "BatchResult",
+    "JobResult",
     "is_done",
 ]
 
@@ -93,6 +97,8 @@ Accept = Literal["json", "bvh"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
 TERMINAL_STATUSES: frozenset[JobStatus] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
 RetimeMethod = Literal["auto", "lct", "lct-coefficients", "harmonic", "resample", "reparam"]
+#: What a job runs (``GET /v1/jobs/operations``): it says the shape of its result.
+OperationName = Literal["cycles", "lct", "lct_inverse", "harmonics", "retime", "filter", "batch"]
 BVHArg: TypeAlias = "str | bytes | os.PathLike[str]"  # a path, or BVH text/bytes
 
 
@@ -318,6 +324,39 @@ class RetimeResult(TypedDict):
     report: dict[str, Any]
     frame_rate: NotRequired[FrameRate]
     warnings: NotRequired[list[str]]
+
+
+class BatchItem(TypedDict):
+    """One motion of a batch: ``result`` (the operation's answer, its motion left
+    out when it was stored as ``output_motion_id``) when ``ok``, else ``error``
+    (problem+json)."""
+
+    motion_id: str
+    ok: bool
+    result: NotRequired[dict[str, Any]]
+    error: NotRequired[dict[str, Any]]
+    output_motion_id: NotRequired[str]
+    output_name: NotRequired[str]
+    output_created: NotRequired[bool]
+
+
+class BatchResult(TypedDict):
+    """A ``batch`` job's result: one item per motion, in the order given."""
+
+    operation: str
+    n_items: int
+    n_succeeded: int
+    n_failed: int
+    items: list[BatchItem]
+
+
+#: A job's JSON result, by what the job ran: ``cycles`` → ``CyclesResult``, ``lct`` →
+#: ``LctResult``, ``harmonics`` → ``HarmonicsResult``, ``retime`` → ``RetimeResult``,
+#: ``filter`` and ``lct_inverse`` → ``MotionResult``, ``batch`` → ``BatchResult``.
+#: ``get_job_result(job_id, operation=...)`` gives the one type (and checks it).
+JobResult: TypeAlias = "CyclesResult | LctResult | HarmonicsResult | RetimeResult | MotionResult | BatchResult"
+
+_OPERATION_NAMES = frozenset(OperationName.__args__)  # type: ignore[attr-defined]
 
 
 def is_done(job: Job) -> bool:
@@ -595,8 +634,19 @@ class _Calls:
                                            "params": params or {}, "store_results": store_results})
 
     @staticmethod
-    def get_job_result(job_id: str, accept: Accept) -> _Call[Any]:
-        return _Call("GET", f"/v1/jobs/{job_id}/result", _result, {"headers": _accept_header(accept)})
+    def get_job_result(job_id: str, accept: Accept, operation: OperationName | None) -> _Call[JobResult | str]:
+        """The result; with ``operation``, checked against what the job ran (the
+        server's ``Cadence-Operation``; a server without it is taken at its word)."""
+        if operation is not None and operation not in _OPERATION_NAMES:
+            raise ValueError(f"operation must be one of {', '.join(sorted(_OPERATION_NAMES))}, got {operation!r}")
+
+        def decode(response: httpx.Response) -> JobResult | str:
+            ran = response.headers.get("cadence-operation")
+            if operation is not None and ran is not None and ran != operation:
+                raise CadenceError(f"job {job_id} ran {ran}, not {operation}: its result is a {ran} result")
+            return cast("JobResult | str", _result(response))
+
+        return _Call("GET", f"/v1/jobs/{job_id}/result", decode, {"headers": _accept_header(accept)})
 
     @staticmethod
     def cancel_job(job_id: str) -> _Call[Job]:
@@ -888,9 +938,41 @@ class CadenceClient(_ClientBase):
         job, _ = self._call(_Calls.get_job(job_id, wait_s))
         return job
 
-    def get_job_result(self, job_id: str, *, accept: Accept = "json") -> Any:
-        """GET /v1/jobs/{id}/result: the operation's JSON answer, or BVH text for a motion result."""
-        return self._call(_Calls.get_job_result(job_id, accept))
+    @overload
+    def get_job_result(self, job_id: str, *, operation: None = ..., accept: Literal["json"] = ...) -> JobResult: ...
+    @overload
+    def get_job_result(self, job_id: str, *, operation: Literal["cycles"],
+                       accept: Literal["json"] = ...) -> CyclesResult: ...
+    @overload
+    def get_job_result(self, job_id: str, *, operation: Literal["lct"],
+                       accept: Literal["json"] = ...) -> LctResult: ...
+    @overload
+    def get_job_result(self, job_id: str, *, operation: Literal["harmonics"],
+                       accept: Literal["json"] = ...) -> HarmonicsResult: ...
+    @overload
+    def get_job_result(self, job_id: str, *, operation: Literal["retime"],
+                       accept: Literal["json"] = ...) -> RetimeResult: ...
+    @overload
+    def get_job_result(self, job_id: str, *, operation: Literal["filter", "lct_inverse"],
+                       accept: Literal["json"] = ...) -> MotionResult: ...
+    @overload
+    def get_job_result(self, job_id: str, *, operation: Literal["batch"],
+                       accept: Literal["json"] = ...) -> BatchResult: ...
+    @overload
+    def get_job_result(self, job_id: str, *, operation: Literal["retime", "filter", "lct_inverse"] | None = ...,
+                       accept: Literal["bvh"]) -> str: ...
+    def get_job_result(self, job_id: str, *, operation: OperationName | None = None,
+                       accept: Accept = "json") -> JobResult | str:
+        """GET /v1/jobs/{id}/result: the operation's JSON answer (``JobResult``), or
+        BVH text for a motion result (``accept="bvh"``).
+
+        ``operation`` (what the job ran) types the answer: ``operation="retime"``
+        gives a ``RetimeResult``, ``"batch"`` a ``BatchResult`` (``JobResult`` says
+        which is which); the answer's ``Cadence-Operation`` is checked against it,
+        so a job that ran something else raises ``CadenceError`` rather than being
+        read as the wrong shape.
+        """
+        return self._call(_Calls.get_job_result(job_id, accept, operation))
 
     def cancel_job(self, job_id: str) -> Job:
         """DELETE /v1/jobs/{id} → the ``Job`` (cancelled, or running with cancel_requested)."""
@@ -1113,9 +1195,36 @@ class AsyncCadenceClient(_ClientBase):
         job, _ = await self._send(_Calls.get_job(job_id, wait_s))
         return job
 
-    async def get_job_result(self, job_id: str, *, accept: Accept = "json") -> Any:
-        """GET /v1/jobs/{id}/result: the operation's JSON answer, or BVH text for a motion result."""
-        return await self._send(_Calls.get_job_result(job_id, accept))
+    @overload
+    async def get_job_result(self, job_id: str, *, operation: None = ...,
+                             accept: Literal["json"] = ...) -> JobResult: ...
+    @overload
+    async def get_job_result(self, job_id: str, *, operation: Literal["cycles"],
+                             accept: Literal["json"] = ...) -> CyclesResult: ...
+    @overload
+    async def get_job_result(self, job_id: str, *, operation: Literal["lct"],
+                             accept: Literal["json"] = ...) -> LctResult: ...
+    @overload
+    async def get_job_result(self, job_id: str, *, operation: Literal["harmonics"],
+                             accept: Literal["json"] = ...) -> HarmonicsResult: ...
+    @overload
+    async def get_job_result(self, job_id: str, *, operation: Literal["retime"],
+                             accept: Literal["json"] = ...) -> RetimeResult: ...
+    @overload
+    async def get_job_result(self, job_id: str, *, operation: Literal["filter", "lct_inverse"],
+                             accept: Literal["json"] = ...) -> MotionResult: ...
+    @overload
+    async def get_job_result(self, job_id: str, *, operation: Literal["batch"],
+                             accept: Literal["json"] = ...) -> BatchResult: ...
+    @overload
+    async def get_job_result(self, job_id: str, *,
+                             operation: Literal["retime", "filter", "lct_inverse"] | None = ...,
+                             accept: Literal["bvh"]) -> str: ...
+    async def get_job_result(self, job_id: str, *, operation: OperationName | None = None,
+                             accept: Accept = "json") -> JobResult | str:
+        """GET /v1/jobs/{id}/result (see ``CadenceClient.get_job_result``: ``operation``
+        types the answer and is checked against what the job ran)."""
+        return await self._send(_Calls.get_job_result(job_id, accept, operation))
 
     async def cancel_job(self, job_id: str) -> Job:
         """DELETE /v1/jobs/{id} → the ``Job`` (cancelled, or running with cancel_requested)."""

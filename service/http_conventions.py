@@ -58,7 +58,8 @@ log = logging.getLogger("cadence.api")
 PROTECTED_PREFIX = "/v1/"
 # What a page on another origin may read of an answer (beyond the CORS-safelisted ones).
 CORS_EXPOSED_HEADERS = ["Location", "Retry-After", "ETag", "Preference-Applied", "Content-Disposition",
-                        "Accept-Post", "Cadence-Warnings", "Cadence-Method", "Cadence-Path", "Cadence-Cadence"]
+                        "Accept-Post", "Cadence-Warnings", "Cadence-Method", "Cadence-Path", "Cadence-Cadence",
+                        "Cadence-Operation"]
 CORS_ALLOWED_HEADERS = ["Authorization", "Content-Type", "Accept", "Prefer", "If-None-Match"]
 
 

@@ -31,6 +31,9 @@ _ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
 
 # A BVH answer's parser warnings (a JSON answer has them as its `warnings`).
 WARNINGS_HEADER = "Cadence-Warnings"
+#: A job result's operation (``GET /v1/jobs/{id}/result``): what the job ran, so a
+#: client knows the result's shape (service.client types it by this name).
+OPERATION_HEADER = "Cadence-Operation"
 
 
 def warnings_header(warnings: list[str]) -> str:

@@ -29,8 +29,8 @@ from service.errors import (PROBLEM_MEDIA_TYPE, PROBLEM_RESPONSES, NotAcceptable
 from service.jobs.base import JobQueue
 from service.motion_input import JSON_TYPES, _is_json, _loads, _media_type
 from service.jobs.runner import UnknownOperationError, operation_names, output_file_name, stored_name, validate_job
-from service.negotiation import (BVH, JSON, REPORT_HEADERS, WARNINGS_HEADER, bvh_text, choose, content_disposition,
-                                 report_headers, vary_on_accept, warnings_header)
+from service.negotiation import (BVH, JSON, OPERATION_HEADER, REPORT_HEADERS, WARNINGS_HEADER, bvh_text, choose,
+                                 content_disposition, report_headers, vary_on_accept, warnings_header)
 from service.store.base import JOB_STATUSES, TERMINAL_STATUSES, JobRecord, Store
 
 __all__ = ["router", "JobSubmit", "JobOut", "JobPage"]
@@ -264,7 +264,10 @@ async def get_job(
               "parsing the uploaded file warned, the JSON has `warnings` and a BVH answer the "
               "`Cadence-Warnings` header, as the synchronous answer does.",
               "content": {"application/json": {"schema": {"type": "object"}}, BVH: {"schema": {"type": "string"}}},
-              "headers": {WARNINGS_HEADER: {"description": "The upload's parser warnings, a JSON array of "
+              "headers": {OPERATION_HEADER: {"description": "What the job ran (`cycles`, `lct`, `lct_inverse`, "
+                                                            "`harmonics`, `retime`, `filter`, `batch`): the "
+                                                            "result's shape", "schema": {"type": "string"}},
+                          WARNINGS_HEADER: {"description": "The upload's parser warnings, a JSON array of "
                                                            "strings (BVH answers)", "schema": {"type": "string"}},
                           **{name: {"description": f"BVH answers of a retime: its `report.{key}`",
                                     "schema": {"type": "string"}} for name, key in REPORT_HEADERS.items()}}},
@@ -286,13 +289,14 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     warned = job_warnings(job)
     # Only a result that carries a motion has a BVH form; peek at it only then.
     media = choose(request, [JSON, BVH])
+    ran = {OPERATION_HEADER: job.operation}
     if media == JSON:
-        return Response(_result_with_warnings(raw, warned), media_type=JSON, headers=vary_on_accept())
+        return Response(_result_with_warnings(raw, warned), media_type=JSON, headers=vary_on_accept(ran))
     result = orjson.loads(raw)
     motion_json = result.get("motion") if isinstance(result, dict) else None
     if not isinstance(motion_json, dict):
         choose(request, [JSON])  # raises 406, saying this result has no BVH form
-        return Response(_result_with_warnings(raw, warned), media_type=JSON, headers=vary_on_accept())
+        return Response(_result_with_warnings(raw, warned), media_type=JSON, headers=vary_on_accept(ran))
     try:
         motion = motion_from_json(motion_json)
     except MotionError as exc:
@@ -301,7 +305,7 @@ def get_job_result(job_id: str, request: Request, store: StoreDep) -> Response:
     # file's name, else the stored motion's; an inline motion has none: by the job.
     source = job.extra.get("source_name") or stored_name(store, job.params.get("motion_id"))
     name = output_file_name(str(source), job.operation) if source else f"{job_id}.bvh"
-    headers = vary_on_accept({"Content-Disposition": content_disposition(name), **report_headers(result)})
+    headers = vary_on_accept({"Content-Disposition": content_disposition(name), **ran, **report_headers(result)})
     if warned:
         headers[WARNINGS_HEADER] = warnings_header(warned)
     return Response(bvh_text(motion).encode(), media_type=BVH, headers=headers)

@@ -23,9 +23,14 @@ reveal_type(c.retime(motion_id="x", factor=2.0, respond_async=True))
 reveal_type(c.get_motion("x", accept="bvh"))
 reveal_type(c.wait_for_job("j")["status"])
 reveal_type(c.list_jobs()["items"][0]["progress"])
+reveal_type(c.get_job_result("j", operation="retime"))
+reveal_type(c.get_job_result("j", operation="batch")["items"][0]["ok"])
+reveal_type(c.get_job_result("j", operation="filter", accept="bvh"))
+reveal_type(c.get_job_result("j"))
 c.retime(motion_id="x", factor=2.0, method="fastest")
 c.upload_motion("walk.bvh")["nope"]
 c.list_jobs(status="done")
+c.get_job_result("j", operation="cycles", accept="bvh")
 '''
 
 
@@ -44,9 +49,15 @@ def test_client_is_strictly_typed_and_its_overloads_say_what_comes_back(tmp_path
     assert revealed[2].startswith('"TypedDict(service.client.Job')
     assert "Literal['succeeded']" in revealed[4]
     assert revealed[5] in ('"float"', '"builtins.float"')
+    # A job's result, typed by what the job ran (the union JobResult without it).
+    assert revealed[6].startswith('"TypedDict(service.client.RetimeResult')
+    assert revealed[7] in ('"bool"', '"builtins.bool"') and revealed[8] == '"str"'
+    assert all(f"service.client.{name}" in revealed[9] for name in
+               ("CyclesResult", "LctResult", "HarmonicsResult", "RetimeResult", "MotionResult", "BatchResult"))
     errors = [line for line in lines if ": error:" in line]
-    assert len(errors) == 3, "\n".join(lines)
+    assert len(errors) == 4, "\n".join(lines)
     assert "retime" in errors[0] and "nope" in errors[1] and "list_jobs" in errors[2]
+    assert "get_job_result" in errors[3]  # a cycles result has no BVH form
 
 
 def test_a_users_mypy_checks_the_client_without_reading_the_core(tmp_path: Path) -> None:
