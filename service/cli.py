@@ -674,11 +674,11 @@ def _wait_for_batch(client: Any, job: Any, made: list[Hold], *, timeout_s: float
         except (JobTimeoutError, KeyboardInterrupt) as exc:
             message, ended = _cancelled(client, job["id"], exc)
             if ended == "succeeded":  # it ended before the cancel: its outputs are stored
-                made.extend(_outputs(client.get_job_result(job["id"]), job["id"]))
+                made.extend(_outputs(client.get_job_result(job["id"], operation="batch"), job["id"]))
             raise _fail(message, code=1 if isinstance(exc, Exception) else 130) from None
     if done["status"] != "succeeded":
         raise _fail(f"batch job {done['id']} ended {done['status']}: {(done['error'] or {}).get('detail', '')}")
-    result: dict[str, Any] = client.get_job_result(done["id"])
+    result: dict[str, Any] = client.get_job_result(done["id"], operation="batch")
     made.extend(_outputs(result, done["id"]))
     return result
 
