@@ -77,6 +77,14 @@ def motion_from_row(motion_id: str, payload: Any, summary: str, created_at: floa
     return StoredMotion(motion_id, bytes(payload), orjson.loads(summary), float(created_at))
 
 
+def job_holders(job_ids: Sequence[str]) -> list[str]:
+    """The holder each job holds its batch outputs for (``service.holders.job_holder``):
+    what a purge of those jobs releases."""
+    from service.holders import job_holder
+
+    return [job_holder(job_id) for job_id in job_ids]
+
+
 def clamp_progress(progress: float) -> float:
     """Progress as stored: a float in [0, 1]."""
     return min(max(float(progress), 0.0), 1.0)

@@ -202,7 +202,10 @@ class Store(Protocol):
     def count_jobs(self, status: str) -> int: ...
 
     def purge(self, *, older_than: float) -> int:
-        """Delete terminal jobs (and results) finished before ``older_than``."""
+        """Delete terminal jobs (and results) finished before ``older_than``, and
+        give up their holds (a batch's outputs, held for ``job:<id>``) as
+        ``release_motion`` does: an output only the job held is deleted, one
+        another holder holds stays. Returns how many jobs were deleted."""
 
     def close(self) -> None: ...
 

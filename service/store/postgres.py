@@ -140,6 +140,20 @@ def _hold(cur: psycopg.Cursor, motion_id: str, holder: str) -> None:
                 "ON CONFLICT DO NOTHING", (motion_id, holder, time.time()))
 
 
+def _release_holders(cur: psycopg.Cursor, holders: list[str]) -> None:
+    """Every hold of ``holders`` given up, as ``release_motion`` gives one up: a
+    motion whose last hold that was is deleted, one another holder holds stays.
+    The motions are locked first (in id order: two purges never deadlock), so a
+    put or hold of one waits, then inserts it again or holds it."""
+    cur.execute("SELECT motion_id FROM motions WHERE motion_id IN "
+                "(SELECT motion_id FROM motion_holds WHERE holder = ANY(%s)) ORDER BY motion_id FOR UPDATE",
+                (holders,))
+    held = [row[0] for row in cur.fetchall()]
+    cur.execute("DELETE FROM motion_holds WHERE holder = ANY(%s)", (holders,))
+    cur.execute("DELETE FROM motions AS m WHERE m.motion_id = ANY(%s) AND NOT EXISTS "
+                "(SELECT 1 FROM motion_holds AS h WHERE h.motion_id = m.motion_id)", (held,))
+
+
 class PostgresStore:
     """``Store`` on a PostgreSQL database; tables are created and migrated on open.
 
@@ -526,10 +540,12 @@ class PostgresStore:
     def purge(self, *, older_than: float) -> int:
         with self._tx() as cur:
             # results go with their job (ON DELETE CASCADE).
-            cur.execute(
-                f"DELETE FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < %s", (older_than,)
-            )
-            return cur.rowcount
+            cur.execute(f"DELETE FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < %s "
+                        "RETURNING job_id", (older_than,))
+            ids = [row[0] for row in cur.fetchall()]
+            if ids:
+                _release_holders(cur, _rows.job_holders(ids))
+            return len(ids)
 
     def close(self) -> None:
         self._pool.close()

@@ -164,6 +164,18 @@ def _hold(db: sqlite3.Connection, motion_id: str, holder: str) -> None:
                (motion_id, holder, time.time()))
 
 
+def _release_holders(db: sqlite3.Connection, holders: list[str]) -> None:
+    """Every hold of ``holders`` given up, as ``release_motion`` gives one up: a
+    motion whose last hold that was is deleted, one another holder holds stays.
+    (``holders`` go as one JSON array: one pass over the holds, however many.)"""
+    among = "holder IN (SELECT value FROM json_each(?))"
+    names = (_rows.dumps(holders),)
+    held = [row[0] for row in db.execute(f"SELECT DISTINCT motion_id FROM motion_holds WHERE {among}", names)]
+    db.execute(f"DELETE FROM motion_holds WHERE {among}", names)
+    db.executemany("DELETE FROM motions WHERE motion_id = ? AND NOT EXISTS "
+                   "(SELECT 1 FROM motion_holds WHERE motion_id = ?)", [(m, m) for m in held])
+
+
 class SQLiteStore:
     """``Store`` on one SQLite file (``path``); created and migrated on open.
 
@@ -601,11 +613,12 @@ class SQLiteStore:
 
     def purge(self, *, older_than: float) -> int:
         def delete(db: sqlite3.Connection) -> int:
-            select = f"SELECT job_id FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < ?"
-            db.execute(f"DELETE FROM results WHERE job_id IN ({select})", (older_than,))
-            return db.execute(
-                f"DELETE FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < ?", (older_than,)
-            ).rowcount
+            ids = [row[0] for row in db.execute(
+                f"SELECT job_id FROM jobs WHERE status IN {_rows.TERMINAL_SQL} AND finished_at < ?", (older_than,))]
+            _release_holders(db, _rows.job_holders(ids))
+            db.executemany("DELETE FROM results WHERE job_id = ?", [(job_id,) for job_id in ids])
+            db.executemany("DELETE FROM jobs WHERE job_id = ?", [(job_id,) for job_id in ids])
+            return len(ids)
 
         return self._transact(delete)
 
