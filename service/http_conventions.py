@@ -5,7 +5,8 @@
 1. CORS (Starlette's ``CORSMiddleware``) for ``settings.cors_origins``, only when
    some are configured. Outermost, so a preflight is answered before the key
    check (a browser sends no ``Authorization`` on it) and a 401 carries the
-   CORS headers the page needs to read it.
+   CORS headers the page needs to read it. A preflight allows the methods of
+   the path it asks about (its 405's ``Allow``).
 2. API keys (``APIKeyMiddleware``) for ``settings.api_keys``, only when some
    are configured: ``/v1/*`` needs ``Authorization: Bearer <key>``; the health
    probes, the page, ``/docs`` and ``/openapi.json`` stay open.
