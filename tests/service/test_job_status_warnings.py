@@ -7,6 +7,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
+import pytest
+
 from service.store.base import JobRecord
 
 
@@ -23,6 +25,7 @@ def _submit(client: Any, bvh: bytes) -> Any:
     return r
 
 
+@pytest.mark.embedded_only  # workers=0 keeps the job queued
 def test_a_queued_jobs_status_says_the_warnings_of_its_202(client, walk_bvh):
     lying, n_rows = _lying(walk_bvh)
     accepted = _submit(client, lying).json()  # workers=0: the job stays queued
@@ -53,6 +56,7 @@ def test_a_finished_job_keeps_its_warnings_in_status_result_and_cancel(make_clie
         assert client.delete(f"/v1/jobs/{accepted['id']}").json()["warnings"] == accepted["warnings"]
 
 
+@pytest.mark.embedded_only  # workers=0 keeps the row queued
 def test_a_job_stored_without_warnings_still_reads(client):
     """A row from before (``extra`` without ``warnings``, or empty) answers as it did."""
     store = client.app.state.store
