@@ -43,6 +43,25 @@ as long as those frames (the factor the yardstick reads on them), whatever
 the factor asked. With ``--yardstick``, the yardstick is also run on the
 cropped input of those cells.
 
+A third reading holds a loop cell against the gait section it plays, as the
+corpus labels it (MANIFEST ``motion_type``, e.g. Flat09's
+``stand->jog(178)->run(673)->stand(1005)->walk(1173)``): a row ``↳ jog a…b``
+under the played row, a column of each loop table and a column of the bars.
+The rule (:func:`labelled_sections`, :func:`section_reference`):
+
+- the labels are ``name(start)->name(start)…``, the first section starting at
+  frame 0 whatever it says, each ending where the next starts, the last at the
+  clip's end; a motion type without ``->`` is one section, the whole clip.
+  Starts are the file's frames: a dropped leading T-pose frame shifts them.
+- a loop's reference is every section holding at least a quarter of the
+  frames it played (``report.loop_source_frames``, first…last), from the first
+  such section's start to the last one's end; where no section holds a
+  quarter, every section the span touches. So Flat09's jog loop [157, 341]
+  (21 frames in the stand, 164 in the jog) is read against the jog, 178–672.
+
+That labelling is the corpus's, not our code's. With ``--yardstick``, the
+yardstick is run on the section crop (written by ``motioncore.write_bvh``).
+
 Beside the period-track bar, per clip and pooled, what the figure reads with
 no cadence fault (``pose_ptrack_reference``): a retime made of the input's own
 cycles (left-foot swing to swing, by FK), each played whole and repeated or
@@ -58,13 +77,14 @@ import csv
 import dataclasses
 import json
 import math
+import re
 import subprocess
 import sys
 import tempfile
 import time
 import warnings
 from pathlib import Path
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -81,11 +101,15 @@ QUICK_CLIPS = ("cmu_12_01_walk", "mixamo_walk_in_circle_60fps", "pfnn_NewCapture
 YARDSTICK = Path(__file__).resolve().parents[1].parent / "shared" / "yardstick" / "posemetrics.py"
 
 
-def locomotion_names(corpus: Path) -> list[str]:
+def motion_types(corpus: Path) -> dict[str, str]:
+    """Each MANIFEST clip's ``motion_type`` (its section labels where it has them), by name."""
     with open(corpus / "MANIFEST.tsv", newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f, delimiter="\t"))
-    return [r["local_file"][:-4] for r in rows
-            if any(w in r["motion_type"].split("(")[0].lower() for w in ("walk", "run", "jog"))]
+        return {r["local_file"][:-4]: r["motion_type"] for r in csv.DictReader(f, delimiter="\t")}
+
+
+def locomotion_names(corpus: Path) -> list[str]:
+    return [name for name, kind in motion_types(corpus).items()
+            if any(w in kind.split("(")[0].lower() for w in ("walk", "run", "jog"))]
 
 
 def _trimmed(motion: Motion) -> tuple[Motion, list[str]]:
@@ -94,6 +118,16 @@ def _trimmed(motion: Motion) -> tuple[Motion, list[str]]:
 
     motion, _, notes = trimmed(motion)
     return motion, notes
+
+
+def leading_frames_dropped(original: Motion, trimmed: Motion) -> int:
+    """How many of the file's first frames ``trimmed`` starts after (its first
+    frame is the file's frame this many on): what the MANIFEST's frame labels
+    are shifted by."""
+    for k in range(original.n_frames - trimmed.n_frames + 1):
+        if np.array_equal(original.data[:, k], trimmed.data[:, 0]):
+            return k
+    raise ValueError("the trimmed clip does not start on a frame of the file")
 
 
 def run(method: str, motion: Motion, factor: float, loop: bool, period: float
@@ -143,6 +177,64 @@ def read_against_played(motion: Motion, posed: PoseClip, span: tuple[int, int]
     # stretch of those frames, and its loop pace is scored.
     fig = pose_figures(pose_clip(crop), posed, posed.n_frames / crop.n_frames, loop=True)
     return cell_summary(fig), fig, crop
+
+
+class Section(NamedTuple):  # not a dataclass: the tests load this script without registering it
+    """One gait section of a clip as the MANIFEST labels it: frames first…last (inclusive)."""
+
+    name: str
+    first: int
+    last: int
+
+
+_FIRST_LABEL = re.compile(r"\s*(\w+)(?:\s*\(\d+\))?\s*(?=->)")
+_NEXT_LABEL = re.compile(r"\s*->\s*(\w+)\s*\((\d+)\)")
+
+
+def labelled_sections(motion_type: str, n_frames: int, offset: int = 0) -> list[Section]:
+    """The gait sections of a clip of ``n_frames`` frames labelled by its
+    MANIFEST ``motion_type`` (``name(start)->name(start)…``; text after the
+    last label, such as ``, turning path``, is not read).
+
+    The first section starts at 0, each ends where the next starts, the last
+    at the clip's end. Without ``->`` the clip is one section: the whole clip.
+    ``offset`` is how many leading frames of the file were dropped (the labels
+    count the file's frames); a section cut off by the clip's ends is clipped,
+    and dropped if nothing of it is left.
+    """
+    if n_frames < 1:
+        raise ValueError(f"a clip of {n_frames} frames has no sections")
+    first = _FIRST_LABEL.match(motion_type)
+    if first is None:
+        return [Section("whole clip", 0, n_frames - 1)]
+    labels, pos = [(first[1], 0)], first.end()
+    while (m := _NEXT_LABEL.match(motion_type, pos)) is not None:  # each label right after the last
+        labels.append((m[1], int(m[2])))
+        pos = m.end()
+    starts = [start for _, start in labels]
+    if len(labels) < 2 or any(b <= a for a, b in zip(starts, starts[1:])):
+        raise ValueError(f"section labels {motion_type!r}: starts must rise after frame 0")
+    out = []
+    for (name, start), stop in zip(labels, starts[1:] + [offset + n_frames]):
+        a, b = max(start - offset, 0), min(stop - offset, n_frames) - 1
+        if a <= b:
+            out.append(Section(name, a, b))
+    return out
+
+
+def section_reference(sections: Sequence[Section], span: tuple[int, int]) -> list[Section]:
+    """The sections a loop that played input frames ``span`` (first, last) is
+    read against: every section holding at least a quarter of those frames,
+    the first such to the last one (those between included); where none holds
+    a quarter, every section the span touches."""
+    a, b = (int(v) for v in span)
+    if b < a:
+        raise ValueError(f"span {span} is empty")
+    held = [min(s.last, b) - max(s.first, a) + 1 for s in sections]
+    chosen = [i for i, n in enumerate(held) if 4 * n >= b - a + 1] or [i for i, n in enumerate(held) if n > 0]
+    if not chosen:
+        raise ValueError(f"span {span} lies in no section")
+    return list(sections[chosen[0] : chosen[-1] + 1])
 
 
 def _p(v, q):
@@ -360,21 +452,23 @@ def loop_cell_failures(cell: dict) -> list[str]:
     return out
 
 
-def _played_cell(method: str, motion: Motion, posed: PoseClip, cell: dict, span: tuple[int, int],
+def _reread_cell(method: str, motion: Motion, posed: PoseClip, cell: dict, span: tuple[int, int], tag: str,
                  yardstick: bool, y: np.ndarray, checks: list) -> dict:
-    """A loop cell read against the frames it played (``span``), printed under
-    its whole-clip row; with ``yardstick``, the yardstick run on the cropped
-    input beside it (appended to ``checks``)."""
+    """A loop cell read against the input frames ``span`` (first, last) as its
+    input: the frames it played, or the labelled section holding them
+    (``tag`` names which on its row), printed under its whole-clip row; with
+    ``yardstick``, the yardstick run on that crop beside it (appended to
+    ``checks``)."""
     whole = span[0] == 0 and span[1] == motion.n_frames - 1
-    if whole:  # the loop plays the whole clip: the same reading
+    if whole:  # the whole clip: the same reading
         summary, pace, crop = {k: cell[k] for k, _ in COLUMNS}, float("nan"), motion
     else:
         summary, fig, crop = read_against_played(motion, posed, span)
         pace = float(fig["pace"])
     out = {**cell, **summary, "span": span, "whole": whole,
            "pace_scored": cell["factor"] >= 1 or posed.n_frames >= crop.n_frames}
-    label = f"↳ {span[0]}…{span[1]}"
-    print(f"  {label:16s} {cell['factor']:4.1f} play " + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS)
+    label = f"↳ {tag} {span[0]}…{span[1]}"
+    print(f"  {label:21s} {cell['factor']:4.1f} " + " ".join(f"{_f(summary[k], 7)}" for k, _ in COLUMNS)
           + ("  (the whole clip)" if whole else ""))
     if yardstick and not whole:
         theirs = yardstick_figures(crop, y, True)
@@ -388,49 +482,75 @@ def _played_cell(method: str, motion: Motion, posed: PoseClip, cell: dict, span:
     return out
 
 
-def print_played_table(cells: dict[str, list[dict]], played: dict[str, list[dict]]) -> None:
-    """The second loop table: every loop cell against the frames it played, beside
-    its whole-clip figures for slide, loop pace and novelty, and the per-cell
-    bars each reading fails."""
-    rows = [(m, c) for m, cs in played.items() for c in cs]
-    if not rows:
+def reread_loop_cell(method: str, motion: Motion, posed: PoseClip, cell: dict, span: tuple[int, int],
+                     sections: Sequence[Section], yardstick: bool, y: np.ndarray,
+                     checks: dict[str, list]) -> dict[str, dict]:
+    """A loop cell's second and third readings (keys of :data:`READINGS`):
+    against the labelled section(s) holding the frames it played, then against
+    those frames; each printed as a row under the cell."""
+    held = section_reference(sections, span)
+    out = {"section": {**_reread_cell(method, motion, posed, cell, (held[0].first, held[-1].last),
+                                      "+".join(s.name for s in held), yardstick, y, checks["section"]),
+                       "section": "+".join(s.name for s in held)}}
+    out["played"] = _reread_cell(method, motion, posed, cell, span, "play", yardstick, y, checks["played"])
+    return out
+
+
+# The loop readings beside the judged one (the whole clip): their names in the
+# tables, and the key each cell is kept under in ``run_pose_section``.
+READINGS = (("section", "against the labelled section"), ("played", "against the frames played"))
+
+
+def print_readings_table(cells: dict[str, list[dict]], readings: dict[str, dict[str, list[dict]]]) -> None:
+    """Every loop cell under the three readings, whole clip → labelled section →
+    frames played: slide, loop pace and novelty, then the per-cell bars each
+    reading fails."""
+    rows = [(m, c) for m, cs in cells.items() for c in cs if c["loop"]]
+    by_cell = {key: {(m, c["clip"], c["factor"]): c for m, cs in r.items() for c in cs}
+               for key, r in readings.items()}
+    if not rows or not any(by_cell.values()):
         return
-    print("\n== loop cells, against the frames played (report.loop_source_frames: the input cropped to them "
-          "is the reference) ==")
-    print("  whole → played: slide, loop pace, novelty median / p99; then the per-cell bars each reading fails "
-          "(novelty ≤ 0.5 / 1.5, slide ≤ 2, jump ≤ 1.3, accel ≤ 2, overshoot ≤ 0.02, loop step ≤ 1.1, "
-          "loop pace 0.8–1.25 at factor ≥ 1; against the frames played, the factor is the loop's length over "
-          "theirs, as the yardstick run on them reads it)")
-    print(f"  {'method':10s} {'clip':28s} {'×':>4s} {'frames played':>18s}  {'slide':>15s} {'lpace':>15s} "
-          f"{'nov med':>15s} {'nov p99':>15s}  fails (whole clip | frames played)")
-    whole_of = {(m, c["clip"], c["factor"]): c for m, cs in cells.items() for c in cs if c["loop"]}
-    for m, c in rows:
-        w = whole_of[(m, c["clip"], c["factor"])]
-        a, b = c["span"]
-        pair = " ".join(f"{_f(w[k]).strip():>6s} → {_f(c[k]).strip():<6s}" for k in ("slide", "loop_pace",
-                                                                                    "nov_med", "nov_p99"))
-        fails = [", ".join(loop_cell_failures(v)) or "none" for v in (w, c)]
-        print(f"  {m:10s} {c['clip'].split('_000')[0][:28]:28s} {c['factor']:4.1f} "
-              f"{f'{a}…{b} ({b - a + 1})':>18s}  {pair}  {fails[0]} | {fails[1]}")
+    print("\n== loop cells under three readings: the whole clip (as written, judged) → the labelled section "
+          "holding the frames played (MANIFEST) → the frames played (report.loop_source_frames) ==")
+    print("  each crop of the input is the reference; slide, loop pace, novelty median / p99; then the per-cell "
+          "bars each reading fails (novelty ≤ 0.5 / 1.5, slide ≤ 2, jump ≤ 1.3, accel ≤ 2, overshoot ≤ 0.02, "
+          "loop step ≤ 1.1, loop pace 0.8–1.25 at factor ≥ 1; against a crop, the factor is the loop's length "
+          "over the crop's, as the yardstick run on it reads it)")
+    print(f"  {'method':10s} {'clip':22s} {'×':>4s} {'section':>16s} {'played':>10s}  {'slide':>22s} "
+          f"{'lpace':>22s} {'nov med':>22s} {'nov p99':>22s}  fails (whole | section | played)")
+    for m, w in rows:
+        key = (m, w["clip"], w["factor"])
+        sec, ply = (by_cell[k].get(key, w) for k, _ in READINGS)
+        spans = [f"{c['span'][0]}…{c['span'][1]}" if "span" in c else "—" for c in (sec, ply)]
+        triple = " ".join("→".join(f"{_f(c[k]).strip()}" for c in (w, sec, ply)).rjust(22)
+                          for k in ("slide", "loop_pace", "nov_med", "nov_p99"))
+        fails = " | ".join(", ".join(loop_cell_failures(c)) or "none" for c in (w, sec, ply))
+        print(f"  {m:10s} {w['clip'].split('_000')[0][:22]:22s} {w['factor']:4.1f} "
+              f"{sec.get('section', '') + ' ' + spans[0]:>16s} {spans[1]:>10s}  {triple}  {fails}")
 
 
-def print_bars_both_readings(cells: dict[str, list[dict]], played: dict[str, list[dict]]) -> None:
+def print_bars_three_readings(cells: dict[str, list[dict]], readings: dict[str, dict[str, list[dict]]]) -> None:
     """Each method's bars as written (loop cells against the whole clip) beside
-    the same bars with its loop cells read against the frames they played."""
-    print("\n== the bars under both readings: loop cells against the whole clip (as written, judged) | "
-          "against the frames each loop played ==")
+    the same bars with its loop cells read against their labelled section, and
+    against the frames they played."""
+    print("\n== the bars under three readings: loop cells against the whole clip (as written, judged) | "
+          "against the labelled section | against the frames each loop played ==")
     for m, cs in cells.items():
-        by_cell = {(c["clip"], c["factor"]): c for c in played.get(m, [])}
-        if not cs or not by_cell:
+        others = []
+        for key, _ in READINGS:
+            by_cell = {(c["clip"], c["factor"]): c for c in readings[key].get(m, [])}
+            others.append([by_cell.get((c["clip"], c["factor"]), c) if c["loop"] else c for c in cs])
+        n_loops = [len(readings[key].get(m, [])) for key, _ in READINGS]
+        if not cs or not any(n_loops):
             continue
-        other = [by_cell.get((c["clip"], c["factor"]), c) if c["loop"] else c for c in cs]
-        print(f"  [{m}] ({len(cs)} cells, {len(by_cell)} loop cells read on their frames)")
-        for (bar, text, ours, ok), (_, _, theirs, ok2) in zip(bars(cs), bars(other)):
-            if ours == theirs:
-                print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'} (the same)")
-            else:
-                print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'} | "
-                      f"{theirs:40s} {'PASS' if ok2 else 'FAIL'}")
+        print(f"  [{m}] ({len(cs)} cells; loop cells read on their section / on their frames: "
+              f"{n_loops[0]} / {n_loops[1]})")
+        for (bar, text, ours, ok), *alt in zip(bars(cs), *(bars(o) for o in others)):
+            line = f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'}"
+            if all(a[2] == ours for a in alt):
+                print(line + " (the same)")
+                continue
+            print(line + "".join(f" | {a[2]:40s} {'PASS' if a[3] else 'FAIL'}" for a in alt))
 
 
 def clip_header(name: str, motion: Motion, x: PoseClip, notes: list[str],
@@ -463,8 +583,10 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     skipped: dict[str, list[str]] = {}
     seconds: dict[str, float] = {m: 0.0 for m in methods}
     checks: list[tuple[str, dict[str, float], dict[str, float]]] = []
-    checks_played: list[tuple[str, dict[str, float], dict[str, float]]] = []
-    played: dict[str, list[dict]] = {m: [] for m in methods}
+    # the loop cells' other readings and their yardstick checks, by READINGS key
+    checks_by: dict[str, list[tuple[str, dict[str, float], dict[str, float]]]] = {k: [] for k, _ in READINGS}
+    readings: dict[str, dict[str, list[dict]]] = {k: {m: [] for m in methods} for k, _ in READINGS}
+    types = motion_types(corpus)
     references: list[tuple[np.ndarray, np.ndarray]] = []
     ptrack_refs: dict[tuple[str, float], float] = {}
     print(f"\n== pose space (issue 12): {len(names)} walk/run/jog clips × factors {FACTORS} × open/loop ==")
@@ -474,11 +596,20 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
           "each coordinate's YIN lag, about a local quadratic over 4 windows); skeleton period track (— under 3 "
           "cycles; a window whose lag is the last searched, a cycle ≥ 1.25 s, shows none); loop step ratio, "
           "loop pace")
+    print("  loop cells are read three ways (the first judged): against the whole clip; against the MANIFEST "
+          "section(s) holding at least a quarter of the frames the loop played (report.loop_source_frames), "
+          "from the first such section's start to the last one's end (labels name(start)->name(start)…, the "
+          "first from frame 0, each to where the next starts; none: the whole clip; no section holding a "
+          "quarter: every section touched); and against the frames played")
     header = f"  {'method':16s} {'×':>4s} {'mode':4s} " + " ".join(f"{t:>7s}" for _, t in COLUMNS)
     for name in names:
-        motion, notes = _trimmed(read_bvh(corpus / f"{name}.bvh"))
+        original = read_bvh(corpus / f"{name}.bvh")
+        motion, notes = _trimmed(original)
+        sections = labelled_sections(types[name], motion.n_frames, leading_frames_dropped(original, motion))
         x: PoseClip = pose_clip(motion)
         period = clip_header(name, motion, x, notes, references)
+        print("  MANIFEST sections (frames of this clip): "
+              + ", ".join(f"{s.name} {s.first}…{s.last}" for s in sections))
         print(header)
         for factor in FACTORS:
             for loop in (False, True):
@@ -511,15 +642,17 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
                         print(yardstick_line(mine, theirs))
                         checks.append((f"{m} {name} ×{factor}{' loop' if loop else ''}", mine, theirs))
                     if loop and span is not None:
-                        played[m].append(_played_cell(m, motion, posed, cells[m][-1], span,
-                                                      yardstick and m in yardstick_methods, y, checks_played))
+                        other = reread_loop_cell(m, motion, posed, cells[m][-1], span, sections,
+                                                 yardstick and m in yardstick_methods, y, checks_by)
+                        for key, _ in READINGS:
+                            readings[key][m].append(other[key])
         refs = period_track_references(motion, x, FACTORS)
         ptrack_refs.update({(name, f): refs[f"×{f:g}"] for f in FACTORS})
         ptrack_refs[(name, 1.0)] = refs["shift"]
         print("  period track with no cadence fault (open): whole input cycles (left-foot swing to swing, "
               "by FK) repeated or skipped " + " / ".join(f"×{f:g} {_f(refs[f'×{f:g}']).strip()}" for f in FACTORS)
               + f"; the input against itself ⅛ s on (the time matching's rounding) {_f(refs['shift']).strip()}")
-    print_played_table(cells, played)
+    print_readings_table(cells, readings)
     print("\n== issue 12 \"Done when\" bars, pose space, every cell ==")
     for m in methods:
         if not cells[m]:
@@ -528,7 +661,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
         for bar, text, ours, ok in bars(cells[m]):
             print(f"    {bar:30s} {text:38s} {ours:40s} {'PASS' if ok else 'FAIL'}")
         print_ptrack_against_reference(cells[m], ptrack_refs)
-    print_bars_both_readings(cells, played)
+    print_bars_three_readings(cells, readings)
     if references:
         half = np.concatenate([h for h, _ in references])
         whole = np.concatenate([w for _, w in references])
@@ -551,7 +684,7 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
             print(f"    {m}: {len(items)}: " + "; ".join(i[:110] for i in items[:4]))
     if yardstick:
         print_agreement(checks)
-        if checks_played:
-            print_agreement(checks_played, "loop cells against the frames played: the yardstick run on the "
-                            "cropped input")
+        for key, what in READINGS:
+            if checks_by[key]:
+                print_agreement(checks_by[key], f"loop cells {what}: the yardstick run on that crop of the input")
     print("  seconds per method: " + ", ".join(f"{m} {s:.1f}" for m, s in seconds.items()))
