@@ -551,6 +551,9 @@ def print_bars_three_readings(cells: dict[str, list[dict]], readings: dict[str, 
                 print(line + " (the same)")
                 continue
             print(line + "".join(f" | {a[2]:40s} {'PASS' if a[3] else 'FAIL'}" for a in alt))
+        failing = [sum(1 for c in cells_ if c["loop"] and loop_cell_failures(c)) for cells_ in [cs] + others]
+        print(f"    {'loop cells failing':30s} {'a per-cell bar (as the loop table)':38s} "
+              + " | ".join(f"{n} of {sum(1 for c in cs if c['loop'])}" for n in failing))
 
 
 def clip_header(name: str, motion: Motion, x: PoseClip, notes: list[str],
