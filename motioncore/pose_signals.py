@@ -180,8 +180,10 @@ def _atan2(y: np.ndarray, x: np.ndarray, *, out: np.ndarray | None = None) -> np
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.divide(y, x, out=out)
     np.arctan(out, out=out)
-    turn = np.signbit(x) * np.pi  # (not np.add(…, where=): a masked loop costs half an arctan)
-    out += np.copysign(turn, y, out=turn)
+    negative = np.signbit(x)
+    if negative.any():  # (else every turn is a zero of y's sign, and so is arctan's: nothing to add)
+        turn = negative * np.pi  # (not np.add(…, where=): a masked loop costs half an arctan)
+        out += np.copysign(turn, y, out=turn)
     nan = np.isnan(out)
     if nan.any():
         out[nan] = np.arctan2(y[nan], x[nan])
@@ -344,13 +346,15 @@ def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     # the start lies on the primary branch.
     largest = np.zeros(primary.shape[1])
     rough = largest > 0.0
+    wrapped = None  # every joint's wrapped steps, made when one is rough
     if n > 1:
         steps = np.diff(primary, axis=-1)
         np.abs(steps, out=steps)
         largest = steps.max(axis=(0, 2))
         rough = largest >= 90.0
         if rough.any():
-            largest = _wrapped_step(steps).max(axis=(0, 2))
+            wrapped = _wrapped_step(steps)
+            largest = wrapped.max(axis=(0, 2))
         del steps
     smooth = largest < 90.0
     alt0 = primary[:, :, 0] + np.array([180.0, 0.0, 180.0])[:, None]
@@ -360,7 +364,9 @@ def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     smooth &= d_prim <= d_alt
     turns = 360.0 * np.round((start - primary[..., 0]) / 360.0)[..., None]
     rest = ~smooth
-    chosen = _branch_by_branch(primary[:, rest], start[:, rest]) if rest.any() else None
+    chosen = _branch_by_branch(primary[:, rest], start[:, rest],
+                               None if wrapped is None else wrapped[0::2][:, rest]) if rest.any() else None
+    del wrapped
     wraps = smooth & rough
     if wraps.all():  # (unwrapping keeps the first frame, and so the turns)
         _unwrap_degrees(primary)
@@ -372,8 +378,11 @@ def _continuous_euler(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
     return primary
 
 
-def _branch_by_branch(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """:func:`_continuous_euler` choosing each frame's triple (near gimbal lock)."""
+def _branch_by_branch(primary: np.ndarray, start: np.ndarray, outer_steps: np.ndarray | None = None
+                      ) -> np.ndarray:
+    """:func:`_continuous_euler` choosing each frame's triple (near gimbal lock).
+    ``outer_steps``: the wrapped steps of a and c [shape=(2, J, n − 1)] when the
+    caller has them (:func:`_wrapped_step` of their differences: the same values)."""
 
     def turns(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.abs(np.remainder(u - v + 180.0, 360.0) - 180.0).sum(axis=0)
@@ -386,7 +395,8 @@ def _branch_by_branch(primary: np.ndarray, start: np.ndarray) -> np.ndarray:
         # exactly when |Δa| + |Δc| (each wrapped into [0°, 180°]) exceeds
         # 270° − max(|b_t|, |b_t−1|): rotations.closest_euler_branch's test on
         # the sums of three wrapped distances, in closed form for b ∈ [−90°, 90°].
-        steps = _wrapped_step(np.diff(primary[0::2], axis=-1))
+        steps = _wrapped_step(np.diff(primary[0::2], axis=-1)) if outer_steps is None \
+            else outer_steps
         tilt = np.abs(b)
         switch = steps[0] + steps[1] > 270.0 - np.maximum(tilt[..., 1:], tilt[..., :-1])
         np.logical_xor.accumulate(switch, axis=-1, out=branch[:, 1:])
