@@ -170,3 +170,12 @@ def test_the_tangent_is_lamberts_convergent_within_an_ulp_of_numpys() -> None:
     far = np.random.default_rng(10).uniform(-20.0, 20.0, (3, 7, 500))
     far[np.abs(far) <= np.pi / 4] = 1.0
     assert np.array_equal(_tan(far), np.tan(far))
+
+
+@pytest.mark.parametrize("rows", [slice(2, 7), np.array([0, 3, 4, 8, 9])])
+def test_the_dilations_transposed_copy_is_a_plain_transpose(rows) -> None:
+    part = np.random.default_rng(11).standard_normal((2 * retime_module._TRANSPOSE_FRAMES + 37, 5))
+    want, got = np.zeros((10, part.shape[0])), np.zeros((10, part.shape[0]))
+    want[rows] = part.T
+    retime_module._copy_transposed(got, rows, part)
+    assert np.array_equal(got, want)
