@@ -1,0 +1,190 @@
+"""`auto`'s loops at the lengths a game asks for, not only ×0.5 / ×2 / ×3.3 (issue 12).
+
+    .venv/bin/python bench/loop_lengths.py [--code DIR] [--clips NAME ...] [--lengths N]
+
+For each locomotion clip below, ``--lengths`` (12) loop lengths spread
+geometrically from 0.25× to 4× of the clip, plus the lengths a walkthrough
+found failing (the circle walk's 3.1 / 7.5 / 11.2 s, NewCaptures10's 7.41 s),
+retimed in process with ``method="auto"`` and ``loop=True`` (``duration_s``,
+at the input's rate), posed by forward kinematics and scored by
+``motioncore.pose_quality`` as the pose bench scores a loop cell
+(``bench/retime_quality_pose.py``: against the whole clip, the judged
+reading; inputs trimmed of the same data defects).
+
+Per cell: the loop's cycles K (``report.loop_cycles``), the source cycles it
+repeats (from ``report.notes``), the frames it plays
+(``report.loop_source_frames``), novelty median / p99, foot slide, root
+speed, turn, jump / acceleration p90 (÷ pace, ÷ pace²), overshoot p90, the
+loop step ratio (seam), the loop pace, the cold and warm (with the clip's
+``prepare_retime`` plan) wall time, and the bars it fails. The bars are the
+issue's loop bars (novelty median ≤ 0.5, p99 ≤ 1.5; slide ≤ 2; jump ≤ 1.3,
+accel ≤ 2; overshoot ≤ 0.02; seam ≤ 1.1; loop pace 0.8–1.25 where the loop
+is at least as long as the clip) and one of this bench's own, not the issue's
+(its speed bar is for open cells): the root speed within 10% of the clip's
+(``speed``), where the walkthrough read 0.78.
+
+``--code DIR``: every cell is also run by ``DIR/motioncore`` (e.g. ``git archive
+main | tar -x -C /tmp/base``), printed on the row above ours, scored by this
+tree's ``pose_quality``; the counts of failing cells per tree close the run.
+
+Skips (exit 0, says so) when ``../shared/corpus`` is absent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+import time
+import warnings
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CORPUS = ROOT.parent / "shared" / "corpus"
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from motioncore import Motion, read_bvh  # noqa: E402
+from motioncore.pose_quality import PoseClip, pose_clip, pose_figures  # noqa: E402
+from retime_quality_pose import _trimmed, cell_summary  # noqa: E402
+
+# (clip, the lengths (s) a walkthrough found failing, scored beside the spread).
+CLIPS = [("cmu_12_01_walk", ()),
+         ("mixamo_walk_in_circle_60fps", (3.1, 7.5, 11.2)),
+         ("pfnn_NewCaptures10_000_walk", (7.41,)),
+         ("pfnn_LocomotionFlat04_000_jog", ()),
+         ("pfnn_LocomotionFlat09_000_jog_run_walk", ()),
+         ("xia_old_13_000_run", ()),
+         ("xia_neutral_01_000_walk", ())]
+
+# (figure, test of a failing value, its words): the issue's loop bars, then ours.
+BARS = [("nov_med", lambda v: v > 0.5, "nov med ≤ 0.5"), ("nov_p99", lambda v: v > 1.5, "nov p99 ≤ 1.5"),
+        ("slide", lambda v: v > 2.0, "slide ≤ 2"), ("jump_p90", lambda v: v > 1.3, "jump ≤ 1.3"),
+        ("accel_p90", lambda v: v > 2.0, "accel ≤ 2"), ("over_p90", lambda v: v > 0.02, "over ≤ 0.02"),
+        ("seam", lambda v: v > 1.1, "seam ≤ 1.1")]
+SPEED_BAND = (0.9, 1.1)
+PACE_BAND = (0.8, 1.25)
+COLUMNS = (("nov_med", "novmed"), ("nov_p99", "novp99"), ("slide", "slide"), ("speed", "speed"),
+           ("turn", "turn"), ("jump_p90", "jump90"), ("accel_p90", "acc90"), ("over_p90", "over90"),
+           ("seam", "seam"), ("loop_pace", "lpace"))
+
+
+def lengths_s(motion: Motion, n: int, extra: tuple[float, ...]) -> list[float]:
+    """``n`` loop lengths (s) from 0.25× to 4× of the clip, geometric, rounded to
+    10 ms, and ``extra``, sorted."""
+    spread = np.geomspace(0.25, 4.0, n) * motion.n_frames / motion.fps
+    return sorted({round(float(s), 2) for s in spread} | set(extra))
+
+
+def failures(summary: dict[str, float], factor: float) -> list[str]:
+    """The bars a loop cell fails (issue 12's loop bars, then the bench's speed band)."""
+    out = [words for key, fails, words in BARS if math.isfinite(summary[key]) and fails(summary[key])]
+    pace = summary["loop_pace"]
+    if factor >= 1.0 and math.isfinite(pace) and not PACE_BAND[0] <= pace <= PACE_BAND[1]:
+        out.append("pace 0.8–1.25")
+    if not SPEED_BAND[0] <= summary["speed"] <= SPEED_BAND[1]:
+        out.append("speed ±10%")
+    return out
+
+
+def stretch_words(report) -> str:
+    """The source cycles a loop repeats, as its notes name them, and how many it plays."""
+    text = " ".join(report.notes)
+    found = re.search(r"repeats source cycles (\d+)–(\d+)", text) or re.search(
+        r"one cycle of source cycles (\d+)–(\d+)", text)
+    cycles = f"{found.group(1)}–{found.group(2)}" if found else "—"
+    return f"K={report.loop_cycles if report.loop_cycles is not None else '—'} c{cycles}"
+
+
+def run_cell(core: ModuleType, motion, plan, duration: float) -> tuple[np.ndarray, object, float, float]:
+    """(output channels, report, cold ms, warm ms) of one loop by ``core``."""
+    t0 = time.perf_counter()
+    cold = core.retime(motion, duration_s=duration, loop=True, method="auto")
+    t1 = time.perf_counter()
+    core.retime(motion, duration_s=duration, loop=True, method="auto", plan=plan)
+    t2 = time.perf_counter()
+    return np.asarray(cold.data), cold.report, 1e3 * (t1 - t0), 1e3 * (t2 - t1)
+
+
+def _f(v: float, width: int = 6) -> str:
+    return f"{'—':>{width}s}" if not math.isfinite(v) else f"{v:{width}.3f}"
+
+
+def clip_motions(name: str, cores: dict[str, ModuleType]) -> tuple[Motion, dict[str, object]]:
+    """The trimmed clip (ours) and the same frames as each core's own Motion."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        raw = read_bvh(CORPUS / f"{name}.bvh")
+        motion, notes = _trimmed(raw)
+        first = 1 if any(n.startswith("frame 0") for n in notes) else 0
+        own = {}
+        for tag, core in cores.items():
+            m = core.read_bvh(CORPUS / f"{name}.bvh")
+            own[tag] = m.with_data(m.data[:, first : first + motion.n_frames])
+    return motion, own
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--code", help="another checkout whose motioncore runs each cell too (a baseline)")
+    parser.add_argument("--clips", nargs="*", help="clip names (default: the seven below)")
+    parser.add_argument("--lengths", type=int, default=12, help="lengths per clip, 0.25×…4× (default 12)")
+    args = parser.parse_args()
+    if not CORPUS.is_dir():
+        print(f"skipped: no corpus at {CORPUS}")
+        return
+    import motioncore
+    cores: dict[str, ModuleType] = {}
+    if args.code:
+        from retime_digest import load_core
+        cores["base"] = load_core(args.code)
+    cores["ours"] = motioncore
+    clips = [c for c in CLIPS if not args.clips or c[0] in args.clips]
+    header = (f"  {'tree':4s} {'s':>6s} {'×':>5s} {'loop':14s} {'played':>10s} "
+              + " ".join(f"{t:>6s}" for _, t in COLUMNS) + f" {'cold':>5s} {'warm':>5s}  fails")
+    failing = {tag: [] for tag in cores}
+    cells = 0
+    times: dict[str, dict[str, list[float]]] = {tag: {} for tag in cores}
+    for name, extra in clips:
+        motion, own = clip_motions(name, cores)
+        x: PoseClip = pose_clip(motion)
+        print(f"\n== {name}: {motion.n_frames} frames at {motion.fps:.4g} fps ({motion.n_frames / motion.fps:.2f} s)")
+        print(header)
+        plans = {tag: core.prepare_retime(own[tag]) for tag, core in cores.items()}
+        for duration in lengths_s(motion, args.lengths, extra):
+            cells += 1
+            for tag, core in cores.items():
+                try:
+                    y, report, cold_ms, warm_ms = run_cell(core, own[tag], plans[tag], duration)
+                except Exception as exc:  # a ParameterError: the answer is a 422, say so
+                    print(f"  {tag:4s} {duration:6.2f} refused: {type(exc).__name__}: {exc}")
+                    continue
+                factor = y.shape[1] / motion.n_frames
+                summary = cell_summary(pose_figures(x, pose_clip(motion, y), factor, loop=True))
+                fails = failures(summary, factor)
+                if fails:
+                    failing[tag].append(f"{name} {duration:g} s: {', '.join(fails)}")
+                times[tag].setdefault(name, []).append(warm_ms)
+                span = report.loop_source_frames
+                played = f"{span[0]}…{span[1]}" if span else "—"
+                print(f"  {tag:4s} {duration:6.2f} {factor:5.2f} {stretch_words(report):14s} {played:>10s} "
+                      + " ".join(_f(summary[k]) for k, _ in COLUMNS)
+                      + f" {cold_ms:5.0f} {warm_ms:5.0f}  {', '.join(fails) or 'ok'}")
+    print(f"\n== {cells} loop lengths; bars: {'; '.join(w for _, _, w in BARS)}; loop pace 0.8–1.25 "
+          f"(loops at least the clip's length); speed within 10% of the clip's (this bench's, not the issue's)")
+    for tag, rows in failing.items():
+        issue = [r for r in rows if r.split(": ", 1)[1] != "speed ±10%"]
+        print(f"  {tag}: {len(rows)} cells fail ({len(issue)} by the issue's bars, "
+              f"{len(rows) - len(issue)} by the speed band alone)")
+        for r in rows:
+            print(f"    {r}")
+        print("  warm ms per clip, median / max: " + "; ".join(
+            f"{n.split('_')[0]}_{n.split('_')[1]} {np.median(v):.0f} / {max(v):.0f}" for n, v in times[tag].items()))
+
+
+if __name__ == "__main__":
+    main()
