@@ -20,8 +20,12 @@ loop step ratio (seam), the loop pace, the cold and warm (with the clip's
 issue's loop bars (novelty median ≤ 0.5, p99 ≤ 1.5; slide ≤ 2; jump ≤ 1.3,
 accel ≤ 2; overshoot ≤ 0.02; seam ≤ 1.1; loop pace 0.8–1.25 where the loop
 is at least as long as the clip) and one of this bench's own, not the issue's
-(its speed bar is for open cells): the root speed within 10% of the clip's
-(``speed``), where the walkthrough read 0.78.
+(its speed bar is for open cells), in brackets: the cycle pace (``pace``: the
+loop's period over the period of the cycles it repeats) within 0.8–1.25 at any
+length, and the root's travel per cycle (``travel``: speed × pace) within 10%
+of the clip's. A loop keeps the travel per cycle, so a 3.1-s loop of the
+circle walk that must play its 2 strides 24% slower reads speed 0.78 (the
+walkthrough's) and travel 0.97.
 
 ``--code DIR``: every cell is also run by ``DIR/motioncore`` (e.g. ``git archive
 main | tar -x -C /tmp/base``), printed on the row above ours, scored by this
@@ -70,7 +74,7 @@ SPEED_BAND = (0.9, 1.1)
 PACE_BAND = (0.8, 1.25)
 COLUMNS = (("nov_med", "novmed"), ("nov_p99", "novp99"), ("slide", "slide"), ("speed", "speed"),
            ("turn", "turn"), ("jump_p90", "jump90"), ("accel_p90", "acc90"), ("over_p90", "over90"),
-           ("seam", "seam"), ("loop_pace", "lpace"))
+           ("seam", "seam"), ("loop_pace", "lpace"), ("pace", "pace"), ("travel", "travel"))
 
 
 def lengths_s(motion: Motion, n: int, extra: tuple[float, ...]) -> list[float]:
@@ -80,15 +84,31 @@ def lengths_s(motion: Motion, n: int, extra: tuple[float, ...]) -> list[float]:
     return sorted({round(float(s), 2) for s in spread} | set(extra))
 
 
-def failures(summary: dict[str, float], factor: float) -> list[str]:
-    """The bars a loop cell fails (issue 12's loop bars, then the bench's speed band)."""
-    out = [words for key, fails, words in BARS if math.isfinite(summary[key]) and fails(summary[key])]
-    pace = summary["loop_pace"]
-    if factor >= 1.0 and math.isfinite(pace) and not PACE_BAND[0] <= pace <= PACE_BAND[1]:
-        out.append("pace 0.8–1.25")
-    if not SPEED_BAND[0] <= summary["speed"] <= SPEED_BAND[1]:
-        out.append("speed ±10%")
-    return out
+def cycle_pace(report) -> float:
+    """How much slower than captured the loop plays its cycles: its period
+    (``n_out / K``) over the period of the cycles it repeats (the report's
+    ``period_frames``: a paced loop's stretch's mean cycle, a phrase loop's phrase)."""
+    cycle = report.period_frames
+    if not report.loop_period_frames or not cycle:
+        return float("nan")
+    return float(report.loop_period_frames) / float(cycle)
+
+
+def failures(summary: dict[str, float], factor: float) -> tuple[list[str], list[str]]:
+    """The bars a loop cell fails: issue 12's loop bars, and this bench's own
+    (the cycle pace within 0.8–1.25 at any length; the root's travel per cycle,
+    speed × cycle pace, within 10% of the clip's: a loop keeps the travel per
+    cycle, so a loop that must play its cycles 24% slower moves 0.8 as fast)."""
+    issue = [words for key, fails, words in BARS if math.isfinite(summary[key]) and fails(summary[key])]
+    lpace = summary["loop_pace"]
+    if factor >= 1.0 and math.isfinite(lpace) and not PACE_BAND[0] <= lpace <= PACE_BAND[1]:
+        issue.append("lpace 0.8–1.25")
+    ours = []
+    if math.isfinite(summary["pace"]) and not PACE_BAND[0] <= summary["pace"] <= PACE_BAND[1]:
+        ours.append("pace 0.8–1.25")
+    if math.isfinite(summary["travel"]) and not SPEED_BAND[0] <= summary["travel"] <= SPEED_BAND[1]:
+        ours.append("travel ±10%")
+    return issue, ours
 
 
 def stretch_words(report) -> str:
@@ -165,22 +185,26 @@ def main() -> None:
                     continue
                 factor = y.shape[1] / motion.n_frames
                 summary = cell_summary(pose_figures(x, pose_clip(motion, y), factor, loop=True))
-                fails = failures(summary, factor)
+                summary["pace"] = cycle_pace(report)
+                summary["travel"] = summary["speed"] * summary["pace"]
+                issue, ours = failures(summary, factor)
+                fails = issue + [f"({w})" for w in ours]
                 if fails:
-                    failing[tag].append(f"{name} {duration:g} s: {', '.join(fails)}")
+                    failing[tag].append((f"{name} {duration:g} s: {', '.join(fails)}", bool(issue)))
                 times[tag].setdefault(name, []).append(warm_ms)
                 span = report.loop_source_frames
                 played = f"{span[0]}…{span[1]}" if span else "—"
                 print(f"  {tag:4s} {duration:6.2f} {factor:5.2f} {stretch_words(report):14s} {played:>10s} "
                       + " ".join(_f(summary[k]) for k, _ in COLUMNS)
                       + f" {cold_ms:5.0f} {warm_ms:5.0f}  {', '.join(fails) or 'ok'}")
-    print(f"\n== {cells} loop lengths; bars: {'; '.join(w for _, _, w in BARS)}; loop pace 0.8–1.25 "
-          f"(loops at least the clip's length); speed within 10% of the clip's (this bench's, not the issue's)")
+    print(f"\n== {cells} loop lengths; issue 12's bars: {'; '.join(w for _, _, w in BARS)}; lpace 0.8–1.25 "
+          "(loops at least the clip's length). In brackets, this bench's own: the cycle pace 0.8–1.25 at "
+          "any length, the travel per cycle (speed × pace) within 10% of the clip's")
     for tag, rows in failing.items():
-        issue = [r for r in rows if r.split(": ", 1)[1] != "speed ±10%"]
-        print(f"  {tag}: {len(rows)} cells fail ({len(issue)} by the issue's bars, "
-              f"{len(rows) - len(issue)} by the speed band alone)")
-        for r in rows:
+        issue = [r for r, by_issue in rows if by_issue]
+        print(f"  {tag}: {len(issue)} cells fail the issue's bars, {len(rows) - len(issue)} more only the "
+              "bench's own")
+        for r, _ in rows:
             print(f"    {r}")
         print("  warm ms per clip, median / max: " + "; ".join(
             f"{n.split('_')[0]}_{n.split('_')[1]} {np.median(v):.0f} / {max(v):.0f}" for n, v in times[tag].items()))
