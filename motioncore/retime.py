@@ -2884,13 +2884,18 @@ _LOOP_CYCLE_SPREAD = math.log(1.4)
 # root rates) is a stand or a shuffle, and one whose median frame step is under
 # this share of the clip's holds a pose. PFNN Flat09's block 1 (frames 51–157,
 # the standing start) moves at 0.20 of its blocks' median and every loop
-# repeated it; NewCaptures10's start block moves at 0.34, Flat04's at or over
-# 0.73 (their loops repeat none of these). Every paced loop is held to it, of
+# repeated it; NewCaptures10's start block (frames 53–158) at 0.33 and
+# Flat04's end blocks at 0.26–0.36, where the clips' gait blocks move at 0.47
+# or more (Flat09's closing walk 0.48, NewCaptures10's block 2 0.56, Flat04's
+# slowest jog 0.60). At 0.25 the start block was gait, and NewCaptures10's
+# loops of 5.0, 7.41, 8.31 and 17.7 s repeated blocks 1–4: novelty p99
+# 1.63–2.04, speed 0.80–0.89 (bench/loop_lengths.py); now blocks 2–5 or 2–4
+# (1.27–1.42; 7.41 s: 1.32, speed 0.86). Every paced loop is held to it, of
 # any length: Flat09's ×0.5–×3.3 loops played the stand and the jog (yardstick
 # speed 0.79–0.80 of the clip, novelty p99 1.40–1.42) and now play the jog
 # (0.96, 0.78; foot slide 0.89 of the frames it plays, 3.23 of the whole
 # clip's, whose planted feet are mostly its stands').
-_LOOP_GAIT_SPEED = 0.25
+_LOOP_GAIT_SPEED = 0.4
 _LOOP_GAIT_STEP = 0.25
 
 
