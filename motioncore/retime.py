@@ -1744,18 +1744,24 @@ def _not_a_cycle(an: _Analysis, base: dict[str, Any], words: str, why: str) -> _
                      "smooth spline time reparametrization (ref. [6])", **dict(base, cyclic=False))
 
 
-_PHRASE_LOOP_RATE = 0.10  # a loop of whole phrases may change the cadence this much
-
-
 def _phrase_loop_keeps_cadence(n_out: int, phrase: int, k: int, stride: float) -> bool:
-    """Whether a loop of ``k`` whole phrases in ``n_out`` frames keeps the
-    cadence within :data:`_PHRASE_LOOP_RATE`, or at least as well as whole
-    strides of ``stride`` frames would (a phrase loop also closes the path)."""
-    change = abs(k * phrase / n_out - 1.0)
-    if change <= _PHRASE_LOOP_RATE or not (math.isfinite(stride) and stride > 2):
+    """Whether a loop of ``k`` whole phrases in ``n_out`` frames plays them
+    within ``SHORT_LOOP_PACE`` of their captured pace (the loop pace bar), or
+    keeps the cadence at least as well as whole strides of ``stride`` frames
+    would (a phrase loop also closes the path).
+
+    A clip repeats a phrase where its poses match as no two strides do, so a
+    loop of its strides joins strides that differ: the Mixamo circle walk's
+    stride loops read pose novelty p99 1.60–2.00 at every length
+    bench/loop_lengths.py tries (3.1–14.2 s), its phrase loops 0.78–0.82.
+    Within 10% only (before), its 5.19, 7.5, 11.06, 11.2 and 14.24-s loops
+    were strides (p99 1.60–1.95); now one or two phrases played 0.83–1.20×
+    as fast (p99 under 0.83, the root's travel per cycle kept)."""
+    pace = n_out / (k * phrase)
+    if SHORT_LOOP_PACE[0] <= pace <= SHORT_LOOP_PACE[1] or not (math.isfinite(stride) and stride > 2):
         return True
     strides = max(1, round(n_out / stride))
-    return change <= abs(strides * stride / n_out - 1.0)
+    return abs(1.0 / pace - 1.0) <= abs(strides * stride / n_out - 1.0)
 
 
 def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
@@ -1801,8 +1807,9 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
             base.update(period=an.period, cycles_in=an.cycles_in, cyclic=False)
             return _cyclification(an, method=method, loop=loop, n_out=n_out, base=base, why=(
                 f"a clip that repeats itself every {seam} frames ({seam / an.period:.2f} strides "
-                f"of {an.period:.2f}); {n_out} frames hold no whole number of phrases within "
-                f"{_PHRASE_LOOP_RATE:.0%}, so its strides are looped"))
+                f"of {an.period:.2f}); {n_out} frames hold no whole number of phrases played "
+                f"{SHORT_LOOP_PACE[0]:g}–{SHORT_LOOP_PACE[1]:g}× as fast as captured, so its strides "
+                "are looped"))
         end = an.repeat_end
         if n_out <= end + 1:
             # Compressing: any window of the clip before its jump back is the
@@ -3038,7 +3045,14 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     A loop by seam alone of the circle walk to 3.7 s turned 47.8° per
     74-frame cycle where the clip turns 36° a stride (yardstick turn 1.47);
     PFNN Flat04's turned 87° per cycle (turn 1.41, speed 0.85)."""
-    found = _loop_stretches(plan, an, marks)
+    # The stretches depend on the clip alone (a loop's block grid does not
+    # change with its length): kept on the analysis for the next length
+    # (a quarter of a warm PFNN NewCaptures10 loop, 42 stretches' seams).
+    kept = an.__dict__.setdefault("_loop_stretch_cache", {})
+    key = (plan.block_length, plan.offset, plan.interior)
+    if key not in kept:
+        kept[key] = _loop_stretches(plan, an, marks)
+    found = kept[key]
     if not found:
         return None
     off = min(c.off for c in found)
