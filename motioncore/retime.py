@@ -1744,24 +1744,35 @@ def _not_a_cycle(an: _Analysis, base: dict[str, Any], words: str, why: str) -> _
                      "smooth spline time reparametrization (ref. [6])", **dict(base, cyclic=False))
 
 
+_PHRASE_LOOP_RATE = 0.10  # a loop of whole phrases may change the cadence this much
+
+
 def _phrase_loop_keeps_cadence(n_out: int, phrase: int, k: int, stride: float) -> bool:
-    """Whether a loop of ``k`` whole phrases in ``n_out`` frames plays them
-    within ``SHORT_LOOP_PACE`` of their captured pace (the loop pace bar), or
-    keeps the cadence at least as well as whole strides of ``stride`` frames
-    would (a phrase loop also closes the path).
+    """Whether a loop of ``k`` whole phrases in ``n_out`` frames keeps the
+    cadence within :data:`_PHRASE_LOOP_RATE`, or at least as well as whole
+    strides of ``stride`` frames would (a phrase loop also closes the path)."""
+    change = abs(k * phrase / n_out - 1.0)
+    if change <= _PHRASE_LOOP_RATE or not (math.isfinite(stride) and stride > 2):
+        return True
+    strides = max(1, round(n_out / stride))
+    return change <= abs(strides * stride / n_out - 1.0)
+
+
+def _phrase_loop_plays_the_pace(n_out: int, phrase: int, k: int, stride: float) -> bool:
+    """Whether an LCT loop of ``k`` whole phrases in ``n_out`` frames is the
+    loop: it plays them within ``SHORT_LOOP_PACE`` of their captured pace (the
+    loop pace bar), or keeps the cadence as :func:`_phrase_loop_keeps_cadence`
+    asks (within 10%, or as well as whole strides).
 
     A clip repeats a phrase where its poses match as no two strides do, so a
     loop of its strides joins strides that differ: the Mixamo circle walk's
     stride loops read pose novelty p99 1.60–2.00 at every length
     bench/loop_lengths.py tries (3.1–14.2 s), its phrase loops 0.78–0.82.
-    Within 10% only (before), its 5.19, 7.5, 11.06, 11.2 and 14.24-s loops
-    were strides (p99 1.60–1.95); now one or two phrases played 0.83–1.20×
-    as fast (p99 under 0.83, the root's travel per cycle kept)."""
-    pace = n_out / (k * phrase)
-    if SHORT_LOOP_PACE[0] <= pace <= SHORT_LOOP_PACE[1] or not (math.isfinite(stride) and stride > 2):
-        return True
-    strides = max(1, round(n_out / stride))
-    return abs(1.0 / pace - 1.0) <= abs(strides * stride / n_out - 1.0)
+    Within 10% only, its 5.19, 7.5, 11.06, 11.2 and 14.24-s loops were
+    strides (p99 1.60–1.95); in the band they are one or two phrases played
+    0.83–1.20× as long as captured, the root's travel per cycle kept."""
+    return (SHORT_LOOP_PACE[0] <= n_out / (k * phrase) <= SHORT_LOOP_PACE[1]
+            or _phrase_loop_keeps_cadence(n_out, phrase, k, stride))
 
 
 def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
@@ -1795,7 +1806,7 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
         what = (f"the clip repeats itself every {seam} frames ({seam / an.period:.2f} strides "
                 f"of {an.period:.2f}, its poses matching there as no two strides do): that "
                 "phrase of strides is the cycle, ")
-        if loop and _phrase_loop_keeps_cadence(n_out, seam, k, an.period):
+        if loop and _phrase_loop_plays_the_pace(n_out, seam, k, an.period):
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
         if loop:

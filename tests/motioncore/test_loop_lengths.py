@@ -18,7 +18,7 @@ import pytest
 
 from motioncore import prepare_retime, retime
 from motioncore.pose_quality import pose_clip, pose_figures
-from motioncore.retime import _phrase_loop_keeps_cadence
+from motioncore.retime import _phrase_loop_plays_the_pace
 from tests.conftest import read_corpus_motion
 
 NC10 = "pfnn_NewCaptures10_000_walk"
@@ -34,7 +34,7 @@ CIRCLE = "mixamo_walk_in_circle_60fps"
 ])
 def test_whole_phrases_are_looped_within_the_loop_pace_bar(n_out: int, keeps: bool) -> None:
     k = max(1, round(n_out / 376))
-    assert _phrase_loop_keeps_cadence(n_out, 376, k, 75.01) is keeps
+    assert _phrase_loop_plays_the_pace(n_out, 376, k, 75.01) is keeps
 
 
 @pytest.mark.corpus
