@@ -16,7 +16,7 @@ repeats (from ``report.notes``), the frames it plays
 (``report.loop_source_frames``), novelty median / p99, foot slide, root
 speed, turn, jump / acceleration p90 (÷ pace, ÷ pace²), overshoot p90, the
 loop step ratio (seam), the loop pace, the cold and warm (with the clip's
-``prepare_retime`` plan) wall time, and the bars it fails. The bars are the
+``prepare_retime`` plan) CPU time, and the bars it fails. The bars are the
 issue's loop bars (novelty median ≤ 0.5, p99 ≤ 1.5; slide ≤ 2; jump ≤ 1.3,
 accel ≤ 2; overshoot ≤ 0.02; seam ≤ 1.1; loop pace 0.8–1.25 where the loop
 is at least as long as the clip) and one of this bench's own, not the issue's
@@ -121,12 +121,14 @@ def stretch_words(report) -> str:
 
 
 def run_cell(core: ModuleType, motion, plan, duration: float) -> tuple[np.ndarray, object, float, float]:
-    """(output channels, report, cold ms, warm ms) of one loop by ``core``."""
-    t0 = time.perf_counter()
+    """(output channels, report, cold ms, warm ms) of one loop by ``core``: the
+    process's CPU time (``time.process_time``: a shared machine's load moves wall
+    time 3-6× here, CPU time little)."""
+    t0 = time.process_time()
     cold = core.retime(motion, duration_s=duration, loop=True, method="auto")
-    t1 = time.perf_counter()
+    t1 = time.process_time()
     core.retime(motion, duration_s=duration, loop=True, method="auto", plan=plan)
-    t2 = time.perf_counter()
+    t2 = time.process_time()
     return np.asarray(cold.data), cold.report, 1e3 * (t1 - t0), 1e3 * (t2 - t1)
 
 
@@ -206,8 +208,12 @@ def main() -> None:
               "bench's own")
         for r, _ in rows:
             print(f"    {r}")
-        print("  warm ms per clip, median / max: " + "; ".join(
+        print("  warm CPU ms per clip, median / max: " + "; ".join(
             f"{n.split('_')[0]}_{n.split('_')[1]} {np.median(v):.0f} / {max(v):.0f}" for n, v in times[tag].items()))
+    if "base" in times:
+        print("  warm CPU, ours / base (median per clip): " + "; ".join(
+            f"{n.split('_')[0]}_{n.split('_')[1]} {np.median(v) / np.median(times['base'][n]):.2f}"
+            for n, v in times["ours"].items() if n in times["base"]))
 
 
 if __name__ == "__main__":
