@@ -1772,6 +1772,23 @@ def _phrase_loop_keeps_cadence(n_out: int, phrase: int, k: int, stride: float) -
     return change <= abs(strides * stride / n_out - 1.0)
 
 
+def _phrase_loop_plays_the_pace(n_out: int, phrase: int, k: int, stride: float) -> bool:
+    """Whether an LCT loop of ``k`` whole phrases in ``n_out`` frames is the
+    loop: it plays them within ``SHORT_LOOP_PACE`` of their captured pace (the
+    loop pace bar), or keeps the cadence as :func:`_phrase_loop_keeps_cadence`
+    asks (within 10%, or as well as whole strides).
+
+    A clip repeats a phrase where its poses match as no two strides do, so a
+    loop of its strides joins strides that differ: the Mixamo circle walk's
+    stride loops read pose novelty p99 1.60–2.00 at every length
+    bench/loop_lengths.py tries (3.1–14.2 s), its phrase loops 0.78–0.82.
+    Within 10% only, its 5.19, 7.5, 11.06, 11.2 and 14.24-s loops were
+    strides (p99 1.60–1.95); in the band they are one or two phrases played
+    0.83–1.20× as long as captured, the root's travel per cycle kept."""
+    return (SHORT_LOOP_PACE[0] <= n_out / (k * phrase) <= SHORT_LOOP_PACE[1]
+            or _phrase_loop_keeps_cadence(n_out, phrase, k, stride))
+
+
 def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
     """Stage 2b: the path. ``auto`` never gives a clip that walks (a cycle, or a
     root that travels with its legs in anti-phase) to a path that changes its cadence."""
@@ -1803,7 +1820,7 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
         what = (f"the clip repeats itself every {seam} frames ({seam / an.period:.2f} strides "
                 f"of {an.period:.2f}, its poses matching there as no two strides do): that "
                 "phrase of strides is the cycle, ")
-        if loop and _phrase_loop_keeps_cadence(n_out, seam, k, an.period):
+        if loop and _phrase_loop_plays_the_pace(n_out, seam, k, an.period):
             return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
                              seam_period=seam, **base)
         if loop:
@@ -1815,8 +1832,9 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
             base.update(period=an.period, cycles_in=an.cycles_in, cyclic=False)
             return _cyclification(an, method=method, loop=loop, n_out=n_out, base=base, why=(
                 f"a clip that repeats itself every {seam} frames ({seam / an.period:.2f} strides "
-                f"of {an.period:.2f}); {n_out} frames hold no whole number of phrases within "
-                f"{_PHRASE_LOOP_RATE:.0%}, so its strides are looped"))
+                f"of {an.period:.2f}); {n_out} frames hold no whole number of phrases played "
+                f"{SHORT_LOOP_PACE[0]:g}–{SHORT_LOOP_PACE[1]:g}× as fast as captured, so its strides "
+                "are looped"))
         end = an.repeat_end
         if n_out <= end + 1:
             # Compressing: any window of the clip before its jump back is the
@@ -2898,13 +2916,18 @@ _LOOP_CYCLE_SPREAD = math.log(1.4)
 # root rates) is a stand or a shuffle, and one whose median frame step is under
 # this share of the clip's holds a pose. PFNN Flat09's block 1 (frames 51–157,
 # the standing start) moves at 0.20 of its blocks' median and every loop
-# repeated it; NewCaptures10's start block moves at 0.34, Flat04's at or over
-# 0.73 (their loops repeat none of these). Every paced loop is held to it, of
+# repeated it; NewCaptures10's start block (frames 53–158) at 0.33 and
+# Flat04's end blocks at 0.26–0.36, where the clips' gait blocks move at 0.47
+# or more (Flat09's closing walk 0.48, NewCaptures10's block 2 0.56, Flat04's
+# slowest jog 0.60). At 0.25 the start block was gait, and NewCaptures10's
+# loops of 5.0, 7.41, 8.31 and 17.7 s repeated blocks 1–4: novelty p99
+# 1.63–2.04, speed 0.80–0.89 (bench/loop_lengths.py); now blocks 2–5 or 2–4
+# (1.27–1.42; 7.41 s: 1.32, speed 0.86). Every paced loop is held to it, of
 # any length: Flat09's ×0.5–×3.3 loops played the stand and the jog (yardstick
 # speed 0.79–0.80 of the clip, novelty p99 1.40–1.42) and now play the jog
 # (0.96, 0.78; foot slide 0.89 of the frames it plays, 3.23 of the whole
 # clip's, whose planted feet are mostly its stands').
-_LOOP_GAIT_SPEED = 0.25
+_LOOP_GAIT_SPEED = 0.4
 _LOOP_GAIT_STEP = 0.25
 
 
@@ -3047,7 +3070,14 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     A loop by seam alone of the circle walk to 3.7 s turned 47.8° per
     74-frame cycle where the clip turns 36° a stride (yardstick turn 1.47);
     PFNN Flat04's turned 87° per cycle (turn 1.41, speed 0.85)."""
-    found = _loop_stretches(plan, an, marks)
+    # The stretches depend on the clip alone (a loop's block grid does not
+    # change with its length): kept on the analysis for the next length
+    # (a quarter of a warm PFNN NewCaptures10 loop, 42 stretches' seams).
+    kept = an.__dict__.setdefault("_loop_stretch_cache", {})
+    key = (plan.block_length, plan.offset, plan.interior)
+    if key not in kept:
+        kept[key] = _loop_stretches(plan, an, marks)
+    found = kept[key]
     if not found:
         return None
     off = min(c.off for c in found)
