@@ -45,8 +45,7 @@ for ``from_euler`` (1.6 ms here), 3.0 ms for ``as_euler`` (0.84), 0.36 ms for
 ``from_rotvec`` (0.26) and 6.0 ms for ``as_rotvec`` (0.26). What is left of a
 round trip's cost is mostly float64 libm calls (sin, tan, arctan: about 10 ns a
 value each, where a multiply costs under 1 ns), so they are kept to one tangent
-per angle for its sine and cosine (:func:`_sin_cos`), that tangent made of
-products (:func:`_tan`, Lambert's continued fraction), and an arctan for each
+per angle for its sine and cosine (:func:`_sin_cos`) and an arctan for each
 arctan2 (:func:`_atan2`); the products by a joint's mean (and the mean's
 scatter matrix) are 4 × 4 BLAS products per joint.
 """
@@ -129,56 +128,20 @@ def _mul_axis(p: np.ndarray, axis: int, s: np.ndarray, c: np.ndarray, out: np.nd
         np.multiply(pw, c, out=out[3]); out[3] -= pz * s
 
 
-# Lambert's continued fraction of the tangent, tan x = x/(1 − x²/(3 − x²/(5 − …))),
-# cut at 17: its convergent x·P(z)/Q(z), z = x², written x + x·z·S(z)/Q(z)
-# (S = (P − Q)/z; integer coefficients, lowest power first). For |x| ≤ π/4 the
-# cut is under 1e-18 and the value within an ulp of np.tan (tests).
-_TAN_S = (11486475.0, -810810.0, 12870.0, -44.0)
-_TAN_Q = (34459425.0, -16216200.0, 945945.0, -13860.0, 45.0)
-_TAN_REACH = np.pi / 4
-
-
-def _horner(coefficients: tuple[float, ...], z: np.ndarray) -> np.ndarray:
-    """Σ c_k z^k (coefficients lowest power first, at least two), a new array."""
-    out = np.multiply(z, coefficients[-1])
-    out += coefficients[-2]
-    for c in coefficients[-3::-1]:
-        out *= z
-        out += c
-    return out
-
-
-def _tan(x: np.ndarray) -> np.ndarray:
-    """``np.tan(x)`` [any shape, radians] within an ulp, a new array: where
-    |x| ≤ π/4, Lambert's convergent (:data:`_TAN_S`, :data:`_TAN_Q`) in about
-    twenty array products and sums, half of libm's cost; np.tan's value elsewhere."""
-    z = x * x
-    t = _horner(_TAN_S, z)
-    t *= z
-    t /= _horner(_TAN_Q, z)
-    t *= x
-    t += x
-    flat = x.reshape(-1)
-    far = np.flatnonzero(np.abs(flat) > _TAN_REACH)
-    if far.size:
-        t.reshape(-1)[far] = np.tan(flat[far])
-    return t
-
-
 def _sin_cos(angle: np.ndarray, sin_out: np.ndarray, cos_out: np.ndarray) -> None:
     """``sin_out, cos_out ← sin(angle), cos(angle)`` [any shape, radians] from one
     tangent, ``t = tan(angle/2)``: ``sin = 2t/(1 + t²)``, ``cos = (1 − t)(1 + t)/(1 + t²)``.
 
     NumPy's float64 sin, cos and tan cost about 10 ns a value each (on the
-    project's x86-64 machines), an in-cache multiply well under 1 ns: one
-    tangent instead of two calls, itself from products (:func:`_tan`: angles
-    within ±90°, half-angles of Euler angles within ±180°). (On arrays far larger
-    than the cache those passes cost as much as the calls they save: the callers
+    project's x86-64 machines), an in-cache multiply well under 1 ns: one call
+    instead of two for the cost of seven products. (On arrays far larger than the
+    cache those seven passes cost as much as the call they save: the callers
     convert chunks of about 20 000 rotations.) Within a few ulp of ``np.sin`` and
     ``np.cos`` (absolute); ``(1 − t)(1 + t)`` rather than ``1 − t²`` keeps the
     cosine's rounding absolute where t nears ±1, and |t| ≤ tan(π/2 − ulp) ≈ 1.6e16
     never overflows t²."""
-    t = _tan(np.multiply(angle, 0.5))
+    t = np.multiply(angle, 0.5)
+    np.tan(t, out=t)
     denom = t * t
     denom += 1.0
     np.multiply(t, 2.0, out=sin_out)

@@ -1,8 +1,8 @@
 """The faster spellings in the retime output path give the plain ones' answers:
 the 4 × 4 left-multiplication matrices, the in-place integer unwrap, Euler
 continuity batched over joints of every kind, the frames-first LCT dilation
-whatever its channel chunks, sine and cosine from one tangent, the tangent from
-Lambert's continued fraction, arctan2 from arctan, and degrees as a product."""
+whatever its channel chunks, sine and cosine from one tangent, arctan2 from
+arctan, and degrees as a product."""
 
 from __future__ import annotations
 
@@ -15,12 +15,9 @@ from scipy.spatial.transform import Rotation
 from motioncore.pose_signals import (
     _DEG_PER_RAD,
     _RAD_PER_DEG,
-    _TAN_Q,
-    _TAN_S,
     _atan2,
     _continuous_euler,
     _sin_cos,
-    _tan,
     _unwrap_degrees,
     euler_from_quat,
     left_matrices,
@@ -140,36 +137,6 @@ def test_degrees_as_a_product_are_numpys_degrees() -> None:
     angle = np.random.default_rng(9).standard_normal(10_000) * 1e3
     assert np.array_equal(angle * _DEG_PER_RAD, np.degrees(angle))
     assert np.array_equal(angle * _RAD_PER_DEG, np.radians(angle))
-
-
-def _lambert_convergent(depth: int) -> tuple[list[int], list[int]]:
-    """Integer coefficients (lowest power of z = x² first) of tan x ≈ x·P(z)/Q(z),
-    Lambert's continued fraction x/(1 − z/(3 − z/(5 − … − z/(2·depth + 1))))."""
-    num, den = [2 * depth + 1], [1]  # the innermost level, num/den
-    for k in range(depth - 1, -1, -1):
-        # (2k + 1) − z·den/num = ((2k + 1)·num − z·den) / num
-        shifted = [0] + den
-        width = max(len(num), len(shifted))
-        new = [(2 * k + 1) * (num[i] if i < len(num) else 0) - (shifted[i] if i < len(shifted) else 0)
-               for i in range(width)]
-        num, den = new, num
-    return den, num  # tan x = x / (num/den) = x·den/num
-
-
-def test_the_tangent_is_lamberts_convergent_within_an_ulp_of_numpys() -> None:
-    p, q = _lambert_convergent(8)
-    assert [float(c) for c in q] == list(_TAN_Q)
-    s = [a - b for a, b in zip(p + [0] * (len(q) - len(p)), q)]  # P − Q = z·S
-    assert s[0] == 0 and [float(c) for c in s[1:]] == list(_TAN_S) + [0.0] * (len(s) - 1 - len(_TAN_S))
-    x = np.concatenate([np.linspace(-np.pi / 4, np.pi / 4, 200_001), [0.0, -0.0, 1e-300, 5e-324]])
-    got, want = _tan(x), np.tan(x)
-    ulp = np.abs(got - want) / np.spacing(np.abs(want))
-    assert ulp[want != 0].max() <= 1.0
-    assert np.array_equal(np.signbit(got[x == 0]), np.signbit(x[x == 0]))
-    # Beyond ±π/4 (Euler angles over ±180°, several turns): np.tan's own values.
-    far = np.random.default_rng(10).uniform(-20.0, 20.0, (3, 7, 500))
-    far[np.abs(far) <= np.pi / 4] = 1.0
-    assert np.array_equal(_tan(far), np.tan(far))
 
 
 @pytest.mark.parametrize("rows", [slice(2, 7), np.array([0, 3, 4, 8, 9])])
