@@ -1789,6 +1789,19 @@ def _phrase_loop_plays_the_pace(n_out: int, phrase: int, k: int, stride: float) 
             or _phrase_loop_keeps_cadence(n_out, phrase, k, stride))
 
 
+def _phrase_loop_trade(n_out: int, phrase: int, k: int, stride: float) -> str:
+    """The words a phrase loop's reason adds where whole strides would have kept
+    the cadence (:func:`_phrase_loop_keeps_cadence` says no): what the loop gave up for phrases (the circle walk
+    looped to 7.5 s: 6 strides of 75.0 would keep it; one phrase plays 1.20×
+    as long as captured)."""
+    if _phrase_loop_keeps_cadence(n_out, phrase, k, stride):
+        return ""
+    strides = max(1, round(n_out / stride))
+    return (f", played {n_out / (k * phrase):.2f}× as long as captured; whole strides "
+            f"({strides} of {stride:.1f} frames) would keep the cadence closer but join "
+            "strides that differ")
+
+
 def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
     """Stage 2b: the path. ``auto`` never gives a clip that walks (a cycle, or a
     root that travels with its legs in anti-phase) to a path that changes its cadence."""
@@ -1821,7 +1834,8 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
                 f"of {an.period:.2f}, its poses matching there as no two strides do): that "
                 "phrase of strides is the cycle, ")
         if loop and _phrase_loop_plays_the_pace(n_out, seam, k, an.period):
-            return _Decision("tile", "lct", what + f"{k} whole phrases on a circle",
+            return _Decision("tile", "lct", what + f"{k} whole phrases on a circle"
+                             + _phrase_loop_trade(n_out, seam, k, an.period),
                              seam_period=seam, **base)
         if loop:
             # Whole phrases would change the cadence more than whole strides

@@ -42,6 +42,8 @@ def test_the_circle_walks_7_5_s_loop_is_one_phrase_and_new_poses_stay_under_the_
     m = read_corpus_motion(CIRCLE)
     r = retime(m, duration_s=7.5, loop=True)
     assert r.report.path == "tile" and "1 whole phrases on a circle" in r.report.reason
+    # what it gave up, said: whole strides would keep the cadence closer
+    assert "played 1.20× as long as captured; whole strides (6 of 75.0 frames)" in r.report.reason
     fig = pose_figures(pose_clip(m), pose_clip(m, r.data), r.data.shape[1] / m.n_frames, loop=True)
     # strides (main): p99 1.92; the phrase: 0.8
     assert np.percentile(fig["novelty_rel"], 99) <= 1.2
