@@ -21,6 +21,9 @@ from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .harmonic_model import HarmonicDecomposition, _cumtrapz
 
+#: Input frames a loop may play, each section (first, last) (:func:`_loop_span`).
+Sections = tuple[tuple[float, float], ...]
+
 
 @dataclass(frozen=True)
 class HarmonicLayout:
@@ -63,7 +66,8 @@ class HarmonicClock:
 
 def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bool = False,
                     start: Callable[[np.ndarray, int], int] | None = None, rates: np.ndarray | None = None,
-                    loop_cycles: int | None = None) -> tuple[np.ndarray, HarmonicLayout]:
+                    loop_cycles: int | None = None, sections: Sections | None = None,
+                    read: np.ndarray | None = None) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) on x [shape=(C, N)] with its :class:`HarmonicClock`: the output
     [shape=(C, n_out)] and what it played (:func:`motioncore.harmonics.retime_harmonic`).
 
@@ -75,7 +79,9 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
     shorter than the clip is the open retime, a longer one starts at the span's
     first frame). ``rates``: a loop's rows left as they are where its capture
     glitches are drawn straight (:func:`_glitch_free`). ``loop_cycles``: the whole
-    cycles a loop holds (None: its output's phase rounded, :func:`_loop_plan`)."""
+    cycles a loop holds (None: its output's phase rounded, :func:`_loop_plan`);
+    ``sections``: the input frames a loop may play (:func:`_loop_span`; None:
+    all); ``read``: a loop's :func:`loop_read` of x, when it is kept."""
     n, phase = x.shape[1], clock.phase
     cycles = (phase[-1] - phase[0]) / (2 * math.pi)
     if loop or (cycles < 1.25 and (n_out > n or start is not None)) or (
@@ -88,7 +94,7 @@ def retime_on_clock(x: np.ndarray, clock: HarmonicClock, n_out: int, *, loop: bo
         # switched between them (foot slide 10.6; 0.23 read off its circle)
         return _retime_loop(x, phase, n_out, velocity=clock.velocity,
                             repeat_frames=clock.repeat_frames, closed=loop, start=start, rates=rates,
-                            cycles=loop_cycles)
+                            cycles=loop_cycles, sections=sections, read=read)
     return (_retime_open(x, phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames),
             HarmonicLayout())
 
@@ -586,7 +592,8 @@ def _running_mean(a: np.ndarray, reach: np.ndarray) -> np.ndarray:
 def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
                  velocity: np.ndarray | None = None, repeat_frames: int | None = None,
                  closed: bool = True, start: Callable[[np.ndarray, int], int] | None = None,
-                 rates: np.ndarray | None = None, cycles: int | None = None
+                 rates: np.ndarray | None = None, cycles: int | None = None,
+                 sections: Sections | None = None, read: np.ndarray | None = None
                  ) -> tuple[np.ndarray, HarmonicLayout]:
     """Eq. (3) as a seamless loop (see :func:`retime_harmonic`). x (C, N) → (C, n_out)
     and what it played (:class:`HarmonicLayout`);
@@ -605,7 +612,7 @@ def _retime_loop(x: np.ndarray, phase: np.ndarray, n_out: int, *,
     scaled and a steady drift continues from x(a).
     """
     lp = _loop_plan(x, phase, n_out, velocity=velocity, repeat_frames=repeat_frames, closed=closed,
-                    rates=rates, cycles=cycles)
+                    rates=rates, cycles=cycles, sections=sections, read=read)
     a, b, whole, unit, per_track, circle, omega = lp.a, lp.b, lp.whole, lp.unit, lp.per_track, lp.circle, lp.omega
     xd = lp.xd
     span = b - a
@@ -677,24 +684,28 @@ class _LoopPlan:
 
 def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.ndarray | None,
                repeat_frames: int | None, closed: bool, rates: np.ndarray | None = None,
-               cycles: int | None = None) -> _LoopPlan:
+               cycles: int | None = None, sections: Sections | None = None,
+               read: np.ndarray | None = None) -> _LoopPlan:
     """The span, phase and cycles :func:`_retime_loop` plays (arguments as
     there). The loop's cycles: ``cycles`` (a loop's, when given), else the
     output's phase at the span's rate over ``n_out`` frames, rounded to whole
     units (at least 1). A loop (``closed``)
     reads the input with its capture glitches drawn straight
     (:func:`_glitch_free`, ``rates`` left as they are): a loop whose median
-    step is a slow walk's read one as a seam (PFNN Flat09 ×0.5)."""
+    step is a slow walk's read one as a seam (PFNN Flat09 ×0.5); ``read``:
+    that read (:func:`loop_read`), made once and kept (None: made here).
+    ``sections``: the frames its span may lie in (:func:`_loop_span`)."""
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
     phase, per_track = _phrase_phase(phase, repeat_frames)
     omega = np.gradient(phase)
     unit = 2 * math.pi * per_track
-    xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
     if closed:
-        xd = _glitch_free(xd, phase, rates)
+        xd = _loop_read(x, phase, velocity, rates) if read is None else read
+    else:
+        xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
     want = max(1, int(round(n_out * float(np.median(omega)) / unit))) if closed else 1
-    a, b = _loop_span(xd, phase, unit, want, n_out if closed else None)
+    a, b = _loop_span(xd, phase, unit, want, n_out if closed else None, sections if closed else None)
     whole = max(1, int(round((phase[b] - phase[a]) / unit)))
     circle = phase[a : b + 1] - phase[a]
     circle *= whole * unit / circle[-1] if circle[-1] > 0 else 1.0
@@ -705,12 +716,31 @@ def _loop_plan(x: np.ndarray, phase: np.ndarray, n_out: int, *, velocity: np.nda
 
 
 def loop_layout(x: np.ndarray, clock: HarmonicClock, n_out: int, *, rates: np.ndarray | None = None,
-                cycles: int | None = None) -> HarmonicLayout:
-    """What :func:`retime_on_clock` (``loop=True``, ``cycles``) of x [shape=(C, N)]
-    into ``n_out`` frames plays (its span and cycles: :meth:`HarmonicLayout.pace`),
-    without reading a frame (a short loop's check)."""
+                cycles: int | None = None, sections: Sections | None = None,
+                read: np.ndarray | None = None) -> HarmonicLayout:
+    """What :func:`retime_on_clock` (``loop=True``, ``cycles``, ``sections``,
+    ``read``) of x [shape=(C, N)] into ``n_out`` frames plays (its span and
+    cycles: :meth:`HarmonicLayout.pace`), without reading a frame (a short loop's check)."""
     return _loop_plan(x, clock.phase, n_out, velocity=clock.velocity, repeat_frames=clock.repeat_frames,
-                      closed=True, rates=rates, cycles=cycles).layout()
+                      closed=True, rates=rates, cycles=cycles, sections=sections, read=read).layout()
+
+
+def loop_read(x: np.ndarray, clock: HarmonicClock, rates: np.ndarray | None = None) -> np.ndarray:
+    """What a loop of x [shape=(C, N)] on ``clock`` reads [shape=(C, N)]: x less
+    the clock's steady drift, its capture glitches drawn straight
+    (:func:`_glitch_free` on the clock's phrase phase, ``rates`` left as they
+    are); x itself when neither changes it. It depends only on the clip and its
+    clock: a warm plan keeps it (8.5 ms of PFNN Flat09's loop, which the
+    service's loop check and the run each made)."""
+    return _loop_read(x, _phrase_phase(clock.phase, clock.repeat_frames)[0], clock.velocity, rates)
+
+
+def _loop_read(x: np.ndarray, phase: np.ndarray, velocity: np.ndarray | None,
+               rates: np.ndarray | None) -> np.ndarray:
+    """:func:`loop_read` on the phrase ``phase`` (:func:`_phrase_phase`) and drift ``velocity``."""
+    frames = np.arange(x.shape[1], dtype=np.float64)
+    xd = x - velocity[:, None] * frames[None, :] if velocity is not None else x
+    return _glitch_free(xd, phase, rates)
 
 
 def _open_circle(xc: np.ndarray, circle: np.ndarray, n_out: int, ab: tuple[int, int], unit: float,
@@ -779,7 +809,7 @@ def _loop_pace(length: np.ndarray, k: int, n_out: int) -> np.ndarray:
 
 
 def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
-               n_out: int | None = None) -> tuple[int, int]:
+               n_out: int | None = None, sections: Sections | None = None) -> tuple[int, int]:
     """The span [a, b] (frames) of K ≤ ``want`` whole cycles (``unit`` rad each)
     whose ends match best, as (a, b).
 
@@ -798,6 +828,10 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
     tenth of a cycle's own mismatch (the median distance between frames one
     cycle apart) of the best is taken: more of the clip's cycles, no worse a
     seam.
+
+    ``sections``: (first, last) frames a span must lie within, one of them
+    (a clip's gait sections: its stands are not looped); the whole clip's
+    choice where no span lies within one.
     """
     n = phase.size
     frames = np.arange(n, dtype=np.float64)
@@ -829,6 +863,8 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
         cost = np.einsum("rn,rn->n", feats[:, a] - feats[:, b], feats[:, a] - feats[:, b])
         typical = float(np.median(cost)) if cost.size else 0.0
         cost[(moved[b] - moved[a]) < lively * np.maximum(b - a, 1)] = np.inf
+        if sections is not None:
+            cost[~np.any([(a >= lo) & (b <= hi) for lo, hi in sections], axis=0)] = np.inf
         pace = _loop_pace((b - a).astype(np.float64), k, n_out) if n_out else np.ones(a.size)
         return a, b, cost, typical, np.abs(pace - 1.0)
 
@@ -846,6 +882,8 @@ def _loop_span(x: np.ndarray, phase: np.ndarray, unit: float, want: int,
         return float(cost[i]), int(a[i]), int(b[i]), typical
 
     results = {k: r for k in found if (r := best(k)) is not None}
+    if not results and sections is not None:
+        return _loop_span(x, phase, unit, want, n_out)
     if not results:
         return 0, int(round(np.interp(phase[0] + min(total, want) * unit, phase, frames)))
     typical = next(iter(results.values()))[3]

@@ -1554,6 +1554,30 @@ class _Analysis:
             kept[key] = _harmonic_clock(self.sig.x, self.fps, period, carry_drift)
         return kept[key]
 
+    def harmonic_loop_read(self, clock: Any, rates: np.ndarray) -> np.ndarray:
+        """:func:`motioncore.harmonic_retime.loop_read` of these signals on
+        ``clock`` (one of :meth:`harmonic_clock`'s, its phrase kept or dropped),
+        made on first use, then kept: it depends only on the clip and its clock,
+        and the service's loop check and the run each made it. Kept as the
+        frames it changes (a plan grows by those, not by a copy of the clip)."""
+        from .harmonic_retime import loop_read
+
+        kept = self.__dict__.setdefault("_harmonic_loop_reads", {})
+        key = (id(clock.phase), clock.repeat_frames, tuple(np.asarray(rates).tolist()))
+        x = self.sig.x
+        if key not in kept:
+            read = loop_read(x, clock, rates)
+            if clock.velocity is not None:
+                return read  # a drift taken off changes every frame: nothing to keep small
+            cols = np.nonzero((read != x).any(axis=0))[0]
+            kept[key] = (clock.phase, cols, read[:, cols])  # the phase keeps its id the key's
+        cols, frames = kept[key][1:]
+        if not cols.size:
+            return x
+        read = x.copy()
+        read[:, cols] = frames
+        return read
+
     def auto_analysis(self) -> "_Analysis":
         """``auto``'s analysis of these signals (``method="harmonic"``'s skips
         the stride and walker tests), for a harmonic loop counted as ``auto``'s
@@ -3433,7 +3457,8 @@ def _run_harmonic(x, d, n_out, loop, fps):
         return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
     counted = _harmonic_loop_cycles(d, clock, n_out) if loop else None
     y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start, rates=d.rate_rows,
-                                loop_cycles=None if counted is None else counted[0])
+                                loop_cycles=None if counted is None else counted[0],
+                                **(_harmonic_loop_reads(x, d, clock) if loop else {}))
     notes = []
     if layout.span is not None:
         a, b = layout.span
@@ -3563,7 +3588,78 @@ def _harmonic_loop_layout(d: _Decision, n_out: int, fps: float) -> Any:
     x = d.source.sig.x
     clock = _harmonic_loop_clock(x, d, n_out, True, fps)
     counted = _harmonic_loop_cycles(d, clock, n_out)
-    return loop_layout(x, clock, n_out, rates=d.rate_rows, cycles=None if counted is None else counted[0])
+    return loop_layout(x, clock, n_out, rates=d.rate_rows, cycles=None if counted is None else counted[0],
+                       **_harmonic_loop_reads(x, d, clock))
+
+
+def _harmonic_loop_reads(x: np.ndarray, d: _Decision, clock: Any) -> dict[str, Any]:
+    """What a harmonic loop of x on ``clock`` reads, as
+    :func:`motioncore.harmonic_retime.retime_on_clock`'s keywords: the gait
+    sections its span may lie in (:func:`_harmonic_gait_sections`) and the
+    clip with its capture glitches drawn straight (``read``:
+    :meth:`_Analysis.harmonic_loop_read`, kept on the plan when x is its signals)."""
+    from .harmonic_retime import loop_read
+
+    kept = d.source is not None and d.source.sig.x is x
+    read = d.source.harmonic_loop_read(clock, d.rate_rows) if kept else loop_read(x, clock, d.rate_rows)
+    return dict(sections=_harmonic_gait_sections(d, clock, x) if kept else None, read=read)
+
+
+def _harmonic_gait_sections(d: _Decision, clock: Any, x: np.ndarray) -> tuple[tuple[float, float], ...] | None:
+    """The input frames (first, last) of each gait section of a clip that
+    stands, which a harmonic loop's span must lie within (one of them): runs
+    of the clock's consecutive whole cycles (:func:`_harmonic_cycle_plan`)
+    that are each the gait by the rule every paced ``auto`` loop holds to
+    (:func:`_gait_blocks`), and each move as the clip does (their median
+    frame step within ``_LOOP_PACE_SLACK`` of the clip's, as a stretch
+    ``auto`` loops). None: every cycle is the gait (or under two cycles, or
+    no section): the span is chosen on the whole clip, as before. PFNN
+    Flat09 ×2 / ×3.3 / 10 s looped its frames 122-1213 (the end of its first
+    stand, the jog, run, the stand at 1005-1173 and the walk's start); its
+    one section is 179-1033 (jog and run)."""
+    from .harmonic_retime import cycle_starts
+
+    an = d.source
+    starts = cycle_starts(clock)
+    if starts.size < 3:
+        return None
+    plan = _harmonic_cycle_plan(clock)
+    rows = _rotation_rows(an.sig)
+    step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
+    gait = _gait_blocks(plan, an, step, 1)
+    if gait.all():
+        return None
+    # A cycle at a stand's edge passes the gait rule where auto's block does
+    # not (PFNN Flat09: 90-179 moves at 0.38 of the median cycle, auto's 51-157
+    # at 0.20), and a stretch's median step the clip's with it (the run's end
+    # and the stand at 1033-1154): every cycle looped moves as the clip does.
+    typical = float(np.median(step)) * math.exp(-_LOOP_PACE_SLACK)
+    edges = np.rint(starts).astype(np.intp)
+    gait &= np.array([np.median(step[a:max(b, a + 1)]) >= typical for a, b in zip(edges[:-1], edges[1:])])
+    runs, i = [], 0
+    while i < gait.size:
+        j = i
+        while j < gait.size and gait[j]:
+            j += 1
+        if j > i:
+            runs.append((math.floor(starts[i]), math.ceil(starts[j])))
+        i = j + 1
+    return tuple(runs) or None
+
+
+def _harmonic_cycle_plan(clock: Any) -> _Plan:
+    """The harmonic clock's whole cycles (:func:`motioncore.harmonic_retime.cycle_starts`)
+    as a paced plan's blocks, one warped unit each (``warp_frames``: the
+    phase in cycles), for ``auto``'s loop rules (:func:`_gait_blocks`,
+    :func:`_loop_stretches`); it plays nothing."""
+    from .harmonic_retime import cycle_starts, phrase_cycles
+
+    cycles = cycle_starts(clock).size - 1
+    phase = clock.phase
+    warp = (phase - phase[0]) / (2 * math.pi * phrase_cycles(clock))
+    return _Plan(block_length=1, warp_ratio=1.0, offset=0, n_warped=cycles, n_blocks_in=cycles,
+                 interior=cycles - 1, positions=np.zeros(0), circular=True, sample_at=np.zeros(0),
+                 warp_frames=warp)
 
 
 def _played_period(d: _Decision, loop: bool) -> float | None:
