@@ -3612,8 +3612,9 @@ def _harmonic_gait_sections(d: _Decision, clock: Any, x: np.ndarray) -> tuple[tu
     that are each the gait by the rule every paced ``auto`` loop holds to
     (:func:`_gait_blocks`), and each move as the clip does (their median
     frame step within ``_LOOP_PACE_SLACK`` of the clip's, as a stretch
-    ``auto`` loops). None: every cycle is the gait (or under two cycles, or
-    no section): the span is chosen on the whole clip, as before. PFNN
+    ``auto`` loops). None: no cycle stands (holds a pose, under
+    ``_LOOP_GAIT_STEP`` of the clip's median frame step), under two cycles,
+    or no section: the span is chosen on the whole clip, as before. PFNN
     Flat09 ×2 / ×3.3 / 10 s looped its frames 122-1213 (the end of its first
     stand, the jog, run, the stand at 1005-1173 and the walk's start); its
     one section is 179-1033 (jog and run)."""
@@ -3627,15 +3628,19 @@ def _harmonic_gait_sections(d: _Decision, clock: Any, x: np.ndarray) -> tuple[tu
     rows = _rotation_rows(an.sig)
     step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
     gait = _gait_blocks(plan, an, step, 1)
-    if gait.all():
+    edges = np.rint(starts).astype(np.intp)
+    cycle_step = np.array([np.median(step[a : max(b, a + 1)]) for a, b in zip(edges[:-1], edges[1:])])
+    typical = float(np.median(step))
+    if gait.all() or not (cycle_step < _LOOP_GAIT_STEP * typical).any():
+        # no stand (no cycle holds a pose): the Truebones crab dance, whose
+        # root stops at frame 282 while it dances on, loops as it did
         return None
     # A cycle at a stand's edge passes the gait rule where auto's block does
     # not (PFNN Flat09: 90-179 moves at 0.38 of the median cycle, auto's 51-157
-    # at 0.20), and a stretch's median step the clip's with it (the run's end
-    # and the stand at 1033-1154): every cycle looped moves as the clip does.
-    typical = float(np.median(step)) * math.exp(-_LOOP_PACE_SLACK)
-    edges = np.rint(starts).astype(np.intp)
-    gait &= np.array([np.median(step[a:max(b, a + 1)]) >= typical for a, b in zip(edges[:-1], edges[1:])])
+    # at 0.20), and a long span's median step the clip's with it (its 12
+    # cycles held the stand at 1005-1173): every cycle looped moves as the
+    # clip does.
+    gait &= cycle_step >= typical * math.exp(-_LOOP_PACE_SLACK)
     runs, i = [], 0
     while i < gait.size:
         j = i
