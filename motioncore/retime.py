@@ -1578,6 +1578,16 @@ class _Analysis:
         read[:, cols] = frames
         return read
 
+    def harmonic_loop_sections(self, clock: Any) -> tuple[tuple[int, int], ...] | None:
+        """:func:`_harmonic_gait_sections` of these signals on ``clock`` (as
+        :meth:`harmonic_loop_read`), made on first use, then kept: the loop
+        check and the run read them (2-3 ms each on the PFNN clips)."""
+        kept = self.__dict__.setdefault("_harmonic_loop_sections", {})
+        key = (id(clock.phase), clock.repeat_frames)
+        if key not in kept:
+            kept[key] = (clock.phase, _harmonic_gait_sections(self, clock))
+        return kept[key][1]
+
     def auto_analysis(self) -> "_Analysis":
         """``auto``'s analysis of these signals (``method="harmonic"``'s skips
         the stride and walker tests), for a harmonic loop counted as ``auto``'s
@@ -3602,10 +3612,10 @@ def _harmonic_loop_reads(x: np.ndarray, d: _Decision, clock: Any) -> dict[str, A
 
     kept = d.source is not None and d.source.sig.x is x
     read = d.source.harmonic_loop_read(clock, d.rate_rows) if kept else loop_read(x, clock, d.rate_rows)
-    return dict(sections=_harmonic_gait_sections(d, clock, x) if kept else None, read=read)
+    return dict(sections=d.source.harmonic_loop_sections(clock) if kept else None, read=read)
 
 
-def _harmonic_gait_sections(d: _Decision, clock: Any, x: np.ndarray) -> tuple[tuple[float, float], ...] | None:
+def _harmonic_gait_sections(an: _Analysis, clock: Any) -> tuple[tuple[int, int], ...] | None:
     """The input frames (first, last) of each gait section of a clip that
     stands, which a harmonic loop's span must lie within (one of them): runs
     of the clock's consecutive whole cycles (:func:`_harmonic_cycle_plan`)
@@ -3620,7 +3630,7 @@ def _harmonic_gait_sections(d: _Decision, clock: Any, x: np.ndarray) -> tuple[tu
     one section is 179-1033 (jog and run)."""
     from .harmonic_retime import cycle_starts
 
-    an = d.source
+    x = an.sig.x
     starts = cycle_starts(clock)
     if starts.size < 3:
         return None

@@ -40,7 +40,7 @@ def test_flat09_harmonic_loops_play_no_standing_cycle(corpus_dir) -> None:
     d = retime_mod._decide(plan.analysis, method="harmonic", loop=True, n_out=3700)
     x = plan.analysis.sig.x
     clock = retime_mod._harmonic_loop_clock(x, d, 3700, True, plan.fps)
-    sections = retime_mod._harmonic_gait_sections(d, clock, x)
+    sections = retime_mod._harmonic_gait_sections(plan.analysis, clock)
     assert sections is not None and len(sections) == 1
     cycles = retime_mod._harmonic_cycle_plan(clock)
     rows = retime_mod._rotation_rows(plan.analysis.sig)

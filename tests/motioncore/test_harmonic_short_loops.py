@@ -6,7 +6,7 @@ The Xia angry run holds 1.24 strides: its one span of a whole harmonic cycle
 bench read 1.43× the clip's median (loop pace bar 0.8–1.25). Such a loop is now
 counted as ``auto``'s loop of the clip is (2 cycles of its 113-frame cycle).
 PFNN Flat09's upper body turns 13° in two frames at input frame 1623 and back at
-1630: drawn straight, its ×0.5 walk loop's seam ratio is 0.87 (1.27 kept); a
+1630: drawn straight, a ×0.5 loop of its walk has seam ratio 0.98 (1.19 kept); a
 lasting glitch-sized step is kept, taken over 2·GLITCH_FRAMES frames."""
 
 from __future__ import annotations
@@ -66,7 +66,17 @@ def test_flat09_half_loop_has_no_seam_sharper_than_the_input(corpus_dir) -> None
     m = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
     result = retime(m, factor=0.5, method="harmonic", loop=True)
     fig = pose_figures(pose_clip(m), pose_clip(m, result.data), 0.5, loop=True, with_novelty=False)
-    assert fig["seam_ratio"] <= 1.1, fig["seam_ratio"]  # main: 1.267 (the 1623–1631 glitch kept)
-    # its lasting capture steps taken over 6 frames (main: 1.302 / 1.742, read against the walk's pace)
+    # (h-harm11: the loop plays the jog and run, 541–778, no longer its stand and walk 1040–1828)
+    assert fig["seam_ratio"] <= 1.1, fig["seam_ratio"]
     assert np.percentile(fig["jump_ratio"], 90) <= 1.3
+    assert np.percentile(fig["accel_ratio"], 90) <= 2.0
+    # The walk alone (from frame 1173) loops frames 1452–1791, through the
+    # glitches at 1504, 1599 and 1623–1631: drawn straight, seam 0.98 and
+    # accel p90 1.91; kept, 1.19 and 2.97.
+    walk = m.with_data(m.data[:, 1173:])
+    result = retime(walk, factor=0.5, method="harmonic", loop=True)
+    first, last = result.report.loop_source_frames
+    assert first <= 1504 - 1173 and 1631 - 1173 <= last
+    fig = pose_figures(pose_clip(walk), pose_clip(walk, result.data), 0.5, loop=True, with_novelty=False)
+    assert fig["seam_ratio"] <= 1.1, fig["seam_ratio"]
     assert np.percentile(fig["accel_ratio"], 90) <= 2.0
