@@ -19,6 +19,7 @@ import pytest
 
 from motioncore import prepare_retime, retime
 from motioncore.retime import check_loop_length
+from motioncore.harmonic_retime import cycle_starts
 from motioncore.pose_quality import pose_clip, pose_figures
 from tests.conftest import read_corpus_motion
 
@@ -49,6 +50,9 @@ def test_flat09_harmonic_loops_play_no_standing_cycle(corpus_dir) -> None:
     assert not gait[0]  # the standing start is a cycle the rule rejects, so the test can fail
     lo, hi = sections[0]
     assert JOG - 5 <= lo and hi <= STAND_AGAIN + 40
+    starts = cycle_starts(clock)
+    inside = (starts[:-1] >= lo - 1) & (starts[1:] <= hi + 1)
+    assert inside.sum() >= 2 and gait[inside].all()
 
 
 @pytest.mark.corpus
