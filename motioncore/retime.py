@@ -3466,9 +3466,9 @@ def _run_harmonic(x, d, n_out, loop, fps):
         layout, notes = HarmonicLayout(), [words]
         return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)
     counted = _harmonic_loop_cycles(d, clock, n_out) if loop else None
+    reads = _harmonic_loop_reads(x, d, clock) if loop else {}
     y, layout = retime_on_clock(x, clock, n_out, loop=loop, start=None if loop else start, rates=d.rate_rows,
-                                loop_cycles=None if counted is None else counted[0],
-                                **(_harmonic_loop_reads(x, d, clock) if loop else {}))
+                                loop_cycles=None if counted is None else counted[0], **reads)
     notes = []
     if layout.span is not None:
         a, b = layout.span
@@ -3476,6 +3476,10 @@ def _run_harmonic(x, d, n_out, loop, fps):
         how = "" if counted is None else (
             f" (the clip holds under two whole cycles: counted as auto's loop counts them, on its "
             f"{counted[1]}-frame cycle where the pose and its motion come back closest)")
+        within = [(lo, hi) for lo, hi in reads.get("sections") or () if lo <= a and b <= hi]
+        if within:
+            how += (f", within frames {within[0][0]}…{within[0][1]}: cycles that are the clip's gait "
+                    "(auto's gait rule) and move as it does, its stands left out")
         notes.append(f"harmonic: input frames {a}…{b - 1} ({k} whole cycle{'s' * (k != 1)}) read as "
                      f"a circle, from frame {a}" + (f", into {layout.loop_cycles} cycles{how}" if loop else ""))
     return np.array(y, dtype=np.float64), notes, replace(d, harmonic_layout=layout)

@@ -37,6 +37,7 @@ def test_flat09_harmonic_loops_play_no_standing_cycle(corpus_dir) -> None:
         first, last = result.report.loop_source_frames
         # main: 122-1213, the stands at both ends included
         assert JOG <= first and last < STAND_AGAIN, (factor, first, last)
+        assert any("its stands left out" in n for n in result.report.notes)  # the report says so
     # ... and no cycle the gait rule rejects: the section is made of gait cycles only
     d = retime_mod._decide(plan.analysis, method="harmonic", loop=True, n_out=3700)
     x = plan.analysis.sig.x
