@@ -51,7 +51,10 @@ The rule (:func:`labelled_sections`, :func:`section_reference`):
 
 - the labels are ``name(start)->name(start)…``, the first section starting at
   frame 0 whatever it says, each ending where the next starts, the last at the
-  clip's end; a motion type without ``->`` is one section, the whole clip.
+  clip's end; or ``name@a[..b]`` (Flat04's ``stand@1, jog@86..1712,
+  walk@1842``), each from its ``a`` to ``b`` inclusive when given, else to
+  where the next starts, frames outside every section (1713–1841) in none; a
+  motion type with neither is one section, the whole clip.
   Starts are the file's frames: a dropped leading T-pose frame shifts them.
 - a loop's reference is every section holding at least a quarter of the
   frames it played (``report.loop_source_frames``, first…last), from the first
@@ -189,33 +192,63 @@ class Section(NamedTuple):  # not a dataclass: the tests load this script withou
 
 _FIRST_LABEL = re.compile(r"\s*(\w+)(?:\s*\(\d+\))?\s*(?=->)")
 _NEXT_LABEL = re.compile(r"\s*->\s*(\w+)\s*\((\d+)\)")
+_AT_LABEL = re.compile(r"(\w+)@(\d+)(?:\.\.(\d+))?")
+
+
+def _labels(motion_type: str) -> list[tuple[str, int, int | None]] | None:
+    """The (name, start, written end or None) of each label, in either form; None without labels."""
+    if at := _AT_LABEL.findall(motion_type):
+        return [(name, int(a), int(b) if b else None) for name, a, b in at]
+    first = _FIRST_LABEL.match(motion_type)
+    if first is None:
+        return None
+    labels, pos = [(first[1], 0, None)], first.end()
+    while (m := _NEXT_LABEL.match(motion_type, pos)) is not None:  # each label right after the last
+        labels.append((m[1], int(m[2]), None))
+        pos = m.end()
+    if len(labels) < 2:
+        raise ValueError(f"section labels {motion_type!r}: starts must rise after frame 0")
+    return labels
 
 
 def labelled_sections(motion_type: str, n_frames: int, offset: int = 0) -> list[Section]:
     """The gait sections of a clip of ``n_frames`` frames labelled by its
-    MANIFEST ``motion_type`` (``name(start)->name(start)…``; text after the
-    last label, such as ``, turning path``, is not read).
+    MANIFEST ``motion_type``, in either of the corpus's two forms:
 
-    The first section starts at 0, each ends where the next starts, the last
-    at the clip's end. Without ``->`` the clip is one section: the whole clip.
-    ``offset`` is how many leading frames of the file were dropped (the labels
-    count the file's frames); a section cut off by the clip's ends is clipped,
-    and dropped if nothing of it is left.
+    - ``name(start)->name(start)…`` (Flat09): the first section starts at 0
+      whatever it says, each ends where the next starts, the last at the
+      clip's end; text after the last label, such as ``, turning path``, is
+      not read.
+    - ``name@a`` or ``name@a..b`` anywhere in the text, e.g. Flat04's
+      ``jog (gait file: stand@1, jog@86..1712, walk@1842)``: each section
+      starts at its ``a`` as written (frame 0 is not stretched to), and runs
+      to ``b`` when given (inclusive: ``jog@86..1712`` is frames 86…1712),
+      else to the frame before the next one's start, the last to the clip's
+      end. Frames before the first start or between a ``..b`` end and the
+      next start belong to no section: :func:`section_reference` counts them
+      in a loop's span (the quarter's denominator) but in no section, so a
+      span mostly in such a gap is read against every section it touches,
+      and one wholly in it is refused (``ValueError``).
+
+    Without labels the clip is one section: the whole clip. ``offset`` is how
+    many leading frames of the file were dropped (the labels count the file's
+    frames); a section cut off by the clip's ends is clipped, and dropped if
+    nothing of it is left.
     """
     if n_frames < 1:
         raise ValueError(f"a clip of {n_frames} frames has no sections")
-    first = _FIRST_LABEL.match(motion_type)
-    if first is None:
+    labels = _labels(motion_type)
+    if labels is None:
         return [Section("whole clip", 0, n_frames - 1)]
-    labels, pos = [(first[1], 0)], first.end()
-    while (m := _NEXT_LABEL.match(motion_type, pos)) is not None:  # each label right after the last
-        labels.append((m[1], int(m[2])))
-        pos = m.end()
-    starts = [start for _, start in labels]
-    if len(labels) < 2 or any(b <= a for a, b in zip(starts, starts[1:])):
-        raise ValueError(f"section labels {motion_type!r}: starts must rise after frame 0")
+    starts = [start for _, start, _ in labels]
+    stops = [b + 1 if b is not None else nxt for (_, _, b), nxt in zip(labels, starts[1:] + [offset + n_frames])]
+    ends_ok = all(end is None or start <= end for _, start, end in labels)
+    if not ends_ok or any(b <= a for a, b in zip(starts, starts[1:])) or any(
+            stop > nxt for stop, nxt in zip(stops, starts[1:])):
+        raise ValueError(f"section labels {motion_type!r}: starts must rise after frame 0, each end lie "
+                         "from its start to before the next start")
     out = []
-    for (name, start), stop in zip(labels, starts[1:] + [offset + n_frames]):
+    for (name, _, _), start, stop in zip(labels, starts, stops):
         a, b = max(start - offset, 0), min(stop - offset, n_frames) - 1
         if a <= b:
             out.append(Section(name, a, b))
@@ -602,7 +635,8 @@ def run_pose_section(corpus: Path, *, quick: bool = False, yardstick: bool = Fal
     print("  loop cells are read three ways (the first judged): against the whole clip; against the MANIFEST "
           "section(s) holding at least a quarter of the frames the loop played (report.loop_source_frames), "
           "from the first such section's start to the last one's end (labels name(start)->name(start)…, the "
-          "first from frame 0, each to where the next starts; none: the whole clip; no section holding a "
+          "first from frame 0, each to where the next starts, or name@a[..b], each from a to b or to where "
+          "the next starts, frames between in none; none: the whole clip; no section holding a "
           "quarter: every section touched); and against the frames played")
     header = f"  {'method':16s} {'×':>4s} {'mode':4s} " + " ".join(f"{t:>7s}" for _, t in COLUMNS)
     for name in names:

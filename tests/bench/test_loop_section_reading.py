@@ -11,6 +11,7 @@ from tests.bench.bench_module import load_bench
 from tests.bench.test_pose_ptrack_reference import _walker
 
 FLAT09 = "stand->jog(178)->run(673)->stand(1005)->walk(1173)"
+FLAT04 = "jog (gait file: stand@1, jog@86..1712, walk@1842); curving path"
 
 
 def _load():
@@ -24,8 +25,7 @@ def _spans(sections) -> list[tuple[str, int, int]]:
 
 def test_a_clip_without_labels_is_one_section_the_whole_clip() -> None:
     bench = _load()
-    for text in ("walk (straight, ~3.4 strides)", "run, one loopable cycle (frame 23 pose == frame 0)", "",
-                 "jog (gait file: stand@1, jog@86..1712, walk@1842); curving path"):
+    for text in ("walk (straight, ~3.4 strides)", "run, one loopable cycle (frame 23 pose == frame 0)", ""):
         assert _spans(bench.labelled_sections(text, 524)) == [("whole clip", 0, 523)]
     whole = bench.labelled_sections("walk (straight)", 524)
     assert _spans(bench.section_reference(whole, (100, 300))) == [("whole clip", 0, 523)]
@@ -91,3 +91,29 @@ def test_the_labels_follow_a_dropped_leading_frame() -> None:
     assert bench.leading_frames_dropped(tpose, walk) == 1
     assert bench.leading_frames_dropped(walk, walk) == 0
     assert bench.leading_frames_dropped(walk, walk.with_data(walk.data[:, :200])) == 0  # a tail cut
+
+
+def test_flat04s_at_labels_start_where_written_and_end_at_a_written_end() -> None:
+    bench = _load()
+    # stand to the frame before the jog; the jog to its written end, inclusive; the walk to the clip's end
+    assert _spans(bench.labelled_sections(FLAT04, 2428)) == [("stand", 1, 85), ("jog", 86, 1712),
+                                                             ("walk", 1842, 2427)]
+    # a dropped leading frame shifts them; a frozen tail cut clips the walk
+    assert _spans(bench.labelled_sections(FLAT04, 2324, offset=1)) == [("stand", 0, 84), ("jog", 85, 1711),
+                                                                       ("walk", 1841, 2323)]
+    for bad in ("a@5..3", "a@5, b@5", "a@1..10, b@10", "a@10, b@3"):
+        with pytest.raises(ValueError, match="section labels"):
+            bench.labelled_sections(bad, 100)
+
+
+def test_frames_in_no_section_count_in_the_span_but_in_no_section() -> None:
+    bench = _load()
+    flat04 = bench.labelled_sections(FLAT04, 2428)
+    # 1650…1849 (200 frames): the jog holds 63 (a quarter is 50), the gap 129, the walk 8: the jog only
+    assert _spans(bench.section_reference(flat04, (1650, 1849))) == [("jog", 86, 1712)]
+    # 1700…1859: jog 13, walk 18 of 160 (a quarter, 40): none holds one, so every section touched
+    assert _spans(bench.section_reference(flat04, (1700, 1859))) == [("jog", 86, 1712), ("walk", 1842, 2427)]
+    # wholly in the gap, or before the stand's written start: no section
+    for gap in ((1713, 1841), (0, 0)):
+        with pytest.raises(ValueError, match="lies in no section"):
+            bench.section_reference(flat04, gap)
