@@ -25,7 +25,11 @@ loop's period over the period of the cycles it repeats) within 0.8–1.25 at any
 length, and the root's travel per cycle (``travel``: speed × pace) within 10%
 of the clip's. A loop keeps the travel per cycle, so a 3.1-s loop of the
 circle walk that must play its 2 strides 24% slower reads speed 0.78 (the
-walkthrough's) and travel 0.97.
+walkthrough's) and travel 0.97. A NaN figure (a foot slide with no stance
+in the input, a cycle pace with no cycle) passes and fails nothing: the cell
+is "unscored" on that bar. A loop motioncore refuses (``ParameterError``: the
+service's 422) is "refused"; any other exception is a fault and raises. The
+closing lines count failing, unscored and refused cells per tree.
 
 ``--code DIR``: every cell is also run by ``DIR/motioncore`` (e.g. ``git archive
 main | tar -x -C /tmp/base``), printed on the row above ours, scored by this
@@ -54,7 +58,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from motioncore import Motion, read_bvh  # noqa: E402
 from motioncore.pose_quality import PoseClip, pose_clip, pose_figures  # noqa: E402
-from retime_quality_pose import _trimmed, cell_summary  # noqa: E402
+from retime_quality_pose import _trimmed, cell_summary, leading_frames_dropped  # noqa: E402
 
 # (clip, the lengths (s) a walkthrough found failing, scored beside the spread).
 CLIPS = [("cmu_12_01_walk", ()),
@@ -94,21 +98,25 @@ def cycle_pace(report) -> float:
     return float(report.loop_period_frames) / float(cycle)
 
 
-def failures(summary: dict[str, float], factor: float) -> tuple[list[str], list[str]]:
+def failures(summary: dict[str, float], factor: float) -> tuple[list[str], list[str], list[str]]:
     """The bars a loop cell fails: issue 12's loop bars, and this bench's own
     (the cycle pace within 0.8–1.25 at any length; the root's travel per cycle,
     speed × cycle pace, within 10% of the clip's: a loop keeps the travel per
-    cycle, so a loop that must play its cycles 24% slower moves 0.8 as fast)."""
-    issue = [words for key, fails, words in BARS if math.isfinite(summary[key]) and fails(summary[key])]
-    lpace = summary["loop_pace"]
-    if factor >= 1.0 and math.isfinite(lpace) and not PACE_BAND[0] <= lpace <= PACE_BAND[1]:
-        issue.append("lpace 0.8–1.25")
-    ours = []
-    if math.isfinite(summary["pace"]) and not PACE_BAND[0] <= summary["pace"] <= PACE_BAND[1]:
-        ours.append("pace 0.8–1.25")
-    if math.isfinite(summary["travel"]) and not SPEED_BAND[0] <= summary["travel"] <= SPEED_BAND[1]:
-        ours.append("travel ±10%")
-    return issue, ours
+    cycle, so a loop that must play its cycles 24% slower moves 0.8 as fast);
+    and the bars it is not scored on: a NaN figure passes no bar and fails
+    none, it is named (the bench's own in brackets, as their failures are)."""
+    bars = [(summary[key], fails, words, True) for key, fails, words in BARS]
+    if factor >= 1.0:  # the loop pace bar reads loops at least the clip's length
+        bars.append((summary["loop_pace"], lambda v: not PACE_BAND[0] <= v <= PACE_BAND[1], "lpace 0.8–1.25", True))
+    bars += [(summary["pace"], lambda v: not PACE_BAND[0] <= v <= PACE_BAND[1], "pace 0.8–1.25", False),
+             (summary["travel"], lambda v: not SPEED_BAND[0] <= v <= SPEED_BAND[1], "travel ±10%", False)]
+    issue, ours, unscored = [], [], []
+    for value, fails, words, by_issue in bars:
+        if not math.isfinite(value):
+            unscored.append(words if by_issue else f"({words})")
+        elif fails(value):
+            (issue if by_issue else ours).append(words)
+    return issue, ours, unscored
 
 
 def stretch_words(report) -> str:
@@ -118,6 +126,16 @@ def stretch_words(report) -> str:
         r"one cycle of source cycles (\d+)–(\d+)", text)
     cycles = f"{found.group(1)}–{found.group(2)}" if found else "—"
     return f"K={report.loop_cycles if report.loop_cycles is not None else '—'} c{cycles}"
+
+
+def try_cell(core: ModuleType, motion, plan, duration: float) -> tuple[tuple | None, str | None]:
+    """(:func:`run_cell`'s answer, None), or (None, the refusal's words) where
+    ``core`` refuses the loop with its ``ParameterError`` (the service's 422).
+    Any other exception is a fault, not a refusal: it raises."""
+    try:
+        return run_cell(core, motion, plan, duration), None
+    except core.ParameterError as exc:
+        return None, f"{type(exc).__name__}: {exc}"
 
 
 def run_cell(core: ModuleType, motion, plan, duration: float) -> tuple[np.ndarray, object, float, float]:
@@ -141,13 +159,40 @@ def clip_motions(name: str, cores: dict[str, ModuleType]) -> tuple[Motion, dict[
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         raw = read_bvh(CORPUS / f"{name}.bvh")
-        motion, notes = _trimmed(raw)
-        first = 1 if any(n.startswith("frame 0") for n in notes) else 0
+        motion, _ = _trimmed(raw)
+        first = leading_frames_dropped(raw, motion)
         own = {}
         for tag, core in cores.items():
             m = core.read_bvh(CORPUS / f"{name}.bvh")
             own[tag] = m.with_data(m.data[:, first : first + motion.n_frames])
     return motion, own
+
+
+class Outcomes:
+    """A tree's cells that did not pass cleanly, as the closing lines count them."""
+
+    def __init__(self) -> None:
+        self.failing: list[tuple[str, bool]] = []  # (words, fails an issue bar)
+        self.unscored: list[str] = []
+        self.refused: list[str] = []
+
+    def add(self, cell: str, issue: list[str], ours: list[str], unscored: list[str]) -> None:
+        if issue or ours:
+            self.failing.append((f"{cell}: {', '.join(issue + [f'({w})' for w in ours])}", bool(issue)))
+        if unscored:
+            self.unscored.append(f"{cell}: {', '.join(unscored)}")
+
+    def closing_lines(self, tag: str) -> list[str]:
+        """How many cells fail the issue's bars, only the bench's own, are
+        unscored on a bar (a NaN figure), or were refused; then each by name."""
+        issue = sum(by_issue for _, by_issue in self.failing)
+        lines = [f"  {tag}: {issue} cells fail the issue's bars, {len(self.failing) - issue} more only the "
+                 f"bench's own; {len(self.unscored)} unscored on a bar (a NaN figure, neither passed nor "
+                 f"failed); {len(self.refused)} refused (ParameterError)"]
+        lines += [f"    {r}" for r, _ in self.failing]
+        lines += [f"    unscored {r}" for r in self.unscored]
+        lines += [f"    refused {r}" for r in self.refused]
+        return lines
 
 
 def main() -> None:
@@ -168,7 +213,7 @@ def main() -> None:
     clips = [c for c in CLIPS if not args.clips or c[0] in args.clips]
     header = (f"  {'tree':4s} {'s':>6s} {'×':>5s} {'loop':14s} {'played':>10s} "
               + " ".join(f"{t:>6s}" for _, t in COLUMNS) + f" {'cold':>5s} {'warm':>5s}  fails")
-    failing = {tag: [] for tag in cores}
+    outcomes = {tag: Outcomes() for tag in cores}
     cells = 0
     times: dict[str, dict[str, list[float]]] = {tag: {} for tag in cores}
     for name, extra in clips:
@@ -180,19 +225,19 @@ def main() -> None:
         for duration in lengths_s(motion, args.lengths, extra):
             cells += 1
             for tag, core in cores.items():
-                try:
-                    y, report, cold_ms, warm_ms = run_cell(core, own[tag], plans[tag], duration)
-                except Exception as exc:  # a ParameterError: the answer is a 422, say so
-                    print(f"  {tag:4s} {duration:6.2f} refused: {type(exc).__name__}: {exc}")
+                answer, refusal = try_cell(core, own[tag], plans[tag], duration)
+                if answer is None:
+                    print(f"  {tag:4s} {duration:6.2f} refused: {refusal}")
+                    outcomes[tag].refused.append(f"{name} {duration:g} s: {refusal}")
                     continue
+                y, report, cold_ms, warm_ms = answer
                 factor = y.shape[1] / motion.n_frames
                 summary = cell_summary(pose_figures(x, pose_clip(motion, y), factor, loop=True))
                 summary["pace"] = cycle_pace(report)
                 summary["travel"] = summary["speed"] * summary["pace"]
-                issue, ours = failures(summary, factor)
-                fails = issue + [f"({w})" for w in ours]
-                if fails:
-                    failing[tag].append((f"{name} {duration:g} s: {', '.join(fails)}", bool(issue)))
+                issue, ours, unscored = failures(summary, factor)
+                fails = issue + [f"({w})" for w in ours] + ([f"unscored: {', '.join(unscored)}"] if unscored else [])
+                outcomes[tag].add(f"{name} {duration:g} s", issue, ours, unscored)
                 times[tag].setdefault(name, []).append(warm_ms)
                 span = report.loop_source_frames
                 played = f"{span[0]}…{span[1]}" if span else "—"
@@ -202,12 +247,9 @@ def main() -> None:
     print(f"\n== {cells} loop lengths; issue 12's bars: {'; '.join(w for _, _, w in BARS)}; lpace 0.8–1.25 "
           "(loops at least the clip's length). In brackets, this bench's own: the cycle pace 0.8–1.25 at "
           "any length, the travel per cycle (speed × pace) within 10% of the clip's")
-    for tag, rows in failing.items():
-        issue = [r for r, by_issue in rows if by_issue]
-        print(f"  {tag}: {len(issue)} cells fail the issue's bars, {len(rows) - len(issue)} more only the "
-              "bench's own")
-        for r, _ in rows:
-            print(f"    {r}")
+    for tag, outcome in outcomes.items():
+        for line in outcome.closing_lines(tag):
+            print(line)
         print("  warm CPU ms per clip, median / max: " + "; ".join(
             f"{n.split('_')[0]}_{n.split('_')[1]} {np.median(v):.0f} / {max(v):.0f}" for n, v in times[tag].items()))
     if "base" in times:
