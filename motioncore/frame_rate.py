@@ -153,7 +153,14 @@ class FrameRateChange:
         return (head, inner, tail) if inner >= 1 else None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-able summary, for reports."""
+        """JSON-able summary, for reports.
+
+        ``input_fps`` here is the nominal rate the Frame Time was written for
+        (120 for ``0.0083333``). The service's answer renames it
+        ``nominal_input_fps`` and gives as its ``input_fps`` 1 / Frame Time
+        (120.00048), with ``duration_s_in`` as that Frame Time reads
+        (``service.operations.frame_rate_fields``).
+        """
         return {
             "input_fps": self.input_fps,
             "input_frame_time": self.frame_time,
