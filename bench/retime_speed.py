@@ -19,8 +19,13 @@ absolute times do not):
 - pytsmod WSOLA with a window of one cycle (the best audio peer);
 - with ``--code DIR``: the same retimes by another checkout's ``motioncore``
   (``DIR/motioncore``, imported in this process under another package name:
-  its modules import each other relatively), interleaved with ours, so
-  "before" and "after" come from one run, e.g.
+  its modules import each other relatively), timed against ours in paired
+  rounds (``--pairs``, default 30): each round times both once, in an order a
+  seeded shuffle picks (``--seed``), and the change printed is the median of
+  the rounds' ratios. A fixed order read up to ~6% in favour of whichever ran
+  second for two identical trees; ``--control`` times this tree against
+  itself, loaded a second time, and should read about 0%. So "before" and
+  "after" come from one run, e.g.
   ``mkdir /tmp/before && git archive a6a4caa motioncore | tar -x -C /tmp/before``
   then ``--code /tmp/before``. The outputs are compared: bit-identical, or their
   largest change relative per channel, printed beside the baseline's own change
@@ -36,7 +41,8 @@ during the call, output included) ≤ 4× the input array; no regression of more
 (issue 13).
 
 Run:  .venv/bin/python bench/retime_speed.py  [--repeat 15] [--no-wsola] [--bare] [--frames N]
-                                                [--code DIR] [--no-warm] [--clock cpu|wall]
+                                                [--code DIR | --control] [--pairs 30] [--seed 0]
+                                                [--no-warm] [--clock cpu|wall]
 (``--frames 600``: a short multi-cycle clip, where per-call overheads weigh more)
 """
 
@@ -51,6 +57,7 @@ import tracemalloc
 import warnings
 from pathlib import Path
 from types import ModuleType
+from typing import Callable
 
 import numpy as np
 import scipy.fft
@@ -136,8 +143,10 @@ def peak_bytes(fn) -> int:
     return peak
 
 
-def warm_figures(packages: dict[str, ModuleType], calls: int) -> dict[str, tuple[float, float]] | None:
-    """Median and best ms per warm call of each package, interleaved in rounds."""
+def warm_figures(packages: dict[str, ModuleType], calls: int, rng: np.random.Generator
+                 ) -> dict[str, tuple[float, float]] | None:
+    """Median and best ms per warm call of each package, interleaved in rounds
+    (the packages' order in each round shuffled by ``rng``)."""
     path = CORPUS / WARM_BVH
     if not path.is_file():
         return None
@@ -150,9 +159,11 @@ def warm_figures(packages: dict[str, ModuleType], calls: int) -> dict[str, tuple
         pkg.retime(walk, frames=WARM_FRAMES_OUT, plan=plan)
         setups[label] = (pkg, walk, plan)
     times: dict[str, list[float]] = {label: [] for label in packages}
-    rounds = 5
+    rounds = max(1, calls // 10)  # (short rounds: the shuffled order evens out)
+    labels = list(setups)
     for r in range(rounds):
-        for label, (pkg, walk, plan) in setups.items():
+        for label in (labels[i] for i in rng.permutation(len(labels))):
+            pkg, walk, plan = setups[label]
             for k in range(calls // rounds):
                 # A different length every call (600, 601, 599, …), as the service bench asks.
                 n_out = WARM_FRAMES_OUT + (k + 1) // 2 * (1 if k % 2 else -1)
@@ -160,6 +171,30 @@ def warm_figures(packages: dict[str, ModuleType], calls: int) -> dict[str, tuple
                 pkg.retime(walk, frames=n_out, plan=plan)
                 times[label].append(clock() - t0)
     return {label: (1e3 * float(np.median(v)), 1e3 * float(np.min(v))) for label, v in times.items()}
+
+
+def paired_rounds(fns: dict[str, Callable[[], object]], rounds: int, rng: np.random.Generator
+                  ) -> dict[str, list[float]]:
+    """Each function timed once per round, in an order shuffled each round by
+    ``rng`` (whichever runs second in a fixed order gains a warm cache, or
+    loses to a burst of load, every round: a bias of up to ~6% between two
+    identical trees). The times by label, round by round, so that round k's
+    times form a pair."""
+    labels = list(fns)
+    times: dict[str, list[float]] = {label: [] for label in labels}
+    for _ in range(rounds):
+        for i in rng.permutation(len(labels)):
+            t0 = clock()
+            fns[labels[i]]()
+            times[labels[i]].append(clock() - t0)
+    return times
+
+
+def paired_change(ratios: list[float]) -> tuple[float, float, float]:
+    """The median of paired ratios (ours / baseline, per round) as a change, and
+    its quartiles: load that hits one round hits both of its times alike."""
+    low, median, high = np.percentile(ratios, [25, 50, 75])
+    return float(median) - 1.0, float(low) - 1.0, float(high) - 1.0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -170,6 +205,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=N_FRAMES,
                         help=f"clip length (default {N_FRAMES}; 120 is the service's one-cycle clip)")
     parser.add_argument("--code", type=Path, help="also time this checkout's motioncore (the baseline)")
+    parser.add_argument("--control", action="store_true",
+                        help="time this tree against itself, loaded a second time (should read ~0%%)")
+    parser.add_argument("--pairs", type=int, default=30,
+                        help="paired rounds of ours against the baseline (default 30)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the rounds' order")
     parser.add_argument("--no-warm", action="store_true", help="skip the warm small retime")
     parser.add_argument("--warm-calls", type=int, default=300)
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="cpu",
@@ -177,6 +217,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     global clock
     clock = CLOCKS[args.clock]
+    if args.control and args.code:
+        parser.error("--control times this tree against itself: leave out --code")
+    if args.control:
+        args.code = ROOT
     baseline = load_checkout(args.code.resolve()) if args.code else None
     n_frames = args.frames
     x = clip(n_frames=n_frames)
@@ -224,16 +268,23 @@ def main(argv: list[str] | None = None) -> int:
 
     # Interleave the timings so a burst of load on the machine hits all of them.
     t_floor = t_retime = t_detect = t_dilate = t_signals = t_undo = t_base = float("inf")
+    ratios: list[float] = []  # ours / the baseline, one per round (paired_rounds)
     for _ in range(args.repeat):
         t_floor = min(t_floor, best_of(floor, 1))
-        t_retime = min(t_retime, best_of(lambda: retime(x, fps=FPS, factor=2.0, channels=names), 1))
-        if baseline is not None:
-            t_base = min(t_base, best_of(lambda: baseline.retime(x, fps=FPS, factor=2.0, channels=names), 1))
+        if baseline is None:
+            t_retime = min(t_retime, best_of(lambda: retime(x, fps=FPS, factor=2.0, channels=names), 1))
         t_signals = min(t_signals, best_of(continuous, 1))
         t_undo = min(t_undo, best_of(undo, 1))
         t_detect = min(t_detect, best_of(lambda: retime_mod._detect(x, FPS, key, None), 1))
         if plan is not None:
             t_dilate = min(t_dilate, best_of(lambda: retime_mod._run_lct(source, plan), 1))
+    if baseline is not None:
+        ours_times, base_times = paired_rounds(
+            {"ours": lambda: retime(x, fps=FPS, factor=2.0, channels=names),
+             "baseline": lambda: baseline.retime(x, fps=FPS, factor=2.0, channels=names)},
+            args.pairs, np.random.default_rng(args.seed)).values()
+        t_retime, t_base = min(ours_times), min(base_times)
+        ratios = [o / b for o, b in zip(ours_times, base_times)]
     t_wsola = float("nan")
     if not args.no_wsola:
         try:
@@ -275,11 +326,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"    rest (gait evidence, report)       {1e3 * max(rest, 0.0):8.1f} ms"
           + ("   (within the timing noise)" if rest <= 0 else ""))
     if baseline is not None:
-        change = t_retime / t_base - 1.0
-        print(f"  baseline retime ({describe(args.code)})")
+        change, low, high = paired_change(ratios)
+        print(f"  baseline retime ({'control: this tree again' if args.control else describe(args.code)})")
         print(f"                                       {1e3 * t_base:8.1f} ms {t_base / t_floor:5.1f}×   "
-              f"ours {change:+.1%} against it (goal: no regression over 5%: "
-              f"{'PASS' if change <= 0.05 else 'FAIL'}); outputs "
+              f"ours {change:+.1%} against it: median of {len(ratios)} paired rounds, each timing "
+              f"both in a seeded random order (seed {args.seed}); quartiles {low:+.1%} … {high:+.1%}")
+        print(f"                                       goal: no regression over 5%: "
+              f"{'PASS' if change <= 0.05 else 'FAIL'}; outputs "
               + ("bit-identical" if same else
                  f"differ by up to {diff:.2e}, {diff_rel:.1e} relative per channel (the baseline's own "
                  f"moves {ulp_rel:.1e} when its input moves one ulp)"))
@@ -298,7 +351,7 @@ def main(argv: list[str] | None = None) -> int:
         packages = {"ours": motioncore}
         if baseline is not None:
             packages["baseline"] = baseline
-        warm = warm_figures(packages, args.warm_calls)
+        warm = warm_figures(packages, args.warm_calls, np.random.default_rng(args.seed))
         if warm is None:
             print(f"  warm small retime: skipped ({CORPUS / WARM_BVH} not found)")
         else:
