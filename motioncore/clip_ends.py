@@ -34,10 +34,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .kinematics import forward_kinematics, heading_frame_positions
+from .motion import Motion
 from .pose_signals import (PoseSignals, RootMotion, _continuous_euler, _heading as _root_yaw,
                            _root_signals, _yaw_quat, euler_from_quat, quat_from_euler, quat_mul)
 
-__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "signals_between", "JUMP_STEPS",
+__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "signals_between", "join_window",
+           "join_features", "best_splice", "JUMP_STEPS",
            "JUMP_OVER_MOTION", "HELD_STEPS", "MAX_END_SHARE"]
 
 #: A jump is at least this many ordinary steps (module docstring).
@@ -98,10 +101,12 @@ class ClipEnds:
                                         "last"))
         return parts
 
-    def words(self, *, loop: bool, n_out: int | None = None) -> str:
+    def words(self, *, loop: bool, n_out: int | None = None, tail_frames: int | None = None) -> str:
         """``report.notes``: what the ends are and what was done with them
-        (open: in an output of ``n_out`` frames)."""
+        (open: in an output of ``n_out`` frames; ``tail_frames``: the tail's
+        output frames where the join moved them from :meth:`out_lengths`')."""
         head_out, tail_out = self.out_lengths(self.n_frames if n_out is None else n_out)
+        tail_out = tail_out if tail_frames is None else tail_frames
         placed = " (placed where the retimed motion ends, turned as it faces)"
         kept = {"first": f", kept as {_frames(0, head_out - 1)}" if self.head == "outlier"
                 else f", held for the first {head_out} frames (placed where the retimed motion "
@@ -305,3 +310,63 @@ def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.nd
     if pz >= 0:
         seg[pz] = anchor_out[pz] - s * dx + c * dz
     return seg
+
+
+def join_window(n_inner: int, tail_out: int, span: int, most: int) -> tuple[int, int]:
+    """How long the motion before a held tail of ``tail_out`` output frames may
+    be instead of ``n_inner`` frames: ``(lo, hi)`` (:func:`best_splice` picks).
+    The window spans about ``span`` frames (a cycle), at most half of it past
+    ``n_inner`` and short of the tail's last frame, never past ``most`` frames
+    (the retime's factor range) and never dropping more than a quarter of the
+    motion."""
+    later = max(0, min(span // 2, tail_out - 1, most - n_inner))
+    earlier = max(0, min(span - later, n_inner // 4))
+    return n_inner - earlier, n_inner + later
+
+
+def join_features(data: np.ndarray, motion: Motion | None, pose: PoseSignals | None,
+                  channels: tuple[str, ...] | None = None) -> np.ndarray:
+    """What a splice is matched on, per frame of ``data`` [shape=(c, k)] →
+    [shape=(k, f)]: with a skeleton, the points' positions in the root's heading
+    frame (forward kinematics, the pose-space figures' frame); without one, the
+    joints' rotation angles but the root's, as points on a circle (so ±180°
+    meet), in degrees, read by ``channels`` (``motion``'s if None)."""
+    if motion is not None and motion.skeleton is not None:
+        local = heading_frame_positions(forward_kinematics(motion, data))
+        return local.reshape(local.shape[0], -1)
+    root = set() if pose is None or pose.root is None else set(pose.root.rot.rows if pose.root.rot else ())
+    names = channels if channels is not None else () if motion is None else motion.channels
+    rows = [i for i, c in enumerate(names) if c.lower().endswith("rotation") and i not in root]
+    rad = np.radians(data[rows]).T
+    return np.degrees(np.concatenate([np.cos(rad), np.sin(rad)], axis=1))
+
+
+def _sq_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances between the rows of ``a`` [shape=(m, f)] and ``b`` [shape=(k, f)]."""
+    return np.maximum((a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T, 0.0)
+
+
+def best_splice(out_features: np.ndarray, j0: int, in_features: np.ndarray, i0: int, stop: int,
+                lengths: tuple[int, int], prefer: int) -> tuple[int, int]:
+    """Where a retimed motion hands over to the input's own last frames before
+    the jump into a held tail: ``(j, i)``, keep the retimed frames ``:j`` and
+    then the input's ``i:stop`` (none where ``i == stop``), so the motion ends
+    on the input's last pose and the jump is the input's.
+
+    ``out_features`` [shape=(m, f)] are the retimed frames ``j0 - 2`` on,
+    ``in_features`` [shape=(k, f)] the input's ``i0 - 2 … stop - 1``. The pair
+    ``(j, i)`` is the one whose retimed frames ``j - 2, j - 1`` are nearest the
+    input's ``i - 2, i - 1`` (so the step into frame ``i`` is the input's, in
+    its direction too), among those whose length ``j + stop - i`` lies within
+    ``lengths``; of pairs within 5% of the nearest, the length nearest ``prefer``.
+    """
+    d = _sq_distances(out_features, in_features)
+    cost = d[1:, 1:] + d[:-1, :-1]  # [a, b]: j = j0 + a, i = i0 + b
+    j = j0 + np.arange(cost.shape[0])[:, None]
+    i = i0 + np.arange(cost.shape[1])[None, :]
+    length = j + stop - i
+    cost = np.where((length >= lengths[0]) & (length <= lengths[1]), cost, np.inf)
+    near = np.flatnonzero(cost <= 1.05 * cost.min() + 1e-12)
+    pick = near[np.argmin(np.abs(length.ravel()[near] - prefer))]
+    a, b = np.unravel_index(pick, cost.shape)
+    return int(j0 + a), int(i0 + b)

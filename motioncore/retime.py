@@ -50,7 +50,8 @@ from .pace import seam_cost, seam_costs, seam_features, stride_marks, warp_from_
 from . import phrase as _phrase
 from .pose_signals import (PoseSignals, from_pose_signals, from_pose_signals_and_rotations, loop_on_first_branch,
                            root_path_end, to_pose_signals)
-from .clip_ends import ClipEnds, find_clip_ends, held_frames, placed_segment, signals_between
+from .clip_ends import (ClipEnds, find_clip_ends, held_frames, best_splice, join_features, join_window,
+                        placed_segment, signals_between)
 
 __all__ = [
     "METHODS",
@@ -4070,7 +4071,7 @@ def _frames_between_ends(ends: ClipEnds, n_out: int, loop: bool) -> int | None:
 
 
 def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: PoseSignals | None,
-               n_out: int) -> list[np.ndarray]:
+               head_out: int, tail_out: int) -> list[np.ndarray]:
     """The output's parts: the head segment, the retimed motion, the tail
     segment, each segment its input frames over its output length (a held pose
     held longer or shorter) and placed where the retimed motion starts or ends
@@ -4079,7 +4080,6 @@ def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: Pos
     where the input left it would add a jump across the whole stretched path
     (Flat04 x2: 210 file units, where the input's reset jumps 36)."""
     root = pose.root if pose is not None else None
-    head_out, tail_out = ends.out_lengths(n_out)
     head = placed_segment(held_frames(raw[:, : ends.first], head_out),
                           raw[:, ends.first], inner_out[:, 0], root)
     tail = placed_segment(held_frames(raw[:, ends.stop :], tail_out),
@@ -4087,26 +4087,75 @@ def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: Pos
     return [head, inner_out, tail]
 
 
+def _join_plan(plan: RetimePlan, n_inner: int, tail_out: int) -> tuple[int, int, int]:
+    """Before a held tail: frames of the motion between the ends to retime, the
+    lengths the motion may take (:func:`motioncore.clip_ends.join_window`;
+    ``lo == hi``, no choice) and the span searched (a cycle: its period, or a
+    second). The retimed motion hands over to the input's own last frames
+    (:func:`motioncore.clip_ends.best_splice`), so it ends on the input's last
+    pose before the jump and the jump into the tail is the input's: a cycle's
+    retime ends on a pose of its cycles, and PFNN Flat04's last second before
+    its reset (a slowing stop) is none of them (its frame 2331 is 3.8-5.7 cm
+    RMS from every retimed frame near the end; x2: the join 2.2x the input's
+    largest step per joint coordinate)."""
+    ends = plan.ends
+    assert ends is not None and plan.inner is not None
+    if ends.tail != "held" or n_inner < 8:
+        return n_inner, n_inner, 0
+    period = plan.inner.analysis.period
+    span = round(period) if math.isfinite(period) and 0.4 * plan.fps <= period <= 2.0 * plan.fps \
+        else round(plan.fps)
+    lo, hi = join_window(n_inner, tail_out, span, int(FACTOR_RANGE[1] * ends.n_motion))
+    return hi, max(lo, 2), min(span, ends.n_motion // 4)
+
+
+def _spliced(raw: np.ndarray, inner_out: np.ndarray, plan: RetimePlan, motion: Motion | None,
+             names: tuple[str, ...] | None, lo: int, span: int, prefer: int
+             ) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """The retimed motion handed over to the input's own last frames
+    (:func:`best_splice`), and where (its frames ``:j``, the input's
+    ``i:stop``, placed as it faces); unchanged (None) without a window."""
+    ends, n_run = plan.ends, inner_out.shape[1]
+    assert ends is not None
+    if lo >= n_run or span < 2:
+        return inner_out, None
+    j0 = max(2, lo - span)
+    i0 = max(ends.first + 2, ends.stop - span)
+    feats = join_features(np.concatenate([inner_out[:, j0 - 2 :], raw[:, i0 - 2 : ends.stop]], axis=1),
+                          motion, plan.signals.pose, names)
+    m = n_run - j0 + 2
+    j, i = best_splice(feats[:m], j0, feats[m:], i0, ends.stop, (lo, n_run), prefer)
+    root = plan.signals.pose.root if plan.signals.pose is not None else None
+    own = placed_segment(raw[:, i : ends.stop], raw[:, i - 1], inner_out[:, j - 1], root)
+    return np.concatenate([inner_out[:, :j], own], axis=1), (j, i)
+
+
 def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion: Motion | None,
                          plan: RetimePlan, *, n_out_asked: int, n_inner: int, loop: bool,
                          measure: bool, progress: Callable[[float], object] | None = None) -> RetimeResult:
     """The motion between the clip's end segments retimed to ``n_inner`` frames;
     open, the segments put back as they were (the input's own frames, at their
-    own rate) around it. The report is the inner retime's, for the whole clip's
-    lengths, its notes led by what the ends are."""
+    own rate) around it, the motion ending before a held tail on the input's
+    last pose (:func:`_join_plan`). The report is the inner retime's, for the
+    whole clip's lengths, its notes led by what the ends are."""
     ends = plan.ends
     assert ends is not None and plan.inner is not None
+    head_out, tail_out = ends.out_lengths(n_out_asked)
+    n_run, lo, span = (n_inner, n_inner, 0) if loop else _join_plan(plan, n_inner, tail_out)
     # the caller's skeleton (the plan's feet are used only if it is the plan's)
     inner_input = plan.inner.raw if motion is None else motion.with_data(plan.inner.raw)
     with _short_loop_words(ends if loop else None):
         res = retime(inner_input, fps=None if motion is not None else plan.fps,
-                     channels=None if motion is not None else names, frames=n_inner,
+                     channels=None if motion is not None else names, frames=n_run,
                      method=plan.method, loop=loop, groups=plan.groups, measure=measure,
                      plan=plan.inner, progress=progress)
-    out = res.data if loop else np.concatenate(
-        _kept_ends(raw, res.data, ends, plan.signals.pose, n_out_asked), axis=1)
+    inner_out, splice = (res.data, None) if loop else _spliced(raw, res.data, plan, motion, names,
+                                                               lo, span, n_inner)
+    join_note = _join_words(ends, splice, motion)
+    tail_out = n_out_asked - head_out - inner_out.shape[1] if ends.tail is not None else tail_out
+    out = inner_out if loop else np.concatenate(
+        _kept_ends(raw, inner_out, ends, plan.signals.pose, head_out, tail_out), axis=1)
     out.setflags(write=False)
-    head_out, tail_out = ends.out_lengths(n_out_asked)
     placed = None if loop else replace(ends, n_frames=out.shape[1], first=head_out,
                                        stop=out.shape[1] - tail_out)
     n, n_out, fps = raw.shape[1], out.shape[1], plan.fps
@@ -4116,11 +4165,30 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
         duration_in_s=n / fps, duration_out_s=n_out / fps,
         reason=f"frames {first}…{last}, the motion between the clip's end segments: "
                + res.report.reason,
-        notes=(ends.words(loop=loop, n_out=n_out_asked),) + res.report.notes,
+        notes=(ends.words(loop=loop, n_out=n_out_asked, tail_frames=None if loop else tail_out)
+               + join_note,) + res.report.notes,
         loop_source_frames=None if res.report.loop_source_frames is None
         else tuple(first + f for f in res.report.loop_source_frames))
     return RetimeResult(data=out, report=report,
                         motion=motion.with_data(out) if motion is not None else None, ends=placed)
+
+
+def _join_words(ends: ClipEnds, splice: tuple[int, int] | None, motion: Motion | None) -> str:
+    """``report.notes``' words on how the retimed motion ends before a held tail."""
+    if splice is None:
+        return ""
+    j, i = splice
+    by = "posed by FK in the root's heading frame" if motion is not None and motion.skeleton is not None \
+        else "by the joints' rotations"
+    last = ends.stop - 1
+    own = (f"then plays the input's own frames {_span_words(i, last)}" if i <= last
+           else f"ends on input frame {last}'s pose")
+    return (f"; the retimed motion runs to its frame {j - 1} ({by}, the nearest to the input's "
+            f"frame {i - 1}) and {own}, the last before the jump, so the jump into the held tail is the input's")
+
+
+def _span_words(lo: int, hi: int) -> str:
+    return f"frame {lo}" if lo == hi else f"{lo}…{hi}"
 
 
 def prepare_retime(
