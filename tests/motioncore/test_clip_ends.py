@@ -4,6 +4,8 @@ they were and retimes the motion between them; a loop leaves them out."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -134,13 +136,21 @@ def test_open_retime_keeps_the_ends_and_retimes_the_motion_between(factor: float
     n_out = round(factor * n)
     assert res.data.shape == (m.n_channels, n_out)           # the requested total length
     assert np.array_equal(res.data[:, 0], m.data[:, 0])      # the bind pose, as it was
-    tail = round(factor * TAIL)                               # a held pose, held s times as long
+    # a held pose, held about s times as long: the motion before it hands over
+    # to the input's own last frames within a cycle (60 frames) of that length
+    stop_out = res.ends.stop
+    tail = n_out - stop_out
+    assert abs(tail - factor * TAIL) <= 60
+    note = re.search(r"runs to its frame (\d+) .* own frames (\d+)…(\d+), the last", res.report.notes[0])
+    j, i = int(note[1]) + 1, int(note[2])
+    assert int(note[3]) == stop - 1
+    # the input's own frames (the root's placed as the retimed walk faces there)
+    root = _root(m)
+    moved = list(root.rot.rows) + [root.pos_rows[0], root.pos_rows[2]]
+    rest = [k for k in range(m.n_channels) if k not in moved]
+    assert np.array_equal(res.data[rest, 1 + j : stop_out], m.data[rest, i:stop])
     inner = retime(m.with_data(m.data[:, 1:stop]), frames=n_out - 1 - tail)
-    assert inner.report.factor == pytest.approx(factor, abs=0.01)  # the motion: the factor asked
-    # The motion between, retimed alone: the same to 0.01 (degrees or file units).
-    # Not bit for bit: its joints' log maps are taken about the whole clip's
-    # means (clip_ends.signals_between), which the ends move (here 2e-3 apart).
-    np.testing.assert_allclose(res.data[:, 1:-tail], inner.data, rtol=0, atol=0.01)
+    assert inner.report.factor == pytest.approx(factor, abs=0.1)  # the motion: about the factor asked
     # the held tail, placed where the retimed walk ends: the jump into it is
     # the input's, not one back across the whole path to where the input ended
     _assert_placed(res.data[:, -tail:], m.data[:, stop:], res.data[:, -tail - 1], m.data[:, stop - 1], m)
@@ -225,11 +235,13 @@ def test_corpus_defects_are_found_and_kept(name: str, first: int, tail: int) -> 
     n_out = 2 * m.n_frames
     assert res.data.shape[1] == n_out
     assert np.array_equal(res.data[:, :first], m.data[:, :first])
-    if tail:  # held twice as long, placed where the retimed jog ends
-        _assert_placed(res.data[:, n_out - 2 * tail :], m.data[:, m.n_frames - tail :],
-                       res.data[:, n_out - 2 * tail - 1], m.data[:, m.n_frames - tail - 1], m)
+    tail_out = n_out - res.ends.stop
+    if tail:  # held about twice as long (within a cycle), placed where the retimed jog ends
+        assert abs(tail_out - 2 * tail) <= 0.5 * m.fps
+        _assert_placed(res.data[:, n_out - tail_out :], m.data[:, m.n_frames - tail :],
+                       res.data[:, n_out - tail_out - 1], m.data[:, m.n_frames - tail - 1], m)
     out = _ends(res.motion)
-    assert out is not None and (out.first, out.n_frames - out.stop) == (first, 2 * tail)
+    assert out is not None and (out.first, out.n_frames - out.stop) == (first, tail_out)
 
 
 def test_corpus_clips_without_defects_have_no_end_segments(corpus_dir) -> None:
