@@ -36,8 +36,9 @@ def test_retime_at_another_rate_keeps_the_ends_where_the_retime_put_them(client,
     # Not what a whole resample gives: that blends the bind pose and the held pose into the walk.
     assert not np.array_equal(out, resample_frame_rate(retimed, fps=70.0, ends=None).data)
     assert np.array_equal(out[:, 0], retimed.data[:, 0])
-    held = retimed.data[:, -2 * TAIL:]
-    tail = round(out.shape[1] / retimed.n_frames * 2 * TAIL)
+    kept_tail = retimed.n_frames - core.ends.stop  # about 2 * TAIL (the retime's hand-over, clip_ends)
+    held = retimed.data[:, -kept_tail:]
+    tail = round(out.shape[1] / retimed.n_frames * kept_tail)
     assert all(any(np.array_equal(col, h) for h in held.T) for col in out[:, -tail:].T)
     method = r.json()["frame_rate"]["method"]
     assert "frame 0 is a bind pose outlier" in method and "kept as the first frame" in method
