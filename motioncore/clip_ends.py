@@ -39,7 +39,7 @@ from .motion import Motion
 from .pose_signals import (PoseSignals, RootMotion, _continuous_euler, _heading as _root_yaw,
                            _root_signals, _yaw_quat, euler_from_quat, quat_from_euler, quat_mul)
 
-__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "signals_between", "join_window",
+__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "continued_rotations", "held_frames", "signals_between", "join_window",
            "join_features", "best_splice", "JUMP_STEPS",
            "JUMP_OVER_MOTION", "HELD_STEPS", "MAX_END_SHARE"]
 
@@ -277,8 +277,28 @@ def _heading(degrees: np.ndarray, root: RootMotion) -> float:
     return float(_root_yaw(quat_from_euler(root.rot.order, degrees[:, None]))[0])
 
 
+def continued_rotations(segment: np.ndarray, anchor: np.ndarray, pose: PoseSignals) -> np.ndarray:
+    """A segment [shape=(c, k)] whose joints' Euler angles (the root's aside)
+    are the same rotations on the branch that continues from ``anchor``
+    [shape=(c,)]: each joint's triple, ``(a, b, c)`` or ``(a+180, 180−b, c+180)``,
+    and its turns of 360°, nearest the frame before. A retime writes its own
+    branch (a forearm near gimbal lock: Flat04's right forearm's Y at 150°
+    where the input's same pose reads 57°), so the input's frames put beside
+    it would jump in the channels where the pose does not."""
+    seg = segment.copy()
+    for b in pose.batches:
+        primary = euler_from_quat(b.order, quat_from_euler(b.order, seg[b.rows].transpose(1, 0, 2)))
+        continued = _continuous_euler(primary, anchor[b.rows].T).transpose(1, 0, 2)
+        # on the input's own branch: its angles bit for bit (not their round trip)
+        seg[b.rows] = np.where(np.abs(continued - seg[b.rows]) <= 1e-6, seg[b.rows], continued)
+    rows = pose.euler_rows
+    if rows.size and seg.shape[1]:
+        seg[rows] -= 360.0 * np.round((seg[rows, :1] - anchor[rows, None]) / 360.0)
+    return seg
+
+
 def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.ndarray,
-                   root: RootMotion | None) -> np.ndarray:
+                   root: RootMotion | None, pose: PoseSignals | None = None) -> np.ndarray:
     """An end segment [shape=(c, k)] moved with the motion next to it.
 
     ``anchor_in`` [shape=(c,)] is the input's frame of the motion beside the
@@ -287,10 +307,15 @@ def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.nd
     composed with that yaw, its Euler angles continued from ``anchor_out``'s),
     and its root's horizontal offset from the anchor is turned by the same yaw
     and added to ``anchor_out``'s position: the jump into or out of the
-    segment is the input's, seen from where the retimed motion is."""
-    if root is None or segment.shape[1] == 0:
+    segment is the input's, seen from where the retimed motion is. ``pose``
+    given: the other joints' angles continue from ``anchor_out``'s branch
+    (:func:`continued_rotations`)."""
+    if segment.shape[1] == 0:
         return segment
-    seg = segment.copy()
+    seg = segment if pose is None else continued_rotations(segment, anchor_out, pose)
+    if root is None:
+        return seg
+    seg = seg.copy() if seg is segment else seg
     px, _, pz = root.pos_rows
     turn = 0.0
     if root.rot is not None:
@@ -324,21 +349,31 @@ def join_window(n_inner: int, tail_out: int, span: int, most: int) -> tuple[int,
     return n_inner - earlier, n_inner + later
 
 
-def join_features(data: np.ndarray, motion: Motion | None, pose: PoseSignals | None,
-                  channels: tuple[str, ...] | None = None) -> np.ndarray:
+def join_features(data: np.ndarray, motion: Motion | None, pose: PoseSignals | None) -> np.ndarray:
     """What a splice is matched on, per frame of ``data`` [shape=(c, k)] →
-    [shape=(k, f)]: with a skeleton, the points' positions in the root's heading
-    frame (forward kinematics, the pose-space figures' frame); without one, the
-    joints' rotation angles but the root's, as points on a circle (so ±180°
-    meet), in degrees, read by ``channels`` (``motion``'s if None)."""
+    [shape=(k, f)]. With a skeleton: the points' positions in the root's heading
+    frame (forward kinematics, the pose-space figures' frame), the root's
+    height, and each joint's rotation (a twist about a bone moves no point) as
+    a point a bone's length (median offset) from the joint, so that a turn of
+    θ there counts as moving a point by that length × θ. Without one, the
+    rotations alone, in degrees. Quaternions take the sign of the last
+    frame's, so the frames compared (near that pose) meet on one side."""
+    length, parts = float(np.degrees(1.0)), []
     if motion is not None and motion.skeleton is not None:
         local = heading_frame_positions(forward_kinematics(motion, data))
-        return local.reshape(local.shape[0], -1)
-    root = set() if pose is None or pose.root is None else set(pose.root.rot.rows if pose.root.rot else ())
-    names = channels if channels is not None else () if motion is None else motion.channels
-    rows = [i for i, c in enumerate(names) if c.lower().endswith("rotation") and i not in root]
-    rad = np.radians(data[rows]).T
-    return np.degrees(np.concatenate([np.cos(rad), np.sin(rad)], axis=1))
+        offsets = np.linalg.norm([j.offset for j in motion.skeleton.joints], axis=1)
+        length = float(np.median(offsets[offsets > 0])) if (offsets > 0).any() else 1.0
+        parts.append(local.reshape(local.shape[0], -1))
+        if pose is not None and pose.root is not None and pose.root.pos_rows[1] >= 0:
+            parts.append(data[pose.root.pos_rows[1]][:, None])
+    for batch in pose.batches if pose is not None else ():
+        q = quat_from_euler(batch.order, data[batch.rows].transpose(1, 0, 2))  # (4, J, k)
+        q *= np.where((q * q[:, :, -1:]).sum(axis=0) < 0.0, -1.0, 1.0)
+        parts.append(2.0 * length * q.reshape(-1, q.shape[-1]).T)
+    if pose is not None and pose.euler_rows.size:
+        rad = np.radians(data[pose.euler_rows]).T
+        parts.append(length * np.concatenate([np.cos(rad), np.sin(rad)], axis=1))
+    return np.concatenate(parts, axis=1) if parts else np.zeros((data.shape[1], 0))
 
 
 def _sq_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -4075,15 +4075,16 @@ def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: Pos
     """The output's parts: the head segment, the retimed motion, the tail
     segment, each segment its input frames over its output length (a held pose
     held longer or shorter) and placed where the retimed motion starts or ends
-    (:func:`motioncore.clip_ends.placed_segment`): a retimed walk ends
+    (:func:`motioncore.clip_ends.placed_segment`, the joints' angles on the
+    retimed motion's Euler branch): a retimed walk ends
     elsewhere, facing elsewhere, than the input's, and a held pose put back
     where the input left it would add a jump across the whole stretched path
     (Flat04 x2: 210 file units, where the input's reset jumps 36)."""
     root = pose.root if pose is not None else None
     head = placed_segment(held_frames(raw[:, : ends.first], head_out),
-                          raw[:, ends.first], inner_out[:, 0], root)
+                          raw[:, ends.first], inner_out[:, 0], root, pose)
     tail = placed_segment(held_frames(raw[:, ends.stop :], tail_out),
-                          raw[:, ends.stop - 1], inner_out[:, -1], root)
+                          raw[:, ends.stop - 1], inner_out[:, -1], root, pose)
     return [head, inner_out, tail]
 
 
@@ -4110,7 +4111,7 @@ def _join_plan(plan: RetimePlan, n_inner: int, tail_out: int) -> tuple[int, int,
 
 
 def _spliced(raw: np.ndarray, inner_out: np.ndarray, plan: RetimePlan, motion: Motion | None,
-             names: tuple[str, ...] | None, lo: int, span: int, prefer: int
+             lo: int, span: int, prefer: int
              ) -> tuple[np.ndarray, tuple[int, int] | None]:
     """The retimed motion handed over to the input's own last frames
     (:func:`best_splice`), and where (its frames ``:j``, the input's
@@ -4122,11 +4123,12 @@ def _spliced(raw: np.ndarray, inner_out: np.ndarray, plan: RetimePlan, motion: M
     j0 = max(2, lo - span)
     i0 = max(ends.first + 2, ends.stop - span)
     feats = join_features(np.concatenate([inner_out[:, j0 - 2 :], raw[:, i0 - 2 : ends.stop]], axis=1),
-                          motion, plan.signals.pose, names)
+                          motion, plan.signals.pose)
     m = n_run - j0 + 2
     j, i = best_splice(feats[:m], j0, feats[m:], i0, ends.stop, (lo, n_run), prefer)
     root = plan.signals.pose.root if plan.signals.pose is not None else None
-    own = placed_segment(raw[:, i : ends.stop], raw[:, i - 1], inner_out[:, j - 1], root)
+    own = placed_segment(raw[:, i : ends.stop], raw[:, i - 1], inner_out[:, j - 1], root,
+                         plan.signals.pose)
     return np.concatenate([inner_out[:, :j], own], axis=1), (j, i)
 
 
@@ -4149,8 +4151,8 @@ def _retime_between_ends(raw: np.ndarray, names: tuple[str, ...] | None, motion:
                      channels=None if motion is not None else names, frames=n_run,
                      method=plan.method, loop=loop, groups=plan.groups, measure=measure,
                      plan=plan.inner, progress=progress)
-    inner_out, splice = (res.data, None) if loop else _spliced(raw, res.data, plan, motion, names,
-                                                               lo, span, n_inner)
+    inner_out, splice = (res.data, None) if loop else _spliced(raw, res.data, plan, motion, lo, span,
+                                                               n_inner)
     join_note = _join_words(ends, splice, motion)
     tail_out = n_out_asked - head_out - inner_out.shape[1] if ends.tail is not None else tail_out
     out = inner_out if loop else np.concatenate(
@@ -4178,13 +4180,14 @@ def _join_words(ends: ClipEnds, splice: tuple[int, int] | None, motion: Motion |
     if splice is None:
         return ""
     j, i = splice
-    by = "posed by FK in the root's heading frame" if motion is not None and motion.skeleton is not None \
-        else "by the joints' rotations"
-    last = ends.stop - 1
-    own = (f"then plays the input's own frames {_span_words(i, last)}" if i <= last
-           else f"ends on input frame {last}'s pose")
-    return (f"; the retimed motion runs to its frame {j - 1} ({by}, the nearest to the input's "
-            f"frame {i - 1}) and {own}, the last before the jump, so the jump into the held tail is the input's")
+    by = ("posed by FK in the root's heading frame, and each joint's rotation" if motion is not None
+          and motion.skeleton is not None else "by the joints' rotations")
+    last, tail = ends.stop - 1, "so the jump into the held tail is the input's"
+    if i > last:
+        return (f"; the retimed motion ends on its frame {j - 1}, the nearest ({by}) to input frame "
+                f"{last}, the last before the jump, {tail}")
+    return (f"; the retimed motion runs to its frame {j - 1}, the nearest ({by}) to input frame {i - 1}, "
+            f"then plays the input's own frames {_span_words(i, last)}, the last before the jump, {tail}")
 
 
 def _span_words(lo: int, hi: int) -> str:

@@ -12,7 +12,8 @@ import pytest
 from motioncore import Motion, prepare_retime, retime
 from motioncore import clip_ends
 from motioncore.clip_ends import find_clip_ends, step_scores
-from motioncore.pose_signals import to_pose_signals
+from motioncore.pose_signals import quat_from_euler, to_pose_signals
+from motioncore.rotations import joint_rotations
 from tests.conftest import read_corpus_motion
 
 FPS = 60.0
@@ -80,7 +81,7 @@ def _assert_placed(out_seg: np.ndarray, in_seg: np.ndarray, out_anchor: np.ndarr
     moved = list(root.rot.rows) + [root.pos_rows[0], root.pos_rows[2]]
     rest = [i for i in range(m.n_channels) if i not in moved]
     held = clip_ends.held_frames(in_seg, out_seg.shape[1])
-    assert np.array_equal(out_seg[rest], held[rest])
+    _assert_same_pose(out_seg, held, rest, m)
     turn = _yaw(out_anchor, root) - _yaw(in_anchor, root)
     for k in range(out_seg.shape[1]):
         step_out = _yaw(out_seg[:, k], root) - _yaw(out_anchor, root)
@@ -90,6 +91,20 @@ def _assert_placed(out_seg: np.ndarray, in_seg: np.ndarray, out_anchor: np.ndarr
     d_out, d_in = out_seg[xz] - out_anchor[xz, None], held[xz] - in_anchor[xz, None]
     c, s_ = np.cos(turn), np.sin(turn)
     assert np.allclose(d_out, [c * d_in[0] + s_ * d_in[1], -s_ * d_in[0] + c * d_in[1]], atol=1e-9)
+
+
+def _assert_same_pose(a: np.ndarray, b: np.ndarray, rows: list[int], m: Motion) -> None:
+    """Channels ``rows`` of two clips [shape=(c, k)] say the same: the joints'
+    rotations the same rotations (their Euler angles may be another triple or
+    turn, continued from the retimed motion's branch), every other row bit for bit."""
+    joints = [jr for jr in joint_rotations(m.channels) if set(jr.rows) <= set(rows) and len(jr.rows) == 3]
+    angles = {r for jr in joints for r in jr.rows}
+    plain = [r for r in rows if r not in angles]
+    assert np.array_equal(a[plain], b[plain])
+    for jr in joints:
+        qa = quat_from_euler(jr.order, a[list(jr.rows)])
+        qb = quat_from_euler(jr.order, b[list(jr.rows)])
+        assert np.allclose(np.abs((qa * qb).sum(axis=0)), 1.0, atol=1e-9), jr.joint
 
 
 def _ends(m: Motion):
@@ -141,14 +156,14 @@ def test_open_retime_keeps_the_ends_and_retimes_the_motion_between(factor: float
     stop_out = res.ends.stop
     tail = n_out - stop_out
     assert abs(tail - factor * TAIL) <= 60
-    note = re.search(r"runs to its frame (\d+) .* own frames (\d+)…(\d+), the last", res.report.notes[0])
+    note = re.search(r"runs to its frame (\d+), .* own frames (\d+)…(\d+), the last", res.report.notes[0])
     j, i = int(note[1]) + 1, int(note[2])
     assert int(note[3]) == stop - 1
     # the input's own frames (the root's placed as the retimed walk faces there)
     root = _root(m)
     moved = list(root.rot.rows) + [root.pos_rows[0], root.pos_rows[2]]
     rest = [k for k in range(m.n_channels) if k not in moved]
-    assert np.array_equal(res.data[rest, 1 + j : stop_out], m.data[rest, i:stop])
+    _assert_same_pose(res.data[:, 1 + j : stop_out], m.data[:, i:stop], rest, m)
     inner = retime(m.with_data(m.data[:, 1:stop]), frames=n_out - 1 - tail)
     assert inner.report.factor == pytest.approx(factor, abs=0.1)  # the motion: about the factor asked
     # the held tail, placed where the retimed walk ends: the jump into it is
