@@ -34,7 +34,7 @@ prints its jump/accel p90 beside ours.
 Skips (exit 0, says so) when ``../shared/corpus`` is absent. About 4 minutes
 for this tree on Flat04 and CMU 12_01; ``--quick``: factors 0.5, 2, 3.3 open.
 
-Run:  .venv/bin/python bench/clip_ends_jump.py [--quick] [--code DIR] [--yardstick 3]
+Run:  .venv/bin/python bench/clip_ends_jump.py [--quick | --open] [--code DIR] [--yardstick 3]
       [--clips NAME …] [--methods M …]
 """
 
@@ -194,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--also", nargs="*", default=list(ALSO), help="clips without ends, figures only")
     parser.add_argument("--methods", nargs="+", default=list(METHODS))
     parser.add_argument("--yardstick", type=int, default=0, metavar="N")
+    parser.add_argument("--open", action="store_true", help="open cells only (a loop leaves the ends out)")
     args = parser.parse_args(argv)
     if not CORPUS.is_dir():
         print(f"skipped: no corpus at {CORPUS}")
@@ -202,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.code is not None:
         cores.append(("base", load_core(str(args.code))))
     lengths = QUICK if args.quick else LENGTHS
-    loops = (False,) if args.quick else (False, True)
+    loops = (False,) if args.quick or args.open else (False, True)
     worst: dict[str, tuple[float, str]] = {}
     for name in (args.clips if args.clips is not None else list(CLIPS) + list(args.also)):
         run_clip(name, cores, args.methods, lengths, loops, args.yardstick, worst)
