@@ -9,7 +9,18 @@ them, keeping each end segment as it was: an outlier frame as itself, a held
 pose held for the factor's share of time (:meth:`ClipEnds.out_lengths`), each
 placed by :func:`placed_segment` from where the retimed motion starts or ends
 and turned as it faces there, so a walk stretched ×2 does not jump back to
-where the input's ended.
+where the input's ended, its joints' angles on the retimed motion's Euler
+branch (:func:`continued_rotations`).
+
+Before a held tail, the retimed motion hands over to the input's own last
+frames before the jump (:func:`best_splice`: the retimed frame pair nearest
+an input pair, within about a cycle of the asked length, matched on
+:func:`join_features`; the tail's hold absorbs the difference,
+:func:`join_window`), so it ends on the input's last pose and the jump into
+the tail is the input's. A cycle's retime ends on a pose of its cycles at
+whatever phase the length gives, and the input's last frames may be no
+cycle's pose (PFNN Flat04 slows to a stop before its reset): joined there,
+the jump was another one, per joint coordinate up to 3.2× the input's.
 
 The rule, on the joints' rotations (the root's excluded: its heading and path
 move on their own): a step between two frames is scored in *ordinary steps*,
