@@ -9,8 +9,9 @@ them, keeping each end segment as it was: an outlier frame as itself, a held
 pose held for the factor's share of time (:meth:`ClipEnds.out_lengths`), each
 placed by :func:`placed_segment` from where the retimed motion starts or ends
 and turned as it faces there, so a walk stretched ×2 does not jump back to
-where the input's ended, its joints' angles on the retimed motion's Euler
-branch (:func:`continued_rotations`).
+where the input's ended; a held tail's joints' angles continue the Euler
+branch of the motion before it (:func:`continued_rotations`; a bind pose
+frame stays bit for bit the input's).
 
 Before a held tail, the retimed motion hands over to the input's own last
 frames before the jump (:func:`best_splice`: the retimed frame pair nearest

@@ -4075,14 +4075,15 @@ def _kept_ends(raw: np.ndarray, inner_out: np.ndarray, ends: ClipEnds, pose: Pos
     """The output's parts: the head segment, the retimed motion, the tail
     segment, each segment its input frames over its output length (a held pose
     held longer or shorter) and placed where the retimed motion starts or ends
-    (:func:`motioncore.clip_ends.placed_segment`, the joints' angles on the
-    retimed motion's Euler branch): a retimed walk ends
+    (:func:`motioncore.clip_ends.placed_segment`; the tail's joints' angles on
+    the Euler branch of the motion's last frame, the input's own last frames
+    put on the retimed motion's, :func:`_spliced`): a retimed walk ends
     elsewhere, facing elsewhere, than the input's, and a held pose put back
     where the input left it would add a jump across the whole stretched path
     (Flat04 x2: 210 file units, where the input's reset jumps 36)."""
     root = pose.root if pose is not None else None
     head = placed_segment(held_frames(raw[:, : ends.first], head_out),
-                          raw[:, ends.first], inner_out[:, 0], root, pose)
+                          raw[:, ends.first], inner_out[:, 0], root)
     tail = placed_segment(held_frames(raw[:, ends.stop :], tail_out),
                           raw[:, ends.stop - 1], inner_out[:, -1], root, pose)
     return [head, inner_out, tail]
