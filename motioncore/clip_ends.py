@@ -9,7 +9,19 @@ them, keeping each end segment as it was: an outlier frame as itself, a held
 pose held for the factor's share of time (:meth:`ClipEnds.out_lengths`), each
 placed by :func:`placed_segment` from where the retimed motion starts or ends
 and turned as it faces there, so a walk stretched ×2 does not jump back to
-where the input's ended.
+where the input's ended; a held tail's joints' angles continue the Euler
+branch of the motion before it (:func:`continued_rotations`; a bind pose
+frame stays bit for bit the input's).
+
+Before a held tail, the retimed motion hands over to the input's own last
+frames before the jump (:func:`best_splice`: the retimed frame pair nearest
+an input pair, within about a cycle of the asked length, matched on
+:func:`join_features`; the tail's hold absorbs the difference,
+:func:`join_window`), so it ends on the input's last pose and the jump into
+the tail is the input's. A cycle's retime ends on a pose of its cycles at
+whatever phase the length gives, and the input's last frames may be no
+cycle's pose (PFNN Flat04 slows to a stop before its reset): joined there,
+the jump was another one, per joint coordinate up to 3.2× the input's.
 
 The rule, on the joints' rotations (the root's excluded: its heading and path
 move on their own): a step between two frames is scored in *ordinary steps*,
@@ -34,10 +46,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .kinematics import forward_kinematics, heading_frame_positions
+from .motion import Motion
 from .pose_signals import (PoseSignals, RootMotion, _continuous_euler, _heading as _root_yaw,
                            _root_signals, _yaw_quat, euler_from_quat, quat_from_euler, quat_mul)
 
-__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "held_frames", "signals_between", "JUMP_STEPS",
+__all__ = ["ClipEnds", "find_clip_ends", "placed_segment", "continued_rotations", "held_frames", "signals_between", "join_window",
+           "join_features", "best_splice", "JUMP_STEPS",
            "JUMP_OVER_MOTION", "HELD_STEPS", "MAX_END_SHARE"]
 
 #: A jump is at least this many ordinary steps (module docstring).
@@ -98,10 +113,12 @@ class ClipEnds:
                                         "last"))
         return parts
 
-    def words(self, *, loop: bool, n_out: int | None = None) -> str:
+    def words(self, *, loop: bool, n_out: int | None = None, tail_frames: int | None = None) -> str:
         """``report.notes``: what the ends are and what was done with them
-        (open: in an output of ``n_out`` frames)."""
+        (open: in an output of ``n_out`` frames; ``tail_frames``: the tail's
+        output frames where the join moved them from :meth:`out_lengths`')."""
         head_out, tail_out = self.out_lengths(self.n_frames if n_out is None else n_out)
+        tail_out = tail_out if tail_frames is None else tail_frames
         placed = " (placed where the retimed motion ends, turned as it faces)"
         kept = {"first": f", kept as {_frames(0, head_out - 1)}" if self.head == "outlier"
                 else f", held for the first {head_out} frames (placed where the retimed motion "
@@ -272,8 +289,28 @@ def _heading(degrees: np.ndarray, root: RootMotion) -> float:
     return float(_root_yaw(quat_from_euler(root.rot.order, degrees[:, None]))[0])
 
 
+def continued_rotations(segment: np.ndarray, anchor: np.ndarray, pose: PoseSignals) -> np.ndarray:
+    """A segment [shape=(c, k)] whose joints' Euler angles (the root's aside)
+    are the same rotations on the branch that continues from ``anchor``
+    [shape=(c,)]: each joint's triple, ``(a, b, c)`` or ``(a+180, 180−b, c+180)``,
+    and its turns of 360°, nearest the frame before. A retime writes its own
+    branch (a forearm near gimbal lock: Flat04's right forearm's Y at 150°
+    where the input's same pose reads 57°), so the input's frames put beside
+    it would jump in the channels where the pose does not."""
+    seg = segment.copy()
+    for b in pose.batches:
+        primary = euler_from_quat(b.order, quat_from_euler(b.order, seg[b.rows].transpose(1, 0, 2)))
+        continued = _continuous_euler(primary, anchor[b.rows].T).transpose(1, 0, 2)
+        # on the input's own branch: its angles bit for bit (not their round trip)
+        seg[b.rows] = np.where(np.abs(continued - seg[b.rows]) <= 1e-6, seg[b.rows], continued)
+    rows = pose.euler_rows
+    if rows.size and seg.shape[1]:
+        seg[rows] -= 360.0 * np.round((seg[rows, :1] - anchor[rows, None]) / 360.0)
+    return seg
+
+
 def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.ndarray,
-                   root: RootMotion | None) -> np.ndarray:
+                   root: RootMotion | None, pose: PoseSignals | None = None) -> np.ndarray:
     """An end segment [shape=(c, k)] moved with the motion next to it.
 
     ``anchor_in`` [shape=(c,)] is the input's frame of the motion beside the
@@ -282,10 +319,15 @@ def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.nd
     composed with that yaw, its Euler angles continued from ``anchor_out``'s),
     and its root's horizontal offset from the anchor is turned by the same yaw
     and added to ``anchor_out``'s position: the jump into or out of the
-    segment is the input's, seen from where the retimed motion is."""
-    if root is None or segment.shape[1] == 0:
+    segment is the input's, seen from where the retimed motion is. ``pose``
+    given: the other joints' angles continue from ``anchor_out``'s branch
+    (:func:`continued_rotations`)."""
+    if segment.shape[1] == 0:
         return segment
-    seg = segment.copy()
+    seg = segment if pose is None else continued_rotations(segment, anchor_out, pose)
+    if root is None:
+        return seg
+    seg = seg.copy() if seg is segment else seg
     px, _, pz = root.pos_rows
     turn = 0.0
     if root.rot is not None:
@@ -305,3 +347,73 @@ def placed_segment(segment: np.ndarray, anchor_in: np.ndarray, anchor_out: np.nd
     if pz >= 0:
         seg[pz] = anchor_out[pz] - s * dx + c * dz
     return seg
+
+
+def join_window(n_inner: int, tail_out: int, span: int, most: int) -> tuple[int, int]:
+    """How long the motion before a held tail of ``tail_out`` output frames may
+    be instead of ``n_inner`` frames: ``(lo, hi)`` (:func:`best_splice` picks).
+    The window spans about ``span`` frames (a cycle), at most half of it past
+    ``n_inner`` and short of the tail's last frame, never past ``most`` frames
+    (the retime's factor range) and never dropping more than a quarter of the
+    motion."""
+    later = max(0, min(span // 2, tail_out - 1, most - n_inner))
+    earlier = max(0, min(span - later, n_inner // 4))
+    return n_inner - earlier, n_inner + later
+
+
+def join_features(data: np.ndarray, motion: Motion | None, pose: PoseSignals | None) -> np.ndarray:
+    """What a splice is matched on, per frame of ``data`` [shape=(c, k)] →
+    [shape=(k, f)]. With a skeleton: the points' positions in the root's heading
+    frame (forward kinematics, the pose-space figures' frame), the root's
+    height, and each joint's rotation (a twist about a bone moves no point) as
+    a point a bone's length (median offset) from the joint, so that a turn of
+    θ there counts as moving a point by that length × θ. Without one, the
+    rotations alone, in degrees. Quaternions take the sign of the last
+    frame's, so the frames compared (near that pose) meet on one side."""
+    length, parts = float(np.degrees(1.0)), []
+    if motion is not None and motion.skeleton is not None:
+        local = heading_frame_positions(forward_kinematics(motion, data))
+        offsets = np.linalg.norm([j.offset for j in motion.skeleton.joints], axis=1)
+        length = float(np.median(offsets[offsets > 0])) if (offsets > 0).any() else 1.0
+        parts.append(local.reshape(local.shape[0], -1))
+        if pose is not None and pose.root is not None and pose.root.pos_rows[1] >= 0:
+            parts.append(data[pose.root.pos_rows[1]][:, None])
+    for batch in pose.batches if pose is not None else ():
+        q = quat_from_euler(batch.order, data[batch.rows].transpose(1, 0, 2))  # (4, J, k)
+        q *= np.where((q * q[:, :, -1:]).sum(axis=0) < 0.0, -1.0, 1.0)
+        parts.append(2.0 * length * q.reshape(-1, q.shape[-1]).T)
+    if pose is not None and pose.euler_rows.size:
+        rad = np.radians(data[pose.euler_rows]).T
+        parts.append(length * np.concatenate([np.cos(rad), np.sin(rad)], axis=1))
+    return np.concatenate(parts, axis=1) if parts else np.zeros((data.shape[1], 0))
+
+
+def _sq_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances between the rows of ``a`` [shape=(m, f)] and ``b`` [shape=(k, f)]."""
+    return np.maximum((a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T, 0.0)
+
+
+def best_splice(out_features: np.ndarray, j0: int, in_features: np.ndarray, i0: int, stop: int,
+                lengths: tuple[int, int], prefer: int) -> tuple[int, int]:
+    """Where a retimed motion hands over to the input's own last frames before
+    the jump into a held tail: ``(j, i)``, keep the retimed frames ``:j`` and
+    then the input's ``i:stop`` (none where ``i == stop``), so the motion ends
+    on the input's last pose and the jump is the input's.
+
+    ``out_features`` [shape=(m, f)] are the retimed frames ``j0 - 2`` on,
+    ``in_features`` [shape=(k, f)] the input's ``i0 - 2 … stop - 1``. The pair
+    ``(j, i)`` is the one whose retimed frames ``j - 2, j - 1`` are nearest the
+    input's ``i - 2, i - 1`` (so the step into frame ``i`` is the input's, in
+    its direction too), among those whose length ``j + stop - i`` lies within
+    ``lengths``; of pairs within 5% of the nearest, the length nearest ``prefer``.
+    """
+    d = _sq_distances(out_features, in_features)
+    cost = d[1:, 1:] + d[:-1, :-1]  # [a, b]: j = j0 + a, i = i0 + b
+    j = j0 + np.arange(cost.shape[0])[:, None]
+    i = i0 + np.arange(cost.shape[1])[None, :]
+    length = j + stop - i
+    cost = np.where((length >= lengths[0]) & (length <= lengths[1]), cost, np.inf)
+    near = np.flatnonzero(cost <= 1.05 * cost.min() + 1e-12)
+    pick = near[np.argmin(np.abs(length.ravel()[near] - prefer))]
+    a, b = np.unravel_index(pick, cost.shape)
+    return int(j0 + a), int(i0 + b)
