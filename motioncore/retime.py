@@ -3311,27 +3311,44 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
 
 
 def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
-    """A paced loop's root turning row of y [shape=(c, n_out)] shifted (in
-    place) by a constant to the clip x's mean turning, first frame to last
-    (:func:`_clip_turn_rate`); a note saying by how much. Then each loop
-    cycle turns, as a game applies it, as the clip's strides do on average
-    (PFNN Flat04 ×0.5 looped turned 0.3° a cycle where the clip turns 29° a
-    stride). A constant keeps every pose (they are read in the heading frame)
-    and the sway within each cycle.
+    """A loop's root turning row of y [shape=(c, n_out)] shifted (in place) by
+    a constant to the clip x's mean turning, first frame to last
+    (:func:`_clip_turn_rate`); a note saying by how much, and which frames the
+    loop plays where that is a stretch of the clip. Then each loop cycle
+    turns, as a game applies it, as the clip's strides do on average (PFNN
+    Flat04 ×0.5 looped turned 0.3° a cycle where the clip turns 29° a stride).
+    A constant keeps every pose (they are read in the heading frame) and the
+    sway within each cycle.
+
+    Every loop of the clip's own cycles: a paced loop (``d.stride``), an LCT
+    circle of whole cycles (``d.plan.circular``: CMU 12_01's 3.7-s loop turned
+    0.97°/s where the clip turns 1.97) and a harmonic loop
+    (``d.harmonic_layout``, the played decision: its span of the clip turned
+    −71.4°/s in NewCaptures10's 1-s loop, +107.6 in Flat09's 3.7-s one, where
+    the clips turn +23.8 / +24.8). A tile loop's rates are the clip's by
+    :func:`_keep_root_rates`, or it plays the whole clip; reparam and
+    resample loops play the whole clip, folded.
 
     The loop keeps the stretch's own speed: its legs stride for it. A constant
     added to its heading-frame velocity (as :func:`_keep_root_rates` adds to a
     repeated short cycle's) slid the circle walk's 3.7-s loop's feet 1.61
     times the input's where they slid 0.86, and on a loop that turns the feet
     stage takes most of it back (PFNN Flat09 ×2: speed 0.800 → 0.813)."""
+    layout = d.harmonic_layout
+    cycles = (d.stride is not None or (d.plan is not None and d.plan.circular)
+              or (layout is not None and bool(layout.loop_cycles)))
     want = _clip_turn_rate(x, d.turn_row)
-    if want is None or d.stride is None:
+    if want is None or not cycles or not np.any(x[d.turn_row]):  # (a root that never turns)
         return []
     have = float(y[d.turn_row].mean())
     y[d.turn_row] += want - have
+    n = x.shape[1]
+    first, last = _loop_source_frames(d, n)
+    played = "" if (first, last) == (0, n - 1) else (
+        f", all {n} of its frames, where the loop plays its frames {first}…{last}")
     return [f"the loop's root turning shifted by a constant to the clip's mean, first frame to "
-            f"last ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop cycle "
-            "turns as the clip's strides do on average; its speed is the stretch's own"]
+            f"last{played} ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop "
+            "cycle turns as the clip's strides do on average; its speed is the stretch's own"]
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
@@ -3873,11 +3890,12 @@ def retime(
     if loop and n_out < FACTOR_RANGE[0] * n:
         _check_short_loop(d, n, n_out, fps_v)
     y, notes, *played = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)  # 3
-    if d.stride is not None:  # a paced loop: its root turns, per cycle, as the clip's on average
+    if played:  # harmonic: what it played (a loop's span and cycles)
+        d = played[0]
+    if loop:  # a loop of the clip's cycles: its root turns, per cycle, as the clip's on average
         notes = notes + _keep_loop_turning(sig.x, y, d)
     _progress(progress, "synthesis")
-    if played:  # harmonic: what it played; its root starts where its first frame is
-        d = played[0]
+    if played:  # its root starts where its first frame is
         sig = _started_at(sig, d.harmonic_layout.first)
     y_period = d.seam_period if d.path == "tile" and not loop else None
     quality = _measure(sig.x, y, d.plan, loop, y_period, plan.input_figures) if measure else None

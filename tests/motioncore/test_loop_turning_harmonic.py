@@ -1,0 +1,132 @@
+"""Every loop of the clip's cycles turns, per cycle, as the clip does on
+average (issue 12: "Loop mode keeps the root's per-cycle travel ... That is
+what a game applies"; user walkthrough defect D5).
+
+``auto``'s paced loops had their root turning shifted by a constant to the
+clip's mean (``retime._keep_loop_turning``); ``harmonic``'s loops kept
+whatever the stretch they play turned (the same 3.7-s loop, per cycle: Xia
+old run +0.29° against auto's −5.44°, PFNN Flat09 71.1° against 19.7°), and
+so did an LCT circle of a clip whose pace is steady (CMU 12_01 3.7 s: 0.97°/s
+where the clip turns 1.97). Now every such loop takes the one rule, on the
+decision that was played."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+from motioncore import Motion, retime
+from tests.conftest import read_corpus_motion
+from tests.motioncore.synthetic import walker
+
+rt = importlib.import_module("motioncore.retime")  # the module, not the function
+
+FPS = 120.0
+STRIDE = 100  # frames
+
+
+def _turning_walker() -> Motion:
+    """The synthetic walker (12 s, 100-frame strides) turning ever faster:
+    5°/s at its start to 55°/s at its end (30.3°/s on average), so a loop that
+    plays a stretch of it turns as that stretch does unless it is told."""
+    m = walker(1440, float(STRIDE), fps=FPS, seed=1)
+    t = np.arange(m.n_frames) / FPS
+    data = m.data.copy()
+    data[5] += np.cumsum(5.0 + 50.0 * t / t[-1]) / FPS  # the Hips' Yrotation: its heading
+    return Motion(data=data, channels=m.channels, frame_time=m.frame_time, skeleton=m.skeleton)
+
+
+def _clip_turning(motion: Motion) -> np.ndarray:
+    """The clip's root turning rate (deg/s per frame) as the retime reads it:
+    between its end segments, where it has them."""
+    plan = rt.prepare_retime(motion)
+    inner = plan.inner if plan.ends is not None else plan
+    sig = inner.analysis.sig
+    return sig.x[sig.pose.root.rot_row("Y")]
+
+
+@pytest.mark.parametrize("duration_s", [2.0, 5.0])
+def test_a_harmonic_loop_of_a_turning_walk_turns_per_cycle_as_the_clip(duration_s) -> None:
+    motion = _turning_walker()
+    turn = _clip_turning(motion)
+    report = retime(motion, duration_s=duration_s, loop=True, method="harmonic").report
+    assert report.path == "harmonic"
+    first, last = report.loop_source_frames
+    stretch = float(turn[first:last + 1].mean())
+    # The loop plays a stretch near the start, which turns far less than the clip:
+    # kept as it was, its cycle would turn 7.2° where the clip turns 25.2° a stride.
+    assert abs(stretch - turn.mean()) > 15.0
+    per_cycle = report.root_motion["per_cycle"]["turn_deg"]
+    assert per_cycle == pytest.approx(turn.mean() * STRIDE / FPS, rel=0.01)
+    note = next(n for n in report.notes if "the loop's root turning shifted by a constant" in n)
+    assert f"all {motion.n_frames} of its frames, where the loop plays its frames {first}…{last}" in note
+    assert f"→ {turn.mean():.2f}°/s" in note
+
+
+def test_a_harmonic_loop_keeps_the_stretchs_speed_and_poses(monkeypatch) -> None:
+    """Only the turning row moves, by a constant: the forward speed per cycle
+    and every pose (read in the heading frame) are the stretch's."""
+    motion = _turning_walker()
+    kept = []
+    real = rt._keep_loop_turning
+
+    def spy(x, y, d):
+        before = y.copy()
+        notes = real(x, y, d)
+        kept.append((before, y.copy(), d.turn_row))
+        return notes
+
+    monkeypatch.setattr(rt, "_keep_loop_turning", spy)
+    retime(motion, duration_s=3.0, loop=True, method="harmonic")
+    (before, after, row), = kept
+    shift = after[row] - before[row]
+    assert np.ptp(shift) < 1e-9 and abs(shift.mean()) > 15.0
+    np.testing.assert_array_equal(np.delete(after, row, axis=0), np.delete(before, row, axis=0))
+
+
+def test_a_root_that_never_turns_gets_no_note() -> None:
+    motion = walker(1200, float(STRIDE), fps=FPS, seed=2, root_noise_deg=0.0)
+    data = motion.data.copy()
+    data[3:6] = 0.0  # the Hips never rotate
+    still = Motion(data=data, channels=motion.channels, frame_time=motion.frame_time,
+                   skeleton=motion.skeleton)
+    report = retime(still, duration_s=3.0, loop=True, method="harmonic").report
+    assert not any("root turning shifted" in n for n in report.notes)
+    assert report.root_motion["per_cycle"]["turn_deg"] == pytest.approx(0.0, abs=1e-9)
+
+
+# (clip, method, path, the loop's turning before the rule, deg/s before its pace)
+CORPUS = [
+    ("cmu_12_01_walk", "auto", "overlap-add", 0.97),  # an LCT circle, steady pace
+    ("pfnn_LocomotionFlat09_000_jog_run_walk", "harmonic", "harmonic", 107.6),
+    ("xia_old_13_000_run", "harmonic", "harmonic", 0.29),
+]
+
+
+@pytest.mark.parametrize("name,method,path,before", CORPUS)
+def test_corpus_loops_turn_at_the_clips_mean(corpus_dir, monkeypatch, name, method, path, before) -> None:
+    """The loop's turning before its pace is the clip's mean, first frame to
+    last, whichever stretch it plays (read back through the pace the rates
+    take: ``_rate_scale``)."""
+    motion = read_corpus_motion(name)
+    turn = _clip_turning(motion)
+    scales = []
+    real = rt._rate_scale
+
+    def spy(*args):
+        scales.append(real(*args))
+        return scales[-1]
+
+    monkeypatch.setattr(rt, "_rate_scale", spy)
+    report = retime(motion, duration_s=3.7, loop=True, method=method).report
+    assert report.path == path
+    rate = report.root_motion["turn_rate_deg_per_s"] / scales[-1]
+    assert rate == pytest.approx(turn.mean(), rel=1e-9)
+    assert abs(before - turn.mean()) > 0.5  # the test can fail
+    per_cycle = report.root_motion["per_cycle"]["turn_deg"]
+    assert per_cycle == pytest.approx(rate * scales[-1] * report.loop_period_frames / motion.fps,
+                                      rel=1e-9)
+    assert any("the loop's root turning shifted by a constant to the clip's mean" in n
+               for n in report.notes)
