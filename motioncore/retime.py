@@ -3310,6 +3310,12 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
             f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
 
 
+# A loop of a steady clip (an LCT circle, harmonic's) turns as the clip's mean
+# where the clip turns at least this fast (deg/s, first frame to last; the
+# GUIDE scores turning from 5°/s): under it the mean reads the sway's phase.
+_LOOP_TURNS_DEG_S = 5.0
+
+
 def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     """A loop's root turning row of y [shape=(c, n_out)] shifted (in place) by
     a constant to the clip x's mean turning, first frame to last
@@ -3320,12 +3326,15 @@ def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     A constant keeps every pose (they are read in the heading frame) and the
     sway within each cycle.
 
-    Every loop of the clip's own cycles: a paced loop (``d.stride``), an LCT
-    circle of whole cycles (``d.plan.circular``: CMU 12_01's 3.7-s loop turned
-    0.97°/s where the clip turns 1.97) and a harmonic loop
-    (``d.harmonic_layout``, the played decision: its span of the clip turned
-    −71.4°/s in NewCaptures10's 1-s loop, +107.6 in Flat09's 3.7-s one, where
-    the clips turn +23.8 / +24.8). A tile loop's rates are the clip's by
+    A paced loop (``d.stride``: its stretch is chosen by its rates once
+    shifted, :func:`_loop_rate_error`), and an LCT circle of whole cycles
+    (``d.plan.circular``) or a harmonic loop (``d.harmonic_layout``, the
+    played decision) of a clip that turns (``_LOOP_TURNS_DEG_S``): harmonic's
+    span turned −71.4°/s in NewCaptures10's 1-s loop and +107.6 in Flat09's
+    3.7-s one, where the clips turn +23.8 / +24.8. Of a clip that does not,
+    the mean first frame to last is its sway's phase at the last frame (a
+    straight walker swaying ±6° reads 1.45°/s over 4 s, and its loop drifted
+    out of the sway's range). A tile loop's rates are the clip's by
     :func:`_keep_root_rates`, or it plays the whole clip; reparam and
     resample loops play the whole clip, folded.
 
@@ -3335,10 +3344,9 @@ def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     times the input's where they slid 0.86, and on a loop that turns the feet
     stage takes most of it back (PFNN Flat09 ×2: speed 0.800 → 0.813)."""
     layout = d.harmonic_layout
-    cycles = (d.stride is not None or (d.plan is not None and d.plan.circular)
-              or (layout is not None and bool(layout.loop_cycles)))
+    cycles = (d.plan is not None and d.plan.circular) or (layout is not None and bool(layout.loop_cycles))
     want = _clip_turn_rate(x, d.turn_row)
-    if want is None or not cycles or not np.any(x[d.turn_row]):  # (a root that never turns)
+    if want is None or not (d.stride is not None or (cycles and abs(want) >= _LOOP_TURNS_DEG_S)):
         return []
     have = float(y[d.turn_row].mean())
     y[d.turn_row] += want - have

@@ -7,8 +7,8 @@ clip's mean (``retime._keep_loop_turning``); ``harmonic``'s loops kept
 whatever the stretch they play turned (the same 3.7-s loop, per cycle: Xia
 old run +0.29° against auto's −5.44°, PFNN Flat09 71.1° against 19.7°), and
 so did an LCT circle of a clip whose pace is steady (CMU 12_01 3.7 s: 0.97°/s
-where the clip turns 1.97). Now every such loop takes the one rule, on the
-decision that was played."""
+where the clip turns 1.97). Now every loop of a clip that turns takes the
+one rule, on the decision that was played."""
 
 from __future__ import annotations
 
@@ -86,20 +86,23 @@ def test_a_harmonic_loop_keeps_the_stretchs_speed_and_poses(monkeypatch) -> None
     np.testing.assert_array_equal(np.delete(after, row, axis=0), np.delete(before, row, axis=0))
 
 
-def test_a_root_that_never_turns_gets_no_note() -> None:
-    motion = walker(1200, float(STRIDE), fps=FPS, seed=2, root_noise_deg=0.0)
-    data = motion.data.copy()
-    data[3:6] = 0.0  # the Hips never rotate
-    still = Motion(data=data, channels=motion.channels, frame_time=motion.frame_time,
-                   skeleton=motion.skeleton)
-    report = retime(still, duration_s=3.0, loop=True, method="harmonic").report
+def test_a_loop_of_a_walk_that_does_not_turn_is_left_as_it_plays() -> None:
+    """A straight walker swaying ±5° about its heading, 12.3 strides: its mean
+    turning first frame to last is the sway's phase at its last frame, not a
+    turn, and its loop of whole cycles is not shifted (under
+    ``_LOOP_TURNS_DEG_S``)."""
+    motion = walker(1230, float(STRIDE), fps=FPS, seed=2)
+    turn = _clip_turning(motion)
+    assert 0.2 < abs(turn.mean()) < rt._LOOP_TURNS_DEG_S
+    report = retime(motion, duration_s=3.0, loop=True, method="harmonic").report
     assert not any("root turning shifted" in n for n in report.notes)
-    assert report.root_motion["per_cycle"]["turn_deg"] == pytest.approx(0.0, abs=1e-9)
+    # (shifted, each cycle would turn 0.38°; it turns 0.09)
+    assert abs(report.root_motion["per_cycle"]["turn_deg"]) < 0.5 * abs(turn.mean()) * STRIDE / FPS
 
 
 # (clip, method, path, the loop's turning before the rule, deg/s before its pace)
 CORPUS = [
-    ("cmu_12_01_walk", "auto", "overlap-add", 0.97),  # an LCT circle, steady pace
+    ("pfnn_NewCaptures10_000_walk", "harmonic", "harmonic", 11.3),
     ("pfnn_LocomotionFlat09_000_jog_run_walk", "harmonic", "harmonic", 107.6),
     ("xia_old_13_000_run", "harmonic", "harmonic", 0.29),
 ]
