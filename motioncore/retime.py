@@ -3353,7 +3353,7 @@ def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     n = x.shape[1]
     first, last = _loop_source_frames(d, n)
     played = "" if (first, last) == (0, n - 1) else (
-        f", all {n} of its frames, where the loop plays its frames {first}…{last}")
+        f", over all {n} frames of motion it loops (the loop plays their frames {first}…{last})")
     return [f"the loop's root turning shifted by a constant to the clip's mean, first frame to "
             f"last{played} ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop "
             "cycle turns as the clip's strides do on average; its speed is the stretch's own"]

@@ -61,7 +61,8 @@ def test_a_harmonic_loop_of_a_turning_walk_turns_per_cycle_as_the_clip(duration_
     per_cycle = report.root_motion["per_cycle"]["turn_deg"]
     assert per_cycle == pytest.approx(turn.mean() * STRIDE / FPS, rel=0.01)
     note = next(n for n in report.notes if "the loop's root turning shifted by a constant" in n)
-    assert f"all {motion.n_frames} of its frames, where the loop plays its frames {first}…{last}" in note
+    assert (f"over all {motion.n_frames} frames of motion it loops (the loop plays their frames "
+            f"{first}…{last})") in note
     assert f"→ {turn.mean():.2f}°/s" in note
 
 
