@@ -3314,6 +3314,9 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
 # where the clip turns at least this fast (deg/s, first frame to last; the
 # GUIDE scores turning from 5°/s): under it the mean reads the sway's phase.
 _LOOP_TURNS_DEG_S = 5.0
+# ... and where the stretch it plays turns within this much of that mean
+# (deg/s): its legs stride for the stretch's own turning (see _keep_loop_turning).
+_LOOP_TURN_SHIFT_MAX_DEG_S = 20.0
 
 
 def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
@@ -3326,17 +3329,23 @@ def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     A constant keeps every pose (they are read in the heading frame) and the
     sway within each cycle.
 
-    A paced loop (``d.stride``: its stretch is chosen by its rates once
-    shifted, :func:`_loop_rate_error`), and an LCT circle of whole cycles
+    A paced loop (``d.stride``) always: its stretch is chosen by its rates
+    once shifted, the shift's size counted (:func:`_loop_rate_error`; 5.5 to
+    16.5°/s on the bench's PFNN loops). An LCT circle of whole cycles
     (``d.plan.circular``) or a harmonic loop (``d.harmonic_layout``, the
-    played decision) of a clip that turns (``_LOOP_TURNS_DEG_S``): harmonic's
-    span turned −71.4°/s in NewCaptures10's 1-s loop and +107.6 in Flat09's
-    3.7-s one, where the clips turn +23.8 / +24.8. Of a clip that does not,
-    the mean first frame to last is its sway's phase at the last frame (a
-    straight walker swaying ±6° reads 1.45°/s over 4 s, and its loop drifted
-    out of the sway's range). A tile loop's rates are the clip's by
-    :func:`_keep_root_rates`, or it plays the whole clip; reparam and
-    resample loops play the whole clip, folded.
+    played decision) where the clip turns (``_LOOP_TURNS_DEG_S``) and the
+    shift is at most ``_LOOP_TURN_SHIFT_MAX_DEG_S``; harmonic's 3.7-s loops
+    turned 0.29, −18.9, 11.3 and 20.3°/s (the Xia old and angry runs,
+    NewCaptures10, the circle walk) where the clips turn −5.4, −6.6, 23.8 and
+    28.6. Of a clip that does not turn, the mean first frame to last is its
+    sway's phase at the last frame (a straight walker swaying ±6° reads
+    1.45°/s over 4 s, and its loop drifted out of the sway's range). A larger
+    shift turns the root under legs that stride for the stretch's own turning:
+    harmonic's PFNN Flat04 loops (a 91.4°/s span, the clip 37.5) slid their
+    feet 0.77 → 1.09 times the input's, Flat09 ×0.5 (107.6, the clip 24.8)
+    0.43 → 1.17; those loops keep their span's turning, and the note says so.
+    A tile loop's rates are the clip's by :func:`_keep_root_rates`, or it
+    plays the whole clip; reparam and resample loops play the whole clip.
 
     The loop keeps the stretch's own speed: its legs stride for it. A constant
     added to its heading-frame velocity (as :func:`_keep_root_rates` adds to a
@@ -3349,11 +3358,17 @@ def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     if want is None or not (d.stride is not None or (cycles and abs(want) >= _LOOP_TURNS_DEG_S)):
         return []
     have = float(y[d.turn_row].mean())
-    y[d.turn_row] += want - have
     n = x.shape[1]
     first, last = _loop_source_frames(d, n)
     played = "" if (first, last) == (0, n - 1) else (
         f", over all {n} frames of motion it loops (the loop plays their frames {first}…{last})")
+    if d.stride is None and abs(want - have) > _LOOP_TURN_SHIFT_MAX_DEG_S:
+        return [f"the loop's root turning kept as the frames it plays turn ({have:.2f}°/s, before "
+                f"the loop's pace), not shifted to the clip's mean, first frame to last{played} "
+                f"({want:.2f}°/s): its legs stride for their own turning, and a shift over "
+                f"{_LOOP_TURN_SHIFT_MAX_DEG_S:g}°/s slides its planted feet; each loop cycle turns "
+                "as those frames do"]
+    y[d.turn_row] += want - have
     return [f"the loop's root turning shifted by a constant to the clip's mean, first frame to "
             f"last{played} ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop "
             "cycle turns as the clip's strides do on average; its speed is the stretch's own"]

@@ -29,12 +29,12 @@ STRIDE = 100  # frames
 
 def _turning_walker() -> Motion:
     """The synthetic walker (12 s, 100-frame strides) turning ever faster:
-    5°/s at its start to 55°/s at its end (30.3°/s on average), so a loop that
+    10°/s at its start to 40°/s at its end (25°/s on average), so a loop that
     plays a stretch of it turns as that stretch does unless it is told."""
     m = walker(1440, float(STRIDE), fps=FPS, seed=1)
     t = np.arange(m.n_frames) / FPS
     data = m.data.copy()
-    data[5] += np.cumsum(5.0 + 50.0 * t / t[-1]) / FPS  # the Hips' Yrotation: its heading
+    data[5] += np.cumsum(10.0 + 30.0 * t / t[-1]) / FPS  # the Hips' Yrotation: its heading
     return Motion(data=data, channels=m.channels, frame_time=m.frame_time, skeleton=m.skeleton)
 
 
@@ -56,8 +56,8 @@ def test_a_harmonic_loop_of_a_turning_walk_turns_per_cycle_as_the_clip(duration_
     first, last = report.loop_source_frames
     stretch = float(turn[first:last + 1].mean())
     # The loop plays a stretch near the start, which turns far less than the clip:
-    # kept as it was, its cycle would turn 7.2° where the clip turns 25.2° a stride.
-    assert abs(stretch - turn.mean()) > 15.0
+    # kept as it was, its cycle would turn 10° where the clip turns 21° a stride.
+    assert abs(stretch - turn.mean()) > 10.0
     per_cycle = report.root_motion["per_cycle"]["turn_deg"]
     assert per_cycle == pytest.approx(turn.mean() * STRIDE / FPS, rel=0.01)
     note = next(n for n in report.notes if "the loop's root turning shifted by a constant" in n)
@@ -83,7 +83,7 @@ def test_a_harmonic_loop_keeps_the_stretchs_speed_and_poses(monkeypatch) -> None
     retime(motion, duration_s=3.0, loop=True, method="harmonic")
     (before, after, row), = kept
     shift = after[row] - before[row]
-    assert np.ptp(shift) < 1e-9 and abs(shift.mean()) > 15.0
+    assert np.ptp(shift) < 1e-9 and abs(shift.mean()) > 10.0
     np.testing.assert_array_equal(np.delete(after, row, axis=0), np.delete(before, row, axis=0))
 
 
@@ -101,21 +101,13 @@ def test_a_loop_of_a_walk_that_does_not_turn_is_left_as_it_plays() -> None:
     assert abs(report.root_motion["per_cycle"]["turn_deg"]) < 0.5 * abs(turn.mean()) * STRIDE / FPS
 
 
-# (clip, method, path, the loop's turning before the rule, deg/s before its pace)
-CORPUS = [
-    ("pfnn_NewCaptures10_000_walk", "harmonic", "harmonic", 11.3),
-    ("pfnn_LocomotionFlat09_000_jog_run_walk", "harmonic", "harmonic", 107.6),
-    ("xia_old_13_000_run", "harmonic", "harmonic", 0.29),
-]
+# (clip, the loop's turning before the rule, deg/s before its pace)
+CORPUS = [("pfnn_NewCaptures10_000_walk", 11.3), ("xia_old_13_000_run", 0.29),
+          ("xia_angry_13_000_run", -18.9)]
 
 
-@pytest.mark.parametrize("name,method,path,before", CORPUS)
-def test_corpus_loops_turn_at_the_clips_mean(corpus_dir, monkeypatch, name, method, path, before) -> None:
-    """The loop's turning before its pace is the clip's mean, first frame to
-    last, whichever stretch it plays (read back through the pace the rates
-    take: ``_rate_scale``)."""
-    motion = read_corpus_motion(name)
-    turn = _clip_turning(motion)
+def _looped(motion: Motion, monkeypatch) -> tuple[object, float]:
+    """A harmonic 3.7-s loop's report and the pace its rates took (``_rate_scale``)."""
     scales = []
     real = rt._rate_scale
 
@@ -124,13 +116,38 @@ def test_corpus_loops_turn_at_the_clips_mean(corpus_dir, monkeypatch, name, meth
         return scales[-1]
 
     monkeypatch.setattr(rt, "_rate_scale", spy)
-    report = retime(motion, duration_s=3.7, loop=True, method=method).report
-    assert report.path == path
-    rate = report.root_motion["turn_rate_deg_per_s"] / scales[-1]
+    report = retime(motion, duration_s=3.7, loop=True, method="harmonic").report
+    assert report.path == "harmonic"
+    return report, scales[-1]
+
+
+@pytest.mark.parametrize("name,before", CORPUS)
+def test_corpus_harmonic_loops_turn_at_the_clips_mean(corpus_dir, monkeypatch, name, before) -> None:
+    """The loop's turning before its pace is the clip's mean, first frame to
+    last, whichever stretch it plays."""
+    motion = read_corpus_motion(name)
+    turn = _clip_turning(motion)
+    report, pace = _looped(motion, monkeypatch)
+    rate = report.root_motion["turn_rate_deg_per_s"] / pace
     assert rate == pytest.approx(turn.mean(), rel=1e-9)
-    assert abs(before - turn.mean()) > 0.5  # the test can fail
+    assert abs(before - turn.mean()) > 5.0  # the test can fail
     per_cycle = report.root_motion["per_cycle"]["turn_deg"]
-    assert per_cycle == pytest.approx(rate * scales[-1] * report.loop_period_frames / motion.fps,
-                                      rel=1e-9)
+    assert per_cycle == pytest.approx(rate * pace * report.loop_period_frames / motion.fps, rel=1e-9)
     assert any("the loop's root turning shifted by a constant to the clip's mean" in n
                for n in report.notes)
+
+
+def test_a_harmonic_loop_far_from_the_clips_turning_keeps_its_own(corpus_dir, monkeypatch) -> None:
+    """PFNN Flat09's 3.7-s harmonic loop plays a span turning 107.6°/s where
+    the clip turns 24.8: shifted, its legs would stride for a turn the root no
+    longer makes (×0.5: foot slide 0.43 → 1.17 of the input's). It keeps its
+    span's turning, and the note says so and by how much it differs."""
+    motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
+    turn = _clip_turning(motion)
+    report, pace = _looped(motion, monkeypatch)
+    rate = report.root_motion["turn_rate_deg_per_s"] / pace
+    first, last = report.loop_source_frames
+    assert rate - turn.mean() > rt._LOOP_TURN_SHIFT_MAX_DEG_S
+    assert rate == pytest.approx(turn[first:last + 1].mean(), rel=0.1)  # the span's own
+    note = next(n for n in report.notes if "the loop's root turning kept as the frames it plays turn" in n)
+    assert f"({turn.mean():.2f}°/s)" in note and f"({rate:.2f}°/s, before" in note
