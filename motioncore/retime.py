@@ -3316,7 +3316,7 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
 _LOOP_TURNS_DEG_S = 5.0
 # ... and where the stretch it plays turns within this much of that mean
 # (deg/s): its legs stride for the stretch's own turning (see _keep_loop_turning).
-_LOOP_TURN_SHIFT_MAX_DEG_S = 20.0
+_LOOP_TURN_SHIFT_MAX_DEG_S = 10.0
 
 
 def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
@@ -3334,18 +3334,23 @@ def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
     16.5°/s on the bench's PFNN loops). An LCT circle of whole cycles
     (``d.plan.circular``) or a harmonic loop (``d.harmonic_layout``, the
     played decision) where the clip turns (``_LOOP_TURNS_DEG_S``) and the
-    shift is at most ``_LOOP_TURN_SHIFT_MAX_DEG_S``; harmonic's 3.7-s loops
-    turned 0.29, −18.9, 11.3 and 20.3°/s (the Xia old and angry runs,
-    NewCaptures10, the circle walk) where the clips turn −5.4, −6.6, 23.8 and
-    28.6. Of a clip that does not turn, the mean first frame to last is its
-    sway's phase at the last frame (a straight walker swaying ±6° reads
-    1.45°/s over 4 s, and its loop drifted out of the sway's range). A larger
-    shift turns the root under legs that stride for the stretch's own turning:
-    harmonic's PFNN Flat04 loops (a 91.4°/s span, the clip 37.5) slid their
-    feet 0.77 → 1.09 times the input's, Flat09 ×0.5 (107.6, the clip 24.8)
-    0.43 → 1.17; those loops keep their span's turning, and the note says so.
-    A tile loop's rates are the clip's by :func:`_keep_root_rates`, or it
-    plays the whole clip; reparam and resample loops play the whole clip.
+    shift is at most ``_LOOP_TURN_SHIFT_MAX_DEG_S``: harmonic's loops of the
+    Xia old run turned 0.3°/s where it turns −5.4, NewCaptures10's ×0.5–×3.3
+    29.0–32.4 where it turns 23.8 (shifted: foot slide 0.55–0.61 → 0.55–0.59
+    of the input's, the Xia run's within 0.011). Of a clip that does not
+    turn, the mean first frame to last is its sway's phase at the last frame
+    (a straight walker swaying ±6° reads 1.45°/s over 4 s, and its loop
+    drifted out of the sway's range). A larger shift turns the root under
+    legs that stride for the stretch's own turning, and the feet stage (which
+    moves the root's path, not its heading) does not take it back: harmonic's
+    PFNN loops shifted 54°/s (Flat04, ×0.5–×3.3) slid their feet 0.71–0.77 →
+    1.02–1.09 times the input's, Flat09's 24 / 17 / 15°/s (×0.5 / ×2 / ×3.3)
+    0.43 / 2.92 / 3.19 → 1.17 / 3.11 / 3.64, NewCaptures10's 3.7-s loop's
+    12.5°/s 0.50 → 0.55, the Xia angry run's 12.3°/s 0.205 → 0.211 at ×2
+    (0.437 → 0.420 at ×0.5). Those loops keep the turning
+    of the frames they play, and the note says so. A tile loop's rates are
+    the clip's by :func:`_keep_root_rates`, or it plays the whole clip;
+    reparam and resample loops play the whole clip.
 
     The loop keeps the stretch's own speed: its legs stride for it. A constant
     added to its heading-frame velocity (as :func:`_keep_root_rates` adds to a

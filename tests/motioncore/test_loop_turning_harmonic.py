@@ -7,8 +7,11 @@ clip's mean (``retime._keep_loop_turning``); ``harmonic``'s loops kept
 whatever the stretch they play turned (the same 3.7-s loop, per cycle: Xia
 old run +0.29° against auto's −5.44°, PFNN Flat09 71.1° against 19.7°), and
 so did an LCT circle of a clip whose pace is steady (CMU 12_01 3.7 s: 0.97°/s
-where the clip turns 1.97). Now every loop of a clip that turns takes the
-one rule, on the decision that was played."""
+where the clip turns 1.97). Now every loop of a clip that turns (5°/s or
+more, first frame to last) takes the one rule, on the decision that was
+played, where the frames it plays turn within 10°/s of the clip's mean; a
+larger shift slid the feet (a harmonic loop's legs stride for its own
+frames' turning), and such a loop keeps its turning and says so."""
 
 from __future__ import annotations
 
@@ -29,12 +32,12 @@ STRIDE = 100  # frames
 
 def _turning_walker() -> Motion:
     """The synthetic walker (12 s, 100-frame strides) turning ever faster:
-    10°/s at its start to 40°/s at its end (25°/s on average), so a loop that
+    18°/s at its start to 32°/s at its end (25°/s on average), so a loop that
     plays a stretch of it turns as that stretch does unless it is told."""
     m = walker(1440, float(STRIDE), fps=FPS, seed=1)
     t = np.arange(m.n_frames) / FPS
     data = m.data.copy()
-    data[5] += np.cumsum(10.0 + 30.0 * t / t[-1]) / FPS  # the Hips' Yrotation: its heading
+    data[5] += np.cumsum(18.0 + 14.0 * t / t[-1]) / FPS  # the Hips' Yrotation: its heading
     return Motion(data=data, channels=m.channels, frame_time=m.frame_time, skeleton=m.skeleton)
 
 
@@ -56,8 +59,8 @@ def test_a_harmonic_loop_of_a_turning_walk_turns_per_cycle_as_the_clip(duration_
     first, last = report.loop_source_frames
     stretch = float(turn[first:last + 1].mean())
     # The loop plays a stretch near the start, which turns far less than the clip:
-    # kept as it was, its cycle would turn 10° where the clip turns 21° a stride.
-    assert abs(stretch - turn.mean()) > 10.0
+    # kept as it was, its cycle would turn 16.1° where the clip turns 21.1° a stride.
+    assert 5.0 < abs(stretch - turn.mean()) < rt._LOOP_TURN_SHIFT_MAX_DEG_S
     per_cycle = report.root_motion["per_cycle"]["turn_deg"]
     assert per_cycle == pytest.approx(turn.mean() * STRIDE / FPS, rel=0.01)
     note = next(n for n in report.notes if "the loop's root turning shifted by a constant" in n)
@@ -83,7 +86,7 @@ def test_a_harmonic_loop_keeps_the_stretchs_speed_and_poses(monkeypatch) -> None
     retime(motion, duration_s=3.0, loop=True, method="harmonic")
     (before, after, row), = kept
     shift = after[row] - before[row]
-    assert np.ptp(shift) < 1e-9 and abs(shift.mean()) > 10.0
+    assert np.ptp(shift) < 1e-9 and abs(shift.mean()) > 5.0
     np.testing.assert_array_equal(np.delete(after, row, axis=0), np.delete(before, row, axis=0))
 
 
@@ -101,13 +104,13 @@ def test_a_loop_of_a_walk_that_does_not_turn_is_left_as_it_plays() -> None:
     assert abs(report.root_motion["per_cycle"]["turn_deg"]) < 0.5 * abs(turn.mean()) * STRIDE / FPS
 
 
-# (clip, the loop's turning before the rule, deg/s before its pace)
-CORPUS = [("pfnn_NewCaptures10_000_walk", 11.3), ("xia_old_13_000_run", 0.29),
-          ("xia_angry_13_000_run", -18.9)]
+# (clip, request, the loop's turning before the rule, deg/s before its pace)
+CORPUS = [("pfnn_NewCaptures10_000_walk", dict(factor=2.0), 31.6),
+          ("xia_old_13_000_run", dict(duration_s=3.7), 0.29)]
 
 
-def _looped(motion: Motion, monkeypatch) -> tuple[object, float]:
-    """A harmonic 3.7-s loop's report and the pace its rates took (``_rate_scale``)."""
+def _looped(motion: Motion, monkeypatch, **how) -> tuple[object, float]:
+    """A harmonic loop's report and the pace its rates took (``_rate_scale``)."""
     scales = []
     real = rt._rate_scale
 
@@ -116,18 +119,18 @@ def _looped(motion: Motion, monkeypatch) -> tuple[object, float]:
         return scales[-1]
 
     monkeypatch.setattr(rt, "_rate_scale", spy)
-    report = retime(motion, duration_s=3.7, loop=True, method="harmonic").report
+    report = retime(motion, loop=True, method="harmonic", **how).report
     assert report.path == "harmonic"
     return report, scales[-1]
 
 
-@pytest.mark.parametrize("name,before", CORPUS)
-def test_corpus_harmonic_loops_turn_at_the_clips_mean(corpus_dir, monkeypatch, name, before) -> None:
+@pytest.mark.parametrize("name,how,before", CORPUS)
+def test_corpus_harmonic_loops_turn_at_the_clips_mean(corpus_dir, monkeypatch, name, how, before) -> None:
     """The loop's turning before its pace is the clip's mean, first frame to
     last, whichever stretch it plays."""
     motion = read_corpus_motion(name)
     turn = _clip_turning(motion)
-    report, pace = _looped(motion, monkeypatch)
+    report, pace = _looped(motion, monkeypatch, **how)
     rate = report.root_motion["turn_rate_deg_per_s"] / pace
     assert rate == pytest.approx(turn.mean(), rel=1e-9)
     assert abs(before - turn.mean()) > 5.0  # the test can fail
@@ -140,11 +143,12 @@ def test_corpus_harmonic_loops_turn_at_the_clips_mean(corpus_dir, monkeypatch, n
 def test_a_harmonic_loop_far_from_the_clips_turning_keeps_its_own(corpus_dir, monkeypatch) -> None:
     """PFNN Flat09's 3.7-s harmonic loop plays a span turning 107.6°/s where
     the clip turns 24.8: shifted, its legs would stride for a turn the root no
-    longer makes (×0.5: foot slide 0.43 → 1.17 of the input's). It keeps its
-    span's turning, and the note says so and by how much it differs."""
+    longer makes (foot slide 4.06 → 4.62 of the input's; ×0.5: 0.43 → 1.17).
+    It keeps its span's turning, and the note says so and by how much it
+    differs."""
     motion = read_corpus_motion("pfnn_LocomotionFlat09_000_jog_run_walk")
     turn = _clip_turning(motion)
-    report, pace = _looped(motion, monkeypatch)
+    report, pace = _looped(motion, monkeypatch, duration_s=3.7)
     rate = report.root_motion["turn_rate_deg_per_s"] / pace
     first, last = report.loop_source_frames
     assert rate - turn.mean() > rt._LOOP_TURN_SHIFT_MAX_DEG_S
