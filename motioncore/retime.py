@@ -3403,28 +3403,73 @@ def _keep_root_rates(x: np.ndarray, y: np.ndarray, d: _Decision, period: int) ->
             f"{turn}heading-frame velocity by at most {speed:.3g} file units/s"]
 
 
+# A loop of a steady clip (an LCT circle, harmonic's) turns as the clip's mean
+# where the clip turns at least this fast (deg/s, first frame to last; the
+# GUIDE scores turning from 5°/s): under it the mean reads the sway's phase.
+_LOOP_TURNS_DEG_S = 5.0
+# ... and where the stretch it plays turns within this much of that mean
+# (deg/s): its legs stride for the stretch's own turning (see _keep_loop_turning).
+_LOOP_TURN_SHIFT_MAX_DEG_S = 10.0
+
+
 def _keep_loop_turning(x: np.ndarray, y: np.ndarray, d: _Decision) -> list[str]:
-    """A paced loop's root turning row of y [shape=(c, n_out)] shifted (in
-    place) by a constant to the clip x's mean turning, first frame to last
-    (:func:`_clip_turn_rate`); a note saying by how much. Then each loop
-    cycle turns, as a game applies it, as the clip's strides do on average
-    (PFNN Flat04 ×0.5 looped turned 0.3° a cycle where the clip turns 29° a
-    stride). A constant keeps every pose (they are read in the heading frame)
-    and the sway within each cycle.
+    """A loop's root turning row of y [shape=(c, n_out)] shifted (in place) by
+    a constant to the clip x's mean turning, first frame to last
+    (:func:`_clip_turn_rate`); a note saying by how much, and which frames the
+    loop plays where that is a stretch of the clip. Then each loop cycle
+    turns, as a game applies it, as the clip's strides do on average (PFNN
+    Flat04 ×0.5 looped turned 0.3° a cycle where the clip turns 29° a stride).
+    A constant keeps every pose (they are read in the heading frame) and the
+    sway within each cycle.
+
+    A paced loop (``d.stride``) always: its stretch is chosen by its rates
+    once shifted, the shift's size counted (:func:`_loop_rate_error`; 5.5 to
+    16.5°/s on the bench's PFNN loops). An LCT circle of whole cycles
+    (``d.plan.circular``) or a harmonic loop (``d.harmonic_layout``, the
+    played decision) where the clip turns (``_LOOP_TURNS_DEG_S``) and the
+    shift is at most ``_LOOP_TURN_SHIFT_MAX_DEG_S``: harmonic's loops of the
+    Xia old run turned 0.3°/s where it turns −5.4, NewCaptures10's ×0.5–×3.3
+    29.0–32.4 where it turns 23.8 (shifted: foot slide 0.55–0.61 → 0.55–0.59
+    of the input's, the Xia run's within 0.011). Of a clip that does not
+    turn, the mean first frame to last is its sway's phase at the last frame
+    (a straight walker swaying ±6° reads 1.45°/s over 4 s, and its loop
+    drifted out of the sway's range). A larger shift turns the root under
+    legs that stride for the stretch's own turning, and the feet stage (which
+    moves the root's path, not its heading) does not take it back: harmonic's
+    PFNN loops shifted 54°/s (Flat04, ×0.5–×3.3) slid their feet 0.71–0.77 →
+    1.02–1.09 times the input's, Flat09's 24 / 17 / 15°/s (×0.5 / ×2 / ×3.3)
+    0.43 / 2.92 / 3.19 → 1.17 / 3.11 / 3.64, NewCaptures10's 3.7-s loop's
+    12.5°/s 0.50 → 0.55, the Xia angry run's 12.3°/s 0.205 → 0.211 at ×2
+    (0.437 → 0.420 at ×0.5). Those loops keep the turning
+    of the frames they play, and the note says so. A tile loop's rates are
+    the clip's by :func:`_keep_root_rates`, or it plays the whole clip;
+    reparam and resample loops play the whole clip.
 
     The loop keeps the stretch's own speed: its legs stride for it. A constant
     added to its heading-frame velocity (as :func:`_keep_root_rates` adds to a
     repeated short cycle's) slid the circle walk's 3.7-s loop's feet 1.61
     times the input's where they slid 0.86, and on a loop that turns the feet
     stage takes most of it back (PFNN Flat09 ×2: speed 0.800 → 0.813)."""
+    layout = d.harmonic_layout
+    cycles = (d.plan is not None and d.plan.circular) or (layout is not None and bool(layout.loop_cycles))
     want = _clip_turn_rate(x, d.turn_row)
-    if want is None or d.stride is None:
+    if want is None or not (d.stride is not None or (cycles and abs(want) >= _LOOP_TURNS_DEG_S)):
         return []
     have = float(y[d.turn_row].mean())
+    n = x.shape[1]
+    first, last = _loop_source_frames(d, n)
+    played = "" if (first, last) == (0, n - 1) else (
+        f", over all {n} frames of motion it loops (the loop plays their frames {first}…{last})")
+    if d.stride is None and abs(want - have) > _LOOP_TURN_SHIFT_MAX_DEG_S:
+        return [f"the loop's root turning kept as the frames it plays turn ({have:.2f}°/s, before "
+                f"the loop's pace), not shifted to the clip's mean, first frame to last{played} "
+                f"({want:.2f}°/s): its legs stride for their own turning, and a shift over "
+                f"{_LOOP_TURN_SHIFT_MAX_DEG_S:g}°/s slides its planted feet; each loop cycle turns "
+                "as those frames do"]
     y[d.turn_row] += want - have
     return [f"the loop's root turning shifted by a constant to the clip's mean, first frame to "
-            f"last ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop cycle "
-            "turns as the clip's strides do on average; its speed is the stretch's own"]
+            f"last{played} ({have:.2f} → {want:.2f}°/s, before the loop's pace), so each loop "
+            "cycle turns as the clip's strides do on average; its speed is the stretch's own"]
 
 
 # --- stage 3: one function per path; each maps x (c, n) → y (c, n_out) ---
@@ -4047,11 +4092,12 @@ def retime(
     if loop and n_out < FACTOR_RANGE[0] * n:
         _check_short_loop(d, n, n_out, fps_v)
     y, notes, *played = _RUNNERS[d.path](sig.x, d, n_out, loop, fps_v)  # 3
-    if d.stride is not None:  # a paced loop: its root turns, per cycle, as the clip's on average
+    if played:  # harmonic: what it played (a loop's span and cycles)
+        d = played[0]
+    if loop:  # a loop of the clip's cycles: its root turns, per cycle, as the clip's on average
         notes = notes + _keep_loop_turning(sig.x, y, d)
     _progress(progress, "synthesis")
-    if played:  # harmonic: what it played; its root starts where its first frame is
-        d = played[0]
+    if played:  # its root starts where its first frame is
         sig = _started_at(sig, d.harmonic_layout.first)
     y_period = d.seam_period if d.path == "tile" and not loop else None
     quality = _measure(sig.x, y, d.plan, loop, y_period, plan.input_figures) if measure else None
