@@ -1856,8 +1856,9 @@ def _decide(an: _Analysis, *, method: str, loop: bool, n_out: int) -> _Decision:
             first = _likest_window(an, n_out, end)
             return _Decision("tile", "lct", what + (
                 f"its frames {first}…{first + n_out - 1} played (of the windows of {n_out} "
-                f"frames up to frame {end}, the one whose root speed and turning, over each "
-                "second, are nearest the clip's)"), seam_period=seam, repeat_end=end,
+                f"frames up to frame {end}, the one whose pelvis speed and turning over each "
+                f"second are farthest inside {_WINDOW_BARS[0]:.0%} and {_WINDOW_BARS[1]:.0%} of "
+                "the clip's)"), seam_period=seam, repeat_end=end,
                 first=first, **base)
         return _Decision("tile", "lct", what + f"the clip played to frame {end}, then its last "
                          "phrase again and again", seam_period=seam, repeat_end=end, **base)
@@ -2481,8 +2482,9 @@ def _rate_scores(speeds: np.ndarray, turnings: np.ndarray | float, nets: np.ndar
     (a rate at or under 1e-9 on either side scores 0), plus
     ``_ROUTE_WEIGHT`` times how far the net is from the clip's, in the
     clip's turning. The one scoring of :func:`_rate_errors` (an open
-    stretch's or compression's blocks), :func:`_window_rate_errors` (a
-    compression's window) and :func:`_loop_rate_error` (a paced loop)."""
+    stretch's or compression's blocks) and :func:`_loop_rate_error` (a paced
+    loop); a compression's window is scored by the bars
+    (:func:`_window_rate_errors`)."""
     speeds = np.asarray(speeds, dtype=np.float64)
     error = np.zeros(speeds.shape)
     for got, want in ((speeds, clip.speed), (np.broadcast_to(turnings, speeds.shape), clip.turning)):
@@ -2678,6 +2680,9 @@ class _PosedFacts:
     points: tuple[int, ...]  # the feet's points (kinematics.find_feet)
     lowest: np.ndarray  # each point's lowest height
     span: np.ndarray  # each point's 5–95% height range
+    # the hips' midpoint's horizontal speed over each step (units/s, n_frames − 1;
+    # the root's without hips): the pelvis speed the yardstick reads (_likest_window)
+    pelvis_steps: np.ndarray | None = None
 
 
 def _posed_facts(an: _Analysis) -> _PosedFacts | None:
@@ -2700,13 +2705,16 @@ def _pose_facts(skeleton: object, channels: tuple[str, ...], frame_time: float, 
                      is_end_site=np.zeros(len(joints), dtype=bool),
                      positions=chain_positions(posable, range(len(joints)), data),
                      fps=posable.fps)
-    hips = None if hip_joints(kin) is None else np.degrees(heading(kin))
+    pair = hip_joints(kin)
+    hips = None if pair is None else np.degrees(heading(kin))
+    pelvis = kin.positions[:, 0] if pair is None else 0.5 * (kin.positions[:, pair[0]] + kin.positions[:, pair[1]])
+    steps = np.hypot(*np.diff(pelvis[:, [0, 2]], axis=0).T) * posable.fps
     points = tuple(p for foot in find_feet(kin) for p in foot.points)
     if not points:
-        return _PosedFacts(posable, hips, (), np.zeros(0), np.zeros(0))
+        return _PosedFacts(posable, hips, (), np.zeros(0), np.zeros(0), steps)
     height = kin.positions[:, list(points), 1]
     span = np.percentile(height, 95, axis=0) - np.percentile(height, 5, axis=0)
-    return _PosedFacts(posable, hips, points, height.min(axis=0), np.maximum(span, 1e-9))
+    return _PosedFacts(posable, hips, points, height.min(axis=0), np.maximum(span, 1e-9), steps)
 
 
 def _fade_dips(an: _Analysis, ends: np.ndarray, begins: np.ndarray, cycles: np.ndarray
@@ -3260,38 +3268,64 @@ def _likest_start(sig: _Signals, length: int, n_out: int, *, circular: bool) -> 
 
 def _likest_window(an: _Analysis, n_out: int, last: int) -> int:
     """The first frame of the window of ``n_out`` consecutive input frames,
-    ending by frame ``last``, whose root rates are nearest the clip's: the
-    least :func:`_rate_error` (mean speed, turning over each second as the
-    yardstick reads it, route), the first of equals; 0 without root rates.
+    ending by frame ``last``, whose root speed and turning, as the yardstick
+    reads them, lie farthest inside the open bars (:func:`_window_rate_errors`
+    on the pelvis's speed, :attr:`_PosedFacts.pelvis_steps`; the root's speed
+    rows without a skeleton), the first of equals; 0 without root rates.
 
     A clip that repeats a phrase of strides shows a whole phrase from any
     start, but the 1-s turning of one phrase depends on where it starts: the
     circle walk x0.5 from frame 0 read 1.059 of the clip's (0.78-1.10 over
-    the starts), with its speed within 0.2% at every start. Shorter windows
-    differ in speed too (x0.3 from frame 0: speed 0.960)."""
+    the starts). Shorter windows differ in speed too, by the pelvis's: at 4 s
+    (240 frames, 3.2 strides) 0.92-1.07 of the clip's over the starts, where
+    the root's speed rows read less. Scored on the root's rows as Σ |log
+    ratio|, 4 s played frames 165…404: pelvis speed 1.038, turn 1.003; the
+    bars' minimax plays 158…397 (1.030, 1.044)."""
     compression = an.compression()
     if compression is None or last + 1 <= n_out:
         return 0
+    facts = _posed_facts(an)
+    steps = None if facts is None else facts.pelvis_steps
     return int(np.argmin(_window_rate_errors(compression.rates, compression.clip, n_out,
-                                             last + 2 - n_out)))
+                                             last + 2 - n_out, steps=steps)))
 
 
-def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts: int
-                        ) -> np.ndarray:
-    """:func:`_rate_error` of showing source frames ``s … s + length − 1``,
-    for each start s < ``starts`` [shape=(starts,)], from running sums."""
+# The open bars a window is chosen by (issue 12): root speed within 3% and
+# turning within 5% of the clip's; the turn bar is read only where the clip
+# turns at least this many deg/s (the yardstick's floor).
+_WINDOW_BARS = (0.03, 0.05)
+_TURN_FLOOR = 5.0
+
+
+def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts: int, *,
+                        steps: np.ndarray | None = None) -> np.ndarray:
+    """How far outside the open bars showing source frames ``s … s + length − 1``
+    reads, for each start s < ``starts`` [shape=(starts,)], from running sums:
+    the larger of |log ratio| of its mean speed and of its turning
+    (:func:`_turning`, the heading over a second) to the clip's, each over its
+    bar (``_WINDOW_BARS``: 1 is on the bar). ``steps``: the speed over each of
+    the clip's steps [shape=(n_frames − 1,)], a window's its ``length − 1``
+    steps (the pelvis's, as the yardstick reads it); None: the root's speed
+    rows (``rates[0]``) over its frames. A sum of the two errors would trade
+    the bar that is nearly met for the one that is not: at 4 s of the circle
+    walk, speed 1.038 for turn 1.003."""
     fps = float(rates[2, 0])
     heading = np.cumsum(rates[1]) / fps + rates[3]
     k = min(max(1, int(fps)), length - 1)
-    window = np.arange(starts)
-    speed = _output_means(rates[:1], length, starts, False)[0]
-    if k >= 1:
+    if steps is None or length < 2:
+        speed, clip_speed = _output_means(rates[:1], length, starts, False)[0], clip.speed
+    else:
+        speed = _output_means(steps[None], length - 1, starts, False)[0]
+        clip_speed = float(steps.mean())
+    error = np.zeros(starts)
+    if clip_speed > 1e-9:
+        error = np.abs(np.log(np.maximum(speed, 1e-300) / clip_speed)) / _WINDOW_BARS[0]
+    if k >= 1 and clip.turning * fps >= _TURN_FLOOR:
         turn = np.abs(heading[k:] - heading[:-k])[None, :]
         turning = _output_means(turn, length - k, starts, False)[0] / k
-    else:
-        turning = np.zeros(starts)
-    net = (heading[window + length - 1] - heading[window]) / (length - 1) if length > 1 else None
-    return _rate_scores(speed, turning, net, clip)
+        error = np.maximum(error, np.abs(np.log(np.maximum(turning, 1e-300) / clip.turning))
+                           / _WINDOW_BARS[1])
+    return error
 
 
 def _output_means(v: np.ndarray, count: int, starts: int, circular: bool) -> np.ndarray:
