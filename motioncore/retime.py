@@ -3303,7 +3303,9 @@ def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts
     reads, for each start s < ``starts`` [shape=(starts,)], from running sums:
     the larger of |log ratio| of its mean speed and of its turning
     (:func:`_turning`, the heading over a second) to the clip's, each over its
-    bar (``_WINDOW_BARS``: 1 is on the bar). ``steps``: the speed over each of
+    bar (``_WINDOW_BARS``: 1 is on the bar); the turning only as the yardstick
+    reads it, over more than a second where the clip turns ``_TURN_FLOOR``
+    deg/s or more. ``steps``: the speed over each of
     the clip's steps [shape=(n_frames − 1,)], a window's its ``length − 1``
     steps (the pelvis's, as the yardstick reads it); None: the root's speed
     rows (``rates[0]``) over its frames. A sum of the two errors would trade
@@ -3311,7 +3313,7 @@ def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts
     walk, speed 1.038 for turn 1.003."""
     fps = float(rates[2, 0])
     heading = np.cumsum(rates[1]) / fps + rates[3]
-    k = min(max(1, int(fps)), length - 1)
+    k = max(1, int(fps))
     if steps is None or length < 2:
         speed, clip_speed = _output_means(rates[:1], length, starts, False)[0], clip.speed
     else:
@@ -3320,7 +3322,7 @@ def _window_rate_errors(rates: np.ndarray, clip: _ClipRates, length: int, starts
     error = np.zeros(starts)
     if clip_speed > 1e-9:
         error = np.abs(np.log(np.maximum(speed, 1e-300) / clip_speed)) / _WINDOW_BARS[0]
-    if k >= 1 and clip.turning * fps >= _TURN_FLOOR:
+    if length > k + 1 and clip.turning * fps >= _TURN_FLOOR:
         turn = np.abs(heading[k:] - heading[:-k])[None, :]
         turning = _output_means(turn, length - k, starts, False)[0] / k
         error = np.maximum(error, np.abs(np.log(np.maximum(turning, 1e-300) / clip.turning))

@@ -44,12 +44,14 @@ def _window_error(rates: np.ndarray, steps: np.ndarray | None, s: int, length: i
         speed, clip_speed = rates[0, s : s + length].mean(), rates[0].mean()
     else:
         speed, clip_speed = steps[s : s + length - 1].mean(), steps.mean()
-    turning = rt._turning(heading[s : s + length], fps)
-    clip_turning = rt._turning(heading, fps)
-    return max(abs(np.log(speed / clip_speed)) / 0.03, abs(np.log(turning / clip_turning)) / 0.05)
+    error = abs(np.log(speed / clip_speed)) / 0.03
+    if length > int(fps) + 1:  # the yardstick reads no turn rate under a second
+        turning, clip_turning = rt._turning(heading[s : s + length], fps), rt._turning(heading, fps)
+        error = max(error, abs(np.log(turning / clip_turning)) / 0.05)
+    return error
 
 
-# a window of 150 frames (its turning over whole seconds), and one shorter than a second
+# a window of 150 frames (its turning over whole seconds), and one shorter than a second (speed alone)
 @pytest.mark.parametrize("n_frames,length", [(400, 150), (100, 30)])
 @pytest.mark.parametrize("with_steps", [False, True])
 def test_window_errors_are_each_windows_distance_from_the_bars(n_frames, length, with_steps) -> None:
@@ -60,7 +62,7 @@ def test_window_errors_are_each_windows_distance_from_the_bars(n_frames, length,
     got = rt._window_rate_errors(rates, rt._clip_rates(rates), length, starts, steps=steps)
     want = [_window_error(rates, steps, s, length) for s in range(starts)]
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
-    assert np.ptp(got) > 0.5  # the windows differ: the choice matters
+    assert np.ptp(got) > 0.2  # the windows differ: the choice matters
 
 
 def test_a_clip_that_hardly_turns_is_scored_on_its_speed_alone() -> None:
