@@ -150,6 +150,17 @@ def clip_motions(name: str, cores: dict[str, ModuleType]) -> tuple[Motion, dict[
     return motion, own
 
 
+def cores_beside(code: str | None) -> dict[str, ModuleType]:
+    """This tree's motioncore as "ours", after ``code``'s as "base" (``--code DIR``)."""
+    import motioncore
+    cores: dict[str, ModuleType] = {}
+    if code:
+        from retime_digest import load_core
+        cores["base"] = load_core(code)
+    cores["ours"] = motioncore
+    return cores
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--code", help="another checkout whose motioncore runs each cell too (a baseline)")
@@ -159,12 +170,7 @@ def main() -> None:
     if not CORPUS.is_dir():
         print(f"skipped: no corpus at {CORPUS}")
         return
-    import motioncore
-    cores: dict[str, ModuleType] = {}
-    if args.code:
-        from retime_digest import load_core
-        cores["base"] = load_core(args.code)
-    cores["ours"] = motioncore
+    cores = cores_beside(args.code)
     clips = [c for c in CLIPS if not args.clips or c[0] in args.clips]
     header = (f"  {'tree':4s} {'s':>6s} {'×':>5s} {'loop':14s} {'played':>10s} "
               + " ".join(f"{t:>6s}" for _, t in COLUMNS) + f" {'cold':>5s} {'warm':>5s}  fails")

@@ -42,7 +42,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from motioncore.pose_quality import pose_clip, pose_figures  # noqa: E402
-from loop_lengths import clip_motions  # noqa: E402
+from loop_lengths import clip_motions, cores_beside  # noqa: E402
 from retime_quality_pose import yardstick_figures  # noqa: E402
 
 CIRCLE = "mixamo_walk_in_circle_60fps"
@@ -101,12 +101,7 @@ def main() -> None:
     if not CORPUS.is_dir():
         print(f"skipped: no corpus at {CORPUS}")
         return
-    import motioncore
-    cores: dict[str, ModuleType] = {}
-    if args.code:
-        from retime_digest import load_core
-        cores["base"] = load_core(args.code)
-    cores["ours"] = motioncore
+    cores = cores_beside(args.code)
     fails: dict[str, list[str]] = {tag: [] for tag in cores}
     for name, specs in CELLS:
         if args.clips and name not in args.clips:
