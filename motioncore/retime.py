@@ -2943,15 +2943,13 @@ class _LoopStretch:
     cycle: float  # its mean cycle, frames
 
 
-def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray
-                    ) -> tuple[list[_LoopStretch], "_GaitReference"]:
+def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray) -> list[_LoopStretch]:
     """The consecutive interior blocks a loop may repeat, with how well each
     closes: its end (the next block's start) against its start in pose and
     motion (:func:`motioncore.pace.seam_cost`, over the stretch's own motion),
     among the stretches that move (their median frame step at least the
-    gait's, within ``_LOOP_PACE_SLACK``) and hold no block of half or twice
-    their mean cycle, nor one that is not the gait (:func:`_gait_blocks`);
-    and what they were measured against (:func:`_gait_reference`)."""
+    clip's, within ``_LOOP_PACE_SLACK``) and hold no block of half or twice
+    their mean cycle, nor one that is not the gait (:func:`_gait_blocks`)."""
     x = an.sig.x
     n = x.shape[1]
     frames = np.arange(n, dtype=np.float64)
@@ -2959,9 +2957,9 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray
     first = max(1, -(-(q + n_block // 2) // n_block))
     rows = _rotation_rows(an.sig)
     step = np.sqrt(np.square(np.diff(x[rows] if rows is not None else x, axis=1)).sum(axis=0))
+    typical = float(np.median(step))
+    cadence = float(np.median(np.diff(marks)))
     gait = _gait_blocks(plan, an, step, first)
-    reference = _gait_reference(plan, an, marks, step, gait, first)
-    typical, cadence = reference.step, reference.cycle
     found: list[_LoopStretch] = []
     for b0 in range(first, plan.interior + 1):
         for count in range(_LOOP_STRETCH_MIN, min(_LOOP_STRETCH_MAX, plan.interior - b0 + 1) + 1):
@@ -2981,16 +2979,7 @@ def _loop_stretches(plan: _Plan, an: _Analysis, marks: np.ndarray
             # The seam against the stretch's own motion over a cycle.
             motion = float(np.mean(np.square(step[ia:ib]))) * cycle**2
             found.append(_LoopStretch(off, cost / max(motion, 1e-12), b0, count, cycle))
-    return found, reference
-
-
-def _block_spans(plan: _Plan, n: int) -> list[tuple[int, int]]:
-    """Each block's source frames [a, b) (blocks 0 … interior, on the warp,
-    at least one frame each), for the frame steps ``step[a:b]``."""
-    times = np.interp(np.arange(plan.interior + 2) * plan.block_length - plan.offset,
-                      plan.warp_frames, np.arange(n, dtype=np.float64))
-    return [(int(round(a)), max(int(round(b)), int(round(a)) + 1)) for a, b in
-            zip(np.clip(times[:-1], 0, n - 2), np.clip(times[1:], 1, n - 1))]
+    return found
 
 
 def _gait_blocks(plan: _Plan, an: _Analysis, step: np.ndarray, first: int) -> np.ndarray:
@@ -2999,7 +2988,11 @@ def _gait_blocks(plan: _Plan, an: _Analysis, step: np.ndarray, first: int) -> np
     ``_LOOP_GAIT_SPEED`` of the median interior block's, and its median frame
     step (``step`` [shape=(n_frames − 1,)]) at least ``_LOOP_GAIT_STEP`` of
     the clip's. Without root rates, by the step alone."""
-    spans = _block_spans(plan, an.sig.x.shape[1])
+    n = an.sig.x.shape[1]
+    times = np.interp(np.arange(plan.interior + 2) * plan.block_length - plan.offset,
+                      plan.warp_frames, np.arange(n, dtype=np.float64))
+    spans = [(int(round(a)), max(int(round(b)), int(round(a)) + 1)) for a, b in
+             zip(np.clip(times[:-1], 0, n - 2), np.clip(times[1:], 1, n - 1))]
     gait = np.array([np.median(step[a:b]) >= _LOOP_GAIT_STEP * np.median(step) for a, b in spans])
     compression = an.compression()
     if compression is not None:
@@ -3008,67 +3001,8 @@ def _gait_blocks(plan: _Plan, an: _Analysis, step: np.ndarray, first: int) -> np
     return gait
 
 
-@dataclass(frozen=True)
-class _GaitReference:
-    """What a paced loop's stretches are measured against
-    (:func:`_gait_reference`): the median frame step, the median cycle
-    (frames) and the root's rates (:class:`_ClipRates`; None without root
-    rates) of the clip's gait, and the frames that gait holds (None: the
-    whole clip)."""
-
-    step: float
-    cycle: float
-    rates: _ClipRates | None
-    frames: int | None
-
-
-def _gait_reference(plan: _Plan, an: _Analysis, marks: np.ndarray, step: np.ndarray,
-                    gait: np.ndarray, first: int) -> _GaitReference:
-    """The clip's gait as a paced loop is measured against it: the whole clip
-    where every interior block is the gait (:func:`_gait_blocks`), else the
-    frames of its gait blocks alone. PFNN Flat09 (stand → jog → run → stand →
-    walk) read against the whole clip's median frame step (2.85, its stands
-    included; its gait's 4.41) and cadence (88 frames; its gait's 78): every
-    jog and run stretch moved faster than "the clip", and its loops played
-    the slowest one, the jog's first two strides (frames 157–341), at 0.72 of
-    the jog's mean speed."""
-    compression = an.compression()
-    lags = np.diff(marks)
-    if gait[first:].all():
-        return _GaitReference(float(np.median(step)), float(np.median(lags)),
-                              None if compression is None else compression.clip, None)
-    n = an.sig.x.shape[1]
-    kept = np.zeros(n, dtype=bool)  # the frames of the gait blocks
-    for (a, b), is_gait in zip(_block_spans(plan, n), gait):
-        kept[a:b + 1] |= bool(is_gait)
-    walked = kept[:-1] & kept[1:]  # the frame steps inside them
-    middles = np.clip(np.round(0.5 * (marks[:-1] + marks[1:])).astype(np.intp), 0, n - 1)
-    cycles = lags[kept[middles]] if kept[middles].any() else lags
-    rates = None if compression is None else _gait_rates(compression.rates, kept)
-    return _GaitReference(float(np.median(step[walked])), float(np.median(cycles)), rates,
-                          int(kept.sum()))
-
-
-def _gait_rates(rates: np.ndarray, kept: np.ndarray) -> _ClipRates:
-    """:func:`_clip_rates` over the frames ``kept`` [shape=(n_frames,)] only:
-    the mean speed of those frames, the turning over each second that lies
-    inside them (:func:`_turning`'s windows), and the heading gained per
-    frame step inside them."""
-    fps = float(rates[2, 0])
-    heading_in = np.cumsum(rates[1]) / fps + rates[3]
-    k = min(max(1, int(fps)), heading_in.size - 1)
-    outside = np.concatenate([[0], np.cumsum(~kept)])
-    inside = outside[k + 1:] == outside[:-k - 1]  # windows i … i + k wholly kept
-    change = np.abs(heading_in[k:] - heading_in[:-k]) / k
-    walked = kept[:-1] & kept[1:]
-    return _ClipRates(speed=float(rates[0][kept].mean()),
-                      turning=float(change[inside].mean()) if inside.any() else _turning(heading_in, fps),
-                      route=float(np.diff(heading_in)[walked].mean()) if walked.any()
-                      else (heading_in[-1] - heading_in[0]) / (heading_in.size - 1))
-
-
 def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, period: float,
-                     turn_want: float | None, clip: _ClipRates | None = None) -> float:
+                     turn_want: float | None) -> float:
     """:func:`_rate_scores` of a paced loop ``plan`` (of mean cycle ``period``)
     as it will play: the root's forward and sideways speed, turning and the
     hips' heading about it dilated by the plan itself (4 rows: what the
@@ -3080,16 +3014,14 @@ def _loop_rate_error(an: _Analysis, compression: _Compression, plan: _Plan, peri
     :func:`_clip_turn_rate`), which the loop's turning row is shifted to before it is scored,
     as the retime will shift it (:func:`_keep_loop_turning`), the shift's size
     counted too (``_LOOP_TURN_SHIFT_WEIGHT``); the speed is the stretch's own,
-    as the loop keeps it. ``clip``: the rates scored against (the clip's
-    gait, :func:`_gait_reference`; None: ``compression.clip``, the whole
-    clip's)."""
+    as the loop keeps it."""
     sig, rates = an.sig, compression.rates
     root = sig.pose.root  # compression rates exist only with a root
     fwd, side = (sig.x[r] if r >= 0 else np.zeros(sig.x.shape[1]) for r in
                  (root.pos_rows[0], root.pos_rows[2]))
     rows = np.stack([fwd, side, rates[1], rates[3]])
     played = _run_lct(rows, _unrolled_loop(plan))
-    fps, clip = float(rates[2, 0]), compression.clip if clip is None else clip
+    fps, clip = float(rates[2, 0]), compression.clip
     shift = 0.0 if turn_want is None else turn_want - float(played[2].mean())
     played[2] += shift
     scale = plan.positions.size * period / played.shape[1]
@@ -3145,37 +3077,30 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     key = (plan.block_length, plan.offset, plan.interior)
     if key not in kept:
         kept[key] = _loop_stretches(plan, an, marks)
-    found, reference = kept[key]
+    found = kept[key]
     if not found:
         return None
-    # Where the clip stands somewhere (a block that is not the gait), its
-    # stretches were read against its gait alone, and so is their root.
-    gait_said = "" if reference.frames is None else (
-        f"; rates and pace read against the clip's gait ({reference.frames} of "
-        f"{an.sig.x.shape[1]} frames), its stands left out")
     off = min(c.off for c in found)
     pool = [c for c in found if c.off == off]
     best = min(pool, key=lambda c: c.seam)
     compression = an.compression()
     if compression is None:
         looped = _stretch_loop(an, marks, best, n_out, nearest)
-        return None if looped is None else (best, looped, "the stretch whose end meets its start best"
-                                             + gait_said)
+        return None if looped is None else (best, looped, "the stretch whose end meets its start best")
     turn_want = _clip_turn_rate(an.sig.x, an.base()["turn_row"])
     scored = []
     for c in pool:
         if c.seam <= _LOOP_SEAM_SLACK * best.seam:
             looped = _stretch_loop(an, marks, c, n_out, nearest)
             if looped is not None:
-                scored.append((_loop_rate_error(an, compression, *looped, turn_want,
-                                                reference.rates), c, looped))
+                scored.append((_loop_rate_error(an, compression, *looped, turn_want), c, looped))
     if not scored:
         return None
     _, pick, looped = min(scored, key=lambda e: e[0])  # the first of equals
     return pick, looped, (f"of the stretches whose end meets their start within "
                           f"{_LOOP_SEAM_SLACK:g}× the best one's, the one whose root speed and "
                           "turning, over each second, are nearest the clip's once its mean "
-                          "turning is the clip's (the shift that takes counted too)" + gait_said)
+                          "turning is the clip's (the shift that takes counted too)")
 
 
 def _clip_turn_rate(x: np.ndarray, turn_row: int) -> float | None:

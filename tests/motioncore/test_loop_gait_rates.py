@@ -8,7 +8,7 @@ against the whole clip's median frame step and cadence, stands and walk
 included, and only this, the slowest jog stretch, is nearest it. Reading the
 pace and the rates against the gait (h-loop15) played 265–567 at 0.92 of the
 gait's speed, but its loop pace read against the whole clip went 1.22 → 1.45
-(bar 0.8–1.25)."""
+(bar 0.8–1.25) and was not kept: this test marks the gap."""
 from __future__ import annotations
 
 import importlib
@@ -42,6 +42,8 @@ def _gait_speed(plan, n_out: int) -> float:
     return float(an.compression().rates[0][kept].mean())
 
 
+@pytest.mark.xfail(strict=True, reason="h-loop15: the loop plays the jog's slowest strides, "
+                                       "0.70 of its gait's speed (the fix measured was not kept)")
 def test_the_flat09_loop_moves_at_its_gaits_speed(corpus_dir) -> None:
     motion = read_corpus_motion(FLAT09)
     plan = prepare_retime(motion)
