@@ -2098,10 +2098,8 @@ def _best_picks(placed: Callable[[np.ndarray | None], tuple[np.ndarray, np.ndarr
             best, best_picks = got, picks
     if best_picks is not None and joins is not None and len(choices) > 1:
 
-        def error_of(p: np.ndarray) -> float:  # (a choice that falls short is filled with
-            if not joins[[shown, *p[:-1]], p].all():  # the block nearest t / s: an unjudged join)
-                return math.inf
-            return shows(p)[0]
+        def error_of(p: np.ndarray) -> float:
+            return shows(p)[0] if joins[[shown, *p[:-1]], p].all() else math.inf
 
         best = shows(_refined_picks(best_picks, error_of, lo, last))
     assert best is not None
@@ -2196,12 +2194,6 @@ _PICK_FINISHED = 32
 # through the floor).
 _PICK_GAP = 4
 _FOOT_DIP = 0.3
-# The join rules tried, strictest first: the first that some choice keeps is
-# the one every join of the choice and its refinement keeps. (Under 0.3
-# alone, PFNN Flat09 at 4 s joined blocks 9 → 13 across a fade 0.29 of the
-# toes' range below the input's lowest for 50 frames: those frames were the
-# output's "near its lowest" and the yardstick's foot slide read 7.09.)
-_FOOT_DIPS = (0.05, _FOOT_DIP)
 # ... and keeps its time map within this many typical blocks of the source's
 # (the period track compares the output at t with the input at t / s).
 _PICK_LAG = 1.0
@@ -2230,23 +2222,17 @@ def _compression_choices(starts: np.ndarray, first: int, last: int, shown: int, 
     lasts = np.diff(starts)
     pairs = [(a, b) for a in range(shown, last + 1)
              for b in range(a + 2, min(a + _PICK_GAP + 1, last + 1))]
-    dips = np.full((last + 1, last + 1), np.inf)  # dips[a, b]: how far the fade a → b takes a foot down
-    dips[np.arange(last), np.arange(1, last + 1)] = -np.inf
+    joins = np.zeros((last + 1, last + 1), dtype=bool)  # joins[a, b]: a → b may be played
+    joins[np.arange(last), np.arange(1, last + 1)] = True
     if pairs:
         a, b = np.array(pairs).T
-        dips[a, b] = -np.inf if compression.dips is None else (
-            compression.dips(starts[a + 1], starts[b], 0.5 * (lasts[a] + lasts[b])))
-    even = [_even_picks(starts, first, last, shown, end, n_out, lead) for lead in _PICK_LEADS]
-    unique: list[np.ndarray | None] = []
-    for rule in _FOOT_DIPS:  # the strictest rule that some choice keeps, else the loosest's choices
-        joins = dips <= rule
-        choices = even + _running_sum_picks(starts, first, last, shown, end, n_out,
-                                            compression.rates, joins)
-        unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
-        clean = [p for p in unique if p is not None and joins[[shown, *p[:-1]], p].all()]
-        if clean:
-            return clean, joins
-    return unique, joins
+        joins[a, b] = True if compression.dips is None else (
+            compression.dips(starts[a + 1], starts[b], 0.5 * (lasts[a] + lasts[b])) <= _FOOT_DIP)
+    choices = [_even_picks(starts, first, last, shown, end, n_out, lead) for lead in _PICK_LEADS]
+    choices += _running_sum_picks(starts, first, last, shown, end, n_out, compression.rates, joins)
+    unique = list({() if p is None else tuple(p.tolist()): p for p in choices}.values())
+    clean = [p for p in unique if p is not None and joins[[shown, *p[:-1]], p].all()]
+    return clean or unique, joins
 
 
 def _running_sum_picks(starts: np.ndarray, first: int, last: int, shown: int, end: float,
