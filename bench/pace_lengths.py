@@ -94,14 +94,12 @@ def main() -> int:
     if not CORPUS.is_dir():
         print(f"no corpus at {CORPUS}: nothing to measure")
         return 0
-    warnings.simplefilter("ignore")
     from retime_quality import trimmed
 
-    runs = [("ours", motioncore)]
-    if args.code:
-        runs.append(("baseline", load_checkout(args.code.resolve())))
-        print(f"  baseline: {describe(args.code)}")
-    print(f"  inputs: {'whole files' if args.whole else 'trimmed as the pose bench trims them'}; method auto, open")
+    warnings.simplefilter("ignore")
+    runs = [("ours", motioncore)] + ([("baseline", load_checkout(args.code.resolve()))] if args.code else [])
+    inputs = "whole files" if args.whole else "trimmed as the pose bench trims them"
+    print(f"  baseline: {describe(args.code) if args.code else 'none'}; inputs: {inputs}; method auto, open")
     head = " ".join(f"{label:>6s}" for _, label, _ in BARS)
     print(f"  {'clip':6s} {'len':>5s} {'run':8s} {head}  {'cpu s':>5s}  {'ran':24s} fails")
     tally = {label: [0, 0] for label, _ in runs}
