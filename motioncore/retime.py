@@ -2123,8 +2123,9 @@ def _own_cadence_blocks(starts: np.ndarray, head: list[int], picks: np.ndarray |
         end = float(ends[-1])
     while begins[-1] + 0.5 * lasts[positions[-1]] <= n_out + 1.0:
         b = int(np.clip(np.argmin(np.abs(starts[:-1] - end / s)), first, last))
-        if b == positions[-1] == last and last + 1 < lasts.size:
-            b = last + 1  # (the clip's own last frames, not its last interior cycle again)
+        if b == positions[-1] == last and last + 1 < lasts.size and (
+                end + 0.5 * lasts[last + 1] > n_out + 1.0):
+            b = last + 1  # the output ends on the clip's own last frames, not on its last cycle again
         positions.append(b)
         begins.append(end)
         end += lasts[b]

@@ -1,9 +1,10 @@
 """A pace-changing take compressed to a length the bench does not score
 (issue 12, a user's walkthrough, defect D1): where the chosen cycles fall
-short of the output's end, the output goes on with the clip's own last
-cycle (the block after the last interior one), never its last interior
-cycle played again: that join was judged by no rule and jumped (PFNN
-Flat09 at 9.5 s: pose-space jump p90 2.17 at output frame 1110 of 1140)."""
+short of the output's end by less than half the clip's own last cycle (the
+block after the last interior one), the output ends on that cycle, not on
+its last interior cycle played again: that join was judged by no rule and
+jumped (PFNN Flat09 at 9.5 s: pose-space jump p90 2.17 at output frame 1110
+of 1140)."""
 
 from __future__ import annotations
 
@@ -21,14 +22,15 @@ rt = importlib.import_module("motioncore.retime")
 
 def test_a_short_choice_ends_on_the_clip_own_last_cycle() -> None:
     # 8 blocks of 100 frames; head [0]; picks 1, 3, 6 (the last interior block is 6)
-    # end at frame 400 of 520, which stands for source time 615: the rest is filled.
+    # end at frame 400 of 440, which stands for source time 727: the output ends
+    # within the next block's first half, so that block is the clip's own last one.
     starts = np.arange(0.0, 900.0, 100.0)
-    shown, begins = rt._own_cadence_blocks(starts, [0], np.array([1, 3, 6]), 1, 6, 520, 520 / 800)
-    assert shown.tolist()[:4] == [0, 1, 3, 6]
-    assert 7 in shown.tolist()  # the clip's own last block
-    repeats = [(a, b) for a, b in zip(shown[:-1], shown[1:]) if a == b]
-    assert repeats == [(7, 7)] * len(repeats)  # never block 6 twice in a row
-    assert begins[-1] + 50 > 521  # and the output's end is covered
+    shown, begins = rt._own_cadence_blocks(starts, [0], np.array([1, 3, 6]), 1, 6, 440, 440 / 800)
+    assert shown.tolist() == [0, 1, 3, 6, 7]  # main: [0, 1, 3, 6, 6]
+    assert begins[-1] + 50 > 441  # the output's end is covered
+    # farther from the end, the last interior block is still the one repeated
+    shown, _ = rt._own_cadence_blocks(starts, [0], np.array([1, 3, 6]), 1, 6, 520, 520 / 800)
+    assert shown.tolist() == [0, 1, 3, 6, 6, 7]
 
 
 def test_flat09_at_9_5_s_has_no_jump() -> None:
