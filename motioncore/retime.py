@@ -214,7 +214,7 @@ class RetimeReport:
         dilation in the time domain, open or on a loop's circle),
         ``"lct-coefficients"`` (forward LCT, dilated image, inverse LCT),
         ``"cycle-splice"`` (a clip of
-        1.05–1.5 cycles), ``"harmonic"``, ``"reparam"``, ``"resample"``; the
+        1.05 cycles too short for one interior LCT block, up to about 1.6), ``"harmonic"``, ``"reparam"``, ``"resample"``; the
         ``block_length`` … ``interior_blocks`` geometry is given only for the
         two LCT paths
     cadence : str, whether the steps keep their duration, in a game developer's words
@@ -3888,7 +3888,7 @@ def _last_block_note(plan: _Plan | None, n: int, n_out: int) -> list[str]:
 
 
 def cycle_splice(data: object, *, n_frames_out: int, period_frames: float) -> np.ndarray:
-    """Cyclification of a clip too short for LCT blocks (1.05 … 1.5 cycles).
+    """Cyclification of a clip too short for one interior LCT block (1.05 to about 1.6 cycles).
 
     An output no longer than the clip is its middle ``n_frames_out`` frames,
     played at its own rate. A longer one plays the clip from its first frame: output
