@@ -3133,8 +3133,9 @@ def _loop_stretch(plan: _Plan, an: _Analysis, marks: np.ndarray, n_out: int,
     # The stretches depend on the clip alone (a loop's block grid does not
     # change with its length): kept on the analysis for the next length
     # (a quarter of a warm PFNN NewCaptures10 loop, 42 stretches' seams).
+    # Keyed on the marks too, so a caller passing other marks gets its own.
     kept = an.__dict__.setdefault("_loop_stretch_cache", {})
-    key = (plan.block_length, plan.offset, plan.interior)
+    key = (plan.block_length, plan.offset, plan.interior, np.asarray(marks).tobytes())
     if key not in kept:
         kept[key] = _loop_stretches(plan, an, marks)
     found = kept[key]
